@@ -1,0 +1,151 @@
+"""Compiled per-packet hot path (numba when available, plain Python otherwise).
+
+The functions here are written once, in the subset of Python that numba
+compiles; without numba they run unchanged as (slow) Python. They reproduce
+:func:`radios.rng.hash64` exactly: ``tests/radios/test_rng.py`` checks it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import numpy as np
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+try:  # numba is a dependency; the fallback keeps the package importable without it
+    import numba
+
+    def jit(fn: F) -> F:
+        return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[no-any-return]
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover - exercised only where numba is missing
+    HAVE_NUMBA = False
+
+    def jit(fn: F) -> F:
+        return fn
+
+
+GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+M1 = np.uint64(0xBF58476D1CE4E5B9)
+M2 = np.uint64(0x94D049BB133111EB)
+TWO_M53 = 2.0**-53
+
+# loss causes, in the order they are checked
+DELIVERED = 0
+OUTAGE = 1
+EXTRA = 2
+BURST = 3
+BLACKOUT = 4
+FAULT = 5
+CAUSE_NAMES = ("delivered", "outage", "extra", "burst", "blackout", "fault")
+
+# stream ids (same values as radios.rng.Stream)
+S_OUTAGE = np.uint64(1)
+S_EXTRA = np.uint64(2)
+S_DELAY = np.uint64(6)
+
+
+@jit
+def mix(z: np.uint64) -> np.uint64:
+    z = (z ^ (z >> np.uint64(30))) * M1
+    z = (z ^ (z >> np.uint64(27))) * M2
+    return z ^ (z >> np.uint64(31))
+
+
+@jit
+def to_unit(h: np.uint64) -> float:
+    return (float(h >> np.uint64(11)) + 0.5) * TWO_M53
+
+
+@jit
+def ndtri(p: float) -> float:
+    """Inverse standard normal CDF (Acklam's rational start, two Halley steps)."""
+    a = (-3.969683028665376e01, 2.209460984245205e02, -2.759285104469687e02,
+         1.383577518672690e02, -3.066479806614716e01, 2.506628277459239e00)
+    b = (-5.447609879822406e01, 1.615858368580409e02, -1.556989798598866e02,
+         6.680131188771972e01, -1.328068155288572e01)
+    c = (-7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e00,
+         -2.549732539343734e00, 4.374664141464968e00, 2.938163982698783e00)
+    d = (7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e00,
+         3.754408661907416e00)
+    if p < 0.02425:
+        q = math.sqrt(-2.0 * math.log(p))
+        x = (((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) / (
+            (((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0)
+    elif p > 1.0 - 0.02425:
+        q = math.sqrt(-2.0 * math.log1p(-p))
+        x = -(((((c[0] * q + c[1]) * q + c[2]) * q + c[3]) * q + c[4]) * q + c[5]) / (
+            (((d[0] * q + d[1]) * q + d[2]) * q + d[3]) * q + 1.0)
+    else:
+        q = p - 0.5
+        r = q * q
+        x = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q / (
+            ((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
+    for _ in range(2):
+        e = 0.5 * math.erfc(-x / math.sqrt(2.0)) - p
+        u = e * math.sqrt(2.0 * math.pi) * math.exp(x * x / 2.0)
+        x = x - u / (1.0 + x * u / 2.0)
+    return x
+
+
+@jit
+def delay_from_u(u: float, code: int, dp: np.ndarray) -> float:
+    """Inverse CDF of :class:`radios.delay.DelayModel` (dp = its kernel_params)."""
+    lat = dp[0]
+    jit_max = dp[1]
+    if code == 0 or jit_max == 0.0:
+        return lat
+    if code == 1:
+        return lat + jit_max * u
+    if code == 2:
+        # mean and std are folded into dp via the truncation CDF values dp[2], dp[3]
+        # and the affine map stored after them
+        z = ndtri(dp[2] + (dp[3] - dp[2]) * u)
+        j = dp[4] + dp[5] * z
+        return lat + min(max(j, 0.0), jit_max)
+    j = -dp[2] * math.log1p(-dp[3] * u)
+    return lat + min(j, jit_max)
+
+
+@jit
+def decide_broadcast(
+    prefix_row: np.ndarray,  # uint64[n_agents]: hash prefix of (seed, sender, receiver)
+    receivers: np.ndarray,  # int64[k]
+    dist: np.ndarray,  # float64[k], m
+    seq: int,
+    t_send: float,
+    outage_c: float,
+    nu_p: float,
+    use_outage: bool,
+    p_extra: float,
+    delay_code: int,
+    dp: np.ndarray,
+    fifo: bool,
+    last_arrival_row: np.ndarray,  # float64[n_agents], updated in place when fifo
+    cause: np.ndarray,  # int8[k], in: causes decided before (0 = none); out: final
+    arrival: np.ndarray,  # float64[k], out: arrival time, s
+) -> None:
+    s = np.uint64(seq)
+    for k in range(receivers.shape[0]):
+        r = receivers[k]
+        z = mix((prefix_row[r] ^ s) + GOLDEN)
+        c = cause[k]
+        if c == 0 and use_outage:
+            u = to_unit(mix((z ^ S_OUTAGE) + GOLDEN))
+            if u < -math.expm1(-outage_c * dist[k] ** nu_p):
+                c = 1
+        if c == 0 and p_extra > 0.0:
+            u = to_unit(mix((z ^ S_EXTRA) + GOLDEN))
+            if u < p_extra:
+                c = 2
+        a = t_send + delay_from_u(to_unit(mix((z ^ S_DELAY) + GOLDEN)), delay_code, dp)
+        if c == 0 and fifo:
+            if a < last_arrival_row[r]:
+                a = last_arrival_row[r]
+            last_arrival_row[r] = a
+        cause[k] = c
+        arrival[k] = a

@@ -1,0 +1,144 @@
+"""Channel model of the paper: outage probability (eq. 6, corrected) and index J (eq. 8).
+
+Outage of a link of length ``r`` (m) under Rayleigh block fading, ``|h|^2 ~ Exp(1)``::
+
+    P_out(r) = 1 - exp(-(2**delta - 1) / snr0 * (r / r0) ** nu_p)
+
+The printed eq. (6) omits the ``1 -`` (it is the success probability); see SPEC 1.
+The performance index of eq. (8), with the shape exponent ``nu_s`` kept apart from
+the path-loss exponent ``nu_p``::
+
+    J(r) = j_scale * [1 - exp(-(r/r_min)**nu_s)] * exp(-(r/r_x)**nu_s) * (1 - P_out(r))
+
+``g(r)``, the first two factors, is the designer's trade-off between proximity and
+range; it is known exactly. Only the last factor is a property of the channel and
+has to be measured (Remark 2).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import brentq, minimize_scalar
+
+from radios import _validate as v
+
+ArrayLike = float | npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ChannelParams:
+    """Parameters of eqs. (6)-(8). Distances in m, rates in bit/s/Hz.
+
+    Defaults are the paper's Fig. 1 and Fig. 2 (r_min = 50).
+    """
+
+    delta: float = 2.0  #: rate threshold delta of the outage event, bit/s/Hz
+    nu_p: float = 3.0  #: path-loss exponent of eq. (6)
+    r0: float = 1.0  #: reference distance, m
+    snr0: float = 1e7  #: SNR P0/sigma^2 at the reference distance (linear)
+    r_min: float = 50.0  #: minimum preferred spacing of eq. (8), m
+    r_x: float = 150.0  #: spacing of the worst tolerable outage, m
+    nu_s: float = 4.0  #: shape exponent of eq. (8)
+    j_scale: float = 1.0  #: scale factor on J (SPEC 2.1; 100 means J in percent)
+
+    def __post_init__(self) -> None:
+        v.non_negative("channel.delta", self.delta)
+        v.positive("channel.nu_p", self.nu_p)
+        v.positive("channel.r0", self.r0)
+        v.positive("channel.snr0", self.snr0)
+        v.positive("channel.r_min", self.r_min)
+        v.positive("channel.r_x", self.r_x)
+        v.positive("channel.nu_s", self.nu_s)
+        v.positive("channel.j_scale", self.j_scale)
+
+    @property
+    def outage_coeff(self) -> float:
+        """c in P_out = 1 - exp(-c r^nu_p), with r in m."""
+        return (2.0**self.delta - 1.0) / self.snr0 / self.r0**self.nu_p
+
+    @cached_property
+    def r_star(self) -> float:
+        """argmax of J, m (see :func:`r_star`)."""
+        return r_star(self)
+
+
+def _check_r(r: ArrayLike) -> npt.NDArray[np.float64]:
+    a = np.asarray(r, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"distance r must be finite, got {r!r}")
+    if np.any(a <= 0.0):
+        raise ValueError(f"distance r must be > 0 m, got {r!r}")
+    return a
+
+
+def outage(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:
+    """Outage probability P_out(r) of corrected eq. (6); ``r`` in m."""
+    a = _check_r(r)
+    return -np.expm1(-p.outage_coeff * a**p.nu_p)
+
+
+def shape(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:
+    """g(r): the first two (known) factors of eq. (8), without the J scale."""
+    a = _check_r(r)
+    return -np.expm1(-((a / p.r_min) ** p.nu_s)) * np.exp(-((a / p.r_x) ** p.nu_s))
+
+
+def index(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:
+    """Performance index J(r) of eq. (8), times ``j_scale``."""
+    a = _check_r(r)
+    return p.j_scale * shape(a, p) * np.exp(-p.outage_coeff * a**p.nu_p)
+
+
+def _log_j_slope(r: float, p: ChannelParams) -> float:
+    """d/dr log J(r): zero at the optimum, decreasing through it."""
+    x = (r / p.r_min) ** p.nu_s
+    prox = p.nu_s * x / r / math.expm1(x)  # d/dr log(1 - exp(-x))
+    rng = p.nu_s * (r / p.r_x) ** p.nu_s / r
+    out = p.nu_p * p.outage_coeff * r**p.nu_p / r
+    return prox - rng - out
+
+
+def r_star(p: ChannelParams) -> float:
+    """argmax of J, m, to 1e-9 m.
+
+    log J is the sum of concave terms in log r on the paper's parameter range; its
+    slope is found as the root of d/dr log J by Brent's method, bracketed between
+    a point where J rises and one where it falls. When no bracket is found (an
+    exotic parameter set) a bounded maximizer of J is used instead.
+    """
+    lo, hi = 1e-6 * p.r_min, 10.0 * max(p.r_x, p.r_min)
+    try:
+        if _log_j_slope(lo, p) > 0.0 > _log_j_slope(hi, p):
+            return float(brentq(_log_j_slope, lo, hi, args=(p,), xtol=1e-12, rtol=1e-15))
+    except (OverflowError, ZeroDivisionError):
+        pass
+    res = minimize_scalar(
+        lambda r: -float(index(r, p)), bounds=(lo, hi), method="bounded", options={"xatol": 1e-9}
+    )
+    return float(res.x)
+
+
+def r_x_from_zeta(zeta: float, p: ChannelParams) -> float:
+    """Largest spacing whose outage is at most ``zeta`` (a probability), eq. (7), m."""
+    z = v.open_unit("zeta", zeta)
+    return float(p.r0 * (-math.log1p(-z) * p.snr0 / (2.0**p.delta - 1.0)) ** (1.0 / p.nu_p))
+
+
+def index_derivatives(r: float, p: ChannelParams, h: float = 1e-2) -> tuple[float, float, float]:
+    """J', J'', J''' at ``r`` by central differences of step ``h`` m (for SPEC 2.6)."""
+    f = [float(index(r + k * h, p)) for k in (-2, -1, 0, 1, 2)]
+    d1 = (f[3] - f[1]) / (2 * h)
+    d2 = (f[3] - 2 * f[2] + f[1]) / h**2
+    d3 = (f[4] - 2 * f[3] + 2 * f[1] - f[0]) / (2 * h**3)
+    return d1, d2, d3
+
+
+def es_bias(p: ChannelParams, a_eff: float) -> float:
+    """Averaging prediction of the extremum seeker's offset r_hat - r*, m (SPEC 2.6)."""
+    _, d2, d3 = index_derivatives(p.r_star, p)
+    return -d3 * a_eff**2 / (8.0 * d2)

@@ -1,0 +1,85 @@
+"""Counter-based random numbers: every draw is a pure function of its key.
+
+A packet's fate must not depend on the order in which packets are evaluated, on
+the transport, or on how agents are spread over processes. So no draw comes from
+a stateful generator: each uniform is a hash of
+``(seed, sender, receiver, sequence number, stream)`` with the SplitMix64
+finalizer, computed in vectorized numpy ``uint64`` arithmetic (wrap-around is
+the intended modular arithmetic). Any argument may be an array; they broadcast.
+
+Streams separate the independent draws one packet needs (loss, delay, bursts,
+fading, ...); use the named constants of :class:`Stream`.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+import numpy.typing as npt
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_S11 = np.uint64(11)
+_TWO_M53 = 2.0**-53
+
+IntLike = int | npt.NDArray[np.integer]
+
+
+class Stream(IntEnum):
+    """Named draw streams of one packet."""
+
+    OUTAGE = 1
+    EXTRA_LOSS = 2
+    BURST = 3
+    FADING_RE = 4
+    FADING_IM = 5
+    DELAY = 6
+    CORRUPT = 7
+    DUPLICATE = 8
+    REORDER = 9
+    FADING_INIT_RE = 10
+    FADING_INIT_IM = 11
+    BURST_LOSS = 12
+
+
+def _mix(z: npt.NDArray[np.uint64]) -> npt.NDArray[np.uint64]:
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+def _u64(x: IntLike) -> npt.NDArray[np.uint64]:
+    return np.asarray(x, dtype=np.int64).astype(np.uint64)
+
+
+def hash64(
+    seed: IntLike, sender: IntLike, receiver: IntLike, seq: IntLike, stream: IntLike
+) -> npt.NDArray[np.uint64]:
+    """64-bit hash of the key; arguments broadcast against each other."""
+    with np.errstate(over="ignore"):
+        z = _mix(_u64(seed) + _GOLDEN)
+        for part in (sender, receiver, seq, stream):
+            z = _mix((z ^ _u64(part)) + _GOLDEN)
+    return z
+
+
+def uniform(
+    seed: IntLike, sender: IntLike, receiver: IntLike, seq: IntLike, stream: IntLike
+) -> npt.NDArray[np.float64]:
+    """Uniform draws in the open interval (0, 1), one per broadcast key."""
+    h = hash64(seed, sender, receiver, seq, stream)
+    return ((h >> _S11).astype(np.float64) + 0.5) * _TWO_M53
+
+
+def normal(
+    seed: IntLike, sender: IntLike, receiver: IntLike, seq: IntLike, stream: IntLike
+) -> npt.NDArray[np.float64]:
+    """Standard normal draws by inverse CDF of :func:`uniform`."""
+    from scipy.special import ndtri
+
+    return np.asarray(ndtri(uniform(seed, sender, receiver, seq, stream)), dtype=np.float64)
