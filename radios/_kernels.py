@@ -19,7 +19,7 @@ try:  # numba is a dependency; the fallback keeps the package importable without
     import numba
 
     def jit(fn: F) -> F:
-        return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[no-any-return]
+        return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[return-value,no-any-return]
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only where numba is missing

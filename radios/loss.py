@@ -218,14 +218,15 @@ class FadingChain(_LinkChain):
     def _w(self, sender: int, receivers: IntArray, seq: int | IntArray) -> npt.NDArray[np.complex128]:
         re = rng.normal(self.seed, sender, receivers, seq, Stream.FADING_RE)
         im = rng.normal(self.seed, sender, receivers, seq, Stream.FADING_IM)
-        return (re + 1j * im) / math.sqrt(2.0)
+        return np.asarray((re + 1j * im) / math.sqrt(2.0), dtype=np.complex128)
 
     def _first(self, sender: int, receivers: IntArray) -> npt.NDArray[np.generic]:
         return self._w(sender, receivers, 0)
 
     def _step(self, sender: int, receivers: IntArray, seq: int | IntArray,
               prev: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
-        return self.rho * prev + self._innov * self._w(sender, receivers, seq)
+        h = np.asarray(prev, dtype=np.complex128)
+        return self.rho * h + self._innov * self._w(sender, receivers, seq)
 
     def outage(self, sender: int, receivers: IntArray, seq: int,
                threshold: npt.NDArray[np.float64]) -> BoolArray:
