@@ -97,7 +97,8 @@ def index(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:
 def _log_j_slope(r: float, p: ChannelParams) -> float:
     """d/dr log J(r): zero at the optimum, decreasing through it."""
     x = (r / p.r_min) ** p.nu_s
-    prox = p.nu_s * x / r / math.expm1(x)  # d/dr log(1 - exp(-x))
+    # d/dr log(1 - exp(-x)) = nu_s/r * x/(e^x - 1), written so that it cannot overflow
+    prox = p.nu_s / r * x * math.exp(-x) / -math.expm1(-x)
     rng = p.nu_s * (r / p.r_x) ** p.nu_s / r
     out = p.nu_p * p.outage_coeff * r**p.nu_p / r
     return prox - rng - out
