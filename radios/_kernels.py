@@ -32,7 +32,7 @@ except ImportError:  # pragma: no cover - exercised only where numba is missing
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 M1 = np.uint64(0xBF58476D1CE4E5B9)
 M2 = np.uint64(0x94D049BB133111EB)
-TWO_M53 = 2.0**-53
+TWO_M52 = 2.0**-52
 
 # loss causes, in the order they are checked
 DELIVERED = 0
@@ -58,7 +58,8 @@ def mix(z: np.uint64) -> np.uint64:
 
 @jit
 def to_unit(h: np.uint64) -> float:
-    return (float(h >> np.uint64(11)) + 0.5) * TWO_M53
+    # same as radios.rng.uniform: exact midpoints of the top 52 bits, never 0 or 1
+    return (float(h >> np.uint64(12)) + 0.5) * TWO_M52
 
 
 @jit
@@ -86,7 +87,12 @@ def ndtri(p: float) -> float:
         x = (((((a[0] * r + a[1]) * r + a[2]) * r + a[3]) * r + a[4]) * r + a[5]) * q / (
             ((((b[0] * r + b[1]) * r + b[2]) * r + b[3]) * r + b[4]) * r + 1.0)
     for _ in range(2):
-        e = 0.5 * math.erfc(-x / math.sqrt(2.0)) - p
+        # residual Phi(x) - p; above 1/2 from the upper tail, where 1 - p is exact,
+        # so that the refinement stays accurate for p near 1
+        if p > 0.5:
+            e = (1.0 - p) - 0.5 * math.erfc(x / math.sqrt(2.0))
+        else:
+            e = 0.5 * math.erfc(-x / math.sqrt(2.0)) - p
         u = e * math.sqrt(2.0 * math.pi) * math.exp(x * x / 2.0)
         x = x - u / (1.0 + x * u / 2.0)
     return x
@@ -147,5 +153,48 @@ def decide_broadcast(
             if a < last_arrival_row[r]:
                 a = last_arrival_row[r]
             last_arrival_row[r] = a
+        cause[k] = c
+        arrival[k] = a
+
+
+@jit
+def decide_pairs(
+    prefix: np.ndarray,  # uint64[n, n]: hash prefix of (seed, sender, receiver)
+    senders: np.ndarray,  # int64[k]
+    seqs: np.ndarray,  # int64[k]
+    t_send: np.ndarray,  # float64[k], s
+    receivers: np.ndarray,  # int64[k]
+    dist: np.ndarray,  # float64[k], m
+    outage_c: float,
+    nu_p: float,
+    use_outage: bool,
+    p_extra: float,
+    delay_code: int,
+    dp: np.ndarray,
+    fifo: bool,
+    last_arrival: np.ndarray,  # float64[n, n], updated in place when fifo
+    cause: np.ndarray,  # int8[k], in: causes decided before (0 = none); out: final
+    arrival: np.ndarray,  # float64[k], out: arrival time, s
+) -> None:
+    """Like :func:`decide_broadcast` for arbitrary (sender, seq, receiver) pairs.
+    Pairs of one link must come in sequence order (FIFO state)."""
+    for k in range(receivers.shape[0]):
+        snd = senders[k]
+        r = receivers[k]
+        z = mix((prefix[snd, r] ^ np.uint64(seqs[k])) + GOLDEN)
+        c = cause[k]
+        if c == 0 and use_outage:
+            u = to_unit(mix((z ^ S_OUTAGE) + GOLDEN))
+            if u < -math.expm1(-outage_c * dist[k] ** nu_p):
+                c = 1
+        if c == 0 and p_extra > 0.0:
+            u = to_unit(mix((z ^ S_EXTRA) + GOLDEN))
+            if u < p_extra:
+                c = 2
+        a = t_send[k] + delay_from_u(to_unit(mix((z ^ S_DELAY) + GOLDEN)), delay_code, dp)
+        if c == 0 and fifo:
+            if a < last_arrival[snd, r]:
+                a = last_arrival[snd, r]
+            last_arrival[snd, r] = a
         cause[k] = c
         arrival[k] = a

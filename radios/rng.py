@@ -24,8 +24,8 @@ _M2 = np.uint64(0x94D049BB133111EB)
 _S30 = np.uint64(30)
 _S27 = np.uint64(27)
 _S31 = np.uint64(31)
-_S11 = np.uint64(11)
-_TWO_M53 = 2.0**-53
+_S12 = np.uint64(12)
+_TWO_M52 = 2.0**-52
 
 IntLike = int | npt.NDArray[np.integer]
 
@@ -71,9 +71,14 @@ def hash64(
 def uniform(
     seed: IntLike, sender: IntLike, receiver: IntLike, seq: IntLike, stream: IntLike
 ) -> npt.NDArray[np.float64]:
-    """Uniform draws in the open interval (0, 1), one per broadcast key."""
+    """Uniform draws in the open interval (0, 1), one per broadcast key.
+
+    The midpoints (k + 1/2) / 2^52 of the top 52 bits: exact in float64, so that no
+    draw rounds to 0 or 1 (with 53 bits, k + 1/2 is not representable for k >= 2^52
+    and the largest k rounded up to exactly 1).
+    """
     h = hash64(seed, sender, receiver, seq, stream)
-    return ((h >> _S11).astype(np.float64) + 0.5) * _TWO_M53
+    return ((h >> _S12).astype(np.float64) + 0.5) * _TWO_M52
 
 
 def normal(
