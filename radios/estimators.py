@@ -19,14 +19,20 @@ A dither of angular frequency ``w0`` seen through an estimator of mean lag
 ``L`` is delayed by the phase ``w0 L``; a window of length ``N T`` has a null at
 ``w0 N T = 2 pi`` (SPEC 2.5). The raw indicator leaves all averaging to the
 extremum seeker's own filters and adds no lag.
+
+The arithmetic lives in :mod:`radios._est_kernel` (compiled), shared with the
+co-simulation's agents; the classes here are its Python face.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 from typing import Literal
 
+import numpy as np
+import numpy.typing as npt
+
+from radios import _est_kernel as E
 from radios import _validate as v
 
 EstimatorKind = Literal["raw", "ewma", "window", "beta"]
@@ -37,24 +43,29 @@ class EstimatorParams:
     """Which estimator, and its parameters (unused ones are ignored)."""
 
     kind: EstimatorKind = "ewma"
-    alpha: float = 0.05  #: ewma gain per sample
+    alpha: float = 0.05  #: ewma gain per sample, in (0, 1]
     window: int = 50  #: window length, samples
     forgetting: float = 0.95  #: beta forgetting factor per sample
     prior_success: float = 1.0  #: beta prior pseudo-count of successes
     prior_loss: float = 0.0  #: beta prior pseudo-count of losses
 
     def __post_init__(self) -> None:
-        if self.kind not in ("raw", "ewma", "window", "beta"):
+        if self.kind not in E.KINDS:
             raise ValueError(
                 f"estimator.kind must be raw, ewma, window or beta, got {self.kind!r}"
             )
-        v.open_unit("estimator.alpha", self.alpha) if self.alpha != 1.0 else None
+        a = v.finite("estimator.alpha", self.alpha)
+        if not 0.0 < a <= 1.0:
+            raise ValueError(f"estimator.alpha must be in (0, 1], got {self.alpha!r}")
         v.positive_int("estimator.window", self.window)
         v.open_unit("estimator.forgetting", self.forgetting)
         v.non_negative("estimator.prior_success", self.prior_success)
         v.non_negative("estimator.prior_loss", self.prior_loss)
         if self.prior_success + self.prior_loss <= 0.0:
-            raise ValueError("estimator.prior_success + estimator.prior_loss must be > 0")
+            raise ValueError(
+                "estimator.prior_success + estimator.prior_loss must be > 0, got "
+                f"{self.prior_success!r} + {self.prior_loss!r}"
+            )
 
     @property
     def lag_samples(self) -> float:
@@ -75,89 +86,42 @@ class EstimatorParams:
             "beta": (1.0 - self.forgetting) / (1.0 + self.forgetting),
         }[self.kind]
 
+    def array(self) -> npt.NDArray[np.float64]:
+        """The compiled kernel's parameter vector."""
+        return np.array(
+            [E.KINDS[self.kind], self.alpha, self.window, self.forgetting,
+             self.prior_success, self.prior_loss],
+            dtype=np.float64,
+        )
+
     def make(self) -> OutageEstimator:
-        return {"raw": Raw, "ewma": Ewma, "window": Window, "beta": Beta}[self.kind](self)
+        return OutageEstimator(self)
 
 
 class OutageEstimator:
-    """Base: tracks the number of samples and the send time of the latest one."""
+    """One link's estimator: feed samples with :meth:`update`, read :attr:`value`."""
 
     def __init__(self, params: EstimatorParams) -> None:
         self.params = params
-        self.n = 0
-        self.t_sample = float("nan")  #: send time (s) of the latest sample
+        self._ep = params.array()
+        self._row = np.zeros(E.ROW)
+        self._win = np.zeros(params.window)
+        E.est_reset(self._row, self._ep)
 
     def update(self, success: float, t_send: float) -> None:
         """Add one sample (1 received, 0 missed) referring to send time ``t_send`` (s)."""
-        self.n += 1
-        self.t_sample = t_send
-        self._update(success)
+        E.est_update(self._row, self._win, self._ep, float(success), float(t_send))
 
-    def _update(self, x: float) -> None:
-        raise NotImplementedError
+    @property
+    def n(self) -> int:
+        return int(self._row[E.N])
+
+    @property
+    def t_sample(self) -> float:
+        """Send time (s) of the latest sample."""
+        return float(self._row[E.T_SAMPLE])
 
     @property
     def value(self) -> float:
         """Estimated outage probability."""
-        raise NotImplementedError
-
-
-class Raw(OutageEstimator):
-    def __init__(self, params: EstimatorParams) -> None:
-        super().__init__(params)
-        self._x = 1.0
-
-    def _update(self, x: float) -> None:
-        self._x = x
-
-    @property
-    def value(self) -> float:
-        return 1.0 - self._x
-
-
-class Ewma(OutageEstimator):
-    def __init__(self, params: EstimatorParams) -> None:
-        super().__init__(params)
-        self._p = 0.0
-        self._a = params.alpha
-
-    def _update(self, x: float) -> None:
-        # the first sample initialises the estimate; later ones filter
-        self._p = (1.0 - x) if self.n == 1 else self._p + self._a * ((1.0 - x) - self._p)
-
-    @property
-    def value(self) -> float:
-        return self._p
-
-
-class Window(OutageEstimator):
-    def __init__(self, params: EstimatorParams) -> None:
-        super().__init__(params)
-        self._buf: deque[float] = deque(maxlen=params.window)
-        self._losses = 0.0
-
-    def _update(self, x: float) -> None:
-        if len(self._buf) == self._buf.maxlen:
-            self._losses -= self._buf[0]
-        self._buf.append(1.0 - x)
-        self._losses += 1.0 - x
-
-    @property
-    def value(self) -> float:
-        return self._losses / len(self._buf) if self._buf else 0.0
-
-
-class Beta(OutageEstimator):
-    def __init__(self, params: EstimatorParams) -> None:
-        super().__init__(params)
-        self._a = params.prior_success
-        self._b = params.prior_loss
-        self._lam = params.forgetting
-
-    def _update(self, x: float) -> None:
-        self._a = self._lam * self._a + x
-        self._b = self._lam * self._b + (1.0 - x)
-
-    @property
-    def value(self) -> float:
-        return self._b / (self._a + self._b)
+        return float(E.est_value(self._row, self._ep))

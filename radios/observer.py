@@ -9,86 +9,71 @@ missed (provisionally: a later packet confirms them and is not counted twice).
 A packet whose number was already accounted for (a duplicate, or a packet
 that overtook the ones before it on a link that reorders) is reported, not
 counted again.
+
+The arithmetic lives in :mod:`radios._est_kernel` (compiled), shared with the
+co-simulation's agents.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from enum import Enum
 
-from radios.estimators import EstimatorParams, OutageEstimator
+import numpy as np
+
+from radios import _est_kernel as E
+from radios.estimators import EstimatorParams
 
 
 class Arrival(Enum):
-    NEW_LINK = "new_link"
-    IN_ORDER = "in_order"
-    AFTER_GAP = "after_gap"
-    STALE = "stale"  #: seq already accounted for (duplicate or reordered)
+    NEW_LINK = E.NEW_LINK
+    IN_ORDER = E.IN_ORDER
+    AFTER_GAP = E.AFTER_GAP
+    STALE = E.STALE  #: seq already accounted for (duplicate or reordered)
 
 
-@dataclass
-class _Link:
-    est: OutageEstimator
-    last_seq: int  #: highest seq heard
-    last_t: float  #: its send time, s
-    accounted: int  #: highest seq counted (heard or inferred missed)
-    received: int = 1
-    missed: int = 0
-
-
-@dataclass
 class LinkObserver:
     """Per-receiver bookkeeping of its incoming links and their outage estimates.
 
-    ``interval``: the senders' beacon interval, s; ``max_delay``: the largest delay
-    a packet can have, s (the radio's delay model bound).
+    ``interval``: the senders' beacon interval, s; ``max_delay``: the largest time
+    from sending to being seen, s.
     """
 
-    params: EstimatorParams
-    interval: float
-    max_delay: float
-    links: dict[int, _Link] = field(default_factory=dict)
+    def __init__(self, params: EstimatorParams, interval: float, max_delay: float) -> None:
+        self.params = params
+        self.interval = interval
+        self.max_delay = max_delay
+        self._ep = params.array()
+        self._rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     def on_packet(self, sender: int, seq: int, t_send: float) -> Arrival:
         """Account for a received packet; updates the link's estimator."""
-        link = self.links.get(sender)
+        link = self._rows.get(sender)
+        new = link is None
         if link is None:
-            est = self.params.make()
-            est.update(1.0, t_send)
-            self.links[sender] = _Link(est, seq, t_send, seq)
-            return Arrival.NEW_LINK
-        if seq <= link.accounted:
-            if seq > link.last_seq:  # it was provisionally counted missed, but came
-                link.last_seq, link.last_t = seq, t_send
-            return Arrival.STALE
-        gap = seq - link.accounted - 1
-        if gap > 0:
-            t0, s0 = link.last_t, link.last_seq
-            step = (t_send - t0) / (seq - s0)
-            for k in range(link.accounted + 1, seq):
-                link.est.update(0.0, t0 + step * (k - s0))
-            link.missed += gap
-        link.est.update(1.0, t_send)
-        link.received += 1
-        link.last_seq, link.last_t, link.accounted = seq, t_send, seq
-        return Arrival.AFTER_GAP if gap > 0 else Arrival.IN_ORDER
+            link = (np.zeros(E.ROW), np.zeros(self.params.window))
+            self._rows[sender] = link
+        code = E.observe_packet(link[0], link[1], self._ep, new, float(seq), float(t_send))
+        return Arrival(code)
 
     def on_tick(self, now: float) -> None:
-        """Count beacons that should have arrived by ``now`` (s) and did not."""
-        for link in self.links.values():
-            due = math.floor((now - self.max_delay - link.last_t) / self.interval + 1e-9)
-            expected = link.last_seq + due
-            while link.accounted < expected:
-                link.accounted += 1
-                link.est.update(0.0, link.last_t + (link.accounted - link.last_seq) * self.interval)
-                link.missed += 1
+        """Count beacons that should have been seen by ``now`` (s) and were not."""
+        for row, win in self._rows.values():
+            E.observe_silence(row, win, self._ep, now, self.interval, self.max_delay)
 
     def forget(self, sender: int) -> None:
         """Drop a link (it died); its state is lost."""
-        self.links.pop(sender, None)
+        self._rows.pop(sender, None)
+
+    def senders(self) -> list[int]:
+        return sorted(self._rows)
+
+    def counts(self, sender: int) -> tuple[int, int]:
+        """(received, missed) on the link from ``sender``."""
+        row = self._rows[sender][0]
+        return int(row[E.RECEIVED]), int(row[E.MISSED])
 
     def estimate(self, sender: int) -> float:
         """Estimated outage of the link from ``sender`` (nan if never heard)."""
-        link = self.links.get(sender)
-        return link.est.value if link else math.nan
+        link = self._rows.get(sender)
+        return float(E.est_value(link[0], self._ep)) if link else math.nan

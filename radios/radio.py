@@ -87,27 +87,20 @@ class Radio:
         self._nu = ch.nu_p
         self._dcode = params.delay.code
         self._dp = params.delay.kernel_params
-        self._prefix: dict[int, npt.NDArray[np.uint64]] = {}
-        self._last_arrival: dict[int, npt.NDArray[np.float64]] = {}
         self._burst = BurstChain(n_agents, seed, params.burst) if params.burst else None
         self._fading = (
             FadingChain(n_agents, seed, params.fading)
             if params.outage == "correlated" and params.fading
             else None
         )
-        self._all = np.arange(n_agents, dtype=np.int64)
-
-    def _prefix_row(self, sender: int) -> npt.NDArray[np.uint64]:
-        row = self._prefix.get(sender)
-        if row is None:
-            # state of rng.hash64 after mixing seed, sender and receiver
-            with np.errstate(over="ignore"):
-                z = rng._mix(rng._u64(self.seed) + rng._GOLDEN)
-                z = rng._mix((z ^ rng._u64(sender)) + rng._GOLDEN)
-                row = rng._mix((z ^ rng._u64(self._all)) + rng._GOLDEN)
-            self._prefix[sender] = row
-            self._last_arrival[sender] = np.full(self.n_agents, -math.inf)
-        return row
+        ids = np.arange(n_agents, dtype=np.int64)
+        # state of rng.hash64 after mixing seed, sender and receiver: (n, n)
+        with np.errstate(over="ignore"):
+            z = rng._mix(rng._u64(seed) + rng._GOLDEN)
+            z = rng._mix((z ^ rng._u64(ids)) + rng._GOLDEN)
+            self._prefix = rng._mix((z[:, None] ^ rng._u64(ids)[None, :]) + rng._GOLDEN)
+        self._last_arrival = np.full((n_agents, n_agents), -math.inf)
+        self._stateful = bool(params.blackouts) or self._burst is not None or self._fading is not None
 
     def decide(
         self,
@@ -122,31 +115,56 @@ class Radio:
         the cutoff (the caller filters, with a spatial index where n is large)."""
         p = self.params
         cause = np.zeros(receivers.shape, dtype=np.int8)
-        for b in p.blackouts:
-            cause[b.mask(sender, receivers, t_send) & (cause == 0)] = K.BLACKOUT
-        if self._burst is not None:
-            lost = self._burst.lost(sender, receivers, seq)
-            cause[lost & (cause == 0)] = K.BURST
-        if self._fading is not None:
-            thr = self._c * distance**self._nu
-            lost = self._fading.outage(sender, receivers, seq, thr)
-            cause[lost & (cause == 0)] = K.OUTAGE
+        if self._stateful:
+            k = receivers.shape[0]
+            self._stateful_causes(np.full(k, sender, dtype=np.int64), np.full(k, seq, dtype=np.int64),
+                                  np.full(k, t_send), receivers, distance, cause)
         arrival = np.empty(receivers.shape, dtype=np.float64)
         K.decide_broadcast(
-            self._prefix_row(sender),
-            receivers,
-            distance,
-            seq,
-            t_send,
-            self._c,
-            self._nu,
-            p.outage == "rayleigh",
-            p.extra_loss,
-            self._dcode,
-            self._dp,
-            p.fifo,
-            self._last_arrival[sender],
-            cause,
-            arrival,
+            self._prefix[sender], receivers, distance, seq, t_send,
+            self._c, self._nu, p.outage == "rayleigh", p.extra_loss,
+            self._dcode, self._dp, p.fifo, self._last_arrival[sender], cause, arrival,
         )
         return Fate(receivers, cause, arrival)
+
+    def decide_pairs(
+        self,
+        senders: npt.NDArray[np.int64],
+        seqs: npt.NDArray[np.int64],
+        t_send: npt.NDArray[np.float64],
+        receivers: npt.NDArray[np.int64],
+        distance: npt.NDArray[np.float64],
+    ) -> Fate:
+        """Fates of many (packet, receiver) pairs at once; the packets of one link
+        must come in sequence order (FIFO and burst state)."""
+        p = self.params
+        cause = np.zeros(receivers.shape, dtype=np.int8)
+        if self._stateful:
+            self._stateful_causes(senders, seqs, t_send, receivers, distance, cause)
+        arrival = np.empty(receivers.shape, dtype=np.float64)
+        K.decide_pairs(
+            self._prefix, senders, seqs, t_send, receivers, distance,
+            self._c, self._nu, p.outage == "rayleigh", p.extra_loss,
+            self._dcode, self._dp, p.fifo, self._last_arrival, cause, arrival,
+        )
+        return Fate(receivers, cause, arrival)
+
+    def _stateful_causes(self, senders: npt.NDArray[np.int64], seqs: npt.NDArray[np.int64],
+                         t_send: npt.NDArray[np.float64], receivers: npt.NDArray[np.int64],
+                         distance: npt.NDArray[np.float64], cause: npt.NDArray[np.int8]) -> None:
+        """Blackouts, bursts and correlated fading, one broadcast at a time (in order)."""
+        keys = np.stack([senders, seqs])
+        _, start = np.unique(keys, axis=1, return_index=True)
+        for b0 in np.sort(start):
+            s, q, t = int(senders[b0]), int(seqs[b0]), float(t_send[b0])
+            m = np.flatnonzero((senders == s) & (seqs == q))
+            rec = receivers[m]
+            c = np.zeros(m.size, dtype=np.int8)
+            for b in self.params.blackouts:
+                c[b.mask(s, rec, t) & (c == 0)] = K.BLACKOUT
+            if self._burst is not None:
+                c[self._burst.lost(s, rec, q) & (c == 0)] = K.BURST
+            if self._fading is not None:
+                thr = self._c * distance[m] ** self._nu
+                c[self._fading.outage(s, rec, q, thr) & (c == 0)] = K.OUTAGE
+            cause[m] = c

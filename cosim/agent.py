@@ -1,0 +1,190 @@
+"""An agent: a control process ticking every dt and a beacon process.
+
+The agent knows the others only from the beacons delivered to it. At each tick
+(SimPy priority URGENT, so that every control tick at time t runs before any
+beacon at t) it
+
+1. integrates its position over the last tick, ``x += dt * u``;
+2. reads the beacons first visible at this tick (keeping the latest state per
+   sender) and accounts for them in its outage estimates, counting beacons that
+   should have come and did not (:mod:`radios._est_kernel`);
+3. recomputes its neighbour set: senders heard within the timeout that pass the
+   neighbour rule (:mod:`cosim.neighbours`). A link born gets ``r_hat = r_ij``,
+   ``xi = 0``, ``eta = J``; a link that dies loses its state (SPEC 2.3);
+4. measures J per link (``model``: J(r_hat + a sin w0 t); ``oracle``: J at the true
+   spacing carried by the latest beacon; ``packets``: g(r_ij) (1 - estimated
+   outage)), steps the control law (:mod:`cosim.control`, with r_hat before the
+   step) and the extremum seekers (:mod:`cosim.esc`).
+
+Its beacon process broadcasts (id, seq, send time, position, velocity) every
+``1/beacon_hz`` through the transport. The tick itself is one compiled call
+(:mod:`cosim._agent_kernel`); this class owns the state arrays and the SimPy
+processes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Generator
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+import simpy
+from simpy.core import URGENT
+
+from cosim import _agent_kernel as K
+from cosim.control import ControlParams
+from cosim.esc import EscParams
+from cosim.neighbours import NeighbourParams
+from radios import _est_kernel as E
+from radios.channel import ChannelParams
+from radios.estimators import EstimatorParams
+
+if TYPE_CHECKING:
+    from cosim.transport import Transport
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class AgentParams:
+    dt: float  #: control tick, s
+    beacon_ticks: int  #: beacon period, ticks
+    j_source: str
+    esc: EscParams
+    control: ControlParams
+    channel: ChannelParams
+    nbr: NeighbourParams
+    estimator: EstimatorParams
+    max_delay: float  #: largest delay a packet can have, s
+    extrapolate: bool = False
+
+    def array(self) -> Array:
+        pa = np.zeros(K.AN)
+        e, ch, nb = self.esc, self.channel, self.nbr
+        pa[K.A_DT], pa[K.A_MU] = self.dt, self.control.mu
+        pa[[K.A_OMEGA0, K.A_A, K.A_K, K.A_WL, K.A_WH, K.A_LO, K.A_HI]] = e.array()
+        pa[[K.A_C, K.A_NUP, K.A_RMIN, K.A_RX, K.A_NUS, K.A_JS]] = (
+            ch.outage_coeff, ch.nu_p, ch.r_min, ch.r_x, ch.nu_s, ch.j_scale)
+        pa[K.A_RULE], pa[K.A_RANGE], pa[K.A_KNN] = K.RULES[nb.rule], nb.range, nb.k
+        pa[K.A_TIMEOUT], pa[K.A_JSRC] = nb.timeout, K.JSOURCES[self.j_source]
+        pa[K.A_INTERVAL] = self.beacon_ticks * self.dt
+        pa[K.A_MAXDELAY] = self.max_delay + self.dt  # seen at most one tick after arrival
+        pa[K.A_EXTRAP] = 1.0 if self.extrapolate else 0.0
+        return pa
+
+
+class Tick(simpy.events.Event):
+    """A timeout scheduled with URGENT priority (runs before NORMAL events at t)."""
+
+    def __init__(self, env: simpy.Environment, delay: int) -> None:
+        super().__init__(env)
+        self._ok = True
+        self._value = None
+        env.schedule(self, URGENT, delay)
+
+
+class Agent:
+    """One agent. SimPy time is counted in ticks (integers) so that control ticks
+    and beacons meet exactly; the time in seconds is ``tick * dt``."""
+
+    def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams,
+                 transport: Transport, n_agents: int) -> None:
+        self.env = env
+        self.id = ident
+        self.p = p
+        self.transport = transport
+        self.tick = 0
+        self.seq = 0
+        self.alive = True
+        self._pa = p.array()
+        self._ep = p.estimator.array()
+        self.G = np.zeros(K.GN)
+        self.G[K.GX], self.G[K.GY] = float(x0[0]), float(x0[1])
+        cap = min(n_agents, 32)
+        self.S = np.zeros((cap, K.SN))
+        self.O = np.zeros((cap, E.ROW))
+        self.W = np.zeros((cap, p.estimator.window))
+        self.slot_of = np.full(n_agents, -1, dtype=np.int64)
+        self.allowed = np.zeros(n_agents)
+        for a, b in p.nbr.links:
+            if a == ident and b < n_agents:
+                self.allowed[b] = 1.0
+            elif b == ident and a < n_agents:
+                self.allowed[a] = 1.0
+
+    # -- state the others read -------------------------------------------------------
+    @property
+    def position(self) -> Array:
+        """True position, m."""
+        return self.G[K.GX:K.GY + 1]
+
+    @property
+    def velocity(self) -> Array:
+        """Current velocity command u, m/s."""
+        return self.G[K.GUX:K.GUY + 1]
+
+    def counters(self) -> dict[str, int]:
+        g = self.G
+        return {"received": int(g[K.RECEIVED]), "stale": int(g[K.STALE]),
+                "links_born": int(g[K.BORN]), "links_died": int(g[K.DIED])}
+
+    def links(self) -> Array:
+        """(k, 3): neighbour id, r_hat (m), estimated outage, of every current link."""
+        return K.link_rows(self.S, self.O, self.G, self._ep)
+
+    # -- processes -------------------------------------------------------------------
+    def start(self) -> None:
+        self.env.process(self._control())
+        self.env.process(self._beacon())
+
+    def _control(self) -> Generator[simpy.events.Event, Any, None]:
+        dt = self.p.dt
+        g = self.G
+        while self.alive:
+            self.step(self.tick)
+            yield Tick(self.env, 1)
+            self.tick += 1
+            g[K.GX] += dt * g[K.GUX]
+            g[K.GY] += dt * g[K.GUY]
+
+    def _beacon(self) -> Generator[simpy.events.Event, Any, None]:
+        period = self.p.beacon_ticks
+        dt = self.p.dt
+        g = self.G
+        yield self.env.timeout(0)  # NORMAL priority: after every control tick at t
+        while self.alive:
+            x, y = float(g[K.GX]), float(g[K.GY])
+            self.transport.broadcast((self.id, self.seq, self.tick, self.tick * dt, x, y,
+                                      float(g[K.GUX]), float(g[K.GUY]), x, y))
+            self.seq += 1
+            yield self.env.timeout(period)
+
+    # -- one control tick ------------------------------------------------------------
+    def step(self, tick: int) -> None:
+        inbox = self.transport.inbox(self.id)
+        if inbox.shape[0]:
+            need = int(self.G[K.NSLOTS]) + K.new_slots_needed(self.slot_of, inbox)
+            if need > self.S.shape[0]:
+                self._grow(need)
+        K.tick(self.G, self.S, self.O, self.W, self.slot_of, self.allowed, inbox,
+               self._pa, self._ep, tick * self.p.dt)
+
+    def _grow(self, need: int) -> None:
+        cap = max(need, 2 * self.S.shape[0])
+        for name in ("S", "O", "W"):
+            old = getattr(self, name)
+            new = np.zeros((cap, old.shape[1]))
+            new[: old.shape[0]] = old
+            setattr(self, name, new)
+
+
+def make_params(**kw: Any) -> AgentParams:
+    """AgentParams with the paper's defaults for whatever is not given (for tests)."""
+    base: dict[str, Any] = dict(
+        dt=1e-3, beacon_ticks=1, j_source="model", esc=EscParams(), control=ControlParams(),
+        channel=ChannelParams(), nbr=NeighbourParams(), estimator=EstimatorParams(), max_delay=0.0,
+    )
+    base.update(kw)
+    return AgentParams(**base)

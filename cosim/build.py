@@ -1,0 +1,100 @@
+"""From a resolved configuration to the parameter objects of the parts."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from cosim.agent import AgentParams
+from cosim.config import ConfigError
+from cosim.control import ControlParams
+from cosim.esc import EscParams
+from cosim.neighbours import NeighbourParams
+from radios import ChannelParams, CorrelatedFading, DelayModel, GilbertElliott, RadioParams
+from radios.estimators import EstimatorParams
+
+Cfg = dict[str, dict[str, Any]]
+
+
+def channel(cfg: Cfg) -> ChannelParams:
+    return ChannelParams(**cfg["channel"])
+
+
+def delay(cfg: Cfg) -> DelayModel:
+    r = cfg["radio"]
+    return DelayModel(
+        kind=r["delay_kind"],
+        latency=r["latency_ms"] * 1e-3,
+        jitter=r["jitter_ms"] * 1e-3,
+        jitter_mean=r["jitter_mean_ms"] * 1e-3,
+        jitter_std=r["jitter_std_ms"] * 1e-3,
+    )
+
+
+def beacon_ticks(cfg: Cfg) -> int:
+    ticks = 1.0 / (cfg["radio"]["beacon_hz"] * cfg["sim"]["dt"])
+    n = round(ticks)
+    if n < 1 or abs(ticks - n) > 1e-6 * ticks:
+        raise ConfigError(
+            f"radio.beacon_hz = {cfg['radio']['beacon_hz']!r} Hz must give a whole number of ticks "
+            f"of sim.dt = {cfg['sim']['dt']!r} s per beacon (got {ticks:.6g})"
+        )
+    return n
+
+
+def radio(cfg: Cfg) -> RadioParams:
+    r = cfg["radio"]
+    burst = None
+    if r["burst_p_gb"] > 0.0:
+        burst = GilbertElliott(r["burst_p_gb"], r["burst_p_bg"], r["burst_loss_good"], r["burst_loss_bad"])
+    fading = None
+    if r["outage"] == "correlated":
+        fading = CorrelatedFading(r["doppler_hz"], beacon_ticks(cfg) * cfg["sim"]["dt"])
+    return RadioParams(
+        channel=channel(cfg),
+        outage=r["outage"],
+        extra_loss=r["extra_loss"],
+        burst=burst,
+        fading=fading,
+        delay=delay(cfg),
+        fifo=r["fifo"],
+        cutoff=r["cutoff"],
+    )
+
+
+def agent(cfg: Cfg) -> AgentParams:
+    e, n = cfg["esc"], cfg["neighbours"]
+    ch = channel(cfg)
+    links = frozenset((min(a, b), max(a, b)) for a, b in n["links"])
+    return AgentParams(
+        dt=cfg["sim"]["dt"],
+        beacon_ticks=beacon_ticks(cfg),
+        j_source=e["j_source"],
+        esc=EscParams(e["omega0"], e["a"], e["k"], e["omega_l"], e["omega_h"], e["rhat_min"], e["rhat_max"]),
+        control=ControlParams(cfg["control"]["mu"]),
+        channel=ch,
+        nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], links),
+        estimator=EstimatorParams(
+            kind=cfg["estimator"]["kind"],
+            alpha=cfg["estimator"]["alpha"],
+            window=cfg["estimator"]["window"],
+            forgetting=cfg["estimator"]["forgetting"],
+        ),
+        max_delay=delay(cfg).max,
+        extrapolate=cfg["control"]["extrapolate"],
+    )
+
+
+def ticks(cfg: Cfg, seconds: float) -> int:
+    return max(1, math.floor(seconds / cfg["sim"]["dt"] + 1e-9))
+
+
+def validate(cfg: Cfg) -> None:
+    """Build every part once so that any remaining error shows before the run."""
+    try:
+        radio(cfg)
+        agent(cfg)
+    except ValueError as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise ConfigError(str(e)) from None

@@ -1,0 +1,52 @@
+"""Cooperative control law of eq. (10), as a pure function.
+
+    u_i = mu * sum_j d_ij (1 - (r_hat_ij + a sin(omega0 t)) / r_ij) (x_j - x_i)
+    d_ij = 1 / (1 + |N_i|)     (s_ii = 1: the agent counts itself; alpha = 1)
+
+Attractive when the spacing exceeds the commanded one, repulsive inside it.
+Positions in m, velocities in m/s. :func:`velocity_xy` is the compiled form the
+agents use; :func:`velocity` the array form.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from radios._kernels import jit
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ControlParams:
+    mu: float = 50.0  #: gain, 1/s
+
+
+@jit
+def link_pull(xi: float, yi: float, xj: float, yj: float, r_cmd: float) -> tuple[float, float]:
+    """(1 - r_cmd / r_ij) (x_j - x_i): one link's term, m."""
+    dx = xj - xi
+    dy = yj - yi
+    r = math.sqrt(dx * dx + dy * dy)
+    if r < 1e-9:
+        r = 1e-9
+    w = 1.0 - r_cmd / r
+    return w * dx, w * dy
+
+
+def velocity(x_i: Array, x_nbrs: Array, r_cmd: Array, p: ControlParams) -> Array:
+    """u_i (m/s) for agent at ``x_i`` (2,) with neighbours ``x_nbrs`` (k, 2) and
+    commanded spacings ``r_cmd`` (k,) = r_hat + dither, m."""
+    k = x_nbrs.shape[0]
+    ux = uy = 0.0
+    for q in range(k):
+        px, py = link_pull(float(x_i[0]), float(x_i[1]), float(x_nbrs[q, 0]), float(x_nbrs[q, 1]),
+                           float(r_cmd[q]))
+        ux += px
+        uy += py
+    g = p.mu / (1.0 + k)
+    return np.array([g * ux, g * uy])

@@ -1,0 +1,104 @@
+"""The emulated medium: who can hear a beacon, and when it is first visible.
+
+Wraps :class:`radios.Radio` (the per-packet fate) with the kernel's time grid:
+a packet sent at tick ``s`` arriving at ``t_a`` (s) is first visible at tick
+``max(s + 1, ceil(t_a / dt))``, i.e. the first tick at or after its arrival and
+strictly after its sending. Transports call :meth:`Medium.fates` either at the
+sender (in-process: all receivers at once) or at each receiver (zenoh): the
+draws are keyed per packet, so where they are made does not change them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from radios import Radio
+from radios._kernels import CAUSE_NAMES
+
+#: above this many candidate receivers a k-d tree finds those within the cutoff
+KDTREE_MIN = 64
+
+
+@dataclass
+class PacketCounters:
+    """(packet, receiver) accounting."""
+
+    sent: int = 0  #: pairs within the cutoff
+    delivered: int = 0  #: handed to a receiver
+    lost: dict[str, int] = field(default_factory=lambda: {c: 0 for c in CAUSE_NAMES[1:]})
+    late: int = 0  #: arrived after its delivery time (real-time mode)
+    rejected: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "sent": self.sent,
+            "delivered": self.delivered,
+            "lost": sum(self.lost.values()),
+            "lost_by_cause": dict(self.lost),
+            "late": self.late,
+            "rejected": sum(self.rejected.values()),
+            "rejected_by_reason": dict(self.rejected),
+        }
+
+
+class Medium:
+    """Per-packet fate on the kernel's tick grid."""
+
+    def __init__(self, radio: Radio, dt: float) -> None:
+        self.radio = radio
+        self.dt = dt
+        self.cutoff = radio.params.cutoff
+        self.counters = PacketCounters()
+
+    def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+              positions: npt.NDArray[np.float64]
+              ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """(beacon index, receiver, true distance) of every pair within the cutoff,
+        ordered by beacon then receiver. ``positions``: of ``candidates`` at send time."""
+        m, c = rows.shape[0], candidates.size
+        if c > KDTREE_MIN:
+            from scipy.spatial import cKDTree
+
+            hits = cKDTree(positions).query_ball_point(rows[:, 8:10], self.cutoff)
+            counts = np.array([len(h) for h in hits], dtype=np.int64)
+            b = np.repeat(np.arange(m), counts)
+            ci = np.concatenate([np.sort(np.asarray(h, dtype=np.int64)) for h in hits]) if m else np.zeros(0, np.int64)
+        else:
+            b = np.repeat(np.arange(m), c)
+            ci = np.tile(np.arange(c), m)
+        rec = candidates[ci]
+        d = np.hypot(positions[ci, 0] - rows[b, 8], positions[ci, 1] - rows[b, 9])
+        keep = (d <= self.cutoff) & (rec != rows[b, 0].astype(np.int64))
+        return b[keep], rec[keep], np.maximum(d[keep], 1e-9)
+
+    def fates(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+              positions: npt.NDArray[np.float64]
+              ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """For the beacons ``rows`` (sorted by sender, seq) and the receivers
+        ``candidates`` at true ``positions`` (k, 2): the delivered pairs as
+        (receiver, visible tick, beacon index)."""
+        b, rec, dist = self.pairs(rows, candidates, positions)
+        if rec.size == 0:
+            z = np.zeros(0, dtype=np.int64)
+            return z, z, z
+        fate = self.radio.decide_pairs(rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64),
+                                       rows[b, 3], rec, dist)
+        c = self.counters
+        c.sent += rec.size
+        ok = fate.cause == 0
+        if not ok.all():
+            causes = np.bincount(fate.cause, minlength=len(CAUSE_NAMES))
+            for code in (np.flatnonzero(causes[1:]) + 1).tolist():
+                c.lost[CAUSE_NAMES[code]] += int(causes[code])
+        b = b[ok]
+        ticks = np.ceil(fate.arrival[ok] / self.dt - 1e-9).astype(np.int64)
+        ticks = np.maximum(ticks, rows[b, 2].astype(np.int64) + 1)
+        return rec[ok], ticks, b
+
+    def lookahead_ticks(self) -> int:
+        """Smallest possible send-to-visible distance, ticks (>= 1)."""
+        return max(1, math.ceil(self.radio.params.delay.min / self.dt - 1e-9))

@@ -1,0 +1,115 @@
+"""The measures every run reports (SPEC 4), computed from its time series."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import ConvexHull, QhullError
+
+CONVERGED = 0.02  #: relative band of the convergence time
+
+
+def hull_area(pos: npt.NDArray[np.float64]) -> float:
+    """Convex-hull area of the agents, m^2 (0 when collinear)."""
+    p = pos[np.all(np.isfinite(pos), axis=1)]
+    if p.shape[0] < 3:
+        return 0.0
+    try:
+        return float(ConvexHull(p).volume)
+    except QhullError:
+        return 0.0
+
+
+def lambda2(n: int, i: npt.NDArray[np.int64], j: npt.NDArray[np.int64]) -> float:
+    """Algebraic connectivity of the undirected graph with an edge where i hears j or j hears i."""
+    if n < 2:
+        return 0.0
+    a = np.zeros((n, n))
+    a[i, j] = 1.0
+    a = np.maximum(a, a.T)
+    lap = np.diag(a.sum(axis=1)) - a
+    ev = np.linalg.eigvalsh(lap)
+    return float(ev[1])
+
+
+def connected(n: int, i: npt.NDArray[np.int64], j: npt.NDArray[np.int64]) -> bool:
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    g = coo_matrix((np.ones(i.size), (i, j)), shape=(n, n))
+    return bool(connected_components(g, directed=True, connection="weak")[0] == 1)
+
+
+def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
+              lambda2_max_n: int = 300) -> dict[str, Any]:
+    """Link, spacing, connectivity and coverage measures of a run's time series.
+
+    ``settle_s``: samples before this time (the first beacons in flight) are not
+    judged for connectivity.
+    """
+    t, pos = ts["t"], ts["positions"]
+    n = pos.shape[1]
+    s_idx = ts["link_sample"]
+    last = len(t) - 1
+    out: dict[str, Any] = {"r_star": r_star}
+    err = np.abs(ts["r_hat"] - r_star) / r_star
+    fin = s_idx == last
+    out["links_final"] = int(fin.sum())
+    out["estimate_error_median"] = _f(np.median(err[fin])) if fin.any() else None
+    out["estimate_error_max"] = _f(np.max(err[fin])) if fin.any() else None
+    sp_err = np.abs(ts["spacing"][fin] - r_star) / r_star
+    out["spacing_error_median"] = _f(np.median(sp_err)) if fin.any() else None
+    # convergence: first time after which the median error stays within 2 %
+    med = np.full(len(t), np.inf)
+    if s_idx.size:
+        order = np.argsort(s_idx, kind="stable")
+        bounds = np.searchsorted(s_idx[order], np.arange(len(t) + 1))
+        for k in range(len(t)):
+            e = err[order[bounds[k]:bounds[k + 1]]]
+            if e.size:
+                med[k] = np.median(e)
+    bad = np.flatnonzero(med > CONVERGED)
+    if bad.size == 0:
+        out["convergence_time_s"] = float(t[0]) if len(t) else None
+    elif bad[-1] == last:
+        out["convergence_time_s"] = None
+    else:
+        out["convergence_time_s"] = float(t[bad[-1] + 1])
+    # spacing of live links at the end (each unordered pair once)
+    ii, jj = ts["link_i"][fin], ts["link_j"][fin]
+    pairs = {(min(a, b), max(a, b)) for a, b in zip(ii.tolist(), jj.tolist(), strict=True)}
+    if pairs:
+        pa = np.array(sorted(pairs))
+        d = np.linalg.norm(pos[last, pa[:, 0]] - pos[last, pa[:, 1]], axis=1)
+        out.update(spacing_min=_f(d.min()), spacing_median=_f(np.median(d)), spacing_max=_f(d.max()))
+    else:
+        out.update(spacing_min=None, spacing_median=None, spacing_max=None)
+    # connectivity over time
+    judged = np.flatnonzero(t >= settle_s)
+    l2: list[float] = []
+    conn = True
+    for k in judged:
+        m = s_idx == k
+        if n <= lambda2_max_n:
+            v = lambda2(n, ts["link_i"][m], ts["link_j"][m])
+            l2.append(v)
+            conn = conn and v > 1e-9
+        else:
+            conn = conn and connected(n, ts["link_i"][m], ts["link_j"][m])
+    out["connected_throughout"] = bool(conn) if judged.size else None
+    out["lambda2_min"] = _f(min(l2)) if l2 else None
+    out["lambda2_final"] = _f(l2[-1]) if l2 else None
+    out["hull_area_initial"] = hull_area(pos[0]) if len(t) else None
+    out["hull_area_final"] = hull_area(pos[last]) if len(t) else None
+    est, true = ts["outage_est"], ts["outage_true"]
+    ok = np.isfinite(est) & np.isfinite(true)
+    out["outage_estimate_error"] = _f(np.mean(np.abs(est[ok] - true[ok]))) if ok.any() else None
+    return out
+
+
+def _f(x: Any) -> float | None:
+    v = float(x)
+    return v if math.isfinite(v) else None

@@ -1,0 +1,138 @@
+"""Transports move beacons between agents; agents only see this interface.
+
+Agents hand their beacons to :meth:`Transport.broadcast` (NORMAL priority, after
+every control tick at t). At the start of the next tick the transport's
+:meth:`Transport.before_tick` decides the fate of the pending beacons for the
+receivers it hosts (:class:`cosim.medium.Medium`) and files the delivered ones
+in a :class:`DeliveryRing` by the tick at which they become visible; each agent
+then takes its share with :meth:`Transport.inbox`, ordered by
+``(sender, seq)`` so that processing order never depends on the transport.
+
+:class:`InProcess` hosts every agent and decides each broadcast for all
+receivers at once.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from cosim.medium import Medium
+from cosim.messages import NF
+
+if TYPE_CHECKING:
+    from cosim.agent import Agent
+
+Rows = npt.NDArray[np.float64]
+_EMPTY = np.empty((0, NF))
+
+
+class DeliveryRing:
+    """Delivered beacons waiting to become visible, by visibility tick."""
+
+    def __init__(self) -> None:
+        self._pending: dict[int, list[tuple[npt.NDArray[np.int64], Rows]]] = {}
+        self._due: dict[int, Rows] = {}
+        self._count = 0
+
+    def add(self, receivers: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64], rows: Rows) -> None:
+        """File ``rows[k]`` for ``receivers[k]``, visible from ``ticks[k]``."""
+        if receivers.size == 0:
+            return
+        self._count += receivers.size
+        first = int(ticks.min())
+        if int(ticks.max()) == first:
+            self._pending.setdefault(first, []).append((receivers, rows))
+            return
+        for t in np.unique(ticks).tolist():
+            m = ticks == t
+            self._pending.setdefault(int(t), []).append((receivers[m], rows[m]))
+
+    def open(self, tick: int) -> None:
+        """Make the beacons visible at ``tick`` available to :meth:`take`."""
+        chunks = self._pending.pop(tick, None)
+        self._due = {}
+        if not chunks:
+            return
+        rec = np.concatenate([c[0] for c in chunks]) if len(chunks) > 1 else chunks[0][0]
+        rows = np.concatenate([c[1] for c in chunks]) if len(chunks) > 1 else chunks[0][1]
+        order = np.lexsort((rows[:, 1], rows[:, 0], rec))  # receiver, sender, seq
+        rec, rows = rec[order], rows[order]
+        cut = np.flatnonzero(np.diff(rec)) + 1
+        starts = np.concatenate(([0], cut))
+        ends = np.concatenate((cut, [rec.size]))
+        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
+            self._due[int(rec[a])] = rows[a:b]
+        self._count -= rec.size
+
+    def take(self, receiver: int) -> Rows:
+        return self._due.pop(receiver, _EMPTY)
+
+    def __len__(self) -> int:
+        """Beacons filed and not yet opened (in flight)."""
+        return self._count
+
+
+class Transport(ABC):
+    """What agents and the kernel need of a transport."""
+
+    name: str = "abstract"
+
+    def __init__(self, medium: Medium) -> None:
+        self.medium = medium
+        self.agents: dict[int, Agent] = {}
+        self.ring = DeliveryRing()
+        self._outbox: list[tuple[float, ...]] = []
+
+    def attach(self, agents: Sequence[Agent]) -> None:
+        for a in agents:
+            self.agents[a.id] = a
+        self._ids = np.array(sorted(self.agents), dtype=np.int64)
+
+    def broadcast(self, row: tuple[float, ...]) -> None:
+        """Queue one beacon (a row of :data:`cosim.messages.FIELDS`)."""
+        self._outbox.append(row)
+
+    def before_tick(self, tick: int) -> None:
+        """Deliver what was sent before ``tick`` and open what is visible at it."""
+        self.flush()
+        self.ring.open(tick)
+
+    def flush(self) -> None:
+        """Decide the fate of every queued beacon (they are then in flight)."""
+        if self._outbox:
+            rows = np.array(self._outbox, dtype=np.float64)
+            self._outbox.clear()
+            self._send(rows)
+
+    @abstractmethod
+    def _send(self, rows: Rows) -> None:
+        """Carry the beacons ``rows`` sent at the last tick to their receivers."""
+
+    def inbox(self, receiver: int) -> Rows:
+        return self.ring.take(receiver)
+
+    def positions(self) -> Rows:
+        """True positions (m) of the hosted agents, in id order."""
+        return np.array([self.agents[int(i)].position for i in self._ids]).reshape(-1, 2)
+
+    def in_flight(self) -> int:
+        """(packet, receiver) pairs decided delivered and not yet seen."""
+        return len(self.ring)
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release resources (sessions, sockets)."""
+
+
+class InProcess(Transport):
+    """Direct delivery between agents of one process."""
+
+    name = "inproc"
+
+    def _send(self, rows: Rows) -> None:
+        rec, ticks, src = self.medium.fates(rows, self._ids, self.positions())
+        self.ring.add(rec, ticks, rows[src])
