@@ -6,7 +6,7 @@ compiled call:
 * ``G[GN]``: the agent's own scalars (position, velocity, counters);
 * ``S[cap, SN]``: one row per sender it has heard (slot), with the latest beacon,
   the link flag and the extremum seeker's state;
-* ``O[cap, ROW]`` and ``W[cap, window]``: the outage observer of each slot
+* ``Ob[cap, ROW]`` and ``W[cap, window]``: the outage observer of each slot
   (:mod:`radios._est_kernel`);
 * ``slot_of[n_agents]``: sender id -> slot (-1 if never heard);
 * ``allowed[n_agents]``: links of the fixed rule (1.0 allowed).
@@ -68,7 +68,7 @@ def new_slots_needed(slot_of: np.ndarray, inbox: np.ndarray) -> int:
 
 
 @jit
-def _measure(S: np.ndarray, O: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray,
+def _measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray,
              ep: np.ndarray, d: float) -> float:
     src = int(pa[A_JSRC])
     if src == 0:
@@ -80,62 +80,17 @@ def _measure(S: np.ndarray, O: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray
     r = S[s, DIST]
     if r < 1e-9:
         r = 1e-9
-    p_out = E.est_value(O[s], ep)
+    p_out = E.est_value(Ob[s], ep)
     return pa[A_JS] * shape(r, pa[A_RMIN], pa[A_RX], pa[A_NUS]) * (1.0 - p_out)
 
 
 @jit
-def tick(G: np.ndarray, S: np.ndarray, O: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
-         allowed: np.ndarray, inbox: np.ndarray, pa: np.ndarray, ep: np.ndarray, t: float) -> None:
-    """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
-
-    The caller guarantees room for new slots (:func:`new_slots_needed`)."""
-    # 1. deliveries
-    for q in range(inbox.shape[0]):
-        snd = int(inbox[q, PSENDER])
-        s = slot_of[snd]
-        new = s < 0
-        if new:
-            s = int(G[NSLOTS])
-            G[NSLOTS] += 1.0
-            slot_of[snd] = s
-            S[s, :] = 0.0
-            S[s, SID] = snd
-            S[s, BSEQ] = -1.0
-        E.observe_packet(O[s], W[s], ep, new, inbox[q, PSEQ], inbox[q, PTSEND])
-        if inbox[q, PSEQ] > S[s, BSEQ]:
-            S[s, HAS] = 1.0
-            S[s, BSEQ] = inbox[q, PSEQ]
-            S[s, BT] = inbox[q, PTSEND]
-            S[s, BX] = inbox[q, PXX]
-            S[s, BY] = inbox[q, PYY]
-            S[s, BVX] = inbox[q, PVX]
-            S[s, BVY] = inbox[q, PVY]
-            S[s, BTX] = inbox[q, PTX]
-            S[s, BTY] = inbox[q, PTY]
-            G[RECEIVED] += 1.0
-        else:
-            G[STALE] += 1.0
-    ns = int(G[NSLOTS])
-    # 2. silent senders, 3. candidates heard within the timeout
-    horizon = t - pa[A_TIMEOUT]
-    xi0 = G[GX]
-    yi0 = G[GY]
+def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.ndarray,
+                      allowed: np.ndarray) -> None:
+    """Set S[:, NEWL] = 1 for the candidates (S[:, CAND] = 1, positions PX, PY at
+    distance DIST) that pass the neighbour rule of ``pa`` (see :mod:`cosim.neighbours`)."""
     for s in range(ns):
-        E.observe_silence(O[s], W[s], ep, t, pa[A_INTERVAL], pa[A_MAXDELAY])
-        S[s, CAND] = 0.0
         S[s, NEWL] = 0.0
-        if S[s, HAS] > 0 and S[s, BT] >= horizon:
-            px = S[s, BX]
-            py = S[s, BY]
-            if pa[A_EXTRAP] > 0:
-                px += S[s, BVX] * (t - S[s, BT])
-                py += S[s, BVY] * (t - S[s, BT])
-            S[s, PX] = px
-            S[s, PY] = py
-            S[s, DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2)
-            S[s, CAND] = 1.0
-    # 4. neighbour rule
     rule = int(pa[A_RULE])
     if rule == 0 or rule == 2:
         for s in range(ns):
@@ -152,7 +107,7 @@ def tick(G: np.ndarray, S: np.ndarray, O: np.ndarray, W: np.ndarray, slot_of: np
                     if m == s or S[m, CAND] == 0.0 or S[m, DIST] > pa[A_RANGE]:
                         continue
                     if (S[m, PX] - cx) ** 2 + (S[m, PY] - cy) ** 2 < rad2:
-                        S[s, NEWL] = -1.0  # excluded (kept distinct from "not a candidate")
+                        S[s, NEWL] = -1.0  # excluded, but still a witness for others
                         break
             for s in range(ns):
                 if S[s, NEWL] < 0:
@@ -173,6 +128,61 @@ def tick(G: np.ndarray, S: np.ndarray, O: np.ndarray, W: np.ndarray, slot_of: np
         for s in range(ns):
             if S[s, CAND] > 0 and allowed[int(S[s, SID])] > 0:
                 S[s, NEWL] = 1.0
+
+
+@jit
+def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
+         allowed: np.ndarray, inbox: np.ndarray, pa: np.ndarray, ep: np.ndarray, t: float) -> None:
+    """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
+
+    The caller guarantees room for new slots (:func:`new_slots_needed`)."""
+    # 1. deliveries
+    for q in range(inbox.shape[0]):
+        snd = int(inbox[q, PSENDER])
+        s = slot_of[snd]
+        new = s < 0
+        if new:
+            s = int(G[NSLOTS])
+            G[NSLOTS] += 1.0
+            slot_of[snd] = s
+            S[s, :] = 0.0
+            S[s, SID] = snd
+            S[s, BSEQ] = -1.0
+        E.observe_packet(Ob[s], W[s], ep, new, inbox[q, PSEQ], inbox[q, PTSEND])
+        if inbox[q, PSEQ] > S[s, BSEQ]:
+            S[s, HAS] = 1.0
+            S[s, BSEQ] = inbox[q, PSEQ]
+            S[s, BT] = inbox[q, PTSEND]
+            S[s, BX] = inbox[q, PXX]
+            S[s, BY] = inbox[q, PYY]
+            S[s, BVX] = inbox[q, PVX]
+            S[s, BVY] = inbox[q, PVY]
+            S[s, BTX] = inbox[q, PTX]
+            S[s, BTY] = inbox[q, PTY]
+            G[RECEIVED] += 1.0
+        else:
+            G[STALE] += 1.0
+    ns = int(G[NSLOTS])
+    # 2. silent senders, 3. candidates heard within the timeout
+    horizon = t - pa[A_TIMEOUT]
+    xi0 = G[GX]
+    yi0 = G[GY]
+    for s in range(ns):
+        E.observe_silence(Ob[s], W[s], ep, t, pa[A_INTERVAL], pa[A_MAXDELAY])
+        S[s, CAND] = 0.0
+        S[s, NEWL] = 0.0
+        if S[s, HAS] > 0 and S[s, BT] >= horizon:
+            px = S[s, BX]
+            py = S[s, BY]
+            if pa[A_EXTRAP] > 0:
+                px += S[s, BVX] * (t - S[s, BT])
+                py += S[s, BVY] * (t - S[s, BT])
+            S[s, PX] = px
+            S[s, PY] = py
+            S[s, DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2)
+            S[s, CAND] = 1.0
+    # 4. neighbour rule
+    select_neighbours(S, ns, xi0, yi0, pa, allowed)
     # 5. births and deaths, 6. J, 7. control and extremum seeking
     d = pa[A_A] * math.sin(pa[A_OMEGA0] * t)
     nl = 0
@@ -183,7 +193,7 @@ def tick(G: np.ndarray, S: np.ndarray, O: np.ndarray, W: np.ndarray, slot_of: np
                 S[s, LINK] = 1.0
                 S[s, RHAT] = S[s, DIST]
                 S[s, XI] = 0.0
-                S[s, ETA] = _measure(S, O, s, G, pa, ep, d)
+                S[s, ETA] = _measure(S, Ob, s, G, pa, ep, d)
                 G[BORN] += 1.0
         elif S[s, LINK] > 0:
             S[s, LINK] = 0.0
@@ -194,7 +204,7 @@ def tick(G: np.ndarray, S: np.ndarray, O: np.ndarray, W: np.ndarray, slot_of: np
     for s in range(ns):
         if S[s, LINK] == 0.0:
             continue
-        j = _measure(S, O, s, G, pa, ep, d)
+        j = _measure(S, Ob, s, G, pa, ep, d)
         S[s, JV] = j
         px, py = link_pull(xi0, yi0, S[s, PX], S[s, PY], S[s, RHAT] + d)
         ux += px
@@ -210,7 +220,7 @@ def tick(G: np.ndarray, S: np.ndarray, O: np.ndarray, W: np.ndarray, slot_of: np
 
 
 @jit
-def link_rows(S: np.ndarray, O: np.ndarray, G: np.ndarray, ep: np.ndarray) -> np.ndarray:
+def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> np.ndarray:
     """(k, 3): sender id, r_hat, estimated outage of each current link, by slot."""
     ns = int(G[NSLOTS])
     out = np.empty((int(G[NLINKS]), 3))
@@ -219,6 +229,6 @@ def link_rows(S: np.ndarray, O: np.ndarray, G: np.ndarray, ep: np.ndarray) -> np
         if S[s, LINK] > 0:
             out[q, 0] = S[s, SID]
             out[q, 1] = S[s, RHAT]
-            out[q, 2] = E.est_value(O[s], ep)
+            out[q, 2] = E.est_value(Ob[s], ep)
             q += 1
     return out

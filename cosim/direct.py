@@ -85,4 +85,4 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
         x = x + dt * u
     wall = time.perf_counter() - t0
     return {"t": np.array(ts), "positions": np.array(ps), "r_hat": np.array(rs),
-            "link": np.array(ls), "wall_s": np.float64(wall)}
+            "link": np.array(ls), "wall_s": np.array(wall)}

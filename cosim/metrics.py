@@ -91,7 +91,7 @@ def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
     judged = np.flatnonzero(t >= settle_s)
     l2: list[float] = []
     conn = True
-    for k in judged:
+    for k in judged.tolist():
         m = s_idx == k
         if n <= lambda2_max_n:
             v = lambda2(n, ts["link_i"][m], ts["link_j"][m])

@@ -1,0 +1,118 @@
+"""The pure steps: extremum seeker, control law and neighbour rules, without SimPy."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cosim import control, esc
+from cosim.neighbours import NeighbourParams, select
+
+
+def bump(r: float) -> float:
+    """A known concave-near-the-top index with its maximum at 70 m."""
+    return 100.0 * math.exp(-(((r - 70.0) / 30.0) ** 2))
+
+
+def seek(r0: float, seconds: float = 30.0, lo: float = 1.0, hi: float = 450.0,
+         j=bump) -> tuple[float, float]:
+    """Run one link's seeker on J(r_hat + dither); returns (final r_hat, max |xi|)."""
+    dt, p = 1e-3, esc.EscParams(omega0=100.0, a=1.0, k=50.0, rhat_min=lo, rhat_max=hi)
+    r, x, e = r0, 0.0, j(r0)
+    xmax = 0.0
+    for k in range(int(seconds / dt)):
+        d = p.dither(k * dt)
+        r, x, e = esc.step_link(r, x, e, j(r + d), d, dt, p.k, p.omega_l, p.omega_h,
+                                p.rhat_min, p.rhat_max)
+        xmax = max(xmax, abs(x))
+    return r, xmax
+
+
+@pytest.mark.parametrize("r0", [40.0, 100.0])
+def test_seeker_climbs_from_either_side(r0: float) -> None:
+    r, _ = seek(r0)
+    assert abs(r - 70.0) < 0.05
+
+
+def test_seeker_moves_uphill_early() -> None:
+    # after 2 s it has moved towards the maximum, not away
+    assert seek(40.0, 2.0)[0] > 41.0
+    assert seek(100.0, 2.0)[0] < 99.0
+
+
+def test_seeker_bounds_hold_and_do_not_wind_up() -> None:
+    # a J that keeps increasing: the estimate must stop at the bound and xi stay small
+    r, xmax = seek(60.0, 10.0, lo=1.0, hi=80.0, j=lambda r: r)
+    assert r == 80.0
+    assert xmax < 1.0
+
+
+def test_array_step_equals_link_step() -> None:
+    p = esc.EscParams()
+    s = esc.born(np.array([50.0, 90.0]), np.array([1.0, 2.0]))
+    s2 = esc.step(s, np.array([3.0, 4.0]), 0.01, 1e-3, p)
+    d = p.dither(0.01)
+    for q in range(2):
+        ref = esc.step_link(s.r_hat[q], s.xi[q], s.eta[q], [3.0, 4.0][q], d, 1e-3, p.k,
+                            p.omega_l, p.omega_h, p.rhat_min, p.rhat_max)
+        assert (s2.r_hat[q], s2.xi[q], s2.eta[q]) == ref
+
+
+def test_control_attracts_beyond_and_repels_inside() -> None:
+    p = control.ControlParams(mu=50.0)
+    me = np.zeros(2)
+    far = control.velocity(me, np.array([[100.0, 0.0]]), np.array([68.0]), p)
+    near = control.velocity(me, np.array([[40.0, 0.0]]), np.array([68.0]), p)
+    at = control.velocity(me, np.array([[68.0, 0.0]]), np.array([68.0]), p)
+    assert far[0] > 0 and abs(far[1]) < 1e-12  # towards the neighbour
+    assert near[0] < 0  # away from it
+    assert np.allclose(at, 0.0)
+    # d_ij = 1 / (1 + |N_i|): u = mu/2 * (1 - 68/100) * 100 for one neighbour
+    assert far[0] == pytest.approx(50.0 / 2 * (1 - 68.0 / 100.0) * 100.0)
+
+
+def test_control_with_no_neighbours_is_zero() -> None:
+    u = control.velocity(np.zeros(2), np.zeros((0, 2)), np.zeros(0), control.ControlParams())
+    assert np.array_equal(u, np.zeros(2))
+
+
+LAYOUT = np.array([[10.0, 0.0], [20.0, 0.0], [0.0, 30.0], [200.0, 0.0], [-50.0, -50.0]])
+IDS = np.array([1, 2, 3, 4, 5])
+
+
+def test_range_rule() -> None:
+    m = select(0, np.zeros(2), IDS, LAYOUT, NeighbourParams("range", range=150.0))
+    assert m.tolist() == [True, True, True, False, True]
+
+
+def test_knn_rule_breaks_ties_by_id() -> None:
+    m = select(0, np.zeros(2), IDS, LAYOUT, NeighbourParams("knn", k=2))
+    assert m.tolist() == [True, True, False, False, False]  # 10 m and 20 m away
+    tie = np.array([[10.0, 0.0], [0.0, 10.0], [-10.0, 0.0]])
+    m = select(0, np.zeros(2), np.array([7, 3, 5]), tie, NeighbourParams("knn", k=2))
+    assert m.tolist() == [False, True, True]
+
+
+def test_gabriel_rule() -> None:
+    # agent 2 at (20, 0) is hidden behind agent 1 at (10, 0): 1 lies inside the circle on (0, 2)
+    m = select(0, np.zeros(2), IDS, LAYOUT, NeighbourParams("gabriel", range=150.0))
+    assert m.tolist() == [True, False, True, False, True]
+
+
+def test_gabriel_square_has_no_diagonals() -> None:
+    sq = np.array([[60.0, 0.0], [0.0, 60.0], [60.0, 60.0]])
+    m = select(0, np.zeros(2), np.array([1, 2, 3]), sq, NeighbourParams("gabriel", range=150.0))
+    # the diagonal's circle has the other two corners on its boundary, not inside: kept
+    assert m.tolist() == [True, True, True]
+    # a fifth agent at the centre hides the diagonal; it is on the sides' circles, not inside
+    sq2 = np.vstack([sq, [[30.0, 30.0]]])
+    m = select(0, np.zeros(2), np.array([1, 2, 3, 4]), sq2, NeighbourParams("gabriel", range=150.0))
+    assert m.tolist() == [True, True, False, True]
+
+
+def test_fixed_rule() -> None:
+    p = NeighbourParams("fixed", links=frozenset({(0, 3), (2, 5)}))
+    m = select(0, np.zeros(2), IDS, LAYOUT, p)
+    assert m.tolist() == [False, False, True, False, False]
