@@ -1,0 +1,47 @@
+"""pytest-benchmark of the radio's per-packet decisions (run with ``pytest -m bench``).
+
+The workloads are those of ``experiments/bench/bench_radio.py``: one broadcast of the
+paper's ten agents to its nine receivers per ``Radio.decide`` call.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import pytest
+
+pytestmark = pytest.mark.bench
+
+CALLS = 2000  #: broadcasts per timed round
+
+
+def _bench_module() -> ModuleType:
+    path = Path(__file__).resolve().parents[2] / "experiments" / "bench" / "bench_radio.py"
+    spec = importlib.util.spec_from_file_location("bench_radio", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("bench_radio", mod)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+B = _bench_module()
+
+
+@pytest.mark.parametrize("case", list(B.CASES))
+def test_decisions_per_second(benchmark: Any, case: str) -> None:
+    w = B.Workload(B.CASES[case])
+    w.run(200)  # compile / load the numba cache, fill the per-link state
+    calls = CALLS if "gilbert" not in case else CALLS // 10
+    benchmark.pedantic(w.run, args=(calls,), rounds=10, iterations=1, warmup_rounds=1)
+    best = calls * w.fanout / benchmark.stats.stats.min
+    benchmark.extra_info["decisions_per_s"] = best
+    benchmark.extra_info["fanout"] = w.fanout
+    # the radio still does its job while being timed: delivery as the outage model says
+    assert 0.3 < w.delivered_ratio(500) < 1.0
+    if case == B.DEFAULT_CASE:
+        assert best >= B.TARGET, f"{best:,.0f} decisions/s < {B.TARGET:,.0f}"
