@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from hypothesis import given, settings
@@ -87,6 +88,56 @@ def test_fate_does_not_depend_on_order_or_batching(
         f = rad.decide(s, seq, t_send(s, seq), rx, dist[s, rx, seq])
         for k, x in enumerate(rx):
             assert (int(f.cause[k]), float(f.arrival[k])) == want[s, int(x), seq]
+
+
+@settings(max_examples=30, deadline=None)
+@given(
+    config=st.sampled_from(sorted(CONFIGS)),
+    seed=st.integers(0, 2**62),
+    n_agents=st.integers(2, 5),
+    n_seq=st.integers(1, 12),
+    layout=st.integers(0, 2**32 - 1),
+    fifo=st.booleans(),
+)
+def test_decide_pairs_equals_decide(
+    config: str, seed: int, n_agents: int, n_seq: int, layout: int, fifo: bool
+) -> None:
+    """Radio.decide_pairs over batches of (packet, receiver) pairs mixing many broadcasts
+    gives the fates Radio.decide gives one broadcast at a time. With FIFO off the pairs
+    come in any order; with FIFO on, each link's packets in sequence order (its
+    documented contract), interleaved at random across links."""
+    p = replace(CONFIGS[config], fifo=fifo)
+    r = np.random.default_rng(layout)
+    dist = r.uniform(10.0, 220.0, size=(n_agents, n_agents, n_seq))
+    ref = Radio(p, seed, n_agents)
+    want = {}
+    for seq in range(n_seq):
+        for s in range(n_agents):
+            rx = np.array([x for x in range(n_agents) if x != s], dtype=np.int64)
+            f = ref.decide(s, seq, seq * 0.01 + s * 1e-4, rx, dist[s, rx, seq])
+            for k, x in enumerate(rx):
+                want[s, int(x), seq] = (int(f.cause[k]), float(f.arrival[k]))
+    keys = list(want)
+    if fifo:  # random interleaving of the links, each link in sequence order
+        links = {(s, x): list(range(n_seq)) for s, x, _ in keys}
+        order = []
+        while links:
+            lk = list(links)[int(r.integers(len(links)))]
+            order.append((*lk, links[lk].pop(0)))
+            if not links[lk]:
+                del links[lk]
+        keys = order
+    else:
+        keys = [keys[i] for i in r.permutation(len(keys))]
+    radio = Radio(p, seed, n_agents)
+    cuts = np.sort(r.choice(np.arange(1, len(keys)), size=min(5, len(keys) - 1),
+                            replace=False)) if len(keys) > 1 else []
+    for batch in np.split(np.array(keys, dtype=np.int64), cuts):
+        s, x, q = batch[:, 0], batch[:, 1], batch[:, 2]
+        f = radio.decide_pairs(s, q, q * 0.01 + s * 1e-4, x, dist[s, x, q])
+        for k in range(batch.shape[0]):
+            key = (int(s[k]), int(x[k]), int(q[k]))
+            assert (int(f.cause[k]), float(f.arrival[k])) == want[key]
 
 
 def bernoulli_losses(p: float, n: int, seed: int) -> np.ndarray:
