@@ -76,8 +76,8 @@ class Radio:
     """Per-packet decisions for ``n_agents`` agents numbered 0..n_agents-1."""
 
     def __init__(self, params: RadioParams, seed: int, n_agents: int) -> None:
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
         v.positive_int("n_agents", n_agents)
         self.params = params
         self.seed = seed

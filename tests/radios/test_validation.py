@@ -109,6 +109,7 @@ CASES: list[tuple[str, Callable[[], Any], str]] = [
     ("blackout end<=start", lambda: Blackout(2.0, 1.0, agent=0), named("blackout.end", "1.0")),
     ("blackout no target", lambda: Blackout(0.0, 1.0), "blackout needs exactly one of"),
     ("seed<0", lambda: Radio(RadioParams(), -1, 3), named("seed", "-1")),
+    ("seed>=2^63", lambda: Radio(RadioParams(), 2**63, 3), named("seed", str(2**63))),
     ("seed float", lambda: Radio(RadioParams(), 1.5, 3), named("seed", "1.5")),  # type: ignore[arg-type]
     ("n_agents=0", lambda: Radio(RadioParams(), 0, 0), named("n_agents", "0")),
 ]
@@ -130,3 +131,4 @@ def test_good_edge_values_are_accepted() -> None:
     assert DelayModel("normal", 0.0, 0.0).max == 0.0  # no jitter: std not needed
     assert CorrelatedFading(doppler_hz=0.0).rho == 1.0
     assert Radio(RadioParams(), 0, 1).n_agents == 1
+    assert Radio(RadioParams(), 2**63 - 1, 2).seed == 2**63 - 1
