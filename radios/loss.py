@@ -77,6 +77,11 @@ class GilbertElliott:
             raise ValueError(f"burst.mean_burst must be >= 1 packet, got {mean_burst!r}")
         p_bg = 1.0 / b
         p_gb = m * p_bg / (1.0 - m)
+        if p_gb > 1.0 + 1e-12:  # even leaving the good state after every packet is too little
+            raise ValueError(
+                f"burst.mean_loss {mean_loss!r} needs burst.mean_burst >= "
+                f"{m / (1.0 - m):g} packets, got {mean_burst!r}"
+            )
         return GilbertElliott(p_gb=min(p_gb, 1.0), p_bg=p_bg, loss_good=0.0, loss_bad=1.0)
 
 

@@ -149,11 +149,19 @@ def test_gilbert_elliott_with_partial_losses() -> None:
     assert abs(lost.mean() - ge.mean_loss) < Z * se
 
 
-def test_gilbert_with_mean_loss() -> None:
-    ge = GilbertElliott.with_mean_loss(0.1, 4.0)
-    assert ge.mean_loss == pytest.approx(0.1)
-    assert ge.mean_bad_run == pytest.approx(4.0)
+@pytest.mark.parametrize(("loss", "burst"), [(0.1, 4.0), (0.5, 1.0), (0.9, 9.0), (0.01, 1.0)])
+def test_gilbert_with_mean_loss(loss: float, burst: float) -> None:
+    ge = GilbertElliott.with_mean_loss(loss, burst)
+    assert ge.mean_loss == pytest.approx(loss)
+    assert ge.mean_bad_run == pytest.approx(burst)
     assert (ge.loss_good, ge.loss_bad) == (0.0, 1.0)
+
+
+def test_gilbert_with_unreachable_mean_loss_raises() -> None:
+    """90 % loss in bursts of 1 packet needs P(good -> bad) = 9: impossible. Regression:
+    p_gb used to be clipped to 1 silently, giving 50 % loss."""
+    with pytest.raises(ValueError, match=r"burst\.mean_loss 0\.9 needs burst\.mean_burst >= 9"):
+        GilbertElliott.with_mean_loss(0.9, 1.0)
 
 
 def lag1_stats(lost: np.ndarray) -> tuple[float, float, int]:
