@@ -90,7 +90,7 @@ class Agent:
     and beacons meet exactly; the time in seconds is ``tick * dt``."""
 
     def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams,
-                 transport: Transport, n_agents: int) -> None:
+                 transport: Transport, n_agents: int, state: Array | None = None) -> None:
         self.env = env
         self.id = ident
         self.p = p
@@ -100,9 +100,10 @@ class Agent:
         self.alive = True
         self._pa = p.array()
         self._ep = p.estimator.array()
-        self.G = np.zeros(K.GN)
+        self.G = state if state is not None else np.zeros(K.GN)  #: own scalars (a row of the kernel's block)
         self.G[K.GX], self.G[K.GY] = float(x0[0]), float(x0[1])
-        cap = min(n_agents, 32)
+        cap = n_agents if n_agents <= 256 else 32  # small teams: room for every sender, never grow
+        self._fixed_cap = cap == n_agents
         self.S = np.zeros((cap, K.SN))
         self.O = np.zeros((cap, E.ROW))
         self.W = np.zeros((cap, p.estimator.window))
@@ -164,7 +165,7 @@ class Agent:
     # -- one control tick ------------------------------------------------------------
     def step(self, tick: int) -> None:
         inbox = self.transport.inbox(self.id)
-        if inbox.shape[0]:
+        if inbox.shape[0] and not self._fixed_cap:
             need = int(self.G[K.NSLOTS]) + K.new_slots_needed(self.slot_of, inbox)
             if need > self.S.shape[0]:
                 self._grow(need)

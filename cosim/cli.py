@@ -10,6 +10,7 @@ from collections.abc import Sequence
 #: subcommand -> (module, one-line help); each module has add_arguments(p) and run(args) -> int
 COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("cosim.run_cmd", "run a scenario (the paper's by default) and write its outputs"),
+    "config": ("cosim.config_cmd", "print the resolved configuration, or every key with --keys"),
     "radio": ("cosim.radio_cmd", "print the paper's channel reference numbers and draw Fig. 1 and 2"),
 }
 

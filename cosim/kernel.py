@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 import simpy
 
+from cosim import _agent_kernel as AK
 from cosim import build, metrics
 from cosim.agent import Agent, Tick
 from cosim.medium import Medium, PacketCounters
@@ -63,9 +64,11 @@ class Simulation:
         self.medium = Medium(radio, self.dt)
         self.transport = transport or make_transport(cfg, self.medium)
         ap = build.agent(cfg)
-        ids = agent_ids if agent_ids is not None else list(range(self.n))
-        self.agents = [Agent(self.env, i, positions[i], ap, self.transport, self.n) for i in ids]
-        self.transport.attach(self.agents)
+        ids = sorted(agent_ids) if agent_ids is not None else list(range(self.n))
+        self.state = np.zeros((len(ids), AK.GN))  # one row per hosted agent, in id order
+        self.agents = [Agent(self.env, i, positions[i], ap, self.transport, self.n, self.state[k])
+                       for k, i in enumerate(ids)]
+        self.transport.attach(self.agents, self.state)
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  build.ticks(cfg, cfg["sim"]["sample_interval"]), ap.channel)
         self._settle_s = 2 * ap.beacon_ticks * self.dt + ap.max_delay + 2 * self.dt

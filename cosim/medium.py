@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from cosim import _medium_kernel as MK
 from radios import Radio
 from radios._kernels import CAUSE_NAMES
 
@@ -65,39 +66,49 @@ class Medium:
 
             hits = cKDTree(positions).query_ball_point(rows[:, 8:10], self.cutoff)
             counts = np.array([len(h) for h in hits], dtype=np.int64)
-            b = np.repeat(np.arange(m), counts)
-            ci = np.concatenate([np.sort(np.asarray(h, dtype=np.int64)) for h in hits]) if m else np.zeros(0, np.int64)
-        else:
-            b = np.repeat(np.arange(m), c)
-            ci = np.tile(np.arange(c), m)
-        rec = candidates[ci]
-        d = np.hypot(positions[ci, 0] - rows[b, 8], positions[ci, 1] - rows[b, 9])
-        keep = (d <= self.cutoff) & (rec != rows[b, 0].astype(np.int64))
-        return b[keep], rec[keep], np.maximum(d[keep], 1e-9)
+            sub = np.concatenate([np.sort(np.asarray(h, dtype=np.int64)) for h in hits])
+            bb = np.repeat(np.arange(m), counts)
+            out_b = np.empty(sub.size, dtype=np.int64)
+            out_r = np.empty(sub.size, dtype=np.int64)
+            out_d = np.empty(sub.size)
+            q = 0
+            for b0 in range(m):  # per beacon, only its candidates
+                idx = sub[bb == b0]
+                n = MK.all_pairs(rows[b0:b0 + 1], candidates[idx], positions[idx], self.cutoff,
+                                 out_b[q:], out_r[q:], out_d[q:])
+                out_b[q:q + n] = b0
+                q += n
+            return out_b[:q], out_r[:q], out_d[:q]
+        out_b = np.empty(m * c, dtype=np.int64)
+        out_r = np.empty(m * c, dtype=np.int64)
+        out_d = np.empty(m * c)
+        q = MK.all_pairs(rows, candidates, positions, self.cutoff, out_b, out_r, out_d)
+        return out_b[:q], out_r[:q], out_d[:q]
 
     def fates(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
               positions: npt.NDArray[np.float64]
               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
-        """For the beacons ``rows`` (sorted by sender, seq) and the receivers
-        ``candidates`` at true ``positions`` (k, 2): the delivered pairs as
-        (receiver, visible tick, beacon index)."""
+        """For the beacons ``rows`` (sorted by tick, sender, seq) and the receivers
+        ``candidates`` at true ``positions`` (k, 2) at send time: the delivered pairs
+        as (receiver, first visible tick, beacon index)."""
         b, rec, dist = self.pairs(rows, candidates, positions)
-        if rec.size == 0:
+        k = rec.size
+        if k == 0:
             z = np.zeros(0, dtype=np.int64)
             return z, z, z
         fate = self.radio.decide_pairs(rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64),
                                        rows[b, 3], rec, dist)
+        counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
+        out_r = np.empty(k, dtype=np.int64)
+        out_t = np.empty(k, dtype=np.int64)
+        out_b = np.empty(k, dtype=np.int64)
+        q = MK.visible(fate.cause, fate.arrival, b, rec, rows, self.dt, counts, out_r, out_t, out_b)
         c = self.counters
-        c.sent += rec.size
-        ok = fate.cause == 0
-        if not ok.all():
-            causes = np.bincount(fate.cause, minlength=len(CAUSE_NAMES))
-            for code in (np.flatnonzero(causes[1:]) + 1).tolist():
-                c.lost[CAUSE_NAMES[code]] += int(causes[code])
-        b = b[ok]
-        ticks = np.ceil(fate.arrival[ok] / self.dt - 1e-9).astype(np.int64)
-        ticks = np.maximum(ticks, rows[b, 2].astype(np.int64) + 1)
-        return rec[ok], ticks, b
+        c.sent += k
+        if q < k:
+            for code in (np.flatnonzero(counts[1:]) + 1).tolist():
+                c.lost[CAUSE_NAMES[code]] += int(counts[code])
+        return out_r[:q], out_t[:q], out_b[:q]
 
     def lookahead_ticks(self) -> int:
         """Smallest possible send-to-visible distance, ticks (>= 1)."""

@@ -36,7 +36,8 @@ class DeliveryRing:
 
     def __init__(self) -> None:
         self._pending: dict[int, list[tuple[npt.NDArray[np.int64], Rows]]] = {}
-        self._due: dict[int, Rows] = {}
+        self._rows: Rows = _EMPTY
+        self._span: dict[int, tuple[int, int]] = {}
         self._count = 0
 
     def add(self, receivers: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64], rows: Rows) -> None:
@@ -55,22 +56,29 @@ class DeliveryRing:
     def open(self, tick: int) -> None:
         """Make the beacons visible at ``tick`` available to :meth:`take`."""
         chunks = self._pending.pop(tick, None)
-        self._due = {}
         if not chunks:
+            self._rows = _EMPTY
+            self._span = {}
             return
-        rec = np.concatenate([c[0] for c in chunks]) if len(chunks) > 1 else chunks[0][0]
-        rows = np.concatenate([c[1] for c in chunks]) if len(chunks) > 1 else chunks[0][1]
-        order = np.lexsort((rows[:, 1], rows[:, 0], rec))  # receiver, sender, seq
-        rec, rows = rec[order], rows[order]
-        cut = np.flatnonzero(np.diff(rec)) + 1
-        starts = np.concatenate(([0], cut))
-        ends = np.concatenate((cut, [rec.size]))
-        for a, b in zip(starts.tolist(), ends.tolist(), strict=True):
-            self._due[int(rec[a])] = rows[a:b]
+        if len(chunks) == 1:
+            rec, rows = chunks[0]
+            order = np.argsort(rec, kind="stable")  # chunks come in (sender, seq) order
+        else:
+            rec = np.concatenate([c[0] for c in chunks])
+            rows = np.concatenate([c[1] for c in chunks])
+            order = np.lexsort((rows[:, 1], rows[:, 0], rec))  # receiver, sender, seq
+        rec, self._rows = rec[order], rows[order]
+        ids = np.unique(rec)
+        lo = np.searchsorted(rec, ids, "left").tolist()
+        hi = np.searchsorted(rec, ids, "right").tolist()
+        self._span = dict(zip(ids.tolist(), zip(lo, hi, strict=True), strict=True))
         self._count -= rec.size
 
     def take(self, receiver: int) -> Rows:
-        return self._due.pop(receiver, _EMPTY)
+        span = self._span.get(receiver)
+        if span is None:
+            return _EMPTY
+        return self._rows[span[0]:span[1]]
 
     def __len__(self) -> int:
         """Beacons filed and not yet opened (in flight)."""
@@ -88,10 +96,13 @@ class Transport(ABC):
         self.ring = DeliveryRing()
         self._outbox: list[tuple[float, ...]] = []
 
-    def attach(self, agents: Sequence[Agent]) -> None:
+    def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
+        """Host ``agents``; ``state``, if given, is the block whose rows are their
+        ``G`` arrays in id order (its first two columns are their true positions)."""
         for a in agents:
             self.agents[a.id] = a
         self._ids = np.array(sorted(self.agents), dtype=np.int64)
+        self._state = state
 
     def broadcast(self, row: tuple[float, ...]) -> None:
         """Queue one beacon (a row of :data:`cosim.messages.FIELDS`)."""
@@ -118,6 +129,8 @@ class Transport(ABC):
 
     def positions(self) -> Rows:
         """True positions (m) of the hosted agents, in id order."""
+        if self._state is not None:
+            return self._state[:, 0:2]
         return np.array([self.agents[int(i)].position for i in self._ids]).reshape(-1, 2)
 
     def in_flight(self) -> int:

@@ -55,3 +55,10 @@ def test_bad_configuration_file(tmp_path: Path, capsys) -> None:
     assert main(["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "esc.j_source" in err and "telepathy" in err
+
+
+def test_readme_configuration_reference_is_current() -> None:
+    from cosim.config_cmd import keys_markdown
+
+    readme = (Path(__file__).parents[2] / "README.md").read_text()
+    assert keys_markdown() in readme, "regenerate the README table with `cosim config --keys`"

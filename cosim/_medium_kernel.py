@@ -1,0 +1,54 @@
+"""Compiled helpers of :mod:`cosim.medium`: pairs within range, and visibility ticks."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from radios._kernels import jit
+
+
+@jit
+def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float,
+              out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray) -> int:
+    """Every (beacon, candidate) pair within ``cutoff`` (m), the sender excluded,
+    in (beacon, candidate) order; returns how many were written."""
+    q = 0
+    for b in range(rows.shape[0]):
+        s = int(rows[b, 0])
+        tx = rows[b, 8]
+        ty = rows[b, 9]
+        for k in range(cand.shape[0]):
+            r = cand[k]
+            if r == s:
+                continue
+            dx = pos[k, 0] - tx
+            dy = pos[k, 1] - ty
+            d = math.sqrt(dx * dx + dy * dy)
+            if d <= cutoff:
+                out_b[q] = b
+                out_r[q] = r
+                out_d[q] = d if d > 1e-9 else 1e-9
+                q += 1
+    return q
+
+
+@jit
+def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarray,
+            rows: np.ndarray, dt: float, counts: np.ndarray,
+            out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray) -> int:
+    """Count causes into ``counts`` and write the delivered pairs (receiver, first
+    visible tick, beacon index); returns how many were delivered."""
+    q = 0
+    for k in range(cause.shape[0]):
+        c = cause[k]
+        counts[c] += 1
+        if c == 0:
+            t = math.ceil(arrival[k] / dt - 1e-9)
+            s = rows[b[k], 2] + 1.0
+            out_t[q] = int(t if t > s else s)
+            out_r[q] = rec[k]
+            out_b[q] = b[k]
+            q += 1
+    return q
