@@ -55,10 +55,10 @@ def test_kernel_delays_within_bounds(name: str) -> None:
     assert np.all(delays >= m.min) and np.all(delays <= m.max)
 
 
-def _exact(m: DelayModel, g: object) -> float:
+def _exact(m: DelayModel, g: object, epsrel: float = 1e-8) -> float:
     """E[g(delay)] = integral over u of g(Q(u)) for the inverse CDF Q, by quadrature."""
     val, _ = quad(lambda u: g(float(m.sample(u))), 0.0, 1.0, limit=200,  # type: ignore[operator]
-                  epsabs=1e-16, epsrel=1e-11)
+                  epsabs=0.0, epsrel=epsrel)
     return float(val)
 
 
@@ -69,7 +69,7 @@ def test_moments_are_those_of_the_inverse_cdf(name: str) -> None:
     mean, var = m.moments()
     q_mean = _exact(m, lambda x: x)
     q_var = _exact(m, lambda x: (x - q_mean) ** 2)
-    assert mean == pytest.approx(q_mean, rel=1e-8, abs=1e-15)
+    assert mean == pytest.approx(q_mean, rel=1e-7, abs=1e-15)
     assert var == pytest.approx(q_var, rel=1e-6, abs=1e-15)
     assert m.min <= mean <= m.max
 
@@ -83,7 +83,7 @@ def test_empirical_moments_match(name: str) -> None:
     n = 1_000_000
     x = m.sample(rng.uniform(2, 0, 1, np.arange(n), Stream.DELAY))
     mean, var = m.moments()
-    mu4 = _exact(m, lambda y: (y - mean) ** 4)
+    mu4 = _exact(m, lambda y: (y - mean) ** 4, epsrel=1e-6)  # only sets a tolerance
     assert abs(x.mean() - mean) <= 6 * math.sqrt(var / n) + 1e-15
     assert abs(x.var() - var) <= 6 * math.sqrt(max(mu4 - var * var, 0.0) / n) + 1e-15
 

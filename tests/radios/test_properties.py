@@ -161,7 +161,8 @@ def memory(ep: EstimatorParams) -> float:
             "beta": 1 / (1 - ep.forgetting)}[ep.kind]
 
 
-@settings(max_examples=24, deadline=None)
+# statistical: a fixed set of examples, so that a run is reproducible bit for bit
+@settings(max_examples=24, deadline=None, derandomize=True)
 @given(ep=KIND_PARAMS, p=st.floats(0.05, 0.95), seed=st.integers(0, 2**40))
 def test_estimators_converge_to_the_true_loss(ep: EstimatorParams, p: float, seed: int) -> None:
     """Stationary Bernoulli input with loss p. After a burn-in of 30 memory lengths (the
