@@ -52,3 +52,28 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
             out_b[q] = b[k]
             q += 1
     return q
+
+
+@jit
+def indexed_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float,
+                  bi: np.ndarray, ci: np.ndarray,
+                  out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray) -> int:
+    """Like :func:`all_pairs` over the (beacon, candidate index) pairs ``bi, ci`` that a
+    spatial index proposed (sorted by beacon then candidate): the same distance
+    formula and test, so the result does not depend on whether an index was used."""
+    q = 0
+    for k in range(bi.shape[0]):
+        b = bi[k]
+        c = ci[k]
+        r = cand[c]
+        if r == int(rows[b, 0]):
+            continue
+        dx = pos[c, 0] - rows[b, 8]
+        dy = pos[c, 1] - rows[b, 9]
+        d = math.sqrt(dx * dx + dy * dy)
+        if d <= cutoff:
+            out_b[q] = b
+            out_r[q] = r
+            out_d[q] = d if d > 1e-9 else 1e-9
+            q += 1
+    return q

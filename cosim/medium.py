@@ -64,20 +64,14 @@ class Medium:
         if c > KDTREE_MIN:
             from scipy.spatial import cKDTree
 
-            hits = cKDTree(positions).query_ball_point(rows[:, 8:10], self.cutoff)
-            counts = np.array([len(h) for h in hits], dtype=np.int64)
-            sub = np.concatenate([np.sort(np.asarray(h, dtype=np.int64)) for h in hits])
-            bb = np.repeat(np.arange(m), counts)
-            out_b = np.empty(sub.size, dtype=np.int64)
-            out_r = np.empty(sub.size, dtype=np.int64)
-            out_d = np.empty(sub.size)
-            q = 0
-            for b0 in range(m):  # per beacon, only its candidates
-                idx = sub[bb == b0]
-                n = MK.all_pairs(rows[b0:b0 + 1], candidates[idx], positions[idx], self.cutoff,
-                                 out_b[q:], out_r[q:], out_d[q:])
-                out_b[q:q + n] = b0
-                q += n
+            near = cKDTree(rows[:, 8:10]).sparse_distance_matrix(
+                cKDTree(positions), self.cutoff * (1 + 1e-9), output_type="ndarray")
+            order = np.lexsort((near["j"], near["i"]))
+            bi, ci = near["i"][order].astype(np.int64), near["j"][order].astype(np.int64)
+            out_b = np.empty(bi.size, dtype=np.int64)
+            out_r = np.empty(bi.size, dtype=np.int64)
+            out_d = np.empty(bi.size)
+            q = MK.indexed_pairs(rows, candidates, positions, self.cutoff, bi, ci, out_b, out_r, out_d)
             return out_b[:q], out_r[:q], out_d[:q]
         out_b = np.empty(m * c, dtype=np.int64)
         out_r = np.empty(m * c, dtype=np.int64)
