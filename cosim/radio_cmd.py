@@ -146,8 +146,12 @@ def run(args: argparse.Namespace) -> int:
     console.print(t3)
 
     out = Path(args.out)
-    f1 = save_figure(_fig_outage(base), out / "fig1_outage.png")
-    f2 = save_figure(_fig_index(chans, stars), out / "fig2_index.png")
+    try:
+        f1 = save_figure(_fig_outage(base), out / "fig1_outage.png")
+        f2 = save_figure(_fig_index(chans, stars), out / "fig2_index.png")
+    except OSError as e:
+        sys.stderr.write(f"cosim radio: error: --out: cannot write figures to {out}: {e}\n")
+        return 1
     console.print(f"wrote {f1}")
     console.print(f"wrote {f2}")
     return 0

@@ -74,3 +74,12 @@ def test_cosim_radio_non_numeric_flag_is_rejected_by_the_parser(
         main(["radio", "--nu-s", "four"])
     assert exc.value.code != 0
     assert "--nu-s" in capsys.readouterr().err
+
+
+def test_cosim_radio_unwritable_out_is_an_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    assert main(["radio", "--out", str(blocker / "sub")]) == 1
+    assert "--out" in capsys.readouterr().err
