@@ -12,6 +12,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("cosim.run_cmd", "run a scenario (the paper's by default) and write its outputs"),
     "config": ("cosim.config_cmd", "print the resolved configuration, or every key with --keys"),
     "radio": ("cosim.radio_cmd", "print the paper's channel reference numbers and draw Fig. 1 and 2"),
+    "sweep": ("cosim.sweep_cmd", "run a configuration over a grid of keys and seeds, in parallel, resumable"),
+    "report": ("cosim.report_cmd", "redraw a sweep's aggregate and figures from its results.csv"),
 }
 
 
