@@ -392,7 +392,49 @@ def extra_measures(ts: Mapping[str, npt.NDArray[Any]], tail: float = 0.25) -> di
         v = v[np.isfinite(v)]
         if v.size:
             out["tail_speed_rms"] = float(np.sqrt(np.mean(v**2)))
+    out["outage_lag_s"] = outage_lag(ts)
     return out
+
+
+def outage_lag(ts: Mapping[str, npt.NDArray[Any]], max_lag_s: float = 1.0, min_samples: int = 100) -> float | None:
+    """Median over links of the lag (s) of the estimated outage behind the true one.
+
+    For every link sampled at least ``min_samples`` times in a row over the second
+    half of the run: the lag in [0, ``max_lag_s``] that maximizes the correlation
+    of the estimate with the delayed true outage. None when no link qualifies or
+    the true outage does not vary.
+    """
+    t = np.asarray(ts["t"])
+    if t.size < 2 * min_samples:
+        return None
+    dt = float(np.median(np.diff(t)))
+    half = t.size // 2
+    n = int(ts["positions"].shape[1])
+    s_idx = ts["link_sample"]
+    m = s_idx >= half
+    if not m.any():
+        return None
+    key = ts["link_i"][m] * n + ts["link_j"][m]
+    samp, est, true = s_idx[m], ts["outage_est"][m], ts["outage_true"][m]
+    max_lag = max(1, round(max_lag_s / dt))
+    lags: list[float] = []
+    for k in np.unique(key):
+        sel = key == k
+        e, tr, sm = est[sel], true[sel], samp[sel]
+        if e.size < min_samples or np.any(np.diff(sm) != 1) or not (np.all(np.isfinite(e)) and np.all(np.isfinite(tr))):
+            continue
+        e = e - e.mean()
+        tr = tr - tr.mean()
+        if np.std(tr) < 1e-9 or np.std(e) < 1e-12:
+            continue
+        best, best_c = 0, -np.inf
+        for lag in range(min(max_lag, e.size - min_samples // 2) + 1):
+            a, b = e[lag:], tr[: tr.size - lag]
+            c = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b) + 1e-300))
+            if c > best_c:
+                best, best_c = lag, c
+        lags.append(best * dt)
+    return float(np.median(lags)) if lags else None
 
 
 def _inject(name: str, spec: str | None) -> None:
