@@ -21,25 +21,27 @@ import math
 
 import numpy as np
 
+from cosim import esc as ES
 from cosim.control import link_pull
-from cosim.esc import step_link
 from radios import _est_kernel as E
 from radios._kernels import jit
 
 # G: own scalars
 GX, GY, GUX, GUY, NSLOTS, RECEIVED, STALE, BORN, DIED, NLINKS = range(10)
 GN = 10
-# S: per-slot fields
-(SID, HAS, BSEQ, BT, BX, BY, BVX, BVY, BTX, BTY, LINK, RHAT, XI, ETA, JV, DIST, CAND, PX, PY,
- NEWL) = range(20)
-SN = 20
+# S: per-slot fields, then the link's extremum-seeker state (cosim.esc.FIELDS) from E0
+(SID, HAS, BSEQ, BT, BX, BY, BVX, BVY, BTX, BTY, LINK, JV, DIST, CAND, PX, PY, NEWL,
+ OMEGA) = range(18)
+E0 = 18
+RHAT = E0 + ES.R_HAT
+SN = E0 + ES.NE
 # inbox rows: the beacon fields, in this order
 PSENDER, PSEQ, PTICK, PTSEND, PXX, PYY, PVX, PVY, PTX, PTY = range(10)
 PN = 10
 # parameter vector
-(A_DT, A_MU, A_OMEGA0, A_A, A_K, A_WL, A_WH, A_LO, A_HI, A_C, A_NUP, A_RMIN, A_RX, A_NUS, A_JS,
- A_RULE, A_RANGE, A_KNN, A_TIMEOUT, A_JSRC, A_INTERVAL, A_MAXDELAY, A_EXTRAP) = range(23)
-AN = 23
+(A_DT, A_MU, A_OMEGA0, A_A, A_PHASE, A_C, A_NUP, A_RMIN, A_RX, A_NUS, A_JS,
+ A_RULE, A_RANGE, A_KNN, A_TIMEOUT, A_JSRC, A_INTERVAL, A_MAXDELAY, A_EXTRAP) = range(19)
+AN = 19
 RULES = {"range": 0, "knn": 1, "gabriel": 2, "fixed": 3}
 JSOURCES = {"model": 0, "oracle": 1, "packets": 2}
 
@@ -70,6 +72,7 @@ def new_slots_needed(slot_of: np.ndarray, inbox: np.ndarray) -> int:
 @jit
 def _measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray,
              ep: np.ndarray, d: float) -> float:
+    """J of the link in slot ``s``; ``d``: its dither now (m)."""
     src = int(pa[A_JSRC])
     if src == 0:
         return index_j(S[s, RHAT] + d, pa)
@@ -86,7 +89,7 @@ def _measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarra
 
 @jit
 def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.ndarray,
-                      allowed: np.ndarray) -> None:
+                      linkp: np.ndarray) -> None:
     """Set S[:, NEWL] = 1 for the candidates (S[:, CAND] = 1, positions PX, PY at
     distance DIST) that pass the neighbour rule of ``pa`` (see :mod:`cosim.neighbours`)."""
     for s in range(ns):
@@ -126,13 +129,14 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
             S[best, NEWL] = 1.0
     else:
         for s in range(ns):
-            if S[s, CAND] > 0 and allowed[int(S[s, SID])] > 0:
+            if S[s, CAND] > 0 and linkp[int(S[s, SID]), 0] > 0:
                 S[s, NEWL] = 1.0
 
 
 @jit
 def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
-         allowed: np.ndarray, inbox: np.ndarray, pa: np.ndarray, ep: np.ndarray, t: float) -> None:
+         linkp: np.ndarray, inbox: np.ndarray, pa: np.ndarray, ep: np.ndarray, pe: np.ndarray,
+         t: float) -> None:
     """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
 
     The caller guarantees room for new slots (:func:`new_slots_needed`)."""
@@ -182,38 +186,41 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
             S[s, DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2)
             S[s, CAND] = 1.0
     # 4. neighbour rule
-    select_neighbours(S, ns, xi0, yi0, pa, allowed)
+    select_neighbours(S, ns, xi0, yi0, pa, linkp)
     # 5. births and deaths, 6. J, 7. control and extremum seeking
-    d = pa[A_A] * math.sin(pa[A_OMEGA0] * t)
     nl = 0
     for s in range(ns):
         if S[s, NEWL] > 0:
             nl += 1
             if S[s, LINK] == 0.0:
                 S[s, LINK] = 1.0
-                S[s, RHAT] = S[s, DIST]
-                S[s, XI] = 0.0
-                S[s, ETA] = _measure(S, Ob, s, G, pa, ep, d)
+                S[s, OMEGA] = linkp[int(S[s, SID]), 1]
+                d = pa[A_A] * math.sin(S[s, OMEGA] * t)
+                ES.born_row(S[s, E0:], S[s, DIST], 0.0)
+                S[s, E0 + ES.ETA] = _measure(S, Ob, s, G, pa, ep, d)
                 G[BORN] += 1.0
         elif S[s, LINK] > 0:
             S[s, LINK] = 0.0
             G[DIED] += 1.0
     G[NLINKS] = nl
+    # the true spacing follows the commanded one through a first-order lag of
+    # bandwidth ~ mu (d_ij + d_ji) ~ 2 mu / (1 + |N_i|) (rad/s); the seeker's washout
+    # (J - eta) leads by atan(omega_h / w): the demodulator is shifted by the difference
+    bw = 2.0 * pa[A_MU] / (1.0 + nl)
     ux = 0.0
     uy = 0.0
     for s in range(ns):
         if S[s, LINK] == 0.0:
             continue
+        w = S[s, OMEGA]
+        d = pa[A_A] * math.sin(w * t)
         j = _measure(S, Ob, s, G, pa, ep, d)
         S[s, JV] = j
         px, py = link_pull(xi0, yi0, S[s, PX], S[s, PY], S[s, RHAT] + d)
         ux += px
         uy += py
-        r, x, e = step_link(S[s, RHAT], S[s, XI], S[s, ETA], j, d, pa[A_DT], pa[A_K], pa[A_WL],
-                            pa[A_WH], pa[A_LO], pa[A_HI])
-        S[s, RHAT] = r
-        S[s, XI] = x
-        S[s, ETA] = e
+        phi = pa[A_PHASE] if pa[A_PHASE] >= 0.0 else math.atan2(w, bw) - math.atan2(pe[ES.P_WH], w)
+        ES.step_row(S[s, E0:], j, S[s, DIST], math.sin(w * t - phi), pa[A_DT], pe)
     g = pa[A_MU] / (1.0 + nl)
     G[GUX] = g * ux
     G[GUY] = g * uy

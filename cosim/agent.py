@@ -64,7 +64,7 @@ class AgentParams:
         pa = np.zeros(K.AN)
         e, ch, nb = self.esc, self.channel, self.nbr
         pa[K.A_DT], pa[K.A_MU] = self.dt, self.control.mu
-        pa[[K.A_OMEGA0, K.A_A, K.A_K, K.A_WL, K.A_WH, K.A_LO, K.A_HI]] = e.array()
+        pa[K.A_OMEGA0], pa[K.A_A], pa[K.A_PHASE] = e.omega0, e.a, e.phase
         pa[[K.A_C, K.A_NUP, K.A_RMIN, K.A_RX, K.A_NUS, K.A_JS]] = (
             ch.outage_coeff, ch.nu_p, ch.r_min, ch.r_x, ch.nu_s, ch.j_scale)
         pa[K.A_RULE], pa[K.A_RANGE], pa[K.A_KNN] = K.RULES[nb.rule], nb.range, nb.k
@@ -100,6 +100,7 @@ class Agent:
         self.alive = True
         self._pa = p.array()
         self._ep = p.estimator.array()
+        self._pe = p.esc.array()
         self.G = state if state is not None else np.zeros(K.GN)  #: own scalars (a row of the kernel's block)
         self.G[K.GX], self.G[K.GY] = float(x0[0]), float(x0[1])
         cap = n_agents if n_agents <= 256 else 32  # small teams: room for every sender, never grow
@@ -108,12 +109,14 @@ class Agent:
         self.O = np.zeros((cap, E.ROW))
         self.W = np.zeros((cap, p.estimator.window))
         self.slot_of = np.full(n_agents, -1, dtype=np.int64)
-        self.allowed = np.zeros(n_agents)
+        # per possible neighbour: allowed by the fixed rule, and the link's dither frequency
+        self.linkp = np.zeros((n_agents, 2))
         for a, b in p.nbr.links:
             if a == ident and b < n_agents:
-                self.allowed[b] = 1.0
+                self.linkp[b, 0] = 1.0
             elif b == ident and a < n_agents:
-                self.allowed[a] = 1.0
+                self.linkp[a, 0] = 1.0
+        self.linkp[:, 1] = link_frequencies(ident, n_agents, p.esc.omega0, p.esc.freq_spread)
 
     # -- state the others read -------------------------------------------------------
     @property
@@ -169,8 +172,8 @@ class Agent:
             need = int(self.G[K.NSLOTS]) + K.new_slots_needed(self.slot_of, inbox)
             if need > self.S.shape[0]:
                 self._grow(need)
-        K.tick(self.G, self.S, self.O, self.W, self.slot_of, self.allowed, inbox,
-               self._pa, self._ep, tick * self.p.dt)
+        K.tick(self.G, self.S, self.O, self.W, self.slot_of, self.linkp, inbox,
+               self._pa, self._ep, self._pe, tick * self.p.dt)
 
     def _grow(self, need: int) -> None:
         cap = max(need, 2 * self.S.shape[0])
@@ -179,6 +182,21 @@ class Agent:
             new = np.zeros((cap, old.shape[1]))
             new[: old.shape[0]] = old
             setattr(self, name, new)
+
+
+def link_frequencies(me: int, n_agents: int, omega0: float, spread: float) -> Array:
+    """Dither frequency (rad/s) of the link from ``me`` to each possible neighbour.
+
+    Both ends of a link use the same frequency, so their dithers add on the
+    spacing; with ``spread`` > 0 the links' frequencies are spread evenly (a
+    golden-ratio sequence over the unordered pair) within omega0 (1 +- spread),
+    which keeps an agent's links from demodulating each other's dither."""
+    if spread == 0.0:
+        return np.full(n_agents, omega0)
+    j = np.arange(n_agents)
+    lo, hi = np.minimum(me, j), np.maximum(me, j)
+    frac = ((lo * n_agents + hi) * 0.6180339887498949) % 1.0
+    return np.asarray(omega0 * (1.0 + spread * (2.0 * frac - 1.0)))
 
 
 def make_params(**kw: Any) -> AgentParams:

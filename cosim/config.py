@@ -105,6 +105,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "esc": {
         "j_source": Field(str, "model", "where J comes from", choices=J_SOURCES),
+        "tuning": Field(str, "auto", "default gains: paper (printed), measured (for J at the true spacing), auto (paper for model, measured otherwise)", choices=("auto", "paper", "measured")),
         "omega0": Field(NUM, 400.0, "dither frequency, rad/s", _gt(0)),
         "a": Field(NUM, 0.5, "dither amplitude, m", _ge(0)),
         "k": Field(NUM, 55.0, "integrator gain k", _gt(0)),
@@ -112,6 +113,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "omega_h": Field(NUM, 25.0, "corner of the mean (eta) filter, rad/s", _gt(0)),
         "rhat_min": Field(NUM, 1.0, "lower bound of r_hat (anti-windup), m", _gt(0)),
         "rhat_max": Field(NUM, 450.0, "upper bound of r_hat (anti-windup), m", _gt(0)),
+        "variant": Field(str, "classic", "extremum seeker (classic = eq. 11)", choices=("classic", "newton", "regress")),
+        "phase": Field(NUM, 0.0, "demodulation lag phi, rad", _ge(0)),
+        "phase_auto": Field(bool, False, "demodulation lag from the inner loop, atan(w / (2 mu / (1 + |N_i|))), less the washout lead atan(omega_h / w)"),
+        "freq_spread": Field(NUM, 0.0, "per-link dither frequencies within omega0 (1 +- spread)", lambda x: None if 0 <= x < 1 else "must be in [0, 1)"),
+        "k_newton": Field(NUM, 1.0, "Newton variant's rate, 1/s", _gt(0)),
+        "h_min": Field(NUM, 1e-3, "smallest |Hessian| of the Newton step, J/m^2", _gt(0)),
+        "rate_max": Field(NUM, 50.0, "largest |r_hat'|, m/s", _gt(0)),
+        "track": Field(NUM, 0.0, "tracking anti-windup gain towards the measured spacing, 1/s (0 = off)", _ge(0)),
+        "band": Field(NUM, 5.0, "tracking anti-windup dead band, m", _ge(0)),
+        "k_decay": Field(NUM, 0.0, "gains fall as 1/(1 + age/k_decay) over a link's life, s (0 = constant)", _ge(0)),
     },
     "channel": {
         "delta": Field(NUM, 2.0, "outage rate threshold, bit/s/Hz", _ge(0)),
@@ -153,6 +164,13 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "k": Field(int, 3, "neighbours of the knn rule", _ge(1)),
         "timeout": Field(NUM, 0.1, "a sender not heard for this long is dropped, s", _gt(0)),
         "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
+    },
+    "deploy": {
+        "on_agent_loss": Field(str, "stop", "when an agent process dies: stop (partial outputs) or continue without it", choices=("stop", "continue")),
+        "timeout_s": Field(NUM, 10.0, "longest wait for any message of a running deployment, s (wall)", _gt(0)),
+        "startup_timeout_s": Field(NUM, 120.0, "longest wait for the agent processes to join and be ready, s (wall)", _gt(0)),
+        "lookahead_ms": Field(NUM, 0.0, "synchronization window, ms (0 = the smallest packet delay, at least one tick)", _ge(0)),
+        "status_interval_s": Field(NUM, 0.1, "simulated time between status and live-state messages, s", _gt(0)),
     },
 }
 
@@ -256,6 +274,8 @@ def resolve(
     name = user.get(("scenario", "name"), cfg["scenario"]["name"])
     for (sec, key), value in scenarios.defaults_for(name, user).items():
         cfg[sec][key] = _check_value(sec, key, value)
+    for (sec, key), value in tuning_defaults(cfg, user).items():
+        cfg[sec][key] = value
     preset = user.get(("radio", "preset"), cfg["radio"]["preset"])
     for key, value in _preset_values(preset).items():
         cfg["radio"][key] = value
@@ -264,6 +284,30 @@ def resolve(
     scenarios.fill_positions(cfg)
     _cross_checks(cfg)
     return cfg
+
+
+#: default gains for J measured at the true spacing (J source oracle or packets). The
+#: paper's dither (400 rad/s) is ~20x faster than the formation loop, so it barely
+#: reaches the spacing: dither at 10 rad/s with 2 m, demodulate with the inner loop's
+#: lag, give each link its own frequency, tie r_hat to the measured spacing (track),
+#: and, for noisy J from packets, let the gain fall over a link's life.
+#: See experiments/measured_esc/.
+MEASURED_TUNING: dict[str, dict[str, Any]] = {
+    "oracle": {"omega0": 10.0, "a": 2.0, "phase_auto": True, "freq_spread": 0.3,
+               "track": 0.5, "band": 0.0, "k": 55.0, "k_decay": 0.0},
+    "packets": {"omega0": 10.0, "a": 2.0, "phase_auto": True, "freq_spread": 0.3,
+                "track": 0.5, "band": 0.0, "k": 10.0, "k_decay": 5.0},
+}
+
+
+def tuning_defaults(cfg: dict[str, dict[str, Any]], user: dict[tuple[str, str], Any]) -> dict[tuple[str, str], Any]:
+    """The esc defaults that ``esc.tuning`` selects (below the user's own keys)."""
+    src = user.get(("esc", "j_source"), cfg["esc"]["j_source"])
+    tuning = user.get(("esc", "tuning"), cfg["esc"]["tuning"])
+    if tuning == "paper" or (tuning == "auto" and src == "model"):
+        return {}
+    values = MEASURED_TUNING["oracle" if src == "model" else src]
+    return {("esc", k): v for k, v in values.items()}
 
 
 def _preset_values(name: str) -> dict[str, Any]:

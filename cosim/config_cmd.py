@@ -11,6 +11,10 @@ from cosim.run_cmd import add_config_arguments
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p)
     p.add_argument("--keys", action="store_true", help="list every key with its default and meaning")
+    p.add_argument("--write-readme", metavar="README", help="refresh the key table of a README in place")
+
+
+START, END = "<!-- keys:start -->", "<!-- keys:end -->"
 
 
 def keys_markdown() -> str:
@@ -29,6 +33,15 @@ def run(args: argparse.Namespace) -> int:
 
     from rich.console import Console
 
+    if args.write_readme:
+        from pathlib import Path
+
+        from cosim.io import write_text
+
+        text = Path(args.write_readme).read_text()
+        a, b = text.index(START) + len(START), text.index(END)
+        write_text(args.write_readme, text[:a] + "\n" + keys_markdown() + "\n" + text[b:])
+        return 0
     if args.keys:
         sys.stdout.write(keys_markdown() + "\n")
         return 0

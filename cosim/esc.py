@@ -1,16 +1,46 @@
-"""Per-link extremum seeker of eq. (11), as a pure step function.
+"""Per-link extremum seekers, as pure step functions.
 
-State per link: the estimate ``r_hat`` (m), the filtered gradient ``xi`` and the
-mean ``eta`` of J. With the dither ``d(t) = a sin(omega0 t)`` (m)::
+The state of one link is a small row of floats (:data:`FIELDS`); one step
+advances it by ``dt`` given the measured index ``J`` and the measured spacing
+``r`` (m). The demodulating dither is ``sin(w t - phi)``, where ``w`` is the
+link's dither frequency (rad/s) and ``phi`` the lag of the true spacing behind
+the commanded one (0 in the paper). Variants (``variant``):
 
-    r_hat' = k xi
-    xi'    = -omega_l xi + omega_l (J - eta) d(t)
-    eta'   = -omega_h eta + omega_h J
+``classic`` (eq. 11 of the paper)::
 
-stepped by forward Euler over ``dt``. ``r_hat`` is kept within
-``[rhat_min, rhat_max]`` (anti-windup: ``xi`` may not push it further against a
-bound). The step knows nothing of the network or of SimPy; :func:`step_link` is
-the compiled scalar form the agents use, :func:`step` the array form.
+    r_hat' = k xi,   xi' = w_l ((J - eta) a sin(w t - phi) - xi),   eta' = w_h (J - eta)
+
+so that on average ``xi ~ (a^2 / 2) J'(r_hat)``.
+
+``newton`` (Newton-based extremum seeking, Ghaffari, Krstic and Nesic 2012): the
+same demodulation estimates the gradient ``G ~ J'`` (multiplier ``(2/a) sin``) and
+the Hessian ``H ~ J''`` (multiplier ``(16/a^2)(sin^2 - 1/2)``), and
+``r_hat' = -k_newton G / min(H, -h_min)``: near the optimum the estimate error
+decays at the rate ``k_newton`` (1/s) whatever the curvature of J.
+
+``regress`` (the measured spacing as the excitation): the gradient is the
+least-squares slope of J on the spacing, both washed out by the ``w_h`` filter,
+``G = cov(J, r) / var(r)`` over the ``w_l`` filter, and
+``r_hat' = k (a^2 / 2) G`` (the same gain units as ``classic``). The true
+spacing's own motion is the excitation, so the inner loop's attenuation and lag
+of the dither do not bias the slope.
+
+Every variant keeps ``r_hat`` within ``[rhat_min, rhat_max]`` (no integration
+beyond a bound) and limits ``|r_hat'|`` to ``rate_max`` (m/s). With ``k_decay > 0`` (s) the gains fall
+as ``1 / (1 + age / k_decay)`` over a link's life (a stochastic-approximation step
+size): fast while far from the optimum, quiet once there, which is what noisy
+J from packets needs (the estimate's variance grows with the gain). With
+``track > 0`` (1/s), tracking anti-windup pulls ``r_hat`` back towards the
+measured spacing (low-passed by the ``w_h`` filter, so not towards the dither)
+when they differ by more than ``band`` (m). Where the geometry cannot give a link
+the spacing it asks for, its estimate settles instead of winding up; and when J
+is measured at the true spacing, a uniform offset of every ``r_hat`` from the
+spacings it produces is invisible in J (in a chain, interior agents balance
+differences ``r - r_hat``, not the spacings), so a small ``track`` with ``band = 0``
+is what ties the estimates to the spacings.
+
+The step knows nothing of the network or of SimPy. :func:`step_row` is the
+compiled form the agents use; :func:`step` the array form.
 """
 
 from __future__ import annotations
@@ -25,65 +55,153 @@ from radios._kernels import jit
 
 Array = npt.NDArray[np.float64]
 
+VARIANTS = {"classic": 0, "newton": 1, "regress": 2}
+#: fields of a link's state row
+FIELDS = ("r_hat", "xi", "eta", "hess", "r_lp", "cov", "var", "age")
+R_HAT, XI, ETA, HESS, R_LP, COV, VAR, AGE = range(8)
+NE = len(FIELDS)
+# parameter vector of step_row
+(P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
+ P_VMIN, P_DECAY) = range(14)
+NP = 14
+
 
 @dataclass(frozen=True)
 class EscParams:
     omega0: float = 400.0  #: dither frequency, rad/s
     a: float = 0.5  #: dither amplitude, m
-    k: float = 55.0  #: integrator gain, m / (s * J)
+    k: float = 55.0  #: integrator gain of classic and regress, m / (s J)
     omega_l: float = 4.0  #: gradient low-pass corner, rad/s
-    omega_h: float = 25.0  #: mean filter corner, rad/s
+    omega_h: float = 25.0  #: mean (washout) filter corner, rad/s
     rhat_min: float = 1.0  #: m
     rhat_max: float = 450.0  #: m
+    variant: str = "classic"
+    phase: float = 0.0  #: demodulation lag phi, rad; < 0: from the inner loop (see cosim.agent)
+    freq_spread: float = 0.0  #: per-link dither frequencies spread over omega0 (1 +- spread)
+    k_newton: float = 1.0  #: Newton rate, 1/s
+    h_min: float = 1e-3  #: smallest |Hessian| the Newton step divides by, J / m^2
+    rate_max: float = 50.0  #: largest |r_hat'|, m/s
+    track: float = 0.0  #: tracking anti-windup gain, 1/s (0 = off)
+    band: float = 5.0  #: tracking dead band, m
+    k_decay: float = 0.0  #: gains fall as 1 / (1 + age / k_decay) over a link's life, s (0 = constant)
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ValueError(f"esc.variant must be one of {sorted(VARIANTS)}, got {self.variant!r}")
 
     def dither(self, t: float) -> float:
         """a sin(omega0 t), m, at time ``t`` (s)."""
         return self.a * math.sin(self.omega0 * t)
 
     def array(self) -> Array:
-        return np.array([self.omega0, self.a, self.k, self.omega_l, self.omega_h,
-                         self.rhat_min, self.rhat_max], dtype=np.float64)
+        """The parameter vector of :func:`step_row`."""
+        p = np.zeros(NP)
+        p[[P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
+           P_VMIN, P_DECAY]] = (VARIANTS[self.variant], self.a, self.k, self.omega_l, self.omega_h,
+                                self.rhat_min, self.rhat_max, self.k_newton, self.h_min,
+                                self.rate_max, self.track, self.band,
+                                1e-6 * max(self.a, 1e-3) ** 2, self.k_decay)
+        return p
+
+
+@jit
+def born_row(x: np.ndarray, r: float, j: float) -> None:
+    """State of a link born now at measured spacing ``r`` (m) with index ``j`` (SPEC 2.3)."""
+    x[R_HAT] = r
+    x[XI] = 0.0
+    x[ETA] = j
+    x[HESS] = 0.0
+    x[R_LP] = r
+    x[COV] = 0.0
+    x[VAR] = 0.0
+    x[AGE] = 0.0
+
+
+@jit
+def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarray) -> None:
+    """Advance one link's state ``x`` in place by ``dt`` (s).
+
+    ``j``: measured index; ``r``: measured spacing (m); ``s``: the demodulating
+    ``sin(w t - phi)`` (dimensionless)."""
+    variant = int(p[P_VARIANT])
+    a = p[P_A]
+    wl = p[P_WL]
+    wh = p[P_WH]
+    hp = j - x[ETA]
+    x[ETA] += dt * wh * hp
+    hr = r - x[R_LP]
+    x[R_LP] += dt * wh * hr
+    gain = 1.0 if p[P_DECAY] <= 0.0 else 1.0 / (1.0 + x[AGE] / p[P_DECAY])
+    x[AGE] += dt
+    if variant == 0:
+        rate = p[P_K] * x[XI]
+        x[XI] += dt * wl * (hp * a * s - x[XI])
+    elif variant == 1:
+        h = x[HESS]
+        if h > -p[P_HMIN]:
+            h = -p[P_HMIN]
+        rate = -p[P_KN] * x[XI] / h
+        x[XI] += dt * wl * (hp * (2.0 / a) * s - x[XI])
+        x[HESS] += dt * wl * (hp * (16.0 / (a * a)) * (s * s - 0.5) - x[HESS])
+    else:
+        v = x[VAR]
+        if v < p[P_VMIN]:
+            v = p[P_VMIN]
+        rate = p[P_K] * 0.5 * a * a * x[COV] / v
+        x[COV] += dt * wl * (hp * hr - x[COV])
+        x[VAR] += dt * wl * (hr * hr - x[VAR])
+    rate *= gain
+    if rate > p[P_RATE]:
+        rate = p[P_RATE]
+    elif rate < -p[P_RATE]:
+        rate = -p[P_RATE]
+    rh = x[R_HAT] + dt * rate
+    if p[P_TRACK] > 0.0:
+        e = rh - x[R_LP]
+        if e > p[P_BAND]:
+            rh -= dt * p[P_TRACK] * (e - p[P_BAND])
+        elif e < -p[P_BAND]:
+            rh -= dt * p[P_TRACK] * (e + p[P_BAND])
+    if rh < p[P_LO]:
+        rh = p[P_LO]
+        if x[XI] < 0.0 and variant == 0:
+            x[XI] = 0.0
+    elif rh > p[P_HI]:
+        rh = p[P_HI]
+        if x[XI] > 0.0 and variant == 0:
+            x[XI] = 0.0
+    x[R_HAT] = rh
 
 
 @dataclass(frozen=True)
 class EscState:
-    r_hat: Array
-    xi: Array
-    eta: Array
+    """States of several links, one row each (columns :data:`FIELDS`)."""
 
+    rows: Array
 
-@jit
-def step_link(r_hat: float, xi: float, eta: float, j: float, d: float, dt: float,
-              k: float, omega_l: float, omega_h: float, lo: float, hi: float
-              ) -> tuple[float, float, float]:
-    """One Euler step of one link; ``d`` = a sin(omega0 t) is the demodulating dither (m)."""
-    xi_n = xi + dt * omega_l * ((j - eta) * d - xi)
-    eta_n = eta + dt * omega_h * (j - eta)
-    r_n = r_hat + dt * k * xi
-    if r_n < lo:
-        r_n = lo
-        if xi_n < 0.0:
-            xi_n = 0.0
-    elif r_n > hi:
-        r_n = hi
-        if xi_n > 0.0:
-            xi_n = 0.0
-    return r_n, xi_n, eta_n
+    @property
+    def r_hat(self) -> Array:
+        return self.rows[:, R_HAT]
 
 
 def born(r: Array, j: Array) -> EscState:
-    """State of links born now at spacing ``r`` (m) with index ``j`` (SPEC 2.3)."""
+    """States of links born at measured spacings ``r`` (m) with indices ``j``."""
     r = np.asarray(r, dtype=np.float64)
-    return EscState(r.copy(), np.zeros_like(r), np.asarray(j, dtype=np.float64).copy())
+    rows = np.zeros((r.size, NE))
+    for q in range(r.size):
+        born_row(rows[q], float(r[q]), float(np.asarray(j)[q]))
+    return EscState(rows)
 
 
-def step(s: EscState, j: Array, t: float, dt: float, p: EscParams) -> EscState:
-    """Advance every link by ``dt`` (s) given the measured index ``j`` at time ``t`` (s)."""
-    d = p.dither(t)
-    out = [step_link(float(r), float(x), float(e), float(jj), d, dt, p.k, p.omega_l, p.omega_h,
-                     p.rhat_min, p.rhat_max)
-           for r, x, e, jj in zip(s.r_hat, s.xi, s.eta, np.asarray(j, dtype=np.float64), strict=True)]
-    if not out:
-        return EscState(np.zeros(0), np.zeros(0), np.zeros(0))
-    a = np.array(out)
-    return EscState(a[:, 0], a[:, 1], a[:, 2])
+def step(state: EscState, j: Array, r: Array, t: float, dt: float, p: EscParams,
+         omega: Array | None = None, phase: float | None = None) -> EscState:
+    """Advance every link by ``dt`` (s) at time ``t`` (s) given the measured indices
+    ``j`` and spacings ``r`` (m); ``omega``: per-link dither frequencies (rad/s,
+    default omega0); ``phase``: demodulation lag (rad, default ``p.phase``)."""
+    rows = state.rows.copy()
+    pa = p.array()
+    phi = p.phase if phase is None else phase
+    for q in range(rows.shape[0]):
+        w = p.omega0 if omega is None else float(omega[q])
+        step_row(rows[q], float(j[q]), float(r[q]), math.sin(w * t - phi), dt, pa)
+    return EscState(rows)

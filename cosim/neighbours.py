@@ -53,11 +53,11 @@ def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: N
     pa = np.zeros(K.AN)
     pa[K.A_RULE], pa[K.A_RANGE], pa[K.A_KNN] = K.RULES[p.rule], p.range, p.k
     n = int(max(ids.max(initial=0), me)) + 1
-    allowed = np.zeros(n)
+    linkp = np.zeros((n, 2))
     for a, b in p.links:
         if a == me and b < n:
-            allowed[b] = 1.0
+            linkp[b, 0] = 1.0
         elif b == me and a < n:
-            allowed[a] = 1.0
-    K.select_neighbours(S, k, float(x_i[0]), float(x_i[1]), pa, allowed)
+            linkp[a, 0] = 1.0
+    K.select_neighbours(S, k, float(x_i[0]), float(x_i[1]), pa, linkp)
     return np.asarray(S[:, K.NEWL] > 0)

@@ -20,14 +20,16 @@ def seek(r0: float, seconds: float = 30.0, lo: float = 1.0, hi: float = 450.0,
          j=bump) -> tuple[float, float]:
     """Run one link's seeker on J(r_hat + dither); returns (final r_hat, max |xi|)."""
     dt, p = 1e-3, esc.EscParams(omega0=100.0, a=1.0, k=50.0, rhat_min=lo, rhat_max=hi)
-    r, x, e = r0, 0.0, j(r0)
+    pa = p.array()
+    x = np.zeros(esc.NE)
+    esc.born_row(x, r0, j(r0))
     xmax = 0.0
     for k in range(int(seconds / dt)):
-        d = p.dither(k * dt)
-        r, x, e = esc.step_link(r, x, e, j(r + d), d, dt, p.k, p.omega_l, p.omega_h,
-                                p.rhat_min, p.rhat_max)
-        xmax = max(xmax, abs(x))
-    return r, xmax
+        s = math.sin(p.omega0 * k * dt)
+        r = x[esc.R_HAT] + p.a * s
+        esc.step_row(x, j(r), r, s, dt, pa)
+        xmax = max(xmax, abs(x[esc.XI]))
+    return float(x[esc.R_HAT]), xmax
 
 
 @pytest.mark.parametrize("r0", [40.0, 100.0])
@@ -47,17 +49,6 @@ def test_seeker_bounds_hold_and_do_not_wind_up() -> None:
     r, xmax = seek(60.0, 10.0, lo=1.0, hi=80.0, j=lambda r: r)
     assert r == 80.0
     assert xmax < 1.0
-
-
-def test_array_step_equals_link_step() -> None:
-    p = esc.EscParams()
-    s = esc.born(np.array([50.0, 90.0]), np.array([1.0, 2.0]))
-    s2 = esc.step(s, np.array([3.0, 4.0]), 0.01, 1e-3, p)
-    d = p.dither(0.01)
-    for q in range(2):
-        ref = esc.step_link(s.r_hat[q], s.xi[q], s.eta[q], [3.0, 4.0][q], d, 1e-3, p.k,
-                            p.omega_l, p.omega_h, p.rhat_min, p.rhat_max)
-        assert (s2.r_hat[q], s2.xi[q], s2.eta[q]) == ref
 
 
 def test_control_attracts_beyond_and_repels_inside() -> None:

@@ -1,0 +1,136 @@
+"""Extremum-seeker variants on a single link with a known J (issue: measured ESC)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cosim import esc
+
+
+def bump(width: float):
+    """J with its maximum 100 at 70 m; curvature J''(70) = -200 / width^2."""
+    return lambda r: 100.0 * math.exp(-(((r - 70.0) / width) ** 2))
+
+
+def run_link(p: esc.EscParams, j, r0: float, seconds: float, spacing=None,
+             lag: float = 0.0) -> np.ndarray:
+    """One link: the measured spacing is r_hat + the dither lagged by ``lag`` (rad)
+    (or ``spacing(r_hat, lagged dither)``), J is measured there, and the seeker
+    demodulates with sin(w t - p.phase); returns r_hat every 0.1 s."""
+    dt = 1e-3
+    pa = p.array()
+    x = np.zeros(esc.NE)
+    esc.born_row(x, r0, j(r0))
+    out = []
+    for k in range(round(seconds / dt)):
+        t = k * dt
+        d = p.a * math.sin(p.omega0 * t - lag)
+        r = x[esc.R_HAT] + d if spacing is None else spacing(x[esc.R_HAT], d)
+        esc.step_row(x, j(r), r, math.sin(p.omega0 * t - p.phase), dt, pa)
+        if k % 100 == 0:
+            out.append(x[esc.R_HAT])
+    return np.array(out)
+
+
+VARIANTS = {
+    "classic": esc.EscParams(omega0=50.0, a=1.0, k=50.0),
+    "newton": esc.EscParams(omega0=50.0, a=1.0, variant="newton", k_newton=1.0, omega_l=4.0),
+    "regress": esc.EscParams(omega0=50.0, a=1.0, variant="regress", k=50.0),
+}
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+@pytest.mark.parametrize("r0", [45.0, 95.0])
+def test_each_variant_climbs_from_both_sides(variant: str, r0: float) -> None:
+    r = run_link(VARIANTS[variant], bump(30.0), r0, 30.0)
+    assert abs(r[-1] - 70.0) < 0.5, r[-1]
+    # and it went the right way from the start
+    assert (r[20] - r0) * (70.0 - r0) > 0
+
+
+def settle_time(r: np.ndarray, start: float, frac: float = 0.2) -> float:
+    """Seconds until the error first falls below ``frac`` of its initial value."""
+    err = np.abs(r - 70.0)
+    k = np.flatnonzero(err < frac * abs(start - 70.0))
+    return float(k[0]) * 0.1 if k.size else math.inf
+
+
+def test_newton_rate_does_not_depend_on_curvature() -> None:
+    """Within 25 % when J's curvature changes 4x (classic: about 4x slower)."""
+    p = VARIANTS["newton"]
+    t_wide = settle_time(run_link(p, bump(30.0), 62.0, 20.0), 62.0)
+    t_narrow = settle_time(run_link(p, bump(15.0), 62.0, 20.0), 62.0)
+    assert math.isfinite(t_wide) and math.isfinite(t_narrow)
+    assert abs(t_wide - t_narrow) / t_wide < 0.25, (t_wide, t_narrow)
+    c = esc.EscParams(omega0=50.0, a=1.0, k=5.0)
+    c_wide = settle_time(run_link(c, bump(30.0), 62.0, 40.0), 62.0)
+    c_narrow = settle_time(run_link(c, bump(15.0), 62.0, 40.0), 62.0)
+    assert c_wide > 2.5 * c_narrow  # the gradient variant's rate scales with curvature
+
+
+def test_phase_compensation_recovers_a_lagged_spacing() -> None:
+    """The spacing follows the command through a lag that, with the washout's lead
+    atan(omega_h / w), leaves J 90 deg behind the demodulator: sin(w t) does not
+    climb, sin(w t - phi) with phi = lag - atan(omega_h / w) does."""
+    lead = math.atan2(25.0, 50.0)
+    lag = math.pi / 2 + lead
+    p0 = esc.EscParams(omega0=50.0, a=1.0, k=5.0)
+    p1 = esc.EscParams(omega0=50.0, a=1.0, k=5.0, phase=lag - lead)
+    j = bump(30.0)
+    # measured spacing: r_hat plus the dither, lagged by `lag` (the demodulator of p1 knows it)
+    def lagged(r_hat: float, d_lag: float) -> float:
+        return r_hat + d_lag
+
+    r_plain = run_link(p0, j, 50.0, 10.0, spacing=lagged, lag=lag)
+    r_comp = run_link(p1, j, 50.0, 10.0, spacing=lagged, lag=lag)
+    assert abs(r_comp[-1] - 70.0) < 1.0
+    assert r_plain[-1] - 50.0 < 0.2 * (r_comp[-1] - 50.0)
+
+
+def test_anti_windup_on_an_infeasible_link() -> None:
+    """The spacing cannot follow the estimate (held at 40 m while J peaks at 70 m):
+    without tracking the estimate winds up to its bound; with it, it settles where
+    the pull back (gain 2/s beyond a 5 m band) balances the gradient, ~30 m above."""
+    held = lambda r_hat, d: 40.0 + d  # noqa: E731 - the plant ignores r_hat
+    free = esc.EscParams(omega0=50.0, a=1.0, k=50.0, rhat_max=300.0)
+    r = run_link(free, bump(30.0), 40.0, 30.0, spacing=held)
+    assert r[-1] == 300.0
+    tracked = esc.EscParams(omega0=50.0, a=1.0, k=50.0, rhat_max=300.0, track=2.0, band=5.0)
+    r = run_link(tracked, bump(30.0), 40.0, 30.0, spacing=held)
+    assert 45.0 < r[-1] < 100.0
+    assert abs(r[-1] - r[-50]) < 0.5  # settled over the last 5 s
+
+
+def test_gain_decay_quietens_the_estimate() -> None:
+    """With noisy J, the estimate's spread shrinks when the gain decays."""
+    rng = np.random.default_rng(7)
+    j0 = bump(30.0)
+
+    def noisy(r: float) -> float:
+        return j0(r) + 20.0 * rng.standard_normal()
+
+    base = esc.EscParams(omega0=50.0, a=1.0, k=20.0)
+    decayed = esc.EscParams(omega0=50.0, a=1.0, k=20.0, k_decay=2.0)
+    spread = []
+    for p in (base, decayed):
+        r = run_link(p, noisy, 70.0, 30.0)
+        spread.append(np.std(r[-100:]))
+    assert spread[1] < 0.5 * spread[0], spread
+
+
+def test_array_step_matches_row_step() -> None:
+    p = VARIANTS["newton"]
+    s = esc.born(np.array([50.0, 90.0]), np.array([1.0, 2.0]))
+    s2 = esc.step(s, np.array([3.0, 4.0]), np.array([50.5, 89.0]), 0.01, 1e-3, p)
+    for q in range(2):
+        row = s.rows[q].copy()
+        esc.step_row(row, [3.0, 4.0][q], [50.5, 89.0][q], math.sin(p.omega0 * 0.01), 1e-3, p.array())
+        assert np.array_equal(row, s2.rows[q])
+
+
+def test_unknown_variant_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"esc\.variant"):
+        esc.EscParams(variant="bayesian")
