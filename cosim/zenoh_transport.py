@@ -1,0 +1,186 @@
+"""``sim.transport = "zenoh"``: every beacon is a zenoh put, in one process.
+
+Each hosted agent has a publisher on ``cosim/<run_id>/agents/<id>/state``; one
+subscriber on ``cosim/<run_id>/agents/*/state`` hands the payloads to a queue
+(nothing else happens in zenoh's callback). At each tick :meth:`before_tick`
+takes from the queue every beacon published during the previous tick (waiting,
+up to ``timeout_s``, for any still on their way), validates and decodes them
+(:mod:`cosim.wire`), decides their fates for the receivers hosted here
+(:meth:`cosim.medium.Medium.fates`, the same draws as in process) and files the
+delivered ones in the ring. Results are those of ``inproc``, bit for bit.
+
+The run id is ``COSIM_RUN_ID`` if set, else ``local-<pid>``; the session is
+loopback only (``tcp/127.0.0.1:<free port>``, no multicast scouting) unless
+``COSIM_ZENOH_CONFIG`` names a JSON5 zenoh configuration.
+"""
+
+from __future__ import annotations
+
+import atexit
+import os
+import queue
+import time
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from cosim import wire, zsession
+from cosim.medium import Medium
+from cosim.messages import NF
+from cosim.transport import Rows, Transport
+
+if TYPE_CHECKING:
+    from cosim.agent import Agent
+
+Cfg = dict[str, dict[str, Any]]
+
+
+class TransportError(RuntimeError):
+    """The middleware did not deliver what it was given (names the wait that failed)."""
+
+
+def default_spec() -> zsession.SessionSpec:
+    """Loopback peer on a free port, or ``COSIM_ZENOH_CONFIG`` if set."""
+    path = os.environ.get("COSIM_ZENOH_CONFIG")
+    if path:
+        return zsession.SessionSpec(mode="peer", config_file=path)
+    return zsession.SessionSpec(mode="peer", listen=(zsession.loopback(zsession.free_port()),))
+
+
+class ZenohTransport(Transport):
+    """All hosted agents' beacons over zenoh pub/sub (one session).
+
+    ``timeout_s``: longest wait (s) for a published beacon to come back through
+    the subscriber before :class:`TransportError`.
+    """
+
+    name = "zenoh"
+
+    def __init__(self, medium: Medium, cfg: Cfg, *, run_id: str | None = None,
+                 spec: zsession.SessionSpec | None = None, timeout_s: float = 10.0) -> None:
+        super().__init__(medium)
+        self.run_id = run_id or os.environ.get("COSIM_RUN_ID") or f"local-{os.getpid()}"
+        self.keys = zsession.Keys(self.run_id)
+        self.run = wire.run_hash(self.run_id)
+        self.timeout_s = timeout_s
+        n = len(cfg["scenario"]["positions"])
+        self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]))
+        self._q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        self._pending: dict[bytes, int] = {}  # published, not yet back: payload -> copies
+        self._n_pending = 0
+        self._raw: list[bytes] = []
+        self._raw_keys: list[int | None] = []
+        self._tick = 0
+        self._pubs: dict[int, Any] = {}
+        self._session: Any = zsession.open_session(spec or default_spec())
+        self._closed = False
+        atexit.register(self.close)
+        import zenoh
+
+        self._zenoh = zenoh
+        self._sub = self._session.declare_subscriber(
+            self.keys.state("*"), zsession.queue_handler(self._q, "state"))
+
+    # -- Transport -----------------------------------------------------------------
+    def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
+        super().attach(agents, state)
+        z = self._zenoh
+        for i in self._ids.tolist():
+            if i not in self._pubs:
+                self._pubs[i] = self._session.declare_publisher(
+                    self.keys.state(i), congestion_control=z.CongestionControl.BLOCK, express=True)
+
+    def broadcast(self, row: tuple[float, ...]) -> None:
+        payload = wire.encode_beacon(row, self.run)
+        self._pending[payload] = self._pending.get(payload, 0) + 1
+        self._n_pending += 1
+        self._pubs[int(row[0])].put(payload)
+
+    def before_tick(self, tick: int) -> None:
+        self._deliver(tick - 1, tick)
+        self._tick = tick
+        self.ring.open(tick)
+
+    def flush(self) -> None:
+        self._deliver(self._tick, self._tick + 1)
+
+    def _send(self, rows: Rows) -> None:  # pragma: no cover - broadcast puts directly
+        raise NotImplementedError
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            atexit.unregister(self.close)
+            self._sub.undeclare()
+            for p in self._pubs.values():
+                p.undeclare()
+        finally:
+            self._session.close()
+
+    # -- receiving -----------------------------------------------------------------
+    def _deliver(self, tick_lo: int, tick_hi: int) -> None:
+        """Take every payload in the queue, waiting for those published and not yet
+        back; decide the fates of the valid beacons sent in ``[tick_lo, tick_hi)``."""
+        deadline = None
+        while True:
+            try:
+                item = self._q.get_nowait()
+            except queue.Empty:
+                if self._n_pending == 0:
+                    break
+                if deadline is None:
+                    deadline = time.monotonic() + self.timeout_s
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TransportError(
+                        f"zenoh transport: {self._n_pending} beacon(s) published before tick {tick_hi} "
+                        f"did not come back on {self.keys.state('*')} within {self.timeout_s:g} s"
+                    ) from None
+                try:
+                    item = self._q.get(timeout=left)
+                except queue.Empty:
+                    continue
+            self._take(item)
+        if not self._raw:
+            return
+        rows = self._decode(tick_lo, tick_hi)
+        self._raw.clear()
+        self._raw_keys.clear()
+        if rows.shape[0]:
+            rec, ticks, src = self.medium.fates(rows, self._ids, self.positions())
+            self.ring.add(rec, ticks, rows[src])
+
+    def _take(self, item: zsession.Item) -> None:
+        _, key, payload, _ = item
+        k = self._pending.get(payload)
+        if k is not None:
+            self._n_pending -= 1
+            if k == 1:
+                del self._pending[payload]
+            else:
+                self._pending[payload] = k - 1
+        self._raw.append(payload)
+        self._raw_keys.append(wire.key_sender(key))
+
+    def _decode(self, tick_lo: int, tick_hi: int) -> Rows:
+        rej = self.medium.counters.rejected
+        v = self.validator
+        good: list[bytes] = []
+        for payload, ks in zip(self._raw, self._raw_keys, strict=True):
+            if len(payload) != wire.BEACON.size:
+                wire.count(rej, "length")
+            elif not wire.preamble(payload, wire.KIND_BEACON, rej, self.run):
+                continue
+            elif ks is None or not 0 <= ks < v.n_agents:
+                wire.count(rej, "sender")
+            elif int.from_bytes(payload[12:16], "little") != ks:
+                wire.count(rej, "sender")
+            else:
+                good.append(payload)
+        if not good:
+            return np.empty((0, NF))
+        return v.records(b"".join(good), 0, len(good), rej, None, tick_lo, tick_hi)

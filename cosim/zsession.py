@@ -1,0 +1,252 @@
+"""Zenoh configuration shared by the transports and the deployment commands.
+
+The command-line flag group is the one of the zenoh-python examples (``--mode``,
+``--connect``, ``--listen``, ``--config`` for a JSON5 zenoh configuration, which
+is how TLS and access control are turned on, and ``--cfg KEY:VALUE``). Without
+``--config`` the defaults are loopback only: explicit ``tcp/127.0.0.1:<port>``
+endpoints and multicast scouting off, so nothing listens beyond this machine
+unless asked to.
+
+Key expressions of a run (``R = cosim/<run_id>``) are built by :class:`Keys`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import queue
+import socket
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from time import perf_counter
+from typing import Any
+
+DEFAULT_PORT = 7447  #: zenoh's usual port; the coordinator listens here unless told otherwise
+#: fewer Tokio threads than zenoh's default: on a small machine every extra thread is a context switch
+RUNTIME_ENV = "(rx: (worker_threads: 1), acc: (handover: app), net: (handover: app))"
+
+
+def loopback(port: int) -> str:
+    """The TCP endpoint ``tcp/127.0.0.1:<port>``."""
+    return f"tcp/127.0.0.1:{port}"
+
+
+def free_port() -> int:
+    """A TCP port on 127.0.0.1 free right now (bind to port 0 and read it back)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def tune_runtime() -> None:
+    """Size zenoh's thread pools for a small machine unless ``ZENOH_RUNTIME`` is set.
+
+    Must run before the first session of the process is opened (zenoh reads the
+    variable once)."""
+    os.environ.setdefault("ZENOH_RUNTIME", RUNTIME_ENV)
+
+
+def add_zenoh_arguments(p: argparse.ArgumentParser, *, mode: str, listen: bool, connect: bool) -> None:
+    """The zenoh-python examples' flag group; ``mode`` is the default session mode
+    and ``listen``/``connect`` say which default endpoint the command uses."""
+    g = p.add_argument_group("zenoh session (defaults: loopback only, no multicast scouting)")
+    g.add_argument("--mode", "-m", choices=("peer", "client", "router"), default=None,
+                   help=f"zenoh session mode (default: {mode})")
+    g.add_argument("--connect", "-e", metavar="ENDPOINT", action="append", default=None,
+                   help="endpoint to connect to (repeatable)"
+                   + (f"; default {loopback(DEFAULT_PORT)}" if connect else ""))
+    g.add_argument("--listen", "-l", metavar="ENDPOINT", action="append", default=None,
+                   help="endpoint to listen on (repeatable)"
+                   + (f"; default {loopback(DEFAULT_PORT)}" if listen else ""))
+    g.add_argument("--config", "-c", dest="zenoh_config", metavar="FILE", default=None,
+                   help="zenoh JSON5 configuration file (TLS, access control, ...); the flags above override it")
+    g.add_argument("--cfg", dest="zenoh_cfg", metavar="KEY:VALUE", action="append", default=[],
+                   help="one zenoh configuration change, KEY a config path and VALUE JSON5 (repeatable), "
+                        "e.g. --cfg 'transport/unicast/max_links:2'")
+    g.add_argument("--low-latency", action="store_true",
+                   help="zenoh's low-latency unicast transport (QoS off); every session of the run must use it")
+    p.set_defaults(_zenoh_mode=mode, _zenoh_listen=listen, _zenoh_connect=connect)
+
+
+@dataclass(frozen=True)
+class SessionSpec:
+    """What a zenoh session is opened with (picklable, printable, passed to children)."""
+
+    mode: str = "peer"
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    config_file: str | None = None
+    cfg: tuple[str, ...] = ()
+    low_latency: bool = False
+
+    def argv(self) -> list[str]:
+        """The command-line flags that reproduce this spec (for a child process)."""
+        out = ["--mode", self.mode]
+        for e in self.connect:
+            out += ["--connect", e]
+        for e in self.listen:
+            out += ["--listen", e]
+        if self.config_file:
+            out += ["--config", self.config_file]
+        for c in self.cfg:
+            out += ["--cfg", c]
+        if self.low_latency:
+            out.append("--low-latency")
+        return out
+
+    def config(self) -> Any:
+        """A ``zenoh.Config`` for this spec."""
+        import zenoh
+
+        if self.config_file:
+            conf = zenoh.Config.from_file(self.config_file)
+        else:
+            conf = zenoh.Config()
+            conf.insert_json5("scouting/multicast/enabled", "false")
+            conf.insert_json5("listen/endpoints", "[]")
+        conf.insert_json5("mode", json.dumps(self.mode))
+        if self.connect:
+            conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+            # a client or peer started before its router keeps trying for a while
+            conf.insert_json5("connect/timeout_ms", "30000")
+            conf.insert_json5("connect/exit_on_failure", "true")
+        if self.listen:
+            conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+        if self.low_latency:
+            conf.insert_json5("transport/unicast/qos/enabled", "false")
+            conf.insert_json5("transport/unicast/lowlatency", "true")
+        for item in self.cfg:
+            key, sep, value = item.partition(":")
+            if not sep or not key:
+                raise ValueError(f"--cfg expects KEY:VALUE, got {item!r}")
+            conf.insert_json5(key, value)
+        return conf
+
+
+def spec_from_args(args: argparse.Namespace, *, port: int = DEFAULT_PORT) -> SessionSpec:
+    """The session spec from the flag group (see :func:`add_zenoh_arguments`)."""
+    mode = args.mode or args._zenoh_mode
+    connect = tuple(args.connect or ())
+    listen = tuple(args.listen or ())
+    if not args.zenoh_config:
+        if not connect and args._zenoh_connect:
+            connect = (loopback(port),)
+        if not listen and args._zenoh_listen:
+            listen = (loopback(port),)
+    return SessionSpec(mode, connect, listen, args.zenoh_config, tuple(args.zenoh_cfg), args.low_latency)
+
+
+def open_session(spec: SessionSpec) -> Any:
+    """Open a zenoh session (the caller closes it: ``with open_session(s) as z``)."""
+    import zenoh
+
+    tune_runtime()
+    zenoh.init_log_from_env_or("error")
+    return zenoh.open(spec.config())
+
+
+Item = tuple[str, str, bytes, float]  # (tag, key expression, payload, time.perf_counter() at arrival)
+
+
+def queue_handler(q: queue.SimpleQueue[Item], tag: str) -> Any:
+    """A subscriber handler that only hands ``(tag, key, payload bytes, arrival)`` to ``q``.
+
+    Nothing blocks and nothing calls zenoh in the callback: the simulation reads
+    ``q`` (``SimpleQueue.put`` never blocks). The callback runs on zenoh's
+    receive thread, not on an extra Python thread."""
+    import zenoh
+
+    def cb(sample: Any) -> None:
+        q.put((tag, str(sample.key_expr), sample.payload.to_bytes(), perf_counter()))
+
+    try:
+        return zenoh.handlers.Callback(cb, indirect=False)
+    except TypeError:  # a zenoh without the (unstable) indirect flag
+        return zenoh.handlers.Callback(cb)
+
+
+def liveliness_handler(q: queue.SimpleQueue[Item], tag: str) -> Any:
+    """Like :func:`queue_handler` for liveliness samples: payload ``b"+"`` when a
+    token appears and ``b"-"`` when it goes."""
+    import zenoh
+
+    def cb(sample: Any) -> None:
+        q.put((tag, str(sample.key_expr), b"+" if sample.kind == zenoh.SampleKind.PUT else b"-",
+               perf_counter()))
+
+    try:
+        return zenoh.handlers.Callback(cb, indirect=False)
+    except TypeError:
+        return zenoh.handlers.Callback(cb)
+
+
+class Keys:
+    """The key expressions of one run (``R = cosim/<run_id>``)."""
+
+    def __init__(self, run_id: str) -> None:
+        check_run_id(run_id)
+        self.run_id = run_id
+        self.root = f"cosim/{run_id}"
+
+    def state(self, agent: int | str) -> str:
+        """Beacon records of one agent (every beacon, or the latest at the status rate)."""
+        return f"{self.root}/agents/{agent}/state"
+
+    def win(self, proc: int | str) -> str:
+        """Window batches of one agent process."""
+        return f"{self.root}/win/{proc}"
+
+    @property
+    def sync(self) -> str:
+        """Aggregates of the windows, coordinator to agent processes."""
+        return f"{self.root}/sync"
+
+    @property
+    def ctl(self) -> str:
+        """Control messages (JSON), coordinator to agent processes."""
+        return f"{self.root}/ctl"
+
+    def hello(self, proc: int | str) -> str:
+        """Agent process to coordinator: JSON (hello, ready, done)."""
+        return f"{self.root}/hello/{proc}"
+
+    def status(self, proc: int | str) -> str:
+        """Low-rate JSON status of a process (``coordinator`` or an agent process)."""
+        return f"{self.root}/status/{proc}"
+
+    def result(self, proc: int | str) -> str:
+        """An agent process's final recordings and counters."""
+        return f"{self.root}/result/{proc}"
+
+    def alive(self, who: str) -> str:
+        """Liveliness token of ``coordinator`` or ``proc/<p>``."""
+        return f"{self.root}/alive/{who}"
+
+
+def check_run_id(run_id: str) -> None:
+    """A run id is one key-expression chunk: letters, digits, ``-``, ``_``, ``.``."""
+    ok = bool(run_id) and len(run_id) <= 64 and all(c.isalnum() or c in "-_." for c in run_id)
+    if not ok:
+        raise ValueError(f"run id must be 1 to 64 letters, digits, '-', '_' or '.', got {run_id!r}")
+
+
+def drain(q: queue.SimpleQueue[Item], handle: Callable[[Item], None], limit: int = 1 << 30) -> int:
+    """Hand every item already in ``q`` to ``handle`` (no waiting); returns how many."""
+    k = 0
+    while k < limit:
+        try:
+            item = q.get_nowait()
+        except queue.Empty:
+            return k
+        handle(item)
+        k += 1
+    return k
+
+
+def parse_endpoints(items: Sequence[str] | None) -> tuple[str, ...]:
+    """Endpoints from repeated or comma-separated flags."""
+    out: list[str] = []
+    for it in items or ():
+        out += [e.strip() for e in it.split(",") if e.strip()]
+    return tuple(out)

@@ -1,0 +1,97 @@
+"""``sim.transport = "zenoh"`` in one process: the results of ``inproc``, bit for bit."""
+
+from __future__ import annotations
+
+import queue
+import time
+from typing import Any
+
+import pytest
+from zhelpers import assert_identical, with_transport
+
+from cosim import wire, zsession
+from cosim.kernel import Simulation
+from cosim.zenoh_transport import TransportError, ZenohTransport
+
+
+def _run(cfg: dict[str, Any]) -> Any:
+    sim = Simulation(cfg)
+    try:
+        return sim.run()
+    finally:
+        sim.close()
+
+
+def test_zenoh_equals_inproc_bit_for_bit(short_paper: dict[str, Any]) -> None:
+    a = _run(with_transport(short_paper, "inproc"))
+    b = _run(with_transport(short_paper, "zenoh"))
+    assert b.summary["transport"] == "zenoh"
+    assert b.summary["packets"]["sent"] > 0 and b.summary["packets"]["lost"] > 0
+    assert b.summary["packets"]["rejected"] == 0
+    assert_identical(a, b)
+
+
+@pytest.mark.parametrize("sets", [
+    ["esc.j_source=\"packets\"", "radio.preset=\"wifi-adhoc\"", "radio.extra_loss=0.1"],
+    ["radio.burst_p_gb=0.05", "radio.latency_ms=3", "radio.jitter_ms=4", "radio.delay_kind=\"uniform\""],
+])
+def test_zenoh_equals_inproc_with_delays_and_bursts(sets: list[str]) -> None:
+    from cosim import config
+
+    cfg = config.resolve({}, ["sim.duration=0.3", *sets])
+    assert_identical(_run(with_transport(cfg, "inproc")), _run(with_transport(cfg, "zenoh")))
+
+
+def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) -> None:
+    """Garbage put on the run's keys by another session is counted by reason, never raised."""
+    cfg = with_transport(short_paper, "zenoh")
+    port = zsession.free_port()
+    medium = Simulation(with_transport(short_paper, "inproc")).medium
+    tr = ZenohTransport(medium, cfg, run_id="foreign-test",
+                        spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),)))
+    sim = Simulation(cfg, transport=tr)
+    sim.medium = tr.medium
+    keys = zsession.Keys("foreign-test")
+    matched: queue.SimpleQueue[bool] = queue.SimpleQueue()
+    try:
+        with zsession.open_session(zsession.SessionSpec(mode="peer", connect=(zsession.loopback(port),))) as z:
+            pub = z.declare_publisher(keys.state(3))
+            listener = pub.declare_matching_listener(lambda st: matched.put(st.matching))
+            if not pub.matching_status:
+                assert matched.get(timeout=10)  # the transport's subscriber is known here
+            good = wire.encode_beacon((3.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0), tr.run)
+            pub.put(b"\x00" * 5)                           # length
+            pub.put(b"XX" + good[2:])                      # magic
+            pub.put(good[:4] + wire.run_hash("other").to_bytes(8, "little") + good[12:])  # run
+            z.put(keys.state(4), good)                     # sender does not match the key
+            z.put(keys.state("x"), good)                   # not an agent id
+            deadline = time.monotonic() + 10
+            while len(tr._raw) < 5:
+                tr._take(tr._q.get(timeout=max(0.01, deadline - time.monotonic())))
+            rows = tr._decode(0, 1)
+            listener.undeclare()
+        assert rows.shape[0] == 0
+        assert tr.medium.counters.rejected == {"length": 1, "magic": 1, "run": 1, "sender": 2}
+    finally:
+        sim.close()
+
+
+def test_a_beacon_that_never_comes_back_is_a_clear_error(short_paper: dict[str, Any]) -> None:
+    cfg = with_transport(short_paper, "zenoh")
+    sim = Simulation(cfg)
+    tr = sim.transport
+    assert isinstance(tr, ZenohTransport)
+    try:
+        tr.timeout_s = 0.2
+        tr._pending[b"never"] = 1
+        tr._n_pending += 1
+        with pytest.raises(TransportError, match="did not come back"):
+            tr.before_tick(1)
+    finally:
+        sim.close()
+
+
+def test_close_is_idempotent(short_paper: dict[str, Any]) -> None:
+    sim = Simulation(with_transport(short_paper, "zenoh"))
+    sim.close()
+    sim.close()

@@ -1,0 +1,154 @@
+"""The wire format: round trips, layout, and a decoder that never raises."""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cosim import wire
+from cosim.messages import NF
+
+RUN = wire.run_hash("test-run")
+N = 10
+DT = 1e-3
+
+
+def _rows(k: int, tick: int = 5) -> np.ndarray:
+    rows = np.zeros((k, NF))
+    rows[:, 0] = np.arange(k)
+    rows[:, 1] = tick
+    rows[:, 2] = tick
+    rows[:, 3] = tick * DT
+    rows[:, 4:10] = np.arange(6) * 1.5 - 3
+    return rows
+
+
+def test_layout_is_the_documented_one() -> None:
+    assert wire.BEACON.size == 88
+    assert wire.BATCH.size == wire.HEADER_SIZE == 48
+    assert wire.BEACON_DTYPE.itemsize == 88
+    offsets = [o for o, *_ in wire.describe()]
+    assert offsets == [0, 2, 3, 4, 12, 16, 20, 24, 32, 40, 48, 56, 64, 72, 80]
+    b = wire.encode_beacon(tuple(_rows(1)[0]), RUN)
+    assert b[:2] == b"CZ" and b[2] == 1 and b[3] == 1
+    assert struct.unpack_from("<Q", b, 4)[0] == RUN
+
+
+def test_run_hash_is_stable() -> None:
+    assert wire.run_hash("abc") == wire.run_hash("abc") != wire.run_hash("abd")
+    assert 0 <= wire.run_hash("abc") < 2**64
+
+
+def test_batch_round_trip_is_exact() -> None:
+    rows = _rows(4)
+    rows[:, 4] = [np.pi, -1e-300, 1e8, 0.1]
+    buf = wire.encode_batch(rows, RUN, proc=0, window=5, start_tick=5, end_tick=6)
+    rej: dict[str, int] = {}
+    h = wire.batch_header(buf, rej, RUN)
+    assert h is not None and (h.proc, h.window, h.start_tick, h.end_tick, h.count) == (0, 5, 5, 6, 4)
+    out = wire.Validator(RUN, N, DT).records(buf, wire.HEADER_SIZE, h.count, rej, None, 5, 6)
+    assert rej == {}
+    assert np.array_equal(out, rows)
+
+
+def test_aggregate_round_trip() -> None:
+    parts = [wire.encode_batch(_rows(2), RUN, p, 5, 5, 6) for p in (0, 3)]
+    agg = wire.encode_aggregate(parts, RUN, 5, 5, 6, wire.FLAG_LAST)
+    rej: dict[str, int] = {}
+    head = wire.aggregate_header(agg, rej, RUN)
+    assert head is not None and head.parts == 2 and head.flags == wire.FLAG_LAST
+    split = wire.split_aggregate(agg, head, rej, RUN)
+    assert [bh.proc for bh, _ in split] == [0, 3] and rej == {}
+
+
+def test_each_check_has_its_reason() -> None:
+    good = wire.encode_beacon(tuple(_rows(1)[0]), RUN)
+
+    def reason(buf: bytes, key: int | None = 0, lo: int = 5, hi: int = 6) -> dict[str, int]:
+        rej: dict[str, int] = {}
+        out = wire.decode_beacon(buf, key, wire.Validator(RUN, N, DT), rej, lo, hi)
+        assert out.shape[0] == 0
+        return rej
+
+    def patch(off: int, fmt: str, v: object) -> bytes:
+        b = bytearray(good)
+        struct.pack_into(fmt, b, off, v)
+        return bytes(b)
+
+    assert reason(good[:-1]) == {"length": 1}
+    assert reason(patch(0, "<H", 0x1234)) == {"magic": 1}
+    assert reason(patch(2, "<B", 9)) == {"version": 1}
+    assert reason(patch(3, "<B", 2)) == {"kind": 1}
+    assert reason(patch(4, "<Q", RUN ^ 1)) == {"run": 1}
+    assert reason(good, key=3) == {"sender": 1}
+    assert reason(good, key=None) == {"sender": 1}
+    assert reason(patch(16, "<I", 1)) == {"epoch": 1}
+    assert reason(patch(40, "<d", float("nan"))) == {"nonfinite": 1}
+    assert reason(patch(40, "<d", 1e12)) == {"range": 1}
+    assert reason(good, lo=6, hi=7) == {"tick": 1}
+    assert reason(patch(32, "<d", 0.5)) == {"time": 1}
+    assert reason(patch(20, "<I", 99)) == {"seq": 1}
+    # a replay of an accepted beacon
+    v = wire.Validator(RUN, N, DT)
+    rej: dict[str, int] = {}
+    assert wire.decode_beacon(good, 0, v, rej, 5, 6).shape[0] == 1
+    assert wire.decode_beacon(good, 0, v, rej, 5, 6).shape[0] == 0
+    assert rej == {"seq": 1}
+
+
+def test_batch_sender_must_belong_to_its_process() -> None:
+    buf = wire.encode_batch(_rows(3), RUN, 0, 5, 5, 6)
+    proc_of = np.array([0, 0, 1] + [1] * (N - 3), dtype=np.int64)
+    rej: dict[str, int] = {}
+    out = wire.Validator(RUN, N, DT).records(buf, 48, 3, rej, None, 5, 6,
+                                             owner=np.zeros(3, dtype=np.int64), proc_of=proc_of)
+    assert out.shape[0] == 2 and rej == {"sender": 1}
+
+
+def _decode_everything(buf: bytes) -> tuple[int, dict[str, int]]:
+    """Run every decoder on ``buf``; returns (accepted records, rejections)."""
+    rej: dict[str, int] = {}
+    v = wire.Validator(RUN, N, DT)
+    got = wire.decode_beacon(buf, 0, v, rej, 0, 10).shape[0]
+    h = wire.batch_header(buf, rej, RUN)
+    if h is not None:
+        got += v.records(buf, 48, h.count, rej, None, h.start_tick, h.end_tick).shape[0]
+    a = wire.aggregate_header(buf, rej, RUN)
+    if a is not None:
+        for bh, off in wire.split_aggregate(buf, a, rej, RUN):
+            got += v.records(buf, off, bh.count, rej, None, bh.start_tick, bh.end_tick).shape[0]
+    assert all(r in wire.REASONS for r in rej), rej
+    assert all(k > 0 for k in rej.values())
+    return got, rej
+
+
+@settings(max_examples=400, suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(st.binary(max_size=600))
+def test_random_bytes_never_raise(buf: bytes) -> None:
+    got, rej = _decode_everything(buf)
+    assert got == 0 and sum(rej.values()) >= 1  # random bytes are never a valid message
+
+
+_VALID = [
+    wire.encode_beacon(tuple(_rows(1)[0]), RUN),
+    wire.encode_batch(_rows(3), RUN, 0, 5, 5, 6),
+    wire.encode_aggregate([wire.encode_batch(_rows(2), RUN, 1, 5, 5, 6)], RUN, 5, 5, 6),
+]
+
+
+@settings(max_examples=600, suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(st.sampled_from(_VALID), st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=6),
+       st.integers(-20, 20))
+def test_mutated_packets_never_raise_and_each_rejection_has_a_reason(
+        base: bytes, flips: list[tuple[int, int]], cut: int) -> None:
+    b = bytearray(base)
+    for pos, val in flips:
+        b[pos % len(b)] = val
+    if cut < 0:
+        b = b[:cut]
+    else:
+        b += bytes(cut)
+    _decode_everything(bytes(b))
