@@ -152,6 +152,11 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
             S[s, :] = 0.0
             S[s, SID] = snd
             S[s, BSEQ] = -1.0
+        if not new and math.floor(inbox[q, PSEQ] / E.EPOCH) > math.floor(S[s, BSEQ] / E.EPOCH):
+            # a new life of the sender: the link starts over
+            if S[s, LINK] > 0:
+                S[s, LINK] = 0.0
+                G[DIED] += 1.0
         E.observe_packet(Ob[s], W[s], ep, new, inbox[q, PSEQ], inbox[q, PTSEND])
         if inbox[q, PSEQ] > S[s, BSEQ]:
             S[s, HAS] = 1.0

@@ -97,18 +97,18 @@ class Agent:
         self.transport = transport
         self.tick = 0
         self.seq = 0
+        self.epoch = 0  #: life number: a restart after a crash begins a new one
         self.alive = True
+        self._life = 0
+        self.faults: list[tuple[int, dict[str, Any]]] = []  #: clock_offset and spoof windows
+        self.fault_log: Any = None
         self._pa = p.array()
         self._ep = p.estimator.array()
         self._pe = p.esc.array()
         self.G = state if state is not None else np.zeros(K.GN)  #: own scalars (a row of the kernel's block)
         self.G[K.GX], self.G[K.GY] = float(x0[0]), float(x0[1])
-        cap = n_agents if n_agents <= 256 else 32  # small teams: room for every sender, never grow
-        self._fixed_cap = cap == n_agents
-        self.S = np.zeros((cap, K.SN))
-        self.O = np.zeros((cap, E.ROW))
-        self.W = np.zeros((cap, p.estimator.window))
-        self.slot_of = np.full(n_agents, -1, dtype=np.int64)
+        self._n = n_agents
+        self._reset_tables()
         # per possible neighbour: allowed by the fixed rule, and the link's dither frequency
         self.linkp = np.zeros((n_agents, 2))
         for a, b in p.nbr.links:
@@ -117,6 +117,37 @@ class Agent:
             elif b == ident and a < n_agents:
                 self.linkp[a, 0] = 1.0
         self.linkp[:, 1] = link_frequencies(ident, n_agents, p.esc.omega0, p.esc.freq_spread)
+
+    def _reset_tables(self) -> None:
+        n = self._n
+        cap = n if n <= 256 else 32  # small teams: room for every sender, never grow
+        self._fixed_cap = cap == n
+        self.S = np.zeros((cap, K.SN))
+        self.O = np.zeros((cap, E.ROW))
+        self.W = np.zeros((cap, self.p.estimator.window))
+        self.slot_of = np.full(n, -1, dtype=np.int64)
+        self.G[K.NSLOTS] = 0.0
+        self.G[K.NLINKS] = 0.0
+
+    # -- faults ----------------------------------------------------------------------
+    def crash(self) -> None:
+        """Stop: no more ticks or beacons; the agent stands still where it is."""
+        self.alive = False
+        self._life += 1
+        self.G[K.GUX] = self.G[K.GUY] = 0.0
+        self.G[K.DIED] += self.G[K.NLINKS]  # its links are gone with it
+        self.S[:, K.LINK] = 0.0
+        self.G[K.NLINKS] = 0.0
+
+    def restart(self) -> None:
+        """Come back as a new life: every table is lost, sequence numbers restart in a
+        new epoch; the position is where the crash left it."""
+        self._reset_tables()
+        self.epoch += 1
+        self.seq = 0
+        self.alive = True
+        self.tick = int(self.env.now)
+        self.start()
 
     # -- state the others read -------------------------------------------------------
     @property
@@ -146,9 +177,12 @@ class Agent:
     def _control(self) -> Generator[simpy.events.Event, Any, None]:
         dt = self.p.dt
         g = self.G
-        while self.alive:
+        life = self._life
+        while self._life == life:
             self.step(self.tick)
             yield Tick(self.env, 1)
+            if self._life != life:
+                return
             self.tick += 1
             g[K.GX] += dt * g[K.GUX]
             g[K.GY] += dt * g[K.GUY]
@@ -157,13 +191,33 @@ class Agent:
         period = self.p.beacon_ticks
         dt = self.p.dt
         g = self.G
+        life = self._life
         yield self.env.timeout(0)  # NORMAL priority: after every control tick at t
-        while self.alive:
+        while self._life == life:
             x, y = float(g[K.GX]), float(g[K.GY])
-            self.transport.broadcast((self.id, self.seq, self.tick, self.tick * dt, x, y,
-                                      float(g[K.GUX]), float(g[K.GUY]), x, y))
+            t = self.tick * dt
+            row = [self.id, self.epoch * E.EPOCH + self.seq, self.tick, t, x, y,
+                   float(g[K.GUX]), float(g[K.GUY]), x, y, self.id]
+            for k, f in self.faults:
+                if f["start"] <= t < f["end"]:
+                    self._apply(k, f, row)
+            self.transport.broadcast(tuple(row))
             self.seq += 1
             yield self.env.timeout(period)
+
+    def _apply(self, k: int, f: dict[str, Any], row: list[float]) -> None:
+        """A clock_offset or spoof fault on one outgoing beacon (fields of messages.FIELDS)."""
+        if f["kind"] == "clock_offset":
+            row[3] += f["offset_ms"] * 1e-3
+            what = "offset beacons"
+        else:
+            if "as_agent" in f:
+                row[0] = f["as_agent"]
+            if "position" in f:
+                row[4], row[5] = float(f["position"][0]), float(f["position"][1])
+            what = "spoofed beacons"
+        if self.fault_log is not None:
+            self.fault_log.add(k, what)
 
     # -- one control tick ------------------------------------------------------------
     def step(self, tick: int) -> None:

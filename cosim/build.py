@@ -9,8 +9,17 @@ from cosim.agent import AgentParams
 from cosim.config import ConfigError
 from cosim.control import ControlParams
 from cosim.esc import EscParams
+from cosim.faults import entries_of
+from cosim.medium import Defence
 from cosim.neighbours import NeighbourParams
-from radios import ChannelParams, CorrelatedFading, DelayModel, GilbertElliott, RadioParams
+from radios import (
+    Blackout,
+    ChannelParams,
+    CorrelatedFading,
+    DelayModel,
+    GilbertElliott,
+    RadioParams,
+)
 from radios.estimators import EstimatorParams
 
 Cfg = dict[str, dict[str, Any]]
@@ -50,8 +59,14 @@ def radio(cfg: Cfg) -> RadioParams:
     fading = None
     if r["outage"] == "correlated":
         fading = CorrelatedFading(r["doppler_hz"], beacon_ticks(cfg) * cfg["sim"]["dt"])
+    blackouts = tuple(
+        Blackout(f["start"], f["end"], link=tuple(f["link"]) if "link" in f else None,  # type: ignore[arg-type]
+                 agent=f.get("agent"))
+        for f in entries_of(cfg) if f["kind"] == "blackout"
+    )
     return RadioParams(
         channel=channel(cfg),
+        blackouts=blackouts,
         outage=r["outage"],
         extra_loss=r["extra_loss"],
         burst=burst,
@@ -89,6 +104,15 @@ def agent(cfg: Cfg) -> AgentParams:
         max_delay=delay(cfg).max,
         extrapolate=cfg["control"]["extrapolate"],
     )
+
+
+def defence(cfg: Cfg) -> Defence:
+    """Receivers' checks: the delay bound includes what reorder faults add."""
+    extra = max((f["extra_ms"] * 1e-3 for f in entries_of(cfg) if f["kind"] == "reorder"),
+                default=0.0)
+    return Defence(arena=cfg["defence"]["arena_m"], max_delay=delay(cfg).max + extra,
+                   tolerance=cfg["defence"]["time_tolerance_ms"] * 1e-3, beacon_ticks=beacon_ticks(cfg),
+                   checksum=cfg["defence"]["checksum"])
 
 
 def ticks(cfg: Cfg, seconds: float) -> int:

@@ -158,6 +158,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "window": Field(int, 50, "sliding window length, samples", _ge(1)),
         "forgetting": Field(NUM, 0.95, "Beta forgetting factor", _open01),
     },
+    "defence": {
+        "arena_m": Field(NUM, 1e5, "receivers drop beacons reporting |x| or |y| beyond this, m", _gt(0)),
+        "time_tolerance_ms": Field(NUM, 1.0, "slack of the receivers' send-time check, ms", _ge(0)),
+        "checksum": Field(bool, True, "frames carry a check sequence (a corrupted frame is always caught); off: only plausibility checks"),
+    },
     "neighbours": {
         "rule": Field(str, "range", "neighbour rule", choices=RULES),
         "range": Field(NUM, 0.0, "range of the range rule, m (0 = channel.r_x)", _ge(0)),
@@ -283,6 +288,10 @@ def resolve(
         cfg[sec][key] = value
     scenarios.fill_positions(cfg)
     _cross_checks(cfg)
+    from cosim import faults
+
+    cfg["faults"] = faults.validate(list((file_table or {}).get("faults", [])),  # type: ignore[assignment]
+                                    len(cfg["scenario"]["positions"]), cfg["sim"]["duration"])
     return cfg
 
 
@@ -376,9 +385,12 @@ def _cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
         raise ConfigError(f"radio.jitter_mean_ms must be > 0 for an exponential jitter, got {radio['jitter_mean_ms']!r}")
 
 
-def dumps(cfg: Mapping[str, Mapping[str, Any]]) -> str:
+def dumps(cfg: Mapping[str, Any]) -> str:
     """The resolved configuration as TOML (``resolve(tomllib.loads(dumps(c))) == c``)."""
-    return tomli_w.dumps({s: dict(body) for s, body in cfg.items()})
+    out: dict[str, Any] = {s: dict(body) for s, body in cfg.items() if s != "faults"}
+    if cfg.get("faults"):
+        out["faults"] = [dict(f) for f in cfg["faults"]]
+    return tomli_w.dumps(out)
 
 
 def load(path: str | Path | None, overrides: Iterable[str] = (), seed: int | None = None) -> dict[str, dict[str, Any]]:

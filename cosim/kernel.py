@@ -20,6 +20,8 @@ import simpy
 from cosim import _agent_kernel as AK
 from cosim import build, metrics
 from cosim.agent import Agent, Tick
+from cosim.faults import FaultLog, entries_of
+from cosim.faults_runtime import MediumFaults, agent_schedule
 from cosim.medium import Medium, PacketCounters
 from cosim.recorder import Recorder
 from cosim.transport import InProcess, Transport
@@ -61,7 +63,11 @@ class Simulation:
         self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
         self.env = simpy.Environment()
         radio = Radio(build.radio(cfg), self.seed, self.n)
-        self.medium = Medium(radio, self.dt)
+        self.fault_entries = entries_of(cfg)
+        self.fault_log = FaultLog(self.fault_entries)
+        mf = (MediumFaults(self.fault_entries, self.fault_log, self.seed, self.n, self.dt)
+              if self.fault_entries else None)
+        self.medium = Medium(radio, self.dt, build.defence(cfg), mf)
         self.transport = transport or make_transport(cfg, self.medium)
         ap = build.agent(cfg)
         ids = sorted(agent_ids) if agent_ids is not None else list(range(self.n))
@@ -69,6 +75,9 @@ class Simulation:
         self.agents = [Agent(self.env, i, positions[i], ap, self.transport, self.n, self.state[k])
                        for k, i in enumerate(ids)]
         self.transport.attach(self.agents, self.state)
+        for a in self.agents:
+            a.faults = agent_schedule(self.fault_entries, a.id)
+            a.fault_log = self.fault_log
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  build.ticks(cfg, cfg["sim"]["sample_interval"]), ap.channel)
         self._settle_s = 2 * ap.beacon_ticks * self.dt + ap.max_delay + 2 * self.dt
@@ -82,6 +91,15 @@ class Simulation:
             self.transport.before_tick(int(self.env.now))
             yield Tick(self.env, 1)
 
+    def _crash(self, k: int, f: dict[str, Any], agent: Agent) -> Generator[simpy.events.Event, Any, None]:
+        yield self.env.timeout(build.ticks(self.cfg, f["start"]))
+        agent.crash()
+        self.fault_log.event(self.env.now * self.dt, k, "crash", agent.id)
+        if "restart" in f:
+            yield self.env.timeout(build.ticks(self.cfg, f["restart"]) - build.ticks(self.cfg, f["start"]))
+            agent.restart()
+            self.fault_log.event(self.env.now * self.dt, k, "restart", agent.id)
+
     def run(self, progress: Progress | None = None, chunk: int = 250) -> Result:
         """Run to the horizon (or until interrupted: Ctrl-C gives a result with
         ``complete = False``)."""
@@ -89,6 +107,10 @@ class Simulation:
             self.env.process(self._clock())
             for a in self.agents:
                 a.start()
+            by_id = {a.id: a for a in self.agents}
+            for k, f in enumerate(self.fault_entries):
+                if f["kind"] == "crash" and f["agent"] in by_id:
+                    self.env.process(self._crash(k, f, by_id[f["agent"]]))
             self.env.process(self.recorder.process(self.env))
             self._started = True
         t0 = time.perf_counter()
@@ -129,12 +151,22 @@ class Simulation:
         }
         s.update(metrics.summarize(ts, self.r_star, self._settle_s))
         c = self.counters()
-        pk = c.as_dict()
+        pk: dict[str, Any] = c.as_dict()
         ac = [a.counters() for a in self.agents]
-        pk["delivered"] = sum(c["received"] + c["stale"] for c in ac)
-        pk["stale"] = sum(c["stale"] for c in ac)
+        stale = sum(c["stale"] for c in ac)
+        pk["delivered"] = sum(c["received"] for c in ac)
+        if stale:  # duplicates and overtaken packets, dropped by the agents themselves
+            pk["rejected_by_reason"]["stale"] = pk["rejected_by_reason"].get("stale", 0) + stale
+            pk["rejected"] += stale
         pk["in_flight"] = self.transport.in_flight()
+        dead_open = self.transport.ring.open_for({a.id for a in self.agents if not a.alive})
+        down = self.transport.ring.untaken + dead_open
+        if down:  # delivered to an agent that was down: lost to it
+            pk["lost_by_cause"]["receiver_down"] = down
+            pk["lost"] += down
+            pk["in_flight"] -= dead_open
         s["packets"] = pk
+        s["faults"] = {"injected": self.fault_log.as_list(), "events": self.fault_log.events}
         s["links_born"] = sum(c["links_born"] for c in ac)
         s["links_died"] = sum(c["links_died"] for c in ac)
         return Result(self.cfg, s, ts)

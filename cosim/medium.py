@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from cosim import _medium_kernel as MK
+from cosim.messages import ORIGIN
 from radios import Radio
 from radios._kernels import CAUSE_NAMES
 
@@ -32,6 +34,7 @@ class PacketCounters:
     delivered: int = 0  #: handed to a receiver
     lost: dict[str, int] = field(default_factory=lambda: {c: 0 for c in CAUSE_NAMES[1:]})
     late: int = 0  #: arrived after its delivery time (real-time mode)
+    duplicated: int = 0  #: extra copies made by duplicate faults
     rejected: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, object]:
@@ -41,19 +44,37 @@ class PacketCounters:
             "lost": sum(self.lost.values()),
             "lost_by_cause": dict(self.lost),
             "late": self.late,
+            "duplicated": self.duplicated,
             "rejected": sum(self.rejected.values()),
             "rejected_by_reason": dict(self.rejected),
         }
 
 
+@dataclass(frozen=True)
+class Defence:
+    """What every receiver checks before it uses a beacon (a failure is dropped and
+    counted by reason, never raised): finite values, positions inside the arena,
+    the claimed sender is the one it came from, and the send time fits the delay
+    model as seen on the receiver's clock."""
+
+    arena: float = 1e5  #: |x|, |y| bound, m
+    max_delay: float = 0.0  #: largest delay the delay model (and reorder faults) allow, s
+    tolerance: float = 1e-3  #: slack on the send-time check, s
+    checksum: bool = True  #: frames carry a check sequence: any flipped bit is caught
+    beacon_ticks: int = 1  #: a sender's beacon period, ticks (bounds plausible sequence numbers)
+
+
 class Medium:
     """Per-packet fate on the kernel's tick grid."""
 
-    def __init__(self, radio: Radio, dt: float) -> None:
+    def __init__(self, radio: Radio, dt: float, defence: Defence | None = None,
+                 faults: Any = None) -> None:
         self.radio = radio
         self.dt = dt
         self.cutoff = radio.params.cutoff
         self.counters = PacketCounters()
+        self.defence = defence or Defence(max_delay=radio.params.delay.max)
+        self.faults = faults  #: a cosim.faults_runtime.MediumFaults or None
 
     def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
               positions: npt.NDArray[np.float64]
@@ -103,6 +124,52 @@ class Medium:
             for code in (np.flatnonzero(counts[1:]) + 1).tolist():
                 c.lost[CAUSE_NAMES[code]] += int(counts[code])
         return out_r[:q], out_t[:q], out_b[:q]
+
+    def deliver(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                positions: npt.NDArray[np.float64], origin: npt.NDArray[np.int64] | None = None
+                ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """:meth:`fates`, then the faults on the medium and every receiver's checks:
+        (receiver, first visible tick, the beacon row as received) per delivered pair.
+        ``origin``: who actually sent each row (default: the sender it claims)."""
+        rec, ticks, b = self.fates(rows, candidates, positions)
+        prow = rows[b]
+        if origin is not None and prow.shape[1] <= ORIGIN:
+            prow = np.column_stack([prow, origin[b]])
+        if self.faults is not None and rec.size:
+            rec, ticks, prow, b = self.faults.apply(rec, ticks, prow, b, self)
+        if rec.size:
+            ok = self._check(rec, ticks, prow)
+            if not ok.all():
+                rec, ticks, prow = rec[ok], ticks[ok], prow[ok]
+        return rec, ticks, prow
+
+    def _check(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
+               prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """Which delivered pairs pass every receiver check (the rest are counted)."""
+        d = self.defence
+        bad = np.zeros(rec.size, dtype=bool)
+        rej = self.counters.rejected
+
+        def check(fail: Any, reason: str) -> None:
+            new = np.asarray(fail, dtype=bool) & ~bad
+            k = int(new.sum())
+            if k:
+                rej[reason] = rej.get(reason, 0) + k
+                bad[new] = True
+
+        with np.errstate(invalid="ignore"):
+            check(~np.isfinite(prow[:, 3:8]).all(axis=1), "nonfinite")
+            check((np.abs(prow[:, 4:6]) > d.arena).any(axis=1), "arena")
+            n = self.radio.n_agents
+            check((prow[:, 0] < 0) | (prow[:, 0] >= n) | (prow[:, 0] != np.floor(prow[:, 0])), "sender")
+            if prow.shape[1] > ORIGIN:  # in process the true origin is known
+                check(prow[:, 0] != prow[:, ORIGIN], "sender")
+            age = ticks * self.dt - prow[:, 3]
+            check((age < -d.tolerance) | (age > d.max_delay + self.dt + d.tolerance)
+                  | (np.abs(prow[:, 3] - prow[:, 2] * self.dt) > d.tolerance), "time")
+            seq = np.mod(prow[:, 1], 2.0**32)
+            check((prow[:, 1] < 0) | (seq > ticks / d.beacon_ticks + 2), "seq")
+        return ~bad
 
     def lookahead_ticks(self) -> int:
         """Smallest possible send-to-visible distance, ticks (>= 1)."""

@@ -15,11 +15,14 @@ import numpy as np
 
 FIELDS = ("sender", "seq", "tick", "t_send", "x", "y", "vx", "vy", "tx", "ty")
 NF = len(FIELDS)
+#: in process a beacon row carries one more column: who really sent it (the
+#: transport's knowledge of the origin, which a zenoh key expression gives too)
+ORIGIN = NF
 
 
 class Beacon(NamedTuple):
     sender: int
-    seq: int  #: per-sender sequence number, from 0
+    seq: int  #: per-sender sequence number, from 0 (plus epoch * 2**32 after restarts)
     tick: int  #: send tick; the send time is tick * dt, s
     t_send: float  #: s
     x: float

@@ -29,6 +29,7 @@ class Recorder:
         self.channel = channel
         self.t: list[float] = []
         self.pos: list[npt.NDArray[np.float64]] = []
+        self.alive: list[npt.NDArray[np.bool_]] = []
         self.rows: list[npt.NDArray[np.float64]] = []  # per sample: (k, 6) i, j, r_hat, spacing, est, true
         self.last_tick = -1
 
@@ -42,8 +43,11 @@ class Recorder:
             return
         self.last_tick = tick
         pos = np.full((self.n, 2), np.nan)
+        alive = np.zeros(self.n, dtype=bool)
         for a in self.agents:
             pos[a.id] = a.position
+            alive[a.id] = a.alive
+        self.alive.append(alive)
         self.t.append(tick * self.dt)
         self.pos.append(pos)
         parts = []
@@ -73,6 +77,7 @@ class Recorder:
         return {
             "t": np.asarray(self.t, dtype=np.float64),
             "positions": np.asarray(self.pos, dtype=np.float64).reshape(-1, self.n, 2),
+            "alive": np.asarray(self.alive, dtype=bool).reshape(-1, self.n),
             "link_sample": np.repeat(np.arange(len(counts)), counts).astype(np.int64),
             "link_i": rows[:, 0].astype(np.int64),
             "link_j": rows[:, 1].astype(np.int64),

@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.medium import Medium
-from cosim.messages import NF
+from cosim.messages import NF, ORIGIN
 
 if TYPE_CHECKING:
     from cosim.agent import Agent
@@ -39,6 +39,7 @@ class DeliveryRing:
         self._rows: Rows = _EMPTY
         self._span: dict[int, tuple[int, int]] = {}
         self._count = 0
+        self.untaken = 0  #: delivered to a receiver that was not running (crashed)
 
     def add(self, receivers: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64], rows: Rows) -> None:
         """File ``rows[k]`` for ``receivers[k]``, visible from ``ticks[k]``."""
@@ -54,7 +55,10 @@ class DeliveryRing:
             self._pending.setdefault(int(t), []).append((receivers[m], rows[m]))
 
     def open(self, tick: int) -> None:
-        """Make the beacons visible at ``tick`` available to :meth:`take`."""
+        """Make the beacons visible at ``tick`` available to :meth:`take`; what was
+        visible before and not taken (its receiver was down) is counted in :attr:`untaken`."""
+        if self._span:
+            self.untaken += sum(b - a for a, b in self._span.values())
         chunks = self._pending.pop(tick, None)
         if not chunks:
             self._rows = _EMPTY
@@ -74,8 +78,15 @@ class DeliveryRing:
         self._span = dict(zip(ids.tolist(), zip(lo, hi, strict=True), strict=True))
         self._count -= rec.size
 
+    def open_for(self, receivers: set[int]) -> int:
+        """How many beacons are open (visible, not taken) for these receivers."""
+        return sum(b - a for r, (a, b) in self._span.items() if r in receivers)
+
+    def open_count(self) -> int:
+        return sum(b - a for a, b in self._span.values())
+
     def take(self, receiver: int) -> Rows:
-        span = self._span.get(receiver)
+        span = self._span.pop(receiver, None)
         if span is None:
             return _EMPTY
         return self._rows[span[0]:span[1]]
@@ -135,7 +146,7 @@ class Transport(ABC):
 
     def in_flight(self) -> int:
         """(packet, receiver) pairs decided delivered and not yet seen."""
-        return len(self.ring)
+        return len(self.ring) + self.ring.open_count()
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release resources (sessions, sockets)."""
@@ -147,5 +158,6 @@ class InProcess(Transport):
     name = "inproc"
 
     def _send(self, rows: Rows) -> None:
-        rec, ticks, src = self.medium.fates(rows, self._ids, self.positions())
-        self.ring.add(rec, ticks, rows[src])
+        origin = rows[:, ORIGIN].astype(np.int64) if rows.shape[1] > ORIGIN else None
+        rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions(), origin)
+        self.ring.add(rec, ticks, prow)

@@ -79,10 +79,17 @@ def est_value(row: np.ndarray, ep: np.ndarray) -> float:
     return row[B] / (row[A] + row[B])
 
 
+#: a sequence number counts lives (epochs) in its high part: epoch * EPOCH + seq
+EPOCH = 4294967296.0
+
+
 @jit
 def observe_packet(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
                    seq: float, t_send: float) -> int:
-    """Account for a packet (seq, t_send) of the link; returns its arrival class."""
+    """Account for a packet (seq, t_send) of the link; returns its arrival class.
+    A packet of a later life of the sender (a higher epoch) starts the link anew."""
+    if not new and math.floor(seq / EPOCH) > math.floor(row[LAST_SEQ] / EPOCH):
+        new = True
     if new:
         row[LAST_SEQ] = seq
         row[LAST_T] = t_send

@@ -39,11 +39,11 @@ def test_same_seed_same_result_model(short_paper: dict) -> None:
     ['radio.outage="correlated"', "radio.beacon_hz=500"],
 ])
 def test_packet_accounting(sets: list[str]) -> None:
-    """sent x receivers within the cutoff = delivered + lost + in flight, at the end."""
+    """sent x receivers within the cutoff (+ duplicates) = delivered + lost + rejected + in flight."""
     cfg = config.resolve({}, ["sim.duration=0.3", *sets])
     p = run(cfg).summary["packets"]
     assert p["sent"] > 0
-    assert p["sent"] == p["delivered"] + p["lost"] + p["in_flight"]
+    assert p["sent"] + p["duplicated"] == p["delivered"] + p["lost"] + p["rejected"] + p["in_flight"]
     assert p["lost"] == sum(p["lost_by_cause"].values())
 
 
