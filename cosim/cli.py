@@ -14,6 +14,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "radio": ("cosim.radio_cmd", "print the paper's channel reference numbers and draw Fig. 1 and 2"),
     "sweep": ("cosim.sweep_cmd", "run a configuration over a grid of keys and seeds, in parallel, resumable"),
     "report": ("cosim.report_cmd", "redraw a sweep's aggregate and figures from its results.csv"),
+    "deploy": ("cosim.deploy_cmd", "run a scenario on P agent processes over zenoh (loopback) and write its outputs"),
+    "coordinator": ("cosim.coordinator_cmd", "coordinate a deployment whose agent processes run elsewhere"),
+    "agent": ("cosim.agent_cmd", "one agent process of a deployment (joins a coordinator)"),
+    "watch": ("cosim.watch_cmd", "live table of a running deployment's agents, links and packets"),
 }
 
 

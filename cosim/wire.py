@@ -20,7 +20,7 @@ reason (:data:`REASONS`) into a ``dict[str, int]``, the transports' ``medium.cou
 from __future__ import annotations
 
 import hashlib
-import math
+import itertools
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -28,7 +28,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from cosim import messages
 from cosim.messages import NF
+
+ORIGIN: int | None = getattr(messages, "ORIGIN", None)  #: the kernel's origin column, if any
 
 MAGIC = 0x5A43  #: the bytes "CZ"
 VERSION = 1
@@ -39,8 +42,11 @@ KIND_AGGREGATE = 3
 #: beacon record: magic, version, kind, run hash, sender, epoch, seq, tick,
 #: t_send (s), x, y (m), vx, vy (m/s), tx, ty (m, true position: emulation header)
 BEACON = struct.Struct("<HBBQIIIQ7d")
+#: batch entry: a beacon record, then the id of the agent that really sent it and 4 spare bytes
+ENTRY_TAIL = struct.Struct("<II")
+ENTRY_SIZE = BEACON.size + ENTRY_TAIL.size
 #: batch header: magic, version, kind, run hash, proc, epoch, window, start tick,
-#: end tick (exclusive), count of beacon records that follow
+#: end tick (exclusive), count of batch entries that follow
 BATCH = struct.Struct("<HBBQIIQQQI")
 #: aggregate header: magic, version, kind, run hash, parts, flags, window, start
 #: tick, end tick, byte length of the parts that follow
@@ -48,14 +54,19 @@ AGGREGATE = BATCH
 HEADER_SIZE = BATCH.size
 
 FLAG_LAST = 1  #: aggregate flag: the run's last window
+EPOCH = 2**32  #: a beacon's 64-bit sequence number is epoch * 2**32 + seq (its life and its count)
 
-BEACON_DTYPE = np.dtype([
+_BEACON_FIELDS = [
     ("magic", "<u2"), ("version", "u1"), ("kind", "u1"), ("run", "<u8"),
     ("sender", "<u4"), ("epoch", "<u4"), ("seq", "<u4"), ("tick", "<u8"),
     ("t_send", "<f8"), ("x", "<f8"), ("y", "<f8"), ("vx", "<f8"), ("vy", "<f8"),
     ("tx", "<f8"), ("ty", "<f8"),
-])
+]
+BEACON_DTYPE = np.dtype(_BEACON_FIELDS)
+ENTRY_DTYPE = np.dtype([*_BEACON_FIELDS, ("origin", "<u4"), ("spare", "<u4")])
 _FLOATS = ("t_send", "x", "y", "vx", "vy", "tx", "ty")
+#: decoded rows: the kernel's beacon fields, then (if the kernel has one) the origin column
+ROW_WIDTH = NF + (1 if ORIGIN is not None else 0)
 
 #: every reason a payload or a record can be rejected for
 REASONS = (
@@ -66,8 +77,8 @@ REASONS = (
     "run",        # another run's hash
     "proc",       # batch from a process that is not part of the run, or not matching its key
     "window",     # batch or aggregate for a window that is not the expected one
-    "sender",     # sender id out of range or not matching the key expression / process
-    "epoch",      # sender's life number is not the current one
+    "origin",     # the agent that sent it (key expression or batch entry) is not one it may be
+    "sender",     # claimed sender out of range or not the one it came from
     "nonfinite",  # NaN or infinite time, position or velocity
     "range",      # |position| or |velocity| beyond MAX_ABS
     "tick",       # send tick outside the window or not yet reached
@@ -76,6 +87,7 @@ REASONS = (
 )
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)
+MAX_EPOCH = 2**20  #: lives beyond this are implausible (and would not fit a float64 row exactly)
 _MAX_U32 = 2**32 - 1
 
 
@@ -91,31 +103,47 @@ def count(rejected: dict[str, int], reason: str, k: int = 1) -> None:
 
 # -- encoding ------------------------------------------------------------------------
 
-def encode_beacon(row: tuple[float, ...] | npt.NDArray[np.float64], run: int, epoch: int = 0) -> bytes:
+def encode_beacon(row: tuple[float, ...] | npt.NDArray[np.float64], run: int) -> bytes:
     """One beacon (a row of :data:`cosim.messages.FIELDS`) as an 88-byte record."""
-    return BEACON.pack(MAGIC, VERSION, KIND_BEACON, run, int(row[0]), epoch, int(row[1]), int(row[2]),
+    q = int(row[1])
+    return BEACON.pack(MAGIC, VERSION, KIND_BEACON, run, int(row[0]), q >> 32, q & _MAX_U32, int(row[2]),
                        float(row[3]), float(row[4]), float(row[5]), float(row[6]), float(row[7]),
                        float(row[8]), float(row[9]))
 
 
-def encode_records(rows: npt.NDArray[np.float64], run: int, epoch: int = 0) -> bytes:
-    """Beacons ``rows`` (m, NF) as m consecutive 88-byte records."""
-    rec = np.zeros(rows.shape[0], dtype=BEACON_DTYPE)
-    rec["magic"], rec["version"], rec["kind"], rec["run"], rec["epoch"] = MAGIC, VERSION, KIND_BEACON, run, epoch
+def encode_entry(row: tuple[float, ...] | npt.NDArray[np.float64], run: int, origin: int) -> bytes:
+    """One batch entry: the beacon record and the agent that really sent it (96 bytes)."""
+    return encode_beacon(row, run) + ENTRY_TAIL.pack(origin, 0)
+
+
+def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[np.int64] | None = None
+                   ) -> bytes:
+    """Beacons ``rows`` as consecutive 88-byte records, or as 96-byte batch entries
+    if ``origin`` (who really sent each) is given."""
+    rec = np.zeros(rows.shape[0], dtype=BEACON_DTYPE if origin is None else ENTRY_DTYPE)
+    rec["magic"], rec["version"], rec["kind"], rec["run"] = MAGIC, VERSION, KIND_BEACON, run
     rec["sender"] = rows[:, 0].astype(np.uint32)
-    rec["seq"] = rows[:, 1].astype(np.uint32)
+    q = rows[:, 1].astype(np.uint64)
+    rec["epoch"] = (q >> np.uint64(32)).astype(np.uint32)
+    rec["seq"] = (q & np.uint64(_MAX_U32)).astype(np.uint32)
     rec["tick"] = rows[:, 2].astype(np.uint64)
     for k, name in enumerate(_FLOATS):
         rec[name] = rows[:, 3 + k]
+    if origin is not None:
+        rec["origin"] = origin.astype(np.uint32)
     return rec.tobytes()
 
 
 def encode_batch(rows: npt.NDArray[np.float64], run: int, proc: int, window: int,
-                 start_tick: int, end_tick: int, epoch: int = 0) -> bytes:
-    """The beacons a process sent in window ``[start_tick, end_tick)``."""
-    head = BATCH.pack(MAGIC, VERSION, KIND_BATCH, run, proc, epoch, window, start_tick, end_tick,
-                      rows.shape[0])
-    return head + encode_records(rows, run) if rows.shape[0] else head
+                 start_tick: int, end_tick: int, origin: npt.NDArray[np.int64] | None = None) -> bytes:
+    """The beacons a process sent in window ``[start_tick, end_tick)``; ``origin``:
+    who really sent each (default: the sender each claims)."""
+    head = BATCH.pack(MAGIC, VERSION, KIND_BATCH, run, proc, 0, window, start_tick, end_tick, rows.shape[0])
+    if not rows.shape[0]:
+        return head
+    if origin is None:
+        origin = rows[:, 0].astype(np.int64)
+    return head + encode_records(rows, run, origin)
 
 
 def encode_aggregate(parts: Iterable[bytes], run: int, window: int, start_tick: int,
@@ -174,7 +202,7 @@ def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0
     if start > end:
         count(rejected, "window")
         return None
-    if len(buf) - offset - HEADER_SIZE < n * BEACON.size:
+    if len(buf) - offset - HEADER_SIZE < n * ENTRY_SIZE:
         count(rejected, "length")
         return None
     return BatchHeader(proc, epoch, window, start, end, n)
@@ -208,7 +236,7 @@ def split_aggregate(buf: bytes, head: AggregateHeader, rejected: dict[str, int],
         if bh is None:
             return out
         out.append((bh, off + HEADER_SIZE))
-        off += HEADER_SIZE + bh.count * BEACON.size
+        off += HEADER_SIZE + bh.count * ENTRY_SIZE
     if off != len(buf):
         count(rejected, "length")
     return out
@@ -218,34 +246,48 @@ def split_aggregate(buf: bytes, head: AggregateHeader, rejected: dict[str, int],
 class Validator:
     """Checks beacon records against what the run allows.
 
-    ``n_agents`` bounds the sender ids; ``dt`` (s) ties t_send to the tick;
-    sequence numbers must grow per sender (a replay or a step back is rejected).
+    Always (the *integrity* of a message, which an in-process run cannot break):
+    magic, version, kind, run, the origin (the agent the key expression or the
+    batch entry says sent it) one that may send there, the send tick inside the
+    expected window, a finite true position (the emulation header), and a
+    sequence number that grows per origin and does not exceed the send tick.
+
+    With ``semantic`` (default) also what a faulty or hostile sender could get
+    wrong: the claimed sender is the origin, reported values are finite and
+    within :data:`MAX_ABS`, and ``t_send == tick * dt``. The transports leave
+    these to the receiver's :meth:`cosim.medium.Medium.deliver` when the medium has
+    one (so that they are counted per receiver, exactly as in process).
     """
 
     run: int
     n_agents: int
     dt: float
-    epoch: int = 0
+    semantic: bool = True
     last_seq: npt.NDArray[np.int64] = field(init=False)
 
     def __post_init__(self) -> None:
         self.last_seq = np.full(self.n_agents, -1, dtype=np.int64)
 
-    def records(self, buf: bytes, offset: int, n: int, rejected: dict[str, int],
-                allowed: npt.NDArray[np.bool_] | None, tick_lo: int, tick_hi: int, *,
+    def records(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
+                tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
                 owner: npt.NDArray[np.int64] | None = None,
                 proc_of: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float64]:
-        """Decode ``n`` records at ``buf[offset:]`` into rows (k, NF) of the valid ones,
-        sorted by (tick, sender, seq). ``allowed``: which senders may appear (by id);
-        ``owner`` (per record) and ``proc_of`` (per agent): the process each record
-        came from and the one hosting each agent, which must agree; a valid
-        record's tick lies in ``[tick_lo, tick_hi)``."""
-        if n == 0:
-            return np.empty((0, NF))
-        if offset < 0 or n < 0 or len(buf) - offset < n * BEACON.size:
-            count(rejected, "length", max(n, 1))
-            return np.empty((0, NF))
-        rec = np.frombuffer(buf, dtype=BEACON_DTYPE, count=n, offset=offset)
+        """Decode ``n`` records at ``buf[offset:]`` into rows (k, :data:`ROW_WIDTH`) of the
+        valid ones, sorted by (tick, origin, seq).
+
+        Either 88-byte records whose origins are ``origin`` (per record, from the
+        key expressions), or 96-byte batch entries (``origin`` None) that carry
+        theirs; then ``owner`` (per record, the process it came from) and
+        ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
+        in ``[tick_lo, tick_hi)``."""
+        entries = origin is None
+        size = ENTRY_SIZE if entries else BEACON.size
+        if n <= 0 or offset < 0 or len(buf) - offset < n * size:
+            if n != 0:
+                count(rejected, "length", max(n, 1))
+            return np.empty((0, ROW_WIDTH))
+        rec = np.frombuffer(buf, dtype=ENTRY_DTYPE if entries else BEACON_DTYPE, count=n, offset=offset)
+        org = rec["origin"].astype(np.int64) if entries else np.asarray(origin, dtype=np.int64)
         bad = np.zeros(n, dtype=bool)
 
         def check(ok: npt.NDArray[np.bool_], reason: str) -> None:
@@ -259,76 +301,79 @@ class Validator:
         check(rec["version"] == VERSION, "version")
         check(rec["kind"] == KIND_BEACON, "kind")
         check(rec["run"] == np.uint64(self.run), "run")
-        sender = rec["sender"].astype(np.int64)
-        in_range = sender < self.n_agents
-        ok_sender = in_range.copy()
-        if allowed is not None:
-            ok_sender[in_range] = allowed[sender[in_range]]
+        in_range = (org >= 0) & (org < self.n_agents)
+        ok_org = in_range.copy()
         if owner is not None and proc_of is not None:
-            ok_sender[in_range] &= proc_of[sender[in_range]] == owner[in_range]
-        check(ok_sender, "sender")
-        check(rec["epoch"] == self.epoch, "epoch")
-        f = np.stack([rec[k] for k in _FLOATS], axis=1)
-        check(np.isfinite(f).all(axis=1), "nonfinite")
-        with np.errstate(invalid="ignore"):
-            check((np.abs(f[:, 1:]) <= MAX_ABS).all(axis=1), "range")
+            ok_org[in_range] = proc_of[org[in_range]] == owner[in_range]
+        check(ok_org, "origin")
+        sender = rec["sender"].astype(np.int64)
         tick = rec["tick"]
         in_win = (tick >= np.uint64(max(tick_lo, 0))) & (tick < np.uint64(max(tick_hi, 0)))
         check(in_win, "tick")
-        tk = tick.astype(np.float64)
+        f = np.stack([rec[k] for k in _FLOATS], axis=1)
         with np.errstate(invalid="ignore"):
-            check(np.abs(f[:, 0] - tk * self.dt) <= 1e-9 * np.maximum(1.0, tk * self.dt), "time")
-        seq = rec["seq"].astype(np.int64)
-        check(seq <= tick.astype(np.int64), "seq")
+            check(np.isfinite(f[:, 5:7]).all(axis=1) & (np.abs(f[:, 5:7]) <= MAX_ABS).all(axis=1), "nonfinite")
+        tk = tick.astype(np.float64)
+        seq_lo = rec["seq"].astype(np.int64)
+        check((seq_lo <= tick.astype(np.int64)) & (rec["epoch"] < MAX_EPOCH), "seq")
+        if self.semantic:
+            check(sender == org, "sender")
+            check(np.isfinite(f[:, :5]).all(axis=1), "nonfinite")
+            with np.errstate(invalid="ignore"):
+                check((np.abs(f[:, 1:5]) <= MAX_ABS).all(axis=1), "range")
+                check(np.abs(f[:, 0] - tk * self.dt) <= 1e-9 * np.maximum(1.0, tk * self.dt), "time")
         keep = np.flatnonzero(~bad)
         if keep.size == 0:
-            return np.empty((0, NF))
-        rows = np.empty((keep.size, NF))
+            return np.empty((0, ROW_WIDTH))
+        rows = np.empty((keep.size, ROW_WIDTH))
         rows[:, 0] = sender[keep]
-        rows[:, 1] = seq[keep]
+        rows[:, 1] = rec["epoch"][keep].astype(np.float64) * EPOCH + seq_lo[keep]
         rows[:, 2] = tk[keep]
-        rows[:, 3:] = f[keep]
-        order = np.lexsort((rows[:, 1], rows[:, 0], rows[:, 2]))
-        rows = rows[order]
-        return self._monotone(rows, rejected)
+        rows[:, 3:NF] = f[keep]
+        org = org[keep]
+        if ORIGIN is not None:
+            rows[:, ORIGIN] = org
+        order = np.lexsort((rows[:, 1], org, rows[:, 2]))  # tick, origin, seq
+        return self._monotone(rows[order], org[order], rejected)
 
-    def _monotone(self, rows: npt.NDArray[np.float64], rejected: dict[str, int]) -> npt.NDArray[np.float64]:
-        """Keep, per sender and in tick order, only sequence numbers above every one
+    def _monotone(self, rows: npt.NDArray[np.float64], org: npt.NDArray[np.int64],
+                  rejected: dict[str, int]) -> npt.NDArray[np.float64]:
+        """Keep, per origin and in tick order, only sequence numbers above every one
         accepted before (a replay, a duplicate or a step back is rejected)."""
-        s = rows[:, 0].astype(np.int64)
         q = rows[:, 1].astype(np.int64)
-        order = np.lexsort((q, rows[:, 2], s))  # sender, tick, seq
-        so, qo = s[order], q[order]
-        key = so * (1 << 33) + qo  # seq < 2**32: groups never mix in the running max
-        run_max = np.maximum.accumulate(key)
-        prev = np.full(so.size, -1, dtype=np.int64)
+        order = np.lexsort((q, rows[:, 2], org))  # origin, tick, seq
+        so, qo = org[order], q[order]
         same = np.zeros(so.size, dtype=bool)
         same[1:] = so[1:] == so[:-1]
-        prev[1:] = np.where(same[1:], run_max[:-1] - so[1:] * (1 << 33), -1)
+        prev = np.full(so.size, -1, dtype=np.int64)
+        if same.any():  # several records of one origin: each must beat all before it
+            starts = np.flatnonzero(~same).tolist()
+            run_max = qo.copy()
+            for a, b in itertools.pairwise([*starts, so.size]):
+                run_max[a:b] = np.maximum.accumulate(qo[a:b])
+            prev[1:] = np.where(same[1:], run_max[:-1], -1)
         prev = np.maximum(prev, self.last_seq[so])
         ok = np.empty(so.size, dtype=bool)
         ok[order] = qo > prev
         k_bad = int((~ok).sum())
         if k_bad:
             count(rejected, "seq", k_bad)
-            rows, s, q = rows[ok], s[ok], q[ok]
+            rows, org, q = rows[ok], org[ok], q[ok]
         if rows.shape[0]:
-            np.maximum.at(self.last_seq, s, q)
+            np.maximum.at(self.last_seq, org, q)
         return rows
 
 
-def decode_beacon(buf: bytes, key_sender: int | None, v: Validator, rejected: dict[str, int],
+def decode_beacon(buf: bytes, origin: int | None, v: Validator, rejected: dict[str, int],
                   tick_lo: int, tick_hi: int) -> npt.NDArray[np.float64]:
-    """One beacon message (put on ``agents/<key_sender>/state``): rows (0 or 1, NF)."""
+    """One beacon message put on ``agents/<origin>/state``: rows (0 or 1, :data:`ROW_WIDTH`)."""
     if len(buf) != BEACON.size:
         count(rejected, "length")
-        return np.empty((0, NF))
-    if key_sender is None or not 0 <= key_sender < v.n_agents:
-        count(rejected, "sender")
-        return np.empty((0, NF))
-    allowed = np.zeros(v.n_agents, dtype=bool)
-    allowed[key_sender] = True
-    return v.records(buf, 0, 1, rejected, allowed, tick_lo, tick_hi)
+        return np.empty((0, ROW_WIDTH))
+    if origin is None or not 0 <= origin < v.n_agents:
+        count(rejected, "origin")
+        return np.empty((0, ROW_WIDTH))
+    return v.records(buf, 0, 1, rejected, tick_lo, tick_hi, origin=np.array([origin], dtype=np.int64))
 
 
 def key_sender(key: str) -> int | None:
@@ -352,9 +397,3 @@ def describe() -> list[tuple[int, int, str, str, str]]:
         out.append((off, dt.itemsize, dt.str, name, units.get(name, "")))
         off += dt.itemsize
     return out
-
-
-def finite_row(row: tuple[float, ...]) -> bool:
-    """Whether a row to be sent is encodable (ids in u32, finite floats)."""
-    return (0 <= row[0] <= _MAX_U32 and 0 <= row[1] <= _MAX_U32 and row[2] >= 0
-            and all(math.isfinite(x) for x in row[3:]))

@@ -24,10 +24,10 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 
 from cosim import wire, zsession
 from cosim.medium import Medium
-from cosim.messages import NF
 from cosim.transport import Rows, Transport
 
 if TYPE_CHECKING:
@@ -65,7 +65,7 @@ class ZenohTransport(Transport):
         self.run = wire.run_hash(self.run_id)
         self.timeout_s = timeout_s
         n = len(cfg["scenario"]["positions"])
-        self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]))
+        self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]), semantic=not checks_at_receiver(medium))
         self._q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         self._pending: dict[bytes, int] = {}  # published, not yet back: payload -> copies
         self._n_pending = 0
@@ -151,8 +151,8 @@ class ZenohTransport(Transport):
         self._raw.clear()
         self._raw_keys.clear()
         if rows.shape[0]:
-            rec, ticks, src = self.medium.fates(rows, self._ids, self.positions())
-            self.ring.add(rec, ticks, rows[src])
+            rec, ticks, prow = decide(self.medium, rows, self._ids, self.positions())
+            self.ring.add(rec, ticks, prow)
 
     def _take(self, item: zsession.Item) -> None:
         _, key, payload, _ = item
@@ -168,19 +168,37 @@ class ZenohTransport(Transport):
 
     def _decode(self, tick_lo: int, tick_hi: int) -> Rows:
         rej = self.medium.counters.rejected
-        v = self.validator
         good: list[bytes] = []
+        origin: list[int] = []
         for payload, ks in zip(self._raw, self._raw_keys, strict=True):
             if len(payload) != wire.BEACON.size:
                 wire.count(rej, "length")
-            elif not wire.preamble(payload, wire.KIND_BEACON, rej, self.run):
-                continue
-            elif ks is None or not 0 <= ks < v.n_agents:
-                wire.count(rej, "sender")
-            elif int.from_bytes(payload[12:16], "little") != ks:
-                wire.count(rej, "sender")
+            elif ks is None:
+                wire.count(rej, "origin")
             else:
                 good.append(payload)
+                origin.append(ks)
         if not good:
-            return np.empty((0, NF))
-        return v.records(b"".join(good), 0, len(good), rej, None, tick_lo, tick_hi)
+            return np.empty((0, wire.ROW_WIDTH))
+        return self.validator.records(b"".join(good), 0, len(good), rej, tick_lo, tick_hi,
+                                      origin=np.array(origin, dtype=np.int64))
+
+
+def checks_at_receiver(medium: Medium) -> bool:
+    """Whether the medium checks every delivered beacon itself (:meth:`Medium.deliver`)."""
+    return callable(getattr(medium, "deliver", None))
+
+
+def decide(medium: Medium, rows: Rows, receivers: npt.NDArray[np.int64], positions: Rows
+           ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
+    """(receiver, visible tick, row as received) of the delivered pairs of ``rows`` (one
+    send tick, sorted by origin and seq) among ``receivers`` at their true ``positions``
+    at send time: the medium's own decision, as in process."""
+    deliver = getattr(medium, "deliver", None)
+    if callable(deliver):
+        origin = rows[:, wire.ORIGIN].astype(np.int64) if wire.ORIGIN is not None and \
+            rows.shape[1] > wire.ORIGIN else None
+        rec, ticks, prow = deliver(rows, receivers, positions, origin)
+        return rec, ticks, prow
+    rec, ticks, src = medium.fates(rows, receivers, positions)
+    return rec, ticks, rows[src]

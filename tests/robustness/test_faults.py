@@ -7,6 +7,7 @@ spacings; the check uses the median over links)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from rhelpers import conserved, links_at, run
 
 
@@ -165,3 +166,36 @@ def test_absurd_positions_are_rejected() -> None:
     r = run([{"kind": "spoof", "agent": 5, "position": [1e7, 0.0], "start": 1.0, "end": 2.0}])
     assert r.summary["packets"]["rejected_by_reason"]["arena"] > 0
     assert conserved(r.summary)
+
+
+BAD_FAULTS = [
+    ({"kind": "meteor"}, "faults[0].kind"),
+    ({"kind": "blackout"}, "exactly one of 'link' or 'agent'"),
+    ({"kind": "blackout", "agent": 3, "link": [0, 1]}, "exactly one of 'link' or 'agent'"),
+    ({"kind": "blackout", "agent": 42}, "faults[0].agent"),
+    ({"kind": "blackout", "link": [2, 2]}, "faults[0].link"),
+    ({"kind": "partition", "groups": [[0, 1, 2]]}, "faults[0].groups"),
+    ({"kind": "partition", "groups": [[0, 1], [1, 2]]}, "faults[0].groups"),
+    ({"kind": "corrupt", "fraction": 1.5}, "faults[0].fraction"),
+    ({"kind": "duplicate"}, "needs 'fraction'"),
+    ({"kind": "crash", "agent": 1, "start": 0.05, "restart": 0.01}, "faults[0].restart"),
+    ({"kind": "crash", "agent": 1, "speed": 3}, "faults[0].'speed'"),
+    ({"kind": "clock_offset", "agent": 1, "offset_ms": "late"}, "faults[0].offset_ms"),
+    ({"kind": "spoof", "agent": 1}, "spoof"),
+    ({"kind": "blackout", "agent": 1, "start": 2.0, "end": 1.0}, "start < end"),
+    ({"kind": "reorder", "fraction": 0.1, "extra_ms": -5}, "faults[0].extra_ms"),
+]
+
+
+@pytest.mark.parametrize(("fault", "needle"), BAD_FAULTS, ids=[f"{f['kind']}-{k}" for k, (f, _) in enumerate(BAD_FAULTS)])
+def test_bad_fault_is_refused_before_anything_runs(tmp_path, capsys, fault, needle) -> None:
+    import tomli_w
+
+    from cosim.cli import main
+
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(tomli_w.dumps({"sim": {"duration": 0.1}, "faults": [fault]}))
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 2
+    assert needle in capsys.readouterr().err
+    assert not out.exists()

@@ -1,0 +1,53 @@
+"""``cosim agent --agents 3,4 --run-id RUN [zenoh flags]``: one agent process of a deployment."""
+
+from __future__ import annotations
+
+import argparse
+
+from cosim import zsession
+
+
+def _agents(text: str) -> list[int]:
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if "-" in part:
+            a, b = part.split("-", 1)
+            out += list(range(int(a), int(b) + 1))
+        elif part:
+            out.append(int(part))
+    return out
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--agents", required=True, type=_agents, metavar="IDS",
+                   help="the agents this process hosts: comma-separated ids or ranges, e.g. 3,4 or 0-4")
+    p.add_argument("--run-id", required=True, help="the run to join (the coordinator's --run-id)")
+    p.add_argument("--startup-timeout", type=float, default=120.0, metavar="S",
+                   help="longest wait for the coordinator's start, s (default 120)")
+    p.add_argument("--quiet", action="store_true", help="no messages on stderr")
+    zsession.add_zenoh_arguments(p, mode="client", listen=False, connect=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from cosim.deploy.agent import AgentProcess
+    from cosim.deploy.protocol import DeployError
+
+    err = Console(stderr=True)
+
+    def log(msg: str) -> None:
+        if not args.quiet:
+            err.print(msg, highlight=False)
+
+    try:
+        spec = zsession.spec_from_args(args)
+        proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log)
+        return proc.run()
+    except (DeployError, ValueError) as e:
+        err.print(f"[bold red]cosim agent:[/] {e}", highlight=False)
+        return 3
+    except KeyboardInterrupt:
+        err.print("[bold red]cosim agent:[/] interrupted")
+        return 130

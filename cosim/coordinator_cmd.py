@@ -1,0 +1,86 @@
+"""``cosim coordinator [CONFIG] --run-id RUN --out DIR [zenoh flags]``: the coordinator of a
+deployment whose agent processes (``cosim agent``) run elsewhere."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from cosim import config, zsession
+from cosim.run_cmd import add_config_arguments
+
+
+def add_deploy_arguments(p: argparse.ArgumentParser) -> None:
+    """Flags shared by ``cosim coordinator`` and ``cosim deploy``."""
+    p.add_argument("--out", default=None, help="output folder (default: a fresh folder under runs/)")
+    p.add_argument("--run-id", default=None, help="the run's id, the key chunk in cosim/<run_id>/** "
+                   "(default: the time and 4 random hex digits)")
+    p.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="FACTOR",
+                   help="pace simulated time at FACTOR times the wall clock (default 1: real time)")
+    p.add_argument("--lookahead-ms", type=float, default=None, metavar="MS",
+                   help="synchronization window, ms: at most the smallest packet delay (deploy.lookahead_ms; "
+                        "default: that delay, at least one tick)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    p.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_config_arguments(p)
+    add_deploy_arguments(p)
+    zsession.add_zenoh_arguments(p, mode="router", listen=True, connect=False)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from cosim.deploy.coordinator import Coordinator, default_run_id
+    from cosim.deploy.protocol import DeployError
+    from cosim.run_cmd import load_config
+
+    err = Console(stderr=True)
+    try:
+        cfg = load_config(args)
+    except config.ConfigError as e:
+        err.print(f"[bold red]configuration error:[/] {e}")
+        return 2
+    run_id = args.run_id or default_run_id()
+    try:
+        spec = zsession.spec_from_args(args)
+        coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
+                            log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)))
+    except (DeployError, ValueError) as e:
+        err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
+        return 2
+    if not args.quiet:
+        err.print(f"run id [bold]{run_id}[/]: start the agent processes with\n"
+                  f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
+    with coord:
+        try:
+            res = finish(coord.run(), args, err)
+        except DeployError as e:
+            err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
+            return 3
+        except KeyboardInterrupt:
+            err.print("[bold red]cosim coordinator:[/] interrupted")
+            return 130
+    return res
+
+
+def finish(result: object, args: argparse.Namespace, err: object) -> int:
+    """Write the outputs of a deployed run and print its table."""
+    from rich.console import Console
+
+    from cosim.kernel import Result
+    from cosim.output import fresh_dir, write_run
+    from cosim.run_cmd import print_table
+
+    assert isinstance(result, Result)
+    out = Path(args.out) if args.out else fresh_dir()
+    write_run(out, result, figures=not args.no_figures)
+    if not args.quiet:
+        print_table(result.summary, out, Console())
+        lost = result.summary.get("deploy", {}).get("lost_agents", [])
+        for x in lost:
+            Console(stderr=True).print(f"lost process {x['proc']} (agents {x['agents']}) at "
+                                       f"t = {x['sim_time_s']:.3f} s: {x['reason']}", highlight=False)
+    return 0 if result.summary["complete"] else 1

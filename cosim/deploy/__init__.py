@@ -1,0 +1,11 @@
+"""Multi-process deployment over zenoh: a coordinator and agent processes.
+
+* :mod:`cosim.deploy.sync`: the agent processes' transport, conservative windows;
+* :mod:`cosim.deploy.agent`: an agent process (``cosim agent``);
+* :mod:`cosim.deploy.coordinator`: the coordinator (``cosim coordinator``);
+* :mod:`cosim.deploy.merge`: the processes' results into one run's result;
+* :mod:`cosim.deploy.launch`: a coordinator and P local agent processes (``cosim deploy``);
+* :mod:`cosim.deploy.protocol`: control messages and the results envelope.
+
+``docs/deploy.md`` describes the protocol, the wire format and how to deploy.
+"""

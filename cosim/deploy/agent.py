@@ -1,0 +1,278 @@
+"""An agent process: hosts some agents of a deployed run (``cosim agent``).
+
+1. opens its zenoh session, subscribes to the coordinator's control messages and
+   aggregates, declares its liveliness token ``cosim/<run>/alive/proc/<p>`` (``p``
+   is its lowest agent id), and says hello (its agents) until the coordinator's
+   ``start`` comes: the configuration, the processes, the window;
+2. builds its part of the simulation (:class:`cosim.kernel.Simulation` with its
+   agents and a :class:`cosim.deploy.sync.WindowTransport`), says ``ready`` and
+   waits for ``go``;
+3. runs to the horizon (or to the coordinator's ``stop``), publishing a status and
+   its agents' latest states every ``deploy.status_interval_s`` of simulated time;
+4. sends its recordings and counters (``cosim/<run>/result/<p>``) until the
+   coordinator acknowledges them, and closes its session.
+"""
+
+from __future__ import annotations
+
+import os
+import queue
+import socket
+import time
+import tomllib
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from cosim import config, wire, zsession
+from cosim.deploy import protocol as P
+from cosim.deploy.sync import Plan, WindowTransport
+
+Log = Callable[[str], None]
+
+
+def _nolog(_: str) -> None:
+    return None
+
+
+class AgentProcess:
+    """One agent process of run ``run_id`` hosting ``agents``."""
+
+    def __init__(self, agents: Sequence[int], run_id: str, spec: zsession.SessionSpec, *,
+                 startup_timeout_s: float = 120.0, log: Log = _nolog) -> None:
+        if not agents:
+            raise P.DeployError("an agent process needs at least one agent")
+        if len(set(agents)) != len(agents) or min(agents) < 0:
+            raise P.DeployError(f"agent ids must be distinct and >= 0, got {list(agents)}")
+        self.agents = sorted(int(a) for a in agents)
+        self.proc = self.agents[0]
+        self.keys = zsession.Keys(run_id)
+        self.spec = spec
+        self.startup_timeout_s = startup_timeout_s
+        self.log = log
+        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        self.transport: WindowTransport | None = None
+
+    # -- the whole life --------------------------------------------------------------------
+    def run(self) -> int:
+        """Join, run, report. Returns the process exit code (0: complete, 1: stopped early)."""
+        with zsession.open_session(self.spec) as z:
+            self._z = z
+            subs = [
+                z.declare_subscriber(self.keys.ctl, zsession.queue_handler(self.q, "ctl")),
+                z.declare_subscriber(self.keys.sync, zsession.queue_handler(self.q, "sync")),
+                z.liveliness().declare_subscriber(self.keys.alive("coordinator"),
+                                                  zsession.liveliness_handler(self.q, "live"), history=True),
+            ]
+            token = z.liveliness().declare_token(self.keys.alive(f"proc/{self.proc}"))
+            self._hello = z.declare_publisher(self.keys.hello(self.proc))
+            try:
+                return self._life()
+            except P.DeployError as e:
+                self._say({"type": "error", "message": str(e)})
+                raise
+            finally:
+                if self.transport is not None:
+                    self.transport.close()
+                token.undeclare()
+                for s in subs:
+                    s.undeclare()
+                self._hello.undeclare()
+
+    def _say(self, msg: dict[str, Any]) -> None:
+        msg.setdefault("proc", self.proc)
+        self._hello.put(P.dumps(msg))
+
+    def _life(self) -> int:
+        start = self._join()
+        sim = self._build(start)
+        self._warm_up(sim.cfg)
+        self._say({"type": "ready"})
+        go = self._wait_ctl("go", self.startup_timeout_s, "the coordinator's go")
+        assert self.transport is not None
+        self.transport.start_clock(go.get("t0"))
+        self.log(f"process {self.proc}: running agents {self.agents}")
+        t_start = time.perf_counter()
+        try:
+            res = sim.run()
+        except P.StopRun as e:
+            self.log(f"process {self.proc}: {e}")
+            sim.complete = False
+            res = sim.result()
+        wall = time.perf_counter() - t_start
+        return self._report(sim, res, wall)
+
+    # -- joining ---------------------------------------------------------------------------
+    def _join(self) -> dict[str, Any]:
+        hello = {"type": "hello", "protocol": P.PROTOCOL, "agents": self.agents, "pid": os.getpid(),
+                 "host": socket.gethostname()}
+        deadline = time.monotonic() + self.startup_timeout_s
+        next_hello = 0.0
+        while True:
+            now = time.monotonic()
+            if now >= next_hello:  # until the coordinator's start proves the path works
+                self._say(dict(hello))
+                next_hello = now + 0.25
+            if now > deadline:
+                raise P.DeployError(
+                    f"process {self.proc}: no start from a coordinator of run {self.keys.run_id!r} within "
+                    f"{self.startup_timeout_s:g} s (is it running, and reachable at {list(self.spec.connect)}?)")
+            try:
+                tag, _, payload, _ = self.q.get(timeout=min(0.25, max(0.0, deadline - now)))
+            except queue.Empty:
+                continue
+            if tag != "ctl":
+                continue
+            msg = P.loads(payload)
+            if msg is None:
+                continue
+            if msg["type"] == "reject" and msg.get("proc") == self.proc:
+                raise P.DeployError(f"process {self.proc}: the coordinator rejected it: {msg.get('reason')}")
+            if msg["type"] == "abort":
+                raise P.DeployError(f"the coordinator aborted the run: {msg.get('reason', '')}")
+            if msg["type"] == "start" and str(self.proc) in msg.get("procs", {}):
+                return msg
+
+    def _build(self, start: dict[str, Any]) -> Any:
+        from cosim.kernel import Simulation
+
+        if start.get("protocol") != P.PROTOCOL:
+            raise P.DeployError(f"coordinator speaks protocol {start.get('protocol')}, this process {P.PROTOCOL}")
+        try:
+            cfg = config.resolve(tomllib.loads(start["cfg"]))
+        except (config.ConfigError, tomllib.TOMLDecodeError, KeyError) as e:
+            raise P.DeployError(f"process {self.proc}: bad configuration from the coordinator: {e}") from None
+        procs = {int(p): [int(a) for a in ids] for p, ids in start["procs"].items()}
+        if procs.get(self.proc) != self.agents:
+            raise P.DeployError(f"process {self.proc}: the coordinator assigned {procs.get(self.proc)}, "
+                                f"this process hosts {self.agents}")
+        rt = start.get("realtime")
+        plan = Plan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]),
+                    total_ticks=int(start["total_ticks"]), timeout_s=float(start["timeout_s"]),
+                    status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None)
+        n = len(cfg["scenario"]["positions"])
+        if max(self.agents) >= n:
+            raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
+        from cosim import build
+        from cosim.medium import Medium
+        from radios import Radio
+
+        dt = float(cfg["sim"]["dt"])
+        medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), n), dt)
+        tr = WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status)
+        self.transport = tr
+        sim = Simulation(cfg, agent_ids=self.agents, transport=tr)
+        tr.medium = sim.medium  # the simulation's medium keeps the counters
+        if sim.total_ticks != plan.total_ticks:
+            raise P.DeployError(f"process {self.proc}: horizon {sim.total_ticks} ticks, coordinator says "
+                                f"{plan.total_ticks}")
+        self._sim = sim
+        self._state_pubs = {i: self._z.declare_publisher(self.keys.state(i)) for i in self.agents}
+        self._status_pub = self._z.declare_publisher(self.keys.status(self.proc))
+        return sim
+
+    def _warm_up(self, cfg: dict[str, Any]) -> None:
+        """Run a few ticks of the whole team in process, so that every compiled kernel
+        is compiled (or loaded from numba's cache) before the clock starts."""
+        import copy
+
+        from cosim.kernel import Simulation
+
+        c = copy.deepcopy(cfg)
+        c["sim"]["transport"] = "inproc"
+        c["sim"]["duration"] = 3 * float(c["sim"]["dt"])
+        c["sim"]["sample_interval"] = float(c["sim"]["dt"])
+        t = time.perf_counter()
+        Simulation(c).run()
+        self.log(f"process {self.proc}: warmed up in {time.perf_counter() - t:.2f} s")
+
+    def _wait_ctl(self, kind: str, timeout: float, what: str) -> dict[str, Any]:
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise P.DeployError(f"process {self.proc}: no {what} within {timeout:g} s")
+            try:
+                tag, key, payload, _ = self.q.get(timeout=left)
+            except queue.Empty:
+                continue
+            if tag == "live" and key == self.keys.alive("coordinator") and payload == b"-":
+                raise P.DeployError(f"process {self.proc}: the coordinator went away while waiting for {what}")
+            if tag != "ctl":
+                if tag == "sync":  # an aggregate cannot come before go
+                    wire.count(self._sim.medium.counters.rejected, "window")
+                continue
+            msg = P.loads(payload)
+            if msg is None:
+                continue
+            if msg["type"] == kind:
+                return msg
+            if self.transport is not None:
+                self.transport.control(msg)
+
+    # -- while running ---------------------------------------------------------------------
+    def _status(self, tick: int) -> None:
+        """Status (JSON) and the latest state of each hosted agent (beacon records)."""
+        tr = self.transport
+        sim = self._sim
+        assert tr is not None
+        agents = []
+        for a in sim.agents:
+            row = tr.last_rows.get(a.id)
+            if row is not None:
+                self._state_pubs[a.id].put(wire.encode_beacon(row, tr.run))
+            lk = a.links()
+            agents.append({"id": a.id, "x": float(a.position[0]), "y": float(a.position[1]),
+                           "vx": float(a.velocity[0]), "vy": float(a.velocity[1]),
+                           "links": [[int(r[0]), float(r[1]), float(r[2])] for r in lk.tolist()],
+                           **a.counters()})
+        pk = sim.medium.counters.as_dict()
+        self._status_pub.put(P.dumps({
+            "type": "status", "proc": self.proc, "tick": tick, "t": tick * sim.dt,
+            "total_ticks": sim.total_ticks, "agents": agents, "packets": pk,
+            "sync": tr.stats.as_dict(), "in_flight": tr.in_flight(),
+        }))
+
+    # -- reporting -------------------------------------------------------------------------
+    def _report(self, sim: Any, res: Any, wall: float) -> int:
+        tr = self.transport
+        assert tr is not None
+        meta = {
+            "type": "result", "proc": self.proc, "agents": self.agents, "complete": bool(sim.complete),
+            "end_tick": int(sim.env.now), "wall_s": wall, "sim_wall_s": float(sim.wall_s),
+            "summary": res.summary, "in_flight": int(tr.in_flight()), "sync": tr.stats.as_dict(),
+        }
+        payload = P.pack_result(meta, res.timeseries)
+        pub = self._z.declare_publisher(self.keys.result(self.proc),
+                                        congestion_control=_block())
+        deadline = time.monotonic() + max(30.0, tr.plan.timeout_s)
+        next_send = 0.0
+        try:
+            while True:
+                now = time.monotonic()
+                if now >= next_send:
+                    pub.put(payload)
+                    next_send = now + 2.0
+                if now > deadline:
+                    raise P.DeployError(f"process {self.proc}: the coordinator did not acknowledge the results")
+                try:
+                    tag, key, body, _ = self.q.get(timeout=max(0.0, min(next_send, deadline) - now))
+                except queue.Empty:
+                    continue
+                if tag == "live" and key == self.keys.alive("coordinator") and body == b"-":
+                    raise P.DeployError(f"process {self.proc}: the coordinator went away before taking the results")
+                if tag == "ctl":
+                    msg = P.loads(body)
+                    if msg is not None and msg["type"] == "ack" and msg.get("proc") == self.proc:
+                        break
+        finally:
+            pub.undeclare()
+        self.log(f"process {self.proc}: done at tick {meta['end_tick']} "
+                 f"({'complete' if sim.complete else 'stopped'}), {tr.stats.windows} windows, "
+                 f"waited {tr.stats.wait_s:.2f} s of {wall:.2f} s")
+        return 0 if sim.complete else 1
+
+
+def _block() -> Any:
+    import zenoh
+
+    return zenoh.CongestionControl.BLOCK

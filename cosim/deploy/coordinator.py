@@ -1,0 +1,497 @@
+"""The coordinator of a deployed run (``cosim coordinator``; ``cosim deploy`` runs one).
+
+It holds the configuration, lets the agent processes join, is the barrier of the
+conservative synchronization, watches liveliness, and writes the outputs:
+
+1. **join**: agent processes say hello with their agents; once every agent of the
+   scenario is hosted exactly once it sends ``start`` (the resolved configuration,
+   the processes, the window) until each process is ``ready``, then ``go``;
+2. **run**: for every window it gathers one batch per live process
+   (``cosim/<run>/win/<p>``) and publishes them together as one aggregate on
+   ``cosim/<run>/sync``; that aggregate is what lets every process cross the
+   window's boundary;
+3. **loss**: a process whose liveliness token goes (or that sends nothing for
+   ``deploy.timeout_s``) is lost. ``deploy.on_agent_loss = "continue"``: the
+   windows go on without it (its agents' links time out); ``"stop"``: the
+   others stop at the end of the current window and report what they computed;
+4. **gather**: each process sends its recordings and counters; they are merged
+   (:mod:`cosim.deploy.merge`) into the very :class:`cosim.kernel.Result` an
+   in-process run gives, plus ``summary["deploy"]`` (and ``summary["realtime"]``).
+"""
+
+from __future__ import annotations
+
+import queue
+import socket
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from cosim import build, config, wire, zsession
+from cosim.deploy import protocol as P
+from cosim.deploy.sync import window_ticks
+from cosim.kernel import Result
+
+Cfg = dict[str, dict[str, Any]]
+Progress = Callable[[int, int, float], None]  # (tick reached, total ticks, wall seconds)
+Log = Callable[[str], None]
+
+
+def _nolog(_: str) -> None:
+    return None
+
+
+@dataclass
+class ProcInfo:
+    proc: int
+    agents: list[int]
+    pid: int | None = None
+    host: str | None = None
+    ready: bool = False
+    alive: bool = True
+    result: tuple[dict[str, Any], dict[str, Any]] | None = None
+    status: dict[str, Any] | None = None
+    last_seen: float = field(default_factory=time.monotonic)
+
+
+class Coordinator:
+    """Coordinates run ``run_id`` of configuration ``cfg`` over a zenoh session ``spec``.
+
+    ``realtime``: pace the run at ``realtime`` times the wall clock (None: virtual
+    time, as fast as possible). ``lookahead_ms`` overrides ``deploy.lookahead_ms``.
+    """
+
+    def __init__(self, cfg: Cfg, run_id: str, spec: zsession.SessionSpec, *,
+                 realtime: float | None = None, lookahead_ms: float | None = None,
+                 progress: Progress | None = None, log: Log = _nolog) -> None:
+        build.validate(cfg)
+        self.cfg = cfg
+        self.keys = zsession.Keys(run_id)
+        self.run_hash = wire.run_hash(run_id)
+        self.spec = spec
+        self.realtime = realtime
+        if realtime is not None and not realtime > 0:
+            raise P.DeployError(f"--realtime factor must be > 0, got {realtime!r}")
+        d = cfg["deploy"]
+        self.on_loss = d["on_agent_loss"]
+        self.timeout_s = float(d["timeout_s"])
+        self.startup_timeout_s = float(d["startup_timeout_s"])
+        self.n = len(cfg["scenario"]["positions"])
+        self.dt = float(cfg["sim"]["dt"])
+        self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
+        from cosim.medium import Medium
+        from radios import Radio
+
+        medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), self.n), self.dt)
+        self.lookahead_ticks = medium.lookahead_ticks()
+        la = d["lookahead_ms"] if lookahead_ms is None else lookahead_ms
+        self.window_ticks = window_ticks(medium, self.dt, float(la))
+        self.n_windows = P.windows(self.total_ticks, self.window_ticks)
+        self.status_ticks = max(1, build.ticks(cfg, d["status_interval_s"]))
+        self.progress = progress
+        self.log = log
+        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        self.procs: dict[int, ProcInfo] = {}
+        self.rejected: dict[str, int] = {}
+        self.lost: list[dict[str, Any]] = []
+        self._z: Any = None
+        self._opened: list[Any] = []
+        self._go_wall: float | None = None
+
+    # -- session -------------------------------------------------------------------------
+    def open(self) -> None:
+        """Open the session and subscribe (before any agent process starts)."""
+        if self._z is not None:
+            return
+        import zenoh
+
+        z = zsession.open_session(self.spec)
+        self._z = z
+        k, q = self.keys, self.q
+        self._opened = [
+            z.declare_subscriber(k.hello("*"), zsession.queue_handler(q, "hello")),
+            z.declare_subscriber(k.win("*"), zsession.queue_handler(q, "win")),
+            z.declare_subscriber(k.result("*"), zsession.queue_handler(q, "result")),
+            z.declare_subscriber(k.status("*"), zsession.queue_handler(q, "status")),
+            z.liveliness().declare_subscriber(k.alive("proc/*"), zsession.liveliness_handler(q, "live"),
+                                              history=True),
+        ]
+        self._token = z.liveliness().declare_token(k.alive("coordinator"))
+        block = zenoh.CongestionControl.BLOCK
+        self._ctl = z.declare_publisher(k.ctl, congestion_control=block)
+        self._sync = z.declare_publisher(k.sync, congestion_control=block, express=True)
+        self._status_pub = z.declare_publisher(k.status("coordinator"))
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        if self._z is None:
+            return
+        z, self._z = self._z, None
+        try:
+            for s in self._opened:
+                s.undeclare()
+            self._token.undeclare()
+            for p in (self._ctl, self._sync, self._status_pub):
+                p.undeclare()
+        finally:
+            z.close()
+
+    def __enter__(self) -> Coordinator:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _send(self, msg: dict[str, Any]) -> None:
+        self._ctl.put(P.dumps(msg))
+
+    # -- the run -------------------------------------------------------------------------
+    def run(self) -> Result:
+        """Join, run and gather; the merged result (``complete`` False if stopped early)."""
+        self.open()
+        try:
+            self._join()
+            wall, complete, end_tick = self._windows()
+            parts = self._gather()
+        except BaseException as e:
+            reason = str(e) if isinstance(e, P.DeployError) else f"coordinator interrupted ({type(e).__name__})"
+            if self._z is not None:
+                self._send({"type": "abort", "reason": reason})
+            raise
+        from cosim.deploy.merge import merge
+
+        res = merge(self.cfg, parts, end_tick=end_tick, complete=complete, wall_s=wall,
+                    rejected=self.rejected)
+        res.summary["deploy"] = self._deploy_summary(parts)
+        if self.realtime is not None:
+            syncs = [m.get("sync", {}) for m, _ in parts]
+            res.summary["realtime"] = {
+                "factor": self.realtime,
+                "late_packets": int(sum(s.get("late", 0) for s in syncs)),
+                "missed_ticks": int(sum(s.get("missed_ticks", 0) for s in syncs)),
+                "ticks": end_tick * len(parts),
+                "max_lag_s": max([float(s.get("max_lag_s", 0.0)) for s in syncs] or [0.0]),
+            }
+        return res
+
+    def _deploy_summary(self, parts: list[tuple[dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
+        return {
+            "run_id": self.keys.run_id,
+            "processes": len(self.procs),
+            "assignment": {str(p.proc): p.agents for p in self.procs.values()},
+            "hosts": sorted({p.host for p in self.procs.values() if p.host}),
+            "lookahead_ticks": self.lookahead_ticks,
+            "window_ticks": self.window_ticks,
+            "windows": self._w,
+            "on_agent_loss": self.on_loss,
+            "lost_agents": self.lost,
+            "reported": sorted(int(m["proc"]) for m, _ in parts),
+            "sync": {str(m["proc"]): m.get("sync", {}) for m, _ in parts},
+            "rejected_by_coordinator": dict(self.rejected),
+        }
+
+    # -- 1. join -------------------------------------------------------------------------
+    def _join(self) -> None:
+        deadline = time.monotonic() + self.startup_timeout_s
+        self.log(f"coordinator: waiting for agent processes of run {self.keys.run_id!r} "
+                 f"({self.n} agents) on {list(self.spec.listen) or list(self.spec.connect)}")
+        started = False
+        next_start = 0.0
+        while True:
+            now = time.monotonic()
+            if now > deadline:
+                hosted = sorted(a for p in self.procs.values() for a in p.agents)
+                missing = sorted(set(range(self.n)) - set(hosted))
+                waiting = sorted(p.proc for p in self.procs.values() if not p.ready)
+                raise P.DeployError(
+                    f"coordinator: agent processes did not {'get ready' if started else 'join'} within "
+                    f"{self.startup_timeout_s:g} s (deploy.startup_timeout_s); "
+                    + (f"agents without a process: {missing}" if missing else f"processes not ready: {waiting}"))
+            if not started and self._covered():
+                started = True
+                self.log(f"coordinator: {len(self.procs)} process(es) joined, sending start")
+            if started:
+                if all(p.ready for p in self.procs.values()):
+                    break
+                if now >= next_start:  # until each process is ready (its first message may be missed)
+                    self._send(self._start_msg())
+                    next_start = now + 0.25
+            try:
+                item = self.q.get(timeout=0.25)
+            except queue.Empty:
+                continue
+            self._joining(item, started)
+        t0 = time.time() + (0.2 if self.realtime is not None else 0.0)
+        self._send({"type": "go", "t0": t0})
+        self._go_wall = time.perf_counter()
+        for p in self.procs.values():
+            p.last_seen = time.monotonic()
+
+    def _covered(self) -> bool:
+        hosted = [a for p in self.procs.values() if p.alive for a in p.agents]
+        return sorted(hosted) == list(range(self.n))
+
+    def _start_msg(self) -> dict[str, Any]:
+        return {
+            "type": "start", "protocol": P.PROTOCOL, "run_id": self.keys.run_id,
+            "cfg": config.dumps(self.cfg),
+            "procs": {str(p.proc): p.agents for p in self.procs.values()},
+            "window_ticks": self.window_ticks, "total_ticks": self.total_ticks,
+            "timeout_s": 2 * self.timeout_s + 5.0,  # agents wait for the coordinator's own timeout first
+            "status_ticks": self.status_ticks, "realtime": self.realtime,
+        }
+
+    def _joining(self, item: zsession.Item, started: bool) -> None:
+        tag, key, payload, _ = item
+        if tag == "live":
+            p = _proc_of_key(key)
+            if payload == b"-" and p in self.procs:
+                raise P.DeployError(f"coordinator: agent process {p} (agents {self.procs[p].agents}) went away "
+                                    f"before the run started")
+            return
+        if tag != "hello":
+            return
+        msg = P.loads(payload)
+        if msg is None:
+            wire.count(self.rejected, "control")
+            return
+        p = msg.get("proc")
+        if not isinstance(p, int) or key != self.keys.hello(p):
+            wire.count(self.rejected, "proc")
+            return
+        if msg["type"] == "error":
+            raise P.DeployError(f"coordinator: agent process {p} failed: {msg.get('message')}")
+        if msg["type"] == "ready" and p in self.procs:
+            self.procs[p].ready = True
+            return
+        if msg["type"] != "hello" or p in self.procs:
+            return
+        agents = msg.get("agents")
+        reason = self._bad_hello(p, agents)
+        if reason is None and msg.get("protocol") != P.PROTOCOL:
+            reason = f"protocol {msg.get('protocol')} (coordinator speaks {P.PROTOCOL})"
+        if reason is None and started:
+            reason = "the run has started"
+        if reason is not None:
+            self.log(f"coordinator: rejecting process {p}: {reason}")
+            self._send({"type": "reject", "proc": p, "reason": reason})
+            return
+        assert isinstance(agents, list)
+        self.procs[p] = ProcInfo(p, sorted(agents), msg.get("pid"), msg.get("host"))
+        self.log(f"coordinator: process {p} joined with agents {sorted(agents)} "
+                 f"(pid {msg.get('pid')} on {msg.get('host')})")
+
+    def _bad_hello(self, p: int, agents: Any) -> str | None:
+        if not isinstance(agents, list) or not agents or not all(isinstance(a, int) for a in agents):
+            return "no agent list"
+        if len(set(agents)) != len(agents) or min(agents) != p:
+            return "agents must be distinct and the process id its lowest agent"
+        if not all(0 <= a < self.n for a in agents):
+            return f"the scenario has agents 0 to {self.n - 1}"
+        taken = {a for q in self.procs.values() for a in q.agents}
+        dup = sorted(taken & set(agents))
+        if dup:
+            return f"agents {dup} are hosted by another process"
+        return None
+
+    # -- 2. windows ----------------------------------------------------------------------
+    def _windows(self) -> tuple[float, bool, int]:
+        """Aggregate every window; returns (wall s, complete, last tick reached)."""
+        self._w = 0
+        self._pending: dict[int, dict[int, bytes]] = {}
+        self._stopped: tuple[int, str] | None = None
+        t0 = time.perf_counter()
+        last_progress = 0.0
+        last_status = 0.0
+        while self._w < self.n_windows and self._stopped is None:
+            live = [p for p in self.procs.values() if p.alive]
+            if not live:
+                raise P.DeployError("coordinator: every agent process is gone")
+            try:
+                item = self.q.get(timeout=0.5)
+            except queue.Empty:
+                self._check_silence()
+                continue
+            self._running(item)
+            now = time.perf_counter()
+            if now - last_progress > 0.1 and self.progress is not None:
+                last_progress = now
+                self.progress(min(self._w * self.window_ticks, self.total_ticks), self.total_ticks, now - t0)
+            if now - last_status > 0.5:
+                last_status = now
+                self._check_silence()
+                self._status_pub.put(P.dumps(self._status()))
+        wall = time.perf_counter() - t0
+        if self._stopped is not None:
+            w, _ = self._stopped
+            end = P.window_span(w, self.total_ticks, self.window_ticks)[1]
+            return wall, False, end
+        if self.progress is not None:
+            self.progress(self.total_ticks, self.total_ticks, wall)
+        return wall, True, self.total_ticks
+
+    def _status(self) -> dict[str, Any]:
+        return {"type": "status", "proc": "coordinator", "window": self._w, "windows": self.n_windows,
+                "tick": min(self._w * self.window_ticks, self.total_ticks), "total_ticks": self.total_ticks,
+                "dt": self.dt, "live": sorted(p.proc for p in self.procs.values() if p.alive),
+                "lost": self.lost, "done": False}
+
+    def _running(self, item: zsession.Item) -> None:
+        tag, key, payload, _ = item
+        if tag == "win":
+            self._batch(key, payload)
+        elif tag == "live":
+            p = _proc_of_key(key)
+            if payload == b"-" and p in self.procs and self.procs[p].alive:
+                self._lose(p, "its liveliness token was dropped (process died or lost its session)")
+        elif tag == "hello":
+            msg = P.loads(payload)
+            if msg is not None and msg.get("type") == "error":
+                p = msg.get("proc")
+                if isinstance(p, int) and p in self.procs and self.procs[p].alive:
+                    self._lose(p, f"it failed: {msg.get('message')}")
+        elif tag == "status":
+            msg = P.loads(payload)
+            p = msg.get("proc") if msg else None
+            if isinstance(p, int) and p in self.procs and msg is not None:
+                self.procs[p].status = msg
+        elif tag == "result":
+            self._result(key, payload)
+
+    def _batch(self, key: str, payload: bytes) -> None:
+        head = wire.batch_header(payload, self.rejected, self.run_hash)
+        if head is None:
+            return
+        p = head.proc
+        info = self.procs.get(p)
+        if info is None or key != self.keys.win(p):
+            wire.count(self.rejected, "proc")
+            return
+        if not info.alive:
+            return  # declared lost: its late batches no longer count
+        if len(payload) != wire.HEADER_SIZE + head.count * wire.ENTRY_SIZE:
+            wire.count(self.rejected, "length")
+            return
+        start, end = P.window_span(head.window, self.total_ticks, self.window_ticks)
+        if head.window < self._w or head.start_tick != start or head.end_tick != end:
+            wire.count(self.rejected, "window")
+            return
+        info.last_seen = time.monotonic()
+        self._pending.setdefault(head.window, {})[p] = payload
+        self._try_publish()
+
+    def _try_publish(self) -> None:
+        while self._stopped is None:
+            got = self._pending.get(self._w)
+            live = [p.proc for p in self.procs.values() if p.alive]
+            if got is None or not all(p in got for p in live):
+                return
+            start, end = P.window_span(self._w, self.total_ticks, self.window_ticks)
+            flags = wire.FLAG_LAST if self._w == self.n_windows - 1 else 0
+            parts = [got[p] for p in sorted(live)]
+            self._sync.put(wire.encode_aggregate(parts, self.run_hash, self._w, start, end, flags))
+            del self._pending[self._w]
+            self._w += 1
+            for info in self.procs.values():
+                info.last_seen = time.monotonic()
+
+    def _check_silence(self) -> None:
+        """A live process that has not delivered the current window for ``timeout_s`` is lost."""
+        now = time.monotonic()
+        got = self._pending.get(self._w, {})
+        for info in list(self.procs.values()):
+            if info.alive and info.proc not in got and now - info.last_seen > self.timeout_s:
+                self._lose(info.proc, f"no batch for window {self._w} within {self.timeout_s:g} s "
+                                      f"(deploy.timeout_s)")
+                self._send({"type": "lost", "proc": info.proc, "reason": "timeout"})
+
+    def _lose(self, p: int, why: str) -> None:
+        info = self.procs[p]
+        info.alive = False
+        tick = min(self._w * self.window_ticks, self.total_ticks)
+        wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
+        self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * self.dt,
+                          "wall_time_s": wall, "reason": why})
+        self.log(f"coordinator: lost process {p} (agents {info.agents}) at t = {tick * self.dt:.3f} s: {why}")
+        if self.on_loss == "stop":
+            if self._stopped is None:
+                self._stopped = (self._w, f"process {p} lost: {why}")
+                self._send({"type": "stop", "window": self._w, "reason": self._stopped[1]})
+        else:
+            self._send({"type": "lost", "proc": p, "reason": why})
+            self._try_publish()
+
+    def _result(self, key: str, payload: bytes) -> None:
+        got = P.unpack_result(payload)
+        if got is None:
+            wire.count(self.rejected, "result")
+            return
+        meta, arrays = got
+        p = meta.get("proc")
+        if not isinstance(p, int) or p not in self.procs or key != self.keys.result(p):
+            wire.count(self.rejected, "proc")
+            return
+        info = self.procs[p]
+        if info.result is None and info.alive:
+            info.result = (meta, arrays)
+        self._send({"type": "ack", "proc": p})
+
+    # -- 3. gather -----------------------------------------------------------------------
+    def _gather(self) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+        """Results of every live process (bounded by ``timeout_s``)."""
+        deadline = time.monotonic() + max(self.timeout_s, 10.0) * 3
+        while True:
+            waiting = [i for i in self.procs.values() if i.alive and i.result is None]
+            if not waiting:
+                break
+            left = deadline - time.monotonic()
+            if left <= 0:
+                for info in waiting:
+                    self._lose_late(info.proc, "no results within the timeout")
+                break
+            try:
+                tag, key, payload, _ = self.q.get(timeout=min(left, 0.5))
+            except queue.Empty:
+                continue
+            if tag == "result":
+                self._result(key, payload)
+            elif tag == "live":
+                gone = _proc_of_key(key)
+                if payload == b"-" and gone in self.procs and self.procs[gone].alive \
+                        and self.procs[gone].result is None:
+                    self._lose_late(gone, "it went away before sending its results")
+            elif tag == "hello":
+                msg = P.loads(payload)
+                failed = msg.get("proc") if msg is not None and msg.get("type") == "error" else None
+                if isinstance(failed, int) and failed in self.procs and self.procs[failed].result is None:
+                    self._lose_late(failed, f"it failed: {msg.get('message') if msg else ''}")
+        done = self._status()
+        done["done"] = True
+        self._status_pub.put(P.dumps(done))
+        return [p.result for p in sorted(self.procs.values(), key=lambda i: i.proc) if p.result is not None]
+
+    def _lose_late(self, p: int, why: str) -> None:
+        info = self.procs[p]
+        info.alive = False
+        self.lost.append({"proc": p, "agents": info.agents, "tick": self.total_ticks,
+                          "sim_time_s": self.total_ticks * self.dt,
+                          "wall_time_s": time.perf_counter() - (self._go_wall or time.perf_counter()),
+                          "reason": why})
+
+
+def _proc_of_key(key: str) -> int | None:
+    tail = key.rsplit("/", 1)[-1]
+    return int(tail) if tail.isdigit() else None
+
+
+def default_run_id() -> str:
+    """A fresh run id: the time and 4 hex digits."""
+    import secrets
+
+    return f"{time.strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(2)}"
+
+
+def host() -> str:
+    return socket.gethostname()

@@ -1,0 +1,138 @@
+"""``cosim deploy``: a coordinator here and P agent processes on this machine.
+
+The coordinator's session (a zenoh router) listens on ``tcp/127.0.0.1:<free
+port>``; each agent process is ``python -m cosim agent --agents ...`` connecting
+to it as a client, with its output in ``<out>/deploy/proc-<p>.log``.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from cosim import zsession
+from cosim.deploy import protocol as P
+from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
+from cosim.kernel import Result
+
+Cfg = dict[str, dict[str, Any]]
+
+
+def split(n: int, processes: int) -> list[list[int]]:
+    """Agents ``0..n-1`` in ``processes`` contiguous blocks of sizes differing by at most one."""
+    if not 1 <= processes <= n:
+        raise P.DeployError(f"--processes must be between 1 and the number of agents ({n}), got {processes}")
+    base, extra = divmod(n, processes)
+    out, a = [], 0
+    for k in range(processes):
+        size = base + (1 if k < extra else 0)
+        out.append(list(range(a, a + size)))
+        a += size
+    return out
+
+
+def agent_argv(agents: Sequence[int], run_id: str, spec: zsession.SessionSpec,
+               startup_timeout_s: float) -> list[str]:
+    """The command line of one agent process."""
+    return [sys.executable, "-m", "cosim", "agent", "--agents", ",".join(map(str, agents)),
+            "--run-id", run_id, "--startup-timeout", f"{startup_timeout_s:g}", *spec.argv()]
+
+
+class Deployment:
+    """A coordinator and its local agent processes (use as a context manager)."""
+
+    def __init__(self, cfg: Cfg, processes: int, *, log_dir: str | Path, run_id: str | None = None,
+                 realtime: float | None = None, lookahead_ms: float | None = None,
+                 low_latency: bool = False, progress: Progress | None = None, log: Log | None = None,
+                 port: int | None = None) -> None:
+        self.run_id = run_id or default_run_id()
+        self.n = len(cfg["scenario"]["positions"])
+        self.assignment = split(self.n, processes)
+        self.port = port or zsession.free_port()
+        endpoint = zsession.loopback(self.port)
+        self.coordinator = Coordinator(
+            cfg, self.run_id, zsession.SessionSpec(mode="router", listen=(endpoint,), low_latency=low_latency),
+            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress,
+            **({"log": log} if log is not None else {}))
+        self.agent_spec = zsession.SessionSpec(mode="client", connect=(endpoint,), low_latency=low_latency)
+        self.log_dir = Path(log_dir)
+        self.children: dict[int, subprocess.Popen[bytes]] = {}
+        self._logs: list[IO[bytes]] = []
+
+    @property
+    def endpoint(self) -> str:
+        return zsession.loopback(self.port)
+
+    def start(self) -> None:
+        """Open the coordinator's session, then start the agent processes."""
+        self.coordinator.open()
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        for agents in self.assignment:
+            f = (self.log_dir / f"proc-{agents[0]}.log").open("wb")
+            self._logs.append(f)
+            argv = agent_argv(agents, self.run_id, self.agent_spec, self.coordinator.startup_timeout_s)
+            self.children[agents[0]] = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT,
+                                                        stdin=subprocess.DEVNULL)
+
+    def run(self) -> Result:
+        """Run to the end and gather; the agent processes are then waited for."""
+        try:
+            res = self.coordinator.run()
+        except P.DeployError as e:
+            raise P.DeployError(f"{e}{self._tails()}") from None
+        res.summary["deploy"]["logs"] = str(self.log_dir)
+        res.summary["deploy"]["exit_codes"] = self.wait(timeout=max(30.0, self.coordinator.timeout_s))
+        return res
+
+    def wait(self, timeout: float) -> dict[str, int | None]:
+        """Exit codes of the agent processes (None: still running after ``timeout`` s, then killed)."""
+        codes: dict[str, int | None] = {}
+        for p, child in self.children.items():
+            try:
+                codes[str(p)] = child.wait(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait(timeout=10)
+                codes[str(p)] = None
+        return codes
+
+    def _tails(self) -> str:
+        out = []
+        for p, child in self.children.items():
+            code = child.poll()
+            if code not in (None, 0):
+                path = self.log_dir / f"proc-{p}.log"
+                tail = path.read_text(errors="replace").strip().splitlines()[-5:] if path.exists() else []
+                out.append(f"\n  process {p} exited with {code}: " + " | ".join(tail))
+        return "".join(out)
+
+    def close(self) -> None:
+        """Stop whatever is still running (by process id) and close the session."""
+        for child in self.children.values():
+            if child.poll() is None:
+                child.terminate()
+        for child in self.children.values():
+            try:
+                child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                child.kill()
+                child.wait(timeout=10)
+        for f in self._logs:
+            f.close()
+        self.coordinator.close()
+
+    def __enter__(self) -> Deployment:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def deploy(cfg: Cfg, processes: int, *, log_dir: str | Path, **kw: Any) -> Result:
+    """Run ``cfg`` on ``processes`` local agent processes; the merged result."""
+    with Deployment(cfg, processes, log_dir=log_dir, **kw) as d:
+        return d.run()

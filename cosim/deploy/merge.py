@@ -1,0 +1,184 @@
+"""Merge the agent processes' recordings and counters into one run's result.
+
+Each process records only its own agents: their positions (NaN for the others)
+and their links, whose true spacing it cannot know when the neighbour lives
+elsewhere. The merge takes, sample by sample, every process's positions and
+link rows (in agent order, as one process would have recorded them), then
+recomputes the columns that need everyone's positions exactly as
+:class:`cosim.recorder.Recorder` does. The summary comes from
+:meth:`cosim.kernel.Simulation.result` itself, fed with the merged pieces, so a
+deployment reports the same figures, computed by the same code, as ``cosim run``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import simpy
+
+from cosim.kernel import Result, Simulation
+from cosim.medium import Medium
+from cosim.transport import Rows, Transport
+from radios.channel import outage
+
+Cfg = dict[str, dict[str, Any]]
+Part = tuple[dict[str, Any], dict[str, npt.NDArray[Any]]]
+
+
+class _Merged(Transport):
+    """Stands in for the transports of all processes when summarizing."""
+
+    name = "zenoh-deploy"
+
+    def __init__(self, medium: Medium, in_flight: int) -> None:
+        super().__init__(medium)
+        self._in_flight = in_flight
+
+    def _send(self, rows: Rows) -> None:  # pragma: no cover - nothing is sent
+        return None
+
+    def flush(self) -> None:
+        return None
+
+    def in_flight(self) -> int:
+        return self._in_flight
+
+
+def add_up(a: Any, b: Any) -> Any:
+    """``a + b`` for counters: numbers add, dicts add key by key, anything else keeps ``a``."""
+    if isinstance(a, bool) or isinstance(b, bool):
+        return a
+    if isinstance(a, int | float) and isinstance(b, int | float):
+        return a + b
+    if isinstance(a, dict) and isinstance(b, dict):
+        out = dict(a)
+        for k, v in b.items():
+            out[k] = add_up(out[k], v) if k in out else v
+        return out
+    return a
+
+
+LINK_KEYS = ("link_i", "link_j", "r_hat", "spacing", "outage_est", "outage_true")
+
+
+class _RecorderStub:
+    """Hands the merged series to :meth:`Simulation.result`."""
+
+    def __init__(self, ts: dict[str, npt.NDArray[Any]], channel: Any) -> None:
+        self.ts = ts
+        self.channel = channel
+
+    def sample(self, tick: int) -> None:
+        return None
+
+    def arrays(self) -> dict[str, npt.NDArray[Any]]:
+        return self.ts
+
+
+def merge_series(parts: list[Part], n: int, channel: Any) -> tuple[dict[str, npt.NDArray[Any]], int]:
+    """The whole team's time series from its processes' parts, and the number of
+    samples dropped (parts of unequal length are cut to the shortest)."""
+    lens = [int(arrays["t"].shape[0]) for _, arrays in parts]
+    n_s = min(lens, default=0)
+    dropped = max(lens, default=0) - n_s
+    first = parts[0][1]
+    out: dict[str, npt.NDArray[Any]] = {"t": first["t"][:n_s].copy()}
+    link_keys = [k for k in first if k in LINK_KEYS or (k.startswith("link_") and k != "link_sample")]
+    for key, arr in first.items():
+        if key == "t" or key == "link_sample" or key in link_keys:
+            continue
+        if arr.ndim >= 2 and arr.shape[0] == lens[0] and arr.shape[1] == n:  # per sample and agent
+            m = arr[:n_s].copy()
+            for meta, arrays in parts:
+                ids = np.asarray(meta["agents"], dtype=np.int64)
+                m[:, ids] = arrays[key][:n_s, ids]
+            out[key] = m
+        else:
+            out[key] = arr.copy()
+    # links: sample by sample, every process's rows in agent order
+    chunks: dict[str, list[npt.NDArray[Any]]] = {k: [] for k in link_keys}
+    counts = np.zeros(n_s, dtype=np.int64)
+    bounds = [np.searchsorted(arrays["link_sample"], np.arange(n_s + 1)) for _, arrays in parts]
+    for s_ in range(n_s):
+        pieces = [(arrays, int(bd[s_]), int(bd[s_ + 1])) for (_, arrays), bd in zip(parts, bounds, strict=True)
+                  if bd[s_ + 1] > bd[s_]]
+        if not pieces:
+            continue
+        li = np.concatenate([a["link_i"][lo:hi] for a, lo, hi in pieces])
+        order = np.argsort(li, kind="stable")  # each agent's rows keep their order
+        for k in link_keys:
+            chunks[k].append(np.concatenate([a[k][lo:hi] for a, lo, hi in pieces])[order])
+        counts[s_] = li.size
+    for k in link_keys:
+        out[k] = np.concatenate(chunks[k]) if chunks[k] else first[k][:0].copy()
+    out["link_sample"] = np.repeat(np.arange(n_s), counts).astype(np.int64)
+    # what needs everyone's positions, as Recorder.sample computes it
+    if "spacing" in out and out["link_i"].size:
+        pos = out["positions"][out["link_sample"]]
+        i, j = out["link_i"], out["link_j"]
+        k_ = np.arange(i.size)
+        out["spacing"] = np.linalg.norm(pos[k_, j] - pos[k_, i], axis=1)
+        if "outage_true" in out:
+            sp = out["spacing"]
+            true = np.full(sp.size, np.nan)
+            ok = np.isfinite(sp) & (sp > 0)
+            true[ok] = outage(sp[ok], channel)
+            out["outage_true"] = true
+    return out, dropped
+
+
+def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s: float,
+          rejected: dict[str, int] | None = None) -> Result:
+    """The result of the whole run from its processes' parts (sorted by process).
+
+    Figures computed from the time series come from :meth:`Simulation.result` on
+    the merged series; counters (``packets``, links born and died, fault effects)
+    are the sums of the processes' own summaries."""
+    sim = Simulation(cfg, agent_ids=[], transport=_Merged(_medium_stub(cfg), 0))
+    ts, dropped = merge_series(parts, sim.n, sim.recorder.channel)
+    sim.recorder = _RecorderStub(ts, sim.recorder.channel)  # type: ignore[assignment]
+    sim.env = simpy.Environment(initial_time=end_tick)
+    sim.wall_s = wall_s
+    sim.complete = complete
+    res = sim.result()
+    s = res.summary
+    local = [m["summary"] for m, _ in parts]
+    if local:
+        pk: Any = local[0]["packets"]
+        for x in local[1:]:
+            pk = add_up(pk, x["packets"])
+        for reason, k in (rejected or {}).items():
+            pk["rejected_by_reason"][reason] = pk["rejected_by_reason"].get(reason, 0) + k
+            pk["rejected"] += k
+        s["packets"] = pk
+        for key in ("links_born", "links_died"):
+            if key in s:
+                s[key] = sum(int(x.get(key, 0)) for x in local)
+        if "faults" in s:
+            s["faults"] = _faults(s["faults"], [x.get("faults", {}) for x in local])
+    if dropped:
+        s["samples_dropped"] = dropped
+    return res
+
+
+def _faults(base: dict[str, Any], parts: list[dict[str, Any]]) -> dict[str, Any]:
+    """Every process's fault effects added up, their events in time order."""
+    injected = [dict(e, effects={}) for e in base.get("injected", [])]
+    events: list[dict[str, Any]] = []
+    for f in parts:
+        for k, e in enumerate(f.get("injected", [])):
+            if k < len(injected):
+                injected[k]["effects"] = add_up(injected[k]["effects"], e.get("effects", {}))
+        events += list(f.get("events", []))
+    events.sort(key=lambda e: (e.get("t", 0.0), e.get("fault", 0), e.get("agent", -1)))
+    return {**base, "injected": injected, "events": events}
+
+
+def _medium_stub(cfg: Cfg) -> Medium:
+    from cosim import build
+    from radios import Radio
+
+    n = len(cfg["scenario"]["positions"])
+    return Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), n), float(cfg["sim"]["dt"]))

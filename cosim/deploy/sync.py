@@ -1,0 +1,357 @@
+"""The transport of an agent process: conservative windows over zenoh.
+
+Time is cut into windows of ``W`` ticks, ``W`` at most the lookahead
+``L = medium.lookahead_ticks()`` (the smallest send-to-visible distance). A beacon
+sent in window ``[T, T + W)`` is first visible at tick ``T + L`` or later, so no
+process needs it before the window is over: during a window each process runs
+its agents on what it already holds, and at the window's end (the *boundary*)
+
+1. publishes every beacon its agents sent in the window, one put (a
+   :data:`cosim.wire.BATCH`) on ``cosim/<run>/win/<proc>``;
+2. waits for the coordinator's aggregate of that window on ``cosim/<run>/sync``
+   (every live process's batch, once all have arrived): the barrier;
+3. decides, for the agents it hosts, the fate of every beacon of the window (its
+   own and the others'), one send tick after another with its agents' true
+   positions at that tick (kept during the window), exactly the draws of the
+   in-process transport; the delivered ones go to the ring by visible tick.
+
+No process starts window ``w + 1`` before every process has finished window
+``w``. Every wait is bounded (``timeout_s``); the coordinator's liveliness
+token going away ends the wait at once.
+"""
+
+from __future__ import annotations
+
+import itertools
+import queue
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from cosim import wire, zsession
+from cosim.deploy import protocol as P
+from cosim.medium import Medium
+from cosim.messages import NF
+from cosim.transport import Rows, Transport
+from cosim.zenoh_transport import checks_at_receiver, decide
+
+_ORIGIN = wire.ORIGIN if wire.ORIGIN is not None else NF  # rows as wide as NF have no origin column
+
+if TYPE_CHECKING:
+    from cosim.agent import Agent
+
+
+@dataclass
+class SyncStats:
+    """Where an agent process's wall time goes, and real-time misses."""
+
+    windows: int = 0
+    wait_s: float = 0.0  #: blocked at boundaries waiting for the aggregate, s
+    decide_s: float = 0.0  #: decoding, validating and deciding fates, s
+    pace_s: float = 0.0  #: sleeping to follow the wall clock (real time), s
+    missed_ticks: int = 0  #: ticks that started after their real-time deadline
+    late: int = 0  #: delivered pairs whose batch arrived after their visible tick's deadline
+    max_lag_s: float = 0.0  #: largest lag behind the wall clock, s
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"windows": self.windows, "wait_s": self.wait_s, "decide_s": self.decide_s,
+                "pace_s": self.pace_s, "missed_ticks": self.missed_ticks, "late": self.late,
+                "max_lag_s": self.max_lag_s, **self.extra}
+
+
+@dataclass
+class Plan:
+    """What the coordinator's start message fixes for this process."""
+
+    proc: int
+    procs: dict[int, list[int]]  #: every process's agents
+    window_ticks: int
+    total_ticks: int
+    timeout_s: float
+    status_ticks: int
+    realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)
+
+
+class WindowTransport(Transport):
+    """Hosts this process's agents; meets the others at every window boundary."""
+
+    name = "zenoh-deploy"
+
+    def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: Plan,
+                 q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float,
+                 on_status: Callable[[int], None] | None = None) -> None:
+        super().__init__(medium)
+        import zenoh
+
+        self.session = session
+        self.keys = keys
+        self.plan = plan
+        self.q = q
+        self.dt = dt
+        self.run = wire.run_hash(keys.run_id)
+        self.validator = wire.Validator(self.run, n_agents, dt, semantic=not checks_at_receiver(medium))
+        self.proc_of = np.full(n_agents, -1, dtype=np.int64)
+        for p, ids in plan.procs.items():
+            self.proc_of[np.asarray(ids, dtype=np.int64)] = p
+        self.live: set[int] = set(plan.procs)
+        self.stats = SyncStats()
+        self.on_status = on_status
+        self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
+                                              express=True)
+        self._w = 0  # window being run
+        self._hist: dict[int, npt.NDArray[np.float64]] = {}
+        self._rows: list[tuple[float, ...]] = []
+        self._recs: list[bytes] = []
+        self._agg: dict[int, tuple[bytes, float]] = {}  # window -> (aggregate, wall arrival)
+        self._stop: tuple[int, str] | None = None  # (window, reason)
+        self._done = False
+        self._next_status = 0
+        self._t0: float | None = None  # perf_counter at tick 0 (real time)
+        self._step = 0.0  # wall seconds per tick (real time)
+        self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
+
+    # -- set-up ------------------------------------------------------------------------
+    def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
+        super().attach(agents, state)
+        mine = set(self.plan.procs[self.plan.proc])
+        if set(self._ids.tolist()) != mine:
+            raise P.DeployError(f"process {self.plan.proc} hosts {sorted(self._ids.tolist())}, "
+                                f"the plan says {sorted(mine)}")
+
+    def start_clock(self, t0_wall: float | None) -> None:
+        """Start real-time pacing: tick 0 begins at wall time ``t0_wall`` (``time.time()``)."""
+        if self.plan.realtime is not None and t0_wall is not None:
+            self._t0 = time.perf_counter() + (t0_wall - time.time())
+            self._step = self.dt / self.plan.realtime
+
+    def _t0_or_now(self) -> float:
+        return self._t0 if self._t0 is not None else time.perf_counter()
+
+    # -- Transport ---------------------------------------------------------------------
+    def broadcast(self, row: tuple[float, ...]) -> None:
+        origin = int(row[_ORIGIN]) if len(row) > _ORIGIN else int(row[0])
+        self._rows.append(row)
+        self._recs.append(wire.encode_entry(row, self.run, origin))
+        self.last_rows[origin] = row
+
+    def before_tick(self, tick: int) -> None:
+        if tick > 0:
+            self._hist[tick - 1] = self.positions().copy()  # true positions at send time tick - 1
+        if self._t0 is not None:
+            self._pace_tick(tick)
+        if tick > 0 and tick % self.plan.window_ticks == 0:
+            self._boundary(tick)
+        self.ring.open(tick)
+
+    def flush(self) -> None:
+        """At the horizon: the last window's exchange (once); otherwise nothing."""
+        if self._done or self._stop_now():
+            return
+        if self._hist or self._rows:
+            end = self.plan.total_ticks
+            if end - 1 not in self._hist:
+                self._hist[end - 1] = self.positions().copy()
+            self._boundary(end, last=True)
+        self._done = True
+
+    def _send(self, rows: Rows) -> None:  # pragma: no cover - batched at boundaries
+        raise NotImplementedError
+
+    def close(self) -> None:
+        self._pub.undeclare()
+
+    # -- the boundary ------------------------------------------------------------------
+    def _boundary(self, tick: int, last: bool = False) -> None:
+        w = self._w
+        start = w * self.plan.window_ticks
+        if self._stop is not None and self._stop[0] <= w:
+            raise P.StopRun(tick, self._stop[1])
+        rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
+        if rows.shape[0] == 0:
+            rows = np.empty((0, wire.ROW_WIDTH))
+        head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, 0,
+                               w, start, tick, len(self._recs))
+        self._pub.put(head + b"".join(self._recs))
+        self._rows.clear()
+        self._recs.clear()
+        remote = np.empty((0, wire.ROW_WIDTH))
+        arrived = time.perf_counter()
+        if len(self.live) <= 1:
+            self._poll()  # control messages (stop) still count when alone
+        else:
+            t = time.perf_counter()
+            agg, arrived = self._wait_aggregate(w, tick)
+            self.stats.wait_s += time.perf_counter() - t
+            remote = self._decode(agg, w, start, tick)
+        t = time.perf_counter()
+        self._decide(rows, remote, start, tick, arrived)
+        self.stats.decide_s += time.perf_counter() - t
+        self.stats.windows += 1
+        self._w = w + 1
+        if tick >= self._next_status or last:
+            self._next_status = tick + self.plan.status_ticks
+            if self.on_status is not None:
+                self.on_status(tick)
+
+    def _stop_now(self) -> bool:
+        self._poll()
+        return self._stop is not None and self._stop[0] <= self._w
+
+    def _wait_aggregate(self, w: int, tick: int) -> tuple[bytes, float]:
+        """Block until the aggregate of window ``w`` is here (bounded)."""
+        deadline = time.monotonic() + self.plan.timeout_s
+        while w not in self._agg:
+            if self._stop is not None and self._stop[0] <= w:
+                raise P.StopRun(tick, self._stop[1])
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise P.DeployError(
+                    f"process {self.plan.proc}: no aggregate of window {w} (ticks up to {tick}) on "
+                    f"{self.keys.sync} within {self.plan.timeout_s:g} s; the coordinator or another "
+                    f"process is stuck (see deploy.timeout_s)")
+            try:
+                item = self.q.get(timeout=left)
+            except queue.Empty:
+                continue
+            self._handle(item)
+        return self._agg.pop(w)
+
+    def _poll(self) -> None:
+        zsession.drain(self.q, self._handle)
+
+    def _handle(self, item: zsession.Item) -> None:
+        tag, key, payload, arrived = item
+        if tag == "sync":
+            rej = self.medium.counters.rejected
+            head = wire.aggregate_header(payload, rej, self.run)
+            if head is None:
+                return
+            if head.window < self._w or head.window in self._agg:
+                wire.count(rej, "window")
+                return
+            self._agg[head.window] = (payload, arrived)
+        elif tag == "ctl":
+            msg = P.loads(payload)
+            if msg is None:
+                wire.count(self.medium.counters.rejected, "control")
+                return
+            self.control(msg)
+        elif tag == "live":
+            if key == self.keys.alive("coordinator") and payload == b"-":
+                raise P.DeployError(f"process {self.plan.proc}: the coordinator went away "
+                                    f"(its liveliness token {key} was dropped)")
+
+    def control(self, msg: dict[str, Any]) -> None:
+        """Act on a control message from the coordinator."""
+        t = msg.get("type")
+        if t == "stop" and isinstance(msg.get("window"), int):
+            if self._stop is None or msg["window"] < self._stop[0]:
+                self._stop = (int(msg["window"]), str(msg.get("reason", "stopped by the coordinator")))
+        elif t == "lost" and isinstance(msg.get("proc"), int):
+            self.live.discard(int(msg["proc"]))
+            if msg["proc"] == self.plan.proc:
+                raise P.DeployError(f"process {self.plan.proc} was evicted by the coordinator: "
+                                    f"{msg.get('reason', '')}")
+        elif t == "abort":
+            raise P.DeployError(f"the coordinator aborted the run: {msg.get('reason', '')}")
+
+    def _decode(self, agg: bytes, w: int, start: int, end: int) -> Rows:
+        """Valid beacons of the other processes in the aggregate of window ``w``."""
+        rej = self.medium.counters.rejected
+        head = wire.aggregate_header(agg, rej, self.run)
+        if head is None:
+            return np.empty((0, wire.ROW_WIDTH))
+        if head.window != w or head.start_tick != start or head.end_tick != end:
+            wire.count(rej, "window")
+            return np.empty((0, wire.ROW_WIDTH))
+        chunks: list[bytes] = []
+        owners: list[npt.NDArray[np.int64]] = []
+        for bh, off in wire.split_aggregate(agg, head, rej, self.run):
+            if bh.proc == self.plan.proc:
+                continue
+            if bh.proc not in self.plan.procs:
+                wire.count(rej, "proc")
+                continue
+            if bh.window != w or bh.start_tick != start or bh.end_tick != end:
+                wire.count(rej, "window")
+                continue
+            if bh.count:
+                chunks.append(agg[off:off + bh.count * wire.ENTRY_SIZE])
+                owners.append(np.full(bh.count, bh.proc, dtype=np.int64))
+            self.live.add(bh.proc)
+        if not chunks:
+            return np.empty((0, wire.ROW_WIDTH))
+        buf = b"".join(chunks)
+        owner = np.concatenate(owners)
+        return self.validator.records(buf, 0, owner.size, rej, start, end, owner=owner, proc_of=self.proc_of)
+
+    def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
+        """Fates of the window's beacons for the hosted agents, send tick by send tick."""
+        rows = np.concatenate((local, remote)) if remote.shape[0] else local
+        hist = self._hist
+        self._hist = {}
+        if rows.shape[0] == 0:
+            return
+        if remote.shape[0]:
+            org = rows[:, _ORIGIN] if rows.shape[1] > _ORIGIN else rows[:, 0]
+            rows = rows[np.lexsort((rows[:, 1], org, rows[:, 2]))]  # tick, origin, seq
+        ticks = rows[:, 2].astype(np.int64)
+        cut = np.flatnonzero(np.diff(ticks)) + 1
+        bounds = [0, *cut.tolist(), rows.shape[0]]
+        late = 0
+        for a, b in itertools.pairwise(bounds):
+            s = int(ticks[a])
+            pos = hist.get(s)
+            if pos is None:  # pragma: no cover - every send tick of the window is kept
+                raise P.DeployError(f"no positions kept for send tick {s} in window [{start}, {end})")
+            part = rows[a:b]
+            rec, vis, prow = decide(self.medium, part, self._ids, pos)
+            if rec.size:
+                self.ring.add(rec, vis, prow)
+                if self._t0 is not None:
+                    due = self._t0 + vis * self._step
+                    late += int((due < arrived).sum())
+        if late:
+            self.stats.late += late
+            self.medium.counters.late += late
+
+    # -- real time ----------------------------------------------------------------------
+    def _pace_tick(self, tick: int) -> None:
+        """Sleep until tick ``tick`` is due; count it missed if it starts after its end."""
+        step = self._step
+        due = self._t0_or_now() + tick * step
+        now = time.perf_counter()
+        if tick % self.plan.window_ticks == 0 and now < due:
+            t = now
+            time.sleep(due - now)  # pacing to the wall clock, not waiting for a signal
+            self.stats.pace_s += time.perf_counter() - t
+        elif now > due + step:
+            self.stats.missed_ticks += 1
+            self.stats.max_lag_s = max(self.stats.max_lag_s, now - due)
+
+
+def window_ticks(medium: Medium, dt: float, lookahead_ms: float) -> int:
+    """The window, ticks: the lookahead ``L`` by default (``lookahead_ms = 0``); a
+    given one must be a whole number of ticks and at most ``L``."""
+    la = medium.lookahead_ticks()
+    if lookahead_ms <= 0:
+        return la
+    w = lookahead_ms * 1e-3 / dt
+    n = round(w)
+    if n < 1 or abs(w - n) > 1e-6 * max(w, 1.0):
+        raise P.DeployError(f"lookahead {lookahead_ms:g} ms is not a whole number (>= 1) of ticks of "
+                            f"sim.dt = {dt:g} s")
+    if n > la:
+        dmin = medium.radio.params.delay.min
+        raise P.DeployError(
+            f"lookahead {lookahead_ms:g} ms ({n} ticks) is longer than the smallest packet delay "
+            f"({dmin * 1e3:g} ms, {la} tick(s) from send to visible): a packet could then become visible "
+            f"inside the window it was sent in, before the others have it (causality). Use at most "
+            f"{la * dt * 1e3:g} ms, or raise the minimum delay (e.g. radio.latency_ms)")
+    return n
+

@@ -1,0 +1,89 @@
+"""``cosim deploy [CONFIG] --processes P --set ... --seed N --out DIR``: a coordinator here and
+P agent processes on this machine, over zenoh on loopback; the outputs of ``cosim run``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from cosim import config
+from cosim.coordinator_cmd import add_deploy_arguments, finish
+from cosim.run_cmd import add_config_arguments
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_config_arguments(p)
+    p.add_argument("--processes", "-P", type=int, default=2, metavar="P",
+                   help="agent processes (the agents are split in contiguous blocks; default 2)")
+    add_deploy_arguments(p)
+    p.add_argument("--low-latency", action="store_true",
+                   help="zenoh's low-latency unicast transport between the processes (QoS off)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from cosim.deploy.launch import Deployment
+    from cosim.deploy.protocol import DeployError
+    from cosim.output import fresh_dir
+    from cosim.run_cmd import load_config
+
+    err = Console(stderr=True)
+    try:
+        cfg = load_config(args)
+    except config.ConfigError as e:
+        err.print(f"[bold red]configuration error:[/] {e}")
+        return 2
+    out = Path(args.out) if args.out else fresh_dir()
+    args.out = str(out)
+    try:
+        with _progress(args, err, float(cfg["sim"]["dt"])) as progress:
+            dep = Deployment(cfg, args.processes, log_dir=out / "deploy", run_id=args.run_id,
+                             realtime=args.realtime, lookahead_ms=args.lookahead_ms,
+                             low_latency=args.low_latency, progress=progress)
+            if not args.quiet:
+                err.print(f"run id [bold]{dep.run_id}[/], coordinator on {dep.endpoint}, "
+                          f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
+            with dep:
+                result = dep.run()
+    except DeployError as e:
+        err.print(f"[bold red]cosim deploy:[/] {e}", highlight=False)
+        return 3
+    except KeyboardInterrupt:
+        err.print("[bold red]cosim deploy:[/] interrupted")
+        return 130
+    return finish(result, args, err)
+
+
+class _progress:
+    """A rich progress bar as a (tick, total, wall) callback, or None with --quiet."""
+
+    def __init__(self, args: argparse.Namespace, console: Any, dt: float) -> None:
+        self.args = args
+        self.console = console
+        self.dt = dt
+        self.bar: Any = None
+
+    def __enter__(self) -> Any:
+        if self.args.quiet:
+            return None
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.bar = Progress(TextColumn("[bold]cosim deploy[/]"), BarColumn(),
+                            TextColumn("{task.fields[simt]:>7.2f} s sim"),
+                            TextColumn("RTF {task.fields[rtf]:>6.2f}"), TimeRemainingColumn(),
+                            console=self.console)
+        self.bar.__enter__()
+        task = self.bar.add_task("deploy", total=1, simt=0.0, rtf=0.0)
+        dt = self.dt
+
+        def progress(tick: int, total: int, wall: float) -> None:
+            self.bar.update(task, total=total, completed=tick, simt=tick * dt,
+                            rtf=tick * dt / wall if wall > 0 else 0.0)
+
+        return progress
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)

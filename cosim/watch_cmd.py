@@ -1,0 +1,149 @@
+"""``cosim watch RUN_ID [zenoh flags]``: a live table of a running deployment.
+
+Subscribes to ``cosim/<run_id>/status/*`` (each process's JSON status, every
+``deploy.status_interval_s`` of simulated time) and ``cosim/<run_id>/agents/*/state``
+(the agents' latest beacons, decoded from the wire format), and shows agents,
+links, estimates and packet counters until the coordinator says the run is over.
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import time
+from typing import Any
+
+import numpy as np
+
+from cosim import wire, zsession
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_id", metavar="RUN_ID", help="the run to watch (its coordinator prints it)")
+    p.add_argument("--refresh", type=float, default=4.0, metavar="HZ", help="table refreshes per second")
+    p.add_argument("--idle-timeout", type=float, default=30.0, metavar="S",
+                   help="give up after this long without any message, s (default 30)")
+    p.add_argument("--once", action="store_true", help="print one table as soon as every process has reported")
+    zsession.add_zenoh_arguments(p, mode="client", listen=False, connect=True)
+
+
+class View:
+    """What the watcher knows of a run (fed by :meth:`feed`, shown by :meth:`table`)."""
+
+    def __init__(self, run_id: str) -> None:
+        self.keys = zsession.Keys(run_id)
+        self.run = wire.run_hash(run_id)
+        self.status: dict[str, dict[str, Any]] = {}
+        self.states: dict[int, tuple[float, ...]] = {}
+        self.rejected: dict[str, int] = {}
+        self.done = False
+
+    def feed(self, item: zsession.Item) -> None:
+        tag, key, payload, _ = item
+        if tag == "state":
+            sender = wire.key_sender(key)
+            if sender is None:
+                wire.count(self.rejected, "sender")
+                return
+            v = wire.Validator(self.run, max(sender + 1, 1), 1.0)
+            if len(payload) == wire.BEACON.size:  # only the layout and the key: time is not checked here
+                rec = np.frombuffer(payload, dtype=wire.BEACON_DTYPE)[0]
+                ok = (rec["magic"] == wire.MAGIC and rec["version"] == wire.VERSION
+                      and rec["run"] == v.run and int(rec["sender"]) == sender)
+                if ok:
+                    self.states[sender] = tuple(float(rec[k]) for k in ("tick", "t_send", "x", "y", "vx", "vy"))
+                    return
+            wire.count(self.rejected, "state")
+        elif tag == "status":
+            from cosim.deploy.protocol import loads
+
+            msg = loads(payload)
+            if msg is None or msg.get("type") != "status":
+                wire.count(self.rejected, "status")
+                return
+            self.status[str(msg.get("proc"))] = msg
+            if msg.get("proc") == "coordinator" and msg.get("done"):
+                self.done = True
+
+    def table(self) -> Any:
+        from rich.console import Group
+        from rich.table import Table
+
+        coord = self.status.get("coordinator", {})
+        title = f"cosim/{self.keys.run_id}"
+        if coord:
+            title += (f"  window {coord.get('window')}/{coord.get('windows')}"
+                      f"  t = {coord.get('tick', 0) * coord.get('dt', 0.0):.2f} s"
+                      f"  live {coord.get('live')}" + (f"  lost {[x['proc'] for x in coord['lost']]}"
+                                                       if coord.get("lost") else "")
+                      + ("  DONE" if self.done else ""))
+        agents = Table(title=title, show_lines=False)
+        for h in ("agent", "proc", "t (s)", "x (m)", "y (m)", "|v| (m/s)", "links", "r_hat (m)",
+                  "P_out est", "recv", "stale"):
+            agents.add_column(h, justify="right")
+        procs = Table(title="packets per process")
+        for h in ("proc", "tick", "sent", "delivered", "lost", "late", "rejected", "windows", "wait (s)"):
+            procs.add_column(h, justify="right")
+        rows = []
+        for p, st in sorted(self.status.items()):
+            if p == "coordinator":
+                continue
+            for a in st.get("agents", []):
+                lk = a.get("links", [])
+                rh = f"{np.mean([x[1] for x in lk]):.1f}" if lk else "-"
+                po = f"{np.mean([x[2] for x in lk]):.3f}" if lk else "-"
+                s = self.states.get(int(a["id"]))
+                t = f"{s[1]:.3f}" if s else f"{st.get('t', 0.0):.3f}"
+                rows.append((int(a["id"]), [str(a["id"]), p, t, f"{a['x']:.1f}", f"{a['y']:.1f}",
+                                            f"{np.hypot(a['vx'], a['vy']):.2f}", str(len(lk)), rh, po,
+                                            str(a.get("received", "")), str(a.get("stale", ""))]))
+            pk = st.get("packets", {})
+            sy = st.get("sync", {})
+            procs.add_row(p, str(st.get("tick")), str(pk.get("sent")), str(pk.get("delivered")),
+                          str(pk.get("lost")), str(pk.get("late")), str(pk.get("rejected")),
+                          str(sy.get("windows")), f"{sy.get('wait_s', 0.0):.2f}")
+        for _, r in sorted(rows):
+            agents.add_row(*r)
+        return Group(agents, procs)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.live import Live
+
+    err = Console(stderr=True)
+    try:
+        view = View(args.run_id)
+        spec = zsession.spec_from_args(args)
+    except ValueError as e:
+        err.print(f"[bold red]cosim watch:[/] {e}", highlight=False)
+        return 2
+    q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+    period = 1.0 / max(args.refresh, 0.1)
+    with zsession.open_session(spec) as z:
+        subs = [z.declare_subscriber(view.keys.status("*"), zsession.queue_handler(q, "status")),
+                z.declare_subscriber(view.keys.state("*"), zsession.queue_handler(q, "state"))]
+        try:
+            last_msg = time.monotonic()
+            with Live(view.table(), console=Console(), refresh_per_second=args.refresh, transient=args.once) as live:
+                while not view.done:
+                    try:
+                        view.feed(q.get(timeout=period))
+                        last_msg = time.monotonic()
+                        zsession.drain(q, view.feed, 10_000)
+                    except queue.Empty:
+                        if time.monotonic() - last_msg > args.idle_timeout:
+                            err.print(f"[bold red]cosim watch:[/] nothing from run {args.run_id!r} for "
+                                      f"{args.idle_timeout:g} s", highlight=False)
+                            return 1
+                    live.update(view.table())
+                    if args.once and len(view.status) > 1:
+                        break
+            if args.once:
+                Console().print(view.table())
+        except KeyboardInterrupt:
+            return 130
+        finally:
+            for s in subs:
+                s.undeclare()
+    return 0

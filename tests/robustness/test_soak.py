@@ -1,0 +1,70 @@
+"""Soak: 10 agents under 20 % extra loss with two crashes and restarts.
+
+CI runs a short version (20 s simulated); ``pytest -m soak`` runs the long one
+(5 simulated minutes). Both report the resident memory at the start, half way
+and at the end (printed with ``-s``), and assert that it stays bounded: the run
+keeps only its time series (sampled every 0.1 s), so the second half may not
+grow the process by more than a few MB.
+"""
+
+from __future__ import annotations
+
+import copy
+import resource
+
+import pytest
+from rhelpers import conserved
+
+from cosim import config
+from cosim.kernel import Simulation
+
+
+def rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def soak(duration: float) -> tuple[dict, list[float]]:
+    faults = [
+        {"kind": "crash", "agent": 3, "start": 0.25 * duration, "restart": 0.25 * duration + 2.0},
+        {"kind": "crash", "agent": 7, "start": 0.6 * duration, "restart": 0.6 * duration + 2.0},
+    ]
+    cfg = config.resolve({"faults": faults}, [
+        f"sim.duration={duration}", "radio.extra_loss=0.2", 'esc.j_source="packets"',
+        "sim.sample_interval=0.1", 'scenario.name="chain"'])
+    sim = Simulation(copy.deepcopy(cfg))
+    marks = [rss_mb()]
+    half = sim.total_ticks // 2
+
+    def progress(tick: int, total: int, wall: float) -> None:
+        if tick >= half and len(marks) == 1:
+            marks.append(rss_mb())
+
+    r = sim.run(progress, chunk=1000)
+    marks.append(rss_mb())
+    return r.summary, marks
+
+
+def check(s: dict, marks: list[float]) -> None:
+    print(f"RSS start {marks[0]:.1f} MB, half way {marks[1]:.1f} MB, end {marks[2]:.1f} MB")
+    assert s["complete"] and conserved(s)
+    assert [e["event"] for e in s["faults"]["events"]] == ["crash", "restart", "crash", "restart"]
+    # sane: 20 % more loss and two agents down for 2 s each, yet the chain holds together
+    p = s["packets"]
+    # extra loss is drawn for what survived the outage draw
+    assert 0.18 < p["lost_by_cause"]["extra"] / (p["sent"] - p["lost_by_cause"]["outage"]) < 0.22
+    assert s["links_final"] == 18  # every chain link re-formed after the restarts
+    assert s["spacing_min"] > 0.5 * s["r_star"] and s["spacing_max"] < 2.5 * s["r_star"]
+    assert marks[2] - marks[1] < 30.0
+
+
+def test_soak_short() -> None:
+    check(*soak(20.0))
+
+
+@pytest.mark.soak
+def test_soak_long() -> None:
+    check(*soak(300.0))
