@@ -449,6 +449,15 @@ def _inject(name: str, spec: str | None) -> None:
             os._exit(17)
 
 
+_STOP: Any = None  #: a worker's stop event (set by the sweep on Ctrl-C), see _init_worker
+
+
+def _init_worker(stop: Any) -> None:
+    """Initializer of a local worker process: remember the sweep's stop event."""
+    global _STOP
+    _STOP = stop
+
+
 def execute(task: dict[str, Any]) -> dict[str, Any]:
     """Run one task in a worker: ``{"name", "cfg", "dir" (or None), "figures", "inject"}``.
 
@@ -456,12 +465,15 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
     ``.started`` first) and returns ``{"name", "status", "error", "wall_s"}``;
     without one it returns also ``summary``, ``timeseries``, ``extra`` for the
     caller to write. ``status`` is ``ok``, ``interrupted`` (Ctrl-C in the worker:
-    the folder is written with ``complete: false``) or ``failed`` (an exception:
-    ``error`` holds the traceback, and ``error.txt`` when writing).
+    the folder is written with ``complete: false``), ``failed`` (an exception:
+    ``error`` holds the traceback, and ``error.txt`` when writing) or ``cancelled``
+    (the sweep was interrupted before this run started: nothing is done).
     """
     from cosim.kernel import Simulation
 
     name = task["name"]
+    if _STOP is not None and _STOP.is_set():  # the sweep was interrupted: do not start
+        return {"name": name, "status": "cancelled", "error": None, "wall_s": 0.0}
     d = Path(task["dir"]) if task.get("dir") else None
     t0 = time.perf_counter()
     if d is not None:
@@ -636,7 +648,9 @@ def _run_local(plan: Plan, todo: list[RunSpec], jobs: int, figures: bool, inject
             (plan.run_dir(spec) / ".started").unlink(missing_ok=True)
         handled: set[str] = set()
         broken = False
-        ex = ProcessPoolExecutor(max_workers=max(1, min(jobs, len(batch))), mp_context=ctx)
+        stop = ctx.Event()
+        ex = ProcessPoolExecutor(max_workers=max(1, min(jobs, len(batch))), mp_context=ctx,
+                                 initializer=_init_worker, initargs=(stop,))
         try:
             futs: dict[Future[dict[str, Any]], RunSpec] = {
                 ex.submit(execute, _task(plan, s, figures, inject, True)): s for s in batch}
@@ -652,11 +666,16 @@ def _run_local(plan: Plan, todo: list[RunSpec], jobs: int, figures: bool, inject
                 handled.add(spec.name)
                 _record(stats, o, on_outcome)
         except KeyboardInterrupt:
-            ex.shutdown(wait=False, cancel_futures=True)
+            # queued runs return at once; running ones end (interrupted ones are written
+            # incomplete when the workers got the Ctrl-C too, complete ones are kept)
+            stop.set()
             stats.interrupted = True
+            try:
+                ex.shutdown(wait=True, cancel_futures=True)
+            except KeyboardInterrupt:  # a second Ctrl-C: leave now
+                ex.shutdown(wait=False, cancel_futures=True)
             raise
-        finally:
-            ex.shutdown(wait=True, cancel_futures=True)
+        ex.shutdown(wait=True, cancel_futures=True)
         if not broken:
             continue
         suspects: list[RunSpec] = []

@@ -95,7 +95,9 @@ class ZenohTransport(Transport):
         payload = wire.encode_beacon(row, self.run)
         self._pending[payload] = self._pending.get(payload, 0) + 1
         self._n_pending += 1
-        self._pubs[int(row[0])].put(payload)
+        # on the key of the agent that really sends it, whatever sender it claims
+        origin = int(row[wire.ORIGIN]) if wire.ORIGIN is not None and len(row) > wire.ORIGIN else int(row[0])
+        self._pubs[origin].put(payload)
 
     def before_tick(self, tick: int) -> None:
         self._deliver(tick - 1, tick)

@@ -233,3 +233,39 @@ def test_t_confidence_interval() -> None:
     assert mean == 2.0
     assert half == pytest.approx(4.302652729911275 / 3**0.5)
     assert sweep.t_ci95([5.0]) == (5.0, None)
+
+
+def test_ctrl_c_keeps_what_is_done_and_resumes(tmp_path: Path) -> None:
+    """SIGINT to the sweep's process group (a terminal's Ctrl-C) while runs are going."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "int"
+    args = [sys.executable, "-m", "cosim", "sweep", "--set", "sim.duration=2", "--grid",
+            "radio.latency_ms=0,10,20,30", "--seeds", "1", "--jobs", "1", "--out", str(out), "--quiet",
+            "--no-report"]
+    p = subprocess.Popen(args, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not list(out.glob("runs/*/summary.json")):
+            time.sleep(0.1)
+        time.sleep(0.3)
+        os.killpg(p.pid, signal.SIGINT)
+        assert p.wait(timeout=120) == 130
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    _, rows = rows_of(out / "results.csv")
+    done = [r for r in rows if r["status"] == "ok"]
+    assert 1 <= len(done) < 4
+    assert all(sweep.is_complete(out / "runs" / r["run"]) for r in done)
+    plan = sweep.make_plan({}, [sweep.parse_grid("radio.latency_ms=0,10,20,30")], 1, out, ["sim.duration=2"])
+    before = summaries(out)
+    stats = sweep.run_plan(plan, jobs=2)
+    assert stats.skipped == len(done) and stats.done == 4 - len(done)
+    after = summaries(out)
+    assert all(after[r["run"]] == before[r["run"]] for r in done)

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from zhelpers import assert_identical
+from zhelpers import FAULTS, assert_identical
 
 from cosim import config, testing, zsession
 from cosim.deploy.coordinator import Coordinator
@@ -66,6 +66,14 @@ def test_a_window_of_ten_ticks_with_a_10_ms_latency(tmp_path: Path) -> None:
     b = deploy(cfg, 3, log_dir=tmp_path)
     assert b.summary["deploy"]["window_ticks"] == 10 and b.summary["deploy"]["windows"] == 30
     assert_identical(_inproc(cfg), b)
+
+
+def test_three_processes_equal_inproc_under_faults(tmp_path: Path) -> None:
+    cfg = config.resolve(FAULTS)
+    b = deploy(cfg, 3, log_dir=tmp_path)
+    a = _inproc(cfg)
+    assert a.summary["faults"]["events"] and a.summary["packets"]["rejected"] > 0
+    assert_identical(a, b)
 
 
 def test_a_lookahead_beyond_the_smallest_delay_is_refused() -> None:

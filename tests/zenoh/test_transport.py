@@ -7,11 +7,11 @@ import time
 from typing import Any
 
 import pytest
-from zhelpers import assert_identical, with_transport
+from zhelpers import FAULTS, assert_identical, with_transport
 
 from cosim import wire, zsession
 from cosim.kernel import Simulation
-from cosim.zenoh_transport import TransportError, ZenohTransport
+from cosim.zenoh_transport import TransportError, ZenohTransport, checks_at_receiver, decide
 
 
 def _run(cfg: dict[str, Any]) -> Any:
@@ -42,6 +42,17 @@ def test_zenoh_equals_inproc_with_delays_and_bursts(sets: list[str]) -> None:
     assert_identical(_run(with_transport(cfg, "inproc")), _run(with_transport(cfg, "zenoh")))
 
 
+def test_zenoh_equals_inproc_under_faults() -> None:
+    """Spoofed senders, offset clocks, corrupted, duplicated and held-back packets, a
+    crash and a restart: the receivers' checks see what they see in process."""
+    from cosim import config
+
+    cfg = config.resolve(FAULTS)
+    a = _run(with_transport(cfg, "inproc"))
+    assert a.summary["packets"]["rejected_by_reason"].get("sender", 0) > 0
+    assert_identical(a, _run(with_transport(cfg, "zenoh")))
+
+
 def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) -> None:
     """Garbage put on the run's keys by another session is counted by reason, never raised."""
     cfg = with_transport(short_paper, "zenoh")
@@ -70,8 +81,15 @@ def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) ->
                 tr._take(tr._q.get(timeout=max(0.01, deadline - time.monotonic())))
             rows = tr._decode(0, 1)
             listener.undeclare()
-        assert rows.shape[0] == 0
-        assert tr.medium.counters.rejected == {"length": 1, "magic": 1, "run": 1, "sender": 2}
+        if checks_at_receiver(tr.medium):
+            # integrity at the wire; the spoofed sender is the receiver's medium's to catch, per receiver
+            assert tr.medium.counters.rejected == {"length": 1, "magic": 1, "run": 1, "origin": 1}
+            assert rows.shape[0] == 1 and rows[0, 0] == 3 and rows[0, wire.ORIGIN] == 4
+            rec, _, _ = decide(tr.medium, rows, tr._ids, tr.positions())
+            assert rec.size == 0 and tr.medium.counters.rejected["sender"] >= 1
+        else:
+            assert rows.shape[0] == 0
+            assert tr.medium.counters.rejected == {"length": 1, "magic": 1, "run": 1, "origin": 1, "sender": 1}
     finally:
         sim.close()
 

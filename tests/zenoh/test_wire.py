@@ -9,7 +9,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cosim import wire
-from cosim.messages import NF
 
 RUN = wire.run_hash("test-run")
 N = 10
@@ -17,12 +16,14 @@ DT = 1e-3
 
 
 def _rows(k: int, tick: int = 5) -> np.ndarray:
-    rows = np.zeros((k, NF))
+    rows = np.zeros((k, wire.ROW_WIDTH))
     rows[:, 0] = np.arange(k)
     rows[:, 1] = tick
     rows[:, 2] = tick
     rows[:, 3] = tick * DT
     rows[:, 4:10] = np.arange(6) * 1.5 - 3
+    if wire.ORIGIN is not None:
+        rows[:, wire.ORIGIN] = rows[:, 0]
     return rows
 
 
@@ -30,6 +31,7 @@ def test_layout_is_the_documented_one() -> None:
     assert wire.BEACON.size == 88
     assert wire.BATCH.size == wire.HEADER_SIZE == 48
     assert wire.BEACON_DTYPE.itemsize == 88
+    assert wire.ENTRY_DTYPE.itemsize == wire.ENTRY_SIZE == 96
     offsets = [o for o, *_ in wire.describe()]
     assert offsets == [0, 2, 3, 4, 12, 16, 20, 24, 32, 40, 48, 56, 64, 72, 80]
     b = wire.encode_beacon(tuple(_rows(1)[0]), RUN)
@@ -49,9 +51,19 @@ def test_batch_round_trip_is_exact() -> None:
     rej: dict[str, int] = {}
     h = wire.batch_header(buf, rej, RUN)
     assert h is not None and (h.proc, h.window, h.start_tick, h.end_tick, h.count) == (0, 5, 5, 6, 4)
-    out = wire.Validator(RUN, N, DT).records(buf, wire.HEADER_SIZE, h.count, rej, None, 5, 6)
+    out = wire.Validator(RUN, N, DT).records(buf, wire.HEADER_SIZE, h.count, rej, 5, 6)
     assert rej == {}
     assert np.array_equal(out, rows)
+
+
+def test_epochs_travel_in_the_sequence_number() -> None:
+    rows = _rows(1)
+    rows[0, 1] = 3 * 2.0**32 + 5
+    buf = wire.encode_beacon(tuple(rows[0]), RUN)
+    assert struct.unpack_from("<II", buf, 16) == (3, 5)
+    rej: dict[str, int] = {}
+    out = wire.decode_beacon(buf, 0, wire.Validator(RUN, N, DT), rej, 5, 6)
+    assert rej == {} and out[0, 1] == rows[0, 1]
 
 
 def test_aggregate_round_trip() -> None:
@@ -84,8 +96,10 @@ def test_each_check_has_its_reason() -> None:
     assert reason(patch(3, "<B", 2)) == {"kind": 1}
     assert reason(patch(4, "<Q", RUN ^ 1)) == {"run": 1}
     assert reason(good, key=3) == {"sender": 1}
-    assert reason(good, key=None) == {"sender": 1}
-    assert reason(patch(16, "<I", 1)) == {"epoch": 1}
+    assert reason(good, key=None) == {"origin": 1}
+    assert reason(good, key=N) == {"origin": 1}
+    assert reason(patch(16, "<I", 2**20)) == {"seq": 1}
+    assert reason(patch(72, "<d", float("inf"))) == {"nonfinite": 1}
     assert reason(patch(40, "<d", float("nan"))) == {"nonfinite": 1}
     assert reason(patch(40, "<d", 1e12)) == {"range": 1}
     assert reason(good, lo=6, hi=7) == {"tick": 1}
@@ -99,13 +113,26 @@ def test_each_check_has_its_reason() -> None:
     assert rej == {"seq": 1}
 
 
-def test_batch_sender_must_belong_to_its_process() -> None:
+def test_batch_origin_must_belong_to_its_process() -> None:
     buf = wire.encode_batch(_rows(3), RUN, 0, 5, 5, 6)
     proc_of = np.array([0, 0, 1] + [1] * (N - 3), dtype=np.int64)
     rej: dict[str, int] = {}
-    out = wire.Validator(RUN, N, DT).records(buf, 48, 3, rej, None, 5, 6,
+    out = wire.Validator(RUN, N, DT).records(buf, 48, 3, rej, 5, 6,
                                              owner=np.zeros(3, dtype=np.int64), proc_of=proc_of)
-    assert out.shape[0] == 2 and rej == {"sender": 1}
+    assert out.shape[0] == 2 and rej == {"origin": 1}
+
+
+def test_without_semantic_checks_only_integrity_is_checked() -> None:
+    """A spoofed sender or an offset clock is left to the receiver's medium (as in process)."""
+    rows = _rows(2)
+    rows[0, 0] = 7  # claims to be agent 7
+    rows[1, 3] += 0.004  # clock offset
+    origin = np.array([0, 1])
+    buf = wire.encode_batch(rows, RUN, 0, 5, 5, 6, origin=origin)
+    for semantic, want in ((True, {"sender": 1, "time": 1}), (False, {})):
+        rej: dict[str, int] = {}
+        out = wire.Validator(RUN, N, DT, semantic=semantic).records(buf, 48, 2, rej, 5, 6)
+        assert rej == want and out.shape[0] == 2 - sum(want.values())
 
 
 def _decode_everything(buf: bytes) -> tuple[int, dict[str, int]]:
@@ -115,11 +142,11 @@ def _decode_everything(buf: bytes) -> tuple[int, dict[str, int]]:
     got = wire.decode_beacon(buf, 0, v, rej, 0, 10).shape[0]
     h = wire.batch_header(buf, rej, RUN)
     if h is not None:
-        got += v.records(buf, 48, h.count, rej, None, h.start_tick, h.end_tick).shape[0]
+        got += v.records(buf, 48, h.count, rej, h.start_tick, h.end_tick).shape[0]
     a = wire.aggregate_header(buf, rej, RUN)
     if a is not None:
         for bh, off in wire.split_aggregate(buf, a, rej, RUN):
-            got += v.records(buf, off, bh.count, rej, None, bh.start_tick, bh.end_tick).shape[0]
+            got += v.records(buf, off, bh.count, rej, bh.start_tick, bh.end_tick).shape[0]
     assert all(r in wire.REASONS for r in rej), rej
     assert all(k > 0 for k in rej.values())
     return got, rej
