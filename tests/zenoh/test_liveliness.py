@@ -1,0 +1,92 @@
+"""An agent process killed in the middle of a deployment: go on, or stop cleanly."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from cosim import config, zsession
+from cosim.deploy.launch import Deployment
+from cosim.output import load_timeseries, write_run
+
+
+class Killer:
+    """Kills one agent process (SIGKILL) once its status says it reached ``tick``."""
+
+    def __init__(self, dep: Deployment, victim: int, tick: int) -> None:
+        self.dep, self.victim, self.tick = dep, victim, tick
+        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        self.killed_at: float | None = None
+        self.session = zsession.open_session(zsession.SessionSpec(mode="client", connect=(dep.endpoint,)))
+        keys = zsession.Keys(dep.run_id)
+        self.sub = self.session.declare_subscriber(keys.status(victim), zsession.queue_handler(self.q, "st"))
+        self.thread = threading.Thread(target=self._watch, daemon=True)
+
+    def _watch(self) -> None:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            try:
+                _, _, payload, _ = self.q.get(timeout=1)
+            except queue.Empty:
+                continue
+            if json.loads(payload)["tick"] >= self.tick:
+                os.kill(self.dep.children[self.victim].pid, signal.SIGKILL)
+                self.killed_at = time.monotonic()
+                return
+
+    def close(self) -> None:
+        self.sub.undeclare()
+        self.session.close()
+
+
+def _deploy_and_kill(tmp_path: Path, on_loss: str) -> tuple[Any, Killer, float, list[int]]:
+    cfg = config.resolve({}, ["sim.duration=1.0", f'deploy.on_agent_loss="{on_loss}"', "deploy.timeout_s=5"])
+    dep = Deployment(cfg, 3, log_dir=tmp_path / "logs")
+    with dep:
+        victim = dep.assignment[1][0]
+        killer = Killer(dep, victim, tick=300)
+        killer.thread.start()
+        try:
+            res = dep.run()
+        finally:
+            killer.close()
+        ended = time.monotonic()
+    assert killer.killed_at is not None
+    assert res.summary["deploy"]["exit_codes"][str(victim)] == -signal.SIGKILL
+    return res, killer, ended, dep.assignment[1]
+
+
+@pytest.mark.parametrize("on_loss", ["continue", "stop"])
+def test_killed_agent_process(tmp_path: Path, on_loss: str) -> None:
+    res, killer, ended, lost_agents = _deploy_and_kill(tmp_path, on_loss)
+    s = res.summary
+    lost = s["deploy"]["lost_agents"]
+    assert [x["proc"] for x in lost] == [lost_agents[0]]
+    assert lost[0]["agents"] == lost_agents and "liveliness" in lost[0]["reason"]
+    assert 0.3 <= lost[0]["sim_time_s"] < 1.0 and lost[0]["wall_time_s"] > 0
+    out = write_run(tmp_path / "out", res, figures=False)
+    saved = json.loads((out / "summary.json").read_text())
+    ts = load_timeseries(out / "timeseries.npz")
+    survivors = [a for a in range(10) if a not in lost_agents]
+    assert np.isfinite(ts["positions"][:, survivors]).all()
+    assert np.isnan(ts["positions"][:, lost_agents]).all()  # its recordings died with it
+    if on_loss == "continue":
+        assert saved["complete"] is True and saved["sim_time_s"] == pytest.approx(1.0)
+        # the others carried on: their links to the lost agents timed out
+        last = ts["link_sample"] == ts["t"].size - 1
+        assert last.any() and not np.isin(ts["link_j"][last], lost_agents).any()
+        assert saved["packets"]["sent"] > 0
+    else:
+        assert saved["complete"] is False
+        assert lost[0]["sim_time_s"] <= saved["sim_time_s"] < 1.0
+        assert ended - killer.killed_at < 5.0  # within deploy.timeout_s
+        assert ts["t"][-1] == pytest.approx(saved["sim_time_s"])
