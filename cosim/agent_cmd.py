@@ -34,6 +34,7 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.deploy.agent import AgentProcess
     from cosim.deploy.protocol import DeployError
+    from cosim.zsession import SessionError
 
     err = Console(stderr=True)
 
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
         spec = zsession.spec_from_args(args)
         proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log)
         return proc.run()
-    except (DeployError, ValueError) as e:
+    except (DeployError, SessionError, ValueError) as e:
         err.print(f"[bold red]cosim agent:[/] {e}", highlight=False)
         return 3
     except KeyboardInterrupt:

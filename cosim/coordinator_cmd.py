@@ -36,6 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.deploy.coordinator import Coordinator, default_run_id
     from cosim.deploy.protocol import DeployError
     from cosim.run_cmd import load_config
+    from cosim.zsession import SessionError
 
     err = Console(stderr=True)
     try:
@@ -48,22 +49,23 @@ def run(args: argparse.Namespace) -> int:
         spec = zsession.spec_from_args(args)
         coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
                             log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)))
-    except (DeployError, ValueError) as e:
+    except (DeployError, SessionError, ValueError) as e:
         err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
         return 2
-    if not args.quiet:
-        err.print(f"run id [bold]{run_id}[/]: start the agent processes with\n"
-                  f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
-    with coord:
-        try:
-            res = finish(coord.run(), args, err)
-        except DeployError as e:
-            err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
-            return 3
-        except KeyboardInterrupt:
-            err.print("[bold red]cosim coordinator:[/] interrupted")
-            return 130
-    return res
+    try:
+        with coord:
+            if not args.quiet:
+                where = ", ".join(spec.listen) or (f"--config {spec.config_file}" if spec.config_file else "")
+                err.print(f"run id [bold]{run_id}[/], listening on {where}: start the agent processes with\n"
+                          f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
+            result = coord.run()
+    except (DeployError, SessionError) as e:
+        err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
+        return 3
+    except KeyboardInterrupt:
+        err.print("[bold red]cosim coordinator:[/] interrupted")
+        return 130
+    return finish(result, args, err)
 
 
 def finish(result: object, args: argparse.Namespace, err: object) -> int:

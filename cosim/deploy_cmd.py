@@ -28,6 +28,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.deploy.protocol import DeployError
     from cosim.output import fresh_dir
     from cosim.run_cmd import load_config
+    from cosim.zsession import SessionError
 
     err = Console(stderr=True)
     try:
@@ -47,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
                           f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
             with dep:
                 result = dep.run()
-    except DeployError as e:
+    except (DeployError, SessionError) as e:
         err.print(f"[bold red]cosim deploy:[/] {e}", highlight=False)
         return 3
     except KeyboardInterrupt:

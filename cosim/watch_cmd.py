@@ -120,7 +120,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
     period = 1.0 / max(args.refresh, 0.1)
-    with zsession.open_session(spec) as z:
+    try:
+        z_ctx = zsession.open_session(spec)
+    except zsession.SessionError as e:
+        err.print(f"[bold red]cosim watch:[/] {e}", highlight=False)
+        return 2
+    with z_ctx as z:
         subs = [z.declare_subscriber(view.keys.status("*"), zsession.queue_handler(q, "status")),
                 z.declare_subscriber(view.keys.state("*"), zsession.queue_handler(q, "state"))]
         try:

@@ -137,13 +137,25 @@ def spec_from_args(args: argparse.Namespace, *, port: int = DEFAULT_PORT) -> Ses
     return SessionSpec(mode, connect, listen, args.zenoh_config, tuple(args.zenoh_cfg), args.low_latency)
 
 
+class SessionError(RuntimeError):
+    """A zenoh session could not be opened (the message names the endpoints)."""
+
+
 def open_session(spec: SessionSpec) -> Any:
     """Open a zenoh session (the caller closes it: ``with open_session(s) as z``)."""
     import zenoh
 
     tune_runtime()
     zenoh.init_log_from_env_or("error")
-    return zenoh.open(spec.config())
+    try:
+        return zenoh.open(spec.config())
+    except zenoh.ZError as e:
+        where = "; ".join(x for x in (
+            f"mode {spec.mode}",
+            f"listen {list(spec.listen)}" if spec.listen else "",
+            f"connect {list(spec.connect)}" if spec.connect else "",
+            f"config {spec.config_file}" if spec.config_file else "") if x)
+        raise SessionError(f"cannot open a zenoh session ({where}): {e}") from None
 
 
 Item = tuple[str, str, bytes, float]  # (tag, key expression, payload, time.perf_counter() at arrival)

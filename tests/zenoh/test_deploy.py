@@ -91,3 +91,32 @@ def test_cli_refuses_a_bad_lookahead(tmp_path: Path) -> None:
     p = subprocess.run([sys.executable, "-m", "cosim", "deploy", "--lookahead-ms", "10", "--set",
                         "sim.duration=0.1", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
     assert p.returncode == 3 and "causality" in p.stderr
+
+
+def _same_except_lateness(a: Any, b: Any) -> None:
+    for k in a.timeseries:
+        assert np.array_equal(a.timeseries[k], b.timeseries[k], equal_nan=True), k
+    for k in set(a.summary) - testing.WALL_KEYS - {"packets"}:
+        assert a.summary[k] == b.summary[k], k
+    pa, pb = dict(a.summary["packets"]), dict(b.summary["packets"])
+    pa.pop("late"), pb.pop("late")
+    assert pa == pb
+
+
+def test_realtime_paces_to_the_wall_clock(tmp_path: Path) -> None:
+    cfg = config.resolve({}, ["sim.duration=0.3"])
+    b = deploy(cfg, 2, log_dir=tmp_path, realtime=0.5)
+    rt = b.summary["realtime"]
+    assert rt["factor"] == 0.5 and {"late_packets", "missed_ticks", "ticks", "max_lag_s"} <= set(rt)
+    assert b.summary["wall_time_s"] >= 0.3 / 0.5 - 0.02  # half speed: 0.6 s of wall clock
+    assert b.summary["packets"]["late"] == rt["late_packets"]
+    _same_except_lateness(_inproc(cfg), b)  # conservative synchronization: the same run
+
+
+def test_realtime_too_fast_counts_missed_ticks_and_late_packets(tmp_path: Path) -> None:
+    cfg = config.resolve({}, ["sim.duration=0.2"])
+    b = deploy(cfg, 2, log_dir=tmp_path, realtime=1000.0)  # 1 us of wall clock per tick: hopeless
+    rt = b.summary["realtime"]
+    assert rt["missed_ticks"] > 0 and rt["late_packets"] > 0 and rt["max_lag_s"] > 0
+    assert b.summary["packets"]["late"] == rt["late_packets"]
+    _same_except_lateness(_inproc(cfg), b)

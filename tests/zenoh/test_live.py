@@ -1,0 +1,105 @@
+"""Live view: a subscriber written only from docs/deploy.md decodes a running deployment,
+and ``cosim watch`` shows it."""
+
+from __future__ import annotations
+
+import hashlib
+import queue
+import re
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+from cosim import config, zsession
+from cosim.deploy.launch import Deployment
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "deploy.md"
+_TYPES = {"u8": "B", "u16": "H", "u32": "I", "u64": "Q", "f64": "d"}
+
+
+def documented_layout(name: str) -> tuple[str, list[str]]:
+    """The struct format and field names of one table of the wire-format section."""
+    text = DOCS.read_text()
+    block = text.split(f"<!-- wire:{name} -->", 1)[1].split("\n\n", 1)[0]
+    fmt, names, offset = "<", [], 0
+    for line in block.strip().splitlines()[2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        off, size, typ, field = int(cells[0]), int(cells[1]), cells[2], cells[3]
+        assert off == offset, f"{name}: {field} at {off}, expected {offset}"
+        assert struct.calcsize("<" + _TYPES[typ]) == size
+        fmt += _TYPES[typ]
+        names.append(field)
+        offset += size
+    return fmt, names
+
+
+def documented_run_hash(run_id: str) -> int:
+    """As the docs say: first 8 bytes of BLAKE2b (8-byte digest) of the run id, little-endian."""
+    return int.from_bytes(hashlib.blake2b(run_id.encode(), digest_size=8).digest(), "little")
+
+
+def test_the_documented_tables_are_the_wire_format() -> None:
+    from cosim import wire
+
+    for name, st in (("beacon", wire.BEACON), ("batch", wire.BATCH), ("aggregate", wire.AGGREGATE)):
+        fmt = documented_layout(name)[0]
+        assert struct.calcsize(fmt) == st.size
+        assert struct.Struct(fmt).unpack(bytes(range(st.size))) == st.unpack(bytes(range(st.size)))
+    assert re.search(r"magic `0x5A43`", DOCS.read_text())
+
+
+def test_a_subscriber_from_the_docs_decodes_live_states(tmp_path: Path) -> None:
+    fmt, names = documented_layout("beacon")
+    cfg = config.resolve({}, ["sim.duration=0.6"])
+    dt = cfg["sim"]["dt"]
+    start = cfg["scenario"]["positions"]
+    q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+    with Deployment(cfg, 2, log_dir=tmp_path) as dep:
+        with zsession.open_session(zsession.SessionSpec(mode="client", connect=(dep.endpoint,))) as z:
+            sub = z.declare_subscriber(f"cosim/{dep.run_id}/**", zsession.queue_handler(q, "any"))
+            res = dep.run()
+            sub.undeclare()
+    assert res.summary["complete"]
+    run = documented_run_hash(dep.run_id)
+    seen: dict[int, list[dict[str, float]]] = {}
+    while not q.empty():
+        _, key, payload, _ = q.get()
+        parts = key.split("/")
+        if len(parts) != 5 or parts[2] != "agents" or parts[4] != "state":
+            continue
+        assert len(payload) == struct.calcsize(fmt)
+        rec = dict(zip(names, struct.unpack(fmt, payload), strict=True))
+        assert (rec["magic"], rec["version"], rec["kind"], rec["run"]) == (0x5A43, 1, 1, run)
+        assert rec["sender"] == int(parts[3])
+        assert rec["t_send"] == rec["tick"] * dt
+        seen.setdefault(rec["sender"], []).append(rec)
+    assert sorted(seen) == list(range(10))
+    for agent, recs in seen.items():
+        assert len(recs) >= 3  # a state every 0.1 s of simulated time
+        ticks = [r["tick"] for r in recs]
+        assert ticks == sorted(ticks)
+        x0, y0 = start[agent]
+        assert all(abs(r["x"] - x0) < 50 and abs(r["y"] - y0) < 50 for r in recs)
+
+
+def test_cosim_watch_shows_a_running_deployment(tmp_path: Path) -> None:
+    cfg = config.resolve({}, ["sim.duration=1.5"])
+    with Deployment(cfg, 2, log_dir=tmp_path) as dep:
+        watch = subprocess.Popen([sys.executable, "-m", "cosim", "watch", dep.run_id, "--once",
+                                  "--idle-timeout", "120", "--connect", dep.endpoint],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                 env={**__import__("os").environ, "COLUMNS": "200"})
+        matched: queue.SimpleQueue[bool] = queue.SimpleQueue()
+        with zsession.open_session(zsession.SessionSpec(mode="client", connect=(dep.endpoint,))) as z:
+            probe = z.declare_publisher(f"cosim/{dep.run_id}/status/probe")
+            listener = probe.declare_matching_listener(lambda s: matched.put(s.matching))
+            if not probe.matching_status:  # cosim watch is subscribed
+                assert matched.get(timeout=120)
+            listener.undeclare()
+            probe.undeclare()
+        dep.run()
+        out, err = watch.communicate(timeout=120)
+    assert watch.returncode == 0, err
+    assert f"cosim/{dep.run_id}" in out
+    assert "packets per process" in out and "r_hat" in out
