@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 
 from cosim import zsession
 
@@ -45,7 +46,19 @@ def run(args: argparse.Namespace) -> int:
     try:
         spec = zsession.spec_from_args(args)
         proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log)
-        return proc.run()
+        prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
+        if not prof_dir:
+            return proc.run()
+        import cProfile
+        import time
+
+        # COSIM_AGENT_PROFILE_CPU=1: CPU time (what the processes cost the machine), else wall time
+        prof = cProfile.Profile(time.process_time) if os.environ.get("COSIM_AGENT_PROFILE_CPU") \
+            else cProfile.Profile()
+        try:
+            return prof.runcall(proc.run)
+        finally:
+            prof.dump_stats(os.path.join(prof_dir, f"agent-{proc.proc}.prof"))
     except (DeployError, SessionError, ValueError) as e:
         err.print(f"[bold red]cosim agent:[/] {e}", highlight=False)
         return 3

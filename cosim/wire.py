@@ -49,8 +49,9 @@ ENTRY_SIZE = BEACON.size + ENTRY_TAIL.size
 #: end tick (exclusive), count of batch entries that follow
 BATCH = struct.Struct("<HBBQIIQQQI")
 #: aggregate header: magic, version, kind, run hash, parts, flags, window, start
-#: tick, end tick, byte length of the parts that follow
+#: tick, end tick, byte length of what follows (the parts table, then the entries)
 AGGREGATE = BATCH
+PART = struct.Struct("<II")  #: a row of an aggregate's parts table: proc, count of its entries
 HEADER_SIZE = BATCH.size
 
 FLAG_LAST = 1  #: aggregate flag: the run's last window
@@ -88,6 +89,8 @@ REASONS = (
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)
 MAX_EPOCH = 2**20  #: lives beyond this are implausible (and would not fit a float64 row exactly)
+_WANT = np.array([MAGIC, VERSION, KIND_BEACON], dtype=np.int64)
+_NO_PROCS = np.zeros(0, dtype=np.int64)
 _MAX_U32 = 2**32 - 1
 
 
@@ -146,12 +149,18 @@ def encode_batch(rows: npt.NDArray[np.float64], run: int, proc: int, window: int
     return head + encode_records(rows, run, origin)
 
 
-def encode_aggregate(parts: Iterable[bytes], run: int, window: int, start_tick: int,
+def encode_aggregate(batches: Iterable[bytes], run: int, window: int, start_tick: int,
                      end_tick: int, flags: int = 0) -> bytes:
-    """Whole batches of one window, concatenated behind one header."""
-    parts = list(parts)
-    body = b"".join(parts)
-    return AGGREGATE.pack(MAGIC, VERSION, KIND_AGGREGATE, run, len(parts), flags, window,
+    """One window's batches (whole, already checked) as one aggregate: the header,
+    a table of (proc, count) and every batch's entries in table order."""
+    table: list[bytes] = []
+    bodies: list[bytes] = []
+    for b in batches:
+        proc, n = struct.unpack_from("<I", b, 12)[0], struct.unpack_from("<I", b, 44)[0]
+        table.append(PART.pack(proc, n))
+        bodies.append(b[HEADER_SIZE:HEADER_SIZE + n * ENTRY_SIZE])
+    body = b"".join(table) + b"".join(bodies)
+    return AGGREGATE.pack(MAGIC, VERSION, KIND_AGGREGATE, run, len(table), flags, window,
                           start_tick, end_tick, len(body)) + body
 
 
@@ -225,21 +234,20 @@ def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> Aggregat
     return AggregateHeader(parts, flags, window, start, end, length)
 
 
-def split_aggregate(buf: bytes, head: AggregateHeader, rejected: dict[str, int], run: int
-                    ) -> list[tuple[BatchHeader, int]]:
-    """(header, offset of its records) of every batch in an aggregate; a malformed
-    part ends the walk (the rest cannot be framed) and is counted."""
-    out: list[tuple[BatchHeader, int]] = []
-    off = HEADER_SIZE
-    for _ in range(head.parts):
-        bh = batch_header(buf, rejected, run, off)
-        if bh is None:
-            return out
-        out.append((bh, off + HEADER_SIZE))
-        off += HEADER_SIZE + bh.count * ENTRY_SIZE
-    if off != len(buf):
+def aggregate_parts(buf: bytes, head: AggregateHeader, rejected: dict[str, int]
+                    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], int] | None:
+    """(procs, entry counts, offset of the first entry) of an aggregate's parts, or
+    None (counted) if the table and the entries do not add up to its length."""
+    table = HEADER_SIZE + head.parts * PART.size
+    if head.parts > (len(buf) - HEADER_SIZE) // PART.size:
         count(rejected, "length")
-    return out
+        return None
+    t = np.frombuffer(buf, dtype="<u4", count=2 * head.parts, offset=HEADER_SIZE).reshape(-1, 2)
+    procs, counts = t[:, 0].astype(np.int64), t[:, 1].astype(np.int64)
+    if table + int(counts.sum()) * ENTRY_SIZE != len(buf):
+        count(rejected, "length")
+        return None
+    return procs, counts, table
 
 
 @dataclass
@@ -274,6 +282,58 @@ class Validator:
                 proc_of: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float64]:
         """Decode ``n`` records at ``buf[offset:]`` into rows (k, :data:`ROW_WIDTH`) of the
         valid ones, sorted by (tick, origin, seq).
+
+        Either 88-byte records whose origins are ``origin`` (per record, from the
+        key expressions), or 96-byte batch entries (``origin`` None) that carry
+        theirs; then ``owner`` (per record, the process it came from) and
+        ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
+        in ``[tick_lo, tick_hi)``. Compiled (:mod:`cosim._wire_kernel`)."""
+        from cosim import _wire_kernel as WK
+
+        entries = origin is None
+        size = ENTRY_SIZE if entries else BEACON.size
+        if n <= 0 or offset < 0 or len(buf) - offset < n * size:
+            if n != 0:
+                count(rejected, "length", max(n, 1))
+            return np.empty((0, ROW_WIDTH))
+        rec = np.frombuffer(buf, dtype=ENTRY_DTYPE if entries else BEACON_DTYPE, count=n, offset=offset)
+        rows = np.empty((n, ROW_WIDTH))
+        orgs = np.empty(n, dtype=np.int64)
+        codes = np.empty(n, dtype=np.int8)
+        lo, hi = np.uint64(max(tick_lo, 0)), np.uint64(max(tick_hi, 0))
+        ocol = ORIGIN if ORIGIN is not None else -1
+        use_owner = owner is not None and proc_of is not None
+        pof = proc_of if proc_of is not None else _NO_PROCS
+        if entries:
+            k = WK.check_entries(rec, owner if owner is not None else _NO_PROCS, pof, use_owner, self.n_agents,
+                                 np.uint64(self.run), lo, hi, self.dt, self.semantic, MAX_ABS, MAX_EPOCH,
+                                 _WANT, NF, ocol, rows, orgs, codes)
+        else:
+            k = WK.check_beacons(rec, np.asarray(origin, dtype=np.int64), self.n_agents, np.uint64(self.run),
+                                 lo, hi, self.dt, self.semantic, MAX_ABS, MAX_EPOCH, _WANT, NF, ocol, pof,
+                                 rows, orgs, codes)
+        if k < n:
+            for code, c in enumerate(np.bincount(codes, minlength=len(REASONS) + 1).tolist()):
+                if code and c:
+                    count(rejected, REASONS[code - 1], c)
+        if k == 0:
+            return np.empty((0, ROW_WIDTH))
+        rows, orgs = rows[:k], orgs[:k]
+        if k > 1:
+            order = np.lexsort((rows[:, 1], orgs, rows[:, 2]))  # tick, origin, seq
+            rows, orgs = rows[order], orgs[order]
+        ok = np.empty(k, dtype=bool)
+        bad = WK.monotone(rows[:, 1].astype(np.int64), orgs, self.last_seq, ok)
+        if bad:
+            count(rejected, "seq", bad)
+            rows = rows[ok]
+        return rows
+
+    def records_numpy(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
+                tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
+                owner: npt.NDArray[np.int64] | None = None,
+                proc_of: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float64]:
+        """:meth:`records` in NumPy: the reference the compiled one is tested against.
 
         Either 88-byte records whose origins are ``origin`` (per record, from the
         key expressions), or 96-byte batch entries (``origin`` None) that carry

@@ -153,8 +153,7 @@ class Coordinator:
         self.open()
         try:
             self._join()
-            wall, complete, end_tick = self._windows()
-            parts = self._gather()
+            parts = self._run_phase()
         except BaseException as e:
             reason = str(e) if isinstance(e, P.DeployError) else f"coordinator interrupted ({type(e).__name__})"
             if self._z is not None:
@@ -162,6 +161,12 @@ class Coordinator:
             raise
         from cosim.deploy.merge import merge
 
+        if not parts:
+            raise P.DeployError("coordinator: no agent process reported results")
+        metas = [m for m, _ in parts]
+        complete = self._stopped is None and all(bool(m["complete"]) for m in metas)
+        end_tick = max(int(m["end_tick"]) for m in metas)
+        wall = max(float(m["wall_s"]) for m in metas)  # from go to each process's last window
         res = merge(self.cfg, parts, end_tick=end_tick, complete=complete, wall_s=wall,
                     rejected=self.rejected)
         res.summary["deploy"] = self._deploy_summary(parts)
@@ -297,44 +302,47 @@ class Coordinator:
         return None
 
     # -- 2. windows ----------------------------------------------------------------------
-    def _windows(self) -> tuple[float, bool, int]:
-        """Aggregate every window; returns (wall s, complete, last tick reached)."""
+    def _run_phase(self) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+        """Aggregate the windows and take the results, until every live process has
+        reported (or is lost); returns the results by process."""
         self._w = 0
+        self._tick_seen = 0
         self._pending: dict[int, dict[int, bytes]] = {}
         self._stopped: tuple[int, str] | None = None
         t0 = time.perf_counter()
-        last_progress = 0.0
-        last_status = 0.0
-        while self._w < self.n_windows and self._stopped is None:
-            live = [p for p in self.procs.values() if p.alive]
+        last_progress = last_status = 0.0
+        while True:
+            live = [i for i in self.procs.values() if i.alive]
             if not live:
-                raise P.DeployError("coordinator: every agent process is gone")
+                raise P.DeployError("coordinator: every agent process is gone"
+                                    + "".join(f"; {x['proc']}: {x['reason']}" for x in self.lost))
+            if all(i.result is not None for i in live):
+                break
             try:
-                item = self.q.get(timeout=0.5)
+                self._running(self.q.get(timeout=0.5))
             except queue.Empty:
-                self._check_silence()
-                continue
-            self._running(item)
+                pass
             now = time.perf_counter()
             if now - last_progress > 0.1 and self.progress is not None:
                 last_progress = now
-                self.progress(min(self._w * self.window_ticks, self.total_ticks), self.total_ticks, now - t0)
+                self.progress(self._progress_tick(), self.total_ticks, now - t0)
             if now - last_status > 0.5:
                 last_status = now
                 self._check_silence()
                 self._status_pub.put(P.dumps(self._status()))
-        wall = time.perf_counter() - t0
-        if self._stopped is not None:
-            w, _ = self._stopped
-            end = P.window_span(w, self.total_ticks, self.window_ticks)[1]
-            return wall, False, end
         if self.progress is not None:
-            self.progress(self.total_ticks, self.total_ticks, wall)
-        return wall, True, self.total_ticks
+            self.progress(self._progress_tick(), self.total_ticks, time.perf_counter() - t0)
+        done = self._status()
+        done["done"] = True
+        self._status_pub.put(P.dumps(done))
+        return [i.result for i in sorted(self.procs.values(), key=lambda i: i.proc) if i.result is not None]
+
+    def _progress_tick(self) -> int:
+        return min(max(self._w * self.window_ticks, self._tick_seen), self.total_ticks)
 
     def _status(self) -> dict[str, Any]:
         return {"type": "status", "proc": "coordinator", "window": self._w, "windows": self.n_windows,
-                "tick": min(self._w * self.window_ticks, self.total_ticks), "total_ticks": self.total_ticks,
+                "tick": self._progress_tick(), "total_ticks": self.total_ticks,
                 "dt": self.dt, "live": sorted(p.proc for p in self.procs.values() if p.alive),
                 "lost": self.lost, "done": False}
 
@@ -344,19 +352,22 @@ class Coordinator:
             self._batch(key, payload)
         elif tag == "live":
             p = _proc_of_key(key)
-            if payload == b"-" and p in self.procs and self.procs[p].alive:
+            if payload == b"-" and p in self.procs and self.procs[p].alive and self.procs[p].result is None:
                 self._lose(p, "its liveliness token was dropped (process died or lost its session)")
         elif tag == "hello":
             msg = P.loads(payload)
             if msg is not None and msg.get("type") == "error":
                 p = msg.get("proc")
-                if isinstance(p, int) and p in self.procs and self.procs[p].alive:
+                if isinstance(p, int) and p in self.procs and self.procs[p].alive and self.procs[p].result is None:
                     self._lose(p, f"it failed: {msg.get('message')}")
         elif tag == "status":
             msg = P.loads(payload)
             p = msg.get("proc") if msg else None
-            if isinstance(p, int) and p in self.procs and msg is not None:
+            if isinstance(p, int) and p in self.procs and msg is not None and key == self.keys.status(p):
                 self.procs[p].status = msg
+                self.procs[p].last_seen = time.monotonic()
+                if isinstance(msg.get("tick"), int):
+                    self._tick_seen = max(self._tick_seen, msg["tick"])
         elif tag == "result":
             self._result(key, payload)
 
@@ -398,11 +409,13 @@ class Coordinator:
                 info.last_seen = time.monotonic()
 
     def _check_silence(self) -> None:
-        """A live process that has not delivered the current window for ``timeout_s`` is lost."""
+        """A live process that owes the current window's batch (or its results) and has
+        sent nothing for ``timeout_s`` is lost."""
         now = time.monotonic()
         got = self._pending.get(self._w, {})
         for info in list(self.procs.values()):
-            if info.alive and info.proc not in got and now - info.last_seen > self.timeout_s:
+            if info.alive and info.result is None and info.proc not in got \
+                    and now - info.last_seen > self.timeout_s:
                 self._lose(info.proc, f"no batch for window {self._w} within {self.timeout_s:g} s "
                                       f"(deploy.timeout_s)")
                 self._send({"type": "lost", "proc": info.proc, "reason": "timeout"})
@@ -410,7 +423,7 @@ class Coordinator:
     def _lose(self, p: int, why: str) -> None:
         info = self.procs[p]
         info.alive = False
-        tick = min(self._w * self.window_ticks, self.total_ticks)
+        tick = self._progress_tick()
         wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
         self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * self.dt,
                           "wall_time_s": wall, "reason": why})
@@ -436,49 +449,8 @@ class Coordinator:
         info = self.procs[p]
         if info.result is None and info.alive:
             info.result = (meta, arrays)
+            info.last_seen = time.monotonic()
         self._send({"type": "ack", "proc": p})
-
-    # -- 3. gather -----------------------------------------------------------------------
-    def _gather(self) -> list[tuple[dict[str, Any], dict[str, Any]]]:
-        """Results of every live process (bounded by ``timeout_s``)."""
-        deadline = time.monotonic() + max(self.timeout_s, 10.0) * 3
-        while True:
-            waiting = [i for i in self.procs.values() if i.alive and i.result is None]
-            if not waiting:
-                break
-            left = deadline - time.monotonic()
-            if left <= 0:
-                for info in waiting:
-                    self._lose_late(info.proc, "no results within the timeout")
-                break
-            try:
-                tag, key, payload, _ = self.q.get(timeout=min(left, 0.5))
-            except queue.Empty:
-                continue
-            if tag == "result":
-                self._result(key, payload)
-            elif tag == "live":
-                gone = _proc_of_key(key)
-                if payload == b"-" and gone in self.procs and self.procs[gone].alive \
-                        and self.procs[gone].result is None:
-                    self._lose_late(gone, "it went away before sending its results")
-            elif tag == "hello":
-                msg = P.loads(payload)
-                failed = msg.get("proc") if msg is not None and msg.get("type") == "error" else None
-                if isinstance(failed, int) and failed in self.procs and self.procs[failed].result is None:
-                    self._lose_late(failed, f"it failed: {msg.get('message') if msg else ''}")
-        done = self._status()
-        done["done"] = True
-        self._status_pub.put(P.dumps(done))
-        return [p.result for p in sorted(self.procs.values(), key=lambda i: i.proc) if p.result is not None]
-
-    def _lose_late(self, p: int, why: str) -> None:
-        info = self.procs[p]
-        info.alive = False
-        self.lost.append({"proc": p, "agents": info.agents, "tick": self.total_ticks,
-                          "sim_time_s": self.total_ticks * self.dt,
-                          "wall_time_s": time.perf_counter() - (self._go_wall or time.perf_counter()),
-                          "reason": why})
 
 
 def _proc_of_key(key: str) -> int | None:

@@ -99,6 +99,7 @@ class WindowTransport(Transport):
         for p, ids in plan.procs.items():
             self.proc_of[np.asarray(ids, dtype=np.int64)] = p
         self.live: set[int] = set(plan.procs)
+        self._plan_procs = np.array(sorted(plan.procs), dtype=np.int64)
         self.stats = SyncStats()
         self.on_status = on_status
         self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
@@ -111,6 +112,7 @@ class WindowTransport(Transport):
         self._stop: tuple[int, str] | None = None  # (window, reason)
         self._done = False
         self._next_status = 0
+        self._last_status = time.perf_counter()
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
         self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
@@ -174,27 +176,33 @@ class WindowTransport(Transport):
         rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
         if rows.shape[0] == 0:
             rows = np.empty((0, wire.ROW_WIDTH))
-        head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, 0,
-                               w, start, tick, len(self._recs))
-        self._pub.put(head + b"".join(self._recs))
+        alone = len(self.live) <= 1  # nobody else to meet: no batch, no barrier
+        if not alone:
+            head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, 0,
+                                   w, start, tick, len(self._recs))
+            self._pub.put(head + b"".join(self._recs))
         self._rows.clear()
         self._recs.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
         arrived = time.perf_counter()
-        if len(self.live) <= 1:
+        if alone:
             self._poll()  # control messages (stop) still count when alone
         else:
             t = time.perf_counter()
-            agg, arrived = self._wait_aggregate(w, tick)
+            got = self._wait_aggregate(w, tick)
             self.stats.wait_s += time.perf_counter() - t
-            remote = self._decode(agg, w, start, tick)
+            if got is not None:
+                agg, arrived = got
+                remote = self._decode(agg, w, start, tick)
         t = time.perf_counter()
         self._decide(rows, remote, start, tick, arrived)
         self.stats.decide_s += time.perf_counter() - t
         self.stats.windows += 1
         self._w = w + 1
-        if tick >= self._next_status or last:
+        now = time.perf_counter()
+        if tick >= self._next_status or last or now - self._last_status > 1.0:  # and a heartbeat
             self._next_status = tick + self.plan.status_ticks
+            self._last_status = now
             if self.on_status is not None:
                 self.on_status(tick)
 
@@ -202,10 +210,13 @@ class WindowTransport(Transport):
         self._poll()
         return self._stop is not None and self._stop[0] <= self._w
 
-    def _wait_aggregate(self, w: int, tick: int) -> tuple[bytes, float]:
-        """Block until the aggregate of window ``w`` is here (bounded)."""
+    def _wait_aggregate(self, w: int, tick: int) -> tuple[bytes, float] | None:
+        """Block until the aggregate of window ``w`` is here (bounded); None if this
+        process is left alone meanwhile (the others lost)."""
         deadline = time.monotonic() + self.plan.timeout_s
         while w not in self._agg:
+            if len(self.live) <= 1:
+                return self._agg.pop(w, None)
             if self._stop is not None and self._stop[0] <= w:
                 raise P.StopRun(tick, self._stop[1])
             left = deadline - time.monotonic()
@@ -227,6 +238,8 @@ class WindowTransport(Transport):
     def _handle(self, item: zsession.Item) -> None:
         tag, key, payload, arrived = item
         if tag == "sync":
+            if len(self.live) <= 1:
+                return  # alone: aggregates are of no use
             rej = self.medium.counters.rejected
             head = wire.aggregate_header(payload, rej, self.run)
             if head is None:
@@ -269,26 +282,30 @@ class WindowTransport(Transport):
         if head.window != w or head.start_tick != start or head.end_tick != end:
             wire.count(rej, "window")
             return np.empty((0, wire.ROW_WIDTH))
-        chunks: list[bytes] = []
-        owners: list[npt.NDArray[np.int64]] = []
-        for bh, off in wire.split_aggregate(agg, head, rej, self.run):
-            if bh.proc == self.plan.proc:
-                continue
-            if bh.proc not in self.plan.procs:
-                wire.count(rej, "proc")
-                continue
-            if bh.window != w or bh.start_tick != start or bh.end_tick != end:
-                wire.count(rej, "window")
-                continue
-            if bh.count:
-                chunks.append(agg[off:off + bh.count * wire.ENTRY_SIZE])
-                owners.append(np.full(bh.count, bh.proc, dtype=np.int64))
-            self.live.add(bh.proc)
-        if not chunks:
+        parts = wire.aggregate_parts(agg, head, rej)
+        if parts is None:
             return np.empty((0, wire.ROW_WIDTH))
-        buf = b"".join(chunks)
-        owner = np.concatenate(owners)
-        return self.validator.records(buf, 0, owner.size, rej, start, end, owner=owner, proc_of=self.proc_of)
+        procs, counts, off = parts
+        known = np.isin(procs, self._plan_procs) & (procs != self.plan.proc)
+        stranger = ~np.isin(procs, self._plan_procs)
+        if stranger.any():
+            wire.count(rej, "proc", int(counts[stranger].sum()) or int(stranger.sum()))
+        if known.all() or not known.any():
+            if not known.any():
+                return np.empty((0, wire.ROW_WIDTH))
+            buf, owner = agg, np.repeat(procs, counts)
+            n = int(counts.sum())
+        else:  # leave out this process's own entries (and strangers')
+            ends = off + np.cumsum(counts) * wire.ENTRY_SIZE
+            begins = ends - counts * wire.ENTRY_SIZE
+            view = memoryview(agg)
+            buf = b"".join(view[a:b] for a, b, k in zip(begins.tolist(), ends.tolist(), known.tolist(),
+                                                        strict=True) if k)
+            owner = np.repeat(procs[known], counts[known])
+            off, n = 0, int(owner.size)
+        if n == 0:
+            return np.empty((0, wire.ROW_WIDTH))
+        return self.validator.records(buf, off, n, rej, start, end, owner=owner, proc_of=self.proc_of)
 
     def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
         """Fates of the window's beacons for the hosted agents, send tick by send tick."""

@@ -72,8 +72,12 @@ def test_aggregate_round_trip() -> None:
     rej: dict[str, int] = {}
     head = wire.aggregate_header(agg, rej, RUN)
     assert head is not None and head.parts == 2 and head.flags == wire.FLAG_LAST
-    split = wire.split_aggregate(agg, head, rej, RUN)
-    assert [bh.proc for bh, _ in split] == [0, 3] and rej == {}
+    parts = wire.aggregate_parts(agg, head, rej)
+    assert parts is not None and rej == {}
+    procs, counts, off = parts
+    assert procs.tolist() == [0, 3] and counts.tolist() == [2, 2] and off == 48 + 2 * 8
+    out = wire.Validator(RUN, N, DT).records(agg, off, 4, rej, 5, 6)
+    assert out.shape[0] == 2 and rej == {"seq": 2}  # the same two beacons twice: a replay
 
 
 def test_each_check_has_its_reason() -> None:
@@ -145,8 +149,9 @@ def _decode_everything(buf: bytes) -> tuple[int, dict[str, int]]:
         got += v.records(buf, 48, h.count, rej, h.start_tick, h.end_tick).shape[0]
     a = wire.aggregate_header(buf, rej, RUN)
     if a is not None:
-        for bh, off in wire.split_aggregate(buf, a, rej, RUN):
-            got += v.records(buf, off, bh.count, rej, bh.start_tick, bh.end_tick).shape[0]
+        parts = wire.aggregate_parts(buf, a, rej)
+        if parts is not None:
+            got += v.records(buf, parts[2], int(parts[1].sum()), rej, a.start_tick, a.end_tick).shape[0]
     assert all(r in wire.REASONS for r in rej), rej
     assert all(k > 0 for k in rej.values())
     return got, rej
@@ -179,3 +184,35 @@ def test_mutated_packets_never_raise_and_each_rejection_has_a_reason(
     else:
         b += bytes(cut)
     _decode_everything(bytes(b))
+
+
+@settings(max_examples=400, suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=8),
+       st.booleans(), st.booleans(), st.integers(0, 2))
+def test_compiled_checks_equal_the_numpy_reference(flips: list[tuple[int, int]], entries: bool,
+                                                    semantic: bool, replay: int) -> None:
+    rows = _rows(6)
+    rows[:, 0] = [0, 1, 2, 2, 3, 9]
+    rows[:, 1] = [5, 5, 4, 5, 5, 5]
+    rows[[2], 2] = 4
+    rows[[2], 3] = 0.004
+    body = wire.encode_records(rows, RUN, rows[:, 0].astype(np.int64) if entries else None)
+    b = bytearray(body)
+    for pos, val in flips:
+        b[pos % len(b)] = val
+    buf = bytes(b)
+    size = wire.ENTRY_SIZE if entries else wire.BEACON.size
+    n = len(buf) // size
+    origin = None if entries else np.array([0, 1, 2, 2, 3, 9][:n], dtype=np.int64)
+    proc_of = np.array([0, 0, 0, 1, 1, 1, 1, 1, 1, 1], dtype=np.int64)
+    owner = np.array([0, 0, 0, 0, 1, 1][:n], dtype=np.int64) if entries else None
+    va, vb = wire.Validator(RUN, N, DT, semantic), wire.Validator(RUN, N, DT, semantic)
+    for _ in range(1 + replay):  # again: replays meet the sequence-number state
+        ra: dict[str, int] = {}
+        rb: dict[str, int] = {}
+        a = va.records(buf, 0, n, ra, 4, 6, origin=origin, owner=owner, proc_of=proc_of if entries else None)
+        b_ = vb.records_numpy(buf, 0, n, rb, 4, 6, origin=origin, owner=owner,
+                              proc_of=proc_of if entries else None)
+        assert ra == rb
+        assert np.array_equal(a, b_, equal_nan=True)
+        assert np.array_equal(va.last_seq, vb.last_seq)
