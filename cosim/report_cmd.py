@@ -78,7 +78,7 @@ def print_aggregate(res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequenc
             for m in part:
                 mean, half, n = r.get(f"{m}.mean"), r.get(f"{m}.ci95"), r.get(f"{m}.n", 0)
                 if mean is None:
-                    cells.append("–")
+                    cells.append("–" if n == r["ok"] else f"– (n={n})")
                     continue
                 txt = _fmt(mean) + (f" ± {_fmt(half, 2)}" if half is not None else "")
                 if n != r["ok"]:

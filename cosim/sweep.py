@@ -887,14 +887,15 @@ def _num(s: str | None) -> float | None:
 
 def measure_columns(res: Results) -> list[str]:
     """The numeric measures of results.csv (columns after ``error`` whose every
-    non-empty cell is a number or a boolean)."""
+    non-empty cell is a number or a boolean; a column with no value at all counts)."""
     start = res.columns.index("error") + 1 if "error" in res.columns else len(res.columns)
     out = []
     for c in res.columns[start:]:
         if c in NOT_MEASURES:
             continue
         cells = [r.get(c, "") for r in res.rows if r.get(c, "") != ""]
-        if cells and all(_num(x) is not None or x.lower() in ("nan", "inf", "-inf") for x in cells):
+        # a column empty in every row is kept: e.g. convergence_time_s when no run converged (n = 0)
+        if all(_num(x) is not None or x.lower() in ("nan", "inf", "-inf") for x in cells):
             out.append(c)
     return out
 
