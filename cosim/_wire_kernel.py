@@ -53,47 +53,43 @@ def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, epoch: Any,
     return 0
 
 
-@jit
-def check_entries(rec: np.ndarray, owner: np.ndarray, proc_of: np.ndarray, use_owner: bool, n_agents: int,
-                  want_run: np.uint64, lo: np.uint64, hi: np.uint64, dt: float, semantic: bool,
-                  max_abs: float, max_epoch: int, want: np.ndarray, nf: int, origin_col: int,
-                  rows: np.ndarray, orgs: np.ndarray, codes: np.ndarray) -> int:
-    """Batch entries (origin inside): accepted rows in input order; returns how many."""
-    k = 0
-    for i in range(rec.shape[0]):
-        r = rec[i]
-        org = np.int64(r["origin"])
-        c = _one(r["magic"], r["version"], r["kind"], r["run"], np.int64(r["sender"]), np.int64(r["epoch"]),
-                 np.int64(r["seq"]), r["tick"], r["t_send"], r["x"], r["y"], r["vx"], r["vy"], r["tx"], r["ty"],
-                 org, owner[i] if use_owner else 0, proc_of, use_owner, n_agents, want_run, lo, hi, dt,
-                 semantic, max_abs, max_epoch, want[0], want[1], want[2])
-        codes[i] = c
-        if c == 0:
-            _fill(rows, k, r["sender"], r["epoch"], r["seq"], r["tick"], r["t_send"], r["x"], r["y"], r["vx"],
-                  r["vy"], r["tx"], r["ty"], org, nf, origin_col)
-            orgs[k] = org
-            k += 1
-    return k
+#: layout of the integer parameters of :func:`check`
+P_N, P_RUN, P_LO, P_HI, P_MAXEPOCH, P_MAGIC, P_VERSION, P_KIND, P_NF, P_OCOL, P_SEMANTIC, P_OWNER = range(12)
+PN = 12
 
 
 @jit
-def check_beacons(rec: np.ndarray, origin: np.ndarray, n_agents: int, want_run: np.uint64, lo: np.uint64,
-                  hi: np.uint64, dt: float, semantic: bool, max_abs: float, max_epoch: int, want: np.ndarray,
-                  nf: int, origin_col: int, proc_of: np.ndarray, rows: np.ndarray, orgs: np.ndarray,
-                  codes: np.ndarray) -> int:
-    """Beacon records whose origins come from their key expressions."""
+def check(w: np.ndarray, f: np.ndarray, base: int, words: int, n: int, origin: np.ndarray,
+          owner: np.ndarray, proc_of: np.ndarray, ip: np.ndarray, dt: float, max_abs: float,
+          rows: np.ndarray, orgs: np.ndarray, codes: np.ndarray) -> int:
+    """``n`` records of ``words`` u32 words each from word ``base`` of the u32 view ``w``
+    and the f64 view ``f`` of the same bytes: accepted rows in input order; returns
+    how many. Without ``origin`` (empty) the origin is in the record (batch entries)."""
+    from_entry = origin.shape[0] == 0
+    use_owner = ip[P_OWNER] != 0
+    semantic = ip[P_SEMANTIC] != 0
+    want_run = np.uint64(ip[P_RUN])
+    lo = np.uint64(ip[P_LO])
+    hi = np.uint64(ip[P_HI])
     k = 0
-    for i in range(rec.shape[0]):
-        r = rec[i]
-        org = origin[i]
-        c = _one(r["magic"], r["version"], r["kind"], r["run"], np.int64(r["sender"]), np.int64(r["epoch"]),
-                 np.int64(r["seq"]), r["tick"], r["t_send"], r["x"], r["y"], r["vx"], r["vy"], r["tx"], r["ty"],
-                 org, 0, proc_of, False, n_agents, want_run, lo, hi, dt, semantic, max_abs, max_epoch,
-                 want[0], want[1], want[2])
+    for i in range(n):
+        o = base + i * words
+        g = o // 2
+        w0 = w[o]
+        run = np.uint64(w[o + 1]) | (np.uint64(w[o + 2]) << np.uint64(32))
+        sender = np.int64(w[o + 3])
+        epoch = np.int64(w[o + 4])
+        seq = np.int64(w[o + 5])
+        tick = np.uint64(w[o + 6]) | (np.uint64(w[o + 7]) << np.uint64(32))
+        org = np.int64(w[o + 22]) if from_entry else origin[i]
+        c = _one(w0 & 0xFFFF, (w0 >> 16) & 0xFF, (w0 >> 24) & 0xFF, run, sender, epoch, seq, tick,
+                 f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8], f[g + 9], f[g + 10], org,
+                 owner[i] if use_owner else 0, proc_of, use_owner, ip[P_N], want_run, lo, hi, dt, semantic,
+                 max_abs, ip[P_MAXEPOCH], ip[P_MAGIC], ip[P_VERSION], ip[P_KIND])
         codes[i] = c
         if c == 0:
-            _fill(rows, k, r["sender"], r["epoch"], r["seq"], r["tick"], r["t_send"], r["x"], r["y"], r["vx"],
-                  r["vy"], r["tx"], r["ty"], org, nf, origin_col)
+            _fill(rows, k, sender, epoch, seq, tick, f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8],
+                  f[g + 9], f[g + 10], org, ip[P_NF], ip[P_OCOL])
             orgs[k] = org
             k += 1
     return k
@@ -130,3 +126,88 @@ def monotone(seq: np.ndarray, orgs: np.ndarray, last_seq: np.ndarray, ok: np.nda
             ok[i] = False
             bad += 1
     return bad
+
+
+#: reasons of the aggregate-level checks (1 + index in cosim.wire.REASONS)
+C_LENGTH, C_PROC, C_WINDOW = 1, 6, 7
+
+
+@jit
+def aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, me: int, is_proc: np.ndarray,
+              proc_of: np.ndarray, window: int, start: int, end: int, dt: float, max_abs: float,
+              rows: np.ndarray, orgs: np.ndarray, tally: np.ndarray) -> int:
+    """A whole aggregate (u32 and f64 views ``w``, ``f`` of its ``nbytes`` bytes): the
+    accepted entries of every part but this process's (``me``), in input order;
+    every rejection is added to ``tally`` by code. Returns how many were accepted."""
+    if nbytes < 48:
+        tally[C_LENGTH] += 1
+        return 0
+    w0 = w[0]
+    if (w0 & 0xFFFF) != ip[P_MAGIC]:
+        tally[C_MAGIC] += 1
+        return 0
+    if ((w0 >> 16) & 0xFF) != ip[P_VERSION]:
+        tally[C_VERSION] += 1
+        return 0
+    if ((w0 >> 24) & 0xFF) != 3:
+        tally[C_KIND] += 1
+        return 0
+    if (np.uint64(w[1]) | (np.uint64(w[2]) << np.uint64(32))) != np.uint64(ip[P_RUN]):
+        tally[C_RUN] += 1
+        return 0
+    parts = np.int64(w[3])
+    win = np.int64(w[5]) | (np.int64(w[6]) << 32)
+    s0 = np.int64(w[7]) | (np.int64(w[8]) << 32)
+    e0 = np.int64(w[9]) | (np.int64(w[10]) << 32)
+    length = np.int64(w[11])
+    if 48 + length != nbytes or parts < 0 or 48 + 8 * parts > nbytes:
+        tally[C_LENGTH] += 1
+        return 0
+    if win != window or s0 != start or e0 != end:
+        tally[C_WINDOW] += 1
+        return 0
+    total = np.int64(0)
+    for p in range(parts):
+        total += np.int64(w[12 + 2 * p + 1])
+    if 48 + 8 * parts + 96 * total != nbytes:
+        tally[C_LENGTH] += 1
+        return 0
+    semantic = ip[P_SEMANTIC] != 0
+    want_run = np.uint64(ip[P_RUN])
+    lo = np.uint64(ip[P_LO])
+    hi = np.uint64(ip[P_HI])
+    k = 0
+    base = (48 + 8 * parts) // 4
+    for p in range(parts):
+        proc = np.int64(w[12 + 2 * p])
+        cnt = np.int64(w[12 + 2 * p + 1])
+        if proc == me:
+            base += 24 * cnt
+            continue
+        if proc < 0 or proc >= is_proc.shape[0] or not is_proc[proc]:
+            tally[C_PROC] += cnt if cnt > 0 else 1
+            base += 24 * cnt
+            continue
+        for _ in range(cnt):
+            o = base
+            g = o // 2
+            x0 = w[o]
+            run = np.uint64(w[o + 1]) | (np.uint64(w[o + 2]) << np.uint64(32))
+            sender = np.int64(w[o + 3])
+            epoch = np.int64(w[o + 4])
+            seq = np.int64(w[o + 5])
+            tick = np.uint64(w[o + 6]) | (np.uint64(w[o + 7]) << np.uint64(32))
+            org = np.int64(w[o + 22])
+            c = _one(x0 & 0xFFFF, (x0 >> 16) & 0xFF, (x0 >> 24) & 0xFF, run, sender, epoch, seq, tick,
+                     f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8], f[g + 9], f[g + 10], org, proc,
+                     proc_of, True, ip[P_N], want_run, lo, hi, dt, semantic, max_abs, ip[P_MAXEPOCH],
+                     ip[P_MAGIC], ip[P_VERSION], ip[P_KIND])
+            if c == 0:
+                _fill(rows, k, sender, epoch, seq, tick, f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8],
+                      f[g + 9], f[g + 10], org, ip[P_NF], ip[P_OCOL])
+                orgs[k] = org
+                k += 1
+            else:
+                tally[c] += 1
+            base += 24
+    return k

@@ -94,6 +94,11 @@ _NO_PROCS = np.zeros(0, dtype=np.int64)
 _MAX_U32 = 2**32 - 1
 
 
+def _clamp(tick: int) -> int:
+    """A tick bound as an int64 (bounds from a header may be any u64)."""
+    return min(max(int(tick), 0), 2**63 - 1)
+
+
 def run_hash(run_id: str) -> int:
     """64-bit id of a run: the first 8 bytes of BLAKE2b(run_id), as a little-endian u64."""
     return int.from_bytes(hashlib.blake2b(run_id.encode(), digest_size=8).digest(), "little")
@@ -272,9 +277,17 @@ class Validator:
     dt: float
     semantic: bool = True
     last_seq: npt.NDArray[np.int64] = field(init=False)
+    _ip: npt.NDArray[np.int64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        from cosim import _wire_kernel as WK
+
         self.last_seq = np.full(self.n_agents, -1, dtype=np.int64)
+        ip = np.zeros(WK.PN, dtype=np.int64)
+        ip[WK.P_N], ip[WK.P_RUN], ip[WK.P_MAXEPOCH] = self.n_agents, np.uint64(self.run).view(np.int64), MAX_EPOCH
+        ip[WK.P_MAGIC], ip[WK.P_VERSION], ip[WK.P_KIND] = MAGIC, VERSION, KIND_BEACON
+        ip[WK.P_NF], ip[WK.P_OCOL], ip[WK.P_SEMANTIC] = NF, ORIGIN if ORIGIN is not None else -1, int(self.semantic)
+        self._ip = ip
 
     def records(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
                 tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
@@ -296,24 +309,59 @@ class Validator:
             if n != 0:
                 count(rejected, "length", max(n, 1))
             return np.empty((0, ROW_WIDTH))
-        rec = np.frombuffer(buf, dtype=ENTRY_DTYPE if entries else BEACON_DTYPE, count=n, offset=offset)
+        if offset % 8 or len(buf) % 8:  # the views below need 8-byte alignment: copy the records
+            buf, offset = bytes(buf[offset:offset + n * size]), 0
+        w = np.frombuffer(buf, dtype="<u4")
+        f = np.frombuffer(buf, dtype="<f8")
         rows = np.empty((n, ROW_WIDTH))
         orgs = np.empty(n, dtype=np.int64)
         codes = np.empty(n, dtype=np.int8)
-        lo, hi = np.uint64(max(tick_lo, 0)), np.uint64(max(tick_hi, 0))
-        ocol = ORIGIN if ORIGIN is not None else -1
-        use_owner = owner is not None and proc_of is not None
-        pof = proc_of if proc_of is not None else _NO_PROCS
-        if entries:
-            k = WK.check_entries(rec, owner if owner is not None else _NO_PROCS, pof, use_owner, self.n_agents,
-                                 np.uint64(self.run), lo, hi, self.dt, self.semantic, MAX_ABS, MAX_EPOCH,
-                                 _WANT, NF, ocol, rows, orgs, codes)
-        else:
-            k = WK.check_beacons(rec, np.asarray(origin, dtype=np.int64), self.n_agents, np.uint64(self.run),
-                                 lo, hi, self.dt, self.semantic, MAX_ABS, MAX_EPOCH, _WANT, NF, ocol, pof,
-                                 rows, orgs, codes)
+        ip = self._ip
+        own = owner if owner is not None and proc_of is not None else _NO_PROCS
+        ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(tick_lo), _clamp(tick_hi), int(own.size > 0)
+        k = WK.check(w, f, offset // 4, size // 4, n, _NO_PROCS if entries else np.asarray(origin, dtype=np.int64),
+                     own, proc_of if proc_of is not None else _NO_PROCS, ip, self.dt, MAX_ABS, rows, orgs, codes)
         if k < n:
             for code, c in enumerate(np.bincount(codes, minlength=len(REASONS) + 1).tolist()):
+                if code and c:
+                    count(rejected, REASONS[code - 1], c)
+        if k == 0:
+            return np.empty((0, ROW_WIDTH))
+        rows, orgs = rows[:k], orgs[:k]
+        if k > 1:
+            order = np.lexsort((rows[:, 1], orgs, rows[:, 2]))  # tick, origin, seq
+            rows, orgs = rows[order], orgs[order]
+        ok = np.empty(k, dtype=bool)
+        bad = WK.monotone(rows[:, 1].astype(np.int64), orgs, self.last_seq, ok)
+        if bad:
+            count(rejected, "seq", bad)
+            rows = rows[ok]
+        return rows
+
+    def aggregate(self, buf: bytes, rejected: dict[str, int], me: int, is_proc: npt.NDArray[np.bool_],
+                  proc_of: npt.NDArray[np.int64], window: int, start: int, end: int) -> npt.NDArray[np.float64]:
+        """Every valid entry of an aggregate for ``window`` (``[start, end)``) but those of
+        process ``me``, as rows sorted by (tick, origin, seq), in one compiled pass
+        (the checks of :func:`aggregate_header`, :func:`aggregate_parts` and :meth:`records`).
+        ``is_proc``: by id, whether it is a process of the run."""
+        from cosim import _wire_kernel as WK
+
+        n = len(buf)
+        if n % 8:
+            count(rejected, "length")
+            return np.empty((0, ROW_WIDTH))
+        w = np.frombuffer(buf, dtype="<u4")
+        f = np.frombuffer(buf, dtype="<f8")
+        cap = max((n - HEADER_SIZE) // ENTRY_SIZE, 0)
+        rows = np.empty((cap, ROW_WIDTH))
+        orgs = np.empty(cap, dtype=np.int64)
+        tally = np.zeros(len(REASONS) + 1, dtype=np.int64)
+        ip = self._ip
+        ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(start), _clamp(end), 1
+        k = WK.aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS, rows, orgs,
+                         tally)
+        if tally.any():
+            for code, c in enumerate(tally.tolist()):
                 if code and c:
                     count(rejected, REASONS[code - 1], c)
         if k == 0:
@@ -457,3 +505,19 @@ def describe() -> list[tuple[int, int, str, str, str]]:
         out.append((off, dt.itemsize, dt.str, name, units.get(name, "")))
         off += dt.itemsize
     return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the decoders, on a tiny made-up window."""
+    rows = np.zeros((2, ROW_WIDTH))
+    rows[:, 0] = [0, 1]
+    rows[:, 2], rows[:, 3] = 1, 1e-3
+    if ORIGIN is not None:
+        rows[:, ORIGIN] = rows[:, 0]
+    run = run_hash("warm-up")
+    agg = encode_aggregate([encode_batch(rows, run, 0, 1, 1, 2)], run, 1, 1, 2)
+    rej: dict[str, int] = {}
+    for semantic in (False, True):
+        v = Validator(run, 2, 1e-3, semantic)
+        v.aggregate(agg, rej, 1, np.ones(2, dtype=bool), np.zeros(2, dtype=np.int64), 1, 1, 2)
+        v.records(encode_beacon(tuple(rows[0]), run), 0, 1, rej, 1, 2, origin=np.zeros(1, dtype=np.int64))

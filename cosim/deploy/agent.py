@@ -92,6 +92,7 @@ class AgentProcess:
         self.transport.start_clock(go.get("t0"))
         self.log(f"process {self.proc}: running agents {self.agents}")
         t_start = time.perf_counter()
+        cpu0 = time.process_time()
         try:
             res = sim.run()
         except P.StopRun as e:
@@ -99,6 +100,7 @@ class AgentProcess:
             sim.complete = False
             res = sim.result()
         wall = time.perf_counter() - t_start
+        self.transport.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
         return self._report(sim, res, wall)
 
     # -- joining ---------------------------------------------------------------------------
@@ -183,6 +185,7 @@ class AgentProcess:
         c["sim"]["sample_interval"] = float(c["sim"]["dt"])
         t = time.perf_counter()
         Simulation(c).run()
+        wire.warm_up()
         self.log(f"process {self.proc}: warmed up in {time.perf_counter() - t:.2f} s")
 
     def _wait_ctl(self, kind: str, timeout: float, what: str) -> dict[str, Any]:

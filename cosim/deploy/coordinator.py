@@ -195,6 +195,7 @@ class Coordinator:
             "reported": sorted(int(m["proc"]) for m, _ in parts),
             "sync": {str(m["proc"]): m.get("sync", {}) for m, _ in parts},
             "rejected_by_coordinator": dict(self.rejected),
+            "coordinator_cpu_s": getattr(self, "_cpu_s", None),
         }
 
     # -- 1. join -------------------------------------------------------------------------
@@ -310,6 +311,7 @@ class Coordinator:
         self._pending: dict[int, dict[int, bytes]] = {}
         self._stopped: tuple[int, str] | None = None
         t0 = time.perf_counter()
+        cpu0 = time.process_time()
         last_progress = last_status = 0.0
         while True:
             live = [i for i in self.procs.values() if i.alive]
@@ -330,6 +332,7 @@ class Coordinator:
                 last_status = now
                 self._check_silence()
                 self._status_pub.put(P.dumps(self._status()))
+        self._cpu_s = time.process_time() - cpu0
         if self.progress is not None:
             self.progress(self._progress_tick(), self.total_ticks, time.perf_counter() - t0)
         done = self._status()

@@ -99,7 +99,8 @@ class WindowTransport(Transport):
         for p, ids in plan.procs.items():
             self.proc_of[np.asarray(ids, dtype=np.int64)] = p
         self.live: set[int] = set(plan.procs)
-        self._plan_procs = np.array(sorted(plan.procs), dtype=np.int64)
+        self._is_proc = np.zeros(n_agents, dtype=bool)  # by id: is it a process of the run?
+        self._is_proc[[p for p in plan.procs if 0 <= p < n_agents]] = True
         self.stats = SyncStats()
         self.on_status = on_status
         self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
@@ -275,37 +276,8 @@ class WindowTransport(Transport):
 
     def _decode(self, agg: bytes, w: int, start: int, end: int) -> Rows:
         """Valid beacons of the other processes in the aggregate of window ``w``."""
-        rej = self.medium.counters.rejected
-        head = wire.aggregate_header(agg, rej, self.run)
-        if head is None:
-            return np.empty((0, wire.ROW_WIDTH))
-        if head.window != w or head.start_tick != start or head.end_tick != end:
-            wire.count(rej, "window")
-            return np.empty((0, wire.ROW_WIDTH))
-        parts = wire.aggregate_parts(agg, head, rej)
-        if parts is None:
-            return np.empty((0, wire.ROW_WIDTH))
-        procs, counts, off = parts
-        known = np.isin(procs, self._plan_procs) & (procs != self.plan.proc)
-        stranger = ~np.isin(procs, self._plan_procs)
-        if stranger.any():
-            wire.count(rej, "proc", int(counts[stranger].sum()) or int(stranger.sum()))
-        if known.all() or not known.any():
-            if not known.any():
-                return np.empty((0, wire.ROW_WIDTH))
-            buf, owner = agg, np.repeat(procs, counts)
-            n = int(counts.sum())
-        else:  # leave out this process's own entries (and strangers')
-            ends = off + np.cumsum(counts) * wire.ENTRY_SIZE
-            begins = ends - counts * wire.ENTRY_SIZE
-            view = memoryview(agg)
-            buf = b"".join(view[a:b] for a, b, k in zip(begins.tolist(), ends.tolist(), known.tolist(),
-                                                        strict=True) if k)
-            owner = np.repeat(procs[known], counts[known])
-            off, n = 0, int(owner.size)
-        if n == 0:
-            return np.empty((0, wire.ROW_WIDTH))
-        return self.validator.records(buf, off, n, rej, start, end, owner=owner, proc_of=self.proc_of)
+        return self.validator.aggregate(agg, self.medium.counters.rejected, self.plan.proc, self._is_proc,
+                                        self.proc_of, w, start, end)
 
     def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
         """Fates of the window's beacons for the hosted agents, send tick by send tick."""
@@ -314,15 +286,21 @@ class WindowTransport(Transport):
         self._hist = {}
         if rows.shape[0] == 0:
             return
+        one_tick = end - start == 1
         if remote.shape[0]:
             org = rows[:, _ORIGIN] if rows.shape[1] > _ORIGIN else rows[:, 0]
-            rows = rows[np.lexsort((rows[:, 1], org, rows[:, 2]))]  # tick, origin, seq
-        ticks = rows[:, 2].astype(np.int64)
-        cut = np.flatnonzero(np.diff(ticks)) + 1
-        bounds = [0, *cut.tolist(), rows.shape[0]]
+            keys = (rows[:, 1], org) if one_tick else (rows[:, 1], org, rows[:, 2])
+            rows = rows[np.lexsort(keys)]  # (tick,) origin, seq
+        if one_tick:
+            bounds = [0, rows.shape[0]]
+            ticks = [start]
+        else:
+            tk = rows[:, 2].astype(np.int64)
+            cut = np.flatnonzero(tk[1:] != tk[:-1]) + 1
+            bounds = [0, *cut.tolist(), rows.shape[0]]
+            ticks = tk[bounds[:-1]].tolist()
         late = 0
-        for a, b in itertools.pairwise(bounds):
-            s = int(ticks[a])
+        for (a, b), s in zip(itertools.pairwise(bounds), ticks, strict=True):
             pos = hist.get(s)
             if pos is None:  # pragma: no cover - every send tick of the window is kept
                 raise P.DeployError(f"no positions kept for send tick {s} in window [{start}, {end})")

@@ -9,7 +9,9 @@ The paper's ten agents, 30 s simulated, dt = 1 ms, 1 kHz beacons:
 
 RTF is simulated time over the wall time of the run itself (from the
 coordinator's go to the last window; start-up, warm-up and gathering are
-reported apart). Every deployed run is also checked to equal the in-process run
+reported apart). CPU is what every process of the run (all their threads, the
+coordinator's included) used per simulated second: on a machine with C cores
+the RTF cannot exceed C over it, whatever the load. Every deployed run is also checked to equal the in-process run
 of its configuration, bit for bit. The machine's load average is printed with
 each figure: other work on the machine slows every figure down.
 
@@ -102,12 +104,14 @@ def main(argv: list[str] | None = None) -> int:
             wait = statistics.mean(v["wait_s"] for v in sync) / s["wall_time_s"]
             decide = statistics.mean(v["decide_s"] for v in sync) / s["wall_time_s"]
             same = None if args.no_check else testing.compare(ref[w], res).identical
+            cpu = sum(v.get("cpu_s", 0.0) for v in sync) + (s["deploy"].get("coordinator_cpu_s") or 0.0)
             print(f"deploy P={n:<2}   window {w:>2} ms: wall {s['wall_time_s']:7.2f} s  RTF {s['rtf']:6.2f}  "
                   f"(total {total:6.1f} s with start-up)  waiting {100 * wait:4.0f} %  deciding {100 * decide:4.0f} %"
-                  f"  identical {same}  load {load}", flush=True)
+                  f"  CPU {cpu / args.duration:5.2f} core-s per simulated s  identical {same}  load {load}",
+                  flush=True)
             rows.append({"what": "deploy", "processes": n, "window_ms": w, "wall_s": s["wall_time_s"],
                          "rtf": s["rtf"], "total_s": total, "wait_fraction": wait, "decide_fraction": decide,
-                         "identical": same, "load": load})
+                         "cpu_per_sim_s": cpu / args.duration, "identical": same, "load": load})
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
     return 0

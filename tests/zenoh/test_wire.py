@@ -152,6 +152,11 @@ def _decode_everything(buf: bytes) -> tuple[int, dict[str, int]]:
         parts = wire.aggregate_parts(buf, a, rej)
         if parts is not None:
             got += v.records(buf, parts[2], int(parts[1].sum()), rej, a.start_tick, a.end_tick).shape[0]
+    ra: dict[str, int] = {}
+    is_proc = np.zeros(N, dtype=bool)
+    is_proc[[0, 1, 3]] = True
+    got += wire.Validator(RUN, N, DT).aggregate(buf, ra, 3, is_proc, np.zeros(N, dtype=np.int64), 5, 5, 6).shape[0]
+    assert all(r in wire.REASONS for r in ra) and all(k > 0 for k in ra.values()), ra
     assert all(r in wire.REASONS for r in rej), rej
     assert all(k > 0 for k in rej.values())
     return got, rej
@@ -216,3 +221,49 @@ def test_compiled_checks_equal_the_numpy_reference(flips: list[tuple[int, int]],
         assert ra == rb
         assert np.array_equal(a, b_, equal_nan=True)
         assert np.array_equal(va.last_seq, vb.last_seq)
+
+
+@settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=4), st.integers(0, 3))
+def test_the_one_pass_aggregate_decoder_equals_the_step_by_step_one(flips: list[tuple[int, int]], me: int) -> None:
+    rows = _rows(4)
+    rows[:, 0] = [0, 1, 5, 6]
+    if wire.ORIGIN is not None:
+        rows[:, wire.ORIGIN] = rows[:, 0]
+    parts = [wire.encode_batch(rows[:2], RUN, 0, 5, 5, 6), wire.encode_batch(rows[2:], RUN, 5, 5, 5, 6)]
+    b = bytearray(wire.encode_aggregate(parts, RUN, 5, 5, 6))
+    for pos, val in flips:
+        b[pos % len(b)] = val
+    buf = bytes(b)
+    proc_of = np.array([0, 0, 0, 0, 0, 5, 5, 5, 5, 5], dtype=np.int64)
+    is_proc = np.zeros(N, dtype=bool)
+    is_proc[[0, 5]] = True
+    mine = [0, 5, 7, 9][me]
+    ra: dict[str, int] = {}
+    a = wire.Validator(RUN, N, DT, semantic=False).aggregate(buf, ra, mine, is_proc, proc_of, 5, 5, 6)
+    # step by step
+    rb: dict[str, int] = {}
+    want = np.empty((0, wire.ROW_WIDTH))
+    head = wire.aggregate_header(buf, rb, RUN)
+    if head is not None and (head.window, head.start_tick, head.end_tick) != (5, 5, 6):
+        wire.count(rb, "window")
+        head = None
+    got = wire.aggregate_parts(buf, head, rb) if head is not None else None
+    if got is not None:
+        procs, counts, off = got
+        v = wire.Validator(RUN, N, DT, semantic=False)
+        chunks, owners = [], []
+        for p_, c in zip(procs.tolist(), counts.tolist(), strict=True):
+            if p_ == mine:
+                pass
+            elif not (0 <= p_ < N and is_proc[p_]):
+                wire.count(rb, "proc", c or 1)
+            else:
+                chunks.append(buf[off:off + c * wire.ENTRY_SIZE])
+                owners += [p_] * c
+            off += c * wire.ENTRY_SIZE
+        if owners:
+            want = v.records(b"".join(chunks), 0, len(owners), rb, 5, 6,
+                             owner=np.array(owners, dtype=np.int64), proc_of=proc_of)
+    assert ra == rb
+    assert np.array_equal(a, want, equal_nan=True)
