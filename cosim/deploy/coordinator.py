@@ -232,6 +232,8 @@ class Coordinator:
         t0 = time.time() + (0.2 if self.realtime is not None else 0.0)
         self._send({"type": "go", "t0": t0})
         self._go_wall = time.perf_counter()
+        self._n_live = len(self.procs)
+        self._win_keys = {p: self.keys.win(p) for p in self.procs}
         for p in self.procs.values():
             p.last_seen = time.monotonic()
 
@@ -313,17 +315,26 @@ class Coordinator:
         t0 = time.perf_counter()
         cpu0 = time.process_time()
         last_progress = last_status = 0.0
+        self._changed = True  # a loss or a result: look again at who is still owed
+        get = self.q.get
         while True:
-            live = [i for i in self.procs.values() if i.alive]
-            if not live:
-                raise P.DeployError("coordinator: every agent process is gone"
-                                    + "".join(f"; {x['proc']}: {x['reason']}" for x in self.lost))
-            if all(i.result is not None for i in live):
-                break
+            if self._changed:
+                self._changed = False
+                live = [i for i in self.procs.values() if i.alive]
+                if not live:
+                    raise P.DeployError("coordinator: every agent process is gone"
+                                        + "".join(f"; {x['proc']}: {x['reason']}" for x in self.lost))
+                if all(i.result is not None for i in live):
+                    break
             try:
-                self._running(self.q.get(timeout=0.5))
+                item = get(timeout=0.5)
             except queue.Empty:
-                pass
+                item = None
+            if item is not None:
+                if item[0] == "win":
+                    self._batch(item[1], item[2])
+                else:
+                    self._running(item)
             now = time.perf_counter()
             if now - last_progress > 0.1 and self.progress is not None:
                 last_progress = now
@@ -375,41 +386,49 @@ class Coordinator:
             self._result(key, payload)
 
     def _batch(self, key: str, payload: bytes) -> None:
-        head = wire.batch_header(payload, self.rejected, self.run_hash)
-        if head is None:
+        """A process's batch: checked (header only: the receivers check the entries) and
+        filed; the window's aggregate goes out once every live process's is in."""
+        if len(payload) < wire.HEADER_SIZE:
+            wire.count(self.rejected, "length")
             return
-        p = head.proc
+        magic, version, kind, run, p, _, window, start, end, n = wire.BATCH.unpack_from(payload)
+        if magic != wire.MAGIC or version != wire.VERSION or kind != wire.KIND_BATCH or run != self.run_hash:
+            wire.preamble(payload, wire.KIND_BATCH, self.rejected, self.run_hash)  # counts the reason
+            return
         info = self.procs.get(p)
-        if info is None or key != self.keys.win(p):
+        if info is None or key != self._win_keys.get(p):
             wire.count(self.rejected, "proc")
             return
         if not info.alive:
             return  # declared lost: its late batches no longer count
-        if len(payload) != wire.HEADER_SIZE + head.count * wire.ENTRY_SIZE:
+        if len(payload) != wire.HEADER_SIZE + n * wire.ENTRY_SIZE:
             wire.count(self.rejected, "length")
             return
-        start, end = P.window_span(head.window, self.total_ticks, self.window_ticks)
-        if head.window < self._w or head.start_tick != start or head.end_tick != end:
+        if window < self._w or (start, end) != P.window_span(window, self.total_ticks, self.window_ticks):
             wire.count(self.rejected, "window")
             return
         info.last_seen = time.monotonic()
-        self._pending.setdefault(head.window, {})[p] = payload
-        self._try_publish()
+        got = self._pending.get(window)
+        if got is None:
+            got = self._pending[window] = {}
+        got[p] = payload
+        if window == self._w and len(got) >= self._n_live:
+            self._try_publish()
 
     def _try_publish(self) -> None:
         while self._stopped is None:
             got = self._pending.get(self._w)
-            live = [p.proc for p in self.procs.values() if p.alive]
+            live = sorted(p.proc for p in self.procs.values() if p.alive)
             if got is None or not all(p in got for p in live):
                 return
             start, end = P.window_span(self._w, self.total_ticks, self.window_ticks)
             flags = wire.FLAG_LAST if self._w == self.n_windows - 1 else 0
-            parts = [got[p] for p in sorted(live)]
-            self._sync.put(wire.encode_aggregate(parts, self.run_hash, self._w, start, end, flags))
+            self._sync.put(wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end, flags))
             del self._pending[self._w]
             self._w += 1
+            now = time.monotonic()
             for info in self.procs.values():
-                info.last_seen = time.monotonic()
+                info.last_seen = now
 
     def _check_silence(self) -> None:
         """A live process that owes the current window's batch (or its results) and has
@@ -426,6 +445,8 @@ class Coordinator:
     def _lose(self, p: int, why: str) -> None:
         info = self.procs[p]
         info.alive = False
+        self._changed = True
+        self._n_live = sum(1 for i in self.procs.values() if i.alive)
         tick = self._progress_tick()
         wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
         self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * self.dt,
@@ -453,6 +474,7 @@ class Coordinator:
         if info.result is None and info.alive:
             info.result = (meta, arrays)
             info.last_seen = time.monotonic()
+            self._changed = True
         self._send({"type": "ack", "proc": p})
 
 
