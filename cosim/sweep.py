@@ -1025,12 +1025,21 @@ def draw_figures(res: Results, agg: Sequence[Mapping[str, Any]], out_dir: Path,
                 if not px:
                     continue
                 lab = ", ".join(f"{b}={v}" for b, v in zip(others, combo, strict=True)) or None
-                (ln,) = ax.plot(px, py, marker="o", label=lab)
-                ax.fill_between(px, lo, hi, color=ln.get_color(), alpha=0.2, linewidth=0)
+                if labels is None:  # numbers: a line and a band
+                    (ln,) = ax.plot(px, py, marker="o", label=lab)
+                    ax.fill_between(px, lo, hi, color=ln.get_color(), alpha=0.2, linewidth=0)
+                else:  # categories: points with error bars, side by side
+                    k = combos.index(combo)
+                    off = 0.3 * (k - (len(combos) - 1) / 2) / max(1, len(combos))
+                    ax.errorbar([x + off for x in px], py, yerr=[[m_ - lo_ for m_, lo_ in zip(py, lo, strict=True)],
+                                [hi_ - m_ for m_, hi_ in zip(py, hi, strict=True)]],
+                                fmt="o", capsize=4, label=lab)
             ax.set_xlabel(a)
             ax.set_ylabel(_label(m))
             if labels is not None:
                 ax.set_xticks(xs, labels)
+            elif min(xs) > 0 and max(xs) >= 30 * min(xs):  # e.g. 10 Hz to 1 kHz: a log axis
+                ax.set_xscale("log")
             ax.set_title(f"{m} vs {a} (mean, 95 % CI)", fontsize=10)
             ax.grid(True, alpha=0.3)
             if others and len(combos) > 1:
