@@ -26,17 +26,23 @@ from cosim import sweep
 TARGET = 1.7  #: speed-up two jobs must reach on two cores
 
 
-def time_sweep(runs: int, duration: float, jobs: int) -> float:
-    """Wall seconds of one sweep of ``runs`` runs with ``jobs`` local processes."""
+def time_sweep(runs: int, duration: float, jobs: int) -> tuple[float, float]:
+    """Wall seconds of one sweep of ``runs`` runs with ``jobs`` local processes, and
+    the occupancy of its workers: the runs' own wall time (``wall_time_s`` of their
+    summaries) over ``jobs`` x the sweep's wall time. An occupancy near 1 means the
+    workers were simulating all the time (no overhead of the engine); a speed-up
+    short of ``jobs`` then comes from the cores not being free."""
     axis = sweep.Axis("radio.latency_ms", tuple(float(5 * k) for k in range(runs)))
     with tempfile.TemporaryDirectory(prefix="bench_sweep_") as tmp:
         plan = sweep.make_plan({}, [axis], 1, Path(tmp), [f"sim.duration={duration}"])
         t0 = time.perf_counter()
         stats = sweep.run_plan(plan, jobs=jobs)
         wall = time.perf_counter() - t0
+        busy = sum(float((sweep.read_summary(plan.run_dir(s)) or {}).get("wall_time_s") or 0.0)
+                   for s in plan.runs)
     if stats.done != runs:
         raise RuntimeError(f"only {stats.done} of {runs} runs completed ({stats.failed} failed)")
-    return wall
+    return wall, busy / (jobs * wall)
 
 
 def main() -> None:
@@ -49,12 +55,13 @@ def main() -> None:
     load = os.getloadavg()[0]
     one = [time_sweep(args.runs, args.duration, 1) for _ in range(args.repeat)]
     many = [time_sweep(args.runs, args.duration, args.jobs) for _ in range(args.repeat)]
-    t1, tn = statistics.median(one), statistics.median(many)
+    t1, tn = statistics.median(w for w, _ in one), statistics.median(w for w, _ in many)
     speedup = t1 / tn
     print(f"sweep of {args.runs} runs x {args.duration:g} s simulated on {os.cpu_count()} cores "
-          f"(load average at start {load:.2f})")
-    print(f"  1 job : {t1:7.2f} s wall  ({', '.join(f'{x:.2f}' for x in one)})")
-    print(f"  {args.jobs} jobs: {tn:7.2f} s wall  ({', '.join(f'{x:.2f}' for x in many)})")
+          f"(load average at start {load:.2f}, at end {os.getloadavg()[0]:.2f})")
+    for label, res, t in ((" 1 job ", one, t1), (f"{args.jobs} jobs", many, tn)):
+        occ = ", ".join(f"{w:.2f} s (workers busy {o:.0%})" for w, o in res)
+        print(f"  {label}: {t:7.2f} s wall  [{occ}]")
     verdict = "meets" if speedup >= TARGET else "misses"
     print(f"  speed-up {speedup:.2f}x ({verdict} the {TARGET}x target)")
 
