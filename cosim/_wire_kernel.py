@@ -211,3 +211,31 @@ def aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, me: int
                 tally[c] += 1
             base += 24
     return k
+
+
+@jit
+def sort_and_keep(rows: np.ndarray, orgs: np.ndarray, k: int, last_seq: np.ndarray, out: np.ndarray) -> int:
+    """The first ``k`` rows in (tick, origin, seq) order (as ``np.lexsort``, stable), those
+    that beat every sequence number accepted before from their origin (``last_seq``
+    is updated), into ``out``; returns how many."""
+    seq = np.empty(k, dtype=np.int64)
+    for i in range(k):
+        seq[i] = np.int64(rows[i, 1])
+    order = np.argsort(seq, kind="mergesort")
+    o2 = np.argsort(orgs[:k][order], kind="mergesort")
+    order = order[o2]
+    tick = np.empty(k, dtype=np.float64)
+    for i in range(k):
+        tick[i] = rows[order[i], 2]
+    o3 = np.argsort(tick, kind="mergesort")
+    order = order[o3]
+    m = 0
+    for j in range(k):
+        i = order[j]
+        o = orgs[i]
+        if seq[i] > last_seq[o]:
+            last_seq[o] = seq[i]
+            for c in range(rows.shape[1]):
+                out[m, c] = rows[i, c]
+            m += 1
+    return m

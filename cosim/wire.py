@@ -85,6 +85,8 @@ REASONS = (
     "tick",       # send tick outside the window or not yet reached
     "time",       # t_send differs from tick * dt
     "seq",        # sequence number replayed, going backwards, or beyond the send tick
+    "control",    # a control message that is not a JSON object with a type
+    "result",     # a result envelope that cannot be read
 )
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)
@@ -278,6 +280,9 @@ class Validator:
     semantic: bool = True
     last_seq: npt.NDArray[np.int64] = field(init=False)
     _ip: npt.NDArray[np.int64] = field(init=False, repr=False)
+    _rows_buf: npt.NDArray[np.float64] = field(init=False, repr=False)
+    _orgs_buf: npt.NDArray[np.int64] = field(init=False, repr=False)
+    _tally: npt.NDArray[np.int64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         from cosim import _wire_kernel as WK
@@ -288,6 +293,9 @@ class Validator:
         ip[WK.P_MAGIC], ip[WK.P_VERSION], ip[WK.P_KIND] = MAGIC, VERSION, KIND_BEACON
         ip[WK.P_NF], ip[WK.P_OCOL], ip[WK.P_SEMANTIC] = NF, ORIGIN if ORIGIN is not None else -1, int(self.semantic)
         self._ip = ip
+        self._rows_buf = np.empty((64, ROW_WIDTH))
+        self._orgs_buf = np.empty(64, dtype=np.int64)
+        self._tally = np.zeros(len(REASONS) + 1, dtype=np.int64)
 
     def records(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
                 tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
@@ -353,9 +361,12 @@ class Validator:
         w = np.frombuffer(buf, dtype="<u4")
         f = np.frombuffer(buf, dtype="<f8")
         cap = max((n - HEADER_SIZE) // ENTRY_SIZE, 0)
-        rows = np.empty((cap, ROW_WIDTH))
-        orgs = np.empty(cap, dtype=np.int64)
-        tally = np.zeros(len(REASONS) + 1, dtype=np.int64)
+        if self._rows_buf.shape[0] < cap:
+            self._rows_buf = np.empty((2 * cap, ROW_WIDTH))
+            self._orgs_buf = np.empty(2 * cap, dtype=np.int64)
+        rows, orgs = self._rows_buf, self._orgs_buf
+        tally = self._tally
+        tally[:] = 0
         ip = self._ip
         ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(start), _clamp(end), 1
         k = WK.aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS, rows, orgs,
@@ -366,16 +377,12 @@ class Validator:
                     count(rejected, REASONS[code - 1], c)
         if k == 0:
             return np.empty((0, ROW_WIDTH))
-        rows, orgs = rows[:k], orgs[:k]
-        if k > 1:
-            order = np.lexsort((rows[:, 1], orgs, rows[:, 2]))  # tick, origin, seq
-            rows, orgs = rows[order], orgs[order]
-        ok = np.empty(k, dtype=bool)
-        bad = WK.monotone(rows[:, 1].astype(np.int64), orgs, self.last_seq, ok)
-        if bad:
-            count(rejected, "seq", bad)
-            rows = rows[ok]
-        return rows
+        out = np.empty((k, ROW_WIDTH))
+        m = WK.sort_and_keep(rows, orgs, k, self.last_seq, out)
+        if m < k:
+            count(rejected, "seq", k - m)
+            out = out[:m]
+        return out
 
     def records_numpy(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
                 tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
