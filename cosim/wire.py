@@ -1,7 +1,7 @@
 """The wire format of the zenoh transports (version 1), and its validating decoder.
 
 Every data-plane message is little-endian with fixed offsets, so that any zenoh
-client in any language can decode it with the layout alone (``docs/deploy.md``
+client in any language can decode it with the layout alone (the README's deployment section
 has the same tables). Three kinds share a 4-byte preamble (magic ``"CZ"``, i.e.
 ``0x5A43`` as a little-endian u16, then the version and the kind):
 

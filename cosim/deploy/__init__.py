@@ -7,5 +7,5 @@
 * :mod:`cosim.deploy.launch`: a coordinator and P local agent processes (``cosim deploy``);
 * :mod:`cosim.deploy.protocol`: control messages and the results envelope.
 
-``docs/deploy.md`` describes the protocol, the wire format and how to deploy.
+the README's deployment section describes the protocol, the wire format and how to deploy.
 """

@@ -1,6 +1,6 @@
 """Control-plane messages of a deployment and the envelope of an agent process's results.
 
-Control messages are small JSON objects with a ``type`` (see ``docs/deploy.md``).
+Control messages are small JSON objects with a ``type`` (see the README's deployment section).
 A result is ``b"CZR1"``, a little-endian u32 length, that many bytes of JSON
 (counters, timings) and then an ``.npz`` archive of the process's recordings.
 """

@@ -1,4 +1,4 @@
-"""Live view: a subscriber written only from docs/deploy.md decodes a running deployment,
+"""Live view: a subscriber written only from the README's deployment section decodes a running deployment,
 and ``cosim watch`` shows it."""
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 from cosim import config, zsession
 from cosim.deploy.launch import Deployment
 
-DOCS = Path(__file__).resolve().parents[2] / "docs" / "deploy.md"
+DOCS = Path(__file__).resolve().parents[2] / "README.md"
 _TYPES = {"u8": "B", "u16": "H", "u32": "I", "u64": "Q", "f64": "d"}
 
 

@@ -1,5 +1,5 @@
 """The pieces run separately (``cosim coordinator`` and ``cosim agent``), over mutual TLS
-with an access-control list, configured with ``--config`` JSON5 files as docs/deploy.md shows."""
+with an access-control list, configured with ``--config`` JSON5 files as the README's deployment section shows."""
 
 from __future__ import annotations
 
@@ -99,7 +99,7 @@ def test_the_documented_json5_examples_load() -> None:
 
     import zenoh
 
-    text = (Path(__file__).resolve().parents[2] / "docs" / "deploy.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
     blocks = re.findall(r"```json5\n(.*?)```", text, flags=re.S)
     assert len(blocks) == 2
     for b in blocks:
