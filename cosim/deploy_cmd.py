@@ -17,8 +17,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--processes", "-P", type=int, default=2, metavar="P",
                    help="agent processes (the agents are split in contiguous blocks; default 2)")
     add_deploy_arguments(p)
-    p.add_argument("--low-latency", action="store_true",
-                   help="zenoh's low-latency unicast transport between the processes (QoS off)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -42,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
         with _progress(args, err, float(cfg["sim"]["dt"])) as progress:
             dep = Deployment(cfg, args.processes, log_dir=out / "deploy", run_id=args.run_id,
                              realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                             low_latency=args.low_latency, progress=progress)
+                             progress=progress)
             if not args.quiet:
                 err.print(f"run id [bold]{dep.run_id}[/], coordinator on {dep.endpoint}, "
                           f"{args.processes} agent process(es): {dep.assignment}", highlight=False)

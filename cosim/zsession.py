@@ -64,8 +64,6 @@ def add_zenoh_arguments(p: argparse.ArgumentParser, *, mode: str, listen: bool, 
     g.add_argument("--cfg", dest="zenoh_cfg", metavar="KEY:VALUE", action="append", default=[],
                    help="one zenoh configuration change, KEY a config path and VALUE JSON5 (repeatable), "
                         "e.g. --cfg 'transport/unicast/max_links:2'")
-    g.add_argument("--low-latency", action="store_true",
-                   help="zenoh's low-latency unicast transport (QoS off); every session of the run must use it")
     p.set_defaults(_zenoh_mode=mode, _zenoh_listen=listen, _zenoh_connect=connect)
 
 
@@ -78,7 +76,6 @@ class SessionSpec:
     listen: tuple[str, ...] = ()
     config_file: str | None = None
     cfg: tuple[str, ...] = ()
-    low_latency: bool = False
 
     def argv(self) -> list[str]:
         """The command-line flags that reproduce this spec (for a child process)."""
@@ -91,8 +88,6 @@ class SessionSpec:
             out += ["--config", self.config_file]
         for c in self.cfg:
             out += ["--cfg", c]
-        if self.low_latency:
-            out.append("--low-latency")
         return out
 
     def config(self) -> Any:
@@ -113,9 +108,6 @@ class SessionSpec:
             conf.insert_json5("connect/exit_on_failure", "true")
         if self.listen:
             conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
-        if self.low_latency:
-            conf.insert_json5("transport/unicast/qos/enabled", "false")
-            conf.insert_json5("transport/unicast/lowlatency", "true")
         for item in self.cfg:
             key, sep, value = item.partition(":")
             if not sep or not key:
@@ -134,7 +126,7 @@ def spec_from_args(args: argparse.Namespace, *, port: int = DEFAULT_PORT) -> Ses
             connect = (loopback(port),)
         if not listen and args._zenoh_listen:
             listen = (loopback(port),)
-    return SessionSpec(mode, connect, listen, args.zenoh_config, tuple(args.zenoh_cfg), args.low_latency)
+    return SessionSpec(mode, connect, listen, args.zenoh_config, tuple(args.zenoh_cfg))
 
 
 class SessionError(RuntimeError):

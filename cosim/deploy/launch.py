@@ -46,7 +46,7 @@ class Deployment:
 
     def __init__(self, cfg: Cfg, processes: int, *, log_dir: str | Path, run_id: str | None = None,
                  realtime: float | None = None, lookahead_ms: float | None = None,
-                 low_latency: bool = False, progress: Progress | None = None, log: Log | None = None,
+                 progress: Progress | None = None, log: Log | None = None,
                  port: int | None = None) -> None:
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])
@@ -54,10 +54,10 @@ class Deployment:
         self.port = port or zsession.free_port()
         endpoint = zsession.loopback(self.port)
         self.coordinator = Coordinator(
-            cfg, self.run_id, zsession.SessionSpec(mode="router", listen=(endpoint,), low_latency=low_latency),
+            cfg, self.run_id, zsession.SessionSpec(mode="router", listen=(endpoint,)),
             realtime=realtime, lookahead_ms=lookahead_ms, progress=progress,
             **({"log": log} if log is not None else {}))
-        self.agent_spec = zsession.SessionSpec(mode="client", connect=(endpoint,), low_latency=low_latency)
+        self.agent_spec = zsession.SessionSpec(mode="client", connect=(endpoint,))
         self.log_dir = Path(log_dir)
         self.children: dict[int, subprocess.Popen[bytes]] = {}
         self._logs: list[IO[bytes]] = []

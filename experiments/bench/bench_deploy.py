@@ -66,7 +66,6 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--windows", default="1,10", help="windows in ms (default 1,10)")
     p.add_argument("--no-single", action="store_true", help="skip inproc against single-process zenoh")
     p.add_argument("--no-check", action="store_true", help="do not compare with the in-process runs")
-    p.add_argument("--low-latency", action="store_true", help="zenoh's low-latency transport")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = p.parse_args(argv)
     procs = [int(x) for x in args.processes.split(",")]
@@ -97,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
             load = _load()
             t = time.perf_counter()
             with tempfile.TemporaryDirectory() as d:
-                res = deploy(cfg, n, log_dir=Path(d), lookahead_ms=float(w), low_latency=args.low_latency)
+                res = deploy(cfg, n, log_dir=Path(d), lookahead_ms=float(w))
             total = time.perf_counter() - t
             s = res.summary
             sync = s["deploy"]["sync"].values()
