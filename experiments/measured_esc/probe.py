@@ -11,8 +11,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from cosim import config, output
 from cosim.kernel import Simulation
 
@@ -43,7 +41,7 @@ def main(argv: list[str] | None = None) -> None:
     last = len(ts["t"]) - 1
     fin = ts["link_sample"] == last
     rs = s["r_star"]
-    for i, j, rh, sp in zip(ts["link_i"][fin], ts["link_j"][fin], ts["r_hat"][fin], ts["spacing"][fin]):
+    for i, j, rh, sp in zip(ts["link_i"][fin], ts["link_j"][fin], ts["r_hat"][fin], ts["spacing"][fin], strict=False):
         print(f"  {i}->{j}: r_hat {rh:7.2f} ({(rh - rs) / rs:+.3f})  spacing {sp:7.2f} ({(sp - rs) / rs:+.3f})")
     sys.stdout.flush()
 

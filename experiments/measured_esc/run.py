@@ -127,7 +127,7 @@ def run_all(names: list[str], jobs: int) -> None:
             time.sleep(0.2)
         for th in threads:
             th.join()
-    for name, plan in plans:
+    for _name, plan in plans:
         write_csvs(plan)
 
 
@@ -225,8 +225,7 @@ def point_stats(rows: list[dict[str, Any]], axes: list[str]) -> list[dict[str, A
         ok = [r for r in rs if r.get("status") == "ok"]
         st: dict[str, Any] = {"point": ", ".join(f"{a}={v}" for a, v in zip(axes, pt, strict=True)),
                               "runs": len(rs), "ok": len(ok), "seeds": [int(r["seed"]) for r in ok]}
-        for m, *_ in COLUMNS + [("tail_estimate_error_median", "", 1, ""), ("tail_spacing_error_max", "", 1, ""),
-                                ("rhat_drift_10s_max", "", 1, ""), ("spacing_median", "", 1, "")]:
+        for m, *_ in [*COLUMNS, ("tail_estimate_error_median", "", 1, ""), ("tail_spacing_error_max", "", 1, ""), ("rhat_drift_10s_max", "", 1, ""), ("spacing_median", "", 1, "")]:
             vals = [v for v in (_num(r.get(m)) for r in ok) if v is not None]
             st[m] = (SW.t_ci95(vals) if vals else (None, None), len(vals), vals)
         out.append(st)
