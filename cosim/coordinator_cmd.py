@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from cosim import config, zsession
 from cosim.run_cmd import add_config_arguments
@@ -68,15 +69,13 @@ def run(args: argparse.Namespace) -> int:
     return finish(result, args, err)
 
 
-def finish(result: object, args: argparse.Namespace, err: object) -> int:
+def finish(result: Any, args: argparse.Namespace, err: Any) -> int:
     """Write the outputs of a deployed run and print its table."""
     from rich.console import Console
 
-    from cosim.kernel import Result
     from cosim.output import fresh_dir, write_run
     from cosim.run_cmd import print_table
 
-    assert isinstance(result, Result)
     out = Path(args.out) if args.out else fresh_dir()
     write_run(out, result, figures=not args.no_figures)
     if not args.quiet:

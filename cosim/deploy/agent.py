@@ -78,6 +78,11 @@ class AgentProcess:
                     s.undeclare()
                 self._hello.undeclare()
 
+    def _tr(self) -> WindowTransport:
+        if self.transport is None:  # pragma: no cover - built before the clock starts
+            raise P.DeployError(f"process {self.proc}: no transport yet")
+        return self.transport
+
     def _say(self, msg: dict[str, Any]) -> None:
         msg.setdefault("proc", self.proc)
         self._hello.put(P.dumps(msg))
@@ -88,8 +93,8 @@ class AgentProcess:
         self._warm_up(sim.cfg)
         self._say({"type": "ready"})
         go = self._wait_ctl("go", self.startup_timeout_s, "the coordinator's go")
-        assert self.transport is not None
-        self.transport.start_clock(go.get("t0"))
+        tr = self._tr()
+        tr.start_clock(go.get("t0"))
         self.log(f"process {self.proc}: running agents {self.agents}")
         t_start = time.perf_counter()
         cpu0 = time.process_time()
@@ -100,7 +105,7 @@ class AgentProcess:
             sim.complete = False
             res = sim.result()
         wall = time.perf_counter() - t_start
-        self.transport.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
+        tr.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
         return self._report(sim, res, wall)
 
     # -- joining ---------------------------------------------------------------------------
@@ -215,9 +220,8 @@ class AgentProcess:
     # -- while running ---------------------------------------------------------------------
     def _status(self, tick: int) -> None:
         """Status (JSON) and the latest state of each hosted agent (beacon records)."""
-        tr = self.transport
+        tr = self._tr()
         sim = self._sim
-        assert tr is not None
         agents = []
         for a in sim.agents:
             row = tr.last_rows.get(a.id)
@@ -237,8 +241,7 @@ class AgentProcess:
 
     # -- reporting -------------------------------------------------------------------------
     def _report(self, sim: Any, res: Any, wall: float) -> int:
-        tr = self.transport
-        assert tr is not None
+        tr = self._tr()
         meta = {
             "type": "result", "proc": self.proc, "agents": self.agents, "complete": bool(sim.complete),
             "end_tick": int(sim.env.now), "wall_s": wall, "sim_wall_s": float(sim.wall_s),

@@ -282,12 +282,11 @@ class Coordinator:
             reason = f"protocol {msg.get('protocol')} (coordinator speaks {P.PROTOCOL})"
         if reason is None and started:
             reason = "the run has started"
-        if reason is not None:
+        if reason is not None or not isinstance(agents, list):
             self.log(f"coordinator: rejecting process {p}: {reason}")
             self._send({"type": "reject", "proc": p, "reason": reason})
             return
-        assert isinstance(agents, list)
-        self.procs[p] = ProcInfo(p, sorted(agents), msg.get("pid"), msg.get("host"))
+        self.procs[p] = ProcInfo(p, sorted(int(a) for a in agents), msg.get("pid"), msg.get("host"))
         self.log(f"coordinator: process {p} joined with agents {sorted(agents)} "
                  f"(pid {msg.get('pid')} on {msg.get('host')})")
 
