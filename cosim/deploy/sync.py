@@ -280,7 +280,9 @@ class WindowTransport(Transport):
                                         self.proc_of, w, start, end)
 
     def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
-        """Fates of the window's beacons for the hosted agents, send tick by send tick."""
+        """Fates of the window's beacons for the hosted agents: each beacon with its
+        receivers' true positions at its send tick, the send ticks in order (one call
+        for the whole window when the medium takes :class:`SendTimes`)."""
         rows = np.concatenate((local, remote)) if remote.shape[0] else local
         hist = self._hist
         self._hist = {}
@@ -299,21 +301,43 @@ class WindowTransport(Transport):
             cut = np.flatnonzero(tk[1:] != tk[:-1]) + 1
             bounds = [0, *cut.tolist(), rows.shape[0]]
             ticks = tk[bounds[:-1]].tolist()
-        late = 0
+        groups = []
         for (a, b), s in zip(itertools.pairwise(bounds), ticks, strict=True):
             pos = hist.get(s)
             if pos is None:  # pragma: no cover - every send tick of the window is kept
                 raise P.DeployError(f"no positions kept for send tick {s} in window [{start}, {end})")
-            part = rows[a:b]
-            rec, vis, prow = decide(self.medium, part, self._ids, pos)
-            if rec.size:
+            groups.append((a, b, pos))
+        if len(groups) > 1 and isinstance(self.medium, WindowMedium):
+            rec, vis, prow = decide(self.medium, rows, self._ids, SendTimes(groups))  # type: ignore[arg-type]
+            self._file(rec, vis, prow, arrived, by_send_tick=True)
+            return
+        for a, b, pos in groups:
+            rec, vis, prow = decide(self.medium, rows[a:b], self._ids, pos)
+            self._file(rec, vis, prow, arrived)
+
+    def _file(self, rec: npt.NDArray[np.int64], vis: npt.NDArray[np.int64], prow: Rows, arrived: float,
+              by_send_tick: bool = False) -> None:
+        """Into the ring (one send tick at a time, as the in-process transport files
+        them); count the late ones in real time."""
+        if rec.size == 0:
+            return
+        if by_send_tick:
+            st = prow[:, 2]
+            if st[0] != st[-1] or (st != st[0]).any():
+                order = np.argsort(st, kind="stable")
+                rec, vis, prow, st = rec[order], vis[order], prow[order], st[order]
+                cut = np.flatnonzero(st[1:] != st[:-1]) + 1
+                for a, b in itertools.pairwise([0, *cut.tolist(), rec.size]):
+                    self.ring.add(rec[a:b], vis[a:b], prow[a:b])
+            else:
                 self.ring.add(rec, vis, prow)
-                if self._t0 is not None:
-                    due = self._t0 + vis * self._step
-                    late += int((due < arrived).sum())
-        if late:
-            self.stats.late += late
-            self.medium.counters.late += late
+        else:
+            self.ring.add(rec, vis, prow)
+        if self._t0 is not None:
+            late = int((self._t0 + vis * self._step < arrived).sum())
+            if late:
+                self.stats.late += late
+                self.medium.counters.late += late
 
     # -- real time ----------------------------------------------------------------------
     def _pace_tick(self, tick: int) -> None:
@@ -328,6 +352,42 @@ class WindowTransport(Transport):
         elif now > due + step:
             self.stats.missed_ticks += 1
             self.stats.max_lag_s = max(self.stats.max_lag_s, now - due)
+
+
+class SendTimes:
+    """True positions of the hosted agents at each send tick of a window, for deciding
+    a window's beacons (sorted by send tick) in one call: ``groups[i] = (first row,
+    end row, positions (k, 2))``."""
+
+    def __init__(self, groups: list[tuple[int, int, Rows]]) -> None:
+        self.groups = groups
+
+
+class WindowMedium(Medium):
+    """A :class:`Medium` whose pair search also takes :class:`SendTimes` (every group of
+    beacons against the positions of its own send tick); everything else is the
+    medium's own. Made by :func:`window_medium`, sharing the medium's state."""
+
+    def pairs(self, rows: Rows, candidates: npt.NDArray[np.int64], positions: Any
+              ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
+        if not isinstance(positions, SendTimes):
+            return super().pairs(rows, candidates, positions)
+        parts = []
+        for a, b, pos in positions.groups:
+            pb, pr, pd = super().pairs(rows[a:b], candidates, pos)
+            parts.append((pb + a, pr, pd))
+        if len(parts) == 1:
+            return parts[0]
+        return (np.concatenate([x[0] for x in parts]), np.concatenate([x[1] for x in parts]),
+                np.concatenate([x[2] for x in parts]))
+
+
+def window_medium(medium: Medium) -> WindowMedium:
+    """``medium`` as a :class:`WindowMedium`: the same object state (counters, radio,
+    faults), so the simulation and the transport keep sharing it."""
+    wm = WindowMedium.__new__(WindowMedium)
+    wm.__dict__ = medium.__dict__
+    return wm
 
 
 def window_ticks(medium: Medium, dt: float, lookahead_ms: float) -> int:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 import subprocess
 import sys
@@ -73,6 +74,20 @@ def test_three_processes_equal_inproc_under_faults(tmp_path: Path) -> None:
     b = deploy(cfg, 3, log_dir=tmp_path)
     a = _inproc(cfg)
     assert a.summary["faults"]["events"] and a.summary["packets"]["rejected"] > 0
+    assert_identical(a, b)
+
+
+def test_ten_tick_windows_decided_at_once_equal_inproc_under_faults(tmp_path: Path) -> None:
+    """A whole window's beacons decided in one call (each with its send tick's positions),
+    jitter, J from packets and every fault: still the in-process run."""
+    t = copy.deepcopy(FAULTS)
+    t["radio"] = {"latency_ms": 10.0, "jitter_ms": 6.0, "delay_kind": "uniform"}
+    t["esc"] = {"j_source": "packets"}
+    cfg = config.resolve(t)
+    b = deploy(cfg, 3, log_dir=tmp_path)
+    assert b.summary["deploy"]["window_ticks"] == 10
+    a = _inproc(cfg)
+    assert a.summary["packets"]["duplicated"] > 0 and a.summary["faults"]["events"]
     assert_identical(a, b)
 
 
