@@ -97,7 +97,7 @@ class AgentProcess:
         tr.start_clock(go.get("t0"))
         self.log(f"process {self.proc}: running agents {self.agents}")
         t_start = time.perf_counter()
-        cpu0 = time.process_time()
+        cpu0, main0 = time.process_time(), time.thread_time()
         try:
             res = sim.run()
         except P.StopRun as e:
@@ -106,6 +106,7 @@ class AgentProcess:
             res = sim.result()
         wall = time.perf_counter() - t_start
         tr.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
+        tr.stats.extra["main_cpu_s"] = time.thread_time() - main0  # the simulation's thread alone
         return self._report(sim, res, wall)
 
     # -- joining ---------------------------------------------------------------------------
