@@ -160,11 +160,14 @@ def aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, me: int
     s0 = np.int64(w[7]) | (np.int64(w[8]) << 32)
     e0 = np.int64(w[9]) | (np.int64(w[10]) << 32)
     length = np.int64(w[11])
-    if 48 + length != nbytes or parts < 0 or 48 + 8 * parts > nbytes:
+    if 48 + length != nbytes:
         tally[C_LENGTH] += 1
         return 0
     if win != window or s0 != start or e0 != end:
         tally[C_WINDOW] += 1
+        return 0
+    if 48 + 8 * parts > nbytes:
+        tally[C_LENGTH] += 1
         return 0
     total = np.int64(0)
     for p in range(parts):
