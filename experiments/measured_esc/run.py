@@ -4,6 +4,7 @@
     python experiments/measured_esc/run.py --jobs 1
     python experiments/measured_esc/run.py --only packets_chain --only range
     python experiments/measured_esc/run.py --report-only  # results.md and figures from out/
+    python experiments/measured_esc/run.py --report-only --rerun-bias  # and redo the bias study
 
 Every ``*.toml`` named in :data:`CONFIGS` is an ordinary ``cosim sweep`` configuration
 (a ``[sweep]`` table with its seeds and one grid axis); this script runs them all through
@@ -69,6 +70,8 @@ CONFIGS: list[tuple[str, str]] = [
     ("packets_chain_estimator", "packets, chain"),
     ("packets_gabriel_fast", "packets, gabriel"),
     ("packets_chain_fast", "packets, chain"),
+    ("packets_gabriel_a3", "packets, gabriel"),
+    ("packets_chain_a3", "packets, chain"),
     ("oracle_decay", "candidates for oracle"),
     ("oracle_chain_decay", "candidates for oracle"),
     ("oracle_chain_small", "candidates for oracle"),
@@ -251,6 +254,7 @@ def label_of(name: str, point: str) -> str:
     base = {"packets_chain": "default", "packets_gabriel": "default", "oracle_chain": "default",
             "oracle_gabriel": "default", "packets_chain_fast": "fast: k 55, k_decay 1 s",
             "packets_gabriel_fast": "fast: k 55, k_decay 1 s", "oracle_decay": "k_decay 10 s",
+            "packets_gabriel_a3": "a 3 m", "packets_chain_a3": "a 3 m",
             "oracle_chain_decay": "chain, k_decay 10 s", "oracle_chain_small": "chain, a 1 m, k 220",
             "oracle_gabriel_small": "gabriel, a 1 m, k 220"}.get(name, "")
     p = point.replace("esc.tuning=measured", "").replace("radio.preset=none", "")
@@ -317,19 +321,24 @@ def draw_figures(allstats: dict[str, list[dict[str, Any]]]) -> None:
     FIGS.mkdir(exist_ok=True)
     # 1. the comparison: estimate error median and max per point, per panel
     panels = [("oracle, chain", ["oracle_chain", "oracle_chain_phase", "oracle_chain_spread", "oracle_chain_track",
-                                 "oracle_chain_variant"]),
+                                 "oracle_chain_variant", "oracle_chain_decay", "oracle_chain_small"]),
               ("oracle, gabriel", ["oracle_gabriel", "oracle_gabriel_phase", "oracle_gabriel_spread",
-                                   "oracle_gabriel_track", "oracle_gabriel_variant"]),
-              ("packets, chain", ["packets_chain", "packets_chain_fast", "packets_chain_phase", "packets_chain_spread",
-                                  "packets_chain_track", "packets_chain_variant", "packets_chain_estimator"]),
-              ("packets, gabriel", ["packets_gabriel", "packets_gabriel_fast"])]
-    fig, axs = plt.subplots(1, 4, figsize=(16, 4.8), sharey=True)
+                                   "oracle_gabriel_track", "oracle_gabriel_variant", "oracle_decay",
+                                   "oracle_gabriel_small"]),
+              ("packets, chain", ["packets_chain", "packets_chain_a3", "packets_chain_fast", "packets_chain_phase",
+                                  "packets_chain_spread", "packets_chain_track", "packets_chain_variant",
+                                  "packets_chain_estimator"]),
+              ("packets, gabriel", ["packets_gabriel", "packets_gabriel_a3", "packets_gabriel_fast"])]
+    fig, axs = plt.subplots(1, 4, figsize=(17, 5.2))
     for ax, (title, names) in zip(axs, panels, strict=True):
         labels, med, medh, mx, mxh = [], [], [], [], []
         for n in names:
             for st in allstats.get(n, []):
+                if "rule=range" in st["point"]:
+                    continue  # the infeasible layout: its own figure
                 labels.append(label_of(n, st["point"]).replace("default, ", "").replace("esc.", "")
-                              .replace("estimator.kind=", "est. ").replace("fast: k 55, k_decay 1 s", "fast"))
+                              .replace("estimator.kind=", "est. ").replace("fast: k 55, k_decay 1 s", "fast").replace("neighbours.rule=gabriel", "")
+                              .replace("chain, ", "").replace("gabriel, ", "").strip(", "))
                 for m, a, ah in (("estimate_error_median", med, medh), ("estimate_error_max", mx, mxh)):
                     (mean, half), _, _ = st[m]
                     a.append(100 * mean if mean is not None else np.nan)
@@ -347,8 +356,9 @@ def draw_figures(allstats: dict[str, list[dict[str, Any]]]) -> None:
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("|r_hat - r*| / r* at t = 60 s, %")
         ax.grid(True, which="both", axis="x", alpha=0.3)
-    axs[0].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
+    h, lab = axs[0].get_legend_handles_labels()
+    fig.legend(h, lab, fontsize=8, loc="lower center", ncol=2)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     save(fig, FIGS / "comparison.png")
 
     # 2. estimates over time in representative runs (seed 1)
@@ -356,7 +366,7 @@ def draw_figures(allstats: dict[str, list[dict[str, Any]]]) -> None:
             ("oracle_gabriel", "esc.tuning=measured", "oracle, gabriel"),
             ("packets_chain", "radio.preset=none", "packets, chain"),
             ("packets_gabriel", "radio.preset=none", "packets, gabriel (default)"),
-            ("packets_gabriel_fast", "radio.preset=none", "packets, gabriel (fast)"),
+            ("packets_gabriel_a3", "radio.preset=none", "packets, gabriel (a = 3 m)"),
             ("packets_chain_spread", "esc.freq_spread=0.0", "packets, chain, no freq_spread")]
     fig, axs = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True, sharey=True)
     for ax, (name, point, title) in zip(axs.ravel(), reps, strict=True):
@@ -375,18 +385,113 @@ def draw_figures(allstats: dict[str, list[dict[str, Any]]]) -> None:
     save(fig, FIGS / "estimates.png")
 
     # 3. the range rule: estimates and spacings
-    fig, axs = plt.subplots(1, 2, figsize=(11, 3.8), sharey=True)
+    fig, axs = plt.subplots(1, 2, figsize=(12, 4.5), sharey=True)
     for ax, src in zip(axs, ("oracle", "packets"), strict=True):
         d = first_run("range", f"esc.j_source={src}", seed=1)
         if d is None:
             continue
         ts = load_timeseries(d / "timeseries.npz")
         plot_estimates(ax, ts, spacing=True)
+        ax.set_ylim(0, 160)
         ax.set_title(f"range rule (r <= 150 m), {src}: r_hat (colour), spacing (grey)", fontsize=9)
         ax.set_xlabel("t, s")
     axs[0].set_ylabel("m")
     fig.tight_layout()
     save(fig, FIGS / "range.png")
+
+
+BIAS_A = (4.0, 7.0, 10.0, 13.0)  #: dither amplitudes of the single-link bias study, m
+
+
+def bias_config(a: float) -> dict[str, dict[str, Any]]:
+    """The setting of tests/cosim/test_esc_bias.py at dither amplitude ``a`` (m); the gain
+    k = 0.6 (10 / a)^2 keeps the seeker's rate (~ k a a_eff) that of the test's a = 10 m."""
+    from cosim import config
+
+    return config.resolve({}, [
+        'scenario.name="custom"', "scenario.positions=[[0.0, 0.0], [68.0, 0.0]]",
+        'esc.j_source="oracle"', f"esc.a={a}", "esc.omega0=10.0", "esc.freq_spread=0.0",
+        "esc.track=0.0", f"esc.k={0.6 * (10.0 / a) ** 2:g}", "sim.duration=12.0", "sim.sample_interval=0.01"])
+
+
+def exact_average_zero(p: Any, a_eff: float) -> float:
+    """r_bar - r* where <J(r_bar + a_eff sin x) sin x> = 0 (no truncation)."""
+    from scipy.optimize import brentq
+
+    from radios import channel as C
+
+    x = np.linspace(0.0, 2.0 * math.pi, 4001)[:-1]
+    s = np.sin(x)
+    return brentq(lambda rb: float(np.mean(C.index(rb + a_eff * s, p) * s)),
+                  p.r_star - 10.0, p.r_star + 10.0) - p.r_star
+
+
+def bias_study(rerun: bool = False) -> list[dict[str, float]]:
+    """The single-link offset (the setting of tests/cosim/test_esc_bias.py) at several
+    dither amplitudes: two agents, oracle, no tracking, w = 10 rad/s, k = 0.6 (10/a)^2, 12 s.
+    Cached in out/bias.json."""
+    cache = OUT / "bias.json"
+    if cache.exists() and not rerun:
+        return json.loads(cache.read_text())
+    from cosim import build
+    from cosim.kernel import Simulation
+    from radios import channel as C
+
+    rows = []
+    for a in BIAS_A:
+        cfg = bias_config(a)
+        sim = Simulation(cfg)
+        try:
+            res = sim.run()
+        finally:
+            sim.close()
+        ts, r_star = res.timeseries, res.summary["r_star"]
+        t, sidx = ts["t"], ts["link_sample"]
+        t0 = float(t[-1]) - 10 * 2 * math.pi / 10.0
+        offs = []
+        for i, j in ((0, 1), (1, 0)):
+            m = (ts["link_i"] == i) & (ts["link_j"] == j)
+            tt = t[sidx[m]]
+            sel = tt > t0
+            offs.append(float(ts["r_hat"][m][sel].mean()) - r_star)
+            if i == 0:
+                X = np.c_[np.ones(sel.sum()), np.sin(10.0 * tt[sel]), np.cos(10.0 * tt[sel])]
+                c = np.linalg.lstsq(X, ts["spacing"][m][sel], rcond=None)[0]
+        p = build.agent(cfg).channel
+        a_eff = math.hypot(c[1], c[2])
+        rows.append({"a": a, "a_eff": a_eff, "a_eff_pred": a * 50.0 / math.hypot(50.0, 10.0),
+                     "rhat_offset": float(np.mean(offs)), "spacing_offset": float(c[0]) - r_star,
+                     "formula": C.es_bias(p, a_eff), "exact": exact_average_zero(p, a_eff)})
+        print(f"bias study a = {a}: {rows[-1]}", flush=True)
+    OUT.mkdir(exist_ok=True)
+    write_json(cache, rows)
+    return rows
+
+
+def bias_figure(rows: list[dict[str, float]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from cosim import build
+    from radios import channel as C
+
+    p = build.agent(bias_config(10.0)).channel
+    ae = np.linspace(0.5, 14.0, 60)
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    ax.plot(ae, [C.es_bias(p, x) for x in ae], "-", label="formula -J'''(r*) a_eff^2 / (8 J''(r*)) (SPEC 2.6)")
+    ax.plot(ae, [exact_average_zero(p, x) for x in ae], "--",
+            label="exact zero of <J(r + a_eff sin x) sin x>")
+    ax.plot([r["a_eff"] for r in rows], [r["rhat_offset"] for r in rows], "o",
+            label="simulated: mean r_hat - r* (both ends)")
+    ax.set_xlabel("a_eff = amplitude of the true spacing's oscillation, m")
+    ax.set_ylabel("offset from r*, m")
+    ax.set_title("two agents, oracle, no tracking, w = 10 rad/s: steady-state offset", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save(fig, FIGS / "bias.png")
 
 
 def first_run(name: str, point: str, seed: int) -> Path | None:
@@ -419,6 +524,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", action="append", default=[], help="a config stem (repeatable)")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--rerun-bias", action="store_true", help="redo the single-link bias study (4 short runs)")
     a = ap.parse_args(argv)
     names = a.only or [n for n, _ in CONFIGS]
     for n in names:
@@ -433,6 +539,19 @@ def main(argv: list[str] | None = None) -> int:
                 write_csvs(load_plan(n))
     stats = write_report()
     draw_figures(stats)
+    rows = bias_study(rerun=a.rerun_bias)
+    bias_figure(rows)
+    with RESULTS.open("a") as f:
+        f.write("## Single link, large dither (the setting of tests/cosim/test_esc_bias.py)\n\n"
+                "Two agents, oracle, no tracking, w = 10 rad/s, k = 0.6 (10/a)^2, 12 s; means over the last 10 dither "
+                "periods. Formula: -J'''(r*) a_eff^2 / (8 J''(r*)) at the measured a_eff.\n\n"
+                "| a, m | a_eff measured, m | a mu/sqrt(mu^2+w^2), m | mean r_hat - r*, m | mean spacing - r*, m "
+                "| formula, m | exact average, m | simulated / formula |\n|---|---|---|---|---|---|---|---|\n")
+        for r in rows:
+            f.write(f"| {r['a']:g} | {r['a_eff']:.3f} | {r['a_eff_pred']:.3f} | {r['rhat_offset']:.4f} | "
+                    f"{r['spacing_offset']:.4f} | {r['formula']:.4f} | {r['exact']:.4f} | "
+                    f"{r['rhat_offset'] / r['formula']:.3f} |\n")
+        f.write("\n")
     print(f"wrote {RESULTS.relative_to(HERE.parent.parent)} and {FIGS.relative_to(HERE.parent.parent)}/")
     return 0
 
