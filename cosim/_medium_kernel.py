@@ -10,27 +10,35 @@ from radios._kernels import jit
 
 
 @jit
+def pair_in_range(rows: np.ndarray, b: int, cand: np.ndarray, pos: np.ndarray, c: int,
+                  cutoff: float, out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray,
+                  q: int) -> int:
+    """Write (beacon b, candidate c) at ``q`` if c is not the sender and lies within
+    ``cutoff`` (m) of the beacon's true position; returns the next free index.
+    The one distance test every pair goes through, with or without a spatial index."""
+    r = cand[c]
+    if r == int(rows[b, 0]):
+        return q
+    dx = pos[c, 0] - rows[b, 8]
+    dy = pos[c, 1] - rows[b, 9]
+    d = math.sqrt(dx * dx + dy * dy)
+    if d <= cutoff:
+        out_b[q] = b
+        out_r[q] = r
+        out_d[q] = d if d > 1e-9 else 1e-9
+        q += 1
+    return q
+
+
+@jit
 def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float,
               out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray) -> int:
     """Every (beacon, candidate) pair within ``cutoff`` (m), the sender excluded,
     in (beacon, candidate) order; returns how many were written."""
     q = 0
     for b in range(rows.shape[0]):
-        s = int(rows[b, 0])
-        tx = rows[b, 8]
-        ty = rows[b, 9]
-        for k in range(cand.shape[0]):
-            r = cand[k]
-            if r == s:
-                continue
-            dx = pos[k, 0] - tx
-            dy = pos[k, 1] - ty
-            d = math.sqrt(dx * dx + dy * dy)
-            if d <= cutoff:
-                out_b[q] = b
-                out_r[q] = r
-                out_d[q] = d if d > 1e-9 else 1e-9
-                q += 1
+        for c in range(cand.shape[0]):
+            q = pair_in_range(rows, b, cand, pos, c, cutoff, out_b, out_r, out_d, q)
     return q
 
 
@@ -63,17 +71,5 @@ def indexed_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: f
     formula and test, so the result does not depend on whether an index was used."""
     q = 0
     for k in range(bi.shape[0]):
-        b = bi[k]
-        c = ci[k]
-        r = cand[c]
-        if r == int(rows[b, 0]):
-            continue
-        dx = pos[c, 0] - rows[b, 8]
-        dy = pos[c, 1] - rows[b, 9]
-        d = math.sqrt(dx * dx + dy * dy)
-        if d <= cutoff:
-            out_b[q] = b
-            out_r[q] = r
-            out_d[q] = d if d > 1e-9 else 1e-9
-            q += 1
+        q = pair_in_range(rows, bi[k], cand, pos, ci[k], cutoff, out_b, out_r, out_d, q)
     return q

@@ -118,6 +118,22 @@ def delay_from_u(u: float, code: int, dp: np.ndarray) -> float:
 
 
 @jit
+def decide_one(z: np.uint64, c: int, dist: float, t_send: float, outage_c: float, nu_p: float,
+               use_outage: bool, p_extra: float, delay_code: int, dp: np.ndarray) -> tuple[int, float]:
+    """Cause and arrival time (s) of one (packet, receiver) pair from its key hash ``z``;
+    ``c``: a cause decided before (0 = none). FIFO is the caller's."""
+    if c == 0 and use_outage:
+        u = to_unit(mix((z ^ S_OUTAGE) + GOLDEN))
+        if u < -math.expm1(-outage_c * dist ** nu_p):
+            c = 1
+    if c == 0 and p_extra > 0.0:
+        u = to_unit(mix((z ^ S_EXTRA) + GOLDEN))
+        if u < p_extra:
+            c = 2
+    return c, t_send + delay_from_u(to_unit(mix((z ^ S_DELAY) + GOLDEN)), delay_code, dp)
+
+
+@jit
 def decide_broadcast(
     prefix_row: np.ndarray,  # uint64[n_agents]: hash prefix of (seed, sender, receiver)
     receivers: np.ndarray,  # int64[k]
@@ -138,17 +154,8 @@ def decide_broadcast(
     s = np.uint64(seq)
     for k in range(receivers.shape[0]):
         r = receivers[k]
-        z = mix((prefix_row[r] ^ s) + GOLDEN)
-        c = cause[k]
-        if c == 0 and use_outage:
-            u = to_unit(mix((z ^ S_OUTAGE) + GOLDEN))
-            if u < -math.expm1(-outage_c * dist[k] ** nu_p):
-                c = 1
-        if c == 0 and p_extra > 0.0:
-            u = to_unit(mix((z ^ S_EXTRA) + GOLDEN))
-            if u < p_extra:
-                c = 2
-        a = t_send + delay_from_u(to_unit(mix((z ^ S_DELAY) + GOLDEN)), delay_code, dp)
+        c, a = decide_one(mix((prefix_row[r] ^ s) + GOLDEN), cause[k], dist[k], t_send,
+                          outage_c, nu_p, use_outage, p_extra, delay_code, dp)
         if c == 0 and fifo:
             if a < last_arrival_row[r]:
                 a = last_arrival_row[r]
@@ -181,17 +188,8 @@ def decide_pairs(
     for k in range(receivers.shape[0]):
         snd = senders[k]
         r = receivers[k]
-        z = mix((prefix[snd, r] ^ np.uint64(seqs[k])) + GOLDEN)
-        c = cause[k]
-        if c == 0 and use_outage:
-            u = to_unit(mix((z ^ S_OUTAGE) + GOLDEN))
-            if u < -math.expm1(-outage_c * dist[k] ** nu_p):
-                c = 1
-        if c == 0 and p_extra > 0.0:
-            u = to_unit(mix((z ^ S_EXTRA) + GOLDEN))
-            if u < p_extra:
-                c = 2
-        a = t_send[k] + delay_from_u(to_unit(mix((z ^ S_DELAY) + GOLDEN)), delay_code, dp)
+        c, a = decide_one(mix((prefix[snd, r] ^ np.uint64(seqs[k])) + GOLDEN), cause[k], dist[k],
+                          t_send[k], outage_c, nu_p, use_outage, p_extra, delay_code, dp)
         if c == 0 and fifo:
             if a < last_arrival[snd, r]:
                 a = last_arrival[snd, r]
