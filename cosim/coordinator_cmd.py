@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from cosim import config, zsession
+from cosim import zsession
 from cosim.run_cmd import add_config_arguments
 
 
@@ -36,14 +36,12 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.deploy.coordinator import Coordinator, default_run_id
     from cosim.deploy.protocol import DeployError
-    from cosim.run_cmd import load_config
+    from cosim.run_cmd import load_or_report
     from cosim.zsession import SessionError
 
     err = Console(stderr=True)
-    try:
-        cfg = load_config(args)
-    except config.ConfigError as e:
-        err.print(f"[bold red]configuration error:[/] {e}")
+    cfg = load_or_report(args, err)
+    if cfg is None:
         return 2
     run_id = args.run_id or default_run_id()
     try:

@@ -7,7 +7,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from cosim import config
 from cosim.coordinator_cmd import add_deploy_arguments, finish
 from cosim.run_cmd import add_config_arguments
 
@@ -25,14 +24,12 @@ def run(args: argparse.Namespace) -> int:
     from cosim.deploy.launch import Deployment
     from cosim.deploy.protocol import DeployError
     from cosim.output import fresh_dir
-    from cosim.run_cmd import load_config
+    from cosim.run_cmd import load_or_report
     from cosim.zsession import SessionError
 
     err = Console(stderr=True)
-    try:
-        cfg = load_config(args)
-    except config.ConfigError as e:
-        err.print(f"[bold red]configuration error:[/] {e}")
+    cfg = load_or_report(args, err)
+    if cfg is None:
         return 2
     out = Path(args.out) if args.out else fresh_dir()
     args.out = str(out)

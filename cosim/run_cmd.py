@@ -33,14 +33,22 @@ def load_config(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
     return cfg
 
 
+def load_or_report(args: argparse.Namespace, err: Any) -> dict[str, dict[str, Any]] | None:
+    """:func:`load_config`, or None after printing the error to ``err`` (a rich Console):
+    the command then exits 2 with nothing run."""
+    try:
+        return load_config(args)
+    except config.ConfigError as e:
+        err.print(f"[bold red]configuration error:[/] {e}")
+        return None
+
+
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     err = Console(stderr=True)
-    try:
-        cfg = load_config(args)
-    except config.ConfigError as e:
-        err.print(f"[bold red]configuration error:[/] {e}")
+    cfg = load_or_report(args, err)
+    if cfg is None:
         return 2
     from cosim.kernel import Simulation
     from cosim.output import fresh_dir, write_run
