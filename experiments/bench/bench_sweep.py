@@ -6,6 +6,13 @@ nothing is skipped. The wall time includes starting the worker processes (each
 imports cosim and loads its compiled kernels) and writing every run folder.
 Reported: both wall times and the speed-up (target >= 1.7x on two cores).
 
+It also measures the ceiling that the machine itself puts on any parallel
+sweep: the same simulation run alone, then as ``--jobs`` copies at once in
+separate, already warmed-up processes with no sweep machinery at all. The ratio
+of throughputs is the most any sweep engine can reach on these cores (on a
+virtual machine whose cores share a physical core it is well short of the core
+count), and the sweep's speed-up is judged against it as well.
+
     python experiments/bench/bench_sweep.py [--runs 8] [--duration 5] [--jobs 2] [--repeat 1]
 
 The machine must be otherwise idle for the figure to mean anything: the
@@ -15,11 +22,13 @@ speed-up of two jobs is bounded by the cores that are actually free.
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import statistics
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 from cosim import sweep
 
@@ -45,12 +54,50 @@ def time_sweep(runs: int, duration: float, jobs: int) -> tuple[float, float]:
     return wall, busy / (jobs * wall)
 
 
+def _timed_run(duration: float, barrier: Any, out: Any) -> None:
+    """Worker of :func:`ceiling`: warm up, wait for the others, time one run."""
+    from cosim import config
+    from cosim.kernel import Simulation
+
+    def run(d: float) -> float:
+        sim = Simulation(config.resolve({}, [f"sim.duration={d}"]))
+        t0 = time.perf_counter()
+        try:
+            sim.run()
+        finally:
+            sim.close()
+        return time.perf_counter() - t0
+
+    run(0.2)  # imports and compiled kernels are loaded before the clock starts
+    if barrier is not None:
+        barrier.wait()
+    out.put(run(duration))
+
+
+def ceiling(duration: float, jobs: int) -> tuple[float, float]:
+    """Wall seconds of one run alone, and of the slowest of ``jobs`` identical runs
+    started together in separate warmed-up processes."""
+    ctx = multiprocessing.get_context("spawn")
+    walls = []
+    for n in (1, jobs):
+        out = ctx.Queue()
+        barrier = ctx.Barrier(n) if n > 1 else None
+        procs = [ctx.Process(target=_timed_run, args=(duration, barrier, out)) for _ in range(n)]
+        for p in procs:
+            p.start()
+        walls.append(max(out.get(timeout=600) for _ in procs))
+        for p in procs:
+            p.join()
+    return walls[0], walls[1]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=8, help="runs in the sweep")
     ap.add_argument("--duration", type=float, default=5.0, help="simulated horizon of each run, s")
     ap.add_argument("--jobs", type=int, default=2, help="jobs of the parallel sweep")
     ap.add_argument("--repeat", type=int, default=1, help="repetitions of each (median reported)")
+    ap.add_argument("--no-ceiling", action="store_true", help="skip the measurement of the machine's ceiling")
     args = ap.parse_args()
     load = os.getloadavg()[0]
     one = [time_sweep(args.runs, args.duration, 1) for _ in range(args.repeat)]
@@ -64,6 +111,12 @@ def main() -> None:
         print(f"  {label}: {t:7.2f} s wall  [{occ}]")
     verdict = "meets" if speedup >= TARGET else "misses"
     print(f"  speed-up {speedup:.2f}x ({verdict} the {TARGET}x target)")
+    if not args.no_ceiling:
+        alone, together = ceiling(2.0 * args.duration, args.jobs)
+        top = args.jobs * alone / together
+        print(f"  ceiling of these cores: one run of {2.0 * args.duration:g} s alone {alone:.2f} s, "
+              f"{args.jobs} at once {together:.2f} s each -> at most {top:.2f}x; "
+              f"the sweep reached {speedup / top:.0%} of it")
 
 
 if __name__ == "__main__":
