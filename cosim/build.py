@@ -90,7 +90,7 @@ def agent(cfg: Cfg) -> AgentParams:
             rhat_min=e["rhat_min"], rhat_max=e["rhat_max"], variant=e["variant"],
             phase=-1.0 if e["phase_auto"] else e["phase"], freq_spread=e["freq_spread"],
             k_newton=e["k_newton"], h_min=e["h_min"], rate_max=e["rate_max"], track=e["track"],
-            band=e["band"], k_decay=e["k_decay"],
+            band=e["band"], k_decay=e["k_decay"], decay_clock=e["decay_clock"],
         ),
         control=ControlParams(cfg["control"]["mu"]),
         channel=ch,

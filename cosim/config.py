@@ -122,7 +122,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "rate_max": Field(NUM, 50.0, "largest |r_hat'|, m/s", _gt(0)),
         "track": Field(NUM, 0.0, "tracking anti-windup gain towards the measured spacing, 1/s (0 = off)", _ge(0)),
         "band": Field(NUM, 5.0, "tracking anti-windup dead band, m", _ge(0)),
-        "k_decay": Field(NUM, 0.0, "gains fall as 1/(1 + age/k_decay) over a link's life, s (0 = constant)", _ge(0)),
+        "k_decay": Field(NUM, 0.0, "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
+        "decay_clock": Field(str, "life", "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=("life", "settled")),
     },
     "channel": {
         "delta": Field(NUM, 2.0, "outage rate threshold, bit/s/Hz", _ge(0)),

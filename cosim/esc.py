@@ -27,9 +27,14 @@ of the dither do not bias the slope.
 
 Every variant keeps ``r_hat`` within ``[rhat_min, rhat_max]`` (no integration
 beyond a bound) and limits ``|r_hat'|`` to ``rate_max`` (m/s). With ``k_decay > 0`` (s) the gains fall
-as ``1 / (1 + age / k_decay)`` over a link's life (a stochastic-approximation step
-size): fast while far from the optimum, quiet once there, which is what noisy
-J from packets needs (the estimate's variance grows with the gain). With
+as ``1 / (1 + age / k_decay)`` (a stochastic-approximation step size): fast while
+far from the optimum, quiet once there, which is what noisy J from packets needs
+(the estimate's variance grows with the gain). The clock ``age`` (s) is the link's
+life with ``decay_clock = "life"``; with ``"settled"`` it runs only while the link
+is near its optimum, in the manner of Kesten's rule (the step shrinks only when
+successive gradients disagree): ``settle`` low-passes the sign of the gradient
+estimate at ``w_l`` and ``age' = 1 - |settle|``. A link born far from its optimum,
+whose gradient keeps one sign, keeps its full gain until it gets there. With
 ``track > 0`` (1/s), tracking anti-windup pulls ``r_hat`` back towards the
 measured spacing (low-passed by the ``w_h`` filter, so not towards the dither)
 when they differ by more than ``band`` (m). Where the geometry cannot give a link
@@ -56,14 +61,15 @@ from radios._kernels import jit
 Array = npt.NDArray[np.float64]
 
 VARIANTS = {"classic": 0, "newton": 1, "regress": 2}
+DECAY_CLOCKS = {"life": 0, "settled": 1}
 #: fields of a link's state row
-FIELDS = ("r_hat", "xi", "eta", "hess", "r_lp", "cov", "var", "age")
-R_HAT, XI, ETA, HESS, R_LP, COV, VAR, AGE = range(8)
+FIELDS = ("r_hat", "xi", "eta", "hess", "r_lp", "cov", "var", "age", "settle")
+R_HAT, XI, ETA, HESS, R_LP, COV, VAR, AGE, SETTLE = range(9)
 NE = len(FIELDS)
 # parameter vector of step_row
 (P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
- P_VMIN, P_DECAY) = range(14)
-NP = 14
+ P_VMIN, P_DECAY, P_CLOCK) = range(15)
+NP = 15
 
 
 @dataclass(frozen=True)
@@ -83,11 +89,14 @@ class EscParams:
     rate_max: float = 50.0  #: largest |r_hat'|, m/s
     track: float = 0.0  #: tracking anti-windup gain, 1/s (0 = off)
     band: float = 5.0  #: tracking dead band, m
-    k_decay: float = 0.0  #: gains fall as 1 / (1 + age / k_decay) over a link's life, s (0 = constant)
+    k_decay: float = 0.0  #: gains fall as 1 / (1 + age / k_decay), s (0 = constant)
+    decay_clock: str = "life"  #: what ``age`` counts: the link's life, or its time near the optimum
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ValueError(f"esc.variant must be one of {sorted(VARIANTS)}, got {self.variant!r}")
+        if self.decay_clock not in DECAY_CLOCKS:
+            raise ValueError(f"esc.decay_clock must be one of {sorted(DECAY_CLOCKS)}, got {self.decay_clock!r}")
 
     def dither(self, t: float) -> float:
         """a sin(omega0 t), m, at time ``t`` (s)."""
@@ -97,10 +106,11 @@ class EscParams:
         """The parameter vector of :func:`step_row`."""
         p = np.zeros(NP)
         p[[P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
-           P_VMIN, P_DECAY]] = (VARIANTS[self.variant], self.a, self.k, self.omega_l, self.omega_h,
-                                self.rhat_min, self.rhat_max, self.k_newton, self.h_min,
-                                self.rate_max, self.track, self.band,
-                                1e-6 * max(self.a, 1e-3) ** 2, self.k_decay)
+           P_VMIN, P_DECAY, P_CLOCK]] = (VARIANTS[self.variant], self.a, self.k, self.omega_l, self.omega_h,
+                                         self.rhat_min, self.rhat_max, self.k_newton, self.h_min,
+                                         self.rate_max, self.track, self.band,
+                                         1e-6 * max(self.a, 1e-3) ** 2, self.k_decay,
+                                         DECAY_CLOCKS[self.decay_clock])
         return p
 
 
@@ -115,6 +125,7 @@ def born_row(x: np.ndarray, r: float, j: float) -> None:
     x[COV] = 0.0
     x[VAR] = 0.0
     x[AGE] = 0.0
+    x[SETTLE] = 0.0
 
 
 @jit
@@ -132,7 +143,13 @@ def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarr
     hr = r - x[R_LP]
     x[R_LP] += dt * wh * hr
     gain = 1.0 if p[P_DECAY] <= 0.0 else 1.0 / (1.0 + x[AGE] / p[P_DECAY])
-    x[AGE] += dt
+    if p[P_CLOCK] > 0.0:
+        g = x[COV] if variant == 2 else x[XI]
+        sg = 1.0 if g > 0.0 else (-1.0 if g < 0.0 else 0.0)
+        x[SETTLE] += dt * wl * (sg - x[SETTLE])
+        x[AGE] += dt * (1.0 - abs(x[SETTLE]))
+    else:
+        x[AGE] += dt
     if variant == 0:
         rate = p[P_K] * x[XI]
         x[XI] += dt * wl * (hp * a * s - x[XI])

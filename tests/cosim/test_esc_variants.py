@@ -134,3 +134,45 @@ def test_array_step_matches_row_step() -> None:
 def test_unknown_variant_is_refused() -> None:
     with pytest.raises(ValueError, match=r"esc\.variant"):
         esc.EscParams(variant="bayesian")
+
+
+def ages(p: esc.EscParams, j, r0: float, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    """One link as in :func:`run_link`, no lag: (r_hat, age) every 0.1 s."""
+    dt = 1e-3
+    pa = p.array()
+    x = np.zeros(esc.NE)
+    esc.born_row(x, r0, j(r0))
+    r_hat, age = [], []
+    for k in range(round(seconds / dt)):
+        t = k * dt
+        r = x[esc.R_HAT] + p.a * math.sin(p.omega0 * t)
+        esc.step_row(x, j(r), r, math.sin(p.omega0 * t), dt, pa)
+        if k % 100 == 0:
+            r_hat.append(x[esc.R_HAT])
+            age.append(x[esc.AGE])
+    return np.array(r_hat), np.array(age)
+
+
+def test_settled_decay_clock_keeps_the_gain_of_a_link_born_far_away() -> None:
+    """k_decay = 1 s from 130 m on a wide bump: counted over the link's life the gain
+    falls so fast that the link is still beyond 90 m after 40 s; counted only while
+    settled, the clock stands still during the climb (its gradient keeps one sign),
+    the link arrives (error within 20 %) in under 10 s, and once there the clock runs
+    (>= 0.8 s per s: the gain then decays as before)."""
+    base = dict(omega0=50.0, a=1.0, k=20.0, k_decay=1.0)
+    life = esc.EscParams(**base)
+    settled = esc.EscParams(**base, decay_clock="settled")
+    r_life, age_life = ages(life, bump(60.0), 130.0, 40.0)
+    r_set, age_set = ages(settled, bump(60.0), 130.0, 40.0)
+    t_life, t_set = settle_time(r_life, 130.0), settle_time(r_set, 130.0)
+    assert t_set < 10.0 and r_life[-1] > 90.0, (t_set, t_life, r_life[-1])
+    np.testing.assert_allclose(age_life[-1], 39.9, atol=0.01)  # the life clock is plain time
+    k_arrive = round(t_set / 0.1)
+    assert age_set[k_arrive] < 0.3 * t_set, (age_set[k_arrive], t_set)
+    assert abs(r_set[-1] - 70.0) < 0.1
+    assert (age_set[-1] - age_set[-101]) / 10.0 >= 0.8, age_set[-101:]
+
+
+def test_decay_clock_is_validated() -> None:
+    with pytest.raises(ValueError, match="decay_clock"):
+        esc.EscParams(decay_clock="wall")
