@@ -10,6 +10,7 @@ import numpy.typing as npt
 from scipy.spatial import ConvexHull, QhullError
 
 CONVERGED = 0.02  #: relative band of the convergence time
+TAIL_S = 2.0  #: window of the dither-free tail means, s (3 periods of a 10 rad/s dither)
 
 
 def hull_area(pos: npt.NDArray[np.float64]) -> float:
@@ -43,12 +44,31 @@ def connected(n: int, i: npt.NDArray[np.int64], j: npt.NDArray[np.int64]) -> boo
     return bool(connected_components(g, directed=True, connection="weak")[0] == 1)
 
 
+def tail_means(ts: dict[str, npt.NDArray[Any]], tail_s: float) -> tuple[Any, Any]:
+    """Per link alive at the last sample, the means of ``r_hat`` and of the true
+    spacing (m) over the samples of the last ``tail_s`` seconds in which it lived:
+    the dither-free figures (an instant of a dithered spacing carries the dither)."""
+    t, s_idx = ts["t"], ts["link_sample"]
+    last = len(t) - 1
+    n = ts["positions"].shape[1]
+    key = ts["link_i"].astype(np.int64) * n + ts["link_j"].astype(np.int64)
+    alive = np.unique(key[s_idx == last])
+    k0 = int(np.searchsorted(t, t[last] - tail_s)) if last >= 0 else 0
+    m = (s_idx >= k0) & np.isin(key, alive)
+    _, inv = np.unique(key[m], return_inverse=True)
+    cnt = np.bincount(inv, minlength=alive.size).astype(np.float64)
+    r_hat = np.bincount(inv, ts["r_hat"][m], alive.size) / np.maximum(cnt, 1.0)
+    spacing = np.bincount(inv, ts["spacing"][m], alive.size) / np.maximum(cnt, 1.0)
+    return r_hat, spacing
+
+
 def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
-              lambda2_max_n: int = 300) -> dict[str, Any]:
+              lambda2_max_n: int = 300, tail_s: float = TAIL_S) -> dict[str, Any]:
     """Link, spacing, connectivity and coverage measures of a run's time series.
 
     ``settle_s``: samples before this time (the first beacons in flight) are not
-    judged for connectivity.
+    judged for connectivity. The ``*_tail`` figures are over the means of the last
+    ``tail_s`` seconds (see :func:`tail_means`).
     """
     t, pos = ts["t"], ts["positions"]
     n = pos.shape[1]
@@ -62,6 +82,13 @@ def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
     out["estimate_error_max"] = _f(np.max(err[fin])) if fin.any() else None
     sp_err = np.abs(ts["spacing"][fin] - r_star) / r_star
     out["spacing_error_median"] = _f(np.median(sp_err)) if fin.any() else None
+    out["tail_s"] = tail_s
+    if fin.any():
+        rh_m, sp_m = tail_means(ts, tail_s)
+        out["estimate_error_median_tail"] = _f(np.median(np.abs(rh_m - r_star)) / r_star)
+        out["spacing_error_median_tail"] = _f(np.median(np.abs(sp_m - r_star)) / r_star)
+    else:
+        out["estimate_error_median_tail"] = out["spacing_error_median_tail"] = None
     # convergence: first time after which the median error stays within 2 %
     med = np.full(len(t), np.inf)
     if s_idx.size:

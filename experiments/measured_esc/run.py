@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim import metrics
 from cosim import sweep as SW
 from cosim.io import write_json, write_text
 
@@ -146,20 +147,9 @@ def write_csvs(plan: SW.Plan) -> None:
 def tail_measures(ts: dict[str, np.ndarray], r_star: float, tail_s: float = TAIL_S) -> dict[str, float]:
     """Dither-free errors: per link alive at the end, the means of r_hat and of the
     true spacing over the last ``tail_s`` s; median and max over links of |mean - r*| / r*."""
-    t = ts["t"]
-    s = ts["link_sample"]
-    last = len(t) - 1
-    k0 = int(np.searchsorted(t, t[-1] - tail_s))
-    n = ts["positions"].shape[1]
-    key = ts["link_i"] * n + ts["link_j"]
-    fin = np.unique(key[s == last])
-    m = (s >= k0) & np.isin(key, fin)
-    eh, es = [], []
-    for kk in fin:
-        sel = m & (key == kk)
-        eh.append(abs(ts["r_hat"][sel].mean() - r_star) / r_star)
-        es.append(abs(ts["spacing"][sel].mean() - r_star) / r_star)
-    if not eh:
+    rh, sp = metrics.tail_means(ts, tail_s)
+    eh, es = np.abs(rh - r_star) / r_star, np.abs(sp - r_star) / r_star
+    if not eh.size:
         return {}
     return {"tail_estimate_error_median": float(np.median(eh)), "tail_estimate_error_max": float(np.max(eh)),
             "tail_spacing_error_median": float(np.median(es)), "tail_spacing_error_max": float(np.max(es))}

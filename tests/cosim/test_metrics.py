@@ -1,0 +1,48 @@
+"""Summary measures on synthetic time series whose answers are known."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from cosim import metrics
+
+
+def dithered(r_star: float = 68.0, a: float = 2.0, w: float = 10.0, seconds: float = 6.0):
+    """Three agents on a line; link 0-1 lives throughout with spacing
+    r_star + 1 + a cos(w (t - end)) and r_hat = r_star - 0.5; link 1-2 dies at 3 s."""
+    t = np.arange(0.0, seconds + 1e-9, 0.01)
+    sp = r_star + 1.0 + a * np.cos(w * (t - seconds))  # at its crest at the end
+    pos = np.zeros((t.size, 3, 2))
+    pos[:, 1, 0] = sp
+    pos[:, 2, 0] = sp + 200.0
+    rows = []
+    for k, tk in enumerate(t):
+        rows.append((k, 0, 1, r_star - 0.5, sp[k]))
+        if tk < 3.0:
+            rows.append((k, 1, 2, 30.0, 200.0))
+    s_idx, li, lj, rh, spacing = (np.array(c) for c in zip(*rows, strict=True))
+    nan = np.full(s_idx.size, np.nan)
+    ts = {"t": t, "positions": pos, "link_sample": s_idx.astype(np.int64), "link_i": li.astype(np.int64),
+          "link_j": lj.astype(np.int64), "r_hat": rh.astype(float), "spacing": spacing.astype(float),
+          "outage_est": nan, "outage_true": nan}
+    return ts, sp
+
+
+def test_tail_means_remove_the_dither_and_ignore_dead_links() -> None:
+    r_star, w = 68.0, 10.0
+    tail = 3 * 2 * math.pi / w  # whole dither periods
+    ts, sp = dithered(r_star, w=w)
+    rh, spm = metrics.tail_means(ts, tail)
+    assert rh.shape == (1,)  # the link that died is not judged
+    np.testing.assert_allclose(rh, [r_star - 0.5])
+    np.testing.assert_allclose(spm, [r_star + 1.0], atol=0.02)
+    s = metrics.summarize(ts, r_star, settle_s=0.0, tail_s=tail)
+    assert s["links_final"] == 1
+    inst = abs(sp[-1] - r_star) / r_star
+    assert abs(s["spacing_error_median"] - inst) < 1e-12
+    assert abs(inst - 1.0 / r_star) > 0.01  # the instant carries the dither
+    assert abs(s["spacing_error_median_tail"] - 1.0 / r_star) < 0.02 / r_star
+    assert abs(s["estimate_error_median_tail"] - 0.5 / r_star) < 1e-12
+    assert s["tail_s"] == tail
