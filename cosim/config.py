@@ -298,14 +298,14 @@ def resolve(
 
 #: default gains for J measured at the true spacing (J source oracle or packets). The
 #: paper's dither (400 rad/s) is ~20x faster than the formation loop, so it barely
-#: reaches the spacing: dither at 10 rad/s with 2 m, demodulate with the inner loop's
+#: reaches the spacing: dither at 10 rad/s with 2 m (3 m for packets), demodulate with the inner loop's
 #: lag, give each link its own frequency, tie r_hat to the measured spacing (track),
 #: and, for noisy J from packets, let the gain fall over a link's life.
 #: See experiments/measured_esc/.
 MEASURED_TUNING: dict[str, dict[str, Any]] = {
     "oracle": {"omega0": 10.0, "a": 2.0, "phase_auto": True, "freq_spread": 0.3,
                "track": 0.5, "band": 0.0, "k": 55.0, "k_decay": 0.0},
-    "packets": {"omega0": 10.0, "a": 2.0, "phase_auto": True, "freq_spread": 0.3,
+    "packets": {"omega0": 10.0, "a": 3.0, "phase_auto": True, "freq_spread": 0.3,
                 "track": 0.5, "band": 0.0, "k": 10.0, "k_decay": 5.0},
 }
 

@@ -73,6 +73,7 @@ CONFIGS: list[tuple[str, str]] = [
     ("packets_chain_fast", "packets, chain"),
     ("packets_gabriel_a3", "packets, gabriel"),
     ("packets_chain_a3", "packets, chain"),
+    ("packets_gabriel_a3s", "packets, gabriel"),
     ("oracle_decay", "candidates for oracle"),
     ("oracle_chain_decay", "candidates for oracle"),
     ("oracle_chain_small", "candidates for oracle"),
@@ -245,6 +246,7 @@ def label_of(name: str, point: str) -> str:
             "oracle_gabriel": "default", "packets_chain_fast": "fast: k 55, k_decay 1 s",
             "packets_gabriel_fast": "fast: k 55, k_decay 1 s", "oracle_decay": "k_decay 10 s",
             "packets_gabriel_a3": "a 3 m", "packets_chain_a3": "a 3 m",
+            "packets_gabriel_a3s": "a 3 m, settled decay clock",
             "oracle_chain_decay": "chain, k_decay 10 s", "oracle_chain_small": "chain, a 1 m, k 220",
             "oracle_gabriel_small": "gabriel, a 1 m, k 220"}.get(name, "")
     p = point.replace("esc.tuning=measured", "").replace("radio.preset=none", "")
