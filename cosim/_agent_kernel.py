@@ -201,7 +201,7 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
                 S[s, LINK] = 1.0
                 S[s, OMEGA] = linkp[int(S[s, SID]), 1]
                 d = pa[A_A] * math.sin(S[s, OMEGA] * t)
-                ES.born_row(S[s, E0:], S[s, DIST], 0.0)
+                ES.born_at(S[s, E0:], S[s, DIST], 0.0, pe)
                 S[s, E0 + ES.ETA] = _measure(S, Ob, s, G, pa, ep, d)
                 G[BORN] += 1.0
         elif S[s, LINK] > 0:

@@ -91,6 +91,8 @@ def agent(cfg: Cfg) -> AgentParams:
             phase=-1.0 if e["phase_auto"] else e["phase"], freq_spread=e["freq_spread"],
             k_newton=e["k_newton"], h_min=e["h_min"], rate_max=e["rate_max"], track=e["track"],
             band=e["band"], k_decay=e["k_decay"], decay_clock=e["decay_clock"],
+            birth_min=ch.r_min if e["birth_clamp"] else 0.0,
+            birth_max=ch.r_x if e["birth_clamp"] else math.inf,
         ),
         control=ControlParams(cfg["control"]["mu"]),
         channel=ch,

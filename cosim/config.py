@@ -123,6 +123,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "track": Field(NUM, 0.0, "tracking anti-windup gain towards the measured spacing, 1/s (0 = off)", _ge(0)),
         "band": Field(NUM, 5.0, "tracking anti-windup dead band, m", _ge(0)),
         "k_decay": Field(NUM, 0.0, "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
+        "birth_clamp": Field(bool, False, "a link born outside [channel.r_min, channel.r_x] starts with r_hat clamped into it, not at its spacing (SPEC 2.3): its seeker does not start in J's flat tails"),
         "decay_clock": Field(str, "life", "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=("life", "settled")),
     },
     "channel": {

@@ -68,8 +68,8 @@ R_HAT, XI, ETA, HESS, R_LP, COV, VAR, AGE, SETTLE = range(9)
 NE = len(FIELDS)
 # parameter vector of step_row
 (P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
- P_VMIN, P_DECAY, P_CLOCK) = range(15)
-NP = 15
+ P_VMIN, P_DECAY, P_CLOCK, P_BLO, P_BHI) = range(17)
+NP = 17
 
 
 @dataclass(frozen=True)
@@ -91,6 +91,8 @@ class EscParams:
     band: float = 5.0  #: tracking dead band, m
     k_decay: float = 0.0  #: gains fall as 1 / (1 + age / k_decay), s (0 = constant)
     decay_clock: str = "life"  #: what ``age`` counts: the link's life, or its time near the optimum
+    birth_min: float = 0.0  #: a link born closer starts with r_hat = birth_min, m (see born_at)
+    birth_max: float = math.inf  #: a link born farther starts with r_hat = birth_max, m
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -106,11 +108,12 @@ class EscParams:
         """The parameter vector of :func:`step_row`."""
         p = np.zeros(NP)
         p[[P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
-           P_VMIN, P_DECAY, P_CLOCK]] = (VARIANTS[self.variant], self.a, self.k, self.omega_l, self.omega_h,
+           P_VMIN, P_DECAY, P_CLOCK, P_BLO, P_BHI]] = (VARIANTS[self.variant], self.a, self.k, self.omega_l, self.omega_h,
                                          self.rhat_min, self.rhat_max, self.k_newton, self.h_min,
                                          self.rate_max, self.track, self.band,
                                          1e-6 * max(self.a, 1e-3) ** 2, self.k_decay,
-                                         DECAY_CLOCKS[self.decay_clock])
+                                         DECAY_CLOCKS[self.decay_clock], self.birth_min,
+                                         min(self.birth_max, 1e300))
         return p
 
 
@@ -126,6 +129,16 @@ def born_row(x: np.ndarray, r: float, j: float) -> None:
     x[VAR] = 0.0
     x[AGE] = 0.0
     x[SETTLE] = 0.0
+
+
+@jit
+def born_at(x: np.ndarray, r: float, j: float, p: np.ndarray) -> None:
+    """:func:`born_row` with the estimate clamped into ``[birth_min, birth_max]``: a
+    link born far outside the region where J has a usable slope (J is flat far below
+    r_min and far beyond r_x) starts from the clamp, and the formation moves the
+    spacing there; the spacing filter still starts at the measured ``r`` (m)."""
+    born_row(x, min(max(r, p[P_BLO]), p[P_BHI]), j)
+    x[R_LP] = r
 
 
 @jit

@@ -176,3 +176,38 @@ def test_settled_decay_clock_keeps_the_gain_of_a_link_born_far_away() -> None:
 def test_decay_clock_is_validated() -> None:
     with pytest.raises(ValueError, match="decay_clock"):
         esc.EscParams(decay_clock="wall")
+
+
+def test_born_at_clamps_the_estimate_not_the_spacing_filter() -> None:
+    p = esc.EscParams(birth_min=50.0, birth_max=150.0).array()
+    for r, want in ((5.0, 50.0), (90.0, 90.0), (400.0, 150.0)):
+        x = np.zeros(esc.NE)
+        esc.born_at(x, r, 3.0, p)
+        assert x[esc.R_HAT] == want and x[esc.R_LP] == r and x[esc.ETA] == 3.0
+    x = np.zeros(esc.NE)
+    esc.born_at(x, 5.0, 0.0, esc.EscParams().array())  # no clamp by default (SPEC 2.3)
+    assert x[esc.R_HAT] == 5.0
+
+
+@pytest.mark.parametrize("clamp", [False, True])
+def test_a_link_born_in_the_flat_tail_of_j(clamp: bool) -> None:
+    """Two agents born 5 m apart, oracle J: J's slope there is ~1e-3 of its slope near
+    r*, so a seeker starting at r_hat = 5 m barely moves in 3 s; clamped into
+    [r_min, r_x] it starts at 50 m, the formation opens and the seeker finds r*."""
+    from cosim import config
+    from cosim.kernel import Simulation
+
+    cfg = config.resolve({"scenario": {"name": "custom", "positions": [[0.0, 0.0], [5.0, 0.0]]},
+                          "neighbours": {"rule": "fixed", "links": [[0, 1]]}},
+                         ["sim.duration=3", "sim.sample_interval=0.5", 'esc.j_source="oracle"',
+                          f"esc.birth_clamp={str(clamp).lower()}"])
+    sim = Simulation(cfg)
+    try:
+        res = sim.run()
+    finally:
+        sim.close()
+    s = res.summary
+    if clamp:
+        assert abs(s["spacing_median"] / s["r_star"] - 1.0) < 0.1, s["spacing_median"]
+    else:
+        assert s["spacing_max"] < 20.0, s["spacing_max"]

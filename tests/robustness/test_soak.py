@@ -62,6 +62,10 @@ def check(s: dict, marks: list[float]) -> None:
     # 120 m) where, with 90 % of its packets lost, the demodulated gradient is buried in
     # estimate noise, so it recovers slowly or wanders (seeds 1 to 3 at 20 s: longest
     # link 203, 92, 97 m; one link closed to 7 m in seed 2). Bounded, not converged.
+    # esc.birth_clamp = true removes the 7 m link (shortest 65 to 67 m) but not the long
+    # ones (172, 158, 82 m): the two ends' estimates of a link disagree under this loss
+    # (76.6 against 63.2 m for link 1-2 at 9 s in seed 1), and mismatched distances make
+    # the chain translate (about 14 m/s), which stretches the weakest links.
     assert abs(s["spacing_median"] / s["r_star"] - 1.0) < 0.1
     assert s["estimate_error_median"] < 0.1
     assert s["spacing_min"] > 1.0 and s["spacing_max"] < 450.0  # within the seeker's bounds
