@@ -87,6 +87,7 @@ REASONS = (
     "seq",        # sequence number replayed, going backwards, or beyond the send tick
     "control",    # a control message that is not a JSON object with a type
     "result",     # a result envelope that cannot be read
+    "part",       # an aggregate whose part for the receiving process is not the batch it sent
 )
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import queue
+import secrets
 import socket
 import time
 import tomllib
@@ -51,6 +52,8 @@ class AgentProcess:
         self.log = log
         self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         self.transport: WindowTransport | None = None
+        self.nonce = secrets.token_hex(8)  #: sent with every message of this process (see README, Validation)
+        self.token: str | None = None  #: the coordinator's, from its start: control messages must carry it
 
     # -- the whole life --------------------------------------------------------------------
     def run(self) -> int:
@@ -85,6 +88,7 @@ class AgentProcess:
 
     def _say(self, msg: dict[str, Any]) -> None:
         msg.setdefault("proc", self.proc)
+        msg["nonce"] = self.nonce
         self._hello.put(P.dumps(msg))
 
     def _life(self) -> int:
@@ -138,6 +142,8 @@ class AgentProcess:
             if msg["type"] == "abort":
                 raise P.DeployError(f"the coordinator aborted the run: {msg.get('reason', '')}")
             if msg["type"] == "start" and str(self.proc) in msg.get("procs", {}):
+                tok = msg.get("token")
+                self.token = tok if isinstance(tok, str) else None
                 return msg
 
     def _build(self, start: dict[str, Any]) -> Any:
@@ -156,7 +162,8 @@ class AgentProcess:
         rt = start.get("realtime")
         plan = Plan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]),
                     total_ticks=int(start["total_ticks"]), timeout_s=float(start["timeout_s"]),
-                    status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None)
+                    status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None,
+                    token=self.token)
         n = len(cfg["scenario"]["positions"])
         if max(self.agents) >= n:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
@@ -211,13 +218,23 @@ class AgentProcess:
                 if tag == "sync":  # an aggregate cannot come before go
                     wire.count(self._sim.medium.counters.rejected, "window")
                 continue
-            msg = P.loads(payload)
+            msg = self._ctl_msg(payload)
             if msg is None:
                 continue
             if msg["type"] == kind:
                 return msg
             if self.transport is not None:
                 self.transport.control(msg)
+
+    def _ctl_msg(self, payload: bytes) -> dict[str, Any] | None:
+        """A control message from the coordinator, or None (counted) if it cannot be
+        read or lacks the coordinator's token."""
+        msg = P.loads(payload)
+        if msg is None or (self.token is not None and msg.get("token") != self.token):
+            if self.transport is not None:
+                wire.count(self.transport.medium.counters.rejected, "control")
+            return None
+        return msg
 
     # -- while running ---------------------------------------------------------------------
     def _status(self, tick: int) -> None:
@@ -236,7 +253,7 @@ class AgentProcess:
                            **a.counters()})
         pk = sim.medium.counters.as_dict()
         self._status_pub.put(P.dumps({
-            "type": "status", "proc": self.proc, "tick": tick, "t": tick * sim.dt,
+            "type": "status", "proc": self.proc, "nonce": self.nonce, "tick": tick, "t": tick * sim.dt,
             "total_ticks": sim.total_ticks, "agents": agents, "packets": pk,
             "sync": tr.stats.as_dict(), "in_flight": tr.in_flight(),
         }))
@@ -245,7 +262,7 @@ class AgentProcess:
     def _report(self, sim: Any, res: Any, wall: float) -> int:
         tr = self._tr()
         meta = {
-            "type": "result", "proc": self.proc, "agents": self.agents, "complete": bool(sim.complete),
+            "type": "result", "proc": self.proc, "nonce": self.nonce, "agents": self.agents, "complete": bool(sim.complete),
             "end_tick": int(sim.env.now), "wall_s": wall, "sim_wall_s": float(sim.wall_s),
             "summary": res.summary, "in_flight": int(tr.in_flight()), "sync": tr.stats.as_dict(),
         }
@@ -269,7 +286,7 @@ class AgentProcess:
                 if tag == "live" and key == self.keys.alive("coordinator") and body == b"-":
                     raise P.DeployError(f"process {self.proc}: the coordinator went away before taking the results")
                 if tag == "ctl":
-                    msg = P.loads(body)
+                    msg = self._ctl_msg(body)
                     if msg is not None and msg["type"] == "ack" and msg.get("proc") == self.proc:
                         break
         finally:

@@ -22,11 +22,14 @@ conservative synchronization, watches liveliness, and writes the outputs:
 from __future__ import annotations
 
 import queue
+import secrets
 import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
 
 from cosim import build, config, wire, zsession
 from cosim.deploy import protocol as P
@@ -48,6 +51,7 @@ class ProcInfo:
     agents: list[int]
     pid: int | None = None
     host: str | None = None
+    nonce: str | None = None  #: the process's nonce (from its hello): its later messages must carry it
     ready: bool = False
     alive: bool = True
     result: tuple[dict[str, Any], dict[str, Any]] | None = None
@@ -98,6 +102,9 @@ class Coordinator:
         self._z: Any = None
         self._opened: list[Any] = []
         self._go_wall: float | None = None
+        self.token = secrets.token_hex(8)  #: carried by every control message of this coordinator
+        self._bv = wire.Validator(self.run_hash, self.n, self.dt, semantic=False)  # batch entries
+        self._proc_of = np.full(self.n, -1, dtype=np.int64)
 
     # -- session -------------------------------------------------------------------------
     def open(self) -> None:
@@ -145,7 +152,14 @@ class Coordinator:
         self.close()
 
     def _send(self, msg: dict[str, Any]) -> None:
+        msg["token"] = self.token
         self._ctl.put(P.dumps(msg))
+
+    def _from(self, msg: dict[str, Any], p: Any) -> bool:
+        """Whether ``msg`` carries the nonce process ``p`` said hello with (so that it can
+        come from that process; anything else is forged or stale)."""
+        info = self.procs.get(p) if isinstance(p, int) else None
+        return info is not None and info.nonce is not None and msg.get("nonce") == info.nonce
 
     # -- the run -------------------------------------------------------------------------
     def run(self) -> Result:
@@ -235,6 +249,8 @@ class Coordinator:
         self._n_live = len(self.procs)
         self._win_keys = {p: self.keys.win(p) for p in self.procs}
         for p in self.procs.values():
+            self._proc_of[np.asarray(p.agents, dtype=np.int64)] = p.proc
+        for p in self.procs.values():
             p.last_seen = time.monotonic()
 
     def _covered(self) -> bool:
@@ -269,6 +285,9 @@ class Coordinator:
         if not isinstance(p, int) or key != self.keys.hello(p):
             wire.count(self.rejected, "proc")
             return
+        if msg["type"] in ("error", "ready") and p in self.procs and not self._from(msg, p):
+            wire.count(self.rejected, "control")
+            return
         if msg["type"] == "error":
             raise P.DeployError(f"coordinator: agent process {p} failed: {msg.get('message')}")
         if msg["type"] == "ready" and p in self.procs:
@@ -286,7 +305,9 @@ class Coordinator:
             self.log(f"coordinator: rejecting process {p}: {reason}")
             self._send({"type": "reject", "proc": p, "reason": reason})
             return
-        self.procs[p] = ProcInfo(p, sorted(int(a) for a in agents), msg.get("pid"), msg.get("host"))
+        nonce = msg.get("nonce")
+        self.procs[p] = ProcInfo(p, sorted(int(a) for a in agents), msg.get("pid"), msg.get("host"),
+                                 nonce=nonce if isinstance(nonce, str) else None)
         self.log(f"coordinator: process {p} joined with agents {sorted(agents)} "
                  f"(pid {msg.get('pid')} on {msg.get('host')})")
 
@@ -369,14 +390,20 @@ class Coordinator:
                 self._lose(p, "its liveliness token was dropped (process died or lost its session)")
         elif tag == "hello":
             msg = P.loads(payload)
-            if msg is not None and msg.get("type") == "error":
+            if msg is None:
+                wire.count(self.rejected, "control")
+            elif msg.get("type") == "error":
                 p = msg.get("proc")
-                if isinstance(p, int) and p in self.procs and self.procs[p].alive and self.procs[p].result is None:
+                if not self._from(msg, p) or key != self.keys.hello(p):
+                    wire.count(self.rejected, "control")
+                elif self.procs[p].alive and self.procs[p].result is None:
                     self._lose(p, f"it failed: {msg.get('message')}")
         elif tag == "status":
             msg = P.loads(payload)
             p = msg.get("proc") if msg else None
-            if isinstance(p, int) and p in self.procs and msg is not None and key == self.keys.status(p):
+            if msg is None or (isinstance(p, int) and not self._from(msg, p)):
+                wire.count(self.rejected, "control")
+            elif isinstance(p, int) and key == self.keys.status(p):
                 self.procs[p].status = msg
                 self.procs[p].last_seen = time.monotonic()
                 if isinstance(msg.get("tick"), int):
@@ -403,16 +430,34 @@ class Coordinator:
         if len(payload) != wire.HEADER_SIZE + n * wire.ENTRY_SIZE:
             wire.count(self.rejected, "length")
             return
-        if window < self._w or (start, end) != P.window_span(window, self.total_ticks, self.window_ticks):
+        # a process sends window w only after the aggregate of w - 1: any other window is forged
+        got = self._pending.get(window)
+        if window != self._w or (start, end) != P.window_span(window, self.total_ticks, self.window_ticks) \
+                or (got is not None and p in got):
             wire.count(self.rejected, "window")
             return
+        if n and not self._entries_ok(payload, n, p, start, end):
+            return
         info.last_seen = time.monotonic()
-        got = self._pending.get(window)
         if got is None:
             got = self._pending[window] = {}
         got[p] = payload
         if window == self._w and len(got) >= self._n_live:
             self._try_publish()
+
+    def _entries_ok(self, payload: bytes, n: int, p: int, start: int, end: int) -> bool:
+        """Whether every entry of a batch from process ``p`` passes the integrity checks
+        (one of its agents as origin, a send tick in the window, a finite true position,
+        sequence numbers growing within the batch); if not, the whole batch is dropped
+        and its failures counted by reason (a forged batch must not take the place of
+        the real one)."""
+        bad: dict[str, int] = {}
+        self._bv.last_seq[:] = -1  # per batch: the receivers check the sequence across windows
+        self._bv.records(payload, wire.HEADER_SIZE, n, bad, start, end,
+                         owner=np.full(n, p, dtype=np.int64), proc_of=self._proc_of)
+        for reason, k in bad.items():
+            wire.count(self.rejected, reason, k)
+        return not bad
 
     def _try_publish(self) -> None:
         while self._stopped is None:
@@ -468,6 +513,9 @@ class Coordinator:
         p = meta.get("proc")
         if not isinstance(p, int) or p not in self.procs or key != self.keys.result(p):
             wire.count(self.rejected, "proc")
+            return
+        if not self._from(meta, p):
+            wire.count(self.rejected, "result")
             return
         info = self.procs[p]
         if info.result is None and info.alive:

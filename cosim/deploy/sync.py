@@ -75,6 +75,7 @@ class Plan:
     timeout_s: float
     status_ticks: int
     realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)
+    token: str | None = None  #: the coordinator's token: control messages without it are forged
 
 
 class WindowTransport(Transport):
@@ -99,6 +100,7 @@ class WindowTransport(Transport):
         for p, ids in plan.procs.items():
             self.proc_of[np.asarray(ids, dtype=np.int64)] = p
         self.live: set[int] = set(plan.procs)
+        self._plan_procs = np.array(sorted(plan.procs), dtype=np.int64)
         self._is_proc = np.zeros(n_agents, dtype=bool)  # by id: is it a process of the run?
         self._is_proc[[p for p in plan.procs if 0 <= p < n_agents]] = True
         self.stats = SyncStats()
@@ -110,6 +112,8 @@ class WindowTransport(Transport):
         self._rows: list[tuple[float, ...]] = []
         self._recs: list[bytes] = []
         self._agg: dict[int, tuple[bytes, float]] = {}  # window -> (aggregate, wall arrival)
+        self._sent: tuple[int, bytes] | None = None  # (window, entries) of the last batch published
+        self._hold_until = 0.0  # time.monotonic() until which the coordinator asked to wait longer
         self._stop: tuple[int, str] | None = None  # (window, reason)
         self._done = False
         self._next_status = 0
@@ -181,7 +185,9 @@ class WindowTransport(Transport):
         if not alone:
             head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, 0,
                                    w, start, tick, len(self._recs))
-            self._pub.put(head + b"".join(self._recs))
+            body = b"".join(self._recs)
+            self._sent = (w, body)  # the aggregate of w must hold exactly this
+            self._pub.put(head + body)
         self._rows.clear()
         self._recs.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
@@ -220,7 +226,7 @@ class WindowTransport(Transport):
                 return self._agg.pop(w, None)
             if self._stop is not None and self._stop[0] <= w:
                 raise P.StopRun(tick, self._stop[1])
-            left = deadline - time.monotonic()
+            left = max(deadline, self._hold_until) - time.monotonic()
             if left <= 0:
                 raise P.DeployError(
                     f"process {self.plan.proc}: no aggregate of window {w} (ticks up to {tick}) on "
@@ -245,13 +251,11 @@ class WindowTransport(Transport):
             head = wire.aggregate_header(payload, rej, self.run)
             if head is None:
                 return
-            if head.window < self._w or head.window in self._agg:
-                wire.count(rej, "window")
-                return
-            self._agg[head.window] = (payload, arrived)
+            if self._aggregate_ok(payload, head, rej):
+                self._agg[head.window] = (payload, arrived)
         elif tag == "ctl":
             msg = P.loads(payload)
-            if msg is None:
+            if msg is None or (self.plan.token is not None and msg.get("token") != self.plan.token):
                 wire.count(self.medium.counters.rejected, "control")
                 return
             self.control(msg)
@@ -260,10 +264,46 @@ class WindowTransport(Transport):
                 raise P.DeployError(f"process {self.plan.proc}: the coordinator went away "
                                     f"(its liveliness token {key} was dropped)")
 
+    def _aggregate_ok(self, payload: bytes, head: wire.AggregateHeader, rej: dict[str, int]) -> bool:
+        """Whether an aggregate (its header read) can be the coordinator's one for the
+        window this process waits for; if not, counted by reason.
+
+        The only aggregate a process can use is that of the window whose batch it has
+        just published (the coordinator publishes it only once it holds that batch),
+        and it must hold that batch exactly: a forged aggregate for another window,
+        a second one for this window, or one without this process's batch as it was
+        sent is dropped (``window``, ``proc``, ``part``)."""
+        w = self._w
+        if self._sent is None or self._sent[0] != w or head.window != w or w in self._agg:
+            wire.count(rej, "window")
+            return False
+        if (head.start_tick, head.end_tick) != P.window_span(w, self.plan.total_ticks, self.plan.window_ticks):
+            wire.count(rej, "window")
+            return False
+        parts = wire.aggregate_parts(payload, head, rej)
+        if parts is None:
+            return False
+        procs, counts, off = parts
+        if procs.size and (not (procs[1:] > procs[:-1]).all() or not np.isin(procs, self._plan_procs).all()):
+            wire.count(rej, "proc")
+            return False
+        mine = np.flatnonzero(procs == self.plan.proc)
+        body = self._sent[1]
+        if mine.size != 1 or int(counts[mine[0]]) * wire.ENTRY_SIZE != len(body):
+            wire.count(rej, "part")
+            return False
+        at = off + int(counts[:mine[0]].sum()) * wire.ENTRY_SIZE
+        if payload[at:at + len(body)] != body:
+            wire.count(rej, "part")
+            return False
+        return True
+
     def control(self, msg: dict[str, Any]) -> None:
         """Act on a control message from the coordinator."""
         t = msg.get("type")
-        if t == "stop" and isinstance(msg.get("window"), int):
+        if t == "hold":  # the coordinator waits for a process (a restart): wait longer
+            self._hold_until = time.monotonic() + self.plan.timeout_s
+        elif t == "stop" and isinstance(msg.get("window"), int):
             if self._stop is None or msg["window"] < self._stop[0]:
                 self._stop = (int(msg["window"]), str(msg.get("reason", "stopped by the coordinator")))
         elif t == "lost" and isinstance(msg.get("proc"), int):

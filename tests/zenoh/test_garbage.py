@@ -1,0 +1,165 @@
+"""An external process publishing garbage into a running deployment's key space
+(``cosim/<run_id>/**``): the results are those of a clean run with the same seed,
+apart from the rejection counters, and every rejection has a reason."""
+
+from __future__ import annotations
+
+import json
+import queue
+import random
+import struct
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cosim import config, testing, wire, zsession
+from cosim.deploy import protocol as P
+from cosim.deploy.launch import Deployment
+from cosim.kernel import Simulation
+
+
+class Garbage:
+    """A zenoh client of the deployment's router that, once the first aggregate is
+    seen, keeps publishing malformed and forged messages on every key of the run."""
+
+    def __init__(self, endpoint: str, run_id: str, procs: list[int], n_agents: int) -> None:
+        self.keys = zsession.Keys(run_id)
+        self.run = wire.run_hash(run_id)
+        self.procs, self.n = procs, n_agents
+        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        self.z = zsession.open_session(zsession.SessionSpec(mode="client", connect=(endpoint,)))
+        self.subs = [self.z.declare_subscriber(self.keys.sync, zsession.queue_handler(self.q, "sync")),
+                     self.z.declare_subscriber(self.keys.win("*"), zsession.queue_handler(self.q, "win"))]
+        self.stop = threading.Event()
+        self.rounds = 0
+        self.mine: set[bytes] = set()
+        self.rng = random.Random(7)
+        self.thread = threading.Thread(target=self._main, daemon=True)
+        self.thread.start()
+
+    def _put(self, key: str, payload: bytes) -> None:
+        if len(self.mine) > 10000:
+            self.mine.clear()
+        self.mine.add(payload)  # its own puts come back to its subscribers
+        self.z.put(key, payload)
+
+    def _main(self) -> None:
+        deadline = time.monotonic() + 300
+        started = False
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            try:
+                tag, key, payload, _ = self.q.get(timeout=0.05)
+            except queue.Empty:
+                tag = ""
+            if tag and payload in self.mine:
+                continue
+            if tag == "sync":
+                started = True
+                self._forge_from_aggregate(payload)
+            elif tag == "win" and started:
+                self._forge_from_batch(key, payload)
+            if started:
+                self._round()
+
+    def _round(self) -> None:
+        """Malformed bytes and forged frames on every key."""
+        k, r = self.keys, self.rng
+        junk = bytes(r.getrandbits(8) for _ in range(100))
+        for key in [k.sync, k.ctl, *(k.win(p) for p in self.procs), *(k.hello(p) for p in self.procs),
+                    *(k.status(p) for p in self.procs), *(k.result(p) for p in self.procs),
+                    *(k.state(a) for a in range(self.n))]:
+            self._put(key, junk)
+            self._put(key, junk[:5])
+        rows = np.zeros((1, wire.ROW_WIDTH))
+        rows[0, :4] = [1, 0, 0, 0.0]
+        p0, p1 = self.procs[0], self.procs[1]
+        self._put(k.win(p0), wire.encode_batch(rows, self.run ^ 1, p0, 0, 0, 1))  # another run
+        self._put(k.win(p0), wire.encode_batch(rows, self.run, p1, 0, 0, 1))  # another process's key
+        self._put(k.win(p0), wire.encode_batch(rows, self.run, p0, 10**6, 10**6, 10**6 + 1))  # far future
+        self._put(k.sync, wire.encode_aggregate([], self.run ^ 1, 0, 0, 1))
+        self._put(k.state(0), wire.encode_beacon(tuple(rows[0]), self.run ^ 1))
+        for msg in ({"type": "abort", "reason": "forged"}, {"type": "stop", "window": 0},
+                    {"type": "lost", "proc": p0}, {"type": "lost", "proc": p1}, {"type": "hold"}):
+            self._put(k.ctl, P.dumps(msg))
+        self._put(k.hello(p0), P.dumps({"type": "error", "proc": p0, "message": "forged"}))
+        self._put(k.status(p1), P.dumps({"type": "status", "proc": p1, "tick": 10**9}))
+        self._put(k.result(p0), P.pack_result({"type": "result", "proc": p0, "agents": [p0],
+                                                "complete": True}, {"t": np.zeros(1)}))
+        self.rounds += 1
+
+    def _forge_from_aggregate(self, agg: bytes) -> None:
+        """A mutated copy of a real aggregate for the same window, and the same one
+        relabelled as the next window (before the real one can exist)."""
+        if len(agg) < wire.HEADER_SIZE:
+            return
+        h = list(wire.AGGREGATE.unpack_from(agg))
+        body = bytearray(agg[wire.HEADER_SIZE:])
+        if len(body) > 8 * h[4] + 60:
+            body[-20] ^= 0xFF  # a coordinate of the last entry
+        self._put(self.keys.sync, wire.AGGREGATE.pack(*h) + bytes(body))
+        h[6], h[7], h[8] = h[6] + 1, h[8], h[8] + (h[8] - h[7])
+        self._put(self.keys.sync, wire.AGGREGATE.pack(*h) + agg[wire.HEADER_SIZE:])
+
+    def _forge_from_batch(self, key: str, batch: bytes) -> None:
+        """A real batch republished for the next window with an origin its process does
+        not host, and a byte-flipped copy for the same window."""
+        if len(batch) < wire.HEADER_SIZE + wire.ENTRY_SIZE:
+            return
+        h = list(wire.BATCH.unpack_from(batch))
+        entries = bytearray(batch[wire.HEADER_SIZE:])
+        other = next(a for a in range(self.n) if a not in self._hosted(h[4]))
+        struct.pack_into("<I", entries, wire.BEACON.size, other)
+        span = h[8] - h[7]
+        nxt = [*h[:6], h[6] + 1, h[8], h[8] + span, h[9]]
+        self._put(key, wire.BATCH.pack(*nxt) + bytes(entries))
+        self._put(key, wire.BATCH.pack(*h) + bytes(entries))
+
+    def _hosted(self, p: int) -> range:
+        i = self.procs.index(p)
+        end = self.procs[i + 1] if i + 1 < len(self.procs) else self.n
+        return range(p, end)
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=10)
+        for s in self.subs:
+            s.undeclare()
+        self.z.close()
+
+
+def _strip(summary: dict[str, Any]) -> dict[str, Any]:
+    s = {k: v for k, v in summary.items() if k not in testing.WALL_KEYS and k not in ("deploy", "transport")}
+    pk = dict(s["packets"])
+    for k in ("rejected", "rejected_by_reason"):
+        pk.pop(k)
+    s["packets"] = pk
+    return s
+
+
+def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp_path: Path) -> None:
+    cfg = config.resolve({}, ["sim.duration=0.3", "deploy.timeout_s=20"])
+    dep = Deployment(cfg, 2, log_dir=tmp_path / "logs")
+    with dep:
+        g = Garbage(dep.endpoint, dep.run_id, [a[0] for a in dep.assignment], dep.n)
+        try:
+            res = dep.run()
+        finally:
+            g.close()
+    clean = Simulation(cfg).run()
+    assert g.rounds > 10, g.rounds  # it really published while the run went on
+    s = res.summary
+    assert s["complete"] and s["deploy"]["lost_agents"] == [] and s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
+    for k in clean.timeseries:
+        assert np.array_equal(clean.timeseries[k], res.timeseries[k], equal_nan=True), k
+    assert _strip(clean.summary) == _strip(s)
+    # every rejection counted by reason, the coordinator's and the agent processes'
+    by_coord = s["deploy"]["rejected_by_coordinator"]
+    assert {"length", "magic", "run", "proc", "window", "control", "result"} <= set(by_coord), by_coord
+    rej = s["packets"]["rejected_by_reason"]
+    assert {"length", "magic", "run", "window", "control"} <= set(rej), rej
+    assert set(rej) <= set(wire.REASONS) and set(by_coord) <= set(wire.REASONS)
+    assert s["packets"]["rejected"] == sum(rej.values()) > clean.summary["packets"]["rejected"] == 0
+    assert json.dumps(s)  # the summary is still plain JSON
