@@ -43,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_or_report(args, err)
     if cfg is None:
         return 2
+    from cosim.output import fresh_dir
+
     run_id = args.run_id or default_run_id()
     try:
         spec = zsession.spec_from_args(args)
@@ -51,6 +53,8 @@ def run(args: argparse.Namespace) -> int:
     except (DeployError, SessionError, ValueError) as e:
         err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
         return 2
+    coord.out = Path(args.out) if args.out else fresh_dir()  # partial outputs while it runs
+    args.out = str(coord.out)
     try:
         with coord:
             if not args.quiet:

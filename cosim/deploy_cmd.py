@@ -37,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
         with _progress(args, err, float(cfg["sim"]["dt"])) as progress:
             dep = Deployment(cfg, args.processes, log_dir=out / "deploy", run_id=args.run_id,
                              realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                             progress=progress)
+                             progress=progress, out=out)
             if not args.quiet:
                 err.print(f"run id [bold]{dep.run_id}[/], coordinator on {dep.endpoint}, "
                           f"{args.processes} agent process(es): {dep.assignment}", highlight=False)

@@ -27,6 +27,7 @@ import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -68,8 +69,9 @@ class Coordinator:
 
     def __init__(self, cfg: Cfg, run_id: str, spec: zsession.SessionSpec, *,
                  realtime: float | None = None, lookahead_ms: float | None = None,
-                 progress: Progress | None = None, log: Log = _nolog) -> None:
+                 progress: Progress | None = None, log: Log = _nolog, out: str | Path | None = None) -> None:
         build.validate(cfg)
+        self.out = Path(out) if out is not None else None  #: where partial outputs go while running
         self.cfg = cfg
         self.keys = zsession.Keys(run_id)
         self.run_hash = wire.run_hash(run_id)
@@ -105,6 +107,10 @@ class Coordinator:
         self.token = secrets.token_hex(8)  #: carried by every control message of this coordinator
         self._bv = wire.Validator(self.run_hash, self.n, self.dt, semantic=False)  # batch entries
         self._proc_of = np.full(self.n, -1, dtype=np.int64)
+        self._samples: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> agent -> its state in a status
+        self._partial_at = 0.0
+        self._w = 0
+        self._tick_seen = 0
 
     # -- session -------------------------------------------------------------------------
     def open(self) -> None:
@@ -247,6 +253,9 @@ class Coordinator:
         self._send({"type": "go", "t0": t0})
         self._go_wall = time.perf_counter()
         self._n_live = len(self.procs)
+        self._w = 0
+        if self.out is not None:
+            self.write_partial()
         self._win_keys = {p: self.keys.win(p) for p in self.procs}
         for p in self.procs.values():
             self._proc_of[np.asarray(p.agents, dtype=np.int64)] = p.proc
@@ -363,6 +372,8 @@ class Coordinator:
                 last_status = now
                 self._check_silence()
                 self._status_pub.put(P.dumps(self._status()))
+            if self.out is not None and now - self._partial_at > 1.0:
+                self.write_partial()
         self._cpu_s = time.process_time() - cpu0
         if self.progress is not None:
             self.progress(self._progress_tick(), self.total_ticks, time.perf_counter() - t0)
@@ -393,11 +404,11 @@ class Coordinator:
             if msg is None:
                 wire.count(self.rejected, "control")
             elif msg.get("type") == "error":
-                p = msg.get("proc")
-                if not self._from(msg, p) or key != self.keys.hello(p):
+                pe = msg.get("proc")
+                if not isinstance(pe, int) or not self._from(msg, pe) or key != self.keys.hello(pe):
                     wire.count(self.rejected, "control")
-                elif self.procs[p].alive and self.procs[p].result is None:
-                    self._lose(p, f"it failed: {msg.get('message')}")
+                elif self.procs[pe].alive and self.procs[pe].result is None:
+                    self._lose(pe, f"it failed: {msg.get('message')}")
         elif tag == "status":
             msg = P.loads(payload)
             p = msg.get("proc") if msg else None
@@ -408,6 +419,8 @@ class Coordinator:
                 self.procs[p].last_seen = time.monotonic()
                 if isinstance(msg.get("tick"), int):
                     self._tick_seen = max(self._tick_seen, msg["tick"])
+                    if self.out is not None:
+                        self._keep_sample(p, msg)
         elif tag == "result":
             self._result(key, payload)
 
@@ -523,6 +536,76 @@ class Coordinator:
             info.last_seen = time.monotonic()
             self._changed = True
         self._send({"type": "ack", "proc": p})
+
+
+    # -- partial outputs -------------------------------------------------------------
+    def _keep_sample(self, p: int, msg: dict[str, Any]) -> None:
+        """File the agents' states of a status (what the partial time series is made of)."""
+        hosted = set(self.procs[p].agents)
+        row = self._samples.setdefault(int(msg["tick"]), {})
+        for a in msg.get("agents", []) if isinstance(msg.get("agents"), list) else []:
+            if isinstance(a, dict) and a.get("id") in hosted:
+                row[int(a["id"])] = a
+
+    def partial_series(self) -> dict[str, np.ndarray]:
+        """The time series so far, from the agent processes' statuses (every
+        ``deploy.status_interval_s`` of simulated time): ``t`` (s), ``positions`` (m,
+        NaN where no status came), and one row per link and sample: ``link_sample``,
+        ``link_i``, ``link_j``, ``r_hat`` (m), ``outage_est``."""
+        ticks = sorted(self._samples)
+        pos = np.full((len(ticks), self.n, 2), np.nan)
+        li: list[int] = []
+        lj: list[int] = []
+        rh: list[float] = []
+        oe: list[float] = []
+        ls: list[int] = []
+        for k, t in enumerate(ticks):
+            for a, st in sorted(self._samples[t].items()):
+                try:
+                    pos[k, a] = float(st["x"]), float(st["y"])
+                    links = [(int(r[0]), float(r[1]), float(r[2])) for r in st.get("links", [])]
+                except (KeyError, TypeError, ValueError, IndexError):
+                    continue
+                for j, r_hat, est in links:
+                    ls.append(k)
+                    li.append(a)
+                    lj.append(j)
+                    rh.append(r_hat)
+                    oe.append(est)
+        return {"t": np.asarray(ticks, dtype=np.float64) * self.dt, "positions": pos,
+                "link_sample": np.asarray(ls, dtype=np.int64), "link_i": np.asarray(li, dtype=np.int64),
+                "link_j": np.asarray(lj, dtype=np.int64), "r_hat": np.asarray(rh, dtype=np.float64),
+                "outage_est": np.asarray(oe, dtype=np.float64)}
+
+    def write_partial(self) -> None:
+        """Write ``config.toml``, ``summary.json`` (``complete: false``, ``partial: true``)
+        and ``timeseries.npz`` (see :meth:`partial_series`) into :attr:`out`, each
+        atomically, so that a coordinator killed at any moment leaves readable outputs
+        marked incomplete; the run's own outputs replace them at its end."""
+        from cosim.io import write_json, write_text
+        from cosim.output import write_timeseries
+
+        if self.out is None:
+            return
+        self._partial_at = time.perf_counter()
+        seed = int(self.cfg["run"]["seed"])
+        if not (self.out / "config.toml").exists():
+            write_text(self.out / "config.toml", config.dumps(self.cfg))
+        ts = self.partial_series()
+        write_timeseries(self.out / "timeseries.npz", ts, seed)
+        tick = self._progress_tick()
+        write_json(self.out / "summary.json", {
+            "seed": seed, "complete": False, "partial": True, "n_agents": self.n,
+            "incomplete_reason": "written while the run went on: the coordinator did not finish it",
+            "sim_time_s": tick * self.dt, "transport": "zenoh-deploy",
+            "wall_time_s": time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0,
+            "timeseries": {"source": "the agent processes' status messages", "samples": int(ts["t"].size),
+                           "status_interval_s": self.status_ticks * self.dt},
+            "deploy": {"run_id": self.keys.run_id, "processes": len(self.procs),
+                       "assignment": {str(p.proc): p.agents for p in self.procs.values()},
+                       "window_ticks": self.window_ticks, "windows": self._w, "lost_agents": self.lost,
+                       "rejected_by_coordinator": dict(self.rejected)},
+        })
 
 
 def _proc_of_key(key: str) -> int | None:

@@ -47,7 +47,7 @@ class Deployment:
     def __init__(self, cfg: Cfg, processes: int, *, log_dir: str | Path, run_id: str | None = None,
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log | None = None,
-                 port: int | None = None) -> None:
+                 port: int | None = None, out: str | Path | None = None) -> None:
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])
         self.assignment = split(self.n, processes)
@@ -55,7 +55,7 @@ class Deployment:
         endpoint = zsession.loopback(self.port)
         self.coordinator = Coordinator(
             cfg, self.run_id, zsession.SessionSpec(mode="router", listen=(endpoint,)),
-            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress,
+            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out,
             **({"log": log} if log is not None else {}))
         self.agent_spec = zsession.SessionSpec(mode="client", connect=(endpoint,))
         self.log_dir = Path(log_dir)
