@@ -125,10 +125,16 @@ class Transport(ABC):
         self.ring.open(tick)
 
     def flush(self) -> None:
-        """Decide the fate of every queued beacon (they are then in flight)."""
+        """Decide the fate of every queued beacon (they are then in flight), in the
+        order of the agents that sent them (as a deployment does: an agent restarted
+        after a crash broadcasts last in SimPy's order, but is decided in its place)."""
         if self._outbox:
             rows = np.array(self._outbox, dtype=np.float64)
             self._outbox.clear()
+            if rows.shape[0] > 1:
+                org = rows[:, ORIGIN] if rows.shape[1] > ORIGIN else rows[:, 0]
+                if (org[1:] < org[:-1]).any():
+                    rows = rows[np.argsort(org, kind="stable")]
             self._send(rows)
 
     @abstractmethod
