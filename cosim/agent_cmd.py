@@ -26,6 +26,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--run-id", required=True, help="the run to join (the coordinator's --run-id)")
     p.add_argument("--startup-timeout", type=float, default=120.0, metavar="S",
                    help="longest wait for the coordinator's start, s (default 120)")
+    p.add_argument("--life", type=int, default=0, metavar="L",
+                   help="a new life of a process whose agent crashed (started by the coordinator's "
+                        "launcher, or by hand when the coordinator asks for it; default 0)")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr")
     zsession.add_zenoh_arguments(p, mode="client", listen=False, connect=True)
 
@@ -45,7 +48,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         spec = zsession.spec_from_args(args)
-        proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log)
+        proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log,
+                             life=args.life)
         prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
         if not prof_dir:
             return proc.run()

@@ -223,6 +223,10 @@ class Keys:
         """An agent process's final recordings and counters."""
         return f"{self.root}/result/{proc}"
 
+    def replay(self, proc: int | str) -> str:
+        """Coordinator to a new life of a process (after a crash): the windows to replay."""
+        return f"{self.root}/replay/{proc}"
+
     def alive(self, who: str) -> str:
         """Liveliness token of ``coordinator`` or ``proc/<p>``."""
         return f"{self.root}/alive/{who}"

@@ -39,7 +39,7 @@ class AgentProcess:
     """One agent process of run ``run_id`` hosting ``agents``."""
 
     def __init__(self, agents: Sequence[int], run_id: str, spec: zsession.SessionSpec, *,
-                 startup_timeout_s: float = 120.0, log: Log = _nolog) -> None:
+                 startup_timeout_s: float = 120.0, log: Log = _nolog, life: int = 0) -> None:
         if not agents:
             raise P.DeployError("an agent process needs at least one agent")
         if len(set(agents)) != len(agents) or min(agents) < 0:
@@ -54,6 +54,8 @@ class AgentProcess:
         self.transport: WindowTransport | None = None
         self.nonce = secrets.token_hex(8)  #: sent with every message of this process (see README, Validation)
         self.token: str | None = None  #: the coordinator's, from its start: control messages must carry it
+        self.life = life  #: 0, or the new life of a crashed agent's process (see cosim.deploy.crashes)
+        self._replay: dict[int, bytes] = {}
 
     # -- the whole life --------------------------------------------------------------------
     def run(self) -> int:
@@ -66,7 +68,10 @@ class AgentProcess:
                 z.liveliness().declare_subscriber(self.keys.alive("coordinator"),
                                                   zsession.liveliness_handler(self.q, "live"), history=True),
             ]
-            token = z.liveliness().declare_token(self.keys.alive(f"proc/{self.proc}"))
+            if self.life:
+                subs.append(z.declare_subscriber(self.keys.replay(self.proc), zsession.queue_handler(self.q, "replay")))
+            who = f"proc/{self.proc}" + (f"/{self.life}" if self.life else "")
+            token = z.liveliness().declare_token(self.keys.alive(who))
             self._hello = z.declare_publisher(self.keys.hello(self.proc))
             try:
                 return self._life()
@@ -89,6 +94,8 @@ class AgentProcess:
     def _say(self, msg: dict[str, Any]) -> None:
         msg.setdefault("proc", self.proc)
         msg["nonce"] = self.nonce
+        if self.life:
+            msg["life"] = self.life
         self._hello.put(P.dumps(msg))
 
     def _life(self) -> int:
@@ -96,9 +103,13 @@ class AgentProcess:
         sim = self._build(start)
         self._warm_up(sim.cfg)
         self._say({"type": "ready"})
-        go = self._wait_ctl("go", self.startup_timeout_s, "the coordinator's go")
         tr = self._tr()
-        tr.start_clock(go.get("t0"))
+        if self.life:  # a new life: the others wait for it, no go
+            tr.replay = self._replay
+            self._replay = {}
+        else:
+            go = self._wait_ctl("go", self.startup_timeout_s, "the coordinator's go")
+            tr.start_clock(go.get("t0"))
         self.log(f"process {self.proc}: running agents {self.agents}")
         t_start = time.perf_counter()
         cpu0, main0 = time.process_time(), time.thread_time()
@@ -119,6 +130,9 @@ class AgentProcess:
                  "host": socket.gethostname()}
         deadline = time.monotonic() + self.startup_timeout_s
         next_hello = 0.0
+        start: dict[str, Any] | None = None
+        chunks: dict[int, list[bytes]] = {}
+        early: list[bytes] = []
         while True:
             now = time.monotonic()
             if now >= next_hello:  # until the coordinator's start proves the path works
@@ -132,6 +146,14 @@ class AgentProcess:
                 tag, _, payload, _ = self.q.get(timeout=min(0.25, max(0.0, deadline - now)))
             except queue.Empty:
                 continue
+            if tag == "replay":
+                if start is None:
+                    early.append(payload)  # the chunks may overtake the restart message
+                    continue
+                self._replay_chunk(payload, start, chunks)
+                if len(chunks) == start["replay_chunks"]:
+                    return start
+                continue
             if tag != "ctl":
                 continue
             msg = P.loads(payload)
@@ -141,10 +163,41 @@ class AgentProcess:
                 raise P.DeployError(f"process {self.proc}: the coordinator rejected it: {msg.get('reason')}")
             if msg["type"] == "abort":
                 raise P.DeployError(f"the coordinator aborted the run: {msg.get('reason', '')}")
-            if msg["type"] == "start" and str(self.proc) in msg.get("procs", {}):
+            if self.life and msg["type"] == "restart" and msg.get("proc") == self.proc \
+                    and msg.get("life") == self.life and isinstance(msg.get("replay_chunks"), int):
+                if start is None:
+                    tok = msg.get("token")
+                    self.token = tok if isinstance(tok, str) else None
+                    start = msg
+                    for c in early:
+                        self._replay_chunk(c, start, chunks)
+                    if len(chunks) == start["replay_chunks"]:
+                        if start["replay_chunks"] == 0:
+                            self._replay = {}
+                        return start
+                next_hello = now + 3.0  # the replay is on its way; ask again if it does not come
+                continue
+            if not self.life and msg["type"] == "start" and str(self.proc) in msg.get("procs", {}):
                 tok = msg.get("token")
                 self.token = tok if isinstance(tok, str) else None
                 return msg
+
+    def _replay_chunk(self, payload: bytes, start: dict[str, Any], chunks: dict[int, list[bytes]]) -> None:
+        """File one chunk of the log of windows to replay (see :mod:`cosim.deploy.crashes`)."""
+        from cosim.deploy import crashes
+
+        got = crashes.unpack_replay(payload)
+        if got is None or got[1] != start["replay_chunks"]:
+            if self.transport is not None:
+                wire.count(self.transport.medium.counters.rejected, "control")
+            return
+        chunks[got[0]] = got[2]
+        if len(chunks) == got[1]:
+            aggs = [a for i in range(got[1]) for a in chunks[i]]
+            if len(aggs) != int(start["resume_window"]):
+                raise P.DeployError(f"process {self.proc}: the replay holds {len(aggs)} windows, "
+                                    f"{start['resume_window']} expected")
+            self._replay = dict(enumerate(aggs))
 
     def _build(self, start: dict[str, Any]) -> Any:
         from cosim.kernel import Simulation
@@ -163,7 +216,8 @@ class AgentProcess:
         plan = Plan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]),
                     total_ticks=int(start["total_ticks"]), timeout_s=float(start["timeout_s"]),
                     status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None,
-                    token=self.token)
+                    token=self.token, resume_window=int(start.get("resume_window", 0)),
+                    die_after=(start.get("crashes") or {}).get(str(self.proc)) if not self.life else None)
         n = len(cfg["scenario"]["positions"])
         if max(self.agents) >= n:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")

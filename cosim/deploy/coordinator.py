@@ -24,6 +24,7 @@ from __future__ import annotations
 import queue
 import secrets
 import socket
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -53,6 +54,12 @@ class ProcInfo:
     pid: int | None = None
     host: str | None = None
     nonce: str | None = None  #: the process's nonce (from its hello): its later messages must carry it
+    life: int = 0  #: 0, then +1 each time a new process takes over after a crash
+    down: bool = False  #: crashed as planned: not part of the barrier until its new life's back window
+    dying: bool = False  #: its life is about to kill itself (crash fault): the token's going is expected
+    restarting: bool = False  #: a new life was asked for and has not sent its first batch (or results)
+    deadline: float = 0.0  #: time.monotonic() by which a restarting life must have joined
+    replay_sent: float = 0.0  #: time.monotonic() of the last replay sent to its new life
     ready: bool = False
     alive: bool = True
     result: tuple[dict[str, Any], dict[str, Any]] | None = None
@@ -95,6 +102,18 @@ class Coordinator:
         self.window_ticks = window_ticks(medium, self.dt, float(la))
         self.n_windows = P.windows(self.total_ticks, self.window_ticks)
         self.status_ticks = max(1, build.ticks(cfg, d["status_interval_s"]))
+        from cosim.deploy import crashes
+
+        self.crashes = crashes.plan(cfg, self.total_ticks, self.window_ticks)
+        if self.crashes and realtime is not None:
+            raise P.DeployError("crash faults and --realtime cannot be combined in a deployment (a new "
+                                "process cannot join in real time)")
+        #: starts a new life of a process: (process, its agents, life); None: logged for the user to start
+        self.spawn: Callable[[int, list[int], int], None] | None = None
+        self.crash_events: list[dict[str, Any]] = []
+        self._log_file: Any = tempfile.TemporaryFile() if self.crashes else None  # every aggregate published
+        self._log_index: list[tuple[int, int]] = []  # per window: (offset, length) in the log
+        self._replay_pubs: dict[int, Any] = {}
         self.progress = progress
         self.log = log
         self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
@@ -127,7 +146,7 @@ class Coordinator:
             z.declare_subscriber(k.win("*"), zsession.queue_handler(q, "win")),
             z.declare_subscriber(k.result("*"), zsession.queue_handler(q, "result")),
             z.declare_subscriber(k.status("*"), zsession.queue_handler(q, "status")),
-            z.liveliness().declare_subscriber(k.alive("proc/*"), zsession.liveliness_handler(q, "live"),
+            z.liveliness().declare_subscriber(k.alive("proc/**"), zsession.liveliness_handler(q, "live"),
                                               history=True),
         ]
         self._token = z.liveliness().declare_token(k.alive("coordinator"))
@@ -145,10 +164,12 @@ class Coordinator:
             for s in self._opened:
                 s.undeclare()
             self._token.undeclare()
-            for p in (self._ctl, self._sync, self._status_pub):
+            for p in (self._ctl, self._sync, self._status_pub, *self._replay_pubs.values()):
                 p.undeclare()
         finally:
             z.close()
+            if self._log_file is not None:
+                self._log_file.close()
 
     def __enter__(self) -> Coordinator:
         self.open()
@@ -216,6 +237,7 @@ class Coordinator:
             "sync": {str(m["proc"]): m.get("sync", {}) for m, _ in parts},
             "rejected_by_coordinator": dict(self.rejected),
             "coordinator_cpu_s": getattr(self, "_cpu_s", None),
+            "crashes": self.crash_events,
         }
 
     # -- 1. join -------------------------------------------------------------------------
@@ -236,6 +258,7 @@ class Coordinator:
                     f"{self.startup_timeout_s:g} s (deploy.startup_timeout_s); "
                     + (f"agents without a process: {missing}" if missing else f"processes not ready: {waiting}"))
             if not started and self._covered():
+                self._check_crash_hosting()
                 started = True
                 self.log(f"coordinator: {len(self.procs)} process(es) joined, sending start")
             if started:
@@ -262,6 +285,15 @@ class Coordinator:
         for p in self.procs.values():
             p.last_seen = time.monotonic()
 
+    def _check_crash_hosting(self) -> None:
+        for c in self.crashes:
+            info = next(p for p in self.procs.values() if c.agent in p.agents)
+            if info.agents != [c.agent]:
+                raise P.DeployError(
+                    f"coordinator: agent {c.agent} crashes (faults[{c.fault}]), and in a deployment a crash "
+                    f"kills its process: it must run alone in one (cosim agent --agents {c.agent}), "
+                    f"not with {info.agents}")
+
     def _covered(self) -> bool:
         hosted = [a for p in self.procs.values() if p.alive for a in p.agents]
         return sorted(hosted) == list(range(self.n))
@@ -274,12 +306,13 @@ class Coordinator:
             "window_ticks": self.window_ticks, "total_ticks": self.total_ticks,
             "timeout_s": 2 * self.timeout_s + 5.0,  # agents wait for the coordinator's own timeout first
             "status_ticks": self.status_ticks, "realtime": self.realtime,
+            "crashes": {str(c.agent): c.die_window for c in self.crashes},  # die after this window
         }
 
     def _joining(self, item: zsession.Item, started: bool) -> None:
         tag, key, payload, _ = item
         if tag == "live":
-            p = _proc_of_key(key)
+            p, _ = _proc_life_of_key(key)
             if payload == b"-" and p in self.procs:
                 raise P.DeployError(f"coordinator: agent process {p} (agents {self.procs[p].agents}) went away "
                                     f"before the run started")
@@ -396,13 +429,22 @@ class Coordinator:
         if tag == "win":
             self._batch(key, payload)
         elif tag == "live":
-            p = _proc_of_key(key)
-            if payload == b"-" and p in self.procs and self.procs[p].alive and self.procs[p].result is None:
+            p, life = _proc_life_of_key(key)
+            if payload != b"-" or p not in self.procs:
+                return
+            info = self.procs[p]
+            if info.dying and life == info.life:  # the planned death of a crashing agent's process
+                info.dying = False
+                self._crash_event(p, "died", life)
+                self.log(f"coordinator: process {p} (life {life}) died as its crash fault says")
+            elif life == info.life and info.alive and info.result is None and not info.down:
                 self._lose(p, "its liveliness token was dropped (process died or lost its session)")
         elif tag == "hello":
             msg = P.loads(payload)
             if msg is None:
                 wire.count(self.rejected, "control")
+            elif msg.get("type") in ("hello", "ready") and isinstance(msg.get("life"), int) and msg["life"] > 0:
+                self._new_life(key, msg)
             elif msg.get("type") == "error":
                 pe = msg.get("proc")
                 if not isinstance(pe, int) or not self._from(msg, pe) or key != self.keys.hello(pe):
@@ -452,6 +494,7 @@ class Coordinator:
         if n and not self._entries_ok(payload, n, p, start, end):
             return
         info.last_seen = time.monotonic()
+        info.restarting = False
         if got is None:
             got = self._pending[window] = {}
         got[p] = payload
@@ -472,27 +515,125 @@ class Coordinator:
             wire.count(self.rejected, reason, k)
         return not bad
 
+    def _barrier(self) -> list[int]:
+        """The processes whose batch each window's aggregate waits for."""
+        return sorted(p.proc for p in self.procs.values() if p.alive and not p.down)
+
     def _try_publish(self) -> None:
         while self._stopped is None:
             got = self._pending.get(self._w)
-            live = sorted(p.proc for p in self.procs.values() if p.alive)
+            live = self._barrier()
             if got is None or not all(p in got for p in live):
                 return
             start, end = P.window_span(self._w, self.total_ticks, self.window_ticks)
             flags = wire.FLAG_LAST if self._w == self.n_windows - 1 else 0
-            self._sync.put(wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end, flags))
+            agg = wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end, flags)
+            self._sync.put(agg)
             del self._pending[self._w]
+            if self._log_file is not None:
+                self._log_index.append((self._log_file.tell(), len(agg)))
+                self._log_file.write(agg)
             self._w += 1
             now = time.monotonic()
             for info in self.procs.values():
                 info.last_seen = now
+            self._crash_plan(self._w - 1)
+
+    # -- crash faults (cosim.deploy.crashes) -----------------------------------------
+    def _crash_plan(self, w: int) -> None:
+        """After publishing window ``w``: a crashing process dies now (it holds the
+        aggregate of its die window), and a new life is asked for at its back window."""
+        for c in self.crashes:
+            info = self.procs.get(c.agent)
+            if info is None or not info.alive:
+                continue
+            if c.die_window == w:
+                info.down = info.dying = True
+                self._crash_event(c.agent, "crash", info.life, c.crash_tick * self.dt, w)
+            if c.back_window == w + 1:
+                info.down = False
+                info.life += 1
+                info.restarting, info.ready, info.nonce = True, False, None
+                info.deadline = time.monotonic() + self.startup_timeout_s
+                info.replay_sent = 0.0
+                self._crash_event(c.agent, "restart", info.life,
+                                  c.restart_tick * self.dt if c.restart_tick is not None else None, w + 1)
+                argv = f"cosim agent --run-id {self.keys.run_id} --agents {c.agent} --life {info.life}"
+                if self.spawn is not None:
+                    self.log(f"coordinator: starting a new process for agent {c.agent} (life {info.life})")
+                    self.spawn(c.agent, list(info.agents), info.life)
+                else:
+                    self.log(f"coordinator: agent {c.agent} needs a new process now: {argv} (with the zenoh "
+                             f"flags of the others), within {self.startup_timeout_s:g} s")
+        self._n_live = len(self._barrier())
+
+    def _crash_event(self, p: int, event: str, life: int, sim_time_s: float | None = None,
+                     window: int | None = None) -> None:
+        """``crash`` (at the end of ``window`` its process dies), ``died`` (its token went),
+        ``restart`` (a new life is asked for, to run live from ``window``)."""
+        wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
+        self.crash_events.append({"proc": p, "event": event, "life": life,
+                                  "window": self._w if window is None else window,
+                                  "sim_time_s": sim_time_s, "wall_time_s": wall})
+
+    def _new_life(self, key: str, msg: dict[str, Any]) -> None:
+        """A new life's hello (send it the start and the log of the windows to replay)
+        or ready."""
+        p, life = msg.get("proc"), msg["life"]
+        info = self.procs.get(p) if isinstance(p, int) else None
+        if info is None or key != self.keys.hello(info.proc) or not info.restarting or life != info.life:
+            wire.count(self.rejected, "control")
+            return
+        if msg["type"] == "ready":
+            if self._from(msg, info.proc):
+                info.ready = True
+                info.last_seen = time.monotonic()
+            return
+        if info.nonce is None and isinstance(msg.get("nonce"), str):
+            info.nonce, info.pid, info.host = msg["nonce"], msg.get("pid"), msg.get("host")
+        if not self._from(msg, info.proc) or time.monotonic() - info.replay_sent < 2.0:
+            return
+        from cosim.deploy import crashes
+
+        info.replay_sent = time.monotonic()
+        chunks = crashes.pack_replay(self._logged(self._w))
+        self._send({**self._start_msg(), "type": "restart", "proc": info.proc, "life": life,
+                    "resume_window": self._w, "replay_chunks": len(chunks)})
+        pub = self._replay_pubs.get(info.proc)
+        if pub is None:
+            import zenoh
+
+            pub = self._replay_pubs[info.proc] = self._z.declare_publisher(
+                self.keys.replay(info.proc), congestion_control=zenoh.CongestionControl.BLOCK)
+        for ch in chunks:
+            pub.put(ch)
+
+    def _logged(self, windows: int) -> list[bytes]:
+        """The aggregates of windows ``0 .. windows - 1`` from the log."""
+        if self._log_file is None:
+            return []
+        out = []
+        for off, n in self._log_index[:windows]:
+            self._log_file.seek(off)
+            out.append(self._log_file.read(n))
+        self._log_file.seek(0, 2)
+        return out
 
     def _check_silence(self) -> None:
         """A live process that owes the current window's batch (or its results) and has
         sent nothing for ``timeout_s`` is lost."""
         now = time.monotonic()
         got = self._pending.get(self._w, {})
+        if any(i.restarting and i.alive for i in self.procs.values()):
+            self._send({"type": "hold"})  # the others: wait on, a new life is joining
         for info in list(self.procs.values()):
+            if info.restarting and info.alive and info.result is None:
+                if now > info.deadline:
+                    self._lose(info.proc, f"its new life (after a crash) did not join within "
+                                          f"{self.startup_timeout_s:g} s (deploy.startup_timeout_s)")
+                continue
+            if info.down:
+                continue
             if info.alive and info.result is None and info.proc not in got \
                     and now - info.last_seen > self.timeout_s:
                 self._lose(info.proc, f"no batch for window {self._w} within {self.timeout_s:g} s "
@@ -502,8 +643,9 @@ class Coordinator:
     def _lose(self, p: int, why: str) -> None:
         info = self.procs[p]
         info.alive = False
+        info.restarting = False
         self._changed = True
-        self._n_live = sum(1 for i in self.procs.values() if i.alive)
+        self._n_live = len(self._barrier())
         tick = self._progress_tick()
         wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
         self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * self.dt,
@@ -532,6 +674,7 @@ class Coordinator:
             return
         info = self.procs[p]
         if info.result is None and info.alive:
+            info.restarting = False
             info.result = (meta, arrays)
             info.last_seen = time.monotonic()
             self._changed = True
@@ -606,6 +749,15 @@ class Coordinator:
                        "window_ticks": self.window_ticks, "windows": self._w, "lost_agents": self.lost,
                        "rejected_by_coordinator": dict(self.rejected)},
         })
+
+
+def _proc_life_of_key(key: str) -> tuple[int | None, int]:
+    """(process, life) of a token ``.../alive/proc/<p>`` (life 0) or ``.../alive/proc/<p>/<life>``."""
+    _, _, tail = key.partition("/alive/proc/")
+    p, _, life = tail.partition("/")
+    if not p.isdigit() or (life and not life.isdigit()):
+        return None, 0
+    return int(p), int(life) if life else 0
 
 
 def _proc_of_key(key: str) -> int | None:

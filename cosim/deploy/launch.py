@@ -35,10 +35,11 @@ def split(n: int, processes: int) -> list[list[int]]:
 
 
 def agent_argv(agents: Sequence[int], run_id: str, spec: zsession.SessionSpec,
-               startup_timeout_s: float) -> list[str]:
-    """The command line of one agent process."""
+               startup_timeout_s: float, life: int = 0) -> list[str]:
+    """The command line of one agent process (``life`` > 0: a new life after a crash)."""
     return [sys.executable, "-m", "cosim", "agent", "--agents", ",".join(map(str, agents)),
-            "--run-id", run_id, "--startup-timeout", f"{startup_timeout_s:g}", *spec.argv()]
+            "--run-id", run_id, "--startup-timeout", f"{startup_timeout_s:g}", *spec.argv(),
+            *(["--life", str(life)] if life else [])]
 
 
 class Deployment:
@@ -48,9 +49,15 @@ class Deployment:
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log | None = None,
                  port: int | None = None, out: str | Path | None = None) -> None:
+        from cosim.deploy.crashes import split as split_crashing
+        from cosim.faults import entries_of
+
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])
-        self.assignment = split(self.n, processes)
+        split(self.n, processes)  # checks the count
+        crashing = {int(f["agent"]) for f in entries_of(cfg) if f["kind"] == "crash"}
+        # a crash kills its process: each crashing agent gets one of its own
+        self.assignment = split_crashing(self.n, processes, crashing) if crashing else split(self.n, processes)
         self.port = port or zsession.free_port()
         endpoint = zsession.loopback(self.port)
         self.coordinator = Coordinator(
@@ -60,6 +67,8 @@ class Deployment:
         self.agent_spec = zsession.SessionSpec(mode="client", connect=(endpoint,))
         self.log_dir = Path(log_dir)
         self.children: dict[int, subprocess.Popen[bytes]] = {}
+        self.former: dict[int, list[subprocess.Popen[bytes]]] = {}  #: earlier lives (crashed), by process
+        self.coordinator.spawn = self._spawn
         self._logs: list[IO[bytes]] = []
 
     @property
@@ -71,11 +80,22 @@ class Deployment:
         self.coordinator.open()
         self.log_dir.mkdir(parents=True, exist_ok=True)
         for agents in self.assignment:
-            f = (self.log_dir / f"proc-{agents[0]}.log").open("wb")
-            self._logs.append(f)
-            argv = agent_argv(agents, self.run_id, self.agent_spec, self.coordinator.startup_timeout_s)
-            self.children[agents[0]] = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT,
-                                                        stdin=subprocess.DEVNULL)
+            self._start_agent(agents, 0)
+
+    def _start_agent(self, agents: Sequence[int], life: int) -> None:
+        name = f"proc-{agents[0]}" + (f".{life}" if life else "")
+        f = (self.log_dir / f"{name}.log").open("wb")
+        self._logs.append(f)
+        argv = agent_argv(agents, self.run_id, self.agent_spec, self.coordinator.startup_timeout_s, life)
+        self.children[agents[0]] = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT,
+                                                    stdin=subprocess.DEVNULL)
+
+    def _spawn(self, proc: int, agents: list[int], life: int) -> None:
+        """The coordinator's request for a new life of process ``proc`` (its agent crashed)."""
+        old = self.children.pop(proc, None)
+        if old is not None:
+            self.former.setdefault(proc, []).append(old)
+        self._start_agent(agents, life)
 
     def run(self) -> Result:
         """Run to the end and gather; the agent processes are then waited for."""
@@ -85,6 +105,8 @@ class Deployment:
             raise P.DeployError(f"{e}{self._tails()}") from None
         res.summary["deploy"]["logs"] = str(self.log_dir)
         res.summary["deploy"]["exit_codes"] = self.wait(timeout=max(30.0, self.coordinator.timeout_s))
+        res.summary["deploy"]["former_exit_codes"] = {  # of the lives that crashed (-9: SIGKILL)
+            str(p): [_wait_code(c) for c in olds] for p, olds in self.former.items()}
         return res
 
     def wait(self, timeout: float) -> dict[str, int | None]:
@@ -111,10 +133,11 @@ class Deployment:
 
     def close(self) -> None:
         """Stop whatever is still running (by process id) and close the session."""
-        for child in self.children.values():
+        every = [*self.children.values(), *(c for olds in self.former.values() for c in olds)]
+        for child in every:
             if child.poll() is None:
                 child.terminate()
-        for child in self.children.values():
+        for child in every:
             try:
                 child.wait(timeout=10)
             except subprocess.TimeoutExpired:
@@ -130,6 +153,13 @@ class Deployment:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _wait_code(child: subprocess.Popen[bytes]) -> int | None:
+    try:
+        return child.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        return None
 
 
 def deploy(cfg: Cfg, processes: int, *, log_dir: str | Path, **kw: Any) -> Result:

@@ -23,7 +23,9 @@ token going away ends the wait at once.
 from __future__ import annotations
 
 import itertools
+import os
 import queue
+import signal
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -76,6 +78,8 @@ class Plan:
     status_ticks: int
     realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)
     token: str | None = None  #: the coordinator's token: control messages without it are forged
+    die_after: int | None = None  #: crash fault: once this window's aggregate is here, the process dies
+    resume_window: int = 0  #: a new life after a crash: windows before this one are replayed from the log
 
 
 class WindowTransport(Transport):
@@ -121,6 +125,7 @@ class WindowTransport(Transport):
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
         self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
+        self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
 
     # -- set-up ------------------------------------------------------------------------
     def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
@@ -178,11 +183,13 @@ class WindowTransport(Transport):
         start = w * self.plan.window_ticks
         if self._stop is not None and self._stop[0] <= w:
             raise P.StopRun(tick, self._stop[1])
-        rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
-        if rows.shape[0] == 0:
+        if self._rows:
+            rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
+        else:  # none sent (its agents are down): nothing to reshape
             rows = np.empty((0, wire.ROW_WIDTH))
         alone = len(self.live) <= 1  # nobody else to meet: no batch, no barrier
-        if not alone:
+        replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
+        if not alone and not replaying:
             head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, 0,
                                    w, start, tick, len(self._recs))
             body = b"".join(self._recs)
@@ -192,7 +199,12 @@ class WindowTransport(Transport):
         self._recs.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
         arrived = time.perf_counter()
-        if alone:
+        if replaying:
+            agg = self.replay.pop(w, None)
+            if agg is None:
+                raise P.DeployError(f"process {self.plan.proc}: the log to replay has no window {w}")
+            remote = self._decode(agg, w, start, tick)
+        elif alone:
             self._poll()  # control messages (stop) still count when alone
         else:
             t = time.perf_counter()
@@ -200,6 +212,8 @@ class WindowTransport(Transport):
             self.stats.wait_s += time.perf_counter() - t
             if got is not None:
                 agg, arrived = got
+                if w == self.plan.die_after:
+                    self._die()
                 remote = self._decode(agg, w, start, tick)
         t = time.perf_counter()
         self._decide(rows, remote, start, tick, arrived)
@@ -207,11 +221,19 @@ class WindowTransport(Transport):
         self.stats.windows += 1
         self._w = w + 1
         now = time.perf_counter()
+        if replaying:
+            return
         if tick >= self._next_status or last or now - self._last_status > 1.0:  # and a heartbeat
             self._next_status = tick + self.plan.status_ticks
             self._last_status = now
             if self.on_status is not None:
                 self.on_status(tick)
+
+    def _die(self) -> None:
+        """A crash fault of a hosted agent, in a deployment: the aggregate of the window
+        of the crash is here (so the others have this process's last batch), and the
+        process dies at once, as a real crash: SIGKILL, nothing flushed or closed."""
+        os.kill(os.getpid(), signal.SIGKILL)
 
     def _stop_now(self) -> bool:
         self._poll()

@@ -1,0 +1,121 @@
+"""``crash`` faults in a deployment: the real agent process dies, a new one takes over.
+
+A crashing agent runs alone in its process (the launcher gives it one; the
+coordinator refuses a run where it shares one). Its first life runs the kernel as
+usual, so the agent crashes at its tick inside the process exactly as in process;
+at the end of the window holding the crash tick (the *die window*) the process
+publishes its batch, waits for that window's aggregate (the proof that its batch
+is in) and kills itself with SIGKILL: a real, abrupt death, nothing flushed.
+
+The coordinator logs every aggregate it publishes. When the run reaches the
+window holding the restart tick (the *back window*; with no restart, the end of
+the run) it has a new process started for the agent (``cosim agent --life L``);
+that process receives the log of the windows before the back window, replays
+them through the same kernel (for its one agent: the crash at its tick, the
+medium's bookkeeping while it is down, the restart at its tick as a new life with
+a new sequence-number epoch, tables lost, from where it stood) and then joins the
+windows live. So its recordings and counters are those of the in-process run,
+the killed life's included.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from typing import Any
+
+from cosim import build
+from cosim.deploy import protocol as P
+from cosim.faults import entries_of
+
+Cfg = dict[str, dict[str, Any]]
+
+REPLAY_MAGIC = b"CZP1"
+_HEAD = struct.Struct("<4sII")  # magic, chunk index, chunk count
+_LEN = struct.Struct("<I")
+CHUNK_BYTES = 1 << 20  #: aggregates per replay put, at most about this many bytes
+
+
+@dataclass(frozen=True)
+class Crash:
+    """One crash fault of a deployment, in ticks and windows."""
+
+    fault: int  #: its index in ``[[faults]]``
+    agent: int
+    crash_tick: int
+    restart_tick: int | None
+    die_window: int  #: the first life dies once it holds this window's aggregate
+    back_window: int  #: the new life runs live from this window (the window count: it only reports)
+
+
+def plan(cfg: Cfg, total_ticks: int, window_ticks: int) -> list[Crash]:
+    """The crash faults of ``cfg`` that happen before the horizon."""
+    n_windows = P.windows(total_ticks, window_ticks)
+    out: list[Crash] = []
+    for k, f in enumerate(entries_of(cfg)):
+        if f["kind"] != "crash":
+            continue
+        s = build.ticks(cfg, f["start"])
+        if s >= total_ticks:
+            continue
+        r = build.ticks(cfg, f["restart"]) if "restart" in f else None
+        dw = s // window_ticks
+        bw = r // window_ticks if r is not None and r < total_ticks else n_windows
+        if bw <= dw:
+            raise P.DeployError(
+                f"faults[{k}]: in a deployment the restart ({f['restart']:g} s) must come at least one "
+                f"synchronization window ({window_ticks} tick(s)) after the window of the crash "
+                f"({f['start']:g} s)")
+        if any(c.agent == f["agent"] for c in out):
+            raise P.DeployError(f"faults[{k}]: agent {f['agent']} crashes twice; a deployment takes one "
+                                f"crash per agent")
+        out.append(Crash(k, int(f["agent"]), s, r, dw, bw))
+    return out
+
+
+def split(n: int, processes: int, crashing: set[int]) -> list[list[int]]:
+    """Agents ``0..n-1`` in processes: each crashing agent alone, the others in
+    ``processes - len(crashing)`` (at least one) contiguous blocks of their order."""
+    from cosim.deploy.launch import split as even
+
+    others = [a for a in range(n) if a not in crashing]
+    blocks = [[a] for a in sorted(crashing)]
+    if others:
+        k = min(max(1, processes - len(crashing)), len(others))
+        blocks += [[others[i] for i in b] for b in even(len(others), k)]
+    return sorted(blocks)
+
+
+def pack_replay(aggregates: list[bytes], chunk_bytes: int = CHUNK_BYTES) -> list[bytes]:
+    """The aggregates of windows ``0, 1, ...`` as replay chunks: each
+    ``b"CZP1"``, u32 index, u32 count, then length-prefixed aggregates."""
+    groups: list[list[bytes]] = [[]]
+    size = 0
+    for a in aggregates:
+        if size and size + len(a) > chunk_bytes:
+            groups.append([])
+            size = 0
+        groups[-1].append(a)
+        size += len(a) + _LEN.size
+    return [_HEAD.pack(REPLAY_MAGIC, i, len(groups)) + b"".join(_LEN.pack(len(a)) + a for a in g)
+            for i, g in enumerate(groups)]
+
+
+def unpack_replay(chunk: bytes) -> tuple[int, int, list[bytes]] | None:
+    """(index, count, aggregates) of a replay chunk, or None if it is not one."""
+    if len(chunk) < _HEAD.size:
+        return None
+    magic, index, total = _HEAD.unpack_from(chunk)
+    if magic != REPLAY_MAGIC or index >= total:
+        return None
+    out, at = [], _HEAD.size
+    while at < len(chunk):
+        if at + _LEN.size > len(chunk):
+            return None
+        (n,) = _LEN.unpack_from(chunk, at)
+        at += _LEN.size
+        if at + n > len(chunk):
+            return None
+        out.append(chunk[at:at + n])
+        at += n
+    return index, total, out

@@ -1,0 +1,80 @@
+"""``crash`` faults in a deployment kill the real agent process (SIGKILL) and start a
+new one for the restart; the merged results are those of the in-process run."""
+
+from __future__ import annotations
+
+import signal
+from pathlib import Path
+
+import pytest
+from zhelpers import assert_identical
+
+from cosim import config, zsession
+from cosim.deploy import crashes
+from cosim.deploy.coordinator import Coordinator, ProcInfo
+from cosim.deploy.launch import deploy
+from cosim.deploy.protocol import DeployError
+from cosim.kernel import Simulation
+
+
+def _events(s: dict) -> list[tuple[str, int]]:
+    return [(e["event"], e["life"]) for e in s["deploy"]["crashes"]]
+
+
+def test_crash_kills_the_process_and_a_new_one_restarts_it(tmp_path: Path) -> None:
+    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 8, "start": 0.1, "restart": 0.2}]},
+                         ["sim.duration=0.3", "deploy.timeout_s=20"])
+    b = deploy(cfg, 3, log_dir=tmp_path)
+    d = b.summary["deploy"]
+    assert d["assignment"]["8"] == [8]  # the crashing agent has a process of its own
+    assert d["former_exit_codes"] == {"8": [-signal.SIGKILL]}  # the first life really died
+    assert d["exit_codes"] == {"0": 0, "5": 0, "8": 0} and d["lost_agents"] == []
+    assert _events(b.summary) == [("crash", 0), ("died", 0), ("restart", 1)]
+    assert (tmp_path / "proc-8.1.log").exists()
+    a = Simulation(cfg).run()
+    assert [e["event"] for e in a.summary["faults"]["events"]] == ["crash", "restart"]
+    assert_identical(a, b)  # the new life replayed the first one's part, recordings included
+
+
+def test_crash_without_restart_in_ten_tick_windows(tmp_path: Path) -> None:
+    """No restart: after the last window a new process replays the dead agent's part
+    to report its recordings and counters (it sends nothing)."""
+    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 0, "start": 0.12}]},
+                         ["sim.duration=0.3", "radio.latency_ms=10", "radio.jitter_ms=4",
+                          'radio.delay_kind="uniform"', "deploy.timeout_s=20"])
+    b = deploy(cfg, 2, log_dir=tmp_path)
+    d = b.summary["deploy"]
+    assert d["window_ticks"] == 10 and d["assignment"] == {"0": [0], "1": list(range(1, 10))}
+    assert d["former_exit_codes"] == {"0": [-signal.SIGKILL]}
+    assert _events(b.summary) == [("crash", 0), ("died", 0), ("restart", 1)]
+    a = Simulation(cfg).run()
+    assert not a.timeseries["alive"][-1, 0]
+    assert_identical(a, b)
+
+
+def test_crash_plans_and_refusals() -> None:
+    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1, "restart": 0.105}]},
+                         ["sim.duration=0.3", "radio.latency_ms=10"])
+    with pytest.raises(DeployError, match="at least one synchronization window"):
+        crashes.plan(cfg, 300, 10)
+    assert crashes.plan(cfg, 300, 1)[0] == crashes.Crash(0, 3, 100, 105, 100, 105)
+    assert crashes.split(10, 3, {3, 7}) == [[0, 1, 2, 4, 5, 6, 8, 9], [3], [7]]
+    assert crashes.split(10, 5, {3}) == [[0, 1, 2], [3], [4, 5], [6, 7], [8, 9]]
+    ok = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1}]}, ["sim.duration=0.3"])
+    spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(zsession.free_port()),))
+    c = Coordinator(ok, "x", spec)
+    c.procs = {0: ProcInfo(0, list(range(10)))}
+    with pytest.raises(DeployError, match="must run alone"):
+        c._check_crash_hosting()
+    with pytest.raises(DeployError, match="realtime"):
+        Coordinator(ok, "x", spec, realtime=1.0)
+
+
+def test_replay_chunks_round_trip() -> None:
+    aggs = [bytes([k]) * (100 + k) for k in range(50)]
+    chunks = crashes.pack_replay(aggs, chunk_bytes=1000)
+    assert len(chunks) > 1
+    got = [crashes.unpack_replay(c) for c in chunks]
+    assert all(g is not None and g[1] == len(chunks) for g in got)
+    assert [a for g in got if g is not None for a in g[2]] == aggs
+    assert crashes.unpack_replay(b"junk") is None and crashes.unpack_replay(chunks[0][:-3]) is None
