@@ -530,8 +530,8 @@ class Coordinator:
             agg = wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end, flags)
             self._sync.put(agg)
             del self._pending[self._w]
-            if self._log_file is not None:
-                self._log_index.append((self._log_file.tell(), len(agg)))
+            if self._log_file is not None and any(c.back_window > self._w for c in self.crashes):
+                self._log_index.append((self._log_file.tell(), len(agg)))  # a new life will replay it
                 self._log_file.write(agg)
             self._w += 1
             now = time.monotonic()

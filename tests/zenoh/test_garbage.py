@@ -158,8 +158,10 @@ def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp
     # every rejection counted by reason, the coordinator's and the agent processes'
     by_coord = s["deploy"]["rejected_by_coordinator"]
     assert {"length", "magic", "run", "proc", "window", "control", "result"} <= set(by_coord), by_coord
+    assert "tick" in by_coord  # forged batches for the window being gathered, caught by the entry checks
     rej = s["packets"]["rejected_by_reason"]
     assert {"length", "magic", "run", "window", "control"} <= set(rej), rej
+    assert "part" in rej  # forged aggregates for the window awaited, without the process's own batch
     assert set(rej) <= set(wire.REASONS) and set(by_coord) <= set(wire.REASONS)
     assert s["packets"]["rejected"] == sum(rej.values()) > clean.summary["packets"]["rejected"] == 0
     assert json.dumps(s)  # the summary is still plain JSON
