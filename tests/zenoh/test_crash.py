@@ -4,6 +4,7 @@ new one for the restart; the merged results are those of the in-process run."""
 from __future__ import annotations
 
 import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -78,3 +79,60 @@ def test_replay_chunks_round_trip() -> None:
     assert all(g is not None and g[1] == len(chunks) for g in got)
     assert [a for g in got if g is not None for a in g[2]] == aggs
     assert crashes.unpack_replay(b"junk") is None and crashes.unpack_replay(chunks[0][:-3]) is None
+
+
+def test_pieces_the_coordinator_asks_for_the_new_life(tmp_path: Path) -> None:
+    """With ``cosim coordinator`` and ``cosim agent`` run by hand, the crashing agent in
+    a process of its own: the coordinator says which command to run for the new life,
+    and the run ends as in process."""
+    import json
+    import queue
+    import subprocess
+    import sys
+    import threading
+
+    from cosim.kernel import Result
+    from cosim.output import load_timeseries
+
+    faults = [{"kind": "crash", "agent": 9, "start": 0.1, "restart": 0.15}]
+    cfg_file = tmp_path / "crash.toml"
+    cfg_file.write_text('[sim]\nduration = 0.25\n\n[deploy]\ntimeout_s = 20.0\n\n'
+                        '[[faults]]\nkind = "crash"\nagent = 9\nstart = 0.1\nrestart = 0.15\n')
+    port = zsession.free_port()
+    ep = zsession.loopback(port)
+    out = tmp_path / "out"
+    cosim = [sys.executable, "-m", "cosim"]
+    coord = subprocess.Popen([*cosim, "coordinator", str(cfg_file), "--run-id", "pieces-crash", "--listen", ep,
+                              "--out", str(out), "--no-figures"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    lines: queue.SimpleQueue[str] = queue.SimpleQueue()
+    reader = threading.Thread(target=lambda: [lines.put(x) for x in iter(coord.stderr.readline, "")], daemon=True)
+    reader.start()
+    procs = [subprocess.Popen([*cosim, "agent", "--run-id", "pieces-crash", "--agents", ids, "--connect", ep,
+                               "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             for ids in ("0-8", "9")]
+    try:
+        text, deadline = "", time.monotonic() + 180
+        while "--life 1" not in " ".join(text.split()) and time.monotonic() < deadline:
+            try:
+                text += lines.get(timeout=1)
+            except queue.Empty:
+                assert coord.poll() is None, text
+        assert "cosim agent --run-id pieces-crash --agents 9 --life 1" in " ".join(text.split()), text
+        procs.append(subprocess.Popen([*cosim, "agent", "--run-id", "pieces-crash", "--agents", "9", "--life", "1",
+                                       "--connect", ep, "--quiet"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        assert coord.wait(timeout=180) == 0
+        codes = [p.wait(timeout=60) for p in procs]
+    finally:
+        for p in (coord, *procs):
+            if p.poll() is None:
+                p.kill()
+                p.wait(timeout=10)
+    assert codes == [0, -signal.SIGKILL, 0]
+    summary = json.loads((out / "summary.json").read_text())
+    ts = load_timeseries(out / "timeseries.npz")
+    ts.pop("seed")
+    assert summary["complete"] and [e["event"] for e in summary["deploy"]["crashes"]] == ["crash", "died", "restart"]
+    cfg = config.resolve({"faults": faults}, ["sim.duration=0.25", "deploy.timeout_s=20.0"])
+    assert_identical(Simulation(cfg).run(), Result(cfg, summary, ts))
