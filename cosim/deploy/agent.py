@@ -172,8 +172,6 @@ class AgentProcess:
                     for c in early:
                         self._replay_chunk(c, start, chunks)
                     if len(chunks) == start["replay_chunks"]:
-                        if start["replay_chunks"] == 0:
-                            self._replay = {}
                         return start
                 next_hello = now + 3.0  # the replay is on its way; ask again if it does not come
                 continue
