@@ -23,18 +23,23 @@ def _events(s: dict) -> list[tuple[str, int]]:
 
 
 def test_crash_kills_the_process_and_a_new_one_restarts_it(tmp_path: Path) -> None:
-    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 8, "start": 0.1, "restart": 0.2}]},
-                         ["sim.duration=0.3", "deploy.timeout_s=20"])
-    b = deploy(cfg, 3, log_dir=tmp_path)
+    """Two crashes whose downtimes overlap, under extra loss, J from packets."""
+    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 8, "start": 0.1, "restart": 0.2},
+                                     {"kind": "crash", "agent": 3, "start": 0.15, "restart": 0.25}]},
+                         ["sim.duration=0.3", "deploy.timeout_s=20", "radio.extra_loss=0.2",
+                          'esc.j_source="packets"'])
+    b = deploy(cfg, 4, log_dir=tmp_path)
     d = b.summary["deploy"]
-    assert d["assignment"]["8"] == [8]  # the crashing agent has a process of its own
-    assert d["former_exit_codes"] == {"8": [-signal.SIGKILL]}  # the first life really died
-    assert d["exit_codes"] == {"0": 0, "5": 0, "8": 0} and d["lost_agents"] == []
-    assert _events(b.summary) == [("crash", 0), ("died", 0), ("restart", 1)]
+    assert d["assignment"]["8"] == [8] and d["assignment"]["3"] == [3]  # each crashing agent alone
+    assert d["former_exit_codes"] == {"8": [-signal.SIGKILL], "3": [-signal.SIGKILL]}  # really died
+    assert d["exit_codes"] == {"0": 0, "5": 0, "3": 0, "8": 0} and d["lost_agents"] == []
+    assert sorted((e["proc"], e["event"], e["life"]) for e in d["crashes"]) == [
+        (3, "crash", 0), (3, "died", 0), (3, "restart", 1), (8, "crash", 0), (8, "died", 0), (8, "restart", 1)]
     assert (tmp_path / "proc-8.1.log").exists()
     a = Simulation(cfg).run()
-    assert [e["event"] for e in a.summary["faults"]["events"]] == ["crash", "restart"]
-    assert_identical(a, b)  # the new life replayed the first one's part, recordings included
+    assert [e["event"] for e in a.summary["faults"]["events"]] == ["crash", "crash", "restart", "restart"]
+    assert a.summary["packets"]["lost_by_cause"]["receiver_down"] > 0
+    assert_identical(a, b)  # the new lives replayed the first ones' parts, recordings included
 
 
 def test_crash_without_restart_in_ten_tick_windows(tmp_path: Path) -> None:
