@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import os
 import queue
+import secrets
 import socket
 import time
 import tomllib
@@ -38,7 +39,7 @@ class AgentProcess:
     """One agent process of run ``run_id`` hosting ``agents``."""
 
     def __init__(self, agents: Sequence[int], run_id: str, spec: zsession.SessionSpec, *,
-                 startup_timeout_s: float = 120.0, log: Log = _nolog) -> None:
+                 startup_timeout_s: float = 120.0, log: Log = _nolog, life: int = 0) -> None:
         if not agents:
             raise P.DeployError("an agent process needs at least one agent")
         if len(set(agents)) != len(agents) or min(agents) < 0:
@@ -51,6 +52,10 @@ class AgentProcess:
         self.log = log
         self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         self.transport: WindowTransport | None = None
+        self.nonce = secrets.token_hex(8)  #: sent with every message of this process (see README, Validation)
+        self.token: str | None = None  #: the coordinator's, from its start: control messages must carry it
+        self.life = life  #: 0, or the new life of a crashed agent's process (see cosim.deploy.crashes)
+        self._replay: dict[int, bytes] = {}
 
     # -- the whole life --------------------------------------------------------------------
     def run(self) -> int:
@@ -63,7 +68,10 @@ class AgentProcess:
                 z.liveliness().declare_subscriber(self.keys.alive("coordinator"),
                                                   zsession.liveliness_handler(self.q, "live"), history=True),
             ]
-            token = z.liveliness().declare_token(self.keys.alive(f"proc/{self.proc}"))
+            if self.life:
+                subs.append(z.declare_subscriber(self.keys.replay(self.proc), zsession.queue_handler(self.q, "replay")))
+            who = f"proc/{self.proc}" + (f"/{self.life}" if self.life else "")
+            token = z.liveliness().declare_token(self.keys.alive(who))
             self._hello = z.declare_publisher(self.keys.hello(self.proc))
             try:
                 return self._life()
@@ -85,6 +93,9 @@ class AgentProcess:
 
     def _say(self, msg: dict[str, Any]) -> None:
         msg.setdefault("proc", self.proc)
+        msg["nonce"] = self.nonce
+        if self.life:
+            msg["life"] = self.life
         self._hello.put(P.dumps(msg))
 
     def _life(self) -> int:
@@ -92,9 +103,13 @@ class AgentProcess:
         sim = self._build(start)
         self._warm_up(sim.cfg)
         self._say({"type": "ready"})
-        go = self._wait_ctl("go", self.startup_timeout_s, "the coordinator's go")
         tr = self._tr()
-        tr.start_clock(go.get("t0"))
+        if self.life:  # a new life: the others wait for it, no go
+            tr.replay = self._replay
+            self._replay = {}
+        else:
+            go = self._wait_ctl("go", self.startup_timeout_s, "the coordinator's go")
+            tr.start_clock(go.get("t0"))
         self.log(f"process {self.proc}: running agents {self.agents}")
         t_start = time.perf_counter()
         cpu0, main0 = time.process_time(), time.thread_time()
@@ -115,6 +130,9 @@ class AgentProcess:
                  "host": socket.gethostname()}
         deadline = time.monotonic() + self.startup_timeout_s
         next_hello = 0.0
+        start: dict[str, Any] | None = None
+        chunks: dict[int, list[bytes]] = {}
+        early: list[bytes] = []
         while True:
             now = time.monotonic()
             if now >= next_hello:  # until the coordinator's start proves the path works
@@ -128,6 +146,14 @@ class AgentProcess:
                 tag, _, payload, _ = self.q.get(timeout=min(0.25, max(0.0, deadline - now)))
             except queue.Empty:
                 continue
+            if tag == "replay":
+                if start is None:
+                    early.append(payload)  # the chunks may overtake the restart message
+                    continue
+                self._replay_chunk(payload, start, chunks)
+                if len(chunks) == start["replay_chunks"]:
+                    return start
+                continue
             if tag != "ctl":
                 continue
             msg = P.loads(payload)
@@ -137,8 +163,39 @@ class AgentProcess:
                 raise P.DeployError(f"process {self.proc}: the coordinator rejected it: {msg.get('reason')}")
             if msg["type"] == "abort":
                 raise P.DeployError(f"the coordinator aborted the run: {msg.get('reason', '')}")
-            if msg["type"] == "start" and str(self.proc) in msg.get("procs", {}):
+            if self.life and msg["type"] == "restart" and msg.get("proc") == self.proc \
+                    and msg.get("life") == self.life and isinstance(msg.get("replay_chunks"), int):
+                if start is None:
+                    tok = msg.get("token")
+                    self.token = tok if isinstance(tok, str) else None
+                    start = msg
+                    for c in early:
+                        self._replay_chunk(c, start, chunks)
+                    if len(chunks) == start["replay_chunks"]:
+                        return start
+                next_hello = now + 3.0  # the replay is on its way; ask again if it does not come
+                continue
+            if not self.life and msg["type"] == "start" and str(self.proc) in msg.get("procs", {}):
+                tok = msg.get("token")
+                self.token = tok if isinstance(tok, str) else None
                 return msg
+
+    def _replay_chunk(self, payload: bytes, start: dict[str, Any], chunks: dict[int, list[bytes]]) -> None:
+        """File one chunk of the log of windows to replay (see :mod:`cosim.deploy.crashes`)."""
+        from cosim.deploy import crashes
+
+        got = crashes.unpack_replay(payload)
+        if got is None or got[1] != start["replay_chunks"]:
+            if self.transport is not None:
+                wire.count(self.transport.medium.counters.rejected, "control")
+            return
+        chunks[got[0]] = got[2]
+        if len(chunks) == got[1]:
+            aggs = [a for i in range(got[1]) for a in chunks[i]]
+            if len(aggs) != int(start["resume_window"]):
+                raise P.DeployError(f"process {self.proc}: the replay holds {len(aggs)} windows, "
+                                    f"{start['resume_window']} expected")
+            self._replay = dict(enumerate(aggs))
 
     def _build(self, start: dict[str, Any]) -> Any:
         from cosim.kernel import Simulation
@@ -156,7 +213,9 @@ class AgentProcess:
         rt = start.get("realtime")
         plan = Plan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]),
                     total_ticks=int(start["total_ticks"]), timeout_s=float(start["timeout_s"]),
-                    status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None)
+                    status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None,
+                    token=self.token, resume_window=int(start.get("resume_window", 0)),
+                    die_after=(start.get("crashes") or {}).get(str(self.proc)) if not self.life else None)
         n = len(cfg["scenario"]["positions"])
         if max(self.agents) >= n:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
@@ -211,13 +270,23 @@ class AgentProcess:
                 if tag == "sync":  # an aggregate cannot come before go
                     wire.count(self._sim.medium.counters.rejected, "window")
                 continue
-            msg = P.loads(payload)
+            msg = self._ctl_msg(payload)
             if msg is None:
                 continue
             if msg["type"] == kind:
                 return msg
             if self.transport is not None:
                 self.transport.control(msg)
+
+    def _ctl_msg(self, payload: bytes) -> dict[str, Any] | None:
+        """A control message from the coordinator, or None (counted) if it cannot be
+        read or lacks the coordinator's token."""
+        msg = P.loads(payload)
+        if msg is None or (self.token is not None and msg.get("token") != self.token):
+            if self.transport is not None:
+                wire.count(self.transport.medium.counters.rejected, "control")
+            return None
+        return msg
 
     # -- while running ---------------------------------------------------------------------
     def _status(self, tick: int) -> None:
@@ -236,7 +305,7 @@ class AgentProcess:
                            **a.counters()})
         pk = sim.medium.counters.as_dict()
         self._status_pub.put(P.dumps({
-            "type": "status", "proc": self.proc, "tick": tick, "t": tick * sim.dt,
+            "type": "status", "proc": self.proc, "nonce": self.nonce, "tick": tick, "t": tick * sim.dt,
             "total_ticks": sim.total_ticks, "agents": agents, "packets": pk,
             "sync": tr.stats.as_dict(), "in_flight": tr.in_flight(),
         }))
@@ -245,7 +314,7 @@ class AgentProcess:
     def _report(self, sim: Any, res: Any, wall: float) -> int:
         tr = self._tr()
         meta = {
-            "type": "result", "proc": self.proc, "agents": self.agents, "complete": bool(sim.complete),
+            "type": "result", "proc": self.proc, "nonce": self.nonce, "agents": self.agents, "complete": bool(sim.complete),
             "end_tick": int(sim.env.now), "wall_s": wall, "sim_wall_s": float(sim.wall_s),
             "summary": res.summary, "in_flight": int(tr.in_flight()), "sync": tr.stats.as_dict(),
         }
@@ -269,7 +338,7 @@ class AgentProcess:
                 if tag == "live" and key == self.keys.alive("coordinator") and body == b"-":
                     raise P.DeployError(f"process {self.proc}: the coordinator went away before taking the results")
                 if tag == "ctl":
-                    msg = P.loads(body)
+                    msg = self._ctl_msg(body)
                     if msg is not None and msg["type"] == "ack" and msg.get("proc") == self.proc:
                         break
         finally:

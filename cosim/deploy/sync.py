@@ -23,7 +23,9 @@ token going away ends the wait at once.
 from __future__ import annotations
 
 import itertools
+import os
 import queue
+import signal
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -75,6 +77,9 @@ class Plan:
     timeout_s: float
     status_ticks: int
     realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)
+    token: str | None = None  #: the coordinator's token: control messages without it are forged
+    die_after: int | None = None  #: crash fault: once this window's aggregate is here, the process dies
+    resume_window: int = 0  #: a new life after a crash: windows before this one are replayed from the log
 
 
 class WindowTransport(Transport):
@@ -99,6 +104,7 @@ class WindowTransport(Transport):
         for p, ids in plan.procs.items():
             self.proc_of[np.asarray(ids, dtype=np.int64)] = p
         self.live: set[int] = set(plan.procs)
+        self._plan_procs = np.array(sorted(plan.procs), dtype=np.int64)
         self._is_proc = np.zeros(n_agents, dtype=bool)  # by id: is it a process of the run?
         self._is_proc[[p for p in plan.procs if 0 <= p < n_agents]] = True
         self.stats = SyncStats()
@@ -110,6 +116,8 @@ class WindowTransport(Transport):
         self._rows: list[tuple[float, ...]] = []
         self._recs: list[bytes] = []
         self._agg: dict[int, tuple[bytes, float]] = {}  # window -> (aggregate, wall arrival)
+        self._sent: tuple[int, bytes] | None = None  # (window, entries) of the last batch published
+        self._hold_until = 0.0  # time.monotonic() until which the coordinator asked to wait longer
         self._stop: tuple[int, str] | None = None  # (window, reason)
         self._done = False
         self._next_status = 0
@@ -117,6 +125,7 @@ class WindowTransport(Transport):
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
         self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
+        self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
 
     # -- set-up ------------------------------------------------------------------------
     def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
@@ -174,19 +183,28 @@ class WindowTransport(Transport):
         start = w * self.plan.window_ticks
         if self._stop is not None and self._stop[0] <= w:
             raise P.StopRun(tick, self._stop[1])
-        rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
-        if rows.shape[0] == 0:
+        if self._rows:
+            rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
+        else:  # none sent (its agents are down): nothing to reshape
             rows = np.empty((0, wire.ROW_WIDTH))
         alone = len(self.live) <= 1  # nobody else to meet: no batch, no barrier
-        if not alone:
+        replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
+        if not alone and not replaying:
             head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, 0,
                                    w, start, tick, len(self._recs))
-            self._pub.put(head + b"".join(self._recs))
+            body = b"".join(self._recs)
+            self._sent = (w, body)  # the aggregate of w must hold exactly this
+            self._pub.put(head + body)
         self._rows.clear()
         self._recs.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
         arrived = time.perf_counter()
-        if alone:
+        if replaying:
+            agg = self.replay.pop(w, None)
+            if agg is None:
+                raise P.DeployError(f"process {self.plan.proc}: the log to replay has no window {w}")
+            remote = self._decode(agg, w, start, tick)
+        elif alone:
             self._poll()  # control messages (stop) still count when alone
         else:
             t = time.perf_counter()
@@ -194,6 +212,8 @@ class WindowTransport(Transport):
             self.stats.wait_s += time.perf_counter() - t
             if got is not None:
                 agg, arrived = got
+                if w == self.plan.die_after:
+                    self._die()
                 remote = self._decode(agg, w, start, tick)
         t = time.perf_counter()
         self._decide(rows, remote, start, tick, arrived)
@@ -201,11 +221,19 @@ class WindowTransport(Transport):
         self.stats.windows += 1
         self._w = w + 1
         now = time.perf_counter()
+        if replaying:
+            return
         if tick >= self._next_status or last or now - self._last_status > 1.0:  # and a heartbeat
             self._next_status = tick + self.plan.status_ticks
             self._last_status = now
             if self.on_status is not None:
                 self.on_status(tick)
+
+    def _die(self) -> None:
+        """A crash fault of a hosted agent, in a deployment: the aggregate of the window
+        of the crash is here (so the others have this process's last batch), and the
+        process dies at once, as a real crash: SIGKILL, nothing flushed or closed."""
+        os.kill(os.getpid(), signal.SIGKILL)
 
     def _stop_now(self) -> bool:
         self._poll()
@@ -220,7 +248,7 @@ class WindowTransport(Transport):
                 return self._agg.pop(w, None)
             if self._stop is not None and self._stop[0] <= w:
                 raise P.StopRun(tick, self._stop[1])
-            left = deadline - time.monotonic()
+            left = max(deadline, self._hold_until) - time.monotonic()
             if left <= 0:
                 raise P.DeployError(
                     f"process {self.plan.proc}: no aggregate of window {w} (ticks up to {tick}) on "
@@ -245,13 +273,11 @@ class WindowTransport(Transport):
             head = wire.aggregate_header(payload, rej, self.run)
             if head is None:
                 return
-            if head.window < self._w or head.window in self._agg:
-                wire.count(rej, "window")
-                return
-            self._agg[head.window] = (payload, arrived)
+            if self._aggregate_ok(payload, head, rej):
+                self._agg[head.window] = (payload, arrived)
         elif tag == "ctl":
             msg = P.loads(payload)
-            if msg is None:
+            if msg is None or (self.plan.token is not None and msg.get("token") != self.plan.token):
                 wire.count(self.medium.counters.rejected, "control")
                 return
             self.control(msg)
@@ -260,10 +286,46 @@ class WindowTransport(Transport):
                 raise P.DeployError(f"process {self.plan.proc}: the coordinator went away "
                                     f"(its liveliness token {key} was dropped)")
 
+    def _aggregate_ok(self, payload: bytes, head: wire.AggregateHeader, rej: dict[str, int]) -> bool:
+        """Whether an aggregate (its header read) can be the coordinator's one for the
+        window this process waits for; if not, counted by reason.
+
+        The only aggregate a process can use is that of the window whose batch it has
+        just published (the coordinator publishes it only once it holds that batch),
+        and it must hold that batch exactly: a forged aggregate for another window,
+        a second one for this window, or one without this process's batch as it was
+        sent is dropped (``window``, ``proc``, ``part``)."""
+        w = self._w
+        if self._sent is None or self._sent[0] != w or head.window != w or w in self._agg:
+            wire.count(rej, "window")
+            return False
+        if (head.start_tick, head.end_tick) != P.window_span(w, self.plan.total_ticks, self.plan.window_ticks):
+            wire.count(rej, "window")
+            return False
+        parts = wire.aggregate_parts(payload, head, rej)
+        if parts is None:
+            return False
+        procs, counts, off = parts
+        if procs.size and (not (procs[1:] > procs[:-1]).all() or not np.isin(procs, self._plan_procs).all()):
+            wire.count(rej, "proc")
+            return False
+        mine = np.flatnonzero(procs == self.plan.proc)
+        body = self._sent[1]
+        if mine.size != 1 or int(counts[mine[0]]) * wire.ENTRY_SIZE != len(body):
+            wire.count(rej, "part")
+            return False
+        at = off + int(counts[:mine[0]].sum()) * wire.ENTRY_SIZE
+        if payload[at:at + len(body)] != body:
+            wire.count(rej, "part")
+            return False
+        return True
+
     def control(self, msg: dict[str, Any]) -> None:
         """Act on a control message from the coordinator."""
         t = msg.get("type")
-        if t == "stop" and isinstance(msg.get("window"), int):
+        if t == "hold":  # the coordinator waits for a process (a restart): wait longer
+            self._hold_until = time.monotonic() + self.plan.timeout_s
+        elif t == "stop" and isinstance(msg.get("window"), int):
             if self._stop is None or msg["window"] < self._stop[0]:
                 self._stop = (int(msg["window"]), str(msg.get("reason", "stopped by the coordinator")))
         elif t == "lost" and isinstance(msg.get("proc"), int):
