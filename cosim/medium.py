@@ -36,6 +36,9 @@ class PacketCounters:
     late: int = 0  #: arrived after its delivery time (real-time mode)
     duplicated: int = 0  #: extra copies made by duplicate faults
     rejected: dict[str, int] = field(default_factory=dict)
+    #: what was not a packet of this run's senders at all (undecodable or forged
+    #: payloads, forged sync and control messages): by reason, outside the balance
+    foreign: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, object]:
         return {
@@ -47,6 +50,8 @@ class PacketCounters:
             "duplicated": self.duplicated,
             "rejected": sum(self.rejected.values()),
             "rejected_by_reason": dict(self.rejected),
+            "foreign": sum(self.foreign.values()),
+            "foreign_by_reason": dict(self.foreign),
         }
 
 

@@ -187,7 +187,7 @@ class AgentProcess:
         got = crashes.unpack_replay(payload)
         if got is None or got[1] != start["replay_chunks"]:
             if self.transport is not None:
-                wire.count(self.transport.medium.counters.rejected, "control")
+                wire.count(self.transport.medium.counters.foreign, "control")
             return
         chunks[got[0]] = got[2]
         if len(chunks) == got[1]:
@@ -268,7 +268,7 @@ class AgentProcess:
                 raise P.DeployError(f"process {self.proc}: the coordinator went away while waiting for {what}")
             if tag != "ctl":
                 if tag == "sync":  # an aggregate cannot come before go
-                    wire.count(self._sim.medium.counters.rejected, "window")
+                    wire.count(self._sim.medium.counters.foreign, "window")
                 continue
             msg = self._ctl_msg(payload)
             if msg is None:
@@ -284,7 +284,7 @@ class AgentProcess:
         msg = P.loads(payload)
         if msg is None or (self.token is not None and msg.get("token") != self.token):
             if self.transport is not None:
-                wire.count(self.transport.medium.counters.rejected, "control")
+                wire.count(self.transport.medium.counters.foreign, "control")
             return None
         return msg
 

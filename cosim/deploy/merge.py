@@ -149,9 +149,9 @@ def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s:
         pk: Any = local[0]["packets"]
         for x in local[1:]:
             pk = add_up(pk, x["packets"])
-        for reason, k in (rejected or {}).items():
-            pk["rejected_by_reason"][reason] = pk["rejected_by_reason"].get(reason, 0) + k
-            pk["rejected"] += k
+        for reason, k in (rejected or {}).items():  # the coordinator's: all foreign
+            pk["foreign_by_reason"][reason] = pk["foreign_by_reason"].get(reason, 0) + k
+            pk["foreign"] += k
         s["packets"] = pk
         for key in ("links_born", "links_died"):
             if key in s:

@@ -269,7 +269,7 @@ class WindowTransport(Transport):
         if tag == "sync":
             if len(self.live) <= 1:
                 return  # alone: aggregates are of no use
-            rej = self.medium.counters.rejected
+            rej = self.medium.counters.foreign
             head = wire.aggregate_header(payload, rej, self.run)
             if head is None:
                 return
@@ -278,7 +278,7 @@ class WindowTransport(Transport):
         elif tag == "ctl":
             msg = P.loads(payload)
             if msg is None or (self.plan.token is not None and msg.get("token") != self.plan.token):
-                wire.count(self.medium.counters.rejected, "control")
+                wire.count(self.medium.counters.foreign, "control")
                 return
             self.control(msg)
         elif tag == "live":
@@ -338,8 +338,9 @@ class WindowTransport(Transport):
 
     def _decode(self, agg: bytes, w: int, start: int, end: int) -> Rows:
         """Valid beacons of the other processes in the aggregate of window ``w``."""
-        return self.validator.aggregate(agg, self.medium.counters.rejected, self.plan.proc, self._is_proc,
-                                        self.proc_of, w, start, end)
+        c = self.medium.counters
+        rej = c.rejected if self.validator.semantic else c.foreign
+        return self.validator.aggregate(agg, rej, self.plan.proc, self._is_proc, self.proc_of, w, start, end)
 
     def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
         """Fates of the window's beacons for the hosted agents: each beacon with its

@@ -133,7 +133,7 @@ class Garbage:
 def _strip(summary: dict[str, Any]) -> dict[str, Any]:
     s = {k: v for k, v in summary.items() if k not in testing.WALL_KEYS and k not in ("deploy", "transport")}
     pk = dict(s["packets"])
-    for k in ("rejected", "rejected_by_reason"):
+    for k in ("foreign", "foreign_by_reason"):
         pk.pop(k)
     s["packets"] = pk
     return s
@@ -159,9 +159,12 @@ def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp
     by_coord = s["deploy"]["rejected_by_coordinator"]
     assert {"length", "magic", "run", "proc", "window", "control", "result"} <= set(by_coord), by_coord
     assert "tick" in by_coord  # forged batches for the window being gathered, caught by the entry checks
-    rej = s["packets"]["rejected_by_reason"]
+    rej = s["packets"]["foreign_by_reason"]
     assert {"length", "magic", "run", "window", "control"} <= set(rej), rej
     assert "part" in rej  # forged aggregates for the window awaited, without the process's own batch
     assert set(rej) <= set(wire.REASONS) and set(by_coord) <= set(wire.REASONS)
-    assert s["packets"]["rejected"] == sum(rej.values()) > clean.summary["packets"]["rejected"] == 0
+    assert s["packets"]["foreign"] == sum(rej.values()) > clean.summary["packets"]["foreign"] == 0
+    # the run's own packets still balance: garbage is counted apart from them
+    pk = s["packets"]
+    assert pk["sent"] + pk["duplicated"] == pk["delivered"] + pk["lost"] + pk["rejected"] + pk["in_flight"]
     assert json.dumps(s)  # the summary is still plain JSON

@@ -83,7 +83,7 @@ def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) ->
             listener.undeclare()
         if checks_at_receiver(tr.medium):
             # integrity at the wire; the spoofed sender is the receiver's medium's to catch, per receiver
-            assert tr.medium.counters.rejected == {"length": 1, "magic": 1, "run": 1, "origin": 1}
+            assert tr.medium.counters.foreign == {"length": 1, "magic": 1, "run": 1, "origin": 1}
             assert rows.shape[0] == 1 and rows[0, 0] == 3 and rows[0, wire.ORIGIN] == 4
             rec, _, _ = decide(tr.medium, rows, tr._ids, tr.positions())
             assert rec.size == 0 and tr.medium.counters.rejected["sender"] >= 1
