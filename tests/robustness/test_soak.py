@@ -1,16 +1,19 @@
 """Soak: 10 agents under 20 % extra loss with two crashes and restarts.
 
-CI runs a short version (20 s simulated); ``pytest -m soak`` runs the long one
-(5 simulated minutes). Both report the resident memory at the start, half way
-and at the end (printed with ``-s``), and assert that it stays bounded: the run
-keeps only its time series (sampled every 0.1 s), so the second half may not
-grow the process by more than a few MB.
+In process and deployed as 10 agent processes (each crash kills and restarts
+its real process). CI runs short versions (20 s simulated in process, 4 s
+deployed); ``pytest -m soak`` runs the long ones (5 simulated minutes each).
+All report the resident memory at the start, half way and at the end (printed
+with ``-s``), and assert that it stays bounded: the run keeps only its time
+series (sampled every 0.1 s), so the second half may not grow a process by more
+than a few MB.
 """
 
 from __future__ import annotations
 
 import copy
 import resource
+from pathlib import Path
 
 import pytest
 from rhelpers import conserved
@@ -19,22 +22,29 @@ from cosim import config
 from cosim.kernel import Simulation
 
 
-def rss_mb() -> float:
-    with open("/proc/self/status") as f:
+def rss_mb(pid: int | str = "self") -> float:
+    """Resident memory of a process (this one by default), MB."""
+    with open(f"/proc/{pid}/status") as f:
         for line in f:
             if line.startswith("VmRSS:"):
                 return int(line.split()[1]) / 1024.0
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def soak(duration: float) -> tuple[dict, list[float]]:
+def soak_config(duration: float, down: float = 2.0, sets: tuple[str, ...] = ()) -> dict:
+    """The chain of 10 under 20 % extra loss, J from packets, agents 3 and 7 down for
+    ``down`` s each (at a quarter and at 60 % of the run)."""
     faults = [
-        {"kind": "crash", "agent": 3, "start": 0.25 * duration, "restart": 0.25 * duration + 2.0},
-        {"kind": "crash", "agent": 7, "start": 0.6 * duration, "restart": 0.6 * duration + 2.0},
+        {"kind": "crash", "agent": 3, "start": 0.25 * duration, "restart": 0.25 * duration + down},
+        {"kind": "crash", "agent": 7, "start": 0.6 * duration, "restart": 0.6 * duration + down},
     ]
-    cfg = config.resolve({"faults": faults}, [
+    return config.resolve({"faults": faults}, [
         f"sim.duration={duration}", "radio.extra_loss=0.2", 'esc.j_source="packets"',
-        "sim.sample_interval=0.1", 'scenario.name="chain"'])
+        "sim.sample_interval=0.1", 'scenario.name="chain"', *sets])
+
+
+def soak(duration: float) -> tuple[dict, list[float]]:
+    cfg = soak_config(duration)
     sim = Simulation(copy.deepcopy(cfg))
     marks = [rss_mb()]
     half = sim.total_ticks // 2
@@ -79,3 +89,65 @@ def test_soak_short() -> None:
 @pytest.mark.soak
 def test_soak_long() -> None:
     check(*soak(300.0))
+
+
+def deployed_soak(duration: float, down: float, tmp: Path) -> tuple[dict, dict[str, list[float]]]:
+    """The soak on 10 agent processes; RSS (MB) of the coordinator (this process) and
+    of the agent processes (their sum, whichever lives are running) at the start of
+    the run, half way and at the end (just before the last window)."""
+    from cosim.deploy.launch import Deployment
+
+    cfg = soak_config(duration, down, ("deploy.timeout_s=60",))
+    marks: dict[str, list[float]] = {"coordinator": [], "agents": []}
+    dep: Deployment | None = None
+
+    def mark() -> None:
+        assert dep is not None
+        marks["coordinator"].append(rss_mb())
+        total = 0.0
+        for child in dep.children.values():
+            try:
+                total += rss_mb(child.pid)
+            except OSError:  # a life that just ended
+                pass
+        marks["agents"].append(total)
+
+    def progress(tick: int, total: int, wall: float) -> None:
+        k = len(marks["coordinator"])
+        if (k == 0 and tick > 0) or (k == 1 and tick >= total // 2) or (k == 2 and tick >= total - 100):
+            mark()
+
+    dep = Deployment(cfg, 10, log_dir=tmp / "logs", progress=progress)
+    with dep:
+        res = dep.run()
+    return res.summary, marks
+
+
+def check_deployed(s: dict, marks: dict[str, list[float]]) -> None:
+    for who, m in marks.items():
+        print(f"{who}: RSS start {m[0]:.1f} MB, half way {m[1]:.1f} MB, end {m[2]:.1f} MB")
+    d = s["deploy"]
+    assert s["complete"] and conserved(s) and d["lost_agents"] == []
+    assert [e["event"] for e in s["faults"]["events"]] == ["crash", "restart", "crash", "restart"]
+    # the crashes killed real processes (SIGKILL), and their new lives finished cleanly
+    assert d["former_exit_codes"] == {"3": [-9], "7": [-9]}, d["former_exit_codes"]
+    assert set(d["exit_codes"].values()) == {0}, d["exit_codes"]
+    p = s["packets"]
+    assert 0.18 < p["lost_by_cause"]["extra"] / (p["sent"] - p["lost_by_cause"]["outage"]) < 0.22
+    assert s["links_final"] == 18
+    assert s["spacing_min"] > 1.0 and s["spacing_max"] < 450.0
+    for m in marks.values():
+        assert len(m) == 3 and m[2] - m[1] < 30.0
+
+
+def test_deployed_soak_short(tmp_path: Path) -> None:
+    """10 agent processes, 4 s simulated, each crash 0.5 s long."""
+    check_deployed(*deployed_soak(4.0, 0.5, tmp_path))
+
+
+@pytest.mark.soak
+def test_deployed_soak_long(tmp_path: Path) -> None:
+    s, marks = deployed_soak(300.0, 2.0, tmp_path)
+    check_deployed(s, marks)
+    assert abs(s["spacing_median"] / s["r_star"] - 1.0) < 0.1
+    assert s["estimate_error_median"] < 0.1
