@@ -97,7 +97,8 @@ def deployed_soak(duration: float, down: float, tmp: Path) -> tuple[dict, dict[s
     the run, half way and at the end (just before the last window)."""
     from cosim.deploy.launch import Deployment
 
-    cfg = soak_config(duration, down, ("deploy.timeout_s=60",))
+    # a cold start compiles the kernels in ten processes at once: give it time
+    cfg = soak_config(duration, down, ("deploy.timeout_s=60", "deploy.startup_timeout_s=600"))
     marks: dict[str, list[float]] = {"coordinator": [], "agents": []}
     dep: Deployment | None = None
 
