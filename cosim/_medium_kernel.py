@@ -1,4 +1,5 @@
-"""Compiled helpers of :mod:`cosim.medium`: pairs within range, and visibility ticks."""
+"""Compiled helpers of :mod:`cosim.medium`: pairs within range, visibility ticks and the
+receivers' checks."""
 
 from __future__ import annotations
 
@@ -31,14 +32,16 @@ def pair_in_range(rows: np.ndarray, b: int, cand: np.ndarray, pos: np.ndarray, c
 
 
 @jit
-def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float,
+def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
               out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray) -> int:
     """Every (beacon, candidate) pair within ``cutoff`` (m), the sender excluded,
-    in (beacon, candidate) order; returns how many were written."""
+    in (beacon, candidate) order; beacon ``b``'s candidates are at ``pos[at[b]]``
+    (``pos``: (T, k, 2)). Returns how many were written."""
     q = 0
     for b in range(rows.shape[0]):
+        pb = pos[at[b]]
         for c in range(cand.shape[0]):
-            q = pair_in_range(rows, b, cand, pos, c, cutoff, out_b, out_r, out_d, q)
+            q = pair_in_range(rows, b, cand, pb, c, cutoff, out_b, out_r, out_d, q)
     return q
 
 
@@ -73,3 +76,45 @@ def indexed_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: f
     for k in range(bi.shape[0]):
         q = pair_in_range(rows, bi[k], cand, pos, ci[k], cutoff, out_b, out_r, out_d, q)
     return q
+
+
+#: reasons of :func:`check`, in the order they are tested (code = 1 + index)
+CHECKS = ("nonfinite", "arena", "sender", "time", "seq")
+
+
+@jit
+def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, dt: float, arena: float,
+          max_delay: float, tolerance: float, beacon_ticks: int, codes: np.ndarray) -> int:
+    """The receivers' checks of :meth:`cosim.medium.Medium.deliver`, per delivered pair
+    (row ``prow[k]`` first visible at ``ticks[k]``): ``codes[k]`` = 0 if it passes, else
+    1 + the index in :data:`CHECKS` of the first that fails. ``origin_col`` < 0: no
+    origin column. Returns how many failed. The same comparisons as the NumPy
+    reference ``Medium._check_numpy``, NaN included (a comparison with NaN is false)."""
+    bad = 0
+    late = max_delay + dt + tolerance
+    for k in range(prow.shape[0]):
+        c = 0
+        if not (math.isfinite(prow[k, 3]) and math.isfinite(prow[k, 4]) and math.isfinite(prow[k, 5])
+                and math.isfinite(prow[k, 6]) and math.isfinite(prow[k, 7])):
+            c = 1
+        elif abs(prow[k, 4]) > arena or abs(prow[k, 5]) > arena:
+            c = 2
+        else:
+            s = prow[k, 0]
+            if s < 0 or s >= n_agents or s != math.floor(s) or (origin_col >= 0 and s != prow[k, origin_col]):
+                c = 3
+            else:
+                t = float(ticks[k])
+                age = t * dt - prow[k, 3]
+                if age < -tolerance or age > late or abs(prow[k, 3] - prow[k, 2] * dt) > tolerance:
+                    c = 4
+                else:
+                    q = prow[k, 1]
+                    if q < 0:
+                        c = 5
+                    elif math.isfinite(q) and q % 4294967296.0 > t / beacon_ticks + 2:
+                        c = 5
+        codes[k] = c
+        if c:
+            bad += 1
+    return bad

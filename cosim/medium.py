@@ -75,44 +75,73 @@ class Medium:
         self.counters = PacketCounters()
         self.defence = defence or Defence(max_delay=radio.params.delay.max)
         self.faults = faults  #: a cosim.faults_runtime.MediumFaults or None
+        self._zero = np.zeros(0, dtype=np.int64)
 
     def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
-              positions: npt.NDArray[np.float64]
+              positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """(beacon index, receiver, true distance) of every pair within the cutoff,
-        ordered by beacon then receiver. ``positions``: of ``candidates`` at send time."""
+        ordered by beacon then receiver. ``positions``: of ``candidates`` at send time,
+        (k, 2); or, with ``at`` (per beacon), (T, k, 2), beacon ``i``'s candidates being
+        at ``positions[at[i]]`` (the beacons of several send ticks in one call)."""
         m, c = rows.shape[0], candidates.size
+        if at is None:
+            pos3 = positions.reshape(1, c, 2)
+            at = self._zeros(m)
+        else:
+            pos3 = positions
         if c > KDTREE_MIN:
-            from scipy.spatial import cKDTree
+            return self._indexed_pairs(rows, candidates, pos3, at)
+        out_b = np.empty(m * c, dtype=np.int64)
+        out_r = np.empty(m * c, dtype=np.int64)
+        out_d = np.empty(m * c)
+        q = MK.all_pairs(rows, candidates, pos3, at, self.cutoff, out_b, out_r, out_d)
+        return out_b[:q], out_r[:q], out_d[:q]
 
-            near = cKDTree(rows[:, 8:10]).sparse_distance_matrix(
-                cKDTree(positions), self.cutoff * (1 + 1e-9), output_type="ndarray")
+    def _zeros(self, m: int) -> npt.NDArray[np.int64]:
+        """``m`` zeros (int64), from a buffer kept for it (never written)."""
+        if self._zero.size < m:
+            self._zero = np.zeros(max(m, 2 * self._zero.size), dtype=np.int64)
+        return self._zero[:m]
+
+    def _indexed_pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                       pos3: npt.NDArray[np.float64], at: npt.NDArray[np.int64]
+                       ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """:meth:`pairs` through a k-d tree of the candidates, one per run of beacons with
+        the same positions (the same pairs, in the same order, as without)."""
+        from scipy.spatial import cKDTree
+
+        m = rows.shape[0]
+        cut = np.flatnonzero(at[1:] != at[:-1]) + 1
+        parts = []
+        for a, b in zip([0, *cut.tolist()], [*cut.tolist(), m], strict=True):
+            pos = pos3[at[a]]
+            near = cKDTree(rows[a:b, 8:10]).sparse_distance_matrix(
+                cKDTree(pos), self.cutoff * (1 + 1e-9), output_type="ndarray")
             order = np.lexsort((near["j"], near["i"]))
             bi, ci = near["i"][order].astype(np.int64), near["j"][order].astype(np.int64)
             out_b = np.empty(bi.size, dtype=np.int64)
             out_r = np.empty(bi.size, dtype=np.int64)
             out_d = np.empty(bi.size)
-            q = MK.indexed_pairs(rows, candidates, positions, self.cutoff, bi, ci, out_b, out_r, out_d)
-            return out_b[:q], out_r[:q], out_d[:q]
-        out_b = np.empty(m * c, dtype=np.int64)
-        out_r = np.empty(m * c, dtype=np.int64)
-        out_d = np.empty(m * c)
-        q = MK.all_pairs(rows, candidates, positions, self.cutoff, out_b, out_r, out_d)
-        return out_b[:q], out_r[:q], out_d[:q]
+            q = MK.indexed_pairs(rows[a:b], candidates, pos, self.cutoff, bi, ci, out_b, out_r, out_d)
+            parts.append((out_b[:q] + a, out_r[:q], out_d[:q]))
+        if len(parts) == 1:
+            return parts[0]
+        return (np.concatenate([x[0] for x in parts]), np.concatenate([x[1] for x in parts]),
+                np.concatenate([x[2] for x in parts]))
 
     def fates(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
-              positions: npt.NDArray[np.float64]
+              positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """For the beacons ``rows`` (sorted by tick, sender, seq) and the receivers
-        ``candidates`` at true ``positions`` (k, 2) at send time: the delivered pairs
-        as (receiver, first visible tick, beacon index)."""
-        b, rec, dist = self.pairs(rows, candidates, positions)
+        ``candidates`` at true ``positions`` (k, 2) at send time (or, with ``at``, see
+        :meth:`pairs`): the delivered pairs as (receiver, first visible tick, beacon index)."""
+        b, rec, dist = self.pairs(rows, candidates, positions, at)
         k = rec.size
         if k == 0:
             z = np.zeros(0, dtype=np.int64)
             return z, z, z
-        fate = self.radio.decide_pairs(rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64),
-                                       rows[b, 3], rec, dist)
+        fate = self.radio.decide_rows(rows, b, rec, dist)
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         out_r = np.empty(k, dtype=np.int64)
         out_t = np.empty(k, dtype=np.int64)
@@ -121,17 +150,20 @@ class Medium:
         c = self.counters
         c.sent += k
         if q < k:
-            for code in (np.flatnonzero(counts[1:]) + 1).tolist():
-                c.lost[CAUSE_NAMES[code]] += int(counts[code])
+            for code, n in enumerate(counts.tolist()):
+                if code and n:
+                    c.lost[CAUSE_NAMES[code]] += n
         return out_r[:q], out_t[:q], out_b[:q]
 
     def deliver(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
-                positions: npt.NDArray[np.float64], origin: npt.NDArray[np.int64] | None = None
+                positions: npt.NDArray[np.float64], origin: npt.NDArray[np.int64] | None = None,
+                at: npt.NDArray[np.int64] | None = None
                 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """:meth:`fates`, then the faults on the medium and every receiver's checks:
         (receiver, first visible tick, the beacon row as received) per delivered pair.
-        ``origin``: who actually sent each row (default: the sender it claims)."""
-        rec, ticks, b = self.fates(rows, candidates, positions)
+        ``origin``: who actually sent each row (default: the sender it claims); ``at``:
+        see :meth:`pairs`."""
+        rec, ticks, b = self.fates(rows, candidates, positions, at)
         prow = rows[b]
         if origin is not None and prow.shape[1] <= ORIGIN:
             prow = np.column_stack([prow, origin[b]])
@@ -139,13 +171,30 @@ class Medium:
             rec, ticks, prow, b = self.faults.apply(rec, ticks, prow, b, self)
         if rec.size:
             ok = self._check(rec, ticks, prow)
-            if not ok.all():
+            if ok is not None:
                 rec, ticks, prow = rec[ok], ticks[ok], prow[ok]
         return rec, ticks, prow
 
     def _check(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
-               prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
-        """Which delivered pairs pass every receiver check (the rest are counted)."""
+               prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
+        """Which delivered pairs pass every receiver check (the rest are counted); None
+        if all pass. Compiled (:func:`cosim._medium_kernel.check`)."""
+        d = self.defence
+        codes = np.empty(rec.size, dtype=np.int8)
+        bad = MK.check(ticks, prow, self.radio.n_agents, ORIGIN if prow.shape[1] > ORIGIN else -1, self.dt,
+                       d.arena, d.max_delay, d.tolerance, d.beacon_ticks, codes)
+        if not bad:
+            return None
+        rej = self.counters.rejected
+        for code, n in enumerate(np.bincount(codes, minlength=len(MK.CHECKS) + 1).tolist()):
+            if code and n:
+                reason = MK.CHECKS[code - 1]
+                rej[reason] = rej.get(reason, 0) + n
+        return np.asarray(codes == 0)
+
+    def _check_numpy(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
+                     prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """:meth:`_check` in NumPy: the reference the compiled one is tested against."""
         d = self.defence
         bad = np.zeros(rec.size, dtype=bool)
         rej = self.counters.rejected

@@ -191,16 +191,18 @@ def checks_at_receiver(medium: Medium) -> bool:
     return callable(getattr(medium, "deliver", None))
 
 
-def decide(medium: Medium, rows: Rows, receivers: npt.NDArray[np.int64], positions: Rows
+def decide(medium: Medium, rows: Rows, receivers: npt.NDArray[np.int64], positions: Rows,
+           at: npt.NDArray[np.int64] | None = None
            ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
-    """(receiver, visible tick, row as received) of the delivered pairs of ``rows`` (one
-    send tick, sorted by origin and seq) among ``receivers`` at their true ``positions``
-    at send time: the medium's own decision, as in process."""
+    """(receiver, visible tick, row as received) of the delivered pairs of ``rows`` (sorted
+    by send tick, origin and seq) among ``receivers`` at their true ``positions`` at send
+    time ((k, 2), or (T, k, 2) with ``at``: see :meth:`cosim.medium.Medium.pairs`): the
+    medium's own decision, as in process."""
     deliver = getattr(medium, "deliver", None)
     if callable(deliver):
         origin = rows[:, wire.ORIGIN].astype(np.int64) if wire.ORIGIN is not None and \
             rows.shape[1] > wire.ORIGIN else None
-        rec, ticks, prow = deliver(rows, receivers, positions, origin)
+        rec, ticks, prow = deliver(rows, receivers, positions, origin, at)
         return rec, ticks, prow
-    rec, ticks, src = medium.fates(rows, receivers, positions)
+    rec, ticks, src = medium.fates(rows, receivers, positions, at)
     return rec, ticks, rows[src]

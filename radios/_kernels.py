@@ -165,6 +165,21 @@ def decide_broadcast(
 
 
 @jit
+def decide_pair(prefix: np.ndarray, snd: Any, seq: Any, t_send: float, r: int, dist: float, c: int,
+                outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
+                dp: np.ndarray, fifo: bool, last_arrival: np.ndarray) -> tuple[int, float]:
+    """Cause and arrival time (s) of packet ``seq`` of ``snd`` to ``r``, with the link's
+    FIFO state (``last_arrival``, updated in place when ``fifo``)."""
+    c, a = decide_one(mix((prefix[snd, r] ^ np.uint64(seq)) + GOLDEN), c, dist, t_send,
+                      outage_c, nu_p, use_outage, p_extra, delay_code, dp)
+    if c == 0 and fifo:
+        if a < last_arrival[snd, r]:
+            a = last_arrival[snd, r]
+        last_arrival[snd, r] = a
+    return c, a
+
+
+@jit
 def decide_pairs(
     prefix: np.ndarray,  # uint64[n, n]: hash prefix of (seed, sender, receiver)
     senders: np.ndarray,  # int64[k]
@@ -186,13 +201,33 @@ def decide_pairs(
     """Like :func:`decide_broadcast` for arbitrary (sender, seq, receiver) pairs.
     Pairs of one link must come in sequence order (FIFO state)."""
     for k in range(receivers.shape[0]):
-        snd = senders[k]
-        r = receivers[k]
-        c, a = decide_one(mix((prefix[snd, r] ^ np.uint64(seqs[k])) + GOLDEN), cause[k], dist[k],
-                          t_send[k], outage_c, nu_p, use_outage, p_extra, delay_code, dp)
-        if c == 0 and fifo:
-            if a < last_arrival[snd, r]:
-                a = last_arrival[snd, r]
-            last_arrival[snd, r] = a
-        cause[k] = c
-        arrival[k] = a
+        cause[k], arrival[k] = decide_pair(prefix, senders[k], seqs[k], t_send[k], receivers[k], dist[k],
+                                           cause[k], outage_c, nu_p, use_outage, p_extra, delay_code, dp,
+                                           fifo, last_arrival)
+
+
+@jit
+def decide_rows(
+    prefix: np.ndarray,  # uint64[n, n]
+    rows: np.ndarray,  # float64[m, >= 4]: beacon rows (sender, seq, tick, t_send, ...)
+    b: np.ndarray,  # int64[k]: the beacon row of each pair
+    receivers: np.ndarray,  # int64[k]
+    dist: np.ndarray,  # float64[k], m
+    outage_c: float,
+    nu_p: float,
+    use_outage: bool,
+    p_extra: float,
+    delay_code: int,
+    dp: np.ndarray,
+    fifo: bool,
+    last_arrival: np.ndarray,
+    cause: np.ndarray,
+    arrival: np.ndarray,
+) -> None:
+    """:func:`decide_pairs` with each pair's sender, seq and send time read from its
+    beacon row ``rows[b[k]]`` (as ``rows[b, 0].astype(np.int64)`` etc. would give)."""
+    for k in range(receivers.shape[0]):
+        i = b[k]
+        cause[k], arrival[k] = decide_pair(prefix, np.int64(rows[i, 0]), np.int64(rows[i, 1]), rows[i, 3],
+                                           receivers[k], dist[k], cause[k], outage_c, nu_p, use_outage,
+                                           p_extra, delay_code, dp, fifo, last_arrival)

@@ -149,6 +149,29 @@ class Radio:
         )
         return Fate(receivers, cause, arrival)
 
+    def decide_rows(
+        self,
+        rows: npt.NDArray[np.float64],
+        b: npt.NDArray[np.int64],
+        receivers: npt.NDArray[np.int64],
+        distance: npt.NDArray[np.float64],
+    ) -> Fate:
+        """:meth:`decide_pairs` of the pairs (beacon row ``rows[b[k]]``, ``receivers[k]``):
+        the sender, seq and send time of each pair are read from its beacon row
+        (columns 0, 1 and 3 of :data:`cosim.messages.FIELDS`), in one compiled pass."""
+        p = self.params
+        cause = np.zeros(receivers.shape, dtype=np.int8)
+        if self._stateful:
+            self._stateful_causes(rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64), rows[b, 3],
+                                  receivers, distance, cause)
+        arrival = np.empty(receivers.shape, dtype=np.float64)
+        K.decide_rows(
+            self._prefix, rows, b, receivers, distance,
+            self._c, self._nu, p.outage == "rayleigh", p.extra_loss,
+            self._dcode, self._dp, p.fifo, self._last_arrival, cause, arrival,
+        )
+        return Fate(receivers, cause, arrival)
+
     def _stateful_causes(self, senders: npt.NDArray[np.int64], seqs: npt.NDArray[np.int64],
                          t_send: npt.NDArray[np.float64], receivers: npt.NDArray[np.int64],
                          distance: npt.NDArray[np.float64], cause: npt.NDArray[np.int8]) -> None:

@@ -25,7 +25,7 @@ from typing import Any
 
 from cosim import config, wire, zsession
 from cosim.deploy import protocol as P
-from cosim.deploy.sync import Plan, WindowTransport, window_medium
+from cosim.deploy.sync import Plan, WindowTransport
 
 Log = Callable[[str], None]
 
@@ -169,8 +169,7 @@ class AgentProcess:
         tr = WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status)
         self.transport = tr
         sim = Simulation(cfg, agent_ids=self.agents, transport=tr)
-        # the simulation's medium keeps the counters; as a WindowMedium it decides a whole window at once
-        sim.medium = tr.medium = window_medium(sim.medium)
+        tr.medium = sim.medium  # the simulation's medium keeps the counters (and has the faults)
         if sim.total_ticks != plan.total_ticks:
             raise P.DeployError(f"process {self.proc}: horizon {sim.total_ticks} ticks, coordinator says "
                                 f"{plan.total_ticks}")

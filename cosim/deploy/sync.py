@@ -106,7 +106,9 @@ class WindowTransport(Transport):
         self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
                                               express=True)
         self._w = 0  # window being run
-        self._hist: dict[int, npt.NDArray[np.float64]] = {}
+        # true positions of the hosted agents at each send tick of the window being run
+        self._hist = np.zeros((plan.window_ticks, 0, 2))
+        self._has = np.zeros(plan.window_ticks, dtype=bool)  # which ticks of the window are in _hist
         self._rows: list[tuple[float, ...]] = []
         self._recs: list[bytes] = []
         self._agg: dict[int, tuple[bytes, float]] = {}  # window -> (aggregate, wall arrival)
@@ -121,6 +123,7 @@ class WindowTransport(Transport):
     # -- set-up ------------------------------------------------------------------------
     def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
         super().attach(agents, state)
+        self._hist = np.zeros((self.plan.window_ticks, self._ids.size, 2))
         mine = set(self.plan.procs[self.plan.proc])
         if set(self._ids.tolist()) != mine:
             raise P.DeployError(f"process {self.plan.proc} hosts {sorted(self._ids.tolist())}, "
@@ -144,7 +147,7 @@ class WindowTransport(Transport):
 
     def before_tick(self, tick: int) -> None:
         if tick > 0:
-            self._hist[tick - 1] = self.positions().copy()  # true positions at send time tick - 1
+            self._keep_positions(tick - 1)  # true positions at send time tick - 1
         if self._t0 is not None:
             self._pace_tick(tick)
         if tick > 0 and tick % self.plan.window_ticks == 0:
@@ -155,12 +158,18 @@ class WindowTransport(Transport):
         """At the horizon: the last window's exchange (once); otherwise nothing."""
         if self._done or self._stop_now():
             return
-        if self._hist or self._rows:
+        if self._has.any() or self._rows:
             end = self.plan.total_ticks
-            if end - 1 not in self._hist:
-                self._hist[end - 1] = self.positions().copy()
+            if not self._has[end - 1 - self._w * self.plan.window_ticks]:
+                self._keep_positions(end - 1)
             self._boundary(end, last=True)
         self._done = True
+
+    def _keep_positions(self, tick: int) -> None:
+        """Keep the hosted agents' true positions at ``tick`` (a tick of the window being run)."""
+        k = tick - self._w * self.plan.window_ticks
+        self._hist[k] = self.positions()
+        self._has[k] = True
 
     def _send(self, rows: Rows) -> None:  # pragma: no cover - batched at boundaries
         raise NotImplementedError
@@ -281,11 +290,11 @@ class WindowTransport(Transport):
 
     def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
         """Fates of the window's beacons for the hosted agents: each beacon with its
-        receivers' true positions at its send tick, the send ticks in order (one call
-        for the whole window when the medium takes :class:`SendTimes`)."""
+        receivers' true positions at its send tick, the send ticks in order, in one
+        call of the medium for the whole window."""
         rows = np.concatenate((local, remote)) if remote.shape[0] else local
-        hist = self._hist
-        self._hist = {}
+        has = self._has[:end - start].copy()
+        self._has[:] = False
         if rows.shape[0] == 0:
             return
         one_tick = end - start == 1
@@ -293,27 +302,11 @@ class WindowTransport(Transport):
             org = rows[:, _ORIGIN] if rows.shape[1] > _ORIGIN else rows[:, 0]
             keys = (rows[:, 1], org) if one_tick else (rows[:, 1], org, rows[:, 2])
             rows = rows[np.lexsort(keys)]  # (tick,) origin, seq
-        if one_tick:
-            bounds = [0, rows.shape[0]]
-            ticks = [start]
-        else:
-            tk = rows[:, 2].astype(np.int64)
-            cut = np.flatnonzero(tk[1:] != tk[:-1]) + 1
-            bounds = [0, *cut.tolist(), rows.shape[0]]
-            ticks = tk[bounds[:-1]].tolist()
-        groups = []
-        for (a, b), s in zip(itertools.pairwise(bounds), ticks, strict=True):
-            pos = hist.get(s)
-            if pos is None:  # pragma: no cover - every send tick of the window is kept
-                raise P.DeployError(f"no positions kept for send tick {s} in window [{start}, {end})")
-            groups.append((a, b, pos))
-        if len(groups) > 1 and isinstance(self.medium, WindowMedium):
-            rec, vis, prow = decide(self.medium, rows, self._ids, SendTimes(groups))  # type: ignore[arg-type]
-            self._file(rec, vis, prow, arrived, by_send_tick=True)
-            return
-        for a, b, pos in groups:
-            rec, vis, prow = decide(self.medium, rows[a:b], self._ids, pos)
-            self._file(rec, vis, prow, arrived)
+        at = rows[:, 2].astype(np.int64) - start  # each beacon's send tick in the window
+        if not has[at].all():  # pragma: no cover - every send tick of the window is kept
+            raise P.DeployError(f"no positions kept for a send tick in window [{start}, {end})")
+        rec, vis, prow = decide(self.medium, rows, self._ids, self._hist, at)
+        self._file(rec, vis, prow, arrived, by_send_tick=not one_tick)
 
     def _file(self, rec: npt.NDArray[np.int64], vis: npt.NDArray[np.int64], prow: Rows, arrived: float,
               by_send_tick: bool = False) -> None:
@@ -352,42 +345,6 @@ class WindowTransport(Transport):
         elif now > due + step:
             self.stats.missed_ticks += 1
             self.stats.max_lag_s = max(self.stats.max_lag_s, now - due)
-
-
-class SendTimes:
-    """True positions of the hosted agents at each send tick of a window, for deciding
-    a window's beacons (sorted by send tick) in one call: ``groups[i] = (first row,
-    end row, positions (k, 2))``."""
-
-    def __init__(self, groups: list[tuple[int, int, Rows]]) -> None:
-        self.groups = groups
-
-
-class WindowMedium(Medium):
-    """A :class:`Medium` whose pair search also takes :class:`SendTimes` (every group of
-    beacons against the positions of its own send tick); everything else is the
-    medium's own. Made by :func:`window_medium`, sharing the medium's state."""
-
-    def pairs(self, rows: Rows, candidates: npt.NDArray[np.int64], positions: Any
-              ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
-        if not isinstance(positions, SendTimes):
-            return super().pairs(rows, candidates, positions)
-        parts = []
-        for a, b, pos in positions.groups:
-            pb, pr, pd = super().pairs(rows[a:b], candidates, pos)
-            parts.append((pb + a, pr, pd))
-        if len(parts) == 1:
-            return parts[0]
-        return (np.concatenate([x[0] for x in parts]), np.concatenate([x[1] for x in parts]),
-                np.concatenate([x[2] for x in parts]))
-
-
-def window_medium(medium: Medium) -> WindowMedium:
-    """``medium`` as a :class:`WindowMedium`: the same object state (counters, radio,
-    faults), so the simulation and the transport keep sharing it."""
-    wm = WindowMedium.__new__(WindowMedium)
-    wm.__dict__ = medium.__dict__
-    return wm
 
 
 def window_ticks(medium: Medium, dt: float, lookahead_ms: float) -> int:

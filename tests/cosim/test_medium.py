@@ -1,0 +1,85 @@
+"""The medium's compiled paths against their references: the receivers' checks
+(compiled = NumPy, reasons and counts included) and the pair search over several
+send ticks in one call (= one call per send tick)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim import config
+from cosim.kernel import Simulation
+from cosim.medium import Medium
+
+
+@pytest.fixture(scope="module")
+def medium() -> Medium:
+    return Simulation(config.resolve({}, ["sim.duration=0.01"])).medium
+
+
+def _rows(rng: np.random.Generator, k: int, width: int) -> np.ndarray:
+    """Delivered rows, most valid, many broken in one or several ways (NaN, inf, out of range)."""
+    prow = rng.normal(size=(k, width)) * rng.choice([1e-3, 1.0, 1e3, 1e6], size=(k, width))
+    prow[:, 0] = rng.choice([0, 1, 2.5, -1, 10, 11, np.nan, 3], size=k)
+    if width > 10:
+        prow[:, 10] = np.where(rng.random(k) < 0.8, prow[:, 0], 4)
+    prow[:, 2] = rng.integers(0, 100, size=k)
+    prow[:, 3] = prow[:, 2] * 1e-3 + rng.choice([0, 1e-4, 2e-3, -5e-3, np.nan, np.inf], size=k)
+    prow[:, 1] = rng.choice([0, 5, 40, 200, -1, 2**32 + 3, 2**33 + 500, np.inf, -np.inf, np.nan], size=k)
+    for c in (4, 5, 6, 7):
+        prow[rng.random(k) < 0.05, c] = rng.choice([np.nan, np.inf, -np.inf])
+    return prow
+
+
+@pytest.mark.parametrize("width", [10, 11])
+def test_compiled_checks_equal_numpy(medium: Medium, width: int) -> None:
+    rng = np.random.default_rng(width)
+    seen: dict[str, int] = {}
+    for _ in range(200):
+        k = int(rng.integers(1, 40))
+        prow = _rows(rng, k, width)
+        ticks = (prow[:, 2] + rng.integers(0, 30, size=k)).astype(np.int64)
+        rec = np.zeros(k, dtype=np.int64)
+        medium.counters.rejected = {}
+        ok = medium._check(rec, ticks, prow)
+        got = dict(medium.counters.rejected)
+        medium.counters.rejected = {}
+        want = medium._check_numpy(rec, ticks, prow)
+        assert (np.ones(k, dtype=bool) if ok is None else ok).tolist() == want.tolist()
+        assert got == medium.counters.rejected
+        for r, n in got.items():
+            seen[r] = seen.get(r, 0) + n
+    assert set(seen) == {"nonfinite", "arena", "sender", "time", "seq"}
+
+
+def test_pairs_over_send_ticks_equal_one_call_per_tick(medium: Medium) -> None:
+    rng = np.random.default_rng(3)
+    cand = np.array([1, 4, 6, 9], dtype=np.int64)
+    pos = rng.uniform(-400, 400, size=(5, cand.size, 2))  # positions at 5 send ticks
+    at = np.sort(rng.integers(0, 5, size=30))
+    rows = np.zeros((30, 11))
+    rows[:, 0] = rng.integers(0, 10, size=30)
+    rows[:, 8:10] = rng.uniform(-400, 400, size=(30, 2))
+    b, r, d = medium.pairs(rows, cand, pos, at)
+    parts = [medium.pairs(rows[at == t], cand, pos[t]) for t in range(5)]
+    offs = np.concatenate([[0], np.cumsum([(at == t).sum() for t in range(5)])])
+    assert b.tolist() == np.concatenate([p[0] + offs[t] for t, p in enumerate(parts)]).tolist()
+    assert r.tolist() == np.concatenate([p[1] for p in parts]).tolist()
+    assert d.tolist() == np.concatenate([p[2] for p in parts]).tolist()
+
+
+def test_indexed_pairs_over_send_ticks_equal_all_pairs(medium: Medium, monkeypatch: pytest.MonkeyPatch) -> None:
+    from cosim import medium as M
+
+    rng = np.random.default_rng(4)
+    cand = np.arange(10, dtype=np.int64)
+    pos = rng.uniform(-600, 600, size=(3, cand.size, 2))
+    at = np.sort(rng.integers(0, 3, size=25))
+    rows = np.zeros((25, 11))
+    rows[:, 0] = rng.integers(0, 10, size=25)
+    rows[:, 8:10] = rng.uniform(-600, 600, size=(25, 2))
+    want = medium.pairs(rows, cand, pos, at)
+    monkeypatch.setattr(M, "KDTREE_MIN", 0)
+    got = medium.pairs(rows, cand, pos, at)
+    for g, w in zip(got, want, strict=True):
+        assert g.tolist() == w.tolist()
