@@ -1,5 +1,5 @@
 """Compiled helpers of :mod:`cosim.medium`: pairs within range, visibility ticks and the
-receivers' checks."""
+receivers' checks; the delivery ring's grouping by receiver."""
 
 from __future__ import annotations
 
@@ -118,3 +118,24 @@ def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, d
         if c:
             bad += 1
     return bad
+
+
+@jit
+def by_receiver(rec: np.ndarray, order: np.ndarray, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int:
+    """``order``: the stable argsort of ``rec`` (as ``np.argsort(rec, kind="stable")``);
+    ``ids[i]``, ``[lo[i], hi[i])``: each receiver and its run in that order, by
+    increasing receiver. Returns how many receivers."""
+    o = np.argsort(rec, kind="mergesort")
+    k = -1
+    for j in range(o.shape[0]):
+        order[j] = o[j]
+        r = rec[o[j]]
+        if k < 0 or r != ids[k]:
+            if k >= 0:
+                hi[k] = j
+            k += 1
+            ids[k] = r
+            lo[k] = j
+    if k >= 0:
+        hi[k] = o.shape[0]
+    return k + 1

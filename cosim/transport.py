@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
+from cosim import _medium_kernel as MK
 from cosim.medium import Medium
 from cosim.messages import NF, ORIGIN
 
@@ -64,18 +65,23 @@ class DeliveryRing:
             self._rows = _EMPTY
             self._span = {}
             return
-        if len(chunks) == 1:
+        if len(chunks) == 1:  # chunks come in (sender, seq) order: a stable sort by receiver
             rec, rows = chunks[0]
-            order = np.argsort(rec, kind="stable")  # chunks come in (sender, seq) order
+            k = rec.size
+            order, ids, lo, hi = (np.empty(k, dtype=np.int64) for _ in range(4))
+            m = MK.by_receiver(rec, order, ids, lo, hi)
+            self._rows = rows[order]
+            self._span = dict(zip(ids[:m].tolist(), zip(lo[:m].tolist(), hi[:m].tolist(), strict=True),
+                                  strict=True))
         else:
             rec = np.concatenate([c[0] for c in chunks])
             rows = np.concatenate([c[1] for c in chunks])
             order = np.lexsort((rows[:, 1], rows[:, 0], rec))  # receiver, sender, seq
-        rec, self._rows = rec[order], rows[order]
-        ids = np.unique(rec)
-        lo = np.searchsorted(rec, ids, "left").tolist()
-        hi = np.searchsorted(rec, ids, "right").tolist()
-        self._span = dict(zip(ids.tolist(), zip(lo, hi, strict=True), strict=True))
+            rec, self._rows = rec[order], rows[order]
+            ids = np.unique(rec)
+            lo_ = np.searchsorted(rec, ids, "left").tolist()
+            hi_ = np.searchsorted(rec, ids, "right").tolist()
+            self._span = dict(zip(ids.tolist(), zip(lo_, hi_, strict=True), strict=True))
         self._count -= rec.size
 
     def open_for(self, receivers: set[int]) -> int:
