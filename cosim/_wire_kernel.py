@@ -242,3 +242,18 @@ def sort_and_keep(rows: np.ndarray, orgs: np.ndarray, k: int, last_seq: np.ndarr
                 out[m, c] = rows[i, c]
             m += 1
     return m
+
+
+@jit
+def decode_aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, me: int, is_proc: np.ndarray,
+                     proc_of: np.ndarray, window: int, start: int, end: int, dt: float, max_abs: float,
+                     rows: np.ndarray, orgs: np.ndarray, tally: np.ndarray, last_seq: np.ndarray,
+                     out: np.ndarray) -> int:
+    """:func:`aggregate`, then :func:`sort_and_keep` into ``out`` (the rejected sequence
+    numbers added to ``tally``), in one call. Returns how many rows are in ``out``."""
+    k = aggregate(w, f, nbytes, ip, me, is_proc, proc_of, window, start, end, dt, max_abs, rows, orgs, tally)
+    if k == 0:
+        return 0
+    m = sort_and_keep(rows, orgs, k, last_seq, out)
+    tally[C_SEQ] += k - m
+    return m

@@ -53,6 +53,7 @@ BATCH = struct.Struct("<HBBQIIQQQI")
 AGGREGATE = BATCH
 PART = struct.Struct("<II")  #: a row of an aggregate's parts table: proc, count of its entries
 HEADER_SIZE = BATCH.size
+_U32 = struct.Struct("<I")
 
 FLAG_LAST = 1  #: aggregate flag: the run's last window
 EPOCH = 2**32  #: a beacon's 64-bit sequence number is epoch * 2**32 + seq (its life and its count)
@@ -161,14 +162,16 @@ def encode_aggregate(batches: Iterable[bytes], run: int, window: int, start_tick
     """One window's batches (whole, already checked) as one aggregate: the header,
     a table of (proc, count) and every batch's entries in table order."""
     table: list[bytes] = []
-    bodies: list[bytes] = []
+    bodies: list[memoryview] = []
+    size = 0
     for b in batches:
-        proc, n = struct.unpack_from("<I", b, 12)[0], struct.unpack_from("<I", b, 44)[0]
+        proc, n = _U32.unpack_from(b, 12)[0], _U32.unpack_from(b, 44)[0]
         table.append(PART.pack(proc, n))
-        bodies.append(b[HEADER_SIZE:HEADER_SIZE + n * ENTRY_SIZE])
-    body = b"".join(table) + b"".join(bodies)
-    return AGGREGATE.pack(MAGIC, VERSION, KIND_AGGREGATE, run, len(table), flags, window,
-                          start_tick, end_tick, len(body)) + body
+        body = memoryview(b)[HEADER_SIZE:HEADER_SIZE + n * ENTRY_SIZE]
+        bodies.append(body)
+        size += PART.size + len(body)
+    head = AGGREGATE.pack(MAGIC, VERSION, KIND_AGGREGATE, run, len(table), flags, window, start_tick, end_tick, size)
+    return b"".join([head, *table, *bodies])  # one copy of every entry
 
 
 # -- decoding ------------------------------------------------------------------------
@@ -229,9 +232,10 @@ def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> Aggregat
     if len(buf) < HEADER_SIZE:
         count(rejected, "length")
         return None
-    if not preamble(buf, KIND_AGGREGATE, rejected, run):
+    magic, version, kind, r, parts, flags, window, start, end, length = AGGREGATE.unpack_from(buf, 0)
+    if (magic != MAGIC or version != VERSION or kind != KIND_AGGREGATE or r != run) \
+            and not preamble(buf, KIND_AGGREGATE, rejected, run):  # counts the reason
         return None
-    _, _, _, _, parts, flags, window, start, end, length = AGGREGATE.unpack_from(buf, 0)
     if len(buf) != HEADER_SIZE + length:
         count(rejected, "length")
         return None
@@ -369,20 +373,14 @@ class Validator:
         tally[:] = 0
         ip = self._ip
         ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(start), _clamp(end), 1
-        k = WK.aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS, rows, orgs,
-                         tally)
+        out = np.empty((cap, ROW_WIDTH))
+        m = WK.decode_aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS, rows,
+                                orgs, tally, self.last_seq, out)
         if tally.any():
             for code, c in enumerate(tally.tolist()):
                 if code and c:
                     count(rejected, REASONS[code - 1], c)
-        if k == 0:
-            return np.empty((0, ROW_WIDTH))
-        out = np.empty((k, ROW_WIDTH))
-        m = WK.sort_and_keep(rows, orgs, k, self.last_seq, out)
-        if m < k:
-            count(rejected, "seq", k - m)
-            out = out[:m]
-        return out
+        return out[:m]
 
     def records_numpy(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
                 tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,

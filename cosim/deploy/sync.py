@@ -108,7 +108,7 @@ class WindowTransport(Transport):
         self._w = 0  # window being run
         # true positions of the hosted agents at each send tick of the window being run
         self._hist = np.zeros((plan.window_ticks, 0, 2))
-        self._has = np.zeros(plan.window_ticks, dtype=bool)  # which ticks of the window are in _hist
+        self._kept = 0  # ticks of the window kept in _hist (from its first)
         self._rows: list[tuple[float, ...]] = []
         self._recs: list[bytes] = []
         self._agg: dict[int, tuple[bytes, float]] = {}  # window -> (aggregate, wall arrival)
@@ -158,9 +158,9 @@ class WindowTransport(Transport):
         """At the horizon: the last window's exchange (once); otherwise nothing."""
         if self._done or self._stop_now():
             return
-        if self._has.any() or self._rows:
+        if self._kept or self._rows:
             end = self.plan.total_ticks
-            if not self._has[end - 1 - self._w * self.plan.window_ticks]:
+            if self._kept < end - self._w * self.plan.window_ticks:
                 self._keep_positions(end - 1)
             self._boundary(end, last=True)
         self._done = True
@@ -169,7 +169,7 @@ class WindowTransport(Transport):
         """Keep the hosted agents' true positions at ``tick`` (a tick of the window being run)."""
         k = tick - self._w * self.plan.window_ticks
         self._hist[k] = self.positions()
-        self._has[k] = True
+        self._kept = k + 1
 
     def _send(self, rows: Rows) -> None:  # pragma: no cover - batched at boundaries
         raise NotImplementedError
@@ -293,18 +293,17 @@ class WindowTransport(Transport):
         receivers' true positions at its send tick, the send ticks in order, in one
         call of the medium for the whole window."""
         rows = np.concatenate((local, remote)) if remote.shape[0] else local
-        has = self._has[:end - start].copy()
-        self._has[:] = False
+        kept, self._kept = self._kept, 0
         if rows.shape[0] == 0:
             return
+        if kept != end - start:  # pragma: no cover - every send tick of the window is kept
+            raise P.DeployError(f"positions kept for {kept} of the ticks of window [{start}, {end})")
         one_tick = end - start == 1
         if remote.shape[0]:
             org = rows[:, _ORIGIN] if rows.shape[1] > _ORIGIN else rows[:, 0]
             keys = (rows[:, 1], org) if one_tick else (rows[:, 1], org, rows[:, 2])
             rows = rows[np.lexsort(keys)]  # (tick,) origin, seq
         at = rows[:, 2].astype(np.int64) - start  # each beacon's send tick in the window
-        if not has[at].all():  # pragma: no cover - every send tick of the window is kept
-            raise P.DeployError(f"no positions kept for a send tick in window [{start}, {end})")
         rec, vis, prow = decide(self.medium, rows, self._ids, self._hist, at)
         self._file(rec, vis, prow, arrived, by_send_tick=not one_tick)
 
