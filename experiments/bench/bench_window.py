@@ -1,0 +1,102 @@
+"""CPU of one agent process's simulation thread per tick, without zenoh (prints figures).
+
+One :class:`cosim.deploy.sync.WindowTransport` hosting the first process's agents
+of a P-process split of the paper's scenario, with a session that publishes
+nothing and every window's aggregate built beforehand (the other processes'
+agents standing still at their starting positions, beaconing every tick). What
+it measures is the Python and compiled work of the simulation's thread (ticks,
+beacons, batches, decoding, fates, the delivery ring), warm, with no waiting
+and no middleware: the part of a deployment's cost this code controls. The
+minimum over repeated runs is the figure to compare.
+
+    python experiments/bench/bench_window.py -P 10 --window 1
+    python experiments/bench/bench_window.py -P 2 --window 10 --ticks 3000 --repeat 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from cosim import build, config, wire, zsession
+from cosim.deploy import protocol as P
+from cosim.deploy.launch import split
+from cosim.deploy.sync import Plan, WindowTransport
+from cosim.kernel import Simulation
+from cosim.medium import Medium
+from radios import Radio
+
+
+class _Publisher:
+    def put(self, payload: bytes) -> None:
+        return None
+
+    def undeclare(self) -> None:
+        return None
+
+
+class _Session:
+    def declare_publisher(self, *_: Any, **__: Any) -> _Publisher:
+        return _Publisher()
+
+
+def make(processes: int, window: int, ticks: int) -> Simulation:
+    """The first agent process's simulation, its queue holding every window's aggregate."""
+    sets = [f"sim.duration={ticks * 1e-3}"]
+    if window > 1:
+        sets.append(f"radio.latency_ms={window}")
+    cfg = config.resolve({}, sets)
+    n = len(cfg["scenario"]["positions"])
+    procs = {g[0]: g for g in split(n, processes)}
+    me = min(procs)
+    keys = zsession.Keys("bench-window")
+    run = wire.run_hash(keys.run_id)
+    dt = float(cfg["sim"]["dt"])
+    total = build.ticks(cfg, cfg["sim"]["duration"])
+    plan = Plan(proc=me, procs=procs, window_ticks=window, total_ticks=total, timeout_s=10.0,
+                status_ticks=10**9)
+    q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+    medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), n), dt)
+    tr = WindowTransport(medium, _Session(), keys, plan, q, n, dt)
+    sim = Simulation(cfg, agent_ids=procs[me], transport=tr)
+    tr.medium = sim.medium
+    pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)
+    for w in range(-(-total // window)):
+        s, e = P.window_span(w, total, window)
+        batches = []
+        for p, ids in procs.items():
+            rows = [[i, t, t, t * dt, *pos[i], 0.0, 0.0, *pos[i], i] for t in range(s, e) for i in ids] \
+                if p != me else []
+            batches.append(wire.encode_batch(np.array(rows).reshape(-1, wire.ROW_WIDTH), run, p, w, s, e))
+        q.put(("sync", keys.sync, wire.encode_aggregate(batches, run, w, s, e), time.perf_counter()))
+    return sim
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("-P", "--processes", type=int, default=10, help="processes of the split (default 10)")
+    p.add_argument("--window", type=int, default=1, help="window, ticks of 1 ms (default 1)")
+    p.add_argument("--ticks", type=int, default=2000, help="ticks per run (default 2000)")
+    p.add_argument("--repeat", type=int, default=3, help="runs (default 3)")
+    args = p.parse_args(argv)
+    Simulation(config.resolve({}, ["sim.duration=0.003", "sim.sample_interval=0.001"])).run()  # compile
+    wire.warm_up()
+    make(args.processes, args.window, 5 * args.window).run()
+    runs = []
+    for _ in range(args.repeat):
+        sim = make(args.processes, args.window, args.ticks)
+        t = time.thread_time()
+        sim.run()
+        runs.append(1e6 * (time.thread_time() - t) / sim.total_ticks)
+    print(f"P={args.processes} window {args.window}: {len(sim.agents)} agent(s) hosted, simulation thread "
+          f"{min(runs):.0f} us/tick (min of {' '.join(f'{x:.0f}' for x in runs)})", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
