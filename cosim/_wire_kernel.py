@@ -257,3 +257,29 @@ def decode_aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, 
     m = sort_and_keep(rows, orgs, k, last_seq, out)
     tally[C_SEQ] += k - m
     return m
+
+
+@jit
+def encode_entries(rows: np.ndarray, w0: int, run_lo: int, run_hi: int, origin_col: int, w: np.ndarray,
+                   f: np.ndarray) -> None:
+    """Beacon rows as batch entries (96 bytes each) into the u32 and f64 views ``w``, ``f``
+    of one buffer: ``w0`` the first word (magic, version, kind), the run hash in two
+    halves, the origin from column ``origin_col`` (< 0: the sender). The bytes of
+    ``cosim.wire.encode_entry`` for every row it accepts."""
+    for i in range(rows.shape[0]):
+        o = 24 * i
+        g = 12 * i
+        q = np.int64(rows[i, 1])
+        w[o] = w0
+        w[o + 1] = run_lo
+        w[o + 2] = run_hi
+        w[o + 3] = np.uint32(np.int64(rows[i, 0]))
+        w[o + 4] = np.uint32(q >> 32)
+        w[o + 5] = np.uint32(q & 0xFFFFFFFF)
+        t = np.int64(rows[i, 2])
+        w[o + 6] = np.uint32(t & 0xFFFFFFFF)
+        w[o + 7] = np.uint32(t >> 32)
+        for c in range(7):
+            f[g + 4 + c] = rows[i, 3 + c]
+        w[o + 22] = np.uint32(np.int64(rows[i, origin_col if origin_col >= 0 else 0]))
+        w[o + 23] = 0

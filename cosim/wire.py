@@ -127,6 +127,18 @@ def encode_entry(row: tuple[float, ...] | npt.NDArray[np.float64], run: int, ori
     return encode_beacon(row, run) + ENTRY_TAIL.pack(origin, 0)
 
 
+def encode_entries(rows: npt.NDArray[np.float64], run: int) -> bytes:
+    """Beacon rows as consecutive batch entries (:func:`encode_entry` of each, the origin
+    from the row's origin column if it has one, else its sender), in one compiled pass."""
+    from cosim import _wire_kernel as WK
+
+    buf = np.empty(rows.shape[0] * ENTRY_SIZE // 4, dtype="<u4")
+    ocol = ORIGIN if ORIGIN is not None and rows.shape[1] > ORIGIN else -1
+    WK.encode_entries(np.ascontiguousarray(rows, dtype=np.float64), MAGIC | VERSION << 16 | KIND_BEACON << 24,
+                      run & _MAX_U32, run >> 32, ocol, buf, buf.view("<f8"))
+    return buf.tobytes()
+
+
 def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[np.int64] | None = None
                    ) -> bytes:
     """Beacons ``rows`` as consecutive 88-byte records, or as 96-byte batch entries
@@ -521,6 +533,7 @@ def warm_up() -> None:
         rows[:, ORIGIN] = rows[:, 0]
     run = run_hash("warm-up")
     agg = encode_aggregate([encode_batch(rows, run, 0, 1, 1, 2)], run, 1, 1, 2)
+    encode_entries(rows, run)
     rej: dict[str, int] = {}
     for semantic in (False, True):
         v = Validator(run, 2, 1e-3, semantic)

@@ -110,7 +110,6 @@ class WindowTransport(Transport):
         self._hist = np.zeros((plan.window_ticks, 0, 2))
         self._kept = 0  # ticks of the window kept in _hist (from its first)
         self._rows: list[tuple[float, ...]] = []
-        self._recs: list[bytes] = []
         self._agg: dict[int, tuple[bytes, float]] = {}  # window -> (aggregate, wall arrival)
         self._stop: tuple[int, str] | None = None  # (window, reason)
         self._done = False
@@ -141,8 +140,7 @@ class WindowTransport(Transport):
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
         origin = int(row[_ORIGIN]) if len(row) > _ORIGIN else int(row[0])
-        self._rows.append(row)
-        self._recs.append(wire.encode_entry(row, self.run, origin))
+        self._rows.append(row)  # encoded at the window's end, all at once
         self.last_rows[origin] = row
 
     def before_tick(self, tick: int) -> None:
@@ -189,10 +187,9 @@ class WindowTransport(Transport):
         alone = len(self.live) <= 1  # nobody else to meet: no batch, no barrier
         if not alone:
             head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, 0,
-                                   w, start, tick, len(self._recs))
-            self._pub.put(head + b"".join(self._recs))
+                                   w, start, tick, rows.shape[0])
+            self._pub.put(head + wire.encode_entries(rows, self.run))
         self._rows.clear()
-        self._recs.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
         arrived = time.perf_counter()
         if alone:

@@ -1,0 +1,25 @@
+"""The compiled batch encoder gives the bytes of the one-record encoder, record by record."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cosim import wire
+
+
+@pytest.mark.parametrize("width", [10, 11])
+def test_encode_entries_equals_encode_entry(width: int) -> None:
+    rng = np.random.default_rng(width)
+    run = wire.run_hash("encode")
+    for _ in range(100):
+        k = int(rng.integers(0, 30))
+        rows = rng.normal(size=(k, 11)) * 100
+        rows[rng.random((k, 11)) < 0.05] = np.nan
+        rows[:, 0] = rng.integers(0, 2**32 - 1, size=k)
+        rows[:, 1] = rng.integers(0, 2**20, size=k) * 2.0**32 + rng.integers(0, 2**32, size=k)
+        rows[:, 2] = rng.integers(0, 2**40, size=k)
+        rows[:, 10] = rng.integers(0, 2**32 - 1, size=k)
+        rows = rows[:, :width]
+        want = b"".join(wire.encode_entry(tuple(r), run, int(r[10] if width > 10 else r[0])) for r in rows)
+        assert wire.encode_entries(rows, run) == want
