@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from radios._kernels import jit
+from radios._kernels import decide_pair, jit
 
 
 @jit
@@ -62,6 +62,40 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
             out_r[q] = rec[k]
             out_b[q] = b[k]
             q += 1
+    return q
+
+
+@jit
+def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
+          prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
+          dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, dt: float, counts: np.ndarray,
+          out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray) -> int:
+    """:func:`all_pairs`, the radio's decision of each pair (:func:`radios._kernels.decide_pair`,
+    a stateless radio) and :func:`visible`, in one pass and in the same order: the
+    causes counted into ``counts`` (``counts[0]``: delivered), the delivered pairs
+    written as (receiver, first visible tick, beacon index). Returns how many were delivered."""
+    one_b = np.empty(1, dtype=np.int64)
+    one_r = np.empty(1, dtype=np.int64)
+    one_d = np.empty(1)
+    q = 0
+    for b in range(rows.shape[0]):
+        pb = pos[at[b]]
+        snd = np.int64(rows[b, 0])
+        seq = np.int64(rows[b, 1])
+        for c in range(cand.shape[0]):
+            if pair_in_range(rows, b, cand, pb, c, cutoff, one_b, one_r, one_d, 0) == 0:
+                continue
+            r = one_r[0]
+            cause, arrival = decide_pair(prefix, snd, seq, rows[b, 3], r, one_d[0], 0, outage_c, nu_p, use_outage,
+                                         p_extra, delay_code, dp, fifo, last_arrival)
+            counts[cause] += 1
+            if cause == 0:
+                t = math.ceil(arrival / dt - 1e-9)
+                s = rows[b, 2] + 1.0
+                out_t[q] = int(t if t > s else s)
+                out_r[q] = r
+                out_b[q] = b
+                q += 1
     return q
 
 

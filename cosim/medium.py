@@ -136,17 +136,28 @@ class Medium:
         """For the beacons ``rows`` (sorted by tick, sender, seq) and the receivers
         ``candidates`` at true ``positions`` (k, 2) at send time (or, with ``at``, see
         :meth:`pairs`): the delivered pairs as (receiver, first visible tick, beacon index)."""
-        b, rec, dist = self.pairs(rows, candidates, positions, at)
-        k = rec.size
-        if k == 0:
-            z = np.zeros(0, dtype=np.int64)
-            return z, z, z
-        fate = self.radio.decide_rows(rows, b, rec, dist)
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        out_r = np.empty(k, dtype=np.int64)
-        out_t = np.empty(k, dtype=np.int64)
-        out_b = np.empty(k, dtype=np.int64)
-        q = MK.visible(fate.cause, fate.arrival, b, rec, rows, self.dt, counts, out_r, out_t, out_b)
+        if self.radio.stateless and candidates.size <= KDTREE_MIN:  # the whole decision in one compiled pass
+            m, nc = rows.shape[0], candidates.size
+            if at is None:
+                positions, at = positions.reshape(1, nc, 2), self._zeros(m)
+            out_r = np.empty(m * nc, dtype=np.int64)
+            out_t = np.empty(m * nc, dtype=np.int64)
+            out_b = np.empty(m * nc, dtype=np.int64)
+            q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.pair_args(),
+                         self.dt, counts, out_r, out_t, out_b)
+            k = int(counts.sum())
+        else:
+            b, rec, dist = self.pairs(rows, candidates, positions, at)
+            k = rec.size
+            if k == 0:
+                z = np.zeros(0, dtype=np.int64)
+                return z, z, z
+            fate = self.radio.decide_rows(rows, b, rec, dist)
+            out_r = np.empty(k, dtype=np.int64)
+            out_t = np.empty(k, dtype=np.int64)
+            out_b = np.empty(k, dtype=np.int64)
+            q = MK.visible(fate.cause, fate.arrival, b, rec, rows, self.dt, counts, out_r, out_t, out_b)
         c = self.counters
         c.sent += k
         if q < k:

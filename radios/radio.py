@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -148,6 +148,20 @@ class Radio:
             self._dcode, self._dp, p.fifo, self._last_arrival, cause, arrival,
         )
         return Fate(receivers, cause, arrival)
+
+    @property
+    def stateless(self) -> bool:
+        """No blackouts, bursts or correlated fading: every pair's fate comes from
+        :func:`radios._kernels.decide_pair` with :meth:`pair_args` alone."""
+        return not self._stateful
+
+    def pair_args(self) -> tuple[Any, float, float, bool, float, int, Any, bool, Any]:
+        """The arguments of :func:`radios._kernels.decide_pair` but the pair's own:
+        ``prefix``, then ``outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
+        last_arrival``, for compiled callers that decide pairs inside their own loop."""
+        p = self.params
+        return (self._prefix, self._c, self._nu, p.outage == "rayleigh", p.extra_loss, self._dcode, self._dp,
+                p.fifo, self._last_arrival)
 
     def decide_rows(
         self,

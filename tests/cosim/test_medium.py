@@ -83,3 +83,31 @@ def test_indexed_pairs_over_send_ticks_equal_all_pairs(medium: Medium, monkeypat
     got = medium.pairs(rows, cand, pos, at)
     for g, w in zip(got, want, strict=True):
         assert g.tolist() == w.tolist()
+
+
+@pytest.mark.parametrize("preset", ["paper", "wifi-adhoc"])
+def test_one_pass_fates_equal_staged(preset: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The one-pass decision (stateless radio) = pairs, then the radio, then visibility,
+    over a run of windows (FIFO state and counters included)."""
+    from radios import Radio
+
+    sets = ["sim.duration=0.01"] + ([] if preset == "paper" else [f'radio.preset="{preset}"'])
+    a = Simulation(config.resolve({}, sets)).medium
+    b = Simulation(config.resolve({}, sets)).medium
+    assert a.radio.stateless
+    monkeypatch.setattr(Radio, "stateless", property(lambda self: self is not b.radio and not self._stateful))
+    rng = np.random.default_rng(5)
+    cand = np.array([0, 3, 7], dtype=np.int64)
+    for w in range(40):
+        m = int(rng.integers(0, 12))
+        rows = np.zeros((m, 11))
+        rows[:, 0] = rng.integers(0, 10, size=m)
+        rows[:, 1] = w
+        rows[:, 2] = 10 * w + np.sort(rng.integers(0, 10, size=m))
+        rows[:, 3] = rows[:, 2] * 1e-3
+        rows[:, 8:10] = rng.uniform(-300, 300, size=(m, 2))
+        pos = rng.uniform(-300, 300, size=(10, cand.size, 2))
+        at = rows[:, 2].astype(np.int64) - 10 * w
+        for x, y in zip(a.fates(rows, cand, pos, at), b.fates(rows, cand, pos, at), strict=True):
+            assert x.tolist() == y.tolist()
+    assert a.counters == b.counters and a.counters.sent > 0 and sum(a.counters.lost.values()) > 0
