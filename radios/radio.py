@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -144,6 +144,43 @@ class Radio:
         arrival = np.empty(receivers.shape, dtype=np.float64)
         K.decide_pairs(
             self._prefix, senders, seqs, t_send, receivers, distance,
+            self._c, self._nu, p.outage == "rayleigh", p.extra_loss,
+            self._dcode, self._dp, p.fifo, self._last_arrival, cause, arrival,
+        )
+        return Fate(receivers, cause, arrival)
+
+    @property
+    def stateless(self) -> bool:
+        """No blackouts, bursts or correlated fading: every pair's fate comes from
+        :func:`radios._kernels.decide_pair` with :meth:`pair_args` alone."""
+        return not self._stateful
+
+    def pair_args(self) -> tuple[Any, float, float, bool, float, int, Any, bool, Any]:
+        """The arguments of :func:`radios._kernels.decide_pair` but the pair's own:
+        ``prefix``, then ``outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
+        last_arrival``, for compiled callers that decide pairs inside their own loop."""
+        p = self.params
+        return (self._prefix, self._c, self._nu, p.outage == "rayleigh", p.extra_loss, self._dcode, self._dp,
+                p.fifo, self._last_arrival)
+
+    def decide_rows(
+        self,
+        rows: npt.NDArray[np.float64],
+        b: npt.NDArray[np.int64],
+        receivers: npt.NDArray[np.int64],
+        distance: npt.NDArray[np.float64],
+    ) -> Fate:
+        """:meth:`decide_pairs` of the pairs (beacon row ``rows[b[k]]``, ``receivers[k]``):
+        the sender, seq and send time of each pair are read from its beacon row
+        (columns 0, 1 and 3 of :data:`cosim.messages.FIELDS`), in one compiled pass."""
+        p = self.params
+        cause = np.zeros(receivers.shape, dtype=np.int8)
+        if self._stateful:
+            self._stateful_causes(rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64), rows[b, 3],
+                                  receivers, distance, cause)
+        arrival = np.empty(receivers.shape, dtype=np.float64)
+        K.decide_rows(
+            self._prefix, rows, b, receivers, distance,
             self._c, self._nu, p.outage == "rayleigh", p.extra_loss,
             self._dcode, self._dp, p.fifo, self._last_arrival, cause, arrival,
         )
