@@ -12,6 +12,8 @@ than a few MB.
 from __future__ import annotations
 
 import copy
+import math
+import os
 import resource
 from pathlib import Path
 
@@ -91,42 +93,44 @@ def test_soak_long() -> None:
     check(*soak(300.0))
 
 
-def deployed_soak(duration: float, down: float, tmp: Path) -> tuple[dict, dict[str, list[float]]]:
+def deployed_soak(duration: float, down: float, tmp: Path) -> tuple[dict, dict[str, dict[int, list[float]]]]:
     """The soak on 10 agent processes; RSS (MB) of the coordinator (this process) and
-    of the agent processes (their sum, whichever lives are running) at the start of
+    of each agent process (by pid: a crash's new life is a new pid) at the start of
     the run, half way and at the end (just before the last window)."""
     from cosim.deploy.launch import Deployment
 
     # a cold start compiles the kernels in ten processes at once: give it time
     cfg = soak_config(duration, down, ("deploy.timeout_s=60", "deploy.startup_timeout_s=600"))
-    marks: dict[str, list[float]] = {"coordinator": [], "agents": []}
+    marks: dict[str, dict[int, list[float]]] = {"coordinator": {}, "agents": {}}
+    taken: list[int] = []
     dep: Deployment | None = None
 
-    def mark() -> None:
+    def mark(k: int) -> None:
         assert dep is not None
-        marks["coordinator"].append(rss_mb())
-        total = 0.0
+        marks["coordinator"].setdefault(os.getpid(), [math.nan] * 3)[k] = rss_mb()
         for child in dep.children.values():
             try:
-                total += rss_mb(child.pid)
+                marks["agents"].setdefault(child.pid, [math.nan] * 3)[k] = rss_mb(child.pid)
             except OSError:  # a life that just ended
                 pass
-        marks["agents"].append(total)
+        taken.append(k)
 
     def progress(tick: int, total: int, wall: float) -> None:
-        k = len(marks["coordinator"])
+        k = len(taken)
         if (k == 0 and tick > 0) or (k == 1 and tick >= total // 2) or (k == 2 and tick >= total - 100):
-            mark()
+            mark(k)
 
     dep = Deployment(cfg, 10, log_dir=tmp / "logs", progress=progress)
     with dep:
         res = dep.run()
+    assert taken == [0, 1, 2], taken
     return res.summary, marks
 
 
-def check_deployed(s: dict, marks: dict[str, list[float]]) -> None:
-    for who, m in marks.items():
-        print(f"{who}: RSS start {m[0]:.1f} MB, half way {m[1]:.1f} MB, end {m[2]:.1f} MB")
+def check_deployed(s: dict, marks: dict[str, dict[int, list[float]]]) -> None:
+    for who, per in marks.items():
+        for m in per.values():
+            print(f"{who}: RSS start {m[0]:.1f} MB, half way {m[1]:.1f} MB, end {m[2]:.1f} MB")
     d = s["deploy"]
     assert s["complete"] and conserved(s) and d["lost_agents"] == []
     assert [e["event"] for e in s["faults"]["events"]] == ["crash", "restart", "crash", "restart"]
@@ -137,8 +141,12 @@ def check_deployed(s: dict, marks: dict[str, list[float]]) -> None:
     assert 0.18 < p["lost_by_cause"]["extra"] / (p["sent"] - p["lost_by_cause"]["outage"]) < 0.22
     assert s["links_final"] == 18
     assert s["spacing_min"] > 1.0 and s["spacing_max"] < 450.0
-    for m in marks.values():
-        assert len(m) == 3 and m[2] - m[1] < 30.0
+    # no process grows by more than a few MB over the second half; a new life started
+    # after half way has no half-way figure (it starts holding its replay log, see README)
+    for per in marks.values():
+        for m in per.values():
+            if not math.isnan(m[1]) and not math.isnan(m[2]):
+                assert m[2] - m[1] < 30.0, m
 
 
 def test_deployed_soak_short(tmp_path: Path) -> None:
