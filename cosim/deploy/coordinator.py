@@ -596,24 +596,25 @@ class Coordinator:
         from cosim.deploy import crashes
 
         info.replay_sent = time.monotonic()
-        chunks = crashes.pack_replay(self._logged(self._w))
+        index = self._log_index[:self._w] if self._log_file is not None else []
+        groups = crashes.replay_groups([n for _, n in index])
         self._send({**self._start_msg(), "type": "restart", "proc": info.proc, "life": life,
-                    "resume_window": self._w, "replay_chunks": len(chunks)})
+                    "resume_window": self._w, "replay_chunks": len(groups)})
         pub = self._replay_pubs.get(info.proc)
         if pub is None:
             import zenoh
 
             pub = self._replay_pubs[info.proc] = self._z.declare_publisher(
                 self.keys.replay(info.proc), congestion_control=zenoh.CongestionControl.BLOCK)
-        for ch in chunks:
-            pub.put(ch)
+        for i, g in enumerate(groups):  # read from disk one chunk at a time
+            pub.put(crashes.pack_chunk(i, len(groups), self._logged(index[g.start:g.stop])))
 
-    def _logged(self, windows: int) -> list[bytes]:
-        """The aggregates of windows ``0 .. windows - 1`` from the log."""
+    def _logged(self, entries: list[tuple[int, int]]) -> list[bytes]:
+        """The logged aggregates at ``entries`` (offset, length) of the log file."""
         if self._log_file is None:
             return []
         out = []
-        for off, n in self._log_index[:windows]:
+        for off, n in entries:
             self._log_file.seek(off)
             out.append(self._log_file.read(n))
         self._log_file.seek(0, 2)

@@ -21,6 +21,7 @@ the killed life's included.
 from __future__ import annotations
 
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -86,19 +87,29 @@ def split(n: int, processes: int, crashing: set[int]) -> list[list[int]]:
     return sorted(blocks)
 
 
-def pack_replay(aggregates: list[bytes], chunk_bytes: int = CHUNK_BYTES) -> list[bytes]:
-    """The aggregates of windows ``0, 1, ...`` as replay chunks: each
-    ``b"CZP1"``, u32 index, u32 count, then length-prefixed aggregates."""
-    groups: list[list[bytes]] = [[]]
+def replay_groups(lengths: Sequence[int], chunk_bytes: int = CHUNK_BYTES) -> list[range]:
+    """The windows of each replay chunk (at least one chunk), from the aggregates'
+    lengths alone, so that a log can be sent chunk by chunk from disk."""
+    bounds = [0]
     size = 0
-    for a in aggregates:
-        if size and size + len(a) > chunk_bytes:
-            groups.append([])
+    for k, n in enumerate(lengths):
+        if size and size + n > chunk_bytes:
+            bounds.append(k)
             size = 0
-        groups[-1].append(a)
-        size += len(a) + _LEN.size
-    return [_HEAD.pack(REPLAY_MAGIC, i, len(groups)) + b"".join(_LEN.pack(len(a)) + a for a in g)
-            for i, g in enumerate(groups)]
+        size += n + _LEN.size
+    bounds.append(len(lengths))
+    return [range(bounds[i], bounds[i + 1]) for i in range(len(bounds) - 1)]
+
+
+def pack_chunk(index: int, total: int, aggregates: Sequence[bytes]) -> bytes:
+    """One replay chunk: ``b"CZP1"``, u32 index, u32 count, then length-prefixed aggregates."""
+    return _HEAD.pack(REPLAY_MAGIC, index, total) + b"".join(_LEN.pack(len(a)) + a for a in aggregates)
+
+
+def pack_replay(aggregates: list[bytes], chunk_bytes: int = CHUNK_BYTES) -> list[bytes]:
+    """The aggregates of windows ``0, 1, ...`` as replay chunks (:func:`pack_chunk`)."""
+    groups = replay_groups([len(a) for a in aggregates], chunk_bytes)
+    return [pack_chunk(i, len(groups), [aggregates[k] for k in g]) for i, g in enumerate(groups)]
 
 
 def unpack_replay(chunk: bytes) -> tuple[int, int, list[bytes]] | None:
