@@ -74,22 +74,11 @@ def check(w: np.ndarray, f: np.ndarray, base: int, words: int, n: int, origin: n
     k = 0
     for i in range(n):
         o = base + i * words
-        g = o // 2
-        w0 = w[o]
-        run = np.uint64(w[o + 1]) | (np.uint64(w[o + 2]) << np.uint64(32))
-        sender = np.int64(w[o + 3])
-        epoch = np.int64(w[o + 4])
-        seq = np.int64(w[o + 5])
-        tick = np.uint64(w[o + 6]) | (np.uint64(w[o + 7]) << np.uint64(32))
         org = np.int64(w[o + 22]) if from_entry else origin[i]
-        c = _one(w0 & 0xFFFF, (w0 >> 16) & 0xFF, (w0 >> 24) & 0xFF, run, sender, epoch, seq, tick,
-                 f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8], f[g + 9], f[g + 10], org,
-                 owner[i] if use_owner else 0, proc_of, use_owner, ip[P_N], want_run, lo, hi, dt, semantic,
-                 max_abs, ip[P_MAXEPOCH], ip[P_MAGIC], ip[P_VERSION], ip[P_KIND])
+        c = _record(w, f, o, org, owner[i] if use_owner else 0, proc_of, use_owner, ip, want_run, lo, hi,
+                    dt, semantic, max_abs, rows, k)
         codes[i] = c
         if c == 0:
-            _fill(rows, k, sender, epoch, seq, tick, f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8],
-                  f[g + 9], f[g + 10], org, ip[P_NF], ip[P_OCOL])
             orgs[k] = org
             k += 1
     return k
@@ -110,6 +99,30 @@ def _fill(rows: np.ndarray, k: Any, sender: Any, epoch: Any, seq: Any, tick: Any
     rows[k, 9] = ty
     if origin_col >= 0:
         rows[k, origin_col] = float(org)
+
+
+@jit
+def _record(w: np.ndarray, f: np.ndarray, o: Any, org: Any, owner: Any, proc_of: np.ndarray, use_owner: Any,
+            ip: np.ndarray, want_run: Any, lo: Any, hi: Any, dt: Any, semantic: Any, max_abs: Any,
+            rows: np.ndarray, k: Any) -> int:
+    """The record at u32 word ``o`` of ``w`` (its floats in the f64 view ``f``), from
+    origin ``org``: its reason code (:func:`_one`), and when accepted (0) its row
+    written into ``rows[k]``."""
+    g = o // 2
+    w0 = w[o]
+    run = np.uint64(w[o + 1]) | (np.uint64(w[o + 2]) << np.uint64(32))
+    sender = np.int64(w[o + 3])
+    epoch = np.int64(w[o + 4])
+    seq = np.int64(w[o + 5])
+    tick = np.uint64(w[o + 6]) | (np.uint64(w[o + 7]) << np.uint64(32))
+    c = _one(w0 & 0xFFFF, (w0 >> 16) & 0xFF, (w0 >> 24) & 0xFF, run, sender, epoch, seq, tick,
+             f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8], f[g + 9], f[g + 10], org,
+             owner, proc_of, use_owner, ip[P_N], want_run, lo, hi, dt, semantic,
+             max_abs, ip[P_MAXEPOCH], ip[P_MAGIC], ip[P_VERSION], ip[P_KIND])
+    if c == 0:
+        _fill(rows, k, sender, epoch, seq, tick, f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8],
+              f[g + 9], f[g + 10], org, ip[P_NF], ip[P_OCOL])
+    return c
 
 
 @jit
@@ -192,22 +205,10 @@ def aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, me: int
             base += 24 * cnt
             continue
         for _ in range(cnt):
-            o = base
-            g = o // 2
-            x0 = w[o]
-            run = np.uint64(w[o + 1]) | (np.uint64(w[o + 2]) << np.uint64(32))
-            sender = np.int64(w[o + 3])
-            epoch = np.int64(w[o + 4])
-            seq = np.int64(w[o + 5])
-            tick = np.uint64(w[o + 6]) | (np.uint64(w[o + 7]) << np.uint64(32))
-            org = np.int64(w[o + 22])
-            c = _one(x0 & 0xFFFF, (x0 >> 16) & 0xFF, (x0 >> 24) & 0xFF, run, sender, epoch, seq, tick,
-                     f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8], f[g + 9], f[g + 10], org, proc,
-                     proc_of, True, ip[P_N], want_run, lo, hi, dt, semantic, max_abs, ip[P_MAXEPOCH],
-                     ip[P_MAGIC], ip[P_VERSION], ip[P_KIND])
+            org = np.int64(w[base + 22])
+            c = _record(w, f, base, org, proc, proc_of, True, ip, want_run, lo, hi, dt, semantic, max_abs,
+                        rows, k)
             if c == 0:
-                _fill(rows, k, sender, epoch, seq, tick, f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8],
-                      f[g + 9], f[g + 10], org, ip[P_NF], ip[P_OCOL])
                 orgs[k] = org
                 k += 1
             else:
