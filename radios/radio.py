@@ -137,16 +137,11 @@ class Radio:
     ) -> Fate:
         """Fates of many (packet, receiver) pairs at once; the packets of one link
         must come in sequence order (FIFO and burst state)."""
-        p = self.params
         cause = np.zeros(receivers.shape, dtype=np.int8)
         if self._stateful:
             self._stateful_causes(senders, seqs, t_send, receivers, distance, cause)
         arrival = np.empty(receivers.shape, dtype=np.float64)
-        K.decide_pairs(
-            self._prefix, senders, seqs, t_send, receivers, distance,
-            self._c, self._nu, p.outage == "rayleigh", p.extra_loss,
-            self._dcode, self._dp, p.fifo, self._last_arrival, cause, arrival,
-        )
+        K.decide_pairs(self._prefix, senders, seqs, t_send, receivers, distance, *self._radio_args(), cause, arrival)
         return Fate(receivers, cause, arrival)
 
     @property
@@ -159,9 +154,14 @@ class Radio:
         """The arguments of :func:`radios._kernels.decide_pair` but the pair's own:
         ``prefix``, then ``outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
         last_arrival``, for compiled callers that decide pairs inside their own loop."""
+        return (self._prefix, *self._radio_args())
+
+    def _radio_args(self) -> tuple[float, float, bool, float, int, Any, bool, Any]:
+        """``outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo, last_arrival``:
+        the radio's own arguments of the compiled per-pair decisions."""
         p = self.params
-        return (self._prefix, self._c, self._nu, p.outage == "rayleigh", p.extra_loss, self._dcode, self._dp,
-                p.fifo, self._last_arrival)
+        return (self._c, self._nu, p.outage == "rayleigh", p.extra_loss, self._dcode, self._dp, p.fifo,
+                self._last_arrival)
 
     def decide_rows(
         self,
@@ -173,17 +173,12 @@ class Radio:
         """:meth:`decide_pairs` of the pairs (beacon row ``rows[b[k]]``, ``receivers[k]``):
         the sender, seq and send time of each pair are read from its beacon row
         (columns 0, 1 and 3 of :data:`cosim.messages.FIELDS`), in one compiled pass."""
-        p = self.params
         cause = np.zeros(receivers.shape, dtype=np.int8)
         if self._stateful:
             self._stateful_causes(rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64), rows[b, 3],
                                   receivers, distance, cause)
         arrival = np.empty(receivers.shape, dtype=np.float64)
-        K.decide_rows(
-            self._prefix, rows, b, receivers, distance,
-            self._c, self._nu, p.outage == "rayleigh", p.extra_loss,
-            self._dcode, self._dp, p.fifo, self._last_arrival, cause, arrival,
-        )
+        K.decide_rows(self._prefix, rows, b, receivers, distance, *self._radio_args(), cause, arrival)
         return Fate(receivers, cause, arrival)
 
     def _stateful_causes(self, senders: npt.NDArray[np.int64], seqs: npt.NDArray[np.int64],
