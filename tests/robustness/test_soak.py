@@ -60,16 +60,21 @@ def soak(duration: float) -> tuple[dict, list[float]]:
     return r.summary, marks
 
 
-def check(s: dict, marks: list[float]) -> None:
-    print(f"RSS start {marks[0]:.1f} MB, half way {marks[1]:.1f} MB, end {marks[2]:.1f} MB")
+def check_run(s: dict) -> None:
+    """What every soak must show, in process or deployed."""
     assert s["complete"] and conserved(s)
     assert [e["event"] for e in s["faults"]["events"]] == ["crash", "restart", "crash", "restart"]
-    # sane: 20 % more loss and two agents down for 2 s each, yet the chain holds together
+    # sane: 20 % more loss and two agents down for a while, yet the chain holds together
     p = s["packets"]
     # extra loss is drawn for what survived the outage draw
     assert 0.18 < p["lost_by_cause"]["extra"] / (p["sent"] - p["lost_by_cause"]["outage"]) < 0.22
     assert s["links_final"] == 18  # every chain link re-formed after the restarts
-    # the team as a whole stays at its optimum; single links need not: a link re-born
+    assert s["spacing_min"] > 1.0 and s["spacing_max"] < 450.0  # within the seeker's bounds
+
+
+def check_team(s: dict) -> None:
+    """The team as a whole stays at its optimum (for runs long enough to get there)."""
+    # single links need not: a link re-born
     # after a crash at 150 to 180 m sits in J's flat tail (J' is 1/5 of its value at
     # 120 m) where, with 90 % of its packets lost, the demodulated gradient is buried in
     # estimate noise, so it recovers slowly or wanders (seeds 1 to 3 at 20 s: longest
@@ -80,7 +85,12 @@ def check(s: dict, marks: list[float]) -> None:
     # the chain translate (about 14 m/s), which stretches the weakest links.
     assert abs(s["spacing_median"] / s["r_star"] - 1.0) < 0.1
     assert s["estimate_error_median"] < 0.1
-    assert s["spacing_min"] > 1.0 and s["spacing_max"] < 450.0  # within the seeker's bounds
+
+
+def check(s: dict, marks: list[float]) -> None:
+    print(f"RSS start {marks[0]:.1f} MB, half way {marks[1]:.1f} MB, end {marks[2]:.1f} MB")
+    check_run(s)
+    check_team(s)
     assert marks[2] - marks[1] < 30.0
 
 
@@ -131,16 +141,12 @@ def check_deployed(s: dict, marks: dict[str, dict[int, list[float]]]) -> None:
     for who, per in marks.items():
         for m in per.values():
             print(f"{who}: RSS start {m[0]:.1f} MB, half way {m[1]:.1f} MB, end {m[2]:.1f} MB")
+    check_run(s)
     d = s["deploy"]
-    assert s["complete"] and conserved(s) and d["lost_agents"] == []
-    assert [e["event"] for e in s["faults"]["events"]] == ["crash", "restart", "crash", "restart"]
+    assert d["lost_agents"] == []
     # the crashes killed real processes (SIGKILL), and their new lives finished cleanly
     assert d["former_exit_codes"] == {"3": [-9], "7": [-9]}, d["former_exit_codes"]
     assert set(d["exit_codes"].values()) == {0}, d["exit_codes"]
-    p = s["packets"]
-    assert 0.18 < p["lost_by_cause"]["extra"] / (p["sent"] - p["lost_by_cause"]["outage"]) < 0.22
-    assert s["links_final"] == 18
-    assert s["spacing_min"] > 1.0 and s["spacing_max"] < 450.0
     # no process grows by more than a few MB over the second half; a new life started
     # after half way has no half-way figure (it starts holding its replay log, see README)
     for per in marks.values():
@@ -158,5 +164,4 @@ def test_deployed_soak_short(tmp_path: Path) -> None:
 def test_deployed_soak_long(tmp_path: Path) -> None:
     s, marks = deployed_soak(300.0, 2.0, tmp_path)
     check_deployed(s, marks)
-    assert abs(s["spacing_median"] / s["r_star"] - 1.0) < 0.1
-    assert s["estimate_error_median"] < 0.1
+    check_team(s)
