@@ -24,12 +24,16 @@ import itertools
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from cosim import messages
 from cosim.messages import NF
+
+if TYPE_CHECKING:
+    from cosim.medium import PacketCounters
 
 ORIGIN: int | None = getattr(messages, "ORIGIN", None)  #: the kernel's origin column, if any
 
@@ -300,6 +304,12 @@ class Validator:
     _rows_buf: npt.NDArray[np.float64] = field(init=False, repr=False)
     _orgs_buf: npt.NDArray[np.int64] = field(init=False, repr=False)
     _tally: npt.NDArray[np.int64] = field(init=False, repr=False)
+
+    def tally(self, counters: PacketCounters) -> dict[str, int]:
+        """Where this decoder's rejections go in a medium's ``counters``: with only the
+        structural checks (the medium checks the rest per receiver) whatever fails was
+        never a packet of the run's senders (``foreign``); otherwise ``rejected``."""
+        return counters.rejected if self.semantic else counters.foreign
 
     def __post_init__(self) -> None:
         from cosim import _wire_kernel as WK

@@ -169,10 +169,7 @@ class ZenohTransport(Transport):
         self._raw_keys.append(wire.key_sender(key))
 
     def _decode(self, tick_lo: int, tick_hi: int) -> Rows:
-        # structural checks only (the medium checks the rest per receiver): whatever
-        # fails here was never a packet of this run's senders
-        c = self.medium.counters
-        rej = c.rejected if self.validator.semantic else c.foreign
+        rej = self.validator.tally(self.medium.counters)
         good: list[bytes] = []
         origin: list[int] = []
         for payload, ks in zip(self._raw, self._raw_keys, strict=True):

@@ -344,8 +344,7 @@ class WindowTransport(Transport):
 
     def _decode(self, agg: bytes, w: int, start: int, end: int) -> Rows:
         """Valid beacons of the other processes in the aggregate of window ``w``."""
-        c = self.medium.counters
-        rej = c.rejected if self.validator.semantic else c.foreign
+        rej = self.validator.tally(self.medium.counters)
         return self.validator.aggregate(agg, rej, self.plan.proc, self._is_proc, self.proc_of, w, start, end)
 
     def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
