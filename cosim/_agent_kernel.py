@@ -1,136 +1,309 @@
 """Compiled control tick of one agent (see :mod:`cosim.agent` for what it does).
 
-All of one agent's state lives in a few float64 arrays so that a tick is one
-compiled call:
+All of one agent's state lives in a few float64 arrays, so that a tick is a few
+compiled calls; every column has a name, declared once here:
 
-* ``G[GN]``: the agent's own scalars (position, velocity, counters);
-* ``S[cap, SN]``: one row per sender it has heard (slot), with the latest beacon,
-  the link flag and the extremum seeker's state;
+* ``G[len(Own)]``: the agent's own scalars (:class:`Own`: position, velocity, counters);
+* ``S[cap, SLOT_WIDTH]``: one row per sender it has heard (a *slot*, :class:`Slot`),
+  with the latest beacon, the link flag and, from :attr:`Slot.ESC`, the link's
+  extremum-seeker state (:class:`cosim.esc.Field`);
 * ``Ob[cap, ROW]`` and ``W[cap, window]``: the outage observer of each slot
-  (:mod:`radios._est_kernel`);
+  (:mod:`radios.kernels`);
 * ``slot_of[n_agents]``: sender id -> slot (-1 if never heard);
-* ``allowed[n_agents]``: links of the fixed rule (1.0 allowed).
+* ``linkp[n_agents, 2]``: per possible neighbour, allowed by the fixed rule (1.0) and
+  the link's dither frequency (rad/s);
+* ``pa[len(Param)]``: the parameter vector (:class:`Param`, built by name from
+  :class:`cosim.agent.AgentParams`);
+* inbox rows: beacons, columns :class:`cosim.messages.Col`.
 
-The pure steps (:func:`cosim.esc.step_link`, :func:`cosim.control.link_pull`)
-and the estimators are the same compiled functions the rest of the code uses.
+A tick is :func:`deliveries`, :func:`candidates`, :func:`select_neighbours`,
+:func:`births_and_deaths` and :func:`control_and_seek`, in that order (:func:`tick`).
+J, the control law, its gain and the seeker's step are the compiled functions of
+:mod:`radios.channel`, :mod:`cosim.control` and :mod:`cosim.esc`.
 """
 
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 
 import numpy as np
 
+from cosim import control as C
 from cosim import esc as ES
-from cosim.control import link_pull
-from radios import _est_kernel as E
-from radios._kernels import jit
+from cosim.messages import Col
+from radios import kernels as E
+from radios.channel import index_at, shape_at
+from radios.kernels import jit
 
-# G: own scalars
-GX, GY, GUX, GUY, NSLOTS, RECEIVED, STALE, BORN, DIED, NLINKS = range(10)
-GN = 10
-# S: per-slot fields, then the link's extremum-seeker state (cosim.esc.FIELDS) from E0
-(SID, HAS, BSEQ, BT, BX, BY, BVX, BVY, BTX, BTY, LINK, JV, DIST, CAND, PX, PY, NEWL,
- OMEGA) = range(18)
-E0 = 18
-RHAT = E0 + ES.R_HAT
-SN = E0 + ES.NE
-# inbox rows: the beacon fields, in this order
-PSENDER, PSEQ, PTICK, PTSEND, PXX, PYY, PVX, PVY, PTX, PTY = range(10)
-PN = 10
-# parameter vector
-(A_DT, A_MU, A_OMEGA0, A_A, A_PHASE, A_C, A_NUP, A_RMIN, A_RX, A_NUS, A_JS,
- A_RULE, A_RANGE, A_KNN, A_TIMEOUT, A_JSRC, A_INTERVAL, A_MAXDELAY, A_EXTRAP) = range(19)
-AN = 19
+
+class Own(IntEnum):
+    """Columns of ``G``, an agent's own scalars."""
+
+    X = 0  #: true position, m
+    Y = 1
+    UX = 2  #: velocity command, m/s
+    UY = 3
+    SLOTS = 4  #: senders heard so far (slots in use)
+    RECEIVED = 5  #: beacons taken (not stale)
+    STALE = 6  #: beacons dropped as duplicate or overtaken
+    BORN = 7  #: links born
+    DIED = 8  #: links died
+    LINKS = 9  #: current links
+
+
+class Slot(IntEnum):
+    """Columns of ``S``, one row per sender heard."""
+
+    SENDER = 0  #: its id
+    HEARD = 1  #: 1 once a beacon was taken
+    SEQ = 2  #: sequence number of the latest beacon (epoch * 2**32 + seq)
+    T_SEND = 3  #: its send time, s
+    X = 4  #: reported position, m
+    Y = 5
+    VX = 6  #: reported velocity, m/s
+    VY = 7
+    TX = 8  #: true position at send time, m (emulation header: only the oracle J reads it)
+    TY = 9
+    LINK = 10  #: 1 while it is a neighbour
+    J = 11  #: last measured J of the link
+    DIST = 12  #: distance to its known position, m
+    CANDIDATE = 13  #: heard within the timeout this tick
+    PX = 14  #: its known position this tick (extrapolated if asked), m
+    PY = 15
+    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness)
+    OMEGA = 17  #: the link's dither frequency, rad/s
+    ESC = 18  #: first column of the link's extremum-seeker state (cosim.esc.Field)
+
+
+SLOT_WIDTH = Slot.ESC + ES.NE
+R_HAT = Slot.ESC + ES.Field.R_HAT  #: the link's r_hat, m
+ETA = Slot.ESC + ES.Field.ETA
+
+
+class Param(IntEnum):
+    """Entries of ``pa``; :meth:`cosim.agent.AgentParams.array` fills them by name."""
+
+    DT = 0  #: control tick, s
+    MU = 1  #: control gain, 1/s
+    OMEGA0 = 2  #: dither frequency, rad/s
+    A = 3  #: dither amplitude, m
+    PHASE = 4  #: demodulation lag, rad (< 0: from the inner loop, cosim.esc.auto_phase)
+    OUTAGE_C = 5  #: c of P_out = 1 - exp(-c r^nu_p)
+    NU_P = 6
+    R_MIN = 7  #: m
+    R_X = 8  #: m
+    NU_S = 9
+    J_SCALE = 10
+    RULE = 11  #: code in RULES
+    RANGE = 12  #: m
+    KNN = 13
+    TIMEOUT = 14  #: s
+    J_SOURCE = 15  #: code in J_SOURCES
+    INTERVAL = 16  #: beacon interval, s
+    MAX_DELAY = 17  #: largest delay plus one tick, s
+    EXTRAPOLATE = 18  #: 1: extrapolate neighbours' positions by their velocity
+
+
 RULES = {"range": 0, "knn": 1, "gabriel": 2, "fixed": 3}
-JSOURCES = {"model": 0, "oracle": 1, "packets": 2}
-
-
-@jit
-def shape(r: float, r_min: float, r_x: float, nu_s: float) -> float:
-    """g(r): the first two factors of eq. (8)."""
-    return -math.expm1(-((r / r_min) ** nu_s)) * math.exp(-((r / r_x) ** nu_s))
+J_SOURCES = {"model": 0, "oracle": 1, "packets": 2}
 
 
 @jit
 def index_j(r: float, pa: np.ndarray) -> float:
-    """J(r) of eq. (8) times the J scale."""
+    """J(r) of eq. (8) times the J scale, ``r`` in m (at least 1e-9 m)."""
     if r < 1e-9:
         r = 1e-9
-    return pa[A_JS] * shape(r, pa[A_RMIN], pa[A_RX], pa[A_NUS]) * math.exp(-pa[A_C] * r ** pa[A_NUP])
+    return index_at(r, pa[Param.OUTAGE_C], pa[Param.NU_P], pa[Param.R_MIN], pa[Param.R_X], pa[Param.NU_S],
+                    pa[Param.J_SCALE])
 
 
 @jit
 def new_slots_needed(slot_of: np.ndarray, inbox: np.ndarray) -> int:
     need = 0
     for q in range(inbox.shape[0]):
-        if slot_of[int(inbox[q, PSENDER])] < 0:
+        if slot_of[int(inbox[q, Col.SENDER])] < 0:
             need += 1
     return need
 
 
 @jit
-def _measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray,
-             ep: np.ndarray, d: float) -> float:
+def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray,
+            ep: np.ndarray, d: float) -> float:
     """J of the link in slot ``s``; ``d``: its dither now (m)."""
-    src = int(pa[A_JSRC])
+    src = int(pa[Param.J_SOURCE])
     if src == 0:
-        return index_j(S[s, RHAT] + d, pa)
+        return index_j(S[s, R_HAT] + d, pa)
     if src == 1:
-        dx = S[s, BTX] - G[GX]
-        dy = S[s, BTY] - G[GY]
+        dx = S[s, Slot.TX] - G[Own.X]
+        dy = S[s, Slot.TY] - G[Own.Y]
         return index_j(math.sqrt(dx * dx + dy * dy), pa)
-    r = S[s, DIST]
+    r = S[s, Slot.DIST]
     if r < 1e-9:
         r = 1e-9
     p_out = E.est_value(Ob[s], ep)
-    return pa[A_JS] * shape(r, pa[A_RMIN], pa[A_RX], pa[A_NUS]) * (1.0 - p_out)
+    return pa[Param.J_SCALE] * shape_at(r, pa[Param.R_MIN], pa[Param.R_X], pa[Param.NU_S]) * (1.0 - p_out)
+
+
+@jit
+def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
+               inbox: np.ndarray, ep: np.ndarray) -> None:
+    """Take the beacons first visible now: a slot per new sender, the outage observer's
+    account of each, the latest state per sender (stale ones counted). A beacon of a
+    sender's new life (a higher epoch) ends its link."""
+    for q in range(inbox.shape[0]):
+        snd = int(inbox[q, Col.SENDER])
+        s = slot_of[snd]
+        new = s < 0
+        if new:
+            s = int(G[Own.SLOTS])
+            G[Own.SLOTS] += 1.0
+            slot_of[snd] = s
+            S[s, :] = 0.0
+            S[s, Slot.SENDER] = snd
+            S[s, Slot.SEQ] = -1.0
+        if not new and math.floor(inbox[q, Col.SEQ] / E.EPOCH) > math.floor(S[s, Slot.SEQ] / E.EPOCH):
+            if S[s, Slot.LINK] > 0:
+                S[s, Slot.LINK] = 0.0
+                G[Own.DIED] += 1.0
+        E.observe_packet(Ob[s], W[s], ep, new, inbox[q, Col.SEQ], inbox[q, Col.T_SEND])
+        if inbox[q, Col.SEQ] > S[s, Slot.SEQ]:
+            S[s, Slot.HEARD] = 1.0
+            S[s, Slot.SEQ] = inbox[q, Col.SEQ]
+            S[s, Slot.T_SEND] = inbox[q, Col.T_SEND]
+            S[s, Slot.X] = inbox[q, Col.X]
+            S[s, Slot.Y] = inbox[q, Col.Y]
+            S[s, Slot.VX] = inbox[q, Col.VX]
+            S[s, Slot.VY] = inbox[q, Col.VY]
+            S[s, Slot.TX] = inbox[q, Col.TX]
+            S[s, Slot.TY] = inbox[q, Col.TY]
+            G[Own.RECEIVED] += 1.0
+        else:
+            G[Own.STALE] += 1.0
+
+
+@jit
+def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: np.ndarray,
+               ep: np.ndarray, t: float) -> int:
+    """Count the beacons of silent senders as missed, and mark as candidates the senders
+    heard within the timeout, with their known position and distance; returns the
+    number of slots in use."""
+    ns = int(G[Own.SLOTS])
+    horizon = t - pa[Param.TIMEOUT]
+    xi0 = G[Own.X]
+    yi0 = G[Own.Y]
+    for s in range(ns):
+        E.observe_silence(Ob[s], W[s], ep, t, pa[Param.INTERVAL], pa[Param.MAX_DELAY])
+        S[s, Slot.CANDIDATE] = 0.0
+        S[s, Slot.SELECTED] = 0.0
+        if S[s, Slot.HEARD] > 0 and S[s, Slot.T_SEND] >= horizon:
+            px = S[s, Slot.X]
+            py = S[s, Slot.Y]
+            if pa[Param.EXTRAPOLATE] > 0:
+                px += S[s, Slot.VX] * (t - S[s, Slot.T_SEND])
+                py += S[s, Slot.VY] * (t - S[s, Slot.T_SEND])
+            S[s, Slot.PX] = px
+            S[s, Slot.PY] = py
+            S[s, Slot.DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2)
+            S[s, Slot.CANDIDATE] = 1.0
+    return ns
 
 
 @jit
 def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.ndarray,
                       linkp: np.ndarray) -> None:
-    """Set S[:, NEWL] = 1 for the candidates (S[:, CAND] = 1, positions PX, PY at
-    distance DIST) that pass the neighbour rule of ``pa`` (see :mod:`cosim.neighbours`)."""
+    """Set ``S[:, SELECTED] = 1`` for the candidates (``S[:, CANDIDATE] = 1``, positions
+    ``PX, PY`` at distance ``DIST``) that pass the neighbour rule of ``pa`` (see
+    :mod:`cosim.neighbours`)."""
     for s in range(ns):
-        S[s, NEWL] = 0.0
-    rule = int(pa[A_RULE])
+        S[s, Slot.SELECTED] = 0.0
+    rule = int(pa[Param.RULE])
     if rule == 0 or rule == 2:
         for s in range(ns):
-            if S[s, CAND] > 0 and S[s, DIST] <= pa[A_RANGE]:
-                S[s, NEWL] = 1.0
+            if S[s, Slot.CANDIDATE] > 0 and S[s, Slot.DIST] <= pa[Param.RANGE]:
+                S[s, Slot.SELECTED] = 1.0
         if rule == 2:  # Gabriel: drop j when a witness lies inside the circle on (i, j)
             for s in range(ns):
-                if S[s, NEWL] == 0.0:
+                if S[s, Slot.SELECTED] == 0.0:
                     continue
-                cx = 0.5 * (S[s, PX] + xi0)
-                cy = 0.5 * (S[s, PY] + yi0)
-                rad2 = 0.25 * S[s, DIST] * S[s, DIST] * (1.0 - 1e-12)
+                cx = 0.5 * (S[s, Slot.PX] + xi0)
+                cy = 0.5 * (S[s, Slot.PY] + yi0)
+                rad2 = 0.25 * S[s, Slot.DIST] * S[s, Slot.DIST] * (1.0 - 1e-12)
                 for m in range(ns):
-                    if m == s or S[m, CAND] == 0.0 or S[m, DIST] > pa[A_RANGE]:
+                    if m == s or S[m, Slot.CANDIDATE] == 0.0 or S[m, Slot.DIST] > pa[Param.RANGE]:
                         continue
-                    if (S[m, PX] - cx) ** 2 + (S[m, PY] - cy) ** 2 < rad2:
-                        S[s, NEWL] = -1.0  # excluded, but still a witness for others
+                    if (S[m, Slot.PX] - cx) ** 2 + (S[m, Slot.PY] - cy) ** 2 < rad2:
+                        S[s, Slot.SELECTED] = -1.0  # excluded, but still a witness for others
                         break
             for s in range(ns):
-                if S[s, NEWL] < 0:
-                    S[s, NEWL] = 0.0
+                if S[s, Slot.SELECTED] < 0:
+                    S[s, Slot.SELECTED] = 0.0
     elif rule == 1:  # k nearest, ties by sender id
-        kk = int(pa[A_KNN])
+        kk = int(pa[Param.KNN])
         for _ in range(kk):
             best = -1
             for s in range(ns):
-                if S[s, CAND] > 0 and S[s, NEWL] == 0.0:
-                    if best < 0 or S[s, DIST] < S[best, DIST] or (
-                            S[s, DIST] == S[best, DIST] and S[s, SID] < S[best, SID]):
+                if S[s, Slot.CANDIDATE] > 0 and S[s, Slot.SELECTED] == 0.0:
+                    if best < 0 or S[s, Slot.DIST] < S[best, Slot.DIST] or (
+                            S[s, Slot.DIST] == S[best, Slot.DIST] and S[s, Slot.SENDER] < S[best, Slot.SENDER]):
                         best = s
             if best < 0:
                 break
-            S[best, NEWL] = 1.0
+            S[best, Slot.SELECTED] = 1.0
     else:
         for s in range(ns):
-            if S[s, CAND] > 0 and linkp[int(S[s, SID]), 0] > 0:
-                S[s, NEWL] = 1.0
+            if S[s, Slot.CANDIDATE] > 0 and linkp[int(S[s, Slot.SENDER]), 0] > 0:
+                S[s, Slot.SELECTED] = 1.0
+
+
+@jit
+def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, linkp: np.ndarray, pa: np.ndarray,
+                      ep: np.ndarray, pe: np.ndarray, t: float, ns: int) -> int:
+    """A selected sender without a link gets one (SPEC 2.3: ``r_hat`` at its spacing,
+    ``eta`` = J now); a link no longer selected dies. Returns the number of links."""
+    nl = 0
+    for s in range(ns):
+        if S[s, Slot.SELECTED] > 0:
+            nl += 1
+            if S[s, Slot.LINK] == 0.0:
+                S[s, Slot.LINK] = 1.0
+                S[s, Slot.OMEGA] = linkp[int(S[s, Slot.SENDER]), 1]
+                d = pa[Param.A] * math.sin(S[s, Slot.OMEGA] * t)
+                ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
+                S[s, ETA] = measure(S, Ob, s, G, pa, ep, d)
+                G[Own.BORN] += 1.0
+        elif S[s, Slot.LINK] > 0:
+            S[s, Slot.LINK] = 0.0
+            G[Own.DIED] += 1.0
+    G[Own.LINKS] = nl
+    return nl
+
+
+@jit
+def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarray, ep: np.ndarray,
+                     pe: np.ndarray, t: float, ns: int, nl: int) -> None:
+    """Measure J on every link, step its extremum seeker, and set the velocity command
+    of eq. (10) from the links' pulls (with ``r_hat`` before the step)."""
+    bw = C.bandwidth(pa[Param.MU], nl)
+    xi0 = G[Own.X]
+    yi0 = G[Own.Y]
+    ux = 0.0
+    uy = 0.0
+    for s in range(ns):
+        if S[s, Slot.LINK] == 0.0:
+            continue
+        w = S[s, Slot.OMEGA]
+        d = pa[Param.A] * math.sin(w * t)
+        j = measure(S, Ob, s, G, pa, ep, d)
+        S[s, Slot.J] = j
+        px, py = C.link_pull(xi0, yi0, S[s, Slot.PX], S[s, Slot.PY], S[s, R_HAT] + d)
+        ux += px
+        uy += py
+        phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
+        ES.step_row(S[s, Slot.ESC:], j, S[s, Slot.DIST], math.sin(w * t - phi), pa[Param.DT], pe)
+    g = C.gain(pa[Param.MU], nl)
+    G[Own.UX] = g * ux
+    G[Own.UY] = g * uy
 
 
 @jit
@@ -140,107 +313,23 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
     """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
 
     The caller guarantees room for new slots (:func:`new_slots_needed`)."""
-    # 1. deliveries
-    for q in range(inbox.shape[0]):
-        snd = int(inbox[q, PSENDER])
-        s = slot_of[snd]
-        new = s < 0
-        if new:
-            s = int(G[NSLOTS])
-            G[NSLOTS] += 1.0
-            slot_of[snd] = s
-            S[s, :] = 0.0
-            S[s, SID] = snd
-            S[s, BSEQ] = -1.0
-        if not new and math.floor(inbox[q, PSEQ] / E.EPOCH) > math.floor(S[s, BSEQ] / E.EPOCH):
-            # a new life of the sender: the link starts over
-            if S[s, LINK] > 0:
-                S[s, LINK] = 0.0
-                G[DIED] += 1.0
-        E.observe_packet(Ob[s], W[s], ep, new, inbox[q, PSEQ], inbox[q, PTSEND])
-        if inbox[q, PSEQ] > S[s, BSEQ]:
-            S[s, HAS] = 1.0
-            S[s, BSEQ] = inbox[q, PSEQ]
-            S[s, BT] = inbox[q, PTSEND]
-            S[s, BX] = inbox[q, PXX]
-            S[s, BY] = inbox[q, PYY]
-            S[s, BVX] = inbox[q, PVX]
-            S[s, BVY] = inbox[q, PVY]
-            S[s, BTX] = inbox[q, PTX]
-            S[s, BTY] = inbox[q, PTY]
-            G[RECEIVED] += 1.0
-        else:
-            G[STALE] += 1.0
-    ns = int(G[NSLOTS])
-    # 2. silent senders, 3. candidates heard within the timeout
-    horizon = t - pa[A_TIMEOUT]
-    xi0 = G[GX]
-    yi0 = G[GY]
-    for s in range(ns):
-        E.observe_silence(Ob[s], W[s], ep, t, pa[A_INTERVAL], pa[A_MAXDELAY])
-        S[s, CAND] = 0.0
-        S[s, NEWL] = 0.0
-        if S[s, HAS] > 0 and S[s, BT] >= horizon:
-            px = S[s, BX]
-            py = S[s, BY]
-            if pa[A_EXTRAP] > 0:
-                px += S[s, BVX] * (t - S[s, BT])
-                py += S[s, BVY] * (t - S[s, BT])
-            S[s, PX] = px
-            S[s, PY] = py
-            S[s, DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2)
-            S[s, CAND] = 1.0
-    # 4. neighbour rule
-    select_neighbours(S, ns, xi0, yi0, pa, linkp)
-    # 5. births and deaths, 6. J, 7. control and extremum seeking
-    nl = 0
-    for s in range(ns):
-        if S[s, NEWL] > 0:
-            nl += 1
-            if S[s, LINK] == 0.0:
-                S[s, LINK] = 1.0
-                S[s, OMEGA] = linkp[int(S[s, SID]), 1]
-                d = pa[A_A] * math.sin(S[s, OMEGA] * t)
-                ES.born_at(S[s, E0:], S[s, DIST], 0.0, pe)
-                S[s, E0 + ES.ETA] = _measure(S, Ob, s, G, pa, ep, d)
-                G[BORN] += 1.0
-        elif S[s, LINK] > 0:
-            S[s, LINK] = 0.0
-            G[DIED] += 1.0
-    G[NLINKS] = nl
-    # the true spacing follows the commanded one through a first-order lag of
-    # bandwidth ~ mu (d_ij + d_ji) ~ 2 mu / (1 + |N_i|) (rad/s); the seeker's washout
-    # (J - eta) leads by atan(omega_h / w): the demodulator is shifted by the difference
-    bw = 2.0 * pa[A_MU] / (1.0 + nl)
-    ux = 0.0
-    uy = 0.0
-    for s in range(ns):
-        if S[s, LINK] == 0.0:
-            continue
-        w = S[s, OMEGA]
-        d = pa[A_A] * math.sin(w * t)
-        j = _measure(S, Ob, s, G, pa, ep, d)
-        S[s, JV] = j
-        px, py = link_pull(xi0, yi0, S[s, PX], S[s, PY], S[s, RHAT] + d)
-        ux += px
-        uy += py
-        phi = pa[A_PHASE] if pa[A_PHASE] >= 0.0 else math.atan2(w, bw) - math.atan2(pe[ES.P_WH], w)
-        ES.step_row(S[s, E0:], j, S[s, DIST], math.sin(w * t - phi), pa[A_DT], pe)
-    g = pa[A_MU] / (1.0 + nl)
-    G[GUX] = g * ux
-    G[GUY] = g * uy
+    deliveries(G, S, Ob, W, slot_of, inbox, ep)
+    ns = candidates(G, S, Ob, W, pa, ep, t)
+    select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, linkp)
+    nl = births_and_deaths(G, S, Ob, linkp, pa, ep, pe, t, ns)
+    control_and_seek(G, S, Ob, pa, ep, pe, t, ns, nl)
 
 
 @jit
 def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> np.ndarray:
-    """(k, 3): sender id, r_hat, estimated outage of each current link, by slot."""
-    ns = int(G[NSLOTS])
-    out = np.empty((int(G[NLINKS]), 3))
+    """(k, 3): sender id, r_hat (m), estimated outage of each current link, by slot."""
+    ns = int(G[Own.SLOTS])
+    out = np.empty((int(G[Own.LINKS]), 3))
     q = 0
     for s in range(ns):
-        if S[s, LINK] > 0:
-            out[q, 0] = S[s, SID]
-            out[q, 1] = S[s, RHAT]
+        if S[s, Slot.LINK] > 0:
+            out[q, 0] = S[s, Slot.SENDER]
+            out[q, 1] = S[s, R_HAT]
             out[q, 2] = E.est_value(Ob[s], ep)
             q += 1
     return out

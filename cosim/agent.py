@@ -24,9 +24,9 @@ processes.
 
 from __future__ import annotations
 
-from collections.abc import Generator
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -34,17 +34,18 @@ import simpy
 from simpy.core import URGENT
 
 from cosim import _agent_kernel as K
+from cosim._agent_kernel import Own, Param, Slot
 from cosim.control import ControlParams
 from cosim.esc import EscParams
+from cosim.messages import Col
 from cosim.neighbours import NeighbourParams
-from radios import _est_kernel as E
+from radios import kernels as E
 from radios.channel import ChannelParams
 from radios.estimators import EstimatorParams
 
-if TYPE_CHECKING:
-    from cosim.transport import Transport
-
 Array = npt.NDArray[np.float64]
+Send = Callable[[tuple[float, ...]], None]  #: hands one beacon row (cosim.messages.Col) to the medium
+Inbox = Callable[[int], Array]  #: the beacons first visible now for an agent id, (k, Col) rows
 
 
 @dataclass(frozen=True)
@@ -61,17 +62,22 @@ class AgentParams:
     extrapolate: bool = False
 
     def array(self) -> Array:
-        pa = np.zeros(K.AN)
+        """The kernel's parameter vector (:class:`cosim._agent_kernel.Param`), by name."""
         e, ch, nb = self.esc, self.channel, self.nbr
-        pa[K.A_DT], pa[K.A_MU] = self.dt, self.control.mu
-        pa[K.A_OMEGA0], pa[K.A_A], pa[K.A_PHASE] = e.omega0, e.a, e.phase
-        pa[[K.A_C, K.A_NUP, K.A_RMIN, K.A_RX, K.A_NUS, K.A_JS]] = (
-            ch.outage_coeff, ch.nu_p, ch.r_min, ch.r_x, ch.nu_s, ch.j_scale)
-        pa[K.A_RULE], pa[K.A_RANGE], pa[K.A_KNN] = K.RULES[nb.rule], nb.range, nb.k
-        pa[K.A_TIMEOUT], pa[K.A_JSRC] = nb.timeout, K.JSOURCES[self.j_source]
-        pa[K.A_INTERVAL] = self.beacon_ticks * self.dt
-        pa[K.A_MAXDELAY] = self.max_delay + self.dt  # seen at most one tick after arrival
-        pa[K.A_EXTRAP] = 1.0 if self.extrapolate else 0.0
+        values = {
+            Param.DT: self.dt, Param.MU: self.control.mu,
+            Param.OMEGA0: e.omega0, Param.A: e.a, Param.PHASE: e.phase,
+            Param.OUTAGE_C: ch.outage_coeff, Param.NU_P: ch.nu_p, Param.R_MIN: ch.r_min, Param.R_X: ch.r_x,
+            Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
+            Param.RULE: K.RULES[nb.rule], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
+            Param.J_SOURCE: K.J_SOURCES[self.j_source],
+            Param.INTERVAL: self.beacon_ticks * self.dt,
+            Param.MAX_DELAY: self.max_delay + self.dt,  # seen at most one tick after arrival
+            Param.EXTRAPOLATE: 1.0 if self.extrapolate else 0.0,
+        }
+        pa = np.zeros(len(Param))
+        for k, v in values.items():
+            pa[k] = v
         return pa
 
 
@@ -87,26 +93,31 @@ class Tick(simpy.events.Event):
 
 class Agent:
     """One agent. SimPy time is counted in ticks (integers) so that control ticks
-    and beacons meet exactly; the time in seconds is ``tick * dt``."""
+    and beacons meet exactly; the time in seconds is ``tick * dt``.
 
-    def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams,
-                 transport: Transport, n_agents: int, state: Array | None = None) -> None:
+    It reaches the network only through ``send`` (its beacons) and ``inbox`` (what
+    the medium delivered to it); ``faults``: its ``clock_offset`` and ``spoof``
+    windows as ``(index, fault)`` pairs, counted in ``fault_log`` when they act."""
+
+    def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams, n_agents: int,
+                 send: Send, inbox: Inbox, state: Array | None = None,
+                 faults: tuple[tuple[int, dict[str, Any]], ...] = (), fault_log: Any = None) -> None:
         self.env = env
         self.id = ident
         self.p = p
-        self.transport = transport
+        self._send = send
+        self._inbox = inbox
         self.tick = 0
         self.seq = 0
-        self.epoch = 0  #: life number: a restart after a crash begins a new one
+        self.life = 0  #: 0, then +1 at each restart after a crash (the high part of its sequence numbers)
         self.alive = True
-        self._life = 0
-        self.faults: list[tuple[int, dict[str, Any]]] = []  #: clock_offset and spoof windows
-        self.fault_log: Any = None
+        self.faults = faults
+        self.fault_log = fault_log
         self._pa = p.array()
         self._ep = p.estimator.array()
         self._pe = p.esc.array()
-        self.G = state if state is not None else np.zeros(K.GN)  #: own scalars (a row of the kernel's block)
-        self.G[K.GX], self.G[K.GY] = float(x0[0]), float(x0[1])
+        self.G = state if state is not None else np.zeros(len(Own))  #: own scalars (a row of the kernel's block)
+        self.G[Own.X], self.G[Own.Y] = float(x0[0]), float(x0[1])
         self._n = n_agents
         self._reset_tables()
         # per possible neighbour: allowed by the fixed rule, and the link's dither frequency
@@ -122,48 +133,51 @@ class Agent:
         n = self._n
         cap = n if n <= 256 else 32  # small teams: room for every sender, never grow
         self._fixed_cap = cap == n
-        self.S = np.zeros((cap, K.SN))
+        self.S = np.zeros((cap, K.SLOT_WIDTH))
         self.O = np.zeros((cap, E.ROW))
         self.W = np.zeros((cap, self.p.estimator.window))
         self.slot_of = np.full(n, -1, dtype=np.int64)
-        self.G[K.NSLOTS] = 0.0
-        self.G[K.NLINKS] = 0.0
+        self.G[Own.SLOTS] = 0.0
+        self.G[Own.LINKS] = 0.0
 
     # -- faults ----------------------------------------------------------------------
     def crash(self) -> None:
         """Stop: no more ticks or beacons; the agent stands still where it is."""
         self.alive = False
-        self._life += 1
-        self.G[K.GUX] = self.G[K.GUY] = 0.0
-        self.G[K.DIED] += self.G[K.NLINKS]  # its links are gone with it
-        self.S[:, K.LINK] = 0.0
-        self.G[K.NLINKS] = 0.0
+        self.G[Own.UX] = self.G[Own.UY] = 0.0
+        self.G[Own.DIED] += self.G[Own.LINKS]  # its links are gone with it
+        self.S[:, Slot.LINK] = 0.0
+        self.G[Own.LINKS] = 0.0
 
     def restart(self) -> None:
-        """Come back as a new life: every table is lost, sequence numbers restart in a
-        new epoch; the position is where the crash left it."""
+        """Come back as a new life: every table is lost, sequence numbers restart in the
+        new life's epoch; the position is where the crash left it."""
         self._reset_tables()
-        self.epoch += 1
+        self.life += 1
         self.seq = 0
         self.alive = True
         self.tick = int(self.env.now)
         self.start()
 
+    def _running(self, life: int) -> bool:
+        """Whether the processes started in ``life`` should go on."""
+        return self.alive and self.life == life
+
     # -- state the others read -------------------------------------------------------
     @property
     def position(self) -> Array:
         """True position, m."""
-        return self.G[K.GX:K.GY + 1]
+        return self.G[Own.X:Own.Y + 1]
 
     @property
     def velocity(self) -> Array:
         """Current velocity command u, m/s."""
-        return self.G[K.GUX:K.GUY + 1]
+        return self.G[Own.UX:Own.UY + 1]
 
     def counters(self) -> dict[str, int]:
         g = self.G
-        return {"received": int(g[K.RECEIVED]), "stale": int(g[K.STALE]),
-                "links_born": int(g[K.BORN]), "links_died": int(g[K.DIED])}
+        return {"received": int(g[Own.RECEIVED]), "stale": int(g[Own.STALE]),
+                "links_born": int(g[Own.BORN]), "links_died": int(g[Own.DIED])}
 
     def links(self) -> Array:
         """(k, 3): neighbour id, r_hat (m), estimated outage, of every current link."""
@@ -177,53 +191,53 @@ class Agent:
     def _control(self) -> Generator[simpy.events.Event, Any, None]:
         dt = self.p.dt
         g = self.G
-        life = self._life
-        while self._life == life:
+        life = self.life
+        while self._running(life):
             self.step(self.tick)
             yield Tick(self.env, 1)
-            if self._life != life:
+            if not self._running(life):
                 return
             self.tick += 1
-            g[K.GX] += dt * g[K.GUX]
-            g[K.GY] += dt * g[K.GUY]
+            g[Own.X] += dt * g[Own.UX]
+            g[Own.Y] += dt * g[Own.UY]
 
     def _beacon(self) -> Generator[simpy.events.Event, Any, None]:
         period = self.p.beacon_ticks
         dt = self.p.dt
         g = self.G
-        life = self._life
+        life = self.life
         yield self.env.timeout(0)  # NORMAL priority: after every control tick at t
-        while self._life == life:
-            x, y = float(g[K.GX]), float(g[K.GY])
+        while self._running(life):
+            x, y = float(g[Own.X]), float(g[Own.Y])
             t = self.tick * dt
-            row = [self.id, self.epoch * E.EPOCH + self.seq, self.tick, t, x, y,
-                   float(g[K.GUX]), float(g[K.GUY]), x, y, self.id]
+            row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
+                   float(g[Own.UX]), float(g[Own.UY]), x, y, self.id]
             for k, f in self.faults:
                 if f["start"] <= t < f["end"]:
                     self._apply(k, f, row)
-            self.transport.broadcast(tuple(row))
+            self._send(tuple(row))
             self.seq += 1
             yield self.env.timeout(period)
 
     def _apply(self, k: int, f: dict[str, Any], row: list[float]) -> None:
-        """A clock_offset or spoof fault on one outgoing beacon (fields of messages.FIELDS)."""
+        """A clock_offset or spoof fault on one outgoing beacon (a row of :class:`Col`)."""
         if f["kind"] == "clock_offset":
-            row[3] += f["offset_ms"] * 1e-3
+            row[Col.T_SEND] += f["offset_ms"] * 1e-3
             what = "offset beacons"
         else:
             if "as_agent" in f:
-                row[0] = f["as_agent"]
+                row[Col.SENDER] = f["as_agent"]
             if "position" in f:
-                row[4], row[5] = float(f["position"][0]), float(f["position"][1])
+                row[Col.X], row[Col.Y] = float(f["position"][0]), float(f["position"][1])
             what = "spoofed beacons"
         if self.fault_log is not None:
             self.fault_log.add(k, what)
 
     # -- one control tick ------------------------------------------------------------
     def step(self, tick: int) -> None:
-        inbox = self.transport.inbox(self.id)
+        inbox = self._inbox(self.id)
         if inbox.shape[0] and not self._fixed_cap:
-            need = int(self.G[K.NSLOTS]) + K.new_slots_needed(self.slot_of, inbox)
+            need = int(self.G[Own.SLOTS]) + K.new_slots_needed(self.slot_of, inbox)
             if need > self.S.shape[0]:
                 self._grow(need)
         K.tick(self.G, self.S, self.O, self.W, self.slot_of, self.linkp, inbox,
@@ -251,13 +265,3 @@ def link_frequencies(me: int, n_agents: int, omega0: float, spread: float) -> Ar
     lo, hi = np.minimum(me, j), np.maximum(me, j)
     frac = ((lo * n_agents + hi) * 0.6180339887498949) % 1.0
     return np.asarray(omega0 * (1.0 + spread * (2.0 * frac - 1.0)))
-
-
-def make_params(**kw: Any) -> AgentParams:
-    """AgentParams with the paper's defaults for whatever is not given (for tests)."""
-    base: dict[str, Any] = dict(
-        dt=1e-3, beacon_ticks=1, j_source="model", esc=EscParams(), control=ControlParams(),
-        channel=ChannelParams(), nbr=NeighbourParams(), estimator=EstimatorParams(), max_delay=0.0,
-    )
-    base.update(kw)
-    return AgentParams(**base)

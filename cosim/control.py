@@ -4,8 +4,11 @@
     d_ij = 1 / (1 + |N_i|)     (s_ii = 1: the agent counts itself; alpha = 1)
 
 Attractive when the spacing exceeds the commanded one, repulsive inside it.
-Positions in m, velocities in m/s. :func:`velocity_xy` is the compiled form the
-agents use; :func:`velocity` the array form.
+Positions in m, velocities in m/s. :func:`link_pull` and :func:`gain` are the
+compiled pieces the agents' tick uses; :func:`velocity` is the array form.
+The true spacing follows the commanded one through a first-order lag of
+bandwidth about ``mu (d_ij + d_ji) ~ 2 mu / (1 + |N_i|)`` rad/s (:func:`bandwidth`),
+which is what the extremum seeker's automatic phase compensates.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from radios._kernels import jit
+from radios.kernels import jit
 
 Array = npt.NDArray[np.float64]
 
@@ -24,6 +27,18 @@ Array = npt.NDArray[np.float64]
 @dataclass(frozen=True)
 class ControlParams:
     mu: float = 50.0  #: gain, 1/s
+
+
+@jit
+def gain(mu: float, links: int) -> float:
+    """mu d_ij = mu / (1 + |N_i|), 1/s: the weight of each link's pull."""
+    return mu / (1.0 + links)
+
+
+@jit
+def bandwidth(mu: float, links: int) -> float:
+    """About 2 mu / (1 + |N_i|), rad/s: how fast a link's spacing follows its command."""
+    return 2.0 * mu / (1.0 + links)
 
 
 @jit
@@ -48,5 +63,5 @@ def velocity(x_i: Array, x_nbrs: Array, r_cmd: Array, p: ControlParams) -> Array
                            float(r_cmd[q]))
         ux += px
         uy += py
-    g = p.mu / (1.0 + k)
+    g = gain(p.mu, k)
     return np.array([g * ux, g * uy])

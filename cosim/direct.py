@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim import build
+from cosim import build, control
+from radios import channel
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -37,15 +38,13 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
     dt, steps = ap.dt, build.ticks(cfg, cfg["sim"]["duration"])
     every = sample_every or build.ticks(cfg, cfg["sim"]["sample_interval"])
     e, ch = ap.esc, ap.channel
-    c, nu_p, r_min, r_x, nu_s, js = ch.outage_coeff, ch.nu_p, ch.r_min, ch.r_x, ch.nu_s, ch.j_scale
     allowed = np.zeros((n, n), dtype=bool)
     for a, b in ap.nbr.links:
         allowed[a, b] = allowed[b, a] = True
     eye = np.eye(n, dtype=bool)
 
     def jfun(r: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        r = np.maximum(r, 1e-9)
-        return js * -np.expm1(-((r / r_min) ** nu_s)) * np.exp(-((r / r_x) ** nu_s) - c * r**nu_p)
+        return channel.index(np.maximum(r, 1e-9), ch)
 
     link = np.zeros((n, n), dtype=bool)
     r_hat = np.zeros((n, n))
@@ -75,7 +74,7 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
             break
         w = np.where(link, 1.0 - (r_hat + d) / np.maximum(r, 1e-9), 0.0)
         deg = link.sum(axis=1)
-        u = (ap.control.mu / (1.0 + deg))[:, None] * np.einsum("ij,ijk->ik", w, diff)
+        u = np.asarray(control.gain(ap.control.mu, deg))[:, None] * np.einsum("ij,ijk->ik", w, diff)
         xi_n = xi + dt * e.omega_l * ((j - eta) * d - xi)
         eta = eta + dt * e.omega_h * (j - eta)
         r_n = r_hat + dt * e.k * xi

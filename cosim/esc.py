@@ -52,20 +52,36 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 import numpy.typing as npt
 
-from radios._kernels import jit
+from radios.kernels import jit
 
 Array = npt.NDArray[np.float64]
 
 VARIANTS = {"classic": 0, "newton": 1, "regress": 2}
 DECAY_CLOCKS = {"life": 0, "settled": 1}
-#: fields of a link's state row
-FIELDS = ("r_hat", "xi", "eta", "hess", "r_lp", "cov", "var", "age", "settle")
-R_HAT, XI, ETA, HESS, R_LP, COV, VAR, AGE, SETTLE = range(9)
-NE = len(FIELDS)
+
+
+class Field(IntEnum):
+    """Columns of a link's state row."""
+
+    R_HAT = 0  #: estimate of the optimal spacing r*, m
+    XI = 1  #: demodulated gradient (classic, newton), low-passed
+    ETA = 2  #: washout filter of J (its running mean)
+    HESS = 3  #: demodulated Hessian (newton)
+    R_LP = 4  #: measured spacing, low-passed by the washout filter, m
+    COV = 5  #: cov(J, r) of the washed-out signals (regress)
+    VAR = 6  #: var(r) of the washed-out spacing (regress), m^2
+    AGE = 7  #: the decay clock, s
+    SETTLE = 8  #: low-passed sign of the gradient estimate (decay_clock = "settled")
+
+
+FIELDS = tuple(f.name.lower() for f in Field)
+R_HAT, XI, ETA, HESS, R_LP, COV, VAR, AGE, SETTLE = (int(f) for f in Field)
+NE = len(Field)
 # parameter vector of step_row
 (P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
  P_VMIN, P_DECAY, P_CLOCK, P_BLO, P_BHI) = range(17)
@@ -115,6 +131,14 @@ class EscParams:
                                          DECAY_CLOCKS[self.decay_clock], self.birth_min,
                                          min(self.birth_max, 1e300))
         return p
+
+
+@jit
+def auto_phase(w: float, bandwidth: float, omega_h: float) -> float:
+    """Demodulation lag (rad) for a dither of ``w`` rad/s: the inner loop's lag
+    ``atan(w / bandwidth)`` (see :func:`cosim.control.bandwidth`) less the washout
+    filter's lead ``atan(omega_h / w)``."""
+    return math.atan2(w, bandwidth) - math.atan2(omega_h, w)
 
 
 @jit

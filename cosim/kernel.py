@@ -17,8 +17,8 @@ import numpy as np
 import numpy.typing as npt
 import simpy
 
-from cosim import _agent_kernel as AK
 from cosim import build, metrics
+from cosim._agent_kernel import Own
 from cosim.agent import Agent, Tick
 from cosim.faults import FaultLog, entries_of
 from cosim.faults_runtime import MediumFaults, agent_schedule
@@ -71,13 +71,12 @@ class Simulation:
         self.transport = transport or make_transport(cfg, self.medium)
         ap = build.agent(cfg)
         ids = sorted(agent_ids) if agent_ids is not None else list(range(self.n))
-        self.state = np.zeros((len(ids), AK.GN))  # one row per hosted agent, in id order
-        self.agents = [Agent(self.env, i, positions[i], ap, self.transport, self.n, self.state[k])
+        self.state = np.zeros((len(ids), len(Own)))  # one row per hosted agent, in id order
+        self.transport.attach(ids, self.state)
+        tr = self.transport
+        self.agents = [Agent(self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
+                             tuple(agent_schedule(self.fault_entries, i)), self.fault_log)
                        for k, i in enumerate(ids)]
-        self.transport.attach(self.agents, self.state)
-        for a in self.agents:
-            a.faults = agent_schedule(self.fault_entries, a.id)
-            a.fault_log = self.fault_log
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  build.ticks(cfg, cfg["sim"]["sample_interval"]), ap.channel)
         self._settle_s = 2 * ap.beacon_ticks * self.dt + ap.max_delay + 2 * self.dt

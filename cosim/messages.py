@@ -1,37 +1,45 @@
-"""The beacon: what an agent broadcasts every 1/beacon_hz.
+"""The beacon: what an agent broadcasts every 1/beacon_hz, as one row of floats.
 
-Inside the kernel a beacon is one row of floats (so that batches are arrays), in
-the order of :data:`FIELDS`. ``x, y, vx, vy`` are what the sender reports (m,
-m/s); ``tx, ty`` are its true position at send time, an emulation-only header
+Inside the kernel a beacon is one row of floats (so that batches are arrays), its
+columns named once by :class:`Col`. ``x, y, vx, vy`` are what the sender reports
+(m, m/s); ``tx, ty`` are its true position at send time, an emulation-only header
 that the emulated radio needs to draw the packet's fate at the link's true
-distance and that no controller reads (they differ from x, y only under faults).
+distance and that no controller reads (they differ from x, y only under faults);
+``origin`` is who really sent it (the transport's knowledge, which a zenoh key
+expression or a batch entry gives too; it differs from ``sender`` only for a spoof).
+Every row in the kernel has all of them (:data:`WIDTH` columns).
+
+The sequence number counts the sender's lives in its high part: ``epoch * EPOCH + n``
+(:data:`radios.kernels.EPOCH`), so a restarted agent's beacons start a new epoch.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from enum import IntEnum
 
-import numpy as np
+from radios.kernels import EPOCH
 
-FIELDS = ("sender", "seq", "tick", "t_send", "x", "y", "vx", "vy", "tx", "ty")
+
+class Col(IntEnum):
+    """Columns of a beacon row."""
+
+    SENDER = 0  #: the agent id it claims to come from
+    SEQ = 1  #: epoch * EPOCH + per-life sequence number, from 0
+    TICK = 2  #: send tick (the send time is tick * dt)
+    T_SEND = 3  #: send time as stamped by the sender, s
+    X = 4  #: reported position, m
+    Y = 5
+    VX = 6  #: reported velocity, m/s
+    VY = 7
+    TX = 8  #: true position at send time, m (emulation header)
+    TY = 9
+    ORIGIN = 10  #: the agent that really sent it
+
+
+#: what a beacon record on the wire carries: every column but the origin
+FIELDS = tuple(c.name.lower() for c in Col if c is not Col.ORIGIN)
 NF = len(FIELDS)
-#: in process a beacon row carries one more column: who really sent it (the
-#: transport's knowledge of the origin, which a zenoh key expression gives too)
-ORIGIN = NF
+ORIGIN = int(Col.ORIGIN)
+WIDTH = len(Col)  #: columns of a beacon row in the kernel
 
-
-class Beacon(NamedTuple):
-    sender: int
-    seq: int  #: per-sender sequence number, from 0 (plus epoch * 2**32 after restarts)
-    tick: int  #: send tick; the send time is tick * dt, s
-    t_send: float  #: s
-    x: float
-    y: float
-    vx: float
-    vy: float
-    tx: float
-    ty: float
-
-    @staticmethod
-    def from_row(row: np.ndarray) -> Beacon:
-        return Beacon(int(row[0]), int(row[1]), int(row[2]), *map(float, row[3:NF]))
+__all__ = ["EPOCH", "FIELDS", "NF", "ORIGIN", "WIDTH", "Col"]

@@ -12,7 +12,7 @@ of the senders it heard within the timeout (m):
 
 The rules run inside the agents' compiled tick
 (:func:`cosim._agent_kernel.select_neighbours`); :func:`select` calls the same
-code on plain arrays.
+code on plain arrays. :data:`RULES` is the one list of them.
 """
 
 from __future__ import annotations
@@ -23,9 +23,11 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim import _agent_kernel as K
+from cosim._agent_kernel import Param, Slot
 
 Array = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]
+RULES = K.RULES  #: rule name -> its code in the compiled tick
 
 
 @dataclass(frozen=True)
@@ -37,21 +39,21 @@ class NeighbourParams:
     links: frozenset[tuple[int, int]] = field(default_factory=frozenset)
 
     def __post_init__(self) -> None:
-        if self.rule not in K.RULES:
-            raise ValueError(f"neighbours.rule must be one of {sorted(K.RULES)}, got {self.rule!r}")
+        if self.rule not in RULES:
+            raise ValueError(f"neighbours.rule must be one of {sorted(RULES)}, got {self.rule!r}")
 
 
 def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: NeighbourParams) -> Mask:
     """Mask over ``ids``, the senders heard, at positions ``x_known`` (k, 2) m."""
     k = ids.size
-    S = np.zeros((k, K.SN))
-    S[:, K.SID] = ids
-    S[:, K.CAND] = 1.0
-    S[:, K.PX] = x_known[:, 0]
-    S[:, K.PY] = x_known[:, 1]
-    S[:, K.DIST] = np.hypot(x_known[:, 0] - x_i[0], x_known[:, 1] - x_i[1])
-    pa = np.zeros(K.AN)
-    pa[K.A_RULE], pa[K.A_RANGE], pa[K.A_KNN] = K.RULES[p.rule], p.range, p.k
+    S = np.zeros((k, K.SLOT_WIDTH))
+    S[:, Slot.SENDER] = ids
+    S[:, Slot.CANDIDATE] = 1.0
+    S[:, Slot.PX] = x_known[:, 0]
+    S[:, Slot.PY] = x_known[:, 1]
+    S[:, Slot.DIST] = np.hypot(x_known[:, 0] - x_i[0], x_known[:, 1] - x_i[1])
+    pa = np.zeros(len(Param))
+    pa[Param.RULE], pa[Param.RANGE], pa[Param.KNN] = RULES[p.rule], p.range, p.k
     n = int(max(ids.max(initial=0), me)) + 1
     linkp = np.zeros((n, 2))
     for a, b in p.links:
@@ -60,4 +62,4 @@ def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: N
         elif b == me and a < n:
             linkp[a, 0] = 1.0
     K.select_neighbours(S, k, float(x_i[0]), float(x_i[1]), pa, linkp)
-    return np.asarray(S[:, K.NEWL] > 0)
+    return np.asarray(S[:, Slot.SELECTED] > 0)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -24,9 +23,6 @@ import numpy.typing as npt
 from cosim import _medium_kernel as MK
 from cosim.medium import Medium
 from cosim.messages import NF, ORIGIN
-
-if TYPE_CHECKING:
-    from cosim.agent import Agent
 
 Rows = npt.NDArray[np.float64]
 _EMPTY = np.empty((0, NF))
@@ -109,20 +105,18 @@ class Transport(ABC):
 
     def __init__(self, medium: Medium) -> None:
         self.medium = medium
-        self.agents: dict[int, Agent] = {}
         self.ring = DeliveryRing()
         self._outbox: list[tuple[float, ...]] = []
 
-    def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
-        """Host ``agents``; ``state``, if given, is the block whose rows are their
-        ``G`` arrays in id order (its first two columns are their true positions)."""
-        for a in agents:
-            self.agents[a.id] = a
-        self._ids = np.array(sorted(self.agents), dtype=np.int64)
+    def attach(self, ids: Sequence[int], state: Rows) -> None:
+        """Host the agents ``ids`` (sorted); ``state`` is the block whose rows are their
+        own scalars in id order (columns :class:`cosim._agent_kernel.Own`: its first two
+        are their true positions, m)."""
+        self._ids = np.array(sorted(ids), dtype=np.int64)
         self._state = state
 
     def broadcast(self, row: tuple[float, ...]) -> None:
-        """Queue one beacon (a row of :data:`cosim.messages.FIELDS`)."""
+        """Queue one beacon (a row of :class:`cosim.messages.Col`)."""
         self._outbox.append(row)
 
     def before_tick(self, tick: int) -> None:
@@ -152,9 +146,7 @@ class Transport(ABC):
 
     def positions(self) -> Rows:
         """True positions (m) of the hosted agents, in id order."""
-        if self._state is not None:
-            return self._state[:, 0:2]
-        return np.array([self.agents[int(i)].position for i in self._ids]).reshape(-1, 2)
+        return self._state[:, 0:2]
 
     def in_flight(self) -> int:
         """(packet, receiver) pairs decided delivered and not yet seen."""

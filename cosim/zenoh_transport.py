@@ -21,7 +21,7 @@ import os
 import queue
 import time
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -29,9 +29,6 @@ import numpy.typing as npt
 from cosim import wire, zsession
 from cosim.medium import Medium
 from cosim.transport import Rows, Transport
-
-if TYPE_CHECKING:
-    from cosim.agent import Agent
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -83,8 +80,8 @@ class ZenohTransport(Transport):
             self.keys.state("*"), zsession.queue_handler(self._q, "state"))
 
     # -- Transport -----------------------------------------------------------------
-    def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
-        super().attach(agents, state)
+    def attach(self, ids: Sequence[int], state: Rows) -> None:
+        super().attach(ids, state)
         z = self._zenoh
         for i in self._ids.tolist():
             if i not in self._pubs:

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from radios._kernels import jit
+from radios._jit import jit
 
 # estimator kinds
 RAW, EWMA, WINDOW, BETA = 0, 1, 2, 3

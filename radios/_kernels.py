@@ -8,26 +8,12 @@ compiles; without numba they run unchanged as (slow) Python. They reproduce
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import Any
 
 import numpy as np
 
-F = TypeVar("F", bound=Callable[..., Any])
-
-try:  # numba is a dependency; the fallback keeps the package importable without it
-    import numba
-
-    def jit(fn: F) -> F:
-        return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[return-value,no-any-return]
-
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover - exercised only where numba is missing
-    HAVE_NUMBA = False
-
-    def jit(fn: F) -> F:
-        return fn
-
+from radios._jit import HAVE_NUMBA, jit  # noqa: F401 - re-exported for the kernels of both packages
+from radios.channel import outage_at
 
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -124,7 +110,7 @@ def decide_one(z: np.uint64, c: int, dist: float, t_send: float, outage_c: float
     ``c``: a cause decided before (0 = none). FIFO is the caller's."""
     if c == 0 and use_outage:
         u = to_unit(mix((z ^ S_OUTAGE) + GOLDEN))
-        if u < -math.expm1(-outage_c * dist ** nu_p):
+        if u < outage_at(dist, outage_c, nu_p):
             c = 1
     if c == 0 and p_extra > 0.0:
         u = to_unit(mix((z ^ S_EXTRA) + GOLDEN))

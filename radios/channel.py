@@ -13,11 +13,17 @@ the path-loss exponent ``nu_p``::
 ``g(r)``, the first two factors, is the designer's trade-off between proximity and
 range; it is known exactly. Only the last factor is a property of the channel and
 has to be measured (Remark 2).
+
+Each formula is written once, as a compiled scalar function (:func:`outage_at`,
+:func:`shape_at`, :func:`index_at`) that the co-simulation's compiled tick calls;
+the array functions (:func:`outage`, :func:`shape`, :func:`index`) apply the same
+compiled code element by element, so every caller gets the same bits.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -26,6 +32,7 @@ import numpy.typing as npt
 from scipy.optimize import brentq, minimize_scalar
 
 from radios import _validate as v
+from radios._jit import jit
 
 ArrayLike = float | npt.NDArray[np.float64]
 
@@ -74,6 +81,58 @@ def _check_r(r: ArrayLike) -> npt.NDArray[np.float64]:
     if np.any(a <= 0.0):
         raise ValueError(f"distance r must be > 0 m, got {r!r}")
     return a
+
+
+@jit
+def outage_at(r: float, c: float, nu_p: float) -> float:
+    """P_out(r) of corrected eq. (6) for a distance ``r`` (m) and ``c`` = :attr:`ChannelParams.outage_coeff`."""
+    return -math.expm1(-c * r ** nu_p)
+
+
+@jit
+def success_at(r: float, c: float, nu_p: float) -> float:
+    """1 - P_out(r): the last factor of eq. (8), ``r`` in m."""
+    return math.exp(-c * r ** nu_p)
+
+
+@jit
+def shape_at(r: float, r_min: float, r_x: float, nu_s: float) -> float:
+    """g(r): the first two factors of eq. (8), ``r`` in m."""
+    return -math.expm1(-((r / r_min) ** nu_s)) * math.exp(-((r / r_x) ** nu_s))
+
+
+@jit
+def index_at(r: float, c: float, nu_p: float, r_min: float, r_x: float, nu_s: float,
+             j_scale: float) -> float:
+    """J(r) of eq. (8) times ``j_scale``, ``r`` in m."""
+    return j_scale * shape_at(r, r_min, r_x, nu_s) * success_at(r, c, nu_p)
+
+
+@jit
+def _outage_array(r: np.ndarray, c: float, nu_p: float, out: np.ndarray) -> None:
+    for k in range(r.shape[0]):
+        out[k] = outage_at(r[k], c, nu_p)
+
+
+@jit
+def _shape_array(r: np.ndarray, r_min: float, r_x: float, nu_s: float, out: np.ndarray) -> None:
+    for k in range(r.shape[0]):
+        out[k] = shape_at(r[k], r_min, r_x, nu_s)
+
+
+@jit
+def _index_array(r: np.ndarray, c: float, nu_p: float, r_min: float, r_x: float, nu_s: float,
+                 j_scale: float, out: np.ndarray) -> None:
+    for k in range(r.shape[0]):
+        out[k] = index_at(r[k], c, nu_p, r_min, r_x, nu_s, j_scale)
+
+
+def _apply(r: ArrayLike, fill: Callable[[np.ndarray, np.ndarray], None]) -> npt.NDArray[np.float64]:
+    a = _check_r(r)
+    flat = np.ascontiguousarray(a, dtype=np.float64).reshape(-1)
+    out = np.empty_like(flat)
+    fill(flat, out)
+    return out.reshape(a.shape)
 
 
 def outage(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:

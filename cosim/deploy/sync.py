@@ -29,7 +29,7 @@ import signal
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -42,9 +42,6 @@ from cosim.transport import Rows, Transport
 from cosim.zenoh_transport import checks_at_receiver, decide
 
 _ORIGIN = wire.ORIGIN if wire.ORIGIN is not None else NF  # rows as wide as NF have no origin column
-
-if TYPE_CHECKING:
-    from cosim.agent import Agent
 
 
 @dataclass
@@ -129,8 +126,8 @@ class WindowTransport(Transport):
         self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
 
     # -- set-up ------------------------------------------------------------------------
-    def attach(self, agents: Sequence[Agent], state: Rows | None = None) -> None:
-        super().attach(agents, state)
+    def attach(self, ids: Sequence[int], state: Rows) -> None:
+        super().attach(ids, state)
         self._hist = np.zeros((self.plan.window_ticks, self._ids.size, 2))
         mine = set(self.plan.procs[self.plan.proc])
         if set(self._ids.tolist()) != mine:
