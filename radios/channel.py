@@ -137,20 +137,18 @@ def _apply(r: ArrayLike, fill: Callable[[np.ndarray, np.ndarray], None]) -> npt.
 
 def outage(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:
     """Outage probability P_out(r) of corrected eq. (6); ``r`` in m."""
-    a = _check_r(r)
-    return -np.expm1(-p.outage_coeff * a**p.nu_p)
+    return _apply(r, lambda a, out: _outage_array(a, p.outage_coeff, p.nu_p, out))
 
 
 def shape(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:
     """g(r): the first two (known) factors of eq. (8), without the J scale."""
-    a = _check_r(r)
-    return -np.expm1(-((a / p.r_min) ** p.nu_s)) * np.exp(-((a / p.r_x) ** p.nu_s))
+    return _apply(r, lambda a, out: _shape_array(a, p.r_min, p.r_x, p.nu_s, out))
 
 
 def index(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:
     """Performance index J(r) of eq. (8), times ``j_scale``."""
-    a = _check_r(r)
-    return p.j_scale * shape(a, p) * np.exp(-p.outage_coeff * a**p.nu_p)
+    return _apply(r, lambda a, out: _index_array(a, p.outage_coeff, p.nu_p, p.r_min, p.r_x, p.nu_s,
+                                                 p.j_scale, out))
 
 
 def _log_j_slope(r: float, p: ChannelParams) -> float:
