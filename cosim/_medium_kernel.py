@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from radios._kernels import decide_pair, jit
+from radios.kernels import decide_pair, jit
 
 
 @jit
@@ -70,7 +70,7 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
           prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
           dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, dt: float, counts: np.ndarray,
           out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray) -> int:
-    """:func:`all_pairs`, the radio's decision of each pair (:func:`radios._kernels.decide_pair`,
+    """:func:`all_pairs`, the radio's decision of each pair (:func:`radios.kernels.decide_pair`,
     a stateless radio) and :func:`visible`, in one pass and in the same order: the
     causes counted into ``counts`` (``counts[0]``: delivered), the delivered pairs
     written as (receiver, first visible tick, beacon index). Returns how many were delivered."""

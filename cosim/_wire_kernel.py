@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from radios._kernels import jit
+from radios.kernels import jit
 
 # 1 + index in cosim.wire.REASONS
 C_MAGIC, C_VERSION, C_KIND, C_RUN = 2, 3, 4, 5

@@ -20,7 +20,7 @@ import numpy.typing as npt
 from cosim import _medium_kernel as MK
 from cosim.messages import ORIGIN
 from radios import Radio
-from radios._kernels import CAUSE_NAMES
+from radios.kernels import CAUSE_NAMES
 
 #: above this many candidate receivers a k-d tree finds those within the cutoff
 KDTREE_MIN = 64
