@@ -133,12 +133,17 @@ def test_radios_imports_nothing_of_cosim_or_zenoh() -> None:
     assert not bad, bad
 
 
+def _private_radios(name: str) -> bool:
+    parts = name.split(".")
+    return len(parts) > 1 and parts[0] == "radios" and parts[1].startswith("_")
+
+
 def test_nothing_outside_radios_imports_its_private_modules() -> None:
     """``radios._*`` is private: other code uses :mod:`radios.kernels` and the public modules.
     (tests/radios, the package's own tests, may look inside it.)"""
     g = graph()
     bad = [f"{m} imports {d}" for m, deps in g.items() if not m.startswith("radios")
-           for d in deps if d.startswith("radios.") and d.split(".")[1].startswith("_")]
+           for d in deps if _private_radios(d)]
     for folder in ("experiments", "tests"):
         for p in sorted((ROOT / folder).rglob("*.py")):
             if p.is_relative_to(ROOT / "tests" / "radios"):
@@ -147,9 +152,7 @@ def test_nothing_outside_radios_imports_its_private_modules() -> None:
                 names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                          else [f"{node.module}.{a.name}" for a in node.names]
                          if isinstance(node, ast.ImportFrom) and node.module else [])
-                bad += [f"{p.relative_to(ROOT)} imports {n}" for n in names
-                        if n.startswith("radios._") or ".radios._" in n or n.startswith("radios.") and
-                        n.split(".")[1].startswith("_")]
+                bad += [f"{p.relative_to(ROOT)} imports {n}" for n in names if _private_radios(n)]
     assert not bad, bad
 
 

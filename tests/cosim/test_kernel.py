@@ -103,11 +103,16 @@ def test_cross_check_with_direct_integration() -> None:
 
 
 def test_paper_reading_b_converges_quickly() -> None:
-    """Fig. 5 (J in percent, J from the model): estimates within 2 % of r* within 10 s."""
-    cfg = config.resolve({}, ["sim.duration=6", "sim.sample_interval=0.05"])
+    """Fig. 5 (J in percent, J from the model): estimates within 2 % of r* within 10 s.
+
+    The run goes on to 12 s so that a convergence after 10 s, or a median that leaves
+    the 2 % band again before the end, fails."""
+    cfg = config.resolve({}, ["sim.duration=12", "sim.sample_interval=0.05"])
     s = run(cfg).summary
-    assert s["convergence_time_s"] is not None and s["convergence_time_s"] < 6.0
     assert s["r_star"] == pytest.approx(68.11, abs=0.01)
+    assert s["convergence_time_s"] is not None, "the median estimate error never stayed within 2 %"
+    assert 1.0 < s["convergence_time_s"] <= 10.0  # not at once (estimates start at the spacings)
+    assert s["estimate_error_median"] < 0.02
 
 
 def test_printed_gains_do_not_converge_in_time() -> None:

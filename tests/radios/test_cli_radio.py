@@ -40,7 +40,11 @@ def test_cosim_radio_flags_change_the_numbers(
         assert f"{r_star(ChannelParams(r_min=r_min)):.2f}" in text
     assert f"{r_x_from_zeta(0.3, ChannelParams()):.2f}" in text
     assert "68.11" not in text  # only the requested r_min rows
-    assert (tmp_path / "fig2_index.png").exists()
+    default = tmp_path / "default"
+    assert main(["radio", "--out", str(default)]) == 0
+    fig = (tmp_path / "fig2_index.png").read_bytes()
+    assert fig.startswith(PNG) and len(fig) > 10_000
+    assert fig != (default / "fig2_index.png").read_bytes()  # drawn for the requested curves
 
 
 @pytest.mark.parametrize(

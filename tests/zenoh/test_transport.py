@@ -111,5 +111,11 @@ def test_a_beacon_that_never_comes_back_is_a_clear_error(short_paper: dict[str, 
 
 def test_close_is_idempotent(short_paper: dict[str, Any]) -> None:
     sim = Simulation(with_transport(short_paper, "zenoh"))
+    tr = sim.transport
+    assert isinstance(tr, ZenohTransport)
+    session = tr._session
+    assert not session.is_closed()
     sim.close()
-    sim.close()
+    assert session.is_closed()
+    sim.close()  # a second close neither raises nor reopens
+    assert session.is_closed()
