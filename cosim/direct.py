@@ -72,16 +72,30 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
             ls.append(link.copy())
         if k == steps:
             break
-        w = np.where(link, 1.0 - (r_hat + d) / np.maximum(r, 1e-9), 0.0)
-        deg = link.sum(axis=1)
-        u = np.asarray(control.gain(ap.control.mu, deg))[:, None] * np.einsum("ij,ijk->ik", w, diff)
-        xi_n = xi + dt * e.omega_l * ((j - eta) * d - xi)
-        eta = eta + dt * e.omega_h * (j - eta)
-        r_n = r_hat + dt * e.k * xi
-        lo, hi = r_n < e.rhat_min, r_n > e.rhat_max
-        xi = np.where((lo & (xi_n < 0)) | (hi & (xi_n > 0)), 0.0, xi_n)
-        r_hat = np.clip(r_n, e.rhat_min, e.rhat_max)
+        u = _velocity(link, r_hat + d, r, diff, ap.control.mu)
+        r_hat, xi, eta = _seek(r_hat, xi, eta, j, d, dt, e)
         x = x + dt * u
     wall = time.perf_counter() - t0
     return {"t": np.array(ts), "positions": np.array(ps), "r_hat": np.array(rs),
             "link": np.array(ls), "wall_s": np.array(wall)}
+
+
+Mat = npt.NDArray[np.float64]
+
+
+def _velocity(link: npt.NDArray[np.bool_], r_cmd: Mat, r: Mat, diff: Mat, mu: float) -> Mat:
+    """Eq. (10) for every agent at once (m/s): ``r_cmd`` the commanded spacings (n, n),
+    ``r`` the true ones, ``diff[i, j] = x_j - x_i`` (n, n, 2)."""
+    w = np.where(link, 1.0 - r_cmd / np.maximum(r, 1e-9), 0.0)
+    deg = link.sum(axis=1)
+    return np.asarray(np.asarray(control.gain(mu, deg))[:, None] * np.einsum("ij,ijk->ik", w, diff))
+
+
+def _seek(r_hat: Mat, xi: Mat, eta: Mat, j: Mat, d: float, dt: float, e: Any) -> tuple[Mat, Mat, Mat]:
+    """One forward-Euler step of eq. (11) on every link, r_hat kept within its bounds."""
+    xi_n = xi + dt * e.omega_l * ((j - eta) * d - xi)
+    eta = eta + dt * e.omega_h * (j - eta)
+    r_n = r_hat + dt * e.k * xi
+    lo, hi = r_n < e.rhat_min, r_n > e.rhat_max
+    xi = np.where((lo & (xi_n < 0)) | (hi & (xi_n > 0)), 0.0, xi_n)
+    return np.clip(r_n, e.rhat_min, e.rhat_max), xi, eta

@@ -70,16 +70,29 @@ def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
     judged for connectivity. The ``*_tail`` figures are over the means of the last
     ``tail_s`` seconds (see :func:`tail_means`).
     """
-    t, pos = ts["t"], ts["positions"]
-    n = pos.shape[1]
-    s_idx = ts["link_sample"]
-    last = len(t) - 1
     out: dict[str, Any] = {"r_star": r_star}
-    err = np.abs(ts["r_hat"] - r_star) / r_star
-    fin = s_idx == last
-    out["links_final"] = int(fin.sum())
-    out["estimate_error_median"] = _f(np.median(err[fin])) if fin.any() else None
-    out["estimate_error_max"] = _f(np.max(err[fin])) if fin.any() else None
+    out.update(_estimates(ts, r_star, tail_s))
+    out["convergence_time_s"] = convergence_time(ts, r_star)
+    out.update(_spacings(ts))
+    out.update(_connectivity(ts, settle_s, lambda2_max_n))
+    pos, t = ts["positions"], ts["t"]
+    out["hull_area_initial"] = hull_area(pos[0]) if len(t) else None
+    out["hull_area_final"] = hull_area(pos[len(t) - 1]) if len(t) else None
+    est, true = ts["outage_est"], ts["outage_true"]
+    ok = np.isfinite(est) & np.isfinite(true)
+    out["outage_estimate_error"] = _f(np.mean(np.abs(est[ok] - true[ok]))) if ok.any() else None
+    return out
+
+
+def _estimates(ts: dict[str, npt.NDArray[Any]], r_star: float, tail_s: float) -> dict[str, Any]:
+    """Errors of the links alive at the last sample: of the estimates and of the spacings,
+    at that instant and over the last ``tail_s`` s (the dither-free figures)."""
+    last = len(ts["t"]) - 1
+    fin = ts["link_sample"] == last
+    out: dict[str, Any] = {"links_final": int(fin.sum())}
+    err = np.abs(ts["r_hat"][fin] - r_star) / r_star
+    out["estimate_error_median"] = _f(np.median(err)) if fin.any() else None
+    out["estimate_error_max"] = _f(np.max(err)) if fin.any() else None
     sp_err = np.abs(ts["spacing"][fin] - r_star) / r_star
     out["spacing_error_median"] = _f(np.median(sp_err)) if fin.any() else None
     out["tail_s"] = tail_s
@@ -89,7 +102,15 @@ def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
         out["spacing_error_median_tail"] = _f(np.median(np.abs(sp_m - r_star)) / r_star)
     else:
         out["estimate_error_median_tail"] = out["spacing_error_median_tail"] = None
-    # convergence: first time after which the median error stays within 2 %
+    return out
+
+
+def convergence_time(ts: dict[str, npt.NDArray[Any]], r_star: float) -> float | None:
+    """The first time (s) after which the median |r_hat - r*| / r* over live links stays
+    within :data:`CONVERGED`; None if it is outside at the last sample."""
+    t, s_idx = ts["t"], ts["link_sample"]
+    last = len(t) - 1
+    err = np.abs(ts["r_hat"] - r_star) / r_star
     med = np.full(len(t), np.inf)
     if s_idx.size:
         order = np.argsort(s_idx, kind="stable")
@@ -100,21 +121,31 @@ def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
                 med[k] = np.median(e)
     bad = np.flatnonzero(med > CONVERGED)
     if bad.size == 0:
-        out["convergence_time_s"] = float(t[0]) if len(t) else None
-    elif bad[-1] == last:
-        out["convergence_time_s"] = None
-    else:
-        out["convergence_time_s"] = float(t[bad[-1] + 1])
-    # spacing of live links at the end (each unordered pair once)
+        return float(t[0]) if len(t) else None
+    if bad[-1] == last:
+        return None
+    return float(t[bad[-1] + 1])
+
+
+def _spacings(ts: dict[str, npt.NDArray[Any]]) -> dict[str, Any]:
+    """Spacing of the live links at the end (each unordered pair once), m."""
+    last = len(ts["t"]) - 1
+    fin = ts["link_sample"] == last
     ii, jj = ts["link_i"][fin], ts["link_j"][fin]
     pairs = {(min(a, b), max(a, b)) for a, b in zip(ii.tolist(), jj.tolist(), strict=True)}
-    if pairs:
-        pa = np.array(sorted(pairs))
-        d = np.linalg.norm(pos[last, pa[:, 0]] - pos[last, pa[:, 1]], axis=1)
-        out.update(spacing_min=_f(d.min()), spacing_median=_f(np.median(d)), spacing_max=_f(d.max()))
-    else:
-        out.update(spacing_min=None, spacing_median=None, spacing_max=None)
-    # connectivity over time
+    if not pairs:
+        return {"spacing_min": None, "spacing_median": None, "spacing_max": None}
+    pa = np.array(sorted(pairs))
+    pos = ts["positions"]
+    d = np.linalg.norm(pos[last, pa[:, 0]] - pos[last, pa[:, 1]], axis=1)
+    return {"spacing_min": _f(d.min()), "spacing_median": _f(np.median(d)), "spacing_max": _f(d.max())}
+
+
+def _connectivity(ts: dict[str, npt.NDArray[Any]], settle_s: float, lambda2_max_n: int) -> dict[str, Any]:
+    """Connectivity over the samples from ``settle_s`` on: throughout, and lambda2's least
+    and last values (lambda2 only up to ``lambda2_max_n`` agents)."""
+    t, s_idx = ts["t"], ts["link_sample"]
+    n = ts["positions"].shape[1]
     judged = np.flatnonzero(t >= settle_s)
     l2: list[float] = []
     conn = True
@@ -126,15 +157,8 @@ def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
             conn = conn and v > 1e-9
         else:
             conn = conn and connected(n, ts["link_i"][m], ts["link_j"][m])
-    out["connected_throughout"] = bool(conn) if judged.size else None
-    out["lambda2_min"] = _f(min(l2)) if l2 else None
-    out["lambda2_final"] = _f(l2[-1]) if l2 else None
-    out["hull_area_initial"] = hull_area(pos[0]) if len(t) else None
-    out["hull_area_final"] = hull_area(pos[last]) if len(t) else None
-    est, true = ts["outage_est"], ts["outage_true"]
-    ok = np.isfinite(est) & np.isfinite(true)
-    out["outage_estimate_error"] = _f(np.mean(np.abs(est[ok] - true[ok]))) if ok.any() else None
-    return out
+    return {"connected_throughout": bool(conn) if judged.size else None,
+            "lambda2_min": _f(min(l2)) if l2 else None, "lambda2_final": _f(l2[-1]) if l2 else None}
 
 
 def _f(x: Any) -> float | None:
