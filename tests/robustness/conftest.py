@@ -1,9 +1,9 @@
 from __future__ import annotations
 
 import pytest
-from rhelpers import run
 
 from cosim.kernel import Result
+from tests.robustness.rhelpers import run
 
 
 @pytest.fixture(scope="session")

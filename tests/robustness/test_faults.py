@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rhelpers import conserved, links_at, run
+
+from tests.robustness.rhelpers import conserved, links_at, run
 
 
 def test_clean_run_conserves_packets(clean) -> None:

@@ -18,10 +18,10 @@ import resource
 from pathlib import Path
 
 import pytest
-from rhelpers import conserved
 
 from cosim import config
 from cosim.kernel import Simulation
+from tests.robustness.rhelpers import conserved
 
 
 def rss_mb(pid: int | str = "self") -> float:

@@ -8,7 +8,6 @@ import time
 from pathlib import Path
 
 import pytest
-from zhelpers import assert_identical
 
 from cosim import config, zsession
 from cosim.deploy import crashes
@@ -16,6 +15,7 @@ from cosim.deploy.coordinator import Coordinator, ProcInfo
 from cosim.deploy.launch import deploy
 from cosim.deploy.protocol import DeployError
 from cosim.kernel import Simulation
+from tests.zenoh.zhelpers import assert_identical
 
 
 def _events(s: dict) -> list[tuple[str, int]]:

@@ -11,13 +11,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-from zhelpers import FAULTS, assert_identical
 
 from cosim import config, testing, zsession
 from cosim.deploy.coordinator import Coordinator
 from cosim.deploy.launch import deploy, split
 from cosim.deploy.protocol import DeployError
 from cosim.kernel import Simulation
+from tests.zenoh.zhelpers import FAULTS, assert_identical
 
 
 def _inproc(cfg: dict[str, Any]) -> Any:

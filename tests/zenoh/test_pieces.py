@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from zhelpers import assert_identical
 
 from cosim import config, zsession
 from cosim.kernel import Result, Simulation
 from cosim.output import load_timeseries
+from tests.zenoh.zhelpers import assert_identical
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl")
 

@@ -7,11 +7,11 @@ import time
 from typing import Any
 
 import pytest
-from zhelpers import FAULTS, assert_identical, with_transport
 
 from cosim import wire, zsession
 from cosim.kernel import Simulation
 from cosim.zenoh_transport import TransportError, ZenohTransport, checks_at_receiver, decide
+from tests.zenoh.zhelpers import FAULTS, assert_identical, with_transport
 
 
 def _run(cfg: dict[str, Any]) -> Any:

@@ -1,0 +1,1 @@
+"""Tests of `cosim`: kernel, agents, medium, configuration, CLI."""

@@ -1,0 +1,1 @@
+"""Tests of `radios`, the emulated radio (they may look inside its private modules)."""

@@ -1,0 +1,1 @@
+"""The zenoh transport, the wire format and deployments."""
