@@ -90,8 +90,10 @@ def outage(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
     plt.close(fig)
 
 
-def draw_all(ts: dict[str, npt.NDArray[Any]], r_star: float, folder: Path) -> None:
+def draw_all(ts: dict[str, npt.NDArray[Any]], r_star: float, folder: Path) -> list[Path]:
+    """Draw formation.png, estimates.png and outage.png into ``folder``; return their paths."""
     folder.mkdir(parents=True, exist_ok=True)
     formation(ts, folder / "formation.png")
     estimates(ts, r_star, folder / "estimates.png")
     outage(ts, folder / "outage.png")
+    return [folder / "formation.png", folder / "estimates.png", folder / "outage.png"]
