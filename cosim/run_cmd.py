@@ -1,9 +1,17 @@
-"""``cosim run [CONFIG] --set section.key=value ... --seed N --out DIR``."""
+"""``cosim run [CONFIG] --set section.key=value ... --seed N --out DIR [--force]``.
+
+Before anything runs, the output folder is claimed (:func:`cosim.outdir.claim`):
+created if missing, checked writable, locked for the whole run (a second run into
+it is refused), and refused when it holds something other than this run's own
+earlier outputs (its ``config.toml`` the same resolved configuration) unless
+``--force``. SIGTERM is treated like Ctrl-C. Exit codes: :mod:`cosim.errors`.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +29,8 @@ def add_config_arguments(p: argparse.ArgumentParser) -> None:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p)
     p.add_argument("--out", default=None, help="output folder (default: a fresh folder under runs/)")
+    p.add_argument("--force", action="store_true",
+                   help="write into --out even when it holds other outputs (they are overwritten)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     p.add_argument("--no-figures", action="store_true", help="do not draw the figures")
 
@@ -43,32 +53,114 @@ def load_or_report(args: argparse.Namespace, err: Any) -> dict[str, dict[str, An
         return None
 
 
+def same_run(cfg: dict[str, dict[str, Any]]) -> Callable[[Path], str | None]:
+    """A :data:`cosim.outdir.Check`: a folder holds this run's own outputs when its
+    ``config.toml`` is the same resolved configuration (seed included), so that
+    rewriting it reproduces what it held."""
+    import tomllib
+
+    want = tomllib.loads(config.dumps(cfg))
+
+    def check(d: Path) -> str | None:
+        try:
+            have = tomllib.loads((d / "config.toml").read_text())
+        except FileNotFoundError:
+            why = "holds other files and no config.toml"
+        except (OSError, ValueError):
+            why = "holds an unreadable config.toml"
+        else:
+            if have == want:
+                return None
+            why = "holds the outputs of another configuration"
+        return f"output folder {d} is not empty: it {why}; choose another --out, or --force to overwrite it"
+
+    return check
+
+
+def claim_out(args: argparse.Namespace, cfg: dict[str, dict[str, Any]]) -> Any:
+    """Claim ``--out`` (or a fresh folder under runs/) for this run; raise
+    :class:`cosim.outdir.OutDirRefused` with the reason."""
+    from cosim import outdir
+    from cosim.output import fresh_dir
+
+    if args.out:
+        return outdir.claim(args.out, same_run(cfg), force=args.force)
+    try:
+        d = fresh_dir()
+    except OSError as e:
+        raise outdir.OutDirRefused(f"cannot create an output folder under runs/: {e.strerror or e}") from None
+    return outdir.claim(d, new=True)
+
+
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
+
+    from cosim import errors, outdir
+    from cosim.sigterm import SigtermAsInterrupt
 
     err = Console(stderr=True)
     cfg = load_or_report(args, err)
     if cfg is None:
-        return 2
+        return errors.BAD_INPUT
+    try:
+        lock = claim_out(args, cfg)
+    except outdir.OutDirRefused as e:
+        return errors.fail("cosim run", e)
+    with SigtermAsInterrupt() as term, lock:
+        try:
+            result = _simulate(cfg, args, term)
+        except KeyboardInterrupt:
+            lock.release(undo=not outdir.contents(lock.path))
+            code = errors.TERMINATED if term.received else errors.INTERRUPTED
+            return errors.fail("cosim run", "stopped before the run started: nothing was run or written", code)
+        written = _write(lock.path, result, args)
+    if written.path is not None and not args.quiet:
+        print_table(result.summary, written.path, Console())
+    if written.error is not None:
+        return errors.fail("cosim run", written.message(lock.path), errors.FAILED)
+    if term.received:
+        return errors.TERMINATED
+    return errors.OK if result.summary["complete"] else errors.INTERRUPTED
+
+
+def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: Any) -> Any:
+    from rich.console import Console
+
     from cosim.kernel import Simulation
-    from cosim.output import fresh_dir, write_run
 
     sim = Simulation(cfg)
-    out = Path(args.out) if args.out else fresh_dir()
-    if args.quiet:
-        result = sim.run()
-    else:
-        result = _run_with_progress(sim, err)
-    write_run(out, result, figures=not args.no_figures)
-    if not args.quiet:
-        print_table(result.summary, out, Console())
-    return 0 if result.summary["complete"] else 130
+    try:
+        with term.armed():
+            return sim.run() if args.quiet else _run_with_progress(sim, Console(stderr=True))
+    finally:
+        sim.close()
+
+
+def _write(out: Path, result: Any, args: argparse.Namespace) -> Any:
+    from cosim.outdir import write_with_fallback
+    from cosim.output import write_run
+
+    return write_with_fallback(out, lambda d: write_run(d, result, figures=not args.no_figures),
+                               prefix="cosim-run-")
 
 
 def _run_with_progress(sim: Any, console: Any) -> Any:
+    """The run with a progress bar on a terminal; elsewhere (a pipe, a log) one plain
+    line after the first chunk of ticks and one per tenth of the horizon."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     dt = sim.dt
+    if not console.is_terminal:
+        shown = [-1]
+
+        def line(tick: int, total: int, wall: float) -> None:
+            tenth = 10 * tick // total
+            if tenth > shown[0]:
+                shown[0] = tenth
+                console.print(f"cosim run: {tick * dt:.2f} / {total * dt:.2f} s simulated, "
+                              f"{wall:.1f} s wall", soft_wrap=True, highlight=False)
+
+        return sim.run(line)
     with Progress(
         TextColumn("[bold]cosim run[/]"),
         BarColumn(),
