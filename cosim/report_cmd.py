@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from cosim import config
+from cosim.errors import fail
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -97,10 +98,11 @@ def run(args: argparse.Namespace) -> int:
     d = Path(args.dir)
     metrics = _metrics(d, args.metric)
     try:
+        if args.metric:
+            sweep.check_metrics(args.metric, present=sweep.measure_columns(sweep.read_results(d / "results.csv")))
         res, _, agg, files = sweep.report(d, metrics, figures=not args.no_figures)
     except config.ConfigError as e:
-        err.print(f"[bold red]error:[/] {e}", soft_wrap=True)
-        return 2
+        return fail("error", e)
     if not args.quiet:
         print_aggregate(res, agg, metrics, table_console(), title=f"sweep {d}")
         err.print(f"{len(res.rows)} runs, {len(agg)} grid points: {d / 'aggregate.csv'}, "

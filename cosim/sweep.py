@@ -9,8 +9,12 @@ made, so a bad grid fails before anything runs.
 Every run is an ordinary ``cosim run`` folder ``DIR/runs/NAME``, ``NAME`` made
 from the grid point, the seed and a short hash of the resolved configuration,
 so the same sweep run again finds its folders. A run is *complete* when its
-``summary.json`` says ``complete: true``; complete runs are skipped, which makes
-a sweep resumable after a crash or Ctrl-C. A run that raises is recorded with
+``summary.json`` says ``complete: true`` and its files match the SHA-256 digests
+of its ``digest.json`` (written last); complete runs are skipped, which makes a
+sweep resumable after a crash or Ctrl-C, and a run whose files do not match (a
+truncated ``timeseries.npz``, an edited ``summary.json``) is run again. The sweep
+folder's ``sweep.json`` names its runs: the same folder refuses another grid
+(:func:`check_folder`) unless it only adds runs (``--extend``). A run that raises is recorded with
 its traceback in ``error.txt`` (status ``failed``); one whose worker process
 dies is recorded as ``crashed``. Neither stops the sweep.
 
@@ -30,12 +34,16 @@ Test-only hook: the environment variable ``COSIM_SWEEP_INJECT="MODE:TEXT"``
 (several separated by ``;``), read when the sweep starts, makes every run whose
 folder name contains ``TEXT`` raise (``MODE = raise``) or kill its worker process
 (``MODE = exit``) just before it simulates.
+
+Local worker processes die with the sweep's process, even when it is killed with
+SIGKILL (:func:`_die_with_parent`).
 """
 
 from __future__ import annotations
 
 import copy
 import csv
+import difflib
 import hashlib
 import io
 import json
@@ -43,6 +51,9 @@ import math
 import multiprocessing
 import os
 import re
+import signal
+import sys
+import threading
 import time
 import tomllib
 import traceback
@@ -58,7 +69,7 @@ import numpy.typing as npt
 
 from cosim import config
 from cosim.config import ConfigError
-from cosim.io import write_json, write_text
+from cosim.io import check_digest, write_text
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -68,6 +79,23 @@ STATUSES = ("ok", "failed", "crashed", "interrupted", "pending")
 FIXED_COLUMNS = ("run",)  #: then the axes, then AFTER_AXES, then the measures
 AFTER_AXES = ("seed", "status", "error")
 NOT_MEASURES = {"seed", "complete"}
+#: the files a complete run's digest.json must cover
+RUN_FILES = ("config.toml", "summary.json", "timeseries.npz", "extra.json")
+
+#: the measures of a sweep's run: the numeric scalars of summary.json (nested keys
+#: joined with dots), packets.loss_ratio and those of :func:`extra_measures`
+MEASURES: tuple[str, ...] = (
+    "connected_throughout", "convergence_time_s", "estimate_error_max", "estimate_error_median",
+    "estimate_error_median_tail", "hull_area_final", "hull_area_initial", "lambda2_final",
+    "lambda2_min", "links_born", "links_died", "links_final", "n_agents", "outage_estimate_error",
+    "packets.delivered", "packets.duplicated", "packets.foreign", "packets.in_flight", "packets.late",
+    "packets.lost", "packets.rejected", "packets.sent", "packets.loss_ratio", "r_star", "rtf",
+    "sim_time_s", "spacing_error_median", "spacing_error_median_tail", "spacing_max",
+    "spacing_median", "spacing_min", "tail_s", "wall_time_s",
+    "outage_lag_s", "tail_spacing_range_max", "tail_spacing_range_median", "tail_speed_rms",
+)
+#: counters by cause or reason: any name under these prefixes is a measure
+MEASURE_FAMILIES = ("packets.lost_by_cause.", "packets.rejected_by_reason.", "packets.foreign_by_reason.")
 
 #: figures of interest drawn by default (those present in the results)
 DEFAULT_METRICS: tuple[str, ...] = (
@@ -185,12 +213,41 @@ def axes_from_table(sweep: Mapping[str, Any]) -> list[Axis]:
     return axes
 
 
+def _unique(axes: Iterable[Axis], where: str) -> list[Axis]:
+    out: list[Axis] = []
+    for a in axes:
+        if any(b.key == a.key for b in out):
+            raise ConfigError(f"{where} gives the axis {a.key} twice; give all its values at once, "
+                              f"e.g. {a.key}=v1,v2")
+        out.append(a)
+    return out
+
+
 def merge_axes(base: Iterable[Axis], override: Iterable[Axis]) -> list[Axis]:
-    """``base`` with every axis of ``override`` replacing the one of the same key (or appended)."""
-    out = {a.key: a for a in base}
-    for a in override:
+    """``base`` (the file's axes) with every axis of ``override`` (the ``--grid``
+    flags) replacing the one of the same key (or appended). A key given twice in
+    either is a :class:`ConfigError`."""
+    out = {a.key: a for a in _unique(base, "sweep.grid")}
+    for a in _unique(override, "--grid"):
         out[a.key] = a
     return list(out.values())
+
+
+def check_metrics(metrics: Sequence[str], where: str = "--metric", present: Iterable[str] = ()) -> list[str]:
+    """``metrics`` when each is a measure (:data:`MEASURES`, :data:`MEASURE_FAMILIES`,
+    or one of ``present``, e.g. the measures of a results.csv); else a
+    :class:`ConfigError` naming the first unknown one and the known ones."""
+    known = list(dict.fromkeys([*MEASURES, *present]))
+    for m in metrics:
+        if not isinstance(m, str):
+            raise ConfigError(f"{where}: a metric is a name, got {m!r}")
+        if m in known or (m.startswith(MEASURE_FAMILIES) and m.count(".") == 2 and not m.endswith(".")):
+            continue
+        close = difflib.get_close_matches(m, known, n=3)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        raise ConfigError(f"{where}: unknown metric {m!r}{hint}; known: {', '.join(known)}, and "
+                          f"{', '.join(f + '<name>' for f in MEASURE_FAMILIES)}")
+    return list(metrics)
 
 
 def check_sweep_table(sweep: Any) -> dict[str, Any]:
@@ -321,15 +378,64 @@ def make_plan(
 
 
 def plan_json(plan: Plan, metrics: Sequence[str], config_path: str | None, sets: Sequence[str]) -> dict[str, Any]:
-    """What ``DIR/sweep.json`` records about a sweep (informative; report needs only the CSV)."""
+    """What ``DIR/sweep.json`` records about a sweep: its runs' folder names (which
+    :func:`check_folder` compares), the rest informative (report needs only the CSV)."""
     return {
         "config": config_path,
         "sets": list(sets),
         "axes": [{"key": a.key, "values": [format_value(v) for v in a.values]} for a in plan.axes],
         "seeds": plan.seeds,
         "runs": len(plan.runs),
+        "run_names": [s.name for s in plan.runs],
         "metrics": list(metrics),
     }
+
+
+def recorded_runs(d: Path) -> set[str] | None:
+    """The runs of the sweep in folder ``d``: from ``sweep.json`` (``run_names``), or
+    for a sweep written before it recorded them, the ``run`` column of
+    ``results.csv`` and the folders under ``runs/``; None when ``d`` holds no sweep."""
+    try:
+        info = json.loads((d / "sweep.json").read_text())
+    except (OSError, ValueError):
+        return None
+    names = info.get("run_names") if isinstance(info, dict) else None
+    if isinstance(names, list) and all(isinstance(n, str) for n in names):
+        return set(names)
+    found = {p.name for p in (d / "runs").glob("*") if p.is_dir()}
+    try:
+        found |= {r["run"] for r in read_results(d / "results.csv").rows}
+    except ConfigError:
+        pass
+    return found
+
+
+def check_folder(plan: Plan, extend: bool = False) -> str | None:
+    """None when the sweep ``plan`` may write into its folder: missing or empty, or
+    holding this same sweep (the same runs: a resume), or with ``extend`` a sweep
+    all of whose runs are in ``plan`` (more seeds or grid values: they are kept).
+    Otherwise why not, in one line saying what to do instead."""
+    from cosim.outdir import contents
+
+    d = plan.out
+    if d.exists() and not d.is_dir():
+        return f"sweep folder {d} exists and is not a folder"
+    if not contents(d):
+        return None
+    old = recorded_runs(d)
+    if old is None:
+        return f"{d} is not empty and holds no sweep (no sweep.json): choose another --out for this sweep"
+    new = {s.name for s in plan.runs}
+    if old == new or not old or (extend and old <= new):
+        return None
+    common = len(old & new)
+    if old <= new:
+        return (f"sweep folder {d} holds a sweep of {len(old)} runs, all in this one's {len(new)}: "
+                f"add --extend to add the {len(new) - common} new runs to it, or choose another --out "
+                f"for a new sweep")
+    return (f"sweep folder {d} holds another sweep ({len(old)} runs, {common} of them in this one's "
+            f"{len(new)}; another configuration, grid or seeds): choose another --out for a new sweep "
+            f"(--extend only adds seeds or values of the same axes to a sweep, keeping all its runs)")
 
 
 # -- one run -----------------------------------------------------------------------------
@@ -344,10 +450,20 @@ def read_summary(d: Path) -> dict[str, Any] | None:
     return s if isinstance(s, dict) else None
 
 
-def is_complete(d: Path) -> bool:
-    """True when ``d/summary.json`` exists and says ``complete: true``."""
+def run_state(d: Path) -> tuple[str, str]:
+    """``("complete", "")`` when ``d/summary.json`` says ``complete: true`` and every
+    file matches ``d/digest.json``; ``("mismatch", why)`` when it says so but the
+    files do not match; else ``("todo", "")``."""
     s = read_summary(d)
-    return bool(s and s.get("complete") is True)
+    if not (s and s.get("complete") is True):
+        return "todo", ""
+    why = check_digest(d, RUN_FILES)
+    return ("complete", "") if why is None else ("mismatch", why)
+
+
+def is_complete(d: Path) -> bool:
+    """True when the run in ``d`` is complete and its files match their digests (:func:`run_state`)."""
+    return run_state(d)[0] == "complete"
 
 
 def extra_measures(ts: Mapping[str, npt.NDArray[Any]], tail: float = 0.25) -> dict[str, float | None]:
@@ -450,12 +566,43 @@ def _inject(name: str, spec: str | None) -> None:
 
 
 _STOP: Any = None  #: a worker's stop event (set by the sweep on Ctrl-C), see _init_worker
+PR_SET_PDEATHSIG = 1  #: Linux prctl(2) option: the signal sent to this process when its parent dies
+WATCH_PERIOD_S = 0.5  #: how often a worker's watchdog looks at its parent, s
 
 
-def _init_worker(stop: Any) -> None:
-    """Initializer of a local worker process: remember the sweep's stop event."""
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(WATCH_PERIOD_S)
+    os._exit(1)
+
+
+def _die_with_parent(parent: int) -> None:
+    """Make this worker process end when ``parent`` (the sweep) ends, however it ends.
+
+    On Linux the kernel sends SIGKILL at once (``prctl(PR_SET_PDEATHSIG)``; the
+    sweep starts its workers from its main thread, which lives as long as the
+    sweep). Everywhere, a daemon thread polls :func:`os.getppid` (an orphan is
+    adopted by another process) and exits. A parent already gone exits at once.
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):
+            pass  # no prctl: the watchdog alone
+    if os.getppid() != parent:
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="cosim-parent-watch", daemon=True).start()
+
+
+def _init_worker(stop: Any, parent: int | None = None) -> None:
+    """Initializer of a local worker process: remember the sweep's stop event, and
+    die with the sweep's process ``parent`` (:func:`_die_with_parent`)."""
     global _STOP
     _STOP = stop
+    if parent is not None:
+        _die_with_parent(parent)
 
 
 def execute(task: dict[str, Any]) -> dict[str, Any]:
@@ -505,12 +652,11 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
 
 def write_run_folder(d: Path, cfg: Cfg, summary: dict[str, Any], ts: dict[str, Any],
                      extra: Mapping[str, Any], figures: bool) -> None:
-    """Write a run folder (``cosim run``'s files, plus ``extra.json``); summary.json last."""
+    """Write a run folder (``cosim run``'s files, plus ``extra.json``); digest.json last."""
     from cosim.kernel import Result
     from cosim.output import write_run
 
-    write_json(d / "extra.json", dict(extra))
-    write_run(d, Result(cfg, summary, ts), figures=figures)
+    write_run(d, Result(cfg, summary, ts), figures=figures, extra=extra)
     (d / "error.txt").unlink(missing_ok=True)
     (d / ".started").unlink(missing_ok=True)
 
@@ -534,6 +680,7 @@ class Stats:
 
     total: int = 0
     skipped: int = 0  #: complete before this invocation started
+    mismatched: dict[str, str] = field(default_factory=dict)  #: run -> why its files did not match (re-run)
     done: int = 0
     failed: int = 0  #: failed or crashed
     interrupted: bool = False
@@ -576,17 +723,21 @@ def run_plan(
     scheduler at ``scheduler`` (``tcp://HOST:PORT``), or a given ``executor``
     (any :class:`concurrent.futures.Executor`; the worker writes the folders).
     ``on_start(todo, skipped)`` is called once before the first run,
-    ``on_outcome`` after each. Ctrl-C cancels what has not started, lets the
+    ``on_outcome`` after each. A run whose files do not match their digests is
+    run again (``Stats.mismatched``). Ctrl-C cancels what has not started, lets the
     running runs end (interrupted runs are written incomplete) and re-raises
     :class:`KeyboardInterrupt`; everything complete stays complete.
     """
     stats = Stats(total=len(plan.runs))
     todo = []
     for spec in plan.runs:
-        if is_complete(plan.run_dir(spec)):
+        state, why = run_state(plan.run_dir(spec))
+        if state == "complete":
             stats.skipped += 1
-        else:
-            todo.append(spec)
+            continue
+        if state == "mismatch":
+            stats.mismatched[spec.name] = why
+        todo.append(spec)
     if on_start is not None:
         on_start(len(todo), stats.skipped)
     if not todo:
@@ -650,7 +801,7 @@ def _run_local(plan: Plan, todo: list[RunSpec], jobs: int, figures: bool, inject
         broken = False
         stop = ctx.Event()
         ex = ProcessPoolExecutor(max_workers=max(1, min(jobs, len(batch))), mp_context=ctx,
-                                 initializer=_init_worker, initargs=(stop,))
+                                 initializer=_init_worker, initargs=(stop, os.getpid()))
         try:
             futs: dict[Future[dict[str, Any]], RunSpec] = {
                 ex.submit(execute, _task(plan, s, figures, inject, True)): s for s in batch}
@@ -784,11 +935,14 @@ def read_row(d: Path, spec: RunSpec) -> dict[str, Any]:
     s = read_summary(d)
     err_path = d / "error.txt"
     error = err_path.read_text() if err_path.exists() else None
-    if s is not None and s.get("complete") is True:
+    state, why = run_state(d)
+    if state == "complete":
         row["status"], row["error"] = "ok", ""
     elif error is not None:
         row["status"] = "crashed" if error.startswith("crashed:") else "failed"
         row["error"] = _first_line(error.removeprefix("crashed:"))
+    elif state == "mismatch":  # not trusted: its measures are left out until it is run again
+        row["status"], row["error"] = "pending", f"its files do not match digest.json ({why}): run again"
     elif s is not None:
         row["status"], row["error"] = "interrupted", "incomplete run (interrupted)"
     else:

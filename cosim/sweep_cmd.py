@@ -5,11 +5,18 @@ skipping runs already complete in DIR, then writes ``results.csv``,
 ``aggregate.csv`` and ``figures/`` and prints the aggregate. The grid may also
 come from the file's ``[sweep]`` table (``grid``, ``seeds``, ``metrics``,
 ``jobs``, ``figures``, ``out``); flags win, a ``--grid`` axis replacing the
-file's axis of the same key.
+file's axis of the same key (an axis given twice by the flags, or by the file, is
+an error, as is an unknown ``--metric``).
+
+DIR is locked for the whole sweep (:func:`cosim.outdir.claim`), and it must be
+empty or hold this same sweep (a resume); ``--extend`` lets a sweep add seeds or
+grid values to the one in DIR, keeping its runs (:func:`cosim.sweep.check_folder`).
+A run whose files do not match its ``digest.json`` is run again.
 
 Exit codes: 0 every run complete, 1 some runs failed or crashed (recorded in
-results.csv and their error.txt), 2 bad configuration or grid (nothing run),
-130 interrupted (what was done is kept; run the same command to resume).
+results.csv and their error.txt), 2 bad configuration, grid or folder (nothing
+run), 130 interrupted, 143 terminated (SIGTERM) (what was done is kept; run the
+same command to resume).
 """
 
 from __future__ import annotations
@@ -39,6 +46,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="run on this Dask distributed scheduler instead of local processes")
     p.add_argument("--out", default=None,
                    help="sweep folder (default: sweep.out, else sweeps/<config name>); rerun to resume")
+    p.add_argument("--extend", action="store_true",
+                   help="add this grid's new runs (more seeds or axis values) to the sweep in --out, "
+                        "keeping its runs")
     p.add_argument("--metric", action="append", default=[], metavar="NAME",
                    help="a measure to draw and tabulate (repeatable; default: sweep.metrics or a standard set)")
     p.add_argument("--run-figures", action="store_true",
@@ -59,8 +69,9 @@ def _settings(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from cosim import sweep
+    from cosim import errors, outdir, sweep
     from cosim.io import write_json
+    from cosim.sigterm import SigtermAsInterrupt
 
     err = Console(stderr=True)
     from cosim.report_cmd import table_console
@@ -79,11 +90,14 @@ def run(args: argparse.Namespace) -> int:
             out = Path(st["out"])
         else:
             out = Path("sweeps") / (Path(args.config).stem if args.config else "paper")
+        metrics = sweep.check_metrics(args.metric) or sweep.check_metrics(
+            st.get("metrics", sweep.DEFAULT_METRICS), "sweep.metrics")
         plan = sweep.make_plan(table, axes, n_seeds, out, args.sets, args.seed)
     except config.ConfigError as e:
-        err.print(f"[bold red]configuration error:[/] {e}", soft_wrap=True)
-        return 2
-    metrics = args.metric or list(st.get("metrics", sweep.DEFAULT_METRICS))
+        return errors.fail("configuration error", e)
+    refused = sweep.check_folder(plan, args.extend)
+    if refused is not None:
+        return errors.fail("cosim sweep", refused)
     figures = bool(args.run_figures or st.get("figures", False))
     done_before = sum(sweep.is_complete(plan.run_dir(s)) for s in plan.runs)
     if not args.quiet or args.dry_run:
@@ -95,18 +109,35 @@ def run(args: argparse.Namespace) -> int:
             mark = "done" if sweep.is_complete(plan.run_dir(s)) else "todo"
             out_console.print(f"{mark}  {s.name}")
         return 0
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "sweep.json", sweep.plan_json(plan, metrics, args.config, args.sets))
+    try:
+        lock = outdir.claim(out, lambda d: sweep.check_folder(plan, args.extend))
+    except outdir.OutDirRefused as e:
+        return errors.fail("cosim sweep", e)
+    with lock, SigtermAsInterrupt() as term:
+        write_json(out / "sweep.json", sweep.plan_json(plan, metrics, args.config, args.sets))
+        code = _sweep(plan, args, jobs, figures, metrics, done_before, term, err, out_console)
+    return code
+
+
+def _sweep(plan: Any, args: argparse.Namespace, jobs: int | None, figures: bool, metrics: list[str],
+           done_before: int, term: Any, err: Any, out_console: Any) -> int:
+    """Run the claimed sweep, write results.csv, aggregate.csv and the figures, print the table."""
+    from cosim import errors, sweep
+
+    out = plan.out
     interrupted = False
     t0 = time.perf_counter()
     try:
-        stats = _run(plan, jobs, args.scheduler, figures, err, args.quiet)
+        with term.armed():
+            stats = _run(plan, jobs, args.scheduler, figures, err, args.quiet)
     except KeyboardInterrupt:
         interrupted = True
         stats = None
     except OSError as e:  # e.g. a scheduler that cannot be reached
-        err.print(f"[bold red]sweep error:[/] {e}", soft_wrap=True)
-        return 1
+        return errors.fail("sweep error", e, errors.FAILED)
+    if stats is not None and stats.mismatched:
+        errors.error("cosim sweep", f"{len(stats.mismatched)} run(s) run again because their files did not "
+                     "match their digest.json: " + "; ".join(f"{k} ({v})" for k, v in stats.mismatched.items()))
     rows = sweep.collect(plan)
     sweep.write_results(out / "results.csv", rows, [a.key for a in plan.axes])
     res, _, agg, files = sweep.report(out, metrics, figures=not args.no_report)
@@ -126,9 +157,10 @@ def run(args: argparse.Namespace) -> int:
             if r["status"] in ("failed", "crashed"):
                 err.print(f"[red]{r['status']}[/] {r['run']}: {r['error']}")
     if interrupted:
-        err.print("[yellow]interrupted:[/] run the same command again to resume")
-        return 130
-    return 0 if all(r["status"] == "ok" for r in rows) else 1
+        err.print(f"[yellow]{'terminated' if term.received else 'interrupted'}:[/] run the same command "
+                  "again to resume", soft_wrap=True)
+        return errors.TERMINATED if term.received else errors.INTERRUPTED
+    return errors.OK if all(r["status"] == "ok" for r in rows) else errors.FAILED
 
 
 def _run(plan: Any, jobs: int | None, scheduler: str | None, figures: bool, console: Any, quiet: bool) -> Any:

@@ -6,6 +6,7 @@ Runs are short (sim.duration = 0.2 s) and use at most two local jobs.
 from __future__ import annotations
 
 import csv
+import json
 import shutil
 import tomllib
 from pathlib import Path
@@ -14,6 +15,7 @@ import pytest
 
 from cosim import config, sweep
 from cosim.cli import main
+from cosim.output import load_timeseries
 
 SHORT = ["--set", "sim.duration=0.2"]
 METRICS = ["--metric", "spacing_median", "--metric", "estimate_error_median"]
@@ -171,6 +173,7 @@ def test_report_rebuilds_from_csv_alone(small: Path, tmp_path: Path) -> None:
         (["seed=1,2"], ["--seeds"]),
         (["radio.latency_ms=0,0"], ["repeats"]),
         (["nodot=1"], ["section.key"]),
+        (["radio.latency_ms=0,10", "radio.latency_ms=20"], ["--grid", "radio.latency_ms", "twice"]),
     ],
 )
 def test_grid_errors_before_any_run(tmp_path: Path, capsys: pytest.CaptureFixture[str],
@@ -180,7 +183,9 @@ def test_grid_errors_before_any_run(tmp_path: Path, capsys: pytest.CaptureFixtur
     for g in grid:
         args += ["--grid", g]
     assert main(args) == 2
-    err = " ".join(capsys.readouterr().err.split())
+    raw = capsys.readouterr().err
+    assert len(raw.strip().splitlines()) == 1, raw  # one line, whatever its length
+    err = " ".join(raw.split())
     for w in words:
         assert w in err
     assert not out.exists()  # nothing ran, nothing was written
@@ -269,3 +274,193 @@ def test_ctrl_c_keeps_what_is_done_and_resumes(tmp_path: Path) -> None:
     assert stats.skipped == len(done) and stats.done == 4 - len(done)
     after = summaries(out)
     assert all(after[r["run"]] == before[r["run"]] for r in done)
+
+
+def one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_duplicate_axes_in_the_sweep_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "s.toml"
+    f.write_text('[sweep.grid]\nradio.latency_ms = [0, 10]\n"radio.latency_ms" = [20]\n')
+    assert main(["sweep", str(f), "--out", str(tmp_path / "o"), "--dry-run"]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "sweep.grid" in line and "radio.latency_ms" in line and "twice" in line
+
+
+@pytest.mark.parametrize("where", ["flag", "file"])
+def test_unknown_metric_is_an_error(tmp_path: Path, capsys: pytest.CaptureFixture[str], where: str) -> None:
+    out = tmp_path / "m"
+    args = ["sweep", *SHORT, "--grid", "radio.latency_ms=0,10", "--seeds", "1", "--jobs", "1",
+            "--out", str(out), "--quiet"]
+    if where == "flag":
+        args += ["--metric", "spacing_median", "--metric", "nosuchmetric"]
+    else:
+        f = tmp_path / "s.toml"
+        f.write_text("[sweep]\nmetrics = ['spacing_median', 'nosuchmetric']\n")
+        args.insert(1, str(f))
+    assert main(args) == 2
+    line = one_line(capsys.readouterr().err)
+    assert "'nosuchmetric'" in line and ("--metric" if where == "flag" else "sweep.metrics") in line
+    assert "spacing_median" in line and "packets.lost_by_cause.<name>" in line  # the known ones
+    assert not out.exists()
+
+
+def test_every_measure_of_a_sweep_is_a_known_metric(small: Path, tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """The list of known metrics is the measures a sweep writes (checked on a real results.csv)."""
+    measures = sweep.measure_columns(sweep.read_results(small / "results.csv"))
+    assert "packets.lost_by_cause.outage" in measures and "tail_speed_rms" in measures
+    assert sweep.check_metrics(measures) == measures
+    with pytest.raises(config.ConfigError, match="did you mean spacing_median"):
+        sweep.check_metrics(["spacing_medain"])
+    # cosim report refuses one too (knowing the CSV's own columns)
+    capsys.readouterr()
+    assert main(["report", str(small), "--metric", "nosuchmetric", "--quiet", "--no-figures"]) == 2
+    assert "nosuchmetric" in one_line(capsys.readouterr().err)
+
+
+def test_resume_reruns_runs_whose_files_do_not_match_their_digest(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "dig"
+    args = ["sweep", *SHORT, "--grid", "radio.latency_ms=0,10", "--seeds", "1", "--jobs", "1",
+            "--out", str(out), "--quiet", "--no-report"]
+    assert main(args) == 0
+    _, rows = rows_of(out / "results.csv")
+    truncated, tampered = (out / "runs" / r["run"] for r in rows)
+    true_spacing = rows[1]["spacing_median"]
+    npz = truncated / "timeseries.npz"
+    npz.write_bytes(npz.read_bytes()[: npz.stat().st_size // 2])
+    s = json.loads((tampered / "summary.json").read_text())
+    s["spacing_median"] = 1234.5  # still complete: true
+    (tampered / "summary.json").write_text(json.dumps(s))
+    assert not sweep.is_complete(truncated) and not sweep.is_complete(tampered)
+    capsys.readouterr()
+    assert main(args) == 0
+    line = one_line(capsys.readouterr().err)  # said, on one line, which and why
+    assert "2 run(s) run again" in line
+    assert f"{truncated.name} (timeseries.npz does not match digest.json)" in line
+    assert f"{tampered.name} (summary.json does not match digest.json)" in line
+    _, again = rows_of(out / "results.csv")
+    assert again[1]["spacing_median"] == true_spacing and all(r["status"] == "ok" for r in again)
+    assert sweep.is_complete(truncated) and sweep.is_complete(tampered)
+    assert load_timeseries(npz)["t"].size > 0
+    # a run folder without digest.json (or from before digests) is not trusted either
+    (tampered / "digest.json").unlink()
+    assert sweep.run_state(tampered) == ("mismatch", "no digest.json")
+    plan = sweep.make_plan({}, [sweep.parse_grid("radio.latency_ms=0,10")], 1, out, ["sim.duration=0.2"])
+    row = sweep.read_row(tampered, next(sp for sp in plan.runs if sp.name == tampered.name))
+    assert row["status"] == "pending" and "digest.json" in row["error"] and "spacing_median" not in row
+
+
+def test_another_grid_into_a_sweep_folder_is_refused_or_extends_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "grid"
+
+    def sweep_args(values: str, *more: str) -> list[str]:
+        return ["sweep", *SHORT, "--grid", f"radio.latency_ms={values}", "--seeds", "1", "--jobs", "1",
+                "--out", str(out), "--quiet", "--no-report", *more]
+
+    assert main(sweep_args("0,10")) == 0
+    results = (out / "results.csv").read_bytes()
+    before = summaries(out)
+    capsys.readouterr()
+    # another grid: refused, results.csv untouched, the message says what to do
+    assert main(sweep_args("0,20")) == 2
+    line = one_line(capsys.readouterr().err)
+    assert str(out) in line and "another --out" in line
+    assert main(sweep_args("0,20", "--extend")) == 2  # --extend cannot drop the run at 10 ms
+    assert "another --out" in one_line(capsys.readouterr().err)
+    assert main(sweep_args("0,10,20")) == 2  # a superset: refused without --extend, which it names
+    assert "--extend" in one_line(capsys.readouterr().err)
+    assert (out / "results.csv").read_bytes() == results
+    # --extend: the new value runs, the two runs there are kept as they were
+    assert main(sweep_args("0,10,20", "--extend")) == 0
+    _, rows = rows_of(out / "results.csv")
+    assert [(r["radio.latency_ms"], r["status"]) for r in rows] == [("0", "ok"), ("10", "ok"), ("20", "ok")]
+    after = summaries(out)
+    assert {k: after[k] for k in before} == before and len(after) == 3
+    # and the extended sweep resumes as itself
+    assert main(sweep_args("0,10,20")) == 0
+    assert summaries(out) == after
+
+
+def _descendants(pid: int) -> list[tuple[int, str]]:
+    """(pid, start time) of every process descending from ``pid`` (from /proc)."""
+    import os
+
+    parent: dict[int, int] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            stat = _stat(int(entry))
+            if stat is not None:
+                parent[int(entry)] = int(stat[1])
+    found, frontier = [], [pid]
+    while frontier:
+        p = frontier.pop()
+        for child, ppid in parent.items():
+            if ppid == p:
+                stat = _stat(child)
+                if stat is not None:
+                    found.append((child, stat[19]))
+                    frontier.append(child)
+    return found
+
+
+def _stat(pid: int) -> list[str] | None:
+    """Fields 3.. of /proc/PID/stat (state, ppid, ...; field 22, the start time, at [19])."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    return text[text.rindex(")") + 2:].split()
+
+
+def _alive(procs: list[tuple[int, str]]) -> list[int]:
+    """Those of ``procs`` still running (the same process: same start time; a zombie is dead)."""
+    out = []
+    for pid, start in procs:
+        stat = _stat(pid)
+        if stat is not None and stat[19] == start and stat[0] not in ("Z", "X"):
+            out.append(pid)
+    return out
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="finds the workers through /proc")
+def test_workers_die_when_the_sweep_is_killed(tmp_path: Path) -> None:
+    """SIGKILL the sweep's process while its two workers simulate: every process it
+    started (the workers and multiprocessing's resource tracker) is gone soon after."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "killed"
+    p = subprocess.Popen([sys.executable, "-m", "cosim", "sweep", "--set", "sim.duration=120", "--grid",
+                          "radio.latency_ms=0,10", "--seeds", "1", "--jobs", "2", "--out", str(out), "--quiet",
+                          "--no-report"], start_new_session=True, stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL)
+    procs: list[tuple[int, str]] = []
+    try:
+        deadline = time.monotonic() + 300
+        while len(list(out.glob("runs/*/.started"))) < 2:  # both workers are simulating
+            assert p.poll() is None and time.monotonic() < deadline, "the sweep's runs never started"
+            time.sleep(0.1)
+        procs = _descendants(p.pid)
+        workers = {int((m).read_text()) for m in out.glob("runs/*/.started")}
+        assert workers <= {pid for pid, _ in procs} and len(workers) == 2
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(timeout=30)
+        deadline = time.monotonic() + 20
+        while _alive(procs) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _alive(procs), f"still running 20 s after the sweep was killed: {_alive(procs)}"
+    finally:
+        for pid in _alive(procs):
+            os.kill(pid, signal.SIGKILL)
+        if p.poll() is None:
+            p.kill()
+            p.wait()
