@@ -33,10 +33,10 @@ class OutDirRefused(Exception):
 
 
 def contents(d: Path) -> list[str]:
-    """The entries of folder ``d`` other than its lock file (empty when ``d`` does not exist)."""
+    """The entries of folder ``d`` other than its lock file (none when ``d`` is not a folder)."""
     try:
         return sorted(e for e in os.listdir(d) if e != LOCK_NAME)
-    except FileNotFoundError:
+    except (FileNotFoundError, NotADirectoryError):
         return []
 
 

@@ -385,6 +385,14 @@ def test_another_grid_into_a_sweep_folder_is_refused_or_extends_it(
     # and the extended sweep resumes as itself
     assert main(sweep_args("0,10,20")) == 0
     assert summaries(out) == after
+    # a folder that holds no sweep, and a path that cannot be a folder: refused, nothing written
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine")
+    (tmp_path / "afile").write_text("x")
+    for where in (tmp_path / "other", tmp_path / "afile" / "sub"):
+        assert main(["sweep", *SHORT, "--seeds", "1", "--out", str(where), "--quiet"]) == 2
+        assert str(where) in one_line(capsys.readouterr().err)
+    assert [p.name for p in (tmp_path / "other").iterdir()] == ["notes.txt"]
 
 
 def _descendants(pid: int) -> list[tuple[int, str]]:
@@ -464,3 +472,18 @@ def test_workers_die_when_the_sweep_is_killed(tmp_path: Path) -> None:
         if p.poll() is None:
             p.kill()
             p.wait()
+
+
+def test_a_sweep_folder_in_use_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The folder's lock is held (here by this process, through its own open of the lock
+    file): the sweep is refused, naming the holder's pid, and runs nothing."""
+    import os
+
+    from cosim import outdir
+
+    out = tmp_path / "busy"
+    with outdir.claim(out):
+        assert main(["sweep", *SHORT, "--seeds", "1", "--out", str(out), "--quiet"]) == 2
+        line = one_line(capsys.readouterr().err)
+        assert str(out) in line and f"pid {os.getpid()}" in line
+        assert outdir.contents(out) == []
