@@ -13,9 +13,12 @@ import argparse
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from cosim import config
+
+if TYPE_CHECKING:
+    from cosim.outdir import Claim, Written
 
 
 def add_config_arguments(p: argparse.ArgumentParser) -> None:
@@ -77,7 +80,7 @@ def same_run(cfg: dict[str, dict[str, Any]]) -> Callable[[Path], str | None]:
     return check
 
 
-def claim_out(args: argparse.Namespace, cfg: dict[str, dict[str, Any]]) -> Any:
+def claim_out(args: argparse.Namespace, cfg: dict[str, dict[str, Any]]) -> Claim:
     """Claim ``--out`` (or a fresh folder under runs/) for this run; raise
     :class:`cosim.outdir.OutDirRefused` with the reason."""
     from cosim import outdir
@@ -136,7 +139,7 @@ def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: An
         sim.close()
 
 
-def _write(out: Path, result: Any, args: argparse.Namespace) -> Any:
+def _write(out: Path, result: Any, args: argparse.Namespace) -> Written:
     from cosim.outdir import write_with_fallback
     from cosim.output import write_run
 
