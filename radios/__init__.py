@@ -1,25 +1,42 @@
 """Emulated radio for co-simulating mobile radio teams.
 
 Channel model (outage, index J), per-packet loss and delay drawn from
-counter-based random numbers, and outage estimators from received packets.
+counter-based random numbers, log-normal shadowing, the received SNR, medium
+access with finite airtime (CSMA, TDMA; see MAC.md), and outage estimators from
+received packets.
 Imports nothing of ``cosim`` and nothing of zenoh.
 """
 
+from radios.airtime import DOT11G, DOT154, Phy
 from radios.channel import ChannelParams, index, outage, r_star, r_x_from_zeta, shape
 from radios.delay import DelayModel, preset
 from radios.loss import Blackout, CorrelatedFading, GilbertElliott
-from radios.radio import Fate, Radio, RadioParams
+from radios.mac import Csma, Ideal, Reception, Tdma, Transmissions, make_mac
+from radios.radio import Fate, Radio, RadioParams, SnrReport
+from radios.shadowing import ShadowField, Shadowing
 
 __all__ = [
+    "DOT11G",
+    "DOT154",
     "Blackout",
     "ChannelParams",
     "CorrelatedFading",
+    "Csma",
     "DelayModel",
     "Fate",
     "GilbertElliott",
+    "Ideal",
+    "Phy",
     "Radio",
     "RadioParams",
+    "Reception",
+    "ShadowField",
+    "Shadowing",
+    "SnrReport",
+    "Tdma",
+    "Transmissions",
     "index",
+    "make_mac",
     "outage",
     "preset",
     "r_star",

@@ -57,6 +57,16 @@ def mix(z: np.uint64) -> np.uint64:
 
 
 @jit
+def key_hash(seed: Any, sender: Any, receiver: Any, seq: Any, stream: Any) -> np.uint64:
+    """:func:`radios.rng.hash64` of one key (non-negative integers)."""
+    z = mix(np.uint64(seed) + GOLDEN)
+    z = mix((z ^ np.uint64(sender)) + GOLDEN)
+    z = mix((z ^ np.uint64(receiver)) + GOLDEN)
+    z = mix((z ^ np.uint64(seq)) + GOLDEN)
+    return mix((z ^ np.uint64(stream)) + GOLDEN)
+
+
+@jit
 def to_unit(h: np.uint64) -> float:
     # same as radios.rng.uniform: exact midpoints of the top 52 bits, never 0 or 1
     return (float(h >> np.uint64(12)) + 0.5) * TWO_M52
@@ -231,3 +241,25 @@ def decide_rows(
         cause[k], arrival[k] = decide_pair(prefix, np.int64(rows[i, 0]), np.int64(rows[i, 1]), rows[i, 3],
                                            receivers[k], dist[k], cause[k], outage_c, nu_p, use_outage,
                                            p_extra, delay_code, dp, fifo, last_arrival)
+
+
+@jit
+def fade_power(z: np.uint64, use_outage: bool) -> float:
+    """|h|^2 of a (packet, receiver) pair from the outage draw of its key hash ``z``:
+    ``-ln(1 - u)`` (Exp(1), Rayleigh block fading), so that the packet is lost iff
+    ``|h|^2 < outage_c dist**nu_p``; 1 when the outage is not modelled."""
+    if not use_outage:
+        return 1.0
+    return -math.log1p(-to_unit(mix((z ^ S_OUTAGE) + GOLDEN)))
+
+
+@jit
+def snr_pairs(prefix: np.ndarray, senders: np.ndarray, seqs: np.ndarray, receivers: np.ndarray,
+              dist: np.ndarray, snr0_db: float, r0: float, nu_p: float, use_outage: bool,
+              out: np.ndarray) -> None:
+    """Received SNR (dB) of each pair: ``SNR(r) |h|^2`` with ``SNR(r) = snr0 (r0/r)^nu_p``
+    and |h|^2 from the pair's outage draw (:func:`fade_power`)."""
+    for k in range(receivers.shape[0]):
+        z = mix((prefix[senders[k], receivers[k]] ^ np.uint64(seqs[k])) + GOLDEN)
+        out[k] = (snr0_db + 10.0 * nu_p * math.log10(r0 / dist[k])
+                  + 10.0 * math.log10(fade_power(z, use_outage)))

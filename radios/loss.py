@@ -173,6 +173,9 @@ class _LinkChain:
         """The chain state of each link (sender, receivers[k]) at ``seq``."""
         st, last = self._rows(sender)
         out = np.empty(receivers.shape, dtype=st.dtype)
+        if np.all(last[receivers] == seq):  # asked again (the received SNR after the outage)
+            out[:] = st[receivers]
+            return out
         prev_ok = last[receivers] == seq - 1
         fast = receivers[prev_ok]
         if fast.size:

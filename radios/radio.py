@@ -12,6 +12,15 @@ Loss causes, checked in this order (the first that applies is reported):
 the true distance, independent per packet, or Gauss-Markov correlated fading),
 ``extra`` (independent loss). Beyond ``cutoff`` (m) nothing is delivered and the
 packet is not counted as sent to that receiver.
+
+Shadowing (:mod:`radios.shadowing`) enters as a per-pair ``shadow_db`` (dB) that
+moves the pair's outage curve: the decision is made at the effective distance
+``r 10^(-S/(10 nu_p))``, i.e. with SNR(r)·10^(S/10). Without it nothing changes.
+
+Received SNR (:meth:`Radio.received_snr_db`, :class:`SnrReport`): the SNR a
+delivered packet was received with, ``SNR(r) |h|^2`` with ``|h|^2 = -ln(1 - u)``
+from the same draw ``u`` as its outage decision, so that the packet is lost iff
+``SNR(r) |h|^2 < 2^delta - 1`` (the decision itself is unchanged).
 """
 
 from __future__ import annotations
@@ -56,6 +65,35 @@ class RadioParams:
         v.positive("radio.cutoff", self.cutoff)
         if self.outage == "correlated" and self.fading is None:
             raise ValueError("radio.outage = 'correlated' needs radio.fading parameters")
+
+
+@dataclass(frozen=True)
+class SnrReport:
+    """How a radio reports the SNR of a received packet: in steps of ``step_db``
+    (dB), clipped to ``[min_db, max_db]`` (dB), as 802.11 drivers and 802.15.4
+    transceivers report received signal strength in whole dB.
+
+    SNR rather than RSSI in dBm: the channel model is parameterised by the SNR at a
+    reference distance (``channel.snr0``) and has no transmit power or noise floor
+    of its own; an RSSI would need both, and only add a constant."""
+
+    step_db: float = 1.0  #: quantisation step, dB
+    min_db: float = 0.0  #: smallest reported value, dB
+    max_db: float = 70.0  #: largest reported value, dB
+
+    def __post_init__(self) -> None:
+        v.positive("snr_report.step_db", self.step_db)
+        v.finite("snr_report.min_db", self.min_db)
+        v.finite("snr_report.max_db", self.max_db)
+        if self.max_db < self.min_db:
+            raise ValueError(
+                f"snr_report.max_db must be >= min_db, got {self.max_db!r} < {self.min_db!r}"
+            )
+
+    def quantise(self, snr_db: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Reported values (dB): the nearest step, clipped to the range."""
+        q = np.round(np.asarray(snr_db, dtype=np.float64) / self.step_db) * self.step_db
+        return np.asarray(np.clip(q, self.min_db, self.max_db), dtype=np.float64)
 
 
 @dataclass
@@ -109,11 +147,14 @@ class Radio:
         t_send: float,
         receivers: npt.NDArray[np.int64],
         distance: npt.NDArray[np.float64],
+        shadow_db: npt.NDArray[np.float64] | None = None,
     ) -> Fate:
         """Fate of broadcast ``seq`` of ``sender`` sent at ``t_send`` (s) to each of
-        ``receivers`` at the true ``distance`` (m) of each. Receivers must be within
-        the cutoff (the caller filters, with a spatial index where n is large)."""
+        ``receivers`` at the true ``distance`` (m) of each, with the shadowing
+        ``shadow_db`` (dB) of each link if given. Receivers must be within the cutoff
+        (the caller filters, with a spatial index where n is large)."""
         p = self.params
+        distance = self._shadowed(distance, shadow_db)
         cause = np.zeros(receivers.shape, dtype=np.int8)
         if self._stateful:
             k = receivers.shape[0]
@@ -134,15 +175,54 @@ class Radio:
         t_send: npt.NDArray[np.float64],
         receivers: npt.NDArray[np.int64],
         distance: npt.NDArray[np.float64],
+        shadow_db: npt.NDArray[np.float64] | None = None,
     ) -> Fate:
         """Fates of many (packet, receiver) pairs at once; the packets of one link
-        must come in sequence order (FIFO and burst state)."""
+        must come in sequence order (FIFO and burst state). ``shadow_db``: as in
+        :meth:`decide`."""
+        distance = self._shadowed(distance, shadow_db)
         cause = np.zeros(receivers.shape, dtype=np.int8)
         if self._stateful:
             self._stateful_causes(senders, seqs, t_send, receivers, distance, cause)
         arrival = np.empty(receivers.shape, dtype=np.float64)
         K.decide_pairs(self._prefix, senders, seqs, t_send, receivers, distance, *self._radio_args(), cause, arrival)
         return Fate(receivers, cause, arrival)
+
+    def _shadowed(self, distance: npt.NDArray[np.float64],
+                  shadow_db: npt.NDArray[np.float64] | None) -> npt.NDArray[np.float64]:
+        """The distance at which the outage is decided: ``r 10^(-S/(10 nu_p))``."""
+        if shadow_db is None:
+            return distance
+        return np.asarray(distance * 10.0 ** (-np.asarray(shadow_db) / (10.0 * self._nu)),
+                          dtype=np.float64)
+
+    def received_snr_db(
+        self,
+        senders: npt.NDArray[np.int64],
+        seqs: npt.NDArray[np.int64],
+        receivers: npt.NDArray[np.int64],
+        distance: npt.NDArray[np.float64],
+        shadow_db: npt.NDArray[np.float64] | None = None,
+    ) -> npt.NDArray[np.float64]:
+        """SNR (dB, unquantised) each (packet, receiver) pair is received with:
+        ``SNR(r) 10^(S/10) |h|^2``, ``SNR(r) = snr0 (r0/r)^nu_p``, with |h|^2 from the
+        pair's own outage draw (Rayleigh: ``-ln(1 - u)``; correlated fading: the
+        Gauss-Markov gain; no outage model: 1). A packet is lost to outage iff this
+        is below ``10 log10(2^delta - 1)``. Ask after :meth:`decide` for correlated
+        fading (the chain is at the packet then)."""
+        ch = self.params.channel
+        d = np.ascontiguousarray(self._shadowed(np.asarray(distance, dtype=np.float64), shadow_db))
+        snd = np.ascontiguousarray(senders, dtype=np.int64)
+        sq = np.ascontiguousarray(seqs, dtype=np.int64)
+        rx = np.ascontiguousarray(receivers, dtype=np.int64)
+        out = np.empty(rx.shape, dtype=np.float64)
+        K.snr_pairs(self._prefix, snd, sq, rx, d, 10.0 * math.log10(ch.snr0), ch.r0, ch.nu_p,
+                    self.params.outage == "rayleigh", out)
+        if self._fading is not None:
+            for k in range(rx.shape[0]):
+                h = self._fading.state_at(int(snd[k]), rx[k : k + 1], int(sq[k]))
+                out[k] += 10.0 * math.log10(float(np.abs(h[0]) ** 2))
+        return out
 
     @property
     def stateless(self) -> bool:

@@ -45,6 +45,12 @@ class Stream(IntEnum):
     FADING_INIT_RE = 10
     FADING_INIT_IM = 11
     BURST_LOSS = 12
+    BACKOFF = 13  #: a frame's CSMA backoff (receiver 0)
+    SHADOW_KA = 14  #: shadowing: wavenumber of a term, lower-id endpoint (receiver = higher id)
+    SHADOW_KA_DIR = 15  #: shadowing: direction of that wavevector
+    SHADOW_KB = 16  #: shadowing: wavenumber of a term, higher-id endpoint
+    SHADOW_KB_DIR = 17
+    SHADOW_PHASE = 18  #: shadowing: phase of a term
 
 
 def _mix(z: npt.NDArray[np.uint64]) -> npt.NDArray[np.uint64]:

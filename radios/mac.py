@@ -1,0 +1,630 @@
+"""Medium access with finite airtime: ``ideal`` (no MAC), ``csma`` (802.11 DCF for
+broadcast frames) and ``tdma`` (a WirelessHART-like superframe).
+
+A MAC is an object with explicit state, fed the frames of the whole team and
+advanced to a time horizon (s)::
+
+    mac = make_mac(Csma(), seed, n_agents)
+    mac.offer(sender, seq, t_offer, x, y)     # arrays; true sender position at offer time, m
+    tx = mac.advance(t_horizon)               # the frames finalised: Transmissions
+    rec = mac.receive(tx, k, receivers, rx_xy)  # their outcome at receivers (positions, m)
+
+Contract (radios/MAC.md): every draw is keyed by (seed, sender, 0, seq, BACKOFF) like
+the radio's per-packet draws, times are integer nanoseconds inside, and the result
+depends on nothing but the frames, the seed and the parameters; so the same frames
+give the same transmissions however the horizon is chunked and in whichever process
+they are evaluated. ``advance(t)`` needs every frame offered before ``t``; a frame
+offered before a horizon already passed is refused.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from radios import _mac_kernel as MK
+from radios import _validate as v
+from radios.airtime import BEACON_BYTES, DOT11G, DOT154, Phy
+from radios.channel import ChannelParams
+from radios.shadowing import ShadowField, Shadowing
+
+#: outcome of a (frame, receiver) pair, by code
+MAC_CAUSES = ("delivered", "collided", "half_duplex", "queue_dropped")
+DELIVERED, COLLIDED, HALF_DUPLEX, QUEUE_DROPPED = range(4)
+
+IntArray = npt.NDArray[np.int64]
+FloatArray = npt.NDArray[np.float64]
+
+
+def _ns(t: float | FloatArray) -> npt.NDArray[np.int64]:
+    """Seconds to integer nanoseconds (the MAC's clock)."""
+    return np.asarray(np.round(np.asarray(t, dtype=np.float64) * 1e9), dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class Reception:
+    """When overlapping transmissions destroy a frame at a receiver.
+
+    A transmission whose sender is within ``interference_range`` (m) of the receiver
+    and that overlaps the frame in time interferes; a frame with any interferer is
+    lost (``collided``) unless ``capture_db`` is set and its SIR is at least that
+    (dB): SIR = P_f / sum P_g, each ``P = d^-nu_p |h|^2 10^(S/10)`` with |h|^2 from
+    the pair's own outage draw (the Rayleigh fade that decides its outage, when
+    ``fading``) and S the shadowing. ``interference_range = inf`` with a capture
+    threshold is the pure SIR model. A receiver that transmits during the frame
+    cannot receive it (``half_duplex``).
+    """
+
+    interference_range: float = 300.0  #: m
+    capture_db: float | None = None  #: SIR threshold of capture, dB (None: no capture)
+    fading: bool = True  #: |h|^2 from the outage draws (radio.outage = "rayleigh")
+    shadowing: Shadowing | None = None
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.interference_range, int | float)
+                and self.interference_range == math.inf):
+            v.positive("reception.interference_range", self.interference_range)
+        if self.capture_db is not None:
+            v.finite("reception.capture_db", self.capture_db)
+
+
+@dataclass(frozen=True)
+class Ideal:
+    """No MAC: every frame goes out at its offer time, with no airtime (today's radio)."""
+
+
+@dataclass(frozen=True)
+class Csma:
+    """802.11 DCF for broadcast frames (no ACK, no retry, no exponential backoff).
+
+    A station with a frame senses the medium: once it has been idle for DIFS after
+    the frame reached the head of its queue, a backoff of ``cw + 1`` equally likely
+    slot counts (0..cw) counts down one per idle slot; while a transmission is sensed
+    (its sender within ``sensing_range``, m) the counter is frozen, and when the
+    medium clears it resumes after DIFS. It transmits when the counter reaches 0;
+    a station whose backoff ends within one slot of another's start cannot sense it
+    (the slot time is defined as the time to detect a transmission begun at the
+    previous slot boundary) and transmits too. As in Bianchi's model (JSAC 2000) a
+    counter frozen while counting is decremented once for the busy period (the
+    virtual slot of a transmission counts like an idle one). Each agent has a FIFO of
+    ``queue_len`` frames (the one on the air included); a frame offered to a full one
+    is dropped (``queue_dropped``).
+    """
+
+    phy: Phy = DOT11G
+    payload_bytes: int = BEACON_BYTES
+    airtime_s: float | None = None  #: s; None: the phy's airtime of payload_bytes
+    cw: int | None = None  #: contention window, slots; None: phy.cw_min
+    sensing_range: float = 300.0  #: m (inf: every station senses every other)
+    queue_len: int = 8  #: frames
+    reception: Reception = field(default_factory=Reception)
+
+    def __post_init__(self) -> None:
+        if self.airtime_s is not None:
+            v.positive("csma.airtime_s", self.airtime_s)
+        else:
+            self.phy.airtime(self.payload_bytes)
+        if self.cw is not None:
+            v.positive_int("csma.cw", self.cw)
+        if self.sensing_range != math.inf:
+            v.positive("csma.sensing_range", self.sensing_range)
+        v.positive_int("csma.queue_len", self.queue_len)
+
+    @property
+    def airtime(self) -> float:
+        """Duration of one frame on the air, s."""
+        return self.airtime_s if self.airtime_s is not None else self.phy.airtime(self.payload_bytes)
+
+    @property
+    def window(self) -> int:
+        """The contention window CW: backoffs are uniform over 0..CW slots."""
+        return self.cw if self.cw is not None else self.phy.cw_min
+
+
+@dataclass(frozen=True)
+class Tdma:
+    """A superframe of fixed slots (WirelessHART: 10 ms, IEC 62591; the frame starts
+    ``tx_offset_s`` into its slot, TsTxOffset = 2.12 ms). Slot ``k`` of superframe
+    ``m`` starts at ``(m n_slots + k) slot_s``. ``schedule[k]`` lists the agents that
+    may send in slot ``k``; by default (None) a superframe of ``n_slots`` (default:
+    one per agent) slots, agent ``i`` in slot ``i mod n_slots`` (round robin). Each
+    agent sends at most one frame per slot of its own, the head of its FIFO of
+    ``queue_len`` frames; a frame offered at ``t`` can use a slot starting at or
+    after ``t``. Agents sharing a slot transmit at the same time: at a receiver within
+    interference range of both, both are lost (unless one captures).
+    """
+
+    phy: Phy = DOT154
+    payload_bytes: int = BEACON_BYTES
+    airtime_s: float | None = None  #: s; None: the phy's airtime of payload_bytes
+    slot_s: float = 0.010  #: s
+    tx_offset_s: float = 0.00212  #: s from the slot start to the frame start
+    n_slots: int | None = None  #: slots per superframe (None: len(schedule) or n_agents)
+    schedule: tuple[tuple[int, ...], ...] | None = None  #: agents of each slot
+    queue_len: int = 8  #: frames
+    reception: Reception = field(default_factory=Reception)
+
+    def __post_init__(self) -> None:
+        if self.airtime_s is not None:
+            v.positive("tdma.airtime_s", self.airtime_s)
+        else:
+            self.phy.airtime(self.payload_bytes)
+        v.positive("tdma.slot_s", self.slot_s)
+        v.non_negative("tdma.tx_offset_s", self.tx_offset_s)
+        if self.tx_offset_s + self.airtime > self.slot_s:
+            raise ValueError(
+                f"tdma.slot_s {self.slot_s!r} is shorter than tx_offset_s + airtime = "
+                f"{self.tx_offset_s + self.airtime:g} s"
+            )
+        if self.n_slots is not None:
+            v.positive_int("tdma.n_slots", self.n_slots)
+        v.positive_int("tdma.queue_len", self.queue_len)
+        if self.schedule is not None:
+            if not self.schedule:
+                raise ValueError(f"tdma.schedule must list at least one slot, got {self.schedule!r}")
+            if self.n_slots is not None and self.n_slots != len(self.schedule):
+                raise ValueError(f"tdma.n_slots {self.n_slots!r} differs from the schedule's "
+                                 f"{len(self.schedule)} slots")
+
+    @property
+    def airtime(self) -> float:
+        """Duration of one frame on the air, s."""
+        return self.airtime_s if self.airtime_s is not None else self.phy.airtime(self.payload_bytes)
+
+    def slots(self, n_agents: int) -> list[list[int]]:
+        """The slots of each agent in the superframe (checked against ``n_agents``)."""
+        v.positive_int("n_agents", n_agents)
+        if self.schedule is None:
+            n_slots = self.n_slots or n_agents
+            return [[i % n_slots] for i in range(n_agents)]
+        own: list[list[int]] = [[] for _ in range(n_agents)]
+        for k, agents in enumerate(self.schedule):
+            for a in agents:
+                if isinstance(a, bool) or not isinstance(a, int) or not 0 <= a < n_agents:
+                    raise ValueError(f"tdma.schedule slot {k} names agent {a!r}, but the agents "
+                                     f"are 0..{n_agents - 1}")
+                if k not in own[a]:
+                    own[a].append(k)
+        for a, ks in enumerate(own):
+            if not ks:
+                raise ValueError(f"tdma.schedule gives agent {a} no slot")
+        return own
+
+    def superframe_slots(self, n_agents: int) -> int:
+        """Slots per superframe."""
+        if self.schedule is not None:
+            return len(self.schedule)
+        return self.n_slots or n_agents
+
+
+MacParams = Ideal | Csma | Tdma
+
+
+@dataclass(frozen=True)
+class Transmissions:
+    """Frames finalised by :meth:`Mac.advance`, in the order they became final.
+
+    Per frame: ``sender``, ``seq``, ``t_offer`` (s), the sender's position ``x``, ``y``
+    (m) at offer time, ``start`` and ``end`` of its transmission (s; NaN if
+    ``dropped`` from a full queue). Its overlapping transmissions (every one, wherever
+    its sender; :meth:`Mac.receive` keeps those within interference range) are
+    ``ov_*[ov_ptr[k]:ov_ptr[k + 1]]``: sender, seq and position at offer time.
+    """
+
+    sender: IntArray
+    seq: IntArray
+    t_offer: FloatArray
+    x: FloatArray
+    y: FloatArray
+    start: FloatArray
+    end: FloatArray
+    dropped: npt.NDArray[np.bool_]
+    ov_ptr: IntArray
+    ov_sender: IntArray
+    ov_seq: IntArray
+    ov_x: FloatArray
+    ov_y: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.sender.shape[0])
+
+    @property
+    def delay(self) -> FloatArray:
+        """Offer to end of transmission, s (NaN if dropped)."""
+        return np.asarray(self.end - self.t_offer, dtype=np.float64)
+
+    @property
+    def collided_anywhere(self) -> npt.NDArray[np.bool_]:
+        """The frame overlaps another transmission (lost wherever both are heard)."""
+        return np.asarray(np.diff(self.ov_ptr) > 0)
+
+    @staticmethod
+    def concat(parts: list[Transmissions]) -> Transmissions:
+        """One :class:`Transmissions` of several, in order."""
+        if not parts:
+            return _empty()
+        ptr = [np.zeros(1, dtype=np.int64)]
+        base = 0
+        for p in parts:
+            ptr.append(p.ov_ptr[1:] + base)
+            base += int(p.ov_ptr[-1])
+        cat = {name: np.concatenate([getattr(p, name) for p in parts])
+               for name in ("sender", "seq", "t_offer", "x", "y", "start", "end", "dropped",
+                            "ov_sender", "ov_seq", "ov_x", "ov_y")}
+        return Transmissions(ov_ptr=np.concatenate(ptr), **cat)
+
+
+def _empty() -> Transmissions:
+    i = np.zeros(0, dtype=np.int64)
+    f = np.zeros(0, dtype=np.float64)
+    return Transmissions(i, i, f, f, f, f, f, np.zeros(0, dtype=np.bool_), np.zeros(1, dtype=np.int64),
+                         i, i, f, f)
+
+
+@dataclass
+class Outcome:
+    """Outcome of (frame, receiver) pairs: ``cause`` (index into :data:`MAC_CAUSES`)
+    and the SIR (dB; inf without interferer, NaN when not received at all)."""
+
+    cause: npt.NDArray[np.int8]
+    sir_db: FloatArray
+
+    @property
+    def delivered(self) -> npt.NDArray[np.bool_]:
+        return np.asarray(self.cause == DELIVERED)
+
+
+class _Frames:
+    """Frames offered and not yet final: sender, seq, offer time (ns), position (m).
+    Offers not yet processed are kept in (time, sender, seq) order from ``next[0]`` on."""
+
+    def __init__(self) -> None:
+        self.sender = np.zeros(0, dtype=np.int64)
+        self.seq = np.zeros(0, dtype=np.int64)
+        self.t = np.zeros(0, dtype=np.int64)
+        self.x = np.zeros(0, dtype=np.float64)
+        self.y = np.zeros(0, dtype=np.float64)
+        self.next = np.zeros(1, dtype=np.int64)
+
+    def add(self, sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray,
+            y: FloatArray) -> None:
+        i = int(self.next[0])
+        cols = [np.concatenate([a[i:], b]) for a, b in
+                ((self.sender, sender), (self.seq, seq), (self.t, t_ns), (self.x, x), (self.y, y))]
+        order = np.lexsort((cols[1], cols[0], cols[2]))
+        for name, c in zip(("sender", "seq", "t", "x", "y"), cols, strict=True):
+            setattr(self, name, np.concatenate([getattr(self, name)[:i], c[order]]))
+
+    def keep(self, live: IntArray) -> IntArray:
+        """Keep frames ``live`` (sorted) and every unprocessed offer; returns the new
+        index of each old one (-1 if gone)."""
+        i = int(self.next[0])
+        idx = np.concatenate([live, np.arange(i, self.sender.shape[0], dtype=np.int64)])
+        new = np.full(self.sender.shape[0], -1, dtype=np.int64)
+        new[idx] = np.arange(idx.shape[0], dtype=np.int64)
+        for name in ("sender", "seq", "t", "x", "y"):
+            setattr(self, name, getattr(self, name)[idx])
+        self.next[0] = live.shape[0]
+        return new
+
+
+class Mac:
+    """Common part of the MAC models: offers, horizon, reception."""
+
+    params: MacParams
+
+    def __init__(self, seed: int, n_agents: int, reception: Reception,
+                 channel: ChannelParams | None) -> None:
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise ValueError(f"seed must be an integer in [0, 2**63), got {seed!r}")
+        self.seed = seed
+        self.n_agents = v.positive_int("n_agents", n_agents)
+        self.reception = reception
+        self.channel = channel if channel is not None else ChannelParams()
+        self._frames = _Frames()
+        self._horizon = -(2**62)  #: ns
+        sh = reception.shadowing
+        self._shadow = ShadowField(sh, seed, n_agents) if sh is not None else None
+
+    @property
+    def horizon(self) -> float:
+        """The time advanced to so far, s."""
+        return self._horizon * 1e-9
+
+    def offer(self, sender: npt.ArrayLike, seq: npt.ArrayLike, t_offer: npt.ArrayLike,
+              x: npt.ArrayLike, y: npt.ArrayLike) -> None:
+        """Frames handed to the MAC: ``sender``, ``seq`` (the kernel's 64-bit sequence
+        number), offer time ``t_offer`` (s, not before the horizon reached) and the
+        sender's true position ``x``, ``y`` (m) at that time."""
+        snd = np.atleast_1d(np.asarray(sender, dtype=np.int64))
+        sq = np.atleast_1d(np.asarray(seq, dtype=np.int64))
+        t = _ns(np.atleast_1d(t_offer))
+        px = np.atleast_1d(np.asarray(x, dtype=np.float64))
+        py = np.atleast_1d(np.asarray(y, dtype=np.float64))
+        if not snd.shape == sq.shape == t.shape == px.shape == py.shape:
+            raise ValueError("offer: sender, seq, t_offer, x and y must have the same length")
+        if snd.size == 0:
+            return
+        if snd.min() < 0 or snd.max() >= self.n_agents:
+            raise ValueError(f"offer: sender must be in 0..{self.n_agents - 1}, got "
+                             f"{int(snd.min() if snd.min() < 0 else snd.max())}")
+        if t.min() < self._horizon:
+            raise ValueError(f"offer: t_offer {t.min() * 1e-9!r} s is before the horizon "
+                             f"{self.horizon!r} s already reached")
+        self._frames.add(snd, sq, t, px, py)
+
+    def advance(self, t_horizon: float) -> Transmissions:
+        """Process everything up to ``t_horizon`` (s): returns the frames that became
+        final. Every frame offered before ``t_horizon`` must have been offered."""
+        h = int(_ns(t_horizon))
+        if h < self._horizon:
+            raise ValueError(f"advance: horizon {t_horizon!r} s is before the one reached, "
+                             f"{self.horizon!r} s")
+        out = self._advance(h)
+        self._horizon = h
+        return out
+
+    def _advance(self, h: int) -> Transmissions:
+        raise NotImplementedError
+
+    @property
+    def min_delay(self) -> float:
+        """Smallest possible delay from offer to the end of the transmission, s."""
+        raise NotImplementedError
+
+    def lookahead_ticks(self, dt: float) -> int:
+        """Largest synchronisation window (ticks of ``dt`` s) with which a windowed
+        deployment stays exact (see radios/MAC.md)."""
+        raise NotImplementedError
+
+    def receive(self, tx: Transmissions, frame: npt.ArrayLike, receivers: npt.ArrayLike,
+                rx_xy: npt.ArrayLike) -> Outcome:
+        """Outcome of frame ``tx[frame[k]]`` at agent ``receivers[k]`` at ``rx_xy[k]`` (m)."""
+        f = np.ascontiguousarray(frame, dtype=np.int64)
+        r = np.ascontiguousarray(receivers, dtype=np.int64)
+        p = np.ascontiguousarray(rx_xy, dtype=np.float64).reshape(-1, 2)
+        cause = np.empty(f.shape[0], dtype=np.int8)
+        sir = np.empty(f.shape[0], dtype=np.float64)
+        rc = self.reception
+        sh = self._shadow
+        sh_t = sh._table if sh is not None else np.zeros((1, 1, 5))
+        sh_r = sh._ready if sh is not None else np.zeros(1, dtype=np.bool_)
+        sigma = sh.params.sigma_db if sh is not None else 0.0
+        inv_d = 1.0 / sh.params.d_corr if sh is not None else 0.0
+        capture = 10.0 ** (rc.capture_db / 10.0) if rc.capture_db is not None else math.inf
+        MK.receive(self.seed, self.channel.nu_p, rc.interference_range ** 2, capture, rc.fading,
+                   sh is not None, sh_t, sh_r, sigma, inv_d, self.n_agents,
+                   tx.sender, tx.seq, tx.x, tx.y, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq,
+                   tx.ov_x, tx.ov_y, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
+                   cause, sir)
+        return Outcome(cause, sir)
+
+    def receive_all(self, tx: Transmissions, positions: npt.ArrayLike
+                    ) -> tuple[IntArray, IntArray, Outcome]:
+        """Every frame at every other agent, the agents at fixed ``positions`` ((n, 2), m):
+        returns (frame index, receiver, outcome) of each pair."""
+        pos = np.asarray(positions, dtype=np.float64).reshape(self.n_agents, 2)
+        n = self.n_agents
+        f = np.repeat(np.arange(len(tx), dtype=np.int64), n)
+        r = np.tile(np.arange(n, dtype=np.int64), len(tx))
+        keep = r != tx.sender[f]
+        f, r = f[keep], r[keep]
+        return f, r, self.receive(tx, f, r, pos[r])
+
+    def _result(self, idx: IntArray, start_ns: IntArray, end_ns: IntArray, dropped: npt.NDArray[np.bool_],
+                ov_ptr: IntArray, ov: tuple[IntArray, IntArray, FloatArray, FloatArray]) -> Transmissions:
+        fr = self._frames
+        start = np.where(dropped, np.nan, start_ns * 1e-9).astype(np.float64)
+        end = np.where(dropped, np.nan, end_ns * 1e-9).astype(np.float64)
+        return Transmissions(fr.sender[idx], fr.seq[idx], (fr.t[idx] * 1e-9).astype(np.float64),
+                             fr.x[idx], fr.y[idx],
+                             start, end, dropped, ov_ptr, *ov)
+
+
+class IdealMac(Mac):
+    """No MAC: each frame is final at its offer time, never collides, never queues."""
+
+    def __init__(self, params: Ideal, seed: int, n_agents: int,
+                 channel: ChannelParams | None = None) -> None:
+        super().__init__(seed, n_agents, Reception(), channel)
+        self.params = params
+
+    def _advance(self, h: int) -> Transmissions:
+        fr = self._frames
+        i = int(fr.next[0])
+        j = i + int(np.searchsorted(fr.t[i:], h, side="left"))
+        idx = np.arange(i, j, dtype=np.int64)
+        fr.next[0] = j
+        k = idx.shape[0]
+        z = np.zeros(0, dtype=np.int64)
+        out = self._result(idx, fr.t[idx], fr.t[idx], np.zeros(k, dtype=np.bool_),
+                           np.zeros(k + 1, dtype=np.int64), (z, z, np.zeros(0), np.zeros(0)))
+        fr.keep(np.zeros(0, dtype=np.int64))
+        return out
+
+    @property
+    def min_delay(self) -> float:
+        return 0.0
+
+    def lookahead_ticks(self, dt: float) -> int:
+        """The MAC adds nothing: the radio's delay model decides (Medium.lookahead_ticks)."""
+        return 1
+
+
+class CsmaMac(Mac):
+    """The 802.11 DCF of :class:`Csma`, event-driven in integer nanoseconds."""
+
+    params: Csma
+
+    def __init__(self, params: Csma, seed: int, n_agents: int,
+                 channel: ChannelParams | None = None) -> None:
+        super().__init__(seed, n_agents, params.reception, channel)
+        self.params = params
+        n, q = n_agents, params.queue_len
+        self._airtime = int(_ns(params.airtime))
+        self._slot = int(_ns(params.phy.slot))
+        self._difs = int(_ns(params.phy.difs))
+        if self._airtime <= 0:
+            raise ValueError(f"csma.airtime_s must be at least 1 ns, got {params.airtime!r}")
+        self._st = np.zeros(n, dtype=np.int8)
+        self._cnt = np.zeros(n, dtype=np.int64)
+        self._t_resume = np.zeros(n, dtype=np.int64)
+        self._t_tx = np.zeros(n, dtype=np.int64)
+        self._gain = np.zeros(n, dtype=np.bool_)
+        self._nbusy = np.zeros(n, dtype=np.int64)
+        self._q_buf = np.zeros((n, q), dtype=np.int64)
+        self._q_head = np.zeros(n, dtype=np.int64)
+        self._q_len = np.zeros(n, dtype=np.int64)
+        self._tx_start = np.zeros(n, dtype=np.int64)
+        self._pos_x = np.zeros(n, dtype=np.float64)
+        self._pos_y = np.zeros(n, dtype=np.float64)
+        self._pos_known = np.zeros(n, dtype=np.bool_)
+        self._sensed = np.zeros((n, n), dtype=np.bool_)
+        h = 4 * n + 8  # > the 2 n transmissions that can start within two airtimes
+        self._h = (np.zeros(h, dtype=np.int64), np.zeros(h, dtype=np.int64),
+                   np.zeros(h, dtype=np.float64), np.zeros(h, dtype=np.float64),
+                   np.zeros(h, dtype=np.int64))
+        self._h_ptr = np.zeros(2, dtype=np.int64)
+        sr = params.sensing_range
+        self._sense2 = sr * sr
+
+    @property
+    def min_delay(self) -> float:
+        """DIFS + airtime: a frame offered to an idle station with a zero backoff."""
+        return (self._difs + self._airtime) * 1e-9
+
+    def lookahead_ticks(self, dt: float) -> int:
+        """One tick: a frame queued or frozen earlier may end at any time, and its fate
+        is known only once it has ended, so a window must close at every tick (exact
+        when frames are offered on the tick grid, as beacons are)."""
+        return 1
+
+    def _advance(self, h: int) -> Transmissions:
+        fr = self._frames
+        cap = max(64, fr.sender.shape[0] - int(fr.next[0]) + self.n_agents * self.params.queue_len)
+        hcap = self._h[0].shape[0]
+        outs: list[tuple[npt.NDArray[np.generic], ...]] = []
+        while True:
+            o_frame = np.empty(cap, dtype=np.int64)
+            o_start = np.empty(cap, dtype=np.int64)
+            o_end = np.empty(cap, dtype=np.int64)
+            o_ov = np.empty(cap, dtype=np.int64)
+            ov_cap = max(4 * hcap, 4 * cap)
+            ov = (np.empty(ov_cap, dtype=np.int64), np.empty(ov_cap, dtype=np.int64),
+                  np.empty(ov_cap, dtype=np.float64), np.empty(ov_cap, dtype=np.float64))
+            cnt = np.zeros(2, dtype=np.int64)
+            done = MK.csma_run(
+                self.seed, h, self._airtime, self._slot, self._difs, self.params.window,
+                self.params.queue_len, self._sense2,
+                fr.sender, fr.seq, fr.t, fr.x, fr.y, fr.next,
+                self._st, self._cnt, self._t_resume, self._t_tx, self._gain, self._nbusy,
+                self._q_buf, self._q_head, self._q_len, self._tx_start, self._pos_x, self._pos_y,
+                self._pos_known, self._sensed, *self._h, self._h_ptr,
+                o_frame, o_start, o_end, o_ov, *ov, cnt)
+            k, m = int(cnt[0]), int(cnt[1])
+            outs.append((o_frame[:k], o_start[:k], o_end[:k], o_ov[:k],
+                         ov[0][:m], ov[1][:m], ov[2][:m], ov[3][:m]))
+            if done:
+                break
+            cap *= 2
+        idx, s, e, n_ov, os_, oq, ox, oy = (np.concatenate([o[c] for o in outs]) for c in range(8))
+        ov_ptr = np.concatenate([np.zeros(1, dtype=np.int64), np.cumsum(n_ov)])
+        out = self._result(idx, s, e, s < 0, ov_ptr, (os_, oq, ox, oy))
+        self._compact()
+        return out
+
+    def _compact(self) -> None:
+        """Drop final frames from the store; renumber the queues."""
+        n, q = self.n_agents, self.params.queue_len
+        slots = (self._q_head[:, None] + np.arange(q)[None, :]) % q
+        held = np.arange(q)[None, :] < self._q_len[:, None]
+        rows = np.repeat(np.arange(n), q).reshape(n, q)
+        live = np.sort(self._q_buf[rows[held], slots[held]])
+        new = self._frames.keep(live)
+        self._q_buf[rows[held], slots[held]] = new[self._q_buf[rows[held], slots[held]]]
+
+
+class TdmaMac(Mac):
+    """The superframe of :class:`Tdma`."""
+
+    params: Tdma
+
+    def __init__(self, params: Tdma, seed: int, n_agents: int,
+                 channel: ChannelParams | None = None) -> None:
+        super().__init__(seed, n_agents, params.reception, channel)
+        self.params = params
+        own = params.slots(n_agents)
+        self._slot = int(_ns(params.slot_s))
+        if self._slot <= 0:
+            raise ValueError(f"tdma.slot_s must be at least 1 ns, got {params.slot_s!r}")
+        self._superframe = self._slot * params.superframe_slots(n_agents)
+        self._offset = int(_ns(params.tx_offset_s))
+        self._airtime = int(_ns(params.airtime))
+        width = max(len(k) for k in own)
+        self._slots_of = np.zeros((n_agents, width), dtype=np.int64)
+        self._n_slots_of = np.array([len(k) for k in own], dtype=np.int64)
+        for i, ks in enumerate(own):
+            self._slots_of[i, : len(ks)] = sorted(ks)
+        q = params.queue_len
+        self._last_start = np.zeros((n_agents, q), dtype=np.int64)
+        self._last_ptr = np.zeros(n_agents, dtype=np.int64)
+        self._assigned = np.zeros(n_agents, dtype=np.int64)
+        self._slot_start = np.zeros(0, dtype=np.int64)  #: per stored frame (-1: dropped)
+
+    @property
+    def min_delay(self) -> float:
+        """tx offset + airtime: a frame offered at the start of its agent's slot."""
+        return (self._offset + self._airtime) * 1e-9
+
+    def lookahead_ticks(self, dt: float) -> int:
+        """A frame is final once its slot has begun (every frame of the slot was offered
+        by then), and ends ``min_delay`` later at the earliest: windows of up to
+        ``ceil(min_delay / dt)`` ticks are exact."""
+        return max(1, math.ceil(self.min_delay / dt - 1e-9))
+
+    def _advance(self, h: int) -> Transmissions:
+        fr = self._frames
+        i0 = int(fr.next[0])
+        ss = np.concatenate([self._slot_start[:i0],
+                             np.full(fr.sender.shape[0] - i0, -2, dtype=np.int64)])
+        MK.tdma_assign(self._superframe, self._slot, self.params.queue_len, h, fr.sender, fr.t,
+                       fr.next, self._slots_of, self._n_slots_of, self._last_start, self._last_ptr,
+                       self._assigned, ss)
+        i1 = int(fr.next[0])
+        done = np.arange(i1)
+        drop = done[ss[:i1] == -1]
+        sent = done[(ss[:i1] >= 0) & (ss[:i1] < h)]
+        # final: drops at their offer time, transmissions at their slot start
+        idx = np.concatenate([drop, sent])
+        when = np.concatenate([fr.t[drop], ss[sent]])
+        kind = np.concatenate([np.zeros(drop.size, np.int64), np.ones(sent.size, np.int64)])
+        order = np.lexsort((fr.seq[idx], fr.sender[idx], kind, when))
+        idx, when, kind = idx[order], when[order], kind[order]
+        dropped = kind == 0
+        # overlaps: the other frames of the same slot (all emitted together)
+        key = np.where(dropped, -1 - np.arange(idx.size), when)
+        ov_ptr = np.zeros(idx.size + 1, dtype=np.int64)
+        ov = MK.group_overlaps(key, fr.sender[idx], fr.seq[idx], fr.x[idx], fr.y[idx], ov_ptr)
+        start = when + self._offset
+        out = self._result(idx, start, start + self._airtime, dropped, ov_ptr, ov)
+        live = done[ss[:i1] >= h]
+        self._slot_start = ss
+        new = fr.keep(live)
+        keep = np.flatnonzero(new >= 0)
+        self._slot_start = ss[keep[np.argsort(new[keep])]]
+        return out
+
+
+def make_mac(params: MacParams, seed: int, n_agents: int,
+             channel: ChannelParams | None = None) -> Mac:
+    """The MAC object of ``params``."""
+    if isinstance(params, Ideal):
+        return IdealMac(params, seed, n_agents, channel)
+    if isinstance(params, Csma):
+        return CsmaMac(params, seed, n_agents, channel)
+    if isinstance(params, Tdma):
+        return TdmaMac(params, seed, n_agents, channel)
+    raise ValueError(f"mac must be Ideal, Csma or Tdma, got {params!r}")
