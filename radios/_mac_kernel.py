@@ -196,7 +196,9 @@ def csma_run(
                     if t > t_resume[j]:
                         cnt[j] -= (t - t_resume[j]) // slot
                     st[j] = FROZEN
-                    gain[j] = True
+                    # counting (past its DIFS) with slots left: the busy period will
+                    # count as one of them
+                    gain[j] = t >= t_resume[j] and cnt[j] >= 1
 
 
 @K.jit

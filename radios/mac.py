@@ -88,8 +88,9 @@ class Csma:
     a station whose backoff ends within one slot of another's start cannot sense it
     (the slot time is defined as the time to detect a transmission begun at the
     previous slot boundary) and transmits too. As in Bianchi's model (JSAC 2000) a
-    counter frozen while counting is decremented once for the busy period (the
-    virtual slot of a transmission counts like an idle one). Each agent has a FIFO of
+    counter frozen while counting (past its DIFS, with slots left) is decremented once
+    for the busy period: the virtual slot of a transmission counts like an idle one,
+    so that the station resumes at ``end + DIFS + (counter - 1) slot``. Each agent has a FIFO of
     ``queue_len`` frames (the one on the air included); a frame offered to a full one
     is dropped (``queue_dropped``).
     """
@@ -352,7 +353,7 @@ class Mac:
             raise ValueError(f"offer: sender must be in 0..{self.n_agents - 1}, got "
                              f"{int(snd.min() if snd.min() < 0 else snd.max())}")
         if t.min() < self._horizon:
-            raise ValueError(f"offer: t_offer {t.min() * 1e-9!r} s is before the horizon "
+            raise ValueError(f"offer: t_offer {float(t.min()) * 1e-9!r} s is before the horizon "
                              f"{self.horizon!r} s already reached")
         self._frames.add(snd, sq, t, px, py)
 
@@ -616,6 +617,29 @@ class TdmaMac(Mac):
         keep = np.flatnonzero(new >= 0)
         self._slot_start = ss[keep[np.argsort(new[keep])]]
         return out
+
+
+def bianchi(params: Csma, n: int, payload_bytes: int | None = None) -> tuple[float, float, float]:
+    """Bianchi's saturation model (IEEE JSAC 18(3), 2000) for ``n`` stations all in
+    range, broadcast case: a fixed window of W = cw + 1 values (no exponential backoff,
+    m = 0) gives tau = 2 / (W + 1) and p = 1 - (1 - tau)^(n - 1); the normalised
+    throughput (his eq. 13) is
+
+        S = P_s P_tr E[P] / ((1 - P_tr) sigma + P_tr P_s T_s + P_tr (1 - P_s) T_c)
+
+    with P_tr = 1 - (1 - tau)^n, P_s = n tau (1 - tau)^(n - 1) / P_tr and, without
+    ACK, T_s = T_c = airtime + DIFS; E[P] is the payload's time at the PHY rate.
+    Returns (tau, p, S)."""
+    v.positive_int("n", n)
+    w = params.window + 1
+    tau = 2.0 / (w + 1.0)
+    p = 1.0 - (1.0 - tau) ** (n - 1)
+    p_tr = 1.0 - (1.0 - tau) ** n
+    p_s = n * tau * (1.0 - tau) ** (n - 1) / p_tr
+    t_s = t_c = params.airtime + params.phy.difs
+    e_p = 8.0 * (params.payload_bytes if payload_bytes is None else payload_bytes) / params.phy.rate
+    s = p_s * p_tr * e_p / ((1.0 - p_tr) * params.phy.slot + p_tr * p_s * t_s + p_tr * (1.0 - p_s) * t_c)
+    return tau, p, s
 
 
 def make_mac(params: MacParams, seed: int, n_agents: int,
