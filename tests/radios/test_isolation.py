@@ -11,6 +11,7 @@ import json, sys
 import radios
 import radios.channel, radios.rng, radios._kernels, radios.delay, radios.loss
 import radios.radio, radios.estimators, radios.observer
+import radios.airtime, radios.mac, radios.shadowing, radios._mac_kernel
 bad = sorted(m for m in sys.modules if m.split(".")[0] in ("cosim", "zenoh"))
 print(json.dumps({"bad": bad, "radios": "radios" in sys.modules}))
 """

@@ -166,7 +166,7 @@ def test_overload_fills_the_queue_and_drops_are_counted() -> None:
     # queueing shows in the delays: the median waits behind the queue
     assert np.nanmedian(tx.delay) > 3 * (mac.params.phy.difs + mac.params.airtime)
     pos = np.zeros((n, 2))
-    f, r, out = mac.receive_all(tx, pos)
+    f, _, out = mac.receive_all(tx, pos)
     assert np.all(out.cause[tx.dropped[f]] == QUEUE_DROPPED)
     assert np.all(np.isnan(out.sir_db[tx.dropped[f]]))
 
@@ -273,8 +273,8 @@ def test_two_evaluators_and_seeds() -> None:
     perm = np.random.default_rng(2).permutation(snd.size)  # a process's arrival order
     tb = _run(b, snd[perm], seq[perm], t[perm], pos, [0.07, 0.12], True)
     _same(ta, tb)
-    fa, ra, oa = a.receive_all(ta, pos)
-    fb, rb, ob = b.receive_all(tb, pos)
+    _, _, oa = a.receive_all(ta, pos)
+    _, _, ob = b.receive_all(tb, pos)
     np.testing.assert_array_equal(oa.cause, ob.cause)
     np.testing.assert_array_equal(oa.sir_db, ob.sir_db)
     other = _run(make_mac(CSMA, 10, n), snd, seq, t, pos, [], True)
@@ -286,9 +286,9 @@ def test_offers_behind_the_horizon_are_refused() -> None:
     mac.advance(1.0)
     with pytest.raises(ValueError, match=r"t_offer 0\.5 s is before the horizon"):
         mac.offer([0], [0], [0.5], [0.0], [0.0])
-    with pytest.raises(ValueError, match="sender must be in 0..1"):
+    with pytest.raises(ValueError, match=r"sender must be in 0\.\.1"):
         mac.offer([2], [0], [1.5], [0.0], [0.0])
-    with pytest.raises(ValueError, match="horizon 0.5 s is before"):
+    with pytest.raises(ValueError, match=r"horizon 0\.5 s is before"):
         mac.advance(0.5)
 
 

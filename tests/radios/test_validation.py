@@ -24,7 +24,11 @@ from radios import (
     r_x_from_zeta,
     shape,
 )
+from radios.airtime import DOT11G, Phy
 from radios.estimators import EstimatorParams
+from radios.mac import Csma, Reception, Tdma, make_mac
+from radios.radio import SnrReport
+from radios.shadowing import Shadowing
 
 NAN = math.nan
 P = ChannelParams()
@@ -112,6 +116,49 @@ CASES: list[tuple[str, Callable[[], Any], str]] = [
     ("seed>=2^63", lambda: Radio(RadioParams(), 2**63, 3), named("seed", str(2**63))),
     ("seed float", lambda: Radio(RadioParams(), 1.5, 3), named("seed", "1.5")),  # type: ignore[arg-type]
     ("n_agents=0", lambda: Radio(RadioParams(), 0, 0), named("n_agents", "0")),
+    # airtime and PHY
+    ("airtime<0 csma", lambda: Csma(airtime_s=-1e-4), named("csma.airtime_s", "-0.0001")),
+    ("airtime<0 tdma", lambda: Tdma(airtime_s=-0.003), named("tdma.airtime_s", "-0.003")),
+    ("airtime=0", lambda: Csma(airtime_s=0.0), named("csma.airtime_s", "0.0")),
+    ("payload<0", lambda: DOT11G.airtime(-88), named("payload_bytes", "-88")),
+    ("payload too big", lambda: Tdma(payload_bytes=200), named("payload_bytes", "200")),
+    ("phy rate<0", lambda: Phy("x", -6e6, 20e-6, 4e-6, 16, 6, 36, 4095, 9e-6, 16e-6, 15),
+     named("phy.rate", "-6000000.0")),
+    ("phy preamble<0", lambda: Phy("x", 6e6, -20e-6, 4e-6, 16, 6, 36, 4095, 9e-6, 16e-6, 15),
+     named("phy.preamble", "-2e-05")),
+    ("phy slot=0", lambda: Phy("x", 6e6, 20e-6, 4e-6, 16, 6, 36, 4095, 0.0, 16e-6, 15),
+     named("phy.slot", "0.0")),
+    # CSMA
+    ("cw=0", lambda: Csma(cw=0), named("csma.cw", "0")),
+    ("cw<0", lambda: Csma(cw=-3), named("csma.cw", "-3")),
+    ("sensing<0", lambda: Csma(sensing_range=-1.0), named("csma.sensing_range", "-1.0")),
+    ("queue=0", lambda: Csma(queue_len=0), named("csma.queue_len", "0")),
+    ("interference=0", lambda: Reception(interference_range=0.0),
+     named("reception.interference_range", "0.0")),
+    ("capture nan", lambda: Reception(capture_db=NAN), named("reception.capture_db", "nan")),
+    # TDMA
+    ("slot=0", lambda: Tdma(slot_s=0.0), named("tdma.slot_s", "0.0")),
+    ("slot<0", lambda: Tdma(slot_s=-0.01), named("tdma.slot_s", "-0.01")),
+    ("slot too short", lambda: Tdma(slot_s=0.004), named("tdma.slot_s", "0.004")),
+    ("offset<0", lambda: Tdma(tx_offset_s=-0.001), named("tdma.tx_offset_s", "-0.001")),
+    ("tdma queue=0", lambda: Tdma(queue_len=0), named("tdma.queue_len", "0")),
+    ("schedule unknown agent", lambda: make_mac(Tdma(schedule=((0,), (1,), (7,))), 1, 3),
+     named("tdma.schedule", "agent 7")),
+    ("schedule negative agent", lambda: make_mac(Tdma(schedule=((0, -1), (1, 2))), 1, 3),
+     named("tdma.schedule", "agent -1")),
+    ("schedule leaves agent out", lambda: make_mac(Tdma(schedule=((0,), (2,))), 1, 3),
+     named("tdma.schedule", "agent 1 no slot")),
+    ("schedule empty", lambda: Tdma(schedule=()), named("tdma.schedule", "()")),
+    ("n_slots=0", lambda: Tdma(n_slots=0), named("tdma.n_slots", "0")),
+    ("mac seed<0", lambda: make_mac(Csma(), -1, 3), named("seed", "-1")),
+    # shadowing and the SNR report
+    ("sigma<0", lambda: Shadowing(sigma_db=-1.0), named("shadowing.sigma_db", "-1.0")),
+    ("d_corr=0", lambda: Shadowing(d_corr=0.0), named("shadowing.d_corr", "0.0")),
+    ("d_corr<0", lambda: Shadowing(d_corr=-20.0), named("shadowing.d_corr", "-20.0")),
+    ("sigma nan", lambda: Shadowing(sigma_db=NAN), named("shadowing.sigma_db", "nan")),
+    ("terms=0", lambda: Shadowing(terms=0), named("shadowing.terms", "0")),
+    ("snr step=0", lambda: SnrReport(step_db=0.0), named("snr_report.step_db", "0.0")),
+    ("snr max<min", lambda: SnrReport(min_db=10.0, max_db=0.0), named("snr_report.max_db", "0.0")),
 ]
 
 
