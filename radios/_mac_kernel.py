@@ -7,6 +7,7 @@ evaluation takes the same branches.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -34,6 +35,22 @@ S_BACKOFF = 13  # radios.rng.Stream.BACKOFF
 def backoff(seed: int, sender: int, seq: int, cw: int) -> int:
     """Backoff slots of a frame, uniform over 0..cw, keyed (seed, sender, 0, seq, BACKOFF)."""
     return int(K.to_unit(K.key_hash(seed, sender, 0, seq, S_BACKOFF)) * (cw + 1))
+
+
+@K.jit
+def _contend(seed: int, i: int, seq: Any, t: Any, cw: int, slot: int, difs: int, st: np.ndarray,
+             cnt: np.ndarray, t_resume: np.ndarray, t_tx: np.ndarray, gain: np.ndarray,
+             nbusy: np.ndarray) -> None:
+    """Station ``i``'s head frame ``seq`` starts contending at ``t`` (ns): a fresh
+    backoff, counted down after DIFS of idle medium (frozen while it is busy)."""
+    cnt[i] = backoff(seed, i, seq, cw)
+    gain[i] = False
+    if nbusy[i] > 0:
+        st[i] = FROZEN
+    else:
+        st[i] = COUNTING
+        t_resume[i] = t + difs
+        t_tx[i] = t_resume[i] + cnt[i] * slot
 
 
 @K.jit
@@ -128,15 +145,8 @@ def csma_run(
             q_head[i] = (q_head[i] + 1) % qcap
             q_len[i] -= 1
             if q_len[i] > 0:
-                g = q_buf[i, q_head[i]]
-                cnt[i] = backoff(seed, i, f_seq[g], cw)
-                gain[i] = False
-                if nbusy[i] > 0:
-                    st[i] = FROZEN
-                else:
-                    st[i] = COUNTING
-                    t_resume[i] = t + difs
-                    t_tx[i] = t_resume[i] + cnt[i] * slot
+                _contend(seed, i, f_seq[q_buf[i, q_head[i]]], t, cw, slot, difs, st, cnt,
+                         t_resume, t_tx, gain, nbusy)
             else:
                 st[i] = IDLE
         elif t_off <= t_st:
@@ -157,14 +167,7 @@ def csma_run(
             q_buf[i, (q_head[i] + q_len[i]) % qcap] = f
             q_len[i] += 1
             if st[i] == IDLE:
-                cnt[i] = backoff(seed, i, f_seq[f], cw)
-                gain[i] = False
-                if nbusy[i] > 0:
-                    st[i] = FROZEN
-                else:
-                    st[i] = COUNTING
-                    t_resume[i] = t + difs
-                    t_tx[i] = t_resume[i] + cnt[i] * slot
+                _contend(seed, i, f_seq[f], t, cw, slot, difs, st, cnt, t_resume, t_tx, gain, nbusy)
         else:
             i = i_st
             f = q_buf[i, q_head[i]]

@@ -30,7 +30,7 @@ import numpy as np
 
 from radios import DOT11G, Radio, RadioParams
 from radios.mac import Csma, Tdma, make_mac
-from radios.shadowing import Shadowing, ShadowField
+from radios.shadowing import ShadowField, Shadowing
 
 #: the paper's initial positions (SPEC 1), m
 POSITIONS = np.array(

@@ -6,30 +6,17 @@ paper's ten agents to its nine receivers per ``Radio.decide`` call.
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-from types import ModuleType
 from typing import Any
 
 import pytest
+from experiment_module import load
 
 pytestmark = pytest.mark.bench
 
 CALLS = 2000  #: broadcasts per timed round
 
 
-def _bench_module() -> ModuleType:
-    path = Path(__file__).resolve().parents[2] / "experiments" / "bench" / "bench_radio.py"
-    spec = importlib.util.spec_from_file_location("bench_radio", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("bench_radio", mod)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-B = _bench_module()
+B = load("experiments/bench/bench_radio.py", "bench_radio")
 
 
 @pytest.mark.parametrize("case", list(B.CASES))

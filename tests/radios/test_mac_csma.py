@@ -4,14 +4,11 @@ two evaluators of the same frames)."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
-from types import ModuleType
 
 import numpy as np
 import pytest
+from experiment_module import load
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -28,18 +25,7 @@ from radios.mac import (
     make_mac,
 )
 
-
-def _experiment() -> ModuleType:
-    path = Path(__file__).resolve().parents[2] / "experiments" / "mac" / "bianchi.py"
-    spec = importlib.util.spec_from_file_location("mac_bianchi", path)
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("mac_bianchi", mod)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-B = _experiment()
+B = load("experiments/mac/bianchi.py", "mac_bianchi")
 
 
 def test_bianchi_closed_form_fixed_window() -> None:
