@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -418,10 +419,13 @@ class Mac:
     def _result(self, idx: IntArray, start_ns: IntArray, end_ns: IntArray, dropped: npt.NDArray[np.bool_],
                 ov_ptr: IntArray, ov: tuple[IntArray, IntArray, FloatArray, FloatArray]) -> Transmissions:
         fr = self._frames
-        start = np.where(dropped, np.nan, start_ns * 1e-9).astype(np.float64)
-        end = np.where(dropped, np.nan, end_ns * 1e-9).astype(np.float64)
-        return Transmissions(fr.sender[idx], fr.seq[idx], (fr.t[idx] * 1e-9).astype(np.float64),
-                             fr.x[idx], fr.y[idx],
+        start = np.multiply(start_ns, 1e-9, dtype=np.float64)
+        end = np.multiply(end_ns, 1e-9, dtype=np.float64)
+        if dropped.any():
+            start[dropped] = np.nan
+            end[dropped] = np.nan
+        t_offer = np.multiply(fr.t[idx], 1e-9, dtype=np.float64)
+        return Transmissions(fr.sender[idx], fr.seq[idx], t_offer, fr.x[idx], fr.y[idx],
                              start, end, dropped, ov_ptr, *ov)
 
 
@@ -507,7 +511,7 @@ class CsmaMac(Mac):
         fr = self._frames
         cap = max(64, fr.sender.shape[0] - int(fr.next[0]) + self.n_agents * self.params.queue_len)
         hcap = self._h[0].shape[0]
-        outs: list[tuple[npt.NDArray[np.generic], ...]] = []
+        outs: list[tuple[Any, ...]] = []
         while True:
             o_frame = np.empty(cap, dtype=np.int64)
             o_start = np.empty(cap, dtype=np.int64)
@@ -531,8 +535,12 @@ class CsmaMac(Mac):
             if done:
                 break
             cap *= 2
-        idx, s, e, n_ov, os_, oq, ox, oy = (np.concatenate([o[c] for o in outs]) for c in range(8))
-        ov_ptr = np.concatenate([np.zeros(1, dtype=np.int64), np.cumsum(n_ov)])
+        if len(outs) == 1:
+            idx, s, e, n_ov, os_, oq, ox, oy = outs[0]
+        else:
+            idx, s, e, n_ov, os_, oq, ox, oy = (np.concatenate([o[c] for o in outs]) for c in range(8))
+        ov_ptr = np.zeros(n_ov.shape[0] + 1, dtype=np.int64)
+        np.cumsum(n_ov, out=ov_ptr[1:])
         out = self._result(idx, s, e, s < 0, ov_ptr, (os_, oq, ox, oy))
         self._compact()
         return out
