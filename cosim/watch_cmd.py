@@ -9,6 +9,7 @@ links, estimates and packet counters until the coordinator says the run is over.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import queue
 import time
 from typing import Any
@@ -113,13 +114,17 @@ def run(args: argparse.Namespace) -> int:
 
     err = Console(stderr=True)
     try:
+        if not args.idle_timeout > 0:
+            raise ValueError(f"--idle-timeout must be > 0 s, got {args.idle_timeout!r}")
         view = View(args.run_id)
-        spec = zsession.spec_from_args(args)
+        # reaching the router counts against the idle timeout too: it is the wait for the first message
+        spec = dataclasses.replace(zsession.spec_from_args(args), connect_timeout_s=args.idle_timeout)
     except ValueError as e:
         err.print(f"[bold red]cosim watch:[/] {e}", highlight=False)
         return 2
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-    period = 1.0 / max(args.refresh, 0.1)
+    period = min(1.0 / max(args.refresh, 0.1), args.idle_timeout)
+    last_msg = time.monotonic()
     try:
         z_ctx = zsession.open_session(spec)
     except zsession.SessionError as e:
@@ -129,7 +134,6 @@ def run(args: argparse.Namespace) -> int:
         subs = [z.declare_subscriber(view.keys.status("*"), zsession.queue_handler(q, "status")),
                 z.declare_subscriber(view.keys.state("*"), zsession.queue_handler(q, "state"))]
         try:
-            last_msg = time.monotonic()
             with Live(view.table(), console=Console(), refresh_per_second=args.refresh, transient=args.once) as live:
                 while not view.done:
                     try:

@@ -76,6 +76,8 @@ class SessionSpec:
     listen: tuple[str, ...] = ()
     config_file: str | None = None
     cfg: tuple[str, ...] = ()
+    #: how long opening the session keeps trying to reach ``connect``, s (then it fails)
+    connect_timeout_s: float = 30.0
 
     def argv(self) -> list[str]:
         """The command-line flags that reproduce this spec (for a child process)."""
@@ -104,7 +106,7 @@ class SessionSpec:
         if self.connect:
             conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
             # a client or peer started before its router keeps trying for a while
-            conf.insert_json5("connect/timeout_ms", "30000")
+            conf.insert_json5("connect/timeout_ms", str(max(1, round(self.connect_timeout_s * 1000))))
             conf.insert_json5("connect/exit_on_failure", "true")
         if self.listen:
             conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))

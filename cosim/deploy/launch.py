@@ -7,9 +7,11 @@ to it as a client, with its output in ``<out>/deploy/proc-<p>.log``.
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -19,6 +21,7 @@ from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
 from cosim.kernel import Result
 
 Cfg = dict[str, dict[str, Any]]
+TERM_GRACE_S = 2.0  #: how long :meth:`Deployment.close` lets its agent processes end on SIGTERM, s
 
 
 def split(n: int, processes: int) -> list[list[int]]:
@@ -104,20 +107,29 @@ class Deployment:
         except P.DeployError as e:
             raise P.DeployError(f"{e}{self._tails()}") from None
         res.summary["deploy"]["logs"] = str(self.log_dir)
-        res.summary["deploy"]["exit_codes"] = self.wait(timeout=max(30.0, self.coordinator.timeout_s))
+        lost = {int(x["proc"]) for x in self.coordinator.lost}
+        res.summary["deploy"]["exit_codes"] = self.wait(timeout=self.coordinator.timeout_s, lost=lost)
         res.summary["deploy"]["former_exit_codes"] = {  # of the lives that crashed (-9: SIGKILL)
             str(p): [_wait_code(c) for c in olds] for p, olds in self.former.items()}
         return res
 
-    def wait(self, timeout: float) -> dict[str, int | None]:
-        """Exit codes of the agent processes (None: still running after ``timeout`` s, then killed)."""
+    def wait(self, timeout: float, lost: Collection[int] = ()) -> dict[str, int | None]:
+        """Exit codes of the agent processes, all waited for together for at most
+        ``timeout`` s (None: still running then, and killed). The processes in
+        ``lost`` (the coordinator gave up on them) are killed at once if still there:
+        one that is stopped or hung would answer nothing else (-9)."""
+        for p in lost:
+            child = self.children.get(p)
+            if child is not None and child.poll() is None:
+                child.kill()
+        deadline = time.monotonic() + timeout
         codes: dict[str, int | None] = {}
         for p, child in self.children.items():
             try:
-                codes[str(p)] = child.wait(timeout=timeout)
+                codes[str(p)] = child.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 child.kill()
-                child.wait(timeout=10)
+                child.wait()
                 codes[str(p)] = None
         return codes
 
@@ -132,17 +144,21 @@ class Deployment:
         return "".join(out)
 
     def close(self) -> None:
-        """Stop whatever is still running (by process id) and close the session."""
+        """Stop whatever is still running (by process id) and close the session: SIGTERM
+        and SIGCONT (a stopped process acts on a signal only once continued), then
+        SIGKILL for those still there after :data:`TERM_GRACE_S` in all."""
         every = [*self.children.values(), *(c for olds in self.former.values() for c in olds)]
         for child in every:
             if child.poll() is None:
                 child.terminate()
+                child.send_signal(signal.SIGCONT)
+        deadline = time.monotonic() + TERM_GRACE_S
         for child in every:
             try:
-                child.wait(timeout=10)
+                child.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 child.kill()
-                child.wait(timeout=10)
+                child.wait()
         for f in self._logs:
             f.close()
         self.coordinator.close()

@@ -9,6 +9,7 @@ import re
 import struct
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 from cosim import config, zsession
@@ -103,3 +104,36 @@ def test_cosim_watch_shows_a_running_deployment(tmp_path: Path) -> None:
     assert watch.returncode == 0, err
     assert f"cosim/{dep.run_id}" in out
     assert "packets per process" in out and "r_hat" in out
+
+
+def _watch_for(endpoint: str, idle_s: float) -> tuple[subprocess.CompletedProcess[str], float]:
+    t = time.monotonic()
+    p = subprocess.run([sys.executable, "-m", "cosim", "watch", "nobody", "--idle-timeout", f"{idle_s:g}",
+                        "--connect", endpoint], capture_output=True, text=True, timeout=120)
+    return p, time.monotonic() - t
+
+
+#: what ``cosim watch`` may take beyond its --idle-timeout: the interpreter's start and imports, s
+WATCH_START_S = 6.0
+
+
+def test_watch_gives_up_after_its_idle_timeout_with_no_router() -> None:
+    """Nothing listens at the endpoint: reaching it is part of the wait (it used to take
+    zenoh's 30 s connect timeout whatever --idle-timeout said)."""
+    endpoint = zsession.loopback(zsession.free_port())
+    p, took = _watch_for(endpoint, 3.0)
+    assert p.returncode != 0 and endpoint in p.stderr.replace("\n", ""), p.stderr
+    assert took <= 3.0 + WATCH_START_S, took
+
+
+def test_watch_gives_up_after_its_idle_timeout_with_a_silent_router() -> None:
+    endpoint = zsession.loopback(zsession.free_port())
+    with zsession.open_session(zsession.SessionSpec(mode="router", listen=(endpoint,))):
+        p, took = _watch_for(endpoint, 3.0)
+    assert p.returncode == 1 and "nothing from run 'nobody' for 3 s" in p.stderr, p.stderr
+    assert 3.0 <= took <= 3.0 + WATCH_START_S, took
+
+
+def test_watch_refuses_a_non_positive_idle_timeout() -> None:
+    p, _ = _watch_for(zsession.loopback(zsession.free_port()), 0.0)
+    assert p.returncode == 2 and "--idle-timeout must be > 0 s, got 0.0" in p.stderr, p.stderr

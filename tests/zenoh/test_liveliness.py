@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import procs
 import pytest
 
 from cosim import config, zsession
@@ -90,3 +91,41 @@ def test_killed_agent_process(tmp_path: Path, on_loss: str) -> None:
         assert lost[0]["sim_time_s"] <= saved["sim_time_s"] < 1.0
         assert ended - killer.killed_at < 5.0  # within deploy.timeout_s
         assert ts["t"][-1] == pytest.approx(saved["sim_time_s"])
+
+
+#: deploy.timeout_s of the stopped-process test, s (small: the bounds are formulas of it)
+TIMEOUT_S = 2.0
+
+
+def test_a_stopped_agent_process_is_lost_within_the_bounds(tmp_path: Path) -> None:
+    """SIGSTOP one of three agent processes of a ``cosim deploy``: it neither dies nor
+    answers (its token stays, SIGTERM waits for a SIGCONT). The README's bounds, from the
+    stop: the outputs within ``deploy.timeout_s + 3 s``, every process gone within
+    ``deploy.timeout_s + 5 s``."""
+    out = tmp_path / "out"
+    dep = procs.start(["deploy", "-P", "3", "--set", "sim.duration=60", "--set", f"deploy.timeout_s={TIMEOUT_S}",
+                       "--out", str(out), "--quiet", "--no-figures"], tmp_path / "deploy.log")
+    kids: list[int] = []
+    try:
+        procs.wait_partial(out, dep, lambda s: s["sim_time_s"] >= 0.3)
+        agents = procs.agents_of(dep.pid)
+        kids = procs.children(dep.pid)
+        assert sorted(agents) == ["0,1,2,3", "4,5,6", "7,8,9"], agents
+        os.kill(agents["4,5,6"], signal.SIGSTOP)
+        stopped = time.time()
+        code = dep.wait(timeout=120)
+        ended = time.time()
+        left = [k for k in kids if procs.alive(k)]
+    finally:
+        procs.kill_all([dep.pid, *kids])
+    log = (tmp_path / "deploy.log").read_text()
+    assert code == 1, log  # incomplete for a reason inside the run
+    s = json.loads((out / "summary.json").read_text())
+    written = (out / "summary.json").stat().st_mtime
+    assert s["complete"] is False and "partial" not in s, s
+    lost = s["deploy"]["lost_agents"]
+    assert [x["proc"] for x in lost] == [4] and "deploy.timeout_s" in lost[0]["reason"], lost
+    assert 0.3 <= s["sim_time_s"] < 60
+    assert written - stopped <= TIMEOUT_S + 3.0, written - stopped
+    assert ended - stopped <= TIMEOUT_S + 5.0, ended - stopped
+    assert left == [], left
