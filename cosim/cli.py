@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 from collections.abc import Sequence
@@ -35,9 +36,14 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; ``argv`` None: this process's command line, and it exits next."""
     parser = build_parser()
     args = parser.parse_args(argv)
     code: int = importlib.import_module(args._module).run(args)
+    if argv is None:
+        # the process exits next: without this its last collection walks numba's object graph,
+        # 0.5 to 2 s on a loaded machine, which an agent process's exit bound has to include
+        gc.freeze()
     return code
 
 

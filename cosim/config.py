@@ -174,7 +174,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "deploy": {
         "on_agent_loss": Field(str, "stop", "when an agent process dies: stop (partial outputs) or continue without it", choices=("stop", "continue")),
-        "timeout_s": Field(NUM, 10.0, "longest wait for any message of a running deployment, s (wall)", _gt(0)),
+        "timeout_s": Field(NUM, 10.0, "a running process silent this long is lost; every wait of a "
+                                      "deployment is a formula of it (see Deployment), s (wall)", _gt(0)),
         "startup_timeout_s": Field(NUM, 120.0, "longest wait for the agent processes to join and be ready, s (wall)", _gt(0)),
         "lookahead_ms": Field(NUM, 0.0, "synchronization window, ms (0 = the smallest packet delay, at least one tick)", _ge(0)),
         "status_interval_s": Field(NUM, 0.1, "simulated time between status and live-state messages, s", _gt(0)),

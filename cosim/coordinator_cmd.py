@@ -4,7 +4,10 @@ deployment whose agent processes (``cosim agent``) run elsewhere."""
 from __future__ import annotations
 
 import argparse
+import signal
+from collections.abc import Callable
 from pathlib import Path
+from types import FrameType
 from typing import Any
 
 from cosim import zsession
@@ -25,6 +28,44 @@ def add_deploy_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-figures", action="store_true", help="do not draw the figures")
 
 
+class Interrupts:
+    """SIGINT and SIGTERM while a deployment runs (``with Interrupts(coord.interrupt)``,
+    installed by the commands only, restored on exit). The first asks the coordinator to
+    stop and gather what the agent processes have (``stop(reason)``); a second raises
+    :class:`KeyboardInterrupt` (leave at once: the partial outputs last written stay);
+    any later one is ignored while leaving. :attr:`code` is the exit code: 130 after
+    SIGINT, 143 after SIGTERM, None without a signal."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, stop: Callable[[str], None]) -> None:
+        self.stop = stop
+        self.signum: int | None = None
+        self.count = 0
+        self._old: dict[int, Any] = {}
+
+    @property
+    def code(self) -> int | None:
+        return None if self.signum is None else 128 + self.signum
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        self.count += 1
+        if self.count == 1:
+            self.signum = signum
+            self.stop(f"interrupted ({signal.Signals(signum).name})")
+        elif self.count == 2:
+            raise KeyboardInterrupt
+
+    def __enter__(self) -> Interrupts:
+        for s in self.SIGNALS:
+            self._old[s] = signal.signal(s, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, old in self._old.items():
+            signal.signal(s, old)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p)
     add_deploy_arguments(p)
@@ -34,7 +75,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from cosim.deploy.coordinator import Coordinator, default_run_id
+    from cosim.deploy.coordinator import Coordinator, Interrupted, default_run_id
     from cosim.deploy.protocol import DeployError
     from cosim.run_cmd import load_or_report
     from cosim.zsession import SessionError
@@ -55,20 +96,23 @@ def run(args: argparse.Namespace) -> int:
         return 2
     coord.out = Path(args.out) if args.out else fresh_dir()  # partial outputs while it runs
     args.out = str(coord.out)
+    sig = Interrupts(coord.interrupt)
     try:
-        with coord:
-            if not args.quiet:
-                where = ", ".join(spec.listen) or (f"--config {spec.config_file}" if spec.config_file else "")
-                err.print(f"run id [bold]{run_id}[/], listening on {where}: start the agent processes with\n"
-                          f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
-            result = coord.run()
+        with sig:
+            with coord:
+                if not args.quiet:
+                    where = ", ".join(spec.listen) or (f"--config {spec.config_file}" if spec.config_file else "")
+                    err.print(f"run id [bold]{run_id}[/], listening on {where}: start the agent processes with\n"
+                              f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
+                result = coord.run()
+            code = finish(result, args, err)
     except (DeployError, SessionError) as e:
         err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
-        return 3
-    except KeyboardInterrupt:
-        err.print("[bold red]cosim coordinator:[/] interrupted")
-        return 130
-    return finish(result, args, err)
+        return sig.code or 3
+    except (KeyboardInterrupt, Interrupted) as e:
+        err.print(f"[bold red]cosim coordinator:[/] {e or 'interrupted again: left at once'}", highlight=False)
+        return sig.code or 130
+    return sig.code or code
 
 
 def finish(result: Any, args: argparse.Namespace, err: Any) -> int:

@@ -1,13 +1,17 @@
-"""``cosim deploy [CONFIG] --processes P --set ... --seed N --out DIR``: a coordinator here and
-P agent processes on this machine, over zenoh on loopback; the outputs of ``cosim run``."""
+"""``cosim deploy [CONFIG] --processes P --set ... --seed N --out DIR [zenoh flags]``: a
+coordinator in this process and P agent processes on this machine, over zenoh (on loopback
+unless the flags say otherwise); the outputs of ``cosim run``. SIGINT or SIGTERM: the run
+stops and the outputs so far are written (see :class:`cosim.coordinator_cmd.Interrupts`)."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 from typing import Any
 
-from cosim.coordinator_cmd import add_deploy_arguments, finish
+from cosim import zsession
+from cosim.coordinator_cmd import Interrupts, add_deploy_arguments, finish
 from cosim.run_cmd import add_config_arguments
 
 
@@ -16,11 +20,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--processes", "-P", type=int, default=2, metavar="P",
                    help="agent processes (the agents are split in contiguous blocks; default 2)")
     add_deploy_arguments(p)
+    # no default endpoint: the coordinator listens on a free loopback port unless told otherwise
+    zsession.add_zenoh_arguments(p, mode="router", listen=False, connect=False)
 
 
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim.deploy.coordinator import Interrupted
     from cosim.deploy.launch import Deployment
     from cosim.deploy.protocol import DeployError
     from cosim.output import fresh_dir
@@ -31,25 +38,52 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_or_report(args, err)
     if cfg is None:
         return 2
+    try:
+        spec = _spec(args)
+    except (ValueError, DeployError) as e:
+        err.print(f"[bold red]cosim deploy:[/] {e}", highlight=False)
+        return 2
     out = Path(args.out) if args.out else fresh_dir()
     args.out = str(out)
+    sig: Interrupts | None = None
     try:
         with _progress(args, err, float(cfg["sim"]["dt"])) as progress:
             dep = Deployment(cfg, args.processes, log_dir=out / "deploy", run_id=args.run_id,
                              realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                             progress=progress, out=out)
-            if not args.quiet:
-                err.print(f"run id [bold]{dep.run_id}[/], coordinator on {dep.endpoint}, "
-                          f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
-            with dep:
-                result = dep.run()
+                             progress=progress, out=out, spec=spec,
+                             log=None if args.quiet else (lambda m: err.print(m, highlight=False)))
+            with Interrupts(dep.coordinator.interrupt) as sig:
+                if not args.quiet:
+                    where = (f"listening on {', '.join(spec.listen)}" if spec.listen
+                             else f"connected to {', '.join(spec.connect)}")
+                    err.print(f"run id [bold]{dep.run_id}[/], coordinator (in this process) {where}, "
+                              f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
+                with dep:
+                    result = dep.run()
+                code = finish(result, args, err)
     except (DeployError, SessionError) as e:
         err.print(f"[bold red]cosim deploy:[/] {e}", highlight=False)
-        return 3
-    except KeyboardInterrupt:
-        err.print("[bold red]cosim deploy:[/] interrupted")
-        return 130
-    return finish(result, args, err)
+        return (sig.code if sig else None) or 3
+    except (KeyboardInterrupt, Interrupted) as e:
+        err.print(f"[bold red]cosim deploy:[/] {e or 'interrupted again: left at once'}", highlight=False)
+        return (sig.code if sig else None) or 130
+    return sig.code or code
+
+
+def _spec(args: argparse.Namespace) -> zsession.SessionSpec:
+    """The coordinator's session from the zenoh flags: by default a router listening on a
+    free port of 127.0.0.1; with ``--config``, ``--listen`` or ``--connect`` must say where
+    the agent processes connect (they do not get the file)."""
+    from cosim.deploy.launch import agents_spec
+
+    spec = zsession.spec_from_args(args)
+    if spec.config_file and not (spec.listen or spec.connect):
+        raise ValueError(f"--config {spec.config_file}: give --listen or --connect too (where the agent "
+                         f"processes connect; they do not read the file)")
+    if not (spec.listen or spec.connect):
+        spec = dataclasses.replace(spec, listen=(zsession.loopback(zsession.free_port()),))
+    agents_spec(spec)  # the agent processes can reach it
+    return spec
 
 
 class _progress:

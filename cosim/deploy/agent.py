@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import queue
 import secrets
@@ -47,7 +48,8 @@ class AgentProcess:
         self.agents = sorted(int(a) for a in agents)
         self.proc = self.agents[0]
         self.keys = zsession.Keys(run_id)
-        self.spec = spec
+        # reaching the coordinator is part of the wait for its start: one bound for both
+        self.spec = dataclasses.replace(spec, connect_timeout_s=startup_timeout_s)
         self.startup_timeout_s = startup_timeout_s
         self.log = log
         self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
@@ -60,6 +62,7 @@ class AgentProcess:
     # -- the whole life --------------------------------------------------------------------
     def run(self) -> int:
         """Join, run, report. Returns the process exit code (0: complete, 1: stopped early)."""
+        self._born = time.monotonic()
         with zsession.open_session(self.spec) as z:
             self._z = z
             subs = [
@@ -128,7 +131,7 @@ class AgentProcess:
     def _join(self) -> dict[str, Any]:
         hello = {"type": "hello", "protocol": P.PROTOCOL, "agents": self.agents, "pid": os.getpid(),
                  "host": socket.gethostname()}
-        deadline = time.monotonic() + self.startup_timeout_s
+        deadline = self._born + self.startup_timeout_s  # from before the session was opened
         next_hello = 0.0
         start: dict[str, Any] | None = None
         chunks: dict[int, list[bytes]] = {}
@@ -320,7 +323,7 @@ class AgentProcess:
         payload = P.pack_result(meta, res.timeseries)
         pub = self._z.declare_publisher(self.keys.result(self.proc),
                                         congestion_control=_block())
-        deadline = time.monotonic() + max(30.0, tr.plan.timeout_s)
+        deadline = time.monotonic() + tr.plan.timeout_s  # as for an aggregate: the coordinator's wait first
         next_send = 0.0
         try:
             while True:

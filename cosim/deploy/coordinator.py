@@ -16,7 +16,10 @@ conservative synchronization, watches liveliness, and writes the outputs:
    others stop at the end of the current window and report what they computed;
 4. **gather**: each process sends its recordings and counters; they are merged
    (:mod:`cosim.deploy.merge`) into the very :class:`cosim.kernel.Result` an
-   in-process run gives, plus ``summary["deploy"]`` (and ``summary["realtime"]``).
+   in-process run gives, plus ``summary["deploy"]`` (and ``summary["realtime"]``);
+5. **interrupt** (:meth:`Coordinator.interrupt`, from the commands' SIGINT and SIGTERM
+   handlers): as a loss with ``"stop"``, the others stop at the current window and
+   report, and the merged outputs say ``complete: false`` and why.
 """
 
 from __future__ import annotations
@@ -45,6 +48,10 @@ Log = Callable[[str], None]
 
 def _nolog(_: str) -> None:
     return None
+
+
+class Interrupted(Exception):
+    """The run was interrupted (:meth:`Coordinator.interrupt`) before it started: nothing to gather."""
 
 
 @dataclass
@@ -178,6 +185,13 @@ class Coordinator:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+    def interrupt(self, reason: str) -> None:
+        """Stop the run at the current window and gather what the agent processes
+        computed, as a loss with ``deploy.on_agent_loss = "stop"`` (before the run
+        starts: :class:`Interrupted`). Only puts on the coordinator's queue, so a
+        signal handler may call it."""
+        self.q.put(("interrupt", "", reason.encode(), 0.0))
+
     def _send(self, msg: dict[str, Any]) -> None:
         msg["token"] = self.token
         self._ctl.put(P.dumps(msg))
@@ -211,6 +225,8 @@ class Coordinator:
         res = merge(self.cfg, parts, end_tick=end_tick, complete=complete, wall_s=wall,
                     rejected=self.rejected)
         res.summary["deploy"] = self._deploy_summary(parts)
+        if self._stopped is not None:
+            res.summary["incomplete_reason"] = self._stopped[1]
         if self.realtime is not None:
             syncs = [m.get("sync", {}) for m, _ in parts]
             res.summary["realtime"] = {
@@ -271,10 +287,13 @@ class Coordinator:
                 item = self.q.get(timeout=0.25)
             except queue.Empty:
                 continue
+            if item[0] == "interrupt":
+                raise Interrupted(f"{item[2].decode()} before the run started")
             self._joining(item, started)
         t0 = time.time() + (0.2 if self.realtime is not None else 0.0)
         self._send({"type": "go", "t0": t0})
         self._go_wall = time.perf_counter()
+        self.log(f"coordinator: running {self.n_windows} window(s) of {self.window_ticks} tick(s)")
         self._n_live = len(self.procs)
         self._w = 0
         if self.out is not None:
@@ -465,6 +484,9 @@ class Coordinator:
                         self._keep_sample(p, msg)
         elif tag == "result":
             self._result(key, payload)
+        elif tag == "interrupt":
+            self.log(f"coordinator: {payload.decode()}: stopping at window {self._w} and gathering the results")
+            self._stop(payload.decode())
 
     def _batch(self, key: str, payload: bytes) -> None:
         """A process's batch: checked (header only: the receivers check the entries) and
@@ -635,10 +657,10 @@ class Coordinator:
                 continue
             if info.down:
                 continue
-            if info.alive and info.result is None and info.proc not in got \
+            if info.alive and info.result is None and (info.proc not in got or self._stopped is not None) \
                     and now - info.last_seen > self.timeout_s:
-                self._lose(info.proc, f"no batch for window {self._w} within {self.timeout_s:g} s "
-                                      f"(deploy.timeout_s)")
+                owed = "results" if self._stopped is not None else f"batch for window {self._w}"
+                self._lose(info.proc, f"no {owed} within {self.timeout_s:g} s (deploy.timeout_s)")
                 self._send({"type": "lost", "proc": info.proc, "reason": "timeout"})
 
     def _lose(self, p: int, why: str) -> None:
@@ -653,12 +675,25 @@ class Coordinator:
                           "wall_time_s": wall, "reason": why})
         self.log(f"coordinator: lost process {p} (agents {info.agents}) at t = {tick * self.dt:.3f} s: {why}")
         if self.on_loss == "stop":
-            if self._stopped is None:
-                self._stopped = (self._w, f"process {p} lost: {why}")
-                self._send({"type": "stop", "window": self._w, "reason": self._stopped[1]})
+            self._stop(f"process {p} lost: {why}")
         else:
             self._send({"type": "lost", "proc": p, "reason": why})
             self._try_publish()
+
+    def _stop(self, why: str) -> None:
+        """Stop the run at the current window (once): each live process reports at its
+        boundary, and has ``deploy.timeout_s`` from now to do so. A process that is
+        down or restarting (a crash fault) cannot: it is lost at once."""
+        if self._stopped is not None:
+            return
+        self._stopped = (self._w, why)
+        self._send({"type": "stop", "window": self._w, "reason": why})
+        now = time.monotonic()
+        for info in list(self.procs.values()):
+            info.last_seen = max(info.last_seen, now)
+            if info.alive and info.result is None and (info.down or info.restarting):
+                self._lose(info.proc, "the run stopped while its agent was down (crash fault)")
+        self._changed = True
 
     def _result(self, key: str, payload: bytes) -> None:
         got = P.unpack_result(payload)

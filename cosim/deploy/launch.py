@@ -1,8 +1,10 @@
-"""``cosim deploy``: a coordinator here and P agent processes on this machine.
+"""``cosim deploy``: a coordinator in this process and P agent processes on this machine.
 
 The coordinator's session (a zenoh router) listens on ``tcp/127.0.0.1:<free
-port>``; each agent process is ``python -m cosim agent --agents ...`` connecting
-to it as a client, with its output in ``<out>/deploy/proc-<p>.log``.
+port>`` (or as the zenoh flags say); each agent process is ``python -m cosim agent
+--agents ...`` connecting to it as a client, in a process group of its own (a
+Ctrl-C at the terminal reaches the coordinator only, which stops the run and
+gathers), with its output in ``<out>/deploy/proc-<p>.log``.
 """
 
 from __future__ import annotations
@@ -37,6 +39,29 @@ def split(n: int, processes: int) -> list[list[int]]:
     return out
 
 
+def agents_spec(spec: zsession.SessionSpec) -> zsession.SessionSpec:
+    """How local agent processes reach a coordinator whose session is ``spec``: as
+    clients of the endpoints it listens on (a wildcard address as loopback), else of
+    the router it connects to."""
+    ends = tuple(_reachable(e) for e in spec.listen) or spec.connect
+    if not ends:
+        raise P.DeployError("the coordinator neither listens (--listen) nor connects (--connect) anywhere: "
+                            "its agent processes could not reach it")
+    return zsession.SessionSpec(mode="client", connect=ends)
+
+
+def _reachable(endpoint: str) -> str:
+    """A listen endpoint as a local client connects to it: ``0.0.0.0`` and ``[::]`` as loopback."""
+    proto, sep, rest = endpoint.partition("/")
+    addr = rest.split("#", 1)[0].split("?", 1)[0]
+    host, _, port = addr.rpartition(":")
+    if not sep or not host or not port.isdigit() or int(port) == 0:
+        raise P.DeployError(f"--listen {endpoint!r}: the agent processes need an endpoint with a host and a "
+                            f"port, e.g. {zsession.loopback(zsession.DEFAULT_PORT)}")
+    local = {"0.0.0.0": "127.0.0.1", "[::]": "[::1]"}.get(host, host)
+    return f"{proto}/{local}:{port}"
+
+
 def agent_argv(agents: Sequence[int], run_id: str, spec: zsession.SessionSpec,
                startup_timeout_s: float, life: int = 0) -> list[str]:
     """The command line of one agent process (``life`` > 0: a new life after a crash)."""
@@ -51,7 +76,8 @@ class Deployment:
     def __init__(self, cfg: Cfg, processes: int, *, log_dir: str | Path, run_id: str | None = None,
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log | None = None,
-                 port: int | None = None, out: str | Path | None = None) -> None:
+                 port: int | None = None, out: str | Path | None = None,
+                 spec: zsession.SessionSpec | None = None) -> None:
         from cosim.deploy.crashes import split as split_crashing
         from cosim.faults import entries_of
 
@@ -61,13 +87,14 @@ class Deployment:
         crashing = {int(f["agent"]) for f in entries_of(cfg) if f["kind"] == "crash"}
         # a crash kills its process: each crashing agent gets one of its own
         self.assignment = split_crashing(self.n, processes, crashing) if crashing else split(self.n, processes)
-        self.port = port or zsession.free_port()
-        endpoint = zsession.loopback(self.port)
+        if spec is None:  # a router on loopback
+            spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(port or zsession.free_port()),))
+        self.spec = spec  #: the coordinator's session
+        self.agent_spec = agents_spec(spec)
         self.coordinator = Coordinator(
-            cfg, self.run_id, zsession.SessionSpec(mode="router", listen=(endpoint,)),
+            cfg, self.run_id, spec,
             realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out,
             **({"log": log} if log is not None else {}))
-        self.agent_spec = zsession.SessionSpec(mode="client", connect=(endpoint,))
         self.log_dir = Path(log_dir)
         self.children: dict[int, subprocess.Popen[bytes]] = {}
         self.former: dict[int, list[subprocess.Popen[bytes]]] = {}  #: earlier lives (crashed), by process
@@ -76,7 +103,8 @@ class Deployment:
 
     @property
     def endpoint(self) -> str:
-        return zsession.loopback(self.port)
+        """Where the agent processes connect (the first of them)."""
+        return self.agent_spec.connect[0]
 
     def start(self) -> None:
         """Open the coordinator's session, then start the agent processes."""
@@ -91,7 +119,7 @@ class Deployment:
         self._logs.append(f)
         argv = agent_argv(agents, self.run_id, self.agent_spec, self.coordinator.startup_timeout_s, life)
         self.children[agents[0]] = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT,
-                                                    stdin=subprocess.DEVNULL)
+                                                    stdin=subprocess.DEVNULL, process_group=0)
 
     def _spawn(self, proc: int, agents: list[int], life: int) -> None:
         """The coordinator's request for a new life of process ``proc`` (its agent crashed)."""

@@ -45,6 +45,11 @@ def wait_partial(out: Path, proc: subprocess.Popen[bytes], ok: Callable[[dict[st
     raise AssertionError(f"no partial summary as expected within {timeout:g} s: {s}")
 
 
+def words(text: str) -> str:
+    """``text`` with its line breaks and runs of spaces as single spaces (rich wraps stderr)."""
+    return " ".join(text.split())
+
+
 def children(pid: int) -> list[int]:
     """The processes whose parent is ``pid``."""
     out = []
@@ -94,3 +99,15 @@ def kill_all(pids: Sequence[int]) -> None:
                 os.kill(pid, signal.SIGKILL)
             except ProcessLookupError:
                 pass
+
+
+def wait_line(log: Path, text: str, proc: subprocess.Popen[bytes], timeout: float = 240.0) -> str:
+    """The first line of ``log`` (a process's output) holding ``text``."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for line in log.read_text(errors="replace").splitlines():
+            if text in line:
+                return line
+        assert proc.poll() is None, f"ended with {proc.returncode} before saying {text!r}"
+        time.sleep(0.05)  # polling a file with a deadline
+    raise AssertionError(f"no {text!r} in {log} within {timeout:g} s")

@@ -64,8 +64,8 @@ def test_killed_coordinator_leaves_partial_outputs_and_no_process(tmp_path: Path
                 p.kill()
                 p.wait(timeout=10)
     assert all(a.returncode == 3 for a in agents), [(a.returncode, e[-300:]) for a, e in zip(agents, errs, strict=True)]
-    assert all("coordinator" in e for e in errs), errs  # each says why it stopped
-    assert waited < 2 * TIMEOUT_S + 5, waited
+    assert all("coordinator went away" in e for e in errs), errs  # each says why it stopped
+    assert waited < 5.0 < 2 * TIMEOUT_S + 5, waited  # at once (its token went), not after the aggregate wait
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False and summary["partial"] is True
     assert 0.3 <= summary["sim_time_s"] < 30

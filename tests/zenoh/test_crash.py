@@ -13,7 +13,7 @@ from zhelpers import assert_identical
 from cosim import config, zsession
 from cosim.deploy import crashes
 from cosim.deploy.coordinator import Coordinator, ProcInfo
-from cosim.deploy.launch import deploy
+from cosim.deploy.launch import Deployment, deploy
 from cosim.deploy.protocol import DeployError
 from cosim.kernel import Simulation
 
@@ -141,3 +141,22 @@ def test_pieces_the_coordinator_asks_for_the_new_life(tmp_path: Path) -> None:
     assert summary["complete"] and [e["event"] for e in summary["deploy"]["crashes"]] == ["crash", "died", "restart"]
     cfg = config.resolve({"faults": faults}, ["sim.duration=0.25", "deploy.timeout_s=20.0"])
     assert_identical(Simulation(cfg).run(), Result(cfg, summary, ts))
+
+
+def test_a_new_life_that_does_not_join_is_lost_after_the_startup_timeout(tmp_path: Path) -> None:
+    """Nobody starts the new life (as with a bare ``cosim coordinator`` whose user does
+    not run the logged command): it is lost ``deploy.startup_timeout_s`` after it was
+    asked for, and with ``"stop"`` the others report."""
+    startup_s = 12.0
+    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 8, "start": 0.1, "restart": 0.2}]},
+                         ["sim.duration=0.3", f"deploy.startup_timeout_s={startup_s}"])
+    with Deployment(cfg, 3, log_dir=tmp_path) as dep:
+        dep.coordinator.spawn = None  # the coordinator logs the command instead
+        b = dep.run()
+    d = b.summary["deploy"]
+    assert b.summary["complete"] is False
+    (lost,) = d["lost_agents"]
+    assert lost["proc"] == 8 and f"did not join within {startup_s:g} s (deploy.startup_timeout_s)" in lost["reason"]
+    (asked,) = [e for e in d["crashes"] if e["event"] == "restart"]
+    assert startup_s <= lost["wall_time_s"] - asked["wall_time_s"] <= startup_s + 1.5
+    assert d["reported"] == [0, 5] and d["exit_codes"]["8"] == -signal.SIGKILL  # the first life's crash

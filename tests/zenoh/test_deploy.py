@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +16,7 @@ from zhelpers import FAULTS, assert_identical
 
 from cosim import config, testing, zsession
 from cosim.deploy.coordinator import Coordinator
-from cosim.deploy.launch import deploy, split
+from cosim.deploy.launch import agents_spec, deploy, split
 from cosim.deploy.protocol import DeployError
 from cosim.kernel import Simulation
 
@@ -135,3 +136,49 @@ def test_realtime_too_fast_counts_missed_ticks_and_late_packets(tmp_path: Path) 
     assert rt["missed_ticks"] > 0 and rt["late_packets"] > 0 and rt["max_lag_s"] > 0
     assert b.summary["packets"]["late"] == rt["late_packets"]
     _same_except_lateness(_inproc(cfg), b)
+
+
+def test_agents_reach_the_endpoint_the_coordinator_listens_on() -> None:
+    assert agents_spec(zsession.SessionSpec(mode="router", listen=("tcp/0.0.0.0:7447",))).connect == (
+        "tcp/127.0.0.1:7447",)
+    assert agents_spec(zsession.SessionSpec(listen=("tcp/[::]:7000", "udp/10.0.0.1:7001#iface=eth0"))).connect == (
+        "tcp/[::1]:7000", "udp/10.0.0.1:7001")
+    assert agents_spec(zsession.SessionSpec(mode="client", connect=("tcp/127.0.0.1:9",))).connect == (
+        "tcp/127.0.0.1:9",)
+    for bad in ("tcp/127.0.0.1:0", "127.0.0.1:7447", "tcp/127.0.0.1"):
+        with pytest.raises(DeployError, match="need an endpoint with a host and a port"):
+            agents_spec(zsession.SessionSpec(listen=(bad,)))
+    with pytest.raises(DeployError, match="neither listens"):
+        agents_spec(zsession.SessionSpec())
+
+
+def test_deploy_listens_where_told_and_says_so(tmp_path: Path) -> None:
+    """``cosim deploy --listen``: the coordinator (in the ``cosim deploy`` process) listens
+    there and says so; the agent processes connect there (the only endpoint they are given)."""
+    endpoint = zsession.loopback(zsession.free_port())
+    p = subprocess.run([sys.executable, "-m", "cosim", "deploy", "-P", "2", "--listen", endpoint, "--run-id",
+                        "here", "--set", "sim.duration=0.2", "--no-figures", "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=600, env={**os.environ, "COLUMNS": "300"})
+    assert p.returncode == 0, p.stderr
+    assert f"coordinator (in this process) listening on {endpoint}" in p.stderr, p.stderr
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["complete"] is True
+
+
+def test_deploy_connects_to_a_router_of_yours(tmp_path: Path) -> None:
+    endpoint = zsession.loopback(zsession.free_port())
+    with zsession.open_session(zsession.SessionSpec(mode="router", listen=(endpoint,))):
+        p = subprocess.run([sys.executable, "-m", "cosim", "deploy", "-P", "2", "--connect", endpoint, "--set",
+                            "sim.duration=0.2", "--no-figures", "--out", str(tmp_path / "out")],
+                           capture_output=True, text=True, timeout=600, env={**os.environ, "COLUMNS": "300"})
+    assert p.returncode == 0, p.stderr
+    assert f"coordinator (in this process) connected to {endpoint}" in p.stderr, p.stderr
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["complete"] is True
+
+
+def test_deploy_refuses_endpoints_its_agents_cannot_use(tmp_path: Path) -> None:
+    for flags, says in ((["--listen", "tcp/127.0.0.1:0"], "--listen 'tcp/127.0.0.1:0': the agent processes need"),
+                        (["--config", str(tmp_path / "z.json5")], "give --listen or --connect too")):
+        p = subprocess.run([sys.executable, "-m", "cosim", "deploy", *flags, "--out", str(tmp_path / "out")],
+                           capture_output=True, text=True, timeout=120, env={**os.environ, "COLUMNS": "300"})
+        assert p.returncode == 2 and says in p.stderr, p.stderr
+    assert not (tmp_path / "out").exists()  # nothing started

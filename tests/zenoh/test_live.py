@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import procs
+
 from cosim import config, zsession
 from cosim.deploy.launch import Deployment
 
@@ -114,7 +116,8 @@ def _watch_for(endpoint: str, idle_s: float) -> tuple[subprocess.CompletedProces
 
 
 #: what ``cosim watch`` may take beyond its --idle-timeout: the interpreter's start and imports, s
-WATCH_START_S = 6.0
+#: (seconds on a loaded 2-core machine; the wait it guards against was 30 s)
+WATCH_START_S = 10.0
 
 
 def test_watch_gives_up_after_its_idle_timeout_with_no_router() -> None:
@@ -122,7 +125,7 @@ def test_watch_gives_up_after_its_idle_timeout_with_no_router() -> None:
     zenoh's 30 s connect timeout whatever --idle-timeout said)."""
     endpoint = zsession.loopback(zsession.free_port())
     p, took = _watch_for(endpoint, 3.0)
-    assert p.returncode != 0 and endpoint in p.stderr.replace("\n", ""), p.stderr
+    assert p.returncode != 0 and endpoint in procs.words(p.stderr), p.stderr
     assert took <= 3.0 + WATCH_START_S, took
 
 

@@ -100,11 +100,14 @@ def test_a_beacon_that_never_comes_back_is_a_clear_error(short_paper: dict[str, 
     tr = sim.transport
     assert isinstance(tr, ZenohTransport)
     try:
+        assert tr.timeout_s == 10.0  # the README's "at most 10 s"
         tr.timeout_s = 0.2
         tr._pending[b"never"] = 1
         tr._n_pending += 1
+        t = time.monotonic()
         with pytest.raises(TransportError, match="did not come back"):
             tr.before_tick(1)
+        assert 0.2 <= time.monotonic() - t < 0.2 + 2.0  # waited its timeout, then gave up
     finally:
         sim.close()
 
