@@ -5,8 +5,10 @@ from __future__ import annotations
 import copy
 import json
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +18,7 @@ from zhelpers import FAULTS, assert_identical
 
 from cosim import config, testing, zsession
 from cosim.deploy.coordinator import Coordinator
-from cosim.deploy.launch import agents_spec, deploy, split
+from cosim.deploy.launch import TERM_GRACE_S, Deployment, agents_spec, deploy, split
 from cosim.deploy.protocol import DeployError
 from cosim.kernel import Simulation
 
@@ -182,3 +184,37 @@ def test_deploy_refuses_endpoints_its_agents_cannot_use(tmp_path: Path) -> None:
                            capture_output=True, text=True, timeout=120, env={**os.environ, "COLUMNS": "300"})
         assert p.returncode == 2 and says in p.stderr, p.stderr
     assert not (tmp_path / "out").exists()  # nothing started
+
+
+def _sleeper(ignore_term: bool = False) -> subprocess.Popen[str]:
+    """A child that sleeps a minute (ignoring SIGTERM if asked), once it says it is ready."""
+    code = ("import signal, sys, time\n"
+            + ("signal.signal(signal.SIGTERM, signal.SIG_IGN)\n" if ignore_term else "")
+            + "print('ready', flush=True)\ntime.sleep(60)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout is not None and p.stdout.readline() == "ready\n"
+    return p
+
+
+def test_wait_kills_a_lost_process_at_once_and_the_others_after_the_timeout(tmp_path: Path) -> None:
+    dep = Deployment(config.resolve({}, ["sim.duration=0.1"]), 2, log_dir=tmp_path)  # not started
+    dep.children = {0: _sleeper(), 5: _sleeper()}
+    t = time.monotonic()
+    codes = dep.wait(timeout=1.0, lost={5})
+    took = time.monotonic() - t
+    assert codes == {"0": None, "5": -signal.SIGKILL}  # None: did not exit within the timeout, killed
+    assert 1.0 <= took < 1.0 + 2.0, took
+    assert all(c.poll() is not None for c in dep.children.values())
+
+
+def test_close_ends_a_stopped_process_and_kills_one_that_ignores_sigterm(tmp_path: Path) -> None:
+    dep = Deployment(config.resolve({}, ["sim.duration=0.1"]), 2, log_dir=tmp_path)  # not started
+    stopped, stubborn = _sleeper(), _sleeper(ignore_term=True)
+    os.kill(stopped.pid, signal.SIGSTOP)
+    dep.children = {0: stopped, 5: stubborn}
+    t = time.monotonic()
+    dep.close()
+    took = time.monotonic() - t
+    assert stopped.returncode == -signal.SIGTERM  # continued, so it could act on SIGTERM
+    assert stubborn.returncode == -signal.SIGKILL
+    assert TERM_GRACE_S <= took < TERM_GRACE_S + 2.0, took
