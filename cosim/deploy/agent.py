@@ -330,7 +330,7 @@ class AgentProcess:
                 now = time.monotonic()
                 if now >= next_send:
                     pub.put(payload)
-                    next_send = now + 2.0
+                    next_send = now + 0.5  # until acknowledged: a lost one costs half a second of the gathering
                 if now > deadline:
                     raise P.DeployError(f"process {self.proc}: the coordinator did not acknowledge the results")
                 try:

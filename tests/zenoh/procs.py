@@ -10,6 +10,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -91,6 +92,14 @@ def agents_of(pid: int) -> dict[str, int]:
     return out
 
 
+def kill_started(started: Sequence[subprocess.Popen[bytes]]) -> None:
+    """SIGKILL (and reap) whichever of the processes this test started is still running."""
+    for p in started:
+        if p.poll() is None:
+            p.kill()
+            p.wait(timeout=10)
+
+
 def kill_all(pids: Sequence[int]) -> None:
     """SIGKILL whichever of ``pids`` is still there (a failed test's clean-up)."""
     for pid in pids:
@@ -111,3 +120,39 @@ def wait_line(log: Path, text: str, proc: subprocess.Popen[bytes], timeout: floa
         assert proc.poll() is None, f"ended with {proc.returncode} before saying {text!r}"
         time.sleep(0.05)  # polling a file with a deadline
     raise AssertionError(f"no {text!r} in {log} within {timeout:g} s")
+
+
+@dataclass
+class Ended:
+    """How a ``cosim`` process ended after :func:`act_on` acted on it."""
+
+    code: int  #: its exit code
+    snapshot: dict[str, Any]  #: the partial summary that said it was running
+    acted: float  #: ``time.time()`` right after the act
+    ended: float  #: ``time.time()`` once it had exited
+    log: str  #: its output
+    left: list[int]  #: its children still there after it exited
+
+    def written(self, out: Path) -> float:
+        """Seconds from the act to the last write of ``out/summary.json``."""
+        return (out / "summary.json").stat().st_mtime - self.acted
+
+
+def act_on(args: Sequence[str], out: Path, log: Path, act: Callable[[subprocess.Popen[bytes], dict[str, int]], None],
+           *, ready_s: float = 0.3) -> Ended:
+    """Start ``cosim ARGS`` (whose outputs go to ``out``), wait until its run has reached
+    ``ready_s`` of simulated time, ``act`` on it (given its agent processes by
+    ``--agents``), wait for it to exit; whatever of its tree is left is killed."""
+    proc = start(args, log)
+    kids: list[int] = []
+    try:
+        snapshot = wait_partial(out, proc, lambda s: s["sim_time_s"] >= ready_s)
+        kids = children(proc.pid)
+        act(proc, agents_of(proc.pid))
+        acted = time.time()
+        code = proc.wait(timeout=120)
+        ended = time.time()
+        left = [k for k in kids if alive(k)]
+    finally:
+        kill_all([proc.pid, *kids])
+    return Ended(code, snapshot, acted, ended, log.read_text(errors="replace"), left)

@@ -70,10 +70,7 @@ def test_the_agent_processes_of_a_stopped_coordinator_give_up_after_the_aggregat
         codes = [a.wait(timeout=120) for a in agents]
         took = time.monotonic() - stopped
     finally:
-        for p in (coord, *agents):
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=10)
+        procs.kill_started([coord, *agents])
     said = [procs.words(log.read_text()) for log in logs]
     assert codes == [3, 3], said
     assert all("no aggregate of window" in s and f"within {wait_s:g} s" in s for s in said), said

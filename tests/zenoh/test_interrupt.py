@@ -41,56 +41,41 @@ def _check_outputs(out: Path, snapshot: dict[str, Any], sig: int) -> dict[str, A
     return s
 
 
+def _deploy(tmp_path: Path, act: Any, *flags: str, timeout_s: float = TIMEOUT_S) -> tuple[procs.Ended, Path]:
+    out = tmp_path / "out"
+    return procs.act_on(["deploy", "--set", "sim.duration=60", "--set", f"deploy.timeout_s={timeout_s}",
+                         "--out", str(out), "--no-figures", *flags], out, tmp_path / "deploy.log", act), out
+
+
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_an_interrupted_deploy_gathers_the_agent_processes(tmp_path: Path, sig: int) -> None:
-    out = tmp_path / "out"
-    dep = procs.start(["deploy", "-P", "3", "--set", "sim.duration=60", "--set", f"deploy.timeout_s={TIMEOUT_S}",
-                       "--out", str(out), "--quiet", "--no-figures"], tmp_path / "deploy.log")
-    kids: list[int] = []
-    try:
-        snapshot = procs.wait_partial(out, dep, lambda s: s["sim_time_s"] >= 0.3)
-        kids = procs.children(dep.pid)
-        assert len(procs.agents_of(dep.pid)) == 3, kids
+    def interrupt(dep: Any, agents: dict[str, int]) -> None:
+        assert len(agents) == 3, agents
         if sig == signal.SIGINT:
             os.killpg(dep.pid, sig)  # as Ctrl-C at a terminal: the whole foreground process group
         else:
             os.kill(dep.pid, sig)
-        sent = time.time()
-        code = dep.wait(timeout=120)
-        ended = time.time()
-        left = [k for k in kids if procs.alive(k)]
-    finally:
-        procs.kill_all([dep.pid, *kids])
-    log = (tmp_path / "deploy.log").read_text()
-    assert code == 128 + sig, log
-    s = _check_outputs(out, snapshot, sig)
+
+    e, out = _deploy(tmp_path, interrupt, "-P", "3", "--quiet")
+    assert e.code == 128 + sig, e.log
+    s = _check_outputs(out, e.snapshot, sig)
     assert s["deploy"]["reported"] == [0, 4, 7]
     assert set(s["deploy"]["exit_codes"].values()) == {1}, s["deploy"]["exit_codes"]  # each stopped early
-    assert (out / "summary.json").stat().st_mtime - sent <= TIMEOUT_S + 3.0
-    assert ended - sent <= TIMEOUT_S + 5.0, ended - sent
-    assert left == [], left
+    assert e.written(out) <= TIMEOUT_S + 3.0, e.written(out)
+    assert e.ended - e.acted <= TIMEOUT_S + 5.0, e.ended - e.acted
+    assert e.left == [], e.left
 
 
 def test_an_agent_process_that_does_not_report_is_lost_after_the_timeout(tmp_path: Path) -> None:
     """SIGSTOP one of three agent processes, then SIGTERM ``cosim deploy``: the stopped one
     cannot report and is lost ``deploy.timeout_s`` after the stop; the others' recordings
     are written, within the same bound as without it."""
-    out = tmp_path / "out"
-    dep = procs.start(["deploy", "-P", "3", "--set", "sim.duration=60", "--set", f"deploy.timeout_s={TIMEOUT_S}",
-                       "--out", str(out), "--quiet", "--no-figures"], tmp_path / "deploy.log")
-    kids: list[int] = []
-    try:
-        procs.wait_partial(out, dep, lambda s: s["sim_time_s"] >= 0.3)
-        kids = procs.children(dep.pid)
-        os.kill(procs.agents_of(dep.pid)["4,5,6"], signal.SIGSTOP)
+    def stop_one_then_all(dep: Any, agents: dict[str, int]) -> None:
+        os.kill(agents["4,5,6"], signal.SIGSTOP)
         os.kill(dep.pid, signal.SIGTERM)
-        sent = time.time()
-        code = dep.wait(timeout=120)
-        ended = time.time()
-        left = [k for k in kids if procs.alive(k)]
-    finally:
-        procs.kill_all([dep.pid, *kids])
-    assert code == 143, (tmp_path / "deploy.log").read_text()
+
+    e, out = _deploy(tmp_path, stop_one_then_all, "-P", "3", "--quiet")
+    assert e.code == 143, e.log
     s = json.loads((out / "summary.json").read_text())
     assert s["complete"] is False and "interrupted (SIGTERM)" in s["incomplete_reason"]
     lost = s["deploy"]["lost_agents"]
@@ -98,38 +83,26 @@ def test_an_agent_process_that_does_not_report_is_lost_after_the_timeout(tmp_pat
     assert s["deploy"]["reported"] == [0, 7] and s["deploy"]["exit_codes"]["4"] == -signal.SIGKILL
     ts = load_timeseries(out / "timeseries.npz")
     assert np.isnan(ts["positions"][:, [4, 5, 6]]).all() and np.isfinite(ts["positions"][:, [0, 1, 2, 3, 7, 8, 9]]).all()
-    written = (out / "summary.json").stat().st_mtime
-    assert TIMEOUT_S - 0.5 <= written - sent <= TIMEOUT_S + 3.0, written - sent
-    assert ended - sent <= TIMEOUT_S + 5.0, ended - sent
-    assert left == [], left
+    assert TIMEOUT_S - 0.5 <= e.written(out) <= TIMEOUT_S + 3.0, e.written(out)
+    assert e.ended - e.acted <= TIMEOUT_S + 5.0, e.ended - e.acted
+    assert e.left == [], e.left
 
 
 def test_a_second_interrupt_leaves_at_once_with_the_partial_outputs(tmp_path: Path) -> None:
     """One agent process stopped (SIGSTOP) keeps the gathering of the first SIGINT waiting
     (deploy.timeout_s = 60); the second SIGINT leaves at once, and the stopped process goes too."""
-    out, log = tmp_path / "out", tmp_path / "deploy.log"
-    dep = procs.start(["deploy", "-P", "2", "--set", "sim.duration=60", "--set", "deploy.timeout_s=60",
-                       "--out", str(out), "--no-figures"], log)
-    kids: list[int] = []
-    try:
-        procs.wait_partial(out, dep, lambda s: s["sim_time_s"] >= 0.2)
-        kids = procs.children(dep.pid)
-        agents = procs.agents_of(dep.pid)
+    def interrupt_twice(dep: Any, agents: dict[str, int]) -> None:
         os.kill(agents["5,6,7,8,9"], signal.SIGSTOP)
         os.kill(dep.pid, signal.SIGINT)
-        procs.wait_line(log, "stopping at window", dep)
+        procs.wait_line(tmp_path / "deploy.log", "stopping at window", dep)
         os.kill(dep.pid, signal.SIGINT)
-        sent = time.time()
-        code = dep.wait(timeout=120)
-        ended = time.time()
-        left = [k for k in kids if procs.alive(k)]
-    finally:
-        procs.kill_all([dep.pid, *kids])
-    assert code == 130, log.read_text()
-    assert ended - sent <= 5.0, ended - sent  # the close's 2 s of grace, and the interpreter's exit
+
+    e, out = _deploy(tmp_path, interrupt_twice, "-P", "2", timeout_s=60.0)
+    assert e.code == 130, e.log
+    assert e.ended - e.acted <= 5.0, e.ended - e.acted  # the close's 2 s of grace, and the interpreter's exit
     s = json.loads((out / "summary.json").read_text())
     assert s["complete"] is False and s["partial"] is True  # the snapshot
-    assert left == [], left
+    assert e.left == [], e.left
 
 
 def test_an_interrupted_coordinator_gathers_its_agent_processes(tmp_path: Path) -> None:
@@ -148,10 +121,7 @@ def test_an_interrupted_coordinator_gathers_its_agent_processes(tmp_path: Path) 
         codes = [a.wait(timeout=120) for a in agents]
         ended = time.time()
     finally:
-        for p in (coord, *agents):
-            if p.poll() is None:
-                p.kill()
-                p.wait(timeout=10)
+        procs.kill_started([coord, *agents])
     assert code == 130, (tmp_path / "coordinator.log").read_text()
     assert codes == [1, 1], codes  # each reported and stopped early
     s = _check_outputs(out, snapshot, signal.SIGINT)

@@ -103,29 +103,19 @@ def test_a_stopped_agent_process_is_lost_within_the_bounds(tmp_path: Path) -> No
     stop: the outputs within ``deploy.timeout_s + 3 s``, every process gone within
     ``deploy.timeout_s + 5 s``."""
     out = tmp_path / "out"
-    dep = procs.start(["deploy", "-P", "3", "--set", "sim.duration=60", "--set", f"deploy.timeout_s={TIMEOUT_S}",
-                       "--out", str(out), "--quiet", "--no-figures"], tmp_path / "deploy.log")
-    kids: list[int] = []
-    try:
-        procs.wait_partial(out, dep, lambda s: s["sim_time_s"] >= 0.3)
-        agents = procs.agents_of(dep.pid)
-        kids = procs.children(dep.pid)
+
+    def stop(_: Any, agents: dict[str, int]) -> None:
         assert sorted(agents) == ["0,1,2,3", "4,5,6", "7,8,9"], agents
         os.kill(agents["4,5,6"], signal.SIGSTOP)
-        stopped = time.time()
-        code = dep.wait(timeout=120)
-        ended = time.time()
-        left = [k for k in kids if procs.alive(k)]
-    finally:
-        procs.kill_all([dep.pid, *kids])
-    log = (tmp_path / "deploy.log").read_text()
-    assert code == 1, log  # incomplete for a reason inside the run
+
+    e = procs.act_on(["deploy", "-P", "3", "--set", "sim.duration=60", "--set", f"deploy.timeout_s={TIMEOUT_S}",
+                      "--out", str(out), "--quiet", "--no-figures"], out, tmp_path / "deploy.log", stop)
+    assert e.code == 1, e.log  # incomplete for a reason inside the run
     s = json.loads((out / "summary.json").read_text())
-    written = (out / "summary.json").stat().st_mtime
     assert s["complete"] is False and "partial" not in s, s
     lost = s["deploy"]["lost_agents"]
     assert [x["proc"] for x in lost] == [4] and "deploy.timeout_s" in lost[0]["reason"], lost
     assert 0.3 <= s["sim_time_s"] < 60
-    assert written - stopped <= TIMEOUT_S + 3.0, written - stopped
-    assert ended - stopped <= TIMEOUT_S + 5.0, ended - stopped
-    assert left == [], left
+    assert TIMEOUT_S - 0.5 <= e.written(out) <= TIMEOUT_S + 3.0, e.written(out)
+    assert e.ended - e.acted <= TIMEOUT_S + 5.0, e.ended - e.acted
+    assert e.left == [], e.left
