@@ -147,7 +147,7 @@ def test_a_new_life_that_does_not_join_is_lost_after_the_startup_timeout(tmp_pat
     """Nobody starts the new life (as with a bare ``cosim coordinator`` whose user does
     not run the logged command): it is lost ``deploy.startup_timeout_s`` after it was
     asked for, and with ``"stop"`` the others report."""
-    startup_s = 12.0
+    startup_s = 30.0  # also the initial join's: three processes start in well under that, even on a loaded machine
     cfg = config.resolve({"faults": [{"kind": "crash", "agent": 8, "start": 0.1, "restart": 0.2}]},
                          ["sim.duration=0.3", f"deploy.startup_timeout_s={startup_s}"])
     with Deployment(cfg, 3, log_dir=tmp_path) as dep:
