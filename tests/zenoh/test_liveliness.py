@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import procs
 import pytest
 
 from cosim import config, zsession
@@ -90,3 +91,31 @@ def test_killed_agent_process(tmp_path: Path, on_loss: str) -> None:
         assert lost[0]["sim_time_s"] <= saved["sim_time_s"] < 1.0
         assert ended - killer.killed_at < 5.0  # within deploy.timeout_s
         assert ts["t"][-1] == pytest.approx(saved["sim_time_s"])
+
+
+#: deploy.timeout_s of the stopped-process test, s (small: the bounds are formulas of it)
+TIMEOUT_S = 2.0
+
+
+def test_a_stopped_agent_process_is_lost_within_the_bounds(tmp_path: Path) -> None:
+    """SIGSTOP one of three agent processes of a ``cosim deploy``: it neither dies nor
+    answers (its token stays, SIGTERM waits for a SIGCONT). The README's bounds, from the
+    stop: the outputs within ``deploy.timeout_s + 3 s``, every process gone within
+    ``deploy.timeout_s + 5 s``."""
+    out = tmp_path / "out"
+
+    def stop(_: Any, agents: dict[str, int]) -> None:
+        assert sorted(agents) == ["0,1,2,3", "4,5,6", "7,8,9"], agents
+        os.kill(agents["4,5,6"], signal.SIGSTOP)
+
+    e = procs.act_on(["deploy", "-P", "3", "--set", "sim.duration=60", "--set", f"deploy.timeout_s={TIMEOUT_S}",
+                      "--out", str(out), "--quiet", "--no-figures"], out, tmp_path / "deploy.log", stop)
+    assert e.code == 1, e.log  # incomplete for a reason inside the run
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and "partial" not in s, s
+    lost = s["deploy"]["lost_agents"]
+    assert [x["proc"] for x in lost] == [4] and "deploy.timeout_s" in lost[0]["reason"], lost
+    assert 0.3 <= s["sim_time_s"] < 60
+    assert TIMEOUT_S - 0.5 <= e.written(out) <= TIMEOUT_S + 3.0, e.written(out)
+    assert e.ended - e.acted <= TIMEOUT_S + 5.0, e.ended - e.acted
+    assert e.left == [], e.left
