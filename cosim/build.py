@@ -6,7 +6,7 @@ import math
 from typing import Any
 
 from cosim.agent import AgentParams
-from cosim.config import ConfigError
+from cosim.config import ConfigError, beacon_ticks
 from cosim.control import ControlParams
 from cosim.esc import EscParams
 from cosim.faults import entries_of
@@ -38,17 +38,6 @@ def delay(cfg: Cfg) -> DelayModel:
         jitter_mean=r["jitter_mean_ms"] * 1e-3,
         jitter_std=r["jitter_std_ms"] * 1e-3,
     )
-
-
-def beacon_ticks(cfg: Cfg) -> int:
-    ticks = 1.0 / (cfg["radio"]["beacon_hz"] * cfg["sim"]["dt"])
-    n = round(ticks)
-    if n < 1 or abs(ticks - n) > 1e-6 * ticks:
-        raise ConfigError(
-            f"radio.beacon_hz = {cfg['radio']['beacon_hz']!r} Hz must give a whole number of ticks "
-            f"of sim.dt = {cfg['sim']['dt']!r} s per beacon (got {ticks:.6g})"
-        )
-    return n
 
 
 def radio(cfg: Cfg) -> RadioParams:

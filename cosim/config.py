@@ -6,8 +6,10 @@ range. Values are resolved in this order, later winning: schema defaults, the
 named scenario's defaults (:mod:`cosim.scenarios`), the radio delay preset,
 the file, then ``--set section.key=value`` overrides. :func:`resolve` checks
 everything before anything runs and raises :class:`ConfigError` naming the
-key and the value; the resolved table, written back as ``config.toml``,
-reproduces the run exactly.
+key and the value, and refuses a run too big for the memory available
+(:mod:`cosim.budget`); :func:`warnings_for` lists what is allowed but probably
+not meant. The resolved table, written back as ``config.toml``, reproduces the
+run exactly.
 """
 
 from __future__ import annotations
@@ -23,7 +25,8 @@ import tomli_w
 
 
 class ConfigError(ValueError):
-    """A bad configuration: the message names the key and the value."""
+    """Bad input (a configuration key, a flag, a path, an environment variable): the
+    message names it and the value; the commands exit 2 on it with nothing run."""
 
 
 Check = Callable[[Any], str | None]  # returns an error text or None
@@ -75,6 +78,7 @@ def _is_num(x: Any) -> bool:
 
 
 NUM = (int, float)
+SEED_LIMIT = 2**63  #: seeds are in [0, 2**63) (the radio's counter-based draws, radios.Radio)
 SCENARIOS = ("paper", "chain", "grid", "custom")
 J_SOURCES = ("model", "oracle", "packets")
 RULES = ("range", "knn", "gabriel", "fixed")
@@ -84,7 +88,8 @@ DELAY_KINDS = ("constant", "uniform", "normal", "exponential")
 
 SCHEMA: dict[str, dict[str, Field]] = {
     "run": {
-        "seed": Field(int, 1, "the run's one seed", _ge(0)),
+        "seed": Field(int, 1, "the run's one seed, in [0, 2**63)",
+                      lambda x: None if 0 <= x < SEED_LIMIT else "must be in [0, 2**63)"),
     },
     "scenario": {
         "name": Field(str, "paper", "built-in scenario", choices=SCENARIOS),
@@ -190,14 +195,16 @@ def _copy(x: Any) -> Any:
     return [list(p) if isinstance(p, list) else p for p in x] if isinstance(x, list) else x
 
 
-def _check_value(sec: str, key: str, value: Any) -> Any:
-    name = f"{sec}.{key}"
+def _check_value(sec: str, key: str, value: Any, name: str | None = None) -> Any:
+    """``value`` checked against the schema (numbers as float); ``name`` is what an
+    error calls it (default ``sec.key``)."""
+    name = name or f"{sec}.{key}"
     fields = SCHEMA.get(sec)
     if fields is None:
-        raise ConfigError(f"unknown section {sec!r} (in key {name}); known: {sorted(SCHEMA)}")
+        raise ConfigError(f"unknown section {sec!r} (in key {name} = {value!r}); known: {sorted(SCHEMA)}")
     f = fields.get(key)
     if f is None:
-        raise ConfigError(f"unknown key {name!r}; section {sec!r} has: {sorted(fields)}")
+        raise ConfigError(f"unknown key {name!r} (= {value!r}); section {sec!r} has: {sorted(fields)}")
     ok_type = isinstance(value, f.type) and not (isinstance(value, bool) and f.type is not bool)
     if not ok_type:
         want = "a number" if f.type == NUM else getattr(f.type, "__name__", str(f.type))
@@ -244,20 +251,29 @@ def flatten(table: Mapping[str, Any]) -> dict[tuple[str, str], Any]:
         elif isinstance(body, Mapping):
             for key, value in body.items():
                 out[(sec, key)] = value
+        elif sec in SCHEMA:
+            raise ConfigError(f"{sec} must be a table ([{sec}]) of keys, got {body!r}")
         else:
-            raise ConfigError(f"unknown top-level key {sec!r}; expected tables {sorted(SCHEMA)}")
+            raise ConfigError(f"unknown top-level key {sec!r} (= {body!r}); expected tables {sorted(SCHEMA)}")
     return out
 
 
 def load_file(path: str | Path) -> dict[str, Any]:
+    """The table of a TOML file; :class:`ConfigError` if it cannot be read or parsed."""
     p = Path(path)
     try:
         with p.open("rb") as f:
             return tomllib.load(f)
     except FileNotFoundError:
         raise ConfigError(f"configuration file not found: {str(p)!r}") from None
+    except IsADirectoryError:
+        raise ConfigError(f"configuration file {str(p)!r} is a directory, not a TOML file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"configuration file {str(p)!r} is not text (UTF-8 TOML): a binary file?") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"configuration file {str(p)!r} is not valid TOML: {e}") from None
+    except OSError as e:
+        raise ConfigError(f"configuration file {str(p)!r} cannot be read: {e.strerror or e}") from None
 
 
 def resolve(
@@ -275,8 +291,14 @@ def resolve(
         sec, key, value = parse_set(item)
         user[(sec, key)] = _check_value(sec, key, value)
     if seed is not None:
-        user[("run", "seed")] = _check_value("run", "seed", seed)
+        user[("run", "seed")] = _check_value("run", "seed", seed, name="--seed")
 
+    from cosim import budget
+
+    cfg = defaults()
+    for (sec, key), value in user.items():
+        cfg[sec][key] = value
+    budget.check(cfg)  # the size first: a scenario's defaults may be n long already (a chain's links)
     cfg = defaults()
     name = user.get(("scenario", "name"), cfg["scenario"]["name"])
     for (sec, key), value in scenarios.defaults_for(name, user).items():
@@ -288,11 +310,12 @@ def resolve(
         cfg["radio"][key] = value
     for (sec, key), value in user.items():
         cfg[sec][key] = value
+    budget.check(cfg)  # again, merged: before the positions (and anything n x n) are made
     scenarios.fill_positions(cfg)
     _cross_checks(cfg)
     from cosim import faults
 
-    cfg["faults"] = faults.validate(list((file_table or {}).get("faults", [])),  # type: ignore[assignment]
+    cfg["faults"] = faults.validate((file_table or {}).get("faults", []),  # type: ignore[assignment]
                                     len(cfg["scenario"]["positions"]), cfg["sim"]["duration"])
     return cfg
 
@@ -365,10 +388,12 @@ def _cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
         raise ConfigError(
             f"radio.beacon_hz = {radio['beacon_hz']!r} Hz is faster than the tick 1/sim.dt = {1 / sim['dt']:.6g} Hz"
         )
+    beacon_ticks(cfg)
     if sim["sample_interval"] < sim["dt"]:
         raise ConfigError(
             f"sim.sample_interval = {sim['sample_interval']!r} s is shorter than sim.dt = {sim['dt']!r} s"
         )
+    sample_ticks(cfg)
     if sim["duration"] < sim["dt"]:
         raise ConfigError(f"sim.duration = {sim['duration']!r} s is shorter than sim.dt")
     if esc["rhat_max"] <= esc["rhat_min"]:
@@ -385,6 +410,51 @@ def _cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
         raise ConfigError(f"radio.jitter_std_ms must be > 0 for a normal jitter, got {radio['jitter_std_ms']!r}")
     if radio["delay_kind"] == "exponential" and radio["jitter_ms"] > 0 and radio["jitter_mean_ms"] <= 0:
         raise ConfigError(f"radio.jitter_mean_ms must be > 0 for an exponential jitter, got {radio['jitter_mean_ms']!r}")
+
+
+def whole_ticks(seconds: float, dt: float, what: str) -> int:
+    """``seconds`` as a whole number (>= 1) of ticks of ``dt`` s, or :class:`ConfigError`
+    saying that ``what`` (the key and its value) is not one."""
+    ticks = seconds / dt
+    n = round(ticks)
+    if n < 1 or abs(ticks - n) > 1e-6 * ticks:
+        raise ConfigError(f"{what} must be a whole number of ticks of sim.dt = {dt!r} s (got {ticks:.6g})")
+    return n
+
+
+def beacon_ticks(cfg: Mapping[str, Any]) -> int:
+    """Ticks between two beacons of an agent (``1 / radio.beacon_hz``)."""
+    hz = cfg["radio"]["beacon_hz"]
+    return whole_ticks(1.0 / hz, cfg["sim"]["dt"], f"radio.beacon_hz = {hz!r} Hz: its period")
+
+
+def sample_ticks(cfg: Mapping[str, Any]) -> int:
+    """Ticks between two samples of the time series (``sim.sample_interval``)."""
+    si = cfg["sim"]["sample_interval"]
+    return whole_ticks(si, cfg["sim"]["dt"], f"sim.sample_interval = {si!r} s")
+
+
+def warnings_for(cfg: Mapping[str, Any]) -> list[str]:
+    """What a resolved configuration allows but probably does not mean (the run goes on;
+    the commands print each once on stderr)."""
+    from cosim import faults
+
+    out = faults.warnings_for(cfg.get("faults", []), cfg["sim"]["duration"])
+    arena = cfg["defence"]["arena_m"]
+    outside = [i for i, p in enumerate(cfg["scenario"]["positions"]) if max(abs(p[0]), abs(p[1])) > arena]
+    if outside:
+        first = cfg["scenario"]["positions"][outside[0]]
+        out.append(f"{len(outside)} agent(s) start outside defence.arena_m = {arena!r} m (agent {outside[0]} "
+                   f"at {list(first)}"
+                   + (f"; all: {outside}" if 1 < len(outside) <= 20 else "")
+                   + "): every receiver drops their beacons as out of range")
+    ch = cfg["channel"]
+    if ch["r_min"] >= ch["r_x"]:
+        from radios import ChannelParams
+
+        out.append(f"channel.r_min = {ch['r_min']!r} m >= channel.r_x = {ch['r_x']!r} m: J's maximum then "
+                   f"falls below r_min (r* = {ChannelParams(**ch).r_star:.4g} m)")
+    return out
 
 
 def dumps(cfg: Mapping[str, Any]) -> str:

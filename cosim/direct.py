@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim import build
+from cosim import build, config
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -35,7 +35,7 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
     x = np.array(cfg["scenario"]["positions"], dtype=np.float64)
     n = x.shape[0]
     dt, steps = ap.dt, build.ticks(cfg, cfg["sim"]["duration"])
-    every = sample_every or build.ticks(cfg, cfg["sim"]["sample_interval"])
+    every = sample_every or config.sample_ticks(cfg)
     e, ch = ap.esc, ap.channel
     c, nu_p, r_min, r_x, nu_s, js = ch.outage_coeff, ch.nu_p, ch.r_min, ch.r_x, ch.nu_s, ch.j_scale
     allowed = np.zeros((n, n), dtype=bool)

@@ -93,8 +93,9 @@ def validate(entries: Any, n_agents: int, duration: float) -> list[dict[str, Any
                     raise ConfigError(f"{where}.{key} must be an agent index in [0, {n_agents}), got {v!r}")
             r[key] = v
         r.setdefault("start", 0.0)
-        r.setdefault("end", duration)
-        if r["end"] <= r["start"] or r["start"] < 0:
+        # without an end, to the end of the run (empty if it starts later: see warnings_for)
+        r.setdefault("end", max(duration, r["start"]))
+        if r["start"] < 0 or r["end"] < r["start"] or (r["end"] == r["start"] < duration):
             raise ConfigError(f"{where} needs 0 <= start < end, got start={r['start']!r}, end={r['end']!r}")
         for key in ("fraction", "p_gb", "p_bg", "loss_bad", "loss_good"):
             if key in r and not 0.0 <= r[key] <= 1.0:
@@ -128,6 +129,20 @@ def validate(entries: Any, n_agents: int, duration: float) -> list[dict[str, Any
             r.setdefault("loss_good", 0.0)
             r.setdefault("p_gb", 0.05)
         out.append(r)
+    return out
+
+
+def warnings_for(entries: list[dict[str, Any]], duration: float) -> list[str]:
+    """What a validated ``[[faults]]`` list allows but probably does not mean (the run
+    goes on): a fault that starts at or after the run's end, an agent spoofing itself."""
+    out = []
+    for k, f in enumerate(entries):
+        if f["start"] >= duration:
+            out.append(f"faults[{k}] ({f['kind']}) starts at {f['start']!r} s, at or after the end of the run "
+                       f"(sim.duration = {duration!r} s): it never acts")
+        if f["kind"] == "spoof" and f.get("as_agent") == f["agent"]:
+            out.append(f"faults[{k}] (spoof): agent {f['agent']} spoofs itself (as_agent = agent = "
+                       f"{f['agent']}): its id is not changed")
     return out
 
 

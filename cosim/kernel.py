@@ -18,7 +18,7 @@ import numpy.typing as npt
 import simpy
 
 from cosim import _agent_kernel as AK
-from cosim import build, metrics
+from cosim import build, config, metrics
 from cosim.agent import Agent, Tick
 from cosim.faults import FaultLog, entries_of
 from cosim.faults_runtime import MediumFaults, agent_schedule
@@ -79,7 +79,7 @@ class Simulation:
             a.faults = agent_schedule(self.fault_entries, a.id)
             a.fault_log = self.fault_log
         self.recorder = Recorder(self.agents, self.n, self.dt,
-                                 build.ticks(cfg, cfg["sim"]["sample_interval"]), ap.channel)
+                                 config.sample_ticks(cfg), ap.channel)
         self._settle_s = 2 * ap.beacon_ticks * self.dt + ap.max_delay + 2 * self.dt
         self.r_star = ap.channel.r_star
         self.wall_s = 0.0
