@@ -9,9 +9,13 @@ up to ``timeout_s``, for any still on their way), validates and decodes them
 (:meth:`cosim.medium.Medium.fates`, the same draws as in process) and files the
 delivered ones in the ring. Results are those of ``inproc``, bit for bit.
 
-The run id is ``COSIM_RUN_ID`` if set, else ``local-<pid>``; the session is
-loopback only (``tcp/127.0.0.1:<free port>``, no multicast scouting) unless
-``COSIM_ZENOH_CONFIG`` names a JSON5 zenoh configuration.
+Environment (checked up front by :func:`check_environment`, bad values are bad input):
+
+* ``COSIM_RUN_ID``: the run id (1 to 64 letters, digits, ``-``, ``_``, ``.``), the
+  key chunk of ``cosim/<run_id>/**``; default ``local-<pid>``;
+* ``COSIM_ZENOH_CONFIG``: the path of a JSON5 zenoh configuration file, used as it is
+  (mode peer) instead of the default session: loopback only
+  (``tcp/127.0.0.1:<free port>``, no multicast scouting).
 """
 
 from __future__ import annotations
@@ -40,12 +44,38 @@ class TransportError(RuntimeError):
     """The middleware did not deliver what it was given (names the wait that failed)."""
 
 
+RUN_ID_ENV = "COSIM_RUN_ID"
+CONFIG_ENV = "COSIM_ZENOH_CONFIG"
+
+
+def env_run_id() -> str:
+    """``COSIM_RUN_ID`` if set (checked), else ``local-<pid>``."""
+    run_id = os.environ.get(RUN_ID_ENV)
+    if not run_id:
+        return f"local-{os.getpid()}"
+    zsession.check_run_id(run_id, RUN_ID_ENV)
+    return run_id
+
+
+def _env_spec() -> zsession.SessionSpec | None:
+    path = os.environ.get(CONFIG_ENV)
+    if not path:
+        return None
+    spec = zsession.SessionSpec(mode="peer", config_file=path)
+    zsession.check_spec(spec, CONFIG_ENV)
+    return spec
+
+
 def default_spec() -> zsession.SessionSpec:
-    """Loopback peer on a free port, or ``COSIM_ZENOH_CONFIG`` if set."""
-    path = os.environ.get("COSIM_ZENOH_CONFIG")
-    if path:
-        return zsession.SessionSpec(mode="peer", config_file=path)
-    return zsession.SessionSpec(mode="peer", listen=(zsession.loopback(zsession.free_port()),))
+    """Loopback peer on a free port, or ``COSIM_ZENOH_CONFIG`` if set (checked)."""
+    return _env_spec() or zsession.SessionSpec(mode="peer", listen=(zsession.loopback(zsession.free_port()),))
+
+
+def check_environment() -> None:
+    """:class:`~cosim.config.ConfigError` if ``COSIM_RUN_ID`` or ``COSIM_ZENOH_CONFIG``
+    is bad (before any session is opened)."""
+    env_run_id()
+    _env_spec()
 
 
 class ZenohTransport(Transport):
@@ -60,7 +90,7 @@ class ZenohTransport(Transport):
     def __init__(self, medium: Medium, cfg: Cfg, *, run_id: str | None = None,
                  spec: zsession.SessionSpec | None = None, timeout_s: float = 10.0) -> None:
         super().__init__(medium)
-        self.run_id = run_id or os.environ.get("COSIM_RUN_ID") or f"local-{os.getpid()}"
+        self.run_id = run_id or env_run_id()
         self.keys = zsession.Keys(self.run_id)
         self.run = wire.run_hash(self.run_id)
         self.timeout_s = timeout_s

@@ -16,11 +16,15 @@ import argparse
 import json
 import os
 import queue
+import re
 import socket
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from time import perf_counter
 from typing import Any
+
+from cosim.config import ConfigError
 
 DEFAULT_PORT = 7447  #: zenoh's usual port; the coordinator listens here unless told otherwise
 #: fewer Tokio threads than zenoh's default: on a small machine every extra thread is a context switch
@@ -90,30 +94,52 @@ class SessionSpec:
             out += ["--cfg", c]
         return out
 
-    def config(self) -> Any:
-        """A ``zenoh.Config`` for this spec."""
+    def config(self, config_name: str = "--config") -> Any:
+        """A ``zenoh.Config`` for this spec; :class:`~cosim.config.ConfigError` naming the
+        flag (``config_name`` for the file) whose value zenoh refuses."""
         import zenoh
 
+        def step(what: str, call: Callable[[], Any]) -> Any:
+            try:
+                return call()
+            except zenoh.ZError as e:
+                raise ConfigError(f"{what}: {zenoh_text(e)}") from None
+
         if self.config_file:
-            conf = zenoh.Config.from_file(self.config_file)
+            conf = step(f"{config_name} {self.config_file!r} is not a zenoh JSON5 configuration",
+                        partial(zenoh.Config.from_file, self.config_file))
         else:
             conf = zenoh.Config()
             conf.insert_json5("scouting/multicast/enabled", "false")
             conf.insert_json5("listen/endpoints", "[]")
         conf.insert_json5("mode", json.dumps(self.mode))
         if self.connect:
-            conf.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+            step(f"--connect {list(self.connect)}",
+                 partial(conf.insert_json5, "connect/endpoints", json.dumps(list(self.connect))))
             # a client or peer started before its router keeps trying for a while
             conf.insert_json5("connect/timeout_ms", "30000")
             conf.insert_json5("connect/exit_on_failure", "true")
         if self.listen:
-            conf.insert_json5("listen/endpoints", json.dumps(list(self.listen)))
+            step(f"--listen {list(self.listen)}",
+                 partial(conf.insert_json5, "listen/endpoints", json.dumps(list(self.listen))))
         for item in self.cfg:
             key, sep, value = item.partition(":")
             if not sep or not key:
-                raise ValueError(f"--cfg expects KEY:VALUE, got {item!r}")
-            conf.insert_json5(key, value)
+                raise ConfigError(f"--cfg expects KEY:VALUE, got {item!r}")
+            step(f"--cfg {item!r}", partial(conf.insert_json5, key, value))
         return conf
+
+
+def zenoh_text(e: BaseException) -> str:
+    """A zenoh error as one line, without the Rust source locations it carries."""
+    return " ".join(re.sub(r"\s+at \S+\.rs:\d+\.?", "", str(e)).split())
+
+
+def check_spec(spec: SessionSpec, config_name: str = "--config") -> None:
+    """Build the zenoh configuration of ``spec`` without opening a session:
+    :class:`~cosim.config.ConfigError` (bad input, exit 2) if zenoh refuses the file
+    (``config_name``: the flag or variable that named it) or a flag's value."""
+    spec.config(config_name)
 
 
 def spec_from_args(args: argparse.Namespace, *, port: int = DEFAULT_PORT) -> SessionSpec:
@@ -147,7 +173,7 @@ def open_session(spec: SessionSpec) -> Any:
             f"listen {list(spec.listen)}" if spec.listen else "",
             f"connect {list(spec.connect)}" if spec.connect else "",
             f"config {spec.config_file}" if spec.config_file else "") if x)
-        raise SessionError(f"cannot open a zenoh session ({where}): {e}") from None
+        raise SessionError(f"cannot open a zenoh session ({where}): {zenoh_text(e)}") from None
 
 
 Item = tuple[str, str, bytes, float]  # (tag, key expression, payload, time.perf_counter() at arrival)
@@ -232,11 +258,12 @@ class Keys:
         return f"{self.root}/alive/{who}"
 
 
-def check_run_id(run_id: str) -> None:
-    """A run id is one key-expression chunk: letters, digits, ``-``, ``_``, ``.``."""
-    ok = bool(run_id) and len(run_id) <= 64 and all(c.isalnum() or c in "-_." for c in run_id)
+def check_run_id(run_id: str, name: str = "run id") -> None:
+    """A run id is one key-expression chunk: 1 to 64 letters, digits, ``-``, ``_``,
+    ``.``; :class:`~cosim.config.ConfigError` (``name``: the flag or variable) if not."""
+    ok = 0 < len(run_id) <= 64 and all(c.isalnum() or c in "-_." for c in run_id)
     if not ok:
-        raise ValueError(f"run id must be 1 to 64 letters, digits, '-', '_' or '.', got {run_id!r}")
+        raise ConfigError(f"{name} must be 1 to 64 letters, digits, '-', '_' or '.', got {run_id!r}")
 
 
 def drain(q: queue.SimpleQueue[Item], handle: Callable[[Item], None], limit: int = 1 << 30) -> int:
