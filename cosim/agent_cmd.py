@@ -9,14 +9,22 @@ from cosim import zsession
 
 
 def _agents(text: str) -> list[int]:
+    """``3,4`` or ``0-4`` (or both, ``0-2,5``) as agent ids; argparse reports a bad one."""
     out: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
-        if "-" in part:
-            a, b = part.split("-", 1)
-            out += list(range(int(a), int(b) + 1))
-        elif part:
-            out.append(int(part))
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part[1:]:
+                a, b = part.split("-", 1)
+                lo, hi = int(a), int(b)
+                if hi < lo:
+                    raise ValueError(part)
+                out += list(range(lo, hi + 1))
+            elif part:
+                out.append(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected agent ids or ranges, e.g. 3,4 or 0-4, got {text!r}") from None
     return out
 
 
@@ -38,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.deploy.agent import AgentProcess
     from cosim.deploy.protocol import DeployError
+    from cosim.errors import ExitCode, fail
     from cosim.zsession import SessionError
 
     err = Console(stderr=True)
@@ -46,10 +55,13 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             err.print(msg, highlight=False)
 
+    zsession.check_run_id(args.run_id, "--run-id")
+    spec = zsession.spec_from_args(args)
+    zsession.check_spec(spec)
+    # every flag is checked here (bad input: exit 2); the session opens in run()
+    proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log,
+                        life=args.life)
     try:
-        spec = zsession.spec_from_args(args)
-        proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log,
-                             life=args.life)
         prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
         if not prof_dir:
             return proc.run()
@@ -63,9 +75,7 @@ def run(args: argparse.Namespace) -> int:
             return prof.runcall(proc.run)
         finally:
             prof.dump_stats(os.path.join(prof_dir, f"agent-{proc.proc}.prof"))
-    except (DeployError, SessionError, ValueError) as e:
-        err.print(f"[bold red]cosim agent:[/] {e}", highlight=False)
-        return 3
+    except (DeployError, SessionError) as e:
+        return fail("cosim agent", str(e), ExitCode.FAILURE)
     except KeyboardInterrupt:
-        err.print("[bold red]cosim agent:[/] interrupted")
-        return 130
+        return fail("cosim agent", "interrupted", ExitCode.INTERRUPTED)

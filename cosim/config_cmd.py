@@ -28,27 +28,43 @@ def keys_markdown() -> str:
     return "\n".join(lines)
 
 
+def write_readme(path: str) -> None:
+    """Replace the key table between the markers of ``path`` (a README) with
+    :func:`keys_markdown`; :class:`~cosim.config.ConfigError` if it cannot."""
+    from pathlib import Path
+
+    from cosim.io import write_text
+
+    flag = f"--write-readme {path!r}"
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise config.ConfigError(f"{flag}: no such file") from None
+    except IsADirectoryError:
+        raise config.ConfigError(f"{flag}: a directory, not a README") from None
+    except UnicodeDecodeError:
+        raise config.ConfigError(f"{flag}: not a UTF-8 text file") from None
+    except OSError as e:
+        raise config.ConfigError(f"{flag}: cannot be read: {e.strerror or e}") from None
+    a, b = text.find(START), text.find(END)
+    if a < 0 or b < a:
+        raise config.ConfigError(f"{flag} has no {START} ... {END} markers (in that order) around the key "
+                                 f"table: add them where the table goes")
+    write_text(path, text[:a + len(START)] + "\n" + keys_markdown() + "\n" + text[b:])
+
+
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from rich.console import Console
+    from cosim.run_cmd import announce, load_config
 
     if args.write_readme:
-        from pathlib import Path
-
-        from cosim.io import write_text
-
-        text = Path(args.write_readme).read_text()
-        a, b = text.index(START) + len(START), text.index(END)
-        write_text(args.write_readme, text[:a] + "\n" + keys_markdown() + "\n" + text[b:])
+        write_readme(args.write_readme)
         return 0
     if args.keys:
         sys.stdout.write(keys_markdown() + "\n")
         return 0
-    try:
-        cfg = config.load(args.config, args.sets, args.seed)
-    except config.ConfigError as e:
-        Console(stderr=True).print(f"[bold red]configuration error:[/] {e}")
-        return 2
+    cfg = load_config(args)
+    announce(args, cfg)
     sys.stdout.write(config.dumps(cfg))
     return 0

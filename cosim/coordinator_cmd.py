@@ -36,23 +36,22 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.deploy.coordinator import Coordinator, default_run_id
     from cosim.deploy.protocol import DeployError
-    from cosim.run_cmd import load_or_report
+    from cosim.errors import ExitCode, fail
+    from cosim.output import fresh_dir
+    from cosim.run_cmd import announce, load_config
     from cosim.zsession import SessionError
 
     err = Console(stderr=True)
-    cfg = load_or_report(args, err)
-    if cfg is None:
-        return 2
-    from cosim.output import fresh_dir
-
+    cfg = load_config(args)
+    if args.run_id is not None:
+        zsession.check_run_id(args.run_id, "--run-id")
     run_id = args.run_id or default_run_id()
-    try:
-        spec = zsession.spec_from_args(args)
-        coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                            log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)))
-    except (DeployError, SessionError, ValueError) as e:
-        err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
-        return 2
+    spec = zsession.spec_from_args(args)
+    zsession.check_spec(spec)
+    # every flag is checked here (bad input: exit 2); nothing is opened yet
+    coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
+                        log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)))
+    announce(args, cfg)
     coord.out = Path(args.out) if args.out else fresh_dir()  # partial outputs while it runs
     args.out = str(coord.out)
     try:
@@ -63,18 +62,18 @@ def run(args: argparse.Namespace) -> int:
                           f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
             result = coord.run()
     except (DeployError, SessionError) as e:
-        err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
-        return 3
+        return fail("cosim coordinator", str(e), ExitCode.FAILURE)
     except KeyboardInterrupt:
-        err.print("[bold red]cosim coordinator:[/] interrupted")
-        return 130
+        return fail("cosim coordinator", "interrupted", ExitCode.INTERRUPTED)
     return finish(result, args, err)
 
 
 def finish(result: Any, args: argparse.Namespace, err: Any) -> int:
-    """Write the outputs of a deployed run and print its table."""
+    """Write the outputs of a deployed run and print its table; 0 if it is complete,
+    else 1 (it stopped early, e.g. an agent process was lost)."""
     from rich.console import Console
 
+    from cosim.errors import ExitCode
     from cosim.output import fresh_dir, write_run
     from cosim.run_cmd import print_table
 
@@ -86,4 +85,4 @@ def finish(result: Any, args: argparse.Namespace, err: Any) -> int:
         for x in lost:
             Console(stderr=True).print(f"lost process {x['proc']} (agents {x['agents']}) at "
                                        f"t = {x['sim_time_s']:.3f} s: {x['reason']}", highlight=False)
-    return 0 if result.summary["complete"] else 1
+    return ExitCode.OK if result.summary["complete"] else ExitCode.INCOMPLETE

@@ -23,32 +23,35 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.deploy.launch import Deployment
     from cosim.deploy.protocol import DeployError
+    from cosim.errors import ExitCode, fail
     from cosim.output import fresh_dir
-    from cosim.run_cmd import load_or_report
-    from cosim.zsession import SessionError
+    from cosim.run_cmd import announce, load_config
+    from cosim.zsession import SessionError, check_run_id
 
     err = Console(stderr=True)
-    cfg = load_or_report(args, err)
-    if cfg is None:
-        return 2
+    cfg = load_config(args)
+    if args.run_id is not None:
+        check_run_id(args.run_id, "--run-id")
+    # every flag is checked here (bad input: exit 2); nothing is opened or started yet
+    dep = Deployment(cfg, args.processes, log_dir="deploy", run_id=args.run_id, realtime=args.realtime,
+                     lookahead_ms=args.lookahead_ms)
+    announce(args, cfg, processes=len(dep.assignment))
     out = Path(args.out) if args.out else fresh_dir()
     args.out = str(out)
+    dep.log_dir = out / "deploy"
+    dep.coordinator.out = out  # partial outputs while it runs
     try:
         with _progress(args, err, float(cfg["sim"]["dt"])) as progress:
-            dep = Deployment(cfg, args.processes, log_dir=out / "deploy", run_id=args.run_id,
-                             realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                             progress=progress, out=out)
+            dep.coordinator.progress = progress
             if not args.quiet:
                 err.print(f"run id [bold]{dep.run_id}[/], coordinator on {dep.endpoint}, "
                           f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
             with dep:
                 result = dep.run()
     except (DeployError, SessionError) as e:
-        err.print(f"[bold red]cosim deploy:[/] {e}", highlight=False)
-        return 3
+        return fail("cosim deploy", str(e), ExitCode.FAILURE)
     except KeyboardInterrupt:
-        err.print("[bold red]cosim deploy:[/] interrupted")
-        return 130
+        return fail("cosim deploy", "interrupted", ExitCode.INTERRUPTED)
     return finish(result, args, err)
 
 

@@ -79,8 +79,9 @@ def _error(msg: str) -> int:
     else:
         if msg.startswith("zeta "):
             msg = f"--zeta: {msg}"
-    sys.stderr.write(f"cosim radio: error: {msg}\n")
-    return 2
+    from cosim.errors import ExitCode, fail
+
+    return fail("cosim radio", msg, ExitCode.BAD_INPUT)
 
 
 def _is_default(p: ChannelParams) -> bool:

@@ -95,12 +95,11 @@ def run(args: argparse.Namespace) -> int:
 
     err = Console(stderr=True)
     d = Path(args.dir)
+    if not d.is_dir():
+        raise config.ConfigError(f"{str(d)!r} is not a sweep folder (" + ("a file" if d.exists() else "no such folder")
+                                 + "): give the folder that holds results.csv")
     metrics = _metrics(d, args.metric)
-    try:
-        res, _, agg, files = sweep.report(d, metrics, figures=not args.no_figures)
-    except config.ConfigError as e:
-        err.print(f"[bold red]error:[/] {e}", soft_wrap=True)
-        return 2
+    res, _, agg, files = sweep.report(d, metrics, figures=not args.no_figures)  # ConfigError: exit 2
     if not args.quiet:
         print_aggregate(res, agg, metrics, table_console(), title=f"sweep {d}")
         err.print(f"{len(res.rows)} runs, {len(agg)} grid points: {d / 'aggregate.csv'}, "

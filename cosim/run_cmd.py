@@ -8,13 +8,15 @@ from pathlib import Path
 from typing import Any
 
 from cosim import config
+from cosim.errors import ExitCode
 
 
 def add_config_arguments(p: argparse.ArgumentParser) -> None:
     """The flags every command that takes a configuration shares."""
     p.add_argument("config", nargs="?", help="TOML configuration (default: the paper's scenario)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override one key (repeatable); the value is read as TOML")
+                   help="override one key (repeatable); the value is read as TOML, else as a string "
+                        "(no quotes needed: --set esc.j_source=packets)")
     p.add_argument("--seed", type=int, default=None, help="the run's seed (overrides run.seed)")
 
 
@@ -26,43 +28,63 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def load_config(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    """The resolved and checked configuration of a command's flags, or
+    :class:`~cosim.config.ConfigError` (the command exits 2 with nothing run)."""
     from cosim import build
 
     cfg = config.load(args.config, args.sets, args.seed)
     build.validate(cfg)
+    if cfg["sim"]["transport"] == "zenoh":
+        from cosim.zenoh_transport import check_environment
+
+        check_environment()
     return cfg
 
 
-def load_or_report(args: argparse.Namespace, err: Any) -> dict[str, dict[str, Any]] | None:
-    """:func:`load_config`, or None after printing the error to ``err`` (a rich Console):
-    the command then exits 2 with nothing run."""
-    try:
-        return load_config(args)
-    except config.ConfigError as e:
-        err.print(f"[bold red]configuration error:[/] {e}")
-        return None
+def announce(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], processes: int = 1) -> None:
+    """Check that the run fits in memory on ``processes`` processes, then print each of
+    the configuration's warnings once and, for a large run, its estimate (stderr)."""
+    from cosim import budget
+    from cosim.errors import note, warning
+
+    prog = f"cosim {getattr(args, 'command', 'run')}"
+    est = budget.check(cfg, processes)
+    for w in dict.fromkeys(config.warnings_for(cfg)):
+        warning(prog, w)
+    if est.large:
+        note(prog, f"a large run: {est.describe()}")
 
 
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim.errors import fail
+    from cosim.zenoh_transport import TransportError
+    from cosim.zsession import SessionError
+
     err = Console(stderr=True)
-    cfg = load_or_report(args, err)
-    if cfg is None:
-        return 2
+    cfg = load_config(args)
+    announce(args, cfg)
     from cosim.kernel import Simulation
     from cosim.output import fresh_dir, write_run
 
-    sim = Simulation(cfg)
+    try:
+        sim = Simulation(cfg)
+    except SessionError as e:
+        return fail("cosim run", str(e), ExitCode.FAILURE)
     out = Path(args.out) if args.out else fresh_dir()
-    if args.quiet:
-        result = sim.run()
-    else:
-        result = _run_with_progress(sim, err)
+    try:
+        if args.quiet:
+            result = sim.run()
+        else:
+            result = _run_with_progress(sim, err)
+    except TransportError as e:
+        sim.close()
+        return fail("cosim run", str(e), ExitCode.FAILURE)
     write_run(out, result, figures=not args.no_figures)
     if not args.quiet:
         print_table(result.summary, out, Console())
-    return 0 if result.summary["complete"] else 130
+    return ExitCode.OK if result.summary["complete"] else ExitCode.INTERRUPTED
 
 
 def _run_with_progress(sim: Any, console: Any) -> Any:

@@ -295,6 +295,8 @@ def make_plan(
     except ConfigError as e:
         raise ConfigError(f"base configuration: {e}") from None
     first = int(base["run"]["seed"])
+    if first + n_seeds > config.SEED_LIMIT:
+        raise ConfigError(f"--seeds {n_seeds} from run.seed = {first} go beyond the largest seed, 2**63 - 1")
     seeds = list(range(first, first + n_seeds))
     tables: list[tuple[tuple[tuple[str, Any], ...], dict[str, Any]]] = []
     for point in _points(axes):
@@ -865,6 +867,9 @@ def read_results(path: str | Path) -> Results:
             rows = list(reader)
     except FileNotFoundError:
         raise ConfigError(f"no results.csv at {str(p)!r}") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise ConfigError(f"{str(p)!r} cannot be read as a sweep's results.csv: "
+                          f"{getattr(e, 'strerror', None) or e}") from None
     if not columns or columns[0] != "run" or "seed" not in columns:
         raise ConfigError(f"{str(p)!r} is not a sweep's results.csv (columns run, axes..., seed, ...)")
     axes = columns[1:columns.index("seed")]

@@ -7,9 +7,10 @@ come from the file's ``[sweep]`` table (``grid``, ``seeds``, ``metrics``,
 ``jobs``, ``figures``, ``out``); flags win, a ``--grid`` axis replacing the
 file's axis of the same key.
 
-Exit codes: 0 every run complete, 1 some runs failed or crashed (recorded in
-results.csv and their error.txt), 2 bad configuration or grid (nothing run),
-130 interrupted (what was done is kept; run the same command to resume).
+Exit codes (:class:`cosim.errors.ExitCode`): 0 every run complete, 1 some runs
+failed or crashed (recorded in results.csv and their error.txt), 2 bad
+configuration or grid (nothing run), 3 the scheduler cannot be reached, 130
+interrupted (what was done is kept; run the same command to resume).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from cosim import config
+from cosim.errors import ExitCode
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -66,23 +68,24 @@ def run(args: argparse.Namespace) -> int:
     from cosim.report_cmd import table_console
 
     out_console = table_console()
-    try:
-        table, st = _settings(args)
-        axes = sweep.merge_axes(sweep.axes_from_table(st), [sweep.parse_grid(g) for g in args.grid])
-        n_seeds = args.seeds if args.seeds is not None else int(st.get("seeds", 5))
-        jobs = args.jobs if args.jobs is not None else st.get("jobs")
-        if jobs is not None and jobs < 1:
-            raise config.ConfigError(f"--jobs must be >= 1, got {jobs}")
-        if args.out:
-            out = Path(args.out)
-        elif "out" in st:
-            out = Path(st["out"])
-        else:
-            out = Path("sweeps") / (Path(args.config).stem if args.config else "paper")
-        plan = sweep.make_plan(table, axes, n_seeds, out, args.sets, args.seed)
-    except config.ConfigError as e:
-        err.print(f"[bold red]configuration error:[/] {e}", soft_wrap=True)
-        return 2
+    # bad input raises ConfigError here: one line, exit 2, nothing run (cosim.cli)
+    table, st = _settings(args)
+    axes = sweep.merge_axes(sweep.axes_from_table(st), [sweep.parse_grid(g) for g in args.grid])
+    n_seeds = args.seeds if args.seeds is not None else int(st.get("seeds", 5))
+    jobs = args.jobs if args.jobs is not None else st.get("jobs")
+    if jobs is not None and jobs < 1:
+        raise config.ConfigError(f"--jobs must be >= 1, got {jobs}")
+    if args.out:
+        out = Path(args.out)
+    elif "out" in st:
+        out = Path(st["out"])
+    else:
+        out = Path("sweeps") / (Path(args.config).stem if args.config else "paper")
+    plan = sweep.make_plan(table, axes, n_seeds, out, args.sets, args.seed)
+    from cosim.errors import warning
+
+    for w in dict.fromkeys(w for s in plan.runs for w in config.warnings_for(s.cfg)):
+        warning("cosim sweep", w)
     metrics = args.metric or list(st.get("metrics", sweep.DEFAULT_METRICS))
     figures = bool(args.run_figures or st.get("figures", False))
     done_before = sum(sweep.is_complete(plan.run_dir(s)) for s in plan.runs)
@@ -94,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         for s in plan.runs:
             mark = "done" if sweep.is_complete(plan.run_dir(s)) else "todo"
             out_console.print(f"{mark}  {s.name}")
-        return 0
+        return ExitCode.OK
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "sweep.json", sweep.plan_json(plan, metrics, args.config, args.sets))
     interrupted = False
@@ -105,8 +108,9 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
         stats = None
     except OSError as e:  # e.g. a scheduler that cannot be reached
-        err.print(f"[bold red]sweep error:[/] {e}", soft_wrap=True)
-        return 1
+        from cosim.errors import fail
+
+        return fail("cosim sweep", str(e), ExitCode.FAILURE)
     rows = sweep.collect(plan)
     sweep.write_results(out / "results.csv", rows, [a.key for a in plan.axes])
     res, _, agg, files = sweep.report(out, metrics, figures=not args.no_report)
@@ -127,8 +131,8 @@ def run(args: argparse.Namespace) -> int:
                 err.print(f"[red]{r['status']}[/] {r['run']}: {r['error']}")
     if interrupted:
         err.print("[yellow]interrupted:[/] run the same command again to resume")
-        return 130
-    return 0 if all(r["status"] == "ok" for r in rows) else 1
+        return ExitCode.INTERRUPTED
+    return ExitCode.OK if all(r["status"] == "ok" for r in rows) else ExitCode.INCOMPLETE
 
 
 def _run(plan: Any, jobs: int | None, scheduler: str | None, figures: bool, console: Any, quiet: bool) -> Any:

@@ -9,6 +9,7 @@ links, estimates and packet counters until the coordinator says the run is over.
 from __future__ import annotations
 
 import argparse
+import math
 import queue
 import time
 from typing import Any
@@ -111,20 +112,22 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.live import Live
 
-    err = Console(stderr=True)
-    try:
-        view = View(args.run_id)
-        spec = zsession.spec_from_args(args)
-    except ValueError as e:
-        err.print(f"[bold red]cosim watch:[/] {e}", highlight=False)
-        return 2
+    from cosim.config import ConfigError
+    from cosim.errors import ExitCode, error, fail
+
+    zsession.check_run_id(args.run_id, "RUN_ID")
+    for flag, value in (("--refresh", args.refresh), ("--idle-timeout", args.idle_timeout)):
+        if not (value > 0 and math.isfinite(value)):
+            raise ConfigError(f"{flag} must be a finite number > 0, got {value!r}")
+    spec = zsession.spec_from_args(args)
+    zsession.check_spec(spec)
+    view = View(args.run_id)
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-    period = 1.0 / max(args.refresh, 0.1)
+    period = 1.0 / args.refresh
     try:
         z_ctx = zsession.open_session(spec)
     except zsession.SessionError as e:
-        err.print(f"[bold red]cosim watch:[/] {e}", highlight=False)
-        return 2
+        return fail("cosim watch", str(e), ExitCode.FAILURE)
     with z_ctx as z:
         subs = [z.declare_subscriber(view.keys.status("*"), zsession.queue_handler(q, "status")),
                 z.declare_subscriber(view.keys.state("*"), zsession.queue_handler(q, "state"))]
@@ -138,17 +141,16 @@ def run(args: argparse.Namespace) -> int:
                         zsession.drain(q, view.feed, 10_000)
                     except queue.Empty:
                         if time.monotonic() - last_msg > args.idle_timeout:
-                            err.print(f"[bold red]cosim watch:[/] nothing from run {args.run_id!r} for "
-                                      f"{args.idle_timeout:g} s", highlight=False)
-                            return 1
+                            error("cosim watch", f"nothing from run {args.run_id!r} for {args.idle_timeout:g} s")
+                            return ExitCode.INCOMPLETE
                     live.update(view.table())
                     if args.once and len(view.status) > 1:
                         break
             if args.once:
                 Console().print(view.table())
         except KeyboardInterrupt:
-            return 130
+            return ExitCode.INTERRUPTED
         finally:
             for s in subs:
                 s.undeclare()
-    return 0
+    return ExitCode.OK

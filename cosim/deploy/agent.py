@@ -41,9 +41,13 @@ class AgentProcess:
     def __init__(self, agents: Sequence[int], run_id: str, spec: zsession.SessionSpec, *,
                  startup_timeout_s: float = 120.0, log: Log = _nolog, life: int = 0) -> None:
         if not agents:
-            raise P.DeployError("an agent process needs at least one agent")
+            raise config.ConfigError("--agents: an agent process needs at least one agent")
         if len(set(agents)) != len(agents) or min(agents) < 0:
-            raise P.DeployError(f"agent ids must be distinct and >= 0, got {list(agents)}")
+            raise config.ConfigError(f"--agents: agent ids must be distinct and >= 0, got {list(agents)}")
+        if not startup_timeout_s > 0:
+            raise config.ConfigError(f"--startup-timeout must be > 0 s, got {startup_timeout_s!r}")
+        if life < 0:
+            raise config.ConfigError(f"--life must be >= 0, got {life!r}")
         self.agents = sorted(int(a) for a in agents)
         self.proc = self.agents[0]
         self.keys = zsession.Keys(run_id)

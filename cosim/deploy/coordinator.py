@@ -85,7 +85,7 @@ class Coordinator:
         self.spec = spec
         self.realtime = realtime
         if realtime is not None and not realtime > 0:
-            raise P.DeployError(f"--realtime factor must be > 0, got {realtime!r}")
+            raise config.ConfigError(f"--realtime factor must be > 0, got {realtime!r}")
         d = cfg["deploy"]
         self.on_loss = d["on_agent_loss"]
         self.timeout_s = float(d["timeout_s"])
@@ -106,7 +106,7 @@ class Coordinator:
 
         self.crashes = crashes.plan(cfg, self.total_ticks, self.window_ticks)
         if self.crashes and realtime is not None:
-            raise P.DeployError("crash faults and --realtime cannot be combined in a deployment (a new "
+            raise config.ConfigError("crash faults and --realtime cannot be combined in a deployment (a new "
                                 "process cannot join in real time)")
         #: starts a new life of a process: (process, its agents, life); None: logged for the user to start
         self.spawn: Callable[[int, list[int], int], None] | None = None

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from cosim import build
+from cosim.config import ConfigError
 from cosim.deploy import protocol as P
 from cosim.faults import entries_of
 
@@ -63,12 +64,12 @@ def plan(cfg: Cfg, total_ticks: int, window_ticks: int) -> list[Crash]:
         dw = s // window_ticks
         bw = r // window_ticks if r is not None and r < total_ticks else n_windows
         if bw <= dw:
-            raise P.DeployError(
+            raise ConfigError(
                 f"faults[{k}]: in a deployment the restart ({f['restart']:g} s) must come at least one "
                 f"synchronization window ({window_ticks} tick(s)) after the window of the crash "
                 f"({f['start']:g} s)")
         if any(c.agent == f["agent"] for c in out):
-            raise P.DeployError(f"faults[{k}]: agent {f['agent']} crashes twice; a deployment takes one "
+            raise ConfigError(f"faults[{k}]: agent {f['agent']} crashes twice; a deployment takes one "
                                 f"crash per agent")
         out.append(Crash(k, int(f["agent"]), s, r, dw, bw))
     return out

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from cosim import zsession
+from cosim.config import ConfigError
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
 from cosim.kernel import Result
@@ -24,7 +25,7 @@ Cfg = dict[str, dict[str, Any]]
 def split(n: int, processes: int) -> list[list[int]]:
     """Agents ``0..n-1`` in ``processes`` contiguous blocks of sizes differing by at most one."""
     if not 1 <= processes <= n:
-        raise P.DeployError(f"--processes must be between 1 and the number of agents ({n}), got {processes}")
+        raise ConfigError(f"--processes must be between 1 and the number of agents ({n}), got {processes}")
     base, extra = divmod(n, processes)
     out, a = [], 0
     for k in range(processes):

@@ -23,6 +23,7 @@ token going away ends the wait at once.
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import queue
 import signal
@@ -35,6 +36,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim import wire, zsession
+from cosim.config import ConfigError
 from cosim.deploy import protocol as P
 from cosim.medium import Medium
 from cosim.messages import NF
@@ -409,17 +411,21 @@ def window_ticks(medium: Medium, dt: float, lookahead_ms: float) -> int:
     """The window, ticks: the lookahead ``L`` by default (``lookahead_ms = 0``); a
     given one must be a whole number of ticks and at most ``L``."""
     la = medium.lookahead_ticks()
-    if lookahead_ms <= 0:
+    if not (math.isfinite(lookahead_ms) and lookahead_ms >= 0):
+        raise ConfigError(f"--lookahead-ms must be a number of ms >= 0 (0: the smallest packet delay), "
+                          f"got {lookahead_ms!r}")
+    if lookahead_ms == 0:
         return la
     w = lookahead_ms * 1e-3 / dt
     n = round(w)
     if n < 1 or abs(w - n) > 1e-6 * max(w, 1.0):
-        raise P.DeployError(f"lookahead {lookahead_ms:g} ms is not a whole number (>= 1) of ticks of "
-                            f"sim.dt = {dt:g} s")
+        raise ConfigError(f"lookahead {lookahead_ms:g} ms (--lookahead-ms or deploy.lookahead_ms) is not a "
+                          f"whole number (>= 1) of ticks of sim.dt = {dt:g} s")
     if n > la:
         dmin = medium.radio.params.delay.min
-        raise P.DeployError(
-            f"lookahead {lookahead_ms:g} ms ({n} ticks) is longer than the smallest packet delay "
+        raise ConfigError(
+            f"lookahead {lookahead_ms:g} ms (--lookahead-ms or deploy.lookahead_ms, {n} ticks) is longer than "
+            f"the smallest packet delay "
             f"({dmin * 1e3:g} ms, {la} tick(s) from send to visible): a packet could then become visible "
             f"inside the window it was sent in, before the others have it (causality). Use at most "
             f"{la * dt * 1e3:g} ms, or raise the minimum delay (e.g. radio.latency_ms)")
