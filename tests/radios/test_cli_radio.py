@@ -70,10 +70,9 @@ def test_cosim_radio_bad_value_is_a_clear_error(
 def test_cosim_radio_non_numeric_flag_is_rejected_by_the_parser(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["radio", "--nu-s", "four"])
-    assert exc.value.code != 0
-    assert "--nu-s" in capsys.readouterr().err
+    assert main(["radio", "--nu-s", "four"]) == 2
+    err = capsys.readouterr().err
+    assert "--nu-s" in err and "four" in err and err.count("\n") == 1  # one line, no usage block
 
 
 def test_cosim_radio_unwritable_out_is_an_error(

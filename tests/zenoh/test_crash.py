@@ -11,6 +11,7 @@ import pytest
 from zhelpers import assert_identical
 
 from cosim import config, zsession
+from cosim.config import ConfigError
 from cosim.deploy import crashes
 from cosim.deploy.coordinator import Coordinator, ProcInfo
 from cosim.deploy.launch import deploy
@@ -61,7 +62,7 @@ def test_crash_without_restart_in_ten_tick_windows(tmp_path: Path) -> None:
 def test_crash_plans_and_refusals() -> None:
     cfg = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1, "restart": 0.105}]},
                          ["sim.duration=0.3", "radio.latency_ms=10"])
-    with pytest.raises(DeployError, match="at least one synchronization window"):
+    with pytest.raises(ConfigError, match="at least one synchronization window"):
         crashes.plan(cfg, 300, 10)
     assert crashes.plan(cfg, 300, 1)[0] == crashes.Crash(0, 3, 100, 105, 100, 105)
     assert crashes.split(10, 3, {3, 7}) == [[0, 1, 2, 4, 5, 6, 8, 9], [3], [7]]
@@ -72,7 +73,7 @@ def test_crash_plans_and_refusals() -> None:
     c.procs = {0: ProcInfo(0, list(range(10)))}
     with pytest.raises(DeployError, match="must run alone"):
         c._check_crash_hosting()
-    with pytest.raises(DeployError, match="realtime"):
+    with pytest.raises(ConfigError, match="realtime"):
         Coordinator(ok, "x", spec, realtime=1.0)
 
 

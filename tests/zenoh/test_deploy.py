@@ -14,9 +14,9 @@ import pytest
 from zhelpers import FAULTS, assert_identical
 
 from cosim import config, testing, zsession
+from cosim.config import ConfigError
 from cosim.deploy.coordinator import Coordinator
 from cosim.deploy.launch import deploy, split
-from cosim.deploy.protocol import DeployError
 from cosim.kernel import Simulation
 
 
@@ -28,7 +28,7 @@ def test_split_is_contiguous_and_even() -> None:
     assert split(10, 1) == [list(range(10))]
     assert split(10, 3) == [[0, 1, 2, 3], [4, 5, 6], [7, 8, 9]]
     assert [len(b) for b in split(10, 10)] == [1] * 10
-    with pytest.raises(DeployError, match="between 1 and"):
+    with pytest.raises(ConfigError, match="between 1 and"):
         split(10, 11)
 
 
@@ -94,9 +94,9 @@ def test_ten_tick_windows_decided_at_once_equal_inproc_under_faults(tmp_path: Pa
 def test_a_lookahead_beyond_the_smallest_delay_is_refused() -> None:
     cfg = config.resolve({}, ["sim.duration=0.1", "radio.latency_ms=5"])
     spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(zsession.free_port()),))
-    with pytest.raises(DeployError, match="causality"):
+    with pytest.raises(ConfigError, match="causality"):
         Coordinator(cfg, "x", spec, lookahead_ms=10)
-    with pytest.raises(DeployError, match="whole number"):
+    with pytest.raises(ConfigError, match="whole number"):
         Coordinator(cfg, "x", spec, lookahead_ms=2.5)
     assert Coordinator(cfg, "x", spec).window_ticks == 5
     assert Coordinator(cfg, "x", spec, lookahead_ms=2).window_ticks == 2
@@ -105,7 +105,8 @@ def test_a_lookahead_beyond_the_smallest_delay_is_refused() -> None:
 def test_cli_refuses_a_bad_lookahead(tmp_path: Path) -> None:
     p = subprocess.run([sys.executable, "-m", "cosim", "deploy", "--lookahead-ms", "10", "--set",
                         "sim.duration=0.1", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 3 and "causality" in p.stderr
+    assert p.returncode == 2 and "causality" in p.stderr and p.stderr.count("\n") == 1
+    assert not any(tmp_path.iterdir())  # refused before anything was started or written
 
 
 def _same_except_lateness(a: Any, b: Any) -> None:
