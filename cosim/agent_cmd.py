@@ -44,9 +44,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim import errors
     from cosim.deploy.agent import AgentProcess
     from cosim.deploy.protocol import DeployError
-    from cosim.errors import ExitCode, fail
     from cosim.zsession import SessionError
 
     err = Console(stderr=True)
@@ -76,6 +76,6 @@ def run(args: argparse.Namespace) -> int:
         finally:
             prof.dump_stats(os.path.join(prof_dir, f"agent-{proc.proc}.prof"))
     except (DeployError, SessionError) as e:
-        return fail("cosim agent", str(e), ExitCode.FAILURE)
+        return errors.fail("cosim agent", str(e), errors.MIDDLEWARE)
     except KeyboardInterrupt:
-        return fail("cosim agent", "interrupted", ExitCode.INTERRUPTED)
+        return errors.fail("cosim agent", "interrupted", errors.INTERRUPTED)

@@ -3,7 +3,7 @@
 Bad input is refused here in one way for every command: a flag argparse cannot
 read, and any :class:`~cosim.config.ConfigError` a command raises before it runs,
 give one line on stderr (:func:`cosim.errors.error`) and exit code 2
-(:class:`cosim.errors.ExitCode`).
+(:mod:`cosim.errors`).
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
+from cosim import errors
 from cosim.config import ConfigError
-from cosim.errors import ExitCode, error
 
 #: subcommand -> (module, one-line help); each module has add_arguments(p) and run(args) -> int
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -35,8 +35,8 @@ class Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line (no usage block) and exit 2."""
 
     def error(self, message: str) -> NoReturn:
-        error(self.prog, f"{message} (see {self.prog} --help)")
-        self.exit(ExitCode.BAD_INPUT)
+        errors.error(self.prog, f"{message} (see {self.prog} --help)")
+        self.exit(errors.BAD_INPUT)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -53,17 +53,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one command; its exit code (see :class:`cosim.errors.ExitCode`)."""
+    """Run one command; its exit code (see :mod:`cosim.errors`)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:  # --help (0) or a flag argparse refused (2, printed)
-        return e.code if isinstance(e.code, int) else ExitCode.BAD_INPUT
+        return e.code if isinstance(e.code, int) else errors.BAD_INPUT
     try:
         code: int = importlib.import_module(args._module).run(args)
     except ConfigError as e:
-        error(f"cosim {args.command}", str(e))
-        return ExitCode.BAD_INPUT
+        errors.error(f"cosim {args.command}", str(e))
+        return errors.BAD_INPUT
     return code
 
 

@@ -34,9 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim import errors
     from cosim.deploy.coordinator import Coordinator, default_run_id
     from cosim.deploy.protocol import DeployError
-    from cosim.errors import ExitCode, fail
     from cosim.output import fresh_dir
     from cosim.run_cmd import announce, load_config
     from cosim.zsession import SessionError
@@ -62,9 +62,9 @@ def run(args: argparse.Namespace) -> int:
                           f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
             result = coord.run()
     except (DeployError, SessionError) as e:
-        return fail("cosim coordinator", str(e), ExitCode.FAILURE)
+        return errors.fail("cosim coordinator", str(e), errors.MIDDLEWARE)
     except KeyboardInterrupt:
-        return fail("cosim coordinator", "interrupted", ExitCode.INTERRUPTED)
+        return errors.fail("cosim coordinator", "interrupted", errors.INTERRUPTED)
     return finish(result, args, err)
 
 
@@ -73,7 +73,7 @@ def finish(result: Any, args: argparse.Namespace, err: Any) -> int:
     else 1 (it stopped early, e.g. an agent process was lost)."""
     from rich.console import Console
 
-    from cosim.errors import ExitCode
+    from cosim import errors
     from cosim.output import fresh_dir, write_run
     from cosim.run_cmd import print_table
 
@@ -85,4 +85,4 @@ def finish(result: Any, args: argparse.Namespace, err: Any) -> int:
         for x in lost:
             Console(stderr=True).print(f"lost process {x['proc']} (agents {x['agents']}) at "
                                        f"t = {x['sim_time_s']:.3f} s: {x['reason']}", highlight=False)
-    return ExitCode.OK if result.summary["complete"] else ExitCode.INCOMPLETE
+    return errors.OK if result.summary["complete"] else errors.FAILED

@@ -21,9 +21,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim import errors
     from cosim.deploy.launch import Deployment
     from cosim.deploy.protocol import DeployError
-    from cosim.errors import ExitCode, fail
     from cosim.output import fresh_dir
     from cosim.run_cmd import announce, load_config
     from cosim.zsession import SessionError, check_run_id
@@ -49,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
             with dep:
                 result = dep.run()
     except (DeployError, SessionError) as e:
-        return fail("cosim deploy", str(e), ExitCode.FAILURE)
+        return errors.fail("cosim deploy", str(e), errors.MIDDLEWARE)
     except KeyboardInterrupt:
-        return fail("cosim deploy", "interrupted", ExitCode.INTERRUPTED)
+        return errors.fail("cosim deploy", "interrupted", errors.INTERRUPTED)
     return finish(result, args, err)
 
 

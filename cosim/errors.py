@@ -1,66 +1,61 @@
-"""Exit codes of every ``cosim`` command, and the one way the CLI prints an error.
+"""How the commands end: one-line error messages on stderr and the exit codes.
+
+Every error a command reports is one line (``label: message``), never wrapped
+whatever the width of the terminal or pipe, so that scripts and logs can grep it;
+so are warnings (``label: warning: message``) and notes.
+
+The exit codes, the same for every command:
 
 | code | name | meaning |
 | --- | --- | --- |
 | 0 | ``OK`` | done |
-| 1 | ``INCOMPLETE`` | the run ended incomplete for a reason inside the run (a deployment lost an agent process and stopped, sweep runs failed, a watched run went silent) |
+| 1 | ``FAILED`` | the run ended incomplete for a reason inside the run (a deployment lost an agent process and stopped, a watched run went silent), some sweep runs failed, or the outputs could not be written where asked |
 | 2 | ``BAD_INPUT`` | bad input (configuration, flags, paths, environment variables): nothing was run or written |
-| 3 | ``FAILURE`` | a deployment or middleware failure (a zenoh session cannot open, a process did not join) |
-| 130 | ``INTERRUPTED`` | interrupted by Ctrl-C (the outputs are written, ``complete: false``) |
-| 143 | ``TERMINATED`` | terminated by SIGTERM (the same) |
-
-Errors and warnings are one line each on stderr (:func:`error`, :func:`warning`),
-whatever the width of the terminal or whether stderr is one: a message is never
-hard-wrapped, so a log or a test reads it whole.
+| 3 | ``MIDDLEWARE`` | a deployment or middleware failure (a zenoh session cannot open, a process did not join or failed, a sweep's scheduler cannot be reached) |
+| 130 | ``INTERRUPTED`` | Ctrl-C (SIGINT): what was done is written, marked ``complete: false`` |
+| 143 | ``TERMINATED`` | SIGTERM (128 + 15): as for Ctrl-C |
 """
 
 from __future__ import annotations
 
-from enum import IntEnum
+OK = 0  #: done
+FAILED = 1  #: ended incomplete for a reason inside the run, sweep runs failed, or the outputs could not be written
+BAD_INPUT = 2  #: bad configuration, arguments, paths or environment: nothing was run or written
+MIDDLEWARE = 3  #: a deployment or middleware failure: a zenoh session cannot open, a process did not join
+INTERRUPTED = 130  #: Ctrl-C (SIGINT): what was done is written, marked ``complete: false``
+TERMINATED = 143  #: SIGTERM (128 + 15): as for Ctrl-C
 
 
-class ExitCode(IntEnum):
-    """The exit codes of every command (see the module docstring)."""
-
-    OK = 0
-    INCOMPLETE = 1
-    BAD_INPUT = 2
-    FAILURE = 3
-    INTERRUPTED = 130
-    TERMINATED = 143
-
-
-def one_line(text: str) -> str:
-    """``text`` with every run of whitespace (newlines included) made one space."""
+def one_line(text: object) -> str:
+    """``text`` with every run of whitespace (newlines included) folded to one space."""
     return " ".join(str(text).split())
 
 
-def _say(prog: str, kind: str, style: str, message: str) -> None:
+def _say(label: str, style: str, message: object) -> None:
     from rich.console import Console
-    from rich.markup import escape
+    from rich.text import Text
 
-    # soft_wrap: rich never inserts line breaks (it would when stderr is not a terminal)
-    console = Console(stderr=True, soft_wrap=True, highlight=False)
-    console.print(f"[{style}]{escape(prog)}: {kind}:[/] {escape(one_line(message))}")
-
-
-def error(prog: str, message: str) -> None:
-    """Print ``prog: error: message`` as one line on stderr (``prog`` e.g. ``cosim run``)."""
-    _say(prog, "error", "bold red", message)
+    # soft_wrap: rich never breaks the line (it would where stderr is not a terminal)
+    Console(stderr=True, soft_wrap=True, highlight=False).print(
+        Text.assemble((f"{label}:", style), " ", one_line(message)))
 
 
-def warning(prog: str, message: str) -> None:
-    """Print ``prog: warning: message`` as one line on stderr."""
-    _say(prog, "warning", "bold yellow", message)
+def error(label: str, message: object) -> None:
+    """Print ``label: message`` as one line on stderr (bold red label on a terminal)."""
+    _say(label, "bold red", message)
 
 
-def note(prog: str, message: str) -> None:
-    """Print ``prog: note: message`` as one line on stderr (e.g. the estimate of a large run)."""
-    _say(prog, "note", "bold", message)
+def fail(label: str, message: object, code: int = BAD_INPUT) -> int:
+    """:func:`error`, then return ``code`` (default :data:`BAD_INPUT`) for the command to exit with."""
+    error(label, message)
+    return code
 
 
-def fail(prog: str, message: str, code: ExitCode) -> int:
-    """:func:`error`, then ``code`` (for ``return fail(...)`` in a command)."""
-    error(prog, message)
-    return int(code)
+def warning(label: str, message: object) -> None:
+    """Print ``label: warning: message`` as one line on stderr (the run goes on)."""
+    _say(f"{label}: warning", "bold yellow", message)
 
+
+def note(label: str, message: object) -> None:
+    """Print ``label: note: message`` as one line on stderr (e.g. the estimate of a large run)."""
+    _say(f"{label}: note", "bold", message)

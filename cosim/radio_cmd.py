@@ -79,9 +79,9 @@ def _error(msg: str) -> int:
     else:
         if msg.startswith("zeta "):
             msg = f"--zeta: {msg}"
-    from cosim.errors import ExitCode, fail
+    from cosim import errors
 
-    return fail("cosim radio", msg, ExitCode.BAD_INPUT)
+    return errors.fail("cosim radio", msg, errors.BAD_INPUT)
 
 
 def _is_default(p: ChannelParams) -> bool:

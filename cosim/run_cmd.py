@@ -7,8 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from cosim import config
-from cosim.errors import ExitCode
+from cosim import config, errors
 
 
 def add_config_arguments(p: argparse.ArgumentParser) -> None:
@@ -45,20 +44,18 @@ def announce(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], processes
     """Check that the run fits in memory on ``processes`` processes, then print each of
     the configuration's warnings once and, for a large run, its estimate (stderr)."""
     from cosim import budget
-    from cosim.errors import note, warning
 
     prog = f"cosim {getattr(args, 'command', 'run')}"
     est = budget.check(cfg, processes)
     for w in dict.fromkeys(config.warnings_for(cfg)):
-        warning(prog, w)
+        errors.warning(prog, w)
     if est.large:
-        note(prog, f"a large run: {est.describe()}")
+        errors.note(prog, f"a large run: {est.describe()}")
 
 
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from cosim.errors import fail
     from cosim.zenoh_transport import TransportError
     from cosim.zsession import SessionError
 
@@ -71,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         sim = Simulation(cfg)
     except SessionError as e:
-        return fail("cosim run", str(e), ExitCode.FAILURE)
+        return errors.fail("cosim run", str(e), errors.MIDDLEWARE)
     out = Path(args.out) if args.out else fresh_dir()
     try:
         if args.quiet:
@@ -80,11 +77,11 @@ def run(args: argparse.Namespace) -> int:
             result = _run_with_progress(sim, err)
     except TransportError as e:
         sim.close()
-        return fail("cosim run", str(e), ExitCode.FAILURE)
+        return errors.fail("cosim run", str(e), errors.MIDDLEWARE)
     write_run(out, result, figures=not args.no_figures)
     if not args.quiet:
         print_table(result.summary, out, Console())
-    return ExitCode.OK if result.summary["complete"] else ExitCode.INTERRUPTED
+    return errors.OK if result.summary["complete"] else errors.INTERRUPTED
 
 
 def _run_with_progress(sim: Any, console: Any) -> Any:

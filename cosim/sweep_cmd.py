@@ -7,7 +7,7 @@ come from the file's ``[sweep]`` table (``grid``, ``seeds``, ``metrics``,
 ``jobs``, ``figures``, ``out``); flags win, a ``--grid`` axis replacing the
 file's axis of the same key.
 
-Exit codes (:class:`cosim.errors.ExitCode`): 0 every run complete, 1 some runs
+Exit codes (:mod:`cosim.errors`): 0 every run complete, 1 some runs
 failed or crashed (recorded in results.csv and their error.txt), 2 bad
 configuration or grid (nothing run), 3 the scheduler cannot be reached, 130
 interrupted (what was done is kept; run the same command to resume).
@@ -22,8 +22,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cosim import config
-from cosim.errors import ExitCode
+from cosim import config, errors
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -82,10 +81,9 @@ def run(args: argparse.Namespace) -> int:
     else:
         out = Path("sweeps") / (Path(args.config).stem if args.config else "paper")
     plan = sweep.make_plan(table, axes, n_seeds, out, args.sets, args.seed)
-    from cosim.errors import warning
 
     for w in dict.fromkeys(w for s in plan.runs for w in config.warnings_for(s.cfg)):
-        warning("cosim sweep", w)
+        errors.warning("cosim sweep", w)
     metrics = args.metric or list(st.get("metrics", sweep.DEFAULT_METRICS))
     figures = bool(args.run_figures or st.get("figures", False))
     done_before = sum(sweep.is_complete(plan.run_dir(s)) for s in plan.runs)
@@ -97,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         for s in plan.runs:
             mark = "done" if sweep.is_complete(plan.run_dir(s)) else "todo"
             out_console.print(f"{mark}  {s.name}")
-        return ExitCode.OK
+        return errors.OK
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "sweep.json", sweep.plan_json(plan, metrics, args.config, args.sets))
     interrupted = False
@@ -108,9 +106,7 @@ def run(args: argparse.Namespace) -> int:
         interrupted = True
         stats = None
     except OSError as e:  # e.g. a scheduler that cannot be reached
-        from cosim.errors import fail
-
-        return fail("cosim sweep", str(e), ExitCode.FAILURE)
+        return errors.fail("cosim sweep", str(e), errors.MIDDLEWARE)
     rows = sweep.collect(plan)
     sweep.write_results(out / "results.csv", rows, [a.key for a in plan.axes])
     res, _, agg, files = sweep.report(out, metrics, figures=not args.no_report)
@@ -131,8 +127,8 @@ def run(args: argparse.Namespace) -> int:
                 err.print(f"[red]{r['status']}[/] {r['run']}: {r['error']}")
     if interrupted:
         err.print("[yellow]interrupted:[/] run the same command again to resume")
-        return ExitCode.INTERRUPTED
-    return ExitCode.OK if all(r["status"] == "ok" for r in rows) else ExitCode.INCOMPLETE
+        return errors.INTERRUPTED
+    return errors.OK if all(r["status"] == "ok" for r in rows) else errors.FAILED
 
 
 def _run(plan: Any, jobs: int | None, scheduler: str | None, figures: bool, console: Any, quiet: bool) -> Any:

@@ -112,8 +112,8 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.live import Live
 
+    from cosim import errors
     from cosim.config import ConfigError
-    from cosim.errors import ExitCode, error, fail
 
     zsession.check_run_id(args.run_id, "RUN_ID")
     for flag, value in (("--refresh", args.refresh), ("--idle-timeout", args.idle_timeout)):
@@ -127,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         z_ctx = zsession.open_session(spec)
     except zsession.SessionError as e:
-        return fail("cosim watch", str(e), ExitCode.FAILURE)
+        return errors.fail("cosim watch", str(e), errors.MIDDLEWARE)
     with z_ctx as z:
         subs = [z.declare_subscriber(view.keys.status("*"), zsession.queue_handler(q, "status")),
                 z.declare_subscriber(view.keys.state("*"), zsession.queue_handler(q, "state"))]
@@ -141,16 +141,16 @@ def run(args: argparse.Namespace) -> int:
                         zsession.drain(q, view.feed, 10_000)
                     except queue.Empty:
                         if time.monotonic() - last_msg > args.idle_timeout:
-                            error("cosim watch", f"nothing from run {args.run_id!r} for {args.idle_timeout:g} s")
-                            return ExitCode.INCOMPLETE
+                            errors.error("cosim watch", f"nothing from run {args.run_id!r} for {args.idle_timeout:g} s")
+                            return errors.FAILED
                     live.update(view.table())
                     if args.once and len(view.status) > 1:
                         break
             if args.once:
                 Console().print(view.table())
         except KeyboardInterrupt:
-            return ExitCode.INTERRUPTED
+            return errors.INTERRUPTED
         finally:
             for s in subs:
                 s.undeclare()
-    return ExitCode.OK
+    return errors.OK

@@ -236,7 +236,7 @@ def test_bad_input_is_one_line_and_exit_2(name: str, inputs: Path, tmp_path: Pat
     err = capsys.readouterr().err
     assert code == 2, err
     line = _one_line(err)
-    assert "error" in line
+    assert line.startswith(f"cosim {argv[0]}: ") or line.startswith("cosim: "), line
     for needle in needles:
         assert _fill(needle, inputs, cwd / "out") in line, (needle, line)
     assert not any(cwd.iterdir()), sorted(p.name for p in cwd.iterdir())  # no output folder, nothing written
