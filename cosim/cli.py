@@ -1,4 +1,10 @@
-"""The ``cosim`` command: one subcommand per module, each with its own flags."""
+"""The ``cosim`` command: one subcommand per module, each with its own flags.
+
+Bad input is refused here in one way for every command: a flag argparse cannot
+read, and any :class:`~cosim.config.ConfigError` a command raises before it runs,
+give one line on stderr (:func:`cosim.errors.error`) and exit code 2
+(:mod:`cosim.errors`).
+"""
 
 from __future__ import annotations
 
@@ -7,6 +13,10 @@ import gc
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
+
+from cosim import errors
+from cosim.config import ConfigError
 
 #: subcommand -> (module, one-line help); each module has add_arguments(p) and run(args) -> int
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -22,8 +32,16 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block) and exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        errors.error(self.prog, f"{message} (see {self.prog} --help)")
+        self.exit(errors.BAD_INPUT)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="cosim",
         description="Co-simulate extremum-seeking cooperative control over an emulated radio.",
     )
@@ -36,10 +54,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run one command; ``argv`` None: this process's command line, and it exits next."""
+    """Run one command; its exit code (see :mod:`cosim.errors`). ``argv`` None: this
+    process's command line, and it exits next."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    code: int = importlib.import_module(args._module).run(args)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a flag argparse refused (2, printed)
+        return e.code if isinstance(e.code, int) else errors.BAD_INPUT
+    try:
+        code: int = importlib.import_module(args._module).run(args)
+    except ConfigError as e:
+        errors.error(f"cosim {args.command}", str(e))
+        return errors.BAD_INPUT
     if argv is None:
         # the process exits next: without this its last collection walks numba's object graph,
         # 0.5 to 2 s on a loaded machine, which an agent process's exit bound has to include

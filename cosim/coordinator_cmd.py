@@ -75,25 +75,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim import errors
     from cosim.deploy.coordinator import Coordinator, Interrupted, default_run_id
     from cosim.deploy.protocol import DeployError
-    from cosim.run_cmd import load_or_report
+    from cosim.output import fresh_dir
+    from cosim.run_cmd import announce, load_config
     from cosim.zsession import SessionError
 
     err = Console(stderr=True)
-    cfg = load_or_report(args, err)
-    if cfg is None:
-        return 2
-    from cosim.output import fresh_dir
-
+    cfg = load_config(args)
+    if args.run_id is not None:
+        zsession.check_run_id(args.run_id, "--run-id")
     run_id = args.run_id or default_run_id()
-    try:
-        spec = zsession.spec_from_args(args)
-        coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                            log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)))
-    except (DeployError, SessionError, ValueError) as e:
-        err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
-        return 2
+    spec = zsession.spec_from_args(args)
+    zsession.check_spec(spec)
+    # every flag is checked here (bad input: exit 2); nothing is opened yet
+    coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
+                        log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)))
+    announce(args, cfg)
     coord.out = Path(args.out) if args.out else fresh_dir()  # partial outputs while it runs
     args.out = str(coord.out)
     sig = Interrupts(coord.interrupt)
@@ -107,18 +106,20 @@ def run(args: argparse.Namespace) -> int:
                 result = coord.run()
             code = finish(result, args, err)
     except (DeployError, SessionError) as e:
-        err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
-        return sig.code or 3
+        errors.error("cosim coordinator", str(e))
+        return sig.code or errors.MIDDLEWARE
     except (KeyboardInterrupt, Interrupted) as e:
-        err.print(f"[bold red]cosim coordinator:[/] {e or 'interrupted again: left at once'}", highlight=False)
-        return sig.code or 130
+        errors.error("cosim coordinator", str(e) or "interrupted again: left at once")
+        return sig.code or errors.INTERRUPTED
     return sig.code or code
 
 
 def finish(result: Any, args: argparse.Namespace, err: Any) -> int:
-    """Write the outputs of a deployed run and print its table."""
+    """Write the outputs of a deployed run and print its table; 0 if it is complete,
+    else 1 (it stopped early, e.g. an agent process was lost)."""
     from rich.console import Console
 
+    from cosim import errors
     from cosim.output import fresh_dir, write_run
     from cosim.run_cmd import print_table
 
@@ -130,4 +131,4 @@ def finish(result: Any, args: argparse.Namespace, err: Any) -> int:
         for x in lost:
             Console(stderr=True).print(f"lost process {x['proc']} (agents {x['agents']}) at "
                                        f"t = {x['sim_time_s']:.3f} s: {x['reason']}", highlight=False)
-    return 0 if result.summary["complete"] else 1
+    return errors.OK if result.summary["complete"] else errors.FAILED

@@ -27,31 +27,32 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim import errors
     from cosim.deploy.coordinator import Interrupted
     from cosim.deploy.launch import Deployment
     from cosim.deploy.protocol import DeployError
     from cosim.output import fresh_dir
-    from cosim.run_cmd import load_or_report
-    from cosim.zsession import SessionError
+    from cosim.run_cmd import announce, load_config
+    from cosim.zsession import SessionError, check_run_id
 
     err = Console(stderr=True)
-    cfg = load_or_report(args, err)
-    if cfg is None:
-        return 2
-    try:
-        spec = _spec(args)
-    except (ValueError, DeployError) as e:
-        err.print(f"[bold red]cosim deploy:[/] {e}", highlight=False)
-        return 2
+    cfg = load_config(args)
+    if args.run_id is not None:
+        check_run_id(args.run_id, "--run-id")
+    spec = _spec(args)
+    # every flag is checked here (bad input: exit 2); nothing is opened or started yet
+    dep = Deployment(cfg, args.processes, log_dir="deploy", run_id=args.run_id, realtime=args.realtime,
+                     lookahead_ms=args.lookahead_ms, spec=spec,
+                     log=None if args.quiet else (lambda m: err.print(m, highlight=False)))
+    announce(args, cfg, processes=len(dep.assignment))
     out = Path(args.out) if args.out else fresh_dir()
     args.out = str(out)
+    dep.log_dir = out / "deploy"
+    dep.coordinator.out = out  # partial outputs while it runs
     sig: Interrupts | None = None
     try:
         with _progress(args, err, float(cfg["sim"]["dt"])) as progress:
-            dep = Deployment(cfg, args.processes, log_dir=out / "deploy", run_id=args.run_id,
-                             realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                             progress=progress, out=out, spec=spec,
-                             log=None if args.quiet else (lambda m: err.print(m, highlight=False)))
+            dep.coordinator.progress = progress
             with Interrupts(dep.coordinator.interrupt) as sig:
                 if not args.quiet:
                     where = (f"listening on {', '.join(spec.listen)}" if spec.listen
@@ -62,27 +63,33 @@ def run(args: argparse.Namespace) -> int:
                     result = dep.run()
                 code = finish(result, args, err)
     except (DeployError, SessionError) as e:
-        err.print(f"[bold red]cosim deploy:[/] {e}", highlight=False)
-        return (sig.code if sig else None) or 3
+        errors.error("cosim deploy", str(e))
+        return (sig.code if sig else None) or errors.MIDDLEWARE
     except (KeyboardInterrupt, Interrupted) as e:
-        err.print(f"[bold red]cosim deploy:[/] {e or 'interrupted again: left at once'}", highlight=False)
-        return (sig.code if sig else None) or 130
-    return sig.code or code
+        errors.error("cosim deploy", str(e) or "interrupted again: left at once")
+        return (sig.code if sig else None) or errors.INTERRUPTED
+    return (sig.code if sig else None) or code
 
 
 def _spec(args: argparse.Namespace) -> zsession.SessionSpec:
     """The coordinator's session from the zenoh flags: by default a router listening on a
     free port of 127.0.0.1; with ``--config``, ``--listen`` or ``--connect`` must say where
-    the agent processes connect (they do not get the file)."""
+    the agent processes connect (they do not get the file). Bad flags: ConfigError."""
+    from cosim.config import ConfigError
     from cosim.deploy.launch import agents_spec
+    from cosim.deploy.protocol import DeployError
 
     spec = zsession.spec_from_args(args)
     if spec.config_file and not (spec.listen or spec.connect):
-        raise ValueError(f"--config {spec.config_file}: give --listen or --connect too (where the agent "
-                         f"processes connect; they do not read the file)")
+        raise ConfigError(f"--config {spec.config_file}: give --listen or --connect too (where the agent "
+                          f"processes connect; they do not read the file)")
+    zsession.check_spec(spec)
     if not (spec.listen or spec.connect):
         spec = dataclasses.replace(spec, listen=(zsession.loopback(zsession.free_port()),))
-    agents_spec(spec)  # the agent processes can reach it
+    try:
+        agents_spec(spec)  # the agent processes can reach it
+    except DeployError as e:
+        raise ConfigError(str(e)) from None
     return spec
 
 

@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 from cosim import config
-from cosim.errors import fail
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -96,13 +95,13 @@ def run(args: argparse.Namespace) -> int:
 
     err = Console(stderr=True)
     d = Path(args.dir)
+    if not d.is_dir():
+        raise config.ConfigError(f"{str(d)!r} is not a sweep folder (" + ("a file" if d.exists() else "no such folder")
+                                 + "): give the folder that holds results.csv")
     metrics = _metrics(d, args.metric)
-    try:
-        if args.metric:
-            sweep.check_metrics(args.metric, present=sweep.measure_columns(sweep.read_results(d / "results.csv")))
-        res, _, agg, files = sweep.report(d, metrics, figures=not args.no_figures)
-    except config.ConfigError as e:
-        return fail("error", e)
+    if args.metric:  # ConfigError: exit 2
+        sweep.check_metrics(args.metric, present=sweep.measure_columns(sweep.read_results(d / "results.csv")))
+    res, _, agg, files = sweep.report(d, metrics, figures=not args.no_figures)
     if not args.quiet:
         print_aggregate(res, agg, metrics, table_console(), title=f"sweep {d}")
         err.print(f"{len(res.rows)} runs, {len(agg)} grid points: {d / 'aggregate.csv'}, "

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from cosim import config
+from cosim import config, errors
 
 if TYPE_CHECKING:
     from cosim.outdir import Claim, Written
@@ -25,7 +25,8 @@ def add_config_arguments(p: argparse.ArgumentParser) -> None:
     """The flags every command that takes a configuration shares."""
     p.add_argument("config", nargs="?", help="TOML configuration (default: the paper's scenario)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override one key (repeatable); the value is read as TOML")
+                   help="override one key (repeatable); the value is read as TOML, else as a string "
+                        "(no quotes needed: --set esc.j_source=packets)")
     p.add_argument("--seed", type=int, default=None, help="the run's seed (overrides run.seed)")
 
 
@@ -39,21 +40,30 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def load_config(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    """The resolved and checked configuration of a command's flags, or
+    :class:`~cosim.config.ConfigError` (the command exits 2 with nothing run)."""
     from cosim import build
 
     cfg = config.load(args.config, args.sets, args.seed)
     build.validate(cfg)
+    if cfg["sim"]["transport"] == "zenoh":
+        from cosim.zenoh_transport import check_environment
+
+        check_environment()
     return cfg
 
 
-def load_or_report(args: argparse.Namespace, err: Any) -> dict[str, dict[str, Any]] | None:
-    """:func:`load_config`, or None after printing the error to ``err`` (a rich Console):
-    the command then exits 2 with nothing run."""
-    try:
-        return load_config(args)
-    except config.ConfigError as e:
-        err.print(f"[bold red]configuration error:[/] {e}")
-        return None
+def announce(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], processes: int = 1) -> None:
+    """Check that the run fits in memory on ``processes`` processes, then print each of
+    the configuration's warnings once and, for a large run, its estimate (stderr)."""
+    from cosim import budget
+
+    prog = f"cosim {getattr(args, 'command', 'run')}"
+    est = budget.check(cfg, processes)
+    for w in dict.fromkeys(config.warnings_for(cfg)):
+        errors.warning(prog, w)
+    if est.large:
+        errors.note(prog, f"a large run: {est.describe()}")
 
 
 def same_run(cfg: dict[str, dict[str, Any]]) -> Callable[[Path], str | None]:
@@ -98,13 +108,13 @@ def claim_out(args: argparse.Namespace, cfg: dict[str, dict[str, Any]]) -> Claim
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from cosim import errors, outdir
+    from cosim import outdir
     from cosim.sigterm import SigtermAsInterrupt
+    from cosim.zenoh_transport import TransportError
+    from cosim.zsession import SessionError
 
-    err = Console(stderr=True)
-    cfg = load_or_report(args, err)
-    if cfg is None:
-        return errors.BAD_INPUT
+    cfg = load_config(args)
+    announce(args, cfg)
     try:
         lock = claim_out(args, cfg)
     except outdir.OutDirRefused as e:
@@ -116,6 +126,9 @@ def run(args: argparse.Namespace) -> int:
             lock.release(undo=not outdir.contents(lock.path))
             code = errors.TERMINATED if term.received else errors.INTERRUPTED
             return errors.fail("cosim run", "stopped before the run started: nothing was run or written", code)
+        except (SessionError, TransportError) as e:
+            lock.release(undo=not outdir.contents(lock.path))
+            return errors.fail("cosim run", str(e), errors.MIDDLEWARE)
         written = _write(lock.path, result, args)
     if written.path is not None and not args.quiet:
         print_table(result.summary, written.path, Console())

@@ -13,10 +13,10 @@ empty or hold this same sweep (a resume); ``--extend`` lets a sweep add seeds or
 grid values to the one in DIR, keeping its runs (:func:`cosim.sweep.check_folder`).
 A run whose files do not match its ``digest.json`` is run again.
 
-Exit codes: 0 every run complete, 1 some runs failed or crashed (recorded in
-results.csv and their error.txt), 2 bad configuration, grid or folder (nothing
-run), 130 interrupted, 143 terminated (SIGTERM) (what was done is kept; run the
-same command to resume).
+Exit codes (:mod:`cosim.errors`): 0 every run complete, 1 some runs failed or crashed
+(recorded in results.csv and their error.txt), 2 bad configuration, grid or folder
+(nothing run), 3 the scheduler cannot be reached, 130 interrupted, 143 terminated
+(SIGTERM) (what was done is kept; run the same command to resume).
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cosim import config
+from cosim import config, errors
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -69,7 +69,7 @@ def _settings(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, Any]]
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from cosim import errors, outdir, sweep
+    from cosim import outdir, sweep
     from cosim.io import write_json
     from cosim.sigterm import SigtermAsInterrupt
 
@@ -77,24 +77,24 @@ def run(args: argparse.Namespace) -> int:
     from cosim.report_cmd import table_console
 
     out_console = table_console()
-    try:
-        table, st = _settings(args)
-        axes = sweep.merge_axes(sweep.axes_from_table(st), [sweep.parse_grid(g) for g in args.grid])
-        n_seeds = args.seeds if args.seeds is not None else int(st.get("seeds", 5))
-        jobs = args.jobs if args.jobs is not None else st.get("jobs")
-        if jobs is not None and jobs < 1:
-            raise config.ConfigError(f"--jobs must be >= 1, got {jobs}")
-        if args.out:
-            out = Path(args.out)
-        elif "out" in st:
-            out = Path(st["out"])
-        else:
-            out = Path("sweeps") / (Path(args.config).stem if args.config else "paper")
-        metrics = sweep.check_metrics(args.metric) or sweep.check_metrics(
-            st.get("metrics", sweep.DEFAULT_METRICS), "sweep.metrics")
-        plan = sweep.make_plan(table, axes, n_seeds, out, args.sets, args.seed)
-    except config.ConfigError as e:
-        return errors.fail("configuration error", e)
+    # bad input raises ConfigError here: one line, exit 2, nothing run (cosim.cli)
+    table, st = _settings(args)
+    axes = sweep.merge_axes(sweep.axes_from_table(st), [sweep.parse_grid(g) for g in args.grid])
+    n_seeds = args.seeds if args.seeds is not None else int(st.get("seeds", 5))
+    jobs = args.jobs if args.jobs is not None else st.get("jobs")
+    if jobs is not None and jobs < 1:
+        raise config.ConfigError(f"--jobs must be >= 1, got {jobs}")
+    if args.out:
+        out = Path(args.out)
+    elif "out" in st:
+        out = Path(st["out"])
+    else:
+        out = Path("sweeps") / (Path(args.config).stem if args.config else "paper")
+    metrics = sweep.check_metrics(args.metric) or sweep.check_metrics(
+        st.get("metrics", sweep.DEFAULT_METRICS), "sweep.metrics")
+    plan = sweep.make_plan(table, axes, n_seeds, out, args.sets, args.seed)
+    for w in dict.fromkeys(w for s in plan.runs for w in config.warnings_for(s.cfg)):
+        errors.warning("cosim sweep", w)
     refused = sweep.check_folder(plan, args.extend)
     if refused is not None:
         return errors.fail("cosim sweep", refused)
@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         for s in plan.runs:
             mark = "done" if sweep.is_complete(plan.run_dir(s)) else "todo"
             out_console.print(f"{mark}  {s.name}")
-        return 0
+        return errors.OK
     try:
         lock = outdir.claim(out, lambda d: sweep.check_folder(plan, args.extend))
     except outdir.OutDirRefused as e:
@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
 def _sweep(plan: Any, args: argparse.Namespace, jobs: int | None, figures: bool, metrics: list[str],
            done_before: int, term: Any, err: Any, out_console: Any) -> int:
     """Run the claimed sweep, write results.csv, aggregate.csv and the figures, print the table."""
-    from cosim import errors, sweep
+    from cosim import sweep
 
     out = plan.out
     interrupted = False
@@ -134,7 +134,7 @@ def _sweep(plan: Any, args: argparse.Namespace, jobs: int | None, figures: bool,
         interrupted = True
         stats = None
     except OSError as e:  # e.g. a scheduler that cannot be reached
-        return errors.fail("sweep error", e, errors.FAILED)
+        return errors.fail("cosim sweep", str(e), errors.MIDDLEWARE)
     if stats is not None and stats.mismatched:
         errors.error("cosim sweep", f"{len(stats.mismatched)} run(s) run again because their files did not "
                      "match their digest.json: " + "; ".join(f"{k} ({v})" for k, v in stats.mismatched.items()))

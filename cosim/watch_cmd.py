@@ -10,13 +10,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import queue
 import time
 from typing import Any
 
 import numpy as np
 
-from cosim import wire, zsession
+from cosim import errors, wire, zsession
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -112,24 +113,23 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.live import Live
 
-    err = Console(stderr=True)
-    try:
-        if not args.idle_timeout > 0:
-            raise ValueError(f"--idle-timeout must be > 0 s, got {args.idle_timeout!r}")
-        view = View(args.run_id)
-        # reaching the router counts against the idle timeout too: it is the wait for the first message
-        spec = dataclasses.replace(zsession.spec_from_args(args), connect_timeout_s=args.idle_timeout)
-    except ValueError as e:
-        err.print(f"[bold red]cosim watch:[/] {e}", highlight=False)
-        return 2
+    from cosim.config import ConfigError
+
+    zsession.check_run_id(args.run_id, "RUN_ID")
+    for flag, value in (("--refresh", args.refresh), ("--idle-timeout", args.idle_timeout)):
+        if not (value > 0 and math.isfinite(value)):
+            raise ConfigError(f"{flag} must be a finite number > 0, got {value!r}")
+    # reaching the router counts against the idle timeout too: it is the wait for the first message
+    spec = dataclasses.replace(zsession.spec_from_args(args), connect_timeout_s=args.idle_timeout)
+    zsession.check_spec(spec)
+    view = View(args.run_id)
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-    period = min(1.0 / max(args.refresh, 0.1), args.idle_timeout)
+    period = min(1.0 / args.refresh, args.idle_timeout)
     last_msg = time.monotonic()
     try:
         z_ctx = zsession.open_session(spec)
     except zsession.SessionError as e:
-        err.print(f"[bold red]cosim watch:[/] {e}", highlight=False)
-        return 2
+        return errors.fail("cosim watch", str(e), errors.MIDDLEWARE)
     with z_ctx as z:
         subs = [z.declare_subscriber(view.keys.status("*"), zsession.queue_handler(q, "status")),
                 z.declare_subscriber(view.keys.state("*"), zsession.queue_handler(q, "state"))]
@@ -142,17 +142,16 @@ def run(args: argparse.Namespace) -> int:
                         zsession.drain(q, view.feed, 10_000)
                     except queue.Empty:
                         if time.monotonic() - last_msg > args.idle_timeout:
-                            err.print(f"[bold red]cosim watch:[/] nothing from run {args.run_id!r} for "
-                                      f"{args.idle_timeout:g} s", highlight=False)
-                            return 1
+                            errors.error("cosim watch", f"nothing from run {args.run_id!r} for {args.idle_timeout:g} s")
+                            return errors.FAILED
                     live.update(view.table())
                     if args.once and len(view.status) > 1:
                         break
             if args.once:
                 Console().print(view.table())
         except KeyboardInterrupt:
-            return 130
+            return errors.INTERRUPTED
         finally:
             for s in subs:
                 s.undeclare()
-    return 0
+    return errors.OK

@@ -139,4 +139,4 @@ def test_watch_gives_up_after_its_idle_timeout_with_a_silent_router() -> None:
 
 def test_watch_refuses_a_non_positive_idle_timeout() -> None:
     p, _ = _watch_for(zsession.loopback(zsession.free_port()), 0.0)
-    assert p.returncode == 2 and "--idle-timeout must be > 0 s, got 0.0" in p.stderr, p.stderr
+    assert p.returncode == 2 and "--idle-timeout must be a finite number > 0, got 0.0" in p.stderr, p.stderr
