@@ -16,8 +16,11 @@ def with_transport(cfg: dict[str, Any], kind: str) -> dict[str, Any]:
     return c
 
 
-def assert_identical(a: Any, b: Any) -> None:
-    """Summary figures (wall-clock ones aside) equal, every time series array equal."""
+def assert_identical(a: Any, b: Any, *, but_rejections: bool = False) -> None:
+    """Summary figures (wall-clock ones aside) equal, every time series array equal;
+    ``but_rejections``: the counters of foreign input aside (:func:`without_rejections`)."""
+    if but_rejections:
+        a, b = without_rejections(a), without_rejections(b)
     cmp = testing.compare(a, b)
     assert cmp.identical, str(cmp)
     assert set(a.timeseries) == set(b.timeseries)
@@ -40,3 +43,74 @@ FAULTS = {
         {"kind": "crash", "agent": 8, "start": 0.2, "restart": 0.25},
     ],
 }
+
+
+def without_rejections(res: Any) -> Any:
+    """``res`` with the counters of foreign input (``packets.foreign``,
+    ``packets.foreign_by_reason``) taken out: what garbage or an attack may change."""
+    from cosim.kernel import Result
+
+    s = copy.deepcopy(res.summary)
+    for k in ("foreign", "foreign_by_reason"):
+        s.get("packets", {}).pop(k, None)
+    return Result(res.cfg, s, res.timeseries)
+
+
+class Outsider:
+    """A zenoh client of a run's router that knows the run id and nothing else: it
+    subscribes to some of the run's keys and publishes what it likes, from a thread
+    (``react`` to every sample seen, ``act`` about every 20 ms) until closed."""
+
+    def __init__(self, endpoint: str, run_id: str, listen: tuple[str, ...] = (), mode: str = "client") -> None:
+        import queue
+        import threading
+
+        from cosim import wire, zsession
+
+        self.keys = zsession.Keys(run_id)
+        self.run = wire.run_hash(run_id)
+        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        spec = zsession.SessionSpec(mode=mode, connect=(endpoint,)) if mode == "client" else \
+            zsession.SessionSpec(mode=mode, connect=(endpoint,), listen=(zsession.loopback(zsession.free_port()),))
+        self.z = zsession.open_session(spec)
+        self.subs = [self.z.declare_subscriber(k, zsession.queue_handler(self.q, k)) for k in listen]
+        self.stop = threading.Event()
+        self.count = 0  #: puts so far
+        self.thread = threading.Thread(target=self._main, daemon=True)
+
+    def start(self) -> Outsider:
+        self.thread.start()
+        return self
+
+    def put(self, key: str, payload: bytes) -> None:
+        self.z.put(key, payload)
+        self.count += 1
+
+    def react(self, key: str, payload: bytes) -> None:
+        """A sample of one of the subscribed keys was seen."""
+
+    def act(self) -> None:
+        """Called about every 20 ms."""
+
+    def _main(self) -> None:
+        import queue
+        import time
+
+        deadline = time.monotonic() + 300
+        next_act = 0.0
+        while not self.stop.is_set() and time.monotonic() < deadline:
+            try:
+                _, key, payload, _ = self.q.get(timeout=0.02)
+                self.react(key, payload)
+            except queue.Empty:
+                pass
+            if time.monotonic() >= next_act:
+                next_act = time.monotonic() + 0.02
+                self.act()
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(timeout=10)
+        for s in self.subs:
+            s.undeclare()
+        self.z.close()

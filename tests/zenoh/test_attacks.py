@@ -1,0 +1,272 @@
+"""Attacks by an outsider who knows a run's id (it is in every key, ``cosim/<run_id>/**``)
+and can reach its router, but not the run's secret: each one is now harmless. An
+attacked run gives the results of the clean run, bit for bit, apart from the
+counters of what was rejected (and these name the reason, ``mac`` for a message
+whose tag does not check)."""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from zhelpers import Outsider, assert_identical, with_transport
+
+from cosim import config, wire, zsession
+from cosim.deploy import protocol as P
+from cosim.deploy.launch import Deployment
+from cosim.kernel import Simulation
+
+_WIN = ["sim.duration=0.3", "deploy.timeout_s=10"]
+
+
+def _clean(cfg: dict[str, Any]) -> Any:
+    return Simulation(cfg).run()
+
+
+def _attacked(tmp_path: Path, cfg: dict[str, Any], attack: type[Outsider], **kw: Any) -> tuple[Any, Outsider]:
+    """Deploy ``cfg`` on 2 processes with ``attack`` running from the moment the
+    coordinator's session is open (during the join already)."""
+    dep = Deployment(cfg, 2, log_dir=tmp_path / "logs")
+    with dep:
+        a = attack(dep.endpoint, dep.run_id, **kw).start()  # type: ignore[call-arg]
+        try:
+            res = dep.run()
+        finally:
+            a.close()
+    return res, a
+
+
+def _check(clean: Any, res: Any, reason: str = "mac") -> dict[str, int]:
+    s = res.summary
+    assert s["complete"] and s["deploy"]["lost_agents"] == [], s["deploy"]
+    assert s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
+    assert_identical(clean, res, but_rejections=True)
+    rej = {**s["deploy"]["rejected_by_coordinator"]}
+    for k, v in s["packets"]["foreign_by_reason"].items():
+        rej[k] = max(rej.get(k, 0), v)
+    assert rej.get(reason, 0) > 0, rej  # the attack was seen, and dropped for this reason
+    return rej
+
+
+class ForgedResult(Outsider):
+    """Once the run is under way: one result envelope for process 5 whose archive is
+    not a zip archive (``zipfile.BadZipFile`` in an unguarded ``np.load``)."""
+
+    def __init__(self, endpoint: str, run_id: str) -> None:
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).sync,))
+        self.sent = False
+
+    def react(self, key: str, payload: bytes) -> None:
+        if not self.sent:
+            meta = json.dumps({"type": "result", "proc": 5, "nonce": "0123456789abcdef"}).encode()
+            self.put(self.keys.result(5), b"CZR1" + struct.pack("<I", len(meta)) + meta + b"PK\x03\x04" + bytes(40))
+            self.sent = True
+
+
+def test_a_forged_result_envelope_does_not_crash_the_coordinator(tmp_path: Path) -> None:
+    cfg = config.resolve({}, _WIN)
+    res, a = _attacked(tmp_path, cfg, ForgedResult)
+    assert a.sent
+    _check(_clean(cfg), res)
+
+
+class BatchesAhead(Outsider):
+    """For every aggregate of window ``w`` seen: each process's last real batch moved
+    to window ``w + 1`` (its beacons' ticks moved with it), on that process's key,
+    before the process can send its own (``first valid wins`` at the coordinator)."""
+
+    def __init__(self, endpoint: str, run_id: str) -> None:
+        k = zsession.Keys(run_id)
+        super().__init__(endpoint, run_id, listen=(k.sync, k.win("*")))
+        self.last: dict[str, bytes] = {}
+
+    def react(self, key: str, payload: bytes) -> None:
+        if key.rsplit("/", 2)[-2] == "win" and len(payload) >= wire.HEADER_SIZE:
+            self.last[key] = payload
+            return
+        if len(payload) < wire.HEADER_SIZE:
+            return
+        _, _, _, _, _, _, w, start, end, _ = wire.AGGREGATE.unpack_from(payload)
+        span = end - start
+        for k, batch in self.last.items():
+            h = list(wire.BATCH.unpack_from(batch))
+            n = h[9]
+            entries = bytearray(batch[wire.HEADER_SIZE:wire.HEADER_SIZE + n * wire.ENTRY_SIZE])
+            for i in range(n):  # tick and t_send a window later
+                at = i * wire.ENTRY_SIZE
+                tick, = struct.unpack_from("<Q", entries, at + 24)
+                t, = struct.unpack_from("<d", entries, at + 32)
+                struct.pack_into("<Qd", entries, at + 24, tick + span, t + span * 1e-3)
+            h[6], h[7], h[8] = w + 1, end, end + span
+            self.put(k, wire.BATCH.pack(*h) + bytes(entries))
+
+
+def test_forged_batches_for_windows_not_sent_yet_do_not_replace_the_real_ones(tmp_path: Path) -> None:
+    cfg = config.resolve({}, [*_WIN, "radio.latency_ms=10"])  # windows of 10 ticks: the forger is first
+    res, a = _attacked(tmp_path, cfg, BatchesAhead)
+    assert a.count > 10
+    assert res.summary["deploy"]["window_ticks"] == 10
+    _check(_clean(cfg), res)
+
+
+class ErrorsWhileJoining(Outsider):
+    """From the coordinator's first moment: ``error`` messages of every process id
+    on its hello key, until the first aggregate."""
+
+    def __init__(self, endpoint: str, run_id: str) -> None:
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).sync,))
+        self.running = False
+
+    def react(self, key: str, payload: bytes) -> None:
+        self.running = True
+
+    def act(self) -> None:
+        if not self.running:
+            for p in range(10):
+                self.put(self.keys.hello(p), P.dumps({"type": "error", "proc": p, "nonce": "x" * 16,
+                                                      "message": "forged"}))
+
+
+def test_forged_errors_while_joining_do_not_kill_the_deployment(tmp_path: Path) -> None:
+    cfg = config.resolve({}, _WIN)
+    res, a = _attacked(tmp_path, cfg, ErrorsWhileJoining)
+    assert a.count >= 10 and a.running
+    _check(_clean(cfg), res)
+
+
+def _stranger_secret(tmp_path: Path) -> Path:
+    f = tmp_path / "stranger.secret"
+    f.write_text(os.urandom(32).hex() + "\n")
+    f.chmod(0o600)
+    return f
+
+
+def test_a_stranger_cannot_join(tmp_path: Path) -> None:
+    """``cosim agent --agents 0-4`` started during the join by someone without the
+    run's secret (with a secret of its own): the coordinator does not admit it, it
+    receives nothing it can use, and it ends with an error; the run is the clean one."""
+    cfg = config.resolve({}, _WIN)
+    dep = Deployment(cfg, 2, log_dir=tmp_path / "logs")
+    env = {**os.environ, "COSIM_SECRET_FILE": str(_stranger_secret(tmp_path))}
+    with dep:
+        stranger = subprocess.Popen(
+            [sys.executable, "-m", "cosim", "agent", "--agents", "0-4", "--run-id", dep.run_id,
+             "--connect", dep.endpoint, "--startup-timeout", "20"],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, env=env)
+        try:
+            res = dep.run()
+            out, _ = stranger.communicate(timeout=120)
+        finally:
+            if stranger.poll() is None:
+                stranger.kill()
+                stranger.wait()
+    assert stranger.returncode == 3, out
+    assert "running agents" not in out and "no start" in out, out
+    assert "authentic" in out, out  # it says why: what it received did not check
+    assert res.summary["deploy"]["processes"] == 2
+    rej = _check(_clean(cfg), res)
+    assert rej.get("mac", 0) >= 1  # its hellos
+
+
+class Beacons(Outsider):
+    """Into a one-process zenoh run: for every real beacon seen, a well-formed one
+    from the same sender (on its own key) a tick later, 20 m away from the truth."""
+
+    def __init__(self, endpoint: str, run_id: str) -> None:
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).state("*"),), mode="peer")
+        self.mine: set[bytes] = set()
+
+    def react(self, key: str, payload: bytes) -> None:
+        if payload in self.mine or len(payload) < wire.BEACON.size:
+            return
+        f = list(wire.BEACON.unpack_from(payload))
+        f[6] += 1  # seq
+        f[7] += 1  # tick
+        f[8] += 1e-3
+        f[9] += 20.0  # x
+        forged = wire.BEACON.pack(*f)
+        self.mine.add(forged)
+        self.put(key, forged)
+
+
+def test_forged_beacons_do_not_enter_a_one_process_zenoh_run() -> None:
+    cfg = with_transport(config.resolve({}, ["sim.duration=0.3"]), "zenoh")
+    from cosim.zenoh_transport import ZenohTransport
+
+    port = zsession.free_port()
+    inproc = Simulation(with_transport(cfg, "inproc"))
+    tr = ZenohTransport(inproc.medium, cfg, run_id="attacked",
+                        spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),)))
+    sim = Simulation(cfg, transport=tr)
+    sim.medium = tr.medium
+    a = Beacons(zsession.loopback(port), "attacked").start()
+    try:
+        res = sim.run()
+    finally:
+        a.close()
+        sim.close()
+    assert a.count > 50
+    assert_identical(_clean(with_transport(cfg, "inproc")), res, but_rejections=True)
+    assert res.summary["packets"]["foreign_by_reason"].get("mac", 0) > 0
+
+
+class Tokens(Outsider):
+    """Liveliness tokens on every process's key and on the coordinator's, declared
+    and undeclared over and over while the real ones live."""
+
+    def __init__(self, endpoint: str, run_id: str) -> None:
+        super().__init__(endpoint, run_id)
+        self.rounds = 0
+
+    def act(self) -> None:
+        keys = [self.keys.alive("coordinator"), *(self.keys.alive(f"proc/{p}") for p in (0, 5))]
+        tokens = [self.z.liveliness().declare_token(k) for k in keys]
+        for t in tokens:
+            t.undeclare()
+        self.rounds += 1
+
+
+def test_forged_liveliness_tokens_make_nobody_look_dead(tmp_path: Path) -> None:
+    """Zenoh counts the tokens on a key: one declared and undeclared by an outsider
+    while the real one lives sends no ``-`` to the subscribers."""
+    cfg = config.resolve({}, ["sim.duration=0.3", "deploy.timeout_s=10", 'deploy.on_agent_loss="stop"'])
+    res, a = _attacked(tmp_path, cfg, Tokens)
+    assert a.rounds > 10
+    s = res.summary
+    assert s["complete"] and s["deploy"]["lost_agents"] == [] and s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
+    assert_identical(_clean(cfg), res, but_rejections=True)
+
+
+class Crashes(Outsider):
+    """Once the run is under way: sessions that end (as a crashed process's would)
+    holding tokens on every process's key and on the coordinator's."""
+
+    def __init__(self, endpoint: str, run_id: str) -> None:
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).sync,))
+        self.endpoint = endpoint
+        self.running = False
+        self.rounds = 0
+
+    def react(self, key: str, payload: bytes) -> None:
+        self.running = True
+
+    def act(self) -> None:
+        if self.running and self.rounds < 5:
+            with zsession.open_session(zsession.SessionSpec(mode="client", connect=(self.endpoint,))) as z:
+                for k in ("coordinator", "proc/0", "proc/5"):
+                    z.liveliness().declare_token(self.keys.alive(k))
+            self.rounds += 1
+
+
+def test_an_outsiders_session_ending_with_tokens_makes_nobody_look_dead(tmp_path: Path) -> None:
+    cfg = config.resolve({}, ["sim.duration=0.5", "deploy.timeout_s=10", 'deploy.on_agent_loss="stop"'])
+    res, a = _attacked(tmp_path, cfg, Crashes)
+    assert a.rounds == 5
+    assert res.summary["complete"] and res.summary["deploy"]["lost_agents"] == []
+    assert_identical(_clean(cfg), res, but_rejections=True)
