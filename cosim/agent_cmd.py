@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from cosim import zsession
+from cosim import auth, zsession
 
 
 def _agents(text: str) -> list[int]:
@@ -30,6 +30,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a new life of a process whose agent crashed (started by the coordinator's "
                         "launcher, or by hand when the coordinator asks for it; default 0)")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr")
+    auth.add_secret_arguments(p, what="the coordinator's (it prints where it is)", fd=True)
     zsession.add_zenoh_arguments(p, mode="client", listen=False, connect=True)
 
 
@@ -47,9 +48,18 @@ def run(args: argparse.Namespace) -> int:
             err.print(msg, highlight=False)
 
     try:
+        got = auth.secret_from_args(args)
+    except auth.SecretError as e:
+        err.print(f"[bold red]cosim agent:[/] {e}", highlight=False)
+        return 2
+    if got is None:
+        err.print(f"[bold red]cosim agent:[/] no secret: give --secret-file PATH (the coordinator's secret "
+                  f"file, which it prints) or set {auth.SECRET_FILE_ENV}", highlight=False)
+        return 2
+    try:
         spec = zsession.spec_from_args(args)
-        proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log,
-                             life=args.life)
+        proc = AgentProcess(args.agents, args.run_id, spec, secret=got[0], startup_timeout_s=args.startup_timeout,
+                            log=log, life=args.life)
         prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
         if not prof_dir:
             return proc.run()

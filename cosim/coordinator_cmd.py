@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from cosim import zsession
+from cosim import auth, zsession
 from cosim.run_cmd import add_config_arguments
 
 
@@ -28,6 +28,8 @@ def add_deploy_arguments(p: argparse.ArgumentParser) -> None:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p)
     add_deploy_arguments(p)
+    auth.add_secret_arguments(p, what="which every agent process must hold (default: a fresh one in "
+                                       "OUT/secret, mode 600)")
     zsession.add_zenoh_arguments(p, mode="router", listen=True, connect=False)
 
 
@@ -47,20 +49,32 @@ def run(args: argparse.Namespace) -> int:
 
     run_id = args.run_id or default_run_id()
     try:
+        got = auth.secret_from_args(args)
         spec = zsession.spec_from_args(args)
         coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                            log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)))
-    except (DeployError, SessionError, ValueError) as e:
+                            log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)),
+                            secret=got[0] if got else None)
+    except (DeployError, SessionError, ValueError) as e:  # auth.SecretError is a ValueError
         err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)
         return 2
     coord.out = Path(args.out) if args.out else fresh_dir()  # partial outputs while it runs
     args.out = str(coord.out)
+    if got is not None and got[1] is not None:
+        secret_file = got[1]
+    else:  # a fresh secret, in a file of the owner's alone, for the agent processes to be given
+        coord.out.mkdir(parents=True, exist_ok=True)
+        secret_file = str(auth.write_secret_file(coord.out / "secret", coord.secret))
+        err.print(f"the run's secret is in {secret_file} (mode 600): every agent process needs it, "
+                  f"cosim agent --run-id {run_id} ... --secret-file {secret_file} (copy it to other machines "
+                  f"by a safe way, e.g. scp, never in the clear)", highlight=False)
+    coord.secret_file = secret_file
     try:
         with coord:
             if not args.quiet:
                 where = ", ".join(spec.listen) or (f"--config {spec.config_file}" if spec.config_file else "")
                 err.print(f"run id [bold]{run_id}[/], listening on {where}: start the agent processes with\n"
-                          f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
+                          f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT "
+                          f"--secret-file {secret_file}", highlight=False)
             result = coord.run()
     except (DeployError, SessionError) as e:
         err.print(f"[bold red]cosim coordinator:[/] {e}", highlight=False)

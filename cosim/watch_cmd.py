@@ -4,6 +4,11 @@ Subscribes to ``cosim/<run_id>/status/*`` (each process's JSON status, every
 ``deploy.status_interval_s`` of simulated time) and ``cosim/<run_id>/agents/*/state``
 (the agents' latest beacons, decoded from the wire format), and shows agents,
 links, estimates and packet counters until the coordinator says the run is over.
+
+With the run's secret (``--secret-file``) it shows only what is authentic (what
+is not is counted); without it, it cannot tell a forged message from a real one
+and says so above the table: anyone who can publish on the run's keys can then
+put anything in it.
 """
 
 from __future__ import annotations
@@ -15,7 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from cosim import wire, zsession
+from cosim import auth, wire, zsession
+from cosim.deploy import protocol as P
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -24,45 +30,87 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--idle-timeout", type=float, default=30.0, metavar="S",
                    help="give up after this long without any message, s (default 30)")
     p.add_argument("--once", action="store_true", help="print one table as soon as every process has reported")
+    auth.add_secret_arguments(p, what="to show only authentic messages (without it what is shown is unverified)")
     zsession.add_zenoh_arguments(p, mode="client", listen=False, connect=True)
 
 
-class View:
-    """What the watcher knows of a run (fed by :meth:`feed`, shown by :meth:`table`)."""
+UNVERIFIED = "UNVERIFIED: no --secret-file, so anything below may be forged"
 
-    def __init__(self, run_id: str) -> None:
+
+class View:
+    """What the watcher knows of a run (fed by :meth:`feed`, shown by :meth:`table`);
+    ``secret``: the run's, to check every message (None: shown unverified)."""
+
+    def __init__(self, run_id: str, secret: bytes | None = None) -> None:
         self.keys = zsession.Keys(run_id)
         self.run = wire.run_hash(run_id)
+        self.auth = auth.RunAuth(secret, run_id) if secret is not None else None
+        self._chans: dict[str, auth.Channel] = {}
         self.status: dict[str, dict[str, Any]] = {}
         self.states: dict[int, tuple[float, ...]] = {}
         self.rejected: dict[str, int] = {}
         self.done = False
 
+    @property
+    def verified(self) -> bool:
+        return self.auth is not None
+
+    def _channel(self, kind: str, key: str) -> auth.Channel | None:
+        """The channel of a key of the run (None without the secret: tags are not checked)."""
+        if self.auth is None:
+            return None
+        ch = self._chans.get(key)
+        if ch is None:
+            ch = self._chans[key] = self.auth.channel(kind, key)
+        return ch
+
+    def _open(self, kind: str, key: str, payload: bytes) -> bytes | None:
+        ch = self._channel(kind, key)
+        body = ch.open(payload) if ch is not None else payload[:-auth.TAG_SIZE] if len(payload) >= auth.TAG_SIZE \
+            else None
+        if body is None:
+            wire.count(self.rejected, "mac")
+        return body
+
     def feed(self, item: zsession.Item) -> None:
+        """Take one message (total: anything that fails a check is counted by reason)."""
         tag, key, payload, _ = item
         if tag == "state":
             sender = wire.key_sender(key)
-            if sender is None:
+            if sender is None or key != self.keys.state(sender):
                 wire.count(self.rejected, "sender")
                 return
-            v = wire.Validator(self.run, max(sender + 1, 1), 1.0)
-            if len(payload) == wire.BEACON.size:  # only the layout and the key: time is not checked here
-                rec = np.frombuffer(payload, dtype=wire.BEACON_DTYPE)[0]
+            body = self._open("state", key, payload)
+            if body is None:
+                return
+            if len(body) == wire.BEACON.size:  # only the layout and the key: time is not checked here
+                rec = np.frombuffer(body, dtype=wire.BEACON_DTYPE)[0]
                 ok = (rec["magic"] == wire.MAGIC and rec["version"] == wire.VERSION
-                      and rec["run"] == v.run and int(rec["sender"]) == sender)
+                      and rec["run"] == self.run and int(rec["sender"]) == sender)
                 if ok:
-                    self.states[sender] = tuple(float(rec[k]) for k in ("tick", "t_send", "x", "y", "vx", "vy"))
-                    return
+                    vals = tuple(float(rec[k]) for k in ("tick", "t_send", "x", "y", "vx", "vy"))
+                    if all(np.isfinite(vals)):
+                        self.states[sender] = vals
+                        return
             wire.count(self.rejected, "state")
         elif tag == "status":
-            from cosim.deploy.protocol import loads
-
-            msg = loads(payload)
-            if msg is None or msg.get("type") != "status":
+            who = key.rsplit("/", 1)[-1]
+            if key != self.keys.status(who):
                 wire.count(self.rejected, "status")
                 return
-            self.status[str(msg.get("proc"))] = msg
-            if msg.get("proc") == "coordinator" and msg.get("done"):
+            ch = self._channel("status", key)
+            if ch is None and len(payload) < auth.TAG_SIZE:
+                wire.count(self.rejected, "mac")
+                return
+            msg = P.open_msg(ch, payload, ("coordinator",) if who == "coordinator" else ("status",),
+                             self.rejected)
+            if msg is None:
+                return
+            if str(msg["proc"]) != who:
+                wire.count(self.rejected, "status")
+                return
+            self.status[who] = msg
+            if who == "coordinator" and msg["done"]:
                 self.done = True
 
     def table(self) -> Any:
@@ -104,6 +152,10 @@ class View:
                           str(sy.get("windows")), f"{sy.get('wait_s', 0.0):.2f}")
         for _, r in sorted(rows):
             agents.add_row(*r)
+        if not self.verified:
+            from rich.text import Text
+
+            return Group(Text(UNVERIFIED, style="bold red"), agents, procs)
         return Group(agents, procs)
 
 
@@ -113,11 +165,14 @@ def run(args: argparse.Namespace) -> int:
 
     err = Console(stderr=True)
     try:
-        view = View(args.run_id)
+        got = auth.secret_from_args(args)
+        view = View(args.run_id, got[0] if got else None)
         spec = zsession.spec_from_args(args)
-    except ValueError as e:
+    except ValueError as e:  # auth.SecretError too
         err.print(f"[bold red]cosim watch:[/] {e}", highlight=False)
         return 2
+    if not view.verified:
+        err.print(f"[bold red]cosim watch:[/] {UNVERIFIED} (give the run's secret file to check)", highlight=False)
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
     period = 1.0 / max(args.refresh, 0.1)
     try:

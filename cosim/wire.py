@@ -1,4 +1,4 @@
-"""The wire format of the zenoh transports (version 1), and its validating decoder.
+"""The wire format of the zenoh transports (version 2), and its validating decoder.
 
 Every data-plane message is little-endian with fixed offsets, so that any zenoh
 client in any language can decode it with the layout alone (the README's deployment section
@@ -13,6 +13,10 @@ has the same tables). Three kinds share a 4-byte preamble (magic ``"CZ"``, i.e.
 * aggregate (kind 3, a 48-byte header and ``parts`` whole batches): the batches
   of one window gathered by the coordinator, the payload of ``cosim/<run_id>/sync``.
 
+On the wire each message is followed by its 16-byte tag (:mod:`cosim.auth`), which
+the receiver checks before anything here reads the message: the decoders below
+take the message without it.
+
 Decoding never raises: a payload that fails a check is dropped and counted by
 reason (:data:`REASONS`) into a ``dict[str, int]``, the transports' ``medium.counters.rejected``.
 """
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import re
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -30,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim import messages
+from cosim.auth import TAG_SIZE
 from cosim.messages import NF
 
 if TYPE_CHECKING:
@@ -38,7 +44,7 @@ if TYPE_CHECKING:
 ORIGIN: int | None = getattr(messages, "ORIGIN", None)  #: the kernel's origin column, if any
 
 MAGIC = 0x5A43  #: the bytes "CZ"
-VERSION = 1
+VERSION = 2  #: 2: every message ends with a tag (cosim.auth)
 KIND_BEACON = 1
 KIND_BATCH = 2
 KIND_AGGREGATE = 3
@@ -57,6 +63,7 @@ BATCH = struct.Struct("<HBBQIIQQQI")
 AGGREGATE = BATCH
 PART = struct.Struct("<II")  #: a row of an aggregate's parts table: proc, count of its entries
 HEADER_SIZE = BATCH.size
+BEACON_MESSAGE_SIZE = BEACON.size + TAG_SIZE  #: a beacon record and its tag, as put on ``agents/<id>/state``
 _U32 = struct.Struct("<I")
 
 FLAG_LAST = 1  #: aggregate flag: the run's last window
@@ -93,6 +100,7 @@ REASONS = (
     "control",    # a control message that is not a JSON object with a type
     "result",     # a result envelope that cannot be read
     "part",       # an aggregate whose part for the receiving process is not the batch it sent
+    "mac",        # its tag does not check: forged, altered, or of another run, key, sender or session
 )
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)
@@ -518,20 +526,41 @@ def key_sender(key: str) -> int | None:
     if len(parts) != 4 or parts[1] != "agents" or parts[3] != "state":
         return None
     s = parts[2]
-    if not s.isdigit() or len(s) > 9:
+    if not (0 < len(s) <= 9 and s.isascii() and s.isdigit()):  # "²".isdigit(), but int("²") raises
         return None
     return int(s)
 
 
-def describe() -> list[tuple[int, int, str, str, str]]:
-    """(offset, size, type, field, unit) of the beacon record, for the docs."""
+_UNITS = {"t_send": "s", "x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "tx": "m", "ty": "m",
+          "start_tick": "ticks", "end_tick": "ticks", "tick": "ticks", "length": "bytes"}
+_HEADER_FIELDS = {
+    "batch": ("magic", "version", "kind", "run", "proc", "epoch", "window", "start_tick", "end_tick", "count"),
+    "aggregate": ("magic", "version", "kind", "run", "parts", "flags", "window", "start_tick", "end_tick",
+                  "length"),
+}
+_STRUCT_TYPES = {"B": "u8", "H": "u16", "I": "u32", "Q": "u64", "d": "f64"}
+
+
+def describe(kind: str = "beacon") -> list[tuple[int, int, str, str, str]]:
+    """(offset, size, type, field, unit) of a message's fixed part, for the docs: the
+    beacon message (the record, then its tag), or the header of a ``batch`` or an
+    ``aggregate`` (whose tag follows their entries). Types: ``u8`` ... ``u64``,
+    ``f64``, and ``u8[16]`` for the tag."""
+    if kind == "beacon":
+        st, names = BEACON, [n for n in BEACON_DTYPE.names or ()]
+    elif kind in _HEADER_FIELDS:
+        st, names = BATCH, list(_HEADER_FIELDS[kind])
+    else:
+        raise ValueError(f"kind must be beacon, batch or aggregate, got {kind!r}")
     out = []
     off = 0
-    units = {"t_send": "s", "x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "tx": "m", "ty": "m"}
-    for name in BEACON_DTYPE.names or ():
-        dt = BEACON_DTYPE.fields[name][0]  # type: ignore[index]
-        out.append((off, dt.itemsize, dt.str, name, units.get(name, "")))
-        off += dt.itemsize
+    codes = "".join(c * int(k or 1) for k, c in re.findall(r"(\d*)([A-Za-z])", st.format))
+    for name, c in zip(names, codes, strict=True):
+        size = struct.calcsize("<" + c)
+        out.append((off, size, _STRUCT_TYPES[c], name, _UNITS.get(name, "")))
+        off += size
+    if kind == "beacon":
+        out.append((off, TAG_SIZE, f"u8[{TAG_SIZE}]", "tag", ""))
     return out
 
 

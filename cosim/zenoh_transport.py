@@ -9,6 +9,10 @@ up to ``timeout_s``, for any still on their way), validates and decodes them
 (:meth:`cosim.medium.Medium.fates`, the same draws as in process) and files the
 delivered ones in the ring. Results are those of ``inproc``, bit for bit.
 
+Every beacon carries a tag (:mod:`cosim.auth`) under a secret that the transport
+makes for itself and never sends: a beacon put by anyone else on the run's keys,
+however well formed, fails it and is counted as foreign (``mac``).
+
 The run id is ``COSIM_RUN_ID`` if set, else ``local-<pid>``; the session is
 loopback only (``tcp/127.0.0.1:<free port>``, no multicast scouting) unless
 ``COSIM_ZENOH_CONFIG`` names a JSON5 zenoh configuration.
@@ -26,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim import wire, zsession
+from cosim import auth, wire, zsession
 from cosim.medium import Medium
 from cosim.transport import Rows, Transport
 
@@ -65,6 +69,8 @@ class ZenohTransport(Transport):
         self.run = wire.run_hash(self.run_id)
         self.timeout_s = timeout_s
         n = len(cfg["scenario"]["positions"])
+        a = auth.RunAuth(auth.new_secret(), self.run_id)  # in this process only: nobody else can tag
+        self._ch = [a.channel("beacon", self.keys.state(i)) for i in range(n)]  # per agent's key
         self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]), semantic=not checks_at_receiver(medium))
         self._q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         self._pending: dict[bytes, int] = {}  # published, not yet back: payload -> copies
@@ -92,11 +98,11 @@ class ZenohTransport(Transport):
                     self.keys.state(i), congestion_control=z.CongestionControl.BLOCK, express=True)
 
     def broadcast(self, row: tuple[float, ...]) -> None:
-        payload = wire.encode_beacon(row, self.run)
-        self._pending[payload] = self._pending.get(payload, 0) + 1
-        self._n_pending += 1
         # on the key of the agent that really sends it, whatever sender it claims
         origin = int(row[wire.ORIGIN]) if wire.ORIGIN is not None and len(row) > wire.ORIGIN else int(row[0])
+        payload = self._ch[origin].seal(wire.encode_beacon(row, self.run))
+        self._pending[payload] = self._pending.get(payload, 0) + 1
+        self._n_pending += 1
         self._pubs[origin].put(payload)
 
     def before_tick(self, tick: int) -> None:
@@ -173,12 +179,16 @@ class ZenohTransport(Transport):
         good: list[bytes] = []
         origin: list[int] = []
         for payload, ks in zip(self._raw, self._raw_keys, strict=True):
-            if len(payload) != wire.BEACON.size:
-                wire.count(rej, "length")
-            elif ks is None:
+            if ks is None or ks >= len(self._ch):
                 wire.count(rej, "origin")
+                continue
+            body = self._ch[ks].open(payload)  # the tag first: nothing unauthenticated is read
+            if body is None:
+                wire.count(rej, "mac")
+            elif len(body) != wire.BEACON.size:
+                wire.count(rej, "length")
             else:
-                good.append(payload)
+                good.append(body)
                 origin.append(ks)
         if not good:
             return np.empty((0, wire.ROW_WIDTH))

@@ -24,9 +24,9 @@ import tomllib
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from cosim import config, wire, zsession
+from cosim import auth, config, wire, zsession
 from cosim.deploy import protocol as P
-from cosim.deploy.sync import Plan, WindowTransport
+from cosim.deploy.sync import ControlReader, Plan, WindowTransport
 
 Log = Callable[[str], None]
 
@@ -36,9 +36,10 @@ def _nolog(_: str) -> None:
 
 
 class AgentProcess:
-    """One agent process of run ``run_id`` hosting ``agents``."""
+    """One agent process of run ``run_id`` hosting ``agents``; ``secret``: the run's
+    (:mod:`cosim.auth`), the coordinator's."""
 
-    def __init__(self, agents: Sequence[int], run_id: str, spec: zsession.SessionSpec, *,
+    def __init__(self, agents: Sequence[int], run_id: str, spec: zsession.SessionSpec, *, secret: bytes,
                  startup_timeout_s: float = 120.0, log: Log = _nolog, life: int = 0) -> None:
         if not agents:
             raise P.DeployError("an agent process needs at least one agent")
@@ -52,9 +53,19 @@ class AgentProcess:
         self.log = log
         self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         self.transport: WindowTransport | None = None
-        self.nonce = secrets.token_hex(8)  #: sent with every message of this process (see README, Validation)
-        self.token: str | None = None  #: the coordinator's, from its start: control messages must carry it
+        #: this process's random id, in every message it sends and bound to its batches' tags: the
+        #: coordinator admits one instance per process id (a second one claiming the agents is rejected)
+        self.instance = secrets.token_hex(8)
         self.life = life  #: 0, or the new life of a crashed agent's process (see cosim.deploy.crashes)
+        a, k = auth.RunAuth(secret, run_id), self.keys
+        self.auth = a
+        self._hello_ch = a.channel("hello", k.hello(self.proc))
+        self._status_ch = a.channel("status", k.status(self.proc))
+        self._result_ch = a.channel("result", k.result(self.proc))
+        self._replay_ch = a.channel("replay", k.replay(self.proc), self.instance)
+        self.rejected: dict[str, int] = {}  #: what failed a check before the transport (then its counters)
+        self.ctl = ControlReader(a.channel("ctl", k.ctl), self.rejected)
+        self._given_away = False  # a start gave this process id to another instance
         self._replay: dict[int, bytes] = {}
 
     # -- the whole life --------------------------------------------------------------------
@@ -92,11 +103,10 @@ class AgentProcess:
         return self.transport
 
     def _say(self, msg: dict[str, Any]) -> None:
-        msg.setdefault("proc", self.proc)
-        msg["nonce"] = self.nonce
+        msg["proc"], msg["instance"] = self.proc, self.instance
         if self.life:
             msg["life"] = self.life
-        self._hello.put(P.dumps(msg))
+        self._hello.put(P.seal_msg(self._hello_ch, msg))
 
     def _life(self) -> int:
         start = self._join()
@@ -139,9 +149,13 @@ class AgentProcess:
                 self._say(dict(hello))
                 next_hello = now + 0.25
             if now > deadline:
+                bad = self.rejected.get("mac", 0)
                 raise P.DeployError(
                     f"process {self.proc}: no start from a coordinator of run {self.keys.run_id!r} within "
-                    f"{self.startup_timeout_s:g} s (is it running, and reachable at {list(self.spec.connect)}?)")
+                    f"{self.startup_timeout_s:g} s (is it running, and reachable at {list(self.spec.connect)}?)"
+                    + (f"; {bad} message(s) on {self.keys.ctl} were not authentic with this process's secret "
+                       f"(is it the coordinator's? see --secret-file)" if bad else "")
+                    + ("; the coordinator gave this process id to another process" if self._given_away else ""))
             try:
                 tag, _, payload, _ = self.q.get(timeout=min(0.25, max(0.0, deadline - now)))
             except queue.Empty:
@@ -156,18 +170,22 @@ class AgentProcess:
                 continue
             if tag != "ctl":
                 continue
-            msg = P.loads(payload)
+            msg = self.ctl.read(payload)
             if msg is None:
                 continue
-            if msg["type"] == "reject" and msg.get("proc") == self.proc:
-                raise P.DeployError(f"process {self.proc}: the coordinator rejected it: {msg.get('reason')}")
-            if msg["type"] == "abort":
-                raise P.DeployError(f"the coordinator aborted the run: {msg.get('reason', '')}")
-            if self.life and msg["type"] == "restart" and msg.get("proc") == self.proc \
-                    and msg.get("life") == self.life and isinstance(msg.get("replay_chunks"), int):
+            t = msg["type"]
+            if t == "reject" and msg["proc"] == self.proc and msg["instance"] == self.instance:
+                raise P.DeployError(f"process {self.proc}: the coordinator rejected it: {msg['reason']}")
+            if t == "abort" and self.instance in msg["to"]:
+                raise P.DeployError(f"the coordinator aborted the run: {msg['reason']}")
+            if t not in ("start", "restart"):
+                continue
+            if msg["instances"].get(str(self.proc)) != self.instance:
+                self._given_away |= str(self.proc) in msg["instances"]
+                continue  # not for this process: another one's, or stale
+            if self.life and t == "restart" and msg["proc"] == self.proc and msg["life"] == self.life:
                 if start is None:
-                    tok = msg.get("token")
-                    self.token = tok if isinstance(tok, str) else None
+                    self.ctl.adopt(msg)
                     start = msg
                     for c in early:
                         self._replay_chunk(c, start, chunks)
@@ -175,19 +193,21 @@ class AgentProcess:
                         return start
                 next_hello = now + 3.0  # the replay is on its way; ask again if it does not come
                 continue
-            if not self.life and msg["type"] == "start" and str(self.proc) in msg.get("procs", {}):
-                tok = msg.get("token")
-                self.token = tok if isinstance(tok, str) else None
+            if not self.life and t == "start":
+                self.ctl.adopt(msg)
                 return msg
 
     def _replay_chunk(self, payload: bytes, start: dict[str, Any], chunks: dict[int, list[bytes]]) -> None:
         """File one chunk of the log of windows to replay (see :mod:`cosim.deploy.crashes`)."""
         from cosim.deploy import crashes
 
-        got = crashes.unpack_replay(payload)
+        body = self._replay_ch.open(payload)
+        if body is None:
+            wire.count(self.ctl.rejected, "mac")
+            return
+        got = crashes.unpack_replay(body)
         if got is None or got[1] != start["replay_chunks"]:
-            if self.transport is not None:
-                wire.count(self.transport.medium.counters.foreign, "control")
+            wire.count(self.ctl.rejected, "control")
             return
         chunks[got[0]] = got[2]
         if len(chunks) == got[1]:
@@ -200,22 +220,28 @@ class AgentProcess:
     def _build(self, start: dict[str, Any]) -> Any:
         from cosim.kernel import Simulation
 
-        if start.get("protocol") != P.PROTOCOL:
-            raise P.DeployError(f"coordinator speaks protocol {start.get('protocol')}, this process {P.PROTOCOL}")
+        if start["protocol"] != P.PROTOCOL:
+            raise P.DeployError(f"coordinator speaks protocol {start['protocol']}, this process {P.PROTOCOL}")
         try:
             cfg = config.resolve(tomllib.loads(start["cfg"]))
-        except (config.ConfigError, tomllib.TOMLDecodeError, KeyError) as e:
+        except (config.ConfigError, tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as e:
             raise P.DeployError(f"process {self.proc}: bad configuration from the coordinator: {e}") from None
-        procs = {int(p): [int(a) for a in ids] for p, ids in start["procs"].items()}
+        try:
+            procs = {int(p): [int(a) for a in ids] for p, ids in start["procs"].items()}
+        except ValueError:
+            raise P.DeployError(f"process {self.proc}: bad process ids from the coordinator: "
+                                f"{sorted(start['procs'])}") from None
         if procs.get(self.proc) != self.agents:
             raise P.DeployError(f"process {self.proc}: the coordinator assigned {procs.get(self.proc)}, "
                                 f"this process hosts {self.agents}")
-        rt = start.get("realtime")
+        rt = start["realtime"]
         plan = Plan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]),
                     total_ticks=int(start["total_ticks"]), timeout_s=float(start["timeout_s"]),
                     status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None,
-                    token=self.token, resume_window=int(start.get("resume_window", 0)),
-                    die_after=(start.get("crashes") or {}).get(str(self.proc)) if not self.life else None)
+                    resume_window=int(start.get("resume_window", 0)),
+                    die_after=start["crashes"].get(str(self.proc)) if not self.life else None)
+        if plan.window_ticks < 1 or plan.total_ticks < 0 or plan.status_ticks < 1:
+            raise P.DeployError(f"process {self.proc}: implausible windows from the coordinator: {plan}")
         n = len(cfg["scenario"]["positions"])
         if max(self.agents) >= n:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
@@ -225,15 +251,21 @@ class AgentProcess:
 
         dt = float(cfg["sim"]["dt"])
         medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), n), dt)
-        tr = WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status)
+        tr = WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status,
+                             batch_ch=self.auth.channel("batch", self.keys.win(self.proc), self.instance),
+                             sync_ch=self.auth.channel("sync", self.keys.sync, start["session"]), ctl=self.ctl)
         self.transport = tr
         sim = Simulation(cfg, agent_ids=self.agents, transport=tr)
         tr.medium = sim.medium  # the simulation's medium keeps the counters (and has the faults)
+        for reason, k in self.rejected.items():  # from now on they are counted with the medium's
+            wire.count(sim.medium.counters.foreign, reason, k)
+        self.ctl.rejected = sim.medium.counters.foreign
         if sim.total_ticks != plan.total_ticks:
             raise P.DeployError(f"process {self.proc}: horizon {sim.total_ticks} ticks, coordinator says "
                                 f"{plan.total_ticks}")
         self._sim = sim
         self._state_pubs = {i: self._z.declare_publisher(self.keys.state(i)) for i in self.agents}
+        self._state_ch = {i: self.auth.channel("state", self.keys.state(i)) for i in self.agents}
         self._status_pub = self._z.declare_publisher(self.keys.status(self.proc))
         return sim
 
@@ -269,23 +301,13 @@ class AgentProcess:
                 if tag == "sync":  # an aggregate cannot come before go
                     wire.count(self._sim.medium.counters.foreign, "window")
                 continue
-            msg = self._ctl_msg(payload)
+            msg = self.ctl.read(payload)
             if msg is None:
                 continue
             if msg["type"] == kind:
                 return msg
             if self.transport is not None:
                 self.transport.control(msg)
-
-    def _ctl_msg(self, payload: bytes) -> dict[str, Any] | None:
-        """A control message from the coordinator, or None (counted) if it cannot be
-        read or lacks the coordinator's token."""
-        msg = P.loads(payload)
-        if msg is None or (self.token is not None and msg.get("token") != self.token):
-            if self.transport is not None:
-                wire.count(self.transport.medium.counters.foreign, "control")
-            return None
-        return msg
 
     # -- while running ---------------------------------------------------------------------
     def _status(self, tick: int) -> None:
@@ -296,28 +318,29 @@ class AgentProcess:
         for a in sim.agents:
             row = tr.last_rows.get(a.id)
             if row is not None:
-                self._state_pubs[a.id].put(wire.encode_beacon(row, tr.run))
+                self._state_pubs[a.id].put(self._state_ch[a.id].seal(wire.encode_beacon(row, tr.run)))
             lk = a.links()
             agents.append({"id": a.id, "x": float(a.position[0]), "y": float(a.position[1]),
                            "vx": float(a.velocity[0]), "vy": float(a.velocity[1]),
                            "links": [[int(r[0]), float(r[1]), float(r[2])] for r in lk.tolist()],
                            **a.counters()})
         pk = sim.medium.counters.as_dict()
-        self._status_pub.put(P.dumps({
-            "type": "status", "proc": self.proc, "nonce": self.nonce, "tick": tick, "t": tick * sim.dt,
+        self._status_pub.put(P.seal_msg(self._status_ch, {
+            "type": "status", "proc": self.proc, "instance": self.instance, "tick": tick, "t": tick * sim.dt,
             "total_ticks": sim.total_ticks, "agents": agents, "packets": pk,
-            "sync": tr.stats.as_dict(), "in_flight": tr.in_flight(),
+            "sync": tr.stats.as_dict(), "in_flight": tr.in_flight(), **({"life": self.life} if self.life else {}),
         }))
 
     # -- reporting -------------------------------------------------------------------------
     def _report(self, sim: Any, res: Any, wall: float) -> int:
         tr = self._tr()
         meta = {
-            "type": "result", "proc": self.proc, "nonce": self.nonce, "agents": self.agents, "complete": bool(sim.complete),
+            "type": "result", "proc": self.proc, "instance": self.instance, "agents": self.agents,
+            "complete": bool(sim.complete), **({"life": self.life} if self.life else {}),
             "end_tick": int(sim.env.now), "wall_s": wall, "sim_wall_s": float(sim.wall_s),
             "summary": res.summary, "in_flight": int(tr.in_flight()), "sync": tr.stats.as_dict(),
         }
-        payload = P.pack_result(meta, res.timeseries)
+        payload = P.pack_result(self._result_ch, meta, res.timeseries)
         pub = self._z.declare_publisher(self.keys.result(self.proc),
                                         congestion_control=_block())
         deadline = time.monotonic() + max(30.0, tr.plan.timeout_s)
@@ -337,8 +360,8 @@ class AgentProcess:
                 if tag == "live" and key == self.keys.alive("coordinator") and body == b"-":
                     raise P.DeployError(f"process {self.proc}: the coordinator went away before taking the results")
                 if tag == "ctl":
-                    msg = self._ctl_msg(body)
-                    if msg is not None and msg["type"] == "ack" and msg.get("proc") == self.proc:
+                    msg = self.ctl.read(body)
+                    if msg is not None and msg["type"] == "ack" and msg["proc"] == self.proc:
                         break
         finally:
             pub.undeclare()

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim import build, config, wire, zsession
+from cosim import auth, build, config, wire, zsession
 from cosim.deploy import protocol as P
 from cosim.deploy.sync import window_ticks
 from cosim.kernel import Result
@@ -53,7 +53,10 @@ class ProcInfo:
     agents: list[int]
     pid: int | None = None
     host: str | None = None
-    nonce: str | None = None  #: the process's nonce (from its hello): its later messages must carry it
+    #: the random id of the process that said hello (from its hello): its later messages name it, and
+    #: its batches' and replay's tags are bound to it; another process claiming the same agents is rejected
+    instance: str | None = None
+    batch_ch: auth.Channel | None = None  #: the tags of its batches (bound to its instance)
     life: int = 0  #: 0, then +1 each time a new process takes over after a crash
     down: bool = False  #: crashed as planned: not part of the barrier until its new life's back window
     dying: bool = False  #: its life is about to kill itself (crash fault): the token's going is expected
@@ -64,6 +67,7 @@ class ProcInfo:
     alive: bool = True
     result: tuple[dict[str, Any], dict[str, Any]] | None = None
     status: dict[str, Any] | None = None
+    status_tick: int = -1  #: tick of its latest status: an older (replayed) one refreshes nothing
     last_seen: float = field(default_factory=time.monotonic)
 
 
@@ -72,11 +76,14 @@ class Coordinator:
 
     ``realtime``: pace the run at ``realtime`` times the wall clock (None: virtual
     time, as fast as possible). ``lookahead_ms`` overrides ``deploy.lookahead_ms``.
+    ``secret``: the run's secret (:mod:`cosim.auth`), which every agent process must
+    hold (None: a fresh one, :attr:`secret`).
     """
 
     def __init__(self, cfg: Cfg, run_id: str, spec: zsession.SessionSpec, *,
                  realtime: float | None = None, lookahead_ms: float | None = None,
-                 progress: Progress | None = None, log: Log = _nolog, out: str | Path | None = None) -> None:
+                 progress: Progress | None = None, log: Log = _nolog, out: str | Path | None = None,
+                 secret: bytes | None = None) -> None:
         build.validate(cfg)
         self.out = Path(out) if out is not None else None  #: where partial outputs go while running
         self.cfg = cfg
@@ -123,7 +130,20 @@ class Coordinator:
         self._z: Any = None
         self._opened: list[Any] = []
         self._go_wall: float | None = None
-        self.token = secrets.token_hex(8)  #: carried by every control message of this coordinator
+        self.secret = secret if secret is not None else auth.new_secret()
+        self.auth = auth.RunAuth(self.secret, run_id)
+        #: this coordinator's random id, in every control message (with a count, ``seq``) and bound
+        #: to the aggregates' tags: what a coordinator of an earlier run of the same id sent is stale
+        self.session = secrets.token_hex(8)
+        self._seq = 0
+        self.secret_file: str | None = None  #: where agent processes read the secret, for the messages
+        a, k = self.auth, self.keys
+        self._ctl_ch = a.channel("ctl", k.ctl)
+        self._sync_ch = a.channel("sync", k.sync, self.session)
+        self._cstatus_ch = a.channel("status", k.status("coordinator"))
+        self._hello_ch = [a.channel("hello", k.hello(p)) for p in range(self.n)]
+        self._status_ch = [a.channel("status", k.status(p)) for p in range(self.n)]
+        self._result_ch = [a.channel("result", k.result(p)) for p in range(self.n)]
         self._bv = wire.Validator(self.run_hash, self.n, self.dt, semantic=False)  # batch entries
         self._proc_of = np.full(self.n, -1, dtype=np.int64)
         self._samples: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> agent -> its state in a status
@@ -179,14 +199,35 @@ class Coordinator:
         self.close()
 
     def _send(self, msg: dict[str, Any]) -> None:
-        msg["token"] = self.token
-        self._ctl.put(P.dumps(msg))
+        self._seq += 1
+        msg["session"], msg["seq"] = self.session, self._seq
+        self._ctl.put(P.seal_msg(self._ctl_ch, msg))
 
-    def _from(self, msg: dict[str, Any], p: Any) -> bool:
-        """Whether ``msg`` carries the nonce process ``p`` said hello with (so that it can
-        come from that process; anything else is forged or stale)."""
-        info = self.procs.get(p) if isinstance(p, int) else None
-        return info is not None and info.nonce is not None and msg.get("nonce") == info.nonce
+    def _from(self, msg: dict[str, Any], p: int) -> bool:
+        """Whether ``msg`` (authenticated) names the instance that joined as process ``p``
+        (another process claiming the same id, or an earlier life, is not it)."""
+        info = self.procs.get(p)
+        return info is not None and info.instance is not None and msg["instance"] == info.instance
+
+    def _open(self, chans: list[auth.Channel], key: str, payload: bytes,
+              schemas: frozenset[str]) -> tuple[int, dict[str, Any]] | tuple[None, None]:
+        """(process, message) of a JSON message on ``.../<p>`` whose tag checks on
+        ``chans[p]``, of one of ``schemas``, naming ``p``; else (None, None), counted."""
+        p = _proc_of_key(key)
+        if p is None or p >= self.n:
+            wire.count(self.rejected, "proc")
+            return None, None
+        msg = P.open_msg(chans[p], payload, schemas, self.rejected)
+        if msg is None:
+            return None, None
+        if msg["proc"] != p:
+            wire.count(self.rejected, "proc")
+            return None, None
+        return p, msg
+
+    def _admit(self, info: ProcInfo, instance: str) -> None:
+        info.instance = instance
+        info.batch_ch = self.auth.channel("batch", self.keys.win(info.proc), instance)
 
     # -- the run -------------------------------------------------------------------------
     def run(self) -> Result:
@@ -198,7 +239,8 @@ class Coordinator:
         except BaseException as e:
             reason = str(e) if isinstance(e, P.DeployError) else f"coordinator interrupted ({type(e).__name__})"
             if self._z is not None:
-                self._send({"type": "abort", "reason": reason})
+                self._send({"type": "abort", "reason": reason,
+                            "to": [p.instance for p in self.procs.values() if p.instance]})
             raise
         from cosim.deploy.merge import merge
 
@@ -279,7 +321,6 @@ class Coordinator:
         self._w = 0
         if self.out is not None:
             self.write_partial()
-        self._win_keys = {p: self.keys.win(p) for p in self.procs}
         for p in self.procs.values():
             self._proc_of[np.asarray(p.agents, dtype=np.int64)] = p.proc
         for p in self.procs.values():
@@ -303,6 +344,7 @@ class Coordinator:
             "type": "start", "protocol": P.PROTOCOL, "run_id": self.keys.run_id,
             "cfg": config.dumps(self.cfg),
             "procs": {str(p.proc): p.agents for p in self.procs.values()},
+            "instances": {str(p.proc): p.instance for p in self.procs.values() if p.instance},
             "window_ticks": self.window_ticks, "total_ticks": self.total_ticks,
             "timeout_s": 2 * self.timeout_s + 5.0,  # agents wait for the coordinator's own timeout first
             "status_ticks": self.status_ticks, "realtime": self.realtime,
@@ -319,42 +361,41 @@ class Coordinator:
             return
         if tag != "hello":
             return
-        msg = P.loads(payload)
-        if msg is None:
-            wire.count(self.rejected, "control")
+        p, msg = self._open(self._hello_ch, key, payload, P.HELLO_TYPES)
+        if p is None or msg is None:
             return
-        p = msg.get("proc")
-        if not isinstance(p, int) or key != self.keys.hello(p):
-            wire.count(self.rejected, "proc")
+        if msg["type"] in ("error", "ready"):
+            if not self._from(msg, p):  # not a process of the run (a rejected one, or an earlier run's)
+                wire.count(self.rejected, "control")
+            elif msg["type"] == "error":
+                raise P.DeployError(f"coordinator: agent process {p} failed: {msg['message']}")
+            else:
+                self.procs[p].ready = True
             return
-        if msg["type"] in ("error", "ready") and p in self.procs and not self._from(msg, p):
-            wire.count(self.rejected, "control")
-            return
-        if msg["type"] == "error":
-            raise P.DeployError(f"coordinator: agent process {p} failed: {msg.get('message')}")
-        if msg["type"] == "ready" and p in self.procs:
-            self.procs[p].ready = True
-            return
-        if msg["type"] != "hello" or p in self.procs:
-            return
-        agents = msg.get("agents")
+        if p in self.procs and self._from(msg, p):
+            return  # its hello again
+        agents = msg["agents"]
         reason = self._bad_hello(p, agents)
-        if reason is None and msg.get("protocol") != P.PROTOCOL:
-            reason = f"protocol {msg.get('protocol')} (coordinator speaks {P.PROTOCOL})"
+        if reason is None and msg["protocol"] != P.PROTOCOL:
+            reason = f"protocol {msg['protocol']} (coordinator speaks {P.PROTOCOL})"
         if reason is None and started:
             reason = "the run has started"
-        if reason is not None or not isinstance(agents, list):
-            self.log(f"coordinator: rejecting process {p}: {reason}")
-            self._send({"type": "reject", "proc": p, "reason": reason})
+        if reason is not None:
+            self._reject(p, msg, reason)
             return
-        nonce = msg.get("nonce")
-        self.procs[p] = ProcInfo(p, sorted(int(a) for a in agents), msg.get("pid"), msg.get("host"),
-                                 nonce=nonce if isinstance(nonce, str) else None)
+        info = self.procs[p] = ProcInfo(p, sorted(agents), msg["pid"], msg["host"])
+        self._admit(info, msg["instance"])
         self.log(f"coordinator: process {p} joined with agents {sorted(agents)} "
-                 f"(pid {msg.get('pid')} on {msg.get('host')})")
+                 f"(pid {msg['pid']} on {msg['host']})")
 
-    def _bad_hello(self, p: int, agents: Any) -> str | None:
-        if not isinstance(agents, list) or not agents or not all(isinstance(a, int) for a in agents):
+    def _reject(self, p: int, msg: dict[str, Any], reason: str) -> None:
+        """Tell the process that sent ``msg`` (its instance) that it is not part of the run."""
+        wire.count(self.rejected, "proc")
+        self.log(f"coordinator: rejecting process {p} (pid {msg.get('pid')} on {msg.get('host')}): {reason}")
+        self._send({"type": "reject", "proc": p, "instance": msg["instance"], "reason": reason})
+
+    def _bad_hello(self, p: int, agents: list[int]) -> str | None:
+        if not agents:
             return "no agent list"
         if len(set(agents)) != len(agents) or min(agents) != p:
             return "agents must be distinct and the process id its lowest agent"
@@ -363,7 +404,7 @@ class Coordinator:
         taken = {a for q in self.procs.values() for a in q.agents}
         dup = sorted(taken & set(agents))
         if dup:
-            return f"agents {dup} are hosted by another process"
+            return f"agents {dup} are hosted by another process, which joined first"
         return None
 
     # -- 2. windows ----------------------------------------------------------------------
@@ -404,7 +445,7 @@ class Coordinator:
             if now - last_status > 0.5:
                 last_status = now
                 self._check_silence()
-                self._status_pub.put(P.dumps(self._status()))
+                self._status_pub.put(P.seal_msg(self._cstatus_ch, self._status()))
             if self.out is not None and now - self._partial_at > 1.0:
                 self.write_partial()
         self._cpu_s = time.process_time() - cpu0
@@ -412,14 +453,15 @@ class Coordinator:
             self.progress(self._progress_tick(), self.total_ticks, time.perf_counter() - t0)
         done = self._status()
         done["done"] = True
-        self._status_pub.put(P.dumps(done))
+        self._status_pub.put(P.seal_msg(self._cstatus_ch, done))
         return [i.result for i in sorted(self.procs.values(), key=lambda i: i.proc) if i.result is not None]
 
     def _progress_tick(self) -> int:
         return min(max(self._w * self.window_ticks, self._tick_seen), self.total_ticks)
 
     def _status(self) -> dict[str, Any]:
-        return {"type": "status", "proc": "coordinator", "window": self._w, "windows": self.n_windows,
+        return {"type": "status", "proc": "coordinator", "session": self.session,
+                "window": self._w, "windows": self.n_windows,
                 "tick": self._progress_tick(), "total_ticks": self.total_ticks,
                 "dt": self.dt, "live": sorted(p.proc for p in self.procs.values() if p.alive),
                 "lost": self.lost, "done": False}
@@ -440,48 +482,64 @@ class Coordinator:
             elif life == info.life and info.alive and info.result is None and not info.down:
                 self._lose(p, "its liveliness token was dropped (process died or lost its session)")
         elif tag == "hello":
-            msg = P.loads(payload)
-            if msg is None:
-                wire.count(self.rejected, "control")
-            elif msg.get("type") in ("hello", "ready") and isinstance(msg.get("life"), int) and msg["life"] > 0:
-                self._new_life(key, msg)
-            elif msg.get("type") == "error":
-                pe = msg.get("proc")
-                if not isinstance(pe, int) or not self._from(msg, pe) or key != self.keys.hello(pe):
+            p, msg = self._open(self._hello_ch, key, payload, P.HELLO_TYPES)
+            if p is None or msg is None:
+                return
+            if msg["type"] in ("hello", "ready") and msg.get("life", 0) > 0:
+                self._new_life(p, msg)
+            elif msg["type"] == "error":
+                if not self._from(msg, p):
                     wire.count(self.rejected, "control")
-                elif self.procs[pe].alive and self.procs[pe].result is None:
-                    self._lose(pe, f"it failed: {msg.get('message')}")
+                elif self.procs[p].alive and self.procs[p].result is None:
+                    self._lose(p, f"it failed: {msg['message']}")
+            elif msg["type"] == "hello" and not self._from(msg, p):
+                self._reject(p, msg, "the run has started")
         elif tag == "status":
-            msg = P.loads(payload)
-            p = msg.get("proc") if msg else None
-            if msg is None or (isinstance(p, int) and not self._from(msg, p)):
+            if key == self.keys.status("coordinator"):
+                return  # its own
+            p, msg = self._open(self._status_ch, key, payload, frozenset({"status"}))
+            if p is None or msg is None:
+                return
+            sender = self.procs.get(p)
+            if sender is None or not self._from(msg, p):
                 wire.count(self.rejected, "control")
-            elif isinstance(p, int) and key == self.keys.status(p):
-                self.procs[p].status = msg
-                self.procs[p].last_seen = time.monotonic()
-                if isinstance(msg.get("tick"), int):
-                    self._tick_seen = max(self._tick_seen, msg["tick"])
-                    if self.out is not None:
-                        self._keep_sample(p, msg)
+            elif msg["tick"] <= sender.status_tick:
+                wire.count(self.rejected, "seq")  # a replay: it proves nothing about the process now
+            else:
+                sender.status, sender.status_tick = msg, msg["tick"]
+                sender.last_seen = time.monotonic()
+                self._tick_seen = max(self._tick_seen, msg["tick"])
+                if self.out is not None:
+                    self._keep_sample(p, msg)
         elif tag == "result":
             self._result(key, payload)
 
     def _batch(self, key: str, payload: bytes) -> None:
-        """A process's batch: checked (header only: the receivers check the entries) and
-        filed; the window's aggregate goes out once every live process's is in."""
-        if len(payload) < wire.HEADER_SIZE:
-            wire.count(self.rejected, "length")
-            return
-        magic, version, kind, run, p, _, window, start, end, n = wire.BATCH.unpack_from(payload)
-        if magic != wire.MAGIC or version != wire.VERSION or kind != wire.KIND_BATCH or run != self.run_hash:
-            wire.preamble(payload, wire.KIND_BATCH, self.rejected, self.run_hash)  # counts the reason
-            return
-        info = self.procs.get(p)
-        if info is None or key != self._win_keys.get(p):
+        """A process's batch: its tag checked (bound to the instance that joined as that
+        process), its header checked (the receivers check the entries) and filed; the
+        window's aggregate goes out once every live process's is in."""
+        p = _proc_of_key(key)
+        info = self.procs.get(p) if p is not None else None
+        if p is None or info is None:
             wire.count(self.rejected, "proc")
             return
         if not info.alive:
             return  # declared lost: its late batches no longer count
+        body = info.batch_ch.open(payload) if info.batch_ch is not None else None
+        if body is None:
+            wire.count(self.rejected, "mac")
+            return
+        payload = body
+        if len(payload) < wire.HEADER_SIZE:
+            wire.count(self.rejected, "length")
+            return
+        magic, version, kind, run, hp, _, window, start, end, n = wire.BATCH.unpack_from(payload)
+        if magic != wire.MAGIC or version != wire.VERSION or kind != wire.KIND_BATCH or run != self.run_hash:
+            wire.preamble(payload, wire.KIND_BATCH, self.rejected, self.run_hash)  # counts the reason
+            return
+        if hp != p:
+            wire.count(self.rejected, "proc")
+            return
         if len(payload) != wire.HEADER_SIZE + n * wire.ENTRY_SIZE:
             wire.count(self.rejected, "length")
             return
@@ -528,7 +586,7 @@ class Coordinator:
             start, end = P.window_span(self._w, self.total_ticks, self.window_ticks)
             flags = wire.FLAG_LAST if self._w == self.n_windows - 1 else 0
             agg = wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end, flags)
-            self._sync.put(agg)
+            self._sync.put(self._sync_ch.seal(agg))
             del self._pending[self._w]
             if self._log_file is not None and any(c.back_window > self._w for c in self.crashes):
                 self._log_index.append((self._log_file.tell(), len(agg)))  # a new life will replay it
@@ -553,12 +611,13 @@ class Coordinator:
             if c.back_window == w + 1:
                 info.down = False
                 info.life += 1
-                info.restarting, info.ready, info.nonce = True, False, None
+                info.restarting, info.ready, info.instance, info.batch_ch = True, False, None, None
                 info.deadline = time.monotonic() + self.startup_timeout_s
                 info.replay_sent = 0.0
                 self._crash_event(c.agent, "restart", info.life,
                                   c.restart_tick * self.dt if c.restart_tick is not None else None, w + 1)
-                argv = f"cosim agent --run-id {self.keys.run_id} --agents {c.agent} --life {info.life}"
+                argv = (f"cosim agent --run-id {self.keys.run_id} --agents {c.agent} --life {info.life}"
+                        + (f" --secret-file {self.secret_file}" if self.secret_file else ""))
                 if self.spawn is not None:
                     self.log(f"coordinator: starting a new process for agent {c.agent} (life {info.life})")
                     self.spawn(c.agent, list(info.agents), info.life)
@@ -576,22 +635,26 @@ class Coordinator:
                                   "window": self._w if window is None else window,
                                   "sim_time_s": sim_time_s, "wall_time_s": wall})
 
-    def _new_life(self, key: str, msg: dict[str, Any]) -> None:
+    def _new_life(self, p: int, msg: dict[str, Any]) -> None:
         """A new life's hello (send it the start and the log of the windows to replay)
         or ready."""
-        p, life = msg.get("proc"), msg["life"]
-        info = self.procs.get(p) if isinstance(p, int) else None
-        if info is None or key != self.keys.hello(info.proc) or not info.restarting or life != info.life:
+        life = msg["life"]
+        info = self.procs.get(p)
+        if info is None or not info.restarting or life != info.life:
             wire.count(self.rejected, "control")
             return
         if msg["type"] == "ready":
-            if self._from(msg, info.proc):
+            if self._from(msg, p):
                 info.ready = True
                 info.last_seen = time.monotonic()
             return
-        if info.nonce is None and isinstance(msg.get("nonce"), str):
-            info.nonce, info.pid, info.host = msg["nonce"], msg.get("pid"), msg.get("host")
-        if not self._from(msg, info.proc) or time.monotonic() - info.replay_sent < 2.0:
+        if info.instance is None:
+            self._admit(info, msg["instance"])
+            info.pid, info.host = msg["pid"], msg["host"]
+        if not self._from(msg, p):
+            self._reject(p, msg, f"another process took life {life} of process {p}")
+            return
+        if time.monotonic() - info.replay_sent < 2.0:
             return
         from cosim.deploy import crashes
 
@@ -600,6 +663,7 @@ class Coordinator:
         groups = crashes.replay_groups([n for _, n in index])
         self._send({**self._start_msg(), "type": "restart", "proc": info.proc, "life": life,
                     "resume_window": self._w, "replay_chunks": len(groups)})
+        replay_ch = self.auth.channel("replay", self.keys.replay(info.proc), msg["instance"])
         pub = self._replay_pubs.get(info.proc)
         if pub is None:
             import zenoh
@@ -607,7 +671,7 @@ class Coordinator:
             pub = self._replay_pubs[info.proc] = self._z.declare_publisher(
                 self.keys.replay(info.proc), congestion_control=zenoh.CongestionControl.BLOCK)
         for i, g in enumerate(groups):  # read from disk one chunk at a time
-            pub.put(crashes.pack_chunk(i, len(groups), self._logged(index[g.start:g.stop])))
+            pub.put(replay_ch.seal(crashes.pack_chunk(i, len(groups), self._logged(index[g.start:g.stop]))))
 
     def _logged(self, entries: list[tuple[int, int]]) -> list[bytes]:
         """The logged aggregates at ``entries`` (offset, length) of the log file."""
@@ -661,13 +725,15 @@ class Coordinator:
             self._try_publish()
 
     def _result(self, key: str, payload: bytes) -> None:
-        got = P.unpack_result(payload)
+        p = _proc_of_key(key)
+        if p is None or p >= self.n:
+            wire.count(self.rejected, "proc")
+            return
+        got = P.unpack_result(self._result_ch[p], payload, self.rejected)
         if got is None:
-            wire.count(self.rejected, "result")
             return
         meta, arrays = got
-        p = meta.get("proc")
-        if not isinstance(p, int) or p not in self.procs or key != self.keys.result(p):
+        if meta["proc"] != p or p not in self.procs:
             wire.count(self.rejected, "proc")
             return
         if not self._from(meta, p):
@@ -680,7 +746,6 @@ class Coordinator:
             info.last_seen = time.monotonic()
             self._changed = True
         self._send({"type": "ack", "proc": p})
-
 
     # -- partial outputs -------------------------------------------------------------
     def _keep_sample(self, p: int, msg: dict[str, Any]) -> None:
@@ -752,18 +817,23 @@ class Coordinator:
         })
 
 
+def _digits(s: str) -> bool:
+    return 0 < len(s) <= 9 and s.isascii() and s.isdigit()
+
+
 def _proc_life_of_key(key: str) -> tuple[int | None, int]:
     """(process, life) of a token ``.../alive/proc/<p>`` (life 0) or ``.../alive/proc/<p>/<life>``."""
     _, _, tail = key.partition("/alive/proc/")
     p, _, life = tail.partition("/")
-    if not p.isdigit() or (life and not life.isdigit()):
+    if not _digits(p) or (life and not _digits(life)):
         return None, 0
     return int(p), int(life) if life else 0
 
 
 def _proc_of_key(key: str) -> int | None:
+    """The process id at the end of a key expression (``.../<p>``), or None."""
     tail = key.rsplit("/", 1)[-1]
-    return int(tail) if tail.isdigit() else None
+    return int(tail) if _digits(tail) else None
 
 
 def default_run_id() -> str:

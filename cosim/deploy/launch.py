@@ -3,10 +3,17 @@
 The coordinator's session (a zenoh router) listens on ``tcp/127.0.0.1:<free
 port>``; each agent process is ``python -m cosim agent --agents ...`` connecting
 to it as a client, with its output in ``<out>/deploy/proc-<p>.log``.
+
+The run's secret (:mod:`cosim.auth`) is made here and handed to each agent
+process through a pipe it inherits (``--secret-fd``): never on a command line
+(which every user of the machine can read) nor in the environment (which stays
+readable in ``/proc/<pid>/environ`` for the process's life and is inherited by
+whatever it starts); the child reads it once and closes the pipe.
 """
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from collections.abc import Sequence
@@ -48,7 +55,7 @@ class Deployment:
     def __init__(self, cfg: Cfg, processes: int, *, log_dir: str | Path, run_id: str | None = None,
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log | None = None,
-                 port: int | None = None, out: str | Path | None = None) -> None:
+                 port: int | None = None, out: str | Path | None = None, secret: bytes | None = None) -> None:
         from cosim.deploy.crashes import split as split_crashing
         from cosim.faults import entries_of
 
@@ -62,8 +69,9 @@ class Deployment:
         endpoint = zsession.loopback(self.port)
         self.coordinator = Coordinator(
             cfg, self.run_id, zsession.SessionSpec(mode="router", listen=(endpoint,)),
-            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out,
+            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out, secret=secret,
             **({"log": log} if log is not None else {}))
+        self.secret = self.coordinator.secret  #: the run's (a fresh one unless given)
         self.agent_spec = zsession.SessionSpec(mode="client", connect=(endpoint,))
         self.log_dir = Path(log_dir)
         self.children: dict[int, subprocess.Popen[bytes]] = {}
@@ -87,8 +95,15 @@ class Deployment:
         f = (self.log_dir / f"{name}.log").open("wb")
         self._logs.append(f)
         argv = agent_argv(agents, self.run_id, self.agent_spec, self.coordinator.startup_timeout_s, life)
-        self.children[agents[0]] = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT,
-                                                    stdin=subprocess.DEVNULL)
+        r, w = os.pipe()  # the secret: written whole now (far below a pipe's buffer), read once by the child
+        try:
+            with os.fdopen(w, "wb") as pipe:
+                pipe.write(self.secret.hex().encode())
+            self.children[agents[0]] = subprocess.Popen([*argv, "--secret-fd", str(r)], stdout=f,
+                                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                        pass_fds=(r,))
+        finally:
+            os.close(r)
 
     def _spawn(self, proc: int, agents: list[int], life: int) -> None:
         """The coordinator's request for a new life of process ``proc`` (its agent crashed)."""

@@ -1,21 +1,32 @@
-"""Control-plane messages of a deployment and the envelope of an agent process's results.
+"""Control-plane messages of a deployment, statuses, and the envelope of an agent process's results.
 
-Control messages are small JSON objects with a ``type`` (see the README's deployment section).
-A result is ``b"CZR1"``, a little-endian u32 length, that many bytes of JSON
-(counters, timings) and then an ``.npz`` archive of the process's recordings.
+Every message is its body and a tag (:mod:`cosim.auth`), checked before the body is
+read. A control message's body is a JSON object with a ``type``; each type has its
+fields (:data:`SCHEMAS`, the README's deployment section), and a message that lacks
+one or has one of another type is dropped like a forged one. A result's body is
+``b"CZR1"``, a little-endian u32 length, that many bytes of JSON (counters,
+timings) and then an uncompressed ``.npz`` archive of the process's recordings.
+
+The decoders here (:func:`open_msg`, :func:`unpack_result`) are total: whatever the
+bytes, they return None or what they promise, and never raise.
 """
 
 from __future__ import annotations
 
 import io
 import json
+import math
 import struct
+import zipfile
+from collections.abc import Callable, Collection
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-PROTOCOL = 1
+from cosim.auth import TAG_SIZE, Channel
+
+PROTOCOL = 2  #: 2: every message authenticated (cosim.auth), instances and sessions
 RESULT_MAGIC = b"CZR1"
 
 
@@ -38,54 +49,206 @@ class StopRun(Exception):
         return f"stopped at tick {self.tick}: {self.reason}"
 
 
+# -- field checks ----------------------------------------------------------------------
+Check = Callable[[Any], bool]
+
+
+def _int(v: Any) -> bool:
+    return type(v) is int and -2**63 <= v < 2**63
+
+
+def _num(v: Any) -> bool:
+    return (type(v) is int and -2**63 <= v < 2**63) or (type(v) is float and math.isfinite(v))
+
+
+def _str(v: Any) -> bool:
+    return type(v) is str
+
+
+def _bool(v: Any) -> bool:
+    return type(v) is bool
+
+
+def _any_dict(v: Any) -> bool:
+    return type(v) is dict
+
+
+def _list(item: Check) -> Check:
+    return lambda v: type(v) is list and all(item(x) for x in v)
+
+
+def _map(value: Check) -> Check:
+    """A JSON object whose every value passes ``value``."""
+    return lambda v: type(v) is dict and all(value(x) for x in v.values())
+
+
+def _maybe(check: Check) -> Check:
+    return lambda v: v is None or check(v)
+
+
+def _row(*checks: Check) -> Check:
+    return lambda v: type(v) is list and len(v) == len(checks) and all(c(x) for c, x in zip(checks, v, strict=True))
+
+
+def _obj(required: dict[str, Check], optional: dict[str, Check] | None = None) -> Check:
+    opt = optional or {}
+    return lambda v: type(v) is dict and all(k in v and c(v[k]) for k, c in required.items()) \
+        and all(k not in v or c(v[k]) for k, c in opt.items())
+
+
+_COUNTERS = _map(lambda v: _num(v) or _map(_num)(v))  # numbers, or objects of numbers
+_FROM_PROC = {"proc": _int, "instance": _str}  # every agent process's message: who, which instance
+_FROM_COORD = {"session": _str, "seq": _int}  # every control message of the coordinator: its session, in order
+_PLAN = {"protocol": _int, "run_id": _str, "cfg": _str, "procs": _map(_list(_int)), "instances": _map(_str),
+         "window_ticks": _int, "total_ticks": _int, "timeout_s": _num, "status_ticks": _int,
+         "realtime": _maybe(_num), "crashes": _map(_int)}
+_AGENT_STATE = _obj({"id": _int, "x": _num, "y": _num, "vx": _num, "vy": _num,
+                     "links": _list(_row(_int, _num, _num))}, {"received": _int, "stale": _int})
+_LOST = _obj({"proc": _int, "agents": _list(_int), "sim_time_s": _num, "reason": _str})
+_LIFE: dict[str, Check] = {"life": _int}
+
+#: type -> (required fields, optional fields) of every message
+SCHEMAS: dict[str, tuple[dict[str, Check], dict[str, Check]]] = {
+    # agent process -> coordinator, on hello/<proc>
+    "hello": ({**_FROM_PROC, "agents": _list(_int), "protocol": _int, "pid": _int, "host": _str}, _LIFE),
+    "ready": ({**_FROM_PROC}, _LIFE),
+    "error": ({**_FROM_PROC, "message": _str}, _LIFE),
+    # coordinator -> agent processes, on ctl
+    "start": ({**_FROM_COORD, **_PLAN}, {}),
+    "restart": ({**_FROM_COORD, **_PLAN, "proc": _int, "life": _int, "resume_window": _int,
+                 "replay_chunks": _int}, {}),
+    "go": ({**_FROM_COORD, "t0": _num}, {}),
+    "stop": ({**_FROM_COORD, "window": _int, "reason": _str}, {}),
+    "lost": ({**_FROM_COORD, "proc": _int, "reason": _str}, {}),
+    "reject": ({**_FROM_COORD, "proc": _int, "instance": _str, "reason": _str}, {}),
+    "abort": ({**_FROM_COORD, "reason": _str, "to": _list(_str)}, {}),
+    "ack": ({**_FROM_COORD, "proc": _int}, {}),
+    "hold": ({**_FROM_COORD}, {}),
+    # an agent process's status, on status/<proc>
+    "status": ({**_FROM_PROC, "tick": _int, "t": _num, "total_ticks": _int, "agents": _list(_AGENT_STATE),
+                "packets": _COUNTERS, "sync": _map(_num), "in_flight": _int}, _LIFE),
+    # the coordinator's status, on status/coordinator
+    "coordinator": ({"proc": lambda v: v == "coordinator", "session": _str, "window": _int, "windows": _int, "tick": _int, "total_ticks": _int,
+                     "dt": _num, "live": _list(_int), "lost": _list(_LOST), "done": _bool}, {}),
+    # the meta of a result envelope, on result/<proc>
+    "result": ({**_FROM_PROC, "agents": _list(_int), "complete": _bool, "end_tick": _int, "wall_s": _num,
+                "sim_wall_s": _num, "summary": _any_dict, "in_flight": _int, "sync": _map(_num)}, _LIFE),
+}
+HELLO_TYPES = frozenset({"hello", "ready", "error"})  #: on hello/<proc>
+CTL_TYPES = frozenset({"start", "restart", "go", "stop", "lost", "reject", "abort", "ack", "hold"})  #: on ctl
+
+
+def schema_of(msg: dict[str, Any]) -> str | None:
+    """The schema of a message: its type, but ``coordinator`` for the coordinator's status."""
+    t = msg.get("type")
+    if t == "status" and msg.get("proc") == "coordinator":
+        return "coordinator"
+    return t if isinstance(t, str) and t in SCHEMAS else None
+
+
+def valid(msg: Any, schemas: Collection[str]) -> bool:
+    """Whether ``msg`` is a message of one of ``schemas`` (:func:`schema_of`) with each of its fields."""
+    if type(msg) is not dict:
+        return False
+    name = schema_of(msg)
+    if name is None or name not in schemas:
+        return False
+    required, optional = SCHEMAS[name]
+    return _obj(required, optional)(msg)
+
+
+# -- encoding and decoding ---------------------------------------------------------
 def dumps(msg: dict[str, Any]) -> bytes:
-    """A control message as bytes."""
+    """A message's JSON body."""
     return json.dumps(msg, separators=(",", ":"), allow_nan=False).encode()
 
 
-def loads(payload: bytes) -> dict[str, Any] | None:
-    """A control message, or None if ``payload`` is not a JSON object with a type."""
+def seal_msg(ch: Channel, msg: dict[str, Any]) -> bytes:
+    """A message as it goes on the wire: its JSON and its tag."""
+    return ch.seal(dumps(msg))
+
+
+def _no_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number")
+
+
+def _json(b: bytes) -> Any:
+    """The JSON value of ``b``, or None (never raises: not UTF-8, not JSON, NaN,
+    too deep, a number too long to read)."""
     try:
-        msg = json.loads(payload.decode())
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        return json.loads(b.decode(), parse_constant=_no_constant)
+    except (ValueError, RecursionError):  # UnicodeDecodeError, JSONDecodeError and int digits are ValueErrors
         return None
-    if not isinstance(msg, dict) or not isinstance(msg.get("type"), str):
+
+
+def open_msg(ch: Channel | None, payload: bytes, schemas: Collection[str],
+             rejected: dict[str, int] | None = None) -> dict[str, Any] | None:
+    """The message in ``payload`` if its tag checks on channel ``ch`` and it is one of
+    ``schemas`` with every field of its schema; else None, counted into ``rejected``
+    (``mac``, or ``control`` for a body that is not such a message). The tag first:
+    nothing of an unauthenticated payload is parsed. ``ch`` None: the tag is cut off
+    unchecked (what an observer without the secret can do; never for acting on)."""
+    body = ch.open(payload) if ch is not None else (payload[:-TAG_SIZE] if len(payload) >= TAG_SIZE else None)
+    if body is None:
+        _count(rejected, "mac")
+        return None
+    msg = _json(body)
+    if not valid(msg, schemas):
+        _count(rejected, "control")
         return None
     return msg
 
 
-def pack_result(meta: dict[str, Any], arrays: dict[str, npt.NDArray[Any]]) -> bytes:
-    """The result envelope: JSON ``meta`` and the recordings ``arrays``."""
-    head = json.dumps(meta, separators=(",", ":"), allow_nan=False).encode()
+def _count(rejected: dict[str, int] | None, reason: str) -> None:
+    if rejected is not None:
+        rejected[reason] = rejected.get(reason, 0) + 1
+
+
+def pack_result(ch: Channel, meta: dict[str, Any], arrays: dict[str, npt.NDArray[Any]]) -> bytes:
+    """The result envelope: JSON ``meta`` and the recordings ``arrays`` (uncompressed), sealed."""
+    head = dumps(meta)
     buf = io.BytesIO()
     np.savez(buf, **arrays)  # type: ignore[arg-type]
-    return RESULT_MAGIC + struct.pack("<I", len(head)) + head + buf.getvalue()
+    return ch.seal(RESULT_MAGIC + struct.pack("<I", len(head)) + head + buf.getvalue())
 
 
-def unpack_result(payload: bytes) -> tuple[dict[str, Any], dict[str, npt.NDArray[Any]]] | None:
-    """(meta, arrays) of a result envelope, or None if it is malformed."""
-    if len(payload) < 8 or payload[:4] != RESULT_MAGIC:
+def unpack_result(ch: Channel, payload: bytes, rejected: dict[str, int] | None = None
+                  ) -> tuple[dict[str, Any], dict[str, npt.NDArray[Any]]] | None:
+    """(meta, arrays) of a result envelope, or None (counted into ``rejected``: ``mac``
+    if its tag does not check on ``ch``, else ``result``) if it is malformed: not the
+    magic, a length beyond the end, meta that is not a result's, an archive that is
+    not an uncompressed zip of ``.npy`` arrays (no pickles) no larger than itself."""
+    body = ch.open(payload)
+    if body is None:
+        _count(rejected, "mac")
         return None
-    (n,) = struct.unpack_from("<I", payload, 4)
-    if 8 + n > len(payload):
+    got = _unpack_body(body)
+    if got is None:
+        _count(rejected, "result")
+    return got
+
+
+def _unpack_body(body: bytes) -> tuple[dict[str, Any], dict[str, npt.NDArray[Any]]] | None:
+    if len(body) < 8 or body[:4] != RESULT_MAGIC:
         return None
-    meta = _json(payload[8:8 + n])
-    if meta is None:
+    (n,) = struct.unpack_from("<I", body, 4)
+    if 8 + n > len(body):
         return None
+    meta = _json(body[8:8 + n])
+    if not valid(meta, ("result",)):
+        return None
+    archive = body[8 + n:]
     try:
-        with np.load(io.BytesIO(payload[8 + n:]), allow_pickle=False) as z:
+        with zipfile.ZipFile(io.BytesIO(archive)) as zf:
+            infos = zf.infolist()
+            if any(i.compress_type != zipfile.ZIP_STORED for i in infos) \
+                    or sum(i.file_size for i in infos) > len(archive):
+                return None  # np.savez does not compress: no archive bomb
+        with np.load(io.BytesIO(archive), allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
-    except (ValueError, OSError, EOFError, KeyError):
+    except Exception:  # network bytes: zipfile, zlib and numpy's format reader may raise anything
         return None
     return meta, arrays
-
-
-def _json(b: bytes) -> dict[str, Any] | None:
-    try:
-        v = json.loads(b.decode())
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
-        return None
-    return v if isinstance(v, dict) else None
 
 
 def windows(total_ticks: int, window_ticks: int) -> int:

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim import wire, zsession
+from cosim import auth, wire, zsession
 from cosim.deploy import protocol as P
 from cosim.medium import Medium
 from cosim.messages import NF
@@ -77,18 +77,50 @@ class Plan:
     timeout_s: float
     status_ticks: int
     realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)
-    token: str | None = None  #: the coordinator's token: control messages without it are forged
     die_after: int | None = None  #: crash fault: once this window's aggregate is here, the process dies
     resume_window: int = 0  #: a new life after a crash: windows before this one are replayed from the log
 
 
+class ControlReader:
+    """The coordinator's control messages (on ``cosim/<run>/ctl``) that this process
+    may act on: the tag checks, the fields are those of the type, and once the
+    process has taken its start, the message is of that coordinator's session with a
+    count above the last one taken (a replay, even of a real message, is dropped as
+    ``seq``). Whatever fails is counted by reason into :attr:`rejected`."""
+
+    def __init__(self, ch: auth.Channel, rejected: dict[str, int]) -> None:
+        self.ch = ch
+        self.rejected = rejected
+        self.session: str | None = None  #: the coordinator's, from the start taken
+        self.seq = -1  #: count of the last message taken
+
+    def adopt(self, start: dict[str, Any]) -> None:
+        """Take the session (and count) of the coordinator whose ``start`` this process follows."""
+        self.session, self.seq = start["session"], start["seq"]
+
+    def read(self, payload: bytes) -> dict[str, Any] | None:
+        """The message, or None (counted)."""
+        msg = P.open_msg(self.ch, payload, P.CTL_TYPES, self.rejected)
+        if msg is None or self.session is None:
+            return msg
+        if msg["session"] != self.session or msg["seq"] <= self.seq:
+            wire.count(self.rejected, "seq")
+            return None
+        self.seq = msg["seq"]
+        return msg
+
+
 class WindowTransport(Transport):
-    """Hosts this process's agents; meets the others at every window boundary."""
+    """Hosts this process's agents; meets the others at every window boundary.
+
+    ``batch_ch``, ``sync_ch``: the tags of its batches and of the coordinator's
+    aggregates; ``ctl``: how it reads control messages."""
 
     name = "zenoh-deploy"
 
     def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: Plan,
-                 q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float,
+                 q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float, *,
+                 batch_ch: auth.Channel, sync_ch: auth.Channel, ctl: ControlReader,
                  on_status: Callable[[int], None] | None = None) -> None:
         super().__init__(medium)
         import zenoh
@@ -109,6 +141,7 @@ class WindowTransport(Transport):
         self._is_proc[[p for p in plan.procs if 0 <= p < n_agents]] = True
         self.stats = SyncStats()
         self.on_status = on_status
+        self._batch_ch, self._sync_ch, self._ctl = batch_ch, sync_ch, ctl
         self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
                                               express=True)
         self._w = 0  # window being run
@@ -201,7 +234,7 @@ class WindowTransport(Transport):
                                    w, start, tick, rows.shape[0])
             body = wire.encode_entries(rows, self.run)
             self._sent = (w, body)  # the aggregate of w must hold exactly this
-            self._pub.put(head + body)
+            self._pub.put(self._batch_ch.seal(head + body))
         self._rows.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
         arrived = time.perf_counter()
@@ -276,17 +309,20 @@ class WindowTransport(Transport):
             if len(self.live) <= 1:
                 return  # alone: aggregates are of no use
             rej = self.medium.counters.foreign
+            body = self._sync_ch.open(payload)  # the tag first: nothing unauthenticated is read
+            if body is None:
+                wire.count(rej, "mac")
+                return
+            payload = body
             head = wire.aggregate_header(payload, rej, self.run)
             if head is None:
                 return
             if self._aggregate_ok(payload, head, rej):
                 self._agg[head.window] = (payload, arrived)
         elif tag == "ctl":
-            msg = P.loads(payload)
-            if msg is None or (self.plan.token is not None and msg.get("token") != self.plan.token):
-                wire.count(self.medium.counters.foreign, "control")
-                return
-            self.control(msg)
+            msg = self._ctl.read(payload)
+            if msg is not None:
+                self.control(msg)
         elif tag == "live":
             if key == self.keys.alive("coordinator") and payload == b"-":
                 raise P.DeployError(f"process {self.plan.proc}: the coordinator went away "
@@ -331,16 +367,15 @@ class WindowTransport(Transport):
         t = msg.get("type")
         if t == "hold":  # the coordinator waits for a process (a restart): wait longer
             self._hold_until = time.monotonic() + self.plan.timeout_s
-        elif t == "stop" and isinstance(msg.get("window"), int):
+        elif t == "stop":
             if self._stop is None or msg["window"] < self._stop[0]:
-                self._stop = (int(msg["window"]), str(msg.get("reason", "stopped by the coordinator")))
-        elif t == "lost" and isinstance(msg.get("proc"), int):
-            self.live.discard(int(msg["proc"]))
+                self._stop = (msg["window"], msg["reason"])
+        elif t == "lost":
+            self.live.discard(msg["proc"])
             if msg["proc"] == self.plan.proc:
-                raise P.DeployError(f"process {self.plan.proc} was evicted by the coordinator: "
-                                    f"{msg.get('reason', '')}")
+                raise P.DeployError(f"process {self.plan.proc} was evicted by the coordinator: {msg['reason']}")
         elif t == "abort":
-            raise P.DeployError(f"the coordinator aborted the run: {msg.get('reason', '')}")
+            raise P.DeployError(f"the coordinator aborted the run: {msg['reason']}")
 
     def _decode(self, agg: bytes, w: int, start: int, end: int) -> Rows:
         """Valid beacons of the other processes in the aggregate of window ``w``."""

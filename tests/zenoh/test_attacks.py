@@ -14,8 +14,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from zhelpers import Outsider, assert_identical, with_transport
+from zhelpers import Outsider, assert_identical, secret_file, with_transport
 
 from cosim import config, wire, zsession
 from cosim.deploy import protocol as P
@@ -140,20 +139,13 @@ def test_forged_errors_while_joining_do_not_kill_the_deployment(tmp_path: Path) 
     _check(_clean(cfg), res)
 
 
-def _stranger_secret(tmp_path: Path) -> Path:
-    f = tmp_path / "stranger.secret"
-    f.write_text(os.urandom(32).hex() + "\n")
-    f.chmod(0o600)
-    return f
-
-
 def test_a_stranger_cannot_join(tmp_path: Path) -> None:
     """``cosim agent --agents 0-4`` started during the join by someone without the
     run's secret (with a secret of its own): the coordinator does not admit it, it
     receives nothing it can use, and it ends with an error; the run is the clean one."""
     cfg = config.resolve({}, _WIN)
     dep = Deployment(cfg, 2, log_dir=tmp_path / "logs")
-    env = {**os.environ, "COSIM_SECRET_FILE": str(_stranger_secret(tmp_path))}
+    env = {**os.environ, "COSIM_SECRET_FILE": str(secret_file(tmp_path, "stranger.secret"))}
     with dep:
         stranger = subprocess.Popen(
             [sys.executable, "-m", "cosim", "agent", "--agents", "0-4", "--run-id", dep.run_id,

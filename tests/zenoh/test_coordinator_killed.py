@@ -35,9 +35,16 @@ def test_killed_coordinator_leaves_partial_outputs_and_no_process(tmp_path: Path
     coord = subprocess.Popen([*cosim, "coordinator", "--run-id", "killed", "--listen", zsession.loopback(port),
                               "--set", "sim.duration=30", "--set", f"deploy.timeout_s={TIMEOUT_S}",
                               "--out", str(out), "--quiet", "--no-figures"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                             env={**os.environ, "COLUMNS": "1000"})  # its messages unwrapped
+    # without --secret-file it makes a fresh secret file in its output folder (and says where)
+    deadline = time.monotonic() + 120
+    while not (out / "secret").exists() and time.monotonic() < deadline:
+        assert coord.poll() is None, "the coordinator ended by itself"
+        time.sleep(0.05)  # polling a file with a deadline: the coordinator signals nothing else
+    assert (out / "secret").stat().st_mode & 0o777 == 0o600
     agents = [subprocess.Popen([*cosim, "agent", "--run-id", "killed", "--agents", ids, "--connect",
-                                zsession.loopback(port), "--quiet"],
+                                zsession.loopback(port), "--quiet", "--secret-file", str(out / "secret")],
                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
               for ids in ("0-4", "5-9")]
     try:
@@ -51,7 +58,7 @@ def test_killed_coordinator_leaves_partial_outputs_and_no_process(tmp_path: Path
             time.sleep(0.1)  # polling a file with a deadline: the coordinator signals nothing else
         assert s is not None and s["sim_time_s"] >= 0.3, s
         os.kill(coord.pid, signal.SIGKILL)
-        coord.wait(timeout=10)
+        said = coord.communicate(timeout=10)[1]
         killed = time.monotonic()
         errs = []
         for a in agents:
@@ -66,6 +73,7 @@ def test_killed_coordinator_leaves_partial_outputs_and_no_process(tmp_path: Path
     assert all(a.returncode == 3 for a in agents), [(a.returncode, e[-300:]) for a, e in zip(agents, errs, strict=True)]
     assert all("coordinator" in e for e in errs), errs  # each says why it stopped
     assert waited < 2 * TIMEOUT_S + 5, waited
+    assert f"--secret-file {out / 'secret'}" in " ".join(said.split()), said
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] is False and summary["partial"] is True
     assert 0.3 <= summary["sim_time_s"] < 30

@@ -3,12 +3,13 @@ new one for the restart; the merged results are those of the in-process run."""
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from pathlib import Path
 
 import pytest
-from zhelpers import assert_identical
+from zhelpers import assert_identical, secret_file
 
 from cosim import config, zsession
 from cosim.deploy import crashes
@@ -107,14 +108,16 @@ def test_pieces_the_coordinator_asks_for_the_new_life(tmp_path: Path) -> None:
     ep = zsession.loopback(port)
     out = tmp_path / "out"
     cosim = [sys.executable, "-m", "cosim"]
+    secret = secret_file(tmp_path)
+    env = {**os.environ, "COSIM_SECRET_FILE": str(secret), "COLUMNS": "1000"}  # every piece reads the secret there
     coord = subprocess.Popen([*cosim, "coordinator", str(cfg_file), "--run-id", "pieces-crash", "--listen", ep,
                               "--out", str(out), "--no-figures"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
     lines: queue.SimpleQueue[str] = queue.SimpleQueue()
     reader = threading.Thread(target=lambda: [lines.put(x) for x in iter(coord.stderr.readline, "")], daemon=True)
     reader.start()
     procs = [subprocess.Popen([*cosim, "agent", "--run-id", "pieces-crash", "--agents", ids, "--connect", ep,
-                               "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                               "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
              for ids in ("0-8", "9")]
     try:
         text, deadline = "", time.monotonic() + 180
@@ -123,9 +126,10 @@ def test_pieces_the_coordinator_asks_for_the_new_life(tmp_path: Path) -> None:
                 text += lines.get(timeout=1)
             except queue.Empty:
                 assert coord.poll() is None, text
-        assert "cosim agent --run-id pieces-crash --agents 9 --life 1" in " ".join(text.split()), text
+        assert f"cosim agent --run-id pieces-crash --agents 9 --life 1 --secret-file {secret}" \
+            in " ".join(text.split()), text
         procs.append(subprocess.Popen([*cosim, "agent", "--run-id", "pieces-crash", "--agents", "9", "--life", "1",
-                                       "--connect", ep, "--quiet"],
+                                       "--connect", ep, "--quiet", "--secret-file", str(secret)],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         assert coord.wait(timeout=180) == 0
         codes = [p.wait(timeout=60) for p in procs]

@@ -1,6 +1,7 @@
 """An external process publishing garbage into a running deployment's key space
-(``cosim/<run_id>/**``): the results are those of a clean run with the same seed,
-apart from the rejection counters, and every rejection has a reason."""
+(``cosim/<run_id>/**``): malformed bytes, forged and altered messages, and real
+messages replayed as they were: the results are those of a clean run with the same
+seed, apart from the rejection counters, and every rejection has a reason."""
 
 from __future__ import annotations
 
@@ -11,11 +12,11 @@ import struct
 import threading
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+from zhelpers import assert_identical
 
-from cosim import config, testing, wire, zsession
+from cosim import auth, config, wire, zsession
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
 from cosim.kernel import Simulation
@@ -37,6 +38,7 @@ class Garbage:
         self.rounds = 0
         self.mine: set[bytes] = set()
         self.rng = random.Random(7)
+        self.own = auth.RunAuth(auth.new_secret(), run_id)  # not the run's secret
         self.thread = threading.Thread(target=self._main, daemon=True)
         self.thread.start()
 
@@ -86,8 +88,12 @@ class Garbage:
             self._put(k.ctl, P.dumps(msg))
         self._put(k.hello(p0), P.dumps({"type": "error", "proc": p0, "message": "forged"}))
         self._put(k.status(p1), P.dumps({"type": "status", "proc": p1, "tick": 10**9}))
-        self._put(k.result(p0), P.pack_result({"type": "result", "proc": p0, "agents": [p0],
-                                                "complete": True}, {"t": np.zeros(1)}))
+        # well formed, tagged under a secret of its own
+        self._put(k.result(p0), P.pack_result(self.own.channel("result", k.result(p0)), {
+            "type": "result", "proc": p0, "instance": "0" * 16, "agents": [p0], "complete": True, "end_tick": 1,
+            "wall_s": 0.0, "sim_wall_s": 0.0, "summary": {}, "in_flight": 0, "sync": {}}, {"t": np.zeros(1)}))
+        self._put(k.ctl, P.seal_msg(self.own.channel("ctl", k.ctl), {"type": "abort", "reason": "forged",
+                                                                     "session": "s", "seq": 1, "to": []}))
         self.rounds += 1
 
     def _forge_from_aggregate(self, agg: bytes) -> None:
@@ -102,6 +108,7 @@ class Garbage:
         self._put(self.keys.sync, wire.AGGREGATE.pack(*h) + bytes(body))
         h[6], h[7], h[8] = h[6] + 1, h[8], h[8] + (h[8] - h[7])
         self._put(self.keys.sync, wire.AGGREGATE.pack(*h) + agg[wire.HEADER_SIZE:])
+        self.z.put(self.keys.sync, agg)  # a replay of the real one, as it was
 
     def _forge_from_batch(self, key: str, batch: bytes) -> None:
         """A real batch republished for the next window with an origin its process does
@@ -116,6 +123,7 @@ class Garbage:
         nxt = [*h[:6], h[6] + 1, h[8], h[8] + span, h[9]]
         self._put(key, wire.BATCH.pack(*nxt) + bytes(entries))
         self._put(key, wire.BATCH.pack(*h) + bytes(entries))
+        self.z.put(key, batch)  # a replay of the real one, as it was
 
     def _hosted(self, p: int) -> range:
         i = self.procs.index(p)
@@ -128,15 +136,6 @@ class Garbage:
         for s in self.subs:
             s.undeclare()
         self.z.close()
-
-
-def _strip(summary: dict[str, Any]) -> dict[str, Any]:
-    s = {k: v for k, v in summary.items() if k not in testing.WALL_KEYS and k not in ("deploy", "transport")}
-    pk = dict(s["packets"])
-    for k in ("foreign", "foreign_by_reason"):
-        pk.pop(k)
-    s["packets"] = pk
-    return s
 
 
 def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp_path: Path) -> None:
@@ -152,16 +151,14 @@ def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp
     assert g.rounds > 10, g.rounds  # it really published while the run went on
     s = res.summary
     assert s["complete"] and s["deploy"]["lost_agents"] == [] and s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
-    for k in clean.timeseries:
-        assert np.array_equal(clean.timeseries[k], res.timeseries[k], equal_nan=True), k
-    assert _strip(clean.summary) == _strip(s)
-    # every rejection counted by reason, the coordinator's and the agent processes'
+    assert_identical(clean, res, but_rejections=True)
+    # every rejection counted by reason, the coordinator's and the agent processes': whatever
+    # was made or altered by the outsider fails its tag (mac); a real message replayed as it
+    # was passes it and is then dropped as one for a window already taken (window)
     by_coord = s["deploy"]["rejected_by_coordinator"]
-    assert {"length", "magic", "run", "proc", "window", "control", "result"} <= set(by_coord), by_coord
-    assert "tick" in by_coord  # forged batches for the window being gathered, caught by the entry checks
+    assert {"mac", "window"} <= set(by_coord), by_coord
     rej = s["packets"]["foreign_by_reason"]
-    assert {"length", "magic", "run", "window", "control"} <= set(rej), rej
-    assert "part" in rej  # forged aggregates for the window awaited, without the process's own batch
+    assert {"mac", "window"} <= set(rej), rej
     assert set(rej) <= set(wire.REASONS) and set(by_coord) <= set(wire.REASONS)
     assert s["packets"]["foreign"] == sum(rej.values()) > clean.summary["packets"]["foreign"] == 0
     # the run's own packets still balance: garbage is counted apart from them

@@ -4,6 +4,7 @@ and ``cosim watch`` shows it."""
 from __future__ import annotations
 
 import hashlib
+import hmac
 import queue
 import re
 import struct
@@ -15,23 +16,37 @@ from cosim import config, zsession
 from cosim.deploy.launch import Deployment
 
 DOCS = Path(__file__).resolve().parents[2] / "README.md"
-_TYPES = {"u8": "B", "u16": "H", "u32": "I", "u64": "Q", "f64": "d"}
+_TYPES = {"u8": "B", "u16": "H", "u32": "I", "u64": "Q", "f64": "d", "u8[16]": "16s"}
+
+
+def documented_rows(name: str) -> list[tuple[int, int, str, str, str]]:
+    """(offset, size, type, field, unit) of each row of one table of the wire-format section."""
+    text = DOCS.read_text()
+    block = text.split(f"<!-- wire:{name} -->", 1)[1].split("\n\n", 1)[0]
+    out = []
+    for line in block.strip().splitlines()[2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        out.append((int(cells[0]), int(cells[1]), cells[2], cells[3], cells[4]))
+    return out
 
 
 def documented_layout(name: str) -> tuple[str, list[str]]:
     """The struct format and field names of one table of the wire-format section."""
-    text = DOCS.read_text()
-    block = text.split(f"<!-- wire:{name} -->", 1)[1].split("\n\n", 1)[0]
     fmt, names, offset = "<", [], 0
-    for line in block.strip().splitlines()[2:]:
-        cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        off, size, typ, field = int(cells[0]), int(cells[1]), cells[2], cells[3]
+    for off, size, typ, field, _ in documented_rows(name):
         assert off == offset, f"{name}: {field} at {off}, expected {offset}"
         assert struct.calcsize("<" + _TYPES[typ]) == size
         fmt += _TYPES[typ]
         names.append(field)
         offset += size
     return fmt, names
+
+
+def documented_tag(secret: bytes, run_id: str, kind: str, key: str, body: bytes) -> bytes:
+    """As the docs say: HMAC-SHA256 under HMAC-SHA256(secret, "cosim v2 " + run id) of the
+    domain (kind, key expression, each followed by a zero byte) and the body; 16 bytes."""
+    mac_key = hmac.digest(secret, b"cosim v2 " + run_id.encode(), "sha256")
+    return hmac.digest(mac_key, kind.encode() + b"\0" + key.encode() + b"\0" + body, "sha256")[:16]
 
 
 def documented_run_hash(run_id: str) -> int:
@@ -43,10 +58,14 @@ def test_the_documented_tables_are_the_wire_format() -> None:
     from cosim import wire
 
     for name, st in (("beacon", wire.BEACON), ("batch", wire.BATCH), ("aggregate", wire.AGGREGATE)):
+        assert documented_rows(name) == wire.describe(name)  # the docs' tables are wire.describe()'s
         fmt = documented_layout(name)[0]
-        assert struct.calcsize(fmt) == st.size
-        assert struct.Struct(fmt).unpack(bytes(range(st.size))) == st.unpack(bytes(range(st.size)))
-    assert re.search(r"magic `0x5A43`", DOCS.read_text())
+        size = st.size + (wire.TAG_SIZE if name == "beacon" else 0)  # a beacon message ends with its tag
+        assert struct.calcsize(fmt) == size
+        raw = bytes(k % 256 for k in range(size))
+        assert struct.Struct(fmt).unpack(raw)[:len(st.unpack(raw[:st.size]))] == st.unpack(raw[:st.size])
+    text = DOCS.read_text()
+    assert re.search(r"magic `0x5A43`", text) and re.search(r"version `2`", text)
 
 
 def test_a_subscriber_from_the_docs_decodes_live_states(tmp_path: Path) -> None:
@@ -70,7 +89,8 @@ def test_a_subscriber_from_the_docs_decodes_live_states(tmp_path: Path) -> None:
             continue
         assert len(payload) == struct.calcsize(fmt)
         rec = dict(zip(names, struct.unpack(fmt, payload), strict=True))
-        assert (rec["magic"], rec["version"], rec["kind"], rec["run"]) == (0x5A43, 1, 1, run)
+        assert rec["tag"] == documented_tag(dep.secret, dep.run_id, "state", key, payload[:-16])
+        assert (rec["magic"], rec["version"], rec["kind"], rec["run"]) == (0x5A43, 2, 1, run)
         assert rec["sender"] == int(parts[3])
         assert rec["t_send"] == rec["tick"] * dt
         seen.setdefault(rec["sender"], []).append(rec)

@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cosim import config, zsession
+from cosim import auth, config, zsession
+from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
 from cosim.output import load_timeseries, write_run
 
@@ -29,6 +30,7 @@ class Killer:
         self.session = zsession.open_session(zsession.SessionSpec(mode="client", connect=(dep.endpoint,)))
         keys = zsession.Keys(dep.run_id)
         self.sub = self.session.declare_subscriber(keys.status(victim), zsession.queue_handler(self.q, "st"))
+        self.ch = auth.RunAuth(dep.secret, dep.run_id).channel("status", keys.status(victim))
         self.thread = threading.Thread(target=self._watch, daemon=True)
 
     def _watch(self) -> None:
@@ -38,7 +40,8 @@ class Killer:
                 _, _, payload, _ = self.q.get(timeout=1)
             except queue.Empty:
                 continue
-            if json.loads(payload)["tick"] >= self.tick:
+            msg = P.open_msg(self.ch, payload, ("status",))
+            if msg is not None and msg["tick"] >= self.tick:
                 os.kill(self.dep.children[self.victim].pid, signal.SIGKILL)
                 self.killed_at = time.monotonic()
                 return

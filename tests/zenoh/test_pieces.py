@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from zhelpers import assert_identical
+from zhelpers import assert_identical, secret_file
 
 from cosim import config, zsession
 from cosim.kernel import Result, Simulation
@@ -67,12 +67,14 @@ def test_coordinator_and_agents_over_mutual_tls(tmp_path: Path) -> None:
     }))
     out = tmp_path / "out"
     cosim = [sys.executable, "-m", "cosim"]
+    secret = ["--secret-file", str(secret_file(tmp_path))]  # the MACs on top of TLS
     coord = subprocess.Popen([*cosim, "coordinator", "--run-id", "tls-test", "--config",
                               str(tmp_path / "coordinator.json5"), "--set", "sim.duration=0.2",
                               "--set", "deploy.startup_timeout_s=120", "--out", str(out), "--quiet",
-                              "--no-figures"], stderr=subprocess.PIPE, text=True)
+                              "--no-figures", *secret], stderr=subprocess.PIPE, text=True)
     agents = [subprocess.Popen([*cosim, "agent", "--run-id", "tls-test", "--agents", ids, "--config",
-                                str(tmp_path / "agent.json5"), "--quiet"], stderr=subprocess.PIPE, text=True)
+                                str(tmp_path / "agent.json5"), "--quiet", *secret],
+                               stderr=subprocess.PIPE, text=True)
               for ids in ("0-4", "5,6,7,8,9")]
     try:
         _, err = coord.communicate(timeout=300)

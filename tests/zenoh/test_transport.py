@@ -71,25 +71,30 @@ def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) ->
             if not pub.matching_status:
                 assert matched.get(timeout=10)  # the transport's subscriber is known here
             good = wire.encode_beacon((3.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0), tr.run)
-            pub.put(b"\x00" * 5)                           # length
-            pub.put(b"XX" + good[2:])                      # magic
-            pub.put(good[:4] + wire.run_hash("other").to_bytes(8, "little") + good[12:])  # run
-            z.put(keys.state(4), good)                     # sender does not match the key
-            z.put(keys.state("x"), good)                   # not an agent id
+            tag3 = tr._ch[3].seal  # the transport's own tags (its secret), to reach the checks behind them
+            pub.put(b"\x00" * 5)                           # no tag at all: mac
+            pub.put(good)                                  # well formed, without the run's tag: mac
+            z.put(keys.state(4), tag3(good))               # the tag of another key: mac
+            pub.put(tag3(b"\x00" * 5))                     # length
+            pub.put(tag3(b"XX" + good[2:]))                # magic
+            pub.put(tag3(good[:4] + wire.run_hash("other").to_bytes(8, "little") + good[12:]))  # run
+            z.put(keys.state(4), tr._ch[4].seal(good))     # sender does not match the key
+            z.put(keys.state("x"), tag3(good))             # not an agent id
             deadline = time.monotonic() + 10
-            while len(tr._raw) < 5:
+            while len(tr._raw) < 8:
                 tr._take(tr._q.get(timeout=max(0.01, deadline - time.monotonic())))
             rows = tr._decode(0, 1)
             listener.undeclare()
+        want = {"mac": 3, "length": 1, "magic": 1, "run": 1, "origin": 1}
         if checks_at_receiver(tr.medium):
             # integrity at the wire; the spoofed sender is the receiver's medium's to catch, per receiver
-            assert tr.medium.counters.foreign == {"length": 1, "magic": 1, "run": 1, "origin": 1}
+            assert tr.medium.counters.foreign == want
             assert rows.shape[0] == 1 and rows[0, 0] == 3 and rows[0, wire.ORIGIN] == 4
             rec, _, _ = decide(tr.medium, rows, tr._ids, tr.positions())
             assert rec.size == 0 and tr.medium.counters.rejected["sender"] >= 1
         else:
             assert rows.shape[0] == 0
-            assert tr.medium.counters.rejected == {"length": 1, "magic": 1, "run": 1, "origin": 1, "sender": 1}
+            assert tr.medium.counters.rejected == {**want, "sender": 1}
     finally:
         sim.close()
 

@@ -33,9 +33,13 @@ def test_layout_is_the_documented_one() -> None:
     assert wire.BEACON_DTYPE.itemsize == 88
     assert wire.ENTRY_DTYPE.itemsize == wire.ENTRY_SIZE == 96
     offsets = [o for o, *_ in wire.describe()]
-    assert offsets == [0, 2, 3, 4, 12, 16, 20, 24, 32, 40, 48, 56, 64, 72, 80]
+    assert offsets == [0, 2, 3, 4, 12, 16, 20, 24, 32, 40, 48, 56, 64, 72, 80, 88]  # the tag last
+    assert wire.describe()[-1] == (88, 16, "u8[16]", "tag", "") and wire.BEACON_MESSAGE_SIZE == 104
+    for kind, last in (("batch", "count"), ("aggregate", "length")):
+        d = wire.describe(kind)
+        assert sum(size for _, size, *_ in d) == 48 and d[-1][3] == last
     b = wire.encode_beacon(tuple(_rows(1)[0]), RUN)
-    assert b[:2] == b"CZ" and b[2] == 1 and b[3] == 1
+    assert b[:2] == b"CZ" and b[2] == 2 and b[3] == 1
     assert struct.unpack_from("<Q", b, 4)[0] == RUN
 
 

@@ -114,3 +114,12 @@ class Outsider:
         for s in self.subs:
             s.undeclare()
         self.z.close()
+
+
+def secret_file(folder: Any, name: str = "secret") -> Any:
+    """A fresh secret in ``folder/name`` (mode 600), as ``cosim coordinator`` makes one."""
+    from pathlib import Path
+
+    from cosim import auth
+
+    return auth.write_secret_file(Path(folder) / name, auth.new_secret())
