@@ -70,14 +70,16 @@ def read_secret_file(path: str | os.PathLike[str]) -> bytes:
         fd = os.open(p, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
     except OSError as e:
         raise SecretError(f"secret file {p}: {e.strerror or e}") from None
-    with os.fdopen(fd, "rb") as f:
-        st = os.fstat(f.fileno())
+    try:
+        st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
             raise SecretError(f"secret file {p}: not a regular file")
         if st.st_mode & 0o077:
             raise SecretError(f"secret file {p} has mode {stat.S_IMODE(st.st_mode):04o}: group or others may "
                               f"read or change it; make it the owner's alone (chmod 600 {p})")
-        data = f.read(4096)
+        data = os.read(fd, 4096)
+    finally:
+        os.close(fd)
     try:
         text = data.decode("ascii")
     except UnicodeDecodeError:

@@ -17,6 +17,13 @@ conservative synchronization, watches liveliness, and writes the outputs:
 4. **gather**: each process sends its recordings and counters; they are merged
    (:mod:`cosim.deploy.merge`) into the very :class:`cosim.kernel.Result` an
    in-process run gives, plus ``summary["deploy"]`` (and ``summary["realtime"]``).
+
+Every message it takes or sends is authenticated (:mod:`cosim.auth`, the run's
+secret); one whose tag does not check, or that does not fit (another instance than
+the one admitted for its process id, another window, an older status), is dropped
+and counted by reason in ``summary["deploy"]["rejected_by_coordinator"]``. The first
+instance to say hello for a process id is admitted; another claiming its agents is
+rejected (``reject``, addressed to that instance).
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 and can reach its router, but not the run's secret: each one is now harmless. An
 attacked run gives the results of the clean run, bit for bit, apart from the
 counters of what was rejected (and these name the reason, ``mac`` for a message
-whose tag does not check)."""
+whose tag does not check). A process that holds the secret but claims agents
+another process hosts is rejected."""
 
 from __future__ import annotations
 
@@ -261,4 +262,56 @@ def test_an_outsiders_session_ending_with_tokens_makes_nobody_look_dead(tmp_path
     res, a = _attacked(tmp_path, cfg, Crashes)
     assert a.rounds == 5
     assert res.summary["complete"] and res.summary["deploy"]["lost_agents"] == []
+    assert_identical(_clean(cfg), res, but_rejections=True)
+
+
+def test_a_process_claiming_agents_already_taken_is_rejected(tmp_path: Path) -> None:
+    """Not an outsider: processes holding the secret that claim agents another process
+    hosts (the same ``--agents 0-4`` again, or ``3-6``) during the join are rejected
+    with the reason, and end with an error; the run goes on with the first one."""
+    import queue
+    import threading
+
+    from cosim import auth
+    from cosim.deploy.coordinator import Coordinator
+
+    cfg = config.resolve({}, _WIN)
+    secret = secret_file(tmp_path)
+    ep = zsession.loopback(zsession.free_port())
+    said: queue.SimpleQueue[str] = queue.SimpleQueue()
+    coord = Coordinator(cfg, "dup", zsession.SessionSpec(mode="router", listen=(ep,)),
+                        secret=auth.read_secret_file(secret), log=said.put)
+    results: list[Any] = []
+
+    def agent(ids: str) -> subprocess.Popen[str]:
+        return subprocess.Popen([sys.executable, "-m", "cosim", "agent", "--agents", ids, "--run-id", "dup",
+                                 "--connect", ep, "--secret-file", str(secret), "--startup-timeout", "120"],
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                text=True, env={**os.environ, "COLUMNS": "1000"})
+
+    procs: list[subprocess.Popen[str]] = []
+    with coord:
+        t = threading.Thread(target=lambda: results.append(coord.run()), daemon=True)
+        t.start()
+        try:
+            procs.append(agent("0-4"))
+            while "process 0 joined" not in said.get(timeout=120):
+                pass
+            procs += [agent("0-4"), agent("3-6")]
+            dup_out = [p.communicate(timeout=120)[0] for p in procs[1:]]
+            procs.append(agent("5-9"))
+            t.join(timeout=300)
+            outs = [p.communicate(timeout=60)[0] for p in (procs[0], procs[3])]
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+    assert not t.is_alive() and len(results) == 1
+    assert [p.returncode for p in procs] == [0, 3, 3, 0], [*dup_out, *outs]
+    assert "rejected" in dup_out[0] and "agents [0, 1, 2, 3, 4] are hosted by another process" in dup_out[0]
+    assert "rejected" in dup_out[1] and "agents [3, 4] are hosted by another process" in dup_out[1]
+    res = results[0]
+    assert res.summary["deploy"]["assignment"] == {"0": [0, 1, 2, 3, 4], "5": [5, 6, 7, 8, 9]}
+    assert res.summary["complete"]
     assert_identical(_clean(cfg), res, but_rejections=True)

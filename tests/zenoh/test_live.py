@@ -12,7 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from cosim import config, zsession
+from cosim import auth, config, zsession
 from cosim.deploy.launch import Deployment
 
 DOCS = Path(__file__).resolve().parents[2] / "README.md"
@@ -106,8 +106,9 @@ def test_a_subscriber_from_the_docs_decodes_live_states(tmp_path: Path) -> None:
 def test_cosim_watch_shows_a_running_deployment(tmp_path: Path) -> None:
     cfg = config.resolve({}, ["sim.duration=1.5"])
     with Deployment(cfg, 2, log_dir=tmp_path) as dep:
+        secret = auth.write_secret_file(tmp_path / "secret", dep.secret)  # to check what it shows
         watch = subprocess.Popen([sys.executable, "-m", "cosim", "watch", dep.run_id, "--once",
-                                  "--idle-timeout", "120", "--connect", dep.endpoint],
+                                  "--idle-timeout", "120", "--connect", dep.endpoint, "--secret-file", str(secret)],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                  env={**__import__("os").environ, "COLUMNS": "200"})
         matched: queue.SimpleQueue[bool] = queue.SimpleQueue()
@@ -123,3 +124,4 @@ def test_cosim_watch_shows_a_running_deployment(tmp_path: Path) -> None:
     assert watch.returncode == 0, err
     assert f"cosim/{dep.run_id}" in out
     assert "packets per process" in out and "r_hat" in out
+    assert "UNVERIFIED" not in out and "UNVERIFIED" not in err
