@@ -6,15 +6,12 @@ seed, apart from the rejection counters, and every rejection has a reason."""
 from __future__ import annotations
 
 import json
-import queue
 import random
 import struct
-import threading
-import time
 from pathlib import Path
 
 import numpy as np
-from zhelpers import assert_identical
+from zhelpers import Outsider, assert_identical
 
 from cosim import auth, config, wire, zsession
 from cosim.deploy import protocol as P
@@ -22,49 +19,38 @@ from cosim.deploy.launch import Deployment
 from cosim.kernel import Simulation
 
 
-class Garbage:
+class Garbage(Outsider):
     """A zenoh client of the deployment's router that, once the first aggregate is
     seen, keeps publishing malformed and forged messages on every key of the run."""
 
     def __init__(self, endpoint: str, run_id: str, procs: list[int], n_agents: int) -> None:
-        self.keys = zsession.Keys(run_id)
-        self.run = wire.run_hash(run_id)
+        k = zsession.Keys(run_id)
+        super().__init__(endpoint, run_id, listen=(k.sync, k.win("*")))
         self.procs, self.n = procs, n_agents
-        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-        self.z = zsession.open_session(zsession.SessionSpec(mode="client", connect=(endpoint,)))
-        self.subs = [self.z.declare_subscriber(self.keys.sync, zsession.queue_handler(self.q, "sync")),
-                     self.z.declare_subscriber(self.keys.win("*"), zsession.queue_handler(self.q, "win"))]
-        self.stop = threading.Event()
         self.rounds = 0
+        self.started = False
         self.mine: set[bytes] = set()
         self.rng = random.Random(7)
         self.own = auth.RunAuth(auth.new_secret(), run_id)  # not the run's secret
-        self.thread = threading.Thread(target=self._main, daemon=True)
-        self.thread.start()
 
     def _put(self, key: str, payload: bytes) -> None:
         if len(self.mine) > 10000:
             self.mine.clear()
         self.mine.add(payload)  # its own puts come back to its subscribers
-        self.z.put(key, payload)
+        self.put(key, payload)
 
-    def _main(self) -> None:
-        deadline = time.monotonic() + 300
-        started = False
-        while not self.stop.is_set() and time.monotonic() < deadline:
-            try:
-                tag, key, payload, _ = self.q.get(timeout=0.05)
-            except queue.Empty:
-                tag = ""
-            if tag and payload in self.mine:
-                continue
-            if tag == "sync":
-                started = True
-                self._forge_from_aggregate(payload)
-            elif tag == "win" and started:
-                self._forge_from_batch(key, payload)
-            if started:
-                self._round()
+    def react(self, key: str, payload: bytes) -> None:
+        if payload in self.mine:
+            return
+        if key == self.keys.sync:
+            self.started = True
+            self._forge_from_aggregate(payload)
+        elif self.started:
+            self._forge_from_batch(key, payload)
+
+    def act(self) -> None:
+        if self.started:
+            self._round()
 
     def _round(self) -> None:
         """Malformed bytes and forged frames on every key."""
@@ -130,19 +116,12 @@ class Garbage:
         end = self.procs[i + 1] if i + 1 < len(self.procs) else self.n
         return range(p, end)
 
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join(timeout=10)
-        for s in self.subs:
-            s.undeclare()
-        self.z.close()
-
 
 def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp_path: Path) -> None:
     cfg = config.resolve({}, ["sim.duration=0.3", "deploy.timeout_s=20"])
     dep = Deployment(cfg, 2, log_dir=tmp_path / "logs")
     with dep:
-        g = Garbage(dep.endpoint, dep.run_id, [a[0] for a in dep.assignment], dep.n)
+        g = Garbage(dep.endpoint, dep.run_id, [a[0] for a in dep.assignment], dep.n).start()
         try:
             res = dep.run()
         finally:
