@@ -2,12 +2,14 @@
 
 One :class:`cosim.deploy.sync.WindowTransport` hosting the first process's agents
 of a P-process split of the paper's scenario, with a session that publishes
-nothing and every window's aggregate built beforehand (the other processes'
-agents standing still at their starting positions, beaconing every tick). What
-it measures is the Python and compiled work of the simulation's thread (ticks,
-beacons, batches, decoding, fates, the delivery ring), warm, with no waiting
-and no middleware: the part of a deployment's cost this code controls. The
-minimum over repeated runs is the figure to compare.
+nothing: each batch the process puts is answered at once, in the same thread, with
+the window's aggregate (the other processes' batches built beforehand, their
+agents standing still at their starting positions, beaconing every tick; the
+batch's tag checked and the aggregate's made, as the coordinator would, a few
+microseconds). What it measures is the Python and compiled work of the
+simulation's thread (ticks, beacons, batches, tags, decoding, fates, the delivery
+ring), warm, with no waiting and no middleware: the part of a deployment's cost
+this code controls. The minimum over repeated runs is the figure to compare.
 
     python experiments/bench/bench_window.py -P 10 --window 1
     python experiments/bench/bench_window.py -P 2 --window 10 --ticks 3000 --repeat 5
@@ -23,26 +25,39 @@ from typing import Any
 
 import numpy as np
 
-from cosim import build, config, wire, zsession
+from cosim import auth, build, config, wire, zsession
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import split
-from cosim.deploy.sync import Plan, WindowTransport
+from cosim.deploy.sync import ControlReader, Plan, WindowTransport
 from cosim.kernel import Simulation
 from cosim.medium import Medium
 from radios import Radio
 
 
-class _Publisher:
+class _Coordinator:
+    """Stands in for the session and the coordinator: a batch put is answered with the
+    window's aggregate on the queue, the others' parts built beforehand."""
+
+    def __init__(self, q: queue.SimpleQueue[zsession.Item], keys: zsession.Keys, a: auth.RunAuth,
+                 me: int, others: list[list[bytes]], run: int, spans: list[tuple[int, int]]) -> None:
+        self.q, self.keys, self.run, self.spans, self.others = q, keys, run, spans, others
+        self.batch_ch = a.channel("batch", keys.win(me), "bench")
+        self.sync_ch = a.channel("sync", keys.sync, "bench")
+
+    def declare_publisher(self, *_: Any, **__: Any) -> _Coordinator:
+        return self
+
     def put(self, payload: bytes) -> None:
-        return None
+        batch = self.batch_ch.open(payload)
+        if batch is None:
+            raise RuntimeError("bench_window: a batch whose tag does not check")
+        w = wire.BATCH.unpack_from(batch)[6]
+        parts = sorted([*self.others[w], batch], key=lambda b: wire.BATCH.unpack_from(b)[4])
+        agg = wire.encode_aggregate(parts, self.run, w, *self.spans[w])
+        self.q.put(("sync", self.keys.sync, self.sync_ch.seal(agg), time.perf_counter()))
 
     def undeclare(self) -> None:
         return None
-
-
-class _Session:
-    def declare_publisher(self, *_: Any, **__: Any) -> _Publisher:
-        return _Publisher()
 
 
 def make(processes: int, window: int, ticks: int) -> Simulation:
@@ -62,18 +77,17 @@ def make(processes: int, window: int, ticks: int) -> Simulation:
                 status_ticks=10**9)
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
     medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), n), dt)
-    tr = WindowTransport(medium, _Session(), keys, plan, q, n, dt)
+    pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)
+    spans = [P.window_span(w, total, window) for w in range(-(-total // window))]
+    others = [[wire.encode_batch(np.array([[i, t, t, t * dt, *pos[i], 0.0, 0.0, *pos[i], i] for t in range(s, e)
+                                           for i in ids]).reshape(-1, wire.ROW_WIDTH), run, p, w, s, e)
+               for p, ids in procs.items() if p != me] for w, (s, e) in enumerate(spans)]
+    a = auth.RunAuth(auth.new_secret(), keys.run_id)
+    coord = _Coordinator(q, keys, a, me, others, run, spans)
+    tr = WindowTransport(medium, coord, keys, plan, q, n, dt, batch_ch=coord.batch_ch, sync_ch=coord.sync_ch,
+                         ctl=ControlReader(a.channel("ctl", keys.ctl), {}))
     sim = Simulation(cfg, agent_ids=procs[me], transport=tr)
     tr.medium = sim.medium
-    pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)
-    for w in range(-(-total // window)):
-        s, e = P.window_span(w, total, window)
-        batches = []
-        for p, ids in procs.items():
-            rows = [[i, t, t, t * dt, *pos[i], 0.0, 0.0, *pos[i], i] for t in range(s, e) for i in ids] \
-                if p != me else []
-            batches.append(wire.encode_batch(np.array(rows).reshape(-1, wire.ROW_WIDTH), run, p, w, s, e))
-        q.put(("sync", keys.sync, wire.encode_aggregate(batches, run, w, s, e), time.perf_counter()))
     return sim
 
 
