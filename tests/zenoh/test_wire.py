@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cosim import wire
+from cosim import auth, wire
 
 RUN = wire.run_hash("test-run")
 N = 10
@@ -271,3 +271,27 @@ def test_the_one_pass_aggregate_decoder_equals_the_step_by_step_one(flips: list[
                              owner=np.array(owners, dtype=np.int64), proc_of=proc_of)
     assert ra == rb
     assert np.array_equal(a, want, equal_nan=True)
+
+
+_CH = auth.RunAuth(bytes(range(32)), "test-run").channel("sync", "cosim/test-run/sync", "session")
+
+
+@settings(max_examples=400, suppress_health_check=[HealthCheck.too_slow], deadline=None)
+@given(st.sampled_from(_VALID), st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=6),
+       st.binary(max_size=200))
+def test_the_tag_is_checked_before_the_decoders_read_anything(base: bytes, flips: list[tuple[int, int]],
+                                                                raw: bytes) -> None:
+    """As on the wire: message and tag. Random bytes and any change to a real message
+    (body or tag) fail the tag and reach no decoder; a random or changed body under a
+    valid tag (what only the secret's holder can make) meets total decoders."""
+    sealed = bytearray(_CH.seal(base))
+    for pos, val in flips:
+        sealed[pos % len(sealed)] = val
+    opened = _CH.open(bytes(sealed))
+    assert (opened is not None) == (bytes(sealed) == _CH.seal(base))  # any change: the tag fails
+    assert _CH.open(raw) is None
+    for body in (opened, raw, bytes(sealed[:-auth.TAG_SIZE])):
+        if body is not None:
+            inner = _CH.open(_CH.seal(body))
+            assert inner == body
+            _decode_everything(inner)
