@@ -1,4 +1,5 @@
-"""``cosim agent --agents 3,4 --run-id RUN [zenoh flags]``: one agent process of a deployment."""
+"""``cosim agent --agents 3,4 --run-id RUN --secret-file PATH [zenoh flags]``: one agent process of a
+deployment (the secret file is the coordinator's, or ``$COSIM_SECRET_FILE``)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
-"""``cosim coordinator [CONFIG] --run-id RUN --out DIR [zenoh flags]``: the coordinator of a
-deployment whose agent processes (``cosim agent``) run elsewhere."""
+"""``cosim coordinator [CONFIG] --run-id RUN --out DIR [--secret-file PATH] [zenoh flags]``: the
+coordinator of a deployment whose agent processes (``cosim agent``) run elsewhere; without a secret
+file it makes a fresh one, ``DIR/secret`` (mode 600), for them."""
 
 from __future__ import annotations
 

@@ -73,10 +73,10 @@ class ZenohTransport(Transport):
         self._ch = [a.channel("beacon", self.keys.state(i)) for i in range(n)]  # per agent's key
         self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]), semantic=not checks_at_receiver(medium))
         self._q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-        self._pending: dict[bytes, int] = {}  # published, not yet back: payload -> copies
+        #: published, not yet back: (origin, payload) -> copies
+        self._pending: dict[tuple[int, bytes], int] = {}
         self._n_pending = 0
-        self._raw: list[bytes] = []
-        self._raw_keys: list[int | None] = []
+        self._raw: list[tuple[bytes, int | None, bool]] = []  # taken: (payload, its key's agent, one of ours)
         self._tick = 0
         self._pubs: dict[int, Any] = {}
         self._session: Any = zsession.open_session(spec or default_spec())
@@ -101,7 +101,7 @@ class ZenohTransport(Transport):
         # on the key of the agent that really sends it, whatever sender it claims
         origin = int(row[wire.ORIGIN]) if wire.ORIGIN is not None and len(row) > wire.ORIGIN else int(row[0])
         payload = self._ch[origin].seal(wire.encode_beacon(row, self.run))
-        self._pending[payload] = self._pending.get(payload, 0) + 1
+        self._pending[origin, payload] = self._pending.get((origin, payload), 0) + 1
         self._n_pending += 1
         self._pubs[origin].put(payload)
 
@@ -157,32 +157,33 @@ class ZenohTransport(Transport):
             return
         rows = self._decode(tick_lo, tick_hi)
         self._raw.clear()
-        self._raw_keys.clear()
         if rows.shape[0]:
             rec, ticks, prow = decide(self.medium, rows, self._ids, self.positions())
             self.ring.add(rec, ticks, prow)
 
     def _take(self, item: zsession.Item) -> None:
         _, key, payload, _ = item
-        k = self._pending.get(payload)
-        if k is not None:
+        ks = wire.key_sender(key)
+        k = self._pending.get((ks, payload)) if ks is not None else None
+        if ks is not None and k is not None:
             self._n_pending -= 1
             if k == 1:
-                del self._pending[payload]
+                del self._pending[ks, payload]
             else:
-                self._pending[payload] = k - 1
-        self._raw.append(payload)
-        self._raw_keys.append(wire.key_sender(key))
+                self._pending[ks, payload] = k - 1
+        self._raw.append((payload, ks, k is not None))
 
     def _decode(self, tick_lo: int, tick_hi: int) -> Rows:
         rej = self.validator.tally(self.medium.counters)
         good: list[bytes] = []
         origin: list[int] = []
-        for payload, ks in zip(self._raw, self._raw_keys, strict=True):
+        for payload, ks, ours in self._raw:
             if ks is None or ks >= len(self._ch):
                 wire.count(rej, "origin")
                 continue
-            body = self._ch[ks].open(payload)  # the tag first: nothing unauthenticated is read
+            # the tag first: nothing unauthenticated is read; but a payload byte for byte one this
+            # transport tagged and put on that very key is authentic as it stands (half the tags' cost)
+            body = payload[:-auth.TAG_SIZE] if ours else self._ch[ks].open(payload)
             if body is None:
                 wire.count(rej, "mac")
             elif len(body) != wire.BEACON.size:

@@ -212,7 +212,7 @@ class Keys:
         return f"{self.root}/ctl"
 
     def hello(self, proc: int | str) -> str:
-        """Agent process to coordinator: JSON (hello, ready, done)."""
+        """Agent process to coordinator: JSON (hello, ready, error)."""
         return f"{self.root}/hello/{proc}"
 
     def status(self, proc: int | str) -> str:

@@ -7,5 +7,7 @@
 * :mod:`cosim.deploy.launch`: a coordinator and P local agent processes (``cosim deploy``);
 * :mod:`cosim.deploy.protocol`: control messages and the results envelope.
 
-the README's deployment section describes the protocol, the wire format and how to deploy.
+Every message is authenticated with the run's secret (:mod:`cosim.auth`). The
+README's deployment section describes the protocol, the wire format, the threat
+model and how to deploy.
 """

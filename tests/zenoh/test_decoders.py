@@ -473,5 +473,4 @@ def test_the_one_process_zenoh_transport_takes_anything_without_raising(zenoh_tr
     before = sum(rej.values())
     rows = tr._decode(5, 6)
     tr._raw.clear()
-    tr._raw_keys.clear()
     assert set(rej) <= set(wire.REASONS) and sum(rej.values()) - before + rows.shape[0] == len(items)

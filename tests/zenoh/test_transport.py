@@ -106,7 +106,7 @@ def test_a_beacon_that_never_comes_back_is_a_clear_error(short_paper: dict[str, 
     assert isinstance(tr, ZenohTransport)
     try:
         tr.timeout_s = 0.2
-        tr._pending[b"never"] = 1
+        tr._pending[0, b"never"] = 1
         tr._n_pending += 1
         with pytest.raises(TransportError, match="did not come back"):
             tr.before_tick(1)
