@@ -211,26 +211,55 @@ def test_forged_beacons_do_not_enter_a_one_process_zenoh_run() -> None:
 
 class Tokens(Outsider):
     """Liveliness tokens on every process's key and on the coordinator's, declared
-    and undeclared over and over while the real ones live."""
+    and undeclared over and over while the real ones live; and, to show that its
+    tokens do reach the others, the same on the key of a process that does not exist
+    (``proc/77``), seen by an observer's session."""
 
     def __init__(self, endpoint: str, run_id: str) -> None:
+        import queue
+
         super().__init__(endpoint, run_id)
         self.rounds = 0
+        self.seen: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        self.observer = zsession.open_session(zsession.SessionSpec(mode="client", connect=(endpoint,)))
+        self.watch = self.observer.liveliness().declare_subscriber(
+            self.keys.alive("**"), zsession.liveliness_handler(self.seen, "live"))
 
     def act(self) -> None:
-        keys = [self.keys.alive("coordinator"), *(self.keys.alive(f"proc/{p}") for p in (0, 5))]
+        keys = [self.keys.alive(k) for k in ("coordinator", "proc/0", "proc/5", "proc/77")]
         tokens = [self.z.liveliness().declare_token(k) for k in keys]
         for t in tokens:
             t.undeclare()
         self.rounds += 1
 
+    def drops(self) -> dict[str, int]:
+        """Liveliness ``-`` the observer saw, by the key's last part after ``alive/``."""
+        out: dict[str, int] = {}
+        while not self.seen.empty():
+            _, key, kind, _ = self.seen.get()
+            if kind == b"-":
+                who = key.split("/alive/", 1)[1]
+                out[who] = out.get(who, 0) + 1
+        return out
+
+    def close(self) -> None:
+        super().close()
+        self.watch.undeclare()
+        self.observer.close()
+
 
 def test_forged_liveliness_tokens_make_nobody_look_dead(tmp_path: Path) -> None:
     """Zenoh counts the tokens on a key: one declared and undeclared by an outsider
-    while the real one lives sends no ``-`` to the subscribers."""
+    while the real one lives sends no ``-`` to the subscribers (on a key without a
+    real token, it does)."""
     cfg = config.resolve({}, ["sim.duration=0.3", "deploy.timeout_s=10", 'deploy.on_agent_loss="stop"'])
     res, a = _attacked(tmp_path, cfg, Tokens)
     assert a.rounds > 10
+    drops = a.drops()
+    assert drops.get("proc/77", 0) > 10, drops  # the outsider's tokens reach the others' subscribers
+    # but not while a real token lives on the key: the coordinator's, all along (the processes'
+    # keys, seen drop before their processes started, are then covered just as well)
+    assert drops.get("coordinator", 0) == 0, drops
     s = res.summary
     assert s["complete"] and s["deploy"]["lost_agents"] == [] and s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
     assert_identical(_clean(cfg), res, but_rejections=True)
