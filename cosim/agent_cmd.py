@@ -1,11 +1,12 @@
-"""``cosim agent --agents 3,4 --run-id RUN [zenoh flags]``: one agent process of a deployment."""
+"""``cosim agent --agents 3,4 --run-id RUN --secret-file PATH [zenoh flags]``: one agent process of a
+deployment (the secret file is the coordinator's, or ``$COSIM_SECRET_FILE``)."""
 
 from __future__ import annotations
 
 import argparse
 import os
 
-from cosim import zsession
+from cosim import auth, zsession
 
 
 def _agents(text: str) -> list[int]:
@@ -38,6 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a new life of a process whose agent crashed (started by the coordinator's "
                         "launcher, or by hand when the coordinator asks for it; default 0)")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr")
+    auth.add_secret_arguments(p, what="the coordinator's (it prints where it is)", fd=True)
     zsession.add_zenoh_arguments(p, mode="client", listen=False, connect=True)
 
 
@@ -45,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from cosim import errors
+    from cosim.config import ConfigError
     from cosim.deploy.agent import AgentProcess
     from cosim.deploy.protocol import DeployError
     from cosim.zsession import SessionError
@@ -58,9 +61,17 @@ def run(args: argparse.Namespace) -> int:
     zsession.check_run_id(args.run_id, "--run-id")
     spec = zsession.spec_from_args(args)
     zsession.check_spec(spec)
+    AgentProcess.check_args(args.agents, args.startup_timeout, args.life)
+    try:
+        got = auth.secret_from_args(args)
+    except auth.SecretError as e:
+        raise ConfigError(str(e)) from None
+    if got is None:
+        raise ConfigError(f"no secret: give --secret-file PATH (the coordinator's secret file, which it prints) "
+                          f"or set {auth.SECRET_FILE_ENV}")
     # every flag is checked here (bad input: exit 2); the session opens in run()
-    proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log,
-                        life=args.life)
+    proc = AgentProcess(args.agents, args.run_id, spec, secret=got[0], startup_timeout_s=args.startup_timeout,
+                        log=log, life=args.life)
     try:
         prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
         if not prof_dir:

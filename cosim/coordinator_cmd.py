@@ -1,5 +1,6 @@
-"""``cosim coordinator [CONFIG] --run-id RUN --out DIR [zenoh flags]``: the coordinator of a
-deployment whose agent processes (``cosim agent``) run elsewhere."""
+"""``cosim coordinator [CONFIG] --run-id RUN --out DIR [--secret-file PATH] [zenoh flags]``: the
+coordinator of a deployment whose agent processes (``cosim agent``) run elsewhere; without a secret
+file it makes a fresh one, ``DIR/secret`` (mode 600), for them."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from cosim import zsession
+from cosim import auth, zsession
 from cosim.run_cmd import add_config_arguments
 
 
@@ -69,6 +70,8 @@ class Interrupts:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p)
     add_deploy_arguments(p)
+    auth.add_secret_arguments(p, what="which every agent process must hold (default: a fresh one in "
+                                       "OUT/secret, mode 600)")
     zsession.add_zenoh_arguments(p, mode="router", listen=True, connect=False)
 
 
@@ -76,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from cosim import errors
+    from cosim.config import ConfigError
     from cosim.deploy.coordinator import Coordinator, Interrupted, default_run_id
     from cosim.deploy.protocol import DeployError
     from cosim.output import fresh_dir
@@ -87,14 +91,28 @@ def run(args: argparse.Namespace) -> int:
     if args.run_id is not None:
         zsession.check_run_id(args.run_id, "--run-id")
     run_id = args.run_id or default_run_id()
+    try:
+        got = auth.secret_from_args(args)
+    except auth.SecretError as e:
+        raise ConfigError(str(e)) from None
     spec = zsession.spec_from_args(args)
     zsession.check_spec(spec)
     # every flag is checked here (bad input: exit 2); nothing is opened yet
     coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
-                        log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)))
+                        log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)),
+                        secret=got[0] if got else None)
     announce(args, cfg)
     coord.out = Path(args.out) if args.out else fresh_dir()  # partial outputs while it runs
     args.out = str(coord.out)
+    if got is not None and got[1] is not None:
+        secret_file = got[1]
+    else:  # a fresh secret, in a file of the owner's alone, for the agent processes to be given
+        coord.out.mkdir(parents=True, exist_ok=True)
+        secret_file = str(auth.write_secret_file(coord.out / "secret", coord.secret))
+        err.print(f"the run's secret is in {secret_file} (mode 600): every agent process needs it, "
+                  f"cosim agent --run-id {run_id} ... --secret-file {secret_file} (copy it to other machines "
+                  f"by a safe way, e.g. scp, never in the clear)", highlight=False)
+    coord.secret_file = secret_file
     sig = Interrupts(coord.interrupt)
     try:
         with sig:
@@ -102,7 +120,8 @@ def run(args: argparse.Namespace) -> int:
                 if not args.quiet:
                     where = ", ".join(spec.listen) or (f"--config {spec.config_file}" if spec.config_file else "")
                     err.print(f"run id [bold]{run_id}[/], listening on {where}: start the agent processes with\n"
-                              f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT", highlight=False)
+                              f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT "
+                              f"--secret-file {secret_file}", highlight=False)
                 result = coord.run()
             code = finish(result, args, err)
     except (DeployError, SessionError) as e:

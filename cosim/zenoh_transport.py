@@ -9,6 +9,10 @@ up to ``timeout_s``, for any still on their way), validates and decodes them
 (:meth:`cosim.medium.Medium.fates`, the same draws as in process) and files the
 delivered ones in the ring. Results are those of ``inproc``, bit for bit.
 
+Every beacon carries a tag (:mod:`cosim.auth`) under a secret that the transport
+makes for itself and never sends: a beacon put by anyone else on the run's keys,
+however well formed, fails it and is counted as foreign (``mac``).
+
 Environment (checked up front by :func:`check_environment`, bad values are bad input):
 
 * ``COSIM_RUN_ID``: the run id (1 to 64 letters, digits, ``-``, ``_``, ``.``), the
@@ -30,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim import wire, zsession
+from cosim import auth, wire, zsession
 from cosim.medium import Medium
 from cosim.transport import Rows, Transport
 
@@ -95,12 +99,14 @@ class ZenohTransport(Transport):
         self.run = wire.run_hash(self.run_id)
         self.timeout_s = timeout_s
         n = len(cfg["scenario"]["positions"])
+        a = auth.RunAuth(auth.new_secret(), self.run_id)  # in this process only: nobody else can tag
+        self._ch = [a.channel("beacon", self.keys.state(i)) for i in range(n)]  # per agent's key
         self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]), semantic=not checks_at_receiver(medium))
         self._q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-        self._pending: dict[bytes, int] = {}  # published, not yet back: payload -> copies
+        #: published, not yet back: (origin, payload) -> copies
+        self._pending: dict[tuple[int, bytes], int] = {}
         self._n_pending = 0
-        self._raw: list[bytes] = []
-        self._raw_keys: list[int | None] = []
+        self._raw: list[tuple[bytes, int | None, bool]] = []  # taken: (payload, its key's agent, one of ours)
         self._tick = 0
         self._pubs: dict[int, Any] = {}
         self._session: Any = zsession.open_session(spec or default_spec())
@@ -122,11 +128,11 @@ class ZenohTransport(Transport):
                     self.keys.state(i), congestion_control=z.CongestionControl.BLOCK, express=True)
 
     def broadcast(self, row: tuple[float, ...]) -> None:
-        payload = wire.encode_beacon(row, self.run)
-        self._pending[payload] = self._pending.get(payload, 0) + 1
-        self._n_pending += 1
         # on the key of the agent that really sends it, whatever sender it claims
         origin = int(row[wire.ORIGIN]) if wire.ORIGIN is not None and len(row) > wire.ORIGIN else int(row[0])
+        payload = self._ch[origin].seal(wire.encode_beacon(row, self.run))
+        self._pending[origin, payload] = self._pending.get((origin, payload), 0) + 1
+        self._n_pending += 1
         self._pubs[origin].put(payload)
 
     def before_tick(self, tick: int) -> None:
@@ -181,34 +187,39 @@ class ZenohTransport(Transport):
             return
         rows = self._decode(tick_lo, tick_hi)
         self._raw.clear()
-        self._raw_keys.clear()
         if rows.shape[0]:
             rec, ticks, prow = decide(self.medium, rows, self._ids, self.positions())
             self.ring.add(rec, ticks, prow)
 
     def _take(self, item: zsession.Item) -> None:
         _, key, payload, _ = item
-        k = self._pending.get(payload)
-        if k is not None:
+        ks = wire.key_sender(key)
+        k = self._pending.get((ks, payload)) if ks is not None else None
+        if ks is not None and k is not None:
             self._n_pending -= 1
             if k == 1:
-                del self._pending[payload]
+                del self._pending[ks, payload]
             else:
-                self._pending[payload] = k - 1
-        self._raw.append(payload)
-        self._raw_keys.append(wire.key_sender(key))
+                self._pending[ks, payload] = k - 1
+        self._raw.append((payload, ks, k is not None))
 
     def _decode(self, tick_lo: int, tick_hi: int) -> Rows:
         rej = self.validator.tally(self.medium.counters)
         good: list[bytes] = []
         origin: list[int] = []
-        for payload, ks in zip(self._raw, self._raw_keys, strict=True):
-            if len(payload) != wire.BEACON.size:
-                wire.count(rej, "length")
-            elif ks is None:
+        for payload, ks, ours in self._raw:
+            if ks is None or ks >= len(self._ch):
                 wire.count(rej, "origin")
+                continue
+            # the tag first: nothing unauthenticated is read; but a payload byte for byte one this
+            # transport tagged and put on that very key is authentic as it stands (half the tags' cost)
+            body = payload[:-auth.TAG_SIZE] if ours else self._ch[ks].open(payload)
+            if body is None:
+                wire.count(rej, "mac")
+            elif len(body) != wire.BEACON.size:
+                wire.count(rej, "length")
             else:
-                good.append(payload)
+                good.append(body)
                 origin.append(ks)
         if not good:
             return np.empty((0, wire.ROW_WIDTH))

@@ -5,10 +5,17 @@ port>`` (or as the zenoh flags say); each agent process is ``python -m cosim age
 --agents ...`` connecting to it as a client, in a process group of its own (a
 Ctrl-C at the terminal reaches the coordinator only, which stops the run and
 gathers), with its output in ``<out>/deploy/proc-<p>.log``.
+
+The run's secret (:mod:`cosim.auth`) is made here and handed to each agent
+process through a pipe it inherits (``--secret-fd``): never on a command line
+(which every user of the machine can read) nor in the environment (which stays
+readable in ``/proc/<pid>/environ`` for the process's life and is inherited by
+whatever it starts); the child reads it once and closes the pipe.
 """
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -78,7 +85,7 @@ class Deployment:
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log | None = None,
                  port: int | None = None, out: str | Path | None = None,
-                 spec: zsession.SessionSpec | None = None) -> None:
+                 spec: zsession.SessionSpec | None = None, secret: bytes | None = None) -> None:
         from cosim.deploy.crashes import split as split_crashing
         from cosim.faults import entries_of
 
@@ -94,8 +101,9 @@ class Deployment:
         self.agent_spec = agents_spec(spec)
         self.coordinator = Coordinator(
             cfg, self.run_id, spec,
-            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out,
+            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out, secret=secret,
             **({"log": log} if log is not None else {}))
+        self.secret = self.coordinator.secret  #: the run's (a fresh one unless given)
         self.log_dir = Path(log_dir)
         self.children: dict[int, subprocess.Popen[bytes]] = {}
         self.former: dict[int, list[subprocess.Popen[bytes]]] = {}  #: earlier lives (crashed), by process
@@ -119,8 +127,15 @@ class Deployment:
         f = (self.log_dir / f"{name}.log").open("wb")
         self._logs.append(f)
         argv = agent_argv(agents, self.run_id, self.agent_spec, self.coordinator.startup_timeout_s, life)
-        self.children[agents[0]] = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT,
-                                                    stdin=subprocess.DEVNULL, process_group=0)
+        r, w = os.pipe()  # the secret: written whole now (far below a pipe's buffer), read once by the child
+        try:
+            with os.fdopen(w, "wb") as pipe:
+                pipe.write(self.secret.hex().encode())
+            self.children[agents[0]] = subprocess.Popen([*argv, "--secret-fd", str(r)], stdout=f,
+                                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                        pass_fds=(r,), process_group=0)
+        finally:
+            os.close(r)
 
     def _spawn(self, proc: int, agents: list[int], life: int) -> None:
         """The coordinator's request for a new life of process ``proc`` (its agent crashed)."""

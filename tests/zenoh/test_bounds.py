@@ -11,6 +11,7 @@ from pathlib import Path
 
 import procs
 import pytest
+from zhelpers import secret_file
 
 from cosim import zsession
 
@@ -33,11 +34,13 @@ def test_a_coordinator_without_agent_processes_gives_up_after_the_startup_timeou
 
 
 @pytest.mark.parametrize("router", [False, True])
-def test_an_agent_process_without_a_coordinator_gives_up_after_its_startup_timeout(router: bool) -> None:
+def test_an_agent_process_without_a_coordinator_gives_up_after_its_startup_timeout(router: bool,
+                                                                                    tmp_path: Path) -> None:
     """Reaching the coordinator counts against ``--startup-timeout`` (it used to take
     zenoh's 30 s connect timeout first); with a router but no coordinator, no start comes."""
     endpoint = zsession.loopback(zsession.free_port())
-    args = ["agent", "--run-id", "nobody", "--agents", "0", "--connect", endpoint, "--startup-timeout", "3"]
+    args = ["agent", "--run-id", "nobody", "--agents", "0", "--connect", endpoint, "--startup-timeout", "3",
+            "--secret-file", str(secret_file(tmp_path))]
     if router:
         with zsession.open_session(zsession.SessionSpec(mode="router", listen=(endpoint,))):
             p, took = _timed(args)
@@ -57,11 +60,13 @@ def test_the_agent_processes_of_a_stopped_coordinator_give_up_after_the_aggregat
     wait_s = 2 * timeout_s + 5.0
     out = tmp_path / "out"
     endpoint = zsession.loopback(zsession.free_port())
+    secret = str(secret_file(tmp_path))
     coord = procs.start(["coordinator", "--run-id", "frozen", "--listen", endpoint, "--set", "sim.duration=60",
-                         "--set", f"deploy.timeout_s={timeout_s}", "--out", str(out), "--quiet"],
-                        tmp_path / "coordinator.log")
+                         "--set", f"deploy.timeout_s={timeout_s}", "--out", str(out), "--quiet",
+                         "--secret-file", secret], tmp_path / "coordinator.log")
     logs = [tmp_path / f"agent-{ids}.log" for ids in ("0-4", "5-9")]
-    agents = [procs.start(["agent", "--run-id", "frozen", "--agents", ids, "--connect", endpoint], log)
+    agents = [procs.start(["agent", "--run-id", "frozen", "--agents", ids, "--connect", endpoint,
+                           "--secret-file", secret], log)
               for ids, log in zip(("0-4", "5-9"), logs, strict=True)]
     try:
         procs.wait_partial(out, coord, lambda s: s["sim_time_s"] >= 0.3)

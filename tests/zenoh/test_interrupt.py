@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import procs
 import pytest
+from zhelpers import secret_file
 
 from cosim import zsession
 from cosim.output import load_timeseries
@@ -108,10 +109,12 @@ def test_a_second_interrupt_leaves_at_once_with_the_partial_outputs(tmp_path: Pa
 def test_an_interrupted_coordinator_gathers_its_agent_processes(tmp_path: Path) -> None:
     out = tmp_path / "out"
     endpoint = zsession.loopback(zsession.free_port())
+    secret = str(secret_file(tmp_path))
     coord = procs.start(["coordinator", "--run-id", "stopme", "--listen", endpoint, "--set", "sim.duration=60",
-                         "--set", f"deploy.timeout_s={TIMEOUT_S}", "--out", str(out), "--quiet", "--no-figures"],
-                        tmp_path / "coordinator.log")
-    agents = [procs.start(["agent", "--run-id", "stopme", "--agents", ids, "--connect", endpoint, "--quiet"],
+                         "--set", f"deploy.timeout_s={TIMEOUT_S}", "--out", str(out), "--quiet", "--no-figures",
+                         "--secret-file", secret], tmp_path / "coordinator.log")
+    agents = [procs.start(["agent", "--run-id", "stopme", "--agents", ids, "--connect", endpoint, "--quiet",
+                           "--secret-file", secret],
                           tmp_path / f"agent-{ids}.log") for ids in ("0-4", "5-9")]
     try:
         snapshot = procs.wait_partial(out, coord, lambda s: s["sim_time_s"] >= 0.3)
