@@ -3,7 +3,16 @@
 
 A link's state is one float64 row (fields below) plus, for the sliding window,
 one row of ``window`` past samples. Estimator parameters are one float64 array
-``ep = (kind, alpha, window, forgetting, prior_success, prior_loss)``.
+``ep`` (:data:`EP_FIELDS`): ``kind, alpha, window, forgetting, prior_success,
+prior_loss`` for the per-sample kinds, then ``tau`` (s), ``gamma_th`` (linear SNR
+threshold ``2^delta - 1``) and the SNR report's ``step, min, max`` (dB; step 0 =
+reported exactly) for the time-forgetting kinds (``ewma_time``, ``snr``).
+
+What a caller (the agents' compiled tick) uses: :func:`observe_packet_snr` per
+received packet with its reported SNR in dB (NaN when the radio reports none;
+:func:`observe_packet` is the same with NaN), :func:`observe_silence` each tick,
+:func:`est_value` to read the estimate. The per-sample kinds ignore the SNR and
+give bit for bit what they gave before it existed.
 """
 
 from __future__ import annotations
@@ -15,12 +24,26 @@ import numpy as np
 from radios._kernels import jit
 
 # estimator kinds
-RAW, EWMA, WINDOW, BETA = 0, 1, 2, 3
-KINDS = {"raw": RAW, "ewma": EWMA, "window": WINDOW, "beta": BETA}
+RAW, EWMA, WINDOW, BETA, EWMA_TIME, SNR = 0, 1, 2, 3, 4, 5
+KINDS = {"raw": RAW, "ewma": EWMA, "window": WINDOW, "beta": BETA, "ewma_time": EWMA_TIME,
+         "snr": SNR}
 
-# fields of a link row
-LAST_SEQ, LAST_T, ACCOUNTED, RECEIVED, MISSED, N, T_SAMPLE, P, A, B, WSUM, WPOS, WLEN = range(13)
-ROW = 13
+# fields of the parameter vector ep
+(EP_KIND, EP_ALPHA, EP_WINDOW, EP_FORGETTING, EP_PRIOR_SUCCESS, EP_PRIOR_LOSS, EP_TAU,
+ EP_GAMMA_TH, EP_STEP_DB, EP_MIN_DB, EP_MAX_DB) = range(11)
+EP_FIELDS = ("kind", "alpha", "window", "forgetting", "prior_success", "prior_loss", "tau",
+             "gamma_th", "step_db", "min_db", "max_db")
+EP_LEN = len(EP_FIELDS)
+
+# fields of a link row. A and B: the (forgotten) weights of received and of lost
+# samples (beta, ewma_time, snr); TCLOCK: the send time (s) up to which the sums are
+# forgotten; KSNR: weight of received samples whose SNR is known to within a report's
+# bin; SEXC: their excess SNR over the threshold, summed, in units of gamma_th (a
+# report clipped at the top adds its lower bound and no weight to KSNR); XHAT:
+# gamma_th / mean SNR, the censored maximum-likelihood estimate
+(LAST_SEQ, LAST_T, ACCOUNTED, RECEIVED, MISSED, N, T_SAMPLE, P, A, B, WSUM, WPOS, WLEN,
+ TCLOCK, KSNR, SEXC, XHAT) = range(17)
+ROW = 17
 
 # arrival classes returned by observe_packet
 NEW_LINK, IN_ORDER, AFTER_GAP, STALE = 0, 1, 2, 3
@@ -31,17 +54,33 @@ def est_reset(row: np.ndarray, ep: np.ndarray) -> None:
     row[N] = 0.0
     row[T_SAMPLE] = math.nan
     row[P] = 0.0
-    row[A] = ep[4]
-    row[B] = ep[5]
+    timed = int(ep[EP_KIND]) >= EWMA_TIME
+    row[A] = 0.0 if timed else ep[EP_PRIOR_SUCCESS]
+    row[B] = 0.0 if timed else ep[EP_PRIOR_LOSS]
     row[WSUM] = 0.0
     row[WPOS] = 0.0
     row[WLEN] = 0.0
+    row[TCLOCK] = math.nan
+    row[KSNR] = 0.0
+    row[SEXC] = 0.0
+    row[XHAT] = 0.0
 
 
 @jit
 def est_update(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: float, t: float) -> None:
     """One sample x (1 received, 0 missed) referring to send time t (s)."""
-    kind = int(ep[0])
+    est_update_snr(row, win, ep, x, math.nan, t)
+
+
+@jit
+def est_update_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: float, snr_db: float,
+                   t: float) -> None:
+    """One sample x (1 received, 0 missed) referring to send time t (s), with the SNR the
+    packet was reported received with (dB; NaN: none). Only the ``snr`` kind reads it."""
+    kind = int(ep[EP_KIND])
+    if kind >= EWMA_TIME:
+        _update_timed(row, ep, kind, x, snr_db, t)
+        return
     row[N] += 1.0
     row[T_SAMPLE] = t
     loss = 1.0 - x
@@ -69,14 +108,135 @@ def est_update(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: float, t: fl
 
 
 @jit
+def _update_timed(row: np.ndarray, ep: np.ndarray, kind: int, x: float, snr_db: float,
+                  t: float) -> None:
+    """ewma_time and snr: sums forgotten by exp(-dt/tau) over the send-time gap dt (s)
+    since the latest sample (none for a sample older than that one)."""
+    lam = 1.0
+    if math.isnan(row[TCLOCK]):
+        row[TCLOCK] = t
+    elif t > row[TCLOCK]:
+        lam = math.exp(-(t - row[TCLOCK]) / ep[EP_TAU])
+        row[TCLOCK] = t
+    row[N] += 1.0
+    row[T_SAMPLE] = t
+    row[A] = lam * row[A] + x
+    row[B] = lam * row[B] + (1.0 - x)
+    if kind == EWMA_TIME:
+        row[P] = row[B] / (row[A] + row[B])
+        return
+    row[KSNR] *= lam
+    row[SEXC] *= lam
+    if x > 0.0 and not math.isnan(snr_db):
+        _add_report(row, ep, x, snr_db)
+    row[XHAT] = censored_mle(row[KSNR], row[B], row[A], row[SEXC])
+    row[P] = -math.expm1(-row[XHAT])
+
+
+@jit
+def report_bin_db(snr_db: float, ep: np.ndarray) -> tuple[float, float]:
+    """The interval [lo, hi) (dB) of true SNRs that a radio reports as ``snr_db``: one
+    step wide around it, open below the bottom of the range and above its top (where
+    reports are clipped); a single point when reports are exact (step 0)."""
+    step = ep[EP_STEP_DB]
+    if step <= 0.0:
+        return snr_db, snr_db
+    lo = snr_db - 0.5 * step
+    hi = snr_db + 0.5 * step
+    if snr_db <= ep[EP_MIN_DB]:
+        lo = -math.inf
+        hi = (math.floor(ep[EP_MIN_DB] / step) + 0.5) * step
+    if snr_db >= ep[EP_MAX_DB]:
+        hi = math.inf
+        lo = (math.ceil(ep[EP_MAX_DB] / step) - 0.5) * step
+    return lo, hi
+
+
+@jit
+def truncated_mean(w: float, g: float) -> float:
+    """Mean of an exponential of mean ``g`` conditioned on being below ``w`` (g = inf:
+    w / 2, uniform; g = 0: 0)."""
+    if w <= 0.0 or g <= 0.0:
+        return 0.0
+    if math.isinf(g):
+        return 0.5 * w
+    z = w / g
+    if z < 1e-5:
+        return w * (0.5 - z / 12.0)
+    return g - w / math.expm1(z)
+
+
+@jit
+def _add_report(row: np.ndarray, ep: np.ndarray, x: float, snr_db: float) -> None:
+    """A received packet reported at ``snr_db``: its bin, in units of gamma_th, is
+    [a, b) with a >= 1 (it was received). A bounded bin adds its excess a - 1 plus the
+    mean excess inside the bin under the current estimate (one EM step, an interval
+    observation); the top bin adds its lower bound only (right-censored, exact)."""
+    lo, hi = report_bin_db(snr_db, ep)
+    g_th = ep[EP_GAMMA_TH]
+    a = 10.0 ** (lo / 10.0) / g_th
+    b = 10.0 ** (hi / 10.0) / g_th
+    if a < 1.0:
+        a = 1.0
+    if b <= 1.0:  # reported below the threshold yet received: taken at the threshold
+        row[KSNR] += x
+        return
+    if math.isinf(b):
+        row[SEXC] += x * (a - 1.0)
+        return
+    g = 1.0 / row[XHAT] if row[XHAT] > 0.0 else math.inf
+    row[KSNR] += x
+    row[SEXC] += x * (a - 1.0 + truncated_mean(b - a, g))
+
+
+@jit
+def censored_mle(k: float, m: float, r: float, s: float) -> float:
+    """x = gamma_th / mean SNR maximising the censored likelihood
+    ``k log x - x (r + s) + m log(1 - e^-x)`` of ``r`` received packets (``k`` of them
+    with their SNR, excess ``s`` over the threshold in units of gamma_th) and ``m``
+    lost ones. Its score ``k/x + m/(e^x - 1) - (r + s)`` is convex and decreasing in
+    x: Newton from below, starting at a point where it is still positive
+    (``x/(e^x - 1) >= 1 - x/2``), rises monotonically to the root. 0 when nothing was
+    lost or known of an SNR, inf when nothing was received."""
+    if k + m <= 0.0:
+        return 0.0
+    if r + s <= 0.0:
+        return math.inf
+    if m <= 0.0:
+        return k / (r + s)
+    if k <= 0.0:
+        return math.log1p(m / (r + s))
+    x = (k + m) / (r + s + 0.5 * m)
+    for _ in range(100):
+        em = math.expm1(x)
+        f = k / x + m / em - (r + s)
+        fp = -k / (x * x) - m / (em * -math.expm1(-x))
+        step = f / fp
+        x -= step
+        if abs(step) <= 1e-13 * x:
+            break
+    return x
+
+
+@jit
 def est_value(row: np.ndarray, ep: np.ndarray) -> float:
     """Estimated outage probability of the link."""
     kind = int(ep[0])
-    if kind == RAW or kind == EWMA:
+    if kind == RAW or kind == EWMA or kind >= EWMA_TIME:
         return row[P]
     if kind == WINDOW:
         return row[WSUM] / row[WLEN] if row[WLEN] > 0 else 0.0
     return row[B] / (row[A] + row[B])
+
+
+@jit
+def est_run(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: np.ndarray,
+            snr_db: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
+    """Samples ``x[i]`` with SNR ``snr_db[i]`` (dB, NaN: none) at send times ``t[i]``
+    (s) in turn; ``out[i]``: the estimate after sample i."""
+    for i in range(x.shape[0]):
+        est_update_snr(row, win, ep, x[i], snr_db[i], t[i])
+        out[i] = est_value(row, ep)
 
 
 #: a sequence number counts lives (epochs) in its high part: epoch * EPOCH + seq
@@ -84,10 +244,12 @@ EPOCH = 4294967296.0
 
 
 @jit
-def observe_packet(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
-                   seq: float, t_send: float) -> int:
-    """Account for a packet (seq, t_send) of the link; returns its arrival class.
-    A packet of a later life of the sender (a higher epoch) starts the link anew."""
+def observe_packet_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
+                       seq: float, t_send: float, snr_db: float) -> int:
+    """Account for a packet (seq, t_send) of the link received with the reported SNR
+    ``snr_db`` (dB; NaN: none); returns its arrival class. A packet of a later life of
+    the sender (a higher epoch) starts the link anew. Beacons missed in a gap count as
+    lost samples before it (in the ``snr`` kind's likelihood too)."""
     if not new and math.floor(seq / EPOCH) > math.floor(row[LAST_SEQ] / EPOCH):
         new = True
     if new:
@@ -97,7 +259,7 @@ def observe_packet(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
         row[RECEIVED] = 1.0
         row[MISSED] = 0.0
         est_reset(row, ep)
-        est_update(row, win, ep, 1.0, t_send)
+        est_update_snr(row, win, ep, 1.0, snr_db, t_send)
         return NEW_LINK
     if seq <= row[ACCOUNTED]:
         if seq > row[LAST_SEQ]:  # counted missed for silence, but it came after all
@@ -114,12 +276,19 @@ def observe_packet(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
             est_update(row, win, ep, 0.0, t0 + step * (k - s0))
             k += 1.0
         row[MISSED] += gap
-    est_update(row, win, ep, 1.0, t_send)
+    est_update_snr(row, win, ep, 1.0, snr_db, t_send)
     row[RECEIVED] += 1.0
     row[LAST_SEQ] = seq
     row[LAST_T] = t_send
     row[ACCOUNTED] = seq
     return AFTER_GAP if gap > 0 else IN_ORDER
+
+
+@jit
+def observe_packet(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
+                   seq: float, t_send: float) -> int:
+    """:func:`observe_packet_snr` without a reported SNR."""
+    return observe_packet_snr(row, win, ep, new, seq, t_send, math.nan)
 
 
 @jit

@@ -33,6 +33,14 @@ def positive(name: str, value: Any) -> float:
     return v
 
 
+def positive_or_inf(name: str, value: Any) -> float:
+    """> 0; infinity allowed (e.g. a time constant that never forgets)."""
+    v = _as_float(name, value)
+    if v <= 0.0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+    return v
+
+
 def non_negative(name: str, value: Any) -> float:
     v = finite(name, value)
     if v < 0.0:

@@ -26,7 +26,8 @@ co-simulation's agents; the classes here are its Python face.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -34,8 +35,28 @@ import numpy.typing as npt
 
 from radios import _est_kernel as E
 from radios import _validate as v
+from radios.radio import SnrReport
 
-EstimatorKind = Literal["raw", "ewma", "window", "beta"]
+EstimatorKind = Literal["raw", "ewma", "window", "beta", "ewma_time", "snr"]
+#: the kinds that forget by time (``tau``, s) rather than per sample
+TIMED = ("ewma_time", "snr")
+
+
+def crlb_variance(p: float) -> float:
+    """Cramér-Rao bound on the variance of an outage estimate from one Rayleigh-faded
+    packet whose SNR is known when it is received: ``x^2 q (1-q) / (1 - q + x^2)``
+    with ``q = 1 - p``, ``x = -ln q`` (the SNR estimator reaches it for many samples;
+    loss counting has ``p (1 - p)``)."""
+    q = 1.0 - v.open_unit("p", p)
+    x = -math.log(q)
+    return x * x * q * (1.0 - q) / (1.0 - q + x * x)
+
+
+def snr_gain(p: float) -> float:
+    """How many times lower the SNR estimator's variance is than loss counting's at
+    equal sample count, for many samples: ``1 + p / ln(1 - p)^2`` (20 at p = 0.05, 3.4
+    at 0.3, 1.7 at 0.6)."""
+    return p * (1.0 - p) / crlb_variance(p)
 
 
 @dataclass(frozen=True)
@@ -48,11 +69,16 @@ class EstimatorParams:
     forgetting: float = 0.95  #: beta forgetting factor per sample
     prior_success: float = 1.0  #: beta prior pseudo-count of successes
     prior_loss: float = 0.0  #: beta prior pseudo-count of losses
+    tau: float = 1.0  #: ewma_time and snr: forgetting time constant, s (inf: never forget)
+    delta: float = 2.0  #: snr: the link's rate threshold, bit/s/Hz (= channel.delta)
+    #: snr: how the radio reports the SNR of a received packet (None: exactly)
+    report: SnrReport | None = field(default_factory=SnrReport)
 
     def __post_init__(self) -> None:
         if self.kind not in E.KINDS:
             raise ValueError(
-                f"estimator.kind must be raw, ewma, window or beta, got {self.kind!r}"
+                "estimator.kind must be raw, ewma, window, beta, ewma_time or snr, got "
+                f"{self.kind!r}"
             )
         a = v.finite("estimator.alpha", self.alpha)
         if not 0.0 < a <= 1.0:
@@ -66,10 +92,36 @@ class EstimatorParams:
                 "estimator.prior_success + estimator.prior_loss must be > 0, got "
                 f"{self.prior_success!r} + {self.prior_loss!r}"
             )
+        v.positive_or_inf("estimator.tau", self.tau)
+        if self.kind == "snr":  # a threshold of 0 dB-linear (delta = 0) has no outage
+            v.positive("estimator.delta", self.delta)
+        else:
+            v.non_negative("estimator.delta", self.delta)
+        if self.report is not None and not isinstance(self.report, SnrReport):
+            raise ValueError(f"estimator.report must be an SnrReport or None, got {self.report!r}")
+
+    @property
+    def timed(self) -> bool:
+        """Forgets by time (tau, s) rather than per sample."""
+        return self.kind in TIMED
+
+    @property
+    def gamma_th(self) -> float:
+        """SNR threshold of the outage event, ``2^delta - 1`` (linear)."""
+        return 2.0**self.delta - 1.0
+
+    def _per_sample(self, what: str) -> None:
+        if self.timed:
+            raise ValueError(
+                f"estimator.kind {self.kind!r} forgets by time, not per sample: {what} "
+                "depends on the beacon interval (use lag_s or variance)"
+            )
 
     @property
     def lag_samples(self) -> float:
-        """Mean lag of the estimate behind the input, in samples (see table)."""
+        """Mean lag of the estimate behind the input, in samples (see table); per-sample
+        kinds only."""
+        self._per_sample("its lag in samples")
         return {
             "raw": 0.0,
             "ewma": (1.0 - self.alpha) / self.alpha,
@@ -78,7 +130,9 @@ class EstimatorParams:
         }[self.kind]
 
     def variance_factor(self) -> float:
-        """Variance of the estimate over p (1 - p) for i.i.d. input (see table)."""
+        """Variance of the estimate over p (1 - p) for i.i.d. input (see table); per-sample
+        kinds only."""
+        self._per_sample("its variance factor")
         return {
             "raw": 1.0,
             "ewma": self.alpha / (2.0 - self.alpha),
@@ -86,11 +140,40 @@ class EstimatorParams:
             "beta": (1.0 - self.forgetting) / (1.0 + self.forgetting),
         }[self.kind]
 
+    def decay(self, interval: float) -> float:
+        """Weight ``exp(-T/tau)`` of a sample one beacon interval ``T`` (s) older, for
+        the timed kinds."""
+        return math.exp(-v.positive("interval", interval) / self.tau)
+
+    def lag_s(self, interval: float) -> float:
+        """Mean lag (s) of the estimate behind the input for samples every ``interval``
+        s: the table's lag times T; ``lam / (1 - lam) T`` with ``lam = exp(-T/tau)``
+        (about tau - T/2) for the timed kinds."""
+        if not self.timed:
+            return self.lag_samples * v.positive("interval", interval)
+        lam = self.decay(interval)
+        return math.inf if lam >= 1.0 else lam / (1.0 - lam) * interval
+
+    def variance(self, p: float, interval: float) -> float:
+        """Variance of the estimate of a stationary link of outage ``p`` with i.i.d.
+        samples every ``interval`` s (many samples; Rayleigh fading for ``snr``, whose
+        reports are taken as exact: 1 dB steps add a few percent)."""
+        pp = v.probability("p", p)
+        if not self.timed:
+            v.positive("interval", interval)
+            return self.variance_factor() * pp * (1.0 - pp)
+        lam = self.decay(interval)
+        per_sample = crlb_variance(pp) if self.kind == "snr" and 0.0 < pp < 1.0 else pp * (1.0 - pp)
+        return (1.0 - lam) / (1.0 + lam) * per_sample
+
     def array(self) -> npt.NDArray[np.float64]:
-        """The compiled kernel's parameter vector."""
+        """The compiled kernel's parameter vector (:data:`radios._est_kernel.EP_FIELDS`)."""
+        rep = self.report
+        step, lo, hi = (0.0, -math.inf, math.inf) if rep is None else (rep.step_db, rep.min_db,
+                                                                         rep.max_db)
         return np.array(
             [E.KINDS[self.kind], self.alpha, self.window, self.forgetting,
-             self.prior_success, self.prior_loss],
+             self.prior_success, self.prior_loss, self.tau, self.gamma_th, step, lo, hi],
             dtype=np.float64,
         )
 
@@ -99,7 +182,8 @@ class EstimatorParams:
 
 
 class OutageEstimator:
-    """One link's estimator: feed samples with :meth:`update`, read :attr:`value`."""
+    """One link's estimator: feed samples with :meth:`update` (or :meth:`run`), read
+    :attr:`value`."""
 
     def __init__(self, params: EstimatorParams) -> None:
         self.params = params
@@ -108,9 +192,23 @@ class OutageEstimator:
         self._win = np.zeros(params.window)
         E.est_reset(self._row, self._ep)
 
-    def update(self, success: float, t_send: float) -> None:
-        """Add one sample (1 received, 0 missed) referring to send time ``t_send`` (s)."""
-        E.est_update(self._row, self._win, self._ep, float(success), float(t_send))
+    def update(self, success: float, t_send: float, snr_db: float = math.nan) -> None:
+        """Add one sample (1 received, 0 missed) referring to send time ``t_send`` (s),
+        with the SNR the packet was reported received with (dB; NaN: none)."""
+        E.est_update_snr(self._row, self._win, self._ep, float(success), float(snr_db),
+                         float(t_send))
+
+    def run(self, success: npt.ArrayLike, t_send: npt.ArrayLike,
+            snr_db: npt.ArrayLike | None = None) -> npt.NDArray[np.float64]:
+        """:meth:`update` with each sample in turn (one compiled loop); returns the
+        estimate after each. ``snr_db``: dB per sample, NaN or None for none."""
+        x = np.ascontiguousarray(success, dtype=np.float64)
+        t = np.ascontiguousarray(np.broadcast_to(np.asarray(t_send, dtype=np.float64), x.shape))
+        s = np.full(x.shape, math.nan) if snr_db is None else np.ascontiguousarray(
+            np.broadcast_to(np.asarray(snr_db, dtype=np.float64), x.shape))
+        out = np.empty(x.shape)
+        E.est_run(self._row, self._win, self._ep, x, s, t, out)
+        return out
 
     @property
     def n(self) -> int:
@@ -125,3 +223,12 @@ class OutageEstimator:
     def value(self) -> float:
         """Estimated outage probability."""
         return float(E.est_value(self._row, self._ep))
+
+    @property
+    def mean_snr(self) -> float:
+        """``snr`` kind: the estimated mean SNR of the link (linear; inf while nothing was
+        lost or reported); NaN for the other kinds."""
+        if self.params.kind != "snr":
+            return math.nan
+        x = float(self._row[E.XHAT])
+        return self.params.gamma_th / x if x > 0.0 else math.inf

@@ -8,7 +8,8 @@ largest delay the link can have, the beacons that should have arrived count as
 missed (provisionally: a later packet confirms them and is not counted twice).
 A packet whose number was already accounted for (a duplicate, or a packet
 that overtook the ones before it on a link that reorders) is reported, not
-counted again.
+counted again. Every missed beacon, from a gap or from silence, is a lost sample:
+for the ``snr`` estimator a loss in its censored likelihood.
 
 The arithmetic lives in :mod:`radios._est_kernel` (compiled), shared with the
 co-simulation's agents.
@@ -46,14 +47,17 @@ class LinkObserver:
         self._ep = params.array()
         self._rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
-    def on_packet(self, sender: int, seq: int, t_send: float) -> Arrival:
-        """Account for a received packet; updates the link's estimator."""
+    def on_packet(self, sender: int, seq: int, t_send: float, snr_db: float = math.nan) -> Arrival:
+        """Account for a received packet, sent at ``t_send`` (s) and received with the
+        reported SNR ``snr_db`` (dB; NaN: none, which only the ``snr`` estimator reads);
+        updates the link's estimator."""
         link = self._rows.get(sender)
         new = link is None
         if link is None:
             link = (np.zeros(E.ROW), np.zeros(self.params.window))
             self._rows[sender] = link
-        code = E.observe_packet(link[0], link[1], self._ep, new, float(seq), float(t_send))
+        code = E.observe_packet_snr(link[0], link[1], self._ep, new, float(seq), float(t_send),
+                                    float(snr_db))
         return Arrival(code)
 
     def on_tick(self, now: float) -> None:
