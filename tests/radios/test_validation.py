@@ -25,7 +25,7 @@ from radios import (
     shape,
 )
 from radios.airtime import DOT11G, Phy
-from radios.estimators import EstimatorParams
+from radios.estimators import EstimatorParams, crlb_variance, snr_gain
 from radios.mac import Csma, Reception, Tdma, make_mac
 from radios.radio import SnrReport
 from radios.shadowing import Shadowing
@@ -107,6 +107,27 @@ CASES: list[tuple[str, Callable[[], Any], str]] = [
     ("prior<0", lambda: EstimatorParams(prior_loss=-1.0), named("estimator.prior_loss", "-1.0")),
     ("priors 0", lambda: EstimatorParams(prior_success=0.0, prior_loss=0.0),
      named("estimator.prior_success", "0.0")),
+    # time forgetting and the SNR estimator
+    ("tau=0", lambda: EstimatorParams("ewma_time", tau=0.0), named("estimator.tau", "0.0")),
+    ("tau<0", lambda: EstimatorParams("snr", tau=-2.0), named("estimator.tau", "-2.0")),
+    ("tau<0 other kind", lambda: EstimatorParams("ewma", tau=-1.0), named("estimator.tau", "-1.0")),
+    ("tau nan", lambda: EstimatorParams("snr", tau=NAN), named("estimator.tau", "nan")),
+    ("tau -inf", lambda: EstimatorParams("snr", tau=-math.inf), named("estimator.tau", "-inf")),
+    ("tau str", lambda: EstimatorParams("snr", tau="1"), named("estimator.tau", "'1'")),  # type: ignore[arg-type]
+    ("delta=0 snr", lambda: EstimatorParams("snr", delta=0.0), named("estimator.delta", "0.0")),
+    ("delta<0", lambda: EstimatorParams("ewma", delta=-1.0), named("estimator.delta", "-1.0")),
+    ("delta inf", lambda: EstimatorParams("snr", delta=math.inf), named("estimator.delta", "inf")),
+    ("report type", lambda: EstimatorParams("snr", report=1.0),  # type: ignore[arg-type]
+     named("estimator.report", "1.0")),
+    ("lag_samples timed", lambda: EstimatorParams("snr").lag_samples, named("estimator.kind", "'snr'")),
+    ("variance_factor timed", lambda: EstimatorParams("ewma_time").variance_factor(),
+     named("estimator.kind", "'ewma_time'")),
+    ("lag_s interval=0", lambda: EstimatorParams("snr").lag_s(0.0), named("interval", "0.0")),
+    ("lag_s interval<0", lambda: EstimatorParams("ewma").lag_s(-0.01), named("interval", "-0.01")),
+    ("variance p>1", lambda: EstimatorParams("snr").variance(1.5, 0.01), named("p", "1.5")),
+    ("variance interval nan", lambda: EstimatorParams("beta").variance(0.1, NAN), named("interval", "nan")),
+    ("crlb p=0", lambda: crlb_variance(0.0), named("p", "0.0")),
+    ("snr_gain p=1", lambda: snr_gain(1.0), named("p", "1.0")),
     # fading, blackouts, radio
     ("doppler<0", lambda: CorrelatedFading(doppler_hz=-8.0), named("fading.doppler_hz", "-8.0")),
     ("interval=0", lambda: CorrelatedFading(interval_s=0.0), named("fading.interval_s", "0.0")),
@@ -175,6 +196,9 @@ def test_good_edge_values_are_accepted() -> None:
     assert GilbertElliott(p_gb=1.0, p_bg=0.0).pi_bad == 1.0
     assert ChannelParams(delta=0.0).outage_coeff == 0.0
     assert EstimatorParams(alpha=1.0).alpha == 1.0
+    assert EstimatorParams("snr", tau=math.inf).tau == math.inf  # never forgets
+    assert EstimatorParams("ewma", delta=0.0).delta == 0.0  # only the snr kind needs delta > 0
+    assert EstimatorParams("snr", report=None).report is None  # exact reports
     assert DelayModel("normal", 0.0, 0.0).max == 0.0  # no jitter: std not needed
     assert CorrelatedFading(doppler_hz=0.0).rho == 1.0
     assert Radio(RadioParams(), 0, 1).n_agents == 1
