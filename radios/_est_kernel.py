@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from radios._kernels import jit
+from radios._kernels import jit, jit_inline
 
 # estimator kinds
 RAW, EWMA, WINDOW, BETA, EWMA_TIME, SNR = 0, 1, 2, 3, 4, 5
@@ -69,18 +69,33 @@ def est_reset(row: np.ndarray, ep: np.ndarray) -> None:
 @jit
 def est_update(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: float, t: float) -> None:
     """One sample x (1 received, 0 missed) referring to send time t (s)."""
-    est_update_snr(row, win, ep, x, math.nan, t)
+    _sample(row, win, ep, x, math.nan, t)
 
 
 @jit
 def est_update_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: float, snr_db: float,
                    t: float) -> None:
-    """One sample x (1 received, 0 missed) referring to send time t (s), with the SNR the
-    packet was reported received with (dB; NaN: none). Only the ``snr`` kind reads it."""
+    """:func:`est_update` with the SNR the packet was reported received with (dB; NaN:
+    none). Only the ``snr`` kind reads it."""
+    _sample(row, win, ep, x, snr_db, t)
+
+
+@jit_inline
+def _sample(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: float, snr_db: float,
+            t: float) -> None:
+    """The one dispatch on the kind, inlined where a sample is taken so that the
+    per-sample kinds' update stays a small leaf the compiler inlines too."""
     kind = int(ep[EP_KIND])
     if kind >= EWMA_TIME:
         _update_timed(row, ep, kind, x, snr_db, t)
-        return
+    else:
+        _update_per_sample(row, win, ep, kind, x, t)
+
+
+@jit_inline
+def _update_per_sample(row: np.ndarray, win: np.ndarray, ep: np.ndarray, kind: int, x: float,
+                       t: float) -> None:
+    """raw, ewma, window, beta: forgetting per sample."""
     row[N] += 1.0
     row[T_SAMPLE] = t
     loss = 1.0 - x
@@ -235,7 +250,7 @@ def est_run(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: np.ndarray,
     """Samples ``x[i]`` with SNR ``snr_db[i]`` (dB, NaN: none) at send times ``t[i]``
     (s) in turn; ``out[i]``: the estimate after sample i."""
     for i in range(x.shape[0]):
-        est_update_snr(row, win, ep, x[i], snr_db[i], t[i])
+        _sample(row, win, ep, x[i], snr_db[i], t[i])
         out[i] = est_value(row, ep)
 
 
@@ -243,13 +258,10 @@ def est_run(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: np.ndarray,
 EPOCH = 4294967296.0
 
 
-@jit
-def observe_packet_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
-                       seq: float, t_send: float, snr_db: float) -> int:
-    """Account for a packet (seq, t_send) of the link received with the reported SNR
-    ``snr_db`` (dB; NaN: none); returns its arrival class. A packet of a later life of
-    the sender (a higher epoch) starts the link anew. Beacons missed in a gap count as
-    lost samples before it (in the ``snr`` kind's likelihood too)."""
+@jit_inline
+def _observe(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool, seq: float,
+             t_send: float, snr_db: float) -> int:
+    """The body of :func:`observe_packet_snr` and :func:`observe_packet`."""
     if not new and math.floor(seq / EPOCH) > math.floor(row[LAST_SEQ] / EPOCH):
         new = True
     if new:
@@ -259,7 +271,7 @@ def observe_packet_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bo
         row[RECEIVED] = 1.0
         row[MISSED] = 0.0
         est_reset(row, ep)
-        est_update_snr(row, win, ep, 1.0, snr_db, t_send)
+        _sample(row, win, ep, 1.0, snr_db, t_send)
         return NEW_LINK
     if seq <= row[ACCOUNTED]:
         if seq > row[LAST_SEQ]:  # counted missed for silence, but it came after all
@@ -273,10 +285,10 @@ def observe_packet_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bo
         step = (t_send - t0) / (seq - s0)
         k = row[ACCOUNTED] + 1.0
         while k < seq:
-            est_update(row, win, ep, 0.0, t0 + step * (k - s0))
+            _sample(row, win, ep, 0.0, math.nan, t0 + step * (k - s0))
             k += 1.0
         row[MISSED] += gap
-    est_update_snr(row, win, ep, 1.0, snr_db, t_send)
+    _sample(row, win, ep, 1.0, snr_db, t_send)
     row[RECEIVED] += 1.0
     row[LAST_SEQ] = seq
     row[LAST_T] = t_send
@@ -285,10 +297,20 @@ def observe_packet_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bo
 
 
 @jit
+def observe_packet_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
+                       seq: float, t_send: float, snr_db: float) -> int:
+    """Account for a packet (seq, t_send) of the link received with the reported SNR
+    ``snr_db`` (dB; NaN: none); returns its arrival class. A packet of a later life of
+    the sender (a higher epoch) starts the link anew. Beacons missed in a gap count as
+    lost samples before it (in the ``snr`` kind's likelihood too)."""
+    return _observe(row, win, ep, new, seq, t_send, snr_db)
+
+
+@jit
 def observe_packet(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
                    seq: float, t_send: float) -> int:
     """:func:`observe_packet_snr` without a reported SNR."""
-    return observe_packet_snr(row, win, ep, new, seq, t_send, math.nan)
+    return _observe(row, win, ep, new, seq, t_send, math.nan)
 
 
 @jit
@@ -300,7 +322,8 @@ def observe_silence(row: np.ndarray, win: np.ndarray, ep: np.ndarray, now: float
     count = 0
     while row[ACCOUNTED] < expected:
         row[ACCOUNTED] += 1.0
-        est_update(row, win, ep, 0.0, row[LAST_T] + (row[ACCOUNTED] - row[LAST_SEQ]) * interval)
+        _sample(row, win, ep, 0.0, math.nan,
+                row[LAST_T] + (row[ACCOUNTED] - row[LAST_SEQ]) * interval)
         row[MISSED] += 1.0
         count += 1
     return count

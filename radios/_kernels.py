@@ -21,11 +21,19 @@ try:  # numba is a dependency; the fallback keeps the package importable without
     def jit(fn: F) -> F:
         return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[return-value,no-any-return]
 
+    def jit_inline(fn: F) -> F:
+        """:func:`jit`, and inlined into every compiled caller by numba itself (a small
+        dispatcher on a hot path: a call between compiled functions costs tens of ns)."""
+        return numba.njit(cache=True, nogil=True, inline="always")(fn)  # type: ignore[return-value,no-any-return]
+
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
     def jit(fn: F) -> F:
+        return fn
+
+    def jit_inline(fn: F) -> F:
         return fn
 
 

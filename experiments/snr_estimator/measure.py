@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
-from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -345,44 +343,51 @@ def fading_section(quick: bool) -> None:
     p = 0.1
     seconds = 120.0 if quick else 400.0
     burn = 50.0
-    print(f"## correlated fading (8 Hz Doppler), P_out = {p}: RMS error against the true P_out "
-          f"({seconds:g} s per link, first {burn:g} s left out; 1 dB reports)\n")
-    cases: dict[str, Callable[[], tuple[npt.NDArray[np.bool_], Array, float, float]]] = {
-        "1 kHz": lambda: (*fading_draws(p, 12 if quick else 24, int(seconds * 1000), 1e-3, 5),
-                          1e-3, CorrelatedFading(8.0, 1e-3).rho),
-        "100 Hz": lambda: (*fading_draws(p, 60 if quick else 120, int(seconds * 100), 1e-2, 6),
-                           1e-2, CorrelatedFading(8.0, 1e-2).rho),
-        "100 Hz, 1 kHz chain": lambda: (*fading_draws(p, 60 if quick else 120, int(seconds * 100), 1e-3, 8,
-                                                      every=10), 1e-2, CorrelatedFading(8.0, 1e-3).rho ** 10),
-        "1 kHz, iid": lambda: (*stationary_draws(p, 12 if quick else 24, int(seconds * 1000), 9), 1e-3, 0.0),
-        "100 Hz, iid": lambda: (*stationary_draws(p, 60 if quick else 120, int(seconds * 100), 10), 1e-2, 0.0),
-    }
+    links = 16 if quick else 60
+    print(f"## correlated fading, P_out = {p}: RMS error against the true P_out ({links} links "
+          f"x {seconds:g} s per case, first {burn:g} s left out; 1 dB reports)\n")
     eps = fading_estimators()
     print("| case | |h|^2 corr. time (s) | loss-indicator T_int (s) | " + " | ".join(eps) + " |")
     print("|---|---|---|" + "---|" * len(eps))
-    for name, make in cases.items():
-        t0 = time.perf_counter()
-        ok, snr, interval, rho = make()
-        q = np.where(ok, REPORT.quantise(np.nan_to_num(snr)), NAN)
-        t = np.arange(ok.shape[1]) * interval
-        keep = t >= burn
-        lags = 1 if rho == 0.0 else int(min(ok.shape[1] - 1, 30.0 / interval))
-        c = indicator_autocov(p, rho, lags) if rho > 0 else np.array([p * (1 - p), 0.0])
-        t_int = interval * (1.0 + 2.0 * float(np.sum(c[1:])) / c[0])
-        h_corr = interval * (1.0 + rho**2) / (1.0 - rho**2) if rho > 0 else interval
-        cells = []
-        for ep in eps.values():
-            v = run_estimator(ep, ok, q if ep.kind == "snr" else None, t)[:, keep]
-            rms = math.sqrt(float(np.mean((v - p) ** 2)))
-            if ep.kind != "snr":
-                pred = math.sqrt(counting_variance(ep, c, interval))
-                cells.append(f"{rms:.4f} ({pred:.4f})")
-            else:
-                cells.append(f"{rms:.4f}")
-        print(f"| {name} | {h_corr:.3f} | {t_int:.3f} | " + " | ".join(cells) + " |")
-        print(f"<!-- {name}: {time.perf_counter() - t0:.0f} s -->")
+    n1k, n100 = int(seconds * 1000), int(seconds * 100)
+    for doppler in (8.0, 45.0):
+        ok1, snr1 = fading_draws(p, links, n1k, 1e-3, 5, doppler)
+        rho1 = CorrelatedFading(doppler, 1e-3).rho
+        cases = [(f"{doppler:g} Hz Doppler, 1 kHz", ok1, snr1, 1e-3, rho1),
+                 (f"{doppler:g} Hz Doppler, 1 kHz chain sampled at 100 Hz", ok1[:, ::10],
+                  snr1[:, ::10], 1e-2, rho1**10)]
+        if doppler == 8.0:
+            ok2, snr2 = fading_draws(p, links, n100, 1e-2, 6, doppler)
+            cases.append((f"{doppler:g} Hz Doppler, 100 Hz", ok2, snr2, 1e-2,
+                          CorrelatedFading(doppler, 1e-2).rho))
+        for name, ok, snr, interval, rho in cases:
+            fading_row(name, p, ok, snr, interval, rho, burn, eps)
+    for hz in (1000.0, 100.0):
+        ok, snr = stationary_draws(p, links, int(seconds * hz), 9)
+        fading_row(f"independent, {hz:g} Hz", p, ok, snr, 1.0 / hz, 0.0, burn, eps)
     print("\n(in brackets: the counting estimators' RMS predicted from the exact autocovariance "
           "of the loss indicator; bias is nil for them)\n")
+
+
+def fading_row(name: str, p: float, ok: npt.NDArray[np.bool_], snr: Array, interval: float,
+               rho: float, burn: float, eps: dict[str, EstimatorParams]) -> None:
+    """One line of the fading table: the RMS error of each estimator on these packets."""
+    q = np.where(ok, REPORT.quantise(np.nan_to_num(snr)), NAN)
+    t = np.arange(ok.shape[1]) * interval
+    keep = t >= burn
+    c = (indicator_autocov(p, rho, int(min(ok.shape[1] - 1, 30.0 / interval))) if rho > 0
+         else np.array([p * (1 - p), 0.0]))
+    t_int = interval * (1.0 + 2.0 * float(np.sum(c[1:])) / c[0])
+    h_corr = interval * (1.0 + rho**2) / (1.0 - rho**2) if rho > 0 else interval
+    cells = []
+    for ep in eps.values():
+        v = run_estimator(ep, ok, q if ep.kind == "snr" else None, t)[:, keep]
+        rms = math.sqrt(float(np.mean((v - p) ** 2)))
+        if ep.kind == "snr":
+            cells.append(f"{rms:.4f}")
+        else:
+            cells.append(f"{rms:.4f} ({math.sqrt(counting_variance(ep, c, interval)):.4f})")
+    print(f"| {name} | {h_corr:.3f} | {t_int:.3f} | " + " | ".join(cells) + " |", flush=True)
 
 
 SECTIONS = {"iid": iid_section, "asymptotic": asymptotic_section, "forgetting": forgetting_section,

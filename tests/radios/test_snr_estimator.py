@@ -17,8 +17,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
-from radios import SnrReport
+from radios import CorrelatedFading, Radio, RadioParams, SnrReport
 from radios import _est_kernel as E
+from radios.channel import r_x_from_zeta
 from radios.estimators import EstimatorParams, crlb_variance, snr_gain
 
 M = load("experiments/snr_estimator/measure.py", "snr_measure")
@@ -186,3 +187,20 @@ def test_report_below_threshold_and_bin_edges() -> None:
     est.update(1.0, 0.0, 2.0)  # 2 dB < 4.77 dB
     est.update(0.0, 0.0)
     assert est.mean_snr == pytest.approx(3.0 / E.censored_mle(1.0, 1.0, 1.0, 0.0))
+
+
+def test_fading_draws_are_the_radios() -> None:
+    """The experiment's correlated-fading packets (the radio's Gauss-Markov chain, read
+    directly for speed) are the radio's: same losses and SNRs as ``Radio.decide`` and
+    ``received_snr_db`` with ``CorrelatedFading(8, 1 ms)``, packet by packet."""
+    p, links, n = 0.3, 3, 400
+    ok, snr = M.fading_draws(p, links, n, 1e-3, 5)
+    radio = Radio(RadioParams(outage="correlated", fading=CorrelatedFading(8.0, 1e-3)), 5, links + 1)
+    rx = np.arange(1, links + 1)
+    d = np.full(links, r_x_from_zeta(p, radio.params.channel))
+    for k in range(n):
+        fate = radio.decide(0, k, k * 1e-3, rx, d)
+        assert np.array_equal(fate.delivered, ok[:, k])
+        got = radio.received_snr_db(np.zeros(links, dtype=np.int64), np.full(links, k), rx, d)
+        np.testing.assert_allclose(snr[ok[:, k], k], got[ok[:, k]], rtol=0, atol=1e-9)
+    assert 0.1 < 1 - ok.mean() < 0.6
