@@ -122,7 +122,7 @@ def _update_per_sample(row: np.ndarray, win: np.ndarray, ep: np.ndarray, kind: i
         row[B] = lam * row[B] + loss
 
 
-@jit
+@jit_inline
 def _update_timed(row: np.ndarray, ep: np.ndarray, kind: int, x: float, snr_db: float,
                   t: float) -> None:
     """ewma_time and snr: sums forgotten by exp(-dt/tau) over the send-time gap dt (s)
@@ -139,12 +139,18 @@ def _update_timed(row: np.ndarray, ep: np.ndarray, kind: int, x: float, snr_db: 
     row[B] = lam * row[B] + (1.0 - x)
     if kind == EWMA_TIME:
         row[P] = row[B] / (row[A] + row[B])
-        return
+    else:
+        _update_snr(row, ep, lam, x, snr_db)
+
+
+@jit
+def _update_snr(row: np.ndarray, ep: np.ndarray, lam: float, x: float, snr_db: float) -> None:
+    """The snr kind's own sums (forgotten by ``lam``), the report, the new estimate."""
     row[KSNR] *= lam
     row[SEXC] *= lam
     if x > 0.0 and not math.isnan(snr_db):
         _add_report(row, ep, x, snr_db)
-    row[XHAT] = censored_mle(row[KSNR], row[B], row[A], row[SEXC])
+    row[XHAT] = censored_mle(row[KSNR], row[B], row[A], row[SEXC], row[XHAT])
     row[P] = -math.expm1(-row[XHAT])
 
 
@@ -205,14 +211,17 @@ def _add_report(row: np.ndarray, ep: np.ndarray, x: float, snr_db: float) -> Non
 
 
 @jit
-def censored_mle(k: float, m: float, r: float, s: float) -> float:
+def censored_mle(k: float, m: float, r: float, s: float, x_start: float = 0.0) -> float:
     """x = gamma_th / mean SNR maximising the censored likelihood
     ``k log x - x (r + s) + m log(1 - e^-x)`` of ``r`` received packets (``k`` of them
     with their SNR, excess ``s`` over the threshold in units of gamma_th) and ``m``
     lost ones. Its score ``k/x + m/(e^x - 1) - (r + s)`` is convex and decreasing in
-    x: Newton from below, starting at a point where it is still positive
-    (``x/(e^x - 1) >= 1 - x/2``), rises monotonically to the root. 0 when nothing was
-    lost or known of an SNR, inf when nothing was received."""
+    x, and still positive at ``x0 = (k + m) / (r + s + m/2)`` (``x/(e^x - 1) >= 1 -
+    x/2``), so the root is at least x0 and Newton from any point in [x0, root] rises
+    monotonically to it; from beyond the root one step lands below it, and is clamped
+    to x0. ``x_start`` (e.g. the previous root; 0: none) is where Newton starts when
+    it is above x0. 0 when nothing was lost or known of an SNR, inf when nothing was
+    received."""
     if k + m <= 0.0:
         return 0.0
     if r + s <= 0.0:
@@ -221,13 +230,17 @@ def censored_mle(k: float, m: float, r: float, s: float) -> float:
         return k / (r + s)
     if k <= 0.0:
         return math.log1p(m / (r + s))
-    x = (k + m) / (r + s + 0.5 * m)
+    x0 = (k + m) / (r + s + 0.5 * m)
+    x = x_start if x0 < x_start < math.inf else x0
     for _ in range(100):
         em = math.expm1(x)
-        f = k / x + m / em - (r + s)
-        fp = -k / (x * x) - m / (em * -math.expm1(-x))
+        lost = m / em
+        f = k / x + lost - (r + s)
+        fp = -k / (x * x) - lost * (1.0 + 1.0 / em)  # d/dx 1/(e^x - 1) = -e^x / (e^x - 1)^2
         step = f / fp
         x -= step
+        if x < x0:
+            x = x0
         if abs(step) <= 1e-13 * x:
             break
     return x

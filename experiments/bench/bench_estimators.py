@@ -6,8 +6,8 @@ the compiled observer in one compiled loop (``observe_packet_snr``, or
 ``observe_packet`` for the existing interface), as the agents' tick does; the missed
 ones are accounted for from the sequence gaps. Reported: nanoseconds per received
 packet and per beacon sent (gaps included), best and median of ``--repeat`` runs,
-with the load average before and after (the machine is shared: compare kinds within
-one run, not across runs).
+the cases interleaved, with the load average before and after (on a shared machine
+compare kinds within one run, not across runs).
 
     python experiments/bench/bench_estimators.py [--packets 2000000] [--repeat 7] [--p_out 0.1] [--cpu 0]
 """
@@ -15,7 +15,6 @@ one run, not across runs).
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import statistics
 import time
@@ -79,22 +78,25 @@ def main(argv: list[str] | None = None) -> int:
           f"best and median of {args.repeat} runs")
     print(f"{'case':28s} {'ns/received (best)':>19s} {'median':>8s} {'ns/beacon (best)':>17s} "
           f"{'vs ewma':>8s}")
-    best_base = math.nan
+    setup = {}
     for name, (params, with_snr) in CASES.items():
         ep = params.array()
         row, win = np.zeros(E.ROW), np.zeros(params.window)
         feed(row, win, ep, seqs[:10], ts[:10], snrs[:10], with_snr)  # compile / load the cache
-        times = []
-        for _ in range(args.repeat):
+        setup[name] = (ep, row, win, with_snr)
+    times: dict[str, list[float]] = {name: [] for name in CASES}
+    values = {}
+    for _ in range(args.repeat):  # cases interleaved: a change of load hits them all
+        for name, (ep, row, win, with_snr) in setup.items():
             row[:] = 0.0
             t0 = time.perf_counter()
-            value = feed(row, win, ep, seqs, ts, snrs, with_snr)
-            times.append(time.perf_counter() - t0)
-        best, med = min(times), statistics.median(times)
-        if name.startswith("ewma, observe_packet") and math.isnan(best_base):
-            best_base = best
+            values[name] = feed(row, win, ep, seqs, ts, snrs, with_snr)
+            times[name].append(time.perf_counter() - t0)
+    base = min(times["ewma, observe_packet"])
+    for name, ts_ in times.items():
+        best, med = min(ts_), statistics.median(ts_)
         print(f"{name:28s} {1e9 * best / seqs.size:19.1f} {1e9 * med / seqs.size:8.1f} "
-              f"{1e9 * best / args.packets:17.1f} {best / best_base:8.2f}   (estimate {value:.4f})")
+              f"{1e9 * best / args.packets:17.1f} {best / base:8.2f}   (estimate {values[name]:.4f})")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 

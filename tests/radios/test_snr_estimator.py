@@ -45,11 +45,13 @@ def loglik(x: float, k: float, m: float, r: float, s: float) -> float:
 
 @settings(max_examples=200, deadline=None)
 @given(r=st.floats(0.5, 5e4), kfrac=st.floats(0.0, 1.0), m=st.floats(0.01, 5e4),
-       smean=st.floats(1e-3, 1e3))
-def test_mle_maximises_the_censored_likelihood(r: float, kfrac: float, m: float, smean: float) -> None:
+       smean=st.floats(1e-3, 1e3), start=st.floats(0.0, 800.0))
+def test_mle_maximises_the_censored_likelihood(r: float, kfrac: float, m: float, smean: float,
+                                               start: float) -> None:
     """For any statistics (r received, k <= r of them with an SNR, excess s, m lost) the
     Newton root has zero score and no point found by a bounded scalar maximiser
-    (scipy) over log x has a higher log-likelihood (to 1e-9 relative)."""
+    (scipy) over log x has a higher log-likelihood (to 1e-9 relative); Newton started
+    anywhere (the previous root, as the estimator does) finds the same root."""
     k = kfrac * r
     s = smean * max(k, 1e-3)
     x = E.censored_mle(k, m, r, s)
@@ -60,6 +62,7 @@ def test_mle_maximises_the_censored_likelihood(r: float, kfrac: float, m: float,
                           method="bounded", options={"xatol": 1e-12})
     best = loglik(x, k, m, r, s)
     assert best >= -res.fun - 1e-9 * abs(res.fun)
+    assert E.censored_mle(k, m, r, s, start) == pytest.approx(x, rel=1e-11)
 
 
 def test_mle_closed_forms_and_edges() -> None:
