@@ -1,24 +1,67 @@
-"""Outage estimators from per-packet success indicators (Remark 2 of the paper).
+"""Outage estimators from received packets (Remark 2 of the paper; SPEC 2.5, 2.8, 2.9).
 
 Each estimator takes samples ``x`` = 1 (packet received) or 0 (missed), each
-stamped with the send time it refers to, and estimates ``P_out = 1 - E[x]``.
-For a stationary link with success probability ``q = 1 - p`` and samples one
-beacon interval ``T`` apart:
+stamped with the send time it refers to (s), and estimates ``P_out = 1 - E[x]``;
+the ``snr`` kind also reads the SNR (dB) each received packet was reported with.
+For a stationary link of outage ``p`` (``q = 1 - p``) with independent samples one
+beacon interval ``T`` (s) apart, ``L = exp(-T/tau)``, ``x = -ln q``:
 
-========== ===================================== ============================== ==================
-estimator  estimate                              variance of the estimate        mean lag
-========== ===================================== ============================== ==================
-raw        1 - x_n                               p (1 - p)                       0
-ewma       p_n = p_{n-1} + alpha (1 - x_n - p)   alpha / (2 - alpha) p (1 - p)   (1 - alpha)/alpha T
-window     1 - mean of the last N samples        p (1 - p) / N                   (N - 1)/2 T
-beta       b / (a + b), a <- lam a + x,          ~ (1 - lam)/(1 + lam) p (1 - p) lam / (1 - lam) T
+========== ===================================== ================================= ====================
+estimator  estimate                              variance of the estimate          mean lag
+========== ===================================== ================================= ====================
+raw        1 - x_n                               p (1 - p)                         0
+ewma       p_n = p_{n-1} + alpha (1 - x_n - p)   alpha / (2 - alpha) p (1 - p)     (1 - alpha)/alpha T
+window     1 - mean of the last N samples        p (1 - p) / N                     (N - 1)/2 T
+beta       b / (a + b), a <- lam a + x,          ~ (1 - lam)/(1 + lam) p (1 - p)   lam / (1 - lam) T
            b <- lam b + 1 - x (prior a0, b0)
-========== ===================================== ============================== ==================
+ewma_time  as beta with lam = exp(-dt/tau) over  (1 - L)/(1 + L) p (1 - p)         L/(1 - L) T
+           the send-time gap dt, no prior        ~ p (1 - p) T / (2 tau)           ~ tau - T/2
+snr        1 - exp(-x_hat), x_hat the censored   (1 - L)/(1 + L) x^2 q p/(p + x^2) L/(1 - L) T for small
+           ML of gamma_th / mean SNR from sums   = ewma_time's / (1 + p / x^2):    changes (a fall of
+           forgotten as ewma_time's (below)      /20, /3.4, /1.7 at p .05, .3, .6  the SNR: slower)
+========== ===================================== ================================= ====================
+
+Measured (radios/ESTIMATORS.md, ``experiments/snr_estimator``; 1 dB reports, P_out =
+0.1, RMS error against the true P_out, the first four kinds at their defaults):
+
+============================ ======= ======= ======= ======= ============= ============
+fading                       raw     ewma    window  beta    ewma_time 1 s snr 1 s
+============================ ======= ======= ======= ======= ============= ============
+independent, 1 kHz           0.300   0.048   0.043   0.048   0.0068        0.0021
+independent, 100 Hz          0.300   0.048   0.043   0.048   0.021         0.0068
+Gauss-Markov 8 Hz, 1 kHz     0.300   0.260   0.261   0.260   0.113         0.087
+Gauss-Markov 8 Hz, 100 Hz    0.300   0.089   0.082   0.089   0.042         0.026
+============================ ======= ======= ======= ======= ============= ============
+
+Bias: nil for the counting kinds; ``snr`` has a small-sample bias of about +c/(f tau)
+relative (c = 0.5, 0.35, 0.2 at p = 0.05, 0.3, 0.6; f the beacon rate, Hz) and none
+from 1 dB reports (bins are intervals). Under correlated fading a counting estimate of
+memory tau has about ``2 tau / T_int`` independent samples, ``T_int`` the integrated
+correlation time of the loss indicator (0.39 s for 8 Hz Doppler in the radio's
+Gauss-Markov chain at 1 kHz, 0.041 s at 100 Hz), instead of ``2 tau / T``; the
+variance is ``(1 - L)/(1 + L) [C(0) + 2 sum_k L^k C(k)]`` with C the indicator's
+autocovariance, which the measured RMS errors match to 3 %. The snr estimator's gain
+then falls from ``1 + p/x^2`` to about that times ``T_int / T_h`` (``T_h`` the
+correlation time of |h|^2: 1.6 s and 0.16 s): 1.7 to 2.7 instead of 10 at p = 0.1.
 
 A dither of angular frequency ``w0`` seen through an estimator of mean lag
 ``L`` is delayed by the phase ``w0 L``; a window of length ``N T`` has a null at
 ``w0 N T = 2 pi`` (SPEC 2.5). The raw indicator leaves all averaging to the
-extremum seeker's own filters and adds no lag.
+extremum seeker's own filters and adds no lag. The per-sample kinds' memory is in
+samples, so the same parameters mean 10 times less memory in seconds at 1 kHz than at
+100 Hz; ``ewma_time`` and ``snr`` forget by time (``tau``, s) and mean the same thing at
+every beacon rate.
+
+The ``snr`` estimator (SPEC 2.9): under Rayleigh fading the SNR is exponential of mean
+``gamma_bar``; a packet is lost when it is below ``gamma_th = 2^delta - 1``. With ``r``
+received packets, ``k`` of them with a reported SNR (excess ``s`` over gamma_th in units
+of gamma_th, summed) and ``m`` lost, the log-likelihood of ``x = gamma_th/gamma_bar`` is
+``k log x - x (r + s) + m log(1 - e^-x)``; its maximum (Newton, from below: the score
+is convex and decreasing) gives ``P_out = 1 - e^-x``. A report of ``R`` dB means an SNR
+in ``[R - step/2, R + step/2)``: it adds the mean excess in that bin under the current
+estimate (one EM step; its fixed point is the interval likelihood's maximum); a report
+at the top of the range is right-censored; a received packet without a report counts
+as received only. The counts are forgotten like ewma_time's.
 
 The arithmetic lives in :mod:`radios._est_kernel` (compiled), shared with the
 co-simulation's agents; the classes here are its Python face.

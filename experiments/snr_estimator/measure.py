@@ -48,12 +48,13 @@ def mean_snr_db(p: float, ch: ChannelParams = CH) -> float:
 
 
 def rayleigh_draws(distance: Array, links: int, seed: int,
-                   ch: ChannelParams = CH) -> tuple[npt.NDArray[np.bool_], Array]:
+                   params: RadioParams | None = None) -> tuple[npt.NDArray[np.bool_], Array]:
     """``links`` independent links (sender 0 to receivers 1..links), packet k of each at
     ``distance[k]`` (m): (received (links, n), received SNR in dB (links, n), unquantised,
-    NaN where lost), from ``Radio.decide_pairs`` and ``Radio.received_snr_db``."""
+    NaN where lost), from ``Radio.decide_pairs`` and ``Radio.received_snr_db`` of a
+    radio of ``params`` (default: the default radio, independent Rayleigh fading)."""
     n = distance.size
-    radio = Radio(RadioParams(channel=ch), seed, links + 1)
+    radio = Radio(params or RadioParams(channel=CH), seed, links + 1)
     rx = np.repeat(np.arange(1, links + 1, dtype=np.int64), n)
     seq = np.tile(np.arange(n, dtype=np.int64), links)
     snd = np.zeros_like(rx)
@@ -63,9 +64,10 @@ def rayleigh_draws(distance: Array, links: int, seed: int,
     return ok.reshape(links, n), np.where(ok, snr, NAN).reshape(links, n)
 
 
-def stationary_draws(p: float, links: int, n: int, seed: int) -> tuple[npt.NDArray[np.bool_], Array]:
-    """:func:`rayleigh_draws` at the fixed distance of outage ``p``."""
-    return rayleigh_draws(np.full(n, r_x_from_zeta(p, CH)), links, seed)
+def stationary_draws(p: float, links: int, n: int, seed: int,
+                     params: RadioParams | None = None) -> tuple[npt.NDArray[np.bool_], Array]:
+    """:func:`rayleigh_draws` at the fixed distance of fading outage ``p``."""
+    return rayleigh_draws(np.full(n, r_x_from_zeta(p, CH)), links, seed, params)
 
 
 def fading_draws(p: float, links: int, n: int, interval: float, seed: int, doppler: float = 8.0,
@@ -344,12 +346,9 @@ def fading_section(quick: bool) -> None:
     seconds = 120.0 if quick else 400.0
     burn = 50.0
     links = 16 if quick else 60
-    print(f"## correlated fading, P_out = {p}: RMS error against the true P_out ({links} links "
-          f"x {seconds:g} s per case, first {burn:g} s left out; 1 dB reports)\n")
     eps = fading_estimators()
-    print("| case | |h|^2 corr. time (s) | loss-indicator T_int (s) | " + " | ".join(eps) + " |")
-    print("|---|---|---|" + "---|" * len(eps))
     n1k, n100 = int(seconds * 1000), int(seconds * 100)
+    rows: list[tuple[str, float, float, list[tuple[float, float, float]]]] = []
     for doppler in (8.0, 45.0):
         ok1, snr1 = fading_draws(p, links, n1k, 1e-3, 5, doppler)
         rho1 = CorrelatedFading(doppler, 1e-3).rho
@@ -361,17 +360,32 @@ def fading_section(quick: bool) -> None:
             cases.append((f"{doppler:g} Hz Doppler, 100 Hz", ok2, snr2, 1e-2,
                           CorrelatedFading(doppler, 1e-2).rho))
         for name, ok, snr, interval, rho in cases:
-            fading_row(name, p, ok, snr, interval, rho, burn, eps)
+            rows.append((name, *fading_row(p, ok, snr, interval, rho, burn, eps)))
     for hz in (1000.0, 100.0):
         ok, snr = stationary_draws(p, links, int(seconds * hz), 9)
-        fading_row(f"independent, {hz:g} Hz", p, ok, snr, 1.0 / hz, 0.0, burn, eps)
+        rows.append((f"independent, {hz:g} Hz", *fading_row(p, ok, snr, 1.0 / hz, 0.0, burn, eps)))
+    head = f"P_out = {p}, {links} links x {seconds:g} s per case, first {burn:g} s left out; 1 dB reports"
+    print(f"## correlated fading: RMS error against the true P_out ({head})\n")
+    print("| case | |h|^2 corr. time (s) | loss-indicator T_int (s) | " + " | ".join(eps) + " |")
+    print("|---|---|---|" + "---|" * len(eps))
+    for name, h_corr, t_int, cells in rows:
+        txt = [f"{rms:.4f}" + ("" if math.isnan(pred) else f" ({pred:.4f})") for rms, pred, _ in cells]
+        print(f"| {name} | {h_corr:.3f} | {t_int:.3f} | " + " | ".join(txt) + " |")
     print("\n(in brackets: the counting estimators' RMS predicted from the exact autocovariance "
-          "of the loss indicator; bias is nil for them)\n")
+          "of the loss indicator; they are unbiased)\n")
+    print(f"## correlated fading: bias of the mean estimate, absolute ({head})\n")
+    print("| case | " + " | ".join(eps) + " |")
+    print("|---|" + "---|" * len(eps))
+    for name, _, _, cells in rows:
+        print(f"| {name} | " + " | ".join(f"{bias:+.4f}" for _, _, bias in cells) + " |")
+    print()
 
 
-def fading_row(name: str, p: float, ok: npt.NDArray[np.bool_], snr: Array, interval: float,
-               rho: float, burn: float, eps: dict[str, EstimatorParams]) -> None:
-    """One line of the fading table: the RMS error of each estimator on these packets."""
+def fading_row(p: float, ok: npt.NDArray[np.bool_], snr: Array, interval: float, rho: float,
+               burn: float, eps: dict[str, EstimatorParams]
+               ) -> tuple[float, float, list[tuple[float, float, float]]]:
+    """|h|^2 correlation time (s), loss-indicator T_int (s), and per estimator (RMS error,
+    predicted RMS (counting kinds; NaN for snr), bias) on these packets."""
     q = np.where(ok, REPORT.quantise(np.nan_to_num(snr)), NAN)
     t = np.arange(ok.shape[1]) * interval
     keep = t >= burn
@@ -383,11 +397,9 @@ def fading_row(name: str, p: float, ok: npt.NDArray[np.bool_], snr: Array, inter
     for ep in eps.values():
         v = run_estimator(ep, ok, q if ep.kind == "snr" else None, t)[:, keep]
         rms = math.sqrt(float(np.mean((v - p) ** 2)))
-        if ep.kind == "snr":
-            cells.append(f"{rms:.4f}")
-        else:
-            cells.append(f"{rms:.4f} ({math.sqrt(counting_variance(ep, c, interval)):.4f})")
-    print(f"| {name} | {h_corr:.3f} | {t_int:.3f} | " + " | ".join(cells) + " |", flush=True)
+        pred = NAN if ep.kind == "snr" else math.sqrt(counting_variance(ep, c, interval))
+        cells.append((rms, pred, float(v.mean()) - p))
+    return h_corr, t_int, cells
 
 
 SECTIONS = {"iid": iid_section, "asymptotic": asymptotic_section, "forgetting": forgetting_section,

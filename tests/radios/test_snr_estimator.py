@@ -207,3 +207,22 @@ def test_fading_draws_are_the_radios() -> None:
         got = radio.received_snr_db(np.zeros(links, dtype=np.int64), np.full(links, k), rx, d)
         np.testing.assert_allclose(snr[ok[:, k], k], got[ok[:, k]], rtol=0, atol=1e-9)
     assert 0.1 < 1 - ok.mean() < 0.6
+
+
+def test_other_losses_are_read_as_fades_only_in_part() -> None:
+    """With independent extra loss (radio.extra_loss = 0.05) on a link of fading outage
+    0.1, loss counting estimates the loss rate 1 - 0.9 * 0.95 = 0.145; the SNR estimator,
+    whose received SNRs still say 0.1, lands between: its limit from the expected
+    statistics is 0.1047. Both within 5 standard errors (2,000,000 packets)."""
+    p, extra = 0.1, 0.05
+    ok, snr = M.stationary_draws(p, 10, 200_000, 3, RadioParams(extra_loss=extra))
+    rep = np.where(ok, REPORT.quantise(np.nan_to_num(snr)), math.nan)
+    q = (1 - p) * (1 - extra)
+    x = E.censored_mle(q, 1 - q, q, q / -math.log1p(-p))
+    limit = -math.expm1(-x)
+    assert limit == pytest.approx(0.1047, abs=1e-4)
+    count = batch(EstimatorParams("ewma_time", tau=INF), ok, None).mean()
+    snr_est = batch(EstimatorParams("snr", tau=INF), ok, rep).mean()
+    n = ok.size
+    assert abs(count - (1 - q)) < 5 * math.sqrt(q * (1 - q) / n)
+    assert abs(snr_est - limit) < 5 * math.sqrt(crlb_variance(p) / n) + 5e-4 * p
