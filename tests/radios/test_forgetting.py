@@ -45,8 +45,9 @@ def test_snr_estimator_has_the_same_memory_at_every_rate() -> None:
     the infinite-rate prediction (its mean SNR is what forgets linearly; P_out =
     1 - exp(-gamma_th/gamma_bar) of a mixture of the two regimes follows a fall of the
     SNR slowly, 2.06 tau, and a rise fast, 0.36 tau), +-10 % + one interval, at every
-    rate. Measured: 2.04 to 2.10 and 0.37 to 0.40 over 4x fewer links; the Monte Carlo
-    error of a crossing at these link counts is about 2 % of tau."""
+    rate. These very draws give 2.00, 2.05, 2.07 and 0.40, 0.37, 0.37 (ewma_time 1.00,
+    0.99, 1.01 and 0.90, 0.99, 1.00); the Monte Carlo error of a crossing at these link
+    counts is about 2 % of tau."""
     for p0, p1 in ((0.1, 0.4), (0.4, 0.1)):
         pred = M.predicted_crossing(p0, p1)
         assert pred == pytest.approx(2.06 if p1 > p0 else 0.36, abs=0.01)
