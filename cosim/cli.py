@@ -13,7 +13,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "config": ("cosim.config_cmd", "print the resolved configuration, or every key with --keys"),
     "radio": ("cosim.radio_cmd", "print the paper's channel reference numbers and draw Fig. 1 and 2"),
     "sweep": ("cosim.sweep_cmd", "run a configuration over a grid of keys and seeds, in parallel, resumable"),
-    "report": ("cosim.report_cmd", "redraw a sweep's aggregate and figures from its results.csv"),
+    "report": ("cosim.report_cmd", "redraw a sweep's aggregate and figures from its results.csv; "
+               "--html: one self-contained report.html of a run or a sweep"),
+    "export": ("cosim.export_cmd", "write run.mcap (--mcap) and the formation movie (--animate) of a run folder"),
     "deploy": ("cosim.deploy_cmd", "run a scenario on P agent processes over zenoh (loopback) and write its outputs"),
     "coordinator": ("cosim.coordinator_cmd", "coordinate a deployment whose agent processes run elsewhere"),
     "agent": ("cosim.agent_cmd", "one agent process of a deployment (joins a coordinator)"),

@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from cosim import viz
 from cosim.coordinator_cmd import add_deploy_arguments, finish
 from cosim.run_cmd import add_config_arguments
 
@@ -16,6 +17,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--processes", "-P", type=int, default=2, metavar="P",
                    help="agent processes (the agents are split in contiguous blocks; default 2)")
     add_deploy_arguments(p)
+    viz.add_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -31,13 +33,16 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_or_report(args, err)
     if cfg is None:
         return 2
+    if viz.refused(args, err, "cosim deploy"):
+        return 2
     out = Path(args.out) if args.out else fresh_dir()
     args.out = str(out)
     try:
-        with _progress(args, err, float(cfg["sim"]["dt"])) as progress:
+        with _progress(args, err, float(cfg["sim"]["dt"])) as progress, viz.live_deploy(args, err, cfg) as live:
             dep = Deployment(cfg, args.processes, log_dir=out / "deploy", run_id=args.run_id,
                              realtime=args.realtime, lookahead_ms=args.lookahead_ms,
                              progress=progress, out=out)
+            dep.coordinator.on_status = live
             if not args.quiet:
                 err.print(f"run id [bold]{dep.run_id}[/], coordinator on {dep.endpoint}, "
                           f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
@@ -49,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         err.print("[bold red]cosim deploy:[/] interrupted")
         return 130
-    return finish(result, args, err)
+    code = finish(result, args, err)
+    viz.write_files(out, args, err, result)
+    return code
 
 
 class _progress:

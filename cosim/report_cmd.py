@@ -14,15 +14,17 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from cosim import config
+from cosim import config, html_report, viz
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("dir", help="a sweep folder (holding results.csv)")
+    p.add_argument("dir", help="a sweep folder (holding results.csv), or with --html a run folder")
     p.add_argument("--metric", action="append", default=[], metavar="NAME",
                    help="a measure to draw and tabulate (repeatable)")
     p.add_argument("--no-figures", action="store_true", help="only aggregate.csv and the table")
     p.add_argument("--quiet", action="store_true", help="no table")
+    p.add_argument("--html", action="store_true",
+                   help="also write DIR/report.html, one self-contained page (needs the viz extra)")
 
 
 def _metrics(d: Path, given: Sequence[str]) -> list[str]:
@@ -95,6 +97,14 @@ def run(args: argparse.Namespace) -> int:
 
     err = Console(stderr=True)
     d = Path(args.dir)
+    if viz.refused(args, err, "cosim report"):
+        return 2
+    if html_report.is_run_folder(d):
+        if not args.html:
+            err.print(f"[bold red]error:[/] {str(d)!r} is a run folder: cosim report RUN --html", highlight=False)
+            return 2
+        err.print(f"wrote {html_report.write_run(d)}", highlight=False)
+        return 0
     metrics = _metrics(d, args.metric)
     try:
         res, _, agg, files = sweep.report(d, metrics, figures=not args.no_figures)
@@ -105,6 +115,8 @@ def run(args: argparse.Namespace) -> int:
         print_aggregate(res, agg, metrics, table_console(), title=f"sweep {d}")
         err.print(f"{len(res.rows)} runs, {len(agg)} grid points: {d / 'aggregate.csv'}, "
                   f"{len(files)} figures in {d / 'figures'}")
+    if args.html:
+        err.print(f"wrote {html_report.write_sweep(d, res, agg, metrics)}", highlight=False)
     return 0
 
 

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from cosim import config
+from cosim import config, viz
 
 
 def add_config_arguments(p: argparse.ArgumentParser) -> None:
@@ -23,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, help="output folder (default: a fresh folder under runs/)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     p.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    viz.add_arguments(p)
 
 
 def load_config(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
@@ -50,23 +51,29 @@ def run(args: argparse.Namespace) -> int:
     cfg = load_or_report(args, err)
     if cfg is None:
         return 2
+    if viz.refused(args, err, "cosim run"):
+        return 2
     from cosim.kernel import Simulation
     from cosim.output import fresh_dir, write_run
 
     sim = Simulation(cfg)
     out = Path(args.out) if args.out else fresh_dir()
-    if args.quiet:
-        result = sim.run()
-    else:
-        result = _run_with_progress(sim, err)
+    with viz.live_run(args, err, sim) as feed:
+        if args.quiet:
+            result = sim.run(feed)
+        else:
+            result = _run_with_progress(sim, err, feed)
     write_run(out, result, figures=not args.no_figures)
+    viz.write_files(out, args, err, result)
     if not args.quiet:
         print_table(result.summary, out, Console())
     return 0 if result.summary["complete"] else 130
 
 
-def _run_with_progress(sim: Any, console: Any) -> Any:
+def _run_with_progress(sim: Any, console: Any, also: Any = None) -> Any:
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from cosim.live import chain
 
     dt = sim.dt
     with Progress(
@@ -83,7 +90,7 @@ def _run_with_progress(sim: Any, console: Any) -> Any:
         def progress(tick: int, total: int, wall: float) -> None:
             bar.update(task, completed=tick, simt=tick * dt, rtf=(tick * dt / wall) if wall > 0 else 0.0)
 
-        return sim.run(progress)
+        return sim.run(chain(progress, also))
 
 
 def _fmt(v: Any) -> str:

@@ -116,6 +116,8 @@ class Coordinator:
         self._replay_pubs: dict[int, Any] = {}
         self.progress = progress
         self.log = log
+        #: called with (process, status message) for each status of a run's process (``--live``)
+        self.on_status: Callable[[int, dict[str, Any]], None] | None = None
         self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         self.procs: dict[int, ProcInfo] = {}
         self.rejected: dict[str, int] = {}
@@ -463,6 +465,8 @@ class Coordinator:
                     self._tick_seen = max(self._tick_seen, msg["tick"])
                     if self.out is not None:
                         self._keep_sample(p, msg)
+                    if self.on_status is not None:
+                        self.on_status(p, msg)
         elif tag == "result":
             self._result(key, payload)
 
