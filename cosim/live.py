@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Iterator, Mapping
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ import numpy as np
 from cosim.foxglove_topics import Sample, Topics, ns
 
 HOST = "127.0.0.1"
+SUBPROTOCOL = "foxglove.sdk.v1"  #: the WebSocket subprotocol of foxglove-sdk's server
 
 
 class Throttle:
@@ -76,6 +77,11 @@ class LiveServer:
             def on_subscribe(self, client: Any, channel: Any) -> None:
                 subscribed.set()
 
+        import foxglove.messages  # noqa: F401  (imported now, not in the first publish's time)
+
+        from cosim.foxglove_topics import outage_colours
+
+        outage_colours(np.zeros(1))  # the colour map, likewise
         self.context = foxglove.Context()
         self.topics = Topics(self.context)
         self.server = foxglove.start_server(name=name, host=HOST, port=port, context=self.context,
@@ -187,8 +193,10 @@ class DeployFeed:
         self.throttle.spent(time.perf_counter() - t0)
 
     def sample(self, tick: int, row: Mapping[int, tuple[float, float, list[tuple[int, float, float]]]]) -> Sample:
-        """The sample of ``tick`` from the agents' states (spacing from their positions, true
-        outage from the channel model, as the recorder computes them)."""
+        """The sample of a status at ``tick`` from the agents' states (spacing from their
+        positions, true outage from the channel model, as the recorder computes them). A
+        process sends its status at a window boundary, before tick ``tick`` runs: the state
+        is that after tick ``tick - 1``, the recorder's sample at time ``(tick - 1) * dt``."""
         from radios.channel import outage
 
         pos = np.full((self.n, 2), np.nan)
@@ -199,7 +207,44 @@ class DeployFeed:
         links[:, 3] = np.linalg.norm(pos[links[:, 1].astype(np.int64)] - pos[links[:, 0].astype(np.int64)], axis=1)
         ok = np.isfinite(links[:, 3]) & (links[:, 3] > 0)
         links[ok, 5] = outage(links[ok, 3], self.channel)
-        return Sample(tick * self.dt, pos, np.isfinite(pos).all(axis=1), links)
+        return Sample(max(tick - 1, 0) * self.dt, pos, np.isfinite(pos).all(axis=1), links)
+
+
+def watch(url: str, topics: Collection[str] | None = None, timeout: float = 30.0
+          ) -> Iterator[tuple[dict[str, Any], int, bytes]]:
+    """A Foxglove WebSocket client (``websockets``, subprotocol ``foxglove.sdk.v1``): subscribes
+    to ``topics`` (default: every channel advertised) and yields (channel as advertised, log
+    time in ns, payload) for each message until the server closes the connection (the run
+    ended) or sends nothing for ``timeout`` s. A script can follow a live run with it."""
+    import json
+    import struct
+
+    from websockets.exceptions import ConnectionClosed
+    from websockets.sync.client import connect
+
+    channels: dict[int, dict[str, Any]] = {}
+    subscribed: dict[int, dict[str, Any]] = {}
+    with connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout) as ws:
+        while True:
+            try:
+                frame = ws.recv(timeout=timeout)
+            except (ConnectionClosed, TimeoutError):
+                return
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg.get("op") == "advertise":
+                    new = [c for c in msg["channels"] if topics is None or c["topic"] in topics]
+                    subs = []
+                    for c in new:
+                        sid = len(subscribed) + len(subs) + 1
+                        channels[c["id"]] = subscribed[sid] = c
+                        subs.append({"id": sid, "channelId": c["id"]})
+                    if subs:
+                        ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+            elif frame[:1] == b"\x01" and len(frame) >= 13:  # message data: u32 subscription, u64 log time
+                sid, log_time = struct.unpack_from("<IQ", frame, 1)
+                if sid in subscribed:
+                    yield subscribed[sid], log_time, bytes(frame[13:])
 
 
 def _total(parts: Any) -> dict[str, Any] | None:

@@ -7,18 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from vhelpers import CRASH
+
 from cosim.cli import main
-
-CRASH = """
-[sim]
-duration = 1.0
-
-[[faults]]
-kind = "crash"
-agent = 9
-start = 0.3
-restart = 0.6
-"""
 
 HAVE_FOXGLOVE = importlib.util.find_spec("foxglove") is not None
 

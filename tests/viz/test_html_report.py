@@ -1,0 +1,128 @@
+"""``cosim report DIR --html``: one self-contained report.html for a run folder and for a
+sweep folder, rendered in headless Chromium (skipped where Chromium cannot be had)."""
+
+from __future__ import annotations
+
+import base64
+import io
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+
+pytest.importorskip("jinja2", reason="needs the viz extra (jinja2): pip install -e '.[viz]'")
+from PIL import Image  # noqa: E402
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed "
+                                    "(Debian: apt-get install chromium; .ci/run installs it)")
+
+
+class Page(HTMLParser):
+    """What the tests look at in a page: the title, the tables' rows by section, the images."""
+
+    def __init__(self, text: str) -> None:
+        super().__init__()
+        self.title = ""
+        self.rows: dict[str, int] = {}
+        self.images: list[str] = []
+        self.links: list[str] = []
+        self._section = ""
+        self._in_title = False
+        self.feed(text)
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        a = dict(attrs)
+        if tag == "title":
+            self._in_title = True
+        elif tag == "section":
+            self._section = a.get("id") or ""
+        elif tag == "tr":
+            self.rows[self._section] = self.rows.get(self._section, 0) + 1
+        elif tag == "img":
+            self.images.append(a.get("src") or "")
+        elif tag in ("link", "script") and (a.get("href") or a.get("src")):
+            self.links.append(a.get("href") or a.get("src") or "")
+
+    def handle_endtag(self, tag: str) -> None:
+        self._in_title = self._in_title and tag != "title"
+
+    def handle_data(self, data: str) -> None:
+        if self._in_title:
+            self.title += data
+
+
+def chromium(page: Path, tmp: Path, size: tuple[int, int] = (1280, 1400)) -> tuple[str, np.ndarray]:
+    """The DOM Chromium built of ``page`` and a screenshot of its first ``size`` pixels."""
+    assert CHROMIUM is not None
+    flags = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", "--no-first-run", f"--user-data-dir={tmp / 'profile'}",
+             f"--window-size={size[0]},{size[1]}"]
+    url = page.resolve().as_uri()
+    dom = subprocess.run([*flags, "--dump-dom", url], capture_output=True, text=True, timeout=120, check=True).stdout
+    shot = tmp / "shot.png"
+    subprocess.run([*flags, f"--screenshot={shot}", url], capture_output=True, timeout=120, check=True)
+    with Image.open(shot) as im:
+        return dom, np.asarray(im.convert("RGB")).astype(np.int64)
+
+
+def near(img: np.ndarray, rgb: tuple[int, int, int], tol: int = 12) -> int:
+    """Pixels within ``tol`` of colour ``rgb``."""
+    return int((np.abs(img - np.array(rgb)).max(axis=2) <= tol).sum())
+
+
+def check_page(html: Path, title: str, figures: int) -> Page:
+    page = Page(html.read_text())
+    assert page.title == title
+    assert page.links == []  # self-contained: nothing to fetch
+    assert len(page.images) == figures
+    for src in page.images:
+        assert src.startswith("data:image/png;base64,")
+        with Image.open(io.BytesIO(base64.b64decode(src.split(",", 1)[1]))) as im:
+            assert im.format == "PNG" and min(im.size) > 100
+    return page
+
+
+def test_run_report(viz_run: Path, tmp_path: Path) -> None:
+    assert main(["report", str(viz_run), "--html"]) == 0
+    html = viz_run / "report.html"
+    page = check_page(html, f"cosim run {viz_run.name}", figures=3)
+    assert page.rows["summary"] > 25 and page.rows["packets"] >= 6 and page.rows["faults"] >= 4
+    text = html.read_text()
+    assert "the balance holds" in text and "restart" in text
+    if CHROMIUM is None:
+        pytest.skip("headless Chromium is not installed (Debian: apt-get install chromium): rendering not checked")
+    dom, shot = chromium(html, tmp_path)
+    rendered = Page(dom)
+    assert rendered.title == page.title and rendered.rows == page.rows and rendered.images == page.images
+    assert shot.shape == (1400, 1280, 3)
+    assert shot.std() > 20  # not blank
+    assert near(shot, (0x1F, 0x3B, 0x57)) > 20_000  # the header bar
+    assert near(shot, (31, 119, 180), tol=20) > 500  # the figures' lines (matplotlib's tab:blue): images drawn
+
+
+def test_report_of_a_run_folder_needs_html(viz_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["report", str(viz_run)]) == 2
+    assert "is a run folder" in capsys.readouterr().err
+
+
+def test_sweep_report(tmp_path: Path) -> None:
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--set", "sim.duration=0.2", "--grid", "control.mu=25,50", "--seeds", "1",
+                 "--jobs", "1", "--out", str(out), "--metric", "spacing_median"]) == 0
+    assert main(["report", str(out), "--html", "--quiet"]) == 0
+    html = out / "report.html"
+    n_figures = len(list((out / "figures").glob("*.png")))
+    page = check_page(html, f"cosim sweep {out.name}", figures=n_figures)
+    assert n_figures >= 1
+    assert page.rows["aggregate"] == 3 and page.rows["packets"] == 3  # a header and two grid points / runs
+    if CHROMIUM is None:
+        pytest.skip("headless Chromium is not installed (Debian: apt-get install chromium): rendering not checked")
+    dom, shot = chromium(html, tmp_path)
+    assert Page(dom).rows == page.rows
+    assert shot.std() > 20 and near(shot, (0x1F, 0x3B, 0x57)) > 20_000

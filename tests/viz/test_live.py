@@ -1,0 +1,150 @@
+"""``--live``: a Foxglove WebSocket client subscribed to a running ``cosim run`` (and ``cosim
+deploy``) receives poses and links equal to the run's time series at the same simulated time."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from vhelpers import CRASH
+
+from cosim.live import Throttle, chain
+from cosim.output import load_timeseries
+
+
+def test_throttle_caps_rate_and_cost() -> None:
+    """At most max_hz actions per second, and none while their cost exceeds the budget."""
+    now = [0.0]
+    th = Throttle(max_hz=8, budget=0.05, clock=lambda: now[0])
+    allowed = []
+    for k in range(1024):  # 8 s in steps of 1/128 s (exact in binary), each action costing 1 ms: rate-bound
+        now[0] = k / 128
+        if th.due():
+            allowed.append(now[0])
+            th.spent(0.001)
+    assert len(allowed) == 64 and np.all(np.diff(allowed) == 0.125)
+    now[0] = t0 = 0.0
+    th = Throttle(max_hz=1000, budget=0.05, clock=lambda: now[0])
+    n = 0
+    for k in range(1, 10001):  # each action costs 10 ms: budget-bound, 5 % of 10 s = 0.5 s
+        now[0] = t0 + k * 0.001
+        if th.due():
+            n += 1
+            th.spent(0.01)
+            assert th.used <= 0.05 * (now[0] - t0) + 0.01
+    assert 45 <= n <= 51
+    with pytest.raises(ValueError, match="budget"):
+        Throttle(budget=0.0)
+
+
+def test_chain_calls_each_callback() -> None:
+    seen: list[tuple[str, int]] = []
+    assert chain(None, None) is None
+    one = chain(None, lambda t, n, w: seen.append(("a", t)))
+    assert one is not None
+    one(1, 2, 0.0)
+    both = chain(lambda t, n, w: seen.append(("a", t)), lambda t, n, w: seen.append(("b", t)))
+    assert both is not None
+    both(3, 4, 0.0)
+    assert seen == [("a", 1), ("a", 3), ("b", 3)]
+
+
+def _follow(argv: list[str], out: Path) -> list[tuple[dict[str, Any], int, bytes]]:
+    """Start ``cosim ARGV --live --live-wait 300 --out OUT``, read the URL it prints, follow it
+    to the end with :func:`cosim.live.watch`; the messages received."""
+    from cosim.live import watch
+
+    proc = subprocess.Popen([sys.executable, "-m", "cosim", *argv, "--live", "--live-wait", "300",
+                             "--no-figures", "--out", str(out)], stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stderr is not None
+        url = None
+        for line in proc.stderr:  # the URL is printed before the run waits for a viewer
+            m = re.search(r"live view on (ws://127\.0\.0\.1:\d+)", line)
+            if m:
+                url = m.group(1)
+                break
+        assert url is not None, "no live view URL printed"
+        got = list(watch(url, timeout=120))
+        assert proc.wait(timeout=600) == 0, proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if proc.stderr is not None:
+            proc.stderr.close()
+    return got
+
+
+def _check(got: list[tuple[dict[str, Any], int, bytes]], ts: dict[str, Any], min_samples: int,
+           samples_only: bool = False) -> int:
+    """Every /tf and /links message equals the time series' sample of its log time (with
+    ``samples_only``, every one whose log time is a sample's); the count of samples seen."""
+    from mcap.records import Schema
+    from mcap_protobuf.decoder import DecoderFactory
+
+    t_ns = {round(t * 1e9): k for k, t in enumerate(ts["t"].tolist())}
+    bounds = np.searchsorted(ts["link_sample"], np.arange(len(ts["t"]) + 1))
+    tf = [(c, lt, p) for c, lt, p in got if c["topic"] == "/tf" and (lt in t_ns or not samples_only)]
+    links = [(c, lt, p) for c, lt, p in got if c["topic"] == "/links" and (lt in t_ns or not samples_only)]
+    assert len(tf) >= min_samples and len(links) >= min_samples, (len(tf), len(links))
+    c = tf[0][0]
+    assert (c["encoding"], c["schemaName"], c["schemaEncoding"]) == ("protobuf", "foxglove.FrameTransforms", "protobuf")
+    decode = DecoderFactory().decoder_for("protobuf", Schema(id=1, name=c["schemaName"], encoding="protobuf",
+                                                             data=base64.b64decode(c["schema"])))
+    assert decode is not None
+    times = [lt for _, lt, _ in tf]
+    assert times == sorted(times) and len(set(times)) == len(times)
+    for _, lt, payload in tf:
+        k = t_ns[lt]  # a sample of the run at exactly this simulated time
+        msg = decode(payload)
+        ids = [int(x.child_frame_id.removeprefix("agent_")) for x in msg.transforms]
+        assert ids == [a for a in range(ts["positions"].shape[1]) if np.isfinite(ts["positions"][k, a]).all()]
+        xy = np.array([[x.translation.x, x.translation.y] for x in msg.transforms])
+        np.testing.assert_array_equal(xy, ts["positions"][k, ids])
+    for _, lt, payload in links:
+        k = t_ns[lt]
+        body = json.loads(payload)
+        lo, hi = bounds[k], bounds[k + 1]
+        got_rows = sorted((x["i"], x["j"], x["r_hat"], x["outage_est"]) for x in body["links"])
+        want = sorted(zip(ts["link_i"][lo:hi].tolist(), ts["link_j"][lo:hi].tolist(), ts["r_hat"][lo:hi].tolist(),
+                          ts["outage_est"][lo:hi].tolist(), strict=True))
+        assert got_rows == want
+    return len(tf)
+
+
+def test_live_run_serves_the_run(tmp_path: Path) -> None:
+    pytest.importorskip("foxglove", reason="needs the viz extra (foxglove-sdk)")
+    pytest.importorskip("websockets", reason="needs the viz extra (websockets)")
+    pytest.importorskip("mcap_protobuf", reason="needs the viz extra (mcap-protobuf-support)")
+    cfg = tmp_path / "crash.toml"
+    cfg.write_text(CRASH)
+    got = _follow(["run", str(cfg), "--quiet"], tmp_path / "run")
+    ts = load_timeseries(tmp_path / "run" / "timeseries.npz")
+    _check(got, ts, min_samples=2)
+    topics = {c["topic"] for c, _, _ in got}
+    assert {"/tf", "/scene", "/links", "/packets"} <= topics
+    packets = [json.loads(p) for c, _, p in got if c["topic"] == "/packets"]
+    assert all(p["sent"] > 0 for p in packets) and packets == sorted(packets, key=lambda p: p["sent"])
+
+
+def test_live_deploy_serves_the_statuses(tmp_path: Path) -> None:
+    """``cosim deploy -P 2 --live``: the coordinator's statuses (every 0.1 s simulated)
+    become samples equal to the deployment's time series at those times."""
+    pytest.importorskip("foxglove", reason="needs the viz extra (foxglove-sdk)")
+    pytest.importorskip("websockets", reason="needs the viz extra (websockets)")
+    pytest.importorskip("mcap_protobuf", reason="needs the viz extra (mcap-protobuf-support)")
+    got = _follow(["deploy", "-P", "2", "--set", "sim.duration=1.0", "--quiet"], tmp_path / "dep")
+    ts = load_timeseries(tmp_path / "dep" / "timeseries.npz")
+    # statuses every 100 ticks (the state after ticks 0, 100, ...: samples of the run) and a
+    # heartbeat after a second of wall time without one (at any tick: not compared)
+    n = _check(got, ts, min_samples=1, samples_only=True)
+    assert 1 <= n <= 10
