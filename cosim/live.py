@@ -63,6 +63,13 @@ class Throttle:
     def spent(self, seconds: float) -> None:
         self.used += seconds
 
+    def report(self) -> str:
+        """One line: samples published, time spent publishing and its share of the time since the start."""
+        elapsed = self.clock() - self.t0
+        share = 100 * self.used / elapsed if elapsed > 0 else 0.0
+        return (f"live view: {self.allowed} samples published, {self.skipped} held back by the throttle, "
+                f"{self.used:.3f} s publishing ({share:.2f} % of {elapsed:.1f} s)")
+
 
 class LiveServer:
     """A Foxglove WebSocket server on 127.0.0.1:``port`` (0: a free port) serving :class:`Topics`."""

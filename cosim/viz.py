@@ -74,7 +74,7 @@ def live_server(args: argparse.Namespace, err: Any) -> Iterator[Any]:
 
     with LiveServer(args.live_port) as server:
         err.print(f"live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket)",
-                  highlight=False)
+                  highlight=False, soft_wrap=True)
         if args.live_wait > 0 and not server.wait_for_viewer(args.live_wait):
             err.print(f"no viewer subscribed within {args.live_wait:g} s: running anyway", highlight=False)
         yield server
@@ -90,7 +90,9 @@ def live_run(args: argparse.Namespace, err: Any, sim: Any) -> Iterator[Any]:
         else:
             from cosim.live import RunFeed
 
-            yield RunFeed(server, sim)
+            feed = RunFeed(server, sim)
+            yield feed
+            err.print(feed.throttle.report(), highlight=False, soft_wrap=True)
 
 
 @contextlib.contextmanager
@@ -104,8 +106,10 @@ def live_deploy(args: argparse.Namespace, err: Any, cfg: Any) -> Iterator[Any]:
             from cosim import build
             from cosim.live import DeployFeed
 
-            yield DeployFeed(server, len(cfg["scenario"]["positions"]), float(cfg["sim"]["dt"]),
-                             build.channel(cfg))
+            feed = DeployFeed(server, len(cfg["scenario"]["positions"]), float(cfg["sim"]["dt"]),
+                              build.channel(cfg))
+            yield feed
+            err.print(feed.throttle.report(), highlight=False, soft_wrap=True)
 
 
 def write_files(out: str | Path, args: argparse.Namespace, err: Any, result: Any = None) -> list[Path]:
