@@ -41,7 +41,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         t = Path(tmp)
         (t / "crash.toml").write_text(CONFIG)
-        run = t / "run"
+        run = t / "paper-crash"
         cosim = [sys.executable, "-m", "cosim"]
         subprocess.run([*cosim, "run", str(t / "crash.toml"), "--set", f"sim.duration={a.duration}", "--quiet",
                         "--animate", "--out", str(run)], check=True)
