@@ -132,6 +132,9 @@ def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Seq
         info = json.loads((d / "sweep.json").read_text())
     except (OSError, ValueError):
         info = {}
+    info = info if isinstance(info, dict) else {}
+    seeds = info.get("seeds")
+    seeds = ", ".join(map(str, seeds)) if isinstance(seeds, list) else seeds
     pk = [c for c in (f"packets.{k}" for k in PACKET_KEYS) if c in res.columns]
     runs = [{"run": r["run"], "axes": [r[a] for a in res.axes], "seed": r.get("seed", ""),
              "status": r.get("status", ""), "error": r.get("error", ""),
@@ -142,7 +145,7 @@ def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Seq
         for e in (summary or {}).get("faults", {}).get("events", []):
             events.append({"run": r["run"], **e})
     return render("sweep.html.j2", title=f"cosim sweep {d.name}", axes=res.axes, metrics=shown, table=table,
-                  info=info if isinstance(info, dict) else {}, figures=figures(d / "figures"),
+                  info=info, seeds=seeds, figures=figures(d / "figures"),
                   packet_columns=[c.removeprefix("packets.") for c in pk], runs=runs, events=events)
 
 

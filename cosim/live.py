@@ -84,7 +84,7 @@ class LiveServer:
             def on_subscribe(self, client: Any, channel: Any) -> None:
                 subscribed.set()
 
-        import foxglove.messages  # noqa: F401  (imported now, not in the first publish's time)
+        import foxglove.messages  # imported now, not within the first publish's time
 
         from cosim.foxglove_topics import outage_colours
 
@@ -228,10 +228,11 @@ def watch(url: str, topics: Collection[str] | None = None, timeout: float = 30.0
 
     from websockets.exceptions import ConnectionClosed
     from websockets.sync.client import connect
+    from websockets.typing import Subprotocol
 
     channels: dict[int, dict[str, Any]] = {}
     subscribed: dict[int, dict[str, Any]] = {}
-    with connect(url, subprotocols=[SUBPROTOCOL], open_timeout=timeout) as ws:
+    with connect(url, subprotocols=[Subprotocol(SUBPROTOCOL)], open_timeout=timeout) as ws:
         while True:
             try:
                 frame = ws.recv(timeout=timeout)
@@ -241,7 +242,7 @@ def watch(url: str, topics: Collection[str] | None = None, timeout: float = 30.0
                 msg = json.loads(frame)
                 if msg.get("op") == "advertise":
                     new = [c for c in msg["channels"] if topics is None or c["topic"] in topics]
-                    subs = []
+                    subs: list[dict[str, int]] = []
                     for c in new:
                         sid = len(subscribed) + len(subs) + 1
                         channels[c["id"]] = subscribed[sid] = c

@@ -39,11 +39,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --live, wait up to SECONDS for a viewer to subscribe before the run starts")
 
 
+def _importable(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):  # a broken or blocked module
+        return False
+
+
 def missing(args: argparse.Namespace) -> str | None:
     """The one-line error for a flag whose extra is not installed, or None."""
     for flag, modules in NEEDS.items():
         if getattr(args, flag, False):
-            absent = [m for m in modules if importlib.util.find_spec(m) is None]
+            absent = [m for m in modules if not _importable(m)]
             if absent:
                 return (f"--{flag} needs the viz extra ({', '.join(absent)} is not installed): "
                         f"{EXTRA_HINT}")

@@ -6,7 +6,6 @@ import importlib.util
 from pathlib import Path
 
 import pytest
-
 from vhelpers import CRASH
 
 from cosim.cli import main

@@ -12,11 +12,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from cosim.cli import main
 
 pytest.importorskip("jinja2", reason="needs the viz extra (jinja2): pip install -e '.[viz]'")
-from PIL import Image  # noqa: E402
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed "

@@ -13,7 +13,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-
 from vhelpers import CRASH
 
 from cosim.live import Throttle, chain

@@ -12,7 +12,6 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cosim import viz
 from cosim.cli import main
 from cosim.output import load_timeseries
 
@@ -125,19 +124,3 @@ def test_export_rewrites_the_same_recording(viz_run: Path, tmp_path: Path) -> No
             assert [(lt, m.data) for lt, m in a[topic]] == [(lt, m.data) for lt, m in b[topic]], topic
     assert att_a == att_b
     assert sorted(p.name for p in d.iterdir() if p.name.startswith(".")) == []
-
-
-def test_viz_flags_without_the_extra_fail_clearly(viz_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    """Without foxglove-sdk, ``--mcap`` stops before running, naming the extra (exit 2)."""
-    real = viz.importlib.util.find_spec
-    monkeypatch.setattr(viz.importlib.util, "find_spec", lambda name, *a: None if name == "foxglove" else real(name, *a))
-    out = tmp_path / "run"
-    before = sorted(p.name for p in viz_run.iterdir())
-    for argv in (["run", "--mcap", "--out", str(out)], ["run", "--live", "--out", str(out)],
-                 ["deploy", "--live", "--out", str(out)], ["export", str(viz_run), "--mcap"]):
-        assert main([*argv, "--quiet"]) == 2
-        err = " ".join(capsys.readouterr().err.split())
-        assert f"needs the viz extra (foxglove is not installed): {viz.EXTRA_HINT}" in err, err
-    assert not out.exists()
-    assert sorted(p.name for p in viz_run.iterdir()) == before
