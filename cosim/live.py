@@ -6,8 +6,9 @@ The server advertises the ``time`` capability and broadcasts the simulated time 
 sample it publishes.
 
 A :class:`Throttle` bounds what publishing costs the run: at most ``max_hz`` samples per
-wall second, and only while the time spent publishing stays below ``budget`` of the wall
-time elapsed; nothing is built while no viewer is subscribed.
+wall second, and only while the CPU time the simulation's thread spent publishing stays
+below ``budget`` (2 %) of the CPU time it used since the start; nothing is built while no
+viewer is subscribed.
 
 * ``cosim run --live``: :class:`RunFeed` is called with the run's progress (every 250
   ticks) and publishes the recorder's latest sample, which is the time series' row at that
@@ -19,6 +20,7 @@ time elapsed; nothing is built while no viewer is subscribed.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Callable, Collection, Iterator, Mapping
@@ -33,26 +35,31 @@ SUBPROTOCOL = "foxglove.sdk.v1"  #: the WebSocket subprotocol of foxglove-sdk's 
 
 
 class Throttle:
-    """Allows an action at most ``max_hz`` times per second, and only while the time spent
-    in it (reported with :meth:`spent`) is at most ``budget`` of the time since the start.
-    ``clock`` returns seconds (wall clock by default)."""
+    """Allows an action at most ``max_hz`` times per second of ``clock`` (wall time), and only
+    while the ``cost`` time spent in it (measured by :meth:`charge`) is at most ``budget`` of
+    the ``cost`` time since the start. ``cost`` defaults to the calling thread's CPU time, so
+    the bound holds however loaded the machine is: the live view takes at most ``budget`` of
+    what the simulation's thread itself uses."""
 
     def __init__(self, max_hz: float = 20.0, budget: float = 0.02,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+                 clock: Callable[[], float] = time.perf_counter,
+                 cost: Callable[[], float] = time.thread_time) -> None:
         if not max_hz > 0 or not 0 < budget <= 1:
             raise ValueError(f"Throttle needs max_hz > 0 and 0 < budget <= 1, got {max_hz!r}, {budget!r}")
         self.period = 1.0 / max_hz
         self.budget = budget
         self.clock = clock
-        self.t0 = clock()
+        self.cost = cost
+        self.c0 = cost()
         self.last = -float("inf")
         self.used = 0.0
         self.allowed = 0
         self.skipped = 0
 
     def due(self) -> bool:
+        """Whether the action may run now (counted as allowed or held back)."""
         now = self.clock()
-        ok = now - self.last >= self.period and self.used <= self.budget * (now - self.t0)
+        ok = now - self.last >= self.period and self.used <= self.budget * (self.cost() - self.c0)
         if ok:
             self.last = now
             self.allowed += 1
@@ -60,15 +67,21 @@ class Throttle:
             self.skipped += 1
         return ok
 
-    def spent(self, seconds: float) -> None:
-        self.used += seconds
+    @contextlib.contextmanager
+    def charge(self) -> Iterator[None]:
+        """Count the ``cost`` time of the block as spent in the action."""
+        c = self.cost()
+        try:
+            yield
+        finally:
+            self.used += self.cost() - c
 
     def report(self) -> str:
-        """One line: samples published, time spent publishing and its share of the time since the start."""
-        elapsed = self.clock() - self.t0
-        share = 100 * self.used / elapsed if elapsed > 0 else 0.0
+        """One line: samples published, held back, the cost time spent and its share of the total."""
+        total = self.cost() - self.c0
+        share = 100 * self.used / total if total > 0 else 0.0
         return (f"live view: {self.allowed} samples published, {self.skipped} held back by the throttle, "
-                f"{self.used:.3f} s publishing ({share:.2f} % of {elapsed:.1f} s)")
+                f"{self.used:.3f} s publishing, {share:.2f} % of the {total:.2f} s of its thread")
 
 
 class LiveServer:
@@ -78,11 +91,15 @@ class LiveServer:
         import foxglove
         from foxglove.websocket import Capability, ServerListener
 
-        subscribed = self.subscribed = threading.Event()
+        self._cv = cv = threading.Condition()
+        self._subscribed: set[str] = set()
+        topics_seen = self._subscribed
 
         class _Listener(ServerListener):
             def on_subscribe(self, client: Any, channel: Any) -> None:
-                subscribed.set()
+                with cv:
+                    topics_seen.add(str(channel.topic))
+                    cv.notify_all()
 
         import foxglove.messages  # imported now, not within the first publish's time
 
@@ -99,9 +116,12 @@ class LiveServer:
     def url(self) -> str:
         return f"ws://{HOST}:{self.port}"
 
-    def wait_for_viewer(self, timeout: float) -> bool:
-        """Wait up to ``timeout`` s for a viewer to subscribe to a channel; whether one did."""
-        return self.subscribed.wait(timeout)
+    def wait_for_viewer(self, timeout: float, every: bool = False) -> bool:
+        """Wait up to ``timeout`` s for a viewer to subscribe to a channel (``every``: to every
+        channel); whether one did."""
+        want = len(self.topics.all) if every else 1
+        with self._cv:
+            return self._cv.wait_for(lambda: len(self._subscribed) >= want, timeout)
 
     def publish(self, sample: Sample, packets: Mapping[str, Any] | None = None,
                 events: list[dict[str, Any]] | None = None) -> None:
@@ -139,13 +159,12 @@ class RunFeed:
         rec = self.sim.recorder
         if not rec.t or rec.t[-1] == self._t or not self.server.topics.has_sinks() or not self.throttle.due():
             return
-        t0 = time.perf_counter()
-        self._t = rec.t[-1]
-        events = self.sim.fault_log.events
-        new, self._events = events[self._events:], len(events)
-        self.server.publish(Sample(rec.t[-1], rec.pos[-1], rec.alive[-1], rec.rows[-1]),
-                            self.sim.counters().as_dict(), new)
-        self.throttle.spent(time.perf_counter() - t0)
+        with self.throttle.charge():
+            self._t = rec.t[-1]
+            events = self.sim.fault_log.events
+            new, self._events = events[self._events:], len(events)
+            self.server.publish(Sample(rec.t[-1], rec.pos[-1], rec.alive[-1], rec.rows[-1]),
+                                self.sim.counters().as_dict(), new)
 
 
 class DeployFeed:
@@ -158,7 +177,8 @@ class DeployFeed:
         self.n = n
         self.dt = dt
         self.channel = channel
-        self.throttle = throttle or Throttle()
+        # the coordinator's thread mostly waits: its budget is of wall time, not of its CPU time
+        self.throttle = throttle or Throttle(cost=time.perf_counter)
         self.pending: dict[int, dict[int, tuple[float, float, list[tuple[int, float, float]]]]] = {}
         self.packets: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> process -> its counters
         self.published = -1
@@ -195,9 +215,8 @@ class DeployFeed:
         self.published = tick
         if not self.server.topics.has_sinks() or not self.throttle.due():
             return
-        t0 = time.perf_counter()
-        self.server.publish(self.sample(tick, row), _total(packets.values()))
-        self.throttle.spent(time.perf_counter() - t0)
+        with self.throttle.charge():
+            self.server.publish(self.sample(tick, row), _total(packets.values()))
 
     def sample(self, tick: int, row: Mapping[int, tuple[float, float, list[tuple[int, float, float]]]]) -> Sample:
         """The sample of a status at ``tick`` from the agents' states (spacing from their

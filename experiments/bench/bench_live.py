@@ -1,89 +1,93 @@
-"""What ``cosim run --live`` costs a run: real-time factors with and without it (prints figures).
+"""What ``--live`` costs a run: RTF and CPU time with and without it (prints figures).
 
 The paper's scenario (ten agents, dt = 1 ms, 1 kHz beacons), ``--duration`` simulated
-seconds (default 10), run as ``cosim run --quiet --no-figures``, alternately without and
-with ``--live`` (a viewer subscribed to every channel: :func:`cosim.live.watch` in a thread
-of this process, so the viewer's own work is on the machine too), ``--repeats`` pairs.
-RTF is simulated time over the wall time of the simulation (``summary.json``'s ``rtf``:
-start-up and writing the outputs are not in it). On a loaded machine wall time varies more
-between runs than the live view costs, so two other figures are printed: the CPU time of
-the run's process (all its threads, the server's included; start-up too, the same in both)
-and the share of the run's wall time its main thread spent publishing (what ``--live``
-prints at the end). The machine's ``uptime`` is printed before and after.
+seconds (default 10), run in this process exactly as ``cosim run --quiet`` runs it,
+alternately without and with the live view (:class:`cosim.live.LiveServer` and
+:class:`cosim.live.RunFeed`, what ``cosim run --live`` uses), ``--repeats`` pairs after a
+warm-up. With the live view a viewer in another process (:func:`cosim.live.watch`)
+subscribes to every channel before the run starts, so every sample the throttle lets
+through is built, encoded and sent.
 
-    python experiments/bench/bench_live.py                  # 10 s, 3 pairs
-    python experiments/bench/bench_live.py --duration 30 --repeats 5
+Per run: RTF (simulated time over the wall time of ``Simulation.run``), the CPU time of
+the simulation's thread, and the CPU time of this whole process (all threads: the
+server's included; the viewer's process is not). On a loaded machine wall time varies
+between runs far more than the live view costs; the CPU figures do not depend on the
+others' load, so the slowdown is also given as the extra process CPU over the run's. The
+machine's ``uptime`` is printed before and after.
+
+    python experiments/bench/bench_live.py                  # 10 s, 5 pairs
+    python experiments/bench/bench_live.py --duration 30 --repeats 3
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import re
-import resource
 import statistics
 import subprocess
 import sys
-import tempfile
-import threading
-from pathlib import Path
+import time
+from typing import Any
+
+from cosim import config
+
+VIEWER = "import sys; from cosim.live import watch; print(sum(1 for _ in watch(sys.argv[1], timeout=60)))"
 
 
-def _cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
+def one(cfg: dict[str, Any], live: bool) -> dict[str, float]:
+    from cosim.kernel import Simulation
 
+    sim = Simulation(cfg)
+    server = viewer = feed = None
+    if live:
+        from cosim.live import LiveServer, RunFeed
 
-def run(duration: float, out: Path, live: bool) -> tuple[float, float, int, str]:
-    """One ``cosim run``: its RTF, its process's CPU seconds, the messages a viewer received
-    and the live view's closing line (0 and "" without --live)."""
-    argv = [sys.executable, "-m", "cosim", "run", "--set", f"sim.duration={duration}", "--quiet",
-            "--no-figures", "--out", str(out)]
-    cpu0 = _cpu()
-    if not live:
-        subprocess.run(argv, check=True)
-        return float(json.loads((out / "summary.json").read_text())["rtf"]), _cpu() - cpu0, 0, ""
-    from cosim.live import watch
-
-    proc = subprocess.Popen([*argv, "--live", "--live-wait", "120"], stderr=subprocess.PIPE, text=True)
-    assert proc.stderr is not None
-    url = next(m.group(1) for line in proc.stderr if (m := re.search(r"(ws://127\.0\.0\.1:\d+)", line)))
-    got: list[int] = []
-    viewer = threading.Thread(target=lambda: got.extend(1 for _ in watch(url, timeout=120)), daemon=True)
-    viewer.start()
-    rest = proc.stderr.read()
-    if proc.wait() != 0:
-        raise SystemExit(f"cosim run --live failed: {rest}")
-    viewer.join(timeout=30)
-    proc.stderr.close()
-    line = next((x for x in rest.splitlines() if x.startswith("live view:")), "")
-    return float(json.loads((out / "summary.json").read_text())["rtf"]), _cpu() - cpu0, len(got), line
+        server = LiveServer(0)
+        viewer = subprocess.Popen([sys.executable, "-c", VIEWER, server.url], stdout=subprocess.PIPE, text=True)
+        if not server.wait_for_viewer(120, every=True):
+            raise SystemExit("the viewer did not subscribe")
+        feed = RunFeed(server, sim)
+    c0, p0 = time.thread_time(), time.process_time()
+    res = sim.run(feed)
+    c1, p1 = time.thread_time(), time.process_time()
+    out = {"rtf": float(res.summary["rtf"]), "thread_cpu": c1 - c0, "process_cpu": p1 - p0,
+           "sim_s": float(res.summary["sim_time_s"])}
+    if server is not None and viewer is not None and feed is not None:
+        out["published"] = feed.throttle.allowed
+        out["publish_s"] = feed.throttle.used
+        server.close()
+        out["messages"] = float(viewer.communicate(timeout=120)[0].strip() or 0)
+    sim.close()
+    return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--duration", type=float, default=10.0, help="simulated seconds per run")
-    ap.add_argument("--repeats", type=int, default=3, help="pairs of runs (without, with --live)")
+    ap.add_argument("--repeats", type=int, default=5, help="pairs of runs (without, with the live view)")
     a = ap.parse_args()
-    print("uptime before:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
-    rtf: dict[bool, list[float]] = {False: [], True: []}
-    cpu: dict[bool, list[float]] = {False: [], True: []}
-    with tempfile.TemporaryDirectory() as tmp:
-        run(min(a.duration, 0.5), Path(tmp) / "warm", False)  # compile caches, page cache
-        for k in range(a.repeats):
-            for live in (False, True):
-                r, c, n, line = run(a.duration, Path(tmp) / f"{k}-{live}", live)
-                rtf[live].append(r)
-                cpu[live].append(c)
-                print(f"pair {k}: {'with' if live else 'without'} --live: RTF {r:.3f}, CPU {c:.2f} s"
-                      + (f" ({n} messages to the viewer; {line})" if live else ""), flush=True)
+    print("uptime before:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip(), flush=True)
+    cfg = config.resolve({}, [f"sim.duration={a.duration}"])
+    one(config.resolve({}, ["sim.duration=0.3"]), True)  # warm-up: compiled kernels, imports, the server
+    runs: dict[bool, list[dict[str, float]]] = {False: [], True: []}
+    for k in range(a.repeats):
+        for live in (False, True):
+            r = one(cfg, live)
+            runs[live].append(r)
+            extra = (f", {r['published']:.0f} samples published ({r['messages']:.0f} messages received), "
+                     f"{r['publish_s']:.3f} s publishing" if live else "")
+            print(f"pair {k}: {'with' if live else 'without'} --live: RTF {r['rtf']:.3f}, simulation thread "
+                  f"{r['thread_cpu']:.2f} s CPU, process {r['process_cpu']:.2f} s CPU{extra}", flush=True)
     print("uptime after:", subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip())
-    off, on = statistics.median(rtf[False]), statistics.median(rtf[True])
-    c_off, c_on = statistics.median(cpu[False]), statistics.median(cpu[True])
-    print(f"median RTF without --live {off:.3f}, with --live {on:.3f}: "
-          f"the run is {100 * (off / on - 1):+.1f} % slower with --live (wall time ratio)")
-    print(f"median CPU of the run's process without --live {c_off:.2f} s, with --live {c_on:.2f} s "
-          f"({100 * (c_on / c_off - 1):+.1f} %)")
+
+    def med(live: bool, key: str) -> float:
+        return statistics.median(r[key] for r in runs[live])
+
+    print(f"median RTF without --live {med(False, 'rtf'):.3f}, with {med(True, 'rtf'):.3f} "
+          f"(wall time {100 * (med(False, 'rtf') / med(True, 'rtf') - 1):+.1f} %)")
+    print(f"median CPU of the simulation's thread without {med(False, 'thread_cpu'):.2f} s, with "
+          f"{med(True, 'thread_cpu'):.2f} s ({100 * (med(True, 'thread_cpu') / med(False, 'thread_cpu') - 1):+.1f} %)")
+    print(f"median CPU of the process without {med(False, 'process_cpu'):.2f} s, with "
+          f"{med(True, 'process_cpu'):.2f} s ({100 * (med(True, 'process_cpu') / med(False, 'process_cpu') - 1):+.1f} %)")
     return 0
 
 

@@ -20,26 +20,32 @@ from cosim.output import load_timeseries
 
 
 def test_throttle_caps_rate_and_cost() -> None:
-    """At most max_hz actions per second, and none while their cost exceeds the budget."""
-    now = [0.0]
-    th = Throttle(max_hz=8, budget=0.05, clock=lambda: now[0])
+    """At most max_hz actions per second of wall time, and none while their cost exceeds the
+    budget of the cost clock (the thread's CPU time), however the two clocks run."""
+    wall, cpu = [0.0], [0.0]
+    th = Throttle(max_hz=8, budget=0.05, clock=lambda: wall[0], cost=lambda: cpu[0])
     allowed = []
-    for k in range(1024):  # 8 s in steps of 1/128 s (exact in binary), each action costing 1 ms: rate-bound
-        now[0] = k / 128
+    for k in range(1024):  # 8 s in steps of 1/128 s (exact in binary); each action costs 1/1024 s: rate-bound
+        wall[0] = cpu[0] = k / 128
         if th.due():
-            allowed.append(now[0])
-            th.spent(0.001)
+            allowed.append(wall[0])
+            with th.charge():
+                cpu[0] += 1 / 1024
     assert len(allowed) == 64 and np.all(np.diff(allowed) == 0.125)
-    now[0] = t0 = 0.0
-    th = Throttle(max_hz=1000, budget=0.05, clock=lambda: now[0])
+
+    wall[0] = cpu[0] = 0.0
+    th = Throttle(max_hz=1000, budget=0.05, clock=lambda: wall[0], cost=lambda: cpu[0])
     n = 0
-    for k in range(1, 10001):  # each action costs 10 ms: budget-bound, 5 % of 10 s = 0.5 s
-        now[0] = t0 + k * 0.001
+    for k in range(1, 10001):  # wall runs 4 times as fast as the thread's CPU (a loaded machine)
+        wall[0], cpu[0] = 4 * k / 1024, k / 1024 + th.used
         if th.due():
             n += 1
-            th.spent(0.01)
-            assert th.used <= 0.05 * (now[0] - t0) + 0.01
-    assert 45 <= n <= 51
+            with th.charge():
+                cpu[0] += 1 / 128  # each action costs 1/128 s of CPU
+            assert th.used <= 0.05 * cpu[0] + 1 / 128
+    total = 10000 / 1024 + th.used
+    assert th.used <= 0.05 * total + 1 / 128 and n >= int(0.05 * total * 128) - 1
+    assert "published" in th.report() and n == th.allowed
     with pytest.raises(ValueError, match="budget"):
         Throttle(budget=0.0)
 
