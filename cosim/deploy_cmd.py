@@ -10,7 +10,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from cosim import zsession
+from cosim import viz, zsession
 from cosim.coordinator_cmd import Interrupts, add_deploy_arguments, finish
 from cosim.run_cmd import add_config_arguments
 
@@ -22,6 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     add_deploy_arguments(p)
     # no default endpoint: the coordinator listens on a free loopback port unless told otherwise
     zsession.add_zenoh_arguments(p, mode="router", listen=False, connect=False)
+    viz.add_arguments(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,6 +41,8 @@ def run(args: argparse.Namespace) -> int:
     if args.run_id is not None:
         check_run_id(args.run_id, "--run-id")
     spec = _spec(args)
+    if viz.refused(args, err, "cosim deploy"):
+        return errors.BAD_INPUT
     # every flag is checked here (bad input: exit 2); nothing is opened or started yet
     dep = Deployment(cfg, args.processes, log_dir="deploy", run_id=args.run_id, realtime=args.realtime,
                      lookahead_ms=args.lookahead_ms, spec=spec,
@@ -51,8 +54,9 @@ def run(args: argparse.Namespace) -> int:
     dep.coordinator.out = out  # partial outputs while it runs
     sig: Interrupts | None = None
     try:
-        with _progress(args, err, float(cfg["sim"]["dt"])) as progress:
+        with _progress(args, err, float(cfg["sim"]["dt"])) as progress, viz.live_deploy(args, err, cfg) as live:
             dep.coordinator.progress = progress
+            dep.coordinator.on_status = live
             with Interrupts(dep.coordinator.interrupt) as sig:
                 if not args.quiet:
                     where = (f"listening on {', '.join(spec.listen)}" if spec.listen
@@ -62,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
                 with dep:
                     result = dep.run()
                 code = finish(result, args, err)
+                viz.write_files(args.out, args, err, result)
     except (DeployError, SessionError) as e:
         errors.error("cosim deploy", str(e))
         return (sig.code if sig else None) or errors.MIDDLEWARE

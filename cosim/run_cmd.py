@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from cosim import config, errors
+from cosim import config, errors, viz
 
 if TYPE_CHECKING:
     from cosim.outdir import Claim, Written
@@ -37,6 +37,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write into --out even when it holds other outputs (they are overwritten)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     p.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    viz.add_arguments(p)
 
 
 def load_config(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
@@ -115,6 +116,8 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = load_config(args)
     announce(args, cfg)
+    if viz.refused(args, Console(stderr=True), "cosim run"):
+        return errors.BAD_INPUT
     try:
         lock = claim_out(args, cfg)
     except outdir.OutDirRefused as e:
@@ -145,25 +148,34 @@ def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: An
     from cosim.kernel import Simulation
 
     sim = Simulation(cfg)
+    err = Console(stderr=True)
     try:
-        with term.armed():
-            return sim.run() if args.quiet else _run_with_progress(sim, Console(stderr=True))
+        with term.armed(), viz.live_run(args, err, sim) as feed:
+            return sim.run(feed) if args.quiet else _run_with_progress(sim, err, feed)
     finally:
         sim.close()
 
 
 def _write(out: Path, result: Any, args: argparse.Namespace) -> Written:
+    from rich.console import Console
+
     from cosim.outdir import write_with_fallback
     from cosim.output import write_run
 
-    return write_with_fallback(out, lambda d: write_run(d, result, figures=not args.no_figures),
-                               prefix="cosim-run-")
+    def write(d: Path) -> None:
+        write_run(d, result, figures=not args.no_figures)
+        viz.write_files(d, args, Console(stderr=True), result)
+
+    return write_with_fallback(out, write, prefix="cosim-run-")
 
 
-def _run_with_progress(sim: Any, console: Any) -> Any:
+def _run_with_progress(sim: Any, console: Any, also: Any = None) -> Any:
     """The run with a progress bar on a terminal; elsewhere (a pipe, a log) one plain
-    line after the first chunk of ticks and one per tenth of the horizon."""
+    line after the first chunk of ticks and one per tenth of the horizon. ``also``: a
+    second progress callback (the live view's)."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from cosim.live import chain
 
     dt = sim.dt
     if not console.is_terminal:
@@ -176,7 +188,7 @@ def _run_with_progress(sim: Any, console: Any) -> Any:
                 console.print(f"cosim run: {tick * dt:.2f} / {total * dt:.2f} s simulated, "
                               f"{wall:.1f} s wall", soft_wrap=True, highlight=False)
 
-        return sim.run(line)
+        return sim.run(chain(line, also))
     with Progress(
         TextColumn("[bold]cosim run[/]"),
         BarColumn(),
@@ -191,7 +203,7 @@ def _run_with_progress(sim: Any, console: Any) -> Any:
         def progress(tick: int, total: int, wall: float) -> None:
             bar.update(task, completed=tick, simt=tick * dt, rtf=(tick * dt / wall) if wall > 0 else 0.0)
 
-        return sim.run(progress)
+        return sim.run(chain(progress, also))
 
 
 def _fmt(v: Any) -> str:
