@@ -1,22 +1,31 @@
-"""``cosim agent --agents 3,4 --run-id RUN [zenoh flags]``: one agent process of a deployment."""
+"""``cosim agent --agents 3,4 --run-id RUN --secret-file PATH [zenoh flags]``: one agent process of a
+deployment (the secret file is the coordinator's, or ``$COSIM_SECRET_FILE``)."""
 
 from __future__ import annotations
 
 import argparse
 import os
 
-from cosim import zsession
+from cosim import auth, zsession
 
 
 def _agents(text: str) -> list[int]:
+    """``3,4`` or ``0-4`` (or both, ``0-2,5``) as agent ids; argparse reports a bad one."""
     out: list[int] = []
-    for part in text.split(","):
-        part = part.strip()
-        if "-" in part:
-            a, b = part.split("-", 1)
-            out += list(range(int(a), int(b) + 1))
-        elif part:
-            out.append(int(part))
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part[1:]:
+                a, b = part.split("-", 1)
+                lo, hi = int(a), int(b)
+                if hi < lo:
+                    raise ValueError(part)
+                out += list(range(lo, hi + 1))
+            elif part:
+                out.append(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected agent ids or ranges, e.g. 3,4 or 0-4, got {text!r}") from None
     return out
 
 
@@ -30,12 +39,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="a new life of a process whose agent crashed (started by the coordinator's "
                         "launcher, or by hand when the coordinator asks for it; default 0)")
     p.add_argument("--quiet", action="store_true", help="no messages on stderr")
+    auth.add_secret_arguments(p, what="the coordinator's (it prints where it is)", fd=True)
     zsession.add_zenoh_arguments(p, mode="client", listen=False, connect=True)
 
 
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
+    from cosim import errors
+    from cosim.config import ConfigError
     from cosim.deploy.agent import AgentProcess
     from cosim.deploy.protocol import DeployError
     from cosim.zsession import SessionError
@@ -46,10 +58,21 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             err.print(msg, highlight=False)
 
+    zsession.check_run_id(args.run_id, "--run-id")
+    spec = zsession.spec_from_args(args)
+    zsession.check_spec(spec)
+    AgentProcess.check_args(args.agents, args.startup_timeout, args.life)
     try:
-        spec = zsession.spec_from_args(args)
-        proc = AgentProcess(args.agents, args.run_id, spec, startup_timeout_s=args.startup_timeout, log=log,
-                             life=args.life)
+        got = auth.secret_from_args(args)
+    except auth.SecretError as e:
+        raise ConfigError(str(e)) from None
+    if got is None:
+        raise ConfigError(f"no secret: give --secret-file PATH (the coordinator's secret file, which it prints) "
+                          f"or set {auth.SECRET_FILE_ENV}")
+    # every flag is checked here (bad input: exit 2); the session opens in run()
+    proc = AgentProcess(args.agents, args.run_id, spec, secret=got[0], startup_timeout_s=args.startup_timeout,
+                        log=log, life=args.life)
+    try:
         prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
         if not prof_dir:
             return proc.run()
@@ -63,9 +86,7 @@ def run(args: argparse.Namespace) -> int:
             return prof.runcall(proc.run)
         finally:
             prof.dump_stats(os.path.join(prof_dir, f"agent-{proc.proc}.prof"))
-    except (DeployError, SessionError, ValueError) as e:
-        err.print(f"[bold red]cosim agent:[/] {e}", highlight=False)
-        return 3
+    except (DeployError, SessionError) as e:
+        return errors.fail("cosim agent", str(e), errors.MIDDLEWARE)
     except KeyboardInterrupt:
-        err.print("[bold red]cosim agent:[/] interrupted")
-        return 130
+        return errors.fail("cosim agent", "interrupted", errors.INTERRUPTED)

@@ -1,11 +1,22 @@
-"""The ``cosim`` command: one subcommand per module, each with its own flags."""
+"""The ``cosim`` command: one subcommand per module, each with its own flags.
+
+Bad input is refused here in one way for every command: a flag argparse cannot
+read, and any :class:`~cosim.config.ConfigError` a command raises before it runs,
+give one line on stderr (:func:`cosim.errors.error`) and exit code 2
+(:mod:`cosim.errors`).
+"""
 
 from __future__ import annotations
 
 import argparse
+import gc
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
+
+from cosim import errors
+from cosim.config import ConfigError
 
 #: subcommand -> (module, one-line help); each module has add_arguments(p) and run(args) -> int
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -13,7 +24,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "config": ("cosim.config_cmd", "print the resolved configuration, or every key with --keys"),
     "radio": ("cosim.radio_cmd", "print the paper's channel reference numbers and draw Fig. 1 and 2"),
     "sweep": ("cosim.sweep_cmd", "run a configuration over a grid of keys and seeds, in parallel, resumable"),
-    "report": ("cosim.report_cmd", "redraw a sweep's aggregate and figures from its results.csv"),
+    "report": ("cosim.report_cmd", "redraw a sweep's aggregate and figures from its results.csv; "
+               "--html: one self-contained report.html of a run or a sweep"),
+    "export": ("cosim.export_cmd", "write run.mcap (--mcap) and the formation movie (--animate) of a run folder"),
     "deploy": ("cosim.deploy_cmd", "run a scenario on P agent processes over zenoh (loopback) and write its outputs"),
     "coordinator": ("cosim.coordinator_cmd", "coordinate a deployment whose agent processes run elsewhere"),
     "agent": ("cosim.agent_cmd", "one agent process of a deployment (joins a coordinator)"),
@@ -21,8 +34,16 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line (no usage block) and exit 2."""
+
+    def error(self, message: str) -> NoReturn:
+        errors.error(self.prog, f"{message} (see {self.prog} --help)")
+        self.exit(errors.BAD_INPUT)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="cosim",
         description="Co-simulate extremum-seeking cooperative control over an emulated radio.",
     )
@@ -35,9 +56,22 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; its exit code (see :mod:`cosim.errors`). ``argv`` None: this
+    process's command line, and it exits next."""
     parser = build_parser()
-    args = parser.parse_args(argv)
-    code: int = importlib.import_module(args._module).run(args)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a flag argparse refused (2, printed)
+        return e.code if isinstance(e.code, int) else errors.BAD_INPUT
+    try:
+        code: int = importlib.import_module(args._module).run(args)
+    except ConfigError as e:
+        errors.error(f"cosim {args.command}", str(e))
+        return errors.BAD_INPUT
+    if argv is None:
+        # the process exits next: without this its last collection walks numba's object graph,
+        # 0.5 to 2 s on a loaded machine, which an agent process's exit bound has to include
+        gc.freeze()
     return code
 
 

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim import build, control
+from cosim import build, config, control
 from radios import channel
 
 Cfg = dict[str, dict[str, Any]]
@@ -36,7 +36,7 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
     x = np.array(cfg["scenario"]["positions"], dtype=np.float64)
     n = x.shape[0]
     dt, steps = ap.dt, build.ticks(cfg, cfg["sim"]["duration"])
-    every = sample_every or build.ticks(cfg, cfg["sim"]["sample_interval"])
+    every = sample_every or config.sample_ticks(cfg)
     e, ch = ap.esc, ap.channel
     allowed = np.zeros((n, n), dtype=bool)
     for a, b in ap.nbr.links:

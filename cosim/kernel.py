@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 import simpy
 
-from cosim import build, metrics
+from cosim import build, config, metrics
 from cosim._agent_kernel import Own
 from cosim.agent import Agent, Tick
 from cosim.faults import FaultLog, entries_of
@@ -78,7 +78,7 @@ class Simulation:
                              tuple(agent_schedule(self.fault_entries, i)), self.fault_log)
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
-                                 build.ticks(cfg, cfg["sim"]["sample_interval"]), ap.channel)
+                                 config.sample_ticks(cfg), ap.channel)
         self._settle_s = 2 * ap.beacon_ticks * self.dt + ap.max_delay + 2 * self.dt
         self.r_star = ap.channel.r_star
         self.wall_s = 0.0

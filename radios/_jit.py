@@ -26,7 +26,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 #: the packages whose compiled code shares one cache stamp
 PACKAGES = (Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "cosim")
-_READ_BY_KERNELS = re.compile(rb"@jit\b|\bIntEnum\b")
+_READ_BY_KERNELS = re.compile(rb"@jit(_inline)?\b|\bIntEnum\b")
 
 
 def kernel_sources() -> list[Path]:
@@ -94,9 +94,18 @@ try:  # numba is a dependency; the fallback keeps the package importable without
         _register()
         return numba.njit(cache=True, nogil=True)(fn)  # type: ignore[return-value,no-any-return]
 
+    def jit_inline(fn: F) -> F:
+        """:func:`jit`, and inlined into every compiled caller by numba itself (a small
+        dispatcher on a hot path: a call between compiled functions costs tens of ns)."""
+        _register()
+        return numba.njit(cache=True, nogil=True, inline="always")(fn)  # type: ignore[return-value,no-any-return]
+
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover - exercised only where numba is missing
     HAVE_NUMBA = False
 
     def jit(fn: F) -> F:
+        return fn
+
+    def jit_inline(fn: F) -> F:
         return fn

@@ -21,7 +21,8 @@ def excused(text: str) -> bool:
 
 
 def _compiled(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> bool:
-    return any((isinstance(d, ast.Name) and d.id == "jit") or (isinstance(d, ast.Attribute) and d.attr == "jit")
+    names = ("jit", "jit_inline")
+    return any((isinstance(d, ast.Name) and d.id in names) or (isinstance(d, ast.Attribute) and d.attr in names)
                for d in fn.decorator_list)
 
 

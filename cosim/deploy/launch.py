@@ -1,30 +1,43 @@
-"""``cosim deploy``: a coordinator here and P agent processes on this machine.
+"""``cosim deploy``: a coordinator in this process and P agent processes on this machine.
 
 The coordinator's session (a zenoh router) listens on ``tcp/127.0.0.1:<free
-port>``; each agent process is ``python -m cosim agent --agents ...`` connecting
-to it as a client, with its output in ``<out>/deploy/proc-<p>.log``.
+port>`` (or as the zenoh flags say); each agent process is ``python -m cosim agent
+--agents ...`` connecting to it as a client, in a process group of its own (a
+Ctrl-C at the terminal reaches the coordinator only, which stops the run and
+gathers), with its output in ``<out>/deploy/proc-<p>.log``.
+
+The run's secret (:mod:`cosim.auth`) is made here and handed to each agent
+process through a pipe it inherits (``--secret-fd``): never on a command line
+(which every user of the machine can read) nor in the environment (which stays
+readable in ``/proc/<pid>/environ`` for the process's life and is inherited by
+whatever it starts); the child reads it once and closes the pipe.
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import subprocess
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 from cosim import zsession
+from cosim.config import ConfigError
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
 from cosim.kernel import Result
 
 Cfg = dict[str, dict[str, Any]]
+TERM_GRACE_S = 2.0  #: how long :meth:`Deployment.close` lets its agent processes end on SIGTERM, s
 
 
 def split(n: int, processes: int) -> list[list[int]]:
     """Agents ``0..n-1`` in ``processes`` contiguous blocks of sizes differing by at most one."""
     if not 1 <= processes <= n:
-        raise P.DeployError(f"--processes must be between 1 and the number of agents ({n}), got {processes}")
+        raise ConfigError(f"--processes must be between 1 and the number of agents ({n}), got {processes}")
     base, extra = divmod(n, processes)
     out, a = [], 0
     for k in range(processes):
@@ -32,6 +45,29 @@ def split(n: int, processes: int) -> list[list[int]]:
         out.append(list(range(a, a + size)))
         a += size
     return out
+
+
+def agents_spec(spec: zsession.SessionSpec) -> zsession.SessionSpec:
+    """How local agent processes reach a coordinator whose session is ``spec``: as
+    clients of the endpoints it listens on (a wildcard address as loopback), else of
+    the router it connects to."""
+    ends = tuple(_reachable(e) for e in spec.listen) or spec.connect
+    if not ends:
+        raise P.DeployError("the coordinator neither listens (--listen) nor connects (--connect) anywhere: "
+                            "its agent processes could not reach it")
+    return zsession.SessionSpec(mode="client", connect=ends)
+
+
+def _reachable(endpoint: str) -> str:
+    """A listen endpoint as a local client connects to it: ``0.0.0.0`` and ``[::]`` as loopback."""
+    proto, sep, rest = endpoint.partition("/")
+    addr = rest.split("#", 1)[0].split("?", 1)[0]
+    host, _, port = addr.rpartition(":")
+    if not sep or not host or not port.isdigit() or int(port) == 0:
+        raise P.DeployError(f"--listen {endpoint!r}: the agent processes need an endpoint with a host and a "
+                            f"port, e.g. {zsession.loopback(zsession.DEFAULT_PORT)}")
+    local = {"0.0.0.0": "127.0.0.1", "[::]": "[::1]"}.get(host, host)
+    return f"{proto}/{local}:{port}"
 
 
 def agent_argv(agents: Sequence[int], run_id: str, spec: zsession.SessionSpec,
@@ -48,7 +84,8 @@ class Deployment:
     def __init__(self, cfg: Cfg, processes: int, *, log_dir: str | Path, run_id: str | None = None,
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log | None = None,
-                 port: int | None = None, out: str | Path | None = None) -> None:
+                 port: int | None = None, out: str | Path | None = None,
+                 spec: zsession.SessionSpec | None = None, secret: bytes | None = None) -> None:
         from cosim.deploy.crashes import split as split_crashing
         from cosim.faults import entries_of
 
@@ -58,13 +95,15 @@ class Deployment:
         crashing = {int(f["agent"]) for f in entries_of(cfg) if f["kind"] == "crash"}
         # a crash kills its process: each crashing agent gets one of its own
         self.assignment = split_crashing(self.n, processes, crashing) if crashing else split(self.n, processes)
-        self.port = port or zsession.free_port()
-        endpoint = zsession.loopback(self.port)
+        if spec is None:  # a router on loopback
+            spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(port or zsession.free_port()),))
+        self.spec = spec  #: the coordinator's session
+        self.agent_spec = agents_spec(spec)
         self.coordinator = Coordinator(
-            cfg, self.run_id, zsession.SessionSpec(mode="router", listen=(endpoint,)),
-            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out,
+            cfg, self.run_id, spec,
+            realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out, secret=secret,
             **({"log": log} if log is not None else {}))
-        self.agent_spec = zsession.SessionSpec(mode="client", connect=(endpoint,))
+        self.secret = self.coordinator.secret  #: the run's (a fresh one unless given)
         self.log_dir = Path(log_dir)
         self.children: dict[int, subprocess.Popen[bytes]] = {}
         self.former: dict[int, list[subprocess.Popen[bytes]]] = {}  #: earlier lives (crashed), by process
@@ -73,7 +112,8 @@ class Deployment:
 
     @property
     def endpoint(self) -> str:
-        return zsession.loopback(self.port)
+        """Where the agent processes connect (the first of them)."""
+        return self.agent_spec.connect[0]
 
     def start(self) -> None:
         """Open the coordinator's session, then start the agent processes."""
@@ -87,8 +127,15 @@ class Deployment:
         f = (self.log_dir / f"{name}.log").open("wb")
         self._logs.append(f)
         argv = agent_argv(agents, self.run_id, self.agent_spec, self.coordinator.startup_timeout_s, life)
-        self.children[agents[0]] = subprocess.Popen(argv, stdout=f, stderr=subprocess.STDOUT,
-                                                    stdin=subprocess.DEVNULL)
+        r, w = os.pipe()  # the secret: written whole now (far below a pipe's buffer), read once by the child
+        try:
+            with os.fdopen(w, "wb") as pipe:
+                pipe.write(self.secret.hex().encode())
+            self.children[agents[0]] = subprocess.Popen([*argv, "--secret-fd", str(r)], stdout=f,
+                                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                                        pass_fds=(r,), process_group=0)
+        finally:
+            os.close(r)
 
     def _spawn(self, proc: int, agents: list[int], life: int) -> None:
         """The coordinator's request for a new life of process ``proc`` (its agent crashed)."""
@@ -104,20 +151,29 @@ class Deployment:
         except P.DeployError as e:
             raise P.DeployError(f"{e}{self._tails()}") from None
         res.summary["deploy"]["logs"] = str(self.log_dir)
-        res.summary["deploy"]["exit_codes"] = self.wait(timeout=max(30.0, self.coordinator.timeout_s))
+        lost = {int(x["proc"]) for x in self.coordinator.lost}
+        res.summary["deploy"]["exit_codes"] = self.wait(timeout=self.coordinator.timeout_s, lost=lost)
         res.summary["deploy"]["former_exit_codes"] = {  # of the lives that crashed (-9: SIGKILL)
             str(p): [_wait_code(c) for c in olds] for p, olds in self.former.items()}
         return res
 
-    def wait(self, timeout: float) -> dict[str, int | None]:
-        """Exit codes of the agent processes (None: still running after ``timeout`` s, then killed)."""
+    def wait(self, timeout: float, lost: Collection[int] = ()) -> dict[str, int | None]:
+        """Exit codes of the agent processes, all waited for together for at most
+        ``timeout`` s (None: still running then, and killed). The processes in
+        ``lost`` (the coordinator gave up on them) are killed at once if still there:
+        one that is stopped or hung would answer nothing else (-9)."""
+        for p in lost:
+            child = self.children.get(p)
+            if child is not None and child.poll() is None:
+                child.kill()
+        deadline = time.monotonic() + timeout
         codes: dict[str, int | None] = {}
         for p, child in self.children.items():
             try:
-                codes[str(p)] = child.wait(timeout=timeout)
+                codes[str(p)] = child.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 child.kill()
-                child.wait(timeout=10)
+                child.wait()
                 codes[str(p)] = None
         return codes
 
@@ -132,17 +188,21 @@ class Deployment:
         return "".join(out)
 
     def close(self) -> None:
-        """Stop whatever is still running (by process id) and close the session."""
+        """Stop whatever is still running (by process id) and close the session: SIGTERM
+        and SIGCONT (a stopped process acts on a signal only once continued), then
+        SIGKILL for those still there after :data:`TERM_GRACE_S` in all."""
         every = [*self.children.values(), *(c for olds in self.former.values() for c in olds)]
         for child in every:
             if child.poll() is None:
                 child.terminate()
+                child.send_signal(signal.SIGCONT)
+        deadline = time.monotonic() + TERM_GRACE_S
         for child in every:
             try:
-                child.wait(timeout=10)
+                child.wait(timeout=max(0.0, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
                 child.kill()
-                child.wait(timeout=10)
+                child.wait()
         for f in self._logs:
             f.close()
         self.coordinator.close()

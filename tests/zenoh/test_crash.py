@@ -3,6 +3,7 @@ new one for the restart; the merged results are those of the in-process run."""
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 from pathlib import Path
@@ -10,12 +11,13 @@ from pathlib import Path
 import pytest
 
 from cosim import config, zsession
+from cosim.config import ConfigError
 from cosim.deploy import crashes
 from cosim.deploy.coordinator import Coordinator, ProcInfo
-from cosim.deploy.launch import deploy
+from cosim.deploy.launch import Deployment, deploy
 from cosim.deploy.protocol import DeployError
 from cosim.kernel import Simulation
-from tests.zenoh.zhelpers import assert_identical
+from tests.zenoh.zhelpers import assert_identical, secret_file
 
 
 def _events(s: dict) -> list[tuple[str, int]]:
@@ -61,7 +63,7 @@ def test_crash_without_restart_in_ten_tick_windows(tmp_path: Path) -> None:
 def test_crash_plans_and_refusals() -> None:
     cfg = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1, "restart": 0.105}]},
                          ["sim.duration=0.3", "radio.latency_ms=10"])
-    with pytest.raises(DeployError, match="at least one synchronization window"):
+    with pytest.raises(ConfigError, match="at least one synchronization window"):
         crashes.plan(cfg, 300, 10)
     assert crashes.plan(cfg, 300, 1)[0] == crashes.Crash(0, 3, 100, 105, 100, 105)
     assert crashes.split(10, 3, {3, 7}) == [[0, 1, 2, 4, 5, 6, 8, 9], [3], [7]]
@@ -72,7 +74,7 @@ def test_crash_plans_and_refusals() -> None:
     c.procs = {0: ProcInfo(0, list(range(10)))}
     with pytest.raises(DeployError, match="must run alone"):
         c._check_crash_hosting()
-    with pytest.raises(DeployError, match="realtime"):
+    with pytest.raises(ConfigError, match="realtime"):
         Coordinator(ok, "x", spec, realtime=1.0)
 
 
@@ -107,14 +109,16 @@ def test_pieces_the_coordinator_asks_for_the_new_life(tmp_path: Path) -> None:
     ep = zsession.loopback(port)
     out = tmp_path / "out"
     cosim = [sys.executable, "-m", "cosim"]
+    secret = secret_file(tmp_path)
+    env = {**os.environ, "COSIM_SECRET_FILE": str(secret), "COLUMNS": "1000"}  # every piece reads the secret there
     coord = subprocess.Popen([*cosim, "coordinator", str(cfg_file), "--run-id", "pieces-crash", "--listen", ep,
                               "--out", str(out), "--no-figures"],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
     lines: queue.SimpleQueue[str] = queue.SimpleQueue()
     reader = threading.Thread(target=lambda: [lines.put(x) for x in iter(coord.stderr.readline, "")], daemon=True)
     reader.start()
     procs = [subprocess.Popen([*cosim, "agent", "--run-id", "pieces-crash", "--agents", ids, "--connect", ep,
-                               "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                               "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
              for ids in ("0-8", "9")]
     try:
         text, deadline = "", time.monotonic() + 180
@@ -123,9 +127,10 @@ def test_pieces_the_coordinator_asks_for_the_new_life(tmp_path: Path) -> None:
                 text += lines.get(timeout=1)
             except queue.Empty:
                 assert coord.poll() is None, text
-        assert "cosim agent --run-id pieces-crash --agents 9 --life 1" in " ".join(text.split()), text
+        assert f"cosim agent --run-id pieces-crash --agents 9 --life 1 --secret-file {secret}" \
+            in " ".join(text.split()), text
         procs.append(subprocess.Popen([*cosim, "agent", "--run-id", "pieces-crash", "--agents", "9", "--life", "1",
-                                       "--connect", ep, "--quiet"],
+                                       "--connect", ep, "--quiet", "--secret-file", str(secret)],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
         assert coord.wait(timeout=180) == 0
         codes = [p.wait(timeout=60) for p in procs]
@@ -141,3 +146,22 @@ def test_pieces_the_coordinator_asks_for_the_new_life(tmp_path: Path) -> None:
     assert summary["complete"] and [e["event"] for e in summary["deploy"]["crashes"]] == ["crash", "died", "restart"]
     cfg = config.resolve({"faults": faults}, ["sim.duration=0.25", "deploy.timeout_s=20.0"])
     assert_identical(Simulation(cfg).run(), Result(cfg, summary, ts))
+
+
+def test_a_new_life_that_does_not_join_is_lost_after_the_startup_timeout(tmp_path: Path) -> None:
+    """Nobody starts the new life (as with a bare ``cosim coordinator`` whose user does
+    not run the logged command): it is lost ``deploy.startup_timeout_s`` after it was
+    asked for, and with ``"stop"`` the others report."""
+    startup_s = 30.0  # also the initial join's: three processes start in well under that, even on a loaded machine
+    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 8, "start": 0.1, "restart": 0.2}]},
+                         ["sim.duration=0.3", f"deploy.startup_timeout_s={startup_s}"])
+    with Deployment(cfg, 3, log_dir=tmp_path) as dep:
+        dep.coordinator.spawn = None  # the coordinator logs the command instead
+        b = dep.run()
+    d = b.summary["deploy"]
+    assert b.summary["complete"] is False
+    (lost,) = d["lost_agents"]
+    assert lost["proc"] == 8 and f"did not join within {startup_s:g} s (deploy.startup_timeout_s)" in lost["reason"]
+    (asked,) = [e for e in d["crashes"] if e["event"] == "restart"]
+    assert startup_s <= lost["wall_time_s"] - asked["wall_time_s"] <= startup_s + 1.5
+    assert d["reported"] == [0, 5] and d["exit_codes"]["8"] == -signal.SIGKILL  # the first life's crash

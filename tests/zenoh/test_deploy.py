@@ -4,8 +4,11 @@ from __future__ import annotations
 
 import copy
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -13,8 +16,9 @@ import numpy as np
 import pytest
 
 from cosim import config, testing, zsession
+from cosim.config import ConfigError
 from cosim.deploy.coordinator import Coordinator
-from cosim.deploy.launch import deploy, split
+from cosim.deploy.launch import TERM_GRACE_S, Deployment, agents_spec, deploy, split
 from cosim.deploy.protocol import DeployError
 from cosim.kernel import Simulation
 from tests.zenoh.zhelpers import FAULTS, assert_identical
@@ -28,7 +32,7 @@ def test_split_is_contiguous_and_even() -> None:
     assert split(10, 1) == [list(range(10))]
     assert split(10, 3) == [[0, 1, 2, 3], [4, 5, 6], [7, 8, 9]]
     assert [len(b) for b in split(10, 10)] == [1] * 10
-    with pytest.raises(DeployError, match="between 1 and"):
+    with pytest.raises(ConfigError, match="between 1 and"):
         split(10, 11)
 
 
@@ -94,9 +98,9 @@ def test_ten_tick_windows_decided_at_once_equal_inproc_under_faults(tmp_path: Pa
 def test_a_lookahead_beyond_the_smallest_delay_is_refused() -> None:
     cfg = config.resolve({}, ["sim.duration=0.1", "radio.latency_ms=5"])
     spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(zsession.free_port()),))
-    with pytest.raises(DeployError, match="causality"):
+    with pytest.raises(ConfigError, match="causality"):
         Coordinator(cfg, "x", spec, lookahead_ms=10)
-    with pytest.raises(DeployError, match="whole number"):
+    with pytest.raises(ConfigError, match="whole number"):
         Coordinator(cfg, "x", spec, lookahead_ms=2.5)
     assert Coordinator(cfg, "x", spec).window_ticks == 5
     assert Coordinator(cfg, "x", spec, lookahead_ms=2).window_ticks == 2
@@ -105,7 +109,8 @@ def test_a_lookahead_beyond_the_smallest_delay_is_refused() -> None:
 def test_cli_refuses_a_bad_lookahead(tmp_path: Path) -> None:
     p = subprocess.run([sys.executable, "-m", "cosim", "deploy", "--lookahead-ms", "10", "--set",
                         "sim.duration=0.1", "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
-    assert p.returncode == 3 and "causality" in p.stderr
+    assert p.returncode == 2 and "causality" in p.stderr and p.stderr.count("\n") == 1
+    assert not any(tmp_path.iterdir())  # refused before anything was started or written
 
 
 def _same_except_lateness(a: Any, b: Any) -> None:
@@ -135,3 +140,83 @@ def test_realtime_too_fast_counts_missed_ticks_and_late_packets(tmp_path: Path) 
     assert rt["missed_ticks"] > 0 and rt["late_packets"] > 0 and rt["max_lag_s"] > 0
     assert b.summary["packets"]["late"] == rt["late_packets"]
     _same_except_lateness(_inproc(cfg), b)
+
+
+def test_agents_reach_the_endpoint_the_coordinator_listens_on() -> None:
+    assert agents_spec(zsession.SessionSpec(mode="router", listen=("tcp/0.0.0.0:7447",))).connect == (
+        "tcp/127.0.0.1:7447",)
+    assert agents_spec(zsession.SessionSpec(listen=("tcp/[::]:7000", "udp/10.0.0.1:7001#iface=eth0"))).connect == (
+        "tcp/[::1]:7000", "udp/10.0.0.1:7001")
+    assert agents_spec(zsession.SessionSpec(mode="client", connect=("tcp/127.0.0.1:9",))).connect == (
+        "tcp/127.0.0.1:9",)
+    for bad in ("tcp/127.0.0.1:0", "127.0.0.1:7447", "tcp/127.0.0.1"):
+        with pytest.raises(DeployError, match="need an endpoint with a host and a port"):
+            agents_spec(zsession.SessionSpec(listen=(bad,)))
+    with pytest.raises(DeployError, match="neither listens"):
+        agents_spec(zsession.SessionSpec())
+
+
+def test_deploy_listens_where_told_and_says_so(tmp_path: Path) -> None:
+    """``cosim deploy --listen``: the coordinator (in the ``cosim deploy`` process) listens
+    there and says so; the agent processes connect there (the only endpoint they are given)."""
+    endpoint = zsession.loopback(zsession.free_port())
+    p = subprocess.run([sys.executable, "-m", "cosim", "deploy", "-P", "2", "--listen", endpoint, "--run-id",
+                        "here", "--set", "sim.duration=0.2", "--no-figures", "--out", str(tmp_path / "out")],
+                       capture_output=True, text=True, timeout=600, env={**os.environ, "COLUMNS": "300"})
+    assert p.returncode == 0, p.stderr
+    assert f"coordinator (in this process) listening on {endpoint}" in p.stderr, p.stderr
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["complete"] is True
+
+
+def test_deploy_connects_to_a_router_of_yours(tmp_path: Path) -> None:
+    endpoint = zsession.loopback(zsession.free_port())
+    with zsession.open_session(zsession.SessionSpec(mode="router", listen=(endpoint,))):
+        p = subprocess.run([sys.executable, "-m", "cosim", "deploy", "-P", "2", "--connect", endpoint, "--set",
+                            "sim.duration=0.2", "--no-figures", "--out", str(tmp_path / "out")],
+                           capture_output=True, text=True, timeout=600, env={**os.environ, "COLUMNS": "300"})
+    assert p.returncode == 0, p.stderr
+    assert f"coordinator (in this process) connected to {endpoint}" in p.stderr, p.stderr
+    assert json.loads((tmp_path / "out" / "summary.json").read_text())["complete"] is True
+
+
+def test_deploy_refuses_endpoints_its_agents_cannot_use(tmp_path: Path) -> None:
+    for flags, says in ((["--listen", "tcp/127.0.0.1:0"], "--listen 'tcp/127.0.0.1:0': the agent processes need"),
+                        (["--config", str(tmp_path / "z.json5")], "give --listen or --connect too")):
+        p = subprocess.run([sys.executable, "-m", "cosim", "deploy", *flags, "--out", str(tmp_path / "out")],
+                           capture_output=True, text=True, timeout=120, env={**os.environ, "COLUMNS": "300"})
+        assert p.returncode == 2 and says in p.stderr, p.stderr
+    assert not (tmp_path / "out").exists()  # nothing started
+
+
+def _sleeper(ignore_term: bool = False) -> subprocess.Popen[str]:
+    """A child that sleeps a minute (ignoring SIGTERM if asked), once it says it is ready."""
+    code = ("import signal, sys, time\n"
+            + ("signal.signal(signal.SIGTERM, signal.SIG_IGN)\n" if ignore_term else "")
+            + "print('ready', flush=True)\ntime.sleep(60)\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert p.stdout is not None and p.stdout.readline() == "ready\n"
+    return p
+
+
+def test_wait_kills_a_lost_process_at_once_and_the_others_after_the_timeout(tmp_path: Path) -> None:
+    dep = Deployment(config.resolve({}, ["sim.duration=0.1"]), 2, log_dir=tmp_path)  # not started
+    dep.children = {0: _sleeper(), 5: _sleeper()}
+    t = time.monotonic()
+    codes = dep.wait(timeout=1.0, lost={5})
+    took = time.monotonic() - t
+    assert codes == {"0": None, "5": -signal.SIGKILL}  # None: did not exit within the timeout, killed
+    assert 1.0 <= took < 1.0 + 2.0, took
+    assert all(c.poll() is not None for c in dep.children.values())
+
+
+def test_close_ends_a_stopped_process_and_kills_one_that_ignores_sigterm(tmp_path: Path) -> None:
+    dep = Deployment(config.resolve({}, ["sim.duration=0.1"]), 2, log_dir=tmp_path)  # not started
+    stopped, stubborn = _sleeper(), _sleeper(ignore_term=True)
+    os.kill(stopped.pid, signal.SIGSTOP)
+    dep.children = {0: stopped, 5: stubborn}
+    t = time.monotonic()
+    dep.close()
+    took = time.monotonic() - t
+    assert stopped.returncode == -signal.SIGTERM  # continued, so it could act on SIGTERM
+    assert stubborn.returncode == -signal.SIGKILL
+    assert TERM_GRACE_S <= took < TERM_GRACE_S + 2.0, took

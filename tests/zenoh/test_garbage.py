@@ -1,68 +1,56 @@
 """An external process publishing garbage into a running deployment's key space
-(``cosim/<run_id>/**``): the results are those of a clean run with the same seed,
-apart from the rejection counters, and every rejection has a reason."""
+(``cosim/<run_id>/**``): malformed bytes, forged and altered messages, and real
+messages replayed as they were: the results are those of a clean run with the same
+seed, apart from the rejection counters, and every rejection has a reason."""
 
 from __future__ import annotations
 
 import json
-import queue
 import random
 import struct
-import threading
-import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from cosim import config, testing, wire, zsession
+from cosim import auth, config, wire, zsession
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
 from cosim.kernel import Simulation
+from tests.zenoh.zhelpers import Outsider, assert_identical
 
 
-class Garbage:
+class Garbage(Outsider):
     """A zenoh client of the deployment's router that, once the first aggregate is
     seen, keeps publishing malformed and forged messages on every key of the run."""
 
     def __init__(self, endpoint: str, run_id: str, procs: list[int], n_agents: int) -> None:
-        self.keys = zsession.Keys(run_id)
-        self.run = wire.run_hash(run_id)
+        k = zsession.Keys(run_id)
+        super().__init__(endpoint, run_id, listen=(k.sync, k.win("*")))
         self.procs, self.n = procs, n_agents
-        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-        self.z = zsession.open_session(zsession.SessionSpec(mode="client", connect=(endpoint,)))
-        self.subs = [self.z.declare_subscriber(self.keys.sync, zsession.queue_handler(self.q, "sync")),
-                     self.z.declare_subscriber(self.keys.win("*"), zsession.queue_handler(self.q, "win"))]
-        self.stop = threading.Event()
         self.rounds = 0
+        self.started = False
         self.mine: set[bytes] = set()
         self.rng = random.Random(7)
-        self.thread = threading.Thread(target=self._main, daemon=True)
-        self.thread.start()
+        self.own = auth.RunAuth(auth.new_secret(), run_id)  # not the run's secret
 
     def _put(self, key: str, payload: bytes) -> None:
         if len(self.mine) > 10000:
             self.mine.clear()
         self.mine.add(payload)  # its own puts come back to its subscribers
-        self.z.put(key, payload)
+        self.put(key, payload)
 
-    def _main(self) -> None:
-        deadline = time.monotonic() + 300
-        started = False
-        while not self.stop.is_set() and time.monotonic() < deadline:
-            try:
-                tag, key, payload, _ = self.q.get(timeout=0.05)
-            except queue.Empty:
-                tag = ""
-            if tag and payload in self.mine:
-                continue
-            if tag == "sync":
-                started = True
-                self._forge_from_aggregate(payload)
-            elif tag == "win" and started:
-                self._forge_from_batch(key, payload)
-            if started:
-                self._round()
+    def react(self, key: str, payload: bytes) -> None:
+        if payload in self.mine:
+            return
+        if key == self.keys.sync:
+            self.started = True
+            self._forge_from_aggregate(payload)
+        elif self.started:
+            self._forge_from_batch(key, payload)
+
+    def act(self) -> None:
+        if self.started:
+            self._round()
 
     def _round(self) -> None:
         """Malformed bytes and forged frames on every key."""
@@ -86,8 +74,12 @@ class Garbage:
             self._put(k.ctl, P.dumps(msg))
         self._put(k.hello(p0), P.dumps({"type": "error", "proc": p0, "message": "forged"}))
         self._put(k.status(p1), P.dumps({"type": "status", "proc": p1, "tick": 10**9}))
-        self._put(k.result(p0), P.pack_result({"type": "result", "proc": p0, "agents": [p0],
-                                                "complete": True}, {"t": np.zeros(1)}))
+        # well formed, tagged under a secret of its own
+        self._put(k.result(p0), P.pack_result(self.own.channel("result", k.result(p0)), {
+            "type": "result", "proc": p0, "instance": "0" * 16, "agents": [p0], "complete": True, "end_tick": 1,
+            "wall_s": 0.0, "sim_wall_s": 0.0, "summary": {}, "in_flight": 0, "sync": {}}, {"t": np.zeros(1)}))
+        self._put(k.ctl, P.seal_msg(self.own.channel("ctl", k.ctl), {"type": "abort", "reason": "forged",
+                                                                     "session": "s", "seq": 1, "to": []}))
         self.rounds += 1
 
     def _forge_from_aggregate(self, agg: bytes) -> None:
@@ -102,6 +94,7 @@ class Garbage:
         self._put(self.keys.sync, wire.AGGREGATE.pack(*h) + bytes(body))
         h[6], h[7], h[8] = h[6] + 1, h[8], h[8] + (h[8] - h[7])
         self._put(self.keys.sync, wire.AGGREGATE.pack(*h) + agg[wire.HEADER_SIZE:])
+        self.z.put(self.keys.sync, agg)  # a replay of the real one, as it was
 
     def _forge_from_batch(self, key: str, batch: bytes) -> None:
         """A real batch republished for the next window with an origin its process does
@@ -116,34 +109,19 @@ class Garbage:
         nxt = [*h[:6], h[6] + 1, h[8], h[8] + span, h[9]]
         self._put(key, wire.BATCH.pack(*nxt) + bytes(entries))
         self._put(key, wire.BATCH.pack(*h) + bytes(entries))
+        self.z.put(key, batch)  # a replay of the real one, as it was
 
     def _hosted(self, p: int) -> range:
         i = self.procs.index(p)
         end = self.procs[i + 1] if i + 1 < len(self.procs) else self.n
         return range(p, end)
 
-    def close(self) -> None:
-        self.stop.set()
-        self.thread.join(timeout=10)
-        for s in self.subs:
-            s.undeclare()
-        self.z.close()
-
-
-def _strip(summary: dict[str, Any]) -> dict[str, Any]:
-    s = {k: v for k, v in summary.items() if k not in testing.WALL_KEYS and k not in ("deploy", "transport")}
-    pk = dict(s["packets"])
-    for k in ("foreign", "foreign_by_reason"):
-        pk.pop(k)
-    s["packets"] = pk
-    return s
-
 
 def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp_path: Path) -> None:
     cfg = config.resolve({}, ["sim.duration=0.3", "deploy.timeout_s=20"])
     dep = Deployment(cfg, 2, log_dir=tmp_path / "logs")
     with dep:
-        g = Garbage(dep.endpoint, dep.run_id, [a[0] for a in dep.assignment], dep.n)
+        g = Garbage(dep.endpoint, dep.run_id, [a[0] for a in dep.assignment], dep.n).start()
         try:
             res = dep.run()
         finally:
@@ -152,16 +130,14 @@ def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp
     assert g.rounds > 10, g.rounds  # it really published while the run went on
     s = res.summary
     assert s["complete"] and s["deploy"]["lost_agents"] == [] and s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
-    for k in clean.timeseries:
-        assert np.array_equal(clean.timeseries[k], res.timeseries[k], equal_nan=True), k
-    assert _strip(clean.summary) == _strip(s)
-    # every rejection counted by reason, the coordinator's and the agent processes'
+    assert_identical(clean, res, but_rejections=True)
+    # every rejection counted by reason, the coordinator's and the agent processes': whatever
+    # was made or altered by the outsider fails its tag (mac); a real message replayed as it
+    # was passes it and is then dropped as one for a window already taken (window)
     by_coord = s["deploy"]["rejected_by_coordinator"]
-    assert {"length", "magic", "run", "proc", "window", "control", "result"} <= set(by_coord), by_coord
-    assert "tick" in by_coord  # forged batches for the window being gathered, caught by the entry checks
+    assert {"mac", "window"} <= set(by_coord), by_coord
     rej = s["packets"]["foreign_by_reason"]
-    assert {"length", "magic", "run", "window", "control"} <= set(rej), rej
-    assert "part" in rej  # forged aggregates for the window awaited, without the process's own batch
+    assert {"mac", "window"} <= set(rej), rej
     assert set(rej) <= set(wire.REASONS) and set(by_coord) <= set(wire.REASONS)
     assert s["packets"]["foreign"] == sum(rej.values()) > clean.summary["packets"]["foreign"] == 0
     # the run's own packets still balance: garbage is counted apart from them

@@ -14,9 +14,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cosim import config, zsession
+from cosim import auth, config, zsession
+from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
 from cosim.output import load_timeseries, write_run
+from tests.zenoh import procs
 
 
 class Killer:
@@ -29,6 +31,7 @@ class Killer:
         self.session = zsession.open_session(zsession.SessionSpec(mode="client", connect=(dep.endpoint,)))
         keys = zsession.Keys(dep.run_id)
         self.sub = self.session.declare_subscriber(keys.status(victim), zsession.queue_handler(self.q, "st"))
+        self.ch = auth.RunAuth(dep.secret, dep.run_id).channel("status", keys.status(victim))
         self.thread = threading.Thread(target=self._watch, daemon=True)
 
     def _watch(self) -> None:
@@ -38,7 +41,8 @@ class Killer:
                 _, _, payload, _ = self.q.get(timeout=1)
             except queue.Empty:
                 continue
-            if json.loads(payload)["tick"] >= self.tick:
+            msg = P.open_msg(self.ch, payload, ("status",))
+            if msg is not None and msg["tick"] >= self.tick:
                 os.kill(self.dep.children[self.victim].pid, signal.SIGKILL)
                 self.killed_at = time.monotonic()
                 return
@@ -90,3 +94,31 @@ def test_killed_agent_process(tmp_path: Path, on_loss: str) -> None:
         assert lost[0]["sim_time_s"] <= saved["sim_time_s"] < 1.0
         assert ended - killer.killed_at < 5.0  # within deploy.timeout_s
         assert ts["t"][-1] == pytest.approx(saved["sim_time_s"])
+
+
+#: deploy.timeout_s of the stopped-process test, s (small: the bounds are formulas of it)
+TIMEOUT_S = 2.0
+
+
+def test_a_stopped_agent_process_is_lost_within_the_bounds(tmp_path: Path) -> None:
+    """SIGSTOP one of three agent processes of a ``cosim deploy``: it neither dies nor
+    answers (its token stays, SIGTERM waits for a SIGCONT). The README's bounds, from the
+    stop: the outputs within ``deploy.timeout_s + 3 s``, every process gone within
+    ``deploy.timeout_s + 5 s``."""
+    out = tmp_path / "out"
+
+    def stop(_: Any, agents: dict[str, int]) -> None:
+        assert sorted(agents) == ["0,1,2,3", "4,5,6", "7,8,9"], agents
+        os.kill(agents["4,5,6"], signal.SIGSTOP)
+
+    e = procs.act_on(["deploy", "-P", "3", "--set", "sim.duration=60", "--set", f"deploy.timeout_s={TIMEOUT_S}",
+                      "--out", str(out), "--quiet", "--no-figures"], out, tmp_path / "deploy.log", stop)
+    assert e.code == 1, e.log  # incomplete for a reason inside the run
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and "partial" not in s, s
+    lost = s["deploy"]["lost_agents"]
+    assert [x["proc"] for x in lost] == [4] and "deploy.timeout_s" in lost[0]["reason"], lost
+    assert 0.3 <= s["sim_time_s"] < 60
+    assert TIMEOUT_S - 0.5 <= e.written(out) <= TIMEOUT_S + 3.0, e.written(out)
+    assert e.ended - e.acted <= TIMEOUT_S + 5.0, e.ended - e.acted
+    assert e.left == [], e.left

@@ -1,0 +1,1 @@
+"""Looking at runs: MCAP, the live view, the animation, the HTML report."""
