@@ -9,7 +9,8 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from experiment_module import load
+
+from tests.radios.experiment_module import load
 
 pytestmark = pytest.mark.bench
 

@@ -7,10 +7,10 @@ import math
 
 import numpy as np
 import pytest
-from experiment_module import load
 
 from radios import _est_kernel as E
 from radios.estimators import EstimatorParams
+from tests.radios.experiment_module import load
 
 M = load("experiments/snr_estimator/measure.py", "snr_measure")
 RATES = (10.0, 100.0, 1000.0)

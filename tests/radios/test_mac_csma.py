@@ -8,7 +8,6 @@ import math
 
 import numpy as np
 import pytest
-from experiment_module import load
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -24,6 +23,7 @@ from radios.mac import (
     bianchi,
     make_mac,
 )
+from tests.radios.experiment_module import load
 
 B = load("experiments/mac/bianchi.py", "mac_bianchi")
 

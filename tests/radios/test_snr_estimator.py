@@ -12,7 +12,6 @@ import math
 import numpy as np
 import numpy.typing as npt
 import pytest
-from experiment_module import load
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
@@ -21,6 +20,7 @@ from radios import CorrelatedFading, Radio, RadioParams, SnrReport
 from radios import _est_kernel as E
 from radios.channel import r_x_from_zeta
 from radios.estimators import EstimatorParams, crlb_variance, snr_gain
+from tests.radios.experiment_module import load
 
 M = load("experiments/snr_estimator/measure.py", "snr_measure")
 INF = math.inf
