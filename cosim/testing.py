@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.kernel import Result, Simulation
+from cosim.sim.kernel import Result, Simulation
 
 #: summary keys that measure the machine, not the model
 WALL_KEYS = frozenset({"wall_time_s", "rtf", "transport", "deploy", "realtime"})

@@ -252,7 +252,7 @@ class Radio:
     ) -> Fate:
         """:meth:`decide_pairs` of the pairs (beacon row ``rows[b[k]]``, ``receivers[k]``):
         the sender, seq and send time of each pair are read from its beacon row
-        (columns 0, 1 and 3 of :data:`cosim.messages.FIELDS`), in one compiled pass."""
+        (columns 0, 1 and 3 of :data:`cosim.model.beacon.FIELDS`), in one compiled pass."""
         cause = np.zeros(receivers.shape, dtype=np.int8)
         if self._stateful:
             self._stateful_causes(rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64), rows[b, 3],

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from cosim import config
-from cosim.kernel import Result, Simulation
+from cosim.sim.kernel import Result, Simulation
 from cosim.testing import WALL_KEYS
 
 STORE = Path(__file__).with_name("fingerprints.json")

@@ -4,7 +4,7 @@
    aggregates, declares its liveliness token ``cosim/<run>/alive/proc/<p>`` (``p``
    is its lowest agent id), and says hello (its agents) until the coordinator's
    ``start`` comes: the configuration, the processes, the window;
-2. builds its part of the simulation (:class:`cosim.kernel.Simulation` with its
+2. builds its part of the simulation (:class:`cosim.sim.kernel.Simulation` with its
    agents and a :class:`cosim.deploy.sync.WindowTransport`), says ``ready`` and
    waits for ``go``;
 3. runs to the horizon (or to the coordinator's ``stop``), publishing a status and
@@ -25,9 +25,10 @@ import tomllib
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from cosim import auth, config, wire, zsession
+from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.sync import ControlReader, Plan, WindowTransport
+from cosim.net import auth, wire, zsession
 
 Log = Callable[[str], None]
 
@@ -38,7 +39,7 @@ def _nolog(_: str) -> None:
 
 class AgentProcess:
     """One agent process of run ``run_id`` hosting ``agents``; ``secret``: the run's
-    (:mod:`cosim.auth`), the coordinator's."""
+    (:mod:`cosim.net.auth`), the coordinator's."""
 
     def __init__(self, agents: Sequence[int], run_id: str, spec: zsession.SessionSpec, *, secret: bytes,
                  startup_timeout_s: float = 120.0, log: Log = _nolog, life: int = 0) -> None:
@@ -230,7 +231,7 @@ class AgentProcess:
             self._replay = dict(enumerate(aggs))
 
     def _build(self, start: dict[str, Any]) -> Any:
-        from cosim.kernel import Simulation
+        from cosim.sim.kernel import Simulation
 
         if start["protocol"] != P.PROTOCOL:
             raise P.DeployError(f"coordinator speaks protocol {start['protocol']}, this process {P.PROTOCOL}")
@@ -257,8 +258,8 @@ class AgentProcess:
         n = len(cfg["scenario"]["positions"])
         if max(self.agents) >= n:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
-        from cosim import build
-        from cosim.medium import Medium
+        from cosim.config import build
+        from cosim.net.medium import Medium
         from radios import Radio
 
         dt = float(cfg["sim"]["dt"])
@@ -286,7 +287,7 @@ class AgentProcess:
         is compiled (or loaded from numba's cache) before the clock starts."""
         import copy
 
-        from cosim.kernel import Simulation
+        from cosim.sim.kernel import Simulation
 
         c = copy.deepcopy(cfg)
         c["sim"]["transport"] = "inproc"

@@ -15,13 +15,13 @@ conservative synchronization, watches liveliness, and writes the outputs:
    windows go on without it (its agents' links time out); ``"stop"``: the
    others stop at the end of the current window and report what they computed;
 4. **gather**: each process sends its recordings and counters; they are merged
-   (:mod:`cosim.deploy.merge`) into the very :class:`cosim.kernel.Result` an
+   (:mod:`cosim.deploy.merge`) into the very :class:`cosim.sim.kernel.Result` an
    in-process run gives, plus ``summary["deploy"]`` (and ``summary["realtime"]``);
 5. **interrupt** (:meth:`Coordinator.interrupt`, from the commands' SIGINT and SIGTERM
    handlers): as a loss with ``"stop"``, the others stop at the current window and
    report, and the merged outputs say ``complete: false`` and why.
 
-Every message it takes or sends is authenticated (:mod:`cosim.auth`, the run's
+Every message it takes or sends is authenticated (:mod:`cosim.net.auth`, the run's
 secret); one whose tag does not check, or that does not fit (another instance than
 the one admitted for its process id, another window, an older status), is dropped
 and counted by reason in ``summary["deploy"]["rejected_by_coordinator"]``. The first
@@ -43,10 +43,12 @@ from typing import Any
 
 import numpy as np
 
-from cosim import auth, build, config, wire, zsession
+from cosim import config
+from cosim.config import build
 from cosim.deploy import protocol as P
 from cosim.deploy.sync import window_ticks
-from cosim.kernel import Result
+from cosim.net import auth, wire, zsession
+from cosim.sim.kernel import Result
 
 Cfg = dict[str, dict[str, Any]]
 Progress = Callable[[int, int, float], None]  # (tick reached, total ticks, wall seconds)
@@ -90,7 +92,7 @@ class Coordinator:
 
     ``realtime``: pace the run at ``realtime`` times the wall clock (None: virtual
     time, as fast as possible). ``lookahead_ms`` overrides ``deploy.lookahead_ms``.
-    ``secret``: the run's secret (:mod:`cosim.auth`), which every agent process must
+    ``secret``: the run's secret (:mod:`cosim.net.auth`), which every agent process must
     hold (None: a fresh one, :attr:`secret`).
     """
 
@@ -114,7 +116,7 @@ class Coordinator:
         self.n = len(cfg["scenario"]["positions"])
         self.dt = float(cfg["sim"]["dt"])
         self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
-        from cosim.medium import Medium
+        from cosim.net.medium import Medium
         from radios import Radio
 
         medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), self.n), self.dt)
@@ -837,8 +839,8 @@ class Coordinator:
         and ``timeseries.npz`` (see :meth:`partial_series`) into :attr:`out`, each
         atomically, so that a coordinator killed at any moment leaves readable outputs
         marked incomplete; the run's own outputs replace them at its end."""
-        from cosim.io import write_json, write_text
-        from cosim.output import write_timeseries
+        from cosim.outputs.io import write_json, write_text
+        from cosim.outputs.run_folder import write_timeseries
 
         if self.out is None:
             return

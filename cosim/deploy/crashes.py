@@ -25,10 +25,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from cosim import build
-from cosim.config import ConfigError
+from cosim.config import ConfigError, build
+from cosim.config.faults import entries_of
 from cosim.deploy import protocol as P
-from cosim.faults import entries_of
 
 Cfg = dict[str, dict[str, Any]]
 

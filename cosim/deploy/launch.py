@@ -6,7 +6,7 @@ port>`` (or as the zenoh flags say); each agent process is ``python -m cosim age
 Ctrl-C at the terminal reaches the coordinator only, which stops the run and
 gathers), with its output in ``<out>/deploy/proc-<p>.log``.
 
-The run's secret (:mod:`cosim.auth`) is made here and handed to each agent
+The run's secret (:mod:`cosim.net.auth`) is made here and handed to each agent
 process through a pipe it inherits (``--secret-fd``): never on a command line
 (which every user of the machine can read) nor in the environment (which stays
 readable in ``/proc/<pid>/environ`` for the process's life and is inherited by
@@ -24,11 +24,11 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from cosim import zsession
 from cosim.config import ConfigError
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
-from cosim.kernel import Result
+from cosim.net import zsession
+from cosim.sim.kernel import Result
 
 Cfg = dict[str, dict[str, Any]]
 TERM_GRACE_S = 2.0  #: how long :meth:`Deployment.close` lets its agent processes end on SIGTERM, s
@@ -86,8 +86,8 @@ class Deployment:
                  progress: Progress | None = None, log: Log | None = None,
                  port: int | None = None, out: str | Path | None = None,
                  spec: zsession.SessionSpec | None = None, secret: bytes | None = None) -> None:
+        from cosim.config.faults import entries_of
         from cosim.deploy.crashes import split as split_crashing
-        from cosim.faults import entries_of
 
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])

@@ -5,8 +5,8 @@ and their links, whose true spacing it cannot know when the neighbour lives
 elsewhere. The merge takes, sample by sample, every process's positions and
 link rows (in agent order, as one process would have recorded them), then
 recomputes the columns that need everyone's positions exactly as
-:class:`cosim.recorder.Recorder` does. The summary comes from
-:meth:`cosim.kernel.Simulation.result` itself, fed with the merged pieces, so a
+:class:`cosim.sim.recorder.Recorder` does. The summary comes from
+:meth:`cosim.sim.kernel.Simulation.result` itself, fed with the merged pieces, so a
 deployment reports the same figures, computed by the same code, as ``cosim run``.
 """
 
@@ -18,9 +18,9 @@ import numpy as np
 import numpy.typing as npt
 import simpy
 
-from cosim.kernel import Result, Simulation
-from cosim.medium import Medium
-from cosim.transport import Rows, Transport
+from cosim.net.medium import Medium
+from cosim.net.transport import Rows, Transport
+from cosim.sim.kernel import Result, Simulation
 from radios.channel import outage
 
 Cfg = dict[str, dict[str, Any]]
@@ -177,7 +177,7 @@ def _faults(base: dict[str, Any], parts: list[dict[str, Any]]) -> dict[str, Any]
 
 
 def _medium_stub(cfg: Cfg) -> Medium:
-    from cosim import build
+    from cosim.config import build
     from radios import Radio
 
     n = len(cfg["scenario"]["positions"])

@@ -1,6 +1,6 @@
 """Control-plane messages of a deployment, statuses, and the envelope of an agent process's results.
 
-Every message is its body and a tag (:mod:`cosim.auth`), checked before the body is
+Every message is its body and a tag (:mod:`cosim.net.auth`), checked before the body is
 read. A control message's body is a JSON object with a ``type``; each type has its
 fields (:data:`SCHEMAS`, the README's deployment section), and a message that lacks
 one or has one of another type is dropped like a forged one. A result's body is
@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.auth import TAG_SIZE, Channel
+from cosim.net.auth import TAG_SIZE, Channel
 
-PROTOCOL = 2  #: 2: every message authenticated (cosim.auth), instances and sessions
+PROTOCOL = 2  #: 2: every message authenticated (cosim.net.auth), instances and sessions
 RESULT_MAGIC = b"CZR1"
 
 

@@ -7,7 +7,7 @@ process needs it before the window is over: during a window each process runs
 its agents on what it already holds, and at the window's end (the *boundary*)
 
 1. publishes every beacon its agents sent in the window, one put (a
-   :data:`cosim.wire.BATCH`) on ``cosim/<run>/win/<proc>``;
+   :data:`cosim.net.wire.BATCH`) on ``cosim/<run>/win/<proc>``;
 2. waits for the coordinator's aggregate of that window on ``cosim/<run>/sync``
    (every live process's batch, once all have arrived): the barrier;
 3. decides, for the agents it hosts, the fate of every beacon of the window (its
@@ -35,13 +35,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim import auth, wire, zsession
 from cosim.config import ConfigError
 from cosim.deploy import protocol as P
-from cosim.medium import Medium
-from cosim.messages import NF
-from cosim.transport import Rows, Transport
-from cosim.zenoh_transport import checks_at_receiver, decide
+from cosim.model.beacon import NF
+from cosim.net import auth, wire, zsession
+from cosim.net.medium import Medium
+from cosim.net.transport import Rows, Transport
+from cosim.net.zenoh_transport import checks_at_receiver, decide
 
 _ORIGIN = wire.ORIGIN if wire.ORIGIN is not None else NF  # rows as wide as NF have no origin column
 

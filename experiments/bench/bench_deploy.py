@@ -34,7 +34,7 @@ from typing import Any
 
 from cosim import config, testing
 from cosim.deploy.launch import deploy
-from cosim.kernel import Simulation
+from cosim.sim.kernel import Simulation
 
 
 def _cfg(duration: float, window_ms: int) -> dict[str, Any]:

@@ -22,7 +22,7 @@ from typing import Any
 
 from cosim import config, testing
 from cosim.deploy import launch
-from cosim.kernel import Simulation
+from cosim.sim.kernel import Simulation
 
 #: runs ``cosim`` under cProfile with a CPU-time clock (the simulation's thread only), then saves it
 _PROFILED = ("import cProfile, runpy, sys, time; out = sys.argv.pop(1); sys.argv[0] = 'cosim'; "

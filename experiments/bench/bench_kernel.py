@@ -19,8 +19,9 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 from rich.console import Console
 from rich.table import Table
 
-from cosim import config, direct
-from cosim.kernel import Simulation
+from cosim import config
+from cosim.sim import direct
+from cosim.sim.kernel import Simulation
 
 
 def kernel_run(sets: list[str]) -> dict:

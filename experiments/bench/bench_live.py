@@ -2,9 +2,9 @@
 
 The paper's scenario (ten agents, dt = 1 ms, 1 kHz beacons), ``--duration`` simulated
 seconds (default 10), run in this process exactly as ``cosim run --quiet`` runs it,
-alternately without and with the live view (:class:`cosim.live.LiveServer` and
-:class:`cosim.live.RunFeed`, what ``cosim run --live`` uses), ``--repeats`` pairs after a
-warm-up. With the live view a viewer in another process (:func:`cosim.live.watch`)
+alternately without and with the live view (:class:`cosim.outputs.live.LiveServer` and
+:class:`cosim.outputs.live.RunFeed`, what ``cosim run --live`` uses), ``--repeats`` pairs after a
+warm-up. With the live view a viewer in another process (:func:`cosim.outputs.live.watch`)
 subscribes to every channel before the run starts, so every sample the throttle lets
 through is built, encoded and sent.
 
@@ -30,16 +30,16 @@ from typing import Any
 
 from cosim import config
 
-VIEWER = "import sys; from cosim.live import watch; print(sum(1 for _ in watch(sys.argv[1], timeout=60)))"
+VIEWER = "import sys; from cosim.outputs.live import watch; print(sum(1 for _ in watch(sys.argv[1], timeout=60)))"
 
 
 def one(cfg: dict[str, Any], live: bool) -> dict[str, float]:
-    from cosim.kernel import Simulation
+    from cosim.sim.kernel import Simulation
 
     sim = Simulation(cfg)
     server = viewer = feed = None
     if live:
-        from cosim.live import LiveServer, RunFeed
+        from cosim.outputs.live import LiveServer, RunFeed
 
         server = LiveServer(0)
         viewer = subprocess.Popen([sys.executable, "-c", VIEWER, server.url], stdout=subprocess.PIPE, text=True)

@@ -57,7 +57,7 @@ def time_sweep(runs: int, duration: float, jobs: int) -> tuple[float, float]:
 def _timed_run(duration: float, barrier: Any, out: Any) -> None:
     """Worker of :func:`ceiling`: warm up, wait for the others, time one run."""
     from cosim import config
-    from cosim.kernel import Simulation
+    from cosim.sim.kernel import Simulation
 
     def run(d: float) -> float:
         sim = Simulation(config.resolve({}, [f"sim.duration={d}"]))

@@ -25,12 +25,14 @@ from typing import Any
 
 import numpy as np
 
-from cosim import auth, build, config, wire, zsession
+from cosim import config
+from cosim.config import build
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import split
 from cosim.deploy.sync import ControlReader, Plan, WindowTransport
-from cosim.kernel import Simulation
-from cosim.medium import Medium
+from cosim.net import auth, wire, zsession
+from cosim.net.medium import Medium
+from cosim.sim.kernel import Simulation
 from radios import Radio
 
 

@@ -17,7 +17,7 @@ import io
 from pathlib import Path
 
 from cosim import sweep
-from cosim.io import save_figure, write_text
+from cosim.outputs.io import save_figure, write_text
 
 MODELS = {  # sweep folder -> (label, p_bg of the bursts or None)
     "independent": ("independent", None),

@@ -11,8 +11,9 @@ import json
 import sys
 from pathlib import Path
 
-from cosim import config, output
-from cosim.kernel import Simulation
+from cosim import config
+from cosim.outputs import run_folder as output
+from cosim.sim.kernel import Simulation
 
 HERE = Path(__file__).resolve().parent
 

@@ -38,9 +38,9 @@ from typing import Any
 
 import numpy as np
 
-from cosim import metrics
 from cosim import sweep as SW
-from cosim.io import write_json, write_text
+from cosim.outputs import metrics
+from cosim.outputs.io import write_json, write_text
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "out"
@@ -178,7 +178,7 @@ def drift_measures(ts: dict[str, np.ndarray], window_s: float = 10.0) -> dict[st
 
 def run_rows(name: str) -> list[dict[str, Any]]:
     """results.csv of one sweep, each row with the tail measures added (cached in the run folder)."""
-    from cosim.output import load_timeseries
+    from cosim.outputs.run_folder import load_timeseries
 
     path = OUT / name / "results.csv"
     if not path.exists():
@@ -308,7 +308,7 @@ def draw_figures(allstats: dict[str, list[dict[str, Any]]]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from cosim.output import load_timeseries
+    from cosim.outputs.run_folder import load_timeseries
 
     FIGS.mkdir(exist_ok=True)
     # 1. the comparison: estimate error median and max per point, per panel
@@ -425,8 +425,8 @@ def bias_study(rerun: bool = False) -> list[dict[str, float]]:
     cache = OUT / "bias.json"
     if cache.exists() and not rerun:
         return json.loads(cache.read_text())
-    from cosim import build
-    from cosim.kernel import Simulation
+    from cosim.config import build
+    from cosim.sim.kernel import Simulation
     from radios import channel as C
 
     rows = []
@@ -466,7 +466,7 @@ def bias_figure(rows: list[dict[str, float]]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from cosim import build
+    from cosim.config import build
     from radios import channel as C
 
     p = build.agent(bias_config(10.0)).channel

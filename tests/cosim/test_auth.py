@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim import auth
+from cosim.net import auth
 
 
 def test_a_secret_file_is_written_for_its_owner_alone_and_read_back(tmp_path: Path) -> None:

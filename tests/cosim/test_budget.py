@@ -1,4 +1,4 @@
-"""cosim.budget: a run's memory and time, estimated before anything is allocated."""
+"""cosim.config.budget: a run's memory and time, estimated before anything is allocated."""
 
 from __future__ import annotations
 
@@ -7,8 +7,9 @@ import tracemalloc
 
 import pytest
 
-from cosim import budget, config
-from cosim.kernel import Simulation
+from cosim import config
+from cosim.config import budget
+from cosim.sim.kernel import Simulation
 
 
 def _cfg(*sets: str) -> dict:

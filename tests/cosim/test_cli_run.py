@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.output import load_timeseries
+from cosim.outputs.run_folder import load_timeseries
 
 REQUIRED = {
     "seed", "complete", "sim_time_s", "wall_time_s", "rtf", "r_star", "j_source", "transport",
@@ -62,7 +62,7 @@ def test_bad_configuration_file(tmp_path: Path, capsys) -> None:
 
 
 def test_readme_configuration_reference_is_current() -> None:
-    from cosim.config_cmd import keys_markdown
+    from cosim.cli.config import keys_markdown
 
     readme = (Path(__file__).parents[2] / "README.md").read_text()
     assert keys_markdown() in readme, "regenerate the README table with `cosim config --keys`"
@@ -136,7 +136,7 @@ def unwritable(tmp_path: Path):
 @pytest.mark.parametrize("where", ["under_a_file", "dev_null", "unwritable"])
 def test_a_bad_output_path_stops_before_the_run(tmp_path: Path, capsys, monkeypatch: pytest.MonkeyPatch,
                                                 request: pytest.FixtureRequest, where: str) -> None:
-    from cosim.kernel import Simulation
+    from cosim.sim.kernel import Simulation
 
     def never(*a: object, **k: object) -> None:
         raise AssertionError("the simulation ran")
@@ -162,7 +162,7 @@ def test_outputs_that_cannot_be_written_at_the_end_go_to_a_fallback_folder(
     import shutil
     import tempfile
 
-    from cosim.kernel import Simulation
+    from cosim.sim.kernel import Simulation
 
     out = tmp_path / "o"
     real_run = Simulation.run
@@ -183,7 +183,7 @@ def test_outputs_that_cannot_be_written_at_the_end_go_to_a_fallback_folder(
     assert out.read_text() == "not a folder any more"
     s = json.loads((fallback / "summary.json").read_text())
     assert s["complete"] is True and s["sim_time_s"] == 0.3
-    from cosim.io import check_digest
+    from cosim.outputs.io import check_digest
 
     assert check_digest(fallback) is None
 
@@ -208,7 +208,7 @@ def test_output_files_respect_the_umask(tmp_path: Path, umask: int, file_mode: i
 
 
 def test_digest_covers_every_file_of_a_run(tmp_path: Path) -> None:
-    from cosim.io import check_digest
+    from cosim.outputs.io import check_digest
 
     out = tmp_path / "o"
     assert main(["run", "--set", "sim.duration=0.3", "--quiet", "--out", str(out)]) == 0

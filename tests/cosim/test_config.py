@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 from cosim import config
-from cosim.scenarios import PAPER_POSITIONS
+from cosim.config.scenarios import PAPER_POSITIONS
 
 
 def test_defaults_are_the_papers_scenario() -> None:

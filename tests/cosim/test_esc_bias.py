@@ -40,8 +40,9 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from cosim import build, config
-from cosim.kernel import Simulation
+from cosim import config
+from cosim.config import build
+from cosim.sim.kernel import Simulation
 from radios import channel as C
 
 A = 10.0  #: dither amplitude, m

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim import esc
+from cosim.model import esc
 
 
 def bump(width: float):
@@ -195,7 +195,7 @@ def test_a_link_born_in_the_flat_tail_of_j(clamp: bool) -> None:
     r*, so a seeker starting at r_hat = 5 m barely moves in 3 s; clamped into
     [r_min, r_x] it starts at 50 m, the formation opens and the seeker finds r*."""
     from cosim import config
-    from cosim.kernel import Simulation
+    from cosim.sim.kernel import Simulation
 
     cfg = config.resolve({"scenario": {"name": "custom", "positions": [[0.0, 0.0], [5.0, 0.0]]},
                           "neighbours": {"rule": "fixed", "links": [[0, 1]]}},

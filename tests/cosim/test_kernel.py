@@ -8,8 +8,9 @@ import copy
 import numpy as np
 import pytest
 
-from cosim import config, direct, testing
-from cosim.kernel import Simulation
+from cosim import config, testing
+from cosim.sim import direct
+from cosim.sim.kernel import Simulation
 
 
 def run(cfg: dict) -> testing.Result:

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from cosim import config
-from cosim.kernel import Simulation
-from cosim.medium import Medium
+from cosim.net.medium import Medium
+from cosim.sim.kernel import Simulation
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_pairs_over_send_ticks_equal_one_call_per_tick(medium: Medium) -> None:
 
 
 def test_indexed_pairs_over_send_ticks_equal_all_pairs(medium: Medium, monkeypatch: pytest.MonkeyPatch) -> None:
-    from cosim import medium as M
+    from cosim.net import medium as M
 
     rng = np.random.default_rng(4)
     cand = np.arange(10, dtype=np.int64)

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from cosim import metrics
+from cosim.outputs import metrics
 
 
 def dithered(r_star: float = 68.0, a: float = 2.0, w: float = 10.0, seconds: float = 6.0):

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim import control, esc
-from cosim.neighbours import NeighbourParams, select
+from cosim.model import control, esc
+from cosim.model.neighbours import NeighbourParams, select
 
 
 def bump(r: float) -> float:

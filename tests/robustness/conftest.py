@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.kernel import Result
+from cosim.sim.kernel import Result
 from tests.robustness.rhelpers import run
 
 

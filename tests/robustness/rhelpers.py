@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from cosim import config
-from cosim.kernel import Result, Simulation
+from cosim.sim.kernel import Result, Simulation
 
 
 def run(faults: list[dict[str, Any]], sets: tuple[str, ...] = (), duration: float = 3.0) -> Result:

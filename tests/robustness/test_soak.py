@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from cosim import config
-from cosim.kernel import Simulation
+from cosim.sim.kernel import Simulation
 from tests.robustness.rhelpers import conserved
 
 

@@ -15,7 +15,7 @@ import pytest
 
 from cosim import config, sweep
 from cosim.cli import main
-from cosim.output import load_timeseries
+from cosim.outputs.run_folder import load_timeseries
 
 SHORT = ["--set", "sim.duration=0.2"]
 METRICS = ["--metric", "spacing_median", "--metric", "estimate_error_median"]
@@ -479,7 +479,7 @@ def test_a_sweep_folder_in_use_is_refused(tmp_path: Path, capsys: pytest.Capture
     file): the sweep is refused, naming the holder's pid, and runs nothing."""
     import os
 
-    from cosim import outdir
+    from cosim.outputs import outdir
 
     out = tmp_path / "busy"
     with outdir.claim(out):

@@ -11,9 +11,9 @@ import pytest
 from matplotlib.animation import FFMpegWriter
 from PIL import Image
 
-from cosim import animate
 from cosim.cli import main
-from cosim.output import load_timeseries
+from cosim.outputs import animate
+from cosim.outputs.run_folder import load_timeseries
 
 SIZE = (round(animate.SIZE_IN[0] * animate.DPI), round(animate.SIZE_IN[1] * animate.DPI))
 

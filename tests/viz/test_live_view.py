@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cosim.live import Throttle, chain
-from cosim.output import load_timeseries
+from cosim.outputs.live import Throttle, chain
+from cosim.outputs.run_folder import load_timeseries
 from tests.viz.vhelpers import CRASH
 
 
@@ -64,8 +64,8 @@ def test_chain_calls_each_callback() -> None:
 
 def _follow(argv: list[str], out: Path) -> list[tuple[dict[str, Any], int, bytes]]:
     """Start ``cosim ARGV --live --live-wait 300 --out OUT``, read the URL it prints, follow it
-    to the end with :func:`cosim.live.watch`; the messages received."""
-    from cosim.live import watch
+    to the end with :func:`cosim.outputs.live.watch`; the messages received."""
+    from cosim.outputs.live import watch
 
     proc = subprocess.Popen([sys.executable, "-m", "cosim", *argv, "--live", "--live-wait", "300",
                              "--no-figures", "--out", str(out)], stderr=subprocess.PIPE, text=True)

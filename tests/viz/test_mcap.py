@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from cosim.cli import main
-from cosim.output import load_timeseries
+from cosim.outputs.run_folder import load_timeseries
 
 pytest.importorskip("foxglove", reason="needs the viz extra (foxglove-sdk): pip install -e '.[viz]'")
 mcap_reader = pytest.importorskip("mcap.reader", reason="needs the viz extra (mcap)")
@@ -123,8 +123,8 @@ def test_export_rewrites_the_same_recording(viz_run: Path, tmp_path: Path) -> No
         if not topic.endswith("#decoded"):
             assert [(lt, m.data) for lt, m in a[topic]] == [(lt, m.data) for lt, m in b[topic]], topic
     assert att_a == att_b
-    from cosim.outdir import (
-        LOCK_NAME,  # the run's lock file stays (see cosim.outdir); no .tmp is left
+    from cosim.outputs.outdir import (
+        LOCK_NAME,  # the run's lock file stays (see cosim.outputs.outdir); no .tmp is left
     )
 
     assert sorted(p.name for p in d.iterdir() if p.name.startswith(".") and p.name != LOCK_NAME) == []

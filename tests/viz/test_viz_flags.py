@@ -9,8 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim import viz
-from cosim.cli import main
+from cosim.cli import main, viz
 
 
 def test_a_run_without_viz_flags_imports_none_of_the_extra(tmp_path: Path) -> None:

@@ -15,10 +15,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from cosim import config, wire, zsession
+from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
-from cosim.kernel import Simulation
+from cosim.net import wire, zsession
+from cosim.sim.kernel import Simulation
 from tests.zenoh.zhelpers import Outsider, assert_identical, secret_file, with_transport
 
 _WIN = ["sim.duration=0.3", "deploy.timeout_s=10"]
@@ -189,7 +190,7 @@ class Beacons(Outsider):
 
 def test_forged_beacons_do_not_enter_a_one_process_zenoh_run() -> None:
     cfg = with_transport(config.resolve({}, ["sim.duration=0.3"]), "zenoh")
-    from cosim.zenoh_transport import ZenohTransport
+    from cosim.net.zenoh_transport import ZenohTransport
 
     port = zsession.free_port()
     inproc = Simulation(with_transport(cfg, "inproc"))
@@ -300,8 +301,8 @@ def test_a_process_claiming_agents_already_taken_is_rejected(tmp_path: Path) -> 
     import queue
     import threading
 
-    from cosim import auth
     from cosim.deploy.coordinator import Coordinator
+    from cosim.net import auth
 
     cfg = config.resolve({}, _WIN)
     secret = secret_file(tmp_path)

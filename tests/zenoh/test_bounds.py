@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim import zsession
+from cosim.net import zsession
 from tests.zenoh import procs
 from tests.zenoh.zhelpers import secret_file
 

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from cosim import zsession
-from cosim.output import load_timeseries
+from cosim.net import zsession
+from cosim.outputs.run_folder import load_timeseries
 
 TIMEOUT_S = 3.0  #: deploy.timeout_s of the run: agents wait at most 2 * this + 5 s for an aggregate
 

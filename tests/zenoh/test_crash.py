@@ -10,13 +10,14 @@ from pathlib import Path
 
 import pytest
 
-from cosim import config, zsession
+from cosim import config
 from cosim.config import ConfigError
 from cosim.deploy import crashes
 from cosim.deploy.coordinator import Coordinator, ProcInfo
 from cosim.deploy.launch import Deployment, deploy
 from cosim.deploy.protocol import DeployError
-from cosim.kernel import Simulation
+from cosim.net import zsession
+from cosim.sim.kernel import Simulation
 from tests.zenoh.zhelpers import assert_identical, secret_file
 
 
@@ -98,8 +99,8 @@ def test_pieces_the_coordinator_asks_for_the_new_life(tmp_path: Path) -> None:
     import sys
     import threading
 
-    from cosim.kernel import Result
-    from cosim.output import load_timeseries
+    from cosim.outputs.run_folder import load_timeseries
+    from cosim.sim.kernel import Result
 
     faults = [{"kind": "crash", "agent": 9, "start": 0.1, "restart": 0.15}]
     cfg_file = tmp_path / "crash.toml"

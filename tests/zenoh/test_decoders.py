@@ -15,12 +15,13 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cosim import auth, config, wire, zsession
+from cosim import config
+from cosim.cli.watch import View
 from cosim.deploy import crashes
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, _proc_life_of_key, _proc_of_key
 from cosim.deploy.sync import ControlReader
-from cosim.watch_cmd import View
+from cosim.net import auth, wire, zsession
 
 RUN = "fuzz"
 KEYS = zsession.Keys(RUN)
@@ -386,9 +387,9 @@ class _Session:
 def window_transport() -> Any:
     import queue
 
-    from cosim import build
+    from cosim.config import build
     from cosim.deploy.sync import Plan, WindowTransport
-    from cosim.medium import Medium
+    from cosim.net.medium import Medium
     from radios import Radio
 
     cfg = config.resolve({}, ["sim.duration=0.1"])
@@ -441,8 +442,8 @@ def test_an_agent_process_takes_anything_without_raising(window_transport: Any, 
 
 @pytest.fixture(scope="module")
 def zenoh_transport() -> Any:
-    from cosim.kernel import Simulation
-    from cosim.zenoh_transport import ZenohTransport
+    from cosim.net.zenoh_transport import ZenohTransport
+    from cosim.sim.kernel import Simulation
     from tests.zenoh.zhelpers import with_transport
 
     cfg = with_transport(config.resolve({}, ["sim.duration=0.1"]), "zenoh")

@@ -15,12 +15,13 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cosim import config, testing, zsession
+from cosim import config, testing
 from cosim.config import ConfigError
 from cosim.deploy.coordinator import Coordinator
 from cosim.deploy.launch import TERM_GRACE_S, Deployment, agents_spec, deploy, split
 from cosim.deploy.protocol import DeployError
-from cosim.kernel import Simulation
+from cosim.net import zsession
+from cosim.sim.kernel import Simulation
 from tests.zenoh.zhelpers import FAULTS, assert_identical
 
 

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim import auth, config, wire, zsession
+from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
-from cosim.kernel import Simulation
+from cosim.net import auth, wire, zsession
+from cosim.sim.kernel import Simulation
 from tests.zenoh.zhelpers import Outsider, assert_identical
 
 

@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cosim import zsession
-from cosim.output import load_timeseries
+from cosim.net import zsession
+from cosim.outputs.run_folder import load_timeseries
 from tests.zenoh import procs
 from tests.zenoh.zhelpers import secret_file
 

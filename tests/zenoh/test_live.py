@@ -13,8 +13,9 @@ import sys
 import time
 from pathlib import Path
 
-from cosim import auth, config, zsession
+from cosim import config
 from cosim.deploy.launch import Deployment
+from cosim.net import auth, zsession
 from tests.zenoh import procs
 
 DOCS = Path(__file__).resolve().parents[2] / "README.md"
@@ -57,7 +58,7 @@ def documented_run_hash(run_id: str) -> int:
 
 
 def test_the_documented_tables_are_the_wire_format() -> None:
-    from cosim import wire
+    from cosim.net import wire
 
     for name, st in (("beacon", wire.BEACON), ("batch", wire.BATCH), ("aggregate", wire.AGGREGATE)):
         assert documented_rows(name) == wire.describe(name)  # the docs' tables are wire.describe()'s

@@ -14,10 +14,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from cosim import auth, config, zsession
+from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
-from cosim.output import load_timeseries, write_run
+from cosim.net import auth, zsession
+from cosim.outputs.run_folder import load_timeseries, write_run
 from tests.zenoh import procs
 
 

@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim import config, zsession
-from cosim.kernel import Result, Simulation
-from cosim.output import load_timeseries
+from cosim import config
+from cosim.net import zsession
+from cosim.outputs.run_folder import load_timeseries
+from cosim.sim.kernel import Result, Simulation
 from tests.zenoh.zhelpers import assert_identical, secret_file
 
 pytestmark = pytest.mark.skipif(shutil.which("openssl") is None, reason="needs openssl")

@@ -8,9 +8,9 @@ from typing import Any
 
 import pytest
 
-from cosim import wire, zsession
-from cosim.kernel import Simulation
-from cosim.zenoh_transport import TransportError, ZenohTransport, checks_at_receiver, decide
+from cosim.net import wire, zsession
+from cosim.net.zenoh_transport import TransportError, ZenohTransport, checks_at_receiver, decide
+from cosim.sim.kernel import Simulation
 from tests.zenoh.zhelpers import FAULTS, assert_identical, with_transport
 
 

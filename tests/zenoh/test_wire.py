@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cosim import auth, wire
+from cosim.net import auth, wire
 
 RUN = wire.run_hash("test-run")
 N = 10

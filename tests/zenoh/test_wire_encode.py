@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cosim import wire
+from cosim.net import wire
 
 
 @pytest.mark.parametrize("width", [10, 11])

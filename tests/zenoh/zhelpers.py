@@ -48,7 +48,7 @@ FAULTS = {
 def without_rejections(res: Any) -> Any:
     """``res`` with the counters of foreign input (``packets.foreign``,
     ``packets.foreign_by_reason``) taken out: what garbage or an attack may change."""
-    from cosim.kernel import Result
+    from cosim.sim.kernel import Result
 
     s = copy.deepcopy(res.summary)
     for k in ("foreign", "foreign_by_reason"):
@@ -65,7 +65,7 @@ class Outsider:
         import queue
         import threading
 
-        from cosim import wire, zsession
+        from cosim.net import wire, zsession
 
         self.keys = zsession.Keys(run_id)
         self.run = wire.run_hash(run_id)
@@ -120,6 +120,6 @@ def secret_file(folder: Any, name: str = "secret") -> Any:
     """A fresh secret in ``folder/name`` (mode 600), as ``cosim coordinator`` makes one."""
     from pathlib import Path
 
-    from cosim import auth
+    from cosim.net import auth
 
     return auth.write_secret_file(Path(folder) / name, auth.new_secret())

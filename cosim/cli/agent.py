@@ -1,0 +1,92 @@
+"""``cosim agent --agents 3,4 --run-id RUN --secret-file PATH [zenoh flags]``: one agent process of a
+deployment (the secret file is the coordinator's, or ``$COSIM_SECRET_FILE``)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from cosim.net import auth, zsession
+
+
+def _agents(text: str) -> list[int]:
+    """``3,4`` or ``0-4`` (or both, ``0-2,5``) as agent ids; argparse reports a bad one."""
+    out: list[int] = []
+    try:
+        for part in text.split(","):
+            part = part.strip()
+            if "-" in part[1:]:
+                a, b = part.split("-", 1)
+                lo, hi = int(a), int(b)
+                if hi < lo:
+                    raise ValueError(part)
+                out += list(range(lo, hi + 1))
+            elif part:
+                out.append(int(part))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected agent ids or ranges, e.g. 3,4 or 0-4, got {text!r}") from None
+    return out
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--agents", required=True, type=_agents, metavar="IDS",
+                   help="the agents this process hosts: comma-separated ids or ranges, e.g. 3,4 or 0-4")
+    p.add_argument("--run-id", required=True, help="the run to join (the coordinator's --run-id)")
+    p.add_argument("--startup-timeout", type=float, default=120.0, metavar="S",
+                   help="longest wait for the coordinator's start, s (default 120)")
+    p.add_argument("--life", type=int, default=0, metavar="L",
+                   help="a new life of a process whose agent crashed (started by the coordinator's "
+                        "launcher, or by hand when the coordinator asks for it; default 0)")
+    p.add_argument("--quiet", action="store_true", help="no messages on stderr")
+    auth.add_secret_arguments(p, what="the coordinator's (it prints where it is)", fd=True)
+    zsession.add_zenoh_arguments(p, mode="client", listen=False, connect=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from cosim.cli import errors
+    from cosim.config import ConfigError
+    from cosim.deploy.agent import AgentProcess
+    from cosim.deploy.protocol import DeployError
+    from cosim.net.zsession import SessionError
+
+    err = Console(stderr=True)
+
+    def log(msg: str) -> None:
+        if not args.quiet:
+            err.print(msg, highlight=False)
+
+    zsession.check_run_id(args.run_id, "--run-id")
+    spec = zsession.spec_from_args(args)
+    zsession.check_spec(spec)
+    AgentProcess.check_args(args.agents, args.startup_timeout, args.life)
+    try:
+        got = auth.secret_from_args(args)
+    except auth.SecretError as e:
+        raise ConfigError(str(e)) from None
+    if got is None:
+        raise ConfigError(f"no secret: give --secret-file PATH (the coordinator's secret file, which it prints) "
+                          f"or set {auth.SECRET_FILE_ENV}")
+    # every flag is checked here (bad input: exit 2); the session opens in run()
+    proc = AgentProcess(args.agents, args.run_id, spec, secret=got[0], startup_timeout_s=args.startup_timeout,
+                        log=log, life=args.life)
+    try:
+        prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
+        if not prof_dir:
+            return proc.run()
+        import cProfile
+        import time
+
+        # COSIM_AGENT_PROFILE_CPU=1: CPU time (what the processes cost the machine), else wall time
+        prof = cProfile.Profile(time.process_time) if os.environ.get("COSIM_AGENT_PROFILE_CPU") \
+            else cProfile.Profile()
+        try:
+            return prof.runcall(proc.run)
+        finally:
+            prof.dump_stats(os.path.join(prof_dir, f"agent-{proc.proc}.prof"))
+    except (DeployError, SessionError) as e:
+        return errors.fail("cosim agent", str(e), errors.MIDDLEWARE)
+    except KeyboardInterrupt:
+        return errors.fail("cosim agent", "interrupted", errors.INTERRUPTED)

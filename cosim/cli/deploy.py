@@ -1,0 +1,132 @@
+"""``cosim deploy [CONFIG] --processes P --set ... --seed N --out DIR [zenoh flags]``: a
+coordinator in this process and P agent processes on this machine, over zenoh (on loopback
+unless the flags say otherwise); the outputs of ``cosim run``. SIGINT or SIGTERM: the run
+stops and the outputs so far are written (see :class:`cosim.cli.coordinator.Interrupts`)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+from cosim.cli import viz
+from cosim.cli.coordinator import Interrupts, add_deploy_arguments, finish
+from cosim.cli.run import add_config_arguments
+from cosim.net import zsession
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_config_arguments(p)
+    p.add_argument("--processes", "-P", type=int, default=2, metavar="P",
+                   help="agent processes (the agents are split in contiguous blocks; default 2)")
+    add_deploy_arguments(p)
+    # no default endpoint: the coordinator listens on a free loopback port unless told otherwise
+    zsession.add_zenoh_arguments(p, mode="router", listen=False, connect=False)
+    viz.add_arguments(p)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from cosim.cli import errors
+    from cosim.cli.run import announce, load_config
+    from cosim.deploy.coordinator import Interrupted
+    from cosim.deploy.launch import Deployment
+    from cosim.deploy.protocol import DeployError
+    from cosim.net.zsession import SessionError, check_run_id
+    from cosim.outputs.run_folder import fresh_dir
+
+    err = Console(stderr=True)
+    cfg = load_config(args)
+    if args.run_id is not None:
+        check_run_id(args.run_id, "--run-id")
+    spec = _spec(args)
+    if viz.refused(args, err, "cosim deploy"):
+        return errors.BAD_INPUT
+    # every flag is checked here (bad input: exit 2); nothing is opened or started yet
+    dep = Deployment(cfg, args.processes, log_dir="deploy", run_id=args.run_id, realtime=args.realtime,
+                     lookahead_ms=args.lookahead_ms, spec=spec,
+                     log=None if args.quiet else (lambda m: err.print(m, highlight=False)))
+    announce(args, cfg, processes=len(dep.assignment))
+    out = Path(args.out) if args.out else fresh_dir()
+    args.out = str(out)
+    dep.log_dir = out / "deploy"
+    dep.coordinator.out = out  # partial outputs while it runs
+    sig: Interrupts | None = None
+    try:
+        with _progress(args, err, float(cfg["sim"]["dt"])) as progress, viz.live_deploy(args, err, cfg) as live:
+            dep.coordinator.progress = progress
+            dep.coordinator.on_status = live
+            with Interrupts(dep.coordinator.interrupt) as sig:
+                if not args.quiet:
+                    where = (f"listening on {', '.join(spec.listen)}" if spec.listen
+                             else f"connected to {', '.join(spec.connect)}")
+                    err.print(f"run id [bold]{dep.run_id}[/], coordinator (in this process) {where}, "
+                              f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
+                with dep:
+                    result = dep.run()
+                code = finish(result, args, err)
+                viz.write_files(args.out, args, err, result)
+    except (DeployError, SessionError) as e:
+        errors.error("cosim deploy", str(e))
+        return (sig.code if sig else None) or errors.MIDDLEWARE
+    except (KeyboardInterrupt, Interrupted) as e:
+        errors.error("cosim deploy", str(e) or "interrupted again: left at once")
+        return (sig.code if sig else None) or errors.INTERRUPTED
+    return (sig.code if sig else None) or code
+
+
+def _spec(args: argparse.Namespace) -> zsession.SessionSpec:
+    """The coordinator's session from the zenoh flags: by default a router listening on a
+    free port of 127.0.0.1; with ``--config``, ``--listen`` or ``--connect`` must say where
+    the agent processes connect (they do not get the file). Bad flags: ConfigError."""
+    from cosim.config import ConfigError
+    from cosim.deploy.launch import agents_spec
+    from cosim.deploy.protocol import DeployError
+
+    spec = zsession.spec_from_args(args)
+    if spec.config_file and not (spec.listen or spec.connect):
+        raise ConfigError(f"--config {spec.config_file}: give --listen or --connect too (where the agent "
+                          f"processes connect; they do not read the file)")
+    zsession.check_spec(spec)
+    if not (spec.listen or spec.connect):
+        spec = dataclasses.replace(spec, listen=(zsession.loopback(zsession.free_port()),))
+    try:
+        agents_spec(spec)  # the agent processes can reach it
+    except DeployError as e:
+        raise ConfigError(str(e)) from None
+    return spec
+
+
+class _progress:
+    """A rich progress bar as a (tick, total, wall) callback, or None with --quiet."""
+
+    def __init__(self, args: argparse.Namespace, console: Any, dt: float) -> None:
+        self.args = args
+        self.console = console
+        self.dt = dt
+        self.bar: Any = None
+
+    def __enter__(self) -> Any:
+        if self.args.quiet:
+            return None
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.bar = Progress(TextColumn("[bold]cosim deploy[/]"), BarColumn(),
+                            TextColumn("{task.fields[simt]:>7.2f} s sim"),
+                            TextColumn("RTF {task.fields[rtf]:>6.2f}"), TimeRemainingColumn(),
+                            console=self.console)
+        self.bar.__enter__()
+        task = self.bar.add_task("deploy", total=1, simt=0.0, rtf=0.0)
+        dt = self.dt
+
+        def progress(tick: int, total: int, wall: float) -> None:
+            self.bar.update(task, total=total, completed=tick, simt=tick * dt,
+                            rtf=tick * dt / wall if wall > 0 else 0.0)
+
+        return progress
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)

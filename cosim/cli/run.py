@@ -1,0 +1,241 @@
+"""``cosim run [CONFIG] --set section.key=value ... --seed N --out DIR [--force]``.
+
+Before anything runs, the output folder is claimed (:func:`cosim.outputs.outdir.claim`):
+created if missing, checked writable, locked for the whole run (a second run into
+it is refused), and refused when it holds something other than this run's own
+earlier outputs (its ``config.toml`` the same resolved configuration) unless
+``--force``. SIGTERM is treated like Ctrl-C. Exit codes: :mod:`cosim.cli.errors`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from cosim import config
+from cosim.cli import errors, viz
+
+if TYPE_CHECKING:
+    from cosim.outputs.outdir import Claim, Written
+
+
+def add_config_arguments(p: argparse.ArgumentParser) -> None:
+    """The flags every command that takes a configuration shares."""
+    p.add_argument("config", nargs="?", help="TOML configuration (default: the paper's scenario)")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override one key (repeatable); the value is read as TOML, else as a string "
+                        "(no quotes needed: --set esc.j_source=packets)")
+    p.add_argument("--seed", type=int, default=None, help="the run's seed (overrides run.seed)")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    add_config_arguments(p)
+    p.add_argument("--out", default=None, help="output folder (default: a fresh folder under runs/)")
+    p.add_argument("--force", action="store_true",
+                   help="write into --out even when it holds other outputs (they are overwritten)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    p.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    viz.add_arguments(p)
+
+
+def load_config(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
+    """The resolved and checked configuration of a command's flags, or
+    :class:`~cosim.config.ConfigError` (the command exits 2 with nothing run)."""
+    from cosim.config import build
+
+    cfg = config.load(args.config, args.sets, args.seed)
+    build.validate(cfg)
+    if cfg["sim"]["transport"] == "zenoh":
+        from cosim.net.zenoh_transport import check_environment
+
+        check_environment()
+    return cfg
+
+
+def announce(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], processes: int = 1) -> None:
+    """Check that the run fits in memory on ``processes`` processes, then print each of
+    the configuration's warnings once and, for a large run, its estimate (stderr)."""
+    from cosim.config import budget
+
+    prog = f"cosim {getattr(args, 'command', 'run')}"
+    est = budget.check(cfg, processes)
+    for w in dict.fromkeys(config.warnings_for(cfg)):
+        errors.warning(prog, w)
+    if est.large:
+        errors.note(prog, f"a large run: {est.describe()}")
+
+
+def same_run(cfg: dict[str, dict[str, Any]]) -> Callable[[Path], str | None]:
+    """A :data:`cosim.outputs.outdir.Check`: a folder holds this run's own outputs when its
+    ``config.toml`` is the same resolved configuration (seed included), so that
+    rewriting it reproduces what it held."""
+    import tomllib
+
+    want = tomllib.loads(config.dumps(cfg))
+
+    def check(d: Path) -> str | None:
+        try:
+            have = tomllib.loads((d / "config.toml").read_text())
+        except FileNotFoundError:
+            why = "holds other files and no config.toml"
+        except (OSError, ValueError):
+            why = "holds an unreadable config.toml"
+        else:
+            if have == want:
+                return None
+            why = "holds the outputs of another configuration"
+        return f"output folder {d} is not empty: it {why}; choose another --out, or --force to overwrite it"
+
+    return check
+
+
+def claim_out(args: argparse.Namespace, cfg: dict[str, dict[str, Any]]) -> Claim:
+    """Claim ``--out`` (or a fresh folder under runs/) for this run; raise
+    :class:`cosim.outputs.outdir.OutDirRefused` with the reason."""
+    from cosim.outputs import outdir
+    from cosim.outputs.run_folder import fresh_dir
+
+    if args.out:
+        return outdir.claim(args.out, same_run(cfg), force=args.force)
+    try:
+        d = fresh_dir()
+    except OSError as e:
+        raise outdir.OutDirRefused(f"cannot create an output folder under runs/: {e.strerror or e}") from None
+    return outdir.claim(d, new=True)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from cosim.cli.signals import SigtermAsInterrupt
+    from cosim.net.zenoh_transport import TransportError
+    from cosim.net.zsession import SessionError
+    from cosim.outputs import outdir
+
+    cfg = load_config(args)
+    announce(args, cfg)
+    if viz.refused(args, Console(stderr=True), "cosim run"):
+        return errors.BAD_INPUT
+    try:
+        lock = claim_out(args, cfg)
+    except outdir.OutDirRefused as e:
+        return errors.fail("cosim run", e)
+    with SigtermAsInterrupt() as term, lock:
+        try:
+            result = _simulate(cfg, args, term)
+        except KeyboardInterrupt:
+            lock.release(undo=not outdir.contents(lock.path))
+            code = errors.TERMINATED if term.received else errors.INTERRUPTED
+            return errors.fail("cosim run", "stopped before the run started: nothing was run or written", code)
+        except (SessionError, TransportError) as e:
+            lock.release(undo=not outdir.contents(lock.path))
+            return errors.fail("cosim run", str(e), errors.MIDDLEWARE)
+        written = _write(lock.path, result, args)
+    if written.path is not None and not args.quiet:
+        print_table(result.summary, written.path, Console())
+    if written.error is not None:
+        return errors.fail("cosim run", written.message(lock.path), errors.FAILED)
+    if term.received:
+        return errors.TERMINATED
+    return errors.OK if result.summary["complete"] else errors.INTERRUPTED
+
+
+def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: Any) -> Any:
+    from rich.console import Console
+
+    from cosim.sim.kernel import Simulation
+
+    sim = Simulation(cfg)
+    err = Console(stderr=True)
+    try:
+        with term.armed(), viz.live_run(args, err, sim) as feed:
+            return sim.run(feed) if args.quiet else _run_with_progress(sim, err, feed)
+    finally:
+        sim.close()
+
+
+def _write(out: Path, result: Any, args: argparse.Namespace) -> Written:
+    from rich.console import Console
+
+    from cosim.outputs.outdir import write_with_fallback
+    from cosim.outputs.run_folder import write_run
+
+    def write(d: Path) -> None:
+        write_run(d, result, figures=not args.no_figures)
+        viz.write_files(d, args, Console(stderr=True), result)
+
+    return write_with_fallback(out, write, prefix="cosim-run-")
+
+
+def _run_with_progress(sim: Any, console: Any, also: Any = None) -> Any:
+    """The run with a progress bar on a terminal; elsewhere (a pipe, a log) one plain
+    line after the first chunk of ticks and one per tenth of the horizon. ``also``: a
+    second progress callback (the live view's)."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+    from cosim.outputs.live import chain
+
+    dt = sim.dt
+    if not console.is_terminal:
+        shown = [-1]
+
+        def line(tick: int, total: int, wall: float) -> None:
+            tenth = 10 * tick // total
+            if tenth > shown[0]:
+                shown[0] = tenth
+                console.print(f"cosim run: {tick * dt:.2f} / {total * dt:.2f} s simulated, "
+                              f"{wall:.1f} s wall", soft_wrap=True, highlight=False)
+
+        return sim.run(chain(line, also))
+    with Progress(
+        TextColumn("[bold]cosim run[/]"),
+        BarColumn(),
+        TextColumn("{task.fields[simt]:>7.2f} / {task.fields[horizon]:.2f} s sim"),
+        TextColumn("RTF {task.fields[rtf]:>6.2f}"),
+        TimeRemainingColumn(),
+        console=console,
+        transient=False,
+    ) as bar:
+        task = bar.add_task("run", total=sim.total_ticks, simt=0.0, horizon=sim.total_ticks * dt, rtf=0.0)
+
+        def progress(tick: int, total: int, wall: float) -> None:
+            bar.update(task, completed=tick, simt=tick * dt, rtf=(tick * dt / wall) if wall > 0 else 0.0)
+
+        return sim.run(chain(progress, also))
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "never" if v is None else ""
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def print_table(s: dict[str, Any], out: Path, console: Any) -> None:
+    from rich.table import Table
+
+    t = Table(title=f"run {'complete' if s['complete'] else 'INTERRUPTED'}: {out}", show_header=False)
+    rows = [
+        ("seed", s["seed"]), ("J source", s["j_source"]), ("transport", s["transport"]),
+        ("simulated / wall (s)", f"{s['sim_time_s']:.3g} / {s['wall_time_s']:.3g} (RTF {_fmt(s['rtf'])})"),
+        ("r* (m)", s["r_star"]), ("links at end", s["links_final"]),
+        ("estimate error median / max", f"{_fmt(s['estimate_error_median'])} / {_fmt(s['estimate_error_max'])}"),
+        ("convergence time (s)", _fmt(s["convergence_time_s"])),
+        ("spacing min / median / max (m)",
+         f"{_fmt(s['spacing_min'])} / {_fmt(s['spacing_median'])} / {_fmt(s['spacing_max'])}"),
+        ("connected throughout", s["connected_throughout"]), ("lambda2 min", _fmt(s["lambda2_min"])),
+        ("hull area start / end (m^2)", f"{_fmt(s['hull_area_initial'])} / {_fmt(s['hull_area_final'])}"),
+        ("packets sent / delivered / lost", f"{s['packets']['sent']} / {s['packets']['delivered']} / {s['packets']['lost']}"),
+        ("outage estimate error", _fmt(s["outage_estimate_error"])),
+    ]
+    for k, v in rows:
+        t.add_row(k, str(v))
+    console.print(t)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(1)

@@ -1,0 +1,121 @@
+"""From a resolved configuration to the parameter objects of the parts."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from cosim.config import ConfigError, beacon_ticks
+from cosim.config.faults import entries_of
+from cosim.model.control import ControlParams
+from cosim.model.esc import EscParams
+from cosim.model.neighbours import NeighbourParams
+from cosim.net.medium import Defence
+from cosim.sim.agent import AgentParams
+from radios import (
+    Blackout,
+    ChannelParams,
+    CorrelatedFading,
+    DelayModel,
+    GilbertElliott,
+    RadioParams,
+)
+from radios.estimators import EstimatorParams
+
+Cfg = dict[str, dict[str, Any]]
+
+
+def channel(cfg: Cfg) -> ChannelParams:
+    return ChannelParams(**cfg["channel"])
+
+
+def delay(cfg: Cfg) -> DelayModel:
+    r = cfg["radio"]
+    return DelayModel(
+        kind=r["delay_kind"],
+        latency=r["latency_ms"] * 1e-3,
+        jitter=r["jitter_ms"] * 1e-3,
+        jitter_mean=r["jitter_mean_ms"] * 1e-3,
+        jitter_std=r["jitter_std_ms"] * 1e-3,
+    )
+
+
+def radio(cfg: Cfg) -> RadioParams:
+    r = cfg["radio"]
+    burst = None
+    if r["burst_p_gb"] > 0.0:
+        burst = GilbertElliott(r["burst_p_gb"], r["burst_p_bg"], r["burst_loss_good"], r["burst_loss_bad"])
+    fading = None
+    if r["outage"] == "correlated":
+        fading = CorrelatedFading(r["doppler_hz"], beacon_ticks(cfg) * cfg["sim"]["dt"])
+    blackouts = tuple(
+        Blackout(f["start"], f["end"], link=tuple(f["link"]) if "link" in f else None,  # type: ignore[arg-type]
+                 agent=f.get("agent"))
+        for f in entries_of(cfg) if f["kind"] == "blackout"
+    )
+    return RadioParams(
+        channel=channel(cfg),
+        blackouts=blackouts,
+        outage=r["outage"],
+        extra_loss=r["extra_loss"],
+        burst=burst,
+        fading=fading,
+        delay=delay(cfg),
+        fifo=r["fifo"],
+        cutoff=r["cutoff"],
+    )
+
+
+def agent(cfg: Cfg) -> AgentParams:
+    e, n = cfg["esc"], cfg["neighbours"]
+    ch = channel(cfg)
+    links = frozenset((min(a, b), max(a, b)) for a, b in n["links"])
+    return AgentParams(
+        dt=cfg["sim"]["dt"],
+        beacon_ticks=beacon_ticks(cfg),
+        j_source=e["j_source"],
+        esc=EscParams(
+            omega0=e["omega0"], a=e["a"], k=e["k"], omega_l=e["omega_l"], omega_h=e["omega_h"],
+            rhat_min=e["rhat_min"], rhat_max=e["rhat_max"], variant=e["variant"],
+            phase=-1.0 if e["phase_auto"] else e["phase"], freq_spread=e["freq_spread"],
+            k_newton=e["k_newton"], h_min=e["h_min"], rate_max=e["rate_max"], track=e["track"],
+            band=e["band"], k_decay=e["k_decay"], decay_clock=e["decay_clock"],
+            birth_min=ch.r_min if e["birth_clamp"] else 0.0,
+            birth_max=ch.r_x if e["birth_clamp"] else math.inf,
+        ),
+        control=ControlParams(cfg["control"]["mu"]),
+        channel=ch,
+        nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], links),
+        estimator=EstimatorParams(
+            kind=cfg["estimator"]["kind"],
+            alpha=cfg["estimator"]["alpha"],
+            window=cfg["estimator"]["window"],
+            forgetting=cfg["estimator"]["forgetting"],
+        ),
+        max_delay=delay(cfg).max,
+        extrapolate=cfg["control"]["extrapolate"],
+    )
+
+
+def defence(cfg: Cfg) -> Defence:
+    """Receivers' checks: the delay bound includes what reorder faults add."""
+    extra = max((f["extra_ms"] * 1e-3 for f in entries_of(cfg) if f["kind"] == "reorder"),
+                default=0.0)
+    return Defence(arena=cfg["defence"]["arena_m"], max_delay=delay(cfg).max + extra,
+                   tolerance=cfg["defence"]["time_tolerance_ms"] * 1e-3, beacon_ticks=beacon_ticks(cfg),
+                   checksum=cfg["defence"]["checksum"])
+
+
+def ticks(cfg: Cfg, seconds: float) -> int:
+    return max(1, math.floor(seconds / cfg["sim"]["dt"] + 1e-9))
+
+
+def validate(cfg: Cfg) -> None:
+    """Build every part once so that any remaining error shows before the run."""
+    try:
+        radio(cfg)
+        agent(cfg)
+    except ValueError as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise ConfigError(str(e)) from None

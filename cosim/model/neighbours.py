@@ -1,0 +1,65 @@
+"""Neighbour rules: which of the senders an agent hears count as its neighbours.
+
+Each rule is a function of the agent's own position and the positions it knows
+of the senders it heard within the timeout (m):
+
+* ``range``: r_ij <= range (the paper's rule, range = r_x).
+* ``knn``: the k nearest (ties broken by sender id).
+* ``gabriel``: j is a neighbour unless another known agent lies strictly inside the
+  circle with diameter (x_i, x_j) (the Gabriel graph over what the agent knows);
+  links longer than ``range`` are excluded too.
+* ``fixed``: an explicit set of undirected links.
+
+The rules run inside the agents' compiled tick
+(:func:`cosim.model.tick.select_neighbours`); :func:`select` calls the same
+code on plain arrays. :data:`RULES` is the one list of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from cosim.model import tick as K
+from cosim.model.tick import Param, Slot
+
+Array = npt.NDArray[np.float64]
+Mask = npt.NDArray[np.bool_]
+RULES = K.RULES  #: rule name -> its code in the compiled tick
+
+
+@dataclass(frozen=True)
+class NeighbourParams:
+    rule: str = "range"
+    range: float = 150.0  #: m
+    k: int = 3
+    timeout: float = 0.1  #: s
+    links: frozenset[tuple[int, int]] = field(default_factory=frozenset)
+
+    def __post_init__(self) -> None:
+        if self.rule not in RULES:
+            raise ValueError(f"neighbours.rule must be one of {sorted(RULES)}, got {self.rule!r}")
+
+
+def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: NeighbourParams) -> Mask:
+    """Mask over ``ids``, the senders heard, at positions ``x_known`` (k, 2) m."""
+    k = ids.size
+    S = np.zeros((k, K.SLOT_WIDTH))
+    S[:, Slot.SENDER] = ids
+    S[:, Slot.CANDIDATE] = 1.0
+    S[:, Slot.PX] = x_known[:, 0]
+    S[:, Slot.PY] = x_known[:, 1]
+    S[:, Slot.DIST] = np.hypot(x_known[:, 0] - x_i[0], x_known[:, 1] - x_i[1])
+    pa = np.zeros(len(Param))
+    pa[Param.RULE], pa[Param.RANGE], pa[Param.KNN] = RULES[p.rule], p.range, p.k
+    n = int(max(ids.max(initial=0), me)) + 1
+    linkp = np.zeros((n, 2))
+    for a, b in p.links:
+        if a == me and b < n:
+            linkp[b, 0] = 1.0
+        elif b == me and a < n:
+            linkp[a, 0] = 1.0
+    K.select_neighbours(S, k, float(x_i[0]), float(x_i[1]), pa, linkp)
+    return np.asarray(S[:, Slot.SELECTED] > 0)

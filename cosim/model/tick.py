@@ -1,0 +1,335 @@
+"""Compiled control tick of one agent (see :mod:`cosim.sim.agent` for what it does).
+
+All of one agent's state lives in a few float64 arrays, so that a tick is a few
+compiled calls; every column has a name, declared once here:
+
+* ``G[len(Own)]``: the agent's own scalars (:class:`Own`: position, velocity, counters);
+* ``S[cap, SLOT_WIDTH]``: one row per sender it has heard (a *slot*, :class:`Slot`),
+  with the latest beacon, the link flag and, from :attr:`Slot.ESC`, the link's
+  extremum-seeker state (:class:`cosim.model.esc.Field`);
+* ``Ob[cap, ROW]`` and ``W[cap, window]``: the outage observer of each slot
+  (:mod:`radios.kernels`);
+* ``slot_of[n_agents]``: sender id -> slot (-1 if never heard);
+* ``linkp[n_agents, 2]``: per possible neighbour, allowed by the fixed rule (1.0) and
+  the link's dither frequency (rad/s);
+* ``pa[len(Param)]``: the parameter vector (:class:`Param`, built by name from
+  :class:`cosim.sim.agent.AgentParams`);
+* inbox rows: beacons, columns :class:`cosim.model.beacon.Col`.
+
+A tick is :func:`deliveries`, :func:`candidates`, :func:`select_neighbours`,
+:func:`births_and_deaths` and :func:`control_and_seek`, in that order (:func:`tick`).
+J, the control law, its gain and the seeker's step are the compiled functions of
+:mod:`radios.channel`, :mod:`cosim.model.control` and :mod:`cosim.model.esc`.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+
+import numpy as np
+
+from cosim.model import control as C
+from cosim.model import esc as ES
+from cosim.model.beacon import Col
+from radios import kernels as E
+from radios.channel import index_at, shape_at
+from radios.kernels import jit
+
+
+class Own(IntEnum):
+    """Columns of ``G``, an agent's own scalars."""
+
+    X = 0  #: true position, m
+    Y = 1
+    UX = 2  #: velocity command, m/s
+    UY = 3
+    SLOTS = 4  #: senders heard so far (slots in use)
+    RECEIVED = 5  #: beacons taken (not stale)
+    STALE = 6  #: beacons dropped as duplicate or overtaken
+    BORN = 7  #: links born
+    DIED = 8  #: links died
+    LINKS = 9  #: current links
+
+
+class Slot(IntEnum):
+    """Columns of ``S``, one row per sender heard."""
+
+    SENDER = 0  #: its id
+    HEARD = 1  #: 1 once a beacon was taken
+    SEQ = 2  #: sequence number of the latest beacon (epoch * 2**32 + seq)
+    T_SEND = 3  #: its send time, s
+    X = 4  #: reported position, m
+    Y = 5
+    VX = 6  #: reported velocity, m/s
+    VY = 7
+    TX = 8  #: true position at send time, m (emulation header: only the oracle J reads it)
+    TY = 9
+    LINK = 10  #: 1 while it is a neighbour
+    J = 11  #: last measured J of the link
+    DIST = 12  #: distance to its known position, m
+    CANDIDATE = 13  #: heard within the timeout this tick
+    PX = 14  #: its known position this tick (extrapolated if asked), m
+    PY = 15
+    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness)
+    OMEGA = 17  #: the link's dither frequency, rad/s
+    ESC = 18  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+
+
+SLOT_WIDTH = Slot.ESC + ES.NE
+R_HAT = Slot.ESC + ES.Field.R_HAT  #: the link's r_hat, m
+ETA = Slot.ESC + ES.Field.ETA
+
+
+class Param(IntEnum):
+    """Entries of ``pa``; :meth:`cosim.sim.agent.AgentParams.array` fills them by name."""
+
+    DT = 0  #: control tick, s
+    MU = 1  #: control gain, 1/s
+    OMEGA0 = 2  #: dither frequency, rad/s
+    A = 3  #: dither amplitude, m
+    PHASE = 4  #: demodulation lag, rad (< 0: from the inner loop, cosim.model.esc.auto_phase)
+    OUTAGE_C = 5  #: c of P_out = 1 - exp(-c r^nu_p)
+    NU_P = 6
+    R_MIN = 7  #: m
+    R_X = 8  #: m
+    NU_S = 9
+    J_SCALE = 10
+    RULE = 11  #: code in RULES
+    RANGE = 12  #: m
+    KNN = 13
+    TIMEOUT = 14  #: s
+    J_SOURCE = 15  #: code in J_SOURCES
+    INTERVAL = 16  #: beacon interval, s
+    MAX_DELAY = 17  #: largest delay plus one tick, s
+    EXTRAPOLATE = 18  #: 1: extrapolate neighbours' positions by their velocity
+
+
+RULES = {"range": 0, "knn": 1, "gabriel": 2, "fixed": 3}
+J_SOURCES = {"model": 0, "oracle": 1, "packets": 2}
+
+
+@jit
+def index_j(r: float, pa: np.ndarray) -> float:
+    """J(r) of eq. (8) times the J scale, ``r`` in m (at least 1e-9 m)."""
+    if r < 1e-9:
+        r = 1e-9
+    return index_at(r, pa[Param.OUTAGE_C], pa[Param.NU_P], pa[Param.R_MIN], pa[Param.R_X], pa[Param.NU_S],
+                    pa[Param.J_SCALE])
+
+
+@jit
+def new_slots_needed(slot_of: np.ndarray, inbox: np.ndarray) -> int:
+    need = 0
+    for q in range(inbox.shape[0]):
+        if slot_of[int(inbox[q, Col.SENDER])] < 0:
+            need += 1
+    return need
+
+
+@jit
+def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray,
+            ep: np.ndarray, d: float) -> float:
+    """J of the link in slot ``s``; ``d``: its dither now (m)."""
+    src = int(pa[Param.J_SOURCE])
+    if src == 0:
+        return index_j(S[s, R_HAT] + d, pa)
+    if src == 1:
+        dx = S[s, Slot.TX] - G[Own.X]
+        dy = S[s, Slot.TY] - G[Own.Y]
+        return index_j(math.sqrt(dx * dx + dy * dy), pa)
+    r = S[s, Slot.DIST]
+    if r < 1e-9:
+        r = 1e-9
+    p_out = E.est_value(Ob[s], ep)
+    return pa[Param.J_SCALE] * shape_at(r, pa[Param.R_MIN], pa[Param.R_X], pa[Param.NU_S]) * (1.0 - p_out)
+
+
+@jit
+def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
+               inbox: np.ndarray, ep: np.ndarray) -> None:
+    """Take the beacons first visible now: a slot per new sender, the outage observer's
+    account of each, the latest state per sender (stale ones counted). A beacon of a
+    sender's new life (a higher epoch) ends its link."""
+    for q in range(inbox.shape[0]):
+        snd = int(inbox[q, Col.SENDER])
+        s = slot_of[snd]
+        new = s < 0
+        if new:
+            s = int(G[Own.SLOTS])
+            G[Own.SLOTS] += 1.0
+            slot_of[snd] = s
+            S[s, :] = 0.0
+            S[s, Slot.SENDER] = snd
+            S[s, Slot.SEQ] = -1.0
+        if not new and math.floor(inbox[q, Col.SEQ] / E.EPOCH) > math.floor(S[s, Slot.SEQ] / E.EPOCH):
+            if S[s, Slot.LINK] > 0:
+                S[s, Slot.LINK] = 0.0
+                G[Own.DIED] += 1.0
+        E.observe_packet(Ob[s], W[s], ep, new, inbox[q, Col.SEQ], inbox[q, Col.T_SEND])
+        if inbox[q, Col.SEQ] > S[s, Slot.SEQ]:
+            S[s, Slot.HEARD] = 1.0
+            S[s, Slot.SEQ] = inbox[q, Col.SEQ]
+            S[s, Slot.T_SEND] = inbox[q, Col.T_SEND]
+            S[s, Slot.X] = inbox[q, Col.X]
+            S[s, Slot.Y] = inbox[q, Col.Y]
+            S[s, Slot.VX] = inbox[q, Col.VX]
+            S[s, Slot.VY] = inbox[q, Col.VY]
+            S[s, Slot.TX] = inbox[q, Col.TX]
+            S[s, Slot.TY] = inbox[q, Col.TY]
+            G[Own.RECEIVED] += 1.0
+        else:
+            G[Own.STALE] += 1.0
+
+
+@jit
+def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: np.ndarray,
+               ep: np.ndarray, t: float) -> int:
+    """Count the beacons of silent senders as missed, and mark as candidates the senders
+    heard within the timeout, with their known position and distance; returns the
+    number of slots in use."""
+    ns = int(G[Own.SLOTS])
+    horizon = t - pa[Param.TIMEOUT]
+    xi0 = G[Own.X]
+    yi0 = G[Own.Y]
+    for s in range(ns):
+        E.observe_silence(Ob[s], W[s], ep, t, pa[Param.INTERVAL], pa[Param.MAX_DELAY])
+        S[s, Slot.CANDIDATE] = 0.0
+        S[s, Slot.SELECTED] = 0.0
+        if S[s, Slot.HEARD] > 0 and S[s, Slot.T_SEND] >= horizon:
+            px = S[s, Slot.X]
+            py = S[s, Slot.Y]
+            if pa[Param.EXTRAPOLATE] > 0:
+                px += S[s, Slot.VX] * (t - S[s, Slot.T_SEND])
+                py += S[s, Slot.VY] * (t - S[s, Slot.T_SEND])
+            S[s, Slot.PX] = px
+            S[s, Slot.PY] = py
+            S[s, Slot.DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2)
+            S[s, Slot.CANDIDATE] = 1.0
+    return ns
+
+
+@jit
+def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.ndarray,
+                      linkp: np.ndarray) -> None:
+    """Set ``S[:, SELECTED] = 1`` for the candidates (``S[:, CANDIDATE] = 1``, positions
+    ``PX, PY`` at distance ``DIST``) that pass the neighbour rule of ``pa`` (see
+    :mod:`cosim.model.neighbours`)."""
+    for s in range(ns):
+        S[s, Slot.SELECTED] = 0.0
+    rule = int(pa[Param.RULE])
+    if rule == 0 or rule == 2:
+        for s in range(ns):
+            if S[s, Slot.CANDIDATE] > 0 and S[s, Slot.DIST] <= pa[Param.RANGE]:
+                S[s, Slot.SELECTED] = 1.0
+        if rule == 2:  # Gabriel: drop j when a witness lies inside the circle on (i, j)
+            for s in range(ns):
+                if S[s, Slot.SELECTED] == 0.0:
+                    continue
+                cx = 0.5 * (S[s, Slot.PX] + xi0)
+                cy = 0.5 * (S[s, Slot.PY] + yi0)
+                rad2 = 0.25 * S[s, Slot.DIST] * S[s, Slot.DIST] * (1.0 - 1e-12)
+                for m in range(ns):
+                    if m == s or S[m, Slot.CANDIDATE] == 0.0 or S[m, Slot.DIST] > pa[Param.RANGE]:
+                        continue
+                    if (S[m, Slot.PX] - cx) ** 2 + (S[m, Slot.PY] - cy) ** 2 < rad2:
+                        S[s, Slot.SELECTED] = -1.0  # excluded, but still a witness for others
+                        break
+            for s in range(ns):
+                if S[s, Slot.SELECTED] < 0:
+                    S[s, Slot.SELECTED] = 0.0
+    elif rule == 1:  # k nearest, ties by sender id
+        kk = int(pa[Param.KNN])
+        for _ in range(kk):
+            best = -1
+            for s in range(ns):
+                if S[s, Slot.CANDIDATE] > 0 and S[s, Slot.SELECTED] == 0.0:
+                    if best < 0 or S[s, Slot.DIST] < S[best, Slot.DIST] or (
+                            S[s, Slot.DIST] == S[best, Slot.DIST] and S[s, Slot.SENDER] < S[best, Slot.SENDER]):
+                        best = s
+            if best < 0:
+                break
+            S[best, Slot.SELECTED] = 1.0
+    else:
+        for s in range(ns):
+            if S[s, Slot.CANDIDATE] > 0 and linkp[int(S[s, Slot.SENDER]), 0] > 0:
+                S[s, Slot.SELECTED] = 1.0
+
+
+@jit
+def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, linkp: np.ndarray, pa: np.ndarray,
+                      ep: np.ndarray, pe: np.ndarray, t: float, ns: int) -> int:
+    """A selected sender without a link gets one (SPEC 2.3: ``r_hat`` at its spacing,
+    ``eta`` = J now); a link no longer selected dies. Returns the number of links."""
+    nl = 0
+    for s in range(ns):
+        if S[s, Slot.SELECTED] > 0:
+            nl += 1
+            if S[s, Slot.LINK] == 0.0:
+                S[s, Slot.LINK] = 1.0
+                S[s, Slot.OMEGA] = linkp[int(S[s, Slot.SENDER]), 1]
+                d = pa[Param.A] * math.sin(S[s, Slot.OMEGA] * t)
+                ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
+                S[s, ETA] = measure(S, Ob, s, G, pa, ep, d)
+                G[Own.BORN] += 1.0
+        elif S[s, Slot.LINK] > 0:
+            S[s, Slot.LINK] = 0.0
+            G[Own.DIED] += 1.0
+    G[Own.LINKS] = nl
+    return nl
+
+
+@jit
+def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarray, ep: np.ndarray,
+                     pe: np.ndarray, t: float, ns: int, nl: int) -> None:
+    """Measure J on every link, step its extremum seeker, and set the velocity command
+    of eq. (10) from the links' pulls (with ``r_hat`` before the step)."""
+    bw = C.bandwidth(pa[Param.MU], nl)
+    xi0 = G[Own.X]
+    yi0 = G[Own.Y]
+    ux = 0.0
+    uy = 0.0
+    for s in range(ns):
+        if S[s, Slot.LINK] == 0.0:
+            continue
+        w = S[s, Slot.OMEGA]
+        d = pa[Param.A] * math.sin(w * t)
+        j = measure(S, Ob, s, G, pa, ep, d)
+        S[s, Slot.J] = j
+        px, py = C.link_pull(xi0, yi0, S[s, Slot.PX], S[s, Slot.PY], S[s, R_HAT] + d)
+        ux += px
+        uy += py
+        phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
+        ES.step_row(S[s, Slot.ESC:], j, S[s, Slot.DIST], math.sin(w * t - phi), pa[Param.DT], pe)
+    g = C.gain(pa[Param.MU], nl)
+    G[Own.UX] = g * ux
+    G[Own.UY] = g * uy
+
+
+@jit
+def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
+         linkp: np.ndarray, inbox: np.ndarray, pa: np.ndarray, ep: np.ndarray, pe: np.ndarray,
+         t: float) -> None:
+    """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
+
+    The caller guarantees room for new slots (:func:`new_slots_needed`)."""
+    deliveries(G, S, Ob, W, slot_of, inbox, ep)
+    ns = candidates(G, S, Ob, W, pa, ep, t)
+    select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, linkp)
+    nl = births_and_deaths(G, S, Ob, linkp, pa, ep, pe, t, ns)
+    control_and_seek(G, S, Ob, pa, ep, pe, t, ns, nl)
+
+
+@jit
+def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> np.ndarray:
+    """(k, 3): sender id, r_hat (m), estimated outage of each current link, by slot."""
+    ns = int(G[Own.SLOTS])
+    out = np.empty((int(G[Own.LINKS]), 3))
+    q = 0
+    for s in range(ns):
+        if S[s, Slot.LINK] > 0:
+            out[q, 0] = S[s, Slot.SENDER]
+            out[q, 1] = S[s, R_HAT]
+            out[q, 2] = E.est_value(Ob[s], ep)
+            q += 1
+    return out

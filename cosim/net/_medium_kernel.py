@@ -1,0 +1,175 @@
+"""Compiled helpers of :mod:`cosim.net.medium`: pairs within range, visibility ticks and the
+receivers' checks; the delivery ring's grouping by receiver."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from radios.kernels import decide_pair, jit
+
+
+@jit
+def pair_in_range(rows: np.ndarray, b: int, cand: np.ndarray, pos: np.ndarray, c: int,
+                  cutoff: float, out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray,
+                  q: int) -> int:
+    """Write (beacon b, candidate c) at ``q`` if c is not the sender and lies within
+    ``cutoff`` (m) of the beacon's true position; returns the next free index.
+    The one distance test every pair goes through, with or without a spatial index."""
+    r = cand[c]
+    if r == int(rows[b, 0]):
+        return q
+    dx = pos[c, 0] - rows[b, 8]
+    dy = pos[c, 1] - rows[b, 9]
+    d = math.sqrt(dx * dx + dy * dy)
+    if d <= cutoff:
+        out_b[q] = b
+        out_r[q] = r
+        out_d[q] = d if d > 1e-9 else 1e-9
+        q += 1
+    return q
+
+
+@jit
+def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
+              out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray) -> int:
+    """Every (beacon, candidate) pair within ``cutoff`` (m), the sender excluded,
+    in (beacon, candidate) order; beacon ``b``'s candidates are at ``pos[at[b]]``
+    (``pos``: (T, k, 2)). Returns how many were written."""
+    q = 0
+    for b in range(rows.shape[0]):
+        pb = pos[at[b]]
+        for c in range(cand.shape[0]):
+            q = pair_in_range(rows, b, cand, pb, c, cutoff, out_b, out_r, out_d, q)
+    return q
+
+
+@jit
+def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarray,
+            rows: np.ndarray, dt: float, counts: np.ndarray,
+            out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray) -> int:
+    """Count causes into ``counts`` and write the delivered pairs (receiver, first
+    visible tick, beacon index); returns how many were delivered."""
+    q = 0
+    for k in range(cause.shape[0]):
+        c = cause[k]
+        counts[c] += 1
+        if c == 0:
+            t = math.ceil(arrival[k] / dt - 1e-9)
+            s = rows[b[k], 2] + 1.0
+            out_t[q] = int(t if t > s else s)
+            out_r[q] = rec[k]
+            out_b[q] = b[k]
+            q += 1
+    return q
+
+
+@jit
+def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
+          prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
+          dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, dt: float, counts: np.ndarray,
+          out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray) -> int:
+    """:func:`all_pairs`, the radio's decision of each pair (:func:`radios.kernels.decide_pair`,
+    a stateless radio) and :func:`visible`, in one pass and in the same order: the
+    causes counted into ``counts`` (``counts[0]``: delivered), the delivered pairs
+    written as (receiver, first visible tick, beacon index). Returns how many were delivered."""
+    one_b = np.empty(1, dtype=np.int64)
+    one_r = np.empty(1, dtype=np.int64)
+    one_d = np.empty(1)
+    q = 0
+    for b in range(rows.shape[0]):
+        pb = pos[at[b]]
+        snd = np.int64(rows[b, 0])
+        seq = np.int64(rows[b, 1])
+        for c in range(cand.shape[0]):
+            if pair_in_range(rows, b, cand, pb, c, cutoff, one_b, one_r, one_d, 0) == 0:
+                continue
+            r = one_r[0]
+            cause, arrival = decide_pair(prefix, snd, seq, rows[b, 3], r, one_d[0], 0, outage_c, nu_p, use_outage,
+                                         p_extra, delay_code, dp, fifo, last_arrival)
+            counts[cause] += 1
+            if cause == 0:
+                t = math.ceil(arrival / dt - 1e-9)
+                s = rows[b, 2] + 1.0
+                out_t[q] = int(t if t > s else s)
+                out_r[q] = r
+                out_b[q] = b
+                q += 1
+    return q
+
+
+@jit
+def indexed_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float,
+                  bi: np.ndarray, ci: np.ndarray,
+                  out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray) -> int:
+    """Like :func:`all_pairs` over the (beacon, candidate index) pairs ``bi, ci`` that a
+    spatial index proposed (sorted by beacon then candidate): the same distance
+    formula and test, so the result does not depend on whether an index was used."""
+    q = 0
+    for k in range(bi.shape[0]):
+        q = pair_in_range(rows, bi[k], cand, pos, ci[k], cutoff, out_b, out_r, out_d, q)
+    return q
+
+
+#: reasons of :func:`check`, in the order they are tested (code = 1 + index)
+CHECKS = ("nonfinite", "arena", "sender", "time", "seq")
+
+
+@jit
+def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, dt: float, arena: float,
+          max_delay: float, tolerance: float, beacon_ticks: int, codes: np.ndarray) -> int:
+    """The receivers' checks of :meth:`cosim.net.medium.Medium.deliver`, per delivered pair
+    (row ``prow[k]`` first visible at ``ticks[k]``): ``codes[k]`` = 0 if it passes, else
+    1 + the index in :data:`CHECKS` of the first that fails. ``origin_col`` < 0: no
+    origin column. Returns how many failed. The same comparisons as the NumPy
+    reference ``Medium._check_numpy``, NaN included (a comparison with NaN is false)."""
+    bad = 0
+    late = max_delay + dt + tolerance
+    for k in range(prow.shape[0]):
+        c = 0
+        if not (math.isfinite(prow[k, 3]) and math.isfinite(prow[k, 4]) and math.isfinite(prow[k, 5])
+                and math.isfinite(prow[k, 6]) and math.isfinite(prow[k, 7])):
+            c = 1
+        elif abs(prow[k, 4]) > arena or abs(prow[k, 5]) > arena:
+            c = 2
+        else:
+            s = prow[k, 0]
+            if s < 0 or s >= n_agents or s != math.floor(s) or (origin_col >= 0 and s != prow[k, origin_col]):
+                c = 3
+            else:
+                t = float(ticks[k])
+                age = t * dt - prow[k, 3]
+                if age < -tolerance or age > late or abs(prow[k, 3] - prow[k, 2] * dt) > tolerance:
+                    c = 4
+                else:
+                    q = prow[k, 1]
+                    if q < 0:
+                        c = 5
+                    elif math.isfinite(q) and q % 4294967296.0 > t / beacon_ticks + 2:
+                        c = 5
+        codes[k] = c
+        if c:
+            bad += 1
+    return bad
+
+
+@jit
+def by_receiver(rec: np.ndarray, order: np.ndarray, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int:
+    """``order``: the stable argsort of ``rec`` (as ``np.argsort(rec, kind="stable")``);
+    ``ids[i]``, ``[lo[i], hi[i])``: each receiver and its run in that order, by
+    increasing receiver. Returns how many receivers."""
+    o = np.argsort(rec, kind="mergesort")
+    k = -1
+    for j in range(o.shape[0]):
+        order[j] = o[j]
+        r = rec[o[j]]
+        if k < 0 or r != ids[k]:
+            if k >= 0:
+                hi[k] = j
+            k += 1
+            ids[k] = r
+            lo[k] = j
+    if k >= 0:
+        hi[k] = o.shape[0]
+    return k + 1

@@ -1,0 +1,241 @@
+"""The emulated medium: who can hear a beacon, and when it is first visible.
+
+Wraps :class:`radios.Radio` (the per-packet fate) with the kernel's time grid:
+a packet sent at tick ``s`` arriving at ``t_a`` (s) is first visible at tick
+``max(s + 1, ceil(t_a / dt))``, i.e. the first tick at or after its arrival and
+strictly after its sending. Transports call :meth:`Medium.fates` either at the
+sender (in-process: all receivers at once) or at each receiver (zenoh): the
+draws are keyed per packet, so where they are made does not change them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from cosim.model.beacon import ORIGIN
+from cosim.net import _medium_kernel as MK
+from radios import Radio
+from radios.kernels import CAUSE_NAMES
+
+#: above this many candidate receivers a k-d tree finds those within the cutoff
+KDTREE_MIN = 64
+
+
+@dataclass
+class PacketCounters:
+    """(packet, receiver) accounting."""
+
+    sent: int = 0  #: pairs within the cutoff
+    delivered: int = 0  #: handed to a receiver
+    lost: dict[str, int] = field(default_factory=lambda: {c: 0 for c in CAUSE_NAMES[1:]})
+    late: int = 0  #: arrived after its delivery time (real-time mode)
+    duplicated: int = 0  #: extra copies made by duplicate faults
+    rejected: dict[str, int] = field(default_factory=dict)
+    #: what was not a packet of this run's senders at all (undecodable or forged
+    #: payloads, forged sync and control messages): by reason, outside the balance
+    foreign: dict[str, int] = field(default_factory=dict)
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "sent": self.sent,
+            "delivered": self.delivered,
+            "lost": sum(self.lost.values()),
+            "lost_by_cause": dict(self.lost),
+            "late": self.late,
+            "duplicated": self.duplicated,
+            "rejected": sum(self.rejected.values()),
+            "rejected_by_reason": dict(self.rejected),
+            "foreign": sum(self.foreign.values()),
+            "foreign_by_reason": dict(self.foreign),
+        }
+
+
+@dataclass(frozen=True)
+class Defence:
+    """What every receiver checks before it uses a beacon (a failure is dropped and
+    counted by reason, never raised): finite values, positions inside the arena,
+    the claimed sender is the one it came from, and the send time fits the delay
+    model as seen on the receiver's clock."""
+
+    arena: float = 1e5  #: |x|, |y| bound, m
+    max_delay: float = 0.0  #: largest delay the delay model (and reorder faults) allow, s
+    tolerance: float = 1e-3  #: slack on the send-time check, s
+    checksum: bool = True  #: frames carry a check sequence: any flipped bit is caught
+    beacon_ticks: int = 1  #: a sender's beacon period, ticks (bounds plausible sequence numbers)
+
+
+class Medium:
+    """Per-packet fate on the kernel's tick grid."""
+
+    def __init__(self, radio: Radio, dt: float, defence: Defence | None = None,
+                 faults: Any = None) -> None:
+        self.radio = radio
+        self.dt = dt
+        self.cutoff = radio.params.cutoff
+        self.counters = PacketCounters()
+        self.defence = defence or Defence(max_delay=radio.params.delay.max)
+        self.faults = faults  #: a cosim.sim.faults.MediumFaults or None
+        self._zero = np.zeros(0, dtype=np.int64)
+
+    def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+              positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
+              ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """(beacon index, receiver, true distance) of every pair within the cutoff,
+        ordered by beacon then receiver. ``positions``: of ``candidates`` at send time,
+        (k, 2); or, with ``at`` (per beacon), (T, k, 2), beacon ``i``'s candidates being
+        at ``positions[at[i]]`` (the beacons of several send ticks in one call)."""
+        m, c = rows.shape[0], candidates.size
+        if at is None:
+            pos3 = positions.reshape(1, c, 2)
+            at = self._zeros(m)
+        else:
+            pos3 = positions
+        if c > KDTREE_MIN:
+            return self._indexed_pairs(rows, candidates, pos3, at)
+        out_b = np.empty(m * c, dtype=np.int64)
+        out_r = np.empty(m * c, dtype=np.int64)
+        out_d = np.empty(m * c)
+        q = MK.all_pairs(rows, candidates, pos3, at, self.cutoff, out_b, out_r, out_d)
+        return out_b[:q], out_r[:q], out_d[:q]
+
+    def _zeros(self, m: int) -> npt.NDArray[np.int64]:
+        """``m`` zeros (int64), from a buffer kept for it (never written)."""
+        if self._zero.size < m:
+            self._zero = np.zeros(max(m, 2 * self._zero.size), dtype=np.int64)
+        return self._zero[:m]
+
+    def _indexed_pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                       pos3: npt.NDArray[np.float64], at: npt.NDArray[np.int64]
+                       ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """:meth:`pairs` through a k-d tree of the candidates, one per run of beacons with
+        the same positions (the same pairs, in the same order, as without)."""
+        from scipy.spatial import cKDTree
+
+        m = rows.shape[0]
+        cut = np.flatnonzero(at[1:] != at[:-1]) + 1
+        parts = []
+        for a, b in zip([0, *cut.tolist()], [*cut.tolist(), m], strict=True):
+            pos = pos3[at[a]]
+            near = cKDTree(rows[a:b, 8:10]).sparse_distance_matrix(
+                cKDTree(pos), self.cutoff * (1 + 1e-9), output_type="ndarray")
+            order = np.lexsort((near["j"], near["i"]))
+            bi, ci = near["i"][order].astype(np.int64), near["j"][order].astype(np.int64)
+            out_b = np.empty(bi.size, dtype=np.int64)
+            out_r = np.empty(bi.size, dtype=np.int64)
+            out_d = np.empty(bi.size)
+            q = MK.indexed_pairs(rows[a:b], candidates, pos, self.cutoff, bi, ci, out_b, out_r, out_d)
+            parts.append((out_b[:q] + a, out_r[:q], out_d[:q]))
+        if len(parts) == 1:
+            return parts[0]
+        return (np.concatenate([x[0] for x in parts]), np.concatenate([x[1] for x in parts]),
+                np.concatenate([x[2] for x in parts]))
+
+    def fates(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+              positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
+              ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """For the beacons ``rows`` (sorted by tick, sender, seq) and the receivers
+        ``candidates`` at true ``positions`` (k, 2) at send time (or, with ``at``, see
+        :meth:`pairs`): the delivered pairs as (receiver, first visible tick, beacon index)."""
+        counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
+        if self.radio.stateless and candidates.size <= KDTREE_MIN:  # the whole decision in one compiled pass
+            m, nc = rows.shape[0], candidates.size
+            if at is None:
+                positions, at = positions.reshape(1, nc, 2), self._zeros(m)
+            out_r = np.empty(m * nc, dtype=np.int64)
+            out_t = np.empty(m * nc, dtype=np.int64)
+            out_b = np.empty(m * nc, dtype=np.int64)
+            q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.pair_args(),
+                         self.dt, counts, out_r, out_t, out_b)
+            k = int(counts.sum())
+        else:
+            b, rec, dist = self.pairs(rows, candidates, positions, at)
+            k = rec.size
+            if k == 0:
+                z = np.zeros(0, dtype=np.int64)
+                return z, z, z
+            fate = self.radio.decide_rows(rows, b, rec, dist)
+            out_r = np.empty(k, dtype=np.int64)
+            out_t = np.empty(k, dtype=np.int64)
+            out_b = np.empty(k, dtype=np.int64)
+            q = MK.visible(fate.cause, fate.arrival, b, rec, rows, self.dt, counts, out_r, out_t, out_b)
+        c = self.counters
+        c.sent += k
+        if q < k:
+            for code, n in enumerate(counts.tolist()):
+                if code and n:
+                    c.lost[CAUSE_NAMES[code]] += n
+        return out_r[:q], out_t[:q], out_b[:q]
+
+    def deliver(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                positions: npt.NDArray[np.float64], origin: npt.NDArray[np.int64] | None = None,
+                at: npt.NDArray[np.int64] | None = None
+                ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """:meth:`fates`, then the faults on the medium and every receiver's checks:
+        (receiver, first visible tick, the beacon row as received) per delivered pair.
+        ``origin``: who actually sent each row (default: the sender it claims); ``at``:
+        see :meth:`pairs`."""
+        rec, ticks, b = self.fates(rows, candidates, positions, at)
+        prow = rows[b]
+        if origin is not None and prow.shape[1] <= ORIGIN:
+            prow = np.column_stack([prow, origin[b]])
+        if self.faults is not None and rec.size:
+            rec, ticks, prow, b = self.faults.apply(rec, ticks, prow, b, self)
+        if rec.size:
+            ok = self._check(rec, ticks, prow)
+            if ok is not None:
+                rec, ticks, prow = rec[ok], ticks[ok], prow[ok]
+        return rec, ticks, prow
+
+    def _check(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
+               prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
+        """Which delivered pairs pass every receiver check (the rest are counted); None
+        if all pass. Compiled (:func:`cosim.net._medium_kernel.check`)."""
+        d = self.defence
+        codes = np.empty(rec.size, dtype=np.int8)
+        bad = MK.check(ticks, prow, self.radio.n_agents, ORIGIN if prow.shape[1] > ORIGIN else -1, self.dt,
+                       d.arena, d.max_delay, d.tolerance, d.beacon_ticks, codes)
+        if not bad:
+            return None
+        rej = self.counters.rejected
+        for code, n in enumerate(np.bincount(codes, minlength=len(MK.CHECKS) + 1).tolist()):
+            if code and n:
+                reason = MK.CHECKS[code - 1]
+                rej[reason] = rej.get(reason, 0) + n
+        return np.asarray(codes == 0)
+
+    def _check_numpy(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
+                     prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        """:meth:`_check` in NumPy: the reference the compiled one is tested against."""
+        d = self.defence
+        bad = np.zeros(rec.size, dtype=bool)
+        rej = self.counters.rejected
+
+        def check(fail: Any, reason: str) -> None:
+            new = np.asarray(fail, dtype=bool) & ~bad
+            k = int(new.sum())
+            if k:
+                rej[reason] = rej.get(reason, 0) + k
+                bad[new] = True
+
+        with np.errstate(invalid="ignore"):
+            check(~np.isfinite(prow[:, 3:8]).all(axis=1), "nonfinite")
+            check((np.abs(prow[:, 4:6]) > d.arena).any(axis=1), "arena")
+            n = self.radio.n_agents
+            check((prow[:, 0] < 0) | (prow[:, 0] >= n) | (prow[:, 0] != np.floor(prow[:, 0])), "sender")
+            if prow.shape[1] > ORIGIN:  # in process the true origin is known
+                check(prow[:, 0] != prow[:, ORIGIN], "sender")
+            age = ticks * self.dt - prow[:, 3]
+            check((age < -d.tolerance) | (age > d.max_delay + self.dt + d.tolerance)
+                  | (np.abs(prow[:, 3] - prow[:, 2] * self.dt) > d.tolerance), "time")
+            seq = np.mod(prow[:, 1], 2.0**32)
+            check((prow[:, 1] < 0) | (seq > ticks / d.beacon_ticks + 2), "seq")
+        return ~bad
+
+    def lookahead_ticks(self) -> int:
+        """Smallest possible send-to-visible distance, ticks (>= 1)."""
+        return max(1, math.ceil(self.radio.params.delay.min / self.dt - 1e-9))

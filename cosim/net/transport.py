@@ -1,0 +1,167 @@
+"""Transports move beacons between agents; agents only see this interface.
+
+Agents hand their beacons to :meth:`Transport.broadcast` (NORMAL priority, after
+every control tick at t). At the start of the next tick the transport's
+:meth:`Transport.before_tick` decides the fate of the pending beacons for the
+receivers it hosts (:class:`cosim.net.medium.Medium`) and files the delivered ones
+in a :class:`DeliveryRing` by the tick at which they become visible; each agent
+then takes its share with :meth:`Transport.inbox`, ordered by
+``(sender, seq)`` so that processing order never depends on the transport.
+
+:class:`InProcess` hosts every agent and decides each broadcast for all
+receivers at once.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from cosim.model.beacon import NF, ORIGIN
+from cosim.net import _medium_kernel as MK
+from cosim.net.medium import Medium
+
+Rows = npt.NDArray[np.float64]
+_EMPTY = np.empty((0, NF))
+
+
+class DeliveryRing:
+    """Delivered beacons waiting to become visible, by visibility tick."""
+
+    def __init__(self) -> None:
+        self._pending: dict[int, list[tuple[npt.NDArray[np.int64], Rows]]] = {}
+        self._rows: Rows = _EMPTY
+        self._span: dict[int, tuple[int, int]] = {}
+        self._count = 0
+        self.untaken = 0  #: delivered to a receiver that was not running (crashed)
+
+    def add(self, receivers: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64], rows: Rows) -> None:
+        """File ``rows[k]`` for ``receivers[k]``, visible from ``ticks[k]``."""
+        if receivers.size == 0:
+            return
+        self._count += receivers.size
+        first = int(ticks.min())
+        if int(ticks.max()) == first:
+            self._pending.setdefault(first, []).append((receivers, rows))
+            return
+        for t in np.unique(ticks).tolist():
+            m = ticks == t
+            self._pending.setdefault(int(t), []).append((receivers[m], rows[m]))
+
+    def open(self, tick: int) -> None:
+        """Make the beacons visible at ``tick`` available to :meth:`take`; what was
+        visible before and not taken (its receiver was down) is counted in :attr:`untaken`."""
+        if self._span:
+            self.untaken += sum(b - a for a, b in self._span.values())
+        chunks = self._pending.pop(tick, None)
+        if not chunks:
+            self._rows = _EMPTY
+            self._span = {}
+            return
+        if len(chunks) == 1:  # chunks come in (sender, seq) order: a stable sort by receiver
+            rec, rows = chunks[0]
+            k = rec.size
+            order, ids, lo, hi = (np.empty(k, dtype=np.int64) for _ in range(4))
+            m = MK.by_receiver(rec, order, ids, lo, hi)
+            self._rows = rows[order]
+            self._span = dict(zip(ids[:m].tolist(), zip(lo[:m].tolist(), hi[:m].tolist(), strict=True),
+                                  strict=True))
+        else:
+            rec = np.concatenate([c[0] for c in chunks])
+            rows = np.concatenate([c[1] for c in chunks])
+            order = np.lexsort((rows[:, 1], rows[:, 0], rec))  # receiver, sender, seq
+            rec, self._rows = rec[order], rows[order]
+            ids = np.unique(rec)
+            lo_ = np.searchsorted(rec, ids, "left").tolist()
+            hi_ = np.searchsorted(rec, ids, "right").tolist()
+            self._span = dict(zip(ids.tolist(), zip(lo_, hi_, strict=True), strict=True))
+        self._count -= rec.size
+
+    def open_for(self, receivers: set[int]) -> int:
+        """How many beacons are open (visible, not taken) for these receivers."""
+        return sum(b - a for r, (a, b) in self._span.items() if r in receivers)
+
+    def open_count(self) -> int:
+        return sum(b - a for a, b in self._span.values())
+
+    def take(self, receiver: int) -> Rows:
+        span = self._span.pop(receiver, None)
+        if span is None:
+            return _EMPTY
+        return self._rows[span[0]:span[1]]
+
+    def __len__(self) -> int:
+        """Beacons filed and not yet opened (in flight)."""
+        return self._count
+
+
+class Transport(ABC):
+    """What agents and the kernel need of a transport."""
+
+    name: str = "abstract"
+
+    def __init__(self, medium: Medium) -> None:
+        self.medium = medium
+        self.ring = DeliveryRing()
+        self._outbox: list[tuple[float, ...]] = []
+
+    def attach(self, ids: Sequence[int], state: Rows) -> None:
+        """Host the agents ``ids`` (sorted); ``state`` is the block whose rows are their
+        own scalars in id order (columns :class:`cosim.model.tick.Own`: its first two
+        are their true positions, m)."""
+        self._ids = np.array(sorted(ids), dtype=np.int64)
+        self._state = state
+
+    def broadcast(self, row: tuple[float, ...]) -> None:
+        """Queue one beacon (a row of :class:`cosim.model.beacon.Col`)."""
+        self._outbox.append(row)
+
+    def before_tick(self, tick: int) -> None:
+        """Deliver what was sent before ``tick`` and open what is visible at it."""
+        self.flush()
+        self.ring.open(tick)
+
+    def flush(self) -> None:
+        """Decide the fate of every queued beacon (they are then in flight), in the
+        order of the agents that sent them (as a deployment does: an agent restarted
+        after a crash broadcasts last in SimPy's order, but is decided in its place)."""
+        if self._outbox:
+            rows = np.array(self._outbox, dtype=np.float64)
+            self._outbox.clear()
+            if rows.shape[0] > 1:
+                org = rows[:, ORIGIN] if rows.shape[1] > ORIGIN else rows[:, 0]
+                if (org[1:] < org[:-1]).any():
+                    rows = rows[np.argsort(org, kind="stable")]
+            self._send(rows)
+
+    @abstractmethod
+    def _send(self, rows: Rows) -> None:
+        """Carry the beacons ``rows`` sent at the last tick to their receivers."""
+
+    def inbox(self, receiver: int) -> Rows:
+        return self.ring.take(receiver)
+
+    def positions(self) -> Rows:
+        """True positions (m) of the hosted agents, in id order."""
+        return self._state[:, 0:2]
+
+    def in_flight(self) -> int:
+        """(packet, receiver) pairs decided delivered and not yet seen."""
+        return len(self.ring) + self.ring.open_count()
+
+    def close(self) -> None:  # noqa: B027 - optional hook
+        """Release resources (sessions, sockets)."""
+
+
+class InProcess(Transport):
+    """Direct delivery between agents of one process."""
+
+    name = "inproc"
+
+    def _send(self, rows: Rows) -> None:
+        origin = rows[:, ORIGIN].astype(np.int64) if rows.shape[1] > ORIGIN else None
+        rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions(), origin)
+        self.ring.add(rec, ticks, prow)

@@ -1,0 +1,581 @@
+"""The wire format of the zenoh transports (version 2), and its validating decoder.
+
+Every data-plane message is little-endian with fixed offsets, so that any zenoh
+client in any language can decode it with the layout alone (the README's deployment section
+has the same tables). Three kinds share a 4-byte preamble (magic ``"CZ"``, i.e.
+``0x5A43`` as a little-endian u16, then the version and the kind):
+
+* :data:`BEACON` (kind 1, 88 bytes): one agent's beacon, the payload of every put
+  on ``cosim/<run_id>/agents/<id>/state``;
+* :data:`BATCH` (kind 2, a 48-byte header and ``count`` beacon records): every
+  beacon one process sent during one synchronization window, the payload of
+  ``cosim/<run_id>/win/<proc>``;
+* aggregate (kind 3, a 48-byte header and ``parts`` whole batches): the batches
+  of one window gathered by the coordinator, the payload of ``cosim/<run_id>/sync``.
+
+On the wire each message is followed by its 16-byte tag (:mod:`cosim.net.auth`), which
+the receiver checks before anything here reads the message: the decoders below
+take the message without it.
+
+Decoding never raises: a payload that fails a check is dropped and counted by
+reason (:data:`REASONS`) into a ``dict[str, int]``, the transports' ``medium.counters.rejected``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import re
+import struct
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+import numpy.typing as npt
+
+from cosim.model import beacon as messages
+from cosim.model.beacon import NF
+from cosim.net.auth import TAG_SIZE
+
+if TYPE_CHECKING:
+    from cosim.net.medium import PacketCounters
+
+ORIGIN: int | None = getattr(messages, "ORIGIN", None)  #: the kernel's origin column, if any
+
+MAGIC = 0x5A43  #: the bytes "CZ"
+VERSION = 2  #: 2: every message ends with a tag (cosim.net.auth)
+KIND_BEACON = 1
+KIND_BATCH = 2
+KIND_AGGREGATE = 3
+
+#: beacon record: magic, version, kind, run hash, sender, epoch, seq, tick,
+#: t_send (s), x, y (m), vx, vy (m/s), tx, ty (m, true position: emulation header)
+BEACON = struct.Struct("<HBBQIIIQ7d")
+#: batch entry: a beacon record, then the id of the agent that really sent it and 4 spare bytes
+ENTRY_TAIL = struct.Struct("<II")
+ENTRY_SIZE = BEACON.size + ENTRY_TAIL.size
+#: batch header: magic, version, kind, run hash, proc, epoch, window, start tick,
+#: end tick (exclusive), count of batch entries that follow
+BATCH = struct.Struct("<HBBQIIQQQI")
+#: aggregate header: magic, version, kind, run hash, parts, flags, window, start
+#: tick, end tick, byte length of what follows (the parts table, then the entries)
+AGGREGATE = BATCH
+PART = struct.Struct("<II")  #: a row of an aggregate's parts table: proc, count of its entries
+HEADER_SIZE = BATCH.size
+BEACON_MESSAGE_SIZE = BEACON.size + TAG_SIZE  #: a beacon record and its tag, as put on ``agents/<id>/state``
+_U32 = struct.Struct("<I")
+
+FLAG_LAST = 1  #: aggregate flag: the run's last window
+EPOCH = 2**32  #: a beacon's 64-bit sequence number is epoch * 2**32 + seq (its life and its count)
+
+_BEACON_FIELDS = [
+    ("magic", "<u2"), ("version", "u1"), ("kind", "u1"), ("run", "<u8"),
+    ("sender", "<u4"), ("epoch", "<u4"), ("seq", "<u4"), ("tick", "<u8"),
+    ("t_send", "<f8"), ("x", "<f8"), ("y", "<f8"), ("vx", "<f8"), ("vy", "<f8"),
+    ("tx", "<f8"), ("ty", "<f8"),
+]
+BEACON_DTYPE = np.dtype(_BEACON_FIELDS)
+ENTRY_DTYPE = np.dtype([*_BEACON_FIELDS, ("origin", "<u4"), ("spare", "<u4")])
+_FLOATS = ("t_send", "x", "y", "vx", "vy", "tx", "ty")
+#: decoded rows: the kernel's beacon fields, then (if the kernel has one) the origin column
+ROW_WIDTH = NF + (1 if ORIGIN is not None else 0)
+
+#: every reason a payload or a record can be rejected for
+REASONS = (
+    "length",     # payload too short, too long, or not a whole number of records
+    "magic",      # not "CZ"
+    "version",    # a version this decoder does not speak
+    "kind",       # a message kind not expected on this key
+    "run",        # another run's hash
+    "proc",       # batch from a process that is not part of the run, or not matching its key
+    "window",     # batch or aggregate for a window that is not the expected one
+    "origin",     # the agent that sent it (key expression or batch entry) is not one it may be
+    "sender",     # claimed sender out of range or not the one it came from
+    "nonfinite",  # NaN or infinite time, position or velocity
+    "range",      # |position| or |velocity| beyond MAX_ABS
+    "tick",       # send tick outside the window or not yet reached
+    "time",       # t_send differs from tick * dt
+    "seq",        # sequence number replayed, going backwards, or beyond the send tick
+    "control",    # a control message that is not a JSON object with a type
+    "result",     # a result envelope that cannot be read
+    "part",       # an aggregate whose part for the receiving process is not the batch it sent
+    "mac",        # its tag does not check: forged, altered, or of another run, key, sender or session
+)
+
+MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)
+MAX_EPOCH = 2**20  #: lives beyond this are implausible (and would not fit a float64 row exactly)
+_WANT = np.array([MAGIC, VERSION, KIND_BEACON], dtype=np.int64)
+_NO_PROCS = np.zeros(0, dtype=np.int64)
+_MAX_U32 = 2**32 - 1
+
+
+def _clamp(tick: int) -> int:
+    """A tick bound as an int64 (bounds from a header may be any u64)."""
+    return min(max(int(tick), 0), 2**63 - 1)
+
+
+def run_hash(run_id: str) -> int:
+    """64-bit id of a run: the first 8 bytes of BLAKE2b(run_id), as a little-endian u64."""
+    return int.from_bytes(hashlib.blake2b(run_id.encode(), digest_size=8).digest(), "little")
+
+
+def count(rejected: dict[str, int], reason: str, k: int = 1) -> None:
+    """Add ``k`` rejections for ``reason``."""
+    rejected[reason] = rejected.get(reason, 0) + k
+
+
+# -- encoding ------------------------------------------------------------------------
+
+def encode_beacon(row: tuple[float, ...] | npt.NDArray[np.float64], run: int) -> bytes:
+    """One beacon (a row of :data:`cosim.model.beacon.FIELDS`) as an 88-byte record."""
+    q = int(row[1])
+    return BEACON.pack(MAGIC, VERSION, KIND_BEACON, run, int(row[0]), q >> 32, q & _MAX_U32, int(row[2]),
+                       float(row[3]), float(row[4]), float(row[5]), float(row[6]), float(row[7]),
+                       float(row[8]), float(row[9]))
+
+
+def encode_entry(row: tuple[float, ...] | npt.NDArray[np.float64], run: int, origin: int) -> bytes:
+    """One batch entry: the beacon record and the agent that really sent it (96 bytes)."""
+    return encode_beacon(row, run) + ENTRY_TAIL.pack(origin, 0)
+
+
+def encode_entries(rows: npt.NDArray[np.float64], run: int) -> bytes:
+    """Beacon rows as consecutive batch entries (:func:`encode_entry` of each, the origin
+    from the row's origin column if it has one, else its sender), in one compiled pass."""
+    from cosim.net import _wire_kernel as WK
+
+    buf = np.empty(rows.shape[0] * ENTRY_SIZE // 4, dtype="<u4")
+    ocol = ORIGIN if ORIGIN is not None and rows.shape[1] > ORIGIN else -1
+    WK.encode_entries(np.ascontiguousarray(rows, dtype=np.float64), MAGIC | VERSION << 16 | KIND_BEACON << 24,
+                      run & _MAX_U32, run >> 32, ocol, buf, buf.view("<f8"))
+    return buf.tobytes()
+
+
+def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[np.int64] | None = None
+                   ) -> bytes:
+    """Beacons ``rows`` as consecutive 88-byte records, or as 96-byte batch entries
+    if ``origin`` (who really sent each) is given."""
+    rec = np.zeros(rows.shape[0], dtype=BEACON_DTYPE if origin is None else ENTRY_DTYPE)
+    rec["magic"], rec["version"], rec["kind"], rec["run"] = MAGIC, VERSION, KIND_BEACON, run
+    rec["sender"] = rows[:, 0].astype(np.uint32)
+    q = rows[:, 1].astype(np.uint64)
+    rec["epoch"] = (q >> np.uint64(32)).astype(np.uint32)
+    rec["seq"] = (q & np.uint64(_MAX_U32)).astype(np.uint32)
+    rec["tick"] = rows[:, 2].astype(np.uint64)
+    for k, name in enumerate(_FLOATS):
+        rec[name] = rows[:, 3 + k]
+    if origin is not None:
+        rec["origin"] = origin.astype(np.uint32)
+    return rec.tobytes()
+
+
+def encode_batch(rows: npt.NDArray[np.float64], run: int, proc: int, window: int,
+                 start_tick: int, end_tick: int, origin: npt.NDArray[np.int64] | None = None) -> bytes:
+    """The beacons a process sent in window ``[start_tick, end_tick)``; ``origin``:
+    who really sent each (default: the sender each claims)."""
+    head = BATCH.pack(MAGIC, VERSION, KIND_BATCH, run, proc, 0, window, start_tick, end_tick, rows.shape[0])
+    if not rows.shape[0]:
+        return head
+    if origin is None:
+        origin = rows[:, 0].astype(np.int64)
+    return head + encode_records(rows, run, origin)
+
+
+def encode_aggregate(batches: Iterable[bytes], run: int, window: int, start_tick: int,
+                     end_tick: int, flags: int = 0) -> bytes:
+    """One window's batches (whole, already checked) as one aggregate: the header,
+    a table of (proc, count) and every batch's entries in table order."""
+    table: list[bytes] = []
+    bodies: list[memoryview] = []
+    size = 0
+    for b in batches:
+        proc, n = _U32.unpack_from(b, 12)[0], _U32.unpack_from(b, 44)[0]
+        table.append(PART.pack(proc, n))
+        body = memoryview(b)[HEADER_SIZE:HEADER_SIZE + n * ENTRY_SIZE]
+        bodies.append(body)
+        size += PART.size + len(body)
+    head = AGGREGATE.pack(MAGIC, VERSION, KIND_AGGREGATE, run, len(table), flags, window, start_tick, end_tick, size)
+    return b"".join([head, *table, *bodies])  # one copy of every entry
+
+
+# -- decoding ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class BatchHeader:
+    proc: int
+    epoch: int
+    window: int
+    start_tick: int
+    end_tick: int
+    count: int
+
+
+@dataclass(frozen=True)
+class AggregateHeader:
+    parts: int
+    flags: int
+    window: int
+    start_tick: int
+    end_tick: int
+    length: int
+
+
+def preamble(buf: bytes, kind: int, rejected: dict[str, int], run: int) -> bool:
+    """Check magic, version, kind and run hash of a message (counting a failure)."""
+    if len(buf) < 12:
+        count(rejected, "length")
+        return False
+    magic, version, k, r = struct.unpack_from("<HBBQ", buf, 0)
+    for ok, reason in ((magic == MAGIC, "magic"), (version == VERSION, "version"),
+                       (k == kind, "kind"), (r == run, "run")):
+        if not ok:
+            count(rejected, reason)
+            return False
+    return True
+
+
+def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0) -> BatchHeader | None:
+    """The header of the batch at ``buf[offset:]``, or None (counted) if it is not one."""
+    if len(buf) - offset < HEADER_SIZE:
+        count(rejected, "length")
+        return None
+    if not preamble(buf[offset:offset + 12], KIND_BATCH, rejected, run):
+        return None
+    _, _, _, _, proc, epoch, window, start, end, n = BATCH.unpack_from(buf, offset)
+    if start > end:
+        count(rejected, "window")
+        return None
+    if len(buf) - offset - HEADER_SIZE < n * ENTRY_SIZE:
+        count(rejected, "length")
+        return None
+    return BatchHeader(proc, epoch, window, start, end, n)
+
+
+def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> AggregateHeader | None:
+    """The header of an aggregate, or None (counted) if ``buf`` is not one."""
+    if len(buf) < HEADER_SIZE:
+        count(rejected, "length")
+        return None
+    magic, version, kind, r, parts, flags, window, start, end, length = AGGREGATE.unpack_from(buf, 0)
+    if (magic != MAGIC or version != VERSION or kind != KIND_AGGREGATE or r != run) \
+            and not preamble(buf, KIND_AGGREGATE, rejected, run):  # counts the reason
+        return None
+    if len(buf) != HEADER_SIZE + length:
+        count(rejected, "length")
+        return None
+    if start > end:
+        count(rejected, "window")
+        return None
+    return AggregateHeader(parts, flags, window, start, end, length)
+
+
+def aggregate_parts(buf: bytes, head: AggregateHeader, rejected: dict[str, int]
+                    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], int] | None:
+    """(procs, entry counts, offset of the first entry) of an aggregate's parts, or
+    None (counted) if the table and the entries do not add up to its length."""
+    table = HEADER_SIZE + head.parts * PART.size
+    if head.parts > (len(buf) - HEADER_SIZE) // PART.size:
+        count(rejected, "length")
+        return None
+    t = np.frombuffer(buf, dtype="<u4", count=2 * head.parts, offset=HEADER_SIZE).reshape(-1, 2)
+    procs, counts = t[:, 0].astype(np.int64), t[:, 1].astype(np.int64)
+    if table + int(counts.sum()) * ENTRY_SIZE != len(buf):
+        count(rejected, "length")
+        return None
+    return procs, counts, table
+
+
+@dataclass
+class Validator:
+    """Checks beacon records against what the run allows.
+
+    Always (the *integrity* of a message, which an in-process run cannot break):
+    magic, version, kind, run, the origin (the agent the key expression or the
+    batch entry says sent it) one that may send there, the send tick inside the
+    expected window, a finite true position (the emulation header), and a
+    sequence number that grows per origin and does not exceed the send tick.
+
+    With ``semantic`` (default) also what a faulty or hostile sender could get
+    wrong: the claimed sender is the origin, reported values are finite and
+    within :data:`MAX_ABS`, and ``t_send == tick * dt``. The transports leave
+    these to the receiver's :meth:`cosim.net.medium.Medium.deliver` when the medium has
+    one (so that they are counted per receiver, exactly as in process).
+    """
+
+    run: int
+    n_agents: int
+    dt: float
+    semantic: bool = True
+    last_seq: npt.NDArray[np.int64] = field(init=False)
+    _ip: npt.NDArray[np.int64] = field(init=False, repr=False)
+    _rows_buf: npt.NDArray[np.float64] = field(init=False, repr=False)
+    _orgs_buf: npt.NDArray[np.int64] = field(init=False, repr=False)
+    _tally: npt.NDArray[np.int64] = field(init=False, repr=False)
+
+    def tally(self, counters: PacketCounters) -> dict[str, int]:
+        """Where this decoder's rejections go in a medium's ``counters``: with only the
+        structural checks (the medium checks the rest per receiver) whatever fails was
+        never a packet of the run's senders (``foreign``); otherwise ``rejected``."""
+        return counters.rejected if self.semantic else counters.foreign
+
+    def __post_init__(self) -> None:
+        from cosim.net import _wire_kernel as WK
+
+        self.last_seq = np.full(self.n_agents, -1, dtype=np.int64)
+        ip = np.zeros(WK.PN, dtype=np.int64)
+        ip[WK.P_N], ip[WK.P_RUN], ip[WK.P_MAXEPOCH] = self.n_agents, np.uint64(self.run).view(np.int64), MAX_EPOCH
+        ip[WK.P_MAGIC], ip[WK.P_VERSION], ip[WK.P_KIND] = MAGIC, VERSION, KIND_BEACON
+        ip[WK.P_NF], ip[WK.P_OCOL], ip[WK.P_SEMANTIC] = NF, ORIGIN if ORIGIN is not None else -1, int(self.semantic)
+        self._ip = ip
+        self._rows_buf = np.empty((64, ROW_WIDTH))
+        self._orgs_buf = np.empty(64, dtype=np.int64)
+        self._tally = np.zeros(len(REASONS) + 1, dtype=np.int64)
+
+    def records(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
+                tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
+                owner: npt.NDArray[np.int64] | None = None,
+                proc_of: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float64]:
+        """Decode ``n`` records at ``buf[offset:]`` into rows (k, :data:`ROW_WIDTH`) of the
+        valid ones, sorted by (tick, origin, seq).
+
+        Either 88-byte records whose origins are ``origin`` (per record, from the
+        key expressions), or 96-byte batch entries (``origin`` None) that carry
+        theirs; then ``owner`` (per record, the process it came from) and
+        ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
+        in ``[tick_lo, tick_hi)``. Compiled (:mod:`cosim.net._wire_kernel`)."""
+        from cosim.net import _wire_kernel as WK
+
+        entries = origin is None
+        size = ENTRY_SIZE if entries else BEACON.size
+        if n <= 0 or offset < 0 or len(buf) - offset < n * size:
+            if n != 0:
+                count(rejected, "length", max(n, 1))
+            return np.empty((0, ROW_WIDTH))
+        if offset % 8 or len(buf) % 8:  # the views below need 8-byte alignment: copy the records
+            buf, offset = bytes(buf[offset:offset + n * size]), 0
+        w = np.frombuffer(buf, dtype="<u4")
+        f = np.frombuffer(buf, dtype="<f8")
+        rows = np.empty((n, ROW_WIDTH))
+        orgs = np.empty(n, dtype=np.int64)
+        codes = np.empty(n, dtype=np.int8)
+        ip = self._ip
+        own = owner if owner is not None and proc_of is not None else _NO_PROCS
+        ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(tick_lo), _clamp(tick_hi), int(own.size > 0)
+        k = WK.check(w, f, offset // 4, size // 4, n, _NO_PROCS if entries else np.asarray(origin, dtype=np.int64),
+                     own, proc_of if proc_of is not None else _NO_PROCS, ip, self.dt, MAX_ABS, rows, orgs, codes)
+        if k < n:
+            for code, c in enumerate(np.bincount(codes, minlength=len(REASONS) + 1).tolist()):
+                if code and c:
+                    count(rejected, REASONS[code - 1], c)
+        if k == 0:
+            return np.empty((0, ROW_WIDTH))
+        rows, orgs = rows[:k], orgs[:k]
+        if k > 1:
+            order = np.lexsort((rows[:, 1], orgs, rows[:, 2]))  # tick, origin, seq
+            rows, orgs = rows[order], orgs[order]
+        ok = np.empty(k, dtype=bool)
+        bad = WK.monotone(rows[:, 1].astype(np.int64), orgs, self.last_seq, ok)
+        if bad:
+            count(rejected, "seq", bad)
+            rows = rows[ok]
+        return rows
+
+    def aggregate(self, buf: bytes, rejected: dict[str, int], me: int, is_proc: npt.NDArray[np.bool_],
+                  proc_of: npt.NDArray[np.int64], window: int, start: int, end: int) -> npt.NDArray[np.float64]:
+        """Every valid entry of an aggregate for ``window`` (``[start, end)``) but those of
+        process ``me``, as rows sorted by (tick, origin, seq), in one compiled pass
+        (the checks of :func:`aggregate_header`, :func:`aggregate_parts` and :meth:`records`).
+        ``is_proc``: by id, whether it is a process of the run."""
+        from cosim.net import _wire_kernel as WK
+
+        n = len(buf)
+        if n % 8:
+            count(rejected, "length")
+            return np.empty((0, ROW_WIDTH))
+        w = np.frombuffer(buf, dtype="<u4")
+        f = np.frombuffer(buf, dtype="<f8")
+        cap = max((n - HEADER_SIZE) // ENTRY_SIZE, 0)
+        if self._rows_buf.shape[0] < cap:
+            self._rows_buf = np.empty((2 * cap, ROW_WIDTH))
+            self._orgs_buf = np.empty(2 * cap, dtype=np.int64)
+        rows, orgs = self._rows_buf, self._orgs_buf
+        tally = self._tally
+        tally[:] = 0
+        ip = self._ip
+        ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(start), _clamp(end), 1
+        out = np.empty((cap, ROW_WIDTH))
+        m = WK.decode_aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS, rows,
+                                orgs, tally, self.last_seq, out)
+        if tally.any():
+            for code, c in enumerate(tally.tolist()):
+                if code and c:
+                    count(rejected, REASONS[code - 1], c)
+        return out[:m]
+
+    def records_numpy(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
+                tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
+                owner: npt.NDArray[np.int64] | None = None,
+                proc_of: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float64]:
+        """:meth:`records` in NumPy: the reference the compiled one is tested against.
+
+        Either 88-byte records whose origins are ``origin`` (per record, from the
+        key expressions), or 96-byte batch entries (``origin`` None) that carry
+        theirs; then ``owner`` (per record, the process it came from) and
+        ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
+        in ``[tick_lo, tick_hi)``."""
+        entries = origin is None
+        size = ENTRY_SIZE if entries else BEACON.size
+        if n <= 0 or offset < 0 or len(buf) - offset < n * size:
+            if n != 0:
+                count(rejected, "length", max(n, 1))
+            return np.empty((0, ROW_WIDTH))
+        rec = np.frombuffer(buf, dtype=ENTRY_DTYPE if entries else BEACON_DTYPE, count=n, offset=offset)
+        org = rec["origin"].astype(np.int64) if entries else np.asarray(origin, dtype=np.int64)
+        bad = np.zeros(n, dtype=bool)
+
+        def check(ok: npt.NDArray[np.bool_], reason: str) -> None:
+            new = ~ok & ~bad
+            k = int(new.sum())
+            if k:
+                count(rejected, reason, k)
+                bad[new] = True
+
+        check(rec["magic"] == MAGIC, "magic")
+        check(rec["version"] == VERSION, "version")
+        check(rec["kind"] == KIND_BEACON, "kind")
+        check(rec["run"] == np.uint64(self.run), "run")
+        in_range = (org >= 0) & (org < self.n_agents)
+        ok_org = in_range.copy()
+        if owner is not None and proc_of is not None:
+            ok_org[in_range] = proc_of[org[in_range]] == owner[in_range]
+        check(ok_org, "origin")
+        sender = rec["sender"].astype(np.int64)
+        tick = rec["tick"]
+        in_win = (tick >= np.uint64(max(tick_lo, 0))) & (tick < np.uint64(max(tick_hi, 0)))
+        check(in_win, "tick")
+        f = np.stack([rec[k] for k in _FLOATS], axis=1)
+        with np.errstate(invalid="ignore"):
+            check(np.isfinite(f[:, 5:7]).all(axis=1) & (np.abs(f[:, 5:7]) <= MAX_ABS).all(axis=1), "nonfinite")
+        tk = tick.astype(np.float64)
+        seq_lo = rec["seq"].astype(np.int64)
+        check((seq_lo <= tick.astype(np.int64)) & (rec["epoch"] < MAX_EPOCH), "seq")
+        if self.semantic:
+            check(sender == org, "sender")
+            check(np.isfinite(f[:, :5]).all(axis=1), "nonfinite")
+            with np.errstate(invalid="ignore"):
+                check((np.abs(f[:, 1:5]) <= MAX_ABS).all(axis=1), "range")
+                check(np.abs(f[:, 0] - tk * self.dt) <= 1e-9 * np.maximum(1.0, tk * self.dt), "time")
+        keep = np.flatnonzero(~bad)
+        if keep.size == 0:
+            return np.empty((0, ROW_WIDTH))
+        rows = np.empty((keep.size, ROW_WIDTH))
+        rows[:, 0] = sender[keep]
+        rows[:, 1] = rec["epoch"][keep].astype(np.float64) * EPOCH + seq_lo[keep]
+        rows[:, 2] = tk[keep]
+        rows[:, 3:NF] = f[keep]
+        org = org[keep]
+        if ORIGIN is not None:
+            rows[:, ORIGIN] = org
+        order = np.lexsort((rows[:, 1], org, rows[:, 2]))  # tick, origin, seq
+        return self._monotone(rows[order], org[order], rejected)
+
+    def _monotone(self, rows: npt.NDArray[np.float64], org: npt.NDArray[np.int64],
+                  rejected: dict[str, int]) -> npt.NDArray[np.float64]:
+        """Keep, per origin and in tick order, only sequence numbers above every one
+        accepted before (a replay, a duplicate or a step back is rejected)."""
+        q = rows[:, 1].astype(np.int64)
+        order = np.lexsort((q, rows[:, 2], org))  # origin, tick, seq
+        so, qo = org[order], q[order]
+        same = np.zeros(so.size, dtype=bool)
+        same[1:] = so[1:] == so[:-1]
+        prev = np.full(so.size, -1, dtype=np.int64)
+        if same.any():  # several records of one origin: each must beat all before it
+            starts = np.flatnonzero(~same).tolist()
+            run_max = qo.copy()
+            for a, b in itertools.pairwise([*starts, so.size]):
+                run_max[a:b] = np.maximum.accumulate(qo[a:b])
+            prev[1:] = np.where(same[1:], run_max[:-1], -1)
+        prev = np.maximum(prev, self.last_seq[so])
+        ok = np.empty(so.size, dtype=bool)
+        ok[order] = qo > prev
+        k_bad = int((~ok).sum())
+        if k_bad:
+            count(rejected, "seq", k_bad)
+            rows, org, q = rows[ok], org[ok], q[ok]
+        if rows.shape[0]:
+            np.maximum.at(self.last_seq, org, q)
+        return rows
+
+
+def decode_beacon(buf: bytes, origin: int | None, v: Validator, rejected: dict[str, int],
+                  tick_lo: int, tick_hi: int) -> npt.NDArray[np.float64]:
+    """One beacon message put on ``agents/<origin>/state``: rows (0 or 1, :data:`ROW_WIDTH`)."""
+    if len(buf) != BEACON.size:
+        count(rejected, "length")
+        return np.empty((0, ROW_WIDTH))
+    if origin is None or not 0 <= origin < v.n_agents:
+        count(rejected, "origin")
+        return np.empty((0, ROW_WIDTH))
+    return v.records(buf, 0, 1, rejected, tick_lo, tick_hi, origin=np.array([origin], dtype=np.int64))
+
+
+def key_sender(key: str) -> int | None:
+    """The agent id in ``cosim/<run>/agents/<id>/state``, or None."""
+    parts = key.rsplit("/", 3)
+    if len(parts) != 4 or parts[1] != "agents" or parts[3] != "state":
+        return None
+    s = parts[2]
+    if not (0 < len(s) <= 9 and s.isascii() and s.isdigit()):  # "²".isdigit(), but int("²") raises
+        return None
+    return int(s)
+
+
+_UNITS = {"t_send": "s", "x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "tx": "m", "ty": "m",
+          "start_tick": "ticks", "end_tick": "ticks", "tick": "ticks", "length": "bytes"}
+_HEADER_FIELDS = {
+    "batch": ("magic", "version", "kind", "run", "proc", "epoch", "window", "start_tick", "end_tick", "count"),
+    "aggregate": ("magic", "version", "kind", "run", "parts", "flags", "window", "start_tick", "end_tick",
+                  "length"),
+}
+_STRUCT_TYPES = {"B": "u8", "H": "u16", "I": "u32", "Q": "u64", "d": "f64"}
+
+
+def describe(kind: str = "beacon") -> list[tuple[int, int, str, str, str]]:
+    """(offset, size, type, field, unit) of a message's fixed part, for the docs: the
+    beacon message (the record, then its tag), or the header of a ``batch`` or an
+    ``aggregate`` (whose tag follows their entries). Types: ``u8`` ... ``u64``,
+    ``f64``, and ``u8[16]`` for the tag."""
+    if kind == "beacon":
+        st, names = BEACON, [n for n in BEACON_DTYPE.names or ()]
+    elif kind in _HEADER_FIELDS:
+        st, names = BATCH, list(_HEADER_FIELDS[kind])
+    else:
+        raise ValueError(f"kind must be beacon, batch or aggregate, got {kind!r}")
+    out = []
+    off = 0
+    codes = "".join(c * int(k or 1) for k, c in re.findall(r"(\d*)([A-Za-z])", st.format))
+    for name, c in zip(names, codes, strict=True):
+        size = struct.calcsize("<" + c)
+        out.append((off, size, _STRUCT_TYPES[c], name, _UNITS.get(name, "")))
+        off += size
+    if kind == "beacon":
+        out.append((off, TAG_SIZE, f"u8[{TAG_SIZE}]", "tag", ""))
+    return out
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the decoders, on a tiny made-up window."""
+    rows = np.zeros((2, ROW_WIDTH))
+    rows[:, 0] = [0, 1]
+    rows[:, 2], rows[:, 3] = 1, 1e-3
+    if ORIGIN is not None:
+        rows[:, ORIGIN] = rows[:, 0]
+    run = run_hash("warm-up")
+    agg = encode_aggregate([encode_batch(rows, run, 0, 1, 1, 2)], run, 1, 1, 2)
+    encode_entries(rows, run)
+    rej: dict[str, int] = {}
+    for semantic in (False, True):
+        v = Validator(run, 2, 1e-3, semantic)
+        v.aggregate(agg, rej, 1, np.ones(2, dtype=bool), np.zeros(2, dtype=np.int64), 1, 1, 2)
+        v.records(encode_beacon(tuple(rows[0]), run), 0, 1, rej, 1, 2, origin=np.zeros(1, dtype=np.int64))

@@ -1,0 +1,1 @@
+"""What runs write: atomic files, run folders, figures, measures, MCAP, live view, animation, HTML report."""

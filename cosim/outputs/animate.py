@@ -1,0 +1,141 @@
+"""``figures/formation.gif`` (and ``formation.mp4`` where ffmpeg is present): the formation
+as a movie, drawn from the time series alone with matplotlib's animation writers.
+
+Each frame shows the agents (grey once crashed), their trails over the last ``trail_s``
+seconds, every link i -> j as the half segment from i to the midpoint coloured by i's
+estimated outage (the colours of :mod:`cosim.outputs.foxglove`), and the simulated time.
+At most ``max_frames`` frames, evenly subsampled, so a 30 s run animates in seconds.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+MAX_FRAMES = 200
+FPS = 20
+SIZE_IN = (6.0, 5.0)  #: figure size, inches
+DPI = 80  #: so a frame is 480 x 400 pixels
+
+
+def frame_indices(n_samples: int, max_frames: int = MAX_FRAMES) -> npt.NDArray[np.int64]:
+    """Sample indices of the frames: all if at most ``max_frames``, else ``max_frames``
+    evenly spread from the first sample to the last."""
+    if n_samples <= 0:
+        return np.zeros(0, dtype=np.int64)
+    k = min(n_samples, max(2, max_frames))
+    return np.unique(np.linspace(0, n_samples - 1, k).round().astype(np.int64))
+
+
+def _gif_writer(fps: int) -> Any:
+    """matplotlib's PillowWriter, each frame reduced to 256 colours as it is grabbed with
+    Pillow's fast octree quantizer, undithered (the default median cut at save time costs
+    several times the drawing, and dithering makes the file larger)."""
+    from matplotlib.animation import PillowWriter
+    from PIL import Image
+
+    class FastGif(PillowWriter):
+        def grab_frame(self, **savefig_kwargs: Any) -> None:
+            super().grab_frame(**savefig_kwargs)
+            frames = getattr(self, "_frames")  # PillowWriter's grabbed frames, saved by finish()  # noqa: B009
+            frames[-1] = frames[-1].convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE,
+                                                            dither=Image.Dither.NONE)
+
+    return FastGif(fps=fps)
+
+
+@contextlib.contextmanager
+def _atomic_path(target: Path) -> Iterator[Path]:
+    """A temporary path beside ``target`` (same suffix) renamed onto it when the block succeeds."""
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, target)
+    finally:
+        Path(tmp).unlink(missing_ok=True)
+
+
+def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames: int = MAX_FRAMES,
+          fps: int = FPS, trail_s: float = 2.0, mp4: bool | None = None) -> list[Path]:
+    """Write ``folder/formation.gif`` and, if ``mp4`` (default: where ffmpeg is present),
+    ``folder/formation.mp4``; the paths written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib import animation
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import Normalize
+
+    from cosim.outputs.foxglove import OUTAGE_CMAP, OUTAGE_VMAX, outage_colours, samples_of
+
+    d = Path(folder)
+    samples = list(samples_of(ts))
+    frames = frame_indices(len(samples), max_frames)
+    if frames.size == 0:
+        return []
+    pos = np.asarray(ts["positions"], dtype=np.float64)
+    t = np.asarray(ts["t"], dtype=np.float64)
+    finite = pos[np.isfinite(pos).all(axis=2)]
+    lo, hi = (finite.min(axis=0), finite.max(axis=0)) if finite.size else (np.zeros(2), np.ones(2))
+    pad = 0.08 * max(float((hi - lo).max()), 1.0)
+    dt = float(t[1] - t[0]) if t.size > 1 else 1.0
+    trail = max(1, round(trail_s / dt))
+
+    fig, ax = plt.subplots(figsize=SIZE_IN, dpi=DPI)
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("Formation, links coloured by estimated outage", fontsize=10)
+    links = LineCollection([], linewidths=2.0)
+    ax.add_collection(links)
+    trails = [ax.plot([], [], color="0.7", lw=0.8)[0] for _ in range(pos.shape[1])]
+    dots = ax.scatter(pos[0, :, 0], pos[0, :, 1], s=30, color="tab:blue", zorder=3)
+    stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace")
+    sm = matplotlib.cm.ScalarMappable(norm=Normalize(0, OUTAGE_VMAX), cmap=OUTAGE_CMAP)
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.11, top=0.93)  # no layout engine: one draw a frame
+    fig.colorbar(sm, ax=ax, label="estimated outage", shrink=0.8)
+
+    def draw(k: int) -> None:
+        s = samples[k]
+        xy = s.positions
+        for a, line in enumerate(trails):
+            seg = pos[max(0, k - trail):k + 1, a]
+            line.set_data(seg[:, 0], seg[:, 1])
+        ok = np.asarray(np.isfinite(xy).all(axis=1), dtype=np.bool_)
+        dots.set_offsets(np.where(ok[:, None], xy, np.nan))
+        dots.set_color(np.where(s.alive[:, None], matplotlib.colors.to_rgba_array("tab:blue"),
+                                matplotlib.colors.to_rgba_array("0.6")).tolist())
+        li, lj = s.links[:, 0].astype(np.int64), s.links[:, 1].astype(np.int64)
+        m = ok[li] & ok[lj]
+        start, mid = xy[li[m]], (xy[li[m]] + xy[lj[m]]) / 2
+        links.set_segments(list(np.stack([start, mid], axis=1)))
+        links.set_color(outage_colours(s.links[m, 4]).tolist())
+        stamp.set_text(f"t = {s.t:6.2f} s   links {int(m.sum())}")
+
+    writers: list[tuple[Any, Path]] = [(_gif_writer(fps), d / "formation.gif")]
+    if mp4 if mp4 is not None else animation.FFMpegWriter.isAvailable():
+        writers.append((animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]),
+                        d / "formation.mp4"))
+    try:
+        with contextlib.ExitStack() as stack:
+            for w, target in writers:
+                stack.enter_context(w.saving(fig, str(stack.enter_context(_atomic_path(target))), DPI))
+            for k in frames.tolist():
+                draw(k)
+                for w, _ in writers:
+                    w.grab_frame()
+    finally:
+        plt.close(fig)
+    return [p for _, p in writers]

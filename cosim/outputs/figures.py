@@ -1,0 +1,99 @@
+"""Figures of a run, drawn from its time series alone (so they can be redrawn)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from cosim.outputs.io import save_figure
+
+
+def _plt() -> Any:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _links_at(ts: dict[str, npt.NDArray[Any]], k: int) -> set[tuple[int, int]]:
+    m = ts["link_sample"] == k
+    return {(min(a, b), max(a, b)) for a, b in zip(ts["link_i"][m].tolist(), ts["link_j"][m].tolist(), strict=True)}
+
+
+def formation(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
+    """Trajectories, with the links at the start (first sample with links) and the end (Fig. 4)."""
+    plt = _plt()
+    pos = ts["positions"]
+    fig, ax = plt.subplots(figsize=(6.4, 5.0))
+    for i in range(pos.shape[1]):
+        ax.plot(pos[:, i, 0], pos[:, i, 1], color="0.6", lw=0.8)
+    with_links = np.unique(ts["link_sample"])
+    first = int(with_links[0]) if with_links.size else 0
+    last = len(ts["t"]) - 1
+    for k, style, label in ((first, dict(color="tab:orange", ls="--", lw=0.8), "start"),
+                            (last, dict(color="tab:blue", lw=1.2), "end")):
+        for n, (a, b) in enumerate(sorted(_links_at(ts, k))):
+            ax.plot(*pos[k, [a, b]].T, **style, label=f"links at {label} (t = {ts['t'][k]:.2f} s)" if n == 0 else None)
+    ax.scatter(pos[0, :, 0], pos[0, :, 1], marker="o", facecolor="none", edgecolor="k", label="start")
+    ax.scatter(pos[last, :, 0], pos[last, :, 1], marker="o", color="k", label="end")
+    for i in range(pos.shape[1]):
+        ax.annotate(str(i + 1), pos[last, i], textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("Formation and links")
+    ax.legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def estimates(ts: dict[str, npt.NDArray[Any]], r_star: float, path: Path) -> None:
+    """r_hat of every link against time, with r* (Fig. 5)."""
+    plt = _plt()
+    t = ts["t"]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    keys = ts["link_i"] * (ts["positions"].shape[1] + 1) + ts["link_j"]
+    for key in np.unique(keys):
+        m = keys == key
+        ax.plot(t[ts["link_sample"][m]], ts["r_hat"][m], lw=0.6)
+    ax.axhline(r_star, color="k", ls="--", lw=1, label=f"r* = {r_star:.2f} m")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("r_hat (m)")
+    ax.set_title("Estimates of r* on every link")
+    ax.legend()
+    fig.tight_layout()
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def outage(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
+    """Estimated against true outage, every link and sample."""
+    plt = _plt()
+    est, true = ts["outage_est"], ts["outage_true"]
+    ok = np.isfinite(est) & np.isfinite(true)
+    fig, ax = plt.subplots(figsize=(5.0, 5.0))
+    ax.scatter(true[ok], est[ok], s=2, alpha=0.3)
+    ax.plot([0, 1], [0, 1], color="k", lw=1, ls="--")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    ax.set_xlabel("true outage P_out(r)")
+    ax.set_ylabel("estimated outage")
+    ax.set_title("Outage estimates per link")
+    fig.tight_layout()
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def draw_all(ts: dict[str, npt.NDArray[Any]], r_star: float, folder: Path) -> list[Path]:
+    """Draw formation.png, estimates.png and outage.png into ``folder``; return their paths."""
+    folder.mkdir(parents=True, exist_ok=True)
+    formation(ts, folder / "formation.png")
+    estimates(ts, r_star, folder / "estimates.png")
+    outage(ts, folder / "outage.png")
+    return [folder / "formation.png", folder / "estimates.png", folder / "outage.png"]

@@ -1,0 +1,267 @@
+"""An agent: a control process ticking every dt and a beacon process.
+
+The agent knows the others only from the beacons delivered to it. At each tick
+(SimPy priority URGENT, so that every control tick at time t runs before any
+beacon at t) it
+
+1. integrates its position over the last tick, ``x += dt * u``;
+2. reads the beacons first visible at this tick (keeping the latest state per
+   sender) and accounts for them in its outage estimates, counting beacons that
+   should have come and did not (:mod:`radios._est_kernel`);
+3. recomputes its neighbour set: senders heard within the timeout that pass the
+   neighbour rule (:mod:`cosim.model.neighbours`). A link born gets ``r_hat = r_ij``,
+   ``xi = 0``, ``eta = J``; a link that dies loses its state (SPEC 2.3);
+4. measures J per link (``model``: J(r_hat + a sin w0 t); ``oracle``: J at the true
+   spacing carried by the latest beacon; ``packets``: g(r_ij) (1 - estimated
+   outage)), steps the control law (:mod:`cosim.model.control`, with r_hat before the
+   step) and the extremum seekers (:mod:`cosim.model.esc`).
+
+Its beacon process broadcasts (id, seq, send time, position, velocity) every
+``1/beacon_hz`` through the transport. The tick itself is one compiled call
+(:mod:`cosim.model.tick`); this class owns the state arrays and the SimPy
+processes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Generator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import simpy
+from simpy.core import URGENT
+
+from cosim.model import tick as K
+from cosim.model.beacon import Col
+from cosim.model.control import ControlParams
+from cosim.model.esc import EscParams
+from cosim.model.neighbours import NeighbourParams
+from cosim.model.tick import Own, Param, Slot
+from radios import kernels as E
+from radios.channel import ChannelParams
+from radios.estimators import EstimatorParams
+
+Array = npt.NDArray[np.float64]
+Send = Callable[[tuple[float, ...]], None]  #: hands one beacon row (cosim.model.beacon.Col) to the medium
+Inbox = Callable[[int], Array]  #: the beacons first visible now for an agent id, (k, Col) rows
+
+
+@dataclass(frozen=True)
+class AgentParams:
+    dt: float  #: control tick, s
+    beacon_ticks: int  #: beacon period, ticks
+    j_source: str
+    esc: EscParams
+    control: ControlParams
+    channel: ChannelParams
+    nbr: NeighbourParams
+    estimator: EstimatorParams
+    max_delay: float  #: largest delay a packet can have, s
+    extrapolate: bool = False
+
+    def array(self) -> Array:
+        """The kernel's parameter vector (:class:`cosim.model.tick.Param`), by name."""
+        e, ch, nb = self.esc, self.channel, self.nbr
+        values = {
+            Param.DT: self.dt, Param.MU: self.control.mu,
+            Param.OMEGA0: e.omega0, Param.A: e.a, Param.PHASE: e.phase,
+            Param.OUTAGE_C: ch.outage_coeff, Param.NU_P: ch.nu_p, Param.R_MIN: ch.r_min, Param.R_X: ch.r_x,
+            Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
+            Param.RULE: K.RULES[nb.rule], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
+            Param.J_SOURCE: K.J_SOURCES[self.j_source],
+            Param.INTERVAL: self.beacon_ticks * self.dt,
+            Param.MAX_DELAY: self.max_delay + self.dt,  # seen at most one tick after arrival
+            Param.EXTRAPOLATE: 1.0 if self.extrapolate else 0.0,
+        }
+        pa = np.zeros(len(Param))
+        for k, v in values.items():
+            pa[k] = v
+        return pa
+
+
+class Tick(simpy.events.Event):
+    """A timeout scheduled with URGENT priority (runs before NORMAL events at t)."""
+
+    def __init__(self, env: simpy.Environment, delay: int) -> None:
+        super().__init__(env)
+        self._ok = True
+        self._value = None
+        env.schedule(self, URGENT, delay)
+
+
+class Agent:
+    """One agent. SimPy time is counted in ticks (integers) so that control ticks
+    and beacons meet exactly; the time in seconds is ``tick * dt``.
+
+    It reaches the network only through ``send`` (its beacons) and ``inbox`` (what
+    the medium delivered to it); ``faults``: its ``clock_offset`` and ``spoof``
+    windows as ``(index, fault)`` pairs, counted in ``fault_log`` when they act."""
+
+    def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams, n_agents: int,
+                 send: Send, inbox: Inbox, state: Array | None = None,
+                 faults: tuple[tuple[int, dict[str, Any]], ...] = (), fault_log: Any = None) -> None:
+        self.env = env
+        self.id = ident
+        self.p = p
+        self._send = send
+        self._inbox = inbox
+        self.tick = 0
+        self.seq = 0
+        self.life = 0  #: 0, then +1 at each restart after a crash (the high part of its sequence numbers)
+        self.alive = True
+        self.faults = faults
+        self.fault_log = fault_log
+        self._pa = p.array()
+        self._ep = p.estimator.array()
+        self._pe = p.esc.array()
+        self.G = state if state is not None else np.zeros(len(Own))  #: own scalars (a row of the kernel's block)
+        self.G[Own.X], self.G[Own.Y] = float(x0[0]), float(x0[1])
+        self._n = n_agents
+        self._reset_tables()
+        # per possible neighbour: allowed by the fixed rule, and the link's dither frequency
+        self.linkp = np.zeros((n_agents, 2))
+        for a, b in p.nbr.links:
+            if a == ident and b < n_agents:
+                self.linkp[b, 0] = 1.0
+            elif b == ident and a < n_agents:
+                self.linkp[a, 0] = 1.0
+        self.linkp[:, 1] = link_frequencies(ident, n_agents, p.esc.omega0, p.esc.freq_spread)
+
+    def _reset_tables(self) -> None:
+        n = self._n
+        cap = n if n <= 256 else 32  # small teams: room for every sender, never grow
+        self._fixed_cap = cap == n
+        self.S = np.zeros((cap, K.SLOT_WIDTH))
+        self.O = np.zeros((cap, E.ROW))
+        self.W = np.zeros((cap, self.p.estimator.window))
+        self.slot_of = np.full(n, -1, dtype=np.int64)
+        self.G[Own.SLOTS] = 0.0
+        self.G[Own.LINKS] = 0.0
+
+    # -- faults ----------------------------------------------------------------------
+    def crash(self) -> None:
+        """Stop: no more ticks or beacons; the agent stands still where it is."""
+        self.alive = False
+        self.G[Own.UX] = self.G[Own.UY] = 0.0
+        self.G[Own.DIED] += self.G[Own.LINKS]  # its links are gone with it
+        self.S[:, Slot.LINK] = 0.0
+        self.G[Own.LINKS] = 0.0
+
+    def restart(self) -> None:
+        """Come back as a new life: every table is lost, sequence numbers restart in the
+        new life's epoch; the position is where the crash left it."""
+        self._reset_tables()
+        self.life += 1
+        self.seq = 0
+        self.alive = True
+        self.tick = int(self.env.now)
+        self.start()
+
+    def _running(self, life: int) -> bool:
+        """Whether the processes started in ``life`` should go on."""
+        return self.alive and self.life == life
+
+    # -- state the others read -------------------------------------------------------
+    @property
+    def position(self) -> Array:
+        """True position, m."""
+        return self.G[Own.X:Own.Y + 1]
+
+    @property
+    def velocity(self) -> Array:
+        """Current velocity command u, m/s."""
+        return self.G[Own.UX:Own.UY + 1]
+
+    def counters(self) -> dict[str, int]:
+        g = self.G
+        return {"received": int(g[Own.RECEIVED]), "stale": int(g[Own.STALE]),
+                "links_born": int(g[Own.BORN]), "links_died": int(g[Own.DIED])}
+
+    def links(self) -> Array:
+        """(k, 3): neighbour id, r_hat (m), estimated outage, of every current link."""
+        return K.link_rows(self.S, self.O, self.G, self._ep)
+
+    # -- processes -------------------------------------------------------------------
+    def start(self) -> None:
+        self.env.process(self._control())
+        self.env.process(self._beacon())
+
+    def _control(self) -> Generator[simpy.events.Event, Any, None]:
+        dt = self.p.dt
+        g = self.G
+        life = self.life
+        while self._running(life):
+            self.step(self.tick)
+            yield Tick(self.env, 1)
+            if not self._running(life):
+                return
+            self.tick += 1
+            g[Own.X] += dt * g[Own.UX]
+            g[Own.Y] += dt * g[Own.UY]
+
+    def _beacon(self) -> Generator[simpy.events.Event, Any, None]:
+        period = self.p.beacon_ticks
+        dt = self.p.dt
+        g = self.G
+        life = self.life
+        yield self.env.timeout(0)  # NORMAL priority: after every control tick at t
+        while self._running(life):
+            x, y = float(g[Own.X]), float(g[Own.Y])
+            t = self.tick * dt
+            row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
+                   float(g[Own.UX]), float(g[Own.UY]), x, y, self.id]
+            for k, f in self.faults:
+                if f["start"] <= t < f["end"]:
+                    self._apply(k, f, row)
+            self._send(tuple(row))
+            self.seq += 1
+            yield self.env.timeout(period)
+
+    def _apply(self, k: int, f: dict[str, Any], row: list[float]) -> None:
+        """A clock_offset or spoof fault on one outgoing beacon (a row of :class:`Col`)."""
+        if f["kind"] == "clock_offset":
+            row[Col.T_SEND] += f["offset_ms"] * 1e-3
+            what = "offset beacons"
+        else:
+            if "as_agent" in f:
+                row[Col.SENDER] = f["as_agent"]
+            if "position" in f:
+                row[Col.X], row[Col.Y] = float(f["position"][0]), float(f["position"][1])
+            what = "spoofed beacons"
+        if self.fault_log is not None:
+            self.fault_log.add(k, what)
+
+    # -- one control tick ------------------------------------------------------------
+    def step(self, tick: int) -> None:
+        inbox = self._inbox(self.id)
+        if inbox.shape[0] and not self._fixed_cap:
+            need = int(self.G[Own.SLOTS]) + K.new_slots_needed(self.slot_of, inbox)
+            if need > self.S.shape[0]:
+                self._grow(need)
+        K.tick(self.G, self.S, self.O, self.W, self.slot_of, self.linkp, inbox,
+               self._pa, self._ep, self._pe, tick * self.p.dt)
+
+    def _grow(self, need: int) -> None:
+        cap = max(need, 2 * self.S.shape[0])
+        for name in ("S", "O", "W"):
+            old = getattr(self, name)
+            new = np.zeros((cap, old.shape[1]))
+            new[: old.shape[0]] = old
+            setattr(self, name, new)
+
+
+def link_frequencies(me: int, n_agents: int, omega0: float, spread: float) -> Array:
+    """Dither frequency (rad/s) of the link from ``me`` to each possible neighbour.
+
+    Both ends of a link use the same frequency, so their dithers add on the
+    spacing; with ``spread`` > 0 the links' frequencies are spread evenly (a
+    golden-ratio sequence over the unordered pair) within omega0 (1 +- spread),
+    which keeps an agent's links from demodulating each other's dither."""
+    if spread == 0.0:
+        return np.full(n_agents, omega0)
+    j = np.arange(n_agents)
+    lo, hi = np.minimum(me, j), np.maximum(me, j)
+    frac = ((lo * n_agents + hi) * 0.6180339887498949) % 1.0
+    return np.asarray(omega0 * (1.0 + spread * (2.0 * frac - 1.0)))

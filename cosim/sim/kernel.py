@@ -1,0 +1,173 @@
+"""The co-simulation kernel: one SimPy environment, one control and one beacon
+process per agent, a transport between them, and a recorder.
+
+SimPy time is counted in ticks of ``sim.dt``. At every tick, in this order:
+the clock process (the transport's per-tick hook), every agent's control step
+(URGENT priority), then the recorder and the beacons (NORMAL priority).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Generator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import simpy
+
+from cosim import config
+from cosim.config import build
+from cosim.config.faults import FaultLog, entries_of
+from cosim.model.tick import Own
+from cosim.net.medium import Medium, PacketCounters
+from cosim.net.transport import InProcess, Transport
+from cosim.outputs import metrics
+from cosim.sim.agent import Agent, Tick
+from cosim.sim.faults import MediumFaults, agent_schedule
+from cosim.sim.recorder import Recorder
+from radios import Radio
+
+Cfg = dict[str, dict[str, Any]]
+Progress = Callable[[int, int, float], None]  # (tick, total ticks, wall seconds)
+
+
+@dataclass
+class Result:
+    cfg: Cfg
+    summary: dict[str, Any]
+    timeseries: dict[str, npt.NDArray[Any]] = field(repr=False)
+
+
+def make_transport(cfg: Cfg, medium: Medium) -> Transport:
+    kind = cfg["sim"]["transport"]
+    if kind == "inproc":
+        return InProcess(medium)
+    if kind == "zenoh":
+        from cosim.net.zenoh_transport import ZenohTransport
+
+        return ZenohTransport(medium, cfg)
+    raise ValueError(f"sim.transport must be inproc or zenoh, got {kind!r}")
+
+
+class Simulation:
+    """A run of a resolved configuration (see :func:`cosim.config.resolve`)."""
+
+    def __init__(self, cfg: Cfg, agent_ids: list[int] | None = None,
+                 transport: Transport | None = None) -> None:
+        build.validate(cfg)
+        self.cfg = cfg
+        self.seed = int(cfg["run"]["seed"])
+        positions = np.array(cfg["scenario"]["positions"], dtype=np.float64)
+        self.n = positions.shape[0]
+        self.dt = float(cfg["sim"]["dt"])
+        self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
+        self.env = simpy.Environment()
+        radio = Radio(build.radio(cfg), self.seed, self.n)
+        self.fault_entries = entries_of(cfg)
+        self.fault_log = FaultLog(self.fault_entries)
+        mf = (MediumFaults(self.fault_entries, self.fault_log, self.seed, self.n, self.dt)
+              if self.fault_entries else None)
+        self.medium = Medium(radio, self.dt, build.defence(cfg), mf)
+        self.transport = transport or make_transport(cfg, self.medium)
+        ap = build.agent(cfg)
+        ids = sorted(agent_ids) if agent_ids is not None else list(range(self.n))
+        self.state = np.zeros((len(ids), len(Own)))  # one row per hosted agent, in id order
+        self.transport.attach(ids, self.state)
+        tr = self.transport
+        self.agents = [Agent(self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
+                             tuple(agent_schedule(self.fault_entries, i)), self.fault_log)
+                       for k, i in enumerate(ids)]
+        self.recorder = Recorder(self.agents, self.n, self.dt,
+                                 config.sample_ticks(cfg), ap.channel)
+        self._settle_s = 2 * ap.beacon_ticks * self.dt + ap.max_delay + 2 * self.dt
+        self.r_star = ap.channel.r_star
+        self.wall_s = 0.0
+        self.complete = False
+        self._started = False
+
+    def _clock(self) -> Generator[simpy.events.Event, Any, None]:
+        while True:
+            self.transport.before_tick(int(self.env.now))
+            yield Tick(self.env, 1)
+
+    def _crash(self, k: int, f: dict[str, Any], agent: Agent) -> Generator[simpy.events.Event, Any, None]:
+        yield self.env.timeout(build.ticks(self.cfg, f["start"]))
+        agent.crash()
+        self.fault_log.event(self.env.now * self.dt, k, "crash", agent.id)
+        if "restart" in f:
+            yield self.env.timeout(build.ticks(self.cfg, f["restart"]) - build.ticks(self.cfg, f["start"]))
+            agent.restart()
+            self.fault_log.event(self.env.now * self.dt, k, "restart", agent.id)
+
+    def run(self, progress: Progress | None = None, chunk: int = 250) -> Result:
+        """Run to the horizon (or until interrupted: Ctrl-C gives a result with
+        ``complete = False``)."""
+        if not self._started:
+            self.env.process(self._clock())
+            for a in self.agents:
+                a.start()
+            by_id = {a.id: a for a in self.agents}
+            for k, f in enumerate(self.fault_entries):
+                if f["kind"] == "crash" and f["agent"] in by_id:
+                    self.env.process(self._crash(k, f, by_id[f["agent"]]))
+            self.env.process(self.recorder.process(self.env))
+            self._started = True
+        t0 = time.perf_counter()
+        try:
+            now = int(self.env.now)
+            while now < self.total_ticks:
+                now = min(now + chunk, self.total_ticks)
+                self.env.run(until=now)
+                if progress is not None:
+                    progress(now, self.total_ticks, time.perf_counter() - t0)
+            self.complete = True
+        except KeyboardInterrupt:
+            self.complete = False
+        finally:
+            self.wall_s += time.perf_counter() - t0
+        return self.result()
+
+    def close(self) -> None:
+        self.transport.close()
+
+    def counters(self) -> PacketCounters:
+        return self.medium.counters
+
+    def result(self) -> Result:
+        tick = int(self.env.now)
+        self.transport.flush()
+        self.recorder.sample(tick)
+        ts = self.recorder.arrays()
+        s: dict[str, Any] = {
+            "seed": self.seed,
+            "complete": self.complete,
+            "sim_time_s": tick * self.dt,
+            "wall_time_s": self.wall_s,
+            "rtf": (tick * self.dt / self.wall_s) if self.wall_s > 0 else None,
+            "j_source": self.cfg["esc"]["j_source"],
+            "transport": self.transport.name,
+            "n_agents": self.n,
+        }
+        s.update(metrics.summarize(ts, self.r_star, self._settle_s))
+        c = self.counters()
+        pk: dict[str, Any] = c.as_dict()
+        ac = [a.counters() for a in self.agents]
+        stale = sum(c["stale"] for c in ac)
+        pk["delivered"] = sum(c["received"] for c in ac)
+        if stale:  # duplicates and overtaken packets, dropped by the agents themselves
+            pk["rejected_by_reason"]["stale"] = pk["rejected_by_reason"].get("stale", 0) + stale
+            pk["rejected"] += stale
+        pk["in_flight"] = self.transport.in_flight()
+        dead_open = self.transport.ring.open_for({a.id for a in self.agents if not a.alive})
+        down = self.transport.ring.untaken + dead_open
+        if down:  # delivered to an agent that was down: lost to it
+            pk["lost_by_cause"]["receiver_down"] = down
+            pk["lost"] += down
+            pk["in_flight"] -= dead_open
+        s["packets"] = pk
+        s["faults"] = {"injected": self.fault_log.as_list(), "events": self.fault_log.events}
+        s["links_born"] = sum(c["links_born"] for c in ac)
+        s["links_died"] = sum(c["links_died"] for c in ac)
+        return Result(self.cfg, s, ts)

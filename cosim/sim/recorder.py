@@ -1,0 +1,88 @@
+"""Samples the agents every ``sample_interval`` into a long-format time series.
+
+Per sample: the time (s) and every agent's true position (m). Per link
+(i hears j and counts it a neighbour) per sample: r_hat (m), the true spacing
+(m), the estimated and the true outage. Links are rows, so the series scales
+with the number of links, not with n^2.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Generator, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import simpy
+
+from cosim.sim.agent import Agent
+from radios.channel import ChannelParams, outage
+
+
+class Recorder:
+    def __init__(self, agents: Sequence[Agent], n_agents: int, dt: float, every: int,
+                 channel: ChannelParams) -> None:
+        self.agents = list(agents)
+        self.n = n_agents
+        self.dt = dt
+        self.every = every
+        self.channel = channel
+        self.t: list[float] = []
+        self.pos: list[npt.NDArray[np.float64]] = []
+        self.alive: list[npt.NDArray[np.bool_]] = []
+        self.rows: list[npt.NDArray[np.float64]] = []  # per sample: (k, 6) i, j, r_hat, spacing, est, true
+        self.last_tick = -1
+
+    def process(self, env: simpy.Environment) -> Generator[simpy.events.Event, Any, None]:
+        while True:
+            self.sample(int(env.now))
+            yield env.timeout(self.every)
+
+    def sample(self, tick: int) -> None:
+        if tick == self.last_tick:
+            return
+        self.last_tick = tick
+        pos = np.full((self.n, 2), np.nan)
+        alive = np.zeros(self.n, dtype=bool)
+        for a in self.agents:
+            pos[a.id] = a.position
+            alive[a.id] = a.alive
+        self.alive.append(alive)
+        self.t.append(tick * self.dt)
+        self.pos.append(pos)
+        parts = []
+        for a in self.agents:
+            lk = a.links()
+            k = lk.shape[0]
+            if k == 0:
+                continue
+            blk = np.empty((k, 6))
+            blk[:, 0] = a.id
+            blk[:, 1] = lk[:, 0]
+            blk[:, 2] = lk[:, 1]
+            blk[:, 3] = np.linalg.norm(pos[lk[:, 0].astype(np.int64)] - a.position, axis=1)
+            blk[:, 4] = lk[:, 2]
+            parts.append(blk)
+        rows = np.concatenate(parts) if parts else np.empty((0, 6))
+        rows[:, 5] = np.nan
+        if rows.shape[0]:
+            ok = np.isfinite(rows[:, 3]) & (rows[:, 3] > 0)
+            rows[ok, 5] = outage(rows[ok, 3], self.channel)
+        self.rows.append(rows)
+
+    def arrays(self) -> dict[str, npt.NDArray[Any]]:
+        """The time series as arrays (what ``timeseries.npz`` holds)."""
+        counts = [r.shape[0] for r in self.rows]
+        rows = np.concatenate(self.rows) if self.rows else np.empty((0, 6))
+        return {
+            "t": np.asarray(self.t, dtype=np.float64),
+            "positions": np.asarray(self.pos, dtype=np.float64).reshape(-1, self.n, 2),
+            "alive": np.asarray(self.alive, dtype=bool).reshape(-1, self.n),
+            "link_sample": np.repeat(np.arange(len(counts)), counts).astype(np.int64),
+            "link_i": rows[:, 0].astype(np.int64),
+            "link_j": rows[:, 1].astype(np.int64),
+            "r_hat": rows[:, 2],
+            "spacing": rows[:, 3],
+            "outage_est": rows[:, 4],
+            "outage_true": rows[:, 5],
+        }
