@@ -39,7 +39,7 @@ import os
 from dataclasses import dataclass
 from typing import Any
 
-from cosim.config import ConfigError
+from cosim.config.errors import ConfigError
 
 Cfg = dict[str, dict[str, Any]]
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from cosim.config import ConfigError, beacon_ticks
+from cosim.config.checks import beacon_ticks
+from cosim.config.errors import ConfigError
 from cosim.config.faults import entries_of
 from cosim.model.control import ControlParams
 from cosim.model.esc import EscParams

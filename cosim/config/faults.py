@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.config import ConfigError
+from cosim.config.errors import ConfigError
 
 KINDS = ("blackout", "partition", "burst_loss", "corrupt", "duplicate", "reorder", "crash",
          "clock_offset", "spoof")

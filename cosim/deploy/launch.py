@@ -24,7 +24,7 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from cosim.config import ConfigError
+from cosim.config.errors import ConfigError
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
 from cosim.net import zsession

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.config import ConfigError
+from cosim.config.errors import ConfigError
 from cosim.deploy import protocol as P
 from cosim.model.beacon import NF
 from cosim.net import auth, wire, zsession

@@ -24,7 +24,7 @@ from functools import partial
 from time import perf_counter
 from typing import Any
 
-from cosim.config import ConfigError
+from cosim.config.errors import ConfigError
 
 DEFAULT_PORT = 7447  #: zenoh's usual port; the coordinator listens here unless told otherwise
 #: fewer Tokio threads than zenoh's default: on a small machine every extra thread is a context switch

@@ -1,0 +1,108 @@
+"""Checks of a whole resolved configuration (what no single key can tell), and the
+warnings of what it allows but probably does not mean."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+from cosim.config.errors import ConfigError
+
+
+def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
+    sim, esc, radio = cfg["sim"], cfg["esc"], cfg["radio"]
+    pos = cfg["scenario"]["positions"]
+    if len(pos) < 2:
+        raise ConfigError(f"scenario.positions must hold at least two agents, got {len(pos)}")
+    seen: dict[tuple[float, float], int] = {}
+    for i, p in enumerate(pos):
+        key = (float(p[0]), float(p[1]))
+        if key in seen:
+            raise ConfigError(
+                f"scenario.positions has duplicate positions: agents {seen[key]} and {i} at {list(key)}"
+            )
+        seen[key] = i
+    if esc["a"] > 0 and esc["omega0"] * sim["dt"] > 2 * math.pi / 8:
+        raise ConfigError(
+            f"sim.dt = {sim['dt']!r} s is too coarse for the dither esc.omega0 = {esc['omega0']!r} rad/s: "
+            f"need at least 8 ticks per dither period (dt <= {2 * math.pi / 8 / esc['omega0']:.3g} s)"
+        )
+    f_dither = esc["omega0"] / (2 * math.pi)
+    if esc["j_source"] == "packets" and radio["beacon_hz"] < 2 * f_dither:
+        raise ConfigError(
+            f"radio.beacon_hz = {radio['beacon_hz']!r} Hz is below twice the dither frequency "
+            f"({2 * f_dither:.4g} Hz for esc.omega0 = {esc['omega0']!r} rad/s) with esc.j_source = 'packets'"
+        )
+    period_ticks = 1.0 / radio["beacon_hz"] / sim["dt"]
+    if period_ticks < 1.0 - 1e-9:
+        raise ConfigError(
+            f"radio.beacon_hz = {radio['beacon_hz']!r} Hz is faster than the tick 1/sim.dt = {1 / sim['dt']:.6g} Hz"
+        )
+    beacon_ticks(cfg)
+    if sim["sample_interval"] < sim["dt"]:
+        raise ConfigError(
+            f"sim.sample_interval = {sim['sample_interval']!r} s is shorter than sim.dt = {sim['dt']!r} s"
+        )
+    sample_ticks(cfg)
+    if sim["duration"] < sim["dt"]:
+        raise ConfigError(f"sim.duration = {sim['duration']!r} s is shorter than sim.dt")
+    if esc["rhat_max"] <= esc["rhat_min"]:
+        raise ConfigError(
+            f"esc.rhat_max = {esc['rhat_max']!r} must be > esc.rhat_min = {esc['rhat_min']!r}"
+        )
+    n = len(pos)
+    for link in cfg["neighbours"]["links"]:
+        if not all(0 <= c < n for c in link) or link[0] == link[1]:
+            raise ConfigError(f"neighbours.links has a bad link {link!r} for {n} agents")
+    if cfg["neighbours"]["rule"] == "fixed" and not cfg["neighbours"]["links"]:
+        raise ConfigError("neighbours.rule = 'fixed' needs neighbours.links")
+    if radio["delay_kind"] == "normal" and radio["jitter_ms"] > 0 and radio["jitter_std_ms"] <= 0:
+        raise ConfigError(f"radio.jitter_std_ms must be > 0 for a normal jitter, got {radio['jitter_std_ms']!r}")
+    if radio["delay_kind"] == "exponential" and radio["jitter_ms"] > 0 and radio["jitter_mean_ms"] <= 0:
+        raise ConfigError(f"radio.jitter_mean_ms must be > 0 for an exponential jitter, got {radio['jitter_mean_ms']!r}")
+
+
+def whole_ticks(seconds: float, dt: float, what: str) -> int:
+    """``seconds`` as a whole number (>= 1) of ticks of ``dt`` s, or :class:`ConfigError`
+    saying that ``what`` (the key and its value) is not one."""
+    ticks = seconds / dt
+    n = round(ticks)
+    if n < 1 or abs(ticks - n) > 1e-6 * ticks:
+        raise ConfigError(f"{what} must be a whole number of ticks of sim.dt = {dt!r} s (got {ticks:.6g})")
+    return n
+
+
+def beacon_ticks(cfg: Mapping[str, Any]) -> int:
+    """Ticks between two beacons of an agent (``1 / radio.beacon_hz``)."""
+    hz = cfg["radio"]["beacon_hz"]
+    return whole_ticks(1.0 / hz, cfg["sim"]["dt"], f"radio.beacon_hz = {hz!r} Hz: its period")
+
+
+def sample_ticks(cfg: Mapping[str, Any]) -> int:
+    """Ticks between two samples of the time series (``sim.sample_interval``)."""
+    si = cfg["sim"]["sample_interval"]
+    return whole_ticks(si, cfg["sim"]["dt"], f"sim.sample_interval = {si!r} s")
+
+
+def warnings_for(cfg: Mapping[str, Any]) -> list[str]:
+    """What a resolved configuration allows but probably does not mean (the run goes on;
+    the commands print each once on stderr)."""
+    from cosim.config import faults
+
+    out = faults.warnings_for(cfg.get("faults", []), cfg["sim"]["duration"])
+    arena = cfg["defence"]["arena_m"]
+    outside = [i for i, p in enumerate(cfg["scenario"]["positions"]) if max(abs(p[0]), abs(p[1])) > arena]
+    if outside:
+        first = cfg["scenario"]["positions"][outside[0]]
+        out.append(f"{len(outside)} agent(s) start outside defence.arena_m = {arena!r} m (agent {outside[0]} "
+                   f"at {list(first)}"
+                   + (f"; all: {outside}" if 1 < len(outside) <= 20 else "")
+                   + "): every receiver drops their beacons as out of range")
+    ch = cfg["channel"]
+    if ch["r_min"] >= ch["r_x"]:
+        from radios import ChannelParams
+
+        out.append(f"channel.r_min = {ch['r_min']!r} m >= channel.r_x = {ch['r_x']!r} m: J's maximum then "
+                   f"falls below r_min (r* = {ChannelParams(**ch).r_star:.4g} m)")
+    return out

@@ -1,0 +1,204 @@
+"""The configuration's keys: :data:`SCHEMA` lists every key of every section with its
+type, default, unit and range; :func:`check_value` checks one value against it."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from cosim.config.errors import ConfigError
+
+Check = Callable[[Any], str | None]  # returns an error text or None
+
+
+@dataclass(frozen=True)
+class Field:
+    type: type | tuple[type, ...]
+    default: Any
+    help: str
+    check: Check | None = None
+    choices: tuple[str, ...] | None = None
+
+
+def _gt(lo: float) -> Check:
+    return lambda x: None if x > lo else f"must be > {lo:g}"
+
+
+def _ge(lo: float) -> Check:
+    return lambda x: None if x >= lo else f"must be >= {lo:g}"
+
+
+def _prob(x: float) -> str | None:
+    return None if 0.0 <= x <= 1.0 else "must be a probability in [0, 1]"
+
+
+def _open01(x: float) -> str | None:
+    return None if 0.0 < x < 1.0 else "must be in (0, 1)"
+
+
+def _points(x: list[Any]) -> str | None:
+    for p in x:
+        if not (isinstance(p, list) and len(p) == 2 and all(_is_num(c) for c in p)):
+            return "must be a list of [x, y] pairs of numbers (m)"
+        if not all(math.isfinite(c) for c in p):
+            return "must hold finite coordinates"
+    return None
+
+
+def _pairs(x: list[Any]) -> str | None:
+    for p in x:
+        if not (isinstance(p, list) and len(p) == 2 and all(isinstance(c, int) and not isinstance(c, bool) for c in p)):
+            return "must be a list of [i, j] pairs of agent indices"
+    return None
+
+
+def _is_num(x: Any) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool)
+
+
+NUM = (int, float)
+SEED_LIMIT = 2**63  #: seeds are in [0, 2**63) (the radio's counter-based draws, radios.Radio)
+SCENARIOS = ("paper", "chain", "grid", "custom")
+J_SOURCES = ("model", "oracle", "packets")
+RULES = ("range", "knn", "gabriel", "fixed")
+ESTIMATORS = ("raw", "ewma", "window", "beta")
+PRESETS = ("none", "ideal", "wirelesshart", "wifi-adhoc")
+DELAY_KINDS = ("constant", "uniform", "normal", "exponential")
+
+SCHEMA: dict[str, dict[str, Field]] = {
+    "run": {
+        "seed": Field(int, 1, "the run's one seed, in [0, 2**63)",
+                      lambda x: None if 0 <= x < SEED_LIMIT else "must be in [0, 2**63)"),
+    },
+    "scenario": {
+        "name": Field(str, "paper", "built-in scenario", choices=SCENARIOS),
+        "n": Field(int, 10, "number of agents (chain, grid)", _ge(2)),
+        "spacing": Field(NUM, 40.0, "initial spacing, m (chain, grid)", _gt(0)),
+        "jitter": Field(NUM, 10.0, "grid position jitter, m", _ge(0)),
+        "positions": Field(list, [], "explicit initial positions [[x, y], ...], m", _points),
+    },
+    "sim": {
+        "duration": Field(NUM, 30.0, "simulated horizon, s", _gt(0)),
+        "dt": Field(NUM, 1e-3, "control tick, s", _gt(0)),
+        "sample_interval": Field(NUM, 0.01, "time-series sampling interval, s", _gt(0)),
+        "transport": Field(str, "inproc", "packet transport", choices=("inproc", "zenoh")),
+    },
+    "control": {
+        "mu": Field(NUM, 50.0, "cooperative control gain mu, 1/s", _gt(0)),
+        "extrapolate": Field(bool, False, "extrapolate neighbour positions by their reported velocity"),
+    },
+    "esc": {
+        "j_source": Field(str, "model", "where J comes from", choices=J_SOURCES),
+        "tuning": Field(str, "auto", "default gains: paper (printed), measured (for J at the true spacing), auto (paper for model, measured otherwise)", choices=("auto", "paper", "measured")),
+        "omega0": Field(NUM, 400.0, "dither frequency, rad/s", _gt(0)),
+        "a": Field(NUM, 0.5, "dither amplitude, m", _ge(0)),
+        "k": Field(NUM, 55.0, "integrator gain k", _gt(0)),
+        "omega_l": Field(NUM, 4.0, "low-pass corner of the gradient filter, rad/s", _gt(0)),
+        "omega_h": Field(NUM, 25.0, "corner of the mean (eta) filter, rad/s", _gt(0)),
+        "rhat_min": Field(NUM, 1.0, "lower bound of r_hat (anti-windup), m", _gt(0)),
+        "rhat_max": Field(NUM, 450.0, "upper bound of r_hat (anti-windup), m", _gt(0)),
+        "variant": Field(str, "classic", "extremum seeker (classic = eq. 11)", choices=("classic", "newton", "regress")),
+        "phase": Field(NUM, 0.0, "demodulation lag phi, rad", _ge(0)),
+        "phase_auto": Field(bool, False, "demodulation lag from the inner loop, atan(w / (2 mu / (1 + |N_i|))), less the washout lead atan(omega_h / w)"),
+        "freq_spread": Field(NUM, 0.0, "per-link dither frequencies within omega0 (1 +- spread)", lambda x: None if 0 <= x < 1 else "must be in [0, 1)"),
+        "k_newton": Field(NUM, 1.0, "Newton variant's rate, 1/s", _gt(0)),
+        "h_min": Field(NUM, 1e-3, "smallest |Hessian| of the Newton step, J/m^2", _gt(0)),
+        "rate_max": Field(NUM, 50.0, "largest |r_hat'|, m/s", _gt(0)),
+        "track": Field(NUM, 0.0, "tracking anti-windup gain towards the measured spacing, 1/s (0 = off)", _ge(0)),
+        "band": Field(NUM, 5.0, "tracking anti-windup dead band, m", _ge(0)),
+        "k_decay": Field(NUM, 0.0, "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
+        "birth_clamp": Field(bool, False, "a link born outside [channel.r_min, channel.r_x] starts with r_hat clamped into it, not at its spacing (SPEC 2.3): its seeker does not start in J's flat tails"),
+        "decay_clock": Field(str, "life", "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=("life", "settled")),
+    },
+    "channel": {
+        "delta": Field(NUM, 2.0, "outage rate threshold, bit/s/Hz", _ge(0)),
+        "nu_p": Field(NUM, 3.0, "path-loss exponent of eq. 6", _gt(0)),
+        "r0": Field(NUM, 1.0, "reference distance, m", _gt(0)),
+        "snr0": Field(NUM, 1e7, "SNR at the reference distance (linear)", _gt(0)),
+        "r_min": Field(NUM, 50.0, "minimum preferred spacing, m", _gt(0)),
+        "r_x": Field(NUM, 150.0, "spacing of worst tolerable outage, m", _gt(0)),
+        "nu_s": Field(NUM, 4.0, "shape exponent of eq. 8", _gt(0)),
+        "j_scale": Field(NUM, 100.0, "scale factor on J (100 = J in percent, the reading that reproduces Fig. 5; 1 = the printed gains)", _gt(0)),
+    },
+    "radio": {
+        "beacon_hz": Field(NUM, 1000.0, "beacon rate per agent, Hz", _gt(0)),
+        "outage": Field(str, "rayleigh", "outage model", choices=("rayleigh", "correlated", "none")),
+        "doppler_hz": Field(NUM, 8.0, "Doppler of the correlated fading, Hz", _ge(0)),
+        "extra_loss": Field(NUM, 0.0, "independent extra loss probability", _prob),
+        "burst_p_gb": Field(NUM, 0.0, "Gilbert-Elliott P(good->bad) per packet (0 = off)", _prob),
+        "burst_p_bg": Field(NUM, 0.1, "Gilbert-Elliott P(bad->good) per packet", _prob),
+        "burst_loss_good": Field(NUM, 0.0, "loss probability in the good state", _prob),
+        "burst_loss_bad": Field(NUM, 1.0, "loss probability in the bad state", _prob),
+        "preset": Field(str, "none", "named delay preset", choices=PRESETS),
+        "delay_kind": Field(str, "constant", "jitter distribution", choices=DELAY_KINDS),
+        "latency_ms": Field(NUM, 0.0, "fixed latency, ms", _ge(0)),
+        "jitter_ms": Field(NUM, 0.0, "largest jitter, ms", _ge(0)),
+        "jitter_mean_ms": Field(NUM, 0.0, "jitter mean (normal, exponential), ms", _ge(0)),
+        "jitter_std_ms": Field(NUM, 0.0, "jitter std (normal), ms", _ge(0)),
+        "fifo": Field(bool, True, "no overtaking on a link"),
+        "cutoff": Field(NUM, 450.0, "radio range beyond which nothing is delivered, m", _gt(0)),
+    },
+    "estimator": {
+        "kind": Field(str, "ewma", "outage estimator", choices=ESTIMATORS),
+        "alpha": Field(NUM, 0.05, "EWMA gain per sample", _open01),
+        "window": Field(int, 50, "sliding window length, samples", _ge(1)),
+        "forgetting": Field(NUM, 0.95, "Beta forgetting factor", _open01),
+    },
+    "defence": {
+        "arena_m": Field(NUM, 1e5, "receivers drop beacons reporting |x| or |y| beyond this, m", _gt(0)),
+        "time_tolerance_ms": Field(NUM, 1.0, "slack of the receivers' send-time check, ms", _ge(0)),
+        "checksum": Field(bool, True, "frames carry a check sequence (a corrupted frame is always caught); off: only plausibility checks"),
+    },
+    "neighbours": {
+        "rule": Field(str, "range", "neighbour rule", choices=RULES),
+        "range": Field(NUM, 0.0, "range of the range rule, m (0 = channel.r_x)", _ge(0)),
+        "k": Field(int, 3, "neighbours of the knn rule", _ge(1)),
+        "timeout": Field(NUM, 0.1, "a sender not heard for this long is dropped, s", _gt(0)),
+        "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
+    },
+    "deploy": {
+        "on_agent_loss": Field(str, "stop", "when an agent process dies: stop (partial outputs) or continue without it", choices=("stop", "continue")),
+        "timeout_s": Field(NUM, 10.0, "a running process silent this long is lost; every wait of a "
+                                      "deployment is a formula of it (see Deployment), s (wall)", _gt(0)),
+        "startup_timeout_s": Field(NUM, 120.0, "longest wait for the agent processes to join and be ready, s (wall)", _gt(0)),
+        "lookahead_ms": Field(NUM, 0.0, "synchronization window, ms (0 = the smallest packet delay, at least one tick)", _ge(0)),
+        "status_interval_s": Field(NUM, 0.1, "simulated time between status and live-state messages, s", _gt(0)),
+    },
+}
+
+
+def defaults() -> dict[str, dict[str, Any]]:
+    return {s: {k: _copy(f.default) for k, f in keys.items()} for s, keys in SCHEMA.items()}
+
+
+def _copy(x: Any) -> Any:
+    return [list(p) if isinstance(p, list) else p for p in x] if isinstance(x, list) else x
+
+
+def check_value(sec: str, key: str, value: Any, name: str | None = None) -> Any:
+    """``value`` checked against the schema (numbers as float); ``name`` is what an
+    error calls it (default ``sec.key``)."""
+    name = name or f"{sec}.{key}"
+    fields = SCHEMA.get(sec)
+    if fields is None:
+        raise ConfigError(f"unknown section {sec!r} (in key {name} = {value!r}); known: {sorted(SCHEMA)}")
+    f = fields.get(key)
+    if f is None:
+        raise ConfigError(f"unknown key {name!r} (= {value!r}); section {sec!r} has: {sorted(fields)}")
+    ok_type = isinstance(value, f.type) and not (isinstance(value, bool) and f.type is not bool)
+    if not ok_type:
+        want = "a number" if f.type == NUM else getattr(f.type, "__name__", str(f.type))
+        raise ConfigError(f"{name} must be {want}, got {value!r}")
+    if f.type == NUM:
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{name} must be finite, got {value!r}")
+    if f.choices is not None and value not in f.choices:
+        raise ConfigError(f"{name} must be one of {list(f.choices)}, got {value!r}")
+    if f.check is not None:
+        err = f.check(value)
+        if err:
+            raise ConfigError(f"{name} {err}, got {value!r}")
+    return value
