@@ -1,7 +1,8 @@
 """The radio's compiled building blocks that other packages may call, also from
 their own compiled code (numba): the project's :func:`jit` decorator, the
 per-pair decision, the loss causes, the sequence-number epoch, and the outage
-observer of one link (:mod:`radios.observer` is its Python face).
+observer of one link with its estimators (:mod:`radios.observer` and
+:mod:`radios.estimators` are their Python face).
 
 Everything else in ``radios._*`` is private to this package.
 """
@@ -9,11 +10,15 @@ Everything else in ``radios._*`` is private to this package.
 from radios._est_kernel import (
     EPOCH,
     ROW,
+    censored_mle,
     est_value,
     observe_packet,
+    observe_packet_snr,
     observe_silence,
+    report_bin_db,
+    truncated_mean,
 )
-from radios._jit import HAVE_NUMBA, jit
+from radios._jit import HAVE_NUMBA, jit, jit_inline
 from radios._kernels import CAUSE_NAMES, DELIVERED, FAULT, decide_pair
 
 __all__ = [
@@ -23,9 +28,14 @@ __all__ = [
     "FAULT",
     "HAVE_NUMBA",
     "ROW",
+    "censored_mle",
     "decide_pair",
     "est_value",
     "jit",
+    "jit_inline",
     "observe_packet",
+    "observe_packet_snr",
     "observe_silence",
+    "report_bin_db",
+    "truncated_mean",
 ]

@@ -74,19 +74,6 @@ def plan(cfg: Cfg, total_ticks: int, window_ticks: int) -> list[Crash]:
     return out
 
 
-def split(n: int, processes: int, crashing: set[int]) -> list[list[int]]:
-    """Agents ``0..n-1`` in processes: each crashing agent alone, the others in
-    ``processes - len(crashing)`` (at least one) contiguous blocks of their order."""
-    from cosim.deploy.launch import split as even
-
-    others = [a for a in range(n) if a not in crashing]
-    blocks = [[a] for a in sorted(crashing)]
-    if others:
-        k = min(max(1, processes - len(crashing)), len(others))
-        blocks += [[others[i] for i in b] for b in even(len(others), k)]
-    return sorted(blocks)
-
-
 def replay_groups(lengths: Sequence[int], chunk_bytes: int = CHUNK_BYTES) -> list[range]:
     """The windows of each replay chunk (at least one chunk), from the aggregates'
     lengths alone, so that a log can be sent chunk by chunk from disk."""

@@ -24,7 +24,7 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import IO, Any
 
-from cosim.config.errors import ConfigError
+from cosim.deploy import placement
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
 from cosim.net import zsession
@@ -32,19 +32,6 @@ from cosim.sim.kernel import Result
 
 Cfg = dict[str, dict[str, Any]]
 TERM_GRACE_S = 2.0  #: how long :meth:`Deployment.close` lets its agent processes end on SIGTERM, s
-
-
-def split(n: int, processes: int) -> list[list[int]]:
-    """Agents ``0..n-1`` in ``processes`` contiguous blocks of sizes differing by at most one."""
-    if not 1 <= processes <= n:
-        raise ConfigError(f"--processes must be between 1 and the number of agents ({n}), got {processes}")
-    base, extra = divmod(n, processes)
-    out, a = [], 0
-    for k in range(processes):
-        size = base + (1 if k < extra else 0)
-        out.append(list(range(a, a + size)))
-        a += size
-    return out
 
 
 def agents_spec(spec: zsession.SessionSpec) -> zsession.SessionSpec:
@@ -87,14 +74,12 @@ class Deployment:
                  port: int | None = None, out: str | Path | None = None,
                  spec: zsession.SessionSpec | None = None, secret: bytes | None = None) -> None:
         from cosim.config.faults import entries_of
-        from cosim.deploy.crashes import split as split_crashing
 
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])
-        split(self.n, processes)  # checks the count
         crashing = {int(f["agent"]) for f in entries_of(cfg) if f["kind"] == "crash"}
         # a crash kills its process: each crashing agent gets one of its own
-        self.assignment = split_crashing(self.n, processes, crashing) if crashing else split(self.n, processes)
+        self.assignment = placement.assign(self.n, processes, crashing)
         if spec is None:  # a router on loopback
             spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(port or zsession.free_port()),))
         self.spec = spec  #: the coordinator's session

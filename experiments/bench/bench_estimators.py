@@ -22,10 +22,10 @@ import time
 import numpy as np
 
 from radios import Radio, RadioParams, SnrReport
-from radios import _est_kernel as E
-from radios._kernels import jit
+from radios import kernels as E
 from radios.channel import r_x_from_zeta
 from radios.estimators import EstimatorParams
+from radios.kernels import jit
 
 
 @jit

@@ -28,7 +28,7 @@ import numpy as np
 from cosim import config
 from cosim.config import build
 from cosim.deploy import protocol as P
-from cosim.deploy.launch import split
+from cosim.deploy.placement import blocks
 from cosim.deploy.sync import ControlReader, Plan, WindowTransport
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
@@ -69,7 +69,7 @@ def make(processes: int, window: int, ticks: int) -> Simulation:
         sets.append(f"radio.latency_ms={window}")
     cfg = config.resolve({}, sets)
     n = len(cfg["scenario"]["positions"])
-    procs = {g[0]: g for g in split(n, processes)}
+    procs = {g[0]: g for g in blocks(n, processes)}
     me = min(procs)
     keys = zsession.Keys("bench-window")
     run = wire.run_hash(keys.run_id)

@@ -31,7 +31,7 @@ import numpy.typing as npt
 from scipy.special import gammainc
 
 from radios import CorrelatedFading, Radio, RadioParams, SnrReport
-from radios import _est_kernel as E
+from radios import kernels as E
 from radios.channel import ChannelParams, r_x_from_zeta
 from radios.estimators import EstimatorParams, snr_gain
 from radios.loss import FadingChain

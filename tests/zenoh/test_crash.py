@@ -12,7 +12,7 @@ import pytest
 
 from cosim import config
 from cosim.config import ConfigError
-from cosim.deploy import crashes
+from cosim.deploy import crashes, placement
 from cosim.deploy.coordinator import Coordinator, ProcInfo
 from cosim.deploy.launch import Deployment, deploy
 from cosim.deploy.protocol import DeployError
@@ -67,8 +67,8 @@ def test_crash_plans_and_refusals() -> None:
     with pytest.raises(ConfigError, match="at least one synchronization window"):
         crashes.plan(cfg, 300, 10)
     assert crashes.plan(cfg, 300, 1)[0] == crashes.Crash(0, 3, 100, 105, 100, 105)
-    assert crashes.split(10, 3, {3, 7}) == [[0, 1, 2, 4, 5, 6, 8, 9], [3], [7]]
-    assert crashes.split(10, 5, {3}) == [[0, 1, 2], [3], [4, 5], [6, 7], [8, 9]]
+    assert placement.assign(10, 3, {3, 7}) == [[0, 1, 2, 4, 5, 6, 8, 9], [3], [7]]
+    assert placement.assign(10, 5, {3}) == [[0, 1, 2], [3], [4, 5], [6, 7], [8, 9]]
     ok = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1}]}, ["sim.duration=0.3"])
     spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(zsession.free_port()),))
     c = Coordinator(ok, "x", spec)

@@ -18,7 +18,8 @@ import pytest
 from cosim import config, testing
 from cosim.config import ConfigError
 from cosim.deploy.coordinator import Coordinator
-from cosim.deploy.launch import TERM_GRACE_S, Deployment, agents_spec, deploy, split
+from cosim.deploy.launch import TERM_GRACE_S, Deployment, agents_spec, deploy
+from cosim.deploy.placement import blocks
 from cosim.deploy.protocol import DeployError
 from cosim.net import zsession
 from cosim.sim.kernel import Simulation
@@ -29,12 +30,12 @@ def _inproc(cfg: dict[str, Any]) -> Any:
     return Simulation(cfg).run()
 
 
-def test_split_is_contiguous_and_even() -> None:
-    assert split(10, 1) == [list(range(10))]
-    assert split(10, 3) == [[0, 1, 2, 3], [4, 5, 6], [7, 8, 9]]
-    assert [len(b) for b in split(10, 10)] == [1] * 10
+def test_blocks_are_contiguous_and_even() -> None:
+    assert blocks(10, 1) == [list(range(10))]
+    assert blocks(10, 3) == [[0, 1, 2, 3], [4, 5, 6], [7, 8, 9]]
+    assert [len(b) for b in blocks(10, 10)] == [1] * 10
     with pytest.raises(ConfigError, match="between 1 and"):
-        split(10, 11)
+        blocks(10, 11)
 
 
 def test_two_processes_equal_inproc(tmp_path: Path) -> None:
