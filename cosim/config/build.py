@@ -7,18 +7,19 @@ from typing import Any
 
 from cosim.config.checks import beacon_ticks
 from cosim.config.errors import ConfigError
-from cosim.config.faults import entries_of
+from cosim.config.faults import FaultLog, entries_of
 from cosim.model.control import ControlParams
 from cosim.model.esc import EscParams
 from cosim.model.neighbours import NeighbourParams
-from cosim.net.medium import Defence
-from cosim.sim.agent import AgentParams
+from cosim.model.params import AgentParams
+from cosim.net.medium import Defence, Medium
 from radios import (
     Blackout,
     ChannelParams,
     CorrelatedFading,
     DelayModel,
     GilbertElliott,
+    Radio,
     RadioParams,
 )
 from radios.estimators import EstimatorParams
@@ -96,6 +97,17 @@ def agent(cfg: Cfg) -> AgentParams:
         max_delay=delay(cfg).max,
         extrapolate=cfg["control"]["extrapolate"],
     )
+
+
+def medium(cfg: Cfg, log: FaultLog) -> Medium:
+    """The run's medium: its radio (seeded), the receivers' checks and the faults that act
+    on the medium (counted in ``log``)."""
+    from cosim.sim.faults import MediumFaults
+
+    n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
+    entries = entries_of(cfg)
+    faults = MediumFaults(entries, log, seed, n, dt) if entries else None
+    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), faults)
 
 
 def defence(cfg: Cfg) -> Defence:

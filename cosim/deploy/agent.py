@@ -23,7 +23,7 @@ import socket
 import time
 import tomllib
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 from cosim import config
 from cosim.deploy import protocol as P
@@ -258,18 +258,17 @@ class AgentProcess:
         n = len(cfg["scenario"]["positions"])
         if max(self.agents) >= n:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
-        from cosim.config import build
-        from cosim.net.medium import Medium
-        from radios import Radio
-
         dt = float(cfg["sim"]["dt"])
-        medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), n), dt)
-        tr = WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status,
-                             batch_ch=self.auth.channel("batch", self.keys.win(self.proc), self.instance),
-                             sync_ch=self.auth.channel("sync", self.keys.sync, start["session"]), ctl=self.ctl)
+        batch_ch = self.auth.channel("batch", self.keys.win(self.proc), self.instance)
+        sync_ch = self.auth.channel("sync", self.keys.sync, start["session"])
+
+        def transport(medium: Any) -> WindowTransport:
+            return WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status,
+                                   batch_ch=batch_ch, sync_ch=sync_ch, ctl=self.ctl)
+
+        sim = Simulation(cfg, agent_ids=self.agents, transport=transport)
+        tr = cast(WindowTransport, sim.transport)  # built by the factory above
         self.transport = tr
-        sim = Simulation(cfg, agent_ids=self.agents, transport=tr)
-        tr.medium = sim.medium  # the simulation's medium keeps the counters (and has the faults)
         for reason, k in self.rejected.items():  # from now on they are counted with the medium's
             wire.count(sim.medium.counters.foreign, reason, k)
         self.ctl.rejected = sim.medium.counters.foreign

@@ -5,9 +5,9 @@ and their links, whose true spacing it cannot know when the neighbour lives
 elsewhere. The merge takes, sample by sample, every process's positions and
 link rows (in agent order, as one process would have recorded them), then
 recomputes the columns that need everyone's positions exactly as
-:class:`cosim.sim.recorder.Recorder` does. The summary comes from
-:meth:`cosim.sim.kernel.Simulation.result` itself, fed with the merged pieces, so a
-deployment reports the same figures, computed by the same code, as ``cosim run``.
+:class:`cosim.sim.recorder.Recorder` does. The summary is
+:func:`cosim.sim.summary.summarize` of the merged pieces, so a deployment reports
+the same figures, computed by the same code, as ``cosim run``.
 """
 
 from __future__ import annotations
@@ -16,34 +16,16 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-import simpy
 
-from cosim.net.medium import Medium
-from cosim.net.transport import Rows, Transport
-from cosim.sim.kernel import Result, Simulation
+from cosim.config import build
+from cosim.config.faults import FaultLog, entries_of
+from cosim.net.medium import PacketCounters
+from cosim.sim import summary
+from cosim.sim.kernel import Result
 from radios.channel import outage
 
 Cfg = dict[str, dict[str, Any]]
 Part = tuple[dict[str, Any], dict[str, npt.NDArray[Any]]]
-
-
-class _Merged(Transport):
-    """Stands in for the transports of all processes when summarizing."""
-
-    name = "zenoh-deploy"
-
-    def __init__(self, medium: Medium, in_flight: int) -> None:
-        super().__init__(medium)
-        self._in_flight = in_flight
-
-    def _send(self, rows: Rows) -> None:  # pragma: no cover - nothing is sent
-        return None
-
-    def flush(self) -> None:
-        return None
-
-    def in_flight(self) -> int:
-        return self._in_flight
 
 
 def add_up(a: Any, b: Any) -> Any:
@@ -61,20 +43,6 @@ def add_up(a: Any, b: Any) -> Any:
 
 
 LINK_KEYS = ("link_i", "link_j", "r_hat", "spacing", "outage_est", "outage_true")
-
-
-class _RecorderStub:
-    """Hands the merged series to :meth:`Simulation.result`."""
-
-    def __init__(self, ts: dict[str, npt.NDArray[Any]], channel: Any) -> None:
-        self.ts = ts
-        self.channel = channel
-
-    def sample(self, tick: int) -> None:
-        return None
-
-    def arrays(self) -> dict[str, npt.NDArray[Any]]:
-        return self.ts
 
 
 def merge_series(parts: list[Part], n: int, channel: Any) -> tuple[dict[str, npt.NDArray[Any]], int]:
@@ -133,34 +101,27 @@ def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s:
           rejected: dict[str, int] | None = None) -> Result:
     """The result of the whole run from its processes' parts (sorted by process).
 
-    Figures computed from the time series come from :meth:`Simulation.result` on
-    the merged series; counters (``packets``, links born and died, fault effects)
-    are the sums of the processes' own summaries."""
-    sim = Simulation(cfg, agent_ids=[], transport=_Merged(_medium_stub(cfg), 0))
-    ts, dropped = merge_series(parts, sim.n, sim.recorder.channel)
-    sim.recorder = _RecorderStub(ts, sim.recorder.channel)  # type: ignore[assignment]
-    sim.env = simpy.Environment(initial_time=end_tick)
-    sim.wall_s = wall_s
-    sim.complete = complete
-    res = sim.result()
-    s = res.summary
+    The summary is :func:`cosim.sim.summary.summarize` of the merged time series with
+    the processes' counters added up (``packets``, links born and died, fault effects);
+    ``rejected``: the coordinator's own rejections, counted as foreign."""
+    p = build.agent(cfg)
+    n = len(cfg["scenario"]["positions"])
+    ts, dropped = merge_series(parts, n, p.channel)
     local = [m["summary"] for m, _ in parts]
-    if local:
-        pk: Any = local[0]["packets"]
-        for x in local[1:]:
-            pk = add_up(pk, x["packets"])
-        for reason, k in (rejected or {}).items():  # the coordinator's: all foreign
-            pk["foreign_by_reason"][reason] = pk["foreign_by_reason"].get(reason, 0) + k
-            pk["foreign"] += k
-        s["packets"] = pk
-        for key in ("links_born", "links_died"):
-            if key in s:
-                s[key] = sum(int(x.get(key, 0)) for x in local)
-        if "faults" in s:
-            s["faults"] = _faults(s["faults"], [x.get("faults", {}) for x in local])
+    pk: Any = local[0]["packets"] if local else summary.packets(PacketCounters().as_dict(), [], 0)
+    for x in local[1:]:
+        pk = add_up(pk, x["packets"])
+    for reason, k in (rejected or {}).items():  # the coordinator's: all foreign
+        pk["foreign_by_reason"][reason] = pk["foreign_by_reason"].get(reason, 0) + k
+        pk["foreign"] += k
+    base = {"injected": FaultLog(entries_of(cfg)).as_list(), "events": []}
+    s = summary.summarize(cfg, p, ts, end_tick=end_tick, wall_s=wall_s, complete=complete, transport="zenoh-deploy",
+                          packets=pk, links_born=sum(int(x.get("links_born", 0)) for x in local),
+                          links_died=sum(int(x.get("links_died", 0)) for x in local),
+                          faults=_faults(base, [x.get("faults", {}) for x in local]))
     if dropped:
         s["samples_dropped"] = dropped
-    return res
+    return Result(cfg, s, ts)
 
 
 def _faults(base: dict[str, Any], parts: list[dict[str, Any]]) -> dict[str, Any]:
@@ -174,11 +135,3 @@ def _faults(base: dict[str, Any], parts: list[dict[str, Any]]) -> dict[str, Any]
         events += list(f.get("events", []))
     events.sort(key=lambda e: (e.get("t", 0.0), e.get("fault", 0), e.get("agent", -1)))
     return {**base, "injected": injected, "events": events}
-
-
-def _medium_stub(cfg: Cfg) -> Medium:
-    from cosim.config import build
-    from radios import Radio
-
-    n = len(cfg["scenario"]["positions"])
-    return Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), n), float(cfg["sim"]["dt"]))

@@ -13,7 +13,7 @@ compiled calls; every column has a name, declared once here:
 * ``linkp[n_agents, 2]``: per possible neighbour, allowed by the fixed rule (1.0) and
   the link's dither frequency (rad/s);
 * ``pa[len(Param)]``: the parameter vector (:class:`Param`, built by name from
-  :class:`cosim.sim.agent.AgentParams`);
+  :class:`cosim.model.params.AgentParams`);
 * inbox rows: beacons, columns :class:`cosim.model.beacon.Col`.
 
 A tick is :func:`deliveries`, :func:`candidates`, :func:`select_neighbours`,
@@ -82,7 +82,7 @@ ETA = Slot.ESC + ES.Field.ETA
 
 
 class Param(IntEnum):
-    """Entries of ``pa``; :meth:`cosim.sim.agent.AgentParams.array` fills them by name."""
+    """Entries of ``pa``; :meth:`cosim.model.params.AgentParams.array` fills them by name."""
 
     DT = 0  #: control tick, s
     MU = 1  #: control gain, 1/s

@@ -25,7 +25,6 @@ processes.
 from __future__ import annotations
 
 from collections.abc import Callable, Generator
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -35,50 +34,13 @@ from simpy.core import URGENT
 
 from cosim.model import tick as K
 from cosim.model.beacon import Col
-from cosim.model.control import ControlParams
-from cosim.model.esc import EscParams
-from cosim.model.neighbours import NeighbourParams
-from cosim.model.tick import Own, Param, Slot
+from cosim.model.params import AgentParams, link_frequencies
+from cosim.model.tick import Own, Slot
 from radios import kernels as E
-from radios.channel import ChannelParams
-from radios.estimators import EstimatorParams
 
 Array = npt.NDArray[np.float64]
 Send = Callable[[tuple[float, ...]], None]  #: hands one beacon row (cosim.model.beacon.Col) to the medium
 Inbox = Callable[[int], Array]  #: the beacons first visible now for an agent id, (k, Col) rows
-
-
-@dataclass(frozen=True)
-class AgentParams:
-    dt: float  #: control tick, s
-    beacon_ticks: int  #: beacon period, ticks
-    j_source: str
-    esc: EscParams
-    control: ControlParams
-    channel: ChannelParams
-    nbr: NeighbourParams
-    estimator: EstimatorParams
-    max_delay: float  #: largest delay a packet can have, s
-    extrapolate: bool = False
-
-    def array(self) -> Array:
-        """The kernel's parameter vector (:class:`cosim.model.tick.Param`), by name."""
-        e, ch, nb = self.esc, self.channel, self.nbr
-        values = {
-            Param.DT: self.dt, Param.MU: self.control.mu,
-            Param.OMEGA0: e.omega0, Param.A: e.a, Param.PHASE: e.phase,
-            Param.OUTAGE_C: ch.outage_coeff, Param.NU_P: ch.nu_p, Param.R_MIN: ch.r_min, Param.R_X: ch.r_x,
-            Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
-            Param.RULE: K.RULES[nb.rule], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
-            Param.J_SOURCE: K.J_SOURCES[self.j_source],
-            Param.INTERVAL: self.beacon_ticks * self.dt,
-            Param.MAX_DELAY: self.max_delay + self.dt,  # seen at most one tick after arrival
-            Param.EXTRAPOLATE: 1.0 if self.extrapolate else 0.0,
-        }
-        pa = np.zeros(len(Param))
-        for k, v in values.items():
-            pa[k] = v
-        return pa
 
 
 class Tick(simpy.events.Event):
@@ -250,18 +212,3 @@ class Agent:
             new = np.zeros((cap, old.shape[1]))
             new[: old.shape[0]] = old
             setattr(self, name, new)
-
-
-def link_frequencies(me: int, n_agents: int, omega0: float, spread: float) -> Array:
-    """Dither frequency (rad/s) of the link from ``me`` to each possible neighbour.
-
-    Both ends of a link use the same frequency, so their dithers add on the
-    spacing; with ``spread`` > 0 the links' frequencies are spread evenly (a
-    golden-ratio sequence over the unordered pair) within omega0 (1 +- spread),
-    which keeps an agent's links from demodulating each other's dither."""
-    if spread == 0.0:
-        return np.full(n_agents, omega0)
-    j = np.arange(n_agents)
-    lo, hi = np.minimum(me, j), np.maximum(me, j)
-    frac = ((lo * n_agents + hi) * 0.6180339887498949) % 1.0
-    return np.asarray(omega0 * (1.0 + spread * (2.0 * frac - 1.0)))

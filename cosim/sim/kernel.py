@@ -23,11 +23,10 @@ from cosim.config.faults import FaultLog, entries_of
 from cosim.model.tick import Own
 from cosim.net.medium import Medium, PacketCounters
 from cosim.net.transport import InProcess, Transport
-from cosim.outputs import metrics
+from cosim.sim import summary
 from cosim.sim.agent import Agent, Tick
-from cosim.sim.faults import MediumFaults, agent_schedule
+from cosim.sim.faults import agent_schedule
 from cosim.sim.recorder import Recorder
-from radios import Radio
 
 Cfg = dict[str, dict[str, Any]]
 Progress = Callable[[int, int, float], None]  # (tick, total ticks, wall seconds)
@@ -40,22 +39,32 @@ class Result:
     timeseries: dict[str, npt.NDArray[Any]] = field(repr=False)
 
 
-def make_transport(cfg: Cfg, medium: Medium) -> Transport:
+#: builds the transport of a simulation around its medium
+TransportFactory = Callable[[Medium], Transport]
+
+
+def transport_for(cfg: Cfg) -> TransportFactory:
+    """The transport ``sim.transport`` names: ``inproc`` or ``zenoh`` (one process)."""
     kind = cfg["sim"]["transport"]
     if kind == "inproc":
-        return InProcess(medium)
+        return InProcess
     if kind == "zenoh":
         from cosim.net.zenoh_transport import ZenohTransport
 
-        return ZenohTransport(medium, cfg)
+        return lambda medium: ZenohTransport(medium, cfg)
     raise ValueError(f"sim.transport must be inproc or zenoh, got {kind!r}")
 
 
 class Simulation:
-    """A run of a resolved configuration (see :func:`cosim.config.resolve`)."""
+    """A run of a resolved configuration (see :func:`cosim.config.resolve`).
+
+    Built once, in one direction: the fault log, the medium (radio, receivers' checks,
+    faults on the medium: :func:`cosim.config.build.medium`), the transport around it
+    (``transport``, a factory; default: :func:`transport_for`), then the agents
+    ``agent_ids`` (default: all) with their send and inbox and their faults."""
 
     def __init__(self, cfg: Cfg, agent_ids: list[int] | None = None,
-                 transport: Transport | None = None) -> None:
+                 transport: TransportFactory | None = None) -> None:
         build.validate(cfg)
         self.cfg = cfg
         self.seed = int(cfg["run"]["seed"])
@@ -64,14 +73,12 @@ class Simulation:
         self.dt = float(cfg["sim"]["dt"])
         self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
         self.env = simpy.Environment()
-        radio = Radio(build.radio(cfg), self.seed, self.n)
         self.fault_entries = entries_of(cfg)
         self.fault_log = FaultLog(self.fault_entries)
-        mf = (MediumFaults(self.fault_entries, self.fault_log, self.seed, self.n, self.dt)
-              if self.fault_entries else None)
-        self.medium = Medium(radio, self.dt, build.defence(cfg), mf)
-        self.transport = transport or make_transport(cfg, self.medium)
+        self.medium = build.medium(cfg, self.fault_log)
+        self.transport = (transport or transport_for(cfg))(self.medium)
         ap = build.agent(cfg)
+        self.params = ap
         ids = sorted(agent_ids) if agent_ids is not None else list(range(self.n))
         self.state = np.zeros((len(ids), len(Own)))  # one row per hosted agent, in id order
         self.transport.attach(ids, self.state)
@@ -81,7 +88,6 @@ class Simulation:
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
-        self._settle_s = 2 * ap.beacon_ticks * self.dt + ap.max_delay + 2 * self.dt
         self.r_star = ap.channel.r_star
         self.wall_s = 0.0
         self.complete = False
@@ -136,38 +142,18 @@ class Simulation:
         return self.medium.counters
 
     def result(self) -> Result:
+        """The run's result as it stands now (the last window flushed, a final sample)."""
         tick = int(self.env.now)
         self.transport.flush()
         self.recorder.sample(tick)
         ts = self.recorder.arrays()
-        s: dict[str, Any] = {
-            "seed": self.seed,
-            "complete": self.complete,
-            "sim_time_s": tick * self.dt,
-            "wall_time_s": self.wall_s,
-            "rtf": (tick * self.dt / self.wall_s) if self.wall_s > 0 else None,
-            "j_source": self.cfg["esc"]["j_source"],
-            "transport": self.transport.name,
-            "n_agents": self.n,
-        }
-        s.update(metrics.summarize(ts, self.r_star, self._settle_s))
-        c = self.counters()
-        pk: dict[str, Any] = c.as_dict()
         ac = [a.counters() for a in self.agents]
-        stale = sum(c["stale"] for c in ac)
-        pk["delivered"] = sum(c["received"] for c in ac)
-        if stale:  # duplicates and overtaken packets, dropped by the agents themselves
-            pk["rejected_by_reason"]["stale"] = pk["rejected_by_reason"].get("stale", 0) + stale
-            pk["rejected"] += stale
-        pk["in_flight"] = self.transport.in_flight()
-        dead_open = self.transport.ring.open_for({a.id for a in self.agents if not a.alive})
-        down = self.transport.ring.untaken + dead_open
-        if down:  # delivered to an agent that was down: lost to it
-            pk["lost_by_cause"]["receiver_down"] = down
-            pk["lost"] += down
-            pk["in_flight"] -= dead_open
-        s["packets"] = pk
-        s["faults"] = {"injected": self.fault_log.as_list(), "events": self.fault_log.events}
-        s["links_born"] = sum(c["links_born"] for c in ac)
-        s["links_died"] = sum(c["links_died"] for c in ac)
+        ring = self.transport.ring
+        dead_open = ring.open_for({a.id for a in self.agents if not a.alive})
+        pk = summary.packets(self.counters().as_dict(), ac, self.transport.in_flight(),
+                             receiver_down=ring.untaken + dead_open, down_in_flight=dead_open)
+        s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=self.wall_s, complete=self.complete,
+                              transport=self.transport.name, packets=pk,
+                              links_born=sum(c["links_born"] for c in ac), links_died=sum(c["links_died"] for c in ac),
+                              faults={"injected": self.fault_log.as_list(), "events": self.fault_log.events})
         return Result(self.cfg, s, ts)

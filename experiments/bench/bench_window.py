@@ -31,9 +31,7 @@ from cosim.deploy import protocol as P
 from cosim.deploy.placement import blocks
 from cosim.deploy.sync import ControlReader, Plan, WindowTransport
 from cosim.net import auth, wire, zsession
-from cosim.net.medium import Medium
 from cosim.sim.kernel import Simulation
-from radios import Radio
 
 
 class _Coordinator:
@@ -78,7 +76,6 @@ def make(processes: int, window: int, ticks: int) -> Simulation:
     plan = Plan(proc=me, procs=procs, window_ticks=window, total_ticks=total, timeout_s=10.0,
                 status_ticks=10**9)
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-    medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), n), dt)
     pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)
     spans = [P.window_span(w, total, window) for w in range(-(-total // window))]
     others = [[wire.encode_batch(np.array([[i, t, t, t * dt, *pos[i], 0.0, 0.0, *pos[i], i] for t in range(s, e)
@@ -86,11 +83,9 @@ def make(processes: int, window: int, ticks: int) -> Simulation:
                for p, ids in procs.items() if p != me] for w, (s, e) in enumerate(spans)]
     a = auth.RunAuth(auth.new_secret(), keys.run_id)
     coord = _Coordinator(q, keys, a, me, others, run, spans)
-    tr = WindowTransport(medium, coord, keys, plan, q, n, dt, batch_ch=coord.batch_ch, sync_ch=coord.sync_ch,
-                         ctl=ControlReader(a.channel("ctl", keys.ctl), {}))
-    sim = Simulation(cfg, agent_ids=procs[me], transport=tr)
-    tr.medium = sim.medium
-    return sim
+    ctl = ControlReader(a.channel("ctl", keys.ctl), {})
+    return Simulation(cfg, agent_ids=procs[me], transport=lambda medium: WindowTransport(
+        medium, coord, keys, plan, q, n, dt, batch_ch=coord.batch_ch, sync_ch=coord.sync_ch, ctl=ctl))
 
 
 def main(argv: list[str] | None = None) -> int:

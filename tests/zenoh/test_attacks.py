@@ -193,11 +193,8 @@ def test_forged_beacons_do_not_enter_a_one_process_zenoh_run() -> None:
     from cosim.net.zenoh_transport import ZenohTransport
 
     port = zsession.free_port()
-    inproc = Simulation(with_transport(cfg, "inproc"))
-    tr = ZenohTransport(inproc.medium, cfg, run_id="attacked",
-                        spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),)))
-    sim = Simulation(cfg, transport=tr)
-    sim.medium = tr.medium
+    sim = Simulation(cfg, transport=lambda medium: ZenohTransport(
+        medium, cfg, run_id="attacked", spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),))))
     a = Beacons(zsession.loopback(port), "attacked").start()
     try:
         res = sim.run()

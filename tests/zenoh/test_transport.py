@@ -57,11 +57,10 @@ def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) ->
     """Garbage put on the run's keys by another session is counted by reason, never raised."""
     cfg = with_transport(short_paper, "zenoh")
     port = zsession.free_port()
-    medium = Simulation(with_transport(short_paper, "inproc")).medium
-    tr = ZenohTransport(medium, cfg, run_id="foreign-test",
-                        spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),)))
-    sim = Simulation(cfg, transport=tr)
-    sim.medium = tr.medium
+    sim = Simulation(cfg, transport=lambda medium: ZenohTransport(
+        medium, cfg, run_id="foreign-test", spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),))))
+    tr = sim.transport
+    assert isinstance(tr, ZenohTransport)
     keys = zsession.Keys("foreign-test")
     matched: queue.SimpleQueue[bool] = queue.SimpleQueue()
     try:

@@ -1,0 +1,72 @@
+"""A run's ``summary.json``: a pure function of its configuration, its recorded time
+series and its counters, the same whether the run was one process or a deployment
+(:mod:`cosim.deploy.merge` adds up the processes' counters and calls it too).
+
+The packet balance every summary keeps: ``sent + duplicated = delivered + lost +
+rejected + in_flight`` (``foreign`` apart: payloads that were never packets of the
+run's senders).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy.typing as npt
+
+from cosim.model.params import AgentParams
+from cosim.outputs import metrics
+
+Cfg = Mapping[str, Any]
+
+
+def settle_s(p: AgentParams) -> float:
+    """How long the first beacons may take to arrive, s: connectivity is judged after it."""
+    return 2 * p.beacon_ticks * p.dt + p.max_delay + 2 * p.dt
+
+
+def packets(medium: Mapping[str, Any], agents: Sequence[Mapping[str, int]], in_flight: int,
+            receiver_down: int = 0, down_in_flight: int = 0) -> dict[str, Any]:
+    """The ``packets`` section from the medium's counters (:meth:`PacketCounters.as_dict`)
+    and the agents' own (:meth:`cosim.sim.agent.Agent.counters`): what they took is what
+    was delivered, their stale beacons are rejected; ``receiver_down`` pairs were
+    delivered to an agent that was down (lost to it), ``down_in_flight`` of them counted
+    in ``in_flight`` by the transport."""
+    pk: dict[str, Any] = dict(medium)
+    pk["lost_by_cause"] = dict(medium["lost_by_cause"])
+    pk["rejected_by_reason"] = dict(medium["rejected_by_reason"])
+    pk["foreign_by_reason"] = dict(medium["foreign_by_reason"])
+    stale = sum(a["stale"] for a in agents)
+    pk["delivered"] = sum(a["received"] for a in agents)
+    if stale:  # duplicates and overtaken packets, dropped by the agents themselves
+        pk["rejected_by_reason"]["stale"] = pk["rejected_by_reason"].get("stale", 0) + stale
+        pk["rejected"] += stale
+    pk["in_flight"] = in_flight
+    if receiver_down:
+        pk["lost_by_cause"]["receiver_down"] = receiver_down
+        pk["lost"] += receiver_down
+        pk["in_flight"] -= down_in_flight
+    return pk
+
+
+def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, end_tick: int, wall_s: float,
+              complete: bool, transport: str, packets: Mapping[str, Any], links_born: int, links_died: int,
+              faults: Mapping[str, Any]) -> dict[str, Any]:
+    """``summary.json`` of a run that reached ``end_tick`` in ``wall_s`` s of wall time."""
+    sim_time = end_tick * p.dt
+    s: dict[str, Any] = {
+        "seed": int(cfg["run"]["seed"]),
+        "complete": complete,
+        "sim_time_s": sim_time,
+        "wall_time_s": wall_s,
+        "rtf": (sim_time / wall_s) if wall_s > 0 else None,
+        "j_source": p.j_source,
+        "transport": transport,
+        "n_agents": len(cfg["scenario"]["positions"]),
+    }
+    s.update(metrics.summarize(dict(ts), p.channel.r_star, settle_s(p)))
+    s["packets"] = dict(packets)
+    s["faults"] = dict(faults)
+    s["links_born"] = links_born
+    s["links_died"] = links_died
+    return s
