@@ -37,13 +37,10 @@ import numpy.typing as npt
 
 from cosim.config.errors import ConfigError
 from cosim.deploy import protocol as P
-from cosim.model.beacon import NF
+from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
-from cosim.net.transport import Rows, Transport
-from cosim.net.zenoh_transport import checks_at_receiver, decide
-
-_ORIGIN = wire.ORIGIN if wire.ORIGIN is not None else NF  # rows as wide as NF have no origin column
+from cosim.net.transport import Hosting, Rows
 
 
 @dataclass
@@ -109,7 +106,7 @@ class ControlReader:
         return msg
 
 
-class WindowTransport(Transport):
+class WindowTransport(Hosting):
     """Hosts this process's agents; meets the others at every window boundary.
 
     ``batch_ch``, ``sync_ch``: the tags of its batches and of the coordinator's
@@ -130,7 +127,7 @@ class WindowTransport(Transport):
         self.q = q
         self.dt = dt
         self.run = wire.run_hash(keys.run_id)
-        self.validator = wire.Validator(self.run, n_agents, dt, semantic=not checks_at_receiver(medium))
+        self.validator = wire.Validator(self.run, n_agents, dt, semantic=False)  # the medium checks the rest
         self.proc_of = np.full(n_agents, -1, dtype=np.int64)
         for p, ids in plan.procs.items():
             self.proc_of[np.asarray(ids, dtype=np.int64)] = p
@@ -180,7 +177,7 @@ class WindowTransport(Transport):
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
-        origin = int(row[_ORIGIN]) if len(row) > _ORIGIN else int(row[0])
+        origin = int(row[ORIGIN])
         self._rows.append(row)  # encoded at the window's end, all at once
         self.last_rows[origin] = row
 
@@ -210,8 +207,6 @@ class WindowTransport(Transport):
         self._hist[k] = self.positions()
         self._kept = k + 1
 
-    def _send(self, rows: Rows) -> None:  # pragma: no cover - batched at boundaries
-        raise NotImplementedError
 
     def close(self) -> None:
         self._pub.undeclare()
@@ -393,11 +388,11 @@ class WindowTransport(Transport):
             raise P.DeployError(f"positions kept for {kept} of the ticks of window [{start}, {end})")
         one_tick = end - start == 1
         if remote.shape[0]:
-            org = rows[:, _ORIGIN] if rows.shape[1] > _ORIGIN else rows[:, 0]
+            org = rows[:, ORIGIN]
             keys = (rows[:, 1], org) if one_tick else (rows[:, 1], org, rows[:, 2])
             rows = rows[np.lexsort(keys)]  # (tick,) origin, seq
         at = rows[:, 2].astype(np.int64) - start  # each beacon's send tick in the window
-        rec, vis, prow = decide(self.medium, rows, self._ids, self._hist, at)
+        rec, vis, prow = self.medium.deliver(rows, self._ids, self._hist, at)
         self._file(rec, vis, prow, arrived, by_send_tick=not one_tick)
 
     def _file(self, rec: npt.NDArray[np.int64], vis: npt.NDArray[np.int64], prow: Rows, arrived: float,

@@ -172,17 +172,14 @@ class Medium:
         return out_r[:q], out_t[:q], out_b[:q]
 
     def deliver(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
-                positions: npt.NDArray[np.float64], origin: npt.NDArray[np.int64] | None = None,
-                at: npt.NDArray[np.int64] | None = None
+                positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
                 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """:meth:`fates`, then the faults on the medium and every receiver's checks:
         (receiver, first visible tick, the beacon row as received) per delivered pair.
-        ``origin``: who actually sent each row (default: the sender it claims); ``at``:
-        see :meth:`pairs`."""
+        Rows are :class:`cosim.model.beacon.Col` wide (who really sent each is in its
+        origin column); ``at``: see :meth:`pairs`."""
         rec, ticks, b = self.fates(rows, candidates, positions, at)
         prow = rows[b]
-        if origin is not None and prow.shape[1] <= ORIGIN:
-            prow = np.column_stack([prow, origin[b]])
         if self.faults is not None and rec.size:
             rec, ticks, prow, b = self.faults.apply(rec, ticks, prow, b, self)
         if rec.size:
@@ -197,7 +194,7 @@ class Medium:
         if all pass. Compiled (:func:`cosim.net._medium_kernel.check`)."""
         d = self.defence
         codes = np.empty(rec.size, dtype=np.int8)
-        bad = MK.check(ticks, prow, self.radio.n_agents, ORIGIN if prow.shape[1] > ORIGIN else -1, self.dt,
+        bad = MK.check(ticks, prow, self.radio.n_agents, ORIGIN, self.dt,
                        d.arena, d.max_delay, d.tolerance, d.beacon_ticks, codes)
         if not bad:
             return None
@@ -227,8 +224,7 @@ class Medium:
             check((np.abs(prow[:, 4:6]) > d.arena).any(axis=1), "arena")
             n = self.radio.n_agents
             check((prow[:, 0] < 0) | (prow[:, 0] >= n) | (prow[:, 0] != np.floor(prow[:, 0])), "sender")
-            if prow.shape[1] > ORIGIN:  # in process the true origin is known
-                check(prow[:, 0] != prow[:, ORIGIN], "sender")
+            check(prow[:, 0] != prow[:, ORIGIN], "sender")
             age = ticks * self.dt - prow[:, 3]
             check((age < -d.tolerance) | (age > d.max_delay + self.dt + d.tolerance)
                   | (np.abs(prow[:, 3] - prow[:, 2] * self.dt) > d.tolerance), "time")

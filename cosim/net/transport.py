@@ -14,18 +14,18 @@ receivers at once.
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import NF, ORIGIN
+from cosim.model.beacon import ORIGIN, WIDTH
 from cosim.net import _medium_kernel as MK
 from cosim.net.medium import Medium
 
 Rows = npt.NDArray[np.float64]
-_EMPTY = np.empty((0, NF))
+_EMPTY = np.empty((0, WIDTH))
 
 
 class DeliveryRing:
@@ -98,15 +98,44 @@ class DeliveryRing:
         return self._count
 
 
-class Transport(ABC):
-    """What agents and the kernel need of a transport."""
+class Transport(Protocol):
+    """What agents and the kernel need of a transport: agents hand it their beacons
+    (:meth:`broadcast`) and take what is visible to them (:meth:`inbox`); the kernel
+    calls :meth:`before_tick` at the start of every tick and :meth:`flush` at the end."""
 
-    name: str = "abstract"
+    name: str
+    medium: Medium
+    ring: DeliveryRing
+
+    def attach(self, ids: Sequence[int], state: Rows) -> None:
+        """Host the agents ``ids``; ``state``: their own scalars, a row each in id order."""
+
+    def broadcast(self, row: tuple[float, ...]) -> None:
+        """Hand over one beacon (a row of :class:`cosim.model.beacon.Col`)."""
+
+    def before_tick(self, tick: int) -> None:
+        """Deliver what was sent before ``tick`` and open what is visible at it."""
+
+    def flush(self) -> None:
+        """Decide what was sent and not yet decided (at the end of the run)."""
+
+    def inbox(self, receiver: int) -> Rows:
+        """The beacons visible to ``receiver`` at this tick, ordered by (sender, seq)."""
+
+    def in_flight(self) -> int:
+        """(packet, receiver) pairs decided delivered and not yet seen."""
+
+    def close(self) -> None:
+        """Release resources (sessions, sockets)."""
+
+
+class Hosting:
+    """The part every transport shares: the hosted agents, their state block, the
+    delivery ring they take their beacons from."""
 
     def __init__(self, medium: Medium) -> None:
         self.medium = medium
         self.ring = DeliveryRing()
-        self._outbox: list[tuple[float, ...]] = []
 
     def attach(self, ids: Sequence[int], state: Rows) -> None:
         """Host the agents ``ids`` (sorted); ``state`` is the block whose rows are their
@@ -114,32 +143,6 @@ class Transport(ABC):
         are their true positions, m)."""
         self._ids = np.array(sorted(ids), dtype=np.int64)
         self._state = state
-
-    def broadcast(self, row: tuple[float, ...]) -> None:
-        """Queue one beacon (a row of :class:`cosim.model.beacon.Col`)."""
-        self._outbox.append(row)
-
-    def before_tick(self, tick: int) -> None:
-        """Deliver what was sent before ``tick`` and open what is visible at it."""
-        self.flush()
-        self.ring.open(tick)
-
-    def flush(self) -> None:
-        """Decide the fate of every queued beacon (they are then in flight), in the
-        order of the agents that sent them (as a deployment does: an agent restarted
-        after a crash broadcasts last in SimPy's order, but is decided in its place)."""
-        if self._outbox:
-            rows = np.array(self._outbox, dtype=np.float64)
-            self._outbox.clear()
-            if rows.shape[0] > 1:
-                org = rows[:, ORIGIN] if rows.shape[1] > ORIGIN else rows[:, 0]
-                if (org[1:] < org[:-1]).any():
-                    rows = rows[np.argsort(org, kind="stable")]
-            self._send(rows)
-
-    @abstractmethod
-    def _send(self, rows: Rows) -> None:
-        """Carry the beacons ``rows`` sent at the last tick to their receivers."""
 
     def inbox(self, receiver: int) -> Rows:
         return self.ring.take(receiver)
@@ -152,16 +155,39 @@ class Transport(ABC):
         """(packet, receiver) pairs decided delivered and not yet seen."""
         return len(self.ring) + self.ring.open_count()
 
-    def close(self) -> None:  # noqa: B027 - optional hook
-        """Release resources (sessions, sockets)."""
 
-
-class InProcess(Transport):
-    """Direct delivery between agents of one process."""
+class InProcess(Hosting):
+    """Direct delivery between agents of one process: the beacons of a tick are decided
+    for every receiver at the start of the next."""
 
     name = "inproc"
 
-    def _send(self, rows: Rows) -> None:
-        origin = rows[:, ORIGIN].astype(np.int64) if rows.shape[1] > ORIGIN else None
-        rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions(), origin)
+    def __init__(self, medium: Medium) -> None:
+        super().__init__(medium)
+        self._outbox: list[tuple[float, ...]] = []
+
+    def broadcast(self, row: tuple[float, ...]) -> None:
+        """Queue one beacon (a row of :class:`cosim.model.beacon.Col`)."""
+        self._outbox.append(row)
+
+    def before_tick(self, tick: int) -> None:
+        self.flush()
+        self.ring.open(tick)
+
+    def flush(self) -> None:
+        """Decide the fate of every queued beacon (they are then in flight), in the
+        order of the agents that sent them (as a deployment does: an agent restarted
+        after a crash broadcasts last in SimPy's order, but is decided in its place)."""
+        if not self._outbox:
+            return
+        rows = np.array(self._outbox, dtype=np.float64)
+        self._outbox.clear()
+        if rows.shape[0] > 1:
+            org = rows[:, ORIGIN]
+            if (org[1:] < org[:-1]).any():
+                rows = rows[np.argsort(org, kind="stable")]
+        rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions())
         self.ring.add(rec, ticks, prow)
+
+    def close(self) -> None:
+        """Nothing to release."""

@@ -34,14 +34,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model import beacon as messages
-from cosim.model.beacon import NF
+from cosim.model.beacon import NF, ORIGIN, WIDTH
 from cosim.net.auth import TAG_SIZE
 
 if TYPE_CHECKING:
     from cosim.net.medium import PacketCounters
 
-ORIGIN: int | None = getattr(messages, "ORIGIN", None)  #: the kernel's origin column, if any
 
 MAGIC = 0x5A43  #: the bytes "CZ"
 VERSION = 2  #: 2: every message ends with a tag (cosim.net.auth)
@@ -79,7 +77,7 @@ BEACON_DTYPE = np.dtype(_BEACON_FIELDS)
 ENTRY_DTYPE = np.dtype([*_BEACON_FIELDS, ("origin", "<u4"), ("spare", "<u4")])
 _FLOATS = ("t_send", "x", "y", "vx", "vy", "tx", "ty")
 #: decoded rows: the kernel's beacon fields, then (if the kernel has one) the origin column
-ROW_WIDTH = NF + (1 if ORIGIN is not None else 0)
+ROW_WIDTH = WIDTH
 
 #: every reason a payload or a record can be rejected for
 REASONS = (
@@ -105,7 +103,6 @@ REASONS = (
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)
 MAX_EPOCH = 2**20  #: lives beyond this are implausible (and would not fit a float64 row exactly)
-_WANT = np.array([MAGIC, VERSION, KIND_BEACON], dtype=np.int64)
 _NO_PROCS = np.zeros(0, dtype=np.int64)
 _MAX_U32 = 2**32 - 1
 
@@ -141,14 +138,14 @@ def encode_entry(row: tuple[float, ...] | npt.NDArray[np.float64], run: int, ori
 
 
 def encode_entries(rows: npt.NDArray[np.float64], run: int) -> bytes:
-    """Beacon rows as consecutive batch entries (:func:`encode_entry` of each, the origin
-    from the row's origin column if it has one, else its sender), in one compiled pass."""
+    """Beacon rows (:class:`cosim.model.beacon.Col`) as consecutive batch entries
+    (:func:`encode_entry` of each, the origin from the row's origin column), in one
+    compiled pass."""
     from cosim.net import _wire_kernel as WK
 
     buf = np.empty(rows.shape[0] * ENTRY_SIZE // 4, dtype="<u4")
-    ocol = ORIGIN if ORIGIN is not None and rows.shape[1] > ORIGIN else -1
     WK.encode_entries(np.ascontiguousarray(rows, dtype=np.float64), MAGIC | VERSION << 16 | KIND_BEACON << 24,
-                      run & _MAX_U32, run >> 32, ocol, buf, buf.view("<f8"))
+                      run & _MAX_U32, run >> 32, ORIGIN, buf, buf.view("<f8"))
     return buf.tobytes()
 
 
@@ -326,7 +323,7 @@ class Validator:
         ip = np.zeros(WK.PN, dtype=np.int64)
         ip[WK.P_N], ip[WK.P_RUN], ip[WK.P_MAXEPOCH] = self.n_agents, np.uint64(self.run).view(np.int64), MAX_EPOCH
         ip[WK.P_MAGIC], ip[WK.P_VERSION], ip[WK.P_KIND] = MAGIC, VERSION, KIND_BEACON
-        ip[WK.P_NF], ip[WK.P_OCOL], ip[WK.P_SEMANTIC] = NF, ORIGIN if ORIGIN is not None else -1, int(self.semantic)
+        ip[WK.P_NF], ip[WK.P_OCOL], ip[WK.P_SEMANTIC] = NF, ORIGIN, int(self.semantic)
         self._ip = ip
         self._rows_buf = np.empty((64, ROW_WIDTH))
         self._orgs_buf = np.empty(64, dtype=np.int64)
@@ -475,8 +472,7 @@ class Validator:
         rows[:, 2] = tk[keep]
         rows[:, 3:NF] = f[keep]
         org = org[keep]
-        if ORIGIN is not None:
-            rows[:, ORIGIN] = org
+        rows[:, ORIGIN] = org
         order = np.lexsort((rows[:, 1], org, rows[:, 2]))  # tick, origin, seq
         return self._monotone(rows[order], org[order], rejected)
 
@@ -569,8 +565,7 @@ def warm_up() -> None:
     rows = np.zeros((2, ROW_WIDTH))
     rows[:, 0] = [0, 1]
     rows[:, 2], rows[:, 3] = 1, 1e-3
-    if ORIGIN is not None:
-        rows[:, ORIGIN] = rows[:, 0]
+    rows[:, ORIGIN] = rows[:, 0]
     run = run_hash("warm-up")
     agg = encode_aggregate([encode_batch(rows, run, 0, 1, 1, 2)], run, 1, 1, 2)
     encode_entries(rows, run)

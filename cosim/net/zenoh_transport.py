@@ -32,11 +32,11 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
+from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
-from cosim.net.transport import Rows, Transport
+from cosim.net.transport import Hosting, Rows
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -79,7 +79,7 @@ def check_environment() -> None:
     _env_spec()
 
 
-class ZenohTransport(Transport):
+class ZenohTransport(Hosting):
     """All hosted agents' beacons over zenoh pub/sub (one session).
 
     ``timeout_s``: longest wait (s) for a published beacon to come back through
@@ -98,7 +98,7 @@ class ZenohTransport(Transport):
         n = len(cfg["scenario"]["positions"])
         a = auth.RunAuth(auth.new_secret(), self.run_id)  # in this process only: nobody else can tag
         self._ch = [a.channel("beacon", self.keys.state(i)) for i in range(n)]  # per agent's key
-        self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]), semantic=not checks_at_receiver(medium))
+        self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]), semantic=False)  # the medium checks the rest
         self._q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         #: published, not yet back: (origin, payload) -> copies
         self._pending: dict[tuple[int, bytes], int] = {}
@@ -126,7 +126,7 @@ class ZenohTransport(Transport):
 
     def broadcast(self, row: tuple[float, ...]) -> None:
         # on the key of the agent that really sends it, whatever sender it claims
-        origin = int(row[wire.ORIGIN]) if wire.ORIGIN is not None and len(row) > wire.ORIGIN else int(row[0])
+        origin = int(row[ORIGIN])
         payload = self._ch[origin].seal(wire.encode_beacon(row, self.run))
         self._pending[origin, payload] = self._pending.get((origin, payload), 0) + 1
         self._n_pending += 1
@@ -140,8 +140,6 @@ class ZenohTransport(Transport):
     def flush(self) -> None:
         self._deliver(self._tick, self._tick + 1)
 
-    def _send(self, rows: Rows) -> None:  # pragma: no cover - broadcast puts directly
-        raise NotImplementedError
 
     def close(self) -> None:
         """Undeclare everything and close the session (idempotent)."""
@@ -185,7 +183,7 @@ class ZenohTransport(Transport):
         rows = self._decode(tick_lo, tick_hi)
         self._raw.clear()
         if rows.shape[0]:
-            rec, ticks, prow = decide(self.medium, rows, self._ids, self.positions())
+            rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions())
             self.ring.add(rec, ticks, prow)
 
     def _take(self, item: zsession.Item) -> None:
@@ -222,25 +220,3 @@ class ZenohTransport(Transport):
             return np.empty((0, wire.ROW_WIDTH))
         return self.validator.records(b"".join(good), 0, len(good), rej, tick_lo, tick_hi,
                                       origin=np.array(origin, dtype=np.int64))
-
-
-def checks_at_receiver(medium: Medium) -> bool:
-    """Whether the medium checks every delivered beacon itself (:meth:`Medium.deliver`)."""
-    return callable(getattr(medium, "deliver", None))
-
-
-def decide(medium: Medium, rows: Rows, receivers: npt.NDArray[np.int64], positions: Rows,
-           at: npt.NDArray[np.int64] | None = None
-           ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
-    """(receiver, visible tick, row as received) of the delivered pairs of ``rows`` (sorted
-    by send tick, origin and seq) among ``receivers`` at their true ``positions`` at send
-    time ((k, 2), or (T, k, 2) with ``at``: see :meth:`cosim.net.medium.Medium.pairs`): the
-    medium's own decision, as in process."""
-    deliver = getattr(medium, "deliver", None)
-    if callable(deliver):
-        origin = rows[:, wire.ORIGIN].astype(np.int64) if wire.ORIGIN is not None and \
-            rows.shape[1] > wire.ORIGIN else None
-        rec, ticks, prow = deliver(rows, receivers, positions, origin, at)
-        return rec, ticks, prow
-    rec, ticks, src = medium.fates(rows, receivers, positions, at)
-    return rec, ticks, rows[src]

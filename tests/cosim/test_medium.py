@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from cosim import config
+from cosim.model.beacon import WIDTH
 from cosim.net.medium import Medium
 from cosim.sim.kernel import Simulation
 
@@ -17,7 +18,7 @@ def medium() -> Medium:
     return Simulation(config.resolve({}, ["sim.duration=0.01"])).medium
 
 
-def _rows(rng: np.random.Generator, k: int, width: int) -> np.ndarray:
+def _rows(rng: np.random.Generator, k: int, width: int = WIDTH) -> np.ndarray:
     """Delivered rows, most valid, many broken in one or several ways (NaN, inf, out of range)."""
     prow = rng.normal(size=(k, width)) * rng.choice([1e-3, 1.0, 1e3, 1e6], size=(k, width))
     prow[:, 0] = rng.choice([0, 1, 2.5, -1, 10, 11, np.nan, 3], size=k)
@@ -31,13 +32,14 @@ def _rows(rng: np.random.Generator, k: int, width: int) -> np.ndarray:
     return prow
 
 
-@pytest.mark.parametrize("width", [10, 11])
-def test_compiled_checks_equal_numpy(medium: Medium, width: int) -> None:
-    rng = np.random.default_rng(width)
+@pytest.mark.parametrize("seed", [10, 11])
+def test_compiled_checks_equal_numpy(medium: Medium, seed: int) -> None:
+    """Every row is as wide as a beacon row (its origin column included)."""
+    rng = np.random.default_rng(seed)
     seen: dict[str, int] = {}
     for _ in range(200):
         k = int(rng.integers(1, 40))
-        prow = _rows(rng, k, width)
+        prow = _rows(rng, k)
         ticks = (prow[:, 2] + rng.integers(0, 30, size=k)).astype(np.int64)
         rec = np.zeros(k, dtype=np.int64)
         medium.counters.rejected = {}

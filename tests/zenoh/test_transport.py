@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 
 from cosim.net import wire, zsession
-from cosim.net.zenoh_transport import TransportError, ZenohTransport, checks_at_receiver, decide
+from cosim.net.zenoh_transport import TransportError, ZenohTransport
 from cosim.sim.kernel import Simulation
 from tests.zenoh.zhelpers import FAULTS, assert_identical, with_transport
 
@@ -85,15 +85,11 @@ def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) ->
             rows = tr._decode(0, 1)
             listener.undeclare()
         want = {"mac": 3, "length": 1, "magic": 1, "run": 1, "origin": 1}
-        if checks_at_receiver(tr.medium):
-            # integrity at the wire; the spoofed sender is the receiver's medium's to catch, per receiver
-            assert tr.medium.counters.foreign == want
-            assert rows.shape[0] == 1 and rows[0, 0] == 3 and rows[0, wire.ORIGIN] == 4
-            rec, _, _ = decide(tr.medium, rows, tr._ids, tr.positions())
-            assert rec.size == 0 and tr.medium.counters.rejected["sender"] >= 1
-        else:
-            assert rows.shape[0] == 0
-            assert tr.medium.counters.rejected == {**want, "sender": 1}
+        # integrity at the wire; the spoofed sender is the receiver's medium's to catch, per receiver
+        assert tr.medium.counters.foreign == want
+        assert rows.shape[0] == 1 and rows[0, 0] == 3 and rows[0, wire.ORIGIN] == 4
+        rec, _, _ = tr.medium.deliver(rows, tr._ids, tr.positions())
+        assert rec.size == 0 and tr.medium.counters.rejected["sender"] >= 1
     finally:
         sim.close()
 

@@ -8,9 +8,10 @@ import pytest
 from cosim.net import wire
 
 
-@pytest.mark.parametrize("width", [10, 11])
-def test_encode_entries_equals_encode_entry(width: int) -> None:
-    rng = np.random.default_rng(width)
+@pytest.mark.parametrize("seed", [10, 11])
+def test_encode_entries_equals_encode_entry(seed: int) -> None:
+    """Beacon rows are always as wide as :class:`cosim.model.beacon.Col` (the origin too)."""
+    rng = np.random.default_rng(seed)
     run = wire.run_hash("encode")
     for _ in range(100):
         k = int(rng.integers(0, 30))
@@ -20,6 +21,5 @@ def test_encode_entries_equals_encode_entry(width: int) -> None:
         rows[:, 1] = rng.integers(0, 2**20, size=k) * 2.0**32 + rng.integers(0, 2**32, size=k)
         rows[:, 2] = rng.integers(0, 2**40, size=k)
         rows[:, 10] = rng.integers(0, 2**32 - 1, size=k)
-        rows = rows[:, :width]
-        want = b"".join(wire.encode_entry(tuple(r), run, int(r[10] if width > 10 else r[0])) for r in rows)
+        want = b"".join(wire.encode_entry(tuple(r), run, int(r[10])) for r in rows)
         assert wire.encode_entries(rows, run) == want
