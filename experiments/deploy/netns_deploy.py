@@ -287,10 +287,16 @@ def run_deployment(topo: Topology, work: Path, *, sets: Sequence[str], seed: int
 
 
 # -- against the in-process run --------------------------------------------------------------
+def _cosim(argv: Sequence[str]) -> None:
+    """``python -m cosim ARGV``; ``RuntimeError`` with its stderr if it fails."""
+    p = subprocess.run([*COSIM, *argv], capture_output=True, text=True, timeout=600, check=False)
+    if p.returncode != 0:
+        raise RuntimeError(f"cosim {' '.join(argv)}: exit {p.returncode}: {p.stderr.strip()[-2000:]}")
+
+
 def run_inproc(out: Path, *, sets: Sequence[str], seed: int) -> Path:
     """``cosim run`` with the same ``--set`` values and seed, into ``out``."""
-    subprocess.run([*COSIM, "run", "--seed", str(seed), *_set_flags(sets),
-                    "--out", str(out), "--quiet", "--no-figures"], check=True, capture_output=True, timeout=600)
+    _cosim(["run", "--seed", str(seed), *_set_flags(sets), "--out", str(out), "--quiet", "--no-figures"])
     return out
 
 
@@ -318,9 +324,8 @@ def differences(a: Path, b: Path) -> str | None:
 # -- the experiment -----------------------------------------------------------------------
 def _loopback_deploy(out: Path, *, sets: Sequence[str], seed: int, processes: int) -> dict[str, Any]:
     """``cosim deploy -P processes`` on loopback (one machine): its ``summary.json``."""
-    subprocess.run([*COSIM, "deploy", "-P", str(processes), "--seed", str(seed),
-                    *_set_flags(sets), "--out", str(out), "--quiet", "--no-figures"],
-                   check=True, capture_output=True, timeout=600)
+    _cosim(["deploy", "-P", str(processes), "--seed", str(seed), *_set_flags(sets), "--out", str(out),
+            "--quiet", "--no-figures"])
     return dict(json.loads((out / "summary.json").read_text()))
 
 

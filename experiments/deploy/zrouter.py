@@ -3,10 +3,12 @@
 It takes the flags of every ``cosim`` command's zenoh session (``--mode``, ``--listen``,
 ``--connect``, ``--config FILE``, ``--cfg KEY:VALUE``; default mode router, listening on
 ``tcp/127.0.0.1:7447``, multicast scouting off) and ``--connect-timeout S``: how long
-opening keeps trying to reach the ``--connect`` endpoints, s; it fails past that (exit 3; bad flags exit 2).
-Once its session is open (listening, and connected to every ``--connect`` endpoint) it
-prints one line starting ``zrouter: ready`` on stdout, then routes until SIGTERM or
-SIGINT, closes its session and exits 0.
+opening keeps trying to reach the ``--connect`` endpoints, s; it fails past that (exit 3;
+a flag or file that zenoh refuses: exit 2). Once its session is open (listening, and
+connected to every ``--connect`` endpoint; endpoints of a ``--config`` file alone follow
+the file's ``connect`` settings, by default a router opens at once and keeps trying in
+the background) it prints one line starting ``zrouter: ready`` on stdout, then routes
+until SIGTERM or SIGINT, closes its session and exits 0.
 
     python experiments/deploy/zrouter.py --listen tcp/127.0.0.1:7447 --connect tcp/198.18.0.10:7447
 """
@@ -15,14 +17,22 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import signal
 import sys
+from typing import Any
 
 try:  # cosim's zenoh session module, where cosim's sub-packages put it
     from cosim.net import zsession
 except ImportError:  # before the move into sub-packages
     from cosim import zsession  # type: ignore[no-redef]
 from cosim.config import ConfigError
+
+
+def _endpoints(conf: Any, key: str, mode: str) -> list[str]:
+    """The endpoints of ``key`` (listen, connect) a zenoh configuration gives ``mode``."""
+    value = json.loads(conf.get_json(f"{key}/endpoints"))
+    return list(value.get(mode, []) if isinstance(value, dict) else value)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -39,6 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = {signal.SIGINT, signal.SIGTERM}
     signal.pthread_sigmask(signal.SIG_BLOCK, stop)
     try:
+        conf = spec.config()
         session = zsession.open_session(spec)
     except ConfigError as e:  # a flag's value or the file that zenoh refuses
         print(f"zrouter: {e}", file=sys.stderr)
@@ -48,7 +59,8 @@ def main(argv: list[str] | None = None) -> int:
         return 3
     try:
         print(f"zrouter: ready (zid {session.info.zid()}, mode {spec.mode}, listening on "
-              f"{list(spec.listen)}, connected to {list(spec.connect)})", flush=True)
+              f"{_endpoints(conf, 'listen', spec.mode)}, connect {_endpoints(conf, 'connect', spec.mode)})",
+              flush=True)
         signal.sigwait(stop)
     finally:
         session.close()

@@ -99,3 +99,19 @@ def test_where_namespaces_cannot_be_made_the_reason_is_given(monkeypatch: pytest
     monkeypatch.setattr(N, "_netns", refused)
     why = N.unavailable()
     assert why is not None and why.startswith("cannot make the namespaces") and "Operation not permitted" in why
+
+
+def test_the_documented_router_configuration_is_the_topology() -> None:
+    """The README's ``router.json5`` loads in zenoh and says what ``zrouter.py`` is given."""
+    import json
+    import re
+
+    import zenoh
+
+    text = (N.HERE / "README.md").read_text()
+    (block,) = re.findall(r"```json5\n(.*?)```", text, flags=re.S)
+    conf = zenoh.Config.from_json5(block)
+    assert json.loads(conf.get_json("mode")) == "router"
+    assert json.loads(conf.get_json("listen/endpoints")) == [f"tcp/127.0.0.1:{N.PORT}"]
+    assert json.loads(conf.get_json("connect/endpoints")) == [N.Topology("x").coordinator_endpoint]
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
