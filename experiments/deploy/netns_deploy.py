@@ -44,7 +44,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
@@ -188,10 +188,15 @@ class Deployment:
     link: LinkStats  #: the counters of the coordinator's link during the deployment
     summary: dict[str, Any] = field(default_factory=dict)
 
-    def log_tail(self, lines: int = 15) -> str:
+    def log_tail(self) -> str:
         """The last lines of every log, for a failure's message."""
-        return "\n".join(f"--- {p.name}\n" + "\n".join(p.read_text(errors="replace").splitlines()[-lines:])
-                         for p in sorted(self.logs.glob("*.log")))
+        return log_tails(self.logs)
+
+
+def log_tails(logs: Path, lines: int = 15) -> str:
+    """The last ``lines`` of every log in ``logs``."""
+    return "\n".join(f"--- {p.name}\n" + "\n".join(p.read_text(errors="replace").splitlines()[-lines:])
+                     for p in sorted(logs.glob("*.log")))
 
 
 def _set_flags(sets: Sequence[str]) -> list[str]:
@@ -210,9 +215,11 @@ def _wait_line(log: Path, text: str, watched: Sequence[subprocess.Popen[bytes]],
             return
         for p in watched:
             if p.poll() is not None:
-                raise RuntimeError(f"{p.args[3:6]} ended with {p.returncode} before {log.name} said {text!r}")
+                what = " ".join(cast(list[str], p.args)[3:7])  # after ip netns exec NS
+                raise RuntimeError(f"{what} ... ended with {p.returncode} before {log.name} "
+                                   f"said {text!r}\n{log_tails(log.parent)}")
         time.sleep(0.05)  # polling a file against a deadline
-    raise RuntimeError(f"{log.name} did not say {text!r} in time")
+    raise RuntimeError(f"{log.name} did not say {text!r} in time\n{log_tails(log.parent)}")
 
 
 def _stop(procs: Sequence[subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
@@ -269,7 +276,7 @@ def run_deployment(topo: Topology, work: Path, *, sets: Sequence[str], seed: int
         try:
             code = coord.wait(timeout=max(1.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            raise RuntimeError(f"the deployment was not over within {timeout_s:g} s") from None
+            raise RuntimeError(f"the deployment was not over within {timeout_s:g} s\n{log_tails(logs)}") from None
         elapsed = time.monotonic() - t0
         for p in agents.values():  # they leave once their results are acknowledged
             try:

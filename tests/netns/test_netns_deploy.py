@@ -10,6 +10,7 @@ through the command line (``ip netns exec NS python -m cosim ...``)."""
 
 from __future__ import annotations
 
+import signal
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -23,13 +24,24 @@ SEED = 3
 RATE = "2mbit"  # a window's three aggregates (about 3.6 kB) take about 15 ms to leave the coordinator
 
 
+def _interrupted(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 @pytest.fixture(scope="module")
 def topo() -> Iterator[Any]:
+    """The namespaces, for the module's tests; deleted at its end, also when the tests
+    fail or the test run is interrupted (SIGTERM too: it becomes a KeyboardInterrupt
+    meanwhile, so that the clean-up in ``finally`` blocks runs)."""
     why = N.unavailable()
     if why is not None:
         pytest.skip(why)
-    with N.namespaces(machines=3) as t:
-        yield t
+    before = signal.signal(signal.SIGTERM, _interrupted)
+    try:
+        with N.namespaces(machines=3) as t:
+            yield t
+    finally:
+        signal.signal(signal.SIGTERM, before)
     assert not any(line.startswith(f"{t.prefix}-") for line in _netns_list()), "namespaces left behind"
 
 
