@@ -240,9 +240,8 @@ def run_deployment(topo: Topology, work: Path, *, sets: Sequence[str], seed: int
                    n_agents: int = 10, timeout_s: float = 300.0) -> Deployment:
     """One deployment across ``topo``: the coordinator in ``c``, on every machine a router
     (``zrouter.py``) and ``per_machine`` agent processes; outputs, logs and the secret in
-    ``work``. Every process it starts is gone
-    when it returns; ``RuntimeError`` if one does not come up or the run is not over
-    within ``timeout_s`` (s)."""
+    ``work``. Every process it starts is gone when it returns; ``RuntimeError`` if one
+    does not come up or the run is not over within ``timeout_s`` (s)."""
     work.mkdir(parents=True, exist_ok=True)
     logs = work / "logs"
     logs.mkdir(exist_ok=True)
@@ -272,7 +271,7 @@ def run_deployment(topo: Topology, work: Path, *, sets: Sequence[str], seed: int
                 agents[a] = _start(topo.exec(host, [
                     *COSIM, "agent", "--run-id", run_id, "--agents", a, "--startup-timeout", startup,
                     "--connect", f"tcp/127.0.0.1:{PORT}", *secret]), logs / f"agent-{host}-{a}.log")
-        procs += agents.values()
+                procs.append(agents[a])
         try:
             code = coord.wait(timeout=max(1.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
