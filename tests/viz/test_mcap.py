@@ -123,6 +123,8 @@ def test_export_rewrites_the_same_recording(viz_run: Path, tmp_path: Path) -> No
         if not topic.endswith("#decoded"):
             assert [(lt, m.data) for lt, m in a[topic]] == [(lt, m.data) for lt, m in b[topic]], topic
     assert att_a == att_b
-    from cosim.outdir import LOCK_NAME  # the run's lock file stays (see cosim.outdir); no .tmp is left
+    from cosim.outdir import (
+        LOCK_NAME,  # the run's lock file stays (see cosim.outdir); no .tmp is left
+    )
 
     assert sorted(p.name for p in d.iterdir() if p.name.startswith(".") and p.name != LOCK_NAME) == []
