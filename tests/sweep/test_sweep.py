@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
 import tomllib
 from pathlib import Path
@@ -97,10 +98,34 @@ def test_resume_skips_complete_runs(small: Path, capsys: pytest.CaptureFixture[s
     assert sweep.is_complete(small / "runs" / victim)
 
 
+#: put on the spawned workers' path (sitecustomize runs when a worker's interpreter starts):
+#: a run with radio.latency_ms = 10 and seed 1 raises, one with latency 0 and seed 2 kills
+#: its worker process; the sweep's own code has no such hook
+FAULTY_WORKERS = """
+import os
+from cosim.sim import kernel
+
+_run = kernel.Simulation.run
+
+def run(self, *a, **kw):
+    key = (self.cfg["radio"]["latency_ms"], self.cfg["run"]["seed"])
+    if key == (10.0, 1):
+        raise RuntimeError("injected failure")
+    if key == (0.0, 2):
+        os._exit(17)
+    return _run(self, *a, **kw)
+
+kernel.Simulation.run = run
+"""
+
+
 def test_failing_and_crashing_runs_are_recorded(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     out = tmp_path / "fail"
-    # one run raises, another kills its worker process; the other two finish
-    monkeypatch.setenv(sweep.INJECT_ENV, "raise:radio.latency_ms=10__seed=1;exit:radio.latency_ms=0__seed=2")
+    hook = tmp_path / "hook"
+    hook.mkdir()
+    (hook / "sitecustomize.py").write_text(FAULTY_WORKERS)
+    path = os.environ.get("PYTHONPATH")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(hook), *([path] if path else [])]))
     code = main(["sweep", *SHORT, "--grid", "radio.latency_ms=0,10", "--seeds", "2", "--jobs", "2",
                  "--out", str(out), "--no-report", "--quiet"])
     assert code == 1
@@ -118,7 +143,10 @@ def test_failing_and_crashing_runs_are_recorded(tmp_path: Path, monkeypatch: pyt
     _, agg = rows_of(out / "aggregate.csv")
     assert [(a["runs"], a["ok"], a["failed"]) for a in agg] == [("2", "1", "1"), ("2", "1", "1")]
     # without the fault, the same sweep completes only the two that failed
-    monkeypatch.delenv(sweep.INJECT_ENV)
+    if path is None:
+        monkeypatch.delenv("PYTHONPATH")
+    else:
+        monkeypatch.setenv("PYTHONPATH", path)
     plan = sweep.make_plan({}, [sweep.parse_grid("radio.latency_ms=0,10")], 2, out, ["sim.duration=0.2"])
     stats = sweep.run_plan(plan, jobs=2)
     assert (stats.skipped, stats.done, stats.failed) == (2, 2, 0)
