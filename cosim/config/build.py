@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from cosim.config import faults as F
 from cosim.config.checks import beacon_ticks
 from cosim.config.errors import ConfigError
-from cosim.config.faults import FaultLog, entries_of
 from cosim.model.control import ControlParams
 from cosim.model.esc import EscParams
 from cosim.model.neighbours import NeighbourParams
@@ -50,11 +50,8 @@ def radio(cfg: Cfg) -> RadioParams:
     fading = None
     if r["outage"] == "correlated":
         fading = CorrelatedFading(r["doppler_hz"], beacon_ticks(cfg) * cfg["sim"]["dt"])
-    blackouts = tuple(
-        Blackout(f["start"], f["end"], link=tuple(f["link"]) if "link" in f else None,  # type: ignore[arg-type]
-                 agent=f.get("agent"))
-        for f in entries_of(cfg) if f["kind"] == "blackout"
-    )
+    blackouts = tuple(Blackout(f.start, f.end, link=f.link, agent=f.agent)
+                      for f in F.of(cfg) if isinstance(f, F.Blackout))
     return RadioParams(
         channel=channel(cfg),
         blackouts=blackouts,
@@ -99,20 +96,20 @@ def agent(cfg: Cfg) -> AgentParams:
     )
 
 
-def medium(cfg: Cfg, log: FaultLog) -> Medium:
+def medium(cfg: Cfg, log: F.FaultLog) -> Medium:
     """The run's medium: its radio (seeded), the receivers' checks and the faults that act
     on the medium (counted in ``log``)."""
     from cosim.sim.faults import MediumFaults
 
     n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
-    entries = entries_of(cfg)
-    faults = MediumFaults(entries, log, seed, n, dt) if entries else None
-    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), faults)
+    faults = F.of(cfg)
+    medium_faults = MediumFaults(faults, log, seed, n, dt) if faults else None
+    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults)
 
 
 def defence(cfg: Cfg) -> Defence:
     """Receivers' checks: the delay bound includes what reorder faults add."""
-    extra = max((f["extra_ms"] * 1e-3 for f in entries_of(cfg) if f["kind"] == "reorder"),
+    extra = max((f.extra_ms * 1e-3 for f in F.of(cfg) if isinstance(f, F.Reorder)),
                 default=0.0)
     return Defence(arena=cfg["defence"]["arena_m"], max_delay=delay(cfg).max + extra,
                    tolerance=cfg["defence"]["time_tolerance_ms"] * 1e-3, beacon_ticks=beacon_ticks(cfg),

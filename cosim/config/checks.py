@@ -90,7 +90,7 @@ def warnings_for(cfg: Mapping[str, Any]) -> list[str]:
     the commands print each once on stderr)."""
     from cosim.config import faults
 
-    out = faults.warnings_for(cfg.get("faults", []), cfg["sim"]["duration"])
+    out = faults.warnings_for(faults.of(cfg), cfg["sim"]["duration"])
     arena = cfg["defence"]["arena_m"]
     outside = [i for i, p in enumerate(cfg["scenario"]["positions"]) if max(abs(p[0]), abs(p[1])) > arena]
     if outside:

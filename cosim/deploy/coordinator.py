@@ -127,7 +127,7 @@ class Coordinator:
         self.status_ticks = max(1, build.ticks(cfg, d["status_interval_s"]))
         from cosim.deploy import crashes
 
-        self.crashes = crashes.plan(cfg, self.total_ticks, self.window_ticks)
+        self.crashes = crashes.schedule(cfg, self.total_ticks, self.window_ticks)
         if self.crashes and realtime is not None:
             raise config.ConfigError("crash faults and --realtime cannot be combined in a deployment (a new "
                                 "process cannot join in real time)")

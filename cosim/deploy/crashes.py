@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from cosim.config import ConfigError, build
-from cosim.config.faults import entries_of
+from cosim.config import faults as F
 from cosim.deploy import protocol as P
 
 Cfg = dict[str, dict[str, Any]]
@@ -38,7 +38,7 @@ CHUNK_BYTES = 1 << 20  #: aggregates per replay put, at most about this many byt
 
 
 @dataclass(frozen=True)
-class Crash:
+class ProcessCrash:
     """One crash fault of a deployment, in ticks and windows."""
 
     fault: int  #: its index in ``[[faults]]``
@@ -49,28 +49,29 @@ class Crash:
     back_window: int  #: the new life runs live from this window (the window count: it only reports)
 
 
-def plan(cfg: Cfg, total_ticks: int, window_ticks: int) -> list[Crash]:
-    """The crash faults of ``cfg`` that happen before the horizon."""
+def schedule(cfg: Cfg, total_ticks: int, window_ticks: int) -> list[ProcessCrash]:
+    """The crash faults of ``cfg`` that happen before the horizon, on the windows."""
     n_windows = P.windows(total_ticks, window_ticks)
-    out: list[Crash] = []
-    for k, f in enumerate(entries_of(cfg)):
-        if f["kind"] != "crash":
+    out: list[ProcessCrash] = []
+    for f in F.of(cfg):
+        if not isinstance(f, F.Crash):
             continue
-        s = build.ticks(cfg, f["start"])
+        k = f.index
+        s = build.ticks(cfg, f.start)
         if s >= total_ticks:
             continue
-        r = build.ticks(cfg, f["restart"]) if "restart" in f else None
+        r = build.ticks(cfg, f.restart) if f.restart is not None else None
         dw = s // window_ticks
         bw = r // window_ticks if r is not None and r < total_ticks else n_windows
         if bw <= dw:
             raise ConfigError(
-                f"faults[{k}]: in a deployment the restart ({f['restart']:g} s) must come at least one "
+                f"faults[{k}]: in a deployment the restart ({f.restart:g} s) must come at least one "
                 f"synchronization window ({window_ticks} tick(s)) after the window of the crash "
-                f"({f['start']:g} s)")
-        if any(c.agent == f["agent"] for c in out):
-            raise ConfigError(f"faults[{k}]: agent {f['agent']} crashes twice; a deployment takes one "
-                                f"crash per agent")
-        out.append(Crash(k, int(f["agent"]), s, r, dw, bw))
+                f"({f.start:g} s)")
+        if any(c.agent == f.agent for c in out):
+            raise ConfigError(f"faults[{k}]: agent {f.agent} crashes twice; a deployment takes one "
+                              f"crash per agent")
+        out.append(ProcessCrash(k, f.agent, s, r, dw, bw))
     return out
 
 

@@ -24,6 +24,7 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import IO, Any
 
+from cosim.config import faults as F
 from cosim.deploy import placement
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
@@ -73,11 +74,10 @@ class Deployment:
                  progress: Progress | None = None, log: Log | None = None,
                  port: int | None = None, out: str | Path | None = None,
                  spec: zsession.SessionSpec | None = None, secret: bytes | None = None) -> None:
-        from cosim.config.faults import entries_of
 
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])
-        crashing = {int(f["agent"]) for f in entries_of(cfg) if f["kind"] == "crash"}
+        crashing = {f.agent for f in F.of(cfg) if isinstance(f, F.Crash)}
         # a crash kills its process: each crashing agent gets one of its own
         self.assignment = placement.assign(self.n, processes, crashing)
         if spec is None:  # a router on loopback

@@ -18,7 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.config import build
-from cosim.config.faults import FaultLog, entries_of
+from cosim.config import faults as F
 from cosim.net.medium import PacketCounters
 from cosim.sim import summary
 from cosim.sim.kernel import Result
@@ -114,7 +114,7 @@ def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s:
     for reason, k in (rejected or {}).items():  # the coordinator's: all foreign
         pk["foreign_by_reason"][reason] = pk["foreign_by_reason"].get(reason, 0) + k
         pk["foreign"] += k
-    base = {"injected": FaultLog(entries_of(cfg)).as_list(), "events": []}
+    base = {"injected": F.FaultLog(F.of(cfg)).as_list(), "events": []}
     s = summary.summarize(cfg, p, ts, end_tick=end_tick, wall_s=wall_s, complete=complete, transport="zenoh-deploy",
                           packets=pk, links_born=sum(int(x.get("links_born", 0)) for x in local),
                           links_died=sum(int(x.get("links_died", 0)) for x in local),

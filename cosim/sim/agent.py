@@ -32,8 +32,8 @@ import numpy.typing as npt
 import simpy
 from simpy.core import URGENT
 
+from cosim.config.faults import AgentFault, FaultLog
 from cosim.model import tick as K
-from cosim.model.beacon import Col
 from cosim.model.params import AgentParams, link_frequencies
 from cosim.model.tick import Own, Slot
 from radios import kernels as E
@@ -59,11 +59,11 @@ class Agent:
 
     It reaches the network only through ``send`` (its beacons) and ``inbox`` (what
     the medium delivered to it); ``faults``: its ``clock_offset`` and ``spoof``
-    windows as ``(index, fault)`` pairs, counted in ``fault_log`` when they act."""
+    faults, counted in ``fault_log`` when they act."""
 
     def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams, n_agents: int,
                  send: Send, inbox: Inbox, state: Array | None = None,
-                 faults: tuple[tuple[int, dict[str, Any]], ...] = (), fault_log: Any = None) -> None:
+                 faults: tuple[AgentFault, ...] = (), fault_log: FaultLog | None = None) -> None:
         self.env = env
         self.id = ident
         self.p = p
@@ -174,26 +174,14 @@ class Agent:
             t = self.tick * dt
             row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
                    float(g[Own.UX]), float(g[Own.UY]), x, y, self.id]
-            for k, f in self.faults:
-                if f["start"] <= t < f["end"]:
-                    self._apply(k, f, row)
+            for f in self.faults:
+                if f.active(t):
+                    what = f.on_beacon(row)
+                    if self.fault_log is not None:
+                        self.fault_log.add(f.index, what)
             self._send(tuple(row))
             self.seq += 1
             yield self.env.timeout(period)
-
-    def _apply(self, k: int, f: dict[str, Any], row: list[float]) -> None:
-        """A clock_offset or spoof fault on one outgoing beacon (a row of :class:`Col`)."""
-        if f["kind"] == "clock_offset":
-            row[Col.T_SEND] += f["offset_ms"] * 1e-3
-            what = "offset beacons"
-        else:
-            if "as_agent" in f:
-                row[Col.SENDER] = f["as_agent"]
-            if "position" in f:
-                row[Col.X], row[Col.Y] = float(f["position"][0]), float(f["position"][1])
-            what = "spoofed beacons"
-        if self.fault_log is not None:
-            self.fault_log.add(k, what)
 
     # -- one control tick ------------------------------------------------------------
     def step(self, tick: int) -> None:

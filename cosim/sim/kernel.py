@@ -19,13 +19,12 @@ import simpy
 
 from cosim import config
 from cosim.config import build
-from cosim.config.faults import FaultLog, entries_of
+from cosim.config import faults as F
 from cosim.model.tick import Own
 from cosim.net.medium import Medium, PacketCounters
 from cosim.net.transport import InProcess, Transport
 from cosim.sim import summary
 from cosim.sim.agent import Agent, Tick
-from cosim.sim.faults import agent_schedule
 from cosim.sim.recorder import Recorder
 
 Cfg = dict[str, dict[str, Any]]
@@ -73,8 +72,8 @@ class Simulation:
         self.dt = float(cfg["sim"]["dt"])
         self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
         self.env = simpy.Environment()
-        self.fault_entries = entries_of(cfg)
-        self.fault_log = FaultLog(self.fault_entries)
+        self.faults = F.of(cfg)
+        self.fault_log = F.FaultLog(self.faults)
         self.medium = build.medium(cfg, self.fault_log)
         self.transport = (transport or transport_for(cfg))(self.medium)
         ap = build.agent(cfg)
@@ -84,7 +83,8 @@ class Simulation:
         self.transport.attach(ids, self.state)
         tr = self.transport
         self.agents = [Agent(self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
-                             tuple(agent_schedule(self.fault_entries, i)), self.fault_log)
+                             tuple(f for f in self.faults if isinstance(f, F.AgentFault) and f.agent == i),
+                             self.fault_log)
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
@@ -98,14 +98,14 @@ class Simulation:
             self.transport.before_tick(int(self.env.now))
             yield Tick(self.env, 1)
 
-    def _crash(self, k: int, f: dict[str, Any], agent: Agent) -> Generator[simpy.events.Event, Any, None]:
-        yield self.env.timeout(build.ticks(self.cfg, f["start"]))
+    def _crash(self, f: F.Crash, agent: Agent) -> Generator[simpy.events.Event, Any, None]:
+        yield self.env.timeout(build.ticks(self.cfg, f.start))
         agent.crash()
-        self.fault_log.event(self.env.now * self.dt, k, "crash", agent.id)
-        if "restart" in f:
-            yield self.env.timeout(build.ticks(self.cfg, f["restart"]) - build.ticks(self.cfg, f["start"]))
+        self.fault_log.event(self.env.now * self.dt, f.index, "crash", agent.id)
+        if f.restart is not None:
+            yield self.env.timeout(build.ticks(self.cfg, f.restart) - build.ticks(self.cfg, f.start))
             agent.restart()
-            self.fault_log.event(self.env.now * self.dt, k, "restart", agent.id)
+            self.fault_log.event(self.env.now * self.dt, f.index, "restart", agent.id)
 
     def run(self, progress: Progress | None = None, chunk: int = 250) -> Result:
         """Run to the horizon (or until interrupted: Ctrl-C gives a result with
@@ -115,9 +115,9 @@ class Simulation:
             for a in self.agents:
                 a.start()
             by_id = {a.id: a for a in self.agents}
-            for k, f in enumerate(self.fault_entries):
-                if f["kind"] == "crash" and f["agent"] in by_id:
-                    self.env.process(self._crash(k, f, by_id[f["agent"]]))
+            for f in self.faults:
+                if isinstance(f, F.Crash) and f.agent in by_id:
+                    self.env.process(self._crash(f, by_id[f.agent]))
             self.env.process(self.recorder.process(self.env))
             self._started = True
         t0 = time.perf_counter()

@@ -65,8 +65,8 @@ def test_crash_plans_and_refusals() -> None:
     cfg = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1, "restart": 0.105}]},
                          ["sim.duration=0.3", "radio.latency_ms=10"])
     with pytest.raises(ConfigError, match="at least one synchronization window"):
-        crashes.plan(cfg, 300, 10)
-    assert crashes.plan(cfg, 300, 1)[0] == crashes.Crash(0, 3, 100, 105, 100, 105)
+        crashes.schedule(cfg, 300, 10)
+    assert crashes.schedule(cfg, 300, 1)[0] == crashes.ProcessCrash(0, 3, 100, 105, 100, 105)
     assert placement.assign(10, 3, {3, 7}) == [[0, 1, 2, 4, 5, 6, 8, 9], [3], [7]]
     assert placement.assign(10, 5, {3}) == [[0, 1, 2], [3], [4, 5], [6, 7], [8, 9]]
     ok = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1}]}, ["sim.duration=0.3"])
