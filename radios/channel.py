@@ -41,7 +41,8 @@ ArrayLike = float | npt.NDArray[np.float64]
 class ChannelParams:
     """Parameters of eqs. (6)-(8). Distances in m, rates in bit/s/Hz.
 
-    Defaults are the paper's Fig. 1 and Fig. 2 (r_min = 50).
+    Defaults are the paper's Fig. 1 and Fig. 2 (r_min = 50), with J in percent
+    (``j_scale = 100``: the reading that reproduces Fig. 5, SPEC 2.1).
     """
 
     delta: float = 2.0  #: rate threshold delta of the outage event, bit/s/Hz
@@ -51,7 +52,7 @@ class ChannelParams:
     r_min: float = 50.0  #: minimum preferred spacing of eq. (8), m
     r_x: float = 150.0  #: spacing of the worst tolerable outage, m
     nu_s: float = 4.0  #: shape exponent of eq. (8)
-    j_scale: float = 1.0  #: scale factor on J (SPEC 2.1; 100 means J in percent)
+    j_scale: float = 100.0  #: scale factor on J (SPEC 2.1): 100 = J in percent, the project's reading; 1 = as printed
 
     def __post_init__(self) -> None:
         v.non_negative("channel.delta", self.delta)

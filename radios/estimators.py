@@ -80,6 +80,8 @@ from radios import _est_kernel as E
 from radios import _validate as v
 from radios.radio import SnrReport
 
+#: every estimator kind, in the compiled kernel's order
+KINDS: tuple[str, ...] = tuple(E.KINDS)
 EstimatorKind = Literal["raw", "ewma", "window", "beta", "ewma_time", "snr"]
 #: the kinds that forget by time (``tau``, s) rather than per sample
 TIMED = ("ewma_time", "snr")

@@ -59,8 +59,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"spacing of the worst tolerable outage in eq. (8), m (default {d.r_x:g})")
     g.add_argument("--nu-s", type=float, default=d.nu_s, metavar="X",
                    help=f"shape exponent of eq. (8) (default {d.nu_s:g})")
-    g.add_argument("--j-scale", type=float, default=d.j_scale, metavar="X",
-                   help=f"scale factor on J; 100 means J in percent (default {d.j_scale:g})")
+    g.add_argument("--j-scale", type=float, default=1.0, metavar="X",
+                   help="scale factor on J; 100 means J in percent (default 1: J as the paper's Fig. 2 "
+                        "prints it)")
     g.add_argument("--r-min", type=float, nargs="+", default=[50.0, 100.0], metavar="M",
                    help="minimum preferred spacing(s) of eq. (8), m, one curve each "
                         "(default 50 100)")
@@ -86,7 +87,7 @@ def _error(msg: str) -> int:
 
 def _is_default(p: ChannelParams) -> bool:
     """True when the channel (j_scale and r_min aside) is the paper's."""
-    return replace(p, j_scale=1.0, r_min=ChannelParams.r_min) == ChannelParams()
+    return replace(p, j_scale=ChannelParams.j_scale, r_min=ChannelParams.r_min) == ChannelParams()
 
 
 def _fmt_ref(x: float | None, fmt: str) -> str:

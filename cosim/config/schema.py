@@ -3,12 +3,27 @@ type, default, unit and range; :func:`check_value` checks one value against it."
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, get_args
 
 from cosim.config.errors import ConfigError
+from cosim.model.control import ControlParams
+from cosim.model.esc import DECAY_CLOCKS, VARIANTS, EscParams
+from cosim.model.neighbours import RULES as _RULES
+from cosim.model.neighbours import NeighbourParams
+from cosim.model.tick import J_SOURCES as _J_SOURCES
+from cosim.net.medium import Defence
+from radios.channel import ChannelParams
+from radios.delay import KIND_CODES as _DELAY_KINDS
+from radios.delay import PRESETS as _DELAY_PRESETS
+from radios.delay import DelayModel
+from radios.estimators import KINDS as _ESTIMATOR_KINDS
+from radios.estimators import EstimatorParams
+from radios.loss import CorrelatedFading, GilbertElliott
+from radios.radio import OutageModel, RadioParams
 
 Check = Callable[[Any], str | None]  # returns an error text or None
 
@@ -61,11 +76,21 @@ def _is_num(x: Any) -> bool:
 NUM = (int, float)
 SEED_LIMIT = 2**63  #: seeds are in [0, 2**63) (the radio's counter-based draws, radios.Radio)
 SCENARIOS = ("paper", "chain", "grid", "custom")
-J_SOURCES = ("model", "oracle", "packets")
-RULES = ("range", "knn", "gabriel", "fixed")
-ESTIMATORS = ("raw", "ewma", "window", "beta")
-PRESETS = ("none", "ideal", "wirelesshart", "wifi-adhoc")
-DELAY_KINDS = ("constant", "uniform", "normal", "exponential")
+J_SOURCES = tuple(_J_SOURCES)
+RULES = tuple(_RULES)
+#: the estimators the agents' tick feeds (``ewma_time`` and ``snr`` of radios.estimators need
+#: the received SNR in the tick's inbox first)
+ESTIMATORS = tuple(k for k in _ESTIMATOR_KINDS if k in ("raw", "ewma", "window", "beta"))
+PRESETS = ("none", *_DELAY_PRESETS)
+DELAY_KINDS = tuple(_DELAY_KINDS)
+OUTAGE_MODELS = get_args(OutageModel)
+
+
+def _d(cls: Any, name: str, scale: float = 1.0) -> Any:
+    """The default of field ``name`` of the dataclass ``cls`` (times ``scale``, for a unit
+    change): the schema's defaults are the parameter dataclasses' own."""
+    v: Any = next(f.default for f in dataclasses.fields(cls) if f.name == name)
+    return v * scale if scale != 1.0 else v
 
 SCHEMA: dict[str, dict[str, Field]] = {
     "run": {
@@ -86,76 +111,76 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "transport": Field(str, "inproc", "packet transport", choices=("inproc", "zenoh")),
     },
     "control": {
-        "mu": Field(NUM, 50.0, "cooperative control gain mu, 1/s", _gt(0)),
+        "mu": Field(NUM, _d(ControlParams, "mu"), "cooperative control gain mu, 1/s", _gt(0)),
         "extrapolate": Field(bool, False, "extrapolate neighbour positions by their reported velocity"),
     },
     "esc": {
         "j_source": Field(str, "model", "where J comes from", choices=J_SOURCES),
         "tuning": Field(str, "auto", "default gains: paper (printed), measured (for J at the true spacing), auto (paper for model, measured otherwise)", choices=("auto", "paper", "measured")),
-        "omega0": Field(NUM, 400.0, "dither frequency, rad/s", _gt(0)),
-        "a": Field(NUM, 0.5, "dither amplitude, m", _ge(0)),
-        "k": Field(NUM, 55.0, "integrator gain k", _gt(0)),
-        "omega_l": Field(NUM, 4.0, "low-pass corner of the gradient filter, rad/s", _gt(0)),
-        "omega_h": Field(NUM, 25.0, "corner of the mean (eta) filter, rad/s", _gt(0)),
-        "rhat_min": Field(NUM, 1.0, "lower bound of r_hat (anti-windup), m", _gt(0)),
-        "rhat_max": Field(NUM, 450.0, "upper bound of r_hat (anti-windup), m", _gt(0)),
-        "variant": Field(str, "classic", "extremum seeker (classic = eq. 11)", choices=("classic", "newton", "regress")),
-        "phase": Field(NUM, 0.0, "demodulation lag phi, rad", _ge(0)),
+        "omega0": Field(NUM, _d(EscParams, "omega0"), "dither frequency, rad/s", _gt(0)),
+        "a": Field(NUM, _d(EscParams, "a"), "dither amplitude, m", _ge(0)),
+        "k": Field(NUM, _d(EscParams, "k"), "integrator gain k", _gt(0)),
+        "omega_l": Field(NUM, _d(EscParams, "omega_l"), "low-pass corner of the gradient filter, rad/s", _gt(0)),
+        "omega_h": Field(NUM, _d(EscParams, "omega_h"), "corner of the mean (eta) filter, rad/s", _gt(0)),
+        "rhat_min": Field(NUM, _d(EscParams, "rhat_min"), "lower bound of r_hat (anti-windup), m", _gt(0)),
+        "rhat_max": Field(NUM, _d(EscParams, "rhat_max"), "upper bound of r_hat (anti-windup), m", _gt(0)),
+        "variant": Field(str, _d(EscParams, "variant"), "extremum seeker (classic = eq. 11)", choices=tuple(VARIANTS)),
+        "phase": Field(NUM, _d(EscParams, "phase"), "demodulation lag phi, rad", _ge(0)),
         "phase_auto": Field(bool, False, "demodulation lag from the inner loop, atan(w / (2 mu / (1 + |N_i|))), less the washout lead atan(omega_h / w)"),
-        "freq_spread": Field(NUM, 0.0, "per-link dither frequencies within omega0 (1 +- spread)", lambda x: None if 0 <= x < 1 else "must be in [0, 1)"),
-        "k_newton": Field(NUM, 1.0, "Newton variant's rate, 1/s", _gt(0)),
-        "h_min": Field(NUM, 1e-3, "smallest |Hessian| of the Newton step, J/m^2", _gt(0)),
-        "rate_max": Field(NUM, 50.0, "largest |r_hat'|, m/s", _gt(0)),
-        "track": Field(NUM, 0.0, "tracking anti-windup gain towards the measured spacing, 1/s (0 = off)", _ge(0)),
-        "band": Field(NUM, 5.0, "tracking anti-windup dead band, m", _ge(0)),
-        "k_decay": Field(NUM, 0.0, "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
+        "freq_spread": Field(NUM, _d(EscParams, "freq_spread"), "per-link dither frequencies within omega0 (1 +- spread)", lambda x: None if 0 <= x < 1 else "must be in [0, 1)"),
+        "k_newton": Field(NUM, _d(EscParams, "k_newton"), "Newton variant's rate, 1/s", _gt(0)),
+        "h_min": Field(NUM, _d(EscParams, "h_min"), "smallest |Hessian| of the Newton step, J/m^2", _gt(0)),
+        "rate_max": Field(NUM, _d(EscParams, "rate_max"), "largest |r_hat'|, m/s", _gt(0)),
+        "track": Field(NUM, _d(EscParams, "track"), "tracking anti-windup gain towards the measured spacing, 1/s (0 = off)", _ge(0)),
+        "band": Field(NUM, _d(EscParams, "band"), "tracking anti-windup dead band, m", _ge(0)),
+        "k_decay": Field(NUM, _d(EscParams, "k_decay"), "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
         "birth_clamp": Field(bool, False, "a link born outside [channel.r_min, channel.r_x] starts with r_hat clamped into it, not at its spacing (SPEC 2.3): its seeker does not start in J's flat tails"),
-        "decay_clock": Field(str, "life", "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=("life", "settled")),
+        "decay_clock": Field(str, _d(EscParams, "decay_clock"), "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=tuple(DECAY_CLOCKS)),
     },
     "channel": {
-        "delta": Field(NUM, 2.0, "outage rate threshold, bit/s/Hz", _ge(0)),
-        "nu_p": Field(NUM, 3.0, "path-loss exponent of eq. 6", _gt(0)),
-        "r0": Field(NUM, 1.0, "reference distance, m", _gt(0)),
-        "snr0": Field(NUM, 1e7, "SNR at the reference distance (linear)", _gt(0)),
-        "r_min": Field(NUM, 50.0, "minimum preferred spacing, m", _gt(0)),
-        "r_x": Field(NUM, 150.0, "spacing of worst tolerable outage, m", _gt(0)),
-        "nu_s": Field(NUM, 4.0, "shape exponent of eq. 8", _gt(0)),
-        "j_scale": Field(NUM, 100.0, "scale factor on J (100 = J in percent, the reading that reproduces Fig. 5; 1 = the printed gains)", _gt(0)),
+        "delta": Field(NUM, _d(ChannelParams, "delta"), "outage rate threshold, bit/s/Hz", _ge(0)),
+        "nu_p": Field(NUM, _d(ChannelParams, "nu_p"), "path-loss exponent of eq. 6", _gt(0)),
+        "r0": Field(NUM, _d(ChannelParams, "r0"), "reference distance, m", _gt(0)),
+        "snr0": Field(NUM, _d(ChannelParams, "snr0"), "SNR at the reference distance (linear)", _gt(0)),
+        "r_min": Field(NUM, _d(ChannelParams, "r_min"), "minimum preferred spacing, m", _gt(0)),
+        "r_x": Field(NUM, _d(ChannelParams, "r_x"), "spacing of worst tolerable outage, m", _gt(0)),
+        "nu_s": Field(NUM, _d(ChannelParams, "nu_s"), "shape exponent of eq. 8", _gt(0)),
+        "j_scale": Field(NUM, _d(ChannelParams, "j_scale"), "scale factor on J (100 = J in percent, the reading that reproduces Fig. 5; 1 = the printed gains)", _gt(0)),
     },
     "radio": {
         "beacon_hz": Field(NUM, 1000.0, "beacon rate per agent, Hz", _gt(0)),
-        "outage": Field(str, "rayleigh", "outage model", choices=("rayleigh", "correlated", "none")),
-        "doppler_hz": Field(NUM, 8.0, "Doppler of the correlated fading, Hz", _ge(0)),
-        "extra_loss": Field(NUM, 0.0, "independent extra loss probability", _prob),
+        "outage": Field(str, _d(RadioParams, "outage"), "outage model", choices=OUTAGE_MODELS),
+        "doppler_hz": Field(NUM, _d(CorrelatedFading, "doppler_hz"), "Doppler of the correlated fading, Hz", _ge(0)),
+        "extra_loss": Field(NUM, _d(RadioParams, "extra_loss"), "independent extra loss probability", _prob),
         "burst_p_gb": Field(NUM, 0.0, "Gilbert-Elliott P(good->bad) per packet (0 = off)", _prob),
-        "burst_p_bg": Field(NUM, 0.1, "Gilbert-Elliott P(bad->good) per packet", _prob),
-        "burst_loss_good": Field(NUM, 0.0, "loss probability in the good state", _prob),
-        "burst_loss_bad": Field(NUM, 1.0, "loss probability in the bad state", _prob),
+        "burst_p_bg": Field(NUM, _d(GilbertElliott, "p_bg"), "Gilbert-Elliott P(bad->good) per packet", _prob),
+        "burst_loss_good": Field(NUM, _d(GilbertElliott, "loss_good"), "loss probability in the good state", _prob),
+        "burst_loss_bad": Field(NUM, _d(GilbertElliott, "loss_bad"), "loss probability in the bad state", _prob),
         "preset": Field(str, "none", "named delay preset", choices=PRESETS),
-        "delay_kind": Field(str, "constant", "jitter distribution", choices=DELAY_KINDS),
-        "latency_ms": Field(NUM, 0.0, "fixed latency, ms", _ge(0)),
-        "jitter_ms": Field(NUM, 0.0, "largest jitter, ms", _ge(0)),
-        "jitter_mean_ms": Field(NUM, 0.0, "jitter mean (normal, exponential), ms", _ge(0)),
-        "jitter_std_ms": Field(NUM, 0.0, "jitter std (normal), ms", _ge(0)),
-        "fifo": Field(bool, True, "no overtaking on a link"),
-        "cutoff": Field(NUM, 450.0, "radio range beyond which nothing is delivered, m", _gt(0)),
+        "delay_kind": Field(str, _d(DelayModel, "kind"), "jitter distribution", choices=DELAY_KINDS),
+        "latency_ms": Field(NUM, _d(DelayModel, "latency", 1e3), "fixed latency, ms", _ge(0)),
+        "jitter_ms": Field(NUM, _d(DelayModel, "jitter", 1e3), "largest jitter, ms", _ge(0)),
+        "jitter_mean_ms": Field(NUM, _d(DelayModel, "jitter_mean", 1e3), "jitter mean (normal, exponential), ms", _ge(0)),
+        "jitter_std_ms": Field(NUM, _d(DelayModel, "jitter_std", 1e3), "jitter std (normal), ms", _ge(0)),
+        "fifo": Field(bool, _d(RadioParams, "fifo"), "no overtaking on a link"),
+        "cutoff": Field(NUM, _d(RadioParams, "cutoff"), "radio range beyond which nothing is delivered, m", _gt(0)),
     },
     "estimator": {
-        "kind": Field(str, "ewma", "outage estimator", choices=ESTIMATORS),
-        "alpha": Field(NUM, 0.05, "EWMA gain per sample", _open01),
-        "window": Field(int, 50, "sliding window length, samples", _ge(1)),
-        "forgetting": Field(NUM, 0.95, "Beta forgetting factor", _open01),
+        "kind": Field(str, _d(EstimatorParams, "kind"), "outage estimator", choices=ESTIMATORS),
+        "alpha": Field(NUM, _d(EstimatorParams, "alpha"), "EWMA gain per sample", _open01),
+        "window": Field(int, _d(EstimatorParams, "window"), "sliding window length, samples", _ge(1)),
+        "forgetting": Field(NUM, _d(EstimatorParams, "forgetting"), "Beta forgetting factor", _open01),
     },
     "defence": {
-        "arena_m": Field(NUM, 1e5, "receivers drop beacons reporting |x| or |y| beyond this, m", _gt(0)),
-        "time_tolerance_ms": Field(NUM, 1.0, "slack of the receivers' send-time check, ms", _ge(0)),
-        "checksum": Field(bool, True, "frames carry a check sequence (a corrupted frame is always caught); off: only plausibility checks"),
+        "arena_m": Field(NUM, _d(Defence, "arena"), "receivers drop beacons reporting |x| or |y| beyond this, m", _gt(0)),
+        "time_tolerance_ms": Field(NUM, _d(Defence, "tolerance", 1e3), "slack of the receivers' send-time check, ms", _ge(0)),
+        "checksum": Field(bool, _d(Defence, "checksum"), "frames carry a check sequence (a corrupted frame is always caught); off: only plausibility checks"),
     },
     "neighbours": {
-        "rule": Field(str, "range", "neighbour rule", choices=RULES),
+        "rule": Field(str, _d(NeighbourParams, "rule"), "neighbour rule", choices=RULES),
         "range": Field(NUM, 0.0, "range of the range rule, m (0 = channel.r_x)", _ge(0)),
-        "k": Field(int, 3, "neighbours of the knn rule", _ge(1)),
-        "timeout": Field(NUM, 0.1, "a sender not heard for this long is dropped, s", _gt(0)),
+        "k": Field(int, _d(NeighbourParams, "k"), "neighbours of the knn rule", _ge(1)),
+        "timeout": Field(NUM, _d(NeighbourParams, "timeout"), "a sender not heard for this long is dropped, s", _gt(0)),
         "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
     },
     "deploy": {

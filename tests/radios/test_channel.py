@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from radios import ChannelParams, index, outage, r_star, r_x_from_zeta, shape
 from radios.channel import es_bias, index_derivatives
 
-PAPER = ChannelParams()  # delta=2, nu_p=3, r0=1, P0/sigma^2=1e7, r_x=150, nu_s=4
+PAPER = ChannelParams(j_scale=1.0)  # as printed: delta=2, nu_p=3, r0=1, P0/sigma^2=1e7, r_x=150, nu_s=4
 
 
 def dlogj(r: float, p: ChannelParams, h: float = 1e-2) -> float:
@@ -131,7 +131,7 @@ def test_outage_then_r_x_from_zeta_is_identity(r: float) -> None:
 @pytest.mark.parametrize("scale", [0.5, 100.0, 1e4])
 def test_j_scale_scales_j_not_r_star(scale: float) -> None:
     r = np.linspace(1.0, 300.0, 1001)
-    base = ChannelParams()
+    base = ChannelParams(j_scale=1.0)
     scaled = ChannelParams(j_scale=scale)
     np.testing.assert_allclose(index(r, scaled), scale * index(r, base), rtol=1e-14, atol=0)
     assert r_star(scaled) == pytest.approx(r_star(base), abs=1e-9)
