@@ -27,7 +27,7 @@ from typing import Any, cast
 
 from cosim import config
 from cosim.deploy import protocol as P
-from cosim.deploy.sync import ControlReader, Plan, WindowTransport
+from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport
 from cosim.net import auth, wire, zsession
 
 Log = Callable[[str], None]
@@ -248,7 +248,7 @@ class AgentProcess:
             raise P.DeployError(f"process {self.proc}: the coordinator assigned {procs.get(self.proc)}, "
                                 f"this process hosts {self.agents}")
         rt = start["realtime"]
-        plan = Plan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]),
+        plan = WindowPlan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]),
                     total_ticks=int(start["total_ticks"]), timeout_s=float(start["timeout_s"]),
                     status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None,
                     resume_window=int(start.get("resume_window", 0)),

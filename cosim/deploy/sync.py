@@ -63,7 +63,7 @@ class SyncStats:
 
 
 @dataclass
-class Plan:
+class WindowPlan:
     """What the coordinator's start message fixes for this process."""
 
     proc: int
@@ -114,7 +114,7 @@ class WindowTransport(Hosting):
 
     name = "zenoh-deploy"
 
-    def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: Plan,
+    def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: WindowPlan,
                  q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float, *,
                  batch_ch: auth.Channel, sync_ch: auth.Channel, ctl: ControlReader,
                  on_status: Callable[[int], None] | None = None) -> None:

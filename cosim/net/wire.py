@@ -47,13 +47,13 @@ KIND_BEACON = 1
 KIND_BATCH = 2
 KIND_AGGREGATE = 3
 
-#: beacon record: magic, version, kind, run hash, sender, epoch, seq, tick,
+#: beacon record: magic, version, kind, run hash, sender, life, seq, tick,
 #: t_send (s), x, y (m), vx, vy (m/s), tx, ty (m, true position: emulation header)
 BEACON = struct.Struct("<HBBQIIIQ7d")
 #: batch entry: a beacon record, then the id of the agent that really sent it and 4 spare bytes
 ENTRY_TAIL = struct.Struct("<II")
 ENTRY_SIZE = BEACON.size + ENTRY_TAIL.size
-#: batch header: magic, version, kind, run hash, proc, epoch, window, start tick,
+#: batch header: magic, version, kind, run hash, proc, life, window, start tick,
 #: end tick (exclusive), count of batch entries that follow
 BATCH = struct.Struct("<HBBQIIQQQI")
 #: aggregate header: magic, version, kind, run hash, parts, flags, window, start
@@ -69,7 +69,7 @@ EPOCH = 2**32  #: a beacon's 64-bit sequence number is epoch * 2**32 + seq (its 
 
 _BEACON_FIELDS = [
     ("magic", "<u2"), ("version", "u1"), ("kind", "u1"), ("run", "<u8"),
-    ("sender", "<u4"), ("epoch", "<u4"), ("seq", "<u4"), ("tick", "<u8"),
+    ("sender", "<u4"), ("life", "<u4"), ("seq", "<u4"), ("tick", "<u8"),
     ("t_send", "<f8"), ("x", "<f8"), ("y", "<f8"), ("vx", "<f8"), ("vy", "<f8"),
     ("tx", "<f8"), ("ty", "<f8"),
 ]
@@ -157,7 +157,7 @@ def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[
     rec["magic"], rec["version"], rec["kind"], rec["run"] = MAGIC, VERSION, KIND_BEACON, run
     rec["sender"] = rows[:, 0].astype(np.uint32)
     q = rows[:, 1].astype(np.uint64)
-    rec["epoch"] = (q >> np.uint64(32)).astype(np.uint32)
+    rec["life"] = (q >> np.uint64(32)).astype(np.uint32)
     rec["seq"] = (q & np.uint64(_MAX_U32)).astype(np.uint32)
     rec["tick"] = rows[:, 2].astype(np.uint64)
     for k, name in enumerate(_FLOATS):
@@ -201,7 +201,7 @@ def encode_aggregate(batches: Iterable[bytes], run: int, window: int, start_tick
 @dataclass(frozen=True)
 class BatchHeader:
     proc: int
-    epoch: int
+    life: int
     window: int
     start_tick: int
     end_tick: int
@@ -239,14 +239,14 @@ def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0
         return None
     if not preamble(buf[offset:offset + 12], KIND_BATCH, rejected, run):
         return None
-    _, _, _, _, proc, epoch, window, start, end, n = BATCH.unpack_from(buf, offset)
+    _, _, _, _, proc, life, window, start, end, n = BATCH.unpack_from(buf, offset)
     if start > end:
         count(rejected, "window")
         return None
     if len(buf) - offset - HEADER_SIZE < n * ENTRY_SIZE:
         count(rejected, "length")
         return None
-    return BatchHeader(proc, epoch, window, start, end, n)
+    return BatchHeader(proc, life, window, start, end, n)
 
 
 def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> AggregateHeader | None:
@@ -456,7 +456,7 @@ class Validator:
             check(np.isfinite(f[:, 5:7]).all(axis=1) & (np.abs(f[:, 5:7]) <= MAX_ABS).all(axis=1), "nonfinite")
         tk = tick.astype(np.float64)
         seq_lo = rec["seq"].astype(np.int64)
-        check((seq_lo <= tick.astype(np.int64)) & (rec["epoch"] < MAX_EPOCH), "seq")
+        check((seq_lo <= tick.astype(np.int64)) & (rec["life"] < MAX_EPOCH), "seq")
         if self.semantic:
             check(sender == org, "sender")
             check(np.isfinite(f[:, :5]).all(axis=1), "nonfinite")
@@ -468,7 +468,7 @@ class Validator:
             return np.empty((0, ROW_WIDTH))
         rows = np.empty((keep.size, ROW_WIDTH))
         rows[:, 0] = sender[keep]
-        rows[:, 1] = rec["epoch"][keep].astype(np.float64) * EPOCH + seq_lo[keep]
+        rows[:, 1] = rec["life"][keep].astype(np.float64) * EPOCH + seq_lo[keep]
         rows[:, 2] = tk[keep]
         rows[:, 3:NF] = f[keep]
         org = org[keep]
@@ -530,7 +530,7 @@ def key_sender(key: str) -> int | None:
 _UNITS = {"t_send": "s", "x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "tx": "m", "ty": "m",
           "start_tick": "ticks", "end_tick": "ticks", "tick": "ticks", "length": "bytes"}
 _HEADER_FIELDS = {
-    "batch": ("magic", "version", "kind", "run", "proc", "epoch", "window", "start_tick", "end_tick", "count"),
+    "batch": ("magic", "version", "kind", "run", "proc", "life", "window", "start_tick", "end_tick", "count"),
     "aggregate": ("magic", "version", "kind", "run", "parts", "flags", "window", "start_tick", "end_tick",
                   "length"),
 }

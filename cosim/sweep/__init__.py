@@ -1,6 +1,6 @@
 """Sweeps: one configuration run over a grid of keys and a range of seeds.
 
-A sweep is a :class:`Plan`: every combination of the grid's axis values (each
+A sweep is a :class:`SweepPlan`: every combination of the grid's axis values (each
 axis a configuration key ``section.key``, presets such as ``radio.preset``
 included) times every seed. Each run is validated with
 :func:`cosim.config.resolve` (and :func:`cosim.config.build.validate`) when the plan is
@@ -73,8 +73,8 @@ from cosim.sweep.measures import (  # noqa: F401
 )
 from cosim.sweep.plan import (  # noqa: F401
     RUN_FILES,
-    Plan,
     RunSpec,
+    SweepPlan,
     is_complete,
     make_plan,
     plan_json,

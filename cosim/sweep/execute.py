@@ -19,7 +19,7 @@ from typing import Any
 from cosim.outputs.io import write_text
 from cosim.sweep.grid import Cfg
 from cosim.sweep.measures import extra_measures
-from cosim.sweep.plan import Plan, RunSpec, is_complete, run_state
+from cosim.sweep.plan import RunSpec, SweepPlan, is_complete, run_state
 
 _STOP: Any = None  #: a worker's stop event (set by the sweep on Ctrl-C), see _init_worker
 
@@ -156,7 +156,7 @@ def _record(stats: Stats, o: Outcome, on_outcome: OnOutcome | None) -> None:
         on_outcome(o)
 
 
-def _crash(plan: Plan, spec: RunSpec, msg: str) -> Outcome:
+def _crash(plan: SweepPlan, spec: RunSpec, msg: str) -> Outcome:
     d = plan.run_dir(spec)
     d.mkdir(parents=True, exist_ok=True)
     write_text(d / "error.txt", f"crashed: {msg}\n")
@@ -165,7 +165,7 @@ def _crash(plan: Plan, spec: RunSpec, msg: str) -> Outcome:
 
 
 def run_plan(
-    plan: Plan,
+    plan: SweepPlan,
     jobs: int | None = None,
     scheduler: str | None = None,
     figures: bool = False,
@@ -207,7 +207,7 @@ def run_plan(
     return stats
 
 
-def _task(plan: Plan, spec: RunSpec, figures: bool, write: bool) -> dict[str, Any]:
+def _task(plan: SweepPlan, spec: RunSpec, figures: bool, write: bool) -> dict[str, Any]:
     return {"name": spec.name, "cfg": spec.cfg, "dir": str(plan.run_dir(spec)) if write else None,
             "figures": figures}
 
@@ -216,7 +216,7 @@ def _outcome(res: dict[str, Any]) -> Outcome:
     return Outcome(res["name"], res["status"], res.get("error"), float(res.get("wall_s", 0.0)))
 
 
-def _run_executor(plan: Plan, todo: list[RunSpec], ex: Executor, figures: bool,
+def _run_executor(plan: SweepPlan, todo: list[RunSpec], ex: Executor, figures: bool,
                   stats: Stats, on_outcome: OnOutcome | None) -> None:
     futs = {ex.submit(execute, _task(plan, s, figures, True)): s for s in todo}
     try:
@@ -234,7 +234,7 @@ def _run_executor(plan: Plan, todo: list[RunSpec], ex: Executor, figures: bool,
         raise
 
 
-def _run_local(plan: Plan, todo: list[RunSpec], jobs: int, figures: bool,
+def _run_local(plan: SweepPlan, todo: list[RunSpec], jobs: int, figures: bool,
                stats: Stats, on_outcome: OnOutcome | None) -> None:
     """Local processes. When a worker dies the pool breaks and every unfinished run
     fails with it: runs that had not started go back in the queue; of those that
@@ -316,7 +316,7 @@ def _run_local(plan: Plan, todo: list[RunSpec], jobs: int, figures: bool,
                     quarantine = [s for s in quarantine if s not in batch]
 
 
-def _run_dask(plan: Plan, todo: list[RunSpec], address: str, figures: bool,
+def _run_dask(plan: SweepPlan, todo: list[RunSpec], address: str, figures: bool,
               stats: Stats, on_outcome: OnOutcome | None) -> None:
     """On a Dask cluster: the workers simulate and return the results; this
     process writes the folders (workers need no shared file system). A worker

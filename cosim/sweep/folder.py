@@ -8,7 +8,7 @@ import json
 from pathlib import Path
 
 from cosim.config.errors import ConfigError
-from cosim.sweep.plan import Plan
+from cosim.sweep.plan import SweepPlan
 from cosim.sweep.results import read_results
 
 
@@ -31,7 +31,7 @@ def recorded_runs(d: Path) -> set[str] | None:
     return found
 
 
-def check_folder(plan: Plan, extend: bool = False) -> str | None:
+def check_folder(plan: SweepPlan, extend: bool = False) -> str | None:
     """None when the sweep ``plan`` may write into its folder: missing or empty, or
     holding this same sweep (the same runs: a resume), or with ``extend`` a sweep
     all of whose runs are in ``plan`` (more seeds or grid values: they are kept).

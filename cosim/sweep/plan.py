@@ -31,7 +31,7 @@ class RunSpec:
 
 
 @dataclass
-class Plan:
+class SweepPlan:
     """Every run of a sweep, in the order they are submitted (seed by seed)."""
 
     out: Path
@@ -78,7 +78,7 @@ def make_plan(
     out: str | Path,
     sets: Sequence[str] = (),
     seed: int | None = None,
-) -> Plan:
+) -> SweepPlan:
     """Resolve and validate every run of the sweep; raise :class:`ConfigError`
     naming the grid point and the key at the first bad one. ``seed`` (default:
     the configuration's ``run.seed``) is the first of ``n_seeds`` consecutive seeds."""
@@ -121,10 +121,10 @@ def make_plan(
                 raise ConfigError(f"grid point {label}: {e}") from None
             by_point.setdefault(point, []).append(RunSpec(run_name(point, s, cfg), point, s, cfg))
     runs = [by_point[p][i] for i in range(len(seeds)) for p, _ in tables]
-    return Plan(Path(out), list(axes), seeds, runs)
+    return SweepPlan(Path(out), list(axes), seeds, runs)
 
 
-def plan_json(plan: Plan, metrics: Sequence[str], config_path: str | None, sets: Sequence[str]) -> dict[str, Any]:
+def plan_json(plan: SweepPlan, metrics: Sequence[str], config_path: str | None, sets: Sequence[str]) -> dict[str, Any]:
     """What ``DIR/sweep.json`` records about a sweep: its runs' folder names (which
     :func:`check_folder` compares), the rest informative (report needs only the CSV)."""
     return {

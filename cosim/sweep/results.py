@@ -14,7 +14,7 @@ from typing import Any
 from cosim.config import ConfigError
 from cosim.outputs.io import write_text
 from cosim.sweep.grid import format_value
-from cosim.sweep.plan import Plan, RunSpec, read_summary, run_state
+from cosim.sweep.plan import RunSpec, SweepPlan, read_summary, run_state
 
 STATUSES = ("ok", "failed", "crashed", "interrupted", "pending")
 
@@ -45,7 +45,7 @@ def _first_line(text: str) -> str:
     return lines[-1] if lines else ""
 
 
-def collect(plan: Plan) -> list[dict[str, Any]]:
+def collect(plan: SweepPlan) -> list[dict[str, Any]]:
     """One row per planned run, read from its folder (grid order, then seed)."""
     by_point: dict[tuple[str, ...], list[RunSpec]] = {}
     for spec in plan.runs:

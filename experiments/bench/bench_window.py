@@ -29,7 +29,7 @@ from cosim import config
 from cosim.config import build
 from cosim.deploy import protocol as P
 from cosim.deploy.placement import blocks
-from cosim.deploy.sync import ControlReader, Plan, WindowTransport
+from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport
 from cosim.net import auth, wire, zsession
 from cosim.sim.kernel import Simulation
 
@@ -73,7 +73,7 @@ def make(processes: int, window: int, ticks: int) -> Simulation:
     run = wire.run_hash(keys.run_id)
     dt = float(cfg["sim"]["dt"])
     total = build.ticks(cfg, cfg["sim"]["duration"])
-    plan = Plan(proc=me, procs=procs, window_ticks=window, total_ticks=total, timeout_s=10.0,
+    plan = WindowPlan(proc=me, procs=procs, window_ticks=window, total_ticks=total, timeout_s=10.0,
                 status_ticks=10**9)
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
     pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)

@@ -91,7 +91,7 @@ COLUMNS = [
 ]
 
 
-def load_plan(name: str) -> SW.Plan:
+def load_plan(name: str) -> SW.SweepPlan:
     path = HERE / f"{name}.toml"
     with path.open("rb") as f:
         table = tomllib.load(f)
@@ -136,7 +136,7 @@ def run_all(names: list[str], jobs: int) -> None:
         write_csvs(plan)
 
 
-def write_csvs(plan: SW.Plan) -> None:
+def write_csvs(plan: SW.SweepPlan) -> None:
     rows = SW.collect(plan)
     SW.write_results(plan.out / "results.csv", rows, [a.key for a in plan.axes])
     SW.write_aggregate(plan.out / "aggregate.csv", SW.read_results(plan.out / "results.csv"))

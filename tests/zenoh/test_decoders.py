@@ -388,13 +388,13 @@ def window_transport() -> Any:
     import queue
 
     from cosim.config import build
-    from cosim.deploy.sync import Plan, WindowTransport
+    from cosim.deploy.sync import WindowPlan, WindowTransport
     from cosim.net.medium import Medium
     from radios import Radio
 
     cfg = config.resolve({}, ["sim.duration=0.1"])
     medium = Medium(Radio(build.radio(cfg), 1, 10), 1e-3)
-    plan = Plan(proc=0, procs={0: [0, 1, 2, 3, 4], 5: [5, 6, 7, 8, 9]}, window_ticks=1, total_ticks=100,
+    plan = WindowPlan(proc=0, procs={0: [0, 1, 2, 3, 4], 5: [5, 6, 7, 8, 9]}, window_ticks=1, total_ticks=100,
                 timeout_s=1.0, status_ticks=100)
     return WindowTransport(medium, _Session(), KEYS, plan, queue.SimpleQueue(), 10, 1e-3,
                            batch_ch=A.channel("batch", KEYS.win(0), "ab" * 8),
