@@ -19,7 +19,7 @@ from cosim import config
 from cosim.cli.watch import View
 from cosim.deploy import crashes
 from cosim.deploy import protocol as P
-from cosim.deploy.coordinator import Coordinator, _proc_life_of_key, _proc_of_key
+from cosim.deploy.coordinator import Coordinator, proc_life_of_key, proc_of_key
 from cosim.deploy.sync import ControlReader
 from cosim.net import auth, wire, zsession
 
@@ -273,13 +273,13 @@ def test_cosim_watch_shows_only_what_is_authentic_with_the_secret() -> None:
 @given(st.text(max_size=30))
 def test_key_parsers_never_raise(tail: str) -> None:
     for key in (f"{KEYS.root}/win/{tail}", f"{KEYS.root}/alive/proc/{tail}", f"{KEYS.root}/agents/{tail}/state"):
-        p = _proc_of_key(key)
+        p = proc_of_key(key)
         assert p is None or int(key.rsplit("/", 1)[-1]) == p >= 0
-        q, life = _proc_life_of_key(key)
+        q, life = proc_life_of_key(key)
         assert q is None or (q >= 0 and life >= 0)
         s = wire.key_sender(key)
         assert s is None or s >= 0
-    assert _proc_of_key(f"{KEYS.root}/win/²") is None and wire.key_sender(f"{KEYS.root}/agents/²/state") is None
+    assert proc_of_key(f"{KEYS.root}/win/²") is None and wire.key_sender(f"{KEYS.root}/agents/²/state") is None
 
 
 # -- the coordinator's whole intake ------------------------------------------------------------
@@ -319,7 +319,7 @@ def _sealed(c: Coordinator, tag: str, key: str, name: str, how: int, value: Any,
     """Under a valid tag for ``key``: a real message (a hello, error or ready of one of
     three instances, a status, a result envelope, a batch), one with a field changed,
     or random bytes."""
-    p = _proc_of_key(key)
+    p = proc_of_key(key)
     if how % 11:  # mostly a message of a type that belongs on that key
         mine = {"hello": ["hello", "ready", "error"], "status": ["status"], "result": ["result"]}.get(tag, [name])
         name = mine[how // 11 % len(mine)]

@@ -1,0 +1,92 @@
+"""Liveness: a process that is silent for ``deploy.timeout_s`` or whose token goes is
+lost; a stop (a loss with ``on_agent_loss = "stop"``, or an interrupt) ends the run at
+the current window; each process's results are taken once."""
+
+from __future__ import annotations
+
+import time
+
+from cosim.deploy import protocol as P
+from cosim.deploy.coordinator.state import proc_of_key
+from cosim.deploy.coordinator.windows import Windows
+from cosim.net import wire
+
+
+class Liveness(Windows):
+    """Loses silent processes, stops the run, takes the results."""
+
+    def _check_silence(self) -> None:
+        """A live process that owes the current window's batch (or its results) and has
+        sent nothing for ``timeout_s`` is lost."""
+        now = time.monotonic()
+        got = self._pending.get(self._w, {})
+        if any(i.restarting and i.alive for i in self.procs.values()):
+            self._send({"type": "hold"})  # the others: wait on, a new life is joining
+        for info in list(self.procs.values()):
+            if info.restarting and info.alive and info.result is None:
+                if now > info.deadline:
+                    self._lose(info.proc, f"its new life (after a crash) did not join within "
+                                          f"{self.startup_timeout_s:g} s (deploy.startup_timeout_s)")
+                continue
+            if info.down:
+                continue
+            if info.alive and info.result is None and (info.proc not in got or self._stopped is not None) \
+                    and now - info.last_seen > self.timeout_s:
+                owed = "results" if self._stopped is not None else f"batch for window {self._w}"
+                self._lose(info.proc, f"no {owed} within {self.timeout_s:g} s (deploy.timeout_s)")
+                self._send({"type": "lost", "proc": info.proc, "reason": "timeout"})
+
+    def _lose(self, p: int, why: str) -> None:
+        info = self.procs[p]
+        info.alive = False
+        info.restarting = False
+        self._changed = True
+        self._n_live = len(self._barrier())
+        tick = self._progress_tick()
+        wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
+        self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * self.dt,
+                          "wall_time_s": wall, "reason": why})
+        self.log(f"coordinator: lost process {p} (agents {info.agents}) at t = {tick * self.dt:.3f} s: {why}")
+        if self.on_loss == "stop":
+            self._stop(f"process {p} lost: {why}")
+        else:
+            self._send({"type": "lost", "proc": p, "reason": why})
+            self._try_publish()
+
+    def _stop(self, why: str) -> None:
+        """Stop the run at the current window (once): each live process reports at its
+        boundary, and has ``deploy.timeout_s`` from now to do so. A process that is
+        down or restarting (a crash fault) cannot: it is lost at once."""
+        if self._stopped is not None:
+            return
+        self._stopped = (self._w, why)
+        self._send({"type": "stop", "window": self._w, "reason": why})
+        now = time.monotonic()
+        for info in list(self.procs.values()):
+            info.last_seen = max(info.last_seen, now)
+            if info.alive and info.result is None and (info.down or info.restarting):
+                self._lose(info.proc, "the run stopped while its agent was down (crash fault)")
+        self._changed = True
+
+    def _result(self, key: str, payload: bytes) -> None:
+        p = proc_of_key(key)
+        if p is None or p >= self.n:
+            wire.count(self.rejected, "proc")
+            return
+        got = P.unpack_result(self._result_ch[p], payload, self.rejected)
+        if got is None:
+            return
+        meta, arrays = got
+        if meta["proc"] != p or p not in self.procs:
+            wire.count(self.rejected, "proc")
+            return
+        if not self._from(meta, p):
+            wire.count(self.rejected, "result")
+            return
+        info = self.procs[p]
+        if info.result is None and info.alive:
+            info.restarting = False
+            info.result = (meta, arrays)
+            info.last_seen = time.monotonic()
+            self._changed = True
+        self._send({"type": "ack", "proc": p})

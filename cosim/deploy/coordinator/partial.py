@@ -1,0 +1,84 @@
+"""Partial outputs: what a coordinator killed at any moment leaves behind (the agent
+processes' statuses as a time series, a summary marked incomplete), written atomically."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from cosim import config
+from cosim.deploy.coordinator.state import State
+
+
+class Partial(State):
+    """Files the statuses and writes the partial outputs."""
+
+    def _keep_sample(self, p: int, msg: dict[str, Any]) -> None:
+        """File the agents' states of a status (what the partial time series is made of)."""
+        hosted = set(self.procs[p].agents)
+        row = self._samples.setdefault(int(msg["tick"]), {})
+        for a in msg.get("agents", []) if isinstance(msg.get("agents"), list) else []:
+            if isinstance(a, dict) and a.get("id") in hosted:
+                row[int(a["id"])] = a
+
+    def partial_series(self) -> dict[str, np.ndarray]:
+        """The time series so far, from the agent processes' statuses (every
+        ``deploy.status_interval_s`` of simulated time): ``t`` (s), ``positions`` (m,
+        NaN where no status came), and one row per link and sample: ``link_sample``,
+        ``link_i``, ``link_j``, ``r_hat`` (m), ``outage_est``."""
+        ticks = sorted(self._samples)
+        pos = np.full((len(ticks), self.n, 2), np.nan)
+        li: list[int] = []
+        lj: list[int] = []
+        rh: list[float] = []
+        oe: list[float] = []
+        ls: list[int] = []
+        for k, t in enumerate(ticks):
+            for a, st in sorted(self._samples[t].items()):
+                try:
+                    pos[k, a] = float(st["x"]), float(st["y"])
+                    links = [(int(r[0]), float(r[1]), float(r[2])) for r in st.get("links", [])]
+                except (KeyError, TypeError, ValueError, IndexError):
+                    continue
+                for j, r_hat, est in links:
+                    ls.append(k)
+                    li.append(a)
+                    lj.append(j)
+                    rh.append(r_hat)
+                    oe.append(est)
+        return {"t": np.asarray(ticks, dtype=np.float64) * self.dt, "positions": pos,
+                "link_sample": np.asarray(ls, dtype=np.int64), "link_i": np.asarray(li, dtype=np.int64),
+                "link_j": np.asarray(lj, dtype=np.int64), "r_hat": np.asarray(rh, dtype=np.float64),
+                "outage_est": np.asarray(oe, dtype=np.float64)}
+
+    def write_partial(self) -> None:
+        """Write ``config.toml``, ``summary.json`` (``complete: false``, ``partial: true``)
+        and ``timeseries.npz`` (see :meth:`partial_series`) into :attr:`out`, each
+        atomically, so that a coordinator killed at any moment leaves readable outputs
+        marked incomplete; the run's own outputs replace them at its end."""
+        from cosim.outputs.io import write_json, write_text
+        from cosim.outputs.run_folder import write_timeseries
+
+        if self.out is None:
+            return
+        self._partial_at = time.perf_counter()
+        seed = int(self.cfg["run"]["seed"])
+        if not (self.out / "config.toml").exists():
+            write_text(self.out / "config.toml", config.dumps(self.cfg))
+        ts = self.partial_series()
+        write_timeseries(self.out / "timeseries.npz", ts, seed)
+        tick = self._progress_tick()
+        write_json(self.out / "summary.json", {
+            "seed": seed, "complete": False, "partial": True, "n_agents": self.n,
+            "incomplete_reason": "written while the run went on: the coordinator did not finish it",
+            "sim_time_s": tick * self.dt, "transport": "zenoh-deploy",
+            "wall_time_s": time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0,
+            "timeseries": {"source": "the agent processes' status messages", "samples": int(ts["t"].size),
+                           "status_interval_s": self.status_ticks * self.dt},
+            "deploy": {"run_id": self.keys.run_id, "processes": len(self.procs),
+                       "assignment": {str(p.proc): p.agents for p in self.procs.values()},
+                       "window_ticks": self.window_ticks, "windows": self._w, "lost_agents": self.lost,
+                       "rejected_by_coordinator": dict(self.rejected)},
+        })

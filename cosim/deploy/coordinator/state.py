@@ -1,0 +1,308 @@
+"""The coordinator's state and its messages: the processes (:class:`ProcInfo`), the
+run's plan (windows, crashes), the zenoh session, the authenticated channels, and the
+small messages every phase sends (start, reject, status)."""
+
+from __future__ import annotations
+
+import queue
+import secrets
+import socket
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Self
+
+import numpy as np
+
+from cosim import config
+from cosim.config import build
+from cosim.deploy import protocol as P
+from cosim.deploy.sync import window_ticks
+from cosim.net import auth, wire, zsession
+
+Cfg = dict[str, dict[str, Any]]
+Progress = Callable[[int, int, float], None]  # (tick reached, total ticks, wall seconds)
+Log = Callable[[str], None]
+
+
+def _nolog(_: str) -> None:
+    return None
+
+
+class Interrupted(Exception):
+    """The run was interrupted (:meth:`Coordinator.interrupt`) before it started: nothing to gather."""
+
+
+@dataclass
+class ProcInfo:
+    proc: int
+    agents: list[int]
+    pid: int | None = None
+    host: str | None = None
+    #: the random id of the process that said hello (from its hello): its later messages name it, and
+    #: its batches' and replay's tags are bound to it; another process claiming the same agents is rejected
+    instance: str | None = None
+    batch_ch: auth.Channel | None = None  #: the tags of its batches (bound to its instance)
+    life: int = 0  #: 0, then +1 each time a new process takes over after a crash
+    down: bool = False  #: crashed as planned: not part of the barrier until its new life's back window
+    dying: bool = False  #: its life is about to kill itself (crash fault): the token's going is expected
+    restarting: bool = False  #: a new life was asked for and has not sent its first batch (or results)
+    deadline: float = 0.0  #: time.monotonic() by which a restarting life must have joined
+    replay_sent: float = 0.0  #: time.monotonic() of the last replay sent to its new life
+    ready: bool = False
+    alive: bool = True
+    result: tuple[dict[str, Any], dict[str, Any]] | None = None
+    status: dict[str, Any] | None = None
+    status_tick: int = -1  #: tick of its latest status: an older (replayed) one refreshes nothing
+    last_seen: float = field(default_factory=time.monotonic)
+
+
+class State:
+    """What a coordinator holds, its session and its messages (see :class:`cosim.deploy.coordinator.Coordinator`)."""
+
+    def __init__(self, cfg: Cfg, run_id: str, spec: zsession.SessionSpec, *,
+                 realtime: float | None = None, lookahead_ms: float | None = None,
+                 progress: Progress | None = None, log: Log = _nolog, out: str | Path | None = None,
+                 secret: bytes | None = None) -> None:
+        build.validate(cfg)
+        self.out = Path(out) if out is not None else None  #: where partial outputs go while running
+        self.cfg = cfg
+        self.keys = zsession.Keys(run_id)
+        self.run_hash = wire.run_hash(run_id)
+        self.spec = spec
+        self.realtime = realtime
+        if realtime is not None and not realtime > 0:
+            raise config.ConfigError(f"--realtime factor must be > 0, got {realtime!r}")
+        d = cfg["deploy"]
+        self.on_loss = d["on_agent_loss"]
+        self.timeout_s = float(d["timeout_s"])
+        self.startup_timeout_s = float(d["startup_timeout_s"])
+        self.n = len(cfg["scenario"]["positions"])
+        self.dt = float(cfg["sim"]["dt"])
+        self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
+        self.status_ticks = max(1, build.ticks(cfg, d["status_interval_s"]))
+        self._plan_windows(float(d["lookahead_ms"] if lookahead_ms is None else lookahead_ms))
+        #: starts a new life of a process: (process, its agents, life); None: logged for the user to start
+        self.spawn: Callable[[int, list[int], int], None] | None = None
+        self.crash_events: list[dict[str, Any]] = []
+        self._log_file: Any = tempfile.TemporaryFile() if self.crashes else None  # every aggregate published
+        self._log_index: list[tuple[int, int]] = []  # per window: (offset, length) in the log
+        self._replay_pubs: dict[int, Any] = {}
+        self.progress = progress
+        self.log = log
+        #: called with (process, status message) for each status of a run's process (``--live``)
+        self.on_status: Callable[[int, dict[str, Any]], None] | None = None
+        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        self.procs: dict[int, ProcInfo] = {}
+        self.rejected: dict[str, int] = {}
+        self.lost: list[dict[str, Any]] = []
+        self._z: Any = None
+        self._opened: list[Any] = []
+        self._go_wall: float | None = None
+        self.secret = secret if secret is not None else auth.new_secret()
+        self.auth = auth.RunAuth(self.secret, run_id)
+        #: this coordinator's random id, in every control message (with a count, ``seq``) and bound
+        #: to the aggregates' tags: what a coordinator of an earlier run of the same id sent is stale
+        self.session = secrets.token_hex(8)
+        self._seq = 0
+        self.secret_file: str | None = None  #: where agent processes read the secret, for the messages
+        self._channels()
+        self._bv = wire.Validator(self.run_hash, self.n, self.dt, semantic=False)  # batch entries
+        self._proc_of = np.full(self.n, -1, dtype=np.int64)
+        self._samples: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> agent -> its state in a status
+        self._partial_at = 0.0
+        self._n_live = 0  #: how many batches each window waits for
+        self._cpu_s: float | None = None  #: the coordinator's CPU time over the windows (s)
+        self._reset_windows()
+
+    def _reset_windows(self) -> None:
+        """Back to before the first window."""
+        self._w = 0  #: the window whose batches are being gathered
+        self._tick_seen = 0
+        self._pending: dict[int, dict[int, bytes]] = {}  #: window -> process -> its batch
+        self._stopped: tuple[int, str] | None = None  #: (window, why) once the run is stopping
+        self._changed = True  #: a loss or a result: look again at who is still owed
+
+    def _plan_windows(self, lookahead_ms: float) -> None:
+        """The windows (:func:`cosim.deploy.sync.window_ticks`, at most the medium's
+        lookahead) and the crash faults' plan (:func:`cosim.deploy.crashes.schedule`)."""
+        from cosim.deploy import crashes
+        from cosim.net.medium import Medium
+        from radios import Radio
+
+        medium = Medium(Radio(build.radio(self.cfg), int(self.cfg["run"]["seed"]), self.n), self.dt)
+        self.lookahead_ticks = medium.lookahead_ticks()
+        self.window_ticks = window_ticks(medium, self.dt, lookahead_ms)
+        self.n_windows = P.windows(self.total_ticks, self.window_ticks)
+        self.crashes = crashes.schedule(self.cfg, self.total_ticks, self.window_ticks)
+        if self.crashes and self.realtime is not None:
+            raise config.ConfigError("crash faults and --realtime cannot be combined in a deployment (a new "
+                                     "process cannot join in real time)")
+
+    def _channels(self) -> None:
+        """The authenticated channels of the control messages, bound to the run's secret."""
+        a, k = self.auth, self.keys
+        self._ctl_ch = a.channel("ctl", k.ctl)
+        self._sync_ch = a.channel("sync", k.sync, self.session)
+        self._cstatus_ch = a.channel("status", k.status("coordinator"))
+        self._hello_ch = [a.channel("hello", k.hello(p)) for p in range(self.n)]
+        self._status_ch = [a.channel("status", k.status(p)) for p in range(self.n)]
+        self._result_ch = [a.channel("result", k.result(p)) for p in range(self.n)]
+
+    def open(self) -> None:
+        """Open the session and subscribe (before any agent process starts)."""
+        if self._z is not None:
+            return
+        import zenoh
+
+        z = zsession.open_session(self.spec)
+        self._z = z
+        k, q = self.keys, self.q
+        self._opened = [
+            z.declare_subscriber(k.hello("*"), zsession.queue_handler(q, "hello")),
+            z.declare_subscriber(k.win("*"), zsession.queue_handler(q, "win")),
+            z.declare_subscriber(k.result("*"), zsession.queue_handler(q, "result")),
+            z.declare_subscriber(k.status("*"), zsession.queue_handler(q, "status")),
+            z.liveliness().declare_subscriber(k.alive("proc/**"), zsession.liveliness_handler(q, "live"),
+                                              history=True),
+        ]
+        self._token = z.liveliness().declare_token(k.alive("coordinator"))
+        block = zenoh.CongestionControl.BLOCK
+        self._ctl = z.declare_publisher(k.ctl, congestion_control=block)
+        self._sync = z.declare_publisher(k.sync, congestion_control=block, express=True)
+        self._status_pub = z.declare_publisher(k.status("coordinator"))
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        if self._z is None:
+            return
+        z, self._z = self._z, None
+        try:
+            for s in self._opened:
+                s.undeclare()
+            self._token.undeclare()
+            for p in (self._ctl, self._sync, self._status_pub, *self._replay_pubs.values()):
+                p.undeclare()
+        finally:
+            z.close()
+            if self._log_file is not None:
+                self._log_file.close()
+
+    def __enter__(self) -> Self:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def interrupt(self, reason: str) -> None:
+        """Stop the run at the current window and gather what the agent processes
+        computed, as a loss with ``deploy.on_agent_loss = "stop"`` (before the run
+        starts: :class:`Interrupted`). Only puts on the coordinator's queue, so a
+        signal handler may call it."""
+        self.q.put(("interrupt", "", reason.encode(), 0.0))
+
+    def _send(self, msg: dict[str, Any]) -> None:
+        self._seq += 1
+        msg["session"], msg["seq"] = self.session, self._seq
+        self._ctl.put(P.seal_msg(self._ctl_ch, msg))
+
+    def _from(self, msg: dict[str, Any], p: int) -> bool:
+        """Whether ``msg`` (authenticated) names the instance that joined as process ``p``
+        (another process claiming the same id, or an earlier life, is not it)."""
+        info = self.procs.get(p)
+        return info is not None and info.instance is not None and msg["instance"] == info.instance
+
+    def _open(self, chans: list[auth.Channel], key: str, payload: bytes,
+              schemas: frozenset[str]) -> tuple[int, dict[str, Any]] | tuple[None, None]:
+        """(process, message) of a JSON message on ``.../<p>`` whose tag checks on
+        ``chans[p]``, of one of ``schemas``, naming ``p``; else (None, None), counted."""
+        p = proc_of_key(key)
+        if p is None or p >= self.n:
+            wire.count(self.rejected, "proc")
+            return None, None
+        msg = P.open_msg(chans[p], payload, schemas, self.rejected)
+        if msg is None:
+            return None, None
+        if msg["proc"] != p:
+            wire.count(self.rejected, "proc")
+            return None, None
+        return p, msg
+
+    def _admit(self, info: ProcInfo, instance: str) -> None:
+        info.instance = instance
+        info.batch_ch = self.auth.channel("batch", self.keys.win(info.proc), instance)
+
+    def _reject(self, p: int, msg: dict[str, Any], reason: str) -> None:
+        """Tell the process that sent ``msg`` (its instance) that it is not part of the run."""
+        wire.count(self.rejected, "proc")
+        self.log(f"coordinator: rejecting process {p} (pid {msg.get('pid')} on {msg.get('host')}): {reason}")
+        self._send({"type": "reject", "proc": p, "instance": msg["instance"], "reason": reason})
+
+    def _start_msg(self) -> dict[str, Any]:
+        return {
+            "type": "start", "protocol": P.PROTOCOL, "run_id": self.keys.run_id,
+            "cfg": config.dumps(self.cfg),
+            "procs": {str(p.proc): p.agents for p in self.procs.values()},
+            "instances": {str(p.proc): p.instance for p in self.procs.values() if p.instance},
+            "window_ticks": self.window_ticks, "total_ticks": self.total_ticks,
+            "timeout_s": 2 * self.timeout_s + 5.0,  # agents wait for the coordinator's own timeout first
+            "status_ticks": self.status_ticks, "realtime": self.realtime,
+            "crashes": {str(c.agent): c.die_window for c in self.crashes},  # die after this window
+        }
+
+    def _progress_tick(self) -> int:
+        return min(max(self._w * self.window_ticks, self._tick_seen), self.total_ticks)
+
+    def _status(self) -> dict[str, Any]:
+        return {"type": "status", "proc": "coordinator", "session": self.session,
+                "window": self._w, "windows": self.n_windows,
+                "tick": self._progress_tick(), "total_ticks": self.total_ticks,
+                "dt": self.dt, "live": sorted(p.proc for p in self.procs.values() if p.alive),
+                "lost": self.lost, "done": False}
+
+    def _barrier(self) -> list[int]:
+        """The processes whose batch each window's aggregate waits for."""
+        return sorted(p.proc for p in self.procs.values() if p.alive and not p.down)
+
+    def _crash_event(self, p: int, event: str, life: int, sim_time_s: float | None = None,
+                     window: int | None = None) -> None:
+        """``crash`` (at the end of ``window`` its process dies), ``died`` (its token went),
+        ``restart`` (a new life is asked for, to run live from ``window``)."""
+        wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
+        self.crash_events.append({"proc": p, "event": event, "life": life,
+                                  "window": self._w if window is None else window,
+                                  "sim_time_s": sim_time_s, "wall_time_s": wall})
+
+
+
+def _digits(s: str) -> bool:
+    return 0 < len(s) <= 9 and s.isascii() and s.isdigit()
+
+
+def proc_life_of_key(key: str) -> tuple[int | None, int]:
+    """(process, life) of a token ``.../alive/proc/<p>`` (life 0) or ``.../alive/proc/<p>/<life>``."""
+    _, _, tail = key.partition("/alive/proc/")
+    p, _, life = tail.partition("/")
+    if not _digits(p) or (life and not _digits(life)):
+        return None, 0
+    return int(p), int(life) if life else 0
+
+
+def proc_of_key(key: str) -> int | None:
+    """The process id at the end of a key expression (``.../<p>``), or None."""
+    tail = key.rsplit("/", 1)[-1]
+    return int(tail) if _digits(tail) else None
+
+
+def default_run_id() -> str:
+    """A fresh run id: the time and 4 hex digits."""
+    import secrets
+
+    return f"{time.strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(2)}"
+
+
+def host() -> str:
+    return socket.gethostname()

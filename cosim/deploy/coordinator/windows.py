@@ -1,0 +1,96 @@
+"""The barrier: a batch per live process and window, checked, filed, and published as
+the window's aggregate once every live process's is in."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from cosim.deploy import protocol as P
+from cosim.deploy.coordinator.replay import Replay
+from cosim.deploy.coordinator.state import proc_of_key
+from cosim.net import wire
+
+
+class Windows(Replay):
+    """Checks the batches and publishes the aggregates."""
+
+    def _batch(self, key: str, payload: bytes) -> None:
+        """A process's batch: its tag checked (bound to the instance that joined as that
+        process), its header checked (the receivers check the entries) and filed; the
+        window's aggregate goes out once every live process's is in."""
+        p = proc_of_key(key)
+        info = self.procs.get(p) if p is not None else None
+        if p is None or info is None:
+            wire.count(self.rejected, "proc")
+            return
+        if not info.alive:
+            return  # declared lost: its late batches no longer count
+        body = info.batch_ch.open(payload) if info.batch_ch is not None else None
+        if body is None:
+            wire.count(self.rejected, "mac")
+            return
+        payload = body
+        if len(payload) < wire.HEADER_SIZE:
+            wire.count(self.rejected, "length")
+            return
+        magic, version, kind, run, hp, _, window, start, end, n = wire.BATCH.unpack_from(payload)
+        if magic != wire.MAGIC or version != wire.VERSION or kind != wire.KIND_BATCH or run != self.run_hash:
+            wire.preamble(payload, wire.KIND_BATCH, self.rejected, self.run_hash)  # counts the reason
+            return
+        if hp != p:
+            wire.count(self.rejected, "proc")
+            return
+        if len(payload) != wire.HEADER_SIZE + n * wire.ENTRY_SIZE:
+            wire.count(self.rejected, "length")
+            return
+        # a process sends window w only after the aggregate of w - 1: any other window is forged
+        got = self._pending.get(window)
+        if window != self._w or (start, end) != P.window_span(window, self.total_ticks, self.window_ticks) \
+                or (got is not None and p in got):
+            wire.count(self.rejected, "window")
+            return
+        if n and not self._entries_ok(payload, n, p, start, end):
+            return
+        info.last_seen = time.monotonic()
+        info.restarting = False
+        if got is None:
+            got = self._pending[window] = {}
+        got[p] = payload
+        if window == self._w and len(got) >= self._n_live:
+            self._try_publish()
+
+    def _entries_ok(self, payload: bytes, n: int, p: int, start: int, end: int) -> bool:
+        """Whether every entry of a batch from process ``p`` passes the integrity checks
+        (one of its agents as origin, a send tick in the window, a finite true position,
+        sequence numbers growing within the batch); if not, the whole batch is dropped
+        and its failures counted by reason (a forged batch must not take the place of
+        the real one)."""
+        bad: dict[str, int] = {}
+        self._bv.last_seq[:] = -1  # per batch: the receivers check the sequence across windows
+        self._bv.records(payload, wire.HEADER_SIZE, n, bad, start, end,
+                         owner=np.full(n, p, dtype=np.int64), proc_of=self._proc_of)
+        for reason, k in bad.items():
+            wire.count(self.rejected, reason, k)
+        return not bad
+
+    def _try_publish(self) -> None:
+        while self._stopped is None:
+            got = self._pending.get(self._w)
+            live = self._barrier()
+            if got is None or not all(p in got for p in live):
+                return
+            start, end = P.window_span(self._w, self.total_ticks, self.window_ticks)
+            flags = wire.FLAG_LAST if self._w == self.n_windows - 1 else 0
+            agg = wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end, flags)
+            self._sync.put(self._sync_ch.seal(agg))
+            del self._pending[self._w]
+            if self._log_file is not None and any(c.back_window > self._w for c in self.crashes):
+                self._log_index.append((self._log_file.tell(), len(agg)))  # a new life will replay it
+                self._log_file.write(agg)
+            self._w += 1
+            now = time.monotonic()
+            for info in self.procs.values():
+                info.last_seen = now
+            self._crash_plan(self._w - 1)
