@@ -35,7 +35,7 @@ import struct
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -45,10 +45,28 @@ from cosim.model.beacon import Col
 from radios import GilbertElliott, rng
 from radios.loss import BurstChain
 
-if TYPE_CHECKING:
-    from cosim.sim.faults import Pairs
-
 Mask = npt.NDArray[np.bool_]
+Ints = npt.NDArray[np.int64]
+
+
+class Pairs(Protocol):
+    """What a medium fault acts on: the pairs a tick delivers (receiver, visible tick, the
+    row as received), and what it may do to them (:class:`cosim.sim.faults.Pairs`)."""
+
+    rec: Ints
+    ticks: Ints
+    prow: npt.NDArray[np.float64]
+    medium: Any  #: the medium (its ``defence``)
+    log: FaultLog
+    seed: int
+    dt: float
+
+    def drop(self, f: Fault, hit: Mask) -> None: ...
+
+    def reject(self, f: Fault, sel: Ints, reason: str, what: str) -> None: ...
+
+    def duplicate(self, f: Fault, sel: Mask) -> None: ...
+
 _STREAM = 1000  #: fault k draws from streams 1000 + 8 k + j
 _AGENT = "agent"  #: the type tag of a key holding an agent index
 

@@ -1,7 +1,7 @@
 """The wire format of the zenoh transports (version 2), and its validating decoder.
 
 Every data-plane message is little-endian with fixed offsets, so that any zenoh
-client in any language can decode it with the layout alone (the README's deployment section
+client in any language can decode it with the layout alone (cosim/docs/wire.md
 has the same tables). Three kinds share a 4-byte preamble (magic ``"CZ"``, i.e.
 ``0x5A43`` as a little-endian u16, then the version and the kind):
 
@@ -24,7 +24,6 @@ reason (:data:`REASONS`) into a ``dict[str, int]``, the transports' ``medium.cou
 from __future__ import annotations
 
 import hashlib
-import itertools
 import re
 import struct
 from collections.abc import Iterable
@@ -409,99 +408,6 @@ class Validator:
                 if code and c:
                     count(rejected, REASONS[code - 1], c)
         return out[:m]
-
-    def records_numpy(self, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,
-                tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
-                owner: npt.NDArray[np.int64] | None = None,
-                proc_of: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float64]:
-        """:meth:`records` in NumPy: the reference the compiled one is tested against.
-
-        Either 88-byte records whose origins are ``origin`` (per record, from the
-        key expressions), or 96-byte batch entries (``origin`` None) that carry
-        theirs; then ``owner`` (per record, the process it came from) and
-        ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
-        in ``[tick_lo, tick_hi)``."""
-        entries = origin is None
-        size = ENTRY_SIZE if entries else BEACON.size
-        if n <= 0 or offset < 0 or len(buf) - offset < n * size:
-            if n != 0:
-                count(rejected, "length", max(n, 1))
-            return np.empty((0, ROW_WIDTH))
-        rec = np.frombuffer(buf, dtype=ENTRY_DTYPE if entries else BEACON_DTYPE, count=n, offset=offset)
-        org = rec["origin"].astype(np.int64) if entries else np.asarray(origin, dtype=np.int64)
-        bad = np.zeros(n, dtype=bool)
-
-        def check(ok: npt.NDArray[np.bool_], reason: str) -> None:
-            new = ~ok & ~bad
-            k = int(new.sum())
-            if k:
-                count(rejected, reason, k)
-                bad[new] = True
-
-        check(rec["magic"] == MAGIC, "magic")
-        check(rec["version"] == VERSION, "version")
-        check(rec["kind"] == KIND_BEACON, "kind")
-        check(rec["run"] == np.uint64(self.run), "run")
-        in_range = (org >= 0) & (org < self.n_agents)
-        ok_org = in_range.copy()
-        if owner is not None and proc_of is not None:
-            ok_org[in_range] = proc_of[org[in_range]] == owner[in_range]
-        check(ok_org, "origin")
-        sender = rec["sender"].astype(np.int64)
-        tick = rec["tick"]
-        in_win = (tick >= np.uint64(max(tick_lo, 0))) & (tick < np.uint64(max(tick_hi, 0)))
-        check(in_win, "tick")
-        f = np.stack([rec[k] for k in _FLOATS], axis=1)
-        with np.errstate(invalid="ignore"):
-            check(np.isfinite(f[:, 5:7]).all(axis=1) & (np.abs(f[:, 5:7]) <= MAX_ABS).all(axis=1), "nonfinite")
-        tk = tick.astype(np.float64)
-        seq_lo = rec["seq"].astype(np.int64)
-        check((seq_lo <= tick.astype(np.int64)) & (rec["life"] < MAX_EPOCH), "seq")
-        if self.semantic:
-            check(sender == org, "sender")
-            check(np.isfinite(f[:, :5]).all(axis=1), "nonfinite")
-            with np.errstate(invalid="ignore"):
-                check((np.abs(f[:, 1:5]) <= MAX_ABS).all(axis=1), "range")
-                check(np.abs(f[:, 0] - tk * self.dt) <= 1e-9 * np.maximum(1.0, tk * self.dt), "time")
-        keep = np.flatnonzero(~bad)
-        if keep.size == 0:
-            return np.empty((0, ROW_WIDTH))
-        rows = np.empty((keep.size, ROW_WIDTH))
-        rows[:, 0] = sender[keep]
-        rows[:, 1] = rec["life"][keep].astype(np.float64) * EPOCH + seq_lo[keep]
-        rows[:, 2] = tk[keep]
-        rows[:, 3:NF] = f[keep]
-        org = org[keep]
-        rows[:, ORIGIN] = org
-        order = np.lexsort((rows[:, 1], org, rows[:, 2]))  # tick, origin, seq
-        return self._monotone(rows[order], org[order], rejected)
-
-    def _monotone(self, rows: npt.NDArray[np.float64], org: npt.NDArray[np.int64],
-                  rejected: dict[str, int]) -> npt.NDArray[np.float64]:
-        """Keep, per origin and in tick order, only sequence numbers above every one
-        accepted before (a replay, a duplicate or a step back is rejected)."""
-        q = rows[:, 1].astype(np.int64)
-        order = np.lexsort((q, rows[:, 2], org))  # origin, tick, seq
-        so, qo = org[order], q[order]
-        same = np.zeros(so.size, dtype=bool)
-        same[1:] = so[1:] == so[:-1]
-        prev = np.full(so.size, -1, dtype=np.int64)
-        if same.any():  # several records of one origin: each must beat all before it
-            starts = np.flatnonzero(~same).tolist()
-            run_max = qo.copy()
-            for a, b in itertools.pairwise([*starts, so.size]):
-                run_max[a:b] = np.maximum.accumulate(qo[a:b])
-            prev[1:] = np.where(same[1:], run_max[:-1], -1)
-        prev = np.maximum(prev, self.last_seq[so])
-        ok = np.empty(so.size, dtype=bool)
-        ok[order] = qo > prev
-        k_bad = int((~ok).sum())
-        if k_bad:
-            count(rejected, "seq", k_bad)
-            rows, org, q = rows[ok], org[ok], q[ok]
-        if rows.shape[0]:
-            np.maximum.at(self.last_seq, org, q)
-        return rows
 
 
 def decode_beacon(buf: bytes, origin: int | None, v: Validator, rejected: dict[str, int],

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cosim.net import auth, wire
+from cosim.net import auth, wire, wire_reference
 
 RUN = wire.run_hash("test-run")
 N = 10
@@ -220,8 +220,8 @@ def test_compiled_checks_equal_the_numpy_reference(flips: list[tuple[int, int]],
         ra: dict[str, int] = {}
         rb: dict[str, int] = {}
         a = va.records(buf, 0, n, ra, 4, 6, origin=origin, owner=owner, proc_of=proc_of if entries else None)
-        b_ = vb.records_numpy(buf, 0, n, rb, 4, 6, origin=origin, owner=owner,
-                              proc_of=proc_of if entries else None)
+        b_ = wire_reference.records(vb, buf, 0, n, rb, 4, 6, origin=origin, owner=owner,
+                                    proc_of=proc_of if entries else None)
         assert ra == rb
         assert np.array_equal(a, b_, equal_nan=True)
         assert np.array_equal(va.last_seq, vb.last_seq)
