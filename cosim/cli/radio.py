@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rich.table import Table
 
 from radios import ChannelParams, index, outage, r_star, r_x_from_zeta
 
@@ -107,45 +108,16 @@ def run(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
     from rich.console import Console
-    from rich.table import Table
 
     from cosim.outputs.io import save_figure
 
     console = Console()
     paper = _is_default(base)
 
-    t1 = Table(title="P_out(r), corrected eq. (6)")
-    t1.add_column("point")
-    t1.add_column("r (m)", justify="right")
-    t1.add_column("P_out", justify="right")
-    t1.add_column("paper", justify="right")
-    for label, r, ref in POINTS:
-        t1.add_row(label, f"{r:g}", f"{float(outage(r, base)):.3f}",
-                   _fmt_ref(ref if paper else None, ".3f"))
-    console.print(t1)
-
-    t2 = Table(title=f"Optimum spacing r* = argmax J (r_x = {base.r_x:g} m, ν_s = {base.nu_s:g})")
-    t2.add_column("r_min (m)", justify="right")
-    t2.add_column("r* (m)", justify="right")
-    t2.add_column("paper", justify="right")
-    t2.add_column("J(r*)", justify="right")
-    t2.add_column("P_out(r*)", justify="right")
-    stars = []
-    for ch in chans:
-        rs = r_star(ch)
-        stars.append(rs)
-        ref_star = REFERENCE_R_STAR.get(ch.r_min) if paper else None
-        t2.add_row(f"{ch.r_min:g}", f"{rs:.2f}", _fmt_ref(ref_star, ".2f"),
-                   f"{float(index(rs, ch)):.4g}", f"{float(outage(rs, ch)):.3f}")
+    console.print(_outage_table(base, paper))
+    t2, stars = _optimum_table(base, chans, paper)
     console.print(t2)
-
-    t3 = Table(title="r_x for the worst tolerable outage ζ, eq. (7)")
-    t3.add_column("ζ", justify="right")
-    t3.add_column("r_x (m)", justify="right")
-    t3.add_column("P_out at configured r_x", justify="right")
-    t3.add_row(f"{args.zeta:g}", f"{r_x_zeta:.2f}",
-               f"{float(outage(base.r_x, base)):.3f} (r_x = {base.r_x:g} m)")
-    console.print(t3)
+    console.print(_zeta_table(args.zeta, r_x_zeta, base))
 
     out = Path(args.out)
     try:
@@ -157,6 +129,38 @@ def run(args: argparse.Namespace) -> int:
     console.print(f"wrote {f1}")
     console.print(f"wrote {f2}")
     return 0
+
+
+def _outage_table(base: ChannelParams, paper: bool) -> Table:
+    t = Table(title="P_out(r), corrected eq. (6)")
+    for col, just in (("point", "left"), ("r (m)", "right"), ("P_out", "right"), ("paper", "right")):
+        t.add_column(col, justify=just)  # type: ignore[arg-type]
+    for label, r, ref in POINTS:
+        t.add_row(label, f"{r:g}", f"{float(outage(r, base)):.3f}", _fmt_ref(ref if paper else None, ".3f"))
+    return t
+
+
+def _optimum_table(base: ChannelParams, chans: list[ChannelParams], paper: bool) -> tuple[Table, list[float]]:
+    """The table of r* = argmax J (m) per r_min, and the r*."""
+    t = Table(title=f"Optimum spacing r* = argmax J (r_x = {base.r_x:g} m, ν_s = {base.nu_s:g})")
+    for col in ("r_min (m)", "r* (m)", "paper", "J(r*)", "P_out(r*)"):
+        t.add_column(col, justify="right")
+    stars = []
+    for ch in chans:
+        rs = r_star(ch)
+        stars.append(rs)
+        ref_star = REFERENCE_R_STAR.get(ch.r_min) if paper else None
+        t.add_row(f"{ch.r_min:g}", f"{rs:.2f}", _fmt_ref(ref_star, ".2f"),
+                  f"{float(index(rs, ch)):.4g}", f"{float(outage(rs, ch)):.3f}")
+    return t, stars
+
+
+def _zeta_table(zeta: float, r_x_zeta: float, base: ChannelParams) -> Table:
+    t = Table(title="r_x for the worst tolerable outage ζ, eq. (7)")
+    for col in ("ζ", "r_x (m)", "P_out at configured r_x"):
+        t.add_column(col, justify="right")
+    t.add_row(f"{zeta:g}", f"{r_x_zeta:.2f}", f"{float(outage(base.r_x, base)):.3f} (r_x = {base.r_x:g} m)")
+    return t
 
 
 def _grid(r_max: float) -> np.ndarray:

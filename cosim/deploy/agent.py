@@ -162,13 +162,7 @@ class AgentProcess:
                 self._say(dict(hello))
                 next_hello = now + 0.25
             if now > deadline:
-                bad = self.rejected.get("mac", 0)
-                raise P.DeployError(
-                    f"process {self.proc}: no start from a coordinator of run {self.keys.run_id!r} within "
-                    f"{self.startup_timeout_s:g} s (is it running, and reachable at {list(self.spec.connect)}?)"
-                    + (f"; {bad} message(s) on {self.keys.ctl} were not authentic with this process's secret "
-                       f"(is it the coordinator's? see --secret-file)" if bad else "")
-                    + ("; the coordinator gave this process id to another process" if self._given_away else ""))
+                raise self._no_start()
             try:
                 tag, _, payload, _ = self.q.get(timeout=min(0.25, max(0.0, deadline - now)))
             except queue.Empty:
@@ -209,6 +203,16 @@ class AgentProcess:
             if not self.life and t == "start":
                 self.ctl.adopt(msg)
                 return msg
+
+    def _no_start(self) -> P.DeployError:
+        """The error of a join that got no start in time, with what this process saw."""
+        bad = self.rejected.get("mac", 0)
+        return P.DeployError(
+            f"process {self.proc}: no start from a coordinator of run {self.keys.run_id!r} within "
+            f"{self.startup_timeout_s:g} s (is it running, and reachable at {list(self.spec.connect)}?)"
+            + (f"; {bad} message(s) on {self.keys.ctl} were not authentic with this process's secret "
+               f"(is it the coordinator's? see --secret-file)" if bad else "")
+            + ("; the coordinator gave this process id to another process" if self._given_away else ""))
 
     def _replay_chunk(self, payload: bytes, start: dict[str, Any], chunks: dict[int, list[bytes]]) -> None:
         """File one chunk of the log of windows to replay (see :mod:`cosim.deploy.crashes`)."""

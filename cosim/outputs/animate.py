@@ -72,11 +72,9 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib import animation
     from matplotlib.collections import LineCollection
-    from matplotlib.colors import Normalize
 
-    from cosim.outputs.foxglove import OUTAGE_CMAP, OUTAGE_VMAX, outage_colours, samples_of
+    from cosim.outputs.foxglove import outage_colours, samples_of
 
     d = Path(folder)
     samples = list(samples_of(ts))
@@ -85,27 +83,14 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
         return []
     pos = np.asarray(ts["positions"], dtype=np.float64)
     t = np.asarray(ts["t"], dtype=np.float64)
-    finite = pos[np.isfinite(pos).all(axis=2)]
-    lo, hi = (finite.min(axis=0), finite.max(axis=0)) if finite.size else (np.zeros(2), np.ones(2))
-    pad = 0.08 * max(float((hi - lo).max()), 1.0)
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
     trail = max(1, round(trail_s / dt))
-
-    fig, ax = plt.subplots(figsize=SIZE_IN, dpi=DPI)
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_title("Formation, links coloured by estimated outage", fontsize=10)
+    fig, ax = _figure(pos)
     links = LineCollection([], linewidths=2.0)
     ax.add_collection(links)
     trails = [ax.plot([], [], color="0.7", lw=0.8)[0] for _ in range(pos.shape[1])]
     dots = ax.scatter(pos[0, :, 0], pos[0, :, 1], s=30, color="tab:blue", zorder=3)
     stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace")
-    sm = matplotlib.cm.ScalarMappable(norm=Normalize(0, OUTAGE_VMAX), cmap=OUTAGE_CMAP)
-    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.11, top=0.93)  # no layout engine: one draw a frame
-    fig.colorbar(sm, ax=ax, label="estimated outage", shrink=0.8)
 
     def draw(k: int) -> None:
         s = samples[k]
@@ -124,10 +109,7 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
         links.set_color(outage_colours(s.links[m, 4]).tolist())
         stamp.set_text(f"t = {s.t:6.2f} s   links {int(m.sum())}")
 
-    writers: list[tuple[Any, Path]] = [(_gif_writer(fps), d / "formation.gif")]
-    if mp4 if mp4 is not None else animation.FFMpegWriter.isAvailable():
-        writers.append((animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]),
-                        d / "formation.mp4"))
+    writers = _writers(d, fps, mp4)
     try:
         with contextlib.ExitStack() as stack:
             for w, target in writers:
@@ -139,3 +121,39 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
     finally:
         plt.close(fig)
     return [p for _, p in writers]
+
+
+def _figure(pos: npt.NDArray[np.float64]) -> tuple[Any, Any]:
+    """The figure and axes of the animation: bounds from every finite position ``pos``
+    (m), labels, the outage colour bar."""
+    import matplotlib
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import Normalize
+
+    from cosim.outputs.foxglove import OUTAGE_CMAP, OUTAGE_VMAX
+
+    finite = pos[np.isfinite(pos).all(axis=2)]
+    lo, hi = (finite.min(axis=0), finite.max(axis=0)) if finite.size else (np.zeros(2), np.ones(2))
+    pad = 0.08 * max(float((hi - lo).max()), 1.0)
+    fig, ax = plt.subplots(figsize=SIZE_IN, dpi=DPI)
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title("Formation, links coloured by estimated outage", fontsize=10)
+    sm = matplotlib.cm.ScalarMappable(norm=Normalize(0, OUTAGE_VMAX), cmap=OUTAGE_CMAP)
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.11, top=0.93)  # no layout engine: one draw a frame
+    fig.colorbar(sm, ax=ax, label="estimated outage", shrink=0.8)
+    return fig, ax
+
+
+def _writers(d: Path, fps: int, mp4: bool | None) -> list[tuple[Any, Path]]:
+    """The GIF writer, and the MP4 one if ``mp4`` (None: where ffmpeg is present), with their files."""
+    from matplotlib import animation
+
+    writers: list[tuple[Any, Path]] = [(_gif_writer(fps), d / "formation.gif")]
+    if mp4 if mp4 is not None else animation.FFMpegWriter.isAvailable():
+        writers.append((animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]),
+                        d / "formation.mp4"))
+    return writers

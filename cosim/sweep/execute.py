@@ -252,51 +252,11 @@ def _run_local(plan: SweepPlan, todo: list[RunSpec], jobs: int, figures: bool,
             batch, queue = queue, []
         for spec in batch:
             (plan.run_dir(spec) / ".started").unlink(missing_ok=True)
-        handled: set[str] = set()
-        broken = False
-        stop = ctx.Event()
-        ex = ProcessPoolExecutor(max_workers=max(1, min(jobs, len(batch))), mp_context=ctx,
-                                 initializer=_init_worker, initargs=(stop, os.getpid()))
-        try:
-            futs: dict[Future[dict[str, Any]], RunSpec] = {
-                ex.submit(execute, _task(plan, s, figures, True)): s for s in batch}
-            for f in as_completed(futs):
-                spec = futs[f]
-                try:
-                    o = _outcome(f.result())
-                except BrokenProcessPool:
-                    broken = True
-                    break
-                except Exception as e:  # e.g. a result that cannot be unpickled
-                    o = _crash(plan, spec, f"{type(e).__name__}: {e}")
-                handled.add(spec.name)
-                _record(stats, o, on_outcome)
-        except KeyboardInterrupt:
-            # queued runs return at once; running ones end (interrupted ones are written
-            # incomplete when the workers got the Ctrl-C too, complete ones are kept)
-            stop.set()
-            stats.interrupted = True
-            try:
-                ex.shutdown(wait=True, cancel_futures=True)
-            except KeyboardInterrupt:  # a second Ctrl-C: leave now
-                ex.shutdown(wait=False, cancel_futures=True)
-            raise
-        ex.shutdown(wait=True, cancel_futures=True)
+        futs, handled, broken = _pool(ctx, plan, batch, jobs, figures, stats, on_outcome)
         if not broken:
             continue
-        suspects: list[RunSpec] = []
-        for f, spec in futs.items():
-            if spec.name in handled:
-                continue
-            d = plan.run_dir(spec)
-            if f.done() and not f.cancelled() and f.exception() is None:
-                _record(stats, _outcome(f.result()), on_outcome)
-            elif is_complete(d):
-                _record(stats, Outcome(spec.name, "ok"), on_outcome)
-            elif (d / ".started").exists():
-                suspects.append(spec)
-            else:
-                queue.append(spec)
+        suspects, again = _unfinished(plan, futs, handled, stats, on_outcome)
+        queue += again
         if len(suspects) == 1 or (isolated and suspects):
             for spec in suspects:
                 _record(stats, _crash(plan, spec, "the worker process died during this run"), on_outcome)
@@ -314,6 +274,66 @@ def _run_local(plan: SweepPlan, todo: list[RunSpec], jobs: int, figures: bool,
                         _record(stats, _crash(plan, spec, "the worker process died before the run started"),
                                 on_outcome)
                     quarantine = [s for s in quarantine if s not in batch]
+
+
+Futures = dict[Future[dict[str, Any]], RunSpec]
+
+
+def _pool(ctx: Any, plan: SweepPlan, batch: list[RunSpec], jobs: int, figures: bool, stats: Stats,
+          on_outcome: OnOutcome | None) -> tuple[Futures, set[str], bool]:
+    """Run ``batch`` on a pool of ``jobs`` spawned workers, recording each outcome: the
+    futures, the names handled, and whether the pool broke (a worker died)."""
+    handled: set[str] = set()
+    broken = False
+    stop = ctx.Event()
+    ex = ProcessPoolExecutor(max_workers=max(1, min(jobs, len(batch))), mp_context=ctx,
+                             initializer=_init_worker, initargs=(stop, os.getpid()))
+    try:
+        futs: Futures = {ex.submit(execute, _task(plan, s, figures, True)): s for s in batch}
+        for f in as_completed(futs):
+            spec = futs[f]
+            try:
+                o = _outcome(f.result())
+            except BrokenProcessPool:
+                broken = True
+                break
+            except Exception as e:  # e.g. a result that cannot be unpickled
+                o = _crash(plan, spec, f"{type(e).__name__}: {e}")
+            handled.add(spec.name)
+            _record(stats, o, on_outcome)
+    except KeyboardInterrupt:
+        # queued runs return at once; running ones end (interrupted ones are written
+        # incomplete when the workers got the Ctrl-C too, complete ones are kept)
+        stop.set()
+        stats.interrupted = True
+        try:
+            ex.shutdown(wait=True, cancel_futures=True)
+        except KeyboardInterrupt:  # a second Ctrl-C: leave now
+            ex.shutdown(wait=False, cancel_futures=True)
+        raise
+    ex.shutdown(wait=True, cancel_futures=True)
+    return futs, handled, broken
+
+
+def _unfinished(plan: SweepPlan, futs: Futures, handled: set[str], stats: Stats,
+                on_outcome: OnOutcome | None) -> tuple[list[RunSpec], list[RunSpec]]:
+    """After a pool broke, the runs not yet handled: those that finished are recorded;
+    the ones that had started are the suspects, the others go back in the queue."""
+    suspects: list[RunSpec] = []
+    again: list[RunSpec] = []
+    for f, spec in futs.items():
+        if spec.name in handled:
+            continue
+        d = plan.run_dir(spec)
+        if f.done() and not f.cancelled() and f.exception() is None:
+            _record(stats, _outcome(f.result()), on_outcome)
+        elif is_complete(d):
+            _record(stats, Outcome(spec.name, "ok"), on_outcome)
+        elif (d / ".started").exists():
+            suspects.append(spec)
+        else:
+            again.append(spec)
+    return suspects, again
 
 
 def _run_dask(plan: SweepPlan, todo: list[RunSpec], address: str, figures: bool,
