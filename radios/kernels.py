@@ -19,13 +19,12 @@ from radios._est_kernel import (
     truncated_mean,
 )
 from radios._jit import HAVE_NUMBA, jit, jit_inline
-from radios._kernels import CAUSE_NAMES, DELIVERED, FAULT, decide_pair
+from radios._kernels import CAUSE_NAMES, DELIVERED, decide_pair
 
 __all__ = [
     "CAUSE_NAMES",
     "DELIVERED",
     "EPOCH",
-    "FAULT",
     "HAVE_NUMBA",
     "ROW",
     "censored_mle",

@@ -18,7 +18,7 @@ import os
 import queue
 import re
 import socket
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from time import perf_counter
@@ -279,11 +279,3 @@ def drain(q: queue.SimpleQueue[Item], handle: Callable[[Item], None], limit: int
         handle(item)
         k += 1
     return k
-
-
-def parse_endpoints(items: Sequence[str] | None) -> tuple[str, ...]:
-    """Endpoints from repeated or comma-separated flags."""
-    out: list[str] = []
-    for it in items or ():
-        out += [e.strip() for e in it.split(",") if e.strip()]
-    return tuple(out)

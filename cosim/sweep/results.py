@@ -106,7 +106,7 @@ def _cell(v: Any) -> str:
 
 
 def results_columns(rows: Sequence[Mapping[str, Any]], axes: Sequence[str]) -> list[str]:
-    cols = ["run", *axes, *AFTER_AXES]
+    cols = [*FIXED_COLUMNS, *axes, *AFTER_AXES]
     seen = set(cols)
     extra: list[str] = []
     for r in rows:

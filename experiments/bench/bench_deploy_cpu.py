@@ -8,7 +8,7 @@ load (printed); CPU figures much less.
 
     python experiments/bench/bench_deploy_cpu.py -P 10 --window 1 --duration 2
     python experiments/bench/bench_deploy_cpu.py -P 2 --window 10 --duration 4 --check
-    python experiments/bench/bench_deploy_cpu.py -P 10 --profile /tmp/p0.prof   # cProfile (CPU time) of process 0
+    python experiments/bench/bench_deploy_cpu.py -P 10 --profile p0.prof   # cProfile (CPU time) of process 0
 """
 
 from __future__ import annotations

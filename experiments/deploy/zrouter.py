@@ -22,11 +22,8 @@ import signal
 import sys
 from typing import Any
 
-try:  # cosim's zenoh session module, where cosim's sub-packages put it
-    from cosim.net import zsession
-except ImportError:  # before the move into sub-packages
-    from cosim import zsession  # type: ignore[no-redef]
 from cosim.config import ConfigError
+from cosim.net import zsession
 
 
 def _endpoints(conf: Any, key: str, mode: str) -> list[str]:
