@@ -11,7 +11,7 @@ from cosim.cli.run import add_config_arguments
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p)
     p.add_argument("--keys", action="store_true", help="list every key with its default and meaning")
-    p.add_argument("--write-readme", metavar="README", help="refresh the key table of a README in place")
+    p.add_argument("--write-readme", metavar="README", help="refresh the key table of a markdown file (cosim/docs/configuration.md) in place")
 
 
 START, END = "<!-- keys:start -->", "<!-- keys:end -->"

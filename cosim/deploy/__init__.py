@@ -7,7 +7,7 @@
 * :mod:`cosim.deploy.launch`: a coordinator and P local agent processes (``cosim deploy``);
 * :mod:`cosim.deploy.protocol`: control messages and the results envelope.
 
-Every message is authenticated with the run's secret (:mod:`cosim.net.auth`). The
-README's deployment section describes the protocol, the wire format, the threat
-model and how to deploy.
+Every message is authenticated with the run's secret (:mod:`cosim.net.auth`). cosim/docs/deployment.md
+describes the protocol and how to deploy, cosim/docs/wire.md the wire format and the
+threat model.
 """

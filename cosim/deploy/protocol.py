@@ -2,7 +2,7 @@
 
 Every message is its body and a tag (:mod:`cosim.net.auth`), checked before the body is
 read. A control message's body is a JSON object with a ``type``; each type has its
-fields (:data:`SCHEMAS`, the README's deployment section), and a message that lacks
+fields (:data:`SCHEMAS`, cosim/docs/deployment.md), and a message that lacks
 one or has one of another type is dropped like a forged one. A result's body is
 ``b"CZR1"``, a little-endian u32 length, that many bytes of JSON (counters,
 timings) and then an uncompressed ``.npz`` archive of the process's recordings.

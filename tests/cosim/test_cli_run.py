@@ -61,11 +61,11 @@ def test_bad_configuration_file(tmp_path: Path, capsys) -> None:
     assert "esc.j_source" in err and "telepathy" in err
 
 
-def test_readme_configuration_reference_is_current() -> None:
+def test_the_configuration_reference_is_current() -> None:
     from cosim.cli.config import keys_markdown
 
-    readme = (Path(__file__).parents[2] / "README.md").read_text()
-    assert keys_markdown() in readme, "regenerate the README table with `cosim config --keys`"
+    doc = (Path(__file__).parents[2] / "cosim" / "docs" / "configuration.md").read_text()
+    assert keys_markdown() in doc, "regenerate it: cosim config --write-readme cosim/docs/configuration.md"
 
 
 # -- the output folder: never clobbered, checked before the run, locked, rescued -----------------

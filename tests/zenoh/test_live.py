@@ -18,7 +18,7 @@ from cosim.deploy.launch import Deployment
 from cosim.net import auth, zsession
 from tests.zenoh import procs
 
-DOCS = Path(__file__).resolve().parents[2] / "README.md"
+DOCS = Path(__file__).resolve().parents[2] / "cosim" / "docs" / "wire.md"
 _TYPES = {"u8": "B", "u16": "H", "u32": "I", "u64": "Q", "f64": "d", "u8[16]": "16s"}
 
 

@@ -102,7 +102,7 @@ def test_the_documented_json5_examples_load() -> None:
 
     import zenoh
 
-    text = (Path(__file__).resolve().parents[2] / "README.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "cosim" / "docs" / "deployment.md").read_text()
     blocks = re.findall(r"```json5\n(.*?)```", text, flags=re.S)
     assert len(blocks) == 2
     for b in blocks:
