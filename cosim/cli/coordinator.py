@@ -18,6 +18,8 @@ from cosim.net import auth, zsession
 def add_deploy_arguments(p: argparse.ArgumentParser) -> None:
     """Flags shared by ``cosim coordinator`` and ``cosim deploy``."""
     p.add_argument("--out", default=None, help="output folder (default: a fresh folder under runs/)")
+    p.add_argument("--force", action="store_true",
+                   help="write into --out even when it holds other outputs (they are overwritten)")
     p.add_argument("--run-id", default=None, help="the run's id, the key chunk in cosim/<run_id>/** "
                    "(default: the time and 4 random hex digits)")
     p.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="FACTOR",
@@ -79,12 +81,10 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from cosim.cli import errors
-    from cosim.cli.run import announce, load_config
+    from cosim.cli.run import announce, claim_out, load_config
     from cosim.config import ConfigError
-    from cosim.deploy.coordinator import Coordinator, Interrupted, default_run_id
-    from cosim.deploy.protocol import DeployError
-    from cosim.net.zsession import SessionError
-    from cosim.outputs.run_folder import fresh_dir
+    from cosim.deploy.coordinator import Coordinator, default_run_id
+    from cosim.outputs.outdir import OutDirRefused
 
     err = Console(stderr=True)
     cfg = load_config(args)
@@ -102,8 +102,25 @@ def run(args: argparse.Namespace) -> int:
                         log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)),
                         secret=got[0] if got else None)
     announce(args, cfg)
-    coord.out = Path(args.out) if args.out else fresh_dir()  # partial outputs while it runs
-    args.out = str(coord.out)
+    try:
+        lock = claim_out(args, cfg)
+    except OutDirRefused as e:
+        return errors.fail("cosim coordinator", e)
+    with lock:
+        return _coordinate(args, coord, lock.path, got, spec, err)
+
+
+def _coordinate(args: argparse.Namespace, coord: Any, out: Path, got: tuple[bytes, str | None] | None,
+                spec: zsession.SessionSpec, err: Any) -> int:
+    """Run the coordinator ``coord`` with its outputs in the claimed folder ``out``."""
+    from cosim.cli import errors
+    from cosim.deploy.coordinator import Interrupted
+    from cosim.deploy.protocol import DeployError
+    from cosim.net.zsession import SessionError
+
+    run_id = coord.keys.run_id
+    coord.out = out  # partial outputs while it runs
+    args.out = str(out)
     if got is not None and got[1] is not None:
         secret_file = got[1]
     else:  # a fresh secret, in a file of the owner's alone, for the agent processes to be given

@@ -30,12 +30,10 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from cosim.cli import errors
-    from cosim.cli.run import announce, load_config
-    from cosim.deploy.coordinator import Interrupted
+    from cosim.cli.run import announce, claim_out, load_config
     from cosim.deploy.launch import Deployment
-    from cosim.deploy.protocol import DeployError
-    from cosim.net.zsession import SessionError, check_run_id
-    from cosim.outputs.run_folder import fresh_dir
+    from cosim.net.zsession import check_run_id
+    from cosim.outputs.outdir import OutDirRefused
 
     err = Console(stderr=True)
     cfg = load_config(args)
@@ -49,7 +47,22 @@ def run(args: argparse.Namespace) -> int:
                      lookahead_ms=args.lookahead_ms, spec=spec,
                      log=None if args.quiet else (lambda m: err.print(m, highlight=False)))
     announce(args, cfg, processes=len(dep.assignment))
-    out = Path(args.out) if args.out else fresh_dir()
+    try:
+        lock = claim_out(args, cfg)
+    except OutDirRefused as e:
+        return errors.fail("cosim deploy", e)
+    with lock:
+        return _deploy(args, cfg, dep, lock.path, spec, err)
+
+
+def _deploy(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], dep: Any, out: Path,
+            spec: zsession.SessionSpec, err: Any) -> int:
+    """Run the deployment ``dep`` with its outputs in the claimed folder ``out``."""
+    from cosim.cli import errors
+    from cosim.deploy.coordinator import Interrupted
+    from cosim.deploy.protocol import DeployError
+    from cosim.net.zsession import SessionError
+
     args.out = str(out)
     dep.log_dir = out / "deploy"
     dep.coordinator.out = out  # partial outputs while it runs

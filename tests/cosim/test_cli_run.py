@@ -105,6 +105,20 @@ def test_a_folder_holding_other_outputs_is_refused_unless_forced(tmp_path: Path,
     assert json.loads((out / "summary.json").read_text())["sim_time_s"] == 0.4
 
 
+@pytest.mark.parametrize("command", [["deploy", "-P", "2"], ["coordinator", "--listen", "tcp/127.0.0.1:7"]])
+def test_a_deployment_claims_its_folder_as_a_run_does(tmp_path: Path, capsys, command: list[str]) -> None:
+    """Refused before any process or session starts: the folder of another run's outputs
+    is left as it was, and the line names it and --force."""
+    out = tmp_path / "o"
+    assert main(["run", *SHORT, "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    capsys.readouterr()
+    assert main([*command, "--set", "sim.duration=0.4", "--quiet", "--no-figures", "--out", str(out)]) == 2
+    line = one_line(capsys.readouterr().err)
+    assert str(out) in line and "--force" in line and line.startswith(f"cosim {command[0]}")
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before
+
+
 def _unwritable(tmp_path: Path) -> Path:
     """An existing folder that this process cannot create files in, even as root
     (chattr +i; chmod does not stop root)."""
