@@ -116,6 +116,16 @@ def run_hash(run_id: str) -> int:
     return int.from_bytes(hashlib.blake2b(run_id.encode(), digest_size=8).digest(), "little")
 
 
+def short(buf: bytes, offset: int, n: int, size: int, rejected: dict[str, int]) -> bool:
+    """Whether ``buf[offset:]`` cannot hold ``n`` records of ``size`` bytes (or there are
+    none); a shortfall counted as ``length``, once per record."""
+    if n > 0 and offset >= 0 and len(buf) - offset >= n * size:
+        return False
+    if n != 0:
+        count(rejected, "length", max(n, 1))
+    return True
+
+
 def count(rejected: dict[str, int], reason: str, k: int = 1) -> None:
     """Add ``k`` rejections for ``reason``."""
     rejected[reason] = rejected.get(reason, 0) + k
@@ -344,9 +354,7 @@ class Validator:
 
         entries = origin is None
         size = ENTRY_SIZE if entries else BEACON.size
-        if n <= 0 or offset < 0 or len(buf) - offset < n * size:
-            if n != 0:
-                count(rejected, "length", max(n, 1))
+        if short(buf, offset, n, size, rejected):
             return np.empty((0, ROW_WIDTH))
         if offset % 8 or len(buf) % 8:  # the views below need 8-byte alignment: copy the records
             buf, offset = bytes(buf[offset:offset + n * size]), 0

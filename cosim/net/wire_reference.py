@@ -27,6 +27,7 @@ from cosim.net.wire import (
     VERSION,
     Validator,
     count,
+    short,
 )
 
 
@@ -44,9 +45,7 @@ def records(v: Validator, buf: bytes, offset: int, n: int, rejected: dict[str, i
     in ``[tick_lo, tick_hi)``."""
     entries = origin is None
     size = ENTRY_SIZE if entries else BEACON.size
-    if n <= 0 or offset < 0 or len(buf) - offset < n * size:
-        if n != 0:
-            count(rejected, "length", max(n, 1))
+    if short(buf, offset, n, size, rejected):
         return np.empty((0, ROW_WIDTH))
     rec = np.frombuffer(buf, dtype=ENTRY_DTYPE if entries else BEACON_DTYPE, count=n, offset=offset)
     org = rec["origin"].astype(np.int64) if entries else np.asarray(origin, dtype=np.int64)
