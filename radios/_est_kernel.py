@@ -267,7 +267,7 @@ def est_run(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: np.ndarray,
         out[i] = est_value(row, ep)
 
 
-#: a sequence number counts lives (epochs) in its high part: epoch * EPOCH + seq
+#: a sequence number counts the sender's lives in its high part: life * EPOCH + seq (its count within the life)
 EPOCH = 4294967296.0
 
 
@@ -314,7 +314,7 @@ def observe_packet_snr(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bo
                        seq: float, t_send: float, snr_db: float) -> int:
     """Account for a packet (seq, t_send) of the link received with the reported SNR
     ``snr_db`` (dB; NaN: none); returns its arrival class. A packet of a later life of
-    the sender (a higher epoch) starts the link anew. Beacons missed in a gap count as
+    the sender (a higher life) starts the link anew. Beacons missed in a gap count as
     lost samples before it (in the ``snr`` kind's likelihood too)."""
     return _observe(row, win, ep, new, seq, t_send, snr_db)
 

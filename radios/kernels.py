@@ -1,6 +1,6 @@
 """The radio's compiled building blocks that other packages may call, also from
 their own compiled code (numba): the project's :func:`jit` decorator, the
-per-pair decision, the loss causes, the sequence-number epoch, and the outage
+per-pair decision, the loss causes, the sequence numbers per life (EPOCH), and the outage
 observer of one link with its estimators (:mod:`radios.observer` and
 :mod:`radios.estimators` are their Python face).
 

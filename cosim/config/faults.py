@@ -13,7 +13,7 @@ Every entry has a ``kind``, its targets and a time window ``start`` to ``end`` (
 * :class:`Duplicate`: a ``fraction`` of delivered packets arrives twice (one tick apart);
 * :class:`Reorder`: a ``fraction`` of delivered packets is held back ``extra_ms``;
 * :class:`Crash`: ``agent`` stops at ``start``; with ``restart`` (s) it comes back there as a
-  new life: its state is lost, its sequence numbers restart in a new epoch;
+  new life: its state is lost, its sequence numbers restart in its new life;
 * :class:`ClockOffset`: ``agent`` stamps its beacons ``offset_ms`` off;
 * :class:`Spoof`: ``agent`` sends ``as_agent``'s id, and/or reports ``position = [x, y]``.
 

@@ -13,7 +13,7 @@ the run) it has a new process started for the agent (``cosim agent --life L``);
 that process receives the log of the windows before the back window, replays
 them through the same kernel (for its one agent: the crash at its tick, the
 medium's bookkeeping while it is down, the restart at its tick as a new life with
-a new sequence-number epoch, tables lost, from where it stood) and then joins the
+a new life in its sequence numbers, tables lost, from where it stood) and then joins the
 windows live. So its recordings and counters are those of the in-process run,
 the killed life's included.
 """

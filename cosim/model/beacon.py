@@ -9,8 +9,8 @@ distance and that no controller reads (they differ from x, y only under faults);
 expression or a batch entry gives too; it differs from ``sender`` only for a spoof).
 Every row in the kernel has all of them (:data:`WIDTH` columns).
 
-The sequence number counts the sender's lives in its high part: ``epoch * EPOCH + n``
-(:data:`radios.kernels.EPOCH`), so a restarted agent's beacons start a new epoch.
+The sequence number counts the sender's lives in its high part: ``life * EPOCH + n``
+(:data:`radios.kernels.EPOCH`), so a restarted agent's beacons start a new life.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ class Col(IntEnum):
     """Columns of a beacon row."""
 
     SENDER = 0  #: the agent id it claims to come from
-    SEQ = 1  #: epoch * EPOCH + per-life sequence number, from 0
+    SEQ = 1  #: life * EPOCH + per-life sequence number, from 0
     TICK = 2  #: send tick (the send time is tick * dt)
     T_SEND = 3  #: send time as stamped by the sender, s
     X = 4  #: reported position, m

@@ -57,7 +57,7 @@ class Slot(IntEnum):
 
     SENDER = 0  #: its id
     HEARD = 1  #: 1 once a beacon was taken
-    SEQ = 2  #: sequence number of the latest beacon (epoch * 2**32 + seq)
+    SEQ = 2  #: sequence number of the latest beacon (life * EPOCH + seq)
     T_SEND = 3  #: its send time, s
     X = 4  #: reported position, m
     Y = 5
@@ -150,7 +150,7 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
                inbox: np.ndarray, ep: np.ndarray) -> None:
     """Take the beacons first visible now: a slot per new sender, the outage observer's
     account of each, the latest state per sender (stale ones counted). A beacon of a
-    sender's new life (a higher epoch) ends its link."""
+    sender's new life (a higher life in its sequence number) ends its link."""
     for q in range(inbox.shape[0]):
         snd = int(inbox[q, Col.SENDER])
         s = slot_of[snd]

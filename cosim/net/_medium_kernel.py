@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from radios.kernels import decide_pair, jit
+from radios.kernels import EPOCH, decide_pair, jit
 
 
 @jit
@@ -146,7 +146,7 @@ def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, d
                     q = prow[k, 1]
                     if q < 0:
                         c = 5
-                    elif math.isfinite(q) and q % 4294967296.0 > t / beacon_ticks + 2:
+                    elif math.isfinite(q) and q % EPOCH > t / beacon_ticks + 2:
                         c = 5
         codes[k] = c
         if c:

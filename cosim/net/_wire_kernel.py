@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from radios.kernels import jit
+from radios.kernels import EPOCH, jit
 
 # 1 + index in cosim.net.wire.REASONS
 C_MAGIC, C_VERSION, C_KIND, C_RUN = 2, 3, 4, 5
@@ -18,10 +18,10 @@ C_ORIGIN, C_SENDER, C_NONFINITE, C_RANGE, C_TICK, C_TIME, C_SEQ = 8, 9, 10, 11, 
 
 
 @jit
-def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, epoch: Any, seq: Any,
+def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, life: Any, seq: Any,
          tick: Any, t: Any, x: Any, y: Any, vx: Any, vy: Any, tx: Any, ty: Any,
          org: Any, owner: Any, proc_of: np.ndarray, use_owner: Any, n_agents: Any, want_run: Any,
-         lo: Any, hi: Any, dt: Any, semantic: Any, max_abs: Any, max_epoch: Any,
+         lo: Any, hi: Any, dt: Any, semantic: Any, max_abs: Any, max_life: Any,
          want_magic: Any, want_version: Any, want_kind: Any) -> int:
     if magic != want_magic:
         return C_MAGIC
@@ -37,7 +37,7 @@ def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, epoch: Any,
         return C_TICK
     if not (math.isfinite(tx) and math.isfinite(ty) and abs(tx) <= max_abs and abs(ty) <= max_abs):
         return C_NONFINITE
-    if seq > np.int64(tick) or epoch >= max_epoch:
+    if seq > np.int64(tick) or life >= max_life:
         return C_SEQ
     if semantic:
         if sender != org:
@@ -54,7 +54,7 @@ def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, epoch: Any,
 
 
 #: layout of the integer parameters of :func:`check`
-P_N, P_RUN, P_LO, P_HI, P_MAXEPOCH, P_MAGIC, P_VERSION, P_KIND, P_NF, P_OCOL, P_SEMANTIC, P_OWNER = range(12)
+P_N, P_RUN, P_LO, P_HI, P_MAXLIFE, P_MAGIC, P_VERSION, P_KIND, P_NF, P_OCOL, P_SEMANTIC, P_OWNER = range(12)
 PN = 12
 
 
@@ -85,10 +85,10 @@ def check(w: np.ndarray, f: np.ndarray, base: int, words: int, n: int, origin: n
 
 
 @jit
-def _fill(rows: np.ndarray, k: Any, sender: Any, epoch: Any, seq: Any, tick: Any, t: Any, x: Any,
+def _fill(rows: np.ndarray, k: Any, sender: Any, life: Any, seq: Any, tick: Any, t: Any, x: Any,
           y: Any, vx: Any, vy: Any, tx: Any, ty: Any, org: Any, nf: Any, origin_col: Any) -> None:
     rows[k, 0] = float(sender)
-    rows[k, 1] = float(epoch) * 4294967296.0 + float(seq)
+    rows[k, 1] = float(life) * EPOCH + float(seq)
     rows[k, 2] = float(tick)
     rows[k, 3] = t
     rows[k, 4] = x
@@ -112,15 +112,15 @@ def _record(w: np.ndarray, f: np.ndarray, o: Any, org: Any, owner: Any, proc_of:
     w0 = w[o]
     run = np.uint64(w[o + 1]) | (np.uint64(w[o + 2]) << np.uint64(32))
     sender = np.int64(w[o + 3])
-    epoch = np.int64(w[o + 4])
+    life = np.int64(w[o + 4])
     seq = np.int64(w[o + 5])
     tick = np.uint64(w[o + 6]) | (np.uint64(w[o + 7]) << np.uint64(32))
-    c = _one(w0 & 0xFFFF, (w0 >> 16) & 0xFF, (w0 >> 24) & 0xFF, run, sender, epoch, seq, tick,
+    c = _one(w0 & 0xFFFF, (w0 >> 16) & 0xFF, (w0 >> 24) & 0xFF, run, sender, life, seq, tick,
              f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8], f[g + 9], f[g + 10], org,
              owner, proc_of, use_owner, ip[P_N], want_run, lo, hi, dt, semantic,
-             max_abs, ip[P_MAXEPOCH], ip[P_MAGIC], ip[P_VERSION], ip[P_KIND])
+             max_abs, ip[P_MAXLIFE], ip[P_MAGIC], ip[P_VERSION], ip[P_KIND])
     if c == 0:
-        _fill(rows, k, sender, epoch, seq, tick, f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8],
+        _fill(rows, k, sender, life, seq, tick, f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8],
               f[g + 9], f[g + 10], org, ip[P_NF], ip[P_OCOL])
     return c
 

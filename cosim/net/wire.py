@@ -64,7 +64,6 @@ BEACON_MESSAGE_SIZE = BEACON.size + TAG_SIZE  #: a beacon record and its tag, as
 _U32 = struct.Struct("<I")
 
 FLAG_LAST = 1  #: aggregate flag: the run's last window
-EPOCH = 2**32  #: a beacon's 64-bit sequence number is epoch * 2**32 + seq (its life and its count)
 
 _BEACON_FIELDS = [
     ("magic", "<u2"), ("version", "u1"), ("kind", "u1"), ("run", "<u8"),
@@ -101,7 +100,7 @@ REASONS = (
 )
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)
-MAX_EPOCH = 2**20  #: lives beyond this are implausible (and would not fit a float64 row exactly)
+MAX_LIFE = 2**20  #: lives beyond this are implausible (and would not fit a float64 row exactly)
 _NO_PROCS = np.zeros(0, dtype=np.int64)
 _MAX_U32 = 2**32 - 1
 
@@ -330,7 +329,7 @@ class Validator:
 
         self.last_seq = np.full(self.n_agents, -1, dtype=np.int64)
         ip = np.zeros(WK.PN, dtype=np.int64)
-        ip[WK.P_N], ip[WK.P_RUN], ip[WK.P_MAXEPOCH] = self.n_agents, np.uint64(self.run).view(np.int64), MAX_EPOCH
+        ip[WK.P_N], ip[WK.P_RUN], ip[WK.P_MAXLIFE] = self.n_agents, np.uint64(self.run).view(np.int64), MAX_LIFE
         ip[WK.P_MAGIC], ip[WK.P_VERSION], ip[WK.P_KIND] = MAGIC, VERSION, KIND_BEACON
         ip[WK.P_NF], ip[WK.P_OCOL], ip[WK.P_SEMANTIC] = NF, ORIGIN, int(self.semantic)
         self._ip = ip

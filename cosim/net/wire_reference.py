@@ -10,17 +10,17 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from cosim.model.beacon import EPOCH
 from cosim.net.wire import (
     _FLOATS,
     BEACON,
     BEACON_DTYPE,
     ENTRY_DTYPE,
     ENTRY_SIZE,
-    EPOCH,
     KIND_BEACON,
     MAGIC,
     MAX_ABS,
-    MAX_EPOCH,
+    MAX_LIFE,
     NF,
     ORIGIN,
     ROW_WIDTH,
@@ -92,7 +92,7 @@ def _failures(v: Validator, rec: Any, org: npt.NDArray[np.int64], f: npt.NDArray
     with np.errstate(invalid="ignore"):
         check(np.isfinite(f[:, 5:7]).all(axis=1) & (np.abs(f[:, 5:7]) <= MAX_ABS).all(axis=1), "nonfinite")
     tk = tick.astype(np.float64)
-    check((rec["seq"].astype(np.int64) <= tick.astype(np.int64)) & (rec["life"] < MAX_EPOCH), "seq")
+    check((rec["seq"].astype(np.int64) <= tick.astype(np.int64)) & (rec["life"] < MAX_LIFE), "seq")
     if v.semantic:
         check(rec["sender"].astype(np.int64) == org, "sender")
         check(np.isfinite(f[:, :5]).all(axis=1), "nonfinite")

@@ -113,7 +113,7 @@ class Agent:
 
     def restart(self) -> None:
         """Come back as a new life: every table is lost, sequence numbers restart in the
-        new life's epoch; the position is where the crash left it."""
+        new life; the position is where the crash left it."""
         self._reset_tables()
         self.life += 1
         self.seq = 0

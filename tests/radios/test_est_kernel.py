@@ -105,7 +105,7 @@ def test_snr_likelihood_counts_gap_and_silence_losses() -> None:
 
 
 def test_a_new_life_resets_the_snr_state() -> None:
-    """A packet of a later epoch starts the link anew: sums, clock and estimate (one
+    """A packet of a later life starts the link anew: sums, clock and estimate (one
     packet reported at 20 dB, no loss: the bin [19.5, 20.5) dB at its linear midpoint
     while nothing is known, gamma_bar = that SNR)."""
     ep = EstimatorParams("snr", tau=1.0)
