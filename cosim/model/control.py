@@ -65,3 +65,15 @@ def velocity(x_i: Array, x_nbrs: Array, r_cmd: Array, p: ControlParams) -> Array
         uy += py
     g = gain(p.mu, k)
     return np.array([g * ux, g * uy])
+
+
+def offset_velocity(x_i: Array, x_nbrs: Array, offset: float, p: ControlParams) -> Array:
+    """What adding ``offset`` (m) to every commanded spacing adds to u_i (m/s), for agent at
+    ``x_i`` (2,) with neighbours ``x_nbrs`` (k, 2): eq. (10) is linear in the command, so
+    it is ``-mu d_ij offset sum_j (x_j - x_i) / r_ij``."""
+    k = x_nbrs.shape[0]
+    if k == 0:
+        return np.zeros(2)
+    d = x_nbrs - x_i
+    r = np.maximum(np.sqrt((d * d).sum(axis=1)), 1e-9)
+    return np.asarray(-gain(p.mu, k) * offset * (d / r[:, None]).sum(axis=0))

@@ -321,6 +321,15 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
 
 
 @jit
+def slot_estimates(Ob: np.ndarray, ns: int, ep: np.ndarray) -> np.ndarray:
+    """The estimated outage of the sender in each of the first ``ns`` slots."""
+    out = np.empty(ns)
+    for s in range(ns):
+        out[s] = E.est_value(Ob[s], ep)
+    return out
+
+
+@jit
 def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> np.ndarray:
     """(k, 3): sender id, r_hat (m), estimated outage of each current link, by slot."""
     ns = int(G[Own.SLOTS])

@@ -25,6 +25,7 @@ processes.
 from __future__ import annotations
 
 from collections.abc import Callable, Generator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -41,6 +42,23 @@ from radios import kernels as E
 Array = npt.NDArray[np.float64]
 Send = Callable[[tuple[float, ...]], None]  #: hands one beacon row (cosim.model.beacon.Col) to the medium
 Inbox = Callable[[int], Array]  #: the beacons first visible now for an agent id, (k, Col) rows
+#: an external policy's hook, called with (agent, tick) after each of the agent's control
+#: ticks: it may overwrite the velocity command ``G[Own.UX:Own.UY + 1]`` (m/s) before it is
+#: integrated (the RL environment's actions, :mod:`cosim.env`)
+Override = Callable[["Agent", int], None]
+
+
+@dataclass(frozen=True)
+class Heard:
+    """What an agent knows of the senders it has heard, one row per sender in the order
+    first heard (its slots)."""
+
+    sender: npt.NDArray[np.int64]  #: their ids
+    position: Array  #: (k, 2) the position each reported in its latest beacon, m
+    t_send: Array  #: that beacon's send time, s (the sender's clock)
+    outage_est: Array  #: the estimated outage of the link from each
+    link: npt.NDArray[np.bool_]  #: whether each is a neighbour now
+    used: Array  #: (k, 2) where the control law placed each at the last tick (extrapolated if asked), m
 
 
 class Tick(simpy.events.Event):
@@ -59,14 +77,17 @@ class Agent:
 
     It reaches the network only through ``send`` (its beacons) and ``inbox`` (what
     the medium delivered to it); ``faults``: its ``clock_offset`` and ``spoof``
-    faults, counted in ``fault_log`` when they act."""
+    faults, counted in ``fault_log`` when they act; ``override``: an external policy's hook
+    on its control ticks (None: the paper's controller alone)."""
 
     def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams, n_agents: int,
                  send: Send, inbox: Inbox, state: Array | None = None,
-                 faults: tuple[AgentFault, ...] = (), fault_log: FaultLog | None = None) -> None:
+                 faults: tuple[AgentFault, ...] = (), fault_log: FaultLog | None = None,
+                 override: Override | None = None) -> None:
         self.env = env
         self.id = ident
         self.p = p
+        self.override = override
         self._send = send
         self._inbox = inbox
         self.tick = 0
@@ -145,6 +166,14 @@ class Agent:
         """(k, 3): neighbour id, r_hat (m), estimated outage, of every current link."""
         return K.link_rows(self.S, self.O, self.G, self._ep)
 
+    def heard(self) -> Heard:
+        """What it knows of the senders it has heard, as of its last control tick."""
+        ns = int(self.G[Own.SLOTS])
+        s = self.S[:ns]
+        return Heard(sender=s[:, Slot.SENDER].astype(np.int64), position=s[:, Slot.X:Slot.Y + 1].copy(),
+                     t_send=s[:, Slot.T_SEND].copy(), outage_est=K.slot_estimates(self.O, ns, self._ep),
+                     link=s[:, Slot.LINK] > 0, used=s[:, Slot.PX:Slot.PY + 1].copy())
+
     # -- processes -------------------------------------------------------------------
     def start(self) -> None:
         self.env.process(self._control())
@@ -192,6 +221,8 @@ class Agent:
                 self._grow(need)
         K.tick(self.G, self.S, self.O, self.W, self.slot_of, self.linkp, inbox,
                self._pa, self._ep, self._pe, tick * self.p.dt)
+        if self.override is not None:
+            self.override(self, tick)
 
     def _grow(self, need: int) -> None:
         cap = max(need, 2 * self.S.shape[0])

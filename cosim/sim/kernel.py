@@ -24,7 +24,7 @@ from cosim.model.tick import Own
 from cosim.net.medium import Medium, PacketCounters
 from cosim.net.transport import InProcess, Transport
 from cosim.sim import summary
-from cosim.sim.agent import Agent, Tick
+from cosim.sim.agent import Agent, Override, Tick
 from cosim.sim.recorder import Recorder
 
 Cfg = dict[str, dict[str, Any]]
@@ -60,10 +60,15 @@ class Simulation:
     Built once, in one direction: the fault log, the medium (radio, receivers' checks,
     faults on the medium: :func:`cosim.config.build.medium`), the transport around it
     (``transport``, a factory; default: :func:`transport_for`), then the agents
-    ``agent_ids`` (default: all) with their send and inbox and their faults."""
+    ``agent_ids`` (default: all) with their send and inbox and their faults, and
+    ``override``, an external policy's hook on every agent's control ticks (None: the
+    paper's controller; see :data:`cosim.sim.agent.Override`).
+
+    :meth:`run` runs to the horizon; :meth:`advance` runs to a given tick and pauses
+    there, for a caller that acts between ticks (:mod:`cosim.env`)."""
 
     def __init__(self, cfg: Cfg, agent_ids: list[int] | None = None,
-                 transport: TransportFactory | None = None) -> None:
+                 transport: TransportFactory | None = None, override: Override | None = None) -> None:
         build.validate(cfg)
         self.cfg = cfg
         self.seed = int(cfg["run"]["seed"])
@@ -84,7 +89,7 @@ class Simulation:
         tr = self.transport
         self.agents = [Agent(self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
                              tuple(f for f in self.faults if isinstance(f, F.AgentFault) and f.agent == i),
-                             self.fault_log)
+                             self.fault_log, override)
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
@@ -107,32 +112,47 @@ class Simulation:
             agent.restart()
             self.fault_log.event(self.env.now * self.dt, f.index, "restart", agent.id)
 
+    def start(self) -> None:
+        """Start the processes, once: the clock, the agents, the crash faults, the recorder."""
+        if self._started:
+            return
+        self.env.process(self._clock())
+        for a in self.agents:
+            a.start()
+        by_id = {a.id: a for a in self.agents}
+        for f in self.faults:
+            if isinstance(f, F.Crash) and f.agent in by_id:
+                self.env.process(self._crash(f, by_id[f.agent]))
+        self.env.process(self.recorder.process(self.env))
+        self._started = True
+
+    def advance(self, until: int) -> int:
+        """Run up to tick ``until`` (at most the horizon) and pause there, before anything of
+        that tick runs; returns the tick reached. Pausing changes nothing: a run advanced
+        in any steps is the run in one go (SimPy keeps the order of what is scheduled)."""
+        self.start()
+        until = min(int(until), self.total_ticks)
+        t0 = time.perf_counter()
+        try:
+            if until > int(self.env.now):
+                self.env.run(until=until)
+        finally:
+            self.wall_s += time.perf_counter() - t0
+        self.complete = int(self.env.now) >= self.total_ticks
+        return int(self.env.now)
+
     def run(self, progress: Progress | None = None, chunk: int = 250) -> Result:
         """Run to the horizon (or until interrupted: Ctrl-C gives a result with
         ``complete = False``)."""
-        if not self._started:
-            self.env.process(self._clock())
-            for a in self.agents:
-                a.start()
-            by_id = {a.id: a for a in self.agents}
-            for f in self.faults:
-                if isinstance(f, F.Crash) and f.agent in by_id:
-                    self.env.process(self._crash(f, by_id[f.agent]))
-            self.env.process(self.recorder.process(self.env))
-            self._started = True
         t0 = time.perf_counter()
         try:
             now = int(self.env.now)
             while now < self.total_ticks:
-                now = min(now + chunk, self.total_ticks)
-                self.env.run(until=now)
+                now = self.advance(now + chunk)
                 if progress is not None:
                     progress(now, self.total_ticks, time.perf_counter() - t0)
-            self.complete = True
         except KeyboardInterrupt:
             self.complete = False
-        finally:
-            self.wall_s += time.perf_counter() - t0
         return self.result()
 
     def close(self) -> None:

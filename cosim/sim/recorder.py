@@ -42,32 +42,10 @@ class Recorder:
         if tick == self.last_tick:
             return
         self.last_tick = tick
-        pos = np.full((self.n, 2), np.nan)
-        alive = np.zeros(self.n, dtype=bool)
-        for a in self.agents:
-            pos[a.id] = a.position
-            alive[a.id] = a.alive
+        pos, alive, rows = snapshot(self.agents, self.n, self.channel)
         self.alive.append(alive)
         self.t.append(tick * self.dt)
         self.pos.append(pos)
-        parts = []
-        for a in self.agents:
-            lk = a.links()
-            k = lk.shape[0]
-            if k == 0:
-                continue
-            blk = np.empty((k, 6))
-            blk[:, 0] = a.id
-            blk[:, 1] = lk[:, 0]
-            blk[:, 2] = lk[:, 1]
-            blk[:, 3] = np.linalg.norm(pos[lk[:, 0].astype(np.int64)] - a.position, axis=1)
-            blk[:, 4] = lk[:, 2]
-            parts.append(blk)
-        rows = np.concatenate(parts) if parts else np.empty((0, 6))
-        rows[:, 5] = np.nan
-        if rows.shape[0]:
-            ok = np.isfinite(rows[:, 3]) & (rows[:, 3] > 0)
-            rows[ok, 5] = outage(rows[ok, 3], self.channel)
         self.rows.append(rows)
 
     def arrays(self) -> dict[str, npt.NDArray[Any]]:
@@ -86,3 +64,36 @@ class Recorder:
             "outage_est": rows[:, 4],
             "outage_true": rows[:, 5],
         }
+
+
+def snapshot(agents: Sequence[Agent], n_agents: int, channel: ChannelParams, ahead: float = 0.0) -> tuple[
+        npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.float64]]:
+    """The agents as they stand: true positions (n, 2; NaN for an agent not hosted), alive
+    flags (n,), and one row per link i -> j: i, j, r_hat (m), true spacing (m), i's
+    estimated outage, the true outage at that spacing. ``ahead`` (s): positions carried
+    forward by the agents' velocity commands, as their next tick will integrate them (0:
+    as they are)."""
+    pos = np.full((n_agents, 2), np.nan)
+    alive = np.zeros(n_agents, dtype=bool)
+    for a in agents:
+        pos[a.id] = a.position + ahead * a.velocity if ahead else a.position
+        alive[a.id] = a.alive
+    parts = []
+    for a in agents:
+        lk = a.links()
+        k = lk.shape[0]
+        if k == 0:
+            continue
+        blk = np.empty((k, 6))
+        blk[:, 0] = a.id
+        blk[:, 1] = lk[:, 0]
+        blk[:, 2] = lk[:, 1]
+        blk[:, 3] = np.linalg.norm(pos[lk[:, 0].astype(np.int64)] - pos[a.id], axis=1)
+        blk[:, 4] = lk[:, 2]
+        parts.append(blk)
+    rows = np.concatenate(parts) if parts else np.empty((0, 6))
+    rows[:, 5] = np.nan
+    if rows.shape[0]:
+        ok = np.isfinite(rows[:, 3]) & (rows[:, 3] > 0)
+        rows[ok, 5] = outage(rows[ok, 3], channel)
+    return pos, alive, rows

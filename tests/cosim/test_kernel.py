@@ -85,6 +85,42 @@ def test_interrupted_run_is_marked_incomplete(short_paper: dict) -> None:
     assert len(r.timeseries["t"]) >= 2
 
 
+def test_advancing_in_any_steps_is_the_run_in_one_go() -> None:
+    """Simulation.advance pauses between ticks without changing anything: a run advanced
+    in uneven steps (with a hook called after every control tick that changes nothing)
+    is the run of Simulation.run, bit for bit, crash and restart included."""
+    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 4, "start": 0.05, "restart": 0.12}]},
+                         ["sim.duration=0.2", 'esc.j_source="packets"', "radio.extra_loss=0.1"])
+    calls: list[tuple[int, int]] = []
+    sim = Simulation(copy.deepcopy(cfg), override=lambda agent, tick: calls.append((agent.id, tick)))
+    steps = [1, 3, 7, 250, 13]
+    now, k = 0, 0
+    while now < sim.total_ticks:
+        assert sim.advance(now + steps[k % len(steps)]) == min(now + steps[k % len(steps)], sim.total_ticks)
+        now, k = int(sim.env.now), k + 1
+        assert sim.complete == (now == sim.total_ticks)
+    c = testing.compare(sim.result(), run(cfg))
+    assert c.identical, str(c)
+    # every agent's every control tick, less agent 4's while it was down: the crash at tick
+    # 50 and the restart at 120 come after that tick's control steps (NORMAL priority)
+    assert len(calls) == 10 * sim.total_ticks - 69
+    assert (4, 50) in calls and (4, 51) not in calls and (4, 119) not in calls and (4, 120) in calls
+
+
+def test_override_sets_the_velocity_that_is_integrated() -> None:
+    cfg = config.resolve({}, ["sim.duration=0.1"])
+
+    def hold(agent, tick: int) -> None:  # type: ignore[no-untyped-def]
+        if agent.id == 0:
+            agent.velocity[:] = (2.0, -1.0)
+
+    ts = Simulation(cfg, override=hold).run().timeseries
+    x0 = np.array(cfg["scenario"]["positions"][0])
+    k = ts["t"] < 0.1  # the final sample is taken before the last tick moves the agents
+    assert np.allclose(ts["positions"][k, 0] - x0, np.outer(ts["t"][k], [2.0, -1.0]), atol=1e-9)
+    assert not np.allclose(ts["positions"][:, 1], ts["positions"][0, 1])  # the others follow their law
+
+
 def test_cross_check_with_direct_integration() -> None:
     """J from the model, no loss, no delay, a beacon every tick: the kernel follows the
     paper's own simulation. The kernel sees each neighbour one tick late (a beacon sent

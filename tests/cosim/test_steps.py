@@ -107,3 +107,18 @@ def test_fixed_rule() -> None:
     p = NeighbourParams("fixed", links=frozenset({(0, 3), (2, 5)}))
     m = select(0, np.zeros(2), IDS, LAYOUT, p)
     assert m.tolist() == [False, False, True, False, False]
+
+
+def test_offset_on_every_command_is_the_offset_velocity() -> None:
+    """Eq. (10) is linear in the commanded spacing: adding b to every link's command adds
+    control.offset_velocity(b) to u_i (what the RL environment's rhat_bias action uses)."""
+    p = control.ControlParams(mu=50.0)
+    me = np.array([3.0, -2.0])
+    nbrs = np.array([[70.0, 5.0], [-20.0, 40.0], [10.0, -90.0]])
+    r_cmd = np.array([68.0, 55.0, 90.0])
+    for b in (-7.5, 0.25, 12.0):
+        diff = control.velocity(me, nbrs, r_cmd + b, p) - control.velocity(me, nbrs, r_cmd, p)
+        assert np.allclose(control.offset_velocity(me, nbrs, b, p), diff, rtol=1e-9, atol=1e-9)
+    assert np.array_equal(control.offset_velocity(me, np.zeros((0, 2)), 5.0, p), np.zeros(2))
+    # a positive offset pushes the agent away from a lone neighbour
+    assert control.offset_velocity(np.zeros(2), np.array([[50.0, 0.0]]), 5.0, p)[0] < 0
