@@ -1,0 +1,54 @@
+"""A PettingZoo ``ParallelEnv`` over the packet-level kernel, for reinforcement learning.
+
+>>> from cosim import env
+>>> e = env.parallel_env(sets=["sim.duration=0.05"], action="rhat_bias", ticks_per_step=10)
+>>> obs, infos = e.reset(seed=1)
+>>> obs, rewards, terminations, truncations, infos = e.step({a: [0.0] for a in e.agents})
+
+* agents: ``agent_0`` ... ``agent_{n-1}``, one per team member (its id);
+* observation: what the agent knows from the packets it received (:mod:`cosim.env.observe`);
+* action: a velocity command (m/s) or an offset (m) on its links' r_hat (``action=``,
+  :mod:`cosim.env.actions`);
+* reward: the team's J, the mean over the live links i -> j of the index J (eq. 8) at
+  their true spacing, the same for every agent; or ``reward_fn(state) -> dict``
+  (:class:`cosim.env.observe.EnvState`);
+* a step advances the kernel by ``ticks_per_step`` control ticks (default 1, ``sim.dt``);
+  an episode is one run to ``sim.duration`` (then every agent is truncated), and
+  :meth:`CosimParallelEnv.result` is that run as ``cosim run`` gives it.
+
+Needs the ``env`` extra (``pip install -e ".[env]"``: pettingzoo, gymnasium). See
+``cosim/docs/env.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+try:
+    import gymnasium  # noqa: F401
+    import pettingzoo  # noqa: F401
+except ImportError as e:  # pragma: no cover - the extra is missing
+    raise ImportError(f"cosim.env needs the env extra (pip install -e \".[env]\"): {e}") from None
+
+from cosim.env.actions import MODES, EnvError
+from cosim.env.observe import FIELDS, EnvState, unpack
+from cosim.env.parallel import CosimParallelEnv, RewardFn
+
+__all__ = ["FIELDS", "MODES", "CosimParallelEnv", "EnvError", "EnvState", "RewardFn", "parallel_env", "unpack"]
+
+
+def parallel_env(config: str | Path | Mapping[str, Any] | None = None, *, sets: Iterable[str] = (),
+                 action: str = "velocity", ticks_per_step: int | None = None, reward_fn: RewardFn | None = None,
+                 render_mode: str | None = None, max_speed: float = 20.0, max_bias: float = 10.0) -> CosimParallelEnv:
+    """The environment of a configuration: None (the paper's scenario), a TOML path, or a
+    table as the file holds it; ``sets``: ``section.key=value`` overrides as ``cosim run
+    --set``. ``action``: ``"velocity"`` (Box (2,), m/s, within ``max_speed``) or
+    ``"rhat_bias"`` (Box (1,), m, within ``max_bias``). ``ticks_per_step``: control ticks
+    per step (default 1). ``render_mode``: None or ``"rgb_array"``.
+
+    Raises :class:`cosim.config.ConfigError` for a bad configuration key and
+    :class:`EnvError` for a bad argument, each naming it."""
+    return CosimParallelEnv(config, sets=sets, action=action, ticks_per_step=ticks_per_step, reward_fn=reward_fn,
+                            render_mode=render_mode, max_speed=max_speed, max_bias=max_bias)

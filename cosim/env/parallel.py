@@ -1,0 +1,193 @@
+"""The PettingZoo ``ParallelEnv`` over the packet-level kernel (see :mod:`cosim.env`)."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Callable, Iterable, Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+import numpy.typing as npt
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from cosim import config
+from cosim.config import build
+from cosim.env import observe
+from cosim.env.actions import Actions, EnvError, check_mode, positive
+from cosim.env.observe import EnvState
+from cosim.sim.kernel import Result, Simulation
+
+Obs = npt.NDArray[np.float32]
+RewardFn = Callable[[EnvState], Mapping[str, float]]
+RENDER_MODES = ("rgb_array",)
+
+
+def resolve(cfg: str | Path | Mapping[str, Any] | None, sets: Iterable[str] = ()) -> dict[str, dict[str, Any]]:
+    """The resolved configuration of ``cfg``: None (the paper's scenario), a TOML file, or a
+    table as a file holds it (a resolved configuration is one); ``sets``: ``section.key=value``
+    overrides, as ``cosim run --set``. Raises :class:`cosim.config.ConfigError`."""
+    if cfg is None or isinstance(cfg, str | Path):
+        return config.load(cfg, sets)
+    if not isinstance(cfg, Mapping):
+        raise EnvError(f"cosim.env: config must be None, a TOML path or a table, got {type(cfg).__name__}")
+    return config.resolve(copy.deepcopy(dict(cfg)), sets)
+
+
+class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
+    """A team of ``n`` agents ``agent_0`` ... ``agent_{n-1}`` (one per team member, in id
+    order) over one :class:`~cosim.sim.kernel.Simulation` per episode; see :mod:`cosim.env`."""
+
+    metadata: ClassVar[dict[str, Any]] = {"name": "cosim_v0", "render_modes": list(RENDER_MODES), "render_fps": 20}
+
+    def __init__(self, cfg: str | Path | Mapping[str, Any] | None = None, *, sets: Iterable[str] = (),
+                 action: str = "velocity", ticks_per_step: int | None = None, reward_fn: RewardFn | None = None,
+                 render_mode: str | None = None, max_speed: float = 20.0, max_bias: float = 10.0) -> None:
+        self.mode = check_mode(action)
+        self.max_speed = positive("max_speed", max_speed)
+        self.max_bias = positive("max_bias", max_bias)
+        if ticks_per_step is not None and (isinstance(ticks_per_step, bool) or not isinstance(ticks_per_step, int)
+                                           or ticks_per_step < 1):
+            raise EnvError(f"cosim.env: ticks_per_step must be a whole number >= 1, got {ticks_per_step!r}")
+        self.ticks_per_step = ticks_per_step or 1  #: one control tick (sim.dt) by default
+        if reward_fn is not None and not callable(reward_fn):
+            raise EnvError(f"cosim.env: reward_fn must be callable (EnvState -> dict), got {reward_fn!r}")
+        self.reward_fn = reward_fn
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise EnvError(f"cosim.env: render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.cfg = resolve(cfg, sets)
+        self.n = len(self.cfg["scenario"]["positions"])
+        if self.n < 2:
+            raise EnvError(f"cosim.env: a team needs at least 2 agents, the configuration has {self.n}")
+        self.possible_agents = [f"agent_{i}" for i in range(self.n)]
+        self.agents: list[str] = []
+        self._ids = {a: i for i, a in enumerate(self.possible_agents)}
+        lo, hi = observe.bounds(self.n)
+        limit = self.max_speed if self.mode == "velocity" else self.max_bias
+        shape = (2,) if self.mode == "velocity" else (1,)
+        self.observation_spaces = {a: spaces.Box(lo, hi, dtype=np.float32) for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Box(-limit, limit, shape, dtype=np.float32) for a in self.possible_agents}
+        self._actions = Actions(self.mode, self.n, limit, build.agent(self.cfg).control)
+        self._seeds: np.random.SeedSequence | None = None
+        self.sim: Simulation | None = None  #: the episode's kernel (None before the first reset)
+        self._closed = True
+        self._renderer: Any = None
+
+    # -- spaces ----------------------------------------------------------------------
+    def observation_space(self, agent: str) -> spaces.Box:
+        """The same object for an agent every time (PettingZoo seeds spaces through it)."""
+        return self.observation_spaces[self._name(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        """The same object for an agent every time (PettingZoo seeds spaces through it)."""
+        return self.action_spaces[self._name(agent)]
+
+    def _name(self, agent: str) -> str:
+        if agent not in self._ids:
+            raise EnvError(f"cosim.env: no agent {agent!r}; the agents are agent_0 ... agent_{self.n - 1}")
+        return agent
+
+    # -- episodes --------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[
+            dict[str, Obs], dict[str, dict[str, Any]]]:
+        """A fresh Simulation of the configuration. ``seed``: the run's seed (``run.seed``;
+        later resets without one draw theirs from it, as child streams); without any seed
+        the first episode has the configuration's. ``options``: unused."""
+        run_seed = self._next_seed(seed)
+        cfg = copy.deepcopy(self.cfg)
+        cfg["run"]["seed"] = run_seed
+        self.close()
+        self._actions.clear()
+        sim = self.sim = Simulation(cfg, override=self._actions)
+        self._closed = False
+        self.agents = list(self.possible_agents)
+        return self._observations(sim), self._infos(observe.state(sim, self.agents))
+
+    def _next_seed(self, seed: int | None) -> int:
+        if seed is not None:
+            seed = int(seed) if isinstance(seed, np.integer) else seed
+            config.check_value("run", "seed", seed, name="seed")
+            self._seeds = np.random.SeedSequence(seed)
+            return int(seed)
+        if self._seeds is None:
+            first = int(self.cfg["run"]["seed"])
+            self._seeds = np.random.SeedSequence(first)
+            return first
+        child = self._seeds.spawn(1)[0]
+        return int(child.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))  # in [0, 2**63)
+
+    def step(self, actions: Mapping[str, Any]) -> tuple[
+            dict[str, Obs], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]]:
+        """Put the actions in force and advance the kernel by ``ticks_per_step`` ticks."""
+        sim = self._running()
+        if not isinstance(actions, Mapping):
+            raise EnvError(f"cosim.env: actions must be a dict of agent name -> action, got {type(actions).__name__}")
+        self._actions.set(actions, self.agents, self._ids)
+        tick = sim.advance(int(sim.env.now) + self.ticks_per_step)
+        st = observe.state(sim, self.agents)
+        obs, rewards, infos = self._observations(sim), self._rewards(st), self._infos(st)
+        over = tick >= sim.total_ticks
+        terminations = dict.fromkeys(self.agents, False)
+        truncations = dict.fromkeys(self.agents, over)
+        if over:
+            self.agents = []
+        return obs, rewards, terminations, truncations, infos
+
+    def _running(self) -> Simulation:
+        if self.sim is None:
+            raise EnvError("cosim.env: call reset() before step()")
+        if not self.agents:
+            raise EnvError("cosim.env: the episode is over (the horizon sim.duration was reached); call reset()")
+        return self.sim
+
+    def _observations(self, sim: Simulation) -> dict[str, Obs]:
+        return {a: observe.observation(sim, self._ids[a]) for a in self.agents}
+
+    def _infos(self, st: EnvState) -> dict[str, dict[str, Any]]:
+        own = np.bincount(st.links[:, 0].astype(np.int64), minlength=self.n)
+        return {a: {"t": st.t, "team_j": st.team_j, "links": int(own[self._ids[a]]),
+                    "alive": bool(st.alive[self._ids[a]])} for a in self.agents}
+
+    def _rewards(self, st: EnvState) -> dict[str, float]:
+        if self.reward_fn is None:
+            return dict.fromkeys(self.agents, st.team_j)
+        got = self.reward_fn(st)
+        if not isinstance(got, Mapping):
+            raise EnvError(f"cosim.env: reward_fn must return a dict of agent name -> reward, got {type(got).__name__}")
+        out = {}
+        for a in self.agents:
+            v = got.get(a)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer) \
+                    or not np.isfinite(v):
+                raise EnvError(f"cosim.env: reward_fn must give every live agent a finite number; {a!r}: {v!r}")
+            out[a] = float(v)
+        return out
+
+    def result(self) -> Result:
+        """The episode's run, as ``cosim run`` gives it (summary and time series; write it with
+        :func:`cosim.outputs.run_folder.write_run`); once the horizon is reached."""
+        if self.sim is None or not self.sim.complete:
+            raise EnvError("cosim.env: result() is the finished run's: step until the horizon (sim.duration) first")
+        return self.sim.result()
+
+    def render(self) -> npt.NDArray[np.uint8] | None:
+        """``rgb_array``: (H, W, 3) uint8, the formation now; no render mode: None."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("cosim.env: render() without a render_mode (give render_mode='rgb_array')")
+            return None
+        if self.sim is None:
+            raise EnvError("cosim.env: call reset() before render()")
+        if self._renderer is None:
+            from cosim.env.render import Renderer
+
+            self._renderer = Renderer()
+        return self._renderer.frame(observe.state(self.sim, self.agents))
+
+    def close(self) -> None:
+        """Release the episode's transport (once)."""
+        if self.sim is not None and not self._closed:
+            self.sim.close()
+            self._closed = True
