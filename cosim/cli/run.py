@@ -20,6 +20,7 @@ from cosim.cli import errors, viz
 
 if TYPE_CHECKING:
     from cosim.outputs.outdir import Claim, Written
+    from cosim.sim.pacing import Pacer
 
 
 def add_config_arguments(p: argparse.ArgumentParser) -> None:
@@ -38,6 +39,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="write into --out even when it holds other outputs (they are overwritten)")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     p.add_argument("--no-figures", action="store_true", help="do not draw the figures")
+    p.add_argument("--realtime", nargs="?", type=float, const=1.0, default=None, metavar="FACTOR",
+                   help="pace simulated time at FACTOR times the wall clock (default 1: real time)")
     viz.add_arguments(p)
 
 
@@ -116,6 +119,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.outputs import outdir
 
     cfg = load_config(args)
+    pacer = make_pacer(args.realtime, float(cfg["sim"]["dt"]), "cosim run")
     announce(args, cfg)
     if viz.refused(args, Console(stderr=True), "cosim run"):
         return errors.BAD_INPUT
@@ -125,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         return errors.fail("cosim run", e)
     with SigtermAsInterrupt() as term, lock:
         try:
-            result = _simulate(cfg, args, term)
+            result = _simulate(cfg, args, term, pacer)
         except KeyboardInterrupt:
             lock.release(undo=not outdir.contents(lock.path))
             code = errors.TERMINATED if term.received else errors.INTERRUPTED
@@ -143,7 +147,26 @@ def run(args: argparse.Namespace) -> int:
     return errors.OK if result.summary["complete"] else errors.INTERRUPTED
 
 
-def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: Any) -> Any:
+def make_pacer(factor: float | None, dt: float, prog: str) -> Pacer | None:
+    """The pacer of ``--realtime FACTOR`` (None without the flag), which warns once, early
+    in the run, when the run is too slow to keep that pace; a bad factor is bad input."""
+    import math
+
+    from cosim.sim.pacing import HEADROOM, Pacer
+
+    if factor is None:
+        return None
+    if not (factor > 0 and math.isfinite(factor)):
+        raise config.ConfigError(f"--realtime factor must be a finite number > 0, got {factor!r}")
+
+    def slow(rtf: float) -> None:
+        errors.warning(prog, f"this run computes at {rtf:.2f} times real time unpaced, below {HEADROOM:g} x "
+                             f"--realtime {factor:g}: it will fall behind the wall clock (see summary realtime)")
+
+    return Pacer(dt, factor, on_slow=slow)
+
+
+def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: Any, pacer: Pacer | None) -> Any:
     from rich.console import Console
 
     from cosim.sim.kernel import Simulation
@@ -152,7 +175,7 @@ def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: An
     err = Console(stderr=True)
     try:
         with term.armed(), viz.live_run(args, err, sim) as feed:
-            return sim.run(feed) if args.quiet else _run_with_progress(sim, err, feed)
+            return sim.run(feed, pace=pacer) if args.quiet else _run_with_progress(sim, err, feed, pacer)
     finally:
         sim.close()
 
@@ -170,7 +193,7 @@ def _write(out: Path, result: Any, args: argparse.Namespace) -> Written:
     return write_with_fallback(out, write, prefix="cosim-run-")
 
 
-def _run_with_progress(sim: Any, console: Any, also: Any = None) -> Any:
+def _run_with_progress(sim: Any, console: Any, also: Any = None, pace: Pacer | None = None) -> Any:
     """The run with a progress bar on a terminal; elsewhere (a pipe, a log) one plain
     line after the first chunk of ticks and one per tenth of the horizon. ``also``: a
     second progress callback (the live view's)."""
@@ -189,7 +212,7 @@ def _run_with_progress(sim: Any, console: Any, also: Any = None) -> Any:
                 console.print(f"cosim run: {tick * dt:.2f} / {total * dt:.2f} s simulated, "
                               f"{wall:.1f} s wall", soft_wrap=True, highlight=False)
 
-        return sim.run(chain(line, also))
+        return sim.run(chain(line, also), pace=pace)
     with Progress(
         TextColumn("[bold]cosim run[/]"),
         BarColumn(),
@@ -204,7 +227,7 @@ def _run_with_progress(sim: Any, console: Any, also: Any = None) -> Any:
         def progress(tick: int, total: int, wall: float) -> None:
             bar.update(task, completed=tick, simt=tick * dt, rtf=(tick * dt / wall) if wall > 0 else 0.0)
 
-        return sim.run(chain(progress, also))
+        return sim.run(chain(progress, also), pace=pace)
 
 
 def _fmt(v: Any) -> str:

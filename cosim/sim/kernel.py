@@ -25,6 +25,7 @@ from cosim.net.medium import Medium, PacketCounters
 from cosim.net.transport import InProcess, Transport
 from cosim.sim import summary
 from cosim.sim.agent import Agent, Override, Tick
+from cosim.sim.pacing import Pacer
 from cosim.sim.recorder import Recorder
 
 Cfg = dict[str, dict[str, Any]]
@@ -95,6 +96,7 @@ class Simulation:
                                  config.sample_ticks(cfg), ap.channel)
         self.r_star = ap.channel.r_star
         self.wall_s = 0.0
+        self.pacer: Pacer | None = None  #: the pacing of the last run (None: as fast as it goes)
         self.complete = False
         self._started = False
 
@@ -141,14 +143,24 @@ class Simulation:
         self.complete = int(self.env.now) >= self.total_ticks
         return int(self.env.now)
 
-    def run(self, progress: Progress | None = None, chunk: int = 250) -> Result:
+    def run(self, progress: Progress | None = None, chunk: int = 250, pace: Pacer | None = None) -> Result:
         """Run to the horizon (or until interrupted: Ctrl-C gives a result with
-        ``complete = False``)."""
+        ``complete = False``); with ``pace``, held to its factor of the wall clock
+        (the same result; ``summary["realtime"]`` says how well it kept time)."""
         t0 = time.perf_counter()
+        self.pacer = pace
+        if pace is not None:
+            chunk = pace.chunk
         try:
             now = int(self.env.now)
+            if pace is not None and now == 0:
+                now = self.advance(1)  # loads the compiled kernels: not paced
             while now < self.total_ticks:
-                now = self.advance(now + chunk)
+                if pace is not None:
+                    pace.before(now)
+                first, now = now, self.advance(now + chunk)
+                if pace is not None:
+                    pace.after(first, now)
                 if progress is not None:
                     progress(now, self.total_ticks, time.perf_counter() - t0)
         except KeyboardInterrupt:
@@ -176,4 +188,8 @@ class Simulation:
                               transport=self.transport.name, packets=pk,
                               links_born=sum(c["links_born"] for c in ac), links_died=sum(c["links_died"] for c in ac),
                               faults={"injected": self.fault_log.as_list(), "events": self.fault_log.events})
+        if self.pacer is not None:
+            s["realtime"] = self.pacer.report()
+            s["wall_time_s"] = self.pacer.elapsed_s  # paced: the waits are part of the run
+            s["rtf"] = tick * self.dt / s["wall_time_s"] if s["wall_time_s"] > 0 else None
         return Result(self.cfg, s, ts)

@@ -113,6 +113,8 @@ CONFIG: dict[str, Case] = {
     "deploy-processes-neg": (["deploy", "-P", "-1", "--out", "{out}"], {}, ("--processes", "-1")),
     "deploy-processes-11": (["deploy", "-P", "11", "--out", "{out}"], {}, ("--processes", "11")),
     "deploy-processes-text": (["deploy", "-P", "two", "--out", "{out}"], {}, ("--processes", "two")),
+    "run-realtime-0": (["run", "--realtime", "0", "--out", "{out}"], {}, ("--realtime", "0.0")),
+    "run-realtime-nan": (["run", "--realtime", "nan", "--out", "{out}"], {}, ("--realtime", "nan")),
     "deploy-realtime-0": (["deploy", "--realtime", "0", "--out", "{out}"], {}, ("--realtime", "0.0")),
     "deploy-realtime-neg": (["deploy", "--realtime", "-2", "--out", "{out}"], {}, ("--realtime", "-2.0")),
     "deploy-lookahead-long": (["deploy", "--lookahead-ms", "5", "--out", "{out}"], {}, ("--lookahead-ms", "5 ms")),
