@@ -70,7 +70,8 @@ class SeedTest:
 def uses_randomness(cfg: dict[str, dict[str, Any]]) -> bool:
     r = cfg["radio"]
     return (cfg["esc"]["j_source"] == "packets" or r["outage"] != "none" or r["extra_loss"] > 0
-            or r["burst_p_gb"] > 0 or r["jitter_ms"] > 0)
+            or r["burst_p_gb"] > 0 or r["jitter_ms"] > 0 or r["mac"]["kind"] == "csma"
+            or r["shadowing"]["sigma_db"] > 0)
 
 
 def run(cfg: dict[str, dict[str, Any]]) -> Result:

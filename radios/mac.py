@@ -332,6 +332,11 @@ class Mac:
         self._shadow = ShadowField(sh, seed, n_agents) if sh is not None else None
 
     @property
+    def shadow_field(self) -> ShadowField | None:
+        """The field of ``reception.shadowing`` (None without): for the outage of the same pairs."""
+        return self._shadow
+
+    @property
     def horizon(self) -> float:
         """The time advanced to so far, s."""
         return self._horizon * 1e-9

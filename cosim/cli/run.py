@@ -215,6 +215,23 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def medium_rows(m: dict[str, Any] | None) -> list[tuple[str, str]]:
+    """The table's rows of the ``medium`` section (none without a MAC or shadowing)."""
+    if m is None:
+        return []
+    rows = []
+    if m["mac"] != "none":
+        ov = m["frames_overlapped"]
+        rows += [(f"MAC {m['mac']}: airtime (s) / busy fraction", f"{_fmt(m['airtime_s'])} / {_fmt(m['busy_fraction'])}"),
+                 ("frames offered / sent / queue-dropped", f"{m['frames_offered']} / {m['frames_sent']} / "
+                                                           f"{m['frames_queue_dropped']}"),
+                 ("frames overlapped: sensed / hidden / slot", f"{ov['sensed']} / {ov['hidden']} / {ov['slot']}"),
+                 ("MAC delay mean / max (ms)", f"{_fmt(m['mac_delay_mean_ms'])} / {_fmt(m['mac_delay_max_ms'])}")]
+    if m["shadowing_db"] > 0:
+        rows.append((f"outage faced (shadowing {m['shadowing_db']:g} dB)", _fmt(m["outage_faced"])))
+    return rows
+
+
 def print_table(s: dict[str, Any], out: Path, console: Any) -> None:
     from rich.table import Table
 
@@ -231,6 +248,7 @@ def print_table(s: dict[str, Any], out: Path, console: Any) -> None:
         ("hull area start / end (m^2)", f"{_fmt(s['hull_area_initial'])} / {_fmt(s['hull_area_final'])}"),
         ("packets sent / delivered / lost", f"{s['packets']['sent']} / {s['packets']['delivered']} / {s['packets']['lost']}"),
         ("outage estimate error", _fmt(s["outage_estimate_error"])),
+        *medium_rows(s.get("medium")),
     ]
     for k, v in rows:
         t.add_row(k, str(v))

@@ -6,22 +6,28 @@ import math
 from typing import Any
 
 from cosim.config import faults as F
-from cosim.config.checks import beacon_ticks
+from cosim.config.checks import beacon_ticks, mac_phy
 from cosim.config.errors import ConfigError
 from cosim.model.control import ControlParams
 from cosim.model.esc import EscParams
 from cosim.model.neighbours import NeighbourParams
 from cosim.model.params import AgentParams
+from cosim.net.access import Access, worst_delay
 from cosim.net.medium import Defence, Medium
 from radios import (
     Blackout,
     ChannelParams,
     CorrelatedFading,
+    Csma,
     DelayModel,
     GilbertElliott,
     Radio,
     RadioParams,
+    Reception,
+    Shadowing,
+    Tdma,
 )
+from radios.airtime import phy
 from radios.estimators import EstimatorParams
 
 Cfg = dict[str, dict[str, Any]]
@@ -65,6 +71,53 @@ def radio(cfg: Cfg) -> RadioParams:
     )
 
 
+def shadowing(cfg: Cfg) -> Shadowing | None:
+    """``radio.shadowing``: None when ``sigma_db`` is 0 (off)."""
+    sh = cfg["radio"]["shadowing"]
+    return Shadowing(sigma_db=sh["sigma_db"], d_corr=sh["d_corr"]) if sh["sigma_db"] > 0 else None
+
+
+def mac(cfg: Cfg) -> Csma | Tdma | None:
+    """``radio.mac``: the MAC's parameters, None for ``kind = "none"``."""
+    m = cfg["radio"]["mac"]
+    if m["kind"] == "none":
+        return None
+    rc = Reception(interference_range=m["interference_range"],
+                   capture_db=m["capture_db"] if m["capture"] else None,
+                   fading=cfg["radio"]["outage"] == "rayleigh", shadowing=shadowing(cfg))
+    common: dict[str, Any] = {
+        "phy": phy(mac_phy(m)), "payload_bytes": m["payload_bytes"], "queue_len": m["queue_len"],
+        "airtime_s": m["airtime_us"] * 1e-6 if m["airtime_us"] > 0 else None, "reception": rc}
+    if m["kind"] == "csma":
+        return Csma(cw=m["cw"] or None, sensing_range=m["sensing_range"], **common)
+    return Tdma(slot_s=m["slot_ms"] * 1e-3, tx_offset_s=m["tx_offset_ms"] * 1e-3, n_slots=m["n_slots"] or None,
+                schedule=tuple(tuple(s) for s in m["schedule"]) or None, **common)
+
+
+def lifetime(cfg: Cfg) -> float:
+    """The longest MAC delay a beacon may have and still be used, s (0 without a MAC):
+    ``radio.mac.lifetime_ms``, or the MAC's worst case (:func:`cosim.net.access.worst_delay`)."""
+    p = mac(cfg)
+    if p is None:
+        return 0.0
+    ms = cfg["radio"]["mac"]["lifetime_ms"]
+    return ms * 1e-3 if ms > 0 else worst_delay(p, len(cfg["scenario"]["positions"]))
+
+
+def max_delay(cfg: Cfg) -> float:
+    """The largest delay a delivered beacon can have, s: the delay model's, plus the MAC's lifetime."""
+    return delay(cfg).max + lifetime(cfg)
+
+
+def access(cfg: Cfg) -> Access | None:
+    """The team's MAC (None for ``radio.mac.kind = "none"``)."""
+    p = mac(cfg)
+    if p is None:
+        return None
+    n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
+    return Access(p, seed, n, dt, channel(cfg), lifetime(cfg), delay(cfg).min)
+
+
 def agent(cfg: Cfg) -> AgentParams:
     e, n = cfg["esc"], cfg["neighbours"]
     ch = channel(cfg)
@@ -91,27 +144,27 @@ def agent(cfg: Cfg) -> AgentParams:
             window=cfg["estimator"]["window"],
             forgetting=cfg["estimator"]["forgetting"],
         ),
-        max_delay=delay(cfg).max,
+        max_delay=max_delay(cfg),
         extrapolate=cfg["control"]["extrapolate"],
     )
 
 
-def medium(cfg: Cfg, log: F.FaultLog) -> Medium:
-    """The run's medium: its radio (seeded), the receivers' checks and the faults that act
-    on the medium (counted in ``log``)."""
+def medium(cfg: Cfg, log: F.FaultLog | None = None) -> Medium:
+    """The run's medium: its radio (seeded), its MAC and shadowing, the receivers' checks
+    and the faults that act on the medium (counted in ``log``; none without a log)."""
     from cosim.sim.faults import MediumFaults
 
     n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
     faults = F.of(cfg)
-    medium_faults = MediumFaults(faults, log, seed, n, dt) if faults else None
-    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults)
+    medium_faults = MediumFaults(faults, log, seed, n, dt) if faults and log is not None else None
+    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults, access(cfg), shadowing(cfg))
 
 
 def defence(cfg: Cfg) -> Defence:
     """Receivers' checks: the delay bound includes what reorder faults add."""
     extra = max((f.extra_ms * 1e-3 for f in F.of(cfg) if isinstance(f, F.Reorder)),
                 default=0.0)
-    return Defence(arena=cfg["defence"]["arena_m"], max_delay=delay(cfg).max + extra,
+    return Defence(arena=cfg["defence"]["arena_m"], max_delay=max_delay(cfg) + extra,
                    tolerance=cfg["defence"]["time_tolerance_ms"] * 1e-3, beacon_ticks=beacon_ticks(cfg),
                    checksum=cfg["defence"]["checksum"])
 
@@ -129,3 +182,10 @@ def validate(cfg: Cfg) -> None:
         if isinstance(e, ConfigError):
             raise
         raise ConfigError(str(e)) from None
+    try:
+        mac(cfg)
+        shadowing(cfg)
+    except ValueError as e:
+        if isinstance(e, ConfigError):
+            raise
+        raise ConfigError(f"radio.mac: {e}") from None

@@ -61,6 +61,57 @@ def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
         raise ConfigError(f"radio.jitter_std_ms must be > 0 for a normal jitter, got {radio['jitter_std_ms']!r}")
     if radio["delay_kind"] == "exponential" and radio["jitter_ms"] > 0 and radio["jitter_mean_ms"] <= 0:
         raise ConfigError(f"radio.jitter_mean_ms must be > 0 for an exponential jitter, got {radio['jitter_mean_ms']!r}")
+    mac_checks(cfg)
+
+
+def mac_phy(mac: Mapping[str, Any]) -> str:
+    """The PHY ``radio.mac.phy`` names (``auto``: 802.11g for csma, 802.15.4 for tdma)."""
+    if mac["phy"] != "auto":
+        return str(mac["phy"])
+    return "802.11g" if mac["kind"] == "csma" else "802.15.4"
+
+
+def mac_airtime(mac: Mapping[str, Any]) -> float:
+    """A frame's airtime, s: ``radio.mac.airtime_us``, or the PHY's for the payload."""
+    from radios.airtime import phy
+
+    if mac["airtime_us"] > 0:
+        return float(mac["airtime_us"]) * 1e-6
+    p = phy(mac_phy(mac))
+    size = mac["payload_bytes"] + p.mac_overhead
+    if size > p.max_frame:
+        raise ConfigError(f"radio.mac.payload_bytes = {mac['payload_bytes']!r} plus the {p.name} MAC overhead of "
+                          f"{p.mac_overhead} bytes exceeds its frame limit of {p.max_frame} bytes")
+    return p.airtime(mac["payload_bytes"])
+
+
+def mac_checks(cfg: Mapping[str, Any]) -> None:
+    """``radio.mac`` against the team and itself (what no single key can tell)."""
+    mac = cfg["radio"]["mac"]
+    if mac["kind"] == "none":
+        return
+    airtime = mac_airtime(mac)
+    if mac["kind"] != "tdma":
+        return
+    n = len(cfg["scenario"]["positions"])
+    if mac["tx_offset_ms"] * 1e-3 + airtime > mac["slot_ms"] * 1e-3 * (1 + 1e-12):
+        raise ConfigError(f"radio.mac.slot_ms = {mac['slot_ms']!r} ms is shorter than radio.mac.tx_offset_ms + the "
+                          f"airtime = {mac['tx_offset_ms'] + airtime * 1e3:.6g} ms: a frame would not fit its slot")
+    sched = mac["schedule"]
+    if not sched:
+        return
+    if mac["n_slots"] and mac["n_slots"] != len(sched):
+        raise ConfigError(f"radio.mac.n_slots = {mac['n_slots']!r} differs from the {len(sched)} slots of "
+                          f"radio.mac.schedule")
+    owned: set[int] = set()
+    for k, agents in enumerate(sched):
+        for a in agents:
+            if not 0 <= a < n:
+                raise ConfigError(f"radio.mac.schedule slot {k} names agent {a!r}, but the agents are 0..{n - 1}")
+            owned.add(a)
+    missing = sorted(set(range(n)) - owned)
+    if missing:
+        raise ConfigError(f"radio.mac.schedule gives agent {missing[0]} no slot (agents without one: {missing})")
 
 
 def whole_ticks(seconds: float, dt: float, what: str) -> int:
@@ -99,6 +150,10 @@ def warnings_for(cfg: Mapping[str, Any]) -> list[str]:
                    f"at {list(first)}"
                    + (f"; all: {outside}" if 1 < len(outside) <= 20 else "")
                    + "): every receiver drops their beacons as out of range")
+    mac = cfg["radio"]["mac"]
+    if mac["kind"] != "none" and cfg["radio"]["preset"] in ("wifi-adhoc", "wirelesshart"):
+        out.append(f"radio.preset = {cfg['radio']['preset']!r} is a delay model of a whole radio, MAC included; "
+                   f"with radio.mac.kind = {mac['kind']!r} its latency comes on top of the MAC's own delays")
     ch = cfg["channel"]
     if ch["r_min"] >= ch["r_x"]:
         from radios import ChannelParams

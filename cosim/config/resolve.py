@@ -15,25 +15,34 @@ import tomli_w
 
 from cosim.config.checks import cross_checks
 from cosim.config.errors import ConfigError
-from cosim.config.schema import SCHEMA, check_value, defaults
+from cosim.config.schema import (
+    MAC_PRESETS,
+    SCHEMA,
+    canonical,
+    check_value,
+    defaults,
+    put,
+    subtables,
+)
 
 
 def parse_set(item: str) -> tuple[str, str, Any]:
-    """Parse ``section.key=value`` (the value is read as TOML, else as a string)."""
+    """Parse ``section.key=value`` (the value is read as TOML, else as a string); a key of
+    a sub-table is ``section.table.key`` (``radio.mac.kind=csma``)."""
     if "=" not in item:
         raise ConfigError(f"--set needs section.key=value, got {item!r}")
     lhs, rhs = item.split("=", 1)
     lhs = lhs.strip()
     if lhs == "seed":
         lhs = "run.seed"
-    if lhs.count(".") != 1:
+    if lhs.count(".") not in (1, 2) or not all(lhs.split(".")):
         raise ConfigError(f"--set needs a key of the form section.key, got {lhs!r}")
-    sec, key = lhs.split(".")
+    sec, key = lhs.split(".", 1)
     try:
         value = tomllib.loads(f"v = {rhs.strip()}")["v"]
     except tomllib.TOMLDecodeError:
         value = rhs.strip()
-    return sec, key, value
+    return sec, canonical(sec, key, value), value
 
 
 def flatten(table: Mapping[str, Any]) -> dict[tuple[str, str], Any]:
@@ -46,7 +55,11 @@ def flatten(table: Mapping[str, Any]) -> dict[tuple[str, str], Any]:
             continue  # read by the runners that own them
         elif isinstance(body, Mapping):
             for key, value in body.items():
-                out[(sec, key)] = value
+                if key in subtables(sec) and isinstance(value, Mapping):  # [radio.mac]
+                    for k2, v2 in value.items():
+                        out[(sec, f"{key}.{k2}")] = v2
+                else:
+                    out[(sec, canonical(sec, key, value))] = value
         elif sec in SCHEMA:
             raise ConfigError(f"{sec} must be a table ([{sec}]) of keys, got {body!r}")
         else:
@@ -93,19 +106,21 @@ def resolve(
 
     cfg = defaults()
     for (sec, key), value in user.items():
-        cfg[sec][key] = value
+        put(cfg, sec, key, value)
     budget.check(cfg)  # the size first: a scenario's defaults may be n long already (a chain's links)
     cfg = defaults()
     name = user.get(("scenario", "name"), cfg["scenario"]["name"])
     for (sec, key), value in scenarios.defaults_for(name, user).items():
-        cfg[sec][key] = check_value(sec, key, value)
+        put(cfg, sec, key, check_value(sec, key, value))
     for (sec, key), value in tuning_defaults(cfg, user).items():
-        cfg[sec][key] = value
+        put(cfg, sec, key, value)
     preset = user.get(("radio", "preset"), cfg["radio"]["preset"])
     for key, value in _preset_values(preset).items():
         cfg["radio"][key] = value
+    for key, value in MAC_PRESETS.get(user.get(("radio", "mac.preset"), "none"), {}).items():
+        put(cfg, "radio", f"mac.{key}", value)
     for (sec, key), value in user.items():
-        cfg[sec][key] = value
+        put(cfg, sec, key, value)
     budget.check(cfg)  # again, merged: before the positions (and anything n x n) are made
     scenarios.fill_positions(cfg)
     cross_checks(cfg)

@@ -16,6 +16,7 @@ from cosim.model.neighbours import RULES as _RULES
 from cosim.model.neighbours import NeighbourParams
 from cosim.model.tick import J_SOURCES as _J_SOURCES
 from cosim.net.medium import Defence
+from radios.airtime import PHYS
 from radios.channel import ChannelParams
 from radios.delay import KIND_CODES as _DELAY_KINDS
 from radios.delay import PRESETS as _DELAY_PRESETS
@@ -23,7 +24,9 @@ from radios.delay import DelayModel
 from radios.estimators import KINDS as _ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
 from radios.loss import CorrelatedFading, GilbertElliott
+from radios.mac import Csma, Reception, Tdma
 from radios.radio import OutageModel, RadioParams
+from radios.shadowing import Shadowing
 
 Check = Callable[[Any], str | None]  # returns an error text or None
 
@@ -69,6 +72,13 @@ def _pairs(x: list[Any]) -> str | None:
     return None
 
 
+def _schedule(x: list[Any]) -> str | None:
+    for slot in x:
+        if not (isinstance(slot, list) and all(isinstance(a, int) and not isinstance(a, bool) for a in slot)):
+            return "must be a list of slots, each a list of agent indices ([[0], [1, 5], ...])"
+    return None
+
+
 def _is_num(x: Any) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
@@ -84,6 +94,13 @@ ESTIMATORS = tuple(k for k in _ESTIMATOR_KINDS if k in ("raw", "ewma", "window",
 PRESETS = ("none", *_DELAY_PRESETS)
 DELAY_KINDS = tuple(_DELAY_KINDS)
 OUTAGE_MODELS = get_args(OutageModel)
+MAC_KINDS = ("none", "csma", "tdma")
+#: what each ``radio.mac.preset`` sets (below the user's own keys): Remark 1's two radios
+MAC_PRESETS: dict[str, dict[str, Any]] = {
+    "wifi-adhoc": {"kind": "csma", "phy": "802.11g"},
+    "wirelesshart": {"kind": "tdma", "phy": "802.15.4", "slot_ms": 10.0, "tx_offset_ms": 2.12},
+}
+PHY_NAMES = ("auto", *PHYS)
 
 
 def _d(cls: Any, name: str, scale: float = 1.0) -> Any:
@@ -164,6 +181,24 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "jitter_std_ms": Field(NUM, _d(DelayModel, "jitter_std", 1e3), "jitter std (normal), ms", _ge(0)),
         "fifo": Field(bool, _d(RadioParams, "fifo"), "no overtaking on a link"),
         "cutoff": Field(NUM, _d(RadioParams, "cutoff"), "radio range beyond which nothing is delivered, m", _gt(0)),
+        "mac.kind": Field(str, "none", "medium access (radios/MAC.md): none (unlimited airtime), csma (802.11 DCF broadcast) or tdma (a superframe of slots)", choices=MAC_KINDS),
+        "mac.preset": Field(str, "none", "sets mac.kind and its PHY: wifi-adhoc (csma, 802.11g 6 Mbit/s), wirelesshart (tdma, 802.15.4, 10 ms slots)", choices=("none", *MAC_PRESETS)),
+        "mac.phy": Field(str, "auto", "PHY timings (auto: 802.11g for csma, 802.15.4 for tdma)", choices=PHY_NAMES),
+        "mac.payload_bytes": Field(int, _d(Csma, "payload_bytes"), "a beacon's size on the wire, bytes (MAC and PHY overheads added)", _ge(0)),
+        "mac.airtime_us": Field(NUM, 0.0, "a frame's airtime, us (0 = from the PHY and mac.payload_bytes)", _ge(0)),
+        "mac.queue_len": Field(int, _d(Csma, "queue_len"), "transmit queue per agent, frames (a beacon offered to a full one is dropped)", _ge(1)),
+        "mac.lifetime_ms": Field(NUM, 0.0, "receivers drop a beacon whose MAC delay exceeds this, ms (0 = the MAC's worst case with every agent in sensing range)", _ge(0)),
+        "mac.cw": Field(int, 0, "csma contention window: backoff uniform over 0..cw slots (0 = the PHY's CWmin)", _ge(0)),
+        "mac.sensing_range": Field(NUM, _d(Csma, "sensing_range"), "csma carrier-sense range, m", _gt(0)),
+        "mac.interference_range": Field(NUM, _d(Reception, "interference_range"), "a transmission overlapping a frame interferes within this range of the receiver, m", _gt(0)),
+        "mac.capture": Field(bool, False, "capture: a frame survives interference if its SIR reaches mac.capture_db"),
+        "mac.capture_db": Field(NUM, 10.0, "SIR threshold of capture, dB"),
+        "mac.slot_ms": Field(NUM, _d(Tdma, "slot_s", 1e3), "tdma slot, ms", _gt(0)),
+        "mac.tx_offset_ms": Field(NUM, _d(Tdma, "tx_offset_s", 1e3), "tdma: the frame starts this far into its slot, ms", _ge(0)),
+        "mac.n_slots": Field(int, 0, "tdma slots per superframe (0 = one per agent, or the schedule's)", _ge(0)),
+        "mac.schedule": Field(list, [], "tdma: the agents of each slot [[0], [1, 5], ...] ([] = round robin)", _schedule),
+        "shadowing.sigma_db": Field(NUM, 0.0, "log-normal shadowing per link, standard deviation, dB (0 = off)", _ge(0)),
+        "shadowing.d_corr": Field(NUM, _d(Shadowing, "d_corr"), "shadowing decorrelation distance (Gudmundson), m", _gt(0)),
     },
     "estimator": {
         "kind": Field(str, _d(EstimatorParams, "kind"), "outage estimator", choices=ESTIMATORS),
@@ -195,7 +230,43 @@ SCHEMA: dict[str, dict[str, Field]] = {
 
 
 def defaults() -> dict[str, dict[str, Any]]:
-    return {s: {k: _copy(f.default) for k, f in keys.items()} for s, keys in SCHEMA.items()}
+    """Every key at its default; a dotted key (``mac.kind``) in its sub-table (``cfg["radio"]["mac"]``)."""
+    cfg: dict[str, dict[str, Any]] = {s: {} for s in SCHEMA}
+    for s, keys in SCHEMA.items():
+        for k, f in keys.items():
+            put(cfg, s, k, _copy(f.default))
+    return cfg
+
+
+def subtables(sec: str) -> tuple[str, ...]:
+    """The sub-tables of a section (``radio``: ``mac``, ``shadowing``)."""
+    return tuple(dict.fromkeys(k.split(".")[0] for k in SCHEMA.get(sec, {}) if "." in k))
+
+
+def canonical(sec: str, key: str, value: Any) -> str:
+    """The schema's name of ``sec.key = value``: a sub-table given a plain value means its
+    ``kind`` (``radio.mac = "csma"`` is ``radio.mac.kind = "csma"``)."""
+    if key in subtables(sec) and not isinstance(value, dict) and f"{key}.kind" in SCHEMA[sec]:
+        return f"{key}.kind"
+    return key
+
+
+def get(cfg: Any, sec: str, key: str) -> Any:
+    """``cfg[sec][key]``, a dotted key read in its sub-table."""
+    body = cfg[sec]
+    *path, last = key.split(".")
+    for p in path:
+        body = body[p]
+    return body[last]
+
+
+def put(cfg: Any, sec: str, key: str, value: Any) -> None:
+    """``cfg[sec][key] = value``, a dotted key written in its sub-table."""
+    body = cfg[sec]
+    *path, last = key.split(".")
+    for p in path:
+        body = body.setdefault(p, {})
+    body[last] = value
 
 
 def _copy(x: Any) -> Any:

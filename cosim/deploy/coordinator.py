@@ -116,10 +116,7 @@ class Coordinator:
         self.n = len(cfg["scenario"]["positions"])
         self.dt = float(cfg["sim"]["dt"])
         self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
-        from cosim.net.medium import Medium
-        from radios import Radio
-
-        medium = Medium(Radio(build.radio(cfg), int(cfg["run"]["seed"]), self.n), self.dt)
+        medium = build.medium(cfg)
         self.lookahead_ticks = medium.lookahead_ticks()
         la = d["lookahead_ms"] if lookahead_ms is None else lookahead_ms
         self.window_ticks = window_ticks(medium, self.dt, float(la))

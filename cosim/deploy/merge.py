@@ -118,10 +118,30 @@ def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s:
     s = summary.summarize(cfg, p, ts, end_tick=end_tick, wall_s=wall_s, complete=complete, transport="zenoh-deploy",
                           packets=pk, links_born=sum(int(x.get("links_born", 0)) for x in local),
                           links_died=sum(int(x.get("links_died", 0)) for x in local),
-                          faults=_faults(base, [x.get("faults", {}) for x in local]))
+                          faults=_faults(base, [x.get("faults", {}) for x in local]),
+                          medium=_medium([x["medium"] for x in local if "medium" in x]))
     if dropped:
         s["samples_dropped"] = dropped
     return Result(cfg, s, ts)
+
+
+def _medium(parts: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """The processes' raw medium counters added up (each counts the frames of its own
+    senders); the busy time is the whole team's in each, and the largest delay the largest."""
+    if not parts:
+        return None
+    out = {k: v for k, v in parts[0].items() if k in summary.MEDIUM_RAW or k in ("mac", "shadowing_db")}
+    for x in parts[1:]:
+        for k in summary.MEDIUM_RAW:
+            if k not in x:
+                continue
+            if k in ("busy_ns", "mac_delay_ns_max"):
+                out[k] = max(out[k], x[k])
+            elif k == "airtime_ns_by_agent":
+                out[k] = [a + b for a, b in zip(out[k], x[k], strict=True)]
+            else:
+                out[k] = add_up(out[k], x[k])
+    return out
 
 
 def _faults(base: dict[str, Any], parts: list[dict[str, Any]]) -> dict[str, Any]:

@@ -382,7 +382,7 @@ class WindowTransport(Hosting):
         call of the medium for the whole window."""
         rows = np.concatenate((local, remote)) if remote.shape[0] else local
         kept, self._kept = self._kept, 0
-        if rows.shape[0] == 0:
+        if rows.shape[0] == 0 and self.medium.access is None:  # a MAC is advanced at every window
             return
         if kept != end - start:  # pragma: no cover - every send tick of the window is kept
             raise P.DeployError(f"positions kept for {kept} of the ticks of window [{start}, {end})")
@@ -392,7 +392,7 @@ class WindowTransport(Hosting):
             keys = (rows[:, 1], org) if one_tick else (rows[:, 1], org, rows[:, 2])
             rows = rows[np.lexsort(keys)]  # (tick,) origin, seq
         at = rows[:, 2].astype(np.int64) - start  # each beacon's send tick in the window
-        rec, vis, prow = self.medium.deliver(rows, self._ids, self._hist, at)
+        rec, vis, prow = self.medium.deliver(rows, self._ids, self._hist[:end - start], at, span=(start, end))
         self._file(rec, vis, prow, arrived, by_send_tick=not one_tick)
 
     def _file(self, rec: npt.NDArray[np.int64], vis: npt.NDArray[np.int64], prow: Rows, arrived: float,
@@ -448,6 +448,15 @@ def window_ticks(medium: Medium, dt: float, lookahead_ms: float) -> int:
     if n < 1 or abs(w - n) > 1e-6 * max(w, 1.0):
         raise ConfigError(f"lookahead {lookahead_ms:g} ms (--lookahead-ms or deploy.lookahead_ms) is not a "
                           f"whole number (>= 1) of ticks of sim.dt = {dt:g} s")
+    if n > la and medium.access is not None:
+        why = {"csma": "a frame's fate is known only once its transmission has ended, at any tick",
+               "tdma": "a frame is final when its slot begins, and visible tx_offset + airtime later"}
+        kind = medium.access.kind
+        raise ConfigError(
+            f"lookahead {lookahead_ms:g} ms (--lookahead-ms or deploy.lookahead_ms, {n} ticks) is longer than "
+            f"radio.mac.kind = {kind!r} guarantees ({la} tick(s) from final to visible: {why[kind]}): a packet "
+            f"could then become visible inside the window it was final in, before the others have it "
+            f"(causality). Use at most {la * dt * 1e3:g} ms")
     if n > la:
         dmin = medium.radio.params.delay.min
         raise ConfigError(

@@ -17,9 +17,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import ORIGIN
+from cosim.model.beacon import ORIGIN, Col
 from cosim.net import _medium_kernel as MK
-from radios import Radio
+from cosim.net.access import MAC_LOSSES, Access
+from radios import Radio, ShadowField, Shadowing
 from radios.kernels import CAUSE_NAMES
 
 #: above this many candidate receivers a k-d tree finds those within the cutoff
@@ -70,16 +71,29 @@ class Defence:
 
 
 class Medium:
-    """Per-packet fate on the kernel's tick grid."""
+    """Per-packet fate on the kernel's tick grid.
+
+    ``access``: the team's MAC (:class:`cosim.net.access.Access`), or None (unlimited
+    airtime: every beacon goes out at its send time); ``shadowing``: log-normal
+    shadowing of every link (:class:`radios.Shadowing`), or None. With neither the
+    medium is what it always was, bit for bit."""
 
     def __init__(self, radio: Radio, dt: float, defence: Defence | None = None,
-                 faults: Any = None) -> None:
+                 faults: Any = None, access: Access | None = None, shadowing: Shadowing | None = None) -> None:
         self.radio = radio
         self.dt = dt
         self.cutoff = radio.params.cutoff
         self.counters = PacketCounters()
         self.defence = defence or Defence(max_delay=radio.params.delay.max)
         self.faults = faults  #: a cosim.sim.faults.MediumFaults or None
+        self.access = access
+        self.shadow: ShadowField | None = None
+        if access is not None:
+            self.counters.lost.update({c: 0 for c in MAC_LOSSES})
+            self.shadow = access.shadow
+        if self.shadow is None and shadowing is not None:
+            self.shadow = ShadowField(shadowing, radio.seed, radio.n_agents)
+        self.decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
         self._zero = np.zeros(0, dtype=np.int64)
 
     def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
@@ -142,7 +156,8 @@ class Medium:
         ``candidates`` at true ``positions`` (k, 2) at send time (or, with ``at``, see
         :meth:`pairs`): the delivered pairs as (receiver, first visible tick, beacon index)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        if self.radio.stateless and candidates.size <= KDTREE_MIN:  # the whole decision in one compiled pass
+        fast = self.radio.stateless and candidates.size <= KDTREE_MIN and self.shadow is None
+        if fast:  # the whole decision in one compiled pass
             m, nc = rows.shape[0], candidates.size
             if at is None:
                 positions, at = positions.reshape(1, nc, 2), self._zeros(m)
@@ -158,11 +173,9 @@ class Medium:
             if k == 0:
                 z = np.zeros(0, dtype=np.int64)
                 return z, z, z
-            fate = self.radio.decide_rows(rows, b, rec, dist)
-            out_r = np.empty(k, dtype=np.int64)
-            out_t = np.empty(k, dtype=np.int64)
-            out_b = np.empty(k, dtype=np.int64)
-            q = MK.visible(fate.cause, fate.arrival, b, rec, rows, self.dt, counts, out_r, out_t, out_b)
+            pos3 = positions.reshape(1, -1, 2) if at is None else positions
+            out_r, out_t, out_b, q = self._radio(rows, rows, b, rec, dist, candidates, pos3,
+                                                 self._zeros(rows.shape[0]) if at is None else at, counts)
         c = self.counters
         c.sent += k
         if q < k:
@@ -171,14 +184,83 @@ class Medium:
                     c.lost[CAUSE_NAMES[code]] += n
         return out_r[:q], out_t[:q], out_b[:q]
 
+    def _radio(self, rows: npt.NDArray[np.float64], drows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
+               rec: npt.NDArray[np.int64], dist: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+               pos3: npt.NDArray[np.float64], at: npt.NDArray[np.int64], counts: npt.NDArray[np.int64]
+               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], int]:
+        """The radio's decision of the pairs (``rows[b[k]]``, ``rec[k]``) at distance ``dist``
+        (m; with the shadowing of each link), their causes counted into ``counts``: the
+        delivered ones as (receiver, first visible tick, beacon index) and how many.
+        ``drows``: the rows whose send time the delay model counts from (``rows``, or
+        with a MAC the end of each transmission)."""
+        if self.shadow is not None:
+            dist = self.shadowed_distance(rows, b, rec, dist, candidates, pos3, at)
+        self.decided += int(b.size)
+        fate = self.radio.decide_rows(drows, b, rec, dist)
+        out_r, out_t, out_b = (np.empty(b.size, dtype=np.int64) for _ in range(3))
+        q = MK.visible(fate.cause, fate.arrival, b, rec, drows, self.dt, counts, out_r, out_t, out_b)
+        return out_r, out_t, out_b, q
+
+    def _mac_fates(self, access: Access, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                   positions: npt.NDArray[np.float64], span: tuple[int, int]
+                   ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64],
+                              npt.NDArray[np.float64]]:
+        """:meth:`fates` through the team's MAC (the rules of :mod:`cosim.net.access`): the
+        delivered pairs (receiver, first visible tick, frame index) in (sender, seq,
+        receiver) order, and the rows of the frames that became final."""
+        tr, frows, pos3, at = access.step(rows, candidates, positions, span, self.counters.rejected)
+        z = np.zeros(0, dtype=np.int64)
+        if len(tr) == 0 or candidates.size == 0:
+            return z, z, z, frows
+        b, rec, dist = self.pairs(frows, candidates, pos3, at)
+        keep = rec != frows[b, ORIGIN].astype(np.int64)  # nor does the agent that really sent it
+        b, rec, dist = b[keep], rec[keep], dist[keep]
+        c = self.counters
+        ok = access.receive(tr, b, rec, pos3[at[b], np.searchsorted(candidates, rec)], c.lost)
+        c.sent += int(b.size)
+        drows = frows.copy()
+        drows[:, Col.T_SEND] = tr.end  # the delay model counts from the end of the transmission
+        counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
+        out_r, out_t, out_b, q = self._radio(frows, drows, b[ok], rec[ok], dist[ok], candidates, pos3, at, counts)
+        for code, n in enumerate(counts.tolist()):
+            if code and n:
+                c.lost[CAUSE_NAMES[code]] += n
+        out_r, out_t, out_b = out_r[:q], np.maximum(out_t[:q], span[1]), out_b[:q]
+        order = np.lexsort((out_r, frows[out_b, Col.SEQ], frows[out_b, Col.SENDER]))
+        return out_r[order], out_t[order], out_b[order], frows
+
+    def shadowed_distance(self, rows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
+                          rec: npt.NDArray[np.int64], dist: npt.NDArray[np.float64],
+                          candidates: npt.NDArray[np.int64], pos3: npt.NDArray[np.float64],
+                          at: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+        """The distance (m) at which pair (``rows[b[k]]``, ``rec[k]``) is decided with the
+        shadowing of its link (:meth:`radios.ShadowField.effective_distance`): the link of
+        the agent that really sent it, at its true position, and the receiver, at
+        ``pos3[at[b[k]]]`` (the receivers ``candidates``, sorted)."""
+        if self.shadow is None:
+            return dist
+        tx = np.ascontiguousarray(rows[b, 8:10])
+        rx = pos3[at[b], np.searchsorted(candidates, rec)]
+        s_db = self.shadow.db(rows[b, ORIGIN].astype(np.int64), rec, tx, rx)
+        return self.shadow.effective_distance(dist, s_db, self.radio.params.channel.nu_p)
+
     def deliver(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
-                positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
+                positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None,
+                span: tuple[int, int] | None = None
                 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """:meth:`fates`, then the faults on the medium and every receiver's checks:
         (receiver, first visible tick, the beacon row as received) per delivered pair.
         Rows are :class:`cosim.model.beacon.Col` wide (who really sent each is in its
-        origin column); ``at``: see :meth:`pairs`."""
-        rec, ticks, b = self.fates(rows, candidates, positions, at)
+        origin column); ``at``: see :meth:`pairs`. With a MAC, ``span = (start, end)``:
+        the rows are the beacons sent in ticks ``[start, end)`` (none, at a tick nobody
+        sent) and the MAC is advanced to ``end`` (:meth:`_mac_fates`;
+        ``positions`` at tick ``end - 1``, or at each tick of the span)."""
+        if self.access is not None:
+            if span is None:
+                raise ValueError("a medium with a MAC needs the span of ticks it is called for")
+            rec, ticks, b, rows = self._mac_fates(self.access, rows, candidates, positions, span)
+        else:
+            rec, ticks, b = self.fates(rows, candidates, positions, at)
         prow = rows[b]
         if self.faults is not None and rec.size:
             rec, ticks, prow, b = self.faults.apply(rec, ticks, prow, b, self)
@@ -233,5 +315,21 @@ class Medium:
         return ~bad
 
     def lookahead_ticks(self) -> int:
-        """Smallest possible send-to-visible distance, ticks (>= 1)."""
+        """The longest window a deployment can exchange beacons in and stay exact, ticks
+        (>= 1): the smallest send-to-visible distance, or with a MAC what it allows
+        (:func:`cosim.net.access.lookahead_ticks`)."""
+        if self.access is not None:
+            return self.access.lookahead_ticks()
         return max(1, math.ceil(self.radio.params.delay.min / self.dt - 1e-9))
+
+    def summary(self) -> dict[str, Any] | None:
+        """The raw counters of ``summary.json``'s ``medium`` section (None: no MAC and no
+        shadowing, no section): the MAC's (:meth:`cosim.net.access.Access.summary`), the
+        pairs the radio decided and those it lost to outage."""
+        if self.access is None and self.shadow is None:
+            return None
+        out: dict[str, Any] = self.access.summary() if self.access is not None else {"mac": "none"}
+        out["shadowing_db"] = self.shadow.params.sigma_db if self.shadow is not None else 0.0
+        out["pairs_decided"] = self.decided
+        out["pairs_outage"] = self.counters.lost["outage"]
+        return out

@@ -165,28 +165,35 @@ class InProcess(Hosting):
     def __init__(self, medium: Medium) -> None:
         super().__init__(medium)
         self._outbox: list[tuple[float, ...]] = []
+        self._tick = 0  # the last tick begun
 
     def broadcast(self, row: tuple[float, ...]) -> None:
         """Queue one beacon (a row of :class:`cosim.model.beacon.Col`)."""
         self._outbox.append(row)
 
     def before_tick(self, tick: int) -> None:
-        self.flush()
+        self._tick = tick
+        self._decide(tick)
         self.ring.open(tick)
 
     def flush(self) -> None:
         """Decide the fate of every queued beacon (they are then in flight), in the
         order of the agents that sent them (as a deployment does: an agent restarted
         after a crash broadcasts last in SimPy's order, but is decided in its place)."""
-        if not self._outbox:
+        self._decide(self._tick + 1)
+
+    def _decide(self, until: int) -> None:
+        """The beacons sent at tick ``until - 1``; with a MAC, advanced to ``until`` even
+        when there are none."""
+        if not self._outbox and self.medium.access is None:
             return
-        rows = np.array(self._outbox, dtype=np.float64)
+        rows = np.array(self._outbox, dtype=np.float64).reshape(len(self._outbox), WIDTH)
         self._outbox.clear()
         if rows.shape[0] > 1:
             org = rows[:, ORIGIN]
             if (org[1:] < org[:-1]).any():
                 rows = rows[np.argsort(org, kind="stable")]
-        rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions())
+        rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions(), span=(until - 1, until))
         self.ring.add(rec, ticks, prow)
 
     def close(self) -> None:

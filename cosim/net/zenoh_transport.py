@@ -178,12 +178,13 @@ class ZenohTransport(Hosting):
                 except queue.Empty:
                     continue
             self._take(item)
-        if not self._raw:
+        mac = self.medium.access is not None  # advanced at every tick, beacons or not
+        if not self._raw and not mac:
             return
-        rows = self._decode(tick_lo, tick_hi)
+        rows = self._decode(tick_lo, tick_hi) if self._raw else np.empty((0, wire.ROW_WIDTH))
         self._raw.clear()
-        if rows.shape[0]:
-            rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions())
+        if rows.shape[0] or mac:
+            rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions(), span=(tick_lo, tick_hi))
             self.ring.add(rec, ticks, prow)
 
     def _take(self, item: zsession.Item) -> None:

@@ -155,5 +155,6 @@ class Simulation:
         s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=self.wall_s, complete=self.complete,
                               transport=self.transport.name, packets=pk,
                               links_born=sum(c["links_born"] for c in ac), links_died=sum(c["links_died"] for c in ac),
-                              faults={"injected": self.fault_log.as_list(), "events": self.fault_log.events})
+                              faults={"injected": self.fault_log.as_list(), "events": self.fault_log.events},
+                              medium=self.medium.summary())
         return Result(self.cfg, s, ts)

@@ -49,10 +49,39 @@ def packets(medium: Mapping[str, Any], agents: Sequence[Mapping[str, int]], in_f
     return pk
 
 
+#: the raw counters of the ``medium`` section (:meth:`cosim.net.medium.Medium.summary`): integers
+#: that a deployment's processes add up (``busy_ns`` and ``mac_delay_ns_max``: the largest)
+MEDIUM_RAW = ("frames_offered", "frames_sent", "frames_queue_dropped", "frames_expired", "frames_overlapped",
+              "airtime_ns_by_agent", "busy_ns", "mac_delay_ns_sum", "mac_delay_ns_max", "pairs_decided",
+              "pairs_outage")
+
+
+def medium_section(raw: Mapping[str, Any], sim_time: float) -> dict[str, Any]:
+    """``summary.json``'s ``medium`` section: the raw counters and what they say per second
+    of the run's ``sim_time`` (s): ``airtime_s``, ``utilisation_by_agent`` (airtime per
+    second), ``busy_fraction`` (the share of time some frame was on the air),
+    ``frames_in_queue`` at the end, the MAC delay (offer to end of transmission, ms) and
+    ``outage_faced`` (the share of the pairs the radio decided that it lost to outage)."""
+    out = dict(raw)
+    span = sim_time if sim_time > 0 else float("nan")
+    if "busy_ns" in raw:
+        air = [a * 1e-9 for a in raw["airtime_ns_by_agent"]]
+        sent = raw["frames_sent"]
+        out.update({
+            "airtime_s": sum(air), "utilisation_by_agent": [a / span for a in air],
+            "busy_fraction": raw["busy_ns"] * 1e-9 / span,
+            "frames_in_queue": raw["frames_offered"] - sent - raw["frames_queue_dropped"],
+            "mac_delay_mean_ms": raw["mac_delay_ns_sum"] * 1e-6 / sent if sent else None,
+            "mac_delay_max_ms": raw["mac_delay_ns_max"] * 1e-6 if sent else None})
+    out["outage_faced"] = raw["pairs_outage"] / raw["pairs_decided"] if raw["pairs_decided"] else None
+    return out
+
+
 def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, end_tick: int, wall_s: float,
               complete: bool, transport: str, packets: Mapping[str, Any], links_born: int, links_died: int,
-              faults: Mapping[str, Any]) -> dict[str, Any]:
-    """``summary.json`` of a run that reached ``end_tick`` in ``wall_s`` s of wall time."""
+              faults: Mapping[str, Any], medium: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """``summary.json`` of a run that reached ``end_tick`` in ``wall_s`` s of wall time;
+    ``medium``: the raw counters of a medium with a MAC or shadowing (:func:`medium_section`)."""
     sim_time = end_tick * p.dt
     s: dict[str, Any] = {
         "seed": int(cfg["run"]["seed"]),
@@ -69,4 +98,6 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
     s["faults"] = dict(faults)
     s["links_born"] = links_born
     s["links_died"] = links_died
+    if medium is not None:
+        s["medium"] = medium_section(medium, sim_time)
     return s

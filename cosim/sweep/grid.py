@@ -60,8 +60,8 @@ def _norm_key(key: str) -> str:
     key = key.strip()
     if key == "seed":
         key = "run.seed"
-    if key.count(".") != 1 or not all(key.split(".")):
-        raise ConfigError(f"a grid axis needs a key of the form section.key, got {key!r}")
+    if key.count(".") not in (1, 2) or not all(key.split(".")):
+        raise ConfigError(f"a grid axis needs a key of the form section.key (or section.table.key), got {key!r}")
     if key == "run.seed":
         raise ConfigError("run.seed cannot be a grid axis: give the number of seeds with --seeds")
     return key

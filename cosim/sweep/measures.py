@@ -22,6 +22,9 @@ MEASURES: tuple[str, ...] = (
     "sim_time_s", "spacing_error_median", "spacing_error_median_tail", "spacing_max",
     "spacing_median", "spacing_min", "tail_s", "wall_time_s",
     "outage_lag_s", "tail_spacing_range_max", "tail_spacing_range_median", "tail_speed_rms",
+    # with radio.mac or radio.shadowing (summary.json's medium section)
+    "medium.airtime_s", "medium.busy_fraction", "medium.frames_offered", "medium.frames_sent",
+    "medium.frames_queue_dropped", "medium.mac_delay_mean_ms", "medium.mac_delay_max_ms", "medium.outage_faced",
 )
 
 

@@ -104,10 +104,12 @@ def make_plan(
     for point in _points(axes):
         table = copy.deepcopy(base_table)
         for key, value in point:
-            sec, k = key.split(".")
-            body = table.setdefault(sec, {})
-            if not isinstance(body, dict):
-                raise ConfigError(f"grid axis {key}: {sec} is not a table in the configuration")
+            *path, k = key.split(".")
+            body = table
+            for part in path:
+                body = body.setdefault(part, {})
+                if not isinstance(body, dict):
+                    raise ConfigError(f"grid axis {key}: {part} is not a table in the configuration")
             body[k] = copy.deepcopy(value)
         tables.append((point, table))
     by_point: dict[tuple[tuple[str, Any], ...], list[RunSpec]] = {}
