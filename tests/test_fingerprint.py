@@ -4,7 +4,8 @@ Each case's fingerprint is a SHA-256 over ``summary.json`` without the keys that
 measure the machine (:data:`cosim.testing.WALL_KEYS`) and over every array of
 ``timeseries.npz`` (name, dtype, shape, bytes). The cases cover every J source,
 neighbour rule, scenario, delay preset, burst loss, correlated fading, every fault
-kind, the zenoh transport and a 3-process deployment with a crash.
+kind, both MACs (csma with capture and shadowing, tdma), the zenoh transport and a
+3-process deployment with a crash.
 
 A change meant to alter results updates ``tests/fingerprints.json`` in a commit of
 its own, saying why::
@@ -70,6 +71,10 @@ CASES: dict[str, tuple[dict[str, Any], list[str], str]] = {
     "every_fault": ({"faults": _ALL_FAULTS}, ["sim.duration=0.6", 'esc.j_source="packets"'], "inproc"),
     "crash_restart": ({"faults": [{"kind": "crash", "agent": 4, "start": 0.2, "restart": 0.35}]},
                       ["sim.duration=0.6", 'esc.j_source="packets"'], "inproc"),
+    "csma_capture_shadowing": ({}, ["sim.duration=0.3", 'radio.mac.preset="wifi-adhoc"', 'esc.j_source="packets"',
+                                    "radio.mac.capture=true", "radio.shadowing.sigma_db=6"], "inproc"),
+    "tdma_wirelesshart": ({}, ["sim.duration=0.5", 'radio.mac.preset="wirelesshart"', "radio.beacon_hz=100",
+                               'esc.j_source="packets"', "radio.mac.queue_len=2"], "inproc"),
     "zenoh_transport": ({}, ["sim.duration=0.3", 'esc.j_source="packets"', 'sim.transport="zenoh"',
                              "radio.extra_loss=0.1"], "zenoh"),
     "deploy3_crash": ({"faults": [{"kind": "crash", "agent": 9, "start": 0.1, "restart": 0.2}]},
