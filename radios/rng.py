@@ -51,6 +51,7 @@ class Stream(IntEnum):
     SHADOW_KB = 16  #: shadowing: wavenumber of a term, higher-id endpoint
     SHADOW_KB_DIR = 17
     SHADOW_PHASE = 18  #: shadowing: phase of a term
+    BEACON_PHASE = 19  #: the tick an agent's beacons start at (sender = the agent, receiver and seq 0)
 
 
 def _mix(z: npt.NDArray[np.uint64]) -> npt.NDArray[np.uint64]:

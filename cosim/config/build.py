@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from cosim.config import faults as F
 from cosim.config.checks import beacon_ticks, mac_phy
 from cosim.config.errors import ConfigError
@@ -26,6 +28,7 @@ from radios import (
     Reception,
     Shadowing,
     Tdma,
+    rng,
 )
 from radios.airtime import phy
 from radios.estimators import EstimatorParams
@@ -146,7 +149,19 @@ def agent(cfg: Cfg) -> AgentParams:
         ),
         max_delay=max_delay(cfg),
         extrapolate=cfg["control"]["extrapolate"],
+        beacon_offsets=beacon_offsets(cfg),
     )
+
+
+def beacon_offsets(cfg: Cfg) -> tuple[int, ...]:
+    """``radio.beacon_phase = "random"``: the tick of its first beacon period each agent's
+    beacons start at, uniform over the period, drawn from the seed (keyed by the agent);
+    ``"aligned"``: () (every agent at its start)."""
+    if cfg["radio"]["beacon_phase"] == "aligned":
+        return ()
+    n, period = len(cfg["scenario"]["positions"]), beacon_ticks(cfg)
+    u = rng.uniform(int(cfg["run"]["seed"]), np.arange(n), 0, 0, rng.Stream.BEACON_PHASE)
+    return tuple(int(k) for k in np.minimum(np.floor(u * period), period - 1).astype(np.int64))
 
 
 def medium(cfg: Cfg, log: F.FaultLog | None = None) -> Medium:
@@ -177,15 +192,10 @@ def validate(cfg: Cfg) -> None:
     """Build every part once so that any remaining error shows before the run."""
     try:
         radio(cfg)
+        mac(cfg)
+        shadowing(cfg)
         agent(cfg)
     except ValueError as e:
         if isinstance(e, ConfigError):
             raise
         raise ConfigError(str(e)) from None
-    try:
-        mac(cfg)
-        shadowing(cfg)
-    except ValueError as e:
-        if isinstance(e, ConfigError):
-            raise
-        raise ConfigError(f"radio.mac: {e}") from None

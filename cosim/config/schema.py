@@ -166,6 +166,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "radio": {
         "beacon_hz": Field(NUM, 1000.0, "beacon rate per agent, Hz", _gt(0)),
+        "beacon_phase": Field(str, "aligned", "when each agent's beacons start: aligned (all at tick 0) or random (at a tick of its first period drawn from the seed: unsynchronised timers)", choices=("aligned", "random")),
         "outage": Field(str, _d(RadioParams, "outage"), "outage model", choices=OUTAGE_MODELS),
         "doppler_hz": Field(NUM, _d(CorrelatedFading, "doppler_hz"), "Doppler of the correlated fading, Hz", _ge(0)),
         "extra_loss": Field(NUM, _d(RadioParams, "extra_loss"), "independent extra loss probability", _prob),

@@ -32,6 +32,7 @@ class AgentParams:
     estimator: EstimatorParams
     max_delay: float  #: largest delay a packet can have, s
     extrapolate: bool = False
+    beacon_offsets: tuple[int, ...] = ()  #: per agent, ticks its beacons start after its start (): none
 
     def array(self) -> Array:
         """The kernel's parameter vector (:class:`cosim.model.tick.Param`), by name."""

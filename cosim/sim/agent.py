@@ -169,6 +169,8 @@ class Agent:
         g = self.G
         life = self.life
         yield self.env.timeout(0)  # NORMAL priority: after every control tick at t
+        if self.p.beacon_offsets and self.p.beacon_offsets[self.id]:  # radio.beacon_phase = "random"
+            yield self.env.timeout(self.p.beacon_offsets[self.id])
         while self._running(life):
             x, y = float(g[Own.X]), float(g[Own.Y])
             t = self.tick * dt

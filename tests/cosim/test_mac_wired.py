@@ -117,6 +117,25 @@ def test_tdma_agents_sharing_a_slot_always_collide() -> None:
     assert _balanced(s)
 
 
+def test_random_beacon_phases_spread_the_beacons_and_their_contention() -> None:
+    """radio.beacon_phase = "random": each agent starts beaconing at a tick of its first
+    period drawn from the seed (the same in every layout, another for another seed).
+    Ten agents at 100 Hz over csma: in phase, every beacon contends with nine others at
+    the same instant and nearly half the pairs collide; spread over the 10 ticks of a
+    period, only agents drawn to the same tick contend."""
+    base = ["sim.duration=0.5", 'radio.mac.preset="wifi-adhoc"', "radio.beacon_hz=100", 'radio.outage="none"']
+    c = config.resolve({}, [*base, 'radio.beacon_phase="random"'])
+    offsets = build.agent(c).beacon_offsets
+    assert len(offsets) == 10 and all(0 <= k < 10 for k in offsets) and len(set(offsets)) > 3
+    assert offsets == build.agent(config.resolve({}, [*base, 'radio.beacon_phase="random"'])).beacon_offsets
+    assert offsets != build.agent(config.resolve({}, [*base, 'radio.beacon_phase="random"', "run.seed=2"])).beacon_offsets
+    assert build.agent(config.resolve({}, base)).beacon_offsets == ()
+    aligned = _run(None, base).summary["packets"]
+    spread = Simulation(c).run().summary["packets"]
+    assert aligned["lost_by_cause"]["collided"] > 0.3 * aligned["sent"]
+    assert spread["lost_by_cause"]["collided"] < 0.5 * aligned["lost_by_cause"]["collided"]
+
+
 def test_a_short_lifetime_expires_what_waited_longer() -> None:
     """With radio.mac.lifetime_ms = 3 ms the receivers drop the saturated channel's late
     frames as ``expired`` (none is rejected by the time check: the bound covers the rest)."""

@@ -4,8 +4,8 @@ over zenoh and in a deployment whose windows keep the MAC's lookahead."""
 
 from __future__ import annotations
 
+import copy
 from pathlib import Path
-from typing import Any
 
 import pytest
 
@@ -14,27 +14,20 @@ from cosim.config import ConfigError
 from cosim.deploy.coordinator import Coordinator
 from cosim.deploy.launch import deploy
 from cosim.net import zsession
-from cosim.sim.kernel import Simulation
-from tests.zenoh.zhelpers import assert_identical, with_transport
+from tests.zenoh.zhelpers import FAULTS, assert_identical, run_closed, with_transport
 
 CSMA = ["sim.duration=0.2", 'esc.j_source="packets"', 'radio.mac.preset="wifi-adhoc"', "radio.extra_loss=0.05"]
 TDMA = ["sim.duration=0.3", 'esc.j_source="packets"', 'radio.mac.preset="wirelesshart"', "radio.beacon_hz=100",
-        "radio.shadowing.sigma_db=6"]
+        "radio.shadowing.sigma_db=6", 'radio.beacon_phase="random"']
 
 
-def _run(cfg: dict[str, Any]) -> Any:
-    sim = Simulation(cfg)
-    try:
-        return sim.run()
-    finally:
-        sim.close()
 
 
 def test_csma_over_zenoh_equals_inproc() -> None:
     cfg = config.resolve({}, CSMA)
-    a = _run(with_transport(cfg, "inproc"))
+    a = run_closed(with_transport(cfg, "inproc"))
     assert a.summary["packets"]["lost_by_cause"]["collided"] > 0 and a.summary["medium"]["frames_queue_dropped"] > 0
-    assert_identical(a, _run(with_transport(cfg, "zenoh")))
+    assert_identical(a, run_closed(with_transport(cfg, "zenoh")))
 
 
 def test_csma_in_two_processes_equals_inproc(tmp_path: Path) -> None:
@@ -43,16 +36,28 @@ def test_csma_in_two_processes_equals_inproc(tmp_path: Path) -> None:
     cfg = config.resolve({}, CSMA)
     b = deploy(cfg, 2, log_dir=tmp_path)
     assert b.summary["deploy"]["window_ticks"] == 1
-    assert_identical(_run(cfg), b)
+    assert_identical(run_closed(cfg), b)
+
+
+def test_csma_in_three_processes_under_faults_equals_inproc(tmp_path: Path) -> None:
+    """Spoofed senders, offset clocks, corrupted, duplicated and held-back packets, a
+    blackout, and a crash with a restart (the new life replays the windows before it:
+    its MAC sees every frame again): still the in-process run."""
+    cfg = config.resolve(copy.deepcopy(FAULTS), ['radio.mac.preset="wifi-adhoc"'])
+    b = deploy(cfg, 3, log_dir=tmp_path)
+    a = run_closed(cfg)
+    assert a.summary["faults"]["events"] and a.summary["packets"]["lost_by_cause"]["collided"] > 0
+    assert_identical(a, b)
 
 
 def test_tdma_in_three_processes_with_six_tick_windows_equals_inproc(tmp_path: Path) -> None:
     """WirelessHART's lookahead is 6 ticks of 1 ms (tx offset + airtime = 5.48 ms): the
-    window the deployment takes by default, with shadowing on every link."""
+    window the deployment takes by default, with shadowing on every link and the
+    beacons of each agent starting at a tick of its own."""
     cfg = config.resolve({}, TDMA)
     b = deploy(cfg, 3, log_dir=tmp_path)
     assert b.summary["deploy"]["window_ticks"] == 6
-    a = _run(cfg)
+    a = run_closed(cfg)
     assert a.summary["medium"]["frames_sent"] > 0 and a.summary["medium"]["shadowing_db"] == 6.0
     assert_identical(a, b)
 

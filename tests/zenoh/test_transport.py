@@ -11,20 +11,12 @@ import pytest
 from cosim.net import wire, zsession
 from cosim.net.zenoh_transport import TransportError, ZenohTransport
 from cosim.sim.kernel import Simulation
-from tests.zenoh.zhelpers import FAULTS, assert_identical, with_transport
-
-
-def _run(cfg: dict[str, Any]) -> Any:
-    sim = Simulation(cfg)
-    try:
-        return sim.run()
-    finally:
-        sim.close()
+from tests.zenoh.zhelpers import FAULTS, assert_identical, run_closed, with_transport
 
 
 def test_zenoh_equals_inproc_bit_for_bit(short_paper: dict[str, Any]) -> None:
-    a = _run(with_transport(short_paper, "inproc"))
-    b = _run(with_transport(short_paper, "zenoh"))
+    a = run_closed(with_transport(short_paper, "inproc"))
+    b = run_closed(with_transport(short_paper, "zenoh"))
     assert b.summary["transport"] == "zenoh"
     assert b.summary["packets"]["sent"] > 0 and b.summary["packets"]["lost"] > 0
     assert b.summary["packets"]["rejected"] == 0
@@ -39,7 +31,7 @@ def test_zenoh_equals_inproc_with_delays_and_bursts(sets: list[str]) -> None:
     from cosim import config
 
     cfg = config.resolve({}, ["sim.duration=0.3", *sets])
-    assert_identical(_run(with_transport(cfg, "inproc")), _run(with_transport(cfg, "zenoh")))
+    assert_identical(run_closed(with_transport(cfg, "inproc")), run_closed(with_transport(cfg, "zenoh")))
 
 
 def test_zenoh_equals_inproc_under_faults() -> None:
@@ -48,9 +40,9 @@ def test_zenoh_equals_inproc_under_faults() -> None:
     from cosim import config
 
     cfg = config.resolve(FAULTS)
-    a = _run(with_transport(cfg, "inproc"))
+    a = run_closed(with_transport(cfg, "inproc"))
     assert a.summary["packets"]["rejected_by_reason"].get("sender", 0) > 0
-    assert_identical(a, _run(with_transport(cfg, "zenoh")))
+    assert_identical(a, run_closed(with_transport(cfg, "zenoh")))
 
 
 def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) -> None:

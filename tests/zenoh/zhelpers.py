@@ -16,6 +16,17 @@ def with_transport(cfg: dict[str, Any], kind: str) -> dict[str, Any]:
     return c
 
 
+def run_closed(cfg: dict[str, Any]) -> Any:
+    """The result of a run of ``cfg`` in this process, its transport closed after."""
+    from cosim.sim.kernel import Simulation
+
+    sim = Simulation(cfg)
+    try:
+        return sim.run()
+    finally:
+        sim.close()
+
+
 def assert_identical(a: Any, b: Any, *, but_rejections: bool = False) -> None:
     """Summary figures (wall-clock ones aside) equal, every time series array equal;
     ``but_rejections``: the counters of foreign input aside (:func:`without_rejections`)."""
