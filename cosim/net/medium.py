@@ -5,7 +5,9 @@ a packet sent at tick ``s`` arriving at ``t_a`` (s) is first visible at tick
 ``max(s + 1, ceil(t_a / dt))``, i.e. the first tick at or after its arrival and
 strictly after its sending. Transports call :meth:`Medium.fates` either at the
 sender (in-process: all receivers at once) or at each receiver (zenoh): the
-draws are keyed per packet, so where they are made does not change them.
+draws are keyed per packet, so where they are made does not change them. With a
+MAC (``radio.mac``) the beacons go through the team's MAC first
+(:mod:`cosim.net.access`, cosim/docs/radio.md).
 """
 
 from __future__ import annotations
