@@ -1,7 +1,8 @@
 """Configuration: a TOML file whose defaults are the paper's scenario.
 
 A configuration is a two-level table ``section.key = value`` (plus the top-level
-``seed``). :data:`SCHEMA` lists every key with its type, default, unit and
+``seed``); the radio's MAC and shadowing are sub-tables of it, ``[radio.mac]`` and
+``[radio.shadowing]`` (keys ``radio.mac.kind`` and so on). :data:`SCHEMA` lists every key with its type, default, unit and
 range. Values are resolved in this order, later winning: schema defaults, the
 named scenario's defaults (:mod:`cosim.config.scenarios`), the radio delay preset,
 the file, then ``--set section.key=value`` overrides. :func:`resolve` checks
