@@ -515,3 +515,15 @@ def test_a_sweep_folder_in_use_is_refused(tmp_path: Path, capsys: pytest.Capture
         line = one_line(capsys.readouterr().err)
         assert str(out) in line and f"pid {os.getpid()}" in line
         assert outdir.contents(out) == []
+
+
+def test_a_sub_table_key_is_a_grid_axis() -> None:
+    """``radio.mac.kind`` (a key of the ``[radio.mac]`` sub-table) sweeps like any key,
+    next to the file's own keys of that sub-table."""
+    table = {"radio": {"mac": {"queue_len": 2}}}
+    plan = sweep.make_plan(table, [sweep.parse_grid('radio.mac.kind="csma","tdma"')], 1, "x", ["sim.duration=0.2"])
+    got = [(r.cfg["radio"]["mac"]["kind"], r.cfg["radio"]["mac"]["queue_len"]) for r in plan.runs]
+    assert got == [("csma", 2), ("tdma", 2)]
+    assert all("radio.mac.kind=" in r.name for r in plan.runs)
+    with pytest.raises(config.ConfigError, match=r"section\.key"):
+        sweep.parse_grid("radio.mac.kind.x=1,2")
