@@ -129,10 +129,8 @@ class State:
         """The windows (:func:`cosim.deploy.sync.window_ticks`, at most the medium's
         lookahead) and the crash faults' plan (:func:`cosim.deploy.crashes.schedule`)."""
         from cosim.deploy import crashes
-        from cosim.net.medium import Medium
-        from radios import Radio
 
-        medium = Medium(Radio(build.radio(self.cfg), int(self.cfg["run"]["seed"]), self.n), self.dt)
+        medium = build.medium(self.cfg)
         self.lookahead_ticks = medium.lookahead_ticks()
         self.window_ticks = window_ticks(medium, self.dt, lookahead_ms)
         self.n_windows = P.windows(self.total_ticks, self.window_ticks)
