@@ -1,8 +1,10 @@
 """Compiled per-packet hot path (numba when available, plain Python otherwise).
 
 The functions here are written once, in the subset of Python that numba
-compiles; without numba they run unchanged as (slow) Python. They reproduce
-:func:`radios.rng.hash64` exactly: ``tests/radios/test_rng.py`` checks it.
+compiles; without numba they run unchanged as (slow) Python. Their draws are those
+of :mod:`radios._draw_kernel` (bit for bit :func:`radios.rng.hash64`); the loss
+models with memory are :mod:`radios._loss_kernel`, decided in the same pass
+(:func:`decide_link`).
 """
 
 from __future__ import annotations
@@ -12,50 +14,29 @@ from typing import Any
 
 import numpy as np
 
+from radios._draw_kernel import (  # noqa: F401 - the draws, re-exported for the package's tests
+    GOLDEN,
+    S_DELAY,
+    S_EXTRA,
+    S_OUTAGE,
+    key_hash,
+    link_unit,
+    mix,
+    to_unit,
+)
+from radios._fading_kernel import fading_power
 from radios._jit import HAVE_NUMBA, jit, jit_inline  # noqa: F401 - re-exported for the kernels of both packages
+from radios._loss_kernel import (  # noqa: F401 - the causes, re-exported
+    BLACKOUT,
+    BURST,
+    CAUSE_NAMES,
+    DELIVERED,
+    EXTRA,
+    FAULT,
+    OUTAGE,
+    memory_cause,
+)
 from radios.channel import outage_at
-
-GOLDEN = np.uint64(0x9E3779B97F4A7C15)
-M1 = np.uint64(0xBF58476D1CE4E5B9)
-M2 = np.uint64(0x94D049BB133111EB)
-TWO_M52 = 2.0**-52
-
-# loss causes, in the order they are checked
-DELIVERED = 0
-OUTAGE = 1
-EXTRA = 2
-BURST = 3
-BLACKOUT = 4
-FAULT = 5
-CAUSE_NAMES = ("delivered", "outage", "extra", "burst", "blackout", "fault")
-
-# stream ids (same values as radios.rng.Stream)
-S_OUTAGE = np.uint64(1)
-S_EXTRA = np.uint64(2)
-S_DELAY = np.uint64(6)
-
-
-@jit
-def mix(z: np.uint64) -> np.uint64:
-    z = (z ^ (z >> np.uint64(30))) * M1
-    z = (z ^ (z >> np.uint64(27))) * M2
-    return z ^ (z >> np.uint64(31))
-
-
-@jit
-def key_hash(seed: Any, sender: Any, receiver: Any, seq: Any, stream: Any) -> np.uint64:
-    """:func:`radios.rng.hash64` of one key (non-negative integers)."""
-    z = mix(np.uint64(seed) + GOLDEN)
-    z = mix((z ^ np.uint64(sender)) + GOLDEN)
-    z = mix((z ^ np.uint64(receiver)) + GOLDEN)
-    z = mix((z ^ np.uint64(seq)) + GOLDEN)
-    return mix((z ^ np.uint64(stream)) + GOLDEN)
-
-
-@jit
-def to_unit(h: np.uint64) -> float:
-    # same as radios.rng.uniform: exact midpoints of the top 52 bits, never 0 or 1
-    return (float(h >> np.uint64(12)) + 0.5) * TWO_M52
 
 
 @jit
@@ -129,9 +110,54 @@ def decide_one(z: np.uint64, c: int, dist: float, t_send: float, outage_c: float
     return c, t_send + delay_from_u(to_unit(mix((z ^ S_DELAY) + GOLDEN)), delay_code, dp)
 
 
+
+
+
+
+
+
+
+
+
+
+
+
+@jit
+def decide_link(prefix: np.ndarray, snd: Any, seq: Any, t_send: float, r: int, dist: float, c: int,
+                outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
+                dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any) -> tuple[int, float]:
+    """Cause and arrival time (s) of packet ``seq`` of ``snd`` to ``r``, with the link's
+    FIFO state (``last_arrival``, updated in place when ``fifo``) and the loss models
+    with memory of ``mem`` (:func:`memory_cause`; None: none, compiled away), decided
+    in the same compiled pass before the independent outage and extra loss.
+    :meth:`radios.Radio.link_args` gives every argument but the pair's own."""
+    zp = prefix[snd, r]
+    if mem is not None:
+        if c == 0:
+            c = memory_cause(mem, prefix, snd, r, seq, t_send, dist, outage_c, nu_p)
+    c, a = decide_one(mix((zp ^ np.uint64(seq)) + GOLDEN), c, dist, t_send,
+                      outage_c, nu_p, use_outage, p_extra, delay_code, dp)
+    if c == 0 and fifo:
+        if a < last_arrival[snd, r]:
+            a = last_arrival[snd, r]
+        last_arrival[snd, r] = a
+    return c, a
+
+
+@jit
+def decide_pair(prefix: np.ndarray, snd: Any, seq: Any, t_send: float, r: int, dist: float, c: int,
+                outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
+                dp: np.ndarray, fifo: bool, last_arrival: np.ndarray) -> tuple[int, float]:
+    """:func:`decide_link` for a radio without memory (:attr:`radios.Radio.stateless`,
+    :meth:`radios.Radio.pair_args`)."""
+    return decide_link(prefix, snd, seq, t_send, r, dist, c, outage_c, nu_p, use_outage, p_extra,
+                       delay_code, dp, fifo, last_arrival, None)
+
+
 @jit
 def decide_broadcast(
-    prefix_row: np.ndarray,  # uint64[n_agents]: hash prefix of (seed, sender, receiver)
+    prefix: np.ndarray,  # uint64[n, n]: hash prefix of (seed, sender, receiver)
+    sender: int,
     receivers: np.ndarray,  # int64[k]
     dist: np.ndarray,  # float64[k], m
     seq: int,
@@ -143,36 +169,16 @@ def decide_broadcast(
     delay_code: int,
     dp: np.ndarray,
     fifo: bool,
-    last_arrival_row: np.ndarray,  # float64[n_agents], updated in place when fifo
+    last_arrival: np.ndarray,  # float64[n, n], updated in place when fifo
+    mem: Any,  # the loss models with memory (decide_link), or None
     cause: np.ndarray,  # int8[k], in: causes decided before (0 = none); out: final
     arrival: np.ndarray,  # float64[k], out: arrival time, s
 ) -> None:
-    s = np.uint64(seq)
+    """:func:`decide_link` of packet ``seq`` of ``sender`` to each of ``receivers``."""
     for k in range(receivers.shape[0]):
-        r = receivers[k]
-        c, a = decide_one(mix((prefix_row[r] ^ s) + GOLDEN), cause[k], dist[k], t_send,
-                          outage_c, nu_p, use_outage, p_extra, delay_code, dp)
-        if c == 0 and fifo:
-            if a < last_arrival_row[r]:
-                a = last_arrival_row[r]
-            last_arrival_row[r] = a
-        cause[k] = c
-        arrival[k] = a
-
-
-@jit
-def decide_pair(prefix: np.ndarray, snd: Any, seq: Any, t_send: float, r: int, dist: float, c: int,
-                outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
-                dp: np.ndarray, fifo: bool, last_arrival: np.ndarray) -> tuple[int, float]:
-    """Cause and arrival time (s) of packet ``seq`` of ``snd`` to ``r``, with the link's
-    FIFO state (``last_arrival``, updated in place when ``fifo``)."""
-    c, a = decide_one(mix((prefix[snd, r] ^ np.uint64(seq)) + GOLDEN), c, dist, t_send,
-                      outage_c, nu_p, use_outage, p_extra, delay_code, dp)
-    if c == 0 and fifo:
-        if a < last_arrival[snd, r]:
-            a = last_arrival[snd, r]
-        last_arrival[snd, r] = a
-    return c, a
+        cause[k], arrival[k] = decide_link(prefix, sender, seq, t_send, receivers[k], dist[k], cause[k],
+                                           outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
+                                           last_arrival, mem)
 
 
 @jit
@@ -191,15 +197,16 @@ def decide_pairs(
     dp: np.ndarray,
     fifo: bool,
     last_arrival: np.ndarray,  # float64[n, n], updated in place when fifo
+    mem: Any,
     cause: np.ndarray,  # int8[k], in: causes decided before (0 = none); out: final
     arrival: np.ndarray,  # float64[k], out: arrival time, s
 ) -> None:
     """Like :func:`decide_broadcast` for arbitrary (sender, seq, receiver) pairs.
     Pairs of one link must come in sequence order (FIFO state)."""
     for k in range(receivers.shape[0]):
-        cause[k], arrival[k] = decide_pair(prefix, senders[k], seqs[k], t_send[k], receivers[k], dist[k],
+        cause[k], arrival[k] = decide_link(prefix, senders[k], seqs[k], t_send[k], receivers[k], dist[k],
                                            cause[k], outage_c, nu_p, use_outage, p_extra, delay_code, dp,
-                                           fifo, last_arrival)
+                                           fifo, last_arrival, mem)
 
 
 @jit
@@ -217,6 +224,7 @@ def decide_rows(
     dp: np.ndarray,
     fifo: bool,
     last_arrival: np.ndarray,
+    mem: Any,
     cause: np.ndarray,
     arrival: np.ndarray,
 ) -> None:
@@ -224,9 +232,10 @@ def decide_rows(
     beacon row ``rows[b[k]]`` (as ``rows[b, 0].astype(np.int64)`` etc. would give)."""
     for k in range(receivers.shape[0]):
         i = b[k]
-        cause[k], arrival[k] = decide_pair(prefix, np.int64(rows[i, 0]), np.int64(rows[i, 1]), rows[i, 3],
+        cause[k], arrival[k] = decide_link(prefix, np.int64(rows[i, 0]), np.int64(rows[i, 1]), rows[i, 3],
                                            receivers[k], dist[k], cause[k], outage_c, nu_p, use_outage,
-                                           p_extra, delay_code, dp, fifo, last_arrival)
+                                           p_extra, delay_code, dp, fifo, last_arrival, mem)
+
 
 
 @jit
@@ -249,3 +258,13 @@ def snr_pairs(prefix: np.ndarray, senders: np.ndarray, seqs: np.ndarray, receive
         z = mix((prefix[senders[k], receivers[k]] ^ np.uint64(seqs[k])) + GOLDEN)
         out[k] = (snr0_db + 10.0 * nu_p * math.log10(r0 / dist[k])
                   + 10.0 * math.log10(fade_power(z, use_outage)))
+
+
+@jit
+def snr_pairs_faded(prefix: np.ndarray, fd: Any, senders: np.ndarray, receivers: np.ndarray, t_send: np.ndarray,
+                    dist: np.ndarray, snr0_db: float, r0: float, nu_p: float, out: np.ndarray) -> None:
+    """:func:`snr_pairs` under Clarke fading: |h|^2 of each link at its send time (s)
+    (:func:`fading_power`), the same as decides its outage."""
+    for k in range(receivers.shape[0]):
+        out[k] = (snr0_db + 10.0 * nu_p * math.log10(r0 / dist[k])
+                  + 10.0 * math.log10(fading_power(prefix, fd, senders[k], receivers[k], t_send[k])))

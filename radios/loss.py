@@ -1,24 +1,34 @@
 """Loss models with memory: Gilbert-Elliott bursts, time-correlated fading, blackouts.
 
-Independent outage and independent extra loss are memoryless and decided in the
-compiled hot path (:mod:`radios._kernels`). The models here carry a state per
-link (sender, receiver) that evolves with the sender's sequence number. That
-state is still a pure function of ``(seed, sender, receiver, seq)``: the state
-at ``seq`` is defined by the recursion over the counter-based draws of
-``0..seq``. Evaluating a link's packets in order costs one step each; a gap
-costs one step per skipped number; going back in time recomputes from 0. So a
-packet's fate never depends on the order in which it is asked for.
+Independent outage and independent extra loss are memoryless. The models here are
+still pure functions of a packet's key, and all three are decided in the compiled
+hot path (:func:`radios._kernels.decide_link`):
+
+* **Blackouts** depend on ``(sender, receiver, t_send)`` only.
+* **Gilbert-Elliott bursts** carry a state per directed link (sender, receiver) that
+  evolves with the sender's sequence number. The state at ``seq`` is defined by the
+  recursion over the counter-based draws of ``0..seq``
+  (:func:`radios._loss_kernel.burst_bad`): evaluating a link's packets in order costs one
+  step each, a gap one step per skipped number, going back in time a recursion from
+  0. So a packet's fate never depends on the order in which it is asked for.
+* **Correlated fading** (``CorrelatedFading``, model ``"clarke"``) is a gain per
+  unordered link that is a function of ``(seed, link, t_send)`` (:mod:`radios.fading`):
+  no state at all. The older Gauss-Markov chain stepped per packet (model
+  ``"gauss-markov"``, :class:`FadingChain`) is kept for comparison; its memory in
+  seconds depends on the beacon rate.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 from scipy.special import j0
 
+from radios import _loss_kernel as LK
 from radios import _validate as v
 from radios import rng
 from radios.rng import Stream
@@ -85,28 +95,58 @@ class GilbertElliott:
         return GilbertElliott(p_gb=min(p_gb, 1.0), p_bg=p_bg, loss_good=0.0, loss_bad=1.0)
 
 
+FadingModel = Literal["clarke", "gauss-markov"]
+
+
 @dataclass(frozen=True)
 class CorrelatedFading:
-    """Gauss-Markov complex gain, replacing the independent Rayleigh draws.
+    """Time-correlated Rayleigh fading, replacing the independent draws per packet.
 
-    ``h_n = rho h_{n-1} + sqrt(1 - rho^2) w_n`` with ``w_n ~ CN(0, 1)``, so that
-    ``|h_n|^2 ~ Exp(1)`` at every packet (the marginal outage is unchanged) while
-    successive packets see correlated fades. ``rho = J0(2 pi f_D T)`` (Clarke's
-    model) with the Doppler ``f_D = speed / wavelength`` (Hz) and the packet
-    interval ``T`` (s). At 2.4 GHz the wavelength is 0.125 m: a link moving at
-    1 m/s has f_D = 8 Hz and decorrelates over ~0.4 wavelength, i.e. ~50 ms.
+    ``"clarke"``: each link's complex gain ``h(t)`` is Clarke's (Jakes')
+    process, ``E[h(t + tau) h*(t)] = J0(2 pi f_D tau)`` at any lag ``tau`` (s), with
+    ``|h|^2 ~ Exp(1)`` at every instant (the outage probability is unchanged), the same
+    in both directions of a link, evaluated at each packet's send time: a sum of
+    ``terms`` sinusoids per quadrature (:mod:`radios.fading`). ``f_D = speed /
+    wavelength`` (Hz); at 2.4 GHz the wavelength is 0.125 m, so a link moving at
+    1 m/s has f_D = 8 Hz: |h|^2 (correlation J0^2) is half decorrelated after
+    0.18/f_D = 22 ms and h has its first zero at 0.38/f_D = 48 ms, at any beacon rate.
+
+    ``"gauss-markov"``: the older chain ``h_n = rho h_{n-1} + sqrt(1 - rho^2) w_n``,
+    ``w_n ~ CN(0, 1)``, per directed link and packet, ``rho = J0(2 pi f_D T)`` with
+    the packet interval ``interval_s`` (s). It matches Clarke at one lag only: its
+    correlation over k packets is ``rho^k ~ exp(-k (pi f_D T)^2)``, a memory of about
+    ``1/(pi^2 f_D^2 T)`` s that grows with the beacon rate (1.58 s at 1 kHz, 0.156 s
+    at 100 Hz for 8 Hz). Kept to compare with; not compiled (slow). The default, for
+    now: the next change makes ``"clarke"`` the default.
     """
 
-    doppler_hz: float = 8.0
-    interval_s: float = 1e-3
+    doppler_hz: float = 8.0  #: maximum Doppler shift f_D, Hz
+    interval_s: float = 1e-3  #: packet interval T of the "gauss-markov" chain, s (unused by "clarke")
+    model: FadingModel = "gauss-markov"
+    terms: int = 16  #: sinusoids per quadrature of the "clarke" model
 
     def __post_init__(self) -> None:
         v.non_negative("fading.doppler_hz", self.doppler_hz)
         v.positive("fading.interval_s", self.interval_s)
+        if self.model not in ("clarke", "gauss-markov"):
+            raise ValueError(f"fading.model must be 'clarke' or 'gauss-markov', got {self.model!r}")
+        v.positive_int("fading.terms", self.terms)
+        if self.terms < 8:
+            raise ValueError(f"fading.terms must be >= 8 (fewer sinusoids do not give one link "
+                             f"Clarke's fade statistics), got {self.terms!r}")
 
     @property
     def rho(self) -> float:
+        """Correlation of the "gauss-markov" chain from one packet to the next."""
         return float(j0(2.0 * math.pi * self.doppler_hz * self.interval_s))
+
+    def correlation(self, lag_s: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """``E[h(t + lag) h*(t)]`` at ``lag_s`` (s): ``J0(2 pi f_D lag)`` ("clarke");
+        ``rho^(|lag|/T)`` at whole numbers of packets ("gauss-markov")."""
+        lag = np.asarray(lag_s, dtype=np.float64)
+        if self.model == "clarke":
+            return np.asarray(j0(2.0 * math.pi * self.doppler_hz * lag), dtype=np.float64)
+        return np.asarray(self.rho ** (np.abs(lag) / self.interval_s), dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -129,23 +169,47 @@ class Blackout:
         if (self.link is None) == (self.agent is None):
             raise ValueError(f"blackout needs exactly one of link or agent, got {self!r}")
 
-    def mask(self, sender: int, receivers: IntArray, t_send: float) -> BoolArray:
-        if not self.start <= t_send < self.end:
-            return np.zeros(receivers.shape, dtype=bool)
+    def row(self) -> tuple[float, float, float, float]:
+        """(start, end, a, b) for the compiled path; b = -1: every link of agent a."""
         if self.agent is not None:
-            if sender == self.agent:
-                return np.ones(receivers.shape, dtype=bool)
-            return np.asarray(receivers == self.agent)
+            return (self.start, self.end, float(self.agent), -1.0)
         a, b = self.link  # type: ignore[misc]
-        if sender == a:
-            return np.asarray(receivers == b)
-        if sender == b:
-            return np.asarray(receivers == a)
-        return np.zeros(receivers.shape, dtype=bool)
+        return (self.start, self.end, float(a), float(b))
+
+
+class BurstChain:
+    """Gilbert-Elliott state of every directed link of ``n_agents`` agents under
+    ``seed`` (compiled: :func:`radios._loss_kernel.burst_lost`); :meth:`lost` gives the
+    burst losses. Bit for bit the recursion of the module docstring."""
+
+    def __init__(self, n_agents: int, seed: int, model: GilbertElliott) -> None:
+        self.seed = seed
+        self.model = model
+        self._prefix = rng.prefix_table(seed, n_agents)
+        self.state = burst_state(model, n_agents)
+
+    def lost(self, sender: int, receivers: IntArray, seq: int) -> BoolArray:
+        """Whether packet ``seq`` of ``sender`` is lost to each of ``receivers``."""
+        rx = np.ascontiguousarray(receivers, dtype=np.int64)
+        out = np.empty(rx.shape, dtype=np.bool_)
+        LK.burst_lost_row(self._prefix, int(sender), rx, int(seq), *self.state, out)
+        return out
+
+
+def burst_state(model: GilbertElliott | None, n_agents: int
+                ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint8], IntArray]:
+    """``(ge, bad, last)`` of :func:`radios._loss_kernel.burst_bad`: the model's
+    parameters and every link's state, none evaluated yet (empty without a model)."""
+    if model is None:
+        return np.zeros(0), np.zeros((0, 0), dtype=np.uint8), np.zeros((0, 0), dtype=np.int64)
+    ge = np.array([model.p_gb, model.p_bg, model.loss_good, model.loss_bad, model.pi_bad])
+    return (ge, np.zeros((n_agents, n_agents), dtype=np.uint8),
+            np.full((n_agents, n_agents), -1, dtype=np.int64))
 
 
 class _LinkChain:
-    """Per-link state of a recursion over sequence numbers (see module docstring)."""
+    """Per-link state of a recursion over sequence numbers, in numpy (the
+    "gauss-markov" fading)."""
 
     def __init__(self, n_agents: int, seed: int, init: float | complex) -> None:
         self.seed = seed
@@ -192,31 +256,9 @@ class _LinkChain:
         return out
 
 
-class BurstChain(_LinkChain):
-    """Gilbert-Elliott state per link; :meth:`lost` gives the burst losses."""
-
-    def __init__(self, n_agents: int, seed: int, model: GilbertElliott) -> None:
-        super().__init__(n_agents, seed, 0.0)
-        self.model = model
-
-    def _first(self, sender: int, receivers: IntArray) -> npt.NDArray[np.generic]:
-        u = rng.uniform(self.seed, sender, receivers, 0, Stream.BURST)
-        return (u < self.model.pi_bad).astype(np.float64)
-
-    def _step(self, sender: int, receivers: IntArray, seq: int | IntArray,
-              prev: npt.NDArray[np.generic]) -> npt.NDArray[np.generic]:
-        u = rng.uniform(self.seed, sender, receivers, seq, Stream.BURST)
-        bad = prev.astype(bool)
-        return np.where(bad, u >= self.model.p_bg, u < self.model.p_gb).astype(np.float64)
-
-    def lost(self, sender: int, receivers: IntArray, seq: int) -> BoolArray:
-        bad = self.state_at(sender, receivers, seq).astype(bool)
-        u = rng.uniform(self.seed, sender, receivers, seq, Stream.BURST_LOSS)
-        return np.asarray(u < np.where(bad, self.model.loss_bad, self.model.loss_good))
-
-
 class FadingChain(_LinkChain):
-    """Gauss-Markov gain per link; :meth:`outage` compares |h|^2 with the threshold."""
+    """The "gauss-markov" model of :class:`CorrelatedFading`: a gain per directed link
+    stepped per packet; :meth:`outage` compares |h|^2 with the threshold."""
 
     def __init__(self, n_agents: int, seed: int, model: CorrelatedFading) -> None:
         super().__init__(n_agents, seed, 0j)

@@ -9,9 +9,11 @@ must be decided in sequence order (which every sender and receiver does).
 
 Loss causes, checked in this order (the first that applies is reported):
 ``blackout``, ``burst`` (Gilbert-Elliott), ``outage`` (Rayleigh block fading at
-the true distance, independent per packet, or Gauss-Markov correlated fading),
-``extra`` (independent loss). Beyond ``cutoff`` (m) nothing is delivered and the
-packet is not counted as sent to that receiver.
+the true distance, independent per packet, or Clarke correlated fading,
+:mod:`radios.fading`), ``extra`` (independent loss). Beyond ``cutoff`` (m) nothing
+is delivered and the packet is not counted as sent to that receiver. All of them
+are decided in one compiled pass (:func:`radios._kernels.decide_link`), but the
+"gauss-markov" fading kept for comparison.
 
 Shadowing (:mod:`radios.shadowing`) enters as a per-pair ``shadow_db`` (dB) that
 moves the pair's outage curve: the decision is made at the effective distance
@@ -19,8 +21,9 @@ moves the pair's outage curve: the decision is made at the effective distance
 
 Received SNR (:meth:`Radio.received_snr_db`, :class:`SnrReport`): the SNR a
 delivered packet was received with, ``SNR(r) |h|^2`` with ``|h|^2 = -ln(1 - u)``
-from the same draw ``u`` as its outage decision, so that the packet is lost iff
-``SNR(r) |h|^2 < 2^delta - 1`` (the decision itself is unchanged).
+from the same draw ``u`` as its outage decision (Clarke fading: the link's gain at
+the packet's send time), so that the packet is lost iff ``SNR(r) |h|^2 < 2^delta -
+1`` (the decision itself is unchanged).
 """
 
 from __future__ import annotations
@@ -33,11 +36,13 @@ import numpy as np
 import numpy.typing as npt
 
 from radios import _kernels as K
+from radios import _loss_kernel as LK
 from radios import _validate as v
 from radios import rng
 from radios.channel import ChannelParams
 from radios.delay import DelayModel
-from radios.loss import Blackout, BurstChain, CorrelatedFading, FadingChain, GilbertElliott
+from radios.fading import NO_FADING, FadingField
+from radios.loss import Blackout, CorrelatedFading, FadingChain, GilbertElliott, burst_state
 
 OutageModel = Literal["rayleigh", "correlated", "none"]
 
@@ -125,20 +130,20 @@ class Radio:
         self._nu = ch.nu_p
         self._dcode = params.delay.code
         self._dp = params.delay.kernel_params
-        self._burst = BurstChain(n_agents, seed, params.burst) if params.burst else None
-        self._fading = (
-            FadingChain(n_agents, seed, params.fading)
-            if params.outage == "correlated" and params.fading
-            else None
-        )
-        ids = np.arange(n_agents, dtype=np.int64)
-        # state of rng.hash64 after mixing seed, sender and receiver: (n, n)
-        with np.errstate(over="ignore"):
-            z = rng._mix(rng._u64(seed) + rng._GOLDEN)
-            z = rng._mix((z ^ rng._u64(ids)) + rng._GOLDEN)
-            self._prefix = rng._mix((z[:, None] ^ rng._u64(ids)[None, :]) + rng._GOLDEN)
+        fading = params.fading if params.outage == "correlated" else None
+        # the "gauss-markov" chain is decided in numpy, between the compiled causes
+        self._chain = FadingChain(n_agents, seed, fading) if fading and fading.model == "gauss-markov" else None
+        self._field = (FadingField(fading.doppler_hz, fading.terms, seed, n_agents)
+                       if fading and fading.model == "clarke" else None)
+        # (n, n): rng.hash64 after seed, sender, receiver
+        self._prefix = self._field.prefix if self._field is not None else rng.prefix_table(seed, n_agents)
         self._last_arrival = np.full((n_agents, n_agents), -math.inf)
-        self._stateful = bool(params.blackouts) or self._burst is not None or self._fading is not None
+        memory = bool(params.blackouts) or params.burst is not None or self._field is not None
+        blackouts = np.array([b.row() for b in params.blackouts], dtype=np.float64).reshape(-1, 4)
+        fd = self._field.kernel_args if self._field is not None else NO_FADING
+        #: ``mem`` of the compiled decisions (radios._loss_kernel.memory_cause); None: no memory
+        self._mem = (blackouts, burst_state(params.burst, n_agents), fd) if memory else None
+        self._stateful = memory or self._chain is not None
 
     def decide(
         self,
@@ -153,18 +158,19 @@ class Radio:
         ``receivers`` at the true ``distance`` (m) of each, with the shadowing
         ``shadow_db`` (dB) of each link if given. Receivers must be within the cutoff
         (the caller filters, with a spatial index where n is large)."""
-        p = self.params
         distance = self._shadowed(distance, shadow_db)
         cause = np.zeros(receivers.shape, dtype=np.int8)
-        if self._stateful:
+        mem = self._mem
+        if self._chain is not None:
             k = receivers.shape[0]
-            self._stateful_causes(np.full(k, sender, dtype=np.int64), np.full(k, seq, dtype=np.int64),
-                                  np.full(k, t_send), receivers, distance, cause)
+            mem = self._chain_causes(self._chain, np.full(k, sender, dtype=np.int64), np.full(k, seq, dtype=np.int64),
+                                     np.full(k, t_send), receivers, distance, cause)
         arrival = np.empty(receivers.shape, dtype=np.float64)
+        p = self.params
         K.decide_broadcast(
-            self._prefix[sender], receivers, distance, seq, t_send,
+            self._prefix, sender, receivers, distance, seq, t_send,
             self._c, self._nu, p.outage == "rayleigh", p.extra_loss,
-            self._dcode, self._dp, p.fifo, self._last_arrival[sender], cause, arrival,
+            self._dcode, self._dp, p.fifo, self._last_arrival, mem, cause, arrival,
         )
         return Fate(receivers, cause, arrival)
 
@@ -178,14 +184,16 @@ class Radio:
         shadow_db: npt.NDArray[np.float64] | None = None,
     ) -> Fate:
         """Fates of many (packet, receiver) pairs at once; the packets of one link
-        must come in sequence order (FIFO and burst state). ``shadow_db``: as in
+        must come in sequence order (FIFO state). ``shadow_db``: as in
         :meth:`decide`."""
         distance = self._shadowed(distance, shadow_db)
         cause = np.zeros(receivers.shape, dtype=np.int8)
-        if self._stateful:
-            self._stateful_causes(senders, seqs, t_send, receivers, distance, cause)
+        mem = self._mem
+        if self._chain is not None:
+            mem = self._chain_causes(self._chain, senders, seqs, t_send, receivers, distance, cause)
         arrival = np.empty(receivers.shape, dtype=np.float64)
-        K.decide_pairs(self._prefix, senders, seqs, t_send, receivers, distance, *self._radio_args(), cause, arrival)
+        K.decide_pairs(self._prefix, senders, seqs, t_send, receivers, distance, *self._radio_args(), mem,
+                       cause, arrival)
         return Fate(receivers, cause, arrival)
 
     def _shadowed(self, distance: npt.NDArray[np.float64],
@@ -203,24 +211,34 @@ class Radio:
         receivers: npt.NDArray[np.int64],
         distance: npt.NDArray[np.float64],
         shadow_db: npt.NDArray[np.float64] | None = None,
+        *,
+        t_send: npt.NDArray[np.float64] | None = None,
     ) -> npt.NDArray[np.float64]:
         """SNR (dB, unquantised) each (packet, receiver) pair is received with:
         ``SNR(r) 10^(S/10) |h|^2``, ``SNR(r) = snr0 (r0/r)^nu_p``, with |h|^2 from the
-        pair's own outage draw (Rayleigh: ``-ln(1 - u)``; correlated fading: the
-        Gauss-Markov gain; no outage model: 1). A packet is lost to outage iff this
-        is below ``10 log10(2^delta - 1)``. Ask after :meth:`decide` for correlated
-        fading (the chain is at the packet then)."""
+        pair's own outage draw (Rayleigh: ``-ln(1 - u)``; Clarke fading: the link's
+        gain at the send time ``t_send`` (s), which it needs; "gauss-markov": the
+        chain's gain, asked after :meth:`decide`; no outage model: 1). A packet is
+        lost to outage iff this is below ``10 log10(2^delta - 1)``."""
         ch = self.params.channel
         d = np.ascontiguousarray(self._shadowed(np.asarray(distance, dtype=np.float64), shadow_db))
         snd = np.ascontiguousarray(senders, dtype=np.int64)
         sq = np.ascontiguousarray(seqs, dtype=np.int64)
         rx = np.ascontiguousarray(receivers, dtype=np.int64)
         out = np.empty(rx.shape, dtype=np.float64)
-        K.snr_pairs(self._prefix, snd, sq, rx, d, 10.0 * math.log10(ch.snr0), ch.r0, ch.nu_p,
+        snr0_db = 10.0 * math.log10(ch.snr0)
+        if self._field is not None:
+            if t_send is None:
+                raise ValueError("received_snr_db needs t_send (s) under correlated fading: "
+                                 "the gain is the link's at the packet's send time")
+            t = np.ascontiguousarray(np.broadcast_to(np.asarray(t_send, dtype=np.float64), rx.shape))
+            K.snr_pairs_faded(self._prefix, self._field.kernel_args, snd, rx, t, d, snr0_db, ch.r0, ch.nu_p, out)
+            return out
+        K.snr_pairs(self._prefix, snd, sq, rx, d, snr0_db, ch.r0, ch.nu_p,
                     self.params.outage == "rayleigh", out)
-        if self._fading is not None:
+        if self._chain is not None:
             for k in range(rx.shape[0]):
-                h = self._fading.state_at(int(snd[k]), rx[k : k + 1], int(sq[k]))
+                h = self._chain.state_at(int(snd[k]), rx[k : k + 1], int(sq[k]))
                 out[k] += 10.0 * math.log10(float(np.abs(h[0]) ** 2))
         return out
 
@@ -230,11 +248,26 @@ class Radio:
         :func:`radios._kernels.decide_pair` with :meth:`pair_args` alone."""
         return not self._stateful
 
+    @property
+    def one_pass(self) -> bool:
+        """Every pair's fate comes from :func:`radios._kernels.decide_link` with
+        :meth:`link_args` alone, in any compiled loop (all models but the
+        "gauss-markov" fading)."""
+        return self._chain is None
+
     def pair_args(self) -> tuple[Any, float, float, bool, float, int, Any, bool, Any]:
         """The arguments of :func:`radios._kernels.decide_pair` but the pair's own:
         ``prefix``, then ``outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
-        last_arrival``, for compiled callers that decide pairs inside their own loop."""
+        last_arrival``, for compiled callers that decide pairs inside their own loop
+        (a :attr:`stateless` radio)."""
         return (self._prefix, *self._radio_args())
+
+    def link_args(self) -> tuple[Any, float, float, bool, float, int, Any, bool, Any, Any]:
+        """The arguments of :func:`radios._kernels.decide_link` but the pair's own:
+        :meth:`pair_args`, then ``mem``, the state of the loss models with memory
+        (updated in place; None if there are none), for compiled callers that decide pairs inside their own
+        loop (a :attr:`one_pass` radio)."""
+        return (self._prefix, *self._radio_args(), self._mem)
 
     def _radio_args(self) -> tuple[float, float, bool, float, int, Any, bool, Any]:
         """``outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo, last_arrival``:
@@ -254,29 +287,29 @@ class Radio:
         the sender, seq and send time of each pair are read from its beacon row
         (columns 0, 1 and 3 of :data:`cosim.model.beacon.FIELDS`), in one compiled pass."""
         cause = np.zeros(receivers.shape, dtype=np.int8)
-        if self._stateful:
-            self._stateful_causes(rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64), rows[b, 3],
-                                  receivers, distance, cause)
+        mem = self._mem
+        if self._chain is not None:
+            mem = self._chain_causes(self._chain, rows[b, 0].astype(np.int64), rows[b, 1].astype(np.int64), rows[b, 3],
+                                     receivers, distance, cause)
         arrival = np.empty(receivers.shape, dtype=np.float64)
-        K.decide_rows(self._prefix, rows, b, receivers, distance, *self._radio_args(), cause, arrival)
+        K.decide_rows(self._prefix, rows, b, receivers, distance, *self._radio_args(), mem, cause, arrival)
         return Fate(receivers, cause, arrival)
 
-    def _stateful_causes(self, senders: npt.NDArray[np.int64], seqs: npt.NDArray[np.int64],
-                         t_send: npt.NDArray[np.float64], receivers: npt.NDArray[np.int64],
-                         distance: npt.NDArray[np.float64], cause: npt.NDArray[np.int8]) -> None:
-        """Blackouts, bursts and correlated fading, one broadcast at a time (in order)."""
+    def _chain_causes(self, chain: FadingChain, senders: npt.NDArray[np.int64], seqs: npt.NDArray[np.int64],
+                      t_send: npt.NDArray[np.float64], receivers: npt.NDArray[np.int64],
+                      distance: npt.NDArray[np.float64], cause: npt.NDArray[np.int8]) -> Any:
+        """Blackouts and bursts (compiled), then the "gauss-markov" fading where
+        neither applies, one broadcast at a time (in order), into ``cause``; returns
+        the ``mem`` for the rest of the decision (None: they are decided)."""
+        if self._mem is not None:
+            LK.memory_causes(self._prefix, senders, seqs, t_send, receivers, distance, self._c, self._nu,
+                            self._mem, cause)
         keys = np.stack([senders, seqs])
         _, start = np.unique(keys, axis=1, return_index=True)
         for b0 in np.sort(start):
-            s, q, t = int(senders[b0]), int(seqs[b0]), float(t_send[b0])
+            s, q = int(senders[b0]), int(seqs[b0])
             m = np.flatnonzero((senders == s) & (seqs == q))
-            rec = receivers[m]
-            c = np.zeros(m.size, dtype=np.int8)
-            for b in self.params.blackouts:
-                c[b.mask(s, rec, t) & (c == 0)] = K.BLACKOUT
-            if self._burst is not None:
-                c[self._burst.lost(s, rec, q) & (c == 0)] = K.BURST
-            if self._fading is not None:
-                thr = self._c * distance[m] ** self._nu
-                c[self._fading.outage(s, rec, q, thr) & (c == 0)] = K.OUTAGE
-            cause[m] = c
+            thr = self._c * distance[m] ** self._nu
+            hit = chain.outage(s, receivers[m], q, thr) & (cause[m] == 0)
+            cause[m[hit]] = K.OUTAGE
+        return None

@@ -51,6 +51,9 @@ class Stream(IntEnum):
     SHADOW_KB = 16  #: shadowing: wavenumber of a term, higher-id endpoint
     SHADOW_KB_DIR = 17
     SHADOW_PHASE = 18  #: shadowing: phase of a term
+    FADING_THETA = 19  #: Clarke fading: angle offset of a link (lower id, higher id, 0)
+    FADING_PHASE_I = 20  #: Clarke fading: phase of an in-phase term (lower id, higher id, term)
+    FADING_PHASE_Q = 21  #: Clarke fading: phase of a quadrature term
 
 
 def _mix(z: npt.NDArray[np.uint64]) -> npt.NDArray[np.uint64]:
@@ -72,6 +75,17 @@ def hash64(
         for part in (sender, receiver, seq, stream):
             z = _mix((z ^ _u64(part)) + _GOLDEN)
     return z
+
+
+def prefix_table(seed: int, n_agents: int) -> npt.NDArray[np.uint64]:
+    """(n, n): the state of :func:`hash64` after mixing ``seed``, the sender (row) and
+    the receiver (column), from which the compiled paths finish a key's hash with its
+    sequence number and stream."""
+    ids = _u64(np.arange(n_agents, dtype=np.int64))
+    with np.errstate(over="ignore"):
+        z = _mix(_u64(seed) + _GOLDEN)
+        z = _mix((z ^ ids) + _GOLDEN)
+        return _mix((z[:, None] ^ ids[None, :]) + _GOLDEN)
 
 
 def uniform(

@@ -44,6 +44,7 @@ import numpy.typing as npt
 
 from radios import _kernels as K
 from radios import _validate as v
+from radios._fading_kernel import link_index
 from radios.rng import Stream
 
 
@@ -100,12 +101,6 @@ class ShadowField:
         """The distance whose path loss includes the shadowing: ``r 10^(-S/(10 nu_p))``,
         so that ``c r_eff^nu_p = c r^nu_p 10^(-S/10)`` (S = 0 gives r, bit for bit)."""
         return np.asarray(distance * 10.0 ** (-shadow_db_ / (10.0 * nu_p)), dtype=np.float64)
-
-
-@K.jit
-def link_index(lo: int, hi: int, n: int) -> int:
-    """Row of the unordered link lo < hi among the n (n - 1) / 2 links."""
-    return lo * n - lo * (lo + 1) // 2 + (hi - lo - 1)
 
 
 _S_KA = int(Stream.SHADOW_KA)

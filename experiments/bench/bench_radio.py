@@ -4,6 +4,9 @@ Each call is one broadcast of the paper's ten-agent scenario: ``Radio.decide`` f
 one sender and its nine receivers at their true distances, senders in turn, each
 with its own increasing sequence number (beacons at 100 Hz). Reported: (packet,
 receiver) decisions per second on one core (single thread; ``--cpu`` pins it).
+Every compiled case (the loss models with memory included: Gilbert-Elliott bursts,
+Clarke fading, blackouts) must reach :data:`TARGET`; the Gauss-Markov chain, kept in
+numpy to compare with, is shown for reference.
 
     python experiments/bench/bench_radio.py [--seconds 1.0] [--repeat 5] [--cpu 0]
 
@@ -21,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from radios import Fate, GilbertElliott, Radio, RadioParams, preset
+from radios import Blackout, CorrelatedFading, Fate, GilbertElliott, Radio, RadioParams, preset
 
 #: the paper's initial positions (SPEC 1), m
 POSITIONS = np.array(
@@ -30,15 +33,25 @@ POSITIONS = np.array(
     dtype=np.float64,
 )
 
+BURSTS = GilbertElliott.with_mean_loss(0.05, 4.0)  #: 5 % loss in bursts of 4 packets
+CLARKE = CorrelatedFading(8.0, 1e-2, model="clarke")  #: 8 Hz Doppler (1 m/s at 2.4 GHz)
+
 CASES: dict[str, RadioParams] = {
     "rayleigh + constant delay (default)": RadioParams(),
     "rayleigh + wifi-adhoc delay": RadioParams(delay=preset("wifi-adhoc")),
-    "rayleigh + gilbert-elliott bursts": RadioParams(
-        burst=GilbertElliott.with_mean_loss(0.05, 4.0)
+    "rayleigh + gilbert-elliott bursts": RadioParams(burst=BURSTS),
+    "clarke fading (8 Hz)": RadioParams(outage="correlated", fading=CLARKE),
+    "clarke fading + bursts + blackout": RadioParams(
+        outage="correlated", fading=CLARKE, burst=BURSTS, blackouts=(Blackout(1e9, 2e9, agent=0),),
+    ),
+    "gauss-markov fading (numpy, reference)": RadioParams(
+        outage="correlated", fading=CorrelatedFading(8.0, 1e-2, model="gauss-markov")
     ),
 }
 DEFAULT_CASE = "rayleigh + constant delay (default)"
-TARGET = 1e6  #: decisions/s the default path must reach
+#: cases kept to compare with, not held to the target (not compiled)
+REFERENCE = frozenset({"gauss-markov fading (numpy, reference)"})
+TARGET = 1e6  #: decisions/s every compiled case must reach
 
 
 @dataclass
@@ -126,10 +139,9 @@ def main(argv: list[str] | None = None) -> int:
         best, med = max(rates), statistics.median(rates)
         fanout = len(POSITIONS) - 1
         print(f"{name:40s} {best:14,.0f} {med:15,.0f} {1e6 * fanout / best:9.2f}")
-        if name == DEFAULT_CASE and best < TARGET:
+        if best < TARGET and name not in REFERENCE:
             ok = False
-    print(f"target for the default path: >= {TARGET:,.0f} decisions/s: "
-          f"{'met' if ok else 'NOT met'}")
+    print(f"target for every compiled case: >= {TARGET:,.0f} decisions/s: {'met' if ok else 'NOT met'}")
     return 0 if ok else 1
 
 

@@ -20,11 +20,11 @@ CALLS = 2000  #: broadcasts per timed round
 B = load("experiments/bench/bench_radio.py", "bench_radio")
 
 
-@pytest.mark.parametrize("case", list(B.CASES))
+@pytest.mark.parametrize("case", [c for c in B.CASES if c not in B.REFERENCE])
 def test_decisions_per_second(benchmark: Any, case: str) -> None:
     w = B.Workload(B.CASES[case])
     w.run(200)  # compile / load the numba cache, fill the per-link state
-    calls = CALLS if "gilbert" not in case else CALLS // 10
+    calls = CALLS
     benchmark.pedantic(w.run, args=(calls,), rounds=10, iterations=1, warmup_rounds=1)
     best = calls * w.fanout / benchmark.stats.stats.min
     benchmark.extra_info["decisions_per_s"] = best
