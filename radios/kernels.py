@@ -1,6 +1,6 @@
 """The radio's compiled building blocks that other packages may call, also from
 their own compiled code (numba): the project's :func:`jit` decorator, the
-per-pair decision, the loss causes, the sequence-number epoch, and the outage
+per-pair decision (with the loss models with memory: :func:`decide_link`), the loss causes, the sequence-number epoch, and the outage
 observer of one link with its estimators (:mod:`radios.observer` and
 :mod:`radios.estimators` are their Python face).
 
@@ -19,7 +19,7 @@ from radios._est_kernel import (
     truncated_mean,
 )
 from radios._jit import HAVE_NUMBA, jit, jit_inline
-from radios._kernels import CAUSE_NAMES, DELIVERED, FAULT, decide_pair
+from radios._kernels import CAUSE_NAMES, DELIVERED, FAULT, decide_link, decide_pair
 
 __all__ = [
     "CAUSE_NAMES",
@@ -29,6 +29,7 @@ __all__ = [
     "HAVE_NUMBA",
     "ROW",
     "censored_mle",
+    "decide_link",
     "decide_pair",
     "est_value",
     "jit",

@@ -4,10 +4,11 @@ receivers' checks; the delivery ring's grouping by receiver."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
-from radios.kernels import decide_pair, jit
+from radios.kernels import decide_link, jit
 
 
 @jit
@@ -68,10 +69,11 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
 @jit
 def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
           prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
-          dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, dt: float, counts: np.ndarray,
+          dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
           out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray) -> int:
-    """:func:`all_pairs`, the radio's decision of each pair (:func:`radios.kernels.decide_pair`,
-    a stateless radio) and :func:`visible`, in one pass and in the same order: the
+    """:func:`all_pairs`, the radio's decision of each pair (:func:`radios.kernels.decide_link`
+    with :meth:`radios.Radio.link_args`, a one-pass radio: its loss models with memory
+    ``mem`` included) and :func:`visible`, in one pass and in the same order: the
     causes counted into ``counts`` (``counts[0]``: delivered), the delivered pairs
     written as (receiver, first visible tick, beacon index). Returns how many were delivered."""
     one_b = np.empty(1, dtype=np.int64)
@@ -86,8 +88,8 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
             if pair_in_range(rows, b, cand, pb, c, cutoff, one_b, one_r, one_d, 0) == 0:
                 continue
             r = one_r[0]
-            cause, arrival = decide_pair(prefix, snd, seq, rows[b, 3], r, one_d[0], 0, outage_c, nu_p, use_outage,
-                                         p_extra, delay_code, dp, fifo, last_arrival)
+            cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, one_d[0], 0, outage_c, nu_p, use_outage,
+                                         p_extra, delay_code, dp, fifo, last_arrival, mem)
             counts[cause] += 1
             if cause == 0:
                 t = math.ceil(arrival / dt - 1e-9)

@@ -142,14 +142,14 @@ class Medium:
         ``candidates`` at true ``positions`` (k, 2) at send time (or, with ``at``, see
         :meth:`pairs`): the delivered pairs as (receiver, first visible tick, beacon index)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        if self.radio.stateless and candidates.size <= KDTREE_MIN:  # the whole decision in one compiled pass
+        if self.radio.one_pass and candidates.size <= KDTREE_MIN:  # the whole decision in one compiled pass
             m, nc = rows.shape[0], candidates.size
             if at is None:
                 positions, at = positions.reshape(1, nc, 2), self._zeros(m)
             out_r = np.empty(m * nc, dtype=np.int64)
             out_t = np.empty(m * nc, dtype=np.int64)
             out_b = np.empty(m * nc, dtype=np.int64)
-            q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.pair_args(),
+            q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(),
                          self.dt, counts, out_r, out_t, out_b)
             k = int(counts.sum())
         else:

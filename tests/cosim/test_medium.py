@@ -4,6 +4,8 @@ send ticks in one call (= one call per send tick)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -87,17 +89,29 @@ def test_indexed_pairs_over_send_ticks_equal_all_pairs(medium: Medium, monkeypat
         assert g.tolist() == w.tolist()
 
 
-@pytest.mark.parametrize("preset", ["paper", "wifi-adhoc"])
-def test_one_pass_fates_equal_staged(preset: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The one-pass decision (stateless radio) = pairs, then the radio, then visibility,
-    over a run of windows (FIFO state and counters included)."""
+#: radios for the one-pass test: memoryless ones, and each loss model with memory
+ONE_PASS: dict[str, tuple[dict[str, Any], list[str]]] = {
+    "paper": ({}, []),
+    "wifi-adhoc": ({}, ['radio.preset="wifi-adhoc"']),
+    "bursts and blackouts": ({"faults": [{"kind": "blackout", "agent": 3, "start": 0.0, "end": 0.2},
+                                         {"kind": "blackout", "link": [0, 7], "start": 0.1, "end": 0.3}]},
+                             ["radio.burst_p_gb=0.2", "radio.burst_p_bg=0.3", "radio.extra_loss=0.05"]),
+}
+
+
+@pytest.mark.parametrize("name", list(ONE_PASS))
+def test_one_pass_fates_equal_staged(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The one-pass decision (the radio's loss models with memory included) = pairs,
+    then the radio, then visibility, over a run of windows (FIFO and burst state and
+    counters included)."""
     from radios import Radio
 
-    sets = ["sim.duration=0.01"] + ([] if preset == "paper" else [f'radio.preset="{preset}"'])
-    a = Simulation(config.resolve({}, sets)).medium
-    b = Simulation(config.resolve({}, sets)).medium
-    assert a.radio.stateless
-    monkeypatch.setattr(Radio, "stateless", property(lambda self: self is not b.radio and not self._stateful))
+    table, sets = ONE_PASS[name]
+    sets = ["sim.duration=0.01", *sets]
+    a = Simulation(config.resolve(table, sets)).medium
+    b = Simulation(config.resolve(table, sets)).medium
+    assert a.radio.one_pass and a.radio.stateless == (name in ("paper", "wifi-adhoc"))
+    monkeypatch.setattr(Radio, "one_pass", property(lambda self: self is not b.radio and self._chain is None))
     rng = np.random.default_rng(5)
     cand = np.array([0, 3, 7], dtype=np.int64)
     for w in range(40):
@@ -113,3 +127,5 @@ def test_one_pass_fates_equal_staged(preset: str, monkeypatch: pytest.MonkeyPatc
         for x, y in zip(a.fates(rows, cand, pos, at), b.fates(rows, cand, pos, at), strict=True):
             assert x.tolist() == y.tolist()
     assert a.counters == b.counters and a.counters.sent > 0 and sum(a.counters.lost.values()) > 0
+    for cause in ("burst", "blackout") if "bursts" in name else ():
+        assert a.counters.lost[cause] > 0, cause
