@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 import numpy.typing as npt
@@ -96,6 +96,8 @@ class GilbertElliott:
 
 
 FadingModel = Literal["clarke", "gauss-markov"]
+#: the fading models, the default first
+FADING_MODELS: tuple[str, ...] = get_args(FadingModel)
 
 
 @dataclass(frozen=True)
@@ -116,19 +118,19 @@ class CorrelatedFading:
     the packet interval ``interval_s`` (s). It matches Clarke at one lag only: its
     correlation over k packets is ``rho^k ~ exp(-k (pi f_D T)^2)``, a memory of about
     ``1/(pi^2 f_D^2 T)`` s that grows with the beacon rate (1.58 s at 1 kHz, 0.156 s
-    at 100 Hz for 8 Hz). Kept to compare with; not compiled (slow). The default, for
-    now: the next change makes ``"clarke"`` the default.
+    at 100 Hz for 8 Hz). Kept to reproduce the runs made with it; not compiled (slow).
+    The models and their equations: ``radios/FADING.md``.
     """
 
     doppler_hz: float = 8.0  #: maximum Doppler shift f_D, Hz
     interval_s: float = 1e-3  #: packet interval T of the "gauss-markov" chain, s (unused by "clarke")
-    model: FadingModel = "gauss-markov"
+    model: FadingModel = "clarke"
     terms: int = 16  #: sinusoids per quadrature of the "clarke" model
 
     def __post_init__(self) -> None:
         v.non_negative("fading.doppler_hz", self.doppler_hz)
         v.positive("fading.interval_s", self.interval_s)
-        if self.model not in ("clarke", "gauss-markov"):
+        if self.model not in FADING_MODELS:
             raise ValueError(f"fading.model must be 'clarke' or 'gauss-markov', got {self.model!r}")
         v.positive_int("fading.terms", self.terms)
         if self.terms < 8:

@@ -10,8 +10,10 @@ Memory (bytes), in each process that holds a radio:
   arrival (``radios.Radio._prefix``, ``_last_arrival``: 8 bytes each), every agent's
   per-possible-neighbour arrays (``Agent.linkp``, 16 bytes, ``Agent.slot_of``, 8) and
   the temporaries of building the prefix: ``PAIR_BYTES`` per ordered pair (40 to 48
-  measured); a Gilbert-Elliott burst chain or correlated fading adds
-  ``CHAIN_PAIR_BYTES`` per pair each, filled as senders are heard;
+  measured); a Gilbert-Elliott burst chain adds ``BURST_PAIR_BYTES`` per pair (each
+  link's last state), the Gauss-Markov fading ``CHAIN_PAIR_BYTES``, and Clarke
+  fading ``FADING_LINK_BYTES`` per unordered link (its terms, ``radios.fading``;
+  allocated for every link, committed as links are used: an upper bound);
 * per agent, its tables of senders heard (``Agent.S``, ``O``, ``W``: 32 rows to start
   with, more as needed): ``AGENT_BYTES`` (25 KB measured);
 * the time series, growing with the run: per sample (``sim.duration /
@@ -49,7 +51,9 @@ GIB = float(1 << 30)
 BASE_BYTES = 200 * (1 << 20)
 PAIR_BYTES = 56
 AGENT_BYTES = 32 * 1024
+BURST_PAIR_BYTES = 9
 CHAIN_PAIR_BYTES = 24
+FADING_LINK_BYTES = 4 * 16 * 8 + 1
 SAMPLE_BYTES = 1024
 AGENT_SAMPLE_BYTES = 40
 ROW_BYTES = 200
@@ -108,6 +112,14 @@ def _links_per_agent(cfg: Cfg, n: int) -> float:
     return min(per, float(n - 1))
 
 
+def _memory_pair_bytes(radio: dict[str, Any]) -> float:
+    """Bytes per ordered pair of the radio's loss models with memory."""
+    out = float(BURST_PAIR_BYTES) if radio["burst_p_gb"] > 0 else 0.0
+    if radio["outage"] == "correlated":
+        out += CHAIN_PAIR_BYTES if radio["fading_model"] == "gauss-markov" else FADING_LINK_BYTES / 2.0
+    return out
+
+
 def estimate(cfg: Cfg, processes: int = 1) -> Estimate:
     """The size of a run of ``cfg`` (resolved, or merged before its positions are
     filled) on ``processes`` agent processes (1: in process; a deployment's
@@ -117,10 +129,9 @@ def estimate(cfg: Cfg, processes: int = 1) -> Estimate:
     ticks = max(1, math.floor(sim["duration"] / sim["dt"] + 1e-9))
     samples = math.floor(sim["duration"] / sim["sample_interval"] + 1e-9) + 1
     links = round(_links_per_agent(cfg, n) * n)
-    chains = int(radio["burst_p_gb"] > 0) + int(radio["outage"] == "correlated")
     radios_held = processes + 1 if processes > 1 else 1
     pairs = float(n) * float(n)
-    fixed = radios_held * (BASE_BYTES + pairs * (PAIR_BYTES + CHAIN_PAIR_BYTES * chains)) + AGENT_BYTES * n
+    fixed = radios_held * (BASE_BYTES + pairs * (PAIR_BYTES + _memory_pair_bytes(radio))) + AGENT_BYTES * n
     series = float(samples) * (SAMPLE_BYTES * processes + AGENT_SAMPLE_BYTES * n + ROW_BYTES * links)
     wall = float(ticks) * n * TICK_COST_S + float(samples) * n * SAMPLE_COST_S
     return Estimate(n, ticks, samples, links, processes, fixed, series, wall)

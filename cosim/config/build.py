@@ -49,7 +49,7 @@ def radio(cfg: Cfg) -> RadioParams:
         burst = GilbertElliott(r["burst_p_gb"], r["burst_p_bg"], r["burst_loss_good"], r["burst_loss_bad"])
     fading = None
     if r["outage"] == "correlated":
-        fading = CorrelatedFading(r["doppler_hz"], beacon_ticks(cfg) * cfg["sim"]["dt"])
+        fading = CorrelatedFading(r["doppler_hz"], beacon_ticks(cfg) * cfg["sim"]["dt"], model=r["fading_model"])
     blackouts = tuple(Blackout(f.start, f.end, link=f.link, agent=f.agent)
                       for f in F.of(cfg) if isinstance(f, F.Blackout))
     return RadioParams(

@@ -22,7 +22,7 @@ from radios.delay import PRESETS as _DELAY_PRESETS
 from radios.delay import DelayModel
 from radios.estimators import KINDS as _ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
-from radios.loss import CorrelatedFading, GilbertElliott
+from radios.loss import FADING_MODELS, CorrelatedFading, GilbertElliott
 from radios.radio import OutageModel, RadioParams
 
 Check = Callable[[Any], str | None]  # returns an error text or None
@@ -151,6 +151,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "beacon_hz": Field(NUM, 1000.0, "beacon rate per agent, Hz", _gt(0)),
         "outage": Field(str, _d(RadioParams, "outage"), "outage model", choices=OUTAGE_MODELS),
         "doppler_hz": Field(NUM, _d(CorrelatedFading, "doppler_hz"), "Doppler of the correlated fading, Hz", _ge(0)),
+        "fading_model": Field(str, _d(CorrelatedFading, "model"), "correlated fading: clarke (correlated in time, "
+                              "J0(2 pi f_D tau)) or gauss-markov (a chain per packet, the older model)",
+                              choices=FADING_MODELS),
         "extra_loss": Field(NUM, _d(RadioParams, "extra_loss"), "independent extra loss probability", _prob),
         "burst_p_gb": Field(NUM, 0.0, "Gilbert-Elliott P(good->bad) per packet (0 = off)", _prob),
         "burst_p_bg": Field(NUM, _d(GilbertElliott, "p_bg"), "Gilbert-Elliott P(bad->good) per packet", _prob),

@@ -76,7 +76,7 @@ def fading_draws(p: float, links: int, n: int, interval: float, seed: int, doppl
     interval)`` on ``links`` links at the distance of outage ``p``; every ``every``-th
     of ``n * every`` packets is kept (a slower sender on the same physical channel).
     Lost iff |h|^2 < -ln(1 - p), as ``Radio`` decides; SNR = SNR(r) |h|^2 (dB)."""
-    chain = FadingChain(links + 1, seed, CorrelatedFading(doppler, interval))
+    chain = FadingChain(links + 1, seed, CorrelatedFading(doppler, interval, model="gauss-markov"))
     rx = np.arange(1, links + 1, dtype=np.int64)
     thr = -math.log1p(-p)
     ok = np.empty((links, n), dtype=bool)

@@ -96,6 +96,7 @@ ONE_PASS: dict[str, tuple[dict[str, Any], list[str]]] = {
     "bursts and blackouts": ({"faults": [{"kind": "blackout", "agent": 3, "start": 0.0, "end": 0.2},
                                          {"kind": "blackout", "link": [0, 7], "start": 0.1, "end": 0.3}]},
                              ["radio.burst_p_gb=0.2", "radio.burst_p_bg=0.3", "radio.extra_loss=0.05"]),
+    "clarke fading": ({}, ['radio.outage="correlated"', "radio.doppler_hz=20.0"]),
 }
 
 

@@ -11,6 +11,7 @@ spread over independent links.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -171,15 +172,18 @@ def lag1_stats(lost: np.ndarray) -> tuple[float, float, int]:
     return float(lost.mean()), float((prev & cur).sum() / n_prev), n_prev
 
 
-def test_correlated_fading_keeps_marginal_and_clusters_losses() -> None:
-    """Gauss-Markov fading (rho = J0(2 pi 8 Hz 10 ms) = 0.94) against independent Rayleigh
-    draws at 100 m (P_out = 0.259), 1000 links x 400 packets each. The marginals must
+@pytest.mark.parametrize("model", ["clarke", "gauss-markov"])
+def test_correlated_fading_keeps_marginal_and_clusters_losses(model: str) -> None:
+    """Correlated fading at 8 Hz, packets 10 ms apart (Clarke: correlation J0(2 pi 8 Hz
+    10 ms) = 0.94 between successive packets; the Gauss-Markov chain: rho = 0.94)
+    against independent Rayleigh draws at 100 m (P_out = 0.259), 1000 links x 400
+    packets each. The marginals must
     agree with P_out to 6 standard errors (taken from the spread over the independent
     links); the correlated losses must cluster: P(loss | loss before) at least 0.2 above
     the marginal, and runs at least twice as long."""
     d = 100.0
-    fading = CorrelatedFading(doppler_hz=8.0, interval_s=1e-2)
-    assert 0.9 < fading.rho < 0.95
+    fading = CorrelatedFading(doppler_hz=8.0, interval_s=1e-2, model=model)  # type: ignore[arg-type]
+    assert 0.9 < fading.rho < 0.95 and 0.9 < float(fading.correlation(1e-2)) < 0.95
     p = float(outage(d, ChannelParams()))
     corr = Radio(RadioParams(outage="correlated", fading=fading), seed=3, n_agents=1001)
     ind = Radio(RadioParams(), seed=3, n_agents=1001)
@@ -202,9 +206,10 @@ def test_correlated_fading_keeps_marginal_and_clusters_losses() -> None:
     assert run_c > 2 * run_i
 
 
-def test_static_fading_is_block_fading() -> None:
+@pytest.mark.parametrize("model", ["clarke", "gauss-markov"])
+def test_static_fading_is_block_fading(model: str) -> None:
     """Doppler 0: rho = 1, the gain never changes, every packet of a link shares its fate."""
-    fading = CorrelatedFading(doppler_hz=0.0)
+    fading = CorrelatedFading(doppler_hz=0.0, model=model)  # type: ignore[arg-type]
     assert fading.rho == 1.0
     radio = Radio(RadioParams(outage="correlated", fading=fading), seed=4, n_agents=201)
     lost = causes(radio, 200, 30, 120.0) == K.OUTAGE
@@ -257,18 +262,20 @@ MEMORY = RadioParams(
 )
 
 
-def test_beyond_order_evaluation_gives_the_in_order_fate() -> None:
+@pytest.mark.parametrize("model", ["clarke", "gauss-markov"])
+def test_beyond_order_evaluation_gives_the_in_order_fate(model: str) -> None:
     """Asking seq 5 then seq 2 (and any other order) gives what in-order evaluation gives,
-    with the memoryful models (bursts, correlated fading) on."""
+    with the memoryful models (bursts, correlated fading of either model) on."""
+    params = replace(MEMORY, fading=CorrelatedFading(doppler_hz=5.0, interval_s=1e-2, model=model))  # type: ignore[arg-type]
     n, n_seq = 6, 40
     rx = np.arange(1, n, dtype=np.int64)
     dist = np.linspace(60.0, 140.0, rx.size)
 
-    ref = Radio(MEMORY, seed=77, n_agents=n)
+    ref = Radio(params, seed=77, n_agents=n)
     want = {s: ref.decide(0, s, s * 0.01, rx, dist) for s in range(n_seq)}
     assert len({tuple(f.cause) for f in want.values()}) > 3  # the fates do vary
 
-    other = Radio(MEMORY, seed=77, n_agents=n)
+    other = Radio(params, seed=77, n_agents=n)
     order = [5, 2, 39, 0, 1, 3, 4, 20, 6, *range(7, 20), *range(21, 39), 2, 5]
     for s in order:
         got = other.decide(0, s, s * 0.01, rx, dist)

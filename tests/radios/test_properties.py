@@ -32,6 +32,13 @@ CONFIGS: dict[str, RadioParams] = {
         delay=DelayModel("normal", 1e-3, 3e-2, jitter_mean=1e-2, jitter_std=8e-3),
         fifo=False,
     ),
+    "burst+gauss-markov": RadioParams(
+        outage="correlated",
+        fading=CorrelatedFading(doppler_hz=5.0, interval_s=1e-2, model="gauss-markov"),
+        burst=GilbertElliott(p_gb=0.1, p_bg=0.3, loss_good=0.02, loss_bad=0.8),
+        extra_loss=0.05,
+        fifo=False,
+    ),
     "burst+blackout": RadioParams(
         burst=GilbertElliott.with_mean_loss(0.2, 3.0),
         blackouts=(Blackout(0.05, 0.12, agent=1), Blackout(0.0, 0.03, link=(0, 2))),

@@ -61,7 +61,7 @@ def test_correlated_fading_snr_matches_its_decision() -> None:
     """With Gauss-Markov fading the SNR uses the chain's gain at the packet: lost to
     outage iff below the threshold (asked right after the decision)."""
     n = 4
-    radio = Radio(RadioParams(outage="correlated", fading=CorrelatedFading(8.0, 1e-3)), 5, n)
+    radio = Radio(RadioParams(outage="correlated", fading=CorrelatedFading(8.0, 1e-3, model="gauss-markov")), 5, n)
     rx = np.array([1, 2, 3])
     d = np.array([60.0, 105.0, 150.0])
     thr = 10 * math.log10(3.0)

@@ -195,10 +195,11 @@ def test_report_below_threshold_and_bin_edges() -> None:
 def test_fading_draws_are_the_radios() -> None:
     """The experiment's correlated-fading packets (the radio's Gauss-Markov chain, read
     directly for speed) are the radio's: same losses and SNRs as ``Radio.decide`` and
-    ``received_snr_db`` with ``CorrelatedFading(8, 1 ms)``, packet by packet."""
+    ``received_snr_db`` with ``CorrelatedFading(8, 1 ms, "gauss-markov")``, packet by packet."""
     p, links, n = 0.3, 3, 400
     ok, snr = M.fading_draws(p, links, n, 1e-3, 5)
-    radio = Radio(RadioParams(outage="correlated", fading=CorrelatedFading(8.0, 1e-3)), 5, links + 1)
+    radio = Radio(RadioParams(outage="correlated", fading=CorrelatedFading(8.0, 1e-3, model="gauss-markov")), 5,
+                  links + 1)
     rx = np.arange(1, links + 1)
     d = np.full(links, r_x_from_zeta(p, radio.params.channel))
     for k in range(n):

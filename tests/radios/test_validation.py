@@ -131,6 +131,9 @@ CASES: list[tuple[str, Callable[[], Any], str]] = [
     # fading, blackouts, radio
     ("doppler<0", lambda: CorrelatedFading(doppler_hz=-8.0), named("fading.doppler_hz", "-8.0")),
     ("interval=0", lambda: CorrelatedFading(interval_s=0.0), named("fading.interval_s", "0.0")),
+    ("fading model", lambda: CorrelatedFading(model="jakes"), named("fading.model", "'jakes'")),  # type: ignore[arg-type]
+    ("fading terms<8", lambda: CorrelatedFading(terms=4), named("fading.terms", "4")),
+    ("fading terms=0", lambda: CorrelatedFading(terms=0), named("fading.terms", "0")),
     ("blackout end<=start", lambda: Blackout(2.0, 1.0, agent=0), named("blackout.end", "1.0")),
     ("blackout no target", lambda: Blackout(0.0, 1.0), "blackout needs exactly one of"),
     ("seed<0", lambda: Radio(RadioParams(), -1, 3), named("seed", "-1")),
