@@ -3,7 +3,7 @@
 Each case's fingerprint is a SHA-256 over ``summary.json`` without the keys that
 measure the machine (:data:`cosim.testing.WALL_KEYS`) and over every array of
 ``timeseries.npz`` (name, dtype, shape, bytes). The cases cover every J source,
-neighbour rule, scenario, delay preset, burst loss, correlated fading, every fault
+neighbour rule, scenario, delay preset, burst loss, correlated fading (both models), every fault
 kind, the zenoh transport and a 3-process deployment with a crash.
 
 A change meant to alter results updates ``tests/fingerprints.json`` in a commit of
@@ -67,6 +67,10 @@ CASES: dict[str, tuple[dict[str, Any], list[str], str]] = {
                                     "radio.jitter_mean_ms=1.0", "radio.extra_loss=0.2"], "inproc"),
     "correlated_fading": ({}, ["sim.duration=0.8", 'radio.outage="correlated"', 'esc.j_source="packets"',
                                "esc.birth_clamp=true", 'esc.decay_clock="settled"'], "inproc"),
+    # the chain per packet, the default of radio.outage = "correlated" until Clarke fading in time replaced it
+    "correlated_gauss_markov": ({}, ["sim.duration=0.8", 'radio.outage="correlated"', 'radio.fading_model="gauss-markov"',
+                                     'esc.j_source="packets"', "esc.birth_clamp=true", 'esc.decay_clock="settled"'],
+                                "inproc"),
     "every_fault": ({"faults": _ALL_FAULTS}, ["sim.duration=0.6", 'esc.j_source="packets"'], "inproc"),
     "crash_restart": ({"faults": [{"kind": "crash", "agent": 4, "start": 0.2, "restart": 0.35}]},
                       ["sim.duration=0.6", 'esc.j_source="packets"'], "inproc"),
