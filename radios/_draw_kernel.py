@@ -12,21 +12,17 @@ from typing import Any
 import numpy as np
 
 from radios._jit import jit, jit_inline
+from radios.rng import Stream
 
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 M1 = np.uint64(0xBF58476D1CE4E5B9)
 M2 = np.uint64(0x94D049BB133111EB)
 TWO_M52 = 2.0**-52
 
-# stream ids (same values as radios.rng.Stream)
-S_OUTAGE = np.uint64(1)
-S_EXTRA = np.uint64(2)
-S_BURST = np.uint64(3)
-S_DELAY = np.uint64(6)
-S_BURST_LOSS = np.uint64(12)
-S_FADING_THETA = np.uint64(19)
-S_FADING_PHASE_I = np.uint64(20)
-S_FADING_PHASE_Q = np.uint64(21)
+# the stream ids of radios.rng.Stream the kernels draw from, as compiled constants
+S_OUTAGE, S_EXTRA, S_BURST, S_DELAY, S_BURST_LOSS, S_FADING_THETA, S_FADING_PHASE_I, S_FADING_PHASE_Q = (
+    np.uint64(s) for s in (Stream.OUTAGE, Stream.EXTRA_LOSS, Stream.BURST, Stream.DELAY, Stream.BURST_LOSS,
+                           Stream.FADING_THETA, Stream.FADING_PHASE_I, Stream.FADING_PHASE_Q))
 
 
 @jit

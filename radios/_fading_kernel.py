@@ -85,7 +85,7 @@ def fading_gain(prefix: np.ndarray, fd: Any, a: int, b: int, t: float) -> tuple[
         ready[row] = 1
     m_terms = table.shape[2]
     ft = par[0] * t
-    for m in range(m_terms):  # vectorised (no call, no reduction): ~2 ns a term
+    for m in range(m_terms):  # vectorised: no call, no reduction
         buf[0, m] = cos_turns(table[row, 0, m] * ft + table[row, 2, m])
     for m in range(m_terms):
         buf[1, m] = cos_turns(table[row, 1, m] * ft + table[row, 3, m])

@@ -13,34 +13,13 @@ on [0, 1), all drawn per link from :mod:`radios.rng`, and ``g`` the map that tak
 the law of ``X`` (a normalised sum of M arcsine variables, of variance 1/2) to the
 normal law of variance 1/2 (:func:`gaussian_map`).
 
-What it gives:
-
-* **Autocorrelation.** Over the ensemble of links, ``E[X_I(t + tau) X_I(t)] = J0(2 pi
-  f_D tau) / 2`` exactly, whatever M (the stratified ``alpha_m`` with their random offset
-  cover [0, pi/2) uniformly, and the mean of ``cos(w tau cos alpha)`` over it is
-  ``J0(w tau)``); the same for ``X_Q``, and the quadratures are uncorrelated. The map
-  ``g`` is nearly the identity (``X`` is nearly normal) and moves the correlation of
-  ``h`` by less than 2e-4 at any lag (measured in tests/radios/test_fading.py). So
-  ``E[h(t + tau) h*(t)] = J0(2 pi f_D tau)``: Clarke's spectrum at any lag ``tau`` in
-  seconds, whatever the beacon rate, unlike a chain stepped per packet.
-* **Marginal.** At any t the phases are independent and uniform, so ``X_I``, ``X_Q``
-  are independent with the law ``g`` is built for, and ``|h|^2 = Y_I^2 + Y_Q^2`` is
-  Exp(1) exactly (to the 1e-7 of the map's table): the outage probability is
-  ``P_out(r)`` at every distance, also far out, where a plain sum of M = 16 sinusoids
-  delivers 14 % too few packets at P_out = 0.99 (its power has a bounded support).
-  The amplitudes are not random, so every link's power averages to 1 over time and
-  its long-run outage is ``P_out(r)`` too (tested link by link).
-* **No state.** ``h`` depends on ``(seed, lo, hi, t)`` only: every process of a
-  deployment evaluates the same gain for a packet, in any order; a link's terms are
-  tabled on first use, from the same draws.
-* **Reciprocal.** ``h_ab(t) = h_ba(t)``: both directions of a link share one carrier
-  and one multipath, as :mod:`radios.shadowing` shares one shadowing field.
-
-Cost: 2 M cosines per (packet, receiver) pair, compiled to vector code
-(:func:`radios._fading_kernel.cos_turns`, ~2 ns each), and a table of 4 M numbers per link.
-M = 16 by default: Zheng and Xiao show the level-crossing rate and fade durations of
-one link within a few percent of Clarke's from M = 8; the ensemble statistics do not
-depend on M.
+So ``E[h(t + tau) h*(t)] = J0(2 pi f_D tau)`` over the links at any lag ``tau`` in
+seconds, whatever the beacon rate, and ``|h|^2`` is Exp(1) at every instant (the
+outage probability is ``P_out(r)`` at every distance); ``h_ab = h_ba``; no state (a
+link's terms are tabled on first use, from the same draws in any order). The
+derivation, the limits and the tests: ``radios/FADING.md``. Cost: 2 M cosines per
+(packet, receiver) pair, compiled to vector code (:func:`radios._fading_kernel.cos_turns`),
+and a table of 4 M numbers per link. M = 16 by default (at least 8).
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ Loss causes, checked in this order (the first that applies is reported):
 the true distance, independent per packet, or Clarke correlated fading,
 :mod:`radios.fading`), ``extra`` (independent loss). Beyond ``cutoff`` (m) nothing
 is delivered and the packet is not counted as sent to that receiver. All of them
-are decided in one compiled pass (:func:`radios._kernels.decide_link`), but the
+are decided in one compiled pass (:func:`radios.kernels.decide_link`), but the
 "gauss-markov" fading kept for comparison.
 
 Shadowing (:mod:`radios.shadowing`) enters as a per-pair ``shadow_db`` (dB) that
@@ -245,28 +245,28 @@ class Radio:
     @property
     def stateless(self) -> bool:
         """No blackouts, bursts or correlated fading: every pair's fate comes from
-        :func:`radios._kernels.decide_pair` with :meth:`pair_args` alone."""
+        :func:`radios.kernels.decide_pair` with :meth:`pair_args` alone."""
         return not self._stateful
 
     @property
     def one_pass(self) -> bool:
-        """Every pair's fate comes from :func:`radios._kernels.decide_link` with
+        """Every pair's fate comes from :func:`radios.kernels.decide_link` with
         :meth:`link_args` alone, in any compiled loop (all models but the
         "gauss-markov" fading)."""
         return self._chain is None
 
     def pair_args(self) -> tuple[Any, float, float, bool, float, int, Any, bool, Any]:
-        """The arguments of :func:`radios._kernels.decide_pair` but the pair's own:
+        """The arguments of :func:`radios.kernels.decide_pair` but the pair's own:
         ``prefix``, then ``outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
         last_arrival``, for compiled callers that decide pairs inside their own loop
         (a :attr:`stateless` radio)."""
         return (self._prefix, *self._radio_args())
 
     def link_args(self) -> tuple[Any, float, float, bool, float, int, Any, bool, Any, Any]:
-        """The arguments of :func:`radios._kernels.decide_link` but the pair's own:
+        """The arguments of :func:`radios.kernels.decide_link` but the pair's own:
         :meth:`pair_args`, then ``mem``, the state of the loss models with memory
-        (updated in place; None if there are none), for compiled callers that decide pairs inside their own
-        loop (a :attr:`one_pass` radio)."""
+        (updated in place; None if there are none), for compiled callers that
+        decide pairs inside their own loop (a :attr:`one_pass` radio)."""
         return (self._prefix, *self._radio_args(), self._mem)
 
     def _radio_args(self) -> tuple[float, float, bool, float, int, Any, bool, Any]:
