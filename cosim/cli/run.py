@@ -150,20 +150,19 @@ def run(args: argparse.Namespace) -> int:
 def make_pacer(factor: float | None, dt: float, prog: str) -> Pacer | None:
     """The pacer of ``--realtime FACTOR`` (None without the flag), which warns once, early
     in the run, when the run is too slow to keep that pace; a bad factor is bad input."""
-    import math
-
     from cosim.sim.pacing import HEADROOM, Pacer
 
     if factor is None:
         return None
-    if not (factor > 0 and math.isfinite(factor)):
-        raise config.ConfigError(f"--realtime factor must be a finite number > 0, got {factor!r}")
 
     def slow(rtf: float) -> None:
         errors.warning(prog, f"this run computes at {rtf:.2f} times real time unpaced, below {HEADROOM:g} x "
                              f"--realtime {factor:g}: it will fall behind the wall clock (see summary realtime)")
 
-    return Pacer(dt, factor, on_slow=slow)
+    try:
+        return Pacer(dt, factor, on_slow=slow)
+    except ValueError as e:  # the pacer's own check of the factor
+        raise config.ConfigError(str(e)) from None
 
 
 def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: Any, pacer: Pacer | None) -> Any:

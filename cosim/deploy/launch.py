@@ -176,18 +176,8 @@ class Deployment:
         """Stop whatever is still running (by process id) and close the session: SIGTERM
         and SIGCONT (a stopped process acts on a signal only once continued), then
         SIGKILL for those still there after :data:`TERM_GRACE_S` in all."""
-        every = [*self.children.values(), *(c for olds in self.former.values() for c in olds)]
-        for child in every:
-            if child.poll() is None:
-                child.terminate()
-                child.send_signal(signal.SIGCONT)
-        deadline = time.monotonic() + TERM_GRACE_S
-        for child in every:
-            try:
-                child.wait(timeout=max(0.0, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                child.kill()
-                child.wait()
+        stop_processes([*self.children.values(), *(c for olds in self.former.values() for c in olds)],
+                       TERM_GRACE_S)
         for f in self._logs:
             f.close()
         self.coordinator.close()
@@ -211,3 +201,19 @@ def deploy(cfg: Cfg, processes: int, *, log_dir: str | Path, **kw: Any) -> Resul
     """Run ``cfg`` on ``processes`` local agent processes; the merged result."""
     with Deployment(cfg, processes, log_dir=log_dir, **kw) as d:
         return d.run()
+
+
+def stop_processes(procs: Sequence[subprocess.Popen[Any]], grace_s: float) -> None:
+    """SIGTERM and SIGCONT to what still runs (a stopped process acts on a signal only once
+    continued), SIGKILL to what is left after ``grace_s`` (s) in all; every one reaped."""
+    for child in procs:
+        if child.poll() is None:
+            child.terminate()
+            child.send_signal(signal.SIGCONT)
+    deadline = time.monotonic() + grace_s
+    for child in procs:
+        try:
+            child.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()

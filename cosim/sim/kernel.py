@@ -184,13 +184,12 @@ class Simulation:
         dead_open = ring.open_for({a.id for a in self.agents if not a.alive})
         pk = summary.packets(self.counters().as_dict(), ac, self.transport.in_flight(),
                              receiver_down=ring.untaken + dead_open, down_in_flight=dead_open)
-        s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=self.wall_s, complete=self.complete,
+        wall = self.pacer.elapsed_s if self.pacer is not None else self.wall_s  # paced: waits included
+        s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=wall, complete=self.complete,
                               transport=self.transport.name, packets=pk,
                               links_born=sum(c["links_born"] for c in ac), links_died=sum(c["links_died"] for c in ac),
                               faults={"injected": self.fault_log.as_list(), "events": self.fault_log.events},
                               medium=self.medium.summary())
         if self.pacer is not None:
             s["realtime"] = self.pacer.report()
-            s["wall_time_s"] = self.pacer.elapsed_s  # paced: the waits are part of the run
-            s["rtf"] = tick * self.dt / s["wall_time_s"] if s["wall_time_s"] > 0 else None
         return Result(self.cfg, s, ts)

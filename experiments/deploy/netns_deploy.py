@@ -48,6 +48,8 @@ from typing import Any, NamedTuple, cast
 
 import numpy as np
 
+from cosim.deploy.launch import stop_processes
+
 HERE = Path(__file__).resolve().parent
 NETNS = HERE / "netns.sh"
 ZROUTER = HERE / "zrouter.py"
@@ -55,6 +57,7 @@ SUBNET = "198.18.0"  #: RFC 2544's benchmarking range, as in netns.sh
 COORDINATOR_ADDR = f"{SUBNET}.100"
 PORT = 7447  #: every router's port (zenoh's usual one): each namespace has its own
 COSIM = [sys.executable, "-m", "cosim"]
+STOP_GRACE_S = 5.0  #: how long the pieces get to end on SIGTERM before SIGKILL, s
 
 
 # -- the namespaces ----------------------------------------------------------------------
@@ -222,20 +225,6 @@ def _wait_line(log: Path, text: str, watched: Sequence[subprocess.Popen[bytes]],
     raise RuntimeError(f"{log.name} did not say {text!r} in time\n{log_tails(log.parent)}")
 
 
-def _stop(procs: Sequence[subprocess.Popen[bytes]], grace_s: float = 5.0) -> None:
-    """SIGTERM to what still runs, SIGKILL to what is left after ``grace_s``; all reaped."""
-    for p in procs:
-        if p.poll() is None:
-            p.terminate()
-    end = time.monotonic() + grace_s
-    for p in procs:
-        try:
-            p.wait(timeout=max(0.1, end - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
-
-
 def run_deployment(topo: Topology, work: Path, *, sets: Sequence[str], seed: int, per_machine: int = 2,
                    n_agents: int = 10, timeout_s: float = 300.0) -> Deployment:
     """One deployment across ``topo``: the coordinator in ``c``, on every machine a router
@@ -283,7 +272,7 @@ def run_deployment(topo: Topology, work: Path, *, sets: Sequence[str], seed: int
             except subprocess.TimeoutExpired:
                 pass
     finally:
-        _stop(procs)
+        stop_processes(procs, STOP_GRACE_S)
     dep = Deployment(work / "out", code, {a: p.returncode for a, p in agents.items()}, elapsed, logs,
                      topo.stats("c").since(before))
     path = dep.out / "summary.json"
