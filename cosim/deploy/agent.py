@@ -1,9 +1,10 @@
 """An agent process: hosts some agents of a deployed run (``cosim agent``).
 
 1. opens its zenoh session, subscribes to the coordinator's control messages and
-   aggregates, declares its liveliness token ``cosim/<run>/alive/proc/<p>`` (``p``
-   is its lowest agent id), and says hello (its agents) until the coordinator's
-   ``start`` comes: the configuration, the processes, the window;
+   statuses and to the other processes' batches, declares its liveliness token
+   ``cosim/<run>/alive/proc/<p>`` (``p`` is its lowest agent id), and says hello (its
+   agents) until the coordinator's ``start`` comes: the configuration, the processes,
+   the windows;
 2. builds its part of the simulation (:class:`cosim.sim.kernel.Simulation` with its
    agents and a :class:`cosim.deploy.sync.WindowTransport`), says ``ready`` and
    waits for ``go``;
@@ -27,6 +28,8 @@ from typing import Any, cast
 
 from cosim import config
 from cosim.deploy import protocol as P
+from cosim.deploy.peers import Peers
+from cosim.deploy.schedule import WindowSchedule
 from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport
 from cosim.net import auth, wire, zsession
 
@@ -67,6 +70,8 @@ class AgentProcess:
         self.ctl = ControlReader(a.channel("ctl", k.ctl), self.rejected)
         self._given_away = False  # a start gave this process id to another instance
         self._replay: dict[int, bytes] = {}
+        self._early: list[zsession.Item] = []  # the others' batches come while joining (a new life)
+        self._beat = 0  # counts its statuses (the coordinator takes only newer ones)
 
     @staticmethod
     def check_args(agents: Sequence[int], startup_timeout_s: float, life: int) -> None:
@@ -86,9 +91,14 @@ class AgentProcess:
         self._born = time.monotonic()
         with zsession.open_session(self.spec) as z:
             self._z = z
+            import zenoh
+
             subs = [
                 z.declare_subscriber(self.keys.ctl, zsession.queue_handler(self.q, "ctl")),
-                z.declare_subscriber(self.keys.sync, zsession.queue_handler(self.q, "sync")),
+                # before the hello: a new life must not miss a batch the others send once it is admitted
+                z.declare_subscriber(self.keys.win("*"), zsession.queue_handler(self.q, "win"),
+                                     allowed_origin=zenoh.Locality.REMOTE),
+                z.declare_subscriber(self.keys.status("coordinator"), zsession.queue_handler(self.q, "coord")),
                 z.liveliness().declare_subscriber(self.keys.alive("coordinator"),
                                                   zsession.liveliness_handler(self.q, "live"), history=True),
             ]
@@ -164,8 +174,12 @@ class AgentProcess:
             if now > deadline:
                 raise self._no_start()
             try:
-                tag, _, payload, _ = self.q.get(timeout=min(0.25, max(0.0, deadline - now)))
+                item = self.q.get(timeout=min(0.25, max(0.0, deadline - now)))
             except queue.Empty:
+                continue
+            tag, _, payload, _ = item
+            if tag == "win":
+                self._early.append(item)  # for the transport, once built
                 continue
             if tag == "replay":
                 if start is None:
@@ -251,31 +265,26 @@ class AgentProcess:
         if procs.get(self.proc) != self.agents:
             raise P.DeployError(f"process {self.proc}: the coordinator assigned {procs.get(self.proc)}, "
                                 f"this process hosts {self.agents}")
-        rt = start["realtime"]
-        plan = WindowPlan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]),
-                    total_ticks=int(start["total_ticks"]), timeout_s=float(start["timeout_s"]),
-                    status_ticks=int(start["status_ticks"]), realtime=float(rt) if rt else None,
-                    resume_window=int(start.get("resume_window", 0)),
-                    die_after=start["crashes"].get(str(self.proc)) if not self.life else None)
-        if plan.window_ticks < 1 or plan.total_ticks < 0 or plan.status_ticks < 1:
-            raise P.DeployError(f"process {self.proc}: implausible windows from the coordinator: {plan}")
+        plan = self._plan(start, procs)
         n = len(cfg["scenario"]["positions"])
         if max(self.agents) >= n:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
         dt = float(cfg["sim"]["dt"])
         batch_ch = self.auth.channel("batch", self.keys.win(self.proc), self.instance)
-        sync_ch = self.auth.channel("sync", self.keys.sync, start["session"])
+        coord_ch = self.auth.channel("status", self.keys.status("coordinator"))
+        instances = {int(p): str(i) for p, i in start["instances"].items() if p.isdigit() and int(p) in procs}
+        peers = Peers(self.auth, self.keys, self.proc, instances, plan.schedule, self.rejected, plan.down)
 
         def transport(medium: Any) -> WindowTransport:
             return WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status,
-                                   batch_ch=batch_ch, sync_ch=sync_ch, ctl=self.ctl)
+                                   batch_ch=batch_ch, peers=peers, ctl=self.ctl, coord_ch=coord_ch)
 
         sim = Simulation(cfg, agent_ids=self.agents, transport=transport)
         tr = cast(WindowTransport, sim.transport)  # built by the factory above
         self.transport = tr
         for reason, k in self.rejected.items():  # from now on they are counted with the medium's
             wire.count(sim.medium.counters.foreign, reason, k)
-        self.ctl.rejected = sim.medium.counters.foreign
+        self.ctl.rejected = peers.rejected = sim.medium.counters.foreign
         if sim.total_ticks != plan.total_ticks:
             raise P.DeployError(f"process {self.proc}: horizon {sim.total_ticks} ticks, coordinator says "
                                 f"{plan.total_ticks}")
@@ -283,7 +292,30 @@ class AgentProcess:
         self._state_pubs = {i: self._z.declare_publisher(self.keys.state(i)) for i in self.agents}
         self._state_ch = {i: self.auth.channel("state", self.keys.state(i)) for i in self.agents}
         self._status_pub = self._z.declare_publisher(self.keys.status(self.proc))
+        for item in self._early:
+            tr._handle(item)
+        self._early.clear()
         return sim
+
+    def _plan(self, start: dict[str, Any], procs: dict[int, list[int]]) -> WindowPlan:
+        """This process's plan from the coordinator's start: the windows (their rule,
+        :mod:`cosim.deploy.schedule`), the crash faults, the bounds."""
+        rule, rt, total = start["window_rule"], start["realtime"], int(start["total_ticks"])
+        try:
+            windows = WindowSchedule.build(total, rule["lookahead"], beacon_ticks=rule["beacon_ticks"],
+                                           phases=rule["phases"], cap=rule["cap"])
+            down = {int(p): (int(d), int(start["restarts"][p])) for p, d in start["crashes"].items()}
+        except (ValueError, KeyError) as e:
+            raise P.DeployError(f"process {self.proc}: implausible windows or crashes from the coordinator: "
+                                f"{e}") from None
+        plan = WindowPlan(proc=self.proc, procs=procs, window_ticks=int(start["window_ticks"]), total_ticks=total,
+                          timeout_s=float(start["timeout_s"]), status_ticks=int(start["status_ticks"]),
+                          realtime=float(rt) if rt else None, resume_window=int(start.get("resume_window", 0)),
+                          die_after=down[self.proc][0] if self.proc in down and not self.life else None,
+                          schedule=windows, down=down)
+        if plan.window_ticks != windows.longest or plan.status_ticks < 1:
+            raise P.DeployError(f"process {self.proc}: implausible windows from the coordinator: {plan}")
+        return plan
 
     def _warm_up(self, cfg: dict[str, Any]) -> None:
         """Run a few ticks of the whole team in process, so that every compiled kernel
@@ -308,14 +340,14 @@ class AgentProcess:
             if left <= 0:
                 raise P.DeployError(f"process {self.proc}: no {what} within {timeout:g} s")
             try:
-                tag, key, payload, _ = self.q.get(timeout=left)
+                tag, key, payload, arrived = self.q.get(timeout=left)
             except queue.Empty:
                 continue
             if tag == "live" and key == self.keys.alive("coordinator") and payload == b"-":
                 raise P.DeployError(f"process {self.proc}: the coordinator went away while waiting for {what}")
             if tag != "ctl":
-                if tag == "sync":  # an aggregate cannot come before go
-                    wire.count(self._sim.medium.counters.foreign, "window")
+                if tag in ("win", "coord") and self.transport is not None:
+                    self.transport._handle((tag, key, payload, arrived))  # a faster process's first batch
                 continue
             msg = self.ctl.read(payload)
             if msg is None:
@@ -341,8 +373,10 @@ class AgentProcess:
                            "links": [[int(r[0]), float(r[1]), float(r[2])] for r in lk.tolist()],
                            **a.counters()})
         pk = sim.medium.counters.as_dict()
+        self._beat += 1
         self._status_pub.put(P.seal_msg(self._status_ch, {
-            "type": "status", "proc": self.proc, "instance": self.instance, "tick": tick, "t": tick * sim.dt,
+            "type": "status", "proc": self.proc, "instance": self.instance, "beat": self._beat, "tick": tick,
+            "t": tick * sim.dt,
             "total_ticks": sim.total_ticks, "agents": agents, "packets": pk,
             "sync": tr.stats.as_dict(), "in_flight": tr.in_flight(), **({"life": self.life} if self.life else {}),
         }))

@@ -27,7 +27,7 @@ from typing import Any
 
 from cosim.config import ConfigError, build
 from cosim.config import faults as F
-from cosim.deploy import protocol as P
+from cosim.deploy.schedule import WindowSchedule
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -49,9 +49,18 @@ class ProcessCrash:
     back_window: int  #: the new life runs live from this window (the window count: it only reports)
 
 
-def schedule(cfg: Cfg, total_ticks: int, window_ticks: int) -> list[ProcessCrash]:
-    """The crash faults of ``cfg`` that happen before the horizon, on the windows."""
-    n_windows = P.windows(total_ticks, window_ticks)
+def restart_ticks(cfg: Cfg, total_ticks: int) -> list[int]:
+    """The ticks before the horizon at which crashed agents restart (their beacons' new phases)."""
+    return sorted({build.ticks(cfg, f.restart) for f in F.of(cfg) if isinstance(f, F.Crash)
+                   and f.restart is not None and build.ticks(cfg, f.start) < total_ticks} - {0})
+
+
+def schedule(cfg: Cfg, total_ticks: int, windows: int | WindowSchedule) -> list[ProcessCrash]:
+    """The crash faults of ``cfg`` that happen before the horizon, on the windows
+    (a :class:`~cosim.deploy.schedule.WindowSchedule`, or windows of that many ticks)."""
+    if isinstance(windows, int):
+        windows = WindowSchedule.uniform(total_ticks, windows)
+    n_windows = len(windows)
     out: list[ProcessCrash] = []
     for f in F.of(cfg):
         if not isinstance(f, F.Crash):
@@ -61,13 +70,14 @@ def schedule(cfg: Cfg, total_ticks: int, window_ticks: int) -> list[ProcessCrash
         if s >= total_ticks:
             continue
         r = build.ticks(cfg, f.restart) if f.restart is not None else None
-        dw = s // window_ticks
-        bw = r // window_ticks if r is not None and r < total_ticks else n_windows
+        dw = windows.index(s)
+        bw = windows.index(r) if r is not None and r < total_ticks else n_windows
         if bw <= dw:
+            a, b = windows.span(dw)
             raise ConfigError(
                 f"faults[{k}]: in a deployment the restart ({f.restart:g} s) must come at least one "
-                f"synchronization window ({window_ticks} tick(s)) after the window of the crash "
-                f"({f.start:g} s)")
+                f"synchronization window after the window of the crash ({f.start:g} s, in window "
+                f"[{a}, {b}) of {b - a} tick(s))")
         if any(c.agent == f.agent for c in out):
             raise ConfigError(f"faults[{k}]: agent {f.agent} crashes twice; a deployment takes one "
                               f"crash per agent")

@@ -26,7 +26,9 @@ import numpy.typing as npt
 
 from cosim.net.auth import TAG_SIZE, Channel
 
-PROTOCOL = 2  #: 2: every message authenticated (cosim.net.auth), instances and sessions
+#: 2: every message authenticated (cosim.net.auth), instances and sessions; 3: the agent processes
+#: exchange their batches among themselves (no aggregates), windows by the beacon schedule, heartbeats
+PROTOCOL = 3
 RESULT_MAGIC = b"CZR1"
 
 
@@ -99,9 +101,10 @@ def _obj(required: dict[str, Check], optional: dict[str, Check] | None = None) -
 _COUNTERS = _map(lambda v: _num(v) or _map(_num)(v))  # numbers, or objects of numbers
 _FROM_PROC = {"proc": _int, "instance": _str}  # every agent process's message: who, which instance
 _FROM_COORD = {"session": _str, "seq": _int}  # every control message of the coordinator: its session, in order
+_RULE = _obj({"lookahead": _int, "beacon_ticks": _int, "phases": _list(_int), "cap": _int})
 _PLAN = {"protocol": _int, "run_id": _str, "cfg": _str, "procs": _map(_list(_int)), "instances": _map(_str),
-         "window_ticks": _int, "total_ticks": _int, "timeout_s": _num, "status_ticks": _int,
-         "realtime": _maybe(_num), "crashes": _map(_int)}
+         "window_ticks": _int, "window_rule": _RULE, "total_ticks": _int, "timeout_s": _num, "status_ticks": _int,
+         "realtime": _maybe(_num), "crashes": _map(_int), "restarts": _map(_int)}
 _AGENT_STATE = _obj({"id": _int, "x": _num, "y": _num, "vx": _num, "vy": _num,
                      "links": _list(_row(_int, _num, _num))}, {"received": _int, "stale": _int})
 _LOST = _obj({"proc": _int, "agents": _list(_int), "sim_time_s": _num, "reason": _str})
@@ -125,11 +128,12 @@ SCHEMAS: dict[str, tuple[dict[str, Check], dict[str, Check]]] = {
     "ack": ({**_FROM_COORD, "proc": _int}, {}),
     "hold": ({**_FROM_COORD}, {}),
     # an agent process's status, on status/<proc>
-    "status": ({**_FROM_PROC, "tick": _int, "t": _num, "total_ticks": _int, "agents": _list(_AGENT_STATE),
-                "packets": _COUNTERS, "sync": _map(_num), "in_flight": _int}, _LIFE),
+    "status": ({**_FROM_PROC, "beat": _int, "tick": _int, "t": _num, "total_ticks": _int,
+                "agents": _list(_AGENT_STATE), "packets": _COUNTERS, "sync": _map(_num), "in_flight": _int}, _LIFE),
     # the coordinator's status, on status/coordinator
-    "coordinator": ({"proc": lambda v: v == "coordinator", "session": _str, "window": _int, "windows": _int, "tick": _int, "total_ticks": _int,
-                     "dt": _num, "live": _list(_int), "lost": _list(_LOST), "done": _bool}, {}),
+    "coordinator": ({"proc": lambda v: v == "coordinator", "session": _str, "beat": _int, "window": _int,
+                     "windows": _int, "tick": _int, "total_ticks": _int, "dt": _num, "live": _list(_int),
+                     "lost": _list(_LOST), "done": _bool}, {}),
     # the meta of a result envelope, on result/<proc>
     "result": ({**_FROM_PROC, "agents": _list(_int), "complete": _bool, "end_tick": _int, "wall_s": _num,
                 "sim_wall_s": _num, "summary": _any_dict, "in_flight": _int, "sync": _map(_num)}, _LIFE),
@@ -251,12 +255,20 @@ def _unpack_body(body: bytes) -> tuple[dict[str, Any], dict[str, npt.NDArray[Any
     return meta, arrays
 
 
-def windows(total_ticks: int, window_ticks: int) -> int:
-    """How many windows cover ``[0, total_ticks)``."""
-    return -(-total_ticks // window_ticks)
+def _digits(s: str) -> bool:
+    return 0 < len(s) <= 9 and s.isascii() and s.isdigit()
 
 
-def window_span(w: int, total_ticks: int, window_ticks: int) -> tuple[int, int]:
-    """Ticks ``[start, end)`` of window ``w`` (the last one may be short)."""
-    start = w * window_ticks
-    return start, min(start + window_ticks, total_ticks)
+def proc_of_key(key: str) -> int | None:
+    """The process id at the end of a key expression (``.../<p>``), or None."""
+    tail = key.rsplit("/", 1)[-1]
+    return int(tail) if _digits(tail) else None
+
+
+def proc_life_of_key(key: str) -> tuple[int | None, int]:
+    """(process, life) of a token ``.../alive/proc/<p>`` (life 0) or ``.../alive/proc/<p>/<life>``."""
+    _, _, tail = key.partition("/alive/proc/")
+    p, _, life = tail.partition("/")
+    if not _digits(p) or (life and not _digits(life)):
+        return None, 0
+    return int(p), int(life) if life else 0

@@ -1,29 +1,33 @@
-"""The transport of an agent process: conservative windows over zenoh.
+"""The transport of an agent process: conservative windows, batches exchanged peer to peer.
 
-Time is cut into windows of ``W`` ticks, ``W`` at most the lookahead
-``L = medium.lookahead_ticks()`` (the smallest send-to-visible distance). A beacon
-sent in window ``[T, T + W)`` is first visible at tick ``T + L`` or later, so no
-process needs it before the window is over: during a window each process runs
-its agents on what it already holds, and at the window's end (the *boundary*)
+Time is cut into windows (:mod:`cosim.deploy.schedule`: as long as the smallest
+send-to-visible distance and the beacon schedule allow), so that a beacon sent in a
+window is first visible after it: during a window each process runs its agents on
+what it already holds, and at the window's end (the *boundary*) it
 
 1. publishes every beacon its agents sent in the window, one put (a
    :data:`cosim.net.wire.BATCH`) on ``cosim/<run>/win/<proc>``;
-2. waits for the coordinator's aggregate of that window on ``cosim/<run>/sync``
-   (every live process's batch, once all have arrived): the barrier;
+2. waits for the batch of that window of every other process expected to send one
+   (:mod:`cosim.deploy.peers`), which each publishes the same way: that is the
+   barrier, without anyone in the middle;
 3. decides, for the agents it hosts, the fate of every beacon of the window (its
    own and the others'), one send tick after another with its agents' true
    positions at that tick (kept during the window), exactly the draws of the
    in-process transport; the delivered ones go to the ring by visible tick.
 
-No process starts window ``w + 1`` before every process has finished window
-``w``. Every wait is bounded (``timeout_s``); the coordinator's liveliness
-token going away ends the wait at once.
+No process starts window ``w + 1`` before every process has finished window ``w``.
+The coordinator is not on this path: it admits the processes, watches them (they
+send a status every ``status_ticks`` and, while waiting, a heartbeat every 0.5 s),
+tells them of losses, new lives and stops, and takes the results. A stop is agreed
+through the batches: a process asked to stop flags its next batch, and every
+process stops at the boundary of the first window whose batches carry the flag.
+Every wait is bounded (``timeout_s``); the coordinator's liveliness token going
+away, or its statuses stopping for ``timeout_s``, ends the run here.
 """
 
 from __future__ import annotations
 
 import itertools
-import math
 import os
 import queue
 import signal
@@ -35,12 +39,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.config.errors import ConfigError
 from cosim.deploy import protocol as P
+from cosim.deploy.peers import Peers
+from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
 from cosim.net.transport import Hosting, Rows
+
+HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
 
 
 @dataclass
@@ -48,7 +55,7 @@ class SyncStats:
     """Where an agent process's wall time goes, and real-time misses."""
 
     windows: int = 0
-    wait_s: float = 0.0  #: blocked at boundaries waiting for the aggregate, s
+    wait_s: float = 0.0  #: blocked at boundaries waiting for the other processes' batches, s
     decide_s: float = 0.0  #: decoding, validating and deciding fates, s
     pace_s: float = 0.0  #: sleeping to follow the wall clock (real time), s
     missed_ticks: int = 0  #: ticks that started after their real-time deadline
@@ -68,13 +75,21 @@ class WindowPlan:
 
     proc: int
     procs: dict[int, list[int]]  #: every process's agents
-    window_ticks: int
+    window_ticks: int  #: the longest window, ticks
     total_ticks: int
     timeout_s: float
     status_ticks: int
     realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)
-    die_after: int | None = None  #: crash fault: once this window's aggregate is here, the process dies
+    die_after: int | None = None  #: crash fault: once this window is through, the process dies
     resume_window: int = 0  #: a new life after a crash: windows before this one are replayed from the log
+    #: the windows (none given: of ``window_ticks`` each)
+    schedule: WindowSchedule = field(default_factory=lambda: WindowSchedule(np.zeros(0, dtype=np.int64)))
+    #: crashing processes: (the window after which each dies, the one its new life runs live from)
+    down: dict[int, tuple[int, int]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not len(self.schedule):
+            self.schedule = WindowSchedule.uniform(self.total_ticks, self.window_ticks)
 
 
 class ControlReader:
@@ -109,14 +124,15 @@ class ControlReader:
 class WindowTransport(Hosting):
     """Hosts this process's agents; meets the others at every window boundary.
 
-    ``batch_ch``, ``sync_ch``: the tags of its batches and of the coordinator's
-    aggregates; ``ctl``: how it reads control messages."""
+    ``batch_ch``: the tags of its own batches; ``peers``: the others' batches;
+    ``ctl``: how it reads control messages; ``coord_ch``: the tags of the
+    coordinator's statuses (its heartbeat)."""
 
     name = "zenoh-deploy"
 
     def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: WindowPlan,
                  q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float, *,
-                 batch_ch: auth.Channel, sync_ch: auth.Channel, ctl: ControlReader,
+                 batch_ch: auth.Channel, peers: Peers, ctl: ControlReader, coord_ch: auth.Channel | None = None,
                  on_status: Callable[[int], None] | None = None) -> None:
         super().__init__(medium)
         import zenoh
@@ -124,6 +140,7 @@ class WindowTransport(Hosting):
         self.session = session
         self.keys = keys
         self.plan = plan
+        self.windows = plan.schedule
         self.q = q
         self.dt = dt
         self.run = wire.run_hash(keys.run_id)
@@ -131,27 +148,29 @@ class WindowTransport(Hosting):
         self.proc_of = np.full(n_agents, -1, dtype=np.int64)
         for p, ids in plan.procs.items():
             self.proc_of[np.asarray(ids, dtype=np.int64)] = p
-        self.live: set[int] = set(plan.procs)
-        self._plan_procs = np.array(sorted(plan.procs), dtype=np.int64)
         self._is_proc = np.zeros(n_agents, dtype=bool)  # by id: is it a process of the run?
         self._is_proc[[p for p in plan.procs if 0 <= p < n_agents]] = True
+        self.peers = peers
         self.stats = SyncStats()
         self.on_status = on_status
-        self._batch_ch, self._sync_ch, self._ctl = batch_ch, sync_ch, ctl
+        self._batch_ch, self._ctl, self._coord_ch = batch_ch, ctl, coord_ch
         self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
                                               express=True)
         self._w = 0  # window being run
+        self._start, self._end = self.windows.span(0) if len(self.windows) else (0, 0)
         # true positions of the hosted agents at each send tick of the window being run
-        self._hist = np.zeros((plan.window_ticks, 0, 2))
+        self._hist = np.zeros((max(self.windows.longest, 1), 0, 2))
         self._kept = 0  # ticks of the window kept in _hist (from its first)
         self._rows: list[tuple[float, ...]] = []
-        self._agg: dict[int, tuple[bytes, float]] = {}  # window -> (aggregate, wall arrival)
-        self._sent: tuple[int, bytes] | None = None  # (window, entries) of the last batch published
+        self._sent: tuple[int, bytes] = (-1, b"")  # (window, payload) of the last batch published
         self._hold_until = 0.0  # time.monotonic() until which the coordinator asked to wait longer
-        self._stop: tuple[int, str] | None = None  # (window, reason)
+        self._stop_reason: str | None = None  # the coordinator asked to stop: flag the next batch
+        self._stop_by = len(self.windows)  # stop at this window's boundary at the latest
         self._done = False
         self._next_status = 0
         self._last_status = time.perf_counter()
+        self._coord_seen = time.monotonic()  # the coordinator's last status (or the start)
+        self._coord_beat = -1
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
         self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
@@ -160,20 +179,19 @@ class WindowTransport(Hosting):
     # -- set-up ------------------------------------------------------------------------
     def attach(self, ids: Sequence[int], state: Rows) -> None:
         super().attach(ids, state)
-        self._hist = np.zeros((self.plan.window_ticks, self._ids.size, 2))
+        self._hist = np.zeros((max(self.windows.longest, 1), self._ids.size, 2))
         mine = set(self.plan.procs[self.plan.proc])
         if set(self._ids.tolist()) != mine:
             raise P.DeployError(f"process {self.plan.proc} hosts {sorted(self._ids.tolist())}, "
                                 f"the plan says {sorted(mine)}")
 
     def start_clock(self, t0_wall: float | None) -> None:
-        """Start real-time pacing: tick 0 begins at wall time ``t0_wall`` (``time.time()``)."""
+        """The run starts (the coordinator's go); with real-time pacing tick 0 begins at
+        wall time ``t0_wall`` (``time.time()``)."""
+        self._coord_seen = time.monotonic()
         if self.plan.realtime is not None and t0_wall is not None:
             self._t0 = time.perf_counter() + (t0_wall - time.time())
             self._step = self.dt / self.plan.realtime
-
-    def _t0_or_now(self) -> float:
-        return self._t0 if self._t0 is not None else time.perf_counter()
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
@@ -186,188 +204,204 @@ class WindowTransport(Hosting):
             self._keep_positions(tick - 1)  # true positions at send time tick - 1
         if self._t0 is not None:
             self._pace_tick(tick)
-        if tick > 0 and tick % self.plan.window_ticks == 0:
+        if tick == self._end and tick > 0:
             self._boundary(tick)
+        if tick >= self._next_status:
+            self._status(tick)
         self.ring.open(tick)
 
     def flush(self) -> None:
         """At the horizon: the last window's exchange (once); otherwise nothing."""
-        if self._done or self._stop_now():
+        if self._done:
             return
-        if self._kept or self._rows:
-            end = self.plan.total_ticks
-            if self._kept < end - self._w * self.plan.window_ticks:
-                self._keep_positions(end - 1)
-            self._boundary(end, last=True)
         self._done = True
+        if self._w < len(self.windows):
+            if self._kept < self._end - self._start:
+                self._keep_positions(self._end - 1)
+            self._boundary(self._end, last=True)
 
     def _keep_positions(self, tick: int) -> None:
         """Keep the hosted agents' true positions at ``tick`` (a tick of the window being run)."""
-        k = tick - self._w * self.plan.window_ticks
+        k = tick - self._start
         self._hist[k] = self.positions()
         self._kept = k + 1
-
 
     def close(self) -> None:
         self._pub.undeclare()
 
+    def _status(self, tick: int, beat: bool = False) -> None:
+        """A status at ``tick`` (on the schedule, or a heartbeat), unless replaying."""
+        if self._w < self.plan.resume_window:
+            return
+        if not beat:
+            self._next_status = tick + self.plan.status_ticks
+        self._last_status = time.perf_counter()
+        if self.on_status is not None:
+            self.on_status(tick)
+
     # -- the boundary ------------------------------------------------------------------
+    def _halt(self, tick: int, reason: str) -> P.StopRun:
+        self._done = True
+        return P.StopRun(tick, reason)
+
     def _boundary(self, tick: int, last: bool = False) -> None:
-        w = self._w
-        start = w * self.plan.window_ticks
-        if self._stop is not None and self._stop[0] <= w:
-            raise P.StopRun(tick, self._stop[1])
+        w, start = self._w, self._start
+        if self._stop_by <= w:
+            raise self._halt(tick, self._stop_reason or "the coordinator stopped the run")
         if self._rows:
             rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
         else:  # none sent (its agents are down): nothing to reshape
             rows = np.empty((0, wire.ROW_WIDTH))
-        alone = len(self.live) <= 1  # nobody else to meet: no batch, no barrier
-        replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
-        if not alone and not replaying:
-            head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, 0,
-                                   w, start, tick, rows.shape[0])
-            body = wire.encode_entries(rows, self.run)
-            self._sent = (w, body)  # the aggregate of w must hold exactly this
-            self._pub.put(self._batch_ch.seal(head + body))
         self._rows.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
         arrived = time.perf_counter()
+        replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
         if replaying:
             agg = self.replay.pop(w, None)
             if agg is None:
                 raise P.DeployError(f"process {self.plan.proc}: the log to replay has no window {w}")
             remote = self._decode(agg, w, start, tick)
-        elif alone:
-            self._poll()  # control messages (stop) still count when alone
         else:
-            t = time.perf_counter()
-            got = self._wait_aggregate(w, tick)
-            self.stats.wait_s += time.perf_counter() - t
-            if got is not None:
-                agg, arrived = got
-                if w == self.plan.die_after:
-                    self._die()
-                remote = self._decode(agg, w, start, tick)
+            self._poll()
+            self._check_coordinator(time.monotonic())
+            if self.peers.expected(w):
+                remote, arrived = self._exchange(rows, w, tick)
+            else:  # alone: nobody to wait for or to agree with
+                if self.peers.logged(w):
+                    self._publish(rows, w, tick, 0)
+                if self._stop_reason is not None:
+                    raise self._halt(tick, self._stop_reason)
         t = time.perf_counter()
         self._decide(rows, remote, start, tick, arrived)
         self.stats.decide_s += time.perf_counter() - t
         self.stats.windows += 1
         self._w = w + 1
-        now = time.perf_counter()
-        if replaying:
-            return
-        if tick >= self._next_status or last or now - self._last_status > 1.0:  # and a heartbeat
-            self._next_status = tick + self.plan.status_ticks
-            self._last_status = now
-            if self.on_status is not None:
-                self.on_status(tick)
+        if self._w < len(self.windows):
+            self._start, self._end = self.windows.span(self._w)
+        if not replaying and (last or time.perf_counter() - self._last_status > 1.0):
+            self._status(tick, beat=True)
 
-    def _die(self) -> None:
-        """A crash fault of a hosted agent, in a deployment: the aggregate of the window
-        of the crash is here (so the others have this process's last batch), and the
-        process dies at once, as a real crash: SIGKILL, nothing flushed or closed."""
-        os.kill(os.getpid(), signal.SIGKILL)
+    def _exchange(self, rows: Rows, w: int, tick: int) -> tuple[Rows, float]:
+        """Publish this window's batch, gather the others'; their beacons and when the last came."""
+        flags = wire.FLAG_STOP if self._stop_reason is not None else 0
+        start = self._start
+        self._publish(rows, w, tick, flags)
+        t = time.perf_counter()
+        self._wait(w, tick, lambda: not self.peers.missing(w),
+                   lambda: f"a batch of window {w} (ticks {start} to {tick}) from process(es) "
+                           f"{self.peers.missing(w)} on {self.keys.win('<p>')}")
+        self.stats.wait_s += time.perf_counter() - t
+        if w == self.plan.die_after:
+            self._die(w, tick)
+        batches, theirs, arrived = self.peers.gather(w)
+        if (flags | theirs) & wire.FLAG_STOP:
+            raise self._halt(tick, self._stop_reason or "another process was asked to stop")
+        agg = wire.encode_aggregate(batches, self.run, w, start, tick)
+        return self._decode(agg, w, start, tick), arrived
 
-    def _stop_now(self) -> bool:
-        self._poll()
-        return self._stop is not None and self._stop[0] <= self._w
+    def _publish(self, rows: Rows, w: int, tick: int, flags: int) -> None:
+        """This process's batch of window ``w`` (ending at ``tick``)."""
+        head = wire.BATCH.pack(wire.MAGIC, wire.VERSION, wire.KIND_BATCH, self.run, self.plan.proc, flags,
+                               w, self._start, tick, rows.shape[0])
+        self._sent = (w, self._batch_ch.seal(head + wire.encode_entries(rows, self.run)))
+        self._pub.put(self._sent[1])
 
-    def _wait_aggregate(self, w: int, tick: int) -> tuple[bytes, float] | None:
-        """Block until the aggregate of window ``w`` is here (bounded); None if this
-        process is left alone meanwhile (the others lost)."""
-        deadline = time.monotonic() + self.plan.timeout_s
-        while w not in self._agg:
-            if len(self.live) <= 1:
-                return self._agg.pop(w, None)
-            if self._stop is not None and self._stop[0] <= w:
-                raise P.StopRun(tick, self._stop[1])
-            left = max(deadline, self._hold_until) - time.monotonic()
+    def _wait(self, w: int, tick: int, done: Callable[[], bool], what: Callable[[], str]) -> None:
+        """Take what comes until ``done()`` (bounded by ``timeout_s``, longer if the
+        coordinator asks to hold), saying this process is alive every :data:`HEARTBEAT_S`."""
+        now = time.monotonic()
+        deadline = now + self.plan.timeout_s
+        beat = now + HEARTBEAT_S
+        while not done():
+            if self._stop_by <= w:
+                raise self._halt(tick, self._stop_reason or "the coordinator stopped the run")
+            now = time.monotonic()
+            self._check_coordinator(now)
+            if now >= beat:
+                self._status(tick, beat=True)
+                beat = now + HEARTBEAT_S
+            left = max(deadline, self._hold_until) - now
             if left <= 0:
-                raise P.DeployError(
-                    f"process {self.plan.proc}: no aggregate of window {w} (ticks up to {tick}) on "
-                    f"{self.keys.sync} within {self.plan.timeout_s:g} s; the coordinator or another "
-                    f"process is stuck (see deploy.timeout_s)")
+                raise P.DeployError(f"process {self.plan.proc}: no {what()} within {self.plan.timeout_s:g} s; "
+                                    f"it or the coordinator is stuck (see deploy.timeout_s)")
             try:
-                item = self.q.get(timeout=left)
+                item = self.q.get(timeout=min(left, beat - now))
             except queue.Empty:
                 continue
             self._handle(item)
-        return self._agg.pop(w)
+
+    def _die(self, w: int, tick: int) -> None:
+        """A crash fault of a hosted agent, in a deployment: once every other process
+        surely holds this process's batch of the window of the crash (each has sent its
+        batch of the next window, which it could not do without it; or, after the
+        last window, has had its results acknowledged), the process dies at once, as a
+        real crash: SIGKILL, nothing flushed or closed."""
+        nxt = w + 1
+        if nxt < len(self.windows):
+            self._wait(w, tick, lambda: all(self.peers.has(nxt, p) for p in self.peers.expected(nxt)),
+                       lambda: f"batch of window {nxt} from every other process")
+        else:
+            self._wait(w, tick, lambda: all(p in self.peers.acked for p in self.peers.expected(w)),
+                       lambda: "acknowledgement of every other process's results")
+        os.kill(os.getpid(), signal.SIGKILL)
+
+    def _check_coordinator(self, now: float) -> None:
+        if now - self._coord_seen > self.plan.timeout_s:
+            raise P.DeployError(
+                f"process {self.plan.proc}: no word from the coordinator (its status every 0.5 s on "
+                f"{self.keys.status('coordinator')}) within {self.plan.timeout_s:g} s; it is stuck or cut off "
+                f"(see deploy.timeout_s)")
 
     def _poll(self) -> None:
         zsession.drain(self.q, self._handle)
 
     def _handle(self, item: zsession.Item) -> None:
         tag, key, payload, arrived = item
-        if tag == "sync":
-            if len(self.live) <= 1:
-                return  # alone: aggregates are of no use
-            rej = self.medium.counters.foreign
-            body = self._sync_ch.open(payload)  # the tag first: nothing unauthenticated is read
-            if body is None:
-                wire.count(rej, "mac")
-                return
-            payload = body
-            head = wire.aggregate_header(payload, rej, self.run)
-            if head is None:
-                return
-            if self._aggregate_ok(payload, head, rej):
-                self._agg[head.window] = (payload, arrived)
+        if tag == "win":
+            self.peers.take(P.proc_of_key(key), payload, arrived, max(self._w, self.plan.resume_window))
         elif tag == "ctl":
             msg = self._ctl.read(payload)
             if msg is not None:
                 self.control(msg)
+        elif tag == "coord":
+            self._coordinator_status(payload)
         elif tag == "live":
             if key == self.keys.alive("coordinator") and payload == b"-":
                 raise P.DeployError(f"process {self.plan.proc}: the coordinator went away "
                                     f"(its liveliness token {key} was dropped)")
 
-    def _aggregate_ok(self, payload: bytes, head: wire.AggregateHeader, rej: dict[str, int]) -> bool:
-        """Whether an aggregate (its header read) can be the coordinator's one for the
-        window this process waits for; if not, counted by reason.
-
-        The only aggregate a process can use is that of the window whose batch it has
-        just published (the coordinator publishes it only once it holds that batch),
-        and it must hold that batch exactly: a forged aggregate for another window,
-        a second one for this window, or one without this process's batch as it was
-        sent is dropped (``window``, ``proc``, ``part``)."""
-        w = self._w
-        if self._sent is None or self._sent[0] != w or head.window != w or w in self._agg:
-            wire.count(rej, "window")
-            return False
-        if (head.start_tick, head.end_tick) != P.window_span(w, self.plan.total_ticks, self.plan.window_ticks):
-            wire.count(rej, "window")
-            return False
-        parts = wire.aggregate_parts(payload, head, rej)
-        if parts is None:
-            return False
-        procs, counts, off = parts
-        if procs.size and (not (procs[1:] > procs[:-1]).all() or not np.isin(procs, self._plan_procs).all()):
-            wire.count(rej, "proc")
-            return False
-        mine = np.flatnonzero(procs == self.plan.proc)
-        body = self._sent[1]
-        if mine.size != 1 or int(counts[mine[0]]) * wire.ENTRY_SIZE != len(body):
-            wire.count(rej, "part")
-            return False
-        at = off + int(counts[:mine[0]].sum()) * wire.ENTRY_SIZE
-        if payload[at:at + len(body)] != body:
-            wire.count(rej, "part")
-            return False
-        return True
+    def _coordinator_status(self, payload: bytes) -> None:
+        """The coordinator's status: proof that it is there, if authentic, of its session and newer."""
+        if self._coord_ch is None:
+            return
+        msg = P.open_msg(self._coord_ch, payload, ("coordinator",), self.medium.counters.foreign)
+        if msg is None:
+            return
+        if msg["session"] != self._ctl.session or msg["beat"] <= self._coord_beat:
+            wire.count(self.medium.counters.foreign, "seq")
+            return
+        self._coord_beat = msg["beat"]
+        self._coord_seen = time.monotonic()
 
     def control(self, msg: dict[str, Any]) -> None:
         """Act on a control message from the coordinator."""
         t = msg.get("type")
+        me = self.plan.proc
         if t == "hold":  # the coordinator waits for a process (a restart): wait longer
             self._hold_until = time.monotonic() + self.plan.timeout_s
         elif t == "stop":
-            if self._stop is None or msg["window"] < self._stop[0]:
-                self._stop = (msg["window"], msg["reason"])
+            self._stop_reason = self._stop_reason or msg["reason"]
+            self._stop_by = min(self._stop_by, msg["window"])
         elif t == "lost":
-            self.live.discard(msg["proc"])
-            if msg["proc"] == self.plan.proc:
-                raise P.DeployError(f"process {self.plan.proc} was evicted by the coordinator: {msg['reason']}")
+            self.peers.lose(msg["proc"])
+            if msg["proc"] == me:
+                raise P.DeployError(f"process {me} was evicted by the coordinator: {msg['reason']}")
+        elif t == "restart" and msg["proc"] != me:
+            self.peers.new_life(msg["proc"], msg["life"], msg["instances"].get(str(msg["proc"]), ""))
+            if self._sent[0] == msg["resume_window"]:  # published before the new life listened: again
+                self._pub.put(self._sent[1])
+        elif t == "ack":
+            self.peers.acked.add(msg["proc"])
         elif t == "abort":
             raise P.DeployError(f"the coordinator aborted the run: {msg['reason']}")
 
@@ -423,38 +457,12 @@ class WindowTransport(Hosting):
     def _pace_tick(self, tick: int) -> None:
         """Sleep until tick ``tick`` is due; count it missed if it starts after its end."""
         step = self._step
-        due = self._t0_or_now() + tick * step
+        due = (self._t0 if self._t0 is not None else time.perf_counter()) + tick * step
         now = time.perf_counter()
-        if tick % self.plan.window_ticks == 0 and now < due:
+        if (tick == 0 or tick == self._end) and now < due:  # a window starts
             t = now
             time.sleep(due - now)  # pacing to the wall clock, not waiting for a signal
             self.stats.pace_s += time.perf_counter() - t
         elif now > due + step:
             self.stats.missed_ticks += 1
             self.stats.max_lag_s = max(self.stats.max_lag_s, now - due)
-
-
-def window_ticks(medium: Medium, dt: float, lookahead_ms: float) -> int:
-    """The window, ticks: the lookahead ``L`` by default (``lookahead_ms = 0``); a
-    given one must be a whole number of ticks and at most ``L``."""
-    la = medium.lookahead_ticks()
-    if not (math.isfinite(lookahead_ms) and lookahead_ms >= 0):
-        raise ConfigError(f"--lookahead-ms must be a number of ms >= 0 (0: the smallest packet delay), "
-                          f"got {lookahead_ms!r}")
-    if lookahead_ms == 0:
-        return la
-    w = lookahead_ms * 1e-3 / dt
-    n = round(w)
-    if n < 1 or abs(w - n) > 1e-6 * max(w, 1.0):
-        raise ConfigError(f"lookahead {lookahead_ms:g} ms (--lookahead-ms or deploy.lookahead_ms) is not a "
-                          f"whole number (>= 1) of ticks of sim.dt = {dt:g} s")
-    if n > la:
-        dmin = medium.radio.params.delay.min
-        raise ConfigError(
-            f"lookahead {lookahead_ms:g} ms (--lookahead-ms or deploy.lookahead_ms, {n} ticks) is longer than "
-            f"the smallest packet delay "
-            f"({dmin * 1e3:g} ms, {la} tick(s) from send to visible): a packet could then become visible "
-            f"inside the window it was sent in, before the others have it (causality). Use at most "
-            f"{la * dt * 1e3:g} ms, or raise the minimum delay (e.g. radio.latency_ms)")
-    return n
-

@@ -9,9 +9,10 @@ has the same tables). Three kinds share a 4-byte preamble (magic ``"CZ"``, i.e.
   on ``cosim/<run_id>/agents/<id>/state``;
 * :data:`BATCH` (kind 2, a 48-byte header and ``count`` beacon records): every
   beacon one process sent during one synchronization window, the payload of
-  ``cosim/<run_id>/win/<proc>``;
+  ``cosim/<run_id>/win/<proc>``, read by every other process of the run;
 * aggregate (kind 3, a 48-byte header and ``parts`` whole batches): the batches
-  of one window gathered by the coordinator, the payload of ``cosim/<run_id>/sync``.
+  of one window put together (by a receiving process, to decode them in one pass;
+  by the coordinator, for the log a new life replays after a crash).
 
 On the wire each message is followed by its 16-byte tag (:mod:`cosim.net.auth`), which
 the receiver checks before anything here reads the message: the decoders below
@@ -52,7 +53,7 @@ BEACON = struct.Struct("<HBBQIIIQ7d")
 #: batch entry: a beacon record, then the id of the agent that really sent it and 4 spare bytes
 ENTRY_TAIL = struct.Struct("<II")
 ENTRY_SIZE = BEACON.size + ENTRY_TAIL.size
-#: batch header: magic, version, kind, run hash, proc, life, window, start tick,
+#: batch header: magic, version, kind, run hash, proc, flags, window, start tick,
 #: end tick (exclusive), count of batch entries that follow
 BATCH = struct.Struct("<HBBQIIQQQI")
 #: aggregate header: magic, version, kind, run hash, parts, flags, window, start
@@ -64,6 +65,7 @@ BEACON_MESSAGE_SIZE = BEACON.size + TAG_SIZE  #: a beacon record and its tag, as
 _U32 = struct.Struct("<I")
 
 FLAG_LAST = 1  #: aggregate flag: the run's last window
+FLAG_STOP = 1  #: batch flag: its sender was asked to stop; every process stops at this window's boundary
 EPOCH = 2**32  #: a beacon's 64-bit sequence number is epoch * 2**32 + seq (its life and its count)
 
 _BEACON_FIELDS = [
@@ -167,10 +169,11 @@ def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[
 
 
 def encode_batch(rows: npt.NDArray[np.float64], run: int, proc: int, window: int,
-                 start_tick: int, end_tick: int, origin: npt.NDArray[np.int64] | None = None) -> bytes:
+                 start_tick: int, end_tick: int, origin: npt.NDArray[np.int64] | None = None,
+                 flags: int = 0) -> bytes:
     """The beacons a process sent in window ``[start_tick, end_tick)``; ``origin``:
-    who really sent each (default: the sender each claims)."""
-    head = BATCH.pack(MAGIC, VERSION, KIND_BATCH, run, proc, 0, window, start_tick, end_tick, rows.shape[0])
+    who really sent each (default: the sender each claims); ``flags``: :data:`FLAG_STOP`."""
+    head = BATCH.pack(MAGIC, VERSION, KIND_BATCH, run, proc, flags, window, start_tick, end_tick, rows.shape[0])
     if not rows.shape[0]:
         return head
     if origin is None:
@@ -200,7 +203,7 @@ def encode_aggregate(batches: Iterable[bytes], run: int, window: int, start_tick
 @dataclass(frozen=True)
 class BatchHeader:
     proc: int
-    life: int
+    flags: int
     window: int
     start_tick: int
     end_tick: int
@@ -238,14 +241,14 @@ def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0
         return None
     if not preamble(buf[offset:offset + 12], KIND_BATCH, rejected, run):
         return None
-    _, _, _, _, proc, life, window, start, end, n = BATCH.unpack_from(buf, offset)
+    _, _, _, _, proc, flags, window, start, end, n = BATCH.unpack_from(buf, offset)
     if start > end:
         count(rejected, "window")
         return None
     if len(buf) - offset - HEADER_SIZE < n * ENTRY_SIZE:
         count(rejected, "length")
         return None
-    return BatchHeader(proc, life, window, start, end, n)
+    return BatchHeader(proc, flags, window, start, end, n)
 
 
 def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> AggregateHeader | None:
@@ -436,7 +439,7 @@ def key_sender(key: str) -> int | None:
 _UNITS = {"t_send": "s", "x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "tx": "m", "ty": "m",
           "start_tick": "ticks", "end_tick": "ticks", "tick": "ticks", "length": "bytes"}
 _HEADER_FIELDS = {
-    "batch": ("magic", "version", "kind", "run", "proc", "life", "window", "start_tick", "end_tick", "count"),
+    "batch": ("magic", "version", "kind", "run", "proc", "flags", "window", "start_tick", "end_tick", "count"),
     "aggregate": ("magic", "version", "kind", "run", "parts", "flags", "window", "start_tick", "end_tick",
                   "length"),
 }

@@ -226,13 +226,8 @@ class Keys:
         return f"{self.root}/agents/{agent}/state"
 
     def win(self, proc: int | str) -> str:
-        """Window batches of one agent process."""
+        """Window batches of one agent process (to the others)."""
         return f"{self.root}/win/{proc}"
-
-    @property
-    def sync(self) -> str:
-        """Aggregates of the windows, coordinator to agent processes."""
-        return f"{self.root}/sync"
 
     @property
     def ctl(self) -> str:

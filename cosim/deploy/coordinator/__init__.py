@@ -1,19 +1,21 @@
 """The coordinator of a deployed run (``cosim coordinator``; ``cosim deploy`` runs one).
 
-It holds the configuration, lets the agent processes join, is the barrier of the
-conservative synchronization, watches liveliness, and writes the outputs:
+It holds the configuration, lets the agent processes join, watches liveliness, keeps
+the log a new life replays after a crash, and writes the outputs:
 
 1. **join**: agent processes say hello with their agents; once every agent of the
    scenario is hosted exactly once it sends ``start`` (the resolved configuration,
    the processes, the window) until each process is ``ready``, then ``go``;
-2. **run**: for every window it gathers one batch per live process
-   (``cosim/<run>/win/<p>``) and publishes them together as one aggregate on
-   ``cosim/<run>/sync``; that aggregate is what lets every process cross the
-   window's boundary;
+2. **run**: the processes exchange their batches among themselves
+   (:mod:`cosim.deploy.sync`); the coordinator is off that path. It takes their
+   statuses (every ``deploy.status_interval_s`` of simulated time, and a heartbeat
+   every 0.5 s while a process waits), publishes its own every 0.5 s (the
+   processes' proof that it is there) and, with crash faults only, logs the
+   batches for the new lives to replay;
 3. **loss**: a process whose liveliness token goes (or that sends nothing for
-   ``deploy.timeout_s``) is lost. ``deploy.on_agent_loss = "continue"``: the
-   windows go on without it (its agents' links time out); ``"stop"``: the
-   others stop at the end of the current window and report what they computed;
+   ``deploy.timeout_s``) is lost (``lost``, to every process). ``deploy.on_agent_loss =
+   "continue"``: the windows go on without it (its agents' links time out); ``"stop"``:
+   the others stop at a window boundary they agree on and report what they computed;
 4. **gather**: each process sends its recordings and counters; they are merged
    (:mod:`cosim.deploy.merge`) into the very :class:`cosim.sim.kernel.Result` an
    in-process run gives, plus ``summary["deploy"]`` (and ``summary["realtime"]``);
@@ -30,7 +32,7 @@ rejected (``reject``, addressed to that instance).
 
 The class is built in layers, one concern per module, each using only the ones below it:
 :mod:`.state` (the processes, the session, the messages), :mod:`.partial` (partial
-outputs), :mod:`.replay` (crash faults), :mod:`.windows` (the barrier), :mod:`.liveness`
+outputs), :mod:`.replay` (crash faults), :mod:`.windows` (the log of the windows), :mod:`.liveness`
 (losses, stop, results), :mod:`.join`, and here the run itself.
 """
 
@@ -50,9 +52,8 @@ from cosim.deploy.coordinator.state import (
     Progress,
     default_run_id,
     host,
-    proc_life_of_key,
-    proc_of_key,
 )
+from cosim.deploy.protocol import proc_life_of_key, proc_of_key
 from cosim.net import wire, zsession
 from cosim.sim.kernel import Result
 
@@ -113,7 +114,7 @@ class Coordinator(Join):
             "hosts": sorted({p.host for p in self.procs.values() if p.host}),
             "lookahead_ticks": self.lookahead_ticks,
             "window_ticks": self.window_ticks,
-            "windows": self._w,
+            "windows": max((int(m.get("sync", {}).get("windows", 0)) for m, _ in parts), default=0),
             "on_agent_loss": self.on_loss,
             "lost_agents": self.lost,
             "reported": sorted(int(m["proc"]) for m, _ in parts),
@@ -176,10 +177,8 @@ class Coordinator(Join):
             if payload != b"-" or p not in self.procs:
                 return
             info = self.procs[p]
-            if info.dying and life == info.life:  # the planned death of a crashing agent's process
-                info.dying = False
-                self._crash_event(p, "died", life)
-                self.log(f"coordinator: process {p} (life {life}) died as its crash fault says")
+            if info.dying is not None and life == info.dying:  # the planned death of a crashing agent's process
+                self._died(p, life)
             elif life == info.life and info.alive and info.result is None and not info.down:
                 self._lose(p, "its liveliness token was dropped (process died or lost its session)")
         elif tag == "hello":
@@ -204,10 +203,10 @@ class Coordinator(Join):
             sender = self.procs.get(p)
             if sender is None or not self._from(msg, p):
                 wire.count(self.rejected, "control")
-            elif msg["tick"] <= sender.status_tick:
+            elif msg["beat"] <= sender.status_beat:
                 wire.count(self.rejected, "seq")  # a replay: it proves nothing about the process now
             else:
-                sender.status, sender.status_tick = msg, msg["tick"]
+                sender.status, sender.status_beat = msg, msg["beat"]
                 sender.last_seen = time.monotonic()
                 self._tick_seen = max(self._tick_seen, msg["tick"])
                 if self.out is not None:
@@ -217,5 +216,6 @@ class Coordinator(Join):
         elif tag == "result":
             self._result(key, payload)
         elif tag == "interrupt":
-            self.log(f"coordinator: {payload.decode()}: stopping at window {self._w} and gathering the results")
+            self.log(f"coordinator: {payload.decode()}: stopping at window {self._window_seen()} (or the next "
+                     f"one: the processes agree on it) and gathering the results")
             self._stop(payload.decode())

@@ -10,7 +10,8 @@ import numpy as np
 
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator.liveness import Liveness
-from cosim.deploy.coordinator.state import Interrupted, ProcInfo, proc_life_of_key
+from cosim.deploy.coordinator.state import Interrupted, ProcInfo
+from cosim.deploy.protocol import proc_life_of_key
 from cosim.net import wire, zsession
 
 
@@ -54,7 +55,6 @@ class Join(Liveness):
         self._send({"type": "go", "t0": t0})
         self._go_wall = time.perf_counter()
         self.log(f"coordinator: running {self.n_windows} window(s) of {self.window_ticks} tick(s)")
-        self._n_live = len(self.procs)
         self._w = 0
         if self.out is not None:
             self.write_partial()

@@ -5,10 +5,11 @@ the current window; each process's results are taken once."""
 from __future__ import annotations
 
 import time
+from typing import Any
 
 from cosim.deploy import protocol as P
-from cosim.deploy.coordinator.state import proc_of_key
 from cosim.deploy.coordinator.windows import Windows
+from cosim.deploy.protocol import proc_of_key
 from cosim.net import wire
 
 
@@ -16,10 +17,10 @@ class Liveness(Windows):
     """Loses silent processes, stops the run, takes the results."""
 
     def _check_silence(self) -> None:
-        """A live process that owes the current window's batch (or its results) and has
-        sent nothing for ``timeout_s`` is lost."""
+        """A live process that has sent nothing for ``timeout_s`` (a running process sends a
+        status every ``deploy.status_interval_s`` of simulated time, and a heartbeat
+        every 0.5 s while it waits for the others) is lost."""
         now = time.monotonic()
-        got = self._pending.get(self._w, {})
         if any(i.restarting and i.alive for i in self.procs.values()):
             self._send({"type": "hold"})  # the others: wait on, a new life is joining
         for info in list(self.procs.values()):
@@ -30,37 +31,35 @@ class Liveness(Windows):
                 continue
             if info.down:
                 continue
-            if info.alive and info.result is None and (info.proc not in got or self._stopped is not None) \
-                    and now - info.last_seen > self.timeout_s:
-                owed = "results" if self._stopped is not None else f"batch for window {self._w}"
+            if info.alive and info.result is None and now - info.last_seen > self.timeout_s:
+                owed = "results" if self._stopped is not None else "status"
                 self._lose(info.proc, f"no {owed} within {self.timeout_s:g} s (deploy.timeout_s)")
-                self._send({"type": "lost", "proc": info.proc, "reason": "timeout"})
 
     def _lose(self, p: int, why: str) -> None:
         info = self.procs[p]
         info.alive = False
         info.restarting = False
         self._changed = True
-        self._n_live = len(self._barrier())
         tick = self._progress_tick()
         wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
         self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * self.dt,
                           "wall_time_s": wall, "reason": why})
         self.log(f"coordinator: lost process {p} (agents {info.agents}) at t = {tick * self.dt:.3f} s: {why}")
+        self._send({"type": "lost", "proc": p, "reason": why})  # the others wait for it no more
         if self.on_loss == "stop":
             self._stop(f"process {p} lost: {why}")
         else:
-            self._send({"type": "lost", "proc": p, "reason": why})
-            self._try_publish()
+            self._advance()
 
     def _stop(self, why: str) -> None:
-        """Stop the run at the current window (once): each live process reports at its
+        """Stop the run (once): the processes agree on the window through their batches
+        (each one flags its next batch), each live process reports at that window's
         boundary, and has ``deploy.timeout_s`` from now to do so. A process that is
         down or restarting (a crash fault) cannot: it is lost at once."""
         if self._stopped is not None:
             return
-        self._stopped = (self._w, why)
-        self._send({"type": "stop", "window": self._w, "reason": why})
+        self._stopped = (self.n_windows, why)
+        self._send({"type": "stop", "window": self.n_windows, "reason": why})
         now = time.monotonic()
         for info in list(self.procs.values()):
             info.last_seen = max(info.last_seen, now)
@@ -89,4 +88,16 @@ class Liveness(Windows):
             info.result = (meta, arrays)
             info.last_seen = time.monotonic()
             self._changed = True
+            self._bound_stop(meta)
         self._send({"type": "ack", "proc": p})
+
+    def _bound_stop(self, meta: dict[str, Any]) -> None:
+        """A process stopped at the boundary of window ``w``: every other one can at the
+        latest stop there too (one that saw no flag, its batch of the stop window having
+        come from a process lost since, would otherwise wait on)."""
+        if self._stopped is None or meta["complete"] or meta["end_tick"] <= 0:
+            return
+        w = self.schedule.index(int(meta["end_tick"]) - 1)
+        if w < self._stopped[0]:
+            self._stopped = (w, self._stopped[1])
+            self._send({"type": "stop", "window": w, "reason": self._stopped[1]})

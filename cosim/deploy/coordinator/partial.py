@@ -79,6 +79,6 @@ class Partial(State):
                            "status_interval_s": self.status_ticks * self.dt},
             "deploy": {"run_id": self.keys.run_id, "processes": len(self.procs),
                        "assignment": {str(p.proc): p.agents for p in self.procs.values()},
-                       "window_ticks": self.window_ticks, "windows": self._w, "lost_agents": self.lost,
+                       "window_ticks": self.window_ticks, "windows": self._window_seen(), "lost_agents": self.lost,
                        "rejected_by_coordinator": dict(self.rejected)},
         })

@@ -1,6 +1,6 @@
 """Crash faults in a deployment (:mod:`cosim.deploy.crashes`): a crashing process dies
-after its die window, a new life is asked for, and it is sent the log of the aggregates
-to replay up to the live window."""
+after its die window, a new life is asked for, and it is sent the log of the windows
+(each as one aggregate of its batches) to replay up to the live window."""
 
 from __future__ import annotations
 
@@ -8,6 +8,8 @@ import time
 from typing import Any
 
 from cosim.deploy.coordinator.partial import Partial
+from cosim.deploy.coordinator.state import ProcInfo
+from cosim.deploy.crashes import ProcessCrash
 from cosim.net import wire
 
 
@@ -15,32 +17,50 @@ class Replay(Partial):
     """Plans the crashes and replays the windows to a new life."""
 
     def _crash_plan(self, w: int) -> None:
-        """After publishing window ``w``: a crashing process dies now (it holds the
-        aggregate of its die window), and a new life is asked for at its back window."""
+        """Once window ``w`` is logged: a crashing process dies now (the others hold its
+        batch of its die window), and a new life is asked for at its back window, once
+        the dying one is gone."""
         for c in self.crashes:
             info = self.procs.get(c.agent)
             if info is None or not info.alive:
                 continue
             if c.die_window == w:
-                info.down = info.dying = True
+                info.down, info.dying = True, info.life
                 self._crash_event(c.agent, "crash", info.life, c.crash_tick * self.dt, w)
             if c.back_window == w + 1:
-                info.down = False
-                info.life += 1
-                info.restarting, info.ready, info.instance, info.batch_ch = True, False, None, None
-                info.deadline = time.monotonic() + self.startup_timeout_s
-                info.replay_sent = 0.0
-                self._crash_event(c.agent, "restart", info.life,
-                                  c.restart_tick * self.dt if c.restart_tick is not None else None, w + 1)
-                argv = (f"cosim agent --run-id {self.keys.run_id} --agents {c.agent} --life {info.life}"
-                        + (f" --secret-file {self.secret_file}" if self.secret_file else ""))
-                if self.spawn is not None:
-                    self.log(f"coordinator: starting a new process for agent {c.agent} (life {info.life})")
-                    self.spawn(c.agent, list(info.agents), info.life)
+                info.down = False  # its new life's batch is part of window w + 1
+                if info.dying is not None:
+                    info.restart_due = True  # asked for when its token goes
                 else:
-                    self.log(f"coordinator: agent {c.agent} needs a new process now: {argv} (with the zenoh "
-                             f"flags of the others), within {self.startup_timeout_s:g} s")
-        self._n_live = len(self._barrier())
+                    self._ask_new_life(c, info, w + 1)
+
+    def _ask_new_life(self, c: ProcessCrash, info: ProcInfo, window: int) -> None:
+        """Start a new life of ``info``'s process (or say which command to run), to run live from ``window``."""
+        info.life += 1
+        info.restart_due = False
+        info.restarting, info.ready, info.instance, info.batch_ch = True, False, None, None
+        info.status_beat = -1  # the new life counts its statuses from 0
+        info.deadline = time.monotonic() + self.startup_timeout_s
+        info.replay_sent = 0.0
+        self._crash_event(c.agent, "restart", info.life,
+                          c.restart_tick * self.dt if c.restart_tick is not None else None, window)
+        argv = (f"cosim agent --run-id {self.keys.run_id} --agents {c.agent} --life {info.life}"
+                + (f" --secret-file {self.secret_file}" if self.secret_file else ""))
+        if self.spawn is not None:
+            self.log(f"coordinator: starting a new process for agent {c.agent} (life {info.life})")
+            self.spawn(c.agent, list(info.agents), info.life)
+        else:
+            self.log(f"coordinator: agent {c.agent} needs a new process now: {argv} (with the zenoh "
+                     f"flags of the others), within {self.startup_timeout_s:g} s")
+
+    def _died(self, p: int, life: int) -> None:
+        """The planned death of life ``life`` of process ``p`` (its token went)."""
+        info = self.procs[p]
+        info.dying = None
+        self._crash_event(p, "died", life)
+        self.log(f"coordinator: process {p} (life {life}) died as its crash fault says")
+        if info.restart_due:
+            self._ask_new_life(next(c for c in self.crashes if c.agent == p), info, self._w)
 
     def _new_life(self, p: int, msg: dict[str, Any]) -> None:
         """A new life's hello (send it the start and the log of the windows to replay)

@@ -19,7 +19,7 @@ import numpy as np
 from cosim import config
 from cosim.config import build
 from cosim.deploy import protocol as P
-from cosim.deploy.sync import window_ticks
+from cosim.deploy.protocol import proc_of_key
 from cosim.net import auth, wire, zsession
 
 Cfg = dict[str, dict[str, Any]]
@@ -45,9 +45,13 @@ class ProcInfo:
     #: its batches' and replay's tags are bound to it; another process claiming the same agents is rejected
     instance: str | None = None
     batch_ch: auth.Channel | None = None  #: the tags of its batches (bound to its instance)
+    last_batch: bytes = b""  #: the last of its batches that passed the tag, as it came
     life: int = 0  #: 0, then +1 each time a new process takes over after a crash
     down: bool = False  #: crashed as planned: not part of the barrier until its new life's back window
-    dying: bool = False  #: its life is about to kill itself (crash fault): the token's going is expected
+    #: the life that is about to kill itself (crash fault): its token's going is expected (a new life may
+    #: have been asked for meanwhile)
+    dying: int | None = None
+    restart_due: bool = False  #: its new life is to be asked for once the dying one is gone
     restarting: bool = False  #: a new life was asked for and has not sent its first batch (or results)
     deadline: float = 0.0  #: time.monotonic() by which a restarting life must have joined
     replay_sent: float = 0.0  #: time.monotonic() of the last replay sent to its new life
@@ -55,7 +59,7 @@ class ProcInfo:
     alive: bool = True
     result: tuple[dict[str, Any], dict[str, Any]] | None = None
     status: dict[str, Any] | None = None
-    status_tick: int = -1  #: tick of its latest status: an older (replayed) one refreshes nothing
+    status_beat: int = -1  #: count of its latest status: an older (replayed) one refreshes nothing
     last_seen: float = field(default_factory=time.monotonic)
 
 
@@ -107,36 +111,43 @@ class State:
         #: to the aggregates' tags: what a coordinator of an earlier run of the same id sent is stale
         self.session = secrets.token_hex(8)
         self._seq = 0
+        self._beat = 0  #: counts the coordinator's statuses (the agent processes' proof that it is there)
         self.secret_file: str | None = None  #: where agent processes read the secret, for the messages
         self._channels()
         self._bv = wire.Validator(self.run_hash, self.n, self.dt, semantic=False)  # batch entries
         self._proc_of = np.full(self.n, -1, dtype=np.int64)
         self._samples: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> agent -> its state in a status
         self._partial_at = 0.0
-        self._n_live = 0  #: how many batches each window waits for
         self._cpu_s: float | None = None  #: the coordinator's CPU time over the windows (s)
         self._reset_windows()
 
     def _reset_windows(self) -> None:
         """Back to before the first window."""
-        self._w = 0  #: the window whose batches are being gathered
+        self._w = 0  #: the window whose batches are being logged (crash faults only)
         self._tick_seen = 0
         self._pending: dict[int, dict[int, bytes]] = {}  #: window -> process -> its batch
         self._stopped: tuple[int, str] | None = None  #: (window, why) once the run is stopping
         self._changed = True  #: a loss or a result: look again at who is still owed
 
     def _plan_windows(self, lookahead_ms: float) -> None:
-        """The windows (:func:`cosim.deploy.sync.window_ticks`, at most the medium's
-        lookahead) and the crash faults' plan (:func:`cosim.deploy.crashes.schedule`)."""
-        from cosim.deploy import crashes
+        """The windows (:func:`cosim.deploy.schedule.plan`: as long as the medium's
+        lookahead and the beacon schedule allow, or at most ``lookahead_ms``) and the
+        crash faults' plan (:func:`cosim.deploy.crashes.schedule`)."""
+        from cosim.config.checks import beacon_ticks
+        from cosim.deploy import crashes, schedule
         from cosim.net.medium import Medium
         from radios import Radio
 
         medium = Medium(Radio(build.radio(self.cfg), int(self.cfg["run"]["seed"]), self.n), self.dt)
         self.lookahead_ticks = medium.lookahead_ticks()
-        self.window_ticks = window_ticks(medium, self.dt, lookahead_ms)
-        self.n_windows = P.windows(self.total_ticks, self.window_ticks)
-        self.crashes = crashes.schedule(self.cfg, self.total_ticks, self.window_ticks)
+        self.beacon_ticks = beacon_ticks(self.cfg)
+        self.phases = crashes.restart_ticks(self.cfg, self.total_ticks)  # restarted agents beacon from there
+        self.window_cap = 0 if lookahead_ms == 0 else max(1, round(lookahead_ms * 1e-3 / self.dt))
+        self.schedule = schedule.plan(self.total_ticks, self.lookahead_ticks, self.beacon_ticks, self.phases,
+                                      self.dt, lookahead_ms, medium.radio.params.delay.min)
+        self.window_ticks = self.schedule.longest
+        self.n_windows = len(self.schedule)
+        self.crashes = crashes.schedule(self.cfg, self.total_ticks, self.schedule)
         if self.crashes and self.realtime is not None:
             raise config.ConfigError("crash faults and --realtime cannot be combined in a deployment (a new "
                                      "process cannot join in real time)")
@@ -145,7 +156,6 @@ class State:
         """The authenticated channels of the control messages, bound to the run's secret."""
         a, k = self.auth, self.keys
         self._ctl_ch = a.channel("ctl", k.ctl)
-        self._sync_ch = a.channel("sync", k.sync, self.session)
         self._cstatus_ch = a.channel("status", k.status("coordinator"))
         self._hello_ch = [a.channel("hello", k.hello(p)) for p in range(self.n)]
         self._status_ch = [a.channel("status", k.status(p)) for p in range(self.n)]
@@ -162,16 +172,16 @@ class State:
         k, q = self.keys, self.q
         self._opened = [
             z.declare_subscriber(k.hello("*"), zsession.queue_handler(q, "hello")),
-            z.declare_subscriber(k.win("*"), zsession.queue_handler(q, "win")),
             z.declare_subscriber(k.result("*"), zsession.queue_handler(q, "result")),
             z.declare_subscriber(k.status("*"), zsession.queue_handler(q, "status")),
             z.liveliness().declare_subscriber(k.alive("proc/**"), zsession.liveliness_handler(q, "live"),
                                               history=True),
         ]
+        if self.crashes:  # the log a new life replays: off the processes' path (they do not wait for it)
+            self._opened.append(z.declare_subscriber(k.win("*"), zsession.queue_handler(q, "win")))
         self._token = z.liveliness().declare_token(k.alive("coordinator"))
         block = zenoh.CongestionControl.BLOCK
         self._ctl = z.declare_publisher(k.ctl, congestion_control=block)
-        self._sync = z.declare_publisher(k.sync, congestion_control=block, express=True)
         self._status_pub = z.declare_publisher(k.status("coordinator"))
 
     def close(self) -> None:
@@ -183,7 +193,7 @@ class State:
             for s in self._opened:
                 s.undeclare()
             self._token.undeclare()
-            for p in (self._ctl, self._sync, self._status_pub, *self._replay_pubs.values()):
+            for p in (self._ctl, self._status_pub, *self._replay_pubs.values()):
                 p.undeclare()
         finally:
             z.close()
@@ -248,23 +258,33 @@ class State:
             "procs": {str(p.proc): p.agents for p in self.procs.values()},
             "instances": {str(p.proc): p.instance for p in self.procs.values() if p.instance},
             "window_ticks": self.window_ticks, "total_ticks": self.total_ticks,
+            "window_rule": {"lookahead": self.lookahead_ticks, "beacon_ticks": self.beacon_ticks,
+                            "phases": self.phases, "cap": self.window_cap},
             "timeout_s": 2 * self.timeout_s + 5.0,  # agents wait for the coordinator's own timeout first
             "status_ticks": self.status_ticks, "realtime": self.realtime,
             "crashes": {str(c.agent): c.die_window for c in self.crashes},  # die after this window
+            "restarts": {str(c.agent): c.back_window for c in self.crashes},  # its new life from this window
         }
 
     def _progress_tick(self) -> int:
-        return min(max(self._w * self.window_ticks, self._tick_seen), self.total_ticks)
+        logged = self.schedule.span(self._w)[0] if self._w < self.n_windows else self.total_ticks
+        return min(max(logged, self._tick_seen), self.total_ticks)
 
     def _status(self) -> dict[str, Any]:
-        return {"type": "status", "proc": "coordinator", "session": self.session,
-                "window": self._w, "windows": self.n_windows,
+        self._beat += 1
+        return {"type": "status", "proc": "coordinator", "session": self.session, "beat": self._beat,
+                "window": self._window_seen(), "windows": self.n_windows,
                 "tick": self._progress_tick(), "total_ticks": self.total_ticks,
                 "dt": self.dt, "live": sorted(p.proc for p in self.procs.values() if p.alive),
                 "lost": self.lost, "done": False}
 
+    def _window_seen(self) -> int:
+        """The furthest window the processes' statuses (or the log) have reached."""
+        return max([self._w, *(int(p.status.get("sync", {}).get("windows", 0)) for p in self.procs.values()
+                               if p.status is not None)])
+
     def _barrier(self) -> list[int]:
-        """The processes whose batch each window's aggregate waits for."""
+        """The processes whose batch each window of the log waits for."""
         return sorted(p.proc for p in self.procs.values() if p.alive and not p.down)
 
     def _crash_event(self, p: int, event: str, life: int, sim_time_s: float | None = None,
@@ -276,25 +296,6 @@ class State:
                                   "window": self._w if window is None else window,
                                   "sim_time_s": sim_time_s, "wall_time_s": wall})
 
-
-
-def _digits(s: str) -> bool:
-    return 0 < len(s) <= 9 and s.isascii() and s.isdigit()
-
-
-def proc_life_of_key(key: str) -> tuple[int | None, int]:
-    """(process, life) of a token ``.../alive/proc/<p>`` (life 0) or ``.../alive/proc/<p>/<life>``."""
-    _, _, tail = key.partition("/alive/proc/")
-    p, _, life = tail.partition("/")
-    if not _digits(p) or (life and not _digits(life)):
-        return None, 0
-    return int(p), int(life) if life else 0
-
-
-def proc_of_key(key: str) -> int | None:
-    """The process id at the end of a key expression (``.../<p>``), or None."""
-    tail = key.rsplit("/", 1)[-1]
-    return int(tail) if _digits(tail) else None
 
 
 def default_run_id() -> str:

@@ -1,5 +1,11 @@
-"""The barrier: a batch per live process and window, checked, filed, and published as
-the window's aggregate once every live process's is in."""
+"""The windows as the coordinator follows them, in runs with crash faults only: a batch
+per live process and window, checked and filed; once a window's are all in, they go
+to the log a new life replays (as one aggregate), and the crash plan moves on.
+
+The agent processes do not wait for any of this: they exchange their batches among
+themselves. The coordinator subscribes to them only when a crash fault may need a
+replay, and may lag behind the processes by any number of windows (each process's
+batches come in the order it sent them)."""
 
 from __future__ import annotations
 
@@ -7,19 +13,18 @@ import time
 
 import numpy as np
 
-from cosim.deploy import protocol as P
 from cosim.deploy.coordinator.replay import Replay
-from cosim.deploy.coordinator.state import proc_of_key
+from cosim.deploy.protocol import proc_of_key
 from cosim.net import wire
 
 
 class Windows(Replay):
-    """Checks the batches and publishes the aggregates."""
+    """Checks the batches and logs each window's."""
 
     def _batch(self, key: str, payload: bytes) -> None:
         """A process's batch: its tag checked (bound to the instance that joined as that
-        process), its header checked (the receivers check the entries) and filed; the
-        window's aggregate goes out once every live process's is in."""
+        process), its header and entries checked, and filed; the window is logged once
+        every live process's is in."""
         p = proc_of_key(key)
         info = self.procs.get(p) if p is not None else None
         if p is None or info is None:
@@ -27,11 +32,13 @@ class Windows(Replay):
             return
         if not info.alive:
             return  # declared lost: its late batches no longer count
+        if payload == info.last_batch:
+            return  # sent again for a new life (cosim.deploy.sync): taken already
         body = info.batch_ch.open(payload) if info.batch_ch is not None else None
         if body is None:
             wire.count(self.rejected, "mac")
             return
-        payload = body
+        info.last_batch, payload = payload, body
         if len(payload) < wire.HEADER_SIZE:
             wire.count(self.rejected, "length")
             return
@@ -45,9 +52,8 @@ class Windows(Replay):
         if len(payload) != wire.HEADER_SIZE + n * wire.ENTRY_SIZE:
             wire.count(self.rejected, "length")
             return
-        # a process sends window w only after the aggregate of w - 1: any other window is forged
         got = self._pending.get(window)
-        if window != self._w or (start, end) != P.window_span(window, self.total_ticks, self.window_ticks) \
+        if not self._w <= window < self.n_windows or (start, end) != self.schedule.span(window) \
                 or (got is not None and p in got):
             wire.count(self.rejected, "window")
             return
@@ -58,8 +64,7 @@ class Windows(Replay):
         if got is None:
             got = self._pending[window] = {}
         got[p] = payload
-        if window == self._w and len(got) >= self._n_live:
-            self._try_publish()
+        self._advance()
 
     def _entries_ok(self, payload: bytes, n: int, p: int, start: int, end: int) -> bool:
         """Whether every entry of a batch from process ``p`` passes the integrity checks
@@ -75,22 +80,19 @@ class Windows(Replay):
             wire.count(self.rejected, reason, k)
         return not bad
 
-    def _try_publish(self) -> None:
-        while self._stopped is None:
+    def _advance(self) -> None:
+        """Log every window whose batches are all in, in order, and move the crash plan on."""
+        while self._stopped is None and self._w < self.n_windows:
             got = self._pending.get(self._w)
             live = self._barrier()
             if got is None or not all(p in got for p in live):
                 return
-            start, end = P.window_span(self._w, self.total_ticks, self.window_ticks)
+            start, end = self.schedule.span(self._w)
             flags = wire.FLAG_LAST if self._w == self.n_windows - 1 else 0
-            agg = wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end, flags)
-            self._sync.put(self._sync_ch.seal(agg))
             del self._pending[self._w]
             if self._log_file is not None and any(c.back_window > self._w for c in self.crashes):
+                agg = wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end, flags)
                 self._log_index.append((self._log_file.tell(), len(agg)))  # a new life will replay it
                 self._log_file.write(agg)
             self._w += 1
-            now = time.monotonic()
-            for info in self.procs.values():
-                info.last_seen = now
             self._crash_plan(self._w - 1)
