@@ -143,7 +143,9 @@ class AgentProcess:
         else:
             go = self._wait_ctl("go", self.startup_timeout_s, "the coordinator's go")
             tr.start_clock(go.get("t0"))
-        self.log(f"process {self.proc}: running agents {self.agents}")
+        direct = len(list(self._z.info.peers_zid()))
+        self.log(f"process {self.proc}: running agents {self.agents}"
+                 + (f" (linked to {direct} zenoh peer(s) directly)" if direct else ""))
         t_start = time.perf_counter()
         cpu0, main0 = time.process_time(), time.thread_time()
         try:

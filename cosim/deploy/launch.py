@@ -35,15 +35,21 @@ Cfg = dict[str, dict[str, Any]]
 TERM_GRACE_S = 2.0  #: how long :meth:`Deployment.close` lets its agent processes end on SIGTERM, s
 
 
+#: where each local agent process listens: loopback, a port of the system's choosing
+AGENT_LISTEN = "tcp/127.0.0.1:0"
+
+
 def agents_spec(spec: zsession.SessionSpec) -> zsession.SessionSpec:
-    """How local agent processes reach a coordinator whose session is ``spec``: as
-    clients of the endpoints it listens on (a wildcard address as loopback), else of
-    the router it connects to."""
+    """How local agent processes reach a coordinator whose session is ``spec``: as zenoh
+    peers connecting to the endpoints it listens on (a wildcard address as loopback),
+    else to the router it connects to, each listening on :data:`AGENT_LISTEN`; the
+    router's gossip tells them of each other, and each connects to every other one,
+    so that their batches go straight from one to another (one hop, no router)."""
     ends = tuple(_reachable(e) for e in spec.listen) or spec.connect
     if not ends:
         raise P.DeployError("the coordinator neither listens (--listen) nor connects (--connect) anywhere: "
                             "its agent processes could not reach it")
-    return zsession.SessionSpec(mode="client", connect=ends)
+    return zsession.SessionSpec(mode="peer", connect=ends, listen=(AGENT_LISTEN,))
 
 
 def _reachable(endpoint: str) -> str:

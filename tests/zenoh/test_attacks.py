@@ -59,7 +59,7 @@ class ForgedResult(Outsider):
     not a zip archive (``zipfile.BadZipFile`` in an unguarded ``np.load``)."""
 
     def __init__(self, endpoint: str, run_id: str) -> None:
-        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).sync,))
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
         self.sent = False
 
     def react(self, key: str, payload: bytes) -> None:
@@ -76,35 +76,37 @@ def test_a_forged_result_envelope_does_not_crash_the_coordinator(tmp_path: Path)
     _check(_clean(cfg), res)
 
 
+def _moved(batch: bytes, windows: int) -> bytes:
+    """A batch (its tag kept) moved ``windows`` windows later, its beacons' ticks with it
+    (windows of equal length)."""
+    h = list(wire.BATCH.unpack_from(batch))
+    span, n = h[8] - h[7], h[9]
+    entries = bytearray(batch[wire.HEADER_SIZE:])
+    for i in range(n):  # tick and t_send later
+        at = i * wire.ENTRY_SIZE
+        tick, = struct.unpack_from("<Q", entries, at + 24)
+        t, = struct.unpack_from("<d", entries, at + 32)
+        struct.pack_into("<Qd", entries, at + 24, tick + windows * span, t + windows * span * 1e-3)
+    h[6], h[7], h[8] = h[6] + windows, h[7] + windows * span, h[8] + windows * span
+    return wire.BATCH.pack(*h) + bytes(entries)
+
+
 class BatchesAhead(Outsider):
-    """For every aggregate of window ``w`` seen: each process's last real batch moved
-    to window ``w + 1`` (its beacons' ticks moved with it), on that process's key,
-    before the process can send its own (``first valid wins`` at the coordinator)."""
+    """For every batch of window ``w`` a process publishes to the others: that batch
+    moved to window ``w + 1`` (its beacons' ticks moved with it, its tag kept), on the
+    same key, before the process can send its own (``first valid wins`` at every
+    receiving process)."""
 
     def __init__(self, endpoint: str, run_id: str) -> None:
-        k = zsession.Keys(run_id)
-        super().__init__(endpoint, run_id, listen=(k.sync, k.win("*")))
-        self.last: dict[str, bytes] = {}
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
+        self.mine: set[bytes] = set()
 
     def react(self, key: str, payload: bytes) -> None:
-        if key.rsplit("/", 2)[-2] == "win" and len(payload) >= wire.HEADER_SIZE:
-            self.last[key] = payload
+        if payload in self.mine or len(payload) < wire.HEADER_SIZE:
             return
-        if len(payload) < wire.HEADER_SIZE:
-            return
-        _, _, _, _, _, _, w, start, end, _ = wire.AGGREGATE.unpack_from(payload)
-        span = end - start
-        for k, batch in self.last.items():
-            h = list(wire.BATCH.unpack_from(batch))
-            n = h[9]
-            entries = bytearray(batch[wire.HEADER_SIZE:wire.HEADER_SIZE + n * wire.ENTRY_SIZE])
-            for i in range(n):  # tick and t_send a window later
-                at = i * wire.ENTRY_SIZE
-                tick, = struct.unpack_from("<Q", entries, at + 24)
-                t, = struct.unpack_from("<d", entries, at + 32)
-                struct.pack_into("<Qd", entries, at + 24, tick + span, t + span * 1e-3)
-            h[6], h[7], h[8] = w + 1, end, end + span
-            self.put(k, wire.BATCH.pack(*h) + bytes(entries))
+        forged = _moved(payload, 1)
+        self.mine.add(forged)
+        self.put(key, forged)
 
 
 def test_forged_batches_for_windows_not_sent_yet_do_not_replace_the_real_ones(tmp_path: Path) -> None:
@@ -117,10 +119,10 @@ def test_forged_batches_for_windows_not_sent_yet_do_not_replace_the_real_ones(tm
 
 class ErrorsWhileJoining(Outsider):
     """From the coordinator's first moment: ``error`` messages of every process id
-    on its hello key, until the first aggregate."""
+    on its hello key, until the first batch."""
 
     def __init__(self, endpoint: str, run_id: str) -> None:
-        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).sync,))
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
         self.running = False
 
     def react(self, key: str, payload: bytes) -> None:
@@ -267,7 +269,7 @@ class Crashes(Outsider):
     holding tokens on every process's key and on the coordinator's."""
 
     def __init__(self, endpoint: str, run_id: str) -> None:
-        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).sync,))
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
         self.endpoint = endpoint
         self.running = False
         self.rounds = 0
@@ -341,3 +343,104 @@ def test_a_process_claiming_agents_already_taken_is_rejected(tmp_path: Path) -> 
     assert res.summary["deploy"]["assignment"] == {"0": [0, 1, 2, 3, 4], "5": [5, 6, 7, 8, 9]}
     assert res.summary["complete"]
     assert_identical(_clean(cfg), res, but_rejections=True)
+
+
+# -- the batches the processes send each other (no one in the middle checks them) -----------------
+class Substitutes(Outsider):
+    """For every batch of window ``w`` a process publishes: the same batch with a byte of
+    its entries changed (its tag kept); the batch moved to window ``w + 1`` and tagged
+    under a secret of the outsider's own (a well-formed batch with a well-formed tag,
+    ahead of the real one); and the real batch as it was on the other process's key."""
+
+    def __init__(self, endpoint: str, run_id: str) -> None:
+        from cosim.net import auth
+
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
+        self.own = auth.RunAuth(auth.new_secret(), run_id)
+        self.mine: set[bytes] = set()
+
+    def _put(self, key: str, payload: bytes) -> None:
+        self.mine.add(payload)
+        self.put(key, payload)
+
+    def react(self, key: str, payload: bytes) -> None:
+        if payload in self.mine or len(payload) < wire.HEADER_SIZE + 16:
+            return
+        p = int(key.rsplit("/", 1)[1])
+        if len(payload) > wire.HEADER_SIZE + wire.ENTRY_SIZE:
+            b = bytearray(payload)
+            b[wire.HEADER_SIZE + 44] ^= 0x01  # a coordinate of the first entry
+            self._put(key, bytes(b))
+        ahead = _moved(payload[:-16], 1)
+        self._put(key, self.own.channel("batch", key, "0" * 16).seal(ahead))
+        self._put(self.keys.win(5 if p == 0 else 0), payload)
+
+
+def test_batches_substituted_on_the_way_between_processes_are_dropped(tmp_path: Path) -> None:
+    cfg = config.resolve({}, [*_WIN, "radio.latency_ms=10"])  # windows of 10 ticks: the forger is first
+    res, a = _attacked(tmp_path, cfg, Substitutes)
+    assert a.count > 30
+    rej = _check(_clean(cfg), res)
+    assert rej["mac"] >= a.count // 2  # each receiver drops what it gets of them, at the tag
+
+
+class Recorder(Outsider):
+    """Keeps every batch a run's processes publish, by key and window."""
+
+    def __init__(self, endpoint: str, run_id: str) -> None:
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
+        self.batches: dict[tuple[str, int], bytes] = {}
+
+    def react(self, key: str, payload: bytes) -> None:
+        if len(payload) >= wire.HEADER_SIZE:
+            self.batches[key, wire.BATCH.unpack_from(payload)[6]] = payload
+
+
+class EarlierRun(Outsider):
+    """Replays the real batches of an earlier run of the same run id under the same
+    secret (``earlier``: by key and window): for every batch of window ``w`` seen, the
+    earlier run's batches of window ``w + 1`` on every process's key, ahead of the real ones."""
+
+    def __init__(self, endpoint: str, run_id: str, earlier: dict[tuple[str, int], bytes]) -> None:
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
+        self.earlier = earlier
+        self.sent: set[tuple[str, int]] = set()
+
+    def react(self, key: str, payload: bytes) -> None:
+        if payload in self.earlier.values() or len(payload) < wire.HEADER_SIZE:
+            return
+        w = wire.BATCH.unpack_from(payload)[6] + 1
+        for (k, ew), old in self.earlier.items():
+            if ew == w and (k, ew) not in self.sent:
+                self.sent.add((k, ew))
+                self.put(k, old)
+
+
+def test_batches_of_an_earlier_run_of_the_same_id_and_secret_are_dropped(tmp_path: Path) -> None:
+    """The batches' tags are bound to the instance that sent them: an earlier run with the
+    same run id and secret (another seed: other beacons) replayed into a run, each batch
+    ahead of the real one of its window, does not change it."""
+    from cosim.net import auth
+
+    secret = auth.new_secret()
+    sets = [*_WIN, "radio.latency_ms=10"]
+    first = Deployment(config.resolve({}, [*sets, "run.seed=2"]), 2, log_dir=tmp_path / "one", run_id="again",
+                       secret=secret)
+    with first:
+        rec = Recorder(first.endpoint, "again").start()
+        try:
+            first.run()
+        finally:
+            rec.close()
+    assert len(rec.batches) == 2 * 30
+    cfg = config.resolve({}, sets)
+    dep = Deployment(cfg, 2, log_dir=tmp_path / "two", run_id="again", secret=secret)
+    with dep:
+        a = EarlierRun(dep.endpoint, "again", rec.batches).start()
+        try:
+            res = dep.run()
+        finally:
+            a.close()
+    assert len(a.sent) > 20
+    rej = _check(_clean(cfg), res)
+    assert rej["mac"] >= len(a.sent) // 2

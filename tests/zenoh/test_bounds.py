@@ -52,16 +52,16 @@ def test_an_agent_process_without_a_coordinator_gives_up_after_its_startup_timeo
     assert took <= 3.0 + START_S, took
 
 
-def test_the_agent_processes_of_a_stopped_coordinator_give_up_after_the_aggregate_wait(tmp_path: Path) -> None:
-    """SIGSTOP the coordinator: its liveliness token stays (zenoh's lease is 10 s), nothing
-    else comes; each agent process ends (exit 3, saying why) after its aggregate wait of
-    ``2 * deploy.timeout_s + 5 s``."""
+def test_the_agent_processes_of_a_stopped_coordinator_give_up_after_its_silence(tmp_path: Path) -> None:
+    """SIGSTOP the coordinator: its liveliness token stays (zenoh's lease is 10 s) and its
+    statuses stop; the agent processes need nothing of it window by window, but each
+    ends (exit 3, saying why) ``2 * deploy.timeout_s + 5 s`` after its last status."""
     timeout_s = 1.5
     wait_s = 2 * timeout_s + 5.0
     out = tmp_path / "out"
     endpoint = zsession.loopback(zsession.free_port())
     secret = str(secret_file(tmp_path))
-    coord = procs.start(["coordinator", "--run-id", "frozen", "--listen", endpoint, "--set", "sim.duration=60",
+    coord = procs.start(["coordinator", "--run-id", "frozen", "--listen", endpoint, "--set", "sim.duration=600",
                          "--set", f"deploy.timeout_s={timeout_s}", "--out", str(out), "--quiet",
                          "--secret-file", secret], tmp_path / "coordinator.log")
     logs = [tmp_path / f"agent-{ids}.log" for ids in ("0-4", "5-9")]
@@ -78,5 +78,5 @@ def test_the_agent_processes_of_a_stopped_coordinator_give_up_after_the_aggregat
         procs.kill_started([coord, *agents])
     said = [procs.words(log.read_text()) for log in logs]
     assert codes == [3, 3], said
-    assert all("no aggregate of window" in s and f"within {wait_s:g} s" in s for s in said), said
+    assert all("no word from the coordinator" in s and f"within {wait_s:g} s" in s for s in said), said
     assert wait_s - 1.0 <= took <= wait_s + 3.0, took

@@ -38,7 +38,8 @@ _AGENT = {"id": 0, "x": 1.0, "y": -2.0, "vx": 0.1, "vy": 0.0, "links": [[1, 5.0,
           "stale": 0}
 _PLAN = {"protocol": P.PROTOCOL, "run_id": RUN, "cfg": "[sim]\nduration = 0.1\n", "procs": {"0": [0, 1]},
          "instances": {"0": "ab" * 8}, "window_ticks": 1, "total_ticks": 100, "timeout_s": 25.0,
-         "status_ticks": 100, "realtime": None, "crashes": {}}
+         "window_rule": {"lookahead": 1, "beacon_ticks": 1, "phases": [], "cap": 0},
+         "status_ticks": 100, "realtime": None, "crashes": {}, "restarts": {}}
 _C = {"session": "cd" * 8, "seq": 7}
 _I = {"proc": 0, "instance": "ab" * 8}
 #: one valid message of every schema
@@ -55,10 +56,10 @@ EXAMPLES: dict[str, dict[str, Any]] = {
     "abort": {"type": "abort", **_C, "reason": "r", "to": ["ab" * 8]},
     "ack": {"type": "ack", **_C, "proc": 0},
     "hold": {"type": "hold", **_C},
-    "status": {"type": "status", **_I, "tick": 100, "t": 0.1, "total_ticks": 300, "agents": [_AGENT],
+    "status": {"type": "status", **_I, "beat": 4, "tick": 100, "t": 0.1, "total_ticks": 300, "agents": [_AGENT],
                "packets": {"sent": 4, "lost_by_cause": {"fading": 1}}, "sync": {"windows": 3, "wait_s": 0.1},
                "in_flight": 0},
-    "coordinator": {"type": "status", "proc": "coordinator", "session": "cd" * 8, "window": 3, "windows": 300,
+    "coordinator": {"type": "status", "proc": "coordinator", "session": "cd" * 8, "beat": 9, "window": 3, "windows": 300,
                     "tick": 3, "total_ticks": 300, "dt": 1e-3, "live": [0, 5],
                     "lost": [{"proc": 5, "agents": [5], "sim_time_s": 0.1, "reason": "r", "tick": 100}],
                     "done": False},
@@ -121,7 +122,7 @@ def test_control_decoders_never_raise(raw: bytes, value: Any, name: str) -> None
 def test_a_tag_of_another_key_run_or_binding_does_not_check() -> None:
     body = P.dumps(EXAMPLES["go"])
     sealed = A.channel("ctl", KEYS.ctl).seal(body)
-    for other in (A.channel("ctl", KEYS.sync), A.channel("hello", KEYS.ctl), A.channel("ctl", KEYS.ctl, "x"),
+    for other in (A.channel("ctl", KEYS.win(0)), A.channel("hello", KEYS.ctl), A.channel("ctl", KEYS.ctl, "x"),
                   auth.RunAuth(SECRET, "fuzz2").channel("ctl", zsession.Keys("fuzz2").ctl),
                   auth.RunAuth(bytes(32), RUN).channel("ctl", KEYS.ctl)):
         assert other.open(sealed) is None
@@ -352,14 +353,14 @@ def test_the_coordinator_takes_anything_without_raising(coordinator: Coordinator
     from cosim.deploy.coordinator import ProcInfo
 
     c = coordinator
-    c._ctl, c._sync, c._status_pub = _Pub(), _Pub(), _Pub()
+    c._ctl, c._status_pub = _Pub(), _Pub()
     c.procs = {}
     c.rejected = {}
     info = c.procs[0] = ProcInfo(0, [0, 1, 2, 3, 4])
     c._admit(info, "ab" * 8)
     c.procs[5] = ProcInfo(5, [5, 6, 7, 8, 9])
     c._admit(c.procs[5], "ef" * 8)
-    c._w, c._pending, c._stopped, c._changed, c._n_live, c._go_wall = 0, {}, None, False, 2, None
+    c._w, c._pending, c._stopped, c._changed, c._go_wall = 0, {}, None, False, None
     c._proc_of[:] = [0] * 5 + [5] * 5
     for tag, k, raw, sealed, name, how, value in items:
         key = _CKEYS[tag][k % len(_CKEYS[tag])]
@@ -377,7 +378,7 @@ def test_the_coordinator_takes_anything_without_raising(coordinator: Coordinator
     assert set(c.rejected) <= set(wire.REASONS)
 
 
-# -- an agent process's intake: aggregates, control messages, tokens -------------------------
+# -- an agent process's intake: the others' batches, control messages, statuses, tokens ----------
 class _Session:
     def declare_publisher(self, *_: Any, **__: Any) -> Any:
         return _Pub()
@@ -388,6 +389,7 @@ def window_transport() -> Any:
     import queue
 
     from cosim.config import build
+    from cosim.deploy.peers import Peers
     from cosim.deploy.sync import WindowPlan, WindowTransport
     from cosim.net.medium import Medium
     from radios import Radio
@@ -395,49 +397,66 @@ def window_transport() -> Any:
     cfg = config.resolve({}, ["sim.duration=0.1"])
     medium = Medium(Radio(build.radio(cfg), 1, 10), 1e-3)
     plan = WindowPlan(proc=0, procs={0: [0, 1, 2, 3, 4], 5: [5, 6, 7, 8, 9]}, window_ticks=1, total_ticks=100,
-                timeout_s=1.0, status_ticks=100)
+                      timeout_s=1.0, status_ticks=100)
+    peers = Peers(A, KEYS, 0, {0: "ab" * 8, 5: "ef" * 8}, plan.schedule, medium.counters.foreign, {})
     return WindowTransport(medium, _Session(), KEYS, plan, queue.SimpleQueue(), 10, 1e-3,
-                           batch_ch=A.channel("batch", KEYS.win(0), "ab" * 8),
-                           sync_ch=A.channel("sync", KEYS.sync, "cd" * 8),
-                           ctl=ControlReader(A.channel("ctl", KEYS.ctl), {}))
+                           batch_ch=A.channel("batch", KEYS.win(0), "ab" * 8), peers=peers,
+                           ctl=ControlReader(A.channel("ctl", KEYS.ctl), {}),
+                           coord_ch=A.channel("status", KEYS.status("coordinator")))
+
+
+_AKEYS = {"win": [KEYS.win(5), KEYS.win(0), KEYS.win(7), KEYS.win("x")], "ctl": [KEYS.ctl],
+          "coord": [KEYS.status("coordinator")], "live": [KEYS.alive("proc/5"), KEYS.alive("coordinator")],
+          "other": [KEYS.state(0)]}
+
+
+def _agent_payload(tr: Any, tag: str, key: str, k: int, raw: bytes, how: int, flips: list[Any]) -> bytes:
+    """Random bytes; or under a valid tag for ``key``: a real batch of process 5 (for
+    window 0, 1 or 2, changed or not), a control message or a coordinator status (a
+    field changed or not)."""
+    if tag == "win":
+        head = list(wire.BATCH.unpack_from(_BATCH[5]))
+        head[6], head[7], head[8] = how % 3, how % 3, how % 3 + 1
+        b = bytearray(wire.BATCH.pack(*head) + _BATCH[5][wire.HEADER_SIZE:])
+        for pos, val in flips:
+            b[pos % len(b)] = val
+        body = bytes(b) if how % 4 else raw
+        return raw if how % 5 == 0 else A.channel("batch", key, "ef" * 8).seal(body)
+    if tag in ("ctl", "coord"):
+        name = sorted(P.CTL_TYPES)[how % len(P.CTL_TYPES)] if tag == "ctl" else "coordinator"
+        msg = {**EXAMPLES[name], "session": "cd" * 8, "seq": k + 1, "beat": k + 1} if tag == "coord" else \
+            {**EXAMPLES[name], "session": "cd" * 8, "seq": k + 1}
+        if how % 2:
+            msg[sorted(msg)[how % len(msg)]] = raw.decode("latin-1")
+        ch = tr._ctl.ch if tag == "ctl" else tr._coord_ch
+        return raw if how % 5 == 0 else P.seal_msg(ch, msg)
+    return b"-" if how % 2 else raw
 
 
 @SETTINGS
-@given(st.lists(st.tuples(st.sampled_from(["sync", "ctl", "live", "other"]), st.binary(max_size=200),
+@given(st.lists(st.tuples(st.sampled_from(sorted(_AKEYS)), st.integers(0, 3), st.binary(max_size=200),
                           st.integers(0, 1000), st.lists(st.tuples(st.integers(0, 10**4), st.integers(0, 255)),
                                                          max_size=3)), max_size=8))
 def test_an_agent_process_takes_anything_without_raising(window_transport: Any, items: list[Any]) -> None:
-    """Random bytes, and real aggregates and control messages (changed or not) under a
-    valid tag: dropped and counted, or taken, never raised (but a valid ``abort`` or
-    ``lost`` of this process, which end it on purpose)."""
+    """Random bytes, and real batches, control messages and statuses (changed or not)
+    under a valid tag: dropped and counted, or taken, never raised (but a valid
+    ``abort`` or ``lost`` of this process, or the coordinator's token going, which end
+    it on purpose); only batches of this window and the next are kept, only process 5's."""
     tr = window_transport
     tr._ctl.adopt({"session": "cd" * 8, "seq": 0})
     tr._ctl.rejected = tr.medium.counters.foreign
-    tr._w, tr._agg, tr._stop, tr.live = 0, {}, None, {0, 5}
-    mine = _BATCH[0][wire.HEADER_SIZE:]
-    tr._sent = (0, mine)
-    real = wire.encode_aggregate([_BATCH[0], _BATCH[5]], wire.run_hash(RUN), 0, 0, 1)
-    for k, (tag, raw, how, flips) in enumerate(items):
-        if tag == "sync":
-            b = bytearray(real)
-            for pos, val in flips:
-                b[pos % len(b)] = val
-            payload = raw if how % 3 == 0 else tr._sync_ch.seal(bytes(b) if how % 3 == 1 else raw)
-        elif tag == "ctl":
-            t = sorted(P.CTL_TYPES)[how % len(P.CTL_TYPES)]
-            msg = {**EXAMPLES[t], "session": "cd" * 8, "seq": k + 1}
-            if how % 2:
-                msg[sorted(msg)[how % len(msg)]] = raw.decode("latin-1")
-            payload = raw if how % 5 == 0 else P.seal_msg(tr._ctl.ch, msg)
-        else:
-            payload = b"-" if how % 2 else raw
-        key = {"sync": KEYS.sync, "ctl": KEYS.ctl, "live": KEYS.alive("proc/5"), "other": KEYS.state(0)}[tag]
+    tr._w, tr._coord_beat = 0, -1
+    tr.peers.live, tr.peers._got, tr.peers._last = {0, 5}, {}, {}
+    for k, (tag, which, raw, how, flips) in enumerate(items):
+        key = _AKEYS[tag][which % len(_AKEYS[tag])]
+        payload = _agent_payload(tr, tag, key, k, raw, how, flips)
         try:
             tr._handle((tag, key, payload, 0.0))
         except P.DeployError as e:
-            assert "aborted" in str(e) or "evicted" in str(e), e
+            assert "aborted" in str(e) or "evicted" in str(e) or "went away" in str(e), e
     assert set(tr.medium.counters.foreign) <= set(wire.REASONS)
-    assert set(tr._agg) <= {0}
+    held = {w: set(got) for w, got in tr.peers._got.items()}
+    assert set(held) <= {0, 1} and all(got <= {5} for got in held.values()), held
 
 
 @pytest.fixture(scope="module")

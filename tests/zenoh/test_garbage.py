@@ -21,18 +21,19 @@ from tests.zenoh.zhelpers import Outsider, assert_identical
 
 
 class Garbage(Outsider):
-    """A zenoh client of the deployment's router that, once the first aggregate is
-    seen, keeps publishing malformed and forged messages on every key of the run."""
+    """A zenoh client of the deployment's router that, once the first batch is seen,
+    keeps publishing malformed and forged messages on every key of the run."""
 
     def __init__(self, endpoint: str, run_id: str, procs: list[int], n_agents: int) -> None:
         k = zsession.Keys(run_id)
-        super().__init__(endpoint, run_id, listen=(k.sync, k.win("*")))
+        super().__init__(endpoint, run_id, listen=(k.win("*"),))
         self.procs, self.n = procs, n_agents
         self.rounds = 0
         self.started = False
         self.mine: set[bytes] = set()
         self.rng = random.Random(7)
         self.own = auth.RunAuth(auth.new_secret(), run_id)  # not the run's secret
+        self.seen: dict[str, list[bytes]] = {}  # the real batches, by key
 
     def _put(self, key: str, payload: bytes) -> None:
         if len(self.mine) > 10000:
@@ -43,11 +44,8 @@ class Garbage(Outsider):
     def react(self, key: str, payload: bytes) -> None:
         if payload in self.mine:
             return
-        if key == self.keys.sync:
-            self.started = True
-            self._forge_from_aggregate(payload)
-        elif self.started:
-            self._forge_from_batch(key, payload)
+        self.started = True
+        self._forge_from_batch(key, payload)
 
     def act(self) -> None:
         if self.started:
@@ -57,7 +55,7 @@ class Garbage(Outsider):
         """Malformed bytes and forged frames on every key."""
         k, r = self.keys, self.rng
         junk = bytes(r.getrandbits(8) for _ in range(100))
-        for key in [k.sync, k.ctl, *(k.win(p) for p in self.procs), *(k.hello(p) for p in self.procs),
+        for key in [k.ctl, *(k.win(p) for p in self.procs), *(k.hello(p) for p in self.procs),
                     *(k.status(p) for p in self.procs), *(k.result(p) for p in self.procs),
                     *(k.state(a) for a in range(self.n))]:
             self._put(key, junk)
@@ -68,7 +66,6 @@ class Garbage(Outsider):
         self._put(k.win(p0), wire.encode_batch(rows, self.run ^ 1, p0, 0, 0, 1))  # another run
         self._put(k.win(p0), wire.encode_batch(rows, self.run, p1, 0, 0, 1))  # another process's key
         self._put(k.win(p0), wire.encode_batch(rows, self.run, p0, 10**6, 10**6, 10**6 + 1))  # far future
-        self._put(k.sync, wire.encode_aggregate([], self.run ^ 1, 0, 0, 1))
         self._put(k.state(0), wire.encode_beacon(tuple(rows[0]), self.run ^ 1))
         for msg in ({"type": "abort", "reason": "forged"}, {"type": "stop", "window": 0},
                     {"type": "lost", "proc": p0}, {"type": "lost", "proc": p1}, {"type": "hold"}):
@@ -83,23 +80,10 @@ class Garbage(Outsider):
                                                                      "session": "s", "seq": 1, "to": []}))
         self.rounds += 1
 
-    def _forge_from_aggregate(self, agg: bytes) -> None:
-        """A mutated copy of a real aggregate for the same window, and the same one
-        relabelled as the next window (before the real one can exist)."""
-        if len(agg) < wire.HEADER_SIZE:
-            return
-        h = list(wire.AGGREGATE.unpack_from(agg))
-        body = bytearray(agg[wire.HEADER_SIZE:])
-        if len(body) > 8 * h[4] + 60:
-            body[-20] ^= 0xFF  # a coordinate of the last entry
-        self._put(self.keys.sync, wire.AGGREGATE.pack(*h) + bytes(body))
-        h[6], h[7], h[8] = h[6] + 1, h[8], h[8] + (h[8] - h[7])
-        self._put(self.keys.sync, wire.AGGREGATE.pack(*h) + agg[wire.HEADER_SIZE:])
-        self.z.put(self.keys.sync, agg)  # a replay of the real one, as it was
-
     def _forge_from_batch(self, key: str, batch: bytes) -> None:
         """A real batch republished for the next window with an origin its process does
-        not host, and a byte-flipped copy for the same window."""
+        not host, a byte-flipped copy for the same window, and a real one of three
+        windows before, replayed as it was."""
         if len(batch) < wire.HEADER_SIZE + wire.ENTRY_SIZE:
             return
         h = list(wire.BATCH.unpack_from(batch))
@@ -110,7 +94,10 @@ class Garbage(Outsider):
         nxt = [*h[:6], h[6] + 1, h[8], h[8] + span, h[9]]
         self._put(key, wire.BATCH.pack(*nxt) + bytes(entries))
         self._put(key, wire.BATCH.pack(*h) + bytes(entries))
-        self.z.put(key, batch)  # a replay of the real one, as it was
+        old = self.seen.setdefault(key, [])
+        old.append(batch)
+        if len(old) > 3:
+            self.z.put(key, old.pop(0))  # a replay of a real one, as it was
 
     def _hosted(self, p: int) -> range:
         i = self.procs.index(p)
@@ -133,10 +120,10 @@ def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp
     assert s["complete"] and s["deploy"]["lost_agents"] == [] and s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
     assert_identical(clean, res, but_rejections=True)
     # every rejection counted by reason, the coordinator's and the agent processes': whatever
-    # was made or altered by the outsider fails its tag (mac); a real message replayed as it
-    # was passes it and is then dropped as one for a window already taken (window)
+    # was made or altered by the outsider fails its tag (mac); a real batch replayed as it
+    # was passes it and is then dropped as one for a window already decided (window)
     by_coord = s["deploy"]["rejected_by_coordinator"]
-    assert {"mac", "window"} <= set(by_coord), by_coord
+    assert "mac" in by_coord, by_coord
     rej = s["packets"]["foreign_by_reason"]
     assert {"mac", "window"} <= set(rej), rej
     assert set(rej) <= set(wire.REASONS) and set(by_coord) <= set(wire.REASONS)
