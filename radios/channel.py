@@ -29,7 +29,6 @@ from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import brentq, minimize_scalar
 
 from radios import _validate as v
 from radios._jit import jit
@@ -170,6 +169,8 @@ def r_star(p: ChannelParams) -> float:
     a point where J rises and one where it falls. When no bracket is found (an
     exotic parameter set) a bounded maximizer of J is used instead.
     """
+    from scipy.optimize import brentq, minimize_scalar  # imported here: 0.35 s of CPU
+
     lo, hi = 1e-6 * p.r_min, 10.0 * max(p.r_x, p.r_min)
     try:
         if _log_j_slope(lo, p) > 0.0 > _log_j_slope(hi, p):

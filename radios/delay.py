@@ -24,7 +24,6 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy.special import ndtr, ndtri
 
 from radios import _validate as v
 
@@ -93,6 +92,8 @@ class DelayModel:
         """
         a = b = 0.0
         if self.kind == "normal" and self.jitter > 0.0:
+            from scipy.special import ndtr  # here: scipy.special costs 0.2 s of CPU to import
+
             a = float(ndtr((0.0 - self.jitter_mean) / self.jitter_std))
             b = float(ndtr((self.jitter - self.jitter_mean) / self.jitter_std))
         elif self.kind == "exponential" and self.jitter > 0.0:
@@ -111,6 +112,8 @@ class DelayModel:
             return self.latency + self.jitter * uu
         lat, _, a, b, _, _ = self.kernel_params
         if self.kind == "normal":
+            from scipy.special import ndtri
+
             z = ndtri(a + (b - a) * uu)
             return lat + np.clip(self.jitter_mean + self.jitter_std * z, 0.0, self.jitter)
         return lat + np.minimum(-a * np.log1p(-b * uu), self.jitter)

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.special import j0
 
 from radios import _validate as v
 from radios import rng
@@ -106,6 +105,8 @@ class CorrelatedFading:
 
     @property
     def rho(self) -> float:
+        from scipy.special import j0  # here: scipy.special costs 0.2 s of CPU to import
+
         return float(j0(2.0 * math.pi * self.doppler_hz * self.interval_s))
 
 

@@ -144,16 +144,17 @@ class AgentProcess:
             go = self._wait_ctl("go", self.startup_timeout_s, "the coordinator's go")
             tr.start_clock(go.get("t0"))
         direct = len(list(self._z.info.peers_zid()))
-        self.log(f"process {self.proc}: running agents {self.agents}"
-                 + (f" (linked to {direct} zenoh peer(s) directly)" if direct else ""))
+        self.log(f"process {self.proc}: running agents {self.agents}, {time.monotonic() - self._born:.2f} s after "
+                 f"its start (CPU {time.process_time():.2f} s)"
+                 + (f", linked to {direct} zenoh peer(s) directly" if direct else ""))
         t_start = time.perf_counter()
         cpu0, main0 = time.process_time(), time.thread_time()
         try:
-            res = sim.run()
+            res = sim.run(metrics=False)  # the coordinator summarizes the merged run
         except P.StopRun as e:
             self.log(f"process {self.proc}: {e}")
             sim.complete = False
-            res = sim.result()
+            res = sim.result(metrics=False)
         wall = time.perf_counter() - t_start
         tr.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
         tr.stats.extra["main_cpu_s"] = time.thread_time() - main0  # the simulation's thread alone
@@ -331,7 +332,7 @@ class AgentProcess:
         c["sim"]["duration"] = 3 * float(c["sim"]["dt"])
         c["sim"]["sample_interval"] = float(c["sim"]["dt"])
         t = time.perf_counter()
-        Simulation(c).run()
+        Simulation(c).run(metrics=False)
         wire.warm_up()
         self.log(f"process {self.proc}: warmed up in {time.perf_counter() - t:.2f} s")
 

@@ -88,10 +88,14 @@ class Simulation:
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
-        self.r_star = ap.channel.r_star
         self.wall_s = 0.0
         self.complete = False
         self._started = False
+
+    @property
+    def r_star(self) -> float:
+        """The optimal spacing argmax J, m (computed when first asked for)."""
+        return self.params.channel.r_star
 
     def _clock(self) -> Generator[simpy.events.Event, Any, None]:
         while True:
@@ -107,9 +111,9 @@ class Simulation:
             agent.restart()
             self.fault_log.event(self.env.now * self.dt, f.index, "restart", agent.id)
 
-    def run(self, progress: Progress | None = None, chunk: int = 250) -> Result:
+    def run(self, progress: Progress | None = None, chunk: int = 250, metrics: bool = True) -> Result:
         """Run to the horizon (or until interrupted: Ctrl-C gives a result with
-        ``complete = False``)."""
+        ``complete = False``); ``metrics``: see :meth:`result`."""
         if not self._started:
             self.env.process(self._clock())
             for a in self.agents:
@@ -133,7 +137,7 @@ class Simulation:
             self.complete = False
         finally:
             self.wall_s += time.perf_counter() - t0
-        return self.result()
+        return self.result(metrics)
 
     def close(self) -> None:
         self.transport.close()
@@ -141,8 +145,10 @@ class Simulation:
     def counters(self) -> PacketCounters:
         return self.medium.counters
 
-    def result(self) -> Result:
-        """The run's result as it stands now (the last window flushed, a final sample)."""
+    def result(self, metrics: bool = True) -> Result:
+        """The run's result as it stands now (the last window flushed, a final sample);
+        without ``metrics`` its summary holds the counters alone (``packets``, ``faults``,
+        ``links_born``, ``links_died``: what a deployment takes of each process's part)."""
         tick = int(self.env.now)
         self.transport.flush()
         self.recorder.sample(tick)
@@ -152,8 +158,11 @@ class Simulation:
         dead_open = ring.open_for({a.id for a in self.agents if not a.alive})
         pk = summary.packets(self.counters().as_dict(), ac, self.transport.in_flight(),
                              receiver_down=ring.untaken + dead_open, down_in_flight=dead_open)
+        counts: dict[str, Any] = {"packets": pk, "links_born": sum(c["links_born"] for c in ac),
+                                  "links_died": sum(c["links_died"] for c in ac),
+                                  "faults": {"injected": self.fault_log.as_list(), "events": self.fault_log.events}}
+        if not metrics:
+            return Result(self.cfg, counts, ts)
         s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=self.wall_s, complete=self.complete,
-                              transport=self.transport.name, packets=pk,
-                              links_born=sum(c["links_born"] for c in ac), links_died=sum(c["links_died"] for c in ac),
-                              faults={"injected": self.fault_log.as_list(), "events": self.fault_log.events})
+                              transport=self.transport.name, **counts)
         return Result(self.cfg, s, ts)

@@ -15,7 +15,6 @@ from typing import Any
 import numpy.typing as npt
 
 from cosim.model.params import AgentParams
-from cosim.outputs import metrics
 
 Cfg = Mapping[str, Any]
 
@@ -64,6 +63,9 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
         "transport": transport,
         "n_agents": len(cfg["scenario"]["positions"]),
     }
+    # imported here: it imports scipy.spatial (0.35 s of CPU), of no use to a deployment's processes
+    from cosim.outputs import metrics
+
     s.update(metrics.summarize(dict(ts), p.channel.r_star, settle_s(p)))
     s["packets"] = dict(packets)
     s["faults"] = dict(faults)

@@ -121,6 +121,7 @@ class Coordinator(Join):
             "sync": {str(m["proc"]): m.get("sync", {}) for m, _ in parts},
             "rejected_by_coordinator": dict(self.rejected),
             "coordinator_cpu_s": self._cpu_s,
+            "startup_s": (self._go_wall or self._opened_at) - self._opened_at,
             "crashes": self.crash_events,
         }
 

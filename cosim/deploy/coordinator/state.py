@@ -105,6 +105,7 @@ class State:
         self._z: Any = None
         self._opened: list[Any] = []
         self._go_wall: float | None = None
+        self._opened_at = 0.0  #: time.perf_counter() when the session was opened (before any process started)
         self.secret = secret if secret is not None else auth.new_secret()
         self.auth = auth.RunAuth(self.secret, run_id)
         #: this coordinator's random id, in every control message (with a count, ``seq``) and bound
@@ -167,6 +168,7 @@ class State:
             return
         import zenoh
 
+        self._opened_at = time.perf_counter()
         z = zsession.open_session(self.spec)
         self._z = z
         k, q = self.keys, self.q
