@@ -44,19 +44,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rich.console import Console
-
-    from cosim.cli import errors
     from cosim.config import ConfigError
     from cosim.deploy.agent import AgentProcess
-    from cosim.deploy.protocol import DeployError
-    from cosim.net.zsession import SessionError
-
-    err = Console(stderr=True)
-
-    def log(msg: str) -> None:
-        if not args.quiet:
-            err.print(msg, highlight=False)
 
     zsession.check_run_id(args.run_id, "--run-id")
     spec = zsession.spec_from_args(args)
@@ -69,9 +58,30 @@ def run(args: argparse.Namespace) -> int:
     if got is None:
         raise ConfigError(f"no secret: give --secret-file PATH (the coordinator's secret file, which it prints) "
                           f"or set {auth.SECRET_FILE_ENV}")
-    # every flag is checked here (bad input: exit 2); the session opens in run()
-    proc = AgentProcess(args.agents, args.run_id, spec, secret=got[0], startup_timeout_s=args.startup_timeout,
-                        log=log, life=args.life)
+    # every flag is checked here (bad input: exit 2); the session opens in serve()
+    return serve(args.agents, args.run_id, spec, got[0], args.startup_timeout, args.life, args.quiet)
+
+
+def serve(agents: list[int], run_id: str, spec: zsession.SessionSpec, secret: bytes, startup_timeout_s: float,
+          life: int, quiet: bool) -> int:
+    """Run one agent process of run ``run_id`` to its end (what ``cosim agent`` does once
+    its flags are checked; also what :mod:`cosim.deploy.zygote` runs in a forked child):
+    its exit code, errors said on stderr as the command says them."""
+    from rich.console import Console
+
+    from cosim.cli import errors
+    from cosim.deploy.agent import AgentProcess
+    from cosim.deploy.protocol import DeployError
+    from cosim.net.zsession import SessionError
+
+    err = Console(stderr=True)
+
+    def log(msg: str) -> None:
+        if not quiet:
+            err.print(msg, highlight=False)
+
+    proc = AgentProcess(agents, run_id, spec, secret=secret, startup_timeout_s=startup_timeout_s, log=log,
+                        life=life)
     try:
         prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
         if not prof_dir:

@@ -66,6 +66,7 @@ class AgentProcess:
         self._status_ch = a.channel("status", k.status(self.proc))
         self._result_ch = a.channel("result", k.result(self.proc))
         self._replay_ch = a.channel("replay", k.replay(self.proc), self.instance)
+        self._coord_ch = a.channel("status", k.status("coordinator"))
         self.rejected: dict[str, int] = {}  #: what failed a check before the transport (then its counters)
         self.ctl = ControlReader(a.channel("ctl", k.ctl), self.rejected)
         self._given_away = False  # a start gave this process id to another instance
@@ -181,8 +182,8 @@ class AgentProcess:
             except queue.Empty:
                 continue
             tag, _, payload, _ = item
-            if tag == "win":
-                self._early.append(item)  # for the transport, once built
+            if tag in ("win", "coord"):
+                self._early_item(item)
                 continue
             if tag == "replay":
                 if start is None:
@@ -221,13 +222,23 @@ class AgentProcess:
                 self.ctl.adopt(msg)
                 return msg
 
+    def _early_item(self, item: zsession.Item) -> None:
+        """While joining: another process's batch (kept for the transport, once built: a new
+        life's first ones may come now), or the coordinator's status (a run under way: its
+        tag at least says whether this process's secret is the run's)."""
+        if item[0] == "win":
+            self._early.append(item)
+        elif self._coord_ch.open(item[2]) is None:
+            wire.count(self.rejected, "mac")
+
     def _no_start(self) -> P.DeployError:
         """The error of a join that got no start in time, with what this process saw."""
         bad = self.rejected.get("mac", 0)
         return P.DeployError(
             f"process {self.proc}: no start from a coordinator of run {self.keys.run_id!r} within "
             f"{self.startup_timeout_s:g} s (is it running, and reachable at {list(self.spec.connect)}?)"
-            + (f"; {bad} message(s) on {self.keys.ctl} were not authentic with this process's secret "
+            + (f"; {bad} message(s) from the coordinator (on {self.keys.ctl} or "
+               f"{self.keys.status('coordinator')}) were not authentic with this process's secret "
                f"(is it the coordinator's? see --secret-file)" if bad else "")
             + ("; the coordinator gave this process id to another process" if self._given_away else ""))
 
@@ -274,13 +285,12 @@ class AgentProcess:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
         dt = float(cfg["sim"]["dt"])
         batch_ch = self.auth.channel("batch", self.keys.win(self.proc), self.instance)
-        coord_ch = self.auth.channel("status", self.keys.status("coordinator"))
         instances = {int(p): str(i) for p, i in start["instances"].items() if p.isdigit() and int(p) in procs}
         peers = Peers(self.auth, self.keys, self.proc, instances, plan.schedule, self.rejected, plan.down)
 
         def transport(medium: Any) -> WindowTransport:
             return WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status,
-                                   batch_ch=batch_ch, peers=peers, ctl=self.ctl, coord_ch=coord_ch)
+                                   batch_ch=batch_ch, peers=peers, ctl=self.ctl, coord_ch=self._coord_ch)
 
         sim = Simulation(cfg, agent_ids=self.agents, transport=transport)
         tr = cast(WindowTransport, sim.transport)  # built by the factory above

@@ -1,24 +1,25 @@
 """``cosim deploy``: a coordinator in this process and P agent processes on this machine.
 
 The coordinator's session (a zenoh router) listens on ``tcp/127.0.0.1:<free
-port>`` (or as the zenoh flags say); each agent process is ``python -m cosim agent
---agents ...`` connecting to it as a client, in a process group of its own (a
-Ctrl-C at the terminal reaches the coordinator only, which stops the run and
-gathers), with its output in ``<out>/deploy/proc-<p>.log``.
+port>`` (or as the zenoh flags say); each agent process runs what ``cosim agent
+--agents ...`` runs, as a zenoh peer connecting to it (and, through its gossip, to
+every other agent process), in a process group of its own (a Ctrl-C at the terminal
+reaches the coordinator only, which stops the run and gathers), with its output in
+``<out>/deploy/proc-<p>.log``. The agent processes are forked from a zygote that has
+loaded the compiled kernels once (:mod:`cosim.deploy.zygote`): that is most of an
+agent process's start-up.
 
-The run's secret (:mod:`cosim.net.auth`) is made here and handed to each agent
-process through a pipe it inherits (``--secret-fd``): never on a command line
-(which every user of the machine can read) nor in the environment (which stays
-readable in ``/proc/<pid>/environ`` for the process's life and is inherited by
-whatever it starts); the child reads it once and closes the pipe.
+The run's secret (:mod:`cosim.net.auth`) is made here and handed to the zygote
+through its stdin, a pipe: never on a command line (which every user of the machine
+can read) nor in the environment (which stays readable in ``/proc/<pid>/environ``
+for the process's life and is inherited by whatever it starts); the agent processes
+inherit it in memory.
 """
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
-import sys
 import time
 from collections.abc import Collection, Sequence
 from pathlib import Path
@@ -28,6 +29,7 @@ from cosim.config import faults as F
 from cosim.deploy import placement
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
+from cosim.deploy.zygote import Child, Zygote
 from cosim.net import zsession
 from cosim.sim.kernel import Result
 
@@ -64,14 +66,6 @@ def _reachable(endpoint: str) -> str:
     return f"{proto}/{local}:{port}"
 
 
-def agent_argv(agents: Sequence[int], run_id: str, spec: zsession.SessionSpec,
-               startup_timeout_s: float, life: int = 0) -> list[str]:
-    """The command line of one agent process (``life`` > 0: a new life after a crash)."""
-    return [sys.executable, "-m", "cosim", "agent", "--agents", ",".join(map(str, agents)),
-            "--run-id", run_id, "--startup-timeout", f"{startup_timeout_s:g}", *spec.argv(),
-            *(["--life", str(life)] if life else [])]
-
-
 class Deployment:
     """A coordinator and its local agent processes (use as a context manager)."""
 
@@ -96,9 +90,11 @@ class Deployment:
             **({"log": log} if log is not None else {}))
         self.secret = self.coordinator.secret  #: the run's (a fresh one unless given)
         self.log_dir = Path(log_dir)
-        self.children: dict[int, subprocess.Popen[bytes]] = {}
-        self.former: dict[int, list[subprocess.Popen[bytes]]] = {}  #: earlier lives (crashed), by process
+        self.children: dict[int, Child | subprocess.Popen[bytes]] = {}
+        self.former: dict[int, list[Child | subprocess.Popen[bytes]]] = {}  #: earlier lives (crashed), by process
         self.coordinator.spawn = self._spawn
+        self.cfg = cfg
+        self.zygote: Zygote | None = None
         self._logs: list[IO[bytes]] = []
 
     @property
@@ -107,26 +103,22 @@ class Deployment:
         return self.agent_spec.connect[0]
 
     def start(self) -> None:
-        """Open the coordinator's session, then start the agent processes."""
-        self.coordinator.open()
+        """Open the coordinator's session, then start the agent processes: forked from a
+        warm zygote (:mod:`cosim.deploy.zygote`, which loads the kernels once for all)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.zygote = Zygote(self.secret, self.cfg, self.log_dir / "zygote.log")
+        self.coordinator.open()
+        self.zygote.wait_ready(self.coordinator.startup_timeout_s)
         for agents in self.assignment:
             self._start_agent(agents, 0)
 
     def _start_agent(self, agents: Sequence[int], life: int) -> None:
+        if self.zygote is None:  # pragma: no cover - started in start()
+            raise P.DeployError("the deployment is not started")
         name = f"proc-{agents[0]}" + (f".{life}" if life else "")
-        f = (self.log_dir / f"{name}.log").open("wb")
-        self._logs.append(f)
-        argv = agent_argv(agents, self.run_id, self.agent_spec, self.coordinator.startup_timeout_s, life)
-        r, w = os.pipe()  # the secret: written whole now (far below a pipe's buffer), read once by the child
-        try:
-            with os.fdopen(w, "wb") as pipe:
-                pipe.write(self.secret.hex().encode())
-            self.children[agents[0]] = subprocess.Popen([*argv, "--secret-fd", str(r)], stdout=f,
-                                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                                        pass_fds=(r,), process_group=0)
-        finally:
-            os.close(r)
+        self.children[agents[0]] = self.zygote.fork(list(agents), self.run_id, self.agent_spec,
+                                                    self.coordinator.startup_timeout_s, life,
+                                                    self.log_dir / f"{name}.log")
 
     def _spawn(self, proc: int, agents: list[int], life: int) -> None:
         """The coordinator's request for a new life of process ``proc`` (its agent crashed)."""
@@ -196,6 +188,8 @@ class Deployment:
                 child.wait()
         for f in self._logs:
             f.close()
+        if self.zygote is not None:
+            self.zygote.close()
         self.coordinator.close()
 
     def __enter__(self) -> Deployment:
@@ -206,7 +200,7 @@ class Deployment:
         self.close()
 
 
-def _wait_code(child: subprocess.Popen[bytes]) -> int | None:
+def _wait_code(child: Child | subprocess.Popen[bytes]) -> int | None:
     try:
         return child.wait(timeout=10)
     except subprocess.TimeoutExpired:

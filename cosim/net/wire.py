@@ -98,7 +98,6 @@ REASONS = (
     "seq",        # sequence number replayed, going backwards, or beyond the send tick
     "control",    # a control message that is not a JSON object with a type
     "result",     # a result envelope that cannot be read
-    "part",       # an aggregate whose part for the receiving process is not the batch it sent
     "mac",        # its tag does not check: forged, altered, or of another run, key, sender or session
 )
 

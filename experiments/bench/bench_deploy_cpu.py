@@ -15,21 +15,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
 
 from cosim import config, testing
 from cosim.deploy import launch
 from cosim.sim.kernel import Simulation
-
-#: runs ``cosim`` under cProfile with a CPU-time clock (the simulation's thread only), then saves it
-_PROFILED = ("import cProfile, runpy, sys, time; out = sys.argv.pop(1); sys.argv[0] = 'cosim'; "
-             "pr = cProfile.Profile(time.thread_time); pr.enable()\n"
-             "try: runpy.run_module('cosim', run_name='__main__')\n"
-             "except SystemExit: pass\n"
-             "finally: pr.disable(); pr.dump_stats(out)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,19 +37,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.window > 1:
         sets.append(f"radio.latency_ms={args.window}")
     cfg = config.resolve({}, sets)
-    if args.profile:
-        plain = launch.agent_argv
-
-        def profiled(agents: Any, *rest: Any) -> list[str]:
-            cmd = plain(agents, *rest)
-            if agents[0] == 0:  # python -m cosim agent ... -> python -c PROFILED OUT agent ...
-                cmd = [cmd[0], "-c", _PROFILED, args.profile, *cmd[3:]]
-            return cmd
-
-        launch.agent_argv = profiled  # type: ignore[assignment]
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as d:
+        if args.profile:  # every agent process profiles itself (CPU time, all threads) into d
+            os.environ["COSIM_AGENT_PROFILE"], os.environ["COSIM_AGENT_PROFILE_CPU"] = d, "1"
         res = launch.deploy(cfg, args.processes, log_dir=Path(d), lookahead_ms=float(args.window))
+        if args.profile:
+            shutil.copyfile(Path(d) / "agent-0.prof", args.profile)
     s = res.summary
     dep = s["deploy"]
     ticks = round(args.duration / float(cfg["sim"]["dt"]))

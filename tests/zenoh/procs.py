@@ -51,6 +51,16 @@ def words(text: str) -> str:
     return " ".join(text.split())
 
 
+def descendants(pid: int) -> list[int]:
+    """The processes below ``pid``: its children, theirs, ..."""
+    out, todo = [], [pid]
+    while todo:
+        kids = children(todo.pop())
+        out += kids
+        todo += kids
+    return sorted(out)
+
+
 def children(pid: int) -> list[int]:
     """The processes whose parent is ``pid``."""
     out = []
@@ -66,13 +76,6 @@ def children(pid: int) -> list[int]:
     return sorted(out)
 
 
-def cmdline(pid: int) -> list[str]:
-    try:
-        return (Path("/proc") / str(pid) / "cmdline").read_bytes().decode().split("\0")
-    except OSError:
-        return []
-
-
 def alive(pid: int) -> bool:
     """Whether ``pid`` exists and is not a zombie."""
     try:
@@ -82,14 +85,10 @@ def alive(pid: int) -> bool:
     return stat.rsplit(")", 1)[1].split()[0] != "Z"
 
 
-def agents_of(pid: int) -> dict[str, int]:
-    """The agent processes among the children of ``pid``: their ``--agents`` -> pid."""
-    out = {}
-    for c in children(pid):
-        argv = cmdline(c)
-        if "agent" in argv and "--agents" in argv:
-            out[argv[argv.index("--agents") + 1]] = c
-    return out
+def agents_of(snapshot: dict[str, Any]) -> dict[str, int]:
+    """The agent processes of a run, from its partial summary: their agents (``"4,5,6"``) -> pid."""
+    d = snapshot["deploy"]
+    return {",".join(map(str, agents)): int(d["pids"][p]) for p, agents in d["assignment"].items()}
 
 
 def kill_started(started: Sequence[subprocess.Popen[bytes]]) -> None:
@@ -147,8 +146,8 @@ def act_on(args: Sequence[str], out: Path, log: Path, act: Callable[[subprocess.
     kids: list[int] = []
     try:
         snapshot = wait_partial(out, proc, lambda s: s["sim_time_s"] >= ready_s)
-        kids = children(proc.pid)
-        act(proc, agents_of(proc.pid))
+        kids = descendants(proc.pid)
+        act(proc, agents_of(snapshot))
         acted = time.time()
         code = proc.wait(timeout=120)
         ended = time.time()

@@ -143,19 +143,27 @@ def test_forged_errors_while_joining_do_not_kill_the_deployment(tmp_path: Path) 
 
 
 def test_a_stranger_cannot_join(tmp_path: Path) -> None:
-    """``cosim agent --agents 0-4`` started during the join by someone without the
-    run's secret (with a secret of its own): the coordinator does not admit it, it
-    receives nothing it can use, and it ends with an error; the run is the clean one."""
+    """``cosim agent --agents 0-4`` saying hello by the time the join starts, run by
+    someone without the run's secret (with a secret of its own): the coordinator does
+    not admit it, it receives nothing it can use, and it ends with an error; the run is
+    the clean one."""
+    import queue
+
     cfg = config.resolve({}, _WIN)
     dep = Deployment(cfg, 2, log_dir=tmp_path / "logs")
     env = {**os.environ, "COSIM_SECRET_FILE": str(secret_file(tmp_path, "stranger.secret"))}
-    with dep:
+    heard: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+    with dep, zsession.open_session(zsession.SessionSpec(mode="client", connect=(dep.endpoint,))) as z:
+        sub = z.declare_subscriber(zsession.Keys(dep.run_id).hello(0), zsession.queue_handler(heard, "hello"))
         stranger = subprocess.Popen(
             [sys.executable, "-m", "cosim", "agent", "--agents", "0-4", "--run-id", dep.run_id,
-             "--connect", dep.endpoint, "--startup-timeout", "20"],
+             "--connect", dep.endpoint, "--startup-timeout", "30"],
             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, text=True, env=env)
         try:
-            res = dep.run()
+            while (P.open_msg(None, heard.get(timeout=120)[2], P.HELLO_TYPES) or {}).get("pid") != stranger.pid:
+                pass  # until the stranger says hello (it does every 0.25 s until its start-up timeout)
+            sub.undeclare()
+            res = dep.run()  # the join: the coordinator reads the hellos, sends its start
             out, _ = stranger.communicate(timeout=120)
         finally:
             if stranger.poll() is None:

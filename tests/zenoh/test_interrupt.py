@@ -141,7 +141,7 @@ def test_an_interrupt_before_the_run_starts_leaves_no_process(tmp_path: Path) ->
     kids: list[int] = []
     try:
         procs.wait_line(log, "waiting for agent processes", dep)
-        kids = procs.children(dep.pid)
+        kids = procs.descendants(dep.pid)
         os.kill(dep.pid, signal.SIGTERM)
         code = dep.wait(timeout=60)
         left = [k for k in kids if procs.alive(k)]

@@ -79,6 +79,7 @@ class Partial(State):
                            "status_interval_s": self.status_ticks * self.dt},
             "deploy": {"run_id": self.keys.run_id, "processes": len(self.procs),
                        "assignment": {str(p.proc): p.agents for p in self.procs.values()},
+                       "pids": {str(p.proc): p.pid for p in self.procs.values()},
                        "window_ticks": self.window_ticks, "windows": self._window_seen(), "lost_agents": self.lost,
                        "rejected_by_coordinator": dict(self.rejected)},
         })
