@@ -89,9 +89,11 @@ def serve(agents: list[int], run_id: str, spec: zsession.SessionSpec, secret: by
         import cProfile
         import time
 
-        # COSIM_AGENT_PROFILE_CPU=1: CPU time (what the processes cost the machine), else wall time
-        prof = cProfile.Profile(time.process_time) if os.environ.get("COSIM_AGENT_PROFILE_CPU") \
-            else cProfile.Profile()
+        # COSIM_AGENT_PROFILE_CPU=1: CPU time of all its threads (what the processes cost the machine),
+        # =thread: of the simulation's thread alone; else wall time
+        clock = {"": time.perf_counter, "thread": time.thread_time}.get(os.environ.get("COSIM_AGENT_PROFILE_CPU", ""),
+                                                                        time.process_time)
+        prof = cProfile.Profile(clock)
         try:
             return prof.runcall(proc.run)
         finally:

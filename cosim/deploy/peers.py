@@ -56,6 +56,8 @@ class Peers:
         self._got: dict[int, dict[int, tuple[bytes, float]]] = {}  # window -> proc -> (batch, arrival)
         self._held: dict[int, bytes] = {}  # a restarting process: what failed its old instance's tag
         self._last: dict[int, bytes] = {}  # the last batch taken from each process, as it came
+        self._expected: tuple[int, list[int]] = (-1, [])  # (window, expected(window)), kept: asked often
+        self._key_proc = {keys.win(p): p for p in instances}  # key expression -> process
 
     # -- who sends what --------------------------------------------------------------
     def is_down(self, p: int, w: int) -> bool:
@@ -65,7 +67,13 @@ class Peers:
 
     def expected(self, w: int) -> list[int]:
         """The others that must send a batch of window ``w``, in process order."""
-        return [p for p in self._order if p in self.live and not self.is_down(p, w)]
+        if self._expected[0] != w:
+            self._expected = (w, [p for p in self._order if p in self.live and not self.is_down(p, w)])
+        return self._expected[1]
+
+    def proc_of(self, key: str) -> int | None:
+        """The process whose batches travel on ``key`` (None: not a process of the run)."""
+        return self._key_proc.get(key)
 
     def logged(self, w: int) -> bool:
         """Whether a new life will replay window ``w`` (another process is down in it): the
@@ -80,6 +88,7 @@ class Peers:
             return
         self.life[p] = life
         self._ch[p] = self.auth.channel("batch", self.keys.win(p), instance)
+        self._expected = (-1, [])
         held = self._held.pop(p, None)
         if held is not None:
             self.take(p, held, 0.0, -1)
@@ -87,6 +96,7 @@ class Peers:
     def lose(self, p: int) -> None:
         """Process ``p`` is gone: no batch of it is expected or used any more."""
         self.live.discard(p)
+        self._expected = (-1, [])
 
     # -- intake ------------------------------------------------------------------------
     def take(self, p: int | None, payload: bytes, arrived: float, at: int) -> None:
@@ -108,19 +118,22 @@ class Peers:
                 return
             wire.count(self.rejected, "mac")
             return
-        head = wire.batch_header(body, self.rejected, self.run)
-        if head is None:
-            return
-        if head.proc != p:
-            wire.count(self.rejected, "proc")
-            return
-        if len(body) != wire.HEADER_SIZE + head.count * wire.ENTRY_SIZE:
+        if len(body) < wire.HEADER_SIZE:
             wire.count(self.rejected, "length")
             return
-        w = head.window
+        magic, version, kind, run, hp, _, w, start, end, n = wire.BATCH.unpack_from(body)
+        if magic != wire.MAGIC or version != wire.VERSION or kind != wire.KIND_BATCH or run != self.run:
+            wire.preamble(body, wire.KIND_BATCH, self.rejected, self.run)  # counts the reason
+            return
+        if hp != p:
+            wire.count(self.rejected, "proc")
+            return
+        if len(body) != wire.HEADER_SIZE + n * wire.ENTRY_SIZE:
+            wire.count(self.rejected, "length")
+            return
         got = self._got.get(w)
         if (at >= 0 and not at <= w <= at + 1) or w >= len(self.schedule) \
-                or (head.start_tick, head.end_tick) != self.schedule.span(w) or (got is not None and p in got):
+                or (start, end) != self.schedule.span(w) or (got is not None and p in got):
             if payload != self._last.get(p):  # not the batch it sent again for a new life (see resend)
                 wire.count(self.rejected, "window")
             return

@@ -329,6 +329,7 @@ class WindowTransport(Hosting):
             except queue.Empty:
                 continue
             self._handle(item)
+            self._poll()  # whatever else came with it, before looking again
 
     def _die(self, w: int, tick: int) -> None:
         """A crash fault of a hosted agent, in a deployment: once every other process
@@ -358,7 +359,7 @@ class WindowTransport(Hosting):
     def _handle(self, item: zsession.Item) -> None:
         tag, key, payload, arrived = item
         if tag == "win":
-            self.peers.take(P.proc_of_key(key), payload, arrived, max(self._w, self.plan.resume_window))
+            self.peers.take(self.peers.proc_of(key), payload, arrived, max(self._w, self.plan.resume_window))
         elif tag == "ctl":
             msg = self._ctl.read(payload)
             if msg is not None:
