@@ -118,22 +118,13 @@ class Peers:
                 return
             wire.count(self.rejected, "mac")
             return
-        if len(body) < wire.HEADER_SIZE:
-            wire.count(self.rejected, "length")
+        head = wire.sent_batch(body, p, self.rejected, self.run)
+        if head is None:
             return
-        magic, version, kind, run, hp, _, w, start, end, n = wire.BATCH.unpack_from(body)
-        if magic != wire.MAGIC or version != wire.VERSION or kind != wire.KIND_BATCH or run != self.run:
-            wire.preamble(body, wire.KIND_BATCH, self.rejected, self.run)  # counts the reason
-            return
-        if hp != p:
-            wire.count(self.rejected, "proc")
-            return
-        if len(body) != wire.HEADER_SIZE + n * wire.ENTRY_SIZE:
-            wire.count(self.rejected, "length")
-            return
+        w = head.window
         got = self._got.get(w)
         if (at >= 0 and not at <= w <= at + 1) or w >= len(self.schedule) \
-                or (start, end) != self.schedule.span(w) or (got is not None and p in got):
+                or (head.start_tick, head.end_tick) != self.schedule.span(w) or (got is not None and p in got):
             if payload != self._last.get(p):  # not the batch it sent again for a new life (see resend)
                 wire.count(self.rejected, "window")
             return

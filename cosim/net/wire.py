@@ -250,6 +250,26 @@ def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0
     return BatchHeader(proc, flags, window, start, end, n)
 
 
+def sent_batch(buf: bytes, proc: int, rejected: dict[str, int], run: int) -> BatchHeader | None:
+    """The header of a whole batch (its tag removed) that process ``proc`` sent, or None
+    (counted) if it is not one: the preamble's checks, another process (``proc``), a
+    length that is not that of its entries exactly (``length``)."""
+    if len(buf) < HEADER_SIZE:
+        count(rejected, "length")
+        return None
+    magic, version, kind, r, hp, flags, window, start, end, n = BATCH.unpack_from(buf)
+    if magic != MAGIC or version != VERSION or kind != KIND_BATCH or r != run:
+        preamble(buf, KIND_BATCH, rejected, run)  # counts the reason
+        return None
+    if hp != proc:
+        count(rejected, "proc")
+        return None
+    if len(buf) != HEADER_SIZE + n * ENTRY_SIZE:
+        count(rejected, "length")
+        return None
+    return BatchHeader(hp, flags, window, start, end, n)
+
+
 def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> AggregateHeader | None:
     """The header of an aggregate, or None (counted) if ``buf`` is not one."""
     if len(buf) < HEADER_SIZE:

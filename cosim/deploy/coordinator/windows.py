@@ -39,19 +39,10 @@ class Windows(Replay):
             wire.count(self.rejected, "mac")
             return
         info.last_batch, payload = payload, body
-        if len(payload) < wire.HEADER_SIZE:
-            wire.count(self.rejected, "length")
+        head = wire.sent_batch(payload, p, self.rejected, self.run_hash)
+        if head is None:
             return
-        magic, version, kind, run, hp, _, window, start, end, n = wire.BATCH.unpack_from(payload)
-        if magic != wire.MAGIC or version != wire.VERSION or kind != wire.KIND_BATCH or run != self.run_hash:
-            wire.preamble(payload, wire.KIND_BATCH, self.rejected, self.run_hash)  # counts the reason
-            return
-        if hp != p:
-            wire.count(self.rejected, "proc")
-            return
-        if len(payload) != wire.HEADER_SIZE + n * wire.ENTRY_SIZE:
-            wire.count(self.rejected, "length")
-            return
+        window, start, end, n = head.window, head.start_tick, head.end_tick, head.count
         got = self._pending.get(window)
         if not self._w <= window < self.n_windows or (start, end) != self.schedule.span(window) \
                 or (got is not None and p in got):
