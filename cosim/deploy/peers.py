@@ -26,8 +26,6 @@ The entries are checked when the window is decided (:meth:`cosim.net.wire.Valida
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 from cosim.deploy.schedule import WindowSchedule
 from cosim.net import auth, wire, zsession
 
@@ -155,6 +153,3 @@ class Peers:
         for k in [k for k in self._got if k <= w]:
             del self._got[k]
         return batches, flags, arrived
-
-    def windows_held(self) -> Iterable[int]:
-        return list(self._got)
