@@ -229,11 +229,11 @@ class WindowTransport(Hosting):
     def close(self) -> None:
         self._pub.undeclare()
 
-    def _status(self, tick: int, beat: bool = False) -> None:
+    def _status(self, tick: int, heartbeat: bool = False) -> None:
         """A status at ``tick`` (on the schedule, or a heartbeat), unless replaying."""
         if self._w < self.plan.resume_window:
             return
-        if not beat:
+        if not heartbeat:
             self._next_status = tick + self.plan.status_ticks
         self._last_status = time.perf_counter()
         if self.on_status is not None:
@@ -279,7 +279,7 @@ class WindowTransport(Hosting):
         if self._w < len(self.windows):
             self._start, self._end = self.windows.span(self._w)
         if not replaying and (last or time.perf_counter() - self._last_status > 1.0):
-            self._status(tick, beat=True)
+            self._status(tick, heartbeat=True)
 
     def _exchange(self, rows: Rows, w: int, tick: int) -> tuple[Rows, float]:
         """Publish this window's batch, gather the others'; their beacons and when the last came."""
@@ -318,7 +318,7 @@ class WindowTransport(Hosting):
             now = time.monotonic()
             self._check_coordinator(now)
             if now >= beat:
-                self._status(tick, beat=True)
+                self._status(tick, heartbeat=True)
                 beat = now + HEARTBEAT_S
             left = max(deadline, self._hold_until) - now
             if left <= 0:

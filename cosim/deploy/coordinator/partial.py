@@ -16,7 +16,11 @@ class Partial(State):
     """Files the statuses and writes the partial outputs."""
 
     def _keep_sample(self, p: int, msg: dict[str, Any]) -> None:
-        """File the agents' states of a status (what the partial time series is made of)."""
+        """File the agents' states of a status (what the partial time series is made of):
+        those on the status schedule only (every process sends them at the same ticks; a
+        heartbeat of a waiting process, at another tick, would be a sample of it alone)."""
+        if int(msg["tick"]) % self.status_ticks:
+            return
         hosted = set(self.procs[p].agents)
         row = self._samples.setdefault(int(msg["tick"]), {})
         for a in msg.get("agents", []) if isinstance(msg.get("agents"), list) else []:
