@@ -252,22 +252,16 @@ def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0
 
 def sent_batch(buf: bytes, proc: int, rejected: dict[str, int], run: int) -> BatchHeader | None:
     """The header of a whole batch (its tag removed) that process ``proc`` sent, or None
-    (counted) if it is not one: the preamble's checks, another process (``proc``), a
-    length that is not that of its entries exactly (``length``)."""
-    if len(buf) < HEADER_SIZE:
-        count(rejected, "length")
-        return None
-    magic, version, kind, r, hp, flags, window, start, end, n = BATCH.unpack_from(buf)
-    if magic != MAGIC or version != VERSION or kind != KIND_BATCH or r != run:
-        preamble(buf, KIND_BATCH, rejected, run)  # counts the reason
-        return None
-    if hp != proc:
+    (counted) if it is not one: :func:`batch_header`'s checks, another process
+    (``proc``), a length that is not that of its entries exactly (``length``)."""
+    head = batch_header(buf, rejected, run)
+    if head is not None and head.proc != proc:
         count(rejected, "proc")
         return None
-    if len(buf) != HEADER_SIZE + n * ENTRY_SIZE:
+    if head is not None and len(buf) != HEADER_SIZE + head.count * ENTRY_SIZE:
         count(rejected, "length")
         return None
-    return BatchHeader(hp, flags, window, start, end, n)
+    return head
 
 
 def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> AggregateHeader | None:

@@ -143,9 +143,9 @@ class State:
         self.lookahead_ticks = medium.lookahead_ticks()
         self.beacon_ticks = beacon_ticks(self.cfg)
         self.phases = crashes.restart_ticks(self.cfg, self.total_ticks)  # restarted agents beacon from there
-        self.window_cap = 0 if lookahead_ms == 0 else max(1, round(lookahead_ms * 1e-3 / self.dt))
         self.schedule = schedule.plan(self.total_ticks, self.lookahead_ticks, self.beacon_ticks, self.phases,
                                       self.dt, lookahead_ms, medium.radio.params.delay.min)
+        self.window_cap = 0 if lookahead_ms == 0 else round(lookahead_ms * 1e-3 / self.dt)  # checked by plan
         self.window_ticks = self.schedule.longest
         self.n_windows = len(self.schedule)
         self.crashes = crashes.schedule(self.cfg, self.total_ticks, self.schedule)
