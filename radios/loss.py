@@ -26,7 +26,6 @@ from typing import Literal, get_args
 
 import numpy as np
 import numpy.typing as npt
-from scipy.special import j0
 
 from radios import _loss_kernel as LK
 from radios import _validate as v
@@ -140,11 +139,15 @@ class CorrelatedFading:
     @property
     def rho(self) -> float:
         """Correlation of the "gauss-markov" chain from one packet to the next."""
+        from scipy.special import j0  # here: scipy.special costs 0.2 s of CPU to import
+
         return float(j0(2.0 * math.pi * self.doppler_hz * self.interval_s))
 
     def correlation(self, lag_s: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """``E[h(t + lag) h*(t)]`` at ``lag_s`` (s): ``J0(2 pi f_D lag)`` ("clarke");
         ``rho^(|lag|/T)`` at whole numbers of packets ("gauss-markov")."""
+        from scipy.special import j0
+
         lag = np.asarray(lag_s, dtype=np.float64)
         if self.model == "clarke":
             return np.asarray(j0(2.0 * math.pi * self.doppler_hz * lag), dtype=np.float64)

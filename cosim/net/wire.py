@@ -9,9 +9,10 @@ has the same tables). Three kinds share a 4-byte preamble (magic ``"CZ"``, i.e.
   on ``cosim/<run_id>/agents/<id>/state``;
 * :data:`BATCH` (kind 2, a 48-byte header and ``count`` beacon records): every
   beacon one process sent during one synchronization window, the payload of
-  ``cosim/<run_id>/win/<proc>``;
+  ``cosim/<run_id>/win/<proc>``, read by every other process of the run;
 * aggregate (kind 3, a 48-byte header and ``parts`` whole batches): the batches
-  of one window gathered by the coordinator, the payload of ``cosim/<run_id>/sync``.
+  of one window put together (by a receiving process, to decode them in one pass;
+  by the coordinator, for the log a new life replays after a crash).
 
 On the wire each message is followed by its 16-byte tag (:mod:`cosim.net.auth`), which
 the receiver checks before anything here reads the message: the decoders below
@@ -24,7 +25,6 @@ reason (:data:`REASONS`) into a ``dict[str, int]``, the transports' ``medium.cou
 from __future__ import annotations
 
 import hashlib
-import re
 import struct
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -52,7 +52,7 @@ BEACON = struct.Struct("<HBBQIIIQ7d")
 #: batch entry: a beacon record, then the id of the agent that really sent it and 4 spare bytes
 ENTRY_TAIL = struct.Struct("<II")
 ENTRY_SIZE = BEACON.size + ENTRY_TAIL.size
-#: batch header: magic, version, kind, run hash, proc, life, window, start tick,
+#: batch header: magic, version, kind, run hash, proc, flags, window, start tick,
 #: end tick (exclusive), count of batch entries that follow
 BATCH = struct.Struct("<HBBQIIQQQI")
 #: aggregate header: magic, version, kind, run hash, parts, flags, window, start
@@ -64,6 +64,7 @@ BEACON_MESSAGE_SIZE = BEACON.size + TAG_SIZE  #: a beacon record and its tag, as
 _U32 = struct.Struct("<I")
 
 FLAG_LAST = 1  #: aggregate flag: the run's last window
+FLAG_STOP = 1  #: batch flag: its sender was asked to stop; every process stops at this window's boundary
 
 _BEACON_FIELDS = [
     ("magic", "<u2"), ("version", "u1"), ("kind", "u1"), ("run", "<u8"),
@@ -95,7 +96,6 @@ REASONS = (
     "seq",        # sequence number replayed, going backwards, or beyond the send tick
     "control",    # a control message that is not a JSON object with a type
     "result",     # a result envelope that cannot be read
-    "part",       # an aggregate whose part for the receiving process is not the batch it sent
     "mac",        # its tag does not check: forged, altered, or of another run, key, sender or session
 )
 
@@ -176,10 +176,11 @@ def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[
 
 
 def encode_batch(rows: npt.NDArray[np.float64], run: int, proc: int, window: int,
-                 start_tick: int, end_tick: int, origin: npt.NDArray[np.int64] | None = None) -> bytes:
+                 start_tick: int, end_tick: int, origin: npt.NDArray[np.int64] | None = None,
+                 flags: int = 0) -> bytes:
     """The beacons a process sent in window ``[start_tick, end_tick)``; ``origin``:
-    who really sent each (default: the sender each claims)."""
-    head = BATCH.pack(MAGIC, VERSION, KIND_BATCH, run, proc, 0, window, start_tick, end_tick, rows.shape[0])
+    who really sent each (default: the sender each claims); ``flags``: :data:`FLAG_STOP`."""
+    head = BATCH.pack(MAGIC, VERSION, KIND_BATCH, run, proc, flags, window, start_tick, end_tick, rows.shape[0])
     if not rows.shape[0]:
         return head
     if origin is None:
@@ -209,7 +210,7 @@ def encode_aggregate(batches: Iterable[bytes], run: int, window: int, start_tick
 @dataclass(frozen=True)
 class BatchHeader:
     proc: int
-    life: int
+    flags: int
     window: int
     start_tick: int
     end_tick: int
@@ -247,14 +248,28 @@ def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0
         return None
     if not preamble(buf[offset:offset + 12], KIND_BATCH, rejected, run):
         return None
-    _, _, _, _, proc, life, window, start, end, n = BATCH.unpack_from(buf, offset)
+    _, _, _, _, proc, flags, window, start, end, n = BATCH.unpack_from(buf, offset)
     if start > end:
         count(rejected, "window")
         return None
     if len(buf) - offset - HEADER_SIZE < n * ENTRY_SIZE:
         count(rejected, "length")
         return None
-    return BatchHeader(proc, life, window, start, end, n)
+    return BatchHeader(proc, flags, window, start, end, n)
+
+
+def sent_batch(buf: bytes, proc: int, rejected: dict[str, int], run: int) -> BatchHeader | None:
+    """The header of a whole batch (its tag removed) that process ``proc`` sent, or None
+    (counted) if it is not one: :func:`batch_header`'s checks, another process
+    (``proc``), a length that is not that of its entries exactly (``length``)."""
+    head = batch_header(buf, rejected, run)
+    if head is not None and head.proc != proc:
+        count(rejected, "proc")
+        return None
+    if head is not None and len(buf) != HEADER_SIZE + head.count * ENTRY_SIZE:
+        count(rejected, "length")
+        return None
+    return head
 
 
 def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> AggregateHeader | None:
@@ -438,39 +453,6 @@ def key_sender(key: str) -> int | None:
     if not (0 < len(s) <= 9 and s.isascii() and s.isdigit()):  # "²".isdigit(), but int("²") raises
         return None
     return int(s)
-
-
-_UNITS = {"t_send": "s", "x": "m", "y": "m", "vx": "m/s", "vy": "m/s", "tx": "m", "ty": "m",
-          "start_tick": "ticks", "end_tick": "ticks", "tick": "ticks", "length": "bytes"}
-_HEADER_FIELDS = {
-    "batch": ("magic", "version", "kind", "run", "proc", "life", "window", "start_tick", "end_tick", "count"),
-    "aggregate": ("magic", "version", "kind", "run", "parts", "flags", "window", "start_tick", "end_tick",
-                  "length"),
-}
-_STRUCT_TYPES = {"B": "u8", "H": "u16", "I": "u32", "Q": "u64", "d": "f64"}
-
-
-def describe(kind: str = "beacon") -> list[tuple[int, int, str, str, str]]:
-    """(offset, size, type, field, unit) of a message's fixed part, for the docs: the
-    beacon message (the record, then its tag), or the header of a ``batch`` or an
-    ``aggregate`` (whose tag follows their entries). Types: ``u8`` ... ``u64``,
-    ``f64``, and ``u8[16]`` for the tag."""
-    if kind == "beacon":
-        st, names = BEACON, [n for n in BEACON_DTYPE.names or ()]
-    elif kind in _HEADER_FIELDS:
-        st, names = BATCH, list(_HEADER_FIELDS[kind])
-    else:
-        raise ValueError(f"kind must be beacon, batch or aggregate, got {kind!r}")
-    out = []
-    off = 0
-    codes = "".join(c * int(k or 1) for k, c in re.findall(r"(\d*)([A-Za-z])", st.format))
-    for name, c in zip(names, codes, strict=True):
-        size = struct.calcsize("<" + c)
-        out.append((off, size, _STRUCT_TYPES[c], name, _UNITS.get(name, "")))
-        off += size
-    if kind == "beacon":
-        out.append((off, TAG_SIZE, f"u8[{TAG_SIZE}]", "tag", ""))
-    return out
 
 
 def warm_up() -> None:

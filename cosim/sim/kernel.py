@@ -94,11 +94,15 @@ class Simulation:
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
-        self.r_star = ap.channel.r_star
         self.wall_s = 0.0
         self.pacer: Pacer | None = None  #: the pacing of the last run (None: as fast as it goes)
         self.complete = False
         self._started = False
+
+    @property
+    def r_star(self) -> float:
+        """The optimal spacing argmax J, m (computed when first asked for)."""
+        return self.params.channel.r_star
 
     def _clock(self) -> Generator[simpy.events.Event, Any, None]:
         while True:
@@ -143,10 +147,12 @@ class Simulation:
         self.complete = int(self.env.now) >= self.total_ticks
         return int(self.env.now)
 
-    def run(self, progress: Progress | None = None, chunk: int = 250, pace: Pacer | None = None) -> Result:
+    def run(self, progress: Progress | None = None, chunk: int = 250, pace: Pacer | None = None,
+            metrics: bool = True) -> Result:
         """Run to the horizon (or until interrupted: Ctrl-C gives a result with
         ``complete = False``); with ``pace``, held to its factor of the wall clock
-        (the same result; ``summary["realtime"]`` says how well it kept time)."""
+        (the same result; ``summary["realtime"]`` says how well it kept time);
+        ``metrics``: see :meth:`result`."""
         t0 = time.perf_counter()
         self.pacer = pace
         if pace is not None:
@@ -165,7 +171,7 @@ class Simulation:
                     progress(now, self.total_ticks, time.perf_counter() - t0)
         except KeyboardInterrupt:
             self.complete = False
-        return self.result()
+        return self.result(metrics)
 
     def close(self) -> None:
         self.transport.close()
@@ -173,8 +179,10 @@ class Simulation:
     def counters(self) -> PacketCounters:
         return self.medium.counters
 
-    def result(self) -> Result:
-        """The run's result as it stands now (the last window flushed, a final sample)."""
+    def result(self, metrics: bool = True) -> Result:
+        """The run's result as it stands now (the last window flushed, a final sample);
+        without ``metrics`` its summary holds the counters alone (``packets``, ``faults``,
+        ``links_born``, ``links_died``: what a deployment takes of each process's part)."""
         tick = int(self.env.now)
         self.transport.flush()
         self.recorder.sample(tick)
@@ -184,12 +192,16 @@ class Simulation:
         dead_open = ring.open_for({a.id for a in self.agents if not a.alive})
         pk = summary.packets(self.counters().as_dict(), ac, self.transport.in_flight(),
                              receiver_down=ring.untaken + dead_open, down_in_flight=dead_open)
+        counts: dict[str, Any] = {"packets": pk, "links_born": sum(c["links_born"] for c in ac),
+                                  "links_died": sum(c["links_died"] for c in ac),
+                                  "faults": {"injected": self.fault_log.as_list(), "events": self.fault_log.events}}
+        if (medium := self.medium.summary()) is not None:  # a MAC or shadowing: its raw counters
+            counts["medium"] = medium
+        if not metrics:
+            return Result(self.cfg, counts, ts)
         wall = self.pacer.elapsed_s if self.pacer is not None else self.wall_s  # paced: waits included
         s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=wall, complete=self.complete,
-                              transport=self.transport.name, packets=pk,
-                              links_born=sum(c["links_born"] for c in ac), links_died=sum(c["links_died"] for c in ac),
-                              faults={"injected": self.fault_log.as_list(), "events": self.fault_log.events},
-                              medium=self.medium.summary())
+                              transport=self.transport.name, **counts)
         if self.pacer is not None:
             s["realtime"] = self.pacer.report()
         return Result(self.cfg, s, ts)

@@ -58,10 +58,10 @@ def documented_run_hash(run_id: str) -> int:
 
 
 def test_the_documented_tables_are_the_wire_format() -> None:
-    from cosim.net import wire
+    from cosim.net import wire, wire_layout
 
     for name, st in (("beacon", wire.BEACON), ("batch", wire.BATCH), ("aggregate", wire.AGGREGATE)):
-        assert documented_rows(name) == wire.describe(name)  # the docs' tables are wire.describe()'s
+        assert documented_rows(name) == wire_layout.describe(name)  # the docs' tables are wire_layout.describe()'s
         fmt = documented_layout(name)[0]
         size = st.size + (wire.TAG_SIZE if name == "beacon" else 0)  # a beacon message ends with its tag
         assert struct.calcsize(fmt) == size
