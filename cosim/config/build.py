@@ -21,6 +21,7 @@ from radios import (
     GilbertElliott,
     Radio,
     RadioParams,
+    SnrReport,
 )
 from radios.estimators import EstimatorParams
 
@@ -85,15 +86,24 @@ def agent(cfg: Cfg) -> AgentParams:
         control=ControlParams(cfg["control"]["mu"]),
         channel=ch,
         nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], links),
-        estimator=EstimatorParams(
-            kind=cfg["estimator"]["kind"],
-            alpha=cfg["estimator"]["alpha"],
-            window=cfg["estimator"]["window"],
-            forgetting=cfg["estimator"]["forgetting"],
-        ),
+        estimator=estimator(cfg),
         max_delay=delay(cfg).max,
         extrapolate=cfg["control"]["extrapolate"],
     )
+
+
+def snr_report(cfg: Cfg) -> SnrReport:
+    """How the radios report the SNR of a received packet (``radio.snr_*_db``)."""
+    r = cfg["radio"]
+    return SnrReport(step_db=r["snr_step_db"], min_db=r["snr_min_db"], max_db=r["snr_max_db"])
+
+
+def estimator(cfg: Cfg) -> EstimatorParams:
+    """Every link's outage estimator; ``snr`` knows the link's rate threshold
+    (``channel.delta``) and how its radio reports the SNR."""
+    e = cfg["estimator"]
+    return EstimatorParams(kind=e["kind"], alpha=e["alpha"], window=e["window"], forgetting=e["forgetting"],
+                           tau=e["tau"], delta=cfg["channel"]["delta"], report=snr_report(cfg))
 
 
 def medium(cfg: Cfg, log: F.FaultLog) -> Medium:
@@ -104,7 +114,8 @@ def medium(cfg: Cfg, log: F.FaultLog) -> Medium:
     n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
     faults = F.of(cfg)
     medium_faults = MediumFaults(faults, log, seed, n, dt) if faults else None
-    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults)
+    snr = snr_report(cfg) if cfg["estimator"]["kind"] == "snr" else None  # measured if read
+    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults, snr)
 
 
 def defence(cfg: Cfg) -> Defence:

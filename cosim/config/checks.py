@@ -57,6 +57,12 @@ def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
             raise ConfigError(f"neighbours.links has a bad link {link!r} for {n} agents")
     if cfg["neighbours"]["rule"] == "fixed" and not cfg["neighbours"]["links"]:
         raise ConfigError("neighbours.rule = 'fixed' needs neighbours.links")
+    if radio["snr_max_db"] < radio["snr_min_db"]:
+        raise ConfigError(f"radio.snr_max_db = {radio['snr_max_db']!r} must be >= radio.snr_min_db = "
+                          f"{radio['snr_min_db']!r}")
+    if cfg["estimator"]["kind"] == "snr" and cfg["channel"]["delta"] <= 0:
+        raise ConfigError(f"estimator.kind = 'snr' needs channel.delta > 0 (the link's rate threshold), "
+                          f"got {cfg['channel']['delta']!r}")
     if radio["delay_kind"] == "normal" and radio["jitter_ms"] > 0 and radio["jitter_std_ms"] <= 0:
         raise ConfigError(f"radio.jitter_std_ms must be > 0 for a normal jitter, got {radio['jitter_std_ms']!r}")
     if radio["delay_kind"] == "exponential" and radio["jitter_ms"] > 0 and radio["jitter_mean_ms"] <= 0:

@@ -23,7 +23,7 @@ from radios.delay import DelayModel
 from radios.estimators import KINDS as _ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
 from radios.loss import CorrelatedFading, GilbertElliott
-from radios.radio import OutageModel, RadioParams
+from radios.radio import OutageModel, RadioParams, SnrReport
 
 Check = Callable[[Any], str | None]  # returns an error text or None
 
@@ -78,9 +78,9 @@ SEED_LIMIT = 2**63  #: seeds are in [0, 2**63) (the radio's counter-based draws,
 SCENARIOS = ("paper", "chain", "grid", "custom")
 J_SOURCES = tuple(_J_SOURCES)
 RULES = tuple(_RULES)
-#: the estimators the agents' tick feeds (``ewma_time`` and ``snr`` of radios.estimators need
-#: the received SNR in the tick's inbox first)
-ESTIMATORS = tuple(k for k in _ESTIMATOR_KINDS if k in ("raw", "ewma", "window", "beta"))
+#: the estimators the agents' tick feeds: every kind of radios.estimators (``snr`` reads the
+#: SNR each beacon was received with, which the medium then measures)
+ESTIMATORS = tuple(_ESTIMATOR_KINDS)
 PRESETS = ("none", *_DELAY_PRESETS)
 DELAY_KINDS = tuple(_DELAY_KINDS)
 OUTAGE_MODELS = get_args(OutageModel)
@@ -164,12 +164,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "jitter_std_ms": Field(NUM, _d(DelayModel, "jitter_std", 1e3), "jitter std (normal), ms", _ge(0)),
         "fifo": Field(bool, _d(RadioParams, "fifo"), "no overtaking on a link"),
         "cutoff": Field(NUM, _d(RadioParams, "cutoff"), "radio range beyond which nothing is delivered, m", _gt(0)),
+        "snr_step_db": Field(NUM, _d(SnrReport, "step_db"), "received SNR reported in steps of, dB (estimator.kind = snr)", _gt(0)),
+        "snr_min_db": Field(NUM, _d(SnrReport, "min_db"), "smallest received SNR reported, dB"),
+        "snr_max_db": Field(NUM, _d(SnrReport, "max_db"), "largest received SNR reported, dB"),
     },
     "estimator": {
         "kind": Field(str, _d(EstimatorParams, "kind"), "outage estimator", choices=ESTIMATORS),
         "alpha": Field(NUM, _d(EstimatorParams, "alpha"), "EWMA gain per sample", _open01),
         "window": Field(int, _d(EstimatorParams, "window"), "sliding window length, samples", _ge(1)),
         "forgetting": Field(NUM, _d(EstimatorParams, "forgetting"), "Beta forgetting factor", _open01),
+        "tau": Field(NUM, _d(EstimatorParams, "tau"), "forgetting time constant of ewma_time and snr, s", _gt(0)),
     },
     "defence": {
         "arena_m": Field(NUM, _d(Defence, "arena"), "receivers drop beacons reporting |x| or |y| beyond this, m", _gt(0)),

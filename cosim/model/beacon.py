@@ -7,7 +7,12 @@ that the emulated radio needs to draw the packet's fate at the link's true
 distance and that no controller reads (they differ from x, y only under faults);
 ``origin`` is who really sent it (the transport's knowledge, which a zenoh key
 expression or a batch entry gives too; it differs from ``sender`` only for a spoof).
-Every row in the kernel has all of them (:data:`WIDTH` columns).
+Every row sent has all of them (:data:`WIDTH` columns).
+
+A row as received has one column more, ``snr``: the SNR (dB) the receiver's radio
+reported the packet with. It is the receiver's own measurement, never on the wire:
+the medium sets it where it decides the packet's fate for that receiver
+(:class:`cosim.net.medium.Medium`), NaN when nothing reads it (:data:`RX_WIDTH` columns).
 
 The sequence number counts the sender's lives in its high part: ``epoch * EPOCH + n``
 (:data:`radios.kernels.EPOCH`), so a restarted agent's beacons start a new epoch.
@@ -34,12 +39,15 @@ class Col(IntEnum):
     TX = 8  #: true position at send time, m (emulation header)
     TY = 9
     ORIGIN = 10  #: the agent that really sent it
+    SNR = 11  #: received only: the SNR it was received with, as reported, dB (NaN: not measured)
 
 
-#: what a beacon record on the wire carries: every column but the origin
-FIELDS = tuple(c.name.lower() for c in Col if c is not Col.ORIGIN)
+#: what a beacon record on the wire carries: every column but the origin and the SNR
+FIELDS = tuple(c.name.lower() for c in Col if c not in (Col.ORIGIN, Col.SNR))
 NF = len(FIELDS)
 ORIGIN = int(Col.ORIGIN)
-WIDTH = len(Col)  #: columns of a beacon row in the kernel
+SNR = int(Col.SNR)
+WIDTH = SNR  #: columns of a beacon row as sent (every column but the SNR)
+RX_WIDTH = len(Col)  #: columns of a beacon row as received (with the SNR)
 
-__all__ = ["EPOCH", "FIELDS", "NF", "ORIGIN", "WIDTH", "Col"]
+__all__ = ["EPOCH", "FIELDS", "NF", "ORIGIN", "RX_WIDTH", "SNR", "WIDTH", "Col"]

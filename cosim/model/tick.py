@@ -149,7 +149,8 @@ def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray
 def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
                inbox: np.ndarray, ep: np.ndarray) -> None:
     """Take the beacons first visible now: a slot per new sender, the outage observer's
-    account of each, the latest state per sender (stale ones counted). A beacon of a
+    account of each (with the SNR it was received with, which only the ``snr``
+    estimator reads), the latest state per sender (stale ones counted). A beacon of a
     sender's new life (a higher epoch) ends its link."""
     for q in range(inbox.shape[0]):
         snd = int(inbox[q, Col.SENDER])
@@ -166,7 +167,8 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
             if S[s, Slot.LINK] > 0:
                 S[s, Slot.LINK] = 0.0
                 G[Own.DIED] += 1.0
-        E.observe_packet(Ob[s], W[s], ep, new, inbox[q, Col.SEQ], inbox[q, Col.T_SEND])
+        snr = inbox[q, Col.SNR] if inbox.shape[1] > Col.SNR else math.nan
+        E.observe_packet_snr(Ob[s], W[s], ep, new, inbox[q, Col.SEQ], inbox[q, Col.T_SEND], snr)
         if inbox[q, Col.SEQ] > S[s, Slot.SEQ]:
             S[s, Slot.HEARD] = 1.0
             S[s, Slot.SEQ] = inbox[q, Col.SEQ]

@@ -6,10 +6,19 @@ a packet sent at tick ``s`` arriving at ``t_a`` (s) is first visible at tick
 strictly after its sending. Transports call :meth:`Medium.fates` either at the
 sender (in-process: all receivers at once) or at each receiver (zenoh): the
 draws are keyed per packet, so where they are made does not change them.
+
+The received SNR of a delivered packet is the receiver's own measurement, so the
+medium sets it here too, with the fate (column :data:`cosim.model.beacon.SNR` of the
+row as received; the wire never carries it): :meth:`radios.Radio.received_snr_db`
+of the pair, from the same fading draw as its loss, reported as the medium's
+:class:`radios.SnrReport` says (whole dB by default). It is measured only for a
+medium given a report (an estimator that reads it, ``estimator.kind = "snr"``);
+otherwise the column is NaN and nothing is drawn.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,9 +26,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import ORIGIN
+from cosim.model.beacon import ORIGIN, RX_WIDTH, SNR
 from cosim.net import _medium_kernel as MK
-from radios import Radio
+from radios import Radio, SnrReport
 from radios.kernels import CAUSE_NAMES
 
 #: above this many candidate receivers a k-d tree finds those within the cutoff
@@ -73,8 +82,9 @@ class Medium:
     """Per-packet fate on the kernel's tick grid."""
 
     def __init__(self, radio: Radio, dt: float, defence: Defence | None = None,
-                 faults: Any = None) -> None:
+                 faults: Any = None, snr: SnrReport | None = None) -> None:
         self.radio = radio
+        self.snr = snr  #: how receivers report the SNR of a packet (None: not measured)
         self.dt = dt
         self.cutoff = radio.params.cutoff
         self.counters = PacketCounters()
@@ -141,8 +151,19 @@ class Medium:
         """For the beacons ``rows`` (sorted by tick, sender, seq) and the receivers
         ``candidates`` at true ``positions`` (k, 2) at send time (or, with ``at``, see
         :meth:`pairs`): the delivered pairs as (receiver, first visible tick, beacon index)."""
+        rec, ticks, b, _ = self._fates(rows, candidates, positions, at)
+        return rec, ticks, b
+
+    def _fates(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+               positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
+               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64],
+                          npt.NDArray[np.float64] | None]:
+        """:meth:`fates` and, when the medium measures it, the reported SNR (dB) of each
+        delivered pair (None otherwise)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        if self.radio.stateless and candidates.size <= KDTREE_MIN:  # the whole decision in one compiled pass
+        snr = None
+        if self.snr is None and self.radio.stateless and candidates.size <= KDTREE_MIN:
+            # the whole decision in one compiled pass
             m, nc = rows.shape[0], candidates.size
             if at is None:
                 positions, at = positions.reshape(1, nc, 2), self._zeros(m)
@@ -157,29 +178,61 @@ class Medium:
             k = rec.size
             if k == 0:
                 z = np.zeros(0, dtype=np.int64)
-                return z, z, z
-            fate = self.radio.decide_rows(rows, b, rec, dist)
+                return z, z, z, (None if self.snr is None else np.zeros(0))
+            cause, arrival, snr = self._decide(rows, b, rec, dist)
             out_r = np.empty(k, dtype=np.int64)
             out_t = np.empty(k, dtype=np.int64)
             out_b = np.empty(k, dtype=np.int64)
-            q = MK.visible(fate.cause, fate.arrival, b, rec, rows, self.dt, counts, out_r, out_t, out_b)
+            q = MK.visible(cause, arrival, b, rec, rows, self.dt, counts, out_r, out_t, out_b)
         c = self.counters
         c.sent += k
         if q < k:
             for code, n in enumerate(counts.tolist()):
                 if code and n:
                     c.lost[CAUSE_NAMES[code]] += n
-        return out_r[:q], out_t[:q], out_b[:q]
+        return out_r[:q], out_t[:q], out_b[:q], snr
+
+    def _decide(self, rows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
+                rec: npt.NDArray[np.int64], dist: npt.NDArray[np.float64]
+                ) -> tuple[npt.NDArray[np.int8], npt.NDArray[np.float64], npt.NDArray[np.float64] | None]:
+        """The radio's cause and arrival time of every pair and, if the medium measures it,
+        the reported SNR (dB) of each delivered one, in pair order. A radio with memory
+        (correlated fading) is asked one send tick at a time, so that the SNR of each
+        packet is read from its link's fading state at that packet: the same decisions,
+        in the same order, as in one call."""
+        if self.snr is None:
+            fate = self.radio.decide_rows(rows, b, rec, dist)
+            return fate.cause, fate.arrival, None
+        if self.radio.stateless:
+            cuts = [0, b.size]
+        else:
+            st = rows[b, 2]
+            cuts = [0, *(np.flatnonzero(st[1:] != st[:-1]) + 1).tolist(), b.size]
+        cause, arrival, snr = [], [], []
+        for lo, hi in itertools.pairwise(cuts):
+            fate = self.radio.decide_rows(rows, b[lo:hi], rec[lo:hi], dist[lo:hi])
+            ok = np.flatnonzero(fate.delivered) + lo
+            db = self.radio.received_snr_db(rows[b[ok], 0].astype(np.int64), rows[b[ok], 1].astype(np.int64),
+                                            rec[ok], dist[ok])
+            cause.append(fate.cause)
+            arrival.append(fate.arrival)
+            snr.append(self.snr.quantise(db))
+        if len(cause) == 1:
+            return cause[0], arrival[0], snr[0]
+        return np.concatenate(cause), np.concatenate(arrival), np.concatenate(snr)
 
     def deliver(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                 positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
                 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """:meth:`fates`, then the faults on the medium and every receiver's checks:
         (receiver, first visible tick, the beacon row as received) per delivered pair.
-        Rows are :class:`cosim.model.beacon.Col` wide (who really sent each is in its
-        origin column); ``at``: see :meth:`pairs`."""
-        rec, ticks, b = self.fates(rows, candidates, positions, at)
-        prow = rows[b]
+        Rows as received are :data:`cosim.model.beacon.RX_WIDTH` wide: who really sent
+        each is in its origin column, the SNR it was received with in the last
+        (:data:`cosim.model.beacon.SNR`); ``at``: see :meth:`pairs`."""
+        rec, ticks, b, snr = self._fates(rows, candidates, positions, at)
+        prow = np.empty((b.size, RX_WIDTH))
+        prow[:, :SNR] = rows[b, :SNR]
+        prow[:, SNR] = np.nan if snr is None else snr
         if self.faults is not None and rec.size:
             rec, ticks, prow, b = self.faults.apply(rec, ticks, prow, b, self)
         if rec.size:

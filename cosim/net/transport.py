@@ -20,12 +20,12 @@ from typing import Protocol
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import ORIGIN, WIDTH
+from cosim.model.beacon import ORIGIN, RX_WIDTH
 from cosim.net import _medium_kernel as MK
 from cosim.net.medium import Medium
 
 Rows = npt.NDArray[np.float64]
-_EMPTY = np.empty((0, WIDTH))
+_EMPTY = np.empty((0, RX_WIDTH))
 
 
 class DeliveryRing:

@@ -75,6 +75,16 @@ def test_a_window_of_ten_ticks_with_a_10_ms_latency(tmp_path: Path) -> None:
     assert_identical(_inproc(cfg), b)
 
 
+def test_ten_tick_windows_with_correlated_fading_and_the_received_snr(tmp_path: Path) -> None:
+    """Each process measures the SNR of what its agents receive, from the fading state at
+    each packet, although a window's ten send ticks are decided in one call."""
+    cfg = config.resolve({}, ["sim.duration=0.3", "radio.latency_ms=10", 'radio.outage="correlated"',
+                              'esc.j_source="packets"', 'estimator.kind="snr"', "estimator.tau=0.05"])
+    b = deploy(cfg, 3, log_dir=tmp_path)
+    assert b.summary["deploy"]["window_ticks"] == 10
+    assert_identical(_inproc(cfg), b)
+
+
 def test_three_processes_equal_inproc_under_faults(tmp_path: Path) -> None:
     cfg = config.resolve(FAULTS)
     b = deploy(cfg, 3, log_dir=tmp_path)

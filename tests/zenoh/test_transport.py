@@ -34,6 +34,7 @@ def test_zenoh_equals_inproc_bit_for_bit(short_paper: dict[str, Any]) -> None:
 @pytest.mark.parametrize("sets", [
     ["esc.j_source=\"packets\"", "radio.preset=\"wifi-adhoc\"", "radio.extra_loss=0.1"],
     ["radio.burst_p_gb=0.05", "radio.latency_ms=3", "radio.jitter_ms=4", "radio.delay_kind=\"uniform\""],
+    ["esc.j_source=\"packets\"", "estimator.kind=\"snr\"", "estimator.tau=0.05"],  # the SNR, measured at the receiver
 ])
 def test_zenoh_equals_inproc_with_delays_and_bursts(sets: list[str]) -> None:
     from cosim import config
