@@ -227,10 +227,12 @@ def print_table(s: dict[str, Any], out: Path, console: Any) -> None:
         ("convergence time (s)", _fmt(s["convergence_time_s"])),
         ("spacing min / median / max (m)",
          f"{_fmt(s['spacing_min'])} / {_fmt(s['spacing_median'])} / {_fmt(s['spacing_max'])}"),
-        ("connected throughout", s["connected_throughout"]), ("lambda2 min", _fmt(s["lambda2_min"])),
+        (f"connected throughout (from {_fmt(s['settle_s'])} s)", s["connected_throughout"]),
+        ("lambda2 min", _fmt(s["lambda2_min"])),
         ("hull area start / end (m^2)", f"{_fmt(s['hull_area_initial'])} / {_fmt(s['hull_area_final'])}"),
         ("packets sent / delivered / lost", f"{s['packets']['sent']} / {s['packets']['delivered']} / {s['packets']['lost']}"),
-        ("outage estimate error", _fmt(s["outage_estimate_error"])),
+        ("outage estimate bias / RMS (pooled)",
+         f"{_fmt(s['outage_estimate_bias'])} / {_fmt(s['outage_estimate_rms'])}"),
     ]
     for k, v in rows:
         t.add_row(k, str(v))

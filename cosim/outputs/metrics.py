@@ -78,10 +78,42 @@ def summarize(ts: dict[str, npt.NDArray[Any]], r_star: float, settle_s: float,
     pos, t = ts["positions"], ts["t"]
     out["hull_area_initial"] = hull_area(pos[0]) if len(t) else None
     out["hull_area_final"] = hull_area(pos[len(t) - 1]) if len(t) else None
+    out.update(outage_errors(ts))
+    return out
+
+
+def outage_errors(ts: dict[str, npt.NDArray[Any]]) -> dict[str, float | None]:
+    """How far the links' outage estimates are from the true outage at their true
+    spacing, over every (link, sample) row with both: ``e = P_hat - P_out``.
+
+    * ``outage_estimate_error``: mean |e|, pooled over all rows (for Gaussian noise
+      about 0.8 of the RMS: it mixes bias and noise);
+    * ``outage_estimate_bias``, ``outage_estimate_rms``: mean e and sqrt(mean e^2),
+      pooled over all rows;
+    * ``outage_estimate_bias_link_median`` and ``_max``: per link (ordered pair i -> j,
+      every life pooled) its mean e, then the median over links and the largest |.|
+      (with its sign);
+    * ``outage_estimate_rms_link_median`` and ``_max``: per link its RMS, median and
+      largest over links.
+    """
     est, true = ts["outage_est"], ts["outage_true"]
     ok = np.isfinite(est) & np.isfinite(true)
-    out["outage_estimate_error"] = _f(np.mean(np.abs(est[ok] - true[ok]))) if ok.any() else None
-    return out
+    names = ("outage_estimate_error", "outage_estimate_bias", "outage_estimate_rms",
+             "outage_estimate_bias_link_median", "outage_estimate_bias_link_max",
+             "outage_estimate_rms_link_median", "outage_estimate_rms_link_max")
+    if not ok.any():
+        return dict.fromkeys(names)
+    e = est[ok] - true[ok]
+    n = int(ts["positions"].shape[1])
+    key = ts["link_i"][ok].astype(np.int64) * n + ts["link_j"][ok].astype(np.int64)
+    _, inv = np.unique(key, return_inverse=True)
+    cnt = np.bincount(inv).astype(np.float64)
+    bias = np.bincount(inv, e) / cnt
+    rms = np.sqrt(np.bincount(inv, e * e) / cnt)
+    worst = bias[int(np.argmax(np.abs(bias)))]
+    values = (np.mean(np.abs(e)), np.mean(e), math.sqrt(float(np.mean(e * e))), np.median(bias), worst,
+              np.median(rms), np.max(rms))
+    return {k: _f(v) for k, v in zip(names, values, strict=True)}
 
 
 def _estimates(ts: dict[str, npt.NDArray[Any]], r_star: float, tail_s: float) -> dict[str, Any]:

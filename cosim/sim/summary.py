@@ -21,8 +21,12 @@ Cfg = Mapping[str, Any]
 
 
 def settle_s(p: AgentParams) -> float:
-    """How long the first beacons may take to arrive, s: connectivity is judged after it."""
-    return 2 * p.beacon_ticks * p.dt + p.max_delay + 2 * p.dt
+    """The settle time, s: connectivity is judged from it on. By then every sender in
+    range has had a whole neighbour timeout (at least two beacon intervals) to be heard,
+    and its beacon the largest delay and a tick to be seen: on a lossy channel the
+    first beacons of a neighbour may be lost, and until the timeout has passed a
+    sender not yet heard is not yet missing."""
+    return max(2 * p.beacon_ticks * p.dt, p.nbr.timeout) + p.max_delay + 2 * p.dt
 
 
 def packets(medium: Mapping[str, Any], agents: Sequence[Mapping[str, int]], in_flight: int,
@@ -64,6 +68,7 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
         "transport": transport,
         "n_agents": len(cfg["scenario"]["positions"]),
     }
+    s["settle_s"] = settle_s(p)
     s.update(metrics.summarize(dict(ts), p.channel.r_star, settle_s(p)))
     s["packets"] = dict(packets)
     s["faults"] = dict(faults)

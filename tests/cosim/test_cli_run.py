@@ -18,7 +18,9 @@ REQUIRED = {
     "seed", "complete", "sim_time_s", "wall_time_s", "rtf", "r_star", "j_source", "transport",
     "links_final", "estimate_error_median", "estimate_error_max", "convergence_time_s",
     "spacing_min", "spacing_median", "spacing_max", "connected_throughout", "lambda2_min",
-    "hull_area_initial", "hull_area_final", "packets", "outage_estimate_error",
+    "hull_area_initial", "hull_area_final", "packets", "outage_estimate_error", "outage_estimate_bias",
+    "outage_estimate_rms", "outage_estimate_bias_link_median", "outage_estimate_bias_link_max",
+    "outage_estimate_rms_link_median", "outage_estimate_rms_link_max", "settle_s",
 }
 
 

@@ -46,3 +46,34 @@ def test_tail_means_remove_the_dither_and_ignore_dead_links() -> None:
     assert abs(s["spacing_error_median_tail"] - 1.0 / r_star) < 0.02 / r_star
     assert abs(s["estimate_error_median_tail"] - 0.5 / r_star) < 1e-12
     assert s["tail_s"] == tail
+
+
+def test_outage_bias_and_rms_apart_per_link_and_pooled() -> None:
+    """Link 0 -> 1 is off by +0.02 exactly, link 1 -> 0 by +-0.05 in turn (no bias):
+    the pooled mean |e| (0.035) mixes the two; bias and RMS tell them apart."""
+    k = 400
+    e01 = np.full(k, 0.02)
+    e10 = np.where(np.arange(k) % 2 == 0, 0.05, -0.05)
+    ts = {"positions": np.zeros((k, 2, 2)), "link_i": np.r_[np.zeros(k), np.ones(k)].astype(np.int64),
+          "link_j": np.r_[np.ones(k), np.zeros(k)].astype(np.int64),
+          "outage_true": np.full(2 * k, 0.1), "outage_est": 0.1 + np.r_[e01, e10]}
+    o = metrics.outage_errors(ts)
+    assert math.isclose(o["outage_estimate_error"], 0.035)
+    assert math.isclose(o["outage_estimate_bias"], 0.01, abs_tol=1e-12)
+    assert math.isclose(o["outage_estimate_rms"], math.sqrt((0.02**2 + 0.05**2) / 2))
+    assert math.isclose(o["outage_estimate_bias_link_median"], 0.01, abs_tol=1e-12)
+    assert math.isclose(o["outage_estimate_bias_link_max"], 0.02)
+    assert math.isclose(o["outage_estimate_rms_link_median"], (0.02 + 0.05) / 2)
+    assert math.isclose(o["outage_estimate_rms_link_max"], 0.05)
+    ts["outage_est"] = np.full(2 * k, np.nan)
+    assert set(metrics.outage_errors(ts).values()) == {None}
+
+
+def test_connectivity_is_judged_from_the_settle_time() -> None:
+    """A graph with no link before 0.05 s and a chain after: connected from the settle time."""
+    t = np.arange(0.0, 0.3, 0.01)
+    rows = [(k, i, i + 1) for k, tk in enumerate(t) if tk >= 0.05 for i in range(2)]
+    s_idx, li, lj = (np.array(c, dtype=np.int64) for c in zip(*rows, strict=True))
+    ts = {"t": t, "positions": np.zeros((t.size, 3, 2)), "link_sample": s_idx, "link_i": li, "link_j": lj}
+    assert metrics._connectivity(ts, 0.1, 300)["connected_throughout"] is True
+    assert metrics._connectivity(ts, 0.004, 300)["connected_throughout"] is False
