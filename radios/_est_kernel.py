@@ -237,6 +237,8 @@ def censored_mle(k: float, m: float, r: float, s: float, x_start: float = 0.0) -
         lost = m / em
         f = k / x + lost - (r + s)
         fp = -k / (x * x) - lost * (1.0 + 1.0 / em)  # d/dx 1/(e^x - 1) = -e^x / (e^x - 1)^2
+        if fp == 0.0:  # sums forgotten to denormals: the slope underflows at a root this large (P_out = 1)
+            break
         step = f / fp
         x -= step
         if x < x0:

@@ -81,14 +81,15 @@ def agent(cfg: Cfg) -> AgentParams:
             k_newton=e["k_newton"], h_min=e["h_min"], rate_max=e["rate_max"], track=e["track"],
             band=e["band"], k_decay=e["k_decay"], decay_clock=e["decay_clock"],
             birth_min=ch.r_min if e["birth_clamp"] else 0.0,
-            birth_max=ch.r_x if e["birth_clamp"] else math.inf,
+            birth_max=ch.r_x if e["birth_clamp"] else math.inf, resume=e["resume"],
         ),
         control=ControlParams(cfg["control"]["mu"]),
         channel=ch,
-        nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], links),
+        nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], n["hold"], links),
         estimator=estimator(cfg),
         max_delay=delay(cfg).max,
         extrapolate=cfg["control"]["extrapolate"],
+        j_lag=estimator(cfg).lag_s(beacon_ticks(cfg) * cfg["sim"]["dt"]) if e["lag_match"] else 0.0,
     )
 
 

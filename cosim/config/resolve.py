@@ -13,6 +13,7 @@ from typing import Any
 
 import tomli_w
 
+from cosim.config import tuning
 from cosim.config.checks import cross_checks
 from cosim.config.errors import ConfigError
 from cosim.config.schema import SCHEMA, check_value, defaults
@@ -116,28 +117,14 @@ def resolve(
     return cfg
 
 
-#: default gains for J measured at the true spacing (J source oracle or packets). The
-#: paper's dither (400 rad/s) is ~20x faster than the formation loop, so it barely
-#: reaches the spacing: dither at 10 rad/s with 2 m (3 m for packets), demodulate with the inner loop's
-#: lag, give each link its own frequency, tie r_hat to the measured spacing (track),
-#: and, for noisy J from packets, let the gain fall over a link's life.
-#: See experiments/measured_esc/.
-MEASURED_TUNING: dict[str, dict[str, Any]] = {
-    "oracle": {"omega0": 10.0, "a": 2.0, "phase_auto": True, "freq_spread": 0.3,
-               "track": 0.5, "band": 0.0, "k": 55.0, "k_decay": 0.0},
-    "packets": {"omega0": 10.0, "a": 3.0, "phase_auto": True, "freq_spread": 0.3,
-                "track": 0.5, "band": 0.0, "k": 10.0, "k_decay": 5.0},
-}
+#: the measured tuning before issue 14 (``esc.tuning = "measured-2026"``)
+MEASURED_TUNING = tuning.MEASURED_2026
 
 
 def tuning_defaults(cfg: dict[str, dict[str, Any]], user: dict[tuple[str, str], Any]) -> dict[tuple[str, str], Any]:
-    """The esc defaults that ``esc.tuning`` selects (below the user's own keys)."""
-    src = user.get(("esc", "j_source"), cfg["esc"]["j_source"])
-    tuning = user.get(("esc", "tuning"), cfg["esc"]["tuning"])
-    if tuning == "paper" or (tuning == "auto" and src == "model"):
-        return {}
-    values = MEASURED_TUNING["oracle" if src == "model" else src]
-    return {("esc", k): v for k, v in values.items()}
+    """The defaults that ``esc.tuning`` selects (below the user's own keys):
+    :func:`cosim.config.tuning.defaults`."""
+    return tuning.defaults(cfg, user)
 
 
 def _preset_values(name: str) -> dict[str, Any]:

@@ -116,7 +116,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "esc": {
         "j_source": Field(str, "model", "where J comes from", choices=J_SOURCES),
-        "tuning": Field(str, "auto", "default gains: paper (printed), measured (for J at the true spacing), auto (paper for model, measured otherwise)", choices=("auto", "paper", "measured")),
+        "tuning": Field(str, "auto", "default gains: paper (printed); auto (paper for model; for J at the true spacing set from the beacon rate and the estimator, normalised by J's curvature scale); measured-2026 (= measured: the measured tuning before issue 14)", choices=("auto", "paper", "measured", "measured-2026")),
         "omega0": Field(NUM, _d(EscParams, "omega0"), "dither frequency, rad/s", _gt(0)),
         "a": Field(NUM, _d(EscParams, "a"), "dither amplitude, m", _ge(0)),
         "k": Field(NUM, _d(EscParams, "k"), "integrator gain k", _gt(0)),
@@ -135,6 +135,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "band": Field(NUM, _d(EscParams, "band"), "tracking anti-windup dead band, m", _ge(0)),
         "k_decay": Field(NUM, _d(EscParams, "k_decay"), "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
         "birth_clamp": Field(bool, False, "a link born outside [channel.r_min, channel.r_x] starts with r_hat clamped into it, not at its spacing (SPEC 2.3): its seeker does not start in J's flat tails"),
+        "resume": Field(NUM, _d(EscParams, "resume"), "a link born again within this of its death keeps its estimate and its gain's age (its filters start afresh), s (0 = never: r_hat at the spacing, SPEC 2.3)", _ge(0)),
+        "lag_match": Field(bool, False, "J from packets and the spacing the seeker pairs it with lagged alike, by the outage estimator's mean lag: J = g(r_lagged) (1 - P_hat)"),
         "decay_clock": Field(str, _d(EscParams, "decay_clock"), "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=tuple(DECAY_CLOCKS)),
     },
     "channel": {
@@ -185,6 +187,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "range": Field(NUM, 0.0, "range of the range rule, m (0 = channel.r_x)", _ge(0)),
         "k": Field(int, _d(NeighbourParams, "k"), "neighbours of the knn rule", _ge(1)),
         "timeout": Field(NUM, _d(NeighbourParams, "timeout"), "a sender not heard for this long is dropped, s", _gt(0)),
+        "hold": Field(NUM, _d(NeighbourParams, "hold"), "a neighbour stays one while heard within this, s, its seeker standing still after the timeout (below the timeout: the timeout)", _ge(0)),
         "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
     },
     "deploy": {

@@ -25,6 +25,17 @@ least-squares slope of J on the spacing, both washed out by the ``w_h`` filter,
 spacing's own motion is the excitation, so the inner loop's attenuation and lag
 of the dither do not bias the slope.
 
+``normalised`` (the regress slope, its gain normalised by J's curvature scale):
+``r_hat' = k r_lp^2 G / eta`` with ``G`` as in ``regress``, ``eta`` the running mean
+of J and ``r_lp`` the low-passed spacing, i.e. ``r_hat`` climbs ``ln J`` against
+``ln r`` at the rate ``k`` (1/s): near the optimum the estimate error decays at
+``k kappa``, ``kappa = r*^2 |J''(r*)| / J(r*)`` the curvature of ``ln J`` in ``ln r``,
+which the step measures on line through ``eta`` and ``r_lp`` instead of assuming
+a J'' (6.2 for the default channel, 13.1 with r_min = 100 m, 11.5 with snr0 = 1e6,
+where J'' itself is 0.41 and 1.5 times the default's). The rate is the same for J
+in percent or as printed, and does not fall in J's flat tails, where
+``d ln J / d ln r`` tends to the shape exponent (``nu_s = 4`` below r_min).
+
 Every variant keeps ``r_hat`` within ``[rhat_min, rhat_max]`` (no integration
 beyond a bound) and limits ``|r_hat'|`` to ``rate_max`` (m/s). With ``k_decay > 0`` (s) the gains fall
 as ``1 / (1 + age / k_decay)`` (a stochastic-approximation step size): fast while
@@ -61,7 +72,7 @@ from radios.kernels import jit
 
 Array = npt.NDArray[np.float64]
 
-VARIANTS = {"classic": 0, "newton": 1, "regress": 2}
+VARIANTS = {"classic": 0, "newton": 1, "regress": 2, "normalised": 3}
 DECAY_CLOCKS = {"life": 0, "settled": 1}
 
 
@@ -73,8 +84,8 @@ class Field(IntEnum):
     ETA = 2  #: washout filter of J (its running mean)
     HESS = 3  #: demodulated Hessian (newton)
     R_LP = 4  #: measured spacing, low-passed by the washout filter, m
-    COV = 5  #: cov(J, r) of the washed-out signals (regress)
-    VAR = 6  #: var(r) of the washed-out spacing (regress), m^2
+    COV = 5  #: cov(J, r) of the washed-out signals (regress, normalised)
+    VAR = 6  #: var(r) of the washed-out spacing (regress, normalised), m^2
     AGE = 7  #: the decay clock, s
     SETTLE = 8  #: low-passed sign of the gradient estimate (decay_clock = "settled")
 
@@ -92,7 +103,7 @@ NP = 17
 class EscParams:
     omega0: float = 400.0  #: dither frequency, rad/s
     a: float = 0.5  #: dither amplitude, m
-    k: float = 55.0  #: integrator gain of classic and regress, m / (s J)
+    k: float = 55.0  #: integrator gain of classic and regress, m / (s J); of normalised, 1/s
     omega_l: float = 4.0  #: gradient low-pass corner, rad/s
     omega_h: float = 25.0  #: mean (washout) filter corner, rad/s
     rhat_min: float = 1.0  #: m
@@ -109,6 +120,7 @@ class EscParams:
     decay_clock: str = "life"  #: what ``age`` counts: the link's life, or its time near the optimum
     birth_min: float = 0.0  #: a link born closer starts with r_hat = birth_min, m (see born_at)
     birth_max: float = math.inf  #: a link born farther starts with r_hat = birth_max, m
+    resume: float = 0.0  #: a link born again within this of its death resumes its estimate, s (see resumed_at)
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -166,6 +178,18 @@ def born_at(x: np.ndarray, r: float, j: float, p: np.ndarray) -> None:
 
 
 @jit
+def resumed_at(x: np.ndarray, r: float, j: float) -> None:
+    """A link born again soon after it died (a Gabriel witness that came and went, a
+    fade): it keeps its estimate ``r_hat`` and its decay clock, its filters start afresh
+    at the measured spacing ``r`` (m) and index ``j``, as at a birth."""
+    r_hat, age, settle = x[R_HAT], x[AGE], x[SETTLE]
+    born_row(x, r_hat, j)
+    x[R_LP] = r
+    x[AGE] = age
+    x[SETTLE] = settle
+
+
+@jit
 def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarray) -> None:
     """Advance one link's state ``x`` in place by ``dt`` (s).
 
@@ -181,7 +205,7 @@ def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarr
     x[R_LP] += dt * wh * hr
     gain = 1.0 if p[P_DECAY] <= 0.0 else 1.0 / (1.0 + x[AGE] / p[P_DECAY])
     if p[P_CLOCK] > 0.0:
-        g = x[COV] if variant == 2 else x[XI]
+        g = x[COV] if variant >= 2 else x[XI]
         sg = 1.0 if g > 0.0 else (-1.0 if g < 0.0 else 0.0)
         x[SETTLE] += dt * wl * (sg - x[SETTLE])
         x[AGE] += dt * (1.0 - abs(x[SETTLE]))
@@ -201,7 +225,10 @@ def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarr
         v = x[VAR]
         if v < p[P_VMIN]:
             v = p[P_VMIN]
-        rate = p[P_K] * 0.5 * a * a * x[COV] / v
+        if variant == 2:
+            rate = p[P_K] * 0.5 * a * a * x[COV] / v
+        else:
+            rate = p[P_K] * x[R_LP] * x[R_LP] * x[COV] / (v * max(x[ETA], 1e-12))
         x[COV] += dt * wl * (hp * hr - x[COV])
         x[VAR] += dt * wl * (hr * hr - x[VAR])
     rate *= gain

@@ -36,6 +36,7 @@ class NeighbourParams:
     range: float = 150.0  #: m
     k: int = 3
     timeout: float = 0.1  #: s
+    hold: float = 0.0  #: a neighbour stays one while heard within this, s (below the timeout: the timeout)
     links: frozenset[tuple[int, int]] = field(default_factory=frozenset)
 
     def __post_init__(self) -> None:

@@ -32,6 +32,7 @@ class AgentParams:
     estimator: EstimatorParams
     max_delay: float  #: largest delay a packet can have, s
     extrapolate: bool = False
+    j_lag: float = 0.0  #: > 0: J from packets and its spacing lagged alike by this, s (the estimator's mean lag)
 
     def array(self) -> Array:
         """The kernel's parameter vector (:class:`cosim.model.tick.Param`), by name."""
@@ -42,10 +43,12 @@ class AgentParams:
             Param.OUTAGE_C: ch.outage_coeff, Param.NU_P: ch.nu_p, Param.R_MIN: ch.r_min, Param.R_X: ch.r_x,
             Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
             Param.RULE: K.RULES[nb.rule], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
+            Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume,
             Param.J_SOURCE: K.J_SOURCES[self.j_source],
             Param.INTERVAL: self.beacon_ticks * self.dt,
             Param.MAX_DELAY: self.max_delay + self.dt,  # seen at most one tick after arrival
             Param.EXTRAPOLATE: 1.0 if self.extrapolate else 0.0,
+            Param.J_LAG: self.j_lag if self.j_source == "packets" else 0.0,
         }
         pa = np.zeros(len(Param))
         for k, v in values.items():

@@ -68,12 +68,14 @@ class Slot(IntEnum):
     LINK = 10  #: 1 while it is a neighbour
     J = 11  #: last measured J of the link
     DIST = 12  #: distance to its known position, m
-    CANDIDATE = 13  #: heard within the timeout this tick
+    CANDIDATE = 13  #: 1: heard within the timeout this tick; 2: a link heard within the hold only (held through a fade)
     PX = 14  #: its known position this tick (extrapolated if asked), m
     PY = 15
     SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness)
     OMEGA = 17  #: the link's dither frequency, rad/s
-    ESC = 18  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+    R_LAG = 18  #: its distance lagged as the outage estimate lags (Param.J_LAG > 0), m
+    T_DIED = 19  #: when its link last died, s (-inf: never, or the sender has restarted since)
+    ESC = 20  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
 
 
 SLOT_WIDTH = Slot.ESC + ES.NE
@@ -103,6 +105,9 @@ class Param(IntEnum):
     INTERVAL = 16  #: beacon interval, s
     MAX_DELAY = 17  #: largest delay plus one tick, s
     EXTRAPOLATE = 18  #: 1: extrapolate neighbours' positions by their velocity
+    J_LAG = 19  #: > 0: the outage estimate's mean lag, s, by which J from packets and its spacing are lagged alike
+    HOLD = 20  #: a link stays while its sender was heard within this, s (>= TIMEOUT; its seeker stands still meanwhile)
+    RESUME = 21  #: a link born again within this of its death resumes its estimate, s (0: never, SPEC 2.3)
 
 
 RULES = {"range": 0, "knn": 1, "gabriel": 2, "fixed": 3}
@@ -138,7 +143,7 @@ def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray
         dx = S[s, Slot.TX] - G[Own.X]
         dy = S[s, Slot.TY] - G[Own.Y]
         return index_j(math.sqrt(dx * dx + dy * dy), pa)
-    r = S[s, Slot.DIST]
+    r = S[s, Slot.R_LAG] if pa[Param.J_LAG] > 0.0 else S[s, Slot.DIST]
     if r < 1e-9:
         r = 1e-9
     p_out = E.est_value(Ob[s], ep)
@@ -163,10 +168,12 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
             S[s, :] = 0.0
             S[s, Slot.SENDER] = snd
             S[s, Slot.SEQ] = -1.0
+            S[s, Slot.T_DIED] = -math.inf
         if not new and math.floor(inbox[q, Col.SEQ] / E.EPOCH) > math.floor(S[s, Slot.SEQ] / E.EPOCH):
             if S[s, Slot.LINK] > 0:
                 S[s, Slot.LINK] = 0.0
                 G[Own.DIED] += 1.0
+            S[s, Slot.T_DIED] = -math.inf  # a new life: nothing of the old link to resume
         snr = inbox[q, Col.SNR] if inbox.shape[1] > Col.SNR else math.nan
         E.observe_packet_snr(Ob[s], W[s], ep, new, inbox[q, Col.SEQ], inbox[q, Col.T_SEND], snr)
         if inbox[q, Col.SEQ] > S[s, Slot.SEQ]:
@@ -188,17 +195,19 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
 def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: np.ndarray,
                ep: np.ndarray, t: float) -> int:
     """Count the beacons of silent senders as missed, and mark as candidates the senders
-    heard within the timeout, with their known position and distance; returns the
-    number of slots in use."""
+    heard within the timeout (and, held, the neighbours heard within the hold), with
+    their known position and distance; returns the number of slots in use."""
     ns = int(G[Own.SLOTS])
     horizon = t - pa[Param.TIMEOUT]
+    held = t - pa[Param.HOLD]
     xi0 = G[Own.X]
     yi0 = G[Own.Y]
     for s in range(ns):
         E.observe_silence(Ob[s], W[s], ep, t, pa[Param.INTERVAL], pa[Param.MAX_DELAY])
         S[s, Slot.CANDIDATE] = 0.0
         S[s, Slot.SELECTED] = 0.0
-        if S[s, Slot.HEARD] > 0 and S[s, Slot.T_SEND] >= horizon:
+        fresh = S[s, Slot.T_SEND] >= horizon
+        if S[s, Slot.HEARD] > 0 and (fresh or (S[s, Slot.LINK] > 0 and S[s, Slot.T_SEND] >= held)):
             px = S[s, Slot.X]
             py = S[s, Slot.Y]
             if pa[Param.EXTRAPOLATE] > 0:
@@ -207,7 +216,7 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
             S[s, Slot.PX] = px
             S[s, Slot.PY] = py
             S[s, Slot.DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2)
-            S[s, Slot.CANDIDATE] = 1.0
+            S[s, Slot.CANDIDATE] = 1.0 if fresh else 2.0
     return ns
 
 
@@ -262,7 +271,9 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
 def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, linkp: np.ndarray, pa: np.ndarray,
                       ep: np.ndarray, pe: np.ndarray, t: float, ns: int) -> int:
     """A selected sender without a link gets one (SPEC 2.3: ``r_hat`` at its spacing,
-    ``eta`` = J now); a link no longer selected dies. Returns the number of links."""
+    ``eta`` = J now; or, born again within ``RESUME`` of its death, with the estimate and
+    the gain's age it died with, its filters started afresh); a link no longer selected
+    dies. Returns the number of links."""
     nl = 0
     for s in range(ns):
         if S[s, Slot.SELECTED] > 0:
@@ -270,12 +281,17 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, linkp: np.nd
             if S[s, Slot.LINK] == 0.0:
                 S[s, Slot.LINK] = 1.0
                 S[s, Slot.OMEGA] = linkp[int(S[s, Slot.SENDER]), 1]
+                S[s, Slot.R_LAG] = S[s, Slot.DIST]
                 d = pa[Param.A] * math.sin(S[s, Slot.OMEGA] * t)
-                ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
+                if t - S[s, Slot.T_DIED] <= pa[Param.RESUME]:
+                    ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
+                else:
+                    ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
                 S[s, ETA] = measure(S, Ob, s, G, pa, ep, d)
                 G[Own.BORN] += 1.0
         elif S[s, Slot.LINK] > 0:
             S[s, Slot.LINK] = 0.0
+            S[s, Slot.T_DIED] = t
             G[Own.DIED] += 1.0
     G[Own.LINKS] = nl
     return nl
@@ -296,13 +312,19 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
             continue
         w = S[s, Slot.OMEGA]
         d = pa[Param.A] * math.sin(w * t)
-        j = measure(S, Ob, s, G, pa, ep, d)
-        S[s, Slot.J] = j
         px, py = C.link_pull(xi0, yi0, S[s, Slot.PX], S[s, Slot.PY], S[s, R_HAT] + d)
         ux += px
         uy += py
+        if S[s, Slot.CANDIDATE] > 1.0:
+            continue  # held through a silence: J says nothing of the spacing, the seeker stands still
+        r = S[s, Slot.DIST]
+        if pa[Param.J_LAG] > 0.0:  # the spacing as the outage estimate sees it
+            S[s, Slot.R_LAG] += min(pa[Param.DT] / pa[Param.J_LAG], 1.0) * (r - S[s, Slot.R_LAG])
+            r = S[s, Slot.R_LAG]
+        j = measure(S, Ob, s, G, pa, ep, d)
+        S[s, Slot.J] = j
         phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
-        ES.step_row(S[s, Slot.ESC:], j, S[s, Slot.DIST], math.sin(w * t - phi), pa[Param.DT], pe)
+        ES.step_row(S[s, Slot.ESC:], j, r, math.sin(w * t - phi), pa[Param.DT], pe)
     g = C.gain(pa[Param.MU], nl)
     G[Own.UX] = g * ux
     G[Own.UY] = g * uy

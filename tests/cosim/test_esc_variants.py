@@ -189,25 +189,62 @@ def test_born_at_clamps_the_estimate_not_the_spacing_filter() -> None:
     assert x[esc.R_HAT] == 5.0
 
 
-@pytest.mark.parametrize("clamp", [False, True])
-def test_a_link_born_in_the_flat_tail_of_j(clamp: bool) -> None:
-    """Two agents born 5 m apart, oracle J: J's slope there is ~1e-3 of its slope near
-    r*, so a seeker starting at r_hat = 5 m barely moves in 3 s; clamped into
-    [r_min, r_x] it starts at 50 m, the formation opens and the seeker finds r*."""
+def _born_5_m_apart(sets: list[str]) -> dict:
     from cosim import config
     from cosim.sim.kernel import Simulation
 
     cfg = config.resolve({"scenario": {"name": "custom", "positions": [[0.0, 0.0], [5.0, 0.0]]},
                           "neighbours": {"rule": "fixed", "links": [[0, 1]]}},
-                         ["sim.duration=3", "sim.sample_interval=0.5", 'esc.j_source="oracle"',
-                          f"esc.birth_clamp={str(clamp).lower()}"])
+                         ["sim.duration=3", "sim.sample_interval=0.5", 'esc.j_source="oracle"', *sets])
     sim = Simulation(cfg)
     try:
-        res = sim.run()
+        return sim.run().summary
     finally:
         sim.close()
-    s = res.summary
+
+
+@pytest.mark.parametrize("clamp", [False, True])
+def test_a_link_born_in_the_flat_tail_of_j(clamp: bool) -> None:
+    """Two agents born 5 m apart, oracle J, the classic seeker (measured-2026): J's slope
+    there is ~1e-3 of its slope near r*, so a seeker starting at r_hat = 5 m barely
+    moves in 3 s; clamped into [r_min, r_x] it starts at 50 m, the formation opens and
+    the seeker finds r*."""
+    s = _born_5_m_apart(['esc.tuning="measured-2026"', f"esc.birth_clamp={str(clamp).lower()}"])
     if clamp:
         assert abs(s["spacing_median"] / s["r_star"] - 1.0) < 0.1, s["spacing_median"]
     else:
         assert s["spacing_max"] < 20.0, s["spacing_max"]
+
+
+NORMALISED = esc.EscParams(omega0=50.0, a=1.0, variant="normalised", k=0.3, omega_l=20.0, omega_h=12.5)
+
+
+@pytest.mark.parametrize("r0", [45.0, 95.0])
+def test_normalised_climbs_from_both_sides(r0: float) -> None:
+    r = run_link(NORMALISED, bump(30.0), r0, 20.0)
+    assert abs(r[-1] - 70.0) < 0.5, r[-1]
+    assert (r[20] - r0) * (70.0 - r0) > 0
+
+
+def test_normalised_rate_ignores_the_scale_of_j_and_of_the_spacing() -> None:
+    """The normalised step climbs ln J against ln r: J 100 times smaller gives the same
+    estimates (to rounding); J stretched twice as wide about twice the spacing (J'' 8
+    times smaller at its optimum) settles as fast, within 25 %, where classic takes
+    several times longer."""
+    a = run_link(NORMALISED, bump(30.0), 62.0, 10.0)
+    b = run_link(NORMALISED, lambda r: 0.01 * bump(30.0)(r), 62.0, 10.0)
+    np.testing.assert_allclose(a, b, rtol=1e-9)
+
+    def stretched(r: float) -> float:
+        return bump(30.0)(r / 2.0)
+
+    def settle(p: esc.EscParams, j, r0: float, opt: float, seconds: float) -> float:
+        err = np.abs(run_link(p, j, r0, seconds) - opt)
+        k = np.flatnonzero(err < 0.2 * abs(r0 - opt))
+        return float(k[0]) * 0.1 if k.size else math.inf
+
+    t1 = settle(NORMALISED, bump(30.0), 62.0, 70.0, 20.0)
+    t2 = settle(NORMALISED, stretched, 124.0, 140.0, 20.0)
+    assert math.isfinite(t1) and abs(t2 - t1) / t1 < 0.25, (t1, t2)
+    c = esc.EscParams(omega0=50.0, a=1.0, k=5.0)
+    assert settle(c, stretched, 124.0, 140.0, 80.0) > 3.0 * settle(c, bump(30.0), 62.0, 70.0, 80.0)

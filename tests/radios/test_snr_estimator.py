@@ -86,6 +86,20 @@ def test_mle_closed_forms_and_edges() -> None:
     assert est.value == 1.0 and est.mean_snr == 0.0
 
 
+def test_a_long_silence_forgets_the_sums_to_denormals_without_error() -> None:
+    """A sender heard once and then silent for 36 s (at 1 kHz, tau = 0.05 s): what was
+    received is forgotten to denormals while the losses keep coming, and the score's
+    slope underflows at the large root; the estimate is then an outage of 1, not a
+    division by zero (found in a co-simulation run)."""
+    x = E.censored_mle(1.10746e-318, 50.50166665555486, 1.10746e-318, 3.7191e-319, 679.7722053244208)
+    assert x > 700 and -math.expm1(-x) == 1.0
+    est = EstimatorParams("snr", tau=0.05).make()
+    est.update(1.0, 0.0, 20.0)
+    for k in range(1, 40_000):
+        est.update(0.0, k * 1e-3)
+    assert est.value == 1.0
+
+
 def test_without_reports_it_is_loss_counting() -> None:
     """The snr kind fed no SNR (NaN) counts losses: the ewma_time value to 1e-12, at any
     forgetting."""

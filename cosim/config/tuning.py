@@ -1,0 +1,137 @@
+"""The defaults ``esc.tuning`` selects (below the user's own keys).
+
+* ``paper``: the printed gains (nothing changed), for every J source.
+* ``measured-2026`` (``measured`` is the same): the tuning of
+  ``experiments/measured_esc/`` before issue 14, the default until then, kept so that
+  old and new can be compared: :data:`MEASURED_2026`.
+* ``auto`` (the default): ``paper`` for ``esc.j_source = "model"``; otherwise
+  :func:`auto`, which sets the dither and the filters from the beacon rate and the
+  outage estimator's time constant, uses the ``normalised`` seeker (the regress slope
+  with its gain normalised by J's curvature scale, so that a flatter or steeper J
+  converges alike: :mod:`cosim.model.esc`), lags J and its spacing alike, picks the
+  outage estimator (the received SNR's, or loss counting where the fading is slower
+  than its memory: :func:`estimator`), and holds a link through fades
+  (``neighbours.hold``) from the radio's fading memory.
+
+No rule here reads r*, J'' or a constant of the channel's outage (``channel.snr0``,
+``nu_p``, ``r_min``): only the beacon rate, the control tick, the estimator and, for
+the hold, the fading memory of the radio the designer said the agents fly with.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from radios.estimators import EstimatorParams
+from radios.loss import CorrelatedFading
+
+Cfg = dict[str, dict[str, Any]]
+Key = tuple[str, str]
+
+TUNINGS = ("auto", "paper", "measured", "measured-2026")
+
+#: the measured tuning before issue 14 (experiments/measured_esc/ at commit 47e0087):
+#: a 10 rad/s dither of 2 m (3 m for packets), demodulation with the inner loop's lag,
+#: a frequency of its own per link, r_hat tied to the measured spacing (track), and for
+#: noisy J from packets a gain that falls over a link's life
+MEASURED_2026: dict[str, dict[str, Any]] = {
+    "oracle": {"omega0": 10.0, "a": 2.0, "phase_auto": True, "freq_spread": 0.3,
+               "track": 0.5, "band": 0.0, "k": 55.0, "k_decay": 0.0},
+    "packets": {"omega0": 10.0, "a": 3.0, "phase_auto": True, "freq_spread": 0.3,
+                "track": 0.5, "band": 0.0, "k": 10.0, "k_decay": 5.0},
+}
+
+OMEGA_MAX = 20.0  #: fastest dither, rad/s: about the formation loop's bandwidth (14 to 50 rad/s)
+SAMPLES_PER_PERIOD = 10.0  #: beacons per dither period, at least
+ATTENUATION = 2.0  #: the dither at most this far above the estimator's corner: |1/(1 + j w tau)| >= 0.45
+#: the normalised seeker's rate k (1/s) at omega0 = OMEGA_MAX; k scales with omega0. Near the
+#: optimum the error decays at k kappa, kappa = r*^2 |J''| / J* (6.2 for the default channel)
+K_ORACLE = 0.3
+K_PACKETS = 0.3
+K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay) (packet noise)
+TAU_SNR = 0.05  #: s: the snr estimator's memory, at least
+TAU_COUNT = 0.02  #: s: the counting estimator's memory, at least
+HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
+HOLD_MAX = 10.0  #: s: but no longer than this (a static channel, Doppler 0, never decorrelates)
+
+
+def defaults(cfg: Cfg, user: dict[Key, Any]) -> dict[Key, Any]:
+    """The defaults that ``esc.tuning`` selects for this configuration: ``cfg`` holds the
+    schema's and the scenario's defaults, ``user`` the user's own keys (which win)."""
+
+    def get(sec: str, key: str) -> Any:
+        return user.get((sec, key), cfg[sec][key])
+
+    src, tuning = get("esc", "j_source"), get("esc", "tuning")
+    if tuning == "paper" or (src == "model" and tuning == "auto"):
+        return {}
+    if tuning in ("measured", "measured-2026", "auto"):  # auto: until the next commit
+        values = MEASURED_2026["oracle" if src == "model" else src]
+        return {("esc", k): v for k, v in values.items()}
+    return auto(cfg, user, src)
+
+
+def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
+    """``esc.tuning = "auto"`` for J at the true spacing (``src``: oracle or packets),
+    from the values the run will have (the user's, else the tuning's, else the defaults)."""
+
+    def get(sec: str, key: str) -> Any:
+        return user.get((sec, key), out.get((sec, key), cfg[sec][key]))
+
+    out: dict[Key, Any] = {}
+    interval = 1.0 / get("radio", "beacon_hz")
+    memory = fading_memory_s(get, interval)
+    out |= estimator(interval, memory)
+    lag = 0.0
+    if src == "packets":
+        lag = estimator_lag({k: get("estimator", k) for k in ("kind", "alpha", "window", "forgetting", "tau")},
+                            interval)
+    w = min(OMEGA_MAX, 2.0 * math.pi / (SAMPLES_PER_PERIOD * interval))
+    if lag > 0.0:
+        w = min(w, ATTENUATION / lag)
+    w = user.get(("esc", "omega0"), w)  # a dither of the user's: the filters and the gain follow it
+    k = (K_PACKETS if src == "packets" else K_ORACLE) * w / OMEGA_MAX
+    out |= {
+        ("esc", "variant"): "normalised", ("esc", "omega0"): w, ("esc", "omega_l"): 0.4 * w,
+        ("esc", "omega_h"): 0.1 * w, ("esc", "a"): 3.0 if src == "packets" else 2.0,
+        ("esc", "k"): k, ("esc", "k_decay"): K_DECAY_PACKETS if src == "packets" else 0.0,
+        ("esc", "freq_spread"): 0.3, ("esc", "track"): 0.5, ("esc", "band"): 0.0,
+        ("esc", "rate_max"): 5.0, ("esc", "lag_match"): src == "packets",
+    }
+    hold = min(HOLD_COHERENCE * memory, HOLD_MAX)
+    if hold > 0.0:
+        out[("neighbours", "hold")] = hold
+    return out
+
+
+def estimator(interval: float, memory: float) -> dict[Key, Any]:
+    """The outage estimator: the received SNR's (``snr``) where the fading is independent
+    from packet to packet over its memory ``tau`` (at least 50 ms and 10 beacons, whose
+    small-sample bias is then about 2 %); loss counting by time (``ewma_time``, 20 ms or
+    two beacons) where the radio's fading memory ``memory`` (s) is longer than that:
+    the SNR then measures the fade more than the link (a Jensen bias, radios/ESTIMATORS.md)."""
+    tau = max(TAU_SNR, 10.0 * interval)
+    if memory < tau:
+        return {("estimator", "kind"): "snr", ("estimator", "tau"): tau}
+    return {("estimator", "kind"): "ewma_time", ("estimator", "tau"): max(TAU_COUNT, 2.0 * interval)}
+
+
+def estimator_lag(est: dict[str, Any], interval: float) -> float:
+    """Mean lag (s) behind its input of the outage estimator with the keys ``est``."""
+    e = EstimatorParams(kind=est["kind"], alpha=est["alpha"], window=est["window"],
+                        forgetting=est["forgetting"], tau=est["tau"])
+    return e.lag_s(interval)
+
+
+def fading_memory_s(get: Any, interval: float) -> float:
+    """Correlation time (s) of the fading power |h|^2 of the configured radio: 0 for
+    independent fading; for ``radio.outage = "correlated"`` (a Gauss-Markov chain
+    stepped once per beacon, ``rho = J0(2 pi f_D T)``) ``T (1 + rho^2) / (1 - rho^2)``,
+    1.58 s for 8 Hz Doppler at 1 kHz."""
+    if get("radio", "outage") != "correlated":
+        return 0.0
+    rho = CorrelatedFading(get("radio", "doppler_hz"), interval).rho
+    if rho * rho >= 1.0:
+        return math.inf
+    return interval * (1.0 + rho * rho) / (1.0 - rho * rho)

@@ -1,0 +1,75 @@
+"""Links that survive a fade (issue 14): ``neighbours.hold`` keeps a link through a
+silence longer than the neighbour timeout, its seeker standing still; ``esc.resume``
+lets a link born again soon after it died keep its estimate."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from cosim import config
+from cosim.sim.kernel import Simulation
+
+#: two agents 80 m apart, J at the true spacing; nothing reaches link 0-1 from 3.0 to 3.4 s
+BLACKOUT = {"faults": [{"kind": "blackout", "link": [0, 1], "start": 3.0, "end": 3.4}]}
+PAIR = ['scenario.name="custom"', "scenario.positions=[[0.0, 0.0], [80.0, 0.0]]", 'esc.j_source="oracle"',
+        "sim.duration=5.0", "neighbours.timeout=0.1"]
+
+
+def _run(sets: list[str], table: dict[str, Any] | None = None) -> Any:
+    sim = Simulation(config.resolve(table or BLACKOUT, [*PAIR, *sets]))
+    try:
+        return sim.run()
+    finally:
+        sim.close()
+
+
+def _r_hat(res: Any, i: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    ts = res.timeseries
+    m = ts["link_i"] == i
+    return ts["t"][ts["link_sample"][m]], ts["r_hat"][m]
+
+
+def test_a_silence_longer_than_the_timeout_kills_the_link_without_a_hold() -> None:
+    res = _run(["neighbours.hold=0.0"])
+    assert res.summary["links_died"] == 2 and res.summary["links_born"] == 4
+    t, _ = _r_hat(res)
+    assert not ((t > 3.15) & (t < 3.4)).any()  # no link while silent beyond the timeout
+
+
+def test_the_hold_keeps_the_link_and_its_seeker_stands_still() -> None:
+    res = _run(["neighbours.hold=1.0"])
+    assert res.summary["links_died"] == 0 and res.summary["links_born"] == 2
+    t, r = _r_hat(res)
+    held = (t > 3.12) & (t < 3.4)  # silent beyond the timeout: held
+    assert held.sum() >= 25 and np.ptp(r[held]) == 0.0  # the estimate does not move
+    assert np.ptp(r[(t > 3.5) & (t < 5.0)]) > 0.0  # and moves again once beacons are back
+
+
+def test_a_hold_shorter_than_the_silence_does_not_keep_the_link() -> None:
+    assert _run(["neighbours.hold=0.3"]).summary["links_died"] == 2
+
+
+def test_a_link_born_again_soon_resumes_its_estimate() -> None:
+    """After the blackout the link is born again at t = 3.4 s: with ``esc.resume`` its
+    estimate is the one it died with, without it the spacing at birth (SPEC 2.3), which
+    carries the dither (no gain, no tracking: nothing else moves the estimate)."""
+    ends = []
+    for resume in (0.0, 1.0):
+        t, r = _r_hat(_run(["neighbours.hold=0.0", f"esc.resume={resume}", "esc.k=1e-9", "esc.track=0.0"]))
+        before, after = r[t < 3.11][-1], r[t > 3.35][0]
+        ends.append(abs(after - before))
+    assert ends[1] < 1e-6 < 0.1 < ends[0], ends
+
+
+def test_a_restarted_sender_is_a_new_link_even_with_resume() -> None:
+    """A crash and a restart: the sender's new life starts a new link (its beacons carry a
+    new epoch), never the old estimate."""
+    crash = {"faults": [{"kind": "crash", "agent": 1, "start": 3.0, "restart": 3.2}]}
+    res = _run(["esc.resume=5.0", "esc.k=1e-9", "esc.a=0.0"], crash)
+    t, r = _r_hat(res)
+    assert res.summary["links_died"] >= 1
+    sp = res.timeseries["spacing"][res.timeseries["link_i"] == 0]
+    reborn = t > 3.25
+    assert np.allclose(r[reborn][0], sp[reborn][0], atol=1e-6)
