@@ -26,11 +26,12 @@ spacing's own motion is the excitation, so the inner loop's attenuation and lag
 of the dither do not bias the slope.
 
 ``normalised`` (the regress slope, its gain normalised by J's curvature scale):
-``r_hat' = k r_lp^2 G / eta`` with ``G`` as in ``regress``, ``eta`` the running mean
-of J and ``r_lp`` the low-passed spacing, i.e. ``r_hat`` climbs ``ln J`` against
+``r_hat' = k r_lp^2 G / level`` with ``G`` as in ``regress``, ``level`` J low-passed
+at ``w_l / 10`` (slow enough that a fade of a second hardly moves it) and ``r_lp``
+the low-passed spacing, i.e. ``r_hat`` climbs ``ln J`` against
 ``ln r`` at the rate ``k`` (1/s): near the optimum the estimate error decays at
 ``k kappa``, ``kappa = r*^2 |J''(r*)| / J(r*)`` the curvature of ``ln J`` in ``ln r``,
-which the step measures on line through ``eta`` and ``r_lp`` instead of assuming
+which the step measures on line through ``level`` and ``r_lp`` instead of assuming
 a J'' (6.2 for the default channel, 13.1 with r_min = 100 m, 11.5 with snr0 = 1e6,
 where J'' itself is 0.41 and 1.5 times the default's). The rate is the same for J
 in percent or as printed, and does not fall in J's flat tails, where
@@ -88,10 +89,11 @@ class Field(IntEnum):
     VAR = 6  #: var(r) of the washed-out spacing (regress, normalised), m^2
     AGE = 7  #: the decay clock, s
     SETTLE = 8  #: low-passed sign of the gradient estimate (decay_clock = "settled")
+    LEVEL = 9  #: J's level, low-passed at w_l / 10 (normalised: what the step divides by)
 
 
 FIELDS = tuple(f.name.lower() for f in Field)
-R_HAT, XI, ETA, HESS, R_LP, COV, VAR, AGE, SETTLE = (int(f) for f in Field)
+R_HAT, XI, ETA, HESS, R_LP, COV, VAR, AGE, SETTLE, LEVEL = (int(f) for f in Field)
 NE = len(Field)
 # parameter vector of step_row
 (P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
@@ -165,6 +167,7 @@ def born_row(x: np.ndarray, r: float, j: float) -> None:
     x[VAR] = 0.0
     x[AGE] = 0.0
     x[SETTLE] = 0.0
+    x[LEVEL] = j
 
 
 @jit
@@ -228,7 +231,8 @@ def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarr
         if variant == 2:
             rate = p[P_K] * 0.5 * a * a * x[COV] / v
         else:
-            rate = p[P_K] * x[R_LP] * x[R_LP] * x[COV] / (v * max(x[ETA], 1e-12))
+            x[LEVEL] += dt * 0.1 * wl * (j - x[LEVEL])
+            rate = p[P_K] * x[R_LP] * x[R_LP] * x[COV] / (v * max(x[LEVEL], 1e-12))
         x[COV] += dt * wl * (hp * hr - x[COV])
         x[VAR] += dt * wl * (hr * hr - x[VAR])
     rate *= gain

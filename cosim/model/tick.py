@@ -81,6 +81,7 @@ class Slot(IntEnum):
 SLOT_WIDTH = Slot.ESC + ES.NE
 R_HAT = Slot.ESC + ES.Field.R_HAT  #: the link's r_hat, m
 ETA = Slot.ESC + ES.Field.ETA
+LEVEL = Slot.ESC + ES.Field.LEVEL
 
 
 class Param(IntEnum):
@@ -288,6 +289,7 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, linkp: np.nd
                 else:
                     ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
                 S[s, ETA] = measure(S, Ob, s, G, pa, ep, d)
+                S[s, LEVEL] = S[s, ETA]
                 G[Own.BORN] += 1.0
         elif S[s, Slot.LINK] > 0:
             S[s, Slot.LINK] = 0.0

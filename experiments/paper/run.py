@@ -152,6 +152,10 @@ def extras(ts_path: Path, r_star: float) -> dict[str, Any]:
     out: dict[str, Any] = {}
     m10 = ks == k10
     out["estimate_error_median_t10"] = float(np.median(np.abs(rh[m10] - r_star) / r_star)) if m10.any() else None
+    # links (ordered pairs alive at t = 10 s) whose estimate is within 2 % of r*: the median alone
+    # says half of them are
+    out["within_2pct_t10"] = int(np.sum(np.abs(rh[m10] - r_star) / r_star <= 0.02))
+    out["links_t10"] = int(m10.sum())
     fin = ks == last
     out["r_hat_final_min"] = float(rh[fin].min()) if fin.any() else None
     out["r_hat_final_median"] = float(np.median(rh[fin])) if fin.any() else None
@@ -213,6 +217,8 @@ class Row:
 ROWS = [
     Row("convergence_time_s", "convergence time (s) [median error stays < 2 %]", "{:.2f}"),
     Row("estimate_error_median_t10", "estimate error median at t = 10 s", "{:.3g}"),
+    Row("within_2pct_t10", "estimates within 2 % of r* at t = 10 s", "{:.0f}"),
+    Row("links_t10", "links (ordered pairs) at t = 10 s", "{:.0f}"),
     Row("estimate_error_median", "estimate error median at t = 30 s", "{:.3g}"),
     Row("estimate_error_max", "estimate error max at t = 30 s", "{:.3g}"),
     Row("r_hat_final_min", "r_hat at t = 30 s: min (m)", "{:.2f}"),
