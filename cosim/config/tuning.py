@@ -53,6 +53,7 @@ K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay)
 TAU_SNR = 0.05  #: s: the snr estimator's memory, at least
 TAU_COUNT = 0.02  #: s: the counting estimator's memory, at least
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
+RESUME = 2.0  #: s: a link born again this soon after its death keeps its estimate (Gabriel witnesses come and go)
 HOLD_MAX = 10.0  #: s: but no longer than this (a static channel, Doppler 0, never decorrelates)
 
 
@@ -66,7 +67,7 @@ def defaults(cfg: Cfg, user: dict[Key, Any]) -> dict[Key, Any]:
     src, tuning = get("esc", "j_source"), get("esc", "tuning")
     if tuning == "paper" or (src == "model" and tuning == "auto"):
         return {}
-    if tuning in ("measured", "measured-2026", "auto"):  # auto: until the next commit
+    if tuning in ("measured", "measured-2026"):
         values = MEASURED_2026["oracle" if src == "model" else src]
         return {("esc", k): v for k, v in values.items()}
     return auto(cfg, user, src)
@@ -97,7 +98,7 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "omega_h"): 0.1 * w, ("esc", "a"): 3.0 if src == "packets" else 2.0,
         ("esc", "k"): k, ("esc", "k_decay"): K_DECAY_PACKETS if src == "packets" else 0.0,
         ("esc", "freq_spread"): 0.3, ("esc", "track"): 0.5, ("esc", "band"): 0.0,
-        ("esc", "rate_max"): 5.0, ("esc", "lag_match"): src == "packets",
+        ("esc", "rate_max"): 5.0, ("esc", "lag_match"): src == "packets", ("esc", "resume"): RESUME,
     }
     hold = min(HOLD_COHERENCE * memory, HOLD_MAX)
     if hold > 0.0:

@@ -59,7 +59,7 @@ BAD = [
     (["esc.k=true"], "esc.k"),
     (["sim.dt=0.01"], "sim.dt"),  # too coarse for omega0 = 400 rad/s
     (['esc.j_source="packets"', 'esc.tuning="paper"', "radio.beacon_hz=100"], "radio.beacon_hz"),
-    (['esc.j_source="packets"', "radio.beacon_hz=2"], "radio.beacon_hz"),  # measured tuning: 10 rad/s
+    (['esc.j_source="packets"', 'esc.tuning="measured-2026"', "radio.beacon_hz=2"], "radio.beacon_hz"),  # 10 rad/s
     (["scenario.positions=[[0, 0]]"], "scenario.positions"),
     (["scenario.positions=[[0, 0], [5, 5], [0, 0]]"], "scenario.positions"),
     (["radio.extra_loss=1.5"], "radio.extra_loss"),

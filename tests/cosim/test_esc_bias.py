@@ -1,7 +1,9 @@
 """Steady-state offset of the extremum seeker with a large dither (SPEC 2.6, issue 7).
 
 Two agents on a line, one link, J from the formula at the *true* spacing (``oracle``),
-no tracking anti-windup, a 10 m dither at 10 rad/s.
+no tracking anti-windup, a 10 m dither at 10 rad/s, the default tuning's seeker
+otherwise (``esc.tuning = "auto"``: the normalised regress slope, its filters set from
+the dither, w_h = w / 10, at its own gain).
 
 What "the offset of r_hat" is here. J is measured at the true spacing
 ``r(t) = r_bar + a_eff sin(w t - theta)``, not at the command, so the seeker's averaged
@@ -28,9 +30,14 @@ also checked against the inner-loop prediction a |G(j w)|. (In a larger formatio
 the spacings' means are pinned this way: r_hat and the spacing differ by whatever the
 other links' pulls need, and a uniform offset of every r_hat is unobservable in J.)
 
+The regress slope ``cov(J - eta, r - r_lp) / var(r - r_lp)`` has the same zero (for
+``r = r_bar + a_eff sin x`` its numerator is ``a_eff <J sin x>`` when the washout passes
+the whole oscillation; what it leaves of it in ``eta`` and ``r_lp``, w_h / w, moves the
+zero by about 3 % at w_h / w = 1/4 and well under 1 % at 1/10).
+
 The second-order formula is a truncation: the exact zero of the average above lies 4 %
 below it at a_eff = 10 m (the a_eff^4 term); the simulation agrees with that exact zero
-to well under 1 %, and with the formula within 10 % as the issue asks.
+to within 2 %, and with the formula within 10 % as the issue asks.
 """
 
 from __future__ import annotations
@@ -54,7 +61,7 @@ def run_link() -> tuple[dict[str, np.ndarray], dict[str, dict[str, object]], flo
     cfg = config.resolve({}, [
         'scenario.name="custom"', "scenario.positions=[[0.0, 0.0], [68.0, 0.0]]",
         'esc.j_source="oracle"', f"esc.a={A}", f"esc.omega0={W}", "esc.freq_spread=0.0",
-        "esc.track=0.0", "esc.k=0.6", "sim.duration=12.0", "sim.sample_interval=0.01",
+        "esc.track=0.0", "sim.duration=12.0", "sim.sample_interval=0.01",
     ])
     sim = Simulation(cfg)
     try:

@@ -52,7 +52,7 @@ def test_snr_estimator_has_several_times_less_variance_than_counting() -> None:
 
 def test_the_medium_measures_the_snr_only_when_an_estimator_reads_it() -> None:
     base = ["sim.duration=0.05", 'esc.j_source="packets"']
-    plain = Simulation(config.resolve({}, base))
+    plain = Simulation(config.resolve({}, [*base, 'estimator.kind="ewma_time"']))
     assert plain.medium.snr is None
     sim = Simulation(config.resolve({}, [*base, 'estimator.kind="snr"', "radio.snr_step_db=2.0"]))
     assert sim.medium.snr == SnrReport(step_db=2.0)
