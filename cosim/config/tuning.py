@@ -49,10 +49,12 @@ ATTENUATION = 2.0  #: the dither at most this far above the estimator's corner: 
 #: optimum the error decays at k kappa, kappa = r*^2 |J''| / J* (6.2 for the default channel)
 K_ORACLE = 0.3
 K_PACKETS = 0.3
-K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay) (packet noise)
+K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay) (packet noise), the age
+#: counted only while the link is near its optimum (decay_clock = "settled": a link born far away keeps its gain)
 TAU_SNR = 0.05  #: s: the snr estimator's memory, at least
 TAU_COUNT = 0.02  #: s: the counting estimator's memory, at least
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
+RATE_MAX = 10.0  #: m/s: a link born late and long (a Gabriel witness gone) gets to r* within seconds
 RESUME = 2.0  #: s: a link born again this soon after its death keeps its estimate (Gabriel witnesses come and go)
 HOLD_MAX = 10.0  #: s: but no longer than this (a static channel, Doppler 0, never decorrelates)
 
@@ -98,7 +100,8 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "omega_h"): 0.1 * w, ("esc", "a"): 3.0 if src == "packets" else 2.0,
         ("esc", "k"): k, ("esc", "k_decay"): K_DECAY_PACKETS if src == "packets" else 0.0,
         ("esc", "freq_spread"): 0.3, ("esc", "track"): 0.5, ("esc", "band"): 0.0,
-        ("esc", "rate_max"): 5.0, ("esc", "lag_match"): src == "packets", ("esc", "resume"): RESUME,
+        ("esc", "rate_max"): RATE_MAX, ("esc", "lag_match"): src == "packets", ("esc", "resume"): RESUME,
+        ("esc", "decay_clock"): "settled",
     }
     hold = min(HOLD_COHERENCE * memory, HOLD_MAX)
     if hold > 0.0:

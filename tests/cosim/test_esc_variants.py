@@ -218,7 +218,7 @@ def test_a_link_born_in_the_flat_tail_of_j(clamp: bool) -> None:
 
 def test_the_normalised_seeker_leaves_the_flat_tail_without_a_clamp() -> None:
     """The same link with the default tuning: ``d ln J / d ln r`` is about nu_s = 4 in the
-    tail however flat J is there, so the estimate climbs at the rate limit (5 m/s)."""
+    tail however flat J is there, so the estimate climbs at up to the rate limit (10 m/s)."""
     s = _born_5_m_apart([])
     assert s["spacing_max"] > 15.0, s["spacing_max"]
 
