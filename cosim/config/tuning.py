@@ -50,7 +50,9 @@ ATTENUATION = 2.0  #: the dither at most this far above the estimator's corner: 
 K_ORACLE = 0.3
 K_PACKETS = 0.3
 K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay) (packet noise), the age
-#: counted only while the link is near its optimum (decay_clock = "settled": a link born far away keeps its gain)
+#: counted only while the link is near its optimum (decay_clock = "settled": a link born far away keeps its
+#: gain) where the fading is independent over the estimator's memory; over its life where the fading is
+#: slower (a fade then holds the gradient's sign for a second and would keep the gain up)
 TAU_SNR = 0.05  #: s: the snr estimator's memory, at least
 TAU_COUNT = 0.02  #: s: the counting estimator's memory, at least
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
@@ -101,7 +103,7 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "k"): k, ("esc", "k_decay"): K_DECAY_PACKETS if src == "packets" else 0.0,
         ("esc", "freq_spread"): 0.3, ("esc", "track"): 0.5, ("esc", "band"): 0.0,
         ("esc", "rate_max"): RATE_MAX, ("esc", "lag_match"): src == "packets", ("esc", "resume"): RESUME,
-        ("esc", "decay_clock"): "settled",
+        ("esc", "decay_clock"): "settled" if memory < get("estimator", "tau") else "life",
     }
     hold = min(HOLD_COHERENCE * memory, HOLD_MAX)
     if hold > 0.0:
