@@ -57,6 +57,7 @@ TAU_SNR = 0.05  #: s: the snr estimator's memory, at least
 TAU_COUNT = 0.02  #: s: the counting estimator's memory, at least
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
 RATE_MAX = 10.0  #: m/s: a link born late and long (a Gabriel witness gone) gets to r* within seconds
+RATE_MAX_SLOW_FADING = 5.0  #: m/s, where the fading outlasts the estimator: a fade's false slope moves r_hat less
 RESUME = 2.0  #: s: a link born again this soon after its death keeps its estimate (Gabriel witnesses come and go)
 HOLD_MAX = 10.0  #: s: but no longer than this (a static channel, Doppler 0, never decorrelates)
 
@@ -102,8 +103,12 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "omega_h"): 0.1 * w, ("esc", "a"): 3.0 if src == "packets" else 2.0,
         ("esc", "k"): k, ("esc", "k_decay"): K_DECAY_PACKETS if src == "packets" else 0.0,
         ("esc", "freq_spread"): 0.3, ("esc", "track"): 0.5, ("esc", "band"): 0.0,
-        ("esc", "rate_max"): RATE_MAX, ("esc", "lag_match"): src == "packets", ("esc", "resume"): RESUME,
-        ("esc", "decay_clock"): "settled" if memory < get("estimator", "tau") else "life",
+        ("esc", "lag_match"): src == "packets", ("esc", "resume"): RESUME,
+    }
+    fast = memory < get("estimator", "tau")  # the fading independent over the estimator's memory
+    out |= {
+        ("esc", "rate_max"): RATE_MAX if fast else RATE_MAX_SLOW_FADING,
+        ("esc", "decay_clock"): "settled" if fast else "life",
     }
     hold = min(HOLD_COHERENCE * memory, HOLD_MAX)
     if hold > 0.0:
