@@ -59,6 +59,7 @@ HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading cor
 RATE_MAX = 10.0  #: m/s: a link born late and long (a Gabriel witness gone) gets to r* within seconds
 RATE_MAX_SLOW_FADING = 5.0  #: m/s, where the fading outlasts the estimator: a fade's false slope moves r_hat less
 RESUME = 2.0  #: s: a link born again this soon after its death keeps its estimate (Gabriel witnesses come and go)
+HOLD_BEACONS = 5.0  #: and through this many beacon intervals (at 10 Hz one lost beacon outlasts a 0.1 s timeout)
 HOLD_MAX = 10.0  #: s: but no longer than this (a static channel, Doppler 0, never decorrelates)
 
 
@@ -110,8 +111,8 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "rate_max"): RATE_MAX if fast else RATE_MAX_SLOW_FADING,
         ("esc", "decay_clock"): "settled" if fast else "life",
     }
-    hold = min(HOLD_COHERENCE * memory, HOLD_MAX)
-    if hold > 0.0:
+    hold = min(max(HOLD_COHERENCE * memory, HOLD_BEACONS * interval), HOLD_MAX)
+    if hold > get("neighbours", "timeout"):
         out[("neighbours", "hold")] = hold
     return out
 
