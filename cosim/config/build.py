@@ -27,6 +27,7 @@ from radios import (
     RadioParams,
     Reception,
     Shadowing,
+    SnrReport,
     Tdma,
     rng,
 )
@@ -136,20 +137,17 @@ def agent(cfg: Cfg) -> AgentParams:
             k_newton=e["k_newton"], h_min=e["h_min"], rate_max=e["rate_max"], track=e["track"],
             band=e["band"], k_decay=e["k_decay"], decay_clock=e["decay_clock"],
             birth_min=ch.r_min if e["birth_clamp"] else 0.0,
-            birth_max=ch.r_x if e["birth_clamp"] else math.inf,
+            birth_max=ch.r_x if e["birth_clamp"] else math.inf, resume=e["resume"],
         ),
         control=ControlParams(cfg["control"]["mu"]),
         channel=ch,
-        nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], links),
-        estimator=EstimatorParams(
-            kind=cfg["estimator"]["kind"],
-            alpha=cfg["estimator"]["alpha"],
-            window=cfg["estimator"]["window"],
-            forgetting=cfg["estimator"]["forgetting"],
-        ),
+        nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], n["hold"],
+                            links),
+        estimator=estimator(cfg),
         max_delay=max_delay(cfg),
         extrapolate=cfg["control"]["extrapolate"],
         beacon_offsets=beacon_offsets(cfg),
+        j_lag=estimator(cfg).lag_s(beacon_ticks(cfg) * cfg["sim"]["dt"]) if e["lag_match"] else 0.0,
     )
 
 
@@ -164,6 +162,20 @@ def beacon_offsets(cfg: Cfg) -> tuple[int, ...]:
     return tuple(int(k) for k in np.minimum(np.floor(u * period), period - 1).astype(np.int64))
 
 
+def snr_report(cfg: Cfg) -> SnrReport:
+    """How the radios report the SNR of a received packet (``radio.snr_*_db``)."""
+    r = cfg["radio"]
+    return SnrReport(step_db=r["snr_step_db"], min_db=r["snr_min_db"], max_db=r["snr_max_db"])
+
+
+def estimator(cfg: Cfg) -> EstimatorParams:
+    """Every link's outage estimator; ``snr`` knows the link's rate threshold
+    (``channel.delta``) and how its radio reports the SNR."""
+    e = cfg["estimator"]
+    return EstimatorParams(kind=e["kind"], alpha=e["alpha"], window=e["window"], forgetting=e["forgetting"],
+                           tau=e["tau"], delta=cfg["channel"]["delta"], report=snr_report(cfg))
+
+
 def medium(cfg: Cfg, log: F.FaultLog | None = None) -> Medium:
     """The run's medium: its radio (seeded), its MAC and shadowing, the receivers' checks
     and the faults that act on the medium (counted in ``log``; none without a log)."""
@@ -172,7 +184,8 @@ def medium(cfg: Cfg, log: F.FaultLog | None = None) -> Medium:
     n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
     faults = F.of(cfg)
     medium_faults = MediumFaults(faults, log, seed, n, dt) if faults and log is not None else None
-    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults, access(cfg), shadowing(cfg))
+    snr = snr_report(cfg) if cfg["estimator"]["kind"] == "snr" else None  # measured if read
+    return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults, access(cfg), shadowing(cfg), snr)
 
 
 def defence(cfg: Cfg) -> Defence:

@@ -25,7 +25,7 @@ from radios.estimators import KINDS as _ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
 from radios.loss import FADING_MODELS, CorrelatedFading, GilbertElliott
 from radios.mac import Csma, Reception, Tdma
-from radios.radio import OutageModel, RadioParams
+from radios.radio import OutageModel, RadioParams, SnrReport
 from radios.shadowing import Shadowing
 
 Check = Callable[[Any], str | None]  # returns an error text or None
@@ -88,9 +88,9 @@ SEED_LIMIT = 2**63  #: seeds are in [0, 2**63) (the radio's counter-based draws,
 SCENARIOS = ("paper", "chain", "grid", "custom")
 J_SOURCES = tuple(_J_SOURCES)
 RULES = tuple(_RULES)
-#: the estimators the agents' tick feeds (``ewma_time`` and ``snr`` of radios.estimators need
-#: the received SNR in the tick's inbox first)
-ESTIMATORS = tuple(k for k in _ESTIMATOR_KINDS if k in ("raw", "ewma", "window", "beta"))
+#: the estimators the agents' tick feeds: every kind of radios.estimators (``snr`` reads the
+#: SNR each beacon was received with, which the medium then measures)
+ESTIMATORS = tuple(_ESTIMATOR_KINDS)
 PRESETS = ("none", *_DELAY_PRESETS)
 DELAY_KINDS = tuple(_DELAY_KINDS)
 OUTAGE_MODELS = get_args(OutageModel)
@@ -133,7 +133,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "esc": {
         "j_source": Field(str, "model", "where J comes from", choices=J_SOURCES),
-        "tuning": Field(str, "auto", "default gains: paper (printed), measured (for J at the true spacing), auto (paper for model, measured otherwise)", choices=("auto", "paper", "measured")),
+        "tuning": Field(str, "auto", "default gains: paper (printed); auto (paper for model; for J at the true spacing set from the beacon rate and the estimator, normalised by J's curvature scale); measured-2026 (= measured: the measured tuning before issue 14)", choices=("auto", "paper", "measured", "measured-2026")),
         "omega0": Field(NUM, _d(EscParams, "omega0"), "dither frequency, rad/s", _gt(0)),
         "a": Field(NUM, _d(EscParams, "a"), "dither amplitude, m", _ge(0)),
         "k": Field(NUM, _d(EscParams, "k"), "integrator gain k", _gt(0)),
@@ -152,6 +152,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "band": Field(NUM, _d(EscParams, "band"), "tracking anti-windup dead band, m", _ge(0)),
         "k_decay": Field(NUM, _d(EscParams, "k_decay"), "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
         "birth_clamp": Field(bool, False, "a link born outside [channel.r_min, channel.r_x] starts with r_hat clamped into it, not at its spacing (SPEC 2.3): its seeker does not start in J's flat tails"),
+        "resume": Field(NUM, _d(EscParams, "resume"), "a link born again within this of its death keeps its estimate and its gain's age (its filters start afresh), s (0 = never: r_hat at the spacing, SPEC 2.3)", _ge(0)),
+        "lag_match": Field(bool, False, "J from packets and the spacing the seeker pairs it with lagged alike, by the outage estimator's mean lag: J = g(r_lagged) (1 - P_hat)"),
         "decay_clock": Field(str, _d(EscParams, "decay_clock"), "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=tuple(DECAY_CLOCKS)),
     },
     "channel": {
@@ -203,12 +205,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "mac.schedule": Field(list, [], "tdma: the agents of each slot [[0], [1, 5], ...] ([] = round robin)", _schedule),
         "shadowing.sigma_db": Field(NUM, 0.0, "log-normal shadowing per link, standard deviation, dB (0 = off)", _ge(0)),
         "shadowing.d_corr": Field(NUM, _d(Shadowing, "d_corr"), "shadowing decorrelation distance (Gudmundson), m", _gt(0)),
+        "snr_step_db": Field(NUM, _d(SnrReport, "step_db"), "received SNR reported in steps of, dB (estimator.kind = snr)", _gt(0)),
+        "snr_min_db": Field(NUM, _d(SnrReport, "min_db"), "smallest received SNR reported, dB"),
+        "snr_max_db": Field(NUM, _d(SnrReport, "max_db"), "largest received SNR reported, dB"),
     },
     "estimator": {
         "kind": Field(str, _d(EstimatorParams, "kind"), "outage estimator", choices=ESTIMATORS),
         "alpha": Field(NUM, _d(EstimatorParams, "alpha"), "EWMA gain per sample", _open01),
         "window": Field(int, _d(EstimatorParams, "window"), "sliding window length, samples", _ge(1)),
         "forgetting": Field(NUM, _d(EstimatorParams, "forgetting"), "Beta forgetting factor", _open01),
+        "tau": Field(NUM, _d(EstimatorParams, "tau"), "forgetting time constant of ewma_time and snr, s", _gt(0)),
     },
     "defence": {
         "arena_m": Field(NUM, _d(Defence, "arena"), "receivers drop beacons reporting |x| or |y| beyond this, m", _gt(0)),
@@ -220,6 +226,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "range": Field(NUM, 0.0, "range of the range rule, m (0 = channel.r_x)", _ge(0)),
         "k": Field(int, _d(NeighbourParams, "k"), "neighbours of the knn rule", _ge(1)),
         "timeout": Field(NUM, _d(NeighbourParams, "timeout"), "a sender not heard for this long is dropped, s", _gt(0)),
+        "hold": Field(NUM, _d(NeighbourParams, "hold"), "a neighbour stays one while heard within this, s, its seeker standing still after the timeout (below the timeout: the timeout)", _ge(0)),
         "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
     },
     "deploy": {

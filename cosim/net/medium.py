@@ -8,10 +8,19 @@ sender (in-process: all receivers at once) or at each receiver (zenoh): the
 draws are keyed per packet, so where they are made does not change them. With a
 MAC (``radio.mac``) the beacons go through the team's MAC first
 (:mod:`cosim.net.access`, cosim/docs/radio.md).
+
+The received SNR of a delivered packet is the receiver's own measurement, so the
+medium sets it here too, with the fate (column :data:`cosim.model.beacon.SNR` of the
+row as received; the wire never carries it): :meth:`radios.Radio.received_snr_db`
+of the pair, from the same fading draw as its loss, reported as the medium's
+:class:`radios.SnrReport` says (whole dB by default). It is measured only for a
+medium given a report (an estimator that reads it, ``estimator.kind = "snr"``);
+otherwise the column is NaN and nothing is drawn.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,11 +28,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import ORIGIN, Col
+from cosim.model.beacon import ORIGIN, RX_WIDTH, SNR, Col
 from cosim.net import _medium_kernel as MK
 from cosim.net.access import MAC_LOSSES, Access
-from radios import Radio, ShadowField, Shadowing
+from radios import Radio, ShadowField, Shadowing, SnrReport
 from radios.kernels import CAUSE_NAMES
+
+Snr = npt.NDArray[np.float64] | None  #: reported SNR (dB) per delivered pair, or None: not measured
 
 #: above this many candidate receivers a k-d tree finds those within the cutoff
 KDTREE_MIN = 64
@@ -81,8 +92,10 @@ class Medium:
     medium is what it always was, bit for bit."""
 
     def __init__(self, radio: Radio, dt: float, defence: Defence | None = None,
-                 faults: Any = None, access: Access | None = None, shadowing: Shadowing | None = None) -> None:
+                 faults: Any = None, access: Access | None = None, shadowing: Shadowing | None = None,
+                 snr: SnrReport | None = None) -> None:
         self.radio = radio
+        self.snr = snr  #: how receivers report the SNR of a packet (None: not measured)
         self.dt = dt
         self.cutoff = radio.params.cutoff
         self.counters = PacketCounters()
@@ -157,8 +170,17 @@ class Medium:
         """For the beacons ``rows`` (sorted by tick, sender, seq) and the receivers
         ``candidates`` at true ``positions`` (k, 2) at send time (or, with ``at``, see
         :meth:`pairs`): the delivered pairs as (receiver, first visible tick, beacon index)."""
+        rec, ticks, b, _ = self._fates(rows, candidates, positions, at)
+        return rec, ticks, b
+
+    def _fates(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+               positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
+               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], Snr]:
+        """:meth:`fates` and, when the medium measures it, the reported SNR (dB) of each
+        delivered pair (None otherwise)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        fast = self.radio.one_pass and candidates.size <= KDTREE_MIN and self.shadow is None
+        snr = None
+        fast = self.snr is None and self.radio.one_pass and candidates.size <= KDTREE_MIN and self.shadow is None
         if fast:  # the whole decision in one compiled pass
             m, nc = rows.shape[0], candidates.size
             if at is None:
@@ -174,46 +196,77 @@ class Medium:
             k = rec.size
             if k == 0:
                 z = np.zeros(0, dtype=np.int64)
-                return z, z, z
+                return z, z, z, (None if self.snr is None else np.zeros(0))
             pos3 = positions.reshape(1, -1, 2) if at is None else positions
-            out_r, out_t, out_b, q = self._radio(rows, rows, b, rec, dist, candidates, pos3,
-                                                 self._zeros(rows.shape[0]) if at is None else at, counts)
+            out_r, out_t, out_b, q, snr = self._radio(rows, rows, b, rec, dist, candidates, pos3,
+                                                      self._zeros(rows.shape[0]) if at is None else at, counts)
         c = self.counters
         c.sent += k
         if q < k:
             for code, n in enumerate(counts.tolist()):
                 if code and n:
                     c.lost[CAUSE_NAMES[code]] += n
-        return out_r[:q], out_t[:q], out_b[:q]
+        return out_r[:q], out_t[:q], out_b[:q], snr
 
     def _radio(self, rows: npt.NDArray[np.float64], drows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
                rec: npt.NDArray[np.int64], dist: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                pos3: npt.NDArray[np.float64], at: npt.NDArray[np.int64], counts: npt.NDArray[np.int64]
-               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], int]:
+               ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], int, Snr]:
         """The radio's decision of the pairs (``rows[b[k]]``, ``rec[k]``) at distance ``dist``
         (m; with the shadowing of each link), their causes counted into ``counts``: the
-        delivered ones as (receiver, first visible tick, beacon index) and how many.
-        ``drows``: the rows whose send time the delay model counts from (``rows``, or
-        with a MAC the end of each transmission)."""
+        delivered ones as (receiver, first visible tick, beacon index), how many, and
+        their reported SNR (dB; None if not measured). ``drows``: the rows whose send time
+        the delay model counts from (``rows``, or with a MAC the end of each transmission)."""
         if self.shadow is not None:
             dist = self.shadowed_distance(rows, b, rec, dist, candidates, pos3, at)
         self.decided += int(b.size)
-        fate = self.radio.decide_rows(drows, b, rec, dist)
+        cause, arrival, snr = self._decide(drows, b, rec, dist)
         out_r, out_t, out_b = (np.empty(b.size, dtype=np.int64) for _ in range(3))
-        q = MK.visible(fate.cause, fate.arrival, b, rec, drows, self.dt, counts, out_r, out_t, out_b)
-        return out_r, out_t, out_b, q
+        q = MK.visible(cause, arrival, b, rec, drows, self.dt, counts, out_r, out_t, out_b)
+        return out_r, out_t, out_b, q, snr
+
+    def _decide(self, rows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
+                rec: npt.NDArray[np.int64], dist: npt.NDArray[np.float64]
+                ) -> tuple[npt.NDArray[np.int8], npt.NDArray[np.float64], Snr]:
+        """The radio's cause and arrival time of every pair and, if the medium measures it,
+        the reported SNR (dB) of each delivered one, in pair order (``dist``: with the
+        link's shadowing). A radio whose fading is a chain over packets ("gauss-markov")
+        is asked one send tick at a time, so that the SNR of each packet is read from its
+        link's state at that packet: the same decisions, in the same order, as in one call."""
+        if self.snr is None:
+            fate = self.radio.decide_rows(rows, b, rec, dist)
+            return fate.cause, fate.arrival, None
+        if self.radio.one_pass:
+            cuts = [0, b.size]
+        else:
+            st = rows[b, Col.TICK]
+            cuts = [0, *(np.flatnonzero(st[1:] != st[:-1]) + 1).tolist(), b.size]
+        cause, arrival, snr = [], [], []
+        for lo, hi in itertools.pairwise(cuts):
+            fate = self.radio.decide_rows(rows, b[lo:hi], rec[lo:hi], dist[lo:hi])
+            ok = np.flatnonzero(fate.delivered) + lo
+            bo = b[ok]
+            db = self.radio.received_snr_db(rows[bo, Col.SENDER].astype(np.int64), rows[bo, Col.SEQ].astype(np.int64),
+                                            rec[ok], dist[ok], t_send=rows[bo, Col.T_SEND])
+            cause.append(fate.cause)
+            arrival.append(fate.arrival)
+            snr.append(self.snr.quantise(db))
+        if len(cause) == 1:
+            return cause[0], arrival[0], snr[0]
+        return np.concatenate(cause), np.concatenate(arrival), np.concatenate(snr)
 
     def _mac_fates(self, access: Access, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                    positions: npt.NDArray[np.float64], span: tuple[int, int]
-                   ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64],
+                   ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.int64], Snr,
                               npt.NDArray[np.float64]]:
         """:meth:`fates` through the team's MAC (the rules of :mod:`cosim.net.access`): the
         delivered pairs (receiver, first visible tick, frame index) in (sender, seq,
-        receiver) order, and the rows of the frames that became final."""
+        receiver) order, their SNR (as :meth:`_fates`), and the rows of the frames that
+        became final."""
         tr, frows, pos3, at = access.step(rows, candidates, positions, span, self.counters.rejected)
         z = np.zeros(0, dtype=np.int64)
         if len(tr) == 0 or candidates.size == 0:
-            return z, z, z, frows
+            return z, z, z, (None if self.snr is None else np.zeros(0)), frows
         b, rec, dist = self.pairs(frows, candidates, pos3, at)
         keep = rec != frows[b, ORIGIN].astype(np.int64)  # nor does the agent that really sent it
         b, rec, dist = b[keep], rec[keep], dist[keep]
@@ -223,13 +276,14 @@ class Medium:
         drows = frows.copy()
         drows[:, Col.T_SEND] = tr.end  # the delay model counts from the end of the transmission
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        out_r, out_t, out_b, q = self._radio(frows, drows, b[ok], rec[ok], dist[ok], candidates, pos3, at, counts)
+        out_r, out_t, out_b, q, snr = self._radio(frows, drows, b[ok], rec[ok], dist[ok], candidates, pos3, at,
+                                                  counts)
         for code, n in enumerate(counts.tolist()):
             if code and n:
                 c.lost[CAUSE_NAMES[code]] += n
         out_r, out_t, out_b = out_r[:q], np.maximum(out_t[:q], span[1]), out_b[:q]
         order = np.lexsort((out_r, frows[out_b, Col.SEQ], frows[out_b, Col.SENDER]))
-        return out_r[order], out_t[order], out_b[order], frows
+        return out_r[order], out_t[order], out_b[order], (None if snr is None else snr[order]), frows
 
     def shadowed_distance(self, rows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
                           rec: npt.NDArray[np.int64], dist: npt.NDArray[np.float64],
@@ -252,18 +306,21 @@ class Medium:
                 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
         """:meth:`fates`, then the faults on the medium and every receiver's checks:
         (receiver, first visible tick, the beacon row as received) per delivered pair.
-        Rows are :class:`cosim.model.beacon.Col` wide (who really sent each is in its
-        origin column); ``at``: see :meth:`pairs`. With a MAC, ``span = (start, end)``:
-        the rows are the beacons sent in ticks ``[start, end)`` (none, at a tick nobody
-        sent) and the MAC is advanced to ``end`` (:meth:`_mac_fates`;
-        ``positions`` at tick ``end - 1``, or at each tick of the span)."""
+        Rows as received are :data:`cosim.model.beacon.RX_WIDTH` wide: who really sent
+        each is in its origin column, the SNR it was received with in the last
+        (:data:`cosim.model.beacon.SNR`); ``at``: see :meth:`pairs`. With a MAC,
+        ``span = (start, end)``: the rows are the beacons sent in ticks ``[start, end)``
+        (none, at a tick nobody sent) and the MAC is advanced to ``end``
+        (:meth:`_mac_fates`; ``positions`` at tick ``end - 1``, or at each tick of the span)."""
         if self.access is not None:
             if span is None:
                 raise ValueError("a medium with a MAC needs the span of ticks it is called for")
-            rec, ticks, b, rows = self._mac_fates(self.access, rows, candidates, positions, span)
+            rec, ticks, b, snr, rows = self._mac_fates(self.access, rows, candidates, positions, span)
         else:
-            rec, ticks, b = self.fates(rows, candidates, positions, at)
-        prow = rows[b]
+            rec, ticks, b, snr = self._fates(rows, candidates, positions, at)
+        prow = np.empty((b.size, RX_WIDTH))
+        prow[:, :SNR] = rows[b, :SNR]
+        prow[:, SNR] = np.nan if snr is None else snr
         if self.faults is not None and rec.size:
             rec, ticks, prow, b = self.faults.apply(rec, ticks, prow, b, self)
         if rec.size:
