@@ -101,6 +101,7 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
     from cosim.outputs import metrics
 
     s.update(metrics.summarize(dict(ts), p.channel.r_star, settle_s(p)))
+    s.update(own_optimum(cfg, p, ts))
     s["packets"] = dict(packets)
     s["faults"] = dict(faults)
     s["links_born"] = links_born
@@ -108,3 +109,36 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
     if medium is not None:
         s["medium"] = medium_section(medium, sim_time)
     return s
+
+
+def own_optimum(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]) -> dict[str, Any]:
+    """With shadowing, each link's optimum is its own: J's outage sees
+    ``SNR(r) 10^(S/10)``, so the link's argmax is r* of the channel with
+    ``snr0 10^(S/10)``, S (dB) its shadowing at the final positions. Returns
+    ``estimate_error_own_median`` and ``_max`` (|r_hat - r*_own| / r*_own over the links
+    alive at the last sample) and ``r_star_own_median`` / ``_min`` / ``_max`` (m); {}
+    without shadowing."""
+    import dataclasses
+
+    import numpy as np
+
+    from radios import ShadowField, Shadowing
+
+    sh = cfg["radio"]["shadowing"]
+    if sh["sigma_db"] <= 0 or not len(ts["t"]):
+        return {}
+    fin = ts["link_sample"] == len(ts["t"]) - 1
+    if not fin.any():
+        return {}
+    n = int(ts["positions"].shape[1])
+    field = ShadowField(Shadowing(sigma_db=sh["sigma_db"], d_corr=sh["d_corr"]), int(cfg["run"]["seed"]), n)
+    i, j = ts["link_i"][fin].astype(np.int64), ts["link_j"][fin].astype(np.int64)
+    pos = ts["positions"][-1]
+    s_db = field.db(i, j, np.ascontiguousarray(pos[i]), np.ascontiguousarray(pos[j]))
+    ch = p.channel
+    own = np.array([dataclasses.replace(ch, snr0=ch.snr0 * 10.0 ** (x / 10.0)).r_star for x in s_db.tolist()])
+    err = np.abs(ts["r_hat"][fin] - own) / own
+    return {"estimate_error_own_median": float(np.median(err)), "estimate_error_own_max": float(np.max(err)),
+            "r_star_own_median": float(np.median(own)), "r_star_own_min": float(np.min(own)),
+            "r_star_own_max": float(np.max(own))}
+

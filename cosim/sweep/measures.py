@@ -28,6 +28,8 @@ MEASURES: tuple[str, ...] = (
     # with radio.mac or radio.shadowing (summary.json's medium section)
     "medium.airtime_s", "medium.busy_fraction", "medium.frames_offered", "medium.frames_sent",
     "medium.frames_queue_dropped", "medium.mac_delay_mean_ms", "medium.mac_delay_max_ms", "medium.outage_faced",
+    # with radio.shadowing: each link against its own optimum (cosim.sim.summary.own_optimum)
+    "estimate_error_own_median", "estimate_error_own_max", "r_star_own_median", "r_star_own_min", "r_star_own_max",
 )
 
 
