@@ -55,6 +55,8 @@ K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay)
 #: slower (a fade then holds the gradient's sign for a second and would keep the gain up)
 TAU_SNR = 0.05  #: s: the snr estimator's memory, at least
 TAU_COUNT = 0.02  #: s: the counting estimator's memory, at least
+FADES_PER_TAU = 10.0  #: the snr estimator's memory spans this many of the fading's correlation times
+TAU_SNR_MAX = 1.0  #: s: but no more than this (the spacing moves): slower fading is counted, not measured
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
 RATE_MAX = 10.0  #: m/s: a link born late and long (a Gabriel witness gone) gets to r* within seconds
 RATE_MAX_SLOW_FADING = 5.0  #: m/s, where the fading outlasts the estimator: a fade's false slope moves r_hat less
@@ -112,6 +114,8 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "decay_clock"): "settled" if fast else "life",
     }
     hold = min(max(HOLD_COHERENCE * memory, HOLD_BEACONS * interval), HOLD_MAX)
+    if memory > 0.0:  # correlated fading: a silence within the estimator's memory is a fade, not a death
+        hold = min(max(hold, get("estimator", "tau")), HOLD_MAX)
     if hold > get("neighbours", "timeout"):
         out[("neighbours", "hold")] = hold
     return out
@@ -121,10 +125,13 @@ def estimator(interval: float, memory: float) -> dict[Key, Any]:
     """The outage estimator: the received SNR's (``snr``) where the fading is independent
     from packet to packet over its memory ``tau`` (at least 50 ms and 10 beacons, whose
     small-sample bias is then about 2 %); loss counting by time (``ewma_time``, 20 ms or
-    two beacons) where the radio's fading memory ``memory`` (s) is longer than that:
-    the SNR then measures the fade more than the link (a Jensen bias, radios/ESTIMATORS.md)."""
-    tau = max(TAU_SNR, 10.0 * interval)
-    if memory < tau:
+    two beacons) where the radio's fading memory ``memory`` (s) is so long that the snr
+    estimator could not average :data:`FADES_PER_TAU` of them within :data:`TAU_SNR_MAX`:
+    the SNR then measures the fade more than the link (a Jensen bias, radios/ESTIMATORS.md).
+    Fades shorter than that (Clarke fading at a few Hz of Doppler and more) the snr
+    estimator averages over ``FADES_PER_TAU`` fading memories."""
+    if FADES_PER_TAU * memory <= TAU_SNR_MAX:  # independent fading, or fades short enough to average
+        tau = max(TAU_SNR, 10.0 * interval, FADES_PER_TAU * memory)
         return {("estimator", "kind"): "snr", ("estimator", "tau"): tau}
     return {("estimator", "kind"): "ewma_time", ("estimator", "tau"): max(TAU_COUNT, 2.0 * interval)}
 
@@ -136,14 +143,22 @@ def estimator_lag(est: dict[str, Any], interval: float) -> float:
     return e.lag_s(interval)
 
 
+CLARKE_COHERENCE = 0.423  #: Clarke fading's coherence time is this over the Doppler (s Hz; Rappaport, eq. 5.40c)
+
+
 def fading_memory_s(get: Any, interval: float) -> float:
     """Correlation time (s) of the fading power |h|^2 of the configured radio: 0 for
-    independent fading; for ``radio.outage = "correlated"`` (a Gauss-Markov chain
-    stepped once per beacon, ``rho = J0(2 pi f_D T)``) ``T (1 + rho^2) / (1 - rho^2)``,
-    1.58 s for 8 Hz Doppler at 1 kHz."""
+    independent fading; for ``radio.outage = "correlated"`` with Clarke fading (a
+    function of time) its coherence time ``0.423 / f_D``, 53 ms at 8 Hz (the integral of
+    its power correlation ``J0^2(2 pi f_D t)`` over a 0.1 to 0.5 s window is 41 to 62 ms);
+    with the per-beacon Gauss-Markov chain (``radio.fading_model = "gauss-markov"``,
+    ``rho = J0(2 pi f_D T)``) ``T (1 + rho^2) / (1 - rho^2)``, 1.58 s for 8 Hz at 1 kHz."""
     if get("radio", "outage") != "correlated":
         return 0.0
-    rho = CorrelatedFading(get("radio", "doppler_hz"), interval).rho
+    f_d = float(get("radio", "doppler_hz"))
+    if get("radio", "fading_model") == "clarke":
+        return CLARKE_COHERENCE / f_d if f_d > 0 else math.inf
+    rho = CorrelatedFading(f_d, interval).rho
     if rho * rho >= 1.0:
         return math.inf
     return interval * (1.0 + rho * rho) / (1.0 - rho * rho)
