@@ -249,22 +249,24 @@ def fade_power(z: np.uint64, use_outage: bool) -> float:
 
 
 @jit
-def snr_pairs(prefix: np.ndarray, senders: np.ndarray, seqs: np.ndarray, receivers: np.ndarray,
-              dist: np.ndarray, snr0_db: float, r0: float, nu_p: float, use_outage: bool,
-              out: np.ndarray) -> None:
-    """Received SNR (dB) of each pair: ``SNR(r) |h|^2`` with ``SNR(r) = snr0 (r0/r)^nu_p``
-    and |h|^2 from the pair's outage draw (:func:`fade_power`)."""
-    for k in range(receivers.shape[0]):
-        z = mix((prefix[senders[k], receivers[k]] ^ np.uint64(seqs[k])) + GOLDEN)
-        out[k] = (snr0_db + 10.0 * nu_p * math.log10(r0 / dist[k])
-                  + 10.0 * math.log10(fade_power(z, use_outage)))
+def snr_link(prefix: np.ndarray, fd: Any, faded: bool, snd: Any, seq: Any, r: Any, t_send: float, dist: float,
+             snr0_db: float, r0: float, nu_p: float, use_outage: bool) -> float:
+    """Received SNR (dB) of packet ``seq`` of ``snd`` at ``r``, ``dist`` m away: ``SNR(r) |h|^2``
+    with ``SNR(r) = snr0 (r0/r)^nu_p`` and |h|^2 from the pair's outage draw
+    (:func:`fade_power`), or with Clarke fading (``faded``) the link's at the send time
+    ``t_send`` (s) (:func:`fading_power`): the same |h|^2 as decides its outage."""
+    if faded:
+        p = fading_power(prefix, fd, snd, r, t_send)
+    else:
+        p = fade_power(mix((prefix[snd, r] ^ np.uint64(seq)) + GOLDEN), use_outage)
+    return snr0_db + 10.0 * nu_p * math.log10(r0 / dist) + 10.0 * math.log10(p)
 
 
 @jit
-def snr_pairs_faded(prefix: np.ndarray, fd: Any, senders: np.ndarray, receivers: np.ndarray, t_send: np.ndarray,
-                    dist: np.ndarray, snr0_db: float, r0: float, nu_p: float, out: np.ndarray) -> None:
-    """:func:`snr_pairs` under Clarke fading: |h|^2 of each link at its send time (s)
-    (:func:`fading_power`), the same as decides its outage."""
+def snr_pairs(prefix: np.ndarray, fd: Any, faded: bool, senders: np.ndarray, seqs: np.ndarray,
+              receivers: np.ndarray, t_send: np.ndarray, dist: np.ndarray, snr0_db: float, r0: float, nu_p: float,
+              use_outage: bool, out: np.ndarray) -> None:
+    """:func:`snr_link` of each pair."""
     for k in range(receivers.shape[0]):
-        out[k] = (snr0_db + 10.0 * nu_p * math.log10(r0 / dist[k])
-                  + 10.0 * math.log10(fading_power(prefix, fd, senders[k], receivers[k], t_send[k])))
+        out[k] = snr_link(prefix, fd, faded, senders[k], seqs[k], receivers[k], t_send[k], dist[k], snr0_db, r0,
+                          nu_p, use_outage)

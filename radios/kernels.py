@@ -20,7 +20,7 @@ from radios._est_kernel import (
     truncated_mean,
 )
 from radios._jit import HAVE_NUMBA, jit, jit_inline
-from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair
+from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair, snr_link
 
 __all__ = [
     "CAUSE_NAMES",
@@ -38,5 +38,6 @@ __all__ = [
     "observe_packet_snr",
     "observe_silence",
     "report_bin_db",
+    "snr_link",
     "truncated_mean",
 ]

@@ -144,6 +144,8 @@ class Radio:
         #: ``mem`` of the compiled decisions (radios._loss_kernel.memory_cause); None: no memory
         self._mem = (blackouts, burst_state(params.burst, n_agents), fd) if memory else None
         self._stateful = memory or self._chain is not None
+        self._snr_args = (fd, self._field is not None, 10.0 * math.log10(ch.snr0), ch.r0, ch.nu_p,
+                          params.outage == "rayleigh")
 
     def decide(
         self,
@@ -220,22 +222,20 @@ class Radio:
         gain at the send time ``t_send`` (s), which it needs; "gauss-markov": the
         chain's gain, asked after :meth:`decide`; no outage model: 1). A packet is
         lost to outage iff this is below ``10 log10(2^delta - 1)``."""
-        ch = self.params.channel
         d = np.ascontiguousarray(self._shadowed(np.asarray(distance, dtype=np.float64), shadow_db))
         snd = np.ascontiguousarray(senders, dtype=np.int64)
         sq = np.ascontiguousarray(seqs, dtype=np.int64)
         rx = np.ascontiguousarray(receivers, dtype=np.int64)
         out = np.empty(rx.shape, dtype=np.float64)
-        snr0_db = 10.0 * math.log10(ch.snr0)
+        if self._field is not None and t_send is None:
+            raise ValueError("received_snr_db needs t_send (s) under correlated fading: "
+                             "the gain is the link's at the packet's send time")
+        t = np.ascontiguousarray(np.broadcast_to(np.asarray(0.0 if t_send is None else t_send, dtype=np.float64),
+                                                 rx.shape))
+        fd, faded, snr0_db, r0, nu_p, use_outage = self.snr_args()
+        K.snr_pairs(self._prefix, fd, faded, snd, sq, rx, t, d, snr0_db, r0, nu_p, use_outage, out)
         if self._field is not None:
-            if t_send is None:
-                raise ValueError("received_snr_db needs t_send (s) under correlated fading: "
-                                 "the gain is the link's at the packet's send time")
-            t = np.ascontiguousarray(np.broadcast_to(np.asarray(t_send, dtype=np.float64), rx.shape))
-            K.snr_pairs_faded(self._prefix, self._field.kernel_args, snd, rx, t, d, snr0_db, ch.r0, ch.nu_p, out)
             return out
-        K.snr_pairs(self._prefix, snd, sq, rx, d, snr0_db, ch.r0, ch.nu_p,
-                    self.params.outage == "rayleigh", out)
         if self._chain is not None:
             for k in range(rx.shape[0]):
                 h = self._chain.state_at(int(snd[k]), rx[k : k + 1], int(sq[k]))
@@ -261,6 +261,12 @@ class Radio:
         last_arrival``, for compiled callers that decide pairs inside their own loop
         (a :attr:`stateless` radio)."""
         return (self._prefix, *self._radio_args())
+
+    def snr_args(self) -> tuple[Any, bool, float, float, float, bool]:
+        """The arguments of :func:`radios.kernels.snr_link` but the pair's own and the
+        prefix: ``fd, faded, snr0_db, r0, nu_p, use_outage`` (the "gauss-markov" chain's
+        gain is not in it: :meth:`received_snr_db` adds it)."""
+        return self._snr_args
 
     def link_args(self) -> tuple[Any, float, float, bool, float, int, Any, bool, Any, Any]:
         """The arguments of :func:`radios.kernels.decide_link` but the pair's own:

@@ -180,17 +180,21 @@ class Medium:
         delivered pair (None otherwise)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         snr = None
-        fast = self.snr is None and self.radio.one_pass and candidates.size <= KDTREE_MIN and self.shadow is None
-        if fast:  # the whole decision in one compiled pass
+        fast = self.radio.one_pass and candidates.size <= KDTREE_MIN and self.shadow is None
+        if fast:  # the whole decision in one compiled pass, the SNR included
             m, nc = rows.shape[0], candidates.size
             if at is None:
                 positions, at = positions.reshape(1, nc, 2), self._zeros(m)
             out_r = np.empty(m * nc, dtype=np.int64)
             out_t = np.empty(m * nc, dtype=np.int64)
             out_b = np.empty(m * nc, dtype=np.int64)
+            out_s = np.empty(m * nc if self.snr is not None else 0)
+            fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
             q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(),
-                         self.dt, counts, out_r, out_t, out_b)
+                         self.dt, counts, out_r, out_t, out_b, self.snr is not None, fd, faded, snr0_db, r0, out_s)
             k = int(counts.sum())
+            if self.snr is not None:
+                snr = self.snr.quantise(out_s[:q])
         else:
             b, rec, dist = self.pairs(rows, candidates, positions, at)
             k = rec.size
