@@ -263,6 +263,14 @@ def snr_link(prefix: np.ndarray, fd: Any, faded: bool, snd: Any, seq: Any, r: An
 
 
 @jit
+def quantise_db(snr_db: float, step_db: float, min_db: float, max_db: float) -> float:
+    """The reported SNR (dB): the nearest multiple of ``step_db`` (ties to even, as
+    :meth:`radios.SnrReport.quantise`), clipped to ``[min_db, max_db]``."""
+    q = np.rint(snr_db / step_db) * step_db
+    return min(max(q, min_db), max_db)
+
+
+@jit
 def snr_pairs(prefix: np.ndarray, fd: Any, faded: bool, senders: np.ndarray, seqs: np.ndarray,
               receivers: np.ndarray, t_send: np.ndarray, dist: np.ndarray, snr0_db: float, r0: float, nu_p: float,
               use_outage: bool, out: np.ndarray) -> None:

@@ -20,7 +20,7 @@ from radios._est_kernel import (
     truncated_mean,
 )
 from radios._jit import HAVE_NUMBA, jit, jit_inline
-from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair, snr_link
+from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair, quantise_db, snr_link
 
 __all__ = [
     "CAUSE_NAMES",
@@ -37,6 +37,7 @@ __all__ = [
     "observe_packet",
     "observe_packet_snr",
     "observe_silence",
+    "quantise_db",
     "report_bin_db",
     "snr_link",
     "truncated_mean",

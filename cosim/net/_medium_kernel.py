@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from radios.kernels import EPOCH, decide_link, jit, snr_link
+from radios.kernels import EPOCH, decide_link, jit, quantise_db, snr_link
 
 
 @jit
@@ -71,15 +71,15 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
           prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
           dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
           out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray, snr_on: bool, fd: Any, faded: bool,
-          snr0_db: float, r0: float, out_s: np.ndarray) -> int:
+          snr0_db: float, r0: float, report: np.ndarray, out_s: np.ndarray) -> int:
     """:func:`all_pairs`, the radio's decision of each pair (:func:`radios.kernels.decide_link`
     with :meth:`radios.Radio.link_args`, a one-pass radio: its loss models with memory
     ``mem`` included) and :func:`visible`, in one pass and in the same order: the
     causes counted into ``counts`` (``counts[0]``: delivered), the delivered pairs
     written as (receiver, first visible tick, beacon index) and, with ``snr_on``, their
-    received SNR (dB, unquantised: :func:`radios.kernels.snr_link` with ``fd, faded,
-    snr0_db, r0`` of :meth:`radios.Radio.snr_args`) into ``out_s``. Returns how many
-    were delivered."""
+    received SNR (dB: :func:`radios.kernels.snr_link` with ``fd, faded, snr0_db, r0`` of
+    :meth:`radios.Radio.snr_args`) as reported (:func:`radios.kernels.quantise_db` with
+    ``report`` = step, min and max, dB) into ``out_s``. Returns how many were delivered."""
     one_b = np.empty(1, dtype=np.int64)
     one_r = np.empty(1, dtype=np.int64)
     one_d = np.empty(1)
@@ -102,8 +102,8 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
                 out_r[q] = r
                 out_b[q] = b
                 if snr_on:
-                    out_s[q] = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], one_d[0], snr0_db, r0, nu_p,
-                                        use_outage)
+                    db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], one_d[0], snr0_db, r0, nu_p, use_outage)
+                    out_s[q] = quantise_db(db, report[0], report[1], report[2])
                 q += 1
     return q
 

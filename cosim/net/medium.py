@@ -96,6 +96,7 @@ class Medium:
                  snr: SnrReport | None = None) -> None:
         self.radio = radio
         self.snr = snr  #: how receivers report the SNR of a packet (None: not measured)
+        self._report = np.array([snr.step_db, snr.min_db, snr.max_db] if snr is not None else [1.0, 0.0, 0.0])
         self.dt = dt
         self.cutoff = radio.params.cutoff
         self.counters = PacketCounters()
@@ -190,11 +191,11 @@ class Medium:
             out_b = np.empty(m * nc, dtype=np.int64)
             out_s = np.empty(m * nc if self.snr is not None else 0)
             fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
-            q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(),
-                         self.dt, counts, out_r, out_t, out_b, self.snr is not None, fd, faded, snr0_db, r0, out_s)
+            q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
+                         out_r, out_t, out_b, self.snr is not None, fd, faded, snr0_db, r0, self._report, out_s)
             k = int(counts.sum())
             if self.snr is not None:
-                snr = self.snr.quantise(out_s[:q])
+                snr = out_s[:q]
         else:
             b, rec, dist = self.pairs(rows, candidates, positions, at)
             k = rec.size

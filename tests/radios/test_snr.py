@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from radios import CorrelatedFading, Radio, RadioParams, SnrReport, rng
 from radios import _kernels as K
@@ -83,3 +85,18 @@ def test_reported_in_whole_db_within_range() -> None:
     fate = radio.decide_pairs(snd, seq, np.zeros(snd.size), rx, d)
     got = rep.quantise(radio.received_snr_db(snd, seq, rx, d))[fate.delivered]
     assert np.all(got == np.round(got)) and got.min() >= 5.0 and got.max() <= 70.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.floats(-200.0, 200.0) | st.sampled_from([-0.5, 0.5, 1.5, 2.5, 69.5, 70.5, -math.inf]),
+                min_size=1, max_size=50),
+       st.sampled_from([0.25, 0.5, 1.0, 2.0]), st.floats(-10.0, 10.0), st.floats(20.0, 80.0))
+def test_the_compiled_quantisation_is_the_reports(x: list[float], step: float, lo: float, hi: float) -> None:
+    """The medium's one compiled pass quantises as :meth:`SnrReport.quantise` does, ties
+    (half steps) to even included."""
+    from radios.kernels import quantise_db
+
+    rep = SnrReport(step_db=step, min_db=lo, max_db=hi)
+    want = rep.quantise(np.asarray(x))
+    got = np.array([quantise_db(v, step, lo, hi) for v in x])
+    assert np.array_equal(got, want)
