@@ -30,11 +30,19 @@ LAYOUTS = ("chain", "gabriel")
 #: condition -> (label, median target, worst-link target)
 CONDITIONS: dict[str, tuple[str, float, float]] = {
     "independent": ("independent fading, 1 kHz", 0.015, 0.06),
-    "correlated": ("correlated fading, 8 Hz Doppler, 1 kHz (per-packet Gauss-Markov chain)", 0.03, 0.10),
+    "correlated": ("correlated fading, 8 Hz Doppler, 1 kHz (Clarke fading, a function of time)", 0.03, 0.10),
+    "correlated_gm": ("correlated fading, 8 Hz Doppler, 1 kHz (per-beacon Gauss-Markov chain, "
+                      "radio.fading_model = \"gauss-markov\")", 0.03, 0.10),
+    "csma": ("wifi-adhoc CSMA, 200 Hz per agent (37 % of the air busy), random beacon phases", 0.03, 0.10),
+    "tdma": ("wirelesshart TDMA, 10 Hz per agent, 120 s", 0.05, 0.15),
     "rmin100": ("r_min = 100 m (r* = 105.38 m), independent", 0.03, 0.10),
     "snr0_1e6": ("snr0 = 1e6 (r* = 55.94 m), independent", 0.03, 0.10),
+    "shadowing": ("shadowing sigma = 6 dB, d_corr = 20 m: each link against its own optimum", 0.03, math.inf),
 }
-COLUMNS = ("estimate_error_median", "estimate_error_max", "estimate_error_median_tail",
+#: the conditions judged against each link's own optimum (estimate_error_own_*)
+OWN = ("shadowing",)
+COLUMNS = ("estimate_error_median", "estimate_error_max", "estimate_error_own_median", "estimate_error_own_max",
+           "estimate_error_median_tail",
            "spacing_error_median_tail", "convergence_time_s", "links_died", "links_born",
            "connected_throughout", "lambda2_min", "outage_estimate_bias", "outage_estimate_rms", "wall_time_s")
 
@@ -169,12 +177,13 @@ def verdict(cond: str, by_layout: dict[str, list[dict[str, Any]]]) -> str:
     for layout, rs in by_layout.items():
         if not rs:
             continue
-        med = mean_ci([value(r, "estimate_error_median") or 0.0 for r in rs])[0]
-        mx = mean_ci([value(r, "estimate_error_max") or 0.0 for r in rs])[0]
+        own = "_own" if cond in OWN else ""
+        med = mean_ci([value(r, f"estimate_error{own}_median") or 0.0 for r in rs])[0]
+        mx = mean_ci([value(r, f"estimate_error{own}_max") or 0.0 for r in rs])[0]
         conn = all(value(r, "connected_throughout") == 1.0 for r in rs)
         ok = med <= t_med and mx <= t_max and conn
         deaths = ""
-        if cond == "correlated":  # link deaths at most twice the independent case's
+        if cond.startswith("correlated"):  # link deaths at most twice the independent case's
             ind = rows(f"independent_{layout}")
             died = float(np.mean([value(r, "links_died") or 0.0 for r in rs]))
             base = float(np.mean([value(r, "links_died") or 0.0 for r in ind])) if ind else math.nan
@@ -194,8 +203,9 @@ def report() -> None:
         by_layout = {layout: rows(f"{cond}_{layout}") for layout in LAYOUTS}
         if not any(by_layout.values()):
             continue
-        lines += [f"## {label}", "", f"Targets: median ≤ {100 * t_med:g} %, worst link ≤ {100 * t_max:g} %, "
-                  "connected. Verdict: " + verdict(cond, by_layout), "",
+        lines += [f"## {label}", "", f"Targets: median ≤ {100 * t_med:g} %"
+                  + (", of each link's own optimum, " if cond in OWN else f", worst link ≤ {100 * t_max:g} %, ")
+                  + "connected. Verdict: " + verdict(cond, by_layout), "",
                   "| measure | " + " | ".join(f"{lay} ({len(rs)} seeds)" for lay, rs in by_layout.items()) + " |",
                   "|---|" + "---|" * len(by_layout)]
         for key in COLUMNS:
