@@ -21,6 +21,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--processes", "-P", type=int, default=2, metavar="P",
                    help="agent processes (the agents are split in contiguous blocks; default 2)")
     add_deploy_arguments(p)
+    from cosim.net import auth
+
+    auth.add_secret_arguments(p, what="the run's secret instead of a fresh one (external agents, "
+                                      "scenario.external, sign their beacons with it)")
     # no default endpoint: the coordinator listens on a free loopback port unless told otherwise
     zsession.add_zenoh_arguments(p, mode="router", listen=False, connect=False)
     viz.add_arguments(p)
@@ -31,6 +35,7 @@ def run(args: argparse.Namespace) -> int:
 
     from cosim.cli import errors
     from cosim.cli.run import announce, claim_out, load_config
+    from cosim.config import ConfigError
     from cosim.deploy.launch import Deployment
     from cosim.net.zsession import check_run_id
     from cosim.outputs.outdir import OutDirRefused
@@ -40,11 +45,17 @@ def run(args: argparse.Namespace) -> int:
     if args.run_id is not None:
         check_run_id(args.run_id, "--run-id")
     spec = _spec(args)
+    from cosim.net import auth
+
+    try:
+        given = auth.secret_from_args(args)
+    except auth.SecretError as e:
+        raise ConfigError(str(e)) from None
     if viz.refused(args, err, "cosim deploy"):
         return errors.BAD_INPUT
     # every flag is checked here (bad input: exit 2); nothing is opened or started yet
     dep = Deployment(cfg, args.processes, log_dir="deploy", run_id=args.run_id, realtime=args.realtime,
-                     lookahead_ms=args.lookahead_ms, spec=spec,
+                     lookahead_ms=args.lookahead_ms, spec=spec, secret=given[0] if given else None,
                      log=None if args.quiet else (lambda m: err.print(m, highlight=False)))
     announce(args, cfg, processes=len(dep.assignment))
     try:

@@ -161,3 +161,19 @@ def warnings_for(cfg: Mapping[str, Any]) -> list[str]:
         out.append(f"channel.r_min = {ch['r_min']!r} m >= channel.r_x = {ch['r_x']!r} m: J's maximum then "
                    f"falls below r_min (r* = {ChannelParams(**ch).r_star:.4g} m)")
     return out
+
+
+def external(cfg: dict[str, dict[str, Any]]) -> None:
+    """``scenario.external``: ids of agents of the scenario, none with an agent fault (a
+    fault acts inside the co-simulation, which does not run them)."""
+    ext = cfg["scenario"]["external"]
+    n = len(cfg["scenario"]["positions"])
+    bad = [i for i in ext if not 0 <= i < n]
+    if bad:
+        raise ConfigError(f"scenario.external = {ext!r}: ids must be agents of the scenario (0 to {n - 1}), "
+                          f"got {bad}")
+    tables: list[Any] = list(cfg.get("faults", []))  # a list of tables, whatever the type of cfg says
+    faulty = sorted({int(f["agent"]) for f in tables if isinstance(f, dict) and f.get("agent") in ext})
+    if faulty:
+        raise ConfigError(f"scenario.external = {ext!r}: agent(s) {faulty} have faults, which act inside the "
+                          f"co-simulation; an external agent runs outside it")

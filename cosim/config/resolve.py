@@ -13,7 +13,7 @@ from typing import Any
 
 import tomli_w
 
-from cosim.config.checks import cross_checks
+from cosim.config.checks import cross_checks, external
 from cosim.config.errors import ConfigError
 from cosim.config.schema import (
     MAC_PRESETS,
@@ -128,6 +128,7 @@ def resolve(
 
     cfg["faults"] = faults.validate((file_table or {}).get("faults", []),  # type: ignore[assignment]
                                     len(cfg["scenario"]["positions"]), cfg["sim"]["duration"])
+    external(cfg)  # ids of the scenario's agents, none with a fault
     return cfg
 
 

@@ -56,6 +56,14 @@ def _open01(x: float) -> str | None:
     return None if 0.0 < x < 1.0 else "must be in (0, 1)"
 
 
+def _ids(x: list[Any]) -> str | None:
+    if not all(isinstance(i, int) and not isinstance(i, bool) for i in x):
+        return "must be a list of agent ids (integers)"
+    if len(set(x)) != len(x):
+        return "must not repeat an id"
+    return None
+
+
 def _points(x: list[Any]) -> str | None:
     for p in x:
         if not (isinstance(p, list) and len(p) == 2 and all(_is_num(c) for c in p)):
@@ -120,6 +128,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "spacing": Field(NUM, 40.0, "initial spacing, m (chain, grid)", _gt(0)),
         "jitter": Field(NUM, 10.0, "grid position jitter, m", _ge(0)),
         "positions": Field(list, [], "explicit initial positions [[x, y], ...], m", _points),
+        "external": Field(list, [], "ids of agents run outside the co-simulation (hardware in the loop; "
+                          "cosim deploy --realtime only; cosim/docs/hil.md)", _ids),
     },
     "sim": {
         "duration": Field(NUM, 30.0, "simulated horizon, s", _gt(0)),

@@ -73,6 +73,7 @@ class AgentProcess:
         self._replay: dict[int, bytes] = {}
         self._early: list[zsession.Item] = []  # the others' batches come while joining (a new life)
         self._beat = 0  # counts its statuses (the coordinator takes only newer ones)
+        self._declared: list[Any] = []  # external agents' subscribers and publishers, undeclared at the end
 
     @staticmethod
     def check_args(agents: Sequence[int], startup_timeout_s: float, life: int) -> None:
@@ -117,7 +118,7 @@ class AgentProcess:
                 if self.transport is not None:
                     self.transport.close()
                 token.undeclare()
-                for s in subs:
+                for s in [*subs, *self._declared]:
                     s.undeclare()
                 self._hello.undeclare()
 
@@ -159,6 +160,8 @@ class AgentProcess:
         wall = time.perf_counter() - t_start
         tr.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
         tr.stats.extra["main_cpu_s"] = time.thread_time() - main0  # the simulation's thread alone
+        if tr.external:  # the sync section holds numbers alone: the summary carries these
+            res.summary["external"] = {str(k.agent): k.summary() for k in tr.external.values()}
         return self._report(sim, res, wall)
 
     # -- joining ---------------------------------------------------------------------------
@@ -302,6 +305,7 @@ class AgentProcess:
             raise P.DeployError(f"process {self.proc}: horizon {sim.total_ticks} ticks, coordinator says "
                                 f"{plan.total_ticks}")
         self._sim = sim
+        self._externals(sim, tr)
         self._state_pubs = {i: self._z.declare_publisher(self.keys.state(i)) for i in self.agents}
         self._state_ch = {i: self.auth.channel("state", self.keys.state(i)) for i in self.agents}
         self._status_pub = self._z.declare_publisher(self.keys.status(self.proc))
@@ -309,6 +313,26 @@ class AgentProcess:
             tr._handle(item)
         self._early.clear()
         return sim
+
+    def _externals(self, sim: Any, tr: WindowTransport) -> None:
+        """The links of the hosted external agents (:mod:`cosim.deploy.external`): each
+        alone in its process, its beacons taken in, its inbox published."""
+        from cosim.deploy.external import ExternalLink
+        from cosim.sim.external import ExternalAgent
+
+        slots = [a for a in sim.agents if isinstance(a, ExternalAgent)]
+        if slots and len(self.agents) > 1:
+            raise P.DeployError(f"process {self.proc}: an external agent (scenario.external) runs alone in its "
+                                f"process; this one hosts {self.agents}")
+        offsets = sim.params.beacon_offsets
+        for a in slots:
+            link = ExternalLink(a.id, self.keys, self.auth, sim.dt, sim.params.beacon_ticks,
+                                offsets[a.id] if offsets else 0, float(sim.cfg["deploy"]["timeout_s"]))
+            link.slot, a.forward = a, link.publish
+            link.pub = self._z.declare_publisher(link.inbox)
+            tr.external[link.key] = link
+            self._declared += [link.pub, self._z.declare_subscriber(link.key, zsession.queue_handler(self.q, "ext"))]
+            self.log(f"process {self.proc}: external agent {a.id}: beacons on {link.key}, inbox on {link.inbox}")
 
     def _plan(self, start: dict[str, Any], procs: dict[int, list[int]]) -> WindowPlan:
         """This process's plan from the coordinator's start: the windows (their rule,
@@ -339,6 +363,7 @@ class AgentProcess:
 
         c = copy.deepcopy(cfg)
         c["sim"]["transport"] = "inproc"
+        c["scenario"]["external"] = []  # simulated here, to compile the kernels
         c["sim"]["duration"] = 3 * float(c["sim"]["dt"])
         c["sim"]["sample_interval"] = float(c["sim"]["dt"])
         t = time.perf_counter()

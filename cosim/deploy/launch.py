@@ -78,8 +78,8 @@ class Deployment:
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])
         crashing = {f.agent for f in F.of(cfg) if isinstance(f, F.Crash)}
-        # a crash kills its process: each crashing agent gets one of its own
-        self.assignment = placement.assign(self.n, processes, crashing)
+        # a crash kills its process, and so does an external agent's silence: each gets one of its own
+        self.assignment = placement.assign(self.n, processes, crashing | set(cfg["scenario"]["external"]))
         if spec is None:  # a router on loopback
             spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(port or zsession.free_port()),))
         self.spec = spec  #: the coordinator's session

@@ -40,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.deploy import protocol as P
+from cosim.deploy.external import ExternalLink
 from cosim.deploy.peers import Peers
 from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
@@ -129,6 +130,7 @@ class WindowTransport(Hosting):
     coordinator's statuses (its heartbeat)."""
 
     name = "zenoh-deploy"
+    hosts_external = True  #: it can host an external agent's slot (:mod:`cosim.deploy.external`)
 
     def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: WindowPlan,
                  q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float, *,
@@ -175,6 +177,7 @@ class WindowTransport(Hosting):
         self._step = 0.0  # wall seconds per tick (real time)
         self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
         self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
+        self.external: dict[str, ExternalLink] = {}  #: the links of hosted external agents, by beacon key
 
     # -- set-up ------------------------------------------------------------------------
     def attach(self, ids: Sequence[int], state: Rows) -> None:
@@ -189,6 +192,8 @@ class WindowTransport(Hosting):
         """The run starts (the coordinator's go); with real-time pacing tick 0 begins at
         wall time ``t0_wall`` (``time.time()``)."""
         self._coord_seen = time.monotonic()
+        for link in self.external.values():
+            link.go()
         if self.plan.realtime is not None and t0_wall is not None:
             self._t0 = time.perf_counter() + (t0_wall - time.time())
             self._step = self.dt / self.plan.realtime
@@ -248,6 +253,9 @@ class WindowTransport(Hosting):
         w, start = self._w, self._start
         if self._stop_by <= w:
             raise self._halt(tick, self._stop_reason or "the coordinator stopped the run")
+        replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
+        if self.external and not replaying:
+            self._external_sends(start, tick)
         if self._rows:
             rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
         else:  # none sent (its agents are down): nothing to reshape
@@ -255,7 +263,6 @@ class WindowTransport(Hosting):
         self._rows.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
         arrived = time.perf_counter()
-        replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
         if replaying:
             agg = self.replay.pop(w, None)
             if agg is None:
@@ -280,6 +287,15 @@ class WindowTransport(Hosting):
             self._start, self._end = self.windows.span(self._w)
         if not replaying and (last or time.perf_counter() - self._last_status > 1.0):
             self._status(tick, heartbeat=True)
+
+    def _external_sends(self, start: int, tick: int) -> None:
+        """The hosted external agents' beacons of the window ending at ``tick`` (the rule of
+        :meth:`cosim.deploy.external.ExternalLink.take`); a silent one fails the process."""
+        self._poll()
+        for link in self.external.values():
+            link.check_silence()
+            for row in link.take(start, tick):
+                self.broadcast(tuple(row.tolist()))
 
     def _exchange(self, rows: Rows, w: int, tick: int) -> tuple[Rows, float]:
         """Publish this window's batch, gather the others'; their beacons and when the last came."""
@@ -366,6 +382,8 @@ class WindowTransport(Hosting):
                 self.control(msg)
         elif tag == "coord":
             self._coordinator_status(payload)
+        elif tag == "ext" and key in self.external:
+            self.external[key].take_payload(payload, self.medium.counters.foreign)
         elif tag == "live":
             if key == self.keys.alive("coordinator") and payload == b"-":
                 raise P.DeployError(f"process {self.plan.proc}: the coordinator went away "

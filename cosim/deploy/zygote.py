@@ -54,6 +54,7 @@ def warm_up(cfg: Cfg) -> None:
 
     c = copy.deepcopy(cfg)
     c["sim"]["transport"] = "inproc"
+    c["scenario"]["external"] = []  # simulated here, to compile the kernels
     c["sim"]["duration"] = 3 * float(c["sim"]["dt"])
     c["sim"]["sample_interval"] = float(c["sim"]["dt"])
     Simulation(c).run(metrics=False)

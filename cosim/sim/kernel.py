@@ -25,6 +25,7 @@ from cosim.net.medium import Medium, PacketCounters
 from cosim.net.transport import InProcess, Transport
 from cosim.sim import summary
 from cosim.sim.agent import Agent, Override, Tick
+from cosim.sim.external import ExternalAgent
 from cosim.sim.pacing import Pacer
 from cosim.sim.recorder import Recorder
 
@@ -88,9 +89,15 @@ class Simulation:
         self.state = np.zeros((len(ids), len(Own)))  # one row per hosted agent, in id order
         self.transport.attach(ids, self.state)
         tr = self.transport
-        self.agents = [Agent(self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
-                             tuple(f for f in self.faults if isinstance(f, F.AgentFault) and f.agent == i),
-                             self.fault_log, override)
+        external = set(cfg["scenario"]["external"]) & set(ids)
+        if external and not getattr(tr, "hosts_external", False):
+            raise config.ConfigError(
+                f"scenario.external = {sorted(cfg['scenario']['external'])}: agents run outside the "
+                f"co-simulation need a real-time deployment (cosim deploy --realtime), not {tr.name!r}")
+        self.agents = [(ExternalAgent if i in external else Agent)(
+                           self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
+                           tuple(f for f in self.faults if isinstance(f, F.AgentFault) and f.agent == i),
+                           self.fault_log, override)
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)

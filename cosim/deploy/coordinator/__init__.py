@@ -123,6 +123,7 @@ class Coordinator(Join):
             "coordinator_cpu_s": self._cpu_s,
             "startup_s": (self._go_wall or self._opened_at) - self._opened_at,
             "crashes": self.crash_events,
+            "external": {a: x for m, _ in parts for a, x in m["summary"].get("external", {}).items()},
         }
 
     def _run_phase(self) -> list[tuple[dict[str, Any], dict[str, Any]]]:

@@ -79,6 +79,11 @@ class State:
         self.realtime = realtime
         if realtime is not None and not realtime > 0:
             raise config.ConfigError(f"--realtime factor must be > 0, got {realtime!r}")
+        ext = cfg["scenario"]["external"]
+        if ext and realtime != 1.0:
+            raise config.ConfigError(
+                f"scenario.external = {ext!r}: external agents live on the wall clock: the run needs --realtime "
+                f"(factor 1), got " + ("no --realtime" if realtime is None else f"--realtime {realtime:g}"))
         d = cfg["deploy"]
         self.on_loss = d["on_agent_loss"]
         self.timeout_s = float(d["timeout_s"])
