@@ -355,20 +355,11 @@ class AgentProcess:
         return plan
 
     def _warm_up(self, cfg: dict[str, Any]) -> None:
-        """Run a few ticks of the whole team in process, so that every compiled kernel
-        is compiled (or loaded from numba's cache) before the clock starts."""
-        import copy
+        """Load every compiled kernel before the clock starts (:mod:`cosim.deploy.warm`)."""
+        from cosim.deploy import warm
 
-        from cosim.sim.kernel import Simulation
-
-        c = copy.deepcopy(cfg)
-        c["sim"]["transport"] = "inproc"
-        c["scenario"]["external"] = []  # simulated here, to compile the kernels
-        c["sim"]["duration"] = 3 * float(c["sim"]["dt"])
-        c["sim"]["sample_interval"] = float(c["sim"]["dt"])
         t = time.perf_counter()
-        Simulation(c).run(metrics=False)
-        wire.warm_up()
+        warm.warm_up(cfg)
         self.log(f"process {self.proc}: warmed up in {time.perf_counter() - t:.2f} s")
 
     def _wait_ctl(self, kind: str, timeout: float, what: str) -> dict[str, Any]:

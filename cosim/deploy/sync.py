@@ -42,6 +42,7 @@ import numpy.typing as npt
 from cosim.deploy import protocol as P
 from cosim.deploy.external import ExternalLink
 from cosim.deploy.peers import Peers
+from cosim.deploy.realtime import WindowPacer
 from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
@@ -175,6 +176,7 @@ class WindowTransport(Hosting):
         self._coord_beat = -1
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
+        self.pacer: WindowPacer | None = None  #: real time: the schedule every window starts on (from the go)
         self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
         self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
         self.external: dict[str, ExternalLink] = {}  #: the links of hosted external agents, by beacon key
@@ -197,6 +199,7 @@ class WindowTransport(Hosting):
         if self.plan.realtime is not None and t0_wall is not None:
             self._t0 = time.perf_counter() + (t0_wall - time.time())
             self._step = self.dt / self.plan.realtime
+            self.pacer = WindowPacer(self.dt, self.plan.realtime, self._t0)
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
@@ -207,10 +210,10 @@ class WindowTransport(Hosting):
     def before_tick(self, tick: int) -> None:
         if tick > 0:
             self._keep_positions(tick - 1)  # true positions at send time tick - 1
-        if self._t0 is not None:
-            self._pace_tick(tick)
         if tick == self._end and tick > 0:
-            self._boundary(tick)
+            self._boundary(tick)  # at once: the exchange is done in the slack before the next window is due
+        if self.pacer is not None and tick == self._start:
+            self.pacer.begin(tick)  # a window starts when it is due
         if tick >= self._next_status:
             self._status(tick)
         self.ring.open(tick)
@@ -262,6 +265,8 @@ class WindowTransport(Hosting):
             rows = np.empty((0, wire.ROW_WIDTH))
         self._rows.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
+        if self.pacer is not None and not replaying:  # its ticks are computed: in time or late
+            self.pacer.computed(start, tick)
         arrived = time.perf_counter()
         if replaying:
             agg = self.replay.pop(w, None)
@@ -282,6 +287,12 @@ class WindowTransport(Hosting):
         self._decide(rows, remote, start, tick, arrived)
         self.stats.decide_s += time.perf_counter() - t
         self.stats.windows += 1
+        if self.pacer is not None and not replaying:
+            self.pacer.worked(start, tick)
+            st = self.pacer.stats()
+            self.stats.pace_s, self.stats.missed_ticks = st.pop("pace_s"), st.pop("missed_ticks")
+            self.stats.max_lag_s = st.pop("max_lag_s")
+            self.stats.extra.update(st)  # unpaced_rtf, slow
         self._w = w + 1
         if self._w < len(self.windows):
             self._start, self._end = self.windows.span(self._w)
@@ -471,17 +482,3 @@ class WindowTransport(Hosting):
             if late:
                 self.stats.late += late
                 self.medium.counters.late += late
-
-    # -- real time ----------------------------------------------------------------------
-    def _pace_tick(self, tick: int) -> None:
-        """Sleep until tick ``tick`` is due; count it missed if it starts after its end."""
-        step = self._step
-        due = (self._t0 if self._t0 is not None else time.perf_counter()) + tick * step
-        now = time.perf_counter()
-        if (tick == 0 or tick == self._end) and now < due:  # a window starts
-            t = now
-            time.sleep(due - now)  # pacing to the wall clock, not waiting for a signal
-            self.stats.pace_s += time.perf_counter() - t
-        elif now > due + step:
-            self.stats.missed_ticks += 1
-            self.stats.max_lag_s = max(self.stats.max_lag_s, now - due)

@@ -44,23 +44,6 @@ Cfg = dict[str, dict[str, Any]]
 
 
 # -- the zygote ---------------------------------------------------------------------------
-def warm_up(cfg: Cfg) -> None:
-    """Load (or compile) every compiled kernel a run of ``cfg`` uses: three ticks of the
-    whole team in one process, and the wire's decoders."""
-    import copy
-
-    from cosim.net import wire
-    from cosim.sim.kernel import Simulation
-
-    c = copy.deepcopy(cfg)
-    c["sim"]["transport"] = "inproc"
-    c["scenario"]["external"] = []  # simulated here, to compile the kernels
-    c["sim"]["duration"] = 3 * float(c["sim"]["dt"])
-    c["sim"]["sample_interval"] = float(c["sim"]["dt"])
-    Simulation(c).run(metrics=False)
-    wire.warm_up()
-
-
 def _say(msg: dict[str, Any]) -> None:
     os.write(1, (json.dumps(msg) + "\n").encode())
 
@@ -126,8 +109,9 @@ def main() -> int:
     import tomllib
 
     from cosim import config
+    from cosim.deploy import warm
 
-    warm_up(config.resolve(tomllib.loads(first["cfg"])))
+    warm.warm_up(config.resolve(tomllib.loads(first["cfg"])))
     wake_r, wake_w = os.pipe()
     os.set_blocking(wake_w, False)
     signal.set_wakeup_fd(wake_w)

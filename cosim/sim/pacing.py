@@ -67,6 +67,11 @@ class Pacer:
             raise RuntimeError("the pacer has not started: call before() first")
         return self._t0 + (tick - self._k0) * self.dt / self.factor
 
+    def start_at(self, t0: float, tick: int = 0) -> None:
+        """Fix the schedule: tick ``tick`` is due at ``t0`` (of :attr:`clock`), e.g. a time
+        agreed among processes; otherwise the first :meth:`before` starts it."""
+        self._t0, self._k0 = t0, tick
+
     def before(self, tick: int) -> None:
         """Wait until tick ``tick`` is due (the first call starts the clock)."""
         now = self.clock()

@@ -103,6 +103,9 @@ class Coordinator(Join):
                 "missed_ticks": int(sum(s.get("missed_ticks", 0) for s in syncs)),
                 "ticks": end_tick * len(parts),
                 "max_lag_s": max([float(s.get("max_lag_s", 0.0)) for s in syncs] or [0.0]),
+                # the slowest process's speed without the waits (its work per window, exchange included)
+                "unpaced_rtf": min((float(s["unpaced_rtf"]) for s in syncs if "unpaced_rtf" in s), default=None),
+                "slow_processes": sorted(int(m["proc"]) for m, _ in parts if "slow" in m.get("sync", {})),
             }
         return res
 
@@ -210,6 +213,7 @@ class Coordinator(Join):
             else:
                 sender.status, sender.status_beat = msg, msg["beat"]
                 sender.last_seen = time.monotonic()
+                self._warn_slow(p, msg["sync"])
                 self._tick_seen = max(self._tick_seen, msg["tick"])
                 if self.out is not None:
                     self._keep_sample(p, msg)

@@ -125,7 +125,23 @@ class State:
         self._samples: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> agent -> its state in a status
         self._partial_at = 0.0
         self._cpu_s: float | None = None  #: the coordinator's CPU time over the windows (s)
+        self._warned: set[int] = set()  #: processes said to be too slow for real time
         self._reset_windows()
+
+    def _warn_slow(self, p: int, sync: dict[str, Any]) -> None:
+        """Once per process: the warning that it cannot keep real time (its pacer's
+        calibration, :data:`cosim.sim.pacing.CALIBRATION_S` of its work)."""
+        from cosim.sim.pacing import CALIBRATION_S, HEADROOM
+
+        rtf = sync.get("slow")
+        if rtf is None or p in self._warned or self.realtime is None:
+            return
+        self._warned.add(p)
+        self.log(f"coordinator: warning: process {p} cannot keep real time: without the waits it runs at "
+                 f"{rtf:.2f} x the wall clock (its first {CALIBRATION_S:g} s of work per window, exchange "
+                 f"included), under the {HEADROOM:g} x {self.realtime:g} a paced run needs; it will fall "
+                 f"behind (longer windows: --lookahead-ms or radio latency; fewer agents per process; a less "
+                 f"loaded machine)")
 
     def _reset_windows(self) -> None:
         """Back to before the first window."""

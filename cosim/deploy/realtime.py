@@ -1,0 +1,79 @@
+"""Real-time pacing of an agent process's windows (``cosim deploy --realtime``).
+
+Every process holds the same absolute schedule: tick ``k`` is due at ``t0 + k dt /
+factor``, ``t0`` the wall time the coordinator's ``go`` names (a little ahead of it, so
+that start-up is not in it). A window starts when its first tick is due, and not
+before (:meth:`WindowPacer.begin`, the :class:`cosim.sim.pacing.Pacer`'s wait); its ticks
+are computed at once, then straight away its batch goes out, the others' come in and
+the fates are decided (the boundary), in the slack before the next window is due. So
+the exchange's latency is hidden whenever a window's work fits in its span, and a
+process that falls behind (a window's work longer than the window, or a preemption)
+does not wait, it catches up on the schedule.
+
+What it counts: the :class:`~cosim.sim.pacing.Pacer`'s ``missed_ticks`` and ``max_lag_s``
+(:meth:`WindowPacer.computed`: each tick of a window taken to start evenly spread over
+the window's computing, missed when it starts after its own end), and the unpaced speed
+(:meth:`WindowPacer.worked`: simulated time over the wall time of the windows' work,
+exchange and fates included), judged once after :data:`cosim.sim.pacing.CALIBRATION_S`
+of work: below :data:`cosim.sim.pacing.HEADROOM` times the factor it is ``slow`` (the
+statuses carry it and the coordinator warns).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from cosim.sim.pacing import CALIBRATION_S, HEADROOM, Pacer
+
+
+class WindowPacer:
+    """Paces windows of ticks of ``dt`` (s) at ``factor`` times the wall clock, tick 0 due
+    at ``t0`` (``time.perf_counter()``)."""
+
+    def __init__(self, dt: float, factor: float, t0: float) -> None:
+        self.pacer = Pacer(dt, factor)
+        self.pacer.start_at(t0)
+        self.dt = dt
+        self.factor = factor
+        self.pace_s = 0.0  #: waiting for windows to be due, s
+        self.sim_s = 0.0  #: simulated time of the windows worked, s
+        self.work_s = 0.0  #: wall time of their work, exchange and fates included, s
+        self.slow: float | None = None  #: the unpaced speed, once judged too slow
+        self._judged = False
+        self._began = 0.0
+
+    def begin(self, tick: int) -> None:
+        """A window starts at ``tick``: wait until it is due."""
+        t = time.perf_counter()
+        self.pacer.before(tick)
+        self._began = time.perf_counter()
+        self.pace_s += self._began - t
+
+    def computed(self, start: int, end: int) -> None:
+        """The ticks of window ``[start, end)`` are computed (before its exchange)."""
+        self.pacer.after(start, end)
+
+    def worked(self, start: int, end: int) -> None:
+        """Window ``[start, end)`` is through, its exchange and fates included."""
+        self.sim_s += (end - start) * self.dt
+        self.work_s += time.perf_counter() - self._began
+        if not self._judged and self.work_s >= CALIBRATION_S:
+            self._judged = True
+            if self.unpaced_rtf() < HEADROOM * self.factor:
+                self.slow = self.unpaced_rtf()
+
+    def unpaced_rtf(self) -> float:
+        """Simulated over working time: the process's speed without the waits."""
+        return self.sim_s / self.work_s if self.work_s > 0 else math.inf
+
+    def stats(self) -> dict[str, Any]:
+        """``missed_ticks``, ``max_lag_s``, ``pace_s``, and ``unpaced_rtf`` and ``slow`` once known."""
+        out: dict[str, Any] = {"missed_ticks": self.pacer.missed_ticks, "max_lag_s": self.pacer.max_lag_s,
+                               "pace_s": self.pace_s}
+        if self.work_s > 0:
+            out["unpaced_rtf"] = self.unpaced_rtf()
+        if self.slow is not None:
+            out["slow"] = self.slow
+        return out

@@ -1,0 +1,71 @@
+"""Loading every compiled kernel a deployed run uses before its clock starts (the
+zygote does it once for all its agent processes; a ``cosim agent`` of its own, itself).
+
+A compiled kernel is loaded from numba's cache (or compiled) at its first call with
+each signature, which takes tens of milliseconds, and much more on a loaded machine: in
+a paced run, a process that does it in its first windows starts behind the wall clock.
+So the warm-up runs what an agent process will run:
+
+* the whole team in process, long enough for the first beacons to be delivered
+  (the medium's lookahead and a few ticks): ticks with an inbox, the ring, link births;
+* one window of two ticks through the medium the way a process decides one (the true
+  positions of every send tick of the window, a C-contiguous block), filed by send
+  tick into a ring and opened;
+* the recorder's outage of a link, and the wire's decoders.
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+import numpy as np
+
+Cfg = dict[str, dict[str, Any]]
+
+
+def warm_up(cfg: Cfg) -> None:
+    """Load (or compile) the kernels a process of a deployed run of ``cfg`` calls."""
+    from cosim.config import build
+    from cosim.net import wire
+    from cosim.sim.kernel import Simulation
+
+    c = copy.deepcopy(cfg)
+    c["sim"]["transport"] = "inproc"
+    c["scenario"]["external"] = []  # simulated here, to load the kernels
+    dt = float(c["sim"]["dt"])
+    lookahead = build.medium(c).lookahead_ticks()
+    c["sim"]["duration"] = (3 + lookahead + 2) * dt
+    c["sim"]["sample_interval"] = dt
+    Simulation(c).run(metrics=False)
+    _window(c)
+    wire.warm_up()
+
+
+def _window(cfg: Cfg) -> None:
+    """A window of two ticks of every agent's beacons, decided as a process decides it."""
+    from cosim.config import build
+    from cosim.model.beacon import WIDTH, Col
+    from cosim.net.transport import DeliveryRing
+    from radios.channel import outage
+
+    medium = build.medium(cfg)
+    pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)
+    n, dt, span = pos.shape[0], float(cfg["sim"]["dt"]), 2
+    rows = np.zeros((n * span, WIDTH))
+    for t in range(span):
+        r = rows[t * n:(t + 1) * n]
+        r[:, Col.SENDER] = r[:, Col.ORIGIN] = np.arange(n)
+        r[:, Col.SEQ], r[:, Col.TICK], r[:, Col.T_SEND] = t, t, t * dt
+        r[:, Col.X:Col.Y + 1] = r[:, Col.TX:Col.TY + 1] = pos
+    hist = np.ascontiguousarray(np.repeat(pos[None], span, axis=0))
+    at = rows[:, Col.TICK].astype(np.int64)
+    rec, vis, prow = medium.deliver(rows, np.arange(n, dtype=np.int64), hist, at, span=(0, span))
+    ring = DeliveryRing()
+    st = prow[:, Col.TICK]
+    for t in range(span):
+        m = st == t
+        ring.add(rec[m], vis[m], prow[m])
+    for t in np.unique(vis).tolist():
+        ring.open(int(t))
+    outage(np.array([50.0, 100.0]), build.agent(cfg).channel)
