@@ -13,15 +13,17 @@ The agent process hosting an external agent's slot (alone in its process) holds 
   position and velocity are the agent's own report: what the recorder samples and
   what the radio takes as its true position) and waits, in arrival order, for the
   next window boundary.
-* **the rule** (:meth:`ExternalLink.take`): at the wall-clock end of each window (its
-  boundary, which a real-time run reaches at the window's due time) the host takes
-  the pending beacons, oldest first, and makes them the slot's sends of that window:
-  the ``k``-th takes the ``k``-th beacon tick of the agent in the window (as a
-  simulated agent would send), a fresh sequence number of the host's, ``t_send =
-  tick * dt``, and its reported position as the true one. So a beacon's send tick is
-  quantised to the window in which it arrived (or the next, if its window's beacon
-  ticks were all taken); one still pending a window later is dropped (``late``).
-  From there it is a beacon like any other: the same radio, faults, MAC and receivers' checks.
+* **the rule** (:meth:`ExternalLink.take`): at each window's boundary (in a real-time
+  run it comes as soon as the window's ticks are computed, right after the window is
+  due: :mod:`cosim.deploy.realtime`) the host takes the beacons pending since the last
+  boundary, oldest first, and makes them the slot's sends of that window: the ``k``-th
+  takes the ``k``-th beacon tick of the agent in the window (as a simulated agent would
+  send), a fresh sequence number of the host's, ``t_send = tick * dt``, and its reported
+  position as the true one. So a beacon's send tick is quantised to the window after
+  the one in which it arrived (its simulated send time is up to about one window after
+  its arrival, never much before it), or the next, if that window's beacon ticks were
+  all taken; one still pending a window later is dropped (``late``). From there it is a
+  beacon like any other: the same radio, faults, MAC and receivers' checks.
 * **inbox out** (:meth:`ExternalLink.publish`): what the radio delivered to the slot at
   a tick (beacon records, visible at that tick) is put on ``cosim/<run>/ext/<id>/inbox``
   as consecutive 88-byte records and one tag over them (channel ``ext-inbox``).

@@ -152,7 +152,10 @@ def test_a_silent_external_agent_is_a_crash(tmp_path: Path) -> None:
     s = res.summary
     lost = s["deploy"]["lost_agents"]
     assert [x["proc"] for x in lost] == [EXT], lost
-    assert "external agent 9" in lost[0]["reason"] and "crash" in lost[0]["reason"]
+    # its process fails saying why (the coordinator may see its liveliness token go first)
+    log = (tmp_path / "logs" / f"proc-{EXT}.log").read_text()
+    assert "external agent 9: no valid beacon" in log and "handled as a crash" in log, log
+    assert "external agent 9" in lost[0]["reason"] or "liveliness token" in lost[0]["reason"], lost
     killed = script.reports[-1]["t"]  # its last report, at most 0.25 s before the kill
     assert 3.0 <= killed and lost[0]["sim_time_s"] - killed <= 2.0 + 1.0, (killed, lost)
     assert s["sim_time_s"] == pytest.approx(8.0)
