@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from typing import Any
 
 from cosim.sim.pacing import CALIBRATION_S, HEADROOM, Pacer
@@ -30,11 +31,13 @@ from cosim.sim.pacing import CALIBRATION_S, HEADROOM, Pacer
 
 class WindowPacer:
     """Paces windows of ticks of ``dt`` (s) at ``factor`` times the wall clock, tick 0 due
-    at ``t0`` (``time.perf_counter()``)."""
+    at ``t0`` (of ``clock``; ``clock`` and ``sleep`` are the wall clock's, s, replaceable in tests)."""
 
-    def __init__(self, dt: float, factor: float, t0: float) -> None:
-        self.pacer = Pacer(dt, factor)
+    def __init__(self, dt: float, factor: float, t0: float, clock: Callable[[], float] = time.perf_counter,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
+        self.pacer = Pacer(dt, factor, clock=clock, sleep=sleep)
         self.pacer.start_at(t0)
+        self.clock = clock
         self.dt = dt
         self.factor = factor
         self.pace_s = 0.0  #: waiting for windows to be due, s
@@ -46,9 +49,9 @@ class WindowPacer:
 
     def begin(self, tick: int) -> None:
         """A window starts at ``tick``: wait until it is due."""
-        t = time.perf_counter()
+        t = self.clock()
         self.pacer.before(tick)
-        self._began = time.perf_counter()
+        self._began = self.clock()
         self.pace_s += self._began - t
 
     def computed(self, start: int, end: int) -> None:
@@ -58,7 +61,7 @@ class WindowPacer:
     def worked(self, start: int, end: int) -> None:
         """Window ``[start, end)`` is through, its exchange and fates included."""
         self.sim_s += (end - start) * self.dt
-        self.work_s += time.perf_counter() - self._began
+        self.work_s += self.clock() - self._began
         if not self._judged and self.work_s >= CALIBRATION_S:
             self._judged = True
             if self.unpaced_rtf() < HEADROOM * self.factor:

@@ -138,9 +138,9 @@ class State:
             return
         self._warned.add(p)
         self.log(f"coordinator: warning: process {p} cannot keep real time: without the waits it runs at "
-                 f"{rtf:.2f} x the wall clock (its first {CALIBRATION_S:g} s of work per window, exchange "
+                 f"{rtf:.2f} x the wall clock (measured over its first {CALIBRATION_S:g} s of work, exchanges "
                  f"included), under the {HEADROOM:g} x {self.realtime:g} a paced run needs; it will fall "
-                 f"behind (longer windows: --lookahead-ms or radio latency; fewer agents per process; a less "
+                 f"behind (longer windows: radio latency or --lookahead-ms; fewer agents per process; a less "
                  f"loaded machine)")
 
     def _reset_windows(self) -> None:
