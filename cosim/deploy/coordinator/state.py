@@ -31,6 +31,14 @@ def _nolog(_: str) -> None:
     return None
 
 
+def _check_external(ext: list[int], realtime: float | None) -> None:
+    """External agents (``scenario.external``) live on the wall clock: real time at factor 1."""
+    if ext and realtime != 1.0:
+        raise config.ConfigError(
+            f"scenario.external = {ext!r}: external agents live on the wall clock: the run needs --realtime "
+            f"(factor 1), got " + ("no --realtime" if realtime is None else f"--realtime {realtime:g}"))
+
+
 class Interrupted(Exception):
     """The run was interrupted (:meth:`Coordinator.interrupt`) before it started: nothing to gather."""
 
@@ -79,11 +87,7 @@ class State:
         self.realtime = realtime
         if realtime is not None and not realtime > 0:
             raise config.ConfigError(f"--realtime factor must be > 0, got {realtime!r}")
-        ext = cfg["scenario"]["external"]
-        if ext and realtime != 1.0:
-            raise config.ConfigError(
-                f"scenario.external = {ext!r}: external agents live on the wall clock: the run needs --realtime "
-                f"(factor 1), got " + ("no --realtime" if realtime is None else f"--realtime {realtime:g}"))
+        _check_external(cfg["scenario"]["external"], realtime)
         d = cfg["deploy"]
         self.on_loss = d["on_agent_loss"]
         self.timeout_s = float(d["timeout_s"])
