@@ -13,7 +13,10 @@ connectivity, and links born and died, counted from the time series for agents 0
 (the external agent's own links are not recorded) plus agent 9's (from agent.py's
 report when external). A figure agrees when the difference of the means is within twice
 its standard error over the seeds (Welch); the table says so figure by figure.
-Writes ``experiments/hil/out/compare.json`` and prints a Markdown table.
+Prints a Markdown table, and writes it to ``experiments/hil/results.md`` with the
+command, the load average before and after (``os.getloadavg``) and each external run's
+real-time figures (the machine's load is part of the result: the external agent and the
+processes run on the wall clock).
 """
 
 from __future__ import annotations
@@ -60,7 +63,8 @@ def figures(summary: dict[str, Any], ts: dict[str, Any]) -> dict[str, float]:
     return out
 
 
-def external_run(cfg: dict[str, Any], tmp: Path, seed: int, duration: float) -> dict[str, float]:
+def external_run(cfg: dict[str, Any], tmp: Path, seed: int, duration: float, notes: list[str]
+                 ) -> dict[str, float]:
     secret = auth.new_secret()
     path = auth.write_secret_file(tmp / f"s{seed}.secret", secret)
     port, run_id = zsession.free_port(), f"hil-compare-{seed}-{os.getpid()}"
@@ -80,8 +84,9 @@ def external_run(cfg: dict[str, Any], tmp: Path, seed: int, duration: float) -> 
     ran = [r for r in reports if r["synced"] and r["t"] <= duration]
     f["links_born_9"], f["links_died_9"] = ran[-1]["born"], ran[-1]["died"]  # its own view (not recorded)
     rt = res.summary.get("realtime", {})
-    print(f"  seed {seed} external: missed {rt.get('missed_ticks')} of {rt.get('ticks')}, "
-          f"max lag {rt.get('max_lag_s', 0):.3f} s, {res.summary['deploy']['external']}", file=sys.stderr)
+    notes.append(f"seed {seed}: missed {rt.get('missed_ticks')} of {rt.get('ticks')} ticks, max lag "
+                 f"{rt.get('max_lag_s', 0):.3f} s, agent 9: {res.summary['deploy']['external'][str(EXT)]}")
+    print(notes[-1], file=sys.stderr)
     return f
 
 
@@ -92,28 +97,31 @@ def main() -> int:
     a = p.parse_args()
     sets = [f"sim.duration={a.duration}", 'radio.preset="wifi-adhoc"']
     rows: dict[str, list[dict[str, float]]] = {"external": [], "simulated": []}
+    notes: list[str] = []
+    load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as d:
         for seed in range(1, a.seeds + 1):
             base = config.resolve({}, [*sets, f"run.seed={seed}"])
             sim = Simulation(base).run()
             rows["simulated"].append(figures(sim.summary, sim.timeseries))
             ext = config.resolve({}, [*sets, f"run.seed={seed}", f"scenario.external=[{EXT}]"])
-            rows["external"].append(external_run(ext, Path(d), seed, a.duration))
+            rows["external"].append(external_run(ext, Path(d), seed, a.duration, notes))
     table = ["| figure | simulated (mean ± sd) | external (mean ± sd) | difference | 2 SE | agree |",
              "| --- | --- | --- | --- | --- | --- |"]
-    verdicts = {}
     for k in FIGURES:
         s, e = (np.array([r[k] for r in rows[c]]) for c in ("simulated", "external"))
         diff = float(e.mean() - s.mean())
         se = math.sqrt(s.var(ddof=1) / s.size + e.var(ddof=1) / e.size) if s.size > 1 else math.nan
         ok = abs(diff) <= 2 * se
-        verdicts[k] = {"simulated": s.tolist(), "external": e.tolist(), "difference": diff, "two_se": 2 * se,
-                       "agree": ok}
         table.append(f"| {k} | {s.mean():.4g} ± {s.std(ddof=1):.3g} | {e.mean():.4g} ± {e.std(ddof=1):.3g} | "
                      f"{diff:+.3g} | {2 * se:.3g} | {'yes' if ok else 'no'} |")
-    (HERE / "out").mkdir(exist_ok=True)
-    (HERE / "out" / "compare.json").write_text(json.dumps({"sets": sets, "seeds": a.seeds, **verdicts}, indent=1))
+    load1 = os.getloadavg()
     print("\n".join(table))
+    (HERE / "results.md").write_text(
+        f"# experiments/hil/compare.py\n\n`python experiments/hil/compare.py --seeds {a.seeds} --duration "
+        f"{a.duration:g}` (sets: {', '.join(sets)}), load average {load0[0]:.2f} before, {load1[0]:.2f} after, "
+        f"on {os.cpu_count()} cores.\n\n" + "\n".join(table) + "\n\nThe external runs:\n\n"
+        + "".join(f"* {n}\n" for n in notes))
     return 0
 
 
