@@ -43,7 +43,9 @@ def main():
     p.add_argument("--n", type=int, default=10), p.add_argument("--x0", type=float, nargs=2, required=True)
     p.add_argument("--connect", default="tcp/127.0.0.1:7447"), p.add_argument("--secret-file", required=True)
     p.add_argument("--beacon-hz", type=float, default=1000.0), p.add_argument("--j-source", default="model")
-    p.add_argument("--duration", type=float, default=60.0), p.add_argument("--report-s", type=float, default=0.5)
+    p.add_argument("--duration", type=float, default=60.0, help="s of the run (from its first inbox) to take part in")
+    p.add_argument("--wait", type=float, default=120.0, help="s to wait for the run's first inbox")
+    p.add_argument("--report-s", type=float, default=0.5)
     a = p.parse_args()
     secret = bytes.fromhex(open(a.secret_file).read().strip())
     mac_key = hmac.digest(secret, b"cosim v2 " + a.run_id.encode(), "sha256")
@@ -64,7 +66,7 @@ def main():
         pub = z.declare_publisher(root + "/beacon")
         start = last = time.monotonic()
         next_beacon = next_report = start
-        while time.monotonic() - start < a.duration:
+        while time.monotonic() - start < (a.wait if t_off is None else t_off - start + a.duration):
             now = time.monotonic()
             while not q.empty():  # the inbox: records the radio delivered, then a tag over them
                 m = q.get()

@@ -68,19 +68,21 @@ def external_run(cfg: dict[str, Any], tmp: Path, seed: int, duration: float, not
     secret = auth.new_secret()
     path = auth.write_secret_file(tmp / f"s{seed}.secret", secret)
     port, run_id = zsession.free_port(), f"hil-compare-{seed}-{os.getpid()}"
+    log = (tmp / f"agent-{seed}.jsonl").open("wb")  # a file, not a pipe nobody reads while it runs
     script = subprocess.Popen(
         [sys.executable, str(HERE / "agent.py"), "--run-id", run_id, "--id", str(EXT), "--x0", "188", "0",
-         "--connect", zsession.loopback(port), "--secret-file", str(path), "--duration", str(duration + 25),
-         "--report-s", "0.1"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+         "--connect", zsession.loopback(port), "--secret-file", str(path), "--duration", str(duration + 2),
+         "--report-s", "0.1"], stdout=log, stderr=subprocess.DEVNULL)
     try:
         with Deployment(cfg, 3, log_dir=tmp / f"logs-{seed}", run_id=run_id, realtime=1.0, secret=secret,
                         port=port) as d:
             res = d.run()
     finally:
         script.kill()
-        out, _ = script.communicate(timeout=30)
+        script.wait(timeout=30)
+        log.close()
     f = figures(res.summary, res.timeseries)
-    reports = [json.loads(line) for line in out.decode().splitlines() if line.strip()]
+    reports = [json.loads(line) for line in (tmp / f"agent-{seed}.jsonl").read_text().splitlines() if line.strip()]
     ran = [r for r in reports if r["synced"] and r["t"] <= duration]
     f["links_born_9"], f["links_died_9"] = ran[-1]["born"], ran[-1]["died"]  # its own view (not recorded)
     rt = res.summary.get("realtime", {})

@@ -94,7 +94,7 @@ def _run(tmp: Path, cfg: dict[str, Any], duration: float, run_id: str, kill_at: 
          ) -> tuple[Any, Script, str]:
     secret, path = _secret(tmp)
     port = zsession.free_port()
-    script = Script(run_id, port, path, duration + 20)
+    script = Script(run_id, port, path, duration + 2)
     forger = threading.Thread(target=_forge, args=(port, run_id, script.synced), daemon=True)
     killer = None
     if kill_at is not None:
