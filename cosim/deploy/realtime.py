@@ -15,7 +15,7 @@ What it counts: the :class:`~cosim.sim.pacing.Pacer`'s ``missed_ticks`` and ``ma
 the window's computing, missed when it starts after its own end), and the unpaced speed
 (:meth:`WindowPacer.worked`: simulated time over the wall time of the windows' work,
 exchange and fates included), judged once after :data:`cosim.sim.pacing.CALIBRATION_S`
-of work: below :data:`cosim.sim.pacing.HEADROOM` times the factor it is ``slow`` (the
+of work from :data:`SETTLE_S` of simulated time on: below :data:`cosim.sim.pacing.HEADROOM` times the factor it is ``slow`` (the
 statuses carry it and the coordinator warns).
 """
 
@@ -27,6 +27,11 @@ from collections.abc import Callable
 from typing import Any
 
 from cosim.sim.pacing import CALIBRATION_S, HEADROOM, Pacer
+
+#: simulated time after which the calibration starts counting, s: the first windows of a
+#: run are slower (zenoh's first messages on each route, the first links), and a process
+#: that catches up on them afterwards is not too slow
+SETTLE_S = 0.5
 
 
 class WindowPacer:
@@ -45,6 +50,7 @@ class WindowPacer:
         self.work_s = 0.0  #: wall time of their work, exchange and fates included, s
         self.slow: float | None = None  #: the unpaced speed, once judged too slow
         self._judged = False
+        self._judge = [0.0, 0.0]  # simulated and working time counted for the judgement, s
         self._began = 0.0
 
     def begin(self, tick: int) -> None:
@@ -60,12 +66,18 @@ class WindowPacer:
 
     def worked(self, start: int, end: int) -> None:
         """Window ``[start, end)`` is through, its exchange and fates included."""
-        self.sim_s += (end - start) * self.dt
-        self.work_s += self.clock() - self._began
-        if not self._judged and self.work_s >= CALIBRATION_S:
+        sim, work = (end - start) * self.dt, self.clock() - self._began
+        self.sim_s += sim
+        self.work_s += work
+        if self._judged or start * self.dt < SETTLE_S:
+            return
+        j = self._judge
+        j[0] += sim
+        j[1] += work
+        if j[1] >= CALIBRATION_S:
             self._judged = True
-            if self.unpaced_rtf() < HEADROOM * self.factor:
-                self.slow = self.unpaced_rtf()
+            if j[0] < HEADROOM * self.factor * j[1]:
+                self.slow = j[0] / j[1]
 
     def unpaced_rtf(self) -> float:
         """Simulated over working time: the process's speed without the waits."""

@@ -134,7 +134,8 @@ class State:
 
     def _warn_slow(self, p: int, sync: dict[str, Any]) -> None:
         """Once per process: the warning that it cannot keep real time (its pacer's
-        calibration, :data:`cosim.sim.pacing.CALIBRATION_S` of its work)."""
+        calibration: :mod:`cosim.deploy.realtime`)."""
+        from cosim.deploy.realtime import SETTLE_S
         from cosim.sim.pacing import CALIBRATION_S, HEADROOM
 
         rtf = sync.get("slow")
@@ -142,8 +143,8 @@ class State:
             return
         self._warned.add(p)
         self.log(f"coordinator: warning: process {p} cannot keep real time: without the waits it runs at "
-                 f"{rtf:.2f} x the wall clock (measured over its first {CALIBRATION_S:g} s of work, exchanges "
-                 f"included), under the {HEADROOM:g} x {self.realtime:g} a paced run needs; it will fall "
+                 f"{rtf:.2f} x the wall clock (over {CALIBRATION_S:g} s of its work after the run's first "
+                 f"{SETTLE_S:g} s, exchanges included), under the {HEADROOM:g} x {self.realtime:g} a paced run needs; it will fall "
                  f"behind (longer windows: radio latency or --lookahead-ms; fewer agents per process; a less "
                  f"loaded machine)")
 
