@@ -40,7 +40,9 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.deploy import protocol as P
+from cosim.deploy.external import ExternalLink
 from cosim.deploy.peers import Peers
+from cosim.deploy.realtime import WindowPacer
 from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
@@ -129,6 +131,7 @@ class WindowTransport(Hosting):
     coordinator's statuses (its heartbeat)."""
 
     name = "zenoh-deploy"
+    hosts_external = True  #: it can host an external agent's slot (:mod:`cosim.deploy.external`)
 
     def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: WindowPlan,
                  q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float, *,
@@ -173,8 +176,10 @@ class WindowTransport(Hosting):
         self._coord_beat = -1
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
+        self.pacer: WindowPacer | None = None  #: real time: the schedule every window starts on (from the go)
         self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
         self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
+        self.external: dict[str, ExternalLink] = {}  #: the links of hosted external agents, by beacon key
 
     # -- set-up ------------------------------------------------------------------------
     def attach(self, ids: Sequence[int], state: Rows) -> None:
@@ -189,9 +194,12 @@ class WindowTransport(Hosting):
         """The run starts (the coordinator's go); with real-time pacing tick 0 begins at
         wall time ``t0_wall`` (``time.time()``)."""
         self._coord_seen = time.monotonic()
+        for link in self.external.values():
+            link.go()
         if self.plan.realtime is not None and t0_wall is not None:
             self._t0 = time.perf_counter() + (t0_wall - time.time())
             self._step = self.dt / self.plan.realtime
+            self.pacer = WindowPacer(self.dt, self.plan.realtime, self._t0)
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
@@ -202,10 +210,10 @@ class WindowTransport(Hosting):
     def before_tick(self, tick: int) -> None:
         if tick > 0:
             self._keep_positions(tick - 1)  # true positions at send time tick - 1
-        if self._t0 is not None:
-            self._pace_tick(tick)
         if tick == self._end and tick > 0:
-            self._boundary(tick)
+            self._boundary(tick)  # at once: the exchange is done in the slack before the next window is due
+        if self.pacer is not None and tick == self._start:
+            self.pacer.begin(tick)  # a window starts when it is due
         if tick >= self._next_status:
             self._status(tick)
         self.ring.open(tick)
@@ -248,14 +256,18 @@ class WindowTransport(Hosting):
         w, start = self._w, self._start
         if self._stop_by <= w:
             raise self._halt(tick, self._stop_reason or "the coordinator stopped the run")
+        replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
+        if self.external and not replaying:
+            self._external_sends(start, tick)
         if self._rows:
             rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
         else:  # none sent (its agents are down): nothing to reshape
             rows = np.empty((0, wire.ROW_WIDTH))
         self._rows.clear()
         remote = np.empty((0, wire.ROW_WIDTH))
+        if self.pacer is not None and not replaying:  # its ticks are computed: in time or late
+            self.pacer.computed(start, tick)
         arrived = time.perf_counter()
-        replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
         if replaying:
             agg = self.replay.pop(w, None)
             if agg is None:
@@ -275,11 +287,26 @@ class WindowTransport(Hosting):
         self._decide(rows, remote, start, tick, arrived)
         self.stats.decide_s += time.perf_counter() - t
         self.stats.windows += 1
+        if self.pacer is not None and not replaying:
+            self.pacer.worked(start, tick)
+            st = self.pacer.stats()
+            self.stats.pace_s, self.stats.missed_ticks = st.pop("pace_s"), st.pop("missed_ticks")
+            self.stats.max_lag_s = st.pop("max_lag_s")
+            self.stats.extra.update(st)  # unpaced_rtf, slow
         self._w = w + 1
         if self._w < len(self.windows):
             self._start, self._end = self.windows.span(self._w)
         if not replaying and (last or time.perf_counter() - self._last_status > 1.0):
             self._status(tick, heartbeat=True)
+
+    def _external_sends(self, start: int, tick: int) -> None:
+        """The hosted external agents' beacons of the window ending at ``tick`` (the rule of
+        :meth:`cosim.deploy.external.ExternalLink.take`); a silent one fails the process."""
+        self._poll()
+        for link in self.external.values():
+            link.check_silence()
+            for row in link.take(start, tick):
+                self.broadcast(tuple(row.tolist()))
 
     def _exchange(self, rows: Rows, w: int, tick: int) -> tuple[Rows, float]:
         """Publish this window's batch, gather the others'; their beacons and when the last came."""
@@ -366,6 +393,8 @@ class WindowTransport(Hosting):
                 self.control(msg)
         elif tag == "coord":
             self._coordinator_status(payload)
+        elif tag == "ext" and key in self.external:
+            self.external[key].take_payload(payload, self.medium.counters.foreign)
         elif tag == "live":
             if key == self.keys.alive("coordinator") and payload == b"-":
                 raise P.DeployError(f"process {self.plan.proc}: the coordinator went away "
@@ -453,17 +482,3 @@ class WindowTransport(Hosting):
             if late:
                 self.stats.late += late
                 self.medium.counters.late += late
-
-    # -- real time ----------------------------------------------------------------------
-    def _pace_tick(self, tick: int) -> None:
-        """Sleep until tick ``tick`` is due; count it missed if it starts after its end."""
-        step = self._step
-        due = (self._t0 if self._t0 is not None else time.perf_counter()) + tick * step
-        now = time.perf_counter()
-        if (tick == 0 or tick == self._end) and now < due:  # a window starts
-            t = now
-            time.sleep(due - now)  # pacing to the wall clock, not waiting for a signal
-            self.stats.pace_s += time.perf_counter() - t
-        elif now > due + step:
-            self.stats.missed_ticks += 1
-            self.stats.max_lag_s = max(self.stats.max_lag_s, now - due)

@@ -31,6 +31,14 @@ def _nolog(_: str) -> None:
     return None
 
 
+def _check_external(ext: list[int], realtime: float | None) -> None:
+    """External agents (``scenario.external``) live on the wall clock: real time at factor 1."""
+    if ext and realtime != 1.0:
+        raise config.ConfigError(
+            f"scenario.external = {ext!r}: external agents live on the wall clock: the run needs --realtime "
+            f"(factor 1), got " + ("no --realtime" if realtime is None else f"--realtime {realtime:g}"))
+
+
 class Interrupted(Exception):
     """The run was interrupted (:meth:`Coordinator.interrupt`) before it started: nothing to gather."""
 
@@ -79,6 +87,7 @@ class State:
         self.realtime = realtime
         if realtime is not None and not realtime > 0:
             raise config.ConfigError(f"--realtime factor must be > 0, got {realtime!r}")
+        _check_external(cfg["scenario"]["external"], realtime)
         d = cfg["deploy"]
         self.on_loss = d["on_agent_loss"]
         self.timeout_s = float(d["timeout_s"])
@@ -120,7 +129,24 @@ class State:
         self._samples: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> agent -> its state in a status
         self._partial_at = 0.0
         self._cpu_s: float | None = None  #: the coordinator's CPU time over the windows (s)
+        self._warned: set[int] = set()  #: processes said to be too slow for real time
         self._reset_windows()
+
+    def _warn_slow(self, p: int, sync: dict[str, Any]) -> None:
+        """Once per process: the warning that it cannot keep real time (its pacer's
+        calibration: :mod:`cosim.deploy.realtime`)."""
+        from cosim.deploy.realtime import SETTLE_S
+        from cosim.sim.pacing import CALIBRATION_S, HEADROOM
+
+        rtf = sync.get("slow")
+        if rtf is None or p in self._warned or self.realtime is None:
+            return
+        self._warned.add(p)
+        self.log(f"coordinator: warning: process {p} cannot keep real time: without the waits it runs at "
+                 f"{rtf:.2f} x the wall clock (over {CALIBRATION_S:g} s of its work after the run's first "
+                 f"{SETTLE_S:g} s, exchanges included), under the {HEADROOM:g} x {self.realtime:g} a paced run needs; it will fall "
+                 f"behind (longer windows: radio latency or --lookahead-ms; fewer agents per process; a less "
+                 f"loaded machine)")
 
     def _reset_windows(self) -> None:
         """Back to before the first window."""
