@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.config import agents
 from cosim.config import faults as F
 from cosim.config.checks import beacon_ticks, mac_phy
 from cosim.config.errors import ConfigError
@@ -148,6 +149,7 @@ def agent(cfg: Cfg) -> AgentParams:
         extrapolate=cfg["control"]["extrapolate"],
         beacon_offsets=beacon_offsets(cfg),
         j_lag=estimator(cfg).lag_s(beacon_ticks(cfg) * cfg["sim"]["dt"]) if e["lag_match"] else 0.0,
+        parts=agents.parts(cfg),
     )
 
 

@@ -7,10 +7,12 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from cosim.config import agents as components
 from cosim.config.errors import ConfigError
 
 
 def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
+    components.check(cfg)
     sim, esc, radio = cfg["sim"], cfg["esc"], cfg["radio"]
     pos = cfg["scenario"]["positions"]
     if len(pos) < 2:

@@ -10,7 +10,9 @@ from dataclasses import dataclass
 from typing import Any, get_args
 
 from cosim.config.errors import ConfigError
+from cosim.model.components import CONTROLLERS, DYNAMICS
 from cosim.model.control import ControlParams
+from cosim.model.dynamics import DoubleIntegrator, Unicycle
 from cosim.model.esc import DECAY_CLOCKS, VARIANTS, EscParams
 from cosim.model.neighbours import RULES as _RULES
 from cosim.model.neighbours import NeighbourParams
@@ -79,6 +81,23 @@ def _schedule(x: list[Any]) -> str | None:
     return None
 
 
+def _component(builtin: Any) -> Check:
+    def check(x: str) -> str | None:
+        if x in builtin or (":" in x and all(x.partition(":")[::2])) or (x and x.isidentifier()):
+            return None
+        return f"must be one of {sorted(builtin)}, 'package.module:attribute' or an entry point's name"
+    return check
+
+
+def _kwargs(x: dict[str, Any]) -> str | None:
+    for k, v in x.items():
+        if not k.isidentifier():
+            return f"must have keys that are Python names (keyword arguments), not {k!r}"
+        if not isinstance(v, int | float | str | bool | list):
+            return f"must hold numbers, strings, booleans or lists, not {k} = {v!r}"
+    return None
+
+
 def _is_num(x: Any) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool)
 
@@ -130,6 +149,21 @@ SCHEMA: dict[str, dict[str, Field]] = {
     "control": {
         "mu": Field(NUM, _d(ControlParams, "mu"), "cooperative control gain mu, 1/s", _gt(0)),
         "extrapolate": Field(bool, False, "extrapolate neighbour positions by their reported velocity"),
+    },
+    "agent": {
+        "dynamics": Field(str, "single", "the agents' bodies: single (integrator, the paper's), double (damped double integrator, PD-tracked), unicycle (driven through a point ahead of the axle), or user code 'package.module:Class' / an entry point of group cosim.components (cosim/docs/agents.md)", _component(DYNAMICS)),
+        "controller": Field(str, "paper", "formation controller: paper (eq. 10), potential (Ji and Egerstedt 2007, connectivity-preserving), or user code 'package.module:attribute' / an entry point (cosim/docs/agents.md)", _component(CONTROLLERS)),
+        "controller_params": Field(dict, {}, "keyword arguments of a user controller's class", _kwargs),
+        "dynamics_params": Field(dict, {}, "keyword arguments of a user dynamics' class", _kwargs),
+        "double.damping": Field(NUM, _d(DoubleIntegrator, "damping"), "double: damping c of x'' = a - c x', 1/s", _ge(0)),
+        "double.accel_max": Field(NUM, _d(DoubleIntegrator, "accel_max"), "double: largest |a|, m/s^2", _gt(0)),
+        "double.kp": Field(NUM, _d(DoubleIntegrator, "kp"), "double: PD loop's gain on the error to the reference path, 1/s^2", _gt(0)),
+        "double.kd": Field(NUM, _d(DoubleIntegrator, "kd"), "double: PD loop's gain on the velocity error, 1/s", _gt(0)),
+        "unicycle.speed_max": Field(NUM, _d(Unicycle, "speed_max"), "unicycle: largest |v|, m/s", _gt(0)),
+        "unicycle.turn_max": Field(NUM, _d(Unicycle, "turn_max"), "unicycle: largest |turn rate|, rad/s", _gt(0)),
+        "unicycle.offset": Field(NUM, _d(Unicycle, "offset"), "unicycle: the driven point (and the radio) this far ahead of the axle, m", _gt(0)),
+        "unicycle.heading": Field(NUM, _d(Unicycle, "heading"), "unicycle: every agent's heading at the start, rad"),
+        "potential.range": Field(NUM, 0.0, "potential: connectivity range Delta, m (0 = neighbours.range, itself channel.r_x if 0)", _ge(0)),
     },
     "esc": {
         "j_source": Field(str, "model", "where J comes from", choices=J_SOURCES),
@@ -281,6 +315,8 @@ def put(cfg: Any, sec: str, key: str, value: Any) -> None:
 
 
 def _copy(x: Any) -> Any:
+    if isinstance(x, dict):
+        return dict(x)
     return [list(p) if isinstance(p, list) else p for p in x] if isinstance(x, list) else x
 
 

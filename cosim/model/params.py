@@ -4,12 +4,13 @@ by name (:meth:`AgentParams.array`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from cosim.model import tick as K
+from cosim.model.components import Parts
 from cosim.model.control import ControlParams
 from cosim.model.esc import EscParams
 from cosim.model.neighbours import NeighbourParams
@@ -34,6 +35,7 @@ class AgentParams:
     extrapolate: bool = False
     beacon_offsets: tuple[int, ...] = ()  #: per agent, ticks its beacons start after its start (): none
     j_lag: float = 0.0  #: > 0: J from packets and its spacing lagged alike by this, s (the estimator's mean lag)
+    parts: Parts = field(default_factory=Parts)  #: its dynamics and controller (cosim.model.components); default: the paper's
 
     def array(self) -> Array:
         """The kernel's parameter vector (:class:`cosim.model.tick.Param`), by name."""

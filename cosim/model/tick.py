@@ -75,7 +75,8 @@ class Slot(IntEnum):
     OMEGA = 17  #: the link's dither frequency, rad/s
     R_LAG = 18  #: its distance lagged as the outage estimate lags (Param.J_LAG > 0), m
     T_DIED = 19  #: when its link last died, s (-inf: never, or the sender has restarted since)
-    ESC = 20  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+    R_CMD = 20  #: the spacing eq. 10 steered the link to this tick, r_hat + a sin(omega t) (r_hat before the seeker's step), m
+    ESC = 21  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
 
 
 SLOT_WIDTH = Slot.ESC + ES.NE
@@ -314,7 +315,8 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
             continue
         w = S[s, Slot.OMEGA]
         d = pa[Param.A] * math.sin(w * t)
-        px, py = C.link_pull(xi0, yi0, S[s, Slot.PX], S[s, Slot.PY], S[s, R_HAT] + d)
+        S[s, Slot.R_CMD] = S[s, R_HAT] + d
+        px, py = C.link_pull(xi0, yi0, S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.R_CMD])
         ux += px
         uy += py
         if S[s, Slot.CANDIDATE] > 1.0:

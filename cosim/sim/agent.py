@@ -34,7 +34,10 @@ import simpy
 from simpy.core import URGENT
 
 from cosim.config.faults import AgentFault, FaultLog
+from cosim.model import components as CP
 from cosim.model import tick as K
+from cosim.model.dynamics import Dynamics, at_rest
+from cosim.model.observe import observe
 from cosim.model.params import AgentParams, link_frequencies
 from cosim.model.tick import Own, Slot
 from radios import kernels as E
@@ -101,6 +104,15 @@ class Agent:
         self._pe = p.esc.array()
         self.G = state if state is not None else np.zeros(len(Own))  #: own scalars (a row of the kernel's block)
         self.G[Own.X], self.G[Own.Y] = float(x0[0]), float(x0[1])
+        self._parts = p.parts
+        self._ctl = CP.controller(p.parts)  # None: eq. 10, inside the compiled tick
+        self._dyn = CP.dynamics(p.parts)  # None: the single integrator, inline
+        self.body = np.array([float(x0[0]), float(x0[1])])  #: its body's state (cosim.model.dynamics)
+        self._u = np.zeros(2)  # the velocity command held over the tick (other dynamics than single)
+        if self._dyn is not None:
+            dyn = self._dyn
+            self.body = self._run_body("initial", lambda: dyn.initial(np.asarray(x0, dtype=np.float64)), 0.0)
+            self._put_output(dyn)
         self._n = n_agents
         self._reset_tables()
         # per possible neighbour: allowed by the fixed rule, and the link's dither frequency
@@ -128,6 +140,9 @@ class Agent:
         """Stop: no more ticks or beacons; the agent stands still where it is."""
         self.alive = False
         self.G[Own.UX] = self.G[Own.UY] = 0.0
+        if self._dyn is not None:
+            self.body = at_rest(self._dyn, self.body)
+            self._put_output(self._dyn)
         self.G[Own.DIED] += self.G[Own.LINKS]  # its links are gone with it
         self.S[:, Slot.LINK] = 0.0
         self.G[Own.LINKS] = 0.0
@@ -189,8 +204,11 @@ class Agent:
             if not self._running(life):
                 return
             self.tick += 1
-            g[Own.X] += dt * g[Own.UX]
-            g[Own.Y] += dt * g[Own.UY]
+            if self._dyn is None:
+                g[Own.X] += dt * g[Own.UX]
+                g[Own.Y] += dt * g[Own.UY]
+            else:
+                self._move(self._dyn, (self.tick - 1) * dt, dt)
 
     def _beacon(self) -> Generator[simpy.events.Event, Any, None]:
         period = self.p.beacon_ticks
@@ -221,10 +239,55 @@ class Agent:
             need = int(self.G[Own.SLOTS]) + K.new_slots_needed(self.slot_of, inbox)
             if need > self.S.shape[0]:
                 self._grow(need)
-        K.tick(self.G, self.S, self.O, self.W, self.slot_of, self.linkp, inbox,
-               self._pa, self._ep, self._pe, tick * self.p.dt)
+        g = self.G
+        t = tick * self.p.dt
+        own = (g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY])  # its velocity over the last tick
+        K.tick(g, self.S, self.O, self.W, self.slot_of, self.linkp, inbox, self._pa, self._ep, self._pe, t)
+        if self._ctl is not None:
+            self._command(self._ctl, t, own)
         if self.override is not None:
             self.override(self, tick)
+        if self._dyn is not None:  # the command is held over the tick; beacons report the velocity
+            self._u[0], self._u[1] = g[Own.UX], g[Own.UY]
+            g[Own.UX], g[Own.UY] = own[2], own[3]
+
+    # -- components (cosim.model.components) -----------------------------------------
+    def _command(self, ctl: CP.Command, t: float, own: tuple[float, float, float, float]) -> None:
+        """The velocity command of a controller other than the compiled eq. 10, from the
+        agent's observation (which its tick has just brought up to date)."""
+        name = self._parts.controller
+        state = self.body if self._dyn is not None else np.array(own[:2])
+        obs = observe(self.id, self.G, self.S, self.O, self._pa, self._ep, t, own, state)
+        try:
+            v = ctl(obs)
+        except Exception as e:
+            raise CP.failed("agent.controller", name, self.id, t, e) from e
+        self.G[Own.UX], self.G[Own.UY] = CP.two_finite("agent.controller", name, self.id, t, v)
+
+    def _run_body(self, what: str, call: Callable[[], Array], t: float) -> Array:
+        try:
+            x = np.asarray(call(), dtype=np.float64)
+        except Exception as e:
+            raise CP.failed("agent.dynamics", self._parts.dynamics, self.id, t, e) from e
+        if x.ndim != 1 or not np.isfinite(x).all():
+            raise CP.ComponentError(f"agent.dynamics {self._parts.dynamics!r} of agent {self.id}: {what}() at "
+                                    f"t = {t:.6g} s gave {x!r}: expected a finite state vector")
+        return x
+
+    def _put_output(self, dyn: Dynamics) -> None:
+        """Its position and velocity (``G``) from its body's state."""
+        try:
+            px, py, vx, vy = (float(c) for c in dyn.output(self.body))
+        except Exception as e:
+            raise CP.failed("agent.dynamics", self._parts.dynamics, self.id, self.tick * self.p.dt, e) from e
+        g = self.G
+        g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY] = px, py, vx, vy
+
+    def _move(self, dyn: Dynamics, t: float, dt: float) -> None:
+        """The body from ``t`` to ``t + dt`` (s) under the held command."""
+        body, u = self.body, self._u
+        self.body = self._run_body("update", lambda: dyn.update(t, body, u, dt), t)
+        self._put_output(dyn)
 
     def _grow(self, need: int) -> None:
         cap = max(need, 2 * self.S.shape[0])

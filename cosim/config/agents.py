@@ -1,0 +1,39 @@
+"""The agents' components from a resolved configuration (``agent.*``,
+:mod:`cosim.model.components`), and the check that they can be built."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from cosim.config.errors import ConfigError
+from cosim.model import components as C
+from cosim.model.components import Parts
+
+Cfg = dict[str, dict[str, Any]]
+
+
+def parts(cfg: Cfg) -> Parts:
+    """The agents' dynamics and controller (``agent.*``) with their parameters: a built-in
+    one's from its sub-table, a user one's from ``agent.dynamics_params`` /
+    ``agent.controller_params``."""
+    a = cfg["agent"]
+    dyn, ctl = a["dynamics"], a["controller"]
+    dp = a[dyn] if dyn in ("double", "unicycle") else a["dynamics_params"]
+    if ctl == "potential":
+        n = cfg["neighbours"]
+        rng = a["potential"]["range"] or n["range"] or cfg["channel"]["r_x"]
+        cp: dict[str, Any] = {"mu": cfg["control"]["mu"], "range": rng}
+    else:
+        cp = a["controller_params"]
+    return Parts(dynamics=dyn, controller=ctl, dynamics_params=tuple(sorted(dp.items())),
+                 controller_params=tuple(sorted(cp.items())))
+
+
+def check(cfg: Cfg) -> None:
+    """The agents' dynamics and controller can be built: a user component's module
+    imports, its attribute exists and has the interface, its parameters are accepted;
+    else a :class:`ConfigError` naming the key."""
+    try:
+        C.check(parts(cfg))
+    except ValueError as e:
+        raise ConfigError(str(e)) from None

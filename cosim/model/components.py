@@ -1,0 +1,185 @@
+"""The agent's replaceable parts, by name: built-in ones and user code.
+
+An agent is a composition of named components (``cosim components`` lists them):
+
+* ``agent.dynamics``: ``single`` (default), ``double``, ``unicycle``
+  (:mod:`cosim.model.dynamics`);
+* ``agent.controller``: ``paper`` (default), ``potential`` (:mod:`cosim.model.controllers`);
+* the seeker (``esc.variant``), the outage estimator (``estimator.kind``) and the
+  neighbour rule (``neighbours.rule``): the compiled variants of the tick, listed in
+  :data:`BUILTIN` and chosen by those keys.
+
+A dynamics or controller may also be user code, named ``"package.module:attribute"``
+(imported by every process that runs agents, so the module must be importable there:
+on ``PYTHONPATH`` or installed), or the name of an entry point of the group
+:data:`ENTRY_POINTS` of an installed package. The attribute is a class, built once per
+agent with the keyword arguments of ``agent.controller_params`` /
+``agent.dynamics_params``, or (a controller) a plain function ``f(obs) -> (ux, uy)``.
+A bad name is a :class:`ValueError` naming the key, raised when the configuration is
+checked; an exception raised by user code during the run becomes a
+:class:`ComponentError` naming the component, the agent and the time.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import inspect
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from cosim.model import dynamics as D
+from cosim.model.controllers import Potential
+from cosim.model.esc import VARIANTS
+from cosim.model.observe import Observation
+from cosim.model.tick import RULES
+from radios.estimators import KINDS as ESTIMATOR_KINDS
+from radios.kernels import jit
+
+ENTRY_POINTS = "cosim.components"  #: the entry-point group of user components
+DYNAMICS: dict[str, type | None] = {"single": None, "double": D.DoubleIntegrator, "unicycle": D.Unicycle}
+CONTROLLERS: dict[str, type | None] = {"paper": None, "potential": Potential}
+#: every built-in component, by the key that selects it (None: compiled into the tick)
+BUILTIN: dict[str, tuple[str, ...]] = {
+    "agent.dynamics": tuple(DYNAMICS), "agent.controller": tuple(CONTROLLERS),
+    "esc.variant": tuple(VARIANTS), "estimator.kind": tuple(ESTIMATOR_KINDS), "neighbours.rule": tuple(RULES),
+}
+
+Command = Callable[[Observation], tuple[float, float]]
+
+
+class ComponentError(RuntimeError):
+    """User code raised, or returned what its interface does not allow, during a run."""
+
+
+@dataclass(frozen=True)
+class Parts:
+    """Which dynamics and controller an agent is made of, with their parameters
+    (keyword arguments of their constructors, as sorted (name, value) pairs)."""
+
+    dynamics: str = "single"
+    controller: str = "paper"
+    dynamics_params: tuple[tuple[str, Any], ...] = ()
+    controller_params: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def default(self) -> bool:
+        """The paper's agent: everything inside the compiled tick."""
+        return self.dynamics == "single" and self.controller == "paper"
+
+
+def load(key: str, name: str) -> Any:
+    """The object ``name`` refers to: ``"module:attribute"`` or an entry point's name;
+    a :class:`ValueError` naming ``key`` if there is none."""
+    if ":" in name:
+        mod, _, attr = name.partition(":")
+        if not mod or not attr:
+            raise ValueError(f"{key} = {name!r}: expected 'package.module:attribute'")
+        try:
+            module = importlib.import_module(mod)
+        except ImportError as e:
+            raise ValueError(f"{key} = {name!r}: cannot import module {mod!r} ({e})") from None
+        except Exception as e:  # user code run at import
+            raise ValueError(f"{key} = {name!r}: importing {mod!r} raised {type(e).__name__}: {e}") from None
+        obj: Any = module
+        for part in attr.split("."):
+            if not hasattr(obj, part):
+                raise ValueError(f"{key} = {name!r}: module {mod!r} has no attribute {attr!r}")
+            obj = getattr(obj, part)
+        return obj
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINTS):
+        if ep.name == name:
+            try:
+                return ep.load()
+            except Exception as e:
+                raise ValueError(f"{key} = {name!r}: entry point {ep.value!r} failed to load: "
+                                 f"{type(e).__name__}: {e}") from None
+    builtin = sorted(DYNAMICS if key.endswith("dynamics") else CONTROLLERS)
+    raise ValueError(f"{key} must be one of {builtin}, 'package.module:attribute' or an entry point of group "
+                     f"{ENTRY_POINTS!r}, got {name!r}")
+
+
+def _instance(key: str, name: str, obj: Any, params: Mapping[str, Any], needs: tuple[str, ...]) -> Any:
+    """``obj`` built with ``params`` if it is a class, checked to have the methods ``needs``."""
+    if inspect.isclass(obj):
+        try:
+            obj = obj(**params)
+        except Exception as e:
+            raise ValueError(f"{key} = {name!r}: building it with {dict(params)} raised "
+                             f"{type(e).__name__}: {e}") from None
+    elif params:
+        raise ValueError(f"{key} = {name!r} is a function: it takes no parameters, got {dict(params)}")
+    missing = [m for m in needs if not callable(getattr(obj, m, None))]
+    if missing:
+        raise ValueError(f"{key} = {name!r} is not a {key.split('.')[-1]}: it has no method {missing[0]}() "
+                         f"(see cosim/docs/agents.md)")
+    return obj
+
+
+_COMPILED: dict[Any, Any] = {}
+
+
+def _compiled_law(key: str, name: str, obj: Any) -> Any:
+    law = getattr(type(obj), "law", None)
+    if law is None:
+        raise ValueError(f"{key} = {name!r} sets jit = True but has no static law(t, own, nbrs, p)")
+    if not isinstance(getattr(obj, "p", None), np.ndarray):
+        raise ValueError(f"{key} = {name!r} sets jit = True but has no float64 array attribute p")
+    if law not in _COMPILED:
+        _COMPILED[law] = law if hasattr(law, "py_func") else jit(law)
+    return _COMPILED[law]
+
+
+def controller(parts: Parts, key: str = "agent.controller") -> Command | None:
+    """The command function of ``parts.controller`` (None: the compiled ``paper``)."""
+    name = parts.controller
+    if name in CONTROLLERS and CONTROLLERS[name] is None:
+        return None
+    obj = CONTROLLERS[name] if name in CONTROLLERS else load(key, name)
+    params = dict(parts.controller_params)
+    if not inspect.isclass(obj) and callable(obj) and not hasattr(obj, "command"):
+        if params:
+            raise ValueError(f"{key} = {name!r} is a function: it takes no parameters, got {params}")
+        return obj  # type: ignore[no-any-return]
+    inst = _instance(key, name, obj, params, ("command",))
+    if getattr(inst, "jit", False):
+        law, p = _compiled_law(key, name, inst), inst.p
+        return lambda obs: law(obs.t, obs.own, obs.nbrs, p)  # type: ignore[no-any-return]
+    return inst.command  # type: ignore[no-any-return]
+
+
+def dynamics(parts: Parts, key: str = "agent.dynamics") -> D.Dynamics | None:
+    """The body of ``parts.dynamics`` (None: the inline ``single``)."""
+    name = parts.dynamics
+    if name in DYNAMICS:
+        cls = DYNAMICS[name]
+        return None if cls is None else cls(**dict(parts.dynamics_params))  # type: ignore[no-any-return]
+    return _instance(key, name, load(key, name), dict(parts.dynamics_params),  # type: ignore[no-any-return]
+                     ("initial", "update", "output"))
+
+
+def check(parts: Parts) -> None:
+    """Build both parts once, so that a bad name or bad parameters show before the run."""
+    controller(parts)
+    dynamics(parts)
+
+
+# -- calling user code during a run --------------------------------------------------
+def failed(key: str, name: str, agent: int, t: float, e: BaseException) -> ComponentError:
+    return ComponentError(f"{key} {name!r} of agent {agent} failed at t = {t:.6g} s: {type(e).__name__}: {e}")
+
+
+def two_finite(key: str, name: str, agent: int, t: float, v: Any) -> tuple[float, float]:
+    """``v`` as two finite floats, or a :class:`ComponentError` saying what it was."""
+    try:
+        a, b = (float(c) for c in v)
+    except (TypeError, ValueError):
+        raise ComponentError(f"{key} {name!r} of agent {agent} returned {v!r} at t = {t:.6g} s: "
+                             f"expected two numbers (ux, uy), m/s") from None
+    if not (math.isfinite(a) and math.isfinite(b)):
+        raise ComponentError(f"{key} {name!r} of agent {agent} returned ({a}, {b}) at t = {t:.6g} s: not finite")
+    return a, b

@@ -1,0 +1,197 @@
+"""An agent's body: how the velocity command of its formation controller moves it.
+
+Every dynamics has one small interface (:class:`Dynamics`, the discrete-time form of
+python-control's ``update(t, x, u, params)``): a state vector ``x`` (float64), built by
+:meth:`~Dynamics.initial` from the agent's start position; ``update(t, x, u, dt)``, the
+state one control tick ``dt`` (s) later when the velocity command ``u`` (m/s, held over
+the tick) acts from time ``t`` (s); ``output(x)``, the position (m) its radio and its
+beacons report and its velocity (m/s). Parameters are frozen at construction.
+
+* ``single`` (the paper's, the default): ``x' = u``. It is not a class here: the agents'
+  compiled tick integrates it inline, exactly as it always has (:mod:`cosim.sim.agent`).
+* ``double`` (:class:`DoubleIntegrator`): ``x'' = a - c x'`` (damping ``c``, 1/s) with
+  ``|a| <= a_max``; ``u`` is a velocity reference tracked by a PD loop on the error to the
+  reference path, ``e = integral (u - v) dt``: ``a = k_p e + k_d (u - v) + c v``
+  (the damping cancelled by its measured velocity), so that unsaturated
+  ``e'' + k_d e' + k_p e = 0``; while ``a`` is saturated ``e`` stops integrating
+  (conditional anti-windup).
+* ``unicycle`` (:class:`Unicycle`): ``x' = v cos th, y' = v sin th, th' = w`` with
+  ``|v| <= v_max``, ``|w| <= w_max``; the radio sits at the point ``l`` ahead of the axle,
+  ``p = (x, y) + l (cos th, sin th)``, and ``u`` is tracked by feedback linearisation of
+  that point, ``(v, l w) = R(-th) u``: unsaturated, ``p' = u`` exactly (held over a tick,
+  to first order in the tick).
+
+Between ticks the command is held and the plant integrated exactly (the damped double
+integrator and the unicycle's arc have closed forms), so the error of a run is that of
+the sampled controller alone.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+import numpy.typing as npt
+
+from radios.kernels import jit
+
+Array = npt.NDArray[np.float64]
+
+
+@runtime_checkable
+class Dynamics(Protocol):
+    """What the agent asks of its body (see the module's docstring)."""
+
+    def initial(self, position: Array) -> Array:
+        """The state at rest with the radio at ``position`` (2,), m."""
+        ...
+
+    def update(self, t: float, x: Array, u: Array, dt: float) -> Array:
+        """The state ``dt`` (s) after ``t`` (s) with velocity command ``u`` (2,), m/s."""
+        ...
+
+    def output(self, x: Array) -> tuple[float, float, float, float]:
+        """Position (m) and velocity (m/s) of the radio: ``(px, py, vx, vy)``."""
+        ...
+
+
+# -- double integrator ---------------------------------------------------------------
+@jit
+def double_accel(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, float, bool]:
+    """The PD loop's acceleration (m/s^2) in state ``x = (px, py, vx, vy, ex, ey)`` for the
+    reference ``u``, and whether it was cut to ``a_max``; ``p = (c, a_max, k_p, k_d)``."""
+    c, amax, kp, kd = p[0], p[1], p[2], p[3]
+    ax = kp * x[4] + kd * (u[0] - x[2]) + c * x[2]
+    ay = kp * x[5] + kd * (u[1] - x[3]) + c * x[3]
+    n = math.sqrt(ax * ax + ay * ay)
+    if n > amax:
+        return ax * amax / n, ay * amax / n, True
+    return ax, ay, False
+
+
+@jit
+def double_update(x: np.ndarray, u: np.ndarray, dt: float, p: np.ndarray) -> np.ndarray:
+    """One tick of :class:`DoubleIntegrator`: the acceleration held over ``dt`` (s), the
+    damped plant integrated exactly."""
+    ax, ay, cut = double_accel(x, u, p)
+    c = p[0]
+    out = np.empty(6)
+    for k in range(2):
+        a = ax if k == 0 else ay
+        v = x[2 + k]
+        if c > 0.0:
+            e = math.exp(-c * dt)
+            vinf = a / c
+            out[2 + k] = vinf + (v - vinf) * e
+            out[k] = x[k] + vinf * dt + (v - vinf) * (1.0 - e) / c
+        else:
+            out[2 + k] = v + a * dt
+            out[k] = x[k] + v * dt + 0.5 * a * dt * dt
+        out[4 + k] = x[4 + k] if cut else x[4 + k] + u[k] * dt - (out[k] - x[k])
+    return out
+
+
+@dataclass(frozen=True)
+class DoubleIntegrator:
+    """Double integrator with damping and an acceleration bound, its velocity reference
+    tracked by a PD loop (the module's docstring). Defaults: a critically damped loop
+    at 50 rad/s, faster than the formation's (about ``2 mu / (1 + |N_i|)``)."""
+
+    damping: float = 1.0  #: c, 1/s
+    accel_max: float = 100.0  #: a_max, m/s^2
+    kp: float = 2500.0  #: k_p, 1/s^2
+    kd: float = 100.0  #: k_d, 1/s
+
+    def __post_init__(self) -> None:
+        for name in ("accel_max", "kp", "kd"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"agent.double.{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.damping >= 0:
+            raise ValueError(f"agent.double.damping must be >= 0, got {self.damping!r}")
+
+    @property
+    def p(self) -> Array:
+        return np.array([self.damping, self.accel_max, self.kp, self.kd])
+
+    def initial(self, position: Array) -> Array:
+        return np.array([float(position[0]), float(position[1]), 0.0, 0.0, 0.0, 0.0])
+
+    def update(self, t: float, x: Array, u: Array, dt: float) -> Array:
+        return np.asarray(double_update(x, u, dt, self.p))
+
+    def output(self, x: Array) -> tuple[float, float, float, float]:
+        return float(x[0]), float(x[1]), float(x[2]), float(x[3])
+
+
+# -- unicycle ------------------------------------------------------------------------
+@jit
+def unicycle_inputs(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, float]:
+    """Speed (m/s) and turn rate (rad/s) that move the offset point with ``u``, cut to
+    their bounds; ``x = (ax, ay, th, v, w)``, ``p = (l, v_max, w_max)``."""
+    c, s = math.cos(x[2]), math.sin(x[2])
+    v = c * u[0] + s * u[1]
+    w = (-s * u[0] + c * u[1]) / p[0]
+    return min(max(v, -p[1]), p[1]), min(max(w, -p[2]), p[2])
+
+
+@jit
+def unicycle_update(x: np.ndarray, u: np.ndarray, dt: float, p: np.ndarray) -> np.ndarray:
+    """One tick of :class:`Unicycle`: the inputs held over ``dt`` (s), the arc exact."""
+    v, w = unicycle_inputs(x, u, p)
+    th = x[2]
+    out = np.empty(5)
+    if abs(w * dt) > 1e-9:
+        out[0] = x[0] + v / w * (math.sin(th + w * dt) - math.sin(th))
+        out[1] = x[1] - v / w * (math.cos(th + w * dt) - math.cos(th))
+    else:
+        out[0] = x[0] + v * dt * math.cos(th + 0.5 * w * dt)
+        out[1] = x[1] + v * dt * math.sin(th + 0.5 * w * dt)
+    out[2] = th + w * dt
+    out[3] = v
+    out[4] = w
+    return out
+
+
+@dataclass(frozen=True)
+class Unicycle:
+    """Unicycle with speed and turn-rate bounds, driven through the point ``offset``
+    ahead of its axle, where its radio is (the module's docstring)."""
+
+    speed_max: float = 30.0  #: v_max, m/s
+    turn_max: float = 2 * math.pi  #: w_max, rad/s
+    offset: float = 1.0  #: l, m
+    heading: float = 0.0  #: heading at the start, rad
+
+    def __post_init__(self) -> None:
+        for name in ("speed_max", "turn_max", "offset"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"agent.unicycle.{name} must be > 0, got {getattr(self, name)!r}")
+        if not math.isfinite(self.heading):
+            raise ValueError(f"agent.unicycle.heading must be finite, got {self.heading!r}")
+
+    @property
+    def p(self) -> Array:
+        return np.array([self.offset, self.speed_max, self.turn_max])
+
+    def initial(self, position: Array) -> Array:
+        th = self.heading
+        return np.array([float(position[0]) - self.offset * math.cos(th),
+                         float(position[1]) - self.offset * math.sin(th), th, 0.0, 0.0])
+
+    def update(self, t: float, x: Array, u: Array, dt: float) -> Array:
+        return np.asarray(unicycle_update(x, u, dt, self.p))
+
+    def output(self, x: Array) -> tuple[float, float, float, float]:
+        c, s, ell, v, w = math.cos(x[2]), math.sin(x[2]), self.offset, float(x[3]), float(x[4])
+        return float(x[0]) + ell * c, float(x[1]) + ell * s, v * c - ell * w * s, v * s + ell * w * c
+
+
+def at_rest(dyn: Dynamics, x: Array) -> Array:
+    """``x`` stopped where it is (an agent's restart after a crash): the state
+    :meth:`~Dynamics.initial` gives at its radio's position, the unicycle's heading kept."""
+    px, py, _, _ = dyn.output(x)
+    if isinstance(dyn, Unicycle):
+        return Unicycle(dyn.speed_max, dyn.turn_max, dyn.offset, float(x[2])).initial(np.array([px, py]))
+    return dyn.initial(np.array([px, py]))
