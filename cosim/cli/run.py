@@ -142,6 +142,8 @@ def run(args: argparse.Namespace) -> int:
         print_table(result.summary, written.path, Console())
     if written.error is not None:
         return errors.fail("cosim run", written.message(lock.path), errors.FAILED)
+    if "error" in result.summary:  # a component failed: what was done is written, complete: false
+        return errors.fail("cosim run", result.summary["error"], errors.FAILED)
     if term.received:
         return errors.TERMINATED
     return errors.OK if result.summary["complete"] else errors.INTERRUPTED

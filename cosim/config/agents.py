@@ -33,6 +33,11 @@ def check(cfg: Cfg) -> None:
     """The agents' dynamics and controller can be built: a user component's module
     imports, its attribute exists and has the interface, its parameters are accepted;
     else a :class:`ConfigError` naming the key."""
+    a = cfg["agent"]
+    for kind, builtin in (("controller", C.CONTROLLERS), ("dynamics", C.DYNAMICS)):
+        if a[kind] in builtin and a[f"{kind}_params"]:
+            raise ConfigError(f"agent.{kind}_params = {a[f'{kind}_params']!r} is for a user {kind}; agent.{kind} = "
+                              f"{a[kind]!r} is built in (its keys: agent.{a[kind]}.*, cosim/docs/configuration.md)")
     try:
         C.check(parts(cfg))
     except ValueError as e:

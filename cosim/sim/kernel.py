@@ -20,6 +20,7 @@ import simpy
 from cosim import config
 from cosim.config import build
 from cosim.config import faults as F
+from cosim.model.components import ComponentError
 from cosim.model.tick import Own
 from cosim.net.medium import Medium, PacketCounters
 from cosim.net.transport import InProcess, Transport
@@ -97,6 +98,7 @@ class Simulation:
         self.wall_s = 0.0
         self.pacer: Pacer | None = None  #: the pacing of the last run (None: as fast as it goes)
         self.complete = False
+        self.error: str | None = None  #: why the run stopped early, if a component failed (cosim.model.components)
         self._started = False
 
     @property
@@ -149,8 +151,9 @@ class Simulation:
 
     def run(self, progress: Progress | None = None, chunk: int = 250, pace: Pacer | None = None,
             metrics: bool = True) -> Result:
-        """Run to the horizon (or until interrupted: Ctrl-C gives a result with
-        ``complete = False``); with ``pace``, held to its factor of the wall clock
+        """Run to the horizon (or until interrupted: Ctrl-C, or a component's
+        :class:`~cosim.model.components.ComponentError`, in ``summary["error"]``, gives a
+        result with ``complete = False``); with ``pace``, held to its factor of the wall clock
         (the same result; ``summary["realtime"]`` says how well it kept time);
         ``metrics``: see :meth:`result`."""
         t0 = time.perf_counter()
@@ -171,6 +174,9 @@ class Simulation:
                     progress(now, self.total_ticks, time.perf_counter() - t0)
         except KeyboardInterrupt:
             self.complete = False
+        except ComponentError as e:  # user code failed: the run stops where it was, its outputs kept
+            self.complete = False
+            self.error = str(e)
         return self.result(metrics)
 
     def close(self) -> None:
@@ -198,10 +204,14 @@ class Simulation:
         if (medium := self.medium.summary()) is not None:  # a MAC or shadowing: its raw counters
             counts["medium"] = medium
         if not metrics:
-            return Result(self.cfg, counts, ts)
+            return Result(self.cfg, {**counts, **self._error()}, ts)
         wall = self.pacer.elapsed_s if self.pacer is not None else self.wall_s  # paced: waits included
         s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=wall, complete=self.complete,
                               transport=self.transport.name, **counts)
         if self.pacer is not None:
             s["realtime"] = self.pacer.report()
+        s.update(self._error())
         return Result(self.cfg, s, ts)
+
+    def _error(self) -> dict[str, str]:
+        return {} if self.error is None else {"error": self.error}
