@@ -37,7 +37,7 @@ def check(cfg: Cfg) -> None:
     for kind, builtin in (("controller", C.CONTROLLERS), ("dynamics", C.DYNAMICS)):
         if a[kind] in builtin and a[f"{kind}_params"]:
             raise ConfigError(f"agent.{kind}_params = {a[f'{kind}_params']!r} is for a user {kind}; agent.{kind} = "
-                              f"{a[kind]!r} is built in (its keys: agent.{a[kind]}.*, cosim/docs/configuration.md)")
+                              f"{a[kind]!r} is built in (its parameters are the keys agent.<name>.*)")
     try:
         C.check(parts(cfg))
     except ValueError as e:

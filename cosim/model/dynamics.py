@@ -72,23 +72,31 @@ def double_accel(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, fl
 
 
 @jit
+def damped_gains(c: float, dt: float) -> tuple[float, float]:
+    """``(g, h)`` of the damped plant over ``dt`` (s) with a held acceleration ``a``:
+    ``v' = v exp(-c dt) + a g`` and ``x' = x + v g + a h``; ``g = (1 - exp(-c dt)) / c``
+    (s), ``h = (dt - g) / c`` (s^2), their series for small ``c dt`` (``dt``, ``dt^2 / 2``
+    at ``c = 0``)."""
+    cd = c * dt
+    if cd < 1e-6:
+        return dt * (1.0 - 0.5 * cd), 0.5 * dt * dt * (1.0 - cd / 3.0)
+    g = -math.expm1(-cd) / c
+    return g, (dt - g) / c
+
+
+@jit
 def double_update(x: np.ndarray, u: np.ndarray, dt: float, p: np.ndarray) -> np.ndarray:
     """One tick of :class:`DoubleIntegrator`: the acceleration held over ``dt`` (s), the
     damped plant integrated exactly."""
     ax, ay, cut = double_accel(x, u, p)
-    c = p[0]
+    g, h = damped_gains(p[0], dt)
+    e = math.exp(-p[0] * dt)
     out = np.empty(6)
     for k in range(2):
         a = ax if k == 0 else ay
         v = x[2 + k]
-        if c > 0.0:
-            e = math.exp(-c * dt)
-            vinf = a / c
-            out[2 + k] = vinf + (v - vinf) * e
-            out[k] = x[k] + vinf * dt + (v - vinf) * (1.0 - e) / c
-        else:
-            out[2 + k] = v + a * dt
-            out[k] = x[k] + v * dt + 0.5 * a * dt * dt
+        out[2 + k] = v * e + a * g
+        out[k] = x[k] + v * g + a * h
         out[4 + k] = x[4 + k] if cut else x[4 + k] + u[k] * dt - (out[k] - x[k])
     return out
 
