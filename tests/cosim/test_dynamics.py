@@ -110,7 +110,8 @@ def test_unicycle_never_exceeds_its_speed_and_turn_rate(ax: float, ay: float, th
     assert abs(v) <= vmax and abs(w) <= wmax
     x1 = dyn.update(0.0, x0, np.array([ux, uy]), dt)
     assert abs(x1[3]) <= vmax and abs(x1[4]) <= wmax
-    assert math.hypot(x1[0] - ax, x1[1] - ay) <= vmax * dt * (1 + 1e-9)  # the axle moved at most v_max dt
+    ulp = 1e-12 * (1.0 + abs(ax) + abs(ay))  # the rounding of the new position
+    assert math.hypot(x1[0] - ax, x1[1] - ay) <= vmax * dt * (1 + 1e-9) + ulp  # the axle moved at most v_max dt
     assert abs(x1[2] - th) <= wmax * dt * (1 + 1e-9)
 
 
