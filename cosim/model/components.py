@@ -1,6 +1,6 @@
 """The agent's replaceable parts, by name: built-in ones and user code.
 
-An agent is a composition of named components (``cosim components`` lists them):
+An agent is a composition of named components (:data:`BUILTIN` lists the built-in ones):
 
 * ``agent.dynamics``: ``single`` (default), ``double``, ``unicycle``
   (:mod:`cosim.model.dynamics`);
@@ -145,7 +145,7 @@ def controller(parts: Parts, key: str = "agent.controller") -> Command | None:
         if params:
             raise ValueError(f"{key} = {name!r} is a function: it takes no parameters, got {params}")
         return obj  # type: ignore[no-any-return]
-    inst = _instance(key, name, obj, params, ("command",))
+    inst = _instance(key, name, obj, params, ("law",) if getattr(obj, "jit", False) else ("command",))
     if getattr(inst, "jit", False):
         law, p = _compiled_law(key, name, inst), inst.p
         return lambda obs: law(obs.t, obs.own, obs.nbrs, p)  # type: ignore[no-any-return]

@@ -10,7 +10,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cosim.model.dynamics import DoubleIntegrator, Unicycle, at_rest, damped_gains, double_accel, unicycle_inputs
+from cosim.model.dynamics import (
+    DoubleIntegrator,
+    Unicycle,
+    at_rest,
+    damped_gains,
+    double_accel,
+    unicycle_inputs,
+)
 
 DT = 1e-4
 
