@@ -1,9 +1,15 @@
-"""The paper's scheme on other bodies (issue 15): the paper scenario with single
-integrators, double integrators and unicycles (and the potential controller), J from
-the model and from packets; does connectivity hold, does the formation reach the
-spacing the single integrators reach, and how much longer it takes.
+"""The paper's scheme on other bodies (issue 15): single integrators, double
+integrators and unicycles (and the potential controller on single integrators), in
+the paper's scenario (range rule: not every link can be at r*) and a 6-agent chain
+(fixed line links: every one can), J from the model and from packets. Does
+connectivity hold, does the spacing reach r* (or what the single integrators reach),
+and how much longer it takes.
 
     python experiments/agents/verdict.py [--duration 30] [--out experiments/agents/results.json]
+
+Spacing error: the median over live links of |spacing - r*| / r* (over the last 2 s:
+``summary.spacing_error_median_tail``); it settles once it stays within 1 % of r* of
+its final value.
 
 Writes the figures as JSON and prints the README's table. One process per run (two at
 a time): the machine is shared.
@@ -30,43 +36,67 @@ BODIES = {
     "single, potential": ['agent.controller="potential"'],
 }
 SOURCES = ("model", "packets")
-SETTLE_M = 2.0  #: a formation has settled once every agent stays within this of its final position, m
+SCENARIOS = {"paper": [], "chain": ['scenario.name="chain"', "scenario.n=6"]}
+BAND = 0.01  #: the spacing has settled once its median error stays within this (of r*) of its final value
+TAIL_S = 2.0
 
 
-def settle_time(t: np.ndarray, pos: np.ndarray, band: float = SETTLE_M) -> float:
-    """The first time (s) after which every agent stays within ``band`` (m) of where it ends."""
-    off = np.linalg.norm(pos - pos[-1], axis=2).max(axis=1)
-    bad = np.flatnonzero(off > band)
+def spacing_error(ts: dict[str, np.ndarray], r_star: float) -> np.ndarray:
+    """Per sample, the median over live links of |spacing - r*| / r*."""
+    k = ts["link_sample"]
+    err = np.abs(ts["spacing"] - r_star) / r_star
+    out = np.full(len(ts["t"]), np.nan)
+    for q in np.unique(k):
+        out[q] = np.median(err[k == q])
+    return out
+
+
+def settle_time(t: np.ndarray, m: np.ndarray) -> float:
+    """The first time (s) after which ``m`` stays within :data:`BAND` of its mean over the tail."""
+    final = float(np.nanmean(m[t >= t[-1] - TAIL_S]))
+    bad = np.flatnonzero(~(np.abs(m - final) <= BAND))
     return float(t[0]) if bad.size == 0 else float(t[min(bad[-1] + 1, len(t) - 1)])
 
 
-def one(args: tuple[str, str, float]) -> dict[str, Any]:
-    body, src, duration = args
-    cfg = config.resolve({}, [f"sim.duration={duration}", f'esc.j_source="{src}"', *BODIES[body]])
+def one(args: tuple[str, str, str, float]) -> dict[str, Any]:
+    scen, body, src, duration = args
+    cfg = config.resolve({}, [f"sim.duration={duration}", f'esc.j_source="{src}"', *SCENARIOS[scen], *BODIES[body]])
     res = Simulation(cfg).run()
     s, ts = res.summary, res.timeseries
     p = ts["positions"]
     v = np.linalg.norm(np.diff(p, axis=0), axis=2) / np.diff(ts["t"])[:, None]
-    return {"body": body, "j_source": src, "connected_throughout": s["connected_throughout"],
+    m = spacing_error(ts, s["r_star"])
+    return {"scenario": scen, "body": body, "j_source": src, "connected_throughout": s["connected_throughout"],
             "lambda2_min": s["lambda2_min"], "spacing_min": s["spacing_min"], "links_final": s["links_final"],
             "spacing_error_median_tail": s["spacing_error_median_tail"],
             "estimate_error_median_tail": s["estimate_error_median_tail"],
-            "convergence_time_s": s["convergence_time_s"], "settle_s": settle_time(ts["t"], p),
+            "convergence_time_s": s["convergence_time_s"], "spacing_settled_s": settle_time(ts["t"], m),
             "speed_max_sampled": float(v.max()), "final_positions": p[-1].tolist(), "wall_s": s["wall_time_s"]}
 
 
+def shape_change(a: list[list[float]], b: list[list[float]]) -> float:
+    """The largest change of a pairwise distance between two formations, m (blind to a
+    rigid motion of the whole team, which nothing in the scheme holds)."""
+    pa, pb = np.array(a), np.array(b)
+    da = np.linalg.norm(pa[:, None] - pa[None], axis=2)
+    db = np.linalg.norm(pb[:, None] - pb[None], axis=2)
+    return float(np.abs(da - db).max())
+
+
 def table(rows: list[dict[str, Any]]) -> str:
-    ref = {r["j_source"]: np.array(r["final_positions"]) for r in rows if r["body"] == "single"}
-    out = ["| body | J from | connected | lambda2 min | spacing error (tail) | r_hat error (tail) | "
-           "r_hat converged (s) | formation settled (s) | final positions vs single, max (m) |",
-           "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+    ref = {(r["scenario"], r["j_source"]): r for r in rows if r["body"] == "single"}
+    out = ["| scenario | body | J from | connected | lambda2 min | spacing error (tail) | r_hat error (tail) | "
+           "r_hat converged (s) | spacing settled (s) | shape vs single (m) | fastest (m/s) |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
-        dev = float(np.linalg.norm(np.array(r["final_positions"]) - ref[r["j_source"]], axis=1).max())
+        base = ref[(r["scenario"], r["j_source"])]
         conv = r["convergence_time_s"]
-        out.append(f"| {r['body']} | {r['j_source']} | {'yes' if r['connected_throughout'] else 'NO'} | "
-                   f"{r['lambda2_min']:.3f} | {100 * r['spacing_error_median_tail']:.2f} % | "
-                   f"{100 * r['estimate_error_median_tail']:.2f} % | "
-                   f"{'-' if conv is None else f'{conv:.2f}'} | {r['settle_s']:.2f} | {dev:.2f} |")
+        out.append(f"| {r['scenario']} | {r['body']} | {r['j_source']} | "
+                   f"{'yes' if r['connected_throughout'] else 'NO'} | {r['lambda2_min']:.3f} | "
+                   f"{100 * r['spacing_error_median_tail']:.2f} % | {100 * r['estimate_error_median_tail']:.2f} % | "
+                   f"{'-' if conv is None else f'{conv:.2f}'} | {r['spacing_settled_s']:.2f} | "
+                   f"{shape_change(r['final_positions'], base['final_positions']):.2f} | "
+                   f"{r['speed_max_sampled']:.1f} |")
     return "\n".join(out)
 
 
@@ -76,7 +106,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results.json"))
     ap.add_argument("--jobs", type=int, default=2)
     a = ap.parse_args()
-    jobs = [(b, s, a.duration) for s in SOURCES for b in BODIES]
+    jobs = [(c, b, s, a.duration) for c in SCENARIOS for s in SOURCES for b in BODIES]
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(one, jobs))
     a.out.write_text(json.dumps({"duration_s": a.duration, "rows": rows}, indent=1,

@@ -1,0 +1,92 @@
+"""Cost of the agents' components (issue 15). Prints figures; not a test.
+
+    python experiments/bench/bench_agents.py [--base DIR] [--horizon 3] [--repeats 5]
+
+Every figure is the wall time of the paper scenario (10 agents, dt = 1 ms, 1 kHz
+beacons, J from the model) run in a fresh process pinned to one core, after a warm-up
+run there that loads the compiled kernels; the variants are interleaved, repeated, and
+the least of each is kept (the machine is shared: the load average is printed before
+and after).
+
+* ``--base DIR``: a checkout of the code before the components (for example
+  ``git archive <commit> | tar -x -C DIR``): its default run against this one's, the
+  cost of the built-in path;
+* this code: the built-in ``paper`` (compiled in the tick) against the same eq. (10)
+  written in plain Python against the observation (``cosim.model.controllers:Paper``,
+  which gives the same run bit for bit), the compiled ``potential`` (a ``jit = True``
+  controller) and the ``double`` and ``unicycle`` bodies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+CHILD = """
+import json, os, sys, time
+if hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+from cosim import config
+from cosim.sim.kernel import Simulation
+sets = json.loads(sys.argv[1])
+Simulation(config.resolve({}, ["sim.duration=0.05", *sets])).run()  # load the compiled kernels
+sim = Simulation(config.resolve({}, sets))
+t0 = time.perf_counter()
+sim.run()
+print(json.dumps(time.perf_counter() - t0))
+"""
+
+VARIANTS: dict[str, list[str]] = {
+    "paper (built in, compiled)": [],
+    "paper in plain Python (user code)": ['agent.controller="cosim.model.controllers:Paper"'],
+    "potential (jit = True)": ['agent.controller="potential"'],
+    "double integrator": ['agent.dynamics="double"'],
+    "unicycle": ['agent.dynamics="unicycle"'],
+}
+
+
+def wall(root: Path, sets: list[str]) -> float:
+    env = {**os.environ, "PYTHONPATH": str(root), "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+    out = subprocess.run([sys.executable, "-c", CHILD, json.dumps(sets)], env=env, check=True,
+                         capture_output=True, text=True, timeout=3600)
+    return float(json.loads(out.stdout.strip().splitlines()[-1]))
+
+
+def load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--base", type=Path, help="a checkout of the code before the components")
+    ap.add_argument("--horizon", type=float, default=3.0, help="simulated seconds per run")
+    ap.add_argument("--repeats", type=int, default=5)
+    a = ap.parse_args()
+    common = [f"sim.duration={a.horizon}"]
+    runs: dict[str, tuple[Path, list[str]]] = {}
+    if a.base is not None:
+        runs["before the components: paper"] = (a.base.resolve(), [])
+    runs.update({k: (ROOT, v) for k, v in VARIANTS.items()})
+    print(f"load average before: {load()}")
+    times: dict[str, list[float]] = {k: [] for k in runs}
+    for _ in range(a.repeats):
+        for name, (root, sets) in runs.items():
+            times[name].append(wall(root, [*common, *sets]))
+    print(f"load average after: {load()}")
+    ref = min(times["paper (built in, compiled)"])
+    print(f"\npaper scenario, {a.horizon:g} s simulated, least of {a.repeats} runs, one core each\n")
+    print("| agents | wall (s), least | median | vs built-in paper |")
+    print("| --- | --- | --- | --- |")
+    for name, ts in times.items():
+        ts = sorted(ts)
+        print(f"| {name} | {ts[0]:.3f} | {ts[len(ts) // 2]:.3f} | {ts[0] / ref:.3f}x |")
+
+
+if __name__ == "__main__":
+    main()
