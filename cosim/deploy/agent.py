@@ -156,6 +156,8 @@ class AgentProcess:
             self.log(f"process {self.proc}: {e}")
             sim.complete = False
             res = sim.result(metrics=False)
+        if sim.error is not None:  # a component failed (cosim.model.components): the run stopped there
+            self.log(f"process {self.proc}: {sim.error}")
         wall = time.perf_counter() - t_start
         tr.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
         tr.stats.extra["main_cpu_s"] = time.thread_time() - main0  # the simulation's thread alone

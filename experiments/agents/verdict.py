@@ -71,7 +71,8 @@ def one(args: tuple[str, str, str, float]) -> dict[str, Any]:
             "spacing_error_median_tail": s["spacing_error_median_tail"],
             "estimate_error_median_tail": s["estimate_error_median_tail"],
             "convergence_time_s": s["convergence_time_s"], "spacing_settled_s": settle_time(ts["t"], m),
-            "speed_max_sampled": float(v.max()), "final_positions": p[-1].tolist(), "wall_s": s["wall_time_s"]}
+            "speed_max_sampled": float(v.max()), "final_positions": p[-1].tolist(), "wall_s": s["wall_time_s"],
+            "t": ts["t"][::10].tolist(), "spacing_error": m[::10].tolist()}
 
 
 def shape_change(a: list[list[float]], b: list[list[float]]) -> float:
@@ -100,6 +101,30 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
+def figure(rows: list[dict[str, Any]], path: Path) -> None:
+    """The median spacing error against time, one panel per scenario and J source."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for ax, (scen, src) in zip(axes.ravel(), [(c, s) for c in SCENARIOS for s in SOURCES], strict=True):
+        for r in rows:
+            if r["scenario"] == scen and r["j_source"] == src:
+                ax.plot(r["t"], 100 * np.asarray(r["spacing_error"], dtype=float), label=r["body"], lw=1)
+        ax.set_title(f"{scen}, J from {src}")
+        ax.set_ylabel("median |r_ij - r*| / r*, %")
+        ax.set_yscale("log")
+        ax.grid(True, which="both", alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t, s")
+    axes[0, 0].legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds of each run")
@@ -111,6 +136,7 @@ def main() -> None:
         rows = list(ex.map(one, jobs))
     a.out.write_text(json.dumps({"duration_s": a.duration, "rows": rows}, indent=1,
                                 default=lambda x: None if isinstance(x, float) and math.isnan(x) else x) + "\n")
+    figure(rows, a.out.with_name("figures") / "spacing_error.png")
     print(table(rows))
 
 
