@@ -119,6 +119,30 @@ def test_potential_pulls_like_eq10_near_the_command_and_holds_the_link_near_the_
     assert potential_pull(30.0, r_c, delta) < 0  # repulsive inside the command
 
 
+def _obs(own: list[float], links: list[tuple[float, float, float]]) -> Observation:
+    """A hand-made observation: neighbours at (x, y) with commanded spacing r_c, all links."""
+    nb = np.zeros((len(links), len(Nbr)))
+    for q, (x, y, rc) in enumerate(links):
+        nb[q, [Nbr.SENDER, Nbr.X, Nbr.Y, Nbr.PX, Nbr.PY, Nbr.LINK, Nbr.R_CMD]] = [q + 1, x, y, x, y, 1.0, rc]
+    return Observation(t=0.0, agent=0, own=np.array(own), state=np.array(own[:2]), nbrs=nb)
+
+
+def test_paper_and_potential_on_a_hand_made_observation() -> None:
+    from cosim.model.control import ControlParams, velocity
+    from cosim.model.controllers import Paper, Potential
+
+    links = [(30.0, 40.0, 60.0), (-80.0, 0.0, 70.0), (0.0, -65.0, 65.0)]
+    obs = _obs([0.0, 0.0, 0.0, 0.0], links)
+    want = velocity(np.zeros(2), np.array([[x, y] for x, y, _ in links]), np.array([rc for *_, rc in links]),
+                    ControlParams(mu=50.0))
+    assert Paper(mu=50.0).command(obs) == pytest.approx(tuple(want), rel=1e-12)
+    one = _obs([0.0, 0.0, 0.0, 0.0], [(90.0, 0.0, 60.0)])  # one link, stretched to 90 m of a 100 m range
+    ux, uy = Potential(mu=50.0, range=100.0).command(one)
+    assert uy == 0.0 and ux == pytest.approx(50.0 / 2 * potential_pull(90.0, 60.0, 100.0))
+    assert ux > Paper(mu=50.0).command(one)[0] > 0  # both attract; the potential harder near the range
+    assert Potential(mu=50.0, range=100.0).command(_obs([0.0, 0.0, 0.0, 0.0], [])) == (0.0, 0.0)
+
+
 def test_the_registry_lists_every_built_in_component() -> None:
     assert CP.BUILTIN["agent.dynamics"] == ("single", "double", "unicycle")
     assert CP.BUILTIN["agent.controller"] == ("paper", "potential")
