@@ -39,6 +39,7 @@ SOURCES = ("model", "packets")
 SCENARIOS = {"paper": [], "chain": ['scenario.name="chain"', "scenario.n=6"]}
 BAND = 0.01  #: the spacing has settled once its median error stays within this (of r*) of its final value
 TAIL_S = 2.0
+REACH = 0.05  #: "reaches r*": the median spacing error first within this
 
 
 def spacing_error(ts: dict[str, np.ndarray], r_star: float) -> np.ndarray:
@@ -75,6 +76,13 @@ def one(args: tuple[str, str, str, float]) -> dict[str, Any]:
             "t": ts["t"][::10].tolist(), "spacing_error": m[::10].tolist()}
 
 
+def first_within(r: dict[str, Any], band: float = REACH) -> float | None:
+    """The first time (s, to 0.1 s) the median spacing error is within ``band`` of r*."""
+    m = np.asarray(r["spacing_error"], dtype=float)
+    hit = np.flatnonzero(m <= band)
+    return float(r["t"][hit[0]]) if hit.size else None
+
+
 def shape_change(a: list[list[float]], b: list[list[float]]) -> float:
     """The largest change of a pairwise distance between two formations, m (blind to a
     rigid motion of the whole team, which nothing in the scheme holds)."""
@@ -87,15 +95,16 @@ def shape_change(a: list[list[float]], b: list[list[float]]) -> float:
 def table(rows: list[dict[str, Any]]) -> str:
     ref = {(r["scenario"], r["j_source"]): r for r in rows if r["body"] == "single"}
     out = ["| scenario | body | J from | connected | lambda2 min | spacing error (tail) | r_hat error (tail) | "
-           "r_hat converged (s) | spacing settled (s) | shape vs single (m) | fastest (m/s) |",
-           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+           "r_hat converged (s) | spacing within 5 % (s) | spacing settled (s) | shape vs single (m) | fastest (m/s) |",
+           "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         base = ref[(r["scenario"], r["j_source"])]
-        conv = r["convergence_time_s"]
+        conv, reach = r["convergence_time_s"], first_within(r)
         out.append(f"| {r['scenario']} | {r['body']} | {r['j_source']} | "
                    f"{'yes' if r['connected_throughout'] else 'NO'} | {r['lambda2_min']:.3f} | "
                    f"{100 * r['spacing_error_median_tail']:.2f} % | {100 * r['estimate_error_median_tail']:.2f} % | "
-                   f"{'-' if conv is None else f'{conv:.2f}'} | {r['spacing_settled_s']:.2f} | "
+                   f"{'-' if conv is None else f'{conv:.2f}'} | {'-' if reach is None else f'{reach:.1f}'} | "
+                   f"{r['spacing_settled_s']:.2f} | "
                    f"{shape_change(r['final_positions'], base['final_positions']):.2f} | "
                    f"{r['speed_max_sampled']:.1f} |")
     return "\n".join(out)
@@ -130,7 +139,13 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=30.0, help="simulated seconds of each run")
     ap.add_argument("--out", type=Path, default=Path(__file__).with_name("results.json"))
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--table", action="store_true", help="print the table and redraw the figure from --out")
     a = ap.parse_args()
+    if a.table:
+        rows = json.loads(a.out.read_text())["rows"]
+        figure(rows, a.out.with_name("figures") / "spacing_error.png")
+        print(table(rows))
+        return
     jobs = [(c, b, s, a.duration) for c in SCENARIOS for s in SOURCES for b in BODIES]
     with ProcessPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(one, jobs))
