@@ -83,8 +83,8 @@ def _schedule(x: list[Any]) -> str | None:
 
 def _component(builtin: Any) -> Check:
     def check(x: str) -> str | None:
-        if x in builtin or (":" in x and all(x.partition(":")[::2])) or (x and x.isidentifier()):
-            return None
+        if x in builtin or (":" in x and all(x.partition(":")[::2])) or (x and not any(c.isspace() or c == ":" for c in x)):
+            return None  # a built-in name, module:attribute, or an entry point's name
         return f"must be one of {sorted(builtin)}, 'package.module:attribute' or an entry point's name"
     return check
 

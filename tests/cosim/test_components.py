@@ -175,8 +175,8 @@ def test_a_user_controller_registered_as_an_entry_point(user: str, tmp_path: Pat
     dist = tmp_path / "mycomponents-1.0.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: mycomponents\nVersion: 1.0\n")
-    (dist / "entry_points.txt").write_text(f"[cosim.components]\nhalf = {user}:Half\n")
-    assert_identical(_run(['agent.controller="half"']), _run([f'agent.controller="{user}:Half"']))
+    (dist / "entry_points.txt").write_text(f"[cosim.components]\nhalf-law = {user}:Half\n")
+    assert_identical(_run(['agent.controller="half-law"']), _run([f'agent.controller="{user}:Half"']))
 
 
 @pytest.mark.parametrize(("sets", "says"), [
