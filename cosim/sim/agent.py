@@ -107,6 +107,7 @@ class Agent:
         self._parts = p.parts
         self._ctl = CP.controller(p.parts)  # None: eq. 10, inside the compiled tick
         self._dyn = CP.dynamics(p.parts)  # None: the single integrator, inline
+        self._plain = self._ctl is None and self._dyn is None
         self.body = np.array([float(x0[0]), float(x0[1])])  #: its body's state (cosim.model.dynamics)
         self._u = np.zeros(2)  # the velocity command held over the tick (other dynamics than single)
         if self._dyn is not None:
@@ -241,6 +242,11 @@ class Agent:
                 self._grow(need)
         g = self.G
         t = tick * self.p.dt
+        if self._plain:  # the paper's agent: all in the compiled tick
+            K.tick(g, self.S, self.O, self.W, self.slot_of, self.linkp, inbox, self._pa, self._ep, self._pe, t)
+            if self.override is not None:
+                self.override(self, tick)
+            return
         own = (g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY])  # its velocity over the last tick
         K.tick(g, self.S, self.O, self.W, self.slot_of, self.linkp, inbox, self._pa, self._ep, self._pe, t)
         if self._ctl is not None:
@@ -248,7 +254,7 @@ class Agent:
         if self.override is not None:
             self.override(self, tick)
         if self._dyn is not None:  # the command is held over the tick; beacons report the velocity
-            self._u[0], self._u[1] = g[Own.UX], g[Own.UY]
+            self._u = np.array([g[Own.UX], g[Own.UY]])
             g[Own.UX], g[Own.UY] = own[2], own[3]
 
     # -- components (cosim.model.components) -----------------------------------------

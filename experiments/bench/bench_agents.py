@@ -1,6 +1,6 @@
 """Cost of the agents' components (issue 15). Prints figures; not a test.
 
-    python experiments/bench/bench_agents.py [--base DIR] [--horizon 3] [--repeats 5]
+    python experiments/bench/bench_agents.py [--base DIR] [--code DIR] [--horizon 3] [--repeats 5]
 
 Every figure is the wall time of the paper scenario (10 agents, dt = 1 ms, 1 kHz
 beacons, J from the model) run in a fresh process pinned to one core, after a warm-up
@@ -65,6 +65,7 @@ def load() -> str:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--base", type=Path, help="a checkout of the code before the components")
+    ap.add_argument("--code", type=Path, default=ROOT, help="the code with the components (default: this checkout)")
     ap.add_argument("--horizon", type=float, default=3.0, help="simulated seconds per run")
     ap.add_argument("--repeats", type=int, default=5)
     a = ap.parse_args()
@@ -72,7 +73,7 @@ def main() -> None:
     runs: dict[str, tuple[Path, list[str]]] = {}
     if a.base is not None:
         runs["before the components: paper"] = (a.base.resolve(), [])
-    runs.update({k: (ROOT, v) for k, v in VARIANTS.items()})
+    runs.update({k: (a.code.resolve(), v) for k, v in VARIANTS.items()})
     print(f"load average before: {load()}")
     times: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(a.repeats):
