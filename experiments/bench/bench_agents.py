@@ -4,9 +4,10 @@
 
 Every figure is the wall time of the paper scenario (10 agents, dt = 1 ms, 1 kHz
 beacons, J from the model) run in a fresh process pinned to one core, after a warm-up
-run there that loads the compiled kernels; the variants are interleaved, repeated, and
-the least of each is kept (the machine is shared: the load average is printed before
-and after).
+run there that loads the compiled kernels; the variants are interleaved and repeated.
+The figure compared is the run's CPU time (``time.process_time``), least and median
+over the repeats: on a shared machine the wall time measures the others' load too (it
+is printed as well, with the load average before and after).
 
 * ``--base DIR``: a checkout of the code before the components (for example
   ``git archive <commit> | tar -x -C DIR``): its default run against this one's, the
@@ -26,6 +27,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[2]
 
 CHILD = """
@@ -37,9 +40,9 @@ from cosim.sim.kernel import Simulation
 sets = json.loads(sys.argv[1])
 Simulation(config.resolve({}, ["sim.duration=0.05", *sets])).run()  # load the compiled kernels
 sim = Simulation(config.resolve({}, sets))
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 sim.run()
-print(json.dumps(time.perf_counter() - t0))
+print(json.dumps([time.perf_counter() - t0, time.process_time() - c0]))
 """
 
 VARIANTS: dict[str, list[str]] = {
@@ -51,11 +54,13 @@ VARIANTS: dict[str, list[str]] = {
 }
 
 
-def wall(root: Path, sets: list[str]) -> float:
+def measure(root: Path, sets: list[str]) -> tuple[float, float]:
+    """Wall and CPU seconds of one run of ``sets`` with the code at ``root``."""
     env = {**os.environ, "PYTHONPATH": str(root), "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
     out = subprocess.run([sys.executable, "-c", CHILD, json.dumps(sets)], env=env, check=True,
                          capture_output=True, text=True, timeout=3600)
-    return float(json.loads(out.stdout.strip().splitlines()[-1]))
+    w, c = json.loads(out.stdout.strip().splitlines()[-1])
+    return float(w), float(c)
 
 
 def load() -> str:
@@ -75,18 +80,23 @@ def main() -> None:
         runs["before the components: paper"] = (a.base.resolve(), [])
     runs.update({k: (a.code.resolve(), v) for k, v in VARIANTS.items()})
     print(f"load average before: {load()}")
-    times: dict[str, list[float]] = {k: [] for k in runs}
+    walls: dict[str, list[float]] = {k: [] for k in runs}
+    cpus: dict[str, list[float]] = {k: [] for k in runs}
     for _ in range(a.repeats):
         for name, (root, sets) in runs.items():
-            times[name].append(wall(root, [*common, *sets]))
+            w, c = measure(root, [*common, *sets])
+            walls[name].append(w)
+            cpus[name].append(c)
     print(f"load average after: {load()}")
-    ref = min(times["paper (built in, compiled)"])
-    print(f"\npaper scenario, {a.horizon:g} s simulated, least of {a.repeats} runs, one core each\n")
-    print("| agents | wall (s), least | median | vs built-in paper |")
-    print("| --- | --- | --- | --- |")
-    for name, ts in times.items():
-        ts = sorted(ts)
-        print(f"| {name} | {ts[0]:.3f} | {ts[len(ts) // 2]:.3f} | {ts[0] / ref:.3f}x |")
+    ref = "paper (built in, compiled)"
+    print(f"\npaper scenario, {a.horizon:g} s simulated, {a.repeats} runs each, one core each; CPU s of the run\n")
+    print("| agents | CPU (s), least | CPU, median | vs built-in paper (least / median) | wall (s), median |")
+    print("| --- | --- | --- | --- | --- |")
+    med = {k: float(np.median(v)) for k, v in cpus.items()}
+    for name in runs:
+        c = cpus[name]
+        print(f"| {name} | {min(c):.3f} | {med[name]:.3f} | {min(c) / min(cpus[ref]):.3f}x / "
+              f"{med[name] / med[ref]:.3f}x | {float(np.median(walls[name])):.3f} |")
 
 
 if __name__ == "__main__":
