@@ -122,6 +122,9 @@ def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s:
                           medium=_medium([x["medium"] for x in local if "medium" in x]))
     if dropped:
         s["samples_dropped"] = dropped
+    errors = [x["error"] for x in local if isinstance(x.get("error"), str)]
+    if errors:  # a component failed in a process (cosim.model.components): why the run stopped early
+        s["error"] = "; ".join(errors)
     return Result(cfg, s, ts)
 
 

@@ -228,6 +228,12 @@ class WindowTransport(Hosting):
                 self._keep_positions(self._end - 1)
             self._boundary(self._end, last=True)
 
+    def stop(self, reason: str) -> None:
+        """Stop the run at the end of this window (a hosted agent's component failed): the
+        window's batch, sent by :meth:`flush`, carries :data:`cosim.net.wire.FLAG_STOP`,
+        so every process stops at the same boundary instead of waiting for the next."""
+        self._stop_reason = self._stop_reason or reason
+
     def _keep_positions(self, tick: int) -> None:
         """Keep the hosted agents' true positions at ``tick`` (a tick of the window being run)."""
         k = tick - self._start

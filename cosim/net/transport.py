@@ -125,6 +125,10 @@ class Transport(Protocol):
     def in_flight(self) -> int:
         """(packet, receiver) pairs decided delivered and not yet seen."""
 
+    def stop(self, reason: str) -> None:
+        """The run stops early here, for ``reason`` (a component failed): a transport
+        shared with other processes tells them, so that they stop at the same point."""
+
     def close(self) -> None:
         """Release resources (sessions, sockets)."""
 
@@ -154,6 +158,9 @@ class Hosting:
     def in_flight(self) -> int:
         """(packet, receiver) pairs decided delivered and not yet seen."""
         return len(self.ring) + self.ring.open_count()
+
+    def stop(self, reason: str) -> None:
+        """Nothing to tell: the run is in this process alone."""
 
 
 class InProcess(Hosting):

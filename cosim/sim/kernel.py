@@ -184,6 +184,7 @@ class Simulation:
         except ComponentError as e:  # user code failed: the run stops where it was, its outputs kept
             self.complete = False
             self.error = str(e)
+            self.transport.stop(self.error)  # in a deployment, the other processes stop with it
         return self.result(metrics)
 
     def close(self) -> None:

@@ -33,6 +33,13 @@ class Damped:
             uy += pull * dy / r
         g = self.mu / (1.0 + links.shape[0])
         return g * ux, g * uy
+
+
+class Boom:
+    def command(self, obs):
+        if obs.t >= 0.05 and obs.agent == 7:
+            raise ZeroDivisionError("my law divided by zero")
+        return 0.0, 0.0
 """
 
 
@@ -49,3 +56,23 @@ def test_a_user_controller_in_two_processes_equals_in_process(tmp_path: Path, mo
     assert_identical(a, b)
     plain = run_closed(config.resolve({}, ["sim.duration=0.3", 'agent.dynamics="double"']))
     assert not np.array_equal(a.timeseries["positions"], plain.timeseries["positions"])  # the user's law ran
+
+
+def test_a_user_controller_failing_in_one_process_stops_every_process_at_once(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Agent 7's controller raises at t = 0.05 s in process 1 of 2: its window's batch
+    tells the other process to stop there too, so nobody waits for a batch that will not
+    come (no process is lost), and the merged summary says which component of which
+    agent failed, with ``complete: false``."""
+    name = f"law_{uuid.uuid4().hex[:8]}"
+    (tmp_path / f"{name}.py").write_text(textwrap.dedent(LAW))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")]))
+    cfg = config.resolve({}, ["sim.duration=1.0", f'agent.controller="{name}:Boom"', "deploy.timeout_s=60"])
+    b = deploy(cfg, 2, log_dir=tmp_path / "logs")
+    s = b.summary
+    assert s["complete"] is False and s["deploy"]["lost_agents"] == []
+    assert s["error"] == (f"agent.controller '{name}:Boom' of agent 7 failed at t = 0.05 s: "
+                          "ZeroDivisionError: my law divided by zero")
+    assert s["sim_time_s"] < 0.1  # both processes stopped at the failure's window, not at the horizon
+
