@@ -152,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
 def make_pacer(factor: float | None, dt: float, prog: str) -> Pacer | None:
     """The pacer of ``--realtime FACTOR`` (None without the flag), which warns once, early
     in the run, when the run is too slow to keep that pace; a bad factor is bad input."""
-    from cosim.sim.pacing import HEADROOM, Pacer
+    from cosim.sim.pacing import HEADROOM, SPIN_S, Pacer
 
     if factor is None:
         return None
@@ -162,7 +162,7 @@ def make_pacer(factor: float | None, dt: float, prog: str) -> Pacer | None:
                              f"--realtime {factor:g}: it will fall behind the wall clock (see summary realtime)")
 
     try:
-        return Pacer(dt, factor, on_slow=slow)
+        return Pacer(dt, factor, on_slow=slow, spin_s=SPIN_S)
     except ValueError as e:  # the pacer's own check of the factor
         raise config.ConfigError(str(e)) from None
 

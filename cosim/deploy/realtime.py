@@ -36,11 +36,12 @@ SETTLE_S = 0.5
 
 class WindowPacer:
     """Paces windows of ticks of ``dt`` (s) at ``factor`` times the wall clock, tick 0 due
-    at ``t0`` (of ``clock``; ``clock`` and ``sleep`` are the wall clock's, s, replaceable in tests)."""
+    at ``t0`` (of ``clock``; ``clock`` and ``sleep`` are the wall clock's, s, replaceable in tests;
+    ``spin_s``: :attr:`cosim.sim.pacing.Pacer.spin_s`)."""
 
     def __init__(self, dt: float, factor: float, t0: float, clock: Callable[[], float] = time.perf_counter,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
-        self.pacer = Pacer(dt, factor, clock=clock, sleep=sleep)
+                 sleep: Callable[[float], None] = time.sleep, spin_s: float = 0.0) -> None:
+        self.pacer = Pacer(dt, factor, clock=clock, sleep=sleep, spin_s=spin_s)
         self.pacer.start_at(t0)
         self.clock = clock
         self.dt = dt

@@ -48,6 +48,7 @@ from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
 from cosim.net.transport import Hosting, Rows
+from cosim.sim.pacing import SPIN_S
 
 HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
 
@@ -199,7 +200,7 @@ class WindowTransport(Hosting):
         if self.plan.realtime is not None and t0_wall is not None:
             self._t0 = time.perf_counter() + (t0_wall - time.time())
             self._step = self.dt / self.plan.realtime
-            self.pacer = WindowPacer(self.dt, self.plan.realtime, self._t0)
+            self.pacer = WindowPacer(self.dt, self.plan.realtime, self._t0, spin_s=SPIN_S)
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:

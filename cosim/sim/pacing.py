@@ -15,6 +15,7 @@ beacon is delivered by simulated time whatever the wall clock does).
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -26,6 +27,9 @@ GRANULE_S = 0.005
 CALIBRATION_S = 0.2
 #: the unpaced speed, in multiples of the factor, below which a run will fall behind
 HEADROOM = 1.5
+#: a wait sleeps until this long before its deadline, then yields the CPU until it is due, s:
+#: a sleeping process is woken late by the scheduler (0.1 ms idle, 1 to 4 ms under load)
+SPIN_S = 0.002
 
 
 @dataclass
@@ -37,6 +41,10 @@ class Pacer:
     factor: float = 1.0
     clock: Callable[[], float] = time.perf_counter
     sleep: Callable[[float], None] = time.sleep
+    #: the last part of a wait is spent yielding the CPU (``yield_``, then the clock again)
+    #: rather than asleep, s (0: sleep the whole wait; real-time runs take :data:`SPIN_S`)
+    spin_s: float = 0.0
+    yield_: Callable[[], None] = os.sched_yield
     missed_ticks: int = 0
     ticks: int = 0
     max_lag_s: float = 0.0
@@ -77,10 +85,19 @@ class Pacer:
         now = self.clock()
         if self._t0 is None:
             self._t0, self._k0 = now, tick
-        wait = self.deadline(tick) - now
-        if wait > 0:
-            self.sleep(wait)
+        self.wait_until(self.deadline(tick), now)
         self._began = self.clock()
+
+    def wait_until(self, due: float, now: float | None = None) -> None:
+        """Return at wall time ``due`` (of :attr:`clock`) or at once if it is past: asleep
+        until :attr:`spin_s` before it, then yielding the CPU until it comes."""
+        now = self.clock() if now is None else now
+        if due - now > self.spin_s:
+            self.sleep(due - now - self.spin_s)
+            now = self.clock()
+        while now < due:
+            self.yield_()
+            now = self.clock()
 
     def after(self, first: int, end: int) -> None:
         """Ticks ``first`` to ``end - 1`` are computed. Each is taken to have started

@@ -81,6 +81,43 @@ def test_a_bad_factor_is_refused(factor: float) -> None:
         Pacer(1e-3, factor)
 
 
+class SpinClock(FakeClock):
+    """A fake clock whose sleep wakes ``late`` s after it was asked to, and whose yield
+    takes ``step`` s."""
+
+    def __init__(self, late: float, step: float = 1e-5) -> None:
+        super().__init__()
+        self.late, self.step, self.yields = late, step, 0
+
+    def sleep(self, s: float) -> None:
+        super().sleep(s + self.late)
+
+    def yield_(self) -> None:
+        self.yields += 1
+        self.t += self.step
+
+
+@pytest.mark.parametrize("late", [0.0, 1e-4, 1.5e-3])
+def test_a_wait_sleeps_short_of_its_deadline_then_yields_until_it_is_due(late: float) -> None:
+    c = SpinClock(late)
+    p = Pacer(1e-3, clock=c, sleep=c.sleep, spin_s=2e-3, yield_=c.yield_)
+    p.wait_until(c.t + 0.010)
+    assert c.slept == pytest.approx(0.008 + late)  # asleep until 2 ms before, however late it woke
+    assert c.t == pytest.approx(100.010, abs=c.step)  # due, give or take one yield
+    assert c.t >= 100.010 and c.yields == pytest.approx((0.002 - late) / c.step, abs=1)
+    before = (c.t, c.slept, c.yields)
+    p.wait_until(c.t - 0.001)  # already past: returns at once
+    p.wait_until(c.t + 0.001)  # nearer than spin_s: no sleep, yields alone
+    assert c.slept == before[1] and c.t == pytest.approx(before[0] + 0.001, abs=c.step)
+
+
+def test_without_a_spin_a_wait_is_one_sleep() -> None:
+    c = SpinClock(late=0.0)
+    p = Pacer(1e-3, clock=c, sleep=c.sleep, yield_=c.yield_)  # spin_s = 0: the default
+    p.wait_until(c.t + 0.010)
+    assert c.slept == pytest.approx(0.010) and c.yields == 0
+
+
 def test_a_paced_run_is_the_unpaced_run(tmp_path: Path) -> None:
     sets = ["--set", "sim.duration=0.3", "--set", "esc.j_source=packets", "--quiet", "--no-figures"]
     assert main(["run", *sets, "--out", str(tmp_path / "free")]) == 0
@@ -90,7 +127,11 @@ def test_a_paced_run_is_the_unpaced_run(tmp_path: Path) -> None:
     rt = pace.pop("realtime")
     assert "realtime" not in free
     assert rt["factor"] == 4.0 and rt["ticks"] == 299  # the first tick is not paced
-    assert pace["wall_time_s"] >= 0.299 / 4  # it waited for the wall clock
+    # it waited for the wall clock: no chunk starts before it is due, so the last one
+    # (from tick 1 + n chunk) starts n chunk dt / 4 after the first (what a wait guarantees,
+    # however fast the machine computes)
+    chunk = Pacer(1e-3, 4.0).chunk
+    assert pace["wall_time_s"] >= (298 // chunk) * chunk * 1e-3 / 4
     for k in ("wall_time_s", "rtf"):
         free.pop(k), pace.pop(k)
     assert free == pace
