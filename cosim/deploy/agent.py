@@ -40,6 +40,10 @@ def _nolog(_: str) -> None:
     return None
 
 
+def _drop(_: Any) -> None:
+    return None
+
+
 class AgentProcess:
     """One agent process of run ``run_id`` hosting ``agents``; ``secret``: the run's
     (:mod:`cosim.net.auth`), the coordinator's."""
@@ -101,6 +105,8 @@ class AgentProcess:
                 z.declare_subscriber(self.keys.win("*"), zsession.queue_handler(self.q, "win"),
                                      allowed_origin=zenoh.Locality.REMOTE),
                 z.declare_subscriber(self.keys.status("coordinator"), zsession.queue_handler(self.q, "coord")),
+                # the others' warm-up puts (cosim.deploy.sync.warm_path): a route to take them, never read
+                z.declare_subscriber(self.keys.warm("*"), _drop, allowed_origin=zenoh.Locality.REMOTE),
                 z.liveliness().declare_subscriber(self.keys.alive("coordinator"),
                                                   zsession.liveliness_handler(self.q, "live"), history=True),
             ]

@@ -51,6 +51,27 @@ from cosim.net.transport import Hosting, Rows
 from cosim.sim.pacing import SPIN_S
 
 HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
+#: a warm-up put's size, bytes: above zenoh's shared-memory threshold (3 KiB by default)
+WARM_BYTES = 8192
+WARM_EVERY_S = 0.01  #: warm-up puts this often, s (wall)
+WARM_MARGIN_S = 0.03  #: the warm-up ends this long before tick 0 is due, s (wall)
+
+
+def warm_path(session: Any, key: str, until: float, clock: Callable[[], float] = time.perf_counter,
+              sleep: Callable[[float], None] = time.sleep) -> int:
+    """Before a real-time run's clock starts: put :data:`WARM_BYTES` on ``key`` (which the
+    other processes subscribe to and drop unread) every :data:`WARM_EVERY_S` until
+    ``until`` (of ``clock``); returns how many. zenoh sets up its shared memory at a
+    session's first put above its threshold to a peer (6 to 40 ms of CPU in the putting
+    thread, measured), which was a process's batch of window 1 or 2: now it comes before
+    the clock, and the path is in use when the first window is due."""
+    payload = bytes(WARM_BYTES)
+    n = 0
+    while clock() < until:
+        session.put(key, payload)
+        n += 1
+        sleep(max(0.0, min(WARM_EVERY_S, until - clock())))
+    return n
 
 
 @dataclass
@@ -201,6 +222,7 @@ class WindowTransport(Hosting):
             self._t0 = time.perf_counter() + (t0_wall - time.time())
             self._step = self.dt / self.plan.realtime
             self.pacer = WindowPacer(self.dt, self.plan.realtime, self._t0, spin_s=SPIN_S)
+            warm_path(self.session, self.keys.warm(self.plan.proc), self._t0 - WARM_MARGIN_S)
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
@@ -213,10 +235,10 @@ class WindowTransport(Hosting):
             self._keep_positions(tick - 1)  # true positions at send time tick - 1
         if tick == self._end and tick > 0:
             self._boundary(tick)  # at once: the exchange is done in the slack before the next window is due
+        if tick >= self._next_status:  # before the wait: once due, a window's ticks run at once
+            self._status(tick)
         if self.pacer is not None and tick == self._start:
             self.pacer.begin(tick)  # a window starts when it is due
-        if tick >= self._next_status:
-            self._status(tick)
         self.ring.open(tick)
 
     def flush(self) -> None:

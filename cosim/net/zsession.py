@@ -234,6 +234,11 @@ class Keys:
         """Control messages (JSON), coordinator to agent processes."""
         return f"{self.root}/ctl"
 
+    def warm(self, proc: int | str) -> str:
+        """Warm-up puts of a real-time process, before its clock starts (never read:
+        :func:`cosim.deploy.sync.warm_path`)."""
+        return f"{self.root}/warm/{proc}"
+
     def hello(self, proc: int | str) -> str:
         """Agent process to coordinator: JSON (hello, ready, error)."""
         return f"{self.root}/hello/{proc}"

@@ -15,7 +15,6 @@ beacon is delivered by simulated time whatever the wall clock does).
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -27,9 +26,17 @@ GRANULE_S = 0.005
 CALIBRATION_S = 0.2
 #: the unpaced speed, in multiples of the factor, below which a run will fall behind
 HEADROOM = 1.5
-#: a wait sleeps until this long before its deadline, then yields the CPU until it is due, s:
-#: a sleeping process is woken late by the scheduler (0.1 ms idle, 1 to 4 ms under load)
+#: a wait sleeps until this long before its deadline, then naps until it is due, s: a
+#: long sleep is woken late by the scheduler (0.1 ms on an idle machine, 1 to 4 ms under load)
 SPIN_S = 0.002
+
+
+def nap() -> None:
+    """The shortest sleep (``time.sleep(0)``: the kernel's timer slack, about 50 us on
+    Linux): the GIL and the CPU are free meanwhile, and the wake-up is prompt. Under load
+    it wakes in time more often than :func:`os.sched_yield`, which hands the CPU to any
+    runnable process for its whole slice (measured: cosim/docs/performance.md)."""
+    time.sleep(0)
 
 
 @dataclass
@@ -41,10 +48,10 @@ class Pacer:
     factor: float = 1.0
     clock: Callable[[], float] = time.perf_counter
     sleep: Callable[[float], None] = time.sleep
-    #: the last part of a wait is spent yielding the CPU (``yield_``, then the clock again)
-    #: rather than asleep, s (0: sleep the whole wait; real-time runs take :data:`SPIN_S`)
+    #: the last part of a wait is spent napping (``yield_``, then the clock again, until
+    #: due) rather than in one sleep, s (0: one sleep; real-time runs take :data:`SPIN_S`)
     spin_s: float = 0.0
-    yield_: Callable[[], None] = os.sched_yield
+    yield_: Callable[[], None] = nap
     missed_ticks: int = 0
     ticks: int = 0
     max_lag_s: float = 0.0
@@ -90,7 +97,7 @@ class Pacer:
 
     def wait_until(self, due: float, now: float | None = None) -> None:
         """Return at wall time ``due`` (of :attr:`clock`) or at once if it is past: asleep
-        until :attr:`spin_s` before it, then yielding the CPU until it comes."""
+        until :attr:`spin_s` before it, then napping (:attr:`yield_`) until it comes."""
         now = self.clock() if now is None else now
         if due - now > self.spin_s:
             self.sleep(due - now - self.spin_s)

@@ -67,3 +67,21 @@ def test_too_slow_for_real_time_is_judged_once_calibrated() -> None:
     assert p.work_s >= CALIBRATION_S
     assert late[-1] > 0.5  # it falls behind, 2 ms a window
     assert p.stats()["slow"] == p.slow and p.stats()["missed_ticks"] == p.pacer.missed_ticks
+
+
+def test_the_warm_up_puts_until_its_end_then_stops() -> None:
+    from cosim.deploy.sync import WARM_BYTES, WARM_EVERY_S, warm_path
+
+    c = Clock()
+    sent: list[tuple[str, int, float]] = []
+
+    class Session:
+        def put(self, key: str, payload: bytes) -> None:
+            sent.append((key, len(payload), c.t))
+
+    n = warm_path(Session(), "cosim/r/warm/0", c.t + 0.165, clock=c, sleep=c.sleep)
+    assert n == len(sent) == 17  # at 0, 10, ..., 160 ms
+    assert all(k == "cosim/r/warm/0" and size == WARM_BYTES > 3072 for k, size, _ in sent)  # above zenoh's SHM threshold
+    assert [round(t - 50.0, 6) for _, _, t in sent] == [round(i * WARM_EVERY_S, 6) for i in range(17)]
+    assert c.t == 50.165  # it returns at the end, not a period later
+    assert warm_path(Session(), "k", c.t - 1.0, clock=c, sleep=c.sleep) == 0  # already past: nothing
