@@ -21,6 +21,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--processes", "-P", type=int, default=2, metavar="P",
                    help="agent processes (the agents are split in contiguous blocks; default 2)")
     add_deploy_arguments(p)
+    p.add_argument("--realtime-priority", type=int, default=None, metavar="PRIO",
+                   help="with --realtime: run the agent processes under SCHED_FIFO at PRIO (1 to 99; needs "
+                        "root or CAP_SYS_NICE), so that other work on the machine does not delay their "
+                        "windows (default: ordinary scheduling)")
     from cosim.net import auth
 
     auth.add_secret_arguments(p, what="the run's secret instead of a fresh one (external agents, "
@@ -45,7 +49,10 @@ def run(args: argparse.Namespace) -> int:
     if args.run_id is not None:
         check_run_id(args.run_id, "--run-id")
     spec = _spec(args)
+    from cosim.deploy.realtime import check_priority
     from cosim.net import auth
+
+    check_priority(args.realtime_priority, args.realtime)
 
     try:
         given = auth.secret_from_args(args)
@@ -56,6 +63,7 @@ def run(args: argparse.Namespace) -> int:
     # every flag is checked here (bad input: exit 2); nothing is opened or started yet
     dep = Deployment(cfg, args.processes, log_dir="deploy", run_id=args.run_id, realtime=args.realtime,
                      lookahead_ms=args.lookahead_ms, spec=spec, secret=given[0] if given else None,
+                     priority=args.realtime_priority,
                      log=None if args.quiet else (lambda m: err.print(m, highlight=False)))
     announce(args, cfg, processes=len(dep.assignment))
     try:

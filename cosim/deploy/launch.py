@@ -73,7 +73,8 @@ class Deployment:
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log | None = None,
                  port: int | None = None, out: str | Path | None = None,
-                 spec: zsession.SessionSpec | None = None, secret: bytes | None = None) -> None:
+                 spec: zsession.SessionSpec | None = None, secret: bytes | None = None,
+                 priority: int | None = None) -> None:
 
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])
@@ -94,6 +95,7 @@ class Deployment:
         self.former: dict[int, list[Child | subprocess.Popen[bytes]]] = {}  #: earlier lives (crashed), by process
         self.coordinator.spawn = self._spawn
         self.cfg = cfg
+        self.priority = priority  #: the agent processes' SCHED_FIFO priority (--realtime-priority), or None
         self.zygote: Zygote | None = None
         self._logs: list[IO[bytes]] = []
 
@@ -118,7 +120,7 @@ class Deployment:
         name = f"proc-{agents[0]}" + (f".{life}" if life else "")
         self.children[agents[0]] = self.zygote.fork(list(agents), self.run_id, self.agent_spec,
                                                     self.coordinator.startup_timeout_s, life,
-                                                    self.log_dir / f"{name}.log")
+                                                    self.log_dir / f"{name}.log", self.priority)
 
     def _spawn(self, proc: int, agents: list[int], life: int) -> None:
         """The coordinator's request for a new life of process ``proc`` (its agent crashed)."""

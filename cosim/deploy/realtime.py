@@ -22,16 +22,40 @@ statuses carry it and the coordinator warns).
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from typing import Any
 
+from cosim.config import ConfigError
 from cosim.sim.pacing import CALIBRATION_S, HEADROOM, Pacer
 
 #: simulated time after which the calibration starts counting, s: the first windows of a
 #: run are slower (zenoh's first messages on each route, the first links), and a process
 #: that catches up on them afterwards is not too slow
 SETTLE_S = 0.5
+
+#: a warm-up put's size, bytes: above zenoh's shared-memory threshold (3 KiB by default)
+WARM_BYTES = 8192
+WARM_EVERY_S = 0.01  #: warm-up puts this often, s (wall)
+WARM_MARGIN_S = 0.03  #: the warm-up ends this long before tick 0 is due, s (wall)
+
+
+def warm_path(session: Any, key: str, until: float, clock: Callable[[], float] = time.perf_counter,
+              sleep: Callable[[float], None] = time.sleep) -> int:
+    """Before a real-time run's clock starts: put :data:`WARM_BYTES` on ``key`` (which the
+    other processes subscribe to and drop unread) every :data:`WARM_EVERY_S` until
+    ``until`` (of ``clock``); returns how many. zenoh sets up its shared memory at a
+    session's first put above its threshold to a peer (6 to 40 ms of CPU in the putting
+    thread, measured), which was a process's batch of window 1 or 2: now it comes before
+    the clock, and the path is in use when the first window is due."""
+    payload = bytes(WARM_BYTES)
+    n = 0
+    while clock() < until:
+        session.put(key, payload)
+        n += 1
+        sleep(max(0.0, min(WARM_EVERY_S, until - clock())))
+    return n
 
 
 class WindowPacer:
@@ -93,3 +117,31 @@ class WindowPacer:
         if self.slow is not None:
             out["slow"] = self.slow
         return out
+
+
+def check_priority(prio: int | None, realtime: float | None, flag: str = "--realtime-priority") -> None:
+    """Refuse ``--realtime-priority PRIO`` (ConfigError naming the flag) unless it is a
+    SCHED_FIFO priority this process may take (root, or an ``RLIMIT_RTPRIO`` that high) in
+    a real-time run; None (not asked for) passes."""
+    if prio is None:
+        return
+    if realtime is None:
+        raise ConfigError(f"{flag} {prio}: only with --realtime (it raises the agent processes' priority "
+                          f"to keep the wall clock)")
+    lo, hi = os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
+    if not lo <= prio <= hi:
+        raise ConfigError(f"{flag} {prio}: a SCHED_FIFO priority is {lo} to {hi}")
+    import resource
+
+    soft = resource.getrlimit(resource.RLIMIT_RTPRIO)[0]
+    if os.geteuid() != 0 and not (soft == resource.RLIM_INFINITY or soft >= prio):
+        raise ConfigError(f"{flag} {prio}: SCHED_FIFO needs root, CAP_SYS_NICE or an RLIMIT_RTPRIO of at "
+                          f"least {prio} (ulimit -r), got {soft}")
+
+
+def raise_priority(prio: int) -> None:
+    """Run this process's thread, and every thread it starts from now on (zenoh's, once
+    its session opens), under SCHED_FIFO at ``prio``: the scheduler then wakes it when its
+    window is due whatever else the machine runs. A runaway thread cannot lock the machine
+    up: Linux leaves ordinary processes 5 % of each second (``sched_rt_runtime_us``)."""
+    os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))

@@ -42,7 +42,7 @@ import numpy.typing as npt
 from cosim.deploy import protocol as P
 from cosim.deploy.external import ExternalLink
 from cosim.deploy.peers import Peers
-from cosim.deploy.realtime import WindowPacer
+from cosim.deploy.realtime import WARM_MARGIN_S, WindowPacer, warm_path
 from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
@@ -51,29 +51,6 @@ from cosim.net.transport import Hosting, Rows
 from cosim.sim.pacing import SPIN_S
 
 HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
-#: a warm-up put's size, bytes: above zenoh's shared-memory threshold (3 KiB by default)
-WARM_BYTES = 8192
-WARM_EVERY_S = 0.01  #: warm-up puts this often, s (wall)
-WARM_MARGIN_S = 0.03  #: the warm-up ends this long before tick 0 is due, s (wall)
-
-
-def warm_path(session: Any, key: str, until: float, clock: Callable[[], float] = time.perf_counter,
-              sleep: Callable[[float], None] = time.sleep) -> int:
-    """Before a real-time run's clock starts: put :data:`WARM_BYTES` on ``key`` (which the
-    other processes subscribe to and drop unread) every :data:`WARM_EVERY_S` until
-    ``until`` (of ``clock``); returns how many. zenoh sets up its shared memory at a
-    session's first put above its threshold to a peer (6 to 40 ms of CPU in the putting
-    thread, measured), which was a process's batch of window 1 or 2: now it comes before
-    the clock, and the path is in use when the first window is due."""
-    payload = bytes(WARM_BYTES)
-    n = 0
-    while clock() < until:
-        session.put(key, payload)
-        n += 1
-        sleep(max(0.0, min(WARM_EVERY_S, until - clock())))
-    return n
-
-
 @dataclass
 class SyncStats:
     """Where an agent process's wall time goes, and real-time misses."""

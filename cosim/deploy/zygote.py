@@ -18,7 +18,7 @@ Its protocol, one JSON object per line on its stdin and stdout:
 * in, first: ``{"secret": hex, "cfg": toml}`` (on the pipe: never on a command line,
   which any user can read, nor in the environment; the children inherit it in memory);
 * out: ``{"ready": true}`` once warm;
-* in: ``{"fork": agents, "run_id", "spec", "startup_timeout_s", "life", "log"}``; out:
+* in: ``{"fork": agents, "run_id", "spec", "startup_timeout_s", "life", "log", "priority"}``; out:
   ``{"pid": pid}`` of the child, which runs :func:`cosim.cli.agent.serve` with its
   output in ``log``, in a process group of its own;
 * out: ``{"exit": pid, "code": code}`` when a child ends (``-N``: killed by signal N);
@@ -75,6 +75,10 @@ def _child(req: dict[str, Any], secret: bytes) -> NoReturn:
         os.closerange(3, 1 << 16)  # the zygote's pipes and files are not this process's
         from cosim.cli.agent import serve
 
+        if req.get("priority") is not None:  # before zenoh's threads start: they inherit it
+            from cosim.deploy.realtime import raise_priority
+
+            raise_priority(int(req["priority"]))
         sp = req["spec"]
         spec = zsession.SessionSpec(mode=sp["mode"], connect=tuple(sp["connect"]), listen=tuple(sp["listen"]),
                                     config_file=sp["config_file"], cfg=tuple(sp["cfg"]),
@@ -198,12 +202,13 @@ class Zygote:
                                   f"(exit code {self.proc.poll()}; see {self._log.name})")
 
     def fork(self, agents: list[int], run_id: str, spec: zsession.SessionSpec, startup_timeout_s: float,
-             life: int, log: Path) -> Child:
-        """A new agent process (its handle, as :class:`subprocess.Popen` would give)."""
+             life: int, log: Path, priority: int | None = None) -> Child:
+        """A new agent process (its handle, as :class:`subprocess.Popen` would give);
+        ``priority``: its SCHED_FIFO priority (:func:`cosim.deploy.realtime.raise_priority`)."""
         import dataclasses
 
         self._send({"fork": agents, "run_id": run_id, "spec": dataclasses.asdict(spec),
-                    "startup_timeout_s": startup_timeout_s, "life": life, "log": str(log)})
+                    "startup_timeout_s": startup_timeout_s, "life": life, "log": str(log), "priority": priority})
         n = len(self._pids)
         deadline = time.monotonic() + 30.0
         while len(self._pids) == n:

@@ -236,7 +236,7 @@ class Keys:
 
     def warm(self, proc: int | str) -> str:
         """Warm-up puts of a real-time process, before its clock starts (never read:
-        :func:`cosim.deploy.sync.warm_path`)."""
+        :func:`cosim.deploy.realtime.warm_path`)."""
         return f"{self.root}/warm/{proc}"
 
     def hello(self, proc: int | str) -> str:

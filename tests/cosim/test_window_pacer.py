@@ -70,7 +70,7 @@ def test_too_slow_for_real_time_is_judged_once_calibrated() -> None:
 
 
 def test_the_warm_up_puts_until_its_end_then_stops() -> None:
-    from cosim.deploy.sync import WARM_BYTES, WARM_EVERY_S, warm_path
+    from cosim.deploy.realtime import WARM_BYTES, WARM_EVERY_S, warm_path
 
     c = Clock()
     sent: list[tuple[str, int, float]] = []
@@ -85,3 +85,17 @@ def test_the_warm_up_puts_until_its_end_then_stops() -> None:
     assert [round(t - 50.0, 6) for _, _, t in sent] == [round(i * WARM_EVERY_S, 6) for i in range(17)]
     assert c.t == 50.165  # it returns at the end, not a period later
     assert warm_path(Session(), "k", c.t - 1.0, clock=c, sleep=c.sleep) == 0  # already past: nothing
+
+
+def test_a_realtime_priority_is_refused_without_realtime_or_out_of_range() -> None:
+    import pytest
+
+    from cosim.config import ConfigError
+    from cosim.deploy.realtime import check_priority
+
+    check_priority(None, None)  # not asked for: nothing to check
+    with pytest.raises(ConfigError, match=r"--realtime-priority 10: only with --realtime"):
+        check_priority(10, None)
+    for bad in (0, 100, -3):
+        with pytest.raises(ConfigError, match=rf"--realtime-priority {bad}: a SCHED_FIFO priority is 1 to 99"):
+            check_priority(bad, 1.0)

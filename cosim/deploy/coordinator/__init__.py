@@ -163,7 +163,7 @@ class Coordinator(Join):
                 last_status = now
                 self._check_silence()
                 self._status_pub.put(P.seal_msg(self._cstatus_ch, self._status()))
-            if self.out is not None and now - self._partial_at > 1.0:
+            if self.partial_due(now):
                 self.write_partial()
         self._cpu_s = time.process_time() - cpu0
         if self.progress is not None:

@@ -11,6 +11,12 @@ import numpy as np
 from cosim import config
 from cosim.deploy.coordinator.state import State
 
+PARTIAL_S = 1.0  #: the partial outputs are rewritten this often, s (wall)
+#: ... in a real-time run, s (wall): each writing takes about 6 ms of CPU (22 ms of wall
+#: time), which on a machine with as many cores as agent processes made the processes of a
+#: paced run start windows about 2 ms late, once a second (cosim/docs/performance.md)
+PARTIAL_REALTIME_S = 10.0
+
 
 class Partial(State):
     """Files the statuses and writes the partial outputs."""
@@ -56,6 +62,11 @@ class Partial(State):
                 "link_sample": np.asarray(ls, dtype=np.int64), "link_i": np.asarray(li, dtype=np.int64),
                 "link_j": np.asarray(lj, dtype=np.int64), "r_hat": np.asarray(rh, dtype=np.float64),
                 "outage_est": np.asarray(oe, dtype=np.float64)}
+
+    def partial_due(self, now: float) -> bool:
+        """Whether the partial outputs are to be rewritten at ``now`` (``time.perf_counter()``)."""
+        every = PARTIAL_S if self.realtime is None else PARTIAL_REALTIME_S
+        return self.out is not None and now - self._partial_at > every
 
     def write_partial(self) -> None:
         """Write ``config.toml``, ``summary.json`` (``complete: false``, ``partial: true``)
