@@ -99,3 +99,12 @@ def test_a_realtime_priority_is_refused_without_realtime_or_out_of_range() -> No
     for bad in (0, 100, -3):
         with pytest.raises(ConfigError, match=rf"--realtime-priority {bad}: a SCHED_FIFO priority is 1 to 99"):
             check_priority(bad, 1.0)
+
+
+def test_cosim_deploy_refuses_a_priority_without_realtime_before_it_starts(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from cosim.cli import main
+
+    out = tmp_path / "out"
+    assert main(["deploy", "--realtime-priority", "5", "--quiet", "--out", str(out)]) == 2
+    assert "--realtime-priority 5: only with --realtime" in capsys.readouterr().err
+    assert not out.exists()  # nothing started, nothing written
