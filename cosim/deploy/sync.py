@@ -42,16 +42,15 @@ import numpy.typing as npt
 from cosim.deploy import protocol as P
 from cosim.deploy.external import ExternalLink
 from cosim.deploy.peers import Peers
-from cosim.deploy.realtime import WindowPacer
+from cosim.deploy.realtime import WARM_MARGIN_S, WindowPacer, warm_path
 from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
 from cosim.net.transport import Hosting, Rows
+from cosim.sim.pacing import SPIN_S
 
 HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
-
-
 @dataclass
 class SyncStats:
     """Where an agent process's wall time goes, and real-time misses."""
@@ -199,7 +198,8 @@ class WindowTransport(Hosting):
         if self.plan.realtime is not None and t0_wall is not None:
             self._t0 = time.perf_counter() + (t0_wall - time.time())
             self._step = self.dt / self.plan.realtime
-            self.pacer = WindowPacer(self.dt, self.plan.realtime, self._t0)
+            self.pacer = WindowPacer(self.dt, self.plan.realtime, self._t0, spin_s=SPIN_S)
+            warm_path(self.session, self.keys.warm(self.plan.proc), self._t0 - WARM_MARGIN_S)
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
@@ -212,10 +212,10 @@ class WindowTransport(Hosting):
             self._keep_positions(tick - 1)  # true positions at send time tick - 1
         if tick == self._end and tick > 0:
             self._boundary(tick)  # at once: the exchange is done in the slack before the next window is due
+        if tick >= self._next_status:  # before the wait: once due, a window's ticks run at once
+            self._status(tick)
         if self.pacer is not None and tick == self._start:
             self.pacer.begin(tick)  # a window starts when it is due
-        if tick >= self._next_status:
-            self._status(tick)
         self.ring.open(tick)
 
     def flush(self) -> None:

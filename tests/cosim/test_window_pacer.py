@@ -67,3 +67,44 @@ def test_too_slow_for_real_time_is_judged_once_calibrated() -> None:
     assert p.work_s >= CALIBRATION_S
     assert late[-1] > 0.5  # it falls behind, 2 ms a window
     assert p.stats()["slow"] == p.slow and p.stats()["missed_ticks"] == p.pacer.missed_ticks
+
+
+def test_the_warm_up_puts_until_its_end_then_stops() -> None:
+    from cosim.deploy.realtime import WARM_BYTES, WARM_EVERY_S, warm_path
+
+    c = Clock()
+    sent: list[tuple[str, int, float]] = []
+
+    class Session:
+        def put(self, key: str, payload: bytes) -> None:
+            sent.append((key, len(payload), c.t))
+
+    n = warm_path(Session(), "cosim/r/warm/0", c.t + 0.165, clock=c, sleep=c.sleep)
+    assert n == len(sent) == 17  # at 0, 10, ..., 160 ms
+    assert all(k == "cosim/r/warm/0" and size == WARM_BYTES > 3072 for k, size, _ in sent)  # above zenoh's SHM threshold
+    assert [round(t - 50.0, 6) for _, _, t in sent] == [round(i * WARM_EVERY_S, 6) for i in range(17)]
+    assert c.t == 50.165  # it returns at the end, not a period later
+    assert warm_path(Session(), "k", c.t - 1.0, clock=c, sleep=c.sleep) == 0  # already past: nothing
+
+
+def test_a_realtime_priority_is_refused_without_realtime_or_out_of_range() -> None:
+    import pytest
+
+    from cosim.config import ConfigError
+    from cosim.deploy.realtime import check_priority
+
+    check_priority(None, None)  # not asked for: nothing to check
+    with pytest.raises(ConfigError, match=r"--realtime-priority 10: only with --realtime"):
+        check_priority(10, None)
+    for bad in (0, 100, -3):
+        with pytest.raises(ConfigError, match=rf"--realtime-priority {bad}: a SCHED_FIFO priority is 1 to 99"):
+            check_priority(bad, 1.0)
+
+
+def test_cosim_deploy_refuses_a_priority_without_realtime_before_it_starts(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from cosim.cli import main
+
+    out = tmp_path / "out"
+    assert main(["deploy", "--realtime-priority", "5", "--quiet", "--out", str(out)]) == 2
+    assert "--realtime-priority 5: only with --realtime" in capsys.readouterr().err
+    assert not out.exists()  # nothing started, nothing written
