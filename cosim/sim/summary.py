@@ -122,16 +122,17 @@ def own_optimum(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]) ->
 
     import numpy as np
 
-    from radios import ShadowField, Shadowing
+    from cosim.config import build
+    from radios import ShadowField
 
-    sh = cfg["radio"]["shadowing"]
-    if sh["sigma_db"] <= 0 or not len(ts["t"]):
+    shadowing = build.shadowing(dict(cfg))
+    if shadowing is None or not len(ts["t"]):
         return {}
     fin = ts["link_sample"] == len(ts["t"]) - 1
     if not fin.any():
         return {}
     n = int(ts["positions"].shape[1])
-    field = ShadowField(Shadowing(sigma_db=sh["sigma_db"], d_corr=sh["d_corr"]), int(cfg["run"]["seed"]), n)
+    field = ShadowField(shadowing, int(cfg["run"]["seed"]), n)
     i, j = ts["link_i"][fin].astype(np.int64), ts["link_j"][fin].astype(np.int64)
     pos = ts["positions"][-1]
     s_db = field.db(i, j, np.ascontiguousarray(pos[i]), np.ascontiguousarray(pos[j]))
