@@ -105,10 +105,9 @@ def plan(total_ticks: int, lookahead: int, beacon_ticks: int, phases: Iterable[i
     """The run's windows: the rule's, or with ``lookahead_ms`` > 0 none longer than
     that (a whole number of ticks of ``dt``, s, and at most the longest the rule
     allows: :class:`~cosim.config.ConfigError` otherwise, naming the smallest packet
-    delay ``min_delay_s``, s). With a MAC (``mac``: ``radio.mac.kind``) a frame goes on air
-    at any tick, not at its beacon's, so every tick counts as a send tick."""
-    if mac is not None:
-        beacon_ticks = 1
+    delay ``min_delay_s``, s, or with a MAC its kind ``mac``: ``radio.mac.kind``). With a
+    MAC a frame goes on air at any tick, not at its beacon's: the caller passes
+    ``beacon_ticks = 1`` (the coordinator does, and sends the processes that rule)."""
     if not (math.isfinite(lookahead_ms) and lookahead_ms >= 0):
         raise ConfigError(f"--lookahead-ms must be a number of ms >= 0 (0: the longest windows causality "
                           f"allows), got {lookahead_ms!r}")
