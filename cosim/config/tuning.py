@@ -113,9 +113,9 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "rate_max"): RATE_MAX if fast else RATE_MAX_SLOW_FADING,
         ("esc", "decay_clock"): "settled" if fast else "life",
     }
-    hold = min(max(HOLD_COHERENCE * memory, HOLD_BEACONS * interval), HOLD_MAX)
-    if memory > 0.0:  # correlated fading: a silence within the estimator's memory is a fade, not a death
-        hold = min(max(hold, get("estimator", "tau")), HOLD_MAX)
+    # under correlated fading a silence within the estimator's memory is a fade, not a death
+    fade = get("estimator", "tau") if memory > 0.0 else 0.0
+    hold = min(max(HOLD_COHERENCE * memory, HOLD_BEACONS * interval, fade), HOLD_MAX)
     if hold > get("neighbours", "timeout"):
         out[("neighbours", "hold")] = hold
     return out
