@@ -31,7 +31,6 @@ class Recorder:
         self.pos: list[npt.NDArray[np.float64]] = []
         self.alive: list[npt.NDArray[np.bool_]] = []
         self.rows: list[npt.NDArray[np.float64]] = []  # per sample: (k, 6) i, j, r_hat, spacing, est, true
-        self.last_tick = -1
 
     def process(self, env: simpy.Environment) -> Generator[simpy.events.Event, Any, None]:
         while True:
@@ -39,14 +38,17 @@ class Recorder:
             yield env.timeout(self.every)
 
     def sample(self, tick: int) -> None:
-        if tick == self.last_tick:
+        """Sample the agents at ``tick``. A sample is committed by its time, appended last:
+        one interrupted part-way (Ctrl-C, SIGTERM) is dropped here and taken again."""
+        n = len(self.t)
+        if n and self.t[-1] == tick * self.dt:  # committed already
             return
-        self.last_tick = tick
+        del self.alive[n:], self.pos[n:], self.rows[n:]  # what an interrupted sample left
         pos, alive, rows = snapshot(self.agents, self.n, self.channel)
         self.alive.append(alive)
-        self.t.append(tick * self.dt)
         self.pos.append(pos)
         self.rows.append(rows)
+        self.t.append(tick * self.dt)  # the commit
 
     def arrays(self) -> dict[str, npt.NDArray[Any]]:
         """The time series as arrays (what ``timeseries.npz`` holds)."""

@@ -85,6 +85,31 @@ def test_interrupted_run_is_marked_incomplete(short_paper: dict) -> None:
     assert len(r.timeseries["t"]) >= 2
 
 
+def test_an_interrupt_inside_a_sample_leaves_the_series_whole(short_paper: dict,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """Ctrl-C or SIGTERM (raised as KeyboardInterrupt) can land part-way through the
+    recorder's sample: the outputs still end with a whole sample at the end time."""
+    from cosim.sim import recorder
+
+    sim = Simulation(short_paper)
+    sim.advance(100)
+    real, calls = recorder.snapshot, []
+
+    def snapshot_then_interrupt(*args: object, **kw: object) -> object:
+        calls.append(1)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+        return real(*args, **kw)
+
+    monkeypatch.setattr(recorder, "snapshot", snapshot_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        sim.recorder.sample(100)
+    ts = sim.result().timeseries
+    assert ts["t"][-1] == pytest.approx(100 * sim.dt) == pytest.approx(sim.result().summary["sim_time_s"])
+    assert len(ts["t"]) == ts["positions"].shape[0] == ts["alive"].shape[0] == ts["link_sample"].max() + 1
+    assert len(calls) == 2  # the interrupted sample was taken again, once
+
+
 def test_advancing_in_any_steps_is_the_run_in_one_go() -> None:
     """Simulation.advance pauses between ticks without changing anything: a run advanced
     in uneven steps (with a hook called after every control tick that changes nothing)
