@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import simpy
-from simpy.core import URGENT
+from simpy.core import NORMAL, URGENT
 
 from cosim.config.faults import AgentFault, FaultLog
 from cosim.model import components as CP
@@ -65,13 +65,28 @@ class Heard:
 
 
 class Tick(simpy.events.Event):
-    """A timeout scheduled with URGENT priority (runs before NORMAL events at t)."""
+    """A timeout one process yields again and again: built once, re-armed by :meth:`again`
+    after each time it fired, instead of a new event object every tick.
 
-    def __init__(self, env: simpy.Environment, delay: int) -> None:
-        super().__init__(env)
+    Scheduling goes through :meth:`simpy.Environment.schedule` exactly as a new event
+    would (same time, priority and place in SimPy's order, an event id drawn at each
+    arming), so reusing it changes nothing of the order of events. ``priority``: URGENT
+    (runs before NORMAL events at t: the control ticks) or NORMAL (as ``env.timeout``)."""
+
+    def __init__(self, env: simpy.Environment, priority: int = URGENT) -> None:
+        self.env = env
+        self.callbacks = None  # not armed (SimPy's mark of an event processed)
         self._ok = True
         self._value = None
-        env.schedule(self, URGENT, delay)
+        self._priority = priority
+
+    def again(self, delay: int) -> Tick:
+        """Arm it to fire ``delay`` ticks from now; it must have fired (or never been armed)."""
+        if self.callbacks is not None:
+            raise RuntimeError("Tick armed again before it fired")
+        self.callbacks = []
+        self.env.schedule(self, self._priority, delay)
+        return self
 
 
 class Agent:
@@ -199,9 +214,10 @@ class Agent:
         dt = self.p.dt
         g = self.G
         life = self.life
+        ev = Tick(self.env)
         while self._running(life):
             self.step(self.tick)
-            yield Tick(self.env, 1)
+            yield ev.again(1)
             if not self._running(life):
                 return
             self.tick += 1
@@ -216,9 +232,10 @@ class Agent:
         dt = self.p.dt
         g = self.G
         life = self.life
-        yield self.env.timeout(0)  # NORMAL priority: after every control tick at t
+        ev = Tick(self.env, NORMAL)
+        yield ev.again(0)  # NORMAL priority: after every control tick at t
         if self.p.beacon_offsets and self.p.beacon_offsets[self.id]:  # radio.beacon_phase = "random"
-            yield self.env.timeout(self.p.beacon_offsets[self.id])
+            yield ev.again(self.p.beacon_offsets[self.id])
         while self._running(life):
             x, y = float(g[Own.X]), float(g[Own.Y])
             t = self.tick * dt
@@ -231,7 +248,7 @@ class Agent:
                         self.fault_log.add(f.index, what)
             self._send(tuple(row))
             self.seq += 1
-            yield self.env.timeout(period)
+            yield ev.again(period)
 
     # -- one control tick ------------------------------------------------------------
     def step(self, tick: int) -> None:

@@ -35,13 +35,14 @@ class ExternalAgent(Agent):
 
     def _take(self) -> Generator[simpy.events.Event, Any, None]:
         g = self.G
+        ev = Tick(self.env)
         while self.alive:
             rows = self._inbox(self.id)
             if rows.shape[0]:
                 g[Own.RECEIVED] += rows.shape[0]
                 if self.forward is not None:
                     self.forward(rows)
-            yield Tick(self.env, 1)
+            yield ev.again(1)
             self.tick += 1
 
     def report(self, x: float, y: float, vx: float, vy: float) -> None:

@@ -114,9 +114,10 @@ class Simulation:
         return self.params.channel.r_star
 
     def _clock(self) -> Generator[simpy.events.Event, Any, None]:
+        ev = Tick(self.env)
         while True:
             self.transport.before_tick(int(self.env.now))
-            yield Tick(self.env, 1)
+            yield ev.again(1)
 
     def _crash(self, f: F.Crash, agent: Agent) -> Generator[simpy.events.Event, Any, None]:
         yield self.env.timeout(build.ticks(self.cfg, f.start))
