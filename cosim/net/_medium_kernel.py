@@ -182,3 +182,44 @@ def by_receiver(rec: np.ndarray, order: np.ndarray, ids: np.ndarray, lo: np.ndar
     if k >= 0:
         hi[k] = o.shape[0]
     return k + 1
+
+
+@jit
+def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
+            prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
+            dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
+            snr_on: bool, fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray,
+            n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
+            rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray) -> int:
+    """:meth:`cosim.net.medium.Medium.deliver` of a medium without a MAC, faults or shadowing,
+    in one pass: :func:`fates` (the same arguments), each delivered pair's row as received
+    (the beacon's columns, then its reported SNR or NaN) and the receivers' :func:`check`;
+    the pairs that fail a check are counted into ``rejected`` (by code, as :func:`check`'s)
+    and dropped. Writes the rest as (receiver, first visible tick, row) into ``out_r,
+    out_t, out_rows`` (room for every pair); returns how many."""
+    m = rows.shape[0] * cand.shape[0]
+    out_b = np.empty(m, dtype=np.int64)
+    out_s = np.empty(m if snr_on else 0)
+    q = fates(rows, cand, pos, at, cutoff, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
+              last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0, report, out_s)
+    w = out_rows.shape[1] - 1  # the SNR is the last column
+    for k in range(q):
+        b = out_b[k]
+        for c in range(w):
+            out_rows[k, c] = rows[b, c]
+        out_rows[k, w] = out_s[k] if snr_on else math.nan
+    codes = np.empty(q, dtype=np.int8)
+    if check(out_t[:q], out_rows[:q], n_agents, origin_col, dt, arena, max_delay, tolerance, beacon_ticks,
+             codes) == 0:
+        return q
+    k = 0
+    for j in range(q):
+        if codes[j]:
+            rejected[codes[j]] += 1
+            continue
+        if k < j:
+            out_r[k] = out_r[j]
+            out_t[k] = out_t[j]
+            out_rows[k, :] = out_rows[j, :]
+        k += 1
+    return k

@@ -317,6 +317,8 @@ class Medium:
         ``span = (start, end)``: the rows are the beacons sent in ticks ``[start, end)``
         (none, at a tick nobody sent) and the MAC is advanced to ``end``
         (:meth:`_mac_fates`; ``positions`` at tick ``end - 1``, or at each tick of the span)."""
+        if self.access is None and self.faults is None and self._one_pass(candidates):
+            return self._deliver_one_pass(rows, candidates, positions, at)
         if self.access is not None:
             if span is None:
                 raise ValueError("a medium with a MAC needs the span of ticks it is called for")
@@ -333,6 +335,52 @@ class Medium:
             if ok is not None:
                 rec, ticks, prow = rec[ok], ticks[ok], prow[ok]
         return rec, ticks, prow
+
+    def _one_pass(self, candidates: npt.NDArray[np.int64]) -> bool:
+        """Whether the pairs, their fates and visibility are one compiled pass (:func:`MK.fates`):
+        a one-pass radio, no shadowing, few candidate receivers."""
+        return self.radio.one_pass and candidates.size <= KDTREE_MIN and self.shadow is None
+
+    def _deliver_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                          positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
+                          ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """:meth:`deliver` without a MAC or faults on the medium, for a :meth:`_one_pass`
+        medium: fates, rows as received and the receivers' checks in one compiled call
+        (:func:`cosim.net._medium_kernel.deliver`), the same pairs and counts as the
+        staged path."""
+        m, nc = rows.shape[0], candidates.size
+        if at is None:
+            positions, at = positions.reshape(1, nc, 2), self._zeros(m)
+        counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
+        rej = np.zeros(len(MK.CHECKS) + 1, dtype=np.int64)
+        out_r = np.empty(m * nc, dtype=np.int64)
+        out_t = np.empty(m * nc, dtype=np.int64)
+        prow = np.empty((m * nc, RX_WIDTH))
+        fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
+        d = self.defence
+        q = MK.deliver(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
+                       self.snr is not None, fd, faded, snr0_db, r0, self._report,
+                       self.radio.n_agents, ORIGIN, d.arena, d.max_delay, d.tolerance, d.beacon_ticks,
+                       rej, out_r, out_t, prow)
+        self._count(counts, rej)
+        return out_r[:q], out_t[:q], prow[:q]
+
+    def _count(self, counts: npt.NDArray[np.int64], rej: npt.NDArray[np.int64] | None = None) -> None:
+        """Add a call's pairs to the counters: ``counts`` by cause (0: delivered), ``rej``
+        the delivered ones rejected by the receivers' checks, by code (1 + index in
+        :data:`MK.CHECKS`)."""
+        c = self.counters
+        k = int(counts.sum())
+        c.sent += k
+        if int(counts[0]) < k:
+            for code, n in enumerate(counts.tolist()):
+                if code and n:
+                    c.lost[CAUSE_NAMES[code]] += n
+        if rej is not None and rej.any():
+            for code, n in enumerate(rej.tolist()):
+                if code and n:
+                    reason = MK.CHECKS[code - 1]
+                    c.rejected[reason] = c.rejected.get(reason, 0) + n
 
     def _check(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
                prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
