@@ -223,3 +223,14 @@ def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray,
             out_rows[k, :] = out_rows[j, :]
         k += 1
     return k
+
+
+@jit
+def by_receiver_at(rec: np.ndarray, ticks: np.ndarray, tick: int, order: np.ndarray, ids: np.ndarray,
+                   lo: np.ndarray, hi: np.ndarray) -> int:
+    """:func:`by_receiver` of pairs that are all first visible at ``tick``; -1 (nothing
+    written) if one is not."""
+    for j in range(ticks.shape[0]):
+        if ticks[j] != tick:
+            return -1
+    return by_receiver(rec, order, ids, lo, hi)

@@ -26,6 +26,7 @@ from cosim.net.medium import Medium
 
 Rows = npt.NDArray[np.float64]
 _EMPTY = np.empty((0, RX_WIDTH))
+_NONE = np.empty(0, dtype=np.int64)
 
 
 class DeliveryRing:
@@ -79,6 +80,26 @@ class DeliveryRing:
             hi_ = np.searchsorted(rec, ids, "right").tolist()
             self._span = dict(zip(ids.tolist(), zip(lo_, hi_, strict=True), strict=True))
         self._count -= rec.size
+
+    def file_and_open(self, receivers: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64], rows: Rows,
+                      tick: int) -> None:
+        """:meth:`add` then :meth:`open` of ``tick``: in one compiled step when every pair is
+        visible at ``tick`` and nothing filed before is (the same beacons, in the same order)."""
+        if receivers.size == 0 or tick in self._pending:
+            self.add(receivers, ticks, rows)
+            self.open(tick)
+            return
+        k = receivers.size
+        order, ids, lo, hi = (np.empty(k, dtype=np.int64) for _ in range(4))
+        m = MK.by_receiver_at(receivers, ticks, tick, order, ids, lo, hi)
+        if m < 0:
+            self.add(receivers, ticks, rows)
+            self.open(tick)
+            return
+        if self._span:
+            self.untaken += sum(b - a for a, b in self._span.values())
+        self._rows = rows[order]
+        self._span = dict(zip(ids[:m].tolist(), zip(lo[:m].tolist(), hi[:m].tolist(), strict=True), strict=True))
 
     def open_for(self, receivers: set[int]) -> int:
         """How many beacons are open (visible, not taken) for these receivers."""
@@ -173,28 +194,27 @@ class InProcess(Hosting):
 
     def before_tick(self, tick: int) -> None:
         self._tick = tick
-        self._decide(tick)
-        self.ring.open(tick)
+        rec, ticks, prow = self._decide(tick)
+        self.ring.file_and_open(rec, ticks, prow, tick)
 
     def flush(self) -> None:
         """Decide the fate of every queued beacon (they are then in flight), in the
         order of the agents that sent them (as a deployment does: an agent restarted
         after a crash broadcasts last in SimPy's order, but is decided in its place)."""
-        self._decide(self._tick + 1)
+        self.ring.add(*self._decide(self._tick + 1))
 
-    def _decide(self, until: int) -> None:
-        """The beacons sent at tick ``until - 1``; with a MAC, advanced to ``until`` even
-        when there are none."""
+    def _decide(self, until: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
+        """The beacons sent at tick ``until - 1`` as delivered (:meth:`Medium.deliver`); with a
+        MAC, advanced to ``until`` even when there are none."""
         if not self._outbox and self.medium.access is None:
-            return
+            return _NONE, _NONE, _EMPTY
         rows = np.array(self._outbox, dtype=np.float64).reshape(len(self._outbox), WIDTH)
         self._outbox.clear()
         if rows.shape[0] > 1:
             org = rows[:, ORIGIN]
             if (org[1:] < org[:-1]).any():
                 rows = rows[np.argsort(org, kind="stable")]
-        rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions(), span=(until - 1, until))
-        self.ring.add(rec, ticks, prow)
+        return self.medium.deliver(rows, self._ids, self.positions(), span=(until - 1, until))
 
     def close(self) -> None:
         """Nothing to release."""
