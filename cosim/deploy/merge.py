@@ -22,7 +22,7 @@ from cosim.config import faults as F
 from cosim.net.medium import PacketCounters
 from cosim.sim import summary
 from cosim.sim.kernel import Result
-from radios.channel import outage
+from cosim.sim.recorder import true_columns
 
 Cfg = dict[str, dict[str, Any]]
 Part = tuple[dict[str, Any], dict[str, npt.NDArray[Any]]]
@@ -82,17 +82,11 @@ def merge_series(parts: list[Part], n: int, channel: Any) -> tuple[dict[str, npt
     for k in link_keys:
         out[k] = np.concatenate(chunks[k]) if chunks[k] else first[k][:0].copy()
     out["link_sample"] = np.repeat(np.arange(n_s), counts).astype(np.int64)
-    # what needs everyone's positions, as Recorder.sample computes it
+    # what needs everyone's positions, as the recorder computes it (true_columns)
     if "spacing" in out and out["link_i"].size:
-        pos = out["positions"][out["link_sample"]]
-        i, j = out["link_i"], out["link_j"]
-        k_ = np.arange(i.size)
-        out["spacing"] = np.linalg.norm(pos[k_, j] - pos[k_, i], axis=1)
+        sp, true = true_columns(out["positions"], out["link_sample"], out["link_i"], out["link_j"], channel)
+        out["spacing"] = sp
         if "outage_true" in out:
-            sp = out["spacing"]
-            true = np.full(sp.size, np.nan)
-            ok = np.isfinite(sp) & (sp > 0)
-            true[ok] = outage(sp[ok], channel)
             out["outage_true"] = true
     return out, dropped
 

@@ -14,12 +14,19 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import simpy
+from simpy.core import NORMAL
 
-from cosim.sim.agent import Agent
+from cosim.model.tick import Own
+from cosim.sim.agent import Agent, Tick
 from radios.channel import ChannelParams, outage
 
 
 class Recorder:
+    """Per sample it keeps the raw tables alone (positions, alive flags, each agent's link
+    rows); the columns that need every position (true spacing, true outage) are computed
+    for all samples at once when :meth:`arrays` is asked for (:func:`true_columns`, the
+    same per-row operations as :func:`snapshot`'s)."""
+
     def __init__(self, agents: Sequence[Agent], n_agents: int, dt: float, every: int,
                  channel: ChannelParams) -> None:
         self.agents = list(agents)
@@ -30,40 +37,73 @@ class Recorder:
         self.t: list[float] = []
         self.pos: list[npt.NDArray[np.float64]] = []
         self.alive: list[npt.NDArray[np.bool_]] = []
-        self.rows: list[npt.NDArray[np.float64]] = []  # per sample: (k, 6) i, j, r_hat, spacing, est, true
+        self._ids = np.array([a.id for a in self.agents], dtype=np.int64)
+        self._links: list[npt.NDArray[np.float64]] = []  # per sample and agent with links: (k, 3) j, r_hat, est
+        self._link_i: list[int] = []  # the agent of each of those blocks
+        self._per_sample: list[int] = []  # blocks per sample
         self.last_tick = -1
 
     def process(self, env: simpy.Environment) -> Generator[simpy.events.Event, Any, None]:
+        ev = Tick(env, NORMAL)
         while True:
             self.sample(int(env.now))
-            yield env.timeout(self.every)
+            yield ev.again(self.every)
 
     def sample(self, tick: int) -> None:
         if tick == self.last_tick:
             return
         self.last_tick = tick
-        pos, alive, rows = snapshot(self.agents, self.n, self.channel)
+        pos = np.full((self.n, 2), np.nan)
+        agents = self.agents
+        pos[self._ids] = [(a.G[Own.X], a.G[Own.Y]) for a in agents] if agents else np.empty((0, 2))
+        alive = np.zeros(self.n, dtype=bool)
+        alive[self._ids] = [a.alive for a in agents]
+        blocks = 0
+        for a in agents:
+            lk = a.links()
+            if lk.shape[0]:
+                self._links.append(lk)
+                self._link_i.append(a.id)
+                blocks += 1
+        self._per_sample.append(blocks)
         self.alive.append(alive)
         self.t.append(tick * self.dt)
         self.pos.append(pos)
-        self.rows.append(rows)
 
     def arrays(self) -> dict[str, npt.NDArray[Any]]:
         """The time series as arrays (what ``timeseries.npz`` holds)."""
-        counts = [r.shape[0] for r in self.rows]
-        rows = np.concatenate(self.rows) if self.rows else np.empty((0, 6))
+        positions = np.asarray(self.pos, dtype=np.float64).reshape(-1, self.n, 2)
+        sizes = np.array([b.shape[0] for b in self._links], dtype=np.int64)
+        lk = np.concatenate(self._links) if self._links else np.empty((0, 3))
+        sample = np.repeat(np.repeat(np.arange(len(self._per_sample)), self._per_sample), sizes).astype(np.int64)
+        link_i = np.repeat(np.asarray(self._link_i, dtype=np.int64), sizes)
+        link_j = lk[:, 0].astype(np.int64)
+        spacing, true = true_columns(positions, sample, link_i, link_j, self.channel)
         return {
             "t": np.asarray(self.t, dtype=np.float64),
-            "positions": np.asarray(self.pos, dtype=np.float64).reshape(-1, self.n, 2),
+            "positions": positions,
             "alive": np.asarray(self.alive, dtype=bool).reshape(-1, self.n),
-            "link_sample": np.repeat(np.arange(len(counts)), counts).astype(np.int64),
-            "link_i": rows[:, 0].astype(np.int64),
-            "link_j": rows[:, 1].astype(np.int64),
-            "r_hat": rows[:, 2],
-            "spacing": rows[:, 3],
-            "outage_est": rows[:, 4],
-            "outage_true": rows[:, 5],
+            "link_sample": sample,
+            "link_i": link_i,
+            "link_j": link_j,
+            "r_hat": lk[:, 1].copy(),
+            "spacing": spacing,
+            "outage_est": lk[:, 2].copy(),
+            "outage_true": true,
         }
+
+
+def true_columns(positions: npt.NDArray[np.float64], sample: npt.NDArray[np.int64], i: npt.NDArray[np.int64],
+                 j: npt.NDArray[np.int64], channel: ChannelParams
+                 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Per link row (sample ``sample[k]``, link ``i[k] -> j[k]``): the true spacing (m) from
+    ``positions`` (S, n, 2) and the true outage at it (NaN where the spacing is not
+    finite and positive), as :func:`snapshot` computes them row by row."""
+    spacing = np.linalg.norm(positions[sample, j] - positions[sample, i], axis=1)
+    true = np.full(spacing.size, np.nan)
+    ok = np.isfinite(spacing) & (spacing > 0)
+    true[ok] = outage(spacing[ok], channel)
+    return spacing, true
 
 
 def snapshot(agents: Sequence[Agent], n_agents: int, channel: ChannelParams, ahead: float = 0.0) -> tuple[
