@@ -234,3 +234,93 @@ def by_receiver_at(rec: np.ndarray, ticks: np.ndarray, tick: int, order: np.ndar
         if ticks[j] != tick:
             return -1
     return by_receiver(rec, order, ids, lo, hi)
+
+
+@jit
+def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`all_pairs` of the beacons ``rows`` and candidates at ``pos`` (k, 2) through a
+    grid of square cells at least ``cutoff`` (m) wide: each beacon tests only the
+    candidates of the 3 x 3 cells around its own with :func:`pair_in_range` (the same
+    test), so the pairs and their (beacon, candidate) order are those of
+    :func:`all_pairs`, at a cost that grows with the pairs rather than with
+    beacons x candidates. Returns (beacon index, receiver, distance) arrays."""
+    nc = cand.shape[0]
+    m = rows.shape[0]
+    x0 = math.inf
+    y0 = math.inf
+    x1 = -math.inf
+    y1 = -math.inf
+    for c in range(nc):
+        if math.isfinite(pos[c, 0]) and math.isfinite(pos[c, 1]):
+            x0 = min(x0, pos[c, 0])
+            y0 = min(y0, pos[c, 1])
+            x1 = max(x1, pos[c, 0])
+            y1 = max(y1, pos[c, 1])
+    cap = max(16, 4 * m)
+    out_b = np.empty(cap, dtype=np.int64)
+    out_r = np.empty(cap, dtype=np.int64)
+    out_d = np.empty(cap)
+    if x0 > x1:
+        return out_b[:0], out_r[:0], out_d[:0]
+    cell = cutoff * (1.0 + 1e-9)
+    side = max(x1 - x0, y1 - y0)
+    if side / cell > 2.0 * math.sqrt(nc) + 1.0:  # more cells than candidates: wider cells (any width >= cutoff works)
+        cell = side / (2.0 * math.sqrt(nc) + 1.0)
+    nx = int((x1 - x0) / cell) + 1
+    ny = int((y1 - y0) / cell) + 1
+    cell_of = np.full(nc, -1, dtype=np.int64)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    for c in range(nc):
+        if math.isfinite(pos[c, 0]) and math.isfinite(pos[c, 1]):
+            k = int((pos[c, 0] - x0) / cell) * ny + int((pos[c, 1] - y0) / cell)
+            cell_of[c] = k
+            start[k + 1] += 1
+    for k in range(nx * ny):
+        start[k + 1] += start[k]
+    members = np.empty(nc, dtype=np.int64)  # by cell, each cell's in candidate order
+    fill = start[:-1].copy()
+    for c in range(nc):
+        k = cell_of[c]
+        if k >= 0:
+            members[fill[k]] = c
+            fill[k] += 1
+    t_b = np.empty(nc, dtype=np.int64)
+    t_r = np.empty(nc, dtype=np.int64)
+    t_d = np.empty(nc)
+    q = 0
+    for b in range(m):
+        bx = rows[b, 8]
+        by = rows[b, 9]
+        if not (math.isfinite(bx) and math.isfinite(by)):
+            continue  # never within the cutoff of anyone
+        fx = math.floor((bx - x0) / cell)
+        fy = math.floor((by - y0) / cell)
+        if fx < -1 or fy < -1 or fx > nx or fy > ny:
+            continue  # more than a cell away from every candidate
+        ix = int(fx)
+        iy = int(fy)
+        n_t = 0
+        for gx in range(max(ix - 1, 0), min(ix + 2, nx)):
+            for gy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                k = gx * ny + gy
+                for e in range(start[k], start[k + 1]):
+                    n_t = pair_in_range(rows, b, cand, pos, members[e], cutoff, t_b, t_r, t_d, n_t)
+        if n_t == 0:
+            continue
+        if q + n_t > out_b.shape[0]:
+            cap = max(2 * out_b.shape[0], q + n_t)
+            nb = np.empty(cap, dtype=np.int64)
+            nr = np.empty(cap, dtype=np.int64)
+            nd = np.empty(cap)
+            nb[:q] = out_b[:q]
+            nr[:q] = out_r[:q]
+            nd[:q] = out_d[:q]
+            out_b, out_r, out_d = nb, nr, nd
+        o = np.argsort(t_r[:n_t])  # candidates are sorted ids: receiver order is candidate order
+        for e in range(n_t):
+            out_b[q] = b
+            out_r[q] = t_r[o[e]]
+            out_d[q] = t_d[o[e]]
+            q += 1
+    return out_b[:q], out_r[:q], out_d[:q]

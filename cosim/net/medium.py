@@ -142,24 +142,15 @@ class Medium:
     def _indexed_pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                        pos3: npt.NDArray[np.float64], at: npt.NDArray[np.int64]
                        ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
-        """:meth:`pairs` through a k-d tree of the candidates, one per run of beacons with
-        the same positions (the same pairs, in the same order, as without)."""
-        from scipy.spatial import cKDTree
-
+        """:meth:`pairs` through a grid of cells (:func:`cosim.net._medium_kernel.grid_pairs`),
+        one per run of beacons with the same positions (the same pairs, in the same order,
+        as without)."""
         m = rows.shape[0]
         cut = np.flatnonzero(at[1:] != at[:-1]) + 1
         parts = []
         for a, b in zip([0, *cut.tolist()], [*cut.tolist(), m], strict=True):
-            pos = pos3[at[a]]
-            near = cKDTree(rows[a:b, 8:10]).sparse_distance_matrix(
-                cKDTree(pos), self.cutoff * (1 + 1e-9), output_type="ndarray")
-            order = np.lexsort((near["j"], near["i"]))
-            bi, ci = near["i"][order].astype(np.int64), near["j"][order].astype(np.int64)
-            out_b = np.empty(bi.size, dtype=np.int64)
-            out_r = np.empty(bi.size, dtype=np.int64)
-            out_d = np.empty(bi.size)
-            q = MK.indexed_pairs(rows[a:b], candidates, pos, self.cutoff, bi, ci, out_b, out_r, out_d)
-            parts.append((out_b[:q] + a, out_r[:q], out_d[:q]))
+            out_b, out_r, out_d = MK.grid_pairs(rows[a:b], candidates, pos3[at[a]], self.cutoff)
+            parts.append((out_b + a, out_r, out_d))
         if len(parts) == 1:
             return parts[0]
         return (np.concatenate([x[0] for x in parts]), np.concatenate([x[1] for x in parts]),

@@ -89,6 +89,35 @@ def test_indexed_pairs_over_send_ticks_equal_all_pairs(medium: Medium, monkeypat
         assert g.tolist() == w.tolist()
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_grid_pairs_equal_all_pairs(seed: int) -> None:
+    """The cell grid finds every pair all_pairs finds, in the same order, the same
+    distances: candidates clustered and spread (up to more cells than candidates), pairs
+    at exactly the cutoff along an axis, beacons far outside and at NaN positions."""
+    from cosim.net import _medium_kernel as MK
+
+    rng = np.random.default_rng(seed)
+    cutoff = 100.0
+    for spread in (50.0, 400.0, 1e5):
+        cand = np.sort(rng.choice(5000, size=300, replace=False)).astype(np.int64)
+        pos = rng.uniform(-spread, spread, size=(cand.size, 2))
+        pos[:20] = np.round(pos[:20] / cutoff) * cutoff  # on cell edges, at the cutoff of each other
+        rows = np.zeros((120, 11))
+        rows[:, 0] = rng.choice(cand, size=120)
+        rows[:, 8:10] = pos[rng.integers(0, cand.size, size=120)] + rng.normal(0.0, 30.0, size=(120, 2))
+        rows[:10, 8:10] = pos[:10] + [cutoff, 0.0]  # exactly at the cutoff of a candidate
+        rows[10:12, 8] = [np.nan, 1e9]
+        m = rows.shape[0] * cand.size
+        want_b, want_r, want_d = (np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m))
+        q = MK.all_pairs(rows, cand, pos.reshape(1, -1, 2), np.zeros(rows.shape[0], dtype=np.int64), cutoff,
+                         want_b, want_r, want_d)
+        b, r, d = MK.grid_pairs(rows, cand, pos, cutoff)
+        assert q > 100 or spread > 1e4
+        assert b.tolist() == want_b[:q].tolist()
+        assert r.tolist() == want_r[:q].tolist()
+        assert d.tolist() == want_d[:q].tolist()
+
+
 #: radios for the one-pass test: memoryless ones, and each loss model with memory
 ONE_PASS: dict[str, tuple[dict[str, Any], list[str]]] = {
     "paper": ({}, []),
