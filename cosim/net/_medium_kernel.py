@@ -185,23 +185,43 @@ def by_receiver(rec: np.ndarray, order: np.ndarray, ids: np.ndarray, lo: np.ndar
 
 
 @jit
-def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
-            prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
-            dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
-            snr_on: bool, fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray,
-            n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
-            rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray) -> int:
-    """:meth:`cosim.net.medium.Medium.deliver` of a medium without a MAC, faults or shadowing,
-    in one pass: :func:`fates` (the same arguments), each delivered pair's row as received
-    (the beacon's columns, then its reported SNR or NaN) and the receivers' :func:`check`;
-    the pairs that fail a check are counted into ``rejected`` (by code, as :func:`check`'s)
-    and dropped. Writes the rest as (receiver, first visible tick, row) into ``out_r,
-    out_t, out_rows`` (room for every pair); returns how many."""
-    m = rows.shape[0] * cand.shape[0]
-    out_b = np.empty(m, dtype=np.int64)
-    out_s = np.empty(m if snr_on else 0)
-    q = fates(rows, cand, pos, at, cutoff, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
-              last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0, report, out_s)
+def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndarray,
+                   prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float,
+                   delay_code: int, dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float,
+                   counts: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray, snr_on: bool,
+                   fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray, out_s: np.ndarray) -> int:
+    """:func:`fates` of the pairs (beacon ``pb[k]``, receiver ``pr[k]``, at ``pd[k]`` m) found
+    before (:func:`grid_pairs`), in their order: the same decisions, counts and outputs."""
+    q = 0
+    for k in range(pb.shape[0]):
+        b = pb[k]
+        r = pr[k]
+        snd = np.int64(rows[b, 0])
+        seq = np.int64(rows[b, 1])
+        cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, pd[k], 0, outage_c, nu_p, use_outage,
+                                     p_extra, delay_code, dp, fifo, last_arrival, mem)
+        counts[cause] += 1
+        if cause == 0:
+            t = math.ceil(arrival / dt - 1e-9)
+            s = rows[b, 2] + 1.0
+            out_t[q] = int(t if t > s else s)
+            out_r[q] = r
+            out_b[q] = b
+            if snr_on:
+                db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], pd[k], snr0_db, r0, nu_p, use_outage)
+                out_s[q] = quantise_db(db, report[0], report[1], report[2])
+            q += 1
+    return q
+
+
+@jit
+def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr_on: bool, dt: float,
+             n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
+             rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray) -> int:
+    """The ``q`` delivered pairs (receiver ``out_r``, tick ``out_t``, beacon ``out_b``, SNR
+    ``out_s``) as received: each one's row (the beacon's columns, then its reported SNR
+    or NaN) into ``out_rows``, then the receivers' :func:`check`; the pairs that fail one
+    are counted into ``rejected`` (by code) and dropped. Returns how many are left."""
     w = out_rows.shape[1] - 1  # the SNR is the last column
     for k in range(q):
         b = out_b[k]
@@ -223,6 +243,34 @@ def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray,
             out_rows[k, :] = out_rows[j, :]
         k += 1
     return k
+
+
+@jit
+def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
+            prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
+            dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
+            snr_on: bool, fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray,
+            n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
+            rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray,
+            pb: np.ndarray, pr: np.ndarray, pd: np.ndarray) -> int:
+    """:meth:`cosim.net.medium.Medium.deliver` of a medium without a MAC, faults or shadowing,
+    in one pass: :func:`fates` (the same arguments; or, with ``pb`` not empty,
+    :func:`fates_of_pairs` of the pairs ``pb, pr, pd`` found before), then
+    :func:`received`. Writes the pairs delivered and passing the checks as (receiver,
+    first visible tick, row) into ``out_r, out_t, out_rows`` (room for every pair);
+    returns how many."""
+    m = out_r.shape[0]
+    out_b = np.empty(m, dtype=np.int64)
+    out_s = np.empty(m if snr_on else 0)
+    if pb.shape[0]:
+        q = fates_of_pairs(rows, pb, pr, pd, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
+                           last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0,
+                           report, out_s)
+    else:
+        q = fates(rows, cand, pos, at, cutoff, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
+                  last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0, report, out_s)
+    return received(rows, q, out_b, out_s, snr_on, dt, n_agents, origin_col, arena, max_delay, tolerance,
+                    beacon_ticks, rejected, out_r, out_t, out_rows)
 
 
 @jit

@@ -111,6 +111,7 @@ class Medium:
             self.shadow = ShadowField(shadowing, radio.seed, radio.n_agents)
         self.decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
         self._zero = np.zeros(0, dtype=np.int64)
+        self._no_pairs = (self._zero, self._zero, np.zeros(0))
 
     def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
               positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
@@ -328,9 +329,9 @@ class Medium:
         return rec, ticks, prow
 
     def _one_pass(self, candidates: npt.NDArray[np.int64]) -> bool:
-        """Whether the pairs, their fates and visibility are one compiled pass (:func:`MK.fates`):
-        a one-pass radio, no shadowing, few candidate receivers."""
-        return self.radio.one_pass and candidates.size <= KDTREE_MIN and self.shadow is None
+        """Whether the fates and visibility of the pairs are one compiled pass (:func:`MK.deliver`):
+        a one-pass radio, no shadowing."""
+        return self.radio.one_pass and self.shadow is None
 
     def _deliver_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                           positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
@@ -342,17 +343,25 @@ class Medium:
         m, nc = rows.shape[0], candidates.size
         if at is None:
             positions, at = positions.reshape(1, nc, 2), self._zeros(m)
+        pb, pr, pd = self._no_pairs
+        size = m * nc
+        if nc > KDTREE_MIN:  # the pairs first, through the grid of cells
+            pb, pr, pd = self._indexed_pairs(rows, candidates, positions, at)
+            if pb.size == 0:
+                z = self._zeros(0)
+                return z, z, np.empty((0, RX_WIDTH))
+            size = pb.size
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         rej = np.zeros(len(MK.CHECKS) + 1, dtype=np.int64)
-        out_r = np.empty(m * nc, dtype=np.int64)
-        out_t = np.empty(m * nc, dtype=np.int64)
-        prow = np.empty((m * nc, RX_WIDTH))
+        out_r = np.empty(size, dtype=np.int64)
+        out_t = np.empty(size, dtype=np.int64)
+        prow = np.empty((size, RX_WIDTH))
         fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
         d = self.defence
         q = MK.deliver(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
                        self.snr is not None, fd, faded, snr0_db, r0, self._report,
                        self.radio.n_agents, ORIGIN, d.arena, d.max_delay, d.tolerance, d.beacon_ticks,
-                       rej, out_r, out_t, prow)
+                       rej, out_r, out_t, prow, pb, pr, pd)
         self._count(counts, rej)
         return out_r[:q], out_t[:q], prow[:q]
 

@@ -159,3 +159,32 @@ def test_one_pass_fates_equal_staged(name: str, monkeypatch: pytest.MonkeyPatch)
     assert a.counters == b.counters and a.counters.sent > 0 and sum(a.counters.lost.values()) > 0
     for cause in ("burst", "blackout") if "bursts" in name else ():
         assert a.counters.lost[cause] > 0, cause
+
+
+@pytest.mark.parametrize("sets", [[], ['estimator.kind="snr"']])
+def test_one_pass_deliver_of_many_candidates_equals_staged(sets: list[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """Over 64 candidate receivers (the grid of cells, then one compiled pass): the same
+    delivered pairs, rows as received (SNR included) and counters as the staged path."""
+    from radios import Radio
+
+    cfg = config.resolve({}, ['scenario.name="grid"', "scenario.n=120", "sim.duration=0.01", *sets])
+    a = Simulation(cfg).medium
+    b = Simulation(cfg).medium
+    monkeypatch.setattr(Radio, "one_pass", property(lambda self: self is not b.radio and self._chain is None))
+    rng = np.random.default_rng(8)
+    cand = np.sort(rng.choice(120, size=100, replace=False)).astype(np.int64)
+    delivered = 0
+    for w in range(6):
+        rows = np.zeros((30, 11))
+        rows[:, 0] = np.sort(rng.choice(120, size=30, replace=False))
+        rows[:, 10] = rows[:, 0]
+        rows[:, 1] = w
+        rows[:, 2] = w
+        rows[:, 3] = w * 1e-3
+        rows[:, 4:6] = rows[:, 8:10] = rng.uniform(0.0, 700.0, size=(30, 2))
+        pos = rng.uniform(0.0, 700.0, size=(cand.size, 2))
+        got, want = a.deliver(rows, cand, pos, span=(w, w + 1)), b.deliver(rows, cand, pos, span=(w, w + 1))
+        for x, y in zip(got, want, strict=True):
+            assert np.array_equal(x, y, equal_nan=True)
+        delivered += got[0].size
+    assert delivered > 100 and a.counters == b.counters and sum(a.counters.lost.values()) > 0
