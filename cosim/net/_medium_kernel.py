@@ -288,8 +288,8 @@ def by_receiver_at(rec: np.ndarray, ticks: np.ndarray, tick: int, order: np.ndar
 def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`all_pairs` of the beacons ``rows`` and candidates at ``pos`` (k, 2) through a
-    grid of square cells at least ``cutoff`` (m) wide: each beacon tests only the
-    candidates of the 3 x 3 cells around its own with :func:`pair_in_range` (the same
+    grid of square cells at least ``cutoff / 2`` (m) wide: each beacon tests only the
+    candidates of the 5 x 5 cells around its own with :func:`pair_in_range` (the same
     test), so the pairs and their (beacon, candidate) order are those of
     :func:`all_pairs`, at a cost that grows with the pairs rather than with
     beacons x candidates. Returns (beacon index, receiver, distance) arrays."""
@@ -311,10 +311,11 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
     out_d = np.empty(cap)
     if x0 > x1:
         return out_b[:0], out_r[:0], out_d[:0]
-    cell = cutoff * (1.0 + 1e-9)
+    cell = 0.5 * cutoff * (1.0 + 1e-9)  # a pair within the cutoff is at most two cells apart
     side = max(x1 - x0, y1 - y0)
-    if side / cell > 2.0 * math.sqrt(nc) + 1.0:  # more cells than candidates: wider cells (any width >= cutoff works)
+    if side / cell > 2.0 * math.sqrt(nc) + 1.0:  # more cells than candidates: wider cells (any width >= cutoff / 2 works)
         cell = side / (2.0 * math.sqrt(nc) + 1.0)
+    near2 = (cutoff * (1.0 + 1e-6)) ** 2  # a squared distance above this is surely out of range
     nx = int((x1 - x0) / cell) + 1
     ny = int((y1 - y0) / cell) + 1
     cell_of = np.full(nc, -1, dtype=np.int64)
@@ -336,6 +337,8 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
     t_b = np.empty(nc, dtype=np.int64)
     t_r = np.empty(nc, dtype=np.int64)
     t_d = np.empty(nc)
+    t_c = np.empty(nc, dtype=np.int64)  # the candidate of each pair found
+    slot = np.full(nc, -1, dtype=np.int64)
     q = 0
     for b in range(m):
         bx = rows[b, 8]
@@ -344,16 +347,20 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
             continue  # never within the cutoff of anyone
         fx = math.floor((bx - x0) / cell)
         fy = math.floor((by - y0) / cell)
-        if fx < -1 or fy < -1 or fx > nx or fy > ny:
-            continue  # more than a cell away from every candidate
+        if fx < -2 or fy < -2 or fx > nx + 1 or fy > ny + 1:
+            continue  # more than two cells away from every candidate
         ix = int(fx)
         iy = int(fy)
         n_t = 0
-        for gx in range(max(ix - 1, 0), min(ix + 2, nx)):
-            for gy in range(max(iy - 1, 0), min(iy + 2, ny)):
+        for gx in range(max(ix - 2, 0), min(ix + 3, nx)):
+            for gy in range(max(iy - 2, 0), min(iy + 3, ny)):
                 k = gx * ny + gy
                 for e in range(start[k], start[k + 1]):
-                    n_t = pair_in_range(rows, b, cand, pos, members[e], cutoff, t_b, t_r, t_d, n_t)
+                    c = members[e]
+                    if (pos[c, 0] - bx) ** 2 + (pos[c, 1] - by) ** 2 <= near2:  # then the exact test
+                        if pair_in_range(rows, b, cand, pos, c, cutoff, t_b, t_r, t_d, n_t) > n_t:
+                            t_c[n_t] = c
+                            n_t += 1
         if n_t == 0:
             continue
         if q + n_t > out_b.shape[0]:
@@ -365,10 +372,21 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
             nr[:q] = out_r[:q]
             nd[:q] = out_d[:q]
             out_b, out_r, out_d = nb, nr, nd
-        o = np.argsort(t_r[:n_t])  # candidates are sorted ids: receiver order is candidate order
+        # in candidate order (candidates are sorted ids: that is receiver order), by a sweep of
+        # the candidates' span marked with where each pair was put
+        lo = nc
+        hi = -1
         for e in range(n_t):
-            out_b[q] = b
-            out_r[q] = t_r[o[e]]
-            out_d[q] = t_d[o[e]]
-            q += 1
+            c = t_c[e]
+            slot[c] = e
+            lo = min(lo, c)
+            hi = max(hi, c)
+        for c in range(lo, hi + 1):
+            e = slot[c]
+            if e >= 0:
+                out_b[q] = b
+                out_r[q] = t_r[e]
+                out_d[q] = t_d[e]
+                q += 1
+                slot[c] = -1
     return out_b[:q], out_r[:q], out_d[:q]
