@@ -173,10 +173,6 @@ class Agent:
         self.tick = int(self.env.now)
         self.start()
 
-    def _running(self, life: int) -> bool:
-        """Whether the processes started in ``life`` should go on."""
-        return self.alive and self.life == life
-
     # -- state the others read -------------------------------------------------------
     @property
     def position(self) -> Array:
@@ -215,10 +211,17 @@ class Agent:
         g = self.G
         life = self.life
         ev = Tick(self.env)
-        while self._running(life):
-            self.step(self.tick)
+        while self.alive and self.life == life:
+            if self._plain and self.override is None:  # step() of the paper's agent, inline
+                inbox = self._inbox(self.id)
+                if inbox.shape[0] and not self._fixed_cap:
+                    self._room(inbox)
+                K.tick(g, self.S, self.O, self.W, self.slot_of, self.linkp, inbox, self._pa, self._ep, self._pe,
+                       self.tick * dt)
+            else:
+                self.step(self.tick)
             yield ev.again(1)
-            if not self._running(life):
+            if not (self.alive and self.life == life):
                 return
             self.tick += 1
             if self._dyn is None:
@@ -236,17 +239,22 @@ class Agent:
         yield ev.again(0)  # NORMAL priority: after every control tick at t
         if self.p.beacon_offsets and self.p.beacon_offsets[self.id]:  # radio.beacon_phase = "random"
             yield ev.again(self.p.beacon_offsets[self.id])
-        while self._running(life):
+        send = self._send
+        while self.alive and self.life == life:
             x, y = float(g[Own.X]), float(g[Own.Y])
             t = self.tick * dt
-            row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
-                   float(g[Own.UX]), float(g[Own.UY]), x, y, self.id]
-            for f in self.faults:
-                if f.active(t):
-                    what = f.on_beacon(row)
-                    if self.fault_log is not None:
-                        self.fault_log.add(f.index, what)
-            self._send(tuple(row))
+            if not self.faults:
+                send((self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
+                      float(g[Own.UX]), float(g[Own.UY]), x, y, self.id))
+            else:
+                row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
+                       float(g[Own.UX]), float(g[Own.UY]), x, y, self.id]
+                for f in self.faults:
+                    if f.active(t):
+                        what = f.on_beacon(row)
+                        if self.fault_log is not None:
+                            self.fault_log.add(f.index, what)
+                send(tuple(row))
             self.seq += 1
             yield ev.again(period)
 
@@ -254,9 +262,7 @@ class Agent:
     def step(self, tick: int) -> None:
         inbox = self._inbox(self.id)
         if inbox.shape[0] and not self._fixed_cap:
-            need = int(self.G[Own.SLOTS]) + K.new_slots_needed(self.slot_of, inbox)
-            if need > self.S.shape[0]:
-                self._grow(need)
+            self._room(inbox)
         g = self.G
         t = tick * self.p.dt
         if self._plain:  # the paper's agent: all in the compiled tick
@@ -311,6 +317,14 @@ class Agent:
         body, u = self.body, self._u
         self.body = self._run_body("update", lambda: dyn.update(t, body, u, dt), t)
         self._put_output(dyn)
+
+    def _room(self, inbox: Array) -> None:
+        """Room in the tables for the new senders of ``inbox`` (at most a slot per beacon)."""
+        have = int(self.G[Own.SLOTS])
+        if have + inbox.shape[0] > self.S.shape[0]:
+            need = have + K.new_slots_needed(self.slot_of, inbox)
+            if need > self.S.shape[0]:
+                self._grow(need)
 
     def _grow(self, need: int) -> None:
         cap = max(need, 2 * self.S.shape[0])

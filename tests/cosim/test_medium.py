@@ -105,7 +105,7 @@ def test_grid_pairs_equal_all_pairs(seed: int) -> None:
         rows = np.zeros((120, 11))
         rows[:, 0] = rng.choice(cand, size=120)
         rows[:, 8:10] = pos[rng.integers(0, cand.size, size=120)] + rng.normal(0.0, 30.0, size=(120, 2))
-        rows[:10, 8:10] = pos[:10] + [cutoff, 0.0]  # exactly at the cutoff of a candidate
+        rows[:10, 8:10] = pos[:10] + np.array([cutoff, 0.0])  # exactly at the cutoff of a candidate
         rows[10:12, 8] = [np.nan, 1e9]
         m = rows.shape[0] * cand.size
         want_b, want_r, want_d = (np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m))
