@@ -126,15 +126,6 @@ def index_j(r: float, pa: np.ndarray) -> float:
 
 
 @jit
-def new_slots_needed(slot_of: np.ndarray, inbox: np.ndarray) -> int:
-    need = 0
-    for q in range(inbox.shape[0]):
-        if slot_of[int(inbox[q, Col.SENDER])] < 0:
-            need += 1
-    return need
-
-
-@jit
 def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray,
             ep: np.ndarray, d: float) -> float:
     """J of the link in slot ``s``; ``d``: its dither now (m)."""
@@ -340,7 +331,7 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
          t: float) -> None:
     """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
 
-    The caller guarantees room for new slots (:func:`new_slots_needed`)."""
+    The caller guarantees room for new slots (a slot per inbox row is always enough)."""
     deliveries(G, S, Ob, W, slot_of, inbox, ep)
     ns = candidates(G, S, Ob, W, pa, ep, t)
     select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, linkp)

@@ -319,15 +319,14 @@ class Agent:
         self._put_output(dyn)
 
     def _room(self, inbox: Array) -> None:
-        """Room in the tables for the new senders of ``inbox`` (at most a slot per beacon)."""
-        have = int(self.G[Own.SLOTS])
-        if have + inbox.shape[0] > self.S.shape[0]:
-            need = have + K.new_slots_needed(self.slot_of, inbox)
-            if need > self.S.shape[0]:
-                self._grow(need)
+        """Room in the tables for the new senders of ``inbox``: at most a slot per beacon,
+        so room for as many (the tables at least doubled when they grow)."""
+        need = min(int(self.G[Own.SLOTS]) + inbox.shape[0], self._n)  # never more senders than agents
+        if need > self.S.shape[0]:
+            self._grow(need)
 
     def _grow(self, need: int) -> None:
-        cap = max(need, 2 * self.S.shape[0])
+        cap = max(need, min(2 * self.S.shape[0], self._n))
         for name in ("S", "O", "W"):
             old = getattr(self, name)
             new = np.zeros((cap, old.shape[1]))
