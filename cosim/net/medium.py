@@ -36,8 +36,8 @@ from radios.kernels import CAUSE_NAMES
 
 Snr = npt.NDArray[np.float64] | None  #: reported SNR (dB) per delivered pair, or None: not measured
 
-#: above this many candidate receivers a k-d tree finds those within the cutoff
-KDTREE_MIN = 64
+#: above this many candidate receivers a grid of cells finds those within the cutoff (MK.grid_pairs)
+GRID_MIN = 64
 
 
 @dataclass
@@ -126,7 +126,7 @@ class Medium:
             at = self._zeros(m)
         else:
             pos3 = positions
-        if c > KDTREE_MIN:
+        if c > GRID_MIN:
             return self._indexed_pairs(rows, candidates, pos3, at)
         out_b = np.empty(m * c, dtype=np.int64)
         out_r = np.empty(m * c, dtype=np.int64)
@@ -173,7 +173,7 @@ class Medium:
         delivered pair (None otherwise)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         snr = None
-        fast = self.radio.one_pass and candidates.size <= KDTREE_MIN and self.shadow is None
+        fast = self.radio.one_pass and candidates.size <= GRID_MIN and self.shadow is None
         if fast:  # the whole decision in one compiled pass, the SNR included
             m, nc = rows.shape[0], candidates.size
             if at is None:
@@ -345,7 +345,7 @@ class Medium:
             positions, at = positions.reshape(1, nc, 2), self._zeros(m)
         pb, pr, pd = self._no_pairs
         size = m * nc
-        if nc > KDTREE_MIN:  # the pairs first, through the grid of cells
+        if nc > GRID_MIN:  # the pairs first, through the grid of cells
             pb, pr, pd = self._indexed_pairs(rows, candidates, positions, at)
             if pb.size == 0:
                 z = self._zeros(0)

@@ -75,7 +75,7 @@ class Tick(simpy.events.Event):
 
     def __init__(self, env: simpy.Environment, priority: int = URGENT) -> None:
         self.env = env
-        self.callbacks = None  # not armed (SimPy's mark of an event processed)
+        self.callbacks = None  # type: ignore[assignment]  # not armed: SimPy's own mark of an event processed
         self._ok = True
         self._value = None
         self._priority = priority

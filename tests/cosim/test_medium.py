@@ -83,7 +83,7 @@ def test_indexed_pairs_over_send_ticks_equal_all_pairs(medium: Medium, monkeypat
     rows[:, 0] = rng.integers(0, 10, size=25)
     rows[:, 8:10] = rng.uniform(-600, 600, size=(25, 2))
     want = medium.pairs(rows, cand, pos, at)
-    monkeypatch.setattr(M, "KDTREE_MIN", 0)
+    monkeypatch.setattr(M, "GRID_MIN", 0)
     got = medium.pairs(rows, cand, pos, at)
     for g, w in zip(got, want, strict=True):
         assert g.tolist() == w.tolist()

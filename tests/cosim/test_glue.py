@@ -1,0 +1,97 @@
+"""The kernel's glue made cheap, against what it replaced: a re-armed Tick keeps SimPy's
+order of events as new event objects would; the recorder's columns computed for all
+samples at once equal those computed sample by sample (:func:`snapshot`); the delivery
+ring filed and opened in one step equals add, then open."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import simpy
+from simpy.core import NORMAL, URGENT
+
+from cosim import config
+from cosim.net.transport import DeliveryRing
+from cosim.sim.agent import Tick
+from cosim.sim.kernel import Simulation
+from cosim.sim.recorder import snapshot
+
+
+def _order(reuse: bool) -> list[tuple[int, str]]:
+    """Who ran when: processes of both priorities, periods 1 to 3, in one environment."""
+    env = simpy.Environment()
+    seen: list[tuple[int, str]] = []
+
+    def proc(name: str, priority: int, period: int, first: int):
+        ev = Tick(env, priority)
+        yield (ev.again(first) if reuse else (env.timeout(first) if priority == NORMAL else _fresh(env, first)))
+        for _ in range(12):
+            seen.append((int(env.now), name))
+            yield (ev.again(period) if reuse else
+                   (env.timeout(period) if priority == NORMAL else _fresh(env, period)))
+
+    for k, (prio, period, first) in enumerate([(URGENT, 1, 0), (NORMAL, 2, 0), (NORMAL, 1, 1), (URGENT, 3, 2),
+                                               (NORMAL, 3, 0), (URGENT, 1, 0)]):
+        env.process(proc(f"p{k}", prio, period, first))
+    env.run(until=30)
+    return seen
+
+
+def _fresh(env: simpy.Environment, delay: int) -> simpy.events.Event:
+    """A new URGENT timeout, as the kernel built one every tick before."""
+    ev = simpy.events.Event(env)
+    ev._ok = True
+    ev._value = None
+    env.schedule(ev, URGENT, delay)
+    return ev
+
+
+def test_rearmed_tick_keeps_simpy_order() -> None:
+    want = _order(reuse=False)
+    got = _order(reuse=True)
+    assert len(want) > 50 and got == want
+    assert want != sorted(want, key=lambda x: (x[0], x[1]))  # the order is SimPy's, not by name
+
+
+def test_tick_armed_twice_is_refused() -> None:
+    env = simpy.Environment()
+    ev = Tick(env)
+    ev.again(1)
+    with pytest.raises(RuntimeError, match="before it fired"):
+        ev.again(1)
+
+
+@pytest.mark.parametrize("sets", [[], ['scenario.name="grid"', "scenario.n=30", "sim.sample_interval=0.01"]])
+def test_batched_recorder_equals_snapshot(sets: list[str]) -> None:
+    """The last sample (taken at the end of the run) equals :func:`snapshot` of the agents
+    as they stand then, bit for bit, NaNs included."""
+    sim = Simulation(config.resolve({}, ["sim.duration=0.3", 'esc.j_source="packets"', *sets]))
+    ts = sim.run().timeseries
+    pos, alive, rows = snapshot(sim.agents, sim.n, sim.params.channel)
+    last = ts["link_sample"] == ts["t"].size - 1
+    assert rows.shape[0] > 5 and last.sum() == rows.shape[0]
+    assert np.array_equal(ts["positions"][-1], pos) and np.array_equal(ts["alive"][-1], alive)
+    for k, key in enumerate(("link_i", "link_j", "r_hat", "spacing", "outage_est", "outage_true")):
+        assert np.array_equal(ts[key][last], rows[:, k], equal_nan=True), key
+
+
+def test_file_and_open_equals_add_then_open() -> None:
+    """Pairs all visible at the tick (one step), some later (the fallback), and a tick that
+    already had pairs filed: the same rows for every receiver, the same counts."""
+    rng = np.random.default_rng(3)
+    a, b = DeliveryRing(), DeliveryRing()
+    for tick in range(1, 40):
+        k = int(rng.integers(0, 30))
+        rec = rng.integers(0, 8, size=k).astype(np.int64)
+        rows = np.zeros((k, 12))
+        rows[:, 0] = np.sort(rng.integers(0, 8, size=k))
+        rows[:, 1] = np.arange(k)
+        ticks = np.full(k, tick, dtype=np.int64) + (rng.integers(0, 3, size=k) if tick % 3 == 0 else 0)
+        a.file_and_open(rec, ticks, rows, tick)
+        b.add(rec, ticks, rows)
+        b.open(tick)
+        for r in range(8):
+            if r != tick % 8:  # leave one receiver's beacons untaken
+                assert np.array_equal(a.take(r), b.take(r))
+        assert (a.untaken, len(a), a.open_count()) == (b.untaken, len(b), b.open_count())
+    assert a.untaken > 0
