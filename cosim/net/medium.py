@@ -185,24 +185,17 @@ class Medium:
             fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
             q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
                          out_r, out_t, out_b, self.snr is not None, fd, faded, snr0_db, r0, self._report, out_s)
-            k = int(counts.sum())
             if self.snr is not None:
                 snr = out_s[:q]
         else:
             b, rec, dist = self.pairs(rows, candidates, positions, at)
-            k = rec.size
-            if k == 0:
+            if rec.size == 0:
                 z = np.zeros(0, dtype=np.int64)
                 return z, z, z, (None if self.snr is None else np.zeros(0))
             pos3 = positions.reshape(1, -1, 2) if at is None else positions
             out_r, out_t, out_b, q, snr = self._radio(rows, rows, b, rec, dist, candidates, pos3,
                                                       self._zeros(rows.shape[0]) if at is None else at, counts)
-        c = self.counters
-        c.sent += k
-        if q < k:
-            for code, n in enumerate(counts.tolist()):
-                if code and n:
-                    c.lost[CAUSE_NAMES[code]] += n
+        self._count(counts)
         return out_r[:q], out_t[:q], out_b[:q], snr
 
     def _radio(self, rows: npt.NDArray[np.float64], drows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
@@ -370,17 +363,17 @@ class Medium:
         the delivered ones rejected by the receivers' checks, by code (1 + index in
         :data:`MK.CHECKS`)."""
         c = self.counters
-        k = int(counts.sum())
-        c.sent += k
-        if int(counts[0]) < k:
-            for code, n in enumerate(counts.tolist()):
-                if code and n:
-                    c.lost[CAUSE_NAMES[code]] += n
-        if rej is not None and rej.any():
-            for code, n in enumerate(rej.tolist()):
-                if code and n:
+        cl = counts.tolist()
+        c.sent += sum(cl)
+        for code in range(1, len(cl)):
+            if cl[code]:
+                c.lost[CAUSE_NAMES[code]] += cl[code]
+        if rej is not None:
+            rl = rej.tolist()
+            for code in range(1, len(rl)):
+                if rl[code]:
                     reason = MK.CHECKS[code - 1]
-                    c.rejected[reason] = c.rejected.get(reason, 0) + n
+                    c.rejected[reason] = c.rejected.get(reason, 0) + rl[code]
 
     def _check(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
                prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
