@@ -67,33 +67,6 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
 
 
 @jit
-def decide_visible(rows: np.ndarray, b: int, r: int, dist: float, prefix: np.ndarray, outage_c: float,
-                   nu_p: float, use_outage: bool, p_extra: float, delay_code: int, dp: np.ndarray, fifo: bool,
-                   last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray, out_r: np.ndarray,
-                   out_t: np.ndarray, out_b: np.ndarray, snr_on: bool, fd: Any, faded: bool, snr0_db: float,
-                   r0: float, report: np.ndarray, out_s: np.ndarray, q: int) -> int:
-    """The radio's decision of the pair (beacon ``b``, receiver ``r``, ``dist`` m apart) and
-    its visibility, as :func:`fates` describes: its cause counted, the pair written at
-    ``q`` if delivered; returns the next free index."""
-    snd = np.int64(rows[b, 0])
-    seq = np.int64(rows[b, 1])
-    cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, dist, 0, outage_c, nu_p, use_outage,
-                                 p_extra, delay_code, dp, fifo, last_arrival, mem)
-    counts[cause] += 1
-    if cause != 0:
-        return q
-    t = math.ceil(arrival / dt - 1e-9)
-    s = rows[b, 2] + 1.0
-    out_t[q] = int(t if t > s else s)
-    out_r[q] = r
-    out_b[q] = b
-    if snr_on:
-        db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], dist, snr0_db, r0, nu_p, use_outage)
-        out_s[q] = quantise_db(db, report[0], report[1], report[2])
-    return q + 1
-
-
-@jit
 def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
           prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
           dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
@@ -113,12 +86,25 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
     q = 0
     for b in range(rows.shape[0]):
         pb = pos[at[b]]
+        snd = np.int64(rows[b, 0])
+        seq = np.int64(rows[b, 1])
         for c in range(cand.shape[0]):
             if pair_in_range(rows, b, cand, pb, c, cutoff, one_b, one_r, one_d, 0) == 0:
                 continue
-            q = decide_visible(rows, b, one_r[0], one_d[0], prefix, outage_c, nu_p, use_outage, p_extra,
-                               delay_code, dp, fifo, last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on,
-                               fd, faded, snr0_db, r0, report, out_s, q)
+            r = one_r[0]
+            cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, one_d[0], 0, outage_c, nu_p, use_outage,
+                                         p_extra, delay_code, dp, fifo, last_arrival, mem)
+            counts[cause] += 1
+            if cause == 0:
+                t = math.ceil(arrival / dt - 1e-9)
+                s = rows[b, 2] + 1.0
+                out_t[q] = int(t if t > s else s)
+                out_r[q] = r
+                out_b[q] = b
+                if snr_on:
+                    db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], one_d[0], snr0_db, r0, nu_p, use_outage)
+                    out_s[q] = quantise_db(db, report[0], report[1], report[2])
+                q += 1
     return q
 
 
@@ -208,9 +194,23 @@ def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndar
     before (:func:`grid_pairs`), in their order: the same decisions, counts and outputs."""
     q = 0
     for k in range(pb.shape[0]):
-        q = decide_visible(rows, pb[k], pr[k], pd[k], prefix, outage_c, nu_p, use_outage, p_extra, delay_code,
-                           dp, fifo, last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db,
-                           r0, report, out_s, q)
+        b = pb[k]
+        r = pr[k]
+        snd = np.int64(rows[b, 0])
+        seq = np.int64(rows[b, 1])
+        cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, pd[k], 0, outage_c, nu_p, use_outage,
+                                     p_extra, delay_code, dp, fifo, last_arrival, mem)
+        counts[cause] += 1
+        if cause == 0:
+            t = math.ceil(arrival / dt - 1e-9)
+            s = rows[b, 2] + 1.0
+            out_t[q] = int(t if t > s else s)
+            out_r[q] = r
+            out_b[q] = b
+            if snr_on:
+                db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], pd[k], snr0_db, r0, nu_p, use_outage)
+                out_s[q] = quantise_db(db, report[0], report[1], report[2])
+            q += 1
     return q
 
 
