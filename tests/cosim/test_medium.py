@@ -83,10 +83,39 @@ def test_indexed_pairs_over_send_ticks_equal_all_pairs(medium: Medium, monkeypat
     rows[:, 0] = rng.integers(0, 10, size=25)
     rows[:, 8:10] = rng.uniform(-600, 600, size=(25, 2))
     want = medium.pairs(rows, cand, pos, at)
-    monkeypatch.setattr(M, "KDTREE_MIN", 0)
+    monkeypatch.setattr(M, "GRID_MIN", 0)
     got = medium.pairs(rows, cand, pos, at)
     for g, w in zip(got, want, strict=True):
         assert g.tolist() == w.tolist()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_grid_pairs_equal_all_pairs(seed: int) -> None:
+    """The cell grid finds every pair all_pairs finds, in the same order, the same
+    distances: candidates clustered and spread (up to more cells than candidates), pairs
+    at exactly the cutoff along an axis, beacons far outside and at NaN positions."""
+    from cosim.net import _medium_kernel as MK
+
+    rng = np.random.default_rng(seed)
+    cutoff = 100.0
+    for spread in (50.0, 400.0, 1e5):
+        cand = np.sort(rng.choice(5000, size=300, replace=False)).astype(np.int64)
+        pos = rng.uniform(-spread, spread, size=(cand.size, 2))
+        pos[:20] = np.round(pos[:20] / cutoff) * cutoff  # on cell edges, at the cutoff of each other
+        rows = np.zeros((120, 11))
+        rows[:, 0] = rng.choice(cand, size=120)
+        rows[:, 8:10] = pos[rng.integers(0, cand.size, size=120)] + rng.normal(0.0, 30.0, size=(120, 2))
+        rows[:10, 8:10] = pos[:10] + np.array([cutoff, 0.0])  # exactly at the cutoff of a candidate
+        rows[10:12, 8] = [np.nan, 1e9]
+        m = rows.shape[0] * cand.size
+        want_b, want_r, want_d = (np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m))
+        q = MK.all_pairs(rows, cand, pos.reshape(1, -1, 2), np.zeros(rows.shape[0], dtype=np.int64), cutoff,
+                         want_b, want_r, want_d)
+        b, r, d = MK.grid_pairs(rows, cand, pos, cutoff)
+        assert q > 100 or spread > 1e4
+        assert b.tolist() == want_b[:q].tolist()
+        assert r.tolist() == want_r[:q].tolist()
+        assert d.tolist() == want_d[:q].tolist()
 
 
 #: radios for the one-pass test: memoryless ones, and each loss model with memory
@@ -130,3 +159,32 @@ def test_one_pass_fates_equal_staged(name: str, monkeypatch: pytest.MonkeyPatch)
     assert a.counters == b.counters and a.counters.sent > 0 and sum(a.counters.lost.values()) > 0
     for cause in ("burst", "blackout") if "bursts" in name else ():
         assert a.counters.lost[cause] > 0, cause
+
+
+@pytest.mark.parametrize("sets", [[], ['estimator.kind="snr"']])
+def test_one_pass_deliver_of_many_candidates_equals_staged(sets: list[str], monkeypatch: pytest.MonkeyPatch) -> None:
+    """Over 64 candidate receivers (the grid of cells, then one compiled pass): the same
+    delivered pairs, rows as received (SNR included) and counters as the staged path."""
+    from radios import Radio
+
+    cfg = config.resolve({}, ['scenario.name="grid"', "scenario.n=120", "sim.duration=0.01", *sets])
+    a = Simulation(cfg).medium
+    b = Simulation(cfg).medium
+    monkeypatch.setattr(Radio, "one_pass", property(lambda self: self is not b.radio and self._chain is None))
+    rng = np.random.default_rng(8)
+    cand = np.sort(rng.choice(120, size=100, replace=False)).astype(np.int64)
+    delivered = 0
+    for w in range(6):
+        rows = np.zeros((30, 11))
+        rows[:, 0] = np.sort(rng.choice(120, size=30, replace=False))
+        rows[:, 10] = rows[:, 0]
+        rows[:, 1] = w
+        rows[:, 2] = w
+        rows[:, 3] = w * 1e-3
+        rows[:, 4:6] = rows[:, 8:10] = rng.uniform(0.0, 700.0, size=(30, 2))
+        pos = rng.uniform(0.0, 700.0, size=(cand.size, 2))
+        got, want = a.deliver(rows, cand, pos, span=(w, w + 1)), b.deliver(rows, cand, pos, span=(w, w + 1))
+        for x, y in zip(got, want, strict=True):
+            assert np.array_equal(x, y, equal_nan=True)
+        delivered += got[0].size
+    assert delivered > 100 and a.counters == b.counters and sum(a.counters.lost.values()) > 0
