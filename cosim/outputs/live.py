@@ -163,7 +163,7 @@ class RunFeed:
             self._t = rec.t[-1]
             events = self.sim.fault_log.events
             new, self._events = events[self._events:], len(events)
-            self.server.publish(Sample(rec.t[-1], rec.pos[-1], rec.alive[-1], rec.rows[-1]),
+            self.server.publish(Sample(rec.t[-1], rec.pos[-1], rec.alive[-1], rec.last_rows()),
                                 self.sim.counters().as_dict(), new)
 
 

@@ -70,6 +70,22 @@ class Recorder:
         self.t.append(tick * self.dt)
         self.pos.append(pos)
 
+    def last_rows(self) -> npt.NDArray[np.float64]:
+        """The last sample's link rows, (k, 6): i, j, r_hat (m), true spacing (m), i's
+        estimated outage, the true outage (as :func:`snapshot` gives them)."""
+        if not self._per_sample:
+            return np.empty((0, 6))
+        blocks = self._per_sample[-1]
+        lks = self._links[len(self._links) - blocks:]
+        if not lks:
+            return np.empty((0, 6))
+        sizes = np.array([b.shape[0] for b in lks], dtype=np.int64)
+        lk = np.concatenate(lks)
+        i = np.repeat(np.asarray(self._link_i[len(self._link_i) - blocks:], dtype=np.int64), sizes)
+        j = lk[:, 0].astype(np.int64)
+        spacing, true = true_columns(self.pos[-1][None], np.zeros(i.size, dtype=np.int64), i, j, self.channel)
+        return np.column_stack([i, j, lk[:, 1], spacing, lk[:, 2], true]).astype(np.float64)
+
     def arrays(self) -> dict[str, npt.NDArray[Any]]:
         """The time series as arrays (what ``timeseries.npz`` holds)."""
         positions = np.asarray(self.pos, dtype=np.float64).reshape(-1, self.n, 2)

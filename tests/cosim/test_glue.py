@@ -73,6 +73,7 @@ def test_batched_recorder_equals_snapshot(sets: list[str]) -> None:
     assert np.array_equal(ts["positions"][-1], pos) and np.array_equal(ts["alive"][-1], alive)
     for k, key in enumerate(("link_i", "link_j", "r_hat", "spacing", "outage_est", "outage_true")):
         assert np.array_equal(ts[key][last], rows[:, k], equal_nan=True), key
+    assert np.array_equal(sim.recorder.last_rows(), rows, equal_nan=True)  # what the live view publishes
 
 
 def test_file_and_open_equals_add_then_open() -> None:
