@@ -182,3 +182,211 @@ def by_receiver(rec: np.ndarray, order: np.ndarray, ids: np.ndarray, lo: np.ndar
     if k >= 0:
         hi[k] = o.shape[0]
     return k + 1
+
+
+@jit
+def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndarray,
+                   prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float,
+                   delay_code: int, dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float,
+                   counts: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray, snr_on: bool,
+                   fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray, out_s: np.ndarray) -> int:
+    """:func:`fates` of the pairs (beacon ``pb[k]``, receiver ``pr[k]``, at ``pd[k]`` m) found
+    before (:func:`grid_pairs`), in their order: the same decisions, counts and outputs."""
+    q = 0
+    for k in range(pb.shape[0]):
+        b = pb[k]
+        r = pr[k]
+        snd = np.int64(rows[b, 0])
+        seq = np.int64(rows[b, 1])
+        cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, pd[k], 0, outage_c, nu_p, use_outage,
+                                     p_extra, delay_code, dp, fifo, last_arrival, mem)
+        counts[cause] += 1
+        if cause == 0:
+            t = math.ceil(arrival / dt - 1e-9)
+            s = rows[b, 2] + 1.0
+            out_t[q] = int(t if t > s else s)
+            out_r[q] = r
+            out_b[q] = b
+            if snr_on:
+                db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], pd[k], snr0_db, r0, nu_p, use_outage)
+                out_s[q] = quantise_db(db, report[0], report[1], report[2])
+            q += 1
+    return q
+
+
+@jit
+def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr_on: bool, dt: float,
+             n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
+             rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray) -> int:
+    """The ``q`` delivered pairs (receiver ``out_r``, tick ``out_t``, beacon ``out_b``, SNR
+    ``out_s``) as received: each one's row (the beacon's columns, then its reported SNR
+    or NaN) into ``out_rows``, then the receivers' :func:`check`; the pairs that fail one
+    are counted into ``rejected`` (by code) and dropped. Returns how many are left."""
+    w = out_rows.shape[1] - 1  # the SNR is the last column
+    for k in range(q):
+        b = out_b[k]
+        for c in range(w):
+            out_rows[k, c] = rows[b, c]
+        out_rows[k, w] = out_s[k] if snr_on else math.nan
+    codes = np.empty(q, dtype=np.int8)
+    if check(out_t[:q], out_rows[:q], n_agents, origin_col, dt, arena, max_delay, tolerance, beacon_ticks,
+             codes) == 0:
+        return q
+    k = 0
+    for j in range(q):
+        if codes[j]:
+            rejected[codes[j]] += 1
+            continue
+        if k < j:
+            out_r[k] = out_r[j]
+            out_t[k] = out_t[j]
+            out_rows[k, :] = out_rows[j, :]
+        k += 1
+    return k
+
+
+@jit
+def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
+            prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
+            dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
+            snr_on: bool, fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray,
+            n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
+            rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray,
+            pb: np.ndarray, pr: np.ndarray, pd: np.ndarray) -> int:
+    """:meth:`cosim.net.medium.Medium.deliver` of a medium without a MAC, faults or shadowing,
+    in one pass: :func:`fates` (the same arguments; or, with ``pb`` not empty,
+    :func:`fates_of_pairs` of the pairs ``pb, pr, pd`` found before), then
+    :func:`received`. Writes the pairs delivered and passing the checks as (receiver,
+    first visible tick, row) into ``out_r, out_t, out_rows`` (room for every pair);
+    returns how many."""
+    m = out_r.shape[0]
+    out_b = np.empty(m, dtype=np.int64)
+    out_s = np.empty(m if snr_on else 0)
+    if pb.shape[0]:
+        q = fates_of_pairs(rows, pb, pr, pd, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
+                           last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0,
+                           report, out_s)
+    else:
+        q = fates(rows, cand, pos, at, cutoff, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
+                  last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0, report, out_s)
+    return received(rows, q, out_b, out_s, snr_on, dt, n_agents, origin_col, arena, max_delay, tolerance,
+                    beacon_ticks, rejected, out_r, out_t, out_rows)
+
+
+@jit
+def by_receiver_at(rec: np.ndarray, ticks: np.ndarray, tick: int, order: np.ndarray, ids: np.ndarray,
+                   lo: np.ndarray, hi: np.ndarray) -> int:
+    """:func:`by_receiver` of pairs that are all first visible at ``tick``; -1 (nothing
+    written) if one is not."""
+    for j in range(ticks.shape[0]):
+        if ticks[j] != tick:
+            return -1
+    return by_receiver(rec, order, ids, lo, hi)
+
+
+@jit
+def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`all_pairs` of the beacons ``rows`` and candidates at ``pos`` (k, 2) through a
+    grid of square cells at least ``cutoff / 2`` (m) wide: each beacon tests only the
+    candidates of the 5 x 5 cells around its own with :func:`pair_in_range` (the same
+    test), so the pairs and their (beacon, candidate) order are those of
+    :func:`all_pairs`, at a cost that grows with the pairs rather than with
+    beacons x candidates. Returns (beacon index, receiver, distance) arrays."""
+    nc = cand.shape[0]
+    m = rows.shape[0]
+    x0 = math.inf
+    y0 = math.inf
+    x1 = -math.inf
+    y1 = -math.inf
+    for c in range(nc):
+        if math.isfinite(pos[c, 0]) and math.isfinite(pos[c, 1]):
+            x0 = min(x0, pos[c, 0])
+            y0 = min(y0, pos[c, 1])
+            x1 = max(x1, pos[c, 0])
+            y1 = max(y1, pos[c, 1])
+    cap = max(16, 4 * m)
+    out_b = np.empty(cap, dtype=np.int64)
+    out_r = np.empty(cap, dtype=np.int64)
+    out_d = np.empty(cap)
+    if x0 > x1:
+        return out_b[:0], out_r[:0], out_d[:0]
+    cell = 0.5 * cutoff * (1.0 + 1e-9)  # a pair within the cutoff is at most two cells apart
+    side = max(x1 - x0, y1 - y0)
+    if side / cell > 2.0 * math.sqrt(nc) + 1.0:  # more cells than candidates: wider cells (any width >= cutoff / 2 works)
+        cell = side / (2.0 * math.sqrt(nc) + 1.0)
+    near2 = (cutoff * (1.0 + 1e-6)) ** 2  # a squared distance above this is surely out of range
+    nx = int((x1 - x0) / cell) + 1
+    ny = int((y1 - y0) / cell) + 1
+    cell_of = np.full(nc, -1, dtype=np.int64)
+    start = np.zeros(nx * ny + 1, dtype=np.int64)
+    for c in range(nc):
+        if math.isfinite(pos[c, 0]) and math.isfinite(pos[c, 1]):
+            k = int((pos[c, 0] - x0) / cell) * ny + int((pos[c, 1] - y0) / cell)
+            cell_of[c] = k
+            start[k + 1] += 1
+    for k in range(nx * ny):
+        start[k + 1] += start[k]
+    members = np.empty(nc, dtype=np.int64)  # by cell, each cell's in candidate order
+    fill = start[:-1].copy()
+    for c in range(nc):
+        k = cell_of[c]
+        if k >= 0:
+            members[fill[k]] = c
+            fill[k] += 1
+    t_b = np.empty(nc, dtype=np.int64)
+    t_r = np.empty(nc, dtype=np.int64)
+    t_d = np.empty(nc)
+    t_c = np.empty(nc, dtype=np.int64)  # the candidate of each pair found
+    slot = np.full(nc, -1, dtype=np.int64)
+    q = 0
+    for b in range(m):
+        bx = rows[b, 8]
+        by = rows[b, 9]
+        if not (math.isfinite(bx) and math.isfinite(by)):
+            continue  # never within the cutoff of anyone
+        fx = math.floor((bx - x0) / cell)
+        fy = math.floor((by - y0) / cell)
+        if fx < -2 or fy < -2 or fx > nx + 1 or fy > ny + 1:
+            continue  # more than two cells away from every candidate
+        ix = int(fx)
+        iy = int(fy)
+        n_t = 0
+        for gx in range(max(ix - 2, 0), min(ix + 3, nx)):
+            for gy in range(max(iy - 2, 0), min(iy + 3, ny)):
+                k = gx * ny + gy
+                for e in range(start[k], start[k + 1]):
+                    c = members[e]
+                    if (pos[c, 0] - bx) ** 2 + (pos[c, 1] - by) ** 2 <= near2:  # then the exact test
+                        if pair_in_range(rows, b, cand, pos, c, cutoff, t_b, t_r, t_d, n_t) > n_t:
+                            t_c[n_t] = c
+                            n_t += 1
+        if n_t == 0:
+            continue
+        if q + n_t > out_b.shape[0]:
+            cap = max(2 * out_b.shape[0], q + n_t)
+            nb = np.empty(cap, dtype=np.int64)
+            nr = np.empty(cap, dtype=np.int64)
+            nd = np.empty(cap)
+            nb[:q] = out_b[:q]
+            nr[:q] = out_r[:q]
+            nd[:q] = out_d[:q]
+            out_b, out_r, out_d = nb, nr, nd
+        # in candidate order (candidates are sorted ids: that is receiver order), by a sweep of
+        # the candidates' span marked with where each pair was put
+        lo = nc
+        hi = -1
+        for e in range(n_t):
+            c = t_c[e]
+            slot[c] = e
+            lo = min(lo, c)
+            hi = max(hi, c)
+        for c in range(lo, hi + 1):
+            e = slot[c]
+            if e >= 0:
+                out_b[q] = b
+                out_r[q] = t_r[e]
+                out_d[q] = t_d[e]
+                q += 1
+                slot[c] = -1
+    return out_b[:q], out_r[:q], out_d[:q]

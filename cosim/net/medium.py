@@ -36,8 +36,8 @@ from radios.kernels import CAUSE_NAMES
 
 Snr = npt.NDArray[np.float64] | None  #: reported SNR (dB) per delivered pair, or None: not measured
 
-#: above this many candidate receivers a k-d tree finds those within the cutoff
-KDTREE_MIN = 64
+#: above this many candidate receivers a grid of cells finds those within the cutoff (MK.grid_pairs)
+GRID_MIN = 64
 
 
 @dataclass
@@ -111,6 +111,7 @@ class Medium:
             self.shadow = ShadowField(shadowing, radio.seed, radio.n_agents)
         self.decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
         self._zero = np.zeros(0, dtype=np.int64)
+        self._no_pairs = (self._zero, self._zero, np.zeros(0))
 
     def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
               positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
@@ -125,7 +126,7 @@ class Medium:
             at = self._zeros(m)
         else:
             pos3 = positions
-        if c > KDTREE_MIN:
+        if c > GRID_MIN:
             return self._indexed_pairs(rows, candidates, pos3, at)
         out_b = np.empty(m * c, dtype=np.int64)
         out_r = np.empty(m * c, dtype=np.int64)
@@ -142,24 +143,15 @@ class Medium:
     def _indexed_pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                        pos3: npt.NDArray[np.float64], at: npt.NDArray[np.int64]
                        ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
-        """:meth:`pairs` through a k-d tree of the candidates, one per run of beacons with
-        the same positions (the same pairs, in the same order, as without)."""
-        from scipy.spatial import cKDTree
-
+        """:meth:`pairs` through a grid of cells (:func:`cosim.net._medium_kernel.grid_pairs`),
+        one per run of beacons with the same positions (the same pairs, in the same order,
+        as without)."""
         m = rows.shape[0]
         cut = np.flatnonzero(at[1:] != at[:-1]) + 1
         parts = []
         for a, b in zip([0, *cut.tolist()], [*cut.tolist(), m], strict=True):
-            pos = pos3[at[a]]
-            near = cKDTree(rows[a:b, 8:10]).sparse_distance_matrix(
-                cKDTree(pos), self.cutoff * (1 + 1e-9), output_type="ndarray")
-            order = np.lexsort((near["j"], near["i"]))
-            bi, ci = near["i"][order].astype(np.int64), near["j"][order].astype(np.int64)
-            out_b = np.empty(bi.size, dtype=np.int64)
-            out_r = np.empty(bi.size, dtype=np.int64)
-            out_d = np.empty(bi.size)
-            q = MK.indexed_pairs(rows[a:b], candidates, pos, self.cutoff, bi, ci, out_b, out_r, out_d)
-            parts.append((out_b[:q] + a, out_r[:q], out_d[:q]))
+            out_b, out_r, out_d = MK.grid_pairs(rows[a:b], candidates, pos3[at[a]], self.cutoff)
+            parts.append((out_b + a, out_r, out_d))
         if len(parts) == 1:
             return parts[0]
         return (np.concatenate([x[0] for x in parts]), np.concatenate([x[1] for x in parts]),
@@ -181,7 +173,7 @@ class Medium:
         delivered pair (None otherwise)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         snr = None
-        fast = self.radio.one_pass and candidates.size <= KDTREE_MIN and self.shadow is None
+        fast = self.radio.one_pass and candidates.size <= GRID_MIN and self.shadow is None
         if fast:  # the whole decision in one compiled pass, the SNR included
             m, nc = rows.shape[0], candidates.size
             if at is None:
@@ -193,24 +185,17 @@ class Medium:
             fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
             q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
                          out_r, out_t, out_b, self.snr is not None, fd, faded, snr0_db, r0, self._report, out_s)
-            k = int(counts.sum())
             if self.snr is not None:
                 snr = out_s[:q]
         else:
             b, rec, dist = self.pairs(rows, candidates, positions, at)
-            k = rec.size
-            if k == 0:
+            if rec.size == 0:
                 z = np.zeros(0, dtype=np.int64)
                 return z, z, z, (None if self.snr is None else np.zeros(0))
             pos3 = positions.reshape(1, -1, 2) if at is None else positions
             out_r, out_t, out_b, q, snr = self._radio(rows, rows, b, rec, dist, candidates, pos3,
                                                       self._zeros(rows.shape[0]) if at is None else at, counts)
-        c = self.counters
-        c.sent += k
-        if q < k:
-            for code, n in enumerate(counts.tolist()):
-                if code and n:
-                    c.lost[CAUSE_NAMES[code]] += n
+        self._count(counts)
         return out_r[:q], out_t[:q], out_b[:q], snr
 
     def _radio(self, rows: npt.NDArray[np.float64], drows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
@@ -317,6 +302,8 @@ class Medium:
         ``span = (start, end)``: the rows are the beacons sent in ticks ``[start, end)``
         (none, at a tick nobody sent) and the MAC is advanced to ``end``
         (:meth:`_mac_fates`; ``positions`` at tick ``end - 1``, or at each tick of the span)."""
+        if self.access is None and self.faults is None and self._one_pass(candidates):
+            return self._deliver_one_pass(rows, candidates, positions, at)
         if self.access is not None:
             if span is None:
                 raise ValueError("a medium with a MAC needs the span of ticks it is called for")
@@ -333,6 +320,60 @@ class Medium:
             if ok is not None:
                 rec, ticks, prow = rec[ok], ticks[ok], prow[ok]
         return rec, ticks, prow
+
+    def _one_pass(self, candidates: npt.NDArray[np.int64]) -> bool:
+        """Whether the fates and visibility of the pairs are one compiled pass (:func:`MK.deliver`):
+        a one-pass radio, no shadowing."""
+        return self.radio.one_pass and self.shadow is None
+
+    def _deliver_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                          positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
+                          ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """:meth:`deliver` without a MAC or faults on the medium, for a :meth:`_one_pass`
+        medium: fates, rows as received and the receivers' checks in one compiled call
+        (:func:`cosim.net._medium_kernel.deliver`), the same pairs and counts as the
+        staged path."""
+        m, nc = rows.shape[0], candidates.size
+        if at is None:
+            positions, at = positions.reshape(1, nc, 2), self._zeros(m)
+        pb, pr, pd = self._no_pairs
+        size = m * nc
+        if nc > GRID_MIN:  # the pairs first, through the grid of cells
+            pb, pr, pd = self._indexed_pairs(rows, candidates, positions, at)
+            if pb.size == 0:
+                z = self._zeros(0)
+                return z, z, np.empty((0, RX_WIDTH))
+            size = pb.size
+        counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
+        rej = np.zeros(len(MK.CHECKS) + 1, dtype=np.int64)
+        out_r = np.empty(size, dtype=np.int64)
+        out_t = np.empty(size, dtype=np.int64)
+        prow = np.empty((size, RX_WIDTH))
+        fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
+        d = self.defence
+        q = MK.deliver(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
+                       self.snr is not None, fd, faded, snr0_db, r0, self._report,
+                       self.radio.n_agents, ORIGIN, d.arena, d.max_delay, d.tolerance, d.beacon_ticks,
+                       rej, out_r, out_t, prow, pb, pr, pd)
+        self._count(counts, rej)
+        return out_r[:q], out_t[:q], prow[:q]
+
+    def _count(self, counts: npt.NDArray[np.int64], rej: npt.NDArray[np.int64] | None = None) -> None:
+        """Add a call's pairs to the counters: ``counts`` by cause (0: delivered), ``rej``
+        the delivered ones rejected by the receivers' checks, by code (1 + index in
+        :data:`MK.CHECKS`)."""
+        c = self.counters
+        cl = counts.tolist()
+        c.sent += sum(cl)
+        for code in range(1, len(cl)):
+            if cl[code]:
+                c.lost[CAUSE_NAMES[code]] += cl[code]
+        if rej is not None:
+            rl = rej.tolist()
+            for code in range(1, len(rl)):
+                if rl[code]:
+                    reason = MK.CHECKS[code - 1]
+                    c.rejected[reason] = c.rejected.get(reason, 0) + rl[code]
 
     def _check(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
                prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:

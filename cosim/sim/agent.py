@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import simpy
-from simpy.core import URGENT
+from simpy.core import NORMAL, URGENT
 
 from cosim.config.faults import AgentFault, FaultLog
 from cosim.model import components as CP
@@ -65,13 +65,28 @@ class Heard:
 
 
 class Tick(simpy.events.Event):
-    """A timeout scheduled with URGENT priority (runs before NORMAL events at t)."""
+    """A timeout one process yields again and again: built once, re-armed by :meth:`again`
+    after each time it fired, instead of a new event object every tick.
 
-    def __init__(self, env: simpy.Environment, delay: int) -> None:
-        super().__init__(env)
+    Scheduling goes through :meth:`simpy.Environment.schedule` exactly as a new event
+    would (same time, priority and place in SimPy's order, an event id drawn at each
+    arming), so reusing it changes nothing of the order of events. ``priority``: URGENT
+    (runs before NORMAL events at t: the control ticks) or NORMAL (as ``env.timeout``)."""
+
+    def __init__(self, env: simpy.Environment, priority: int = URGENT) -> None:
+        self.env = env
+        self.callbacks = None  # type: ignore[assignment]  # not armed: SimPy's own mark of an event processed
         self._ok = True
         self._value = None
-        env.schedule(self, URGENT, delay)
+        self._priority = priority
+
+    def again(self, delay: int) -> Tick:
+        """Arm it to fire ``delay`` ticks from now; it must have fired (or never been armed)."""
+        if self.callbacks is not None:
+            raise RuntimeError("Tick armed again before it fired")
+        self.callbacks = []
+        self.env.schedule(self, self._priority, delay)
+        return self
 
 
 class Agent:
@@ -158,10 +173,6 @@ class Agent:
         self.tick = int(self.env.now)
         self.start()
 
-    def _running(self, life: int) -> bool:
-        """Whether the processes started in ``life`` should go on."""
-        return self.alive and self.life == life
-
     # -- state the others read -------------------------------------------------------
     @property
     def position(self) -> Array:
@@ -199,10 +210,18 @@ class Agent:
         dt = self.p.dt
         g = self.G
         life = self.life
-        while self._running(life):
-            self.step(self.tick)
-            yield Tick(self.env, 1)
-            if not self._running(life):
+        ev = Tick(self.env)
+        while self.alive and self.life == life:
+            if self._plain and self.override is None:  # step() of the paper's agent, inline
+                inbox = self._inbox(self.id)
+                if inbox.shape[0] and not self._fixed_cap:
+                    self._room(inbox)
+                K.tick(g, self.S, self.O, self.W, self.slot_of, self.linkp, inbox, self._pa, self._ep, self._pe,
+                       self.tick * dt)
+            else:
+                self.step(self.tick)
+            yield ev.again(1)
+            if not (self.alive and self.life == life):
                 return
             self.tick += 1
             if self._dyn is None:
@@ -216,30 +235,34 @@ class Agent:
         dt = self.p.dt
         g = self.G
         life = self.life
-        yield self.env.timeout(0)  # NORMAL priority: after every control tick at t
+        ev = Tick(self.env, NORMAL)
+        yield ev.again(0)  # NORMAL priority: after every control tick at t
         if self.p.beacon_offsets and self.p.beacon_offsets[self.id]:  # radio.beacon_phase = "random"
-            yield self.env.timeout(self.p.beacon_offsets[self.id])
-        while self._running(life):
+            yield ev.again(self.p.beacon_offsets[self.id])
+        send = self._send
+        while self.alive and self.life == life:
             x, y = float(g[Own.X]), float(g[Own.Y])
             t = self.tick * dt
-            row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
-                   float(g[Own.UX]), float(g[Own.UY]), x, y, self.id]
-            for f in self.faults:
-                if f.active(t):
-                    what = f.on_beacon(row)
-                    if self.fault_log is not None:
-                        self.fault_log.add(f.index, what)
-            self._send(tuple(row))
+            if not self.faults:
+                send((self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
+                      float(g[Own.UX]), float(g[Own.UY]), x, y, self.id))
+            else:
+                row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
+                       float(g[Own.UX]), float(g[Own.UY]), x, y, self.id]
+                for f in self.faults:
+                    if f.active(t):
+                        what = f.on_beacon(row)
+                        if self.fault_log is not None:
+                            self.fault_log.add(f.index, what)
+                send(tuple(row))
             self.seq += 1
-            yield self.env.timeout(period)
+            yield ev.again(period)
 
     # -- one control tick ------------------------------------------------------------
     def step(self, tick: int) -> None:
         inbox = self._inbox(self.id)
         if inbox.shape[0] and not self._fixed_cap:
-            need = int(self.G[Own.SLOTS]) + K.new_slots_needed(self.slot_of, inbox)
-            if need > self.S.shape[0]:
-                self._grow(need)
+            self._room(inbox)
         g = self.G
         t = tick * self.p.dt
         if self._plain:  # the paper's agent: all in the compiled tick
@@ -295,8 +318,15 @@ class Agent:
         self.body = self._run_body("update", lambda: dyn.update(t, body, u, dt), t)
         self._put_output(dyn)
 
+    def _room(self, inbox: Array) -> None:
+        """Room in the tables for the new senders of ``inbox``: at most a slot per beacon,
+        so room for as many (the tables at least doubled when they grow)."""
+        need = min(int(self.G[Own.SLOTS]) + inbox.shape[0], self._n)  # never more senders than agents
+        if need > self.S.shape[0]:
+            self._grow(need)
+
     def _grow(self, need: int) -> None:
-        cap = max(need, 2 * self.S.shape[0])
+        cap = max(need, min(2 * self.S.shape[0], self._n))
         for name in ("S", "O", "W"):
             old = getattr(self, name)
             new = np.zeros((cap, old.shape[1]))
