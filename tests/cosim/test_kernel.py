@@ -88,26 +88,31 @@ def test_interrupted_run_is_marked_incomplete(short_paper: dict) -> None:
 def test_an_interrupt_inside_a_sample_leaves_the_series_whole(short_paper: dict,
                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
     """Ctrl-C or SIGTERM (raised as KeyboardInterrupt) can land part-way through the
-    recorder's sample: the outputs still end with a whole sample at the end time."""
-    from cosim.sim import recorder
+    recorder's sample, some agents' links taken: the outputs still end with one whole
+    sample at the end time, the same as a sample never interrupted."""
+    from cosim.sim.agent import Agent
 
-    sim = Simulation(short_paper)
+    sim, plain = Simulation(copy.deepcopy(short_paper)), Simulation(copy.deepcopy(short_paper))
     sim.advance(100)
-    real, calls = recorder.snapshot, []
+    plain.advance(100)
+    real, calls = Agent.links, []
 
-    def snapshot_then_interrupt(*args: object, **kw: object) -> object:
-        calls.append(1)
-        if len(calls) == 1:
+    def links_then_interrupt(self: Agent) -> np.ndarray:
+        calls.append(self.id)
+        if len(calls) == 4:  # three agents' links taken
             raise KeyboardInterrupt
-        return real(*args, **kw)
+        return real(self)
 
-    monkeypatch.setattr(recorder, "snapshot", snapshot_then_interrupt)
+    monkeypatch.setattr(Agent, "links", links_then_interrupt)
     with pytest.raises(KeyboardInterrupt):
         sim.recorder.sample(100)
-    ts = sim.result().timeseries
-    assert ts["t"][-1] == pytest.approx(100 * sim.dt) == pytest.approx(sim.result().summary["sim_time_s"])
-    assert len(ts["t"]) == ts["positions"].shape[0] == ts["alive"].shape[0] == ts["link_sample"].max() + 1
-    assert len(calls) == 2  # the interrupted sample was taken again, once
+    r = sim.result()
+    ts = r.timeseries
+    assert ts["t"][-1] == pytest.approx(100 * sim.dt) == pytest.approx(r.summary["sim_time_s"])
+    assert len(calls) == 4 + 10  # the interrupted sample taken again, whole, once
+    monkeypatch.undo()
+    c = testing.compare(r, plain.result())
+    assert c.identical, str(c)
 
 
 def test_advancing_in_any_steps_is_the_run_in_one_go() -> None:
