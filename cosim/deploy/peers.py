@@ -97,15 +97,16 @@ class Peers:
         self._expected = (-1, [])
 
     # -- intake ------------------------------------------------------------------------
-    def take(self, p: int | None, payload: bytes, arrived: float, at: int) -> None:
+    def take(self, p: int | None, payload: bytes, arrived: float, at: int) -> int | None:
         """A payload on process ``p``'s key (None: not a process key) while the receiver is
-        at window ``at`` (-1: a batch held back, whose window is checked as it comes)."""
+        at window ``at`` (-1: a batch held back, whose window is checked as it comes);
+        returns the window of the batch if it was taken (None: dropped, held or known)."""
         ch = self._ch.get(p) if p is not None else None
         if p is None or ch is None:
             wire.count(self.rejected, "proc")
-            return
+            return None
         if p not in self.live:
-            return  # lost: its late batches no longer count
+            return None  # lost: its late batches no longer count
         body = ch.open(payload)
         if body is None:
             if p in self.down and self.life[p] == 0 and self.down[p][1] < len(self.schedule):
@@ -113,23 +114,31 @@ class Peers:
                 self._held[p] = payload
                 if old is not None:
                     wire.count(self.rejected, "mac")
-                return
+                return None
             wire.count(self.rejected, "mac")
-            return
+            return None
         head = wire.sent_batch(body, p, self.rejected, self.run)
         if head is None:
-            return
+            return None
         w = head.window
         got = self._got.get(w)
         if (at >= 0 and not at <= w <= at + 1) or w >= len(self.schedule) \
                 or (head.start_tick, head.end_tick) != self.schedule.span(w) or (got is not None and p in got):
             if payload != self._last.get(p):  # not the batch it sent again for a new life (see resend)
                 wire.count(self.rejected, "window")
-            return
+            return None
         if got is None:
             got = self._got[w] = {}
         got[p] = (body, arrived)
         self._last[p] = payload
+        return w
+
+    def reborn(self, p: int, w: int) -> bool:
+        """Whether ``w`` is the window a new life of process ``p`` runs live from: its batch
+        of it came on the same link as, and after, its subscriber's declaration, so a batch
+        published to it from now on reaches it."""
+        d = self.down.get(p)
+        return d is not None and self.life.get(p, 0) > 0 and w == d[1]
 
     def has(self, w: int, p: int) -> bool:
         return p in self._got.get(w, ())

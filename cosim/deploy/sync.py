@@ -392,7 +392,10 @@ class WindowTransport(Hosting):
     def _handle(self, item: zsession.Item) -> None:
         tag, key, payload, arrived = item
         if tag == "win":
-            self.peers.take(self.peers.proc_of(key), payload, arrived, max(self._w, self.plan.resume_window))
+            p = self.peers.proc_of(key)
+            w = self.peers.take(p, payload, arrived, max(self._w, self.plan.resume_window))
+            if w is not None and p is not None and w == self._sent[0] and self.peers.reborn(p, w):
+                self._pub.put(self._sent[1])  # a new life listens now; what went before may have missed it
         elif tag == "ctl":
             msg = self._ctl.read(payload)
             if msg is not None:
@@ -434,7 +437,9 @@ class WindowTransport(Hosting):
                 raise P.DeployError(f"process {me} was evicted by the coordinator: {msg['reason']}")
         elif t == "restart" and msg["proc"] != me:
             self.peers.new_life(msg["proc"], msg["life"], msg["instances"].get(str(msg["proc"]), ""))
-            if self._sent[0] == msg["resume_window"]:  # published before the new life listened: again
+            # published before the new life listened: again (and again once its first batch
+            # shows it listens: this message and its subscriber come by different paths)
+            if self._sent[0] == msg["resume_window"]:
                 self._pub.put(self._sent[1])
         elif t == "ack":
             self.peers.acked.add(msg["proc"])
