@@ -1,0 +1,183 @@
+"""The kernel's floor (issue 18): how much of the paper run is SimPy's own machinery, how
+much the compiled calls, and what that leaves as the fastest the design could go.
+Prints figures; not a test.
+
+    python experiments/bench/bench_floor.py [--horizon 5] [--rounds 3]
+
+Pinned to one core. Three measures of the paper scenario (10 agents, dt = 1 ms, 1 kHz
+beacons, J from packets), each the minimum over ``--rounds``:
+
+* the run itself (``Simulation.run``);
+* SimPy's floor: the same processes (a control and a beacon process per agent, the clock,
+  the recorder) yielding the same re-armed events at the same ticks and doing nothing
+  else, so the same number of SimPy events;
+* the compiled share: the run again with every compiled function the Python code calls
+  (``cosim.model.tick``, ``cosim.net._medium_kernel``) wrapped in a timer, the time
+  inside them summed, less the timer's own cost per call (measured on a no-op); and of
+  it, numba's dispatch alone: an agent's compiled tick called with its own arguments
+  but an empty team (no slots, no inbox), which does almost nothing once inside.
+
+SimPy's floor plus the compiled share is what one process per agent costs with no
+Python glue at all: its inverse is the ceiling on the real-time factor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Callable, Generator
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+
+import simpy
+from rich.console import Console
+from rich.table import Table
+from simpy.core import NORMAL
+
+from cosim import config
+from cosim.model import tick as K
+from cosim.net import _medium_kernel as MK
+from cosim.sim.agent import Tick
+from cosim.sim.kernel import Simulation
+
+
+def paper(horizon: float) -> dict:
+    return config.resolve({}, ["sim.dt=0.001", "radio.beacon_hz=1000", f"sim.duration={horizon}",
+                               'esc.j_source="packets"'])
+
+
+def run_wall(cfg: dict) -> float:
+    sim = Simulation(config.resolve(cfg, []))
+    t0 = time.perf_counter()
+    sim.run()
+    return time.perf_counter() - t0
+
+
+def skeleton_wall(cfg: dict) -> tuple[float, int]:
+    """The run's processes with nothing in them: wall time (s) and SimPy events."""
+    sim = Simulation(config.resolve(cfg, []))
+    n, total = len(sim.agents), sim.total_ticks
+    every = sim.recorder.every
+    period = sim.agents[0].p.beacon_ticks
+    env = simpy.Environment()
+    count = [0]
+
+    def control() -> Generator[simpy.events.Event, Any, None]:
+        ev = Tick(env)
+        while True:
+            count[0] += 1
+            yield ev.again(1)
+
+    def beacon() -> Generator[simpy.events.Event, Any, None]:
+        ev = Tick(env, NORMAL)
+        yield ev.again(0)
+        while True:
+            count[0] += 1
+            yield ev.again(period)
+
+    def recorder() -> Generator[simpy.events.Event, Any, None]:
+        ev = Tick(env, NORMAL)
+        while True:
+            count[0] += 1
+            yield ev.again(every)
+
+    env.process(control())  # the clock
+    for _ in range(n):
+        env.process(control())
+        env.process(beacon())
+    env.process(recorder())
+    t0 = time.perf_counter()
+    env.run(until=total)
+    return time.perf_counter() - t0, count[0]
+
+
+def compiled_share(cfg: dict) -> tuple[float, int, float]:
+    """The run with the compiled functions timed: wall (s), calls, time inside them (s)."""
+    inside = [0.0]
+    calls = [0]
+    clock = time.perf_counter
+
+    def timed(f: Callable[..., Any]) -> Callable[..., Any]:
+        def g(*a: Any) -> Any:
+            t0 = clock()
+            r = f(*a)
+            inside[0] += clock() - t0
+            calls[0] += 1
+            return r
+        return g
+
+    saved: list[tuple[Any, str, Any]] = []
+    for mod in (K, MK):
+        for name, f in vars(mod).items():
+            if hasattr(f, "py_func"):  # a numba dispatcher
+                saved.append((mod, name, f))
+                setattr(mod, name, timed(f))
+    try:
+        wall = run_wall(cfg)
+    finally:
+        for mod, name, f in saved:
+            setattr(mod, name, f)
+    # the timer's own cost, per call, on a call that does nothing
+    noop = timed(lambda *a: None)
+    before, c0 = inside[0], calls[0]
+    t0 = clock()
+    for _ in range(100_000):
+        noop(1, 2, 3)
+    per_call_wrapper = (clock() - t0) / 100_000
+    inside[0], calls[0] = before, c0
+    # the time inside less the clock reads counted in it (half the wrapper's cost, about)
+    return wall, calls[0], inside[0] - calls[0] * per_call_wrapper / 2
+
+
+def dispatch_cost(cfg: dict) -> float:
+    """Seconds per call of the agents' compiled tick with nothing to do (numba's
+    dispatch of its eleven arguments, almost all of it)."""
+    sim = Simulation(config.resolve(cfg, []))
+    a = sim.agents[0]
+    inbox = a._inbox(a.id)
+    n = 100_000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        K.tick(a.G, a.S, a.O, a.W, a.slot_of, a.linkp, inbox, a._pa, a._ep, a._pe, 0.0)
+    return (time.perf_counter() - t0) / n
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--horizon", type=float, default=5.0, help="simulated seconds")
+    ap.add_argument("--rounds", type=int, default=3)
+    args = ap.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    cfg = paper(args.horizon)
+    run_wall(paper(0.05))  # loads the compiled kernels
+    load0 = os.getloadavg()[0]
+    full = min(run_wall(cfg) for _ in range(args.rounds))
+    skel = [skeleton_wall(cfg) for _ in range(args.rounds)]
+    floor, events = min(w for w, _ in skel), skel[0][1]
+    comp = [compiled_share(cfg) for _ in range(args.rounds)]
+    inside = min(c for _, _, c in comp)
+    calls = comp[0][1]
+    dispatch = min(dispatch_cost(cfg) for _ in range(args.rounds))
+    load1 = os.getloadavg()[0]
+    h = args.horizon
+    t = Table(title=f"paper scenario, J from packets, {h:g} s simulated, one core, "
+                    f"min of {args.rounds}; load {load0:.2f} -> {load1:.2f}")
+    for c in ("part", "wall (s)", "per simulated s", "RTF if it were all"):
+        t.add_column(c)
+    glue = full - floor - inside
+    rows = [("the run", full), (f"SimPy's floor ({events} events)", floor),
+            (f"compiled calls ({calls})", inside),
+            (f"  of which dispatch ({dispatch * 1e6:.2f} us a call)", dispatch * calls),
+            ("the rest: Python glue", glue),
+            ("SimPy floor + compiled (no glue)", floor + inside)]
+    for name, w in rows:
+        t.add_row(name, f"{w:.3f}", f"{w / h:.4f}", f"{h / w:.1f}" if w > 0 else "-")
+    Console().print(t)
+
+
+if __name__ == "__main__":
+    main()
