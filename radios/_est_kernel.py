@@ -328,12 +328,22 @@ def observe_packet(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool,
     return _observe(row, win, ep, new, seq, t_send, math.nan)
 
 
-@jit
+@jit_inline
 def observe_silence(row: np.ndarray, win: np.ndarray, ep: np.ndarray, now: float,
                     interval: float, max_delay: float) -> int:
-    """Count beacons due by ``now`` (s) that did not come; returns how many."""
+    """Count beacons due by ``now`` (s) that did not come; returns how many. The check
+    is inlined where it is called (every slot, every tick), the samples are not."""
     due = math.floor((now - max_delay - row[LAST_T]) / interval + 1e-9)
     expected = row[LAST_SEQ] + due
+    if row[ACCOUNTED] >= expected:
+        return 0
+    return _missed_until(row, win, ep, expected, interval)
+
+
+@jit
+def _missed_until(row: np.ndarray, win: np.ndarray, ep: np.ndarray, expected: float, interval: float) -> int:
+    """Take a lost sample for each beacon after the last accounted for up to ``expected``
+    (a sequence number), each at the time it was due; returns how many."""
     count = 0
     while row[ACCOUNTED] < expected:
         row[ACCOUNTED] += 1.0

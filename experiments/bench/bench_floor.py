@@ -94,18 +94,20 @@ def skeleton_wall(cfg: dict) -> tuple[float, int]:
     return time.perf_counter() - t0, count[0]
 
 
-def compiled_share(cfg: dict) -> tuple[float, int, float]:
-    """The run with the compiled functions timed: wall (s), calls, time inside them (s)."""
-    inside = [0.0]
-    calls = [0]
+def compiled_share(cfg: dict) -> tuple[float, dict[str, tuple[int, float]]]:
+    """The run with the compiled functions timed: wall (s), and per function its calls and
+    the time inside it (s)."""
+    inside: dict[str, list[float]] = {}
     clock = time.perf_counter
 
-    def timed(f: Callable[..., Any]) -> Callable[..., Any]:
+    def timed(name: str, f: Callable[..., Any]) -> Callable[..., Any]:
+        acc = inside.setdefault(name, [0, 0.0])
+
         def g(*a: Any) -> Any:
             t0 = clock()
             r = f(*a)
-            inside[0] += clock() - t0
-            calls[0] += 1
+            acc[1] += clock() - t0
+            acc[0] += 1
             return r
         return g
 
@@ -114,22 +116,21 @@ def compiled_share(cfg: dict) -> tuple[float, int, float]:
         for name, f in vars(mod).items():
             if hasattr(f, "py_func"):  # a numba dispatcher
                 saved.append((mod, name, f))
-                setattr(mod, name, timed(f))
+                setattr(mod, name, timed(f"{mod.__name__.rsplit('.', 1)[-1]}.{name}", f))
     try:
         wall = run_wall(cfg)
     finally:
         for mod, name, f in saved:
             setattr(mod, name, f)
-    # the timer's own cost, per call, on a call that does nothing
-    noop = timed(lambda *a: None)
-    before, c0 = inside[0], calls[0]
+    # the timer's own cost, per call, on a call that does nothing; about half of it is
+    # counted inside (the clock read at each end)
+    noop = timed("noop", lambda *a: None)
     t0 = clock()
     for _ in range(100_000):
         noop(1, 2, 3)
-    per_call_wrapper = (clock() - t0) / 100_000
-    inside[0], calls[0] = before, c0
-    # the time inside less the clock reads counted in it (half the wrapper's cost, about)
-    return wall, calls[0], inside[0] - calls[0] * per_call_wrapper / 2
+    half = (clock() - t0) / 100_000 / 2
+    inside.pop("noop")
+    return wall, {k: (int(n), t - n * half) for k, (n, t) in inside.items() if n}
 
 
 def dispatch_cost(cfg: dict) -> float:
@@ -158,9 +159,10 @@ def main() -> None:
     full = min(run_wall(cfg) for _ in range(args.rounds))
     skel = [skeleton_wall(cfg) for _ in range(args.rounds)]
     floor, events = min(w for w, _ in skel), skel[0][1]
-    comp = [compiled_share(cfg) for _ in range(args.rounds)]
-    inside = min(c for _, _, c in comp)
-    calls = comp[0][1]
+    comp = [compiled_share(cfg)[1] for _ in range(args.rounds)]
+    per = {k: (comp[0][k][0], min(c[k][1] for c in comp)) for k in comp[0]}
+    inside = sum(t for _, t in per.values())
+    calls = sum(n for n, _ in per.values())
     dispatch = min(dispatch_cost(cfg) for _ in range(args.rounds))
     load1 = os.getloadavg()[0]
     h = args.horizon
@@ -171,7 +173,8 @@ def main() -> None:
     glue = full - floor - inside
     rows = [("the run", full), (f"SimPy's floor ({events} events)", floor),
             (f"compiled calls ({calls})", inside),
-            (f"  of which dispatch ({dispatch * 1e6:.2f} us a call)", dispatch * calls),
+            *((f"  {k} ({n})", t) for k, (n, t) in sorted(per.items(), key=lambda kv: -kv[1][1])),
+            (f"  of them, dispatch ({dispatch * 1e6:.2f} us a call)", dispatch * calls),
             ("the rest: Python glue", glue),
             ("SimPy floor + compiled (no glue)", floor + inside)]
     for name, w in rows:
