@@ -64,6 +64,11 @@ class Heard:
     used: Array  #: (k, 2) where the control law placed each at the last tick (extrapolated if asked), m
 
 
+#: the columns of G the processes read and write every tick, as plain ints (numpy indexes
+#: with an IntEnum several times slower)
+_X, _Y, _UX, _UY = int(Own.X), int(Own.Y), int(Own.UX), int(Own.UY)
+
+
 class Tick(simpy.events.Event):
     """A timeout one process yields again and again: built once, re-armed by :meth:`again`
     after each time it fired, instead of a new event object every tick.
@@ -225,8 +230,8 @@ class Agent:
                 return
             self.tick += 1
             if self._dyn is None:
-                g[Own.X] += dt * g[Own.UX]
-                g[Own.Y] += dt * g[Own.UY]
+                g[_X] += dt * g[_UX]
+                g[_Y] += dt * g[_UY]
             else:
                 self._move(self._dyn, (self.tick - 1) * dt, dt)
 
@@ -241,14 +246,14 @@ class Agent:
             yield ev.again(self.p.beacon_offsets[self.id])
         send = self._send
         while self.alive and self.life == life:
-            x, y = float(g[Own.X]), float(g[Own.Y])
+            x, y = float(g[_X]), float(g[_Y])
             t = self.tick * dt
             if not self.faults:
                 send((self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
-                      float(g[Own.UX]), float(g[Own.UY]), x, y, self.id))
+                      float(g[_UX]), float(g[_UY]), x, y, self.id))
             else:
                 row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
-                       float(g[Own.UX]), float(g[Own.UY]), x, y, self.id]
+                       float(g[_UX]), float(g[_UY]), x, y, self.id]
                 for f in self.faults:
                     if f.active(t):
                         what = f.on_beacon(row)
