@@ -2,7 +2,7 @@
 much the compiled calls, and what that leaves as the fastest the design could go.
 Prints figures; not a test.
 
-    python experiments/bench/bench_floor.py [--horizon 5] [--rounds 3]
+    python experiments/bench/bench_floor.py [--horizon 5] [--rounds 3] [--grid N]
 
 Pinned to one core. Three measures of the paper scenario (10 agents, dt = 1 ms, 1 kHz
 beacons, J from packets), each the minimum over ``--rounds``:
@@ -44,8 +44,11 @@ from cosim.sim.agent import Tick
 from cosim.sim.kernel import Simulation
 
 
-def paper(horizon: float) -> dict:
-    return config.resolve({}, ["sim.dt=0.001", "radio.beacon_hz=1000", f"sim.duration={horizon}",
+def paper(horizon: float, grid: int = 0) -> dict:
+    """The paper scenario (or, ``grid`` > 0, the jittered grid of that many agents, as
+    ``bench_kernel.py``'s scale runs) over ``horizon`` s, J from packets."""
+    team = ['scenario.name="grid"', f"scenario.n={grid}", "sim.sample_interval=0.05"] if grid else []
+    return config.resolve({}, [*team, "sim.dt=0.001", "radio.beacon_hz=1000", f"sim.duration={horizon}",
                                'esc.j_source="packets"'])
 
 
@@ -150,11 +153,13 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--horizon", type=float, default=5.0, help="simulated seconds")
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--grid", type=int, default=0, help="agents on the jittered grid instead of the paper's ten")
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    cfg = paper(args.horizon)
+    cfg = paper(args.horizon, args.grid)
     run_wall(paper(0.05))  # loads the compiled kernels
+    run_wall(paper(0.01, 100))
     load0 = os.getloadavg()[0]
     full = min(run_wall(cfg) for _ in range(args.rounds))
     skel = [skeleton_wall(cfg) for _ in range(args.rounds)]
@@ -166,7 +171,8 @@ def main() -> None:
     dispatch = min(dispatch_cost(cfg) for _ in range(args.rounds))
     load1 = os.getloadavg()[0]
     h = args.horizon
-    t = Table(title=f"paper scenario, J from packets, {h:g} s simulated, one core, "
+    what = f"grid of {args.grid}" if args.grid else "paper scenario"
+    t = Table(title=f"{what}, J from packets, {h:g} s simulated, one core, "
                     f"min of {args.rounds}; load {load0:.2f} -> {load1:.2f}")
     for c in ("part", "wall (s)", "per simulated s", "RTF if it were all"):
         t.add_column(c)
@@ -178,7 +184,7 @@ def main() -> None:
             ("the rest: Python glue", glue),
             ("SimPy floor + compiled (no glue)", floor + inside)]
     for name, w in rows:
-        t.add_row(name, f"{w:.3f}", f"{w / h:.4f}", f"{h / w:.1f}" if w > 0 else "-")
+        t.add_row(name, f"{w:.3f}", f"{w / h:.4f}", f"{h / w:.3g}" if w > 0 else "-")
     Console().print(t)
 
 
