@@ -110,18 +110,6 @@ def decide_one(z: np.uint64, c: int, dist: float, t_send: float, outage_c: float
     return c, t_send + delay_from_u(to_unit(mix((z ^ S_DELAY) + GOLDEN)), delay_code, dp)
 
 
-
-
-
-
-
-
-
-
-
-
-
-
 @jit
 def decide_link(prefix: np.ndarray, snd: Any, seq: Any, t_send: float, r: int, dist: float, c: int,
                 outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
