@@ -146,6 +146,7 @@ class Radio:
         self._stateful = memory or self._chain is not None
         self._snr_args = (fd, self._field is not None, 10.0 * math.log10(ch.snr0), ch.r0, ch.nu_p,
                           params.outage == "rayleigh")
+        self._link_args = (self._prefix, *self._radio_args(), self._mem)  # its arrays change in place only
 
     def decide(
         self,
@@ -273,7 +274,7 @@ class Radio:
         :meth:`pair_args`, then ``mem``, the state of the loss models with memory
         (updated in place; None if there are none), for compiled callers that
         decide pairs inside their own loop (a :attr:`one_pass` radio)."""
-        return (self._prefix, *self._radio_args(), self._mem)
+        return self._link_args
 
     def _radio_args(self) -> tuple[float, float, bool, float, int, Any, bool, Any]:
         """``outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo, last_arrival``:

@@ -15,6 +15,7 @@ receivers at once.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from itertools import chain, pairwise
 from typing import Protocol
 
 import numpy as np
@@ -89,8 +90,7 @@ class DeliveryRing:
             self.add(receivers, ticks, rows)
             self.open(tick)
             return
-        k = receivers.size
-        order, ids, lo, hi = (np.empty(k, dtype=np.int64) for _ in range(4))
+        order, ids, lo, hi = np.empty((4, receivers.size), dtype=np.int64)
         m = MK.by_receiver_at(receivers, ticks, tick, order, ids, lo, hi)
         if m < 0:
             self.add(receivers, ticks, rows)
@@ -213,14 +213,13 @@ class InProcess(Hosting):
     def _decide(self, until: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
         """The beacons sent at tick ``until - 1`` as delivered (:meth:`Medium.deliver`); with a
         MAC, advanced to ``until`` even when there are none."""
-        if not self._outbox and self.medium.access is None:
+        out = self._outbox
+        if not out and self.medium.access is None:
             return _NONE, _NONE, _EMPTY
-        rows = np.array(self._outbox, dtype=np.float64).reshape(len(self._outbox), WIDTH)
-        self._outbox.clear()
-        if rows.shape[0] > 1:
-            org = rows[:, ORIGIN]
-            if (org[1:] < org[:-1]).any():
-                rows = rows[np.argsort(org, kind="stable")]
+        rows = np.fromiter(chain.from_iterable(out), np.float64, len(out) * WIDTH).reshape(len(out), WIDTH)
+        if any(a[ORIGIN] > b[ORIGIN] for a, b in pairwise(out)):  # a restarted agent sent last
+            rows = rows[np.argsort(rows[:, ORIGIN], kind="stable")]
+        out.clear()
         return self.medium.deliver(rows, self._ids, self.positions(), span=(until - 1, until))
 
     def close(self) -> None:
