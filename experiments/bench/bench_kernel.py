@@ -1,7 +1,11 @@
 """Kernel benchmark (issue 3): real-time factor, ratio to the direct integration, and
 cost per delivered packet from 10 to 1000 agents. Prints figures; not a test.
 
-    python experiments/bench/bench_kernel.py [--horizon 30] [--quick]
+    python experiments/bench/bench_kernel.py [--horizon 30] [--quick] [--set KEY=VALUE ...]
+
+``--set`` (as ``cosim run``'s) applies to every kernel run, e.g. the estimator and tuning
+the issue-18 figures were first measured with: ``--set estimator.kind='"ewma"' --set
+esc.tuning='"measured-2026"'``.
 
 Pinned to one core. Every figure comes from runs made in this process, after a
 warm-up run that loads the compiled kernels.
@@ -24,8 +28,8 @@ from cosim.sim import direct
 from cosim.sim.kernel import Simulation
 
 
-def kernel_run(sets: list[str]) -> dict:
-    sim = Simulation(config.resolve({}, sets))
+def kernel_run(sets: list[str], extra: list[str] | None = None) -> dict:
+    sim = Simulation(config.resolve({}, [*sets, *(extra or [])]))
     r = sim.run()
     return r.summary
 
@@ -34,6 +38,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--horizon", type=float, default=30.0, help="simulated seconds of the paper run")
     ap.add_argument("--quick", action="store_true", help="short horizons (a smoke run)")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="a configuration key for every kernel run (repeatable)")
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -45,7 +51,7 @@ def main() -> None:
     paper = ["sim.dt=0.001", "radio.beacon_hz=1000", f"sim.duration={horizon}"]
     res = {}
     for src in ("packets", "model"):
-        s = kernel_run([*paper, f'esc.j_source="{src}"'])
+        s = kernel_run([*paper, f'esc.j_source="{src}"'], args.sets)
         res[src] = s
     t0 = time.perf_counter()
     d = direct.integrate(config.resolve({}, [*paper, 'esc.j_source="model"']))
@@ -69,7 +75,7 @@ def main() -> None:
         if args.quick:
             dur = dur / 4
         s = kernel_run(['scenario.name="grid"', f"scenario.n={n}", f"sim.duration={dur}",
-                        'esc.j_source="packets"', "sim.sample_interval=0.05"])
+                        'esc.j_source="packets"', "sim.sample_interval=0.05"], args.sets)
         per = s["wall_time_s"] / max(1, s["packets"]["delivered"]) * 1e6
         base = base or per
         t2.add_row(str(n), f"{dur:g}", f"{s['wall_time_s']:.2f}", str(s["packets"]["delivered"]),
