@@ -2,7 +2,7 @@
 much the compiled calls, and what that leaves as the fastest the design could go.
 Prints figures; not a test.
 
-    python experiments/bench/bench_floor.py [--horizon 5] [--rounds 3] [--grid N]
+    python experiments/bench/bench_floor.py [--horizon 5] [--rounds 3] [--grid N] [--set KEY=VALUE ...]
 
 Pinned to one core. Three measures of the paper scenario (10 agents, dt = 1 ms, 1 kHz
 beacons, J from packets), each the minimum over ``--rounds``:
@@ -44,12 +44,13 @@ from cosim.sim.agent import Tick
 from cosim.sim.kernel import Simulation
 
 
-def paper(horizon: float, grid: int = 0) -> dict:
+def paper(horizon: float, grid: int = 0, sets: tuple[str, ...] = ()) -> dict:
     """The paper scenario (or, ``grid`` > 0, the jittered grid of that many agents, as
-    ``bench_kernel.py``'s scale runs) over ``horizon`` s, J from packets."""
+    ``bench_kernel.py``'s scale runs) over ``horizon`` s, J from packets; ``sets``: more
+    configuration keys, as ``cosim run --set``."""
     team = ['scenario.name="grid"', f"scenario.n={grid}", "sim.sample_interval=0.05"] if grid else []
     return config.resolve({}, [*team, "sim.dt=0.001", "radio.beacon_hz=1000", f"sim.duration={horizon}",
-                               'esc.j_source="packets"'])
+                               'esc.j_source="packets"', *sets])
 
 
 def run_wall(cfg: dict) -> float:
@@ -154,10 +155,12 @@ def main() -> None:
     ap.add_argument("--horizon", type=float, default=5.0, help="simulated seconds")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--grid", type=int, default=0, help="agents on the jittered grid instead of the paper's ten")
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                    help="a configuration key of the measured runs (repeatable)")
     args = ap.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    cfg = paper(args.horizon, args.grid)
+    cfg = paper(args.horizon, args.grid, tuple(args.sets))
     run_wall(paper(0.05))  # loads the compiled kernels
     run_wall(paper(0.01, 100))
     load0 = os.getloadavg()[0]
