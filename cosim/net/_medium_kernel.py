@@ -108,19 +108,6 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
     return q
 
 
-@jit
-def indexed_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float,
-                  bi: np.ndarray, ci: np.ndarray,
-                  out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray) -> int:
-    """Like :func:`all_pairs` over the (beacon, candidate index) pairs ``bi, ci`` that a
-    spatial index proposed (sorted by beacon then candidate): the same distance
-    formula and test, so the result does not depend on whether an index was used."""
-    q = 0
-    for k in range(bi.shape[0]):
-        q = pair_in_range(rows, bi[k], cand, pos, ci[k], cutoff, out_b, out_r, out_d, q)
-    return q
-
-
 #: reasons of :func:`check`, in the order they are tested (code = 1 + index)
 CHECKS = ("nonfinite", "arena", "sender", "time", "seq")
 

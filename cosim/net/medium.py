@@ -173,7 +173,7 @@ class Medium:
         delivered pair (None otherwise)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         snr = None
-        fast = self.radio.one_pass and candidates.size <= GRID_MIN and self.shadow is None
+        fast = self._one_pass() and candidates.size <= GRID_MIN
         if fast:  # the whole decision in one compiled pass, the SNR included
             m, nc = rows.shape[0], candidates.size
             if at is None:
@@ -302,7 +302,7 @@ class Medium:
         ``span = (start, end)``: the rows are the beacons sent in ticks ``[start, end)``
         (none, at a tick nobody sent) and the MAC is advanced to ``end``
         (:meth:`_mac_fates`; ``positions`` at tick ``end - 1``, or at each tick of the span)."""
-        if self.access is None and self.faults is None and self._one_pass(candidates):
+        if self.access is None and self.faults is None and self._one_pass():
             return self._deliver_one_pass(rows, candidates, positions, at)
         if self.access is not None:
             if span is None:
@@ -321,7 +321,7 @@ class Medium:
                 rec, ticks, prow = rec[ok], ticks[ok], prow[ok]
         return rec, ticks, prow
 
-    def _one_pass(self, candidates: npt.NDArray[np.int64]) -> bool:
+    def _one_pass(self) -> bool:
         """Whether the fates and visibility of the pairs are one compiled pass (:func:`MK.deliver`):
         a one-pass radio, no shadowing."""
         return self.radio.one_pass and self.shadow is None
