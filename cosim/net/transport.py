@@ -56,8 +56,7 @@ class DeliveryRing:
     def open(self, tick: int) -> None:
         """Make the beacons visible at ``tick`` available to :meth:`take`; what was
         visible before and not taken (its receiver was down) is counted in :attr:`untaken`."""
-        if self._span:
-            self.untaken += sum(b - a for a, b in self._span.values())
+        self._count_untaken()
         chunks = self._pending.pop(tick, None)
         if not chunks:
             self._rows = _EMPTY
@@ -65,12 +64,8 @@ class DeliveryRing:
             return
         if len(chunks) == 1:  # chunks come in (sender, seq) order: a stable sort by receiver
             rec, rows = chunks[0]
-            k = rec.size
-            order, ids, lo, hi = (np.empty(k, dtype=np.int64) for _ in range(4))
-            m = MK.by_receiver(rec, order, ids, lo, hi)
-            self._rows = rows[order]
-            self._span = dict(zip(ids[:m].tolist(), zip(lo[:m].tolist(), hi[:m].tolist(), strict=True),
-                                  strict=True))
+            order, ids, lo, hi = np.empty((4, rec.size), dtype=np.int64)
+            self._set_open(rows, order, ids, lo, hi, MK.by_receiver(rec, order, ids, lo, hi))
         else:
             rec = np.concatenate([c[0] for c in chunks])
             rows = np.concatenate([c[1] for c in chunks])
@@ -86,18 +81,24 @@ class DeliveryRing:
                       tick: int) -> None:
         """:meth:`add` then :meth:`open` of ``tick``: in one compiled step when every pair is
         visible at ``tick`` and nothing filed before is (the same beacons, in the same order)."""
-        if receivers.size == 0 or tick in self._pending:
-            self.add(receivers, ticks, rows)
-            self.open(tick)
-            return
-        order, ids, lo, hi = np.empty((4, receivers.size), dtype=np.int64)
-        m = MK.by_receiver_at(receivers, ticks, tick, order, ids, lo, hi)
-        if m < 0:
-            self.add(receivers, ticks, rows)
-            self.open(tick)
-            return
+        if receivers.size and tick not in self._pending:
+            order, ids, lo, hi = np.empty((4, receivers.size), dtype=np.int64)
+            m = MK.by_receiver_at(receivers, ticks, tick, order, ids, lo, hi)
+            if m >= 0:
+                self._count_untaken()
+                self._set_open(rows, order, ids, lo, hi, m)
+                return
+        self.add(receivers, ticks, rows)
+        self.open(tick)
+
+    def _count_untaken(self) -> None:
+        """What is still open when the next tick opens was never taken (its receiver was down)."""
         if self._span:
             self.untaken += sum(b - a for a, b in self._span.values())
+
+    def _set_open(self, rows: Rows, order: npt.NDArray[np.int64], ids: npt.NDArray[np.int64],
+                  lo: npt.NDArray[np.int64], hi: npt.NDArray[np.int64], m: int) -> None:
+        """Open ``rows`` in receiver order ``order``: the ``m`` receivers ``ids`` take rows ``lo:hi``."""
         self._rows = rows[order]
         self._span = dict(zip(ids[:m].tolist(), zip(lo[:m].tolist(), hi[:m].tolist(), strict=True), strict=True))
 
