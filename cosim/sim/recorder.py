@@ -40,8 +40,7 @@ class Recorder:
         self._ids = np.array([a.id for a in self.agents], dtype=np.int64)
         self._links: list[npt.NDArray[np.float64]] = []  # per sample and agent with links: (k, 3) j, r_hat, est
         self._link_i: list[int] = []  # the agent of each of those blocks
-        self._per_sample: list[int] = []  # blocks per sample
-        self._ends: list[int] = []  # blocks up to and including each sample
+        self._ends: list[int] = []  # per sample: its blocks and every earlier sample's
 
     def process(self, env: simpy.Environment) -> Generator[simpy.events.Event, Any, None]:
         ev = Tick(env, NORMAL)
@@ -55,7 +54,7 @@ class Recorder:
         n = len(self.t)
         if n and self.t[-1] == tick * self.dt:  # committed already
             return
-        del self._per_sample[n:], self.alive[n:], self.pos[n:], self._ends[n:]  # what an interrupted sample left
+        del self.alive[n:], self.pos[n:], self._ends[n:]  # what an interrupted sample left
         nb = self._ends[-1] if self._ends else 0
         del self._links[nb:], self._link_i[nb:]
         pos = np.full((self.n, 2), np.nan)
@@ -70,7 +69,6 @@ class Recorder:
                 self._links.append(lk)
                 self._link_i.append(a.id)
                 blocks += 1
-        self._per_sample.append(blocks)
         self._ends.append(nb + blocks)
         self.alive.append(alive)
         self.pos.append(pos)
@@ -79,15 +77,15 @@ class Recorder:
     def last_rows(self) -> npt.NDArray[np.float64]:
         """The last sample's link rows, (k, 6): i, j, r_hat (m), true spacing (m), i's
         estimated outage, the true outage (as :func:`snapshot` gives them)."""
-        if not self._per_sample:
+        if not self.t:
             return np.empty((0, 6))
-        blocks = self._per_sample[-1]
-        lks = self._links[len(self._links) - blocks:]
+        first = self._ends[-2] if len(self._ends) > 1 else 0
+        lks = self._links[first:self._ends[-1]]
         if not lks:
             return np.empty((0, 6))
         sizes = np.array([b.shape[0] for b in lks], dtype=np.int64)
         lk = np.concatenate(lks)
-        i = np.repeat(np.asarray(self._link_i[len(self._link_i) - blocks:], dtype=np.int64), sizes)
+        i = np.repeat(np.asarray(self._link_i[first:self._ends[-1]], dtype=np.int64), sizes)
         j = lk[:, 0].astype(np.int64)
         spacing, true = true_columns(self.pos[-1][None], np.zeros(i.size, dtype=np.int64), i, j, self.channel)
         return np.column_stack([i, j, lk[:, 1], spacing, lk[:, 2], true]).astype(np.float64)
@@ -97,7 +95,8 @@ class Recorder:
         positions = np.asarray(self.pos, dtype=np.float64).reshape(-1, self.n, 2)
         sizes = np.array([b.shape[0] for b in self._links], dtype=np.int64)
         lk = np.concatenate(self._links) if self._links else np.empty((0, 3))
-        sample = np.repeat(np.repeat(np.arange(len(self._per_sample)), self._per_sample), sizes).astype(np.int64)
+        per_sample = np.diff(self._ends, prepend=0)  # blocks of each sample
+        sample = np.repeat(np.repeat(np.arange(len(self.t)), per_sample), sizes).astype(np.int64)
         link_i = np.repeat(np.asarray(self._link_i, dtype=np.int64), sizes)
         link_j = lk[:, 0].astype(np.int64)
         spacing, true = true_columns(positions, sample, link_i, link_j, self.channel)
