@@ -51,6 +51,8 @@ from cosim.net.transport import Hosting, Rows
 from cosim.sim.pacing import SPIN_S
 
 HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
+
+
 @dataclass
 class SyncStats:
     """Where an agent process's wall time goes, and real-time misses."""
