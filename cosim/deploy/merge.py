@@ -143,7 +143,7 @@ def _medium(parts: list[dict[str, Any]]) -> dict[str, Any] | None:
 
 def _faults(base: dict[str, Any], parts: list[dict[str, Any]]) -> dict[str, Any]:
     """Every process's fault effects added up, their events in time order."""
-    injected = [dict(e, effects={}) for e in base.get("injected", [])]
+    injected: list[dict[str, Any]] = [dict(e, effects={}) for e in base.get("injected", [])]
     events: list[dict[str, Any]] = []
     for f in parts:
         for k, e in enumerate(f.get("injected", [])):
