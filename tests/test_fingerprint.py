@@ -1,11 +1,15 @@
-"""Results are a contract: hashes of the outputs of a set of configurations.
+"""Results are a contract: the outputs of a set of configurations, kept in ``tests/fingerprints.json``.
 
-Each case's fingerprint is a SHA-256 over ``summary.json`` without the keys that
-measure the machine (:data:`cosim.testing.WALL_KEYS`) and over every array of
-``timeseries.npz`` (name, dtype, shape, bytes). The cases cover every J source,
-neighbour rule, scenario, delay preset, burst loss, correlated fading (both models), every fault
-kind, both MACs (csma with capture and shadowing, tdma), the zenoh transport and a
-3-process deployment with a crash.
+Each case's :class:`cosim.testing.Fingerprint` holds, exactly, every ``summary.json``
+figure the project computes (:data:`cosim.testing.WALL_KEYS`, which measure the machine,
+aside) and a SHA-256 of every array of ``timeseries.npz``; the few figures that library
+numerics compute (:data:`cosim.outputs.metrics.LIBRARY_FIGURES`: eigenvalues, hulls, a
+root finder) are compared within :data:`cosim.testing.LIBRARY_RTOL`. The cases cover every
+J source, neighbour rule, scenario, delay preset, burst loss, correlated fading (both models),
+every fault kind, both MACs (csma with capture and shadowing, tdma), the zenoh transport and
+a 3-process deployment with a crash. The store names the library versions it was made
+with (``made_with``, also in ``cosim/docs/reproducibility.md``); a failure names the
+outputs that changed and the installed libraries that differ from those.
 
 A change meant to alter results updates ``tests/fingerprints.json`` in a commit of
 its own, saying why::
@@ -17,8 +21,9 @@ its own, saying why::
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
+import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -26,10 +31,13 @@ import numpy as np
 import pytest
 
 from cosim import config
+from cosim.outputs.metrics import LIBRARY_FIGURES
 from cosim.sim.kernel import Result, Simulation
-from cosim.testing import WALL_KEYS
+from cosim.testing import LIBRARY_RTOL, Fingerprint
+from tests.versions import differing, library_versions
 
 STORE = Path(__file__).with_name("fingerprints.json")
+DOC = Path(__file__).parents[1] / "cosim" / "docs" / "reproducibility.md"
 
 _ALL_FAULTS: list[dict[str, Any]] = [
     {"kind": "blackout", "link": [0, 4], "start": 0.1, "end": 0.3},
@@ -86,22 +94,6 @@ CASES: dict[str, tuple[dict[str, Any], list[str], str]] = {
 }
 
 
-def _canonical(obj: Any) -> bytes:
-    return json.dumps(obj, sort_keys=True, allow_nan=True, separators=(",", ":")).encode()
-
-
-def fingerprint(res: Result) -> str:
-    """SHA-256 of the summary (machine-dependent keys aside) and of every time-series array."""
-    h = hashlib.sha256()
-    summary = {k: v for k, v in res.summary.items() if k not in WALL_KEYS}
-    h.update(_canonical(summary))
-    for name in sorted(res.timeseries):
-        a = np.ascontiguousarray(res.timeseries[name])
-        h.update(f"{name}:{a.dtype.str}:{a.shape}".encode())
-        h.update(a.tobytes())
-    return h.hexdigest()
-
-
 def run_case(name: str, tmp: Path) -> Result:
     table, sets, how = CASES[name]
     cfg = config.resolve(copy.deepcopy(table), sets)
@@ -116,23 +108,42 @@ def run_case(name: str, tmp: Path) -> Result:
         sim.close()
 
 
-def _stored() -> dict[str, str]:
-    data: dict[str, str] = json.loads(STORE.read_text()) if STORE.exists() else {}
+def _stored() -> dict[str, Any]:
+    data: dict[str, Any] = json.loads(STORE.read_text()) if STORE.exists() else {}
     return data
+
+
+def _store(name: str, fp: Fingerprint) -> None:
+    data = _stored()
+    cases = dict(data.get("cases", {}))
+    cases[name] = fp.to_json()
+    out = {"made_with": library_versions(), "cases": dict(sorted(cases.items()))}
+    STORE.write_text(json.dumps(out, indent=1, sort_keys=False) + "\n")
+
+
+def _broken(name: str, got: Fingerprint) -> list[str]:
+    """What breaks the contract for case ``name``, and which libraries differ from the store's."""
+    data = _stored()
+    want = data.get("cases", {}).get(name)
+    if want is None:
+        return [f"no stored fingerprint for {name}: run with --update-fingerprints"]
+    diff = got.differences(Fingerprint.from_json(want))
+    if diff:
+        libs = differing(data.get("made_with", {}))
+        diff.append("libraries that differ from those the fingerprints were made with: "
+                    + ("; ".join(libs) if libs else "none (the change is the code's)"))
+    return diff
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_fingerprint(name: str, tmp_path: Path, request: pytest.FixtureRequest) -> None:
-    got = fingerprint(run_case(name, tmp_path))
+    got = Fingerprint.of(run_case(name, tmp_path))
     if request.config.getoption("--update-fingerprints"):
-        store = _stored()
-        store[name] = got
-        STORE.write_text(json.dumps(dict(sorted(store.items())), indent=2) + "\n")
+        _store(name, got)
         return
-    want = _stored().get(name)
-    assert want is not None, f"no stored fingerprint for {name}: run with --update-fingerprints"
-    assert got == want, (f"results of {name!r} changed; if that is meant, update the fingerprint in a commit "
-                         f"of its own saying why (--update-fingerprints -k {name})")
+    broken = _broken(name, got)
+    assert not broken, (f"results of {name!r} changed; if that is meant, update the fingerprint in a commit "
+                        f"of its own saying why (--update-fingerprints -k {name}):\n  " + "\n  ".join(broken))
 
 
 def test_inproc_and_other_layouts_share_fingerprints() -> None:
@@ -141,4 +152,63 @@ def test_inproc_and_other_layouts_share_fingerprints() -> None:
     for name in ("zenoh_transport", "deploy3_crash"):
         table, sets, _ = CASES[name]
         cfg = config.resolve(copy.deepcopy(table), [*sets, 'sim.transport="inproc"'])
-        assert fingerprint(Simulation(cfg).run()) == _stored()[name], name
+        broken = _broken(name, Fingerprint.of(Simulation(cfg).run()))
+        assert not broken, f"{name}: " + "; ".join(broken)
+
+
+@pytest.fixture(scope="module")
+def paper() -> Result:
+    cfg = config.resolve({}, ["sim.duration=0.3", 'esc.j_source="packets"'])
+    return Simulation(cfg).run()
+
+
+def _nudged(res: Result, summary: dict[str, Any] | None = None,
+            array: tuple[str, int] | None = None) -> Result:
+    ts = {k: v.copy() for k, v in res.timeseries.items()}
+    if array is not None:
+        name, k = array
+        flat = ts[name].reshape(-1)
+        flat[k] = np.nextafter(flat[k], np.inf)
+    return Result(res.cfg, {**res.summary, **(summary or {})}, ts)
+
+
+def test_one_ulp_in_any_model_output_breaks_the_contract(paper: Result) -> None:
+    """A model output moved in its last bit fails; a library figure moved by far less than
+    its tolerance passes, and by more fails."""
+    want = Fingerprint.of(paper)
+    assert not Fingerprint.of(paper).differences(want)
+    for name in ("positions", "r_hat", "outage_est", "spacing", "t"):
+        got = Fingerprint.of(_nudged(paper, array=(name, paper.timeseries[name].size // 2)))
+        assert got.differences(want) == [f"timeseries {name}: changed (exact)"], name
+    s = paper.summary
+    for key in ("outage_estimate_rms", "spacing_median", "settle_s"):
+        assert isinstance(s[key], float) and key not in LIBRARY_FIGURES
+        got = Fingerprint.of(_nudged(paper, summary={key: math.nextafter(s[key], math.inf)}))
+        assert [d.split(":")[0] for d in got.differences(want)] == [f"summary {key}"], key
+    packets = {**s["packets"], "delivered": s["packets"]["delivered"] + 1}
+    diff = Fingerprint.of(_nudged(paper, summary={"packets": packets})).differences(want)
+    assert [d.split(":")[0] for d in diff] == ["summary packets.delivered"]
+    l2 = s["lambda2_final"]
+    assert l2 > 0.0
+    near = Fingerprint.of(_nudged(paper, summary={"lambda2_final": l2 * (1 + 1e-12)}))
+    assert not near.differences(want)
+    far = Fingerprint.of(_nudged(paper, summary={"lambda2_final": l2 * (1 + 10 * LIBRARY_RTOL)}))
+    assert [d.split(":")[0] for d in far.differences(want)] == ["summary lambda2_final"]
+
+
+def test_the_library_figures_are_summary_figures_and_only_those(paper: Result) -> None:
+    """Every name in LIBRARY_FIGURES is a figure a run reports (a renamed figure would
+    otherwise slip into the exact part unnoticed), and the exact part keeps the rest."""
+    cfg = config.resolve({}, ["sim.duration=0.3", 'esc.j_source="packets"', "radio.shadowing.sigma_db=4"])
+    keys = set(Simulation(cfg).run().summary)
+    assert set(LIBRARY_FIGURES) <= keys, set(LIBRARY_FIGURES) - keys
+    fp = Fingerprint.of(paper)
+    assert set(fp.library) == set(LIBRARY_FIGURES) & set(paper.summary)
+    assert "packets" in fp.summary and "lambda2_min" not in fp.summary
+
+
+def test_reproducibility_doc_names_the_versions_of_the_store() -> None:
+    """cosim/docs/reproducibility.md lists the library versions fingerprints.json was made with."""
+    made_with = _stored()["made_with"]
+    rows = dict(re.findall(r"^\| `([^`]+)` \| `([^`]+)` \|", DOC.read_text(), re.M))
+    assert rows == made_with, "update the table in cosim/docs/reproducibility.md from tests/fingerprints.json"

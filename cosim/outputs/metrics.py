@@ -12,6 +12,23 @@ from scipy.spatial import ConvexHull, QhullError
 CONVERGED = 0.02  #: relative band of the convergence time
 TAIL_S = 2.0  #: window of the dither-free tail means, s (3 periods of a 10 rad/s dither)
 
+_LAPACK = "LAPACK's symmetric eigensolver (numpy.linalg.eigvalsh), through the BLAS kernel picked for the CPU at run time"
+_QHULL = "Qhull (scipy.spatial.ConvexHull), scipy's bundled copy"
+_BRENT = "scipy.optimize.brentq, the root of d log J / dr (radios.channel.r_star)"
+_OF_R_STAR = "relative to r*, which scipy.optimize.brentq computes"
+#: summary figures computed by library numerics, each with the routine: their last bits may
+#: move with the library's version or the CPU it picks kernels for, so results contracts
+#: (``cosim.testing.Fingerprint``) compare them within a tolerance, every other output exactly
+LIBRARY_FIGURES: dict[str, str] = {
+    "lambda2_min": _LAPACK, "lambda2_final": _LAPACK,
+    "hull_area_initial": _QHULL, "hull_area_final": _QHULL,
+    "r_star": _BRENT, "r_star_own_min": _BRENT, "r_star_own_median": _BRENT, "r_star_own_max": _BRENT,
+    "estimate_error_median": _OF_R_STAR, "estimate_error_max": _OF_R_STAR,
+    "spacing_error_median": _OF_R_STAR, "estimate_error_median_tail": _OF_R_STAR,
+    "spacing_error_median_tail": _OF_R_STAR, "convergence_time_s": _OF_R_STAR,
+    "estimate_error_own_median": _OF_R_STAR, "estimate_error_own_max": _OF_R_STAR,
+}
+
 
 def hull_area(pos: npt.NDArray[np.float64]) -> float:
     """Convex-hull area of the agents, m^2 (0 when collinear)."""
