@@ -10,6 +10,10 @@ import numpy.typing as npt
 from scipy.spatial import ConvexHull, QhullError
 
 CONVERGED = 0.02  #: relative band of the convergence time
+#: lambda2 at or below this is a disconnected graph: LAPACK returns its zero eigenvalue
+#: as rounding noise of either sign (about 1e-15 for ten agents, moving with the CPU's BLAS
+#: kernel), while a connected graph of n agents has lambda2 >= 4 / n^2 (Mohar 1991)
+LAMBDA2_ZERO = 1e-9
 TAIL_S = 2.0  #: window of the dither-free tail means, s (3 periods of a 10 rad/s dither)
 
 _LAPACK = "LAPACK's symmetric eigensolver (numpy.linalg.eigvalsh), through the BLAS kernel picked for the CPU at run time"
@@ -42,7 +46,8 @@ def hull_area(pos: npt.NDArray[np.float64]) -> float:
 
 
 def lambda2(n: int, i: npt.NDArray[np.int64], j: npt.NDArray[np.int64]) -> float:
-    """Algebraic connectivity of the undirected graph with an edge where i hears j or j hears i."""
+    """Algebraic connectivity of the undirected graph with an edge where i hears j or j hears i;
+    exactly 0 when the graph is disconnected (see :data:`LAMBDA2_ZERO`)."""
     if n < 2:
         return 0.0
     a = np.zeros((n, n))
@@ -50,7 +55,7 @@ def lambda2(n: int, i: npt.NDArray[np.int64], j: npt.NDArray[np.int64]) -> float
     a = np.maximum(a, a.T)
     lap = np.diag(a.sum(axis=1)) - a
     ev = np.linalg.eigvalsh(lap)
-    return float(ev[1])
+    return float(ev[1]) if ev[1] > LAMBDA2_ZERO else 0.0
 
 
 def connected(n: int, i: npt.NDArray[np.int64], j: npt.NDArray[np.int64]) -> bool:
@@ -203,7 +208,7 @@ def _connectivity(ts: dict[str, npt.NDArray[Any]], settle_s: float, lambda2_max_
         if n <= lambda2_max_n:
             v = lambda2(n, ts["link_i"][m], ts["link_j"][m])
             l2.append(v)
-            conn = conn and v > 1e-9
+            conn = conn and v > 0.0
         else:
             conn = conn and connected(n, ts["link_i"][m], ts["link_j"][m])
     return {"connected_throughout": bool(conn) if judged.size else None,

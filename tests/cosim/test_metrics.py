@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from cosim.outputs import metrics
 
@@ -77,3 +78,12 @@ def test_connectivity_is_judged_from_the_settle_time() -> None:
     ts = {"t": t, "positions": np.zeros((t.size, 3, 2)), "link_sample": s_idx, "link_i": li, "link_j": lj}
     assert metrics._connectivity(ts, 0.1, 300)["connected_throughout"] is True
     assert metrics._connectivity(ts, 0.004, 300)["connected_throughout"] is False
+
+
+def test_lambda2_of_a_disconnected_graph_is_exactly_zero() -> None:
+    """Two components: LAPACK's zero eigenvalue is rounding noise of either sign; the
+    figure is 0.0 exactly, and a connected path keeps its value (2 - 2 cos(pi / n))."""
+    i, j = np.array([0, 1, 3, 4, 6, 7]), np.array([1, 2, 4, 5, 7, 8])  # three paths of three
+    assert metrics.lambda2(9, i, j) == 0.0
+    i, j = np.arange(9), np.arange(1, 10)  # a path of ten
+    assert metrics.lambda2(10, i, j) == pytest.approx(2 - 2 * np.cos(np.pi / 10), rel=1e-12)
