@@ -2,27 +2,38 @@
 as a movie, drawn from the time series alone with matplotlib's animation writers.
 
 Each frame shows the agents (grey once crashed), their trails over the last ``trail_s``
-seconds, every link i -> j as the half segment from i to the midpoint coloured by i's
-estimated outage (the colours of :mod:`cosim.outputs.foxglove`), and the simulated time.
+seconds (wide translucent bands of :data:`TRAIL_COLOUR` under the links, so both show
+where agents move along a link), every link i -> j
+as the half segment from i to the midpoint coloured by i's estimated outage (the colours
+of :mod:`cosim.outputs.foxglove`), and the simulated time. A frame is :data:`WIDTH_IN`
+wide; its height follows the formation's extent over the whole run, so the map fills it.
 At most ``max_frames`` frames, evenly subsampled, so a 30 s run animates in seconds.
+Written atomically (:func:`cosim.outputs.io.atomic_path`), like every output.
 """
 
 from __future__ import annotations
 
 import contextlib
-import os
-import tempfile
-from collections.abc import Iterator, Mapping
+import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
+from cosim.outputs.io import atomic_path
+
 MAX_FRAMES = 200
 FPS = 20
-SIZE_IN = (6.0, 5.0)  #: figure size, inches
-DPI = 80  #: so a frame is 480 x 400 pixels
+DPI = 80
+WIDTH_IN = 6.0  #: frame width, inches (480 pixels at :data:`DPI`)
+#: margins around the map, inches: left (y labels), right (the colour bar), bottom (x labels), top (title)
+MARGIN_IN = (0.7, 1.05, 0.5, 0.35)
+MAP_HEIGHT_IN = (2.0, 6.0)  #: the map's height is kept within these bounds, inches
+TRAIL_COLOUR = "tab:purple"  #: the trails' colour, drawn with opacity :data:`TRAIL_ALPHA`
+TRAIL_ALPHA = 0.4
+TRAIL_WIDTH = 6.0  #: points: three times a link's width
 
 
 def frame_indices(n_samples: int, max_frames: int = MAX_FRAMES) -> npt.NDArray[np.int64]:
@@ -51,19 +62,6 @@ def _gif_writer(fps: int) -> Any:
     return FastGif(fps=fps)
 
 
-@contextlib.contextmanager
-def _atomic_path(target: Path) -> Iterator[Path]:
-    """A temporary path beside ``target`` (same suffix) renamed onto it when the block succeeds."""
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.stem}.", suffix=target.suffix, dir=target.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.replace(tmp, target)
-    finally:
-        Path(tmp).unlink(missing_ok=True)
-
-
 def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames: int = MAX_FRAMES,
           fps: int = FPS, trail_s: float = 2.0, mp4: bool | None = None) -> list[Path]:
     """Write ``folder/formation.gif`` and, if ``mp4`` (default: where ffmpeg is present),
@@ -86,9 +84,10 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
     trail = max(1, round(trail_s / dt))
     fig, ax = _figure(pos)
-    links = LineCollection([], linewidths=2.0)
+    links = LineCollection([], linewidths=2.0, zorder=1)
     ax.add_collection(links)
-    trails = [ax.plot([], [], color="0.7", lw=0.8)[0] for _ in range(pos.shape[1])]
+    trails = [ax.plot([], [], color=TRAIL_COLOUR, alpha=TRAIL_ALPHA, lw=TRAIL_WIDTH, zorder=0.5,
+                      solid_capstyle="round")[0] for _ in range(pos.shape[1])]
     dots = ax.scatter(pos[0, :, 0], pos[0, :, 1], s=30, color="tab:blue", zorder=3)
     stamp = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace")
 
@@ -113,7 +112,7 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
     try:
         with contextlib.ExitStack() as stack:
             for w, target in writers:
-                stack.enter_context(w.saving(fig, str(stack.enter_context(_atomic_path(target))), DPI))
+                stack.enter_context(w.saving(fig, str(stack.enter_context(atomic_path(target))), DPI))
             for k in frames.tolist():
                 draw(k)
                 for w, _ in writers:
@@ -123,28 +122,52 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
     return [p for _, p in writers]
 
 
+def _layout(pos: npt.NDArray[np.float64]) -> tuple[tuple[float, float], npt.NDArray[np.float64],
+                                                   npt.NDArray[np.float64]]:
+    """The frame's size (inches) and the map's lower and upper corners (m) for positions
+    ``pos`` (samples x agents x 2, m). The frame is :data:`WIDTH_IN` wide and as high as
+    the map needs to show every finite position (with an 8 % pad) at equal scale, within
+    :data:`MAP_HEIGHT_IN`, in a whole even number of pixels (for H.264); the limits are
+    widened about their centre to the map's shape, so the map fills its place."""
+    finite = pos[np.isfinite(pos).all(axis=2)]
+    lo, hi = (finite.min(axis=0), finite.max(axis=0)) if finite.size else (np.zeros(2), np.ones(2))
+    pad = 0.08 * max(float((hi - lo).max()), 1.0)
+    lo, hi = lo - pad, hi + pad
+    left, right, bottom, top = MARGIN_IN
+    map_w = WIDTH_IN - left - right
+    span = hi - lo
+    map_h = min(max(map_w * float(span[1] / span[0]), MAP_HEIGHT_IN[0]), MAP_HEIGHT_IN[1])
+    height = 2 * math.ceil((map_h + bottom + top) * DPI / 2) / DPI
+    map_h = height - bottom - top
+    scale = max(float(span[0]) / map_w, float(span[1]) / map_h)  # m per inch
+    half = np.array([map_w, map_h]) * scale / 2
+    mid = (lo + hi) / 2
+    return (WIDTH_IN, height), mid - half, mid + half
+
+
 def _figure(pos: npt.NDArray[np.float64]) -> tuple[Any, Any]:
-    """The figure and axes of the animation: bounds from every finite position ``pos``
-    (m), labels, the outage colour bar."""
+    """The figure and axes of the animation (:func:`_layout`), placed by hand (no layout
+    engine: one draw a frame): labels, the map, the outage colour bar beside it."""
     import matplotlib
     import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize
 
     from cosim.outputs.foxglove import OUTAGE_CMAP, OUTAGE_VMAX
 
-    finite = pos[np.isfinite(pos).all(axis=2)]
-    lo, hi = (finite.min(axis=0), finite.max(axis=0)) if finite.size else (np.zeros(2), np.ones(2))
-    pad = 0.08 * max(float((hi - lo).max()), 1.0)
-    fig, ax = plt.subplots(figsize=SIZE_IN, dpi=DPI)
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal", adjustable="box")
+    (w, h), lo, hi = _layout(pos)
+    left, right, bottom, top = MARGIN_IN
+    map_w, map_h = w - left - right, h - bottom - top
+    fig = plt.figure(figsize=(w, h), dpi=DPI)
+    ax = fig.add_axes((left / w, bottom / h, map_w / w, map_h / h))
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title("Formation, links coloured by estimated outage", fontsize=10)
+    cax = fig.add_axes(((left + map_w + 0.15) / w, (bottom + 0.1 * map_h) / h, 0.15 / w, 0.8 * map_h / h))
     sm = matplotlib.cm.ScalarMappable(norm=Normalize(0, OUTAGE_VMAX), cmap=OUTAGE_CMAP)
-    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.11, top=0.93)  # no layout engine: one draw a frame
-    fig.colorbar(sm, ax=ax, label="estimated outage", shrink=0.8)
+    fig.colorbar(sm, cax=cax, label="estimated outage")
     return fig, ax
 
 

@@ -1,28 +1,31 @@
 """Atomic writes: a file appears whole or not at all (write to a temp file, fsync, rename).
 
 Files are created like a plain ``open(path, "w")``: mode 0666 less the umask.
+:func:`atomic_write` hands the writer an open file, :func:`atomic_path` a path (for
+writers that open the file themselves, such as matplotlib's animation writers).
 A folder's ``digest.json`` records the SHA-256 of its files (:func:`write_digest`,
 :func:`check_digest`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import secrets
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
 DIGEST = "digest.json"  #: a folder's digests of its files
 
 
-def _create_temp(folder: Path, name: str) -> tuple[int, Path]:
-    """A new file ``.name.XXXX.tmp`` in ``folder``, opened for writing, mode 0666 & ~umask
-    (:func:`tempfile.mkstemp` would make it 0600 whatever the umask)."""
+def _create_temp(folder: Path, name: str, suffix: str = "") -> tuple[int, Path]:
+    """A new file ``.name.XXXX.tmp`` (then ``suffix``) in ``folder``, opened for writing,
+    mode 0666 & ~umask (:func:`tempfile.mkstemp` would make it 0600 whatever the umask)."""
     for _ in range(100):
-        tmp = folder / f".{name}.{secrets.token_hex(6)}.tmp"
+        tmp = folder / f".{name}.{secrets.token_hex(6)}.tmp{suffix}"
         try:
             return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666), tmp
         except FileExistsError:
@@ -45,6 +48,26 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[IO[bytes]], obje
         tmp.unlink(missing_ok=True)
         raise
     return target
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+    """A temporary path beside ``path``, with the same suffix (writers that pick the format
+    from the extension see the right one), renamed onto ``path`` once the block has
+    written it and it is fsynced; removed if the block raises. Its mode is that of
+    :func:`atomic_write`'s files."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = _create_temp(target.parent, target.name, target.suffix)
+    os.close(fd)
+    try:
+        yield tmp
+        with tmp.open("rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def write_text(path: str | os.PathLike[str], text: str) -> Path:
