@@ -44,12 +44,6 @@ def _metrics(d: Path, given: Sequence[str]) -> list[str]:
     return list(sweep.DEFAULT_METRICS)
 
 
-def _fmt(v: Any, digits: int = 4) -> str:
-    if v is None or v == "":
-        return "–"
-    return f"{float(v):.{digits}g}"
-
-
 def table_console() -> Any:
     """A console for tables: the terminal's width, or 160 columns when not a terminal."""
     from rich.console import Console
@@ -58,37 +52,47 @@ def table_console() -> Any:
     return c if c.is_terminal else Console(width=160)
 
 
+def _chunks(fixed: int, widths: Mapping[str, int], width: int) -> list[list[str]]:
+    """The measures in tables of at most ``width`` columns: each table has the ``fixed``
+    columns (the axes and ok/runs, borders included) and as many measures, in order, as
+    fit (at least one); a measure's column takes its widest text plus 3 (padding, border)."""
+    chunks: list[list[str]] = [[]]
+    used = fixed
+    for m, w in widths.items():
+        if chunks[-1] and used + w + 3 > width:
+            chunks.append([])
+            used = fixed
+        chunks[-1].append(m)
+        used += w + 3
+    return chunks
+
+
 def print_aggregate(res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequence[str], console: Any,
                     title: str = "aggregate") -> None:
-    """The aggregate as a rich table: the axes, ok/runs, and ``mean ± ci95`` per measure."""
+    """The aggregate as rich tables: the axes, ok/runs, and ``mean ± ci95`` per measure
+    (:func:`cosim.sweep.aggregate_cell`), the measures split over as many tables as the console's width
+    needs so that no header or cell is ever wrapped or cut."""
     from rich.table import Table
 
     from cosim import sweep
 
     present = set(sweep.measure_columns(res))
     shown = [m for m in metrics if m in present]
-    axis_w = sum(max(len(a), *(len(str(r[a])) for r in agg)) + 3 for a in res.axes) + 10 if agg else 0
-    per = max(2, (int(getattr(console, "width", 120)) - axis_w) // 18)
-    chunks = [shown[i:i + per] for i in range(0, len(shown), per)] or [[]]
+    cells = {m: [sweep.aggregate_cell(r, m) for r in agg] for m in shown}
+    fixed = 1 + sum(max(len(a), *(len(str(r[a])) for r in agg), 0) + 3 for a in res.axes) + len("ok/runs") + 3
+    widths = {m: max(len(m), *(len(c) for c in cells[m]), 0) for m in shown}
+    chunks = _chunks(fixed, widths, int(getattr(console, "width", 120)))
     for k, part in enumerate(chunks):
-        t = Table(title=f"{title} (mean ± 95 % CI over seeds)" + (f" [{k + 1}/{len(chunks)}]" if len(chunks) > 1 else ""))
+        plain = any(c != "–" and "±" not in c for m in part for c in cells[m])
+        t = Table(title=f"{title} (mean ± 95 % CI over seeds)" + (f" [{k + 1}/{len(chunks)}]" if len(chunks) > 1 else ""),
+                  caption=sweep.NO_INTERVAL if plain else None)
         for a in res.axes:
             t.add_column(a, style="bold", no_wrap=True)
         t.add_column("ok/runs", justify="right", no_wrap=True)
         for m in part:
-            t.add_column(m, justify="right", overflow="fold")
-        for r in agg:
-            cells = [str(r[a]) for a in res.axes] + [f"{r['ok']}/{r['runs']}"]
-            for m in part:
-                mean, half, n = r.get(f"{m}.mean"), r.get(f"{m}.ci95"), r.get(f"{m}.n", 0)
-                if mean is None:
-                    cells.append("–" if n == r["ok"] else f"– (n={n})")
-                    continue
-                txt = _fmt(mean) + (f" ± {_fmt(half, 2)}" if half is not None else "")
-                if n != r["ok"]:
-                    txt += f" (n={n})"
-                cells.append(txt)
-            t.add_row(*cells)
+            t.add_column(m, justify="right", no_wrap=True, overflow="ellipsis")
+        for i, r in enumerate(agg):
+            t.add_row(*[str(r[a]) for a in res.axes], f"{r['ok']}/{r['runs']}", *[cells[m][i] for m in part])
         console.print(t)
 
 

@@ -40,7 +40,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from cosim.sweep.aggregate import aggregate, point_order, t_ci95, write_aggregate  # noqa: F401
+from cosim.sweep.aggregate import (  # noqa: F401
+    NO_INTERVAL,
+    aggregate,
+    aggregate_cell,
+    interval_text,
+    point_order,
+    t_ci95,
+    write_aggregate,
+)
 from cosim.sweep.execute import (  # noqa: F401
     PR_SET_PDEATHSIG,
     WATCH_PERIOD_S,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -14,15 +14,39 @@ from cosim.sweep.results import Results, measure_columns, number, to_csv
 
 
 def t_ci95(values: Sequence[float]) -> tuple[float, float | None]:
-    """Mean and half-width of the 95 % Student-t confidence interval (None for n < 2)."""
+    """Mean and half-width of the 95 % Student-t confidence interval (None for n < 2;
+    exactly 0 when every value is the same, not the rounding of their mean's sum)."""
     from scipy import stats
 
     a = np.asarray(values, dtype=np.float64)
     mean = float(a.mean())
     if a.size < 2:
         return mean, None
+    if np.all(a == a[0]):
+        return mean, 0.0
     half = float(stats.t.ppf(0.975, a.size - 1) * a.std(ddof=1) / math.sqrt(a.size))
     return mean, half
+
+
+def interval_text(mean: float, half: float | None) -> str:
+    """``mean ± half`` for a table (4 and 2 significant digits); the mean alone when the
+    interval has no width (``half`` None or 0: one seed, or every seed gave the same
+    value), never ``± 0``."""
+    return f"{mean:.4g}" + (f" ± {half:.2g}" if half else "")
+
+
+#: what a cell without ± means, said under a table that has one
+NO_INTERVAL = "a value without ± is the same for every seed (or there is one seed)"
+
+
+def aggregate_cell(r: Mapping[str, Any], m: str) -> str:
+    """Measure ``m``'s cell of aggregate row ``r`` (:func:`aggregate`) in a table:
+    :func:`interval_text` of its mean and ci95, then ``(n=…)`` when fewer runs than
+    ``ok`` had a value; a dash when none had."""
+    mean, half, n = r.get(f"{m}.mean"), r.get(f"{m}.ci95"), r.get(f"{m}.n", 0)
+    if mean is None:
+        return "–" if n == r["ok"] else f"– (n={n})"
+    return interval_text(mean, half) + (f" (n={n})" if n != r["ok"] else "")
 
 
 def point_order(res: Results) -> list[tuple[str, ...]]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 import tomllib
 from pathlib import Path
@@ -527,3 +528,52 @@ def test_a_sub_table_key_is_a_grid_axis() -> None:
     assert all("radio.mac.kind=" in r.name for r in plan.runs)
     with pytest.raises(config.ConfigError, match=r"section\.key"):
         sweep.parse_grid("radio.mac.kind.x=1,2")
+
+
+def table_results() -> sweep.Results:
+    """results.csv of a one-axis grid, two points of two seeds: every default measure (some
+    equal for both seeds, as a deterministic one is) and estimate_error_median_tail."""
+    measures = [*sweep.DEFAULT_METRICS, "estimate_error_median_tail"]
+    cols = ["run", "radio.latency_ms", "seed", "status", "error", *measures]
+    rows = []
+    for lat in ("0", "20"):
+        for seed in (1, 2):
+            r = {"run": f"lat{lat}s{seed}", "radio.latency_ms": lat, "seed": str(seed), "status": "ok", "error": ""}
+            for k, m in enumerate(measures):
+                r[m] = repr(0.1 * (k + 1) + (0.0 if k % 2 else 0.01 * seed))  # odd k: the same for both seeds
+            rows.append(r)
+    return sweep.Results(["radio.latency_ms"], cols, rows)
+
+
+@pytest.mark.parametrize("width", [80, 120])
+def test_the_aggregate_table_fits_and_prints_no_zero_interval(width: int) -> None:
+    """At 80 and 120 columns: every header whole on one line (never broken inside a name),
+    no line wider than the console; a measure equal for every seed prints its value alone
+    (no ``± 0``), with a caption saying what that means, and one that varies its ``±``."""
+    import io
+
+    from rich.console import Console
+
+    from cosim.cli.report import print_aggregate
+
+    res = table_results()
+    _, agg = sweep.aggregate(res)
+    out = io.StringIO()
+    print_aggregate(res, agg, [*sweep.DEFAULT_METRICS, "estimate_error_median_tail"],
+                    Console(file=out, width=width, color_system=None), title="sweep x")
+    text = out.getvalue()
+    lines = text.splitlines()
+    assert max(len(ln) for ln in lines) <= width
+    for m in [*sweep.DEFAULT_METRICS, "estimate_error_median_tail"]:
+        assert any(f" {m} " in ln for ln in lines), (m, text)
+    assert not re.search(r"± 0(?![.\d])", text), text
+    assert "0.2 " in text.replace("│", " ")  # the first measure equal for both seeds: its value alone
+    assert "0.115 ± 0.064" in text  # the first that varies: mean 0.115 of 0.11 and 0.12
+    assert sweep.NO_INTERVAL in " ".join(text.split())
+
+
+def test_a_zero_width_interval_is_exactly_zero() -> None:
+    """Equal values give half-width 0 (not the rounding of their sum), printed as the value alone."""
+    assert sweep.t_ci95([0.1, 0.1, 0.1])[1] == 0.0
+    assert sweep.interval_text(0.1, 0.0) == sweep.interval_text(0.1, None) == "0.1"
+    assert sweep.interval_text(62.41, 0.0171) == "62.41 ± 0.017"
