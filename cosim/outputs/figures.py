@@ -10,6 +10,13 @@ import numpy.typing as npt
 
 from cosim.outputs.io import save_figure
 
+#: the report's caption of each figure of a run (``report.html``)
+CAPTIONS = {
+    "formation": "Formation: each agent's trajectory, the links at the start and at the end (Fig. 4)",
+    "estimates": "Each link's estimate r̂ of the optimal spacing r* against time (Fig. 5)",
+    "outage": "Estimated against true outage, every link and sample",
+}
+
 
 def _plt() -> Any:
     import matplotlib
@@ -29,9 +36,9 @@ def formation(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
     """Trajectories, with the links at the start (first sample with links) and the end (Fig. 4)."""
     plt = _plt()
     pos = ts["positions"]
-    fig, ax = plt.subplots(figsize=(6.4, 5.0))
+    fig, ax = plt.subplots(figsize=(6.4, 5.4), layout="constrained")
     for i in range(pos.shape[1]):
-        ax.plot(pos[:, i, 0], pos[:, i, 1], color="0.6", lw=0.8)
+        ax.plot(pos[:, i, 0], pos[:, i, 1], color="0.6", lw=0.8, label="trajectories" if i == 0 else None)
     with_links = np.unique(ts["link_sample"])
     first = int(with_links[0]) if with_links.size else 0
     last = len(ts["t"]) - 1
@@ -47,8 +54,7 @@ def formation(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title("Formation and links")
-    ax.legend(fontsize=7, loc="best")
-    fig.tight_layout()
+    fig.legend(loc="outside lower center", ncol=3, fontsize=9, frameon=False)  # below the map: it hides no agent
     save_figure(fig, path)
     plt.close(fig)
 

@@ -14,7 +14,7 @@ import base64
 import json
 import math
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,11 +44,13 @@ def fmt(v: Any) -> str:
     return str(v)
 
 
-def figures(folder: Path) -> list[dict[str, str]]:
-    """Every PNG in ``folder`` as ``{name, src}`` (a data URI), the run's main figures first."""
+def figures(folder: Path, caption: Callable[[str], str | None]) -> list[dict[str, str]]:
+    """Every PNG in ``folder`` as ``{name, caption, src}`` (``name`` the file's, ``src`` a data
+    URI), the run's main figures first; ``caption(stem)`` says what it shows (else the stem,
+    its ``__`` read as ``·``)."""
     files = sorted(folder.glob("*.png"), key=lambda p: (FIRST.index(p.stem) if p.stem in FIRST else len(FIRST), p.name))
-    return [{"name": p.stem, "src": "data:image/png;base64," + base64.b64encode(p.read_bytes()).decode("ascii")}
-            for p in files]
+    return [{"name": p.name, "caption": caption(p.stem) or p.stem.replace("__", " · "),
+             "src": "data:image/png;base64," + base64.b64encode(p.read_bytes()).decode("ascii")} for p in files]
 
 
 def _env() -> Any:
@@ -98,6 +100,8 @@ def config_sections(text: str) -> tuple[list[dict[str, Any]], list[dict[str, Any
 
 def run_page(d: Path) -> str:
     """The report page of run folder ``d``."""
+    from cosim.outputs.figures import CAPTIONS
+
     s = json.loads((d / "summary.json").read_text())
     cfg_file = d / "config.toml"
     sections, faults_cfg = config_sections(cfg_file.read_text()) if cfg_file.exists() else ([], [])
@@ -105,7 +109,7 @@ def run_page(d: Path) -> str:
     p = s.get("packets", {})
     f = s.get("faults", {})
     return render("run.html.j2", title=f"cosim run {d.name}", s=s, scalars=scalars, sections=sections,
-                  faults_cfg=faults_cfg, figures=figures(d / "figures"), packets=packet_rows(p),
+                  faults_cfg=faults_cfg, figures=figures(d / "figures", CAPTIONS.get), packets=packet_rows(p),
                   balance=balance(p), injected=f.get("injected", []), events=f.get("events", []))
 
 
@@ -121,13 +125,9 @@ def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Seq
 
     present = set(sweep.measure_columns(res))
     shown = [m for m in metrics if m in present]
-    table = []
-    for r in agg:
-        cells = []
-        for m in shown:
-            mean, half = r.get(f"{m}.mean"), r.get(f"{m}.ci95")
-            cells.append("–" if mean is None else fmt(mean) + (f" ± {half:.2g}" if half is not None else ""))
-        table.append({"axes": [r[a] for a in res.axes], "ok": f"{r['ok']}/{r['runs']}", "cells": cells})
+    table = [{"axes": [r[a] for a in res.axes], "ok": f"{r['ok']}/{r['runs']}",
+              "cells": [sweep.aggregate_cell(r, m) for m in shown]} for r in agg]
+    plain = any(c != "–" and "±" not in c for r in table for c in r["cells"])
     try:
         info = json.loads((d / "sweep.json").read_text())
     except (OSError, ValueError):
@@ -145,7 +145,8 @@ def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Seq
         for e in (summary or {}).get("faults", {}).get("events", []):
             events.append({"run": r["run"], **e})
     return render("sweep.html.j2", title=f"cosim sweep {d.name}", axes=res.axes, metrics=shown, table=table,
-                  info=info, seeds=seeds, figures=figures(d / "figures"),
+                  no_interval=sweep.NO_INTERVAL if plain else "", info=info, seeds=seeds,
+                  figures=figures(d / "figures", lambda stem: sweep.figure_caption(stem, res.axes)),
                   packet_columns=[c.removeprefix("packets.") for c in pk], runs=runs, events=events)
 
 

@@ -59,6 +59,7 @@ from cosim.sweep.execute import (  # noqa: F401
     run_plan,
     write_run_folder,
 )
+from cosim.sweep.figures import caption as figure_caption  # noqa: F401
 from cosim.sweep.figures import draw_figures
 from cosim.sweep.folder import check_folder, recorded_runs  # noqa: F401
 from cosim.sweep.grid import (  # noqa: F401

@@ -25,6 +25,29 @@ def _safe(name: str) -> str:
     return safe_name(name)
 
 
+def against_name(m: str, a: str) -> str:
+    """The file stem of measure ``m`` against axis ``a``: ``m__vs__a`` (safe names)."""
+    return f"{_safe(m)}__vs__{_safe(a)}"
+
+
+def heatmap_name(m: str) -> str:
+    """The file stem of measure ``m``'s heatmap over a two-axis grid: ``m__heatmap``."""
+    return f"{_safe(m)}__heatmap"
+
+
+def caption(stem: str, axes: Sequence[str] = ()) -> str | None:
+    """The report's caption of the sweep figure named ``stem`` (:func:`against_name`,
+    :func:`heatmap_name`), the measure with its unit: ``spacing_max (m) against
+    radio.latency_ms: mean and 95 % CI over seeds``; None for another name."""
+    if "__vs__" in stem:
+        m, a = stem.split("__vs__", 1)
+        return f"{_label(m)} against {a}: mean and 95 % CI over seeds"
+    if stem.endswith("__heatmap"):
+        grid = f" over the {' × '.join(axes)} grid" if len(axes) == 2 else ""
+        return f"{_label(stem.removesuffix('__heatmap'))}{grid}: mean over seeds"
+    return None
+
+
 def _label(metric: str) -> str:
     units = {"_s": "s", "_m": "m"}
     for suf, u in units.items():
@@ -59,12 +82,12 @@ def draw_figures(res: Results, agg: Sequence[Mapping[str, Any]], out_dir: Path,
     for a in axes:
         for m in wanted:
             fig = _against(plt, agg, levels, a, m)
-            written.append(save_figure(fig, out_dir / f"{_safe(m)}__vs__{_safe(a)}.png", dpi=dpi))
+            written.append(save_figure(fig, out_dir / f"{against_name(m, a)}.png", dpi=dpi))
             plt.close(fig)
     if len(axes) == 2:
         for m in wanted:
             fig = _heatmap(plt, agg, levels, m)
-            written.append(save_figure(fig, out_dir / f"{_safe(m)}__heatmap.png", dpi=dpi))
+            written.append(save_figure(fig, out_dir / f"{heatmap_name(m)}.png", dpi=dpi))
             plt.close(fig)
     return written
 
