@@ -83,7 +83,7 @@ def print_aggregate(res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequenc
     widths = {m: max(len(m), *(len(c) for c in cells[m]), 0) for m in shown}
     chunks = _chunks(fixed, widths, int(getattr(console, "width", 120)))
     for k, part in enumerate(chunks):
-        plain = any(c != "–" and "±" not in c for m in part for c in cells[m])
+        plain = any(sweep.without_interval(c) for m in part for c in cells[m])
         t = Table(title=f"{title} (mean ± 95 % CI over seeds)" + (f" [{k + 1}/{len(chunks)}]" if len(chunks) > 1 else ""),
                   caption=sweep.NO_INTERVAL if plain else None)
         for a in res.axes:

@@ -127,7 +127,7 @@ def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Seq
     shown = [m for m in metrics if m in present]
     table = [{"axes": [r[a] for a in res.axes], "ok": f"{r['ok']}/{r['runs']}",
               "cells": [sweep.aggregate_cell(r, m) for m in shown]} for r in agg]
-    plain = any(c != "–" and "±" not in c for r in table for c in r["cells"])
+    plain = any(sweep.without_interval(c) for r in table for c in r["cells"])
     try:
         info = json.loads((d / "sweep.json").read_text())
     except (OSError, ValueError):

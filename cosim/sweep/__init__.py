@@ -47,6 +47,7 @@ from cosim.sweep.aggregate import (  # noqa: F401
     interval_text,
     point_order,
     t_ci95,
+    without_interval,
     write_aggregate,
 )
 from cosim.sweep.execute import (  # noqa: F401

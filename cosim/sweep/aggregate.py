@@ -49,6 +49,12 @@ def aggregate_cell(r: Mapping[str, Any], m: str) -> str:
     return interval_text(mean, half) + (f" (n={n})" if n != r["ok"] else "")
 
 
+def without_interval(cell: str) -> bool:
+    """Whether an :func:`aggregate_cell` is a value shown without its interval (zero width:
+    what :data:`NO_INTERVAL` says), not a dash."""
+    return not cell.startswith("–") and "±" not in cell
+
+
 def point_order(res: Results) -> list[tuple[str, ...]]:
     """The grid points in the order of their first row."""
     seen: dict[tuple[str, ...], None] = {}

@@ -577,3 +577,22 @@ def test_a_zero_width_interval_is_exactly_zero() -> None:
     assert sweep.t_ci95([0.1, 0.1, 0.1])[1] == 0.0
     assert sweep.interval_text(0.1, 0.0) == sweep.interval_text(0.1, None) == "0.1"
     assert sweep.interval_text(62.41, 0.0171) == "62.41 ± 0.017"
+    assert sweep.without_interval("0.1") and sweep.without_interval("0.1 (n=1)")
+    assert not any(map(sweep.without_interval, ["–", "– (n=0)", "62.41 ± 0.017"]))
+
+
+def test_no_caption_for_a_table_of_dashes() -> None:
+    """A measure no run had (``– (n=0)``) is no value without ±: its table has no caption."""
+    import io
+
+    from rich.console import Console
+
+    from cosim.cli.report import print_aggregate
+
+    res = table_results()
+    for r in res.rows:
+        r["convergence_time_s"] = ""
+    _, agg = sweep.aggregate(res)
+    out = io.StringIO()
+    print_aggregate(res, agg, ["convergence_time_s"], Console(file=out, width=80, color_system=None))
+    assert "– (n=0)" in out.getvalue() and sweep.NO_INTERVAL not in " ".join(out.getvalue().split())
