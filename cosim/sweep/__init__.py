@@ -40,7 +40,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from cosim.sweep.aggregate import aggregate, point_order, t_ci95, write_aggregate  # noqa: F401
+from cosim.sweep.aggregate import (  # noqa: F401
+    NO_INTERVAL,
+    aggregate,
+    aggregate_cell,
+    interval_text,
+    point_order,
+    t_ci95,
+    without_interval,
+    write_aggregate,
+)
 from cosim.sweep.execute import (  # noqa: F401
     PR_SET_PDEATHSIG,
     WATCH_PERIOD_S,
@@ -51,6 +60,7 @@ from cosim.sweep.execute import (  # noqa: F401
     run_plan,
     write_run_folder,
 )
+from cosim.sweep.figures import caption as figure_caption  # noqa: F401
 from cosim.sweep.figures import draw_figures
 from cosim.sweep.folder import check_folder, recorded_runs  # noqa: F401
 from cosim.sweep.grid import (  # noqa: F401
