@@ -13,8 +13,12 @@
   their true spacing, the same for every agent; or ``reward_fn(state) -> dict``
   (:class:`cosim.env.observe.EnvState`);
 * a step advances the kernel by ``ticks_per_step`` control ticks (default 1, ``sim.dt``);
-  an episode is one run to ``sim.duration`` (then every agent is truncated), and
-  :meth:`CosimParallelEnv.result` is that run as ``cosim run`` gives it.
+  an episode is one run to its horizon, ``max_cycles`` steps (default 1000: 1 s of the
+  paper's 1 ms ticks at one tick a step) or ``sim.duration`` if sooner (then every agent
+  is truncated); ``max_cycles=None`` runs to ``sim.duration`` (the paper's 30 s).
+  :meth:`CosimParallelEnv.result` is that run as ``cosim run`` gives it;
+* :func:`env` is the same environment in PettingZoo's AEC form (``parallel_to_aec``), the
+  form PettingZoo's ``render_test`` and ``state_test`` step.
 
 Needs the ``env`` extra (``pip install -e ".[env]"``: pettingzoo, gymnasium). See
 ``cosim/docs/env.md``.
@@ -32,23 +36,37 @@ try:
 except ImportError as e:  # pragma: no cover - the extra is missing
     raise ImportError(f"cosim.env needs the env extra (pip install -e \".[env]\"): {e}") from None
 
+from pettingzoo import AECEnv
+
 from cosim.env.actions import MODES, EnvError
 from cosim.env.observe import FIELDS, EnvState, unpack
-from cosim.env.parallel import CosimParallelEnv, RewardFn
+from cosim.env.parallel import MAX_CYCLES, CosimParallelEnv, RewardFn
 
-__all__ = ["FIELDS", "MODES", "CosimParallelEnv", "EnvError", "EnvState", "RewardFn", "parallel_env", "unpack"]
+__all__ = ["FIELDS", "MAX_CYCLES", "MODES", "CosimParallelEnv", "EnvError", "EnvState", "RewardFn", "env",
+           "parallel_env", "unpack"]
 
 
 def parallel_env(config: str | Path | Mapping[str, Any] | None = None, *, sets: Iterable[str] = (),
                  action: str = "velocity", ticks_per_step: int | None = None, reward_fn: RewardFn | None = None,
-                 render_mode: str | None = None, max_speed: float = 20.0, max_bias: float = 10.0) -> CosimParallelEnv:
+                 render_mode: str | None = None, max_speed: float = 20.0, max_bias: float = 10.0,
+                 max_cycles: int | None = MAX_CYCLES) -> CosimParallelEnv:
     """The environment of a configuration: None (the paper's scenario), a TOML path, or a
     table as the file holds it; ``sets``: ``section.key=value`` overrides as ``cosim run
     --set``. ``action``: ``"velocity"`` (Box (2,), m/s, within ``max_speed``) or
     ``"rhat_bias"`` (Box (1,), m, within ``max_bias``). ``ticks_per_step``: control ticks
-    per step (default 1). ``render_mode``: None or ``"rgb_array"``.
+    per step (default 1). ``max_cycles``: steps in an episode (default 1000; the episode
+    ends at ``sim.duration`` if that is sooner, and None runs to it). ``render_mode``:
+    None or ``"rgb_array"``.
 
     Raises :class:`cosim.config.ConfigError` for a bad configuration key and
     :class:`EnvError` for a bad argument, each naming it."""
     return CosimParallelEnv(config, sets=sets, action=action, ticks_per_step=ticks_per_step, reward_fn=reward_fn,
-                            render_mode=render_mode, max_speed=max_speed, max_bias=max_bias)
+                            render_mode=render_mode, max_speed=max_speed, max_bias=max_bias, max_cycles=max_cycles)
+
+
+def env(config: str | Path | Mapping[str, Any] | None = None, **kwargs: Any) -> AECEnv[str, Any, Any]:
+    """:func:`parallel_env` (the same arguments) in PettingZoo's AEC form: the agents act in
+    turn and the kernel advances once all of them have (``pettingzoo.utils.parallel_to_aec``)."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(config, **kwargs))

@@ -40,6 +40,13 @@ def check_mode(action: Any) -> str:
     return str(action)
 
 
+def whole(name: str, value: Any) -> int | None:
+    """``value`` (None, or a whole number >= 1), refused otherwise."""
+    if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+        raise EnvError(f"cosim.env: {name} must be a whole number >= 1, got {value!r}")
+    return value
+
+
 def positive(name: str, value: Any) -> float:
     """``value`` as a float, refused unless finite and > 0."""
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0:

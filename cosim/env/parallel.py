@@ -16,13 +16,14 @@ from pettingzoo import ParallelEnv
 from cosim import config
 from cosim.config import build
 from cosim.env import observe
-from cosim.env.actions import Actions, EnvError, check_mode, positive
+from cosim.env.actions import Actions, EnvError, check_mode, positive, whole
 from cosim.env.observe import EnvState
 from cosim.sim.kernel import Result, Simulation
 
 Obs = npt.NDArray[np.float32]
 RewardFn = Callable[[EnvState], Mapping[str, float]]
 RENDER_MODES = ("rgb_array",)
+MAX_CYCLES = 1000  #: steps in an episode by default (PettingZoo's ``max_cycles``)
 
 
 def resolve(cfg: str | Path | Mapping[str, Any] | None, sets: Iterable[str] = ()) -> dict[str, dict[str, Any]]:
@@ -44,14 +45,14 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
 
     def __init__(self, cfg: str | Path | Mapping[str, Any] | None = None, *, sets: Iterable[str] = (),
                  action: str = "velocity", ticks_per_step: int | None = None, reward_fn: RewardFn | None = None,
-                 render_mode: str | None = None, max_speed: float = 20.0, max_bias: float = 10.0) -> None:
+                 render_mode: str | None = None, max_speed: float = 20.0, max_bias: float = 10.0,
+                 max_cycles: int | None = MAX_CYCLES) -> None:
+        sets = list(sets)
         self.mode = check_mode(action)
         self.max_speed = positive("max_speed", max_speed)
         self.max_bias = positive("max_bias", max_bias)
-        if ticks_per_step is not None and (isinstance(ticks_per_step, bool) or not isinstance(ticks_per_step, int)
-                                           or ticks_per_step < 1):
-            raise EnvError(f"cosim.env: ticks_per_step must be a whole number >= 1, got {ticks_per_step!r}")
-        self.ticks_per_step = ticks_per_step or 1  #: one control tick (sim.dt) by default
+        self.ticks_per_step = whole("ticks_per_step", ticks_per_step) or 1  #: one control tick (sim.dt) by default
+        self.max_cycles = whole("max_cycles", max_cycles)  #: steps in an episode at most (None: to sim.duration)
         if reward_fn is not None and not callable(reward_fn):
             raise EnvError(f"cosim.env: reward_fn must be callable (EnvState -> dict), got {reward_fn!r}")
         self.reward_fn = reward_fn
@@ -59,6 +60,10 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
             raise EnvError(f"cosim.env: render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}")
         self.render_mode = render_mode
         self.cfg = resolve(cfg, sets)
+        if self.max_cycles is not None:  # the episode's horizon: max_cycles steps, if sooner than sim.duration
+            ticks = self.max_cycles * self.ticks_per_step
+            if ticks < build.ticks(self.cfg, self.cfg["sim"]["duration"]):
+                self.cfg = resolve(cfg, [*sets, f"sim.duration={ticks * self.cfg['sim']['dt']!r}"])
         self.n = len(self.cfg["scenario"]["positions"])
         if self.n < 2:
             raise EnvError(f"cosim.env: a team needs at least 2 agents, the configuration has {self.n}")
@@ -140,7 +145,8 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         if self.sim is None:
             raise EnvError("cosim.env: call reset() before step()")
         if not self.agents:
-            raise EnvError("cosim.env: the episode is over (the horizon sim.duration was reached); call reset()")
+            raise EnvError("cosim.env: the episode is over (its horizon, max_cycles steps or sim.duration, was "
+                           "reached); call reset()")
         return self.sim
 
     def _observations(self, sim: Simulation) -> dict[str, Obs]:

@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
 
     a = arguments(__doc__ or "", argv, bias=True)
     e = env.parallel_env(a.config, sets=[*a.sets, f"sim.duration={a.duration}"], action=ACTION,
-                         ticks_per_step=a.ticks_per_step)
+                         ticks_per_step=a.ticks_per_step, max_cycles=None)  # to --duration
     try:
         r = rollout(e, offset_policy(a.bias) if a.bias else paper_policy, seed=a.seed)
     finally:

@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
 
     a = arguments(__doc__ or "", argv, choose_action=True)
     e = env.parallel_env(a.config, sets=[*a.sets, f"sim.duration={a.duration}"], action=a.action,
-                         ticks_per_step=a.ticks_per_step)
+                         ticks_per_step=a.ticks_per_step, max_cycles=None)  # to --duration
     try:
         r = rollout(e, random_policy(e, a.seed), seed=a.seed)
     finally:

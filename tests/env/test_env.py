@@ -100,6 +100,38 @@ def test_default_reward_is_the_mean_j_of_the_live_links() -> None:
     assert infos == infos_f  # the reward function changes the rewards alone
 
 
+def test_episode_length() -> None:
+    """An episode is max_cycles steps (default 1000), or sim.duration if that is sooner; the
+    paper's 30 s horizon is max_cycles=None, or 1000 steps of 30 ticks. The run is then the
+    run of that horizon, as cosim run --set sim.duration gives it."""
+    from cosim import env
+
+    assert env.MAX_CYCLES == 1000
+    assert env.parallel_env().cfg["sim"]["duration"] == 1.0  # 1000 steps of one 1 ms tick
+    assert env.parallel_env(max_cycles=None).cfg["sim"]["duration"] == 30.0
+    assert env.parallel_env(ticks_per_step=30).cfg["sim"]["duration"] == 30.0
+    assert env.parallel_env(sets=SHORT, max_cycles=None).cfg["sim"]["duration"] == 0.05
+    assert env.parallel_env(sets=SHORT).cfg["sim"]["duration"] == 0.05  # sim.duration is sooner
+    e = env.parallel_env(sets=SHORT, ticks_per_step=7, max_cycles=3)
+    e.reset(seed=1)
+    trunc: dict[str, bool] = {}
+    steps = 0
+    while e.agents:
+        *_, trunc, _ = e.step(zeros(e))
+        steps += 1
+    assert steps == 3 and all(trunc.values()) and e.sim is not None and e.sim.env.now == 21
+    assert e.result().summary["complete"] and e.result().cfg["sim"]["duration"] == pytest.approx(0.021)
+
+
+def test_max_cycles_is_pettingzoos() -> None:
+    """PettingZoo's own max_cycles_test: max_cycles steps, in the parallel and the AEC form."""
+    from pettingzoo.test import max_cycles_test
+
+    from cosim import env
+
+    max_cycles_test(env)
+
+
 def test_reset_seeds() -> None:
     """reset(seed=s) is the run of seed s; later resets without a seed draw child seeds from
     it, the same ones every time; without any seed the configuration's run.seed."""
@@ -136,6 +168,8 @@ def test_reset_seeds() -> None:
     ({"max_bias": -1.0}, ["max_bias", "-1.0"]),
     ({"render_mode": "human"}, ["render_mode", "'human'", "rgb_array"]),
     ({"reward_fn": 3}, ["reward_fn", "3"]),
+    ({"max_cycles": 0}, ["max_cycles", "0"]),
+    ({"max_cycles": 2.5}, ["max_cycles", "2.5"]),
 ])
 def test_bad_arguments_name_the_field(kwargs: dict[str, Any], words: list[str]) -> None:
     from cosim import env
@@ -207,6 +241,15 @@ def test_experiment_scripts_run(script: str, capsys: pytest.CaptureFixture[str])
     assert mod.main(["--duration", "0.02", "--ticks-per-step", "5"]) == 0
     row = json.loads(capsys.readouterr().out)
     assert row["steps"] == 4 and row["policy"] == script.split("_")[0] and row["j_final"] > 0
+
+
+@pytest.mark.parametrize("script", ["paper_policy", "random_policy"])
+def test_experiment_scripts_run_to_their_duration(script: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """--duration is the episode, past the environment's default max_cycles (1000 steps)."""
+    load("experiments/env/paper_policy.py", "paper_policy")
+    mod = load(f"experiments/env/{script}.py", f"env_{script}")
+    assert mod.main(["--duration", "1.05", "--ticks-per-step", "1"]) == 0
+    assert json.loads(capsys.readouterr().out)["steps"] == 1050
 
 
 def test_docstring_example() -> None:
