@@ -56,7 +56,9 @@ def parallel_env(config: str | Path | Mapping[str, Any] | None = None, *, sets: 
     ``"rhat_bias"`` (Box (1,), m, within ``max_bias``). ``ticks_per_step``: control ticks
     per step (default 1). ``max_cycles``: steps in an episode (default 1000; the episode
     ends at ``sim.duration`` if that is sooner, and None runs to it). ``render_mode``:
-    None or ``"rgb_array"``.
+    None, ``"human"`` (a matplotlib window redrawn every step; drawn off screen, with a
+    warning at construction, where matplotlib has no interactive backend) or
+    ``"rgb_array"`` (``render()`` gives a 400 x 480 x 3 uint8 frame).
 
     Raises :class:`cosim.config.ConfigError` for a bad configuration key and
     :class:`EnvError` for a bad argument, each naming it."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -20,9 +20,12 @@ from cosim.env.actions import Actions, EnvError, check_mode, positive, whole
 from cosim.env.observe import EnvState
 from cosim.sim.kernel import Result, Simulation
 
+if TYPE_CHECKING:
+    from cosim.env.render import Renderer
+
 Obs = npt.NDArray[np.float32]
 RewardFn = Callable[[EnvState], Mapping[str, float]]
-RENDER_MODES = ("rgb_array",)
+RENDER_MODES = ("human", "rgb_array")
 MAX_CYCLES = 1000  #: steps in an episode by default (PettingZoo's ``max_cycles``)
 
 
@@ -59,6 +62,17 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise EnvError(f"cosim.env: render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}")
         self.render_mode = render_mode
+        self._window = False  #: human mode on screen (else drawn off screen: no display)
+        if render_mode == "human":
+            from cosim.env.render import display
+
+            backend, self._window = display()
+            if not self._window:
+                gymnasium.logger.warn(
+                    f"cosim.env: render_mode='human' has no window to draw in: matplotlib's backend {backend!r} "
+                    "cannot show one (no display? set DISPLAY, or MPLBACKEND to an interactive backend such "
+                    "as TkAgg or QtAgg); the frames are drawn off screen, not shown. render_mode='rgb_array' "
+                    "returns them as arrays")
         self.cfg = resolve(cfg, sets)
         if self.max_cycles is not None:  # the episode's horizon: max_cycles steps, if sooner than sim.duration
             ticks = self.max_cycles * self.ticks_per_step
@@ -79,7 +93,7 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         self._seeds: np.random.SeedSequence | None = None
         self.sim: Simulation | None = None  #: the episode's kernel (None before the first reset)
         self._closed = True
-        self._renderer: Any = None
+        self._renderer: Renderer | None = None
 
     # -- spaces ----------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
@@ -104,12 +118,14 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         run_seed = self._next_seed(seed)
         cfg = copy.deepcopy(self.cfg)
         cfg["run"]["seed"] = run_seed
-        self.close()
+        self._release()
         self._actions.clear()
         sim = self.sim = Simulation(cfg, override=self._actions)
         self._closed = False
         self.agents = list(self.possible_agents)
-        return self._observations(sim), self._infos(observe.state(sim, self.agents))
+        st = observe.state(sim, self.agents)
+        self._show(st)
+        return self._observations(sim), self._infos(st)
 
     def _next_seed(self, seed: int | None) -> int:
         if seed is not None:
@@ -133,6 +149,7 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         self._actions.set(actions, self.agents, self._ids)
         tick = sim.advance(int(sim.env.now) + self.ticks_per_step)
         st = observe.state(sim, self.agents)
+        self._show(st)
         obs, rewards, infos = self._observations(sim), self._rewards(st), self._infos(st)
         over = tick >= sim.total_ticks
         terminations = dict.fromkeys(self.agents, False)
@@ -180,20 +197,40 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         return self.sim.result()
 
     def render(self) -> npt.NDArray[np.uint8] | None:
-        """``rgb_array``: (H, W, 3) uint8, the formation now; no render mode: None."""
+        """``rgb_array``: (H, W, 3) uint8, the formation now; ``human``: draw it (as every
+        reset and step does), None; no render mode: None."""
         if self.render_mode is None:
-            gymnasium.logger.warn("cosim.env: render() without a render_mode (give render_mode='rgb_array')")
+            gymnasium.logger.warn("cosim.env: render() without a render_mode (give render_mode='rgb_array' "
+                                  "or 'human')")
             return None
         if self.sim is None:
             raise EnvError("cosim.env: call reset() before render()")
+        st = observe.state(self.sim, self.agents)
+        if self.render_mode == "human":
+            self._show(st)
+            return None
+        return self._picture().frame(st)
+
+    def _picture(self) -> Renderer:
         if self._renderer is None:
             from cosim.env.render import Renderer
 
-            self._renderer = Renderer()
-        return self._renderer.frame(observe.state(self.sim, self.agents))
+            self._renderer = Renderer(window=self._window)
+        return self._renderer
+
+    def _show(self, st: EnvState) -> None:
+        """``human``: draw the formation (in its window, for 1 / render_fps s)."""
+        if self.render_mode == "human":
+            self._picture().show(st, self.metadata["render_fps"])
 
     def close(self) -> None:
-        """Release the episode's transport (once)."""
+        """Release the episode's transport (once) and close the window of ``human``."""
+        self._release()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def _release(self) -> None:
         if self.sim is not None and not self._closed:
             self.sim.close()
             self._closed = True

@@ -1,9 +1,12 @@
-"""The environment's ``rgb_array`` frame: the formation at the paused tick, drawn with
-matplotlib's Agg canvas (no window, no pyplot).
-
-Agents (grey once crashed), every link i -> j as the half segment from i to the midpoint
-coloured by i's estimated outage (the colours of :mod:`cosim.outputs.foxglove` and of
+"""The environment's picture of the formation at the paused tick: agents (grey once
+crashed), every link i -> j as the half segment from i to the midpoint coloured by i's
+estimated outage (the colours of :mod:`cosim.outputs.foxglove` and of
 ``figures/formation.gif``), the time and the team's J.
+
+* ``rgb_array``: a frame drawn on matplotlib's Agg canvas (no window, no pyplot);
+* ``human``: the same figure in a pyplot window, redrawn and shown for ``1 / render_fps``
+  s at each step, where matplotlib's backend is an interactive one (:func:`display`);
+  without one (no display: matplotlib picks Agg) it is drawn off screen, at once.
 """
 
 from __future__ import annotations
@@ -19,16 +22,35 @@ SIZE_IN = (6.0, 5.0)  #: inches
 DPI = 80  #: so a frame is 480 x 400 pixels
 
 
-class Renderer:
-    """One figure, redrawn for every frame."""
+def display() -> tuple[str, bool]:
+    """matplotlib's backend and whether it can show a window (an interactive backend; not
+    Agg or another file backend, what matplotlib picks where there is no display)."""
+    import matplotlib
+    from matplotlib.backends import BackendFilter, backend_registry
 
-    def __init__(self) -> None:
+    name = str(matplotlib.get_backend())  # resolves matplotlib's automatic choice
+    return name, name.lower() not in backend_registry.list_builtin(BackendFilter.NON_INTERACTIVE)
+
+
+class Renderer:
+    """One figure, redrawn for every frame; with ``window``, a pyplot figure shown on screen."""
+
+    def __init__(self, window: bool = False) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.collections import LineCollection
         from matplotlib.figure import Figure
 
-        self.fig = Figure(figsize=SIZE_IN, dpi=DPI)
-        self.canvas = FigureCanvasAgg(self.fig)
+        self.window = window
+        if window:
+            import matplotlib.pyplot as plt
+
+            self.fig = plt.figure(figsize=SIZE_IN, dpi=DPI)
+            if self.fig.canvas.manager is not None:
+                self.fig.canvas.manager.set_window_title("cosim.env")
+        else:
+            self.fig = Figure(figsize=SIZE_IN, dpi=DPI)
+            FigureCanvasAgg(self.fig)
+        self.canvas = self.fig.canvas
         self.ax = self.fig.add_subplot()
         self.ax.set_aspect("equal", adjustable="box")
         self.ax.set_xlabel("x (m)")
@@ -41,7 +63,30 @@ class Renderer:
         self.fig.subplots_adjust(left=0.14, right=0.97, bottom=0.11, top=0.95)
 
     def frame(self, s: EnvState) -> npt.NDArray[np.uint8]:
-        """(H, W, 3) uint8: the formation of ``s``."""
+        """(H, W, 3) uint8: the formation of ``s`` (an off-screen renderer's)."""
+        self._draw(s)
+        self.canvas.draw()
+        return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()  # type: ignore[attr-defined]
+
+    def show(self, s: EnvState, fps: float) -> None:
+        """Draw the formation of ``s``; in a window, show it for ``1 / fps`` s (its events handled)."""
+        self._draw(s)
+        if self.window:
+            import matplotlib.pyplot as plt
+
+            plt.figure(self.fig)
+            plt.pause(1.0 / fps)
+        else:
+            self.canvas.draw()
+
+    def close(self) -> None:
+        """Close the window, if any."""
+        if self.window:
+            import matplotlib.pyplot as plt
+
+            plt.close(self.fig)
+
+    def _draw(self, s: EnvState) -> None:
         from matplotlib.colors import to_rgba_array
 
         from cosim.outputs.foxglove import outage_colours
@@ -57,8 +102,6 @@ class Renderer:
         self.links.set_color(outage_colours(s.links[m, 4]).tolist())
         self._limits(xy[ok])
         self.stamp.set_text(f"t = {s.t:7.3f} s   links {int(m.sum())}   J {s.team_j:.3g}")
-        self.canvas.draw()
-        return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()
 
     def _limits(self, xy: npt.NDArray[Any]) -> None:
         lo, hi = (xy.min(axis=0), xy.max(axis=0)) if xy.size else (np.zeros(2), np.ones(2))

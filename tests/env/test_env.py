@@ -166,7 +166,7 @@ def test_reset_seeds() -> None:
     ({"ticks_per_step": 2.5}, ["ticks_per_step", "2.5"]),
     ({"max_speed": float("nan")}, ["max_speed", "nan"]),
     ({"max_bias": -1.0}, ["max_bias", "-1.0"]),
-    ({"render_mode": "human"}, ["render_mode", "'human'", "rgb_array"]),
+    ({"render_mode": "ansi"}, ["render_mode", "'ansi'", "human", "rgb_array"]),
     ({"reward_fn": 3}, ["reward_fn", "3"]),
     ({"max_cycles": 0}, ["max_cycles", "0"]),
     ({"max_cycles": 2.5}, ["max_cycles", "2.5"]),

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import warnings
-from typing import Any
 
 import numpy as np
 import pytest
@@ -36,20 +35,38 @@ def test_parallel_seed(action: str) -> None:
 
 
 def test_render() -> None:
-    """render_test steps the environment through PettingZoo's AEC wrapper and checks each
-    rgb_array frame. It first builds one with render_mode="human" only to read the modes
-    the metadata lists; "human" is not one of them, so that probe gets no render mode."""
+    """PettingZoo's render_test called as a user calls it, with the environment's AEC
+    constructor: it builds one with render_mode="human" (this machine has no display, so
+    its frames are drawn off screen, said once at construction), then one for each mode
+    the metadata lists, steps each and checks what render() gives (None in human mode)."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # as on a machine without a display (this one has none)
     from pettingzoo.test import render_test
-    from pettingzoo.utils.conversions import parallel_to_aec
 
     from cosim import env
-    from cosim.env.parallel import RENDER_MODES
 
-    def env_fn(render_mode: str | None = None) -> Any:
-        mode = render_mode if render_mode in RENDER_MODES else None
-        return parallel_to_aec(env.parallel_env(sets=SHORT, ticks_per_step=5, render_mode=mode))
+    with pytest.warns(UserWarning, match="render_mode='human' has no window"):
+        render_test(env.env, custom_tests={"rgb_array": lambda img: img.shape == (400, 480, 3)})
 
-    render_test(env_fn, custom_tests={"rgb_array": lambda img: img.shape == (400, 480, 3)})
+
+def test_human_mode_draws_every_step() -> None:
+    """human: reset and every step draw the formation (off screen here), render() too, and
+    all of them give None."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from cosim import env
+
+    with pytest.warns(UserWarning, match="no window"):
+        e = env.parallel_env(sets=SHORT, ticks_per_step=25, render_mode="human")
+    e.reset(seed=1)
+    assert e._renderer is not None and "t =   0.000 s" in e._renderer.stamp.get_text()
+    e.step({a: np.zeros(2) for a in e.agents})
+    assert "t =   0.025 s" in e._renderer.stamp.get_text()
+    assert e.render() is None
+    e.close()
+    assert e._renderer is None
 
 
 def test_a_frame_shows_the_formation() -> None:
