@@ -9,6 +9,9 @@
 * observation: what the agent knows from the packets it received (:mod:`cosim.env.observe`);
 * action: a velocity command (m/s) or an offset (m) on its links' r_hat (``action=``,
   :mod:`cosim.env.actions`);
+* global state (``state()``, ``state_space``): the truth, for a centralised critic: every
+  agent's true position, velocity and alive flag, every ordered pair's link flag, true
+  spacing and outage, r_hat and estimated outage (:mod:`cosim.env.observe`);
 * reward: the team's J, the mean over the live links i -> j of the index J (eq. 8) at
   their true spacing, the same for every agent; or ``reward_fn(state) -> dict``
   (:class:`cosim.env.observe.EnvState`);
@@ -39,11 +42,11 @@ except ImportError as e:  # pragma: no cover - the extra is missing
 from pettingzoo import AECEnv
 
 from cosim.env.actions import MODES, EnvError
-from cosim.env.observe import FIELDS, EnvState, unpack
+from cosim.env.observe import AGENT_FIELDS, FIELDS, PAIR_FIELDS, EnvState, unpack, unpack_state
 from cosim.env.parallel import MAX_CYCLES, CosimParallelEnv, RewardFn
 
-__all__ = ["FIELDS", "MAX_CYCLES", "MODES", "CosimParallelEnv", "EnvError", "EnvState", "RewardFn", "env",
-           "parallel_env", "unpack"]
+__all__ = ["AGENT_FIELDS", "FIELDS", "MAX_CYCLES", "MODES", "PAIR_FIELDS", "CosimParallelEnv", "EnvError",
+           "EnvState", "RewardFn", "env", "parallel_env", "unpack", "unpack_state"]
 
 
 def parallel_env(config: str | Path | Mapping[str, Any] | None = None, *, sets: Iterable[str] = (),

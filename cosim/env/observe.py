@@ -15,6 +15,19 @@ An agent's observation is one float32 vector, :func:`size` long (``n`` agents):
   the estimated outage of the link from it, and ``link`` (1 while it is a neighbour).
 
 :func:`unpack` turns a vector back into named arrays.
+
+The global state (:func:`global_state`, the environment's ``state()``, for a centralised
+critic) is the truth at T, one float32 vector, :func:`state_size` long:
+
+* ``[0]``: the time T dt, s;
+* then one row of :data:`AGENT_FIELDS` per agent, in id order: its true position at T
+  (m), the velocity command it holds for tick T (m/s), ``alive`` (0 while crashed);
+* then one row of :data:`PAIR_FIELDS` per ordered pair i -> j, j != i (i in id order,
+  then j in id order): ``link`` (1 while i counts j a neighbour), the true spacing (m),
+  the true outage at that spacing (the channel model), and, for a link (0 otherwise),
+  i's r_hat of it (m) and i's estimated outage of it.
+
+:func:`unpack_state` names the parts (the pairs as n x n arrays, 0 on the diagonal).
 """
 
 from __future__ import annotations
@@ -28,7 +41,7 @@ import numpy.typing as npt
 
 from cosim.model.tick import Own, Slot
 from radios import kernels as E
-from radios.channel import index
+from radios.channel import index, outage
 from radios.kernels import jit
 
 if TYPE_CHECKING:
@@ -39,6 +52,10 @@ Array = npt.NDArray[np.float64]
 #: the columns of each other agent's row
 FIELDS = ("heard", "x", "y", "age", "outage_est", "link")
 OWN = 2  #: own position (x, y) first
+#: the columns of each agent's row of the global state
+AGENT_FIELDS = ("x", "y", "vx", "vy", "alive")
+#: the columns of each ordered pair's row of the global state
+PAIR_FIELDS = ("link", "spacing", "outage_true", "r_hat", "outage_est")
 
 
 def size(n_agents: int) -> int:
@@ -78,6 +95,60 @@ def observation(sim: Simulation, k: int) -> npt.NDArray[np.float32]:
     return out.astype(np.float32)
 
 
+def state_size(n_agents: int) -> int:
+    """Length of the global state of a team of ``n_agents``."""
+    return 1 + len(AGENT_FIELDS) * n_agents + len(PAIR_FIELDS) * n_agents * (n_agents - 1)
+
+
+def state_bounds(n_agents: int) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+    """The global state's low and high bounds (time >= 0, flags and outages in [0, 1],
+    spacings >= 0; positions, velocities and r_hat unbounded)."""
+    inf = np.inf
+    agent_lo, agent_hi = [-inf, -inf, -inf, -inf, 0.0], [inf, inf, inf, inf, 1.0]
+    pair_lo, pair_hi = [0.0, 0.0, 0.0, -inf, 0.0], [1.0, inf, 1.0, inf, 1.0]
+    k = n_agents * (n_agents - 1)
+    lo = np.concatenate([[0.0], np.tile(agent_lo, n_agents), np.tile(pair_lo, k)])
+    hi = np.concatenate([[inf], np.tile(agent_hi, n_agents), np.tile(pair_hi, k)])
+    return lo.astype(np.float32), hi.astype(np.float32)
+
+
+def global_state(st: EnvState) -> npt.NDArray[np.float32]:
+    """The global state of ``st`` (the layout above)."""
+    n = st.positions.shape[0]
+    agents = np.column_stack([st.positions, st.velocities, st.alive])
+    d = st.positions[None, :, :] - st.positions[:, None, :]
+    spacing = np.hypot(d[..., 0], d[..., 1])  # [i, j]: from i to j, m
+    off = ~np.eye(n, dtype=np.bool_)
+    pairs = np.zeros((n, n, len(PAIR_FIELDS)))
+    pairs[..., 1] = spacing
+    pairs[off, 2] = outage(np.maximum(spacing[off], 1e-9), st.simulation.params.channel)
+    i, j = st.links[:, 0].astype(np.int64), st.links[:, 1].astype(np.int64)
+    pairs[i, j, 0] = 1.0
+    pairs[i, j, 3] = st.links[:, 2]
+    pairs[i, j, 4] = st.links[:, 4]
+    return np.concatenate([[st.t], agents.ravel(), pairs[off].ravel()]).astype(np.float32)
+
+
+def unpack_state(state: npt.ArrayLike, n_agents: int) -> dict[str, Any]:
+    """A global state as ``t``, each of :data:`AGENT_FIELDS` (n,) and each of
+    :data:`PAIR_FIELDS` (n, n) ([i, j]: the pair i -> j; 0 on the diagonal); ``alive`` and
+    ``link`` as bools."""
+    v = np.asarray(state, dtype=np.float64)
+    n = n_agents
+    if v.shape != (state_size(n),):
+        raise ValueError(f"a global state of {n} agents has shape ({state_size(n)},), got {v.shape}")
+    a = 1 + len(AGENT_FIELDS) * n
+    agents = v[1:a].reshape(n, len(AGENT_FIELDS))
+    pairs = np.zeros((n, n, len(PAIR_FIELDS)))
+    pairs[~np.eye(n, dtype=np.bool_)] = v[a:].reshape(-1, len(PAIR_FIELDS))
+    out: dict[str, Any] = {"t": float(v[0])}
+    for c, name in enumerate(AGENT_FIELDS):
+        out[name] = agents[:, c] > 0.5 if name == "alive" else agents[:, c]
+    for c, name in enumerate(PAIR_FIELDS):
+        out[name] = pairs[..., c] > 0.5 if name == "link" else pairs[..., c]
+    return out
+
+
 @jit
 def _fill(S: np.ndarray, Ob: np.ndarray, ns: int, ep: np.ndarray, me: int, t: float, rows: np.ndarray) -> None:
     """The rows of :data:`FIELDS` of the senders in the first ``ns`` slots, at time ``t`` (s)."""
@@ -101,6 +172,7 @@ class EnvState:
     tick: int  #: the tick the kernel is paused before
     t: float  #: its time, s
     positions: Array  #: (n, 2) true positions at the tick, m
+    velocities: Array  #: (n, 2) the velocity commands held for the tick, m/s
     alive: npt.NDArray[np.bool_]  #: (n,) up (not crashed)
     links: Array  #: (k, 6) every link i -> j: i, j, r_hat (m), true spacing (m), estimated and true outage
     j: Array  #: (k,) the index J of each link at its true spacing (channel.j_scale units)
@@ -121,5 +193,8 @@ def state(sim: Simulation, agents: Sequence[str]) -> EnvState:
     j = np.zeros(r.shape)
     j[ok] = index(np.maximum(r[ok], 1e-9), ch)
     team = float(j[ok].mean()) if ok.any() else 0.0
-    return EnvState(tick=int(sim.env.now), t=int(sim.env.now) * sim.dt, positions=pos, alive=alive, links=rows,
-                    j=j, team_j=team, agents=tuple(agents), simulation=sim)
+    vel = np.zeros((sim.n, 2))
+    for a in sim.agents:
+        vel[a.id] = a.velocity
+    return EnvState(tick=int(sim.env.now), t=int(sim.env.now) * sim.dt, positions=pos, velocities=vel, alive=alive,
+                    links=rows, j=j, team_j=team, agents=tuple(agents), simulation=sim)

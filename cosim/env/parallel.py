@@ -89,6 +89,7 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         shape = (2,) if self.mode == "velocity" else (1,)
         self.observation_spaces = {a: spaces.Box(lo, hi, dtype=np.float32) for a in self.possible_agents}
         self.action_spaces = {a: spaces.Box(-limit, limit, shape, dtype=np.float32) for a in self.possible_agents}
+        self.state_space = spaces.Box(*observe.state_bounds(self.n), dtype=np.float32)  #: of :meth:`state`
         self._actions = Actions(self.mode, self.n, limit, build.agent(self.cfg).control)
         self._seeds: np.random.SeedSequence | None = None
         self.sim: Simulation | None = None  #: the episode's kernel (None before the first reset)
@@ -195,6 +196,15 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         if self.sim is None or not self.sim.complete:
             raise EnvError("cosim.env: result() is the finished run's: step until the horizon (sim.duration) first")
         return self.sim.result()
+
+    def state(self) -> npt.NDArray[np.float32]:
+        """The global state at the paused tick, for a centralised critic: the truth (time,
+        every agent's true position, velocity command and alive flag, every ordered pair's
+        link flag, true spacing and outage, r_hat and estimated outage), in
+        :attr:`state_space`; the layout is :mod:`cosim.env.observe`'s (``unpack_state``)."""
+        if self.sim is None:
+            raise EnvError("cosim.env: call reset() before state()")
+        return observe.global_state(observe.state(self.sim, self.agents))
 
     def render(self) -> npt.NDArray[np.uint8] | None:
         """``rgb_array``: (H, W, 3) uint8, the formation now; ``human``: draw it (as every

@@ -4,6 +4,7 @@ bad arguments and bad actions."""
 from __future__ import annotations
 
 import json
+import warnings
 from typing import Any
 
 import numpy as np
@@ -44,6 +45,58 @@ def test_observation_is_what_the_agent_heard() -> None:
         assert o["link"][row] == h.link[k]
     assert 0 < o["link"].sum() < 9
     assert e.observation_space("agent_3").contains(obs["agent_3"])
+
+
+def test_global_state_is_the_truth() -> None:
+    """state(): one float32 vector in state_space, the true positions (each agent's own
+    position in its observation), the velocity commands, alive flags and the links."""
+    from cosim import env
+
+    e = env.parallel_env({"faults": [{"kind": "crash", "agent": 2, "start": 0.01}]}, sets=SHORT, ticks_per_step=20)
+    with pytest.raises(env.EnvError, match="reset"):
+        e.state()
+    e.reset(seed=1)
+    s0 = e.state()
+    v = {a: np.array([4.0, -2.0 + i], dtype=np.float32) for i, a in enumerate(e.agents)}
+    obs, *_ = e.step(v)
+    s = e.state()
+    assert s.dtype == np.float32 and s.shape == e.state_space.shape == (1 + 5 * 10 + 5 * 90,)
+    assert e.state_space.contains(s0) and e.state_space.contains(s)
+    u, u0 = env.unpack_state(s, 10), env.unpack_state(s0, 10)
+    assert u["t"] == pytest.approx(0.02) and u0["t"] == 0.0
+    xy = np.c_[u["x"], u["y"]]
+    assert e.sim is not None
+    assert np.allclose(xy, [a.position + e.sim.dt * a.velocity for a in e.sim.agents], atol=1e-4)
+    for k, a in enumerate(e.possible_agents):  # an agent's own position is the true one
+        assert np.allclose(obs[a][:2], xy[k], atol=1e-4)
+    moved = np.c_[u["x"] - u0["x"], u["y"] - u0["y"]]
+    held = np.array([v[a] for a in e.possible_agents])
+    up = np.arange(10) != 2  # agent 2 crashed at 10 ms and stopped
+    assert np.allclose(moved[up], 0.02 * held[up], atol=1e-4)
+    assert np.allclose(np.c_[u["vx"], u["vy"]][up], held[up])
+    assert u["alive"].tolist() == up.tolist() and u0["alive"].all()
+    d = xy[None, :, :] - xy[:, None, :]
+    assert np.allclose(u["spacing"], np.hypot(d[..., 0], d[..., 1]), atol=1e-3)
+    assert np.all((u["outage_true"] > 0) == ~np.eye(10, dtype=bool))
+    rows = e.sim.agents[0].links()  # agent 0's links: neighbour, r_hat, estimated outage
+    assert u["link"][0].sum() == rows.shape[0] > 0
+    for j, r_hat, est in rows.tolist():
+        assert u["link"][0, int(j)] and u["r_hat"][0, int(j)] == pytest.approx(r_hat, rel=1e-6)
+        assert u["outage_est"][0, int(j)] == pytest.approx(est, rel=1e-5, abs=1e-7)
+    assert u["r_hat"][~u["link"]].max() == 0.0 == u["outage_est"][~u["link"]].max()  # no link: zeros
+    assert u["link"].sum() == sum(a.links().shape[0] for a in e.sim.agents)
+
+
+def test_state_is_pettingzoos() -> None:
+    """PettingZoo's own state_test, on the AEC and the parallel form."""
+    from pettingzoo.test import state_test
+
+    from cosim import env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", "Environment's (minimum|maximum) state space value is")  # positions
+        state_test(env.env(sets=SHORT, ticks_per_step=5), env.parallel_env(sets=SHORT, ticks_per_step=5))
 
 
 def test_velocity_is_held_for_the_step() -> None:
