@@ -3,7 +3,11 @@ Foxglove WebSocket server (foxglove-sdk, the ``viz`` extra) bound to 127.0.0.1 o
 
 Open it in Foxglove with "Open connection", "Foxglove WebSocket", ``ws://127.0.0.1:PORT``.
 The server advertises the ``time`` capability and broadcasts the simulated time of each
-sample it publishes.
+sample it publishes. It accepts the WebSocket subprotocol ``foxglove.sdk.v1`` (foxglove-sdk's
+name of the Foxglove WebSocket protocol) and ``foxglove.websocket.v1`` (its name before,
+which the ws-protocol clients and older Foxglove apps offer alone): foxglove-sdk's server
+refuses the latter with HTTP 400, so the port is a :class:`Relay`'s, which renames it in
+the handshake and passes every byte after it through.
 
 A :class:`Throttle` bounds what publishing costs the run: at most ``max_hz`` samples per
 wall second, and only while the CPU time the simulation's thread spent publishing stays
@@ -20,6 +24,7 @@ viewer is subscribed.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import threading
 import time
@@ -32,6 +37,7 @@ from cosim.outputs.foxglove import Sample, Topics, ns
 
 HOST = "127.0.0.1"
 SUBPROTOCOL = "foxglove.sdk.v1"  #: the WebSocket subprotocol of foxglove-sdk's server
+LEGACY = "foxglove.websocket.v1"  #: the same protocol's name before foxglove-sdk (ws-protocol's)
 
 
 class Throttle:
@@ -84,8 +90,105 @@ class Throttle:
                 f"{self.used:.3f} s publishing, {share:.2f} % of the {total:.2f} s of its thread")
 
 
+def _protocol_line(line: str) -> bool:
+    return line.split(":", 1)[0].strip().lower() == "sec-websocket-protocol"
+
+
+def offer(head: bytes) -> tuple[bytes, bool]:
+    """A client's upgrade request (its head, to the blank line) as foxglove-sdk's server
+    takes it, and whether it was renamed: one offering :data:`LEGACY` and not
+    :data:`SUBPROTOCOL` offers :data:`SUBPROTOCOL` instead; any other is passed as it is."""
+    lines = head.decode("latin-1").split("\r\n")
+    offered = {t.strip() for ln in lines if _protocol_line(ln) for t in ln.split(":", 1)[1].split(",")}
+    if SUBPROTOCOL in offered or LEGACY not in offered:
+        return head, False
+    first = next(k for k, ln in enumerate(lines) if _protocol_line(ln))
+    lines = [f"Sec-WebSocket-Protocol: {SUBPROTOCOL}" if k == first else ln
+             for k, ln in enumerate(lines) if k == first or not _protocol_line(ln)]
+    return "\r\n".join(lines).encode("latin-1"), True
+
+
+def answer(head: bytes) -> bytes:
+    """The server's handshake response (its head) for a renamed offer: its subprotocol
+    :data:`LEGACY`, the name the client offered."""
+    lines = head.decode("latin-1").split("\r\n")
+    return "\r\n".join(f"Sec-WebSocket-Protocol: {LEGACY}" if _protocol_line(ln) else ln
+                         for ln in lines).encode("latin-1")
+
+
+class Relay:
+    """A TCP relay on 127.0.0.1:``port`` (0: a free port) to foxglove-sdk's server on
+    127.0.0.1:``upstream``, in a thread of its own: each connection's handshake passes
+    through :func:`offer` and, when renamed, the response through :func:`answer`; every
+    other byte, both ways, as it is."""
+
+    HEAD_LIMIT = 1 << 16  #: bytes of a handshake head at most
+
+    def __init__(self, upstream: int, port: int = 0) -> None:
+        self.upstream = upstream
+        self._loop = asyncio.new_event_loop()
+        self._conns: set[asyncio.Task[None]] = set()
+        self._server = self._loop.run_until_complete(
+            asyncio.start_server(self._serve, HOST, port, limit=self.HEAD_LIMIT))
+        self.port = int(self._server.sockets[0].getsockname()[1])
+        self._thread = threading.Thread(target=self._loop.run_forever, name="cosim-live-relay", daemon=True)
+        self._thread.start()
+
+    async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        task = asyncio.current_task()
+        if task is not None:
+            self._conns.add(task)
+        up: asyncio.StreamWriter | None = None
+        try:
+            head, renamed = offer(await reader.readuntil(b"\r\n\r\n"))
+            up_reader, up = await asyncio.open_connection(HOST, self.upstream, limit=self.HEAD_LIMIT)
+            up.write(head)
+            if renamed:
+                writer.write(answer(await up_reader.readuntil(b"\r\n\r\n")))
+            await asyncio.gather(_pipe(reader, up), _pipe(up_reader, writer))
+        except (OSError, asyncio.IncompleteReadError, asyncio.LimitOverrunError):
+            pass  # the client or the server went away, or the head was too long: the connection ends
+        finally:
+            writer.close()
+            if up is not None:
+                up.close()
+            if task is not None:
+                self._conns.discard(task)
+
+    def close(self, grace: float = 5.0) -> None:
+        """Stop accepting, give the open connections up to ``grace`` s to end (they do once
+        the server has closed them), then end the rest and the thread."""
+        async def stop() -> None:
+            self._server.close()
+            if self._conns:
+                await asyncio.wait(set(self._conns), timeout=grace)
+            for t in set(self._conns):
+                t.cancel()
+            await asyncio.gather(*self._conns, return_exceptions=True)
+
+        if self._loop.is_closed():
+            return
+        asyncio.run_coroutine_threadsafe(stop(), self._loop).result()
+        self._loop.call_soon_threadsafe(self._loop.stop)
+        self._thread.join()
+        self._loop.close()
+
+
+async def _pipe(src: asyncio.StreamReader, dst: asyncio.StreamWriter) -> None:
+    """Copy ``src`` to ``dst`` until it ends, then close ``dst`` (which ends the other way too)."""
+    try:
+        while data := await src.read(1 << 16):
+            dst.write(data)
+            await dst.drain()
+    except OSError:
+        pass
+    finally:
+        dst.close()
+
+
 class LiveServer:
-    """A Foxglove WebSocket server on 127.0.0.1:``port`` (0: a free port) serving :class:`Topics`."""
+    """A Foxglove WebSocket server on 127.0.0.1:``port`` (0: a free port) serving :class:`Topics`
+    (foxglove-sdk's, on a free port behind a :class:`Relay` on ``port``)."""
 
     def __init__(self, port: int = 0, name: str = "cosim") -> None:
         import foxglove
@@ -108,9 +211,14 @@ class LiveServer:
         outage_colours(np.zeros(1))  # the colour map, likewise
         self.context = foxglove.Context()
         self.topics = Topics(self.context)
-        self.server = foxglove.start_server(name=name, host=HOST, port=port, context=self.context,
+        self.server = foxglove.start_server(name=name, host=HOST, port=0, context=self.context,
                                             capabilities=[Capability.Time], server_listener=_Listener())
-        self.port = int(self.server.port)
+        try:
+            self.relay = Relay(int(self.server.port), port)
+        except OSError:
+            self.server.stop()
+            raise
+        self.port = self.relay.port
 
     @property
     def url(self) -> str:
@@ -136,6 +244,7 @@ class LiveServer:
     def close(self) -> None:
         self.topics.close()
         self.server.stop()
+        self.relay.close()
 
     def __enter__(self) -> LiveServer:
         return self

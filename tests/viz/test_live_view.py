@@ -62,6 +62,45 @@ def test_chain_calls_each_callback() -> None:
     assert seen == [("a", 1), ("a", 3), ("b", 3)]
 
 
+@pytest.mark.parametrize("offer", [["foxglove.websocket.v1"], ["foxglove.sdk.v1"],
+                                   ["foxglove.websocket.v1", "foxglove.sdk.v1"]])
+def test_live_server_takes_what_foxglove_clients_offer(offer: list[str]) -> None:
+    """A client offering the ws-protocol name (foxglove.websocket.v1, as older Foxglove apps
+    and the ws-protocol clients do), foxglove-sdk's, or both, connects with a name it
+    offered, gets the server's info and the advertise of its channels, receives the
+    messages of a channel it subscribed to, and sees the connection closed with the
+    server; a client offering neither is refused (HTTP 400)."""
+    pytest.importorskip("foxglove", reason="needs the viz extra (foxglove-sdk)")
+    pytest.importorskip("websockets", reason="needs the viz extra (websockets)")
+    from websockets.exceptions import ConnectionClosed, InvalidStatus
+    from websockets.sync.client import connect
+    from websockets.typing import Subprotocol
+
+    from cosim.outputs.foxglove import Sample
+    from cosim.outputs.live import LiveServer
+
+    with LiveServer(0) as server, connect(server.url, subprotocols=[Subprotocol(p) for p in offer],
+                                          open_timeout=60) as ws:
+        assert ws.subprotocol == ("foxglove.sdk.v1" if "foxglove.sdk.v1" in offer else offer[0])
+        info, adv = (json.loads(ws.recv(timeout=60)) for _ in range(2))
+        assert (info["op"], adv["op"]) == ("serverInfo", "advertise")
+        channels = {c["topic"]: c for c in adv["channels"]}
+        assert {"/tf", "/scene", "/links", "/packets"} <= set(channels)
+        ws.send(json.dumps({"op": "subscribe", "subscriptions": [{"id": 7, "channelId": channels["/tf"]["id"]}]}))
+        assert server.wait_for_viewer(60)
+        server.publish(Sample(0.5, np.array([[1.0, 2.0], [3.0, 4.0]]), np.ones(2, dtype=bool), np.zeros((0, 6))))
+        frame = ws.recv(timeout=60)
+        while not isinstance(frame, bytes) or frame[:1] != b"\x01":  # message data, after any time frame
+            frame = ws.recv(timeout=60)
+        assert frame[1:5] == (7).to_bytes(4, "little") and int.from_bytes(frame[5:13], "little") == 500_000_000
+        with pytest.raises(InvalidStatus, match="400"):
+            connect(server.url, subprotocols=[Subprotocol("other.v1")], open_timeout=60).close()
+        server.close()
+        with pytest.raises(ConnectionClosed):
+            while True:
+                ws.recv(timeout=60)
+
+
 def _follow(argv: list[str], out: Path) -> list[tuple[dict[str, Any], int, bytes]]:
     """Start ``cosim ARGV --live --live-wait 300 --out OUT``, read the URL it prints, follow it
     to the end with :func:`cosim.outputs.live.watch`; the messages received."""
