@@ -71,15 +71,17 @@ def refused(args: argparse.Namespace, err: Any, command: str) -> bool:
 
 
 @contextlib.contextmanager
-def live_server(args: argparse.Namespace, err: Any) -> Iterator[Any]:
-    """A :class:`cosim.outputs.live.LiveServer` while the block runs if ``--live`` (its URL printed
-    on ``err``, then the wait for a viewer of ``--live-wait``), else None."""
+def live_server(args: argparse.Namespace, err: Any, cfg: Any) -> Iterator[Any]:
+    """A :class:`cosim.outputs.live.LiveServer` of the run of ``cfg`` (its resolved
+    configuration) while the block runs if ``--live`` (its URL printed on ``err``, then the
+    wait for a viewer of ``--live-wait``), else None."""
     if not getattr(args, "live", False):
         yield None
         return
+    from cosim.outputs.foxglove import has_fault_events
     from cosim.outputs.live import LiveServer
 
-    with LiveServer(args.live_port) as server:
+    with LiveServer(args.live_port, faults=has_fault_events(cfg)) as server:
         err.print(f"live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket)",
                   highlight=False, soft_wrap=True)
         if args.live_wait > 0 and not server.wait_for_viewer(args.live_wait):
@@ -91,7 +93,7 @@ def live_server(args: argparse.Namespace, err: Any) -> Iterator[Any]:
 def live_run(args: argparse.Namespace, err: Any, sim: Any) -> Iterator[Any]:
     """With ``--live``, a progress callback for ``sim.run`` that serves the run
     (:class:`cosim.outputs.live.RunFeed`); else None."""
-    with live_server(args, err) as server:
+    with live_server(args, err, sim.cfg) as server:
         if server is None:
             yield None
         else:
@@ -106,7 +108,7 @@ def live_run(args: argparse.Namespace, err: Any, sim: Any) -> Iterator[Any]:
 def live_deploy(args: argparse.Namespace, err: Any, cfg: Any) -> Iterator[Any]:
     """With ``--live``, the coordinator's ``on_status`` hook that serves the deployment's
     statuses (:class:`cosim.outputs.live.DeployFeed`); else None."""
-    with live_server(args, err) as server:
+    with live_server(args, err, cfg) as server:
         if server is None:
             yield None
         else:

@@ -9,7 +9,12 @@ Topics (every message stamped with simulated time, ns from the run's start):
 * ``/links`` (JSON, ``cosim.Links``): per link i -> j: ``r_hat`` and ``spacing`` (m),
   ``outage_est`` and ``outage_true``;
 * ``/packets`` (JSON, ``cosim.Packets``): the packet counters (``summary.json`` ``packets``);
-* ``/faults`` (JSON, ``cosim.FaultEvent``): each fault event (``summary.json`` ``faults.events``).
+* ``/faults`` (JSON, ``cosim.FaultEvent``): each fault event (``summary.json`` ``faults.events``),
+  a channel of a run with fault events only, in the recording and on the live server alike.
+  Only crash faults have events (the crash, and the restart if any), and when is known
+  before the run: :func:`has_fault_events` says it of a configuration, the one rule the
+  live server follows; the recording has the channel when the run had an event (an MCAP
+  channel is written with its first message), the same runs.
 
 Needs the ``viz`` extra (``foxglove-sdk``); import it only when asked for.
 """
@@ -104,6 +109,16 @@ def samples_of(ts: Mapping[str, npt.NDArray[Any]]) -> Iterator[Sample]:
         yield Sample(float(t[k]), pos[k], alive[k], rows[bounds[k]:bounds[k + 1]])
 
 
+def has_fault_events(cfg: dict[str, dict[str, Any]]) -> bool:
+    """Whether a run of the resolved configuration ``cfg`` has fault events, so ``/faults``
+    among its channels: a crash fault that acts before the horizon (the kernel crashes its
+    agent at tick ``ticks(start)``, and a run stops before tick ``ticks(sim.duration)``)."""
+    from cosim.config import build, faults
+
+    end = build.ticks(cfg, cfg["sim"]["duration"])
+    return any(isinstance(f, faults.Crash) and build.ticks(cfg, f.start) < end for f in faults.of(cfg))
+
+
 def ns(t: float) -> int:
     """Simulated time ``t`` (s) as integer nanoseconds (the MCAP and WebSocket log time)."""
     return round(t * 1e9)
@@ -139,9 +154,10 @@ def links_message(s: Sample) -> dict[str, Any]:
 
 
 class Topics:
-    """The run's channels on a foxglove ``Context`` (a file writer or a server listens to it)."""
+    """The run's channels on a foxglove ``Context`` (a file writer or a server listens to it);
+    ``/faults`` only with ``faults`` (the run has fault events)."""
 
-    def __init__(self, context: Any) -> None:
+    def __init__(self, context: Any, faults: bool) -> None:
         import foxglove
         from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 
@@ -149,8 +165,9 @@ class Topics:
         self.scene = SceneUpdateChannel(SCENE, context=context)
         self.links = foxglove.Channel(LINKS, schema=LINKS_SCHEMA, context=context)
         self.packets = foxglove.Channel(PACKETS, schema=PACKETS_SCHEMA, context=context)
-        self.faults = foxglove.Channel(FAULTS, schema=FAULT_SCHEMA, context=context)
-        self.all = (self.tf, self.scene, self.links, self.packets, self.faults)
+        self.faults = foxglove.Channel(FAULTS, schema=FAULT_SCHEMA, context=context) if faults else None
+        self.all: tuple[Any, ...] = (self.tf, self.scene, self.links, self.packets,
+                                     *([self.faults] if self.faults is not None else []))
 
     def has_sinks(self) -> bool:
         """Whether anything listens (a file, or a viewer subscribed to a channel)."""
@@ -217,8 +234,9 @@ class Topics:
         self.packets.log(_json({"t": t, **{k: v for k, v in packets.items() if k in keep}}), log_time=ns(t))
 
     def fault(self, event: Mapping[str, Any]) -> None:
-        """Log a fault event (its ``t``, s, is the log time)."""
-        self.faults.log(_json(event), log_time=ns(float(event["t"])))
+        """Log a fault event (its ``t``, s, is the log time), on ``/faults`` if there is one."""
+        if self.faults is not None:
+            self.faults.log(_json(event), log_time=ns(float(event["t"])))
 
     def close(self) -> None:
         for c in self.all:

@@ -188,9 +188,11 @@ async def _pipe(src: asyncio.StreamReader, dst: asyncio.StreamWriter) -> None:
 
 class LiveServer:
     """A Foxglove WebSocket server on 127.0.0.1:``port`` (0: a free port) serving :class:`Topics`
-    (foxglove-sdk's, on a free port behind a :class:`Relay` on ``port``)."""
+    (foxglove-sdk's, on a free port behind a :class:`Relay` on ``port``); ``/faults`` among
+    them with ``faults``: :func:`cosim.outputs.foxglove.has_fault_events` of the run's
+    configuration."""
 
-    def __init__(self, port: int = 0, name: str = "cosim") -> None:
+    def __init__(self, port: int = 0, name: str = "cosim", faults: bool = False) -> None:
         import foxglove
         from foxglove.websocket import Capability, ServerListener
 
@@ -210,7 +212,7 @@ class LiveServer:
 
         outage_colours(np.zeros(1))  # the colour map, likewise
         self.context = foxglove.Context()
-        self.topics = Topics(self.context)
+        self.topics = Topics(self.context, faults)
         self.server = foxglove.start_server(name=name, host=HOST, port=0, context=self.context,
                                             capabilities=[Capability.Time], server_listener=_Listener())
         try:

@@ -1,8 +1,8 @@
 """``run.mcap``: a run as an MCAP recording that opens in Foxglove with no setup.
 
 The channels are those of :mod:`cosim.outputs.foxglove` (``/tf``, ``/scene``, ``/links``
-every sample; ``/faults`` at each fault event; ``/packets`` once, with the final counters
-at the end of the run), stamped with simulated time. ``config.toml`` and ``summary.json``
+every sample; ``/faults`` at each fault event, in a run that had one; ``/packets`` once,
+with the final counters at the end of the run), stamped with simulated time. ``config.toml`` and ``summary.json``
 are attached, and a metadata record ``cosim`` holds the seed, r* and whether the run
 completed. Written with foxglove-sdk's MCAP writer (the ``viz`` extra), atomically.
 """
@@ -30,8 +30,8 @@ def write(path: str | Path, ts: Mapping[str, npt.NDArray[Any]], summary: Mapping
     from cosim.outputs.foxglove import Topics, ns, samples_of
 
     ctx = foxglove.Context()  # this file's own: nothing else logs into it
-    topics = Topics(ctx)
     events = sorted(summary.get("faults", {}).get("events", []), key=lambda e: float(e["t"]))
+    topics = Topics(ctx, faults=bool(events))
     t_end = float(summary.get("sim_time_s", ts["t"][-1] if len(ts["t"]) else 0.0))
 
     def body(f: IO[bytes]) -> None:

@@ -39,9 +39,10 @@ def one(cfg: dict[str, Any], live: bool) -> dict[str, float]:
     sim = Simulation(cfg)
     server = viewer = feed = None
     if live:
+        from cosim.outputs.foxglove import has_fault_events
         from cosim.outputs.live import LiveServer, RunFeed
 
-        server = LiveServer(0)
+        server = LiveServer(0, faults=has_fault_events(cfg))
         viewer = subprocess.Popen([sys.executable, "-c", VIEWER, server.url], stdout=subprocess.PIPE, text=True)
         if not server.wait_for_viewer(120, every=True):
             raise SystemExit("the viewer did not subscribe")
