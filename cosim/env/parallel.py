@@ -194,7 +194,8 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         """The episode's run, as ``cosim run`` gives it (summary and time series; write it with
         :func:`cosim.outputs.run_folder.write_run`); once the horizon is reached."""
         if self.sim is None or not self.sim.complete:
-            raise EnvError("cosim.env: result() is the finished run's: step until the horizon (sim.duration) first")
+            raise EnvError("cosim.env: result() is the finished run's: step until the horizon (max_cycles steps "
+                           "or sim.duration) first")
         return self.sim.result()
 
     def state(self) -> npt.NDArray[np.float32]:

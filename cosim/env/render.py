@@ -47,6 +47,7 @@ class Renderer:
             self.fig = plt.figure(figsize=SIZE_IN, dpi=DPI)
             if self.fig.canvas.manager is not None:
                 self.fig.canvas.manager.set_window_title("cosim.env")
+            self.fig.show()  # without blocking
         else:
             self.fig = Figure(figsize=SIZE_IN, dpi=DPI)
             FigureCanvasAgg(self.fig)
@@ -69,14 +70,18 @@ class Renderer:
         return np.asarray(self.canvas.buffer_rgba())[:, :, :3].copy()  # type: ignore[attr-defined]
 
     def show(self, s: EnvState, fps: float) -> None:
-        """Draw the formation of ``s``; in a window, show it for ``1 / fps`` s (its events handled)."""
-        self._draw(s)
+        """Draw the formation of ``s``; in a window, show it for ``1 / fps`` s (its GUI events
+        handled; once the user has closed the window, nothing)."""
         if self.window:
             import matplotlib.pyplot as plt
 
-            plt.figure(self.fig)
-            plt.pause(1.0 / fps)
+            if not plt.fignum_exists(self.fig.number):
+                return
+            self._draw(s)
+            self.canvas.draw_idle()
+            self.canvas.start_event_loop(1.0 / fps)
         else:
+            self._draw(s)
             self.canvas.draw()
 
     def close(self) -> None:
