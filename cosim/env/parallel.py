@@ -5,7 +5,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -16,13 +16,17 @@ from pettingzoo import ParallelEnv
 from cosim import config
 from cosim.config import build
 from cosim.env import observe
-from cosim.env.actions import Actions, EnvError, check_mode, positive
+from cosim.env.actions import Actions, EnvError, check_mode, positive, whole
 from cosim.env.observe import EnvState
 from cosim.sim.kernel import Result, Simulation
 
+if TYPE_CHECKING:
+    from cosim.env.render import Renderer
+
 Obs = npt.NDArray[np.float32]
 RewardFn = Callable[[EnvState], Mapping[str, float]]
-RENDER_MODES = ("rgb_array",)
+RENDER_MODES = ("human", "rgb_array")
+MAX_CYCLES = 1000  #: steps in an episode by default (PettingZoo's ``max_cycles``)
 
 
 def resolve(cfg: str | Path | Mapping[str, Any] | None, sets: Iterable[str] = ()) -> dict[str, dict[str, Any]]:
@@ -44,21 +48,36 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
 
     def __init__(self, cfg: str | Path | Mapping[str, Any] | None = None, *, sets: Iterable[str] = (),
                  action: str = "velocity", ticks_per_step: int | None = None, reward_fn: RewardFn | None = None,
-                 render_mode: str | None = None, max_speed: float = 20.0, max_bias: float = 10.0) -> None:
+                 render_mode: str | None = None, max_speed: float = 20.0, max_bias: float = 10.0,
+                 max_cycles: int | None = MAX_CYCLES) -> None:
+        sets = list(sets)
         self.mode = check_mode(action)
         self.max_speed = positive("max_speed", max_speed)
         self.max_bias = positive("max_bias", max_bias)
-        if ticks_per_step is not None and (isinstance(ticks_per_step, bool) or not isinstance(ticks_per_step, int)
-                                           or ticks_per_step < 1):
-            raise EnvError(f"cosim.env: ticks_per_step must be a whole number >= 1, got {ticks_per_step!r}")
-        self.ticks_per_step = ticks_per_step or 1  #: one control tick (sim.dt) by default
+        self.ticks_per_step = whole("ticks_per_step", ticks_per_step) or 1  #: one control tick (sim.dt) by default
+        self.max_cycles = whole("max_cycles", max_cycles)  #: steps in an episode at most (None: to sim.duration)
         if reward_fn is not None and not callable(reward_fn):
             raise EnvError(f"cosim.env: reward_fn must be callable (EnvState -> dict), got {reward_fn!r}")
         self.reward_fn = reward_fn
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise EnvError(f"cosim.env: render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}")
         self.render_mode = render_mode
+        self._window = False  #: human mode on screen (else drawn off screen: no display)
+        if render_mode == "human":
+            from cosim.env.render import display
+
+            backend, self._window = display()
+            if not self._window:
+                gymnasium.logger.warn(
+                    f"cosim.env: render_mode='human' has no window to draw in: matplotlib's backend {backend!r} "
+                    "cannot show one (no display? set DISPLAY, or MPLBACKEND to an interactive backend such "
+                    "as TkAgg or QtAgg); the frames are drawn off screen, not shown. render_mode='rgb_array' "
+                    "returns them as arrays")
         self.cfg = resolve(cfg, sets)
+        if self.max_cycles is not None:  # the episode's horizon: max_cycles steps, if sooner than sim.duration
+            ticks = self.max_cycles * self.ticks_per_step
+            if ticks < build.ticks(self.cfg, self.cfg["sim"]["duration"]):
+                self.cfg = resolve(cfg, [*sets, f"sim.duration={ticks * self.cfg['sim']['dt']!r}"])
         self.n = len(self.cfg["scenario"]["positions"])
         if self.n < 2:
             raise EnvError(f"cosim.env: a team needs at least 2 agents, the configuration has {self.n}")
@@ -70,11 +89,12 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         shape = (2,) if self.mode == "velocity" else (1,)
         self.observation_spaces = {a: spaces.Box(lo, hi, dtype=np.float32) for a in self.possible_agents}
         self.action_spaces = {a: spaces.Box(-limit, limit, shape, dtype=np.float32) for a in self.possible_agents}
+        self.state_space = spaces.Box(*observe.state_bounds(self.n), dtype=np.float32)  #: of :meth:`state`
         self._actions = Actions(self.mode, self.n, limit, build.agent(self.cfg).control)
         self._seeds: np.random.SeedSequence | None = None
         self.sim: Simulation | None = None  #: the episode's kernel (None before the first reset)
         self._closed = True
-        self._renderer: Any = None
+        self._renderer: Renderer | None = None
 
     # -- spaces ----------------------------------------------------------------------
     def observation_space(self, agent: str) -> spaces.Box:
@@ -99,12 +119,14 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         run_seed = self._next_seed(seed)
         cfg = copy.deepcopy(self.cfg)
         cfg["run"]["seed"] = run_seed
-        self.close()
+        self._release()
         self._actions.clear()
         sim = self.sim = Simulation(cfg, override=self._actions)
         self._closed = False
         self.agents = list(self.possible_agents)
-        return self._observations(sim), self._infos(observe.state(sim, self.agents))
+        st = observe.state(sim, self.agents)
+        self._show(st)
+        return self._observations(sim), self._infos(st)
 
     def _next_seed(self, seed: int | None) -> int:
         if seed is not None:
@@ -128,6 +150,7 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         self._actions.set(actions, self.agents, self._ids)
         tick = sim.advance(int(sim.env.now) + self.ticks_per_step)
         st = observe.state(sim, self.agents)
+        self._show(st)
         obs, rewards, infos = self._observations(sim), self._rewards(st), self._infos(st)
         over = tick >= sim.total_ticks
         terminations = dict.fromkeys(self.agents, False)
@@ -140,7 +163,8 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         if self.sim is None:
             raise EnvError("cosim.env: call reset() before step()")
         if not self.agents:
-            raise EnvError("cosim.env: the episode is over (the horizon sim.duration was reached); call reset()")
+            raise EnvError("cosim.env: the episode is over (its horizon, max_cycles steps or sim.duration, was "
+                           "reached); call reset()")
         return self.sim
 
     def _observations(self, sim: Simulation) -> dict[str, Obs]:
@@ -170,24 +194,54 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         """The episode's run, as ``cosim run`` gives it (summary and time series; write it with
         :func:`cosim.outputs.run_folder.write_run`); once the horizon is reached."""
         if self.sim is None or not self.sim.complete:
-            raise EnvError("cosim.env: result() is the finished run's: step until the horizon (sim.duration) first")
+            raise EnvError("cosim.env: result() is the finished run's: step until the horizon (max_cycles steps "
+                           "or sim.duration) first")
         return self.sim.result()
 
+    def state(self) -> npt.NDArray[np.float32]:
+        """The global state at the paused tick, for a centralised critic: the truth (time,
+        every agent's true position, velocity command and alive flag, every ordered pair's
+        link flag, true spacing and outage, r_hat and estimated outage), in
+        :attr:`state_space`; the layout is :mod:`cosim.env.observe`'s (``unpack_state``)."""
+        if self.sim is None:
+            raise EnvError("cosim.env: call reset() before state()")
+        return observe.global_state(observe.state(self.sim, self.agents))
+
     def render(self) -> npt.NDArray[np.uint8] | None:
-        """``rgb_array``: (H, W, 3) uint8, the formation now; no render mode: None."""
+        """``rgb_array``: (H, W, 3) uint8, the formation now; ``human``: draw it (as every
+        reset and step does), None; no render mode: None."""
         if self.render_mode is None:
-            gymnasium.logger.warn("cosim.env: render() without a render_mode (give render_mode='rgb_array')")
+            gymnasium.logger.warn("cosim.env: render() without a render_mode (give render_mode='rgb_array' "
+                                  "or 'human')")
             return None
         if self.sim is None:
             raise EnvError("cosim.env: call reset() before render()")
+        st = observe.state(self.sim, self.agents)
+        if self.render_mode == "human":
+            self._show(st)
+            return None
+        return self._picture().frame(st)
+
+    def _picture(self) -> Renderer:
         if self._renderer is None:
             from cosim.env.render import Renderer
 
-            self._renderer = Renderer()
-        return self._renderer.frame(observe.state(self.sim, self.agents))
+            self._renderer = Renderer(window=self._window)
+        return self._renderer
+
+    def _show(self, st: EnvState) -> None:
+        """``human``: draw the formation (in its window, for 1 / render_fps s)."""
+        if self.render_mode == "human":
+            self._picture().show(st, self.metadata["render_fps"])
 
     def close(self) -> None:
-        """Release the episode's transport (once)."""
+        """Release the episode's transport (once) and close the window of ``human``."""
+        self._release()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def _release(self) -> None:
         if self.sim is not None and not self._closed:
             self.sim.close()
             self._closed = True
