@@ -170,6 +170,7 @@ class AgentProcess:
         tr.stats.extra["main_cpu_s"] = time.thread_time() - main0  # the simulation's thread alone
         if tr.external:  # the sync section holds numbers alone: the summary carries these
             res.summary["external"] = {str(k.agent): k.summary() for k in tr.external.values()}
+        self._status(int(sim.env.now))  # the last one, with the counters of the results (a stop sends none)
         return self._report(sim, res, wall)
 
     # -- joining ---------------------------------------------------------------------------
@@ -409,7 +410,7 @@ class AgentProcess:
                            "vx": float(a.velocity[0]), "vy": float(a.velocity[1]),
                            "links": [[int(r[0]), float(r[1]), float(r[2])] for r in lk.tolist()],
                            **a.counters()})
-        pk = sim.medium.counters.as_dict()
+        pk = sim.packets()  # as the results will count them (delivered: what the agents took)
         self._beat += 1
         self._status_pub.put(P.seal_msg(self._status_ch, {
             "type": "status", "proc": self.proc, "instance": self.instance, "beat": self._beat, "tick": tick,

@@ -42,10 +42,10 @@ GRID_MIN = 64
 
 @dataclass
 class PacketCounters:
-    """(packet, receiver) accounting."""
+    """(packet, receiver) accounting. What was delivered is not counted here: it is what
+    the agents took (:func:`cosim.sim.summary.packets`, :meth:`cosim.sim.kernel.Simulation.packets`)."""
 
     sent: int = 0  #: pairs within the cutoff
-    delivered: int = 0  #: handed to a receiver
     lost: dict[str, int] = field(default_factory=lambda: {c: 0 for c in CAUSE_NAMES[1:]})
     late: int = 0  #: arrived after its delivery time (real-time mode)
     duplicated: int = 0  #: extra copies made by duplicate faults
@@ -57,7 +57,6 @@ class PacketCounters:
     def as_dict(self) -> dict[str, object]:
         return {
             "sent": self.sent,
-            "delivered": self.delivered,
             "lost": sum(self.lost.values()),
             "lost_by_cause": dict(self.lost),
             "late": self.late,

@@ -12,7 +12,8 @@ viewer is subscribed.
 
 * ``cosim run --live``: :class:`RunFeed` is called with the run's progress (every 250
   ticks) and publishes the recorder's latest sample, which is the time series' row at that
-  simulated time, with the medium's packet counters and any new fault events.
+  simulated time, with the run's packet counters (the summary's ``packets`` as they stand) and
+  any new fault events.
 * ``cosim deploy --live``: :class:`DeployFeed` receives the agent processes' statuses from
   the coordinator (every ``deploy.status_interval_s`` of simulated time) and publishes a
   sample once every agent's state at that tick has come (or a later tick is complete).
@@ -164,7 +165,7 @@ class RunFeed:
             events = self.sim.fault_log.events
             new, self._events = events[self._events:], len(events)
             self.server.publish(Sample(rec.t[-1], rec.pos[-1], rec.alive[-1], rec.last_rows()),
-                                self.sim.counters().as_dict(), new)
+                                self.sim.packets(), new)
 
 
 class DeployFeed:

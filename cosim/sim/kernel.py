@@ -194,6 +194,16 @@ class Simulation:
     def counters(self) -> PacketCounters:
         return self.medium.counters
 
+    def packets(self) -> dict[str, Any]:
+        """The summary's ``packets`` section as it stands now (:func:`cosim.sim.summary.packets`):
+        the medium's counters with what the agents took as ``delivered``; what a deployed
+        process's status carries too."""
+        ring = self.transport.ring
+        dead_open = ring.open_for({a.id for a in self.agents if not a.alive})
+        return summary.packets(self.counters().as_dict(), [a.counters() for a in self.agents],
+                               self.transport.in_flight(), receiver_down=ring.untaken + dead_open,
+                               down_in_flight=dead_open)
+
     def result(self, metrics: bool = True) -> Result:
         """The run's result as it stands now (the last window flushed, a final sample);
         without ``metrics`` its summary holds the counters alone (``packets``, ``faults``,
@@ -203,11 +213,7 @@ class Simulation:
         self.recorder.sample(tick)
         ts = self.recorder.arrays()
         ac = [a.counters() for a in self.agents]
-        ring = self.transport.ring
-        dead_open = ring.open_for({a.id for a in self.agents if not a.alive})
-        pk = summary.packets(self.counters().as_dict(), ac, self.transport.in_flight(),
-                             receiver_down=ring.untaken + dead_open, down_in_flight=dead_open)
-        counts: dict[str, Any] = {"packets": pk, "links_born": sum(c["links_born"] for c in ac),
+        counts: dict[str, Any] = {"packets": self.packets(), "links_born": sum(c["links_born"] for c in ac),
                                   "links_died": sum(c["links_died"] for c in ac),
                                   "faults": {"injected": self.fault_log.as_list(), "events": self.fault_log.events}}
         if (medium := self.medium.summary()) is not None:  # a MAC or shadowing: its raw counters

@@ -139,6 +139,16 @@ def test_live_run_serves_the_run(tmp_path: Path) -> None:
     assert {"/tf", "/scene", "/links", "/packets"} <= topics
     packets = [json.loads(p) for c, _, p in got if c["topic"] == "/packets"]
     assert all(p["sent"] > 0 for p in packets) and packets == sorted(packets, key=lambda p: p["sent"])
+    _balanced(packets)
+
+
+def _balanced(packets: list[dict[str, Any]]) -> None:
+    """The counters of the /packets messages are the summary's: they balance, and what was
+    delivered is what the agents took (it said 0)."""
+    assert packets
+    for p in packets:
+        assert p["sent"] + p["duplicated"] == p["delivered"] + p["lost"] + p["rejected"] + p["in_flight"], p
+        assert p["delivered"] > 0 or p["sent"] == 0, p
 
 
 def test_live_deploy_serves_the_statuses(tmp_path: Path) -> None:
@@ -153,3 +163,4 @@ def test_live_deploy_serves_the_statuses(tmp_path: Path) -> None:
     # heartbeat after a second of wall time without one (at any tick: not compared)
     n = _check(got, ts, min_samples=1, samples_only=True)
     assert 1 <= n <= 10
+    _balanced([json.loads(p) for c, _, p in got if c["topic"] == "/packets"])

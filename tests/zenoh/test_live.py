@@ -106,6 +106,30 @@ def test_a_subscriber_from_the_docs_decodes_live_states(tmp_path: Path) -> None:
         assert all(abs(r["x"] - x0) < 50 and abs(r["y"] - y0) < 50 for r in recs)
 
 
+def test_statuses_count_what_was_delivered(tmp_path: Path) -> None:
+    """Each process's status counts what its agents took as delivered (it said 0: the medium
+    keeps no such count), and its last one, sent with its results, the counters of the results."""
+    from cosim.cli.watch import View
+
+    cfg = config.resolve({}, ["sim.duration=0.6"])
+    q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+    with Deployment(cfg, 2, log_dir=tmp_path) as dep:
+        view = View(dep.run_id, dep.secret)
+        with zsession.open_session(zsession.SessionSpec(mode="client", connect=(dep.endpoint,))) as z:
+            sub = z.declare_subscriber(view.keys.status("*"), zsession.queue_handler(q, "status"))
+            res = dep.run()
+            while not view.done:  # the coordinator's last status comes after every process's
+                view.feed(q.get(timeout=60))
+            sub.undeclare()
+    assert res.summary["complete"] and view.rejected == {}
+    statuses = [view.status[str(p)] for p in (0, 5)]
+    for st in statuses:
+        assert st["tick"] == round(res.summary["sim_time_s"] / cfg["sim"]["dt"])
+        assert st["packets"]["delivered"] == sum(a["received"] for a in st["agents"]) > 0
+    for k in ("sent", "delivered", "lost", "late", "rejected", "in_flight"):
+        assert sum(st["packets"][k] for st in statuses) == res.summary["packets"][k], k
+
+
 def test_cosim_watch_shows_a_running_deployment(tmp_path: Path) -> None:
     cfg = config.resolve({}, ["sim.duration=1.5"])
     with Deployment(cfg, 2, log_dir=tmp_path) as dep:
