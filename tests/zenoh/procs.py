@@ -5,14 +5,16 @@ from __future__ import annotations
 
 import json
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 COSIM = [sys.executable, "-m", "cosim"]
 
@@ -119,6 +121,45 @@ def wait_line(log: Path, text: str, proc: subprocess.Popen[bytes], timeout: floa
         assert proc.poll() is None, f"ended with {proc.returncode} before saying {text!r}"
         time.sleep(0.05)  # polling a file with a deadline
     raise AssertionError(f"no {text!r} in {log} within {timeout:g} s")
+
+
+class Lines:
+    """The lines of a child's pipe as they come (a thread reads them): readiness signals
+    to wait on instead of a sleep."""
+
+    def __init__(self, pipe: IO[str] | None) -> None:
+        assert pipe is not None, "the child's pipe (stdout=subprocess.PIPE, text=True)"
+        self.seen: list[str] = []  #: every line taken so far
+        self._q: queue.SimpleQueue[str | None] = queue.SimpleQueue()
+        threading.Thread(target=self._read, args=(pipe,), daemon=True).start()
+
+    def _read(self, pipe: IO[str]) -> None:
+        for line in pipe:
+            self._q.put(line.rstrip("\n"))
+        self._q.put(None)
+
+    def until(self, ok: Callable[[str], bool], timeout: float | None = None) -> str:
+        """The next line for which ``ok`` holds; AssertionError if the pipe ends first, or
+        if none comes within ``timeout`` s (None: the child's own bounds end it)."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            try:
+                line = self._q.get(timeout=None if deadline is None else max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                raise AssertionError(f"no such line within {timeout:g} s; the last ones: {self.seen[-8:]}") from None
+            if line is None:
+                self._q.put(None)
+                raise AssertionError(f"the pipe ended first; the last lines: {self.seen[-8:]}")
+            self.seen.append(line)
+            if ok(line):
+                return line
+
+    def rest(self) -> list[str]:
+        """Every line to the end of the pipe (once the child has exited)."""
+        while (line := self._q.get()) is not None:
+            self.seen.append(line)
+        self._q.put(None)
+        return self.seen
 
 
 @dataclass

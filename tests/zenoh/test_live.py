@@ -12,6 +12,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from cosim import config
 from cosim.deploy.launch import Deployment
@@ -152,6 +153,103 @@ def test_cosim_watch_shows_a_running_deployment(tmp_path: Path) -> None:
     assert f"cosim/{dep.run_id}" in out
     assert "packets per process" in out and "r_hat" in out
     assert "UNVERIFIED" not in out and "UNVERIFIED" not in err
+
+
+class FakeRun:
+    """A zenoh router on loopback whose test publishes a run's statuses itself, sealed with
+    the run's secret (in ``secret_file``): what ``cosim watch`` sees of a coordinator and
+    its processes, in the order the test chooses."""
+
+    def __init__(self, folder: Path, run_id: str = "fake") -> None:
+        self.run_id = run_id
+        self.endpoint = zsession.loopback(zsession.free_port())
+        self.keys = zsession.Keys(run_id)
+        secret = auth.new_secret()
+        self.secret_file = auth.write_secret_file(folder / "secret", secret)
+        self.auth = auth.RunAuth(secret, run_id)
+        self.z = zsession.open_session(zsession.SessionSpec(mode="router", listen=(self.endpoint,)))
+        self.pubs: dict[str, Any] = {}
+
+    def watch(self, *flags: str) -> subprocess.Popen[str]:
+        """``cosim watch`` of the run (its stdout and stderr pipes), once it is subscribed."""
+        matched: queue.SimpleQueue[bool] = queue.SimpleQueue()
+        probe = self._pub("coordinator")
+        listener = probe.declare_matching_listener(lambda s: matched.put(s.matching))
+        w = subprocess.Popen([*procs.COSIM, "watch", self.run_id, "--connect", self.endpoint, "--secret-file",
+                              str(self.secret_file), "--idle-timeout", "60", *flags],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        while not probe.matching_status.matching:  # its subscription has reached the router
+            assert matched.get(timeout=120) is not None
+        listener.undeclare()
+        return w
+
+    def _pub(self, who: str) -> Any:
+        if who not in self.pubs:
+            self.pubs[who] = self.z.declare_publisher(self.keys.status(who))
+        return self.pubs[who]
+
+    def coordinator(self, live: list[int], done: bool = False) -> None:
+        self._put("coordinator", {"type": "status", "proc": "coordinator", "session": "c" * 16, "beat": 1 + done,
+                                  "window": 10, "windows": 100, "tick": 10, "total_ticks": 100, "dt": 0.001,
+                                  "live": live, "lost": [], "done": done})
+
+    def process(self, proc: int, agents: list[int], delivered: int) -> None:
+        self._put(str(proc), {
+            "type": "status", "proc": proc, "instance": "a" * 16, "beat": 1, "tick": 10, "t": 0.01,
+            "total_ticks": 100, "in_flight": 0, "sync": {"windows": 10, "wait_s": 0.0},
+            "agents": [{"id": a, "x": 0.0, "y": 0.0, "vx": 0.0, "vy": 0.0, "links": []} for a in agents],
+            "packets": {"sent": delivered + 2, "delivered": delivered, "lost": 2, "late": 0, "rejected": 0}})
+
+    def _put(self, who: str, msg: dict[str, Any]) -> None:
+        from cosim.deploy import protocol as P
+
+        self._pub(who).put(P.seal_msg(self.auth.channel("status", self.keys.status(who)), msg))
+
+    def close(self) -> None:
+        for pub in self.pubs.values():
+            pub.undeclare()
+        self.z.close()
+
+
+def test_watch_once_waits_for_every_live_process(tmp_path: Path) -> None:
+    """``--once`` prints once every process the coordinator says is live has reported
+    (it printed as soon as one had)."""
+    run = FakeRun(tmp_path)
+    try:
+        w = run.watch("--once")
+        err = procs.Lines(w.stderr)
+        run.coordinator(live=[0, 5])
+        run.process(5, [5, 6], delivered=55)
+        err.until(lambda line: "waiting for process(es) 0 to report" in line)
+        run.process(0, [0, 1], delivered=11)
+        out = procs.Lines(w.stdout).rest()
+        assert w.wait() == 0, err.rest()
+    finally:
+        run.close()
+    rows = [line.split() for line in out if line.startswith("│")]
+    assert [r[1] for r in rows if len(r) == 19] == ["0", "5"], out  # the packets per process: both
+
+
+def test_watch_prints_plain_lines_to_a_pipe(tmp_path: Path) -> None:
+    """With its stdout a pipe, ``cosim watch`` prints each status as a line as it comes (it
+    printed nothing while the run went on), and the table at the end."""
+    run = FakeRun(tmp_path)
+    try:
+        w = run.watch()
+        out = procs.Lines(w.stdout)
+        run.coordinator(live=[0, 5])
+        run.process(0, [0, 1], delivered=11)
+        out.until(lambda line: line.startswith("proc 0  tick 10  sent 13  delivered 11  lost 2"))
+        run.process(5, [5, 6], delivered=55)
+        out.until(lambda line: line.startswith("proc 5  tick 10  sent 57  delivered 55  lost 2"))
+        run.coordinator(live=[0, 5], done=True)
+        out.until(lambda line: line.endswith("live [0, 5]  DONE"))
+        text = "\n".join(out.rest())
+        assert w.wait() == 0
+    finally:
+        run.close()
+    assert "packets per process" in text and "r_hat (m)" in text and "…" not in text, text  # no column cut
+    assert "\x1b[" not in text  # plain: no terminal codes
 
 
 def _watch_for(endpoint: str, idle_s: float) -> tuple[subprocess.CompletedProcess[str], float]:
