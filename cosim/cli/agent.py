@@ -29,6 +29,26 @@ def _agents(text: str) -> list[int]:
     return out
 
 
+def ids_text(agents: list[int]) -> str:
+    """Agent ids as ``--agents`` takes them, runs as ranges: ``0-4``, ``0-2,5`` (the inverse of :func:`_agents`)."""
+    runs: list[list[int]] = []
+    for a in sorted(agents):
+        if runs and a == runs[-1][1] + 1:
+            runs[-1][1] = a
+        else:
+            runs.append([a, a])
+    return ",".join(str(lo) if lo == hi else f"{lo}-{hi}" for lo, hi in runs)
+
+
+def command(run_id: str, agents: list[int], connect: tuple[str, ...], secret_file: str) -> str:
+    """The ``cosim agent`` line to paste (shell-quoted) for a process hosting ``agents`` of
+    run ``run_id`` whose coordinator is reached at ``connect`` (what ``cosim coordinator`` prints)."""
+    import shlex
+
+    return shlex.join(["cosim", "agent", "--run-id", run_id, "--agents", ids_text(agents),
+                       *(x for e in connect for x in ("--connect", e)), "--secret-file", secret_file])
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--agents", required=True, type=_agents, metavar="IDS",
                    help="the agents this process hosts: comma-separated ids or ranges, e.g. 3,4 or 0-4")

@@ -1,6 +1,8 @@
-"""``cosim coordinator [CONFIG] --run-id RUN --out DIR [--secret-file PATH] [zenoh flags]``: the
-coordinator of a deployment whose agent processes (``cosim agent``) run elsewhere; without a secret
-file it makes a fresh one, ``DIR/secret`` (mode 600), for them."""
+"""``cosim coordinator [CONFIG] --run-id RUN --out DIR [--secret-file PATH] [--processes P] [zenoh flags]``:
+the coordinator of a deployment whose agent processes (``cosim agent``) run elsewhere; without a
+secret file it makes a fresh one, ``DIR/secret`` (mode 600), for them. Once it listens it prints the
+``cosim agent`` lines to paste (the agents split as ``cosim deploy -P P`` splits them) and the
+``cosim watch`` line."""
 
 from __future__ import annotations
 
@@ -72,6 +74,11 @@ class Interrupts:
 def add_arguments(p: argparse.ArgumentParser) -> None:
     add_config_arguments(p)
     add_deploy_arguments(p)
+    p.add_argument("--processes", "-P", type=int, default=None, metavar="P",
+                   help="the agent processes the printed cosim agent lines split the agents into, as cosim "
+                        "deploy does (default: the fewest the scenario allows: one, and one of its own for "
+                        "each agent with a crash fault or external); any split that hosts every agent once "
+                        "is accepted")
     auth.add_secret_arguments(p, what="which every agent process must hold (default: a fresh one in "
                                        "OUT/secret, mode 600)")
     zsession.add_zenoh_arguments(p, mode="router", listen=True, connect=False)
@@ -97,6 +104,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(str(e)) from None
     spec = zsession.spec_from_args(args)
     zsession.check_spec(spec)
+    from cosim.deploy import placement
+
+    suggested = placement.of_config(cfg, 1 if args.processes is None else args.processes)
     # every flag is checked here (bad input: exit 2); nothing is opened yet
     coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
                         log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)),
@@ -107,12 +117,34 @@ def run(args: argparse.Namespace) -> int:
     except OutDirRefused as e:
         return errors.fail("cosim coordinator", e)
     with lock:
-        return _coordinate(args, coord, lock.path, got, spec, err)
+        return _coordinate(args, coord, lock.path, got, spec, err, suggested)
+
+
+def start_lines(run_id: str, spec: zsession.SessionSpec, secret_file: str, assignment: list[list[int]]) -> str:
+    """What ``cosim coordinator`` prints once it listens: a ``cosim agent`` line to paste for
+    each process of ``assignment`` (its agents), connecting where the coordinator's session
+    ``spec`` is reached, and the ``cosim watch`` line."""
+    from cosim.cli import agent, watch
+    from cosim.deploy.launch import agents_spec
+    from cosim.deploy.protocol import DeployError
+
+    try:
+        ends = agents_spec(spec).connect
+        where = f"listening on {', '.join(spec.listen)}" if spec.listen else f"connected to {', '.join(spec.connect)}"
+    except DeployError:  # --config alone: the endpoints are in the file
+        ends, where = ("ENDPOINT",), f"on the endpoints of --config {spec.config_file}"
+    wild = [e for e in spec.listen if e not in ends]  # 0.0.0.0 or [::], reached here as loopback
+    lines = [f"run id {run_id}, {where}: start the agent processes with"
+             + (" (from another machine, with this machine's address instead of loopback)" if wild else "")]
+    lines += [f"  {agent.command(run_id, a, ends, secret_file)}" for a in assignment]
+    lines += ["and watch the run with", f"  {watch.command(run_id, ends[0], secret_file)}"]
+    return "\n".join(lines)
 
 
 def _coordinate(args: argparse.Namespace, coord: Any, out: Path, got: tuple[bytes, str | None] | None,
-                spec: zsession.SessionSpec, err: Any) -> int:
-    """Run the coordinator ``coord`` with its outputs in the claimed folder ``out``."""
+                spec: zsession.SessionSpec, err: Any, suggested: list[list[int]]) -> int:
+    """Run the coordinator ``coord`` with its outputs in the claimed folder ``out``; ``suggested``:
+    the agents of each process to print a ``cosim agent`` line for."""
     from cosim.cli import errors
     from cosim.deploy.coordinator import Interrupted
     from cosim.deploy.protocol import DeployError
@@ -126,19 +158,15 @@ def _coordinate(args: argparse.Namespace, coord: Any, out: Path, got: tuple[byte
     else:  # a fresh secret, in a file of the owner's alone, for the agent processes to be given
         coord.out.mkdir(parents=True, exist_ok=True)
         secret_file = str(auth.write_secret_file(coord.out / "secret", coord.secret))
-        err.print(f"the run's secret is in {secret_file} (mode 600): every agent process needs it, "
-                  f"cosim agent --run-id {run_id} ... --secret-file {secret_file} (copy it to other machines "
-                  f"by a safe way, e.g. scp, never in the clear)", highlight=False)
+        err.print(f"the run's secret is in {secret_file} (mode 600): every agent process needs it (copy it to "
+                  f"other machines by a safe way, e.g. scp, never in the clear)", highlight=False)
     coord.secret_file = secret_file
     sig = Interrupts(coord.interrupt)
     try:
         with sig:
             with coord:
-                if not args.quiet:
-                    where = ", ".join(spec.listen) or (f"--config {spec.config_file}" if spec.config_file else "")
-                    err.print(f"run id [bold]{run_id}[/], listening on {where}: start the agent processes with\n"
-                              f"  cosim agent --run-id {run_id} --agents IDS --connect ENDPOINT "
-                              f"--secret-file {secret_file}", highlight=False)
+                err.print(start_lines(run_id, spec, secret_file, suggested), soft_wrap=True, markup=False,
+                          highlight=False)
                 result = coord.run()
             code = finish(result, args, err)
     except (DeployError, SessionError) as e:

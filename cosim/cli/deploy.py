@@ -1,7 +1,9 @@
-"""``cosim deploy [CONFIG] --processes P --set ... --seed N --out DIR [zenoh flags]``: a
-coordinator in this process and P agent processes on this machine, over zenoh (on loopback
+"""``cosim deploy [CONFIG] --processes P --set ... --seed N --out DIR [--secret-out PATH] [zenoh flags]``:
+a coordinator in this process and P agent processes on this machine, over zenoh (on loopback
 unless the flags say otherwise); the outputs of ``cosim run``. SIGINT or SIGTERM: the run
-stops and the outputs so far are written (see :class:`cosim.cli.coordinator.Interrupts`)."""
+stops and the outputs so far are written (see :class:`cosim.cli.coordinator.Interrupts`).
+At the start it prints the ``cosim watch`` line to paste; ``--secret-out`` writes the run's
+secret to a new file (mode 600) that line names."""
 
 from __future__ import annotations
 
@@ -29,6 +31,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     auth.add_secret_arguments(p, what="the run's secret instead of a fresh one (external agents, "
                                       "scenario.external, sign their beacons with it)")
+    p.add_argument("--secret-out", metavar="PATH", default=None,
+                   help="write the run's secret to PATH, a new file of mode 600 (never over an existing file "
+                        "nor through a symlink), for cosim watch --secret-file PATH: the line to paste is "
+                        "printed at the start")
     # no default endpoint: the coordinator listens on a free loopback port unless told otherwise
     zsession.add_zenoh_arguments(p, mode="router", listen=False, connect=False)
     viz.add_arguments(p)
@@ -58,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         given = auth.secret_from_args(args)
     except auth.SecretError as e:
         raise ConfigError(str(e)) from None
+    _check_secret_out(args.secret_out)
     if viz.refused(args, err, "cosim deploy"):
         return errors.BAD_INPUT
     # every flag is checked here (bad input: exit 2); nothing is opened or started yet
@@ -71,17 +78,52 @@ def run(args: argparse.Namespace) -> int:
     except OutDirRefused as e:
         return errors.fail("cosim deploy", e)
     with lock:
-        return _deploy(args, cfg, dep, lock.path, spec, err)
+        secret_file = given[1] if given else None
+        if args.secret_out is not None:
+            try:
+                secret_file = str(auth.create_secret_file(args.secret_out, dep.secret))
+            except OSError as e:
+                return errors.fail("cosim deploy", f"--secret-out {args.secret_out}: {e.strerror or e}")
+        return _deploy(args, cfg, dep, lock.path, spec, err, secret_file)
+
+
+def _check_secret_out(path: str | None) -> None:
+    """``--secret-out PATH`` names a new file in an existing folder (ConfigError otherwise)."""
+    import os
+
+    from cosim.config import ConfigError
+
+    if path is None:
+        return
+    if os.path.lexists(path):
+        raise ConfigError(f"--secret-out {path}: it exists (a secret file is never written over, nor through "
+                          f"a symlink); remove it or give another path")
+    if not Path(path).parent.is_dir():
+        raise ConfigError(f"--secret-out {path}: no folder {Path(path).parent}")
+
+
+def watch_line(run_id: str, endpoint: str, secret_file: str | None) -> str:
+    """What ``cosim deploy`` prints at the start: the ``cosim watch`` line to paste, and
+    without a secret file how to have one."""
+    from cosim.cli import watch
+
+    line = f"watch it with: {watch.command(run_id, endpoint, secret_file)}"
+    if secret_file is None:
+        line += ("  (it shows the run unverified; to check what it shows, start cosim deploy with --secret-out "
+                 "PATH, which writes the run's secret there, and add --secret-file PATH)")
+    return line
 
 
 def _deploy(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], dep: Any, out: Path,
-            spec: zsession.SessionSpec, err: Any) -> int:
-    """Run the deployment ``dep`` with its outputs in the claimed folder ``out``."""
+            spec: zsession.SessionSpec, err: Any, secret_file: str | None) -> int:
+    """Run the deployment ``dep`` with its outputs in the claimed folder ``out``; the run's
+    secret is in ``secret_file`` (None: in memory only)."""
     from cosim.cli import errors
     from cosim.deploy.coordinator import Interrupted
     from cosim.deploy.protocol import DeployError
     from cosim.net.zsession import SessionError
 
+    err.print(watch_line(dep.run_id, dep.endpoint, secret_file), soft_wrap=True, markup=False, highlight=False)
     args.out = str(out)
     dep.log_dir = out / "deploy"
     dep.coordinator.out = out  # partial outputs while it runs

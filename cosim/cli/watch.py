@@ -23,6 +23,7 @@ import argparse
 import dataclasses
 import math
 import queue
+import shlex
 import time
 from collections.abc import Callable
 from typing import Any
@@ -50,6 +51,13 @@ UNVERIFIED = "UNVERIFIED: no --secret-file, so anything below may be forged"
 PROC_COLUMNS = ("proc", "tick", "sent", "delivered", "lost", "late", "rejected", "windows", "wait (s)")
 #: the width of the tables when stdout is not a terminal, characters
 PLAIN_WIDTH = 160
+
+
+def command(run_id: str, endpoint: str, secret_file: str | None) -> str:
+    """The ``cosim watch`` line to paste for run ``run_id`` whose router is at ``endpoint``
+    (shell-quoted; what ``cosim deploy`` and ``cosim coordinator`` print)."""
+    return shlex.join(["cosim", "watch", run_id, "--connect", endpoint,
+                       *(["--secret-file", secret_file] if secret_file else [])])
 
 
 class View:

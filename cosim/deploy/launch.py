@@ -25,7 +25,6 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import IO, Any, Protocol
 
-from cosim.config import faults as F
 from cosim.deploy import placement
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
@@ -78,9 +77,7 @@ class Deployment:
 
         self.run_id = run_id or default_run_id()
         self.n = len(cfg["scenario"]["positions"])
-        crashing = {f.agent for f in F.of(cfg) if isinstance(f, F.Crash)}
-        # a crash kills its process, and so does an external agent's silence: each gets one of its own
-        self.assignment = placement.assign(self.n, processes, crashing | set(cfg["scenario"]["external"]))
+        self.assignment = placement.of_config(cfg, processes)
         if spec is None:  # a router on loopback
             spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(port or zsession.free_port()),))
         self.spec = spec  #: the coordinator's session

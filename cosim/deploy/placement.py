@@ -3,12 +3,14 @@
 :func:`blocks` cuts agents ``0..n-1`` into contiguous blocks of sizes differing by at
 most one. :func:`assign` does so for a deployment: a crash fault kills its agent's
 process, so each crashing agent runs alone and the others share the remaining
-processes (at least one), in blocks of their order.
+processes (at least one), in blocks of their order. :func:`of_config` does so for a
+configuration (what ``cosim deploy`` runs and ``cosim coordinator`` suggests).
 """
 
 from __future__ import annotations
 
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
+from typing import Any
 
 from cosim.config.errors import ConfigError
 
@@ -39,3 +41,13 @@ def assign(n: int, processes: int, crashing: Collection[int] = ()) -> list[list[
         k = min(max(1, processes - len(crashing)), len(others))
         out += [[others[i] for i in b] for b in blocks(len(others), k)]
     return sorted(out)
+
+
+def of_config(cfg: Mapping[str, Any], processes: int) -> list[list[int]]:
+    """:func:`assign` for the agents of configuration ``cfg``: a crash fault kills its agent's
+    process, and so does an external agent's silence (``scenario.external``): each of them
+    runs alone."""
+    from cosim.config import faults as F
+
+    alone = {f.agent for f in F.of(cfg) if isinstance(f, F.Crash)} | set(cfg["scenario"]["external"])
+    return assign(len(cfg["scenario"]["positions"]), processes, alone)

@@ -20,7 +20,7 @@ beacon grows by 16 bytes instead of 32.
 
 The secret is 32 random bytes (:func:`new_secret`); on disk a secret file holds
 them as 64 hex digits and must be readable by its owner alone
-(:func:`read_secret_file`, :func:`write_secret_file`).
+(:func:`read_secret_file`, :func:`write_secret_file`, :func:`create_secret_file`).
 """
 
 from __future__ import annotations
@@ -87,15 +87,28 @@ def read_secret_file(path: str | os.PathLike[str]) -> bytes:
     return parse_secret(text, f"secret file {p}")
 
 
+def create_secret_file(path: str | os.PathLike[str], secret: bytes) -> Path:
+    """Write ``secret`` (hex) to ``path``, a new file of mode 0600 from its creation on
+    (whatever the umask); never over an existing file nor through a symlink
+    (``O_CREAT | O_EXCL``: :class:`FileExistsError`, a dangling symlink included)."""
+    p = Path(path)
+    fd = os.open(p, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0), 0o600)
+    try:
+        os.fchmod(fd, 0o600)
+        with os.fdopen(fd, "wb") as f:
+            f.write(secret.hex().encode() + b"\n")
+    except BaseException:
+        p.unlink(missing_ok=True)  # the file this call created
+        raise
+    return p
+
+
 def write_secret_file(path: str | os.PathLike[str], secret: bytes) -> Path:
     """Write ``secret`` (hex) to ``path``, mode 0600 from the first byte on; an
     existing file there is replaced whole (a fresh file, renamed over it)."""
     p = Path(path)
-    tmp = p.with_name(f".{p.name}.{secrets.token_hex(4)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    tmp = create_secret_file(p.with_name(f".{p.name}.{secrets.token_hex(4)}.tmp"), secret)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(secret.hex().encode() + b"\n")
         os.replace(tmp, p)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -177,6 +178,9 @@ def test_deploy_listens_where_told_and_says_so(tmp_path: Path) -> None:
                        capture_output=True, text=True, timeout=600, env={**os.environ, "COLUMNS": "300"})
     assert p.returncode == 0, p.stderr
     assert f"coordinator (in this process) listening on {endpoint}" in p.stderr, p.stderr
+    # how to watch it, and (the secret kept in memory) how to have the secret file that checks what it shows
+    assert f"watch it with: cosim watch here --connect {endpoint}  (it shows the run unverified" in p.stderr
+    assert "start cosim deploy with --secret-out PATH" in p.stderr
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["complete"] is True
 
 
@@ -188,6 +192,7 @@ def test_deploy_connects_to_a_router_of_yours(tmp_path: Path) -> None:
                            capture_output=True, text=True, timeout=600, env={**os.environ, "COLUMNS": "300"})
     assert p.returncode == 0, p.stderr
     assert f"coordinator (in this process) connected to {endpoint}" in p.stderr, p.stderr
+    assert re.search(rf"watch it with: cosim watch \S+ --connect {re.escape(endpoint)}  ", p.stderr), p.stderr
     assert json.loads((tmp_path / "out" / "summary.json").read_text())["complete"] is True
 
 
