@@ -93,7 +93,7 @@ def agents_of(snapshot: dict[str, Any]) -> dict[str, int]:
     return {",".join(map(str, agents)): int(d["pids"][p]) for p, agents in d["assignment"].items()}
 
 
-def kill_started(started: Sequence[subprocess.Popen[bytes]]) -> None:
+def kill_started(started: Sequence[subprocess.Popen[Any]]) -> None:
     """SIGKILL (and reap) whichever of the processes this test started is still running."""
     for p in started:
         if p.poll() is None:

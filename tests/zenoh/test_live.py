@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import json
 import queue
 import re
+import shlex
+import signal
 import struct
 import subprocess
 import sys
@@ -131,28 +134,66 @@ def test_statuses_count_what_was_delivered(tmp_path: Path) -> None:
         assert sum(st["packets"][k] for st in statuses) == res.summary["packets"][k], k
 
 
+#: how many times the start of a ``cosim`` process, as measured (the deploy's, to its first
+#: line), a later wait of a test may take: a bound for a broken run only, that grows with
+#: the machine's load as what it bounds does
+SLACK = 30.0
+#: a plain line of ``cosim watch``: one process's counters
+PROC_LINE = re.compile(r"proc (?P<proc>\d+)  tick (?P<tick>\d+)  sent (?P<sent>\d+)  delivered (?P<delivered>\d+)"
+                       r"  lost (?P<lost>\d+)  late (?P<late>\d+)  rejected (?P<rejected>\d+)  ")
+COUNTERS = ("sent", "delivered", "lost", "late", "rejected")
+
+
 def test_cosim_watch_shows_a_running_deployment(tmp_path: Path) -> None:
-    cfg = config.resolve({}, ["sim.duration=1.5"])
-    with Deployment(cfg, 2, log_dir=tmp_path) as dep:
-        secret = auth.write_secret_file(tmp_path / "secret", dep.secret)  # to check what it shows
-        watch = subprocess.Popen([sys.executable, "-m", "cosim", "watch", dep.run_id, "--once",
-                                  "--idle-timeout", "120", "--connect", dep.endpoint, "--secret-file", str(secret)],
-                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                 env={**__import__("os").environ, "COLUMNS": "200"})
-        matched: queue.SimpleQueue[bool] = queue.SimpleQueue()
-        with zsession.open_session(zsession.SessionSpec(mode="client", connect=(dep.endpoint,))) as z:
-            probe = z.declare_publisher(f"cosim/{dep.run_id}/status/probe")
-            listener = probe.declare_matching_listener(lambda s: matched.put(s.matching))
-            if not probe.matching_status:  # cosim watch is subscribed
-                assert matched.get(timeout=120)
-            listener.undeclare()
-            probe.undeclare()
-        dep.run()
-        out, err = watch.communicate(timeout=120)
-    assert watch.returncode == 0, err
-    assert f"cosim/{dep.run_id}" in out
-    assert "packets per process" in out and "r_hat" in out
-    assert "UNVERIFIED" not in out and "UNVERIFIED" not in err
+    """As a user does it: ``cosim deploy --secret-out`` prints the ``cosim watch`` line; pasted,
+    its stdout a pipe, the watcher prints each process's counters as the run goes on (delivered
+    packets counted); interrupted, the run ends, the watcher prints the table, and its last
+    lines add up to the summary's counters. Every wait is on a line the deploy or the watcher
+    prints (no sleep, no fixed timeout): what bounds them is :data:`SLACK` times the deploy's
+    own start, measured."""
+    secret, out = tmp_path / "run.secret", tmp_path / "run"
+    t0 = time.monotonic()
+    dep = subprocess.Popen([*procs.COSIM, "deploy", "-P", "2", "--set", "scenario.positions=[[0, 0], [60, 0], "
+                            "[0, 60], [60, 60]]", "--set", "sim.duration=600", "--secret-out", str(secret),
+                            "--out", str(out), "--no-figures", "--quiet"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    started: list[subprocess.Popen[str]] = [dep]
+    try:
+        err = procs.Lines(dep.stderr)
+        line = err.until(lambda x: x.startswith("watch it with: cosim watch "))  # at its start; or it ends
+        bound = max(60.0, SLACK * (time.monotonic() - t0))
+        argv = shlex.split(line.removeprefix("watch it with: "))
+        assert argv[-2:] == ["--secret-file", str(secret)] and secret.stat().st_mode & 0o777 == 0o600
+        watch = subprocess.Popen([*procs.COSIM, *argv[1:], "--idle-timeout", f"{bound:g}"],
+                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        started.append(watch)
+        wout, werr = procs.Lines(watch.stdout), procs.Lines(watch.stderr)
+        seen: dict[str, int] = {}
+
+        def delivering(x: str) -> bool:
+            if m := PROC_LINE.match(x):
+                seen[m["proc"]] = int(m["delivered"])
+            return sorted(seen) == ["0", "2"] and min(seen.values()) > 0
+
+        wout.until(delivering, bound)  # the run goes on, watched: now it may end
+        dep.send_signal(signal.SIGINT)
+        assert watch.wait(timeout=bound) == 0, werr.rest()
+        assert dep.wait(timeout=bound) == 130, err.rest()
+    finally:
+        left = [k for p in started for k in procs.descendants(p.pid)]
+        procs.kill_started(started)
+        procs.kill_all(left)
+    text = wout.rest()
+    s = json.loads((out / "summary.json").read_text())
+    assert s["complete"] is False and s["incomplete_reason"] == "interrupted (SIGINT)"
+    last = {m["proc"]: m for m in map(PROC_LINE.match, text) if m}
+    assert sorted(last) == ["0", "2"]
+    for k in COUNTERS:  # each process's last status goes with its results
+        assert sum(int(m[k]) for m in last.values()) == s["packets"][k], k
+    shown = "\n".join(text)
+    assert f"cosim/{argv[2]}" in shown and "DONE" in shown and "packets per process" in shown and "r_hat" in shown
+    assert "…" not in shown  # no column cut
+    assert "UNVERIFIED" not in shown + "\n".join(werr.rest())
 
 
 class FakeRun:
