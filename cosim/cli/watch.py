@@ -37,7 +37,8 @@ from cosim.net import auth, wire, zsession
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_id", metavar="RUN_ID", help="the run to watch (its coordinator prints it)")
-    p.add_argument("--refresh", type=float, default=4.0, metavar="HZ", help="table refreshes per second")
+    p.add_argument("--refresh", type=float, default=4.0, metavar="HZ",
+                   help="table refreshes per second (stdout not a terminal: prints of the lines that changed)")
     p.add_argument("--idle-timeout", type=float, default=30.0, metavar="S",
                    help="give up after this long without any message, s (default 30)")
     p.add_argument("--once", action="store_true",
