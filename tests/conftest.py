@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import shutil
+import subprocess
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -31,3 +34,29 @@ def pytest_report_header(config: pytest.Config) -> str:
 def short_paper() -> dict[str, Any]:
     """The paper's ten agents over 0.4 s (links form, packets are lost and delivered)."""
     return config.resolve({}, ["sim.duration=0.4"])
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path) -> Iterator[Callable[[int], Path]]:
+    """``small_disk(kib)``: a new folder that is a tmpfs of ``kib`` KiB (a disk that fills
+    up), unmounted at the end of the test; the test is skipped where mounting is not
+    permitted (not root, no CAP_SYS_ADMIN)."""
+    mounted: list[Path] = []
+
+    def make(kib: int) -> Path:
+        if shutil.which("mount") is None:
+            pytest.skip("cannot mount a tmpfs here: no mount command")
+        d = tmp_path / f"disk{len(mounted)}"
+        d.mkdir()
+        p = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={kib}k", "tmpfs", str(d)],
+                           capture_output=True, text=True)
+        if p.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here (mount -t tmpfs: {p.stderr.strip() or p.returncode})")
+        mounted.append(d)
+        return d
+
+    try:
+        yield make
+    finally:
+        for d in reversed(mounted):
+            subprocess.run(["umount", "-l", str(d)], check=False)

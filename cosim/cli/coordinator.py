@@ -150,21 +150,26 @@ def _coordinate(args: argparse.Namespace, coord: Any, out: Path, got: tuple[byte
     return sig.code or code
 
 
-def finish(result: Any, args: argparse.Namespace, err: Any) -> int:
-    """Write the outputs of a deployed run and print its table; 0 if it is complete,
-    else 1 (it stopped early, e.g. an agent process was lost)."""
+def finish(result: Any, args: argparse.Namespace, err: Any, also: Callable[[Path], object] | None = None) -> int:
+    """Write the outputs of a deployed run (then ``also(folder)``) as ``cosim run`` does, into
+    a fallback folder when they cannot be written where asked
+    (:func:`cosim.outputs.run_folder.write_outputs`), and print its table; 0 if it is
+    complete, else 1 (it stopped early, e.g. an agent process was lost, or the outputs are
+    not where asked)."""
     from rich.console import Console
 
     from cosim.cli import errors
     from cosim.cli.run import print_table
-    from cosim.outputs.run_folder import fresh_dir, write_run
+    from cosim.outputs.run_folder import fresh_dir, write_outputs
 
     out = Path(args.out) if args.out else fresh_dir()
-    write_run(out, result, figures=not args.no_figures)
-    if not args.quiet:
-        print_table(result.summary, out, Console())
+    written = write_outputs(out, result, figures=not args.no_figures, also=also, prefix=f"cosim-{args.command}-")
+    if written.path is not None and not args.quiet:
+        print_table(result.summary, written.path, Console())
         lost = result.summary.get("deploy", {}).get("lost_agents", [])
         for x in lost:
             Console(stderr=True).print(f"lost process {x['proc']} (agents {x['agents']}) at "
                                        f"t = {x['sim_time_s']:.3f} s: {x['reason']}", highlight=False)
+    if written.error is not None:
+        return errors.fail(f"cosim {args.command}", written.message(out), errors.FAILED)
     return errors.OK if result.summary["complete"] else errors.FAILED

@@ -98,8 +98,7 @@ def _deploy(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], dep: Any, 
                               f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
                 with dep:
                     result = dep.run()
-                code = finish(result, args, err)
-                viz.write_files(args.out, args, err, result)
+                code = finish(result, args, err, also=lambda d: viz.write_files(d, args, err, result))
     except (DeployError, SessionError) as e:
         errors.error("cosim deploy", str(e))
         return (sig.code if sig else None) or errors.MIDDLEWARE

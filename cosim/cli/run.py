@@ -184,14 +184,10 @@ def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: An
 def _write(out: Path, result: Any, args: argparse.Namespace) -> Written:
     from rich.console import Console
 
-    from cosim.outputs.outdir import write_with_fallback
-    from cosim.outputs.run_folder import write_run
+    from cosim.outputs.run_folder import write_outputs
 
-    def write(d: Path) -> None:
-        write_run(d, result, figures=not args.no_figures)
-        viz.write_files(d, args, Console(stderr=True), result)
-
-    return write_with_fallback(out, write, prefix="cosim-run-")
+    return write_outputs(out, result, figures=not args.no_figures,
+                         also=lambda d: viz.write_files(d, args, Console(stderr=True), result))
 
 
 def _run_with_progress(sim: Any, console: Any, also: Any = None, pace: Pacer | None = None) -> Any:

@@ -7,13 +7,17 @@
 * ``digest.json``, written last: the SHA-256 of every file above (and of
   ``extra.json`` in a sweep's run), so a truncated or altered file is caught
   (:func:`cosim.outputs.io.check_digest`).
+
+:func:`write_outputs` is how every command that runs a scenario (``cosim run``,
+``cosim deploy``, ``cosim coordinator``) writes them at its end: into its folder, or
+into a fallback folder when they cannot be written there (a full disk).
 """
 
 from __future__ import annotations
 
 import io
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +25,7 @@ import numpy as np
 
 from cosim import config
 from cosim.outputs.io import DIGEST, atomic_write, write_digest, write_json, write_text
+from cosim.outputs.outdir import Written, write_with_fallback
 from cosim.sim.kernel import Result
 
 
@@ -63,6 +68,21 @@ def write_run(out: str | Path, result: Result, figures: bool = True,
         files += fig.draw_all(result.timeseries, result.summary["r_star"], d / "figures")
     write_digest(d, files)
     return d
+
+
+def write_outputs(out: str | Path, result: Result, figures: bool = True,
+                  also: Callable[[Path], object] | None = None, prefix: str = "cosim-run-") -> Written:
+    """The outputs of a finished run: :func:`write_run` into ``out``, then ``also(folder)``
+    (e.g. ``run.mcap``); when either raises OSError (disk full, the folder replaced by a
+    file), all of it into a fresh folder ``prefix...`` under the system temp dir instead
+    (:func:`cosim.outputs.outdir.write_with_fallback`). Where they went, and why."""
+
+    def write(d: Path) -> None:
+        write_run(d, result, figures=figures)
+        if also is not None:
+            also(d)
+
+    return write_with_fallback(Path(out), write, prefix=prefix)
 
 
 def load_timeseries(path: str | Path) -> dict[str, np.ndarray]:
