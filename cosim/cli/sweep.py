@@ -14,7 +14,8 @@ grid values to the one in DIR, keeping its runs (:func:`cosim.sweep.check_folder
 A run whose files do not match its ``digest.json`` is run again.
 
 Exit codes (:mod:`cosim.cli.errors`): 0 every run complete, 1 some runs failed or crashed
-(recorded in results.csv and their error.txt), 2 bad configuration, grid or folder
+(recorded in results.csv and their error.txt) or results.csv, aggregate.csv and the figures
+went to a fallback folder (a full disk: :func:`cosim.outputs.outdir.write_with_fallback`), 2 bad configuration, grid or folder
 (nothing run), 3 the scheduler cannot be reached, 130 interrupted, 143 terminated
 (SIGTERM) (what was done is kept; run the same command to resume).
 """
@@ -116,7 +117,10 @@ def run(args: argparse.Namespace) -> int:
     except outdir.OutDirRefused as e:
         return errors.fail("cosim sweep", e)
     with lock, SigtermAsInterrupt() as term:
-        write_json(out / "sweep.json", sweep.plan_json(plan, metrics, args.config, args.sets))
+        try:
+            write_json(out / "sweep.json", sweep.plan_json(plan, metrics, args.config, args.sets))
+        except OSError as e:  # nothing run yet: as a folder the claim found unwritable
+            return errors.fail("cosim sweep", f"cannot write in sweep folder {out}: {e.strerror or e}")
         code = _sweep(plan, args, jobs, figures, metrics, done_before, term, err, out_console)
     return code
 
@@ -125,6 +129,7 @@ def _sweep(plan: Any, args: argparse.Namespace, jobs: int | None, figures: bool,
            done_before: int, term: Any, err: Any, out_console: Any) -> int:
     """Run the claimed sweep, write results.csv, aggregate.csv and the figures, print the table."""
     from cosim import sweep
+    from cosim.outputs.outdir import write_with_fallback
 
     out = plan.out
     interrupted = False
@@ -140,11 +145,25 @@ def _sweep(plan: Any, args: argparse.Namespace, jobs: int | None, figures: bool,
     if stats is not None and stats.mismatched:
         errors.error("cosim sweep", f"{len(stats.mismatched)} run(s) run again because their files did not "
                      "match their digest.json: " + "; ".join(f"{k} ({v})" for k, v in stats.mismatched.items()))
-    rows = sweep.collect(plan)
-    sweep.write_results(out / "results.csv", rows, [a.key for a in plan.axes])
-    res, _, agg, files = sweep.report(out, metrics, figures=not args.no_report)
-    if not args.quiet:
+    failures = {o.name: (o.status, o.error or "") for o in (stats.outcomes if stats else [])
+                if o.status in ("failed", "crashed")}
+    rows = sweep.collect(plan, failures)
+    report: list[Any] = []
+
+    def write(d: Path) -> None:
+        sweep.write_results(d / "results.csv", rows, [a.key for a in plan.axes])
+        report[:] = sweep.report(d, metrics, figures=not args.no_report)
+
+    written = write_with_fallback(out, write, prefix="cosim-sweep-")
+    if written.error is not None:
+        errors.error("cosim sweep", written.message(
+            out, "results.csv, aggregate.csv and the figures",
+            lost=f"the complete runs are kept in {out / 'runs'}: run the same command again to write them"))
+    if written.path is not None and not args.quiet:
         from cosim.cli.report import print_aggregate
+
+        res, _, agg, files = report
+        out = written.path
 
         print_aggregate(res, agg, metrics, out_console, title=f"sweep {out}")
         counts = {k: sum(r["status"] == k for r in rows) for k in sweep.STATUSES}
@@ -162,7 +181,8 @@ def _sweep(plan: Any, args: argparse.Namespace, jobs: int | None, figures: bool,
         err.print(f"[yellow]{'terminated' if term.received else 'interrupted'}:[/] run the same command "
                   "again to resume", soft_wrap=True)
         return errors.TERMINATED if term.received else errors.INTERRUPTED
-    return errors.OK if all(r["status"] == "ok" for r in rows) else errors.FAILED
+    ok = written.error is None and all(r["status"] == "ok" for r in rows)
+    return errors.OK if ok else errors.FAILED
 
 
 def _run(plan: Any, jobs: int | None, scheduler: str | None, figures: bool, console: Any, quiet: bool) -> Any:

@@ -157,14 +157,15 @@ class Written:
     error: OSError | None = None  #: why not in the folder asked for
     fallback_error: OSError | None = None  #: why not in the fallback folder either
 
-    def message(self, asked: Path) -> str:
-        """One line saying where the outputs are (when they are not where asked)."""
+    def message(self, asked: Path, what: str = "the outputs", lost: str = "the results are lost") -> str:
+        """One line saying where ``what`` is (when it is not where asked), or ``lost``
+        when it is nowhere."""
         if self.error is None:
-            return f"outputs written to {asked}"
-        why = f"could not write the outputs to {asked} ({self.error.strerror or self.error})"
+            return f"{what} written to {asked}"
+        why = f"could not write {what} to {asked} ({self.error.strerror or self.error})"
         if self.path is not None:
             return f"{why}; they are in {self.path} instead"
-        return (f"{why}, nor to a fallback folder ({self.fallback_error}): the results are lost")
+        return f"{why}, nor to a fallback folder ({self.fallback_error}): {lost}"
 
 
 def write_with_fallback(out: Path, write: Callable[[Path], object], prefix: str = "cosim-") -> Written:

@@ -83,11 +83,11 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
         return {"name": name, "status": "cancelled", "error": None, "wall_s": 0.0}
     d = Path(task["dir"]) if task.get("dir") else None
     t0 = time.perf_counter()
-    if d is not None:
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "error.txt").unlink(missing_ok=True)
-        write_text(d / ".started", f"{os.getpid()}\n")
     try:
+        if d is not None:
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "error.txt").unlink(missing_ok=True)
+            write_text(d / ".started", f"{os.getpid()}\n")
         sim = Simulation(task["cfg"])
         try:
             result = sim.run()
@@ -100,13 +100,24 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
             write_run_folder(d, result.cfg, result.summary, result.timeseries, extra, task.get("figures", False))
         else:
             out.update(summary=result.summary, timeseries=result.timeseries, extra=extra)
-    except Exception:
+    except Exception:  # the run failed, or its folder cannot be written (a full disk): recorded, the sweep goes on
         tb = traceback.format_exc()
         if d is not None:
-            write_text(d / "error.txt", tb)
+            _note_error(d, tb)
         out = {"name": name, "status": "failed", "error": tb}
     out["wall_s"] = time.perf_counter() - t0
     return out
+
+
+def _note_error(d: Path, text: str) -> None:
+    """``d/error.txt`` holding ``text``, if it can be written (on a full disk it cannot:
+    the outcome carries the error to results.csv all the same)."""
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        write_text(d / "error.txt", text)
+        (d / ".started").unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def write_run_folder(d: Path, cfg: Cfg, summary: dict[str, Any], ts: dict[str, Any],
@@ -157,10 +168,7 @@ def _record(stats: Stats, o: Outcome, on_outcome: OnOutcome | None) -> None:
 
 
 def _crash(plan: SweepPlan, spec: RunSpec, msg: str) -> Outcome:
-    d = plan.run_dir(spec)
-    d.mkdir(parents=True, exist_ok=True)
-    write_text(d / "error.txt", f"crashed: {msg}\n")
-    (d / ".started").unlink(missing_ok=True)
+    _note_error(plan.run_dir(spec), f"crashed: {msg}\n")
     return Outcome(spec.name, "crashed", msg)
 
 
@@ -355,11 +363,14 @@ def _run_dask(plan: SweepPlan, todo: list[RunSpec], address: str, figures: bool,
                 except Exception as e:  # KilledWorker, a lost connection
                     _record(stats, _crash(plan, spec, f"{type(e).__name__}: {e}"), on_outcome)
                     continue
-                d.mkdir(parents=True, exist_ok=True)
                 if res["status"] == "failed":
-                    write_text(d / "error.txt", res["error"])
+                    _note_error(d, res["error"])
                 else:
-                    write_run_folder(d, spec.cfg, res["summary"], res["timeseries"], res["extra"], figures)
+                    try:
+                        write_run_folder(d, spec.cfg, res["summary"], res["timeseries"], res["extra"], figures)
+                    except OSError:  # a full disk: failed, like a worker's run that cannot be written
+                        res = {**res, "status": "failed", "error": traceback.format_exc()}
+                        _note_error(d, res["error"])
                 _record(stats, _outcome(res), on_outcome)
         except KeyboardInterrupt:
             for f in futs:

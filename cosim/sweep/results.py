@@ -45,8 +45,11 @@ def _first_line(text: str) -> str:
     return lines[-1] if lines else ""
 
 
-def collect(plan: SweepPlan) -> list[dict[str, Any]]:
-    """One row per planned run, read from its folder (grid order, then seed)."""
+def collect(plan: SweepPlan, failures: Mapping[str, tuple[str, str]] | None = None) -> list[dict[str, Any]]:
+    """One row per planned run, read from its folder (grid order, then seed).
+    ``failures``: run -> (status, error) of the runs that failed or crashed in this
+    invocation, for a run whose folder does not say so (its ``error.txt`` could not be
+    written: a full disk)."""
     by_point: dict[tuple[str, ...], list[RunSpec]] = {}
     for spec in plan.runs:
         by_point.setdefault(tuple(format_value(v) for _, v in spec.point), []).append(spec)
@@ -54,7 +57,12 @@ def collect(plan: SweepPlan) -> list[dict[str, Any]]:
     for point in plan.points():
         specs = sorted(by_point.get(tuple(format_value(v) for _, v in point), []), key=lambda s: s.seed)
         for spec in specs:
-            rows.append(read_row(plan.run_dir(spec), spec))
+            row = read_row(plan.run_dir(spec), spec)
+            if failures and spec.name in failures and row["status"] in ("pending", "interrupted"):
+                status, error = failures[spec.name]
+                row = {k: row[k] for k in (*FIXED_COLUMNS, *(k for k, _ in spec.point), "seed")}
+                row["status"], row["error"] = status, _first_line(error)
+            rows.append(row)
     return rows
 
 

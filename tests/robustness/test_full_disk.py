@@ -89,3 +89,44 @@ def test_a_finished_run_on_a_full_disk_goes_to_a_fallback_folder(
     s = json.loads((fallback / "summary.json").read_text())
     assert s["complete"] is True and s["sim_time_s"] == pytest.approx(0.5) and "partial" not in s
     assert check_digest(fallback, ("config.toml", "summary.json", "timeseries.npz", "figures/formation.png")) is None
+
+
+SWEEP = ["sweep", "--grid", "sim.duration=0.2,0.3", "--seeds", "2", "--jobs", "1", "--quiet"]
+
+
+def _results(d: Path) -> list[dict[str, str]]:
+    import csv
+
+    with (d / "results.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize(("kib", "runs_written"), [(DISK_KIB, True), (60, False)])
+def test_a_sweep_on_a_full_disk_keeps_its_runs_and_writes_its_results_elsewhere(
+        kib: int, runs_written: bool, small_disk: Callable[[int], Path], tmp_path: Path) -> None:
+    """200 KiB hold the four runs' folders but not the sweep's figures; 60 KiB not even the
+    runs: they are recorded as failed, with the reason, and the sweep goes on."""
+    from cosim.sweep.plan import is_complete
+
+    out = small_disk(kib) / "sw"
+    tmp = tmp_path / "tmp"
+    p = subprocess.run([*COSIM, *SWEEP, "--out", str(out)], cwd=tmp_path, env=_env(tmp), capture_output=True,
+                       text=True, timeout=TIMEOUT, stdin=subprocess.DEVNULL)
+    assert "Traceback" not in p.stderr, p.stderr
+    assert p.returncode == 1, p.stderr
+    (line,) = p.stderr.splitlines()
+    (fallback,) = tmp.iterdir()
+    assert line == (f"cosim sweep: could not write results.csv, aggregate.csv and the figures to {out} "
+                    f"(No space left on device); they are in {fallback} instead"), line
+    assert fallback.name.startswith("cosim-sweep-")
+    assert (fallback / "aggregate.csv").is_file() and any((fallback / "figures").glob("*.png"))
+    rows = _results(fallback)
+    assert len(rows) == 4
+    complete = [is_complete(out / "runs" / r["run"]) for r in rows]
+    if runs_written:
+        assert all(complete) and {r["status"] for r in rows} == {"ok"}
+    else:
+        assert not all(complete)
+        for r, c in zip(rows, complete, strict=True):
+            assert (r["status"], r["error"]) == (("ok", "") if c else
+                                                 ("failed", "OSError: [Errno 28] No space left on device")), r
