@@ -121,23 +121,29 @@ def live_deploy(args: argparse.Namespace, err: Any, cfg: Any) -> Iterator[Any]:
 
 def write_files(out: str | Path, args: argparse.Namespace, err: Any, result: Any = None) -> list[Path]:
     """After a run's outputs are in ``out``: ``run.mcap`` (``--mcap``) and the animation
-    (``--animate``), from ``result`` (a :class:`cosim.sim.kernel.Result`) or else the folder."""
+    (``--animate``), from ``result`` (a :class:`cosim.sim.kernel.Result`) or else the folder,
+    read and checked first (:func:`cosim.outputs.run_folder.read_run`: a tampered file is a
+    ConfigError, with nothing written)."""
     d = Path(out)
     written: list[Path] = []
-    if getattr(args, "mcap", False):
+    if not (getattr(args, "mcap", False) or getattr(args, "animate", False)):
+        return written
+    if result is None:
+        from cosim.outputs.run_folder import load_timeseries, read_run
+
+        run = read_run(d)
+        ts, summary, config_text = load_timeseries(d / "timeseries.npz"), run.summary, run.config_text
+    else:
         from cosim import config
+
+        ts, summary, config_text = result.timeseries, result.summary, config.dumps(result.cfg)
+    if getattr(args, "mcap", False):
         from cosim.outputs import mcap as mcap_out
 
-        if result is None:
-            written.append(mcap_out.write_folder(d))
-        else:
-            written.append(mcap_out.write(d / mcap_out.NAME, result.timeseries, result.summary,
-                                          config.dumps(result.cfg)))
+        written.append(mcap_out.write(d / mcap_out.NAME, ts, summary, config_text))
     if getattr(args, "animate", False):
         from cosim.outputs import animate
-        from cosim.outputs.run_folder import load_timeseries
 
-        ts = result.timeseries if result is not None else load_timeseries(d / "timeseries.npz")
         written += animate.write(ts, d / "figures")
     if written and not getattr(args, "quiet", False):
         err.print("wrote " + ", ".join(str(p) for p in written), highlight=False)

@@ -13,7 +13,6 @@ from __future__ import annotations
 import base64
 import json
 import math
-import tomllib
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -89,22 +88,23 @@ def balance(p: Mapping[str, Any]) -> dict[str, Any] | None:
     return {"left": left, "right": right, "holds": left == right}
 
 
-def config_sections(text: str) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
-    """The configuration as tables (section, rows of key and value) and its ``[[faults]]`` list."""
-    cfg = tomllib.loads(text)
+def config_sections(cfg: Mapping[str, Any]) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """The configuration (parsed ``config.toml``) as tables (section, rows of key and value)
+    and its ``[[faults]]`` list (its tables only)."""
     sections = [{"name": k, "rows": [(kk, fmt(vv)) for kk, vv in v.items()]}
                 for k, v in cfg.items() if isinstance(v, dict)]
     faults = cfg.get("faults", [])
-    return sections, faults if isinstance(faults, list) else []
+    return sections, [f for f in faults if isinstance(f, dict)] if isinstance(faults, list) else []
 
 
 def run_page(d: Path) -> str:
     """The report page of run folder ``d``."""
     from cosim.outputs.figures import CAPTIONS
+    from cosim.outputs.run_folder import read_run
 
-    s = json.loads((d / "summary.json").read_text())
-    cfg_file = d / "config.toml"
-    sections, faults_cfg = config_sections(cfg_file.read_text()) if cfg_file.exists() else ([], [])
+    run = read_run(d)  # checked: ConfigError naming a tampered file
+    s = run.summary
+    sections, faults_cfg = config_sections(run.config) if run.config is not None else ([], [])
     scalars = [(k, v) for k, v in sorted(s.items()) if not isinstance(v, dict | list)]
     p = s.get("packets", {})
     f = s.get("faults", {})

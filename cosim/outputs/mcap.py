@@ -61,10 +61,11 @@ def write(path: str | Path, ts: Mapping[str, npt.NDArray[Any]], summary: Mapping
 
 def write_folder(run_dir: str | Path) -> Path:
     """``run_dir/run.mcap`` from the run folder's ``timeseries.npz``, ``summary.json`` and
-    ``config.toml`` (``cosim export RUN --mcap``)."""
-    from cosim.outputs.run_folder import load_timeseries
+    ``config.toml`` (``cosim export RUN --mcap``), read and checked by
+    :func:`cosim.outputs.run_folder.read_run` and :func:`~cosim.outputs.run_folder.load_timeseries`."""
+    from cosim.outputs.run_folder import load_timeseries, read_run
 
     d = Path(run_dir)
-    cfg = d / "config.toml"
-    return write(d / NAME, load_timeseries(d / "timeseries.npz"), json.loads((d / "summary.json").read_text()),
-                 cfg.read_text() if cfg.exists() else None)
+    run = read_run(d)  # both checked (ConfigError naming a tampered file) before anything is written
+    ts = load_timeseries(d / "timeseries.npz")
+    return write(d / NAME, ts, run.summary, run.config_text)

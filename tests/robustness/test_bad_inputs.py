@@ -15,13 +15,17 @@ on; a large run's estimate is announced before it starts.
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import shutil
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from cosim.cli import main
@@ -39,6 +43,82 @@ def _run(*sets: str) -> list[str]:
     for s in sets:
         out += ["--set", s]
     return out
+
+
+def _summary_with(**changes: Any) -> Callable[[bytes], bytes]:
+    """A tampering of ``summary.json``: its keys set to ``changes`` (dotted keys reach into objects)."""
+    def tamper(data: bytes) -> bytes:
+        s = json.loads(data)
+        for key, value in changes.items():
+            *path, last = key.split("__")
+            body = s
+            for part in path:
+                body = body.setdefault(part, {})
+            body[last] = value
+        return json.dumps(s).encode()
+    return tamper
+
+
+def _npz(**arrays: Any) -> Callable[[bytes], bytes]:
+    """A tampering of ``timeseries.npz``: the real arrays with ``arrays`` changed (None: dropped)."""
+    def tamper(data: bytes) -> bytes:
+        with np.load(io.BytesIO(data)) as z:
+            ts = {k: z[k] for k in z.files}
+        ts.update({k: v for k, v in arrays.items() if v is not None})
+        for k in (k for k, v in arrays.items() if v is None):
+            del ts[k]
+        buf = io.BytesIO()
+        np.savez(buf, **ts)
+        return buf.getvalue()
+    return tamper
+
+
+def _pickled(data: bytes) -> bytes:
+    buf = io.BytesIO()
+    np.savez(buf, t=np.array([{"a": 1}], dtype=object))  # an object array: numpy pickles it
+    return buf.getvalue()
+
+
+#: a run folder with one file tampered: name -> (file, its new bytes from the real ones, what the line says)
+TAMPERED: dict[str, tuple[str, Callable[[bytes], bytes], tuple[str, ...]]] = {
+    "summary-not-json": ("summary.json", lambda b: b"{oops", ("not valid JSON",)),
+    "summary-list": ("summary.json", lambda b: b"[1, 2]", ("JSON list", "not an object")),
+    "summary-binary": ("summary.json", lambda b: bytes(range(256)), ("not text",)),
+    "summary-empty": ("summary.json", lambda b: b"", ("not valid JSON",)),
+    "sim-time-null": ("summary.json", _summary_with(sim_time_s=None), ("sim_time_s = null",)),
+    "sim-time-text": ("summary.json", _summary_with(sim_time_s="soon"), ('sim_time_s = "soon"',)),
+    "sim-time-negative": ("summary.json", _summary_with(sim_time_s=-1), ("sim_time_s = -1",)),
+    "packets-list": ("summary.json", _summary_with(packets=[1]), ("packets = [1]",)),
+    "packets-by-cause": ("summary.json", _summary_with(packets__lost_by_cause=3), ("packets.lost_by_cause = 3",)),
+    "faults-list": ("summary.json", _summary_with(faults=[]), ("faults = []",)),
+    "events-not-list": ("summary.json", _summary_with(faults__events=5), ("faults.events = 5",)),
+    "event-t-null": ("summary.json", _summary_with(faults__events=[{"t": None}]), ("faults.events[0].t = null",)),
+    "injected-effects": ("summary.json", _summary_with(faults__injected=[{"kind": "crash", "effects": 1}]),
+                         ("faults.injected[0].effects = 1",)),
+    "config-not-toml": ("config.toml", lambda b: b"[sim\n", ("not valid TOML",)),
+    "config-binary": ("config.toml", lambda b: bytes(range(256)), ("not text",)),
+    "npz-pickled": ("timeseries.npz", _pickled, ("pickled objects",)),
+    "npz-truncated": ("timeseries.npz", lambda b: b[:len(b) // 2], ("not an npz archive",)),
+    "npz-empty": ("timeseries.npz", lambda b: b"", ("not an npz archive",)),
+    "npz-text": ("timeseries.npz", lambda b: b"hello", ("not an npz archive",)),
+    "npz-one-array": ("timeseries.npz", lambda b: _npy(np.zeros(3)), ("single array",)),
+    "npz-no-positions": ("timeseries.npz", _npz(positions=None), ("lacks positions",)),
+    "npz-positions-shape": ("timeseries.npz", _npz(positions=np.zeros((2, 3))), ("positions of shape (2, 3)",)),
+    "npz-t-text": ("timeseries.npz", _npz(t=np.array(["a"])), ("t of type <U1",)),
+    "npz-t-nan": ("timeseries.npz", _npz(t=np.full(6, np.nan)), ("t holding nan", "finite")),
+    "npz-link-i-range": ("timeseries.npz", lambda b: _npz(link_i=_links(b) + 99)(b), ("link_i outside [0, 10)",)),
+}
+
+
+def _npy(a: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.save(buf, a)
+    return buf.getvalue()
+
+
+def _links(data: bytes) -> np.ndarray:
+    with np.load(io.BytesIO(data)) as z:
+        return np.asarray(z["link_i"])
 
 
 CONFIG: dict[str, Case] = {
@@ -176,6 +256,11 @@ CONFIG: dict[str, Case] = {
     "report-file": (["report", "{inp}/binary.toml"], {}, ("{inp}/binary.toml", "file")),
     "report-missing": (["report", "{inp}/nosweep"], {}, ("{inp}/nosweep",)),
     "report-garbage-csv": (["report", "{inp}/garbage_sweep"], {}, ("{inp}/garbage_sweep/results.csv",)),
+    # tampered run folders (see TAMPERED): one line naming the file and the fault, nothing written
+    **{f"report-{k}": (["report", f"{{inp}}/tampered/{k}", "--html"], {}, (f"{{inp}}/tampered/{k}/{f}", *why))
+       for k, (f, _, why) in TAMPERED.items() if f != "timeseries.npz"},
+    **{f"export-{k}": (["export", f"{{inp}}/tampered/{k}", "--mcap"], {}, (f"{{inp}}/tampered/{k}/{f}", *why))
+       for k, (f, _, why) in TAMPERED.items()},
     "watch-run-id": (["watch", "a/b"], {}, ("RUN_ID", "'a/b'")),
     "watch-refresh": (["watch", "r", "--refresh", "0"], {}, ("--refresh", "0.0")),
     "watch-idle": (["watch", "r", "--idle-timeout", "-1"], {}, ("--idle-timeout", "-1.0")),
@@ -218,6 +303,11 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "broken.json5").write_text("{ mode: ")
     (d / "garbage_sweep").mkdir()
     (d / "garbage_sweep" / "results.csv").write_bytes(b"\xff\xfe\x00garbage")
+    real = d / "run"
+    assert main(["run", "--set", "sim.duration=0.05", "--quiet", "--no-figures", "--out", str(real)]) == 0
+    for name, (file, tamper, _) in TAMPERED.items():
+        shutil.copytree(real, d / "tampered" / name)
+        (d / "tampered" / name / file).write_bytes(tamper((real / file).read_bytes()))
     return d
 
 
@@ -249,6 +339,9 @@ def test_bad_input_is_one_line_and_exit_2(name: str, inputs: Path, tmp_path: Pat
     for needle in needles:
         assert _fill(needle, inputs, cwd / "out") in line, (needle, line)
     assert not any(cwd.iterdir()), sorted(p.name for p in cwd.iterdir())  # no output folder, nothing written
+    folder = Path(_fill(argv[1], inputs, cwd / "out")) if argv[0] in ("report", "export") else None
+    if folder is not None and folder.is_dir():  # nor into the folder read
+        assert not {"report.html", "run.mcap"} & set(os.listdir(folder))
 
 
 def test_enough_cases() -> None:

@@ -185,6 +185,21 @@ def test_the_formation_legend_is_readable_and_hides_no_agent(viz_run: Path, monk
     assert legend.get_window_extent().y1 <= fig.axes[0].get_window_extent().y0  # below the map
 
 
+def test_report_of_a_partial_snapshot(viz_run: Path, tmp_path: Path) -> None:
+    """A deployment's partial snapshot (the coordinator killed: no j_source, seed only in the
+    snapshot's keys) and hand-edited fault records missing their kind: the page shows dashes."""
+    d = tmp_path / "partial"
+    shutil.copytree(viz_run, d)
+    s = json.loads((d / "summary.json").read_text())
+    keep = {"seed", "complete", "sim_time_s", "transport", "wall_time_s", "n_agents"}
+    partial = {k: v for k, v in s.items() if k in keep} | {"complete": False, "partial": True}
+    partial["faults"] = {"injected": [{"start": 0.3}], "events": [{"t": 0.3}]}
+    (d / "summary.json").write_text(json.dumps(partial))
+    assert main(["report", str(d), "--html"]) == 0
+    text = (d / "report.html").read_text()
+    assert "J from – ·" in text and "INCOMPLETE" in text
+
+
 def test_report_of_a_run_folder_needs_html(viz_run: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["report", str(viz_run)]) == 2
     assert "is a run folder" in capsys.readouterr().err
