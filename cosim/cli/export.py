@@ -4,10 +4,11 @@ from its ``timeseries.npz``, ``summary.json`` and ``config.toml`` alone (nothing
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-from cosim.cli import viz
+from cosim.cli import errors, viz
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -21,18 +22,16 @@ def run(args: argparse.Namespace) -> int:
 
     err = Console(stderr=True)
     d = Path(args.run)
-    missing = [f for f in ("timeseries.npz", "summary.json") if not (d / f).is_file()]
+    # present (whatever they are: reading them checks them, a ConfigError naming the file)
+    missing = [f for f in ("timeseries.npz", "summary.json") if not os.path.lexists(d / f)]
     if missing:
-        err.print(f"[bold red]cosim export:[/] {str(d)!r} is not a run folder (no {', '.join(missing)})",
-                  highlight=False)
-        return 2
+        return errors.fail("cosim export", f"{str(d)!r} is not a run folder (no {', '.join(missing)})")
     if not (args.mcap or args.animate):
-        err.print("[bold red]cosim export:[/] nothing to export: give --mcap and/or --animate", highlight=False)
-        return 2
+        return errors.fail("cosim export", "nothing to export: give --mcap and/or --animate")
     if viz.refused(args, err, "cosim export"):
-        return 2
+        return errors.BAD_INPUT
     viz.write_files(d, args, err)
-    return 0
+    return errors.OK
 
 
 if __name__ == "__main__":  # pragma: no cover

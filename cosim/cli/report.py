@@ -103,12 +103,16 @@ def run(args: argparse.Namespace) -> int:
 
     err = Console(stderr=True)
     d = Path(args.dir)
+
+    def warn(message: str) -> None:  # a figure not embedded in report.html
+        errors.warning("cosim report", message)
+
     if viz.refused(args, err, "cosim report"):
         return errors.BAD_INPUT
     if html_report.is_run_folder(d):
         if not args.html:
             raise config.ConfigError(f"{str(d)!r} is a run folder: cosim report RUN --html")
-        err.print(f"wrote {html_report.write_run(d)}", highlight=False)
+        err.print(f"wrote {html_report.write_run(d, warn)}", highlight=False)
         return errors.OK
     if not d.is_dir():
         raise config.ConfigError(f"{str(d)!r} is not a sweep folder (" + ("a file" if d.exists() else "no such folder")
@@ -122,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
         err.print(f"{len(res.rows)} runs, {len(agg)} grid points: {d / 'aggregate.csv'}, "
                   f"{len(files)} figures in {d / 'figures'}")
     if args.html:
-        err.print(f"wrote {html_report.write_sweep(d, res, agg, metrics)}", highlight=False)
+        err.print(f"wrote {html_report.write_sweep(d, res, agg, metrics, warn)}", highlight=False)
     return 0
 
 

@@ -1,6 +1,9 @@
 """``report.html``: one self-contained page for a run folder or a sweep folder
 (``cosim report DIR --html``), rendered from the Jinja2 templates in ``cosim/outputs/templates``
-(autoescaped), with every figure embedded as a base64 PNG: nothing else is loaded.
+(autoescaped), with every figure embedded as a base64 PNG: nothing else is loaded. Only the
+folder's own PNG files are embedded (:func:`figure_files`: no symbolic link is followed, and a
+file must start with PNG's signature), so a link planted in a run folder cannot carry another
+file (``/etc/passwd``) into the page.
 
 A run: the summary table, the configuration, the figures, the packet accounting and the
 fault events. A sweep: the aggregate table, the sweep's settings, its figures, each run's
@@ -11,8 +14,10 @@ status and packet counters, and the fault events of its runs. Needs the ``viz`` 
 from __future__ import annotations
 
 import base64
+import errno
 import json
 import math
+import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,8 +31,9 @@ PACKET_KEYS = ("sent", "delivered", "lost", "rejected", "in_flight")
 
 
 def is_run_folder(d: Path) -> bool:
-    """A run's folder (``summary.json``), not a sweep's (``results.csv``)."""
-    return (d / "summary.json").is_file() and not (d / "results.csv").exists()
+    """A run's folder (``summary.json``, whatever it is: reading it checks it), not a sweep's
+    (``results.csv``)."""
+    return os.path.lexists(d / "summary.json") and not (d / "results.csv").exists()
 
 
 def fmt(v: Any) -> str:
@@ -43,13 +49,54 @@ def fmt(v: Any) -> str:
     return str(v)
 
 
-def figures(folder: Path, caption: Callable[[str], str | None]) -> list[dict[str, str]]:
-    """Every PNG in ``folder`` as ``{name, caption, src}`` (``name`` the file's, ``src`` a data
-    URI), the run's main figures first; ``caption(stem)`` says what it shows (else the stem,
-    its ``__`` read as ``·``)."""
-    files = sorted(folder.glob("*.png"), key=lambda p: (FIRST.index(p.stem) if p.stem in FIRST else len(FIRST), p.name))
-    return [{"name": p.name, "caption": caption(p.stem) or p.stem.replace("__", " · "),
-             "src": "data:image/png;base64," + base64.b64encode(p.read_bytes()).decode("ascii")} for p in files]
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"  #: the first bytes of every PNG file
+
+#: ``warn(message)``: told of each file of the figures folder that is not embedded (one line)
+Warn = Callable[[str], None]
+
+
+def figure_files(folder: Path, warn: Warn | None = None) -> dict[str, bytes]:
+    """The ``*.png`` files of ``folder`` (name -> bytes) that are what their name says:
+    regular files of the folder's own (a symbolic link, whether to a file in the run
+    folder or to ``/etc/passwd``, is never followed; the folder itself must not be one)
+    starting with PNG's signature. Each other ``*.png`` is left out, and ``warn`` told why."""
+    from cosim.outputs.run_folder import LINK_REFUSED, open_own, why_not_read
+
+    say = warn or (lambda m: None)
+    try:
+        dfd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_NOFOLLOW | os.O_CLOEXEC)
+    except FileNotFoundError:
+        return {}
+    except OSError as e:  # a link to a folder fails as ENOTDIR, not ELOOP
+        why = LINK_REFUSED if folder.is_symlink() else "is not a folder" if e.errno == errno.ENOTDIR else why_not_read(e)
+        say(f"no figures embedded from {str(folder)!r}: it {why}")
+        return {}
+    found: dict[str, bytes] = {}
+    try:
+        for name in sorted(n for n in os.listdir(dfd) if n.endswith(".png")):
+            try:
+                with open_own(name, dir_fd=dfd) as f:
+                    data = f.read()
+            except OSError as e:
+                say(f"{str(folder / name)!r} not embedded: it {why_not_read(e)}")
+                continue
+            if not data.startswith(PNG_SIGNATURE):
+                say(f"{str(folder / name)!r} not embedded: it is not a PNG image (no PNG signature)")
+                continue
+            found[name] = data
+    finally:
+        os.close(dfd)
+    return found
+
+
+def figures(folder: Path, caption: Callable[[str], str | None], warn: Warn | None = None) -> list[dict[str, str]]:
+    """Every PNG image of ``folder`` (:func:`figure_files`) as ``{name, caption, src}`` (``name``
+    the file's, ``src`` a data URI), the run's main figures first; ``caption(stem)`` says what
+    it shows (else the stem, its ``__`` read as ``·``)."""
+    files = figure_files(folder, warn)
+    order = sorted(files, key=lambda n: (FIRST.index(n[:-4]) if n[:-4] in FIRST else len(FIRST), n))
+    return [{"name": n, "caption": caption(n[:-4]) or n[:-4].replace("__", " · "),
+             "src": "data:image/png;base64," + base64.b64encode(files[n]).decode("ascii")} for n in order]
 
 
 def _env() -> Any:
@@ -97,8 +144,8 @@ def config_sections(cfg: Mapping[str, Any]) -> tuple[list[dict[str, Any]], list[
     return sections, [f for f in faults if isinstance(f, dict)] if isinstance(faults, list) else []
 
 
-def run_page(d: Path) -> str:
-    """The report page of run folder ``d``."""
+def run_page(d: Path, warn: Warn | None = None) -> str:
+    """The report page of run folder ``d`` (``warn``: told of each figure not embedded)."""
     from cosim.outputs.figures import CAPTIONS
     from cosim.outputs.run_folder import read_run
 
@@ -109,18 +156,20 @@ def run_page(d: Path) -> str:
     p = s.get("packets", {})
     f = s.get("faults", {})
     return render("run.html.j2", title=f"cosim run {d.name}", s=s, scalars=scalars, sections=sections,
-                  faults_cfg=faults_cfg, figures=figures(d / "figures", CAPTIONS.get), packets=packet_rows(p),
+                  faults_cfg=faults_cfg, figures=figures(d / "figures", CAPTIONS.get, warn), packets=packet_rows(p),
                   balance=balance(p), injected=f.get("injected", []), events=f.get("events", []))
 
 
-def write_run(d: str | Path) -> Path:
-    """``d/report.html`` for run folder ``d``."""
+def write_run(d: str | Path, warn: Warn | None = None) -> Path:
+    """``d/report.html`` for run folder ``d`` (see :func:`run_page`)."""
     d = Path(d)
-    return write_text(d / NAME, run_page(d))
+    return write_text(d / NAME, run_page(d, warn))
 
 
-def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequence[str]) -> str:
-    """The report page of sweep folder ``d`` (``res``, ``agg``: :func:`cosim.sweep.report`'s)."""
+def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequence[str],
+               warn: Warn | None = None) -> str:
+    """The report page of sweep folder ``d`` (``res``, ``agg``: :func:`cosim.sweep.report`'s;
+    ``warn``: told of each figure not embedded)."""
     from cosim import sweep
 
     present = set(sweep.measure_columns(res))
@@ -146,11 +195,12 @@ def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Seq
             events.append({"run": r["run"], **e})
     return render("sweep.html.j2", title=f"cosim sweep {d.name}", axes=res.axes, metrics=shown, table=table,
                   no_interval=sweep.NO_INTERVAL if plain else "", info=info, seeds=seeds,
-                  figures=figures(d / "figures", lambda stem: sweep.figure_caption(stem, res.axes)),
+                  figures=figures(d / "figures", lambda stem: sweep.figure_caption(stem, res.axes), warn),
                   packet_columns=[c.removeprefix("packets.") for c in pk], runs=runs, events=events)
 
 
-def write_sweep(d: str | Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequence[str]) -> Path:
-    """``d/report.html`` for sweep folder ``d``."""
+def write_sweep(d: str | Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequence[str],
+                warn: Warn | None = None) -> Path:
+    """``d/report.html`` for sweep folder ``d`` (see :func:`sweep_page`)."""
     d = Path(d)
-    return write_text(d / NAME, sweep_page(d, res, agg, metrics))
+    return write_text(d / NAME, sweep_page(d, res, agg, metrics, warn))

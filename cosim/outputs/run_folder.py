@@ -19,15 +19,18 @@ into a fallback folder when they cannot be written there (a full disk).
 
 from __future__ import annotations
 
+import errno
 import io
 import json
 import math
+import os
+import stat
 import time
 import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 
@@ -116,17 +119,49 @@ def _bad(path: Path, fault: str) -> ConfigError:
     return ConfigError(f"{str(path)!r} {fault}")
 
 
+LINK_REFUSED = "is a symbolic link: not followed (a run folder's files are its own)"
+
+
+class NotOwnFile(OSError):
+    """A run folder's entry that is not a regular file of its own (a folder, a FIFO, a device)."""
+
+
+def open_own(path: str | Path, dir_fd: int | None = None) -> IO[bytes]:
+    """``path`` (relative to the folder open as ``dir_fd``, if given) open for reading when it
+    is a regular file itself: a symbolic link is never followed (OSError ``ELOOP``), so a
+    run folder's link to a file elsewhere (``/etc/passwd``) is never read, and a FIFO or a
+    device is refused (:class:`NotOwnFile`) without waiting on it."""
+    fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, dir_fd=dir_fd)
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        raise NotOwnFile("is a folder, not a file" if stat.S_ISDIR(mode) else
+                         "is not a regular file (a FIFO, a socket or a device)")
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "rb")
+
+
+def why_not_read(e: OSError) -> str:
+    """What :func:`open_own` refused, in a few words."""
+    if isinstance(e, NotOwnFile):
+        return str(e)
+    if e.errno == errno.ELOOP:
+        return LINK_REFUSED
+    if isinstance(e, FileNotFoundError):
+        return "is missing"
+    return f"cannot be read: {e.strerror or e}"
+
+
 def _text(path: Path) -> str:
     try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise _bad(path, "is missing") from None
-    except IsADirectoryError:
-        raise _bad(path, "is a folder, not a file") from None
+        with open_own(path) as f:
+            data = f.read()
+    except OSError as e:
+        raise _bad(path, why_not_read(e)) from None
+    try:
+        return data.decode("utf-8")
     except UnicodeDecodeError:
         raise _bad(path, "is not text (UTF-8): a binary file?") from None
-    except OSError as e:
-        raise _bad(path, f"cannot be read: {e.strerror or e}") from None
 
 
 def _number(v: Any) -> bool:
@@ -170,7 +205,8 @@ def check_summary(s: Any, path: Path) -> dict[str, Any]:
 
 def read_run(d: str | Path) -> RunFolder:
     """The run folder ``d``'s ``summary.json`` (checked: :func:`check_summary`) and
-    ``config.toml`` (if any; valid TOML), or :class:`ConfigError` naming the file and
+    ``config.toml`` (if any; valid TOML), each a regular file of the folder's own (a
+    symbolic link is refused, never followed: :func:`open_own`), or :class:`ConfigError` naming the file and
     the fault (a command exits 2 on it: one line, nothing written)."""
     folder = Path(d)
     path = folder / "summary.json"
@@ -180,7 +216,7 @@ def read_run(d: str | Path) -> RunFolder:
         raise _bad(path, f"is not valid JSON: {e}") from None
     summary = check_summary(s, path)
     cfg_path = folder / "config.toml"
-    if not cfg_path.exists():
+    if not os.path.lexists(cfg_path):
         return RunFolder(folder, summary, None, None)
     text = _text(cfg_path)
     try:
@@ -193,26 +229,27 @@ def read_run(d: str | Path) -> RunFolder:
 def load_timeseries(path: str | Path) -> dict[str, np.ndarray]:
     """The arrays of a run's ``timeseries.npz``, checked (:func:`check_timeseries`); a file
     that cannot be read as one (truncated, not an npz, pickled objects, which are never
-    loaded) is :class:`ConfigError` naming it."""
+    loaded, a symbolic link, which is never followed) is :class:`ConfigError` naming it."""
     p = Path(path)
     try:
-        z = np.load(p, allow_pickle=False)
-    except FileNotFoundError:
-        raise _bad(p, "is missing") from None
-    except IsADirectoryError:
-        raise _bad(p, "is a folder, not a file") from None
-    except ValueError:  # numpy takes what is neither npy nor zip for a pickle, and refuses it
-        raise _bad(p, "is not an npz archive (another kind of file)") from None
-    except Exception as e:  # a damaged archive: zipfile and numpy's header parser raise many kinds
-        raise _bad(p, f"is not an npz archive (truncated?): {e}") from None
-    if not isinstance(z, np.lib.npyio.NpzFile):
-        raise _bad(p, "is a single array, not an npz archive of a run's time series")
-    try:
-        with z:
-            ts = {k: z[k] for k in z.files}
-    except Exception as e:  # a damaged member: zipfile, zlib and numpy's header parser raise many kinds
-        why = "holds pickled objects (never loaded)" if "allow_pickle" in str(e) else f"cannot be read: {e}"
-        raise _bad(p, why) from None
+        f = open_own(p)
+    except OSError as e:
+        raise _bad(p, why_not_read(e)) from None
+    with f:
+        try:
+            z = np.load(f, allow_pickle=False)
+        except ValueError:  # numpy takes what is neither npy nor zip for a pickle, and refuses it
+            raise _bad(p, "is not an npz archive (another kind of file)") from None
+        except Exception as e:  # a damaged archive: zipfile and numpy's header parser raise many kinds
+            raise _bad(p, f"is not an npz archive (truncated?): {e}") from None
+        if not isinstance(z, np.lib.npyio.NpzFile):
+            raise _bad(p, "is a single array, not an npz archive of a run's time series")
+        try:
+            with z:
+                ts = {k: z[k] for k in z.files}
+        except Exception as e:  # a damaged member: zipfile, zlib and numpy's header parser raise many kinds
+            why = "holds pickled objects (never loaded)" if "allow_pickle" in str(e) else f"cannot be read: {e}"
+            raise _bad(p, why) from None
     return check_timeseries(ts, p)
 
 

@@ -110,6 +110,15 @@ TAMPERED: dict[str, tuple[str, Callable[[bytes], bytes], tuple[str, ...]]] = {
 }
 
 
+#: a run folder with one file replaced by a symbolic link to a copy of it outside the folder
+#: (``*-link``: never followed), or by a FIFO (``*-fifo``: never waited on): name -> (file, what the line says)
+REPLACED: dict[str, tuple[str, str]] = {
+    **{f"{k}-link": (f, "symbolic link") for k, f in (("summary", "summary.json"), ("config", "config.toml"),
+                                                     ("npz", "timeseries.npz"))},
+    **{f"{k}-fifo": (f, "not a regular file") for k, f in (("summary", "summary.json"), ("npz", "timeseries.npz"))},
+}
+
+
 def _npy(a: np.ndarray) -> bytes:
     buf = io.BytesIO()
     np.save(buf, a)
@@ -256,11 +265,17 @@ CONFIG: dict[str, Case] = {
     "report-file": (["report", "{inp}/binary.toml"], {}, ("{inp}/binary.toml", "file")),
     "report-missing": (["report", "{inp}/nosweep"], {}, ("{inp}/nosweep",)),
     "report-garbage-csv": (["report", "{inp}/garbage_sweep"], {}, ("{inp}/garbage_sweep/results.csv",)),
+    "export-not-a-run-folder": (["export", "{inp}/folder", "--mcap"], {}, ("{inp}/folder", "not a run folder")),
+    "export-nothing": (["export", "{inp}/run"], {}, ("nothing to export", "--mcap")),
     # tampered run folders (see TAMPERED): one line naming the file and the fault, nothing written
     **{f"report-{k}": (["report", f"{{inp}}/tampered/{k}", "--html"], {}, (f"{{inp}}/tampered/{k}/{f}", *why))
        for k, (f, _, why) in TAMPERED.items() if f != "timeseries.npz"},
     **{f"export-{k}": (["export", f"{{inp}}/tampered/{k}", "--mcap"], {}, (f"{{inp}}/tampered/{k}/{f}", *why))
        for k, (f, _, why) in TAMPERED.items()},
+    **{f"report-{k}": (["report", f"{{inp}}/replaced/{k}", "--html"], {}, (f"{{inp}}/replaced/{k}/{f}", why))
+       for k, (f, why) in REPLACED.items() if f != "timeseries.npz"},
+    **{f"export-{k}": (["export", f"{{inp}}/replaced/{k}", "--mcap"], {}, (f"{{inp}}/replaced/{k}/{f}", why))
+       for k, (f, why) in REPLACED.items()},
     "watch-run-id": (["watch", "a/b"], {}, ("RUN_ID", "'a/b'")),
     "watch-refresh": (["watch", "r", "--refresh", "0"], {}, ("--refresh", "0.0")),
     "watch-idle": (["watch", "r", "--idle-timeout", "-1"], {}, ("--idle-timeout", "-1.0")),
@@ -308,6 +323,17 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     for name, (file, tamper, _) in TAMPERED.items():
         shutil.copytree(real, d / "tampered" / name)
         (d / "tampered" / name / file).write_bytes(tamper((real / file).read_bytes()))
+    for name, (file, _) in REPLACED.items():
+        folder = d / "replaced" / name
+        shutil.copytree(real, folder)
+        (folder / file).unlink()
+        if name.endswith("-link"):
+            outside = d / "outside" / name / file
+            outside.parent.mkdir(parents=True)
+            shutil.copyfile(real / file, outside)
+            (folder / file).symlink_to(outside)
+        else:
+            os.mkfifo(folder / file)
     return d
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import io
 import json
+import os
 import shutil
 import subprocess
 from html.parser import HTMLParser
@@ -183,6 +184,51 @@ def test_the_formation_legend_is_readable_and_hides_no_agent(viz_run: Path, monk
     assert min(t.get_fontsize() for t in legend.get_texts()) >= 9
     fig.canvas.draw()
     assert legend.get_window_extent().y1 <= fig.axes[0].get_window_extent().y0  # below the map
+
+
+def _embedded(html: Path) -> list[bytes]:
+    """The decoded bytes of every image embedded in the page."""
+    return [base64.b64decode(src.split(",", 1)[1]) for src in Page(html.read_text()).images]
+
+
+def test_report_embeds_no_file_from_outside_the_folder(viz_run: Path, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    """A symbolic link among the figures (to a file outside, to /etc/passwd, to a figure of the
+    folder itself) is not followed, a file named .png that is not a PNG image is not embedded,
+    nor a FIFO (not waited on): each is named in a warning, the real figures are embedded."""
+    d = tmp_path / "run"
+    shutil.copytree(viz_run, d)
+    secret = tmp_path / "secret.txt"
+    secret.write_bytes(b"SECRET-MARKER " * 50)
+    fig = d / "figures"
+    (fig / "zzz_leak.png").symlink_to(secret)
+    (fig / "zzz_passwd.png").symlink_to("/etc/passwd")
+    (fig / "zzz_inside.png").symlink_to(fig / "formation.png")
+    (fig / "zzz_text.png").write_bytes(b"SECRET-MARKER not an image")
+    os.mkfifo(fig / "zzz_fifo.png")
+    assert main(["report", str(d), "--html"]) == 0
+    err = capsys.readouterr().err
+    images = _embedded(d / "report.html")
+    assert len(images) == 3 and all(im.startswith(b"\x89PNG\r\n\x1a\n") for im in images)
+    assert not any(b"SECRET-MARKER" in im or b"root:" in im for im in images)
+    assert "SECRET-MARKER" not in (d / "report.html").read_text()
+    warnings = [ln for ln in err.splitlines() if ln.startswith("cosim report: warning:")]
+    for name, why in (("zzz_leak", "symbolic link"), ("zzz_passwd", "symbolic link"), ("zzz_inside", "symbolic link"),
+                      ("zzz_text", "not a PNG image"), ("zzz_fifo", "not a regular file")):
+        assert any(f"figures/{name}.png" in w and why in w for w in warnings), (name, err)
+
+
+def test_report_follows_no_linked_figures_folder(viz_run: Path, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """``figures`` itself a link to a folder elsewhere: nothing of it is embedded."""
+    d = tmp_path / "run"
+    shutil.copytree(viz_run, d, ignore=shutil.ignore_patterns("figures"))
+    (d / "figures").symlink_to(viz_run / "figures")
+    assert main(["report", str(d), "--html"]) == 0
+    assert _embedded(d / "report.html") == []
+    (line,) = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln]
+    assert line == (f"cosim report: warning: no figures embedded from {str(d / 'figures')!r}: it is a symbolic "
+                    "link: not followed (a run folder's files are its own)"), line
 
 
 def test_report_of_a_partial_snapshot(viz_run: Path, tmp_path: Path) -> None:
