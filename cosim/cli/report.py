@@ -117,6 +117,9 @@ def run(args: argparse.Namespace) -> int:
     if not d.is_dir():
         raise config.ConfigError(f"{str(d)!r} is not a sweep folder (" + ("a file" if d.exists() else "no such folder")
                                  + "): give the folder that holds results.csv")
+    refused = sweep.linked_folder(d)  # its figures are written there, its runs' fault events read
+    if refused is not None:
+        raise config.ConfigError(f"{refused}: remove it, then report")
     metrics = _metrics(d, args.metric)
     if args.metric:  # ConfigError: exit 2
         sweep.check_metrics(args.metric, present=sweep.measure_columns(sweep.read_results(d / "results.csv")))

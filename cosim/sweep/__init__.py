@@ -62,7 +62,7 @@ from cosim.sweep.execute import (  # noqa: F401
 )
 from cosim.sweep.figures import caption as figure_caption  # noqa: F401
 from cosim.sweep.figures import draw_figures
-from cosim.sweep.folder import check_folder, recorded_runs  # noqa: F401
+from cosim.sweep.folder import check_folder, linked_folder, recorded_runs  # noqa: F401
 from cosim.sweep.grid import (  # noqa: F401
     SWEEP_KEYS,
     Axis,

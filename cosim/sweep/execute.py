@@ -19,7 +19,7 @@ from typing import Any
 from cosim.outputs.io import write_text
 from cosim.sweep.grid import Cfg
 from cosim.sweep.measures import extra_measures
-from cosim.sweep.plan import RunSpec, SweepPlan, is_complete, run_state
+from cosim.sweep.plan import RunSpec, SweepPlan, is_complete, linked, run_state
 
 _STOP: Any = None  #: a worker's stop event (set by the sweep on Ctrl-C), see _init_worker
 
@@ -85,6 +85,7 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
     t0 = time.perf_counter()
     try:
         if d is not None:
+            _check_own(d)
             d.mkdir(parents=True, exist_ok=True)
             (d / "error.txt").unlink(missing_ok=True)
             write_text(d / ".started", f"{os.getpid()}\n")
@@ -97,6 +98,7 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
         status = "ok" if result.summary.get("complete") else "interrupted"
         out: dict[str, Any] = {"name": name, "status": status, "error": None}
         if d is not None:
+            _check_own(d)
             write_run_folder(d, result.cfg, result.summary, result.timeseries, extra, task.get("figures", False))
         else:
             out.update(summary=result.summary, timeseries=result.timeseries, extra=extra)
@@ -109,10 +111,24 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+class LinkedRunFolder(OSError):
+    """A run's folder (or its ``runs/``, or its ``figures/``) turned into a symbolic link: never written through."""
+
+
+def _check_own(d: Path) -> None:
+    """Raise :class:`LinkedRunFolder` when run folder ``d`` (``SWEEP/runs/NAME``), its
+    ``figures/`` or ``runs/`` is a symbolic link (:func:`cosim.sweep.plan.linked`), which
+    the sweep refuses before it starts and which may have been made since."""
+    link = linked(d.parent.parent, d / "figures")
+    if link is not None:
+        raise LinkedRunFolder(f"{link} is a symbolic link (to {os.readlink(link)}): not written through")
+
+
 def _note_error(d: Path, text: str) -> None:
     """``d/error.txt`` holding ``text``, if it can be written (on a full disk it cannot:
-    the outcome carries the error to results.csv all the same)."""
+    the outcome carries the error to results.csv all the same; nor through a link)."""
     try:
+        _check_own(d)
         d.mkdir(parents=True, exist_ok=True)
         write_text(d / "error.txt", text)
         (d / ".started").unlink(missing_ok=True)
@@ -367,8 +383,9 @@ def _run_dask(plan: SweepPlan, todo: list[RunSpec], address: str, figures: bool,
                     _note_error(d, res["error"])
                 else:
                     try:
+                        _check_own(d)
                         write_run_folder(d, spec.cfg, res["summary"], res["timeseries"], res["extra"], figures)
-                    except OSError:  # a full disk: failed, like a worker's run that cannot be written
+                    except OSError:  # a full disk, a link: failed, like a worker's run that cannot be written
                         res = {**res, "status": "failed", "error": traceback.format_exc()}
                         _note_error(d, res["error"])
                 _record(stats, _outcome(res), on_outcome)

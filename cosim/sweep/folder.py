@@ -5,10 +5,11 @@ resume), or with ``--extend`` one that only adds runs."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from cosim.config.errors import ConfigError
-from cosim.sweep.plan import SweepPlan
+from cosim.sweep.plan import SweepPlan, first_link
 from cosim.sweep.results import read_results
 
 
@@ -31,11 +32,24 @@ def recorded_runs(d: Path) -> set[str] | None:
     return found
 
 
+def linked_folder(d: Path) -> str | None:
+    """None when sweep folder ``d`` holds no symbolic link (:func:`cosim.sweep.plan.first_link`),
+    else the one line saying which (a run folder replaced by a link to another folder would
+    be read and written through; so would ``figures/``)."""
+    link = first_link(d)
+    if link is None:
+        return None
+    return (f"sweep folder {d} holds a symbolic link, {link.relative_to(d)} (to {os.readlink(link)}): a sweep "
+            f"reads and writes only its own files, never through a link")
+
+
 def check_folder(plan: SweepPlan, extend: bool = False) -> str | None:
     """None when the sweep ``plan`` may write into its folder: missing or empty, or
     holding this same sweep (the same runs: a resume), or with ``extend`` a sweep
-    all of whose runs are in ``plan`` (more seeds or grid values: they are kept).
-    Otherwise why not, in one line saying what to do instead."""
+    all of whose runs are in ``plan`` (more seeds or grid values: they are kept), and
+    holding no symbolic link (:func:`cosim.sweep.plan.first_link`: a run folder replaced by a
+    link to another folder would be written through). Otherwise why not, in one line saying
+    what to do instead."""
     from cosim.outputs.outdir import contents
 
     d = plan.out
@@ -43,6 +57,9 @@ def check_folder(plan: SweepPlan, extend: bool = False) -> str | None:
         return f"sweep folder {d} exists and is not a folder"
     if not contents(d):
         return None
+    refused = linked_folder(d)
+    if refused is not None:
+        return f"{refused}: remove it (a run it held is run again) or choose another --out"
     old = recorded_runs(d)
     if old is None:
         return f"{d} is not empty and holds no sweep (no sweep.json): choose another --out for this sweep"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import os
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -45,6 +46,27 @@ class SweepPlan:
     def points(self) -> list[tuple[tuple[str, Any], ...]]:
         """The grid points in grid order (the last axis varying fastest)."""
         return _points(self.axes)
+
+
+def linked(root: Path, d: Path) -> Path | None:
+    """The first of ``d`` and its parents below ``root`` (``d`` is ``root/...``) that is a
+    symbolic link, or None: a sweep never reads or writes a run through one, which could
+    lead out of its folder."""
+    p = d
+    while p != root and p != p.parent:
+        if p.is_symlink():
+            return p
+        p = p.parent
+    return None
+
+
+def first_link(root: Path) -> Path | None:
+    """The first symbolic link found under folder ``root`` (not following any), or None."""
+    for top, dirs, files in os.walk(root):
+        for name in sorted([*dirs, *files]):
+            if os.path.islink(os.path.join(top, name)):
+                return Path(top) / name
+    return None
 
 
 def _points(axes: Sequence[Axis]) -> list[tuple[tuple[str, Any], ...]]:

@@ -262,6 +262,11 @@ CONFIG: dict[str, Case] = {
     "sweep-jobs-0": (["sweep", "--jobs", "0", "--out", "{out}"], {}, ("--jobs", "0")),
     "sweep-file-binary": (["sweep", "{inp}/binary.toml", "--out", "{out}"], {}, ("{inp}/binary.toml",)),
     "sweep-file-grid": (["sweep", "{inp}/sweep_bad.toml", "--out", "{out}"], {}, ("radio.extra_loss", "2")),
+    "sweep-linked-run": (["sweep", "--seeds", "1", "--out", "{inp}/linked_sweep"], {},
+                         ("{inp}/linked_sweep", "runs/base__seed=1", "(to {inp}/folder)", "symbolic link")),
+    "sweep-linked-figures": (["sweep", "--seeds", "1", "--out", "{inp}/linked_figures"], {},
+                             ("{inp}/linked_figures", "figures (to {inp}/folder)", "symbolic link")),
+    "report-linked-sweep": (["report", "{inp}/linked_sweep"], {}, ("{inp}/linked_sweep", "symbolic link")),
     "report-file": (["report", "{inp}/binary.toml"], {}, ("{inp}/binary.toml", "file")),
     "report-missing": (["report", "{inp}/nosweep"], {}, ("{inp}/nosweep",)),
     "report-garbage-csv": (["report", "{inp}/garbage_sweep"], {}, ("{inp}/garbage_sweep/results.csv",)),
@@ -318,6 +323,10 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     (d / "broken.json5").write_text("{ mode: ")
     (d / "garbage_sweep").mkdir()
     (d / "garbage_sweep" / "results.csv").write_bytes(b"\xff\xfe\x00garbage")
+    for name, link in (("linked_sweep", "runs/base__seed=1__0123456789"), ("linked_figures", "figures")):
+        (d / name / link).parent.mkdir(parents=True, exist_ok=True)
+        (d / name / "sweep.json").write_text("{}\n")
+        (d / name / link).symlink_to(d / "folder", target_is_directory=True)
     real = d / "run"
     assert main(["run", "--set", "sim.duration=0.05", "--quiet", "--no-figures", "--out", str(real)]) == 0
     for name, (file, tamper, _) in TAMPERED.items():

@@ -596,3 +596,50 @@ def test_no_caption_for_a_table_of_dashes() -> None:
     out = io.StringIO()
     print_aggregate(res, agg, ["convergence_time_s"], Console(file=out, width=80, color_system=None))
     assert "– (n=0)" in out.getvalue() and sweep.NO_INTERVAL not in " ".join(out.getvalue().split())
+
+
+def _tree(d: Path) -> dict[str, bytes]:
+    """Every file under ``d`` (not following links) and its bytes."""
+    return {str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file() and not p.is_symlink()}
+
+
+@pytest.mark.parametrize("what", ["a run", "runs", "figures"])
+def test_a_sweep_never_writes_through_a_link(tmp_path: Path, capsys: pytest.CaptureFixture[str], what: str) -> None:
+    """A run folder (or runs/, or figures/) replaced by a link to another folder: the resume
+    (and cosim report) is refused with one line naming it, and nothing is written there or in
+    the sweep folder."""
+    out = tmp_path / "sw"
+    args = ["sweep", *SHORT, "--grid", "radio.latency_ms=0,10", "--seeds", "1", "--jobs", "1",
+            "--out", str(out), "--quiet"]
+    assert main(args) == 0
+    _, rows = rows_of(out / "results.csv")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "config.toml").write_text("mine = true\n")
+    (elsewhere / "summary.json").write_text('{"mine": true}\n')
+    replaced = {"a run": out / "runs" / rows[0]["run"], "runs": out / "runs", "figures": out / "figures"}[what]
+    shutil.rmtree(replaced)
+    replaced.symlink_to(elsewhere, target_is_directory=True)
+    mine, before = _tree(elsewhere), _tree(out)
+    capsys.readouterr()
+    for argv in (args, ["report", str(out), "--html"]):
+        assert main(argv) == 2
+        line = one_line(capsys.readouterr().err)
+        assert f"{replaced.relative_to(out)} (to {elsewhere})" in line and "symbolic link" in line, line
+        assert _tree(elsewhere) == mine and _tree(out) == before
+
+
+def test_a_run_folder_linked_during_the_sweep_is_not_written_through(tmp_path: Path) -> None:
+    """The worker checks again before it writes (a link made after the sweep's check): the run
+    fails, naming the link, and the folder it leads to is left as it was."""
+    from cosim.sweep.execute import execute
+
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "summary.json").write_text('{"mine": true}\n')
+    d = tmp_path / "sw" / "runs" / "r"
+    d.parent.mkdir(parents=True)
+    d.symlink_to(elsewhere, target_is_directory=True)
+    res = execute({"name": "r", "cfg": config.resolve({}, ["sim.duration=0.05"]), "dir": str(d), "figures": False})
+    assert res["status"] == "failed" and f"{d} is a symbolic link (to {elsewhere}): not written through" in res["error"]
+    assert [p.name for p in elsewhere.iterdir()] == ["summary.json"]
