@@ -19,7 +19,7 @@ from typing import Any
 from cosim.outputs.io import write_text
 from cosim.sweep.grid import Cfg
 from cosim.sweep.measures import extra_measures
-from cosim.sweep.plan import RunSpec, SweepPlan, is_complete, run_state
+from cosim.sweep.plan import RunSpec, SweepPlan, is_complete, linked, run_state
 
 _STOP: Any = None  #: a worker's stop event (set by the sweep on Ctrl-C), see _init_worker
 
@@ -83,11 +83,12 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
         return {"name": name, "status": "cancelled", "error": None, "wall_s": 0.0}
     d = Path(task["dir"]) if task.get("dir") else None
     t0 = time.perf_counter()
-    if d is not None:
-        d.mkdir(parents=True, exist_ok=True)
-        (d / "error.txt").unlink(missing_ok=True)
-        write_text(d / ".started", f"{os.getpid()}\n")
     try:
+        if d is not None:
+            _check_own(d)
+            d.mkdir(parents=True, exist_ok=True)
+            (d / "error.txt").unlink(missing_ok=True)
+            write_text(d / ".started", f"{os.getpid()}\n")
         sim = Simulation(task["cfg"])
         try:
             result = sim.run()
@@ -97,16 +98,42 @@ def execute(task: dict[str, Any]) -> dict[str, Any]:
         status = "ok" if result.summary.get("complete") else "interrupted"
         out: dict[str, Any] = {"name": name, "status": status, "error": None}
         if d is not None:
+            _check_own(d)
             write_run_folder(d, result.cfg, result.summary, result.timeseries, extra, task.get("figures", False))
         else:
             out.update(summary=result.summary, timeseries=result.timeseries, extra=extra)
-    except Exception:
+    except Exception:  # the run failed, or its folder cannot be written (a full disk): recorded, the sweep goes on
         tb = traceback.format_exc()
         if d is not None:
-            write_text(d / "error.txt", tb)
+            _note_error(d, tb)
         out = {"name": name, "status": "failed", "error": tb}
     out["wall_s"] = time.perf_counter() - t0
     return out
+
+
+class LinkedRunFolder(OSError):
+    """A run's folder (or its ``runs/``, or its ``figures/``) turned into a symbolic link: never written through."""
+
+
+def _check_own(d: Path) -> None:
+    """Raise :class:`LinkedRunFolder` when run folder ``d`` (``SWEEP/runs/NAME``), its
+    ``figures/`` or ``runs/`` is a symbolic link (:func:`cosim.sweep.plan.linked`), which
+    the sweep refuses before it starts and which may have been made since."""
+    link = linked(d.parent.parent, d / "figures")
+    if link is not None:
+        raise LinkedRunFolder(f"{link} is a symbolic link (to {os.readlink(link)}): not written through")
+
+
+def _note_error(d: Path, text: str) -> None:
+    """``d/error.txt`` holding ``text``, if it can be written (on a full disk it cannot:
+    the outcome carries the error to results.csv all the same; nor through a link)."""
+    try:
+        _check_own(d)
+        d.mkdir(parents=True, exist_ok=True)
+        write_text(d / "error.txt", text)
+        (d / ".started").unlink(missing_ok=True)
+    except OSError:
+        pass
 
 
 def write_run_folder(d: Path, cfg: Cfg, summary: dict[str, Any], ts: dict[str, Any],
@@ -157,10 +184,7 @@ def _record(stats: Stats, o: Outcome, on_outcome: OnOutcome | None) -> None:
 
 
 def _crash(plan: SweepPlan, spec: RunSpec, msg: str) -> Outcome:
-    d = plan.run_dir(spec)
-    d.mkdir(parents=True, exist_ok=True)
-    write_text(d / "error.txt", f"crashed: {msg}\n")
-    (d / ".started").unlink(missing_ok=True)
+    _note_error(plan.run_dir(spec), f"crashed: {msg}\n")
     return Outcome(spec.name, "crashed", msg)
 
 
@@ -355,11 +379,15 @@ def _run_dask(plan: SweepPlan, todo: list[RunSpec], address: str, figures: bool,
                 except Exception as e:  # KilledWorker, a lost connection
                     _record(stats, _crash(plan, spec, f"{type(e).__name__}: {e}"), on_outcome)
                     continue
-                d.mkdir(parents=True, exist_ok=True)
                 if res["status"] == "failed":
-                    write_text(d / "error.txt", res["error"])
+                    _note_error(d, res["error"])
                 else:
-                    write_run_folder(d, spec.cfg, res["summary"], res["timeseries"], res["extra"], figures)
+                    try:
+                        _check_own(d)
+                        write_run_folder(d, spec.cfg, res["summary"], res["timeseries"], res["extra"], figures)
+                    except OSError:  # a full disk, a link: failed, like a worker's run that cannot be written
+                        res = {**res, "status": "failed", "error": traceback.format_exc()}
+                        _note_error(d, res["error"])
                 _record(stats, _outcome(res), on_outcome)
         except KeyboardInterrupt:
             for f in futs:
