@@ -73,15 +73,19 @@ def _command(name: str, out: Path, env: dict[str, str], cwd: Path) -> tuple[int,
     return ended[0]
 
 
-@pytest.mark.parametrize("command", ["run", "deploy", "coordinator"])
+@pytest.mark.parametrize(("command", "kib"), [("run", DISK_KIB), ("deploy", DISK_KIB), ("coordinator", DISK_KIB),
+                                             ("deploy", 20)])
 def test_a_finished_run_on_a_full_disk_goes_to_a_fallback_folder(
-        command: str, small_disk: Callable[[int], Path], tmp_path: Path) -> None:
-    out = small_disk(DISK_KIB) / "o"
+        command: str, kib: int, small_disk: Callable[[int], Path], tmp_path: Path) -> None:
+    """20 KiB do not even hold a deployment's partial snapshot: the run goes on without it."""
+    out = small_disk(kib) / "o"
     tmp = tmp_path / "tmp"
     code, err = _command(command, out, _env(tmp), tmp_path)
     assert "Traceback" not in err, err
     assert code == 1, err
-    (line,) = err.splitlines()
+    *before, line = err.splitlines()
+    # before it only what a deployment prints to paste, even when --quiet: nothing about the disk
+    assert not any("space" in b or "partial" in b for b in before), before
     (fallback,) = tmp.iterdir()
     assert line == (f"cosim {command}: could not write the outputs to {out} (No space left on device); "
                     f"they are in {fallback} instead"), line

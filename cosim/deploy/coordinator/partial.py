@@ -4,6 +4,7 @@ processes' statuses as a time series, a summary marked incomplete), written atom
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -66,26 +67,34 @@ class Partial(State):
     def partial_due(self, now: float) -> bool:
         """Whether the partial outputs are to be rewritten at ``now`` (``time.perf_counter()``)."""
         every = PARTIAL_S if self.realtime is None else PARTIAL_REALTIME_S
-        return self.out is not None and now - self._partial_at > every
+        return self.out is not None and not self._partial_failed and now - self._partial_at > every
 
     def write_partial(self) -> None:
         """Write ``config.toml``, ``summary.json`` (``complete: false``, ``partial: true``)
         and ``timeseries.npz`` (see :meth:`partial_series`) into :attr:`out`, each
         atomically, so that a coordinator killed at any moment leaves readable outputs
         marked incomplete; the run's own outputs replace them at its end."""
+        if self.out is None or self._partial_failed:
+            return
+        self._partial_at = time.perf_counter()
+        try:
+            self._write_partial(self.out)
+        except OSError as e:  # a full disk, say: the run goes on, its outputs fall back at the end
+            self._partial_failed = True
+            self.log(f"coordinator: could not write the partial outputs to {self.out} ({e.strerror or e}); "
+                     f"the run goes on without them")
+
+    def _write_partial(self, out: Path) -> None:
         from cosim.outputs.io import write_json, write_text
         from cosim.outputs.run_folder import write_timeseries
 
-        if self.out is None:
-            return
-        self._partial_at = time.perf_counter()
         seed = int(self.cfg["run"]["seed"])
-        if not (self.out / "config.toml").exists():
-            write_text(self.out / "config.toml", config.dumps(self.cfg))
+        if not (out / "config.toml").exists():
+            write_text(out / "config.toml", config.dumps(self.cfg))
         ts = self.partial_series()
-        write_timeseries(self.out / "timeseries.npz", ts, seed)
+        write_timeseries(out / "timeseries.npz", ts, seed)
         tick = self._progress_tick()
-        write_json(self.out / "summary.json", {
+        write_json(out / "summary.json", {
             "seed": seed, "complete": False, "partial": True, "n_agents": self.n,
             "incomplete_reason": "written while the run went on: the coordinator did not finish it",
             "sim_time_s": tick * self.dt, "transport": "zenoh-deploy",

@@ -128,6 +128,7 @@ class State:
         self._proc_of = np.full(self.n, -1, dtype=np.int64)
         self._samples: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> agent -> its state in a status
         self._partial_at = 0.0
+        self._partial_failed = False  #: writing them failed once (a full disk): not tried again
         self._cpu_s: float | None = None  #: the coordinator's CPU time over the windows (s)
         self._warned: set[int] = set()  #: processes said to be too slow for real time
         self._reset_windows()
