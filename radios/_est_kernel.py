@@ -276,39 +276,32 @@ EPOCH = 4294967296.0
 @jit_inline
 def _observe(row: np.ndarray, win: np.ndarray, ep: np.ndarray, new: bool, seq: float,
              t_send: float, snr_db: float) -> int:
-    """The body of :func:`observe_packet_snr` and :func:`observe_packet`."""
+    """The body of :func:`observe_packet_snr` and :func:`observe_packet`. It takes the
+    packet's sample in one place: every call of :func:`_sample` is inlined with every
+    estimator's update, a copy that takes numba a second to compile. The beacons missed in
+    a gap are :func:`_missed_until`'s, each at its share of the time since the last one."""
     if not new and math.floor(seq / EPOCH) > math.floor(row[LAST_SEQ] / EPOCH):
         new = True
+    arrival = IN_ORDER
     if new:
-        row[LAST_SEQ] = seq
-        row[LAST_T] = t_send
-        row[ACCOUNTED] = seq
-        row[RECEIVED] = 1.0
+        row[RECEIVED] = 0.0
         row[MISSED] = 0.0
         est_reset(row, ep)
-        _sample(row, win, ep, 1.0, snr_db, t_send)
-        return NEW_LINK
-    if seq <= row[ACCOUNTED]:
+        arrival = NEW_LINK
+    elif seq <= row[ACCOUNTED]:
         if seq > row[LAST_SEQ]:  # counted missed for silence, but it came after all
             row[LAST_SEQ] = seq
             row[LAST_T] = t_send
         return STALE
-    gap = seq - row[ACCOUNTED] - 1.0
-    if gap > 0:
-        s0 = row[LAST_SEQ]
-        t0 = row[LAST_T]
-        step = (t_send - t0) / (seq - s0)
-        k = row[ACCOUNTED] + 1.0
-        while k < seq:
-            _sample(row, win, ep, 0.0, math.nan, t0 + step * (k - s0))
-            k += 1.0
-        row[MISSED] += gap
+    elif seq - row[ACCOUNTED] > 1.0:
+        _missed_until(row, win, ep, seq - 1.0, (t_send - row[LAST_T]) / (seq - row[LAST_SEQ]))
+        arrival = AFTER_GAP
     _sample(row, win, ep, 1.0, snr_db, t_send)
     row[RECEIVED] += 1.0
     row[LAST_SEQ] = seq
     row[LAST_T] = t_send
     row[ACCOUNTED] = seq
-    return AFTER_GAP if gap > 0 else IN_ORDER
+    return arrival
 
 
 @jit

@@ -154,21 +154,34 @@ def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, d
 def by_receiver(rec: np.ndarray, order: np.ndarray, ids: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int:
     """``order``: the stable argsort of ``rec`` (as ``np.argsort(rec, kind="stable")``);
     ``ids[i]``, ``[lo[i], hi[i])``: each receiver and its run in that order, by
-    increasing receiver. Returns how many receivers."""
-    o = np.argsort(rec, kind="mergesort")
-    k = -1
-    for j in range(o.shape[0]):
-        order[j] = o[j]
-        r = rec[o[j]]
-        if k < 0 or r != ids[k]:
-            if k >= 0:
-                hi[k] = j
+    increasing receiver. Returns how many receivers. A counting sort: receivers are
+    agent ids, a short range (and numba compiles NumPy's sorts in a second)."""
+    m = rec.shape[0]
+    if m == 0:
+        return 0
+    low = rec[0]
+    top = rec[0]
+    for j in range(m):
+        low = min(low, rec[j])
+        top = max(top, rec[j])
+    at = np.zeros(top - low + 1, dtype=np.int64)  # per receiver: its count, then the next place of its run
+    for j in range(m):
+        at[rec[j] - low] += 1
+    k = 0
+    start = 0
+    for v in range(top - low + 1):
+        if at[v]:
+            ids[k] = v + low
+            lo[k] = start
+            start += at[v]
+            hi[k] = start
+            at[v] = lo[k]
             k += 1
-            ids[k] = r
-            lo[k] = j
-    if k >= 0:
-        hi[k] = o.shape[0]
-    return k + 1
+    for j in range(m):
+        v = rec[j] - low
+        order[at[v]] = j
+        at[v] += 1
+    return k
 
 
 @jit
@@ -227,7 +240,8 @@ def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr
         if k < j:
             out_r[k] = out_r[j]
             out_t[k] = out_t[j]
-            out_rows[k, :] = out_rows[j, :]
+            for c in range(out_rows.shape[1]):  # not a slice: that compiles numba's shape checks, a second
+                out_rows[k, c] = out_rows[j, c]
         k += 1
     return k
 

@@ -336,6 +336,9 @@ class Medium:
         m, nc = rows.shape[0], candidates.size
         if at is None:
             positions, at = positions.reshape(1, nc, 2), self._zeros(m)
+        # one layout for every caller (a process's window is C-contiguous, the in-process state's
+        # columns are not): numba compiles the kernel once per layout, seconds each
+        positions = np.ascontiguousarray(positions)
         pb, pr, pd = self._no_pairs
         size = m * nc
         if nc > GRID_MIN:  # the pairs first, through the grid of cells

@@ -1,16 +1,20 @@
 """The kernel's glue made cheap, against what it replaced: a re-armed Tick keeps SimPy's
 order of events as new event objects would; the recorder's columns computed for all
 samples at once equal those computed sample by sample (:func:`snapshot`); the delivery
-ring filed and opened in one step equals add, then open."""
+ring filed and opened in one step equals add, then open; its grouping by receiver (a
+counting sort) is NumPy's stable argsort."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 import simpy
+from hypothesis import given
+from hypothesis import strategies as st
 from simpy.core import NORMAL, URGENT
 
 from cosim import config
+from cosim.net import _medium_kernel as MK
 from cosim.net.transport import DeliveryRing
 from cosim.sim.agent import Tick
 from cosim.sim.kernel import Simulation
@@ -96,3 +100,15 @@ def test_file_and_open_equals_add_then_open() -> None:
                 assert np.array_equal(a.take(r), b.take(r))
         assert (a.untaken, len(a), a.open_count()) == (b.untaken, len(b), b.open_count())
     assert a.untaken > 0
+
+
+@given(st.lists(st.integers(-3, 40), max_size=60))
+def test_grouping_by_receiver_is_the_stable_argsort(receivers: list[int]) -> None:
+    rec = np.array(receivers, dtype=np.int64)
+    order, ids, lo, hi = np.full((4, rec.size), -1, dtype=np.int64)
+    m = MK.by_receiver(rec, order, ids, lo, hi)
+    want = np.argsort(rec, kind="stable")
+    groups = np.unique(rec)
+    assert np.array_equal(order, want) and m == groups.size and np.array_equal(ids[:m], groups)
+    assert np.array_equal(lo[:m], np.searchsorted(rec[want], groups, "left"))
+    assert np.array_equal(hi[:m], np.searchsorted(rec[want], groups, "right"))
