@@ -23,7 +23,7 @@ import numpy as np
 from cosim.sim.kernel import Result, Simulation
 
 #: summary keys that measure the machine, not the model
-WALL_KEYS = frozenset({"wall_time_s", "rtf", "transport", "deploy", "realtime"})
+WALL_KEYS = frozenset({"wall_time_s", "rtf", "compile_s", "transport", "deploy", "realtime"})
 
 
 @dataclass

@@ -1,5 +1,6 @@
 """The radio's compiled building blocks that other packages may call, also from
-their own compiled code (numba): the project's :func:`jit` decorator, the
+their own compiled code (numba): the project's :func:`jit` decorator (and what a first
+call compiles, :func:`pending`; the time spent and progress, :func:`compiling`), the
 per-pair decision (with the loss models with memory: :func:`decide_link`), the loss causes, the
 sequence numbers per life (EPOCH), and the outage
 observer of one link with its estimators (:mod:`radios.observer` and
@@ -19,7 +20,15 @@ from radios._est_kernel import (
     report_bin_db,
     truncated_mean,
 )
-from radios._jit import HAVE_NUMBA, jit, jit_inline
+from radios._jit import (
+    HAVE_NUMBA,
+    CompileProgress,
+    compile_seconds,
+    compiling,
+    jit,
+    jit_inline,
+    pending,
+)
 from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair, quantise_db, snr_link
 
 __all__ = [
@@ -28,7 +37,10 @@ __all__ = [
     "EPOCH",
     "HAVE_NUMBA",
     "ROW",
+    "CompileProgress",
     "censored_mle",
+    "compile_seconds",
+    "compiling",
     "decide_link",
     "decide_pair",
     "est_value",
@@ -37,6 +49,7 @@ __all__ = [
     "observe_packet",
     "observe_packet_snr",
     "observe_silence",
+    "pending",
     "quantise_db",
     "report_bin_db",
     "snr_link",

@@ -78,6 +78,7 @@ def _deploy(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], dep: Any, 
             spec: zsession.SessionSpec, err: Any) -> int:
     """Run the deployment ``dep`` with its outputs in the claimed folder ``out``."""
     from cosim.cli import errors
+    from cosim.cli.compiling import Compiling
     from cosim.deploy.coordinator import Interrupted
     from cosim.deploy.protocol import DeployError
     from cosim.net.zsession import SessionError
@@ -96,8 +97,13 @@ def _deploy(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], dep: Any, 
                              else f"connected to {', '.join(spec.connect)}")
                     err.print(f"run id [bold]{dep.run_id}[/], coordinator (in this process) {where}, "
                               f"{args.processes} agent process(es): {dep.assignment}", highlight=False)
-                with dep:
+                try:
+                    with Compiling("cosim deploy", err, quiet=args.quiet) as shown:
+                        dep.on_compile = shown  # the zygote's kernels
+                        dep.start()
                     result = dep.run()
+                finally:
+                    dep.close()
                 code = finish(result, args, err)
                 viz.write_files(args.out, args, err, result)
     except (DeployError, SessionError) as e:
@@ -132,7 +138,8 @@ def _spec(args: argparse.Namespace) -> zsession.SessionSpec:
 
 
 class _progress:
-    """A rich progress bar as a (tick, total, wall) callback, or None with --quiet."""
+    """A rich progress bar as a (tick, total, wall) callback, or None with --quiet; the bar
+    starts at the first tick (after the kernels compiled, which has its own)."""
 
     def __init__(self, args: argparse.Namespace, console: Any, dt: float) -> None:
         self.args = args
@@ -145,20 +152,22 @@ class _progress:
             return None
         from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
-        self.bar = Progress(TextColumn("[bold]cosim deploy[/]"), BarColumn(),
-                            TextColumn("{task.fields[simt]:>7.2f} s sim"),
-                            TextColumn("RTF {task.fields[rtf]:>6.2f}"), TimeRemainingColumn(),
-                            console=self.console)
-        self.bar.__enter__()
-        task = self.bar.add_task("deploy", total=1, simt=0.0, rtf=0.0)
+        bar = Progress(TextColumn("[bold]cosim deploy[/]"), BarColumn(),
+                       TextColumn("{task.fields[simt]:>7.2f} s sim"),
+                       TextColumn("RTF {task.fields[rtf]:>6.2f}"), TimeRemainingColumn(),
+                       console=self.console)
+        task = bar.add_task("deploy", total=1, simt=0.0, rtf=0.0)
         dt = self.dt
 
         def progress(tick: int, total: int, wall: float) -> None:
-            self.bar.update(task, total=total, completed=tick, simt=tick * dt,
-                            rtf=tick * dt / wall if wall > 0 else 0.0)
+            if self.bar is None:
+                self.bar = bar
+                bar.start()
+            bar.update(task, total=total, completed=tick, simt=tick * dt,
+                       rtf=tick * dt / wall if wall > 0 else 0.0)
 
         return progress
 
     def __exit__(self, *exc: object) -> None:
         if self.bar is not None:
-            self.bar.__exit__(None, None, None)
+            self.bar.stop()

@@ -170,13 +170,17 @@ def make_pacer(factor: float | None, dt: float, prog: str) -> Pacer | None:
 def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: Any, pacer: Pacer | None) -> Any:
     from rich.console import Console
 
+    from cosim.cli.compiling import Compiling
     from cosim.sim.kernel import Simulation
 
     sim = Simulation(cfg)
     err = Console(stderr=True)
     try:
-        with term.armed(), viz.live_run(args, err, sim) as feed:
-            return sim.run(feed, pace=pacer) if args.quiet else _run_with_progress(sim, err, feed, pacer)
+        with term.armed():
+            with Compiling("cosim run", err, quiet=args.quiet) as shown:
+                sim.warm_up(shown)  # numba's cache, or compiling: not the run's wall time
+            with viz.live_run(args, err, sim) as feed:
+                return sim.run(feed, pace=pacer) if args.quiet else _run_with_progress(sim, err, feed, pacer)
     finally:
         sim.close()
 
@@ -263,6 +267,7 @@ def print_table(s: dict[str, Any], out: Path, console: Any) -> None:
     rows = [
         ("seed", s["seed"]), ("J source", s["j_source"]), ("transport", s["transport"]),
         ("simulated / wall (s)", f"{s['sim_time_s']:.3g} / {s['wall_time_s']:.3g} (RTF {_fmt(s['rtf'])})"),
+        ("kernels loaded or compiled (s, not in wall)", _fmt(s["compile_s"])),
         ("r* (m)", s["r_star"]), ("links at end", s["links_final"]),
         ("estimate error median / max", f"{_fmt(s['estimate_error_median'])} / {_fmt(s['estimate_error_max'])}"),
         ("convergence time (s)", _fmt(s["convergence_time_s"])),

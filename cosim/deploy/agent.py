@@ -363,12 +363,19 @@ class AgentProcess:
         return plan
 
     def _warm_up(self, cfg: dict[str, Any]) -> None:
-        """Load every compiled kernel before the clock starts (:mod:`cosim.deploy.warm`)."""
+        """Load every compiled kernel before the clock starts (:mod:`cosim.deploy.warm`),
+        saying so if they compile (numba's cache missing or out of date: many seconds)."""
         from cosim.deploy import warm
 
-        t = time.perf_counter()
-        warm.warm_up(cfg)
-        self.log(f"process {self.proc}: warmed up in {time.perf_counter() - t:.2f} s")
+        said: list[str] = []
+
+        def compiling(done: int, total: int, name: str) -> None:
+            if not said:
+                said.append(name)
+                self.log(f"process {self.proc}: compiling the kernels, once (numba keeps them in its cache)")
+
+        took = warm.warm_up(cfg, compiling)
+        self.log(f"process {self.proc}: warmed up in {took:.2f} s")
 
     def _wait_ctl(self, kind: str, timeout: float, what: str) -> dict[str, Any]:
         deadline = time.monotonic() + timeout

@@ -32,6 +32,7 @@ from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
 from cosim.deploy.zygote import Child, Zygote
 from cosim.net import zsession
 from cosim.sim.kernel import Result
+from radios.kernels import CompileProgress
 
 Cfg = dict[str, dict[str, Any]]
 TERM_GRACE_S = 2.0  #: how long :meth:`Deployment.close` lets its agent processes end on SIGTERM, s
@@ -97,6 +98,7 @@ class Deployment:
         self.cfg = cfg
         self.priority = priority  #: the agent processes' SCHED_FIFO priority (--realtime-priority), or None
         self.zygote: Zygote | None = None
+        self.on_compile: CompileProgress | None = None  #: told of each kernel the zygote compiles
         self._logs: list[IO[bytes]] = []
 
     @property
@@ -108,7 +110,7 @@ class Deployment:
         """Open the coordinator's session, then start the agent processes: forked from a
         warm zygote (:mod:`cosim.deploy.zygote`, which loads the kernels once for all)."""
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        self.zygote = Zygote(self.secret, self.cfg, self.log_dir / "zygote.log")
+        self.zygote = Zygote(self.secret, self.cfg, self.log_dir / "zygote.log", self.on_compile)
         self.coordinator.open()
         self.zygote.wait_ready(self.coordinator.startup_timeout_s)
         for agents in self.assignment:
@@ -136,6 +138,8 @@ class Deployment:
         except P.DeployError as e:
             raise P.DeployError(f"{e}{self._tails()}") from None
         res.summary["deploy"]["logs"] = str(self.log_dir)
+        if self.zygote is not None:  # the agent processes' kernels, loaded or compiled before the clock
+            res.summary["compile_s"] = self.zygote.compile_s
         lost = {int(x["proc"]) for x in self.coordinator.lost}
         res.summary["deploy"]["exit_codes"] = self.wait(timeout=self.coordinator.timeout_s, lost=lost)
         res.summary["deploy"]["former_exit_codes"] = {  # of the lives that crashed (-9: SIGKILL)

@@ -6,40 +6,37 @@ each signature, which takes tens of milliseconds, and much more on a loaded mach
 a paced run, a process that does it in its first windows starts behind the wall clock.
 So the warm-up runs what an agent process will run:
 
-* the whole team in process, long enough for the first beacons to be delivered
-  (the medium's lookahead and a few ticks): ticks with an inbox, the ring, link births;
+* the whole team in process (:func:`cosim.sim.kernel.warm_up`, what ``cosim run`` loads);
 * one window of two ticks through the medium the way a process decides one (the true
   positions of every send tick of the window, a C-contiguous block), filed by send
   tick into a ring and opened;
-* the recorder's outage of a link, and the wire's decoders.
+* the wire's decoders.
 """
 
 from __future__ import annotations
 
-import copy
+import time
 from typing import Any
 
 import numpy as np
 
+from radios import kernels as E
+
 Cfg = dict[str, dict[str, Any]]
 
 
-def warm_up(cfg: Cfg) -> None:
-    """Load (or compile) the kernels a process of a deployed run of ``cfg`` calls."""
-    from cosim.config import build
+def warm_up(cfg: Cfg, progress: E.CompileProgress | None = None) -> float:
+    """Load (or compile) the kernels a process of a deployed run of ``cfg`` calls;
+    ``progress``: see :func:`radios.kernels.compiling`. Returns the seconds it took."""
     from cosim.net import wire
-    from cosim.sim.kernel import Simulation
+    from cosim.sim import kernel
 
-    c = copy.deepcopy(cfg)
-    c["sim"]["transport"] = "inproc"
-    c["scenario"]["external"] = []  # simulated here, to load the kernels
-    dt = float(c["sim"]["dt"])
-    lookahead = build.medium(c).lookahead_ticks()
-    c["sim"]["duration"] = (3 + lookahead + 2) * dt
-    c["sim"]["sample_interval"] = dt
-    Simulation(c).run(metrics=False)
-    _window(c)
-    wire.warm_up()
+    t0 = time.perf_counter()
+    with E.compiling(progress):
+        kernel.warm_up(cfg)
+        _window(cfg)
+        wire.warm_up()
+    return time.perf_counter() - t0
 
 
 def _window(cfg: Cfg) -> None:
@@ -47,7 +44,6 @@ def _window(cfg: Cfg) -> None:
     from cosim.config import build
     from cosim.model.beacon import WIDTH, Col
     from cosim.net.transport import DeliveryRing
-    from radios.channel import outage
 
     medium = build.medium(cfg)
     pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)
@@ -68,4 +64,3 @@ def _window(cfg: Cfg) -> None:
         ring.add(rec[m], vis[m], prow[m])
     for t in np.unique(vis).tolist():
         ring.open(int(t))
-    outage(np.array([50.0, 100.0]), build.agent(cfg).channel)

@@ -17,7 +17,9 @@ Its protocol, one JSON object per line on its stdin and stdout:
 
 * in, first: ``{"secret": hex, "cfg": toml}`` (on the pipe: never on a command line,
   which any user can read, nor in the environment; the children inherit it in memory);
-* out: ``{"ready": true}`` once warm;
+* out, while it compiles kernels (numba's cache missing or out of date):
+  ``{"compiling": [done, total, name]}`` (:func:`radios.kernels.compiling`);
+* out: ``{"ready": true, "compile_s": s}`` once warm (``s``: the seconds it took);
 * in: ``{"fork": agents, "run_id", "spec", "startup_timeout_s", "life", "log", "priority"}``; out:
   ``{"pid": pid}`` of the child, which runs :func:`cosim.cli.agent.serve` with its
   output in ``log``, in a process group of its own;
@@ -39,6 +41,7 @@ from pathlib import Path
 from typing import IO, Any, NoReturn, cast
 
 from cosim.net import zsession
+from radios.kernels import CompileProgress
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -115,12 +118,13 @@ def main() -> int:
     from cosim import config
     from cosim.deploy import warm
 
-    warm.warm_up(config.resolve(tomllib.loads(first["cfg"])))
+    took = warm.warm_up(config.resolve(tomllib.loads(first["cfg"])),
+                        lambda done, total, name: _say({"compiling": [done, total, name]}))
     wake_r, wake_w = os.pipe()
     os.set_blocking(wake_w, False)
     signal.set_wakeup_fd(wake_w)
     signal.signal(signal.SIGCHLD, lambda *_: None)  # wakes the select below through the pipe
-    _say({"ready": True})
+    _say({"ready": True, "compile_s": took})
     children: set[int] = set()
     listening, buf = True, b""
     while listening or children:
@@ -150,9 +154,10 @@ def main() -> int:
 # -- the launcher's side ----------------------------------------------------------------------
 class Zygote:
     """The zygote of one deployment, from the launcher's side (a context manager):
-    ``secret``, the configuration ``cfg`` to warm up with; its messages go to ``log``."""
+    ``secret``, the configuration ``cfg`` to warm up with; its messages go to ``log``;
+    ``on_compile`` is told of each kernel it compiles (see :func:`radios.kernels.compiling`)."""
 
-    def __init__(self, secret: bytes, cfg: Cfg, log: Path) -> None:
+    def __init__(self, secret: bytes, cfg: Cfg, log: Path, on_compile: CompileProgress | None = None) -> None:
         from cosim import config
 
         self._log: IO[bytes] = log.open("wb")
@@ -165,6 +170,9 @@ class Zygote:
         self.exits: dict[int, int] = {}  #: pid -> exit code of the children that ended
         self._ready = False
         self._pids: list[int] = []
+        self.on_compile = on_compile
+        self.compile_s = 0.0  #: how long it took to get warm (loading or compiling the kernels), s
+        self._compiled = 0  # kernels compiled so far (each one is progress towards ready)
 
     def _send(self, msg: dict[str, Any]) -> None:
         self._in.write((json.dumps(msg) + "\n").encode())
@@ -187,19 +195,30 @@ class Zygote:
                 self.exits[int(msg["exit"])] = int(msg["code"])
             elif "pid" in msg:
                 self._pids.append(int(msg["pid"]))
+            elif "compiling" in msg:
+                done, total, name = msg["compiling"]
+                self._compiled = int(done)
+                if self.on_compile is not None:
+                    self.on_compile(int(done), int(total), str(name))
             elif msg.get("ready"):
                 self._ready = True
+                self.compile_s = float(msg.get("compile_s", 0.0))
         return True
 
     def wait_ready(self, timeout: float) -> None:
-        """Until the zygote is warm (compiling the kernels, if numba's cache is stale, counts)."""
+        """Until the zygote is warm: within ``timeout`` s, or of the last kernel it compiled
+        (compiling them when numba's cache is missing or stale takes 10 to 20 s in all,
+        much more on a loaded machine)."""
         from cosim.deploy.protocol import DeployError
 
         deadline = time.monotonic() + timeout
         while not self._ready:
+            compiled = self._compiled
             if not self.pump(deadline - time.monotonic()) or time.monotonic() > deadline:
                 raise DeployError(f"the agent processes' zygote did not get ready within {timeout:g} s "
                                   f"(exit code {self.proc.poll()}; see {self._log.name})")
+            if self._compiled > compiled:
+                deadline = time.monotonic() + timeout
 
     def fork(self, agents: list[int], run_id: str, spec: zsession.SessionSpec, startup_timeout_s: float,
              life: int, log: Path, priority: int | None = None) -> Child:

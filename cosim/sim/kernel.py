@@ -4,10 +4,15 @@ process per agent, a transport between them, and a recorder.
 SimPy time is counted in ticks of ``sim.dt``. At every tick, in this order:
 the clock process (the transport's per-tick hook), every agent's control step
 (URGENT priority), then the recorder and the beacons (NORMAL priority).
+
+Time spent compiling kernels (numba, the first run after an install or an edit) is not
+the run's: :func:`warm_up` loads or compiles them before the clock starts, and what
+compiles during a run is left out of its wall time (``compile_s`` in the summary).
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from collections.abc import Callable, Generator
 from dataclasses import dataclass, field
@@ -29,6 +34,8 @@ from cosim.sim.agent import Agent, Override, Tick
 from cosim.sim.external import ExternalAgent
 from cosim.sim.pacing import Pacer
 from cosim.sim.recorder import Recorder
+from radios import kernels as E
+from radios.channel import outage
 
 Cfg = dict[str, dict[str, Any]]
 Progress = Callable[[int, int, float], None]  # (tick, total ticks, wall seconds)
@@ -102,7 +109,8 @@ class Simulation:
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
-        self.wall_s = 0.0
+        self.wall_s = 0.0  #: wall time of the run so far, compiling left out, s
+        self.compile_s = 0.0  #: spent compiling kernels for it: :meth:`warm_up` and during the run, s
         self.pacer: Pacer | None = None  #: the pacing of the last run (None: as fast as it goes)
         self.complete = False
         self.error: str | None = None  #: why the run stopped early, if a component failed (cosim.model.components)
@@ -128,6 +136,11 @@ class Simulation:
             agent.restart()
             self.fault_log.event(self.env.now * self.dt, f.index, "restart", agent.id)
 
+    def warm_up(self, progress: E.CompileProgress | None = None) -> None:
+        """:func:`warm_up` of this simulation's configuration, before it runs (its seconds
+        in :attr:`compile_s`, not in the run's wall time)."""
+        self.compile_s += warm_up(self.cfg, progress)
+
     def start(self) -> None:
         """Start the processes, once: the clock, the agents, the crash faults, the recorder."""
         if self._started:
@@ -148,12 +161,14 @@ class Simulation:
         in any steps is the run in one go (SimPy keeps the order of what is scheduled)."""
         self.start()
         until = min(int(until), self.total_ticks)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), E.compile_seconds()
         try:
             if until > int(self.env.now):
                 self.env.run(until=until)
         finally:
-            self.wall_s += time.perf_counter() - t0
+            compiled = E.compile_seconds() - c0  # a kernel first called now (not by warm_up)
+            self.compile_s += compiled
+            self.wall_s += time.perf_counter() - t0 - compiled
         self.complete = int(self.env.now) >= self.total_ticks
         return int(self.env.now)
 
@@ -215,8 +230,8 @@ class Simulation:
         if not metrics:
             return Result(self.cfg, {**counts, **self._error()}, ts)
         wall = self.pacer.elapsed_s if self.pacer is not None else self.wall_s  # paced: waits included
-        s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=wall, complete=self.complete,
-                              transport=self.transport.name, **counts)
+        s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=wall, compile_s=self.compile_s,
+                              complete=self.complete, transport=self.transport.name, **counts)
         if self.pacer is not None:
             s["realtime"] = self.pacer.report()
         s.update(self._error())
@@ -224,3 +239,28 @@ class Simulation:
 
     def _error(self) -> dict[str, str]:
         return {} if self.error is None else {"error": self.error}
+
+
+def warm_up(cfg: Cfg, progress: E.CompileProgress | None = None) -> float:
+    """Load every compiled kernel a run of ``cfg`` calls from numba's cache, or compile
+    those it does not hold (after an install or an edit: about 10 s in all), before a
+    clock starts: the whole team in process (external agents simulated here), long enough
+    for the first beacons to be delivered (the medium's lookahead and a few ticks: ticks
+    with an inbox, the ring, link births, a sample every tick), and a link's outage.
+    ``progress`` is called as kernels compile (:func:`radios.kernels.compiling`; never
+    when they all load). Returns the seconds it took."""
+    t0 = time.perf_counter()
+    c = copy.deepcopy(cfg)
+    c["sim"]["transport"] = "inproc"
+    c["scenario"]["external"] = []
+    dt = float(c["sim"]["dt"])
+    c["sim"]["duration"] = (3 + build.medium(c).lookahead_ticks() + 2) * dt
+    c["sim"]["sample_interval"] = dt
+    with E.compiling(progress):
+        sim = Simulation(c)
+        try:
+            sim.run(metrics=False)
+        finally:
+            sim.close()
+        outage(np.array([50.0, 100.0]), build.agent(c).channel)
+    return time.perf_counter() - t0

@@ -82,8 +82,10 @@ def medium_section(raw: Mapping[str, Any], sim_time: float) -> dict[str, Any]:
 
 def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, end_tick: int, wall_s: float,
               complete: bool, transport: str, packets: Mapping[str, Any], links_born: int, links_died: int,
-              faults: Mapping[str, Any], medium: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """``summary.json`` of a run that reached ``end_tick`` in ``wall_s`` s of wall time;
+              faults: Mapping[str, Any], medium: Mapping[str, Any] | None = None,
+              compile_s: float = 0.0) -> dict[str, Any]:
+    """``summary.json`` of a run that reached ``end_tick`` in ``wall_s`` s of wall time, after
+    ``compile_s`` s spent loading and compiling its kernels (not in ``wall_s``);
     ``medium``: the raw counters of a medium with a MAC or shadowing (:func:`medium_section`)."""
     sim_time = end_tick * p.dt
     s: dict[str, Any] = {
@@ -92,6 +94,7 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
         "sim_time_s": sim_time,
         "wall_time_s": wall_s,
         "rtf": (sim_time / wall_s) if wall_s > 0 else None,
+        "compile_s": compile_s,
         "j_source": p.j_source,
         "transport": transport,
         "n_agents": len(cfg["scenario"]["positions"]),

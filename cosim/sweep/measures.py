@@ -23,7 +23,7 @@ MEASURES: tuple[str, ...] = (
     "packets.delivered", "packets.duplicated", "packets.foreign", "packets.in_flight", "packets.late",
     "packets.lost", "packets.rejected", "packets.sent", "packets.loss_ratio", "r_star", "rtf",
     "sim_time_s", "spacing_error_median", "spacing_error_median_tail", "spacing_max",
-    "spacing_median", "spacing_min", "tail_s", "wall_time_s",
+    "spacing_median", "spacing_min", "tail_s", "wall_time_s", "compile_s",
     "outage_lag_s", "tail_spacing_range_max", "tail_spacing_range_median", "tail_speed_rms",
     # with radio.mac or radio.shadowing (summary.json's medium section)
     "medium.airtime_s", "medium.busy_fraction", "medium.frames_offered", "medium.frames_sent",

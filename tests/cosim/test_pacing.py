@@ -132,7 +132,7 @@ def test_a_paced_run_is_the_unpaced_run(tmp_path: Path) -> None:
     # however fast the machine computes)
     chunk = Pacer(1e-3, 4.0).chunk
     assert pace["wall_time_s"] >= (298 // chunk) * chunk * 1e-3 / 4
-    for k in ("wall_time_s", "rtf"):
+    for k in ("wall_time_s", "rtf", "compile_s"):
         free.pop(k), pace.pop(k)
     assert free == pace
     with np.load(tmp_path / "free" / "timeseries.npz") as a, np.load(tmp_path / "paced" / "timeseries.npz") as b:
