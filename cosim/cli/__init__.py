@@ -23,7 +23,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("cosim.cli.run", "run a scenario (the paper's by default) and write its outputs"),
     "config": ("cosim.cli.config", "print the resolved configuration, or every key with --keys"),
     "radio": ("cosim.cli.radio", "print the paper's channel reference numbers and draw Fig. 1 and 2"),
-    "sweep": ("cosim.cli.sweep", "run a configuration over a grid of keys and seeds, in parallel, resumable"),
+    "sweep": ("cosim.cli.sweep", "run a configuration (the paper's by default) over a grid of keys and seeds, "
+              "in parallel, resumable"),
     "report": ("cosim.cli.report", "redraw a sweep's aggregate and figures from its results.csv; "
                "--html: one self-contained report.html of a run or a sweep"),
     "export": ("cosim.cli.export", "write run.mcap (--mcap) and the formation movie (--animate) of a run folder"),

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
 
 def add_config_arguments(p: argparse.ArgumentParser) -> None:
     """The flags every command that takes a configuration shares."""
-    p.add_argument("config", nargs="?", help="TOML configuration (default: the paper's scenario)")
+    p.add_argument("config", nargs="?", metavar="CONFIG", help="TOML configuration (default: the paper's scenario)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override one key (repeatable); the value is read as TOML, else as a string "
                         "(no quotes needed: --set esc.j_source=packets)")

@@ -1,6 +1,7 @@
-"""``cosim sweep CONFIG --grid section.key=v1,v2 ... --seeds N --jobs N --out DIR``.
+"""``cosim sweep [CONFIG] --grid section.key=v1,v2 ... --seeds N --jobs N --out DIR``.
 
-Runs the configuration at every grid point and seed (see :mod:`cosim.sweep`),
+Runs the configuration (without CONFIG, the paper's scenario) at every grid point and
+seed (see :mod:`cosim.sweep`),
 skipping runs already complete in DIR, then writes ``results.csv``,
 ``aggregate.csv`` and ``figures/`` and prints the aggregate. The grid may also
 come from the file's ``[sweep]`` table (``grid``, ``seeds``, ``metrics``,
@@ -46,7 +47,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run on this Dask distributed scheduler instead of local processes")
     p.add_argument("--out", default=None,
-                   help="sweep folder (default: sweep.out, else sweeps/<config name>); rerun to resume")
+                   help="sweep folder (default: sweep.out, else sweeps/<config name>, sweeps/paper without "
+                        "CONFIG); rerun to resume")
     p.add_argument("--extend", action="store_true",
                    help="add this grid's new runs (more seeds or axis values) to the sweep in --out, "
                         "keeping its runs")
