@@ -8,7 +8,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-#: what a first run costs, measured on an idle core (cosim/docs/performance.md)
+#: what compiling costs, measured (cosim/docs/performance.md, the first run)
 ABOUT = "about 10 s on an idle core, more on a busy machine"
 
 
