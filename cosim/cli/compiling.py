@@ -9,7 +9,7 @@ import time
 from typing import Any
 
 #: what compiling costs, measured (cosim/docs/performance.md, the first run)
-ABOUT = "about 10 s on an idle core, more on a busy machine"
+ABOUT = "about 10 s on an idle core"
 
 
 class Compiling:
@@ -30,8 +30,8 @@ class Compiling:
             return
         if self.t0 is None:
             self.t0 = time.monotonic()
-            self.console.print(f"{self.prog}: compiling the kernels, once ({ABOUT}); numba keeps them in "
-                               f"its cache for the next runs", soft_wrap=True, highlight=False)
+            self.console.print(f"{self.prog}: compiling the kernels, once: {ABOUT} (numba caches them for "
+                               f"the next runs)", soft_wrap=True, highlight=False)
             if self.console.is_terminal:
                 from rich.progress import (
                     BarColumn,
