@@ -32,7 +32,7 @@ from cosim.outputs.metrics import LIBRARY_FIGURES
 from cosim.sim.kernel import Result, Simulation
 
 #: summary keys that measure the machine, not the model
-WALL_KEYS = frozenset({"wall_time_s", "rtf", "transport", "deploy", "realtime"})
+WALL_KEYS = frozenset({"wall_time_s", "rtf", "compile_s", "transport", "deploy", "realtime"})
 #: relative tolerance of the figures of :data:`~cosim.outputs.metrics.LIBRARY_FIGURES`
 #: in a :class:`Fingerprint`: some 10^6 times the drift seen between BLAS kernels (1e-15)
 LIBRARY_RTOL = 1e-9
