@@ -63,11 +63,12 @@ def parse_secret(text: str, where: str) -> bytes:
 
 
 def read_secret_file(path: str | os.PathLike[str]) -> bytes:
-    """The secret in ``path``; refused unless it is a regular file that neither group
-    nor others may read or write (``chmod 600``)."""
+    """The secret in ``path``; refused unless it is a regular file (not a symlink) that
+    neither group nor others may read or write (``chmod 600``). Opened without blocking
+    (a FIFO would wait for a writer before the refusal) and checked on the open descriptor."""
     p = Path(path)
     try:
-        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_NOFOLLOW", 0))
     except OSError as e:
         raise SecretError(f"secret file {p}: {e.strerror or e}") from None
     try:

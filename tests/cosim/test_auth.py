@@ -52,6 +52,17 @@ def test_a_secret_file_must_be_a_regular_file(tmp_path: Path) -> None:
         auth.read_secret_file(tmp_path / "missing")
 
 
+def test_a_fifo_as_the_secret_file_is_refused_at_once(tmp_path: Path) -> None:
+    """A FIFO with no writer: opening it the ordinary way waits for one forever; it is refused
+    as not a regular file, exit 2, one line (the subprocess's timeout is the hang's bound)."""
+    fifo = tmp_path / "f"
+    os.mkfifo(fifo, 0o600)
+    r = _cosim("agent", "--agents", "0-4", "--run-id", "x", "--secret-file", str(fifo))
+    assert r.returncode == 2 and r.stderr.strip() == f"cosim agent: secret file {fifo}: not a regular file", r.stderr
+    with pytest.raises(auth.SecretError, match="not a regular file"):
+        auth.read_secret_file(fifo)  # in this process too (reached only once the command above did not hang)
+
+
 def test_a_secret_read_from_an_inherited_descriptor(tmp_path: Path) -> None:
     r, w = os.pipe()
     os.write(w, b"cd" * 32)
