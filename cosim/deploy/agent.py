@@ -30,7 +30,7 @@ from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.peers import Peers
 from cosim.deploy.schedule import WindowSchedule
-from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport
+from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport, coordinator_gone
 from cosim.net import auth, wire, zsession
 
 Log = Callable[[str], None]
@@ -381,7 +381,7 @@ class AgentProcess:
                 tag, key, payload, arrived = self.q.get(timeout=left)
             except queue.Empty:
                 continue
-            if tag == "live" and key == self.keys.alive("coordinator") and payload == b"-":
+            if coordinator_gone(self._z, self.keys, (tag, key, payload, arrived), self.ctl.rejected):
                 raise P.DeployError(f"process {self.proc}: the coordinator went away while waiting for {what}")
             if tag != "ctl":
                 if tag in ("win", "coord") and self.transport is not None:
@@ -445,7 +445,7 @@ class AgentProcess:
                     tag, key, body, _ = self.q.get(timeout=max(0.0, min(next_send, deadline) - now))
                 except queue.Empty:
                     continue
-                if tag == "live" and key == self.keys.alive("coordinator") and body == b"-":
+                if coordinator_gone(self._z, self.keys, (tag, key, body, 0.0), self.ctl.rejected):
                     raise P.DeployError(f"process {self.proc}: the coordinator went away before taking the results")
                 if tag == "ctl":
                     msg = self.ctl.read(body)

@@ -24,7 +24,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from cosim.net import zsession
 from cosim.net.auth import TAG_SIZE, Channel
+from cosim.net.zsession import key_id
 
 #: 2: every message authenticated (cosim.net.auth), instances and sessions; 3: the agent processes
 #: exchange their batches among themselves (no aggregates), windows by the beacon schedule, heartbeats
@@ -186,13 +188,15 @@ def _json(b: bytes) -> Any:
 
 
 def open_msg(ch: Channel | None, payload: bytes, schemas: Collection[str],
-             rejected: dict[str, int] | None = None) -> dict[str, Any] | None:
-    """The message in ``payload`` if its tag checks on channel ``ch`` and it is one of
-    ``schemas`` with every field of its schema; else None, counted into ``rejected``
-    (``mac``, or ``control`` for a body that is not such a message). The tag first:
-    nothing of an unauthenticated payload is parsed. ``ch`` None: the tag is cut off
-    unchecked (what an observer without the secret can do; never for acting on)."""
-    body = ch.open(payload) if ch is not None else (payload[:-TAG_SIZE] if len(payload) >= TAG_SIZE else None)
+             rejected: dict[str, int] | None = None, came_on: str | None = None) -> dict[str, Any] | None:
+    """The message in ``payload`` if its tag checks on channel ``ch`` (for the key
+    ``came_on`` it came on, if given: see :meth:`cosim.net.auth.Channel.open`) and it is
+    one of ``schemas`` with every field of its schema; else None, counted into
+    ``rejected`` (``mac``, or ``control`` for a body that is not such a message). The tag
+    first: nothing of an unauthenticated payload is parsed. ``ch`` None: the tag is cut
+    off unchecked (what an observer without the secret can do; never for acting on)."""
+    body = ch.open(payload, came_on) if ch is not None else \
+        (payload[:-TAG_SIZE] if len(payload) >= TAG_SIZE else None)
     if body is None:
         _count(rejected, "mac")
         return None
@@ -216,13 +220,14 @@ def pack_result(ch: Channel, meta: dict[str, Any], arrays: dict[str, npt.NDArray
     return ch.seal(RESULT_MAGIC + struct.pack("<I", len(head)) + head + buf.getvalue())
 
 
-def unpack_result(ch: Channel, payload: bytes, rejected: dict[str, int] | None = None
+def unpack_result(ch: Channel, payload: bytes, rejected: dict[str, int] | None = None, came_on: str | None = None
                   ) -> tuple[dict[str, Any], dict[str, npt.NDArray[Any]]] | None:
     """(meta, arrays) of a result envelope, or None (counted into ``rejected``: ``mac``
-    if its tag does not check on ``ch``, else ``result``) if it is malformed: not the
-    magic, a length beyond the end, meta that is not a result's, an archive that is
-    not an uncompressed zip of ``.npy`` arrays (no pickles) no larger than itself."""
-    body = ch.open(payload)
+    if its tag does not check on ``ch`` for the key ``came_on``, else ``result``) if it is
+    malformed: not the magic, a length beyond the end, meta that is not a result's, an
+    archive that is not an uncompressed zip of ``.npy`` arrays (no pickles) no larger
+    than itself."""
+    body = ch.open(payload, came_on)
     if body is None:
         _count(rejected, "mac")
         return None
@@ -255,20 +260,31 @@ def _unpack_body(body: bytes) -> tuple[dict[str, Any], dict[str, npt.NDArray[Any
     return meta, arrays
 
 
-def _digits(s: str) -> bool:
-    return 0 < len(s) <= 9 and s.isascii() and s.isdigit()
-
-
 def proc_of_key(key: str) -> int | None:
-    """The process id at the end of a key expression (``.../<p>``), or None."""
-    tail = key.rsplit("/", 1)[-1]
-    return int(tail) if _digits(tail) else None
+    """The process id at the end of a key expression (``.../<p>``), spelled as the keys
+    spell it (:func:`cosim.net.zsession.key_id`: ``.../00`` is no process's key), or None."""
+    return key_id(key.rsplit("/", 1)[-1])
 
 
 def proc_life_of_key(key: str) -> tuple[int | None, int]:
-    """(process, life) of a token ``.../alive/proc/<p>`` (life 0) or ``.../alive/proc/<p>/<life>``."""
-    _, _, tail = key.partition("/alive/proc/")
-    p, _, life = tail.partition("/")
-    if not _digits(p) or (life and not _digits(life)):
+    """(process, life) of a token ``.../alive/proc/<p>`` (life 0) or ``.../alive/proc/<p>/<life>``
+    (life 1 and up), spelled exactly so (no leading zeros, no ``/0`` for life 0); (None, 0)
+    for any other key."""
+    _, sep, tail = key.partition("/alive/proc/")
+    parts = tail.split("/")
+    ids = [i for i in map(key_id, parts) if i is not None]
+    if not sep or len(ids) != len(parts) or len(ids) > 2 or ids[1:] == [0]:
         return None, 0
-    return int(p), int(life) if life else 0
+    return ids[0], ids[1] if len(ids) == 2 else 0
+
+
+def token_gone(session: Any, key: str, rejected: dict[str, int]) -> bool:
+    """Whether a liveliness token's going on ``key`` (a hint, which anyone can give: an
+    outsider's token on that key undeclared) is a loss: only if zenoh says that no token
+    is left on exactly that key (:func:`cosim.net.zsession.token_declared`). A token still
+    there, or no answer, refutes nothing but the hint: counted (``liveliness``), and the
+    authenticated silence bound (``deploy.timeout_s``) decides."""
+    if zsession.token_declared(session, key) is False:
+        return True
+    _count(rejected, "liveliness")
+    return False

@@ -22,7 +22,8 @@ tells them of losses, new lives and stops, and takes the results. A stop is agre
 through the batches: a process asked to stop flags its next batch, and every
 process stops at the boundary of the first window whose batches carry the flag.
 Every wait is bounded (``timeout_s``); the coordinator's liveliness token going
-away, or its statuses stopping for ``timeout_s``, ends the run here.
+away (and none left on its key: :func:`coordinator_gone`), or its statuses stopping for
+``timeout_s``, ends the run here.
 """
 
 from __future__ import annotations
@@ -93,6 +94,17 @@ class WindowPlan:
     def __post_init__(self) -> None:
         if not len(self.schedule):
             self.schedule = WindowSchedule.uniform(self.total_ticks, self.window_ticks)
+
+
+def coordinator_gone(session: Any, keys: zsession.Keys, item: zsession.Item, rejected: dict[str, int]) -> bool:
+    """Whether ``item`` (from the queue) says that the coordinator went away: its liveliness
+    token went, and zenoh finds no token left on its key (:func:`cosim.deploy.protocol.token_gone`:
+    anyone may declare and undeclare a token there, only the coordinator's session ending
+    takes its own away). A refuted or unanswered hint is counted into ``rejected``; then the
+    coordinator's silence (``timeout_s`` without an authentic status) is what ends the run."""
+    tag, key, payload, _ = item
+    return tag == "live" and key == keys.alive("coordinator") and payload == b"-" \
+        and P.token_gone(session, key, rejected)
 
 
 class ControlReader:
@@ -407,9 +419,9 @@ class WindowTransport(Hosting):
         elif tag == "ext" and key in self.external:
             self.external[key].take_payload(payload, self.medium.counters.foreign)
         elif tag == "live":
-            if key == self.keys.alive("coordinator") and payload == b"-":
+            if coordinator_gone(self.session, self.keys, item, self.medium.counters.foreign):
                 raise P.DeployError(f"process {self.plan.proc}: the coordinator went away "
-                                    f"(its liveliness token {key} was dropped)")
+                                    f"(its liveliness token {key} was dropped, and none is left there)")
 
     def _coordinator_status(self, payload: bytes) -> None:
         """The coordinator's status: proof that it is there, if authentic, of its session and newer."""

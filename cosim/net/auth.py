@@ -141,12 +141,14 @@ def read_secret_fd(fd: int) -> bytes:
 
 
 class Channel:
-    """The tags of one domain (a kind of message on one key, bound to what it names)."""
+    """The tags of one domain (a kind of message on one key, bound to what it names);
+    ``key_expr``: the key expression the domain names (None: no key)."""
 
-    __slots__ = ("_mac",)
+    __slots__ = ("_mac", "key_expr")
 
-    def __init__(self, key: bytes, domain: bytes) -> None:
+    def __init__(self, key: bytes, domain: bytes, key_expr: str | None = None) -> None:
         self._mac = hmac.new(key, domain, hashlib.sha256)  # copied per message: the domain is hashed once
+        self.key_expr = key_expr
 
     def tag(self, body: bytes) -> bytes:
         h = self._mac.copy()
@@ -157,10 +159,13 @@ class Channel:
         """``body`` and its tag: what goes on the wire."""
         return body + self.tag(body)
 
-    def open(self, payload: bytes) -> bytes | None:
+    def open(self, payload: bytes, came_on: str | None = None) -> bytes | None:
         """The body of ``payload`` if its tag checks (in constant time), else None.
-        Nothing of the body is looked at before."""
-        if len(payload) < TAG_SIZE:
+        Nothing of the body is looked at before. ``came_on``: the key expression the
+        payload came on, over which its tag is computed: a payload that came on another
+        key than this channel's (another spelling of it included, ``status/00`` for
+        ``status/0``) does not check."""
+        if len(payload) < TAG_SIZE or (came_on is not None and came_on != self.key_expr):
             return None
         body = payload[:-TAG_SIZE]
         return body if hmac.compare_digest(self.tag(body), payload[-TAG_SIZE:]) else None
@@ -180,7 +185,7 @@ class RunAuth:
         parts = [kind, key, *map(str, bind)]
         if any("\0" in x for x in parts):
             raise ValueError(f"a domain part holds a zero byte: {parts!r}")
-        return Channel(self._key, b"".join(x.encode() + b"\0" for x in parts))
+        return Channel(self._key, b"".join(x.encode() + b"\0" for x in parts), key)
 
 
 def add_secret_arguments(p: argparse.ArgumentParser, *, what: str, fd: bool = False) -> None:

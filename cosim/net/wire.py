@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.model.beacon import NF, ORIGIN, WIDTH
+from cosim.net import zsession
 from cosim.net.auth import TAG_SIZE
 
 if TYPE_CHECKING:
@@ -85,7 +86,7 @@ REASONS = (
     "version",    # a version this decoder does not speak
     "kind",       # a message kind not expected on this key
     "run",        # another run's hash
-    "proc",       # batch from a process that is not part of the run, or not matching its key
+    "proc",       # not a process of the run, or not its key (an id spelled otherwise than its keys spell it)
     "window",     # batch or aggregate for a window that is not the expected one
     "origin",     # the agent that sent it (key expression or batch entry) is not one it may be
     "sender",     # claimed sender out of range or not the one it came from
@@ -97,6 +98,7 @@ REASONS = (
     "control",    # a control message that is not a JSON object with a type
     "result",     # a result envelope that cannot be read
     "mac",        # its tag does not check: forged, altered, or of another run, key, sender or session
+    "liveliness", # a liveliness token's going not taken as a loss: a token is still on its key, or no answer
 )
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)
@@ -445,14 +447,12 @@ def decode_beacon(buf: bytes, origin: int | None, v: Validator, rejected: dict[s
 
 
 def key_sender(key: str) -> int | None:
-    """The agent id in ``cosim/<run>/agents/<id>/state``, or None."""
+    """The agent id in ``cosim/<run>/agents/<id>/state`` (the id spelled as
+    :class:`cosim.net.zsession.Keys` spells it), or None."""
     parts = key.rsplit("/", 3)
     if len(parts) != 4 or parts[1] != "agents" or parts[3] != "state":
         return None
-    s = parts[2]
-    if not (0 < len(s) <= 9 and s.isascii() and s.isdigit()):  # "²".isdigit(), but int("²") raises
-        return None
-    return int(s)
+    return zsession.key_id(parts[2])  # spelled as the keys spell it: "03" is no agent's key
 
 
 def warm_up() -> None:

@@ -21,7 +21,7 @@ import socket
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
-from time import perf_counter
+from time import monotonic, perf_counter
 from typing import Any
 
 from cosim.config.errors import ConfigError
@@ -213,6 +213,43 @@ def liveliness_handler(q: queue.SimpleQueue[Item], tag: str) -> Any:
         return zenoh.handlers.Callback(cb)
 
 
+#: how long a query for a liveliness token (:func:`token_declared`) may take before it proves nothing, s
+LIVELINESS_QUERY_S = 2.0
+
+
+def token_declared(session: Any, key: str, timeout_s: float = LIVELINESS_QUERY_S) -> bool | None:
+    """Whether a liveliness token is declared on exactly ``key`` now, by anyone: asked of
+    zenoh (``session.liveliness().get``). True; False (the query was answered, and no
+    token is there); or None (no answer within ``timeout_s`` s, or the query failed: that
+    proves nothing either way).
+
+    A token's going (a ``-`` sample) is only a hint: anyone who reaches the router may
+    declare and undeclare tokens on any key. But no one can undeclare another session's
+    token, so no token left on the key after the hint proves that the session which held
+    the real one is gone (process killed, session closed or cut off)."""
+    import zenoh
+
+    t0 = monotonic()
+    try:
+        replies = session.liveliness().get(key, timeout=timeout_s)
+        found = any(r.ok is not None and str(r.ok.key_expr) == key for r in replies)
+    except zenoh.ZError:
+        return None
+    if found:
+        return True
+    return None if monotonic() - t0 >= 0.9 * timeout_s else False  # a query that ran out of time: no answer
+
+
+def key_id(chunk: str) -> int | None:
+    """The id (of a process, an agent, a life) that one chunk of a key spells, if it is
+    spelled as :class:`Keys` spells ids: decimal digits, no sign and no leading zero (``0``
+    is ``0``), at most 9 of them; None for any other spelling (``00``, ``05``, ``+5``, ``²``):
+    such a key is no process's, and what comes on it is foreign."""
+    if 0 < len(chunk) <= 9 and chunk.isascii() and chunk.isdigit() and (chunk == "0" or chunk[0] != "0"):
+        return int(chunk)
+    return None
+
+
 class Keys:
     """The key expressions of one run (``R = cosim/<run_id>``)."""
 
@@ -256,7 +293,7 @@ class Keys:
         return f"{self.root}/replay/{proc}"
 
     def alive(self, who: str) -> str:
-        """Liveliness token of ``coordinator`` or ``proc/<p>``."""
+        """Liveliness token of ``coordinator``, ``proc/<p>`` (life 0) or ``proc/<p>/<life>``."""
         return f"{self.root}/alive/{who}"
 
 

@@ -88,6 +88,9 @@ def test_tags_are_bound_to_the_secret_run_kind_key_and_what_is_bound() -> None:
     with pytest.raises(ValueError, match="zero byte"):  # parts cannot run into each other
         auth.RunAuth(s, "r1").channel("batch", "cosim/r1/win/0\0ab")
     assert ch.open(b"short") is None and ch.open(b"") is None
+    # the tag covers the key: one that came on another key (another spelling of it too) does not check
+    assert ch.open(ch.seal(body), "cosim/r1/win/0") == body
+    assert ch.open(ch.seal(body), "cosim/r1/win/00") is None and ch.open(ch.seal(body), "cosim/r1/win/5") is None
     with pytest.raises(auth.SecretError):
         auth.RunAuth(b"short", "r1")
 

@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
@@ -228,58 +230,86 @@ def test_forged_beacons_do_not_enter_a_one_process_zenoh_run() -> None:
 
 
 class Tokens(Outsider):
-    """Liveliness tokens on every process's key and on the coordinator's, declared
-    and undeclared over and over while the real ones live; and, to show that its
-    tokens do reach the others, the same on the key of a process that does not exist
-    (``proc/77``), seen by an observer's session."""
+    """Liveliness tokens on each of ``toggle`` (``R/alive/<k>``), declared in one round and
+    undeclared in the next, a round at every batch of the run seen (so that the rounds go
+    along with the windows, however fast the run) and, unless ``running``, about every
+    20 ms from the coordinator's first moments (before any process has joined); and one
+    on each of ``hold`` held all along."""
 
-    def __init__(self, endpoint: str, run_id: str) -> None:
-        import queue
+    def __init__(self, endpoint: str, run_id: str, toggle: tuple[str, ...] = (), hold: tuple[str, ...] = (),
+                 running: bool = False) -> None:
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
+        self.toggle = [self.keys.alive(k) for k in toggle]
+        self.held = [self.z.liveliness().declare_token(self.keys.alive(k)) for k in hold]
+        self.tokens: list[Any] = []
+        self.rounds = 0  #: rounds so far
+        self.running = running
 
-        super().__init__(endpoint, run_id)
-        self.rounds = 0
-        self.seen: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-        self.observer = zsession.open_session(zsession.SessionSpec(mode="client", connect=(endpoint,)))
-        self.watch = self.observer.liveliness().declare_subscriber(
-            self.keys.alive("**"), zsession.liveliness_handler(self.seen, "live"))
+    def react(self, key: str, payload: bytes) -> None:
+        self._round()
 
     def act(self) -> None:
-        keys = [self.keys.alive(k) for k in ("coordinator", "proc/0", "proc/5", "proc/77")]
-        tokens = [self.z.liveliness().declare_token(k) for k in keys]
-        for t in tokens:
-            t.undeclare()
+        if not self.running:
+            self._round()
+
+    def _round(self) -> None:
+        if self.tokens:
+            for t in self.tokens:
+                t.undeclare()
+            self.tokens = []
+        else:
+            self.tokens = [self.z.liveliness().declare_token(k) for k in self.toggle]
         self.rounds += 1
 
-    def drops(self) -> dict[str, int]:
-        """Liveliness ``-`` the observer saw, by the key's last part after ``alive/``."""
-        out: dict[str, int] = {}
-        while not self.seen.empty():
-            _, key, kind, _ = self.seen.get()
-            if kind == b"-":
-                who = key.split("/alive/", 1)[1]
-                out[who] = out.get(who, 0) + 1
-        return out
 
-    def close(self) -> None:
-        super().close()
-        self.watch.undeclare()
-        self.observer.close()
+#: spellings of the keys of live processes that are not their keys (processes 0 and 5; 9, which crashes)
+_MISSPELT = ("proc/00", "proc/0/0", "proc/5/0", "proc/000005", "proc/0/7")
+_MISSPELT_9 = ("proc/09", "proc/9/0", "proc/9/1")
+#: the exact keys of the processes and of the coordinator
+_EXACT = ("proc/0", "proc/5", "coordinator")
+_CRASH = {"faults": [{"kind": "crash", "agent": 9, "start": 0.1, "restart": 0.2}]}
 
 
-def test_forged_liveliness_tokens_make_nobody_look_dead(tmp_path: Path) -> None:
-    """Zenoh counts the tokens on a key: one declared and undeclared by an outsider
-    while the real one lives sends no ``-`` to the subscribers (on a key without a
-    real token, it does)."""
-    cfg = config.resolve({}, ["sim.duration=0.3", "deploy.timeout_s=10", 'deploy.on_agent_loss="stop"'])
-    res, a = _attacked(tmp_path, cfg, Tokens)
+_TOGGLED = _MISSPELT + _EXACT
+_TOGGLED_9 = (*_MISSPELT, *_MISSPELT_9, *_EXACT, "proc/9")
+
+
+@pytest.mark.parametrize(("faults", "toggle", "hold", "running"), [
+    ({}, _TOGGLED, (), False), ({}, _TOGGLED, (), True),
+    (_CRASH, _TOGGLED_9, (), False), (_CRASH, _TOGGLED_9, (), True),
+    # held on the dying life's key, its token's going is not seen: its silence is its death
+    (_CRASH, _MISSPELT + _MISSPELT_9, (*_EXACT, "proc/9", "proc/9/1"), False),
+], ids=["from-the-join", "from-the-run", "crash-from-the-join", "crash-from-the-run", "crash-held"])
+def test_forged_liveliness_tokens_make_nobody_look_dead(tmp_path: Path, faults: dict[str, Any],
+                                                         toggle: tuple[str, ...], hold: tuple[str, ...],
+                                                         running: bool) -> None:
+    """An outsider's tokens on every spelling of the processes' keys but theirs, on their
+    exact keys and the coordinator's, from before the join (or from the run's first
+    window) to the end, with and without a crash fault: nobody is lost, the run is the
+    clean one. What it proves does not depend on when a token comes (before a process
+    joined, after, while it runs): a misspelt key is no process's, and a token's going
+    is taken as a loss only once zenoh finds no token left on the key."""
+    timeout = 5.0 if hold else 10.0  # held: the dying life's silence is its death, after deploy.timeout_s
+    cfg = config.resolve(faults, ["sim.duration=0.3", f"deploy.timeout_s={timeout}", 'deploy.on_agent_loss="stop"'])
+    said: list[str] = []
+    dep = Deployment(cfg, 3 if faults else 2, log_dir=tmp_path / "logs", log=said.append)
+    with dep:
+        a = Tokens(dep.endpoint, dep.run_id, toggle, hold, running).start()
+        try:
+            res = dep.run()
+        finally:
+            a.close()
     assert a.rounds > 10
-    drops = a.drops()
-    assert drops.get("proc/77", 0) > 10, drops  # the outsider's tokens reach the others' subscribers
-    # but not while a real token lives on the key: the coordinator's, all along (the processes'
-    # keys, seen drop before their processes started, are then covered just as well)
-    assert drops.get("coordinator", 0) == 0, drops
     s = res.summary
-    assert s["complete"] and s["deploy"]["lost_agents"] == [] and s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
+    d = s["deploy"]
+    assert s["complete"] and d["lost_agents"] == [], "\n".join([str(d["lost_agents"]), *said])
+    assert set(d["exit_codes"].values()) == {0}, d["exit_codes"]
+    assert d["rejected_by_coordinator"].get("proc", 0) > 0  # the misspelt ones reached it, and were dropped
+    if faults:
+        assert [(e["event"], e["life"]) for e in d["crashes"]] == [("crash", 0), ("died", 0), ("restart", 1)]
+        assert d["former_exit_codes"] == {"9": [-9]}
+        died = [x for x in said if "died as its crash fault says" in x]
+        assert len(died) == 1 and (("silent for" in died[0]) == bool(hold)), died
     assert_identical(_clean(cfg), res, but_rejections=True)
 
 
@@ -463,3 +493,4 @@ def test_batches_of_an_earlier_run_of_the_same_id_and_secret_are_dropped(tmp_pat
     assert len(a.sent) > 20
     _check(_clean(cfg), res)
     _only_at_the_tag(res, len(a.sent))
+

@@ -22,6 +22,7 @@ from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, proc_life_of_key, proc_of_key
 from cosim.deploy.sync import ControlReader
 from cosim.net import auth, wire, zsession
+from tests.zenoh.zhelpers import FakeSession
 
 RUN = "fuzz"
 KEYS = zsession.Keys(RUN)
@@ -353,7 +354,7 @@ def test_the_coordinator_takes_anything_without_raising(coordinator: Coordinator
     from cosim.deploy.coordinator import ProcInfo
 
     c = coordinator
-    c._ctl, c._status_pub = _Pub(), _Pub()
+    c._ctl, c._status_pub, c._z = _Pub(), _Pub(), FakeSession()  # no token anywhere: a token's going is a loss
     c.procs = {}
     c.rejected = {}
     info = c.procs[0] = ProcInfo(0, [0, 1, 2, 3, 4])
@@ -379,11 +380,6 @@ def test_the_coordinator_takes_anything_without_raising(coordinator: Coordinator
 
 
 # -- an agent process's intake: the others' batches, control messages, statuses, tokens ----------
-class _Session:
-    def declare_publisher(self, *_: Any, **__: Any) -> Any:
-        return _Pub()
-
-
 @pytest.fixture(scope="module")
 def window_transport() -> Any:
     import queue
@@ -399,7 +395,7 @@ def window_transport() -> Any:
     plan = WindowPlan(proc=0, procs={0: [0, 1, 2, 3, 4], 5: [5, 6, 7, 8, 9]}, window_ticks=1, total_ticks=100,
                       timeout_s=1.0, status_ticks=100)
     peers = Peers(A, KEYS, 0, {0: "ab" * 8, 5: "ef" * 8}, plan.schedule, medium.counters.foreign, {})
-    return WindowTransport(medium, _Session(), KEYS, plan, queue.SimpleQueue(), 10, 1e-3,
+    return WindowTransport(medium, FakeSession(), KEYS, plan, queue.SimpleQueue(), 10, 1e-3,
                            batch_ch=A.channel("batch", KEYS.win(0), "ab" * 8), peers=peers,
                            ctl=ControlReader(A.channel("ctl", KEYS.ctl), {}),
                            coord_ch=A.channel("status", KEYS.status("coordinator")))

@@ -134,3 +134,46 @@ def secret_file(folder: Any, name: str = "secret") -> Any:
     from cosim.net import auth
 
     return auth.write_secret_file(Path(folder) / name, auth.new_secret())
+
+
+class Pub:
+    """A publisher that keeps what is put on it."""
+
+    def __init__(self) -> None:
+        self.puts: list[bytes] = []
+
+    def put(self, payload: bytes) -> None:
+        self.puts.append(payload)
+
+    def undeclare(self) -> None:
+        return None
+
+
+class FakeSession:
+    """What the pieces of a deployment use of a zenoh session, without zenoh: publishers
+    that keep what is put on them, and liveliness queries answered from :attr:`tokens`
+    (the keys on which a token is declared now; ``answer`` False: every query fails, as
+    one that gets no answer in time), each query kept in :attr:`asked`."""
+
+    def __init__(self, tokens: tuple[str, ...] = (), answer: bool = True) -> None:
+        self.tokens = set(tokens)
+        self.answer = answer
+        self.asked: list[str] = []
+        self.pubs: list[Pub] = []
+
+    def declare_publisher(self, *_: Any, **__: Any) -> Pub:
+        self.pubs.append(Pub())
+        return self.pubs[-1]
+
+    def liveliness(self) -> FakeSession:
+        return self
+
+    def get(self, key: str, timeout: float | None = None) -> list[Any]:
+        import types
+
+        import zenoh
+
+        self.asked.append(key)
+        if not self.answer:
+            raise zenoh.ZError("timed out")
+        return [types.SimpleNamespace(ok=types.SimpleNamespace(key_expr=key))] if key in self.tokens else []

@@ -178,14 +178,7 @@ class Coordinator(Join):
         if tag == "win":
             self._batch(key, payload)
         elif tag == "live":
-            p, life = proc_life_of_key(key)
-            if payload != b"-" or p not in self.procs:
-                return
-            info = self.procs[p]
-            if info.dying is not None and life == info.dying:  # the planned death of a crashing agent's process
-                self._died(p, life)
-            elif life == info.life and info.alive and info.result is None and not info.down:
-                self._lose(p, "its liveliness token was dropped (process died or lost its session)")
+            self._liveliness(key, payload)
         elif tag == "hello":
             p, msg = self._open(self._hello_ch, key, payload, P.HELLO_TYPES)
             if p is None or msg is None:

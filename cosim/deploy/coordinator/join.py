@@ -79,9 +79,14 @@ class Join(Liveness):
     def _joining(self, item: zsession.Item, started: bool) -> None:
         tag, key, payload, _ = item
         if tag == "live":
-            p, _ = proc_life_of_key(key)
-            if payload == b"-" and p in self.procs:
-                raise P.DeployError(f"coordinator: agent process {p} (agents {self.procs[p].agents}) went away "
+            p, life = proc_life_of_key(key)
+            if p is None:
+                wire.count(self.rejected, "proc")  # not a token of a process as the keys spell it
+                return
+            info = self.procs.get(p)  # admitted: it declared its token before its hello
+            if payload == b"-" and info is not None and life == info.life \
+                    and P.token_gone(self._z, key, self.rejected):
+                raise P.DeployError(f"coordinator: agent process {p} (agents {info.agents}) went away "
                                     f"before the run started")
             return
         if tag != "hello":

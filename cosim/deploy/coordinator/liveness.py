@@ -9,7 +9,7 @@ from typing import Any
 
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator.windows import Windows
-from cosim.deploy.protocol import proc_of_key
+from cosim.deploy.protocol import proc_life_of_key, proc_of_key
 from cosim.net import wire
 
 
@@ -19,7 +19,8 @@ class Liveness(Windows):
     def _check_silence(self) -> None:
         """A live process that has sent nothing for ``timeout_s`` (a running process sends a
         status every ``deploy.status_interval_s`` of simulated time, and a heartbeat
-        every 0.5 s while it waits for the others) is lost."""
+        every 0.5 s while it waits for the others) is lost; a life about to die (crash
+        fault) silent that long has died."""
         now = time.monotonic()
         if any(i.restarting and i.alive for i in self.procs.values()):
             self._send({"type": "hold"})  # the others: wait on, a new life is joining
@@ -29,11 +30,37 @@ class Liveness(Windows):
                     self._lose(info.proc, f"its new life (after a crash) did not join within "
                                           f"{self.startup_timeout_s:g} s (deploy.startup_timeout_s)")
                 continue
+            if info.dying is not None and now - info.last_seen > self.timeout_s:
+                # its token's going was not seen (someone else's token on its key hid it): its silence
+                self._died(info.proc, info.dying, f"silent for {self.timeout_s:g} s (deploy.timeout_s)")
+                continue  # its new life (if asked for now) has its own bound
             if info.down:
                 continue
             if info.alive and info.result is None and now - info.last_seen > self.timeout_s:
                 owed = "results" if self._stopped is not None else "status"
                 self._lose(info.proc, f"no {owed} within {self.timeout_s:g} s (deploy.timeout_s)")
+
+    def _liveliness(self, key: str, payload: bytes) -> None:
+        """A liveliness token appearing (``+``) or going (``-``) while the run goes on. Its
+        going is a hint only (anyone may undeclare a token of their own on that key): a
+        process is lost, or a dying life (crash fault) has died, only once no token is
+        left on its key (:func:`cosim.deploy.protocol.token_gone`); a token of a life
+        not admitted yet proves nothing (a new life declares its token before its hello)."""
+        p, life = proc_life_of_key(key)
+        if p is None:
+            wire.count(self.rejected, "proc")  # not a token of a process as the keys spell it
+            return
+        info = self.procs.get(p)
+        if payload != b"-" or info is None:
+            return
+        if info.dying is not None and life == info.dying:  # the planned death of a crashing agent's process
+            if P.token_gone(self._z, key, self.rejected):
+                self._died(p, life)
+        elif life == info.life and info.instance is not None and info.alive and info.result is None \
+                and not info.down:
+            if P.token_gone(self._z, key, self.rejected):
+                self._lose(p, "its liveliness token was dropped and none is left on its key (process died or "
+                              "lost its session)")
 
     def _lose(self, p: int, why: str) -> None:
         info = self.procs[p]
@@ -72,7 +99,7 @@ class Liveness(Windows):
         if p is None or p >= self.n:
             wire.count(self.rejected, "proc")
             return
-        got = P.unpack_result(self._result_ch[p], payload, self.rejected)
+        got = P.unpack_result(self._result_ch[p], payload, self.rejected, came_on=key)
         if got is None:
             return
         meta, arrays = got

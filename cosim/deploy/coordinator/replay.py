@@ -53,12 +53,13 @@ class Replay(Partial):
             self.log(f"coordinator: agent {c.agent} needs a new process now: {argv} (with the zenoh "
                      f"flags of the others), within {self.startup_timeout_s:g} s")
 
-    def _died(self, p: int, life: int) -> None:
-        """The planned death of life ``life`` of process ``p`` (its token went)."""
+    def _died(self, p: int, life: int, how: str = "its liveliness token went") -> None:
+        """The planned death of life ``life`` of process ``p``: ``how`` it was seen (its
+        token went, and no token is left on its key; or its silence)."""
         info = self.procs[p]
         info.dying = None
         self._crash_event(p, "died", life)
-        self.log(f"coordinator: process {p} (life {life}) died as its crash fault says")
+        self.log(f"coordinator: process {p} (life {life}) died as its crash fault says ({how})")
         if info.restart_due:
             self._ask_new_life(next(c for c in self.crashes if c.agent == p), info, self._w)
 

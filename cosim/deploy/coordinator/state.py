@@ -255,13 +255,14 @@ class State:
 
     def _open(self, chans: list[auth.Channel], key: str, payload: bytes,
               schemas: frozenset[str]) -> tuple[int, dict[str, Any]] | tuple[None, None]:
-        """(process, message) of a JSON message on ``.../<p>`` whose tag checks on
-        ``chans[p]``, of one of ``schemas``, naming ``p``; else (None, None), counted."""
+        """(process, message) of a JSON message on ``.../<p>`` (``p`` spelled as the keys
+        spell it) whose tag checks on ``chans[p]`` for that key, of one of ``schemas``,
+        naming ``p``; else (None, None), counted."""
         p = proc_of_key(key)
         if p is None or p >= self.n:
             wire.count(self.rejected, "proc")
             return None, None
-        msg = P.open_msg(chans[p], payload, schemas, self.rejected)
+        msg = P.open_msg(chans[p], payload, schemas, self.rejected, came_on=key)
         if msg is None:
             return None, None
         if msg["proc"] != p:

@@ -34,7 +34,7 @@ class Windows(Replay):
             return  # declared lost: its late batches no longer count
         if payload == info.last_batch:
             return  # sent again for a new life (cosim.deploy.sync): taken already
-        body = info.batch_ch.open(payload) if info.batch_ch is not None else None
+        body = info.batch_ch.open(payload, key) if info.batch_ch is not None else None
         if body is None:
             wire.count(self.rejected, "mac")
             return
