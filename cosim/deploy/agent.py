@@ -28,7 +28,7 @@ from typing import Any, cast
 
 from cosim import config
 from cosim.deploy import protocol as P
-from cosim.deploy.peers import Peers
+from cosim.deploy.peers import Peers, batch_channels
 from cosim.deploy.schedule import WindowSchedule
 from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport, coordinator_gone
 from cosim.net import auth, wire, zsession
@@ -42,6 +42,63 @@ def _nolog(_: str) -> None:
 
 def _drop(_: Any) -> None:
     return None
+
+
+#: while joining, before the instances are known: batches kept per process key (a new life's
+#: first one, and the same sent again), and bytes kept in all; the rest is dropped (``early``)
+EARLY_PER_KEY = 2
+EARLY_BYTES = 4 << 20
+
+
+class EarlyBatches:
+    """The other processes' batches that come while this process joins, kept for its
+    transport (a new life's first ones may come then; a first life's cannot: nobody runs
+    before every process is ready). Until the start names the instances their tags are
+    bound to, they cannot be checked: at most :data:`EARLY_PER_KEY` per process key and
+    :data:`EARLY_BYTES` in all are kept, the rest dropped and counted (``early``); from
+    then on (:meth:`know`) only those whose tag checks. What is dropped costs a delay at
+    most: the others send their batch again once the new life's first one reaches them."""
+
+    def __init__(self) -> None:
+        self.items: list[zsession.Item] = []  #: kept, in arrival order
+        self.nbytes = 0  #: bytes of the payloads kept
+        self._per_key: dict[str, int] = {}
+        self._channels: dict[str, auth.Channel] | None = None  # by key, once the start is known
+
+    def add(self, item: zsession.Item, rejected: dict[str, int]) -> None:
+        """Keep ``item`` (a batch on ``R/win/<p>``) if it may be used, else count it into ``rejected``."""
+        key, payload = item[1], item[2]
+        if self._channels is not None:
+            ch = self._channels.get(key)
+            if ch is None:
+                wire.count(rejected, "proc")
+                return
+            if ch.open(payload, key) is None:
+                wire.count(rejected, "mac")
+                return
+        elif P.proc_of_key(key) is None:
+            wire.count(rejected, "proc")
+            return
+        n = self._per_key.get(key, 0)
+        if n >= EARLY_PER_KEY or self.nbytes + len(payload) > EARLY_BYTES:
+            wire.count(rejected, "early")
+            return
+        self._per_key[key] = n + 1
+        self.nbytes += len(payload)
+        self.items.append(item)
+
+    def know(self, channels: dict[str, auth.Channel], rejected: dict[str, int]) -> None:
+        """The start came: ``channels``, the tags of the other processes' batches by key;
+        what was kept unchecked is checked now."""
+        kept = self.take()
+        self._channels = channels
+        for item in kept:
+            self.add(item, rejected)
+
+    def take(self) -> list[zsession.Item]:
+        """What is kept (then nothing is)."""
+        kept, self.items, self.nbytes, self._per_key = self.items, [], 0, {}
+        return kept
 
 
 class AgentProcess:
@@ -75,7 +132,7 @@ class AgentProcess:
         self.ctl = ControlReader(a.channel("ctl", k.ctl), self.rejected)
         self._given_away = False  # a start gave this process id to another instance
         self._replay: dict[int, bytes] = {}
-        self._early: list[zsession.Item] = []  # the others' batches come while joining (a new life)
+        self._early = EarlyBatches()  # the others' batches come while joining (a new life)
         self._beat = 0  # counts its statuses (the coordinator takes only newer ones)
         self._declared: list[Any] = []  # external agents' subscribers and publishers, undeclared at the end
 
@@ -181,7 +238,7 @@ class AgentProcess:
         next_hello = 0.0
         start: dict[str, Any] | None = None
         chunks: dict[int, list[bytes]] = {}
-        early: list[bytes] = []
+        early: list[bytes] = []  # replay chunks come before the restart: authentic ones only
         while True:
             now = time.monotonic()
             if now >= next_hello:  # until the coordinator's start proves the path works
@@ -198,8 +255,11 @@ class AgentProcess:
                 self._early_item(item)
                 continue
             if tag == "replay":
-                if start is None:
-                    early.append(payload)  # the chunks may overtake the restart message
+                if start is None:  # the chunks may overtake the restart message
+                    if self._replay_ch.open(payload) is None:  # bound to this instance: checked at once
+                        wire.count(self.rejected, "mac")
+                    else:
+                        early.append(payload)
                     continue
                 self._replay_chunk(payload, start, chunks)
                 if len(chunks) == start["replay_chunks"]:
@@ -224,6 +284,7 @@ class AgentProcess:
                 if start is None:
                     self.ctl.adopt(msg)
                     start = msg
+                    self._early.know(self._batch_channels(msg), self.rejected)
                     for c in early:
                         self._replay_chunk(c, start, chunks)
                     if len(chunks) == start["replay_chunks"]:
@@ -235,13 +296,19 @@ class AgentProcess:
                 return msg
 
     def _early_item(self, item: zsession.Item) -> None:
-        """While joining: another process's batch (kept for the transport, once built: a new
-        life's first ones may come now), or the coordinator's status (a run under way: its
-        tag at least says whether this process's secret is the run's)."""
+        """While joining: another process's batch (kept for the transport, once built, as
+        :class:`EarlyBatches` keeps them: a new life's first ones may come now), or the
+        coordinator's status (a run under way: its tag at least says whether this
+        process's secret is the run's)."""
         if item[0] == "win":
-            self._early.append(item)
+            self._early.add(item, self.rejected)
         elif self._coord_ch.open(item[2]) is None:
             wire.count(self.rejected, "mac")
+
+    def _batch_channels(self, start: dict[str, Any]) -> dict[str, auth.Channel]:
+        """The tags of the other processes' batches that ``start`` names, by key."""
+        instances = {p: str(i) for k, i in start["instances"].items() if (p := zsession.key_id(k)) is not None}
+        return {self.keys.win(p): ch for p, ch in batch_channels(self.auth, self.keys, self.proc, instances).items()}
 
     def _no_start(self) -> P.DeployError:
         """The error of a join that got no start in time, with what this process saw."""
@@ -318,9 +385,8 @@ class AgentProcess:
         self._state_pubs = {i: self._z.declare_publisher(self.keys.state(i)) for i in self.agents}
         self._state_ch = {i: self.auth.channel("state", self.keys.state(i)) for i in self.agents}
         self._status_pub = self._z.declare_publisher(self.keys.status(self.proc))
-        for item in self._early:
+        for item in self._early.take():
             tr._handle(item)
-        self._early.clear()
         return sim
 
     def _externals(self, sim: Any, tr: WindowTransport) -> None:

@@ -30,6 +30,12 @@ from cosim.deploy.schedule import WindowSchedule
 from cosim.net import auth, wire, zsession
 
 
+def batch_channels(a: auth.RunAuth, keys: zsession.Keys, me: int, instances: dict[int, str]) -> dict[int, auth.Channel]:
+    """The tags of the other processes' batches (all but ``me``): each on its own key, bound to
+    the instance admitted for it."""
+    return {p: a.channel("batch", keys.win(p), i) for p, i in instances.items() if p != me}
+
+
 class Peers:
     """The batches of the other processes of a run, for process ``me``.
 
@@ -49,7 +55,7 @@ class Peers:
         self.down = dict(down)
         self.life = {p: 0 for p in instances}  #: the life whose instance each process's channel is bound to
         self.acked: set[int] = set()  #: processes whose results the coordinator acknowledged
-        self._ch = {p: a.channel("batch", keys.win(p), i) for p, i in instances.items() if p != me}
+        self._ch = batch_channels(a, keys, me, instances)
         self._order = sorted(p for p in instances if p != me)
         self._got: dict[int, dict[int, tuple[bytes, float]]] = {}  # window -> proc -> (batch, arrival)
         self._held: dict[int, bytes] = {}  # a restarting process: what failed its old instance's tag

@@ -99,6 +99,7 @@ REASONS = (
     "result",     # a result envelope that cannot be read
     "mac",        # its tag does not check: forged, altered, or of another run, key, sender or session
     "liveliness", # a liveliness token's going not taken as a loss: a token is still on its key, or no answer
+    "early",      # a batch come while its receiver joins, beyond what it keeps until it can check it
 )
 
 MAX_ABS = 1e9  #: largest plausible |coordinate| (m) or |velocity| (m/s)

@@ -494,3 +494,92 @@ def test_batches_of_an_earlier_run_of_the_same_id_and_secret_are_dropped(tmp_pat
     _check(_clean(cfg), res)
     _only_at_the_tag(res, len(a.sent))
 
+
+# -- what an agent process keeps while it joins ------------------------------------------------------
+def test_a_flood_of_batches_while_joining_is_not_kept(tmp_path: Path) -> None:
+    """While the coordinator waits for its second agent process, an outsider puts 40
+    payloads of 2 MB on ``win/5`` and 300 of 16 kB on keys of processes that do not exist:
+    the first process, joining, keeps at most :data:`cosim.deploy.agent.EARLY_PER_KEY` per
+    key and :data:`cosim.deploy.agent.EARLY_BYTES` in all (the rest dropped and counted as
+    ``early``), and the run is the clean one. The agent processes and the coordinator run
+    in this process (threads), to look at what the first one keeps."""
+    import queue
+    import threading
+    import time
+
+    import zenoh
+
+    from cosim.deploy import agent
+    from cosim.deploy.coordinator import Coordinator
+    from cosim.deploy.launch import AGENT_LISTEN
+    from cosim.net import auth
+
+    cfg = config.resolve({}, _WIN)
+    secret = auth.new_secret()
+    ep = zsession.loopback(zsession.free_port())
+    said: queue.SimpleQueue[str] = queue.SimpleQueue()
+    coord = Coordinator(cfg, "flood", zsession.SessionSpec(mode="router", listen=(ep,)), secret=secret, log=said.put)
+    spec = zsession.SessionSpec(mode="peer", connect=(ep,), listen=(AGENT_LISTEN,))  # as cosim deploy's
+    first, second = (agent.AgentProcess(ids, "flood", spec, secret=secret) for ids in ([0, 1, 2, 3, 4], [5, 6, 7, 8, 9]))
+    results: list[Any] = []
+    codes: list[int] = []
+    threads = [threading.Thread(target=lambda: results.append(coord.run()), daemon=True),
+               threading.Thread(target=lambda: codes.append(first.run()), daemon=True),
+               threading.Thread(target=lambda: codes.append(second.run()), daemon=True)]
+    big, small = [(zsession.Keys("flood").win(5), bytes(2_000_000))] * 40, \
+        [(zsession.Keys("flood").win(100 + k), bytes(16_000)) for k in range(300)]
+    peak = 0
+    with coord:
+        threads[0].start()
+        threads[1].start()
+        while "process 0 joined" not in said.get(timeout=120):
+            pass
+        with zsession.open_session(zsession.SessionSpec(mode="client", connect=(ep,))) as z:
+            for key, payload in big + small:
+                z.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+            deadline = time.monotonic() + 120
+            while len(first._early.items) + first.rejected.get("early", 0) < len(big) + len(small):
+                peak = max(peak, first._early.nbytes)
+                assert time.monotonic() < deadline, (len(first._early.items), first.rejected)
+                time.sleep(0.01)  # the flood is on its way to the joining process: it signals nothing
+            peak = max(peak, first._early.nbytes)
+            kept = [(k, len(p)) for _, k, p, _ in first._early.items]
+        threads[2].start()
+        for t in threads:
+            t.join(timeout=300)
+    assert not any(t.is_alive() for t in threads) and codes == [0, 0] and len(results) == 1
+    assert 0 < peak <= agent.EARLY_BYTES, peak
+    per_key = {k: sum(1 for x, _ in kept if x == k) for k, _ in kept}
+    assert max(per_key.values()) <= agent.EARLY_PER_KEY
+    assert first.rejected.get("early", 0) == len(big) + len(small) - len(kept) > len(big)
+    res = results[0]
+    assert res.summary["complete"] and res.summary["deploy"]["lost_agents"] == []
+    assert res.summary["packets"]["foreign_by_reason"]["early"] == first.rejected["early"]
+    assert_identical(_clean(cfg), res, but_rejections=True)
+
+
+def test_once_the_instances_are_known_a_joining_process_keeps_only_authentic_batches() -> None:
+    """A new life learns the others' instances from its ``restart``: what it kept unchecked
+    is checked then, and from then on only batches whose tag checks are kept."""
+    from cosim.deploy.agent import EarlyBatches
+    from cosim.deploy.peers import batch_channels
+    from cosim.net import auth
+
+    keys = zsession.Keys("early")
+    a = auth.RunAuth(auth.new_secret(), "early")
+    real = {p: a.channel("batch", keys.win(p), f"{p:016x}").seal(b"batch of %d" % p) for p in (0, 5)}
+    forged = auth.RunAuth(auth.new_secret(), "early").channel("batch", keys.win(0), f"{0:016x}").seal(b"forged")
+    early = EarlyBatches()
+    rejected: dict[str, int] = {}
+    for key, payload in ((keys.win(0), forged), (keys.win(0), real[0]), (keys.win("00"), real[0]),
+                         (keys.win(7), b"x" * 40)):
+        early.add(("win", key, payload, 0.0), rejected)
+    assert len(early.items) == 3 and rejected == {"proc": 1}  # unchecked, but not on a misspelt key
+    chans = {keys.win(p): ch for p, ch in batch_channels(a, keys, 9, {0: f"{0:016x}", 5: f"{5:016x}"}).items()}
+    early.know(chans, rejected)
+    assert [i[2] for i in early.items] == [real[0]] and rejected == {"proc": 2, "mac": 1}
+    for key, payload in ((keys.win(5), forged), (keys.win(5), real[5]), (keys.win(0), real[5])):
+        early.add(("win", key, payload, 0.0), rejected)
+    assert [i[2] for i in early.items] == [real[0], real[5]] and rejected == {"proc": 2, "mac": 3}
+    assert early.nbytes == len(real[0]) + len(real[5])
+    assert [i[2] for i in early.take()] == [real[0], real[5]] and early.items == [] and early.nbytes == 0
