@@ -12,8 +12,9 @@ the log a new life replays after a crash, and writes the outputs:
    every 0.5 s while a process waits), publishes its own every 0.5 s (the
    processes' proof that it is there) and, with crash faults only, logs the
    batches for the new lives to replay;
-3. **loss**: a process whose liveliness token goes (or that sends nothing for
-   ``deploy.timeout_s``) is lost (``lost``, to every process). ``deploy.on_agent_loss =
+3. **loss**: a process whose liveliness token goes, no token being left on its key
+   (its going alone is a hint: :meth:`Liveness._liveliness`), or that sends nothing for
+   ``deploy.timeout_s``, is lost (``lost``, to every process). ``deploy.on_agent_loss =
    "continue"``: the windows go on without it (its agents' links time out); ``"stop"``:
    the others stop at a window boundary they agree on and report what they computed;
 4. **gather**: each process sends its recordings and counters; they are merged
