@@ -15,6 +15,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.launch import Deployment
@@ -228,58 +230,86 @@ def test_forged_beacons_do_not_enter_a_one_process_zenoh_run() -> None:
 
 
 class Tokens(Outsider):
-    """Liveliness tokens on every process's key and on the coordinator's, declared
-    and undeclared over and over while the real ones live; and, to show that its
-    tokens do reach the others, the same on the key of a process that does not exist
-    (``proc/77``), seen by an observer's session."""
+    """Liveliness tokens on each of ``toggle`` (``R/alive/<k>``), declared in one round and
+    undeclared in the next, a round at every batch of the run seen (so that the rounds go
+    along with the windows, however fast the run) and, unless ``running``, about every
+    20 ms from the coordinator's first moments (before any process has joined); and one
+    on each of ``hold`` held all along."""
 
-    def __init__(self, endpoint: str, run_id: str) -> None:
-        import queue
+    def __init__(self, endpoint: str, run_id: str, toggle: tuple[str, ...] = (), hold: tuple[str, ...] = (),
+                 running: bool = False) -> None:
+        super().__init__(endpoint, run_id, listen=(zsession.Keys(run_id).win("*"),))
+        self.toggle = [self.keys.alive(k) for k in toggle]
+        self.held = [self.z.liveliness().declare_token(self.keys.alive(k)) for k in hold]
+        self.tokens: list[Any] = []
+        self.rounds = 0  #: rounds so far
+        self.running = running
 
-        super().__init__(endpoint, run_id)
-        self.rounds = 0
-        self.seen: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
-        self.observer = zsession.open_session(zsession.SessionSpec(mode="client", connect=(endpoint,)))
-        self.watch = self.observer.liveliness().declare_subscriber(
-            self.keys.alive("**"), zsession.liveliness_handler(self.seen, "live"))
+    def react(self, key: str, payload: bytes) -> None:
+        self._round()
 
     def act(self) -> None:
-        keys = [self.keys.alive(k) for k in ("coordinator", "proc/0", "proc/5", "proc/77")]
-        tokens = [self.z.liveliness().declare_token(k) for k in keys]
-        for t in tokens:
-            t.undeclare()
+        if not self.running:
+            self._round()
+
+    def _round(self) -> None:
+        if self.tokens:
+            for t in self.tokens:
+                t.undeclare()
+            self.tokens = []
+        else:
+            self.tokens = [self.z.liveliness().declare_token(k) for k in self.toggle]
         self.rounds += 1
 
-    def drops(self) -> dict[str, int]:
-        """Liveliness ``-`` the observer saw, by the key's last part after ``alive/``."""
-        out: dict[str, int] = {}
-        while not self.seen.empty():
-            _, key, kind, _ = self.seen.get()
-            if kind == b"-":
-                who = key.split("/alive/", 1)[1]
-                out[who] = out.get(who, 0) + 1
-        return out
 
-    def close(self) -> None:
-        super().close()
-        self.watch.undeclare()
-        self.observer.close()
+#: spellings of the keys of live processes that are not their keys (processes 0 and 5; 9, which crashes)
+_MISSPELT = ("proc/00", "proc/0/0", "proc/5/0", "proc/000005", "proc/0/7")
+_MISSPELT_9 = ("proc/09", "proc/9/0", "proc/9/1")
+#: the exact keys of the processes and of the coordinator
+_EXACT = ("proc/0", "proc/5", "coordinator")
+_CRASH = {"faults": [{"kind": "crash", "agent": 9, "start": 0.1, "restart": 0.2}]}
 
 
-def test_forged_liveliness_tokens_make_nobody_look_dead(tmp_path: Path) -> None:
-    """Zenoh counts the tokens on a key: one declared and undeclared by an outsider
-    while the real one lives sends no ``-`` to the subscribers (on a key without a
-    real token, it does)."""
-    cfg = config.resolve({}, ["sim.duration=0.3", "deploy.timeout_s=10", 'deploy.on_agent_loss="stop"'])
-    res, a = _attacked(tmp_path, cfg, Tokens)
+_TOGGLED = _MISSPELT + _EXACT
+_TOGGLED_9 = (*_MISSPELT, *_MISSPELT_9, *_EXACT, "proc/9")
+
+
+@pytest.mark.parametrize(("faults", "toggle", "hold", "running"), [
+    ({}, _TOGGLED, (), False), ({}, _TOGGLED, (), True),
+    (_CRASH, _TOGGLED_9, (), False), (_CRASH, _TOGGLED_9, (), True),
+    # held on the dying life's key, its token's going is not seen: its silence is its death
+    (_CRASH, _MISSPELT + _MISSPELT_9, (*_EXACT, "proc/9", "proc/9/1"), False),
+], ids=["from-the-join", "from-the-run", "crash-from-the-join", "crash-from-the-run", "crash-held"])
+def test_forged_liveliness_tokens_make_nobody_look_dead(tmp_path: Path, faults: dict[str, Any],
+                                                         toggle: tuple[str, ...], hold: tuple[str, ...],
+                                                         running: bool) -> None:
+    """An outsider's tokens on every spelling of the processes' keys but theirs, on their
+    exact keys and the coordinator's, from before the join (or from the run's first
+    window) to the end, with and without a crash fault: nobody is lost, the run is the
+    clean one. What it proves does not depend on when a token comes (before a process
+    joined, after, while it runs): a misspelt key is no process's, and a token's going
+    is taken as a loss only once zenoh finds no token left on the key."""
+    timeout = 5.0 if hold else 10.0  # held: the dying life's silence is its death, after deploy.timeout_s
+    cfg = config.resolve(faults, ["sim.duration=0.3", f"deploy.timeout_s={timeout}", 'deploy.on_agent_loss="stop"'])
+    said: list[str] = []
+    dep = Deployment(cfg, 3 if faults else 2, log_dir=tmp_path / "logs", log=said.append)
+    with dep:
+        a = Tokens(dep.endpoint, dep.run_id, toggle, hold, running).start()
+        try:
+            res = dep.run()
+        finally:
+            a.close()
     assert a.rounds > 10
-    drops = a.drops()
-    assert drops.get("proc/77", 0) > 10, drops  # the outsider's tokens reach the others' subscribers
-    # but not while a real token lives on the key: the coordinator's, all along (the processes'
-    # keys, seen drop before their processes started, are then covered just as well)
-    assert drops.get("coordinator", 0) == 0, drops
     s = res.summary
-    assert s["complete"] and s["deploy"]["lost_agents"] == [] and s["deploy"]["exit_codes"] == {"0": 0, "5": 0}
+    d = s["deploy"]
+    assert s["complete"] and d["lost_agents"] == [], "\n".join([str(d["lost_agents"]), *said])
+    assert set(d["exit_codes"].values()) == {0}, d["exit_codes"]
+    assert d["rejected_by_coordinator"].get("proc", 0) > 0  # the misspelt ones reached it, and were dropped
+    if faults:
+        assert [(e["event"], e["life"]) for e in d["crashes"]] == [("crash", 0), ("died", 0), ("restart", 1)]
+        assert d["former_exit_codes"] == {"9": [-9]}
+        died = [x for x in said if "died as its crash fault says" in x]
+        assert len(died) == 1 and (("silent for" in died[0]) == bool(hold)), died
     assert_identical(_clean(cfg), res, but_rejections=True)
 
 
@@ -463,3 +493,93 @@ def test_batches_of_an_earlier_run_of_the_same_id_and_secret_are_dropped(tmp_pat
     assert len(a.sent) > 20
     _check(_clean(cfg), res)
     _only_at_the_tag(res, len(a.sent))
+
+
+# -- what an agent process keeps while it joins ------------------------------------------------------
+def test_a_flood_of_batches_while_joining_is_not_kept(tmp_path: Path) -> None:
+    """While the coordinator waits for its second agent process, an outsider puts 40
+    payloads of 2 MB on ``win/5`` and 300 of 16 kB on keys of processes that do not exist:
+    the first process, joining, keeps at most :data:`cosim.deploy.agent.EARLY_PER_KEY` per
+    key and :data:`cosim.deploy.agent.EARLY_BYTES` in all (the rest dropped and counted as
+    ``early``), and the run is the clean one. The agent processes and the coordinator run
+    in this process (threads), to look at what the first one keeps."""
+    import queue
+    import threading
+    import time
+
+    import zenoh
+
+    from cosim.deploy import agent
+    from cosim.deploy.coordinator import Coordinator
+    from cosim.deploy.launch import AGENT_LISTEN
+    from cosim.net import auth
+
+    cfg = config.resolve({}, _WIN)
+    secret = auth.new_secret()
+    ep = zsession.loopback(zsession.free_port())
+    said: queue.SimpleQueue[str] = queue.SimpleQueue()
+    coord = Coordinator(cfg, "flood", zsession.SessionSpec(mode="router", listen=(ep,)), secret=secret, log=said.put)
+    spec = zsession.SessionSpec(mode="peer", connect=(ep,), listen=(AGENT_LISTEN,))  # as cosim deploy's
+    first, second = (agent.AgentProcess(ids, "flood", spec, secret=secret) for ids in ([0, 1, 2, 3, 4], [5, 6, 7, 8, 9]))
+    results: list[Any] = []
+    codes: list[int] = []
+    threads = [threading.Thread(target=lambda: results.append(coord.run()), daemon=True),
+               threading.Thread(target=lambda: codes.append(first.run()), daemon=True),
+               threading.Thread(target=lambda: codes.append(second.run()), daemon=True)]
+    big, small = [(zsession.Keys("flood").win(5), bytes(2_000_000))] * 40, \
+        [(zsession.Keys("flood").win(100 + k), bytes(16_000)) for k in range(300)]
+    peak = 0
+    with coord:
+        threads[0].start()
+        threads[1].start()
+        while "process 0 joined" not in said.get(timeout=120):
+            pass
+        with zsession.open_session(zsession.SessionSpec(mode="client", connect=(ep,))) as z:
+            for key, payload in big + small:
+                z.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+            deadline = time.monotonic() + 120
+            while len(first._early.items) + first.rejected.get("early", 0) < len(big) + len(small):
+                peak = max(peak, first._early.nbytes)
+                assert time.monotonic() < deadline, (len(first._early.items), first.rejected)
+                time.sleep(0.01)  # the flood is on its way to the joining process: it signals nothing
+            peak = max(peak, first._early.nbytes)
+            kept = [(k, len(p)) for _, k, p, _ in first._early.items]
+        threads[2].start()
+        for t in threads:
+            t.join(timeout=300)
+    assert not any(t.is_alive() for t in threads) and codes == [0, 0] and len(results) == 1
+    assert 0 < peak <= agent.EARLY_BYTES, peak
+    per_key = {k: sum(1 for x, _ in kept if x == k) for k, _ in kept}
+    assert max(per_key.values()) <= agent.EARLY_PER_KEY
+    assert first.rejected.get("early", 0) == len(big) + len(small) - len(kept) > len(big)
+    res = results[0]
+    assert res.summary["complete"] and res.summary["deploy"]["lost_agents"] == []
+    assert res.summary["packets"]["foreign_by_reason"]["early"] == first.rejected["early"]
+    assert_identical(_clean(cfg), res, but_rejections=True)
+
+
+def test_once_the_instances_are_known_a_joining_process_keeps_only_authentic_batches() -> None:
+    """A new life learns the others' instances from its ``restart``: what it kept unchecked
+    is checked then, and from then on only batches whose tag checks are kept."""
+    from cosim.deploy.agent import EarlyBatches
+    from cosim.deploy.peers import batch_channels
+    from cosim.net import auth
+
+    keys = zsession.Keys("early")
+    a = auth.RunAuth(auth.new_secret(), "early")
+    real = {p: a.channel("batch", keys.win(p), f"{p:016x}").seal(b"batch of %d" % p) for p in (0, 5)}
+    forged = auth.RunAuth(auth.new_secret(), "early").channel("batch", keys.win(0), f"{0:016x}").seal(b"forged")
+    early = EarlyBatches()
+    rejected: dict[str, int] = {}
+    for key, payload in ((keys.win(0), forged), (keys.win(0), real[0]), (keys.win("00"), real[0]),
+                         (keys.win(7), b"x" * 40)):
+        early.add(("win", key, payload, 0.0), rejected)
+    assert len(early.items) == 3 and rejected == {"proc": 1}  # unchecked, but not on a misspelt key
+    chans = {keys.win(p): ch for p, ch in batch_channels(a, keys, 9, {0: f"{0:016x}", 5: f"{5:016x}"}).items()}
+    early.know(chans, rejected)
+    assert [i[2] for i in early.items] == [real[0]] and rejected == {"proc": 2, "mac": 1}
+    for key, payload in ((keys.win(5), forged), (keys.win(5), real[5]), (keys.win(0), real[5])):
+        early.add(("win", key, payload, 0.0), rejected)
+    assert [i[2] for i in early.items] == [real[0], real[5]] and rejected == {"proc": 2, "mac": 3}
+    assert early.nbytes == len(real[0]) + len(real[5])
+    assert [i[2] for i in early.take()] == [real[0], real[5]] and early.items == [] and early.nbytes == 0
