@@ -19,6 +19,7 @@ from cosim import config
 from cosim.cli import errors, viz
 
 if TYPE_CHECKING:
+    from cosim.cli.signals import RunSignals
     from cosim.outputs.outdir import Claim, Written
     from cosim.sim.pacing import Pacer
 
@@ -113,7 +114,8 @@ def claim_out(args: argparse.Namespace, cfg: dict[str, dict[str, Any]]) -> Claim
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from cosim.cli.signals import SigtermAsInterrupt
+    from cosim.cli.signals import RunSignals, name
+    from cosim.model.components import ComponentError
     from cosim.net.zenoh_transport import TransportError
     from cosim.net.zsession import SessionError
     from cosim.outputs import outdir
@@ -127,16 +129,21 @@ def run(args: argparse.Namespace) -> int:
         lock = claim_out(args, cfg)
     except outdir.OutDirRefused as e:
         return errors.fail("cosim run", e)
-    with SigtermAsInterrupt() as term, lock:
+    with RunSignals() as sig, lock:
         try:
-            result = _simulate(cfg, args, term, pacer)
+            result = _simulate(cfg, args, sig, pacer, lock)
         except KeyboardInterrupt:
             lock.release(undo=not outdir.contents(lock.path))
-            code = errors.TERMINATED if term.received else errors.INTERRUPTED
-            return errors.fail("cosim run", "stopped before the run started: nothing was run or written", code)
+            return errors.fail("cosim run", BEFORE, sig.code or errors.INTERRUPTED)
         except (SessionError, TransportError) as e:
             lock.release(undo=not outdir.contents(lock.path))
             return errors.fail("cosim run", str(e), errors.MIDDLEWARE)
+        except config.ConfigError:  # refused once claimed (a busy --live-port): nothing written
+            lock.release(undo=not outdir.contents(lock.path))
+            raise
+        except ComponentError as e:  # user code failed as the agents were built: nothing run
+            lock.release(undo=not outdir.contents(lock.path))
+            return errors.fail("cosim run", e, errors.FAILED)
         written = _write(lock.path, result, args)
     if written.path is not None and not args.quiet:
         print_table(result.summary, written.path, Console())
@@ -144,9 +151,15 @@ def run(args: argparse.Namespace) -> int:
         return errors.fail("cosim run", written.message(lock.path), errors.FAILED)
     if "error" in result.summary:  # a component failed: what was done is written, complete: false
         return errors.fail("cosim run", result.summary["error"], errors.FAILED)
-    if term.received:
-        return errors.TERMINATED
-    return errors.OK if result.summary["complete"] else errors.INTERRUPTED
+    if not result.summary["complete"]:
+        return sig.code or errors.INTERRUPTED
+    if sig.signum is not None:  # it came after the last tick: nothing was lost
+        errors.note("cosim run", f"{name(sig.signum)} came after the last tick: the run is complete and written")
+    return errors.OK
+
+
+#: what ``cosim run`` says when a signal stops it before its first tick
+BEFORE = "stopped before the run started: nothing was run or written"
 
 
 def make_pacer(factor: float | None, dt: float, prog: str) -> Pacer | None:
@@ -167,22 +180,57 @@ def make_pacer(factor: float | None, dt: float, prog: str) -> Pacer | None:
         raise config.ConfigError(str(e)) from None
 
 
-def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, term: Any, pacer: Pacer | None) -> Any:
+def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, sig: RunSignals, pacer: Pacer | None,
+              lock: Claim) -> Any:
+    """The run of ``cfg``: a signal during the set-up (compiling, the live view's wait)
+    raises KeyboardInterrupt, nothing run; one during the ticks ends them, the result as
+    it stands (:mod:`cosim.cli.signals`); none can interrupt the making of the result."""
+    import contextlib
+    import functools
+
     from rich.console import Console
 
     from cosim.cli.compiling import Compiling
+    from cosim.outputs import outdir
     from cosim.sim.kernel import Simulation
 
     sim = Simulation(cfg)
     err = Console(stderr=True)
+
+    def before(why: str) -> None:  # the watchdog's, during the set-up: nothing to write
+        lock.release(undo=not outdir.contents(lock.path))
+        errors.error("cosim run", f"{why}: {BEFORE}")
+
     try:
-        with term.armed():
-            with Compiling("cosim run", err, quiet=args.quiet) as shown:
-                sim.warm_up(shown)  # numba's cache, or compiling: not the run's wall time
-            with viz.live_run(args, err, sim) as feed:
-                return sim.run(feed, pace=pacer) if args.quiet else _run_with_progress(sim, err, feed, pacer)
+        with contextlib.ExitStack() as stack:
+            with sig.armed(on_stuck=before):
+                with Compiling("cosim run", err, quiet=args.quiet) as shown:
+                    sim.warm_up(shown)  # numba's cache, or compiling: not the run's wall time
+                feed = stack.enter_context(viz.live_run(args, err, sim))
+            if sig.received:  # taken by the warm-up's own run: still before this one
+                raise KeyboardInterrupt
+            ticks = functools.partial(sig.armed, on_stop=sim.user.halt,
+                                      on_stuck=lambda why: _left(why, sim, lock.path))
+            if args.quiet:
+                return sim.run(feed, pace=pacer, interruptible=ticks)
+            return _run_with_progress(sim, err, feed, pacer, ticks)
     finally:
         sim.close()
+
+
+def _left(why: str, sim: Any, out: Path) -> None:
+    """What the watchdog does when user code holds the run past a signal (another thread):
+    the result as it stands, from memory (no figures), and one line saying so."""
+    from cosim.outputs.run_folder import write_outputs
+
+    held = sim.user.describe()
+    sim.complete = False
+    result = sim.result()
+    written = write_outputs(out, result, figures=False)
+    what = f"the outputs up to t = {result.summary['sim_time_s']:.6g} s"
+    where = (f"{what} written to {written.path} (complete: false, no figures)" if written.error is None
+             else written.message(out, what))
+    errors.error("cosim run", f"{why}{f' ({held})' if held else ''}: left at once; {where}")
 
 
 def _write(out: Path, result: Any, args: argparse.Namespace) -> Written:
@@ -194,10 +242,11 @@ def _write(out: Path, result: Any, args: argparse.Namespace) -> Written:
                          also=lambda d: viz.write_files(d, args, Console(stderr=True), result))
 
 
-def _run_with_progress(sim: Any, console: Any, also: Any = None, pace: Pacer | None = None) -> Any:
+def _run_with_progress(sim: Any, console: Any, also: Any = None, pace: Pacer | None = None,
+                       interruptible: Any = None) -> Any:
     """The run with a progress bar on a terminal; elsewhere (a pipe, a log) one plain
     line after the first chunk of ticks and one per tenth of the horizon. ``also``: a
-    second progress callback (the live view's)."""
+    second progress callback (the live view's); ``interruptible``: as :meth:`Simulation.run`'s."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
     from cosim.outputs.live import chain
@@ -213,7 +262,7 @@ def _run_with_progress(sim: Any, console: Any, also: Any = None, pace: Pacer | N
                 console.print(f"cosim run: {tick * dt:.2f} / {total * dt:.2f} s simulated, "
                               f"{wall:.1f} s wall", soft_wrap=True, highlight=False)
 
-        return sim.run(chain(line, also), pace=pace)
+        return sim.run(chain(line, also), pace=pace, interruptible=interruptible)
     with Progress(
         TextColumn("[bold]cosim run[/]"),
         BarColumn(),
@@ -228,7 +277,7 @@ def _run_with_progress(sim: Any, console: Any, also: Any = None, pace: Pacer | N
         def progress(tick: int, total: int, wall: float) -> None:
             bar.update(task, completed=tick, simt=tick * dt, rtf=(tick * dt / wall) if wall > 0 else 0.0)
 
-        return sim.run(chain(progress, also), pace=pace)
+        return sim.run(chain(progress, also), pace=pace, interruptible=interruptible)
 
 
 def _fmt(v: Any) -> str:

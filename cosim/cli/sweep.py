@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from cosim import sweep
-    from cosim.cli.signals import SigtermAsInterrupt
+    from cosim.cli.signals import RunSignals
     from cosim.outputs import outdir
     from cosim.outputs.io import write_json
 
@@ -118,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         lock = outdir.claim(out, lambda d: sweep.check_folder(plan, args.extend))
     except outdir.OutDirRefused as e:
         return errors.fail("cosim sweep", e)
-    with lock, SigtermAsInterrupt() as term:
+    with lock, RunSignals(signals=(signal.SIGTERM,)) as term:  # Ctrl-C: Python's own (cosim.sweep)
         try:
             write_json(out / "sweep.json", sweep.plan_json(plan, metrics, args.config, args.sets))
         except OSError as e:  # nothing run yet: as a folder the claim found unwritable

@@ -16,8 +16,14 @@ on ``PYTHONPATH`` or installed), or the name of an entry point of the group
 agent with the keyword arguments of ``agent.controller_params`` /
 ``agent.dynamics_params``, or (a controller) a plain function ``f(obs) -> (ux, uy)``.
 A bad name is a :class:`ValueError` naming the key, raised when the configuration is
-checked; an exception raised by user code during the run becomes a
-:class:`ComponentError` naming the component, the agent and the time.
+checked. Whatever user code raises during the run (any exception, and also
+``SystemExit``, ``GeneratorExit``, its own ``KeyboardInterrupt``: every
+:class:`BaseException`) becomes a :class:`ComponentError` naming the component, the
+agent and the time, and so does what it returns that is not its interface's (a
+controller's command must be two real finite numbers: ints and floats, not strings,
+booleans or complex numbers). The one thing that passes through user code is the
+run's own interrupt (:func:`is_interrupt`: SIGINT or SIGTERM), after which a
+simulation calls no more user code (:class:`UserCode`).
 """
 
 from __future__ import annotations
@@ -26,9 +32,11 @@ import importlib
 import importlib.metadata
 import inspect
 import math
+import numbers
+import signal
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -54,6 +62,63 @@ Command = Callable[[Observation], tuple[float, float]]
 
 class ComponentError(RuntimeError):
     """User code raised, or returned what its interface does not allow, during a run."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """The run is stopped by a signal (SIGINT or SIGTERM): what the commands' handlers
+    raise (:mod:`cosim.cli.signals`), told apart from a ``KeyboardInterrupt`` that user
+    code raises itself."""
+
+
+def is_interrupt(e: BaseException) -> bool:
+    """Whether ``e``, raised out of user code, is the run's interrupt rather than the user
+    code's own error: an :class:`Interrupted`, or any ``KeyboardInterrupt`` while Python's
+    own SIGINT handler is in place (a library use without the commands' handlers: nothing
+    then tells Ctrl-C from user code raising it, so it is taken as Ctrl-C)."""
+    if isinstance(e, Interrupted):
+        return True
+    return isinstance(e, KeyboardInterrupt) and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+T = TypeVar("T")
+
+
+class UserCode:
+    """The calls of one simulation's agents into user code (:meth:`call`): what runs now
+    (for the message of a run stopped while user code held it), and once the run is
+    interrupted (:meth:`halt`), no call more: each raises :class:`Interrupted` instead."""
+
+    def __init__(self) -> None:
+        self.halted = False
+        self.running: tuple[str, str, int, float] | None = None  #: (key, name, agent, t) of the call under way
+
+    def halt(self) -> None:
+        """Call no more user code (the run is interrupted)."""
+        self.halted = True
+
+    def describe(self) -> str | None:
+        """``key 'name' of agent i at t = ... s`` of the call under way, or None."""
+        if self.running is None:
+            return None
+        key, name, agent, t = self.running
+        return f"{key} {name!r} of agent {agent} at t = {t:.6g} s"
+
+    def call(self, key: str, name: str, agent: int, t: float, f: Callable[[], T]) -> T:
+        """``f()``, user code of component ``key`` = ``name`` of ``agent`` at ``t`` (s):
+        whatever it raises as a :class:`ComponentError` saying so, but the run's interrupt
+        (:func:`is_interrupt`), which halts every later call and passes through."""
+        if self.halted:
+            raise Interrupted
+        self.running = (key, name, agent, t)
+        try:
+            return f()
+        except BaseException as e:
+            if is_interrupt(e):
+                self.halted = True
+                raise
+            raise failed(key, name, agent, t, e) from e
+        finally:
+            self.running = None
 
 
 @dataclass(frozen=True)
@@ -173,13 +238,25 @@ def failed(key: str, name: str, agent: int, t: float, e: BaseException) -> Compo
     return ComponentError(f"{key} {name!r} of agent {agent} failed at t = {t:.6g} s: {type(e).__name__}: {e}")
 
 
+def is_real(x: Any) -> bool:
+    """Whether ``x`` is a real number: a Python or numpy int or float (a 0-d numpy array
+    of one too); not a bool, a string, a complex number, ``None``."""
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        x = x[()]
+    return isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)
+
+
 def two_finite(key: str, name: str, agent: int, t: float, v: Any) -> tuple[float, float]:
-    """``v`` as two finite floats, or a :class:`ComponentError` saying what it was."""
+    """``v`` as two finite floats (two real numbers: :func:`is_real`), or a
+    :class:`ComponentError` saying what it was."""
+    where = f"{key} {name!r} of agent {agent} returned {v!r} at t = {t:.6g} s"
     try:
-        a, b = (float(c) for c in v)
-    except (TypeError, ValueError):
-        raise ComponentError(f"{key} {name!r} of agent {agent} returned {v!r} at t = {t:.6g} s: "
-                             f"expected two numbers (ux, uy), m/s") from None
+        parts = list(v)
+    except TypeError:
+        parts = None
+    if parts is None or len(parts) != 2 or not all(is_real(c) for c in parts):
+        raise ComponentError(f"{where}: expected two real numbers (ux, uy), m/s") from None
+    a, b = float(parts[0]), float(parts[1])
     if not (math.isfinite(a) and math.isfinite(b)):
-        raise ComponentError(f"{key} {name!r} of agent {agent} returned ({a}, {b}) at t = {t:.6g} s: not finite")
+        raise ComponentError(f"{where}: not finite")
     return a, b

@@ -106,8 +106,9 @@ class Agent:
     def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams, n_agents: int,
                  send: Send, inbox: Inbox, state: Array | None = None,
                  faults: tuple[AgentFault, ...] = (), fault_log: FaultLog | None = None,
-                 override: Override | None = None) -> None:
+                 override: Override | None = None, user: CP.UserCode | None = None) -> None:
         self.env = env
+        self.user = user if user is not None else CP.UserCode()  #: its calls into user code (shared by a simulation)
         self.id = ident
         self.p = p
         self.override = override
@@ -292,28 +293,34 @@ class Agent:
         name = self._parts.controller
         state = self.body if self._dyn is not None else np.array(own[:2])
         obs = observe(self.id, self.G, self.S, self.O, self._pa, self._ep, t, own, state)
-        try:
-            v = ctl(obs)
-        except Exception as e:
-            raise CP.failed("agent.controller", name, self.id, t, e) from e
+        v = self.user.call("agent.controller", name, self.id, t, lambda: ctl(obs))
         self.G[Own.UX], self.G[Own.UY] = CP.two_finite("agent.controller", name, self.id, t, v)
 
     def _run_body(self, what: str, call: Callable[[], Array], t: float) -> Array:
-        try:
-            x = np.asarray(call(), dtype=np.float64)
-        except Exception as e:
-            raise CP.failed("agent.dynamics", self._parts.dynamics, self.id, t, e) from e
-        if x.ndim != 1 or not np.isfinite(x).all():
-            raise CP.ComponentError(f"agent.dynamics {self._parts.dynamics!r} of agent {self.id}: {what}() at "
+        name = self._parts.dynamics
+        v = self.user.call("agent.dynamics", name, self.id, t, call)
+        x = np.asarray(v) if isinstance(v, np.ndarray | list | tuple) else None
+        if x is None or x.ndim != 1 or not all(CP.is_real(c) for c in x.tolist()):
+            raise CP.ComponentError(f"agent.dynamics {name!r} of agent {self.id}: {what}() at t = {t:.6g} s gave "
+                                    f"{v!r}: expected a state vector of real numbers")
+        x = x.astype(np.float64)
+        if not np.isfinite(x).all():
+            raise CP.ComponentError(f"agent.dynamics {name!r} of agent {self.id}: {what}() at "
                                     f"t = {t:.6g} s gave {x!r}: expected a finite state vector")
         return x
 
     def _put_output(self, dyn: Dynamics) -> None:
         """Its position and velocity (``G``) from its body's state."""
+        name, t = self._parts.dynamics, self.tick * self.p.dt
+        v = self.user.call("agent.dynamics", name, self.id, t, lambda: dyn.output(self.body))
         try:
-            px, py, vx, vy = (float(c) for c in dyn.output(self.body))
-        except Exception as e:
-            raise CP.failed("agent.dynamics", self._parts.dynamics, self.id, self.tick * self.p.dt, e) from e
+            parts = list(v)
+        except TypeError:
+            parts = []
+        if len(parts) != 4 or not all(CP.is_real(c) for c in parts):
+            raise CP.ComponentError(f"agent.dynamics {name!r} of agent {self.id}: output() at t = {t:.6g} s gave "
+                                    f"{v!r}: expected four real numbers (px, py, vx, vy)")
+        px, py, vx, vy = (float(c) for c in parts)
         g = self.G
         g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY] = px, py, vx, vy
 

@@ -12,9 +12,11 @@ compiles during a run is left out of its wall time (``compile_s`` in the summary
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import time
 from collections.abc import Callable, Generator
+from contextlib import AbstractContextManager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,7 +27,7 @@ import simpy
 from cosim import config
 from cosim.config import build
 from cosim.config import faults as F
-from cosim.model.components import ComponentError
+from cosim.model.components import ComponentError, UserCode
 from cosim.model.tick import Own
 from cosim.net.medium import Medium, PacketCounters
 from cosim.net.transport import InProcess, Transport
@@ -102,10 +104,11 @@ class Simulation:
             raise config.ConfigError(
                 f"scenario.external = {sorted(cfg['scenario']['external'])}: agents run outside the "
                 f"co-simulation need a real-time deployment (cosim deploy --realtime), not {tr.name!r}")
+        self.user = UserCode()  #: its agents' calls into user code (halted when the run is interrupted)
         self.agents = [(ExternalAgent if i in external else Agent)(
                            self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
                            tuple(f for f in self.faults if isinstance(f, F.AgentFault) and f.agent == i),
-                           self.fault_log, override)
+                           self.fault_log, override, self.user)
                        for k, i in enumerate(ids)]
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
@@ -173,30 +176,34 @@ class Simulation:
         return int(self.env.now)
 
     def run(self, progress: Progress | None = None, chunk: int = 250, pace: Pacer | None = None,
-            metrics: bool = True) -> Result:
+            metrics: bool = True, interruptible: Callable[[], AbstractContextManager[Any]] | None = None) -> Result:
         """Run to the horizon (or until interrupted: Ctrl-C, or a component's
         :class:`~cosim.model.components.ComponentError`, in ``summary["error"]``, gives a
-        result with ``complete = False``); with ``pace``, held to its factor of the wall clock
-        (the same result; ``summary["realtime"]`` says how well it kept time);
-        ``metrics``: see :meth:`result`."""
+        result with ``complete = False``; an interrupt after the last tick leaves it
+        complete); with ``pace``, held to its factor of the wall clock (the same result;
+        ``summary["realtime"]`` says how well it kept time); ``metrics``: see :meth:`result`.
+        ``interruptible``: the context within which the ticks run, and nothing else (the
+        commands' signal handling: :mod:`cosim.cli.signals`), so that a signal never
+        interrupts the making of the result."""
         t0 = time.perf_counter()
         self.pacer = pace
         if pace is not None:
             chunk = pace.chunk
         try:
-            now = int(self.env.now)
-            if pace is not None and now == 0:
-                now = self.advance(1)  # loads the compiled kernels: not paced
-            while now < self.total_ticks:
-                if pace is not None:
-                    pace.before(now)
-                first, now = now, self.advance(now + chunk)
-                if pace is not None:
-                    pace.after(first, now)
-                if progress is not None:
-                    progress(now, self.total_ticks, time.perf_counter() - t0)
+            with interruptible() if interruptible is not None else contextlib.nullcontext():
+                now = int(self.env.now)
+                if pace is not None and now == 0:
+                    now = self.advance(1)  # loads the compiled kernels: not paced
+                while now < self.total_ticks:
+                    if pace is not None:
+                        pace.before(now)
+                    first, now = now, self.advance(now + chunk)
+                    if pace is not None:
+                        pace.after(first, now)
+                    if progress is not None:
+                        progress(now, self.total_ticks, time.perf_counter() - t0)
         except KeyboardInterrupt:
-            self.complete = False
+            self.complete = int(self.env.now) >= self.total_ticks  # every tick done: nothing lost
         except ComponentError as e:  # user code failed: the run stops where it was, its outputs kept
             self.complete = False
             self.error = str(e)
