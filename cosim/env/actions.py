@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.model import control
+from cosim.model.components import is_real
 from cosim.sim.agent import Agent
 
 MODES = ("velocity", "rhat_bias")
@@ -81,10 +82,16 @@ class Actions:
             self.value[i] = np.clip(v, -self.limit, self.limit)
 
     def _checked(self, name: str, a: Any) -> npt.NDArray[np.float64]:
+        """Real numbers (ints and floats, numpy's too; not strings, booleans or complex
+        numbers), of the mode's shape, finite."""
         try:
-            v = np.asarray(a, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise EnvError(f"cosim.env: actions[{name!r}] must be numbers ({self.mode}), got {a!r}") from None
+            raw = np.asarray(a)
+        except (TypeError, ValueError):  # ragged
+            raw = np.asarray(None)
+        real = raw.dtype.kind in "iuf" or (raw.dtype.kind == "O" and all(is_real(x) for x in raw.ravel().tolist()))
+        if not real:
+            raise EnvError(f"cosim.env: actions[{name!r}] must be real numbers ({self.mode}), got {a!r}")
+        v = raw.astype(np.float64)
         want = SHAPES[self.mode]
         if v.shape != want:
             raise EnvError(f"cosim.env: actions[{name!r}] must have shape {want} ({self.mode}), got {v.shape}")

@@ -248,7 +248,14 @@ def test_a_bad_configuration_key_is_a_config_error() -> None:
     ("velocity", np.array([np.nan, 0.0]), ["actions['agent_4']", "finite", "nan"]),
     ("rhat_bias", np.array([np.inf]), ["actions['agent_4']", "finite", "inf"]),
     ("rhat_bias", np.zeros(2), ["actions['agent_4']", "shape", "(1,)"]),
-    ("rhat_bias", "far", ["actions['agent_4']", "numbers", "'far'"]),
+    ("rhat_bias", "far", ["actions['agent_4']", "real numbers", "'far'"]),
+    ("velocity", np.array(["1", "2"]), ["actions['agent_4']", "real numbers", "array(['1', '2']"]),
+    ("velocity", [1 + 2j, 0], ["actions['agent_4']", "real numbers", "[(1+2j), 0]"]),
+    ("velocity", np.array([1 + 0j, 0]), ["actions['agent_4']", "real numbers", "array([1.+0.j, 0.+0.j])"]),
+    ("velocity", [True, False], ["actions['agent_4']", "real numbers", "[True, False]"]),
+    ("velocity", ["1", 2.0], ["actions['agent_4']", "real numbers", "['1', 2.0]"]),
+    ("velocity", [None, 0.0], ["actions['agent_4']", "real numbers", "[None, 0.0]"]),
+    ("velocity", [[1.0], [2.0, 3.0]], ["actions['agent_4']", "real numbers"]),
 ])
 def test_bad_actions_name_the_agent(action: str, bad: Any, words: list[str]) -> None:
     from cosim import env
