@@ -3,7 +3,9 @@
 Bad input is refused here in one way for every command: a flag argparse cannot
 read, and any :class:`~cosim.config.ConfigError` a command raises before it runs,
 give one line on stderr (:func:`cosim.cli.errors.error`) and exit code 2
-(:mod:`cosim.cli.errors`).
+(:mod:`cosim.cli.errors`). A Ctrl-C that no command handles (one while ``cosim`` is still
+importing its modules, or reading its configuration) is one line too, exit code 130:
+nothing heavy is imported before :func:`main` is running, so that it can catch it.
 """
 
 from __future__ import annotations
@@ -16,7 +18,6 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from cosim.cli import errors
-from cosim.config import ConfigError
 
 #: subcommand -> (module, one-line help); each module has add_arguments(p) and run(args) -> int
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -59,6 +60,16 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command; its exit code (see :mod:`cosim.cli.errors`). ``argv`` None: this
     process's command line, and it exits next."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C before a command's own handling (importing, reading the configuration)
+        errors.error("cosim", "interrupted (SIGINT)")
+        return errors.INTERRUPTED
+
+
+def _main(argv: Sequence[str] | None) -> int:
+    from cosim.config import ConfigError
+
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -10,6 +10,7 @@ earlier outputs (its ``config.toml`` the same resolved configuration) unless
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -21,6 +22,7 @@ from cosim.cli import errors, viz
 if TYPE_CHECKING:
     from cosim.cli.signals import RunSignals
     from cosim.outputs.outdir import Claim, Written
+    from cosim.sim.kernel import Simulation
     from cosim.sim.pacing import Pacer
 
 
@@ -119,32 +121,37 @@ def run(args: argparse.Namespace) -> int:
     from cosim.net.zenoh_transport import TransportError
     from cosim.net.zsession import SessionError
     from cosim.outputs import outdir
+    from cosim.sim.kernel import Simulation
 
     cfg = load_config(args)
     pacer = make_pacer(args.realtime, float(cfg["sim"]["dt"]), "cosim run")
     announce(args, cfg)
     if viz.refused(args, Console(stderr=True), "cosim run"):
         return errors.BAD_INPUT
-    try:
-        lock = claim_out(args, cfg)
-    except outdir.OutDirRefused as e:
-        return errors.fail("cosim run", e)
-    with RunSignals() as sig, lock:
+    try:  # before the folder is claimed: what only building the run can refuse refuses it with nothing made
+        sim = Simulation(cfg)
+    except ComponentError as e:  # user code failed as the agents were built: nothing run
+        return errors.fail("cosim run", e, errors.FAILED)
+    except (SessionError, TransportError) as e:
+        return errors.fail("cosim run", str(e), errors.MIDDLEWARE)
+    with contextlib.closing(sim):
         try:
-            result = _simulate(cfg, args, sig, pacer, lock)
-        except KeyboardInterrupt:
-            lock.release(undo=not outdir.contents(lock.path))
-            return errors.fail("cosim run", BEFORE, sig.code or errors.INTERRUPTED)
-        except (SessionError, TransportError) as e:
-            lock.release(undo=not outdir.contents(lock.path))
-            return errors.fail("cosim run", str(e), errors.MIDDLEWARE)
-        except config.ConfigError:  # refused once claimed (a busy --live-port): nothing written
-            lock.release(undo=not outdir.contents(lock.path))
-            raise
-        except ComponentError as e:  # user code failed as the agents were built: nothing run
-            lock.release(undo=not outdir.contents(lock.path))
-            return errors.fail("cosim run", e, errors.FAILED)
-        written = _write(lock.path, result, args)
+            lock = claim_out(args, cfg)
+        except outdir.OutDirRefused as e:
+            return errors.fail("cosim run", e)
+        with RunSignals() as sig, lock:
+            try:
+                result = _simulate(sim, args, sig, pacer, lock)
+            except KeyboardInterrupt:
+                lock.release(undo=not outdir.contents(lock.path))
+                return errors.fail("cosim run", BEFORE, sig.code or errors.INTERRUPTED)
+            except (SessionError, TransportError) as e:
+                lock.release(undo=not outdir.contents(lock.path))
+                return errors.fail("cosim run", str(e), errors.MIDDLEWARE)
+            except config.ConfigError:  # refused once claimed (a busy --live-port): nothing written
+                lock.release(undo=not outdir.contents(lock.path))
+                raise
+            written = _write(lock.path, result, args)
     if written.path is not None and not args.quiet:
         print_table(result.summary, written.path, Console())
     if written.error is not None:
@@ -180,42 +187,36 @@ def make_pacer(factor: float | None, dt: float, prog: str) -> Pacer | None:
         raise config.ConfigError(str(e)) from None
 
 
-def _simulate(cfg: dict[str, dict[str, Any]], args: argparse.Namespace, sig: RunSignals, pacer: Pacer | None,
+def _simulate(sim: Simulation, args: argparse.Namespace, sig: RunSignals, pacer: Pacer | None,
               lock: Claim) -> Any:
-    """The run of ``cfg``: a signal during the set-up (compiling, the live view's wait)
+    """The run of ``sim``: a signal during the set-up (compiling, the live view's wait)
     raises KeyboardInterrupt, nothing run; one during the ticks ends them, the result as
     it stands (:mod:`cosim.cli.signals`); none can interrupt the making of the result."""
-    import contextlib
     import functools
 
     from rich.console import Console
 
     from cosim.cli.compiling import Compiling
     from cosim.outputs import outdir
-    from cosim.sim.kernel import Simulation
 
-    sim = Simulation(cfg)
     err = Console(stderr=True)
 
     def before(why: str) -> None:  # the watchdog's, during the set-up: nothing to write
         lock.release(undo=not outdir.contents(lock.path))
         errors.error("cosim run", f"{why}: {BEFORE}")
 
-    try:
-        with contextlib.ExitStack() as stack:
-            with sig.armed(on_stuck=before):
-                with Compiling("cosim run", err, quiet=args.quiet) as shown:
-                    sim.warm_up(shown)  # numba's cache, or compiling: not the run's wall time
-                feed = stack.enter_context(viz.live_run(args, err, sim))
-            if sig.received:  # taken by the warm-up's own run: still before this one
-                raise KeyboardInterrupt
-            ticks = functools.partial(sig.armed, on_stop=sim.user.halt,
-                                      on_stuck=lambda why: _left(why, sim, lock.path))
-            if args.quiet:
-                return sim.run(feed, pace=pacer, interruptible=ticks)
-            return _run_with_progress(sim, err, feed, pacer, ticks)
-    finally:
-        sim.close()
+    with contextlib.ExitStack() as stack:
+        with sig.armed(on_stuck=before):
+            with Compiling("cosim run", err, quiet=args.quiet) as shown:
+                sim.warm_up(shown)  # numba's cache, or compiling: not the run's wall time
+            feed = stack.enter_context(viz.live_run(args, err, sim))
+        if sig.received:  # taken by the warm-up's own run: still before this one
+            raise KeyboardInterrupt
+        ticks = functools.partial(sig.armed, on_stop=sim.user.halt,
+                                  on_stuck=lambda why: _left(why, sim, lock.path))
+        if args.quiet:
+            return sim.run(feed, pace=pacer, interruptible=ticks)
+        return _run_with_progress(sim, err, feed, pacer, ticks)
 
 
 def _left(why: str, sim: Any, out: Path) -> None:

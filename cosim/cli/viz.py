@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib.util
+import math
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -57,6 +58,9 @@ def missing(args: argparse.Namespace) -> str | None:
     port = getattr(args, "live_port", 0)
     if not 0 <= port <= 65535:
         return f"--live-port must be between 0 and 65535, got {port}"
+    wait = getattr(args, "live_wait", 0.0)
+    if not 0 <= wait < math.inf:
+        return f"--live-wait must be a number of seconds >= 0, got {wait}"
     return None
 
 
@@ -78,10 +82,16 @@ def live_server(args: argparse.Namespace, err: Any, cfg: Any) -> Iterator[Any]:
     if not getattr(args, "live", False):
         yield None
         return
+    from cosim.config import ConfigError
     from cosim.outputs.foxglove import has_fault_events
     from cosim.outputs.live import LiveServer
 
-    with LiveServer(args.live_port, faults=has_fault_events(cfg)) as server:
+    try:
+        live = LiveServer(args.live_port, faults=has_fault_events(cfg))
+    except OSError as e:  # the port is taken, or cannot be bound: bad input, nothing run
+        raise ConfigError(f"--live-port {args.live_port}: cannot serve the live view on it "
+                          f"({e.strerror or e})") from None
+    with live as server:
         err.print(f"live view on {server.url} (Foxglove: Open connection, Foxglove WebSocket)",
                   highlight=False, soft_wrap=True)
         if args.live_wait > 0 and not server.wait_for_viewer(args.live_wait):

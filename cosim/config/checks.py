@@ -49,6 +49,9 @@ def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
     sample_ticks(cfg)
     if sim["duration"] < sim["dt"]:
         raise ConfigError(f"sim.duration = {sim['duration']!r} s is shorter than sim.dt")
+    if sim["duration"] / sim["dt"] > MAX_TICKS:
+        raise ConfigError(f"sim.duration = {sim['duration']!r} s is {sim['duration'] / sim['dt']:.3g} ticks of "
+                          f"sim.dt = {sim['dt']!r} s: more than the {MAX_TICKS:.3g} a run can count")
     if esc["rhat_max"] <= esc["rhat_min"]:
         raise ConfigError(
             f"esc.rhat_max = {esc['rhat_max']!r} must be > esc.rhat_min = {esc['rhat_min']!r}"
@@ -122,10 +125,17 @@ def mac_checks(cfg: Mapping[str, Any]) -> None:
         raise ConfigError(f"radio.mac.schedule gives agent {missing[0]} no slot (agents without one: {missing})")
 
 
+#: the most ticks a run counts (2**53: a tick's time, tick * dt, exact; the compiled kernels' int64)
+MAX_TICKS = 2**53
+
+
 def whole_ticks(seconds: float, dt: float, what: str) -> int:
-    """``seconds`` as a whole number (>= 1) of ticks of ``dt`` s, or :class:`ConfigError`
-    saying that ``what`` (the key and its value) is not one."""
+    """``seconds`` as a whole number (>= 1, at most :data:`MAX_TICKS`) of ticks of ``dt`` s,
+    or :class:`ConfigError` saying that ``what`` (the key and its value) is not one."""
     ticks = seconds / dt
+    if not ticks <= MAX_TICKS:
+        raise ConfigError(f"{what} is {ticks:.3g} ticks of sim.dt = {dt!r} s: more than the {MAX_TICKS:.3g} a run "
+                          f"can count")
     n = round(ticks)
     if n < 1 or abs(ticks - n) > 1e-6 * ticks:
         raise ConfigError(f"{what} must be a whole number of ticks of sim.dt = {dt!r} s (got {ticks:.6g})")

@@ -72,7 +72,22 @@ def _points(x: list[Any]) -> str | None:
             return "must be a list of [x, y] pairs of numbers (m)"
         if not all(math.isfinite(c) for c in p):
             return "must hold finite coordinates"
+        for c in p:
+            if out_of_range(c):
+                return f"holds {c!r} (in {p!r}), out of range: {RANGE}"
     return None
+
+
+#: every number of a configuration is 0 or of a magnitude in [TINY, HUGE]: beyond them no
+#: key means anything physical (seconds, metres, hertz, decibels...), and what the run
+#: derives from them (tick counts, n x n distances, the optimum of J) would overflow
+TINY, HUGE = 1e-12, 1e12
+RANGE = f"every number of a configuration is finite, and 0 or of a magnitude between {TINY:g} and {HUGE:g}"
+
+
+def out_of_range(x: float) -> bool:
+    """Whether the number ``x`` is out of every key's range (:data:`RANGE`)."""
+    return not math.isfinite(x) or (x != 0 and not TINY <= abs(x) <= HUGE)
 
 
 def _pairs(x: list[Any]) -> str | None:
@@ -348,6 +363,8 @@ def check_value(sec: str, key: str, value: Any, name: str | None = None) -> Any:
         value = float(value)
         if not math.isfinite(value):
             raise ConfigError(f"{name} must be finite, got {value!r}")
+        if out_of_range(value):
+            raise ConfigError(f"{name} = {value!r} is out of range: {RANGE}")
     if f.choices is not None and value not in f.choices:
         raise ConfigError(f"{name} must be one of {list(f.choices)}, got {value!r}")
     if f.check is not None:

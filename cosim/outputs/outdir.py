@@ -116,6 +116,12 @@ def claim(out: str | os.PathLike[str], check: Check | None = None, force: bool =
     run, so a refusal removes it too.
     """
     d = Path(out)
+    try:
+        d.lstat()
+    except (FileNotFoundError, NotADirectoryError):
+        pass  # made below (or refused there: a parent that is a file)
+    except OSError as e:  # a name too long, a loop of links, no permission to look
+        raise OutDirRefused(f"cannot use output folder {d}: {e.strerror or e}") from None
     if d.exists() and not d.is_dir():
         raise OutDirRefused(f"output folder {d} exists and is not a folder")
     made = ([d] if new else []) + _make(d)

@@ -185,6 +185,33 @@ CONFIG: dict[str, Case] = {
     "mac-window-long": (["deploy", "--set", 'radio.mac.kind="csma"', "--lookahead-ms", "2", "--out", "{out}"], {},
                         ("--lookahead-ms", "radio.mac.kind = 'csma'")),
     "shadowing-negative": (_run("radio.shadowing.sigma_db=-3"), {}, ("radio.shadowing.sigma_db", "-3")),
+    # numbers out of every key's range (issue 25): the key set, never a traceback or a folder
+    "duration-1e306": (_run("sim.duration=1e306"), {}, ("sim.duration", "1e+306", "out of range")),
+    "dt-subnormal": (_run("sim.dt=1e-320"), {}, ("sim.dt", "1e-320", "out of range")),
+    "file-duration-1e308": (["run", "{inp}/huge_duration.toml", "--out", "{out}"], {},
+                            ("sim.duration", "1e+308", "out of range")),
+    "beacon-1e-300": (_run("radio.beacon_hz=1e-300"), {}, ("radio.beacon_hz", "1e-300")),
+    "r-x-1e308": (_run("channel.r_x=1e308"), {}, ("channel.r_x", "1e+308")),
+    "chain-spacing-1e308": (_run("scenario.name=chain", "scenario.spacing=1e308"), {}, ("scenario.spacing", "1e+308")),
+    "position-1e300": (_run("scenario.name=custom", "scenario.positions=[[1e300, 0], [0, 0]]"), {},
+                       ("scenario.positions", "1e+300")),
+    "beacon-ticks-beyond": (_run("radio.beacon_hz=1e-12", "sim.dt=1e-9"), {},
+                            ("radio.beacon_hz", "1e-12", "ticks", "sim.dt")),
+    "external-not-deployed": (_run("scenario.external=[9]"), {}, ("scenario.external", "[9]")),
+    "out-name-too-long": (["run", "--out", "a" * 300], {}, ("output folder", "a" * 300, "too long")),
+    "run-live-wait-negative": (["run", "--live-wait", "-5", "--out", "{out}"], {}, ("--live-wait", "-5")),
+    "run-live-wait-nan": (["run", "--live-wait", "nan", "--out", "{out}"], {}, ("--live-wait", "nan")),
+    "deploy-live-wait-negative": (["deploy", "--live-wait", "-5", "--out", "{out}"], {}, ("--live-wait", "-5")),
+    "deploy-listen-octets": (["deploy", "--listen", "tcp/999.1.1.1:99999", "--out", "{out}"], {},
+                             ("--listen", "tcp/999.1.1.1:99999")),
+    "deploy-listen-octet": (["deploy", "--listen", "tcp/999.1.1.1:7447", "--out", "{out}"], {},
+                            ("--listen", "tcp/999.1.1.1:7447", "999")),
+    "deploy-listen-port": (["deploy", "--listen", "tcp/127.0.0.1:99999", "--out", "{out}"], {},
+                           ("--listen", "tcp/127.0.0.1:99999", "port")),
+    "coordinator-listen-port": (["coordinator", "--listen", "tcp/127.0.0.1:65536", "--out", "{out}"], {},
+                                ("--listen", "tcp/127.0.0.1:65536", "port")),
+    "agent-connect-port-0": (["agent", "--agents", "0", "--run-id", "r", "--connect", "tcp/127.0.0.1:0"], {},
+                             ("--connect", "tcp/127.0.0.1:0", "port")),
     # configuration files
     "file-binary": (["run", "{inp}/binary.toml", "--out", "{out}"], {}, ("{inp}/binary.toml", "binary")),
     "file-directory": (["run", "{inp}/folder", "--out", "{out}"], {}, ("{inp}/folder", "directory")),
@@ -325,6 +352,7 @@ def inputs(tmp_path_factory: pytest.TempPathFactory) -> Path:
                                         '[[faults]]\nkind = "crash"\nagent = 3\nstart = 0.2\n')
     (d / "sweep_bad.toml").write_text("[sweep.grid]\n\"radio.extra_loss\" = [0.1, 2]\n")
     (d / "nomarkers.md").write_text("# a README without the key table's markers\n")
+    (d / "huge_duration.toml").write_text("[sim]\nduration = 1e308\n")
     (d / "broken.json5").write_text("{ mode: ")
     (d / "garbage_sweep").mkdir()
     (d / "garbage_sweep" / "results.csv").write_bytes(b"\xff\xfe\x00garbage")
@@ -462,3 +490,54 @@ def test_a_large_run_is_announced(capsys: pytest.CaptureFixture[str]) -> None:
     assert line.startswith("cosim config: note: a large run:") and "3e+10 ticks" in line and "days" in line
     assert main(["config"]) == 0  # the paper's run is not
     assert capsys.readouterr().err == ""
+
+
+def test_a_busy_live_port_is_one_line_and_exit_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """The live view starts once the folder is claimed (after the kernels load): a port
+    taken by another program still leaves nothing behind."""
+    import socket
+
+    pytest.importorskip("foxglove")
+    monkeypatch.chdir(tmp_path)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        code = main(["run", "--live", "--live-port", str(port), "--set", "sim.duration=0.05", "--quiet",
+                     "--no-figures", "--out", str(tmp_path / "out")])
+    line = _one_line(capsys.readouterr().err)
+    assert code == 2, line
+    assert line.startswith(f"cosim run: --live-port {port}: cannot serve the live view on it"), line
+    assert not any(tmp_path.iterdir())
+
+
+SIGINT_AT_IMPORT = """
+import os, signal, sys
+
+class _SigintAtNumpy:
+    '''Sends SIGINT to this process as numpy is first imported (by cosim's imports).'''
+    def find_spec(self, name, path=None, target=None):
+        if name == "numpy":
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)
+        return None
+
+sys.meta_path.insert(0, _SigintAtNumpy())
+"""
+
+
+def test_ctrl_c_while_cosim_imports_is_one_line_and_exit_130(tmp_path: Path) -> None:
+    """A sitecustomize sends SIGINT while ``python -m cosim`` imports its modules: the
+    interrupt lands there on every machine, however fast."""
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(SIGINT_AT_IMPORT)
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(site), str(ROOT)])}
+    p = subprocess.run([sys.executable, "-m", "cosim", "run", "--out", "X"], cwd=cwd, env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 130, p.stderr
+    assert _one_line(p.stderr) == "cosim: interrupted (SIGINT)"
+    assert not any(cwd.iterdir())
