@@ -54,6 +54,16 @@ def _prob(x: float) -> str | None:
     return None if 0.0 <= x <= 1.0 else "must be a probability in [0, 1]"
 
 
+def _within(lo: float, hi: float, unit: str) -> Check:
+    """A number in [lo, hi] (what a key's physics allows: beyond, the radio's powers of
+    ten and of two overflow)."""
+    return lambda x: None if lo <= x <= hi else f"must be in [{lo:g}, {hi:g}] {unit}"
+
+
+#: a level in dB (a power ratio of 10**(dB/10)), and a rate threshold in bit/s/Hz (2**delta): at most these
+DB_RANGE, RATE_MAX = 1000.0, 100.0
+
+
 def _open01(x: float) -> str | None:
     return None if 0.0 < x < 1.0 else "must be in (0, 1)"
 
@@ -216,7 +226,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "decay_clock": Field(str, _d(EscParams, "decay_clock"), "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=tuple(DECAY_CLOCKS)),
     },
     "channel": {
-        "delta": Field(NUM, _d(ChannelParams, "delta"), "outage rate threshold, bit/s/Hz", _ge(0)),
+        "delta": Field(NUM, _d(ChannelParams, "delta"), "outage rate threshold, bit/s/Hz", _within(0, RATE_MAX, "bit/s/Hz")),
         "nu_p": Field(NUM, _d(ChannelParams, "nu_p"), "path-loss exponent of eq. 6", _gt(0)),
         "r0": Field(NUM, _d(ChannelParams, "r0"), "reference distance, m", _gt(0)),
         "snr0": Field(NUM, _d(ChannelParams, "snr0"), "SNR at the reference distance (linear)", _gt(0)),
@@ -257,16 +267,16 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "mac.sensing_range": Field(NUM, _d(Csma, "sensing_range"), "csma carrier-sense range, m", _gt(0)),
         "mac.interference_range": Field(NUM, _d(Reception, "interference_range"), "a transmission overlapping a frame interferes within this range of the receiver, m", _gt(0)),
         "mac.capture": Field(bool, False, "capture: a frame survives interference if its SIR reaches mac.capture_db"),
-        "mac.capture_db": Field(NUM, 10.0, "SIR threshold of capture, dB"),
+        "mac.capture_db": Field(NUM, 10.0, "SIR threshold of capture, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
         "mac.slot_ms": Field(NUM, _d(Tdma, "slot_s", 1e3), "tdma slot, ms", _gt(0)),
         "mac.tx_offset_ms": Field(NUM, _d(Tdma, "tx_offset_s", 1e3), "tdma: the frame starts this far into its slot, ms", _ge(0)),
         "mac.n_slots": Field(int, 0, "tdma slots per superframe (0 = one per agent, or the schedule's)", _ge(0)),
         "mac.schedule": Field(list, [], "tdma: the agents of each slot [[0], [1, 5], ...] ([] = round robin)", _schedule),
-        "shadowing.sigma_db": Field(NUM, 0.0, "log-normal shadowing per link, standard deviation, dB (0 = off)", _ge(0)),
+        "shadowing.sigma_db": Field(NUM, 0.0, "log-normal shadowing per link, standard deviation, dB (0 = off)", _within(0, 100, "dB")),
         "shadowing.d_corr": Field(NUM, _d(Shadowing, "d_corr"), "shadowing decorrelation distance (Gudmundson), m", _gt(0)),
         "snr_step_db": Field(NUM, _d(SnrReport, "step_db"), "received SNR reported in steps of, dB (estimator.kind = snr)", _gt(0)),
-        "snr_min_db": Field(NUM, _d(SnrReport, "min_db"), "smallest received SNR reported, dB"),
-        "snr_max_db": Field(NUM, _d(SnrReport, "max_db"), "largest received SNR reported, dB"),
+        "snr_min_db": Field(NUM, _d(SnrReport, "min_db"), "smallest received SNR reported, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
+        "snr_max_db": Field(NUM, _d(SnrReport, "max_db"), "largest received SNR reported, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
     },
     "estimator": {
         "kind": Field(str, _d(EstimatorParams, "kind"), "outage estimator", choices=ESTIMATORS),
