@@ -48,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.config import ConfigError
     from cosim.deploy.launch import Deployment
     from cosim.net.zsession import check_run_id
-    from cosim.outputs.outdir import OutDirRefused
+    from cosim.outputs.outdir import OutDirRefused, contents
 
     err = Console(stderr=True)
     cfg = load_config(args)
@@ -84,7 +84,11 @@ def run(args: argparse.Namespace) -> int:
                 secret_file = str(auth.create_secret_file(args.secret_out, dep.secret))
             except OSError as e:
                 return errors.fail("cosim deploy", f"--secret-out {args.secret_out}: {e.strerror or e}")
-        return _deploy(args, cfg, dep, lock.path, spec, err, secret_file)
+        try:
+            return _deploy(args, cfg, dep, lock.path, spec, err, secret_file)
+        except ConfigError:  # refused once claimed (a --live-port another program holds): nothing written
+            lock.release(undo=not contents(lock.path))
+            raise
 
 
 def _check_secret_out(path: str | None) -> None:
@@ -124,13 +128,14 @@ def _deploy(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], dep: Any, 
     from cosim.deploy.protocol import DeployError
     from cosim.net.zsession import SessionError
 
-    err.print(watch_line(dep.run_id, dep.endpoint, secret_file), soft_wrap=True, markup=False, highlight=False)
     args.out = str(out)
     dep.log_dir = out / "deploy"
     dep.coordinator.out = out  # partial outputs while it runs
     sig: Interrupts | None = None
     try:
         with _progress(args, err, float(cfg["sim"]["dt"])) as progress, viz.live_deploy(args, err, cfg) as live:
+            err.print(watch_line(dep.run_id, dep.endpoint, secret_file), soft_wrap=True, markup=False,
+                      highlight=False)
             dep.coordinator.progress = progress
             dep.coordinator.on_status = live
             with Interrupts(dep.coordinator.interrupt) as sig:

@@ -4,7 +4,9 @@ Before anything runs, the output folder is claimed (:func:`cosim.outputs.outdir.
 created if missing, checked writable, locked for the whole run (a second run into
 it is refused), and refused when it holds something other than this run's own
 earlier outputs (its ``config.toml`` the same resolved configuration) unless
-``--force``. SIGTERM is treated like Ctrl-C. Exit codes: :mod:`cosim.cli.errors`.
+``--force``; the configuration is checked and the simulation built before that, so that
+a refusal leaves nothing behind. SIGINT and SIGTERM end the ticks, never the making of
+the result or the writing (:mod:`cosim.cli.signals`). Exit codes: :mod:`cosim.cli.errors`.
 """
 
 from __future__ import annotations

@@ -492,10 +492,11 @@ def test_a_large_run_is_announced(capsys: pytest.CaptureFixture[str]) -> None:
     assert capsys.readouterr().err == ""
 
 
-def test_a_busy_live_port_is_one_line_and_exit_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+@pytest.mark.parametrize("command", ["run", "deploy"])
+def test_a_busy_live_port_is_one_line_and_exit_2(command: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
     """The live view starts once the folder is claimed (after the kernels load): a port
-    taken by another program still leaves nothing behind."""
+    taken by another program still leaves nothing behind, and starts no process."""
     import socket
 
     pytest.importorskip("foxglove")
@@ -504,11 +505,11 @@ def test_a_busy_live_port_is_one_line_and_exit_2(tmp_path: Path, monkeypatch: py
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
-        code = main(["run", "--live", "--live-port", str(port), "--set", "sim.duration=0.05", "--quiet",
+        code = main([command, "--live", "--live-port", str(port), "--set", "sim.duration=0.05", "--quiet",
                      "--no-figures", "--out", str(tmp_path / "out")])
     line = _one_line(capsys.readouterr().err)
     assert code == 2, line
-    assert line.startswith(f"cosim run: --live-port {port}: cannot serve the live view on it"), line
+    assert line.startswith(f"cosim {command}: --live-port {port}: cannot serve the live view on it"), line
     assert not any(tmp_path.iterdir())
 
 
