@@ -64,14 +64,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.cli.coordinator import check_endpoints
     from cosim.config import ConfigError
     from cosim.deploy.agent import AgentProcess
 
     zsession.check_run_id(args.run_id, "--run-id")
     spec = zsession.spec_from_args(args)
     zsession.check_spec(spec)
-    check_endpoints(spec)
     AgentProcess.check_args(args.agents, args.startup_timeout, args.life)
     try:
         got = auth.secret_from_args(args)

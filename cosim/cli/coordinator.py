@@ -34,38 +34,6 @@ def add_deploy_arguments(p: argparse.ArgumentParser) -> None:
 
 
 #: the protocols whose address is HOST:PORT (zenoh's locators ``proto/address[?meta][#config]``)
-HOST_PORT = ("tcp", "udp", "tls", "quic", "ws")
-
-
-def check_endpoints(spec: zsession.SessionSpec) -> None:
-    """Every ``--listen`` and ``--connect`` endpoint of ``spec`` a well-formed one, before
-    anything is claimed or opened (:class:`~cosim.config.ConfigError`, exit 2): a host that
-    is an IP address is a valid one (IPv4: four octets 0..255; IPv6 in brackets), and a
-    port is 1..65535 (0 too to listen on: a free port). Host names are left to zenoh."""
-    import ipaddress
-
-    from cosim.config import ConfigError
-
-    for flag, endpoints in (("--listen", spec.listen), ("--connect", spec.connect)):
-        for e in endpoints:
-            proto, _, address = e.partition("/")
-            if proto not in HOST_PORT:
-                continue
-            host, _, port = address.split("?")[0].split("#")[0].rpartition(":")
-            lowest = 0 if flag == "--listen" else 1
-            if not (port.isdigit() and lowest <= int(port) <= 65535):
-                raise ConfigError(f"{flag} {e}: the port must be {lowest} to 65535, got {port!r}")
-            try:
-                if host.startswith("["):
-                    ipaddress.IPv6Address(host.removeprefix("[").removesuffix("]"))
-                elif host and all(c.isdigit() or c == "." for c in host):
-                    ipaddress.IPv4Address(host)
-            except ValueError as why:
-                raise ConfigError(f"{flag} {e}: {why}") from None
-            if not host:
-                raise ConfigError(f"{flag} {e}: no host before the port ({proto}/HOST:PORT)")
-
-
 class Interrupts:
     """SIGINT and SIGTERM while a deployment runs (``with Interrupts(coord.interrupt)``,
     installed by the commands only, restored on exit). The first asks the coordinator to
@@ -137,7 +105,6 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(str(e)) from None
     spec = zsession.spec_from_args(args)
     zsession.check_spec(spec)
-    check_endpoints(spec)
     from cosim.deploy import placement
 
     suggested = placement.of_config(cfg, 1 if args.processes is None else args.processes)

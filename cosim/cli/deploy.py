@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from cosim.cli import viz
-from cosim.cli.coordinator import Interrupts, add_deploy_arguments, check_endpoints, finish
+from cosim.cli.coordinator import Interrupts, add_deploy_arguments, finish
 from cosim.cli.run import add_config_arguments
 from cosim.net import zsession
 
@@ -174,7 +174,6 @@ def _spec(args: argparse.Namespace) -> zsession.SessionSpec:
         raise ConfigError(f"--config {spec.config_file}: give --listen or --connect too (where the agent "
                           f"processes connect; they do not read the file)")
     zsession.check_spec(spec)
-    check_endpoints(spec)
     if not (spec.listen or spec.connect):
         spec = dataclasses.replace(spec, listen=(zsession.loopback(zsession.free_port()),))
     try:

@@ -13,8 +13,35 @@ from cosim.config.errors import ConfigError
 
 def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
     components.check(cfg)
-    sim, esc, radio = cfg["sim"], cfg["esc"], cfg["radio"]
+    esc, radio = cfg["esc"], cfg["radio"]
     pos = cfg["scenario"]["positions"]
+    _position_checks(pos)
+    _time_checks(cfg)
+    if esc["rhat_max"] <= esc["rhat_min"]:
+        raise ConfigError(
+            f"esc.rhat_max = {esc['rhat_max']!r} must be > esc.rhat_min = {esc['rhat_min']!r}"
+        )
+    n = len(pos)
+    for link in cfg["neighbours"]["links"]:
+        if not all(0 <= c < n for c in link) or link[0] == link[1]:
+            raise ConfigError(f"neighbours.links has a bad link {link!r} for {n} agents")
+    if cfg["neighbours"]["rule"] == "fixed" and not cfg["neighbours"]["links"]:
+        raise ConfigError("neighbours.rule = 'fixed' needs neighbours.links")
+    if radio["snr_max_db"] < radio["snr_min_db"]:
+        raise ConfigError(f"radio.snr_max_db = {radio['snr_max_db']!r} must be >= radio.snr_min_db = "
+                          f"{radio['snr_min_db']!r}")
+    if cfg["estimator"]["kind"] == "snr" and cfg["channel"]["delta"] <= 0:
+        raise ConfigError(f"estimator.kind = 'snr' needs channel.delta > 0 (the link's rate threshold), "
+                          f"got {cfg['channel']['delta']!r}")
+    if radio["delay_kind"] == "normal" and radio["jitter_ms"] > 0 and radio["jitter_std_ms"] <= 0:
+        raise ConfigError(f"radio.jitter_std_ms must be > 0 for a normal jitter, got {radio['jitter_std_ms']!r}")
+    if radio["delay_kind"] == "exponential" and radio["jitter_ms"] > 0 and radio["jitter_mean_ms"] <= 0:
+        raise ConfigError(f"radio.jitter_mean_ms must be > 0 for an exponential jitter, got {radio['jitter_mean_ms']!r}")
+    mac_checks(cfg)
+
+
+def _position_checks(pos: list[list[float]]) -> None:
+    """At least two agents, no two at the same place."""
     if len(pos) < 2:
         raise ConfigError(f"scenario.positions must hold at least two agents, got {len(pos)}")
     seen: dict[tuple[float, float], int] = {}
@@ -25,6 +52,11 @@ def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
                 f"scenario.positions has duplicate positions: agents {seen[key]} and {i} at {list(key)}"
             )
         seen[key] = i
+
+
+def _time_checks(cfg: dict[str, dict[str, Any]]) -> None:
+    """The time grid holds the dither, the beacons, the samples and the horizon."""
+    sim, esc, radio = cfg["sim"], cfg["esc"], cfg["radio"]
     if esc["a"] > 0 and esc["omega0"] * sim["dt"] > 2 * math.pi / 8:
         raise ConfigError(
             f"sim.dt = {sim['dt']!r} s is too coarse for the dither esc.omega0 = {esc['omega0']!r} rad/s: "
@@ -52,27 +84,6 @@ def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
     if sim["duration"] / sim["dt"] > MAX_TICKS:
         raise ConfigError(f"sim.duration = {sim['duration']!r} s is {sim['duration'] / sim['dt']:.3g} ticks of "
                           f"sim.dt = {sim['dt']!r} s: more than the {MAX_TICKS:.3g} a run can count")
-    if esc["rhat_max"] <= esc["rhat_min"]:
-        raise ConfigError(
-            f"esc.rhat_max = {esc['rhat_max']!r} must be > esc.rhat_min = {esc['rhat_min']!r}"
-        )
-    n = len(pos)
-    for link in cfg["neighbours"]["links"]:
-        if not all(0 <= c < n for c in link) or link[0] == link[1]:
-            raise ConfigError(f"neighbours.links has a bad link {link!r} for {n} agents")
-    if cfg["neighbours"]["rule"] == "fixed" and not cfg["neighbours"]["links"]:
-        raise ConfigError("neighbours.rule = 'fixed' needs neighbours.links")
-    if radio["snr_max_db"] < radio["snr_min_db"]:
-        raise ConfigError(f"radio.snr_max_db = {radio['snr_max_db']!r} must be >= radio.snr_min_db = "
-                          f"{radio['snr_min_db']!r}")
-    if cfg["estimator"]["kind"] == "snr" and cfg["channel"]["delta"] <= 0:
-        raise ConfigError(f"estimator.kind = 'snr' needs channel.delta > 0 (the link's rate threshold), "
-                          f"got {cfg['channel']['delta']!r}")
-    if radio["delay_kind"] == "normal" and radio["jitter_ms"] > 0 and radio["jitter_std_ms"] <= 0:
-        raise ConfigError(f"radio.jitter_std_ms must be > 0 for a normal jitter, got {radio['jitter_std_ms']!r}")
-    if radio["delay_kind"] == "exponential" and radio["jitter_ms"] > 0 and radio["jitter_mean_ms"] <= 0:
-        raise ConfigError(f"radio.jitter_mean_ms must be > 0 for an exponential jitter, got {radio['jitter_mean_ms']!r}")
-    mac_checks(cfg)
 
 
 def mac_phy(mac: Mapping[str, Any]) -> str:

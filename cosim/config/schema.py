@@ -82,15 +82,16 @@ def _points(x: list[Any]) -> str | None:
             return "must be a list of [x, y] pairs of numbers (m)"
         if not all(math.isfinite(c) for c in p):
             return "must hold finite coordinates"
-        for c in p:
-            if out_of_range(c):
-                return f"holds {c!r} (in {p!r}), out of range: {RANGE}"
+        for c in p:  # a coordinate may be as near 0 as it likes (cos(pi / 2) * 20 m is 1.2e-15 m)
+            if abs(c) > HUGE:
+                return f"holds {c!r} (in {p!r}), out of range: a coordinate is at most {HUGE:g} m from 0"
     return None
 
 
-#: every number of a configuration is 0 or of a magnitude in [TINY, HUGE]: beyond them no
-#: key means anything physical (seconds, metres, hertz, decibels...), and what the run
-#: derives from them (tick counts, n x n distances, the optimum of J) would overflow
+#: every number of a configuration's keys is 0 or of a magnitude in [TINY, HUGE]: beyond
+#: them no key means anything physical (seconds, metres, hertz, decibels...), and what the
+#: run derives from them (tick counts, n x n distances, the optimum of J) would overflow;
+#: a position's coordinates only need be within HUGE of 0
 TINY, HUGE = 1e-12, 1e12
 RANGE = f"every number of a configuration is finite, and 0 or of a magnitude between {TINY:g} and {HUGE:g}"
 

@@ -28,9 +28,11 @@ from typing import Any, cast
 
 from cosim import config
 from cosim.deploy import protocol as P
+from cosim.deploy.control import ControlReader, coordinator_gone
+from cosim.deploy.early import EarlyBatches
 from cosim.deploy.peers import Peers, batch_channels
 from cosim.deploy.schedule import WindowSchedule
-from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport, coordinator_gone
+from cosim.deploy.sync import WindowPlan, WindowTransport
 from cosim.net import auth, wire, zsession
 
 Log = Callable[[str], None]
@@ -42,63 +44,6 @@ def _nolog(_: str) -> None:
 
 def _drop(_: Any) -> None:
     return None
-
-
-#: while joining, before the instances are known: batches kept per process key (a new life's
-#: first one, and the same sent again), and bytes kept in all; the rest is dropped (``early``)
-EARLY_PER_KEY = 2
-EARLY_BYTES = 4 << 20
-
-
-class EarlyBatches:
-    """The other processes' batches that come while this process joins, kept for its
-    transport (a new life's first ones may come then; a first life's cannot: nobody runs
-    before every process is ready). Until the start names the instances their tags are
-    bound to, they cannot be checked: at most :data:`EARLY_PER_KEY` per process key and
-    :data:`EARLY_BYTES` in all are kept, the rest dropped and counted (``early``); from
-    then on (:meth:`know`) only those whose tag checks. What is dropped costs a delay at
-    most: the others send their batch again once the new life's first one reaches them."""
-
-    def __init__(self) -> None:
-        self.items: list[zsession.Item] = []  #: kept, in arrival order
-        self.nbytes = 0  #: bytes of the payloads kept
-        self._per_key: dict[str, int] = {}
-        self._channels: dict[str, auth.Channel] | None = None  # by key, once the start is known
-
-    def add(self, item: zsession.Item, rejected: dict[str, int]) -> None:
-        """Keep ``item`` (a batch on ``R/win/<p>``) if it may be used, else count it into ``rejected``."""
-        key, payload = item[1], item[2]
-        if self._channels is not None:
-            ch = self._channels.get(key)
-            if ch is None:
-                wire.count(rejected, "proc")
-                return
-            if ch.open(payload, key) is None:
-                wire.count(rejected, "mac")
-                return
-        elif P.proc_of_key(key) is None:
-            wire.count(rejected, "proc")
-            return
-        n = self._per_key.get(key, 0)
-        if n >= EARLY_PER_KEY or self.nbytes + len(payload) > EARLY_BYTES:
-            wire.count(rejected, "early")
-            return
-        self._per_key[key] = n + 1
-        self.nbytes += len(payload)
-        self.items.append(item)
-
-    def know(self, channels: dict[str, auth.Channel], rejected: dict[str, int]) -> None:
-        """The start came: ``channels``, the tags of the other processes' batches by key;
-        what was kept unchecked is checked now."""
-        kept = self.take()
-        self._channels = channels
-        for item in kept:
-            self.add(item, rejected)
-
-    def take(self) -> list[zsession.Item]:
-        """What is kept (then nothing is)."""
-        kept, self.items, self.nbytes, self._per_key = self.items, [], 0, {}
-        return kept
 
 
 class AgentProcess:
@@ -271,10 +216,7 @@ class AgentProcess:
             if msg is None:
                 continue
             t = msg["type"]
-            if t == "reject" and msg["proc"] == self.proc and msg["instance"] == self.instance:
-                raise P.DeployError(f"process {self.proc}: the coordinator rejected it: {msg['reason']}")
-            if t == "abort" and self.instance in msg["to"]:
-                raise P.DeployError(f"the coordinator aborted the run: {msg['reason']}")
+            self._check_refused(msg)
             if t not in ("start", "restart"):
                 continue
             if msg["instances"].get(str(self.proc)) != self.instance:
@@ -294,6 +236,13 @@ class AgentProcess:
             if not self.life and t == "start":
                 self.ctl.adopt(msg)
                 return msg
+
+    def _check_refused(self, msg: dict[str, Any]) -> None:
+        """A DeployError if the control message ``msg`` rejects this process or aborts the run."""
+        if msg["type"] == "reject" and msg["proc"] == self.proc and msg["instance"] == self.instance:
+            raise P.DeployError(f"process {self.proc}: the coordinator rejected it: {msg['reason']}")
+        if msg["type"] == "abort" and self.instance in msg["to"]:
+            raise P.DeployError(f"the coordinator aborted the run: {msg['reason']}")
 
     def _early_item(self, item: zsession.Item) -> None:
         """While joining: another process's batch (kept for the transport, once built, as

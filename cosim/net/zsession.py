@@ -138,9 +138,11 @@ def zenoh_text(e: BaseException) -> str:
 
 
 def check_spec(spec: SessionSpec, config_name: str = "--config") -> None:
-    """Build the zenoh configuration of ``spec`` without opening a session:
-    :class:`~cosim.config.ConfigError` (bad input, exit 2) if zenoh refuses the file
-    (``config_name``: the flag or variable that named it) or a flag's value."""
+    """Check the endpoints of ``spec`` (:func:`check_endpoints`) and build its zenoh
+    configuration without opening a session: :class:`~cosim.config.ConfigError` (bad
+    input, exit 2) if an endpoint is malformed or zenoh refuses the file (``config_name``:
+    the flag or variable that named it) or a flag's value."""
+    check_endpoints(spec)
     spec.config(config_name)
 
 
@@ -316,3 +318,34 @@ def drain(q: queue.SimpleQueue[Item], handle: Callable[[Item], None], limit: int
         handle(item)
         k += 1
     return k
+
+
+#: the zenoh link protocols whose address is HOST:PORT
+HOST_PORT = ("tcp", "udp", "tls", "quic", "ws")
+
+
+def check_endpoints(spec: SessionSpec) -> None:
+    """Every ``--listen`` and ``--connect`` endpoint of ``spec`` a well-formed one, before
+    anything is claimed or opened (:class:`~cosim.config.ConfigError`, exit 2): a host that
+    is an IP address is a valid one (IPv4: four octets 0..255; IPv6 in brackets), and a
+    port is 1..65535 (0 too to listen on: a free port). Host names are left to zenoh."""
+    import ipaddress
+
+    for flag, endpoints in (("--listen", spec.listen), ("--connect", spec.connect)):
+        for e in endpoints:
+            proto, _, address = e.partition("/")
+            if proto not in HOST_PORT:
+                continue
+            host, _, port = address.split("?")[0].split("#")[0].rpartition(":")
+            lowest = 0 if flag == "--listen" else 1
+            if not (port.isdigit() and lowest <= int(port) <= 65535):
+                raise ConfigError(f"{flag} {e}: the port must be {lowest} to 65535, got {port!r}")
+            try:
+                if host.startswith("["):
+                    ipaddress.IPv6Address(host.removeprefix("[").removesuffix("]"))
+                elif host and all(c.isdigit() or c == "." for c in host):
+                    ipaddress.IPv4Address(host)
+            except ValueError as why:
+                raise ConfigError(f"{flag} {e}: {why}") from None
+            if not host:
+                raise ConfigError(f"{flag} {e}: no host before the port ({proto}/HOST:PORT)")

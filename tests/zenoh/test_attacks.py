@@ -499,8 +499,8 @@ def test_batches_of_an_earlier_run_of_the_same_id_and_secret_are_dropped(tmp_pat
 def test_a_flood_of_batches_while_joining_is_not_kept(tmp_path: Path) -> None:
     """While the coordinator waits for its second agent process, an outsider puts 40
     payloads of 2 MB on ``win/5`` and 300 of 16 kB on keys of processes that do not exist:
-    the first process, joining, keeps at most :data:`cosim.deploy.agent.EARLY_PER_KEY` per
-    key and :data:`cosim.deploy.agent.EARLY_BYTES` in all (the rest dropped and counted as
+    the first process, joining, keeps at most :data:`cosim.deploy.early.EARLY_PER_KEY` per
+    key and :data:`cosim.deploy.early.EARLY_BYTES` in all (the rest dropped and counted as
     ``early``), and the run is the clean one. The agent processes and the coordinator run
     in this process (threads), to look at what the first one keeps."""
     import queue
@@ -509,7 +509,7 @@ def test_a_flood_of_batches_while_joining_is_not_kept(tmp_path: Path) -> None:
 
     import zenoh
 
-    from cosim.deploy import agent
+    from cosim.deploy import agent, early
     from cosim.deploy.coordinator import Coordinator
     from cosim.deploy.launch import AGENT_LISTEN
     from cosim.net import auth
@@ -535,22 +535,25 @@ def test_a_flood_of_batches_while_joining_is_not_kept(tmp_path: Path) -> None:
         while "process 0 joined" not in said.get(timeout=120):
             pass
         with zsession.open_session(zsession.SessionSpec(mode="client", connect=(ep,))) as z:
-            for key, payload in big + small:
+            # each payload once the one before has reached the joining process (kept or counted):
+            # the whole flood at once can fill zenoh's queues on a loaded machine, and zenoh then
+            # closes the link (an outsider's flood may cost a delay: wire.md), which is not this test
+            for sent, (key, payload) in enumerate(big + small, start=1):
                 z.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
-            deadline = time.monotonic() + 120
-            while len(first._early.items) + first.rejected.get("early", 0) < len(big) + len(small):
-                peak = max(peak, first._early.nbytes)
-                assert time.monotonic() < deadline, (len(first._early.items), first.rejected)
-                time.sleep(0.01)  # the flood is on its way to the joining process: it signals nothing
+                deadline = time.monotonic() + 120
+                while len(first._early.items) + first.rejected.get("early", 0) < sent:
+                    peak = max(peak, first._early.nbytes)
+                    assert time.monotonic() < deadline, (sent, len(first._early.items), first.rejected)
+                    time.sleep(0.001)  # the payload is on its way to the joining process: it signals nothing
             peak = max(peak, first._early.nbytes)
             kept = [(k, len(p)) for _, k, p, _ in first._early.items]
         threads[2].start()
         for t in threads:
             t.join(timeout=300)
     assert not any(t.is_alive() for t in threads) and codes == [0, 0] and len(results) == 1
-    assert 0 < peak <= agent.EARLY_BYTES, peak
+    assert 0 < peak <= early.EARLY_BYTES, peak
     per_key = {k: sum(1 for x, _ in kept if x == k) for k, _ in kept}
-    assert max(per_key.values()) <= agent.EARLY_PER_KEY
+    assert max(per_key.values()) <= early.EARLY_PER_KEY
     assert first.rejected.get("early", 0) == len(big) + len(small) - len(kept) > len(big)
     res = results[0]
     assert res.summary["complete"] and res.summary["deploy"]["lost_agents"] == []
@@ -561,7 +564,7 @@ def test_a_flood_of_batches_while_joining_is_not_kept(tmp_path: Path) -> None:
 def test_once_the_instances_are_known_a_joining_process_keeps_only_authentic_batches() -> None:
     """A new life learns the others' instances from its ``restart``: what it kept unchecked
     is checked then, and from then on only batches whose tag checks are kept."""
-    from cosim.deploy.agent import EarlyBatches
+    from cosim.deploy.early import EarlyBatches
     from cosim.deploy.peers import batch_channels
     from cosim.net import auth
 

@@ -19,8 +19,8 @@ from cosim import config
 from cosim.cli.watch import View
 from cosim.deploy import crashes
 from cosim.deploy import protocol as P
+from cosim.deploy.control import ControlReader
 from cosim.deploy.coordinator import Coordinator, proc_life_of_key, proc_of_key
-from cosim.deploy.sync import ControlReader
 from cosim.net import auth, wire, zsession
 from tests.zenoh.zhelpers import FakeSession
 

@@ -208,8 +208,9 @@ def _transport(session: FakeSession) -> Any:
     import queue
 
     from cosim.config import build
+    from cosim.deploy.control import ControlReader
     from cosim.deploy.peers import Peers
-    from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport
+    from cosim.deploy.sync import WindowPlan, WindowTransport
     from cosim.net.medium import Medium
     from radios import Radio
 

@@ -13,8 +13,9 @@ import numpy as np
 
 from cosim import config
 from cosim.config import build
+from cosim.deploy.control import ControlReader
 from cosim.deploy.peers import Peers
-from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport
+from cosim.deploy.sync import WindowPlan, WindowTransport
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
 from radios import Radio
