@@ -88,6 +88,8 @@ def run(args: argparse.Namespace) -> int:
             return _deploy(args, cfg, dep, lock.path, spec, err, secret_file)
         except ConfigError:  # refused once claimed (a --live-port another program holds): nothing written
             lock.release(undo=not contents(lock.path))
+            if args.secret_out is not None:  # nor the secret file it made for a run that never ran
+                Path(args.secret_out).unlink(missing_ok=True)
             raise
 
 

@@ -496,7 +496,8 @@ def test_a_large_run_is_announced(capsys: pytest.CaptureFixture[str]) -> None:
 def test_a_busy_live_port_is_one_line_and_exit_2(command: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
     """The live view starts once the folder is claimed (after the kernels load): a port
-    taken by another program still leaves nothing behind, and starts no process."""
+    taken by another program still leaves nothing behind (a deployment's --secret-out file
+    neither), and starts no process."""
     import socket
 
     pytest.importorskip("foxglove")
@@ -505,8 +506,9 @@ def test_a_busy_live_port_is_one_line_and_exit_2(command: str, tmp_path: Path, m
         taken.bind(("127.0.0.1", 0))
         taken.listen()
         port = taken.getsockname()[1]
+        secret = ["--secret-out", str(tmp_path / "secret")] if command == "deploy" else []
         code = main([command, "--live", "--live-port", str(port), "--set", "sim.duration=0.05", "--quiet",
-                     "--no-figures", "--out", str(tmp_path / "out")])
+                     "--no-figures", "--out", str(tmp_path / "out"), *secret])
     line = _one_line(capsys.readouterr().err)
     assert code == 2, line
     assert line.startswith(f"cosim {command}: --live-port {port}: cannot serve the live view on it"), line
