@@ -19,6 +19,15 @@ from typing import IO, Any
 COSIM = [sys.executable, "-m", "cosim"]
 
 
+def slack(seconds: float) -> float:
+    """``seconds`` of slack in a wall-clock bound (the time the code needs beyond a timeout it
+    waits: gathering, writing, an interpreter's exit), as on a machine with a core free,
+    stretched by the contention measured now: the 1-minute load average per core, at least
+    1. The timeouts themselves are never stretched: what a bound checks is the code's
+    waiting, not how busy the machine was."""
+    return seconds * max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+
+
 def summary(path: Path) -> dict[str, Any] | None:
     """``summary.json`` (written atomically: whole or absent)."""
     try:

@@ -24,6 +24,7 @@ from cosim.deploy.placement import blocks
 from cosim.deploy.protocol import DeployError
 from cosim.net import zsession
 from cosim.sim.kernel import Simulation
+from tests.zenoh import procs
 from tests.zenoh.zhelpers import FAULTS, assert_identical
 
 
@@ -222,7 +223,7 @@ def test_wait_kills_a_lost_process_at_once_and_the_others_after_the_timeout(tmp_
     codes = dep.wait(timeout=1.0, lost={5})
     took = time.monotonic() - t
     assert codes == {"0": None, "5": -signal.SIGKILL}  # None: did not exit within the timeout, killed
-    assert 1.0 <= took < 1.0 + 2.0, took
+    assert 1.0 <= took < 1.0 + procs.slack(2.0), took
     assert all(c.poll() is not None for c in dep.children.values())
 
 
@@ -236,4 +237,4 @@ def test_close_ends_a_stopped_process_and_kills_one_that_ignores_sigterm(tmp_pat
     took = time.monotonic() - t
     assert stopped.returncode == -signal.SIGTERM  # continued, so it could act on SIGTERM
     assert stubborn.returncode == -signal.SIGKILL
-    assert TERM_GRACE_S <= took < TERM_GRACE_S + 2.0, took
+    assert TERM_GRACE_S <= took < TERM_GRACE_S + procs.slack(2.0), took

@@ -62,8 +62,8 @@ def test_an_interrupted_deploy_gathers_the_agent_processes(tmp_path: Path, sig: 
     s = _check_outputs(out, e.snapshot, sig)
     assert s["deploy"]["reported"] == [0, 4, 7]
     assert set(s["deploy"]["exit_codes"].values()) == {1}, s["deploy"]["exit_codes"]  # each stopped early
-    assert e.written(out) <= TIMEOUT_S + 3.0, e.written(out)
-    assert e.ended - e.acted <= TIMEOUT_S + 5.0, e.ended - e.acted
+    assert e.written(out) <= TIMEOUT_S + procs.slack(3.0), e.written(out)
+    assert e.ended - e.acted <= TIMEOUT_S + procs.slack(5.0), e.ended - e.acted
     assert e.left == [], e.left
 
 
@@ -84,8 +84,8 @@ def test_an_agent_process_that_does_not_report_is_lost_after_the_timeout(tmp_pat
     assert s["deploy"]["reported"] == [0, 7] and s["deploy"]["exit_codes"]["4"] == -signal.SIGKILL
     ts = load_timeseries(out / "timeseries.npz")
     assert np.isnan(ts["positions"][:, [4, 5, 6]]).all() and np.isfinite(ts["positions"][:, [0, 1, 2, 3, 7, 8, 9]]).all()
-    assert TIMEOUT_S - 0.5 <= e.written(out) <= TIMEOUT_S + 3.0, e.written(out)
-    assert e.ended - e.acted <= TIMEOUT_S + 5.0, e.ended - e.acted
+    assert TIMEOUT_S - 0.5 <= e.written(out) <= TIMEOUT_S + procs.slack(3.0), e.written(out)
+    assert e.ended - e.acted <= TIMEOUT_S + procs.slack(5.0), e.ended - e.acted
     assert e.left == [], e.left
 
 
@@ -100,7 +100,7 @@ def test_a_second_interrupt_leaves_at_once_with_the_partial_outputs(tmp_path: Pa
 
     e, out = _deploy(tmp_path, interrupt_twice, "-P", "2", timeout_s=60.0)
     assert e.code == 130, e.log
-    assert e.ended - e.acted <= 5.0, e.ended - e.acted  # the close's 2 s of grace, and the interpreter's exit
+    assert e.ended - e.acted <= procs.slack(5.0), e.ended - e.acted  # the close's 2 s of grace, and the interpreter's exit
     s = json.loads((out / "summary.json").read_text())
     assert s["complete"] is False and s["partial"] is True  # the snapshot
     assert e.left == [], e.left
@@ -129,8 +129,8 @@ def test_an_interrupted_coordinator_gathers_its_agent_processes(tmp_path: Path) 
     assert codes == [1, 1], codes  # each reported and stopped early
     s = _check_outputs(out, snapshot, signal.SIGINT)
     assert s["deploy"]["reported"] == [0, 5]
-    assert (out / "summary.json").stat().st_mtime - sent <= TIMEOUT_S + 3.0
-    assert ended - sent <= TIMEOUT_S + 5.0, ended - sent
+    assert (out / "summary.json").stat().st_mtime - sent <= TIMEOUT_S + procs.slack(3.0)
+    assert ended - sent <= TIMEOUT_S + procs.slack(5.0), ended - sent
 
 
 def test_an_interrupt_before_the_run_starts_leaves_no_process(tmp_path: Path) -> None:

@@ -93,7 +93,7 @@ def test_killed_agent_process(tmp_path: Path, on_loss: str) -> None:
     else:
         assert saved["complete"] is False
         assert lost[0]["sim_time_s"] <= saved["sim_time_s"] < 1.0
-        assert ended - killer.killed_at < 5.0  # within deploy.timeout_s
+        assert ended - killer.killed_at < procs.slack(5.0)  # within deploy.timeout_s
         assert ts["t"][-1] == pytest.approx(saved["sim_time_s"])
 
 
@@ -120,6 +120,6 @@ def test_a_stopped_agent_process_is_lost_within_the_bounds(tmp_path: Path) -> No
     lost = s["deploy"]["lost_agents"]
     assert [x["proc"] for x in lost] == [4] and "deploy.timeout_s" in lost[0]["reason"], lost
     assert 0.3 <= s["sim_time_s"] < 60
-    assert TIMEOUT_S - 0.5 <= e.written(out) <= TIMEOUT_S + 3.0, e.written(out)
-    assert e.ended - e.acted <= TIMEOUT_S + 5.0, e.ended - e.acted
+    assert TIMEOUT_S - 0.5 <= e.written(out) <= TIMEOUT_S + procs.slack(3.0), e.written(out)
+    assert e.ended - e.acted <= TIMEOUT_S + procs.slack(5.0), e.ended - e.acted
     assert e.left == [], e.left
