@@ -8,14 +8,16 @@ Memory (bytes), in each process that holds a radio:
 * ``BASE_BYTES``: the interpreter, numpy, SimPy, zenoh and the compiled kernels;
 * n x n tables, allocated at the start: the radio's per-pair hash prefix and last
   arrival (``radios.Radio._prefix``, ``_last_arrival``: 8 bytes each), every agent's
-  per-possible-neighbour arrays (``Agent.linkp``, 16 bytes, ``Agent.slot_of``, 8) and
+  per-possible-neighbour arrays (its rows of :class:`cosim.sim.team.Tables`: ``linkp``,
+  16 bytes, ``slot_of``, 8) and
   the temporaries of building the prefix: ``PAIR_BYTES`` per ordered pair (40 to 48
   measured); a Gilbert-Elliott burst chain adds ``BURST_PAIR_BYTES`` per pair (each
   link's last state), the Gauss-Markov fading ``CHAIN_PAIR_BYTES``, and Clarke
   fading ``FADING_LINK_BYTES`` per unordered link (its terms, ``radios.fading``;
   allocated for every link, committed as links are used: an upper bound);
-* per agent, its tables of senders heard (``Agent.S``, ``O``, ``W``: 32 rows to start
-  with, more as needed): ``AGENT_BYTES`` (25 KB measured);
+* per agent, its tables of senders heard (its rows of ``Tables.S``, ``O``, ``W``: 32 to
+  start with, grown for every agent at once to what the most-hearing one needs):
+  ``AGENT_BYTES`` (25 KB measured);
 * the time series, growing with the run: per sample (``sim.duration /
   sim.sample_interval`` of them) ``SAMPLE_BYTES`` plus ``AGENT_SAMPLE_BYTES`` per agent
   and ``ROW_BYTES`` per directed link (one row per agent and neighbour: held while

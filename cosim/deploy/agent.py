@@ -424,7 +424,7 @@ class AgentProcess:
         sim = self._sim
         agents = []
         for a in sim.agents:
-            row = tr.last_rows.get(a.id)
+            row = tr.last_row(a.id)
             if row is not None:
                 self._state_pubs[a.id].put(self._state_ch[a.id].seal(wire.encode_beacon(row, tr.run)))
             lk = a.links()

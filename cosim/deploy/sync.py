@@ -49,7 +49,7 @@ from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
-from cosim.net.transport import Hosting, Rows
+from cosim.net.transport import Hosting, Outbox, Rows
 from cosim.sim.pacing import SPIN_S
 
 HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
@@ -138,7 +138,7 @@ class WindowTransport(Hosting):
         # true positions of the hosted agents at each send tick of the window being run
         self._hist = np.zeros((max(self.windows.longest, 1), 0, 2))
         self._kept = 0  # ticks of the window kept in _hist (from its first)
-        self._rows: list[tuple[float, ...]] = []
+        self._outbox = Outbox()  # what the hosted agents sent in this window
         self._sent: tuple[int, bytes] = (-1, b"")  # (window, payload) of the last batch published
         self._hold_until = 0.0  # time.monotonic() until which the coordinator asked to wait longer
         self._stop_reason: str | None = None  # the coordinator asked to stop: flag the next batch
@@ -151,7 +151,8 @@ class WindowTransport(Hosting):
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
         self.pacer: WindowPacer | None = None  #: real time: the schedule every window starts on (from the go)
-        self.last_rows: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent
+        self._last: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent handed over alone
+        self._last_block: dict[int, tuple[Rows, int]] = {}  # ... or in a block (the block, its row)
         self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
         self.external: dict[str, ExternalLink] = {}  #: the links of hosted external agents, by beacon key
 
@@ -179,8 +180,25 @@ class WindowTransport(Hosting):
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
         origin = int(row[ORIGIN])
-        self._rows.append(row)  # encoded at the window's end, all at once
-        self.last_rows[origin] = row
+        self._outbox.add(row)  # encoded at the window's end, all at once
+        self._last[origin] = row
+        self._last_block.pop(origin, None)
+
+    def broadcast_rows(self, rows: Rows) -> None:
+        """Beacons at once (``(m, WIDTH)`` rows, one per agent): kept as they are till the
+        window's end."""
+        if not rows.shape[0]:
+            return
+        self._outbox.add_rows(rows)
+        for q, origin in enumerate(rows[:, ORIGIN].astype(np.int64).tolist()):
+            self._last_block[origin] = (rows, q)
+
+    def last_row(self, agent: int) -> tuple[float, ...] | None:
+        """The latest beacon hosted ``agent`` sent (None: none yet)."""
+        block = self._last_block.get(agent)
+        if block is not None:
+            return tuple(block[0][block[1]].tolist())
+        return self._last.get(agent)
 
     def before_tick(self, tick: int) -> None:
         if tick > 0:
@@ -240,11 +258,7 @@ class WindowTransport(Hosting):
         replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
         if self.external and not replaying:
             self._external_sends(start, tick)
-        if self._rows:
-            rows = np.array(self._rows, dtype=np.float64).reshape(len(self._rows), -1)
-        else:  # none sent (its agents are down): nothing to reshape
-            rows = np.empty((0, wire.ROW_WIDTH))
-        self._rows.clear()
+        rows = self._outbox.take() if self._outbox else np.empty((0, wire.ROW_WIDTH))
         remote = np.empty((0, wire.ROW_WIDTH))
         if self.pacer is not None and not replaying:  # its ticks are computed: in time or late
             self.pacer.computed(start, tick)

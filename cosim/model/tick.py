@@ -361,3 +361,50 @@ def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> n
             out[q, 2] = E.est_value(Ob[s], ep)
             q += 1
     return out
+
+
+@jit
+def team_tick(due: np.ndarray, G: np.ndarray, S3: np.ndarray, O3: np.ndarray, W3: np.ndarray,
+              slot_of2: np.ndarray, linkp3: np.ndarray, inbox: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+              pa: np.ndarray, ep: np.ndarray, pe: np.ndarray, t: float, integrate: bool) -> None:
+    """:func:`tick` of every agent ``due[q]`` (a row of the team's blocks: ``G``, ``S3``,
+    ``O3``, ``W3``, ``slot_of2``, ``linkp3``) at time ``t`` (s), with the beacons
+    ``inbox[lo[q]:hi[q]]``; first, with ``integrate``, its position over the last tick
+    (``x += dt u``). The agents' ticks are independent given their inboxes, each the very
+    computation of its own :func:`tick` on its own rows alone, so threads may share the
+    agents among them (the kernel releases the GIL): the result does not depend on it."""
+    dt = pa[Param.DT]
+    for q in range(due.size):
+        k = due[q]
+        g = G[k]
+        if integrate:
+            g[Own.X] += dt * g[Own.UX]
+            g[Own.Y] += dt * g[Own.UY]
+        tick(g, S3[k], O3[k], W3[k], slot_of2[k], linkp3[k], inbox[lo[q]:hi[q]], pa, ep, pe, t)
+
+
+@jit
+def team_beacons(due: np.ndarray, G: np.ndarray, ids: np.ndarray, seq: np.ndarray, tick: int, dt: float,
+                 out: np.ndarray) -> None:
+    """The beacon rows (:class:`cosim.model.beacon.Col`, life 0) of the agents ``due`` (rows
+    of ``G``; their ids ``ids[k]``, sequence numbers ``seq[k]``, advanced) sent at ``tick``,
+    into ``out[q]``: as :meth:`cosim.sim.agent.Agent._beacon` sends them."""
+    t = tick * dt
+    for q in range(due.size):
+        k = due[q]
+        g = G[k]
+        x = g[Own.X]
+        y = g[Own.Y]
+        row = out[q]
+        row[Col.SENDER] = ids[k]
+        row[Col.SEQ] = seq[k]
+        row[Col.TICK] = tick
+        row[Col.T_SEND] = t
+        row[Col.X] = x
+        row[Col.Y] = y
+        row[Col.VX] = g[Own.UX]
+        row[Col.VY] = g[Own.UY]
+        row[Col.TX] = x
+        row[Col.TY] = y
+        row[Col.ORIGIN] = ids[k]
+        seq[k] += 1

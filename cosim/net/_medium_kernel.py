@@ -275,6 +275,25 @@ def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray,
 
 
 @jit
+def take_spans(ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, taken: np.ndarray,
+               receivers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per receiver of ``receivers`` (ascending), the span ``lo:hi`` of the open receivers
+    ``ids`` (ascending) it has and has not taken yet (marked taken now); ``0:0`` if none."""
+    out_lo = np.zeros(receivers.shape[0], dtype=np.int64)
+    out_hi = np.zeros(receivers.shape[0], dtype=np.int64)
+    i = 0
+    for q in range(receivers.shape[0]):
+        r = receivers[q]
+        while i < ids.shape[0] and ids[i] < r:
+            i += 1
+        if i < ids.shape[0] and ids[i] == r and not taken[i]:
+            taken[i] = True
+            out_lo[q] = lo[i]
+            out_hi[q] = hi[i]
+    return out_lo, out_hi
+
+
+@jit
 def by_receiver_at(rec: np.ndarray, ticks: np.ndarray, tick: int, order: np.ndarray, ids: np.ndarray,
                    lo: np.ndarray, hi: np.ndarray) -> int:
     """:func:`by_receiver` of pairs that are all first visible at ``tick``; -1 (nothing

@@ -15,28 +15,34 @@ receivers at once.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from itertools import chain, pairwise
+from itertools import chain
 from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import ORIGIN, RX_WIDTH, WIDTH
+from cosim.model.beacon import ORIGIN, RX_WIDTH, WIDTH, Col
 from cosim.net import _medium_kernel as MK
 from cosim.net.medium import Medium
 
 Rows = npt.NDArray[np.float64]
 _EMPTY = np.empty((0, RX_WIDTH))
 _NONE = np.empty(0, dtype=np.int64)
+TICK = int(Col.TICK)
 
 
 class DeliveryRing:
-    """Delivered beacons waiting to become visible, by visibility tick."""
+    """Delivered beacons waiting to become visible, by visibility tick.
+
+    Once a tick is opened (:meth:`open`), its beacons are rows ordered by (receiver,
+    sender, seq): receiver ``ids[i]`` takes rows ``lo[i]:hi[i]``, once, alone
+    (:meth:`take`) or with others (:meth:`take_many`)."""
 
     def __init__(self) -> None:
         self._pending: dict[int, list[tuple[npt.NDArray[np.int64], Rows]]] = {}
         self._rows: Rows = _EMPTY
-        self._span: dict[int, tuple[int, int]] = {}
+        self._ids, self._lo, self._hi = _NONE, _NONE, _NONE
+        self._taken = np.zeros(0, dtype=bool)
         self._count = 0
         self.untaken = 0  #: delivered to a receiver that was not running (crashed)
 
@@ -59,8 +65,7 @@ class DeliveryRing:
         self._count_untaken()
         chunks = self._pending.pop(tick, None)
         if not chunks:
-            self._rows = _EMPTY
-            self._span = {}
+            self._set_open(_EMPTY, _NONE, _NONE, _NONE, _NONE, 0)
             return
         if len(chunks) == 1:  # chunks come in (sender, seq) order: a stable sort by receiver
             rec, rows = chunks[0]
@@ -70,11 +75,11 @@ class DeliveryRing:
             rec = np.concatenate([c[0] for c in chunks])
             rows = np.concatenate([c[1] for c in chunks])
             order = np.lexsort((rows[:, 1], rows[:, 0], rec))  # receiver, sender, seq
-            rec, self._rows = rec[order], rows[order]
             ids = np.unique(rec)
-            lo_ = np.searchsorted(rec, ids, "left").tolist()
-            hi_ = np.searchsorted(rec, ids, "right").tolist()
-            self._span = dict(zip(ids.tolist(), zip(lo_, hi_, strict=True), strict=True))
+            srec = rec[order]
+            lo = np.searchsorted(srec, ids, "left")
+            hi = np.searchsorted(srec, ids, "right")
+            self._set_open(rows, order, ids, lo, hi, ids.size)
         self._count -= rec.size
 
     def file_and_open(self, receivers: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64], rows: Rows,
@@ -93,31 +98,82 @@ class DeliveryRing:
 
     def _count_untaken(self) -> None:
         """What is still open when the next tick opens was never taken (its receiver was down)."""
-        if self._span:
-            self.untaken += sum(b - a for a, b in self._span.values())
+        if self._ids.size:
+            self.untaken += self.open_count()
 
     def _set_open(self, rows: Rows, order: npt.NDArray[np.int64], ids: npt.NDArray[np.int64],
                   lo: npt.NDArray[np.int64], hi: npt.NDArray[np.int64], m: int) -> None:
-        """Open ``rows`` in receiver order ``order``: the ``m`` receivers ``ids`` take rows ``lo:hi``."""
-        self._rows = rows[order]
-        self._span = dict(zip(ids[:m].tolist(), zip(lo[:m].tolist(), hi[:m].tolist(), strict=True), strict=True))
+        """Open ``rows`` in receiver order ``order``: the ``m`` receivers ``ids`` (ascending)
+        take rows ``lo:hi``."""
+        self._rows = rows[order] if order.size else rows
+        self._ids, self._lo, self._hi = ids[:m], lo[:m], hi[:m]
+        self._taken = np.zeros(m, dtype=bool)
 
     def open_for(self, receivers: set[int]) -> int:
         """How many beacons are open (visible, not taken) for these receivers."""
-        return sum(b - a for r, (a, b) in self._span.items() if r in receivers)
+        if not receivers or not self._ids.size:
+            return 0
+        m = ~self._taken & np.isin(self._ids, np.fromiter(receivers, np.int64, len(receivers)))
+        return int((self._hi[m] - self._lo[m]).sum())
 
     def open_count(self) -> int:
-        return sum(b - a for a, b in self._span.values())
+        m = ~self._taken
+        return int((self._hi[m] - self._lo[m]).sum())
 
     def take(self, receiver: int) -> Rows:
-        span = self._span.pop(receiver, None)
-        if span is None:
+        """The beacons visible now to ``receiver``, ordered by (sender, seq); once."""
+        i = int(np.searchsorted(self._ids, receiver))
+        if i == self._ids.size or self._ids[i] != receiver or self._taken[i]:
             return _EMPTY
-        return self._rows[span[0]:span[1]]
+        self._taken[i] = True
+        return self._rows[self._lo[i]:self._hi[i]]
+
+    def take_many(self, receivers: npt.NDArray[np.int64]
+                  ) -> tuple[Rows, npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """:meth:`take` for each of ``receivers`` (ascending) at once: the open rows and,
+        per receiver, the span ``lo:hi`` of its own (empty if none)."""
+        lo, hi = MK.take_spans(self._ids, self._lo, self._hi, self._taken, receivers)
+        return self._rows, lo, hi
 
     def __len__(self) -> int:
         """Beacons filed and not yet opened (in flight)."""
         return self._count
+
+
+class Outbox:
+    """Beacons handed over and not yet decided, one at a time (tuples, :meth:`add`) or in
+    blocks (:meth:`add_rows`); :meth:`take` gives them all as rows ordered by send tick, then
+    by the agent that really sent them, as every agent sending in its own order would (a
+    team's block comes before the beacons of the agents that run their own processes, and
+    an agent restarted after a crash sends last)."""
+
+    def __init__(self) -> None:
+        self._single: list[tuple[float, ...]] = []
+        self._blocks: list[Rows] = []
+
+    def add(self, row: tuple[float, ...]) -> None:
+        self._single.append(row)
+
+    def add_rows(self, rows: Rows) -> None:
+        if rows.shape[0]:
+            self._blocks.append(rows)
+
+    def __bool__(self) -> bool:
+        return bool(self._single or self._blocks)
+
+    def take(self) -> Rows:
+        """Every beacon handed over, ``(m, WIDTH)`` rows in (send tick, origin) order; emptied."""
+        single, blocks = self._single, self._blocks
+        rows = np.fromiter(chain.from_iterable(single), np.float64, len(single) * WIDTH).reshape(len(single), WIDTH)
+        if blocks:
+            rows = np.concatenate([*blocks, rows]) if len(blocks) > 1 or single else blocks[0]
+        single.clear()
+        blocks.clear()
+        if rows.shape[0] > 1:
+            t, o = rows[:, TICK], rows[:, ORIGIN]
+            if bool(np.any((t[1:] < t[:-1]) | ((t[1:] == t[:-1]) & (o[1:] < o[:-1])))):
+                rows = rows[np.lexsort((o, t))]  # stable: a sender's beacons of one tick keep their order
+        return rows
 
 
 class Transport(Protocol):
@@ -134,6 +190,9 @@ class Transport(Protocol):
 
     def broadcast(self, row: tuple[float, ...]) -> None:
         """Hand over one beacon (a row of :class:`cosim.model.beacon.Col`)."""
+
+    def broadcast_rows(self, rows: Rows) -> None:
+        """Hand over several beacons at once, ``(m, WIDTH)`` rows in the order of their senders."""
 
     def before_tick(self, tick: int) -> None:
         """Deliver what was sent before ``tick`` and open what is visible at it."""
@@ -173,6 +232,11 @@ class Hosting:
     def inbox(self, receiver: int) -> Rows:
         return self.ring.take(receiver)
 
+    def broadcast_rows(self, rows: Rows) -> None:
+        """Each row as :meth:`broadcast` takes it (a transport may do it at once)."""
+        for row in rows.tolist():
+            self.broadcast(tuple(row))  # type: ignore[attr-defined]
+
     def positions(self) -> Rows:
         """True positions (m) of the hosted agents, in id order."""
         return self._state[:, 0:2]
@@ -193,12 +257,16 @@ class InProcess(Hosting):
 
     def __init__(self, medium: Medium) -> None:
         super().__init__(medium)
-        self._outbox: list[tuple[float, ...]] = []
+        self._outbox = Outbox()
         self._tick = 0  # the last tick begun
 
     def broadcast(self, row: tuple[float, ...]) -> None:
         """Queue one beacon (a row of :class:`cosim.model.beacon.Col`)."""
-        self._outbox.append(row)
+        self._outbox.add(row)
+
+    def broadcast_rows(self, rows: Rows) -> None:
+        """Queue beacons at once (``(m, WIDTH)`` rows)."""
+        self._outbox.add_rows(rows)
 
     def before_tick(self, tick: int) -> None:
         self._tick = tick
@@ -214,13 +282,9 @@ class InProcess(Hosting):
     def _decide(self, until: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
         """The beacons sent at tick ``until - 1`` as delivered (:meth:`Medium.deliver`); with a
         MAC, advanced to ``until`` even when there are none."""
-        out = self._outbox
-        if not out and self.medium.access is None:
+        if not self._outbox and self.medium.access is None:
             return _NONE, _NONE, _EMPTY
-        rows = np.fromiter(chain.from_iterable(out), np.float64, len(out) * WIDTH).reshape(len(out), WIDTH)
-        if any(a[ORIGIN] > b[ORIGIN] for a, b in pairwise(out)):  # a restarted agent sent last
-            rows = rows[np.argsort(rows[:, ORIGIN], kind="stable")]
-        out.clear()
+        rows = self._outbox.take()
         return self.medium.deliver(rows, self._ids, self.positions(), span=(until - 1, until))
 
     def close(self) -> None:

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import simpy
-from simpy.core import NORMAL, URGENT
+from simpy.core import NORMAL
 
 from cosim.config.faults import AgentFault, FaultLog
 from cosim.model import components as CP
@@ -40,6 +40,8 @@ from cosim.model.dynamics import Dynamics, at_rest
 from cosim.model.observe import observe
 from cosim.model.params import AgentParams, link_frequencies
 from cosim.model.tick import Own, Slot
+from cosim.sim.events import Tick
+from cosim.sim.team import Tables, Team
 from radios import kernels as E
 
 Array = npt.NDArray[np.float64]
@@ -69,31 +71,6 @@ class Heard:
 _X, _Y, _UX, _UY = int(Own.X), int(Own.Y), int(Own.UX), int(Own.UY)
 
 
-class Tick(simpy.events.Event):
-    """A timeout one process yields again and again: built once, re-armed by :meth:`again`
-    after each time it fired, instead of a new event object every tick.
-
-    Scheduling goes through :meth:`simpy.Environment.schedule` exactly as a new event
-    would (same time, priority and place in SimPy's order, an event id drawn at each
-    arming), so reusing it changes nothing of the order of events. ``priority``: URGENT
-    (runs before NORMAL events at t: the control ticks) or NORMAL (as ``env.timeout``)."""
-
-    def __init__(self, env: simpy.Environment, priority: int = URGENT) -> None:
-        self.env = env
-        self.callbacks = None  # type: ignore[assignment]  # not armed: SimPy's own mark of an event processed
-        self._ok = True
-        self._value = None
-        self._priority = priority
-
-    def again(self, delay: int) -> Tick:
-        """Arm it to fire ``delay`` ticks from now; it must have fired (or never been armed)."""
-        if self.callbacks is not None:
-            raise RuntimeError("Tick armed again before it fired")
-        self.callbacks = []
-        self.env.schedule(self, self._priority, delay)
-        return self
-
-
 class Agent:
     """One agent. SimPy time is counted in ticks (integers) so that control ticks
     and beacons meet exactly; the time in seconds is ``tick * dt``.
@@ -106,7 +83,8 @@ class Agent:
     def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams, n_agents: int,
                  send: Send, inbox: Inbox, state: Array | None = None,
                  faults: tuple[AgentFault, ...] = (), fault_log: FaultLog | None = None,
-                 override: Override | None = None, user: CP.UserCode | None = None) -> None:
+                 override: Override | None = None, user: CP.UserCode | None = None,
+                 tables: Tables | None = None, row: int = 0) -> None:
         self.env = env
         self.user = user if user is not None else CP.UserCode()  #: its calls into user code (shared by a simulation)
         self.id = ident
@@ -136,9 +114,14 @@ class Agent:
             self.body = self._run_body("initial", lambda: dyn.initial(np.asarray(x0, dtype=np.float64)), 0.0)
             self._put_output(dyn)
         self._n = n_agents
+        #: its tables: row ``row`` of ``tables`` (the team's blocks), its own block if None
+        self.tables = tables if tables is not None else Tables(1, n_agents, p.estimator.window)
+        self._row = row if tables is not None else 0
+        self.tables.agents.append(self)
+        self.team: Team | None = None  #: the team that runs its ticks and beacons (None: its own processes)
         self._reset_tables()
         # per possible neighbour: allowed by the fixed rule, and the link's dither frequency
-        self.linkp = np.zeros((n_agents, 2))
+        self.linkp[:] = 0.0
         for a, b in p.nbr.links:
             if a == ident and b < n_agents:
                 self.linkp[b, 0] = 1.0
@@ -147,19 +130,29 @@ class Agent:
         self.linkp[:, 1] = link_frequencies(ident, n_agents, p.esc.omega0, p.esc.freq_spread)
 
     def _reset_tables(self) -> None:
-        n = self._n
-        cap = n if n <= 256 else 32  # small teams: room for every sender, never grow
-        self._fixed_cap = cap == n
-        self.S = np.zeros((cap, K.SLOT_WIDTH))
-        self.O = np.zeros((cap, E.ROW))
-        self.W = np.zeros((cap, self.p.estimator.window))
-        self.slot_of = np.full(n, -1, dtype=np.int64)
+        self.tables.reset(self._row)
+        self.bind()
         self.G[Own.SLOTS] = 0.0
         self.G[Own.LINKS] = 0.0
+
+    def bind(self) -> None:
+        """Its arrays as views of its rows of the tables (again after they grew)."""
+        t, k = self.tables, self._row
+        self._fixed_cap = t.fixed
+        self.S, self.O, self.W = t.S[k], t.O[k], t.W[k]
+        self.slot_of, self.linkp = t.slot_of[k], t.linkp[k]
+
+    def runs_plain(self) -> bool:
+        """Whether each of its ticks is the compiled tick alone and its beacons are plain rows:
+        the paper's controller and body, no external policy, no fault of its own."""
+        return self._plain and self.override is None and not self.faults
 
     # -- faults ----------------------------------------------------------------------
     def crash(self) -> None:
         """Stop: no more ticks or beacons; the agent stands still where it is."""
+        if self.team is not None:  # a new life runs its own processes
+            self.team.leave(self._row)
+            self.team = None
         self.alive = False
         self.G[Own.UX] = self.G[Own.UY] = 0.0
         if self._dyn is not None:
@@ -209,8 +202,10 @@ class Agent:
 
     # -- processes -------------------------------------------------------------------
     def start(self) -> None:
-        self.env.process(self._control())
-        self.env.process(self._beacon())
+        """Start its control and beacon processes (a member of a team has none: the team runs it)."""
+        if self.team is None:
+            self.env.process(self._control())
+            self.env.process(self._beacon())
 
     def _control(self) -> Generator[simpy.events.Event, Any, None]:
         dt = self.p.dt
@@ -338,9 +333,4 @@ class Agent:
             self._grow(need)
 
     def _grow(self, need: int) -> None:
-        cap = max(need, min(2 * self.S.shape[0], self._n))
-        for name in ("S", "O", "W"):
-            old = getattr(self, name)
-            new = np.zeros((cap, old.shape[1]))
-            new[: old.shape[0]] = old
-            setattr(self, name, new)
+        self.tables.grow(need)

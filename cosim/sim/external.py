@@ -20,7 +20,8 @@ import numpy.typing as npt
 import simpy
 
 from cosim.model.tick import Own
-from cosim.sim.agent import Agent, Tick
+from cosim.sim.agent import Agent
+from cosim.sim.events import Tick
 
 Rows = npt.NDArray[np.float64]
 
@@ -29,6 +30,9 @@ class ExternalAgent(Agent):
     """An agent slot whose agent is outside; ``forward`` takes its inbox of each tick."""
 
     forward: Callable[[Rows], None] | None = None
+
+    def runs_plain(self) -> bool:
+        return False  # its agent is outside: the team has nothing of it to run
 
     def start(self) -> None:
         self.env.process(self._take())

@@ -32,10 +32,11 @@ from cosim.model.tick import Own
 from cosim.net.medium import Medium, PacketCounters
 from cosim.net.transport import InProcess, Transport
 from cosim.sim import summary
-from cosim.sim.agent import Agent, Override, Tick
+from cosim.sim.agent import Agent, Override
 from cosim.sim.external import ExternalAgent
 from cosim.sim.pacing import Pacer
 from cosim.sim.recorder import Recorder
+from cosim.sim.team import Tables, Team
 from radios import kernels as E
 from radios.channel import outage
 
@@ -105,11 +106,19 @@ class Simulation:
                 f"scenario.external = {sorted(cfg['scenario']['external'])}: agents run outside the "
                 f"co-simulation need a real-time deployment (cosim deploy --realtime), not {tr.name!r}")
         self.user = UserCode()  #: its agents' calls into user code (halted when the run is interrupted)
+        self.tables = Tables(len(ids), self.n, ap.estimator.window)
         self.agents = [(ExternalAgent if i in external else Agent)(
                            self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
                            tuple(f for f in self.faults if isinstance(f, F.AgentFault) and f.agent == i),
-                           self.fault_log, override, self.user)
+                           self.fault_log, override, self.user, self.tables, k)
                        for k, i in enumerate(ids)]
+        #: the clock, and the agents with nothing of their own in Python, run by compiled calls
+        crashes: dict[int, int] = {}  # each agent's first crash, tick
+        for f in self.faults:
+            if isinstance(f, F.Crash):
+                crashes[f.agent] = min(crashes.get(f.agent, self.total_ticks + 1), build.ticks(cfg, f.start))
+        self.team = Team(self.env, self.agents, self.state, self.tables, ap, tr, crashes,
+                         threads=int(cfg["sim"]["threads"]))
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
         self.wall_s = 0.0  #: wall time of the run so far, compiling left out, s
@@ -123,12 +132,6 @@ class Simulation:
     def r_star(self) -> float:
         """The optimal spacing argmax J, m (computed when first asked for)."""
         return self.params.channel.r_star
-
-    def _clock(self) -> Generator[simpy.events.Event, Any, None]:
-        ev = Tick(self.env)
-        while True:
-            self.transport.before_tick(int(self.env.now))
-            yield ev.again(1)
 
     def _crash(self, f: F.Crash, agent: Agent) -> Generator[simpy.events.Event, Any, None]:
         yield self.env.timeout(build.ticks(self.cfg, f.start))
@@ -148,7 +151,7 @@ class Simulation:
         """Start the processes, once: the clock, the agents, the crash faults, the recorder."""
         if self._started:
             return
-        self.env.process(self._clock())
+        self.team.start()  # the clock first: every tick starts with the transport's deliveries
         for a in self.agents:
             a.start()
         by_id = {a.id: a for a in self.agents}
@@ -211,6 +214,7 @@ class Simulation:
         return self.result(metrics)
 
     def close(self) -> None:
+        self.team.close()
         self.transport.close()
 
     def counters(self) -> PacketCounters:

@@ -17,7 +17,8 @@ import simpy
 from simpy.core import NORMAL
 
 from cosim.model.tick import Own
-from cosim.sim.agent import Agent, Tick
+from cosim.sim.agent import Agent
+from cosim.sim.events import Tick
 from radios.channel import ChannelParams, outage
 
 

@@ -40,7 +40,7 @@ from simpy.core import NORMAL
 from cosim import config
 from cosim.model import tick as K
 from cosim.net import _medium_kernel as MK
-from cosim.sim.agent import Tick
+from cosim.sim.events import Tick
 from cosim.sim.kernel import Simulation
 
 

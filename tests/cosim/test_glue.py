@@ -16,7 +16,7 @@ from simpy.core import NORMAL, URGENT
 from cosim import config
 from cosim.net import _medium_kernel as MK
 from cosim.net.transport import DeliveryRing
-from cosim.sim.agent import Tick
+from cosim.sim.events import Tick
 from cosim.sim.kernel import Simulation
 from cosim.sim.recorder import snapshot
 

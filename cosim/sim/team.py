@@ -1,0 +1,204 @@
+"""The team: every hosted agent's tables as blocks, and the regular work of the agents
+that need nothing of Python at a tick done for all of them in one compiled call.
+
+:class:`Tables` holds the state of every agent a simulation hosts as a row of a few
+blocks (``S``, ``O``, ``W``, ``slot_of``, ``linkp``: what :mod:`cosim.model.tick` calls
+an agent's tables); an :class:`~cosim.sim.agent.Agent`'s own arrays are views of its rows.
+
+:class:`Team` is the simulation's clock and runs, for its *members* (agents with the
+paper's controller and body, no external policy, no fault of their own, not external),
+what their SimPy processes would run, in one process for the whole team. At every tick,
+first of all (URGENT priority, where the clock ran), it has the transport deliver what
+was sent before and open what is visible now (:meth:`Transport.before_tick`); then, in
+two compiled calls, every member's position is integrated and its control tick made
+(:func:`cosim.model.tick.team_tick`), and the beacons of the members due are made
+(:func:`cosim.model.tick.team_beacons`).
+
+Each agent's tick is the very computation its own process made (the same compiled
+:func:`~cosim.model.tick.tick` on the same arrays), the ticks of different agents are
+independent given their inboxes, and the transport orders what it is handed by sender,
+so the results are those of one process per agent, bit for bit. A member's beacon is
+made right after its tick rather than after every agent's (NORMAL priority): nothing
+between the two changes a member's state, but its crash (a crash fault acts at NORMAL
+priority, before the beacons of its tick but at tick 0): a member that crashes at this
+tick sends none. A member that crashes leaves the team for good: its new life (if any)
+runs its own processes, as every other agent does.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Generator, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+import numpy.typing as npt
+import simpy
+
+from cosim.model import tick as K
+from cosim.model.beacon import WIDTH
+from cosim.model.params import AgentParams
+from cosim.model.tick import Own
+from cosim.sim.events import Tick
+from radios import kernels as E
+
+if TYPE_CHECKING:
+    from cosim.net.transport import Transport
+
+
+class Agent(Protocol):
+    """What the team and the tables need of an agent (:class:`cosim.sim.agent.Agent`)."""
+
+    id: int
+    team: Team | None
+
+    def runs_plain(self) -> bool: ...
+
+    def bind(self) -> None: ...
+
+Array = npt.NDArray[np.float64]
+
+
+class Tables:
+    """The tables of ``n_hosted`` agents of a team of ``n_agents``, a row each (in the
+    order the simulation hosts them): ``S`` (cap, :data:`~cosim.model.tick.SLOT_WIDTH`),
+    ``O`` (cap, :data:`radios.kernels.ROW`), ``W`` (cap, ``window``), ``slot_of``
+    (``n_agents``; -1: never heard) and ``linkp`` (``n_agents``, 2). ``cap``, the slots per
+    agent, is every sender for a team of up to 256 (never grown), else 32 to start with
+    and grown for all rows when one agent needs more (:meth:`grow`): slots past an agent's
+    own count are never read, so the room changes no result."""
+
+    def __init__(self, n_hosted: int, n_agents: int, window: int) -> None:
+        self.n = n_agents
+        cap = n_agents if n_agents <= 256 else 32
+        self.fixed = cap == n_agents  #: room for every sender: never grows
+        self.S = np.zeros((n_hosted, cap, K.SLOT_WIDTH))
+        self.O = np.zeros((n_hosted, cap, E.ROW))
+        self.W = np.zeros((n_hosted, cap, window))
+        self.slot_of = np.full((n_hosted, n_agents), -1, dtype=np.int64)
+        self.linkp = np.zeros((n_hosted, n_agents, 2))
+        self.agents: list[Agent] = []  #: whose views these rows are (rebound after a growth)
+
+    @property
+    def cap(self) -> int:
+        return int(self.S.shape[1])
+
+    def reset(self, k: int) -> None:
+        """Row ``k`` as new: no sender heard (the ``linkp`` row stays: it is the agent's)."""
+        self.S[k] = 0.0
+        self.O[k] = 0.0
+        self.W[k] = 0.0
+        self.slot_of[k] = -1
+
+    def grow(self, need: int) -> None:
+        """Room for at least ``need`` senders in every row (at least doubled, at most one
+        per agent of the team); every agent's views rebound."""
+        cap = self.cap
+        if need <= cap:
+            return
+        new = max(need, min(2 * cap, self.n))
+        for name in ("S", "O", "W"):
+            old = getattr(self, name)
+            block = np.zeros((old.shape[0], new, old.shape[2]))
+            block[:, :cap] = old
+            setattr(self, name, block)
+        for a in self.agents:
+            a.bind()
+
+
+class Team:
+    """The members' control ticks and beacons, each a compiled call for all of them (see
+    the module's docstring). ``agents``: every hosted agent, in the order of their rows
+    (``G``, ``tables``); those that are members are those :meth:`member` accepts."""
+
+    def __init__(self, env: simpy.Environment, agents: Sequence[Agent], G: Array, tables: Tables,
+                 p: AgentParams, transport: Transport, crash_ticks: dict[int, int] | None = None,
+                 threads: int = 1) -> None:
+        self.env = env
+        self.G = G
+        self.tables = tables
+        self.transport = transport
+        self.dt = p.dt
+        self.period = p.beacon_ticks
+        self._pa, self._ep, self._pe = p.array(), p.estimator.array(), p.esc.array()
+        self.ids = np.array([a.id for a in agents], dtype=np.int64)
+        rows = [k for k, a in enumerate(agents) if self.member(a)]
+        self.active = np.zeros(len(agents), dtype=bool)
+        self.active[rows] = True
+        self._due = np.flatnonzero(self.active)
+        self.seq = np.zeros(len(agents), dtype=np.int64)  #: the next beacon's sequence number (life 0)
+        offsets = p.beacon_offsets
+        self.next_beacon = np.array([offsets[a.id] if offsets else 0 for a in agents], dtype=np.int64)
+        #: per row, the tick > 0 its agent crashes at (a crash fault), -1: none
+        self.crash_tick = np.full(len(agents), -1, dtype=np.int64)
+        for a_id, t in (crash_ticks or {}).items():
+            if t > 0:
+                self.crash_tick[np.flatnonzero(self.ids == a_id)] = t
+        for k in rows:
+            agents[k].team = self
+        self.threads = threads
+        #: the other threads that share the members' ticks (None: this thread alone)
+        self._pool = ThreadPoolExecutor(threads - 1, thread_name_prefix="cosim-team") if threads > 1 else None
+
+    @staticmethod
+    def member(a: Agent) -> bool:
+        """Whether the team can run ``a``'s ticks and beacons: nothing of its own in Python."""
+        return a.runs_plain()
+
+    @property
+    def size(self) -> int:
+        return int(self._due.size)
+
+    def leave(self, k: int) -> None:
+        """The agent of row ``k`` (a member) crashed: the team runs it no more."""
+        self.active[k] = False
+        self._due = np.flatnonzero(self.active)
+
+    def start(self) -> None:
+        """Start the clock and the team's ticks (where the members' own processes would start)."""
+        self.env.process(self._run())
+
+    def close(self) -> None:
+        """Let its threads go (if it has any)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False)
+
+    def _run(self) -> Generator[simpy.events.Event, Any, None]:
+
+        ev = Tick(self.env)
+        ring = self.transport.ring
+        integrate = False  # every member ticked first at tick 0: no move before it
+        while True:
+            now = int(self.env.now)
+            self.transport.before_tick(now)
+            if self._due.size:
+                self._tick(ring, now, integrate)
+                integrate = True
+            yield ev.again(1)
+
+    def _tick(self, ring: Any, now: int, integrate: bool) -> None:
+        """Every member's tick at ``now``, then the beacons of those due."""
+        t, due = self.tables, self._due
+        rows, lo, hi = ring.take_many(self.ids[due])
+        if not t.fixed:  # room for every sender new in the inboxes
+            need = int(np.max(np.minimum(self.G[due, Own.SLOTS].astype(np.int64) + (hi - lo), t.n)))
+            if need > t.cap:
+                t.grow(need)
+        args = (self.G, t.S, t.O, t.W, t.slot_of, t.linkp, rows)
+        tail = (self._pa, self._ep, self._pe, now * self.dt, integrate)
+        if self._pool is None or due.size < 2 * self.threads:
+            K.team_tick(due, *args, lo, hi, *tail)
+        else:  # contiguous shares of the members, one per thread, this one's last
+            cuts = np.linspace(0, due.size, self.threads + 1).astype(np.int64).tolist()
+            parts = [self._pool.submit(K.team_tick, due[a:b], *args, lo[a:b], hi[a:b], *tail)
+                     for a, b in itertools.pairwise(cuts[1:])]
+            K.team_tick(due[:cuts[1]], *args, lo[:cuts[1]], hi[:cuts[1]], *tail)
+            for f in parts:
+                f.result()
+        send = due[(self.next_beacon[due] == now) & (self.crash_tick[due] != now)]
+        if send.size:
+            out = np.empty((send.size, WIDTH))
+            K.team_beacons(send, self.G, self.ids, self.seq, now, self.dt, out)
+            self.next_beacon[send] += self.period
+            self.transport.broadcast_rows(out)
