@@ -6,8 +6,7 @@ from __future__ import annotations
 
 import gc
 import itertools
-import textwrap
-import uuid
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -91,12 +90,9 @@ class NoCommand:
 
 
 @pytest.fixture
-def user(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
+def user(user_module: Callable[[str], str]) -> str:
     """The name of a fresh module holding :data:`USER`, importable from ``tmp_path``."""
-    name = f"user_{uuid.uuid4().hex[:8]}"
-    (tmp_path / f"{name}.py").write_text(textwrap.dedent(USER))
-    monkeypatch.syspath_prepend(str(tmp_path))
-    return name
+    return user_module(USER)
 
 
 def _run(sets: list[str], table: dict[str, Any] | None = None) -> Any:

@@ -5,8 +5,7 @@ exits 1 with what was done written, complete: false), never a silent exit."""
 from __future__ import annotations
 
 import json
-import textwrap
-import uuid
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -54,11 +53,8 @@ class BadBody:
 
 
 @pytest.fixture
-def user(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> str:
-    name = f"user_{uuid.uuid4().hex[:8]}"
-    (tmp_path / f"{name}.py").write_text(textwrap.dedent(USER))
-    monkeypatch.syspath_prepend(str(tmp_path))
-    return name
+def user(user_module: Callable[[str], str]) -> str:
+    return user_module(USER)
 
 
 def _run(sets: list[str], table: dict[str, Any] | None = None) -> Any:
