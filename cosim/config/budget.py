@@ -8,10 +8,11 @@ Memory (bytes), in each process that holds a radio:
 * ``BASE_BYTES``: the interpreter, numpy, SimPy, zenoh and the compiled kernels;
 * n x n tables, allocated at the start: the radio's per-pair hash prefix and last
   arrival (``radios.Radio._prefix``, ``_last_arrival``: 8 bytes each), every agent's
-  per-possible-neighbour arrays (its rows of :class:`cosim.sim.team.Tables`: ``linkp``,
-  16 bytes, ``slot_of``, 8) and
-  the temporaries of building the prefix: ``PAIR_BYTES`` per ordered pair (40 to 48
-  measured); a Gilbert-Elliott burst chain adds ``BURST_PAIR_BYTES`` per pair (each
+  per-possible-neighbour arrays (its rows of :class:`cosim.sim.team.Tables`: ``slot_of``,
+  4 bytes; ``allowed``, 1, with the fixed rule only) and
+  the temporaries of building the prefix and of a tick's pairs: ``PAIR_BYTES`` per ordered
+  pair (a 10,000-agent grid, J from packets: 5.2 GiB of resident memory in all against
+  the 5.8 GiB estimated); a Gilbert-Elliott burst chain adds ``BURST_PAIR_BYTES`` per pair (each
   link's last state), the Gauss-Markov fading ``CHAIN_PAIR_BYTES``, and Clarke
   fading ``FADING_LINK_BYTES`` per unordered link (its terms, ``radios.fading``;
   allocated for every link, committed as links are used: an upper bound);

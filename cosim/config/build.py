@@ -129,6 +129,7 @@ def agent(cfg: Cfg) -> AgentParams:
     links = frozenset((min(a, b), max(a, b)) for a, b in n["links"])
     return AgentParams(
         dt=cfg["sim"]["dt"],
+        n_agents=len(cfg["scenario"]["positions"]),
         beacon_ticks=beacon_ticks(cfg),
         j_source=e["j_source"],
         esc=EscParams(

@@ -56,11 +56,11 @@ def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: N
     pa = np.zeros(len(Param))
     pa[Param.RULE], pa[Param.RANGE], pa[Param.KNN] = RULES[p.rule], p.range, p.k
     n = int(max(ids.max(initial=0), me)) + 1
-    linkp = np.zeros((n, 2))
+    allowed = np.zeros(n, dtype=np.uint8)
     for a, b in p.links:
         if a == me and b < n:
-            linkp[b, 0] = 1.0
+            allowed[b] = 1
         elif b == me and a < n:
-            linkp[a, 0] = 1.0
-    K.select_neighbours(S, k, float(x_i[0]), float(x_i[1]), pa, linkp)
+            allowed[a] = 1
+    K.select_neighbours(S, k, float(x_i[0]), float(x_i[1]), pa, allowed)
     return np.asarray(S[:, Slot.SELECTED] > 0)

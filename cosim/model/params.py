@@ -36,13 +36,15 @@ class AgentParams:
     beacon_offsets: tuple[int, ...] = ()  #: per agent, ticks its beacons start after its start (): none
     j_lag: float = 0.0  #: > 0: J from packets and its spacing lagged alike by this, s (the estimator's mean lag)
     parts: Parts = field(default_factory=Parts)  #: its dynamics and controller (cosim.model.components); default: the paper's
+    n_agents: int = 0  #: agents in the team (the dither frequency of a link depends on it)
 
     def array(self) -> Array:
         """The kernel's parameter vector (:class:`cosim.model.tick.Param`), by name."""
         e, ch, nb = self.esc, self.channel, self.nbr
         values = {
             Param.DT: self.dt, Param.MU: self.control.mu,
-            Param.OMEGA0: e.omega0, Param.A: e.a, Param.PHASE: e.phase,
+            Param.OMEGA0: e.omega0, Param.A: e.a, Param.PHASE: e.phase, Param.SPREAD: e.freq_spread,
+            Param.N_AGENTS: self.n_agents,
             Param.OUTAGE_C: ch.outage_coeff, Param.NU_P: ch.nu_p, Param.R_MIN: ch.r_min, Param.R_X: ch.r_x,
             Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
             Param.RULE: K.RULES[nb.rule], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
@@ -65,7 +67,9 @@ def link_frequencies(me: int, n_agents: int, omega0: float, spread: float) -> Ar
     Both ends of a link use the same frequency, so their dithers add on the
     spacing; with ``spread`` > 0 the links' frequencies are spread evenly (a
     golden-ratio sequence over the unordered pair) within omega0 (1 +- spread),
-    which keeps an agent's links from demodulating each other's dither."""
+    which keeps an agent's links from demodulating each other's dither. The compiled
+    tick computes each link's own as it is born (:func:`cosim.model.tick.link_omega`,
+    the same operations: a test holds the two equal, bit for bit)."""
     if spread == 0.0:
         return np.full(n_agents, omega0)
     j = np.arange(n_agents)

@@ -10,8 +10,8 @@ compiled calls; every column has a name, declared once here:
 * ``Ob[cap, ROW]`` and ``W[cap, window]``: the outage observer of each slot
   (:mod:`radios.kernels`);
 * ``slot_of[n_agents]``: sender id -> slot (-1 if never heard);
-* ``linkp[n_agents, 2]``: per possible neighbour, allowed by the fixed rule (1.0) and
-  the link's dither frequency (rad/s);
+* ``allowed[n_agents]`` (uint8): with the fixed neighbour rule, per possible neighbour
+  whether the rule allows the link (1); empty with any other rule;
 * ``pa[len(Param)]``: the parameter vector (:class:`Param`, built by name from
   :class:`cosim.model.params.AgentParams`);
 * inbox rows: beacons, columns :class:`cosim.model.beacon.Col`.
@@ -50,6 +50,7 @@ class Own(IntEnum):
     BORN = 7  #: links born
     DIED = 8  #: links died
     LINKS = 9  #: current links
+    ID = 10  #: the agent's own id
 
 
 class Slot(IntEnum):
@@ -110,6 +111,8 @@ class Param(IntEnum):
     J_LAG = 19  #: > 0: the outage estimate's mean lag, s, by which J from packets and its spacing are lagged alike
     HOLD = 20  #: a link stays while its sender was heard within this, s (>= TIMEOUT; its seeker stands still meanwhile)
     RESUME = 21  #: a link born again within this of its death resumes its estimate, s (0: never, SPEC 2.3)
+    SPREAD = 22  #: the links' dither frequencies within OMEGA0 (1 +- SPREAD) (cosim.model.params.link_frequencies)
+    N_AGENTS = 23  #: agents in the team
 
 
 RULES = {"range": 0, "knn": 1, "gabriel": 2, "fixed": 3}
@@ -123,6 +126,21 @@ def index_j(r: float, pa: np.ndarray) -> float:
         r = 1e-9
     return index_at(r, pa[Param.OUTAGE_C], pa[Param.NU_P], pa[Param.R_MIN], pa[Param.R_X], pa[Param.NU_S],
                     pa[Param.J_SCALE])
+
+
+@jit
+def link_omega(me: int, j: int, pa: np.ndarray) -> float:
+    """The dither frequency (rad/s) of the link between ``me`` and ``j``:
+    :func:`cosim.model.params.link_frequencies`' ``[j]``, by the same operations."""
+    omega0 = pa[Param.OMEGA0]
+    spread = pa[Param.SPREAD]
+    if spread == 0.0:
+        return omega0
+    n = int(pa[Param.N_AGENTS])
+    lo = min(me, j)
+    hi = max(me, j)
+    frac = ((lo * n + hi) * 0.6180339887498949) % 1.0
+    return omega0 * (1.0 + spread * (2.0 * frac - 1.0))
 
 
 @jit
@@ -215,7 +233,7 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
 
 @jit
 def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.ndarray,
-                      linkp: np.ndarray) -> None:
+                      allowed: np.ndarray) -> None:
     """Set ``S[:, SELECTED] = 1`` for the candidates (``S[:, CANDIDATE] = 1``, positions
     ``PX, PY`` at distance ``DIST``) that pass the neighbour rule of ``pa`` (see
     :mod:`cosim.model.neighbours`)."""
@@ -256,12 +274,12 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
             S[best, Slot.SELECTED] = 1.0
     else:
         for s in range(ns):
-            if S[s, Slot.CANDIDATE] > 0 and linkp[int(S[s, Slot.SENDER]), 0] > 0:
+            if S[s, Slot.CANDIDATE] > 0 and allowed[int(S[s, Slot.SENDER])] > 0:
                 S[s, Slot.SELECTED] = 1.0
 
 
 @jit
-def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, linkp: np.ndarray, pa: np.ndarray,
+def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarray,
                       ep: np.ndarray, pe: np.ndarray, t: float, ns: int) -> int:
     """A selected sender without a link gets one (SPEC 2.3: ``r_hat`` at its spacing,
     ``eta`` = J now; or, born again within ``RESUME`` of its death, with the estimate and
@@ -273,7 +291,7 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, linkp: np.nd
             nl += 1
             if S[s, Slot.LINK] == 0.0:
                 S[s, Slot.LINK] = 1.0
-                S[s, Slot.OMEGA] = linkp[int(S[s, Slot.SENDER]), 1]
+                S[s, Slot.OMEGA] = link_omega(int(G[Own.ID]), int(S[s, Slot.SENDER]), pa)
                 S[s, Slot.R_LAG] = S[s, Slot.DIST]
                 d = pa[Param.A] * math.sin(S[s, Slot.OMEGA] * t)
                 if t - S[s, Slot.T_DIED] <= pa[Param.RESUME]:
@@ -327,15 +345,15 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
 
 @jit
 def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
-         linkp: np.ndarray, inbox: np.ndarray, pa: np.ndarray, ep: np.ndarray, pe: np.ndarray,
+         allowed: np.ndarray, inbox: np.ndarray, pa: np.ndarray, ep: np.ndarray, pe: np.ndarray,
          t: float) -> None:
     """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
 
     The caller guarantees room for new slots (a slot per inbox row is always enough)."""
     deliveries(G, S, Ob, W, slot_of, inbox, ep)
     ns = candidates(G, S, Ob, W, pa, ep, t)
-    select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, linkp)
-    nl = births_and_deaths(G, S, Ob, linkp, pa, ep, pe, t, ns)
+    select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, allowed)
+    nl = births_and_deaths(G, S, Ob, pa, ep, pe, t, ns)
     control_and_seek(G, S, Ob, pa, ep, pe, t, ns, nl)
 
 
@@ -365,10 +383,10 @@ def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> n
 
 @jit
 def team_tick(due: np.ndarray, G: np.ndarray, S3: np.ndarray, O3: np.ndarray, W3: np.ndarray,
-              slot_of2: np.ndarray, linkp3: np.ndarray, inbox: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+              slot_of2: np.ndarray, allowed2: np.ndarray, inbox: np.ndarray, lo: np.ndarray, hi: np.ndarray,
               pa: np.ndarray, ep: np.ndarray, pe: np.ndarray, t: float, integrate: bool) -> None:
     """:func:`tick` of every agent ``due[q]`` (a row of the team's blocks: ``G``, ``S3``,
-    ``O3``, ``W3``, ``slot_of2``, ``linkp3``) at time ``t`` (s), with the beacons
+    ``O3``, ``W3``, ``slot_of2``, ``allowed2``) at time ``t`` (s), with the beacons
     ``inbox[lo[q]:hi[q]]``; first, with ``integrate``, its position over the last tick
     (``x += dt u``). The agents' ticks are independent given their inboxes, each the very
     computation of its own :func:`tick` on its own rows alone, so threads may share the
@@ -380,7 +398,7 @@ def team_tick(due: np.ndarray, G: np.ndarray, S3: np.ndarray, O3: np.ndarray, W3
         if integrate:
             g[Own.X] += dt * g[Own.UX]
             g[Own.Y] += dt * g[Own.UY]
-        tick(g, S3[k], O3[k], W3[k], slot_of2[k], linkp3[k], inbox[lo[q]:hi[q]], pa, ep, pe, t)
+        tick(g, S3[k], O3[k], W3[k], slot_of2[k], allowed2[k], inbox[lo[q]:hi[q]], pa, ep, pe, t)
 
 
 @jit

@@ -38,7 +38,7 @@ from cosim.model import components as CP
 from cosim.model import tick as K
 from cosim.model.dynamics import Dynamics, at_rest
 from cosim.model.observe import observe
-from cosim.model.params import AgentParams, link_frequencies
+from cosim.model.params import AgentParams
 from cosim.model.tick import Own, Slot
 from cosim.sim.events import Tick
 from cosim.sim.team import Tables, Team
@@ -115,19 +115,19 @@ class Agent:
             self._put_output(dyn)
         self._n = n_agents
         #: its tables: row ``row`` of ``tables`` (the team's blocks), its own block if None
-        self.tables = tables if tables is not None else Tables(1, n_agents, p.estimator.window)
+        self.tables = tables if tables is not None else Tables(1, n_agents, p.estimator.window,
+                                                               p.nbr.rule == "fixed")
         self._row = row if tables is not None else 0
         self.tables.agents.append(self)
         self.team: Team | None = None  #: the team that runs its ticks and beacons (None: its own processes)
         self._reset_tables()
-        # per possible neighbour: allowed by the fixed rule, and the link's dither frequency
-        self.linkp[:] = 0.0
-        for a, b in p.nbr.links:
-            if a == ident and b < n_agents:
-                self.linkp[b, 0] = 1.0
-            elif b == ident and a < n_agents:
-                self.linkp[a, 0] = 1.0
-        self.linkp[:, 1] = link_frequencies(ident, n_agents, p.esc.omega0, p.esc.freq_spread)
+        self.G[Own.ID] = ident
+        if self.allowed.size:  # the fixed rule: the links it allows
+            for a, b in p.nbr.links:
+                if a == ident and b < n_agents:
+                    self.allowed[b] = 1
+                elif b == ident and a < n_agents:
+                    self.allowed[a] = 1
 
     def _reset_tables(self) -> None:
         self.tables.reset(self._row)
@@ -140,7 +140,7 @@ class Agent:
         t, k = self.tables, self._row
         self._fixed_cap = t.fixed
         self.S, self.O, self.W = t.S[k], t.O[k], t.W[k]
-        self.slot_of, self.linkp = t.slot_of[k], t.linkp[k]
+        self.slot_of, self.allowed = t.slot_of[k], t.allowed[k]
 
     def runs_plain(self) -> bool:
         """Whether each of its ticks is the compiled tick alone and its beacons are plain rows:
@@ -217,7 +217,7 @@ class Agent:
                 inbox = self._inbox(self.id)
                 if inbox.shape[0] and not self._fixed_cap:
                     self._room(inbox)
-                K.tick(g, self.S, self.O, self.W, self.slot_of, self.linkp, inbox, self._pa, self._ep, self._pe,
+                K.tick(g, self.S, self.O, self.W, self.slot_of, self.allowed, inbox, self._pa, self._ep, self._pe,
                        self.tick * dt)
             else:
                 self.step(self.tick)
@@ -267,12 +267,12 @@ class Agent:
         g = self.G
         t = tick * self.p.dt
         if self._plain:  # the paper's agent: all in the compiled tick
-            K.tick(g, self.S, self.O, self.W, self.slot_of, self.linkp, inbox, self._pa, self._ep, self._pe, t)
+            K.tick(g, self.S, self.O, self.W, self.slot_of, self.allowed, inbox, self._pa, self._ep, self._pe, t)
             if self.override is not None:
                 self.override(self, tick)
             return
         own = (g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY])  # its velocity over the last tick
-        K.tick(g, self.S, self.O, self.W, self.slot_of, self.linkp, inbox, self._pa, self._ep, self._pe, t)
+        K.tick(g, self.S, self.O, self.W, self.slot_of, self.allowed, inbox, self._pa, self._ep, self._pe, t)
         if self._ctl is not None:
             self._command(self._ctl, t, own)
         if self.override is not None:

@@ -106,7 +106,7 @@ class Simulation:
                 f"scenario.external = {sorted(cfg['scenario']['external'])}: agents run outside the "
                 f"co-simulation need a real-time deployment (cosim deploy --realtime), not {tr.name!r}")
         self.user = UserCode()  #: its agents' calls into user code (halted when the run is interrupted)
-        self.tables = Tables(len(ids), self.n, ap.estimator.window)
+        self.tables = Tables(len(ids), self.n, ap.estimator.window, ap.nbr.rule == "fixed")
         self.agents = [(ExternalAgent if i in external else Agent)(
                            self.env, i, positions[i], ap, self.n, tr.broadcast, tr.inbox, self.state[k],
                            tuple(f for f in self.faults if isinstance(f, F.AgentFault) and f.agent == i),

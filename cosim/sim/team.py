@@ -2,7 +2,7 @@
 that need nothing of Python at a tick done for all of them in one compiled call.
 
 :class:`Tables` holds the state of every agent a simulation hosts as a row of a few
-blocks (``S``, ``O``, ``W``, ``slot_of``, ``linkp``: what :mod:`cosim.model.tick` calls
+blocks (``S``, ``O``, ``W``, ``slot_of``, ``allowed``: what :mod:`cosim.model.tick` calls
 an agent's tables); an :class:`~cosim.sim.agent.Agent`'s own arrays are views of its rows.
 
 :class:`Team` is the simulation's clock and runs, for its *members* (agents with the
@@ -64,20 +64,21 @@ class Tables:
     """The tables of ``n_hosted`` agents of a team of ``n_agents``, a row each (in the
     order the simulation hosts them): ``S`` (cap, :data:`~cosim.model.tick.SLOT_WIDTH`),
     ``O`` (cap, :data:`radios.kernels.ROW`), ``W`` (cap, ``window``), ``slot_of``
-    (``n_agents``; -1: never heard) and ``linkp`` (``n_agents``, 2). ``cap``, the slots per
+    (``n_agents``, int32; -1: never heard) and ``allowed`` (uint8: ``n_agents`` with the
+    fixed neighbour rule, ``fixed_rule``; else empty). ``cap``, the slots per
     agent, is every sender for a team of up to 256 (never grown), else 32 to start with
     and grown for all rows when one agent needs more (:meth:`grow`): slots past an agent's
     own count are never read, so the room changes no result."""
 
-    def __init__(self, n_hosted: int, n_agents: int, window: int) -> None:
+    def __init__(self, n_hosted: int, n_agents: int, window: int, fixed_rule: bool = False) -> None:
         self.n = n_agents
         cap = n_agents if n_agents <= 256 else 32
         self.fixed = cap == n_agents  #: room for every sender: never grows
         self.S = np.zeros((n_hosted, cap, K.SLOT_WIDTH))
         self.O = np.zeros((n_hosted, cap, E.ROW))
         self.W = np.zeros((n_hosted, cap, window))
-        self.slot_of = np.full((n_hosted, n_agents), -1, dtype=np.int64)
-        self.linkp = np.zeros((n_hosted, n_agents, 2))
+        self.slot_of = np.full((n_hosted, n_agents), -1, dtype=np.int32)
+        self.allowed = np.zeros((n_hosted, n_agents if fixed_rule else 0), dtype=np.uint8)
         self.agents: list[Agent] = []  #: whose views these rows are (rebound after a growth)
 
     @property
@@ -85,7 +86,7 @@ class Tables:
         return int(self.S.shape[1])
 
     def reset(self, k: int) -> None:
-        """Row ``k`` as new: no sender heard (the ``linkp`` row stays: it is the agent's)."""
+        """Row ``k`` as new: no sender heard (the ``allowed`` row stays: it is the agent's)."""
         self.S[k] = 0.0
         self.O[k] = 0.0
         self.W[k] = 0.0
@@ -185,7 +186,7 @@ class Team:
             need = int(np.max(np.minimum(self.G[due, Own.SLOTS].astype(np.int64) + (hi - lo), t.n)))
             if need > t.cap:
                 t.grow(need)
-        args = (self.G, t.S, t.O, t.W, t.slot_of, t.linkp, rows)
+        args = (self.G, t.S, t.O, t.W, t.slot_of, t.allowed, rows)
         tail = (self._pa, self._ep, self._pe, now * self.dt, integrate)
         if self._pool is None or due.size < 2 * self.threads:
             K.team_tick(due, *args, lo, hi, *tail)

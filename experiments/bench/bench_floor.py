@@ -146,7 +146,7 @@ def dispatch_cost(cfg: dict) -> float:
     n = 100_000
     t0 = time.perf_counter()
     for _ in range(n):
-        K.tick(a.G, a.S, a.O, a.W, a.slot_of, a.linkp, inbox, a._pa, a._ep, a._pe, 0.0)
+        K.tick(a.G, a.S, a.O, a.W, a.slot_of, a.allowed, inbox, a._pa, a._ep, a._pe, 0.0)
     return (time.perf_counter() - t0) / n
 
 

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from cosim.model import control, esc
 from cosim.model.neighbours import NeighbourParams, select
@@ -122,3 +124,22 @@ def test_offset_on_every_command_is_the_offset_velocity() -> None:
     assert np.array_equal(control.offset_velocity(me, np.zeros((0, 2)), 5.0, p), np.zeros(2))
     # a positive offset pushes the agent away from a lone neighbour
     assert control.offset_velocity(np.zeros(2), np.array([[50.0, 0.0]]), 5.0, p)[0] < 0
+
+
+@given(st.integers(1, 20000), st.floats(0.1, 1000.0), st.sampled_from([0.0, 0.3, 0.05, 0.999]))
+@settings(max_examples=60, deadline=None)
+def test_the_tick_computes_each_links_dither_frequency_as_link_frequencies_does(n: int, omega0: float,
+                                                                               spread: float) -> None:
+    """A link's dither frequency, computed by the compiled tick as it is born (no n x n table
+    kept), is that of :func:`cosim.model.params.link_frequencies`, bit for bit."""
+    from cosim.model import tick as K
+    from cosim.model.params import link_frequencies
+
+    pa = np.zeros(len(K.Param))
+    pa[K.Param.OMEGA0], pa[K.Param.SPREAD], pa[K.Param.N_AGENTS] = omega0, spread, n
+    rng = np.random.default_rng(n)
+    for me in rng.integers(0, n, size=3).tolist():
+        want = link_frequencies(me, n, omega0, spread)
+        js = rng.integers(0, n, size=min(n, 50)).tolist()
+        got = np.array([K.link_omega(me, j, pa) for j in js])
+        assert np.array_equal(got, want[js]), (me, js)
