@@ -150,7 +150,8 @@ class Agent:
     # -- faults ----------------------------------------------------------------------
     def crash(self) -> None:
         """Stop: no more ticks or beacons; the agent stands still where it is."""
-        if self.team is not None:  # a new life runs its own processes
+        if self.team is not None:  # a new life runs its own processes, with the team's policy hook
+            self.override = self.team.override
             self.team.leave(self._row)
             self.team = None
         self.alive = False

@@ -36,7 +36,7 @@ from cosim.sim.agent import Agent, Override
 from cosim.sim.external import ExternalAgent
 from cosim.sim.pacing import Pacer
 from cosim.sim.recorder import Recorder
-from cosim.sim.team import Tables, Team
+from cosim.sim.team import Tables, Team, TeamOverride
 from radios import kernels as E
 from radios.channel import outage
 
@@ -75,13 +75,20 @@ class Simulation:
     (``transport``, a factory; default: :func:`transport_for`), then the agents
     ``agent_ids`` (default: all) with their send and inbox and their faults, and
     ``override``, an external policy's hook on every agent's control ticks (None: the
-    paper's controller; see :data:`cosim.sim.agent.Override`).
+    paper's controller; see :data:`cosim.sim.agent.Override`), which makes every agent run
+    its own processes; or ``team_override``, the same hook for the whole team at once
+    (:class:`cosim.sim.team.TeamOverride`: the team's members keep their compiled ticks
+    and the hook acts on all of them after each; the other agents get it as their
+    ``override``). The results are the same, bit for bit, if the two hooks do the same.
 
     :meth:`run` runs to the horizon; :meth:`advance` runs to a given tick and pauses
     there, for a caller that acts between ticks (:mod:`cosim.env`)."""
 
     def __init__(self, cfg: Cfg, agent_ids: list[int] | None = None,
-                 transport: TransportFactory | None = None, override: Override | None = None) -> None:
+                 transport: TransportFactory | None = None, override: Override | None = None,
+                 team_override: TeamOverride | None = None) -> None:
+        if override is not None and team_override is not None:
+            raise ValueError("Simulation: give override or team_override, not both")
         build.validate(cfg)
         self.cfg = cfg
         self.seed = int(cfg["run"]["seed"])
@@ -118,7 +125,11 @@ class Simulation:
             if isinstance(f, F.Crash):
                 crashes[f.agent] = min(crashes.get(f.agent, self.total_ticks + 1), build.ticks(cfg, f.start))
         self.team = Team(self.env, self.agents, self.state, self.tables, ap, tr, crashes,
-                         threads=int(cfg["sim"]["threads"]))
+                         threads=int(cfg["sim"]["threads"]), override=team_override)
+        if team_override is not None:  # the agents the team does not run get the hook one by one
+            for a in self.agents:
+                if a.team is None:
+                    a.override = team_override
         self.recorder = Recorder(self.agents, self.n, self.dt,
                                  config.sample_ticks(cfg), ap.channel)
         self.wall_s = 0.0  #: wall time of the run so far, compiling left out, s

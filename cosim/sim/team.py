@@ -23,6 +23,13 @@ between the two changes a member's state, but its crash (a crash fault acts at N
 priority, before the beacons of its tick but at tick 0): a member that crashes at this
 tick sends none. A member that crashes leaves the team for good: its new life (if any)
 runs its own processes, as every other agent does.
+
+An external policy acts on the members through a :class:`TeamOverride` (the RL
+environment's actions, :mod:`cosim.env`): called once a tick, after the members' control
+ticks and before their beacons, with their rows, it may overwrite their velocity commands
+(an array operation or a compiled call for all of them), as an
+:data:`~cosim.sim.agent.Override` would agent by agent; the agents that run their own
+processes get it as their per-agent override.
 """
 
 from __future__ import annotations
@@ -57,7 +64,23 @@ class Agent(Protocol):
 
     def bind(self) -> None: ...
 
+
 Array = npt.NDArray[np.float64]
+Rows = npt.NDArray[np.int64]
+
+
+class TeamOverride(Protocol):
+    """An external policy's hook on the control ticks of every agent of a simulation
+    (``Simulation(cfg, team_override=...)``): either may overwrite velocity commands
+    (``G[..., Own.UX:Own.UY + 1]``, m/s) before they are beaconed and integrated."""
+
+    def team(self, team: Team, rows: Rows, tick: int) -> None:
+        """After the control ticks of the members of rows ``rows`` (of ``team.G``,
+        ``team.tables``; their ids ``team.ids[rows]``) at ``tick``, before their beacons."""
+
+    def __call__(self, agent: Any, tick: int) -> None:
+        """After the control tick of ``agent``, one that runs its own processes (an
+        :data:`~cosim.sim.agent.Override`)."""
 
 
 class Tables:
@@ -110,12 +133,14 @@ class Tables:
 class Team:
     """The members' control ticks and beacons, each a compiled call for all of them (see
     the module's docstring). ``agents``: every hosted agent, in the order of their rows
-    (``G``, ``tables``); those that are members are those :meth:`member` accepts."""
+    (``G``, ``tables``); those that are members are those :meth:`member` accepts.
+    ``override``: an external policy's hook on the members' ticks (:class:`TeamOverride`)."""
 
     def __init__(self, env: simpy.Environment, agents: Sequence[Agent], G: Array, tables: Tables,
                  p: AgentParams, transport: Transport, crash_ticks: dict[int, int] | None = None,
-                 threads: int = 1) -> None:
+                 threads: int = 1, override: TeamOverride | None = None) -> None:
         self.env = env
+        self.override = override  #: the policy's hook on the members' ticks (None: the paper's controller)
         self.G = G
         self.tables = tables
         self.transport = transport
@@ -196,6 +221,8 @@ class Team:
             K.team_tick(due[:cuts[1]], *args, lo[:cuts[1]], hi[:cuts[1]], *tail)
             for f in parts:
                 f.result()
+        if self.override is not None:
+            self.override.team(self, due, now)
         send = due[(self.next_beacon[due] == now) & (self.crash_tick[due] != now)]
         if send.size:
             out = np.empty((send.size, WIDTH))

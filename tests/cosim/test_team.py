@@ -56,3 +56,47 @@ def test_the_team_runs_the_plain_agents_and_only_those() -> None:
     res = sim.run()
     assert {a.id for a in sim.agents if a.team is not None} == members - {0}  # crashed at tick 0: gone for good
     assert testing.compare(res, _run("crash_and_spoof", ["sim.duration=0.01"])).identical
+
+
+#: the velocities (m/s) :class:`_Hold` holds agents 1, 4 and 8 at
+HELD = {1: (3.0, -1.0), 4: (-2.0, 2.5), 8: (0.5, 4.0)}
+
+
+class _Hold:
+    """A policy's hook that holds agents 1, 4 and 8 at velocities of their own (m/s), every
+    other agent left to its law: as a team hook (its rows at once) and as an override."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, int]] = []
+
+    def team(self, team: Any, rows: Any, tick: int) -> None:
+        self.calls.append(("team", tick))
+        for k in rows.tolist():
+            if int(team.ids[k]) in HELD:
+                team.G[k, 2:4] = HELD[int(team.ids[k])]
+
+    def __call__(self, agent: Agent, tick: int) -> None:
+        self.calls.append(("agent", agent.id))
+        if agent.id in HELD:
+            agent.velocity[:] = HELD[agent.id]
+
+
+def test_a_team_override_is_the_override_agent_by_agent() -> None:
+    """Simulation(team_override=h) gives what Simulation(override=h) gives, bit for bit,
+    when h does the same to the team's rows as to each agent: the members keep their
+    compiled ticks (the hook acts on their rows once a tick), the spoofer (agent 8, not a
+    member) and agent 4 after its crash and restart (it leaves the team) get it one by one."""
+    cfg = config.resolve(dict(CRASH), CASES["crash_and_spoof"][1])
+    team, alone = _Hold(), _Hold()
+    sim = Simulation(cfg, team_override=team)
+    assert {a.id for a in sim.agents if a.team is not None} == set(range(10)) - {8}
+    a = sim.run()
+    b = Simulation(config.resolve(dict(CRASH), CASES["crash_and_spoof"][1]), override=alone).run()
+    assert testing.compare(a, b).identical, testing.compare(a, b)
+    assert testing.compare(a, _run("crash_and_spoof")).summary  # the hook did act
+    ticks = sim.total_ticks
+    assert [c for c in team.calls if c[0] == "team"] == [("team", t) for t in range(ticks)]
+    own = [c[1] for c in team.calls if c[0] == "agent"]  # the spoofer every tick, agent 4 once restarted
+    assert own.count(8) == ticks and own.count(4) == ticks - 200 and set(own) == {4, 8}
+    with pytest.raises(ValueError, match="not both"):
+        Simulation(cfg, override=alone, team_override=team)
