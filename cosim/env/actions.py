@@ -10,8 +10,12 @@ Two kinds (the environment's ``action`` flag), each a Box:
   the spacings settle near r* + b; with J measured at the true spacing they see the offset
   and work against it). A zero bias is the paper's controller, to the bit.
 
-The kernel calls :meth:`Actions.__call__` after every control tick of every agent (its
-override hook, :data:`cosim.sim.agent.Override`).
+:class:`Actions` is the kernel's :class:`~cosim.sim.team.TeamOverride`: the team calls
+:meth:`Actions.team` once a tick, after its members' control ticks, and the actions of
+all of them are put in force by one compiled call (:func:`hold_velocity`,
+:func:`add_offset`); an agent that runs its own processes (a fault of its own, a
+restart after a crash, another controller or body) gets :meth:`Actions.__call__` after
+each of its ticks, which does the same for that agent alone, to the bit.
 """
 
 from __future__ import annotations
@@ -25,7 +29,10 @@ import numpy.typing as npt
 
 from cosim.model import control
 from cosim.model.components import is_real
+from cosim.model.tick import Own, Slot
 from cosim.sim.agent import Agent
+from cosim.sim.team import Team
+from radios.kernels import jit
 
 MODES = ("velocity", "rhat_bias")
 SHAPES = {"velocity": (2,), "rhat_bias": (1,)}
@@ -64,22 +71,50 @@ class Actions:
         self.value = np.zeros((n_agents, *SHAPES[mode]))
         self._control = control_params
 
+    def use(self, block: npt.NDArray[np.float64]) -> None:
+        """Keep the actions in ``block`` from now on (rows of another owner's: a vector
+        environment's), a float64 block of :attr:`value`'s shape, zeroed."""
+        if block.shape != self.value.shape or block.dtype != np.float64:
+            raise ValueError(f"Actions.use: a float64 block of shape {self.value.shape}, got {block.dtype} "
+                             f"{block.shape}")
+        block[:] = 0.0
+        self.value = block
+
     def clear(self) -> None:
         """No action (a new episode)."""
         self.value[:] = 0.0
 
     def set(self, actions: Mapping[str, Any], names: Sequence[str], ids: Mapping[str, int]) -> None:
         """Take one action per agent of ``names`` (the live ones): checked, then clipped to
-        the action space."""
+        the action space; none is taken unless all pass."""
+        want = SHAPES[self.mode]
+        fast = len(actions) == len(names)
+        if fast:  # float arrays of the right shape (what spaces and policies give): checked at once below
+            for name in names:
+                a = actions.get(name)
+                if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != want:
+                    fast = False
+                    break
+        if fast:
+            block = np.array([actions[name] for name in names], dtype=np.float64)
+            fast = bool(np.isfinite(block).all())
+        if not fast:  # anything else, or something wrong: agent by agent, the first wrong one named
+            block = self._checked_all(actions, names)
+        idx = [ids[name] for name in names]
+        if idx == list(range(self.value.shape[0])):  # every agent, in id order
+            np.clip(block, -self.limit, self.limit, out=self.value)
+        else:
+            self.value[idx] = np.clip(block, -self.limit, self.limit)
+
+    def _checked_all(self, actions: Mapping[str, Any], names: Sequence[str]) -> npt.NDArray[np.float64]:
         unknown = sorted(set(actions) - set(names), key=str)
         if unknown:
             raise EnvError(f"cosim.env: actions has {unknown[0]!r}, which is not a live agent; live: {list(names)}")
         missing = [a for a in names if a not in actions]
         if missing:
             raise EnvError(f"cosim.env: actions has no action for {missing[0]!r} (every live agent needs one)")
-        checked = [(ids[name], self._checked(name, actions[name])) for name in names]  # all, before any is taken
-        for i, v in checked:
-            self.value[i] = np.clip(v, -self.limit, self.limit)
+        return np.array([self._checked(name, actions[name]) for name in names], dtype=np.float64).reshape(
+            len(names), *SHAPES[self.mode])
 
     def _checked(self, name: str, a: Any) -> npt.NDArray[np.float64]:
         """Real numbers (ints and floats, numpy's too; not strings, booleans or complex
@@ -99,8 +134,16 @@ class Actions:
             raise EnvError(f"cosim.env: actions[{name!r}] must be finite, got {v.tolist()}")
         return v
 
+    def team(self, team: Team, rows: npt.NDArray[np.int64], tick: int) -> None:
+        """The team's hook: after its members' control ticks, put their actions in force."""
+        if self.mode == "velocity":
+            hold_velocity(rows, team.G, team.ids, self.value)
+        else:
+            add_offset(rows, team.G, team.tables.S, team.ids, self.value, self._control.mu)
+
     def __call__(self, agent: Agent, tick: int) -> None:
-        """The override: after the agent's control tick, put its action in force."""
+        """The override of an agent on its own processes: after its control tick, put its
+        action in force (what :meth:`team` does for its row)."""
         v = self.value[agent.id]
         if self.mode == "velocity":
             agent.velocity[:] = v
@@ -108,3 +151,57 @@ class Actions:
             h = agent.heard()
             agent.velocity[:] += control.offset_velocity(agent.position, h.used[h.link], float(v[0]),
                                                          self._control)
+
+
+@jit
+def hold_velocity(rows: np.ndarray, G: np.ndarray, ids: np.ndarray, value: np.ndarray) -> None:
+    """The velocity command of the agent of each row ``rows[q]`` of ``G`` is its action,
+    ``value[ids[rows[q]]]`` (m/s)."""
+    for q in range(rows.size):
+        k = rows[q]
+        i = ids[k]
+        G[k, Own.UX] = value[i, 0]
+        G[k, Own.UY] = value[i, 1]
+
+
+@jit
+def add_offset(rows: np.ndarray, G: np.ndarray, S3: np.ndarray, ids: np.ndarray, value: np.ndarray,
+               mu: float) -> None:
+    """Add to the velocity command of the agent of each row ``rows[q]`` what an offset
+    ``b = value[ids[k], 0]`` (m) on the r_hat of its links adds in eq. (10): as
+    :func:`cosim.model.control.offset_velocity` computes it for the links of its slots
+    (``S3[k]``, in slot order, at the positions its tick used), operation for operation,
+    so the same bits; nothing for b = 0."""
+    for q in range(rows.size):
+        k = rows[q]
+        b = value[ids[k], 0]
+        if b == 0.0:
+            continue
+        g = G[k]
+        S = S3[k]
+        x = g[Own.X]
+        y = g[Own.Y]
+        links = 0
+        sx = 0.0
+        sy = 0.0
+        for s in range(int(g[Own.SLOTS])):
+            if S[s, Slot.LINK] > 0:
+                dx = S[s, Slot.PX] - x
+                dy = S[s, Slot.PY] - y
+                r = math.sqrt(dx * dx + dy * dy)
+                if r < 1e-9:
+                    r = 1e-9
+                if links == 0:  # numpy's sum starts from the first term
+                    sx = dx / r
+                    sy = dy / r
+                else:
+                    sx += dx / r
+                    sy += dy / r
+                links += 1
+        if links == 0:  # no link: offset_velocity's zeros
+            g[Own.UX] += 0.0
+            g[Own.UY] += 0.0
+            continue
+        c = -control.gain(mu, links) * b
+        g[Own.UX] += c * sx
+        g[Own.UY] += c * sy

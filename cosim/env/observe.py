@@ -32,6 +32,7 @@ critic) is the truth at T, one float32 vector, :func:`state_size` long:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -41,7 +42,7 @@ import numpy.typing as npt
 
 from cosim.model.tick import Own, Slot
 from radios import kernels as E
-from radios.channel import index, outage
+from radios.channel import index, index_at, outage
 from radios.kernels import jit
 
 if TYPE_CHECKING:
@@ -51,6 +52,7 @@ Array = npt.NDArray[np.float64]
 
 #: the columns of each other agent's row
 FIELDS = ("heard", "x", "y", "age", "outage_est", "link")
+NF = len(FIELDS)
 OWN = 2  #: own position (x, y) first
 #: the columns of each agent's row of the global state
 AGENT_FIELDS = ("x", "y", "vx", "vy", "alive")
@@ -85,14 +87,32 @@ def unpack(obs: npt.ArrayLike, n_agents: int) -> dict[str, Any]:
     return out
 
 
-def observation(sim: Simulation, k: int) -> npt.NDArray[np.float32]:
-    """The observation of the ``k``-th agent of ``sim`` (its id order) at the paused tick."""
-    a = sim.agents[k]
-    out = np.zeros(size(sim.n))
-    out[:OWN] = a.position + sim.dt * a.velocity
-    _fill(a.S, a.O, int(a.G[Own.SLOTS]), a.p.estimator.array(), a.id, int(sim.env.now) * sim.dt,
-          out[OWN:].reshape(sim.n - 1, len(FIELDS)))
-    return out.astype(np.float32)
+def observations(sim: Simulation, out: npt.NDArray[np.float32] | None = None,
+                 ep: Array | None = None) -> npt.NDArray[np.float32]:
+    """Every hosted agent's observation at the paused tick, a row each (in id order), in one
+    compiled call, into ``out`` ((hosted, :func:`size`) float32; a new block if None);
+    ``ep``: the estimator's parameters (``sim.params.estimator.array()``, made if None)."""
+    if out is None:
+        out = np.empty((sim.state.shape[0], size(sim.n)), dtype=np.float32)
+    t = sim.tables
+    _observe(sim.state, t.S, t.O, sim.team.ids, sim.params.estimator.array() if ep is None else ep, sim.dt,
+             int(sim.env.now) * sim.dt, out)
+    return out
+
+
+@jit
+def _observe(G: np.ndarray, S3: np.ndarray, O3: np.ndarray, ids: np.ndarray, ep: np.ndarray, dt: float,
+             t: float, out: np.ndarray) -> None:
+    """Row ``k`` of ``out``: the observation of the agent of row ``k`` of ``G`` (its tables
+    ``S3[k]``, ``O3[k]``, its id ``ids[k]``) at time ``t`` (s), computed in float64 and
+    rounded once into ``out``'s float32."""
+    for k in range(G.shape[0]):
+        row = out[k]
+        row[:] = 0.0
+        g = G[k]
+        row[0] = g[Own.X] + dt * g[Own.UX]
+        row[1] = g[Own.Y] + dt * g[Own.UY]
+        _fill(S3[k], O3[k], int(g[Own.SLOTS]), ep, int(ids[k]), t, row)
 
 
 def state_size(n_agents: int) -> int:
@@ -150,19 +170,21 @@ def unpack_state(state: npt.ArrayLike, n_agents: int) -> dict[str, Any]:
 
 
 @jit
-def _fill(S: np.ndarray, Ob: np.ndarray, ns: int, ep: np.ndarray, me: int, t: float, rows: np.ndarray) -> None:
-    """The rows of :data:`FIELDS` of the senders in the first ``ns`` slots, at time ``t`` (s)."""
+def _fill(S: np.ndarray, Ob: np.ndarray, ns: int, ep: np.ndarray, me: int, t: float, row: np.ndarray) -> None:
+    """The rows of :data:`FIELDS` of the senders in the first ``ns`` slots, at time ``t``
+    (s), into an observation ``row`` (after its own position)."""
+    nf = NF
     for s in range(ns):
         j = int(S[s, Slot.SENDER])
         if S[s, Slot.HEARD] == 0.0:
             continue
-        r = j if j < me else j - 1
-        rows[r, 0] = 1.0
-        rows[r, 1] = S[s, Slot.X]
-        rows[r, 2] = S[s, Slot.Y]
-        rows[r, 3] = t - S[s, Slot.T_SEND]
-        rows[r, 4] = E.est_value(Ob[s], ep)
-        rows[r, 5] = S[s, Slot.LINK]
+        r = OWN + (j if j < me else j - 1) * nf
+        row[r] = 1.0
+        row[r + 1] = S[s, Slot.X]
+        row[r + 2] = S[s, Slot.Y]
+        row[r + 3] = t - S[s, Slot.T_SEND]
+        row[r + 4] = E.est_value(Ob[s], ep)
+        row[r + 5] = S[s, Slot.LINK]
 
 
 @dataclass(frozen=True)
@@ -198,3 +220,100 @@ def state(sim: Simulation, agents: Sequence[str]) -> EnvState:
         vel[a.id] = a.velocity
     return EnvState(tick=int(sim.env.now), t=int(sim.env.now) * sim.dt, positions=pos, velocities=vel, alive=alive,
                     links=rows, j=j, team_j=team, agents=tuple(agents), simulation=sim)
+
+
+def team_j(sim: Simulation, links: npt.NDArray[np.int64]) -> float:
+    """The team's J at the paused tick (:attr:`EnvState.team_j`, the default reward, to the
+    bit) and, into ``links`` (n,), every agent's links, in one compiled call."""
+    ch = sim.params.channel
+    return float(_team_j(sim.state, sim.tables.S, sim.team.ids, sim.dt, ch.outage_coeff, ch.nu_p, ch.r_min, ch.r_x,
+                         ch.nu_s, ch.j_scale, links))
+
+
+@jit
+def _team_j(G: np.ndarray, S3: np.ndarray, ids: np.ndarray, dt: float, c: float, nu_p: float, r_min: float,
+            r_x: float, nu_s: float, j_scale: float, links: np.ndarray) -> float:
+    """What :func:`state` computes of the links for ``team_j``, the same operations on the
+    same numbers: positions carried ``dt`` ahead, each link's J at its true spacing (agents
+    in row order, links in slot order), their mean as numpy takes it (:func:`_pairwise`)."""
+    n = links.size
+    pos = np.full((n, 2), np.nan)
+    for k in range(G.shape[0]):
+        pos[ids[k], 0] = G[k, Own.X] + dt * G[k, Own.UX]
+        pos[ids[k], 1] = G[k, Own.Y] + dt * G[k, Own.UY]
+    links[:] = 0
+    jv = np.empty(n * n)
+    m = 0
+    for k in range(G.shape[0]):
+        i = ids[k]
+        S = S3[k]
+        for s in range(int(G[k, Own.SLOTS])):
+            if S[s, Slot.LINK] > 0:
+                links[i] += 1
+                j = int(S[s, Slot.SENDER])
+                dx = pos[j, 0] - pos[i, 0]
+                dy = pos[j, 1] - pos[i, 1]
+                r = math.sqrt(dx * dx + dy * dy)
+                if math.isfinite(r):
+                    jv[m] = index_at(max(r, 1e-9), c, nu_p, r_min, r_x, nu_s, j_scale)
+                    m += 1
+    return (0.0 + _pairwise(jv, 0, m)) / m if m else 0.0  # numpy's sum starts from 0
+
+
+@jit
+def _pairwise(a: np.ndarray, lo: int, n: int) -> float:
+    """The sum of ``a[lo:lo + n]`` as numpy adds it (its pairwise summation: blocks of up to
+    128 in eight running sums, longer spans split in two at a multiple of 8 below the half
+    and the two sums added), so that ``0.0 + _pairwise(a, 0, n)`` is ``a[:n].sum()`` and a
+    mean is numpy's, to the bit. Iterative (numba cannot cache a recursive function)."""
+    if n <= 128:
+        return _block(a, lo, n)
+    depth = 64  # spans halve at every level: far more than any array needs
+    span_lo = np.empty(depth, dtype=np.int64)
+    span_n = np.empty(depth, dtype=np.int64)
+    stage = np.empty(depth, dtype=np.int64)  # 0: left half next, 1: right half next, 2: both summed
+    sums = np.empty(depth + 1)
+    top, ns = 0, 0
+    span_lo[0], span_n[0], stage[0] = lo, n, 0
+    while top >= 0:
+        s_lo, s_n = span_lo[top], span_n[top]
+        if s_n <= 128:
+            sums[ns] = _block(a, s_lo, s_n)
+            ns += 1
+            top -= 1
+            continue
+        half = s_n // 2
+        half -= half % 8
+        if stage[top] == 2:
+            sums[ns - 2] = sums[ns - 2] + sums[ns - 1]
+            ns -= 1
+            top -= 1
+            continue
+        first = stage[top] == 0
+        stage[top] += 1
+        top += 1
+        span_lo[top] = s_lo if first else s_lo + half
+        span_n[top] = half if first else s_n - half
+        stage[top] = 0
+    return sums[0]
+
+
+@jit
+def _block(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's sum of a span of at most 128: in order below 8, else eight running sums."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r = a[lo:lo + 8].copy()
+    i = 8
+    while i < n - n % 8:
+        for u in range(8):
+            r[u] += a[lo + i + u]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res

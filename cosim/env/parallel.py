@@ -91,7 +91,10 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         self.action_spaces = {a: spaces.Box(-limit, limit, shape, dtype=np.float32) for a in self.possible_agents}
         self.state_space = spaces.Box(*observe.state_bounds(self.n), dtype=np.float32)  #: of :meth:`state`
         self._actions = Actions(self.mode, self.n, limit, build.agent(self.cfg).control)
+        self._size = observe.size(self.n)
+        self._links = np.zeros(self.n, dtype=np.int64)  # each agent's links at the last step
         self._seeds: np.random.SeedSequence | None = None
+        self._ep = np.zeros(0)
         self.sim: Simulation | None = None  #: the episode's kernel (None before the first reset)
         self._closed = True
         self._renderer: Renderer | None = None
@@ -116,17 +119,25 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         """A fresh Simulation of the configuration. ``seed``: the run's seed (``run.seed``;
         later resets without one draw theirs from it, as child streams); without any seed
         the first episode has the configuration's. ``options``: unused."""
+        sim = self._reset(seed)
+        block = observe.observations(sim, ep=self._ep)
+        tj = observe.team_j(sim, self._links)
+        if self.render_mode == "human":
+            self._show(observe.state(sim, self.agents))
+        return dict(zip(self.agents, block, strict=True)), self._infos(sim, tj)
+
+    def _reset(self, seed: int | None) -> Simulation:
+        """The new episode's Simulation (its actions cleared), started with every agent in it."""
         run_seed = self._next_seed(seed)
         cfg = copy.deepcopy(self.cfg)
         cfg["run"]["seed"] = run_seed
         self._release()
         self._actions.clear()
-        sim = self.sim = Simulation(cfg, override=self._actions)
+        sim = self.sim = Simulation(cfg, team_override=self._actions)
+        self._ep = sim.params.estimator.array()  # the observations' outage estimates: its parameters
         self._closed = False
         self.agents = list(self.possible_agents)
-        st = observe.state(sim, self.agents)
-        self._show(st)
-        return self._observations(sim), self._infos(st)
+        return sim
 
     def _next_seed(self, seed: int | None) -> int:
         if seed is not None:
@@ -148,16 +159,29 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         if not isinstance(actions, Mapping):
             raise EnvError(f"cosim.env: actions must be a dict of agent name -> action, got {type(actions).__name__}")
         self._actions.set(actions, self.agents, self._ids)
-        tick = sim.advance(int(sim.env.now) + self.ticks_per_step)
-        st = observe.state(sim, self.agents)
-        self._show(st)
-        obs, rewards, infos = self._observations(sim), self._rewards(st), self._infos(st)
-        over = tick >= sim.total_ticks
-        terminations = dict.fromkeys(self.agents, False)
-        truncations = dict.fromkeys(self.agents, over)
+        agents = self.agents
+        block = np.empty((self.n, self._size), dtype=np.float32)
+        tj, over = self._advance(sim, block, self._links)
+        rewards = dict.fromkeys(agents, tj)
+        if self.reward_fn is not None or self.render_mode == "human":  # the team's link table, in numpy
+            st = observe.state(sim, agents)
+            self._show(st)
+            if self.reward_fn is not None:
+                rewards = self._rewards(self.reward_fn, st)
+        infos = self._infos(sim, tj, agents)
+        obs = dict(zip(agents, block, strict=True))  # views of one fresh block
+        return obs, rewards, dict.fromkeys(agents, False), dict.fromkeys(agents, over), infos
+
+    def _advance(self, sim: Simulation, obs: Obs, links: npt.NDArray[np.int64]) -> tuple[float, bool]:
+        """Advance the kernel by a step, write every agent's observation into ``obs`` (n,
+        size) and links into ``links`` (n,); returns the team's J and whether the horizon
+        was reached (the episode is then over: no agent is left in it)."""
+        over = sim.advance(int(sim.env.now) + self.ticks_per_step) >= sim.total_ticks
+        observe.observations(sim, obs, self._ep)
+        tj = observe.team_j(sim, links)
         if over:
             self.agents = []
-        return obs, rewards, terminations, truncations, infos
+        return tj, over
 
     def _running(self) -> Simulation:
         if self.sim is None:
@@ -167,22 +191,21 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
                            "reached); call reset()")
         return self.sim
 
-    def _observations(self, sim: Simulation) -> dict[str, Obs]:
-        return {a: observe.observation(sim, self._ids[a]) for a in self.agents}
+    def _infos(self, sim: Simulation, tj: float, agents: list[str] | None = None) -> dict[str, dict[str, Any]]:
+        """Per agent: the time (s), the team's J ``tj``, its own links (:attr:`_links`) and alive flag."""
+        t = int(sim.env.now) * sim.dt
+        return {a: {"t": t, "team_j": tj, "links": k, "alive": up}
+                for a, k, up in zip(self.agents if agents is None else agents, self._links.tolist(),
+                                    [x.alive for x in sim.agents], strict=True)}
 
-    def _infos(self, st: EnvState) -> dict[str, dict[str, Any]]:
-        own = np.bincount(st.links[:, 0].astype(np.int64), minlength=self.n)
-        return {a: {"t": st.t, "team_j": st.team_j, "links": int(own[self._ids[a]]),
-                    "alive": bool(st.alive[self._ids[a]])} for a in self.agents}
-
-    def _rewards(self, st: EnvState) -> dict[str, float]:
-        if self.reward_fn is None:
-            return dict.fromkeys(self.agents, st.team_j)
-        got = self.reward_fn(st)
+    @staticmethod
+    def _rewards(reward_fn: RewardFn, st: EnvState) -> dict[str, float]:
+        """``reward_fn``'s rewards of ``st``, checked."""
+        got = reward_fn(st)
         if not isinstance(got, Mapping):
             raise EnvError(f"cosim.env: reward_fn must return a dict of agent name -> reward, got {type(got).__name__}")
         out = {}
-        for a in self.agents:
+        for a in st.agents:
             v = got.get(a)
             if isinstance(v, bool) or not isinstance(v, int | float | np.floating | np.integer) \
                     or not np.isfinite(v):
