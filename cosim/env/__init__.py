@@ -21,7 +21,16 @@
   is truncated); ``max_cycles=None`` runs to ``sim.duration`` (the paper's 30 s).
   :meth:`CosimParallelEnv.result` is that run as ``cosim run`` gives it;
 * :func:`env` is the same environment in PettingZoo's AEC form (``parallel_to_aec``), the
-  form PettingZoo's ``render_test`` and ``state_test`` step.
+  form PettingZoo's ``render_test`` and ``state_test`` step;
+* :func:`vector_env` is N independent teams (seeds, configurations) in one process behind
+  gymnasium's vector API, a row per agent, team after team (SuperSuit's layout;
+  :mod:`cosim.env.vector`):
+
+>>> v = env.vector_env(None, num_teams=4, sets=["sim.duration=0.05"], ticks_per_step=10)
+>>> obs, infos = v.reset(seed=1)           # team k: run seed 1 + k
+>>> obs.shape, v.action_space.shape
+((40, 56), (40, 2))
+>>> obs, rewards, terminations, truncations, infos = v.step(v.action_space.sample())
 
 Needs the ``env`` extra (``pip install -e ".[env]"``: pettingzoo, gymnasium). See
 ``cosim/docs/env.md``.
@@ -44,9 +53,10 @@ from pettingzoo import AECEnv
 from cosim.env.actions import MODES, EnvError
 from cosim.env.observe import AGENT_FIELDS, FIELDS, PAIR_FIELDS, EnvState, unpack, unpack_state
 from cosim.env.parallel import MAX_CYCLES, CosimParallelEnv, RewardFn
+from cosim.env.vector import CosimVectorEnv, vector_env
 
-__all__ = ["AGENT_FIELDS", "FIELDS", "MAX_CYCLES", "MODES", "PAIR_FIELDS", "CosimParallelEnv", "EnvError",
-           "EnvState", "RewardFn", "env", "parallel_env", "unpack", "unpack_state"]
+__all__ = ["AGENT_FIELDS", "FIELDS", "MAX_CYCLES", "MODES", "PAIR_FIELDS", "CosimParallelEnv", "CosimVectorEnv",
+           "EnvError", "EnvState", "RewardFn", "env", "parallel_env", "unpack", "unpack_state", "vector_env"]
 
 
 def parallel_env(config: str | Path | Mapping[str, Any] | None = None, *, sets: Iterable[str] = (),
