@@ -180,3 +180,31 @@ def test_bad_arguments_name_them() -> None:
         vec.reset(seed=[1, 2, 3])
     with pytest.raises(env.EnvError, match=r"no options.*reset_mask"):
         vec.reset(seed=1, options={"reset_mask": np.ones(20, dtype=bool)})
+
+
+def test_gymnasiums_vector_wrappers_run_on_it() -> None:
+    """What RL code wraps a vector environment in works on it: gymnasium's
+    RecordEpisodeStatistics (which reads the autoreset mode) counts every row's episode as
+    its truncations end it, over the rewards given; NormalizeObservation and ClipAction
+    pass the batch through."""
+    from gymnasium.wrappers.vector import ClipAction, NormalizeObservation, RecordEpisodeStatistics
+
+    from cosim import env
+
+    vec = env.vector_env(None, num_teams=2, **{**KW, "max_cycles": 4})
+    w = RecordEpisodeStatistics(NormalizeObservation(ClipAction(vec)))
+    w.reset(seed=1)
+    w.action_space.seed(0)
+    total = np.zeros(20)
+    episodes = 0
+    for _ in range(9):  # two episodes of 4 steps, each followed by its reset step
+        obs, rew, _, trunc, infos = w.step(w.action_space.sample() * 2.0)
+        assert obs.shape == (20, 56) and np.isfinite(obs).all()
+        total += rew
+        if trunc.any():
+            assert trunc.all() and infos["_episode"].all()
+            assert np.array_equal(infos["episode"]["l"], np.full(20, 4))
+            assert np.allclose(infos["episode"]["r"], total)
+            total[:] = 0.0
+            episodes += 1
+    assert episodes == 2
