@@ -95,16 +95,13 @@ class Actions:
                 if type(a) is not np.ndarray or a.dtype.kind != "f" or a.shape != want:
                     fast = False
                     break
-        if fast:
-            block = np.array([actions[name] for name in names], dtype=np.float64)
-            fast = bool(np.isfinite(block).all())
-        if not fast:  # anything else, or something wrong: agent by agent, the first wrong one named
-            block = self._checked_all(actions, names)
         idx = [ids[name] for name in names]
-        if idx == list(range(self.value.shape[0])):  # every agent, in id order
-            np.clip(block, -self.limit, self.limit, out=self.value)
-        else:
-            self.value[idx] = np.clip(block, -self.limit, self.limit)
+        if fast and idx == list(range(self.value.shape[0])):  # every agent, in id order (the environment's)
+            block = np.array([actions[name] for name in names], dtype=np.float64)
+            if clip_finite(block, self.limit, self.value):
+                return
+        # anything else, or something wrong: agent by agent, the first wrong one named
+        self.value[idx] = np.clip(self._checked_all(actions, names), -self.limit, self.limit)
 
     def _checked_all(self, actions: Mapping[str, Any], names: Sequence[str]) -> npt.NDArray[np.float64]:
         unknown = sorted(set(actions) - set(names), key=str)
@@ -151,6 +148,20 @@ class Actions:
             h = agent.heard()
             agent.velocity[:] += control.offset_velocity(agent.position, h.used[h.link], float(v[0]),
                                                          self._control)
+
+
+@jit
+def clip_finite(block: np.ndarray, limit: float, value: np.ndarray) -> bool:
+    """``block``, ``value``: (n, k). If every entry of ``block`` is finite, ``value[:] = clip(block, -limit, limit)`` (as
+    ``np.clip``) and True; else False and ``value`` untouched."""
+    for i in range(block.shape[0]):
+        for c in range(block.shape[1]):
+            if not math.isfinite(block[i, c]):
+                return False
+    for i in range(block.shape[0]):
+        for c in range(block.shape[1]):
+            value[i, c] = min(max(block[i, c], -limit), limit)
+    return True
 
 
 @jit

@@ -73,3 +73,19 @@ def test_the_team_j_mean_adds_as_numpy_does(values: list[float]) -> None:
 
     a = np.array(values, dtype=np.float64)
     assert 0.0 + _pairwise(a, 0, a.size) == a.sum()
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.floats(allow_nan=True, allow_infinity=True), st.floats(allow_nan=True, allow_infinity=True)),
+                min_size=1, max_size=12))
+def test_actions_are_clipped_as_numpy_clips(rows: list[tuple[float, float]]) -> None:
+    """The compiled check and clip of a step's actions: numpy's clip, signed zeros
+    included, when every entry is finite; nothing taken otherwise."""
+    from cosim.env.actions import clip_finite
+
+    block = np.array(rows, dtype=np.float64)
+    value = np.full(block.shape, 7.0)
+    ok = clip_finite(block, 20.0, value)
+    assert ok == bool(np.isfinite(block).all())
+    want = np.clip(block, -20.0, 20.0) if ok else np.full(block.shape, 7.0)
+    assert np.array_equal(value, want) and np.array_equal(np.signbit(value), np.signbit(want))
