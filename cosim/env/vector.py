@@ -24,6 +24,7 @@ import numpy.typing as npt
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from cosim import config
 from cosim.env import observe
 from cosim.env.actions import SHAPES, EnvError, whole
 from cosim.env.parallel import MAX_CYCLES, CosimParallelEnv, RewardFn
@@ -103,11 +104,15 @@ class CosimVectorEnv(VectorEnv):  # type: ignore[type-arg]
         if seed is None:
             return [None if e._seeds is not None else int(e.cfg["run"]["seed"]) + k for k, e in enumerate(self.envs)]
         if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
-            return [int(seed) + k for k in range(self.num_teams)]
+            return self._seeds([int(seed) + k for k in range(self.num_teams)])
         if isinstance(seed, str | bytes) or not isinstance(seed, Sequence) or len(seed) != self.num_teams:
             raise EnvError(f"cosim.env: seed must be None, an int or a list of {self.num_teams} seeds (one per "
                            f"team), got {seed!r}")
-        return list(seed)
+        seeds = [int(s) if isinstance(s, np.integer) else s for s in seed]
+        for k, s in enumerate(seeds):  # all checked before any team is reset
+            if s is not None:
+                config.check_value("run", "seed", s, name=f"seed[{k}]")
+        return seeds
 
     def step(self, actions: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], Array, npt.NDArray[np.bool_],
                                                     npt.NDArray[np.bool_], dict[str, Any]]:

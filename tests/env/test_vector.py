@@ -165,7 +165,7 @@ def test_bad_actions_are_refused_before_anything_runs(bad: Any, words: list[str]
 
 
 def test_bad_arguments_name_them() -> None:
-    from cosim import env
+    from cosim import config, env
 
     with pytest.raises(env.EnvError, match=r"same number of agents.*team 1 has 5.*configs\[1\]"):
         env.vector_env([None, {"scenario": {"name": "grid", "n": 5}}], **KW)
@@ -178,6 +178,9 @@ def test_bad_arguments_name_them() -> None:
     vec = env.vector_env(None, num_teams=2, **KW)
     with pytest.raises(env.EnvError, match="2 seeds"):
         vec.reset(seed=[1, 2, 3])
+    with pytest.raises(config.ConfigError, match=r"seed\[1\]"):
+        vec.reset(seed=[5, -1])
+    assert all(e.sim is None for e in vec.envs)  # checked before any team was reset
     with pytest.raises(env.EnvError, match=r"no options.*reset_mask"):
         vec.reset(seed=1, options={"reset_mask": np.ones(20, dtype=bool)})
 
