@@ -11,7 +11,7 @@ spaces instead, as ``experiments/env/random_policy.py`` does). Each measure is t
 fastest of ``--rounds`` runs (wall time, policy included), with the load average (1 min)
 read at the end of that run beside it. Every run is a fresh process pinned to one core,
 the trees taking turns: ``--before DIR`` is a source tree of the code before (e.g.
-``git archive engine | tar -x -C DIR``), measured through the same public API
+``git archive COMMIT | tar -x -C DIR``), measured through the same public API
 (``cosim.env.parallel_env``; ``cosim.env.vector_env`` where it exists, else the same
 number of ParallelEnvs stepped in a loop, which is also measured on both).
 
