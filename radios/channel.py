@@ -151,6 +151,19 @@ def index(r: ArrayLike, p: ChannelParams) -> npt.NDArray[np.float64]:
                                                  p.j_scale, out))
 
 
+def index_kernel(p: ChannelParams) -> Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], None]:
+    """``fill(r, out)``: J(r) of eq. (8) times ``j_scale`` for each element of the 1-D
+    float64 array ``r`` (m), written into ``out`` (same shape), the same compiled code
+    as :func:`index` without its checks and allocations: for loops whose distances are
+    known to be finite and > 0."""
+    args = (p.outage_coeff, p.nu_p, p.r_min, p.r_x, p.nu_s, p.j_scale)
+
+    def fill(r: npt.NDArray[np.float64], out: npt.NDArray[np.float64]) -> None:
+        _index_array(r, *args, out)
+
+    return fill
+
+
 def _log_j_slope(r: float, p: ChannelParams) -> float:
     """d/dr log J(r): zero at the optimum, decreasing through it."""
     x = (r / p.r_min) ** p.nu_s

@@ -7,6 +7,19 @@ link birth and death rules and J sources ``model`` and ``oracle`` as the kernel;
 neighbour rules ``range`` and ``fixed``. The kernel differs only by its
 one-tick visibility rule: a beacon sent at t is seen at t + dt, so the kernel
 uses neighbour positions one tick old and its links are born one tick later.
+
+It is the yardstick the kernel is timed against (``experiments/bench/bench_numpy.py``),
+so it is written to be as fast as numpy allows: about 30 numpy calls a step, each in
+place in buffers allocated when the links change. The pairs that may be linked are an
+edge list (:class:`_Pairs`) with the live links first, in (agent, neighbour) order:
+every per-link quantity (command, J, the seeker's states) is an array of the live
+links only, and each agent's sum of pulls is one ``np.bincount`` in neighbour order,
+the order of the n x n sum (``einsum``) it replaced, so the results are the same bits.
+With at most :data:`ALL_PAIRS` agents, or the rule ``fixed``, the candidates are fixed
+(every ordered pair, or the given links); beyond, they are the pairs within the range
+plus a skin of :data:`SKIN` times the range, found again with a k-d tree once an agent
+has moved nearly half the skin (a Verlet list: no other pair can have come within
+range since).
 """
 
 from __future__ import annotations
@@ -24,6 +37,11 @@ from cosim.model import control
 from radios import channel
 
 Cfg = dict[str, dict[str, Any]]
+Vec = npt.NDArray[np.float64]
+Idx = npt.NDArray[np.intp]
+
+ALL_PAIRS = 32  #: up to this many agents every ordered pair is a candidate link
+SKIN = 0.1  #: beyond, the candidates are the pairs within (1 + SKIN) * range (m / m)
 
 
 def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArray[Any]]:
@@ -35,69 +53,161 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
         raise ValueError(f"direct integration supports esc.j_source model or oracle, got {ap.j_source!r}")
     if ap.nbr.rule not in ("range", "fixed"):
         raise ValueError(f"direct integration supports neighbours.rule range or fixed, got {ap.nbr.rule!r}")
-    x = np.array(cfg["scenario"]["positions"], dtype=np.float64)
-    n = x.shape[0]
+    X = np.ascontiguousarray(np.array(cfg["scenario"]["positions"], dtype=np.float64).T)  # (2, n)
+    Xf = X.reshape(-1)  # x coordinates, then y coordinates
     dt, steps = ap.dt, build.ticks(cfg, cfg["sim"]["duration"])
     every = sample_every or config.sample_ticks(cfg)
-    e, ch = ap.esc, ap.channel
-    allowed = np.zeros((n, n), dtype=bool)
-    for a, b in ap.nbr.links:
-        allowed[a, b] = allowed[b, a] = True
-    eye = np.eye(n, dtype=bool)
+    e, model = ap.esc, ap.j_source == "model"
+    net = _Pairs(X, ap)
+    j_of = channel.index_kernel(ap.channel)
+    ranged, verlet, R = not net.fixed, net.verlet, net.range
+    # constants as 0-d arrays: a ufunc converts a Python float at every call
+    floor, one, c_xi, c_eta, c_r, c_dt = (np.array(v) for v in (1e-9, 1.0, dt * e.omega_l, dt * e.omega_h,
+                                                                 dt * e.k, dt))
+    lo_b, hi_b = e.rhat_min, e.rhat_max
+    add, sub, mul, div, sqrt, mx = np.add, np.subtract, np.multiply, np.divide, np.sqrt, np.maximum
+    top, bottom, bincount = np.maximum.reduce, np.minimum.reduce, np.bincount
 
-    def jfun(r: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        return channel.index(np.maximum(r, 1e-9), ch)
-
-    link = np.zeros((n, n), dtype=bool)
-    r_hat = np.zeros((n, n))
-    xi = np.zeros((n, n))
-    eta = np.zeros((n, n))
     ts, ps, rs, ls = [], [], [], []
     t0 = time.perf_counter()
     for k in range(steps + 1):
         t = k * dt
-        diff = x[None, :, :] - x[:, None, :]  # x_j - x_i
-        r = np.sqrt((diff**2).sum(axis=2))
-        new = (r <= ap.nbr.range) & ~eye if ap.nbr.rule == "range" else allowed.copy()
+        moved = verlet and net.moved()
+        (ij, XIJ, XI, XJ, de, sq, r, r_l, r_nl, m, nl, rh, xi, eta, rcmd, src, jv, rm, w, wd, wdf, de_l, i2,
+         gain2, u, t1, t2) = net.hot
+        # the candidates' spacings, x_j - x_i per coordinate as in the n x n form
+        Xf.take(ij, None, XIJ, "clip")
+        sub(XJ, XI, de)
+        mul(de, de, sq)
+        add(sq[0], sq[1], r)
+        sqrt(r, r)
+        born = None
+        if k == 0 or moved or (ranged and ((m and top(r_l) > R) or (nl and bottom(r_nl) <= R))):
+            born = net.relink()
+            (ij, XIJ, XI, XJ, de, sq, r, r_l, r_nl, m, nl, rh, xi, eta, rcmd, src, jv, rm, w, wd, wdf, de_l, i2,
+             gain2, u, t1, t2) = net.hot
         d = e.a * math.sin(e.omega0 * t)
-        born = new & ~link
-        r_hat = np.where(born, r, r_hat)
-        xi = np.where(born, 0.0, xi)
-        src_r = r_hat + d if ap.j_source == "model" else r
-        j = jfun(src_r)
-        eta = np.where(born, j, eta)
-        link = new
+        add(rh, d, rcmd)  # the commanded spacings r_hat + d
+        mx(r_l, floor, out=rm)
+        if model:
+            mx(rcmd, floor, out=src)
+            j_of(src, jv)
+        else:
+            j_of(rm, jv)
+        if born is not None:
+            eta[born] = jv[born]
         if k % every == 0 or k == steps:
             ts.append(t)
-            ps.append(x.copy())
-            rs.append(np.where(link, r_hat, np.nan))
-            ls.append(link.copy())
+            ps.append(X.T.copy())
+            rs.append(net.square(rh, np.nan))
+            ls.append(net.square(True, False))
         if k == steps:
             break
-        u = _velocity(link, r_hat + d, r, diff, ap.control.mu)
-        r_hat, xi, eta = _seek(r_hat, xi, eta, j, d, dt, e)
-        x = x + dt * u
+        # eq. (10): u_i = gain_i sum_j (1 - r_cmd_ij / r_ij) (x_j - x_i), times dt
+        div(rcmd, rm, w)
+        sub(one, w, w)
+        mul(w, de_l, wd)
+        mul(gain2, bincount(i2, wdf, u.shape[0]), u)
+        mul(u, c_dt, u)
+        # eq. (11), forward Euler: r_hat with the old xi, then xi, eta; r_hat within its bounds
+        sub(jv, eta, t1)
+        mul(xi, c_r, t2)
+        add(rh, t2, rh)
+        mul(t1, d, t2)
+        sub(t2, xi, t2)
+        mul(t2, c_xi, t2)
+        add(xi, t2, xi)
+        mul(t1, c_eta, t1)
+        add(eta, t1, eta)
+        if m and (bottom(rh) < lo_b or top(rh) > hi_b):
+            lo, hi = rh < lo_b, rh > hi_b
+            xi[(lo & (xi < 0)) | (hi & (xi > 0))] = 0.0
+            np.clip(rh, lo_b, hi_b, out=rh)
+        add(Xf, u, Xf)
     wall = time.perf_counter() - t0
     return {"t": np.array(ts), "positions": np.array(ps), "r_hat": np.array(rs),
             "link": np.array(ls), "wall_s": np.array(wall)}
 
 
-Mat = npt.NDArray[np.float64]
+class _Pairs:
+    """The candidate links (ordered pairs i -> j, i != j), the live ones first with their
+    seekers' states (``rh``, ``xi``, ``eta``); ``hot`` is the tuple of arrays a step uses."""
 
+    def __init__(self, X: Vec, ap: Any) -> None:
+        self.X, self.n, self.mu = X, X.shape[1], ap.control.mu
+        self.fixed, self.range = ap.nbr.rule == "fixed", ap.nbr.range
+        self.verlet = not self.fixed and self.n > ALL_PAIRS
+        self.m, self.key = 0, np.zeros(0, dtype=np.intp)
+        self.hot: tuple[Any, ...] = ()
+        self.rh, self.xi, self.eta = np.zeros(0), np.zeros(0), np.zeros(0)
+        if self.fixed:
+            a = np.array(sorted(ap.nbr.links), dtype=np.intp).reshape(-1, 2)
+            self._candidates(np.concatenate([a[:, 0], a[:, 1]]), np.concatenate([a[:, 1], a[:, 0]]))
+        elif self.verlet:
+            self.X_ref, self.delta = X.copy(), np.empty_like(X)
+            self.limit = SKIN * self.range / (2.0 * math.sqrt(2.0)) * 0.99
+            self._gather()
+        else:
+            self._candidates(*np.nonzero(~np.eye(self.n, dtype=bool)))
 
-def _velocity(link: npt.NDArray[np.bool_], r_cmd: Mat, r: Mat, diff: Mat, mu: float) -> Mat:
-    """Eq. (10) for every agent at once (m/s): ``r_cmd`` the commanded spacings (n, n),
-    ``r`` the true ones, ``diff[i, j] = x_j - x_i`` (n, n, 2)."""
-    w = np.where(link, 1.0 - r_cmd / np.maximum(r, 1e-9), 0.0)
-    deg = link.sum(axis=1)
-    return np.asarray(np.asarray(control.gain(mu, deg))[:, None] * np.einsum("ij,ijk->ik", w, diff))
+    def _gather(self) -> None:
+        """The Verlet list: every ordered pair within (1 + SKIN) * range now."""
+        from scipy.spatial import cKDTree  # imported here: only large teams need it
 
+        p = cKDTree(self.X.T).query_pairs((1.0 + SKIN) * self.range, output_type="ndarray").astype(np.intp)
+        self.X_ref[:] = self.X
+        self._candidates(np.concatenate([p[:, 0], p[:, 1]]), np.concatenate([p[:, 1], p[:, 0]]))
 
-def _seek(r_hat: Mat, xi: Mat, eta: Mat, j: Mat, d: float, dt: float, e: Any) -> tuple[Mat, Mat, Mat]:
-    """One forward-Euler step of eq. (11) on every link, r_hat kept within its bounds."""
-    xi_n = xi + dt * e.omega_l * ((j - eta) * d - xi)
-    eta = eta + dt * e.omega_h * (j - eta)
-    r_n = r_hat + dt * e.k * xi
-    lo, hi = r_n < e.rhat_min, r_n > e.rhat_max
-    xi = np.where((lo & (xi_n < 0)) | (hi & (xi_n > 0)), 0.0, xi_n)
-    return np.clip(r_n, e.rhat_min, e.rhat_max), xi, eta
+    def moved(self) -> bool:
+        """Whether an agent has moved nearly half the skin since the candidates were found;
+        if so they are found again (in any order: the caller relinks)."""
+        np.subtract(self.X, self.X_ref, self.delta)
+        np.abs(self.delta, self.delta)
+        if np.maximum.reduce(self.delta, axis=None) < self.limit:  # Euclidean <= sqrt(2) * this
+            return False
+        self._gather()
+        return True
+
+    def _candidates(self, i: Idx, j: Idx) -> None:
+        c = i.shape[0]
+        self.ci, self.cj, self.c = i.astype(np.intp), j.astype(np.intp), c
+        self.XIJ, self.de, self.sq, self.r = np.empty(4 * c), np.empty((2, c)), np.empty((2, c)), np.empty(c)
+        self._buffers()
+
+    def relink(self) -> Idx:
+        """The links of the spacings just computed (``r``, ``de``): the candidates put in
+        order (live first, each part by (i, j)), the survivors' states carried over, a new
+        link's started (r_hat = r, xi = 0; the caller sets eta to its first J). Returns the
+        new links' indices."""
+        live = np.ones(self.c, dtype=bool) if self.fixed else self.r <= self.range
+        p = np.lexsort((self.ci * self.n + self.cj, ~live))
+        self.ci, self.cj, self.de[:], self.r[:] = self.ci[p], self.cj[p], self.de[:, p], self.r[p]
+        m = int(live.sum())
+        key = self.ci[:m] * self.n + self.cj[:m]
+        pos = np.minimum(np.searchsorted(self.key, key), self.m - 1)
+        kept = self.key[pos] == key if self.m else np.zeros(m, dtype=bool)
+        self.rh = np.where(kept, self.rh[pos] if self.m else 0.0, self.r[:m])
+        self.xi = np.where(kept, self.xi[pos] if self.m else 0.0, 0.0)
+        self.eta = np.where(kept, self.eta[pos] if self.m else 0.0, 0.0)
+        self.m, self.key = m, key
+        self._buffers()
+        return np.flatnonzero(~kept)
+
+    def _buffers(self) -> None:
+        n, m, c = self.n, self.m, self.c
+        i = self.ci[:m]
+        wd = np.empty((2, m))
+        deg: Any = np.bincount(i, minlength=n)
+        gain = np.asarray(control.gain(self.mu, deg), dtype=np.float64)
+        self.hot = (np.concatenate([self.ci, self.ci + n, self.cj, self.cj + n]), self.XIJ,
+                    self.XIJ[:2 * c].reshape(2, c), self.XIJ[2 * c:].reshape(2, c), self.de, self.sq, self.r,
+                    self.r[:m], self.r[m:], m, c - m, self.rh, self.xi, self.eta,
+                    *(np.empty(m) for _ in range(5)), wd, wd.reshape(-1), self.de[:, :m],
+                    np.concatenate([i, i + n]), np.concatenate([gain, gain]), np.empty(2 * n),
+                    np.empty(m), np.empty(m))
+
+    def square(self, on: Any, off: Any) -> npt.NDArray[Any]:
+        """An n x n array: ``on`` at the live links, ``off`` elsewhere."""
+        a = np.full((self.n, self.n), off)
+        a[self.ci[:self.m], self.cj[:self.m]] = on
+        return a
