@@ -73,6 +73,7 @@ CASES: dict[str, tuple[list[str], Any]] = {
     "paper, range 70 m": (["sim.duration=2", "neighbours.range=70"], _births_and_deaths),
     "paper, r_hat on its bounds": (["sim.duration=2", "esc.rhat_min=60", "esc.rhat_max=70", "esc.k=400"],
                                    _on_bounds),
+    "paper, r_hat_min below the dither: J's floor at every step": (["sim.duration=1", "esc.rhat_min=0.1"], None),
     "paper, fixed links": (["sim.duration=2", 'neighbours.rule="fixed"',
                             "neighbours.links=[[0,1],[1,2],[2,3],[3,4],[4,5],[5,6],[6,7],[7,8],[8,9],[4,9]]"], None),
     "grid of 40, Verlet list": (['scenario.name="grid"', "scenario.n=40", "sim.duration=1"], _births_and_deaths),
