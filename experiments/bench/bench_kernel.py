@@ -1,5 +1,7 @@
-"""Kernel benchmark (issue 3): real-time factor, ratio to the direct integration, and
-cost per delivered packet from 10 to 1000 agents. Prints figures; not a test.
+"""Kernel benchmark (issue 3): real-time factor, ratio to the direct integration and to
+the plain numpy integration of ``bench_numpy.py`` (both measured as that script does:
+warm, the minimum of 3 runs), and cost per delivered packet from 10 to 1000 agents.
+Prints figures; not a test.
 
     python experiments/bench/bench_kernel.py [--horizon 30] [--quick] [--set KEY=VALUE ...]
 
@@ -15,7 +17,8 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
+import sys
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -24,8 +27,10 @@ from rich.console import Console
 from rich.table import Table
 
 from cosim import config
-from cosim.sim import direct
 from cosim.sim.kernel import Simulation
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import bench_numpy  # the yardsticks, measured as that script does
 
 
 def kernel_run(sets: list[str], extra: list[str] | None = None) -> dict:
@@ -53,18 +58,23 @@ def main() -> None:
     for src in ("packets", "model"):
         s = kernel_run([*paper, f'esc.j_source="{src}"'], args.sets)
         res[src] = s
-    t0 = time.perf_counter()
-    d = direct.integrate(config.resolve({}, [*paper, 'esc.j_source="model"']))
-    direct_wall = float(d["wall_s"])
-    _ = time.perf_counter() - t0
+    # the yardsticks as bench_numpy.py measures them: warm, the minimum of 3 runs in turn
+    cm = config.resolve({}, [*paper, 'esc.j_source="model"'])
+    yard = {"cosim.sim.direct (J model)": bench_numpy.direct_run, "plain numpy (J model)": bench_numpy.numpy_run}
+    for f in yard.values():
+        f(config.resolve(cm, ["sim.duration=0.05"]))
+    walls, _ = bench_numpy.timed({k: (lambda f=f: f(cm)) for k, f in yard.items()}, 3)
+    best = {k: min(v)[0] for k, v in walls.items()}
+    direct_wall, numpy_wall = best["cosim.sim.direct (J model)"], best["plain numpy (J model)"]
 
     t = Table(title=f"paper scenario, dt = 1 ms, 1 kHz beacons, {horizon:g} s simulated, one core")
-    for c in ("run", "wall (s)", "RTF", "vs direct"):
+    for c in ("run", "wall (s)", "RTF", "vs direct", "vs numpy"):
         t.add_column(c)
     for src, s in res.items():
         t.add_row(f"kernel, J from {src}", f"{s['wall_time_s']:.2f}", f"{s['rtf']:.2f}",
-                  f"{s['wall_time_s'] / direct_wall:.2f}x")
-    t.add_row("direct numpy integration (J model)", f"{direct_wall:.2f}", f"{horizon / direct_wall:.2f}", "1.00x")
+                  f"{s['wall_time_s'] / direct_wall:.2f}x", f"{s['wall_time_s'] / numpy_wall:.2f}x")
+    for k, w in best.items():
+        t.add_row(k, f"{w:.3f}", f"{horizon / w:.1f}", f"{w / direct_wall:.2f}x", f"{w / numpy_wall:.2f}x")
     con.print(t)
 
     t2 = Table(title="scale: jittered grid at 60 m, J from packets, range rule")
