@@ -64,7 +64,7 @@ def main() -> None:
     for f in yard.values():
         f(config.resolve(cm, ["sim.duration=0.05"]))
     walls, _ = bench_numpy.timed({k: (lambda f=f: f(cm)) for k, f in yard.items()}, 3)
-    best = {k: min(v)[0] for k, v in walls.items()}
+    best = {k: min(x[0] for x in v) for k, v in walls.items()}
     direct_wall, numpy_wall = best["cosim.sim.direct (J model)"], best["plain numpy (J model)"]
 
     t = Table(title=f"paper scenario, dt = 1 ms, 1 kHz beacons, {horizon:g} s simulated, one core")

@@ -1,7 +1,7 @@
 """The yardstick of issue 26: a plain vectorised numpy integration of the paper's model,
 ``cosim.sim.direct`` and the kernel, timed side by side. Prints figures; not a test.
 
-    python experiments/bench/bench_numpy.py [--horizon 30] [--rounds 5] [--scale]
+    python experiments/bench/bench_numpy.py [--horizon 30] [--rounds 5] [--scale] [--cpu N]
 
 :func:`plain_numpy` is written apart from cosim's code and shares only its parameters
 (``cosim.config.resolve`` and ``cosim.config.build.agent``): true positions, every agent
@@ -11,12 +11,14 @@ spacing, xi = 0 and eta = its first J, and J of eq. (8) from the model in numpy'
 vectorised exp and power. Positions are complex numbers, spacings their ``abs``, the
 links an edge list of pairs i < j (all of them up to 32 agents, a Verlet list beyond).
 
-Measured in this process, pinned to one core, after a warm-up of each: the numpy
+Measured in this process, pinned to one core (``--cpu``, else the idlest at the start),
+after a warm-up of each: the numpy
 integration, ``cosim.sim.direct.integrate`` (J from the model) and the kernel
 (``Simulation(...).run(metrics=False)``, J from the model and from packets) on the
 paper scenario (dt = 1 ms, 1 kHz beacons), in turn, ``--rounds`` times; each figure the
 minimum over the rounds, with the one-minute load average at the start and end of that
-run. ``--scale`` adds the jittered grid of 100 and 1,000 agents (numpy and direct).
+run, and the minimum of this process's CPU time beside it (on a shared machine the wall
+time of a run includes what others took of its core). ``--scale`` adds the jittered grid of 100 and 1,000 agents (numpy and direct).
 Before timing, the numpy integration is checked against ``cosim.sim.direct`` on
 :data:`CHECKS`: the same positions, estimates and links at every sample within
 :data:`TOLERANCE_M` (exit 1 if not), the same model. Not over the whole paper run: that
@@ -60,7 +62,7 @@ SCALE = {100: 1.0, 1000: 0.1}  #: --scale: agents of the jittered grid and simul
 def plain_numpy(cfg: dict, sample_every: int = 10) -> dict[str, Any]:
     """The paper's model on the configuration's scenario (J from the model, rule
     ``range``); returns ``t`` (s), ``positions`` (S, n, 2, m), ``r_hat`` (S, n, n, m, NaN
-    where no link), ``wall_s`` (the loop alone, s)."""
+    where no link), ``wall_s`` and ``cpu_s`` (the loop alone: wall and this process's CPU, s)."""
     ap = build.agent(cfg)
     if ap.j_source != "model" or ap.nbr.rule != "range":
         raise SystemExit("plain_numpy: J from the model and neighbours.rule = 'range' only")
@@ -91,7 +93,7 @@ def plain_numpy(cfg: dict, sample_every: int = 10) -> dict[str, Any]:
     keys, rh, xi, eta = np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0)
     m, rl, rn = 0, np.zeros(0), np.zeros(0)
     ts, ps, rs = [], [], []
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(steps + 1):
         t = k * dt
         regather = verlet and np.abs(z - z_ref).max() > 0.49 * skin
@@ -170,8 +172,8 @@ def plain_numpy(cfg: dict, sample_every: int = 10) -> dict[str, Any]:
         if m and (rh.item(rh.argmin()) < lo_b or rh.item(rh.argmax()) > hi_b):
             xi[((rh < lo_b) & (xi < 0)) | ((rh > hi_b) & (xi > 0))] = 0.0
             np.clip(rh, lo_b, hi_b, out=rh)
-    wall = time.perf_counter() - t0
-    return {"t": np.array(ts), "positions": np.array(ps), "r_hat": np.array(rs), "wall_s": wall}
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return {"t": np.array(ts), "positions": np.array(ps), "r_hat": np.array(rs), "wall_s": wall, "cpu_s": cpu}
 
 
 def difference(a: dict[str, Any], b: dict[str, Any]) -> tuple[float, float, bool]:
@@ -196,55 +198,82 @@ def agreement(con: Console) -> bool:
     return ok
 
 
-Run = Callable[[], tuple[float, Any]]  # a measured run: (wall s, its result)
+Run = Callable[[], tuple[float, float, Any]]  # a measured run: (wall s, CPU s, its result)
+Times = dict[str, list[tuple[float, float, float, float]]]  # per run: (wall, CPU, load before, after)
 
 
-def timed(runs: dict[str, Run], rounds: int) -> tuple[dict[str, list[tuple[float, float, float]]], dict[str, Any]]:
+def timed(runs: dict[str, Run], rounds: int) -> tuple[Times, dict[str, Any]]:
     """Each run ``rounds`` times, in turn (the order rotated each round): per run a list of
-    (wall s, one-minute load average before, after), and its last result."""
-    out: dict[str, list[tuple[float, float, float]]] = {k: [] for k in runs}
+    (wall s, CPU s, one-minute load average before, after), and its last result."""
+    out: Times = {k: [] for k in runs}
     last: dict[str, Any] = {}
     names = list(runs)
     for r in range(rounds):
         for name in names[r % len(names):] + names[:r % len(names)]:
             before = os.getloadavg()[0]
-            wall, last[name] = runs[name]()
-            out[name].append((wall, before, os.getloadavg()[0]))
+            wall, cpu, last[name] = runs[name]()
+            out[name].append((wall, cpu, before, os.getloadavg()[0]))
     return out, last
 
 
-def table(con: Console, title: str, horizon: float, res: dict[str, list[tuple[float, float, float]]],
-          base: str) -> dict[str, float]:
-    """Print the minimum of each run, its RTF, its ratio to ``base``'s and the one-minute
-    load average at the start and end of that run."""
-    best = {k: min(v)[0] for k, v in res.items()}
+def table(con: Console, title: str, horizon: float, res: Times, base: str) -> dict[str, tuple[float, float]]:
+    """Print each run's minimum wall time, its RTF and ratio to ``base``'s, with the
+    one-minute load average at the start and end of that run, and its minimum CPU time
+    (less disturbed by other work on the machine) and ratio. Returns the minima."""
+    best = {k: (min(x[0] for x in v), min(x[1] for x in v)) for k, v in res.items()}
     t = Table(title=title)
-    for c in ("run", "wall (s), min", "RTF", f"/ {base}", "load then", "every run (s)"):
+    for c in ("run", "wall (s), min", "RTF", f"/ {base}", "load then", "CPU (s), min", f"/ {base}",
+              "every run: wall (s)"):
         t.add_column(c)
     for k, v in res.items():
-        w, l0, l1 = min(v)
-        t.add_row(k, f"{w:.3f}", f"{horizon / w:.1f}", f"{w / best[base]:.2f}x", f"{l0:.2f} -> {l1:.2f}",
-                  " ".join(f"{x[0]:.3f}" for x in v))
+        w, _, l0, l1 = min(v)
+        t.add_row(k, f"{w:.3f}", f"{horizon / w:.1f}", f"{w / best[base][0]:.2f}x", f"{l0:.2f} -> {l1:.2f}",
+                  f"{best[k][1]:.3f}", f"{best[k][1] / best[base][1]:.2f}x", " ".join(f"{x[0]:.3f}" for x in v))
     con.print(t)
     return best
 
 
-def kernel(cfg: dict) -> tuple[float, Any]:
-    """``Simulation(cfg).run(metrics=False)``: its wall time (s, the run alone) and result."""
+def kernel(cfg: dict) -> tuple[float, float, Any]:
+    """``Simulation(cfg).run(metrics=False)``: its wall and CPU time (s, the run alone) and result."""
     sim = Simulation(config.resolve(cfg, []))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     r = sim.run(metrics=False)
-    return time.perf_counter() - t0, r
+    return time.perf_counter() - t0, time.process_time() - c0, r
 
 
-def numpy_run(cfg: dict, every: int = 10) -> tuple[float, Any]:
+def numpy_run(cfg: dict, every: int = 10) -> tuple[float, float, Any]:
+    """:func:`plain_numpy`: the wall and CPU time of its loop (s) and its result."""
     r = plain_numpy(cfg, every)
-    return r["wall_s"], r
+    return r["wall_s"], r["cpu_s"], r
 
 
-def direct_run(cfg: dict, every: int = 10) -> tuple[float, Any]:
+def direct_run(cfg: dict, every: int = 10) -> tuple[float, float, Any]:
+    """``cosim.sim.direct.integrate``: the wall time of its loop, the CPU time of the
+    call (its set-up too, a few ms) and its result."""
+    c0 = time.process_time()
     r = direct.integrate(cfg, every)
-    return float(r["wall_s"]), r
+    return float(r["wall_s"]), time.process_time() - c0, r
+
+
+def idlest_cpu(allowed: set[int], span_s: float = 0.5) -> int:
+    """The allowed CPU with the most idle time over the next ``span_s`` s (``/proc/stat``),
+    or the first allowed one where that cannot be read: other benchmarks on a shared
+    machine pin themselves to the first."""
+    def idle() -> dict[int, int]:
+        out = {}
+        with open("/proc/stat") as f:
+            for line in f:
+                name, *v = line.split()
+                if name.startswith("cpu") and name[3:].isdigit():
+                    out[int(name[3:])] = int(v[3]) + int(v[4])  # idle + iowait
+        return out
+    try:
+        a = idle()
+        time.sleep(span_s)
+        b = idle()
+        return max(sorted(allowed), key=lambda c: b.get(c, 0) - a.get(c, 0))
+    except (OSError, ValueError, IndexError):
+        return min(allowed)
 
 
 def bad(flag: str, why: str) -> None:
@@ -257,13 +286,19 @@ def main() -> None:
     ap.add_argument("--horizon", type=float, default=30.0, help="simulated seconds of the paper run")
     ap.add_argument("--rounds", type=int, default=5, help="runs of each, in turn (the minimum is given)")
     ap.add_argument("--scale", action="store_true", help="also numpy and direct on grids of 100 and 1,000 agents")
+    ap.add_argument("--cpu", type=int, default=None, help="the core to pin to (default: the idlest now)")
     args = ap.parse_args()
     if not 0 < args.horizon < math.inf:
         bad("--horizon", "must be a number of seconds > 0")
     if args.rounds < 1:
         bad("--rounds", "must be >= 1")
+    cpu = None
     if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+        allowed = os.sched_getaffinity(0)
+        if args.cpu is not None and args.cpu not in allowed:
+            bad("--cpu", f"must be one of the cores this process may use: {sorted(allowed)}")
+        cpu = args.cpu if args.cpu is not None else idlest_cpu(allowed)
+        os.sched_setaffinity(0, {cpu})
     con = Console(width=110)
     cm, cp = (config.resolve({}, [*PAPER, f"sim.duration={args.horizon}", f'esc.j_source="{s}"'])
               for s in ("model", "packets"))
@@ -276,16 +311,17 @@ def main() -> None:
     base = "numpy"
     runs: dict[str, Run] = {base: lambda: numpy_run(cm), "direct": lambda: direct_run(cm),
                             "kernel, J model": lambda: kernel(cm), "kernel, J packets": lambda: kernel(cp)}
-    con.print(f"one core (cpu {min(os.sched_getaffinity(0))}), {args.rounds} rounds, load average now "
+    con.print(f"one core (cpu {cpu}), {args.rounds} rounds, load average now "
               f"{os.getloadavg()[0]:.2f}")
     res, last = timed(runs, args.rounds)
     best = table(con, f"paper scenario, dt = 1 ms, 1 kHz beacons, {args.horizon:g} s simulated, one core, "
                  "J from the model unless said",
                  args.horizon, res, base)
-    nw = best[base]
-    con.print(f"kernel wall / numpy wall: J from packets {best['kernel, J packets'] / nw:.2f}, "
-              f"J from the model {best['kernel, J model'] / nw:.2f} (issue 26's target: <= 1.2); "
-              f"direct / numpy {best['direct'] / nw:.2f}")
+    for i, what in ((0, "wall"), (1, "CPU")):
+        nw = best[base][i]
+        con.print(f"kernel {what} / numpy {what}: J from packets {best['kernel, J packets'][i] / nw:.2f}, J from the "
+                  f"model {best['kernel, J model'][i] / nw:.2f}; direct / numpy {best['direct'][i] / nw:.2f}"
+                  + (" (issue 26's target for the kernel, J from packets: <= 1.2)" if i == 0 else ""))
     a, b = last[base], last["direct"]
     apart = np.abs(a["positions"] - b["positions"]).max(axis=(1, 2))
     far = apart > TOLERANCE_M
