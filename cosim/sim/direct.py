@@ -60,12 +60,11 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
     dt, steps = ap.dt, build.ticks(cfg, cfg["sim"]["duration"])
     every = sample_every or config.sample_ticks(cfg)
     e, model = ap.esc, ap.j_source == "model"
-    net = _Pairs(X, ap)
+    net = _Pairs(X, ap, (dt * e.k, dt * e.omega_h))
     j_of = channel.index_kernel(ap.channel)
     ranged, verlet, R = not net.fixed, net.verlet, net.range
     # constants as 0-d arrays: a ufunc converts a Python float at every call
-    floor, one, c_xi, c_eta, c_r, c_dt = (np.array(v) for v in (1e-9, 1.0, dt * e.omega_l, dt * e.omega_h,
-                                                                 dt * e.k, dt))
+    floor, one, c_xi, c_dt = (np.array(v) for v in (1e-9, 1.0, dt * e.omega_l, dt))
     lo_b, hi_b = e.rhat_min, e.rhat_max
     low = not lo_b - abs(e.a) > 1e-9  # whether r_hat + d may need J's floor of 1e-9 m
     add, sub, mul, div, neg, sqrt, mx = np.add, np.subtract, np.multiply, np.divide, np.negative, np.sqrt, np.maximum
@@ -76,8 +75,8 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
     for k in range(steps + 1):
         t = k * dt
         moved = verlet and net.moved()
-        ij, XIJ, XI, XJ, de, sq, sqx, sqy, r, r_l, r_nl, m, nl, dx, dy, rh, xi, eta, rcmd, src, jv, rm, w, F, Fx, Fy, \
-            Fpos, Fneg, to, g2, u, t1, t2 = net.hot
+        ij, XIJ, XI, XJ, de, sq, sqx, sqy, r, r_l, r_nl, m, nl, dx, dy, S, rh, eta, B, xi, t1, kB, P, rcmd, src, jv, \
+            rm, w, F, Fx, Fy, Fpos, Fneg, to, g2, u, t2 = net.hot
         # the candidates' spacings, x_j - x_i per coordinate as in the n x n form
         Xf.take(ij, None, XIJ, "clip")
         sub(XJ, XI, de)
@@ -89,8 +88,8 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
         if k == 0 or moved or (ranged and ((m and r_l.item(r_l.argmax()) > R)
                                            or (nl and r_nl.item(r_nl.argmin()) <= R))):
             born = net.relink()
-            ij, XIJ, XI, XJ, de, sq, sqx, sqy, r, r_l, r_nl, m, nl, dx, dy, rh, xi, eta, rcmd, src, jv, rm, w, F, \
-                Fx, Fy, Fpos, Fneg, to, g2, u, t1, t2 = net.hot
+            ij, XIJ, XI, XJ, de, sq, sqx, sqy, r, r_l, r_nl, m, nl, dx, dy, S, rh, eta, B, xi, t1, kB, P, rcmd, src, \
+                jv, rm, w, F, Fx, Fy, Fpos, Fneg, to, g2, u, t2 = net.hot
         d = e.a * math.sin(e.omega0 * t)
         add(rh, d, rcmd)  # the commanded spacings r_hat + d
         mx(r_l, floor, out=rm)
@@ -118,16 +117,15 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
         neg(Fpos, Fneg)  # j's towards i
         mul(g2, bincount(to, F, u.shape[0]), u)
         mul(u, c_dt, u)
-        # eq. (11), forward Euler: r_hat with the old xi, then xi, eta; r_hat within its bounds
+        # eq. (11), forward Euler; S = [r_hat | eta] and B = [xi | j - eta] side by side, so
+        # that r_hat += dt k xi (the old xi) and eta += dt omega_h (j - eta) are one call each
         sub(jv, eta, t1)
-        mul(xi, c_r, t2)
-        add(rh, t2, rh)
+        mul(B, kB, P)
+        add(S, P, S)
         mul(t1, d, t2)
         sub(t2, xi, t2)
         mul(t2, c_xi, t2)
         add(xi, t2, xi)
-        mul(t1, c_eta, t1)
-        add(eta, t1, eta)
         if m and (rh.item(rh.argmin()) < lo_b or rh.item(rh.argmax()) > hi_b):
             lo, hi = rh < lo_b, rh > hi_b
             xi[(lo & (xi < 0)) | (hi & (xi > 0))] = 0.0
@@ -140,10 +138,11 @@ def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArra
 
 class _Pairs:
     """The candidate links (pairs i < j), the live ones first with their seekers' states
-    (``rh``, ``xi``, ``eta``); ``hot`` is the tuple of arrays a step uses."""
+    (``rh``, ``xi``, ``eta``); ``hot`` is the tuple of arrays a step uses. ``seek``: the
+    factors of xi in r_hat's step and of j - eta in eta's (dt k, dt omega_h)."""
 
-    def __init__(self, X: Vec, ap: Any) -> None:
-        self.X, self.n, self.mu = X, X.shape[1], ap.control.mu
+    def __init__(self, X: Vec, ap: Any, seek: tuple[float, float]) -> None:
+        self.X, self.n, self.mu, self.seek = X, X.shape[1], ap.control.mu, seek
         self.fixed, self.range = ap.nbr.rule == "fixed", ap.nbr.range
         self.verlet = not self.fixed and self.n > ALL_PAIRS
         self.m, self.key = 0, np.zeros(0, dtype=np.intp)
@@ -214,12 +213,15 @@ class _Pairs:
         F = np.empty(4 * m)
         deg: Any = np.bincount(np.concatenate([i, j]), minlength=n)
         gain = np.asarray(control.gain(self.mu, deg), dtype=np.float64)
+        S, B = np.concatenate([self.rh, self.eta]), np.concatenate([self.xi, np.empty(m)])
+        self.rh, self.eta, self.xi = S[:m], S[m:], B[:m]
+        kB = np.repeat(np.array(self.seek), m)
         self.hot = (np.concatenate([self.ci, self.ci + n, self.cj, self.cj + n]), self.XIJ,
                     self.XIJ[:2 * c], self.XIJ[2 * c:], self.de, self.sq, self.sq[:c], self.sq[c:], self.r,
-                    self.r[:m], self.r[m:], m, c - m, self.de[:m], self.de[c:c + m], self.rh, self.xi, self.eta,
-                    *(np.empty(m) for _ in range(5)), F, F[2 * m:3 * m], F[3 * m:], F[2 * m:], F[:2 * m],
-                    np.concatenate([j, j + n, i, i + n]), np.concatenate([gain, gain]), np.empty(2 * n),
-                    np.empty(m), np.empty(m))
+                    self.r[:m], self.r[m:], m, c - m, self.de[:m], self.de[c:c + m], S, self.rh, self.eta,
+                    B, self.xi, B[m:], kB, np.empty(2 * m), *(np.empty(m) for _ in range(5)),
+                    F, F[2 * m:3 * m], F[3 * m:], F[2 * m:], F[:2 * m], np.concatenate([j, j + n, i, i + n]),
+                    np.concatenate([gain, gain]), np.empty(2 * n), np.empty(m))
 
     def square(self, on: Any, off: Any) -> npt.NDArray[Any]:
         """An n x n array: ``on`` at the live links (both ways), ``off`` elsewhere."""
