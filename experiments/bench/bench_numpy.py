@@ -72,10 +72,9 @@ def plain_numpy(cfg: dict, sample_every: int = 10) -> dict[str, Any]:
     n = z.size
     zf = z.view(np.float64)  # x0, y0, x1, y1, ...
     # J = j_scale (1 - exp(-(r/r_min)^s)) exp(-(r/r_x)^s) exp(-c r^p), constants folded
-    ka, kb = -(ch.r_min**-ch.nu_s), -(ch.r_x**-ch.nu_s)
-    kc, js = -(2.0**ch.delta - 1.0) / ch.snr0 / ch.r0**ch.nu_p, -ch.j_scale
-    one, tiny, cx, ce, cr, ns, npw = (np.array(v) for v in (1.0, 1e-9, dt * e.omega_l, dt * e.omega_h, dt * e.k,
-                                                              ch.nu_s, ch.nu_p))
+    ka, kb, kc, js = (np.array(v) for v in (-(ch.r_min**-ch.nu_s), -(ch.r_x**-ch.nu_s),
+                                             -(2.0**ch.delta - 1.0) / ch.snr0 / ch.r0**ch.nu_p, -ch.j_scale))
+    one, tiny, cx, ns, npw = (np.array(v) for v in (1.0, 1e-9, dt * e.omega_l, ch.nu_s, ch.nu_p))
     lo_b, hi_b = e.rhat_min, e.rhat_max
     verlet, skin = n > 32, 0.1 * R  # beyond 32 agents the candidate pairs are a Verlet list
     z_ref = z.copy()
@@ -119,13 +118,15 @@ def plain_numpy(cfg: dict, sample_every: int = 10) -> dict[str, Any]:
             _, was, now = np.intersect1d(keys, new_keys, assume_unique=True, return_indices=True)
             old = np.zeros(m, dtype=bool)
             old[now] = True
-            rh_n, xi_n, eta_n = rl.copy(), np.zeros(m), np.zeros(m)  # a new link: r_hat = r, xi = 0
-            rh_n[now], xi_n[now], eta_n[now] = rh[was], xi[was], eta[was]
-            rh, xi, eta, keys, born = rh_n, xi_n, eta_n, new_keys, ~old
+            # [r_hat | eta] and [xi | j - eta] side by side: their increments in one call each
+            S, B = np.concatenate([rl, np.zeros(m)]), np.zeros(2 * m)  # a new link: r_hat = r, xi = 0
+            S[:m][now], S[m:][now], B[:m][now] = rh[was], eta[was], xi[was]
+            rh, eta, xi, q, keys, born = S[:m], S[m:], B[:m], B[m:], new_keys, ~old
+            kB, P = np.repeat([dt * e.k, dt * e.omega_h], m), np.empty(2 * m)
             gdt = np.repeat(mu / (1.0 + np.bincount(np.concatenate([li, lj]), minlength=n)) * dt, 2)
             to = np.concatenate([np.column_stack([2 * lj, 2 * lj + 1]).reshape(-1),
                                  np.column_stack([2 * li, 2 * li + 1]).reshape(-1)])  # x and y in zf
-            rc, q, s, jv, w, a1 = (np.empty(m) for _ in range(6))
+            rc, s, jv, w, a1 = (np.empty(m) for _ in range(5))
             f = np.empty(2 * m, complex)  # j's pulls towards i, then i's towards j
             fj, fi, ff = f[:m], f[m:], f.view(np.float64)
         d = e.a * math.sin(e.omega0 * t)
@@ -160,15 +161,13 @@ def plain_numpy(cfg: dict, sample_every: int = 10) -> dict[str, Any]:
         np.negative(fi, fj)
         np.add(zf, gdt * np.bincount(to, ff, 2 * n), zf)
         # eq. (11): r_hat with the old xi, then xi and eta, r_hat within its bounds
-        np.subtract(jv, eta, q)
-        np.multiply(xi, cr, s)
-        np.add(rh, s, rh)
+        np.subtract(jv, eta, q)  # j - eta, beside xi
+        np.multiply(B, kB, P)
+        np.add(S, P, S)  # r_hat with the old xi, and eta
         np.multiply(q, d, s)
         np.subtract(s, xi, s)
         np.multiply(s, cx, s)
         np.add(xi, s, xi)
-        np.multiply(q, ce, q)
-        np.add(eta, q, eta)
         if m and (rh.item(rh.argmin()) < lo_b or rh.item(rh.argmax()) > hi_b):
             xi[((rh < lo_b) & (xi < 0)) | ((rh > hi_b) & (xi > 0))] = 0.0
             np.clip(rh, lo_b, hi_b, out=rh)
