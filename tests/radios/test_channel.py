@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from radios import ChannelParams, index, outage, r_star, r_x_from_zeta, shape
-from radios.channel import es_bias, index_derivatives
+from radios.channel import es_bias, index_derivatives, index_kernel
 
 PAPER = ChannelParams(j_scale=1.0)  # as printed: delta=2, nu_p=3, r0=1, P0/sigma^2=1e7, r_x=150, nu_s=4
 
@@ -137,6 +137,15 @@ def test_j_scale_scales_j_not_r_star(scale: float) -> None:
     assert r_star(scaled) == pytest.approx(r_star(base), abs=1e-9)
     np.testing.assert_array_equal(shape(r, scaled), shape(r, base))
     np.testing.assert_array_equal(outage(r, scaled), outage(r, base))
+
+
+@pytest.mark.parametrize("p", [PAPER, ChannelParams(nu_p=2.5, delta=1.0, r_x=200.0, nu_s=3.0)])
+def test_index_kernel_is_index_without_its_checks(p: ChannelParams) -> None:
+    """The loop direct.py calls fills its buffer with the same bits as :func:`index`."""
+    r = np.geomspace(1e-3, 500.0, 777)
+    out = np.full_like(r, np.nan)
+    index_kernel(p)(r, out)
+    np.testing.assert_array_equal(out, index(r, p))
 
 
 @pytest.mark.parametrize("p", [PAPER, ChannelParams(r_min=100.0, j_scale=100.0),
