@@ -1,3 +1,4 @@
+# long: the yardstick's step is one loop of numpy calls on preallocated buffers, timed as written (no call per part)
 """Direct integration: the paper's own simulation, for cross-checks and as a yardstick.
 
 All agents are stepped at once with numpy on their true positions (ideal
