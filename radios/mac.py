@@ -136,7 +136,11 @@ class Mac:
         if t.min() < self._horizon:
             raise ValueError(f"offer: t_offer {float(t.min()) * 1e-9!r} s is before the horizon "
                              f"{self.horizon!r} s already reached")
-        self._frames.add(snd, sq, t, px, py)
+        self._add(snd, sq, t, px, py)
+
+    def _add(self, sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray, y: FloatArray) -> None:
+        """Store checked offers (times in ns)."""
+        self._frames.add(sender, seq, t_ns, x, y)
 
     def advance(self, t_horizon: float) -> Transmissions:
         """Process everything up to ``t_horizon`` (s): returns the frames that became
@@ -199,14 +203,21 @@ class Mac:
     def _result(self, idx: IntArray, start_ns: IntArray, end_ns: IntArray, dropped: npt.NDArray[np.bool_],
                 ov_ptr: IntArray, ov: tuple[IntArray, IntArray, FloatArray, FloatArray]) -> Transmissions:
         fr = self._frames
-        start = np.multiply(start_ns, 1e-9, dtype=np.float64)
-        end = np.multiply(end_ns, 1e-9, dtype=np.float64)
-        if dropped.any():
-            start[dropped] = np.nan
-            end[dropped] = np.nan
-        t_offer = np.multiply(fr.t[idx], 1e-9, dtype=np.float64)
-        return Transmissions(fr.sender[idx], fr.seq[idx], t_offer, fr.x[idx], fr.y[idx],
-                             start, end, dropped, ov_ptr, *ov)
+        return _transmissions(fr.sender[idx], fr.seq[idx], fr.t[idx], fr.x[idx], fr.y[idx], start_ns, end_ns,
+                              dropped, ov_ptr, ov)
+
+
+def _transmissions(sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray, y: FloatArray,
+                   start_ns: IntArray, end_ns: IntArray, dropped: npt.NDArray[np.bool_], ov_ptr: IntArray,
+                   ov: tuple[IntArray, IntArray, FloatArray, FloatArray]) -> Transmissions:
+    """The :class:`Transmissions` of final frames given in ns (start and end NaN where dropped)."""
+    start = np.multiply(start_ns, 1e-9, dtype=np.float64)
+    end = np.multiply(end_ns, 1e-9, dtype=np.float64)
+    if dropped.any():
+        start[dropped] = np.nan
+        end[dropped] = np.nan
+    t_offer = np.multiply(t_ns, 1e-9, dtype=np.float64)
+    return Transmissions(sender, seq, t_offer, x, y, start, end, dropped, ov_ptr, *ov)
 
 
 class IdealMac(Mac):
@@ -254,25 +265,19 @@ class CsmaMac(Mac):
         self._difs = int(_ns(params.phy.difs))
         if self._airtime <= 0:
             raise ValueError(f"csma.airtime_s must be at least 1 ns, got {params.airtime!r}")
-        self._st = np.zeros(n, dtype=np.int8)
-        self._cnt = np.zeros(n, dtype=np.int64)
-        self._t_resume = np.zeros(n, dtype=np.int64)
-        self._t_tx = np.zeros(n, dtype=np.int64)
-        self._gain = np.zeros(n, dtype=np.bool_)
-        self._nbusy = np.zeros(n, dtype=np.int64)
+        self._sta = np.zeros((MK.N_STA, n), dtype=np.int64)  # per station: MK.ST .. MK.POS_KNOWN
+        self._pos = np.zeros((2, n), dtype=np.float64)  # last known position (of its latest offer), m
         self._q_buf = np.zeros((n, q), dtype=np.int64)
-        self._q_head = np.zeros(n, dtype=np.int64)
-        self._q_len = np.zeros(n, dtype=np.int64)
-        self._tx_start = np.zeros(n, dtype=np.int64)
-        self._pos_x = np.zeros(n, dtype=np.float64)
-        self._pos_y = np.zeros(n, dtype=np.float64)
-        self._pos_known = np.zeros(n, dtype=np.bool_)
         self._sensed = np.zeros((n, n), dtype=np.bool_)
         h = 4 * n + 8  # > the 2 n transmissions that can start within two airtimes
-        self._h = (np.zeros(h, dtype=np.int64), np.zeros(h, dtype=np.int64),
-                   np.zeros(h, dtype=np.float64), np.zeros(h, dtype=np.float64),
-                   np.zeros(h, dtype=np.int64))
+        self._hi = np.zeros((3, h), dtype=np.int64)  # recent transmissions: sender, seq, start (ns)
+        self._hf = np.zeros((2, h), dtype=np.float64)  # and x, y (m)
         self._h_ptr = np.zeros(2, dtype=np.int64)
+        # the frames offered and not final (MK.csma_offer): sender, seq, offer time (ns); x, y;
+        # how many, and how many of them are processed (the rest wait in time order)
+        self._fi = np.zeros((3, 8 * n * q), dtype=np.int64)
+        self._ff = np.zeros((2, 8 * n * q), dtype=np.float64)
+        self._meta = np.zeros(2, dtype=np.int64)
         sr = params.sensing_range
         self._sense2 = sr * sr
 
@@ -287,53 +292,34 @@ class CsmaMac(Mac):
         when frames are offered on the tick grid, as beacons are)."""
         return 1
 
-    def _advance(self, h: int) -> Transmissions:
-        fr = self._frames
-        cap = max(64, fr.sender.shape[0] - int(fr.next[0]) + self.n_agents * self.params.queue_len)
-        hcap = self._h[0].shape[0]
-        outs: list[tuple[Any, ...]] = []
-        while True:
-            o_frame = np.empty(cap, dtype=np.int64)
-            o_start = np.empty(cap, dtype=np.int64)
-            o_end = np.empty(cap, dtype=np.int64)
-            o_ov = np.empty(cap, dtype=np.int64)
-            ov_cap = max(4 * hcap, 4 * cap)
-            ov = (np.empty(ov_cap, dtype=np.int64), np.empty(ov_cap, dtype=np.int64),
-                  np.empty(ov_cap, dtype=np.float64), np.empty(ov_cap, dtype=np.float64))
-            cnt = np.zeros(2, dtype=np.int64)
-            done = MK.csma_run(
-                self.seed, h, self._airtime, self._slot, self._difs, self.params.window,
-                self.params.queue_len, self._sense2,
-                fr.sender, fr.seq, fr.t, fr.x, fr.y, fr.next,
-                self._st, self._cnt, self._t_resume, self._t_tx, self._gain, self._nbusy,
-                self._q_buf, self._q_head, self._q_len, self._tx_start, self._pos_x, self._pos_y,
-                self._pos_known, self._sensed, *self._h, self._h_ptr,
-                o_frame, o_start, o_end, o_ov, *ov, cnt)
-            k, m = int(cnt[0]), int(cnt[1])
-            outs.append((o_frame[:k], o_start[:k], o_end[:k], o_ov[:k],
-                         ov[0][:m], ov[1][:m], ov[2][:m], ov[3][:m]))
-            if done:
-                break
-            cap *= 2
-        if len(outs) == 1:
-            idx, s, e, n_ov, os_, oq, ox, oy = outs[0]
-        else:
-            idx, s, e, n_ov, os_, oq, ox, oy = (np.concatenate([o[c] for o in outs]) for c in range(8))
-        ov_ptr = np.zeros(n_ov.shape[0] + 1, dtype=np.int64)
-        np.cumsum(n_ov, out=ov_ptr[1:])
-        out = self._result(idx, s, e, s < 0, ov_ptr, (os_, oq, ox, oy))
-        self._compact()
-        return out
+    def room(self, k: int) -> None:
+        """Make room in the store for ``k`` more offers."""
+        need = int(self._meta[0]) + k
+        if need > self._fi.shape[1]:
+            cap = max(need, 2 * self._fi.shape[1])
+            fi, ff = np.zeros((3, cap), dtype=np.int64), np.zeros((2, cap), dtype=np.float64)
+            fi[:, : self._fi.shape[1]] = self._fi
+            ff[:, : self._ff.shape[1]] = self._ff
+            self._fi, self._ff = fi, ff
 
-    def _compact(self) -> None:
-        """Drop final frames from the store; renumber the queues."""
-        n, q = self.n_agents, self.params.queue_len
-        slots = (self._q_head[:, None] + np.arange(q)[None, :]) % q
-        held = np.arange(q)[None, :] < self._q_len[:, None]
-        rows = np.repeat(np.arange(n), q).reshape(n, q)
-        live = np.sort(self._q_buf[rows[held], slots[held]])
-        new = self._frames.keep(live)
-        self._q_buf[rows[held], slots[held]] = new[self._q_buf[rows[held], slots[held]]]
+    def idle(self) -> bool:
+        """No frame is queued or waiting to be processed: advancing changes nothing."""
+        return not self._meta[0]
+
+    def _add(self, sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray, y: FloatArray) -> None:
+        self.room(sender.shape[0])
+        MK.csma_offer(self._fi, self._ff, self._meta, sender, seq, t_ns, x, y)
+
+    def kernel_args(self) -> tuple[Any, ...]:
+        """The arguments of :func:`radios._mac_kernel.csma_advance` after the horizon (after
+        :meth:`room`: the store may have moved)."""
+        return (self._airtime, self._slot, self._difs, self.params.window, self.params.queue_len, self._sense2,
+                self._fi, self._ff, self._meta, self._sta, self._pos, self._q_buf, self._sensed, self._hi, self._hf,
+                self._h_ptr)
+
+    def _advance(self, h: int) -> Transmissions:
+        snd, seq, t, x, y, s, e, ov_ptr, *ov = MK.csma_advance(self.seed, h, *self.kernel_args())
+        return _transmissions(snd, seq, t, x, y, s, e, s < 0, ov_ptr, tuple(ov))  # type: ignore[arg-type]
 
 
 class TdmaMac(Mac):
