@@ -116,6 +116,11 @@ class Mac:
         """The time advanced to so far, s."""
         return self._horizon * 1e-9
 
+    @property
+    def reached_ns(self) -> int:
+        """The time advanced to so far, ns."""
+        return self._horizon
+
     def offer(self, sender: npt.ArrayLike, seq: npt.ArrayLike, t_offer: npt.ArrayLike,
               x: npt.ArrayLike, y: npt.ArrayLike) -> None:
         """Frames handed to the MAC: ``sender``, ``seq`` (the kernel's 64-bit sequence
@@ -133,10 +138,23 @@ class Mac:
         if snd.min() < 0 or snd.max() >= self.n_agents:
             raise ValueError(f"offer: sender must be in 0..{self.n_agents - 1}, got "
                              f"{int(snd.min() if snd.min() < 0 else snd.max())}")
-        if t.min() < self._horizon:
-            raise ValueError(f"offer: t_offer {float(t.min()) * 1e-9!r} s is before the horizon "
-                             f"{self.horizon!r} s already reached")
-        self._add(snd, sq, t, px, py)
+        self.offer_ns(snd, sq, t, px, py)
+
+    def offer_ns(self, sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray, y: FloatArray) -> None:
+        """:meth:`offer` of frames already checked but for the horizon (senders in range,
+        arrays of one length), their offer times in integer ns."""
+        if t_ns.size and t_ns.min() < self._horizon:
+            self.refuse(int(t_ns.min()))
+        self._add(sender, seq, t_ns, x, y)
+
+    def refuse(self, t_ns: int) -> None:
+        """Raise the error of an offer at ``t_ns`` (ns) before the horizon reached."""
+        raise ValueError(f"offer: t_offer {float(t_ns) * 1e-9!r} s is before the horizon "
+                         f"{self.horizon!r} s already reached")
+
+    def idle(self) -> bool:
+        """Nothing is stored: advancing changes nothing but the horizon."""
+        return not self._frames.sender.shape[0]
 
     def _add(self, sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray, y: FloatArray) -> None:
         """Store checked offers (times in ns)."""
@@ -145,13 +163,23 @@ class Mac:
     def advance(self, t_horizon: float) -> Transmissions:
         """Process everything up to ``t_horizon`` (s): returns the frames that became
         final. Every frame offered before ``t_horizon`` must have been offered."""
-        h = int(_ns(t_horizon))
-        if h < self._horizon:
-            raise ValueError(f"advance: horizon {t_horizon!r} s is before the one reached, "
-                             f"{self.horizon!r} s")
+        h = self.horizon_ns(t_horizon)
         out = self._advance(h)
         self._horizon = h
         return out
+
+    def horizon_ns(self, t_horizon: float) -> int:
+        """``t_horizon`` (s) in ns, checked not to be before the horizon reached (ValueError)."""
+        h = round(float(t_horizon) * 1e9)
+        if h < self._horizon:
+            raise ValueError(f"advance: horizon {t_horizon!r} s is before the one reached, "
+                             f"{self.horizon!r} s")
+        return h
+
+    def reached(self, h: int) -> None:
+        """The horizon is now ``h`` (ns; :meth:`horizon_ns`), advanced to by compiled code
+        of the caller's (csma: :func:`radios._mac_kernel.csma_advance`) or with nothing to do."""
+        self._horizon = h
 
     def _advance(self, h: int) -> Transmissions:
         raise NotImplementedError
@@ -174,6 +202,17 @@ class Mac:
         p = np.ascontiguousarray(rx_xy, dtype=np.float64).reshape(-1, 2)
         cause = np.empty(f.shape[0], dtype=np.int8)
         sir = np.empty(f.shape[0], dtype=np.float64)
+        MK.receive(*self.reception_args(), self.n_agents,
+                   tx.sender, tx.seq, tx.x, tx.y, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq,
+                   tx.ov_x, tx.ov_y, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
+                   cause, sir)
+        return Outcome(cause, sir)
+
+    def reception_args(self) -> tuple[int, float, float, float, bool, bool, FloatArray, npt.NDArray[np.bool_],
+                                      float, float]:
+        """The arguments of :func:`radios._mac_kernel.receive` before ``n_agents``: the seed,
+        nu_p, the interference range squared (m^2), the capture threshold (linear; inf:
+        none), fading, and the shadowing (on, table, ready, sigma in dB, 1 / d_corr in 1/m)."""
         rc = self.reception
         sh = self._shadow
         sh_t = sh._table if sh is not None else np.zeros((1, 1, 5))
@@ -181,12 +220,8 @@ class Mac:
         sigma = sh.params.sigma_db if sh is not None else 0.0
         inv_d = 1.0 / sh.params.d_corr if sh is not None else 0.0
         capture = 10.0 ** (rc.capture_db / 10.0) if rc.capture_db is not None else math.inf
-        MK.receive(self.seed, self.channel.nu_p, rc.interference_range ** 2, capture, rc.fading,
-                   sh is not None, sh_t, sh_r, sigma, inv_d, self.n_agents,
-                   tx.sender, tx.seq, tx.x, tx.y, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq,
-                   tx.ov_x, tx.ov_y, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
-                   cause, sir)
-        return Outcome(cause, sir)
+        return (self.seed, self.channel.nu_p, rc.interference_range ** 2, capture, rc.fading, sh is not None,
+                sh_t, sh_r, sigma, inv_d)
 
     def receive_all(self, tx: Transmissions, positions: npt.ArrayLike
                     ) -> tuple[IntArray, IntArray, Outcome]:
@@ -292,18 +327,20 @@ class CsmaMac(Mac):
         when frames are offered on the tick grid, as beacons are)."""
         return 1
 
-    def room(self, k: int) -> None:
-        """Make room in the store for ``k`` more offers."""
+    def room(self, k: int) -> bool:
+        """Make room in the store for ``k`` more offers; whether it moved (:meth:`kernel_args` changed)."""
         need = int(self._meta[0]) + k
-        if need > self._fi.shape[1]:
-            cap = max(need, 2 * self._fi.shape[1])
-            fi, ff = np.zeros((3, cap), dtype=np.int64), np.zeros((2, cap), dtype=np.float64)
-            fi[:, : self._fi.shape[1]] = self._fi
-            ff[:, : self._ff.shape[1]] = self._ff
-            self._fi, self._ff = fi, ff
+        if need <= self._fi.shape[1]:
+            return False
+        cap = max(need, 2 * self._fi.shape[1])
+        fi, ff = np.zeros((3, cap), dtype=np.int64), np.zeros((2, cap), dtype=np.float64)
+        fi[:, : self._fi.shape[1]] = self._fi
+        ff[:, : self._ff.shape[1]] = self._ff
+        self._fi, self._ff = fi, ff
+        return True
 
     def idle(self) -> bool:
-        """No frame is queued or waiting to be processed: advancing changes nothing."""
+        """No frame is queued or waiting to be processed: advancing changes nothing but the horizon."""
         return not self._meta[0]
 
     def _add(self, sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray, y: FloatArray) -> None:

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import ORIGIN, WIDTH, Col
+from cosim.model.beacon import WIDTH
 from cosim.net import _access_kernel as AK
 from radios.channel import ChannelParams
 from radios.mac import (
@@ -47,6 +47,7 @@ from radios.mac import (
     HALF_DUPLEX,
     QUEUE_DROPPED,
     Csma,
+    CsmaMac,
     Tdma,
     Transmissions,
     make_mac,
@@ -95,34 +96,30 @@ def lookahead_ticks(params: Csma | Tdma, dt: float, latency_min: float) -> int:
     return max(1, math.ceil((params.tx_offset_s + params.airtime + latency_min) / dt - 1e-9))
 
 
-def union_ns(start: Ints, end: Ints, lo: int, hi: int) -> int:
-    """Length of the union of the intervals ``[start, end)`` within ``[lo, hi)``, ns."""
-    s = np.clip(start, lo, hi)
-    e = np.clip(end, lo, hi)
-    m = e > s
-    if not m.any():
-        return 0
-    order = np.argsort(s[m], kind="stable")
-    s, e = s[m][order], e[m][order]
-    reach = np.maximum.accumulate(e)
-    new = np.concatenate(([True], s[1:] > reach[:-1]))
-    first = np.flatnonzero(new)
-    return int((np.maximum.reduceat(e, first) - s[first]).sum())
-
-
 @dataclass
 class MacCounters:
     """Frame-level counts of the frames whose sender is hosted here (so that a
     deployment's processes add up), and the channel's busy time (the whole team's:
     every process counts the same). ``cnt``: the slots of
     :func:`cosim.net._access_kernel.frame_counts` (queue drops, frames sent, MAC delay
-    sum and largest, expired, on the air with another: sensed, hidden, same slot)."""
+    sum and largest, expired, on the air with another: sensed, hidden, same slot);
+    ``am``: the slots ``AM_*`` of :mod:`cosim.net._access_kernel` (the beacons offered,
+    the busy time accounted so far, ...)."""
 
     kind: str
     airtime_ns: Ints  #: per agent: time on the air of its transmitted frames, ns
     cnt: Ints = field(default_factory=lambda: np.zeros(8, dtype=np.int64))
-    offered: int = 0  #: beacons handed to the MAC
-    busy_ns: int = 0  #: time at least one frame was on the air, ns (accounted so far)
+    am: Ints = field(default_factory=lambda: np.zeros(5, dtype=np.int64))
+
+    @property
+    def offered(self) -> int:
+        """Beacons handed to the MAC."""
+        return int(self.am[AK.AM_OFFERED])
+
+    @property
+    def busy_ns(self) -> int:
+        """Time at least one frame was on the air, ns (accounted so far)."""
+        return int(self.am[AK.AM_BUSY])
 
     def as_dict(self) -> dict[str, Any]:
         """The raw counters of ``summary.json``'s ``medium`` section (integers, ns)."""
@@ -153,11 +150,14 @@ class Access:
         self._lifetime_ns = round(lifetime * 1e9)
         self._airtime_ns = round(params.airtime * 1e9)
         self._offset_ns = round(params.tx_offset_s * 1e9) if isinstance(params, Tdma) else 0
-        self._keys = np.zeros(0, dtype=np.int64)  # seq * n + origin of the frames offered, not final
-        self._rows: Rows = np.zeros((0, WIDTH))
         self._last_seq = np.full(n_agents, -1, dtype=np.int64)
-        self._iv = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))  # transmissions not yet accounted
-        self._acc = 0  # busy time accounted up to, ns
+        cap = 2 * n_agents * params.queue_len + 64
+        self._keys = np.zeros(cap, dtype=np.int64)  # seq * n + origin of the frames offered and not final, sorted
+        self._rows: Rows = np.zeros((cap, WIDTH))  # their beacon rows
+        # the transmissions whose busy time is not accounted yet: [start, end), ns
+        self._iv = (np.zeros(cap + AK.IV_BATCH, dtype=np.int64), np.zeros(cap + AK.IV_BATCH, dtype=np.int64))
+        self._own = np.zeros(n_agents, dtype=np.bool_)
+        self._kernel_args: tuple[Any, ...] | None = None
         self._horizon_ns = 0
 
     def lookahead_ticks(self) -> int:
@@ -170,62 +170,86 @@ class Access:
         return self.mac.shadow_field
 
     # -- offering and advancing ------------------------------------------------------
+    def room(self, m: int) -> None:
+        """Make room for ``m`` more beacons: in the store of rows, for the transmissions the
+        frames stored may become, and in a csma MAC's store."""
+        am = self.counters.am
+        rows = int(am[AK.AM_ROWS]) + m
+        if rows > self._keys.shape[0]:
+            cap = max(rows, 2 * self._keys.shape[0])
+            keys, store = np.zeros(cap, dtype=np.int64), np.zeros((cap, WIDTH))
+            keys[: self._keys.shape[0]], store[: self._rows.shape[0]] = self._keys, self._rows
+            self._keys, self._rows, self._kernel_args = keys, store, None
+        iv = int(am[AK.AM_IV]) + rows
+        if iv > self._iv[0].shape[0]:
+            cap = max(iv, 2 * self._iv[0].shape[0])
+            s, e = np.zeros(cap, dtype=np.int64), np.zeros(cap, dtype=np.int64)
+            s[: self._iv[0].shape[0]], e[: self._iv[1].shape[0]] = self._iv
+            self._iv, self._kernel_args = (s, e), None
+        if isinstance(self.mac, CsmaMac) and self.mac.room(m):
+            self._kernel_args = None
+
+    def kernel_args(self) -> tuple[Any, ...]:
+        """The Access's and its csma MAC's arguments of :func:`cosim.net._csma_kernel.csma_deliver`
+        (valid until :meth:`room` makes room)."""
+        if self._kernel_args is None:
+            if not isinstance(self.mac, CsmaMac):
+                raise TypeError("kernel_args: only a csma MAC is advanced in compiled code")
+            sr = self.mac.params.sensing_range
+            c = self.counters
+            self._kernel_args = (self.n, self.dt, self._lifetime_ns, sr * sr, self._last_seq, self._keys, self._rows,
+                                 c.am, c.cnt, c.airtime_ns, *self._iv, self._own, self.mac.seed,
+                                 *self.mac.kernel_args(), *self.mac.reception_args()[1:])
+        return self._kernel_args
+
     def offer(self, rows: Rows, start: int, end: int, own: npt.NDArray[np.bool_],
               rejected: dict[str, int]) -> None:
         """Offer the beacons ``rows`` sent in ticks ``[start, end)``. A row no real beacon
         can be (origin, tick, position or sequence number out of place, or a sequence
         number not above its origin's last) is not offered: counted in ``rejected`` as
-        ``frame`` (:func:`cosim.net._access_kernel.offer_filter`)."""
+        ``frame`` (:func:`cosim.net._access_kernel.offer_rows`)."""
         if rows.shape[0] == 0:
             return
-        keep = np.empty(rows.shape[0], dtype=np.bool_)
-        kept = AK.offer_filter(rows, start, end, self.n, self._last_seq, keep)
-        if kept < rows.shape[0]:
-            rejected["frame"] = rejected.get("frame", 0) + rows.shape[0] - kept
-            rows = rows[keep]
-        if not kept:
-            return
-        o = rows[:, ORIGIN].astype(np.int64)
-        q = rows[:, Col.SEQ].astype(np.int64)
-        self.mac.offer(o, q, rows[:, Col.TICK] * self.dt, rows[:, Col.TX], rows[:, Col.TY])
-        keys = np.concatenate([self._keys, q * self.n + o])
-        at = np.argsort(keys, kind="stable")
-        self._keys, self._rows = keys[at], np.concatenate([self._rows, rows])[at]
-        self.counters.offered += int(own[o].sum())
+        self.room(rows.shape[0])
+        refused, o, q, t, x, y = AK.offer_rows(rows, start, end, self.dt, self.n, own, self._last_seq, self._keys,
+                                               self._rows, self.counters.am, self.mac.reached_ns)
+        if refused < 0:
+            self.mac.refuse(int(t.min()))
+        if refused:
+            rejected["frame"] = rejected.get("frame", 0) + refused
+        if o.size:
+            self.mac.offer_ns(o, q, t, x, y)
 
     def advance(self, end: int, own: npt.NDArray[np.bool_]) -> tuple[Transmissions, Rows]:
         """Advance the MAC to tick ``end``: the frames that became final and their beacon
-        rows; their counters counted (:func:`cosim.net._access_kernel.frame_counts`) and
-        the busy time accounted as far as it is known (csma: an airtime before the
-        horizon, where a transmission not yet final may have begun; tdma: the horizon)."""
+        rows; their counters counted and the busy time accounted as far as it is known
+        (csma: an airtime before the horizon, where a transmission not yet final may have
+        begun; tdma: the horizon) (:func:`cosim.net._access_kernel.count_frames`)."""
+        self.room(0)
         tr = self.mac.advance(end * self.dt)
         self._horizon_ns = round(end * self.dt * 1e9)
         if len(tr) == 0:
             return tr, np.zeros((0, WIDTH))
-        idx = np.searchsorted(self._keys, tr.seq * self.n + tr.sender)
-        rows = self._rows[idx]
-        gone = np.ones(self._keys.size, dtype=bool)
-        gone[idx] = False
-        self._keys, self._rows = self._keys[gone], self._rows[gone]
         c = self.counters
-        iv_s, iv_e = np.empty(len(tr), dtype=np.int64), np.empty(len(tr), dtype=np.int64)
+        rows = AK.take_rows(self._keys, self._rows, c.am, self.n, tr.sender, tr.seq)
         sr = self.params.sensing_range if isinstance(self.params, Csma) else 0.0
-        m = AK.frame_counts(tr.sender, tr.t_offer, tr.start, tr.end, tr.dropped, tr.x, tr.y, tr.ov_ptr, tr.ov_x,
-                            tr.ov_y, own, self.kind == "tdma", sr * sr, self._lifetime_ns, c.airtime_ns, c.cnt,
-                            iv_s, iv_e)
-        self._iv = (np.concatenate([self._iv[0], iv_s[:m]]), np.concatenate([self._iv[1], iv_e[:m]]))
-        if self._iv[0].size >= 256:  # now and then: the busy time is the same whenever it is accounted
-            cut = self._horizon_ns - (self._airtime_ns if self.kind == "csma" else 0)
-            if cut > self._acc:
-                c.busy_ns += union_ns(self._iv[0], self._iv[1], self._acc, cut)
-                self._acc = cut
-                keep = self._iv[1] > cut
-                self._iv = (self._iv[0][keep], self._iv[1][keep])
+        cut = self._horizon_ns - (self._airtime_ns if self.kind == "csma" else 0)
+        AK.count_frames(tr.sender, tr.t_offer, tr.start, tr.end, tr.dropped, tr.x, tr.y, tr.ov_ptr, tr.ov_x, tr.ov_y,
+                        own, self.kind == "tdma", sr * sr, self._lifetime_ns, c.airtime_ns, c.cnt, *self._iv, c.am,
+                        cut)
         return tr, rows
+
+    def reached(self, h: int) -> None:
+        """The MAC is advanced to ``h`` (ns) by compiled code (:meth:`kernel_args`) or had nothing to do."""
+        self.mac.reached(h)
+        self._horizon_ns = h
 
     def busy_ns(self) -> int:
         """The busy time up to the horizon reached, ns (what is accounted and what is not yet)."""
-        return self.counters.busy_ns + union_ns(self._iv[0], self._iv[1], self._acc, self._horizon_ns)
+        am = self.counters.am
+        c = int(am[AK.AM_IV])
+        return self.counters.busy_ns + int(AK.union_ns(self._iv[0][:c], self._iv[1][:c], int(am[AK.AM_ACC]),
+                                                       self._horizon_ns))
 
     def summary(self) -> dict[str, Any]:
         """The raw counters of ``summary.json``'s ``medium`` section (:meth:`MacCounters.as_dict`)."""
@@ -235,13 +259,10 @@ class Access:
     def final_ticks(self, tr: Transmissions, rows: Rows) -> Ints:
         """The last tick before each frame became final (where its receivers are taken):
         csma ``ceil(end / dt) - 1``, tdma ``floor(slot start / dt)``, a dropped frame its send tick."""
-        sent_tick = rows[:, Col.TICK].astype(np.int64)
-        t = np.where(tr.dropped, 0.0, tr.end if self.kind == "csma" else tr.start - self._offset_ns * 1e-9)
-        if self.kind == "csma":
-            p = np.ceil(t / self.dt - 1e-9) - 1
-        else:
-            p = np.floor(t / self.dt + 1e-9)
-        return np.where(tr.dropped, sent_tick, np.maximum(p.astype(np.int64), sent_tick))
+        out = np.empty(len(tr), dtype=np.int64)
+        csma = self.kind == "csma"
+        AK.final_ticks(rows, tr.end if csma else tr.start, tr.dropped, self.dt, csma, self._offset_ns * 1e-9, out)
+        return out
 
     def step(self, rows: Rows, candidates: Ints, positions: Rows, span: tuple[int, int],
              rejected: dict[str, int]) -> tuple[Transmissions, Rows, Rows, Ints]:

@@ -29,6 +29,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.model.beacon import ORIGIN, RX_WIDTH, SNR, Col
+from cosim.net import _csma_kernel as CK
 from cosim.net import _medium_kernel as MK
 from cosim.net.access import MAC_LOSSES, Access
 from radios import Radio, ShadowField, Shadowing, SnrReport
@@ -98,7 +99,12 @@ class Medium:
         self._report = np.array([snr.step_db, snr.min_db, snr.max_db] if snr is not None else [1.0, 0.0, 0.0])
         self.dt = dt
         self.cutoff = radio.params.cutoff
-        self.counters = PacketCounters()
+        self._counters = PacketCounters()
+        #: what compiled code counted and the counters do not hold yet (slots CK.T_*), and whether any
+        self._tally = np.zeros(CK.T_LEN, dtype=np.int64)
+        self._tallied = False
+        self._decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
+        self._fused_args: tuple[Any, ...] | None = None
         self.defence = defence or Defence(max_delay=radio.params.delay.max)
         self.faults = faults  #: a cosim.sim.faults.MediumFaults or None
         self.access = access
@@ -108,9 +114,42 @@ class Medium:
             self.shadow = access.shadow
         if self.shadow is None and shadowing is not None:
             self.shadow = ShadowField(shadowing, radio.seed, radio.n_agents)
-        self.decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
         self._zero = np.zeros(0, dtype=np.int64)
         self._no_pairs = (self._zero, self._zero, np.zeros(0))
+
+    @property
+    def counters(self) -> PacketCounters:
+        """The (packet, receiver) accounting, with what compiled code counted since last read."""
+        if self._tallied:
+            self._untally()
+        return self._counters
+
+    @property
+    def decided(self) -> int:
+        """Pairs the radio decided (with shadowing: the outage the agents faced)."""
+        if self._tallied:
+            self._untally()
+        return self._decided
+
+    def _untally(self) -> None:
+        """Add the tally of :func:`cosim.net._csma_kernel.csma_deliver` to the counters; zero it."""
+        t = self._tally.tolist()
+        self._tally[:] = 0
+        self._tallied = False
+        c = self._counters
+        c.sent += t[CK.T_SENT]
+        self._decided += t[CK.T_DECIDED]
+        if t[CK.T_FRAME]:
+            c.rejected["frame"] = c.rejected.get("frame", 0) + t[CK.T_FRAME]
+        for slot, name in ((CK.T_COLLIDED, "collided"), (CK.T_HALF_DUPLEX, "half_duplex"),
+                           (CK.T_QUEUE_DROPPED, "queue_dropped"), (CK.T_EXPIRED, "expired")):
+            c.lost[name] += t[slot]
+        for code in range(1, len(CAUSE_NAMES)):
+            if t[CK.T_CAUSE + code]:
+                c.lost[CAUSE_NAMES[code]] += t[CK.T_CAUSE + code]
+        for code, reason in enumerate(MK.CHECKS, start=1):
+            if t[CK.T_CHECK + code]:
+                c.rejected[reason] = c.rejected.get(reason, 0) + t[CK.T_CHECK + code]
 
     def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
               positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
@@ -208,7 +247,7 @@ class Medium:
         the delay model counts from (``rows``, or with a MAC the end of each transmission)."""
         if self.shadow is not None:
             dist = self.shadowed_distance(rows, b, rec, dist, candidates, pos3, at)
-        self.decided += int(b.size)
+        self._decided += int(b.size)
         cause, arrival, snr = self._decide(drows, b, rec, dist)
         out_r, out_t, out_b = (np.empty(b.size, dtype=np.int64) for _ in range(3))
         q = MK.visible(cause, arrival, b, rec, drows, self.dt, counts, out_r, out_t, out_b)
@@ -306,6 +345,8 @@ class Medium:
         if self.access is not None:
             if span is None:
                 raise ValueError("a medium with a MAC needs the span of ticks it is called for")
+            if self._mac_one_pass():
+                return self._deliver_mac_one_pass(rows, candidates, positions, span)
             rec, ticks, b, snr, rows = self._mac_fates(self.access, rows, candidates, positions, span)
         else:
             rec, ticks, b, snr = self._fates(rows, candidates, positions, at)
@@ -324,6 +365,44 @@ class Medium:
         """Whether the fates and visibility of the pairs are one compiled pass (:func:`MK.deliver`):
         a one-pass radio, no shadowing."""
         return self.radio.one_pass and self.shadow is None
+
+    def _mac_one_pass(self) -> bool:
+        """Whether :meth:`deliver` through the MAC is one compiled call (:func:`CK.csma_deliver`):
+        a csma MAC, no faults on the medium, a one-pass radio."""
+        return self.access is not None and self.access.kind == "csma" and self.faults is None and self.radio.one_pass
+
+    def _deliver_mac_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                              positions: npt.NDArray[np.float64], span: tuple[int, int]
+                              ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+        """:meth:`deliver` through a csma MAC, for a :meth:`_mac_one_pass` medium: the same pairs,
+        rows and counts as :meth:`_mac_fates` and the receivers' checks, in one compiled call
+        (:func:`cosim.net._csma_kernel.csma_deliver`); nothing called at a tick with no beacon
+        and nothing queued."""
+        access = self.access
+        assert access is not None
+        start, end = span
+        h = access.mac.horizon_ns(end * self.dt)
+        if rows.shape[0] == 0 and access.mac.idle():
+            access.reached(h)
+            z = self._zeros(0)
+            return z, z, np.empty((0, RX_WIDTH))
+        access.room(rows.shape[0])
+        # positions as a C-contiguous (T, k, 2) block: one layout for every caller (see _deliver_one_pass)
+        pos3 = np.ascontiguousarray(positions.reshape(1, -1, 2) if positions.ndim == 2 else positions)
+        if self._fused_args is None:
+            fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
+            d = self.defence
+            self._fused_args = (self.radio.params.channel.nu_p, self.cutoff, *self.radio.link_args(),
+                                self.snr is not None, fd, faded, snr0_db, r0, self._report, self.radio.n_agents,
+                                d.arena, d.max_delay, d.tolerance, d.beacon_ticks, self._tally)
+        q, rec, ticks, prow, early = CK.csma_deliver(rows, start, end, access.mac.reached_ns, h, candidates, pos3,
+                                                     candidates.size > GRID_MIN, *access.kernel_args(),
+                                                     *self._fused_args)
+        self._tallied = True
+        if early >= 0:
+            access.mac.refuse(early)
+        access.reached(h)
+        return rec[:q], ticks[:q], prow[:q]
 
     def _deliver_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                           positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
