@@ -435,9 +435,11 @@ def receive(
             d2 = dx * dx + dy * dy
             if d2 <= interf2:
                 heard = True
-                interference += _power(seed, ov_sender[m], r, ov_seq[m], d2, nu_p, use_fading, sh_on,
-                                       sh_table, sh_ready, sh_sigma, sh_inv_d, n_agents,
-                                       ov_x[m], ov_y[m], rx_x[k], rx_y[k], one_a, one_b, pa, pb, s_out)
+                g = _power(seed, ov_sender[m], r, ov_seq[m], d2, nu_p, use_fading)
+                if sh_on:
+                    g *= _shadow_gain(seed, n_agents, sh_table, sh_ready, sh_sigma, sh_inv_d, ov_sender[m], r,
+                                      ov_x[m], ov_y[m], rx_x[k], rx_y[k], one_a, one_b, pa, pb, s_out)
+                interference += g
         if c == HALF_DUPLEX:
             cause[k] = c
             sir_db[k] = math.nan
@@ -448,35 +450,41 @@ def receive(
             continue
         dx = tx_x[f] - rx_x[k]
         dy = tx_y[f] - rx_y[k]
-        p = _power(seed, sender[f], r, seq[f], dx * dx + dy * dy, nu_p, use_fading, sh_on, sh_table,
-                   sh_ready, sh_sigma, sh_inv_d, n_agents, tx_x[f], tx_y[f], rx_x[k], rx_y[k],
-                   one_a, one_b, pa, pb, s_out)
+        p = _power(seed, sender[f], r, seq[f], dx * dx + dy * dy, nu_p, use_fading)
+        if sh_on:
+            p *= _shadow_gain(seed, n_agents, sh_table, sh_ready, sh_sigma, sh_inv_d, sender[f], r, tx_x[f], tx_y[f],
+                              rx_x[k], rx_y[k], one_a, one_b, pa, pb, s_out)
         sir = p / interference
         sir_db[k] = 10.0 * math.log10(sir)
         cause[k] = DELIVERED if sir >= capture_lin else COLLIDED
 
 
 @K.jit
-def _power(seed: int, snd: int, r: int, seq: int, d2: float, nu_p: float, use_fading: bool,
-           sh_on: bool, sh_table: np.ndarray, sh_ready: np.ndarray, sh_sigma: float,
-           sh_inv_d: float, n_agents: int, sx: float, sy: float, rx_: float, ry: float,
-           one_a: np.ndarray, one_b: np.ndarray, pa: np.ndarray, pb: np.ndarray,
-           s_out: np.ndarray) -> float:
+def _power(seed: int, snd: int, r: int, seq: int, d2: float, nu_p: float, use_fading: bool) -> float:
     """Received power of a transmission of ``snd`` at ``r`` relative to the reference
-    distance: ``d^-nu_p |h|^2 10^(S/10)``, |h|^2 from the pair's outage draw."""
+    distance, without the shadowing: ``d^-nu_p |h|^2``, |h|^2 from the pair's outage draw.
+    Scalars only (a compiled helper called per pair with arrays pays for their reference
+    counts): the shadowing is :func:`_shadow_gain`."""
     p = max(d2, 1e-12) ** (-0.5 * nu_p)
     if use_fading:
         p *= -math.log1p(-K.to_unit(K.key_hash(seed, snd, r, seq, 1)))
-    if sh_on:
-        one_a[0] = snd
-        one_b[0] = r
-        pa[0, 0] = sx
-        pa[0, 1] = sy
-        pb[0, 0] = rx_
-        pb[0, 1] = ry
-        shadow_db(seed, n_agents, sh_table, sh_ready, sh_sigma, sh_inv_d, one_a, one_b, pa, pb, s_out)
-        p *= 10.0 ** (s_out[0] / 10.0)
     return p
+
+
+@K.jit
+def _shadow_gain(seed: int, n_agents: int, sh_table: np.ndarray, sh_ready: np.ndarray, sh_sigma: float,
+                 sh_inv_d: float, snd: int, r: int, sx: float, sy: float, rx_: float, ry: float,
+                 one_a: np.ndarray, one_b: np.ndarray, pa: np.ndarray, pb: np.ndarray, s_out: np.ndarray) -> float:
+    """``10^(S/10)`` of the link of ``snd`` at (sx, sy) and ``r`` at (rx_, ry) (m), S its
+    shadowing (dB; ``one_a`` .. ``s_out``: room for one link)."""
+    one_a[0] = snd
+    one_b[0] = r
+    pa[0, 0] = sx
+    pa[0, 1] = sy
+    pb[0, 0] = rx_
+    pb[0, 1] = ry
+    shadow_db(seed, n_agents, sh_table, sh_ready, sh_sigma, sh_inv_d, one_a, one_b, pa, pb, s_out)
+    return 10.0 ** (s_out[0] / 10.0)
 
 
 @K.jit

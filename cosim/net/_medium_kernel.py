@@ -12,24 +12,20 @@ from radios.kernels import EPOCH, decide_link, jit, quantise_db, snr_link
 
 
 @jit
-def pair_in_range(rows: np.ndarray, b: int, cand: np.ndarray, pos: np.ndarray, c: int,
-                  cutoff: float, out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray,
-                  q: int) -> int:
-    """Write (beacon b, candidate c) at ``q`` if c is not the sender and lies within
-    ``cutoff`` (m) of the beacon's true position; returns the next free index.
-    The one distance test every pair goes through, with or without a spatial index."""
-    r = cand[c]
-    if r == int(rows[b, 0]):
-        return q
-    dx = pos[c, 0] - rows[b, 8]
-    dy = pos[c, 1] - rows[b, 9]
+def pair_distance(sender: float, bx: float, by: float, r: int, px: float, py: float, cutoff: float) -> float:
+    """The distance (m, at least 1e-9) of candidate ``r`` at (``px``, ``py``) from a beacon
+    whose sender column is ``sender`` and true position (``bx``, ``by``); -1 if ``r`` is the
+    sender or is not within ``cutoff`` (m). The one distance test every pair goes through,
+    with or without a spatial index. Scalars only: a compiled helper called per pair with
+    arrays pays for their reference counts, some 30 ns a pair."""
+    if r == int(sender):
+        return -1.0
+    dx = px - bx
+    dy = py - by
     d = math.sqrt(dx * dx + dy * dy)
     if d <= cutoff:
-        out_b[q] = b
-        out_r[q] = r
-        out_d[q] = d if d > 1e-9 else 1e-9
-        q += 1
-    return q
+        return d if d > 1e-9 else 1e-9
+    return -1.0
 
 
 @jit
@@ -42,7 +38,12 @@ def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarra
     for b in range(rows.shape[0]):
         pb = pos[at[b]]
         for c in range(cand.shape[0]):
-            q = pair_in_range(rows, b, cand, pb, c, cutoff, out_b, out_r, out_d, q)
+            d = pair_distance(rows[b, 0], rows[b, 8], rows[b, 9], cand[c], pb[c, 0], pb[c, 1], cutoff)
+            if d >= 0.0:
+                out_b[q] = b
+                out_r[q] = cand[c]
+                out_d[q] = d
+                q += 1
     return q
 
 
@@ -80,19 +81,17 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
     received SNR (dB: :func:`radios.kernels.snr_link` with ``fd, faded, snr0_db, r0`` of
     :meth:`radios.Radio.snr_args`) as reported (:func:`radios.kernels.quantise_db` with
     ``report`` = step, min and max, dB) into ``out_s``. Returns how many were delivered."""
-    one_b = np.empty(1, dtype=np.int64)
-    one_r = np.empty(1, dtype=np.int64)
-    one_d = np.empty(1)
     q = 0
     for b in range(rows.shape[0]):
         pb = pos[at[b]]
         snd = np.int64(rows[b, 0])
         seq = np.int64(rows[b, 1])
         for c in range(cand.shape[0]):
-            if pair_in_range(rows, b, cand, pb, c, cutoff, one_b, one_r, one_d, 0) == 0:
+            dist = pair_distance(rows[b, 0], rows[b, 8], rows[b, 9], cand[c], pb[c, 0], pb[c, 1], cutoff)
+            if dist < 0.0:
                 continue
-            r = one_r[0]
-            cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, one_d[0], 0, outage_c, nu_p, use_outage,
+            r = cand[c]
+            cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, dist, 0, outage_c, nu_p, use_outage,
                                          p_extra, delay_code, dp, fifo, last_arrival, mem)
             counts[cause] += 1
             if cause == 0:
@@ -102,7 +101,7 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
                 out_r[q] = r
                 out_b[q] = b
                 if snr_on:
-                    db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], one_d[0], snr0_db, r0, nu_p, use_outage)
+                    db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], dist, snr0_db, r0, nu_p, use_outage)
                     out_s[q] = quantise_db(db, report[0], report[1], report[2])
                 q += 1
     return q
@@ -309,7 +308,7 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`all_pairs` of the beacons ``rows`` and candidates at ``pos`` (k, 2) through a
     grid of square cells at least ``cutoff / 2`` (m) wide: each beacon tests only the
-    candidates of the 5 x 5 cells around its own with :func:`pair_in_range` (the same
+    candidates of the 5 x 5 cells around its own with :func:`pair_distance` (the same
     test), so the pairs and their (beacon, candidate) order are those of
     :func:`all_pairs`, at a cost that grows with the pairs rather than with
     beacons x candidates. Returns (beacon index, receiver, distance) arrays."""
@@ -378,7 +377,11 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
                 for e in range(start[k], start[k + 1]):
                     c = members[e]
                     if (pos[c, 0] - bx) ** 2 + (pos[c, 1] - by) ** 2 <= near2:  # then the exact test
-                        if pair_in_range(rows, b, cand, pos, c, cutoff, t_b, t_r, t_d, n_t) > n_t:
+                        d = pair_distance(rows[b, 0], bx, by, cand[c], pos[c, 0], pos[c, 1], cutoff)
+                        if d >= 0.0:
+                            t_b[n_t] = b
+                            t_r[n_t] = cand[c]
+                            t_d[n_t] = d
                             t_c[n_t] = c
                             n_t += 1
         if n_t == 0:

@@ -118,6 +118,20 @@ def test_grid_pairs_equal_all_pairs(seed: int) -> None:
         assert d.tolist() == want_d[:q].tolist()
 
 
+def test_the_distance_test_of_a_pair() -> None:
+    """:func:`MK.pair_distance`: the sender is no receiver of its own beacon, a candidate at
+    the cutoff is within it, one beyond or at a position that is not a number is not, and
+    two at one place are 1e-9 m apart (what the radio decides at)."""
+    from cosim.net import _medium_kernel as MK
+
+    assert MK.pair_distance(3.0, 0.0, 0.0, 3, 1.0, 0.0, 10.0) == -1.0
+    assert MK.pair_distance(3.0, 0.0, 0.0, 4, 6.0, 8.0, 10.0) == 10.0
+    assert MK.pair_distance(3.0, 0.0, 0.0, 4, 6.0, 8.0 + 1e-9, 10.0) == -1.0
+    assert MK.pair_distance(3.0, 2.0, 2.0, 4, 2.0, 2.0, 10.0) == 1e-9
+    assert MK.pair_distance(3.0, 0.0, 0.0, 4, np.nan, 0.0, 10.0) == -1.0
+    assert MK.pair_distance(3.0, np.inf, 0.0, 4, 0.0, 0.0, 1e300) == -1.0
+
+
 #: radios for the one-pass test: memoryless ones, and each loss model with memory
 ONE_PASS: dict[str, tuple[dict[str, Any], list[str]]] = {
     "paper": ({}, []),
