@@ -463,8 +463,8 @@ def receive(
 def _power(seed: int, snd: int, r: int, seq: int, d2: float, nu_p: float, use_fading: bool) -> float:
     """Received power of a transmission of ``snd`` at ``r`` relative to the reference
     distance, without the shadowing: ``d^-nu_p |h|^2``, |h|^2 from the pair's outage draw.
-    Scalars only (a compiled helper called per pair with arrays pays for their reference
-    counts): the shadowing is :func:`_shadow_gain`."""
+    Scalars only (a helper given arrays to write into was not inlined and cost some 30 ns
+    a pair): the shadowing is :func:`_shadow_gain`."""
     p = max(d2, 1e-12) ** (-0.5 * nu_p)
     if use_fading:
         p *= -math.log1p(-K.to_unit(K.key_hash(seed, snd, r, seq, 1)))

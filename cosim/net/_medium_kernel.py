@@ -16,8 +16,8 @@ def pair_distance(sender: float, bx: float, by: float, r: int, px: float, py: fl
     """The distance (m, at least 1e-9) of candidate ``r`` at (``px``, ``py``) from a beacon
     whose sender column is ``sender`` and true position (``bx``, ``by``); -1 if ``r`` is the
     sender or is not within ``cutoff`` (m). The one distance test every pair goes through,
-    with or without a spatial index. Scalars only: a compiled helper called per pair with
-    arrays pays for their reference counts, some 30 ns a pair."""
+    with or without a spatial index. Scalars only: a helper that wrote
+    into the caller's arrays was not inlined and cost some 30 ns a pair."""
     if r == int(sender):
         return -1.0
     dx = px - bx

@@ -389,20 +389,24 @@ class Medium:
         access.room(rows.shape[0])
         # positions as a C-contiguous (T, k, 2) block: one layout for every caller (see _deliver_one_pass)
         pos3 = np.ascontiguousarray(positions.reshape(1, -1, 2) if positions.ndim == 2 else positions)
+        q, rec, ticks, prow, early = CK.csma_deliver(rows, start, end, access.mac.reached_ns, h, candidates, pos3,
+                                                     candidates.size > GRID_MIN, *access.kernel_args(),
+                                                     *self._csma_args())
+        self._tallied = True
+        if early >= 0:
+            access.mac.refuse(early)
+        access.reached(h)
+        return rec[:q], ticks[:q], prow[:q]
+
+    def _csma_args(self) -> tuple[Any, ...]:
+        """The medium's arguments of :func:`cosim.net._csma_kernel.csma_deliver` (after the Access's)."""
         if self._fused_args is None:
             fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
             d = self.defence
             self._fused_args = (self.radio.params.channel.nu_p, self.cutoff, *self.radio.link_args(),
                                 self.snr is not None, fd, faded, snr0_db, r0, self._report, self.radio.n_agents,
                                 d.arena, d.max_delay, d.tolerance, d.beacon_ticks, self._tally)
-        q, rec, ticks, prow, early = CK.csma_deliver(rows, start, end, access.mac.reached_ns, h, candidates, pos3,
-                                                     candidates.size > GRID_MIN, *access.kernel_args(),
-                                                     *self._fused_args)
-        self._tallied = True
-        if early >= 0:
-            access.mac.refuse(early)
-        access.reached(h)
-        return rec[:q], ticks[:q], prow[:q]
+        return self._fused_args
 
     def _deliver_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                           positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
