@@ -12,7 +12,8 @@ beacons, J from packets), each the minimum over ``--rounds``:
   the recorder) yielding the same re-armed events at the same ticks and doing nothing
   else, so the same number of SimPy events;
 * the compiled share: the run again with every compiled function the Python code calls
-  (``cosim.model.tick``, ``cosim.net._medium_kernel``) wrapped in a timer, the time
+  (``cosim.model.tick``, ``cosim.net._medium_kernel``; with a MAC ``cosim.net._access_kernel``,
+  ``cosim.net._csma_kernel``) wrapped in a timer, the time
   inside them summed, less the timer's own cost per call (measured on a no-op); and of
   it, numba's dispatch alone: an agent's compiled tick called with its own arguments
   but an empty team (no slots, no inbox), which does almost nothing once inside.
@@ -39,6 +40,8 @@ from simpy.core import NORMAL
 
 from cosim import config
 from cosim.model import tick as K
+from cosim.net import _access_kernel as AK
+from cosim.net import _csma_kernel as CK
 from cosim.net import _medium_kernel as MK
 from cosim.sim.events import Tick
 from cosim.sim.kernel import Simulation
@@ -116,7 +119,7 @@ def compiled_share(cfg: dict) -> tuple[float, dict[str, tuple[int, float]]]:
         return g
 
     saved: list[tuple[Any, str, Any]] = []
-    for mod in (K, MK):
+    for mod in (K, MK, AK, CK):
         for name, f in vars(mod).items():
             if hasattr(f, "py_func"):  # a numba dispatcher
                 saved.append((mod, name, f))
