@@ -2,13 +2,17 @@
 their own compiled code (numba): the project's :func:`jit` decorator (and what a first
 call compiles, :func:`pending`; the time spent and progress, :func:`compiling`), the
 per-pair decision (with the loss models with memory: :func:`decide_link`), the loss causes, the
-sequence numbers per life (EPOCH), and the outage
+sequence numbers per life (EPOCH), the outage
 observer of one link with its estimators (:mod:`radios.observer` and
-:mod:`radios.estimators` are their Python face).
+:mod:`radios.estimators` are their Python face), and the csma MAC's offers, advance and
+reception on its state (:func:`csma_offer`, :func:`csma_advance`, :func:`mac_receive`:
+:class:`radios.mac.CsmaMac` is their Python face, ``kernel_args`` and ``reception_args``
+their arguments).
 
 Everything else in ``radios._*`` is private to this package.
 """
 
+from radios._csma_store import csma_advance, csma_offer
 from radios._est_kernel import (
     EPOCH,
     ROW,
@@ -30,6 +34,7 @@ from radios._jit import (
     pending,
 )
 from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair, quantise_db, snr_link
+from radios._mac_kernel import receive as mac_receive
 
 __all__ = [
     "CAUSE_NAMES",
@@ -41,11 +46,14 @@ __all__ = [
     "censored_mle",
     "compile_seconds",
     "compiling",
+    "csma_advance",
+    "csma_offer",
     "decide_link",
     "decide_pair",
     "est_value",
     "jit",
     "jit_inline",
+    "mac_receive",
     "observe_packet",
     "observe_packet_snr",
     "observe_silence",

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from radios import _csma_store as CS
 from radios import _mac_kernel as MK
 from radios import _validate as v
 from radios.channel import ChannelParams
@@ -178,7 +179,7 @@ class Mac:
 
     def reached(self, h: int) -> None:
         """The horizon is now ``h`` (ns; :meth:`horizon_ns`), advanced to by compiled code
-        of the caller's (csma: :func:`radios._mac_kernel.csma_advance`) or with nothing to do."""
+        of the caller's (csma: :func:`radios._csma_store.csma_advance`) or with nothing to do."""
         self._horizon = h
 
     def _advance(self, h: int) -> Transmissions:
@@ -300,7 +301,7 @@ class CsmaMac(Mac):
         self._difs = int(_ns(params.phy.difs))
         if self._airtime <= 0:
             raise ValueError(f"csma.airtime_s must be at least 1 ns, got {params.airtime!r}")
-        self._sta = np.zeros((MK.N_STA, n), dtype=np.int64)  # per station: MK.ST .. MK.POS_KNOWN
+        self._sta = np.zeros((CS.N_STA, n), dtype=np.int64)  # per station: CS.ST .. CS.POS_KNOWN
         self._pos = np.zeros((2, n), dtype=np.float64)  # last known position (of its latest offer), m
         self._q_buf = np.zeros((n, q), dtype=np.int64)
         self._sensed = np.zeros((n, n), dtype=np.bool_)
@@ -308,7 +309,7 @@ class CsmaMac(Mac):
         self._hi = np.zeros((3, h), dtype=np.int64)  # recent transmissions: sender, seq, start (ns)
         self._hf = np.zeros((2, h), dtype=np.float64)  # and x, y (m)
         self._h_ptr = np.zeros(2, dtype=np.int64)
-        # the frames offered and not final (MK.csma_offer): sender, seq, offer time (ns); x, y;
+        # the frames offered and not final (CS.csma_offer): sender, seq, offer time (ns); x, y;
         # how many, and how many of them are processed (the rest wait in time order)
         self._fi = np.zeros((3, 8 * n * q), dtype=np.int64)
         self._ff = np.zeros((2, 8 * n * q), dtype=np.float64)
@@ -345,17 +346,17 @@ class CsmaMac(Mac):
 
     def _add(self, sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray, y: FloatArray) -> None:
         self.room(sender.shape[0])
-        MK.csma_offer(self._fi, self._ff, self._meta, sender, seq, t_ns, x, y)
+        CS.csma_offer(self._fi, self._ff, self._meta, sender, seq, t_ns, x, y)
 
     def kernel_args(self) -> tuple[Any, ...]:
-        """The arguments of :func:`radios._mac_kernel.csma_advance` after the horizon (after
+        """The arguments of :func:`radios._csma_store.csma_advance` after the horizon (after
         :meth:`room`: the store may have moved)."""
         return (self._airtime, self._slot, self._difs, self.params.window, self.params.queue_len, self._sense2,
                 self._fi, self._ff, self._meta, self._sta, self._pos, self._q_buf, self._sensed, self._hi, self._hf,
                 self._h_ptr)
 
     def _advance(self, h: int) -> Transmissions:
-        snd, seq, t, x, y, s, e, ov_ptr, *ov = MK.csma_advance(self.seed, h, *self.kernel_args())
+        snd, seq, t, x, y, s, e, ov_ptr, *ov = CS.csma_advance(self.seed, h, *self.kernel_args())
         return _transmissions(snd, seq, t, x, y, s, e, s < 0, ov_ptr, tuple(ov))  # type: ignore[arg-type]
 
 

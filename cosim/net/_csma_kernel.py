@@ -1,8 +1,9 @@
 """:meth:`cosim.net.medium.Medium.deliver` through a ``csma`` MAC in one compiled call
 (:func:`csma_deliver`): the Access's steps (:mod:`cosim.net._access_kernel`), the MAC's own
-(:mod:`radios._mac_kernel`), the pairs, their reception and the radio's decision, in the
-order and with the arithmetic of the staged path (:meth:`cosim.net.medium.Medium._mac_fates`
-and the receivers' checks), which it is tested against (tests/cosim/test_mac_one_pass.py)."""
+(:func:`radios.kernels.csma_advance` and the others), the pairs, their reception and the
+radio's decision, in the order and with the arithmetic of the staged path
+(:meth:`cosim.net.medium.Medium._mac_fates` and the receivers' checks), which it is tested
+against (tests/cosim/test_mac_one_pass.py)."""
 
 from __future__ import annotations
 
@@ -13,8 +14,17 @@ import numpy as np
 from cosim.model.beacon import ORIGIN, RX_WIDTH, Col
 from cosim.net._access_kernel import count_frames, final_ticks, offer_rows, take_rows
 from cosim.net._medium_kernel import CHECKS, all_pairs, grid_pairs, received
-from radios import _mac_kernel as MAC
-from radios.kernels import CAUSE_NAMES, decide_link, jit, quantise_db, snr_link
+from radios.kernels import (
+    CAUSE_NAMES,
+    csma_advance,
+    csma_offer,
+    decide_link,
+    jit,
+    mac_receive,
+    quantise_db,
+    snr_link,
+)
+from radios.mac import COLLIDED, HALF_DUPLEX, QUEUE_DROPPED
 from radios.shadowing import shadow_db
 
 _SENDER, _TICK, _SEQ = int(Col.SENDER), int(Col.TICK), int(Col.SEQ)
@@ -92,10 +102,10 @@ def csma_deliver(
     ``[start, end)`` through a csma MAC advanced from ``reached`` to ``horizon`` (ns, ``end dt``), for the
     receivers ``cand`` (sorted) at ``pos`` ((T, k, 2): at ticks ``end - T .. end - 1``), with
     no faults on the medium and a one-pass radio: :func:`offer_rows`, the MAC
-    (:func:`radios._mac_kernel.csma_offer`, :func:`radios._mac_kernel.csma_advance`),
+    (:func:`radios.kernels.csma_offer`, :func:`radios.kernels.csma_advance`),
     :func:`take_rows`, :func:`count_frames`, :func:`final_ticks`; then the pairs within the
     cutoff of each final frame (``grid``: through the grid of cells), the MAC's reception
-    (:func:`radios._mac_kernel.receive`), the expired ones, the shadowing, the radio's
+    (:func:`radios.kernels.mac_receive`), the expired ones, the shadowing, the radio's
     decision from the end of the transmission (and the SNR with ``snr_on``), ordered by
     (sender, seq, receiver), then the receivers' checks (:func:`received`). Counts go to
     ``tally`` (slots ``T_*``). Returns how many pairs were delivered and passed, their
@@ -113,8 +123,8 @@ def csma_deliver(
         if refused < 0:
             return 0, z, z, none, o_t.min()
         tally[T_FRAME] += refused
-        MAC.csma_offer(fi, ff, meta, o_snd, o_seq, o_t, o_x, o_y)
-    snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y = MAC.csma_advance(
+        csma_offer(fi, ff, meta, o_snd, o_seq, o_t, o_x, o_y)
+    snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y = csma_advance(
         seed, horizon, airtime, slot, difs, cw, qcap, sense2, fi, ff, meta, sta, mpos, q_buf, sensed, hi, hf, h_ptr)
     k = snd.shape[0]
     if k == 0:
@@ -165,7 +175,7 @@ def csma_deliver(
         rx_y[p] = pos[at[pb[p]], c, 1]
     cause = np.empty(m, dtype=np.int8)
     sir = np.empty(m)
-    MAC.receive(seed, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d, n,
+    mac_receive(seed, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d, n,
                 snd, seq, fx, fy, dropped, ov_ptr, ov_s, ov_q, ov_x, ov_y, pb, pr, rx_x, rx_y, cause, sir)
     tally[T_SENT] += m
     one_a = np.empty(1, dtype=np.int64)
@@ -180,13 +190,13 @@ def csma_deliver(
     q = 0
     for p in range(m):
         c = cause[p]
-        if c == MAC.COLLIDED:
+        if c == COLLIDED:
             tally[T_COLLIDED] += 1
             continue
-        if c == MAC.HALF_DUPLEX:
+        if c == HALF_DUPLEX:
             tally[T_HALF_DUPLEX] += 1
             continue
-        if c == MAC.QUEUE_DROPPED:
+        if c == QUEUE_DROPPED:
             tally[T_QUEUE_DROPPED] += 1
             continue
         f = pb[p]

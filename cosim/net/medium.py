@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -32,6 +32,7 @@ from cosim.model.beacon import ORIGIN, RX_WIDTH, SNR, Col
 from cosim.net import _csma_kernel as CK
 from cosim.net import _medium_kernel as MK
 from cosim.net.access import MAC_LOSSES, Access
+from cosim.net.counters import PacketCounters
 from radios import Radio, ShadowField, Shadowing, SnrReport
 from radios.kernels import CAUSE_NAMES
 
@@ -39,34 +40,6 @@ Snr = npt.NDArray[np.float64] | None  #: reported SNR (dB) per delivered pair, o
 
 #: above this many candidate receivers a grid of cells finds those within the cutoff (MK.grid_pairs)
 GRID_MIN = 64
-
-
-@dataclass
-class PacketCounters:
-    """(packet, receiver) accounting. What was delivered is not counted here: it is what
-    the agents took (:func:`cosim.sim.summary.packets`, :meth:`cosim.sim.kernel.Simulation.packets`)."""
-
-    sent: int = 0  #: pairs within the cutoff
-    lost: dict[str, int] = field(default_factory=lambda: {c: 0 for c in CAUSE_NAMES[1:]})
-    late: int = 0  #: arrived after its delivery time (real-time mode)
-    duplicated: int = 0  #: extra copies made by duplicate faults
-    rejected: dict[str, int] = field(default_factory=dict)
-    #: what was not a packet of this run's senders at all (undecodable or forged
-    #: payloads, forged sync and control messages): by reason, outside the balance
-    foreign: dict[str, int] = field(default_factory=dict)
-
-    def as_dict(self) -> dict[str, object]:
-        return {
-            "sent": self.sent,
-            "lost": sum(self.lost.values()),
-            "lost_by_cause": dict(self.lost),
-            "late": self.late,
-            "duplicated": self.duplicated,
-            "rejected": sum(self.rejected.values()),
-            "rejected_by_reason": dict(self.rejected),
-            "foreign": sum(self.foreign.values()),
-            "foreign_by_reason": dict(self.foreign),
-        }
 
 
 @dataclass(frozen=True)
@@ -132,24 +105,9 @@ class Medium:
         return self._decided
 
     def _untally(self) -> None:
-        """Add the tally of :func:`cosim.net._csma_kernel.csma_deliver` to the counters; zero it."""
-        t = self._tally.tolist()
-        self._tally[:] = 0
+        """Add the tally of :func:`cosim.net._csma_kernel.csma_deliver` to the counters."""
+        self._decided += self._counters.settle(self._tally)
         self._tallied = False
-        c = self._counters
-        c.sent += t[CK.T_SENT]
-        self._decided += t[CK.T_DECIDED]
-        if t[CK.T_FRAME]:
-            c.rejected["frame"] = c.rejected.get("frame", 0) + t[CK.T_FRAME]
-        for slot, name in ((CK.T_COLLIDED, "collided"), (CK.T_HALF_DUPLEX, "half_duplex"),
-                           (CK.T_QUEUE_DROPPED, "queue_dropped"), (CK.T_EXPIRED, "expired")):
-            c.lost[name] += t[slot]
-        for code in range(1, len(CAUSE_NAMES)):
-            if t[CK.T_CAUSE + code]:
-                c.lost[CAUSE_NAMES[code]] += t[CK.T_CAUSE + code]
-        for code, reason in enumerate(MK.CHECKS, start=1):
-            if t[CK.T_CHECK + code]:
-                c.rejected[reason] = c.rejected.get(reason, 0) + t[CK.T_CHECK + code]
 
     def pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
               positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None = None
