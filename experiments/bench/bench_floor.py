@@ -1,5 +1,5 @@
-"""The kernel's floor (issue 18): how much of the paper run is SimPy's own machinery, how
-much the compiled calls, and what that leaves as the fastest the design could go.
+"""The kernel's floor (issues 18 and 26): how much of the paper run is SimPy's own machinery,
+how much the compiled calls, and what that leaves as the fastest the design could go.
 Prints figures; not a test.
 
     python experiments/bench/bench_floor.py [--horizon 5] [--rounds 3] [--grid N] [--set KEY=VALUE ...]
@@ -8,18 +8,19 @@ Pinned to one core. Three measures of the paper scenario (10 agents, dt = 1 ms, 
 beacons, J from packets), each the minimum over ``--rounds``:
 
 * the run itself (``Simulation.run``);
-* SimPy's floor: the same processes (a control and a beacon process per agent, the clock,
-  the recorder) yielding the same re-armed events at the same ticks and doing nothing
-  else, so the same number of SimPy events;
+* SimPy's floor: the same processes (the team's, which is the clock; a control and a
+  beacon process per agent the team does not run; the recorder) yielding the same
+  re-armed events at the same ticks and doing nothing else, so the same number of
+  SimPy events;
 * the compiled share: the run again with every compiled function the Python code calls
   (``cosim.model.tick``, ``cosim.net._medium_kernel``; with a MAC ``cosim.net._access_kernel``,
   ``cosim.net._csma_kernel``) wrapped in a timer, the time
   inside them summed, less the timer's own cost per call (measured on a no-op); and of
-  it, numba's dispatch alone: an agent's compiled tick called with its own arguments
-  but an empty team (no slots, no inbox), which does almost nothing once inside.
+  it, numba's dispatch alone: the team's compiled tick called with its own arguments but
+  no agent due, which does nothing once inside.
 
-SimPy's floor plus the compiled share is what one process per agent costs with no
-Python glue at all: its inverse is the ceiling on the real-time factor.
+SimPy's floor plus the compiled share is what the design costs with no Python glue at
+all: its inverse is the ceiling on the real-time factor.
 """
 
 from __future__ import annotations
@@ -66,7 +67,7 @@ def run_wall(cfg: dict) -> float:
 def skeleton_wall(cfg: dict) -> tuple[float, int]:
     """The run's processes with nothing in them: wall time (s) and SimPy events."""
     sim = Simulation(config.resolve(cfg, []))
-    n, total = len(sim.agents), sim.total_ticks
+    alone, total = sum(a.team is None for a in sim.agents), sim.total_ticks
     every = sim.recorder.every
     period = sim.agents[0].p.beacon_ticks
     env = simpy.Environment()
@@ -91,8 +92,8 @@ def skeleton_wall(cfg: dict) -> tuple[float, int]:
             count[0] += 1
             yield ev.again(every)
 
-    env.process(control())  # the clock
-    for _ in range(n):
+    env.process(control())  # the clock, and the team's ticks and beacons
+    for _ in range(alone):
         env.process(control())
         env.process(beacon())
     env.process(recorder())
@@ -141,15 +142,19 @@ def compiled_share(cfg: dict) -> tuple[float, dict[str, tuple[int, float]]]:
 
 
 def dispatch_cost(cfg: dict) -> float:
-    """Seconds per call of the agents' compiled tick with nothing to do (numba's
-    dispatch of its eleven arguments, almost all of it)."""
+    """Seconds per call of the team's compiled tick with no agent due (numba's dispatch of
+    its fifteen arguments, almost all of it)."""
+    import numpy as np
+
     sim = Simulation(config.resolve(cfg, []))
-    a = sim.agents[0]
-    inbox = a._inbox(a.id)
+    tm, t = sim.team, sim.tables
+    none = np.zeros(0, dtype=np.int64)
+    rows = np.zeros((0, 12))
     n = 100_000
     t0 = time.perf_counter()
     for _ in range(n):
-        K.tick(a.G, a.S, a.O, a.W, a.slot_of, a.allowed, inbox, a._pa, a._ep, a._pe, 0.0)
+        K.team_tick(none, tm.G, t.S, t.O, t.W, t.slot_of, t.allowed, rows, none, none, tm._pa, tm._ep, tm._pe,
+                    0.0, True)
     return (time.perf_counter() - t0) / n
 
 
