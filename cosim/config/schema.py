@@ -181,8 +181,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "dt": Field(NUM, 1e-3, "control tick, s", _gt(0)),
         "sample_interval": Field(NUM, 0.01, "time-series sampling interval, s", _gt(0)),
         "transport": Field(str, "inproc", "packet transport", choices=("inproc", "zenoh")),
-        "threads": Field(int, 1, "threads that share the team's compiled tick (numba's; at most the cores numba "
-                         "sees); the results do not depend on it", _ge(1)),
+        "threads": Field(int, 1, "threads that share the team's compiled tick (from 64 agents on; a core each "
+                         "is best); the results do not depend on it", _ge(1)),
     },
     "control": {
         "mu": Field(NUM, _d(ControlParams, "mu"), "cooperative control gain mu, 1/s", _gt(0)),

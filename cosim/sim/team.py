@@ -83,6 +83,11 @@ class TeamOverride(Protocol):
         :data:`~cosim.sim.agent.Override`)."""
 
 
+#: fewer members than this are ticked in this thread alone, whatever ``sim.threads`` says:
+#: handing a share to another thread costs tens of us, the ticks of ten agents some 30 us
+THREADS_MIN = 64
+
+
 class Tables:
     """The tables of ``n_hosted`` agents of a team of ``n_agents``, a row each (in the
     order the simulation hosts them): ``S`` (cap, :data:`~cosim.model.tick.SLOT_WIDTH`),
@@ -213,7 +218,7 @@ class Team:
                 t.grow(need)
         args = (self.G, t.S, t.O, t.W, t.slot_of, t.allowed, rows)
         tail = (self._pa, self._ep, self._pe, now * self.dt, integrate)
-        if self._pool is None or due.size < 2 * self.threads:
+        if self._pool is None or due.size < THREADS_MIN:
             K.team_tick(due, *args, lo, hi, *tail)
         else:  # contiguous shares of the members, one per thread, this one's last
             cuts = np.linspace(0, due.size, self.threads + 1).astype(np.int64).tolist()
