@@ -66,6 +66,18 @@ class BarrierResult:
     steps: int  #: timed steps
     wall_s: float  #: wall time of the timed steps (the slowest process's), s
     load: tuple[float, float, float]  #: load average when it ended (1, 5, 15 min)
+    cpu_s: float = 0.0  #: CPU time of the timed steps, all threads, mean over the processes, s
+    main_cpu_s: float = 0.0  #: ... of the main (Python) thread alone, s
+
+    @property
+    def cpu_per_step_s(self) -> float:
+        """CPU time per step and process, all threads (zenoh's included), s."""
+        return self.cpu_s / self.steps
+
+    @property
+    def main_cpu_per_step_s(self) -> float:
+        """CPU time per step and process of the main thread alone, s."""
+        return self.main_cpu_s / self.steps
 
     @property
     def steps_per_s(self) -> float:
@@ -112,10 +124,11 @@ def barrier(n: int, steps: int = 3000, *, mode: str = "router", warmup: int = 30
                 p = _spawn(argv, Path(tmp) / f"worker-{i}.log", env)
                 procs.append(p)
                 workers.append(p)
-            walls = [_result(p, Path(tmp) / f"worker-{i}.log", deadline) for i, p in enumerate(workers)]
+            res = [_result(p, Path(tmp) / f"worker-{i}.log", deadline) for i, p in enumerate(workers)]
         finally:
             _stop(procs)
-    return BarrierResult(n, mode, steps, max(walls), os.getloadavg())
+    return BarrierResult(n, mode, steps, max(r["wall_s"] for r in res), os.getloadavg(),
+                         sum(r["cpu_s"] for r in res) / n, sum(r["main_cpu_s"] for r in res) / n)
 
 
 def _spawn(argv: list[str], log: Path, env: dict[str, str]) -> subprocess.Popen[str]:
@@ -133,15 +146,17 @@ def _wait_ready(p: subprocess.Popen[str], log: Path, deadline: float) -> None:
         raise RuntimeError(f"the router did not start (exit {p.returncode}): {log.read_text().strip()}")
 
 
-def _result(p: subprocess.Popen[str], log: Path, deadline: float) -> float:
-    """A worker's timed wall time, s, from the JSON line it prints at its end."""
+def _result(p: subprocess.Popen[str], log: Path, deadline: float) -> dict[str, float]:
+    """A worker's timed wall and CPU times (``wall_s``, ``cpu_s``, ``main_cpu_s``), s, from the
+    JSON line it prints at its end."""
     try:
         out, _ = p.communicate(timeout=max(1.0, deadline - time.monotonic()))
     except subprocess.TimeoutExpired:
         raise RuntimeError(f"a barrier process did not finish in time: {log.read_text().strip()}") from None
     if p.returncode != 0 or not out.strip():
         raise RuntimeError(f"a barrier process failed (exit {p.returncode}): {log.read_text().strip()}")
-    return float(json.loads(out.strip().splitlines()[-1])["wall_s"])
+    got = json.loads(out.strip().splitlines()[-1])
+    return {k: float(got[k]) for k in ("wall_s", "cpu_s", "main_cpu_s")}
 
 
 def _stop(procs: list[subprocess.Popen[str]]) -> None:
@@ -179,16 +194,17 @@ def _worker(argv: list[str]) -> int:
         pub = z.declare_publisher(f"{args.root}/{args.id}", congestion_control=zenoh.CongestionControl.BLOCK,
                                   express=True)
         try:
-            wall = _run(args, q, pub)
+            wall, cpu, main = _run(args, q, pub)
         finally:
             pub.undeclare()
             sub.undeclare()
-    print(json.dumps({"id": args.id, "wall_s": wall}), flush=True)
+    print(json.dumps({"id": args.id, "wall_s": wall, "cpu_s": cpu, "main_cpu_s": main}), flush=True)
     return 0
 
 
-def _run(args: argparse.Namespace, q: queue.SimpleQueue[zsession.Item], pub: Any) -> float:
-    """The start (a handshake), then the steps; the wall time of the timed ones, s.
+def _run(args: argparse.Namespace, q: queue.SimpleQueue[zsession.Item], pub: Any) -> tuple[float, float, float]:
+    """The start (a handshake), then the steps; the wall time of the timed ones, and their
+    CPU time (all threads of the process, and its main thread alone), s.
 
     The start: every process says hello every 10 ms, with a flag once it has heard
     from every other. A process starts stepping once every other has said it heard
@@ -228,16 +244,16 @@ def _run(args: argparse.Namespace, q: queue.SimpleQueue[zsession.Item], pub: Any
         until = time.monotonic() + 0.01
         while len(full) < n - 1 and time.monotonic() < until:
             get(0.01)
-    t0 = 0.0
+    t0 = c0 = m0 = 0.0
     for step in range(args.warmup + args.steps):
         if step == args.warmup:
-            t0 = time.perf_counter()
+            t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
         current = step
         pub.put(MSG.pack(me, 1, step) + pad)
         while count.get(step, 0) < n - 1:
             get(1.0)
         del count[step]
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
 
 
 # -- the command -------------------------------------------------------------------------
@@ -277,8 +293,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"bench_barrier: {e}", file=sys.stderr)
                 return 2 if isinstance(e, ValueError) else 3
             print(f"{mode:<6} N={n:<3} {r.steps_per_s:9.0f} steps/s  RTF(1 ms) {r.rtf_1ms:6.3f}  "
-                  f"wall {r.wall_s:6.2f} s   before: {before}", flush=True)
-            rows.append({**asdict(r), "steps_per_s": r.steps_per_s, "rtf_1ms": r.rtf_1ms, "uptime_before": before})
+                  f"wall {r.wall_s:6.2f} s  CPU {1e6 * r.cpu_per_step_s:5.0f} us per step and process "
+                  f"(main thread {1e6 * r.main_cpu_per_step_s:4.0f})   before: {before}", flush=True)
+            rows.append({**asdict(r), "steps_per_s": r.steps_per_s, "rtf_1ms": r.rtf_1ms,
+                         "cpu_per_step_s": r.cpu_per_step_s, "main_cpu_per_step_s": r.main_cpu_per_step_s,
+                         "uptime_before": before})
     print(f"after: {_uptime()}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")

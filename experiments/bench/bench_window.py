@@ -3,10 +3,9 @@
 One :class:`cosim.deploy.sync.WindowTransport` hosting the first process's agents
 of a P-process split of the paper's scenario, with a session that publishes
 nothing: each batch the process puts is answered at once, in the same thread, with
-the window's aggregate (the other processes' batches built beforehand, their
-agents standing still at their starting positions, beaconing every tick; the
-batch's tag checked and the aggregate's made, as the coordinator would, a few
-microseconds). What it measures is the Python and compiled work of the
+the other processes' batches of the window on its queue (built and tagged
+beforehand, their agents standing still at their starting positions, beaconing
+every tick; the process's own batch's tag checked, a few microseconds). What it measures is the Python and compiled work of the
 simulation's thread (ticks, beacons, batches, tags, decoding, fates, the delivery
 ring), warm, with no waiting and no middleware: the part of a deployment's cost
 this code controls. The minimum over repeated runs is the figure to compare.
@@ -27,41 +26,41 @@ import numpy as np
 
 from cosim import config
 from cosim.config import build
-from cosim.deploy import protocol as P
+from cosim.deploy.control import ControlReader
+from cosim.deploy.peers import Peers
 from cosim.deploy.placement import blocks
-from cosim.deploy.sync import ControlReader, WindowPlan, WindowTransport
+from cosim.deploy.schedule import WindowSchedule
+from cosim.deploy.sync import WindowPlan, WindowTransport
 from cosim.net import auth, wire, zsession
 from cosim.sim.kernel import Simulation
 
 
-class _Coordinator:
-    """Stands in for the session and the coordinator: a batch put is answered with the
-    window's aggregate on the queue, the others' parts built beforehand."""
+class _Peers:
+    """Stands in for the session and the other processes: a batch put is answered at once
+    with the other processes' batches of that window on the queue (built and tagged
+    beforehand), as the subscriber of ``win/*`` would hand them over."""
 
-    def __init__(self, q: queue.SimpleQueue[zsession.Item], keys: zsession.Keys, a: auth.RunAuth,
-                 me: int, others: list[list[bytes]], run: int, spans: list[tuple[int, int]]) -> None:
-        self.q, self.keys, self.run, self.spans, self.others = q, keys, run, spans, others
-        self.batch_ch = a.channel("batch", keys.win(me), "bench")
-        self.sync_ch = a.channel("sync", keys.sync, "bench")
+    def __init__(self, q: queue.SimpleQueue[zsession.Item], keys: zsession.Keys, mine: auth.Channel,
+                 others: list[list[tuple[str, bytes]]]) -> None:
+        self.q, self.keys, self.mine, self.others = q, keys, mine, others
 
-    def declare_publisher(self, *_: Any, **__: Any) -> _Coordinator:
+    def declare_publisher(self, *_: Any, **__: Any) -> _Peers:
         return self
 
     def put(self, payload: bytes) -> None:
-        batch = self.batch_ch.open(payload)
+        batch = self.mine.open(payload)
         if batch is None:
             raise RuntimeError("bench_window: a batch whose tag does not check")
         w = wire.BATCH.unpack_from(batch)[6]
-        parts = sorted([*self.others[w], batch], key=lambda b: wire.BATCH.unpack_from(b)[4])
-        agg = wire.encode_aggregate(parts, self.run, w, *self.spans[w])
-        self.q.put(("sync", self.keys.sync, self.sync_ch.seal(agg), time.perf_counter()))
+        for key, theirs in self.others[w]:
+            self.q.put(("win", key, theirs, time.perf_counter()))
 
     def undeclare(self) -> None:
         return None
 
 
 def make(processes: int, window: int, ticks: int) -> Simulation:
-    """The first agent process's simulation, its queue holding every window's aggregate."""
+    """The first agent process's simulation, the other processes' batches of every window built."""
     sets = [f"sim.duration={ticks * 1e-3}"]
     if window > 1:
         sets.append(f"radio.latency_ms={window}")
@@ -73,19 +72,27 @@ def make(processes: int, window: int, ticks: int) -> Simulation:
     run = wire.run_hash(keys.run_id)
     dt = float(cfg["sim"]["dt"])
     total = build.ticks(cfg, cfg["sim"]["duration"])
+    schedule = WindowSchedule.uniform(total, window)
     plan = WindowPlan(proc=me, procs=procs, window_ticks=window, total_ticks=total, timeout_s=10.0,
-                status_ticks=10**9)
+                      status_ticks=10**9, schedule=schedule)
     q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
     pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)
-    spans = [P.window_span(w, total, window) for w in range(-(-total // window))]
-    others = [[wire.encode_batch(np.array([[i, t, t, t * dt, *pos[i], 0.0, 0.0, *pos[i], i] for t in range(s, e)
-                                           for i in ids]).reshape(-1, wire.ROW_WIDTH), run, p, w, s, e)
-               for p, ids in procs.items() if p != me] for w, (s, e) in enumerate(spans)]
     a = auth.RunAuth(auth.new_secret(), keys.run_id)
-    coord = _Coordinator(q, keys, a, me, others, run, spans)
-    ctl = ControlReader(a.channel("ctl", keys.ctl), {})
+    instances = {p: f"bench-{p}" for p in procs}
+    chans = {p: a.channel("batch", keys.win(p), instances[p]) for p in procs}
+    others = []
+    for w in range(len(schedule)):
+        s, e = schedule.span(w)
+        others.append([(keys.win(p), chans[p].seal(wire.encode_batch(
+            np.array([[i, t, t, t * dt, *pos[i], 0.0, 0.0, *pos[i], i] for t in range(s, e) for i in ids]
+                     ).reshape(-1, wire.ROW_WIDTH), run, p, w, s, e)))
+            for p, ids in procs.items() if p != me])
+    session = _Peers(q, keys, chans[me], others)
+    rejected: dict[str, int] = {}
+    peers = Peers(a, keys, me, instances, schedule, rejected, {})
+    ctl = ControlReader(a.channel("ctl", keys.ctl), rejected)
     return Simulation(cfg, agent_ids=procs[me], transport=lambda medium: WindowTransport(
-        medium, coord, keys, plan, q, n, dt, batch_ch=coord.batch_ch, sync_ch=coord.sync_ch, ctl=ctl))
+        medium, session, keys, plan, q, n, dt, batch_ch=chans[me], peers=peers, ctl=ctl))
 
 
 def main(argv: list[str] | None = None) -> int:
