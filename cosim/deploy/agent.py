@@ -21,6 +21,7 @@ import os
 import queue
 import secrets
 import socket
+import threading
 import time
 import tomllib
 from collections.abc import Callable, Sequence
@@ -158,6 +159,7 @@ class AgentProcess:
                  f"its start (CPU {time.process_time():.2f} s)"
                  + (f", linked to {direct} zenoh peer(s) directly" if direct else ""))
         t_start = time.perf_counter()
+        threads0 = threads_cpu()
         cpu0, main0 = time.process_time(), time.thread_time()
         try:
             res = sim.run(metrics=False)  # the coordinator summarizes the merged run
@@ -170,6 +172,8 @@ class AgentProcess:
         wall = time.perf_counter() - t_start
         tr.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
         tr.stats.extra["main_cpu_s"] = time.thread_time() - main0  # the simulation's thread alone
+        for name, cpu in threads_cpu().items():  # and each other thread's (zenoh's), by name
+            tr.stats.extra[f"thread_cpu_s:{name}"] = cpu - threads0.get(name, 0.0)
         if tr.external:  # the sync section holds numbers alone: the summary carries these
             res.summary["external"] = {str(k.agent): k.summary() for k in tr.external.values()}
         self._status(int(sim.env.now))  # the last one, with the counters of the results (a stop sends none)
@@ -479,6 +483,31 @@ class AgentProcess:
                  f"({'complete' if sim.complete else 'stopped'}), {tr.stats.windows} windows, "
                  f"waited {tr.stats.wait_s:.2f} s of {wall:.2f} s")
         return 0 if sim.complete else 1
+
+
+def threads_cpu() -> dict[str, float]:
+    """CPU time (user and system) of this process's threads but the calling one, s, summed by
+    thread name (zenoh's: ``rx-0``, ``tx-0``, ...), as Linux counts them (``/proc/self/task``, in
+    clock ticks of 10 ms); empty where there is no such folder."""
+    me = str(threading.get_native_id())
+    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    out: dict[str, float] = {}
+    try:
+        tasks = os.listdir("/proc/self/task")
+    except OSError:
+        return out
+    for tid in tasks:
+        if tid == me:
+            continue
+        try:
+            with open(f"/proc/self/task/{tid}/stat") as f:
+                stat = f.read()
+        except OSError:  # the thread ended meanwhile
+            continue
+        name = stat[stat.index("(") + 1:stat.rindex(")")]
+        fields = stat[stat.rindex(")") + 2:].split()
+        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick  # utime, stime
+    return out
 
 
 def _block() -> Any:

@@ -52,6 +52,10 @@ def main(argv: list[str] | None = None) -> int:
         total += v["cpu_s"]
         print(f"process {k:>2}: CPU {1e6 * v['cpu_s'] / ticks:6.0f} us/tick (simulation thread "
               f"{1e6 * v['main_cpu_s'] / ticks:5.0f})  waiting {v['wait_s']:.2f} s  deciding {v['decide_s']:.2f} s")
+        others = {k.split(":", 1)[1]: x for k, x in v.items() if k.startswith("thread_cpu_s:") and x > 0}
+        if others:  # the other threads (zenoh's), by name; Linux counts them in 10 ms
+            print("            other threads: " + "  ".join(f"{name} {1e6 * x / ticks:.0f}"
+                                                        for name, x in sorted(others.items())) + " us/tick")
     cc = dep.get("coordinator_cpu_s") or 0.0
     wins = max(int(dep["windows"]), 1)
     print(f"coordinator: CPU {1e6 * cc / wins:6.0f} us/window ({dep['windows']} windows)")
