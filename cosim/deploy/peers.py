@@ -50,6 +50,7 @@ class Peers:
         self.auth = a
         self.run = wire.run_hash(keys.run_id)
         self.schedule = schedule
+        self._ends = [0, *schedule.ends.tolist()]  # window w is ticks [_ends[w], _ends[w + 1])
         self.rejected = rejected
         self.live = set(instances)  #: the processes not lost
         self.down = dict(down)
@@ -128,8 +129,8 @@ class Peers:
             return None
         w = head.window
         got = self._got.get(w)
-        if (at >= 0 and not at <= w <= at + 1) or w >= len(self.schedule) \
-                or (head.start_tick, head.end_tick) != self.schedule.span(w) or (got is not None and p in got):
+        if (at >= 0 and not at <= w <= at + 1) or w >= len(self._ends) - 1 or head.start_tick != self._ends[w] \
+                or head.end_tick != self._ends[w + 1] or (got is not None and p in got):
             if payload != self._last.get(p):  # not the batch it sent again for a new life (see resend)
                 wire.count(self.rejected, "window")
             return None
@@ -148,6 +149,14 @@ class Peers:
 
     def has(self, w: int, p: int) -> bool:
         return p in self._got.get(w, ())
+
+    def complete(self, w: int) -> bool:
+        """Whether every expected batch of window ``w`` is here."""
+        got = self._got.get(w)
+        for p in self.expected(w):
+            if got is None or p not in got:
+                return False
+        return True
 
     def missing(self, w: int) -> list[int]:
         """The expected processes whose batch of window ``w`` is not here yet."""

@@ -151,8 +151,11 @@ class WindowTransport(Hosting):
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
         self.pacer: WindowPacer | None = None  #: real time: the schedule every window starts on (from the go)
-        self._last: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent handed over alone
-        self._last_block: dict[int, tuple[Rows, int]] = {}  # ... or in a block (the block, its row)
+        self._last: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent (as of _sends filed)
+        self._sends: list[tuple[float, ...] | Rows] = []  # handed over since: filed into _last when asked
+        # the pairs of the boundary just decided, all visible at the tick about to open: filed and
+        # opened in one step (DeliveryRing.file_and_open) unless something reads the ring before
+        self._filed: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows] | None = None
         self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
         self.external: dict[str, ExternalLink] = {}  #: the links of hosted external agents, by beacon key
 
@@ -179,10 +182,8 @@ class WindowTransport(Hosting):
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
-        origin = int(row[ORIGIN])
         self._outbox.add(row)  # encoded at the window's end, all at once
-        self._last[origin] = row
-        self._last_block.pop(origin, None)
+        self._sends.append(row)
 
     def broadcast_rows(self, rows: Rows) -> None:
         """Beacons at once (``(m, WIDTH)`` rows, one per agent): kept as they are till the
@@ -190,29 +191,52 @@ class WindowTransport(Hosting):
         if not rows.shape[0]:
             return
         self._outbox.add_rows(rows)
-        for q, origin in enumerate(rows[:, ORIGIN].astype(np.int64).tolist()):
-            self._last_block[origin] = (rows, q)
+        self._sends.append(rows)
+        if len(self._sends) > 256:  # statuses far apart: file now and then, not only when asked
+            self._file_sends()
+
+    def _file_sends(self) -> None:
+        """The beacons handed over since the last call into the latest per agent, in order."""
+        for s in self._sends:
+            if isinstance(s, tuple):
+                self._last[int(s[ORIGIN])] = s
+            else:
+                for row in s.tolist():
+                    self._last[int(row[ORIGIN])] = tuple(row)
+        self._sends.clear()
 
     def last_row(self, agent: int) -> tuple[float, ...] | None:
         """The latest beacon hosted ``agent`` sent (None: none yet)."""
-        block = self._last_block.get(agent)
-        if block is not None:
-            return tuple(block[0][block[1]].tolist())
+        if self._sends:
+            self._file_sends()
         return self._last.get(agent)
 
     def before_tick(self, tick: int) -> None:
         if tick > 0:
             self._keep_positions(tick - 1)  # true positions at send time tick - 1
-        if tick == self._end and tick > 0:
-            self._boundary(tick)  # at once: the exchange is done in the slack before the next window is due
+            if tick == self._end:
+                self._boundary(tick, opening=True)  # at once: the exchange is done in the slack before the
+                # next window is due
         if tick >= self._next_status:  # before the wait: once due, a window's ticks run at once
             self._status(tick)
         if self.pacer is not None and tick == self._start:
             self.pacer.begin(tick)  # a window starts when it is due
-        self.ring.open(tick)
+        filed = self._filed
+        if filed is None:
+            self.ring.open(tick)
+        else:
+            self._filed = None
+            self.ring.file_and_open(*filed, tick)
+
+    def _file_pending(self) -> None:
+        """The pairs of the boundary just decided into the ring now (something reads it)."""
+        if self._filed is not None:
+            self.ring.add(*self._filed)
+            self._filed = None
 
     def flush(self) -> None:
         """At the horizon: the last window's exchange (once); otherwise nothing."""
+        self._file_pending()
         if self._done:
             return
         self._done = True
@@ -240,6 +264,7 @@ class WindowTransport(Hosting):
         """A status at ``tick`` (on the schedule, or a heartbeat), unless replaying."""
         if self._w < self.plan.resume_window:
             return
+        self._file_pending()  # a status counts what is in flight
         if not heartbeat:
             self._next_status = tick + self.plan.status_ticks
         self._last_status = time.perf_counter()
@@ -251,7 +276,9 @@ class WindowTransport(Hosting):
         self._done = True
         return P.StopRun(tick, reason)
 
-    def _boundary(self, tick: int, last: bool = False) -> None:
+    def _boundary(self, tick: int, last: bool = False, opening: bool = False) -> None:
+        """The exchange and the decisions of window ``w`` ending at ``tick``; ``opening``: the
+        ring opens ``tick`` next (so the pairs visible at it may wait for it, see ``_filed``)."""
         w, start = self._w, self._start
         if self._stop_by <= w:
             raise self._halt(tick, self._stop_reason or "the coordinator stopped the run")
@@ -279,7 +306,7 @@ class WindowTransport(Hosting):
                 if self._stop_reason is not None:
                     raise self._halt(tick, self._stop_reason)
         t = time.perf_counter()
-        self._decide(rows, remote, start, tick, arrived)
+        self._decide(rows, remote, start, tick, arrived, opening)
         self.stats.decide_s += time.perf_counter() - t
         self.stats.windows += 1
         if self.pacer is not None and not replaying:
@@ -308,11 +335,12 @@ class WindowTransport(Hosting):
         flags = wire.FLAG_STOP if self._stop_reason is not None else 0
         start = self._start
         self._publish(rows, w, tick, flags)
-        t = time.perf_counter()
-        self._wait(w, tick, lambda: not self.peers.missing(w),
-                   lambda: f"a batch of window {w} (ticks {start} to {tick}) from process(es) "
-                           f"{self.peers.missing(w)} on {self.keys.win('<p>')}")
-        self.stats.wait_s += time.perf_counter() - t
+        if not self.peers.complete(w):
+            t = time.perf_counter()
+            self._wait(w, tick, lambda: self.peers.complete(w),
+                       lambda: f"a batch of window {w} (ticks {start} to {tick}) from process(es) "
+                               f"{self.peers.missing(w)} on {self.keys.win('<p>')}")
+            self.stats.wait_s += time.perf_counter() - t
         if w == self.plan.die_after:
             self._die(w, tick)
         batches, theirs, arrived = self.peers.gather(w)
@@ -440,7 +468,8 @@ class WindowTransport(Hosting):
         rej = self.validator.tally(self.medium.counters)
         return self.validator.aggregate(agg, rej, self.plan.proc, self._is_proc, self.proc_of, w, start, end)
 
-    def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
+    def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float, opening: bool = False
+                ) -> None:
         """Fates of the window's beacons for the hosted agents: each beacon with its
         receivers' true positions at its send tick, the send ticks in order, in one
         call of the medium for the whole window."""
@@ -457,15 +486,18 @@ class WindowTransport(Hosting):
             rows = rows[np.lexsort(keys)]  # (tick,) origin, seq
         at = rows[:, 2].astype(np.int64) - start  # each beacon's send tick in the window
         rec, vis, prow = self.medium.deliver(rows, self._ids, self._hist[:end - start], at, span=(start, end))
-        self._file(rec, vis, prow, arrived, by_send_tick=not one_tick)
+        self._file(rec, vis, prow, arrived, by_send_tick=not one_tick, opening=opening)
 
     def _file(self, rec: npt.NDArray[np.int64], vis: npt.NDArray[np.int64], prow: Rows, arrived: float,
-              by_send_tick: bool = False) -> None:
+              by_send_tick: bool = False, opening: bool = False) -> None:
         """Into the ring (one send tick at a time, as the in-process transport files
-        them); count the late ones in real time."""
+        them; with ``opening``, a single send tick is kept for the ring's next opening,
+        :attr:`_filed`); count the late ones in real time."""
         if rec.size == 0:
             return
-        if by_send_tick:
+        if opening and not by_send_tick:
+            self._filed = (rec, vis, prow)
+        elif by_send_tick:
             st = prow[:, 2]
             if st[0] != st[-1] or (st != st[0]).any():
                 order = np.argsort(st, kind="stable")

@@ -384,6 +384,22 @@ def team_tick(due: np.ndarray, G: np.ndarray, S3: np.ndarray, O3: np.ndarray, W3
 
 
 @jit
+def team_due(due: np.ndarray, next_beacon: np.ndarray, crash_tick: np.ndarray, tick: int, period: int,
+             out: np.ndarray) -> int:
+    """The members ``due`` (rows) that send a beacon at ``tick`` (their next one is due, and they
+    do not crash at it), in their order, into ``out``; their next beacon advanced by ``period``
+    ticks. Returns how many."""
+    m = 0
+    for q in range(due.size):
+        k = due[q]
+        if next_beacon[k] == tick and crash_tick[k] != tick:
+            out[m] = k
+            m += 1
+            next_beacon[k] += period
+    return m
+
+
+@jit
 def team_beacons(due: np.ndarray, G: np.ndarray, ids: np.ndarray, seq: np.ndarray, tick: int, dt: float,
                  out: np.ndarray) -> None:
     """The beacon rows (:class:`cosim.model.beacon.Col`, life 0) of the agents ``due`` (rows

@@ -275,6 +275,16 @@ def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray,
 
 
 @jit
+def ordered(rows: np.ndarray, tcol: int, ocol: int) -> bool:
+    """Whether ``rows`` are in (column ``tcol``, column ``ocol``) order (ties allowed)."""
+    for i in range(1, rows.shape[0]):
+        t0, t1 = rows[i - 1, tcol], rows[i, tcol]
+        if t1 < t0 or (t1 == t0 and rows[i, ocol] < rows[i - 1, ocol]):
+            return False
+    return True
+
+
+@jit
 def take_spans(ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, taken: np.ndarray,
                receivers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per receiver of ``receivers`` (ascending), the span ``lo:hi`` of the open receivers

@@ -164,15 +164,18 @@ class Outbox:
     def take(self) -> Rows:
         """Every beacon handed over, ``(m, WIDTH)`` rows in (send tick, origin) order; emptied."""
         single, blocks = self._single, self._blocks
-        rows = np.fromiter(chain.from_iterable(single), np.float64, len(single) * WIDTH).reshape(len(single), WIDTH)
-        if blocks:
-            rows = np.concatenate([*blocks, rows]) if len(blocks) > 1 or single else blocks[0]
-        single.clear()
+        if single or len(blocks) != 1:
+            rows = np.fromiter(chain.from_iterable(single), np.float64, len(single) * WIDTH).reshape(len(single),
+                                                                                                   WIDTH)
+            if blocks:
+                rows = np.concatenate([*blocks, rows]) if len(blocks) > 1 or single else blocks[0]
+            single.clear()
+        else:  # one block (a team's tick)
+            rows = blocks[0]
         blocks.clear()
-        if rows.shape[0] > 1:
-            t, o = rows[:, TICK], rows[:, ORIGIN]
-            if bool(np.any((t[1:] < t[:-1]) | ((t[1:] == t[:-1]) & (o[1:] < o[:-1])))):
-                rows = rows[np.lexsort((o, t))]  # stable: a sender's beacons of one tick keep their order
+        if rows.shape[0] > 1 and not MK.ordered(rows, TICK, ORIGIN):
+            rows = rows[np.lexsort((rows[:, ORIGIN], rows[:, TICK]))]  # stable: a sender's beacons of one tick
+            # keep their order
         return rows
 
 

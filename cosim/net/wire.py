@@ -265,6 +265,11 @@ def sent_batch(buf: bytes, proc: int, rejected: dict[str, int], run: int) -> Bat
     """The header of a whole batch (its tag removed) that process ``proc`` sent, or None
     (counted) if it is not one: :func:`batch_header`'s checks, another process
     (``proc``), a length that is not that of its entries exactly (``length``)."""
+    if len(buf) >= HEADER_SIZE:  # a good one at once; a bad one through the checks that count it
+        magic, version, kind, r, p, flags, window, start, end, n = BATCH.unpack_from(buf)
+        if magic == MAGIC and version == VERSION and kind == KIND_BATCH and r == run and p == proc \
+                and start <= end and len(buf) == HEADER_SIZE + n * ENTRY_SIZE:
+            return BatchHeader(p, flags, window, start, end, n)
     head = batch_header(buf, rejected, run)
     if head is not None and head.proc != proc:
         count(rejected, "proc")

@@ -127,6 +127,7 @@ class Team:
         self.active = np.zeros(len(agents), dtype=bool)
         self.active[rows] = True
         self._due = np.flatnonzero(self.active)
+        self._send = np.empty(len(agents), dtype=np.int64)  # the members that send at a tick, rows
         self.seq = np.zeros(len(agents), dtype=np.int64)  #: the next beacon's sequence number (life 0)
         offsets = p.beacon_offsets
         self.next_beacon = np.array([offsets[a.id] if offsets else 0 for a in agents], dtype=np.int64)
@@ -196,9 +197,9 @@ class Team:
             K.team_tick(due[:cuts[1]], *args, lo[:cuts[1]], hi[:cuts[1]], *tail)
             for f in parts:
                 f.result()
-        send = due[(self.next_beacon[due] == now) & (self.crash_tick[due] != now)]
-        if send.size:
-            out = np.empty((send.size, WIDTH))
-            K.team_beacons(send, self.G, self.ids, self.seq, now, self.dt, out)
-            self.next_beacon[send] += self.period
+        send = self._send
+        m = K.team_due(due, self.next_beacon, self.crash_tick, now, self.period, send)
+        if m:
+            out = np.empty((m, WIDTH))  # the transport keeps it
+            K.team_beacons(send[:m], self.G, self.ids, self.seq, now, self.dt, out)
             self.transport.broadcast_rows(out)
