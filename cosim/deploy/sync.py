@@ -47,6 +47,7 @@ from cosim.deploy.peers import Peers
 from cosim.deploy.realtime import WARM_MARGIN_S, WindowPacer, warm_path
 from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
+from cosim.net import _medium_kernel as MK
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
 from cosim.net.transport import Hosting, Outbox, Rows
@@ -473,18 +474,18 @@ class WindowTransport(Hosting):
         """Fates of the window's beacons for the hosted agents: each beacon with its
         receivers' true positions at its send tick, the send ticks in order, in one
         call of the medium for the whole window."""
-        rows = np.concatenate((local, remote)) if remote.shape[0] else local
         kept, self._kept = self._kept, 0
-        if rows.shape[0] == 0 and self.medium.access is None:  # a MAC is advanced at every window
-            return
+        if local.shape[0] == 0 and remote.shape[0] == 0 and self.medium.access is None:  # a MAC is advanced
+            return  # at every window
         if kept != end - start:  # pragma: no cover - every send tick of the window is kept
             raise P.DeployError(f"positions kept for {kept} of the ticks of window [{start}, {end})")
         one_tick = end - start == 1
-        if remote.shape[0]:
-            org = rows[:, ORIGIN]
-            keys = (rows[:, 1], org) if one_tick else (rows[:, 1], org, rows[:, 2])
-            rows = rows[np.lexsort(keys)]  # (tick,) origin, seq
-        at = rows[:, 2].astype(np.int64) - start  # each beacon's send tick in the window
+        if remote.shape[0]:  # in (tick, origin, seq) order, each beacon's send tick in the window
+            m = local.shape[0] + remote.shape[0]
+            rows, at = np.empty((m, local.shape[1])), np.empty(m, dtype=np.int64)
+            MK.window_rows(local, remote, ORIGIN, start, rows, at)
+        else:
+            rows, at = local, local[:, 2].astype(np.int64) - start
         rec, vis, prow = self.medium.deliver(rows, self._ids, self._hist[:end - start], at, span=(start, end))
         self._file(rec, vis, prow, arrived, by_send_tick=not one_tick, opening=opening)
 

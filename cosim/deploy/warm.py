@@ -7,9 +7,9 @@ a paced run, a process that does it in its first windows starts behind the wall 
 So the warm-up runs what an agent process will run:
 
 * the whole team in process (:func:`cosim.sim.kernel.warm_up`, what ``cosim run`` loads);
-* one window of two ticks through the medium the way a process decides one (the true
-  positions of every send tick of the window, a C-contiguous block), filed by send
-  tick into a ring and opened;
+* one window of two ticks through the medium the way a process decides one (its own
+  beacons and the others' put in order, the true positions of every send tick of the
+  window, a C-contiguous block), filed by send tick into a ring and opened;
 * the wire's decoders.
 """
 
@@ -43,6 +43,7 @@ def _window(cfg: Cfg) -> None:
     """A window of two ticks of every agent's beacons, decided as a process decides it."""
     from cosim.config import build
     from cosim.model.beacon import WIDTH, Col
+    from cosim.net import _medium_kernel as MK
     from cosim.net.transport import DeliveryRing
 
     medium = build.medium(cfg)
@@ -55,6 +56,8 @@ def _window(cfg: Cfg) -> None:
         r[:, Col.SEQ], r[:, Col.TICK], r[:, Col.T_SEND] = t, t, t * dt
         r[:, Col.X:Col.Y + 1] = r[:, Col.TX:Col.TY + 1] = pos
     hist = np.ascontiguousarray(np.repeat(pos[None], span, axis=0))
+    at = np.empty(rows.shape[0], dtype=np.int64)
+    MK.window_rows(rows[:n], rows[n:], int(Col.ORIGIN), 0, np.empty_like(rows), at)  # this process's and the others'
     at = rows[:, Col.TICK].astype(np.int64)
     rec, vis, prow = medium.deliver(rows, np.arange(n, dtype=np.int64), hist, at, span=(0, span))
     ring = DeliveryRing()

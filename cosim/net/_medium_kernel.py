@@ -275,6 +275,49 @@ def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray,
 
 
 @jit
+def open_count(taken: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int:
+    """Rows of the open receivers not taken yet: the sum of ``hi - lo`` where not ``taken``."""
+    n = 0
+    for i in range(taken.size):
+        if not taken[i]:
+            n += hi[i] - lo[i]
+    return n
+
+
+@jit
+def window_rows(local: np.ndarray, remote: np.ndarray, ocol: int, start: int, out: np.ndarray, at: np.ndarray
+                ) -> None:
+    """The beacon rows of ``local`` then ``remote`` into ``out`` sorted by (tick, origin (column
+    ``ocol``), seq), stable (as ``np.lexsort`` of their concatenation), and each one's send tick
+    less ``start`` into ``at``."""
+    n1 = local.shape[0]
+    n = n1 + remote.shape[0]
+    w = local.shape[1]
+    cat = np.empty((n, w))
+    for i in range(n1):
+        for c in range(w):
+            cat[i, c] = local[i, c]
+    for i in range(n - n1):
+        for c in range(w):
+            cat[n1 + i, c] = remote[i, c]
+    key = np.empty(n)
+    for i in range(n):
+        key[i] = cat[i, 1]
+    order = np.argsort(key, kind="mergesort")  # stable sorts by seq, then origin, then tick: lexsort's order
+    for i in range(n):
+        key[i] = cat[order[i], ocol]
+    order = order[np.argsort(key, kind="mergesort")]
+    for i in range(n):
+        key[i] = cat[order[i], 2]
+    order = order[np.argsort(key, kind="mergesort")]
+    for i in range(n):
+        k = order[i]
+        for c in range(w):
+            out[i, c] = cat[k, c]
+        at[i] = np.int64(cat[k, 2]) - start
+
+
+@jit
 def ordered(rows: np.ndarray, tcol: int, ocol: int) -> bool:
     """Whether ``rows`` are in (column ``tcol``, column ``ocol``) order (ties allowed)."""
     for i in range(1, rows.shape[0]):

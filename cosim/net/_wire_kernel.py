@@ -251,12 +251,15 @@ def decode_aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, 
                      rows: np.ndarray, orgs: np.ndarray, tally: np.ndarray, last_seq: np.ndarray,
                      out: np.ndarray) -> int:
     """:func:`aggregate`, then :func:`sort_and_keep` into ``out`` (the rejected sequence
-    numbers added to ``tally``), in one call. Returns how many rows are in ``out``."""
+    numbers added to ``tally``), in one call, ``tally`` zeroed first and its slot 0 the sum of
+    the others at the end (every rejection). Returns how many rows are in ``out``."""
+    tally[:] = 0
     k = aggregate(w, f, nbytes, ip, me, is_proc, proc_of, window, start, end, dt, max_abs, rows, orgs, tally)
-    if k == 0:
-        return 0
-    m = sort_and_keep(rows, orgs, k, last_seq, out)
-    tally[C_SEQ] += k - m
+    m = 0
+    if k:
+        m = sort_and_keep(rows, orgs, k, last_seq, out)
+        tally[C_SEQ] += k - m
+    tally[0] = tally[1:].sum()
     return m
 
 

@@ -357,20 +357,24 @@ class Medium:
                        self.snr is not None, fd, faded, snr0_db, r0, self._report,
                        self.radio.n_agents, ORIGIN, d.arena, d.max_delay, d.tolerance, d.beacon_ticks,
                        rej, out_r, out_t, prow, pb, pr, pd)
-        self._count(counts, rej)
+        self._count(counts, rej, q)
         return out_r[:q], out_t[:q], prow[:q]
 
-    def _count(self, counts: npt.NDArray[np.int64], rej: npt.NDArray[np.int64] | None = None) -> None:
+    def _count(self, counts: npt.NDArray[np.int64], rej: npt.NDArray[np.int64] | None = None,
+               kept: int | None = None) -> None:
         """Add a call's pairs to the counters: ``counts`` by cause (0: delivered), ``rej``
         the delivered ones rejected by the receivers' checks, by code (1 + index in
-        :data:`MK.CHECKS`)."""
+        :data:`MK.CHECKS`); ``kept``: how many delivered pairs passed them, if known (all of
+        them: ``rej`` is not looked at)."""
         c = self.counters
         cl = counts.tolist()
-        c.sent += sum(cl)
-        for code in range(1, len(cl)):
-            if cl[code]:
-                c.lost[CAUSE_NAMES[code]] += cl[code]
-        if rej is not None:
+        sent = sum(cl)
+        c.sent += sent
+        if cl[0] != sent:
+            for code in range(1, len(cl)):
+                if cl[code]:
+                    c.lost[CAUSE_NAMES[code]] += cl[code]
+        if rej is not None and kept != cl[0]:
             rl = rej.tolist()
             for code in range(1, len(rl)):
                 if rl[code]:

@@ -117,8 +117,7 @@ class DeliveryRing:
         return int((self._hi[m] - self._lo[m]).sum())
 
     def open_count(self) -> int:
-        m = ~self._taken
-        return int((self._hi[m] - self._lo[m]).sum())
+        return int(MK.open_count(self._taken, self._lo, self._hi))
 
     def take(self, receiver: int) -> Rows:
         """The beacons visible now to ``receiver``, ordered by (sender, seq); once."""

@@ -425,15 +425,13 @@ class Validator:
         if self._rows_buf.shape[0] < cap:
             self._rows_buf = np.empty((2 * cap, ROW_WIDTH))
             self._orgs_buf = np.empty(2 * cap, dtype=np.int64)
-        rows, orgs = self._rows_buf, self._orgs_buf
         tally = self._tally
-        tally[:] = 0
         ip = self._ip
         ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(start), _clamp(end), 1
         out = np.empty((cap, ROW_WIDTH))
-        m = WK.decode_aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS, rows,
-                                orgs, tally, self.last_seq, out)
-        if tally.any():
+        m = WK.decode_aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS,
+                                self._rows_buf, self._orgs_buf, tally, self.last_seq, out)
+        if tally[0]:
             for code, c in enumerate(tally.tolist()):
                 if code and c:
                     count(rejected, REASONS[code - 1], c)

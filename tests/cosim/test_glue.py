@@ -2,7 +2,9 @@
 order of events as new event objects would; the recorder's columns computed for all
 samples at once equal those computed sample by sample (:func:`snapshot`); the delivery
 ring filed and opened in one step equals add, then open; its grouping by receiver (a
-counting sort) is NumPy's stable argsort."""
+counting sort) is NumPy's stable argsort; a window's rows put in order, an outbox's order
+checked, the ring's open count and the team's beacons due, each compiled, are the NumPy
+they replaced."""
 
 from __future__ import annotations
 
@@ -112,3 +114,62 @@ def test_grouping_by_receiver_is_the_stable_argsort(receivers: list[int]) -> Non
     assert np.array_equal(order, want) and m == groups.size and np.array_equal(ids[:m], groups)
     assert np.array_equal(lo[:m], np.searchsorted(rec[want], groups, "left"))
     assert np.array_equal(hi[:m], np.searchsorted(rec[want], groups, "right"))
+
+
+_key = st.integers(0, 3)
+
+
+@given(st.lists(st.tuples(_key, _key, _key, st.integers(0, 9)), max_size=12),
+       st.lists(st.tuples(_key, _key, _key, st.integers(0, 9)), min_size=1, max_size=12))
+def test_window_rows_is_lexsort_of_the_concatenation(local: list[tuple[int, ...]],
+                                                     remote: list[tuple[int, ...]]) -> None:
+    """A window's own beacons and the others' in (tick, origin, seq) order, ties kept in the
+    order of the concatenation (many ties: few values of each key, another column apart)."""
+    def rows(spec: list[tuple[int, ...]]) -> np.ndarray:
+        r = np.zeros((len(spec), 11))
+        for k, (tick, origin, seq, other) in enumerate(spec):
+            r[k, 2], r[k, 10], r[k, 1], r[k, 4] = tick, origin, seq, other
+        return r
+
+    a, b = rows(local), rows(remote)
+    cat = np.concatenate((a, b))
+    want = cat[np.lexsort((cat[:, 1], cat[:, 10], cat[:, 2]))]
+    out, at = np.empty_like(cat), np.empty(cat.shape[0], dtype=np.int64)
+    MK.window_rows(a, b, 10, 1, out, at)
+    assert np.array_equal(out, want) and np.array_equal(at, want[:, 2].astype(np.int64) - 1)
+
+
+@given(st.lists(st.tuples(st.integers(0, 3), st.integers(0, 3)), max_size=10))
+def test_ordered_is_the_numpy_check(keys: list[tuple[int, int]]) -> None:
+    """Whether an outbox's rows are in (send tick, origin) order: as NumPy said it."""
+    rows = np.zeros((len(keys), 11))
+    for k, (tick, origin) in enumerate(keys):
+        rows[k, 2], rows[k, 10] = tick, origin
+    t, o = rows[:, 2], rows[:, 10]
+    unordered = bool(np.any((t[1:] < t[:-1]) | ((t[1:] == t[:-1]) & (o[1:] < o[:-1]))))
+    assert MK.ordered(rows, 2, 10) is not unordered
+
+
+@given(st.lists(st.tuples(st.booleans(), st.integers(0, 5), st.integers(0, 5)), max_size=10))
+def test_open_count_is_the_numpy_sum(spans: list[tuple[bool, int, int]]) -> None:
+    taken = np.array([s[0] for s in spans], dtype=bool)
+    lo = np.array([min(s[1], s[2]) for s in spans], dtype=np.int64)
+    hi = np.array([max(s[1], s[2]) for s in spans], dtype=np.int64)
+    assert MK.open_count(taken, lo, hi) == int((hi[~taken] - lo[~taken]).sum())
+
+
+@given(st.lists(st.tuples(st.integers(0, 3), st.integers(-1, 3)), min_size=1, max_size=8), st.integers(0, 3))
+def test_team_due_is_the_numpy_mask(members: list[tuple[int, int]], now: int) -> None:
+    """The members that send at a tick (their beacon due, no crash at it), their next beacon
+    advanced by the period: as the NumPy masks chose them."""
+    from cosim.model import tick as K
+
+    nxt = np.array([m[0] for m in members], dtype=np.int64)
+    crash = np.array([m[1] for m in members], dtype=np.int64)
+    due = np.arange(0, len(members), 2, dtype=np.int64)  # every other row is a member
+    want = due[(nxt[due] == now) & (crash[due] != now)]
+    want_next = nxt.copy()
+    want_next[want] += 5
+    out = np.empty(len(members), dtype=np.int64)
+    m = K.team_due(due, nxt, crash, now, 5, out)
+    assert np.array_equal(out[:m], want) and np.array_equal(nxt, want_next)
