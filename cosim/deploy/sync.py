@@ -135,6 +135,7 @@ class WindowTransport(Hosting):
         self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
                                               express=True)
         self._w = 0  # window being run
+        self._ends = self.windows.ends.tolist()  # window w + 1 is ticks [_ends[w], _ends[w + 1])
         self._start, self._end = self.windows.span(0) if len(self.windows) else (0, 0)
         # true positions of the hosted agents at each send tick of the window being run
         self._hist = np.zeros((max(self.windows.longest, 1), 0, 2))
@@ -318,7 +319,7 @@ class WindowTransport(Hosting):
             self.stats.extra.update(st)  # unpaced_rtf, slow
         self._w = w + 1
         if self._w < len(self.windows):
-            self._start, self._end = self.windows.span(self._w)
+            self._start, self._end = self._ends[w], self._ends[w + 1]
         if not replaying and (last or time.perf_counter() - self._last_status > 1.0):
             self._status(tick, heartbeat=True)
 

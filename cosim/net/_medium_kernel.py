@@ -329,11 +329,12 @@ def ordered(rows: np.ndarray, tcol: int, ocol: int) -> bool:
 
 @jit
 def take_spans(ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, taken: np.ndarray,
-               receivers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               receivers: np.ndarray, out_lo: np.ndarray, out_hi: np.ndarray) -> None:
     """Per receiver of ``receivers`` (ascending), the span ``lo:hi`` of the open receivers
-    ``ids`` (ascending) it has and has not taken yet (marked taken now); ``0:0`` if none."""
-    out_lo = np.zeros(receivers.shape[0], dtype=np.int64)
-    out_hi = np.zeros(receivers.shape[0], dtype=np.int64)
+    ``ids`` (ascending) it has and has not taken yet (marked taken now), into ``out_lo``,
+    ``out_hi``; ``0:0`` if none."""
+    out_lo[:] = 0
+    out_hi[:] = 0
     i = 0
     for q in range(receivers.shape[0]):
         r = receivers[q]
@@ -343,7 +344,6 @@ def take_spans(ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, taken: np.ndarra
             taken[i] = True
             out_lo[q] = lo[i]
             out_hi[q] = hi[i]
-    return out_lo, out_hi
 
 
 @jit

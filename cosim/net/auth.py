@@ -32,6 +32,7 @@ import os
 import secrets
 import stat
 from pathlib import Path
+from typing import Any
 
 TAG_SIZE = 16  #: bytes of the tag at the end of every message
 SECRET_BYTES = 32  #: bytes of a fresh secret
@@ -147,7 +148,9 @@ class Channel:
     __slots__ = ("_mac", "key_expr")
 
     def __init__(self, key: bytes, domain: bytes, key_expr: str | None = None) -> None:
-        self._mac = hmac.new(key, domain, hashlib.sha256)  # copied per message: the domain is hashed once
+        mac = hmac.new(key, domain, hashlib.sha256)  # copied per message: the domain is hashed once
+        # CPython's HMAC wraps OpenSSL's (the same copy, update, digest), whose methods skip its Python layer
+        self._mac: Any = getattr(mac, "_hmac", None) or mac
         self.key_expr = key_expr
 
     def tag(self, body: bytes) -> bytes:

@@ -131,7 +131,8 @@ class DeliveryRing:
                   ) -> tuple[Rows, npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """:meth:`take` for each of ``receivers`` (ascending) at once: the open rows and,
         per receiver, the span ``lo:hi`` of its own (empty if none)."""
-        lo, hi = MK.take_spans(self._ids, self._lo, self._hi, self._taken, receivers)
+        lo, hi = np.empty((2, receivers.size), dtype=np.int64)
+        MK.take_spans(self._ids, self._lo, self._hi, self._taken, receivers, lo, hi)
         return self._rows, lo, hi
 
     def __len__(self) -> int:
