@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.model.beacon import NF, ORIGIN, WIDTH
+from cosim.net import _wire_kernel as WK
 from cosim.net import zsession
 from cosim.net.auth import TAG_SIZE
 
@@ -152,8 +153,6 @@ def encode_entries(rows: npt.NDArray[np.float64], run: int) -> bytes:
     """Beacon rows (:class:`cosim.model.beacon.Col`) as consecutive batch entries
     (:func:`encode_entry` of each, the origin from the row's origin column), in one
     compiled pass."""
-    from cosim.net import _wire_kernel as WK
-
     buf = np.empty(rows.shape[0] * ENTRY_SIZE // 4, dtype="<u4")
     WK.encode_entries(np.ascontiguousarray(rows, dtype=np.float64), MAGIC | VERSION << 16 | KIND_BEACON << 24,
                       run & _MAX_U32, run >> 32, ORIGIN, buf, buf.view("<f8"))
@@ -348,8 +347,6 @@ class Validator:
         return counters.rejected if self.semantic else counters.foreign
 
     def __post_init__(self) -> None:
-        from cosim.net import _wire_kernel as WK
-
         self.last_seq = np.full(self.n_agents, -1, dtype=np.int64)
         ip = np.zeros(WK.PN, dtype=np.int64)
         ip[WK.P_N], ip[WK.P_RUN], ip[WK.P_MAXLIFE] = self.n_agents, np.uint64(self.run).view(np.int64), MAX_LIFE
@@ -372,8 +369,6 @@ class Validator:
         theirs; then ``owner`` (per record, the process it came from) and
         ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
         in ``[tick_lo, tick_hi)``. Compiled (:mod:`cosim.net._wire_kernel`)."""
-        from cosim.net import _wire_kernel as WK
-
         entries = origin is None
         size = ENTRY_SIZE if entries else BEACON.size
         if short(buf, offset, n, size, rejected):
@@ -413,8 +408,6 @@ class Validator:
         process ``me``, as rows sorted by (tick, origin, seq), in one compiled pass
         (the checks of :func:`aggregate_header`, :func:`aggregate_parts` and :meth:`records`).
         ``is_proc``: by id, whether it is a process of the run."""
-        from cosim.net import _wire_kernel as WK
-
         n = len(buf)
         if n % 8:
             count(rejected, "length")
