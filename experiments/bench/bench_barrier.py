@@ -23,7 +23,9 @@ Two layouts, both loopback only with multicast scouting off and every endpoint e
 Steps per second are over ``--steps`` timed steps after ``--warmup`` untimed ones
 (the slowest process's time: they end within one step of each other); RTF is that
 rate times a 1 ms step (the rate at which a 1 ms window would run against the wall
-clock). The load average is printed with each figure. ``barrier()`` runs one
+clock). With each figure the CPU time per step and process (every thread of the process,
+zenoh's included, and its main thread alone, mean over the processes): zenoh's own cost of
+one put and one wake-up per step. The load average is printed with each figure. ``barrier()`` runs one
 measurement from another benchmark (``import bench_barrier`` from this folder).
 
     python experiments/bench/bench_barrier.py                     # router, N = 2, 5, 10

@@ -1,8 +1,9 @@
 """Where a deployment's CPU goes: per agent process per tick, and the coordinator per window (prints figures).
 
 Runs ``cosim deploy`` of the paper's scenario (``radio.latency_ms = W`` for a W ms
-window) and prints, per agent process, its CPU time (all threads, and the
-simulation's thread alone) per tick, and the coordinator's CPU time per window;
+window) and prints, per agent process, its CPU time (all threads, the simulation's
+thread alone, and each other thread by name: zenoh's) per tick, and the coordinator's
+CPU time per window;
 then the totals per simulated second. Wall-clock figures depend on the machine's
 load (printed); CPU figures much less.
 
