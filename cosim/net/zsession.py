@@ -311,6 +311,8 @@ def drain(q: queue.SimpleQueue[Item], handle: Callable[[Item], None], limit: int
     """Hand every item already in ``q`` to ``handle`` (no waiting); returns how many."""
     k = 0
     while k < limit:
+        if q.empty():  # most often: no exception raised and caught to learn it
+            return k
         try:
             item = q.get_nowait()
         except queue.Empty:
