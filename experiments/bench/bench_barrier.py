@@ -55,6 +55,7 @@ except ImportError:  # before the move into sub-packages
     from cosim import zsession  # type: ignore[no-redef]
 
 MODES = ("router", "peer")
+HANDLERS = ("callback", "fifo")
 ZROUTER = Path(__file__).resolve().parents[1] / "deploy" / "zrouter.py"
 MSG = struct.Struct("<iiq")  # sender, heard from everyone (0/1), step (-1: a hello of the start)
 
@@ -92,15 +93,17 @@ class BarrierResult:
 
 
 def barrier(n: int, steps: int = 3000, *, mode: str = "router", warmup: int = 300, payload: int = 16,
-            timeout_s: float = 120.0) -> BarrierResult:
+            timeout_s: float = 120.0, handler: str = "callback") -> BarrierResult:
     """Run the barrier of ``n`` processes (``n >= 2``) for ``warmup`` + ``steps`` steps
-    of ``payload``-byte messages (at least 16) in ``mode`` (router or peer); every
-    process it starts is gone when it returns. ``RuntimeError`` if a process fails or
-    the whole run takes longer than ``timeout_s`` (s)."""
-    if n < 2 or steps < 1 or warmup < 0 or payload < MSG.size or mode not in MODES:
+    of ``payload``-byte messages (at least 16) in ``mode`` (router or peer), each process
+    taking them with ``handler`` (``callback``: cosim's, a zenoh callback that hands them
+    to a queue; ``fifo``: a zenoh FIFO channel the main thread reads, no Python on
+    zenoh's receive thread); every process it starts is gone when it returns.
+    ``RuntimeError`` if a process fails or the whole run takes longer than ``timeout_s`` (s)."""
+    if n < 2 or steps < 1 or warmup < 0 or payload < MSG.size or mode not in MODES or handler not in HANDLERS:
         raise ValueError(f"barrier needs n >= 2, steps >= 1, warmup >= 0, payload >= {MSG.size}, "
-                         f"mode in {MODES}; got n={n}, steps={steps}, warmup={warmup}, payload={payload}, "
-                         f"mode={mode!r}")
+                         f"mode in {MODES}, handler in {HANDLERS}; got n={n}, steps={steps}, warmup={warmup}, "
+                         f"payload={payload}, mode={mode!r}, handler={handler!r}")
     root = f"bench/barrier/{uuid.uuid4().hex[:12]}"
     env = {**os.environ}
     env.setdefault("ZENOH_RUNTIME", zsession.RUNTIME_ENV)
@@ -122,7 +125,7 @@ def barrier(n: int, steps: int = 3000, *, mode: str = "router", warmup: int = 30
             for i in range(n):
                 argv = [sys.executable, __file__, "worker", "--id", str(i), "--n", str(n), "--root", root,
                         "--steps", str(steps), "--warmup", str(warmup), "--payload", str(payload),
-                        "--timeout", str(timeout_s), *sessions[i]]
+                        "--timeout", str(timeout_s), "--handler", handler, *sessions[i]]
                 p = _spawn(argv, Path(tmp) / f"worker-{i}.log", env)
                 procs.append(p)
                 workers.append(p)
@@ -186,13 +189,18 @@ def _worker(argv: list[str]) -> int:
     p.add_argument("--warmup", type=int, required=True)
     p.add_argument("--payload", type=int, required=True)
     p.add_argument("--timeout", type=float, required=True)
+    p.add_argument("--handler", choices=HANDLERS, required=True)
     zsession.add_zenoh_arguments(p, mode="peer", listen=False, connect=False)
     args = p.parse_args(argv)
-    q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+    q: Any = queue.SimpleQueue()
     import zenoh
 
     with zsession.open_session(zsession.spec_from_args(args)) as z:
-        sub = z.declare_subscriber(f"{args.root}/*", zsession.queue_handler(q, "step"))
+        if args.handler == "fifo":
+            sub = z.declare_subscriber(f"{args.root}/*", zenoh.handlers.FifoChannel(1 << 12))
+            q = _Fifo(sub)
+        else:
+            sub = z.declare_subscriber(f"{args.root}/*", zsession.queue_handler(q, "step"))
         pub = z.declare_publisher(f"{args.root}/{args.id}", congestion_control=zenoh.CongestionControl.BLOCK,
                                   express=True)
         try:
@@ -204,7 +212,26 @@ def _worker(argv: list[str]) -> int:
     return 0
 
 
-def _run(args: argparse.Namespace, q: queue.SimpleQueue[zsession.Item], pub: Any) -> tuple[float, float, float]:
+class _Fifo:
+    """A FIFO channel's subscriber read as the queue is: polled for short waits (the start),
+    blocking (zenoh's ``recv``, the GIL released) for the steps."""
+
+    def __init__(self, sub: Any) -> None:
+        self.sub = sub
+
+    def get(self, timeout: float) -> zsession.Item:
+        if timeout < 0.5:
+            until = time.monotonic() + timeout
+            while (sample := self.sub.try_recv()) is None:
+                if time.monotonic() > until:
+                    raise queue.Empty
+                time.sleep(0.001)
+        else:
+            sample = self.sub.recv()
+        return "step", str(sample.key_expr), sample.payload.to_bytes(), time.perf_counter()
+
+
+def _run(args: argparse.Namespace, q: Any, pub: Any) -> tuple[float, float, float]:
     """The start (a handshake), then the steps; the wall time of the timed ones, and their
     CPU time (all threads of the process, and its main thread alone), s.
 
@@ -275,6 +302,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=3000, help="timed steps (default 3000)")
     p.add_argument("--warmup", type=int, default=300, help="untimed steps first (default 300)")
     p.add_argument("--payload", type=int, default=16, help="message size, bytes (default 16)")
+    p.add_argument("--handler", default="callback", choices=(*HANDLERS, "both"),
+                   help="how a process takes the messages: callback (cosim's: a zenoh callback hands them to a "
+                        "queue), fifo (a zenoh FIFO channel read by the main thread), both (default callback)")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = p.parse_args(argv)
     try:
@@ -285,21 +315,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bench_barrier: {args.steps} steps after {args.warmup}, {args.payload}-byte messages, "
           f"{os.cpu_count()} cores, python {sys.version.split()[0]}, ZENOH_RUNTIME "
           f"{os.environ.get('ZENOH_RUNTIME', zsession.RUNTIME_ENV)}", flush=True)
+    handlers = HANDLERS if args.handler == "both" else (args.handler,)
     rows = []
-    for mode in modes:
-        for n in counts:
-            before = _uptime()
-            try:
-                r = barrier(n, args.steps, mode=mode, warmup=args.warmup, payload=args.payload)
-            except (ValueError, RuntimeError) as e:
-                print(f"bench_barrier: {e}", file=sys.stderr)
-                return 2 if isinstance(e, ValueError) else 3
-            print(f"{mode:<6} N={n:<3} {r.steps_per_s:9.0f} steps/s  RTF(1 ms) {r.rtf_1ms:6.3f}  "
-                  f"wall {r.wall_s:6.2f} s  CPU {1e6 * r.cpu_per_step_s:5.0f} us per step and process "
-                  f"(main thread {1e6 * r.main_cpu_per_step_s:4.0f})   before: {before}", flush=True)
-            rows.append({**asdict(r), "steps_per_s": r.steps_per_s, "rtf_1ms": r.rtf_1ms,
-                         "cpu_per_step_s": r.cpu_per_step_s, "main_cpu_per_step_s": r.main_cpu_per_step_s,
-                         "uptime_before": before})
+    for mode, n, handler in ((m, k, h) for m in modes for k in counts for h in handlers):
+        before = _uptime()
+        try:
+            r = barrier(n, args.steps, mode=mode, warmup=args.warmup, payload=args.payload, handler=handler)
+        except (ValueError, RuntimeError) as e:
+            print(f"bench_barrier: {e}", file=sys.stderr)
+            return 2 if isinstance(e, ValueError) else 3
+        print(f"{mode:<6} N={n:<3} {handler:<8} {r.steps_per_s:9.0f} steps/s  RTF(1 ms) {r.rtf_1ms:6.3f}  "
+              f"wall {r.wall_s:6.2f} s  CPU {1e6 * r.cpu_per_step_s:5.0f} us per step and process "
+              f"(main thread {1e6 * r.main_cpu_per_step_s:4.0f})   before: {before}", flush=True)
+        rows.append({**asdict(r), "handler": handler, "steps_per_s": r.steps_per_s, "rtf_1ms": r.rtf_1ms,
+                     "cpu_per_step_s": r.cpu_per_step_s, "main_cpu_per_step_s": r.main_cpu_per_step_s,
+                     "uptime_before": before})
     print(f"after: {_uptime()}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
