@@ -21,7 +21,6 @@ import os
 import queue
 import secrets
 import socket
-import threading
 import time
 import tomllib
 from collections.abc import Callable, Sequence
@@ -30,10 +29,13 @@ from typing import Any, cast
 from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.control import ControlReader, coordinator_gone
+from cosim.deploy.cputime import threads_cpu
 from cosim.deploy.early import EarlyBatches
+from cosim.deploy.inbox import Inbox
 from cosim.deploy.peers import Peers, batch_channels
+from cosim.deploy.plan import WindowPlan
 from cosim.deploy.schedule import WindowSchedule
-from cosim.deploy.sync import WindowPlan, WindowTransport
+from cosim.deploy.sync import WindowTransport
 from cosim.net import auth, wire, zsession
 
 Log = Callable[[str], None]
@@ -61,7 +63,10 @@ class AgentProcess:
         self.spec = dataclasses.replace(spec, connect_timeout_s=startup_timeout_s)
         self.startup_timeout_s = startup_timeout_s
         self.log = log
-        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        #: what it reads: its Inbox once the session is open (the others' batches from a FIFO channel, the rest
+        #: through callbacks into ``_cb``)
+        self.q: zsession.ItemQueue = queue.SimpleQueue()
+        self._cb: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         self.transport: WindowTransport | None = None
         #: this process's random id, in every message it sends and bound to its batches' tags: the
         #: coordinator admits one instance per process id (a second one claiming the agents is rejected)
@@ -102,19 +107,20 @@ class AgentProcess:
             self._z = z
             import zenoh
 
+            # before the hello: a new life must not miss a batch the others send once it is admitted
+            inbox = Inbox(z, self.keys, self.proc)
+            self.q, self._cb = inbox, inbox.callbacks
             subs = [
-                z.declare_subscriber(self.keys.ctl, zsession.queue_handler(self.q, "ctl")),
-                # before the hello: a new life must not miss a batch the others send once it is admitted
-                z.declare_subscriber(self.keys.win("*"), zsession.queue_handler(self.q, "win"),
-                                     allowed_origin=zenoh.Locality.REMOTE),
-                z.declare_subscriber(self.keys.status("coordinator"), zsession.queue_handler(self.q, "coord")),
+                z.declare_subscriber(self.keys.ctl, zsession.queue_handler(self._cb, "ctl")),
+                z.declare_subscriber(self.keys.status("coordinator"), zsession.queue_handler(self._cb, "coord")),
                 # the others' warm-up puts (cosim.deploy.sync.warm_path): a route to take them, never read
                 z.declare_subscriber(self.keys.warm("*"), _drop, allowed_origin=zenoh.Locality.REMOTE),
                 z.liveliness().declare_subscriber(self.keys.alive("coordinator"),
-                                                  zsession.liveliness_handler(self.q, "live"), history=True),
+                                                  zsession.liveliness_handler(self._cb, "live"), history=True),
             ]
             if self.life:
-                subs.append(z.declare_subscriber(self.keys.replay(self.proc), zsession.queue_handler(self.q, "replay")))
+                subs.append(z.declare_subscriber(self.keys.replay(self.proc),
+                                                 zsession.queue_handler(self._cb, "replay")))
             who = f"proc/{self.proc}" + (f"/{self.life}" if self.life else "")
             token = z.liveliness().declare_token(self.keys.alive(who))
             self._hello = z.declare_publisher(self.keys.hello(self.proc))
@@ -130,6 +136,7 @@ class AgentProcess:
                 for s in [*subs, *self._declared]:
                     s.undeclare()
                 self._hello.undeclare()
+                inbox.close()
 
     def _tr(self) -> WindowTransport:
         if self.transport is None:  # pragma: no cover - built before the clock starts
@@ -359,7 +366,7 @@ class AgentProcess:
             link.slot, a.forward = a, link.publish
             link.pub = self._z.declare_publisher(link.inbox)
             tr.external[link.key] = link
-            self._declared += [link.pub, self._z.declare_subscriber(link.key, zsession.queue_handler(self.q, "ext"))]
+            self._declared += [link.pub, self._z.declare_subscriber(link.key, zsession.queue_handler(self._cb, "ext"))]
             self.log(f"process {self.proc}: external agent {a.id}: beacons on {link.key}, inbox on {link.inbox}")
 
     def _plan(self, start: dict[str, Any], procs: dict[int, list[int]]) -> WindowPlan:
@@ -483,31 +490,6 @@ class AgentProcess:
                  f"({'complete' if sim.complete else 'stopped'}), {tr.stats.windows} windows, "
                  f"waited {tr.stats.wait_s:.2f} s of {wall:.2f} s")
         return 0 if sim.complete else 1
-
-
-def threads_cpu() -> dict[str, float]:
-    """CPU time (user and system) of this process's threads but the calling one, s, summed by
-    thread name (zenoh's: ``rx-0``, ``tx-0``, ...), as Linux counts them (``/proc/self/task``, in
-    clock ticks of 10 ms); empty where there is no such folder."""
-    me = str(threading.get_native_id())
-    tick = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
-    out: dict[str, float] = {}
-    try:
-        tasks = os.listdir("/proc/self/task")
-    except OSError:
-        return out
-    for tid in tasks:
-        if tid == me:
-            continue
-        try:
-            with open(f"/proc/self/task/{tid}/stat") as f:
-                stat = f.read()
-        except OSError:  # the thread ended meanwhile
-            continue
-        name = stat[stat.index("(") + 1:stat.rindex(")")]
-        fields = stat[stat.rindex(")") + 2:].split()
-        out[name] = out.get(name, 0.0) + (int(fields[11]) + int(fields[12])) / tick  # utime, stime
-    return out
 
 
 def _block() -> Any:

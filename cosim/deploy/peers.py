@@ -1,8 +1,9 @@
 """The other agent processes' batches, as one agent process gathers them, window by window.
 
 Every agent process publishes its batch of window ``w`` (every beacon its agents sent
-in it, one put) on ``cosim/<run>/win/<p>`` and subscribes to the others' (one
-subscriber on ``cosim/<run>/win/*``, remote publications only); it decides window
+in it, one put, to the other sessions only) on ``cosim/<run>/win/<p>`` and takes the
+others' from a zenoh FIFO channel on ``cosim/<run>/win/**`` (:mod:`cosim.deploy.inbox`);
+it decides window
 ``w`` as soon as it holds the batch of ``w`` of every process *expected* to send
 one: every live process of the run but itself and those down after a crash fault
 (from the window after the one of the crash to the one before the restart).

@@ -34,7 +34,6 @@ import queue
 import signal
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -44,8 +43,8 @@ from cosim.deploy import protocol as P
 from cosim.deploy.control import ControlReader, coordinator_gone
 from cosim.deploy.external import ExternalLink
 from cosim.deploy.peers import Peers
+from cosim.deploy.plan import SyncStats, WindowPlan
 from cosim.deploy.realtime import WARM_MARGIN_S, WindowPacer, warm_path
-from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
 from cosim.net import _medium_kernel as MK
 from cosim.net import auth, wire, zsession
@@ -54,48 +53,6 @@ from cosim.net.transport import Hosting, Outbox, Rows
 from cosim.sim.pacing import SPIN_S
 
 HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
-
-
-@dataclass
-class SyncStats:
-    """Where an agent process's wall time goes, and real-time misses."""
-
-    windows: int = 0
-    wait_s: float = 0.0  #: blocked at boundaries waiting for the other processes' batches, s
-    decide_s: float = 0.0  #: decoding, validating and deciding fates, s
-    pace_s: float = 0.0  #: sleeping to follow the wall clock (real time), s
-    missed_ticks: int = 0  #: ticks that started after their real-time deadline
-    late: int = 0  #: delivered pairs whose batch arrived after their visible tick's deadline
-    max_lag_s: float = 0.0  #: largest lag behind the wall clock, s
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"windows": self.windows, "wait_s": self.wait_s, "decide_s": self.decide_s,
-                "pace_s": self.pace_s, "missed_ticks": self.missed_ticks, "late": self.late,
-                "max_lag_s": self.max_lag_s, **self.extra}
-
-
-@dataclass
-class WindowPlan:
-    """What the coordinator's start message fixes for this process."""
-
-    proc: int
-    procs: dict[int, list[int]]  #: every process's agents
-    window_ticks: int  #: the longest window, ticks
-    total_ticks: int
-    timeout_s: float
-    status_ticks: int
-    realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)
-    die_after: int | None = None  #: crash fault: once this window is through, the process dies
-    resume_window: int = 0  #: a new life after a crash: windows before this one are replayed from the log
-    #: the windows (none given: of ``window_ticks`` each)
-    schedule: WindowSchedule = field(default_factory=lambda: WindowSchedule(np.zeros(0, dtype=np.int64)))
-    #: crashing processes: (the window after which each dies, the one its new life runs live from)
-    down: dict[int, tuple[int, int]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if not len(self.schedule):
-            self.schedule = WindowSchedule.uniform(self.total_ticks, self.window_ticks)
 
 
 class WindowTransport(Hosting):
@@ -109,7 +66,7 @@ class WindowTransport(Hosting):
     hosts_external = True  #: it can host an external agent's slot (:mod:`cosim.deploy.external`)
 
     def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: WindowPlan,
-                 q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float, *,
+                 q: zsession.ItemQueue, n_agents: int, dt: float, *,
                  batch_ch: auth.Channel, peers: Peers, ctl: ControlReader, coord_ch: auth.Channel | None = None,
                  on_status: Callable[[int], None] | None = None) -> None:
         super().__init__(medium)
@@ -132,8 +89,9 @@ class WindowTransport(Hosting):
         self.stats = SyncStats()
         self.on_status = on_status
         self._batch_ch, self._ctl, self._coord_ch = batch_ch, ctl, coord_ch
+        # to the others alone: this process's own channel of batches (cosim.deploy.inbox) holds theirs only
         self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
-                                              express=True)
+                                              express=True, allowed_destination=zenoh.Locality.REMOTE)
         self._w = 0  # window being run
         self._ends = self.windows.ends.tolist()  # window w + 1 is ticks [_ends[w], _ends[w + 1])
         self._start, self._end = self.windows.span(0) if len(self.windows) else (0, 0)

@@ -22,7 +22,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from time import monotonic, perf_counter
-from typing import Any
+from typing import Any, Protocol
 
 from cosim.config.errors import ConfigError
 
@@ -183,6 +183,17 @@ def open_session(spec: SessionSpec) -> Any:
 Item = tuple[str, str, bytes, float]  # (tag, key expression, payload, time.perf_counter() at arrival)
 
 
+class ItemQueue(Protocol):
+    """What reads items: a :class:`queue.SimpleQueue` of them, or an agent process's
+    :class:`cosim.deploy.inbox.Inbox`."""
+
+    def get(self, *, timeout: float | None = None) -> Item: ...
+
+    def get_nowait(self) -> Item: ...
+
+    def empty(self) -> bool: ...
+
+
 def queue_handler(q: queue.SimpleQueue[Item], tag: str) -> Any:
     """A subscriber handler that only hands ``(tag, key, payload bytes, arrival)`` to ``q``.
 
@@ -307,7 +318,7 @@ def check_run_id(run_id: str, name: str = "run id") -> None:
         raise ConfigError(f"{name} must be 1 to 64 letters, digits, '-', '_' or '.', got {run_id!r}")
 
 
-def drain(q: queue.SimpleQueue[Item], handle: Callable[[Item], None], limit: int = 1 << 30) -> int:
+def drain(q: ItemQueue, handle: Callable[[Item], None], limit: int = 1 << 30) -> int:
     """Hand every item already in ``q`` to ``handle`` (no waiting); returns how many."""
     k = 0
     while k < limit:
