@@ -106,7 +106,8 @@ class Garbage(Outsider):
 
 
 def test_garbage_in_the_key_space_changes_nothing_but_the_rejection_counters(tmp_path: Path) -> None:
-    cfg = config.resolve({}, ["sim.duration=0.3", "deploy.timeout_s=20"])
+    # long enough for the outsider's rounds (one every 20 ms of wall time) at a deployment's RTF of 5
+    cfg = config.resolve({}, ["sim.duration=1.0", "deploy.timeout_s=20"])
     dep = Deployment(cfg, 2, log_dir=tmp_path / "logs")
     with dep:
         g = Garbage(dep.endpoint, dep.run_id, [a[0] for a in dep.assignment], dep.n).start()
