@@ -29,9 +29,8 @@ from cosim.config import build
 from cosim.deploy.control import ControlReader
 from cosim.deploy.peers import Peers
 from cosim.deploy.placement import blocks
-from cosim.deploy.plan import WindowPlan
 from cosim.deploy.schedule import WindowSchedule
-from cosim.deploy.sync import WindowTransport
+from cosim.deploy.sync import WindowPlan, WindowTransport
 from cosim.net import auth, wire, zsession
 from cosim.sim.kernel import Simulation
 
