@@ -79,39 +79,40 @@ class Inbox:
             return None
         return "win", key, sample.payload.to_bytes(), time.perf_counter()
 
-    def get_nowait(self) -> zsession.Item:
-        """The next item there is (what the callbacks handed over first), or :class:`queue.Empty`."""
+    def _take(self) -> zsession.Item | None:
+        """The next item there is (what the callbacks handed over first), or None."""
         if self._next is not None:
             item, self._next = self._next, None
             return item
-        try:
+        if not self._side.empty():  # this thread alone takes from it
             return self._side.get_nowait()
-        except queue.Empty:
-            pass
         while (sample := self._sub.try_recv()) is not None:
             got = self._batch(sample)
             if got is not None:
                 return got
-        raise queue.Empty
+        return None
+
+    def get_nowait(self) -> zsession.Item:
+        """The next item there is, or :class:`queue.Empty`."""
+        item = self._take()
+        if item is None:
+            raise queue.Empty
+        return item
 
     def empty(self) -> bool:
         """Whether no item is there now."""
         if self._next is None:
-            try:
-                self._next = self.get_nowait()
-            except queue.Empty:
-                return True
-        return False
+            self._next = self._take()
+        return self._next is None
 
     def get(self, timeout: float | None = None) -> zsession.Item:
         """The next item, waiting for one at most ``timeout`` s (and up to :data:`WAKE_S`
         more; None: for ever), else :class:`queue.Empty`."""
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
-            try:
-                return self.get_nowait()
-            except queue.Empty:
-                pass
+            item = self._take()
+            if item is not None:
+                return item
             if deadline is not None and time.monotonic() >= deadline:
                 raise queue.Empty
             got = self._batch(self._sub.recv())  # a batch, or the waker's put: the GIL released meanwhile
