@@ -29,10 +29,13 @@ from typing import Any, cast
 from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.control import ControlReader, coordinator_gone
+from cosim.deploy.cputime import threads_cpu
 from cosim.deploy.early import EarlyBatches
+from cosim.deploy.inbox import Inbox
 from cosim.deploy.peers import Peers, batch_channels
+from cosim.deploy.plan import WindowPlan
 from cosim.deploy.schedule import WindowSchedule
-from cosim.deploy.sync import WindowPlan, WindowTransport
+from cosim.deploy.sync import WindowTransport
 from cosim.net import auth, wire, zsession
 
 Log = Callable[[str], None]
@@ -60,7 +63,10 @@ class AgentProcess:
         self.spec = dataclasses.replace(spec, connect_timeout_s=startup_timeout_s)
         self.startup_timeout_s = startup_timeout_s
         self.log = log
-        self.q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+        #: what it reads: its Inbox once the session is open (the others' batches from a FIFO channel, the rest
+        #: through callbacks into ``_cb``)
+        self.q: zsession.ItemQueue = queue.SimpleQueue()
+        self._cb: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         self.transport: WindowTransport | None = None
         #: this process's random id, in every message it sends and bound to its batches' tags: the
         #: coordinator admits one instance per process id (a second one claiming the agents is rejected)
@@ -101,19 +107,20 @@ class AgentProcess:
             self._z = z
             import zenoh
 
+            # before the hello: a new life must not miss a batch the others send once it is admitted
+            inbox = Inbox(z, self.keys, self.proc)
+            self.q, self._cb = inbox, inbox.callbacks
             subs = [
-                z.declare_subscriber(self.keys.ctl, zsession.queue_handler(self.q, "ctl")),
-                # before the hello: a new life must not miss a batch the others send once it is admitted
-                z.declare_subscriber(self.keys.win("*"), zsession.queue_handler(self.q, "win"),
-                                     allowed_origin=zenoh.Locality.REMOTE),
-                z.declare_subscriber(self.keys.status("coordinator"), zsession.queue_handler(self.q, "coord")),
+                z.declare_subscriber(self.keys.ctl, zsession.queue_handler(self._cb, "ctl")),
+                z.declare_subscriber(self.keys.status("coordinator"), zsession.queue_handler(self._cb, "coord")),
                 # the others' warm-up puts (cosim.deploy.sync.warm_path): a route to take them, never read
                 z.declare_subscriber(self.keys.warm("*"), _drop, allowed_origin=zenoh.Locality.REMOTE),
                 z.liveliness().declare_subscriber(self.keys.alive("coordinator"),
-                                                  zsession.liveliness_handler(self.q, "live"), history=True),
+                                                  zsession.liveliness_handler(self._cb, "live"), history=True),
             ]
             if self.life:
-                subs.append(z.declare_subscriber(self.keys.replay(self.proc), zsession.queue_handler(self.q, "replay")))
+                subs.append(z.declare_subscriber(self.keys.replay(self.proc),
+                                                 zsession.queue_handler(self._cb, "replay")))
             who = f"proc/{self.proc}" + (f"/{self.life}" if self.life else "")
             token = z.liveliness().declare_token(self.keys.alive(who))
             self._hello = z.declare_publisher(self.keys.hello(self.proc))
@@ -129,6 +136,7 @@ class AgentProcess:
                 for s in [*subs, *self._declared]:
                     s.undeclare()
                 self._hello.undeclare()
+                inbox.close()
 
     def _tr(self) -> WindowTransport:
         if self.transport is None:  # pragma: no cover - built before the clock starts
@@ -158,6 +166,7 @@ class AgentProcess:
                  f"its start (CPU {time.process_time():.2f} s)"
                  + (f", linked to {direct} zenoh peer(s) directly" if direct else ""))
         t_start = time.perf_counter()
+        threads0 = threads_cpu()
         cpu0, main0 = time.process_time(), time.thread_time()
         try:
             res = sim.run(metrics=False)  # the coordinator summarizes the merged run
@@ -170,6 +179,8 @@ class AgentProcess:
         wall = time.perf_counter() - t_start
         tr.stats.extra["cpu_s"] = time.process_time() - cpu0  # every thread of the process
         tr.stats.extra["main_cpu_s"] = time.thread_time() - main0  # the simulation's thread alone
+        for name, cpu in threads_cpu().items():  # and each other thread's (zenoh's), by name
+            tr.stats.extra[f"thread_cpu_s:{name}"] = cpu - threads0.get(name, 0.0)
         if tr.external:  # the sync section holds numbers alone: the summary carries these
             res.summary["external"] = {str(k.agent): k.summary() for k in tr.external.values()}
         self._status(int(sim.env.now))  # the last one, with the counters of the results (a stop sends none)
@@ -355,7 +366,7 @@ class AgentProcess:
             link.slot, a.forward = a, link.publish
             link.pub = self._z.declare_publisher(link.inbox)
             tr.external[link.key] = link
-            self._declared += [link.pub, self._z.declare_subscriber(link.key, zsession.queue_handler(self.q, "ext"))]
+            self._declared += [link.pub, self._z.declare_subscriber(link.key, zsession.queue_handler(self._cb, "ext"))]
             self.log(f"process {self.proc}: external agent {a.id}: beacons on {link.key}, inbox on {link.inbox}")
 
     def _plan(self, start: dict[str, Any], procs: dict[int, list[int]]) -> WindowPlan:

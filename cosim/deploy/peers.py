@@ -1,8 +1,9 @@
 """The other agent processes' batches, as one agent process gathers them, window by window.
 
 Every agent process publishes its batch of window ``w`` (every beacon its agents sent
-in it, one put) on ``cosim/<run>/win/<p>`` and subscribes to the others' (one
-subscriber on ``cosim/<run>/win/*``, remote publications only); it decides window
+in it, one put, to the other sessions only) on ``cosim/<run>/win/<p>`` and takes the
+others' from a zenoh FIFO channel on ``cosim/<run>/win/**`` (:mod:`cosim.deploy.inbox`);
+it decides window
 ``w`` as soon as it holds the batch of ``w`` of every process *expected* to send
 one: every live process of the run but itself and those down after a crash fault
 (from the window after the one of the crash to the one before the restart).
@@ -50,6 +51,7 @@ class Peers:
         self.auth = a
         self.run = wire.run_hash(keys.run_id)
         self.schedule = schedule
+        self._ends = [0, *schedule.ends.tolist()]  # window w is ticks [_ends[w], _ends[w + 1])
         self.rejected = rejected
         self.live = set(instances)  #: the processes not lost
         self.down = dict(down)
@@ -128,8 +130,8 @@ class Peers:
             return None
         w = head.window
         got = self._got.get(w)
-        if (at >= 0 and not at <= w <= at + 1) or w >= len(self.schedule) \
-                or (head.start_tick, head.end_tick) != self.schedule.span(w) or (got is not None and p in got):
+        if (at >= 0 and not at <= w <= at + 1) or w >= len(self._ends) - 1 or head.start_tick != self._ends[w] \
+                or head.end_tick != self._ends[w + 1] or (got is not None and p in got):
             if payload != self._last.get(p):  # not the batch it sent again for a new life (see resend)
                 wire.count(self.rejected, "window")
             return None
@@ -148,6 +150,14 @@ class Peers:
 
     def has(self, w: int, p: int) -> bool:
         return p in self._got.get(w, ())
+
+    def complete(self, w: int) -> bool:
+        """Whether every expected batch of window ``w`` is here."""
+        got = self._got.get(w)
+        for p in self.expected(w):
+            if got is None or p not in got:
+                return False
+        return True
 
     def missing(self, w: int) -> list[int]:
         """The expected processes whose batch of window ``w`` is not here yet."""

@@ -34,7 +34,6 @@ import queue
 import signal
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -44,57 +43,16 @@ from cosim.deploy import protocol as P
 from cosim.deploy.control import ControlReader, coordinator_gone
 from cosim.deploy.external import ExternalLink
 from cosim.deploy.peers import Peers
+from cosim.deploy.plan import SyncStats, WindowPlan
 from cosim.deploy.realtime import WARM_MARGIN_S, WindowPacer, warm_path
-from cosim.deploy.schedule import WindowSchedule
 from cosim.model.beacon import ORIGIN
+from cosim.net import _medium_kernel as MK
 from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
 from cosim.net.transport import Hosting, Outbox, Rows
 from cosim.sim.pacing import SPIN_S
 
 HEARTBEAT_S = 0.5  #: a process waiting at a boundary says it is alive this often, s (wall)
-
-
-@dataclass
-class SyncStats:
-    """Where an agent process's wall time goes, and real-time misses."""
-
-    windows: int = 0
-    wait_s: float = 0.0  #: blocked at boundaries waiting for the other processes' batches, s
-    decide_s: float = 0.0  #: decoding, validating and deciding fates, s
-    pace_s: float = 0.0  #: sleeping to follow the wall clock (real time), s
-    missed_ticks: int = 0  #: ticks that started after their real-time deadline
-    late: int = 0  #: delivered pairs whose batch arrived after their visible tick's deadline
-    max_lag_s: float = 0.0  #: largest lag behind the wall clock, s
-    extra: dict[str, Any] = field(default_factory=dict)
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"windows": self.windows, "wait_s": self.wait_s, "decide_s": self.decide_s,
-                "pace_s": self.pace_s, "missed_ticks": self.missed_ticks, "late": self.late,
-                "max_lag_s": self.max_lag_s, **self.extra}
-
-
-@dataclass
-class WindowPlan:
-    """What the coordinator's start message fixes for this process."""
-
-    proc: int
-    procs: dict[int, list[int]]  #: every process's agents
-    window_ticks: int  #: the longest window, ticks
-    total_ticks: int
-    timeout_s: float
-    status_ticks: int
-    realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)
-    die_after: int | None = None  #: crash fault: once this window is through, the process dies
-    resume_window: int = 0  #: a new life after a crash: windows before this one are replayed from the log
-    #: the windows (none given: of ``window_ticks`` each)
-    schedule: WindowSchedule = field(default_factory=lambda: WindowSchedule(np.zeros(0, dtype=np.int64)))
-    #: crashing processes: (the window after which each dies, the one its new life runs live from)
-    down: dict[int, tuple[int, int]] = field(default_factory=dict)
-
-    def __post_init__(self) -> None:
-        if not len(self.schedule):
-            self.schedule = WindowSchedule.uniform(self.total_ticks, self.window_ticks)
 
 
 class WindowTransport(Hosting):
@@ -108,7 +66,7 @@ class WindowTransport(Hosting):
     hosts_external = True  #: it can host an external agent's slot (:mod:`cosim.deploy.external`)
 
     def __init__(self, medium: Medium, session: Any, keys: zsession.Keys, plan: WindowPlan,
-                 q: queue.SimpleQueue[zsession.Item], n_agents: int, dt: float, *,
+                 q: zsession.ItemQueue, n_agents: int, dt: float, *,
                  batch_ch: auth.Channel, peers: Peers, ctl: ControlReader, coord_ch: auth.Channel | None = None,
                  on_status: Callable[[int], None] | None = None) -> None:
         super().__init__(medium)
@@ -131,9 +89,11 @@ class WindowTransport(Hosting):
         self.stats = SyncStats()
         self.on_status = on_status
         self._batch_ch, self._ctl, self._coord_ch = batch_ch, ctl, coord_ch
+        # to the others alone: this process's own channel of batches (cosim.deploy.inbox) holds theirs only
         self._pub = session.declare_publisher(keys.win(plan.proc), congestion_control=zenoh.CongestionControl.BLOCK,
-                                              express=True)
+                                              express=True, allowed_destination=zenoh.Locality.REMOTE)
         self._w = 0  # window being run
+        self._ends = self.windows.ends.tolist()  # window w + 1 is ticks [_ends[w], _ends[w + 1])
         self._start, self._end = self.windows.span(0) if len(self.windows) else (0, 0)
         # true positions of the hosted agents at each send tick of the window being run
         self._hist = np.zeros((max(self.windows.longest, 1), 0, 2))
@@ -151,8 +111,11 @@ class WindowTransport(Hosting):
         self._t0: float | None = None  # perf_counter at tick 0 (real time)
         self._step = 0.0  # wall seconds per tick (real time)
         self.pacer: WindowPacer | None = None  #: real time: the schedule every window starts on (from the go)
-        self._last: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent handed over alone
-        self._last_block: dict[int, tuple[Rows, int]] = {}  # ... or in a block (the block, its row)
+        self._last: dict[int, tuple[float, ...]] = {}  # latest beacon per hosted agent (as of _sends filed)
+        self._sends: list[tuple[float, ...] | Rows] = []  # handed over since: filed into _last when asked
+        # the pairs of the boundary just decided, all visible at the tick about to open: filed and
+        # opened in one step (DeliveryRing.file_and_open) unless something reads the ring before
+        self._filed: tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows] | None = None
         self.replay: dict[int, bytes] = {}  #: a new life: the logged aggregate of each window to replay
         self.external: dict[str, ExternalLink] = {}  #: the links of hosted external agents, by beacon key
 
@@ -179,10 +142,8 @@ class WindowTransport(Hosting):
 
     # -- Transport ---------------------------------------------------------------------
     def broadcast(self, row: tuple[float, ...]) -> None:
-        origin = int(row[ORIGIN])
         self._outbox.add(row)  # encoded at the window's end, all at once
-        self._last[origin] = row
-        self._last_block.pop(origin, None)
+        self._sends.append(row)
 
     def broadcast_rows(self, rows: Rows) -> None:
         """Beacons at once (``(m, WIDTH)`` rows, one per agent): kept as they are till the
@@ -190,29 +151,52 @@ class WindowTransport(Hosting):
         if not rows.shape[0]:
             return
         self._outbox.add_rows(rows)
-        for q, origin in enumerate(rows[:, ORIGIN].astype(np.int64).tolist()):
-            self._last_block[origin] = (rows, q)
+        self._sends.append(rows)
+        if len(self._sends) > 256:  # statuses far apart: file now and then, not only when asked
+            self._file_sends()
+
+    def _file_sends(self) -> None:
+        """The beacons handed over since the last call into the latest per agent, in order."""
+        for s in self._sends:
+            if isinstance(s, tuple):
+                self._last[int(s[ORIGIN])] = s
+            else:
+                for row in s.tolist():
+                    self._last[int(row[ORIGIN])] = tuple(row)
+        self._sends.clear()
 
     def last_row(self, agent: int) -> tuple[float, ...] | None:
         """The latest beacon hosted ``agent`` sent (None: none yet)."""
-        block = self._last_block.get(agent)
-        if block is not None:
-            return tuple(block[0][block[1]].tolist())
+        if self._sends:
+            self._file_sends()
         return self._last.get(agent)
 
     def before_tick(self, tick: int) -> None:
         if tick > 0:
             self._keep_positions(tick - 1)  # true positions at send time tick - 1
-        if tick == self._end and tick > 0:
-            self._boundary(tick)  # at once: the exchange is done in the slack before the next window is due
+            if tick == self._end:
+                self._boundary(tick, opening=True)  # at once: the exchange is done in the slack before the
+                # next window is due
         if tick >= self._next_status:  # before the wait: once due, a window's ticks run at once
             self._status(tick)
         if self.pacer is not None and tick == self._start:
             self.pacer.begin(tick)  # a window starts when it is due
-        self.ring.open(tick)
+        filed = self._filed
+        if filed is None:
+            self.ring.open(tick)
+        else:
+            self._filed = None
+            self.ring.file_and_open(*filed, tick)
+
+    def _file_pending(self) -> None:
+        """The pairs of the boundary just decided into the ring now (something reads it)."""
+        if self._filed is not None:
+            self.ring.add(*self._filed)
+            self._filed = None
 
     def flush(self) -> None:
         """At the horizon: the last window's exchange (once); otherwise nothing."""
+        self._file_pending()
         if self._done:
             return
         self._done = True
@@ -240,6 +224,7 @@ class WindowTransport(Hosting):
         """A status at ``tick`` (on the schedule, or a heartbeat), unless replaying."""
         if self._w < self.plan.resume_window:
             return
+        self._file_pending()  # a status counts what is in flight
         if not heartbeat:
             self._next_status = tick + self.plan.status_ticks
         self._last_status = time.perf_counter()
@@ -251,7 +236,9 @@ class WindowTransport(Hosting):
         self._done = True
         return P.StopRun(tick, reason)
 
-    def _boundary(self, tick: int, last: bool = False) -> None:
+    def _boundary(self, tick: int, last: bool = False, opening: bool = False) -> None:
+        """The exchange and the decisions of window ``w`` ending at ``tick``; ``opening``: the
+        ring opens ``tick`` next (so the pairs visible at it may wait for it, see ``_filed``)."""
         w, start = self._w, self._start
         if self._stop_by <= w:
             raise self._halt(tick, self._stop_reason or "the coordinator stopped the run")
@@ -279,7 +266,7 @@ class WindowTransport(Hosting):
                 if self._stop_reason is not None:
                     raise self._halt(tick, self._stop_reason)
         t = time.perf_counter()
-        self._decide(rows, remote, start, tick, arrived)
+        self._decide(rows, remote, start, tick, arrived, opening)
         self.stats.decide_s += time.perf_counter() - t
         self.stats.windows += 1
         if self.pacer is not None and not replaying:
@@ -290,7 +277,7 @@ class WindowTransport(Hosting):
             self.stats.extra.update(st)  # unpaced_rtf, slow
         self._w = w + 1
         if self._w < len(self.windows):
-            self._start, self._end = self.windows.span(self._w)
+            self._start, self._end = self._ends[w], self._ends[w + 1]
         if not replaying and (last or time.perf_counter() - self._last_status > 1.0):
             self._status(tick, heartbeat=True)
 
@@ -308,11 +295,12 @@ class WindowTransport(Hosting):
         flags = wire.FLAG_STOP if self._stop_reason is not None else 0
         start = self._start
         self._publish(rows, w, tick, flags)
-        t = time.perf_counter()
-        self._wait(w, tick, lambda: not self.peers.missing(w),
-                   lambda: f"a batch of window {w} (ticks {start} to {tick}) from process(es) "
-                           f"{self.peers.missing(w)} on {self.keys.win('<p>')}")
-        self.stats.wait_s += time.perf_counter() - t
+        if not self.peers.complete(w):
+            t = time.perf_counter()
+            self._wait(w, tick, lambda: self.peers.complete(w),
+                       lambda: f"a batch of window {w} (ticks {start} to {tick}) from process(es) "
+                               f"{self.peers.missing(w)} on {self.keys.win('<p>')}")
+            self.stats.wait_s += time.perf_counter() - t
         if w == self.plan.die_after:
             self._die(w, tick)
         batches, theirs, arrived = self.peers.gather(w)
@@ -440,32 +428,36 @@ class WindowTransport(Hosting):
         rej = self.validator.tally(self.medium.counters)
         return self.validator.aggregate(agg, rej, self.plan.proc, self._is_proc, self.proc_of, w, start, end)
 
-    def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float) -> None:
+    def _decide(self, local: Rows, remote: Rows, start: int, end: int, arrived: float, opening: bool = False
+                ) -> None:
         """Fates of the window's beacons for the hosted agents: each beacon with its
         receivers' true positions at its send tick, the send ticks in order, in one
         call of the medium for the whole window."""
-        rows = np.concatenate((local, remote)) if remote.shape[0] else local
         kept, self._kept = self._kept, 0
-        if rows.shape[0] == 0 and self.medium.access is None:  # a MAC is advanced at every window
-            return
+        if local.shape[0] == 0 and remote.shape[0] == 0 and self.medium.access is None:  # a MAC is advanced
+            return  # at every window
         if kept != end - start:  # pragma: no cover - every send tick of the window is kept
             raise P.DeployError(f"positions kept for {kept} of the ticks of window [{start}, {end})")
         one_tick = end - start == 1
-        if remote.shape[0]:
-            org = rows[:, ORIGIN]
-            keys = (rows[:, 1], org) if one_tick else (rows[:, 1], org, rows[:, 2])
-            rows = rows[np.lexsort(keys)]  # (tick,) origin, seq
-        at = rows[:, 2].astype(np.int64) - start  # each beacon's send tick in the window
+        if remote.shape[0]:  # in (tick, origin, seq) order, each beacon's send tick in the window
+            m = local.shape[0] + remote.shape[0]
+            rows, at = np.empty((m, local.shape[1])), np.empty(m, dtype=np.int64)
+            MK.window_rows(local, remote, ORIGIN, start, rows, at)
+        else:
+            rows, at = local, local[:, 2].astype(np.int64) - start
         rec, vis, prow = self.medium.deliver(rows, self._ids, self._hist[:end - start], at, span=(start, end))
-        self._file(rec, vis, prow, arrived, by_send_tick=not one_tick)
+        self._file(rec, vis, prow, arrived, by_send_tick=not one_tick, opening=opening)
 
     def _file(self, rec: npt.NDArray[np.int64], vis: npt.NDArray[np.int64], prow: Rows, arrived: float,
-              by_send_tick: bool = False) -> None:
+              by_send_tick: bool = False, opening: bool = False) -> None:
         """Into the ring (one send tick at a time, as the in-process transport files
-        them); count the late ones in real time."""
+        them; with ``opening``, a single send tick is kept for the ring's next opening,
+        :attr:`_filed`); count the late ones in real time."""
         if rec.size == 0:
             return
-        if by_send_tick:
+        if opening and not by_send_tick:
+            self._filed = (rec, vis, prow)
+        elif by_send_tick:
             st = prow[:, 2]
             if st[0] != st[-1] or (st != st[0]).any():
                 order = np.argsort(st, kind="stable")

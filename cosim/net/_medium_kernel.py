@@ -274,12 +274,66 @@ def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray,
 
 
 @jit
+def open_count(taken: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> int:
+    """Rows of the open receivers not taken yet: the sum of ``hi - lo`` where not ``taken``."""
+    n = 0
+    for i in range(taken.size):
+        if not taken[i]:
+            n += hi[i] - lo[i]
+    return n
+
+
+@jit
+def window_rows(local: np.ndarray, remote: np.ndarray, ocol: int, start: int, out: np.ndarray, at: np.ndarray
+                ) -> None:
+    """The beacon rows of ``local`` then ``remote`` into ``out`` sorted by (tick, origin (column
+    ``ocol``), seq), stable (as ``np.lexsort`` of their concatenation), and each one's send tick
+    less ``start`` into ``at``."""
+    n1 = local.shape[0]
+    n = n1 + remote.shape[0]
+    w = local.shape[1]
+    cat = np.empty((n, w))
+    for i in range(n1):
+        for c in range(w):
+            cat[i, c] = local[i, c]
+    for i in range(n - n1):
+        for c in range(w):
+            cat[n1 + i, c] = remote[i, c]
+    key = np.empty(n)
+    for i in range(n):
+        key[i] = cat[i, 1]
+    order = np.argsort(key, kind="mergesort")  # stable sorts by seq, then origin, then tick: lexsort's order
+    for i in range(n):
+        key[i] = cat[order[i], ocol]
+    order = order[np.argsort(key, kind="mergesort")]
+    for i in range(n):
+        key[i] = cat[order[i], 2]
+    order = order[np.argsort(key, kind="mergesort")]
+    for i in range(n):
+        k = order[i]
+        for c in range(w):
+            out[i, c] = cat[k, c]
+        at[i] = np.int64(cat[k, 2]) - start
+
+
+@jit
+def ordered(rows: np.ndarray, tcol: int, ocol: int) -> bool:
+    """Whether ``rows`` are in (column ``tcol``, column ``ocol``) order (ties allowed)."""
+    for i in range(1, rows.shape[0]):
+        t0, t1 = rows[i - 1, tcol], rows[i, tcol]
+        if t1 < t0 or (t1 == t0 and rows[i, ocol] < rows[i - 1, ocol]):
+            return False
+    return True
+
+
+@jit
 def take_spans(ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, taken: np.ndarray,
-               receivers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+               receivers: np.ndarray, out_lo: np.ndarray, out_hi: np.ndarray) -> None:
     """Per receiver of ``receivers`` (ascending), the span ``lo:hi`` of the open receivers
-    ``ids`` (ascending) it has and has not taken yet (marked taken now); ``0:0`` if none."""
-    out_lo = np.zeros(receivers.shape[0], dtype=np.int64)
-    out_hi = np.zeros(receivers.shape[0], dtype=np.int64)
+    ``ids`` (ascending) it has and has not taken yet (marked taken now), into ``out_lo``,
+    ``out_hi``; ``0:0`` if none."""
+    out_lo[:] = 0
+    out_hi[:] = 0
     i = 0
     for q in range(receivers.shape[0]):
         r = receivers[q]
@@ -289,7 +343,6 @@ def take_spans(ids: np.ndarray, lo: np.ndarray, hi: np.ndarray, taken: np.ndarra
             taken[i] = True
             out_lo[q] = lo[i]
             out_hi[q] = hi[i]
-    return out_lo, out_hi
 
 
 @jit

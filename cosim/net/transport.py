@@ -117,8 +117,7 @@ class DeliveryRing:
         return int((self._hi[m] - self._lo[m]).sum())
 
     def open_count(self) -> int:
-        m = ~self._taken
-        return int((self._hi[m] - self._lo[m]).sum())
+        return int(MK.open_count(self._taken, self._lo, self._hi))
 
     def take(self, receiver: int) -> Rows:
         """The beacons visible now to ``receiver``, ordered by (sender, seq); once."""
@@ -132,7 +131,8 @@ class DeliveryRing:
                   ) -> tuple[Rows, npt.NDArray[np.int64], npt.NDArray[np.int64]]:
         """:meth:`take` for each of ``receivers`` (ascending) at once: the open rows and,
         per receiver, the span ``lo:hi`` of its own (empty if none)."""
-        lo, hi = MK.take_spans(self._ids, self._lo, self._hi, self._taken, receivers)
+        lo, hi = np.empty((2, receivers.size), dtype=np.int64)
+        MK.take_spans(self._ids, self._lo, self._hi, self._taken, receivers, lo, hi)
         return self._rows, lo, hi
 
     def __len__(self) -> int:
@@ -164,15 +164,18 @@ class Outbox:
     def take(self) -> Rows:
         """Every beacon handed over, ``(m, WIDTH)`` rows in (send tick, origin) order; emptied."""
         single, blocks = self._single, self._blocks
-        rows = np.fromiter(chain.from_iterable(single), np.float64, len(single) * WIDTH).reshape(len(single), WIDTH)
-        if blocks:
-            rows = np.concatenate([*blocks, rows]) if len(blocks) > 1 or single else blocks[0]
-        single.clear()
+        if single or len(blocks) != 1:
+            rows = np.fromiter(chain.from_iterable(single), np.float64, len(single) * WIDTH).reshape(len(single),
+                                                                                                   WIDTH)
+            if blocks:
+                rows = np.concatenate([*blocks, rows]) if len(blocks) > 1 or single else blocks[0]
+            single.clear()
+        else:  # one block (a team's tick)
+            rows = blocks[0]
         blocks.clear()
-        if rows.shape[0] > 1:
-            t, o = rows[:, TICK], rows[:, ORIGIN]
-            if bool(np.any((t[1:] < t[:-1]) | ((t[1:] == t[:-1]) & (o[1:] < o[:-1])))):
-                rows = rows[np.lexsort((o, t))]  # stable: a sender's beacons of one tick keep their order
+        if rows.shape[0] > 1 and not MK.ordered(rows, TICK, ORIGIN):
+            rows = rows[np.lexsort((rows[:, ORIGIN], rows[:, TICK]))]  # stable: a sender's beacons of one tick
+            # keep their order
         return rows
 
 

@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.model.beacon import NF, ORIGIN, WIDTH
+from cosim.net import _wire_kernel as WK
 from cosim.net import zsession
 from cosim.net.auth import TAG_SIZE
 
@@ -152,8 +153,6 @@ def encode_entries(rows: npt.NDArray[np.float64], run: int) -> bytes:
     """Beacon rows (:class:`cosim.model.beacon.Col`) as consecutive batch entries
     (:func:`encode_entry` of each, the origin from the row's origin column), in one
     compiled pass."""
-    from cosim.net import _wire_kernel as WK
-
     buf = np.empty(rows.shape[0] * ENTRY_SIZE // 4, dtype="<u4")
     WK.encode_entries(np.ascontiguousarray(rows, dtype=np.float64), MAGIC | VERSION << 16 | KIND_BEACON << 24,
                       run & _MAX_U32, run >> 32, ORIGIN, buf, buf.view("<f8"))
@@ -265,6 +264,11 @@ def sent_batch(buf: bytes, proc: int, rejected: dict[str, int], run: int) -> Bat
     """The header of a whole batch (its tag removed) that process ``proc`` sent, or None
     (counted) if it is not one: :func:`batch_header`'s checks, another process
     (``proc``), a length that is not that of its entries exactly (``length``)."""
+    if len(buf) >= HEADER_SIZE:  # a good one at once; a bad one through the checks that count it
+        magic, version, kind, r, p, flags, window, start, end, n = BATCH.unpack_from(buf)
+        if magic == MAGIC and version == VERSION and kind == KIND_BATCH and r == run and p == proc \
+                and start <= end and len(buf) == HEADER_SIZE + n * ENTRY_SIZE:
+            return BatchHeader(p, flags, window, start, end, n)
     head = batch_header(buf, rejected, run)
     if head is not None and head.proc != proc:
         count(rejected, "proc")
@@ -343,8 +347,6 @@ class Validator:
         return counters.rejected if self.semantic else counters.foreign
 
     def __post_init__(self) -> None:
-        from cosim.net import _wire_kernel as WK
-
         self.last_seq = np.full(self.n_agents, -1, dtype=np.int64)
         ip = np.zeros(WK.PN, dtype=np.int64)
         ip[WK.P_N], ip[WK.P_RUN], ip[WK.P_MAXLIFE] = self.n_agents, np.uint64(self.run).view(np.int64), MAX_LIFE
@@ -367,8 +369,6 @@ class Validator:
         theirs; then ``owner`` (per record, the process it came from) and
         ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
         in ``[tick_lo, tick_hi)``. Compiled (:mod:`cosim.net._wire_kernel`)."""
-        from cosim.net import _wire_kernel as WK
-
         entries = origin is None
         size = ENTRY_SIZE if entries else BEACON.size
         if short(buf, offset, n, size, rejected):
@@ -408,8 +408,6 @@ class Validator:
         process ``me``, as rows sorted by (tick, origin, seq), in one compiled pass
         (the checks of :func:`aggregate_header`, :func:`aggregate_parts` and :meth:`records`).
         ``is_proc``: by id, whether it is a process of the run."""
-        from cosim.net import _wire_kernel as WK
-
         n = len(buf)
         if n % 8:
             count(rejected, "length")
@@ -420,15 +418,13 @@ class Validator:
         if self._rows_buf.shape[0] < cap:
             self._rows_buf = np.empty((2 * cap, ROW_WIDTH))
             self._orgs_buf = np.empty(2 * cap, dtype=np.int64)
-        rows, orgs = self._rows_buf, self._orgs_buf
         tally = self._tally
-        tally[:] = 0
         ip = self._ip
         ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(start), _clamp(end), 1
         out = np.empty((cap, ROW_WIDTH))
-        m = WK.decode_aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS, rows,
-                                orgs, tally, self.last_seq, out)
-        if tally.any():
+        m = WK.decode_aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS,
+                                self._rows_buf, self._orgs_buf, tally, self.last_seq, out)
+        if tally[0]:
             for code, c in enumerate(tally.tolist()):
                 if code and c:
                     count(rejected, REASONS[code - 1], c)

@@ -23,7 +23,9 @@ Two layouts, both loopback only with multicast scouting off and every endpoint e
 Steps per second are over ``--steps`` timed steps after ``--warmup`` untimed ones
 (the slowest process's time: they end within one step of each other); RTF is that
 rate times a 1 ms step (the rate at which a 1 ms window would run against the wall
-clock). The load average is printed with each figure. ``barrier()`` runs one
+clock). With each figure the CPU time per step and process (every thread of the process,
+zenoh's included, and its main thread alone, mean over the processes): zenoh's own cost of
+one put and one wake-up per step. The load average is printed with each figure. ``barrier()`` runs one
 measurement from another benchmark (``import bench_barrier`` from this folder).
 
     python experiments/bench/bench_barrier.py                     # router, N = 2, 5, 10
@@ -53,6 +55,7 @@ except ImportError:  # before the move into sub-packages
     from cosim import zsession  # type: ignore[no-redef]
 
 MODES = ("router", "peer")
+HANDLERS = ("callback", "fifo")
 ZROUTER = Path(__file__).resolve().parents[1] / "deploy" / "zrouter.py"
 MSG = struct.Struct("<iiq")  # sender, heard from everyone (0/1), step (-1: a hello of the start)
 
@@ -66,6 +69,18 @@ class BarrierResult:
     steps: int  #: timed steps
     wall_s: float  #: wall time of the timed steps (the slowest process's), s
     load: tuple[float, float, float]  #: load average when it ended (1, 5, 15 min)
+    cpu_s: float = 0.0  #: CPU time of the timed steps, all threads, mean over the processes, s
+    main_cpu_s: float = 0.0  #: ... of the main (Python) thread alone, s
+
+    @property
+    def cpu_per_step_s(self) -> float:
+        """CPU time per step and process, all threads (zenoh's included), s."""
+        return self.cpu_s / self.steps
+
+    @property
+    def main_cpu_per_step_s(self) -> float:
+        """CPU time per step and process of the main thread alone, s."""
+        return self.main_cpu_s / self.steps
 
     @property
     def steps_per_s(self) -> float:
@@ -78,15 +93,17 @@ class BarrierResult:
 
 
 def barrier(n: int, steps: int = 3000, *, mode: str = "router", warmup: int = 300, payload: int = 16,
-            timeout_s: float = 120.0) -> BarrierResult:
+            timeout_s: float = 120.0, handler: str = "callback") -> BarrierResult:
     """Run the barrier of ``n`` processes (``n >= 2``) for ``warmup`` + ``steps`` steps
-    of ``payload``-byte messages (at least 16) in ``mode`` (router or peer); every
-    process it starts is gone when it returns. ``RuntimeError`` if a process fails or
-    the whole run takes longer than ``timeout_s`` (s)."""
-    if n < 2 or steps < 1 or warmup < 0 or payload < MSG.size or mode not in MODES:
+    of ``payload``-byte messages (at least 16) in ``mode`` (router or peer), each process
+    taking them with ``handler`` (``callback``: cosim's, a zenoh callback that hands them
+    to a queue; ``fifo``: a zenoh FIFO channel the main thread reads, no Python on
+    zenoh's receive thread); every process it starts is gone when it returns.
+    ``RuntimeError`` if a process fails or the whole run takes longer than ``timeout_s`` (s)."""
+    if n < 2 or steps < 1 or warmup < 0 or payload < MSG.size or mode not in MODES or handler not in HANDLERS:
         raise ValueError(f"barrier needs n >= 2, steps >= 1, warmup >= 0, payload >= {MSG.size}, "
-                         f"mode in {MODES}; got n={n}, steps={steps}, warmup={warmup}, payload={payload}, "
-                         f"mode={mode!r}")
+                         f"mode in {MODES}, handler in {HANDLERS}; got n={n}, steps={steps}, warmup={warmup}, "
+                         f"payload={payload}, mode={mode!r}, handler={handler!r}")
     root = f"bench/barrier/{uuid.uuid4().hex[:12]}"
     env = {**os.environ}
     env.setdefault("ZENOH_RUNTIME", zsession.RUNTIME_ENV)
@@ -108,14 +125,15 @@ def barrier(n: int, steps: int = 3000, *, mode: str = "router", warmup: int = 30
             for i in range(n):
                 argv = [sys.executable, __file__, "worker", "--id", str(i), "--n", str(n), "--root", root,
                         "--steps", str(steps), "--warmup", str(warmup), "--payload", str(payload),
-                        "--timeout", str(timeout_s), *sessions[i]]
+                        "--timeout", str(timeout_s), "--handler", handler, *sessions[i]]
                 p = _spawn(argv, Path(tmp) / f"worker-{i}.log", env)
                 procs.append(p)
                 workers.append(p)
-            walls = [_result(p, Path(tmp) / f"worker-{i}.log", deadline) for i, p in enumerate(workers)]
+            res = [_result(p, Path(tmp) / f"worker-{i}.log", deadline) for i, p in enumerate(workers)]
         finally:
             _stop(procs)
-    return BarrierResult(n, mode, steps, max(walls), os.getloadavg())
+    return BarrierResult(n, mode, steps, max(r["wall_s"] for r in res), os.getloadavg(),
+                         sum(r["cpu_s"] for r in res) / n, sum(r["main_cpu_s"] for r in res) / n)
 
 
 def _spawn(argv: list[str], log: Path, env: dict[str, str]) -> subprocess.Popen[str]:
@@ -133,15 +151,17 @@ def _wait_ready(p: subprocess.Popen[str], log: Path, deadline: float) -> None:
         raise RuntimeError(f"the router did not start (exit {p.returncode}): {log.read_text().strip()}")
 
 
-def _result(p: subprocess.Popen[str], log: Path, deadline: float) -> float:
-    """A worker's timed wall time, s, from the JSON line it prints at its end."""
+def _result(p: subprocess.Popen[str], log: Path, deadline: float) -> dict[str, float]:
+    """A worker's timed wall and CPU times (``wall_s``, ``cpu_s``, ``main_cpu_s``), s, from the
+    JSON line it prints at its end."""
     try:
         out, _ = p.communicate(timeout=max(1.0, deadline - time.monotonic()))
     except subprocess.TimeoutExpired:
         raise RuntimeError(f"a barrier process did not finish in time: {log.read_text().strip()}") from None
     if p.returncode != 0 or not out.strip():
         raise RuntimeError(f"a barrier process failed (exit {p.returncode}): {log.read_text().strip()}")
-    return float(json.loads(out.strip().splitlines()[-1])["wall_s"])
+    got = json.loads(out.strip().splitlines()[-1])
+    return {k: float(got[k]) for k in ("wall_s", "cpu_s", "main_cpu_s")}
 
 
 def _stop(procs: list[subprocess.Popen[str]]) -> None:
@@ -169,26 +189,51 @@ def _worker(argv: list[str]) -> int:
     p.add_argument("--warmup", type=int, required=True)
     p.add_argument("--payload", type=int, required=True)
     p.add_argument("--timeout", type=float, required=True)
+    p.add_argument("--handler", choices=HANDLERS, required=True)
     zsession.add_zenoh_arguments(p, mode="peer", listen=False, connect=False)
     args = p.parse_args(argv)
-    q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
+    q: Any = queue.SimpleQueue()
     import zenoh
 
     with zsession.open_session(zsession.spec_from_args(args)) as z:
-        sub = z.declare_subscriber(f"{args.root}/*", zsession.queue_handler(q, "step"))
+        if args.handler == "fifo":
+            sub = z.declare_subscriber(f"{args.root}/*", zenoh.handlers.FifoChannel(1 << 12))
+            q = _Fifo(sub)
+        else:
+            sub = z.declare_subscriber(f"{args.root}/*", zsession.queue_handler(q, "step"))
         pub = z.declare_publisher(f"{args.root}/{args.id}", congestion_control=zenoh.CongestionControl.BLOCK,
                                   express=True)
         try:
-            wall = _run(args, q, pub)
+            wall, cpu, main = _run(args, q, pub)
         finally:
             pub.undeclare()
             sub.undeclare()
-    print(json.dumps({"id": args.id, "wall_s": wall}), flush=True)
+    print(json.dumps({"id": args.id, "wall_s": wall, "cpu_s": cpu, "main_cpu_s": main}), flush=True)
     return 0
 
 
-def _run(args: argparse.Namespace, q: queue.SimpleQueue[zsession.Item], pub: Any) -> float:
-    """The start (a handshake), then the steps; the wall time of the timed ones, s.
+class _Fifo:
+    """A FIFO channel's subscriber read as the queue is: polled for short waits (the start),
+    blocking (zenoh's ``recv``, the GIL released) for the steps."""
+
+    def __init__(self, sub: Any) -> None:
+        self.sub = sub
+
+    def get(self, timeout: float) -> zsession.Item:
+        if timeout < 0.5:
+            until = time.monotonic() + timeout
+            while (sample := self.sub.try_recv()) is None:
+                if time.monotonic() > until:
+                    raise queue.Empty
+                time.sleep(0.001)
+        else:
+            sample = self.sub.recv()
+        return "step", str(sample.key_expr), sample.payload.to_bytes(), time.perf_counter()
+
+
+def _run(args: argparse.Namespace, q: Any, pub: Any) -> tuple[float, float, float]:
+    """The start (a handshake), then the steps; the wall time of the timed ones, and their
+    CPU time (all threads of the process, and its main thread alone), s.
 
     The start: every process says hello every 10 ms, with a flag once it has heard
     from every other. A process starts stepping once every other has said it heard
@@ -228,16 +273,16 @@ def _run(args: argparse.Namespace, q: queue.SimpleQueue[zsession.Item], pub: Any
         until = time.monotonic() + 0.01
         while len(full) < n - 1 and time.monotonic() < until:
             get(0.01)
-    t0 = 0.0
+    t0 = c0 = m0 = 0.0
     for step in range(args.warmup + args.steps):
         if step == args.warmup:
-            t0 = time.perf_counter()
+            t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
         current = step
         pub.put(MSG.pack(me, 1, step) + pad)
         while count.get(step, 0) < n - 1:
             get(1.0)
         del count[step]
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0, time.thread_time() - m0
 
 
 # -- the command -------------------------------------------------------------------------
@@ -257,6 +302,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=3000, help="timed steps (default 3000)")
     p.add_argument("--warmup", type=int, default=300, help="untimed steps first (default 300)")
     p.add_argument("--payload", type=int, default=16, help="message size, bytes (default 16)")
+    p.add_argument("--handler", default="callback", choices=(*HANDLERS, "both"),
+                   help="how a process takes the messages: callback (cosim's: a zenoh callback hands them to a "
+                        "queue), fifo (a zenoh FIFO channel read by the main thread), both (default callback)")
     p.add_argument("--json", default=None, help="also write the figures to this JSON file")
     args = p.parse_args(argv)
     try:
@@ -267,18 +315,21 @@ def main(argv: list[str] | None = None) -> int:
     print(f"bench_barrier: {args.steps} steps after {args.warmup}, {args.payload}-byte messages, "
           f"{os.cpu_count()} cores, python {sys.version.split()[0]}, ZENOH_RUNTIME "
           f"{os.environ.get('ZENOH_RUNTIME', zsession.RUNTIME_ENV)}", flush=True)
+    handlers = HANDLERS if args.handler == "both" else (args.handler,)
     rows = []
-    for mode in modes:
-        for n in counts:
-            before = _uptime()
-            try:
-                r = barrier(n, args.steps, mode=mode, warmup=args.warmup, payload=args.payload)
-            except (ValueError, RuntimeError) as e:
-                print(f"bench_barrier: {e}", file=sys.stderr)
-                return 2 if isinstance(e, ValueError) else 3
-            print(f"{mode:<6} N={n:<3} {r.steps_per_s:9.0f} steps/s  RTF(1 ms) {r.rtf_1ms:6.3f}  "
-                  f"wall {r.wall_s:6.2f} s   before: {before}", flush=True)
-            rows.append({**asdict(r), "steps_per_s": r.steps_per_s, "rtf_1ms": r.rtf_1ms, "uptime_before": before})
+    for mode, n, handler in ((m, k, h) for m in modes for k in counts for h in handlers):
+        before = _uptime()
+        try:
+            r = barrier(n, args.steps, mode=mode, warmup=args.warmup, payload=args.payload, handler=handler)
+        except (ValueError, RuntimeError) as e:
+            print(f"bench_barrier: {e}", file=sys.stderr)
+            return 2 if isinstance(e, ValueError) else 3
+        print(f"{mode:<6} N={n:<3} {handler:<8} {r.steps_per_s:9.0f} steps/s  RTF(1 ms) {r.rtf_1ms:6.3f}  "
+              f"wall {r.wall_s:6.2f} s  CPU {1e6 * r.cpu_per_step_s:5.0f} us per step and process "
+              f"(main thread {1e6 * r.main_cpu_per_step_s:4.0f})   before: {before}", flush=True)
+        rows.append({**asdict(r), "handler": handler, "steps_per_s": r.steps_per_s, "rtf_1ms": r.rtf_1ms,
+                     "cpu_per_step_s": r.cpu_per_step_s, "main_cpu_per_step_s": r.main_cpu_per_step_s,
+                     "uptime_before": before})
     print(f"after: {_uptime()}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
