@@ -17,7 +17,8 @@ viewer is subscribed.
 * ``cosim run --live``: :class:`RunFeed` is called with the run's progress (every 250
   ticks) and publishes the recorder's latest sample, which is the time series' row at that
   simulated time, with the run's packet counters (the summary's ``packets`` as they stand) and
-  any new fault events.
+  any new fault events. The run's last sample is published whatever the throttle says, so
+  a viewer always ends on the run's final state.
 * ``cosim deploy --live``: :class:`DeployFeed` receives the agent processes' statuses from
   the coordinator (every ``deploy.status_interval_s`` of simulated time) and publishes a
   sample once every agent's state at that tick has come (or a later tick is complete).
@@ -63,10 +64,11 @@ class Throttle:
         self.allowed = 0
         self.skipped = 0
 
-    def due(self) -> bool:
-        """Whether the action may run now (counted as allowed or held back)."""
+    def due(self, force: bool = False) -> bool:
+        """Whether the action may run now (counted as allowed or held back); with ``force``,
+        yes (a run's last sample: one action whatever the rate and the budget)."""
         now = self.clock()
-        ok = now - self.last >= self.period and self.used <= self.budget * (self.cost() - self.c0)
+        ok = force or (now - self.last >= self.period and self.used <= self.budget * (self.cost() - self.c0))
         if ok:
             self.last = now
             self.allowed += 1
@@ -268,8 +270,9 @@ class RunFeed:
         self._t = -1.0
 
     def __call__(self, tick: int, total: int, wall: float) -> None:
-        rec = self.sim.recorder
-        if not rec.t or rec.t[-1] == self._t or not self.server.topics.has_sinks() or not self.throttle.due():
+        rec = self.sim.recorder  # the last tick's sample is always published: the viewer ends on the run's end
+        if (not rec.t or rec.t[-1] == self._t or not self.server.topics.has_sinks()
+                or not self.throttle.due(force=tick >= total)):
             return
         with self.throttle.charge():
             self._t = rec.t[-1]

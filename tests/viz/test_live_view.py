@@ -62,6 +62,30 @@ def test_chain_calls_each_callback() -> None:
     assert seen == [("a", 1), ("a", 3), ("b", 3)]
 
 
+def test_run_feed_always_publishes_the_last_sample() -> None:
+    """However fast the run and whatever the throttle holds back, the sample of the run's
+    last tick is published (a viewer ends on the run's final state), once."""
+    from types import SimpleNamespace
+
+    from cosim.outputs.live import RunFeed
+
+    published: list[float] = []
+    rec = SimpleNamespace(t=[], pos=[], alive=[], last_rows=lambda: np.zeros((0, 6)))
+    sim = SimpleNamespace(recorder=rec, fault_log=SimpleNamespace(events=[]), packets=dict)
+    server = SimpleNamespace(topics=SimpleNamespace(has_sinks=lambda: True),
+                             publish=lambda sample, packets, events: published.append(sample.t))
+    wall = [0.0]
+    feed = RunFeed(server, sim, Throttle(max_hz=1, clock=lambda: wall[0], cost=lambda: 0.0))  # type: ignore[arg-type]
+    for tick in (250, 500, 750, 1000):  # the whole run within one wall second: rate-bound
+        rec.t.append(tick / 1000)
+        rec.pos.append(np.zeros((2, 2)))
+        rec.alive.append(np.ones(2, dtype=bool))
+        feed(tick, 1000, 0.0)
+    feed(1000, 1000, 0.0)  # the same sample again: not published twice
+    assert published == [0.25, 1.0]
+    assert (feed.throttle.allowed, feed.throttle.skipped) == (2, 2)
+
+
 @pytest.mark.parametrize("offer", [["foxglove.websocket.v1"], ["foxglove.sdk.v1"],
                                    ["foxglove.websocket.v1", "foxglove.sdk.v1"]])
 def test_live_server_takes_what_foxglove_clients_offer(offer: list[str]) -> None:
