@@ -518,6 +518,11 @@ def test_a_busy_live_port_is_one_line_and_exit_2(command: str, tmp_path: Path, m
 SIGINT_AT_IMPORT = """
 import os, signal, sys
 
+# Python's own SIGINT handler, as in a terminal: a parent that ignores SIGINT (a shell's
+# background job) would otherwise pass the ignoring on, and the signal would do nothing
+signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 class _SigintAtNumpy:
     '''Sends SIGINT to this process as numpy is first imported (by cosim's imports).'''
     def find_spec(self, name, path=None, target=None):
