@@ -29,12 +29,12 @@ _API = {
     "Result": "cosim.sim.kernel",
     "load": "cosim.config.resolve",
     "resolve": "cosim.config.resolve",
-    "ConfigError": "cosim.config.errors",
+    "ConfigError": "cosim.errors",
 }
 __all__ = ["ConfigError", "Result", "Simulation", "__version__", "load", "resolve"]
 
 if TYPE_CHECKING:
-    from cosim.config.errors import ConfigError
+    from cosim.errors import ConfigError
     from cosim.config.resolve import load, resolve
     from cosim.sim.kernel import Result, Simulation
 

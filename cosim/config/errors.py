@@ -1,8 +1,8 @@
-"""The configuration's one error type."""
+"""The configuration's one error type, :class:`cosim.errors.ConfigError` (defined below
+every layer, so that the zenoh session can raise it too)."""
 
 from __future__ import annotations
 
+from cosim.errors import ConfigError
 
-class ConfigError(ValueError):
-    """Bad input (a configuration key, a flag, a path, an environment variable): the
-    message names it and the value; the commands exit 2 on it with nothing run."""
+__all__ = ["ConfigError"]

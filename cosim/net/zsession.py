@@ -24,7 +24,7 @@ from functools import partial
 from time import monotonic, perf_counter
 from typing import Any, Protocol
 
-from cosim.config.errors import ConfigError
+from cosim.errors import ConfigError
 
 DEFAULT_PORT = 7447  #: zenoh's usual port; the coordinator listens here unless told otherwise
 #: fewer Tokio threads than zenoh's default: on a small machine every extra thread is a context switch
@@ -97,7 +97,7 @@ class SessionSpec:
         return out
 
     def config(self, config_name: str = "--config") -> Any:
-        """A ``zenoh.Config`` for this spec; :class:`~cosim.config.ConfigError` naming the
+        """A ``zenoh.Config`` for this spec; :class:`~cosim.errors.ConfigError` naming the
         flag (``config_name`` for the file) whose value zenoh refuses."""
         import zenoh
 
@@ -139,7 +139,7 @@ def zenoh_text(e: BaseException) -> str:
 
 def check_spec(spec: SessionSpec, config_name: str = "--config") -> None:
     """Check the endpoints of ``spec`` (:func:`check_endpoints`) and build its zenoh
-    configuration without opening a session: :class:`~cosim.config.ConfigError` (bad
+    configuration without opening a session: :class:`~cosim.errors.ConfigError` (bad
     input, exit 2) if an endpoint is malformed or zenoh refuses the file (``config_name``:
     the flag or variable that named it) or a flag's value."""
     check_endpoints(spec)
@@ -312,7 +312,7 @@ class Keys:
 
 def check_run_id(run_id: str, name: str = "run id") -> None:
     """A run id is one key-expression chunk: 1 to 64 letters, digits, ``-``, ``_``,
-    ``.``; :class:`~cosim.config.ConfigError` (``name``: the flag or variable) if not."""
+    ``.``; :class:`~cosim.errors.ConfigError` (``name``: the flag or variable) if not."""
     ok = 0 < len(run_id) <= 64 and all(c.isalnum() or c in "-_." for c in run_id)
     if not ok:
         raise ConfigError(f"{name} must be 1 to 64 letters, digits, '-', '_' or '.', got {run_id!r}")
@@ -339,7 +339,7 @@ HOST_PORT = ("tcp", "udp", "tls", "quic", "ws")
 
 def check_endpoints(spec: SessionSpec) -> None:
     """Every ``--listen`` and ``--connect`` endpoint of ``spec`` a well-formed one, before
-    anything is claimed or opened (:class:`~cosim.config.ConfigError`, exit 2): a host that
+    anything is claimed or opened (:class:`~cosim.errors.ConfigError`, exit 2): a host that
     is an IP address is a valid one (IPv4: four octets 0..255; IPv6 in brackets), and a
     port is 1..65535 (0 too to listen on: a free port). Host names are left to zenoh."""
     import ipaddress
