@@ -4,7 +4,6 @@ deployment (the secret file is the coordinator's, or ``$COSIM_SECRET_FILE``)."""
 from __future__ import annotations
 
 import argparse
-import os
 
 from cosim.net import auth, zsession
 
@@ -66,6 +65,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from cosim.config import ConfigError
     from cosim.deploy.agent import AgentProcess
+    from cosim.deploy.serve import serve
 
     zsession.check_run_id(args.run_id, "--run-id")
     spec = zsession.spec_from_args(args)
@@ -80,45 +80,3 @@ def run(args: argparse.Namespace) -> int:
                           f"or set {auth.SECRET_FILE_ENV}")
     # every flag is checked here (bad input: exit 2); the session opens in serve()
     return serve(args.agents, args.run_id, spec, got[0], args.startup_timeout, args.life, args.quiet)
-
-
-def serve(agents: list[int], run_id: str, spec: zsession.SessionSpec, secret: bytes, startup_timeout_s: float,
-          life: int, quiet: bool) -> int:
-    """Run one agent process of run ``run_id`` to its end (what ``cosim agent`` does once
-    its flags are checked; also what :mod:`cosim.deploy.zygote` runs in a forked child):
-    its exit code, errors said on stderr as the command says them."""
-    from rich.console import Console
-
-    from cosim.cli import errors
-    from cosim.deploy.agent import AgentProcess
-    from cosim.deploy.protocol import DeployError
-    from cosim.net.zsession import SessionError
-
-    err = Console(stderr=True)
-
-    def log(msg: str) -> None:
-        if not quiet:
-            err.print(msg, highlight=False)
-
-    proc = AgentProcess(agents, run_id, spec, secret=secret, startup_timeout_s=startup_timeout_s, log=log,
-                        life=life)
-    try:
-        prof_dir = os.environ.get("COSIM_AGENT_PROFILE")  # a folder: profile each agent process there
-        if not prof_dir:
-            return proc.run()
-        import cProfile
-        import time
-
-        # COSIM_AGENT_PROFILE_CPU=1: CPU time of all its threads (what the processes cost the machine),
-        # =thread: of the simulation's thread alone; else wall time
-        clock = {"": time.perf_counter, "thread": time.thread_time}.get(os.environ.get("COSIM_AGENT_PROFILE_CPU", ""),
-                                                                        time.process_time)
-        prof = cProfile.Profile(clock)
-        try:
-            return prof.runcall(proc.run)
-        finally:
-            prof.dump_stats(os.path.join(prof_dir, f"agent-{proc.proc}.prof"))
-    except (DeployError, SessionError) as e:
-        return errors.fail("cosim agent", str(e), errors.MIDDLEWARE)
-    except KeyboardInterrupt:
-        return errors.fail("cosim agent", "interrupted", errors.INTERRUPTED)

@@ -21,7 +21,7 @@ Its protocol, one JSON object per line on its stdin and stdout:
   ``{"compiling": [done, total, name]}`` (:func:`radios.kernels.compiling`);
 * out: ``{"ready": true, "compile_s": s}`` once warm (``s``: the seconds it took);
 * in: ``{"fork": agents, "run_id", "spec", "startup_timeout_s", "life", "log", "priority"}``; out:
-  ``{"pid": pid}`` of the child, which runs :func:`cosim.cli.agent.serve` with its
+  ``{"pid": pid}`` of the child, which runs :func:`cosim.deploy.serve.serve` with its
   output in ``log``, in a process group of its own;
 * out: ``{"exit": pid, "code": code}`` when a child ends (``-N``: killed by signal N);
 * its stdin closing: it leaves once its children have all ended (it kills none).
@@ -76,7 +76,7 @@ def _child(req: dict[str, Any], secret: bytes) -> NoReturn:
         os.dup2(log, 1)
         os.dup2(log, 2)
         os.closerange(3, 1 << 16)  # the zygote's pipes and files are not this process's
-        from cosim.cli.agent import serve
+        from cosim.deploy.serve import serve
 
         if req.get("priority") is not None:  # before zenoh's threads start: they inherit it
             from cosim.deploy.realtime import raise_priority
