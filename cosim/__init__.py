@@ -34,8 +34,8 @@ _API = {
 __all__ = ["ConfigError", "Result", "Simulation", "__version__", "load", "resolve"]
 
 if TYPE_CHECKING:
-    from cosim.errors import ConfigError
     from cosim.config.resolve import load, resolve
+    from cosim.errors import ConfigError
     from cosim.sim.kernel import Result, Simulation
 
 

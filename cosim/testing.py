@@ -13,7 +13,7 @@ across transports and process layouts.
 
 Across machines and library versions the promise is :class:`Fingerprint`'s: every
 time series and every figure the project computes, exactly; the figures that library
-numerics compute (:data:`cosim.outputs.metrics.LIBRARY_FIGURES`: eigenvalues, hulls,
+numerics compute (:data:`cosim.sim.metrics.LIBRARY_FIGURES`: eigenvalues, hulls,
 a root finder) within :data:`LIBRARY_RTOL`.
 """
 
@@ -28,12 +28,12 @@ from typing import Any
 
 import numpy as np
 
-from cosim.outputs.metrics import LIBRARY_FIGURES
 from cosim.sim.kernel import Result, Simulation
+from cosim.sim.metrics import LIBRARY_FIGURES
 
 #: summary keys that measure the machine, not the model
 WALL_KEYS = frozenset({"wall_time_s", "rtf", "compile_s", "transport", "deploy", "realtime"})
-#: relative tolerance of the figures of :data:`~cosim.outputs.metrics.LIBRARY_FIGURES`
+#: relative tolerance of the figures of :data:`~cosim.sim.metrics.LIBRARY_FIGURES`
 #: in a :class:`Fingerprint`: some 10^6 times the drift seen between BLAS kernels (1e-15)
 LIBRARY_RTOL = 1e-9
 
@@ -99,7 +99,7 @@ class Fingerprint:
     ``summary``: every summary figure but those measuring the machine (:data:`WALL_KEYS`)
     and those of library numerics, kept exactly (JSON numbers round-trip a float's every
     bit); ``timeseries``: a SHA-256 per array (dtype, shape, bytes); ``library``: the
-    figures of :data:`~cosim.outputs.metrics.LIBRARY_FIGURES`, equal within
+    figures of :data:`~cosim.sim.metrics.LIBRARY_FIGURES`, equal within
     :data:`LIBRARY_RTOL` (relative; a zero, such as lambda2 of a disconnected graph,
     must stay exactly zero).
     """

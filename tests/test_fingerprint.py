@@ -3,7 +3,7 @@
 Each case's :class:`cosim.testing.Fingerprint` holds, exactly, every ``summary.json``
 figure the project computes (:data:`cosim.testing.WALL_KEYS`, which measure the machine,
 aside) and a SHA-256 of every array of ``timeseries.npz``; the few figures that library
-numerics compute (:data:`cosim.outputs.metrics.LIBRARY_FIGURES`: eigenvalues, hulls, a
+numerics compute (:data:`cosim.sim.metrics.LIBRARY_FIGURES`: eigenvalues, hulls, a
 root finder) are compared within :data:`cosim.testing.LIBRARY_RTOL`. The cases cover every
 J source, neighbour rule, scenario, delay preset, burst loss, correlated fading (both models),
 every fault kind, both MACs (csma with capture and shadowing, tdma), the zenoh transport and
@@ -31,8 +31,8 @@ import numpy as np
 import pytest
 
 from cosim import config
-from cosim.outputs.metrics import LIBRARY_FIGURES
 from cosim.sim.kernel import Result, Simulation
+from cosim.sim.metrics import LIBRARY_FIGURES
 from cosim.testing import LIBRARY_RTOL, Fingerprint
 from tests.versions import differing, library_versions
 

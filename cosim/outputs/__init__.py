@@ -1,1 +1,1 @@
-"""What runs write: atomic files, run folders, figures, measures, MCAP, live view, animation, HTML report."""
+"""What runs write: atomic files, run folders, figures, MCAP, live view, animation, HTML report (the measures are :mod:`cosim.sim.metrics`)."""

@@ -1,1 +1,1 @@
-"""The SimPy kernel: the simulation, agents' processes, the recorder, summary, runtime faults, the direct reference integration."""
+"""The SimPy kernel: the simulation, agents' processes, the recorder, summary and its measures (metrics), the direct reference integration."""

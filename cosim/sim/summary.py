@@ -101,7 +101,7 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
     }
     s["settle_s"] = settle_s(p)
     # imported here: it imports scipy.spatial (0.35 s of CPU), of no use to a deployment's processes
-    from cosim.outputs import metrics
+    from cosim.sim import metrics
 
     s.update(metrics.summarize(dict(ts), p.channel.r_star, settle_s(p)))
     s.update(own_optimum(cfg, p, ts))

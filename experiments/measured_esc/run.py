@@ -39,8 +39,8 @@ from typing import Any
 import numpy as np
 
 from cosim import sweep as SW
-from cosim.outputs import metrics
 from cosim.outputs.io import write_json, write_text
+from cosim.sim import metrics
 
 HERE = Path(__file__).resolve().parent
 OUT = HERE / "out"

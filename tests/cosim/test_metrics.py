@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.outputs import metrics
+from cosim.sim import metrics
 
 
 def dithered(r_star: float = 68.0, a: float = 2.0, w: float = 10.0, seconds: float = 6.0):

@@ -18,7 +18,7 @@ import pytest
 
 from cosim import config
 from cosim.model.tick import Param
-from cosim.outputs import metrics
+from cosim.sim import metrics
 from cosim.sim.kernel import Simulation
 from radios import ChannelParams
 

@@ -46,7 +46,7 @@ def test_partition_then_heal() -> None:
     after = links_at(r, 2.2)
     assert any(side[i] != side[j] for i, j in after)
     ts = r.timeseries
-    from cosim.outputs.metrics import lambda2
+    from cosim.sim.metrics import lambda2
 
     k = int(np.argmin(np.abs(ts["t"] - 2.2)))
     m = ts["link_sample"] == k
