@@ -100,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
     from cosim import sweep
+    from cosim.sweep import page as sweep_page
 
     err = Console(stderr=True)
     d = Path(args.dir)
@@ -129,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
         err.print(f"{len(res.rows)} runs, {len(agg)} grid points: {d / 'aggregate.csv'}, "
                   f"{len(files)} figures in {d / 'figures'}")
     if args.html:
-        err.print(f"wrote {html_report.write_sweep(d, res, agg, metrics, warn)}", highlight=False)
+        err.print(f"wrote {sweep_page.write(d, res, agg, metrics, warn)}", highlight=False)
     return 0
 
 

@@ -7,8 +7,9 @@ file (``/etc/passwd``) into the page.
 
 A run: the summary table, the configuration, the figures, the packet accounting and the
 fault events. A sweep: the aggregate table, the sweep's settings, its figures, each run's
-status and packet counters, and the fault events of its runs. Needs the ``viz`` extra
-(``jinja2``).
+status and packet counters, and the fault events of its runs (the sweep reads them and
+renders its page with :func:`render`, :mod:`cosim.sweep.page`: this module knows nothing
+of sweeps). Needs the ``viz`` extra (``jinja2``).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import errno
 import json
 import math
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -164,43 +165,3 @@ def write_run(d: str | Path, warn: Warn | None = None) -> Path:
     """``d/report.html`` for run folder ``d`` (see :func:`run_page`)."""
     d = Path(d)
     return write_text(d / NAME, run_page(d, warn))
-
-
-def sweep_page(d: Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequence[str],
-               warn: Warn | None = None) -> str:
-    """The report page of sweep folder ``d`` (``res``, ``agg``: :func:`cosim.sweep.report`'s;
-    ``warn``: told of each figure not embedded)."""
-    from cosim import sweep
-
-    present = set(sweep.measure_columns(res))
-    shown = [m for m in metrics if m in present]
-    table = [{"axes": [r[a] for a in res.axes], "ok": f"{r['ok']}/{r['runs']}",
-              "cells": [sweep.aggregate_cell(r, m) for m in shown]} for r in agg]
-    plain = any(sweep.without_interval(c) for r in table for c in r["cells"])
-    try:
-        info = json.loads((d / "sweep.json").read_text())
-    except (OSError, ValueError):
-        info = {}
-    info = info if isinstance(info, dict) else {}
-    seeds = info.get("seeds")
-    seeds = ", ".join(map(str, seeds)) if isinstance(seeds, list) else seeds
-    pk = [c for c in (f"packets.{k}" for k in PACKET_KEYS) if c in res.columns]
-    runs = [{"run": r["run"], "axes": [r[a] for a in res.axes], "seed": r.get("seed", ""),
-             "status": r.get("status", ""), "error": r.get("error", ""),
-             "packets": [r.get(c, "") for c in pk]} for r in res.rows]
-    events = []
-    for r in res.rows:
-        summary = sweep.read_summary(d / "runs" / r["run"])
-        for e in (summary or {}).get("faults", {}).get("events", []):
-            events.append({"run": r["run"], **e})
-    return render("sweep.html.j2", title=f"cosim sweep {d.name}", axes=res.axes, metrics=shown, table=table,
-                  no_interval=sweep.NO_INTERVAL if plain else "", info=info, seeds=seeds,
-                  figures=figures(d / "figures", lambda stem: sweep.figure_caption(stem, res.axes), warn),
-                  packet_columns=[c.removeprefix("packets.") for c in pk], runs=runs, events=events)
-
-
-def write_sweep(d: str | Path, res: Any, agg: Sequence[Mapping[str, Any]], metrics: Sequence[str],
-                warn: Warn | None = None) -> Path:
-    """``d/report.html`` for sweep folder ``d`` (see :func:`sweep_page`)."""
-    d = Path(d)
-    return write_text(d / NAME, sweep_page(d, res, agg, metrics, warn))
