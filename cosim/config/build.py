@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from cosim import faults as F
 from cosim.config import agents
-from cosim.config import faults as F
 from cosim.config.checks import beacon_ticks, mac_phy
 from cosim.config.errors import ConfigError
 from cosim.model.control import ControlParams
@@ -182,7 +182,7 @@ def estimator(cfg: Cfg) -> EstimatorParams:
 def medium(cfg: Cfg, log: F.FaultLog | None = None) -> Medium:
     """The run's medium: its radio (seeded), its MAC and shadowing, the receivers' checks
     and the faults that act on the medium (counted in ``log``; none without a log)."""
-    from cosim.sim.faults import MediumFaults
+    from cosim.faults.medium import MediumFaults
 
     n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
     faults = F.of(cfg)

@@ -168,7 +168,7 @@ def sample_ticks(cfg: Mapping[str, Any]) -> int:
 def warnings_for(cfg: Mapping[str, Any]) -> list[str]:
     """What a resolved configuration allows but probably does not mean (the run goes on;
     the commands print each once on stderr)."""
-    from cosim.config import faults
+    from cosim import faults
 
     out = faults.warnings_for(faults.of(cfg), cfg["sim"]["duration"])
     arena = cfg["defence"]["arena_m"]

@@ -125,7 +125,7 @@ def resolve(
     budget.check(cfg)  # again, merged: before the positions (and anything n x n) are made
     scenarios.fill_positions(cfg)
     cross_checks(cfg)
-    from cosim.config import faults
+    from cosim import faults
 
     cfg["faults"] = faults.validate((file_table or {}).get("faults", []),  # type: ignore[assignment]
                                     len(cfg["scenario"]["positions"]), cfg["sim"]["duration"])

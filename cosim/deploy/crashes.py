@@ -25,8 +25,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from cosim import faults as F
 from cosim.config import ConfigError, build
-from cosim.config import faults as F
 from cosim.deploy.schedule import WindowSchedule
 
 Cfg = dict[str, dict[str, Any]]

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from cosim import faults as F
 from cosim.config import build
-from cosim.config import faults as F
 from cosim.net.medium import PacketCounters
 from cosim.sim import summary
 from cosim.sim.kernel import Result

@@ -47,7 +47,7 @@ def of_config(cfg: Mapping[str, Any], processes: int) -> list[list[int]]:
     """:func:`assign` for the agents of configuration ``cfg``: a crash fault kills its agent's
     process, and so does an external agent's silence (``scenario.external``): each of them
     runs alone."""
-    from cosim.config import faults as F
+    from cosim import faults as F
 
     alone = {f.agent for f in F.of(cfg) if isinstance(f, F.Crash)} | set(cfg["scenario"]["external"])
     return assign(len(cfg["scenario"]["positions"]), processes, alone)

@@ -79,7 +79,7 @@ class Medium:
         self._decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
         self._fused_args: tuple[Any, ...] | None = None
         self.defence = defence or Defence(max_delay=radio.params.delay.max)
-        self.faults = faults  #: a cosim.sim.faults.MediumFaults or None
+        self.faults = faults  #: a cosim.faults.medium.MediumFaults or None
         self.access = access
         self.shadow: ShadowField | None = None
         if access is not None:

@@ -113,7 +113,8 @@ def has_fault_events(cfg: dict[str, dict[str, Any]]) -> bool:
     """Whether a run of the resolved configuration ``cfg`` has fault events, so ``/faults``
     among its channels: a crash fault that acts before the horizon (the kernel crashes its
     agent at tick ``ticks(start)``, and a run stops before tick ``ticks(sim.duration)``)."""
-    from cosim.config import build, faults
+    from cosim import faults
+    from cosim.config import build
 
     end = build.ticks(cfg, cfg["sim"]["duration"])
     return any(isinstance(f, faults.Crash) and build.ticks(cfg, f.start) < end for f in faults.of(cfg))

@@ -33,7 +33,7 @@ import numpy.typing as npt
 import simpy
 from simpy.core import NORMAL
 
-from cosim.config.faults import AgentFault, FaultLog
+from cosim.faults import AgentFault, FaultLog
 from cosim.model import components as CP
 from cosim.model import tick as K
 from cosim.model.dynamics import Dynamics, at_rest

@@ -25,8 +25,8 @@ import numpy.typing as npt
 import simpy
 
 from cosim import config
+from cosim import faults as F
 from cosim.config import build
-from cosim.config import faults as F
 from cosim.model.components import ComponentError, UserCode
 from cosim.model.tick import Own
 from cosim.net.medium import Medium, PacketCounters

@@ -1,5 +1,7 @@
 """Fault injection, declared in the configuration as a ``[[faults]]`` list: one typed,
-frozen dataclass per kind, each with its keys, its validation and its effect.
+frozen dataclass per kind, each with its keys, its validation and its effect. One package
+with their declaration (here), their effect on the medium (:mod:`cosim.faults.medium`) and
+their log (:class:`FaultLog`), below the configuration and the kernel that use them.
 
 Every entry has a ``kind``, its targets and a time window ``start`` to ``end`` (s;
 ``end`` defaults to the end of the run). Kinds (:data:`KINDS`):
@@ -20,7 +22,7 @@ Every entry has a ``kind``, its targets and a time window ``start`` to ``end`` (
 The resolved configuration keeps the list as tables (:func:`validate`, written back into
 ``config.toml``); the parts take them as objects (:func:`of`). Faults on the medium act
 on the pairs the radio delivered (:meth:`MediumFault.act`, run by
-:class:`cosim.sim.faults.MediumFaults`); faults on an agent act on its outgoing beacons
+:class:`cosim.faults.medium.MediumFaults`); faults on an agent act on its outgoing beacons
 (:meth:`AgentFault.on_beacon`); the kernel runs :class:`Crash`; the radio runs
 :class:`Blackout` itself (:class:`radios.Blackout`). Every decision (which packet is
 corrupted, duplicated, ...) is a counter-based draw keyed like every other per-packet
@@ -40,7 +42,7 @@ from typing import Any, ClassVar, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from cosim.config.errors import ConfigError
+from cosim.errors import ConfigError
 from cosim.model.beacon import Col
 from radios import GilbertElliott, rng
 from radios.loss import BurstChain
@@ -51,7 +53,7 @@ Ints = npt.NDArray[np.int64]
 
 class Pairs(Protocol):
     """What a medium fault acts on: the pairs a tick delivers (receiver, visible tick, the
-    row as received), and what it may do to them (:class:`cosim.sim.faults.Pairs`)."""
+    row as received), and what it may do to them (:class:`cosim.faults.medium.Pairs`)."""
 
     rec: Ints
     ticks: Ints

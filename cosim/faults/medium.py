@@ -1,5 +1,5 @@
 """Faults at work on the medium: the pairs the radio delivered, acted on by each
-medium fault in its order (:meth:`cosim.config.faults.MediumFault.act`).
+medium fault in its order (:meth:`cosim.faults.MediumFault.act`).
 
 :class:`MediumFaults` runs ``partition``, ``burst_loss``, ``corrupt``, ``duplicate`` and
 ``reorder`` (``blackout`` is the radio's own, :class:`radios.Blackout`); the agents run
@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.config.faults import Fault, FaultLog, MediumFault
+from cosim.faults import Fault, FaultLog, MediumFault
 from cosim.model.beacon import Col
 
 if TYPE_CHECKING:
