@@ -118,7 +118,8 @@ def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, d
     (row ``prow[k]`` first visible at ``ticks[k]``): ``codes[k]`` = 0 if it passes, else
     1 + the index in :data:`CHECKS` of the first that fails. ``origin_col`` < 0: no
     origin column. Returns how many failed. The same comparisons as the NumPy
-    reference ``Medium._check_numpy``, NaN included (a comparison with NaN is false)."""
+    reference ``_check_numpy`` of ``tests/cosim/test_medium.py``, NaN included (a comparison with
+    NaN is false)."""
     bad = 0
     late = max_delay + dt + tolerance
     for k in range(prow.shape[0]):

@@ -439,33 +439,6 @@ class Medium:
                 rej[reason] = rej.get(reason, 0) + n
         return np.asarray(codes == 0)
 
-    def _check_numpy(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
-                     prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
-        """:meth:`_check` in NumPy: the reference the compiled one is tested against."""
-        d = self.defence
-        bad = np.zeros(rec.size, dtype=bool)
-        rej = self.counters.rejected
-
-        def check(fail: Any, reason: str) -> None:
-            new = np.asarray(fail, dtype=bool) & ~bad
-            k = int(new.sum())
-            if k:
-                rej[reason] = rej.get(reason, 0) + k
-                bad[new] = True
-
-        with np.errstate(invalid="ignore"):
-            check(~np.isfinite(prow[:, 3:8]).all(axis=1), "nonfinite")
-            check((np.abs(prow[:, 4:6]) > d.arena).any(axis=1), "arena")
-            n = self.radio.n_agents
-            check((prow[:, 0] < 0) | (prow[:, 0] >= n) | (prow[:, 0] != np.floor(prow[:, 0])), "sender")
-            check(prow[:, 0] != prow[:, ORIGIN], "sender")
-            age = ticks * self.dt - prow[:, 3]
-            check((age < -d.tolerance) | (age > d.max_delay + self.dt + d.tolerance)
-                  | (np.abs(prow[:, 3] - prow[:, 2] * self.dt) > d.tolerance), "time")
-            seq = np.mod(prow[:, 1], 2.0**32)
-            check((prow[:, 1] < 0) | (seq > ticks / d.beacon_ticks + 2), "seq")
-        return ~bad
-
     def lookahead_ticks(self) -> int:
         """The longest window a deployment can exchange beacons in and stay exact, ticks
         (>= 1): the smallest send-to-visible distance, or with a MAC what it allows

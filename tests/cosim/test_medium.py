@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cosim import config
-from cosim.model.beacon import WIDTH
+from cosim.model.beacon import ORIGIN, WIDTH
 from cosim.net.medium import Medium
 from cosim.sim.kernel import Simulation
 
@@ -34,6 +34,34 @@ def _rows(rng: np.random.Generator, k: int, width: int = WIDTH) -> np.ndarray:
     return prow
 
 
+def _check_numpy(medium: Medium, rec: np.ndarray, ticks: np.ndarray, prow: np.ndarray) -> np.ndarray:
+    """``Medium._check`` in NumPy: the reference the compiled one is tested against (counted
+    into ``medium.counters.rejected`` the same way)."""
+    d = medium.defence
+    bad = np.zeros(rec.size, dtype=bool)
+    rej = medium.counters.rejected
+
+    def check(fail: Any, reason: str) -> None:
+        new = np.asarray(fail, dtype=bool) & ~bad
+        k = int(new.sum())
+        if k:
+            rej[reason] = rej.get(reason, 0) + k
+            bad[new] = True
+
+    with np.errstate(invalid="ignore"):
+        check(~np.isfinite(prow[:, 3:8]).all(axis=1), "nonfinite")
+        check((np.abs(prow[:, 4:6]) > d.arena).any(axis=1), "arena")
+        n = medium.radio.n_agents
+        check((prow[:, 0] < 0) | (prow[:, 0] >= n) | (prow[:, 0] != np.floor(prow[:, 0])), "sender")
+        check(prow[:, 0] != prow[:, ORIGIN], "sender")
+        age = ticks * medium.dt - prow[:, 3]
+        check((age < -d.tolerance) | (age > d.max_delay + medium.dt + d.tolerance)
+              | (np.abs(prow[:, 3] - prow[:, 2] * medium.dt) > d.tolerance), "time")
+        seq = np.mod(prow[:, 1], 2.0**32)
+        check((prow[:, 1] < 0) | (seq > ticks / d.beacon_ticks + 2), "seq")
+    return ~bad
+
+
 @pytest.mark.parametrize("seed", [10, 11])
 def test_compiled_checks_equal_numpy(medium: Medium, seed: int) -> None:
     """Every row is as wide as a beacon row (its origin column included)."""
@@ -48,7 +76,7 @@ def test_compiled_checks_equal_numpy(medium: Medium, seed: int) -> None:
         ok = medium._check(rec, ticks, prow)
         got = dict(medium.counters.rejected)
         medium.counters.rejected = {}
-        want = medium._check_numpy(rec, ticks, prow)
+        want = _check_numpy(medium, rec, ticks, prow)
         assert (np.ones(k, dtype=bool) if ok is None else ok).tolist() == want.tolist()
         assert got == medium.counters.rejected
         for r, n in got.items():

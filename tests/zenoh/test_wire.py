@@ -8,7 +8,8 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cosim.net import auth, wire, wire_layout, wire_reference
+from cosim.net import auth, wire, wire_layout
+from tests.zenoh import wire_reference
 
 RUN = wire.run_hash("test-run")
 N = 10

@@ -1,6 +1,7 @@
 """The wire decoders in NumPy, step by step: the reference the compiled ones
 (:meth:`cosim.net.wire.Validator.records`, :mod:`cosim.net._wire_kernel`) are tested
-against. Slow and clear; nothing in a run uses them."""
+against. Slow and clear; nothing in a run uses them,
+so they live with the tests (tests/zenoh/test_wire.py)."""
 
 from __future__ import annotations
 
