@@ -4,7 +4,7 @@ Channel model (outage, index J), per-packet loss and delay drawn from
 counter-based random numbers, log-normal shadowing, the received SNR, medium
 access with finite airtime (CSMA, TDMA; see MAC.md), and outage estimators from
 received packets.
-Imports nothing of ``cosim`` and nothing of zenoh.
+Imports nothing of the packages built on it and nothing of zenoh.
 """
 
 from radios.airtime import DOT11G, DOT154, Phy

@@ -2,13 +2,15 @@
 
 numba checks a cached function against its own source file only, so a compiled
 function that inlines another one from a different file would keep the old code
-after that file is edited. :func:`jit` caches every function of this project under
-one stamp: a hash of the source of every module that compiled code reads (any
-module of ``radios`` or ``cosim`` that holds a compiled function or an ``IntEnum``
-layout, see :func:`kernel_sources`). Editing any of them recompiles everything once.
-The stamp is computed the first time :func:`jit` is used. It is applied through
-numba's cache-locator hook (``CacheImpl._locator_classes``), and only to files of
-these two packages; other code's caching is untouched.
+after that file is edited. :func:`jit` caches every function of ``radios``, and of
+the packages that call :func:`share_cache` (a package whose compiled code inlines
+radios' own, before its first :func:`jit`), under one stamp: a hash of the source of
+every module that compiled code reads (any module of these packages that holds a
+compiled function or an ``IntEnum`` layout, see :func:`kernel_sources`). Editing any
+of them recompiles everything once. The stamp is computed the first time a cache is
+looked at. It is applied through numba's cache-locator hook
+(``CacheImpl._locator_classes``), and only to files of these packages; other code's
+caching is untouched.
 
 A kernel is compiled (or loaded from the cache) at its first call with each signature.
 :func:`compile_seconds` is how long this process has spent compiling, and
@@ -35,14 +37,26 @@ F = TypeVar("F", bound=Callable[..., Any])
 #: called as kernels compile: (compiled so far, to compile in all, the kernel's name)
 CompileProgress = Callable[[int, int, str], None]
 
-#: the packages whose compiled code shares one cache stamp
-PACKAGES = (Path(__file__).resolve().parent, Path(__file__).resolve().parent.parent / "cosim")
+#: the packages (their folders) whose compiled code shares one cache stamp: radios, then
+#: those of :func:`share_cache` in the order they came
+PACKAGES: list[Path] = [Path(__file__).resolve().parent]
 _READ_BY_KERNELS = re.compile(rb"@jit(_inline)?\b|\bIntEnum\b")
+
+
+def share_cache(package: str | Path) -> None:
+    """Put the compiled code of the package in folder ``package`` under radios' cache
+    stamp, its kernel sources hashed with radios' own (:func:`stamp`). Called by a
+    package whose compiled functions call radios' (numba inlines them) before its first
+    :func:`jit`; calling it again changes nothing."""
+    p = Path(package).resolve()
+    if p not in PACKAGES:
+        PACKAGES.append(p)
+        stamp.cache_clear()
 
 
 def kernel_sources() -> list[Path]:
     """Every module whose names compiled code may read: those with a compiled function
-    (``@jit``) or an ``IntEnum`` layout, in both packages, sorted."""
+    (``@jit``) or an ``IntEnum`` layout, in every package of :data:`PACKAGES`, sorted."""
     out = []
     for pkg in PACKAGES:
         if pkg.is_dir():

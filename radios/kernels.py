@@ -1,5 +1,6 @@
 """The radio's compiled building blocks that other packages may call, also from
-their own compiled code (numba): the project's :func:`jit` decorator (and what a first
+their own compiled code (numba): the project's :func:`jit` decorator (under a cache
+stamp that covers their sources too once they call :func:`share_cache`; what a first
 call compiles, :func:`pending`; the time spent and progress, :func:`compiling`), the
 per-pair decision (with the loss models with memory: :func:`decide_link`), the loss causes, the
 sequence numbers per life (EPOCH), the outage
@@ -32,6 +33,7 @@ from radios._jit import (
     jit,
     jit_inline,
     pending,
+    share_cache,
 )
 from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair, quantise_db, snr_link
 from radios._mac_kernel import receive as mac_receive
@@ -60,6 +62,7 @@ __all__ = [
     "pending",
     "quantise_db",
     "report_bin_db",
+    "share_cache",
     "snr_link",
     "truncated_mean",
 ]

@@ -292,7 +292,7 @@ class Radio:
     ) -> Fate:
         """:meth:`decide_pairs` of the pairs (beacon row ``rows[b[k]]``, ``receivers[k]``):
         the sender, seq and send time of each pair are read from its beacon row
-        (columns 0, 1 and 3 of :data:`cosim.model.beacon.FIELDS`), in one compiled pass."""
+        (its columns 0, 1 and 3), in one compiled pass."""
         cause = np.zeros(receivers.shape, dtype=np.int8)
         mem = self._mem
         if self._chain is not None:

@@ -27,12 +27,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from cosim.jit import jit
 from cosim.model import control
 from cosim.model.components import is_real
 from cosim.model.tick import Own, Slot
 from cosim.sim.agent import Agent
 from cosim.sim.team import Team
-from radios.kernels import jit
 
 MODES = ("velocity", "rhat_bias")
 SHAPES = {"velocity": (2,), "rhat_bias": (1,)}

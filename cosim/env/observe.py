@@ -40,10 +40,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
+from cosim.jit import jit
 from cosim.model.tick import Own, Slot
 from radios import kernels as E
 from radios.channel import index, index_at, outage
-from radios.kernels import jit
 
 if TYPE_CHECKING:
     from cosim.sim.kernel import Simulation

@@ -40,13 +40,13 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from cosim.jit import jit
 from cosim.model import dynamics as D
 from cosim.model.controllers import Potential
 from cosim.model.esc import VARIANTS
 from cosim.model.observe import Observation
 from cosim.model.tick import RULES
 from radios.estimators import KINDS as ESTIMATOR_KINDS
-from radios.kernels import jit
 
 ENTRY_POINTS = "cosim.components"  #: the entry-point group of user components
 DYNAMICS: dict[str, type | None] = {"single": None, "double": D.DoubleIntegrator, "unicycle": D.Unicycle}

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from radios.kernels import jit
+from cosim.jit import jit
 
 Array = npt.NDArray[np.float64]
 

@@ -30,9 +30,9 @@ from typing import ClassVar, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
+from cosim.jit import jit
 from cosim.model import control as C
 from cosim.model.observe import Nbr, Observation, OwnCol
-from radios.kernels import jit
 
 Array = npt.NDArray[np.float64]
 

@@ -35,7 +35,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from radios.kernels import jit
+from cosim.jit import jit
 
 Array = npt.NDArray[np.float64]
 

@@ -69,7 +69,7 @@ from enum import IntEnum
 import numpy as np
 import numpy.typing as npt
 
-from radios.kernels import jit
+from cosim.jit import jit
 
 Array = npt.NDArray[np.float64]
 

@@ -21,10 +21,10 @@ from enum import IntEnum
 import numpy as np
 import numpy.typing as npt
 
+from cosim.jit import jit
 from cosim.model import tick as K
 from cosim.model.tick import Own, Slot
 from radios import kernels as E
-from radios.kernels import jit
 
 Array = npt.NDArray[np.float64]
 

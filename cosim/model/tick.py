@@ -29,12 +29,12 @@ from enum import IntEnum
 
 import numpy as np
 
+from cosim.jit import jit
 from cosim.model import control as C
 from cosim.model import esc as ES
 from cosim.model.beacon import Col
 from radios import kernels as E
 from radios.channel import index_at, shape_at
-from radios.kernels import jit
 
 
 class Own(IntEnum):

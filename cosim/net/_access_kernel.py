@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
+from cosim.jit import jit
 from cosim.model.beacon import ORIGIN, Col
-from radios.kernels import jit
 
 _TICK, _SEQ, _TX, _TY = int(Col.TICK), int(Col.SEQ), int(Col.TX), int(Col.TY)
 #: slots of the ``cnt`` array of :func:`frame_counts`

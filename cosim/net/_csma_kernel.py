@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from cosim.jit import jit
 from cosim.model.beacon import ORIGIN, RX_WIDTH, Col
 from cosim.net._access_kernel import count_frames, final_ticks, offer_rows, take_rows
 from cosim.net._medium_kernel import CHECKS, all_pairs, grid_pairs, received
@@ -19,7 +20,6 @@ from radios.kernels import (
     csma_advance,
     csma_offer,
     decide_link,
-    jit,
     mac_receive,
     quantise_db,
     snr_link,

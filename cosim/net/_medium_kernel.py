@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from radios.kernels import EPOCH, decide_link, jit, quantise_db, snr_link
+from cosim.jit import jit
+from radios.kernels import EPOCH, decide_link, quantise_db, snr_link
 
 
 @jit

@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from radios.kernels import EPOCH, jit
+from cosim.jit import jit
+from radios.kernels import EPOCH
 
 # 1 + index in cosim.net.wire.REASONS
 C_MAGIC, C_VERSION, C_KIND, C_RUN = 2, 3, 4, 5
