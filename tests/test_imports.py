@@ -220,6 +220,14 @@ def wrong_way(g: dict[str, set[str]]) -> list[str]:
     return out
 
 
+def test_every_module_has_a_layer() -> None:
+    """A new package or top-level module is placed in :data:`LAYERS` (else it would fall
+    into the package's top layer, which nothing may import)."""
+    top = set(LAYERS[-1])
+    lost = sorted(m for m in modules() if part(m) == "cosim" and m not in top)
+    assert not lost, f"place these in LAYERS: {lost}"
+
+
 def test_every_import_goes_down_the_layers() -> None:
     bad = wrong_way(graph())
     assert not bad, "imports against the layers:\n" + "\n".join(bad)
