@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from radios._jit import jit, jit_inline
+from radios.ticks import ticks_in
 
 # estimator kinds
 RAW, EWMA, WINDOW, BETA, EWMA_TIME, SNR = 0, 1, 2, 3, 4, 5
@@ -326,7 +327,7 @@ def observe_silence(row: np.ndarray, win: np.ndarray, ep: np.ndarray, now: float
                     interval: float, max_delay: float) -> int:
     """Count beacons due by ``now`` (s) that did not come; returns how many. The check
     is inlined where it is called (every slot, every tick), the samples are not."""
-    due = math.floor((now - max_delay - row[LAST_T]) / interval + 1e-9)
+    due = ticks_in(now - max_delay - row[LAST_T], interval)
     expected = row[LAST_SEQ] + due
     if row[ACCOUNTED] >= expected:
         return 0

@@ -48,6 +48,7 @@ from radios.mac_params import (
     bianchi,
 )
 from radios.shadowing import ShadowField
+from radios.ticks import first_tick_py
 
 __all__ = ["COLLIDED", "DELIVERED", "HALF_DUPLEX", "MAC_CAUSES", "QUEUE_DROPPED", "Csma", "CsmaMac", "Ideal",
            "IdealMac", "Mac", "MacParams", "Outcome", "Reception", "Tdma", "TdmaMac", "Transmissions", "bianchi",
@@ -396,7 +397,7 @@ class TdmaMac(Mac):
         """A frame is final once its slot has begun (every frame of the slot was offered
         by then), and ends ``min_delay`` later at the earliest: windows of up to
         ``ceil(min_delay / dt)`` ticks are exact."""
-        return max(1, math.ceil(self.min_delay / dt - 1e-9))
+        return max(1, first_tick_py(self.min_delay, dt))
 
     def _advance(self, h: int) -> Transmissions:
         fr = self._frames

@@ -45,6 +45,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from cosim.config.errors import ConfigError
+from radios.ticks import ticks_in_py
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -129,8 +130,8 @@ def estimate(cfg: Cfg, processes: int = 1) -> Estimate:
     coordinator holds a radio too)."""
     n = agents_of(cfg)
     sim, radio = cfg["sim"], cfg["radio"]
-    ticks = max(1, math.floor(sim["duration"] / sim["dt"] + 1e-9))
-    samples = math.floor(sim["duration"] / sim["sample_interval"] + 1e-9) + 1
+    ticks = max(1, ticks_in_py(sim["duration"], sim["dt"]))
+    samples = ticks_in_py(sim["duration"], sim["sample_interval"]) + 1
     links = round(_links_per_agent(cfg, n) * n)
     radios_held = processes + 1 if processes > 1 else 1
     pairs = float(n) * float(n)

@@ -34,6 +34,7 @@ from radios import (
 )
 from radios.airtime import phy
 from radios.estimators import EstimatorParams
+from radios.ticks import ticks_in_py
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -201,7 +202,7 @@ def defence(cfg: Cfg) -> Defence:
 
 
 def ticks(cfg: Cfg, seconds: float) -> int:
-    return max(1, math.floor(seconds / cfg["sim"]["dt"] + 1e-9))
+    return max(1, ticks_in_py(seconds, cfg["sim"]["dt"]))
 
 
 def validate(cfg: Cfg) -> None:

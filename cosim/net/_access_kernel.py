@@ -11,6 +11,7 @@ import numpy as np
 
 from cosim.model.beacon import ORIGIN, Col
 from radios.kernels import jit
+from radios.ticks import first_tick, ticks_in
 
 _TICK, _SEQ, _TX, _TY = int(Col.TICK), int(Col.SEQ), int(Col.TX), int(Col.TY)
 #: slots of the ``cnt`` array of :func:`frame_counts`
@@ -256,7 +257,7 @@ def final_ticks(rows: np.ndarray, t: np.ndarray, dropped: np.ndarray, dt: float,
             out[k] = sent
             continue
         if csma:
-            p = math.ceil(t[k] / dt - 1e-9) - 1
+            p = first_tick(t[k], dt) - 1
         else:
-            p = math.floor((t[k] - offset) / dt + 1e-9)
+            p = ticks_in(t[k] - offset, dt)
         out[k] = max(np.int64(p), sent)

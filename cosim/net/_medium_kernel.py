@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from radios.kernels import EPOCH, decide_link, jit, quantise_db, snr_link
+from radios.ticks import first_tick
 
 
 @jit
@@ -58,7 +59,7 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
         c = cause[k]
         counts[c] += 1
         if c == 0:
-            t = math.ceil(arrival[k] / dt - 1e-9)
+            t = first_tick(arrival[k], dt)
             s = rows[b[k], 2] + 1.0
             out_t[q] = int(t if t > s else s)
             out_r[q] = rec[k]
@@ -95,7 +96,7 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
                                          p_extra, delay_code, dp, fifo, last_arrival, mem)
             counts[cause] += 1
             if cause == 0:
-                t = math.ceil(arrival / dt - 1e-9)
+                t = first_tick(arrival, dt)
                 s = rows[b, 2] + 1.0
                 out_t[q] = int(t if t > s else s)
                 out_r[q] = r
@@ -201,7 +202,7 @@ def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndar
                                      p_extra, delay_code, dp, fifo, last_arrival, mem)
         counts[cause] += 1
         if cause == 0:
-            t = math.ceil(arrival / dt - 1e-9)
+            t = first_tick(arrival, dt)
             s = rows[b, 2] + 1.0
             out_t[q] = int(t if t > s else s)
             out_r[q] = r

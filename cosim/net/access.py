@@ -31,7 +31,6 @@ over zenoh and in every deployment layout whose window is at most
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,6 +51,7 @@ from radios.mac import (
     Transmissions,
     make_mac,
 )
+from radios.ticks import first_tick_py, ticks_in_py
 
 Ints = npt.NDArray[np.int64]
 Rows = npt.NDArray[np.float64]
@@ -92,8 +92,8 @@ def lookahead_ticks(params: Csma | Tdma, dt: float, latency_min: float) -> int:
     + airtime`` before its end) must be visible at ``T + W`` or later. csma:
     ``1 + floor(latency_min / dt)``; tdma: ``ceil((tx_offset + airtime + latency_min) / dt)``."""
     if isinstance(params, Csma):
-        return 1 + math.floor(latency_min / dt + 1e-9)
-    return max(1, math.ceil((params.tx_offset_s + params.airtime + latency_min) / dt - 1e-9))
+        return 1 + ticks_in_py(latency_min, dt)
+    return max(1, first_tick_py(params.tx_offset_s + params.airtime + latency_min, dt))
 
 
 @dataclass

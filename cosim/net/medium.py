@@ -21,7 +21,6 @@ otherwise the column is NaN and nothing is drawn.
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -35,6 +34,7 @@ from cosim.net.access import MAC_LOSSES, Access
 from cosim.net.counters import PacketCounters
 from radios import Radio, ShadowField, Shadowing, SnrReport
 from radios.kernels import CAUSE_NAMES
+from radios.ticks import first_tick_py
 
 Snr = npt.NDArray[np.float64] | None  #: reported SNR (dB) per delivered pair, or None: not measured
 
@@ -472,7 +472,7 @@ class Medium:
         (:func:`cosim.net.access.lookahead_ticks`)."""
         if self.access is not None:
             return self.access.lookahead_ticks()
-        return max(1, math.ceil(self.radio.params.delay.min / self.dt - 1e-9))
+        return max(1, first_tick_py(self.radio.params.delay.min, self.dt))
 
     def summary(self) -> dict[str, Any] | None:
         """The raw counters of ``summary.json``'s ``medium`` section (None: no MAC and no

@@ -1,0 +1,50 @@
+"""The run's configuration reaches the layers below it as one typed spec
+(:mod:`cosim.config.spec`), and time has one seconds-to-ticks rule
+(:mod:`radios.ticks`): neither a second rule (a ``1e-9`` beside a ``ceil`` or a
+``floor``) nor a lookup in the nested table (``cfg[...]``) may come back into the
+layers that take the spec."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+#: the one module that may write the rule
+RULE = ROOT / "radios" / "ticks.py"
+#: the layers that take the spec, never the table
+MIGRATED: tuple[str, ...] = ()
+
+_SECOND_RULE = re.compile(r"\b(ceil|floor)\(.*1e-9|1e-9.*\b(ceil|floor)\(")
+_TABLE_LOOKUP = re.compile(r"""\bcfg\s*\[|\bcfg\.get\(|\[\s*["'](run|scenario|sim|deploy|radio|esc|channel|"""
+                           r"""estimator|neighbours|control|agent|defence)["']\s*\]""")
+
+
+def _sources(*dirs: str) -> list[Path]:
+    return sorted(p for d in dirs for p in (ROOT / d).rglob("*.py"))
+
+
+def hits(pattern: re.Pattern[str], files: list[Path]) -> list[str]:
+    return [f"{p.relative_to(ROOT)}:{k}: {line.strip()}" for p in files
+            for k, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
+
+
+def test_one_seconds_to_ticks_rule() -> None:
+    """No ``ceil``/``floor`` with the ``1e-9`` tolerance outside :mod:`radios.ticks`."""
+    found = hits(_SECOND_RULE, [p for p in _sources("cosim", "radios") if p != RULE])
+    assert not found, "a second seconds-to-ticks rule; use radios.ticks:\n" + "\n".join(found)
+
+
+def test_the_guards_see_what_they_forbid() -> None:
+    for line in ("t = math.ceil(arrival / dt - 1e-9)", "return max(1, math.floor(s / dt + 1e-9))"):
+        assert _SECOND_RULE.search(line), line
+    assert not _SECOND_RULE.search("floor = 1e-9  # J's floor, m")
+    for line in ('n = len(cfg["scenario"]["positions"])', 'self.cfg["sim"]["dt"]', "cfg.get('faults', [])"):
+        assert _TABLE_LOOKUP.search(line), line
+    assert not _TABLE_LOOKUP.search("dt = spec.time.dt")
+
+
+def test_migrated_layers_read_the_spec_not_the_table() -> None:
+    """No ``cfg[...]`` (nor ``[...]["sim"]`` and the like) in the layers that take the spec."""
+    found = hits(_TABLE_LOOKUP, _sources(*MIGRATED))
+    assert not found, "a lookup in the nested table; read the RunSpec (cosim.config.spec):\n" + "\n".join(found)
