@@ -1,5 +1,5 @@
 """The run's configuration reaches the layers below it as one typed spec
-(:mod:`cosim.config.spec`), and time has one seconds-to-ticks rule
+(:mod:`cosim.config.runspec`), and time has one seconds-to-ticks rule
 (:mod:`radios.ticks`): neither a second rule (a ``1e-9`` beside a ``ceil`` or a
 ``floor``) nor a lookup in the nested table (``cfg[...]``) may come back into the
 layers that take the spec."""
@@ -47,4 +47,4 @@ def test_the_guards_see_what_they_forbid() -> None:
 def test_migrated_layers_read_the_spec_not_the_table() -> None:
     """No ``cfg[...]`` (nor ``[...]["sim"]`` and the like) in the layers that take the spec."""
     found = hits(_TABLE_LOOKUP, _sources(*MIGRATED))
-    assert not found, "a lookup in the nested table; read the RunSpec (cosim.config.spec):\n" + "\n".join(found)
+    assert not found, "a lookup in the nested table; read the RunSpec (cosim.config.runspec):\n" + "\n".join(found)

@@ -10,7 +10,8 @@ everything before anything runs and raises :class:`ConfigError` naming the
 key and the value, and refuses a run too big for the memory available
 (:mod:`cosim.config.budget`); :func:`warnings_for` lists what is allowed but probably
 not meant. The resolved table, written back as ``config.toml``, reproduces the
-run exactly.
+run exactly. :func:`spec` makes of it a typed, frozen :class:`RunSpec`
+(:mod:`cosim.config.runspec`), what the layers below read.
 """
 
 from cosim.config.checks import beacon_ticks, sample_ticks, warnings_for, whole_ticks
@@ -25,6 +26,7 @@ from cosim.config.resolve import (
     resolve,
     tuning_defaults,
 )
+from cosim.config.runspec import RunSpec, TimeGrid, spec
 from cosim.config.schema import (
     DELAY_KINDS,
     ESTIMATORS,
@@ -41,8 +43,32 @@ from cosim.config.schema import (
 )
 
 __all__ = [
-    "DELAY_KINDS", "ESTIMATORS", "J_SOURCES", "MEASURED_TUNING", "NUM", "PRESETS", "RULES", "SCENARIOS",
-    "SCHEMA", "SEED_LIMIT", "ConfigError", "Field", "beacon_ticks", "check_value", "defaults", "dumps",
-    "flatten", "load", "load_file", "parse_set", "resolve", "sample_ticks", "tuning_defaults",
-    "warnings_for", "whole_ticks",
+    "DELAY_KINDS",
+    "ESTIMATORS",
+    "J_SOURCES",
+    "MEASURED_TUNING",
+    "NUM",
+    "PRESETS",
+    "RULES",
+    "SCENARIOS",
+    "SCHEMA",
+    "SEED_LIMIT",
+    "ConfigError",
+    "Field",
+    "RunSpec",
+    "TimeGrid",
+    "beacon_ticks",
+    "check_value",
+    "defaults",
+    "dumps",
+    "flatten",
+    "load",
+    "load_file",
+    "parse_set",
+    "resolve",
+    "sample_ticks",
+    "spec",
+    "tuning_defaults",
+    "warnings_for",
+    "whole_ticks",
 ]
