@@ -13,11 +13,12 @@ ROOT = Path(__file__).resolve().parent.parent
 #: the one module that may write the rule
 RULE = ROOT / "radios" / "ticks.py"
 #: the layers that take the spec, never the table
-MIGRATED: tuple[str, ...] = ()
+MIGRATED: tuple[str, ...] = ("cosim/sim", "cosim/net")
 
 _SECOND_RULE = re.compile(r"\b(ceil|floor)\(.*1e-9|1e-9.*\b(ceil|floor)\(")
+#: ``cfg[...]``, ``cfg.get(...)``, or a section's key by whatever name (``c["sim"]["dt"]``)
 _TABLE_LOOKUP = re.compile(r"""\bcfg\s*\[|\bcfg\.get\(|\[\s*["'](run|scenario|sim|deploy|radio|esc|channel|"""
-                           r"""estimator|neighbours|control|agent|defence)["']\s*\]""")
+                           r"""estimator|neighbours|control|agent|defence)["']\s*\]\s*\[""")
 
 
 def _sources(*dirs: str) -> list[Path]:
@@ -39,9 +40,11 @@ def test_the_guards_see_what_they_forbid() -> None:
     for line in ("t = math.ceil(arrival / dt - 1e-9)", "return max(1, math.floor(s / dt + 1e-9))"):
         assert _SECOND_RULE.search(line), line
     assert not _SECOND_RULE.search("floor = 1e-9  # J's floor, m")
-    for line in ('n = len(cfg["scenario"]["positions"])', 'self.cfg["sim"]["dt"]', "cfg.get('faults', [])"):
+    for line in ('n = len(cfg["scenario"]["positions"])', 'self.cfg["sim"]["dt"]', "cfg.get('faults', [])",
+                 'c["sim"]["duration"] = 1.0'):
         assert _TABLE_LOOKUP.search(line), line
     assert not _TABLE_LOOKUP.search("dt = spec.time.dt")
+    assert not _TABLE_LOOKUP.search('rec["run"] = run  # a field of a record')
 
 
 def test_migrated_layers_read_the_spec_not_the_table() -> None:

@@ -114,7 +114,7 @@ class RunSpec:
     deploy: Deployment
     faults: tuple[F.Fault, ...]  #: the run's faults (``[[faults]]``)
     #: the resolved table (a copy), for ``config.toml``, hashing and :mod:`cosim.config.build`
-    table: Mapping[str, Any] = field(repr=False, compare=False)
+    table: dict[str, dict[str, Any]] = field(repr=False, compare=False)
 
 
 def spec(table: Mapping[str, Any] | RunSpec) -> RunSpec:
@@ -122,7 +122,7 @@ def spec(table: Mapping[str, Any] | RunSpec) -> RunSpec:
     a spec is returned as it is."""
     if isinstance(table, RunSpec):
         return table
-    t: dict[str, Any] = copy.deepcopy(dict(table))
+    t: dict[str, dict[str, Any]] = copy.deepcopy(dict(table))
     sc, sim, d = t["scenario"], t["sim"], t["deploy"]
     return RunSpec(
         seed=int(t["run"]["seed"]),
@@ -136,3 +136,16 @@ def spec(table: Mapping[str, Any] | RunSpec) -> RunSpec:
         faults=F.of(t),
         table=t,
     )
+
+
+def replaced(run: RunSpec, changes: Mapping[str, Any]) -> RunSpec:
+    """The spec of ``run``'s table with the values of ``changes`` (``"section.key"``:
+    value) put in, not checked again: a run derived from a valid one, such as a
+    warm-up's (shorter, in process)."""
+    from cosim.config.schema import put
+
+    t = copy.deepcopy(dict(run.table))
+    for key, value in changes.items():
+        sec, k = key.split(".", 1)
+        put(t, sec, k, value)
+    return spec(t)

@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from cosim.config import build
 from cosim.config import faults as F
+from cosim.config.runspec import RunSpec
 from cosim.net.medium import PacketCounters
 from cosim.sim import summary
 from cosim.sim.kernel import Result
@@ -91,15 +92,15 @@ def merge_series(parts: list[Part], n: int, channel: Any) -> tuple[dict[str, npt
     return out, dropped
 
 
-def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s: float,
+def merge(run: RunSpec, parts: list[Part], *, end_tick: int, complete: bool, wall_s: float,
           rejected: dict[str, int] | None = None) -> Result:
     """The result of the whole run from its processes' parts (sorted by process).
 
     The summary is :func:`cosim.sim.summary.summarize` of the merged time series with
     the processes' counters added up (``packets``, links born and died, fault effects);
     ``rejected``: the coordinator's own rejections, counted as foreign."""
-    p = build.agent(cfg)
-    n = len(cfg["scenario"]["positions"])
+    p = build.agent(run.table)
+    n = run.team.n
     ts, dropped = merge_series(parts, n, p.channel)
     local = [m["summary"] for m, _ in parts]
     pk: Any = local[0]["packets"] if local else summary.packets(PacketCounters().as_dict(), [], 0)
@@ -108,8 +109,8 @@ def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s:
     for reason, k in (rejected or {}).items():  # the coordinator's: all foreign
         pk["foreign_by_reason"][reason] = pk["foreign_by_reason"].get(reason, 0) + k
         pk["foreign"] += k
-    base = {"injected": F.FaultLog(F.of(cfg)).as_list(), "events": []}
-    s = summary.summarize(cfg, p, ts, end_tick=end_tick, wall_s=wall_s, complete=complete, transport="zenoh-deploy",
+    base = {"injected": F.FaultLog(run.faults).as_list(), "events": []}
+    s = summary.summarize(run, p, ts, end_tick=end_tick, wall_s=wall_s, complete=complete, transport="zenoh-deploy",
                           packets=pk, links_born=sum(int(x.get("links_born", 0)) for x in local),
                           links_died=sum(int(x.get("links_died", 0)) for x in local),
                           faults=_faults(base, [x.get("faults", {}) for x in local]),
@@ -119,7 +120,7 @@ def merge(cfg: Cfg, parts: list[Part], *, end_tick: int, complete: bool, wall_s:
     errors = [x["error"] for x in local if isinstance(x.get("error"), str)]
     if errors:  # a component failed in a process (cosim.model.components): why the run stopped early
         s["error"] = "; ".join(errors)
-    return Result(cfg, s, ts)
+    return Result(run.table, s, ts)
 
 
 def _medium(parts: list[dict[str, Any]]) -> dict[str, Any] | None:

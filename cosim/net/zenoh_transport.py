@@ -38,8 +38,6 @@ from cosim.net import auth, wire, zsession
 from cosim.net.medium import Medium
 from cosim.net.transport import Hosting, Rows
 
-Cfg = dict[str, dict[str, Any]]
-
 
 class TransportError(RuntimeError):
     """The middleware did not deliver what it was given (names the wait that failed)."""
@@ -83,22 +81,23 @@ class ZenohTransport(Hosting):
     """All hosted agents' beacons over zenoh pub/sub (one session).
 
     ``timeout_s``: longest wait (s) for a published beacon to come back through
-    the subscriber before :class:`TransportError`.
+    the subscriber before :class:`TransportError`. The team and the tick are the
+    medium's (``medium.radio.n_agents``, ``medium.dt``).
     """
 
     name = "zenoh"
 
-    def __init__(self, medium: Medium, cfg: Cfg, *, run_id: str | None = None,
+    def __init__(self, medium: Medium, *, run_id: str | None = None,
                  spec: zsession.SessionSpec | None = None, timeout_s: float = 10.0) -> None:
         super().__init__(medium)
         self.run_id = run_id or env_run_id()
         self.keys = zsession.Keys(self.run_id)
         self.run = wire.run_hash(self.run_id)
         self.timeout_s = timeout_s
-        n = len(cfg["scenario"]["positions"])
+        n = medium.radio.n_agents
         a = auth.RunAuth(auth.new_secret(), self.run_id)  # in this process only: nobody else can tag
         self._ch = [a.channel("beacon", self.keys.state(i)) for i in range(n)]  # per agent's key
-        self.validator = wire.Validator(self.run, n, float(cfg["sim"]["dt"]), semantic=False)  # the medium checks the rest
+        self.validator = wire.Validator(self.run, n, medium.dt, semantic=False)  # the medium checks the rest
         self._q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         #: published, not yet back: (origin, payload) -> copies
         self._pending: dict[tuple[int, bytes], int] = {}

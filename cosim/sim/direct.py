@@ -36,6 +36,7 @@ import numpy.typing as npt
 
 from cosim import config
 from cosim.config import build
+from cosim.config.runspec import RunSpec
 from cosim.model import control
 from radios import channel
 
@@ -47,19 +48,20 @@ ALL_PAIRS = 32  #: up to this many agents every pair is a candidate link
 SKIN = 0.1  #: beyond, the candidates are the pairs within (1 + SKIN) * range (m / m)
 
 
-def integrate(cfg: Cfg, sample_every: int | None = None) -> dict[str, npt.NDArray[Any]]:
+def integrate(run: RunSpec | Cfg, sample_every: int | None = None) -> dict[str, npt.NDArray[Any]]:
     """Run the configuration's scenario; returns ``t``, ``positions`` (S, n, 2),
     ``r_hat`` and ``link`` (S, n, n: r_hat[i, j] and whether j is i's neighbour),
     and ``wall_s``."""
-    ap = build.agent(cfg)
+    s = config.spec(run)
+    ap = build.agent(s.table)
     if ap.j_source not in ("model", "oracle"):
         raise ValueError(f"direct integration supports esc.j_source model or oracle, got {ap.j_source!r}")
     if ap.nbr.rule not in ("range", "fixed"):
         raise ValueError(f"direct integration supports neighbours.rule range or fixed, got {ap.nbr.rule!r}")
-    X = np.ascontiguousarray(np.array(cfg["scenario"]["positions"], dtype=np.float64).T)  # (2, n)
+    X = np.ascontiguousarray(np.array(s.team.positions, dtype=np.float64).T)  # (2, n)
     Xf = X.reshape(-1)  # x coordinates, then y coordinates
-    dt, steps = ap.dt, build.ticks(cfg, cfg["sim"]["duration"])
-    every = sample_every or config.sample_ticks(cfg)
+    dt, steps = ap.dt, s.time.total_ticks
+    every = sample_every or s.time.sample_ticks
     e, model = ap.esc, ap.j_source == "model"
     net = _Pairs(X, ap, (dt * e.k, dt * e.omega_h))
     j_of = channel.index_kernel(ap.channel)

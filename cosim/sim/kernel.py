@@ -13,7 +13,6 @@ compiles during a run is left out of its wall time (``compile_s`` in the summary
 from __future__ import annotations
 
 import contextlib
-import copy
 import time
 from collections.abc import Callable, Generator
 from contextlib import AbstractContextManager
@@ -27,6 +26,7 @@ import simpy
 from cosim import config
 from cosim.config import build
 from cosim.config import faults as F
+from cosim.config.runspec import RunSpec, replaced
 from cosim.model.components import ComponentError, UserCode
 from cosim.model.tick import Own
 from cosim.net.medium import Medium, PacketCounters
@@ -55,20 +55,21 @@ class Result:
 TransportFactory = Callable[[Medium], Transport]
 
 
-def transport_for(cfg: Cfg) -> TransportFactory:
+def transport_for(run: RunSpec) -> TransportFactory:
     """The transport ``sim.transport`` names: ``inproc`` or ``zenoh`` (one process)."""
-    kind = cfg["sim"]["transport"]
+    kind = run.execution.transport
     if kind == "inproc":
         return InProcess
     if kind == "zenoh":
         from cosim.net.zenoh_transport import ZenohTransport
 
-        return lambda medium: ZenohTransport(medium, cfg)
+        return ZenohTransport
     raise ValueError(f"sim.transport must be inproc or zenoh, got {kind!r}")
 
 
 class Simulation:
-    """A run of a resolved configuration (see :func:`cosim.config.resolve`).
+    """A run of a resolved configuration (see :func:`cosim.config.resolve`), or of its
+    spec (:func:`cosim.config.spec`: a table is made one, once, here).
 
     Built once, in one direction: the fault log, the medium (radio, receivers' checks,
     faults on the medium: :func:`cosim.config.build.medium`), the transport around it
@@ -84,33 +85,35 @@ class Simulation:
     :meth:`run` runs to the horizon; :meth:`advance` runs to a given tick and pauses
     there, for a caller that acts between ticks (:mod:`cosim.env`)."""
 
-    def __init__(self, cfg: Cfg, agent_ids: list[int] | None = None,
+    def __init__(self, run: RunSpec | Cfg, agent_ids: list[int] | None = None,
                  transport: TransportFactory | None = None, override: Override | None = None,
                  team_override: TeamOverride | None = None) -> None:
         if override is not None and team_override is not None:
             raise ValueError("Simulation: give override or team_override, not both")
+        self.spec = s = config.spec(run)
+        cfg = s.table  # for the builders of the parts only
         build.validate(cfg)
-        self.cfg = cfg
-        self.seed = int(cfg["run"]["seed"])
-        positions = np.array(cfg["scenario"]["positions"], dtype=np.float64)
-        self.n = positions.shape[0]
-        self.dt = float(cfg["sim"]["dt"])
-        self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
+        self.cfg = cfg  #: the resolved table, for ``config.toml``
+        self.seed = s.seed
+        positions = np.array(s.team.positions, dtype=np.float64)
+        self.n = s.team.n
+        self.dt = s.time.dt
+        self.total_ticks = s.time.total_ticks
         self.env = simpy.Environment()
-        self.faults = F.of(cfg)
+        self.faults = s.faults
         self.fault_log = F.FaultLog(self.faults)
         self.medium = build.medium(cfg, self.fault_log)
-        self.transport = (transport or transport_for(cfg))(self.medium)
+        self.transport = (transport or transport_for(s))(self.medium)
         ap = build.agent(cfg)
         self.params = ap
         ids = sorted(agent_ids) if agent_ids is not None else list(range(self.n))
         self.state = np.zeros((len(ids), len(Own)))  # one row per hosted agent, in id order
         self.transport.attach(ids, self.state)
         tr = self.transport
-        external = set(cfg["scenario"]["external"]) & set(ids)
+        external = set(s.team.external) & set(ids)
         if external and not getattr(tr, "hosts_external", False):
             raise config.ConfigError(
-                f"scenario.external = {sorted(cfg['scenario']['external'])}: agents run outside the "
+                f"scenario.external = {sorted(s.team.external)}: agents run outside the "
                 f"co-simulation need a real-time deployment (cosim deploy --realtime), not {tr.name!r}")
         self.user = UserCode()  #: its agents' calls into user code (halted when the run is interrupted)
         self.tables = Tables(len(ids), self.n, ap.estimator.window, ap.nbr.rule == "fixed")
@@ -123,15 +126,15 @@ class Simulation:
         crashes: dict[int, int] = {}  # each agent's first crash, tick
         for f in self.faults:
             if isinstance(f, F.Crash):
-                crashes[f.agent] = min(crashes.get(f.agent, self.total_ticks + 1), build.ticks(cfg, f.start))
+                crashes[f.agent] = min(crashes.get(f.agent, self.total_ticks + 1), s.time.ticks(f.start))
         self.team = Team(self.env, self.agents, self.state, self.tables, ap, tr, crashes,
-                         threads=int(cfg["sim"]["threads"]), override=team_override)
+                         threads=s.execution.threads, override=team_override)
         if team_override is not None:  # the agents the team does not run get the hook one by one
             for a in self.agents:
                 if a.team is None:
                     a.override = team_override
         self.recorder = Recorder(self.agents, self.n, self.dt,
-                                 config.sample_ticks(cfg), ap.channel)
+                                 s.time.sample_ticks, ap.channel)
         self.wall_s = 0.0  #: wall time of the run so far, compiling left out, s
         self.compile_s = 0.0  #: spent compiling kernels for it: :meth:`warm_up` and during the run, s
         self.pacer: Pacer | None = None  #: the pacing of the last run (None: as fast as it goes)
@@ -145,18 +148,19 @@ class Simulation:
         return self.params.channel.r_star
 
     def _crash(self, f: F.Crash, agent: Agent) -> Generator[simpy.events.Event, Any, None]:
-        yield self.env.timeout(build.ticks(self.cfg, f.start))
+        grid = self.spec.time
+        yield self.env.timeout(grid.ticks(f.start))
         agent.crash()
         self.fault_log.event(self.env.now * self.dt, f.index, "crash", agent.id)
         if f.restart is not None:
-            yield self.env.timeout(build.ticks(self.cfg, f.restart) - build.ticks(self.cfg, f.start))
+            yield self.env.timeout(grid.ticks(f.restart) - grid.ticks(f.start))
             agent.restart()
             self.fault_log.event(self.env.now * self.dt, f.index, "restart", agent.id)
 
     def warm_up(self, progress: E.CompileProgress | None = None) -> None:
         """:func:`warm_up` of this simulation's configuration, before it runs (its seconds
         in :attr:`compile_s`, not in the run's wall time)."""
-        self.compile_s += warm_up(self.cfg, progress)
+        self.compile_s += warm_up(self.spec, progress)
 
     def start(self) -> None:
         """Start the processes, once: the clock, the agents, the crash faults, the recorder."""
@@ -258,7 +262,7 @@ class Simulation:
         if not metrics:
             return Result(self.cfg, {**counts, **self._error()}, ts)
         wall = self.pacer.elapsed_s if self.pacer is not None else self.wall_s  # paced: waits included
-        s = summary.summarize(self.cfg, self.params, ts, end_tick=tick, wall_s=wall, compile_s=self.compile_s,
+        s = summary.summarize(self.spec, self.params, ts, end_tick=tick, wall_s=wall, compile_s=self.compile_s,
                               complete=self.complete, transport=self.transport.name, **counts)
         if self.pacer is not None:
             s["realtime"] = self.pacer.report()
@@ -269,8 +273,8 @@ class Simulation:
         return {} if self.error is None else {"error": self.error}
 
 
-def warm_up(cfg: Cfg, progress: E.CompileProgress | None = None) -> float:
-    """Load every compiled kernel a run of ``cfg`` calls from numba's cache, or compile
+def warm_up(run: RunSpec | Cfg, progress: E.CompileProgress | None = None) -> float:
+    """Load every compiled kernel a run of ``run`` calls from numba's cache, or compile
     those it does not hold (after an install or an edit: about 10 s in all), before a
     clock starts: the whole team in process (external agents simulated here), long enough
     for the first beacons to be delivered (the medium's lookahead and a few ticks: ticks
@@ -278,17 +282,15 @@ def warm_up(cfg: Cfg, progress: E.CompileProgress | None = None) -> float:
     ``progress`` is called as kernels compile (:func:`radios.kernels.compiling`; never
     when they all load). Returns the seconds it took."""
     t0 = time.perf_counter()
-    c = copy.deepcopy(cfg)
-    c["sim"]["transport"] = "inproc"
-    c["scenario"]["external"] = []
-    dt = float(c["sim"]["dt"])
-    c["sim"]["duration"] = (3 + build.medium(c).lookahead_ticks() + 2) * dt
-    c["sim"]["sample_interval"] = dt
+    s = config.spec(run)
+    dt = s.time.dt
+    c = replaced(s, {"sim.transport": "inproc", "scenario.external": [], "sim.sample_interval": dt,
+                     "sim.duration": (3 + build.medium(s.table).lookahead_ticks() + 2) * dt})
     with E.compiling(progress):
         sim = Simulation(c)
         try:
             sim.run(metrics=False)
         finally:
             sim.close()
-        outage(np.array([50.0, 100.0]), build.agent(c).channel)
+        outage(np.array([50.0, 100.0]), sim.params.channel)
     return time.perf_counter() - t0

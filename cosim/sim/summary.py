@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy.typing as npt
 
+from cosim.config.runspec import RunSpec
 from cosim.model.params import AgentParams
 
 Cfg = Mapping[str, Any]
@@ -80,7 +81,7 @@ def medium_section(raw: Mapping[str, Any], sim_time: float) -> dict[str, Any]:
     return out
 
 
-def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, end_tick: int, wall_s: float,
+def summarize(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, end_tick: int, wall_s: float,
               complete: bool, transport: str, packets: Mapping[str, Any], links_born: int, links_died: int,
               faults: Mapping[str, Any], medium: Mapping[str, Any] | None = None,
               compile_s: float = 0.0) -> dict[str, Any]:
@@ -89,7 +90,7 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
     ``medium``: the raw counters of a medium with a MAC or shadowing (:func:`medium_section`)."""
     sim_time = end_tick * p.dt
     s: dict[str, Any] = {
-        "seed": int(cfg["run"]["seed"]),
+        "seed": run.seed,
         "complete": complete,
         "sim_time_s": sim_time,
         "wall_time_s": wall_s,
@@ -97,14 +98,14 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
         "compile_s": compile_s,
         "j_source": p.j_source,
         "transport": transport,
-        "n_agents": len(cfg["scenario"]["positions"]),
+        "n_agents": run.team.n,
     }
     s["settle_s"] = settle_s(p)
     # imported here: it imports scipy.spatial (0.35 s of CPU), of no use to a deployment's processes
     from cosim.outputs import metrics
 
     s.update(metrics.summarize(dict(ts), p.channel.r_star, settle_s(p)))
-    s.update(own_optimum(cfg, p, ts))
+    s.update(own_optimum(run, p, ts))
     s["packets"] = dict(packets)
     s["faults"] = dict(faults)
     s["links_born"] = links_born
@@ -114,7 +115,7 @@ def summarize(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, e
     return s
 
 
-def own_optimum(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]) -> dict[str, Any]:
+def own_optimum(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]) -> dict[str, Any]:
     """With shadowing, each link's optimum is its own: J's outage sees
     ``SNR(r) 10^(S/10)``, so the link's argmax is r* of the channel with
     ``snr0 10^(S/10)``, S (dB) its shadowing at the final positions. Returns
@@ -128,14 +129,14 @@ def own_optimum(cfg: Cfg, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]) ->
     from cosim.config import build
     from radios import ShadowField
 
-    shadowing = build.shadowing(dict(cfg))
+    shadowing = build.shadowing(dict(run.table))
     if shadowing is None or not len(ts["t"]):
         return {}
     fin = ts["link_sample"] == len(ts["t"]) - 1
     if not fin.any():
         return {}
     n = int(ts["positions"].shape[1])
-    field = ShadowField(shadowing, int(cfg["run"]["seed"]), n)
+    field = ShadowField(shadowing, run.seed, n)
     i, j = ts["link_i"][fin].astype(np.int64), ts["link_j"][fin].astype(np.int64)
     pos = ts["positions"][-1]
     s_db = field.db(i, j, np.ascontiguousarray(pos[i]), np.ascontiguousarray(pos[j]))

@@ -38,7 +38,7 @@ def test_a_shadowed_run_reports_its_links_own_optima() -> None:
     res = Simulation(cfg).run()
     s = res.summary
     assert s["r_star_own_min"] < s["r_star"] < s["r_star_own_max"]  # sigma = 6 dB over tens of links
-    again = own_optimum(cfg, build.agent(cfg), res.timeseries)
+    again = own_optimum(config.spec(cfg), build.agent(cfg), res.timeseries)
     assert again["estimate_error_own_median"] == s["estimate_error_own_median"]
     plain = Simulation(config.resolve({}, ["sim.duration=0.3", 'esc.j_source="oracle"'])).run().summary
     assert "estimate_error_own_median" not in plain

@@ -217,7 +217,7 @@ def test_forged_beacons_do_not_enter_a_one_process_zenoh_run() -> None:
 
     port = zsession.free_port()
     sim = Simulation(cfg, transport=lambda medium: ZenohTransport(
-        medium, cfg, run_id="attacked", spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),))))
+        medium, run_id="attacked", spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),))))
     a = Beacons(zsession.loopback(port), "attacked").start()
     try:
         res = sim.run()

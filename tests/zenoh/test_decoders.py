@@ -463,7 +463,7 @@ def zenoh_transport() -> Any:
 
     cfg = with_transport(config.resolve({}, ["sim.duration=0.1"]), "zenoh")
     medium = Simulation(with_transport(cfg, "inproc")).medium
-    tr = ZenohTransport(medium, cfg, run_id=RUN,
+    tr = ZenohTransport(medium, run_id=RUN,
                         spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(zsession.free_port()),)))
     yield tr
     tr.close()

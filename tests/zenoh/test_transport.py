@@ -51,7 +51,7 @@ def test_foreign_payloads_are_rejected_by_reason(short_paper: dict[str, Any]) ->
     cfg = with_transport(short_paper, "zenoh")
     port = zsession.free_port()
     sim = Simulation(cfg, transport=lambda medium: ZenohTransport(
-        medium, cfg, run_id="foreign-test", spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),))))
+        medium, run_id="foreign-test", spec=zsession.SessionSpec(mode="peer", listen=(zsession.loopback(port),))))
     tr = sim.transport
     assert isinstance(tr, ZenohTransport)
     keys = zsession.Keys("foreign-test")
