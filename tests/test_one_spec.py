@@ -13,11 +13,12 @@ ROOT = Path(__file__).resolve().parent.parent
 #: the one module that may write the rule
 RULE = ROOT / "radios" / "ticks.py"
 #: the layers that take the spec, never the table
-MIGRATED: tuple[str, ...] = ("cosim/sim", "cosim/net")
+MIGRATED: tuple[str, ...] = ("cosim/sim", "cosim/net", "cosim/deploy")
 
 _SECOND_RULE = re.compile(r"\b(ceil|floor)\(.*1e-9|1e-9.*\b(ceil|floor)\(")
-#: ``cfg[...]``, ``cfg.get(...)``, or a section's key by whatever name (``c["sim"]["dt"]``)
-_TABLE_LOOKUP = re.compile(r"""\bcfg\s*\[|\bcfg\.get\(|\[\s*["'](run|scenario|sim|deploy|radio|esc|channel|"""
+#: ``cfg[...]``, ``cfg.get(...)``, or a section's key by whatever name (``c["sim"]["dt"]``; a
+#: summary's sections, ``summary["deploy"][...]``, are results, not the configuration)
+_TABLE_LOOKUP = re.compile(r"""\bcfg\s*\[|\bcfg\.get\(|(?<!summary)\[\s*["'](run|scenario|sim|deploy|radio|esc|channel|"""
                            r"""estimator|neighbours|control|agent|defence)["']\s*\]\s*\[""")
 
 
@@ -45,6 +46,7 @@ def test_the_guards_see_what_they_forbid() -> None:
         assert _TABLE_LOOKUP.search(line), line
     assert not _TABLE_LOOKUP.search("dt = spec.time.dt")
     assert not _TABLE_LOOKUP.search('rec["run"] = run  # a field of a record')
+    assert not _TABLE_LOOKUP.search('res.summary["deploy"]["logs"] = logs')
 
 
 def test_migrated_layers_read_the_spec_not_the_table() -> None:

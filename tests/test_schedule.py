@@ -66,8 +66,8 @@ def test_plan_refuses_windows_longer_than_causality_allows() -> None:
 
 
 def test_crash_faults_fall_in_the_windows_that_hold_their_ticks() -> None:
-    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1, "restart": 0.155}]},
-                         ["sim.duration=0.3", "radio.beacon_hz=100"])
+    cfg = config.spec(config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1, "restart": 0.155}]},
+                                     ["sim.duration=0.3", "radio.beacon_hz=100"]))
     assert crashes.restart_ticks(cfg, 300) == [155]
     ws = WindowSchedule.build(300, 1, beacon_ticks=10, phases=[155])
     (c,) = crashes.schedule(cfg, 300, ws)

@@ -105,11 +105,13 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(str(e)) from None
     spec = zsession.spec_from_args(args)
     zsession.check_spec(spec)
+    from cosim import config
     from cosim.deploy import placement
 
-    suggested = placement.of_config(cfg, 1 if args.processes is None else args.processes)
+    run = config.spec(cfg)
+    suggested = placement.of_config(run, 1 if args.processes is None else args.processes)
     # every flag is checked here (bad input: exit 2); nothing is opened yet
-    coord = Coordinator(cfg, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
+    coord = Coordinator(run, run_id, spec, realtime=args.realtime, lookahead_ms=args.lookahead_ms,
                         log=(lambda m: None) if args.quiet else (lambda m: err.print(m, highlight=False)),
                         secret=got[0] if got else None)
     announce(args, cfg)

@@ -84,7 +84,7 @@ class Execution:
 
 
 @dataclass(frozen=True)
-class Deployment:
+class DeploySpec:
     """A deployment's settings (``[deploy]``); wall-clock bounds in s."""
 
     on_agent_loss: str  #: when an agent process dies: ``stop`` or ``continue``
@@ -111,7 +111,7 @@ class RunSpec:
     time: TimeGrid
     team: Team
     execution: Execution
-    deploy: Deployment
+    deploy: DeploySpec
     faults: tuple[F.Fault, ...]  #: the run's faults (``[[faults]]``)
     #: the resolved table (a copy), for ``config.toml``, hashing and :mod:`cosim.config.build`
     table: dict[str, dict[str, Any]] = field(repr=False, compare=False)
@@ -130,7 +130,7 @@ def spec(table: Mapping[str, Any] | RunSpec) -> RunSpec:
         team=Team(positions=tuple(tuple(float(c) for c in p) for p in sc["positions"]),
                   external=tuple(int(i) for i in sc["external"])),
         execution=Execution(transport=str(sim["transport"]), threads=int(sim["threads"])),
-        deploy=Deployment(on_agent_loss=str(d["on_agent_loss"]), silence_s=float(d["timeout_s"]),
+        deploy=DeploySpec(on_agent_loss=str(d["on_agent_loss"]), silence_s=float(d["timeout_s"]),
                           startup_timeout_s=float(d["startup_timeout_s"]), lookahead_ms=float(d["lookahead_ms"]),
                           status_interval_s=float(d["status_interval_s"])),
         faults=F.of(t),

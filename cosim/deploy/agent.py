@@ -27,6 +27,7 @@ from collections.abc import Callable, Sequence
 from typing import Any, cast
 
 from cosim import config
+from cosim.config.runspec import RunSpec
 from cosim.deploy import protocol as P
 from cosim.deploy.control import ControlReader, coordinator_gone
 from cosim.deploy.cputime import threads_cpu
@@ -152,7 +153,7 @@ class AgentProcess:
     def _life(self) -> int:
         start = self._join()
         sim = self._build(start)
-        self._warm_up(sim.cfg)
+        self._warm_up(sim.spec)
         self._say({"type": "ready"})
         tr = self._tr()
         if self.life:  # a new life: the others wait for it, no go
@@ -307,7 +308,7 @@ class AgentProcess:
         if start["protocol"] != P.PROTOCOL:
             raise P.DeployError(f"coordinator speaks protocol {start['protocol']}, this process {P.PROTOCOL}")
         try:
-            cfg = config.resolve(tomllib.loads(start["cfg"]))
+            run = config.spec(config.resolve(tomllib.loads(start["cfg"])))
         except (config.ConfigError, tomllib.TOMLDecodeError, KeyError, TypeError, ValueError) as e:
             raise P.DeployError(f"process {self.proc}: bad configuration from the coordinator: {e}") from None
         try:
@@ -319,10 +320,10 @@ class AgentProcess:
             raise P.DeployError(f"process {self.proc}: the coordinator assigned {procs.get(self.proc)}, "
                                 f"this process hosts {self.agents}")
         plan = self._plan(start, procs)
-        n = len(cfg["scenario"]["positions"])
+        n = run.team.n
         if max(self.agents) >= n:
             raise P.DeployError(f"process {self.proc}: agent {max(self.agents)} does not exist ({n} agents)")
-        dt = float(cfg["sim"]["dt"])
+        dt = run.time.dt
         batch_ch = self.auth.channel("batch", self.keys.win(self.proc), self.instance)
         instances = {int(p): str(i) for p, i in start["instances"].items() if p.isdigit() and int(p) in procs}
         peers = Peers(self.auth, self.keys, self.proc, instances, plan.schedule, self.rejected, plan.down)
@@ -331,7 +332,7 @@ class AgentProcess:
             return WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status,
                                    batch_ch=batch_ch, peers=peers, ctl=self.ctl, coord_ch=self._coord_ch)
 
-        sim = Simulation(cfg, agent_ids=self.agents, transport=transport)
+        sim = Simulation(run, agent_ids=self.agents, transport=transport)
         tr = cast(WindowTransport, sim.transport)  # built by the factory above
         self.transport = tr
         for reason, k in self.rejected.items():  # from now on they are counted with the medium's
@@ -362,7 +363,7 @@ class AgentProcess:
         offsets = sim.params.beacon_offsets
         for a in slots:
             link = ExternalLink(a.id, self.keys, self.auth, sim.dt, sim.params.beacon_ticks,
-                                offsets[a.id] if offsets else 0, float(sim.cfg["deploy"]["timeout_s"]))
+                                offsets[a.id] if offsets else 0, sim.spec.deploy.silence_s)
             link.slot, a.forward = a, link.publish
             link.pub = self._z.declare_publisher(link.inbox)
             tr.external[link.key] = link
@@ -389,7 +390,7 @@ class AgentProcess:
             raise P.DeployError(f"process {self.proc}: implausible windows from the coordinator: {plan}")
         return plan
 
-    def _warm_up(self, cfg: dict[str, Any]) -> None:
+    def _warm_up(self, run: RunSpec) -> None:
         """Load every compiled kernel before the clock starts (:mod:`cosim.deploy.warm`),
         saying so if they compile (numba's cache missing or out of date: many seconds)."""
         from cosim.deploy import warm
@@ -401,7 +402,7 @@ class AgentProcess:
                 said.append(name)
                 self.log(f"process {self.proc}: compiling the kernels, once (numba keeps them in its cache)")
 
-        took = warm.warm_up(cfg, compiling)
+        took = warm.warm_up(run, compiling)
         self.log(f"process {self.proc}: warmed up in {took:.2f} s")
 
     def _wait_ctl(self, kind: str, timeout: float, what: str) -> dict[str, Any]:

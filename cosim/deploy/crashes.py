@@ -23,13 +23,11 @@ from __future__ import annotations
 import struct
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
-from cosim.config import ConfigError, build
+from cosim.config import ConfigError
 from cosim.config import faults as F
+from cosim.config.runspec import RunSpec
 from cosim.deploy.schedule import WindowSchedule
-
-Cfg = dict[str, dict[str, Any]]
 
 REPLAY_MAGIC = b"CZP1"
 _HEAD = struct.Struct("<4sII")  # magic, chunk index, chunk count
@@ -49,27 +47,29 @@ class ProcessCrash:
     back_window: int  #: the new life runs live from this window (the window count: it only reports)
 
 
-def restart_ticks(cfg: Cfg, total_ticks: int) -> list[int]:
+def restart_ticks(run: RunSpec, total_ticks: int) -> list[int]:
     """The ticks before the horizon at which crashed agents restart (their beacons' new phases)."""
-    return sorted({build.ticks(cfg, f.restart) for f in F.of(cfg) if isinstance(f, F.Crash)
-                   and f.restart is not None and build.ticks(cfg, f.start) < total_ticks} - {0})
+    g = run.time
+    return sorted({g.ticks(f.restart) for f in run.faults if isinstance(f, F.Crash)
+                   and f.restart is not None and g.ticks(f.start) < total_ticks} - {0})
 
 
-def schedule(cfg: Cfg, total_ticks: int, windows: int | WindowSchedule) -> list[ProcessCrash]:
-    """The crash faults of ``cfg`` that happen before the horizon, on the windows
+def schedule(run: RunSpec, total_ticks: int, windows: int | WindowSchedule) -> list[ProcessCrash]:
+    """The crash faults of ``run`` that happen before the horizon, on the windows
     (a :class:`~cosim.deploy.schedule.WindowSchedule`, or windows of that many ticks)."""
     if isinstance(windows, int):
         windows = WindowSchedule.uniform(total_ticks, windows)
     n_windows = len(windows)
     out: list[ProcessCrash] = []
-    for f in F.of(cfg):
+    g = run.time
+    for f in run.faults:
         if not isinstance(f, F.Crash):
             continue
         k = f.index
-        s = build.ticks(cfg, f.start)
+        s = g.ticks(f.start)
         if s >= total_ticks:
             continue
-        r = build.ticks(cfg, f.restart) if f.restart is not None else None
+        r = g.ticks(f.restart) if f.restart is not None else None
         dw = windows.index(s)
         bw = windows.index(r) if r is not None and r < total_ticks else n_windows
         if bw <= dw:

@@ -25,6 +25,8 @@ from collections.abc import Collection, Sequence
 from pathlib import Path
 from typing import IO, Any, Protocol
 
+from cosim import config
+from cosim.config.runspec import RunSpec
 from cosim.deploy import placement
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator import Coordinator, Log, Progress, default_run_id
@@ -69,7 +71,7 @@ def _reachable(endpoint: str) -> str:
 class Deployment:
     """A coordinator and its local agent processes (use as a context manager)."""
 
-    def __init__(self, cfg: Cfg, processes: int, *, log_dir: str | Path, run_id: str | None = None,
+    def __init__(self, cfg: RunSpec | Cfg, processes: int, *, log_dir: str | Path, run_id: str | None = None,
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log | None = None,
                  port: int | None = None, out: str | Path | None = None,
@@ -77,14 +79,15 @@ class Deployment:
                  priority: int | None = None) -> None:
 
         self.run_id = run_id or default_run_id()
-        self.n = len(cfg["scenario"]["positions"])
-        self.assignment = placement.of_config(cfg, processes)
+        run = config.spec(cfg)
+        self.n = run.team.n
+        self.assignment = placement.of_config(run, processes)
         if spec is None:  # a router on loopback
             spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(port or zsession.free_port()),))
         self.spec = spec  #: the coordinator's session
         self.agent_spec = agents_spec(spec)
         self.coordinator = Coordinator(
-            cfg, self.run_id, spec,
+            run, self.run_id, spec,
             realtime=realtime, lookahead_ms=lookahead_ms, progress=progress, out=out, secret=secret,
             **({"log": log} if log is not None else {}))
         self.secret = self.coordinator.secret  #: the run's (a fresh one unless given)
@@ -92,7 +95,7 @@ class Deployment:
         self.children: dict[int, Child | subprocess.Popen[bytes]] = {}
         self.former: dict[int, list[Child | subprocess.Popen[bytes]]] = {}  #: earlier lives (crashed), by process
         self.coordinator.spawn = self._spawn
-        self.cfg = cfg
+        self.cfg = run.table  #: the resolved table, for the processes (as TOML)
         self.priority = priority  #: the agent processes' SCHED_FIFO priority (--realtime-priority), or None
         self.zygote: Zygote | None = None
         self.on_compile: CompileProgress | None = None  #: told of each kernel the zygote compiles
@@ -200,7 +203,7 @@ def _wait_code(child: Child | subprocess.Popen[bytes]) -> int | None:
         return None
 
 
-def deploy(cfg: Cfg, processes: int, *, log_dir: str | Path, **kw: Any) -> Result:
+def deploy(cfg: RunSpec | Cfg, processes: int, *, log_dir: str | Path, **kw: Any) -> Result:
     """Run ``cfg`` on ``processes`` local agent processes; the merged result."""
     with Deployment(cfg, processes, log_dir=log_dir, **kw) as d:
         return d.run()

@@ -9,10 +9,10 @@ configuration (what ``cosim deploy`` runs and ``cosim coordinator`` suggests).
 
 from __future__ import annotations
 
-from collections.abc import Collection, Mapping
-from typing import Any
+from collections.abc import Collection
 
 from cosim.config.errors import ConfigError
+from cosim.config.runspec import RunSpec
 
 
 def blocks(n: int, processes: int) -> list[list[int]]:
@@ -43,11 +43,11 @@ def assign(n: int, processes: int, crashing: Collection[int] = ()) -> list[list[
     return sorted(out)
 
 
-def of_config(cfg: Mapping[str, Any], processes: int) -> list[list[int]]:
-    """:func:`assign` for the agents of configuration ``cfg``: a crash fault kills its agent's
+def of_config(run: RunSpec, processes: int) -> list[list[int]]:
+    """:func:`assign` for the agents of run ``run``: a crash fault kills its agent's
     process, and so does an external agent's silence (``scenario.external``): each of them
     runs alone."""
     from cosim.config import faults as F
 
-    alone = {f.agent for f in F.of(cfg) if isinstance(f, F.Crash)} | set(cfg["scenario"]["external"])
-    return assign(len(cfg["scenario"]["positions"]), processes, alone)
+    alone = {f.agent for f in run.faults if isinstance(f, F.Crash)} | set(run.team.external)
+    return assign(run.team.n, processes, alone)

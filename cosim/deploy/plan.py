@@ -38,6 +38,9 @@ class WindowPlan:
     procs: dict[int, list[int]]  #: every process's agents
     window_ticks: int  #: the longest window, ticks
     total_ticks: int
+    #: the longest this process waits for anything of the run (a peer's batch, an
+    #: acknowledgement, a word of the coordinator), s (wall): the spec's
+    #: ``deploy.process_wait_s``, 2T + 5 for T = ``deploy.timeout_s``
     timeout_s: float
     status_ticks: int
     realtime: float | None = None  #: speed-up factor over the wall clock, or None (virtual time)

@@ -21,9 +21,10 @@ send a status every ``status_ticks`` and, while waiting, a heartbeat every 0.5 s
 tells them of losses, new lives and stops, and takes the results. A stop is agreed
 through the batches: a process asked to stop flags its next batch, and every
 process stops at the boundary of the first window whose batches carry the flag.
-Every wait is bounded (``timeout_s``); the coordinator's liveliness token going
+Every wait is bounded (the plan's ``timeout_s``: 2T + 5 s for T = ``deploy.timeout_s``,
+the spec's ``deploy.process_wait_s``); the coordinator's liveliness token going
 away (and none left on its key: :func:`coordinator_gone`), or its statuses stopping for
-``timeout_s``, ends the run here.
+that long, ends the run here.
 """
 
 from __future__ import annotations
@@ -333,7 +334,7 @@ class WindowTransport(Hosting):
             left = max(deadline, self._hold_until) - now
             if left <= 0:
                 raise P.DeployError(f"process {self.plan.proc}: no {what()} within {self.plan.timeout_s:g} s; "
-                                    f"it or the coordinator is stuck (see deploy.timeout_s)")
+                                    f"it or the coordinator is stuck (2 deploy.timeout_s + 5 s)")
             try:
                 item = self.q.get(timeout=min(left, beat - now))
             except queue.Empty:
@@ -361,7 +362,7 @@ class WindowTransport(Hosting):
             raise P.DeployError(
                 f"process {self.plan.proc}: no word from the coordinator (its status every 0.5 s on "
                 f"{self.keys.status('coordinator')}) within {self.plan.timeout_s:g} s; it is stuck or cut off "
-                f"(see deploy.timeout_s)")
+                f"(2 deploy.timeout_s + 5 s)")
 
     def _poll(self) -> None:
         zsession.drain(self.q, self._handle)

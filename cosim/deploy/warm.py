@@ -20,35 +20,38 @@ from typing import Any
 
 import numpy as np
 
+from cosim.config.runspec import RunSpec
 from radios import kernels as E
 
 Cfg = dict[str, dict[str, Any]]
 
 
-def warm_up(cfg: Cfg, progress: E.CompileProgress | None = None) -> float:
-    """Load (or compile) the kernels a process of a deployed run of ``cfg`` calls;
+def warm_up(run: RunSpec | Cfg, progress: E.CompileProgress | None = None) -> float:
+    """Load (or compile) the kernels a process of a deployed run of ``run`` calls;
     ``progress``: see :func:`radios.kernels.compiling`. Returns the seconds it took."""
+    from cosim import config
     from cosim.net import wire
     from cosim.sim import kernel
 
     t0 = time.perf_counter()
+    s = config.spec(run)
     with E.compiling(progress):
-        kernel.warm_up(cfg)
-        _window(cfg)
+        kernel.warm_up(s)
+        _window(s)
         wire.warm_up()
     return time.perf_counter() - t0
 
 
-def _window(cfg: Cfg) -> None:
+def _window(run: RunSpec) -> None:
     """A window of two ticks of every agent's beacons, decided as a process decides it."""
     from cosim.config import build
     from cosim.model.beacon import WIDTH, Col
     from cosim.net import _medium_kernel as MK
     from cosim.net.transport import DeliveryRing
 
-    medium = build.medium(cfg)
-    pos = np.array(cfg["scenario"]["positions"], dtype=np.float64)
-    n, dt, span = pos.shape[0], float(cfg["sim"]["dt"]), 2
+    medium = build.medium(run.table)
+    pos = np.array(run.team.positions, dtype=np.float64)
+    n, dt, span = pos.shape[0], run.time.dt, 2
     rows = np.zeros((n * span, WIDTH))
     for t in range(span):
         r = rows[t * n:(t + 1) * n]

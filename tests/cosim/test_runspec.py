@@ -35,3 +35,16 @@ def test_time_grid_ticks_are_the_builders() -> None:
     for t in (0.0, 0.01, 0.29, 0.3, 0.7, 1.1, 1.999):
         assert g.ticks(t) == build.ticks(cfg, t)
     assert g.first_tick(0.29) == 29 and g.ticks_in(0.29) == 29  # 28.999999999999996 ticks: on tick 29
+
+
+def test_the_deployment_timeouts_are_named() -> None:
+    """``deploy.timeout_s`` T bounds the coordinator's patience with a silent process; the
+    processes are told to wait 2T + 5 s (the coordinator's own timeout first)."""
+    from cosim.deploy.coordinator import Coordinator
+    from cosim.net import zsession
+
+    cfg = config.resolve({}, ["sim.duration=0.1", "deploy.timeout_s=3"])
+    c = Coordinator(cfg, "spec-timeouts", zsession.SessionSpec(mode="router", listen=(zsession.loopback(1),)),
+                    secret=b"s" * 32)
+    assert c.timeout_s == c.runspec.deploy.silence_s == 3.0
+    assert c._start_msg()["timeout_s"] == c.runspec.deploy.process_wait_s == 2 * 3.0 + 5.0

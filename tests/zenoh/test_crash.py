@@ -62,8 +62,8 @@ def test_crash_without_restart_in_ten_tick_windows(tmp_path: Path) -> None:
 
 
 def test_crash_plans_and_refusals() -> None:
-    cfg = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1, "restart": 0.105}]},
-                         ["sim.duration=0.3", "radio.latency_ms=10"])
+    cfg = config.spec(config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1, "restart": 0.105}]},
+                                     ["sim.duration=0.3", "radio.latency_ms=10"]))
     with pytest.raises(ConfigError, match="at least one synchronization window"):
         crashes.schedule(cfg, 300, 10)
     assert crashes.schedule(cfg, 300, 1)[0] == crashes.ProcessCrash(0, 3, 100, 105, 100, 105)

@@ -43,7 +43,6 @@ import queue
 import time
 from typing import Any
 
-from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator.join import Join
 from cosim.deploy.coordinator.state import (
@@ -92,7 +91,7 @@ class Coordinator(Join):
         complete = self._stopped is None and all(bool(m["complete"]) for m in metas)
         end_tick = max(int(m["end_tick"]) for m in metas)
         wall = max(float(m["wall_s"]) for m in metas)  # from go to each process's last window
-        res = merge(config.spec(self.cfg), parts, end_tick=end_tick, complete=complete, wall_s=wall,
+        res = merge(self.runspec, parts, end_tick=end_tick, complete=complete, wall_s=wall,
                     rejected=self.rejected)
         res.summary["deploy"] = self._deploy_summary(parts)
         if self._stopped is not None:

@@ -88,7 +88,7 @@ class Partial(State):
         from cosim.outputs.io import write_json, write_text
         from cosim.outputs.run_folder import write_timeseries
 
-        seed = int(self.cfg["run"]["seed"])
+        seed = self.runspec.seed
         if not (out / "config.toml").exists():
             write_text(out / "config.toml", config.dumps(self.cfg))
         ts = self.partial_series()

@@ -18,6 +18,7 @@ import numpy as np
 
 from cosim import config
 from cosim.config import build
+from cosim.config.runspec import RunSpec
 from cosim.deploy import protocol as P
 from cosim.deploy.protocol import proc_of_key
 from cosim.net import auth, wire, zsession
@@ -74,29 +75,30 @@ class ProcInfo:
 class State:
     """What a coordinator holds, its session and its messages (see :class:`cosim.deploy.coordinator.Coordinator`)."""
 
-    def __init__(self, cfg: Cfg, run_id: str, spec: zsession.SessionSpec, *,
+    def __init__(self, cfg: RunSpec | Cfg, run_id: str, spec: zsession.SessionSpec, *,
                  realtime: float | None = None, lookahead_ms: float | None = None,
                  progress: Progress | None = None, log: Log = _nolog, out: str | Path | None = None,
                  secret: bytes | None = None) -> None:
-        build.validate(cfg)
+        self.runspec = run = config.spec(cfg)  #: the run (the table made a spec once, here)
+        build.validate(run.table)
         self.out = Path(out) if out is not None else None  #: where partial outputs go while running
-        self.cfg = cfg
+        self.cfg = run.table  #: the resolved table, for ``config.toml`` and the processes (as TOML)
         self.keys = zsession.Keys(run_id)
         self.run_hash = wire.run_hash(run_id)
         self.spec = spec
         self.realtime = realtime
         if realtime is not None and not realtime > 0:
             raise config.ConfigError(f"--realtime factor must be > 0, got {realtime!r}")
-        _check_external(cfg["scenario"]["external"], realtime)
-        d = cfg["deploy"]
-        self.on_loss = d["on_agent_loss"]
-        self.timeout_s = float(d["timeout_s"])
-        self.startup_timeout_s = float(d["startup_timeout_s"])
-        self.n = len(cfg["scenario"]["positions"])
-        self.dt = float(cfg["sim"]["dt"])
-        self.total_ticks = build.ticks(cfg, cfg["sim"]["duration"])
-        self.status_ticks = max(1, build.ticks(cfg, d["status_interval_s"]))
-        self._plan_windows(float(d["lookahead_ms"] if lookahead_ms is None else lookahead_ms))
+        _check_external(list(run.team.external), realtime)
+        d = run.deploy
+        self.on_loss = d.on_agent_loss
+        self.timeout_s = d.silence_s  #: T: a running process silent this long is lost, s (wall)
+        self.startup_timeout_s = d.startup_timeout_s
+        self.n = run.team.n
+        self.dt = run.time.dt
+        self.total_ticks = run.time.total_ticks
+        self.status_ticks = run.time.ticks(d.status_interval_s)
+        self._plan_windows(d.lookahead_ms if lookahead_ms is None else float(lookahead_ms))
         #: starts a new life of a process: (process, its agents, life); None: logged for the user to start
         self.spawn: Callable[[int, list[int], int], None] | None = None
         self.crash_events: list[dict[str, Any]] = []
@@ -161,21 +163,20 @@ class State:
         """The windows (:func:`cosim.deploy.schedule.plan`: as long as the medium's
         lookahead and the beacon schedule allow, or at most ``lookahead_ms``) and the
         crash faults' plan (:func:`cosim.deploy.crashes.schedule`)."""
-        from cosim.config.checks import beacon_ticks
         from cosim.deploy import crashes, schedule
 
         medium = build.medium(self.cfg)
         self.lookahead_ticks = medium.lookahead_ticks()
         # with a MAC a frame goes on air at any tick, not at its beacon's: every tick is a send tick
-        self.beacon_ticks = beacon_ticks(self.cfg) if medium.access is None else 1
-        self.phases = crashes.restart_ticks(self.cfg, self.total_ticks)  # restarted agents beacon from there
+        self.beacon_ticks = self.runspec.time.beacon_ticks if medium.access is None else 1
+        self.phases = crashes.restart_ticks(self.runspec, self.total_ticks)  # restarted agents beacon from there
         self.schedule = schedule.plan(self.total_ticks, self.lookahead_ticks, self.beacon_ticks, self.phases,
                                       self.dt, lookahead_ms, medium.radio.params.delay.min,
                                       mac=None if medium.access is None else medium.access.kind)
         self.window_cap = 0 if lookahead_ms == 0 else round(lookahead_ms * 1e-3 / self.dt)  # checked by plan
         self.window_ticks = self.schedule.longest
         self.n_windows = len(self.schedule)
-        self.crashes = crashes.schedule(self.cfg, self.total_ticks, self.schedule)
+        self.crashes = crashes.schedule(self.runspec, self.total_ticks, self.schedule)
         if self.crashes and self.realtime is not None:
             raise config.ConfigError("crash faults and --realtime cannot be combined in a deployment (a new "
                                      "process cannot join in real time)")
@@ -290,7 +291,7 @@ class State:
             "window_ticks": self.window_ticks, "total_ticks": self.total_ticks,
             "window_rule": {"lookahead": self.lookahead_ticks, "beacon_ticks": self.beacon_ticks,
                             "phases": self.phases, "cap": self.window_cap},
-            "timeout_s": 2 * self.timeout_s + 5.0,  # agents wait for the coordinator's own timeout first
+            "timeout_s": self.runspec.deploy.process_wait_s,  # 2T + 5: the coordinator's own timeout first
             "status_ticks": self.status_ticks, "realtime": self.realtime,
             "crashes": {str(c.agent): c.die_window for c in self.crashes},  # die after this window
             "restarts": {str(c.agent): c.back_window for c in self.crashes},  # its new life from this window
