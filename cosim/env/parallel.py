@@ -15,6 +15,7 @@ from pettingzoo import ParallelEnv
 
 from cosim import config
 from cosim.config import build
+from cosim.config.runspec import replaced
 from cosim.env import observe
 from cosim.env.actions import Actions, EnvError, check_mode, positive, whole
 from cosim.env.observe import EnvState
@@ -73,12 +74,15 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
                     "cannot show one (no display? set DISPLAY, or MPLBACKEND to an interactive backend such "
                     "as TkAgg or QtAgg); the frames are drawn off screen, not shown. render_mode='rgb_array' "
                     "returns them as arrays")
-        self.cfg = resolve(cfg, sets)
+        self.cfg = resolve(cfg, sets)  #: the resolved table (as ``config.toml`` writes it)
+        run = config.spec(self.cfg)
         if self.max_cycles is not None:  # the episode's horizon: max_cycles steps, if sooner than sim.duration
             ticks = self.max_cycles * self.ticks_per_step
-            if ticks < build.ticks(self.cfg, self.cfg["sim"]["duration"]):
-                self.cfg = resolve(cfg, [*sets, f"sim.duration={ticks * self.cfg['sim']['dt']!r}"])
-        self.n = len(self.cfg["scenario"]["positions"])
+            if ticks < run.time.total_ticks:
+                self.cfg = resolve(cfg, [*sets, f"sim.duration={ticks * run.time.dt!r}"])
+                run = config.spec(self.cfg)
+        self.spec = run  #: the run's spec (every episode's, but for its seed)
+        self.n = run.team.n
         if self.n < 2:
             raise EnvError(f"cosim.env: a team needs at least 2 agents, the configuration has {self.n}")
         self.possible_agents = [f"agent_{i}" for i in range(self.n)]
@@ -90,7 +94,7 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
         self.observation_spaces = {a: spaces.Box(lo, hi, dtype=np.float32) for a in self.possible_agents}
         self.action_spaces = {a: spaces.Box(-limit, limit, shape, dtype=np.float32) for a in self.possible_agents}
         self.state_space = spaces.Box(*observe.state_bounds(self.n), dtype=np.float32)  #: of :meth:`state`
-        self._actions = Actions(self.mode, self.n, limit, build.agent(self.cfg).control)
+        self._actions = Actions(self.mode, self.n, limit, build.agent(run.table).control)
         self._size = observe.size(self.n)
         self._links = np.zeros(self.n, dtype=np.int64)  # each agent's links at the last step
         self._seeds: np.random.SeedSequence | None = None
@@ -128,12 +132,10 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
 
     def _reset(self, seed: int | None) -> Simulation:
         """The new episode's Simulation (its actions cleared), started with every agent in it."""
-        run_seed = self._next_seed(seed)
-        cfg = copy.deepcopy(self.cfg)
-        cfg["run"]["seed"] = run_seed
+        run = replaced(self.spec, {"run.seed": self._next_seed(seed)})
         self._release()
         self._actions.clear()
-        sim = self.sim = Simulation(cfg, team_override=self._actions)
+        sim = self.sim = Simulation(run, team_override=self._actions)
         self._ep = sim.params.estimator.array()  # the observations' outage estimates: its parameters
         self._closed = False
         self.agents = list(self.possible_agents)
@@ -146,7 +148,7 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
             self._seeds = np.random.SeedSequence(seed)
             return int(seed)
         if self._seeds is None:
-            first = int(self.cfg["run"]["seed"])
+            first = self.spec.seed
             self._seeds = np.random.SeedSequence(first)
             return first
         child = self._seeds.spawn(1)[0]

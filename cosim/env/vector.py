@@ -102,7 +102,7 @@ class CosimVectorEnv(VectorEnv):  # type: ignore[type-arg]
 
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
         if seed is None:
-            return [None if e._seeds is not None else int(e.cfg["run"]["seed"]) + k for k, e in enumerate(self.envs)]
+            return [None if e._seeds is not None else e.spec.seed + k for k, e in enumerate(self.envs)]
         if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
             return self._seeds([int(seed) + k for k in range(self.num_teams)])
         if isinstance(seed, str | bytes) or not isinstance(seed, Sequence) or len(seed) != self.num_teams:

@@ -83,8 +83,8 @@ from cosim.sweep.measures import (  # noqa: F401
 )
 from cosim.sweep.plan import (  # noqa: F401
     RUN_FILES,
-    RunSpec,
     SweepPlan,
+    SweepRun,
     is_complete,
     make_plan,
     plan_json,

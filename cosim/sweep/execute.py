@@ -19,7 +19,7 @@ from typing import Any
 from cosim.outputs.io import write_text
 from cosim.sweep.grid import Cfg
 from cosim.sweep.measures import extra_measures
-from cosim.sweep.plan import RunSpec, SweepPlan, is_complete, linked, run_state
+from cosim.sweep.plan import SweepPlan, SweepRun, is_complete, linked, run_state
 
 _STOP: Any = None  #: a worker's stop event (set by the sweep on Ctrl-C), see _init_worker
 
@@ -183,7 +183,7 @@ def _record(stats: Stats, o: Outcome, on_outcome: OnOutcome | None) -> None:
         on_outcome(o)
 
 
-def _crash(plan: SweepPlan, spec: RunSpec, msg: str) -> Outcome:
+def _crash(plan: SweepPlan, spec: SweepRun, msg: str) -> Outcome:
     _note_error(plan.run_dir(spec), f"crashed: {msg}\n")
     return Outcome(spec.name, "crashed", msg)
 
@@ -231,7 +231,7 @@ def run_plan(
     return stats
 
 
-def _task(plan: SweepPlan, spec: RunSpec, figures: bool, write: bool) -> dict[str, Any]:
+def _task(plan: SweepPlan, spec: SweepRun, figures: bool, write: bool) -> dict[str, Any]:
     return {"name": spec.name, "cfg": spec.cfg, "dir": str(plan.run_dir(spec)) if write else None,
             "figures": figures}
 
@@ -240,7 +240,7 @@ def _outcome(res: dict[str, Any]) -> Outcome:
     return Outcome(res["name"], res["status"], res.get("error"), float(res.get("wall_s", 0.0)))
 
 
-def _run_executor(plan: SweepPlan, todo: list[RunSpec], ex: Executor, figures: bool,
+def _run_executor(plan: SweepPlan, todo: list[SweepRun], ex: Executor, figures: bool,
                   stats: Stats, on_outcome: OnOutcome | None) -> None:
     futs = {ex.submit(execute, _task(plan, s, figures, True)): s for s in todo}
     try:
@@ -258,7 +258,7 @@ def _run_executor(plan: SweepPlan, todo: list[RunSpec], ex: Executor, figures: b
         raise
 
 
-def _run_local(plan: SweepPlan, todo: list[RunSpec], jobs: int, figures: bool,
+def _run_local(plan: SweepPlan, todo: list[SweepRun], jobs: int, figures: bool,
                stats: Stats, on_outcome: OnOutcome | None) -> None:
     """Local processes. When a worker dies the pool breaks and every unfinished run
     fails with it: runs that had not started go back in the queue; of those that
@@ -266,7 +266,7 @@ def _run_local(plan: SweepPlan, todo: list[RunSpec], jobs: int, figures: bool,
     recorded ``crashed``, several are re-run one at a time to find it."""
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with threads
     queue = list(todo)
-    quarantine: list[RunSpec] = []
+    quarantine: list[SweepRun] = []
     blank_breaks = 0
     while queue or quarantine:
         isolated = bool(quarantine)
@@ -300,10 +300,10 @@ def _run_local(plan: SweepPlan, todo: list[RunSpec], jobs: int, figures: bool,
                     quarantine = [s for s in quarantine if s not in batch]
 
 
-Futures = dict[Future[dict[str, Any]], RunSpec]
+Futures = dict[Future[dict[str, Any]], SweepRun]
 
 
-def _pool(ctx: Any, plan: SweepPlan, batch: list[RunSpec], jobs: int, figures: bool, stats: Stats,
+def _pool(ctx: Any, plan: SweepPlan, batch: list[SweepRun], jobs: int, figures: bool, stats: Stats,
           on_outcome: OnOutcome | None) -> tuple[Futures, set[str], bool]:
     """Run ``batch`` on a pool of ``jobs`` spawned workers, recording each outcome: the
     futures, the names handled, and whether the pool broke (a worker died)."""
@@ -340,11 +340,11 @@ def _pool(ctx: Any, plan: SweepPlan, batch: list[RunSpec], jobs: int, figures: b
 
 
 def _unfinished(plan: SweepPlan, futs: Futures, handled: set[str], stats: Stats,
-                on_outcome: OnOutcome | None) -> tuple[list[RunSpec], list[RunSpec]]:
+                on_outcome: OnOutcome | None) -> tuple[list[SweepRun], list[SweepRun]]:
     """After a pool broke, the runs not yet handled: those that finished are recorded;
     the ones that had started are the suspects, the others go back in the queue."""
-    suspects: list[RunSpec] = []
-    again: list[RunSpec] = []
+    suspects: list[SweepRun] = []
+    again: list[SweepRun] = []
     for f, spec in futs.items():
         if spec.name in handled:
             continue
@@ -360,7 +360,7 @@ def _unfinished(plan: SweepPlan, futs: Futures, handled: set[str], stats: Stats,
     return suspects, again
 
 
-def _run_dask(plan: SweepPlan, todo: list[RunSpec], address: str, figures: bool,
+def _run_dask(plan: SweepPlan, todo: list[SweepRun], address: str, figures: bool,
               stats: Stats, on_outcome: OnOutcome | None) -> None:
     """On a Dask cluster: the workers simulate and return the results; this
     process writes the folders (workers need no shared file system). A worker

@@ -22,7 +22,7 @@ RUN_FILES = ("config.toml", "summary.json", "timeseries.npz", "extra.json")
 
 
 @dataclass(frozen=True)
-class RunSpec:
+class SweepRun:
     """One run of a sweep: its grid point, seed, resolved configuration and folder name."""
 
     name: str
@@ -38,9 +38,9 @@ class SweepPlan:
     out: Path
     axes: list[Axis]
     seeds: list[int]
-    runs: list[RunSpec]
+    runs: list[SweepRun]
 
-    def run_dir(self, spec: RunSpec) -> Path:
+    def run_dir(self, spec: SweepRun) -> Path:
         return self.out / "runs" / spec.name
 
     def points(self) -> list[tuple[tuple[str, Any], ...]]:
@@ -118,7 +118,7 @@ def make_plan(
         build.validate(base)
     except ConfigError as e:
         raise ConfigError(f"base configuration: {e}") from None
-    first = int(base["run"]["seed"])
+    first = config.spec(base).seed
     if first + n_seeds > config.SEED_LIMIT:
         raise ConfigError(f"--seeds {n_seeds} from run.seed = {first} go beyond the largest seed, 2**63 - 1")
     seeds = list(range(first, first + n_seeds))
@@ -134,7 +134,7 @@ def make_plan(
                     raise ConfigError(f"grid axis {key}: {part} is not a table in the configuration")
             body[k] = copy.deepcopy(value)
         tables.append((point, table))
-    by_point: dict[tuple[tuple[str, Any], ...], list[RunSpec]] = {}
+    by_point: dict[tuple[tuple[str, Any], ...], list[SweepRun]] = {}
     for point, table in tables:
         label = ", ".join(f"{k}={format_value(v)}" for k, v in point) or "base"
         for s in seeds:  # resolved per seed: a scenario's positions may depend on it
@@ -143,7 +143,7 @@ def make_plan(
                 build.validate(cfg)
             except ConfigError as e:
                 raise ConfigError(f"grid point {label}: {e}") from None
-            by_point.setdefault(point, []).append(RunSpec(run_name(point, s, cfg), point, s, cfg))
+            by_point.setdefault(point, []).append(SweepRun(run_name(point, s, cfg), point, s, cfg))
     runs = [by_point[p][i] for i in range(len(seeds)) for p, _ in tables]
     return SweepPlan(Path(out), list(axes), seeds, runs)
 

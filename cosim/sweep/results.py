@@ -14,7 +14,7 @@ from typing import Any
 from cosim.config import ConfigError
 from cosim.outputs.io import write_text
 from cosim.sweep.grid import format_value
-from cosim.sweep.plan import RunSpec, SweepPlan, read_summary, run_state
+from cosim.sweep.plan import SweepPlan, SweepRun, read_summary, run_state
 
 STATUSES = ("ok", "failed", "crashed", "interrupted", "pending")
 
@@ -50,7 +50,7 @@ def collect(plan: SweepPlan, failures: Mapping[str, tuple[str, str]] | None = No
     ``failures``: run -> (status, error) of the runs that failed or crashed in this
     invocation, for a run whose folder does not say so (its ``error.txt`` could not be
     written: a full disk)."""
-    by_point: dict[tuple[str, ...], list[RunSpec]] = {}
+    by_point: dict[tuple[str, ...], list[SweepRun]] = {}
     for spec in plan.runs:
         by_point.setdefault(tuple(format_value(v) for _, v in spec.point), []).append(spec)
     rows: list[dict[str, Any]] = []
@@ -66,7 +66,7 @@ def collect(plan: SweepPlan, failures: Mapping[str, tuple[str, str]] | None = No
     return rows
 
 
-def read_row(d: Path, spec: RunSpec) -> dict[str, Any]:
+def read_row(d: Path, spec: SweepRun) -> dict[str, Any]:
     """A results.csv row of one run folder."""
     row: dict[str, Any] = {"run": spec.name}
     for k, v in spec.point:
