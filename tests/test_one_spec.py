@@ -13,7 +13,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: the one module that may write the rule
 RULE = ROOT / "radios" / "ticks.py"
 #: the layers that take the spec, never the table
-MIGRATED: tuple[str, ...] = ("cosim/sim", "cosim/net", "cosim/deploy", "cosim/sweep", "cosim/env")
+MIGRATED: tuple[str, ...] = ("cosim/sim", "cosim/net", "cosim/deploy", "cosim/sweep", "cosim/env", "cosim/cli")
 
 _SECOND_RULE = re.compile(r"\b(ceil|floor)\(.*1e-9|1e-9.*\b(ceil|floor)\(")
 #: ``cfg[...]``, ``cfg.get(...)``, or a section's key by whatever name (``c["sim"]["dt"]``; a

@@ -135,7 +135,7 @@ def _deploy(args: argparse.Namespace, cfg: dict[str, dict[str, Any]], dep: Any, 
     dep.coordinator.out = out  # partial outputs while it runs
     sig: Interrupts | None = None
     try:
-        with _progress(args, err, float(cfg["sim"]["dt"])) as progress, viz.live_deploy(args, err, cfg) as live:
+        with _progress(args, err, dep.coordinator.dt) as progress, viz.live_deploy(args, err, cfg) as live:
             err.print(watch_line(dep.run_id, dep.endpoint, secret_file), soft_wrap=True, markup=False,
                       highlight=False)
             dep.coordinator.progress = progress

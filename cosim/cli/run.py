@@ -56,7 +56,7 @@ def load_config(args: argparse.Namespace) -> dict[str, dict[str, Any]]:
 
     cfg = config.load(args.config, args.sets, args.seed)
     build.validate(cfg)
-    if cfg["sim"]["transport"] == "zenoh":
+    if config.spec(cfg).execution.transport == "zenoh":
         from cosim.net.zenoh_transport import check_environment
 
         check_environment()
@@ -126,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     from cosim.sim.kernel import Simulation
 
     cfg = load_config(args)
-    pacer = make_pacer(args.realtime, float(cfg["sim"]["dt"]), "cosim run")
+    pacer = make_pacer(args.realtime, config.spec(cfg).time.dt, "cosim run")
     announce(args, cfg)
     if viz.refused(args, Console(stderr=True), "cosim run"):
         return errors.BAD_INPUT

@@ -122,11 +122,12 @@ def live_deploy(args: argparse.Namespace, err: Any, cfg: Any) -> Iterator[Any]:
         if server is None:
             yield None
         else:
+            from cosim import config
             from cosim.config import build
             from cosim.outputs.live import DeployFeed
 
-            feed = DeployFeed(server, len(cfg["scenario"]["positions"]), float(cfg["sim"]["dt"]),
-                              build.channel(cfg))
+            run = config.spec(cfg)
+            feed = DeployFeed(server, run.team.n, run.time.dt, build.channel(cfg))
             yield feed
             err.print(feed.throttle.report(), highlight=False, soft_wrap=True)
 

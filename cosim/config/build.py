@@ -34,7 +34,6 @@ from radios import (
 )
 from radios.airtime import phy
 from radios.estimators import EstimatorParams
-from radios.ticks import ticks_in_py
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -202,7 +201,10 @@ def defence(cfg: Cfg) -> Defence:
 
 
 def ticks(cfg: Cfg, seconds: float) -> int:
-    return max(1, ticks_in_py(seconds, cfg["sim"]["dt"]))
+    """:meth:`cosim.config.runspec.TimeGrid.ticks` of the table's time grid."""
+    from cosim.config.runspec import TimeGrid
+
+    return TimeGrid.of(cfg).ticks(seconds)
 
 
 def validate(cfg: Cfg) -> None:

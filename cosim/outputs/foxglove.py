@@ -109,14 +109,17 @@ def samples_of(ts: Mapping[str, npt.NDArray[Any]]) -> Iterator[Sample]:
         yield Sample(float(t[k]), pos[k], alive[k], rows[bounds[k]:bounds[k + 1]])
 
 
-def has_fault_events(cfg: dict[str, dict[str, Any]]) -> bool:
-    """Whether a run of the resolved configuration ``cfg`` has fault events, so ``/faults``
-    among its channels: a crash fault that acts before the horizon (the kernel crashes its
-    agent at tick ``ticks(start)``, and a run stops before tick ``ticks(sim.duration)``)."""
-    from cosim.config import build, faults
+def has_fault_events(cfg: Mapping[str, Any]) -> bool:
+    """Whether a run of the resolved configuration ``cfg`` has fault events,
+    so ``/faults`` among its channels: a crash fault that acts before the horizon (the
+    kernel crashes its agent at tick ``ticks(start)``, and a run stops before its last tick,
+    :class:`~cosim.config.runspec.TimeGrid`)."""
+    from cosim import config
+    from cosim.config import faults
 
-    end = build.ticks(cfg, cfg["sim"]["duration"])
-    return any(isinstance(f, faults.Crash) and build.ticks(cfg, f.start) < end for f in faults.of(cfg))
+    run = config.spec(cfg)
+    g = run.time
+    return any(isinstance(f, faults.Crash) and g.ticks(f.start) < g.total_ticks for f in run.faults)
 
 
 def ns(t: float) -> int:
