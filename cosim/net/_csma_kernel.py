@@ -26,7 +26,7 @@ from radios.kernels import (
 )
 from radios.mac import COLLIDED, HALF_DUPLEX, QUEUE_DROPPED
 from radios.shadowing import shadow_db
-from radios.ticks import first_tick
+from radios.ticks import visible_tick
 
 _SENDER, _TICK, _SEQ = int(Col.SENDER), int(Col.TICK), int(Col.SEQ)
 _TX, _TY = int(Col.TX), int(Col.TY)
@@ -224,9 +224,7 @@ def csma_deliver(
         tally[T_CAUSE + rc] += 1
         if rc != 0:
             continue
-        tv = first_tick(arrival, dt)
-        sv = frows[f, _TICK] + 1.0
-        vis = int(tv if tv > sv else sv)
+        vis = visible_tick(arrival, frows[f, _TICK], dt)
         out_t[q] = vis if vis > end else end
         out_r[q] = r
         out_b[q] = f

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from radios.kernels import EPOCH, decide_link, jit, quantise_db, snr_link
-from radios.ticks import first_tick
+from radios.ticks import visible_tick
 
 
 @jit
@@ -59,9 +59,7 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
         c = cause[k]
         counts[c] += 1
         if c == 0:
-            t = first_tick(arrival[k], dt)
-            s = rows[b[k], 2] + 1.0
-            out_t[q] = int(t if t > s else s)
+            out_t[q] = visible_tick(arrival[k], rows[b[k], 2], dt)
             out_r[q] = rec[k]
             out_b[q] = b[k]
             q += 1
@@ -96,9 +94,7 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
                                          p_extra, delay_code, dp, fifo, last_arrival, mem)
             counts[cause] += 1
             if cause == 0:
-                t = first_tick(arrival, dt)
-                s = rows[b, 2] + 1.0
-                out_t[q] = int(t if t > s else s)
+                out_t[q] = visible_tick(arrival, rows[b, 2], dt)
                 out_r[q] = r
                 out_b[q] = b
                 if snr_on:
@@ -202,9 +198,7 @@ def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndar
                                      p_extra, delay_code, dp, fifo, last_arrival, mem)
         counts[cause] += 1
         if cause == 0:
-            t = first_tick(arrival, dt)
-            s = rows[b, 2] + 1.0
-            out_t[q] = int(t if t > s else s)
+            out_t[q] = visible_tick(arrival, rows[b, 2], dt)
             out_r[q] = r
             out_b[q] = b
             if snr_on:
