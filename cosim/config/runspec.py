@@ -122,7 +122,11 @@ def spec(table: Mapping[str, Any] | RunSpec) -> RunSpec:
     a spec is returned as it is."""
     if isinstance(table, RunSpec):
         return table
-    t: dict[str, dict[str, Any]] = copy.deepcopy(dict(table))
+    return _of(copy.deepcopy(dict(table)))
+
+
+def _of(t: dict[str, dict[str, Any]]) -> RunSpec:
+    """The spec of table ``t``, which it keeps (a copy no one else holds)."""
     sc, sim, d = t["scenario"], t["sim"], t["deploy"]
     return RunSpec(
         seed=int(t["run"]["seed"]),
@@ -148,4 +152,4 @@ def replaced(run: RunSpec, changes: Mapping[str, Any]) -> RunSpec:
     for key, value in changes.items():
         sec, k = key.split(".", 1)
         put(t, sec, k, value)
-    return spec(t)
+    return _of(t)

@@ -48,3 +48,13 @@ def test_the_deployment_timeouts_are_named() -> None:
                     secret=b"s" * 32)
     assert c.timeout_s == c.runspec.deploy.silence_s == 3.0
     assert c._start_msg()["timeout_s"] == c.runspec.deploy.process_wait_s == 2 * 3.0 + 5.0
+
+
+def test_a_spec_is_built_once_and_passed_on() -> None:
+    from cosim.sim.kernel import Simulation
+
+    s = config.spec(config.resolve({}, ["sim.duration=0.01"]))
+    sim = Simulation(s)
+    assert sim.spec is s and sim.cfg is s.table
+    again = config.runspec.replaced(s, {"run.seed": 7})
+    assert (again.seed, s.seed, again.time) == (7, 1, s.time) and again.table is not s.table
