@@ -25,7 +25,6 @@ from cosim.sim import summary
 from cosim.sim.kernel import Result
 from cosim.sim.recorder import true_columns
 
-Cfg = dict[str, dict[str, Any]]
 Part = tuple[dict[str, Any], dict[str, npt.NDArray[Any]]]
 
 

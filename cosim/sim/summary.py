@@ -17,8 +17,6 @@ import numpy.typing as npt
 from cosim.config.runspec import RunSpec
 from cosim.model.params import AgentParams
 
-Cfg = Mapping[str, Any]
-
 
 def settle_s(p: AgentParams) -> float:
     """The settle time, s: connectivity is judged from it on. By then every sender in
