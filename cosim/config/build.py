@@ -201,7 +201,10 @@ def defence(cfg: Cfg) -> Defence:
 
 
 def ticks(cfg: Cfg, seconds: float) -> int:
-    return max(1, math.floor(seconds / cfg["sim"]["dt"] + 1e-9))
+    """:meth:`cosim.config.runspec.TimeGrid.ticks` of the table's time grid."""
+    from cosim.config.runspec import TimeGrid
+
+    return TimeGrid.of(cfg).ticks(seconds)
 
 
 def validate(cfg: Cfg) -> None:

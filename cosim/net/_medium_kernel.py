@@ -10,6 +10,7 @@ import numpy as np
 
 from cosim.jit import jit
 from radios.kernels import EPOCH, decide_link, quantise_db, snr_link
+from radios.ticks import visible_tick
 
 
 @jit
@@ -59,9 +60,7 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
         c = cause[k]
         counts[c] += 1
         if c == 0:
-            t = math.ceil(arrival[k] / dt - 1e-9)
-            s = rows[b[k], 2] + 1.0
-            out_t[q] = int(t if t > s else s)
+            out_t[q] = visible_tick(arrival[k], rows[b[k], 2], dt)
             out_r[q] = rec[k]
             out_b[q] = b[k]
             q += 1
@@ -96,9 +95,7 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
                                          p_extra, delay_code, dp, fifo, last_arrival, mem)
             counts[cause] += 1
             if cause == 0:
-                t = math.ceil(arrival / dt - 1e-9)
-                s = rows[b, 2] + 1.0
-                out_t[q] = int(t if t > s else s)
+                out_t[q] = visible_tick(arrival, rows[b, 2], dt)
                 out_r[q] = r
                 out_b[q] = b
                 if snr_on:
@@ -203,9 +200,7 @@ def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndar
                                      p_extra, delay_code, dp, fifo, last_arrival, mem)
         counts[cause] += 1
         if cause == 0:
-            t = math.ceil(arrival / dt - 1e-9)
-            s = rows[b, 2] + 1.0
-            out_t[q] = int(t if t > s else s)
+            out_t[q] = visible_tick(arrival, rows[b, 2], dt)
             out_r[q] = r
             out_b[q] = b
             if snr_on:
