@@ -18,15 +18,36 @@ give bit for bit what they gave before it existed.
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 
 import numpy as np
 
 from radios._jit import jit, jit_inline
 
-# estimator kinds
-RAW, EWMA, WINDOW, BETA, EWMA_TIME, SNR = 0, 1, 2, 3, 4, 5
-KINDS = {"raw": RAW, "ewma": EWMA, "window": WINDOW, "beta": BETA, "ewma_time": EWMA_TIME,
-         "snr": SNR}
+
+class Kind(IntEnum):
+    """Codes of the estimator kinds (``ep[EP_KIND]``). Every branch on a kind names its
+    members (the families by :attr:`timed`); a code that none names is rejected
+    (ValueError), never taken for another kind."""
+
+    RAW = 0
+    EWMA = 1
+    WINDOW = 2
+    BETA = 3
+    EWMA_TIME = 4
+    SNR = 5
+    EXTERNAL = 6  #: the caller writes the estimate ``P`` (a user's estimator, see below)
+
+    @property
+    def timed(self) -> bool:
+        """Forgets by time (``tau``, s) rather than per sample."""
+        return self in _TIMED
+
+
+_TIMED = frozenset((Kind.EWMA_TIME, Kind.SNR))
+RAW, EWMA, WINDOW, BETA, EWMA_TIME, SNR, EXTERNAL = (int(k) for k in Kind)
+#: the built-in kinds by name (``estimator.kind``); ``external`` is the caller's estimate
+KINDS = {k.name.lower(): int(k) for k in Kind if k is not Kind.EXTERNAL}
 
 # fields of the parameter vector ep
 (EP_KIND, EP_ALPHA, EP_WINDOW, EP_FORGETTING, EP_PRIOR_SUCCESS, EP_PRIOR_LOSS, EP_TAU,
@@ -44,6 +65,12 @@ EP_LEN = len(EP_FIELDS)
 (LAST_SEQ, LAST_T, ACCOUNTED, RECEIVED, MISSED, N, T_SAMPLE, P, A, B, WSUM, WPOS, WLEN,
  TCLOCK, KSNR, SEXC, XHAT) = range(17)
 ROW = 17
+#: the ``external`` kind's use of a link row: ``EXT_RECEIVED`` and ``EXT_MISSED`` count the
+#: received and the missed samples since the caller last read them, ``EXT_SNR`` is the
+#: latest SNR reported among them (dB; NaN: none), ``EXT_T`` the latest one's send time
+#: (s), ``EXT_FRESH`` is 1 once the link starts anew (a new sender or a new life); the
+#: caller reads them and writes its estimate (:func:`external_taken`)
+EXT_RECEIVED, EXT_MISSED, EXT_T, EXT_SNR, EXT_FRESH = A, B, T_SAMPLE, SEXC, KSNR
 
 # arrival classes returned by observe_packet
 NEW_LINK, IN_ORDER, AFTER_GAP, STALE = 0, 1, 2, 3
@@ -54,9 +81,12 @@ def est_reset(row: np.ndarray, ep: np.ndarray) -> None:
     row[N] = 0.0
     row[T_SAMPLE] = math.nan
     row[P] = 0.0
-    timed = int(ep[EP_KIND]) >= EWMA_TIME
-    row[A] = 0.0 if timed else ep[EP_PRIOR_SUCCESS]
-    row[B] = 0.0 if timed else ep[EP_PRIOR_LOSS]
+    kind = int(ep[EP_KIND])
+    counts = kind == RAW or kind == EWMA or kind == WINDOW or kind == BETA
+    if not (counts or kind == EWMA_TIME or kind == SNR or kind == EXTERNAL):
+        raise ValueError("estimator est_reset: unknown kind code")
+    row[A] = ep[EP_PRIOR_SUCCESS] if counts else 0.0
+    row[B] = ep[EP_PRIOR_LOSS] if counts else 0.0
     row[WSUM] = 0.0
     row[WPOS] = 0.0
     row[WLEN] = 0.0
@@ -64,6 +94,9 @@ def est_reset(row: np.ndarray, ep: np.ndarray) -> None:
     row[KSNR] = 0.0
     row[SEXC] = 0.0
     row[XHAT] = 0.0
+    if kind == EXTERNAL:
+        row[EXT_FRESH] = 1.0
+        row[EXT_SNR] = math.nan
 
 
 @jit
@@ -86,10 +119,14 @@ def _sample(row: np.ndarray, win: np.ndarray, ep: np.ndarray, x: float, snr_db: 
     """The one dispatch on the kind, inlined where a sample is taken so that the
     per-sample kinds' update stays a small leaf the compiler inlines too."""
     kind = int(ep[EP_KIND])
-    if kind >= EWMA_TIME:
+    if kind == EWMA_TIME or kind == SNR:
         _update_timed(row, ep, kind, x, snr_db, t)
-    else:
+    elif kind == RAW or kind == EWMA or kind == WINDOW or kind == BETA:
         _update_per_sample(row, win, ep, kind, x, t)
+    elif kind == EXTERNAL:
+        _take_external(row, x, snr_db, t)
+    else:
+        raise ValueError("estimator sample: unknown kind code")
 
 
 @jit_inline
@@ -116,7 +153,7 @@ def _update_per_sample(row: np.ndarray, win: np.ndarray, ep: np.ndarray, kind: i
         win[pos] = loss
         row[WSUM] += loss
         row[WPOS] = float((pos + 1) % w)
-    else:
+    else:  # BETA (the only other kind _sample sends here)
         lam = ep[3]
         row[A] = lam * row[A] + x
         row[B] = lam * row[B] + loss
@@ -139,8 +176,30 @@ def _update_timed(row: np.ndarray, ep: np.ndarray, kind: int, x: float, snr_db: 
     row[B] = lam * row[B] + (1.0 - x)
     if kind == EWMA_TIME:
         row[P] = row[B] / (row[A] + row[B])
-    else:
+    else:  # SNR (the only other kind _sample sends here)
         _update_snr(row, ep, lam, x, snr_db)
+
+
+@jit_inline
+def _take_external(row: np.ndarray, x: float, snr_db: float, t: float) -> None:
+    """The ``external`` kind: the sample counted for the caller to read (see ``EXT_*``)."""
+    row[N] += 1.0
+    row[T_SAMPLE] = t
+    row[A] += x
+    row[B] += 1.0 - x
+    if x > 0.0 and not math.isnan(snr_db):
+        row[EXT_SNR] = snr_db
+
+
+@jit
+def external_taken(row: np.ndarray, p_out: float) -> None:
+    """The ``external`` kind: the caller has read the link's samples and estimates the
+    outage at ``p_out``."""
+    row[P] = p_out
+    row[A] = 0.0
+    row[B] = 0.0
+    row[EXT_FRESH] = 0.0
+    row[EXT_SNR] = math.nan
 
 
 @jit
@@ -251,12 +310,14 @@ def censored_mle(k: float, m: float, r: float, s: float, x_start: float = 0.0) -
 @jit
 def est_value(row: np.ndarray, ep: np.ndarray) -> float:
     """Estimated outage probability of the link."""
-    kind = int(ep[0])
-    if kind == RAW or kind == EWMA or kind >= EWMA_TIME:
+    kind = int(ep[EP_KIND])
+    if kind == RAW or kind == EWMA or kind == EWMA_TIME or kind == SNR or kind == EXTERNAL:
         return row[P]
     if kind == WINDOW:
         return row[WSUM] / row[WLEN] if row[WLEN] > 0 else 0.0
-    return row[B] / (row[A] + row[B])
+    if kind == BETA:
+        return row[B] / (row[A] + row[B])
+    raise ValueError("estimator est_value: unknown kind code")
 
 
 @jit

@@ -80,11 +80,13 @@ from radios import _est_kernel as E
 from radios import _validate as v
 from radios.radio import SnrReport
 
-#: every estimator kind, in the compiled kernel's order
+#: every built-in estimator kind, in the compiled kernel's order
 KINDS: tuple[str, ...] = tuple(E.KINDS)
-EstimatorKind = Literal["raw", "ewma", "window", "beta", "ewma_time", "snr"]
+#: the built-in kinds, and ``external``: the caller writes the estimate (a user's
+#: estimator, :mod:`cosim.model.components`; :func:`radios._est_kernel.external_taken`)
+EstimatorKind = Literal["raw", "ewma", "window", "beta", "ewma_time", "snr", "external"]
 #: the kinds that forget by time (``tau``, s) rather than per sample
-TIMED = ("ewma_time", "snr")
+TIMED = tuple(k.name.lower() for k in E.Kind if k.timed)
 
 
 def crlb_variance(p: float) -> float:
@@ -120,7 +122,7 @@ class EstimatorParams:
     report: SnrReport | None = field(default_factory=SnrReport)
 
     def __post_init__(self) -> None:
-        if self.kind not in E.KINDS:
+        if self.kind not in E.KINDS and self.kind != "external":
             raise ValueError(
                 "estimator.kind must be raw, ewma, window, beta, ewma_time or snr, got "
                 f"{self.kind!r}"
@@ -156,6 +158,8 @@ class EstimatorParams:
         return 2.0**self.delta - 1.0
 
     def _per_sample(self, what: str) -> None:
+        if self.kind == "external":
+            raise ValueError(f"estimator.kind 'external' is the caller's: {what} is not known here")
         if self.timed:
             raise ValueError(
                 f"estimator.kind {self.kind!r} forgets by time, not per sample: {what} "
@@ -193,7 +197,10 @@ class EstimatorParams:
     def lag_s(self, interval: float) -> float:
         """Mean lag (s) of the estimate behind the input for samples every ``interval``
         s: the table's lag times T; ``lam / (1 - lam) T`` with ``lam = exp(-T/tau)``
-        (about tau - T/2) for the timed kinds."""
+        (about tau - T/2) for the timed kinds; 0 for ``external`` (the caller's estimate,
+        whose lag is not known here)."""
+        if self.kind == "external":
+            return 0.0
         if not self.timed:
             return self.lag_samples * v.positive("interval", interval)
         lam = self.decay(interval)
@@ -217,7 +224,7 @@ class EstimatorParams:
         step, lo, hi = (0.0, -math.inf, math.inf) if rep is None else (rep.step_db, rep.min_db,
                                                                          rep.max_db)
         return np.array(
-            [E.KINDS[self.kind], self.alpha, self.window, self.forgetting,
+            [E.Kind[self.kind.upper()], self.alpha, self.window, self.forgetting,
              self.prior_success, self.prior_loss, self.tau, self.gamma_th, step, lo, hi],
             dtype=np.float64,
         )

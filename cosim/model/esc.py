@@ -73,7 +73,28 @@ from radios.kernels import jit
 
 Array = npt.NDArray[np.float64]
 
-VARIANTS = {"classic": 0, "newton": 1, "regress": 2, "normalised": 3}
+class Variant(IntEnum):
+    """Codes of the seeker variants (``P_VARIANT``). Every branch on a variant names its
+    members: a code that none names is rejected by :func:`step_row` (ValueError), never
+    taken for another variant."""
+
+    CLASSIC = 0
+    NEWTON = 1
+    REGRESS = 2
+    NORMALISED = 3
+    USER = 4  #: a user's seeker (cosim.model.components), stepped outside the compiled tick
+
+    @property
+    def demodulated(self) -> bool:
+        """Its gradient estimate is the demodulated ``XI`` (classic, newton), rather than
+        the regression slope's ``COV`` (regress, normalised)."""
+        return self in _DEMODULATED
+
+
+_DEMODULATED = frozenset((Variant.CLASSIC, Variant.NEWTON))
+#: the built-in variants by name (``esc.variant``); a user's seeker runs as ``Variant.USER``
+VARIANTS = {v.name.lower(): int(v) for v in Variant if v is not Variant.USER}
+CLASSIC, NEWTON, REGRESS, NORMALISED, USER = (int(v) for v in Variant)
 DECAY_CLOCKS = {"life": 0, "settled": 1}
 
 
@@ -125,10 +146,16 @@ class EscParams:
     resume: float = 0.0  #: a link born again within this of its death resumes its estimate, s (see resumed_at)
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise ValueError(f"esc.variant must be one of {sorted(VARIANTS)}, got {self.variant!r}")
+        if self.variant not in VARIANTS and not is_user_name(self.variant):
+            raise ValueError(f"esc.variant must be one of {sorted(VARIANTS)}, 'package.module:attribute' or an "
+                             f"entry point's name, got {self.variant!r}")
         if self.decay_clock not in DECAY_CLOCKS:
             raise ValueError(f"esc.decay_clock must be one of {sorted(DECAY_CLOCKS)}, got {self.decay_clock!r}")
+
+    @property
+    def code(self) -> Variant:
+        """The variant's code; :attr:`Variant.USER` for a user's seeker."""
+        return Variant(VARIANTS[self.variant]) if self.variant in VARIANTS else Variant.USER
 
     def dither(self, t: float) -> float:
         """a sin(omega0 t), m, at time ``t`` (s)."""
@@ -138,13 +165,21 @@ class EscParams:
         """The parameter vector of :func:`step_row`."""
         p = np.zeros(NP)
         p[[P_VARIANT, P_A, P_K, P_WL, P_WH, P_LO, P_HI, P_KN, P_HMIN, P_RATE, P_TRACK, P_BAND,
-           P_VMIN, P_DECAY, P_CLOCK, P_BLO, P_BHI]] = (VARIANTS[self.variant], self.a, self.k, self.omega_l, self.omega_h,
+           P_VMIN, P_DECAY, P_CLOCK, P_BLO, P_BHI]] = (self.code, self.a, self.k, self.omega_l, self.omega_h,
                                          self.rhat_min, self.rhat_max, self.k_newton, self.h_min,
                                          self.rate_max, self.track, self.band,
                                          1e-6 * max(self.a, 1e-3) ** 2, self.k_decay,
                                          DECAY_CLOCKS[self.decay_clock], self.birth_min,
                                          min(self.birth_max, 1e300))
         return p
+
+
+def is_user_name(name: str) -> bool:
+    """Whether ``name`` can name user code: ``"package.module:attribute"`` or an entry
+    point's name (no space, no colon), loaded and checked by :mod:`cosim.model.components`."""
+    if ":" in name:
+        return all(name.partition(":")[::2])
+    return bool(name) and not any(c.isspace() for c in name)
 
 
 @jit
@@ -199,6 +234,11 @@ def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarr
     ``j``: measured index; ``r``: measured spacing (m); ``s``: the demodulating
     ``sin(w t - phi)`` (dimensionless)."""
     variant = int(p[P_VARIANT])
+    if variant == USER:
+        return  # a user's seeker: stepped by cosim.sim.agent, outside the compiled tick
+    demodulated = variant == CLASSIC or variant == NEWTON
+    if not (demodulated or variant == REGRESS or variant == NORMALISED):
+        raise ValueError("esc step_row: unknown seeker variant code")
     a = p[P_A]
     wl = p[P_WL]
     wh = p[P_WH]
@@ -208,27 +248,27 @@ def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarr
     x[R_LP] += dt * wh * hr
     gain = 1.0 if p[P_DECAY] <= 0.0 else 1.0 / (1.0 + x[AGE] / p[P_DECAY])
     if p[P_CLOCK] > 0.0:
-        g = x[COV] if variant >= 2 else x[XI]
+        g = x[XI] if demodulated else x[COV]
         sg = 1.0 if g > 0.0 else (-1.0 if g < 0.0 else 0.0)
         x[SETTLE] += dt * wl * (sg - x[SETTLE])
         x[AGE] += dt * (1.0 - abs(x[SETTLE]))
     else:
         x[AGE] += dt
-    if variant == 0:
+    if variant == CLASSIC:
         rate = p[P_K] * x[XI]
         x[XI] += dt * wl * (hp * a * s - x[XI])
-    elif variant == 1:
+    elif variant == NEWTON:
         h = x[HESS]
         if h > -p[P_HMIN]:
             h = -p[P_HMIN]
         rate = -p[P_KN] * x[XI] / h
         x[XI] += dt * wl * (hp * (2.0 / a) * s - x[XI])
         x[HESS] += dt * wl * (hp * (16.0 / (a * a)) * (s * s - 0.5) - x[HESS])
-    else:
+    else:  # REGRESS or NORMALISED (checked above)
         v = x[VAR]
         if v < p[P_VMIN]:
             v = p[P_VMIN]
-        if variant == 2:
+        if variant == REGRESS:
             rate = p[P_K] * 0.5 * a * a * x[COV] / v
         else:
             x[LEVEL] += dt * 0.1 * wl * (j - x[LEVEL])
@@ -249,11 +289,11 @@ def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarr
             rh -= dt * p[P_TRACK] * (e + p[P_BAND])
     if rh < p[P_LO]:
         rh = p[P_LO]
-        if x[XI] < 0.0 and variant == 0:
+        if x[XI] < 0.0 and variant == CLASSIC:
             x[XI] = 0.0
     elif rh > p[P_HI]:
         rh = p[P_HI]
-        if x[XI] > 0.0 and variant == 0:
+        if x[XI] > 0.0 and variant == CLASSIC:
             x[XI] = 0.0
     x[R_HAT] = rh
 

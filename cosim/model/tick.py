@@ -115,8 +115,26 @@ class Param(IntEnum):
     N_AGENTS = 23  #: agents in the team
 
 
-RULES = {"range": 0, "knn": 1, "gabriel": 2, "fixed": 3}
-J_SOURCES = {"model": 0, "oracle": 1, "packets": 2}
+class Rule(IntEnum):
+    """Codes of the neighbour rules (``Param.RULE``, :mod:`cosim.model.neighbours`). Every
+    branch on a rule names its members; a code none names is rejected (ValueError)."""
+
+    RANGE = 0
+    KNN = 1
+    GABRIEL = 2  #: the range rule's links, less those with a witness inside their circle
+    FIXED = 3
+
+
+class Source(IntEnum):
+    """Codes of what J is measured from (``Param.J_SOURCE``, ``esc.j_source``)."""
+
+    MODEL = 0  #: J(r_hat + dither), the model
+    ORACLE = 1  #: J at the true spacing (the emulation header)
+    PACKETS = 2  #: g(r) (1 - the estimated outage)
+
+
+RULES = {r.name.lower(): int(r) for r in Rule}
+J_SOURCES = {s.name.lower(): int(s) for s in Source}
 
 
 @jit
@@ -148,12 +166,14 @@ def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray
             ep: np.ndarray, d: float) -> float:
     """J of the link in slot ``s``; ``d``: its dither now (m)."""
     src = int(pa[Param.J_SOURCE])
-    if src == 0:
+    if src == Source.MODEL:
         return index_j(S[s, R_HAT] + d, pa)
-    if src == 1:
+    if src == Source.ORACLE:
         dx = S[s, Slot.TX] - G[Own.X]
         dy = S[s, Slot.TY] - G[Own.Y]
         return index_j(math.sqrt(dx * dx + dy * dy), pa)
+    if src != Source.PACKETS:
+        raise ValueError("tick measure: unknown J source code")
     r = S[s, Slot.R_LAG] if pa[Param.J_LAG] > 0.0 else S[s, Slot.DIST]
     if r < 1e-9:
         r = 1e-9
@@ -240,11 +260,11 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
     for s in range(ns):
         S[s, Slot.SELECTED] = 0.0
     rule = int(pa[Param.RULE])
-    if rule == 0 or rule == 2:
+    if rule == Rule.RANGE or rule == Rule.GABRIEL:
         for s in range(ns):
             if S[s, Slot.CANDIDATE] > 0 and S[s, Slot.DIST] <= pa[Param.RANGE]:
                 S[s, Slot.SELECTED] = 1.0
-        if rule == 2:  # Gabriel: drop j when a witness lies inside the circle on (i, j)
+        if rule == Rule.GABRIEL:  # drop j when a witness lies inside the circle on (i, j)
             for s in range(ns):
                 if S[s, Slot.SELECTED] == 0.0:
                     continue
@@ -260,7 +280,7 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
             for s in range(ns):
                 if S[s, Slot.SELECTED] < 0:
                     S[s, Slot.SELECTED] = 0.0
-    elif rule == 1:  # k nearest, ties by sender id
+    elif rule == Rule.KNN:  # k nearest, ties by sender id
         kk = int(pa[Param.KNN])
         for _ in range(kk):
             best = -1
@@ -272,10 +292,12 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
             if best < 0:
                 break
             S[best, Slot.SELECTED] = 1.0
-    else:
+    elif rule == Rule.FIXED:
         for s in range(ns):
             if S[s, Slot.CANDIDATE] > 0 and allowed[int(S[s, Slot.SENDER])] > 0:
                 S[s, Slot.SELECTED] = 1.0
+    else:
+        raise ValueError("tick select_neighbours: unknown neighbour rule code")
 
 
 @jit

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.model.beacon import Col
 from radios.kernels import EPOCH, decide_link, jit, quantise_db, snr_link
 
 
@@ -38,7 +39,7 @@ def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarra
     for b in range(rows.shape[0]):
         pb = pos[at[b]]
         for c in range(cand.shape[0]):
-            d = pair_distance(rows[b, 0], rows[b, 8], rows[b, 9], cand[c], pb[c, 0], pb[c, 1], cutoff)
+            d = pair_distance(rows[b, Col.SENDER], rows[b, Col.TX], rows[b, Col.TY], cand[c], pb[c, 0], pb[c, 1], cutoff)
             if d >= 0.0:
                 out_b[q] = b
                 out_r[q] = cand[c]
@@ -59,7 +60,7 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
         counts[c] += 1
         if c == 0:
             t = math.ceil(arrival[k] / dt - 1e-9)
-            s = rows[b[k], 2] + 1.0
+            s = rows[b[k], Col.TICK] + 1.0
             out_t[q] = int(t if t > s else s)
             out_r[q] = rec[k]
             out_b[q] = b[k]
@@ -84,24 +85,24 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
     q = 0
     for b in range(rows.shape[0]):
         pb = pos[at[b]]
-        snd = np.int64(rows[b, 0])
-        seq = np.int64(rows[b, 1])
+        snd = np.int64(rows[b, Col.SENDER])
+        seq = np.int64(rows[b, Col.SEQ])
         for c in range(cand.shape[0]):
-            dist = pair_distance(rows[b, 0], rows[b, 8], rows[b, 9], cand[c], pb[c, 0], pb[c, 1], cutoff)
+            dist = pair_distance(rows[b, Col.SENDER], rows[b, Col.TX], rows[b, Col.TY], cand[c], pb[c, 0], pb[c, 1], cutoff)
             if dist < 0.0:
                 continue
             r = cand[c]
-            cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, dist, 0, outage_c, nu_p, use_outage,
+            cause, arrival = decide_link(prefix, snd, seq, rows[b, Col.T_SEND], r, dist, 0, outage_c, nu_p, use_outage,
                                          p_extra, delay_code, dp, fifo, last_arrival, mem)
             counts[cause] += 1
             if cause == 0:
                 t = math.ceil(arrival / dt - 1e-9)
-                s = rows[b, 2] + 1.0
+                s = rows[b, Col.TICK] + 1.0
                 out_t[q] = int(t if t > s else s)
                 out_r[q] = r
                 out_b[q] = b
                 if snr_on:
-                    db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], dist, snr0_db, r0, nu_p, use_outage)
+                    db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, Col.T_SEND], dist, snr0_db, r0, nu_p, use_outage)
                     out_s[q] = quantise_db(db, report[0], report[1], report[2])
                 q += 1
     return q
@@ -123,22 +124,22 @@ def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, d
     late = max_delay + dt + tolerance
     for k in range(prow.shape[0]):
         c = 0
-        if not (math.isfinite(prow[k, 3]) and math.isfinite(prow[k, 4]) and math.isfinite(prow[k, 5])
-                and math.isfinite(prow[k, 6]) and math.isfinite(prow[k, 7])):
+        if not (math.isfinite(prow[k, Col.T_SEND]) and math.isfinite(prow[k, Col.X]) and math.isfinite(prow[k, Col.Y])
+                and math.isfinite(prow[k, Col.VX]) and math.isfinite(prow[k, Col.VY])):
             c = 1
-        elif abs(prow[k, 4]) > arena or abs(prow[k, 5]) > arena:
+        elif abs(prow[k, Col.X]) > arena or abs(prow[k, Col.Y]) > arena:
             c = 2
         else:
-            s = prow[k, 0]
+            s = prow[k, Col.SENDER]
             if s < 0 or s >= n_agents or s != math.floor(s) or (origin_col >= 0 and s != prow[k, origin_col]):
                 c = 3
             else:
                 t = float(ticks[k])
-                age = t * dt - prow[k, 3]
-                if age < -tolerance or age > late or abs(prow[k, 3] - prow[k, 2] * dt) > tolerance:
+                age = t * dt - prow[k, Col.T_SEND]
+                if age < -tolerance or age > late or abs(prow[k, Col.T_SEND] - prow[k, Col.TICK] * dt) > tolerance:
                     c = 4
                 else:
-                    q = prow[k, 1]
+                    q = prow[k, Col.SEQ]
                     if q < 0:
                         c = 5
                     elif math.isfinite(q) and q % EPOCH > t / beacon_ticks + 2:
@@ -195,19 +196,19 @@ def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndar
     for k in range(pb.shape[0]):
         b = pb[k]
         r = pr[k]
-        snd = np.int64(rows[b, 0])
-        seq = np.int64(rows[b, 1])
-        cause, arrival = decide_link(prefix, snd, seq, rows[b, 3], r, pd[k], 0, outage_c, nu_p, use_outage,
+        snd = np.int64(rows[b, Col.SENDER])
+        seq = np.int64(rows[b, Col.SEQ])
+        cause, arrival = decide_link(prefix, snd, seq, rows[b, Col.T_SEND], r, pd[k], 0, outage_c, nu_p, use_outage,
                                      p_extra, delay_code, dp, fifo, last_arrival, mem)
         counts[cause] += 1
         if cause == 0:
             t = math.ceil(arrival / dt - 1e-9)
-            s = rows[b, 2] + 1.0
+            s = rows[b, Col.TICK] + 1.0
             out_t[q] = int(t if t > s else s)
             out_r[q] = r
             out_b[q] = b
             if snr_on:
-                db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, 3], pd[k], snr0_db, r0, nu_p, use_outage)
+                db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, Col.T_SEND], pd[k], snr0_db, r0, nu_p, use_outage)
                 out_s[q] = quantise_db(db, report[0], report[1], report[2])
             q += 1
     return q
@@ -301,19 +302,19 @@ def window_rows(local: np.ndarray, remote: np.ndarray, ocol: int, start: int, ou
             cat[n1 + i, c] = remote[i, c]
     key = np.empty(n)
     for i in range(n):
-        key[i] = cat[i, 1]
+        key[i] = cat[i, Col.SEQ]
     order = np.argsort(key, kind="mergesort")  # stable sorts by seq, then origin, then tick: lexsort's order
     for i in range(n):
         key[i] = cat[order[i], ocol]
     order = order[np.argsort(key, kind="mergesort")]
     for i in range(n):
-        key[i] = cat[order[i], 2]
+        key[i] = cat[order[i], Col.TICK]
     order = order[np.argsort(key, kind="mergesort")]
     for i in range(n):
         k = order[i]
         for c in range(w):
             out[i, c] = cat[k, c]
-        at[i] = np.int64(cat[k, 2]) - start
+        at[i] = np.int64(cat[k, Col.TICK]) - start
 
 
 @jit
@@ -413,8 +414,8 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
     slot = np.full(nc, -1, dtype=np.int64)
     q = 0
     for b in range(m):
-        bx = rows[b, 8]
-        by = rows[b, 9]
+        bx = rows[b, Col.TX]
+        by = rows[b, Col.TY]
         if not (math.isfinite(bx) and math.isfinite(by)):
             continue  # never within the cutoff of anyone
         fx = math.floor((bx - x0) / cell)
@@ -430,7 +431,7 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
                 for e in range(start[k], start[k + 1]):
                     c = members[e]
                     if (pos[c, 0] - bx) ** 2 + (pos[c, 1] - by) ** 2 <= near2:  # then the exact test
-                        d = pair_distance(rows[b, 0], bx, by, cand[c], pos[c, 0], pos[c, 1], cutoff)
+                        d = pair_distance(rows[b, Col.SENDER], bx, by, cand[c], pos[c, 0], pos[c, 1], cutoff)
                         if d >= 0.0:
                             t_b[n_t] = b
                             t_r[n_t] = cand[c]

@@ -281,7 +281,7 @@ class Medium:
         ``pos3[at[b[k]]]`` (the receivers ``candidates``, sorted)."""
         if self.shadow is None:
             return dist
-        tx = np.ascontiguousarray(rows[b, 8:10])
+        tx = np.ascontiguousarray(rows[b, Col.TX:Col.TY + 1])
         rx = pos3[at[b], np.searchsorted(candidates, rec)]
         s_db = self.shadow.db(rows[b, ORIGIN].astype(np.int64), rec, tx, rx)
         return self.shadow.effective_distance(dist, s_db, self.radio.params.channel.nu_p)
@@ -454,16 +454,16 @@ class Medium:
                 bad[new] = True
 
         with np.errstate(invalid="ignore"):
-            check(~np.isfinite(prow[:, 3:8]).all(axis=1), "nonfinite")
-            check((np.abs(prow[:, 4:6]) > d.arena).any(axis=1), "arena")
+            check(~np.isfinite(prow[:, Col.T_SEND:Col.VY + 1]).all(axis=1), "nonfinite")
+            check((np.abs(prow[:, Col.X:Col.Y + 1]) > d.arena).any(axis=1), "arena")
             n = self.radio.n_agents
-            check((prow[:, 0] < 0) | (prow[:, 0] >= n) | (prow[:, 0] != np.floor(prow[:, 0])), "sender")
-            check(prow[:, 0] != prow[:, ORIGIN], "sender")
-            age = ticks * self.dt - prow[:, 3]
+            check((prow[:, Col.SENDER] < 0) | (prow[:, Col.SENDER] >= n) | (prow[:, Col.SENDER] != np.floor(prow[:, Col.SENDER])), "sender")
+            check(prow[:, Col.SENDER] != prow[:, ORIGIN], "sender")
+            age = ticks * self.dt - prow[:, Col.T_SEND]
             check((age < -d.tolerance) | (age > d.max_delay + self.dt + d.tolerance)
-                  | (np.abs(prow[:, 3] - prow[:, 2] * self.dt) > d.tolerance), "time")
-            seq = np.mod(prow[:, 1], 2.0**32)
-            check((prow[:, 1] < 0) | (seq > ticks / d.beacon_ticks + 2), "seq")
+                  | (np.abs(prow[:, Col.T_SEND] - prow[:, Col.TICK] * self.dt) > d.tolerance), "time")
+            seq = np.mod(prow[:, Col.SEQ], 2.0**32)
+            check((prow[:, Col.SEQ] < 0) | (seq > ticks / d.beacon_ticks + 2), "seq")
         return ~bad
 
     def lookahead_ticks(self) -> int:

@@ -74,7 +74,7 @@ class DeliveryRing:
         else:
             rec = np.concatenate([c[0] for c in chunks])
             rows = np.concatenate([c[1] for c in chunks])
-            order = np.lexsort((rows[:, 1], rows[:, 0], rec))  # receiver, sender, seq
+            order = np.lexsort((rows[:, Col.SEQ], rows[:, Col.SENDER], rec))  # receiver, sender, seq
             ids = np.unique(rec)
             srec = rec[order]
             lo = np.searchsorted(srec, ids, "left")

@@ -133,7 +133,7 @@ def test_array_step_matches_row_step() -> None:
 
 def test_unknown_variant_is_refused() -> None:
     with pytest.raises(ValueError, match=r"esc\.variant"):
-        esc.EscParams(variant="bayesian")
+        esc.EscParams(variant="bayes ian")  # neither built in nor a name of user code
 
 
 def ages(p: esc.EscParams, j, r0: float, seconds: float) -> tuple[np.ndarray, np.ndarray]:
