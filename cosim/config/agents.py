@@ -26,7 +26,19 @@ def parts(cfg: Cfg) -> Parts:
     else:
         cp = a["controller_params"]
     return Parts(dynamics=dyn, controller=ctl, dynamics_params=tuple(sorted(dp.items())),
-                 controller_params=tuple(sorted(cp.items())))
+                 controller_params=tuple(sorted(cp.items())), seeker=user_seeker(cfg), estimator=user_estimator(cfg))
+
+
+def user_seeker(cfg: Cfg) -> str:
+    """``esc.variant`` if it names user code, else ""."""
+    v: str = cfg["esc"]["variant"]
+    return "" if v in C.VARIANTS else v
+
+
+def user_estimator(cfg: Cfg) -> str:
+    """``estimator.kind`` if it names user code, else ""."""
+    k: str = cfg["estimator"]["kind"]
+    return "" if k in C.ESTIMATOR_KINDS else k
 
 
 def check(cfg: Cfg) -> None:

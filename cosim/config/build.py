@@ -175,7 +175,8 @@ def estimator(cfg: Cfg) -> EstimatorParams:
     """Every link's outage estimator; ``snr`` knows the link's rate threshold
     (``channel.delta``) and how its radio reports the SNR."""
     e = cfg["estimator"]
-    return EstimatorParams(kind=e["kind"], alpha=e["alpha"], window=e["window"], forgetting=e["forgetting"],
+    kind: Any = "external" if agents.user_estimator(cfg) else e["kind"]  # a user's: it writes the estimate
+    return EstimatorParams(kind=kind, alpha=e["alpha"], window=e["window"], forgetting=e["forgetting"],
                            tau=e["tau"], delta=cfg["channel"]["delta"], report=snr_report(cfg))
 
 
@@ -187,7 +188,8 @@ def medium(cfg: Cfg, log: F.FaultLog | None = None) -> Medium:
     n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
     faults = F.of(cfg)
     medium_faults = MediumFaults(faults, log, seed, n, dt) if faults and log is not None else None
-    snr = snr_report(cfg) if cfg["estimator"]["kind"] == "snr" else None  # measured if read
+    reads_snr = cfg["estimator"]["kind"] == "snr" or agents.user_estimator(cfg)
+    snr = snr_report(cfg) if reads_snr else None  # measured if read (a user's estimator may read it)
     return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults, access(cfg), shadowing(cfg), snr)
 
 

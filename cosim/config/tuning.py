@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from radios.estimators import KINDS as ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
 from radios.loss import CorrelatedFading
 
@@ -138,7 +139,8 @@ def estimator(interval: float, memory: float) -> dict[Key, Any]:
 
 def estimator_lag(est: dict[str, Any], interval: float) -> float:
     """Mean lag (s) behind its input of the outage estimator with the keys ``est``."""
-    e = EstimatorParams(kind=est["kind"], alpha=est["alpha"], window=est["window"],
+    kind: Any = est["kind"] if est["kind"] in ESTIMATOR_KINDS else "external"  # a user's: lag taken as 0
+    e = EstimatorParams(kind=kind, alpha=est["alpha"], window=est["window"],
                         forgetting=est["forgetting"], tau=est["tau"])
     return e.lag_s(interval)
 

@@ -9,12 +9,15 @@ An agent is a composition of named components (:data:`BUILTIN` lists the built-i
   neighbour rule (``neighbours.rule``): the compiled variants of the tick, listed in
   :data:`BUILTIN` and chosen by those keys.
 
-A dynamics or controller may also be user code, named ``"package.module:attribute"``
+A dynamics, controller, seeker or estimator may also be user code, named ``"package.module:attribute"``
 (imported by every process that runs agents, so the module must be importable there:
 on ``PYTHONPATH`` or installed), or the name of an entry point of the group
 :data:`ENTRY_POINTS` of an installed package. The attribute is a class, built once per
 agent with the keyword arguments of ``agent.controller_params`` /
-``agent.dynamics_params``, or (a controller) a plain function ``f(obs) -> (ux, uy)``.
+``agent.dynamics_params`` (a seeker or an estimator: with none), or (a controller) a
+plain function ``f(obs) -> (ux, uy)``, (a seeker) a plain step function. A seeker
+(:data:`SeekerStep`) and an estimator (:class:`Estimator`) see their own link's
+measurements only (cosim/docs/agents.md says what exactly).
 A bad name is a :class:`ValueError` naming the key, raised when the configuration is
 checked. Whatever user code raises during the run (any exception, and also
 ``SystemExit``, ``GeneratorExit``, its own ``KeyboardInterrupt``: every
@@ -36,13 +39,13 @@ import numbers
 import signal
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 import numpy as np
 
 from cosim.model import dynamics as D
 from cosim.model.controllers import Potential
-from cosim.model.esc import VARIANTS
+from cosim.model.esc import NE, VARIANTS
 from cosim.model.observe import Observation
 from cosim.model.tick import RULES
 from radios.estimators import KINDS as ESTIMATOR_KINDS
@@ -58,6 +61,27 @@ BUILTIN: dict[str, tuple[str, ...]] = {
 }
 
 Command = Callable[[Observation], tuple[float, float]]
+#: a user's seeker: ``step(x, j, r, t, dt, s) -> x'``, the link's state row ``x`` (``esc.NE``
+#: floats, columns :class:`cosim.model.esc.Field`; ``x[R_HAT]`` the estimate r_hat, m)
+#: ``dt`` (s) later, given the measured index ``j``, the measured spacing ``r`` (m), the
+#: time ``t`` (s) and the demodulating ``s = sin(w t - phi)`` of the link's dither
+SeekerStep = Callable[[np.ndarray, float, float, float, float, float], np.ndarray]
+
+
+class Estimator(Protocol):
+    """A user's outage estimator of one link (one instance serves every link of an agent:
+    the state is the link's, the instance holds only parameters)."""
+
+    def initial(self) -> Any:
+        """The state of a link that starts (a new sender, or a new life of one)."""
+
+    def update(self, state: Any, received: int, missed: int, snr_db: float, t: float) -> Any:
+        """The state after the link's samples since the last update: ``received`` beacons
+        came, ``missed`` were due and did not; ``snr_db``: the SNR the latest received one
+        was reported with (dB; NaN: none); ``t``: the latest sample's send time (s)."""
+
+    def value(self, state: Any) -> float:
+        """The estimated outage probability, in [0, 1]."""
 
 
 class ComponentError(RuntimeError):
@@ -130,11 +154,13 @@ class Parts:
     controller: str = "paper"
     dynamics_params: tuple[tuple[str, Any], ...] = ()
     controller_params: tuple[tuple[str, Any], ...] = ()
+    seeker: str = ""  #: a user's seeker (``esc.variant``); "": a built-in one
+    estimator: str = ""  #: a user's outage estimator (``estimator.kind``); "": a built-in one
 
     @property
     def default(self) -> bool:
         """The paper's agent: everything inside the compiled tick."""
-        return self.dynamics == "single" and self.controller == "paper"
+        return self.dynamics == "single" and self.controller == "paper" and not (self.seeker or self.estimator)
 
 
 def load(key: str, name: str) -> Any:
@@ -163,7 +189,7 @@ def load(key: str, name: str) -> Any:
             except Exception as e:
                 raise ValueError(f"{key} = {name!r}: entry point {ep.value!r} failed to load: "
                                  f"{type(e).__name__}: {e}") from None
-    builtin = sorted(DYNAMICS if key.endswith("dynamics") else CONTROLLERS)
+    builtin = sorted(BUILTIN.get(key, ()))
     raise ValueError(f"{key} must be one of {builtin}, 'package.module:attribute' or an entry point of group "
                      f"{ENTRY_POINTS!r}, got {name!r}")
 
@@ -227,10 +253,41 @@ def dynamics(parts: Parts, key: str = "agent.dynamics") -> D.Dynamics | None:
                      ("initial", "update", "output"))
 
 
+def seeker(parts: Parts, key: str = "esc.variant") -> SeekerStep | None:
+    """The step of the user's seeker ``parts.seeker`` (None: a built-in one): a function, or
+    a class (built with no arguments) with a method ``step``; a class with ``jit = True``
+    has its static ``step`` compiled (numba), called from Python per link."""
+    name = parts.seeker
+    if not name:
+        return None
+    obj = load(key, name)
+    if inspect.isclass(obj) and getattr(obj, "jit", False):
+        f = getattr(obj, "step", None)
+        if f is None:
+            raise ValueError(f"{key} = {name!r} sets jit = True but has no static step(x, j, r, t, dt, s)")
+        if f not in _COMPILED:
+            _COMPILED[f] = f if hasattr(f, "py_func") else jit(f)
+        return _COMPILED[f]  # type: ignore[no-any-return]
+    if not inspect.isclass(obj) and callable(obj) and not hasattr(obj, "step"):
+        return obj  # type: ignore[no-any-return]
+    return _instance(key, name, obj, {}, ("step",)).step  # type: ignore[no-any-return]
+
+
+def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | None:
+    """The user's outage estimator ``parts.estimator`` (None: a built-in one): a class
+    (built with no arguments) or an object with the methods of :class:`Estimator`."""
+    name = parts.estimator
+    if not name:
+        return None
+    return _instance(key, name, load(key, name), {}, ("initial", "update", "value"))  # type: ignore[no-any-return]
+
+
 def check(parts: Parts) -> None:
-    """Build both parts once, so that a bad name or bad parameters show before the run."""
+    """Build every part once, so that a bad name or bad parameters show before the run."""
     controller(parts)
     dynamics(parts)
+    seeker(parts)
+    estimator(parts)
 
 
 # -- calling user code during a run --------------------------------------------------
@@ -244,6 +301,25 @@ def is_real(x: Any) -> bool:
     if isinstance(x, np.ndarray) and x.ndim == 0:
         x = x[()]
     return isinstance(x, numbers.Real) and not isinstance(x, bool | np.bool_)
+
+
+def seeker_state(name: str, agent: int, t: float, v: Any) -> np.ndarray:
+    """A user seeker's new state ``v`` as ``esc.NE`` finite floats, or a
+    :class:`ComponentError` saying what it was."""
+    x = np.asarray(v) if isinstance(v, np.ndarray | list | tuple) else None
+    if x is None or x.shape != (NE,) or not all(is_real(c) for c in x.tolist()) \
+            or not np.isfinite(x.astype(np.float64)).all():
+        raise ComponentError(f"esc.variant {name!r} of agent {agent} returned {v!r} at t = {t:.6g} s: expected "
+                             f"the link's state, {NE} finite real numbers (cosim.model.esc.Field)")
+    return x.astype(np.float64)
+
+
+def outage(name: str, agent: int, t: float, v: Any) -> float:
+    """A user estimator's value ``v`` as a probability, or a :class:`ComponentError`."""
+    if not is_real(v) or not 0.0 <= float(v) <= 1.0:
+        raise ComponentError(f"estimator.kind {name!r} of agent {agent} returned {v!r} at t = {t:.6g} s: expected "
+                             "an outage probability in [0, 1]")
+    return float(v)
 
 
 def two_finite(key: str, name: str, agent: int, t: float, v: Any) -> tuple[float, float]:

@@ -24,8 +24,10 @@ processes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Generator
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -35,11 +37,13 @@ from simpy.core import NORMAL
 
 from cosim.config.faults import AgentFault, FaultLog
 from cosim.model import components as CP
+from cosim.model import control as C
+from cosim.model import esc as ES
 from cosim.model import tick as K
 from cosim.model.dynamics import Dynamics, at_rest
 from cosim.model.observe import observe
 from cosim.model.params import AgentParams
-from cosim.model.tick import Own, Slot
+from cosim.model.tick import Own, Param, Slot
 from cosim.sim.events import Tick
 from cosim.sim.team import Tables, Team
 from radios import kernels as E
@@ -106,7 +110,10 @@ class Agent:
         self._parts = p.parts
         self._ctl = CP.controller(p.parts)  # None: eq. 10, inside the compiled tick
         self._dyn = CP.dynamics(p.parts)  # None: the single integrator, inline
-        self._plain = self._ctl is None and self._dyn is None
+        self._seek = CP.seeker(p.parts)  # None: a built-in seeker, inside the compiled tick
+        self._est = CP.estimator(p.parts)  # None: a built-in estimator, inside the compiled tick
+        self._est_state: dict[int, Any] = {}  # a user estimator's state, by slot
+        self._plain = self._ctl is None and self._dyn is None and self._seek is None and self._est is None
         self.body = np.array([float(x0[0]), float(x0[1])])  #: its body's state (cosim.model.dynamics)
         self._u = np.zeros(2)  # the velocity command held over the tick (other dynamics than single)
         if self._dyn is not None:
@@ -131,6 +138,7 @@ class Agent:
 
     def _reset_tables(self) -> None:
         self.tables.reset(self._row)
+        self._est_state.clear()
         self.bind()
         self.G[Own.SLOTS] = 0.0
         self.G[Own.LINKS] = 0.0
@@ -273,7 +281,10 @@ class Agent:
                 self.override(self, tick)
             return
         own = (g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY])  # its velocity over the last tick
-        K.tick(g, self.S, self.O, self.W, self.slot_of, self.allowed, inbox, self._pa, self._ep, self._pe, t)
+        if self._seek is None and self._est is None:
+            K.tick(g, self.S, self.O, self.W, self.slot_of, self.allowed, inbox, self._pa, self._ep, self._pe, t)
+        else:
+            self._tick_with_user_parts(inbox, t)
         if self._ctl is not None:
             self._command(self._ctl, t, own)
         if self.override is not None:
@@ -283,6 +294,55 @@ class Agent:
             g[Own.UX], g[Own.UY] = own[2], own[3]
 
     # -- components (cosim.model.components) -----------------------------------------
+    def _tick_with_user_parts(self, inbox: Array, t: float) -> None:
+        """:func:`cosim.model.tick.tick`'s five steps, with a user's estimator after the
+        observers have counted the samples (before J is measured from them) and a user's
+        seeker after the compiled seeker's place (which ``Variant.USER`` leaves alone)."""
+        g, S, Ob, W, pa, ep, pe = self.G, self.S, self.O, self.W, self._pa, self._ep, self._pe
+        K.deliveries(g, S, Ob, W, self.slot_of, inbox, ep)
+        ns = K.candidates(g, S, Ob, W, pa, ep, t)
+        if self._est is not None:
+            self._estimate(self._est, ns, t)
+        K.select_neighbours(S, ns, g[Own.X], g[Own.Y], pa, self.allowed)
+        nl = K.births_and_deaths(g, S, Ob, pa, ep, pe, t, ns)
+        K.control_and_seek(g, S, Ob, pa, ep, pe, t, ns, nl)
+        if self._seek is not None:
+            self._seek_links(self._seek, ns, nl, t)
+
+    def _estimate(self, est: CP.Estimator, ns: int, t: float) -> None:
+        """A user estimator's update of every slot with samples since the last (its own
+        link's counts, latest SNR and send time), its estimate written for the tick to read."""
+        name, state = self._parts.estimator, self._est_state
+        for s in range(ns):
+            ob = self.O[s]
+            fresh = ob[E.EXT_FRESH] > 0.0
+            if fresh:
+                state[s] = self.user.call("estimator.kind", name, self.id, t, est.initial)
+            received, missed = int(ob[E.EXT_RECEIVED]), int(ob[E.EXT_MISSED])
+            if not (fresh or received or missed):
+                continue
+            update = partial(est.update, state[s], received, missed, float(ob[E.EXT_SNR]), float(ob[E.EXT_T]))
+            x = state[s] = self.user.call("estimator.kind", name, self.id, t, update)
+            v = self.user.call("estimator.kind", name, self.id, t, partial(est.value, x))
+            E.external_taken(ob, CP.outage(name, self.id, t, v))
+
+    def _seek_links(self, step: CP.SeekerStep, ns: int, nl: int, t: float) -> None:
+        """A user seeker's step of every link the tick measured J on (not one held through
+        a silence), with what the compiled seeker would get: J, the spacing, the dither's
+        demodulating ``sin(w t - phi)``."""
+        name, S, pa, pe = self._parts.seeker, self.S, self._pa, self._pe
+        dt, auto = float(pa[Param.DT]), pa[Param.PHASE] < 0.0
+        bw = C.bandwidth(pa[Param.MU], nl) if auto else 0.0
+        for s in range(ns):
+            if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0:
+                continue
+            w = float(S[s, Slot.OMEGA])
+            phi = ES.auto_phase(w, bw, pe[ES.P_WH]) if auto else float(pa[Param.PHASE])
+            r = float(S[s, Slot.R_LAG] if pa[Param.J_LAG] > 0.0 else S[s, Slot.DIST])
+            call = partial(step, S[s, Slot.ESC:].copy(), float(S[s, Slot.J]), r, t, dt, math.sin(w * t - phi))
+            v = self.user.call("esc.variant", name, self.id, t, call)
+            S[s, Slot.ESC:] = CP.seeker_state(name, self.id, t, v)
+
     def _command(self, ctl: CP.Command, t: float, own: tuple[float, float, float, float]) -> None:
         """The velocity command of a controller other than the compiled eq. 10, from the
         agent's observation (which its tick has just brought up to date)."""

@@ -1,0 +1,82 @@
+"""User seekers and estimators (``esc.variant`` / ``estimator.kind`` = "module:attr"):
+the built-in ones rewritten as user code equal them bit for bit, a bad name is a
+configuration error naming the key, and failing user code a ComponentError."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from cosim import config
+from cosim.config import ConfigError, build
+from cosim.sim.kernel import Simulation
+from tests.cosim import user_parts
+from tests.zenoh.zhelpers import assert_identical
+
+MOD = "tests.cosim.user_parts"
+
+
+def _resolve(sets: list[str], table: dict[str, Any] | None = None) -> Any:
+    return config.resolve(table or {}, ["sim.duration=0.3", *sets])
+
+
+def _run(sets: list[str], table: dict[str, Any] | None = None) -> Any:
+    sim = Simulation(_resolve(sets, table))
+    try:
+        return sim.run()
+    finally:
+        sim.close()
+
+
+@pytest.mark.parametrize("attr", ["classic", "Classic", "CompiledClassic"])
+def test_the_classic_seeker_as_user_code_equals_the_built_in_one(attr: str) -> None:
+    sets = ['esc.j_source="packets"']
+    builtin = _run(sets)
+    user_parts._CLASSIC[:] = build.agent(_resolve(sets)).esc.array()  # the run's esc.* (tuned)
+    user = _run([*sets, f'esc.variant="{MOD}:{attr}"'])
+    assert user.summary["complete"] and user.summary["links_born"] > 0
+    assert_identical(builtin, user)
+
+
+def test_a_counting_estimator_as_user_code_equals_the_built_in_one() -> None:
+    sets = ['esc.j_source="packets"', 'esc.tuning="paper"']  # tuning "auto" would follow the window's lag
+    table = {"estimator": {"kind": "window", "window": 1000}}  # longer than the run: every sample counts
+    builtin = _run(sets, table)
+    user = _run(sets, {"estimator": {"kind": f"{MOD}:Counting"}})
+    assert user.summary["complete"]
+    assert_identical(builtin, user)
+
+
+def test_user_parts_change_the_run() -> None:
+    """The equalities above are not vacuous: the user code's output is what the run uses."""
+    sets = ['esc.j_source="packets"']
+    a = _run([*sets, f'esc.variant="{MOD}:classic"'])
+    b = _run([*sets, 'esc.variant="regress"'])
+    assert (a.timeseries["positions"] != b.timeseries["positions"]).any()
+
+
+@pytest.mark.parametrize(("sets", "says"), [
+    (['esc.variant="no_such_module_y:Seek"'], "esc.variant = 'no_such_module_y:Seek': cannot import"),
+    ([f'esc.variant="{MOD}:Missing"'], "has no attribute 'Missing'"),
+    ([f'esc.variant="{MOD}:Counting"'], f"esc.variant = '{MOD}:Counting' is not a variant: it has no method step"),
+    (['esc.variant="a b"'], "esc.variant must be one of"),
+    ([f'estimator.kind="{MOD}:NoValue"'], f"estimator.kind = '{MOD}:NoValue' is not a kind: it has no method value"),
+    (['estimator.kind="warp"'], "estimator.kind must be one of ['beta', 'ewma', 'ewma_time', 'raw', 'snr', 'window']"),
+])
+def test_a_bad_seeker_or_estimator_is_a_config_error_naming_the_key(sets: list[str], says: str) -> None:
+    with pytest.raises(ConfigError) as e:
+        config.resolve({}, sets)
+    assert says in str(e.value)
+
+
+@pytest.mark.parametrize(("sets", "says"), [
+    ([f'esc.variant="{MOD}:raises"'], f"esc.variant '{MOD}:raises' of agent 0 failed at t = 0.051 s: "
+                                     "ZeroDivisionError: boom"),
+    ([f'esc.variant="{MOD}:short"'], "expected the link's state, 10 finite real numbers"),
+    ([f'estimator.kind="{MOD}:Unsure"', 'esc.j_source="packets"'], "expected an outage probability in [0, 1]"),
+])
+def test_failing_user_seekers_and_estimators_stop_the_run_naming_them(sets: list[str], says: str) -> None:
+    res = _run(sets)
+    assert res.summary["complete"] is False
+    assert says in res.summary["error"]
