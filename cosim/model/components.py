@@ -304,14 +304,13 @@ def is_real(x: Any) -> bool:
 
 
 def seeker_state(name: str, agent: int, t: float, v: Any) -> np.ndarray:
-    """A user seeker's new state ``v`` as ``esc.NE`` finite floats, or a
-    :class:`ComponentError` saying what it was."""
+    """A user seeker's new state ``v`` as ``esc.NE`` finite floats (an array or sequence of
+    ints or floats), or a :class:`ComponentError` saying what it was."""
     x = np.asarray(v) if isinstance(v, np.ndarray | list | tuple) else None
-    if x is None or x.shape != (NE,) or not all(is_real(c) for c in x.tolist()) \
-            or not np.isfinite(x.astype(np.float64)).all():
+    if x is None or x.shape != (NE,) or x.dtype.kind not in "fiu" or not np.isfinite(x).all():
         raise ComponentError(f"esc.variant {name!r} of agent {agent} returned {v!r} at t = {t:.6g} s: expected "
                              f"the link's state, {NE} finite real numbers (cosim.model.esc.Field)")
-    return x.astype(np.float64)
+    return x.astype(np.float64, copy=False)
 
 
 def outage(name: str, agent: int, t: float, v: Any) -> float:

@@ -4,8 +4,11 @@ configuration error naming the key, and failing user code a ComponentError."""
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from cosim import config
@@ -80,3 +83,38 @@ def test_failing_user_seekers_and_estimators_stop_the_run_naming_them(sets: list
     res = _run(sets)
     assert res.summary["complete"] is False
     assert says in res.summary["error"]
+
+
+# -- the tutorial of cosim/docs/agents.md ----------------------------------------------
+TUTORIAL = Path(__file__).resolve().parents[2] / "experiments" / "agents"
+DOC = Path(__file__).resolve().parents[2] / "cosim" / "docs" / "agents.md"
+
+
+@pytest.fixture
+def tutorial(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.syspath_prepend(str(TUTORIAL))
+
+
+@pytest.mark.parametrize("name", ["newton_seeker.py", "kalman_outage.py"])
+def test_the_tutorials_code_is_the_docs_and_about_30_lines(name: str) -> None:
+    code = (TUTORIAL / name).read_text()
+    assert code in re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
+    assert 25 <= len(code.strip().splitlines()) <= 35
+
+
+def test_the_tutorials_newton_seeker_equals_the_built_in_newton(tutorial: None) -> None:
+    """The tutorial's seeker is the built-in ``newton`` (with its defaults) in plain Python."""
+    builtin = _run(['esc.variant="newton"'])
+    user = _run(['esc.variant="newton_seeker:Newton"'])
+    assert user.summary["complete"] and user.summary["links_born"] > 0
+    assert_identical(builtin, user)
+    classic = _run([])
+    assert not np.array_equal(classic.timeseries["r_hat"], user.timeseries["r_hat"])
+
+
+def test_the_tutorials_kalman_estimator_tracks_the_outage_better_than_one_beacon(tutorial: None) -> None:
+    sets = ['esc.j_source="packets"', "sim.duration=1.0"]
+    kalman = _run([*sets, 'estimator.kind="kalman_outage:Kalman"'])
+    raw = _run([*sets, 'estimator.kind="raw"'])
+    assert kalman.summary["complete"]
+    assert 0.0 < kalman.summary["outage_estimate_rms"] < 0.5 * raw.summary["outage_estimate_rms"]
