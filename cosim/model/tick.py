@@ -366,6 +366,28 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
 
 
 @jit
+def seek_inputs(S: np.ndarray, ns: int, nl: int, pa: np.ndarray, pe: np.ndarray, t: float,
+                out: np.ndarray) -> int:
+    """What :func:`control_and_seek` at ``t`` (s) gave the seeker of each link it measured J
+    on (a user's seeker: would have given), by the same operations: rows ``(slot, j, r,
+    s)`` into ``out``, ``r`` the spacing (m), ``s`` the demodulating ``sin(w t - phi)``;
+    returns how many."""
+    bw = C.bandwidth(pa[Param.MU], nl)
+    m = 0
+    for s in range(ns):
+        if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0:
+            continue
+        w = S[s, Slot.OMEGA]
+        phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
+        out[m, 0] = s
+        out[m, 1] = S[s, Slot.J]
+        out[m, 2] = S[s, Slot.R_LAG] if pa[Param.J_LAG] > 0.0 else S[s, Slot.DIST]
+        out[m, 3] = math.sin(w * t - phi)
+        m += 1
+    return m
+
+
+@jit
 def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
          allowed: np.ndarray, inbox: np.ndarray, pa: np.ndarray, ep: np.ndarray, pe: np.ndarray,
          t: float) -> None:

@@ -24,7 +24,6 @@ processes.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Generator
 from dataclasses import dataclass
 from functools import partial
@@ -37,7 +36,6 @@ from simpy.core import NORMAL
 
 from cosim.config.faults import AgentFault, FaultLog
 from cosim.model import components as CP
-from cosim.model import control as C
 from cosim.model import esc as ES
 from cosim.model import tick as K
 from cosim.model.dynamics import Dynamics, at_rest
@@ -113,7 +111,9 @@ class Agent:
         self._seek = CP.seeker(p.parts)  # None: a built-in seeker, inside the compiled tick
         self._est = CP.estimator(p.parts)  # None: a built-in estimator, inside the compiled tick
         self._est_state: dict[int, Any] = {}  # a user estimator's state, by slot
+        self._seek_in = np.empty((8, 4))  # a user seeker's inputs, per link (cosim.model.tick.seek_inputs)
         self._plain = self._ctl is None and self._dyn is None and self._seek is None and self._est is None
+        self.user_seeker = self._seek is not None  #: its seeker is user code, stepped after the compiled tick
         self.body = np.array([float(x0[0]), float(x0[1])])  #: its body's state (cosim.model.dynamics)
         self._u = np.zeros(2)  # the velocity command held over the tick (other dynamics than single)
         if self._dyn is not None:
@@ -151,9 +151,16 @@ class Agent:
         self.slot_of, self.allowed = t.slot_of[k], t.allowed[k]
 
     def runs_plain(self) -> bool:
-        """Whether each of its ticks is the compiled tick alone and its beacons are plain rows:
-        the paper's controller and body, no external policy, no fault of its own."""
-        return self._plain and self.override is None and not self.faults
+        """Whether each of its ticks is the compiled tick (then, a user seeker's step:
+        :meth:`seek`) and its beacons are plain rows: the paper's controller and body, a
+        built-in estimator, no external policy, no fault of its own."""
+        return self._ctl is None and self._dyn is None and self._est is None and self.override is None \
+            and not self.faults
+
+    def seek(self, t: float) -> None:
+        """After its compiled tick at ``t`` (s), its user seeker's step of its links."""
+        if self._seek is not None:
+            self._seek_links(self._seek, int(self.G[Own.SLOTS]), int(self.G[Own.LINKS]), t)
 
     # -- faults ----------------------------------------------------------------------
     def crash(self) -> None:
@@ -299,10 +306,13 @@ class Agent:
         observers have counted the samples (before J is measured from them) and a user's
         seeker after the compiled seeker's place (which ``Variant.USER`` leaves alone)."""
         g, S, Ob, W, pa, ep, pe = self.G, self.S, self.O, self.W, self._pa, self._ep, self._pe
+        if self._est is None:
+            K.tick(g, S, Ob, W, self.slot_of, self.allowed, inbox, pa, ep, pe, t)
+            self.seek(t)
+            return
         K.deliveries(g, S, Ob, W, self.slot_of, inbox, ep)
         ns = K.candidates(g, S, Ob, W, pa, ep, t)
-        if self._est is not None:
-            self._estimate(self._est, ns, t)
+        self._estimate(self._est, ns, t)
         K.select_neighbours(S, ns, g[Own.X], g[Own.Y], pa, self.allowed)
         nl = K.births_and_deaths(g, S, Ob, pa, ep, pe, t, ns)
         K.control_and_seek(g, S, Ob, pa, ep, pe, t, ns, nl)
@@ -312,36 +322,35 @@ class Agent:
     def _estimate(self, est: CP.Estimator, ns: int, t: float) -> None:
         """A user estimator's update of every slot with samples since the last (its own
         link's counts, latest SNR and send time), its estimate written for the tick to read."""
-        name, state = self._parts.estimator, self._est_state
-        for s in range(ns):
-            ob = self.O[s]
-            fresh = ob[E.EXT_FRESH] > 0.0
-            if fresh:
-                state[s] = self.user.call("estimator.kind", name, self.id, t, est.initial)
-            received, missed = int(ob[E.EXT_RECEIVED]), int(ob[E.EXT_MISSED])
-            if not (fresh or received or missed):
-                continue
-            update = partial(est.update, state[s], received, missed, float(ob[E.EXT_SNR]), float(ob[E.EXT_T]))
-            x = state[s] = self.user.call("estimator.kind", name, self.id, t, update)
-            v = self.user.call("estimator.kind", name, self.id, t, partial(est.value, x))
-            E.external_taken(ob, CP.outage(name, self.id, t, v))
+        name, state, blk = self._parts.estimator, self._est_state, self.O[:ns]
+        cols = [blk[:, c].tolist() for c in (E.EXT_FRESH, E.EXT_RECEIVED, E.EXT_MISSED, E.EXT_SNR, E.EXT_T)]
+        values = self.user.call("estimator.kind", name, self.id, t, partial(_estimates, est, state, *cols))
+        for s, v in enumerate(values):
+            if v is not None:
+                E.external_taken(blk[s], CP.outage(name, self.id, t, v))
 
     def _seek_links(self, step: CP.SeekerStep, ns: int, nl: int, t: float) -> None:
         """A user seeker's step of every link the tick measured J on (not one held through
-        a silence), with what the compiled seeker would get: J, the spacing, the dither's
-        demodulating ``sin(w t - phi)``."""
-        name, S, pa, pe = self._parts.seeker, self.S, self._pa, self._pe
-        dt, auto = float(pa[Param.DT]), pa[Param.PHASE] < 0.0
-        bw = C.bandwidth(pa[Param.MU], nl) if auto else 0.0
-        for s in range(ns):
-            if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0:
-                continue
-            w = float(S[s, Slot.OMEGA])
-            phi = ES.auto_phase(w, bw, pe[ES.P_WH]) if auto else float(pa[Param.PHASE])
-            r = float(S[s, Slot.R_LAG] if pa[Param.J_LAG] > 0.0 else S[s, Slot.DIST])
-            call = partial(step, S[s, Slot.ESC:].copy(), float(S[s, Slot.J]), r, t, dt, math.sin(w * t - phi))
-            v = self.user.call("esc.variant", name, self.id, t, call)
-            S[s, Slot.ESC:] = CP.seeker_state(name, self.id, t, v)
+        a silence), with what the compiled seeker would get (:func:`cosim.model.tick.seek_inputs`)."""
+        if self._seek_in.shape[0] < ns:
+            self._seek_in = np.empty((max(ns, 2 * self._seek_in.shape[0]), 4))
+        m = K.seek_inputs(self.S, ns, nl, self._pa, self._pe, t, self._seek_in)
+        if not m:
+            return
+        name, esc, dt = self._parts.seeker, self.S[:, Slot.ESC:], float(self._pa[Param.DT])
+        rows = self._seek_in[:m].tolist()
+        slots = [int(r[0]) for r in rows]
+        out = self.user.call("esc.variant", name, self.id, t, partial(_steps, step, rows, esc[slots], t, dt))
+        try:
+            new = np.array(out)
+        except ValueError:  # ragged
+            new = np.empty(0)
+        if new.shape != (m, ES.NE) or new.dtype.kind not in "fiu":  # raises, saying what the first bad one was
+            new = np.array([CP.seeker_state(name, self.id, t, v) for v in out])
+        bad = ~np.isfinite(new).all(axis=1)
+        if bad.any():  # raises, saying what the first one returned
+            CP.seeker_state(name, self.id, t, out[int(np.argmax(bad))])
+        esc[slots] = new
 
     def _command(self, ctl: CP.Command, t: float, own: tuple[float, float, float, float]) -> None:
         """The velocity command of a controller other than the compiled eq. 10, from the
@@ -395,3 +404,25 @@ class Agent:
 
     def _grow(self, need: int) -> None:
         self.tables.grow(need)
+
+
+def _steps(step: CP.SeekerStep, rows: list[list[float]], xs: Array, t: float, dt: float) -> list[Any]:
+    """A user seeker's step of each link: ``rows`` (slot, j, r, s), ``xs`` their states (a copy)."""
+    return [step(xs[q], j, r, t, dt, s) for q, (_, j, r, s) in enumerate(rows)]
+
+
+def _estimates(est: CP.Estimator, state: dict[int, Any], fresh: list[float], received: list[float],
+               missed: list[float], snr: list[float], ts: list[float]) -> list[Any]:
+    """A user estimator's update of each slot with new samples (a link that starts anew first
+    gets its initial state); the estimate of each, None for a slot without samples."""
+    out: list[Any] = []
+    for s, f in enumerate(fresh):
+        if f > 0.0:
+            state[s] = est.initial()
+        n_rec, n_mis = int(received[s]), int(missed[s])
+        if not (f > 0.0 or n_rec or n_mis):
+            out.append(None)
+            continue
+        x = state[s] = est.update(state[s], n_rec, n_mis, snr[s], ts[s])
+        out.append(est.value(x))
+    return out

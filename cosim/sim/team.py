@@ -6,12 +6,13 @@ blocks (``S``, ``O``, ``W``, ``slot_of``, ``allowed``: what :mod:`cosim.model.ti
 an agent's tables); an :class:`~cosim.sim.agent.Agent`'s own arrays are views of its rows.
 
 :class:`Team` is the simulation's clock and runs, for its *members* (agents with the
-paper's controller and body, no external policy, no fault of their own, not external),
-what their SimPy processes would run, in one process for the whole team. At every tick,
+paper's controller and body, a built-in estimator, no external policy, no fault of their
+own, not external), what their SimPy processes would run, in one process for the whole team. At every tick,
 first of all (URGENT priority, where the clock ran), it has the transport deliver what
 was sent before and open what is visible now (:meth:`Transport.before_tick`); then, in
 two compiled calls, every member's position is integrated and its control tick made
-(:func:`cosim.model.tick.team_tick`), and the beacons of the members due are made
+(:func:`cosim.model.tick.team_tick`; then, in Python, the step of the members whose seeker
+is user code, :meth:`cosim.sim.agent.Agent.seek`), and the beacons of the members due are made
 (:func:`cosim.model.tick.team_beacons`).
 
 Each agent's tick is the very computation its own process made (the same compiled
@@ -60,7 +61,11 @@ class Agent(Protocol):
     id: int
     team: Team | None
 
+    user_seeker: bool  #: its seeker is user code: :meth:`seek` after its compiled tick
+
     def runs_plain(self) -> bool: ...
+
+    def seek(self, t: float) -> None: ...
 
     def bind(self) -> None: ...
 
@@ -157,6 +162,9 @@ class Team:
         rows = [k for k, a in enumerate(agents) if self.member(a)]
         self.active = np.zeros(len(agents), dtype=bool)
         self.active[rows] = True
+        self._agents = agents
+        #: per row, whether its seeker is user code (stepped in Python after the compiled ticks)
+        self._seeks = np.array([bool(getattr(a, "user_seeker", False)) for a in agents], dtype=bool)
         self._due = np.flatnonzero(self.active)
         self._send = np.empty(len(agents), dtype=np.int64)  # the members that send at a tick, rows
         self.seq = np.zeros(len(agents), dtype=np.int64)  #: the next beacon's sequence number (life 0)
@@ -228,6 +236,9 @@ class Team:
             K.team_tick(due[:cuts[1]], *args, lo[:cuts[1]], hi[:cuts[1]], *tail)
             for f in parts:
                 f.result()
+        if self._seeks.any():  # each member's seeker touches its own rows alone: in any order after the ticks
+            for k in due[self._seeks[due]].tolist():
+                self._agents[k].seek(now * self.dt)
         if self.override is not None:
             self.override.team(self, due, now)
         send = self._send

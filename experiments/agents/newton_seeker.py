@@ -19,7 +19,7 @@ class Newton:
 
     def step(self, x, j, r, t, dt, s):
         """The link's state ``dt`` (s) later; ``s = sin(w t - phi)``, the demodulating dither."""
-        a, wl, y = self.a, self.w_l, x.copy()
+        a, wl, y = self.a, self.w_l, x.tolist()  # Python floats: faster than numpy's one by one
         hp = j - y[ETA]  # J less its running mean
         y[ETA] += dt * self.w_h * hp
         h = min(y[HESS], -self.h_min)  # J is concave at its maximum

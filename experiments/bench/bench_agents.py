@@ -15,7 +15,11 @@ is printed as well, with the load average before and after).
 * this code: the built-in ``paper`` (compiled in the tick) against the same eq. (10)
   written in plain Python against the observation (``cosim.model.controllers:Paper``,
   which gives the same run bit for bit), the compiled ``potential`` (a ``jit = True``
-  controller) and the ``double`` and ``unicycle`` bodies.
+  controller) and the ``double`` and ``unicycle`` bodies; the built-in ``newton`` seeker
+  against the tutorial's in plain Python (``experiments/agents/newton_seeker.py``, the
+  same run bit for bit) and the built-in ``classic`` one against the same compiled step
+  called from Python per link (``tests/cosim/user_parts.py``: the cost of the Python path
+  alone). ``--only NAME ...``: those variants (and the reference) only.
 """
 
 from __future__ import annotations
@@ -51,12 +55,16 @@ VARIANTS: dict[str, list[str]] = {
     "potential (jit = True)": ['agent.controller="potential"'],
     "double integrator": ['agent.dynamics="double"'],
     "unicycle": ['agent.dynamics="unicycle"'],
+    "newton seeker (built in, compiled)": ['esc.variant="newton"'],
+    "newton seeker in plain Python (user code)": ['esc.variant="newton_seeker:Newton"'],
+    "classic seeker's compiled step, called from Python (user code)": ['esc.variant="tests.cosim.user_parts:classic"'],
 }
 
 
 def measure(root: Path, sets: list[str]) -> tuple[float, float]:
     """Wall and CPU seconds of one run of ``sets`` with the code at ``root``."""
-    env = {**os.environ, "PYTHONPATH": str(root), "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
+    path = os.pathsep.join([str(root), str(root / "experiments" / "agents")])  # the tutorial's user code
+    env = {**os.environ, "PYTHONPATH": path, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}
     out = subprocess.run([sys.executable, "-c", CHILD, json.dumps(sets)], env=env, check=True,
                          capture_output=True, text=True, timeout=3600)
     w, c = json.loads(out.stdout.strip().splitlines()[-1])
@@ -73,12 +81,14 @@ def main() -> None:
     ap.add_argument("--code", type=Path, default=ROOT, help="the code with the components (default: this checkout)")
     ap.add_argument("--horizon", type=float, default=3.0, help="simulated seconds per run")
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--only", nargs="*", default=None, help="these variants only (and the built-in paper)")
     a = ap.parse_args()
     common = [f"sim.duration={a.horizon}"]
     runs: dict[str, tuple[Path, list[str]]] = {}
     if a.base is not None:
         runs["before the components: paper"] = (a.base.resolve(), [])
-    runs.update({k: (a.code.resolve(), v) for k, v in VARIANTS.items()})
+    ref = "paper (built in, compiled)"
+    runs.update({k: (a.code.resolve(), v) for k, v in VARIANTS.items() if a.only is None or k in (ref, *a.only)})
     print(f"load average before: {load()}")
     walls: dict[str, list[float]] = {k: [] for k in runs}
     cpus: dict[str, list[float]] = {k: [] for k in runs}
@@ -88,7 +98,6 @@ def main() -> None:
             walls[name].append(w)
             cpus[name].append(c)
     print(f"load average after: {load()}")
-    ref = "paper (built in, compiled)"
     print(f"\npaper scenario, {a.horizon:g} s simulated, {a.repeats} runs each, one core each; CPU s of the run\n")
     print("| agents | CPU (s), least | CPU, median | vs built-in paper (least / median) | wall (s), median |")
     print("| --- | --- | --- | --- | --- |")
