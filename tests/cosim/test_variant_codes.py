@@ -12,7 +12,8 @@ import pytest
 from cosim.model import esc as ES
 from cosim.model import tick as K
 from cosim.model.tick import Param, Slot
-from radios import _est_kernel as E
+from radios import kernels as E
+from radios.estimators import KINDS, TIMED, EstimatorParams
 
 
 def _appended(enum: type) -> int:
@@ -24,7 +25,8 @@ def test_every_code_table_is_its_enum() -> None:
     assert ES.VARIANTS == {m.name.lower(): int(m) for m in ES.Variant if m is not ES.Variant.USER}
     assert K.RULES == {m.name.lower(): int(m) for m in K.Rule}
     assert K.J_SOURCES == {m.name.lower(): int(m) for m in K.Source}
-    assert E.KINDS == {m.name.lower(): int(m) for m in E.Kind if m is not E.Kind.EXTERNAL}
+    assert KINDS == tuple(m.name.lower() for m in E.Kind if m is not E.Kind.EXTERNAL)
+    assert [int(E.Kind[k.upper()]) for k in KINDS] == list(range(len(KINDS)))  # the kernel's order
 
 
 def test_an_appended_seeker_variant_is_rejected_not_regressed() -> None:
@@ -65,7 +67,7 @@ def test_an_appended_neighbour_rule_is_rejected() -> None:
 def test_an_appended_j_source_is_rejected_not_packets() -> None:
     S = np.zeros((1, K.SLOT_WIDTH))
     S[0, Slot.DIST] = 10.0
-    ep = np.zeros(E.EP_LEN)
+    ep = EstimatorParams().array()
     Ob = np.zeros((1, E.ROW))
     pa = np.zeros(len(Param))
     pa[Param.J_SOURCE] = _appended(K.Source)
@@ -73,11 +75,17 @@ def test_an_appended_j_source_is_rejected_not_packets() -> None:
         K.measure(S, Ob, 0, np.zeros(len(K.Own)), pa, ep, 0.0)
 
 
+def _ep(kind: str | int, **kw: float) -> np.ndarray:
+    """The parameter vector of ``kind`` (a name, or a bare code in the kind's place)."""
+    ep = EstimatorParams(kind=kind if isinstance(kind, str) else "raw", **kw).array()  # type: ignore[arg-type]
+    if not isinstance(kind, str):
+        ep[0] = kind  # EP_KIND
+    return ep
+
+
 @pytest.mark.parametrize("call", ["reset", "update", "value"])
 def test_an_appended_estimator_kind_is_rejected_not_timed(call: str) -> None:
-    ep = np.zeros(E.EP_LEN)
-    ep[E.EP_KIND] = _appended(E.Kind)
-    ep[E.EP_TAU] = 1.0
+    ep = _ep(_appended(E.Kind))
     row, win = np.zeros(E.ROW), np.zeros(4)
     with pytest.raises(ValueError, match="unknown kind"):
         if call == "reset":
@@ -88,14 +96,27 @@ def test_an_appended_estimator_kind_is_rejected_not_timed(call: str) -> None:
             E.est_value(row, ep)
 
 
+def test_the_timed_family_is_the_declared_one() -> None:
+    assert TIMED == ("ewma_time", "snr") == tuple(k.name.lower() for k in E.Kind if k.timed)
+    for kind in ("beta", "ewma_time"):  # a lost sample after the prior of 2 received ones: only beta counts it
+        ep = _ep(kind, prior_success=2.0, forgetting=0.5, tau=1.0)
+        row = np.zeros(E.ROW)
+        E.est_reset(row, ep)
+        E.est_update(row, np.zeros(4), ep, 0.0, 0.0)
+        assert E.est_value(row, ep) == (1.0 if E.Kind[kind.upper()].timed else 0.5)
+
+
 @pytest.mark.parametrize("kind", list(E.Kind))
-def test_the_estimators_prior_family_is_the_declared_one(kind: E.Kind) -> None:
-    """The counting kinds start from the prior; the timed ones (and the caller's) from nothing."""
-    ep = np.zeros(E.EP_LEN)
-    ep[E.EP_KIND] = kind
-    ep[E.EP_PRIOR_SUCCESS] = 2.0
+def test_only_the_external_kind_leaves_its_estimate_to_the_caller(kind: E.Kind) -> None:
+    ep = _ep(int(kind))
     row = np.zeros(E.ROW)
     E.est_reset(row, ep)
-    assert row[E.A] == (0.0 if kind.timed or kind is E.Kind.EXTERNAL else 2.0)
     assert (row[E.EXT_FRESH] == 1.0) == (kind is E.Kind.EXTERNAL)
     assert math.isnan(row[E.EXT_SNR]) == (kind is E.Kind.EXTERNAL)
+    E.est_update(row, np.zeros(4), ep, 0.0, 0.0)  # a lost sample
+    if kind is E.Kind.EXTERNAL:
+        assert (row[E.EXT_RECEIVED], row[E.EXT_MISSED], E.est_value(row, ep)) == (0.0, 1.0, 0.0)
+        E.external_taken(row, 0.25)
+        assert (row[E.EXT_FRESH], row[E.EXT_MISSED], E.est_value(row, ep)) == (0.0, 0.0, 0.25)
+    else:
+        assert E.est_value(row, ep) > 0.0
