@@ -49,7 +49,7 @@ from cosim.model.esc import NE, VARIANTS
 from cosim.model.observe import Observation
 from cosim.model.tick import RULES
 from radios.estimators import KINDS as ESTIMATOR_KINDS
-from radios.kernels import jit
+from radios.kernels import HAVE_NUMBA, jit
 
 ENTRY_POINTS = "cosim.components"  #: the entry-point group of user components
 DYNAMICS: dict[str, type | None] = {"single": None, "double": D.DoubleIntegrator, "unicycle": D.Unicycle}
@@ -256,7 +256,7 @@ def dynamics(parts: Parts, key: str = "agent.dynamics") -> D.Dynamics | None:
 def seeker(parts: Parts, key: str = "esc.variant") -> SeekerStep | None:
     """The step of the user's seeker ``parts.seeker`` (None: a built-in one): a function, or
     a class (built with no arguments) with a method ``step``; a class with ``jit = True``
-    has its static ``step`` compiled (numba), called from Python per link."""
+    has its static ``step`` compiled (numba), called from compiled code (:func:`compiled_links`)."""
     name = parts.seeker
     if not name:
         return None
@@ -271,6 +271,32 @@ def seeker(parts: Parts, key: str = "esc.variant") -> SeekerStep | None:
     if not inspect.isclass(obj) and callable(obj) and not hasattr(obj, "step"):
         return obj  # type: ignore[no-any-return]
     return _instance(key, name, obj, {}, ("step",)).step  # type: ignore[no-any-return]
+
+
+_LOOPS: dict[Any, Any] = {}
+
+
+def compiled_links(step: SeekerStep) -> Callable[[np.ndarray, np.ndarray, int, float, float, np.ndarray], None] | None:
+    """For a compiled seeker (``jit = True``): one compiled call that steps every link,
+    ``loop(esc, inp, m, t, dt, out)``: for the rows ``inp[:m]`` (slot, j, r, s), the new
+    state of the link in ``esc[slot]`` (a copy of it goes to the step) into ``out[q]``.
+    Compiled once per step and process (not cached on disk: it calls the user's function).
+    None for a seeker in Python (or without numba)."""
+    if not (HAVE_NUMBA and hasattr(step, "py_func")):
+        return None
+    if step not in _LOOPS:
+        import numba
+
+        def loop(esc: np.ndarray, inp: np.ndarray, m: int, t: float, dt: float, out: np.ndarray) -> None:
+            for q in range(m):
+                y = step(esc[int(inp[q, 0])].copy(), inp[q, 1], inp[q, 2], t, dt, inp[q, 3])
+                if y.shape[0] != out.shape[1]:
+                    raise ValueError("a seeker's step returned a state of the wrong length")
+                for c in range(out.shape[1]):
+                    out[q, c] = y[c]
+
+        _LOOPS[step] = numba.njit(nogil=True)(loop)
+    return _LOOPS[step]
 
 
 def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | None:

@@ -112,6 +112,7 @@ class Agent:
         self._est = CP.estimator(p.parts)  # None: a built-in estimator, inside the compiled tick
         self._est_state: dict[int, Any] = {}  # a user estimator's state, by slot
         self._seek_in = np.empty((8, 4))  # a user seeker's inputs, per link (cosim.model.tick.seek_inputs)
+        self._seek_loop = CP.compiled_links(self._seek) if self._seek is not None else None  # jit = True
         self._plain = self._ctl is None and self._dyn is None and self._seek is None and self._est is None
         self.user_seeker = self._seek is not None  #: its seeker is user code, stepped after the compiled tick
         self.body = np.array([float(x0[0]), float(x0[1])])  #: its body's state (cosim.model.dynamics)
@@ -340,13 +341,19 @@ class Agent:
         name, esc, dt = self._parts.seeker, self.S[:, Slot.ESC:], float(self._pa[Param.DT])
         rows = self._seek_in[:m].tolist()
         slots = [int(r[0]) for r in rows]
-        out = self.user.call("esc.variant", name, self.id, t, partial(_steps, step, rows, esc[slots], t, dt))
-        try:
-            new = np.array(out)
-        except ValueError:  # ragged
-            new = np.empty(0)
-        if new.shape != (m, ES.NE) or new.dtype.kind not in "fiu":  # raises, saying what the first bad one was
-            new = np.array([CP.seeker_state(name, self.id, t, v) for v in out])
+        new: Array
+        if self._seek_loop is not None:  # a compiled seeker: one compiled call for every link
+            new = np.empty((m, ES.NE))
+            self.user.call("esc.variant", name, self.id, t, partial(self._seek_loop, esc, self._seek_in, m, t, dt, new))
+            out: list[Any] = list(new)
+        else:
+            out = self.user.call("esc.variant", name, self.id, t, partial(_steps, step, rows, esc[slots], t, dt))
+            try:
+                new = np.array(out)
+            except ValueError:  # ragged
+                new = np.empty(0)
+            if new.shape != (m, ES.NE) or new.dtype.kind not in "fiu":  # raises, saying what the first bad one was
+                new = np.array([CP.seeker_state(name, self.id, t, v) for v in out])
         bad = ~np.isfinite(new).all(axis=1)
         if bad.any():  # raises, saying what the first one returned
             CP.seeker_state(name, self.id, t, out[int(np.argmax(bad))])

@@ -19,7 +19,10 @@ is printed as well, with the load average before and after).
   against the tutorial's in plain Python (``experiments/agents/newton_seeker.py``, the
   same run bit for bit) and the built-in ``classic`` one against the same compiled step
   called from Python per link (``tests/cosim/user_parts.py``: the cost of the Python path
-  alone). ``--only NAME ...``: those variants (and the reference) only.
+  alone) and to the same compiled with ``jit = True``; J from packets with the built-in
+  ``ewma`` estimator against the tutorial's Kalman filter in plain Python
+  (``experiments/agents/kalman_outage.py``). ``--only NAME ...``: those variants (and
+  the reference) only.
 """
 
 from __future__ import annotations
@@ -58,6 +61,10 @@ VARIANTS: dict[str, list[str]] = {
     "newton seeker (built in, compiled)": ['esc.variant="newton"'],
     "newton seeker in plain Python (user code)": ['esc.variant="newton_seeker:Newton"'],
     "classic seeker's compiled step, called from Python (user code)": ['esc.variant="tests.cosim.user_parts:classic"'],
+    "classic seeker, jit = True (user code)": ['esc.variant="tests.cosim.user_parts:CompiledClassic"'],
+    "Kalman estimator in plain Python (user code)": ['esc.j_source="packets"',
+                                                     'estimator.kind="kalman_outage:Kalman"'],
+    "J from packets, ewma (built in, compiled)": ['esc.j_source="packets"'],
 }
 
 

@@ -51,6 +51,28 @@ def test_a_counting_estimator_as_user_code_equals_the_built_in_one() -> None:
     assert_identical(builtin, user)
 
 
+def test_a_compiled_seeker_is_stepped_from_compiled_code() -> None:
+    sim = Simulation(_resolve([f'esc.variant="{MOD}:CompiledClassic"']))
+    try:
+        assert all(a._seek_loop is not None for a in sim.agents)
+    finally:
+        sim.close()
+    plain = Simulation(_resolve([f'esc.variant="{MOD}:Classic"']))
+    try:
+        assert all(a._seek_loop is None for a in plain.agents)
+    finally:
+        plain.close()
+
+
+def test_a_user_seeker_registered_as_an_entry_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    dist = tmp_path / "myseekers-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: myseekers\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text(f"[cosim.components]\nmy-classic = {MOD}:Classic\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert_identical(_run(['esc.variant="my-classic"']), _run([f'esc.variant="{MOD}:Classic"']))
+
+
 def test_user_parts_change_the_run() -> None:
     """The equalities above are not vacuous: the user code's output is what the run uses."""
     sets = ['esc.j_source="packets"']
@@ -77,6 +99,7 @@ def test_a_bad_seeker_or_estimator_is_a_config_error_naming_the_key(sets: list[s
     ([f'esc.variant="{MOD}:raises"'], f"esc.variant '{MOD}:raises' of agent 0 failed at t = 0.051 s: "
                                      "ZeroDivisionError: boom"),
     ([f'esc.variant="{MOD}:short"'], "expected the link's state, 10 finite real numbers"),
+    ([f'esc.variant="{MOD}:CompiledShort"'], "ValueError: a seeker's step returned a state of the wrong length"),
     ([f'estimator.kind="{MOD}:Unsure"', 'esc.j_source="packets"'], "expected an outage probability in [0, 1]"),
 ])
 def test_failing_user_seekers_and_estimators_stop_the_run_naming_them(sets: list[str], says: str) -> None:

@@ -78,3 +78,13 @@ class NoValue:
 
     def update(self, state: float, received: int, missed: int, snr_db: float, t: float) -> float:
         return state
+
+
+class CompiledShort:
+    """A compiled step returning a state of the wrong length."""
+
+    jit = True
+
+    @staticmethod
+    def step(x: np.ndarray, j: float, r: float, t: float, dt: float, s: float) -> np.ndarray:
+        return x[:3].copy()
