@@ -51,17 +51,19 @@ def test_a_counting_estimator_as_user_code_equals_the_built_in_one() -> None:
     assert_identical(builtin, user)
 
 
-def test_a_compiled_seeker_is_stepped_from_compiled_code() -> None:
-    sim = Simulation(_resolve([f'esc.variant="{MOD}:CompiledClassic"']))
+def test_a_compiled_seeker_is_stepped_from_compiled_code_and_user_seekers_stay_in_the_team() -> None:
+    for attr, compiled in (("CompiledClassic", True), ("Classic", False)):
+        sim = Simulation(_resolve([f'esc.variant="{MOD}:{attr}"']))
+        try:
+            assert all((a._seek_loop is not None) == compiled for a in sim.agents)
+            assert sim.team.size == len(sim.agents)  # the team engine runs them
+        finally:
+            sim.close()
+    sim = Simulation(_resolve([f'estimator.kind="{MOD}:Counting"']))
     try:
-        assert all(a._seek_loop is not None for a in sim.agents)
+        assert sim.team.size == 0  # a user estimator runs between the tick's steps: in the agents' own processes
     finally:
         sim.close()
-    plain = Simulation(_resolve([f'esc.variant="{MOD}:Classic"']))
-    try:
-        assert all(a._seek_loop is None for a in plain.agents)
-    finally:
-        plain.close()
 
 
 def test_a_user_seeker_registered_as_an_entry_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
