@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from cosim.model.beacon import Col
 from radios.kernels import EPOCH, jit
 
 # 1 + index in cosim.net.wire.REASONS
@@ -87,16 +88,16 @@ def check(w: np.ndarray, f: np.ndarray, base: int, words: int, n: int, origin: n
 @jit
 def _fill(rows: np.ndarray, k: Any, sender: Any, life: Any, seq: Any, tick: Any, t: Any, x: Any,
           y: Any, vx: Any, vy: Any, tx: Any, ty: Any, org: Any, nf: Any, origin_col: Any) -> None:
-    rows[k, 0] = float(sender)
-    rows[k, 1] = float(life) * EPOCH + float(seq)
-    rows[k, 2] = float(tick)
-    rows[k, 3] = t
-    rows[k, 4] = x
-    rows[k, 5] = y
-    rows[k, 6] = vx
-    rows[k, 7] = vy
-    rows[k, 8] = tx
-    rows[k, 9] = ty
+    rows[k, Col.SENDER] = float(sender)
+    rows[k, Col.SEQ] = float(life) * EPOCH + float(seq)
+    rows[k, Col.TICK] = float(tick)
+    rows[k, Col.T_SEND] = t
+    rows[k, Col.X] = x
+    rows[k, Col.Y] = y
+    rows[k, Col.VX] = vx
+    rows[k, Col.VY] = vy
+    rows[k, Col.TX] = tx
+    rows[k, Col.TY] = ty
     if origin_col >= 0:
         rows[k, origin_col] = float(org)
 
@@ -224,13 +225,13 @@ def sort_and_keep(rows: np.ndarray, orgs: np.ndarray, k: int, last_seq: np.ndarr
     is updated), into ``out``; returns how many."""
     seq = np.empty(k, dtype=np.int64)
     for i in range(k):
-        seq[i] = np.int64(rows[i, 1])
+        seq[i] = np.int64(rows[i, Col.SEQ])
     order = np.argsort(seq, kind="mergesort")
     o2 = np.argsort(orgs[:k][order], kind="mergesort")
     order = order[o2]
     tick = np.empty(k, dtype=np.float64)
     for i in range(k):
-        tick[i] = rows[order[i], 2]
+        tick[i] = rows[order[i], Col.TICK]
     o3 = np.argsort(tick, kind="mergesort")
     order = order[o3]
     m = 0
@@ -273,17 +274,17 @@ def encode_entries(rows: np.ndarray, w0: int, run_lo: int, run_hi: int, origin_c
     for i in range(rows.shape[0]):
         o = 24 * i
         g = 12 * i
-        q = np.int64(rows[i, 1])
+        q = np.int64(rows[i, Col.SEQ])
         w[o] = w0
         w[o + 1] = run_lo
         w[o + 2] = run_hi
-        w[o + 3] = np.uint32(np.int64(rows[i, 0]))
+        w[o + 3] = np.uint32(np.int64(rows[i, Col.SENDER]))
         w[o + 4] = np.uint32(q >> 32)
         w[o + 5] = np.uint32(q & 0xFFFFFFFF)
-        t = np.int64(rows[i, 2])
+        t = np.int64(rows[i, Col.TICK])
         w[o + 6] = np.uint32(t & 0xFFFFFFFF)
         w[o + 7] = np.uint32(t >> 32)
         for c in range(7):
-            f[g + 4 + c] = rows[i, 3 + c]
-        w[o + 22] = np.uint32(np.int64(rows[i, origin_col if origin_col >= 0 else 0]))
+            f[g + 4 + c] = rows[i, Col.T_SEND + c]
+        w[o + 22] = np.uint32(np.int64(rows[i, origin_col if origin_col >= 0 else Col.SENDER]))
         w[o + 23] = 0

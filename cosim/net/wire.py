@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import NF, ORIGIN, WIDTH
+from cosim.model.beacon import NF, ORIGIN, WIDTH, Col
 from cosim.net import _wire_kernel as WK
 from cosim.net import zsession
 from cosim.net.auth import TAG_SIZE
@@ -138,10 +138,10 @@ def count(rejected: dict[str, int], reason: str, k: int = 1) -> None:
 
 def encode_beacon(row: tuple[float, ...] | npt.NDArray[np.float64], run: int) -> bytes:
     """One beacon (a row of :data:`cosim.model.beacon.FIELDS`) as an 88-byte record."""
-    q = int(row[1])
-    return BEACON.pack(MAGIC, VERSION, KIND_BEACON, run, int(row[0]), q >> 32, q & _MAX_U32, int(row[2]),
-                       float(row[3]), float(row[4]), float(row[5]), float(row[6]), float(row[7]),
-                       float(row[8]), float(row[9]))
+    q = int(row[Col.SEQ])
+    return BEACON.pack(MAGIC, VERSION, KIND_BEACON, run, int(row[Col.SENDER]), q >> 32, q & _MAX_U32,
+                       int(row[Col.TICK]), float(row[Col.T_SEND]), float(row[Col.X]), float(row[Col.Y]),
+                       float(row[Col.VX]), float(row[Col.VY]), float(row[Col.TX]), float(row[Col.TY]))
 
 
 def encode_entry(row: tuple[float, ...] | npt.NDArray[np.float64], run: int, origin: int) -> bytes:
@@ -165,13 +165,13 @@ def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[
     if ``origin`` (who really sent each) is given."""
     rec = np.zeros(rows.shape[0], dtype=BEACON_DTYPE if origin is None else ENTRY_DTYPE)
     rec["magic"], rec["version"], rec["kind"], rec["run"] = MAGIC, VERSION, KIND_BEACON, run
-    rec["sender"] = rows[:, 0].astype(np.uint32)
-    q = rows[:, 1].astype(np.uint64)
+    rec["sender"] = rows[:, Col.SENDER].astype(np.uint32)
+    q = rows[:, Col.SEQ].astype(np.uint64)
     rec["life"] = (q >> np.uint64(32)).astype(np.uint32)
     rec["seq"] = (q & np.uint64(_MAX_U32)).astype(np.uint32)
-    rec["tick"] = rows[:, 2].astype(np.uint64)
+    rec["tick"] = rows[:, Col.TICK].astype(np.uint64)
     for k, name in enumerate(_FLOATS):
-        rec[name] = rows[:, 3 + k]
+        rec[name] = rows[:, Col.T_SEND + k]
     if origin is not None:
         rec["origin"] = origin.astype(np.uint32)
     return rec.tobytes()
@@ -186,7 +186,7 @@ def encode_batch(rows: npt.NDArray[np.float64], run: int, proc: int, window: int
     if not rows.shape[0]:
         return head
     if origin is None:
-        origin = rows[:, 0].astype(np.int64)
+        origin = rows[:, Col.SENDER].astype(np.int64)
     return head + encode_records(rows, run, origin)
 
 
@@ -393,10 +393,10 @@ class Validator:
             return np.empty((0, ROW_WIDTH))
         rows, orgs = rows[:k], orgs[:k]
         if k > 1:
-            order = np.lexsort((rows[:, 1], orgs, rows[:, 2]))  # tick, origin, seq
+            order = np.lexsort((rows[:, Col.SEQ], orgs, rows[:, Col.TICK]))  # tick, origin, seq
             rows, orgs = rows[order], orgs[order]
         ok = np.empty(k, dtype=bool)
-        bad = WK.monotone(rows[:, 1].astype(np.int64), orgs, self.last_seq, ok)
+        bad = WK.monotone(rows[:, Col.SEQ].astype(np.int64), orgs, self.last_seq, ok)
         if bad:
             count(rejected, "seq", bad)
             rows = rows[ok]
@@ -455,9 +455,9 @@ def key_sender(key: str) -> int | None:
 def warm_up() -> None:
     """Compile (or load from numba's cache) the decoders, on a tiny made-up window."""
     rows = np.zeros((2, ROW_WIDTH))
-    rows[:, 0] = [0, 1]
-    rows[:, 2], rows[:, 3] = 1, 1e-3
-    rows[:, ORIGIN] = rows[:, 0]
+    rows[:, Col.SENDER] = [0, 1]
+    rows[:, Col.TICK], rows[:, Col.T_SEND] = 1, 1e-3
+    rows[:, ORIGIN] = rows[:, Col.SENDER]
     run = run_hash("warm-up")
     agg = encode_aggregate([encode_batch(rows, run, 0, 1, 1, 2)], run, 1, 1, 2)
     encode_entries(rows, run)

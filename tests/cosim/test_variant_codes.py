@@ -5,6 +5,8 @@ for another family; and each kernel's families are the ones its enum declares.""
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -120,3 +122,27 @@ def test_only_the_external_kind_leaves_its_estimate_to_the_caller(kind: E.Kind) 
         assert (row[E.EXT_FRESH], row[E.EXT_MISSED], E.est_value(row, ep)) == (0.0, 0.0, 0.25)
     else:
         assert E.est_value(row, ep) > 0.0
+
+
+#: the modules outside the tick that read or write beacon rows (columns cosim.model.beacon.Col)
+BEACON_READERS = ("cosim/net/_medium_kernel.py", "cosim/net/medium.py", "cosim/net/transport.py",
+                  "cosim/net/wire.py", "cosim/net/_wire_kernel.py")
+#: a beacon row (``rows``, ``row``, ``prow``, ``cat``) indexed by a bare column number
+BARE_COLUMN = re.compile(r"\b(?:rows|row|prow|cat)\[(?:[^\[\]\n]|\[[^\]\n]*\])*?,\s*\d+(?::\d*)?\s*\]"
+                         r"|\brow\[\d+\]")
+
+
+def bare_columns(source: str) -> list[str]:
+    return BARE_COLUMN.findall(source)
+
+
+def test_the_bare_column_pattern_finds_what_it_should() -> None:
+    assert bare_columns("s = rows[b[k], 2] + prow[k, 3] + row[1] + rows[:, 8:10] + pb[c, 0]") == [
+        "rows[b[k], 2]", "prow[k, 3]", "row[1]", "rows[:, 8:10]"]
+    assert bare_columns("rows[b, Col.TX] + rows[:, Col.SEQ] + out[q, 0]") == []
+
+
+@pytest.mark.parametrize("path", BEACON_READERS)
+def test_beacon_rows_are_read_by_column_name(path: str) -> None:
+    source = (Path(__file__).resolve().parents[2] / path).read_text()
+    assert bare_columns(source) == []
