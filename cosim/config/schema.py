@@ -13,7 +13,7 @@ from cosim.config.errors import ConfigError
 from cosim.model.components import CONTROLLERS, DYNAMICS
 from cosim.model.control import ControlParams
 from cosim.model.dynamics import DoubleIntegrator, Unicycle
-from cosim.model.esc import DECAY_CLOCKS, VARIANTS, EscParams
+from cosim.model.esc import DECAY_CLOCKS, VARIANTS, EscParams, is_user_name
 from cosim.model.neighbours import RULES as _RULES
 from cosim.model.neighbours import NeighbourParams
 from cosim.model.tick import J_SOURCES as _J_SOURCES
@@ -117,7 +117,7 @@ def _schedule(x: list[Any]) -> str | None:
 
 def _component(builtin: Any) -> Check:
     def check(x: str) -> str | None:
-        if x in builtin or (":" in x and all(x.partition(":")[::2])) or (x and not any(c.isspace() or c == ":" for c in x)):
+        if x in builtin or is_user_name(x):
             return None  # a built-in name, module:attribute, or an entry point's name
         return f"must be one of {sorted(builtin)}, 'package.module:attribute' or an entry point's name"
     return check

@@ -194,7 +194,8 @@ def load(key: str, name: str) -> Any:
                      f"{ENTRY_POINTS!r}, got {name!r}")
 
 
-def _instance(key: str, name: str, obj: Any, params: Mapping[str, Any], needs: tuple[str, ...]) -> Any:
+def _instance(key: str, name: str, obj: Any, params: Mapping[str, Any], needs: tuple[str, ...],
+              what: str = "") -> Any:
     """``obj`` built with ``params`` if it is a class, checked to have the methods ``needs``."""
     if inspect.isclass(obj):
         try:
@@ -206,7 +207,7 @@ def _instance(key: str, name: str, obj: Any, params: Mapping[str, Any], needs: t
         raise ValueError(f"{key} = {name!r} is a function: it takes no parameters, got {dict(params)}")
     missing = [m for m in needs if not callable(getattr(obj, m, None))]
     if missing:
-        raise ValueError(f"{key} = {name!r} is not a {key.split('.')[-1]}: it has no method {missing[0]}() "
+        raise ValueError(f"{key} = {name!r} is not {what or 'a ' + key.split('.')[-1]}: it has no method {missing[0]}() "
                          f"(see cosim/docs/agents.md)")
     return obj
 
@@ -270,7 +271,7 @@ def seeker(parts: Parts, key: str = "esc.variant") -> SeekerStep | None:
         return _COMPILED[f]  # type: ignore[no-any-return]
     if not inspect.isclass(obj) and callable(obj) and not hasattr(obj, "step"):
         return obj  # type: ignore[no-any-return]
-    return _instance(key, name, obj, {}, ("step",)).step  # type: ignore[no-any-return]
+    return _instance(key, name, obj, {}, ("step",), "a seeker").step  # type: ignore[no-any-return]
 
 
 _LOOPS: dict[Any, Any] = {}
@@ -305,7 +306,8 @@ def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | None:
     name = parts.estimator
     if not name:
         return None
-    return _instance(key, name, load(key, name), {}, ("initial", "update", "value"))  # type: ignore[no-any-return]
+    return _instance(key, name, load(key, name), {}, ("initial", "update", "value"),  # type: ignore[no-any-return]
+                     "an outage estimator")
 
 
 def check(parts: Parts) -> None:

@@ -86,9 +86,9 @@ def test_user_parts_change_the_run() -> None:
 @pytest.mark.parametrize(("sets", "says"), [
     (['esc.variant="no_such_module_y:Seek"'], "esc.variant = 'no_such_module_y:Seek': cannot import"),
     ([f'esc.variant="{MOD}:Missing"'], "has no attribute 'Missing'"),
-    ([f'esc.variant="{MOD}:Counting"'], f"esc.variant = '{MOD}:Counting' is not a variant: it has no method step"),
+    ([f'esc.variant="{MOD}:Counting"'], f"esc.variant = '{MOD}:Counting' is not a seeker: it has no method step"),
     (['esc.variant="a b"'], "esc.variant must be one of"),
-    ([f'estimator.kind="{MOD}:NoValue"'], f"estimator.kind = '{MOD}:NoValue' is not a kind: it has no method value"),
+    ([f'estimator.kind="{MOD}:NoValue"'], f"estimator.kind = '{MOD}:NoValue' is not an outage estimator: it has no method value"),
     (['estimator.kind="warp"'], "estimator.kind must be one of ['beta', 'ewma', 'ewma_time', 'raw', 'snr', 'window']"),
 ])
 def test_a_bad_seeker_or_estimator_is_a_config_error_naming_the_key(sets: list[str], says: str) -> None:
