@@ -281,7 +281,7 @@ class Medium:
         ``pos3[at[b[k]]]`` (the receivers ``candidates``, sorted)."""
         if self.shadow is None:
             return dist
-        tx = np.ascontiguousarray(rows[b, 8:10])
+        tx = np.ascontiguousarray(rows[b, Col.TX:Col.TY + 1])
         rx = pos3[at[b], np.searchsorted(candidates, rec)]
         s_db = self.shadow.db(rows[b, ORIGIN].astype(np.int64), rec, tx, rx)
         return self.shadow.effective_distance(dist, s_db, self.radio.params.channel.nu_p)

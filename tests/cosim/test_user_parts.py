@@ -1,0 +1,145 @@
+"""User seekers and estimators (``esc.variant`` / ``estimator.kind`` = "module:attr"):
+the built-in ones rewritten as user code equal them bit for bit, a bad name is a
+configuration error naming the key, and failing user code a ComponentError."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from cosim import config
+from cosim.config import ConfigError, build
+from cosim.sim.kernel import Simulation
+from tests.cosim import user_parts
+from tests.zenoh.zhelpers import assert_identical
+
+MOD = "tests.cosim.user_parts"
+
+
+def _resolve(sets: list[str], table: dict[str, Any] | None = None) -> Any:
+    return config.resolve(table or {}, ["sim.duration=0.3", *sets])
+
+
+def _run(sets: list[str], table: dict[str, Any] | None = None) -> Any:
+    sim = Simulation(_resolve(sets, table))
+    try:
+        return sim.run()
+    finally:
+        sim.close()
+
+
+@pytest.mark.parametrize("attr", ["classic", "Classic", "CompiledClassic"])
+def test_the_classic_seeker_as_user_code_equals_the_built_in_one(attr: str) -> None:
+    sets = ['esc.j_source="packets"']
+    builtin = _run(sets)
+    user_parts._CLASSIC[:] = build.agent(_resolve(sets)).esc.array()  # the run's esc.* (tuned)
+    user = _run([*sets, f'esc.variant="{MOD}:{attr}"'])
+    assert user.summary["complete"] and user.summary["links_born"] > 0
+    assert_identical(builtin, user)
+
+
+def test_a_counting_estimator_as_user_code_equals_the_built_in_one() -> None:
+    sets = ['esc.j_source="packets"', 'esc.tuning="paper"']  # tuning "auto" would follow the window's lag
+    table = {"estimator": {"kind": "window", "window": 1000}}  # longer than the run: every sample counts
+    builtin = _run(sets, table)
+    user = _run(sets, {"estimator": {"kind": f"{MOD}:Counting"}})
+    assert user.summary["complete"]
+    assert_identical(builtin, user)
+
+
+def test_a_compiled_seeker_is_stepped_from_compiled_code_and_user_seekers_stay_in_the_team() -> None:
+    for attr, compiled in (("CompiledClassic", True), ("Classic", False)):
+        sim = Simulation(_resolve([f'esc.variant="{MOD}:{attr}"']))
+        try:
+            assert all((a._seek_loop is not None) == compiled for a in sim.agents)
+            assert sim.team.size == len(sim.agents)  # the team engine runs them
+        finally:
+            sim.close()
+    sim = Simulation(_resolve([f'estimator.kind="{MOD}:Counting"']))
+    try:
+        assert sim.team.size == 0  # a user estimator runs between the tick's steps: in the agents' own processes
+    finally:
+        sim.close()
+
+
+def test_a_user_seeker_registered_as_an_entry_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    dist = tmp_path / "myseekers-1.0.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: myseekers\nVersion: 1.0\n")
+    (dist / "entry_points.txt").write_text(f"[cosim.components]\nmy-classic = {MOD}:Classic\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert_identical(_run(['esc.variant="my-classic"']), _run([f'esc.variant="{MOD}:Classic"']))
+
+
+def test_user_parts_change_the_run() -> None:
+    """The equalities above are not vacuous: the user code's output is what the run uses."""
+    sets = ['esc.j_source="packets"']
+    a = _run([*sets, f'esc.variant="{MOD}:classic"'])
+    b = _run([*sets, 'esc.variant="regress"'])
+    assert (a.timeseries["positions"] != b.timeseries["positions"]).any()
+
+
+@pytest.mark.parametrize(("sets", "says"), [
+    (['esc.variant="no_such_module_y:Seek"'], "esc.variant = 'no_such_module_y:Seek': cannot import"),
+    ([f'esc.variant="{MOD}:Missing"'], "has no attribute 'Missing'"),
+    ([f'esc.variant="{MOD}:Counting"'], f"esc.variant = '{MOD}:Counting' is not a seeker: it has no method step"),
+    (['esc.variant="a b"'], "esc.variant must be one of"),
+    ([f'estimator.kind="{MOD}:NoValue"'], f"estimator.kind = '{MOD}:NoValue' is not an outage estimator: it has no method value"),
+    (['estimator.kind="warp"'], "estimator.kind must be one of ['beta', 'ewma', 'ewma_time', 'raw', 'snr', 'window']"),
+])
+def test_a_bad_seeker_or_estimator_is_a_config_error_naming_the_key(sets: list[str], says: str) -> None:
+    with pytest.raises(ConfigError) as e:
+        config.resolve({}, sets)
+    assert says in str(e.value)
+
+
+@pytest.mark.parametrize(("sets", "says"), [
+    ([f'esc.variant="{MOD}:raises"'], f"esc.variant '{MOD}:raises' of agent 0 failed at t = 0.051 s: "
+                                     "ZeroDivisionError: boom"),
+    ([f'esc.variant="{MOD}:short"'], "expected the link's state, 10 finite real numbers"),
+    ([f'esc.variant="{MOD}:CompiledShort"'], "ValueError: a seeker's step returned a state of the wrong length"),
+    ([f'estimator.kind="{MOD}:Unsure"', 'esc.j_source="packets"'], "expected an outage probability in [0, 1]"),
+])
+def test_failing_user_seekers_and_estimators_stop_the_run_naming_them(sets: list[str], says: str) -> None:
+    res = _run(sets)
+    assert res.summary["complete"] is False
+    assert says in res.summary["error"]
+
+
+# -- the tutorial of cosim/docs/agents.md ----------------------------------------------
+TUTORIAL = Path(__file__).resolve().parents[2] / "experiments" / "agents"
+DOC = Path(__file__).resolve().parents[2] / "cosim" / "docs" / "agents.md"
+
+
+@pytest.fixture
+def tutorial(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.syspath_prepend(str(TUTORIAL))
+
+
+@pytest.mark.parametrize("name", ["newton_seeker.py", "kalman_outage.py"])
+def test_the_tutorials_code_is_the_docs_and_about_30_lines(name: str) -> None:
+    code = (TUTORIAL / name).read_text()
+    assert code in re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
+    assert 25 <= len(code.strip().splitlines()) <= 35
+
+
+def test_the_tutorials_newton_seeker_equals_the_built_in_newton(tutorial: None) -> None:
+    """The tutorial's seeker is the built-in ``newton`` (with its defaults) in plain Python."""
+    builtin = _run(['esc.variant="newton"'])
+    user = _run(['esc.variant="newton_seeker:Newton"'])
+    assert user.summary["complete"] and user.summary["links_born"] > 0
+    assert_identical(builtin, user)
+    classic = _run([])
+    assert not np.array_equal(classic.timeseries["r_hat"], user.timeseries["r_hat"])
+
+
+def test_the_tutorials_kalman_estimator_tracks_the_outage_better_than_one_beacon(tutorial: None) -> None:
+    sets = ['esc.j_source="packets"', "sim.duration=1.0"]
+    kalman = _run([*sets, 'estimator.kind="kalman_outage:Kalman"'])
+    raw = _run([*sets, 'estimator.kind="raw"'])
+    assert kalman.summary["complete"]
+    assert 0.0 < kalman.summary["outage_estimate_rms"] < 0.5 * raw.summary["outage_estimate_rms"]
