@@ -72,9 +72,9 @@ def test_crash_plans_and_refusals() -> None:
     ok = config.resolve({"faults": [{"kind": "crash", "agent": 3, "start": 0.1}]}, ["sim.duration=0.3"])
     spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(zsession.free_port()),))
     c = Coordinator(ok, "x", spec)
-    c.procs = {0: ProcInfo(0, list(range(10)))}
+    c.roster.add(ProcInfo(0, list(range(10))), "ab" * 8)
     with pytest.raises(DeployError, match="must run alone"):
-        c._check_crash_hosting()
+        c.join.check_crash_hosting()
     with pytest.raises(ConfigError, match="realtime"):
         Coordinator(ok, "x", spec, realtime=1.0)
 

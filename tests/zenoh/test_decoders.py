@@ -354,15 +354,15 @@ def test_the_coordinator_takes_anything_without_raising(coordinator: Coordinator
     from cosim.deploy.coordinator import ProcInfo
 
     c = coordinator
-    c._ctl, c._status_pub, c._z = _Pub(), _Pub(), FakeSession()  # no token anywhere: a token's going is a loss
-    c.procs = {}
-    c.rejected = {}
-    info = c.procs[0] = ProcInfo(0, [0, 1, 2, 3, 4])
-    c._admit(info, "ab" * 8)
-    c.procs[5] = ProcInfo(5, [5, 6, 7, 8, 9])
-    c._admit(c.procs[5], "ef" * 8)
-    c._w, c._pending, c._stopped, c._changed, c._go_wall = 0, {}, None, False, None
-    c._proc_of[:] = [0] * 5 + [5] * 5
+    c.bus.attach(FakeSession(), _Pub(), _Pub())  # no token anywhere: a token's going is a loss
+    c.roster.procs.clear()
+    c.rejected.clear()
+    c.roster.add(ProcInfo(0, [0, 1, 2, 3, 4]), "ab" * 8)
+    c.roster.add(ProcInfo(5, [5, 6, 7, 8, 9]), "ef" * 8)
+    c.windows.reset()
+    c.liveness.reset()
+    c.clock.go = None
+    c.roster.proc_of[:] = [0] * 5 + [5] * 5
     for tag, k, raw, sealed, name, how, value in items:
         key = _CKEYS[tag][k % len(_CKEYS[tag])]
         payload = raw
@@ -371,9 +371,9 @@ def test_the_coordinator_takes_anything_without_raising(coordinator: Coordinator
         item = (tag, key, payload, 0.0)
         try:
             if running:
-                c._running(item) if tag != "win" else c._batch(key, payload)
+                c._running(item) if tag != "win" else c.windows.batch(key, payload)
             else:
-                c._joining(item, started=False)
+                c.join.take(item, started=False)
         except P.DeployError as e:
             assert "failed" in str(e) or "went away" in str(e), e  # an authenticated error, or a token gone
     assert set(c.rejected) <= set(wire.REASONS)

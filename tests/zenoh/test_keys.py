@@ -59,10 +59,9 @@ def coordinator() -> Coordinator:
                          ["sim.duration=0.1"])
     spec = zsession.SessionSpec(mode="router", listen=(zsession.loopback(zsession.free_port()),))
     c = Coordinator(cfg, RUN, spec, secret=SECRET)
-    c._ctl, c._status_pub, c._z = Pub(), Pub(), FakeSession(REAL)
+    c.bus.attach(FakeSession(REAL), Pub(), Pub())
     for p, agents in ((0, [0, 1, 2, 3, 4]), (5, [5, 6, 7, 8]), (9, [9])):
-        c.procs[p] = ProcInfo(p, agents)
-        c._admit(c.procs[p], INSTANCES[p])
+        c.roster.add(ProcInfo(p, agents), INSTANCES[p])
     return c
 
 
@@ -70,7 +69,7 @@ def _toggle(c: Coordinator, tail: str, running: bool) -> None:
     """An outsider's token on ``R/alive/<tail>``, declared and undeclared, as the coordinator sees it."""
     for kind in (b"+", b"-"):
         item = ("live", KEYS.alive(tail), kind, 0.0)
-        c._running(item) if running else c._joining(item, started=True)
+        c._running(item) if running else c.join.take(item, started=True)
 
 
 def _unhurt(c: Coordinator) -> None:
@@ -84,7 +83,7 @@ def test_a_token_on_a_key_of_no_live_life_is_not_a_loss(coordinator: Coordinator
     """Not asked about either: a misspelt key is dropped and counted (``proc``)."""
     _toggle(coordinator, tail, running)
     _unhurt(coordinator)
-    assert coordinator._z.asked == []
+    assert coordinator.bus._z.asked == []
     assert coordinator.rejected == ({"proc": 2} if tail in MISSPELT else {}), coordinator.rejected
 
 
@@ -98,14 +97,14 @@ def test_a_token_going_while_the_real_one_lives_is_refuted(coordinator: Coordina
         c.procs[9].down, c.procs[9].dying = True, 0
     _toggle(c, tail, phase != "joining")
     _unhurt(c)
-    assert c._z.asked == [KEYS.alive(tail)] and c.rejected == {"liveliness": 1}, (c._z.asked, c.rejected)
+    assert c.bus._z.asked == [KEYS.alive(tail)] and c.rejected == {"liveliness": 1}, (c.bus._z.asked, c.rejected)
     assert c.procs[9].dying == (0 if phase == "dying" else None)
 
 
 @pytest.mark.parametrize("running", [False, True], ids=["joining", "running"])
 def test_a_token_going_with_no_answer_is_no_loss(coordinator: Coordinator, running: bool) -> None:
     """The query fails (no answer in time): that proves nothing, the silence bound decides."""
-    coordinator._z.answer = False
+    coordinator.bus._z.answer = False
     _toggle(coordinator, "proc/5", running)
     _unhurt(coordinator)
     assert coordinator.rejected == {"liveliness": 1}
@@ -114,13 +113,13 @@ def test_a_token_going_with_no_answer_is_no_loss(coordinator: Coordinator, runni
 def test_a_token_going_with_none_left_on_its_key_is_a_loss(coordinator: Coordinator) -> None:
     """The killed process: its token went and no token is left there."""
     c = coordinator
-    c._z.tokens.discard(KEYS.alive("proc/5"))
+    c.bus._z.tokens.discard(KEYS.alive("proc/5"))
     with pytest.raises(P.DeployError, match=r"agent process 5 .* went away before the run started"):
-        c._joining(("live", KEYS.alive("proc/5"), b"-", 0.0), started=True)
+        c.join.take(("live", KEYS.alive("proc/5"), b"-", 0.0), started=True)
     c._running(("live", KEYS.alive("proc/5"), b"-", 0.0))
     assert [x["proc"] for x in c.lost] == [5] and "none is left on its key" in c.lost[0]["reason"]
     c.procs[9].down, c.procs[9].dying = True, 0  # process 9 dies as its crash fault says
-    c._z.tokens.discard(KEYS.alive("proc/9"))
+    c.bus._z.tokens.discard(KEYS.alive("proc/9"))
     c._running(("live", KEYS.alive("proc/9"), b"-", 0.0))
     assert [(e["proc"], e["event"]) for e in c.crash_events] == [(9, "died")] and c.procs[9].dying is None
 
@@ -131,16 +130,16 @@ def test_a_dying_life_whose_token_is_held_dies_by_its_silence(coordinator: Coord
     c = coordinator
     info = c.procs[9]
     info.down, info.dying = True, 0
-    c._check_silence()
+    c.liveness.check_silence()
     assert info.dying == 0  # heard from just now
     info.last_seen -= c.timeout_s + 1
-    c._check_silence()
+    c.liveness.check_silence()
     assert info.dying is None and [(e["proc"], e["event"]) for e in c.crash_events] == [(9, "died")]
     assert c.lost == []
     info.down, info.restart_due = False, True  # its back window is reached: the new life is asked for at its death
     info.dying = 0
     c.spawn = lambda *_: None
-    c._check_silence()
+    c.liveness.check_silence()
     assert [e["event"] for e in c.crash_events] == ["died", "died", "restart"] and info.restarting
     assert c.lost == []  # the new life is not lost for the old one's silence
 
@@ -151,13 +150,13 @@ def test_a_new_life_not_yet_admitted_has_no_token_to_lose(coordinator: Coordinat
     c = coordinator
     info = c.procs[9]
     info.life, info.instance, info.restarting = 1, None, True
-    c._z.tokens = set()
+    c.bus._z.tokens = set()
     c._running(("live", KEYS.alive("proc/9/1"), b"-", 0.0))
-    assert c.lost == [] and c._z.asked == []
-    c._admit(info, "b9" * 8)
-    c._z.tokens = {KEYS.alive("proc/9/1")}
+    assert c.lost == [] and c.bus._z.asked == []
+    c.roster.admit(info, "b9" * 8)
+    c.bus._z.tokens = {KEYS.alive("proc/9/1")}
     c._running(("live", KEYS.alive("proc/9/1"), b"-", 0.0))
-    assert c.lost == [] and c._z.asked == [KEYS.alive("proc/9/1")]
+    assert c.lost == [] and c.bus._z.asked == [KEYS.alive("proc/9/1")]
 
 
 # -- a real message moved to another spelling of its key -------------------------------------------
@@ -183,9 +182,9 @@ def test_a_real_hello_moved_to_a_misspelt_key_is_refused_by_its_key(coordinator:
     hello = {"type": "hello", "proc": 5, "instance": INSTANCES[5], "agents": [5, 6, 7, 8],
              "protocol": P.PROTOCOL, "pid": 1, "host": "h"}
     real = P.seal_msg(A.channel("hello", KEYS.hello(5)), hello)
-    c._joining(("hello", KEYS.hello(5), real, 0.0), started=False)
+    c.join.take(("hello", KEYS.hello(5), real, 0.0), started=False)
     assert c.rejected == {}  # its hello again
-    c._joining(("hello", KEYS.hello("05"), real, 0.0), started=False)
+    c.join.take(("hello", KEYS.hello("05"), real, 0.0), started=False)
     c._running(("hello", KEYS.hello("005"), real, 0.0))
     assert c.rejected == {"proc": 2}, c.rejected
 
@@ -198,8 +197,8 @@ def test_a_result_or_batch_moved_to_a_misspelt_key_is_refused(coordinator: Coord
 
     c._running(("result", KEYS.result("00"), P.pack_result(A.channel("result", KEYS.result(0)), meta,
                                                            {"t": np.zeros(1)}), 0.0))
-    batch = c.procs[0].batch_ch.seal(wire.encode_batch(np.zeros((0, wire.ROW_WIDTH)), c.run_hash, 0, 0, 0, 1))
-    c._batch(KEYS.win("00"), batch)
+    batch = c.procs[0].batch_ch.seal(wire.encode_batch(np.zeros((0, wire.ROW_WIDTH)), c.bus.run_hash, 0, 0, 0, 1))
+    c.windows.batch(KEYS.win("00"), batch)
     assert c.procs[0].result is None and c.rejected == {"proc": 2}, c.rejected
 
 

@@ -13,7 +13,7 @@ the log a new life replays after a crash, and writes the outputs:
    processes' proof that it is there) and, with crash faults only, logs the
    batches for the new lives to replay;
 3. **loss**: a process whose liveliness token goes, no token being left on its key
-   (its going alone is a hint: :meth:`Liveness._liveliness`), or that sends nothing for
+   (its going alone is a hint: :meth:`.liveness.Liveness.liveliness`), or that sends nothing for
    ``deploy.timeout_s``, is lost (``lost``, to every process). ``deploy.on_agent_loss =
    "continue"``: the windows go on without it (its agents' links time out); ``"stop"``:
    the others stop at a window boundary they agree on and report what they computed;
@@ -31,71 +31,192 @@ and counted by reason in ``summary["deploy"]["rejected_by_coordinator"]``. The f
 instance to say hello for a process id is admitted; another claiming its agents is
 rejected (``reject``, addressed to that instance).
 
-The class is built in layers, one concern per module, each using only the ones below it:
-:mod:`.state` (the processes, the session, the messages), :mod:`.partial` (partial
-outputs), :mod:`.replay` (crash faults), :mod:`.windows` (the log of the windows), :mod:`.liveness`
-(losses, stop, results), :mod:`.join`, and here the run itself.
+The coordinator is a composition of parts, each a class with its own state, given
+what it needs when it is made and asked through its methods (none reads another's
+attributes): :class:`.plan.Plan` (what is fixed before the run: the windows, the crash
+faults, the bounds; frozen), :class:`.bus.Bus` (the session, the channels, what is
+sent), :class:`.roster.Roster` (the processes that joined), :class:`.join.Join`
+(admission and start), :class:`.windows.Windows` (the batches and the log of the
+windows), :class:`.replay.Replay` (crash faults: deaths, new lives, their replay),
+:class:`.liveness.Liveness` (losses, the stop, the results) and
+:class:`.partial.Partial` (the partial outputs). :class:`Coordinator` wires them,
+routes each message to its part and runs the loop.
 """
 
 from __future__ import annotations
 
 import queue
+import socket
 import time
-from typing import Any
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, Self
 
 from cosim.deploy import protocol as P
-from cosim.deploy.coordinator.join import Join
-from cosim.deploy.coordinator.state import (
-    Cfg,
-    Interrupted,
-    Log,
-    ProcInfo,
-    Progress,
-    default_run_id,
-    host,
-)
+from cosim.deploy.coordinator.bus import Bus, Clock
+from cosim.deploy.coordinator.join import Interrupted, Join, start_msg
+from cosim.deploy.coordinator.liveness import Liveness
+from cosim.deploy.coordinator.partial import Partial
+from cosim.deploy.coordinator.plan import Cfg, Log, Plan, nolog
+from cosim.deploy.coordinator.replay import Replay, Spawn
+from cosim.deploy.coordinator.roster import ProcInfo, Roster
+from cosim.deploy.coordinator.windows import WindowLog, Windows
 from cosim.deploy.protocol import proc_life_of_key, proc_of_key
-from cosim.net import wire, zsession
+from cosim.net import auth, wire, zsession
 from cosim.sim.kernel import Result
 
-__all__ = ["Cfg", "Coordinator", "Interrupted", "Log", "ProcInfo", "Progress", "default_run_id", "host",
+__all__ = ["Cfg", "Coordinator", "Interrupted", "Log", "Plan", "ProcInfo", "Progress", "default_run_id", "host",
            "proc_life_of_key", "proc_of_key"]
 
+Progress = Callable[[int, int, float], None]  # (tick reached, total ticks, wall seconds)
 
-class Coordinator(Join):
+
+class Coordinator:
     """Coordinates run ``run_id`` of configuration ``cfg`` over a zenoh session ``spec``.
 
     ``realtime``: pace the run at ``realtime`` times the wall clock (None: virtual
     time, as fast as possible). ``lookahead_ms`` overrides ``deploy.lookahead_ms``.
     ``secret``: the run's secret (:mod:`cosim.net.auth`), which every agent process must
-    hold (None: a fresh one, :attr:`secret`).
+    hold (None: a fresh one, :attr:`secret`). ``out``: where partial outputs go while
+    running. ``progress(tick, total ticks, wall s)`` every 0.1 s; ``log`` a line for the user.
     """
 
+    def __init__(self, cfg: Cfg, run_id: str, spec: zsession.SessionSpec, *,
+                 realtime: float | None = None, lookahead_ms: float | None = None,
+                 progress: Progress | None = None, log: Log = nolog, out: str | Path | None = None,
+                 secret: bytes | None = None) -> None:
+        self.plan = plan = Plan.of(cfg, run_id, realtime=realtime, lookahead_ms=lookahead_ms)
+        self.cfg = cfg
+        self.realtime = realtime
+        self.out = Path(out) if out is not None else None
+        self.keys = zsession.Keys(run_id)
+        self.secret = secret if secret is not None else auth.new_secret()
+        self.progress = progress
+        self.log = log
+        #: called with (process, status message) for each status of a run's process (``--live``)
+        self.on_status: Callable[[int, dict[str, Any]], None] | None = None
+        self.rejected: dict[str, int] = {}  #: what was dropped, by reason (every part counts into it)
+        self.clock = Clock()
+        self.bus = Bus(self.keys, spec, self.secret, plan.n, self.rejected, self.clock, self._say,
+                       replays=bool(plan.crashes))
+        self.roster = Roster(plan.n, self.bus.batch_channel)
+        self._log = WindowLog() if plan.crashes else None  # every aggregate published
+        self.windows = Windows(plan, self.bus.run_hash, self.roster, self.rejected, self._log, self._logged)
+        self.replay = Replay(plan, self.bus, self.roster, self.windows, self._log, self.clock,
+                             lambda: start_msg(plan, self.roster), self._say)
+        self.liveness = Liveness(plan, self.bus, self.roster, self.windows, self.replay, self.clock, self._say)
+        self.join = Join(plan, self.bus, self.roster, self._say)
+        self.partial = Partial(plan, self.out, self._say)
+        self._beat = 0  #: counts the coordinator's statuses (the agent processes' proof that it is there)
+        self._warned: set[int] = set()  #: processes said to be too slow for real time
+        self._cpu_s: float | None = None  #: the coordinator's CPU time over the windows (s)
+
+    # -- the wiring: what one part hands another ----------------------------------------------
+    def _say(self, line: str) -> None:
+        self.log(line)
+
+    def _logged(self, w: int) -> None:
+        self.replay.logged(w)
+
+    # -- what the commands use -------------------------------------------------------------------
+    @property
+    def procs(self) -> dict[int, ProcInfo]:
+        return self.roster.procs
+
+    @property
+    def lost(self) -> list[dict[str, Any]]:
+        return self.liveness.lost
+
+    @property
+    def crash_events(self) -> list[dict[str, Any]]:
+        return self.replay.events
+
+    @property
+    def spawn(self) -> Spawn | None:
+        """Starts a new life of a process: (process, its agents, life); None: logged for the user to start."""
+        return self.replay.spawn
+
+    @spawn.setter
+    def spawn(self, spawn: Spawn | None) -> None:
+        self.replay.spawn = spawn
+
+    @property
+    def secret_file(self) -> str | None:
+        """Where agent processes read the secret, for the messages."""
+        return self.replay.secret_file
+
+    @secret_file.setter
+    def secret_file(self, path: str | None) -> None:
+        self.replay.secret_file = path
+
+    @property
+    def window_ticks(self) -> int:
+        return self.plan.window_ticks
+
+    @property
+    def timeout_s(self) -> float:
+        return self.plan.timeout_s
+
+    @property
+    def startup_timeout_s(self) -> float:
+        return self.plan.startup_timeout_s
+
+    def open(self) -> None:
+        """Open the session and subscribe (before any agent process starts)."""
+        self.bus.open()
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        if not self.bus.is_open:
+            return
+        try:
+            self.bus.close()
+        finally:
+            if self._log is not None:
+                self._log.close()
+
+    def __enter__(self) -> Self:
+        self.open()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def interrupt(self, reason: str) -> None:
+        """Stop the run at the current window and gather what the agent processes
+        computed, as a loss with ``deploy.on_agent_loss = "stop"`` (before the run
+        starts: :class:`Interrupted`). Only puts on the coordinator's queue, so a
+        signal handler may call it."""
+        self.bus.q.put(("interrupt", "", reason.encode(), 0.0))
+
+    # -- the run ---------------------------------------------------------------------------------
     def run(self) -> Result:
         """Join, run and gather; the merged result (``complete`` False if stopped early)."""
         self.open()
         try:
-            self._join()
+            self.join.wait()
+            self._go()
             parts = self._run_phase()
         except BaseException as e:
             reason = str(e) if isinstance(e, P.DeployError) else f"coordinator interrupted ({type(e).__name__})"
-            if self._z is not None:
-                self._send({"type": "abort", "reason": reason,
-                            "to": [p.instance for p in self.procs.values() if p.instance]})
+            if self.bus.is_open:
+                self.bus.send({"type": "abort", "reason": reason,
+                               "to": [p.instance for p in self.roster if p.instance]})
             raise
         from cosim.deploy.merge import merge
 
         if not parts:
             raise P.DeployError("coordinator: no agent process reported results")
         metas = [m for m, _ in parts]
-        complete = self._stopped is None and all(bool(m["complete"]) for m in metas)
+        stopped = self.liveness.stopped
+        complete = stopped is None and all(bool(m["complete"]) for m in metas)
         end_tick = max(int(m["end_tick"]) for m in metas)
         wall = max(float(m["wall_s"]) for m in metas)  # from go to each process's last window
         res = merge(self.cfg, parts, end_tick=end_tick, complete=complete, wall_s=wall,
                     rejected=self.rejected)
         res.summary["deploy"] = self._deploy_summary(parts)
-        if self._stopped is not None:
-            res.summary["incomplete_reason"] = self._stopped[1]
+        if stopped is not None:
+            res.summary["incomplete_reason"] = stopped[1]
         if self.realtime is not None:
             syncs = [m.get("sync", {}) for m, _ in parts]
             res.summary["realtime"] = {
@@ -110,112 +231,167 @@ class Coordinator(Join):
             }
         return res
 
+    def _go(self) -> None:
+        """Every process is ready: ``go`` (at ``t0``, wall clock, a little ahead in real time)."""
+        t0 = time.time() + (0.2 if self.realtime is not None else 0.0)
+        self.bus.send({"type": "go", "t0": t0})
+        self.clock.go = time.perf_counter()
+        self.log(f"coordinator: running {self.plan.n_windows} window(s) of {self.plan.window_ticks} tick(s)")
+        if self.out is not None:
+            self._write_partial()
+        self.roster.went()
+
     def _deploy_summary(self, parts: list[tuple[dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
+        c = self.clock
         return {
             "run_id": self.keys.run_id,
-            "processes": len(self.procs),
-            "assignment": {str(p.proc): p.agents for p in self.procs.values()},
-            "hosts": sorted({p.host for p in self.procs.values() if p.host}),
-            "lookahead_ticks": self.lookahead_ticks,
-            "window_ticks": self.window_ticks,
+            "processes": len(self.roster),
+            "assignment": self.roster.assignment(),
+            "hosts": sorted({p.host for p in self.roster if p.host}),
+            "lookahead_ticks": self.plan.lookahead_ticks,
+            "window_ticks": self.plan.window_ticks,
             "windows": max((int(m.get("sync", {}).get("windows", 0)) for m, _ in parts), default=0),
-            "on_agent_loss": self.on_loss,
+            "on_agent_loss": self.plan.on_loss,
             "lost_agents": self.lost,
             "reported": sorted(int(m["proc"]) for m, _ in parts),
             "sync": {str(m["proc"]): m.get("sync", {}) for m, _ in parts},
             "rejected_by_coordinator": dict(self.rejected),
             "coordinator_cpu_s": self._cpu_s,
-            "startup_s": (self._go_wall or self._opened_at) - self._opened_at,
+            "startup_s": (c.go or c.opened_at) - c.opened_at,
             "crashes": self.crash_events,
             "external": {a: x for m, _ in parts for a, x in m["summary"].get("external", {}).items()},
         }
 
+    def _write_partial(self) -> None:
+        r = self.roster
+        self.partial.write(self.windows.progress_tick(), self.clock.since_go(), {
+            "run_id": self.keys.run_id, "processes": len(r), "assignment": r.assignment(),
+            "pids": {str(p.proc): p.pid for p in r}, "window_ticks": self.plan.window_ticks,
+            "windows": self._window_seen(), "lost_agents": self.lost,
+            "rejected_by_coordinator": dict(self.rejected)})
+
+    def _window_seen(self) -> int:
+        return self.roster.window_seen(self.windows.w)
+
+    def _status(self) -> dict[str, Any]:
+        self._beat += 1
+        return {"type": "status", "proc": "coordinator", "session": self.bus.session, "beat": self._beat,
+                "window": self._window_seen(), "windows": self.plan.n_windows,
+                "tick": self.windows.progress_tick(), "total_ticks": self.plan.total_ticks,
+                "dt": self.plan.dt, "live": sorted(p.proc for p in self.roster.live()),
+                "lost": self.lost, "done": False}
+
     def _run_phase(self) -> list[tuple[dict[str, Any], dict[str, Any]]]:
         """Aggregate the windows and take the results, until every live process has
         reported (or is lost); returns the results by process."""
-        self._reset_windows()
+        self.windows.reset()
+        self.liveness.reset()
         t0 = time.perf_counter()
         cpu0 = time.process_time()
         last_progress = last_status = 0.0
-        get = self.q.get
+        get = self.bus.q.get
         while True:
-            if self._changed:
-                self._changed = False
-                live = [i for i in self.procs.values() if i.alive]
-                if not live:
-                    raise P.DeployError("coordinator: every agent process is gone"
-                                        + "".join(f"; {x['proc']}: {x['reason']}" for x in self.lost))
-                if all(i.result is not None for i in live):
+            if self.liveness.changed:
+                self.liveness.changed = False
+                if self.liveness.all_reported():
                     break
             try:
                 item = get(timeout=0.5)
             except queue.Empty:
                 item = None
             if item is not None:
-                if item[0] == "win":
-                    self._batch(item[1], item[2])
-                else:
-                    self._running(item)
+                self._running(item)
             now = time.perf_counter()
             if now - last_progress > 0.1 and self.progress is not None:
                 last_progress = now
-                self.progress(self._progress_tick(), self.total_ticks, now - t0)
+                self.progress(self.windows.progress_tick(), self.plan.total_ticks, now - t0)
             if now - last_status > 0.5:
                 last_status = now
-                self._check_silence()
-                self._status_pub.put(P.seal_msg(self._cstatus_ch, self._status()))
-            if self.partial_due(now):
-                self.write_partial()
+                self.liveness.check_silence()
+                self.bus.publish_status(self._status())
+            if self.partial.due(now):
+                self._write_partial()
         self._cpu_s = time.process_time() - cpu0
         if self.progress is not None:
-            self.progress(self._progress_tick(), self.total_ticks, time.perf_counter() - t0)
+            self.progress(self.windows.progress_tick(), self.plan.total_ticks, time.perf_counter() - t0)
         done = self._status()
         done["done"] = True
-        self._status_pub.put(P.seal_msg(self._cstatus_ch, done))
-        return [i.result for i in sorted(self.procs.values(), key=lambda i: i.proc) if i.result is not None]
+        self.bus.publish_status(done)
+        return self.roster.results()
 
     def _running(self, item: zsession.Item) -> None:
+        """One item of the queue while the run goes on: to the part it is for."""
         tag, key, payload, _ = item
+        bus, roster = self.bus, self.roster
         if tag == "win":
-            self._batch(key, payload)
+            self.windows.batch(key, payload)
         elif tag == "live":
-            self._liveliness(key, payload)
+            self.liveness.liveliness(key, payload)
         elif tag == "hello":
-            p, msg = self._open(self._hello_ch, key, payload, P.HELLO_TYPES)
+            p, msg = bus.open_msg(bus.hello_ch, key, payload, P.HELLO_TYPES)
             if p is None or msg is None:
                 return
             if msg["type"] in ("hello", "ready") and msg.get("life", 0) > 0:
-                self._new_life(p, msg)
+                self.replay.new_life(p, msg)
             elif msg["type"] == "error":
-                if not self._from(msg, p):
+                if not roster.is_from(msg, p):
                     wire.count(self.rejected, "control")
-                elif self.procs[p].alive and self.procs[p].result is None:
-                    self._lose(p, f"it failed: {msg['message']}")
-            elif msg["type"] == "hello" and not self._from(msg, p):
-                self._reject(p, msg, "the run has started")
+                elif roster[p].alive and roster[p].result is None:
+                    self.liveness.lose(p, f"it failed: {msg['message']}")
+            elif msg["type"] == "hello" and not roster.is_from(msg, p):
+                bus.reject(p, msg, "the run has started")
         elif tag == "status":
-            if key == self.keys.status("coordinator"):
-                return  # its own
-            p, msg = self._open(self._status_ch, key, payload, frozenset({"status"}))
-            if p is None or msg is None:
-                return
-            sender = self.procs.get(p)
-            if sender is None or not self._from(msg, p):
-                wire.count(self.rejected, "control")
-            elif msg["beat"] <= sender.status_beat:
-                wire.count(self.rejected, "seq")  # a replay: it proves nothing about the process now
-            else:
-                sender.status, sender.status_beat = msg, msg["beat"]
-                sender.last_seen = time.monotonic()
-                self._warn_slow(p, msg["sync"])
-                self._tick_seen = max(self._tick_seen, msg["tick"])
-                if self.out is not None:
-                    self._keep_sample(p, msg)
-                if self.on_status is not None:
-                    self.on_status(p, msg)
+            if key != self.keys.status("coordinator"):  # not its own
+                self._status_in(key, payload)
         elif tag == "result":
-            self._result(key, payload)
+            self.liveness.result(key, payload)
         elif tag == "interrupt":
             self.log(f"coordinator: {payload.decode()}: stopping at window {self._window_seen()} (or the next "
                      f"one: the processes agree on it) and gathering the results")
-            self._stop(payload.decode())
+            self.liveness.stop(payload.decode())
+
+    def _status_in(self, key: str, payload: bytes) -> None:
+        """A process's status: newer than its last, from the instance admitted as it."""
+        p, msg = self.bus.open_msg(self.bus.status_ch, key, payload, frozenset({"status"}))
+        if p is None or msg is None:
+            return
+        sender = self.roster.get(p)
+        if sender is None or not self.roster.is_from(msg, p):
+            wire.count(self.rejected, "control")
+        elif msg["beat"] <= sender.status_beat:
+            wire.count(self.rejected, "seq")  # a replay: it proves nothing about the process now
+        else:
+            sender.status, sender.status_beat = msg, msg["beat"]
+            sender.last_seen = time.monotonic()
+            self._warn_slow(p, msg["sync"])
+            self.windows.saw_tick(msg["tick"])
+            self.partial.keep_sample(sender.agents, msg)
+            if self.on_status is not None:
+                self.on_status(p, msg)
+
+    def _warn_slow(self, p: int, sync: dict[str, Any]) -> None:
+        """Once per process: the warning that it cannot keep real time (its pacer's
+        calibration: :mod:`cosim.deploy.realtime`)."""
+        from cosim.deploy.realtime import SETTLE_S
+        from cosim.sim.pacing import CALIBRATION_S, HEADROOM
+
+        rtf = sync.get("slow")
+        if rtf is None or p in self._warned or self.realtime is None:
+            return
+        self._warned.add(p)
+        self.log(f"coordinator: warning: process {p} cannot keep real time: without the waits it runs at "
+                 f"{rtf:.2f} x the wall clock (over {CALIBRATION_S:g} s of its work after the run's first "
+                 f"{SETTLE_S:g} s, exchanges included), under the {HEADROOM:g} x {self.realtime:g} a paced run needs; it will fall "
+                 f"behind (longer windows: radio latency or --lookahead-ms; fewer agents per process; a less "
+                 f"loaded machine)")
+
+
+def default_run_id() -> str:
+    """A fresh run id: the time and 4 hex digits."""
+    import secrets
+
+    return f"{time.strftime('%Y%m%d-%H%M%S')}-{secrets.token_hex(2)}"
+
+
+def host() -> str:
+    return socket.gethostname()

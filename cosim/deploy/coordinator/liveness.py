@@ -8,39 +8,64 @@ import time
 from typing import Any
 
 from cosim.deploy import protocol as P
+from cosim.deploy.coordinator.bus import Bus, Clock
+from cosim.deploy.coordinator.plan import Log, Plan
+from cosim.deploy.coordinator.replay import Replay
+from cosim.deploy.coordinator.roster import Roster
 from cosim.deploy.coordinator.windows import Windows
 from cosim.deploy.protocol import proc_life_of_key, proc_of_key
 from cosim.net import wire
 
 
-class Liveness(Windows):
-    """Loses silent processes, stops the run, takes the results."""
+class Liveness:
+    """Decides, for the processes of ``roster``, who is lost (kept in :attr:`lost`) and
+    when the run stops (:attr:`stopped`: the window and why), and takes their results;
+    ``windows`` goes on (or halts) after a loss, ``replay`` hears of a planned death."""
 
-    def _check_silence(self) -> None:
+    def __init__(self, plan: Plan, bus: Bus, roster: Roster, windows: Windows, replay: Replay,
+                 clock: Clock, say: Log) -> None:
+        self.plan = plan
+        self.bus = bus
+        self.roster = roster
+        self.windows = windows
+        self.replay = replay
+        self.clock = clock
+        self.say = say
+        self.lost: list[dict[str, Any]] = []
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to before the first window."""
+        self.stopped: tuple[int, str] | None = None  #: (window, why) once the run is stopping
+        self.changed = True  #: a loss or a result: look again at who is still owed
+
+    def check_silence(self) -> None:
         """A live process that has sent nothing for ``timeout_s`` (a running process sends a
         status every ``deploy.status_interval_s`` of simulated time, and a heartbeat
         every 0.5 s while it waits for the others) is lost; a life about to die (crash
         fault) silent that long has died."""
         now = time.monotonic()
-        if any(i.restarting and i.alive for i in self.procs.values()):
-            self._send({"type": "hold"})  # the others: wait on, a new life is joining
-        for info in list(self.procs.values()):
+        timeout = self.plan.timeout_s
+        procs = list(self.roster)
+        if any(i.restarting and i.alive for i in procs):
+            self.bus.send({"type": "hold"})  # the others: wait on, a new life is joining
+        for info in procs:
             if info.restarting and info.alive and info.result is None:
                 if now > info.deadline:
-                    self._lose(info.proc, f"its new life (after a crash) did not join within "
-                                          f"{self.startup_timeout_s:g} s (deploy.startup_timeout_s)")
+                    self.lose(info.proc, f"its new life (after a crash) did not join within "
+                                         f"{self.plan.startup_timeout_s:g} s (deploy.startup_timeout_s)")
                 continue
-            if info.dying is not None and now - info.last_seen > self.timeout_s:
+            if info.dying is not None and now - info.last_seen > timeout:
                 # its token's going was not seen (someone else's token on its key hid it): its silence
-                self._died(info.proc, info.dying, f"silent for {self.timeout_s:g} s (deploy.timeout_s)")
+                self.replay.died(info.proc, info.dying, f"silent for {timeout:g} s (deploy.timeout_s)")
                 continue  # its new life (if asked for now) has its own bound
             if info.down:
                 continue
-            if info.alive and info.result is None and now - info.last_seen > self.timeout_s:
-                owed = "results" if self._stopped is not None else "status"
-                self._lose(info.proc, f"no {owed} within {self.timeout_s:g} s (deploy.timeout_s)")
+            if info.alive and info.result is None and now - info.last_seen > timeout:
+                owed = "results" if self.stopped is not None else "status"
+                self.lose(info.proc, f"no {owed} within {timeout:g} s (deploy.timeout_s)")
 
-    def _liveliness(self, key: str, payload: bytes) -> None:
+    def liveliness(self, key: str, payload: bytes) -> None:
         """A liveliness token appearing (``+``) or going (``-``) while the run goes on. Its
         going is a hint only (anyone may undeclare a token of their own on that key): a
         process is lost, or a dying life (crash fault) has died, only once no token is
@@ -48,83 +73,96 @@ class Liveness(Windows):
         not admitted yet proves nothing (a new life declares its token before its hello)."""
         p, life = proc_life_of_key(key)
         if p is None:
-            wire.count(self.rejected, "proc")  # not a token of a process as the keys spell it
+            wire.count(self.bus.rejected, "proc")  # not a token of a process as the keys spell it
             return
-        info = self.procs.get(p)
+        info = self.roster.get(p)
         if payload != b"-" or info is None:
             return
         if info.dying is not None and life == info.dying:  # the planned death of a crashing agent's process
-            if P.token_gone(self._z, key, self.rejected):
-                self._died(p, life)
+            if self.bus.token_gone(key):
+                self.replay.died(p, life)
         elif life == info.life and info.instance is not None and info.alive and info.result is None \
                 and not info.down:
-            if P.token_gone(self._z, key, self.rejected):
-                self._lose(p, "its liveliness token was dropped and none is left on its key (process died or "
-                              "lost its session)")
+            if self.bus.token_gone(key):
+                self.lose(p, "its liveliness token was dropped and none is left on its key (process died or "
+                             "lost its session)")
 
-    def _lose(self, p: int, why: str) -> None:
-        info = self.procs[p]
+    def lose(self, p: int, why: str) -> None:
+        """Process ``p`` is lost, ``why``: every process is told; the run stops or goes on without it."""
+        info = self.roster[p]
         info.alive = False
         info.restarting = False
-        self._changed = True
-        tick = self._progress_tick()
-        wall = time.perf_counter() - self._go_wall if self._go_wall is not None else 0.0
-        self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * self.dt,
-                          "wall_time_s": wall, "reason": why})
-        self.log(f"coordinator: lost process {p} (agents {info.agents}) at t = {tick * self.dt:.3f} s: {why}")
-        self._send({"type": "lost", "proc": p, "reason": why})  # the others wait for it no more
-        if self.on_loss == "stop":
-            self._stop(f"process {p} lost: {why}")
+        self.changed = True
+        tick = self.windows.progress_tick()
+        dt = self.plan.dt
+        self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * dt,
+                          "wall_time_s": self.clock.since_go(), "reason": why})
+        self.say(f"coordinator: lost process {p} (agents {info.agents}) at t = {tick * dt:.3f} s: {why}")
+        self.bus.send({"type": "lost", "proc": p, "reason": why})  # the others wait for it no more
+        if self.plan.on_loss == "stop":
+            self.stop(f"process {p} lost: {why}")
         else:
-            self._advance()
+            self.windows.advance()
 
-    def _stop(self, why: str) -> None:
+    def stop(self, why: str) -> None:
         """Stop the run (once): the processes agree on the window through their batches
         (each one flags its next batch), each live process reports at that window's
         boundary, and has ``deploy.timeout_s`` from now to do so. A process that is
         down or restarting (a crash fault) cannot: it is lost at once."""
-        if self._stopped is not None:
+        if self.stopped is not None:
             return
-        self._stopped = (self.n_windows, why)
-        self._send({"type": "stop", "window": self.n_windows, "reason": why})
+        n_windows = self.plan.n_windows
+        self.stopped = (n_windows, why)
+        self.windows.halt()
+        self.bus.send({"type": "stop", "window": n_windows, "reason": why})
         now = time.monotonic()
-        for info in list(self.procs.values()):
+        for info in list(self.roster):
             info.last_seen = max(info.last_seen, now)
             if info.alive and info.result is None and (info.down or info.restarting):
-                self._lose(info.proc, "the run stopped while its agent was down (crash fault)")
-        self._changed = True
+                self.lose(info.proc, "the run stopped while its agent was down (crash fault)")
+        self.changed = True
 
-    def _result(self, key: str, payload: bytes) -> None:
+    def result(self, key: str, payload: bytes) -> None:
+        """A process's results: taken once, from the instance admitted as it, and acknowledged."""
         p = proc_of_key(key)
-        if p is None or p >= self.n:
-            wire.count(self.rejected, "proc")
+        rejected = self.bus.rejected
+        if p is None or p >= self.plan.n:
+            wire.count(rejected, "proc")
             return
-        got = P.unpack_result(self._result_ch[p], payload, self.rejected, came_on=key)
+        got = P.unpack_result(self.bus.result_ch[p], payload, rejected, came_on=key)
         if got is None:
             return
         meta, arrays = got
-        if meta["proc"] != p or p not in self.procs:
-            wire.count(self.rejected, "proc")
+        if meta["proc"] != p or p not in self.roster:
+            wire.count(rejected, "proc")
             return
-        if not self._from(meta, p):
-            wire.count(self.rejected, "result")
+        if not self.roster.is_from(meta, p):
+            wire.count(rejected, "result")
             return
-        info = self.procs[p]
+        info = self.roster[p]
         if info.result is None and info.alive:
             info.restarting = False
             info.result = (meta, arrays)
             info.last_seen = time.monotonic()
-            self._changed = True
+            self.changed = True
             self._bound_stop(meta)
-        self._send({"type": "ack", "proc": p})
+        self.bus.send({"type": "ack", "proc": p})
 
     def _bound_stop(self, meta: dict[str, Any]) -> None:
         """A process stopped at the boundary of window ``w``: every other one can at the
         latest stop there too (one that saw no flag, its batch of the stop window having
         come from a process lost since, would otherwise wait on)."""
-        if self._stopped is None or meta["complete"] or meta["end_tick"] <= 0:
+        if self.stopped is None or meta["complete"] or meta["end_tick"] <= 0:
             return
-        w = self.schedule.index(int(meta["end_tick"]) - 1)
-        if w < self._stopped[0]:
-            self._stopped = (w, self._stopped[1])
-            self._send({"type": "stop", "window": w, "reason": self._stopped[1]})
+        w = self.plan.schedule.index(int(meta["end_tick"]) - 1)
+        if w < self.stopped[0]:
+            self.stopped = (w, self.stopped[1])
+            self.bus.send({"type": "stop", "window": w, "reason": self.stopped[1]})
+
+    def all_reported(self) -> bool:
+        """Whether every live process has reported (DeployError if none is live)."""
+        live = self.roster.live()
+        if not live:
+            raise P.DeployError("coordinator: every agent process is gone"
+                                + "".join(f"; {x['proc']}: {x['reason']}" for x in self.lost))
+        return all(i.result is not None for i in live)
