@@ -99,12 +99,15 @@ class Bus:
         if self._z is None:
             return
         z, self._z = self._z, None
-        for s in self._opened:
-            s.undeclare()
-        self._token.undeclare()
-        for p in (self._ctl, self._status_pub, *self._replay_pubs.values()):
-            p.undeclare()
-        z.close()
+        try:
+            for s in self._opened:
+                s.undeclare()
+            if self._token is not None:  # None: attached, not opened here
+                self._token.undeclare()
+            for p in (self._ctl, self._status_pub, *self._replay_pubs.values()):
+                p.undeclare()
+        finally:
+            z.close()
 
     def __enter__(self) -> Self:
         self.open()

@@ -1,0 +1,1 @@
+"""The parts of a deployment, each alone: no zenoh session, no processes."""
