@@ -219,18 +219,18 @@ def test_a_window_is_logged_once_every_process_of_the_barrier_sent_its_batch() -
     w, r, bus, logged = _windows(plan, log)
     w.batch(KEYS.win(0), _batch(r, 0, 0, plan))
     w.batch(KEYS.win(5), _batch(r, 5, 0, plan))
-    assert w.w == 0 and logged == []  # process 9's is owed
+    assert w.window == 0 and logged == []  # process 9's is owed
     w.batch(KEYS.win(0), _batch(r, 0, 1, plan))  # the next window's comes early: filed
     w.batch(KEYS.win(9), _batch(r, 9, 0, plan))
-    assert w.w == 1 and logged == [0] and list(w.pending) == [1]
+    assert w.window == 1 and logged == [0] and list(w.pending) == [1]
     r[9].down = True  # out of the barrier
     w.batch(KEYS.win(5), _batch(r, 5, 1, plan))
-    assert w.w == 2 and logged == [0, 1] and bus.rejected == {}
+    assert w.window == 2 and logged == [0, 1] and bus.rejected == {}
     assert len(log.index(2)) == 2 and all(len(a) for a in log.read(log.index(2)))  # back window 4 is ahead
     w.halt()
     w.batch(KEYS.win(0), _batch(r, 0, 2, plan))
     w.batch(KEYS.win(5), _batch(r, 5, 2, plan))
-    assert w.w == 2  # halted: nothing more is logged
+    assert w.window == 2  # halted: nothing more is logged
     log.close()
 
 
@@ -360,11 +360,14 @@ def test_a_silent_process_is_lost_and_with_continue_the_windows_go_on() -> None:
     live.check_silence()
     assert live.lost == [] and _sent(ctl) == []
     r[5].last_seen = time.monotonic() - live.plan.timeout_s - 1
-    live.changed = False
+    assert live.done() is False  # looked at once: nobody has reported
     live.check_silence()
     assert [(x["proc"], x["tick"]) for x in live.lost] == [(5, 3)] and "no status within" in live.lost[0]["reason"]
-    assert not r[5].alive and live.changed and live.stopped is None and stand.calls == [("advance",)]
+    assert not r[5].alive and live.stopped is None and stand.calls == [("advance",)]
     assert [(m["type"], m["proc"]) for m in _sent(ctl)] == [("lost", 5)]
+    for p in (0, 9):
+        r[p].result = ({}, {})
+    assert live.done() is True  # looked at again after the loss: every live process has reported
 
 
 def test_a_loss_with_stop_stops_the_run_and_loses_a_process_that_is_down() -> None:

@@ -271,7 +271,7 @@ class Coordinator:
             "rejected_by_coordinator": dict(self.rejected)})
 
     def _window_seen(self) -> int:
-        return self.roster.window_seen(self.windows.w)
+        return self.roster.window_seen(self.windows.window)
 
     def _status(self) -> dict[str, Any]:
         self._beat += 1
@@ -291,10 +291,8 @@ class Coordinator:
         last_progress = last_status = 0.0
         get = self.bus.q.get
         while True:
-            if self.liveness.changed:
-                self.liveness.changed = False
-                if self.liveness.all_reported():
-                    break
+            if self.liveness.done():
+                break
             try:
                 item = get(timeout=0.5)
             except queue.Empty:

@@ -19,7 +19,7 @@ from cosim.net import wire
 
 class Liveness:
     """Decides, for the processes of ``roster``, who is lost (kept in :attr:`lost`) and
-    when the run stops (:attr:`stopped`: the window and why), and takes their results;
+    when the run stops (:attr:`stopped`), and takes their results;
     ``windows`` goes on (or halts) after a loss, ``replay`` hears of a planned death."""
 
     def __init__(self, plan: Plan, bus: Bus, roster: Roster, windows: Windows, replay: Replay,
@@ -36,8 +36,13 @@ class Liveness:
 
     def reset(self) -> None:
         """Back to before the first window."""
-        self.stopped: tuple[int, str] | None = None  #: (window, why) once the run is stopping
-        self.changed = True  #: a loss or a result: look again at who is still owed
+        self._stopped: tuple[int, str] | None = None  # (window, why) once the run is stopping
+        self._changed = True  # a loss or a result: look again at who is still owed
+
+    @property
+    def stopped(self) -> tuple[int, str] | None:
+        """(the window the run stops at, why) once it is stopping; None while it goes on."""
+        return self._stopped
 
     def check_silence(self) -> None:
         """A live process that has sent nothing for ``timeout_s`` (a running process sends a
@@ -62,7 +67,7 @@ class Liveness:
             if info.down:
                 continue
             if info.alive and info.result is None and now - info.last_seen > timeout:
-                owed = "results" if self.stopped is not None else "status"
+                owed = "results" if self._stopped is not None else "status"
                 self.lose(info.proc, f"no {owed} within {timeout:g} s (deploy.timeout_s)")
 
     def liveliness(self, key: str, payload: bytes) -> None:
@@ -92,7 +97,7 @@ class Liveness:
         info = self.roster[p]
         info.alive = False
         info.restarting = False
-        self.changed = True
+        self._changed = True
         tick = self.windows.progress_tick()
         dt = self.plan.dt
         self.lost.append({"proc": p, "agents": info.agents, "tick": tick, "sim_time_s": tick * dt,
@@ -109,10 +114,10 @@ class Liveness:
         (each one flags its next batch), each live process reports at that window's
         boundary, and has ``deploy.timeout_s`` from now to do so. A process that is
         down or restarting (a crash fault) cannot: it is lost at once."""
-        if self.stopped is not None:
+        if self._stopped is not None:
             return
         n_windows = self.plan.n_windows
-        self.stopped = (n_windows, why)
+        self._stopped = (n_windows, why)
         self.windows.halt()
         self.bus.send({"type": "stop", "window": n_windows, "reason": why})
         now = time.monotonic()
@@ -120,7 +125,7 @@ class Liveness:
             info.last_seen = max(info.last_seen, now)
             if info.alive and info.result is None and (info.down or info.restarting):
                 self.lose(info.proc, "the run stopped while its agent was down (crash fault)")
-        self.changed = True
+        self._changed = True
 
     def result(self, key: str, payload: bytes) -> None:
         """A process's results: taken once, from the instance admitted as it, and acknowledged."""
@@ -144,7 +149,7 @@ class Liveness:
             info.restarting = False
             info.result = (meta, arrays)
             info.last_seen = time.monotonic()
-            self.changed = True
+            self._changed = True
             self._bound_stop(meta)
         self.bus.send({"type": "ack", "proc": p})
 
@@ -152,12 +157,20 @@ class Liveness:
         """A process stopped at the boundary of window ``w``: every other one can at the
         latest stop there too (one that saw no flag, its batch of the stop window having
         come from a process lost since, would otherwise wait on)."""
-        if self.stopped is None or meta["complete"] or meta["end_tick"] <= 0:
+        if self._stopped is None or meta["complete"] or meta["end_tick"] <= 0:
             return
         w = self.plan.schedule.index(int(meta["end_tick"]) - 1)
-        if w < self.stopped[0]:
-            self.stopped = (w, self.stopped[1])
-            self.bus.send({"type": "stop", "window": w, "reason": self.stopped[1]})
+        if w < self._stopped[0]:
+            self._stopped = (w, self._stopped[1])
+            self.bus.send({"type": "stop", "window": w, "reason": self._stopped[1]})
+
+    def done(self) -> bool:
+        """Whether every live process has reported, looked at again after a loss or a
+        result only (DeployError if none is live)."""
+        if not self._changed:
+            return False
+        self._changed = False
+        return self.all_reported()
 
     def all_reported(self) -> bool:
         """Whether every live process has reported (DeployError if none is live)."""

@@ -45,7 +45,7 @@ class Replay:
         """``crash`` (at the end of ``window`` its process dies), ``died`` (its token went),
         ``restart`` (a new life is asked for, to run live from ``window``)."""
         self.events.append({"proc": p, "event": event, "life": life,
-                            "window": self.windows.w if window is None else window,
+                            "window": self.windows.window if window is None else window,
                             "sim_time_s": sim_time_s, "wall_time_s": self.clock.since_go()})
 
     def logged(self, w: int) -> None:
@@ -94,7 +94,7 @@ class Replay:
         self.event(p, "died", life)
         self.say(f"coordinator: process {p} (life {life}) died as its crash fault says ({how})")
         if info.restart_due:
-            self.ask_new_life(self.plan.crash_of(p), info, self.windows.w)
+            self.ask_new_life(self.plan.crash_of(p), info, self.windows.window)
 
     def new_life(self, p: int, msg: dict[str, Any]) -> None:
         """A new life's hello (send it the start and the log of the windows to replay)
@@ -118,7 +118,7 @@ class Replay:
         if time.monotonic() - info.replay_sent < 2.0:
             return
         info.replay_sent = time.monotonic()
-        w = self.windows.w
+        w = self.windows.window
         index = self.log.index(w) if self.log is not None else []
         groups = crashes.replay_groups([n for _, n in index])
         self.bus.send({**self.start_msg(), "type": "restart", "proc": info.proc, "life": life,

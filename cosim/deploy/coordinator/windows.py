@@ -68,10 +68,15 @@ class Windows:
 
     def reset(self) -> None:
         """Back to before the first window."""
-        self.w = 0  #: the window whose batches are being logged (crash faults only)
+        self._w = 0  # the window whose batches are being logged (crash faults only)
         self.tick_seen = 0  #: the furthest tick a process's status said it reached
         self.pending: dict[int, dict[int, bytes]] = {}  #: window -> process -> its batch
         self.halted = False  #: the run is stopping: nothing more is logged
+
+    @property
+    def window(self) -> int:
+        """The window whose batches are being logged: every earlier one is (crash faults only)."""
+        return self._w
 
     def halt(self) -> None:
         self.halted = True
@@ -82,7 +87,7 @@ class Windows:
     def progress_tick(self) -> int:
         """The tick the run has reached: the log's, or the processes' statuses' if further."""
         p = self.plan
-        logged = p.schedule.span(self.w)[0] if self.w < p.n_windows else p.total_ticks
+        logged = p.schedule.span(self._w)[0] if self._w < p.n_windows else p.total_ticks
         return min(max(logged, self.tick_seen), p.total_ticks)
 
     def batch(self, key: str, payload: bytes) -> None:
@@ -108,7 +113,7 @@ class Windows:
             return
         window, start, end, n = head.window, head.start_tick, head.end_tick, head.count
         got = self.pending.get(window)
-        if not self.w <= window < self.plan.n_windows or (start, end) != self.plan.schedule.span(window) \
+        if not self._w <= window < self.plan.n_windows or (start, end) != self.plan.schedule.span(window) \
                 or (got is not None and p in got):
             wire.count(self.rejected, "window")
             return
@@ -138,16 +143,16 @@ class Windows:
     def advance(self) -> None:
         """Log every window whose batches are all in, in order, and move the crash plan on."""
         plan = self.plan
-        while not self.halted and self.w < plan.n_windows:
-            got = self.pending.get(self.w)
+        while not self.halted and self._w < plan.n_windows:
+            got = self.pending.get(self._w)
             live = self.roster.barrier()
             if got is None or not all(p in got for p in live):
                 return
-            start, end = plan.schedule.span(self.w)
-            flags = wire.FLAG_LAST if self.w == plan.n_windows - 1 else 0
-            del self.pending[self.w]
-            if self.log is not None and any(c.back_window > self.w for c in plan.crashes):
-                self.log.append(wire.encode_aggregate([got[p] for p in live], self.run_hash, self.w, start, end,
+            start, end = plan.schedule.span(self._w)
+            flags = wire.FLAG_LAST if self._w == plan.n_windows - 1 else 0
+            del self.pending[self._w]
+            if self.log is not None and any(c.back_window > self._w for c in plan.crashes):
+                self.log.append(wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end,
                                                       flags))  # a new life will replay it
-            self.w += 1
-            self.on_logged(self.w - 1)
+            self._w += 1
+            self.on_logged(self._w - 1)
