@@ -16,12 +16,14 @@ import pytest
 from cosim import config
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator.bus import Bus, Clock
+from cosim.deploy.coordinator.gather import deploy_summary, merged
 from cosim.deploy.coordinator.join import Join, start_msg
 from cosim.deploy.coordinator.liveness import Liveness
 from cosim.deploy.coordinator.partial import Partial
 from cosim.deploy.coordinator.plan import Plan
 from cosim.deploy.coordinator.replay import Replay
 from cosim.deploy.coordinator.roster import ProcInfo, Roster
+from cosim.deploy.coordinator.statuses import Statuses
 from cosim.deploy.coordinator.windows import WindowLog, Windows
 from cosim.net import auth, wire, zsession
 from tests.zenoh.zhelpers import FakeSession, Pub
@@ -459,3 +461,47 @@ def test_the_partial_outputs_say_they_are_incomplete_and_a_failure_stops_them(tm
     bad = Partial(plan, blocked, said.append)  # a file where the folder should be
     bad.write(3, 0.5, {})
     assert bad.failed and not bad.due(time.perf_counter() + 100) and "could not write" in said[-1]
+
+
+# -- the statuses ---------------------------------------------------------------------------------
+def _status_msg(p: int, beat: int, tick: int, **sync: float) -> bytes:
+    msg = {"type": "status", "proc": p, "instance": INSTANCES[p], "beat": beat, "tick": tick, "t": tick * 1e-3,
+           "total_ticks": 5, "agents": [{"id": a, "x": 0.0, "y": 0.0, "vx": 0.0, "vy": 0.0, "links": []}
+                                        for a in PROCS[p]], "packets": {}, "sync": sync, "in_flight": 0}
+    return P.seal_msg(A.channel("status", KEYS.status(p)), msg)
+
+
+def test_a_status_is_taken_only_if_newer_and_a_slow_process_is_warned_of_once(tmp_path: Path) -> None:
+    cfg = config.resolve({}, ["sim.duration=0.005", "deploy.status_interval_s=0.002"])
+    plan = Plan.of(cfg, RUN, realtime=1.0)
+    bus, _, said = _bus()
+    r = _roster(bus)
+    w = Windows(plan, bus.run_hash, r, bus.rejected, None, lambda _: None)
+    part = Partial(plan, tmp_path, said.append)
+    st = Statuses(plan, bus, r, w, part, said.append)
+    heard: list[tuple[int, int]] = []
+    st.on_status = lambda p, msg: heard.append((p, msg["beat"]))
+    st.take(KEYS.status(5), _status_msg(5, 1, 2, slow=0.5))
+    st.take(KEYS.status(5), _status_msg(5, 1, 4, slow=0.5))  # the same beat again: a replay
+    st.take(KEYS.status(5), _status_msg(5, 2, 4, slow=0.5))
+    st.take(KEYS.status(0), _status_msg(5, 3, 4))  # process 5's status on process 0's key
+    assert heard == [(5, 1), (5, 2)] and r[5].status_beat == 2 and w.progress_tick() == 4
+    assert bus.rejected == {"seq": 1, "mac": 1}, bus.rejected
+    assert [x for x in said if "cannot keep real time" in x] == [said[0]] and "process 5" in said[0]
+    assert part.series()["t"].tolist() == [0.002, 0.004]
+
+
+# -- the gathering --------------------------------------------------------------------------------
+def test_the_gathering_needs_a_result_and_says_who_reported() -> None:
+    plan = _plan()
+    bus, _, _ = _bus()
+    r = _roster(bus)
+    parts = [({"proc": 5, "sync": {"windows": 4}, "summary": {"external": {"9": {"accepted": 1}}}}, {}),
+             ({"proc": 0, "sync": {"windows": 5}, "summary": {}}, {})]
+    d = deploy_summary(plan, r, parts, lost=[], rejected={"mac": 2}, cpu_s=0.5, startup_s=1.0, crashes=[])
+    assert (d["windows"], d["reported"], d["sync"]["0"], d["external"]) == (5, [0, 5], {"windows": 5},
+                                                                            {"9": {"accepted": 1}})
+    assert d["assignment"] == {"0": [0, 1, 2, 3, 4], "5": [5, 6, 7, 8], "9": [9]} and d["rejected_by_coordinator"] == {
+        "mac": 2}
+    with pytest.raises(P.DeployError, match="no agent process reported results"):
+        merged(plan, [], None, {}, d)

@@ -38,9 +38,10 @@ faults, the bounds; frozen), :class:`.bus.Bus` (the session, the channels, what 
 sent), :class:`.roster.Roster` (the processes that joined), :class:`.join.Join`
 (admission and start), :class:`.windows.Windows` (the batches and the log of the
 windows), :class:`.replay.Replay` (crash faults: deaths, new lives, their replay),
-:class:`.liveness.Liveness` (losses, the stop, the results) and
-:class:`.partial.Partial` (the partial outputs). :class:`Coordinator` wires them,
-routes each message to its part and runs the loop.
+:class:`.liveness.Liveness` (losses, the stop, the results), :class:`.statuses.Statuses`
+(the processes' statuses) and :class:`.partial.Partial` (the partial outputs); at the
+end :mod:`.gather` merges the results. :class:`Coordinator` wires them, routes each
+message to its part and runs the loop.
 """
 
 from __future__ import annotations
@@ -54,12 +55,14 @@ from typing import Any, Self
 
 from cosim.deploy import protocol as P
 from cosim.deploy.coordinator.bus import Bus, Clock
+from cosim.deploy.coordinator.gather import Parts, deploy_summary, merged
 from cosim.deploy.coordinator.join import Interrupted, Join, start_msg
 from cosim.deploy.coordinator.liveness import Liveness
 from cosim.deploy.coordinator.partial import Partial
 from cosim.deploy.coordinator.plan import Cfg, Log, Plan, nolog
 from cosim.deploy.coordinator.replay import Replay, Spawn
 from cosim.deploy.coordinator.roster import ProcInfo, Roster
+from cosim.deploy.coordinator.statuses import OnStatus, Statuses
 from cosim.deploy.coordinator.windows import WindowLog, Windows
 from cosim.deploy.protocol import proc_life_of_key, proc_of_key
 from cosim.net import auth, wire, zsession
@@ -93,8 +96,6 @@ class Coordinator:
         self.secret = secret if secret is not None else auth.new_secret()
         self.progress = progress
         self.log = log
-        #: called with (process, status message) for each status of a run's process (``--live``)
-        self.on_status: Callable[[int, dict[str, Any]], None] | None = None
         self.rejected: dict[str, int] = {}  #: what was dropped, by reason (every part counts into it)
         self.clock = Clock()
         self.bus = Bus(self.keys, spec, self.secret, plan.n, self.rejected, self.clock, self._say,
@@ -107,8 +108,8 @@ class Coordinator:
         self.liveness = Liveness(plan, self.bus, self.roster, self.windows, self.replay, self.clock, self._say)
         self.join = Join(plan, self.bus, self.roster, self._say)
         self.partial = Partial(plan, self.out, self._say)
+        self.statuses = Statuses(plan, self.bus, self.roster, self.windows, self.partial, self._say)
         self._beat = 0  #: counts the coordinator's statuses (the agent processes' proof that it is there)
-        self._warned: set[int] = set()  #: processes said to be too slow for real time
         self._cpu_s: float | None = None  #: the coordinator's CPU time over the windows (s)
 
     # -- the wiring: what one part hands another ----------------------------------------------
@@ -148,6 +149,15 @@ class Coordinator:
     @secret_file.setter
     def secret_file(self, path: str | None) -> None:
         self.replay.secret_file = path
+
+    @property
+    def on_status(self) -> OnStatus | None:
+        """Called with (process, status message) for each status of a run's process (``--live``)."""
+        return self.statuses.on_status
+
+    @on_status.setter
+    def on_status(self, hook: OnStatus | None) -> None:
+        self.statuses.on_status = hook
 
     @property
     def window_ticks(self) -> int:
@@ -203,33 +213,11 @@ class Coordinator:
                 self.bus.send({"type": "abort", "reason": reason,
                                "to": [p.instance for p in self.roster if p.instance]})
             raise
-        from cosim.deploy.merge import merge
-
-        if not parts:
-            raise P.DeployError("coordinator: no agent process reported results")
-        metas = [m for m, _ in parts]
-        stopped = self.liveness.stopped
-        complete = stopped is None and all(bool(m["complete"]) for m in metas)
-        end_tick = max(int(m["end_tick"]) for m in metas)
-        wall = max(float(m["wall_s"]) for m in metas)  # from go to each process's last window
-        res = merge(self.cfg, parts, end_tick=end_tick, complete=complete, wall_s=wall,
-                    rejected=self.rejected)
-        res.summary["deploy"] = self._deploy_summary(parts)
-        if stopped is not None:
-            res.summary["incomplete_reason"] = stopped[1]
-        if self.realtime is not None:
-            syncs = [m.get("sync", {}) for m, _ in parts]
-            res.summary["realtime"] = {
-                "factor": self.realtime,
-                "late_packets": int(sum(s.get("late", 0) for s in syncs)),
-                "missed_ticks": int(sum(s.get("missed_ticks", 0) for s in syncs)),
-                "ticks": end_tick * len(parts),
-                "max_lag_s": max([float(s.get("max_lag_s", 0.0)) for s in syncs] or [0.0]),
-                # the slowest process's speed without the waits (its work per window, exchange included)
-                "unpaced_rtf": min((float(s["unpaced_rtf"]) for s in syncs if "unpaced_rtf" in s), default=None),
-                "slow_processes": sorted(int(m["proc"]) for m, _ in parts if "slow" in m.get("sync", {})),
-            }
-        return res
+        c = self.clock
+        deploy = deploy_summary(self.plan, self.roster, parts, lost=self.lost, rejected=self.rejected,
+                                cpu_s=self._cpu_s, startup_s=(c.go or c.opened_at) - c.opened_at,
+                                crashes=self.crash_events)
+        return merged(self.plan, parts, self.liveness.stopped, self.rejected, deploy)
 
     def _go(self) -> None:
         """Every process is ready: ``go`` (at ``t0``, wall clock, a little ahead in real time)."""
@@ -240,27 +228,6 @@ class Coordinator:
         if self.out is not None:
             self._write_partial()
         self.roster.went()
-
-    def _deploy_summary(self, parts: list[tuple[dict[str, Any], dict[str, Any]]]) -> dict[str, Any]:
-        c = self.clock
-        return {
-            "run_id": self.keys.run_id,
-            "processes": len(self.roster),
-            "assignment": self.roster.assignment(),
-            "hosts": sorted({p.host for p in self.roster if p.host}),
-            "lookahead_ticks": self.plan.lookahead_ticks,
-            "window_ticks": self.plan.window_ticks,
-            "windows": max((int(m.get("sync", {}).get("windows", 0)) for m, _ in parts), default=0),
-            "on_agent_loss": self.plan.on_loss,
-            "lost_agents": self.lost,
-            "reported": sorted(int(m["proc"]) for m, _ in parts),
-            "sync": {str(m["proc"]): m.get("sync", {}) for m, _ in parts},
-            "rejected_by_coordinator": dict(self.rejected),
-            "coordinator_cpu_s": self._cpu_s,
-            "startup_s": (c.go or c.opened_at) - c.opened_at,
-            "crashes": self.crash_events,
-            "external": {a: x for m, _ in parts for a, x in m["summary"].get("external", {}).items()},
-        }
 
     def _write_partial(self) -> None:
         r = self.roster
@@ -281,7 +248,7 @@ class Coordinator:
                 "dt": self.plan.dt, "live": sorted(p.proc for p in self.roster.live()),
                 "lost": self.lost, "done": False}
 
-    def _run_phase(self) -> list[tuple[dict[str, Any], dict[str, Any]]]:
+    def _run_phase(self) -> Parts:
         """Aggregate the windows and take the results, until every live process has
         reported (or is lost); returns the results by process."""
         self.windows.reset()
@@ -340,48 +307,13 @@ class Coordinator:
                 bus.reject(p, msg, "the run has started")
         elif tag == "status":
             if key != self.keys.status("coordinator"):  # not its own
-                self._status_in(key, payload)
+                self.statuses.take(key, payload)
         elif tag == "result":
             self.liveness.result(key, payload)
         elif tag == "interrupt":
             self.log(f"coordinator: {payload.decode()}: stopping at window {self._window_seen()} (or the next "
                      f"one: the processes agree on it) and gathering the results")
             self.liveness.stop(payload.decode())
-
-    def _status_in(self, key: str, payload: bytes) -> None:
-        """A process's status: newer than its last, from the instance admitted as it."""
-        p, msg = self.bus.open_msg(self.bus.status_ch, key, payload, frozenset({"status"}))
-        if p is None or msg is None:
-            return
-        sender = self.roster.get(p)
-        if sender is None or not self.roster.is_from(msg, p):
-            wire.count(self.rejected, "control")
-        elif msg["beat"] <= sender.status_beat:
-            wire.count(self.rejected, "seq")  # a replay: it proves nothing about the process now
-        else:
-            sender.status, sender.status_beat = msg, msg["beat"]
-            sender.last_seen = time.monotonic()
-            self._warn_slow(p, msg["sync"])
-            self.windows.saw_tick(msg["tick"])
-            self.partial.keep_sample(sender.agents, msg)
-            if self.on_status is not None:
-                self.on_status(p, msg)
-
-    def _warn_slow(self, p: int, sync: dict[str, Any]) -> None:
-        """Once per process: the warning that it cannot keep real time (its pacer's
-        calibration: :mod:`cosim.deploy.realtime`)."""
-        from cosim.deploy.realtime import SETTLE_S
-        from cosim.sim.pacing import CALIBRATION_S, HEADROOM
-
-        rtf = sync.get("slow")
-        if rtf is None or p in self._warned or self.realtime is None:
-            return
-        self._warned.add(p)
-        self.log(f"coordinator: warning: process {p} cannot keep real time: without the waits it runs at "
-                 f"{rtf:.2f} x the wall clock (over {CALIBRATION_S:g} s of its work after the run's first "
-                 f"{SETTLE_S:g} s, exchanges included), under the {HEADROOM:g} x {self.realtime:g} a paced run needs; it will fall "
-                 f"behind (longer windows: radio latency or --lookahead-ms; fewer agents per process; a less "
-                 f"loaded machine)")
 
 
 def default_run_id() -> str:
