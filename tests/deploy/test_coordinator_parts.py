@@ -505,3 +505,20 @@ def test_the_gathering_needs_a_result_and_says_who_reported() -> None:
         "mac": 2}
     with pytest.raises(P.DeployError, match="no agent process reported results"):
         merged(plan, [], None, {}, d)
+
+
+# -- the wiring -----------------------------------------------------------------------------------
+def test_what_the_commands_set_on_a_coordinator_reaches_its_parts(tmp_path: Path) -> None:
+    """``cosim deploy`` and ``cosim coordinator`` set the outputs folder, the secret file,
+    the spawner and the live hook on a coordinator already made: each reaches the part
+    that uses it."""
+    from cosim.deploy.coordinator import Coordinator
+
+    c = Coordinator(config.resolve({"faults": CRASH}, ["sim.duration=0.005"]), RUN, SPEC, secret=SECRET)
+    assert c.out is None and not c.partial.due(time.perf_counter())
+    c.out = tmp_path
+    c.secret_file = "s"
+    c.spawn = spawned = Spawned()
+    c.on_status = hook = lambda p, msg: None
+    assert c.partial.out == tmp_path and c.partial.due(time.perf_counter())
+    assert (c.replay.secret_file, c.replay.spawn, c.statuses.on_status) == ("s", spawned, hook)

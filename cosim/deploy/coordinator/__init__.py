@@ -91,7 +91,6 @@ class Coordinator:
         self.plan = plan = Plan.of(cfg, run_id, realtime=realtime, lookahead_ms=lookahead_ms)
         self.cfg = cfg
         self.realtime = realtime
-        self.out = Path(out) if out is not None else None
         self.keys = zsession.Keys(run_id)
         self.secret = secret if secret is not None else auth.new_secret()
         self.progress = progress
@@ -107,7 +106,7 @@ class Coordinator:
                              lambda: start_msg(plan, self.roster), self._say)
         self.liveness = Liveness(plan, self.bus, self.roster, self.windows, self.replay, self.clock, self._say)
         self.join = Join(plan, self.bus, self.roster, self._say)
-        self.partial = Partial(plan, self.out, self._say)
+        self.partial = Partial(plan, Path(out) if out is not None else None, self._say)
         self.statuses = Statuses(plan, self.bus, self.roster, self.windows, self.partial, self._say)
         self._beat = 0  #: counts the coordinator's statuses (the agent processes' proof that it is there)
         self._cpu_s: float | None = None  #: the coordinator's CPU time over the windows (s)
@@ -120,6 +119,15 @@ class Coordinator:
         self.replay.logged(w)
 
     # -- what the commands use -------------------------------------------------------------------
+    @property
+    def out(self) -> Path | None:
+        """Where the partial outputs go while the run goes on (None: nowhere); the commands set it."""
+        return self.partial.out
+
+    @out.setter
+    def out(self, out: str | Path | None) -> None:
+        self.partial.out = Path(out) if out is not None else None
+
     @property
     def procs(self) -> dict[int, ProcInfo]:
         return self.roster.procs
