@@ -63,7 +63,7 @@ def _sent(ctl: Pub) -> list[dict[str, Any]]:
 
 
 def _roster(bus: Bus, procs: dict[int, list[int]] = PROCS) -> Roster:
-    r = Roster(bus.hello_ch.__len__(), bus.batch_channel)
+    r = Roster(10, bus.batch_channel)
     for p, agents in procs.items():
         r.add(ProcInfo(p, list(agents)), INSTANCES[p])
     return r
@@ -110,11 +110,11 @@ def test_the_bus_numbers_its_messages_and_opens_only_a_message_on_its_own_key() 
     bus.send({"type": "hold"})
     assert [(m["session"], m["seq"]) for m in _sent(ctl)] == [(bus.session, 1), (bus.session, 2)]
     real = _hello(5, [5, 6, 7, 8], INSTANCES[5])
-    p, msg = bus.open_msg(bus.hello_ch, KEYS.hello(5), real, P.HELLO_TYPES)
+    p, msg = bus.open_msg("hello", KEYS.hello(5), real, P.HELLO_TYPES)
     assert p == 5 and msg is not None and msg["agents"] == [5, 6, 7, 8]
-    assert bus.open_msg(bus.hello_ch, KEYS.hello("05"), real, P.HELLO_TYPES) == (None, None)  # misspelt
-    assert bus.open_msg(bus.hello_ch, KEYS.hello(6), real, P.HELLO_TYPES) == (None, None)  # another's tag
-    assert bus.open_msg(bus.hello_ch, KEYS.hello(10), real, P.HELLO_TYPES) == (None, None)  # no such agent
+    assert bus.open_msg("hello", KEYS.hello("05"), real, P.HELLO_TYPES) == (None, None)  # misspelt
+    assert bus.open_msg("hello", KEYS.hello(6), real, P.HELLO_TYPES) == (None, None)  # another's tag
+    assert bus.open_msg("hello", KEYS.hello(10), real, P.HELLO_TYPES) == (None, None)  # no such agent
     assert bus.rejected == {"proc": 2, "mac": 1}, bus.rejected
     bus.reject(5, msg, "because")
     assert _sent(ctl)[-1] == {"type": "reject", "proc": 5, "instance": INSTANCES[5], "reason": "because",

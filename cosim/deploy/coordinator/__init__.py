@@ -65,7 +65,7 @@ from cosim.deploy.coordinator.roster import ProcInfo, Roster
 from cosim.deploy.coordinator.statuses import OnStatus, Statuses
 from cosim.deploy.coordinator.windows import WindowLog, Windows
 from cosim.deploy.protocol import proc_life_of_key, proc_of_key
-from cosim.net import auth, wire, zsession
+from cosim.net import auth, zsession
 from cosim.sim.kernel import Result
 
 __all__ = ["Cfg", "Coordinator", "Interrupted", "Log", "Plan", "ProcInfo", "Progress", "default_run_id", "host",
@@ -205,7 +205,7 @@ class Coordinator:
         computed, as a loss with ``deploy.on_agent_loss = "stop"`` (before the run
         starts: :class:`Interrupted`). Only puts on the coordinator's queue, so a
         signal handler may call it."""
-        self.bus.q.put(("interrupt", "", reason.encode(), 0.0))
+        self.bus.interrupt(reason)
 
     # -- the run ---------------------------------------------------------------------------------
     def run(self) -> Result:
@@ -264,7 +264,7 @@ class Coordinator:
         t0 = time.perf_counter()
         cpu0 = time.process_time()
         last_progress = last_status = 0.0
-        get = self.bus.q.get
+        get = self.bus.get
         while True:
             if self.liveness.done():
                 break
@@ -301,14 +301,14 @@ class Coordinator:
         elif tag == "live":
             self.liveness.liveliness(key, payload)
         elif tag == "hello":
-            p, msg = bus.open_msg(bus.hello_ch, key, payload, P.HELLO_TYPES)
+            p, msg = bus.open_msg("hello", key, payload, P.HELLO_TYPES)
             if p is None or msg is None:
                 return
             if msg["type"] in ("hello", "ready") and msg.get("life", 0) > 0:
                 self.replay.new_life(p, msg)
             elif msg["type"] == "error":
                 if not roster.is_from(msg, p):
-                    wire.count(self.rejected, "control")
+                    bus.count("control")
                 elif roster[p].alive and roster[p].result is None:
                     self.liveness.lose(p, f"it failed: {msg['message']}")
             elif msg["type"] == "hello" and not roster.is_from(msg, p):

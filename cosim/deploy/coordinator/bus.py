@@ -51,9 +51,9 @@ class Bus:
         a = self.auth
         self._ctl_ch = a.channel("ctl", keys.ctl)
         self._cstatus_ch = a.channel("status", keys.status("coordinator"))
-        self.hello_ch = [a.channel("hello", keys.hello(p)) for p in range(n)]
-        self.status_ch = [a.channel("status", keys.status(p)) for p in range(n)]
-        self.result_ch = [a.channel("result", keys.result(p)) for p in range(n)]
+        #: per kind of message from the processes, each process's channel
+        self._chans = {kind: [a.channel(kind, getattr(keys, kind)(p)) for p in range(n)]
+                       for kind in ("hello", "status", "result")}
         self._z: Any = None
         self._opened: list[Any] = []
         self._token: Any = None
@@ -136,6 +136,12 @@ class Bus:
         """Whether no liveliness token is left on ``key`` (:func:`cosim.deploy.protocol.token_gone`)."""
         return P.token_gone(self._z, key, self.rejected)
 
+    def open_result(self, p: int, key: str, payload: bytes
+                    ) -> tuple[dict[str, Any], dict[str, Any]] | None:
+        """(meta, arrays) of process ``p``'s result envelope that came on ``key``
+        (:func:`cosim.deploy.protocol.unpack_result`), or None, counted."""
+        return P.unpack_result(self._chans["result"][p], payload, self.rejected, came_on=key)
+
     def batch_channel(self, p: int, instance: str) -> auth.Channel:
         """The channel of process ``p``'s batches, bound to the ``instance`` admitted as it."""
         return self.auth.channel("batch", self.keys.win(p), instance)
@@ -152,11 +158,29 @@ class Bus:
         for chunk in chunks:
             pub.put(ch.seal(chunk))
 
-    def open_msg(self, chans: list[auth.Channel], key: str, payload: bytes,
+    def count(self, reason: str) -> None:
+        """One more message dropped for ``reason`` (:data:`cosim.net.wire.REASONS`)."""
+        wire.count(self.rejected, reason)
+
+    def get(self, timeout: float) -> zsession.Item:
+        """The next item received (``queue.Empty`` after ``timeout`` s)."""
+        return self.q.get(timeout=timeout)
+
+    def interrupt(self, reason: str) -> None:
+        """An ``interrupt`` item on the queue (all a signal handler may do)."""
+        self.q.put(("interrupt", "", reason.encode(), 0.0))
+
+    def where(self) -> list[str]:
+        """The endpoints the session listens on (or else connects to)."""
+        return list(self.spec.listen) or list(self.spec.connect)
+
+    def open_msg(self, kind: str, key: str, payload: bytes,
                  schemas: frozenset[str]) -> tuple[int, dict[str, Any]] | tuple[None, None]:
-        """(process, message) of a JSON message on ``.../<p>`` (``p`` spelled as the keys
-        spell it) whose tag checks on ``chans[p]`` for that key, of one of ``schemas``,
-        naming ``p``; else (None, None), counted."""
+        """(process, message) of a JSON message of ``kind`` (``hello`` or ``status``) on
+        ``.../<p>`` (``p`` spelled as the keys spell it) whose tag checks on process
+        ``p``'s channel for that key, of one of ``schemas``, naming ``p``; else (None,
+        None), counted."""
+        chans = self._chans[kind]
         p = proc_of_key(key)
         if p is None or p >= len(chans):
             wire.count(self.rejected, "proc")

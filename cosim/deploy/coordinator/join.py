@@ -13,7 +13,7 @@ from cosim.deploy.coordinator.bus import Bus
 from cosim.deploy.coordinator.plan import Log, Plan
 from cosim.deploy.coordinator.roster import ProcInfo, Roster
 from cosim.deploy.protocol import proc_life_of_key
-from cosim.net import wire, zsession
+from cosim.net import zsession
 
 
 class Interrupted(Exception):
@@ -53,7 +53,7 @@ class Join:
         plan, bus, roster = self.plan, self.bus, self.roster
         deadline = time.monotonic() + plan.startup_timeout_s
         self.say(f"coordinator: waiting for agent processes of run {plan.run_id!r} "
-                 f"({plan.n} agents) on {list(bus.spec.listen) or list(bus.spec.connect)}")
+                 f"({plan.n} agents) on {bus.where()}")
         started = False
         next_start = 0.0
         while True:
@@ -76,7 +76,7 @@ class Join:
                     bus.send(start_msg(plan, roster))
                     next_start = now + 0.25
             try:
-                item = bus.q.get(timeout=0.25)
+                item = bus.get(timeout=0.25)
             except queue.Empty:
                 continue
             if item[0] == "interrupt":
@@ -100,7 +100,7 @@ class Join:
         if tag == "live":
             p, life = proc_life_of_key(key)
             if p is None:
-                wire.count(bus.rejected, "proc")  # not a token of a process as the keys spell it
+                bus.count("proc")  # not a token of a process as the keys spell it
                 return
             info = roster.get(p)  # admitted: it declared its token before its hello
             if payload == b"-" and info is not None and life == info.life and bus.token_gone(key):
@@ -109,12 +109,12 @@ class Join:
             return
         if tag != "hello":
             return
-        p, msg = bus.open_msg(bus.hello_ch, key, payload, P.HELLO_TYPES)
+        p, msg = bus.open_msg("hello", key, payload, P.HELLO_TYPES)
         if p is None or msg is None:
             return
         if msg["type"] in ("error", "ready"):
             if not roster.is_from(msg, p):  # not a process of the run (a rejected one, or an earlier run's)
-                wire.count(bus.rejected, "control")
+                bus.count("control")
             elif msg["type"] == "error":
                 raise P.DeployError(f"coordinator: agent process {p} failed: {msg['message']}")
             else:

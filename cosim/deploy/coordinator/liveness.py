@@ -14,7 +14,6 @@ from cosim.deploy.coordinator.replay import Replay
 from cosim.deploy.coordinator.roster import Roster
 from cosim.deploy.coordinator.windows import Windows
 from cosim.deploy.protocol import proc_life_of_key, proc_of_key
-from cosim.net import wire
 
 
 class Liveness:
@@ -78,7 +77,7 @@ class Liveness:
         not admitted yet proves nothing (a new life declares its token before its hello)."""
         p, life = proc_life_of_key(key)
         if p is None:
-            wire.count(self.bus.rejected, "proc")  # not a token of a process as the keys spell it
+            self.bus.count("proc")  # not a token of a process as the keys spell it
             return
         info = self.roster.get(p)
         if payload != b"-" or info is None:
@@ -130,19 +129,19 @@ class Liveness:
     def result(self, key: str, payload: bytes) -> None:
         """A process's results: taken once, from the instance admitted as it, and acknowledged."""
         p = proc_of_key(key)
-        rejected = self.bus.rejected
+        count = self.bus.count
         if p is None or p >= self.plan.n:
-            wire.count(rejected, "proc")
+            count("proc")
             return
-        got = P.unpack_result(self.bus.result_ch[p], payload, rejected, came_on=key)
+        got = self.bus.open_result(p, key, payload)
         if got is None:
             return
         meta, arrays = got
         if meta["proc"] != p or p not in self.roster:
-            wire.count(rejected, "proc")
+            count("proc")
             return
         if not self.roster.is_from(meta, p):
-            wire.count(rejected, "result")
+            count("result")
             return
         info = self.roster[p]
         if info.result is None and info.alive:

@@ -14,7 +14,6 @@ from cosim.deploy.coordinator.plan import Log, Plan
 from cosim.deploy.coordinator.roster import ProcInfo, Roster
 from cosim.deploy.coordinator.windows import WindowLog, Windows
 from cosim.deploy.crashes import ProcessCrash
-from cosim.net import wire
 
 #: starts a new life of a process: (process, its agents, life)
 Spawn = Callable[[int, list[int], int], None]
@@ -102,7 +101,7 @@ class Replay:
         life = msg["life"]
         info = self.roster.get(p)
         if info is None or not info.restarting or life != info.life:
-            wire.count(self.bus.rejected, "control")
+            self.bus.count("control")
             return
         if msg["type"] == "ready":
             if self.roster.is_from(msg, p):

@@ -14,7 +14,6 @@ from cosim.deploy.coordinator.partial import Partial
 from cosim.deploy.coordinator.plan import Log, Plan
 from cosim.deploy.coordinator.roster import Roster
 from cosim.deploy.coordinator.windows import Windows
-from cosim.net import wire
 
 OnStatus = Callable[[int, dict[str, Any]], None]  #: (process, its status message)
 
@@ -37,15 +36,15 @@ class Statuses:
 
     def take(self, key: str, payload: bytes) -> None:
         """A process's status: newer than its last, from the instance admitted as it."""
-        bus, rejected = self.bus, self.bus.rejected
-        p, msg = bus.open_msg(bus.status_ch, key, payload, frozenset({"status"}))
+        bus = self.bus
+        p, msg = bus.open_msg("status", key, payload, frozenset({"status"}))
         if p is None or msg is None:
             return
         sender = self.roster.get(p)
         if sender is None or not self.roster.is_from(msg, p):
-            wire.count(rejected, "control")
+            bus.count("control")
         elif msg["beat"] <= sender.status_beat:
-            wire.count(rejected, "seq")  # a replay: it proves nothing about the process now
+            bus.count("seq")  # a replay: it proves nothing about the process now
         else:
             sender.status, sender.status_beat = msg, msg["beat"]
             sender.last_seen = time.monotonic()
