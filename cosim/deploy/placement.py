@@ -9,7 +9,8 @@ configuration (what ``cosim deploy`` runs and ``cosim coordinator`` suggests).
 
 from __future__ import annotations
 
-from collections.abc import Collection
+from collections.abc import Collection, Mapping
+from typing import Any
 
 from cosim.config.errors import ConfigError
 from cosim.config.runspec import RunSpec
@@ -43,11 +44,13 @@ def assign(n: int, processes: int, crashing: Collection[int] = ()) -> list[list[
     return sorted(out)
 
 
-def of_config(run: RunSpec, processes: int) -> list[list[int]]:
-    """:func:`assign` for the agents of run ``run``: a crash fault kills its agent's
-    process, and so does an external agent's silence (``scenario.external``): each of them
-    runs alone."""
+def of_config(run: RunSpec | Mapping[str, Any], processes: int) -> list[list[int]]:
+    """:func:`assign` for the agents of run ``run`` (a spec, or a resolved table made one):
+    a crash fault kills its agent's process, and so does an external agent's silence
+    (``scenario.external``): each of them runs alone."""
+    from cosim import config
     from cosim import faults as F
 
+    run = config.spec(run)
     alone = {f.agent for f in run.faults if isinstance(f, F.Crash)} | set(run.team.external)
     return assign(run.team.n, processes, alone)

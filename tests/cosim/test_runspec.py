@@ -41,13 +41,14 @@ def test_the_deployment_timeouts_are_named() -> None:
     """``deploy.timeout_s`` T bounds the coordinator's patience with a silent process; the
     processes are told to wait 2T + 5 s (the coordinator's own timeout first)."""
     from cosim.deploy.coordinator import Coordinator
+    from cosim.deploy.coordinator.join import start_msg
     from cosim.net import zsession
 
     cfg = config.resolve({}, ["sim.duration=0.1", "deploy.timeout_s=3"])
     c = Coordinator(cfg, "spec-timeouts", zsession.SessionSpec(mode="router", listen=(zsession.loopback(1),)),
                     secret=b"s" * 32)
     assert c.timeout_s == c.runspec.deploy.silence_s == 3.0
-    assert c._start_msg()["timeout_s"] == c.runspec.deploy.process_wait_s == 2 * 3.0 + 5.0
+    assert start_msg(c.plan, c.roster)["timeout_s"] == c.runspec.deploy.process_wait_s == 2 * 3.0 + 5.0
 
 
 def test_a_spec_is_built_once_and_passed_on() -> None:
