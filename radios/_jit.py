@@ -40,7 +40,7 @@ CompileProgress = Callable[[int, int, str], None]
 #: the packages (their folders) whose compiled code shares one cache stamp: radios, then
 #: those of :func:`share_cache` in the order they came
 PACKAGES: list[Path] = [Path(__file__).resolve().parent]
-_READ_BY_KERNELS = re.compile(rb"@jit(_inline)?\b|\bIntEnum\b")
+_READ_BY_KERNELS = re.compile(rb"@(\w+\.)*jit(_inline)?\b|\bIntEnum\b")  # @jit, @K.jit, ...: compiled
 
 
 def share_cache(package: str | Path) -> None:
