@@ -11,8 +11,8 @@ from radios import _kernels as K
 from radios._mac_kernel import csma_run
 
 # rows of a CSMA MAC's station block (int64[N_STA, n]; radios.mac.CsmaMac) and its store
-ST, CNT, T_RESUME, T_TX, GAIN, NBUSY, Q_HEAD, Q_LEN, TX_START, POS_KNOWN = range(10)
-N_STA = 10
+ST, CNT, T_RESUME, T_TX, GAIN, NBUSY, Q_HEAD, Q_LEN, TX_START, POS_KNOWN, LOCK_T, FAILED = range(12)
+N_STA = 12
 F_SENDER, F_SEQ, F_T = range(3)  #: rows of the store's int64[3, cap] (its float64[2, cap]: x, y)
 
 
@@ -45,13 +45,14 @@ def csma_offer(fi: np.ndarray, ff: np.ndarray, meta: np.ndarray, sender: np.ndar
 
 
 @K.jit
-def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, cw: int, qcap: int, sense2: float,
+def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, cw: int,
+                 qcap: int, sense2: float,
                  fi: np.ndarray, ff: np.ndarray, meta: np.ndarray, sta: np.ndarray, pos: np.ndarray,
                  q_buf: np.ndarray, sensed: np.ndarray, hi: np.ndarray, hf: np.ndarray, h_ptr: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                             np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`csma_run` of a CSMA MAC's state (the store ``fi, ff, meta`` of
-    :func:`csma_offer`; the stations ``sta`` (rows ST..POS_KNOWN), their last known
+    :func:`csma_offer`; the stations ``sta`` (rows ST..FAILED), their last known
     positions ``pos`` (2, n), queues ``q_buf``, ``sensed``; the recent transmissions ``hi``
     (sender, seq, start), ``hf`` (x, y), ``h_ptr``) up to ``horizon`` (ns), then the final
     frames dropped from the store (the queued ones renumbered). Returns the frames that
@@ -71,10 +72,11 @@ def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, cw
     ov_x = np.empty(ov_cap, dtype=np.float64)
     ov_y = np.empty(ov_cap, dtype=np.float64)
     o_count = np.zeros(2, dtype=np.int64)
-    while not csma_run(seed, horizon, airtime, slot, difs, cw, qcap, sense2,
+    while not csma_run(seed, horizon, airtime, slot, difs, eifs, std_freeze, cw, qcap, sense2,
                        fi[F_SENDER, :count], fi[F_SEQ, :count], fi[F_T, :count], ff[0, :count], ff[1, :count],
                        meta[1:2], sta[ST], sta[CNT], sta[T_RESUME], sta[T_TX], sta[GAIN], sta[NBUSY], q_buf,
-                       sta[Q_HEAD], sta[Q_LEN], sta[TX_START], pos[0], pos[1], sta[POS_KNOWN], sensed,
+                       sta[Q_HEAD], sta[Q_LEN], sta[TX_START], pos[0], pos[1], sta[POS_KNOWN], sta[LOCK_T],
+                       sta[FAILED], sensed,
                        hi[0], hi[1], hf[0], hf[1], hi[2], h_ptr,
                        o_frame, o_start, o_end, o_ov, ov_s, ov_q, ov_x, ov_y, o_count):
         # out of room: twice as much, what is written kept, and on from where it stopped

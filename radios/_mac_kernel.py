@@ -56,8 +56,8 @@ def _contend(seed: int, i: int, seq: Any, t: Any, cw: int, slot: int, difs: int,
 @K.jit
 def csma_run(
     # parameters
-    seed: int, horizon: int, airtime: int, slot: int, difs: int, cw: int, qcap: int,
-    sense2: float,
+    seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, cw: int,
+    qcap: int, sense2: float,
     # frames: the store (pending offers from f_next on, in time order)
     f_sender: np.ndarray, f_seq: np.ndarray, f_t: np.ndarray, f_x: np.ndarray, f_y: np.ndarray,
     f_next: np.ndarray,  # int64[1]: the next offer to process
@@ -65,6 +65,8 @@ def csma_run(
     st: np.ndarray, cnt: np.ndarray, t_resume: np.ndarray, t_tx: np.ndarray, gain: np.ndarray,
     nbusy: np.ndarray, q_buf: np.ndarray, q_head: np.ndarray, q_len: np.ndarray,
     tx_start: np.ndarray, pos_x: np.ndarray, pos_y: np.ndarray, pos_known: np.ndarray,
+    lock_t: np.ndarray,  # start of the frame a station locked onto (ns; -1: none), with eifs
+    failed: np.ndarray,  # that frame was overlapped by a later one: received in error
     sensed: np.ndarray,  # bool[n, n]: station j counted station i's ongoing transmission
     # recent transmissions (ring, in start order): sender, seq, x, y, start
     h_sender: np.ndarray, h_seq: np.ndarray, h_x: np.ndarray, h_y: np.ndarray, h_start: np.ndarray,
@@ -79,7 +81,8 @@ def csma_run(
     Returns False when the output buffers are full (call again after growing them),
     True when every event before the horizon is processed. Event order at one
     instant: transmission ends, then offers (in store order), then transmission
-    starts (by station). See :class:`radios.mac.Csma` for the model.
+    starts (by station). ``eifs`` (ns; 0: none) and ``std_freeze`` are the options of
+    :class:`radios.mac.Csma`, which has the model.
     """
     n = st.shape[0]
     n_frames = f_sender.shape[0]
@@ -135,10 +138,16 @@ def csma_run(
                 if sensed[i, j]:
                     sensed[i, j] = False
                     nbusy[j] -= 1
+                    wait = difs
+                    if nbusy[j] == 0 and eifs > 0:
+                        if failed[j]:
+                            wait = eifs
+                        lock_t[j] = -1
+                        failed[j] = False
                     if nbusy[j] == 0 and st[j] == FROZEN:
                         # Bianchi's slot: a counter frozen while counting gains one
                         # slot for the busy period (see radios.mac.Csma)
-                        t_resume[j] = t + difs - (slot if gain[j] else 0)
+                        t_resume[j] = t + wait - (slot if gain[j] else 0)
                         t_tx[j] = t_resume[j] + cnt[j] * slot
                         gain[j] = False
                         st[j] = COUNTING
@@ -173,6 +182,9 @@ def csma_run(
             f = q_buf[i, q_head[i]]
             st[i] = SENDING
             tx_start[i] = t
+            if eifs > 0:
+                lock_t[i] = -1
+                failed[i] = False
             # forget transmissions that can overlap no frame still to be emitted
             while h_ptr[1] > 0 and h_start[h_ptr[0]] <= t - 2 * airtime:
                 h_ptr[0] = (h_ptr[0] + 1) % h_cap
@@ -192,6 +204,14 @@ def csma_run(
                 if dx * dx + dy * dy > sense2:
                     continue
                 sensed[i, j] = True
+                if eifs > 0 and st[j] != SENDING:
+                    # the first frame on an idle medium is locked onto; a later start
+                    # during it destroys it (received in error: EIFS when the medium clears)
+                    if nbusy[j] == 0:
+                        lock_t[j] = t
+                        failed[j] = False
+                    elif lock_t[j] >= 0 and t > lock_t[j]:
+                        failed[j] = True
                 nbusy[j] += 1
                 # a station whose backoff ends within a slot of this start cannot
                 # sense it yet: it transmits too; the others freeze their counter
@@ -201,7 +221,7 @@ def csma_run(
                     st[j] = FROZEN
                     # counting (past its DIFS) with slots left: the busy period will
                     # count as one of them
-                    gain[j] = t >= t_resume[j] and cnt[j] >= 1
+                    gain[j] = not std_freeze and t >= t_resume[j] and cnt[j] >= 1
 
 
 @K.jit

@@ -18,6 +18,11 @@ and the 1-byte PHR take 6 bytes, 192 us.
 The 88-byte beacon record costs 192 us of airtime on 802.11g at 6 Mbit/s (plus
 DIFS and on average 7.5 backoff slots: ~0.29 ms per beacon), and 3.36 ms on
 802.15.4 (one beacon per 10 ms WirelessHART slot).
+
+The presets with ns-3's timings for its standards (:data:`ERP_LONG_SLOT`,
+:data:`ERP_SHORT_SLOT`, :data:`OFDM_10MHZ`) add the ERP signal extension (6 us of idle
+medium after every 2.4 GHz OFDM frame, counted in its airtime as ns-3 does: 198 us) and
+the EstimatedAckTxTime of EIFS; they are the PHYs of :data:`radios.mac_params.PROFILES`.
 """
 
 from __future__ import annotations
@@ -46,6 +51,10 @@ class Phy:
     slot: float  #: backoff slot, s
     sifs: float  #: short interframe space, s
     cw_min: int  #: smallest contention window: backoff uniform over 0..cw_min slots
+    #: idle time after every OFDM frame in the 2.4 GHz band (ERP: 6 us), s, part of its airtime
+    signal_extension: float = 0.0
+    #: EstimatedAckTxTime of EIFS (IEEE Std 802.11-2016, Table 10-5), s; 0: the MAC has no EIFS
+    ack_time: float = 0.0
 
     def __post_init__(self) -> None:
         v.positive("phy.rate", self.rate)
@@ -58,6 +67,8 @@ class Phy:
         v.positive("phy.slot", self.slot)
         v.non_negative("phy.sifs", self.sifs)
         _count("phy.cw_min", self.cw_min, 1)
+        v.non_negative("phy.signal_extension", self.signal_extension)
+        v.non_negative("phy.ack_time", self.ack_time)
         bits = self.rate * self.symbol
         if abs(bits - round(bits)) > 1e-6 * max(1.0, bits) or round(bits) < 1:
             raise ValueError(
@@ -75,6 +86,12 @@ class Phy:
         """DIFS = SIFS + 2 slots, s (IEEE Std 802.11-2016, 10.3.2.3.5)."""
         return self.sifs + 2.0 * self.slot
 
+    @property
+    def eifs(self) -> float:
+        """EIFS = SIFS + EstimatedAckTxTime + DIFS, s (IEEE Std 802.11-2016, 10.3.2.3.7;
+        ns-3: ``ChannelAccessManager::GetEifsNoDifs`` + DIFS)."""
+        return self.sifs + self.ack_time + self.difs
+
     def airtime(self, payload: int = BEACON_BYTES) -> float:
         """Duration on the air of a frame carrying ``payload`` bytes, s."""
         _count("payload_bytes", payload, 0)
@@ -85,7 +102,8 @@ class Phy:
                 f"{self.name} frame limit of {self.max_frame} bytes"
             )
         bits = self.service_bits + 8 * size + self.tail_bits
-        return self.preamble + self.symbol * math.ceil(bits / self.bits_per_symbol)
+        body = self.preamble + self.symbol * math.ceil(bits / self.bits_per_symbol)
+        return body + self.signal_extension if self.signal_extension else body
 
 
 def _count(name: str, value: object, least: int) -> int:
@@ -116,6 +134,32 @@ DOT11G = Phy(
 DOT154 = Phy(
     name="802.15.4", rate=250e3, preamble=192e-6, symbol=16e-6, service_bits=0, tail_bits=0,
     mac_overhead=11, max_frame=127, slot=320e-6, sifs=192e-6, cw_min=7,
+)
+
+#: The timings ns-3 (3.44) gives its standards, the PHYs of the MAC profiles of
+#: :data:`radios.mac_params.PROFILES` (ns-3's src/wifi/model/wifi-phy.cc,
+#: ``WifiPhy::Configure80211b/g/p``; non-ht/ofdm-phy.cc, ``OfdmPhy::GetSignalExtension``).
+#: 802.11g ERP-OFDM, 6 Mbit/s, as ns-3 configures it (``Configure80211g`` calls
+#: ``Configure80211b``): the long slot of 20 us (IEEE Std 802.11-2016, Table 18-5: the slot
+#: of a BSS that may hold 802.11b stations, and of every ad hoc network in ns-3), SIFS 10
+#: us, the 6 us signal extension after every frame (an 88-byte beacon: 192 + 6 = 198 us),
+#: EstimatedAckTxTime 304 us (a DSSS ACK at 1 Mbit/s); CWmin 15.
+ERP_LONG_SLOT = Phy(
+    name="802.11g-long-slot", rate=6e6, preamble=20e-6, symbol=4e-6, service_bits=16, tail_bits=6,
+    mac_overhead=36, max_frame=4095, slot=20e-6, sifs=10e-6, cw_min=15, signal_extension=6e-6, ack_time=304e-6,
+)
+#: The same with the short slot of 9 us (an ERP-only BSS with ``ShortSlotTimeSupported``).
+ERP_SHORT_SLOT = Phy(
+    name="802.11g-short-slot", rate=6e6, preamble=20e-6, symbol=4e-6, service_bits=16, tail_bits=6,
+    mac_overhead=36, max_frame=4095, slot=9e-6, sifs=10e-6, cw_min=15, signal_extension=6e-6, ack_time=304e-6,
+)
+#: 802.11p, OFDM in a 10 MHz channel at 6 Mbit/s (QPSK 1/2, N_DBPS 48): symbols of 8 us,
+#: preamble 32 us + SIGNAL 8 us, slot 13 us, SIFS 32 us (Table 17-21), EstimatedAckTxTime
+#: 88 us (ns-3's ``Configure80211p``), no signal extension (5.9 GHz); CWmin 15. An 88-byte
+#: beacon: 216 us.
+OFDM_10MHZ = Phy(
+    name="802.11p", rate=6e6, preamble=40e-6, symbol=8e-6, service_bits=16, tail_bits=6,
+    mac_overhead=36, max_frame=4095, slot=13e-6, sifs=32e-6, cw_min=15, ack_time=88e-6,
 )
 
 PHYS: dict[str, Phy] = {p.name: p for p in (DOT11G, DOT154)}

@@ -299,9 +299,11 @@ class CsmaMac(Mac):
         self._airtime = int(_ns(params.airtime))
         self._slot = int(_ns(params.phy.slot))
         self._difs = int(_ns(params.phy.difs))
+        self._eifs = int(_ns(params.phy.eifs)) if params.eifs else 0
         if self._airtime <= 0:
             raise ValueError(f"csma.airtime_s must be at least 1 ns, got {params.airtime!r}")
-        self._sta = np.zeros((CS.N_STA, n), dtype=np.int64)  # per station: CS.ST .. CS.POS_KNOWN
+        self._sta = np.zeros((CS.N_STA, n), dtype=np.int64)  # per station: CS.ST .. CS.FAILED
+        self._sta[CS.LOCK_T] = -1
         self._pos = np.zeros((2, n), dtype=np.float64)  # last known position (of its latest offer), m
         self._q_buf = np.zeros((n, q), dtype=np.int64)
         self._sensed = np.zeros((n, n), dtype=np.bool_)
@@ -351,7 +353,8 @@ class CsmaMac(Mac):
     def kernel_args(self) -> tuple[Any, ...]:
         """The arguments of :func:`radios._csma_store.csma_advance` after the horizon (after
         :meth:`room`: the store may have moved)."""
-        return (self._airtime, self._slot, self._difs, self.params.window, self.params.queue_len, self._sense2,
+        return (self._airtime, self._slot, self._difs, self._eifs, self.params.freeze == "standard",
+                self.params.window, self.params.queue_len, self._sense2,
                 self._fi, self._ff, self._meta, self._sta, self._pos, self._q_buf, self._sensed, self._hi, self._hf,
                 self._h_ptr)
 

@@ -6,6 +6,7 @@ receivers (:class:`Outcome`), and Bianchi's saturation model of the CSMA one
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -13,7 +14,15 @@ import numpy as np
 import numpy.typing as npt
 
 from radios import _validate as v
-from radios.airtime import BEACON_BYTES, DOT11G, DOT154, Phy
+from radios.airtime import (
+    BEACON_BYTES,
+    DOT11G,
+    DOT154,
+    ERP_LONG_SLOT,
+    ERP_SHORT_SLOT,
+    OFDM_10MHZ,
+    Phy,
+)
 from radios.shadowing import Shadowing
 
 #: outcome of a (frame, receiver) pair, by code
@@ -61,6 +70,10 @@ class Ideal:
     """No MAC: every frame goes out at its offer time, with no airtime (today's radio)."""
 
 
+#: how a frozen backoff counter resumes (:class:`Csma`)
+FREEZES = ("bianchi", "standard")
+
+
 @dataclass(frozen=True)
 class Csma:
     """802.11 DCF for broadcast frames (no ACK, no retry, no exponential backoff).
@@ -78,6 +91,18 @@ class Csma:
     so that the station resumes at ``end + DIFS + (counter - 1) slot``. Each agent has a FIFO of
     ``queue_len`` frames (the one on the air included); a frame offered to a full one
     is dropped (``queue_dropped``).
+
+    Options of the standard's behaviour (off by default: the model above; the profiles of
+    :data:`PROFILES` named after a standard turn them on):
+
+    * ``freeze = "standard"``: a frozen counter keeps only the whole idle slots counted
+      down (IEEE Std 802.11-2016, 10.3.4.3; ns-3's ``ChannelAccessManager::UpdateBackoff``):
+      no slot for the busy period, the station resumes at ``end + DIFS + counter slot``.
+    * ``eifs = True``: a station that locked onto a frame (the first it sensed on an idle
+      medium, not sending itself) which another transmission then overlapped, beginning
+      later, has received it in error: when the medium clears it waits EIFS (``phy.eifs``:
+      SIFS + EstimatedAckTxTime + DIFS) instead of DIFS. Frames starting at the same
+      instant leave no error (the capture of :class:`Reception` decides them).
     """
 
     phy: Phy = DOT11G
@@ -87,6 +112,8 @@ class Csma:
     sensing_range: float = 300.0  #: m (inf: every station senses every other)
     queue_len: int = 8  #: frames
     reception: Reception = field(default_factory=Reception)
+    freeze: str = "bianchi"  #: "bianchi" (a slot for the busy period) or "standard"
+    eifs: bool = False  #: EIFS after a frame received in error (needs phy.ack_time > 0)
 
     def __post_init__(self) -> None:
         if self.airtime_s is not None:
@@ -95,6 +122,12 @@ class Csma:
             self.phy.airtime(self.payload_bytes)
         if self.cw is not None:
             v.positive_int("csma.cw", self.cw)
+        if self.freeze not in FREEZES:
+            raise ValueError(f"csma.freeze must be one of {FREEZES}, got {self.freeze!r}")
+        if not isinstance(self.eifs, bool):
+            raise ValueError(f"csma.eifs must be true or false, got {self.eifs!r}")
+        if self.eifs and not self.phy.ack_time > 0:
+            raise ValueError(f"csma.eifs needs a phy with an ack_time, {self.phy.name!r} has none")
         if self.sensing_range != math.inf:
             v.positive("csma.sensing_range", self.sensing_range)
         v.positive_int("csma.queue_len", self.queue_len)
@@ -187,6 +220,30 @@ class Tdma:
 
 
 MacParams = Ideal | Csma | Tdma
+
+#: The CSMA profiles by name. ``bianchi``: the model as it has always been (802.11g
+#: timings with the 9 us slot and SIFS 16 us, Bianchi's virtual slot, no EIFS; its fixed
+#: window is that of Bianchi's closed form, :func:`bianchi`). The others are named after
+#: the standard, with the timings ns-3 (3.44) gives it (:mod:`radios.airtime`), the
+#: standard's backoff freezing and EIFS: ``802.11g-adhoc`` (ERP, the long slot of 20 us, as
+#: every ns-3 ad hoc network has), ``802.11g`` (ERP with the short slot), ``802.11p``
+#: (OFDM, 10 MHz). Sensing range and reception are :class:`Csma`'s defaults: change them
+#: with :func:`profile`.
+PROFILES: dict[str, Csma] = {
+    "bianchi": Csma(),
+    "802.11g-adhoc": Csma(phy=ERP_LONG_SLOT, freeze="standard", eifs=True),
+    "802.11g": Csma(phy=ERP_SHORT_SLOT, freeze="standard", eifs=True),
+    "802.11p": Csma(phy=OFDM_10MHZ, freeze="standard", eifs=True),
+}
+
+
+def profile(name: str, **changes: object) -> Csma:
+    """The :data:`PROFILES` entry ``name`` with ``changes`` (fields of :class:`Csma`)."""
+    try:
+        base = PROFILES[name]
+    except KeyError:
+        raise ValueError(f"unknown csma profile {name!r}; known: {sorted(PROFILES)}") from None
+    return dataclasses.replace(base, **changes)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
