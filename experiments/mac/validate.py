@@ -1,0 +1,256 @@
+"""The emulated CSMA MAC against ns-3 and against Bianchi: n saturated stations on a circle.
+
+The scenario of ``ns3_reference.py`` (issue 28's table): ``n`` stations on a circle of
+5 m radius, each offered an 88-byte broadcast every 250 us (4 kHz: the queues stay full),
+counted over the steady window [warmup, warmup + seconds): transmissions by their start,
+(transmission, receiver) pairs delivered by the frame's end, the busy time as the union
+of the transmissions' intervals. Figures: successful frames/s = delivered pairs / (n - 1)
+/ seconds, PDR = delivered pairs / ((n - 1) transmissions), pairs lost = 1 - PDR, busy
+fraction.
+
+* **ns-3**: the figures of ``ns3_reference.py`` (``experiments/mac/ns3_reference.json``, or
+  run afresh with ``--ns3-python``, the python of a venv with the PyPI ``ns3`` wheel).
+* **emulated**: ``radios.mac`` with the profile ``--profile`` (default ``802.11g-adhoc``,
+  ns-3's timings), every station sensing every other, and ns-3's reception as the emulation
+  has it: the SIR of every overlapping frame summed, no fading, capture at ``--capture-db``
+  (4 dB, ns-3's preamble detection threshold), path-loss exponent 3 (ns-3's log-distance).
+* **Bianchi**: the closed form (:func:`radios.mac.bianchi`) against the ``bianchi`` profile
+  (the fixed-window model, no capture), as ``bianchi.py`` has it.
+
+    python experiments/mac/validate.py [--n 2 5 10 20] [--seconds 10] [--warmup 1] [--seed 1]
+        [--profile 802.11g-adhoc] [--capture-db 4] [--ns3-python PATH] [--ablate] [--out FILE.md]
+
+prints the tables with each relative difference (``--ablate``: also the matched profile
+with each of its behaviours set back, one at a time); ``--out`` also writes them (atomically) as
+Markdown. Exit 0; 2 on bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from radios.channel import ChannelParams
+from radios.mac import Reception, Transmissions, bianchi, make_mac
+from radios.mac_params import PROFILES, Csma, profile
+
+HERE = Path(__file__).resolve().parent
+PERIOD_S = 250e-6  #: s between offers at one station (4 kHz)
+RADIUS_M = 5.0
+CHUNK_S = 0.05  #: s offered and advanced at a time
+
+
+@dataclass(frozen=True)
+class Figures:
+    """The figures of one saturated circle."""
+
+    n: int
+    frames_per_s: float  #: delivered pairs / (n - 1) / s
+    pdr: float  #: delivered pairs / ((n - 1) transmissions)
+    busy: float  #: fraction of the window with a transmission on the air
+    transmissions: int
+
+    @property
+    def pairs_lost(self) -> float:
+        return 1.0 - self.pdr
+
+
+def circle(n: int) -> np.ndarray:
+    """Positions (n, 2) of ``n`` stations on the circle, m (ns3_reference.py's)."""
+    a = 2.0 * math.pi * np.arange(n) / n
+    return np.stack([RADIUS_M * np.cos(a), RADIUS_M * np.sin(a)], axis=1)
+
+
+def busy_time(start: np.ndarray, end: np.ndarray, t0: float, t1: float) -> float:
+    """Length of the union of the intervals [start, end) within [t0, t1), s."""
+    order = np.argsort(start, kind="stable")
+    s = np.clip(start[order], t0, t1)
+    e = np.clip(end[order], t0, t1)
+    reach = np.maximum.accumulate(e)
+    prev = np.concatenate([[t0], reach[:-1]])
+    return float(np.sum(np.clip(e - np.maximum(s, prev), 0.0, None)))
+
+
+def emulate(params: Csma, n: int, seconds: float, warmup: float, seed: int) -> Figures:
+    """The saturated circle of ``n`` stations on the emulated MAC ``params``."""
+    pos = circle(n)
+    mac = make_mac(params, seed, n, ChannelParams(nu_p=3.0))
+    t_end = warmup + seconds
+    parts: list[Transmissions] = []
+    delivered = 0
+    seq0 = 0
+    t0 = 0.0
+    while t0 < t_end - 1e-12:
+        t1 = min(t_end, t0 + CHUNK_S)
+        k0 = math.ceil(t0 / PERIOD_S - 1e-9)
+        k1 = math.ceil(t1 / PERIOD_S - 1e-9)
+        ticks = PERIOD_S * np.arange(k0, k1)
+        k = ticks.size
+        mac.offer(np.tile(np.arange(n), k), np.repeat(np.arange(seq0, seq0 + k), n), np.repeat(ticks, n),
+                  np.tile(pos[:, 0], k), np.tile(pos[:, 1], k))
+        seq0 += k
+        tx = mac.advance(t1)
+        f, _, out = mac.receive_all(tx, pos)
+        in_window = (tx.end[f] >= warmup) & (tx.end[f] < t_end)
+        delivered += int(np.count_nonzero(out.delivered & in_window))
+        parts.append(tx)
+        t0 = t1
+    tx = Transmissions.concat(parts)
+    sent = ~tx.dropped & (tx.start >= warmup) & (tx.start < t_end)
+    count = int(np.count_nonzero(sent))
+    on_air = ~tx.dropped
+    busy = busy_time(tx.start[on_air], tx.end[on_air], warmup, t_end)
+    return Figures(n, delivered / (n - 1) / seconds, delivered / ((n - 1) * count), busy / seconds, count)
+
+
+def closed_form(params: Csma, n: int) -> Figures:
+    """Bianchi's figures of ``n`` stations (broadcast, no capture): frames/s = S / E[P],
+    PDR = 1 - p, busy = P_tr airtime / E[virtual slot]."""
+    tau, p, s = bianchi(params, n)
+    e_p = 8.0 * params.payload_bytes / params.phy.rate
+    p_tr = 1.0 - (1.0 - tau) ** n
+    slot = (1.0 - p_tr) * params.phy.slot + p_tr * (params.airtime + params.phy.difs)
+    return Figures(n, s / e_p, 1.0 - p, p_tr * params.airtime / slot, 0)
+
+
+def ns3_figures(path: Path) -> dict[int, Figures]:
+    """The rows of ``ns3_reference.py``'s JSON, by n."""
+    doc = json.loads(path.read_text())
+    return {int(r["n"]): Figures(int(r["n"]), float(r["frames_per_s"]), 1.0 - float(r["pairs_lost"]),
+                                 float(r["busy"]), int(r["transmissions"])) for r in doc["rows"]}
+
+
+def rel(a: float, b: float) -> float:
+    """Relative difference of ``a`` from the reference ``b``."""
+    return a / b - 1.0
+
+
+def table(title: str, ref_name: str, ref: dict[int, Figures], emu_name: str, emu: dict[int, Figures]) -> list[str]:
+    """A Markdown table of ``emu`` against ``ref``, with each relative difference."""
+    lines = [f"**{title}**", "",
+             f"| n | frames/s {ref_name} | {emu_name} | rel | PDR {ref_name} | {emu_name} | rel | "
+             f"pairs lost {ref_name} | {emu_name} | rel | busy {ref_name} | {emu_name} | rel |",
+             "|---|" + "---|" * 12]
+    for n in sorted(emu):
+        r, e = ref[n], emu[n]
+        lines.append(
+            f"| {n} | {r.frames_per_s:.0f} | {e.frames_per_s:.0f} | {rel(e.frames_per_s, r.frames_per_s):+.1%} | "
+            f"{r.pdr:.3f} | {e.pdr:.3f} | {rel(e.pdr, r.pdr):+.1%} | {r.pairs_lost:.3f} | {e.pairs_lost:.3f} | "
+            f"{rel(e.pairs_lost, r.pairs_lost):+.1%} | {r.busy:.3f} | {e.busy:.3f} | {rel(e.busy, r.busy):+.1%} |")
+    return lines
+
+
+def ablations(profile_name: str, capture_db: float) -> dict[str, Csma]:
+    """The matched profile with one behaviour at a time set back (``--ablate``)."""
+    cap = Reception(interference_range=math.inf, capture_db=capture_db, fading=False)
+    base = {"sensing_range": math.inf, "reception": cap}
+    return {
+        f"`{profile_name}`": profile(profile_name, **base),
+        "no capture": profile(profile_name, sensing_range=math.inf, reception=Reception(interference_range=math.inf)),
+        "Bianchi's freezing": profile(profile_name, **base, freeze="bianchi"),
+        "no EIFS": profile(profile_name, **base, eifs=False),
+        "`802.11g` (short slot)": profile("802.11g", **base),
+        "`bianchi` timings and freezing": profile("bianchi", **base),
+    }
+
+
+def ablation_table(ns3: dict[int, Figures], rows: dict[str, dict[int, Figures]]) -> list[str]:
+    """Frames/s and PDR of each variant, relative to ns-3."""
+    ns = sorted(next(iter(rows.values())))
+    lines = ["**One behaviour at a time: frames/s and PDR relative to ns-3**", "",
+             "| variant | " + " | ".join(f"n = {n}" for n in ns) + " |", "|---|" + "---|" * len(ns)]
+    for name, figs in rows.items():
+        cells = [f"{rel(figs[n].frames_per_s, ns3[n].frames_per_s):+.1%} / {rel(figs[n].pdr, ns3[n].pdr):+.1%}"
+                 for n in ns]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def write_text(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def _fail(msg: str) -> int:
+    print(msg, file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--n", type=int, nargs="+", default=[2, 5, 10, 20])
+    ap.add_argument("--seconds", type=float, default=10.0, help="counted window, s")
+    ap.add_argument("--warmup", type=float, default=1.0, help="left out before the window, s")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--profile", default="802.11g-adhoc", help=f"csma profile, one of {sorted(PROFILES)}")
+    ap.add_argument("--capture-db", type=float, default=4.0, help="SIR threshold of capture, dB")
+    ap.add_argument("--ns3-python", type=Path, default=None,
+                    help="run ns3_reference.py with this python (a venv with the ns3 wheel)")
+    ap.add_argument("--ns3-json", type=Path, default=HERE / "ns3_reference.json")
+    ap.add_argument("--ablate", action="store_true", help="also each behaviour of the profile set back, one at a time")
+    ap.add_argument("--out", type=Path, default=None, help="also write the tables here (Markdown)")
+    a = ap.parse_args(argv)
+    if any(k < 2 for k in a.n):
+        return _fail(f"--n: every n must be >= 2, got {a.n}")
+    if not a.seconds > 0 or not a.warmup >= 0:
+        return _fail(f"--seconds must be > 0 and --warmup >= 0, got {a.seconds}, {a.warmup}")
+    if a.profile not in PROFILES:
+        return _fail(f"--profile: unknown {a.profile!r}; known: {sorted(PROFILES)}")
+    if not math.isfinite(a.capture_db):
+        return _fail(f"--capture-db must be a finite number of dB, got {a.capture_db}")
+    if a.ns3_python is not None:
+        fd, tmp = tempfile.mkstemp(suffix=".json")
+        os.close(fd)
+        cmd = [str(a.ns3_python), str(HERE / "ns3_reference.py"), "--n", *map(str, a.n), "--seconds",
+               str(a.seconds), "--warmup", str(a.warmup), "--seed", str(a.seed), "--out", tmp]
+        if subprocess.run(cmd, check=False).returncode != 0:
+            return _fail(f"--ns3-python: {' '.join(cmd)} failed")
+        a.ns3_json = Path(tmp)
+    if not a.ns3_json.is_file():
+        return _fail(f"--ns3-json: no file {a.ns3_json}")
+    ns3 = ns3_figures(a.ns3_json)
+    missing = [k for k in a.n if k not in ns3]
+    if missing:
+        return _fail(f"--n: {a.ns3_json} has no ns-3 figures for n = {missing}")
+    reception = Reception(interference_range=math.inf, capture_db=a.capture_db, fading=False)
+    matched = profile(a.profile, sensing_range=math.inf, reception=reception)
+    fixed = profile("bianchi", sensing_range=math.inf, reception=Reception(interference_range=math.inf))
+    emu = {k: emulate(matched, k, a.seconds, a.warmup, a.seed) for k in a.n}
+    bia_sim = {k: emulate(fixed, k, a.seconds, a.warmup, a.seed) for k in a.n}
+    bia = {k: closed_form(fixed, k) for k in a.n}
+    head = (f"Saturated circle of 5 m, 4 kHz offered per station, 88-byte broadcasts, {a.seconds:g} s after "
+            f"{a.warmup:g} s, seed {a.seed}.")
+    lines = [head, "",
+             *table(f"ns-3 against the emulated `{a.profile}` (capture {a.capture_db:g} dB, no fading, "
+                    "interference summed)", "ns-3", ns3, "emulated", emu), "",
+             *table("Bianchi's closed form against the emulated `bianchi` profile (no capture)",
+                    "Bianchi", bia, "emulated", bia_sim), ""]
+    if a.ablate:
+        rows = {name: {k: emulate(p, k, a.seconds, a.warmup, a.seed) for k in a.n}
+                for name, p in ablations(a.profile, a.capture_db).items()}
+        lines += [*ablation_table(ns3, rows), ""]
+    worst = max(max(abs(rel(emu[k].frames_per_s, ns3[k].frames_per_s)), abs(rel(emu[k].pdr, ns3[k].pdr)),
+                    abs(rel(emu[k].busy, ns3[k].busy))) for k in a.n)
+    lines.append(f"Largest relative difference from ns-3 (frames/s, PDR, busy): {worst:.1%}.")
+    text = "\n".join(lines) + "\n"
+    print(text, end="")
+    if a.out is not None:
+        write_text(a.out, text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

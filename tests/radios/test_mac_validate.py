@@ -1,0 +1,43 @@
+"""experiments/mac/validate.py: the emulated MAC against ns-3's recorded figures on the
+saturated circle (issue 28), its arguments and its busy time."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from radios.mac import Reception
+from radios.mac_params import profile
+from tests.radios.experiment_module import load
+
+V = load("experiments/mac/validate.py", "mac_validate")
+
+
+@pytest.mark.parametrize("n", [5, 20])
+def test_the_ns3_profile_within_5_percent_of_ns3_on_the_saturated_circle(n: int) -> None:
+    """802.11g-adhoc with 4 dB capture, no fading, summed interference, against ns-3 3.44's
+    figures (experiments/mac/ns3_reference.json, 10 s): frames/s, PDR and busy fraction
+    within 5 % over 3 s (measured: within 1 %)."""
+    ns3 = V.ns3_figures(V.HERE / "ns3_reference.json")[n]
+    params = profile("802.11g-adhoc", sensing_range=math.inf,
+                     reception=Reception(interference_range=math.inf, capture_db=4.0, fading=False))
+    e = V.emulate(params, n, 3.0, 0.5, 1)
+    for got, ref in ((e.frames_per_s, ns3.frames_per_s), (e.pdr, ns3.pdr), (e.busy, ns3.busy)):
+        assert abs(got / ref - 1.0) < 0.05, (n, got, ref)
+
+
+def test_validate_refuses_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:
+    assert V.main(["--profile", "wifi"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("--profile")
+    assert V.main(["--n", "1"]) == 2
+    assert capsys.readouterr().err.startswith("--n")
+
+
+def test_busy_time_is_the_union_of_the_intervals() -> None:
+    s = np.array([0.0, 1.0, 1.5, 5.0])
+    e = np.array([2.0, 1.2, 3.0, 6.0])
+    assert V.busy_time(s, e, 0.0, 10.0) == pytest.approx(4.0)
+    assert V.busy_time(s, e, 1.0, 5.5) == pytest.approx(2.5)
