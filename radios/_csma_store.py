@@ -45,8 +45,8 @@ def csma_offer(fi: np.ndarray, ff: np.ndarray, meta: np.ndarray, sender: np.ndar
 
 
 @K.jit
-def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, cw: int,
-                 qcap: int, sense2: float,
+def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool,
+                 idle_access: bool, cw: int, qcap: int, sense2: float,
                  fi: np.ndarray, ff: np.ndarray, meta: np.ndarray, sta: np.ndarray, pos: np.ndarray,
                  q_buf: np.ndarray, sensed: np.ndarray, hi: np.ndarray, hf: np.ndarray, h_ptr: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -72,7 +72,7 @@ def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, ei
     ov_x = np.empty(ov_cap, dtype=np.float64)
     ov_y = np.empty(ov_cap, dtype=np.float64)
     o_count = np.zeros(2, dtype=np.int64)
-    while not csma_run(seed, horizon, airtime, slot, difs, eifs, std_freeze, cw, qcap, sense2,
+    while not csma_run(seed, horizon, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2,
                        fi[F_SENDER, :count], fi[F_SEQ, :count], fi[F_T, :count], ff[0, :count], ff[1, :count],
                        meta[1:2], sta[ST], sta[CNT], sta[T_RESUME], sta[T_TX], sta[GAIN], sta[NBUSY], q_buf,
                        sta[Q_HEAD], sta[Q_LEN], sta[TX_START], pos[0], pos[1], sta[POS_KNOWN], sta[LOCK_T],

@@ -19,6 +19,8 @@ IDLE = 0  #: no frame
 COUNTING = 1  #: backoff counting down, transmission scheduled at t_tx
 FROZEN = 2  #: has a frame, medium sensed busy
 SENDING = 3  #: transmitting its head frame
+POSTING = 4  #: no frame, the backoff drawn after its transmission counting down (idle access)
+POST_FROZEN = 5  #: that backoff frozen, medium sensed busy
 
 # outcome codes of a (frame, receiver) pair (radios.mac.MAC_CAUSES)
 DELIVERED = 0
@@ -35,6 +37,14 @@ S_BACKOFF = 13  # radios.rng.Stream.BACKOFF
 def backoff(seed: int, sender: int, seq: int, cw: int) -> int:
     """Backoff slots of a frame, uniform over 0..cw, keyed (seed, sender, 0, seq, BACKOFF)."""
     return int(K.to_unit(K.key_hash(seed, sender, 0, seq, S_BACKOFF)) * (cw + 1))
+
+
+@K.jit
+def post_backoff(seed: int, sender: int, seq: int, cw: int) -> int:
+    """Backoff slots drawn after ``sender``'s transmission of frame ``seq`` left its queue
+    empty, uniform over 0..cw, keyed (seed, sender, 1, seq, BACKOFF) (a frame's own backoff
+    has 0 in the receiver's place)."""
+    return int(K.to_unit(K.key_hash(seed, sender, 1, seq, S_BACKOFF)) * (cw + 1))
 
 
 @K.jit
@@ -56,8 +66,8 @@ def _contend(seed: int, i: int, seq: Any, t: Any, cw: int, slot: int, difs: int,
 @K.jit
 def csma_run(
     # parameters
-    seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, cw: int,
-    qcap: int, sense2: float,
+    seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, idle_access: bool,
+    cw: int, qcap: int, sense2: float,
     # frames: the store (pending offers from f_next on, in time order)
     f_sender: np.ndarray, f_seq: np.ndarray, f_t: np.ndarray, f_x: np.ndarray, f_y: np.ndarray,
     f_next: np.ndarray,  # int64[1]: the next offer to process
@@ -81,8 +91,8 @@ def csma_run(
     Returns False when the output buffers are full (call again after growing them),
     True when every event before the horizon is processed. Event order at one
     instant: transmission ends, then offers (in store order), then transmission
-    starts (by station). ``eifs`` (ns; 0: none) and ``std_freeze`` are the options of
-    :class:`radios.mac.Csma`, which has the model.
+    starts (by station). ``eifs`` (ns; 0: none), ``std_freeze`` and ``idle_access`` are
+    the options of :class:`radios.mac.Csma`, which has the model.
     """
     n = st.shape[0]
     n_frames = f_sender.shape[0]
@@ -144,18 +154,28 @@ def csma_run(
                             wait = eifs
                         lock_t[j] = -1
                         failed[j] = False
-                    if nbusy[j] == 0 and st[j] == FROZEN:
+                    if nbusy[j] == 0 and (st[j] == FROZEN or st[j] == POST_FROZEN):
                         # Bianchi's slot: a counter frozen while counting gains one
                         # slot for the busy period (see radios.mac.Csma)
                         t_resume[j] = t + wait - (slot if gain[j] else 0)
                         t_tx[j] = t_resume[j] + cnt[j] * slot
                         gain[j] = False
-                        st[j] = COUNTING
+                        st[j] = COUNTING if st[j] == FROZEN else POSTING
             q_head[i] = (q_head[i] + 1) % qcap
             q_len[i] -= 1
             if q_len[i] > 0:
                 _contend(seed, i, f_seq[q_buf[i, q_head[i]]], t, cw, slot, difs, st, cnt,
                          t_resume, t_tx, gain, nbusy)
+            elif idle_access:
+                # the backoff after a transmission is drawn whether or not a frame waits
+                cnt[i] = post_backoff(seed, i, f_seq[f], cw)
+                gain[i] = False
+                if nbusy[i] > 0:
+                    st[i] = POST_FROZEN
+                else:
+                    st[i] = POSTING
+                    t_resume[i] = t + difs
+                    t_tx[i] = t_resume[i] + cnt[i] * slot
             else:
                 st[i] = IDLE
         elif t_off <= t_st:
@@ -175,7 +195,18 @@ def csma_run(
                 continue
             q_buf[i, (q_head[i] + q_len[i]) % qcap] = f
             q_len[i] += 1
-            if st[i] == IDLE:
+            if idle_access and st[i] == POSTING and t_tx[i] > t:
+                st[i] = COUNTING  # the frame takes over the backoff still counting
+            elif idle_access and st[i] == POST_FROZEN:
+                st[i] = FROZEN
+            elif idle_access and (st[i] == IDLE or st[i] == POSTING) and nbusy[i] == 0:
+                # backoff zero, medium idle: it transmits after DIFS of idle medium
+                st[i] = COUNTING
+                cnt[i] = 0
+                gain[i] = False
+                t_resume[i] = t + difs
+                t_tx[i] = t_resume[i]
+            elif st[i] == IDLE or (idle_access and st[i] == POSTING):
                 _contend(seed, i, f_seq[f], t, cw, slot, difs, st, cnt, t_resume, t_tx, gain, nbusy)
         else:
             i = i_st
@@ -215,7 +246,15 @@ def csma_run(
                 nbusy[j] += 1
                 # a station whose backoff ends within a slot of this start cannot
                 # sense it yet: it transmits too; the others freeze their counter
-                if st[j] == COUNTING and t_tx[j] >= t + slot:
+                if st[j] == POSTING:
+                    if t_tx[j] < t + slot:
+                        st[j] = IDLE  # its backoff is (all but) over: zero
+                    else:
+                        if t > t_resume[j]:
+                            cnt[j] -= (t - t_resume[j]) // slot
+                        st[j] = POST_FROZEN
+                        gain[j] = not std_freeze and t >= t_resume[j] and cnt[j] >= 1
+                elif st[j] == COUNTING and t_tx[j] >= t + slot:
                     if t > t_resume[j]:
                         cnt[j] -= (t - t_resume[j]) // slot
                     st[j] = FROZEN

@@ -354,7 +354,7 @@ class CsmaMac(Mac):
         """The arguments of :func:`radios._csma_store.csma_advance` after the horizon (after
         :meth:`room`: the store may have moved)."""
         return (self._airtime, self._slot, self._difs, self._eifs, self.params.freeze == "standard",
-                self.params.window, self.params.queue_len, self._sense2,
+                self.params.idle_access, self.params.window, self.params.queue_len, self._sense2,
                 self._fi, self._ff, self._meta, self._sta, self._pos, self._q_buf, self._sensed, self._hi, self._hf,
                 self._h_ptr)
 

@@ -103,6 +103,13 @@ class Csma:
       later, has received it in error: when the medium clears it waits EIFS (``phy.eifs``:
       SIFS + EstimatedAckTxTime + DIFS) instead of DIFS. Frames starting at the same
       instant leave no error (the capture of :class:`Reception` decides them).
+    * ``idle_access = True``: the DCF's basic access (802.11-2016, 10.3.4.2; ns-3's
+      ``ChannelAccessManager::NeedBackoffUponAccess``). After each transmission a backoff
+      is drawn even when no frame waits (keyed (seed, sender, 1, seq, BACKOFF)) and counts
+      down as any other; a frame reaching an empty queue takes it over while it is still
+      counting or frozen, and when it is over (or never began) and the medium is idle, the
+      frame is sent once the medium has been idle for DIFS after its offer, with no backoff;
+      on a busy medium it draws its own.
     """
 
     phy: Phy = DOT11G
@@ -114,6 +121,7 @@ class Csma:
     reception: Reception = field(default_factory=Reception)
     freeze: str = "bianchi"  #: "bianchi" (a slot for the busy period) or "standard"
     eifs: bool = False  #: EIFS after a frame received in error (needs phy.ack_time > 0)
+    idle_access: bool = False  #: no backoff for a frame finding the medium idle (and a post-backoff)
 
     def __post_init__(self) -> None:
         if self.airtime_s is not None:
@@ -124,8 +132,9 @@ class Csma:
             v.positive_int("csma.cw", self.cw)
         if self.freeze not in FREEZES:
             raise ValueError(f"csma.freeze must be one of {FREEZES}, got {self.freeze!r}")
-        if not isinstance(self.eifs, bool):
-            raise ValueError(f"csma.eifs must be true or false, got {self.eifs!r}")
+        for name in ("eifs", "idle_access"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"csma.{name} must be true or false, got {getattr(self, name)!r}")
         if self.eifs and not self.phy.ack_time > 0:
             raise ValueError(f"csma.eifs needs a phy with an ack_time, {self.phy.name!r} has none")
         if self.sensing_range != math.inf:
@@ -225,15 +234,15 @@ MacParams = Ideal | Csma | Tdma
 #: timings with the 9 us slot and SIFS 16 us, Bianchi's virtual slot, no EIFS; its fixed
 #: window is that of Bianchi's closed form, :func:`bianchi`). The others are named after
 #: the standard, with the timings ns-3 (3.44) gives it (:mod:`radios.airtime`), the
-#: standard's backoff freezing and EIFS: ``802.11g-adhoc`` (ERP, the long slot of 20 us, as
+#: standard's backoff freezing, EIFS and basic access on an idle medium: ``802.11g-adhoc`` (ERP, the long slot of 20 us, as
 #: every ns-3 ad hoc network has), ``802.11g`` (ERP with the short slot), ``802.11p``
 #: (OFDM, 10 MHz). Sensing range and reception are :class:`Csma`'s defaults: change them
 #: with :func:`profile`.
 PROFILES: dict[str, Csma] = {
     "bianchi": Csma(),
-    "802.11g-adhoc": Csma(phy=ERP_LONG_SLOT, freeze="standard", eifs=True),
-    "802.11g": Csma(phy=ERP_SHORT_SLOT, freeze="standard", eifs=True),
-    "802.11p": Csma(phy=OFDM_10MHZ, freeze="standard", eifs=True),
+    "802.11g-adhoc": Csma(phy=ERP_LONG_SLOT, freeze="standard", eifs=True, idle_access=True),
+    "802.11g": Csma(phy=ERP_SHORT_SLOT, freeze="standard", eifs=True, idle_access=True),
+    "802.11p": Csma(phy=OFDM_10MHZ, freeze="standard", eifs=True, idle_access=True),
 }
 
 

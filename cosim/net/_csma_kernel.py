@@ -86,8 +86,8 @@ def csma_deliver(
     krows: np.ndarray, am: np.ndarray, cnt: np.ndarray, airtime_ns: np.ndarray, iv_s: np.ndarray, iv_e: np.ndarray,
     own: np.ndarray,
     # its MAC (radios.mac.CsmaMac: the seed, then kernel_args)
-    seed: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, cw: int, qcap: int, sense2: float,
-    fi: np.ndarray,
+    seed: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, idle_access: bool, cw: int, qcap: int,
+    sense2: float, fi: np.ndarray,
     ff: np.ndarray, meta: np.ndarray, sta: np.ndarray, mpos: np.ndarray, q_buf: np.ndarray, sensed: np.ndarray,
     hi: np.ndarray, hf: np.ndarray, h_ptr: np.ndarray,
     # its reception (radios.mac.Mac.receive)
@@ -126,8 +126,8 @@ def csma_deliver(
         tally[T_FRAME] += refused
         csma_offer(fi, ff, meta, o_snd, o_seq, o_t, o_x, o_y)
     snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y = csma_advance(
-        seed, horizon, airtime, slot, difs, eifs, std_freeze, cw, qcap, sense2, fi, ff, meta, sta, mpos, q_buf, sensed,
-        hi, hf, h_ptr)
+        seed, horizon, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2, fi, ff, meta, sta, mpos,
+        q_buf, sensed, hi, hf, h_ptr)
     k = snd.shape[0]
     if k == 0:
         return 0, z, z, none, -1

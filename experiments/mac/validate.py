@@ -158,6 +158,7 @@ def ablations(profile_name: str, capture_db: float) -> dict[str, Csma]:
         "no capture": profile(profile_name, sensing_range=math.inf, reception=Reception(interference_range=math.inf)),
         "Bianchi's freezing": profile(profile_name, **base, freeze="bianchi"),
         "no EIFS": profile(profile_name, **base, eifs=False),
+        "no idle access": profile(profile_name, **base, idle_access=False),
         "`802.11g` (short slot)": profile("802.11g", **base),
         "`bianchi` timings and freezing": profile("bianchi", **base),
     }

@@ -30,7 +30,7 @@ def test_phy_timings_are_ns3s() -> None:
 def test_the_bianchi_profile_is_todays_model_and_the_others_turn_the_options_on() -> None:
     assert PROFILES["bianchi"] == Csma()
     for name in ("802.11g-adhoc", "802.11g", "802.11p"):
-        assert PROFILES[name].freeze == "standard" and PROFILES[name].eifs
+        assert PROFILES[name].freeze == "standard" and PROFILES[name].eifs and PROFILES[name].idle_access
     assert profile("802.11g-adhoc", queue_len=3).queue_len == 3
     with pytest.raises(ValueError, match="unknown csma profile 'wifi'"):
         profile("wifi")
@@ -60,7 +60,7 @@ def test_a_frozen_counter_resumes_as_the_freezing_rule_says(freeze: str) -> None
     """Two stations offered at 0 with backoffs a < b - 1: A sends at DIFS + a slot; B, frozen
     with b - a slots left, sends at A's end + DIFS + (b - a) slot (standard) or one slot
     sooner (Bianchi's virtual slot)."""
-    p = profile("802.11g-adhoc", freeze=freeze, sensing_range=math.inf)
+    p = profile("802.11g-adhoc", freeze=freeze, sensing_range=math.inf, idle_access=False)
     seed, (a, b) = _seed_with(lambda b: b[0] + 2 <= b[1], p.window)
     tx = _two_stations(p, seed)
     slot, difs, air = p.phy.slot, p.phy.difs, p.airtime
@@ -73,7 +73,7 @@ def test_a_frozen_counter_resumes_as_the_freezing_rule_says(freeze: str) -> None
 def _hidden(eifs: bool, seed: int) -> Transmissions:
     """A at 0 m and B at 200 m hide from each other (sensing 150 m); C at 100 m senses both.
     C's frame is offered first, A's 10 us later, B's 100 us after A's."""
-    p = profile("802.11g-adhoc", eifs=eifs, sensing_range=150.0)
+    p = profile("802.11g-adhoc", eifs=eifs, sensing_range=150.0, idle_access=False)
     mac = make_mac(p, seed, 3)
     mac.offer([2, 0, 1], [0, 0, 0], [0.0, 10e-6, 110e-6], [100.0, 0.0, 200.0], [0.0, 0.0, 0.0])
     return mac.advance(0.02)
@@ -82,8 +82,8 @@ def _hidden(eifs: bool, seed: int) -> Transmissions:
 def test_eifs_after_a_frame_overlapped_by_a_later_one() -> None:
     """C locks onto A's frame, B's (hidden from A) begins during it: C has received A in
     error and waits EIFS, not DIFS, after the medium clears; A and B are unchanged."""
-    cw = PROFILES["802.11g-adhoc"].window
     p = PROFILES["802.11g-adhoc"]
+    cw = p.window
     slot, difs, air = p.phy.slot, p.phy.difs, p.airtime
 
     def ok(b: list[int]) -> bool:
@@ -105,11 +105,61 @@ def test_eifs_after_a_frame_overlapped_by_a_later_one() -> None:
 
 def test_eifs_off_by_default_and_frames_starting_together_leave_no_error() -> None:
     """Two frames beginning at the same instant at a third station: no EIFS (capture decides)."""
-    p = profile("802.11g-adhoc", sensing_range=math.inf)
+    p = profile("802.11g-adhoc", sensing_range=math.inf, idle_access=False)
     seed, _ = _seed_with(lambda b: b[0] == b[1] and b[2] >= b[0] + 2, p.window, senders=3)
     tx_on = make_mac(p, seed, 3)
-    tx_off = make_mac(profile("802.11g-adhoc", sensing_range=math.inf, eifs=False), seed, 3)
+    tx_off = make_mac(profile("802.11g-adhoc", sensing_range=math.inf, eifs=False, idle_access=False), seed, 3)
     for m in (tx_on, tx_off):
         m.offer([0, 1, 2], [0, 0, 0], [0.0, 0.0, 0.0], [0.0, 1.0, 2.0], [0.0, 0.0, 0.0])
     on, off = tx_on.advance(0.01), tx_off.advance(0.01)
     assert np.array_equal(on.start, off.start)
+
+
+def _starts(p: Csma, seed: int, offers: list[tuple[int, int, float]], n: int = 2) -> dict[tuple[int, int], float]:
+    """Start (s) of each frame (sender, seq) of ``offers`` (sender, seq, time in s, in time
+    order), station i at (i m, 0), each offered after the MAC has advanced to its time."""
+    mac = make_mac(p, seed, n)
+    parts = []
+    for snd, seq, t in offers:
+        parts.append(mac.advance(t))
+        mac.offer([snd], [seq], [t], [float(snd)], [0.0])
+    parts.append(mac.advance(1.0))
+    tx = Transmissions.concat(parts)
+    return {(int(tx.sender[k]), int(tx.seq[k])): float(tx.start[k]) for k in range(len(tx))}
+
+
+def test_idle_access_sends_without_backoff_on_an_idle_medium() -> None:
+    p_on = profile("802.11g-adhoc", sensing_range=math.inf)
+    p_off = profile("802.11g-adhoc", sensing_range=math.inf, idle_access=False)
+    difs, slot, air = p_on.phy.difs, p_on.phy.slot, p_on.airtime
+    seed, (b0,) = _seed_with(lambda b: b[0] >= 1, p_on.window, senders=1)
+    assert _starts(p_on, seed, [(0, 0, 0.0)])[(0, 0)] == pytest.approx(difs, abs=1e-9)
+    assert _starts(p_off, seed, [(0, 0, 0.0)])[(0, 0)] == pytest.approx(difs + b0 * slot, abs=1e-9)
+    # after its transmission a backoff counts down with no frame: a frame offered while it
+    # counts takes it over; one offered after it is over goes after DIFS, with no backoff
+    for seed in range(200):
+        post = int(MK.post_backoff(seed, 0, 0, p_on.window))
+        if post >= 2:
+            break
+    end = difs + air
+    during = _starts(p_on, seed, [(0, 0, 0.0), (0, 1, end + 1e-6)])
+    assert during[(0, 1)] == pytest.approx(end + difs + post * slot, abs=1e-9)
+    late = end + difs + post * slot + 1e-3
+    after = _starts(p_on, seed, [(0, 0, 0.0), (0, 1, late)])
+    assert after[(0, 1)] == pytest.approx(late + difs, abs=1e-9)
+
+
+def test_idle_access_on_a_busy_medium_draws_a_backoff() -> None:
+    """B's frame, offered while A transmits, waits for the end, DIFS and its own backoff
+    (both first send a frame at 0, so that each station's position is known)."""
+    p = profile("802.11g-adhoc", sensing_range=math.inf)
+    difs, slot, air = p.phy.difs, p.phy.slot, p.airtime
+    for seed in range(200):
+        b1 = int(MK.backoff(seed, 1, 1, p.window))
+        if b1 >= 1:
+            break
+    t = 1e-3
+    got = _starts(p, seed, [(0, 0, 0.0), (1, 0, 0.0), (0, 1, t), (1, 1, t + difs + 10e-6)])
+    assert got[(0, 0)] == got[(1, 0)] == pytest.approx(difs, abs=1e-9)  # both at once: they collide
+    assert got[(0, 1)] == pytest.approx(t + difs, abs=1e-9)
+    assert got[(1, 1)] == pytest.approx(t + difs + air + difs + b1 * slot, abs=1e-9)
