@@ -7,11 +7,14 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from radios import _mac_kernel as MK
 from radios.airtime import DOT11G, ERP_LONG_SLOT, ERP_SHORT_SLOT, OFDM_10MHZ
 from radios.mac import Csma, Transmissions, make_mac
 from radios.mac_params import PROFILES, profile
+from tests.radios import test_mac_csma as C
 
 
 def test_phy_timings_are_ns3s() -> None:
@@ -163,3 +166,19 @@ def test_idle_access_on_a_busy_medium_draws_a_backoff() -> None:
     assert got[(0, 0)] == got[(1, 0)] == pytest.approx(difs, abs=1e-9)  # both at once: they collide
     assert got[(0, 1)] == pytest.approx(t + difs, abs=1e-9)
     assert got[(1, 1)] == pytest.approx(t + difs + air + difs + b1 * slot, abs=1e-9)
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**31), n=st.integers(2, 7),
+       cuts=st.lists(st.floats(0.0, 0.25, allow_nan=False), max_size=12),
+       early=st.booleans())
+def test_chunk_invariance_with_every_option(seed: int, n: int, cuts: list[float], early: bool) -> None:
+    """The contract holds with the standard's freezing, EIFS and idle access on (some
+    stations hidden from others: EIFS changes the starts in 5 of the first 20 seeds of six
+    stations): the same transmissions however the horizon is chunked and the frames offered."""
+    p = profile("802.11g-adhoc", sensing_range=200.0, queue_len=3)
+    snd, seq, t, pos = C._team(seed, n, 300)
+    ref = C._run(make_mac(p, seed, n), snd, seq, t, pos, [], True)
+    got = C._run(make_mac(p, seed, n), snd, seq, t, pos, sorted(set(np.round(cuts, 4))), early)
+    C._same(ref, got)
+    assert len(ref) == len(snd)
