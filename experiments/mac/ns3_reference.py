@@ -10,7 +10,9 @@ added, 124-byte MPDU, 198 us on the air with the 6 us signal extension) every 25
 more than the channel carries: the queues stay full), from a start drawn uniformly in
 [0, 250 us). Counted over the steady window [warmup, warmup + seconds): transmissions
 (``PhyTxBegin``), receptions (``MacRx`` at every other station), and the busy time (the
-union of the transmissions' intervals).
+union of the transmissions' intervals). Also the paper's ten agents (SPEC 1, frozen) at
+``--paper-hz`` beacon rates, with their PDR over the pairs within ns-3's preamble
+detection range (``DETECT_RANGE_M``, 51.4 m: no frame is received farther).
 
 Figures per n (those of issue 28's table): successful frames/s = receptions / (n - 1) /
 seconds; fraction of (transmission, receiver) pairs lost = 1 - receptions / ((n - 1)
@@ -20,7 +22,8 @@ Runs with the PyPI ``ns3`` wheel (3.44, cppyy bindings), in a venv of its own::
 
     python3 -m venv /work/venvs/ns3ref && /work/venvs/ns3ref/bin/pip install ns3
     /work/venvs/ns3ref/bin/python experiments/mac/ns3_reference.py [--n 2 5 10 20]
-        [--seconds 10] [--warmup 1] [--seed 1] [--out experiments/mac/ns3_reference.json]
+        [--paper-hz 100 250 500 1000] [--seconds 10] [--warmup 1] [--seed 1]
+        [--out experiments/mac/ns3_reference.json]
 
 It imports nothing of the project (the project's venv has no ns-3): ``validate.py`` reads
 the JSON it writes (atomically) or runs it with ``--ns3-python``.
@@ -55,10 +58,11 @@ using namespace ns3;
 double g_t0 = 0.0, g_t1 = 0.0;  // the counting window, s
 uint64_t g_rx = 0;
 std::vector<double> g_tx;  // start of every transmission in the window, s
+std::vector<uint64_t> g_tx_by;  // transmissions in the window per station
 
-void OnTx(Ptr<const Packet>, double) {
+void OnTx(uint32_t node, Ptr<const Packet>, double) {
     double t = Simulator::Now().GetSeconds();
-    if (t >= g_t0 && t < g_t1) g_tx.push_back(t);
+    if (t >= g_t0 && t < g_t1) { g_tx.push_back(t); g_tx_by[node]++; }
 }
 
 void OnRx(Ptr<const Packet>) {
@@ -75,9 +79,10 @@ void StartBeacons(Ptr<NetDevice> dev, uint32_t size, double period_s, double off
     Simulator::Schedule(Seconds(offset_s), &Beacon, dev, size, Seconds(period_s));
 }
 
-void Hook(Ptr<NetDevice> dev) {
+void Hook(Ptr<NetDevice> dev, uint32_t node) {
     Ptr<WifiNetDevice> w = DynamicCast<WifiNetDevice>(dev);
-    w->GetPhy()->TraceConnectWithoutContext("PhyTxBegin", MakeCallback(&OnTx));
+    if (g_tx_by.size() <= node) g_tx_by.resize(node + 1, 0);
+    w->GetPhy()->TraceConnectWithoutContext("PhyTxBegin", MakeBoundCallback(&OnTx, node));
     w->GetMac()->TraceConnectWithoutContext("MacRx", MakeCallback(&OnRx));
 }
 
@@ -104,18 +109,37 @@ double Busy(double airtime) {
     return busy;
 }
 
-void Reset(double t0, double t1) { g_t0 = t0; g_t1 = t1; g_rx = 0; g_tx.clear(); }
+void Reset(double t0, double t1) {
+    g_t0 = t0; g_t1 = t1; g_rx = 0; g_tx.clear(); std::fill(g_tx_by.begin(), g_tx_by.end(), 0);
+}
 uint64_t Tx() { return g_tx.size(); }
+uint64_t TxBy(uint32_t node) { return g_tx_by[node]; }
 uint64_t Rx() { return g_rx; }
 }
 """
 
 
-def run(ns, n: int, seconds: float, warmup: float, seed: int) -> dict[str, float]:
-    """One saturated circle of ``n`` stations (``ns``: the bindings' namespace); the
-    figures of the window of ``seconds`` s after ``warmup`` s."""
+#: the paper's initial positions (SPEC 1), m
+PAPER = [(0, 0), (25, 25), (50, 0), (25, -25), (25, 0), (150, 0), (225, 0), (188, 63), (188, -63), (188, 0)]
+#: where ns-3's defaults stop a preamble being detected: 16.02 dBm - 46.68 dB - 30 log10(d)
+#: = -82 dBm (ThresholdPreambleDetectionModel's MinimumRssi), m
+DETECT_RANGE_M = 10.0 ** ((16.0206 - 46.6777 + 82.0) / 30.0)
+
+
+def circle(n: int) -> list[tuple[float, float]]:
+    """``n`` positions on the circle of RADIUS_M, m."""
+    return [(RADIUS_M * math.cos(2.0 * math.pi * i / n), RADIUS_M * math.sin(2.0 * math.pi * i / n))
+            for i in range(n)]
+
+
+def run(ns, n: int, seconds: float, warmup: float, seed: int, positions: list[tuple[float, float]] | None = None,
+        period: float = PERIOD_S) -> dict[str, object]:
+    """``n`` stations (``ns``: the bindings' namespace) at ``positions`` (default: the
+    circle), each sending every ``period`` s from a uniform offset; the figures of the
+    window of ``seconds`` s after ``warmup`` s, the positions and offsets used."""
     import random
 
+    pos = positions if positions is not None else circle(n)
     cr = ns.cppyy.gbl.cosimref
     ns.RngSeedManager.SetSeed(1)
     ns.RngSeedManager.SetRun(seed)
@@ -135,17 +159,17 @@ def run(ns, n: int, seconds: float, warmup: float, seed: int) -> dict[str, float
     wifi.AssignStreams(devices, 0)
     mobility = ns.MobilityHelper()
     alloc = ns.ListPositionAllocator()
-    for i in range(n):
-        a = 2.0 * math.pi * i / n
-        alloc.Add(ns.Vector(RADIUS_M * math.cos(a), RADIUS_M * math.sin(a), 0.0))
+    for x, y in pos:
+        alloc.Add(ns.Vector(float(x), float(y), 0.0))
     mobility.SetPositionAllocator(alloc)
     mobility.SetMobilityModel("ns3::ConstantPositionMobilityModel")
     mobility.Install(nodes)
     rng = random.Random(seed)
+    offsets = [rng.uniform(0.0, period) for _ in range(n)]
     for i in range(n):
         dev = devices.Get(i)
-        cr.Hook(dev)
-        cr.StartBeacons(dev, PAYLOAD, PERIOD_S, rng.uniform(0.0, PERIOD_S))
+        cr.Hook(dev, i)
+        cr.StartBeacons(dev, PAYLOAD, period, offsets[i])
     airtime = float(cr.Airtime(devices.Get(0), PAYLOAD + 36))
     cr.Reset(warmup, warmup + seconds)
     ns.Simulator.Stop(ns.Seconds(warmup + seconds))
@@ -153,10 +177,16 @@ def run(ns, n: int, seconds: float, warmup: float, seed: int) -> dict[str, float
     ns.Simulator.Run()
     wall = time.perf_counter() - wall
     tx, rx = int(cr.Tx()), int(cr.Rx())
+    tx_by = [int(cr.TxBy(i)) for i in range(n)]
     busy = float(cr.Busy(airtime))
     ns.Simulator.Destroy()
+    # pairs that can be received: every other station within DETECT_RANGE_M of the sender
+    near = [sum(1 for j in range(n) if j != i and math.dist(pos[i], pos[j]) <= DETECT_RANGE_M) for i in range(n)]
+    pairs = sum(t * k for t, k in zip(tx_by, near, strict=True))
     return {"n": n, "transmissions": tx, "receptions": rx, "frames_per_s": rx / (n - 1) / seconds,
             "pairs_lost": 1.0 - rx / ((n - 1) * tx) if tx else math.nan, "busy": busy / seconds,
+            "pdr_in_range": rx / pairs if pairs else math.nan, "period_s": period,
+            "positions": [list(map(float, p)) for p in pos], "offsets_s": offsets,
             "airtime_s": airtime, "wall_s": wall}
 
 
@@ -173,6 +203,8 @@ def write_json(path: Path, doc: object) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", type=int, nargs="+", default=[2, 5, 10, 20])
+    ap.add_argument("--paper-hz", type=float, nargs="*", default=[100.0, 250.0, 500.0, 1000.0],
+                    help="also the paper's ten agents (SPEC 1, frozen) at these beacon rates, Hz")
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--warmup", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=1)
@@ -180,6 +212,9 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     if any(k < 2 for k in a.n):
         print(f"--n: every n must be >= 2, got {a.n}", file=sys.stderr)
+        return 2
+    if any(not h > 0 for h in a.paper_hz):
+        print(f"--paper-hz: every rate must be > 0 Hz, got {a.paper_hz}", file=sys.stderr)
         return 2
     if not a.seconds > 0 or not a.warmup >= 0:
         print(f"--seconds must be > 0 and --warmup >= 0, got {a.seconds}, {a.warmup}", file=sys.stderr)
@@ -197,9 +232,17 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(r)
         print(f"n = {n:2d}: {r['frames_per_s']:7.1f} frames/s, pairs lost {r['pairs_lost']:.3f}, busy "
               f"{r['busy']:.3f}, {r['transmissions']} transmissions ({r['wall_s']:.1f} s)", flush=True)
+    paper = []
+    for hz in a.paper_hz:
+        r = run(ns, len(PAPER), a.seconds, a.warmup, a.seed, positions=PAPER, period=1.0 / hz)
+        r["hz"] = hz
+        paper.append(r)
+        print(f"paper {hz:6.0f} Hz: {r['frames_per_s']:7.1f} frames/s, PDR within {DETECT_RANGE_M:.1f} m "
+              f"{r['pdr_in_range']:.3f}, busy {r['busy']:.3f} ({r['wall_s']:.1f} s)", flush=True)
     doc = {"ns3": str(ns.Version.LongVersion()) if hasattr(ns, "Version") else "3.44 (PyPI ns3)",
            "seconds": a.seconds, "warmup": a.warmup, "seed": a.seed, "period_s": PERIOD_S,
-           "radius_m": RADIUS_M, "payload_bytes": PAYLOAD, "rows": rows}
+           "radius_m": RADIUS_M, "payload_bytes": PAYLOAD, "detect_range_m": DETECT_RANGE_M, "rows": rows,
+           "paper": paper}
     write_json(a.out, doc)
     return 0
 

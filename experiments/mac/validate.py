@@ -14,6 +14,10 @@ fraction.
   ns-3's timings), every station sensing every other, and ns-3's reception as the emulation
   has it: the SIR of every overlapping frame summed, no fading, capture at ``--capture-db``
   (4 dB, ns-3's preamble detection threshold), path-loss exponent 3 (ns-3's log-distance).
+* **the paper's ten agents** (SPEC 1, frozen), when ns-3's JSON has them: beacons at 100
+  to 1000 Hz from ns-3's own send offsets, the emulation sensing as far as ns-3 detects a
+  preamble (51.5 m with its defaults) and receiving nothing beyond; PDR over the pairs
+  within that range.
 * **Bianchi**: the closed form (:func:`radios.mac.bianchi`) against the ``bianchi`` profile
   (the fixed-window model, no capture), as ``bianchi.py`` has it.
 
@@ -112,6 +116,43 @@ def emulate(params: Csma, n: int, seconds: float, warmup: float, seed: int) -> F
     return Figures(n, delivered / (n - 1) / seconds, delivered / ((n - 1) * count), busy / seconds, count)
 
 
+def emulate_paper(params: Csma, row: dict, seconds: float, warmup: float, seed: int, reach: float) -> Figures:
+    """The stations of ns-3's ``row`` (its positions, send offsets and period) on the
+    emulated MAC ``params``; a pair farther than ``reach`` (m) is not received (ns-3's
+    preamble detection range). PDR: delivered pairs / pairs within ``reach``."""
+    pos = np.asarray(row["positions"], dtype=np.float64)
+    off = np.asarray(row["offsets_s"], dtype=np.float64)
+    period = float(row["period_s"])
+    n = pos.shape[0]
+    d = np.hypot(pos[:, None, 0] - pos[None, :, 0], pos[:, None, 1] - pos[None, :, 1])
+    near = (d <= reach).sum(axis=1) - 1
+    mac = make_mac(params, seed, n, ChannelParams(nu_p=3.0))
+    t_end = warmup + seconds
+    parts: list[Transmissions] = []
+    delivered = 0
+    t0 = 0.0
+    while t0 < t_end - 1e-12:
+        t1 = min(t_end, t0 + CHUNK_S)
+        k0 = np.ceil((t0 - off) / period - 1e-9).clip(0).astype(np.int64)
+        k1 = np.ceil((t1 - off) / period - 1e-9).clip(0).astype(np.int64)
+        snd = np.repeat(np.arange(n), k1 - k0)
+        seq = np.concatenate([np.arange(a, b) for a, b in zip(k0, k1, strict=True)]).astype(np.int64)
+        t = off[snd] + seq * period
+        mac.offer(snd, seq, t, pos[snd, 0], pos[snd, 1])
+        tx = mac.advance(t1)
+        f, r, out = mac.receive_all(tx, pos)
+        ok = out.delivered & (d[tx.sender[f], r] <= reach) & (tx.end[f] >= warmup) & (tx.end[f] < t_end)
+        delivered += int(np.count_nonzero(ok))
+        parts.append(tx)
+        t0 = t1
+    tx = Transmissions.concat(parts)
+    sent = ~tx.dropped & (tx.start >= warmup) & (tx.start < t_end)
+    pairs = int(near[tx.sender[sent]].sum())
+    on_air = ~tx.dropped
+    busy = busy_time(tx.start[on_air], tx.end[on_air], warmup, t_end)
+    return Figures(n, delivered / (n - 1) / seconds, delivered / pairs, busy / seconds, int(np.count_nonzero(sent)))
+
+
 def closed_form(params: Csma, n: int) -> Figures:
     """Bianchi's figures of ``n`` stations (broadcast, no capture): frames/s = S / E[P],
     PDR = 1 - p, busy = P_tr airtime / E[virtual slot]."""
@@ -122,6 +163,12 @@ def closed_form(params: Csma, n: int) -> Figures:
     return Figures(n, s / e_p, 1.0 - p, p_tr * params.airtime / slot, 0)
 
 
+def ns3_paper(path: Path) -> tuple[float, list[dict]]:
+    """ns-3's detection range (m) and its paper-layout rows (``ns3_reference.py --paper-hz``)."""
+    doc = json.loads(path.read_text())
+    return float(doc.get("detect_range_m", math.nan)), list(doc.get("paper", []))
+
+
 def ns3_figures(path: Path) -> dict[int, Figures]:
     """The rows of ``ns3_reference.py``'s JSON, by n."""
     doc = json.loads(path.read_text())
@@ -130,14 +177,15 @@ def ns3_figures(path: Path) -> dict[int, Figures]:
 
 
 def rel(a: float, b: float) -> float:
-    """Relative difference of ``a`` from the reference ``b``."""
-    return a / b - 1.0
+    """Relative difference of ``a`` from the reference ``b`` (NaN if ``b`` is 0)."""
+    return a / b - 1.0 if b else math.nan
 
 
-def table(title: str, ref_name: str, ref: dict[int, Figures], emu_name: str, emu: dict[int, Figures]) -> list[str]:
-    """A Markdown table of ``emu`` against ``ref``, with each relative difference."""
+def table(title: str, ref_name: str, ref: dict[int, Figures], emu_name: str, emu: dict[int, Figures],
+          key: str = "n") -> list[str]:
+    """A Markdown table of ``emu`` against ``ref`` (rows by ``key``), with each relative difference."""
     lines = [f"**{title}**", "",
-             f"| n | frames/s {ref_name} | {emu_name} | rel | PDR {ref_name} | {emu_name} | rel | "
+             f"| {key} | frames/s {ref_name} | {emu_name} | rel | PDR {ref_name} | {emu_name} | rel | "
              f"pairs lost {ref_name} | {emu_name} | rel | busy {ref_name} | {emu_name} | rel |",
              "|---|" + "---|" * 12]
     for n in sorted(emu):
@@ -149,13 +197,13 @@ def table(title: str, ref_name: str, ref: dict[int, Figures], emu_name: str, emu
     return lines
 
 
-def ablations(profile_name: str, capture_db: float) -> dict[str, Csma]:
-    """The matched profile with one behaviour at a time set back (``--ablate``)."""
+def ablations(profile_name: str, capture_db: float, sensing: float = math.inf) -> dict[str, Csma]:
+    """The matched profile (sensing ``sensing`` m) with one behaviour at a time set back (``--ablate``)."""
     cap = Reception(interference_range=math.inf, capture_db=capture_db, fading=False)
-    base = {"sensing_range": math.inf, "reception": cap}
+    base = {"sensing_range": sensing, "reception": cap}
     return {
         f"`{profile_name}`": profile(profile_name, **base),
-        "no capture": profile(profile_name, sensing_range=math.inf, reception=Reception(interference_range=math.inf)),
+        "no capture": profile(profile_name, sensing_range=sensing, reception=Reception(interference_range=math.inf)),
         "Bianchi's freezing": profile(profile_name, **base, freeze="bianchi"),
         "no EIFS": profile(profile_name, **base, eifs=False),
         "no idle access": profile(profile_name, **base, idle_access=False),
@@ -164,11 +212,12 @@ def ablations(profile_name: str, capture_db: float) -> dict[str, Csma]:
     }
 
 
-def ablation_table(ns3: dict[int, Figures], rows: dict[str, dict[int, Figures]]) -> list[str]:
-    """Frames/s and PDR of each variant, relative to ns-3."""
+def ablation_table(ns3: dict[int, Figures], rows: dict[str, dict[int, Figures]], where: str = "the circle",
+                   key: str = "n = ") -> list[str]:
+    """Frames/s and PDR of each variant, relative to ns-3 (columns ``key`` and each row's key)."""
     ns = sorted(next(iter(rows.values())))
-    lines = ["**One behaviour at a time: frames/s and PDR relative to ns-3**", "",
-             "| variant | " + " | ".join(f"n = {n}" for n in ns) + " |", "|---|" + "---|" * len(ns)]
+    lines = [f"**One behaviour at a time, {where}: frames/s and PDR relative to ns-3**", "",
+             "| variant | " + " | ".join(f"{key}{n}" for n in ns) + " |", "|---|" + "---|" * len(ns)]
     for name, figs in rows.items():
         cells = [f"{rel(figs[n].frames_per_s, ns3[n].frames_per_s):+.1%} / {rel(figs[n].pdr, ns3[n].pdr):+.1%}"
                  for n in ns]
@@ -239,12 +288,28 @@ def main(argv: list[str] | None = None) -> int:
                     "interference summed)", "ns-3", ns3, "emulated", emu), "",
              *table("Bianchi's closed form against the emulated `bianchi` profile (no capture)",
                     "Bianchi", bia, "emulated", bia_sim), ""]
+    reach, paper = ns3_paper(a.ns3_json)
+    pairs = [(emu[k], ns3[k]) for k in a.n]
+    by_hz = {int(r["hz"]): r for r in paper}
+    ref = {h: Figures(len(r["positions"]), float(r["frames_per_s"]), float(r["pdr_in_range"]),
+                      float(r["busy"]), int(r["transmissions"])) for h, r in by_hz.items()}
+    if paper:
+        sensed = profile(a.profile, sensing_range=reach, reception=reception)
+        got = {h: emulate_paper(sensed, r, a.seconds, a.warmup, a.seed, reach) for h, r in by_hz.items()}
+        pairs += [(got[h], ref[h]) for h in got]
+        lines += [*table(f"The paper's ten agents (frozen), beacons from ns-3's send offsets: ns-3 against the "
+                         f"emulated `{a.profile}` sensing {reach:.1f} m, nothing received beyond it (PDR over "
+                         "the pairs within it)", "ns-3", ref, "emulated", got, key="Hz"), ""]
     if a.ablate:
         rows = {name: {k: emulate(p, k, a.seconds, a.warmup, a.seed) for k in a.n}
                 for name, p in ablations(a.profile, a.capture_db).items()}
         lines += [*ablation_table(ns3, rows), ""]
-    worst = max(max(abs(rel(emu[k].frames_per_s, ns3[k].frames_per_s)), abs(rel(emu[k].pdr, ns3[k].pdr)),
-                    abs(rel(emu[k].busy, ns3[k].busy))) for k in a.n)
+        if paper:
+            rows = {name: {h: emulate_paper(p, r, a.seconds, a.warmup, a.seed, reach) for h, r in by_hz.items()}
+                    for name, p in ablations(a.profile, a.capture_db, reach).items()}
+            lines += [*ablation_table(ref, rows, "the paper's agents", "Hz: "), ""]
+    worst = max(max(abs(rel(e.frames_per_s, r.frames_per_s)), abs(rel(e.pdr, r.pdr)), abs(rel(e.busy, r.busy)))
+                for e, r in pairs)
     lines.append(f"Largest relative difference from ns-3 (frames/s, PDR, busy): {worst:.1%}.")
     text = "\n".join(lines) + "\n"
     print(text, end="")

@@ -41,3 +41,15 @@ def test_busy_time_is_the_union_of_the_intervals() -> None:
     e = np.array([2.0, 1.2, 3.0, 6.0])
     assert V.busy_time(s, e, 0.0, 10.0) == pytest.approx(4.0)
     assert V.busy_time(s, e, 1.0, 5.5) == pytest.approx(2.5)
+
+
+def test_the_ns3_profile_within_5_percent_of_ns3_on_the_paper_layout_at_1khz() -> None:
+    """The paper's ten agents at 1 kHz (ns-3's send offsets, sensing and reception cut at
+    ns-3's 51.5 m preamble detection range): frames/s, PDR and busy within 5 % over 3 s
+    (measured over 10 s: within 0.4 %); without idle access frames/s is 8.8 % low."""
+    reach, paper = V.ns3_paper(V.HERE / "ns3_reference.json")
+    row = next(r for r in paper if r["hz"] == 1000.0)
+    rec = Reception(interference_range=math.inf, capture_db=4.0, fading=False)
+    e = V.emulate_paper(profile("802.11g-adhoc", sensing_range=reach, reception=rec), row, 3.0, 0.5, 1, reach)
+    for got, ref in ((e.frames_per_s, row["frames_per_s"]), (e.pdr, row["pdr_in_range"]), (e.busy, row["busy"])):
+        assert abs(got / ref - 1.0) < 0.05, (got, ref)
