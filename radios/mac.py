@@ -34,6 +34,7 @@ from radios.mac_params import (
     DELIVERED,
     HALF_DUPLEX,
     MAC_CAUSES,
+    PROFILES,
     QUEUE_DROPPED,
     Csma,
     FloatArray,
@@ -46,12 +47,13 @@ from radios.mac_params import (
     Transmissions,
     _ns,
     bianchi,
+    profile,
 )
 from radios.shadowing import ShadowField
 
-__all__ = ["COLLIDED", "DELIVERED", "HALF_DUPLEX", "MAC_CAUSES", "QUEUE_DROPPED", "Csma", "CsmaMac", "Ideal",
-           "IdealMac", "Mac", "MacParams", "Outcome", "Reception", "Tdma", "TdmaMac", "Transmissions", "bianchi",
-           "make_mac"]
+__all__ = ["COLLIDED", "DELIVERED", "HALF_DUPLEX", "MAC_CAUSES", "PROFILES", "QUEUE_DROPPED", "Csma", "CsmaMac",
+           "Ideal", "IdealMac", "Mac", "MacParams", "Outcome", "Reception", "Tdma", "TdmaMac", "Transmissions",
+           "bianchi", "make_mac", "profile"]
 
 
 
