@@ -19,6 +19,8 @@ IDLE = 0  #: no frame
 COUNTING = 1  #: backoff counting down, transmission scheduled at t_tx
 FROZEN = 2  #: has a frame, medium sensed busy
 SENDING = 3  #: transmitting its head frame
+POSTING = 4  #: no frame, the backoff drawn after its transmission counting down (idle access)
+POST_FROZEN = 5  #: that backoff frozen, medium sensed busy
 
 # outcome codes of a (frame, receiver) pair (radios.mac.MAC_CAUSES)
 DELIVERED = 0
@@ -35,6 +37,14 @@ S_BACKOFF = 13  # radios.rng.Stream.BACKOFF
 def backoff(seed: int, sender: int, seq: int, cw: int) -> int:
     """Backoff slots of a frame, uniform over 0..cw, keyed (seed, sender, 0, seq, BACKOFF)."""
     return int(K.to_unit(K.key_hash(seed, sender, 0, seq, S_BACKOFF)) * (cw + 1))
+
+
+@K.jit
+def post_backoff(seed: int, sender: int, seq: int, cw: int) -> int:
+    """Backoff slots drawn after ``sender``'s transmission of frame ``seq`` left its queue
+    empty, uniform over 0..cw, keyed (seed, sender, 1, seq, BACKOFF) (a frame's own backoff
+    has 0 in the receiver's place)."""
+    return int(K.to_unit(K.key_hash(seed, sender, 1, seq, S_BACKOFF)) * (cw + 1))
 
 
 @K.jit
@@ -56,8 +66,8 @@ def _contend(seed: int, i: int, seq: Any, t: Any, cw: int, slot: int, difs: int,
 @K.jit
 def csma_run(
     # parameters
-    seed: int, horizon: int, airtime: int, slot: int, difs: int, cw: int, qcap: int,
-    sense2: float,
+    seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, idle_access: bool,
+    cw: int, qcap: int, sense2: float,
     # frames: the store (pending offers from f_next on, in time order)
     f_sender: np.ndarray, f_seq: np.ndarray, f_t: np.ndarray, f_x: np.ndarray, f_y: np.ndarray,
     f_next: np.ndarray,  # int64[1]: the next offer to process
@@ -65,6 +75,8 @@ def csma_run(
     st: np.ndarray, cnt: np.ndarray, t_resume: np.ndarray, t_tx: np.ndarray, gain: np.ndarray,
     nbusy: np.ndarray, q_buf: np.ndarray, q_head: np.ndarray, q_len: np.ndarray,
     tx_start: np.ndarray, pos_x: np.ndarray, pos_y: np.ndarray, pos_known: np.ndarray,
+    lock_t: np.ndarray,  # start of the frame a station locked onto (ns; -1: none), with eifs
+    failed: np.ndarray,  # that frame was overlapped by a later one: received in error
     sensed: np.ndarray,  # bool[n, n]: station j counted station i's ongoing transmission
     # recent transmissions (ring, in start order): sender, seq, x, y, start
     h_sender: np.ndarray, h_seq: np.ndarray, h_x: np.ndarray, h_y: np.ndarray, h_start: np.ndarray,
@@ -79,7 +91,8 @@ def csma_run(
     Returns False when the output buffers are full (call again after growing them),
     True when every event before the horizon is processed. Event order at one
     instant: transmission ends, then offers (in store order), then transmission
-    starts (by station). See :class:`radios.mac.Csma` for the model.
+    starts (by station). ``eifs`` (ns; 0: none), ``std_freeze`` and ``idle_access`` are
+    the options of :class:`radios.mac.Csma`, which has the model.
     """
     n = st.shape[0]
     n_frames = f_sender.shape[0]
@@ -135,18 +148,34 @@ def csma_run(
                 if sensed[i, j]:
                     sensed[i, j] = False
                     nbusy[j] -= 1
-                    if nbusy[j] == 0 and st[j] == FROZEN:
+                    wait = difs
+                    if nbusy[j] == 0 and eifs > 0:
+                        if failed[j]:
+                            wait = eifs
+                        lock_t[j] = -1
+                        failed[j] = False
+                    if nbusy[j] == 0 and (st[j] == FROZEN or st[j] == POST_FROZEN):
                         # Bianchi's slot: a counter frozen while counting gains one
                         # slot for the busy period (see radios.mac.Csma)
-                        t_resume[j] = t + difs - (slot if gain[j] else 0)
+                        t_resume[j] = t + wait - (slot if gain[j] else 0)
                         t_tx[j] = t_resume[j] + cnt[j] * slot
                         gain[j] = False
-                        st[j] = COUNTING
+                        st[j] = COUNTING if st[j] == FROZEN else POSTING
             q_head[i] = (q_head[i] + 1) % qcap
             q_len[i] -= 1
             if q_len[i] > 0:
                 _contend(seed, i, f_seq[q_buf[i, q_head[i]]], t, cw, slot, difs, st, cnt,
                          t_resume, t_tx, gain, nbusy)
+            elif idle_access:
+                # the backoff after a transmission is drawn whether or not a frame waits
+                cnt[i] = post_backoff(seed, i, f_seq[f], cw)
+                gain[i] = False
+                if nbusy[i] > 0:
+                    st[i] = POST_FROZEN
+                else:
+                    st[i] = POSTING
+                    t_resume[i] = t + difs
+                    t_tx[i] = t_resume[i] + cnt[i] * slot
             else:
                 st[i] = IDLE
         elif t_off <= t_st:
@@ -166,13 +195,27 @@ def csma_run(
                 continue
             q_buf[i, (q_head[i] + q_len[i]) % qcap] = f
             q_len[i] += 1
-            if st[i] == IDLE:
+            if idle_access and st[i] == POSTING and t_tx[i] > t:
+                st[i] = COUNTING  # the frame takes over the backoff still counting
+            elif idle_access and st[i] == POST_FROZEN:
+                st[i] = FROZEN
+            elif idle_access and (st[i] == IDLE or st[i] == POSTING) and nbusy[i] == 0:
+                # backoff zero, medium idle: it transmits after DIFS of idle medium
+                st[i] = COUNTING
+                cnt[i] = 0
+                gain[i] = False
+                t_resume[i] = t + difs
+                t_tx[i] = t_resume[i]
+            elif st[i] == IDLE or (idle_access and st[i] == POSTING):
                 _contend(seed, i, f_seq[f], t, cw, slot, difs, st, cnt, t_resume, t_tx, gain, nbusy)
         else:
             i = i_st
             f = q_buf[i, q_head[i]]
             st[i] = SENDING
             tx_start[i] = t
+            if eifs > 0:
+                lock_t[i] = -1
+                failed[i] = False
             # forget transmissions that can overlap no frame still to be emitted
             while h_ptr[1] > 0 and h_start[h_ptr[0]] <= t - 2 * airtime:
                 h_ptr[0] = (h_ptr[0] + 1) % h_cap
@@ -192,16 +235,32 @@ def csma_run(
                 if dx * dx + dy * dy > sense2:
                     continue
                 sensed[i, j] = True
+                if eifs > 0 and st[j] != SENDING:
+                    # the first frame on an idle medium is locked onto; a later start
+                    # during it destroys it (received in error: EIFS when the medium clears)
+                    if nbusy[j] == 0:
+                        lock_t[j] = t
+                        failed[j] = False
+                    elif lock_t[j] >= 0 and t > lock_t[j]:
+                        failed[j] = True
                 nbusy[j] += 1
                 # a station whose backoff ends within a slot of this start cannot
                 # sense it yet: it transmits too; the others freeze their counter
-                if st[j] == COUNTING and t_tx[j] >= t + slot:
+                if st[j] == POSTING:
+                    if t_tx[j] < t + slot:
+                        st[j] = IDLE  # its backoff is (all but) over: zero
+                    else:
+                        if t > t_resume[j]:
+                            cnt[j] -= (t - t_resume[j]) // slot
+                        st[j] = POST_FROZEN
+                        gain[j] = not std_freeze and t >= t_resume[j] and cnt[j] >= 1
+                elif st[j] == COUNTING and t_tx[j] >= t + slot:
                     if t > t_resume[j]:
                         cnt[j] -= (t - t_resume[j]) // slot
                     st[j] = FROZEN
                     # counting (past its DIFS) with slots left: the busy period will
                     # count as one of them
-                    gain[j] = t >= t_resume[j] and cnt[j] >= 1
+                    gain[j] = not std_freeze and t >= t_resume[j] and cnt[j] >= 1
 
 
 @K.jit
