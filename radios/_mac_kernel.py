@@ -31,6 +31,16 @@ QUEUE_DROPPED = 3
 BIG = np.int64(2**62)
 
 S_BACKOFF = 13  # radios.rng.Stream.BACKOFF
+S_SEND_JITTER = 23  # radios.rng.Stream.SEND_JITTER
+
+
+@K.jit
+def send_jitter_ns(seed: int, sender: int, seq: int, jitter_ns: int) -> int:
+    """How long after its beacon's tick a frame is offered to the MAC, ns: uniform over
+    ``0 .. jitter_ns - 1``, keyed (seed, sender, 0, seq, SEND_JITTER); 0 with ``jitter_ns`` 0."""
+    if jitter_ns <= 0:
+        return 0
+    return int(K.to_unit(K.key_hash(seed, sender, 0, seq, S_SEND_JITTER)) * jitter_ns)
 
 
 @K.jit

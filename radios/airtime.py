@@ -162,11 +162,12 @@ OFDM_10MHZ = Phy(
     mac_overhead=36, max_frame=4095, slot=13e-6, sifs=32e-6, cw_min=15, ack_time=88e-6,
 )
 
-PHYS: dict[str, Phy] = {p.name: p for p in (DOT11G, DOT154)}
+PHYS: dict[str, Phy] = {p.name: p for p in (DOT11G, DOT154, ERP_LONG_SLOT, ERP_SHORT_SLOT, OFDM_10MHZ)}
 
 
 def phy(name: str) -> Phy:
-    """A PHY preset by name (``802.11g``, ``802.15.4``)."""
+    """A PHY preset by name (``802.11g``, ``802.15.4``, and ns-3's ``802.11g-long-slot``,
+    ``802.11g-short-slot``, ``802.11p``)."""
     try:
         return PHYS[name]
     except KeyError:

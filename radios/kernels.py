@@ -46,6 +46,7 @@ from radios._jit import (
 )
 from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair, quantise_db, snr_link
 from radios._mac_kernel import receive as mac_receive
+from radios._mac_kernel import send_jitter_ns
 
 __all__ = [
     "CAUSE_NAMES",
@@ -80,6 +81,7 @@ __all__ = [
     "pending",
     "quantise_db",
     "report_bin_db",
+    "send_jitter_ns",
     "share_cache",
     "snr_link",
     "truncated_mean",

@@ -55,6 +55,7 @@ class Stream(IntEnum):
     FADING_PHASE_I = 20  #: Clarke fading: phase of an in-phase term (lower id, higher id, term)
     FADING_PHASE_Q = 21  #: Clarke fading: phase of a quadrature term
     BEACON_PHASE = 22  #: the tick an agent's beacons start at (sender = the agent, receiver and seq 0)
+    SEND_JITTER = 23  #: a frame's offer after its beacon's tick (sender, receiver 0, seq)
 
 
 def _mix(z: npt.NDArray[np.uint64]) -> npt.NDArray[np.uint64]:

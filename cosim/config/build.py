@@ -32,8 +32,9 @@ from radios import (
     Tdma,
     rng,
 )
-from radios.airtime import phy
+from radios.airtime import PHYS, phy
 from radios.estimators import EstimatorParams
+from radios.mac import PROFILES, profile
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -94,7 +95,11 @@ def mac(cfg: Cfg) -> Csma | Tdma | None:
         "phy": phy(mac_phy(m)), "payload_bytes": m["payload_bytes"], "queue_len": m["queue_len"],
         "airtime_s": m["airtime_us"] * 1e-6 if m["airtime_us"] > 0 else None, "reception": rc}
     if m["kind"] == "csma":
-        return Csma(cw=m["cw"] or None, sensing_range=m["sensing_range"], **common)
+        if PROFILES[m["profile"]].eifs and not common["phy"].ack_time > 0:
+            with_ack = ", ".join(n for n, p in PHYS.items() if p.ack_time > 0)
+            raise ConfigError(f"radio.mac.phy = {m['phy']!r} has no ACK time, which the EIFS of radio.mac.profile = "
+                              f"{m['profile']!r} needs: use 'auto' (the profile's PHY) or one of {with_ack}")
+        return profile(m["profile"], cw=m["cw"] or None, sensing_range=m["sensing_range"], **common)
     return Tdma(slot_s=m["slot_ms"] * 1e-3, tx_offset_s=m["tx_offset_ms"] * 1e-3, n_slots=m["n_slots"] or None,
                 schedule=tuple(tuple(s) for s in m["schedule"]) or None, **common)
 
@@ -120,7 +125,8 @@ def access(cfg: Cfg) -> Access | None:
     if p is None:
         return None
     n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
-    return Access(p, seed, n, dt, channel(cfg), lifetime(cfg), delay(cfg).min)
+    return Access(p, seed, n, dt, channel(cfg), lifetime(cfg), delay(cfg).min,
+                  cfg["radio"]["mac"]["send_jitter_us"] * 1e-6)
 
 
 def agent(cfg: Cfg) -> AgentParams:

@@ -87,10 +87,13 @@ def _time_checks(cfg: dict[str, dict[str, Any]]) -> None:
 
 
 def mac_phy(mac: Mapping[str, Any]) -> str:
-    """The PHY ``radio.mac.phy`` names (``auto``: 802.11g for csma, 802.15.4 for tdma)."""
+    """The PHY ``radio.mac.phy`` names (``auto``: for csma the PHY of ``radio.mac.profile``,
+    802.11g for ``bianchi``; 802.15.4 for tdma)."""
+    from radios.mac import PROFILES
+
     if mac["phy"] != "auto":
         return str(mac["phy"])
-    return "802.11g" if mac["kind"] == "csma" else "802.15.4"
+    return PROFILES[mac["profile"]].phy.name if mac["kind"] == "csma" else "802.15.4"
 
 
 def mac_airtime(mac: Mapping[str, Any]) -> float:
@@ -110,8 +113,14 @@ def mac_airtime(mac: Mapping[str, Any]) -> float:
 def mac_checks(cfg: Mapping[str, Any]) -> None:
     """``radio.mac`` against the team and itself (what no single key can tell)."""
     mac = cfg["radio"]["mac"]
+    if mac["kind"] != "csma" and mac["profile"] != "bianchi":
+        raise ConfigError(f"radio.mac.profile = {mac['profile']!r} is a csma profile, but radio.mac.kind = "
+                          f"{mac['kind']!r}")
     if mac["kind"] == "none":
         return
+    if not mac["send_jitter_us"] * 1e-6 < cfg["sim"]["dt"]:
+        raise ConfigError(f"radio.mac.send_jitter_us = {mac['send_jitter_us']!r} must be below a tick, sim.dt = "
+                          f"{cfg['sim']['dt']!r} s: a frame is offered within its beacon's tick")
     airtime = mac_airtime(mac)
     if mac["kind"] != "tdma":
         return

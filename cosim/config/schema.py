@@ -26,6 +26,7 @@ from radios.delay import DelayModel
 from radios.estimators import KINDS as _ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
 from radios.loss import FADING_MODELS, CorrelatedFading, GilbertElliott
+from radios.mac import PROFILES as MAC_PROFILES
 from radios.mac import Csma, Reception, Tdma
 from radios.radio import OutageModel, RadioParams, SnrReport
 from radios.shadowing import Shadowing
@@ -150,7 +151,7 @@ OUTAGE_MODELS = get_args(OutageModel)
 MAC_KINDS = ("none", "csma", "tdma")
 #: what each ``radio.mac.preset`` sets (below the user's own keys): Remark 1's two radios
 MAC_PRESETS: dict[str, dict[str, Any]] = {
-    "wifi-adhoc": {"kind": "csma", "phy": "802.11g"},
+    "wifi-adhoc": {"kind": "csma"},  # the PHY of radio.mac.profile: 802.11g for bianchi
     "wirelesshart": {"kind": "tdma", "phy": "802.15.4", "slot_ms": 10.0, "tx_offset_ms": 2.12},
 }
 PHY_NAMES = ("auto", *PHYS)
@@ -261,7 +262,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "cutoff": Field(NUM, _d(RadioParams, "cutoff"), "radio range beyond which nothing is delivered, m", _gt(0)),
         "mac.kind": Field(str, "none", "medium access (radios/MAC.md): none (unlimited airtime), csma (802.11 DCF broadcast) or tdma (a superframe of slots)", choices=MAC_KINDS),
         "mac.preset": Field(str, "none", "sets mac.kind and its PHY: wifi-adhoc (csma, 802.11g 6 Mbit/s), wirelesshart (tdma, 802.15.4, 10 ms slots)", choices=("none", *MAC_PRESETS)),
-        "mac.phy": Field(str, "auto", "PHY timings (auto: 802.11g for csma, 802.15.4 for tdma)", choices=PHY_NAMES),
+        "mac.phy": Field(str, "auto", "PHY timings (auto: the csma profile's, 802.11g for bianchi; 802.15.4 for tdma)", choices=PHY_NAMES),
+        "mac.send_jitter_us": Field(NUM, 0.0, "each frame is offered to the MAC up to this long after its beacon's tick (a draw per frame), us, below sim.dt: beacons off the tick grid, as real stations send (0 = at the tick)", _ge(0)),
+        "mac.profile": Field(str, "bianchi", "csma's behaviours by name (radios/MAC.md): bianchi (fixed window, Bianchi's model), 802.11g-adhoc (ns-3's 802.11g ad hoc: long slot, EIFS, the standard's backoff freezing, access at once on an idle medium), 802.11g (the same, short slot), 802.11p (OFDM 10 MHz)", choices=tuple(MAC_PROFILES)),
         "mac.payload_bytes": Field(int, _d(Csma, "payload_bytes"), "a beacon's size on the wire, bytes (MAC and PHY overheads added)", _ge(0)),
         "mac.airtime_us": Field(NUM, 0.0, "a frame's airtime, us (0 = from the PHY and mac.payload_bytes)", _ge(0)),
         "mac.queue_len": Field(int, _d(Csma, "queue_len"), "transmit queue per agent, frames (a beacon offered to a full one is dropped)", _ge(1)),

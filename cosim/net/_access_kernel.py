@@ -11,6 +11,7 @@ import numpy as np
 
 from cosim.jit import jit
 from cosim.model.beacon import ORIGIN, Col
+from radios.kernels import send_jitter_ns
 from radios.ticks import first_tick, ticks_in
 
 _TICK, _SEQ, _TX, _TY = int(Col.TICK), int(Col.SEQ), int(Col.TX), int(Col.TY)
@@ -99,10 +100,11 @@ def frame_counts(sender: np.ndarray, t_offer: np.ndarray, start: np.ndarray, end
 
 @jit
 def offer_rows(rows: np.ndarray, start: int, end: int, dt: float, n: int, own: np.ndarray, last_seq: np.ndarray,
-               keys: np.ndarray, krows: np.ndarray, am: np.ndarray, horizon: int
+               keys: np.ndarray, krows: np.ndarray, am: np.ndarray, horizon: int, seed: int, jitter_ns: int
                ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The rows of ``rows`` that can be frames (:func:`offer_filter`), their origin, seq,
-    offer time ``tick dt`` (ns), true x, y (m), and how many were refused; each kept row
+    offer time ``tick dt`` (ns; plus the frame's send jitter below ``jitter_ns``,
+    :func:`radios.kernels.send_jitter_ns`), true x, y (m), and how many were refused; each kept row
     stored by key ``seq n + origin`` (``keys``, ``krows`` hold ``am[AM_ROWS]``, sorted, room
     for these), its origin counted in ``am[AM_OFFERED]`` if ``own``. If an offer time is
     before ``horizon`` (ns) nothing is stored and the refused count is -1 (the caller
@@ -120,7 +122,7 @@ def offer_rows(rows: np.ndarray, start: int, end: int, dt: float, n: int, own: n
         if keep[k]:
             o[w] = np.int64(rows[k, ORIGIN])
             q[w] = np.int64(rows[k, _SEQ])
-            t[w] = np.int64(round(rows[k, _TICK] * dt * 1e9))
+            t[w] = np.int64(round(rows[k, _TICK] * dt * 1e9)) + send_jitter_ns(seed, o[w], q[w], jitter_ns)
             x[w] = rows[k, _TX]
             y[w] = rows[k, _TY]
             w += 1

@@ -85,7 +85,7 @@ def csma_deliver(
     # the Access (cosim.net.access.Access.kernel_args)
     n: int, dt: float, lifetime_ns: int, count_sense2: float, last_seq: np.ndarray, keys: np.ndarray,
     krows: np.ndarray, am: np.ndarray, cnt: np.ndarray, airtime_ns: np.ndarray, iv_s: np.ndarray, iv_e: np.ndarray,
-    own: np.ndarray,
+    own: np.ndarray, jitter_ns: int,
     # its MAC (radios.mac.CsmaMac: the seed, then kernel_args)
     seed: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, idle_access: bool, cw: int, qcap: int,
     sense2: float, fi: np.ndarray,
@@ -121,7 +121,7 @@ def csma_deliver(
     none = np.empty((0, RX_WIDTH))
     if rows.shape[0]:
         refused, o_snd, o_seq, o_t, o_x, o_y = offer_rows(rows, start, end, dt, n, own, last_seq, keys, krows, am,
-                                                          reached)
+                                                          reached, seed, jitter_ns)
         if refused < 0:
             return 0, z, z, none, o_t.min()
         tally[T_FRAME] += refused

@@ -7,7 +7,9 @@ decides, for the receivers it hosts, what the MAC delivered. At each call of
 :meth:`cosim.net.medium.Medium.deliver`, with the beacons sent in ticks ``[start, end)``
 (:meth:`Access.step`, :meth:`Access.receive`, then the radio):
 
-1. each beacon is offered to the MAC at its send time ``tick * dt``, from the agent
+1. each beacon is offered to the MAC at its send time ``tick * dt`` (with
+   ``radio.mac.send_jitter_us``, that much later at most: a draw keyed (seed, origin, 0,
+   seq, SEND_JITTER), so that beacons need not sit on the tick grid), from the agent
    that really sent it (its origin), with its sequence number and true position;
 2. the MAC is advanced to ``end * dt``; the frames that became final (csma: once its
    transmission has ended; tdma: once its slot has begun; a frame dropped from a full
@@ -76,7 +78,8 @@ def worst_delay(params: Csma | Tdma, n_agents: int) -> float:
     q = params.queue_len
     if isinstance(params, Csma):
         ph = params.phy
-        return q * ((params.window + 2) * (params.airtime + ph.slot + ph.difs) + params.airtime)
+        ifs = max(ph.difs, ph.eifs) if params.eifs else ph.difs  # after an errored frame, EIFS
+        return q * ((params.window + 2) * (params.airtime + ph.slot + ifs) + params.airtime)
     m = params.superframe_slots(n_agents)
     gap = 0
     for slots in params.slots(n_agents):
@@ -138,8 +141,12 @@ class Access:
     (s): the delay model's smallest delay, which comes on top of the MAC's."""
 
     def __init__(self, params: Csma | Tdma, seed: int, n_agents: int, dt: float, channel: ChannelParams,
-                 lifetime: float, latency_min: float = 0.0) -> None:
+                 lifetime: float, latency_min: float = 0.0, send_jitter: float = 0.0) -> None:
+        if not 0.0 <= send_jitter < dt:
+            raise ValueError(f"the MAC's send jitter must be >= 0 and below a tick ({dt!r} s), got {send_jitter!r} s")
         self.params = params
+        self.send_jitter = send_jitter  #: frames are offered up to this long after their beacon's tick, s
+        self._jitter_ns = round(send_jitter * 1e9)
         self.kind = "csma" if isinstance(params, Csma) else "tdma"
         self.mac = make_mac(params, seed, n_agents, channel)
         self.n = n_agents
@@ -198,7 +205,7 @@ class Access:
             sr = self.mac.params.sensing_range
             c = self.counters
             self._kernel_args = (self.n, self.dt, self._lifetime_ns, sr * sr, self._last_seq, self._keys, self._rows,
-                                 c.am, c.cnt, c.airtime_ns, *self._iv, self._own, self.mac.seed,
+                                 c.am, c.cnt, c.airtime_ns, *self._iv, self._own, self._jitter_ns, self.mac.seed,
                                  *self.mac.kernel_args(), *self.mac.reception_args()[1:])
         return self._kernel_args
 
@@ -212,7 +219,8 @@ class Access:
             return
         self.room(rows.shape[0])
         refused, o, q, t, x, y = AK.offer_rows(rows, start, end, self.dt, self.n, own, self._last_seq, self._keys,
-                                               self._rows, self.counters.am, self.mac.reached_ns)
+                                               self._rows, self.counters.am, self.mac.reached_ns, self.mac.seed,
+                                               self._jitter_ns)
         if refused < 0:
             self.mac.refuse(int(t.min()))
         if refused:

@@ -65,6 +65,7 @@ CASES = {
     "capture_shadowing_snr": (10, 40.0, ["radio.mac.capture=true", "radio.shadowing.sigma_db=6",
                                          'estimator.kind="snr"', "radio.mac.lifetime_ms=1.5"], 2),
     "grid_of_cells": (90, 200.0, ["radio.mac.queue_len=2", "radio.cutoff=150"], 1),
+    "ns3_profile_send_jitter": (10, 20.0, ['radio.mac.profile="802.11g-adhoc"', "radio.mac.send_jitter_us=700"], 2),
 }
 
 

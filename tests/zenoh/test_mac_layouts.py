@@ -39,6 +39,17 @@ def test_csma_in_two_processes_equals_inproc(tmp_path: Path) -> None:
     assert_identical(run_closed(cfg), b)
 
 
+def test_the_ns3_profile_in_two_processes_equals_inproc(tmp_path: Path) -> None:
+    """``radio.mac.profile = "802.11g-adhoc"`` (the standard's freezing, EIFS, access at
+    once on an idle medium, whose backoffs are drawn after every transmission) and frames
+    offered off the tick grid (``radio.mac.send_jitter_us``): the same frames in each
+    process's MAC as in one."""
+    cfg = config.resolve({}, [*CSMA, 'radio.mac.profile="802.11g-adhoc"', "radio.mac.send_jitter_us=400"])
+    a = run_closed(cfg)
+    assert a.summary["packets"]["lost_by_cause"]["collided"] > 0
+    assert_identical(a, deploy(cfg, 2, log_dir=tmp_path))
+
+
 def test_csma_in_three_processes_under_faults_equals_inproc(tmp_path: Path) -> None:
     """Spoofed senders, offset clocks, corrupted, duplicated and held-back packets, a
     blackout, and a crash with a restart (the new life replays the windows before it:
