@@ -18,7 +18,7 @@ def parts(cfg: Cfg) -> Parts:
     ``agent.controller_params``."""
     a = cfg["agent"]
     dyn, ctl = a["dynamics"], a["controller"]
-    dp = a[dyn] if dyn in ("double", "unicycle") else a["dynamics_params"]
+    dp = a[dyn] if dyn in ("double", "unicycle", "3d") else a["dynamics_params"]
     if ctl == "potential":
         n = cfg["neighbours"]
         rng = a["potential"]["range"] or n["range"] or cfg["channel"]["r_x"]

@@ -16,6 +16,7 @@ def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
     esc, radio = cfg["esc"], cfg["radio"]
     pos = cfg["scenario"]["positions"]
     _position_checks(pos)
+    space_checks(cfg)
     _time_checks(cfg)
     if esc["rhat_max"] <= esc["rhat_min"]:
         raise ConfigError(
@@ -44,14 +45,45 @@ def _position_checks(pos: list[list[float]]) -> None:
     """At least two agents, no two at the same place."""
     if len(pos) < 2:
         raise ConfigError(f"scenario.positions must hold at least two agents, got {len(pos)}")
-    seen: dict[tuple[float, float], int] = {}
+    seen: dict[tuple[float, ...], int] = {}
     for i, p in enumerate(pos):
-        key = (float(p[0]), float(p[1]))
+        key = tuple(float(c) for c in p)
         if key in seen:
             raise ConfigError(
                 f"scenario.positions has duplicate positions: agents {seen[key]} and {i} at {list(key)}"
             )
         seen[key] = i
+
+
+#: what a run in space (scenario.dimensions = 3) does not have yet: (key, its planar value)
+PLANAR_ONLY = (("agent", "controller", "paper"), ("sim", "transport", "inproc"), ("scenario", "external", []))
+
+
+def space_checks(cfg: Mapping[str, Any]) -> None:
+    """``scenario.dimensions`` against the positions and the parts: every position has as many
+    coordinates; the ``3d`` body in space only, in space no planar body; a run in space has
+    eq. 10, in process, with the default medium (no MAC, no shadowing)."""
+    sc, agent = cfg["scenario"], cfg["agent"]
+    dims = sc["dimensions"]
+    for i, p in enumerate(sc["positions"]):
+        if len(p) != dims:
+            raise ConfigError(f"scenario.positions: agent {i} at {p!r} has {len(p)} coordinates; scenario.dimensions "
+                              f"= {dims} needs {dims} ({'[x, y]' if dims == 2 else '[x, y, z]'}) for every agent")
+    if dims == 2:
+        if agent["dynamics"] == "3d":
+            raise ConfigError("agent.dynamics = '3d' is a body in space: it needs scenario.dimensions = 3")
+        return
+    if agent["dynamics"] not in ("single", "3d"):
+        raise ConfigError(f"agent.dynamics = {agent['dynamics']!r} is a planar body; with scenario.dimensions = 3 "
+                          f"use 'single' or '3d'")
+    for sec, key, planar in PLANAR_ONLY:
+        if cfg[sec][key] != planar:
+            raise ConfigError(f"{sec}.{key} = {cfg[sec][key]!r} is not supported with scenario.dimensions = 3 yet "
+                              f"(only {planar!r})")
+    if cfg["radio"]["mac"]["kind"] != "none" or cfg["radio"]["shadowing"]["sigma_db"] > 0:
+        what = "radio.mac.kind" if cfg["radio"]["mac"]["kind"] != "none" else "radio.shadowing.sigma_db"
+        raise ConfigError(f"{what} is not supported with scenario.dimensions = 3 yet (the medium's distance in "
+                          f"space is that of the default medium, without a MAC or shadowing)")
 
 
 def _time_checks(cfg: dict[str, dict[str, Any]]) -> None:

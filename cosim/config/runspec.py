@@ -74,6 +74,11 @@ class Team:
         """The number of agents."""
         return len(self.positions)
 
+    @property
+    def dims(self) -> int:
+        """2: agents in the plane; 3: in space (``scenario.dimensions``, which every position matches)."""
+        return len(self.positions[0]) if self.positions else 2
+
 
 @dataclass(frozen=True)
 class Execution:

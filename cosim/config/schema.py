@@ -12,7 +12,7 @@ from typing import Any, get_args
 from cosim.config.errors import ConfigError
 from cosim.model.components import CONTROLLERS, DYNAMICS
 from cosim.model.control import ControlParams
-from cosim.model.dynamics import DoubleIntegrator, Unicycle
+from cosim.model.dynamics import Body3D, DoubleIntegrator, Unicycle
 from cosim.model.esc import DECAY_CLOCKS, VARIANTS, EscParams
 from cosim.model.neighbours import RULES as _RULES
 from cosim.model.neighbours import NeighbourParams
@@ -78,8 +78,8 @@ def _ids(x: list[Any]) -> str | None:
 
 def _points(x: list[Any]) -> str | None:
     for p in x:
-        if not (isinstance(p, list) and len(p) == 2 and all(_is_num(c) for c in p)):
-            return "must be a list of [x, y] pairs of numbers (m)"
+        if not (isinstance(p, list) and len(p) in (2, 3) and all(_is_num(c) for c in p)):
+            return "must be a list of [x, y] (or, in space, [x, y, z]) coordinates (m)"
         if not all(math.isfinite(c) for c in p):
             return "must hold finite coordinates"
         for c in p:  # a coordinate may be as near 0 as it likes (cos(pi / 2) * 20 m is 1.2e-15 m)
@@ -172,7 +172,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "n": Field(int, 10, "number of agents (chain, grid)", _ge(2)),
         "spacing": Field(NUM, 40.0, "initial spacing, m (chain, grid)", _gt(0)),
         "jitter": Field(NUM, 10.0, "grid position jitter, m", _ge(0)),
-        "positions": Field(list, [], "explicit initial positions [[x, y], ...], m", _points),
+        "positions": Field(list, [], "explicit initial positions [[x, y], ...], m (in space, "
+                           "scenario.dimensions = 3: [[x, y, z], ...], z the altitude)", _points),
+        "dimensions": Field(int, 2, "2: agents in the plane (the paper's); 3: in space (aerial teams: "
+                            "positions, beacons and the radio's distance in 3-D)",
+                            lambda x: None if x in (2, 3) else "must be 2 (the plane) or 3 (space)"),
         "external": Field(list, [], "ids of agents run outside the co-simulation (hardware in the loop; "
                           "cosim deploy --realtime only; cosim/docs/hil.md)", _ids),
     },
@@ -189,7 +193,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "extrapolate": Field(bool, False, "extrapolate neighbour positions by their reported velocity"),
     },
     "agent": {
-        "dynamics": Field(str, "single", "the agents' bodies: single (integrator, the paper's), double (damped double integrator, PD-tracked), unicycle (driven through a point ahead of the axle), or user code 'package.module:Class' / an entry point of group cosim.components (cosim/docs/agents.md)", _component(DYNAMICS)),
+        "dynamics": Field(str, "single", "the agents' bodies: single (integrator, the paper's), double (damped double integrator, PD-tracked), unicycle (driven through a point ahead of the axle), 3d (a double integrator in space with a bounded thrust; scenario.dimensions = 3), or user code 'package.module:Class' / an entry point of group cosim.components (cosim/docs/agents.md)", _component(DYNAMICS)),
         "controller": Field(str, "paper", "formation controller: paper (eq. 10), potential (Ji and Egerstedt 2007, connectivity-preserving), or user code 'package.module:attribute' / an entry point (cosim/docs/agents.md)", _component(CONTROLLERS)),
         "controller_params": Field(dict, {}, "keyword arguments of a user controller's class", _kwargs),
         "dynamics_params": Field(dict, {}, "keyword arguments of a user dynamics' class", _kwargs),
@@ -197,6 +201,11 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "double.accel_max": Field(NUM, _d(DoubleIntegrator, "accel_max"), "double: largest |a|, m/s^2", _gt(0)),
         "double.kp": Field(NUM, _d(DoubleIntegrator, "kp"), "double: PD loop's gain on the error to the reference path, 1/s^2", _gt(0)),
         "double.kd": Field(NUM, _d(DoubleIntegrator, "kd"), "double: PD loop's gain on the velocity error, 1/s", _gt(0)),
+        "3d.damping": Field(NUM, _d(Body3D, "damping"), "3d: damping c of x'' = f - g e_z - c x', 1/s", _ge(0)),
+        "3d.thrust_max": Field(NUM, _d(Body3D, "thrust_max"), "3d: largest |thrust| per unit mass f, m/s^2 (> 3d.gravity)", _gt(0)),
+        "3d.gravity": Field(NUM, _d(Body3D, "gravity"), "3d: gravity g along -z, m/s^2 (0: free space)", _ge(0)),
+        "3d.kp": Field(NUM, _d(Body3D, "kp"), "3d: PD loop's gain on the error to the reference path, 1/s^2", _gt(0)),
+        "3d.kd": Field(NUM, _d(Body3D, "kd"), "3d: PD loop's gain on the velocity error, 1/s", _gt(0)),
         "unicycle.speed_max": Field(NUM, _d(Unicycle, "speed_max"), "unicycle: largest |v|, m/s", _gt(0)),
         "unicycle.turn_max": Field(NUM, _d(Unicycle, "turn_max"), "unicycle: largest |turn rate|, rad/s", _gt(0)),
         "unicycle.offset": Field(NUM, _d(Unicycle, "offset"), "unicycle: the driven point (and the radio) this far ahead of the axle, m", _gt(0)),

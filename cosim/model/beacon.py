@@ -14,6 +14,11 @@ reported the packet with. It is the receiver's own measurement, never on the wir
 the medium sets it where it decides the packet's fate for that receiver
 (:class:`cosim.net.medium.Medium`), NaN when nothing reads it (:data:`RX_WIDTH` columns).
 
+A run in three dimensions (``scenario.dimensions = 3``) has three columns more, after the
+SNR: ``z, vz, tz``, the sender's reported altitude, climb rate and true altitude. Its rows
+are :data:`WIDTH_3D` wide, sent and received alike (the SNR column NaN until received):
+a planar run's rows, and the wire, stay as they are.
+
 The sequence number counts the sender's lives in its high part: ``life * EPOCH + n``
 (:data:`radios.kernels.EPOCH`), so a restarted agent's beacons start a new life.
 """
@@ -40,14 +45,23 @@ class Col(IntEnum):
     TY = 9
     ORIGIN = 10  #: the agent that really sent it
     SNR = 11  #: received only: the SNR it was received with, as reported, dB (NaN: not measured)
+    Z = 12  #: 3-D rows only: reported altitude, m
+    VZ = 13  #: 3-D rows only: reported climb rate, m/s
+    TZ = 14  #: 3-D rows only: true altitude at send time, m (emulation header)
 
 
 #: what a beacon record on the wire carries: every column but the origin and the SNR
-FIELDS = tuple(c.name.lower() for c in Col if c not in (Col.ORIGIN, Col.SNR))
+FIELDS = tuple(c.name.lower() for c in Col if c < Col.SNR and c != Col.ORIGIN)
 NF = len(FIELDS)
 ORIGIN = int(Col.ORIGIN)
 SNR = int(Col.SNR)
 WIDTH = SNR  #: columns of a beacon row as sent (every column but the SNR)
-RX_WIDTH = len(Col)  #: columns of a beacon row as received (with the SNR)
+RX_WIDTH = SNR + 1  #: columns of a beacon row as received (with the SNR)
+WIDTH_3D = len(Col)  #: columns of a beacon row of a 3-D run, sent and received
 
-__all__ = ["EPOCH", "FIELDS", "NF", "ORIGIN", "RX_WIDTH", "SNR", "WIDTH", "Col"]
+
+def rx_width(sent: int) -> int:
+    """Columns of a beacon row as received, of rows sent ``sent`` wide."""
+    return RX_WIDTH if sent <= WIDTH else sent
+
+__all__ = ["EPOCH", "FIELDS", "NF", "ORIGIN", "RX_WIDTH", "SNR", "WIDTH", "WIDTH_3D", "Col", "rx_width"]

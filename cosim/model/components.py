@@ -2,7 +2,7 @@
 
 An agent is a composition of named components (:data:`BUILTIN` lists the built-in ones):
 
-* ``agent.dynamics``: ``single`` (default), ``double``, ``unicycle``
+* ``agent.dynamics``: ``single`` (default), ``double``, ``unicycle``, ``3d`` (in space)
   (:mod:`cosim.model.dynamics`);
 * ``agent.controller``: ``paper`` (default), ``potential`` (:mod:`cosim.model.controllers`);
 * the seeker (``esc.variant``), the outage estimator (``estimator.kind``) and the
@@ -49,7 +49,8 @@ from cosim.model.tick import RULES
 from radios.estimators import KINDS as ESTIMATOR_KINDS
 
 ENTRY_POINTS = "cosim.components"  #: the entry-point group of user components
-DYNAMICS: dict[str, type | None] = {"single": None, "double": D.DoubleIntegrator, "unicycle": D.Unicycle}
+DYNAMICS: dict[str, type | None] = {"single": None, "double": D.DoubleIntegrator, "unicycle": D.Unicycle,
+                                    "3d": D.Body3D}
 CONTROLLERS: dict[str, type | None] = {"paper": None, "potential": Potential}
 #: every built-in component, by the key that selects it (None: compiled into the tick)
 BUILTIN: dict[str, tuple[str, ...]] = {

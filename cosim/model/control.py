@@ -42,15 +42,25 @@ def bandwidth(mu: float, links: int) -> float:
 
 
 @jit
-def link_pull(xi: float, yi: float, xj: float, yj: float, r_cmd: float) -> tuple[float, float]:
-    """(1 - r_cmd / r_ij) (x_j - x_i): one link's term, m."""
+def link_pull_3d(xi: float, yi: float, zi: float, xj: float, yj: float, zj: float, r_cmd: float
+                 ) -> tuple[float, float, float]:
+    """(1 - r_cmd / r_ij) (x_j - x_i): one link's term in space, m. The law is a vector
+    law: in the plane (``zi = zj = 0``) it is :func:`link_pull`, bit for bit."""
     dx = xj - xi
     dy = yj - yi
-    r = math.sqrt(dx * dx + dy * dy)
+    dz = zj - zi
+    r = math.sqrt(dx * dx + dy * dy + dz * dz)
     if r < 1e-9:
         r = 1e-9
     w = 1.0 - r_cmd / r
-    return w * dx, w * dy
+    return w * dx, w * dy, w * dz
+
+
+@jit
+def link_pull(xi: float, yi: float, xj: float, yj: float, r_cmd: float) -> tuple[float, float]:
+    """(1 - r_cmd / r_ij) (x_j - x_i): one link's term in the plane, m."""
+    px, py, _ = link_pull_3d(xi, yi, 0.0, xj, yj, 0.0, r_cmd)
+    return px, py
 
 
 def velocity(x_i: Array, x_nbrs: Array, r_cmd: Array, p: ControlParams) -> Array:

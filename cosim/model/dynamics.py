@@ -15,6 +15,13 @@ beacons report and its velocity (m/s). Parameters are frozen at construction.
   (the damping cancelled by its measured velocity), so that unsaturated
   ``e'' + k_d e' + k_p e = 0``; while ``a`` is saturated ``e`` stops integrating
   (conditional anti-windup).
+* ``3d`` (:class:`Body3D`), a body in space (``scenario.dimensions = 3``): the double
+  integrator of ``double`` in three axes, ``x'' = f - g e_z - c x'``, under gravity ``g``
+  (m/s^2, along -z) and a bounded thrust ``|f| <= f_max`` (m/s^2, thrust per unit mass):
+  the same PD loop, ``f = k_p e + k_d (u - v) + c v + g e_z``, cut to ``f_max`` along its
+  direction (gravity is cancelled first, so hovering spends ``g`` of the bound). Its
+  state is ``(px, py, pz, vx, vy, vz, ex, ey, ez)``, its ``output`` six numbers
+  ``(px, py, pz, vx, vy, vz)``.
 * ``unicycle`` (:class:`Unicycle`): ``x' = v cos th, y' = v sin th, th' = w`` with
   ``|v| <= v_max``, ``|w| <= w_max``; the radio sits at the point ``l`` ahead of the axle,
   ``p = (x, y) + l (cos th, sin th)``, and ``u`` is tracked by feedback linearisation of
@@ -52,8 +59,9 @@ class Dynamics(Protocol):
         """The state ``dt`` (s) after ``t`` (s) with velocity command ``u`` (2,), m/s."""
         ...
 
-    def output(self, x: Array) -> tuple[float, float, float, float]:
-        """Position (m) and velocity (m/s) of the radio: ``(px, py, vx, vy)``."""
+    def output(self, x: Array) -> tuple[float, ...]:
+        """Position (m) and velocity (m/s) of the radio: ``(px, py, vx, vy)``, or in space
+        ``(px, py, pz, vx, vy, vz)``."""
         ...
 
 
@@ -133,6 +141,81 @@ class DoubleIntegrator:
         return float(x[0]), float(x[1]), float(x[2]), float(x[3])
 
 
+# -- a body in space -----------------------------------------------------------------
+@jit
+def thrust_3d(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, float, float, bool]:
+    """The PD loop's thrust per unit mass (m/s^2) in state ``x = (p, v, e)`` (each (3,))
+    for the velocity reference ``u`` (3,), gravity cancelled, and whether it was cut to
+    ``f_max``; ``p = (c, f_max, k_p, k_d, g)``."""
+    c, fmax, kp, kd, grav = p[0], p[1], p[2], p[3], p[4]
+    fx = kp * x[6] + kd * (u[0] - x[3]) + c * x[3]
+    fy = kp * x[7] + kd * (u[1] - x[4]) + c * x[4]
+    fz = kp * x[8] + kd * (u[2] - x[5]) + c * x[5] + grav
+    n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    if n > fmax:
+        return fx * fmax / n, fy * fmax / n, fz * fmax / n, True
+    return fx, fy, fz, False
+
+
+@jit
+def body_3d_update(x: np.ndarray, u: np.ndarray, dt: float, p: np.ndarray) -> np.ndarray:
+    """One tick of :class:`Body3D`: the thrust held over ``dt`` (s), the damped plant under
+    gravity integrated exactly (:func:`damped_gains`)."""
+    fx, fy, fz, cut = thrust_3d(x, u, p)
+    g, h = damped_gains(p[0], dt)
+    e = math.exp(-p[0] * dt)
+    out = np.empty(9)
+    for k in range(3):
+        a = fx if k == 0 else (fy if k == 1 else fz - p[4])
+        v = x[3 + k]
+        out[3 + k] = v * e + a * g
+        out[k] = x[k] + v * g + a * h
+        out[6 + k] = x[6 + k] if cut else x[6 + k] + u[k] * dt - (out[k] - x[k])
+    return out
+
+
+@dataclass(frozen=True)
+class Body3D:
+    """A body in space (a drone): the double integrator of :class:`DoubleIntegrator` in three
+    axes under gravity, its thrust bounded (the module's docstring). Defaults: the PD loop
+    of ``double``, a thrust of at most 2 g (a hover at half throttle)."""
+
+    damping: float = 1.0  #: c, 1/s
+    thrust_max: float = 19.62  #: f_max, largest |thrust| per unit mass, m/s^2 (> gravity, or it cannot hover)
+    gravity: float = 9.81  #: g, m/s^2 (along -z; 0: a body in free space)
+    kp: float = 2500.0  #: k_p, 1/s^2
+    kd: float = 100.0  #: k_d, 1/s
+
+    def __post_init__(self) -> None:
+        for name in ("thrust_max", "kp", "kd"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"agent.3d.{name} must be > 0, got {getattr(self, name)!r}")
+        for name in ("damping", "gravity"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"agent.3d.{name} must be >= 0, got {getattr(self, name)!r}")
+        if not self.thrust_max > self.gravity:
+            raise ValueError(f"agent.3d.thrust_max must be > agent.3d.gravity ({self.gravity!r} m/s^2) "
+                             f"for the body to hover, got {self.thrust_max!r}")
+
+    @property
+    def p(self) -> Array:
+        return np.array([self.damping, self.thrust_max, self.kp, self.kd, self.gravity])
+
+    def initial(self, position: Array) -> Array:
+        """At rest (hovering) at ``position`` (3,), m."""
+        if len(position) != 3:
+            raise ValueError(f"agent.dynamics '3d' needs positions in space (x, y, z), got {list(position)!r}")
+        x = np.zeros(9)
+        x[:3] = [float(c) for c in position]
+        return x
+
+    def update(self, t: float, x: Array, u: Array, dt: float) -> Array:
+        return np.asarray(body_3d_update(x, u, dt, self.p))
+
+    def output(self, x: Array) -> tuple[float, ...]:
+        return tuple(float(c) for c in x[:6])
+
+
 # -- unicycle ------------------------------------------------------------------------
 @jit
 def unicycle_inputs(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, float]:
@@ -199,7 +282,8 @@ class Unicycle:
 def at_rest(dyn: Dynamics, x: Array) -> Array:
     """``x`` stopped where it is (an agent's restart after a crash): the state
     :meth:`~Dynamics.initial` gives at its radio's position, the unicycle's heading kept."""
-    px, py, _, _ = dyn.output(x)
+    out = dyn.output(x)
+    position = np.array(out[:len(out) // 2])  # (px, py) or, in space, (px, py, pz)
     if isinstance(dyn, Unicycle):
-        return Unicycle(dyn.speed_max, dyn.turn_max, dyn.offset, float(x[2])).initial(np.array([px, py]))
-    return dyn.initial(np.array([px, py]))
+        return Unicycle(dyn.speed_max, dyn.turn_max, dyn.offset, float(x[2])).initial(position)
+    return dyn.initial(position)

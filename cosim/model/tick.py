@@ -51,6 +51,8 @@ class Own(IntEnum):
     DIED = 8  #: links died
     LINKS = 9  #: current links
     ID = 10  #: the agent's own id
+    Z = 11  #: true altitude, m (0 in a planar run)
+    UZ = 12  #: climb command, m/s (0 in a planar run)
 
 
 class Slot(IntEnum):
@@ -77,7 +79,11 @@ class Slot(IntEnum):
     R_LAG = 18  #: its distance lagged as the outage estimate lags (Param.J_LAG > 0), m
     T_DIED = 19  #: when its link last died, s (-inf: never, or the sender has restarted since)
     R_CMD = 20  #: the spacing eq. 10 steered the link to this tick, r_hat + a sin(omega t) (r_hat before the seeker's step), m
-    ESC = 21  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+    Z = 21  #: reported altitude, m (0 in a planar run)
+    VZ = 22  #: reported climb rate, m/s
+    TZ = 23  #: true altitude at send time, m (emulation header)
+    PZ = 24  #: its known altitude this tick (extrapolated if asked), m
+    ESC = 25  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
 
 
 SLOT_WIDTH = Slot.ESC + ES.NE
@@ -153,7 +159,8 @@ def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray
     if src == 1:
         dx = S[s, Slot.TX] - G[Own.X]
         dy = S[s, Slot.TY] - G[Own.Y]
-        return index_j(math.sqrt(dx * dx + dy * dy), pa)
+        dz = S[s, Slot.TZ] - G[Own.Z]
+        return index_j(math.sqrt(dx * dx + dy * dy + dz * dz), pa)
     r = S[s, Slot.R_LAG] if pa[Param.J_LAG] > 0.0 else S[s, Slot.DIST]
     if r < 1e-9:
         r = 1e-9
@@ -167,7 +174,9 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
     """Take the beacons first visible now: a slot per new sender, the outage observer's
     account of each (with the SNR it was received with, which only the ``snr``
     estimator reads), the latest state per sender (stale ones counted). A beacon of a
-    sender's new life (a higher life in its sequence number) ends its link."""
+    sender's new life (a higher life in its sequence number) ends its link. Rows of a
+    planar run have no altitude columns: their altitudes are 0."""
+    spatial = inbox.shape[1] > Col.TZ
     for q in range(inbox.shape[0]):
         snd = int(inbox[q, Col.SENDER])
         s = slot_of[snd]
@@ -197,6 +206,10 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
             S[s, Slot.VY] = inbox[q, Col.VY]
             S[s, Slot.TX] = inbox[q, Col.TX]
             S[s, Slot.TY] = inbox[q, Col.TY]
+            if spatial:
+                S[s, Slot.Z] = inbox[q, Col.Z]
+                S[s, Slot.VZ] = inbox[q, Col.VZ]
+                S[s, Slot.TZ] = inbox[q, Col.TZ]
             G[Own.RECEIVED] += 1.0
         else:
             G[Own.STALE] += 1.0
@@ -213,6 +226,7 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
     held = t - pa[Param.HOLD]
     xi0 = G[Own.X]
     yi0 = G[Own.Y]
+    zi0 = G[Own.Z]
     for s in range(ns):
         E.observe_silence(Ob[s], W[s], ep, t, pa[Param.INTERVAL], pa[Param.MAX_DELAY])
         S[s, Slot.CANDIDATE] = 0.0
@@ -221,22 +235,25 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
         if S[s, Slot.HEARD] > 0 and (fresh or (S[s, Slot.LINK] > 0 and S[s, Slot.T_SEND] >= held)):
             px = S[s, Slot.X]
             py = S[s, Slot.Y]
+            pz = S[s, Slot.Z]
             if pa[Param.EXTRAPOLATE] > 0:
                 px += S[s, Slot.VX] * (t - S[s, Slot.T_SEND])
                 py += S[s, Slot.VY] * (t - S[s, Slot.T_SEND])
+                pz += S[s, Slot.VZ] * (t - S[s, Slot.T_SEND])
             S[s, Slot.PX] = px
             S[s, Slot.PY] = py
-            S[s, Slot.DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2)
+            S[s, Slot.PZ] = pz
+            S[s, Slot.DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2 + (pz - zi0) ** 2)
             S[s, Slot.CANDIDATE] = 1.0 if fresh else 2.0
     return ns
 
 
 @jit
 def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.ndarray,
-                      allowed: np.ndarray) -> None:
+                      allowed: np.ndarray, zi0: float = 0.0) -> None:
     """Set ``S[:, SELECTED] = 1`` for the candidates (``S[:, CANDIDATE] = 1``, positions
-    ``PX, PY`` at distance ``DIST``) that pass the neighbour rule of ``pa`` (see
-    :mod:`cosim.model.neighbours`)."""
+    ``PX, PY, PZ`` at distance ``DIST``) that pass the neighbour rule of ``pa`` (see
+    :mod:`cosim.model.neighbours`; Gabriel's circle is a sphere in 3-D)."""
     for s in range(ns):
         S[s, Slot.SELECTED] = 0.0
     rule = int(pa[Param.RULE])
@@ -250,11 +267,12 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
                     continue
                 cx = 0.5 * (S[s, Slot.PX] + xi0)
                 cy = 0.5 * (S[s, Slot.PY] + yi0)
+                cz = 0.5 * (S[s, Slot.PZ] + zi0)
                 rad2 = 0.25 * S[s, Slot.DIST] * S[s, Slot.DIST] * (1.0 - 1e-12)
                 for m in range(ns):
                     if m == s or S[m, Slot.CANDIDATE] == 0.0 or S[m, Slot.DIST] > pa[Param.RANGE]:
                         continue
-                    if (S[m, Slot.PX] - cx) ** 2 + (S[m, Slot.PY] - cy) ** 2 < rad2:
+                    if (S[m, Slot.PX] - cx) ** 2 + (S[m, Slot.PY] - cy) ** 2 + (S[m, Slot.PZ] - cz) ** 2 < rad2:
                         S[s, Slot.SELECTED] = -1.0  # excluded, but still a witness for others
                         break
             for s in range(ns):
@@ -317,17 +335,20 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
     bw = C.bandwidth(pa[Param.MU], nl)
     xi0 = G[Own.X]
     yi0 = G[Own.Y]
+    zi0 = G[Own.Z]
     ux = 0.0
     uy = 0.0
+    uz = 0.0
     for s in range(ns):
         if S[s, Slot.LINK] == 0.0:
             continue
         w = S[s, Slot.OMEGA]
         d = pa[Param.A] * math.sin(w * t)
         S[s, Slot.R_CMD] = S[s, R_HAT] + d
-        px, py = C.link_pull(xi0, yi0, S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.R_CMD])
+        px, py, pz = C.link_pull_3d(xi0, yi0, zi0, S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.PZ], S[s, Slot.R_CMD])
         ux += px
         uy += py
+        uz += pz
         if S[s, Slot.CANDIDATE] > 1.0:
             continue  # held through a silence: J says nothing of the spacing, the seeker stands still
         r = S[s, Slot.DIST]
@@ -341,6 +362,7 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
     g = C.gain(pa[Param.MU], nl)
     G[Own.UX] = g * ux
     G[Own.UY] = g * uy
+    G[Own.UZ] = g * uz
 
 
 @jit
@@ -352,7 +374,7 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
     The caller guarantees room for new slots (a slot per inbox row is always enough)."""
     deliveries(G, S, Ob, W, slot_of, inbox, ep)
     ns = candidates(G, S, Ob, W, pa, ep, t)
-    select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, allowed)
+    select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, allowed, G[Own.Z])
     nl = births_and_deaths(G, S, Ob, pa, ep, pe, t, ns)
     control_and_seek(G, S, Ob, pa, ep, pe, t, ns, nl)
 
@@ -388,7 +410,7 @@ def team_tick(due: np.ndarray, G: np.ndarray, S3: np.ndarray, O3: np.ndarray, W3
     """:func:`tick` of every agent ``due[q]`` (a row of the team's blocks: ``G``, ``S3``,
     ``O3``, ``W3``, ``slot_of2``, ``allowed2``) at time ``t`` (s), with the beacons
     ``inbox[lo[q]:hi[q]]``; first, with ``integrate``, its position over the last tick
-    (``x += dt u``). The agents' ticks are independent given their inboxes, each the very
+    (``x += dt u``, the altitude too). The agents' ticks are independent given their inboxes, each the very
     computation of its own :func:`tick` on its own rows alone, so threads may share the
     agents among them (the kernel releases the GIL): the result does not depend on it."""
     dt = pa[Param.DT]
@@ -398,6 +420,7 @@ def team_tick(due: np.ndarray, G: np.ndarray, S3: np.ndarray, O3: np.ndarray, W3
         if integrate:
             g[Own.X] += dt * g[Own.UX]
             g[Own.Y] += dt * g[Own.UY]
+            g[Own.Z] += dt * g[Own.UZ]
         tick(g, S3[k], O3[k], W3[k], slot_of2[k], allowed2[k], inbox[lo[q]:hi[q]], pa, ep, pe, t)
 
 
@@ -422,7 +445,9 @@ def team_beacons(due: np.ndarray, G: np.ndarray, ids: np.ndarray, seq: np.ndarra
                  out: np.ndarray) -> None:
     """The beacon rows (:class:`cosim.model.beacon.Col`, life 0) of the agents ``due`` (rows
     of ``G``; their ids ``ids[k]``, sequence numbers ``seq[k]``, advanced) sent at ``tick``,
-    into ``out[q]``: as :meth:`cosim.sim.agent.Agent._beacon` sends them."""
+    into ``out[q]``: as :meth:`cosim.sim.agent.Agent._beacon` sends them (with the altitude
+    columns when ``out`` has them: a 3-D run)."""
+    spatial = out.shape[1] > Col.TZ
     t = tick * dt
     for q in range(due.size):
         k = due[q]
@@ -441,4 +466,9 @@ def team_beacons(due: np.ndarray, G: np.ndarray, ids: np.ndarray, seq: np.ndarra
         row[Col.TX] = x
         row[Col.TY] = y
         row[Col.ORIGIN] = ids[k]
+        if spatial:
+            row[Col.SNR] = math.nan
+            row[Col.Z] = g[Own.Z]
+            row[Col.VZ] = g[Own.UZ]
+            row[Col.TZ] = g[Own.Z]
         seq[k] += 1

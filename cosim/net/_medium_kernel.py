@@ -9,22 +9,37 @@ from typing import Any
 import numpy as np
 
 from cosim.jit import jit
+from cosim.model.beacon import SNR, Col
 from radios.kernels import EPOCH, decide_link, quantise_db, snr_link
 from radios.ticks import visible_tick
 
 
+_TZ = int(Col.TZ)
+
+
 @jit
-def pair_distance(sender: float, bx: float, by: float, r: int, px: float, py: float, cutoff: float) -> float:
+def altitudes(rows: np.ndarray, b: int, pos: np.ndarray, c: int) -> float:
+    """The difference in altitude (m) of candidate ``c`` at ``pos[c]`` and beacon ``rows[b]``:
+    0 in a planar run (positions (k, 2), rows without the altitude columns)."""
+    if pos.shape[1] < 3:
+        return 0.0
+    return pos[c, 2] - rows[b, _TZ]
+
+
+@jit
+def pair_distance(sender: float, bx: float, by: float, r: int, px: float, py: float, cutoff: float,
+                  dz: float = 0.0) -> float:
     """The distance (m, at least 1e-9) of candidate ``r`` at (``px``, ``py``) from a beacon
-    whose sender column is ``sender`` and true position (``bx``, ``by``); -1 if ``r`` is the
-    sender or is not within ``cutoff`` (m). The one distance test every pair goes through,
-    with or without a spatial index. Scalars only: a helper that wrote
-    into the caller's arrays was not inlined and cost some 30 ns a pair."""
+    whose sender column is ``sender`` and true position (``bx``, ``by``), ``dz`` (m) apart in
+    altitude (0: in the plane); -1 if ``r`` is the sender or is not within ``cutoff`` (m).
+    The one distance test every pair goes through, with or without a spatial index.
+    Scalars only: a helper that wrote into the caller's arrays was not inlined and cost
+    some 30 ns a pair."""
     if r == int(sender):
         return -1.0
     dx = px - bx
     dy = py - by
-    d = math.sqrt(dx * dx + dy * dy)
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
     if d <= cutoff:
         return d if d > 1e-9 else 1e-9
     return -1.0
@@ -40,7 +55,8 @@ def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarra
     for b in range(rows.shape[0]):
         pb = pos[at[b]]
         for c in range(cand.shape[0]):
-            d = pair_distance(rows[b, 0], rows[b, 8], rows[b, 9], cand[c], pb[c, 0], pb[c, 1], cutoff)
+            d = pair_distance(rows[b, 0], rows[b, 8], rows[b, 9], cand[c], pb[c, 0], pb[c, 1], cutoff,
+                              altitudes(rows, b, pb, c))
             if d >= 0.0:
                 out_b[q] = b
                 out_r[q] = cand[c]
@@ -87,7 +103,8 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, c
         snd = np.int64(rows[b, 0])
         seq = np.int64(rows[b, 1])
         for c in range(cand.shape[0]):
-            dist = pair_distance(rows[b, 0], rows[b, 8], rows[b, 9], cand[c], pb[c, 0], pb[c, 1], cutoff)
+            dist = pair_distance(rows[b, 0], rows[b, 8], rows[b, 9], cand[c], pb[c, 0], pb[c, 1], cutoff,
+                                 altitudes(rows, b, pb, c))
             if dist < 0.0:
                 continue
             r = cand[c]
@@ -215,15 +232,16 @@ def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr
              n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
              rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray) -> int:
     """The ``q`` delivered pairs (receiver ``out_r``, tick ``out_t``, beacon ``out_b``, SNR
-    ``out_s``) as received: each one's row (the beacon's columns, then its reported SNR
-    or NaN) into ``out_rows``, then the receivers' :func:`check`; the pairs that fail one
-    are counted into ``rejected`` (by code) and dropped. Returns how many are left."""
-    w = out_rows.shape[1] - 1  # the SNR is the last column
+    ``out_s``) as received: each one's row (the beacon's columns, with its reported SNR
+    or NaN in column :data:`cosim.model.beacon.SNR`) into ``out_rows``, then the receivers'
+    :func:`check`; the pairs that fail one are counted into ``rejected`` (by code) and
+    dropped. Returns how many are left."""
+    w = rows.shape[1]  # the SNR's column is the last of a planar row, before the altitudes of a row in space
     for k in range(q):
         b = out_b[k]
         for c in range(w):
             out_rows[k, c] = rows[b, c]
-        out_rows[k, w] = out_s[k] if snr_on else math.nan
+        out_rows[k, SNR] = out_s[k] if snr_on else math.nan
     codes = np.empty(q, dtype=np.int8)
     if check(out_t[:q], out_rows[:q], n_agents, origin_col, dt, arena, max_delay, tolerance, beacon_ticks,
              codes) == 0:
@@ -427,7 +445,8 @@ def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: floa
                 for e in range(start[k], start[k + 1]):
                     c = members[e]
                     if (pos[c, 0] - bx) ** 2 + (pos[c, 1] - by) ** 2 <= near2:  # then the exact test
-                        d = pair_distance(rows[b, 0], bx, by, cand[c], pos[c, 0], pos[c, 1], cutoff)
+                        d = pair_distance(rows[b, 0], bx, by, cand[c], pos[c, 0], pos[c, 1], cutoff,
+                                          altitudes(rows, b, pos, c))
                         if d >= 0.0:
                             t_b[n_t] = b
                             t_r[n_t] = cand[c]

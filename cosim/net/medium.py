@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import ORIGIN, RX_WIDTH, SNR, Col
+from cosim.model.beacon import ORIGIN, RX_WIDTH, SNR, Col, rx_width
 from cosim.net import _csma_kernel as CK
 from cosim.net import _medium_kernel as MK
 from cosim.net.access import MAC_LOSSES, Access
@@ -118,7 +118,7 @@ class Medium:
         at ``positions[at[i]]`` (the beacons of several send ticks in one call)."""
         m, c = rows.shape[0], candidates.size
         if at is None:
-            pos3 = positions.reshape(1, c, 2)
+            pos3 = positions.reshape(1, c, positions.shape[-1])
             at = self._zeros(m)
         else:
             pos3 = positions
@@ -173,7 +173,7 @@ class Medium:
         if fast:  # the whole decision in one compiled pass, the SNR included
             m, nc = rows.shape[0], candidates.size
             if at is None:
-                positions, at = positions.reshape(1, nc, 2), self._zeros(m)
+                positions, at = positions.reshape(1, nc, positions.shape[-1]), self._zeros(m)
             out_r = np.empty(m * nc, dtype=np.int64)
             out_t = np.empty(m * nc, dtype=np.int64)
             out_b = np.empty(m * nc, dtype=np.int64)
@@ -188,7 +188,7 @@ class Medium:
             if rec.size == 0:
                 z = np.zeros(0, dtype=np.int64)
                 return z, z, z, (None if self.snr is None else np.zeros(0))
-            pos3 = positions.reshape(1, -1, 2) if at is None else positions
+            pos3 = positions.reshape(1, -1, positions.shape[-1]) if at is None else positions
             out_r, out_t, out_b, q, snr = self._radio(rows, rows, b, rec, dist, candidates, pos3,
                                                       self._zeros(rows.shape[0]) if at is None else at, counts)
         self._count(counts)
@@ -308,8 +308,8 @@ class Medium:
             rec, ticks, b, snr, rows = self._mac_fates(self.access, rows, candidates, positions, span)
         else:
             rec, ticks, b, snr = self._fates(rows, candidates, positions, at)
-        prow = np.empty((b.size, RX_WIDTH))
-        prow[:, :SNR] = rows[b, :SNR]
+        prow = np.empty((b.size, rx_width(rows.shape[1])))
+        prow[:, :rows.shape[1]] = rows[b]
         prow[:, SNR] = np.nan if snr is None else snr
         if self.faults is not None and rec.size:
             rec, ticks, prow, b = self.faults.apply(rec, ticks, prow, b, self)
@@ -375,7 +375,7 @@ class Medium:
         staged path."""
         m, nc = rows.shape[0], candidates.size
         if at is None:
-            positions, at = positions.reshape(1, nc, 2), self._zeros(m)
+            positions, at = positions.reshape(1, nc, positions.shape[-1]), self._zeros(m)
         # one layout for every caller (a process's window is C-contiguous, the in-process state's
         # columns are not): numba compiles the kernel once per layout, seconds each
         positions = np.ascontiguousarray(positions)
@@ -391,7 +391,7 @@ class Medium:
         rej = np.zeros(len(MK.CHECKS) + 1, dtype=np.int64)
         out_r = np.empty(size, dtype=np.int64)
         out_t = np.empty(size, dtype=np.int64)
-        prow = np.empty((size, RX_WIDTH))
+        prow = np.empty((size, rx_width(rows.shape[1])))
         fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
         d = self.defence
         q = MK.deliver(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,

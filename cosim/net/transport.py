@@ -22,11 +22,13 @@ import numpy as np
 import numpy.typing as npt
 
 from cosim.model.beacon import ORIGIN, RX_WIDTH, WIDTH, Col
+from cosim.model.tick import Own
 from cosim.net import _medium_kernel as MK
 from cosim.net.medium import Medium
 
 Rows = npt.NDArray[np.float64]
 _EMPTY = np.empty((0, RX_WIDTH))
+_POS_3D = [int(Own.X), int(Own.Y), int(Own.Z)]
 _NONE = np.empty(0, dtype=np.int64)
 TICK = int(Col.TICK)
 
@@ -165,8 +167,8 @@ class Outbox:
         """Every beacon handed over, ``(m, WIDTH)`` rows in (send tick, origin) order; emptied."""
         single, blocks = self._single, self._blocks
         if single or len(blocks) != 1:
-            rows = np.fromiter(chain.from_iterable(single), np.float64, len(single) * WIDTH).reshape(len(single),
-                                                                                                   WIDTH)
+            w = len(single[0]) if single else WIDTH  # a 3-D run's rows are wider (cosim.model.beacon.WIDTH_3D)
+            rows = np.fromiter(chain.from_iterable(single), np.float64, len(single) * w).reshape(len(single), w)
             if blocks:
                 rows = np.concatenate([*blocks, rows]) if len(blocks) > 1 or single else blocks[0]
             single.clear()
@@ -224,6 +226,7 @@ class Hosting:
     def __init__(self, medium: Medium) -> None:
         self.medium = medium
         self.ring = DeliveryRing()
+        self.dims = 2  #: 3: the agents are in space, their altitudes (Own.Z) in the positions too
 
     def attach(self, ids: Sequence[int], state: Rows) -> None:
         """Host the agents ``ids`` (sorted); ``state`` is the block whose rows are their
@@ -241,8 +244,8 @@ class Hosting:
             self.broadcast(tuple(row))  # type: ignore[attr-defined]
 
     def positions(self) -> Rows:
-        """True positions (m) of the hosted agents, in id order."""
-        return self._state[:, 0:2]
+        """True positions (m) of the hosted agents, in id order: (k, 2), or in space (k, 3)."""
+        return self._state[:, 0:2] if self.dims == 2 else self._state[:, _POS_3D]
 
     def in_flight(self) -> int:
         """(packet, receiver) pairs decided delivered and not yet seen."""

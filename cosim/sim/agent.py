@@ -24,6 +24,7 @@ processes.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Generator
 from dataclasses import dataclass
 from typing import Any
@@ -69,6 +70,7 @@ class Heard:
 #: the columns of G the processes read and write every tick, as plain ints (numpy indexes
 #: with an IntEnum several times slower)
 _X, _Y, _UX, _UY = int(Own.X), int(Own.Y), int(Own.UX), int(Own.UY)
+_POS_3D, _VEL_3D = [_X, _Y, int(Own.Z)], [_UX, _UY, int(Own.UZ)]  # a 3-D agent's position and velocity
 
 
 class Agent:
@@ -78,7 +80,9 @@ class Agent:
     It reaches the network only through ``send`` (its beacons) and ``inbox`` (what
     the medium delivered to it); ``faults``: its ``clock_offset`` and ``spoof``
     faults, counted in ``fault_log`` when they act; ``override``: an external policy's hook
-    on its control ticks (None: the paper's controller alone)."""
+    on its control ticks (None: the paper's controller alone). ``x0`` (m) has two
+    coordinates, or three in a run in space (``scenario.dimensions = 3``): its beacons
+    then carry its altitude (:data:`cosim.model.beacon.WIDTH_3D` columns)."""
 
     def __init__(self, env: simpy.Environment, ident: int, x0: Array, p: AgentParams, n_agents: int,
                  send: Send, inbox: Inbox, state: Array | None = None,
@@ -103,12 +107,15 @@ class Agent:
         self._pe = p.esc.array()
         self.G = state if state is not None else np.zeros(len(Own))  #: own scalars (a row of the kernel's block)
         self.G[Own.X], self.G[Own.Y] = float(x0[0]), float(x0[1])
+        self.dims = len(x0)  #: 2 in the plane, 3 in space
+        if self.dims == 3:
+            self.G[Own.Z] = float(x0[2])
         self._parts = p.parts
         self._ctl = CP.controller(p.parts)  # None: eq. 10, inside the compiled tick
         self._dyn = CP.dynamics(p.parts)  # None: the single integrator, inline
         self._plain = self._ctl is None and self._dyn is None
-        self.body = np.array([float(x0[0]), float(x0[1])])  #: its body's state (cosim.model.dynamics)
-        self._u = np.zeros(2)  # the velocity command held over the tick (other dynamics than single)
+        self.body = np.array([float(c) for c in x0])  #: its body's state (cosim.model.dynamics)
+        self._u = np.zeros(self.dims)  # the velocity command held over the tick (other dynamics than single)
         if self._dyn is not None:
             dyn = self._dyn
             self.body = self._run_body("initial", lambda: dyn.initial(np.asarray(x0, dtype=np.float64)), 0.0)
@@ -155,7 +162,7 @@ class Agent:
             self.team.leave(self._row)
             self.team = None
         self.alive = False
-        self.G[Own.UX] = self.G[Own.UY] = 0.0
+        self.G[Own.UX] = self.G[Own.UY] = self.G[Own.UZ] = 0.0
         if self._dyn is not None:
             self.body = at_rest(self._dyn, self.body)
             self._put_output(self._dyn)
@@ -176,13 +183,13 @@ class Agent:
     # -- state the others read -------------------------------------------------------
     @property
     def position(self) -> Array:
-        """True position, m."""
-        return self.G[Own.X:Own.Y + 1]
+        """True position, m: (x, y), or (x, y, z) in space."""
+        return self.G[Own.X:Own.Y + 1] if self.dims == 2 else self.G[_POS_3D]
 
     @property
     def velocity(self) -> Array:
-        """Current velocity command u, m/s."""
-        return self.G[Own.UX:Own.UY + 1]
+        """Current velocity command u, m/s: (ux, uy), or (ux, uy, uz) in space."""
+        return self.G[Own.UX:Own.UY + 1] if self.dims == 2 else self.G[_VEL_3D]
 
     def counters(self) -> dict[str, int]:
         g = self.G
@@ -229,6 +236,7 @@ class Agent:
             if self._dyn is None:
                 g[_X] += dt * g[_UX]
                 g[_Y] += dt * g[_UY]
+                g[Own.Z] += dt * g[Own.UZ]
             else:
                 self._move(self._dyn, (self.tick - 1) * dt, dt)
 
@@ -242,15 +250,19 @@ class Agent:
         if self.p.beacon_offsets and self.p.beacon_offsets[self.id]:  # radio.beacon_phase = "random"
             yield ev.again(self.p.beacon_offsets[self.id])
         send = self._send
+        spatial = self.dims == 3
         while self.alive and self.life == life:
             x, y = float(g[_X]), float(g[_Y])
             t = self.tick * dt
-            if not self.faults:
+            if not self.faults and not spatial:
                 send((self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
                       float(g[_UX]), float(g[_UY]), x, y, self.id))
             else:
                 row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
                        float(g[_UX]), float(g[_UY]), x, y, self.id]
+                if spatial:  # the altitude columns, after the SNR's (cosim.model.beacon)
+                    z = float(g[Own.Z])
+                    row += [math.nan, z, float(g[Own.UZ]), z]
                 for f in self.faults:
                     if f.active(t):
                         what = f.on_beacon(row)
@@ -273,14 +285,15 @@ class Agent:
                 self.override(self, tick)
             return
         own = (g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY])  # its velocity over the last tick
+        uz = g[Own.UZ]
         K.tick(g, self.S, self.O, self.W, self.slot_of, self.allowed, inbox, self._pa, self._ep, self._pe, t)
         if self._ctl is not None:
             self._command(self._ctl, t, own)
         if self.override is not None:
             self.override(self, tick)
         if self._dyn is not None:  # the command is held over the tick; beacons report the velocity
-            self._u = np.array([g[Own.UX], g[Own.UY]])
-            g[Own.UX], g[Own.UY] = own[2], own[3]
+            self._u = np.array([g[Own.UX], g[Own.UY]] if self.dims == 2 else [g[Own.UX], g[Own.UY], g[Own.UZ]])
+            g[Own.UX], g[Own.UY], g[Own.UZ] = own[2], own[3], uz
 
     # -- components (cosim.model.components) -----------------------------------------
     def _command(self, ctl: CP.Command, t: float, own: tuple[float, float, float, float]) -> None:
@@ -313,12 +326,16 @@ class Agent:
             parts = list(v)
         except TypeError:
             parts = []
-        if len(parts) != 4 or not all(CP.is_real(c) for c in parts):
+        if len(parts) != 2 * self.dims or not all(CP.is_real(c) for c in parts):
+            what = "four real numbers (px, py, vx, vy)" if self.dims == 2 else "six real numbers (px, py, pz, vx, vy, vz)"
             raise CP.ComponentError(f"agent.dynamics {name!r} of agent {self.id}: output() at t = {t:.6g} s gave "
-                                    f"{v!r}: expected four real numbers (px, py, vx, vy)")
-        px, py, vx, vy = (float(c) for c in parts)
+                                    f"{v!r}: expected {what}")
         g = self.G
-        g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY] = px, py, vx, vy
+        if self.dims == 2:
+            px, py, vx, vy = (float(c) for c in parts)
+            g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY] = px, py, vx, vy
+        else:
+            g[_POS_3D], g[_VEL_3D] = [float(c) for c in parts[:3]], [float(c) for c in parts[3:]]
 
     def _move(self, dyn: Dynamics, t: float, dt: float) -> None:
         """The body from ``t`` to ``t + dt`` (s) under the held command."""

@@ -104,6 +104,12 @@ class Simulation:
         self.fault_log = F.FaultLog(self.faults)
         self.medium = build.medium(cfg, self.fault_log)
         self.transport = (transport or transport_for(s))(self.medium)
+        if s.team.dims == 3:
+            if self.transport.name != "inproc" or self.faults:
+                what = "[[faults]]" if self.faults else f"the {self.transport.name!r} transport"
+                raise config.ConfigError(f"scenario.dimensions = 3: {what} is not supported in space yet "
+                                         f"(a run in space is in process, without faults)")
+            self.transport.dims = 3  # type: ignore[attr-defined]
         ap = build.agent(cfg)
         self.params = ap
         ids = sorted(agent_ids) if agent_ids is not None else list(range(self.n))
@@ -134,7 +140,7 @@ class Simulation:
                 if a.team is None:
                     a.override = team_override
         self.recorder = Recorder(self.agents, self.n, self.dt,
-                                 s.time.sample_ticks, ap.channel)
+                                 s.time.sample_ticks, ap.channel, s.team.dims)
         self.wall_s = 0.0  #: wall time of the run so far, compiling left out, s
         self.compile_s = 0.0  #: spent compiling kernels for it: :meth:`warm_up` and during the run, s
         self.pacer: Pacer | None = None  #: the pacing of the last run (None: as fast as it goes)

@@ -35,7 +35,9 @@ LIBRARY_FIGURES: dict[str, str] = {
 
 
 def hull_area(pos: npt.NDArray[np.float64]) -> float:
-    """Convex-hull area of the agents, m^2 (0 when collinear)."""
+    """Convex-hull area of the agents, m^2 (0 when collinear); in space, of their footprint
+    on the ground (x, y)."""
+    pos = pos[:, :2]
     p = pos[np.all(np.isfinite(pos), axis=1)]
     if p.shape[0] < 3:
         return 0.0

@@ -1,6 +1,7 @@
 """Samples the agents every ``sample_interval`` into a long-format time series.
 
-Per sample: the time (s) and every agent's true position (m). Per link
+Per sample: the time (s) and every agent's true position (m; (x, y), or in space
+(x, y, z): positions (T, n, 2) or (T, n, 3)). Per link
 (i hears j and counts it a neighbour) per sample: r_hat (m), the true spacing
 (m), the estimated and the true outage. Links are rows, so the series scales
 with the number of links, not with n^2.
@@ -29,12 +30,13 @@ class Recorder:
     same per-row operations as :func:`snapshot`'s)."""
 
     def __init__(self, agents: Sequence[Agent], n_agents: int, dt: float, every: int,
-                 channel: ChannelParams) -> None:
+                 channel: ChannelParams, dims: int = 2) -> None:
         self.agents = list(agents)
         self.n = n_agents
         self.dt = dt
         self.every = every
         self.channel = channel
+        self.dims = dims  #: 2 in the plane, 3 in space
         self.t: list[float] = []
         self.pos: list[npt.NDArray[np.float64]] = []
         self.alive: list[npt.NDArray[np.bool_]] = []
@@ -58,9 +60,12 @@ class Recorder:
         del self.alive[n:], self.pos[n:], self._ends[n:]  # what an interrupted sample left
         nb = self._ends[-1] if self._ends else 0
         del self._links[nb:], self._link_i[nb:]
-        pos = np.full((self.n, 2), np.nan)
+        pos = np.full((self.n, self.dims), np.nan)
         agents = self.agents
-        pos[self._ids] = [(a.G[Own.X], a.G[Own.Y]) for a in agents] if agents else np.empty((0, 2))
+        if self.dims == 2:
+            pos[self._ids] = [(a.G[Own.X], a.G[Own.Y]) for a in agents] if agents else np.empty((0, 2))
+        else:
+            pos[self._ids] = [(a.G[Own.X], a.G[Own.Y], a.G[Own.Z]) for a in agents] if agents else np.empty((0, 3))
         alive = np.zeros(self.n, dtype=bool)
         alive[self._ids] = [a.alive for a in agents]
         blocks = 0
@@ -93,7 +98,7 @@ class Recorder:
 
     def arrays(self) -> dict[str, npt.NDArray[Any]]:
         """The time series as arrays (what ``timeseries.npz`` holds)."""
-        positions = np.asarray(self.pos, dtype=np.float64).reshape(-1, self.n, 2)
+        positions = np.asarray(self.pos, dtype=np.float64).reshape(-1, self.n, self.dims)
         sizes = np.array([b.shape[0] for b in self._links], dtype=np.int64)
         lk = np.concatenate(self._links) if self._links else np.empty((0, 3))
         per_sample = np.diff(self._ends, prepend=0)  # blocks of each sample
@@ -119,7 +124,7 @@ def true_columns(positions: npt.NDArray[np.float64], sample: npt.NDArray[np.int6
                  j: npt.NDArray[np.int64], channel: ChannelParams
                  ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Per link row (sample ``sample[k]``, link ``i[k] -> j[k]``): the true spacing (m) from
-    ``positions`` (S, n, 2) and the true outage at it (NaN where the spacing is not
+    ``positions`` (S, n, 2 or 3) and the true outage at it (NaN where the spacing is not
     finite and positive), as :func:`snapshot` computes them row by row."""
     spacing = np.linalg.norm(positions[sample, j] - positions[sample, i], axis=1)
     true = np.full(spacing.size, np.nan)
@@ -130,12 +135,12 @@ def true_columns(positions: npt.NDArray[np.float64], sample: npt.NDArray[np.int6
 
 def snapshot(agents: Sequence[Agent], n_agents: int, channel: ChannelParams, ahead: float = 0.0) -> tuple[
         npt.NDArray[np.float64], npt.NDArray[np.bool_], npt.NDArray[np.float64]]:
-    """The agents as they stand: true positions (n, 2; NaN for an agent not hosted), alive
+    """The agents as they stand: true positions (n, 2, or in space n, 3; NaN for an agent not hosted), alive
     flags (n,), and one row per link i -> j: i, j, r_hat (m), true spacing (m), i's
     estimated outage, the true outage at that spacing. ``ahead`` (s): positions carried
     forward by the agents' velocity commands, as their next tick will integrate them (0:
     as they are)."""
-    pos = np.full((n_agents, 2), np.nan)
+    pos = np.full((n_agents, agents[0].dims if agents else 2), np.nan)
     alive = np.zeros(n_agents, dtype=bool)
     for a in agents:
         pos[a.id] = a.position + ahead * a.velocity if ahead else a.position

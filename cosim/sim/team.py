@@ -44,7 +44,7 @@ import numpy.typing as npt
 import simpy
 
 from cosim.model import tick as K
-from cosim.model.beacon import WIDTH
+from cosim.model.beacon import WIDTH, WIDTH_3D
 from cosim.model.params import AgentParams
 from cosim.model.tick import Own
 from cosim.sim.events import Tick
@@ -59,6 +59,7 @@ class Agent(Protocol):
 
     id: int
     team: Team | None
+    dims: int
 
     def runs_plain(self) -> bool: ...
 
@@ -154,6 +155,7 @@ class Team:
         self.period = p.beacon_ticks
         self._pa, self._ep, self._pe = p.array(), p.estimator.array(), p.esc.array()
         self.ids = np.array([a.id for a in agents], dtype=np.int64)
+        self._width = WIDTH_3D if agents and agents[0].dims == 3 else WIDTH  # its beacon rows' columns
         rows = [k for k, a in enumerate(agents) if self.member(a)]
         self.active = np.zeros(len(agents), dtype=bool)
         self.active[rows] = True
@@ -233,6 +235,6 @@ class Team:
         send = self._send
         m = K.team_due(due, self.next_beacon, self.crash_tick, now, self.period, send)
         if m:
-            out = np.empty((m, WIDTH))  # the transport keeps it
+            out = np.empty((m, self._width))  # the transport keeps it
             K.team_beacons(send[:m], self.G, self.ids, self.seq, now, self.dt, out)
             self.transport.broadcast_rows(out)
