@@ -56,7 +56,7 @@ def _position_checks(pos: list[list[float]]) -> None:
 
 
 #: what a run in space (scenario.dimensions = 3) does not have yet: (key, its planar value)
-PLANAR_ONLY = (("agent", "controller", "paper"), ("sim", "transport", "inproc"), ("scenario", "external", []))
+PLANAR_ONLY: tuple[tuple[str, str, Any], ...] = (("agent", "controller", "paper"), ("sim", "transport", "inproc"), ("scenario", "external", []))
 
 
 def space_checks(cfg: Mapping[str, Any]) -> None:

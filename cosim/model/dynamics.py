@@ -18,8 +18,11 @@ beacons report and its velocity (m/s). Parameters are frozen at construction.
 * ``3d`` (:class:`Body3D`), a body in space (``scenario.dimensions = 3``): the double
   integrator of ``double`` in three axes, ``x'' = f - g e_z - c x'``, under gravity ``g``
   (m/s^2, along -z) and a bounded thrust ``|f| <= f_max`` (m/s^2, thrust per unit mass):
-  the same PD loop, ``f = k_p e + k_d (u - v) + c v + g e_z``, cut to ``f_max`` along its
-  direction (gravity is cancelled first, so hovering spends ``g`` of the bound). Its
+  the same PD loop, ``f = g e_z + a`` with ``a = k_p e + k_d (u - v) + c v``. Beyond the
+  bound the vertical channel comes first, as a drone's altitude hold: ``a_z`` is cut to
+  ``+-(f_max - g)`` (the same either way, so that a cut never biases the altitude) and
+  the horizontal ``(a_x, a_y)`` to the thrust left, ``sqrt(f_max^2 - f_z^2)``, along its
+  direction; ``e`` stops integrating meanwhile, as in ``double``. Its
   state is ``(px, py, pz, vx, vy, vz, ex, ey, ez)``, its ``output`` six numbers
   ``(px, py, pz, vx, vy, vz)``.
 * ``unicycle`` (:class:`Unicycle`): ``x' = v cos th, y' = v sin th, th' = w`` with
@@ -146,15 +149,22 @@ class DoubleIntegrator:
 def thrust_3d(x: np.ndarray, u: np.ndarray, p: np.ndarray) -> tuple[float, float, float, bool]:
     """The PD loop's thrust per unit mass (m/s^2) in state ``x = (p, v, e)`` (each (3,))
     for the velocity reference ``u`` (3,), gravity cancelled, and whether it was cut to
-    ``f_max``; ``p = (c, f_max, k_p, k_d, g)``."""
+    ``f_max`` (the vertical channel first: the module's docstring);
+    ``p = (c, f_max, k_p, k_d, g)``, ``g < f_max``."""
     c, fmax, kp, kd, grav = p[0], p[1], p[2], p[3], p[4]
-    fx = kp * x[6] + kd * (u[0] - x[3]) + c * x[3]
-    fy = kp * x[7] + kd * (u[1] - x[4]) + c * x[4]
-    fz = kp * x[8] + kd * (u[2] - x[5]) + c * x[5] + grav
-    n = math.sqrt(fx * fx + fy * fy + fz * fz)
-    if n > fmax:
-        return fx * fmax / n, fy * fmax / n, fz * fmax / n, True
-    return fx, fy, fz, False
+    ax = kp * x[6] + kd * (u[0] - x[3]) + c * x[3]
+    ay = kp * x[7] + kd * (u[1] - x[4]) + c * x[4]
+    az = kp * x[8] + kd * (u[2] - x[5]) + c * x[5]
+    fz = az + grav
+    if math.sqrt(ax * ax + ay * ay + fz * fz) <= fmax:
+        return ax, ay, fz, False
+    climb = fmax - grav
+    fz = grav + min(max(az, -climb), climb)
+    left = math.sqrt(max(fmax * fmax - fz * fz, 0.0))
+    h = math.sqrt(ax * ax + ay * ay)
+    if h > left:
+        return ax * left / h, ay * left / h, fz, True
+    return ax, ay, fz, True
 
 
 @jit
@@ -178,7 +188,8 @@ def body_3d_update(x: np.ndarray, u: np.ndarray, dt: float, p: np.ndarray) -> np
 class Body3D:
     """A body in space (a drone): the double integrator of :class:`DoubleIntegrator` in three
     axes under gravity, its thrust bounded (the module's docstring). Defaults: the PD loop
-    of ``double``, a thrust of at most 2 g (a hover at half throttle)."""
+    of ``double``, a thrust of at most 2 g (a hover at half throttle). Unsaturated, without
+    gravity, it is ``double`` in each axis (the same operations)."""
 
     damping: float = 1.0  #: c, 1/s
     thrust_max: float = 19.62  #: f_max, largest |thrust| per unit mass, m/s^2 (> gravity, or it cannot hover)

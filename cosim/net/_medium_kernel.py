@@ -13,7 +13,6 @@ from cosim.model.beacon import SNR, Col
 from radios.kernels import EPOCH, decide_link, quantise_db, snr_link
 from radios.ticks import visible_tick
 
-
 _TZ = int(Col.TZ)
 
 

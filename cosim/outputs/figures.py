@@ -1,4 +1,6 @@
-"""Figures of a run, drawn from its time series alone (so they can be redrawn)."""
+"""Figures of a run, drawn from its time series alone (so they can be redrawn). A run in
+space (positions (T, n, 3)) has its formation seen from above and one figure more,
+``space.png``: the trajectories in space and seen from the side."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ CAPTIONS = {
     "formation": "Formation: each agent's trajectory, the links at the start and at the end (Fig. 4)",
     "estimates": "Each link's estimate r̂ of the optimal spacing r* against time (Fig. 5)",
     "outage": "Estimated against true outage, every link and sample",
+    "space": "A team in space: the trajectories and the links at the end, in 3-D and seen from the side",
 }
 
 
@@ -33,9 +36,10 @@ def _links_at(ts: dict[str, npt.NDArray[Any]], k: int) -> set[tuple[int, int]]:
 
 
 def formation(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
-    """Trajectories, with the links at the start (first sample with links) and the end (Fig. 4)."""
+    """Trajectories, with the links at the start (first sample with links) and the end (Fig. 4);
+    a team in space seen from above."""
     plt = _plt()
-    pos = ts["positions"]
+    pos = ts["positions"][..., :2]
     fig, ax = plt.subplots(figsize=(6.4, 5.4), layout="constrained")
     for i in range(pos.shape[1]):
         ax.plot(pos[:, i, 0], pos[:, i, 1], color="0.6", lw=0.8, label="trajectories" if i == 0 else None)
@@ -53,8 +57,42 @@ def formation(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title("Formation and links")
+    ax.set_title("Formation and links" if ts["positions"].shape[2] == 2 else "Formation and links, from above")
     fig.legend(loc="outside lower center", ncol=3, fontsize=9, frameon=False)  # below the map: it hides no agent
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def space(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
+    """A team in space: trajectories and the links at the end in 3-D (mplot3d), and seen from
+    the side (x against altitude z)."""
+    plt = _plt()
+    pos = ts["positions"]
+    last = len(ts["t"]) - 1
+    fig = plt.figure(figsize=(11.0, 5.0), layout="constrained")
+    ax3 = fig.add_subplot(1, 2, 1, projection="3d")
+    side = fig.add_subplot(1, 2, 2)
+    links = sorted(_links_at(ts, last))
+    for i in range(pos.shape[1]):
+        ax3.plot(pos[:, i, 0], pos[:, i, 1], pos[:, i, 2], color="0.6", lw=0.8)
+        side.plot(pos[:, i, 0], pos[:, i, 2], color="0.6", lw=0.8, label="trajectories" if i == 0 else None)
+    for n, (a, b) in enumerate(links):
+        ax3.plot(*pos[last, [a, b]].T, color="tab:blue", lw=1.2)
+        side.plot(pos[last, [a, b], 0], pos[last, [a, b], 2], color="tab:blue", lw=1.2,
+                  label=f"links at the end (t = {ts['t'][last]:.2f} s)" if n == 0 else None)
+    for ax, cols in ((ax3, (0, 1, 2)), (side, (0, 2))):
+        ax.scatter(*(pos[0, :, c] for c in cols), marker="o", facecolor="none", edgecolor="k", label="start")
+        ax.scatter(*(pos[last, :, c] for c in cols), marker="o", color="k", label="end")
+    ax3.set_xlabel("x (m)")
+    ax3.set_ylabel("y (m)")
+    ax3.set_zlabel("altitude z (m)")
+    ax3.set_title("In space")
+    side.axhline(0.0, color="tab:brown", lw=1, label="ground")
+    side.set_aspect("equal", adjustable="datalim")
+    side.set_xlabel("x (m)")
+    side.set_ylabel("altitude z (m)")
+    side.set_title("From the side")
+    side.legend(fontsize=8, loc="best")
     save_figure(fig, path)
     plt.close(fig)
 
@@ -97,9 +135,14 @@ def outage(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
 
 
 def draw_all(ts: dict[str, npt.NDArray[Any]], r_star: float, folder: Path) -> list[Path]:
-    """Draw formation.png, estimates.png and outage.png into ``folder``; return their paths."""
+    """Draw formation.png, estimates.png and outage.png (and, for a team in space, space.png)
+    into ``folder``; return their paths."""
     folder.mkdir(parents=True, exist_ok=True)
     formation(ts, folder / "formation.png")
     estimates(ts, r_star, folder / "estimates.png")
     outage(ts, folder / "outage.png")
-    return [folder / "formation.png", folder / "estimates.png", folder / "outage.png"]
+    out = [folder / "formation.png", folder / "estimates.png", folder / "outage.png"]
+    if ts["positions"].shape[2] == 3:
+        space(ts, folder / "space.png")
+        out.append(folder / "space.png")
+    return out

@@ -67,6 +67,17 @@ def transport_for(run: RunSpec) -> TransportFactory:
     raise ValueError(f"sim.transport must be inproc or zenoh, got {kind!r}")
 
 
+def in_space(transport: Transport, faults: tuple[F.Fault, ...]) -> None:
+    """Place ``transport`` in space (its positions with the altitudes), or a
+    :class:`ConfigError` for what a run in space does not have yet: another transport than
+    in-process, faults."""
+    if transport.name != "inproc" or faults:
+        what = "[[faults]]" if faults else f"the {transport.name!r} transport"
+        raise config.ConfigError(f"scenario.dimensions = 3: {what} is not supported in space yet "
+                                 f"(a run in space is in process, without faults)")
+    transport.dims = 3  # type: ignore[attr-defined]
+
+
 class Simulation:
     """A run of a resolved configuration (see :func:`cosim.config.resolve`), or of its
     spec (:func:`cosim.config.spec`: a table is made one, once, here).
@@ -105,11 +116,7 @@ class Simulation:
         self.medium = build.medium(cfg, self.fault_log)
         self.transport = (transport or transport_for(s))(self.medium)
         if s.team.dims == 3:
-            if self.transport.name != "inproc" or self.faults:
-                what = "[[faults]]" if self.faults else f"the {self.transport.name!r} transport"
-                raise config.ConfigError(f"scenario.dimensions = 3: {what} is not supported in space yet "
-                                         f"(a run in space is in process, without faults)")
-            self.transport.dims = 3  # type: ignore[attr-defined]
+            in_space(self.transport, self.faults)
         ap = build.agent(cfg)
         self.params = ap
         ids = sorted(agent_ids) if agent_ids is not None else list(range(self.n))

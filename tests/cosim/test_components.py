@@ -140,7 +140,7 @@ def test_paper_and_potential_on_a_hand_made_observation() -> None:
 
 
 def test_the_registry_lists_every_built_in_component() -> None:
-    assert CP.BUILTIN["agent.dynamics"] == ("single", "double", "unicycle")
+    assert CP.BUILTIN["agent.dynamics"] == ("single", "double", "unicycle", "3d")
     assert CP.BUILTIN["agent.controller"] == ("paper", "potential")
     assert "classic" in CP.BUILTIN["esc.variant"] and "gabriel" in CP.BUILTIN["neighbours.rule"]
     assert "snr" in CP.BUILTIN["estimator.kind"]
@@ -183,7 +183,7 @@ def test_a_user_controller_registered_as_an_entry_point(user: str, tmp_path: Pat
     (['agent.controller="{user}:Half"', "agent.controller_params={gain=2.0}"], "unexpected keyword argument 'gain'"),
     (['agent.controller="{user}:still"', "agent.controller_params={gain=2.0}"], "is a function"),
     (["agent.controller_params={gain=2.0}"], "agent.controller_params"),
-    (['agent.dynamics="warp"'], "agent.dynamics must be one of ['double', 'single', 'unicycle']"),
+    (['agent.dynamics="warp"'], "agent.dynamics must be one of ['3d', 'double', 'single', 'unicycle']"),
     (['agent.controller="a b"'], "agent.controller must be one of"),
     (["agent.unicycle.turn_max=0"], "agent.unicycle.turn_max must be > 0"),
     (["agent.double.accel_max=-1"], "agent.double.accel_max must be > 0"),

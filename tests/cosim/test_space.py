@@ -57,10 +57,12 @@ def test_a_team_in_space_at_one_altitude_is_the_planar_team_bit_for_bit(sets: tu
 
 
 def test_the_3d_body_without_gravity_at_one_altitude_is_the_double_integrator() -> None:
-    """``3d`` with ``gravity = 0`` is ``double`` in three axes: at one altitude, bit for bit."""
-    flat = _run(PLANE, 'agent.dynamics="double"', duration=0.3)
+    """``3d`` with ``gravity = 0`` is ``double`` in three axes: at one altitude, bit for bit
+    (both unsaturated: their cuts differ, ``double``'s along the acceleration, ``3d``'s
+    the vertical channel first)."""
+    flat = _run(PLANE, 'agent.dynamics="double"', "agent.double.accel_max=1e6", duration=0.3)
     high = _run([[x, y, 35.0] for x, y in PLANE], "scenario.dimensions=3", 'agent.dynamics="3d"',
-                "agent.3d.gravity=0", "agent.3d.thrust_max=100", duration=0.3)
+                "agent.3d.gravity=0", "agent.3d.thrust_max=1e6", duration=0.3)
     assert np.array_equal(high.timeseries["positions"][..., :2], flat.timeseries["positions"])
     _same_but_positions(flat, high)
 
@@ -79,7 +81,7 @@ def test_the_radio_decides_at_the_distance_in_space() -> None:
     q = MK.all_pairs(rows, cand, pos[None], np.zeros(1, dtype=np.int64), cutoff, out_b, out_r, out_d)
     assert out_r[:q].tolist() == [1, 2]  # 0 is the sender; 3 is 101 m above it
     assert out_d[:q].tolist() == [45.0, 13.0]  # sqrt(3^2 + 4^2 + 12^2)
-    gb, gr, gd = MK.grid_pairs(rows, cand, np.ascontiguousarray(pos), cutoff)
+    _, gr, gd = MK.grid_pairs(rows, cand, np.ascontiguousarray(pos), cutoff)
     assert gr.tolist() == [1, 2] and gd.tolist() == [45.0, 13.0]
 
 
@@ -114,22 +116,24 @@ def test_the_3d_body_never_exceeds_its_thrust(u: list[float], fmax: float) -> No
         x = x1
 
 
-def test_the_3d_body_hovers_and_saturates_along_its_thrust() -> None:
-    body = Body3D()
+def test_the_3d_body_hovers_and_cuts_the_vertical_channel_last_and_evenly() -> None:
+    body = Body3D(thrust_max=30.0)
+    g, fmax = body.gravity, body.thrust_max
     x = body.initial(np.array([1.0, 2.0, 40.0]))
     for _ in range(100):  # at rest, commanded to stay: it hovers, exactly
         x = body.update(0.0, x, np.zeros(3), 1e-3)
     assert x.tolist() == [1.0, 2.0, 40.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    fx, fy, fz, cut = thrust_3d(x, np.array([0.0, 0.0, -100.0]), body.p)  # a dive: cut to f_max
-    assert cut and math.isclose(math.hypot(fx, fy, fz), body.thrust_max)
-    _, _, _, cut = thrust_3d(x, np.array([0.0, 0.0, 0.001]), body.p)
-    assert not cut
+    assert thrust_3d(x, np.array([0.0, 0.0, 0.001]), body.p)[3] is False
+    up, down = thrust_3d(x, np.array([0.0, 0.0, 100.0]), body.p), thrust_3d(x, np.array([0.0, 0.0, -100.0]), body.p)
+    assert up[3] and down[3] and up[2] - g == fmax - g == g - down[2]  # a climb and a dive, cut alike
+    fx, fy, fz, cut = thrust_3d(x, np.array([100.0, 0.0, 0.0]), body.p)  # a dash: the hover is kept
+    assert cut and fz == g and fy == 0.0 and math.isclose(fx, math.sqrt(fmax ** 2 - g ** 2))
     assert body_3d_update(x, np.zeros(3), 1e-3, body.p).shape == (9,)
 
 
 def test_the_3d_body_is_the_double_integrator_in_the_plane() -> None:
-    """Without gravity and at one altitude, the same numbers as ``double``, bit for bit."""
-    b3, b2 = Body3D(gravity=0.0, thrust_max=100.0), DoubleIntegrator()
+    """Without gravity, unsaturated and at one altitude, the same numbers as ``double``, bit for bit."""
+    b3, b2 = Body3D(gravity=0.0, thrust_max=1e6), DoubleIntegrator(accel_max=1e6)
     x3, x2 = b3.initial(np.array([1.0, 2.0, 40.0])), b2.initial(np.array([1.0, 2.0]))
     for k in range(200):
         u = np.array([30.0 * math.sin(0.01 * k), -20.0])
