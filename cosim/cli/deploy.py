@@ -52,6 +52,9 @@ def run(args: argparse.Namespace) -> int:
 
     err = Console(stderr=True)
     cfg = load_config(args)
+    if cfg["scenario"]["dimensions"] != 2:
+        raise ConfigError(f"scenario.dimensions = {cfg['scenario']['dimensions']}: cosim deploy is planar (the wire "
+                          f"does not carry the altitude yet); run a team in space with cosim run")
     if args.run_id is not None:
         check_run_id(args.run_id, "--run-id")
     spec = _spec(args)

@@ -178,3 +178,13 @@ def test_faults_are_refused_in_space() -> None:
                           "faults": [{"kind": "crash", "agent": 1, "start": 0.1}]}, ["sim.duration=0.2"])
     with pytest.raises(config.ConfigError, match="faults"):
         Simulation(cfg)
+
+
+def test_a_deployment_of_a_team_in_space_is_refused_before_it_starts(tmp_path: Path,
+                                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('[scenario]\nname = "custom"\ndimensions = 3\npositions = [[0, 0, 30], [5, 0, 30]]\n')
+    assert main(["deploy", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "scenario.dimensions" in err[0]
+    assert not (tmp_path / "o").exists()
