@@ -70,7 +70,8 @@ class Heard:
 #: the columns of G the processes read and write every tick, as plain ints (numpy indexes
 #: with an IntEnum several times slower)
 _X, _Y, _UX, _UY = int(Own.X), int(Own.Y), int(Own.UX), int(Own.UY)
-_POS_3D, _VEL_3D = [_X, _Y, int(Own.Z)], [_UX, _UY, int(Own.UZ)]  # a 3-D agent's position and velocity
+_Z, _UZ = int(Own.Z), int(Own.UZ)
+_POS_3D, _VEL_3D = [_X, _Y, _Z], [_UX, _UY, _UZ]  # a 3-D agent's position and velocity
 
 
 class Agent:
@@ -219,6 +220,7 @@ class Agent:
         dt = self.p.dt
         g = self.G
         life = self.life
+        spatial = self.dims == 3
         ev = Tick(self.env)
         while self.alive and self.life == life:
             if self._plain and self.override is None:  # step() of the paper's agent, inline
@@ -236,7 +238,8 @@ class Agent:
             if self._dyn is None:
                 g[_X] += dt * g[_UX]
                 g[_Y] += dt * g[_UY]
-                g[Own.Z] += dt * g[Own.UZ]
+                if spatial:
+                    g[_Z] += dt * g[_UZ]
             else:
                 self._move(self._dyn, (self.tick - 1) * dt, dt)
 
@@ -261,8 +264,8 @@ class Agent:
                 row = [self.id, self.life * E.EPOCH + self.seq, self.tick, t, x, y,
                        float(g[_UX]), float(g[_UY]), x, y, self.id]
                 if spatial:  # the altitude columns, after the SNR's (cosim.model.beacon)
-                    z = float(g[Own.Z])
-                    row += [math.nan, z, float(g[Own.UZ]), z]
+                    z = float(g[_Z])
+                    row += [math.nan, z, float(g[_UZ]), z]
                 for f in self.faults:
                     if f.active(t):
                         what = f.on_beacon(row)
@@ -285,15 +288,15 @@ class Agent:
                 self.override(self, tick)
             return
         own = (g[Own.X], g[Own.Y], g[Own.UX], g[Own.UY])  # its velocity over the last tick
-        uz = g[Own.UZ]
+        uz = g[_UZ]
         K.tick(g, self.S, self.O, self.W, self.slot_of, self.allowed, inbox, self._pa, self._ep, self._pe, t)
         if self._ctl is not None:
             self._command(self._ctl, t, own)
         if self.override is not None:
             self.override(self, tick)
         if self._dyn is not None:  # the command is held over the tick; beacons report the velocity
-            self._u = np.array([g[Own.UX], g[Own.UY]] if self.dims == 2 else [g[Own.UX], g[Own.UY], g[Own.UZ]])
-            g[Own.UX], g[Own.UY], g[Own.UZ] = own[2], own[3], uz
+            self._u = np.array([g[Own.UX], g[Own.UY]] if self.dims == 2 else [g[Own.UX], g[Own.UY], g[_UZ]])
+            g[Own.UX], g[Own.UY], g[_UZ] = own[2], own[3], uz
 
     # -- components (cosim.model.components) -----------------------------------------
     def _command(self, ctl: CP.Command, t: float, own: tuple[float, float, float, float]) -> None:
