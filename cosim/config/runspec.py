@@ -68,11 +68,17 @@ class Team:
 
     positions: tuple[tuple[float, ...], ...]  #: each agent's initial position, m
     external: tuple[int, ...]  #: ids of the agents run outside the co-simulation
+    dimensions: int = 2  #: 2 (a plane) or 3 (space: positions and distances in x, y, z)
 
     @property
     def n(self) -> int:
         """The number of agents."""
         return len(self.positions)
+
+    @property
+    def dims(self) -> int:
+        """2: agents in the plane; 3: in space (``scenario.dimensions``, which every position matches)."""
+        return len(self.positions[0]) if self.positions else 2
 
 
 @dataclass(frozen=True)
@@ -132,7 +138,7 @@ def _of(t: dict[str, dict[str, Any]]) -> RunSpec:
         seed=int(t["run"]["seed"]),
         time=TimeGrid.of(t),
         team=Team(positions=tuple(tuple(float(c) for c in p) for p in sc["positions"]),
-                  external=tuple(int(i) for i in sc["external"])),
+                  external=tuple(int(i) for i in sc["external"]), dimensions=int(sc["dimensions"])),
         execution=Execution(transport=str(sim["transport"]), threads=int(sim["threads"])),
         deploy=DeploySpec(on_agent_loss=str(d["on_agent_loss"]), silence_s=float(d["timeout_s"]),
                           startup_timeout_s=float(d["startup_timeout_s"]), lookahead_ms=float(d["lookahead_ms"]),
