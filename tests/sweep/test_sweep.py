@@ -270,7 +270,10 @@ def test_t_confidence_interval() -> None:
 
 
 def test_ctrl_c_keeps_what_is_done_and_resumes(tmp_path: Path) -> None:
-    """SIGINT to the sweep's process group (a terminal's Ctrl-C) while runs are going."""
+    """SIGINT to the sweep's process group (a terminal's Ctrl-C) while runs are going: sent
+    as soon as the first (short) run is written, while the second, of 20 s simulated
+    (over half a second of wall time on any machine), is going, so that some runs are done
+    and some are not however fast or loaded the machine is."""
     import os
     import signal
     import subprocess
@@ -278,16 +281,15 @@ def test_ctrl_c_keeps_what_is_done_and_resumes(tmp_path: Path) -> None:
     import time
 
     out = tmp_path / "int"
-    args = [sys.executable, "-m", "cosim", "sweep", "--set", "sim.duration=2", "--grid",
-            "radio.latency_ms=0,10,20,30", "--seeds", "1", "--jobs", "1", "--out", str(out), "--quiet",
-            "--no-report"]
+    grid = "sim.duration=0.5,20,21,22"
+    args = [sys.executable, "-m", "cosim", "sweep", "--grid", grid, "--seeds", "1", "--jobs", "1",
+            "--out", str(out), "--quiet", "--no-report"]
     p = subprocess.Popen(args, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not list(out.glob("runs/*/summary.json")):
-            time.sleep(0.1)
-        time.sleep(0.3)
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and not list(out.glob("runs/*/summary.json")) and p.poll() is None:
+            time.sleep(0.02)
         os.killpg(p.pid, signal.SIGINT)
         assert p.wait(timeout=120) == 130
     finally:
@@ -297,7 +299,7 @@ def test_ctrl_c_keeps_what_is_done_and_resumes(tmp_path: Path) -> None:
     done = [r for r in rows if r["status"] == "ok"]
     assert 1 <= len(done) < 4
     assert all(sweep.is_complete(out / "runs" / r["run"]) for r in done)
-    plan = sweep.make_plan({}, [sweep.parse_grid("radio.latency_ms=0,10,20,30")], 1, out, ["sim.duration=2"])
+    plan = sweep.make_plan({}, [sweep.parse_grid(grid)], 1, out, [])
     before = summaries(out)
     stats = sweep.run_plan(plan, jobs=2)
     assert stats.skipped == len(done) and stats.done == 4 - len(done)
