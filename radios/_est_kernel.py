@@ -293,10 +293,15 @@ def censored_mle(k: float, m: float, r: float, s: float, x_start: float = 0.0) -
     x0 = (k + m) / (r + s + 0.5 * m)
     x = x_start if x0 < x_start < math.inf else x0
     for _ in range(100):
-        em = math.expm1(x)
-        lost = m / em
+        if x > 700.0:  # e^x beyond a float (it overflows at 709.8): 1/(e^x - 1) = e^-x to the last bit
+            lost = m * math.exp(-x)
+            dlost = lost
+        else:
+            em = math.expm1(x)
+            lost = m / em
+            dlost = lost * (1.0 + 1.0 / em)  # d/dx 1/(e^x - 1) = -e^x / (e^x - 1)^2
         f = k / x + lost - (r + s)
-        fp = -k / (x * x) - lost * (1.0 + 1.0 / em)  # d/dx 1/(e^x - 1) = -e^x / (e^x - 1)^2
+        fp = -k / (x * x) - dlost
         if fp == 0.0:  # sums forgotten to denormals: the slope underflows at a root this large (P_out = 1)
             break
         step = f / fp

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import numpy.typing as npt
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar
 
@@ -46,6 +46,7 @@ def loglik(x: float, k: float, m: float, r: float, s: float) -> float:
 @settings(max_examples=200, deadline=None)
 @given(r=st.floats(0.5, 5e4), kfrac=st.floats(0.0, 1.0), m=st.floats(0.01, 5e4),
        smean=st.floats(1e-3, 1e3), start=st.floats(0.0, 800.0))
+@example(r=1.0, kfrac=5e-324, m=1.0, smean=1.0, start=710.0)  # e^710 overflows: the slope is 0 beyond the root
 def test_mle_maximises_the_censored_likelihood(r: float, kfrac: float, m: float, smean: float,
                                                start: float) -> None:
     """For any statistics (r received, k <= r of them with an SNR, excess s, m lost) the
