@@ -302,8 +302,11 @@ def censored_mle(k: float, m: float, r: float, s: float, x_start: float = 0.0) -
             dlost = lost * (1.0 + 1.0 / em)  # d/dx 1/(e^x - 1) = -e^x / (e^x - 1)^2
         f = k / x + lost - (r + s)
         fp = -k / (x * x) - dlost
-        if fp == 0.0:  # sums forgotten to denormals: the slope underflows at a root this large (P_out = 1)
-            break
+        if fp == 0.0:  # the slope underflows (e^-x is 0 beyond 745, or the sums are forgotten to denormals)
+            if f < 0.0 and x > x0:  # beyond the root (a start too large): from x0, below it, Newton rises to it
+                x = x0
+                continue
+            break  # at a root this large (P_out = 1)
         step = f / fp
         x -= step
         if x < x0:

@@ -47,6 +47,7 @@ def loglik(x: float, k: float, m: float, r: float, s: float) -> float:
 @given(r=st.floats(0.5, 5e4), kfrac=st.floats(0.0, 1.0), m=st.floats(0.01, 5e4),
        smean=st.floats(1e-3, 1e3), start=st.floats(0.0, 800.0))
 @example(r=1.0, kfrac=5e-324, m=1.0, smean=1.0, start=710.0)  # e^710 overflows: the slope is 0 beyond the root
+@example(r=1.0, kfrac=5e-324, m=1.0, smean=1.0, start=746.0)  # e^-746 is 0: the same from the other side
 def test_mle_maximises_the_censored_likelihood(r: float, kfrac: float, m: float, smean: float,
                                                start: float) -> None:
     """For any statistics (r received, k <= r of them with an SNR, excess s, m lost) the
