@@ -336,6 +336,8 @@ class Stand:
     def __init__(self) -> None:
         self.calls: list[tuple[Any, ...]] = []
 
+    window = 0  #: the window being logged
+
     def progress_tick(self) -> int:
         return 3
 
@@ -395,6 +397,34 @@ def test_a_token_going_is_a_loss_only_once_none_is_left_and_a_dying_life_dies() 
     live.liveliness(KEYS.alive("proc/0"), b"-")
     assert [x["proc"] for x in live.lost] == [0] and "none is left on its key" in live.lost[0]["reason"]
     assert stand.calls == [("died", 9, 0), ("advance",)]
+
+
+def test_a_token_that_goes_before_the_die_window_is_logged_is_the_planned_death() -> None:
+    """The coordinator may lag the processes by windows: the token of a process with a crash
+    ahead can go (none left) before the coordinator logs its die window. That is its
+    planned death once the window is logged (then its new life is asked for), not a loss;
+    the token of a process with no crash ahead going is a loss."""
+    plan = _plan("deploy.on_agent_loss=continue", faults=CRASH)
+    log = WindowLog()
+    w, r, bus, _ = _windows(plan, log)
+    said: list[str] = []
+    rp = Replay(plan, bus, r, w, log, bus.clock, lambda: start_msg(plan, r), said.append)
+    rp.spawn = spawned = Spawned()
+    live = Liveness(plan, bus, r, w, rp, bus.clock, said.append)
+    assert w.window == 0 and plan.crash_of(9).die_window == 2
+    live.liveliness(KEYS.alive("proc/9"), b"-")  # its process died after window 2; the log is at window 0
+    assert live.lost == [] and r[9].token_went and rp.events == []
+    rp.logged(0)
+    rp.logged(1)
+    assert rp.events == [] and r[9].token_went
+    rp.logged(2)  # its die window: it has died
+    assert [e["event"] for e in rp.events] == ["crash", "died"] and not r[9].token_went and r[9].dying is None
+    rp.logged(3)  # window 4 is its back window: its new life is asked for at once
+    assert [e["event"] for e in rp.events] == ["crash", "died", "restart"] and spawned == [(9, [9], 1)]
+    assert live.lost == []
+    live.liveliness(KEYS.alive("proc/0"), b"-")
+    assert [x["proc"] for x in live.lost] == [0]
+    log.close()
 
 
 def _result(p: int, instance: str, **over: Any) -> bytes:

@@ -87,9 +87,18 @@ class Liveness:
                 self.replay.died(p, life)
         elif life == info.life and info.instance is not None and info.alive and info.result is None \
                 and not info.down:
-            if self.bus.token_gone(key):
+            if not self.bus.token_gone(key):
+                return
+            if self._crash_ahead(p, life):  # it dies at its die window, which the log has not reached
+                info.token_went = True  # its death once that window is logged (or its silence: lost)
+            else:
                 self.lose(p, "its liveliness token was dropped and none is left on its key (process died or "
                              "lost its session)")
+
+    def _crash_ahead(self, p: int, life: int) -> bool:
+        """Whether life ``life`` of process ``p`` has a planned crash whose die window is not
+        logged yet (life 0: a new life runs to the end)."""
+        return life == 0 and any(c.agent == p and c.die_window >= self.windows.window for c in self.plan.crashes)
 
     def lose(self, p: int, why: str) -> None:
         """Process ``p`` is lost, ``why``: every process is told; the run stops or goes on without it."""

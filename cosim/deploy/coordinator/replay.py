@@ -58,6 +58,9 @@ class Replay:
             if c.die_window == w:
                 info.down, info.dying = True, info.life
                 self.event(c.agent, "crash", info.life, c.crash_tick * self.plan.dt, w)
+                if info.token_went:  # its token went before this window was logged: it has died
+                    info.token_went = False
+                    self.died(c.agent, info.life, "its liveliness token went before its die window was logged")
             if c.back_window == w + 1:
                 info.down = False  # its new life's batch is part of window w + 1
                 if info.dying is not None:

@@ -31,6 +31,9 @@ class ProcInfo:
     #: have been asked for meanwhile)
     dying: int | None = None
     restart_due: bool = False  #: its new life is to be asked for once the dying one is gone
+    #: its token went (and none is left) before the coordinator logged the die window of its crash
+    #: fault: its planned death, seen early (the coordinator may lag the processes by windows)
+    token_went: bool = False
     restarting: bool = False  #: a new life was asked for and has not sent its first batch (or results)
     deadline: float = 0.0  #: time.monotonic() by which a restarting life must have joined
     replay_sent: float = 0.0  #: time.monotonic() of the last replay sent to its new life
