@@ -20,8 +20,8 @@ transmissions); busy fraction.
 
 Runs with the PyPI ``ns3`` wheel (3.44, cppyy bindings), in a venv of its own::
 
-    python3 -m venv /work/venvs/ns3ref && /work/venvs/ns3ref/bin/pip install ns3
-    /work/venvs/ns3ref/bin/python experiments/mac/ns3_reference.py [--n 2 5 10 20]
+    python3 -m venv .venv-ns3 && .venv-ns3/bin/pip install ns3
+    .venv-ns3/bin/python experiments/mac/ns3_reference.py [--n 2 5 10 20]
         [--paper-hz 100 250 500 1000] [--seconds 10] [--warmup 1] [--seed 1]
         [--out experiments/mac/ns3_reference.json]
 
