@@ -29,9 +29,11 @@ import os
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from compiled_timer import timed_compiled  # a sibling module (imports nothing of cosim)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -124,38 +126,8 @@ def _compiled_share(env: Any, teams: int, steps: int) -> dict[str, Any]:
     from cosim.model import tick as K
     from cosim.net import _medium_kernel as MK
 
-    inside: dict[str, list[float]] = {}
-    clock = time.perf_counter
-
-    def timed(name: str, f: Callable[..., Any]) -> Callable[..., Any]:
-        acc = inside.setdefault(name, [0, 0.0])
-
-        def g(*a: Any) -> Any:
-            t0 = clock()
-            r = f(*a)
-            acc[1] += clock() - t0
-            acc[0] += 1
-            return r
-        return g
-
-    saved = []
-    for mod in (K, MK, observe, actions):
-        for name, f in vars(mod).items():
-            if hasattr(f, "py_func"):  # a numba dispatcher
-                saved.append((mod, name, f))
-                setattr(mod, name, timed(f"{mod.__name__.rsplit('.', 1)[-1]}.{name}", f))
-    try:
-        row = _vector(env, teams, steps)
-    finally:
-        for mod, name, f in saved:
-            setattr(mod, name, f)
-    noop = timed("noop", lambda *a: None)
-    t0 = clock()
-    for _ in range(100_000):
-        noop(1, 2, 3)
-    half = (clock() - t0) / 100_000 / 2  # about half the timer's cost falls inside
-    inside.pop("noop")
-    row["inside"] = {k: [int(n), t - n * half] for k, (n, t) in inside.items() if n}
+    row, inside = timed_compiled((K, MK, observe, actions), lambda: _vector(env, teams, steps))
+    row["inside"] = {k: [n, t] for k, (n, t) in inside.items()}
     return row
 
 

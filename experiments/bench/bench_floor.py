@@ -27,9 +27,14 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
-from collections.abc import Callable, Generator
+from collections.abc import Generator
+from pathlib import Path
 from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from compiled_timer import timed_compiled  # a sibling module (imports nothing of cosim)
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
@@ -105,40 +110,7 @@ def skeleton_wall(cfg: dict) -> tuple[float, int]:
 def compiled_share(cfg: dict) -> tuple[float, dict[str, tuple[int, float]]]:
     """The run with the compiled functions timed: wall (s), and per function its calls and
     the time inside it (s)."""
-    inside: dict[str, list[float]] = {}
-    clock = time.perf_counter
-
-    def timed(name: str, f: Callable[..., Any]) -> Callable[..., Any]:
-        acc = inside.setdefault(name, [0, 0.0])
-
-        def g(*a: Any) -> Any:
-            t0 = clock()
-            r = f(*a)
-            acc[1] += clock() - t0
-            acc[0] += 1
-            return r
-        return g
-
-    saved: list[tuple[Any, str, Any]] = []
-    for mod in (K, MK, AK, CK):
-        for name, f in vars(mod).items():
-            if hasattr(f, "py_func"):  # a numba dispatcher
-                saved.append((mod, name, f))
-                setattr(mod, name, timed(f"{mod.__name__.rsplit('.', 1)[-1]}.{name}", f))
-    try:
-        wall = run_wall(cfg)
-    finally:
-        for mod, name, f in saved:
-            setattr(mod, name, f)
-    # the timer's own cost, per call, on a call that does nothing; about half of it is
-    # counted inside (the clock read at each end)
-    noop = timed("noop", lambda *a: None)
-    t0 = clock()
-    for _ in range(100_000):
-        noop(1, 2, 3)
-    half = (clock() - t0) / 100_000 / 2
-    inside.pop("noop")
-    return wall, {k: (int(n), t - n * half) for k, (n, t) in inside.items() if n}
+    return timed_compiled((K, MK, AK, CK), lambda: run_wall(cfg))
 
 
 def dispatch_cost(cfg: dict) -> float:
