@@ -43,18 +43,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
-    from cosim import config
     from cosim.cli import errors
     from cosim.cli.run import announce, claim_out, load_config
     from cosim.config import ConfigError
-    from cosim.deploy.coordinator.plan import check_planar
     from cosim.deploy.launch import Deployment
     from cosim.net.zsession import check_run_id
     from cosim.outputs.outdir import OutDirRefused, contents
 
     err = Console(stderr=True)
     cfg = load_config(args)
-    check_planar(config.spec(cfg))
     if args.run_id is not None:
         check_run_id(args.run_id, "--run-id")
     spec = _spec(args)
