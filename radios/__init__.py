@@ -2,7 +2,8 @@
 
 Channel model (outage, index J), per-packet loss and delay drawn from
 counter-based random numbers, log-normal shadowing, the received SNR, medium
-access with finite airtime (CSMA, TDMA; see MAC.md), and outage estimators from
+access with finite airtime (CSMA, TDMA; see MAC.md), reception by outage or by SINR
+against log-distance path loss and a noise floor, and outage estimators from
 received packets.
 Imports nothing of the packages built on it and nothing of zenoh.
 """
@@ -11,7 +12,8 @@ from radios.airtime import DOT11G, DOT154, Phy
 from radios.channel import ChannelParams, index, outage, r_star, r_x_from_zeta, shape
 from radios.delay import DelayModel, preset
 from radios.loss import Blackout, CorrelatedFading, GilbertElliott
-from radios.mac import Csma, Ideal, Reception, Tdma, Transmissions, make_mac
+from radios.mac import Csma, Ideal, Reception, Sinr, Tdma, Transmissions, make_mac
+from radios.propagation import Propagation
 from radios.radio import Fate, Radio, RadioParams, SnrReport
 from radios.shadowing import ShadowField, Shadowing
 
@@ -27,11 +29,13 @@ __all__ = [
     "GilbertElliott",
     "Ideal",
     "Phy",
+    "Propagation",
     "Radio",
     "RadioParams",
     "Reception",
     "ShadowField",
     "Shadowing",
+    "Sinr",
     "SnrReport",
     "Tdma",
     "Transmissions",

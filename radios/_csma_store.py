@@ -50,14 +50,14 @@ def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, ei
                  fi: np.ndarray, ff: np.ndarray, meta: np.ndarray, sta: np.ndarray, pos: np.ndarray,
                  q_buf: np.ndarray, sensed: np.ndarray, hi: np.ndarray, hf: np.ndarray, h_ptr: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                            np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                            np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """:func:`csma_run` of a CSMA MAC's state (the store ``fi, ff, meta`` of
     :func:`csma_offer`; the stations ``sta`` (rows ST..FAILED), their last known
     positions ``pos`` (2, n), queues ``q_buf``, ``sensed``; the recent transmissions ``hi``
     (sender, seq, start), ``hf`` (x, y), ``h_ptr``) up to ``horizon`` (ns), then the final
     frames dropped from the store (the queued ones renumbered). Returns the frames that
     became final, in order: sender, seq, offer time (ns), x, y (m), start, end (ns; -1:
-    dropped at its offer), ``ov_ptr`` (k + 1) and their overlaps' sender, seq, x, y."""
+    dropped at its offer), ``ov_ptr`` (k + 1) and their overlaps' sender, seq, x, y and start (ns)."""
     n = sta.shape[1]
     count = meta[0]
     hcap = hi.shape[1]
@@ -71,6 +71,7 @@ def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, ei
     ov_q = np.empty(ov_cap, dtype=np.int64)
     ov_x = np.empty(ov_cap, dtype=np.float64)
     ov_y = np.empty(ov_cap, dtype=np.float64)
+    ov_t = np.empty(ov_cap, dtype=np.int64)
     o_count = np.zeros(2, dtype=np.int64)
     while not csma_run(seed, horizon, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2,
                        fi[F_SENDER, :count], fi[F_SEQ, :count], fi[F_T, :count], ff[0, :count], ff[1, :count],
@@ -78,7 +79,7 @@ def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, ei
                        sta[Q_HEAD], sta[Q_LEN], sta[TX_START], pos[0], pos[1], sta[POS_KNOWN], sta[LOCK_T],
                        sta[FAILED], sensed,
                        hi[0], hi[1], hf[0], hf[1], hi[2], h_ptr,
-                       o_frame, o_start, o_end, o_ov, ov_s, ov_q, ov_x, ov_y, o_count):
+                       o_frame, o_start, o_end, o_ov, ov_s, ov_q, ov_x, ov_y, ov_t, o_count):
         # out of room: twice as much, what is written kept, and on from where it stopped
         k, m = o_count[0], o_count[1]
         cap *= 2
@@ -91,6 +92,7 @@ def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, ei
         ov_q = _grown_int(ov_q, m, ov_cap)
         ov_x = _grown_float(ov_x, m, ov_cap)
         ov_y = _grown_float(ov_y, m, ov_cap)
+        ov_t = _grown_int(ov_t, m, ov_cap)
     k = o_count[0]
     snd = np.empty(k, dtype=np.int64)
     seq = np.empty(k, dtype=np.int64)
@@ -109,7 +111,7 @@ def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, ei
         ov_ptr[w + 1] = ov_ptr[w] + o_ov[w]
     _csma_compact(fi, ff, meta, sta, q_buf, qcap)
     m = o_count[1]
-    return snd, seq, t, x, y, o_start[:k], o_end[:k], ov_ptr, ov_s[:m], ov_q[:m], ov_x[:m], ov_y[:m]
+    return snd, seq, t, x, y, o_start[:k], o_end[:k], ov_ptr, ov_s[:m], ov_q[:m], ov_x[:m], ov_y[:m], ov_t[:m]
 
 
 @K.jit

@@ -27,6 +27,7 @@ DELIVERED = 0
 COLLIDED = 1
 HALF_DUPLEX = 2
 QUEUE_DROPPED = 3
+OUTAGE = 4
 
 BIG = np.int64(2**62)
 
@@ -93,8 +94,8 @@ def csma_run(
     h_ptr: np.ndarray,  # int64[2]: first entry, count
     # output: finalised frames and their overlapping transmissions
     o_frame: np.ndarray, o_start: np.ndarray, o_end: np.ndarray, o_ov: np.ndarray,
-    ov_sender: np.ndarray, ov_seq: np.ndarray, ov_x: np.ndarray, ov_y: np.ndarray,
-    o_count: np.ndarray,  # int64[2]: frames, overlaps written
+    ov_sender: np.ndarray, ov_seq: np.ndarray, ov_x: np.ndarray, ov_y: np.ndarray, ov_t: np.ndarray,
+    o_count: np.ndarray,  # int64[2]: frames, overlaps written (ov_t: each overlap's start, ns)
 ) -> bool:
     """Run the 802.11 DCF (broadcast) up to, not including, ``horizon`` (ns).
 
@@ -149,6 +150,7 @@ def csma_run(
                     ov_seq[m] = h_seq[e]
                     ov_x[m] = h_x[e]
                     ov_y[m] = h_y[e]
+                    ov_t[m] = h_start[e]
                     m += 1
             o_ov[w] = m - o_count[1]
             o_count[0] = w + 1
@@ -373,6 +375,141 @@ def receive(
         sir = p / interference
         sir_db[k] = 10.0 * math.log10(sir)
         cause[k] = DELIVERED if sir >= capture_lin else COLLIDED
+
+
+@K.jit
+def receive_sinr(
+    seed: int, prm: np.ndarray, use_fading: bool,
+    sh_on: bool, sh_table: np.ndarray, sh_ready: np.ndarray, sh_sigma: float, sh_inv_d: float,
+    n_agents: int,
+    sender: np.ndarray, seq: np.ndarray, tx_x: np.ndarray, tx_y: np.ndarray, start: np.ndarray, end: np.ndarray,
+    dropped: np.ndarray, ov_ptr: np.ndarray, ov_sender: np.ndarray, ov_seq: np.ndarray, ov_x: np.ndarray,
+    ov_y: np.ndarray, ov_start: np.ndarray,
+    frame: np.ndarray, rx: np.ndarray, rx_x: np.ndarray, rx_y: np.ndarray,
+    cause: np.ndarray, sir_db: np.ndarray,
+) -> None:
+    """Outcome at receiver rx[k] of finalised frame frame[k] by SINR (see radios.mac.Sinr;
+    ``prm``: :meth:`radios.mac.Sinr.kernel_params`), and its worst SINR (dB; NaN when not
+    received at all). Times in s, the frames of one MAC all of one airtime."""
+    p_ref = prm[0]
+    d_ref = prm[1]
+    expo = prm[2]
+    noise = prm[3]
+    rssi_min = prm[4]
+    detect = prm[5]
+    decode = prm[6]
+    fcap = prm[7]
+    w_det = prm[8]
+    w_cap = prm[9]
+    e = 0.5e-9  # half the MAC's clock tick: starts are whole ns
+    width = 1
+    for f in range(sender.shape[0]):
+        width = max(width, ov_ptr[f + 1] - ov_ptr[f])
+    pw = np.empty(width, dtype=np.float64)
+    st = np.empty(width, dtype=np.float64)
+    one_a = np.empty(1, dtype=np.int64)
+    one_b = np.empty(1, dtype=np.int64)
+    pa = np.empty((1, 2), dtype=np.float64)
+    pb = np.empty((1, 2), dtype=np.float64)
+    s_out = np.empty(1, dtype=np.float64)
+    for k in range(frame.shape[0]):
+        f = frame[k]
+        r = rx[k]
+        sir_db[k] = math.nan
+        if dropped[f]:
+            cause[k] = QUEUE_DROPPED
+            continue
+        a = ov_ptr[f]
+        m = ov_ptr[f + 1] - a
+        duplex = False
+        for j in range(m):
+            if ov_sender[a + j] == r:
+                duplex = True
+        if duplex:
+            cause[k] = HALF_DUPLEX
+            continue
+        for j in range(m):
+            dx = ov_x[a + j] - rx_x[k]
+            dy = ov_y[a + j] - rx_y[k]
+            g = _rx_mw(seed, ov_sender[a + j], r, ov_seq[a + j], dx * dx + dy * dy, p_ref, d_ref, expo, use_fading)
+            if sh_on:
+                g *= _shadow_gain(seed, n_agents, sh_table, sh_ready, sh_sigma, sh_inv_d, ov_sender[a + j], r,
+                                  ov_x[a + j], ov_y[a + j], rx_x[k], rx_y[k], one_a, one_b, pa, pb, s_out)
+            pw[j] = g
+            st[j] = ov_start[a + j]
+        dx = tx_x[f] - rx_x[k]
+        dy = tx_y[f] - rx_y[k]
+        p = _rx_mw(seed, sender[f], r, seq[f], dx * dx + dy * dy, p_ref, d_ref, expo, use_fading)
+        if sh_on:
+            p *= _shadow_gain(seed, n_agents, sh_table, sh_ready, sh_sigma, sh_inv_d, sender[f], r, tx_x[f], tx_y[f],
+                              rx_x[k], rx_y[k], one_a, one_b, pa, pb, s_out)
+        t0 = start[f]
+        dur = end[f] - t0
+        # the worst SINR over the frame: the summed interference is largest just after a start
+        i_max = _on_air(pw, st, m, t0, dur, -1, e)
+        for j in range(m):
+            if t0 < st[j] < t0 + dur:
+                i_max = max(i_max, _on_air(pw, st, m, st[j], dur, -1, e))
+        sinr = p / (noise + i_max)
+        c = DELIVERED
+        # 1. the receiver already holds an earlier frame it detected
+        for j in range(m):
+            td = st[j] + w_det
+            if td > t0 + e:
+                continue
+            strongest = True
+            for h in range(m):
+                if h != j and abs(st[h] - st[j]) < w_det - e and pw[h] > pw[j]:
+                    strongest = False
+            if strongest and pw[j] >= rssi_min and pw[j] >= detect * (noise + _on_air(pw, st, m, td, dur, j, e)):
+                if not (p >= fcap * pw[j] and t0 <= td + w_cap + e):
+                    c = COLLIDED
+        # 2. of the preambles beginning within the detection window, the strongest is kept
+        for j in range(m):
+            if abs(st[j] - t0) < w_det - e and pw[j] > p:
+                c = COLLIDED
+        if c == DELIVERED:
+            # 3. preamble detection at the end of the window
+            td = t0 + w_det
+            if p < rssi_min or p < detect * noise:
+                c = OUTAGE
+            elif p < detect * (noise + _on_air(pw, st, m, td, dur, -1, e)):
+                c = COLLIDED
+        if c == DELIVERED:
+            # 4. frame capture by a later, stronger frame
+            td = t0 + w_det
+            for j in range(m):
+                if st[j] >= td - e and st[j] <= td + w_cap + e and pw[j] >= fcap * p:
+                    c = COLLIDED
+        if c == DELIVERED and sinr < decode:
+            # 5. decoding
+            c = OUTAGE if p < decode * noise else COLLIDED
+        cause[k] = c
+        sir_db[k] = 10.0 * math.log10(sinr)
+
+
+@K.jit
+def _on_air(pw: np.ndarray, st: np.ndarray, m: int, t: float, dur: float, skip: int, e: float) -> float:
+    """Summed power of the transmissions ``pw[:m]`` (begun at ``st``, s, each ``dur`` s
+    long) on the air at ``t`` (s), but ``skip``."""
+    total = 0.0
+    for h in range(m):
+        if h != skip and st[h] <= t + e and t < st[h] + dur - e:
+            total += pw[h]
+    return total
+
+
+@K.jit
+def _rx_mw(seed: int, snd: int, r: int, seq: int, d2: float, p_ref: float, d_ref: float, expo: float,
+           use_fading: bool) -> float:
+    """Received power of a transmission of ``snd`` at ``r``, ``d2`` m^2 apart, mW: log-distance
+    from ``p_ref`` mW at ``d_ref`` m (no more below it) times |h|^2 from the pair's outage
+    draw (as :func:`_power`), without the shadowing."""
+    d = max(math.sqrt(d2), d_ref)
+    p = p_ref * (d / d_ref) ** (-expo)
+    if use_fading:
+        p *= -math.log1p(-K.to_unit(K.key_hash(seed, snd, r, seq, 1)))
+    return p
 
 
 @K.jit

@@ -34,6 +34,7 @@ from radios.mac_params import (
     DELIVERED,
     HALF_DUPLEX,
     MAC_CAUSES,
+    OUTAGE,
     PROFILES,
     QUEUE_DROPPED,
     Csma,
@@ -43,6 +44,7 @@ from radios.mac_params import (
     MacParams,
     Outcome,
     Reception,
+    Sinr,
     Tdma,
     Transmissions,
     _ns,
@@ -52,8 +54,9 @@ from radios.mac_params import (
 from radios.shadowing import ShadowField
 from radios.ticks import first_tick_py
 
-__all__ = ["COLLIDED", "DELIVERED", "HALF_DUPLEX", "MAC_CAUSES", "PROFILES", "QUEUE_DROPPED", "Csma", "CsmaMac",
-           "Ideal", "IdealMac", "Mac", "MacParams", "Outcome", "Reception", "Tdma", "TdmaMac", "Transmissions",
+__all__ = ["COLLIDED", "DELIVERED", "HALF_DUPLEX", "MAC_CAUSES", "OUTAGE", "PROFILES", "QUEUE_DROPPED", "Csma",
+           "CsmaMac", "Ideal", "IdealMac", "Mac", "MacParams", "Outcome", "Reception", "Sinr", "Tdma", "TdmaMac",
+           "Transmissions",
            "bianchi", "make_mac", "profile"]
 
 
@@ -206,6 +209,14 @@ class Mac:
         p = np.ascontiguousarray(rx_xy, dtype=np.float64).reshape(-1, 2)
         cause = np.empty(f.shape[0], dtype=np.int8)
         sir = np.empty(f.shape[0], dtype=np.float64)
+        rc = self.reception
+        if rc.sinr is not None:
+            seed, _, _, _, fading, *sh = self.reception_args()
+            MK.receive_sinr(seed, rc.sinr.kernel_params(), fading, *sh, self.n_agents, tx.sender, tx.seq, tx.x, tx.y,
+                            tx.start, tx.end, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq, tx.ov_x, tx.ov_y,
+                            tx.ov_start, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), cause,
+                            sir)
+            return Outcome(cause, sir)
         MK.receive(*self.reception_args(), self.n_agents,
                    tx.sender, tx.seq, tx.x, tx.y, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq,
                    tx.ov_x, tx.ov_y, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
@@ -240,15 +251,16 @@ class Mac:
         return f, r, self.receive(tx, f, r, pos[r])
 
     def _result(self, idx: IntArray, start_ns: IntArray, end_ns: IntArray, dropped: npt.NDArray[np.bool_],
-                ov_ptr: IntArray, ov: tuple[IntArray, IntArray, FloatArray, FloatArray]) -> Transmissions:
+                ov_ptr: IntArray, ov: tuple[IntArray, IntArray, FloatArray, FloatArray],
+                ov_start_ns: IntArray) -> Transmissions:
         fr = self._frames
         return _transmissions(fr.sender[idx], fr.seq[idx], fr.t[idx], fr.x[idx], fr.y[idx], start_ns, end_ns,
-                              dropped, ov_ptr, ov)
+                              dropped, ov_ptr, ov, ov_start_ns)
 
 
 def _transmissions(sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArray, y: FloatArray,
                    start_ns: IntArray, end_ns: IntArray, dropped: npt.NDArray[np.bool_], ov_ptr: IntArray,
-                   ov: tuple[IntArray, IntArray, FloatArray, FloatArray]) -> Transmissions:
+                   ov: tuple[IntArray, IntArray, FloatArray, FloatArray], ov_start_ns: IntArray) -> Transmissions:
     """The :class:`Transmissions` of final frames given in ns (start and end NaN where dropped)."""
     start = np.multiply(start_ns, 1e-9, dtype=np.float64)
     end = np.multiply(end_ns, 1e-9, dtype=np.float64)
@@ -256,7 +268,8 @@ def _transmissions(sender: IntArray, seq: IntArray, t_ns: IntArray, x: FloatArra
         start[dropped] = np.nan
         end[dropped] = np.nan
     t_offer = np.multiply(t_ns, 1e-9, dtype=np.float64)
-    return Transmissions(sender, seq, t_offer, x, y, start, end, dropped, ov_ptr, *ov)
+    return Transmissions(sender, seq, t_offer, x, y, start, end, dropped, ov_ptr, *ov,
+                         np.multiply(ov_start_ns, 1e-9, dtype=np.float64))
 
 
 class IdealMac(Mac):
@@ -276,7 +289,7 @@ class IdealMac(Mac):
         k = idx.shape[0]
         z = np.zeros(0, dtype=np.int64)
         out = self._result(idx, fr.t[idx], fr.t[idx], np.zeros(k, dtype=np.bool_),
-                           np.zeros(k + 1, dtype=np.int64), (z, z, np.zeros(0), np.zeros(0)))
+                           np.zeros(k + 1, dtype=np.int64), (z, z, np.zeros(0), np.zeros(0)), z)
         fr.keep(np.zeros(0, dtype=np.int64))
         return out
 
@@ -362,8 +375,8 @@ class CsmaMac(Mac):
                 self._h_ptr)
 
     def _advance(self, h: int) -> Transmissions:
-        snd, seq, t, x, y, s, e, ov_ptr, *ov = CS.csma_advance(self.seed, h, *self.kernel_args())
-        return _transmissions(snd, seq, t, x, y, s, e, s < 0, ov_ptr, tuple(ov))  # type: ignore[arg-type]
+        snd, seq, t, x, y, s, e, ov_ptr, *ov, ov_t = CS.csma_advance(self.seed, h, *self.kernel_args())
+        return _transmissions(snd, seq, t, x, y, s, e, s < 0, ov_ptr, tuple(ov), ov_t)  # type: ignore[arg-type]
 
 
 class TdmaMac(Mac):
@@ -428,7 +441,8 @@ class TdmaMac(Mac):
         ov_ptr = np.zeros(idx.size + 1, dtype=np.int64)
         ov = MK.group_overlaps(key, fr.sender[idx], fr.seq[idx], fr.x[idx], fr.y[idx], ov_ptr)
         start = when + self._offset
-        out = self._result(idx, start, start + self._airtime, dropped, ov_ptr, ov)
+        # the other frames of a slot begin with it
+        out = self._result(idx, start, start + self._airtime, dropped, ov_ptr, ov, np.repeat(start, np.diff(ov_ptr)))
         live = done[ss[:i1] >= h]
         self._slot_start = ss
         new = fr.keep(live)

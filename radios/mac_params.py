@@ -23,11 +23,12 @@ from radios.airtime import (
     OFDM_10MHZ,
     Phy,
 )
+from radios.propagation import Propagation
 from radios.shadowing import Shadowing
 
 #: outcome of a (frame, receiver) pair, by code
-MAC_CAUSES = ("delivered", "collided", "half_duplex", "queue_dropped")
-DELIVERED, COLLIDED, HALF_DUPLEX, QUEUE_DROPPED = range(4)
+MAC_CAUSES = ("delivered", "collided", "half_duplex", "queue_dropped", "outage")
+DELIVERED, COLLIDED, HALF_DUPLEX, QUEUE_DROPPED, OUTAGE = range(5)
 
 IntArray = npt.NDArray[np.int64]
 FloatArray = npt.NDArray[np.float64]
@@ -36,6 +37,70 @@ FloatArray = npt.NDArray[np.float64]
 def _ns(t: float | FloatArray) -> npt.NDArray[np.int64]:
     """Seconds to integer nanoseconds (the MAC's clock)."""
     return np.asarray(np.round(np.asarray(t, dtype=np.float64) * 1e9), dtype=np.int64)
+
+
+@dataclass(frozen=True)
+class Sinr:
+    """Reception by SINR, as ns-3 (3.44) receives a frame (``PhyEntity``,
+    ``ThresholdPreambleDetectionModel``, ``SimpleFrameCaptureModel``, ``InterferenceHelper``).
+
+    Powers are ``propagation``'s mean received power times |h|^2 (the pair's outage
+    draw, when :attr:`Reception.fading`) times the shadowing ``10^(S/10)``; the noise is
+    ``propagation.noise_floor_dbm``; the interference at an instant is the sum of the
+    powers of every transmission on the air then (no range cut). For a frame f at a
+    receiver, in this order:
+
+    1. *Locked onto an earlier frame*: a transmission g begun ``detect_window_s`` or more
+       before f and detected (below) holds the receiver: f is lost, unless
+       ``frame_capture_db`` is set, f begins within ``capture_window_s`` of g's
+       detection and is that much stronger than g (ns-3's ``SimpleFrameCaptureModel``:
+       margin 5 dB, window 16 us; ns-3 has no frame capture model by default).
+    2. *The strongest preamble*: of the transmissions beginning within
+       ``detect_window_s`` of each other the receiver keeps the strongest (ns-3's
+       ``EndPreambleDetectionPeriod``): f is lost if another is stronger.
+    3. *Preamble detection*: at the end of the detection window f's power must reach
+       ``rssi_min_dbm`` and its SINR ``detect_db`` (ns-3: -82 dBm, 4 dB); else it is lost
+       (``outage`` when nothing else is on the air, ``collided`` otherwise).
+    4. *Frame capture* by a later, stronger frame (1. with the roles swapped), if on.
+    5. *Decoding*: the worst SINR over the frame (the largest summed interference at
+       any instant of it) must reach ``decode_db`` (a threshold, not ns-3's error-rate
+       model; radios/MAC.md says why).
+    """
+
+    propagation: Propagation = field(default_factory=Propagation)
+    detect_db: float = 4.0  #: SNR threshold of preamble detection, dB
+    rssi_min_dbm: float = -82.0  #: weakest preamble detected, dBm
+    decode_db: float = 4.0  #: SINR threshold of decoding, dB
+    detect_window_s: float = 4e-6  #: preamble detection period, s
+    frame_capture_db: float | None = None  #: margin of frame capture, dB (None: none, as ns-3's default)
+    capture_window_s: float = 16e-6  #: frame capture window after a detection, s
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.propagation, Propagation):
+            raise ValueError(f"sinr.propagation must be a Propagation, got {self.propagation!r}")
+        v.finite("sinr.detect_db", self.detect_db)
+        v.finite("sinr.rssi_min_dbm", self.rssi_min_dbm)
+        v.finite("sinr.decode_db", self.decode_db)
+        v.positive("sinr.detect_window_s", self.detect_window_s)
+        if self.frame_capture_db is not None:
+            v.finite("sinr.frame_capture_db", self.frame_capture_db)
+        v.non_negative("sinr.capture_window_s", self.capture_window_s)
+
+    @property
+    def detect_range_m(self) -> float:
+        """Where the mean received power falls to ``rssi_min_dbm``, m (51.5 m with ns-3's defaults)."""
+        return self.propagation.range_m(self.rssi_min_dbm)
+
+    def kernel_params(self) -> FloatArray:
+        """The parameters of :func:`radios._mac_kernel.receive_sinr`, linear (mW at the reference
+        distance, m, the exponent, noise mW, weakest preamble mW, detection, decoding and
+        capture ratios (inf: no capture), windows in s)."""
+        pr = self.propagation
+        cap = math.inf if self.frame_capture_db is None else 10.0 ** (self.frame_capture_db / 10.0)
+        return np.array([10.0 ** (pr.ref_power_dbm / 10.0), pr.ref_distance_m, pr.exponent,
+                         10.0 ** (pr.noise_floor_dbm / 10.0), 10.0 ** (self.rssi_min_dbm / 10.0),
+                         10.0 ** (self.detect_db / 10.0), 10.0 ** (self.decode_db / 10.0), cap,
+                         self.detect_window_s, self.capture_window_s], dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -50,12 +115,18 @@ class Reception:
     ``fading``) and S the shadowing. ``interference_range = inf`` with a capture
     threshold is the pure SIR model. A receiver that transmits during the frame
     cannot receive it (``half_duplex``).
+
+    With ``sinr`` (a :class:`Sinr`) the frame is received by SINR instead, against the
+    noise and the interference of every overlapping transmission summed, with ns-3's
+    preamble detection and capture; ``interference_range`` and ``capture_db`` are not
+    used. None (the default) is the model above, the paper's outage deciding noise.
     """
 
     interference_range: float = 300.0  #: m
     capture_db: float | None = None  #: SIR threshold of capture, dB (None: no capture)
     fading: bool = True  #: |h|^2 from the outage draws (radio.outage = "rayleigh")
     shadowing: Shadowing | None = None
+    sinr: Sinr | None = None  #: reception by SINR (None: the outage model)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.interference_range, int | float)
@@ -63,6 +134,8 @@ class Reception:
             v.positive("reception.interference_range", self.interference_range)
         if self.capture_db is not None:
             v.finite("reception.capture_db", self.capture_db)
+        if self.sinr is not None and not isinstance(self.sinr, Sinr):
+            raise ValueError(f"reception.sinr must be a Sinr or None, got {self.sinr!r}")
 
 
 @dataclass(frozen=True)
@@ -263,7 +336,8 @@ class Transmissions:
     (m) at offer time, ``start`` and ``end`` of its transmission (s; NaN if
     ``dropped`` from a full queue). Its overlapping transmissions (every one, wherever
     its sender; :meth:`Mac.receive` keeps those within interference range) are
-    ``ov_*[ov_ptr[k]:ov_ptr[k + 1]]``: sender, seq and position at offer time.
+    ``ov_*[ov_ptr[k]:ov_ptr[k + 1]]``: sender, seq, position at offer time and the start
+    of its transmission (s).
     """
 
     sender: IntArray
@@ -279,6 +353,7 @@ class Transmissions:
     ov_seq: IntArray
     ov_x: FloatArray
     ov_y: FloatArray
+    ov_start: FloatArray
 
     def __len__(self) -> int:
         return int(self.sender.shape[0])
@@ -305,7 +380,7 @@ class Transmissions:
             base += int(p.ov_ptr[-1])
         cat = {name: np.concatenate([getattr(p, name) for p in parts])
                for name in ("sender", "seq", "t_offer", "x", "y", "start", "end", "dropped",
-                            "ov_sender", "ov_seq", "ov_x", "ov_y")}
+                            "ov_sender", "ov_seq", "ov_x", "ov_y", "ov_start")}
         return Transmissions(ov_ptr=np.concatenate(ptr), **cat)
 
 
@@ -313,13 +388,14 @@ def _empty() -> Transmissions:
     i = np.zeros(0, dtype=np.int64)
     f = np.zeros(0, dtype=np.float64)
     return Transmissions(i, i, f, f, f, f, f, np.zeros(0, dtype=np.bool_), np.zeros(1, dtype=np.int64),
-                         i, i, f, f)
+                         i, i, f, f, f)
 
 
 @dataclass
 class Outcome:
     """Outcome of (frame, receiver) pairs: ``cause`` (index into :data:`MAC_CAUSES`)
-    and the SIR (dB; inf without interferer, NaN when not received at all)."""
+    and the SIR (dB; inf without interferer, NaN when not received at all; with
+    :class:`Sinr`, the worst SINR over the frame)."""
 
     cause: npt.NDArray[np.int8]
     sir_db: FloatArray

@@ -126,7 +126,7 @@ def csma_deliver(
             return 0, z, z, none, o_t.min()
         tally[T_FRAME] += refused
         csma_offer(fi, ff, meta, o_snd, o_seq, o_t, o_x, o_y)
-    snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y = csma_advance(
+    snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y, _ = csma_advance(
         seed, horizon, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2, fi, ff, meta, sta, mpos,
         q_buf, sensed, hi, hf, h_ptr)
     k = snd.shape[0]
