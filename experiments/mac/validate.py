@@ -11,18 +11,21 @@ fraction.
 * **ns-3**: the figures of ``ns3_reference.py`` (``experiments/mac/ns3_reference.json``, or
   run afresh with ``--ns3-python``, the python of a venv with the PyPI ``ns3`` wheel).
 * **emulated**: ``radios.mac`` with the profile ``--profile`` (default ``802.11g-adhoc``,
-  ns-3's timings), every station sensing every other, and ns-3's reception as the emulation
-  has it: the SIR of every overlapping frame summed, no fading, capture at ``--capture-db``
-  (4 dB, ns-3's preamble detection threshold), path-loss exponent 3 (ns-3's log-distance).
+  ns-3's timings), every station sensing every other, and the reception model
+  :class:`radios.mac.Sinr` with ns-3's propagation (:class:`radios.propagation.Propagation`:
+  log-distance, exponent 3, 46.68 dB at 1 m, 16.02 dBm, noise floor -93.97 dBm), no fading:
+  the SINR of every overlapping frame summed plus noise, the first preamble detected at
+  ``--detect-db`` (4 dB, ns-3's threshold, also the decoding threshold) held, the strongest
+  of those beginning together kept.
 * **the paper's ten agents** (SPEC 1, frozen), when ns-3's JSON has them: beacons at 100
-  to 1000 Hz from ns-3's own send offsets, the emulation sensing as far as ns-3 detects a
-  preamble (51.5 m with its defaults) and receiving nothing beyond; PDR over the pairs
-  within that range.
+  to 1000 Hz from ns-3's own send offsets, the same propagation on both sides (the
+  emulation sensing as far as the model detects a preamble, 51.5 m, and receiving by the
+  same SINR); PDR over the pairs within that range, as ns-3 counts it.
 * **Bianchi**: the closed form (:func:`radios.mac.bianchi`) against the ``bianchi`` profile
   (the fixed-window model, no capture), as ``bianchi.py`` has it.
 
     python experiments/mac/validate.py [--n 2 5 10 20] [--seconds 10] [--warmup 1] [--seed 1]
-        [--profile 802.11g-adhoc] [--capture-db 4] [--ns3-python PATH] [--ablate] [--out FILE.md]
+        [--profile 802.11g-adhoc] [--detect-db 4] [--ns3-python PATH] [--ablate] [--out FILE.md]
 
 prints the tables with each relative difference (``--ablate``: also the matched profile
 with each of its behaviours set back, one at a time); ``--out`` also writes them (atomically) as
@@ -44,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from radios.channel import ChannelParams
-from radios.mac import Reception, Transmissions, bianchi, make_mac
+from radios.mac import Reception, Sinr, Transmissions, bianchi, make_mac
 from radios.mac_params import PROFILES, Csma, profile
 
 HERE = Path(__file__).resolve().parent
@@ -118,8 +121,10 @@ def emulate(params: Csma, n: int, seconds: float, warmup: float, seed: int) -> F
 
 def emulate_paper(params: Csma, row: dict, seconds: float, warmup: float, seed: int, reach: float) -> Figures:
     """The stations of ns-3's ``row`` (its positions, send offsets and period) on the
-    emulated MAC ``params``; a pair farther than ``reach`` (m) is not received (ns-3's
-    preamble detection range). PDR: delivered pairs / pairs within ``reach``."""
+    emulated MAC ``params`` (its reception by SINR decides every pair, at any distance;
+    a reception without noise receives nothing farther than ``reach``). PDR:
+    delivered pairs / pairs within ``reach`` (m: ns-3's preamble detection range), as
+    ns-3's figures count it."""
     pos = np.asarray(row["positions"], dtype=np.float64)
     off = np.asarray(row["offsets_s"], dtype=np.float64)
     period = float(row["period_s"])
@@ -141,7 +146,9 @@ def emulate_paper(params: Csma, row: dict, seconds: float, warmup: float, seed: 
         mac.offer(snd, seq, t, pos[snd, 0], pos[snd, 1])
         tx = mac.advance(t1)
         f, r, out = mac.receive_all(tx, pos)
-        ok = out.delivered & (d[tx.sender[f], r] <= reach) & (tx.end[f] >= warmup) & (tx.end[f] < t_end)
+        ok = out.delivered & (tx.end[f] >= warmup) & (tx.end[f] < t_end)
+        if params.reception.sinr is None:  # a reception without noise: cut at ns-3's range
+            ok &= d[tx.sender[f], r] <= reach
         delivered += int(np.count_nonzero(ok))
         parts.append(tx)
         t0 = t1
@@ -197,13 +204,25 @@ def table(title: str, ref_name: str, ref: dict[int, Figures], emu_name: str, emu
     return lines
 
 
-def ablations(profile_name: str, capture_db: float, sensing: float = math.inf) -> dict[str, Csma]:
+def sinr_reception(detect_db: float = 4.0) -> Reception:
+    """ns-3's reception as the model has it: :class:`Sinr` with ns-3's propagation and noise,
+    preamble detection and decoding at ``detect_db`` (dB), no fading."""
+    return Reception(fading=False, sinr=Sinr(detect_db=detect_db, decode_db=detect_db))
+
+
+def ablations(profile_name: str, detect_db: float, sensing: float = math.inf) -> dict[str, Csma]:
     """The matched profile (sensing ``sensing`` m) with one behaviour at a time set back (``--ablate``)."""
-    cap = Reception(interference_range=math.inf, capture_db=capture_db, fading=False)
-    base = {"sensing_range": sensing, "reception": cap}
+    base = {"sensing_range": sensing, "reception": sinr_reception(detect_db)}
     return {
         f"`{profile_name}`": profile(profile_name, **base),
         "no capture": profile(profile_name, sensing_range=sensing, reception=Reception(interference_range=math.inf)),
+        "capture by SIR (the outage model's: summed SIR >= 4 dB, no noise, no first-preamble lock)": profile(
+            profile_name, sensing_range=sensing,
+            reception=Reception(interference_range=math.inf, capture_db=detect_db, fading=False)),
+        "frame capture on (ns-3's SimpleFrameCaptureModel, 5 dB, 16 us)": profile(
+            profile_name, sensing_range=sensing,
+            reception=Reception(fading=False, sinr=Sinr(detect_db=detect_db, decode_db=detect_db,
+                                                        frame_capture_db=5.0))),
         "Bianchi's freezing": profile(profile_name, **base, freeze="bianchi"),
         "no EIFS": profile(profile_name, **base, eifs=False),
         "no idle access": profile(profile_name, **base, idle_access=False),
@@ -246,7 +265,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--warmup", type=float, default=1.0, help="left out before the window, s")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--profile", default="802.11g-adhoc", help=f"csma profile, one of {sorted(PROFILES)}")
-    ap.add_argument("--capture-db", type=float, default=4.0, help="SIR threshold of capture, dB")
+    ap.add_argument("--detect-db", type=float, default=4.0,
+                    help="SINR threshold of preamble detection and of decoding, dB")
     ap.add_argument("--ns3-python", type=Path, default=None,
                     help="run ns3_reference.py with this python (a venv with the ns3 wheel)")
     ap.add_argument("--ns3-json", type=Path, default=HERE / "ns3_reference.json")
@@ -259,8 +279,8 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(f"--seconds must be > 0 and --warmup >= 0, got {a.seconds}, {a.warmup}")
     if a.profile not in PROFILES:
         return _fail(f"--profile: unknown {a.profile!r}; known: {sorted(PROFILES)}")
-    if not math.isfinite(a.capture_db):
-        return _fail(f"--capture-db must be a finite number of dB, got {a.capture_db}")
+    if not math.isfinite(a.detect_db):
+        return _fail(f"--detect-db must be a finite number of dB, got {a.detect_db}")
     if a.ns3_python is not None:
         fd, tmp = tempfile.mkstemp(suffix=".json")
         os.close(fd)
@@ -275,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     missing = [k for k in a.n if k not in ns3]
     if missing:
         return _fail(f"--n: {a.ns3_json} has no ns-3 figures for n = {missing}")
-    reception = Reception(interference_range=math.inf, capture_db=a.capture_db, fading=False)
+    reception = sinr_reception(a.detect_db)
     matched = profile(a.profile, sensing_range=math.inf, reception=reception)
     fixed = profile("bianchi", sensing_range=math.inf, reception=Reception(interference_range=math.inf))
     emu = {k: emulate(matched, k, a.seconds, a.warmup, a.seed) for k in a.n}
@@ -284,8 +304,8 @@ def main(argv: list[str] | None = None) -> int:
     head = (f"Saturated circle of 5 m, 4 kHz offered per station, 88-byte broadcasts, {a.seconds:g} s after "
             f"{a.warmup:g} s, seed {a.seed}.")
     lines = [head, "",
-             *table(f"ns-3 against the emulated `{a.profile}` (capture {a.capture_db:g} dB, no fading, "
-                    "interference summed)", "ns-3", ns3, "emulated", emu), "",
+             *table(f"ns-3 against the emulated `{a.profile}` (reception by SINR, ns-3's propagation, detection "
+                    f"and decoding at {a.detect_db:g} dB, no fading)", "ns-3", ns3, "emulated", emu), "",
              *table("Bianchi's closed form against the emulated `bianchi` profile (no capture)",
                     "Bianchi", bia, "emulated", bia_sim), ""]
     reach, paper = ns3_paper(a.ns3_json)
@@ -294,19 +314,20 @@ def main(argv: list[str] | None = None) -> int:
     ref = {h: Figures(len(r["positions"]), float(r["frames_per_s"]), float(r["pdr_in_range"]),
                       float(r["busy"]), int(r["transmissions"])) for h, r in by_hz.items()}
     if paper:
-        sensed = profile(a.profile, sensing_range=reach, reception=reception)
+        # the emulation senses as far as its own model detects a preamble (ns-3's JSON has the same range)
+        sensed = profile(a.profile, sensing_range=reception.sinr.detect_range_m, reception=reception)
         got = {h: emulate_paper(sensed, r, a.seconds, a.warmup, a.seed, reach) for h, r in by_hz.items()}
         pairs += [(got[h], ref[h]) for h in got]
         lines += [*table(f"The paper's ten agents (frozen), beacons from ns-3's send offsets: ns-3 against the "
-                         f"emulated `{a.profile}` sensing {reach:.1f} m, nothing received beyond it (PDR over "
-                         "the pairs within it)", "ns-3", ref, "emulated", got, key="Hz"), ""]
+                         f"emulated `{a.profile}` with the same propagation, sensing {reception.sinr.detect_range_m:.1f} m "
+                         "(PDR over the pairs within it)", "ns-3", ref, "emulated", got, key="Hz"), ""]
     if a.ablate:
         rows = {name: {k: emulate(p, k, a.seconds, a.warmup, a.seed) for k in a.n}
-                for name, p in ablations(a.profile, a.capture_db).items()}
+                for name, p in ablations(a.profile, a.detect_db).items()}
         lines += [*ablation_table(ns3, rows), ""]
         if paper:
             rows = {name: {h: emulate_paper(p, r, a.seconds, a.warmup, a.seed, reach) for h, r in by_hz.items()}
-                    for name, p in ablations(a.profile, a.capture_db, reach).items()}
+                    for name, p in ablations(a.profile, a.detect_db, reach).items()}
             lines += [*ablation_table(ref, rows, "the paper's agents", "Hz: "), ""]
     worst = max(max(abs(rel(e.frames_per_s, r.frames_per_s)), abs(rel(e.pdr, r.pdr)), abs(rel(e.busy, r.busy)))
                 for e, r in pairs)
