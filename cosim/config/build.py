@@ -34,7 +34,8 @@ from radios import (
 )
 from radios.airtime import PHYS, phy
 from radios.estimators import EstimatorParams
-from radios.mac import PROFILES, profile
+from radios.mac import PROFILES, Sinr, profile
+from radios.propagation import Propagation
 
 Cfg = dict[str, dict[str, Any]]
 
@@ -67,7 +68,7 @@ def radio(cfg: Cfg) -> RadioParams:
     return RadioParams(
         channel=channel(cfg),
         blackouts=blackouts,
-        outage=r["outage"],
+        outage=r["outage"] if r["reception"] == "outage" else "none",  # sinr: the noise is the MAC's reception
         extra_loss=r["extra_loss"],
         burst=burst,
         fading=fading,
@@ -83,6 +84,19 @@ def shadowing(cfg: Cfg) -> Shadowing | None:
     return Shadowing(sigma_db=sh["sigma_db"], d_corr=sh["d_corr"]) if sh["sigma_db"] > 0 else None
 
 
+def sinr(cfg: Cfg) -> Sinr | None:
+    """``radio.reception``: the :class:`Sinr` of ``radio.propagation`` and ``radio.sinr`` (None: outage)."""
+    r = cfg["radio"]
+    if r["reception"] == "outage":
+        return None
+    p, s = r["propagation"], r["sinr"]
+    prop = Propagation(tx_power_dbm=p["tx_power_dbm"], ref_loss_db=p["ref_loss_db"], exponent=p["exponent"],
+                       ref_distance_m=p["ref_distance_m"], noise_figure_db=p["noise_figure_db"],
+                       bandwidth_hz=p["bandwidth_mhz"] * 1e6)
+    return Sinr(propagation=prop, detect_db=s["detect_db"], rssi_min_dbm=s["rssi_min_dbm"], decode_db=s["decode_db"],
+                frame_capture_db=s["frame_capture_db"] if s["frame_capture"] else None)
+
+
 def mac(cfg: Cfg) -> Csma | Tdma | None:
     """``radio.mac``: the MAC's parameters, None for ``kind = "none"``."""
     m = cfg["radio"]["mac"]
@@ -90,7 +104,7 @@ def mac(cfg: Cfg) -> Csma | Tdma | None:
         return None
     rc = Reception(interference_range=m["interference_range"],
                    capture_db=m["capture_db"] if m["capture"] else None,
-                   fading=cfg["radio"]["outage"] == "rayleigh", shadowing=shadowing(cfg))
+                   fading=cfg["radio"]["outage"] == "rayleigh", shadowing=shadowing(cfg), sinr=sinr(cfg))
     common: dict[str, Any] = {
         "phy": phy(mac_phy(m)), "payload_bytes": m["payload_bytes"], "queue_len": m["queue_len"],
         "airtime_s": m["airtime_us"] * 1e-6 if m["airtime_us"] > 0 else None, "reception": rc}

@@ -145,6 +145,12 @@ def mac_airtime(mac: Mapping[str, Any]) -> float:
 def mac_checks(cfg: Mapping[str, Any]) -> None:
     """``radio.mac`` against the team and itself (what no single key can tell)."""
     mac = cfg["radio"]["mac"]
+    if cfg["radio"]["reception"] == "sinr" and mac["kind"] == "none":
+        raise ConfigError("radio.reception = 'sinr' needs a MAC to sum the interference of: radio.mac.kind = 'csma' "
+                          "or 'tdma'")
+    if cfg["radio"]["reception"] == "sinr" and cfg["radio"]["outage"] == "correlated":
+        raise ConfigError("radio.reception = 'sinr' fades the received power with radio.outage = 'rayleigh' or not "
+                          "at all with 'none'; 'correlated' is not supported with it")
     if mac["kind"] != "csma" and mac["profile"] != "bianchi":
         raise ConfigError(f"radio.mac.profile = {mac['profile']!r} is a csma profile, but radio.mac.kind = "
                           f"{mac['kind']!r}")

@@ -27,7 +27,8 @@ from radios.estimators import KINDS as _ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
 from radios.loss import FADING_MODELS, CorrelatedFading, GilbertElliott
 from radios.mac import PROFILES as MAC_PROFILES
-from radios.mac import Csma, Reception, Tdma
+from radios.mac import Csma, Reception, Sinr, Tdma
+from radios.propagation import Propagation
 from radios.radio import OutageModel, RadioParams, SnrReport
 from radios.shadowing import Shadowing
 
@@ -149,6 +150,7 @@ PRESETS = ("none", *_DELAY_PRESETS)
 DELAY_KINDS = tuple(_DELAY_KINDS)
 OUTAGE_MODELS = get_args(OutageModel)
 MAC_KINDS = ("none", "csma", "tdma")
+RECEPTIONS = ("outage", "sinr")
 #: what each ``radio.mac.preset`` sets (below the user's own keys): Remark 1's two radios
 MAC_PRESETS: dict[str, dict[str, Any]] = {
     "wifi-adhoc": {"kind": "csma"},  # the PHY of radio.mac.profile: 802.11g for bianchi
@@ -287,6 +289,18 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "mac.tx_offset_ms": Field(NUM, _d(Tdma, "tx_offset_s", 1e3), "tdma: the frame starts this far into its slot, ms", _ge(0)),
         "mac.n_slots": Field(int, 0, "tdma slots per superframe (0 = one per agent, or the schedule's)", _ge(0)),
         "mac.schedule": Field(list, [], "tdma: the agents of each slot [[0], [1, 5], ...] ([] = round robin)", _schedule),
+        "reception": Field(str, "outage", "how a frame is received (cosim/docs/radio.md): outage (the paper's Rayleigh outage, the MAC's interference_range and capture) or sinr (log-distance power against the noise floor, the interference of every overlapping frame summed, ns-3's preamble detection; needs mac.kind csma or tdma; radio.outage = rayleigh fades the power, none does not)", choices=RECEPTIONS),
+        "propagation.tx_power_dbm": Field(NUM, _d(Propagation, "tx_power_dbm"), "reception = sinr: transmit power, dBm", _within(-DB_RANGE, DB_RANGE, "dBm")),
+        "propagation.ref_loss_db": Field(NUM, _d(Propagation, "ref_loss_db"), "reception = sinr: path loss at the reference distance, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
+        "propagation.exponent": Field(NUM, _d(Propagation, "exponent"), "reception = sinr: log-distance path-loss exponent", _gt(0)),
+        "propagation.ref_distance_m": Field(NUM, _d(Propagation, "ref_distance_m"), "reception = sinr: reference distance of the path loss, m", _gt(0)),
+        "propagation.noise_figure_db": Field(NUM, _d(Propagation, "noise_figure_db"), "reception = sinr: receiver noise figure, dB (added to k T B at 290 K)", _within(0, DB_RANGE, "dB")),
+        "propagation.bandwidth_mhz": Field(NUM, 20.0, "reception = sinr: channel width of the thermal noise, MHz", _gt(0)),
+        "sinr.detect_db": Field(NUM, _d(Sinr, "detect_db"), "reception = sinr: SNR threshold of preamble detection, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
+        "sinr.rssi_min_dbm": Field(NUM, _d(Sinr, "rssi_min_dbm"), "reception = sinr: weakest preamble detected, dBm", _within(-DB_RANGE, DB_RANGE, "dBm")),
+        "sinr.decode_db": Field(NUM, _d(Sinr, "decode_db"), "reception = sinr: worst SINR over a frame that decodes it, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
+        "sinr.frame_capture": Field(bool, False, "reception = sinr: a later frame sinr.frame_capture_db stronger, within 16 us of the detection, takes the receiver over (ns-3's SimpleFrameCaptureModel; off in ns-3 by default)"),
+        "sinr.frame_capture_db": Field(NUM, 5.0, "reception = sinr: margin of frame capture, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
         "shadowing.sigma_db": Field(NUM, 0.0, "log-normal shadowing per link, standard deviation, dB (0 = off)", _within(0, 100, "dB")),
         "shadowing.d_corr": Field(NUM, _d(Shadowing, "d_corr"), "shadowing decorrelation distance (Gudmundson), m", _gt(0)),
         "snr_step_db": Field(NUM, _d(SnrReport, "step_db"), "received SNR reported in steps of, dB (estimator.kind = snr)", _gt(0)),

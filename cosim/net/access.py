@@ -46,6 +46,7 @@ from radios.mac import (
     COLLIDED,
     DELIVERED,
     HALF_DUPLEX,
+    OUTAGE,
     QUEUE_DROPPED,
     Csma,
     CsmaMac,
@@ -60,7 +61,8 @@ Rows = npt.NDArray[np.float64]
 
 #: the losses a MAC adds to ``packets.lost_by_cause`` (only when one is configured)
 MAC_LOSSES = ("collided", "half_duplex", "queue_dropped", "expired")
-_MAC_CODE_NAME = {COLLIDED: "collided", HALF_DUPLEX: "half_duplex", QUEUE_DROPPED: "queue_dropped"}
+#: the MAC's outcome codes by the name they are counted under (``outage``: below the noise, radio.reception = "sinr")
+_MAC_CODE_NAME = {COLLIDED: "collided", HALF_DUPLEX: "half_duplex", QUEUE_DROPPED: "queue_dropped", OUTAGE: "outage"}
 
 
 def worst_delay(params: Csma | Tdma, n_agents: int) -> float:

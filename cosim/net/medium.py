@@ -326,8 +326,9 @@ class Medium:
 
     def _mac_one_pass(self) -> bool:
         """Whether :meth:`deliver` through the MAC is one compiled call (:func:`CK.csma_deliver`):
-        a csma MAC, no faults on the medium, a one-pass radio."""
-        return self.access is not None and self.access.kind == "csma" and self.faults is None and self.radio.one_pass
+        a csma MAC receiving by outage (by SINR: the staged path), no faults on the medium, a one-pass radio."""
+        return (self.access is not None and self.access.kind == "csma" and self.faults is None and self.radio.one_pass
+                and self.access.mac.reception.sinr is None)
 
     def _deliver_mac_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                               positions: npt.NDArray[np.float64], span: tuple[int, int]
