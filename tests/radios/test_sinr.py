@@ -162,3 +162,37 @@ def test_the_csma_mac_records_when_each_overlap_began() -> None:
     k0, k1 = by[0], by[1]
     assert tx.ov_start[tx.ov_ptr[k0]:tx.ov_ptr[k0 + 1]].tolist() == pytest.approx([tx.start[k1]])
     assert tx.ov_start[tx.ov_ptr[k1]:tx.ov_ptr[k1 + 1]].tolist() == pytest.approx([tx.start[k0]])
+
+
+def test_a_lone_frame_by_sinr_is_the_papers_outage_decision() -> None:
+    """The paper's outage as one setting of the SINR model: with the channel's SNR at the
+    reference distance (70 dB) as P_ref / N, its path-loss exponent, the decoding and
+    detection thresholds at 2^delta - 1 (4.77 dB), no RSSI floor and the same fades, a
+    frame alone is lost as ``outage`` exactly when the radio decides outage: on 20,000
+    pairs at 1 to 300 m."""
+    from radios.channel import ChannelParams
+    from radios.radio import Radio, RadioParams
+
+    ch = ChannelParams()
+    rng = np.random.default_rng(5)
+    k, n = 20_000, 40
+    snd = rng.integers(0, n, k)
+    rec = (snd + rng.integers(1, n, k)) % n
+    seq = np.arange(k, dtype=np.int64)
+    d = rng.uniform(1.0, 300.0, k)
+    fate = Radio(RadioParams(channel=ch), 7, n).decide_pairs(snd, seq, np.zeros(k), rec, d)
+    noise = PROP.noise_floor_dbm
+    th = 10 * math.log10(2**ch.delta - 1)
+    model = Sinr(propagation=Propagation(tx_power_dbm=noise + 10 * math.log10(ch.snr0), ref_loss_db=0.0,
+                                         exponent=ch.nu_p, ref_distance_m=ch.r0),
+                 detect_db=th, decode_db=th, rssi_min_dbm=-900.0)
+    mac = make_mac(Csma(reception=Reception(fading=True, sinr=model)), 7, n)
+    z = np.zeros(k)
+    tx = Transmissions(sender=snd, seq=seq, t_offer=z, x=z, y=z, start=z, end=z + AIRTIME,
+                       dropped=np.zeros(k, dtype=np.bool_), ov_ptr=np.zeros(k + 1, dtype=np.int64),
+                       ov_sender=seq[:0], ov_seq=seq[:0], ov_x=z[:0], ov_y=z[:0], ov_start=z[:0])
+    out = mac.receive(tx, np.arange(k), rec, np.stack([d, z], axis=1))
+    lost = out.cause == OUTAGE
+    assert np.array_equal(lost, fate.cause == 1)  # radios._kernels.OUTAGE
+    assert 0.1 < lost.mean() < 0.9
+    assert set(out.cause.tolist()) <= {DELIVERED, OUTAGE}
