@@ -211,8 +211,9 @@ class Mac:
         sir = np.empty(f.shape[0], dtype=np.float64)
         rc = self.reception
         if rc.sinr is not None:
-            seed, _, _, _, fading, *sh = self.reception_args()
-            MK.receive_sinr(seed, rc.sinr.kernel_params(), fading, *sh, self.n_agents, tx.sender, tx.seq, tx.x, tx.y,
+            seed, _, _, _, fading, sh_on, sh_t, sh_r, sigma, inv_d = self.reception_args()
+            MK.receive_sinr(seed, rc.sinr.kernel_params(), fading, sh_on, sh_t, sh_r, sigma, inv_d, self.n_agents,
+                            tx.sender, tx.seq, tx.x, tx.y,
                             tx.start, tx.end, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq, tx.ov_x, tx.ov_y,
                             tx.ov_start, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), cause,
                             sir)

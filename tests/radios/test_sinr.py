@@ -196,3 +196,32 @@ def test_a_lone_frame_by_sinr_is_the_papers_outage_decision() -> None:
     assert np.array_equal(lost, fate.cause == 1)  # radios._kernels.OUTAGE
     assert 0.1 < lost.mean() < 0.9
     assert set(out.cause.tolist()) <= {DELIVERED, OUTAGE}
+
+
+def test_a_lone_frame_by_sinr_has_its_links_shadowing() -> None:
+    """With shadowing the received power is the path loss plus the link's shadowing (dB, the
+    MAC's field): lone frames at 1 to 120 m are received exactly where that power reaches
+    -82 dBm and the SNR 4 dB, on 2,000 pairs."""
+    from radios.shadowing import Shadowing
+
+    rng = np.random.default_rng(9)
+    k, n = 2_000, 30
+    snd = rng.integers(0, n, k)
+    rec = (snd + rng.integers(1, n, k)) % n
+    seq = np.arange(k, dtype=np.int64)
+    d = rng.uniform(1.0, 120.0, k)
+    mac = make_mac(Csma(reception=Reception(fading=False, shadowing=Shadowing(sigma_db=8.0), sinr=Sinr())), 3, n)
+    z = np.zeros(k)
+    tx = Transmissions(sender=snd, seq=seq, t_offer=z, x=z, y=z, start=z, end=z + AIRTIME,
+                       dropped=np.zeros(k, dtype=np.bool_), ov_ptr=np.zeros(k + 1, dtype=np.int64),
+                       ov_sender=seq[:0], ov_seq=seq[:0], ov_x=z[:0], ov_y=z[:0], ov_start=z[:0])
+    rx = np.stack([d, z], axis=1)
+    out = mac.receive(tx, np.arange(k), rec, rx)
+    field = mac.shadow_field
+    assert field is not None
+    s_db = field.db(snd, rec, np.zeros((k, 2)), rx)
+    p_dbm = np.array([PROP.rx_power_dbm(x) for x in d]) + s_db
+    want = (p_dbm >= -82.0) & (p_dbm - PROP.noise_floor_dbm >= 4.0)
+    clear = np.abs(p_dbm + 82.0) > 1e-6  # not on the boundary to rounding
+    assert np.array_equal((out.cause == DELIVERED)[clear], want[clear])
+    assert 0.1 < want.mean() < 0.9 and np.std(s_db) > 4.0
