@@ -50,6 +50,18 @@ def test_the_ns3_profile_in_two_processes_equals_inproc(tmp_path: Path) -> None:
     assert_identical(a, deploy(cfg, 2, log_dir=tmp_path))
 
 
+def test_reception_by_sinr_in_two_processes_equals_inproc(tmp_path: Path) -> None:
+    """``radio.reception = "sinr"`` (summed interference, the first preamble held, ns-3's
+    51.5 m of range) over tdma with shadowing, three agents or four to a slot: each process
+    decides its own agents' pairs from the same transmissions, with their start times, as
+    one process does."""
+    cfg = config.resolve({}, [*TDMA, 'radio.reception="sinr"', "radio.mac.n_slots=3"])
+    a = run_closed(cfg)
+    lost = a.summary["packets"]["lost_by_cause"]
+    assert lost["outage"] > 0 and lost["collided"] > 0 and a.summary["packets"]["delivered"] > 0
+    assert_identical(a, deploy(cfg, 2, log_dir=tmp_path))
+
+
 def test_csma_in_three_processes_under_faults_equals_inproc(tmp_path: Path) -> None:
     """Spoofed senders, offset clocks, corrupted, duplicated and held-back packets, a
     blackout, and a crash with a restart (the new life replays the windows before it:
