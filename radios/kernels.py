@@ -45,8 +45,8 @@ from radios._jit import (
     share_cache,
 )
 from radios._kernels import CAUSE_NAMES, DELIVERED, decide_link, decide_pair, quantise_db, snr_link
-from radios._mac_kernel import receive as mac_receive
 from radios._mac_kernel import send_jitter_ns
+from radios._rx_kernel import receive as mac_receive
 
 __all__ = [
     "CAUSE_NAMES",

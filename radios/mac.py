@@ -27,6 +27,7 @@ import numpy.typing as npt
 
 from radios import _csma_store as CS
 from radios import _mac_kernel as MK
+from radios import _rx_kernel as RK
 from radios import _validate as v
 from radios.channel import ChannelParams
 from radios.mac_params import (
@@ -212,13 +213,13 @@ class Mac:
         rc = self.reception
         if rc.sinr is not None:
             seed, _, _, _, fading, sh_on, sh_t, sh_r, sigma, inv_d = self.reception_args()
-            MK.receive_sinr(seed, rc.sinr.kernel_params(), fading, sh_on, sh_t, sh_r, sigma, inv_d, self.n_agents,
+            RK.receive_sinr(seed, rc.sinr.kernel_params(), fading, sh_on, sh_t, sh_r, sigma, inv_d, self.n_agents,
                             tx.sender, tx.seq, tx.x, tx.y,
                             tx.start, tx.end, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq, tx.ov_x, tx.ov_y,
                             tx.ov_start, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), cause,
                             sir)
             return Outcome(cause, sir)
-        MK.receive(*self.reception_args(), self.n_agents,
+        RK.receive(*self.reception_args(), self.n_agents,
                    tx.sender, tx.seq, tx.x, tx.y, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq,
                    tx.ov_x, tx.ov_y, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
                    cause, sir)
@@ -226,7 +227,7 @@ class Mac:
 
     def reception_args(self) -> tuple[int, float, float, float, bool, bool, FloatArray, npt.NDArray[np.bool_],
                                       float, float]:
-        """The arguments of :func:`radios._mac_kernel.receive` before ``n_agents``: the seed,
+        """The arguments of :func:`radios._rx_kernel.receive` before ``n_agents``: the seed,
         nu_p, the interference range squared (m^2), the capture threshold (linear; inf:
         none), fading, and the shadowing (on, table, ready, sigma in dB, 1 / d_corr in 1/m)."""
         rc = self.reception

@@ -92,7 +92,7 @@ class Sinr:
         return self.propagation.range_m(self.rssi_min_dbm)
 
     def kernel_params(self) -> FloatArray:
-        """The parameters of :func:`radios._mac_kernel.receive_sinr`, linear (mW at the reference
+        """The parameters of :func:`radios._rx_kernel.receive_sinr`, linear (mW at the reference
         distance, m, the exponent, noise mW, weakest preamble mW, detection, decoding and
         capture ratios (inf: no capture), windows in s)."""
         pr = self.propagation
