@@ -1,6 +1,10 @@
 """Compiled checks of :class:`cosim.net.wire.Validator` (same results as its NumPy reference).
 
 Codes: 0 accepted, else 1 + the index of the reason in :data:`cosim.net.wire.REASONS`.
+
+A record is planar (22 u32 words: ``ip[P_WORDS]``) or, in a run in space, 28 words: the
+planar record and ``z, vz, tz`` (f64) after it, written into the row's columns
+``Col.Z, VZ, TZ`` (its SNR's NaN). A batch entry is the record and 2 words more (origin, spare).
 """
 
 from __future__ import annotations
@@ -21,10 +25,11 @@ C_ORIGIN, C_SENDER, C_NONFINITE, C_RANGE, C_TICK, C_TIME, C_SEQ = 8, 9, 10, 11, 
 
 @jit
 def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, life: Any, seq: Any,
-         tick: Any, t: Any, x: Any, y: Any, vx: Any, vy: Any, tx: Any, ty: Any,
+         tick: Any, t: Any, x: Any, y: Any, vx: Any, vy: Any, tx: Any, ty: Any, z: Any, vz: Any, tz: Any,
          org: Any, owner: Any, proc_of: np.ndarray, use_owner: Any, n_agents: Any, want_run: Any,
          lo: Any, hi: Any, dt: Any, semantic: Any, max_abs: Any, max_life: Any,
          want_magic: Any, want_version: Any, want_kind: Any) -> int:
+    """The reason code of one record (``z, vz, tz``: 0 for a planar one)."""
     if magic != want_magic:
         return C_MAGIC
     if version != want_version:
@@ -37,7 +42,8 @@ def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, life: Any, 
         return C_ORIGIN
     if tick < lo or tick >= hi:
         return C_TICK
-    if not (math.isfinite(tx) and math.isfinite(ty) and abs(tx) <= max_abs and abs(ty) <= max_abs):
+    if not (math.isfinite(tx) and math.isfinite(ty) and abs(tx) <= max_abs and abs(ty) <= max_abs
+            and math.isfinite(tz) and abs(tz) <= max_abs):
         return C_NONFINITE
     if seq > np.int64(tick) or life >= max_life:
         return C_SEQ
@@ -45,9 +51,10 @@ def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, life: Any, 
         if sender != org:
             return C_SENDER
         if not (math.isfinite(t) and math.isfinite(x) and math.isfinite(y) and math.isfinite(vx)
-                and math.isfinite(vy)):
+                and math.isfinite(vy) and math.isfinite(z) and math.isfinite(vz)):
             return C_NONFINITE
-        if not (abs(x) <= max_abs and abs(y) <= max_abs and abs(vx) <= max_abs and abs(vy) <= max_abs):
+        if not (abs(x) <= max_abs and abs(y) <= max_abs and abs(vx) <= max_abs and abs(vy) <= max_abs
+                and abs(z) <= max_abs and abs(vz) <= max_abs):
             return C_RANGE
         tk = float(tick)
         if not abs(t - tk * dt) <= 1e-9 * max(1.0, tk * dt):
@@ -56,8 +63,9 @@ def _one(magic: Any, version: Any, kind: Any, run: Any, sender: Any, life: Any, 
 
 
 #: layout of the integer parameters of :func:`check`
-P_N, P_RUN, P_LO, P_HI, P_MAXLIFE, P_MAGIC, P_VERSION, P_KIND, P_NF, P_OCOL, P_SEMANTIC, P_OWNER = range(12)
-PN = 12
+P_N, P_RUN, P_LO, P_HI, P_MAXLIFE, P_MAGIC, P_VERSION, P_KIND, P_NF, P_OCOL, P_SEMANTIC, P_OWNER, P_WORDS = range(13)
+PN = 13
+SPACE_WORDS = 28  #: u32 words of a record in space (22 of a planar one)
 
 
 @jit
@@ -76,7 +84,7 @@ def check(w: np.ndarray, f: np.ndarray, base: int, words: int, n: int, origin: n
     k = 0
     for i in range(n):
         o = base + i * words
-        org = np.int64(w[o + 22]) if from_entry else origin[i]
+        org = np.int64(w[o + ip[P_WORDS]]) if from_entry else origin[i]
         c = _record(w, f, o, org, owner[i] if use_owner else 0, proc_of, use_owner, ip, want_run, lo, hi,
                     dt, semantic, max_abs, rows, k)
         codes[i] = c
@@ -88,7 +96,8 @@ def check(w: np.ndarray, f: np.ndarray, base: int, words: int, n: int, origin: n
 
 @jit
 def _fill(rows: np.ndarray, k: Any, sender: Any, life: Any, seq: Any, tick: Any, t: Any, x: Any,
-          y: Any, vx: Any, vy: Any, tx: Any, ty: Any, org: Any, nf: Any, origin_col: Any) -> None:
+          y: Any, vx: Any, vy: Any, tx: Any, ty: Any, org: Any, nf: Any, origin_col: Any, space: Any,
+          z: Any, vz: Any, tz: Any) -> None:
     rows[k, Col.SENDER] = float(sender)
     rows[k, Col.SEQ] = float(life) * EPOCH + float(seq)
     rows[k, Col.TICK] = float(tick)
@@ -101,6 +110,11 @@ def _fill(rows: np.ndarray, k: Any, sender: Any, life: Any, seq: Any, tick: Any,
     rows[k, Col.TY] = ty
     if origin_col >= 0:
         rows[k, origin_col] = float(org)
+    if space:
+        rows[k, Col.SNR] = np.nan
+        rows[k, Col.Z] = z
+        rows[k, Col.VZ] = vz
+        rows[k, Col.TZ] = tz
 
 
 @jit
@@ -117,13 +131,17 @@ def _record(w: np.ndarray, f: np.ndarray, o: Any, org: Any, owner: Any, proc_of:
     life = np.int64(w[o + 4])
     seq = np.int64(w[o + 5])
     tick = np.uint64(w[o + 6]) | (np.uint64(w[o + 7]) << np.uint64(32))
+    space = ip[P_WORDS] == SPACE_WORDS
+    z = f[g + 11] if space else 0.0
+    vz = f[g + 12] if space else 0.0
+    tz = f[g + 13] if space else 0.0
     c = _one(w0 & 0xFFFF, (w0 >> 16) & 0xFF, (w0 >> 24) & 0xFF, run, sender, life, seq, tick,
-             f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8], f[g + 9], f[g + 10], org,
+             f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8], f[g + 9], f[g + 10], z, vz, tz, org,
              owner, proc_of, use_owner, ip[P_N], want_run, lo, hi, dt, semantic,
              max_abs, ip[P_MAXLIFE], ip[P_MAGIC], ip[P_VERSION], ip[P_KIND])
     if c == 0:
         _fill(rows, k, sender, life, seq, tick, f[g + 4], f[g + 5], f[g + 6], f[g + 7], f[g + 8],
-              f[g + 9], f[g + 10], org, ip[P_NF], ip[P_OCOL])
+              f[g + 9], f[g + 10], org, ip[P_NF], ip[P_OCOL], space, z, vz, tz)
     return c
 
 
@@ -184,10 +202,12 @@ def aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, me: int
     if 48 + 8 * parts > nbytes:
         tally[C_LENGTH] += 1
         return 0
+    rec = np.int64(ip[P_WORDS])  # u32 words of a record; an entry has 2 more
+    ew = rec + 2
     total = np.int64(0)
     for p in range(parts):
         total += np.int64(w[12 + 2 * p + 1])
-    if 48 + 8 * parts + 96 * total != nbytes:
+    if 48 + 8 * parts + 4 * ew * total != nbytes:
         tally[C_LENGTH] += 1
         return 0
     semantic = ip[P_SEMANTIC] != 0
@@ -200,14 +220,14 @@ def aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, me: int
         proc = np.int64(w[12 + 2 * p])
         cnt = np.int64(w[12 + 2 * p + 1])
         if proc == me:
-            base += 24 * cnt
+            base += ew * cnt
             continue
         if proc < 0 or proc >= is_proc.shape[0] or not is_proc[proc]:
             tally[C_PROC] += cnt if cnt > 0 else 1
-            base += 24 * cnt
+            base += ew * cnt
             continue
         for _ in range(cnt):
-            org = np.int64(w[base + 22])
+            org = np.int64(w[base + rec])
             c = _record(w, f, base, org, proc, proc_of, True, ip, want_run, lo, hi, dt, semantic, max_abs,
                         rows, k)
             if c == 0:
@@ -215,7 +235,7 @@ def aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, me: int
                 k += 1
             else:
                 tally[c] += 1
-            base += 24
+            base += ew
     return k
 
 
@@ -268,13 +288,16 @@ def decode_aggregate(w: np.ndarray, f: np.ndarray, nbytes: int, ip: np.ndarray, 
 @jit
 def encode_entries(rows: np.ndarray, w0: int, run_lo: int, run_hi: int, origin_col: int, w: np.ndarray,
                    f: np.ndarray) -> None:
-    """Beacon rows as batch entries (96 bytes each) into the u32 and f64 views ``w``, ``f``
-    of one buffer: ``w0`` the first word (magic, version, kind), the run hash in two
+    """Beacon rows as batch entries (96 bytes each; rows in space, wider than ``Col.Z``,
+    120) into the u32 and f64 views ``w``, ``f`` of one buffer: ``w0`` the first word
+    (magic, version, kind), the run hash in two
     halves, the origin from column ``origin_col`` (< 0: the sender). The bytes of
     ``cosim.net.wire.encode_entry`` for every row it accepts."""
+    space = rows.shape[1] > Col.Z
+    rec = SPACE_WORDS if space else 22
     for i in range(rows.shape[0]):
-        o = 24 * i
-        g = 12 * i
+        o = (rec + 2) * i
+        g = o // 2
         q = np.int64(rows[i, Col.SEQ])
         w[o] = w0
         w[o + 1] = run_lo
@@ -287,5 +310,8 @@ def encode_entries(rows: np.ndarray, w0: int, run_lo: int, run_hi: int, origin_c
         w[o + 7] = np.uint32(t >> 32)
         for c in range(7):
             f[g + 4 + c] = rows[i, Col.T_SEND + c]
-        w[o + 22] = np.uint32(np.int64(rows[i, origin_col if origin_col >= 0 else Col.SENDER]))
-        w[o + 23] = 0
+        if space:
+            for c in range(3):
+                f[g + 11 + c] = rows[i, Col.Z + c]
+        w[o + rec] = np.uint32(np.int64(rows[i, origin_col if origin_col >= 0 else Col.SENDER]))
+        w[o + rec + 1] = 0

@@ -6,7 +6,9 @@ has the same tables). Three kinds share a 4-byte preamble (magic ``"CZ"``, i.e.
 ``0x5A43`` as a little-endian u16, then the version and the kind):
 
 * :data:`BEACON` (kind 1, 88 bytes): one agent's beacon, the payload of every put
-  on ``cosim/<run_id>/agents/<id>/state``;
+  on ``cosim/<run_id>/agents/<id>/state``; in a run in space (``scenario.dimensions = 3``)
+  :data:`BEACON_3D` (kind 4, 112 bytes), the same record and the altitude after it
+  (:data:`SPACE`; a planar run's bytes are :data:`PLANAR`'s, as they were);
 * :data:`BATCH` (kind 2, a 48-byte header and ``count`` beacon records): every
   beacon one process sent during one synchronization window, the payload of
   ``cosim/<run_id>/win/<proc>``, read by every other process of the run;
@@ -33,7 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import NF, ORIGIN, WIDTH, Col
+from cosim.model.beacon import NF, ORIGIN, WIDTH, WIDTH_3D, Col
 from cosim.net import _wire_kernel as WK
 from cosim.net import zsession
 from cosim.net.auth import TAG_SIZE
@@ -47,10 +49,13 @@ VERSION = 2  #: 2: every message ends with a tag (cosim.net.auth)
 KIND_BEACON = 1
 KIND_BATCH = 2
 KIND_AGGREGATE = 3
+KIND_BEACON_3D = 4  #: a beacon of a run in space: the planar record, then z, vz, tz
 
 #: beacon record: magic, version, kind, run hash, sender, life, seq, tick,
 #: t_send (s), x, y (m), vx, vy (m/s), tx, ty (m, true position: emulation header)
 BEACON = struct.Struct("<HBBQIIIQ7d")
+#: beacon record in space: the planar record's fields, then z (m), vz (m/s), tz (m, true altitude)
+BEACON_3D = struct.Struct("<HBBQIIIQ10d")
 #: batch entry: a beacon record, then the id of the agent that really sent it and 4 spare bytes
 ENTRY_TAIL = struct.Struct("<II")
 ENTRY_SIZE = BEACON.size + ENTRY_TAIL.size
@@ -74,11 +79,57 @@ _BEACON_FIELDS = [
     ("t_send", "<f8"), ("x", "<f8"), ("y", "<f8"), ("vx", "<f8"), ("vy", "<f8"),
     ("tx", "<f8"), ("ty", "<f8"),
 ]
+_SPACE_FIELDS = [*_BEACON_FIELDS, ("z", "<f8"), ("vz", "<f8"), ("tz", "<f8")]
 BEACON_DTYPE = np.dtype(_BEACON_FIELDS)
 ENTRY_DTYPE = np.dtype([*_BEACON_FIELDS, ("origin", "<u4"), ("spare", "<u4")])
+BEACON_3D_DTYPE = np.dtype(_SPACE_FIELDS)
+ENTRY_3D_DTYPE = np.dtype([*_SPACE_FIELDS, ("origin", "<u4"), ("spare", "<u4")])
 _FLOATS = ("t_send", "x", "y", "vx", "vy", "tx", "ty")
+_FLOATS_3D = ("z", "vz", "tz")  #: after ty in a record in space; columns Col.Z, VZ, TZ of its rows
 #: decoded rows: the kernel's beacon fields, then (if the kernel has one) the origin column
 ROW_WIDTH = WIDTH
+
+
+@dataclass(frozen=True)
+class Layout:
+    """A run's beacon record on the wire: :data:`PLANAR` or, in space, :data:`SPACE`."""
+
+    dims: int  #: 2 (a plane) or 3 (space)
+    kind: int  #: the record's kind
+    record: struct.Struct  #: the record (its tag or batch-entry tail follow)
+    width: int  #: columns of its decoded rows (:mod:`cosim.model.beacon`)
+
+    @property
+    def record_size(self) -> int:
+        """Bytes of a record."""
+        return self.record.size
+
+    @property
+    def entry_size(self) -> int:
+        """Bytes of a batch entry: the record, the origin (u32) and 4 spare bytes."""
+        return self.record.size + ENTRY_TAIL.size
+
+    def dtype(self, entries: bool) -> np.dtype:
+        """The records (or batch entries) as a NumPy structured type."""
+        if self.dims == 2:
+            return ENTRY_DTYPE if entries else BEACON_DTYPE
+        return ENTRY_3D_DTYPE if entries else BEACON_3D_DTYPE
+
+
+PLANAR = Layout(2, KIND_BEACON, BEACON, WIDTH)  #: a planar run's: 88-byte records, 96-byte entries
+SPACE = Layout(3, KIND_BEACON_3D, BEACON_3D, WIDTH_3D)  #: a run in space's: 112-byte records, 120-byte entries
+
+
+def layout(dims: int) -> Layout:
+    """The wire's layout of a run in ``dims`` dimensions (2 or 3)."""
+    if dims not in (2, 3):
+        raise ValueError(f"dimensions must be 2 or 3, got {dims!r}")
+    return PLANAR if dims == 2 else SPACE
+
+
+def _of_rows(width: int) -> Layout:
+    """The layout of beacon rows ``width`` columns wide (rows of a run in space have the altitude)."""
+    return SPACE if width > Col.Z else PLANAR
 
 #: every reason a payload or a record can be rejected for
 REASONS = (
@@ -137,15 +188,21 @@ def count(rejected: dict[str, int], reason: str, k: int = 1) -> None:
 # -- encoding ------------------------------------------------------------------------
 
 def encode_beacon(row: tuple[float, ...] | npt.NDArray[np.float64], run: int) -> bytes:
-    """One beacon (a row of :data:`cosim.model.beacon.FIELDS`) as an 88-byte record."""
+    """One beacon (a row of :data:`cosim.model.beacon.FIELDS`) as an 88-byte record, or,
+    a row of a run in space (:data:`cosim.model.beacon.WIDTH_3D` wide), a 112-byte one."""
     q = int(row[Col.SEQ])
-    return BEACON.pack(MAGIC, VERSION, KIND_BEACON, run, int(row[Col.SENDER]), q >> 32, q & _MAX_U32,
-                       int(row[Col.TICK]), float(row[Col.T_SEND]), float(row[Col.X]), float(row[Col.Y]),
-                       float(row[Col.VX]), float(row[Col.VY]), float(row[Col.TX]), float(row[Col.TY]))
+    head = (int(row[Col.SENDER]), q >> 32, q & _MAX_U32, int(row[Col.TICK]), float(row[Col.T_SEND]),
+            float(row[Col.X]), float(row[Col.Y]), float(row[Col.VX]), float(row[Col.VY]), float(row[Col.TX]),
+            float(row[Col.TY]))
+    if len(row) <= Col.Z:
+        return BEACON.pack(MAGIC, VERSION, KIND_BEACON, run, *head)
+    return BEACON_3D.pack(MAGIC, VERSION, KIND_BEACON_3D, run, *head, float(row[Col.Z]), float(row[Col.VZ]),
+                          float(row[Col.TZ]))
 
 
 def encode_entry(row: tuple[float, ...] | npt.NDArray[np.float64], run: int, origin: int) -> bytes:
-    """One batch entry: the beacon record and the agent that really sent it (96 bytes)."""
+    """One batch entry: the beacon record and the agent that really sent it (96 bytes,
+    or 120 in space)."""
     return encode_beacon(row, run) + ENTRY_TAIL.pack(origin, 0)
 
 
@@ -153,8 +210,9 @@ def encode_entries(rows: npt.NDArray[np.float64], run: int) -> bytes:
     """Beacon rows (:class:`cosim.model.beacon.Col`) as consecutive batch entries
     (:func:`encode_entry` of each, the origin from the row's origin column), in one
     compiled pass."""
-    buf = np.empty(rows.shape[0] * ENTRY_SIZE // 4, dtype="<u4")
-    WK.encode_entries(np.ascontiguousarray(rows, dtype=np.float64), MAGIC | VERSION << 16 | KIND_BEACON << 24,
+    lay = _of_rows(rows.shape[1])
+    buf = np.empty(rows.shape[0] * lay.entry_size // 4, dtype="<u4")
+    WK.encode_entries(np.ascontiguousarray(rows, dtype=np.float64), MAGIC | VERSION << 16 | lay.kind << 24,
                       run & _MAX_U32, run >> 32, ORIGIN, buf, buf.view("<f8"))
     return buf.tobytes()
 
@@ -162,9 +220,10 @@ def encode_entries(rows: npt.NDArray[np.float64], run: int) -> bytes:
 def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[np.int64] | None = None
                    ) -> bytes:
     """Beacons ``rows`` as consecutive 88-byte records, or as 96-byte batch entries
-    if ``origin`` (who really sent each) is given."""
-    rec = np.zeros(rows.shape[0], dtype=BEACON_DTYPE if origin is None else ENTRY_DTYPE)
-    rec["magic"], rec["version"], rec["kind"], rec["run"] = MAGIC, VERSION, KIND_BEACON, run
+    if ``origin`` (who really sent each) is given (112 and 120 bytes for rows in space)."""
+    lay = _of_rows(rows.shape[1])
+    rec = np.zeros(rows.shape[0], dtype=lay.dtype(origin is not None))
+    rec["magic"], rec["version"], rec["kind"], rec["run"] = MAGIC, VERSION, lay.kind, run
     rec["sender"] = rows[:, Col.SENDER].astype(np.uint32)
     q = rows[:, Col.SEQ].astype(np.uint64)
     rec["life"] = (q >> np.uint64(32)).astype(np.uint32)
@@ -172,6 +231,9 @@ def encode_records(rows: npt.NDArray[np.float64], run: int, origin: npt.NDArray[
     rec["tick"] = rows[:, Col.TICK].astype(np.uint64)
     for k, name in enumerate(_FLOATS):
         rec[name] = rows[:, Col.T_SEND + k]
+    if lay.dims == 3:
+        for k, name in enumerate(_FLOATS_3D):
+            rec[name] = rows[:, Col.Z + k]
     if origin is not None:
         rec["origin"] = origin.astype(np.uint32)
     return rec.tobytes()
@@ -191,16 +253,17 @@ def encode_batch(rows: npt.NDArray[np.float64], run: int, proc: int, window: int
 
 
 def encode_aggregate(batches: Iterable[bytes], run: int, window: int, start_tick: int,
-                     end_tick: int, flags: int = 0) -> bytes:
-    """One window's batches (whole, already checked) as one aggregate: the header,
-    a table of (proc, count) and every batch's entries in table order."""
+                     end_tick: int, flags: int = 0, lay: Layout = PLANAR) -> bytes:
+    """One window's batches (whole, already checked; their entries of layout ``lay``) as
+    one aggregate: the header, a table of (proc, count) and every batch's entries in
+    table order."""
     table: list[bytes] = []
     bodies: list[memoryview] = []
     size = 0
     for b in batches:
         proc, n = _U32.unpack_from(b, 12)[0], _U32.unpack_from(b, 44)[0]
         table.append(PART.pack(proc, n))
-        body = memoryview(b)[HEADER_SIZE:HEADER_SIZE + n * ENTRY_SIZE]
+        body = memoryview(b)[HEADER_SIZE:HEADER_SIZE + n * lay.entry_size]
         bodies.append(body)
         size += PART.size + len(body)
     head = AGGREGATE.pack(MAGIC, VERSION, KIND_AGGREGATE, run, len(table), flags, window, start_tick, end_tick, size)
@@ -243,8 +306,10 @@ def preamble(buf: bytes, kind: int, rejected: dict[str, int], run: int) -> bool:
     return True
 
 
-def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0) -> BatchHeader | None:
-    """The header of the batch at ``buf[offset:]``, or None (counted) if it is not one."""
+def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0,
+                 lay: Layout = PLANAR) -> BatchHeader | None:
+    """The header of the batch at ``buf[offset:]`` (its entries of layout ``lay``), or None
+    (counted) if it is not one."""
     if len(buf) - offset < HEADER_SIZE:
         count(rejected, "length")
         return None
@@ -254,26 +319,29 @@ def batch_header(buf: bytes, rejected: dict[str, int], run: int, offset: int = 0
     if start > end:
         count(rejected, "window")
         return None
-    if len(buf) - offset - HEADER_SIZE < n * ENTRY_SIZE:
+    if len(buf) - offset - HEADER_SIZE < n * lay.entry_size:
         count(rejected, "length")
         return None
     return BatchHeader(proc, flags, window, start, end, n)
 
 
-def sent_batch(buf: bytes, proc: int, rejected: dict[str, int], run: int) -> BatchHeader | None:
+def sent_batch(buf: bytes, proc: int, rejected: dict[str, int], run: int, lay: Layout = PLANAR
+               ) -> BatchHeader | None:
     """The header of a whole batch (its tag removed) that process ``proc`` sent, or None
     (counted) if it is not one: :func:`batch_header`'s checks, another process
-    (``proc``), a length that is not that of its entries exactly (``length``)."""
+    (``proc``), a length that is not that of its entries (of layout ``lay``) exactly
+    (``length``)."""
+    size = lay.entry_size
     if len(buf) >= HEADER_SIZE:  # a good one at once; a bad one through the checks that count it
         magic, version, kind, r, p, flags, window, start, end, n = BATCH.unpack_from(buf)
         if magic == MAGIC and version == VERSION and kind == KIND_BATCH and r == run and p == proc \
-                and start <= end and len(buf) == HEADER_SIZE + n * ENTRY_SIZE:
+                and start <= end and len(buf) == HEADER_SIZE + n * size:
             return BatchHeader(p, flags, window, start, end, n)
-    head = batch_header(buf, rejected, run)
+    head = batch_header(buf, rejected, run, lay=lay)
     if head is not None and head.proc != proc:
         count(rejected, "proc")
         return None
-    if head is not None and len(buf) != HEADER_SIZE + head.count * ENTRY_SIZE:
+    if head is not None and len(buf) != HEADER_SIZE + head.count * size:
         count(rejected, "length")
         return None
     return head
@@ -297,17 +365,18 @@ def aggregate_header(buf: bytes, rejected: dict[str, int], run: int) -> Aggregat
     return AggregateHeader(parts, flags, window, start, end, length)
 
 
-def aggregate_parts(buf: bytes, head: AggregateHeader, rejected: dict[str, int]
+def aggregate_parts(buf: bytes, head: AggregateHeader, rejected: dict[str, int], lay: Layout = PLANAR
                     ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], int] | None:
     """(procs, entry counts, offset of the first entry) of an aggregate's parts, or
-    None (counted) if the table and the entries do not add up to its length."""
+    None (counted) if the table and the entries (of layout ``lay``) do not add up to its
+    length."""
     table = HEADER_SIZE + head.parts * PART.size
     if head.parts > (len(buf) - HEADER_SIZE) // PART.size:
         count(rejected, "length")
         return None
     t = np.frombuffer(buf, dtype="<u4", count=2 * head.parts, offset=HEADER_SIZE).reshape(-1, 2)
     procs, counts = t[:, 0].astype(np.int64), t[:, 1].astype(np.int64)
-    if table + int(counts.sum()) * ENTRY_SIZE != len(buf):
+    if table + int(counts.sum()) * lay.entry_size != len(buf):
         count(rejected, "length")
         return None
     return procs, counts, table
@@ -328,12 +397,17 @@ class Validator:
     within :data:`MAX_ABS`, and ``t_send == tick * dt``. The transports leave
     these to the receiver's :meth:`cosim.net.medium.Medium.deliver` when the medium has
     one (so that they are counted per receiver, exactly as in process).
+
+    ``dims``: the run's (3: records of :data:`SPACE`, whose true altitude is checked as the
+    true position is, and the reported altitude and climb rate as the position and velocity).
     """
 
     run: int
     n_agents: int
     dt: float
     semantic: bool = True
+    dims: int = 2
+    layout: Layout = field(init=False)
     last_seq: npt.NDArray[np.int64] = field(init=False)
     _ip: npt.NDArray[np.int64] = field(init=False, repr=False)
     _rows_buf: npt.NDArray[np.float64] = field(init=False, repr=False)
@@ -347,13 +421,15 @@ class Validator:
         return counters.rejected if self.semantic else counters.foreign
 
     def __post_init__(self) -> None:
+        self.layout = lay = layout(self.dims)
         self.last_seq = np.full(self.n_agents, -1, dtype=np.int64)
         ip = np.zeros(WK.PN, dtype=np.int64)
         ip[WK.P_N], ip[WK.P_RUN], ip[WK.P_MAXLIFE] = self.n_agents, np.uint64(self.run).view(np.int64), MAX_LIFE
-        ip[WK.P_MAGIC], ip[WK.P_VERSION], ip[WK.P_KIND] = MAGIC, VERSION, KIND_BEACON
+        ip[WK.P_MAGIC], ip[WK.P_VERSION], ip[WK.P_KIND] = MAGIC, VERSION, lay.kind
         ip[WK.P_NF], ip[WK.P_OCOL], ip[WK.P_SEMANTIC] = NF, ORIGIN, int(self.semantic)
+        ip[WK.P_WORDS] = lay.record_size // 4
         self._ip = ip
-        self._rows_buf = np.empty((64, ROW_WIDTH))
+        self._rows_buf = np.empty((64, lay.width))
         self._orgs_buf = np.empty(64, dtype=np.int64)
         self._tally = np.zeros(len(REASONS) + 1, dtype=np.int64)
 
@@ -361,23 +437,24 @@ class Validator:
                 tick_hi: int, *, origin: npt.NDArray[np.int64] | None = None,
                 owner: npt.NDArray[np.int64] | None = None,
                 proc_of: npt.NDArray[np.int64] | None = None) -> npt.NDArray[np.float64]:
-        """Decode ``n`` records at ``buf[offset:]`` into rows (k, :data:`ROW_WIDTH`) of the
-        valid ones, sorted by (tick, origin, seq).
+        """Decode ``n`` records at ``buf[offset:]`` into rows (k, the layout's ``width``) of
+        the valid ones, sorted by (tick, origin, seq).
 
-        Either 88-byte records whose origins are ``origin`` (per record, from the
-        key expressions), or 96-byte batch entries (``origin`` None) that carry
+        Either records (88 bytes; 112 in space) whose origins are ``origin`` (per record, from
+        the key expressions), or batch entries (96 or 120 bytes, ``origin`` None) that carry
         theirs; then ``owner`` (per record, the process it came from) and
         ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
         in ``[tick_lo, tick_hi)``. Compiled (:mod:`cosim.net._wire_kernel`)."""
         entries = origin is None
-        size = ENTRY_SIZE if entries else BEACON.size
+        lay = self.layout
+        size = lay.entry_size if entries else lay.record_size
         if short(buf, offset, n, size, rejected):
-            return np.empty((0, ROW_WIDTH))
+            return np.empty((0, lay.width))
         if offset % 8 or len(buf) % 8:  # the views below need 8-byte alignment: copy the records
             buf, offset = bytes(buf[offset:offset + n * size]), 0
         w = np.frombuffer(buf, dtype="<u4")
         f = np.frombuffer(buf, dtype="<f8")
-        rows = np.empty((n, ROW_WIDTH))
+        rows = np.empty((n, lay.width))
         orgs = np.empty(n, dtype=np.int64)
         codes = np.empty(n, dtype=np.int8)
         ip = self._ip
@@ -390,7 +467,7 @@ class Validator:
                 if code and c:
                     count(rejected, REASONS[code - 1], c)
         if k == 0:
-            return np.empty((0, ROW_WIDTH))
+            return np.empty((0, lay.width))
         rows, orgs = rows[:k], orgs[:k]
         if k > 1:
             order = np.lexsort((rows[:, Col.SEQ], orgs, rows[:, Col.TICK]))  # tick, origin, seq
@@ -409,19 +486,20 @@ class Validator:
         (the checks of :func:`aggregate_header`, :func:`aggregate_parts` and :meth:`records`).
         ``is_proc``: by id, whether it is a process of the run."""
         n = len(buf)
+        width = self.layout.width
         if n % 8:
             count(rejected, "length")
-            return np.empty((0, ROW_WIDTH))
+            return np.empty((0, width))
         w = np.frombuffer(buf, dtype="<u4")
         f = np.frombuffer(buf, dtype="<f8")
-        cap = max((n - HEADER_SIZE) // ENTRY_SIZE, 0)
+        cap = max((n - HEADER_SIZE) // self.layout.entry_size, 0)
         if self._rows_buf.shape[0] < cap:
-            self._rows_buf = np.empty((2 * cap, ROW_WIDTH))
+            self._rows_buf = np.empty((2 * cap, width))
             self._orgs_buf = np.empty(2 * cap, dtype=np.int64)
         tally = self._tally
         ip = self._ip
         ip[WK.P_LO], ip[WK.P_HI], ip[WK.P_OWNER] = _clamp(start), _clamp(end), 1
-        out = np.empty((cap, ROW_WIDTH))
+        out = np.empty((cap, width))
         m = WK.decode_aggregate(w, f, n, ip, me, is_proc, proc_of, window, start, end, self.dt, MAX_ABS,
                                 self._rows_buf, self._orgs_buf, tally, self.last_seq, out)
         if tally[0]:
@@ -433,13 +511,13 @@ class Validator:
 
 def decode_beacon(buf: bytes, origin: int | None, v: Validator, rejected: dict[str, int],
                   tick_lo: int, tick_hi: int) -> npt.NDArray[np.float64]:
-    """One beacon message put on ``agents/<origin>/state``: rows (0 or 1, :data:`ROW_WIDTH`)."""
-    if len(buf) != BEACON.size:
+    """One beacon message put on ``agents/<origin>/state``: rows (0 or 1, ``v``'s layout's width)."""
+    if len(buf) != v.layout.record_size:
         count(rejected, "length")
-        return np.empty((0, ROW_WIDTH))
+        return np.empty((0, v.layout.width))
     if origin is None or not 0 <= origin < v.n_agents:
         count(rejected, "origin")
-        return np.empty((0, ROW_WIDTH))
+        return np.empty((0, v.layout.width))
     return v.records(buf, 0, 1, rejected, tick_lo, tick_hi, origin=np.array([origin], dtype=np.int64))
 
 

@@ -1,13 +1,16 @@
-"""The wire format: round trips, layout, and a decoder that never raises."""
+"""The wire format: round trips, layout, and a decoder that never raises, for planar
+runs and for runs in space (records with the altitude)."""
 
 from __future__ import annotations
 
+import hashlib
 import struct
 
 import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from cosim.model.beacon import SNR, Col
 from cosim.net import auth, wire, wire_layout
 from tests.zenoh import wire_reference
 
@@ -16,8 +19,10 @@ N = 10
 DT = 1e-3
 
 
-def _rows(k: int, tick: int = 5) -> np.ndarray:
-    rows = np.zeros((k, wire.ROW_WIDTH))
+def _rows(k: int, tick: int = 5, dims: int = 2) -> np.ndarray:
+    """Beacon rows as a run in ``dims`` dimensions sends them (in space: altitude, climb rate
+    and true altitude after the SNR's column, NaN)."""
+    rows = np.zeros((k, wire.layout(dims).width))
     rows[:, 0] = np.arange(k)
     rows[:, 1] = tick
     rows[:, 2] = tick
@@ -25,7 +30,60 @@ def _rows(k: int, tick: int = 5) -> np.ndarray:
     rows[:, 4:10] = np.arange(6) * 1.5 - 3
     if wire.ORIGIN is not None:
         rows[:, wire.ORIGIN] = rows[:, 0]
+    if dims == 3:
+        rows[:, SNR] = np.nan
+        rows[:, Col.Z], rows[:, Col.VZ], rows[:, Col.TZ] = 40.0 + np.arange(k), -0.5, 40.25 + np.arange(k)
     return rows
+
+
+def test_a_planar_run_s_bytes_are_as_they_were() -> None:
+    """Every planar encoder's bytes, pinned (their digest taken on the code before records
+    in space existed)."""
+    rows = _rows(3)
+    rows[:, 4] = [np.pi, -1e-300, 1e8]
+    b = (wire.encode_beacon(tuple(rows[0]), RUN) + wire.encode_batch(rows, RUN, 0, 5, 5, 6)
+         + wire.encode_entries(rows, RUN) + wire.encode_aggregate([wire.encode_batch(rows, RUN, 1, 5, 5, 6)], RUN,
+                                                                  5, 5, 6) + wire.encode_records(rows, RUN))
+    assert len(b) == 1320
+    assert hashlib.sha256(b).hexdigest() == "a62e7f91e34cced9f3aed854d8c90caeca2a4be44235496bd6057624b8a62e79"
+
+
+def test_a_record_in_space_is_the_planar_one_and_the_altitude() -> None:
+    flat, space = _rows(1), _rows(1, dims=3)
+    b2, b3 = wire.encode_beacon(tuple(flat[0]), RUN), wire.encode_beacon(tuple(space[0]), RUN)
+    assert len(b3) == wire.SPACE.record_size == 112 and wire.SPACE.entry_size == 120 and b3[3] == wire.KIND_BEACON_3D
+    assert b3[4:88] == b2[4:88] and b3[:3] == b2[:3]  # kind aside, the planar record, then z, vz, tz
+    assert struct.unpack_from("<3d", b3, 88) == (40.0, -0.5, 40.25)
+    assert wire.encode_entries(space, RUN) == wire.encode_entry(tuple(space[0]), RUN, 0) == \
+        wire.encode_records(space, RUN, np.zeros(1, dtype=np.int64))
+
+
+def test_space_round_trips_are_exact() -> None:
+    rows = _rows(4, dims=3)
+    rows[:, Col.Z] = [np.pi, -1e-300, 1e8, 0.1]
+    rej: dict[str, int] = {}
+    v = wire.Validator(RUN, N, DT, dims=3)
+    out = wire.decode_beacon(wire.encode_beacon(tuple(rows[0]), RUN), 0, v, rej, 5, 6)
+    assert rej == {} and np.array_equal(out, rows[:1], equal_nan=True)
+    buf = wire.encode_batch(rows, RUN, proc=0, window=5, start_tick=5, end_tick=6)
+    assert len(buf) == 48 + 4 * 120
+    assert wire.sent_batch(buf, 0, rej, RUN, wire.SPACE) is not None and rej == {}
+    assert wire.sent_batch(buf, 0, rej, RUN) is None and rej == {"length": 1}  # not a planar batch
+    rej = {}
+    out = wire.Validator(RUN, N, DT, dims=3).records(buf, wire.HEADER_SIZE, 4, rej, 5, 6)
+    assert rej == {} and np.array_equal(out, rows, equal_nan=True)
+    theirs = _rows(2, dims=3)
+    theirs[:, [Col.SENDER, Col.ORIGIN]] += 4
+    agg = wire.encode_aggregate([buf, wire.encode_batch(theirs, RUN, 4, 5, 5, 6)], RUN, 5, 5, 6, lay=wire.SPACE)
+    head = wire.aggregate_header(agg, rej, RUN)
+    assert head is not None and wire.aggregate_parts(agg, head, rej, wire.SPACE) is not None and rej == {}
+    is_proc = np.zeros(N, dtype=bool)
+    is_proc[[0, 4]] = True
+    proc_of = np.array([0] * 4 + [4] * (N - 4), dtype=np.int64)
+    v = wire.Validator(RUN, N, DT, semantic=False, dims=3)
+    assert np.array_equal(v.aggregate(agg, rej, 4, is_proc, proc_of, 5, 5, 6), rows, equal_nan=True) and rej == {}
+    got = wire.Validator(RUN, N, DT, semantic=False, dims=3).aggregate(agg, rej, 0, is_proc, proc_of, 5, 5, 6)
+    assert rej == {} and np.array_equal(got, theirs, equal_nan=True)
 
 
 def test_layout_is_the_documented_one() -> None:
@@ -122,6 +180,39 @@ def test_each_check_has_its_reason() -> None:
     assert rej == {"seq": 1}
 
 
+def test_each_check_in_space_has_its_reason() -> None:
+    """The altitude is checked as the position is; a record of the other layout, or a short
+    one, is dropped as ``length``."""
+    good = wire.encode_beacon(tuple(_rows(1, dims=3)[0]), RUN)
+
+    def reason(buf: bytes, dims: int = 3, semantic: bool = True) -> dict[str, int]:
+        rej: dict[str, int] = {}
+        out = wire.decode_beacon(buf, 0, wire.Validator(RUN, N, DT, semantic, dims), rej, 5, 6)
+        assert out.shape[0] == 0
+        return rej
+
+    def patch(off: int, fmt: str, v: object) -> bytes:
+        b = bytearray(good)
+        struct.pack_into(fmt, b, off, v)
+        return bytes(b)
+
+    assert reason(good[:-8]) == reason(good + bytes(8)) == {"length": 1}
+    assert reason(good, dims=2) == {"length": 1}  # a record in space is no planar record
+    assert reason(wire.encode_beacon(tuple(_rows(1)[0]), RUN)) == {"length": 1}
+    assert reason(patch(3, "<B", wire.KIND_BEACON)) == {"kind": 1}
+    assert reason(patch(104, "<d", float("inf"))) == reason(patch(104, "<d", -1e12)) == {"nonfinite": 1}  # tz
+    assert reason(patch(104, "<d", float("nan")), semantic=False) == {"nonfinite": 1}
+    assert reason(patch(88, "<d", float("nan"))) == {"nonfinite": 1}  # z
+    assert reason(patch(96, "<d", 1e12)) == {"range": 1}  # vz
+    rej: dict[str, int] = {}
+    v = wire.Validator(RUN, N, DT, semantic=False, dims=3)  # z, vz are left to the medium then
+    assert wire.decode_beacon(patch(88, "<d", float("nan")), 0, v, rej, 5, 6).shape[0] == 1 and rej == {}
+    rej = {}
+    batch = wire.encode_batch(_rows(3, dims=3), RUN, 0, 5, 5, 6)
+    out = wire.Validator(RUN, N, DT, dims=3).records(batch[:-1], 48, 3, rej, 5, 6)  # one byte short
+    assert out.shape == (0, wire.SPACE.width) and rej == {"length": 3}
+
+
 def test_batch_origin_must_belong_to_its_process() -> None:
     buf = wire.encode_batch(_rows(3), RUN, 0, 5, 5, 6)
     proc_of = np.array([0, 0, 1] + [1] * (N - 3), dtype=np.int64)
@@ -144,23 +235,26 @@ def test_without_semantic_checks_only_integrity_is_checked() -> None:
         assert rej == want and out.shape[0] == 2 - sum(want.values())
 
 
-def _decode_everything(buf: bytes) -> tuple[int, dict[str, int]]:
-    """Run every decoder on ``buf``; returns (accepted records, rejections)."""
+def _decode_everything(buf: bytes, dims: int = 2) -> tuple[int, dict[str, int]]:
+    """Run every decoder of a run in ``dims`` dimensions on ``buf``; returns (accepted
+    records, rejections)."""
     rej: dict[str, int] = {}
-    v = wire.Validator(RUN, N, DT)
+    lay = wire.layout(dims)
+    v = wire.Validator(RUN, N, DT, dims=dims)
     got = wire.decode_beacon(buf, 0, v, rej, 0, 10).shape[0]
-    h = wire.batch_header(buf, rej, RUN)
+    h = wire.batch_header(buf, rej, RUN, lay=lay)
     if h is not None:
         got += v.records(buf, 48, h.count, rej, h.start_tick, h.end_tick).shape[0]
     a = wire.aggregate_header(buf, rej, RUN)
     if a is not None:
-        parts = wire.aggregate_parts(buf, a, rej)
+        parts = wire.aggregate_parts(buf, a, rej, lay)
         if parts is not None:
             got += v.records(buf, parts[2], int(parts[1].sum()), rej, a.start_tick, a.end_tick).shape[0]
     ra: dict[str, int] = {}
     is_proc = np.zeros(N, dtype=bool)
     is_proc[[0, 1, 3]] = True
-    got += wire.Validator(RUN, N, DT).aggregate(buf, ra, 3, is_proc, np.zeros(N, dtype=np.int64), 5, 5, 6).shape[0]
+    got += wire.Validator(RUN, N, DT, dims=dims).aggregate(buf, ra, 3, is_proc, np.zeros(N, dtype=np.int64),
+                                                           5, 5, 6).shape[0]
     assert all(r in wire.REASONS for r in ra) and all(k > 0 for k in ra.values()), ra
     assert all(r in wire.REASONS for r in rej), rej
     assert all(k > 0 for k in rej.values())
@@ -168,40 +262,48 @@ def _decode_everything(buf: bytes) -> tuple[int, dict[str, int]]:
 
 
 @settings(max_examples=400, suppress_health_check=[HealthCheck.too_slow], deadline=None)
-@given(st.binary(max_size=600))
-def test_random_bytes_never_raise(buf: bytes) -> None:
-    got, rej = _decode_everything(buf)
+@given(st.binary(max_size=600), st.sampled_from([2, 3]))
+def test_random_bytes_never_raise(buf: bytes, dims: int) -> None:
+    got, rej = _decode_everything(buf, dims)
     assert got == 0 and sum(rej.values()) >= 1  # random bytes are never a valid message
 
 
 _VALID = [
-    wire.encode_beacon(tuple(_rows(1)[0]), RUN),
-    wire.encode_batch(_rows(3), RUN, 0, 5, 5, 6),
-    wire.encode_aggregate([wire.encode_batch(_rows(2), RUN, 1, 5, 5, 6)], RUN, 5, 5, 6),
-]
+    (wire.encode_beacon(tuple(_rows(1, dims=d)[0]), RUN), d) for d in (2, 3)] + [
+    (wire.encode_batch(_rows(3, dims=d), RUN, 0, 5, 5, 6), d) for d in (2, 3)] + [
+    (wire.encode_aggregate([wire.encode_batch(_rows(2, dims=d), RUN, 1, 5, 5, 6)], RUN, 5, 5, 6,
+                           lay=wire.layout(d)), d) for d in (2, 3)]
+
+
+def test_the_valid_messages_are_valid() -> None:
+    """Each base message of the mutation tests decodes whole in its own layout."""
+    for base, dims in _VALID:
+        got, rej = _decode_everything(base, dims)
+        assert got >= 1, (dims, rej)
 
 
 @settings(max_examples=600, suppress_health_check=[HealthCheck.too_slow], deadline=None)
 @given(st.sampled_from(_VALID), st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=6),
-       st.integers(-20, 20))
+       st.integers(-20, 20), st.booleans())
 def test_mutated_packets_never_raise_and_each_rejection_has_a_reason(
-        base: bytes, flips: list[tuple[int, int]], cut: int) -> None:
-    b = bytearray(base)
+        base: tuple[bytes, int], flips: list[tuple[int, int]], cut: int, other: bool) -> None:
+    """Also read in the other layout (a planar message by a run in space, and back)."""
+    b = bytearray(base[0])
     for pos, val in flips:
         b[pos % len(b)] = val
     if cut < 0:
         b = b[:cut]
     else:
         b += bytes(cut)
-    _decode_everything(bytes(b))
+    _decode_everything(bytes(b), 5 - base[1] if other else base[1])
 
 
 @settings(max_examples=400, suppress_health_check=[HealthCheck.too_slow], deadline=None)
 @given(st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=8),
-       st.booleans(), st.booleans(), st.integers(0, 2))
+       st.booleans(), st.booleans(), st.integers(0, 2), st.sampled_from([2, 3]))
 def test_compiled_checks_equal_the_numpy_reference(flips: list[tuple[int, int]], entries: bool,
-                                                    semantic: bool, replay: int) -> None:
-    rows = _rows(6)
+                                                    semantic: bool, replay: int, dims: int) -> None:
+    rows = _rows(6, dims=dims)
     rows[:, 0] = [0, 1, 2, 2, 3, 9]
     rows[:, 1] = [5, 5, 4, 5, 5, 5]
     rows[[2], 2] = 4
@@ -211,12 +313,13 @@ def test_compiled_checks_equal_the_numpy_reference(flips: list[tuple[int, int]],
     for pos, val in flips:
         b[pos % len(b)] = val
     buf = bytes(b)
-    size = wire.ENTRY_SIZE if entries else wire.BEACON.size
+    lay = wire.layout(dims)
+    size = lay.entry_size if entries else lay.record_size
     n = len(buf) // size
     origin = None if entries else np.array([0, 1, 2, 2, 3, 9][:n], dtype=np.int64)
     proc_of = np.array([0, 0, 0, 1, 1, 1, 1, 1, 1, 1], dtype=np.int64)
     owner = np.array([0, 0, 0, 0, 1, 1][:n], dtype=np.int64) if entries else None
-    va, vb = wire.Validator(RUN, N, DT, semantic), wire.Validator(RUN, N, DT, semantic)
+    va, vb = wire.Validator(RUN, N, DT, semantic, dims), wire.Validator(RUN, N, DT, semantic, dims)
     for _ in range(1 + replay):  # again: replays meet the sequence-number state
         ra: dict[str, int] = {}
         rb: dict[str, int] = {}
@@ -229,14 +332,17 @@ def test_compiled_checks_equal_the_numpy_reference(flips: list[tuple[int, int]],
 
 
 @settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow], deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=4), st.integers(0, 3))
-def test_the_one_pass_aggregate_decoder_equals_the_step_by_step_one(flips: list[tuple[int, int]], me: int) -> None:
-    rows = _rows(4)
+@given(st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=4), st.integers(0, 3),
+       st.sampled_from([2, 3]))
+def test_the_one_pass_aggregate_decoder_equals_the_step_by_step_one(flips: list[tuple[int, int]], me: int,
+                                                                    dims: int) -> None:
+    lay = wire.layout(dims)
+    rows = _rows(4, dims=dims)
     rows[:, 0] = [0, 1, 5, 6]
     if wire.ORIGIN is not None:
         rows[:, wire.ORIGIN] = rows[:, 0]
     parts = [wire.encode_batch(rows[:2], RUN, 0, 5, 5, 6), wire.encode_batch(rows[2:], RUN, 5, 5, 5, 6)]
-    b = bytearray(wire.encode_aggregate(parts, RUN, 5, 5, 6))
+    b = bytearray(wire.encode_aggregate(parts, RUN, 5, 5, 6, lay=lay))
     for pos, val in flips:
         b[pos % len(b)] = val
     buf = bytes(b)
@@ -245,18 +351,18 @@ def test_the_one_pass_aggregate_decoder_equals_the_step_by_step_one(flips: list[
     is_proc[[0, 5]] = True
     mine = [0, 5, 7, 9][me]
     ra: dict[str, int] = {}
-    a = wire.Validator(RUN, N, DT, semantic=False).aggregate(buf, ra, mine, is_proc, proc_of, 5, 5, 6)
+    a = wire.Validator(RUN, N, DT, semantic=False, dims=dims).aggregate(buf, ra, mine, is_proc, proc_of, 5, 5, 6)
     # step by step
     rb: dict[str, int] = {}
-    want = np.empty((0, wire.ROW_WIDTH))
+    want = np.empty((0, lay.width))
     head = wire.aggregate_header(buf, rb, RUN)
     if head is not None and (head.window, head.start_tick, head.end_tick) != (5, 5, 6):
         wire.count(rb, "window")
         head = None
-    got = wire.aggregate_parts(buf, head, rb) if head is not None else None
+    got = wire.aggregate_parts(buf, head, rb, lay) if head is not None else None
     if got is not None:
         procs, counts, off = got
-        v = wire.Validator(RUN, N, DT, semantic=False)
+        v = wire.Validator(RUN, N, DT, semantic=False, dims=dims)
         chunks, owners = [], []
         for p_, c in zip(procs.tolist(), counts.tolist(), strict=True):
             if p_ == mine:
@@ -264,9 +370,9 @@ def test_the_one_pass_aggregate_decoder_equals_the_step_by_step_one(flips: list[
             elif not (0 <= p_ < N and is_proc[p_]):
                 wire.count(rb, "proc", c or 1)
             else:
-                chunks.append(buf[off:off + c * wire.ENTRY_SIZE])
+                chunks.append(buf[off:off + c * lay.entry_size])
                 owners += [p_] * c
-            off += c * wire.ENTRY_SIZE
+            off += c * lay.entry_size
         if owners:
             want = v.records(b"".join(chunks), 0, len(owners), rb, 5, 6,
                              owner=np.array(owners, dtype=np.int64), proc_of=proc_of)
@@ -280,11 +386,12 @@ _CH = auth.RunAuth(bytes(range(32)), "test-run").channel("sync", "cosim/test-run
 @settings(max_examples=400, suppress_health_check=[HealthCheck.too_slow], deadline=None)
 @given(st.sampled_from(_VALID), st.lists(st.tuples(st.integers(0, 10_000), st.integers(0, 255)), max_size=6),
        st.binary(max_size=200))
-def test_the_tag_is_checked_before_the_decoders_read_anything(base: bytes, flips: list[tuple[int, int]],
-                                                                raw: bytes) -> None:
+def test_the_tag_is_checked_before_the_decoders_read_anything(base_dims: tuple[bytes, int],
+                                                                flips: list[tuple[int, int]], raw: bytes) -> None:
     """As on the wire: message and tag. Random bytes and any change to a real message
     (body or tag) fail the tag and reach no decoder; a random or changed body under a
     valid tag (what only the secret's holder can make) meets total decoders."""
+    base, dims = base_dims
     sealed = bytearray(_CH.seal(base))
     for pos, val in flips:
         sealed[pos % len(sealed)] = val
@@ -295,4 +402,4 @@ def test_the_tag_is_checked_before_the_decoders_read_anything(base: bytes, flips
         if body is not None:
             inner = _CH.open(_CH.seal(body))
             assert inner == body
-            _decode_everything(inner)
+            _decode_everything(inner, dims)

@@ -11,20 +11,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import EPOCH
+from cosim.model.beacon import EPOCH, SNR, Col
 from cosim.net.wire import (
     _FLOATS,
-    BEACON,
-    BEACON_DTYPE,
-    ENTRY_DTYPE,
-    ENTRY_SIZE,
-    KIND_BEACON,
+    _FLOATS_3D,
     MAGIC,
     MAX_ABS,
     MAX_LIFE,
     NF,
     ORIGIN,
-    ROW_WIDTH,
     VERSION,
     Validator,
     count,
@@ -39,26 +34,31 @@ def records(v: Validator, buf: bytes, offset: int, n: int, rejected: dict[str, i
     """:meth:`Validator.records` in NumPy, with ``v``'s run and sequence-number state: the
     reference the compiled one is tested against.
 
-    Either 88-byte records whose origins are ``origin`` (per record, from the
-    key expressions), or 96-byte batch entries (``origin`` None) that carry
+    Either records (88 bytes, 112 in space) whose origins are ``origin`` (per record, from
+    the key expressions), or batch entries (96 or 120 bytes, ``origin`` None) that carry
     theirs; then ``owner`` (per record, the process it came from) and
     ``proc_of`` (per agent, its process) must agree. A valid record's tick lies
     in ``[tick_lo, tick_hi)``."""
     entries = origin is None
-    size = ENTRY_SIZE if entries else BEACON.size
+    lay = v.layout
+    size = lay.entry_size if entries else lay.record_size
     if short(buf, offset, n, size, rejected):
-        return np.empty((0, ROW_WIDTH))
-    rec = np.frombuffer(buf, dtype=ENTRY_DTYPE if entries else BEACON_DTYPE, count=n, offset=offset)
+        return np.empty((0, lay.width))
+    rec = np.frombuffer(buf, dtype=lay.dtype(entries), count=n, offset=offset)
     org = rec["origin"].astype(np.int64) if entries else np.asarray(origin, dtype=np.int64)
     f = np.stack([rec[k] for k in _FLOATS], axis=1)
-    keep = np.flatnonzero(~_failures(v, rec, org, f, rejected, tick_lo, tick_hi, owner, proc_of))
+    fz = np.stack([rec[k] for k in _FLOATS_3D], axis=1) if lay.dims == 3 else np.zeros((n, 3))
+    keep = np.flatnonzero(~_failures(v, rec, org, f, fz, rejected, tick_lo, tick_hi, owner, proc_of))
     if keep.size == 0:
-        return np.empty((0, ROW_WIDTH))
-    rows = np.empty((keep.size, ROW_WIDTH))
+        return np.empty((0, lay.width))
+    rows = np.empty((keep.size, lay.width))
     rows[:, 0] = rec["sender"][keep]
     rows[:, 1] = rec["life"][keep].astype(np.float64) * EPOCH + rec["seq"][keep].astype(np.int64)
     rows[:, 2] = rec["tick"][keep].astype(np.float64)
     rows[:, 3:NF] = f[keep]
+    if lay.dims == 3:
+        rows[:, SNR] = np.nan
+        rows[:, Col.Z:Col.TZ + 1] = fz[keep]
     org = org[keep]
     rows[:, ORIGIN] = org
     order = np.lexsort((rows[:, 1], org, rows[:, 2]))  # tick, origin, seq
@@ -66,7 +66,7 @@ def records(v: Validator, buf: bytes, offset: int, n: int, rejected: dict[str, i
 
 
 def _failures(v: Validator, rec: Any, org: npt.NDArray[np.int64], f: npt.NDArray[np.float64],
-              rejected: dict[str, int], tick_lo: int, tick_hi: int, owner: npt.NDArray[np.int64] | None,
+              fz: npt.NDArray[np.float64], rejected: dict[str, int], tick_lo: int, tick_hi: int, owner: npt.NDArray[np.int64] | None,
               proc_of: npt.NDArray[np.int64] | None) -> npt.NDArray[np.bool_]:
     """Per record, whether it fails a check; each failure counted under the first
     check it fails, in the compiled decoder's order."""
@@ -81,7 +81,7 @@ def _failures(v: Validator, rec: Any, org: npt.NDArray[np.int64], f: npt.NDArray
 
     check(rec["magic"] == MAGIC, "magic")
     check(rec["version"] == VERSION, "version")
-    check(rec["kind"] == KIND_BEACON, "kind")
+    check(rec["kind"] == v.layout.kind, "kind")
     check(rec["run"] == np.uint64(v.run), "run")
     in_range = (org >= 0) & (org < v.n_agents)
     ok_org = in_range.copy()
@@ -91,14 +91,16 @@ def _failures(v: Validator, rec: Any, org: npt.NDArray[np.int64], f: npt.NDArray
     tick = rec["tick"]
     check((tick >= np.uint64(max(tick_lo, 0))) & (tick < np.uint64(max(tick_hi, 0))), "tick")
     with np.errstate(invalid="ignore"):
-        check(np.isfinite(f[:, 5:7]).all(axis=1) & (np.abs(f[:, 5:7]) <= MAX_ABS).all(axis=1), "nonfinite")
+        true = np.concatenate([f[:, 5:7], fz[:, 2:3]], axis=1)  # tx, ty (and tz)
+        check(np.isfinite(true).all(axis=1) & (np.abs(true) <= MAX_ABS).all(axis=1), "nonfinite")
     tk = tick.astype(np.float64)
     check((rec["seq"].astype(np.int64) <= tick.astype(np.int64)) & (rec["life"] < MAX_LIFE), "seq")
     if v.semantic:
         check(rec["sender"].astype(np.int64) == org, "sender")
-        check(np.isfinite(f[:, :5]).all(axis=1), "nonfinite")
+        said = np.concatenate([f[:, :5], fz[:, :2]], axis=1)  # t, x, y, vx, vy (and z, vz)
+        check(np.isfinite(said).all(axis=1), "nonfinite")
         with np.errstate(invalid="ignore"):
-            check((np.abs(f[:, 1:5]) <= MAX_ABS).all(axis=1), "range")
+            check((np.abs(said[:, 1:]) <= MAX_ABS).all(axis=1), "range")
             check(np.abs(f[:, 0] - tk * v.dt) <= 1e-9 * np.maximum(1.0, tk * v.dt), "time")
     return bad
 
