@@ -56,13 +56,13 @@ def _position_checks(pos: list[list[float]]) -> None:
 
 
 #: what a run in space (scenario.dimensions = 3) does not have yet: (key, its planar value)
-PLANAR_ONLY: tuple[tuple[str, str, Any], ...] = (("agent", "controller", "paper"), ("sim", "transport", "inproc"), ("scenario", "external", []))
+PLANAR_ONLY: tuple[tuple[str, str, Any], ...] = (("agent", "controller", "paper"), ("scenario", "external", []))
 
 
 def space_checks(cfg: Mapping[str, Any]) -> None:
     """``scenario.dimensions`` against the positions and the parts: every position has as many
     coordinates; the ``3d`` body in space only, in space no planar body; a run in space has
-    eq. 10, in process, with the default medium (no MAC, no shadowing)."""
+    eq. 10, with the default medium (no MAC, no shadowing)."""
     sc, agent = cfg["scenario"], cfg["agent"]
     dims = sc["dimensions"]
     for i, p in enumerate(sc["positions"]):

@@ -326,7 +326,8 @@ class AgentProcess:
         dt = run.time.dt
         batch_ch = self.auth.channel("batch", self.keys.win(self.proc), self.instance)
         instances = {int(p): str(i) for p, i in start["instances"].items() if p.isdigit() and int(p) in procs}
-        peers = Peers(self.auth, self.keys, self.proc, instances, plan.schedule, self.rejected, plan.down)
+        peers = Peers(self.auth, self.keys, self.proc, instances, plan.schedule, self.rejected, plan.down,
+                      wire.layout(run.team.dims))
 
         def transport(medium: Any) -> WindowTransport:
             return WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status,

@@ -42,11 +42,14 @@ class Peers:
 
     ``instances``: the instance admitted for each process (its batches' tags are
     bound to it); ``down``: a crashing process -> (the window after which it dies,
-    the window its new life runs live from)."""
+    the window its new life runs live from); ``lay``: the run's records (in space:
+    :data:`cosim.net.wire.SPACE`)."""
 
     def __init__(self, a: auth.RunAuth, keys: zsession.Keys, me: int, instances: dict[int, str],
-                 schedule: WindowSchedule, rejected: dict[str, int], down: dict[int, tuple[int, int]]) -> None:
+                 schedule: WindowSchedule, rejected: dict[str, int], down: dict[int, tuple[int, int]],
+                 lay: wire.Layout = wire.PLANAR) -> None:
         self.me = me
+        self.lay = lay
         self.keys = keys
         self.auth = a
         self.run = wire.run_hash(keys.run_id)
@@ -125,7 +128,7 @@ class Peers:
                 return None
             wire.count(self.rejected, "mac")
             return None
-        head = wire.sent_batch(body, p, self.rejected, self.run)
+        head = wire.sent_batch(body, p, self.rejected, self.run, self.lay)
         if head is None:
             return None
         w = head.window

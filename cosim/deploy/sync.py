@@ -121,9 +121,16 @@ class WindowTransport(Hosting):
         self.external: dict[str, ExternalLink] = {}  #: the links of hosted external agents, by beacon key
 
     # -- set-up ------------------------------------------------------------------------
+    def in_space(self) -> None:
+        """The agents are in space: the batches' entries carry the altitude (:data:`wire.SPACE`),
+        the positions kept for the medium too."""
+        super().in_space()
+        v = self.validator
+        self.validator = wire.Validator(v.run, v.n_agents, v.dt, semantic=False, dims=3)
+
     def attach(self, ids: Sequence[int], state: Rows) -> None:
         super().attach(ids, state)
-        self._hist = np.zeros((max(self.windows.longest, 1), self._ids.size, 2))
+        self._hist = np.zeros((max(self.windows.longest, 1), self._ids.size, self.dims))
         mine = set(self.plan.procs[self.plan.proc])
         if set(self._ids.tolist()) != mine:
             raise P.DeployError(f"process {self.plan.proc} hosts {sorted(self._ids.tolist())}, "
@@ -246,8 +253,9 @@ class WindowTransport(Hosting):
         replaying = w < self.plan.resume_window  # a new life catching up: its batches went out before
         if self.external and not replaying:
             self._external_sends(start, tick)
-        rows = self._outbox.take() if self._outbox else np.empty((0, wire.ROW_WIDTH))
-        remote = np.empty((0, wire.ROW_WIDTH))
+        width = self.validator.layout.width
+        rows = self._outbox.take() if self._outbox else np.empty((0, width))
+        remote = np.empty((0, width))
         if self.pacer is not None and not replaying:  # its ticks are computed: in time or late
             self.pacer.computed(start, tick)
         arrived = time.perf_counter()
@@ -307,7 +315,7 @@ class WindowTransport(Hosting):
         batches, theirs, arrived = self.peers.gather(w)
         if (flags | theirs) & wire.FLAG_STOP:
             raise self._halt(tick, self._stop_reason or "another process was asked to stop")
-        agg = wire.encode_aggregate(batches, self.run, w, start, tick)
+        agg = wire.encode_aggregate(batches, self.run, w, start, tick, lay=self.validator.layout)
         return self._decode(agg, w, start, tick), arrived
 
     def _publish(self, rows: Rows, w: int, tick: int, flags: int) -> None:

@@ -43,21 +43,26 @@ def warm_up(run: RunSpec | Cfg, progress: E.CompileProgress | None = None) -> fl
 
 
 def _window(run: RunSpec) -> None:
-    """A window of two ticks of every agent's beacons, decided as a process decides it."""
+    """A window of two ticks of every agent's beacons, decided as a process decides it (in
+    space, rows with the altitude and positions of three coordinates)."""
     from cosim.config import build
-    from cosim.model.beacon import WIDTH, Col
+    from cosim.model.beacon import SNR, WIDTH, WIDTH_3D, Col
     from cosim.net import _medium_kernel as MK
     from cosim.net.transport import DeliveryRing
 
     medium = build.medium(run.table)
     pos = np.array(run.team.positions, dtype=np.float64)
     n, dt, span = pos.shape[0], run.time.dt, 2
-    rows = np.zeros((n * span, WIDTH))
+    space = pos.shape[1] == 3
+    rows = np.zeros((n * span, WIDTH_3D if space else WIDTH))
     for t in range(span):
         r = rows[t * n:(t + 1) * n]
         r[:, Col.SENDER] = r[:, Col.ORIGIN] = np.arange(n)
         r[:, Col.SEQ], r[:, Col.TICK], r[:, Col.T_SEND] = t, t, t * dt
-        r[:, Col.X:Col.Y + 1] = r[:, Col.TX:Col.TY + 1] = pos
+        r[:, Col.X:Col.Y + 1] = r[:, Col.TX:Col.TY + 1] = pos[:, :2]
+        if space:
+            r[:, SNR] = np.nan
+            r[:, Col.Z] = r[:, Col.TZ] = pos[:, 2]
     hist = np.ascontiguousarray(np.repeat(pos[None], span, axis=0))
     at = np.empty(rows.shape[0], dtype=np.int64)
     MK.window_rows(rows[:n], rows[n:], int(Col.ORIGIN), 0, np.empty_like(rows), at)  # this process's and the others'

@@ -235,6 +235,10 @@ class Hosting:
         self._ids = np.array(sorted(ids), dtype=np.int64)
         self._state = state
 
+    def in_space(self) -> None:
+        """The hosted agents are in space: their positions have the altitude (``Own.Z``)."""
+        self.dims = 3
+
     def inbox(self, receiver: int) -> Rows:
         return self.ring.take(receiver)
 

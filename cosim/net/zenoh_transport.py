@@ -115,6 +115,11 @@ class ZenohTransport(Hosting):
             self.keys.state("*"), zsession.queue_handler(self._q, "state"))
 
     # -- Transport -----------------------------------------------------------------
+    def in_space(self) -> None:
+        """The agents are in space: their beacons' records carry the altitude (:data:`wire.SPACE`)."""
+        super().in_space()
+        self.validator = wire.Validator(self.run, self.validator.n_agents, self.validator.dt, semantic=False, dims=3)
+
     def attach(self, ids: Sequence[int], state: Rows) -> None:
         super().attach(ids, state)
         z = self._zenoh
@@ -180,7 +185,7 @@ class ZenohTransport(Hosting):
         mac = self.medium.access is not None  # advanced at every tick, beacons or not
         if not self._raw and not mac:
             return
-        rows = self._decode(tick_lo, tick_hi) if self._raw else np.empty((0, wire.ROW_WIDTH))
+        rows = self._decode(tick_lo, tick_hi) if self._raw else np.empty((0, self.validator.layout.width))
         self._raw.clear()
         if rows.shape[0] or mac:
             rec, ticks, prow = self.medium.deliver(rows, self._ids, self.positions(), span=(tick_lo, tick_hi))
@@ -211,12 +216,12 @@ class ZenohTransport(Hosting):
             body = payload[:-auth.TAG_SIZE] if ours else self._ch[ks].open(payload)
             if body is None:
                 wire.count(rej, "mac")
-            elif len(body) != wire.BEACON.size:
+            elif len(body) != self.validator.layout.record_size:
                 wire.count(rej, "length")
             else:
                 good.append(body)
                 origin.append(ks)
         if not good:
-            return np.empty((0, wire.ROW_WIDTH))
+            return np.empty((0, self.validator.layout.width))
         return self.validator.records(b"".join(good), 0, len(good), rej, tick_lo, tick_hi,
                                       origin=np.array(origin, dtype=np.int64))

@@ -68,14 +68,15 @@ def transport_for(run: RunSpec) -> TransportFactory:
 
 
 def in_space(transport: Transport, faults: tuple[F.Fault, ...]) -> None:
-    """Place ``transport`` in space (its positions with the altitudes), or a
-    :class:`ConfigError` for what a run in space does not have yet: another transport than
-    in-process, faults."""
-    if transport.name != "inproc" or faults:
+    """Place ``transport`` in space (its positions with the altitudes, its wire's records
+    with them: :data:`cosim.net.wire.SPACE`), or a :class:`ConfigError` for what a run in
+    space does not have yet: faults, a transport that cannot carry the altitude."""
+    place = getattr(transport, "in_space", None)
+    if faults or place is None:
         what = "[[faults]]" if faults else f"the {transport.name!r} transport"
         raise config.ConfigError(f"scenario.dimensions = 3: {what} is not supported in space yet "
-                                 f"(a run in space is in process, without faults)")
-    transport.dims = 3  # type: ignore[attr-defined]
+                                 f"(a run in space has no faults)")
+    place()
 
 
 class Simulation:

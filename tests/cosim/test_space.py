@@ -154,8 +154,6 @@ def test_the_3d_body_is_the_double_integrator_in_the_plane() -> None:
      ['agent.dynamics="3d"', "agent.3d.thrust_max=5"], "agent.3d.thrust_max"),
     ({"scenario": {"name": "custom", "positions": [[0, 0, 10], [5, 0, 10]], "dimensions": 3}},
      ['radio.mac.kind="csma"'], "radio.mac.kind"),
-    ({"scenario": {"name": "custom", "positions": [[0, 0, 10], [5, 0, 10]], "dimensions": 3}},
-     ['sim.transport="zenoh"'], "sim.transport"),
 ])
 def test_bad_input_in_space_is_one_line_naming_its_key(table: dict[str, Any], sets: list[str], key: str) -> None:
     with pytest.raises(config.ConfigError) as e:
@@ -178,13 +176,3 @@ def test_faults_are_refused_in_space() -> None:
                           "faults": [{"kind": "crash", "agent": 1, "start": 0.1}]}, ["sim.duration=0.2"])
     with pytest.raises(config.ConfigError, match="faults"):
         Simulation(cfg)
-
-
-def test_a_deployment_of_a_team_in_space_is_refused_before_it_starts(tmp_path: Path,
-                                                                      capsys: pytest.CaptureFixture[str]) -> None:
-    cfg = tmp_path / "c.toml"
-    cfg.write_text('[scenario]\nname = "custom"\ndimensions = 3\npositions = [[0, 0, 30], [5, 0, 30]]\n')
-    assert main(["deploy", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "scenario.dimensions" in err[0]
-    assert not (tmp_path / "o").exists()

@@ -32,12 +32,12 @@ def _check_external(ext: list[int], realtime: float | None) -> None:
             f"(factor 1), got " + ("no --realtime" if realtime is None else f"--realtime {realtime:g}"))
 
 
-def check_planar(run: RunSpec) -> None:
-    """A deployment is planar: the wire's record does not carry the altitude yet
-    (:class:`cosim.config.ConfigError` naming ``scenario.dimensions`` otherwise)."""
-    if run.team.dimensions != 2:
-        raise config.ConfigError(f"scenario.dimensions = {run.team.dimensions}: cosim deploy is planar (the wire "
-                                 f"does not carry the altitude yet); run a team in space with cosim run")
+def check_space(run: RunSpec) -> None:
+    """A deployment of a team in space has no faults yet, as in process (a
+    :class:`cosim.config.ConfigError` naming ``[[faults]]``, before any process starts)."""
+    if run.team.dims == 3 and run.faults:
+        raise config.ConfigError("[[faults]] are not supported with scenario.dimensions = 3 yet (a run in space "
+                                 "has no faults)")
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ class Plan:
         from cosim.deploy import crashes, schedule
 
         run = config.spec(cfg)
-        check_planar(run)
+        check_space(run)
         build.validate(run.table)
         if realtime is not None and not realtime > 0:
             raise config.ConfigError(f"--realtime factor must be > 0, got {realtime!r}")

@@ -63,7 +63,7 @@ class Windows:
         self.rejected = rejected
         self.log = log
         self.on_logged = on_logged
-        self._bv = wire.Validator(run_hash, plan.n, plan.dt, semantic=False)  # batch entries
+        self._bv = wire.Validator(run_hash, plan.n, plan.dt, semantic=False, dims=plan.run.team.dims)  # entries
         self.reset()
 
     def reset(self) -> None:
@@ -108,7 +108,7 @@ class Windows:
             wire.count(self.rejected, "mac")
             return
         info.last_batch, payload = payload, body
-        head = wire.sent_batch(payload, p, self.rejected, self.run_hash)
+        head = wire.sent_batch(payload, p, self.rejected, self.run_hash, self._bv.layout)
         if head is None:
             return
         window, start, end, n = head.window, head.start_tick, head.end_tick, head.count
@@ -153,6 +153,6 @@ class Windows:
             del self.pending[self._w]
             if self.log is not None and any(c.back_window > self._w for c in plan.crashes):
                 self.log.append(wire.encode_aggregate([got[p] for p in live], self.run_hash, self._w, start, end,
-                                                      flags))  # a new life will replay it
+                                                      flags, self._bv.layout))  # a new life will replay it
             self._w += 1
             self.on_logged(self._w - 1)
