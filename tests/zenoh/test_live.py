@@ -64,10 +64,11 @@ def documented_run_hash(run_id: str) -> int:
 def test_the_documented_tables_are_the_wire_format() -> None:
     from cosim.net import wire, wire_layout
 
-    for name, st in (("beacon", wire.BEACON), ("batch", wire.BATCH), ("aggregate", wire.AGGREGATE)):
+    for name, st in (("beacon", wire.BEACON), ("beacon3d", wire.BEACON_3D), ("batch", wire.BATCH),
+                     ("aggregate", wire.AGGREGATE)):
         assert documented_rows(name) == wire_layout.describe(name)  # the docs' tables are wire_layout.describe()'s
         fmt = documented_layout(name)[0]
-        size = st.size + (wire.TAG_SIZE if name == "beacon" else 0)  # a beacon message ends with its tag
+        size = st.size + (wire.TAG_SIZE if name.startswith("beacon") else 0)  # a beacon message ends with its tag
         assert struct.calcsize(fmt) == size
         raw = bytes(k % 256 for k in range(size))
         assert struct.Struct(fmt).unpack(raw)[:len(st.unpack(raw[:st.size]))] == st.unpack(raw[:st.size])
