@@ -127,7 +127,7 @@ def live_deploy(args: argparse.Namespace, err: Any, cfg: Any) -> Iterator[Any]:
             from cosim.outputs.live import DeployFeed
 
             run = config.spec(cfg)
-            feed = DeployFeed(server, run.team.n, run.time.dt, build.channel(cfg))
+            feed = DeployFeed(server, run.team.n, run.time.dt, build.channel(cfg), dims=run.team.dims)
             yield feed
             err.print(feed.throttle.report(), highlight=False, soft_wrap=True)
 

@@ -108,7 +108,8 @@ _PLAN = {"protocol": _int, "run_id": _str, "cfg": _str, "procs": _map(_list(_int
          "window_ticks": _int, "window_rule": _RULE, "total_ticks": _int, "timeout_s": _num, "status_ticks": _int,
          "realtime": _maybe(_num), "crashes": _map(_int), "restarts": _map(_int)}
 _AGENT_STATE = _obj({"id": _int, "x": _num, "y": _num, "vx": _num, "vy": _num,
-                     "links": _list(_row(_int, _num, _num))}, {"received": _int, "stale": _int})
+                     "links": _list(_row(_int, _num, _num))},
+                    {"received": _int, "stale": _int, "z": _num, "vz": _num})  # z, vz: a team in space
 _LOST = _obj({"proc": _int, "agents": _list(_int), "sim_time_s": _num, "reason": _str})
 _LIFE: dict[str, Check] = {"life": _int}
 

@@ -7,7 +7,7 @@ where agents move along a link), every link i -> j
 as the half segment from i to the midpoint coloured by i's estimated outage (the colours
 of :mod:`cosim.outputs.foxglove`), and the simulated time. A frame is :data:`WIDTH_IN`
 wide; its height follows the formation's extent over the whole run, so the map fills it.
-At most ``max_frames`` frames, evenly subsampled, so a 30 s run animates in seconds.
+A team in space is seen from above (x, y), as ``formation.png`` draws it. At most ``max_frames`` frames, evenly subsampled, so a 30 s run animates in seconds.
 Written atomically (:func:`cosim.outputs.io.atomic_path`), like every output.
 """
 
@@ -79,11 +79,12 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
     frames = frame_indices(len(samples), max_frames)
     if frames.size == 0:
         return []
-    pos = np.asarray(ts["positions"], dtype=np.float64)
+    above = ts["positions"].shape[2] == 3  # a team in space, seen from above
+    pos = np.asarray(ts["positions"][..., :2], dtype=np.float64)
     t = np.asarray(ts["t"], dtype=np.float64)
     dt = float(t[1] - t[0]) if t.size > 1 else 1.0
     trail = max(1, round(trail_s / dt))
-    fig, ax = _figure(pos)
+    fig, ax = _figure(pos, "Formation from above" if above else "Formation")
     links = LineCollection([], linewidths=2.0, zorder=1)
     ax.add_collection(links)
     trails = [ax.plot([], [], color=TRAIL_COLOUR, alpha=TRAIL_ALPHA, lw=TRAIL_WIDTH, zorder=0.5,
@@ -93,7 +94,7 @@ def write(ts: Mapping[str, npt.NDArray[Any]], folder: str | Path, *, max_frames:
 
     def draw(k: int) -> None:
         s = samples[k]
-        xy = s.positions
+        xy = s.positions[:, :2]
         for a, line in enumerate(trails):
             seg = pos[max(0, k - trail):k + 1, a]
             line.set_data(seg[:, 0], seg[:, 1])
@@ -145,9 +146,9 @@ def _layout(pos: npt.NDArray[np.float64]) -> tuple[tuple[float, float], npt.NDAr
     return (WIDTH_IN, height), mid - half, mid + half
 
 
-def _figure(pos: npt.NDArray[np.float64]) -> tuple[Any, Any]:
+def _figure(pos: npt.NDArray[np.float64], title: str = "Formation") -> tuple[Any, Any]:
     """The figure and axes of the animation (:func:`_layout`), placed by hand (no layout
-    engine: one draw a frame): labels, the map, the outage colour bar beside it."""
+    engine: one draw a frame): labels, the map (``title``), the outage colour bar beside it."""
     import matplotlib
     import matplotlib.pyplot as plt
     from matplotlib.colors import Normalize
@@ -164,7 +165,7 @@ def _figure(pos: npt.NDArray[np.float64]) -> tuple[Any, Any]:
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title("Formation, links coloured by estimated outage", fontsize=10)
+    ax.set_title(f"{title}, links coloured by estimated outage", fontsize=10)
     cax = fig.add_axes(((left + map_w + 0.15) / w, (bottom + 0.1 * map_h) / h, 0.15 / w, 0.8 * map_h / h))
     sm = matplotlib.cm.ScalarMappable(norm=Normalize(0, OUTAGE_VMAX), cmap=OUTAGE_CMAP)
     fig.colorbar(sm, cax=cax, label="estimated outage")

@@ -2,7 +2,8 @@
 
 Topics (every message stamped with simulated time, ns from the run's start):
 
-* ``/tf`` (``foxglove.FrameTransforms``): each agent's pose, frame ``agent_<id>`` in ``world`` (m);
+* ``/tf`` (``foxglove.FrameTransforms``): each agent's pose, frame ``agent_<id>`` in ``world`` (m;
+  ``z`` its altitude in a team in space, 0 in a planar run);
 * ``/scene`` (``foxglove.SceneUpdate``): entity ``agents`` (a sphere and a label per agent,
   grey once crashed) and entity ``links`` (per link i -> j, the half segment from i to the
   midpoint, coloured by i's estimated outage of the link: green 0, red >= :data:`OUTAGE_VMAX`);
@@ -84,7 +85,7 @@ FAULT_SCHEMA: dict[str, Any] = {
 
 @dataclass(frozen=True)
 class Sample:
-    """One sample of a run: time ``t`` (s), ``positions`` (agents x 2, m, NaN where unknown),
+    """One sample of a run: time ``t`` (s), ``positions`` (agents x 2, or x 3 in space, m, NaN where unknown),
     ``alive`` (agents), ``links`` (k x 6: i, j, r_hat (m), spacing (m), outage_est, outage_true)."""
 
     t: float
@@ -199,18 +200,20 @@ class Topics:
         xy = s.positions
         finite = np.asarray(np.isfinite(xy).all(axis=1), dtype=np.bool_)
         known = np.flatnonzero(finite).tolist()
+        if xy.shape[1] == 2:  # a planar run is drawn at z = 0
+            xy = np.column_stack([xy, np.zeros(xy.shape[0])])
         self.tf.log(FrameTransforms(transforms=[
             FrameTransform(timestamp=stamp, parent_frame_id=WORLD, child_frame_id=f"agent_{a}",
-                           translation=Vector3(x=float(xy[a, 0]), y=float(xy[a, 1]), z=0.0),
+                           translation=Vector3(x=float(xy[a, 0]), y=float(xy[a, 1]), z=float(xy[a, 2])),
                            rotation=Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)) for a in known]), log_time=t_ns)
         up = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
         live, dead = Color(r=0.12, g=0.47, b=0.71, a=1.0), Color(r=0.5, g=0.5, b=0.5, a=0.6)
-        spheres = [SpherePrimitive(pose=Pose(position=Vector3(x=float(xy[a, 0]), y=float(xy[a, 1]), z=0.0),
-                                             orientation=up),
+        spheres = [SpherePrimitive(pose=Pose(position=Vector3(x=float(xy[a, 0]), y=float(xy[a, 1]),
+                                                              z=float(xy[a, 2])), orientation=up),
                                    size=Vector3(x=AGENT_SIZE_M, y=AGENT_SIZE_M, z=AGENT_SIZE_M),
                                    color=live if s.alive[a] else dead) for a in known]
         texts = [TextPrimitive(pose=Pose(position=Vector3(x=float(xy[a, 0]), y=float(xy[a, 1]),
-                                                          z=AGENT_SIZE_M), orientation=up),
+                                                          z=float(xy[a, 2]) + AGENT_SIZE_M), orientation=up),
                                billboard=True, font_size=14.0, scale_invariant=True,
                                color=Color(r=0.0, g=0.0, b=0.0, a=1.0), text=str(a)) for a in known]
         li, lj = s.links[:, 0].astype(np.int64), s.links[:, 1].astype(np.int64)
@@ -218,7 +221,7 @@ class Topics:
         start, mid = xy[li[ok]], (xy[li[ok]] + xy[lj[ok]]) / 2
         points, colours = [], []
         for a, m, c in zip(start.tolist(), mid.tolist(), outage_colours(s.links[ok, 4]).tolist(), strict=True):
-            points += [Point3(x=a[0], y=a[1], z=0.0), Point3(x=m[0], y=m[1], z=0.0)]
+            points += [Point3(x=a[0], y=a[1], z=a[2]), Point3(x=m[0], y=m[1], z=m[2])]
             col = Color(r=c[0], g=c[1], b=c[2], a=1.0)
             colours += [col, col]
         entities = [

@@ -287,14 +287,15 @@ class DeployFeed:
     the statuses, untrusted: malformed entries are skipped) and publishes complete ticks."""
 
     def __init__(self, server: LiveServer, n: int, dt: float, channel: Any,
-                 throttle: Throttle | None = None) -> None:
+                 throttle: Throttle | None = None, dims: int = 2) -> None:
         self.server = server
         self.n = n
+        self.dims = dims  #: 3: a team in space (its statuses have each agent's altitude ``z``)
         self.dt = dt
         self.channel = channel
         # the coordinator's thread mostly waits: its budget is of wall time, not of its CPU time
         self.throttle = throttle or Throttle(cost=time.perf_counter)
-        self.pending: dict[int, dict[int, tuple[float, float, list[tuple[int, float, float]]]]] = {}
+        self.pending: dict[int, dict[int, tuple[tuple[float, ...], list[tuple[int, float, float]]]]] = {}
         self.packets: dict[int, dict[int, dict[str, Any]]] = {}  # tick -> process -> its counters
         self.published = -1
 
@@ -308,7 +309,7 @@ class DeployFeed:
             try:
                 i = int(a["id"])
                 links = [(int(r[0]), float(r[1]), float(r[2])) for r in a.get("links", [])]
-                state = (float(a["x"]), float(a["y"]), links)
+                state = (tuple(float(a[c]) for c in ("x", "y", "z")[:self.dims]), links)
             except (KeyError, TypeError, ValueError, IndexError):
                 continue
             if 0 <= i < self.n and all(0 <= j < self.n for j, _, _ in links):
@@ -333,17 +334,18 @@ class DeployFeed:
         with self.throttle.charge():
             self.server.publish(self.sample(tick, row), _total(packets.values()))
 
-    def sample(self, tick: int, row: Mapping[int, tuple[float, float, list[tuple[int, float, float]]]]) -> Sample:
+    def sample(self, tick: int, row: Mapping[int, tuple[tuple[float, ...], list[tuple[int, float, float]]]]
+               ) -> Sample:
         """The sample of a status at ``tick`` from the agents' states (spacing from their
         positions, true outage from the channel model, as the recorder computes them). A
         process sends its status at a window boundary, before tick ``tick`` runs: the state
         is that after tick ``tick - 1``, the recorder's sample at time ``(tick - 1) * dt``."""
         from radios.channel import outage
 
-        pos = np.full((self.n, 2), np.nan)
-        for i, (x, y, _) in row.items():
-            pos[i] = x, y
-        links = np.array([(i, j, r_hat, 0.0, est, np.nan) for i, (_, _, lk) in sorted(row.items())
+        pos = np.full((self.n, self.dims), np.nan)
+        for i, (xyz, _) in row.items():
+            pos[i] = xyz
+        links = np.array([(i, j, r_hat, 0.0, est, np.nan) for i, (_, lk) in sorted(row.items())
                           for j, r_hat, est in lk], dtype=np.float64).reshape(-1, 6)
         links[:, 3] = np.linalg.norm(pos[links[:, 1].astype(np.int64)] - pos[links[:, 0].astype(np.int64)], axis=1)
         ok = np.isfinite(links[:, 3]) & (links[:, 3] > 0)

@@ -255,7 +255,8 @@ def load_timeseries(path: str | Path) -> dict[str, np.ndarray]:
 
 def check_timeseries(ts: dict[str, np.ndarray], path: Path) -> dict[str, np.ndarray]:
     """``ts`` if it has the arrays of :data:`SERIES` (and of :data:`OPTIONAL_SERIES` it holds)
-    of their kinds and consistent shapes: ``t`` (n,), ``positions`` (n, agents, 2), ``alive``
+    of their kinds and consistent shapes: ``t`` (n,), ``positions`` (n, agents, 2), or (n,
+    agents, 3) for a team in space, ``alive``
     (n, agents), the link columns all (m,), with ``link_sample`` in [0, n) and ``link_i``,
     ``link_j`` in [0, agents); ``t`` finite. Else :class:`ConfigError` naming the file."""
     missing = [k for k in SERIES if k not in ts]
@@ -270,8 +271,8 @@ def check_timeseries(ts: dict[str, np.ndarray], path: Path) -> dict[str, np.ndar
     if not np.isfinite(t).all():
         raise _bad(path, f"has t holding {t[~np.isfinite(t)][0]}: want finite times (s)")
     n = t.shape[0]
-    if pos.ndim != 3 or pos.shape[0] != n or pos.shape[2] != 2:
-        raise _bad(path, f"has positions of shape {pos.shape}: want ({n}, agents, 2)")
+    if pos.ndim != 3 or pos.shape[0] != n or pos.shape[2] not in (2, 3):
+        raise _bad(path, f"has positions of shape {pos.shape}: want ({n}, agents, 2), or ({n}, agents, 3) in space")
     agents = pos.shape[1]
     if "alive" in ts and ts["alive"].shape != (n, agents):
         raise _bad(path, f"has alive of shape {ts['alive'].shape}: want ({n}, {agents})")

@@ -475,6 +475,22 @@ def test_the_partial_series_holds_the_statuses_on_schedule_of_the_agents_of_thei
     assert Partial(plan, None, lambda _: None).series()["t"].size == 0
 
 
+
+def test_the_partial_series_of_a_team_in_space_has_the_altitudes(tmp_path: Path) -> None:
+    """The statuses of a team in space carry each agent's ``z``: the partial positions are (T, n, 3)."""
+    pos = [[10.0 * a, 0.0, 30.0 + a] for a in range(10)]
+    plan = Plan.of(config.resolve({"scenario": {"name": "custom", "positions": pos, "dimensions": 3}},
+                                  ["sim.duration=0.005", "deploy.status_interval_s=0.002"]), RUN)
+    part = Partial(plan, tmp_path, lambda _: None)
+    st = _status(2, [0, 1])
+    for a in st["agents"]:
+        a["z"] = 30.0 + a["id"]
+    part.keep_sample([0, 1], st)
+    ts = part.series()
+    assert ts["positions"].shape == (1, 10, 3) and ts["positions"][0, 1].tolist() == [1.0, 1.0, 31.0]
+    assert np.isnan(ts["positions"][0, 2:]).all()
+
+
 def test_the_partial_outputs_say_they_are_incomplete_and_a_failure_stops_them(tmp_path: Path) -> None:
     plan = _plan()
     said: list[str] = []

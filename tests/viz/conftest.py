@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from cosim.cli import main
-from tests.viz.vhelpers import CRASH
+from tests.viz.vhelpers import CRASH, SPACE
 
 HAVE_FOXGLOVE = importlib.util.find_spec("foxglove") is not None
 
@@ -24,4 +24,17 @@ def viz_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = d / "run"
     code = main(["run", str(cfg), "--quiet", "--animate", *(["--mcap"] if HAVE_FOXGLOVE else []), "--out", str(out)])
     assert code == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def space_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``cosim run`` of five drones in space (:data:`tests.viz.vhelpers.SPACE`, 1 s, 101
+    samples) with ``--animate`` and, where foxglove-sdk is installed, ``--mcap``."""
+    d = tmp_path_factory.mktemp("space")
+    cfg = d / "space.toml"
+    cfg.write_text(SPACE)
+    out = d / "run"
+    assert main(["run", str(cfg), "--quiet", "--animate", *(["--mcap"] if HAVE_FOXGLOVE else []),
+                 "--out", str(out)]) == 0
     return out

@@ -133,3 +133,17 @@ def test_the_map_fills_the_frame(viz_run: Path) -> None:
 def test_mp4_where_ffmpeg_is(viz_run: Path) -> None:
     mp4 = viz_run / "figures" / "formation.mp4"
     assert mp4.stat().st_size > 1000 and mp4.read_bytes()[4:8] == b"ftyp"
+
+
+def test_a_team_in_space_is_animated_from_above(space_run: Path, tmp_path: Path) -> None:
+    """``cosim run --animate`` of a team in space: the formation from above, as formation.png
+    draws it (101 frames); ``cosim export RUN --animate`` draws the same frames."""
+    frames = frames_of(space_run / "figures" / "formation.gif")
+    assert len(frames) == 101 and frames[0].std() > 10
+    assert (frames[0] != frames[-1]).any(axis=2).mean() > 0.001
+    d = tmp_path / "copy"
+    shutil.copytree(space_run, d)
+    (d / "figures" / "formation.gif").unlink()
+    assert main(["export", str(d), "--animate", "--quiet"]) == 0
+    again = frames_of(d / "figures" / "formation.gif")
+    assert all(np.array_equal(a, b) for a, b in zip(frames, again, strict=True))

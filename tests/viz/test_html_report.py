@@ -152,6 +152,22 @@ def test_run_report(viz_run: Path, tmp_path: Path) -> None:
     assert near(shot, (31, 119, 180), tol=20) > 500  # the figures' lines (matplotlib's tab:blue): images drawn
 
 
+def test_the_report_of_a_team_in_space(space_run: Path, tmp_path: Path) -> None:
+    """The report of a run in space shows its four figures, space.png among them, with their
+    captions; rendered by Chromium (screenshot kept beside the page)."""
+    from cosim.outputs.figures import CAPTIONS
+
+    assert main(["report", str(space_run), "--html"]) == 0
+    html = space_run / "report.html"
+    page = check_page(html, f"cosim run {space_run.name}", figures=4)
+    assert sorted(page.captions) == sorted(CAPTIONS[k] for k in ("formation", "estimates", "outage", "space"))
+    if CHROMIUM is None:
+        pytest.skip("headless Chromium is not installed (Debian: apt-get install chromium): rendering not checked")
+    dom, shot = chromium(html, tmp_path, size=(1280, 2400))
+    assert Page(dom).images == page.images
+    assert shot.std() > 20 and near(shot, (31, 119, 180), tol=20) > 500
+    Image.fromarray(shot.astype(np.uint8)).save(space_run / "report-shot.png")
+
 def test_run_report_figures_fill_their_card_with_captions(viz_run: Path, tmp_path: Path) -> None:
     """The figures span their card's width at 1280 pixels, none shown smaller than it was
     drawn (so the formation's legend, 9 pt at 110 dpi, reads at 13 pixels or more); each

@@ -1,5 +1,6 @@
 """``--live``: a Foxglove WebSocket client subscribed to a running ``cosim run`` (and ``cosim
-deploy``) receives poses and links equal to the run's time series at the same simulated time."""
+deploy``) receives poses and links equal to the run's time series at the same simulated time,
+also of a team in space (the poses' z its altitude)."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import pytest
 
 from cosim.outputs.live import Throttle, chain
 from cosim.outputs.run_folder import load_timeseries
-from tests.viz.vhelpers import CRASH
+from tests.viz.vhelpers import CRASH, SPACE
 
 
 def test_throttle_caps_rate_and_cost() -> None:
@@ -176,8 +177,10 @@ def _check(got: list[tuple[dict[str, Any], int, bytes]], ts: dict[str, Any], min
         msg = decode(payload)
         ids = [int(x.child_frame_id.removeprefix("agent_")) for x in msg.transforms]
         assert ids == [a for a in range(ts["positions"].shape[1]) if np.isfinite(ts["positions"][k, a]).all()]
-        xy = np.array([[x.translation.x, x.translation.y] for x in msg.transforms])
-        np.testing.assert_array_equal(xy, ts["positions"][k, ids])
+        xyz = np.array([[x.translation.x, x.translation.y, x.translation.z] for x in msg.transforms])
+        dims = ts["positions"].shape[2]
+        np.testing.assert_array_equal(xyz[:, :dims], ts["positions"][k, ids])
+        assert dims == 3 or not xyz[:, 2].any()  # a planar run at z = 0
     for _, lt, payload in links:
         k = t_ns[lt]
         body = json.loads(payload)
@@ -227,3 +230,18 @@ def test_live_deploy_serves_the_statuses(tmp_path: Path) -> None:
     n = _check(got, ts, min_samples=1, samples_only=True)
     assert 1 <= n <= 10
     _balanced([json.loads(p) for c, _, p in got if c["topic"] == "/packets"])
+
+
+@pytest.mark.parametrize("command", [["run"], ["deploy", "-P", "2"]])
+def test_live_view_of_a_team_in_space(command: list[str], tmp_path: Path) -> None:
+    """``cosim run --live`` and ``cosim deploy --live`` of a team in space: every pose is the
+    agent's position in space (x, y and the altitude z) at its sample."""
+    pytest.importorskip("foxglove", reason="needs the viz extra (foxglove-sdk)")
+    pytest.importorskip("websockets", reason="needs the viz extra (websockets)")
+    pytest.importorskip("mcap_protobuf", reason="needs the viz extra (mcap-protobuf-support)")
+    cfg = tmp_path / "space.toml"
+    cfg.write_text(SPACE)
+    got = _follow([command[0], str(cfg), *command[1:], "--quiet"], tmp_path / "out")
+    ts = load_timeseries(tmp_path / "out" / "timeseries.npz")
+    assert ts["positions"].shape[2] == 3 and np.ptp(ts["positions"][0, :, 2]) > 5  # the drones' altitudes differ
+    _check(got, ts, min_samples=1, samples_only=command[0] == "deploy")

@@ -128,3 +128,29 @@ def test_export_rewrites_the_same_recording(viz_run: Path, tmp_path: Path) -> No
     )
 
     assert sorted(p.name for p in d.iterdir() if p.name.startswith(".") and p.name != LOCK_NAME) == []
+
+
+def test_the_recording_of_a_team_in_space_has_the_altitudes(space_run: Path, tmp_path: Path) -> None:
+    """Poses, spheres and labels at the drones' positions in space (z their altitude), links
+    between them; ``cosim export RUN --mcap`` of the run folder writes the same messages."""
+    ts = load_timeseries(space_run / "timeseries.npz")
+    pos = ts["positions"]
+    assert pos.shape == (101, 5, 3) and np.ptp(pos[:, :, 2]) > 5
+    _, msgs, _ = read(space_run / "run.mcap")
+    assert len(msgs["/tf#decoded"]) == 101
+    for k, (_, tf) in enumerate(msgs["/tf#decoded"]):
+        xyz = np.array([[x.translation.x, x.translation.y, x.translation.z] for x in tf.transforms])
+        np.testing.assert_array_equal(xyz, pos[k])
+        agents = next(e for e in msgs["/scene#decoded"][k][1].entities if e.id == "agents")
+        assert [s.pose.position.z for s in agents.spheres] == pos[k, :, 2].tolist()
+        assert [x.pose.position.z for x in agents.texts] == (pos[k, :, 2] + 6.0).tolist()
+    lines = next(e for e in msgs["/scene#decoded"][-1][1].entities if e.id == "links").lines
+    zs = {round(p.z, 6) for x in lines for p in x.points}
+    assert len(zs) > 2 and min(zs) >= pos[-1, :, 2].min() - 1e-5  # the links are drawn in space
+    d = tmp_path / "copy"
+    shutil.copytree(space_run, d)
+    (d / "run.mcap").unlink()
+    assert main(["export", str(d), "--mcap", "--quiet"]) == 0
+    _, again, _ = read(d / "run.mcap")
+    for topic in ("/tf", "/scene", "/links"):
+        assert [(lt, m.data) for lt, m in msgs[topic]] == [(lt, m.data) for lt, m in again[topic]], topic

@@ -48,10 +48,12 @@ class Partial:
     def series(self) -> dict[str, np.ndarray]:
         """The time series so far, from the agent processes' statuses (every
         ``deploy.status_interval_s`` of simulated time): ``t`` (s), ``positions`` (m,
-        NaN where no status came), and one row per link and sample: ``link_sample``,
+        (T, n, 2), or (T, n, 3) for a team in space; NaN where no status came), and one row
+        per link and sample: ``link_sample``,
         ``link_i``, ``link_j``, ``r_hat`` (m), ``outage_est``."""
         ticks = sorted(self._samples)
-        pos = np.full((len(ticks), self.plan.n, 2), np.nan)
+        dims = self.plan.run.team.dims
+        pos = np.full((len(ticks), self.plan.n, dims), np.nan)
         li: list[int] = []
         lj: list[int] = []
         rh: list[float] = []
@@ -60,7 +62,7 @@ class Partial:
         for k, t in enumerate(ticks):
             for a, st in sorted(self._samples[t].items()):
                 try:
-                    pos[k, a] = float(st["x"]), float(st["y"])
+                    pos[k, a] = [float(st[c]) for c in ("x", "y", "z")[:dims]]
                     links = [(int(r[0]), float(r[1]), float(r[2])) for r in st.get("links", [])]
                 except (KeyError, TypeError, ValueError, IndexError):
                     continue
