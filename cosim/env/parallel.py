@@ -76,6 +76,9 @@ class CosimParallelEnv(ParallelEnv[str, Obs, npt.NDArray[np.float32]]):
                     "returns them as arrays")
         self.cfg = resolve(cfg, sets)  #: the resolved table (as ``config.toml`` writes it)
         run = config.spec(self.cfg)
+        if run.team.dims != 2:
+            raise EnvError(f"cosim.env: scenario.dimensions = {run.team.dims} is not supported yet (the "
+                           f"observations, the state and the velocity action are planar); use 2")
         if self.max_cycles is not None:  # the episode's horizon: max_cycles steps, if sooner than sim.duration
             ticks = self.max_cycles * self.ticks_per_step
             if ticks < run.time.total_ticks:

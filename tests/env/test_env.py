@@ -232,6 +232,17 @@ def test_bad_arguments_name_the_field(kwargs: dict[str, Any], words: list[str]) 
     assert all(w in str(err.value) for w in words), str(err.value)
 
 
+def test_a_team_in_space_is_refused_in_one_line_naming_the_key() -> None:
+    """The environment is planar (observations, state, velocity actions): a team in space is
+    refused at construction, the vector environment's too, before any run."""
+    from cosim import env
+
+    table = {"scenario": {"name": "custom", "dimensions": 3, "positions": [[0.0, 0.0, 30.0], [40.0, 0.0, 35.0]]}}
+    for make in (lambda: env.parallel_env(table, sets=SHORT), lambda: env.vector_env([table], sets=SHORT)):
+        with pytest.raises(env.EnvError) as err:
+            make()
+        assert "scenario.dimensions" in str(err.value) and "\n" not in str(err.value)
+
 def test_a_bad_configuration_key_is_a_config_error() -> None:
     from cosim import config, env
 
