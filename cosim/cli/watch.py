@@ -107,9 +107,10 @@ class View:
             body = self._open("state", key, payload)
             if body is None:
                 return
-            if len(body) == wire.BEACON.size:  # only the layout and the key: time is not checked here
-                rec = np.frombuffer(body, dtype=wire.BEACON_DTYPE)[0]
-                ok = (rec["magic"] == wire.MAGIC and rec["version"] == wire.VERSION
+            lay = {wire.PLANAR.record_size: wire.PLANAR, wire.SPACE.record_size: wire.SPACE}.get(len(body))
+            if lay is not None:  # only the layout (a planar run's, or one in space) and the key: time is not checked
+                rec = np.frombuffer(body, dtype=lay.dtype(False))[0]
+                ok = (rec["magic"] == wire.MAGIC and rec["version"] == wire.VERSION and rec["kind"] == lay.kind
                       and rec["run"] == self.run and int(rec["sender"]) == sender)
                 if ok:
                     vals = tuple(float(rec[k]) for k in ("tick", "t_send", "x", "y", "vx", "vy"))

@@ -251,6 +251,18 @@ def test_cosim_watch_never_raises(raw: list[tuple[str, str, bytes]], muts: list[
     assert all(isinstance(v, dict) for v in view.status.values())
 
 
+def test_cosim_watch_takes_the_states_of_a_team_in_space() -> None:
+    """A state record of a run in space (112 bytes, the altitude after the planar record) is
+    a state, as a planar one is; one of the other kind, or cut short, is not."""
+    run = wire.run_hash(RUN)
+    row = (3.0, 0.0, 1.0, 1e-3, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 3.0, np.nan, 40.0, 0.5, 40.0)
+    good = wire.encode_beacon(row, run)
+    bad_kind = bytes([*good[:3], wire.KIND_BEACON, *good[4:]])
+    view = View(RUN, SECRET)
+    ch = A.channel("state", KEYS.state(3))
+    _feed_all(view, [("state", KEYS.state(3), ch.seal(b)) for b in (good, bad_kind, good[:-8])])
+    assert view.states == {3: (1.0, 1e-3, 1.0, 1.0, 0.0, 0.0)} and view.rejected == {"state": 2}
+
 def test_cosim_watch_shows_only_what_is_authentic_with_the_secret() -> None:
     real = ("status", KEYS.status(0), A.channel("status", KEYS.status(0)).seal(P.dumps(EXAMPLES["status"])))
     forged = ("status", KEYS.status(5), auth.RunAuth(bytes(32), RUN).channel("status", KEYS.status(5)).seal(
