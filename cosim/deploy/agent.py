@@ -326,7 +326,8 @@ class AgentProcess:
         dt = run.time.dt
         batch_ch = self.auth.channel("batch", self.keys.win(self.proc), self.instance)
         instances = {int(p): str(i) for p, i in start["instances"].items() if p.isdigit() and int(p) in procs}
-        peers = Peers(self.auth, self.keys, self.proc, instances, plan.schedule, self.rejected, plan.down)
+        peers = Peers(self.auth, self.keys, self.proc, instances, plan.schedule, self.rejected, plan.down,
+                      wire.layout(run.team.dims))
 
         def transport(medium: Any) -> WindowTransport:
             return WindowTransport(medium, self._z, self.keys, plan, self.q, n, dt, on_status=self._status,
@@ -440,8 +441,9 @@ class AgentProcess:
             if row is not None:
                 self._state_pubs[a.id].put(self._state_ch[a.id].seal(wire.encode_beacon(row, tr.run)))
             lk = a.links()
+            space = {"z": float(a.position[2]), "vz": float(a.velocity[2])} if a.dims == 3 else {}
             agents.append({"id": a.id, "x": float(a.position[0]), "y": float(a.position[1]),
-                           "vx": float(a.velocity[0]), "vy": float(a.velocity[1]),
+                           "vx": float(a.velocity[0]), "vy": float(a.velocity[1]), **space,
                            "links": [[int(r[0]), float(r[1]), float(r[2])] for r in lk.tolist()],
                            **a.counters()})
         pk = sim.packets()  # as the results will count them (delivered: what the agents took)
