@@ -440,12 +440,7 @@ class AgentProcess:
             row = tr.last_row(a.id)
             if row is not None:
                 self._state_pubs[a.id].put(self._state_ch[a.id].seal(wire.encode_beacon(row, tr.run)))
-            lk = a.links()
-            space = {"z": float(a.position[2]), "vz": float(a.velocity[2])} if a.dims == 3 else {}
-            agents.append({"id": a.id, "x": float(a.position[0]), "y": float(a.position[1]),
-                           "vx": float(a.velocity[0]), "vy": float(a.velocity[1]), **space,
-                           "links": [[int(r[0]), float(r[1]), float(r[2])] for r in lk.tolist()],
-                           **a.counters()})
+            agents.append(P.agent_state(a))
         pk = sim.packets()  # as the results will count them (delivered: what the agents took)
         self._beat += 1
         self._status_pub.put(P.seal_msg(self._status_ch, {

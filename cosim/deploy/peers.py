@@ -22,7 +22,7 @@ What it takes of authenticated input (the rest is dropped and counted by reason)
   (``window``). A real batch replayed, as it was, is the one already taken or one
   for a window already decided: ``window`` too.
 
-The entries are checked when the window is decided (:meth:`cosim.net.wire.Validator.aggregate`).
+The entries are checked when the window is decided (:meth:`cosim.net.wire_check.Validator.aggregate`).
 """
 
 from __future__ import annotations

@@ -175,6 +175,16 @@ def seal_msg(ch: Channel, msg: dict[str, Any]) -> bytes:
     return ch.seal(dumps(msg))
 
 
+def agent_state(a: Any) -> dict[str, Any]:
+    """One hosted agent's entry of a status message (``_AGENT_STATE``): its position (m) and
+    velocity (m/s), with the altitude in a team in space, its links and its counters."""
+    space = {"z": float(a.position[2]), "vz": float(a.velocity[2])} if a.dims == 3 else {}
+    return {"id": a.id, "x": float(a.position[0]), "y": float(a.position[1]),
+            "vx": float(a.velocity[0]), "vy": float(a.velocity[1]), **space,
+            "links": [[int(r[0]), float(r[1]), float(r[2])] for r in a.links().tolist()],
+            **a.counters()}
+
+
 def _no_constant(name: str) -> Any:
     raise ValueError(f"{name} is not a number")
 

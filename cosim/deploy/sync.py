@@ -48,7 +48,7 @@ from cosim.deploy.plan import SyncStats, WindowPlan
 from cosim.deploy.realtime import WARM_MARGIN_S, WindowPacer, warm_path
 from cosim.model.beacon import ORIGIN
 from cosim.net import _medium_kernel as MK
-from cosim.net import auth, wire, zsession
+from cosim.net import auth, wire, wire_check, zsession
 from cosim.net.medium import Medium
 from cosim.net.transport import Hosting, Outbox, Rows
 from cosim.sim.pacing import SPIN_S
@@ -80,7 +80,7 @@ class WindowTransport(Hosting):
         self.q = q
         self.dt = dt
         self.run = wire.run_hash(keys.run_id)
-        self.validator = wire.Validator(self.run, n_agents, dt, semantic=False)  # the medium checks the rest
+        self.validator = wire_check.Validator(self.run, n_agents, dt, semantic=False)  # the medium checks the rest
         self.proc_of = np.full(n_agents, -1, dtype=np.int64)
         for p, ids in plan.procs.items():
             self.proc_of[np.asarray(ids, dtype=np.int64)] = p
@@ -126,7 +126,7 @@ class WindowTransport(Hosting):
         the positions kept for the medium too."""
         super().in_space()
         v = self.validator
-        self.validator = wire.Validator(v.run, v.n_agents, v.dt, semantic=False, dims=3)
+        self.validator = wire_check.Validator(v.run, v.n_agents, v.dt, semantic=False, dims=3)
 
     def attach(self, ids: Sequence[int], state: Rows) -> None:
         super().attach(ids, state)

@@ -30,7 +30,7 @@ def warm_up(run: RunSpec | Cfg, progress: E.CompileProgress | None = None) -> fl
     """Load (or compile) the kernels a process of a deployed run of ``run`` calls;
     ``progress``: see :func:`radios.kernels.compiling`. Returns the seconds it took."""
     from cosim import config
-    from cosim.net import wire
+    from cosim.net import wire_check
     from cosim.sim import kernel
 
     t0 = time.perf_counter()
@@ -38,7 +38,7 @@ def warm_up(run: RunSpec | Cfg, progress: E.CompileProgress | None = None) -> fl
     with E.compiling(progress):
         kernel.warm_up(s)
         _window(s)
-        wire.warm_up()
+        wire_check.warm_up()
     return time.perf_counter() - t0
 
 

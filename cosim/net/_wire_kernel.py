@@ -1,4 +1,4 @@
-"""Compiled checks of :class:`cosim.net.wire.Validator` (same results as its NumPy reference).
+"""Compiled checks of :class:`cosim.net.wire_check.Validator` (same results as its NumPy reference).
 
 Codes: 0 accepted, else 1 + the index of the reason in :data:`cosim.net.wire.REASONS`.
 

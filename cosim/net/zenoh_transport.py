@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from cosim.model.beacon import ORIGIN
-from cosim.net import auth, wire, zsession
+from cosim.net import auth, wire, wire_check, zsession
 from cosim.net.medium import Medium
 from cosim.net.transport import Hosting, Rows
 
@@ -97,7 +97,7 @@ class ZenohTransport(Hosting):
         n = medium.radio.n_agents
         a = auth.RunAuth(auth.new_secret(), self.run_id)  # in this process only: nobody else can tag
         self._ch = [a.channel("beacon", self.keys.state(i)) for i in range(n)]  # per agent's key
-        self.validator = wire.Validator(self.run, n, medium.dt, semantic=False)  # the medium checks the rest
+        self.validator = wire_check.Validator(self.run, n, medium.dt, semantic=False)  # the medium checks the rest
         self._q: queue.SimpleQueue[zsession.Item] = queue.SimpleQueue()
         #: published, not yet back: (origin, payload) -> copies
         self._pending: dict[tuple[int, bytes], int] = {}
@@ -118,7 +118,7 @@ class ZenohTransport(Hosting):
     def in_space(self) -> None:
         """The agents are in space: their beacons' records carry the altitude (:data:`wire.SPACE`)."""
         super().in_space()
-        self.validator = wire.Validator(self.run, self.validator.n_agents, self.validator.dt, semantic=False, dims=3)
+        self.validator = wire_check.Validator(self.run, self.validator.n_agents, self.validator.dt, semantic=False, dims=3)
 
     def attach(self, ids: Sequence[int], state: Rows) -> None:
         super().attach(ids, state)

@@ -31,7 +31,7 @@ from cosim.deploy.peers import Peers
 from cosim.deploy.placement import blocks
 from cosim.deploy.schedule import WindowSchedule
 from cosim.deploy.sync import WindowPlan, WindowTransport
-from cosim.net import auth, wire, zsession
+from cosim.net import auth, wire, wire_check, zsession
 from cosim.sim.kernel import Simulation
 
 
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=3, help="runs (default 3)")
     args = p.parse_args(argv)
     Simulation(config.resolve({}, ["sim.duration=0.003", "sim.sample_interval=0.001"])).run()  # compile
-    wire.warm_up()
+    wire_check.warm_up()
     make(args.processes, args.window, 5 * args.window).run()
     runs = []
     for _ in range(args.repeat):

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from cosim.model.beacon import SNR, Col
-from cosim.net import auth, wire, wire_layout
+from cosim.net import auth, wire, wire_check, wire_layout
 from tests.zenoh import wire_reference
 
 RUN = wire.run_hash("test-run")
@@ -62,15 +62,15 @@ def test_space_round_trips_are_exact() -> None:
     rows = _rows(4, dims=3)
     rows[:, Col.Z] = [np.pi, -1e-300, 1e8, 0.1]
     rej: dict[str, int] = {}
-    v = wire.Validator(RUN, N, DT, dims=3)
-    out = wire.decode_beacon(wire.encode_beacon(tuple(rows[0]), RUN), 0, v, rej, 5, 6)
+    v = wire_check.Validator(RUN, N, DT, dims=3)
+    out = wire_check.decode_beacon(wire.encode_beacon(tuple(rows[0]), RUN), 0, v, rej, 5, 6)
     assert rej == {} and np.array_equal(out, rows[:1], equal_nan=True)
     buf = wire.encode_batch(rows, RUN, proc=0, window=5, start_tick=5, end_tick=6)
     assert len(buf) == 48 + 4 * 120
     assert wire.sent_batch(buf, 0, rej, RUN, wire.SPACE) is not None and rej == {}
     assert wire.sent_batch(buf, 0, rej, RUN) is None and rej == {"length": 1}  # not a planar batch
     rej = {}
-    out = wire.Validator(RUN, N, DT, dims=3).records(buf, wire.HEADER_SIZE, 4, rej, 5, 6)
+    out = wire_check.Validator(RUN, N, DT, dims=3).records(buf, wire.HEADER_SIZE, 4, rej, 5, 6)
     assert rej == {} and np.array_equal(out, rows, equal_nan=True)
     theirs = _rows(2, dims=3)
     theirs[:, [Col.SENDER, Col.ORIGIN]] += 4
@@ -80,9 +80,9 @@ def test_space_round_trips_are_exact() -> None:
     is_proc = np.zeros(N, dtype=bool)
     is_proc[[0, 4]] = True
     proc_of = np.array([0] * 4 + [4] * (N - 4), dtype=np.int64)
-    v = wire.Validator(RUN, N, DT, semantic=False, dims=3)
+    v = wire_check.Validator(RUN, N, DT, semantic=False, dims=3)
     assert np.array_equal(v.aggregate(agg, rej, 4, is_proc, proc_of, 5, 5, 6), rows, equal_nan=True) and rej == {}
-    got = wire.Validator(RUN, N, DT, semantic=False, dims=3).aggregate(agg, rej, 0, is_proc, proc_of, 5, 5, 6)
+    got = wire_check.Validator(RUN, N, DT, semantic=False, dims=3).aggregate(agg, rej, 0, is_proc, proc_of, 5, 5, 6)
     assert rej == {} and np.array_equal(got, theirs, equal_nan=True)
 
 
@@ -114,7 +114,7 @@ def test_batch_round_trip_is_exact() -> None:
     rej: dict[str, int] = {}
     h = wire.batch_header(buf, rej, RUN)
     assert h is not None and (h.proc, h.window, h.start_tick, h.end_tick, h.count) == (0, 5, 5, 6, 4)
-    out = wire.Validator(RUN, N, DT).records(buf, wire.HEADER_SIZE, h.count, rej, 5, 6)
+    out = wire_check.Validator(RUN, N, DT).records(buf, wire.HEADER_SIZE, h.count, rej, 5, 6)
     assert rej == {}
     assert np.array_equal(out, rows)
 
@@ -125,7 +125,7 @@ def test_epochs_travel_in_the_sequence_number() -> None:
     buf = wire.encode_beacon(tuple(rows[0]), RUN)
     assert struct.unpack_from("<II", buf, 16) == (3, 5)
     rej: dict[str, int] = {}
-    out = wire.decode_beacon(buf, 0, wire.Validator(RUN, N, DT), rej, 5, 6)
+    out = wire_check.decode_beacon(buf, 0, wire_check.Validator(RUN, N, DT), rej, 5, 6)
     assert rej == {} and out[0, 1] == rows[0, 1]
 
 
@@ -139,7 +139,7 @@ def test_aggregate_round_trip() -> None:
     assert parts is not None and rej == {}
     procs, counts, off = parts
     assert procs.tolist() == [0, 3] and counts.tolist() == [2, 2] and off == 48 + 2 * 8
-    out = wire.Validator(RUN, N, DT).records(agg, off, 4, rej, 5, 6)
+    out = wire_check.Validator(RUN, N, DT).records(agg, off, 4, rej, 5, 6)
     assert out.shape[0] == 2 and rej == {"seq": 2}  # the same two beacons twice: a replay
 
 
@@ -148,7 +148,7 @@ def test_each_check_has_its_reason() -> None:
 
     def reason(buf: bytes, key: int | None = 0, lo: int = 5, hi: int = 6) -> dict[str, int]:
         rej: dict[str, int] = {}
-        out = wire.decode_beacon(buf, key, wire.Validator(RUN, N, DT), rej, lo, hi)
+        out = wire_check.decode_beacon(buf, key, wire_check.Validator(RUN, N, DT), rej, lo, hi)
         assert out.shape[0] == 0
         return rej
 
@@ -173,10 +173,10 @@ def test_each_check_has_its_reason() -> None:
     assert reason(patch(32, "<d", 0.5)) == {"time": 1}
     assert reason(patch(20, "<I", 99)) == {"seq": 1}
     # a replay of an accepted beacon
-    v = wire.Validator(RUN, N, DT)
+    v = wire_check.Validator(RUN, N, DT)
     rej: dict[str, int] = {}
-    assert wire.decode_beacon(good, 0, v, rej, 5, 6).shape[0] == 1
-    assert wire.decode_beacon(good, 0, v, rej, 5, 6).shape[0] == 0
+    assert wire_check.decode_beacon(good, 0, v, rej, 5, 6).shape[0] == 1
+    assert wire_check.decode_beacon(good, 0, v, rej, 5, 6).shape[0] == 0
     assert rej == {"seq": 1}
 
 
@@ -187,7 +187,7 @@ def test_each_check_in_space_has_its_reason() -> None:
 
     def reason(buf: bytes, dims: int = 3, semantic: bool = True) -> dict[str, int]:
         rej: dict[str, int] = {}
-        out = wire.decode_beacon(buf, 0, wire.Validator(RUN, N, DT, semantic, dims), rej, 5, 6)
+        out = wire_check.decode_beacon(buf, 0, wire_check.Validator(RUN, N, DT, semantic, dims), rej, 5, 6)
         assert out.shape[0] == 0
         return rej
 
@@ -205,11 +205,11 @@ def test_each_check_in_space_has_its_reason() -> None:
     assert reason(patch(88, "<d", float("nan"))) == {"nonfinite": 1}  # z
     assert reason(patch(96, "<d", 1e12)) == {"range": 1}  # vz
     rej: dict[str, int] = {}
-    v = wire.Validator(RUN, N, DT, semantic=False, dims=3)  # z, vz are left to the medium then
-    assert wire.decode_beacon(patch(88, "<d", float("nan")), 0, v, rej, 5, 6).shape[0] == 1 and rej == {}
+    v = wire_check.Validator(RUN, N, DT, semantic=False, dims=3)  # z, vz are left to the medium then
+    assert wire_check.decode_beacon(patch(88, "<d", float("nan")), 0, v, rej, 5, 6).shape[0] == 1 and rej == {}
     rej = {}
     batch = wire.encode_batch(_rows(3, dims=3), RUN, 0, 5, 5, 6)
-    out = wire.Validator(RUN, N, DT, dims=3).records(batch[:-1], 48, 3, rej, 5, 6)  # one byte short
+    out = wire_check.Validator(RUN, N, DT, dims=3).records(batch[:-1], 48, 3, rej, 5, 6)  # one byte short
     assert out.shape == (0, wire.SPACE.width) and rej == {"length": 3}
 
 
@@ -217,7 +217,7 @@ def test_batch_origin_must_belong_to_its_process() -> None:
     buf = wire.encode_batch(_rows(3), RUN, 0, 5, 5, 6)
     proc_of = np.array([0, 0, 1] + [1] * (N - 3), dtype=np.int64)
     rej: dict[str, int] = {}
-    out = wire.Validator(RUN, N, DT).records(buf, 48, 3, rej, 5, 6,
+    out = wire_check.Validator(RUN, N, DT).records(buf, 48, 3, rej, 5, 6,
                                              owner=np.zeros(3, dtype=np.int64), proc_of=proc_of)
     assert out.shape[0] == 2 and rej == {"origin": 1}
 
@@ -231,7 +231,7 @@ def test_without_semantic_checks_only_integrity_is_checked() -> None:
     buf = wire.encode_batch(rows, RUN, 0, 5, 5, 6, origin=origin)
     for semantic, want in ((True, {"sender": 1, "time": 1}), (False, {})):
         rej: dict[str, int] = {}
-        out = wire.Validator(RUN, N, DT, semantic=semantic).records(buf, 48, 2, rej, 5, 6)
+        out = wire_check.Validator(RUN, N, DT, semantic=semantic).records(buf, 48, 2, rej, 5, 6)
         assert rej == want and out.shape[0] == 2 - sum(want.values())
 
 
@@ -240,8 +240,8 @@ def _decode_everything(buf: bytes, dims: int = 2) -> tuple[int, dict[str, int]]:
     records, rejections)."""
     rej: dict[str, int] = {}
     lay = wire.layout(dims)
-    v = wire.Validator(RUN, N, DT, dims=dims)
-    got = wire.decode_beacon(buf, 0, v, rej, 0, 10).shape[0]
+    v = wire_check.Validator(RUN, N, DT, dims=dims)
+    got = wire_check.decode_beacon(buf, 0, v, rej, 0, 10).shape[0]
     h = wire.batch_header(buf, rej, RUN, lay=lay)
     if h is not None:
         got += v.records(buf, 48, h.count, rej, h.start_tick, h.end_tick).shape[0]
@@ -253,7 +253,7 @@ def _decode_everything(buf: bytes, dims: int = 2) -> tuple[int, dict[str, int]]:
     ra: dict[str, int] = {}
     is_proc = np.zeros(N, dtype=bool)
     is_proc[[0, 1, 3]] = True
-    got += wire.Validator(RUN, N, DT, dims=dims).aggregate(buf, ra, 3, is_proc, np.zeros(N, dtype=np.int64),
+    got += wire_check.Validator(RUN, N, DT, dims=dims).aggregate(buf, ra, 3, is_proc, np.zeros(N, dtype=np.int64),
                                                            5, 5, 6).shape[0]
     assert all(r in wire.REASONS for r in ra) and all(k > 0 for k in ra.values()), ra
     assert all(r in wire.REASONS for r in rej), rej
@@ -319,7 +319,7 @@ def test_compiled_checks_equal_the_numpy_reference(flips: list[tuple[int, int]],
     origin = None if entries else np.array([0, 1, 2, 2, 3, 9][:n], dtype=np.int64)
     proc_of = np.array([0, 0, 0, 1, 1, 1, 1, 1, 1, 1], dtype=np.int64)
     owner = np.array([0, 0, 0, 0, 1, 1][:n], dtype=np.int64) if entries else None
-    va, vb = wire.Validator(RUN, N, DT, semantic, dims), wire.Validator(RUN, N, DT, semantic, dims)
+    va, vb = wire_check.Validator(RUN, N, DT, semantic, dims), wire_check.Validator(RUN, N, DT, semantic, dims)
     for _ in range(1 + replay):  # again: replays meet the sequence-number state
         ra: dict[str, int] = {}
         rb: dict[str, int] = {}
@@ -351,7 +351,7 @@ def test_the_one_pass_aggregate_decoder_equals_the_step_by_step_one(flips: list[
     is_proc[[0, 5]] = True
     mine = [0, 5, 7, 9][me]
     ra: dict[str, int] = {}
-    a = wire.Validator(RUN, N, DT, semantic=False, dims=dims).aggregate(buf, ra, mine, is_proc, proc_of, 5, 5, 6)
+    a = wire_check.Validator(RUN, N, DT, semantic=False, dims=dims).aggregate(buf, ra, mine, is_proc, proc_of, 5, 5, 6)
     # step by step
     rb: dict[str, int] = {}
     want = np.empty((0, lay.width))
@@ -362,7 +362,7 @@ def test_the_one_pass_aggregate_decoder_equals_the_step_by_step_one(flips: list[
     got = wire.aggregate_parts(buf, head, rb, lay) if head is not None else None
     if got is not None:
         procs, counts, off = got
-        v = wire.Validator(RUN, N, DT, semantic=False, dims=dims)
+        v = wire_check.Validator(RUN, N, DT, semantic=False, dims=dims)
         chunks, owners = [], []
         for p_, c in zip(procs.tolist(), counts.tolist(), strict=True):
             if p_ == mine:

@@ -1,5 +1,5 @@
 """The wire decoders in NumPy, step by step: the reference the compiled ones
-(:meth:`cosim.net.wire.Validator.records`, :mod:`cosim.net._wire_kernel`) are tested
+(:meth:`cosim.net.wire_check.Validator.records`, :mod:`cosim.net._wire_kernel`) are tested
 against. Slow and clear; nothing in a run uses them,
 so they live with the tests (tests/zenoh/test_wire.py)."""
 
@@ -11,20 +11,19 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from cosim.model.beacon import EPOCH, SNR, Col
+from cosim.model.beacon import EPOCH, NF, SNR, Col
 from cosim.net.wire import (
     _FLOATS,
     _FLOATS_3D,
     MAGIC,
     MAX_ABS,
     MAX_LIFE,
-    NF,
     ORIGIN,
     VERSION,
-    Validator,
     count,
     short,
 )
+from cosim.net.wire_check import Validator
 
 
 def records(v: Validator, buf: bytes, offset: int, n: int, rejected: dict[str, int], tick_lo: int,

@@ -19,7 +19,7 @@ import numpy as np
 from cosim.deploy.coordinator.plan import Plan
 from cosim.deploy.coordinator.roster import Roster
 from cosim.deploy.protocol import proc_of_key
-from cosim.net import wire
+from cosim.net import wire, wire_check
 
 
 class WindowLog:
@@ -63,7 +63,7 @@ class Windows:
         self.rejected = rejected
         self.log = log
         self.on_logged = on_logged
-        self._bv = wire.Validator(run_hash, plan.n, plan.dt, semantic=False, dims=plan.run.team.dims)  # entries
+        self._bv = wire_check.Validator(run_hash, plan.n, plan.dt, semantic=False, dims=plan.run.team.dims)  # entries
         self.reset()
 
     def reset(self) -> None:
