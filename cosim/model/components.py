@@ -269,11 +269,20 @@ def seeker(parts: Parts, key: str = "esc.variant") -> SeekerStep | None:
         if f is None:
             raise ValueError(f"{key} = {name!r} sets jit = True but has no static step(x, j, r, t, dt, s)")
         if f not in _COMPILED:
-            _COMPILED[f] = f if hasattr(f, "py_func") else jit(f)
+            _COMPILED[f] = f if hasattr(f, "py_func") else _compile_user(f)
         return _COMPILED[f]  # type: ignore[no-any-return]
     if not inspect.isclass(obj) and callable(obj) and not hasattr(obj, "step"):
         return obj  # type: ignore[no-any-return]
     return _instance(key, name, obj, {}, ("step",), "a seeker").step  # type: ignore[no-any-return]
+
+
+def _compile_user(f: Any) -> Any:
+    """``f`` compiled by numba, not cached on disk: numba freezes the globals a function
+    reads when it compiles it, and its disk cache notices only the source file changing,
+    so a cached user function could run with the values of another process's globals."""
+    import numba
+
+    return numba.njit(nogil=True)(f)
 
 
 _LOOPS: dict[Any, Any] = {}

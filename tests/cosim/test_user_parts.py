@@ -4,7 +4,11 @@ configuration error naming the key, and failing user code a ComponentError."""
 
 from __future__ import annotations
 
+import ast
+import os
 import re
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -40,6 +44,37 @@ def test_the_classic_seeker_as_user_code_equals_the_built_in_one(attr: str) -> N
     user = _run([*sets, f'esc.variant="{MOD}:{attr}"'])
     assert user.summary["complete"] and user.summary["links_born"] > 0
     assert_identical(builtin, user)
+
+
+_FRESH = """
+import sys
+from cosim import config
+from cosim.config import build
+from cosim.sim.kernel import Simulation
+from tests.cosim import user_parts
+sets = ["sim.duration=0.1", 'esc.j_source="packets"']
+p = build.agent(config.resolve({}, sets)).esc.array()
+user_parts._CLASSIC[:] = p * float(sys.argv[1])  # the step's global, set before it is compiled
+r = [Simulation(config.resolve({}, [*sets, f'esc.variant="tests.cosim.user_parts:{a}"'])).run() for a in sys.argv[2:]]
+print(repr([x.timeseries["r_hat"].tolist() for x in r]))
+"""
+
+
+def _fresh(scale: float, *attrs: str) -> list[list[float]]:
+    """The r_hat series of runs of the seekers ``attrs`` in a fresh process, their step's
+    parameters the run's scaled by ``scale``."""
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-c", _FRESH, str(scale), *attrs], capture_output=True, text=True,
+                         check=True, timeout=600, cwd=root, env={**os.environ, "PYTHONPATH": str(root)})
+    return ast.literal_eval(out.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+
+
+def test_a_compiled_seeker_reads_its_process_globals_not_another_process_compiled_ones() -> None:
+    """A ``jit = True`` step is compiled in each process with the globals it has there (not
+    loaded from numba's disk cache, which would hold another process's)."""
+    _fresh(0.5, "CompiledClassic")  # another process compiles it with other globals
+    compiled, plain = _fresh(1.0, "CompiledClassic", "Classic")
+    assert compiled == plain
 
 
 def test_a_counting_estimator_as_user_code_equals_the_built_in_one() -> None:
