@@ -47,6 +47,7 @@ from cosim.jit import jit
 from cosim.model import dynamics as D
 from cosim.model.controllers import Potential
 from cosim.model.esc import NE, VARIANTS
+from cosim.model.layout import Slot
 from cosim.model.observe import Observation
 from cosim.model.tick import RULES
 from radios.estimators import KINDS as ESTIMATOR_KINDS
@@ -116,7 +117,9 @@ class UserCode:
 
     def __init__(self) -> None:
         self.halted = False
-        self.running: tuple[str, str, int, float] | None = None  #: (key, name, agent, t) of the call under way
+        #: (key, name, agent, t) of the call under way (the agent: a number, or a function
+        #: that tells which, for a call that steps the links of several agents)
+        self.running: tuple[str, str, int | Callable[[], int], float] | None = None
 
     def halt(self) -> None:
         """Call no more user code (the run is interrupted)."""
@@ -127,10 +130,11 @@ class UserCode:
         if self.running is None:
             return None
         key, name, agent, t = self.running
-        return f"{key} {name!r} of agent {agent} at t = {t:.6g} s"
+        return f"{key} {name!r} of agent {_which(agent)} at t = {t:.6g} s"
 
-    def call(self, key: str, name: str, agent: int, t: float, f: Callable[[], T]) -> T:
-        """``f()``, user code of component ``key`` = ``name`` of ``agent`` at ``t`` (s):
+    def call(self, key: str, name: str, agent: int | Callable[[], int], t: float, f: Callable[[], T]) -> T:
+        """``f()``, user code of component ``key`` = ``name`` of ``agent`` at ``t`` (s) (or of
+        the agent ``agent()`` says, for a call over several agents' links):
         whatever it raises as a :class:`ComponentError` saying so, but the run's interrupt
         (:func:`is_interrupt`), which halts every later call and passes through."""
         if self.halted:
@@ -142,7 +146,7 @@ class UserCode:
             if is_interrupt(e):
                 self.halted = True
                 raise
-            raise failed(key, name, agent, t, e) from e
+            raise failed(key, name, _which(agent), t, e) from e
         finally:
             self.running = None
 
@@ -286,29 +290,37 @@ def _compile_user(f: Any) -> Any:
 
 
 _LOOPS: dict[Any, Any] = {}
+#: a compiled seeker's loop over a batch of links: ``loop(S3, at, inp, m, t, dt, out, done)``
+LinksLoop = Callable[[np.ndarray, np.ndarray, np.ndarray, int, float, float, np.ndarray, np.ndarray], None]
 
 
-def compiled_links(step: SeekerStep) -> Callable[[np.ndarray, np.ndarray, int, float, float, np.ndarray], None] | None:
-    """For a compiled seeker (``jit = True``): one compiled call that steps every link,
-    ``loop(esc, inp, m, t, dt, out)``: for the rows ``inp[:m]`` (slot, j, r, s), the new
-    state of the link in ``esc[slot]`` (a copy of it goes to the step) into ``out[q]``.
-    Compiled once per step and process (not cached on disk: it calls the user's function).
-    None for a seeker in Python (or without numba)."""
+def compiled_links(step: SeekerStep) -> LinksLoop | None:
+    """For a compiled seeker (``jit = True``): one compiled call that steps a batch of
+    links, ``loop(S3, at, inp, m, t, dt, out, done)``: for each ``q < m``, the link of row
+    ``at[q, 0]``, slot ``at[q, 1]`` of the tables ``S3`` (a copy of its state goes to the
+    step, with ``inp[q]`` = (j, r, s)), its new state into ``out[q]``; ``done[0]``: the
+    link under way (which agent's step failed). Compiled once per step and process (not
+    cached on disk: it calls the user's function). None for a seeker in Python (or
+    without numba)."""
     if not (HAVE_NUMBA and hasattr(step, "py_func")):
         return None
     if step not in _LOOPS:
         import numba
 
-        def loop(esc: np.ndarray, inp: np.ndarray, m: int, t: float, dt: float, out: np.ndarray) -> None:
+        esc = int(Slot.ESC)
+
+        def loop(S3: np.ndarray, at: np.ndarray, inp: np.ndarray, m: int, t: float, dt: float, out: np.ndarray,
+                 done: np.ndarray) -> None:
             for q in range(m):
-                y = step(esc[int(inp[q, 0])].copy(), inp[q, 1], inp[q, 2], t, dt, inp[q, 3])
+                done[0] = q
+                y = step(S3[at[q, 0], at[q, 1], esc:].copy(), inp[q, 0], inp[q, 1], t, dt, inp[q, 2])
                 if y.shape[0] != out.shape[1]:
                     raise ValueError("a seeker's step returned a state of the wrong length")
                 for c in range(out.shape[1]):
                     out[q, c] = y[c]
 
         _LOOPS[step] = numba.njit(nogil=True)(loop)
-    return _LOOPS[step]
+    return _LOOPS[step]  # type: ignore[no-any-return]
 
 
 def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | None:
@@ -330,6 +342,10 @@ def check(parts: Parts) -> None:
 
 
 # -- calling user code during a run --------------------------------------------------
+def _which(agent: int | Callable[[], int]) -> int:
+    return agent if isinstance(agent, int) else agent()
+
+
 def failed(key: str, name: str, agent: int, t: float, e: BaseException) -> ComponentError:
     return ComponentError(f"{key} {name!r} of agent {agent} failed at t = {t:.6g} s: {type(e).__name__}: {e}")
 

@@ -288,24 +288,28 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
 
 
 @jit
-def seek_inputs(S: np.ndarray, ns: int, nl: int, pa: np.ndarray, pe: np.ndarray, t: float,
-                out: np.ndarray) -> int:
+def seek_inputs(rows: np.ndarray, G: np.ndarray, S3: np.ndarray, pa: np.ndarray, pe: np.ndarray, t: float,
+                at: np.ndarray, out: np.ndarray) -> int:
     """What :func:`control_and_seek` at ``t`` (s) gave the seeker of each link it measured J
-    on (a user's seeker: would have given), by the same operations: rows ``(slot, j, r,
-    s)`` into ``out``, ``r`` the spacing (m), ``s`` the demodulating ``sin(w t - phi)``;
-    returns how many."""
-    bw = C.bandwidth(pa[Param.MU], nl)
+    on (a user's seeker: would have given), by the same operations, for the agents of rows
+    ``rows`` (of ``G`` and ``S3``): ``at[m] = (row, slot)`` and ``out[m] = (j, r, s)``, ``r`` the
+    spacing (m), ``s`` the demodulating ``sin(w t - phi)``; returns how many links."""
     m = 0
-    for s in range(ns):
-        if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0:
-            continue
-        w = S[s, Slot.OMEGA]
-        phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
-        out[m, 0] = s
-        out[m, 1] = S[s, Slot.J]
-        out[m, 2] = S[s, Slot.R_LAG] if pa[Param.J_LAG] > 0.0 else S[s, Slot.DIST]
-        out[m, 3] = math.sin(w * t - phi)
-        m += 1
+    for q in range(rows.size):
+        k = rows[q]
+        S = S3[k]
+        bw = C.bandwidth(pa[Param.MU], int(G[k, Own.LINKS]))
+        for s in range(int(G[k, Own.SLOTS])):
+            if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0:
+                continue
+            w = S[s, Slot.OMEGA]
+            phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
+            at[m, 0] = k
+            at[m, 1] = s
+            out[m, 0] = S[s, Slot.J]
+            out[m, 1] = S[s, Slot.R_LAG] if pa[Param.J_LAG] > 0.0 else S[s, Slot.DIST]
+            out[m, 2] = math.sin(w * t - phi)
+            m += 1
     return m
 
 

@@ -37,13 +37,13 @@ from simpy.core import NORMAL
 
 from cosim.faults import AgentFault, FaultLog
 from cosim.model import components as CP
-from cosim.model import esc as ES
 from cosim.model import tick as K
 from cosim.model.dynamics import Dynamics, at_rest
 from cosim.model.observe import observe
 from cosim.model.params import AgentParams
-from cosim.model.tick import Own, Param, Slot
+from cosim.model.tick import Own, Slot
 from cosim.sim.events import Tick
+from cosim.sim.seekers import Seekers
 from cosim.sim.team import Tables, Team
 from radios import kernels as E
 
@@ -74,6 +74,7 @@ class Heard:
 _X, _Y, _UX, _UY = int(Own.X), int(Own.Y), int(Own.UX), int(Own.UY)
 _Z, _UZ = int(Own.Z), int(Own.UZ)
 _POS_3D, _VEL_3D = [_X, _Y, _Z], [_UX, _UY, _UZ]  # a 3-D agent's position and velocity
+_ROW0 = np.zeros(1, dtype=np.int64)  # an agent's own row, of its tables seen as a block of one
 
 
 class Agent:
@@ -119,8 +120,10 @@ class Agent:
         self._seek = CP.seeker(p.parts)  # None: a built-in seeker, inside the compiled tick
         self._est = CP.estimator(p.parts)  # None: a built-in estimator, inside the compiled tick
         self._est_state: dict[int, Any] = {}  # a user estimator's state, by slot
-        self._seek_in = np.empty((8, 4))  # a user seeker's inputs, per link (cosim.model.tick.seek_inputs)
         self._seek_loop = CP.compiled_links(self._seek) if self._seek is not None else None  # jit = True
+        #: its user seeker's steps of its own links (in a team, the team steps its members' together)
+        self._seekers = Seekers(self.user, p.parts.seeker, {0: self._seek}, {0: ident}, self._seek_loop, p.dt) \
+            if self._seek is not None else None
         self._plain = self._ctl is None and self._dyn is None and self._seek is None and self._est is None
         self.user_seeker = self._seek is not None  #: its seeker is user code, stepped after the compiled tick
         self.body = np.array([float(c) for c in x0])  #: its body's state (cosim.model.dynamics)
@@ -166,10 +169,20 @@ class Agent:
         return self._ctl is None and self._dyn is None and self._est is None and self.override is None \
             and not self.faults
 
+    @property
+    def seek_step(self) -> CP.SeekerStep | None:
+        """Its user seeker's step (None: a built-in seeker), with :attr:`seek_loop`."""
+        return self._seek
+
+    @property
+    def seek_loop(self) -> CP.LinksLoop | None:
+        """Its user seeker's compiled loop over links (``jit = True``), else None."""
+        return self._seek_loop
+
     def seek(self, t: float) -> None:
         """After its compiled tick at ``t`` (s), its user seeker's step of its links."""
-        if self._seek is not None:
-            self._seek_links(self._seek, int(self.G[Own.SLOTS]), int(self.G[Own.LINKS]), t)
+        if self._seekers is not None:
+            self._seekers.step(_ROW0, self.G[None], self.S[None], self._pa, self._pe, t)
 
     # -- faults ----------------------------------------------------------------------
     def crash(self) -> None:
@@ -333,8 +346,7 @@ class Agent:
         K.select_neighbours(S, ns, g[Own.X], g[Own.Y], pa, self.allowed, g[Own.Z])
         nl = K.births_and_deaths(g, S, Ob, pa, ep, pe, t, ns)
         K.control_and_seek(g, S, Ob, pa, ep, pe, t, ns, nl)
-        if self._seek is not None:
-            self._seek_links(self._seek, ns, nl, t)
+        self.seek(t)
 
     def _estimate(self, est: CP.Estimator, ns: int, t: float) -> None:
         """A user estimator's update of every slot with samples since the last (its own
@@ -345,35 +357,6 @@ class Agent:
         for s, v in enumerate(values):
             if v is not None:
                 E.external_taken(blk[s], CP.outage(name, self.id, t, v))
-
-    def _seek_links(self, step: CP.SeekerStep, ns: int, nl: int, t: float) -> None:
-        """A user seeker's step of every link the tick measured J on (not one held through
-        a silence), with what the compiled seeker would get (:func:`cosim.model.tick.seek_inputs`)."""
-        if self._seek_in.shape[0] < ns:
-            self._seek_in = np.empty((max(ns, 2 * self._seek_in.shape[0]), 4))
-        m = K.seek_inputs(self.S, ns, nl, self._pa, self._pe, t, self._seek_in)
-        if not m:
-            return
-        name, esc, dt = self._parts.seeker, self.S[:, Slot.ESC:], float(self._pa[Param.DT])
-        rows = self._seek_in[:m].tolist()
-        slots = [int(r[0]) for r in rows]
-        new: Array
-        if self._seek_loop is not None:  # a compiled seeker: one compiled call for every link
-            new = np.empty((m, ES.NE))
-            self.user.call("esc.variant", name, self.id, t, partial(self._seek_loop, esc, self._seek_in, m, t, dt, new))
-            out: list[Any] = list(new)
-        else:
-            out = self.user.call("esc.variant", name, self.id, t, partial(_steps, step, rows, esc[slots], t, dt))
-            try:
-                new = np.array(out)
-            except ValueError:  # ragged
-                new = np.empty(0)
-            if new.shape != (m, ES.NE) or new.dtype.kind not in "fiu":  # raises, saying what the first bad one was
-                new = np.array([CP.seeker_state(name, self.id, t, v) for v in out])
-        bad = ~np.isfinite(new).all(axis=1)
-        if bad.any():  # raises, saying what the first one returned
-            CP.seeker_state(name, self.id, t, out[int(np.argmax(bad))])
-        esc[slots] = new
 
     def _command(self, ctl: CP.Command, t: float, own: tuple[float, float, float, float]) -> None:
         """The velocity command of a controller other than the compiled eq. 10, from the
@@ -431,11 +414,6 @@ class Agent:
 
     def _grow(self, need: int) -> None:
         self.tables.grow(need)
-
-
-def _steps(step: CP.SeekerStep, rows: list[list[float]], xs: Array, t: float, dt: float) -> list[Any]:
-    """A user seeker's step of each link: ``rows`` (slot, j, r, s), ``xs`` their states (a copy)."""
-    return [step(xs[q], j, r, t, dt, s) for q, (_, j, r, s) in enumerate(rows)]
 
 
 def _estimates(est: CP.Estimator, state: dict[int, Any], fresh: list[float], received: list[float],

@@ -12,7 +12,7 @@ first of all (URGENT priority, where the clock ran), it has the transport delive
 was sent before and open what is visible now (:meth:`Transport.before_tick`); then, in
 two compiled calls, every member's position is integrated and its control tick made
 (:func:`cosim.model.tick.team_tick`; then, in Python, the step of the members whose seeker
-is user code, :meth:`cosim.sim.agent.Agent.seek`), and the beacons of the members due are made
+is user code, :class:`cosim.sim.seekers.Seekers`, for all of them), and the beacons of the members due are made
 (:func:`cosim.model.tick.team_beacons`).
 
 Each agent's tick is the very computation its own process made (the same compiled
@@ -46,9 +46,11 @@ import simpy
 
 from cosim.model import tick as K
 from cosim.model.beacon import WIDTH, WIDTH_3D
+from cosim.model.components import LinksLoop, SeekerStep, UserCode
 from cosim.model.params import AgentParams
 from cosim.model.tick import Own
 from cosim.sim.events import Tick
+from cosim.sim.seekers import Seekers
 from radios import kernels as E
 
 if TYPE_CHECKING:
@@ -61,12 +63,17 @@ class Agent(Protocol):
     id: int
     team: Team | None
     dims: int
+    user: UserCode  #: its calls into user code
 
-    user_seeker: bool  #: its seeker is user code: :meth:`seek` after its compiled tick
+    @property
+    def seek_step(self) -> SeekerStep | None:
+        """Its user seeker's step (None: a built-in one)."""
+
+    @property
+    def seek_loop(self) -> LinksLoop | None:
+        """Its user seeker's compiled loop over links (``jit = True``), else None."""
 
     def runs_plain(self) -> bool: ...
-
-    def seek(self, t: float) -> None: ...
 
     def bind(self) -> None: ...
 
@@ -165,8 +172,12 @@ class Team:
         self.active = np.zeros(len(agents), dtype=bool)
         self.active[rows] = True
         self._agents = agents
-        #: per row, whether its seeker is user code (stepped in Python after the compiled ticks)
-        self._seeks = np.array([bool(getattr(a, "user_seeker", False)) for a in agents], dtype=bool)
+        #: per row, whether its seeker is user code (stepped after the compiled ticks, all together)
+        self._seeks = np.array([a.seek_step is not None for a in agents], dtype=bool)
+        steps = {k: a.seek_step for k, a in enumerate(agents) if a.seek_step is not None}
+        first = agents[next(iter(steps))] if steps else None
+        self._seekers = None if first is None else Seekers(first.user, p.parts.seeker, steps,
+                                                           {k: agents[k].id for k in steps}, first.seek_loop, p.dt)
         self._due = np.flatnonzero(self.active)
         self._send = np.empty(len(agents), dtype=np.int64)  # the members that send at a tick, rows
         self.seq = np.zeros(len(agents), dtype=np.int64)  #: the next beacon's sequence number (life 0)
@@ -238,9 +249,8 @@ class Team:
             K.team_tick(due[:cuts[1]], *args, lo[:cuts[1]], hi[:cuts[1]], *tail)
             for f in parts:
                 f.result()
-        if self._seeks.any():  # each member's seeker touches its own rows alone: in any order after the ticks
-            for k in due[self._seeks[due]].tolist():
-                self._agents[k].seek(now * self.dt)
+        if self._seekers is not None:  # each member's seeker touches its own rows alone: in any order after the ticks
+            self._seekers.step(due[self._seeks[due]], self.G, t.S, self._pa, self._pe, now * self.dt)
         if self.override is not None:
             self.override.team(self, due, now)
         send = self._send

@@ -101,6 +101,38 @@ def test_a_compiled_seeker_is_stepped_from_compiled_code_and_user_seekers_stay_i
         sim.close()
 
 
+def test_the_team_steps_all_its_members_user_seekers_in_one_call_per_tick(monkeypatch: pytest.MonkeyPatch) -> None:
+    """One call into user code per tick for every member's links (not one per agent)."""
+    sim = Simulation(_resolve([f'esc.variant="{MOD}:Classic"']))
+    calls: list[str] = []
+    call = sim.user.call
+
+    def counted(key: str, *rest: Any) -> Any:
+        calls.append(key)
+        return call(key, *rest)
+
+    monkeypatch.setattr(sim.user, "call", counted)
+    try:
+        res = sim.run()
+    finally:
+        sim.close()
+    assert res.summary["complete"] and sim.team.size == len(sim.agents) == 10
+    assert 0 < calls.count("esc.variant") <= sim.total_ticks
+
+
+def test_a_seeker_failing_in_a_batch_names_its_own_agent() -> None:
+    cfg = _resolve([f'esc.variant="{MOD}:FailsInAgent3"'])  # builds one to check it
+    user_parts.FailsInAgent3.made = 0
+    sim = Simulation(cfg)
+    try:
+        res = sim.run()
+    finally:
+        sim.close()
+    assert res.summary["complete"] is False
+    assert f"esc.variant '{MOD}:FailsInAgent3' of agent 3 failed at t = 0.051 s: ZeroDivisionError" \
+        in res.summary["error"]
+
+
 def test_a_user_seeker_registered_as_an_entry_point(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     dist = tmp_path / "myseekers-1.0.dist-info"
     dist.mkdir()

@@ -88,3 +88,19 @@ class CompiledShort:
     @staticmethod
     def step(x: np.ndarray, j: float, r: float, t: float, dt: float, s: float) -> np.ndarray:
         return x[:3].copy()
+
+
+class FailsInAgent3:
+    """The classic step, but the instance built fourth (agent 3's: one per agent, in id
+    order) raises."""
+
+    made = 0
+
+    def __init__(self) -> None:
+        self.agent = FailsInAgent3.made
+        FailsInAgent3.made += 1
+
+    def step(self, x: np.ndarray, j: float, r: float, t: float, dt: float, s: float) -> np.ndarray:
+        if self.agent == 3 and t > 0.05:
+            raise ZeroDivisionError("agent 3's step")
+        return classic(x, j, r, t, dt, s)
