@@ -120,6 +120,7 @@ class EstimatorParams:
     delta: float = 2.0  #: snr: the link's rate threshold, bit/s/Hz (= channel.delta)
     #: snr: how the radio reports the SNR of a received packet (None: exactly)
     report: SnrReport | None = field(default_factory=SnrReport)
+    external_lag: float = 0.0  #: external: the caller's estimate's mean lag behind its input, s (its own word)
 
     def __post_init__(self) -> None:
         if self.kind not in E.KINDS and self.kind != "external":
@@ -140,6 +141,7 @@ class EstimatorParams:
                 f"{self.prior_success!r} + {self.prior_loss!r}"
             )
         v.positive_or_inf("estimator.tau", self.tau)
+        v.non_negative("estimator.external_lag", self.external_lag)
         if self.kind == "snr":  # a threshold of 0 dB-linear (delta = 0) has no outage
             v.positive("estimator.delta", self.delta)
         else:
@@ -197,10 +199,10 @@ class EstimatorParams:
     def lag_s(self, interval: float) -> float:
         """Mean lag (s) of the estimate behind the input for samples every ``interval``
         s: the table's lag times T; ``lam / (1 - lam) T`` with ``lam = exp(-T/tau)``
-        (about tau - T/2) for the timed kinds; 0 for ``external`` (the caller's estimate,
-        whose lag is not known here)."""
+        (about tau - T/2) for the timed kinds; for ``external`` (the caller's estimate, whose
+        lag is not known here) the lag the caller declares, ``external_lag``."""
         if self.kind == "external":
-            return 0.0
+            return self.external_lag
         if not self.timed:
             return self.lag_samples * v.positive("interval", interval)
         lam = self.decay(interval)

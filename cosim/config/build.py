@@ -181,9 +181,11 @@ def estimator(cfg: Cfg) -> EstimatorParams:
     """Every link's outage estimator; ``snr`` knows the link's rate threshold
     (``channel.delta``) and how its radio reports the SNR."""
     e = cfg["estimator"]
-    kind: Any = "external" if agents.user_estimator(cfg) else e["kind"]  # a user's: it writes the estimate
+    user = agents.user_estimator(cfg)
+    kind: Any = "external" if user else e["kind"]  # a user's: it writes the estimate, and declares its lag
     return EstimatorParams(kind=kind, alpha=e["alpha"], window=e["window"], forgetting=e["forgetting"],
-                           tau=e["tau"], delta=cfg["channel"]["delta"], report=snr_report(cfg))
+                           tau=e["tau"], delta=cfg["channel"]["delta"], report=snr_report(cfg),
+                           external_lag=agents.user_estimator_lag(cfg) if user else 0.0)
 
 
 def medium(cfg: Cfg, log: F.FaultLog | None = None) -> Medium:

@@ -224,6 +224,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "rhat_min": Field(NUM, _d(EscParams, "rhat_min"), "lower bound of r_hat (anti-windup), m", _gt(0)),
         "rhat_max": Field(NUM, _d(EscParams, "rhat_max"), "upper bound of r_hat (anti-windup), m", _gt(0)),
         "variant": Field(str, _d(EscParams, "variant"), "extremum seeker: classic (eq. 11), newton, regress, normalised, or user code 'package.module:attribute' / an entry point (cosim/docs/agents.md)", _component(VARIANTS)),
+        "params": Field(dict, {}, "keyword arguments of a user seeker's class (esc.variant = user code)", _kwargs),
         "phase": Field(NUM, _d(EscParams, "phase"), "demodulation lag phi, rad", _ge(0)),
         "phase_auto": Field(bool, False, "demodulation lag from the inner loop, atan(w / (2 mu / (1 + |N_i|))), less the washout lead atan(omega_h / w)"),
         "freq_spread": Field(NUM, _d(EscParams, "freq_spread"), "per-link dither frequencies within omega0 (1 +- spread)", lambda x: None if 0 <= x < 1 else "must be in [0, 1)"),
@@ -295,6 +296,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "estimator": {
         "kind": Field(str, _d(EstimatorParams, "kind"), "outage estimator: raw, ewma, window, beta, ewma_time, snr, or user code 'package.module:attribute' / an entry point (cosim/docs/agents.md)", _component(ESTIMATORS)),
+        "params": Field(dict, {}, "keyword arguments of a user outage estimator's class (estimator.kind = user code)", _kwargs),
         "alpha": Field(NUM, _d(EstimatorParams, "alpha"), "EWMA gain per sample", _open01),
         "window": Field(int, _d(EstimatorParams, "window"), "sliding window length, samples", _ge(1)),
         "forgetting": Field(NUM, _d(EstimatorParams, "forgetting"), "Beta forgetting factor", _open01),

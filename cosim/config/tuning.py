@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from cosim.config import agents
 from radios.estimators import KINDS as ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
 from radios.loss import CorrelatedFading
@@ -95,7 +96,7 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
     out |= estimator(interval, memory)
     lag = 0.0
     if src == "packets":
-        lag = estimator_lag({k: get("estimator", k) for k in ("kind", "alpha", "window", "forgetting", "tau")},
+        lag = estimator_lag({k: get("estimator", k) for k in ("kind", "alpha", "window", "forgetting", "tau", "params")},
                             interval)
     w = min(OMEGA_MAX, 2.0 * math.pi / (SAMPLES_PER_PERIOD * interval))
     if lag > 0.0:
@@ -138,9 +139,11 @@ def estimator(interval: float, memory: float) -> dict[Key, Any]:
 
 
 def estimator_lag(est: dict[str, Any], interval: float) -> float:
-    """Mean lag (s) behind its input of the outage estimator with the keys ``est``."""
-    kind: Any = est["kind"] if est["kind"] in ESTIMATOR_KINDS else "external"  # a user's: lag taken as 0
-    e = EstimatorParams(kind=kind, alpha=est["alpha"], window=est["window"],
+    """Mean lag (s) behind its input of the outage estimator with the keys ``est`` (a user's:
+    the lag it declares, :func:`cosim.config.agents.user_estimator_lag`)."""
+    if est["kind"] not in ESTIMATOR_KINDS:
+        return agents.user_estimator_lag({"estimator": est})
+    e = EstimatorParams(kind=est["kind"], alpha=est["alpha"], window=est["window"],
                         forgetting=est["forgetting"], tau=est["tau"])
     return e.lag_s(interval)
 

@@ -14,7 +14,7 @@ A dynamics, controller, seeker or estimator may also be user code, named ``"pack
 on ``PYTHONPATH`` or installed), or the name of an entry point of the group
 :data:`ENTRY_POINTS` of an installed package. The attribute is a class, built once per
 agent with the keyword arguments of ``agent.controller_params`` /
-``agent.dynamics_params`` (a seeker or an estimator: with none), or (a controller) a
+``agent.dynamics_params`` / ``esc.params`` / ``estimator.params``, or (a controller) a
 plain function ``f(obs) -> (ux, uy)``, (a seeker) a plain step function. A seeker
 (:data:`SeekerStep`) and an estimator (:class:`Estimator`) see their own link's
 measurements only (cosim/docs/agents.md says what exactly).
@@ -162,6 +162,8 @@ class Parts:
     controller_params: tuple[tuple[str, Any], ...] = ()
     seeker: str = ""  #: a user's seeker (``esc.variant``); "": a built-in one
     estimator: str = ""  #: a user's outage estimator (``estimator.kind``); "": a built-in one
+    seeker_params: tuple[tuple[str, Any], ...] = ()  #: its class's keyword arguments (``esc.params``)
+    estimator_params: tuple[tuple[str, Any], ...] = ()  #: its class's keyword arguments (``estimator.params``)
 
     @property
     def default(self) -> bool:
@@ -201,13 +203,15 @@ def load(key: str, name: str) -> Any:
 
 
 def _instance(key: str, name: str, obj: Any, params: Mapping[str, Any], needs: tuple[str, ...],
-              what: str = "") -> Any:
-    """``obj`` built with ``params`` if it is a class, checked to have the methods ``needs``."""
+              what: str = "", params_key: str = "") -> Any:
+    """``obj`` built with ``params`` (the key ``params_key``, if given) if it is a class,
+    checked to have the methods ``needs``."""
     if inspect.isclass(obj):
         try:
             obj = obj(**params)
         except Exception as e:
-            raise ValueError(f"{key} = {name!r}: building it with {dict(params)} raised "
+            given = f"{params_key} = {dict(params)}" if params_key else f"{dict(params)}"
+            raise ValueError(f"{key} = {name!r}: building it with {given} raised "
                              f"{type(e).__name__}: {e}") from None
     elif params:
         raise ValueError(f"{key} = {name!r} is a function: it takes no parameters, got {dict(params)}")
@@ -262,13 +266,17 @@ def dynamics(parts: Parts, key: str = "agent.dynamics") -> D.Dynamics | None:
 
 def seeker(parts: Parts, key: str = "esc.variant") -> SeekerStep | None:
     """The step of the user's seeker ``parts.seeker`` (None: a built-in one): a function, or
-    a class (built with no arguments) with a method ``step``; a class with ``jit = True``
-    has its static ``step`` compiled (numba), called from compiled code (:func:`compiled_links`)."""
-    name = parts.seeker
+    a class (built with the keyword arguments ``parts.seeker_params``) with a method
+    ``step``; a class with ``jit = True`` has its static ``step`` compiled (numba), called
+    from compiled code (:func:`compiled_links`), and takes no parameters."""
+    name, params = parts.seeker, dict(parts.seeker_params)
     if not name:
         return None
     obj = load(key, name)
     if inspect.isclass(obj) and getattr(obj, "jit", False):
+        if params:
+            raise ValueError(f"esc.params = {params}: {key} = {name!r} sets jit = True, whose static step takes "
+                             "no parameters")
         f = getattr(obj, "step", None)
         if f is None:
             raise ValueError(f"{key} = {name!r} sets jit = True but has no static step(x, j, r, t, dt, s)")
@@ -276,8 +284,11 @@ def seeker(parts: Parts, key: str = "esc.variant") -> SeekerStep | None:
             _COMPILED[f] = f if hasattr(f, "py_func") else _compile_user(f)
         return _COMPILED[f]  # type: ignore[no-any-return]
     if not inspect.isclass(obj) and callable(obj) and not hasattr(obj, "step"):
+        if params:
+            raise ValueError(f"{key} = {name!r} is a function: it takes no parameters, got esc.params = {params}")
         return obj  # type: ignore[no-any-return]
-    return _instance(key, name, obj, {}, ("step",), "a seeker").step  # type: ignore[no-any-return]
+    return _instance(key, name, obj, params, ("step",), "a seeker",  # type: ignore[no-any-return]
+                     "esc.params").step
 
 
 def _compile_user(f: Any) -> Any:
@@ -325,12 +336,23 @@ def compiled_links(step: SeekerStep) -> LinksLoop | None:
 
 def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | None:
     """The user's outage estimator ``parts.estimator`` (None: a built-in one): a class
-    (built with no arguments) or an object with the methods of :class:`Estimator`."""
+    (built with the keyword arguments ``parts.estimator_params``) or an object with the
+    methods of :class:`Estimator`."""
     name = parts.estimator
     if not name:
         return None
-    return _instance(key, name, load(key, name), {}, ("initial", "update", "value"),  # type: ignore[no-any-return]
-                     "an outage estimator")
+    return _instance(key, name, load(key, name), dict(parts.estimator_params),  # type: ignore[no-any-return]
+                     ("initial", "update", "value"), "an outage estimator", "estimator.params")
+
+
+def estimator_lag(parts: Parts, key: str = "estimator.kind") -> float:
+    """The mean lag (s) of the user's estimator ``parts.estimator`` behind its input, as
+    it declares it: its attribute ``lag`` (0 if it has none); a :class:`ValueError` naming
+    ``key`` if that is not a finite real number >= 0."""
+    lag = getattr(estimator(parts, key), "lag", 0.0)
+    if not is_real(lag) or not math.isfinite(float(lag)) or float(lag) < 0.0:
+        raise ValueError(f"{key} = {parts.estimator!r}: its lag = {lag!r} must be a finite number of seconds >= 0")
+    return float(lag)
 
 
 def check(parts: Parts) -> None:
@@ -338,7 +360,8 @@ def check(parts: Parts) -> None:
     controller(parts)
     dynamics(parts)
     seeker(parts)
-    estimator(parts)
+    if parts.estimator:
+        estimator_lag(parts)
 
 
 # -- calling user code during a run --------------------------------------------------

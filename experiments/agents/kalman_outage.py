@@ -1,23 +1,26 @@
-"""A Kalman-filter outage estimator in plain Python, for estimator.kind (cosim/docs/agents.md)."""
+"""A Kalman-filter outage estimator in plain Python: estimator.kind, its fields estimator.params."""
 
 import math
+from dataclasses import dataclass
 
 
+@dataclass(frozen=True)
 class Kalman:
     """The link's outage probability p as a random walk (variance ``q`` per second), each
     beacon a Bernoulli measurement of it (missed: 1, received: 0, of variance p (1 - p)):
     a scalar Kalman filter. Its state: (estimate, its variance, time of the last update)."""
 
-    q = 0.02  #: random-walk variance of p, 1/s
-    p0, v0 = 0.0, 0.1  #: prior estimate and variance of a link that starts
-    r_min = 0.01  #: smallest variance of one measurement (p near 0 or 1)
+    q: float = 0.02  #: random-walk variance of p, 1/s
+    p0: float = 0.0  #: prior estimate of a link that starts
+    v0: float = 0.1  #: its prior variance
+    r_min: float = 0.01  #: smallest variance of one measurement (p near 0 or 1)
+    lag: float = 0.07  #: mean lag behind p, s: about sqrt(T p (1 - p) / q), beacons every T s
 
     def initial(self):
         return (self.p0, self.v0, math.nan)
 
     def update(self, state, received, missed, snr_db, t):
-        """The samples since the last update: ``received`` came, ``missed`` did not; ``t``:
-        the latest one's send time (s). The SNR is not read."""
+        """The samples since the last: ``received`` came, ``missed`` did not, the latest sent at ``t`` (s)."""
         p, v, t0 = state
         if not math.isnan(t0):
             v += self.q * max(t - t0, 0.0)  # predict: p drifts

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 
 from cosim import config
-from cosim.config import ConfigError, build
+from cosim.cli import main
+from cosim.config import ConfigError, build, tuning
 from cosim.sim.kernel import Simulation
 from tests.cosim import user_parts
 from tests.zenoh.zhelpers import assert_identical
@@ -150,6 +151,14 @@ def test_user_parts_change_the_run() -> None:
     assert (a.timeseries["positions"] != b.timeseries["positions"]).any()
 
 
+def test_a_user_estimators_declared_lag_is_what_the_tuning_and_the_lag_match_use() -> None:
+    sets = ['esc.j_source="packets"', f'estimator.kind="{MOD}:Lagging"']
+    none, lagged = _resolve(sets), _resolve([*sets, "estimator.params={lag=0.5}"])
+    assert build.agent(none).j_lag == 0.0 and build.agent(lagged).j_lag == 0.5  # esc.lag_match
+    assert none["esc"]["omega0"] == tuning.OMEGA_MAX
+    assert lagged["esc"]["omega0"] == tuning.ATTENUATION / 0.5  # the dither below the estimator's corner
+
+
 @pytest.mark.parametrize(("sets", "says"), [
     (['esc.variant="no_such_module_y:Seek"'], "esc.variant = 'no_such_module_y:Seek': cannot import"),
     ([f'esc.variant="{MOD}:Missing"'], "has no attribute 'Missing'"),
@@ -157,11 +166,33 @@ def test_user_parts_change_the_run() -> None:
     (['esc.variant="a b"'], "esc.variant must be one of"),
     ([f'estimator.kind="{MOD}:NoValue"'], f"estimator.kind = '{MOD}:NoValue' is not an outage estimator: it has no method value"),
     (['estimator.kind="warp"'], "estimator.kind must be one of ['beta', 'ewma', 'ewma_time', 'raw', 'snr', 'window']"),
+    ([f'esc.variant="{MOD}:Classic"', "esc.params={gain=2.0}"],
+     f"esc.variant = '{MOD}:Classic': building it with esc.params = {{'gain': 2.0}} raised TypeError"),
+    ([f'esc.variant="{MOD}:classic"', "esc.params={gain=2.0}"], "is a function: it takes no parameters, got esc.params"),
+    ([f'esc.variant="{MOD}:CompiledClassic"', "esc.params={gain=2.0}"], "sets jit = True, whose static step takes no"),
+    (["esc.params={gain=2.0}"], "esc.params = {'gain': 2.0} is for user code; esc.variant = 'classic' is built in"),
+    (["esc.params={1=2.0}"], "esc.params"),
+    ([f'estimator.kind="{MOD}:Lagging"', "estimator.params={lag=1, q=2}"], "estimator.params = {'lag': 1, 'q': 2}"),
+    ([f'estimator.kind="{MOD}:Lagging"', "estimator.params={lag=-1.0}"],
+     f"estimator.kind = '{MOD}:Lagging': its lag = -1.0 must be a finite number of seconds >= 0"),
+    (['esc.j_source="packets"', f'estimator.kind="{MOD}:Lagging"', 'estimator.params={lag="a"}'], "its lag = 'a'"),
+    (["estimator.params={q=2.0}"], "estimator.params = {'q': 2.0} is for user code; estimator.kind = 'ewma' is"),
 ])
 def test_a_bad_seeker_or_estimator_is_a_config_error_naming_the_key(sets: list[str], says: str) -> None:
     with pytest.raises(ConfigError) as e:
         config.resolve({}, sets)
     assert says in str(e.value)
+
+
+@pytest.mark.parametrize("bad", [f'esc.variant="{MOD}:Classic"', f'estimator.kind="{MOD}:Lagging"'])
+def test_cosim_run_refuses_a_parameter_the_user_part_does_not_take_in_one_line_exit_2(
+        bad: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    table = "esc.params" if bad.startswith("esc") else "estimator.params"
+    out = tmp_path / "never"
+    assert main(["run", "--set", bad, "--set", f"{table}={{gain=2.0}}", "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and f"{table} = {{'gain': 2.0}}" in err and "gain" in err
+    assert not out.exists()
 
 
 @pytest.mark.parametrize(("sets", "says"), [
@@ -204,9 +235,17 @@ def test_the_tutorials_newton_seeker_equals_the_built_in_newton(tutorial: None) 
     assert not np.array_equal(classic.timeseries["r_hat"], user.timeseries["r_hat"])
 
 
+def test_the_tutorials_newton_seeker_takes_its_parameters_from_esc_params(tutorial: None) -> None:
+    user = _run(['esc.variant="newton_seeker:Newton"', "esc.params={k=3.0}"])
+    assert_identical(_run(['esc.variant="newton"', "esc.k_newton=3.0"]), user)
+    assert not np.array_equal(user.timeseries["r_hat"], _run(['esc.variant="newton"']).timeseries["r_hat"])
+
+
 def test_the_tutorials_kalman_estimator_tracks_the_outage_better_than_one_beacon(tutorial: None) -> None:
     sets = ['esc.j_source="packets"', "sim.duration=1.0"]
     kalman = _run([*sets, 'estimator.kind="kalman_outage:Kalman"'])
     raw = _run([*sets, 'estimator.kind="raw"'])
     assert kalman.summary["complete"]
     assert 0.0 < kalman.summary["outage_estimate_rms"] < 0.5 * raw.summary["outage_estimate_rms"]
+    cfg = _resolve([*sets, 'estimator.kind="kalman_outage:Kalman"', "estimator.params={q=0.5, lag=0.02}"])
+    assert build.agent(cfg).j_lag == 0.02  # its lag as it declares it, from its parameters

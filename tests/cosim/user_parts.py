@@ -65,6 +65,13 @@ def short(x: np.ndarray, j: float, r: float, t: float, dt: float, s: float) -> n
     return x[:3]
 
 
+class Lagging(Counting):
+    """Counting, declaring a lag (s) given as a parameter."""
+
+    def __init__(self, lag: float = 0.0) -> None:
+        self.lag = lag
+
+
 class Unsure(Counting):
     """An estimate outside [0, 1]."""
 
