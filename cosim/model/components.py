@@ -334,15 +334,72 @@ def compiled_links(step: SeekerStep) -> LinksLoop | None:
     return _LOOPS[step]  # type: ignore[no-any-return]
 
 
-def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | None:
+@dataclass(frozen=True)
+class CompiledEstimator:
+    """A user's outage estimator with ``jit = True``: ``loop(Ob, ns, X, p, bad)``, one
+    compiled call for the first ``ns`` links of an agent (their rows of the observers' table
+    ``Ob``, their states the rows of ``X``, ``width`` floats each), which writes each
+    estimate for the tick to read; ``bad``: (slot, value) of an estimate outside [0, 1]
+    (then the loop stops; slot -1: none). ``p``: the estimator's parameters, ``lag`` its lag."""
+
+    loop: Callable[[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray], None]
+    width: int
+    p: np.ndarray
+    lag: Any = 0.0
+
+
+def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | CompiledEstimator | None:
     """The user's outage estimator ``parts.estimator`` (None: a built-in one): a class
     (built with the keyword arguments ``parts.estimator_params``) or an object with the
-    methods of :class:`Estimator`."""
+    methods of :class:`Estimator`; one with ``jit = True`` has static ``initial(p)``,
+    ``update(x, received, missed, snr_db, t, p)`` and ``value(x, p)`` on a link's state
+    ``x`` (``width`` floats) and its parameters ``p`` (a float64 array), compiled
+    (:class:`CompiledEstimator`)."""
     name = parts.estimator
     if not name:
         return None
-    return _instance(key, name, load(key, name), dict(parts.estimator_params),  # type: ignore[no-any-return]
-                     ("initial", "update", "value"), "an outage estimator", "estimator.params")
+    jitted = bool(getattr(load(key, name), "jit", False))
+    inst = _instance(key, name, load(key, name), dict(parts.estimator_params), ("initial", "update", "value"),
+                     "an outage estimator", "estimator.params")
+    if not jitted:
+        return inst  # type: ignore[no-any-return]
+    width, p = getattr(inst, "width", None), getattr(inst, "p", np.zeros(0))
+    if not isinstance(width, int) or isinstance(width, bool) or width < 1:
+        raise ValueError(f"{key} = {name!r} sets jit = True but has no int attribute width >= 1 (a link's state)")
+    if not isinstance(p, np.ndarray) or p.dtype != np.float64:
+        raise ValueError(f"{key} = {name!r} sets jit = True but its attribute p is not a float64 array")
+    return CompiledEstimator(_estimator_loop(type(inst)), width, p, getattr(inst, "lag", 0.0))
+
+
+def _estimator_loop(cls: type) -> Any:
+    """The compiled loop of a ``jit = True`` estimator class (once per class and process)."""
+    if cls in _LOOPS:
+        return _LOOPS[cls]
+    import numba
+
+    from radios import _est_kernel as EK
+
+    initial, update, value = (_compile_user(getattr(cls, m)) for m in ("initial", "update", "value"))
+    fresh, rec, mis, snr, ts = EK.EXT_FRESH, EK.EXT_RECEIVED, EK.EXT_MISSED, EK.EXT_SNR, EK.EXT_T
+    taken = EK.external_taken
+
+    def loop(Ob: np.ndarray, ns: int, X: np.ndarray, p: np.ndarray, bad: np.ndarray) -> None:
+        for s in range(ns):
+            row = Ob[s]
+            if row[fresh] > 0.0:
+                X[s] = initial(p)
+            n_rec, n_mis = int(row[rec]), int(row[mis])
+            if not (row[fresh] > 0.0 or n_rec or n_mis):
+                continue
+            X[s] = update(X[s].copy(), n_rec, n_mis, row[snr], row[ts], p)
+            v = value(X[s], p)
+            if not 0.0 <= v <= 1.0:
+                bad[0], bad[1] = s, v
+                return
+            taken(row, v)
+
+    _LOOPS[cls] = numba.njit(nogil=True)(loop)
+    return _LOOPS[cls]
 
 
 def estimator_lag(parts: Parts, key: str = "estimator.kind") -> float:

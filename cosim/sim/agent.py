@@ -120,6 +120,7 @@ class Agent:
         self._seek = CP.seeker(p.parts)  # None: a built-in seeker, inside the compiled tick
         self._est = CP.estimator(p.parts)  # None: a built-in estimator, inside the compiled tick
         self._est_state: dict[int, Any] = {}  # a user estimator's state, by slot
+        self._est_x = np.zeros((0, self._est.width if isinstance(self._est, CP.CompiledEstimator) else 0))  # jit
         self._seek_loop = CP.compiled_links(self._seek) if self._seek is not None else None  # jit = True
         #: its user seeker's steps of its own links (in a team, the team steps its members' together)
         self._seekers = Seekers(self.user, p.parts.seeker, {0: self._seek}, {0: ident}, self._seek_loop, p.dt) \
@@ -151,6 +152,7 @@ class Agent:
     def _reset_tables(self) -> None:
         self.tables.reset(self._row)
         self._est_state.clear()
+        self._est_x = self._est_x[:0]
         self.bind()
         self.G[Own.SLOTS] = 0.0
         self.G[Own.LINKS] = 0.0
@@ -348,10 +350,19 @@ class Agent:
         K.control_and_seek(g, S, Ob, pa, ep, pe, t, ns, nl)
         self.seek(t)
 
-    def _estimate(self, est: CP.Estimator, ns: int, t: float) -> None:
+    def _estimate(self, est: CP.Estimator | CP.CompiledEstimator, ns: int, t: float) -> None:
         """A user estimator's update of every slot with samples since the last (its own
         link's counts, latest SNR and send time), its estimate written for the tick to read."""
         name, state, blk = self._parts.estimator, self._est_state, self.O[:ns]
+        if isinstance(est, CP.CompiledEstimator):  # jit = True: one compiled call for every link
+            X = self._est_x
+            if X.shape[0] < self.O.shape[0]:  # a link's state per slot, kept as the tables grow
+                X = self._est_x = np.concatenate([X, np.zeros((self.O.shape[0] - X.shape[0], est.width))])
+            bad = np.array([-1.0, 0.0])
+            self.user.call("estimator.kind", name, self.id, t, lambda: est.loop(self.O, ns, X, est.p, bad))
+            if bad[0] >= 0:
+                CP.outage(name, self.id, t, float(bad[1]))
+            return
         cols = [blk[:, c].tolist() for c in (E.EXT_FRESH, E.EXT_RECEIVED, E.EXT_MISSED, E.EXT_SNR, E.EXT_T)]
         values = self.user.call("estimator.kind", name, self.id, t, partial(_estimates, est, state, *cols))
         for s, v in enumerate(values):

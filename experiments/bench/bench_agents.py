@@ -21,7 +21,8 @@ is printed as well, with the load average before and after).
   called from Python per link (``tests/cosim/user_parts.py``: the cost of the Python path
   alone) and to the same compiled with ``jit = True``; J from packets with the built-in
   ``ewma`` estimator against the tutorial's Kalman filter in plain Python
-  (``experiments/agents/kalman_outage.py``). ``--only NAME ...``: those variants (and
+  (``experiments/agents/kalman_outage.py``) and a counting estimator compiled with
+  ``jit = True`` (``tests/cosim/user_parts.py``). ``--only NAME ...``: those variants (and
   the reference) only.
 """
 
@@ -65,6 +66,8 @@ VARIANTS: dict[str, list[str]] = {
     "Kalman estimator in plain Python (user code)": ['esc.j_source="packets"',
                                                      'estimator.kind="kalman_outage:Kalman"'],
     "J from packets, ewma (built in, compiled)": ['esc.j_source="packets"'],
+    "counting estimator, jit = True (user code)": ['esc.j_source="packets"',
+                                                   'estimator.kind="tests.cosim.user_parts:CompiledCounting"'],
 }
 
 

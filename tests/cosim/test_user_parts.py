@@ -78,11 +78,12 @@ def test_a_compiled_seeker_reads_its_process_globals_not_another_process_compile
     assert compiled == plain
 
 
-def test_a_counting_estimator_as_user_code_equals_the_built_in_one() -> None:
+@pytest.mark.parametrize("attr", ["Counting", "CompiledCounting"])
+def test_a_counting_estimator_as_user_code_equals_the_built_in_one(attr: str) -> None:
     sets = ['esc.j_source="packets"', 'esc.tuning="paper"']  # tuning "auto" would follow the window's lag
     table = {"estimator": {"kind": "window", "window": 1000}}  # longer than the run: every sample counts
     builtin = _run(sets, table)
-    user = _run(sets, {"estimator": {"kind": f"{MOD}:Counting"}})
+    user = _run(sets, {"estimator": {"kind": f"{MOD}:{attr}"}})
     assert user.summary["complete"]
     assert_identical(builtin, user)
 
@@ -176,6 +177,7 @@ def test_a_user_estimators_declared_lag_is_what_the_tuning_and_the_lag_match_use
     ([f'estimator.kind="{MOD}:Lagging"', "estimator.params={lag=-1.0}"],
      f"estimator.kind = '{MOD}:Lagging': its lag = -1.0 must be a finite number of seconds >= 0"),
     (['esc.j_source="packets"', f'estimator.kind="{MOD}:Lagging"', 'estimator.params={lag="a"}'], "its lag = 'a'"),
+    ([f'estimator.kind="{MOD}:CompiledWidthless"'], "sets jit = True but has no int attribute width >= 1"),
     (["estimator.params={q=2.0}"], "estimator.params = {'q': 2.0} is for user code; estimator.kind = 'ewma' is"),
 ])
 def test_a_bad_seeker_or_estimator_is_a_config_error_naming_the_key(sets: list[str], says: str) -> None:
@@ -201,6 +203,8 @@ def test_cosim_run_refuses_a_parameter_the_user_part_does_not_take_in_one_line_e
     ([f'esc.variant="{MOD}:short"'], "expected the link's state, 10 finite real numbers"),
     ([f'esc.variant="{MOD}:CompiledShort"'], "ValueError: a seeker's step returned a state of the wrong length"),
     ([f'estimator.kind="{MOD}:Unsure"', 'esc.j_source="packets"'], "expected an outage probability in [0, 1]"),
+    ([f'estimator.kind="{MOD}:CompiledUnsure"', 'esc.j_source="packets"'],
+     f"estimator.kind '{MOD}:CompiledUnsure' of agent 0 returned 1.5 at t = 0"),
 ])
 def test_failing_user_seekers_and_estimators_stop_the_run_naming_them(sets: list[str], says: str) -> None:
     res = _run(sets)

@@ -65,6 +65,40 @@ def short(x: np.ndarray, j: float, r: float, t: float, dt: float, s: float) -> n
     return x[:3]
 
 
+class CompiledCounting:
+    """Counting, compiled (``jit = True``): a link's state (received, missed)."""
+
+    jit = True
+    width = 2
+    p = np.zeros(0)
+
+    @staticmethod
+    def initial(p: np.ndarray) -> np.ndarray:
+        return np.zeros(2)
+
+    @staticmethod
+    def update(x: np.ndarray, received: int, missed: int, snr_db: float, t: float, p: np.ndarray) -> np.ndarray:
+        x[0] += received
+        x[1] += missed
+        return x
+
+    @staticmethod
+    def value(x: np.ndarray, p: np.ndarray) -> float:
+        return x[1] / (x[0] + x[1])  # type: ignore[no-any-return]
+
+
+class CompiledUnsure(CompiledCounting):
+    """An estimate outside [0, 1], compiled."""
+
+    @staticmethod
+    def value(x: np.ndarray, p: np.ndarray) -> float:
+        return 1.5
+
+
+class CompiledWidthless(Counting):
+    jit = True
+
+
 class Lagging(Counting):
     """Counting, declaring a lag (s) given as a parameter."""
 
