@@ -55,6 +55,7 @@ class Seekers:
         if self._loop is not None:  # a compiled seeker: one compiled call for every link
             new = np.empty((m, NE))
             loop, done = self._loop, self._done
+            done[0] = 0
             user.call("esc.variant", name, lambda: self._ids[int(ks[done[0]])], t,
                       lambda: loop(S3, at, inp, m, t, self._dt, new, done))
             out: list[object] = list(new)
