@@ -377,7 +377,7 @@ def _estimator_loop(cls: type) -> Any:
         return _LOOPS[cls]
     import numba
 
-    from radios import _est_kernel as EK
+    from radios import kernels as EK
 
     initial, update, value = (_compile_user(getattr(cls, m)) for m in ("initial", "update", "value"))
     fresh, rec, mis, snr, ts = EK.EXT_FRESH, EK.EXT_RECEIVED, EK.EXT_MISSED, EK.EXT_SNR, EK.EXT_T
