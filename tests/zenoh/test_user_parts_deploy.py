@@ -19,8 +19,9 @@ def test_the_tutorials_seeker_and_estimator_in_two_processes_equal_in_process(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.syspath_prepend(str(TUTORIAL))  # this process (the coordinator, the in-process run)
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TUTORIAL), os.environ.get("PYTHONPATH", "")]))
-    cfg = config.resolve({}, ["sim.duration=0.3", 'esc.variant="newton_seeker:Newton"', 'esc.j_source="packets"',
-                              'estimator.kind="kalman_outage:Kalman"'])
+    cfg = config.resolve({}, ["sim.duration=0.3", 'esc.variant="newton_seeker:Newton"', "esc.params={k=2.0}",
+                              'esc.j_source="packets"', 'estimator.kind="kalman_outage:Kalman"',
+                              "estimator.params={q=0.05}"])  # every agent process builds them with these
     b = deploy(cfg, 2, log_dir=tmp_path / "logs")
     assert b.summary["complete"] and b.summary["deploy"]["processes"] == 2
     a = run_closed(cfg)
