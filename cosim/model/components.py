@@ -14,7 +14,7 @@ A dynamics, controller, seeker or estimator may also be user code, named ``"pack
 on ``PYTHONPATH`` or installed), or the name of an entry point of the group
 :data:`ENTRY_POINTS` of an installed package. The attribute is a class, built once per
 agent with the keyword arguments of ``agent.controller_params`` /
-``agent.dynamics_params`` (a seeker or an estimator: with none), or (a controller) a
+``agent.dynamics_params`` / ``esc.params`` / ``estimator.params``, or (a controller) a
 plain function ``f(obs) -> (ux, uy)``, (a seeker) a plain step function. A seeker
 (:data:`SeekerStep`) and an estimator (:class:`Estimator`) see their own link's
 measurements only (cosim/docs/agents.md says what exactly).
@@ -47,6 +47,7 @@ from cosim.jit import jit
 from cosim.model import dynamics as D
 from cosim.model.controllers import Potential
 from cosim.model.esc import NE, VARIANTS
+from cosim.model.layout import Slot
 from cosim.model.observe import Observation
 from cosim.model.tick import RULES
 from radios.estimators import KINDS as ESTIMATOR_KINDS
@@ -116,7 +117,9 @@ class UserCode:
 
     def __init__(self) -> None:
         self.halted = False
-        self.running: tuple[str, str, int, float] | None = None  #: (key, name, agent, t) of the call under way
+        #: (key, name, agent, t) of the call under way (the agent: a number, or a function
+        #: that tells which, for a call that steps the links of several agents)
+        self.running: tuple[str, str, int | Callable[[], int], float] | None = None
 
     def halt(self) -> None:
         """Call no more user code (the run is interrupted)."""
@@ -127,10 +130,11 @@ class UserCode:
         if self.running is None:
             return None
         key, name, agent, t = self.running
-        return f"{key} {name!r} of agent {agent} at t = {t:.6g} s"
+        return f"{key} {name!r} of agent {_which(agent)} at t = {t:.6g} s"
 
-    def call(self, key: str, name: str, agent: int, t: float, f: Callable[[], T]) -> T:
-        """``f()``, user code of component ``key`` = ``name`` of ``agent`` at ``t`` (s):
+    def call(self, key: str, name: str, agent: int | Callable[[], int], t: float, f: Callable[[], T]) -> T:
+        """``f()``, user code of component ``key`` = ``name`` of ``agent`` at ``t`` (s) (or of
+        the agent ``agent()`` says, for a call over several agents' links):
         whatever it raises as a :class:`ComponentError` saying so, but the run's interrupt
         (:func:`is_interrupt`), which halts every later call and passes through."""
         if self.halted:
@@ -142,7 +146,7 @@ class UserCode:
             if is_interrupt(e):
                 self.halted = True
                 raise
-            raise failed(key, name, agent, t, e) from e
+            raise failed(key, name, _which(agent), t, e) from e
         finally:
             self.running = None
 
@@ -158,6 +162,8 @@ class Parts:
     controller_params: tuple[tuple[str, Any], ...] = ()
     seeker: str = ""  #: a user's seeker (``esc.variant``); "": a built-in one
     estimator: str = ""  #: a user's outage estimator (``estimator.kind``); "": a built-in one
+    seeker_params: tuple[tuple[str, Any], ...] = ()  #: its class's keyword arguments (``esc.params``)
+    estimator_params: tuple[tuple[str, Any], ...] = ()  #: its class's keyword arguments (``estimator.params``)
 
     @property
     def default(self) -> bool:
@@ -197,13 +203,15 @@ def load(key: str, name: str) -> Any:
 
 
 def _instance(key: str, name: str, obj: Any, params: Mapping[str, Any], needs: tuple[str, ...],
-              what: str = "") -> Any:
-    """``obj`` built with ``params`` if it is a class, checked to have the methods ``needs``."""
+              what: str = "", params_key: str = "") -> Any:
+    """``obj`` built with ``params`` (the key ``params_key``, if given) if it is a class,
+    checked to have the methods ``needs``."""
     if inspect.isclass(obj):
         try:
             obj = obj(**params)
         except Exception as e:
-            raise ValueError(f"{key} = {name!r}: building it with {dict(params)} raised "
+            given = f"{params_key} = {dict(params)}" if params_key else f"{dict(params)}"
+            raise ValueError(f"{key} = {name!r}: building it with {given} raised "
                              f"{type(e).__name__}: {e}") from None
     elif params:
         raise ValueError(f"{key} = {name!r} is a function: it takes no parameters, got {dict(params)}")
@@ -258,58 +266,150 @@ def dynamics(parts: Parts, key: str = "agent.dynamics") -> D.Dynamics | None:
 
 def seeker(parts: Parts, key: str = "esc.variant") -> SeekerStep | None:
     """The step of the user's seeker ``parts.seeker`` (None: a built-in one): a function, or
-    a class (built with no arguments) with a method ``step``; a class with ``jit = True``
-    has its static ``step`` compiled (numba), called from compiled code (:func:`compiled_links`)."""
-    name = parts.seeker
+    a class (built with the keyword arguments ``parts.seeker_params``) with a method
+    ``step``; a class with ``jit = True`` has its static ``step`` compiled (numba), called
+    from compiled code (:func:`compiled_links`), and takes no parameters."""
+    name, params = parts.seeker, dict(parts.seeker_params)
     if not name:
         return None
     obj = load(key, name)
     if inspect.isclass(obj) and getattr(obj, "jit", False):
+        if params:
+            raise ValueError(f"esc.params = {params}: {key} = {name!r} sets jit = True, whose static step takes "
+                             "no parameters")
         f = getattr(obj, "step", None)
         if f is None:
             raise ValueError(f"{key} = {name!r} sets jit = True but has no static step(x, j, r, t, dt, s)")
         if f not in _COMPILED:
-            _COMPILED[f] = f if hasattr(f, "py_func") else jit(f)
+            _COMPILED[f] = f if hasattr(f, "py_func") else _compile_user(f)
         return _COMPILED[f]  # type: ignore[no-any-return]
     if not inspect.isclass(obj) and callable(obj) and not hasattr(obj, "step"):
+        if params:
+            raise ValueError(f"{key} = {name!r} is a function: it takes no parameters, got esc.params = {params}")
         return obj  # type: ignore[no-any-return]
-    return _instance(key, name, obj, {}, ("step",), "a seeker").step  # type: ignore[no-any-return]
+    return _instance(key, name, obj, params, ("step",), "a seeker",  # type: ignore[no-any-return]
+                     "esc.params").step
+
+
+def _compile_user(f: Any) -> Any:
+    """``f`` compiled by numba, not cached on disk: numba freezes the globals a function
+    reads when it compiles it, and its disk cache notices only the source file changing,
+    so a cached user function could run with the values of another process's globals."""
+    import numba
+
+    return numba.njit(nogil=True)(f)
 
 
 _LOOPS: dict[Any, Any] = {}
+#: a compiled seeker's loop over a batch of links: ``loop(S3, at, inp, m, t, dt, out, done)``
+LinksLoop = Callable[[np.ndarray, np.ndarray, np.ndarray, int, float, float, np.ndarray, np.ndarray], None]
 
 
-def compiled_links(step: SeekerStep) -> Callable[[np.ndarray, np.ndarray, int, float, float, np.ndarray], None] | None:
-    """For a compiled seeker (``jit = True``): one compiled call that steps every link,
-    ``loop(esc, inp, m, t, dt, out)``: for the rows ``inp[:m]`` (slot, j, r, s), the new
-    state of the link in ``esc[slot]`` (a copy of it goes to the step) into ``out[q]``.
-    Compiled once per step and process (not cached on disk: it calls the user's function).
-    None for a seeker in Python (or without numba)."""
+def compiled_links(step: SeekerStep) -> LinksLoop | None:
+    """For a compiled seeker (``jit = True``): one compiled call that steps a batch of
+    links, ``loop(S3, at, inp, m, t, dt, out, done)``: for each ``q < m``, the link of row
+    ``at[q, 0]``, slot ``at[q, 1]`` of the tables ``S3`` (a copy of its state goes to the
+    step, with ``inp[q]`` = (j, r, s)), its new state into ``out[q]``; ``done[0]``: the
+    link under way (which agent's step failed). Compiled once per step and process (not
+    cached on disk: it calls the user's function). None for a seeker in Python (or
+    without numba)."""
     if not (HAVE_NUMBA and hasattr(step, "py_func")):
         return None
     if step not in _LOOPS:
         import numba
 
-        def loop(esc: np.ndarray, inp: np.ndarray, m: int, t: float, dt: float, out: np.ndarray) -> None:
+        esc = int(Slot.ESC)
+
+        def loop(S3: np.ndarray, at: np.ndarray, inp: np.ndarray, m: int, t: float, dt: float, out: np.ndarray,
+                 done: np.ndarray) -> None:
             for q in range(m):
-                y = step(esc[int(inp[q, 0])].copy(), inp[q, 1], inp[q, 2], t, dt, inp[q, 3])
+                done[0] = q
+                y = step(S3[at[q, 0], at[q, 1], esc:].copy(), inp[q, 0], inp[q, 1], t, dt, inp[q, 2])
                 if y.shape[0] != out.shape[1]:
                     raise ValueError("a seeker's step returned a state of the wrong length")
                 for c in range(out.shape[1]):
                     out[q, c] = y[c]
 
         _LOOPS[step] = numba.njit(nogil=True)(loop)
-    return _LOOPS[step]
+    return _LOOPS[step]  # type: ignore[no-any-return]
 
 
-def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | None:
+@dataclass(frozen=True)
+class CompiledEstimator:
+    """A user's outage estimator with ``jit = True``: ``loop(Ob, ns, X, p, bad)``, one
+    compiled call for the first ``ns`` links of an agent (their rows of the observers' table
+    ``Ob``, their states the rows of ``X``, ``width`` floats each), which writes each
+    estimate for the tick to read; ``bad``: (slot, value) of an estimate outside [0, 1]
+    (then the loop stops; slot -1: none). ``p``: the estimator's parameters, ``lag`` its lag."""
+
+    loop: Callable[[np.ndarray, int, np.ndarray, np.ndarray, np.ndarray], None]
+    width: int
+    p: np.ndarray
+    lag: Any = 0.0
+
+
+def estimator(parts: Parts, key: str = "estimator.kind") -> Estimator | CompiledEstimator | None:
     """The user's outage estimator ``parts.estimator`` (None: a built-in one): a class
-    (built with no arguments) or an object with the methods of :class:`Estimator`."""
+    (built with the keyword arguments ``parts.estimator_params``) or an object with the
+    methods of :class:`Estimator`; one with ``jit = True`` has static ``initial(p)``,
+    ``update(x, received, missed, snr_db, t, p)`` and ``value(x, p)`` on a link's state
+    ``x`` (``width`` floats) and its parameters ``p`` (a float64 array), compiled
+    (:class:`CompiledEstimator`)."""
     name = parts.estimator
     if not name:
         return None
-    return _instance(key, name, load(key, name), {}, ("initial", "update", "value"),  # type: ignore[no-any-return]
-                     "an outage estimator")
+    jitted = bool(getattr(load(key, name), "jit", False))
+    inst = _instance(key, name, load(key, name), dict(parts.estimator_params), ("initial", "update", "value"),
+                     "an outage estimator", "estimator.params")
+    if not jitted:
+        return inst  # type: ignore[no-any-return]
+    width, p = getattr(inst, "width", None), getattr(inst, "p", np.zeros(0))
+    if not isinstance(width, int) or isinstance(width, bool) or width < 1:
+        raise ValueError(f"{key} = {name!r} sets jit = True but has no int attribute width >= 1 (a link's state)")
+    if not isinstance(p, np.ndarray) or p.dtype != np.float64:
+        raise ValueError(f"{key} = {name!r} sets jit = True but its attribute p is not a float64 array")
+    return CompiledEstimator(_estimator_loop(type(inst)), width, p, getattr(inst, "lag", 0.0))
+
+
+def _estimator_loop(cls: type) -> Any:
+    """The compiled loop of a ``jit = True`` estimator class (once per class and process)."""
+    if cls in _LOOPS:
+        return _LOOPS[cls]
+    import numba
+
+    from radios import kernels as EK
+
+    initial, update, value = (_compile_user(getattr(cls, m)) for m in ("initial", "update", "value"))
+    fresh, rec, mis, snr, ts = EK.EXT_FRESH, EK.EXT_RECEIVED, EK.EXT_MISSED, EK.EXT_SNR, EK.EXT_T
+    taken = EK.external_taken
+
+    def loop(Ob: np.ndarray, ns: int, X: np.ndarray, p: np.ndarray, bad: np.ndarray) -> None:
+        for s in range(ns):
+            row = Ob[s]
+            if row[fresh] > 0.0:
+                X[s] = initial(p)
+            n_rec, n_mis = int(row[rec]), int(row[mis])
+            if not (row[fresh] > 0.0 or n_rec or n_mis):
+                continue
+            X[s] = update(X[s].copy(), n_rec, n_mis, row[snr], row[ts], p)
+            v = value(X[s], p)
+            if not 0.0 <= v <= 1.0:
+                bad[0], bad[1] = s, v
+                return
+            taken(row, v)
+
+    _LOOPS[cls] = numba.njit(nogil=True)(loop)
+    return _LOOPS[cls]
+
+
+def estimator_lag(parts: Parts, key: str = "estimator.kind") -> float:
+    """The mean lag (s) of the user's estimator ``parts.estimator`` behind its input, as
+    it declares it: its attribute ``lag`` (0 if it has none); a :class:`ValueError` naming
+    ``key`` if that is not a finite real number >= 0."""
+    lag = getattr(estimator(parts, key), "lag", 0.0)
+    if not is_real(lag) or not math.isfinite(float(lag)) or float(lag) < 0.0:
+        raise ValueError(f"{key} = {parts.estimator!r}: its lag = {lag!r} must be a finite number of seconds >= 0")
+    return float(lag)
 
 
 def check(parts: Parts) -> None:
@@ -317,10 +417,15 @@ def check(parts: Parts) -> None:
     controller(parts)
     dynamics(parts)
     seeker(parts)
-    estimator(parts)
+    if parts.estimator:
+        estimator_lag(parts)
 
 
 # -- calling user code during a run --------------------------------------------------
+def _which(agent: int | Callable[[], int]) -> int:
+    return agent if isinstance(agent, int) else agent()
+
+
 def failed(key: str, name: str, agent: int, t: float, e: BaseException) -> ComponentError:
     return ComponentError(f"{key} {name!r} of agent {agent} failed at t = {t:.6g} s: {type(e).__name__}: {e}")
 
