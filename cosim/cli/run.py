@@ -296,7 +296,9 @@ def medium_rows(m: dict[str, Any] | None) -> list[tuple[str, str]]:
     if m is None:
         return []
     rows = []
-    if m["mac"] != "none":
+    if m["mac"] == "ns3":
+        rows.append(("ns-3: frames sent / received", f"{m['ns3_frames']} / {m['ns3_receptions']}"))
+    elif m["mac"] != "none":
         ov = m["frames_overlapped"]
         rows += [(f"MAC {m['mac']}: airtime (s) / busy fraction", f"{_fmt(m['airtime_s'])} / {_fmt(m['busy_fraction'])}"),
                  ("frames offered / sent / queue-dropped", f"{m['frames_offered']} / {m['frames_sent']} / "

@@ -196,7 +196,28 @@ def medium(cfg: Cfg, log: F.FaultLog | None = None) -> Medium:
     medium_faults = MediumFaults(faults, log, seed, n, dt) if faults and log is not None else None
     reads_snr = cfg["estimator"]["kind"] == "snr" or agents.user_estimator(cfg)
     snr = snr_report(cfg) if reads_snr else None  # measured if read (a user's estimator may read it)
+    if cfg["radio"]["backend"] == "ns3":
+        return ns3_medium(cfg, medium_faults is not None, snr)
     return Medium(Radio(radio(cfg), seed, n), dt, defence(cfg), medium_faults, access(cfg), shadowing(cfg), snr)
+
+
+def ns3_medium(cfg: Cfg, faulty: bool, snr: SnrReport | None) -> Medium:
+    """The medium of ``radio.backend = "ns3"`` (:class:`cosim.net.ns3.backend.Ns3Medium`):
+    ns-3 with :class:`cosim.net.ns3.Ns3Params`, a beacon of ``radio.mac.payload_bytes``,
+    the receivers' checks allowing ns-3's queueing delay; ``faulty``: the run has faults
+    on the medium, which ns-3 does not take."""
+    from cosim.net.ns3 import Ns3Params
+    from cosim.net.ns3.backend import Ns3Medium
+
+    if faulty:
+        raise ConfigError("radio.backend = 'ns3' takes no faults on the medium (partition, burst_loss, corrupt, "
+                          "duplicate, reorder, ...): run them on the emulated radio")
+    n, seed, dt = len(cfg["scenario"]["positions"]), int(cfg["run"]["seed"]), float(cfg["sim"]["dt"])
+    p = Ns3Params(payload_bytes=int(cfg["radio"]["mac"]["payload_bytes"]))
+    d = defence(cfg)
+    d = Defence(arena=d.arena, max_delay=d.max_delay + p.queue_max_delay_s, tolerance=d.tolerance,
+                checksum=d.checksum, beacon_ticks=d.beacon_ticks)
+    return Ns3Medium(Radio(radio(cfg), seed, n), dt, p, cfg["radio"]["mac"]["send_jitter_us"] * 1e-6, d, snr)
 
 
 def defence(cfg: Cfg) -> Defence:

@@ -39,6 +39,7 @@ def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
     if radio["delay_kind"] == "exponential" and radio["jitter_ms"] > 0 and radio["jitter_mean_ms"] <= 0:
         raise ConfigError(f"radio.jitter_mean_ms must be > 0 for an exponential jitter, got {radio['jitter_mean_ms']!r}")
     mac_checks(cfg)
+    backend_checks(cfg)
 
 
 def _position_checks(pos: list[list[float]]) -> None:
@@ -179,6 +180,26 @@ def mac_checks(cfg: Mapping[str, Any]) -> None:
 
 #: the most ticks a run counts (2**53: a tick's time, tick * dt, exact; the compiled kernels' int64)
 MAX_TICKS = 2**53
+
+
+def backend_checks(cfg: Mapping[str, Any]) -> None:
+    """``radio.backend = "ns3"``: the wheel is installed, and nothing is asked of the emulated
+    radio that ns-3 does not do (its MAC, shadowing)."""
+    radio = cfg["radio"]
+    if radio["backend"] != "ns3":
+        return
+    from cosim.net import ns3
+
+    if not ns3.available():
+        raise ConfigError(f"radio.backend = 'ns3' needs the PyPI ns3 wheel: {ns3.EXTRA}")
+    if radio["mac"]["kind"] != "none":
+        raise ConfigError(f"radio.backend = 'ns3' is ns-3's own 802.11g MAC: radio.mac.kind must be 'none', "
+                          f"got {radio['mac']['kind']!r}")
+    if radio["shadowing"]["sigma_db"] > 0:
+        raise ConfigError("radio.backend = 'ns3' has no shadowing: radio.shadowing.sigma_db must be 0")
+    if not radio["mac"]["send_jitter_us"] * 1e-6 < cfg["sim"]["dt"]:
+        raise ConfigError(f"radio.mac.send_jitter_us = {radio['mac']['send_jitter_us']!r} must be below a tick, "
+                          f"sim.dt = {cfg['sim']['dt']!r} s: a frame is offered within its beacon's tick")
 
 
 def whole_ticks(seconds: float, dt: float, what: str) -> int:

@@ -250,6 +250,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
     },
     "radio": {
         "beacon_hz": Field(NUM, 1000.0, "beacon rate per agent, Hz", _gt(0)),
+        "backend": Field(str, "emulated", "the radio: emulated (radios, the paper's outage model and the MACs of radio.mac) or ns3 (ns-3 3.44's 802.11g ad hoc, in lock step; pip install -e \".[ns3]\"; cosim/docs/radio.md)", choices=("emulated", "ns3")),
         "beacon_phase": Field(str, "aligned", "when each agent's beacons start: aligned (all at tick 0) or random (at a tick of its first period drawn from the seed: unsynchronised timers)", choices=("aligned", "random")),
         "outage": Field(str, _d(RadioParams, "outage"), "outage model", choices=OUTAGE_MODELS),
         "doppler_hz": Field(NUM, _d(CorrelatedFading, "doppler_hz"), "Doppler of the correlated fading, Hz", _ge(0)),

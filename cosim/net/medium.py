@@ -64,6 +64,10 @@ class Medium:
     shadowing of every link (:class:`radios.Shadowing`), or None. With neither the
     medium is what it always was, bit for bit."""
 
+    #: whether the transport must call :meth:`deliver` at every tick, beacons or not (a
+    #: simulator in lock step with the kernel: :class:`cosim.net.ns3.backend.Ns3Medium`)
+    lock_step = False
+
     def __init__(self, radio: Radio, dt: float, defence: Defence | None = None,
                  faults: Any = None, access: Access | None = None, shadowing: Shadowing | None = None,
                  snr: SnrReport | None = None) -> None:

@@ -288,7 +288,7 @@ class InProcess(Hosting):
     def _decide(self, until: int) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], Rows]:
         """The beacons sent at tick ``until - 1`` as delivered (:meth:`Medium.deliver`); with a
         MAC, advanced to ``until`` even when there are none."""
-        if not self._outbox and self.medium.access is None:
+        if not self._outbox and self.medium.access is None and not self.medium.lock_step:
             return _NONE, _NONE, _EMPTY
         rows = self._outbox.take()
         return self.medium.deliver(rows, self._ids, self.positions(), span=(until - 1, until))

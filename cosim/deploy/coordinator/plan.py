@@ -72,6 +72,9 @@ class Plan:
 
         run = config.spec(cfg)
         check_planar(run)
+        if run.table["radio"]["backend"] != "emulated":
+            raise config.ConfigError(f"radio.backend = {run.table['radio']['backend']!r} runs in one process: "
+                                     f"run it with cosim run (cosim deploy has the emulated radio only)")
         build.validate(run.table)
         if realtime is not None and not realtime > 0:
             raise config.ConfigError(f"--realtime factor must be > 0, got {realtime!r}")

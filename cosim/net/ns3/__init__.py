@@ -1,0 +1,47 @@
+"""ns-3 as the radio: ``radio.backend = "ns3"`` (cosim/docs/radio.md, "ns-3 as the radio").
+
+This module imports nothing of ns-3: it holds the backend's parameters
+(:class:`Ns3Params`) and tells whether the PyPI ``ns3`` wheel is installed
+(:func:`available`), so that a configuration can be refused before the run. The
+backend itself (:class:`cosim.net.ns3.backend.Ns3Medium`) imports the wheel when
+a run is built.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass
+
+#: how to get the wheel
+EXTRA = 'pip install -e ".[ns3]"'
+#: the ns-3 release the backend is written against (the PyPI wheel, cppyy bindings)
+NS3_VERSION = "3.44"
+
+
+@dataclass(frozen=True)
+class Ns3Params:
+    """What the ns-3 backend builds: 802.11g ad hoc (``AdhocWifiMac``, non-QoS DCF),
+    ERP-OFDM 6 Mbit/s for every frame, the YANS PHY and channel, log-distance path loss
+    and constant-speed propagation delay. The defaults are ns-3's own
+    (``YansWifiChannelHelper::Default``, ``YansWifiPhy``), and the emulated radio's SINR
+    reception model uses the same propagation."""
+
+    exponent: float = 3.0  #: log-distance path-loss exponent
+    reference_loss_db: float = 46.6777  #: path loss at the reference distance, dB
+    reference_distance_m: float = 1.0  #: m
+    tx_power_dbm: float = 16.0206  #: transmit power, dBm
+    noise_figure_db: float = 7.0  #: receiver noise figure, dB
+    rate: str = "ErpOfdmRate6Mbps"  #: the WifiMode of data, control and broadcast frames
+    payload_bytes: int = 88  #: a beacon's size handed to ``WifiNetDevice::Send``, bytes (LLC/SNAP added)
+    queue_max_delay_s: float = 0.5  #: ns-3's ``WifiMacQueue`` MaxDelay: an older frame is dropped, s
+
+    def loss_db(self, distance_m: float) -> float:
+        """Path loss at ``distance_m`` (m, >= the reference distance), dB."""
+        import math
+
+        return self.reference_loss_db + 10.0 * self.exponent * math.log10(distance_m / self.reference_distance_m)
+
+
+def available() -> bool:
+    """Whether the PyPI ``ns3`` wheel is installed (without importing it: that takes seconds)."""
+    return importlib.util.find_spec("ns") is not None and importlib.util.find_spec("cppyy") is not None
