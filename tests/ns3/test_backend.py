@@ -5,6 +5,8 @@ seconds: it is made once, by the module's first test."""
 
 from __future__ import annotations
 
+import itertools
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -131,13 +133,36 @@ def test_a_run_over_ns3_is_the_same_for_a_seed_and_differs_with_another() -> Non
     assert s1["packets"] != s2["packets"] or not np.array_equal(ts1["rhat"], ts2["rhat"], equal_nan=True)
 
 
+def test_the_transport_steps_ns3_at_every_tick_with_beacons_or_not() -> None:
+    """Beacons at 100 Hz in phase: nine ticks in ten have none, and ns-3 is still stepped
+    through each, so that what it receives in a tick reaches the inboxes at that tick."""
+    sim = Simulation(config.resolve({}, [*SHORT, 'radio.beacon_phase="aligned"', "sim.duration=0.05"]))
+    spans: list[tuple[int, int]] = []
+    deliver = sim.medium.deliver
+
+    def spy(*args: Any, span: tuple[int, int] | None = None, **kw: Any) -> Any:
+        assert span is not None
+        spans.append(span)
+        return deliver(*args, span=span, **kw)
+
+    sim.medium.deliver = spy  # type: ignore[method-assign]
+    try:
+        sim.run()
+    finally:
+        sim.close()
+    assert len(spans) >= 50
+    assert all(b == (a[1], a[1] + 1) for a, b in itertools.pairwise(spans)), spans
+
+
 def test_cosim_run_over_ns3(tmp_path: Path) -> None:
     """The command end to end: a short co-simulation of the paper's team over ns-3."""
     out = tmp_path / "run"
     assert main(["run", *(a for s in SHORT for a in ("--set", s)), "--out", str(out), "--quiet", "--no-figures"]) == 0
-    import json
-
     s = json.loads((out / "summary.json").read_text())
     pk = s["packets"]
     assert s["medium"]["mac"] == "ns3" and pk["delivered"] > 0
     assert pk["sent"] + pk["duplicated"] == pk["delivered"] + pk["lost"] + pk["rejected"] + pk["in_flight"]
+    # every frame ns-3 passed up reached an inbox at the tick it was received in (the transport steps
+    # ns-3 at every tick, beacons or not), but those of the last tick
+    assert pk["delivered"] + pk["rejected"] + pk["in_flight"] == s["medium"]["ns3_receptions"]
+    assert pk["in_flight"] <= 9 * 10  # at most every agent's beacon of the last tick heard by the nine others
