@@ -297,7 +297,8 @@ def medium_rows(m: dict[str, Any] | None) -> list[tuple[str, str]]:
         return []
     rows = []
     if m["mac"] == "ns3":
-        rows.append(("ns-3: frames sent / received", f"{m['ns3_frames']} / {m['ns3_receptions']}"))
+        rows.append(("ns-3: frames offered / on the air / received, busy (s)",
+                     f"{m['ns3_frames']} / {m['ns3_transmissions']} / {m['ns3_receptions']}, {_fmt(m['ns3_busy_s'])}"))
     elif m["mac"] != "none":
         ov = m["frames_overlapped"]
         rows += [(f"MAC {m['mac']}: airtime (s) / busy fraction", f"{_fmt(m['airtime_s'])} / {_fmt(m['busy_fraction'])}"),

@@ -9,7 +9,9 @@ of the transmissions' intervals. Figures: successful frames/s = delivered pairs 
 fraction.
 
 * **ns-3**: the figures of ``ns3_reference.py`` (``experiments/mac/ns3_reference.json``, or
-  run afresh with ``--ns3-python``, the python of a venv with the PyPI ``ns3`` wheel).
+  run afresh with ``--ns3-python``, the python of a venv with the PyPI ``ns3`` wheel), or with
+  ``--ns3-backend`` of the same scenarios through the project's own ns-3 backend
+  (``radio.backend = "ns3"``, ``ns3_backend.py``, in process: the ns3 extra).
 * **emulated**: ``radios.mac`` with the profile ``--profile`` (default ``802.11g-adhoc``,
   ns-3's timings), every station sensing every other, and ns-3's reception as the emulation
   has it: the SIR of every overlapping frame summed, no fading, capture at ``--capture-db``
@@ -22,7 +24,8 @@ fraction.
   (the fixed-window model, no capture), as ``bianchi.py`` has it.
 
     python experiments/mac/validate.py [--n 2 5 10 20] [--seconds 10] [--warmup 1] [--seed 1]
-        [--profile 802.11g-adhoc] [--capture-db 4] [--ns3-python PATH] [--ablate] [--out FILE.md]
+        [--profile 802.11g-adhoc] [--capture-db 4] [--ns3-python PATH | --ns3-backend] [--ablate]
+        [--out FILE.md]
 
 prints the tables with each relative difference (``--ablate``: also the matched profile
 with each of its behaviours set back, one at a time); ``--out`` also writes them (atomically) as
@@ -249,6 +252,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--capture-db", type=float, default=4.0, help="SIR threshold of capture, dB")
     ap.add_argument("--ns3-python", type=Path, default=None,
                     help="run ns3_reference.py with this python (a venv with the ns3 wheel)")
+    ap.add_argument("--ns3-backend", action="store_true",
+                    help="ns-3's figures through the project's ns-3 backend (radio.backend = \"ns3\"), in process")
     ap.add_argument("--ns3-json", type=Path, default=HERE / "ns3_reference.json")
     ap.add_argument("--ablate", action="store_true", help="also each behaviour of the profile set back, one at a time")
     ap.add_argument("--out", type=Path, default=None, help="also write the tables here (Markdown)")
@@ -261,6 +266,8 @@ def main(argv: list[str] | None = None) -> int:
         return _fail(f"--profile: unknown {a.profile!r}; known: {sorted(PROFILES)}")
     if not math.isfinite(a.capture_db):
         return _fail(f"--capture-db must be a finite number of dB, got {a.capture_db}")
+    if a.ns3_python is not None and a.ns3_backend:
+        return _fail("--ns3-python and --ns3-backend: one source of ns-3's figures, not both")
     if a.ns3_python is not None:
         fd, tmp = tempfile.mkstemp(suffix=".json")
         os.close(fd)
@@ -268,6 +275,17 @@ def main(argv: list[str] | None = None) -> int:
                str(a.seconds), "--warmup", str(a.warmup), "--seed", str(a.seed), "--out", tmp]
         if subprocess.run(cmd, check=False).returncode != 0:
             return _fail(f"--ns3-python: {' '.join(cmd)} failed")
+        a.ns3_json = Path(tmp)
+    if a.ns3_backend:
+        from ns3_backend import figures  # experiments/mac/ns3_backend.py, beside this script
+
+        from cosim.net import ns3 as backend
+
+        if not backend.available():
+            return _fail(f"--ns3-backend: no ns3 wheel here: {backend.EXTRA}")
+        fd, tmp = tempfile.mkstemp(suffix=".json")
+        os.close(fd)
+        write_text(Path(tmp), json.dumps(figures(a.n, [100.0, 250.0, 500.0, 1000.0], a.seconds, a.warmup, a.seed)))
         a.ns3_json = Path(tmp)
     if not a.ns3_json.is_file():
         return _fail(f"--ns3-json: no file {a.ns3_json}")

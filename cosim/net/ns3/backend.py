@@ -63,6 +63,26 @@ std::vector<double> g_signal, g_noise;  // of the frame a node's PHY decoded las
 std::vector<int64_t> g_rx_node, g_rx_tag;
 std::vector<double> g_rx_t, g_rx_signal, g_rx_noise;
 uint32_t g_size = 88;
+// transmissions since ResetAir: how many, and the union of their time on the air (ns-3 starts
+// them in time order, so the union grows as they start: busy so far plus the current [lo, hi))
+uint64_t g_tx = 0;
+std::vector<uint64_t> g_tx_by;  // per node
+double g_air = 0.0, g_busy = 0.0, g_lo = 0.0, g_hi = 0.0;  // s
+
+void OnTx(uint32_t node, Ptr<const Packet>, double) {
+    double t = Simulator::Now().GetSeconds(), e = t + g_air;
+    g_tx++;
+    g_tx_by[node]++;
+    if (t > g_hi) { g_busy += g_hi - g_lo; g_lo = t; g_hi = e; }
+    else if (e > g_hi) g_hi = e;
+}
+
+void ResetAir() { g_tx = 0; std::fill(g_tx_by.begin(), g_tx_by.end(), 0); g_busy = 0.0; g_lo = g_hi = Simulator::Now().GetSeconds(); }
+uint64_t TxCount() { return g_tx; }
+uint64_t TxBy(uint32_t node) { return g_tx_by[node]; }
+// time some frame was on the air since ResetAir, up to now, s
+double BusyTime() { return g_busy + std::min(g_hi, Simulator::Now().GetSeconds()) - g_lo; }
+double Airtime() { return g_air; }
 
 void OnSniff(uint32_t node, Ptr<const Packet>, uint16_t, WifiTxVector, MpduInfo, SignalNoiseDbm sn, uint16_t) {
     g_signal[node] = sn.signal;
@@ -94,6 +114,7 @@ void Build(uint32_t n, uint64_t run, double exponent, double ref_loss, double re
     g_signal.assign(n, NAN); g_noise.assign(n, NAN);
     g_rx_node.clear(); g_rx_tag.clear(); g_rx_t.clear(); g_rx_signal.clear(); g_rx_noise.clear();
     g_size = size;
+    g_tx_by.assign(n, 0);
     RngSeedManager::SetSeed(1);
     RngSeedManager::SetRun(run);
     Config::SetDefault("ns3::WifiMacQueue::MaxDelay", TimeValue(Seconds(max_delay_s)));
@@ -119,8 +140,16 @@ void Build(uint32_t n, uint64_t run, double exponent, double ref_loss, double re
     MobilityHelper mobility;
     mobility.SetMobilityModel("ns3::ConstantPositionMobilityModel");
     mobility.Install(nodes);
+    WifiTxVector v;
+    v.SetMode(WifiMode(rate));
+    v.SetPreambleType(WIFI_PREAMBLE_LONG);
+    v.SetChannelWidth(20);
+    Ptr<WifiNetDevice> w0 = DynamicCast<WifiNetDevice>(devices.Get(0));
+    g_air = WifiPhy::CalculateTxDuration(size + 36, v, w0->GetPhy()->GetPhyBand()).GetSeconds();  // + LLC, MAC, FCS
+    ResetAir();
     for (uint32_t i = 0; i < n; ++i) {
         Ptr<WifiNetDevice> w = DynamicCast<WifiNetDevice>(devices.Get(i));
+        w->GetPhy()->TraceConnectWithoutContext("PhyTxBegin", MakeBoundCallback(&OnTx, i));
         g_dev.push_back(w);
         g_mob.push_back(nodes.Get(i)->GetObject<ConstantPositionMobilityModel>());
         w->GetPhy()->TraceConnectWithoutContext("MonitorSnifferRx", MakeBoundCallback(&OnSniff, i));
@@ -255,18 +284,24 @@ class Ns3Medium(Medium):
             raise ValueError(f"{m} beacons in one tick: the ns-3 backend takes fewer than {1 << _IDX_BITS}")
         sender = rows[:, ORIGIN].astype(np.int64)
         tag = (np.int64(start) << _IDX_BITS) | np.arange(m, dtype=np.int64)
-        at_ns = np.full(m, start * self._dt_ns, dtype=np.int64)
+        self._sent[start] = rows.copy()
+        ns.Send(m, sender, tag, self.send_times_ns(rows, sender, start))
+        self.frames += m
+        pairs = m * (self._n - 1)
+        self.counters.sent += pairs
+        self.counters.lost[NOT_RECEIVED] += pairs
+
+    def send_times_ns(self, rows: npt.NDArray[np.float64], sender: npt.NDArray[np.int64], start: int
+                      ) -> npt.NDArray[np.int64]:
+        """When ns-3 is handed each of ``rows`` (sent at tick ``start`` by ``sender``), ns: at the
+        tick plus its keyed send jitter (:func:`radios.kernels.send_jitter_ns`, as the emulated MAC's)."""
+        at_ns = np.full(rows.shape[0], start * self._dt_ns, dtype=np.int64)
         if self._jitter_ns:
             seed = int(self.radio.seed)
             at_ns += np.array([send_jitter_ns(seed, s, q, self._jitter_ns) for s, q in
                                zip(sender.tolist(), rows[:, Col.SEQ].astype(np.int64).tolist(), strict=True)],
                               dtype=np.int64)
-        self._sent[start] = rows.copy()
-        ns.Send(m, sender, tag, at_ns)
-        self.frames += m
-        pairs = m * (self._n - 1)
-        self.counters.sent += pairs
-        self.counters.lost[NOT_RECEIVED] += pairs
+        return at_ns
 
     def _received(self, ns: Any, q: int, end: int
                   ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
@@ -298,6 +333,25 @@ class Ns3Medium(Medium):
             rec, ticks, prow = rec[ok], ticks[ok], prow[ok]
         return rec, ticks, prow
 
+    def air(self) -> tuple[int, float]:
+        """Since the last :meth:`reset_air` (or the start): the transmissions ns-3 started and
+        the time some frame was on the air (the union of their airtimes), s."""
+        ns = self._ns if self._ns is not None else self._build()
+        return int(ns.TxCount()), float(ns.BusyTime())
+
+    def transmissions_by_agent(self) -> list[int]:
+        """The transmissions each agent started since the last :meth:`reset_air`."""
+        ns = self._ns if self._ns is not None else self._build()
+        return [int(ns.TxBy(i)) for i in range(self._n)]
+
+    def airtime_s(self) -> float:
+        """A beacon's time on the air (``radio.mac.payload_bytes`` + LLC/SNAP, MAC header, FCS), s."""
+        return float((self._ns if self._ns is not None else self._build()).Airtime())
+
+    def reset_air(self) -> None:
+        """Start counting :meth:`air` afresh, from now."""
+        (self._ns if self._ns is not None else self._build()).ResetAir()
+
     def lookahead_ticks(self) -> int:
         """One tick: ns-3 runs in lock step with the kernel."""
         return 1
@@ -305,7 +359,9 @@ class Ns3Medium(Medium):
     def summary(self) -> dict[str, Any] | None:
         """The ``medium`` section: what ns-3 was handed and passed up, the pairs it decided
         and those no receiver got (``outage_faced`` is their share)."""
+        tx, busy = self.air() if self._ns is not None else (0, 0.0)
         return {"mac": "ns3", "shadowing_db": 0.0, "ns3_frames": self.frames, "ns3_receptions": self.receptions,
+                "ns3_transmissions": tx, "ns3_busy_s": busy,
                 "pairs_decided": self.counters.sent, "pairs_outage": self.counters.lost[NOT_RECEIVED]}
 
     def close(self) -> None:
