@@ -7,13 +7,15 @@ a send jitter of up to 999 us (beacons off the tick grid, as real stations send:
 
 * ``ns3``: ``radio.backend = "ns3"`` (ns-3 3.44: its DCF, YANS PHY, log-distance loss);
 * ``802.11g-adhoc``: the emulated csma with ns-3's profile, on the paper's outage model;
-* ``bianchi``: the emulated csma of the ``wifi-adhoc`` preset (Bianchi's fixed window).
+* ``bianchi``: the emulated csma of the ``wifi-adhoc`` preset (Bianchi's fixed window);
+* with ``--ns3-tx-dbm``: ns-3 again at these transmit powers (ns-3's default, 16 dBm, hears
+  nothing beyond ~51.5 m, short of the paper's r* = 68 m; 30 dBm hears to ~150 m).
 
 Prints a Markdown table: the seeker's figures (median and worst link estimate error,
 connectivity, links at the end, J), the packets delivered, and the wall time of each run
 (the kernels loaded before the clock starts; the load average beside it).
 
-    python experiments/mac/seeker_ns3.py [--seconds 30] [--seed 1] [--out seeker_ns3.json]
+    python experiments/mac/seeker_ns3.py [--seconds 30] [--seed 1] [--ns3-tx-dbm 30] [--out seeker_ns3.json]
 
 Needs the ns3 extra (``pip install -e ".[ns3]"``). J is the paper's, g(r) (1 - P(r)) at
 each final link's true spacing, averaged over the final links (the objective the seeker
@@ -41,14 +43,26 @@ RADIOS = {
 }
 
 
-def run(radio: str, seconds: float, seed: int) -> dict[str, Any]:
-    """One run over ``radio`` (a key of RADIOS): its figures."""
+def run(radio: str, seconds: float, seed: int, tx_dbm: float | None = None) -> dict[str, Any]:
+    """One run over ``radio`` (a key of RADIOS): its figures; ``tx_dbm``: ns-3's transmit power
+    (dBm) instead of its default (no configuration key has it yet: set here for this run)."""
+    import dataclasses
+    import functools
+
     from cosim import config
+    from cosim.net import ns3
     from cosim.sim.kernel import Simulation
     from radios import channel
 
     cfg = config.resolve({}, [*COMMON, *RADIOS[radio], f"sim.duration={seconds}", f"run.seed={seed}"])
-    sim = Simulation(cfg)
+    default = ns3.Ns3Params
+    if tx_dbm is not None:
+        ns3.Ns3Params = functools.partial(default, tx_power_dbm=tx_dbm)  # type: ignore[misc]
+    try:
+        sim = Simulation(cfg)
+    finally:
+        ns3.Ns3Params = default  # type: ignore[misc]
+    p_ns3 = sim.medium.params if radio == "ns3" else None  # type: ignore[attr-defined]
     try:
         sim.warm_up()
         res = sim.run()
@@ -59,7 +73,8 @@ def run(radio: str, seconds: float, seed: int) -> dict[str, Any]:
     p = sim.params.channel
     j = channel.index(ts["spacing"][last], p) if last.any() else np.zeros(0)
     pk = s["packets"]
-    return {"radio": radio, "seed": seed, "seconds": seconds, "sets": [*COMMON, *RADIOS[radio]],
+    name = radio if p_ns3 is None or tx_dbm is None else f"{radio} at {tx_dbm:g} dBm"
+    return {"radio": name, "seed": seed, "ns3": None if p_ns3 is None else dataclasses.asdict(p_ns3), "seconds": seconds, "sets": [*COMMON, *RADIOS[radio]],
             "estimate_error_median": s["estimate_error_median"], "estimate_error_max": s["estimate_error_max"],
             "connected_throughout": s["connected_throughout"], "lambda2_min": s["lambda2_min"],
             "links_final": s["links_final"], "spacing_median": s["spacing_median"],
@@ -92,6 +107,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seconds", type=float, default=30.0)
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--radios", nargs="+", default=list(RADIOS), choices=list(RADIOS))
+    ap.add_argument("--ns3-tx-dbm", type=float, nargs="*", default=[],
+                    help="also ns-3 at these transmit powers, dBm (30: a 1 W station, heard to ~150 m)")
     ap.add_argument("--out", type=Path, default=None, help="also write the figures as JSON (atomically)")
     a = ap.parse_args(argv)
     if not a.seconds > 0:
@@ -103,6 +120,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"--radios ns3 needs the ns3 wheel: {ns3.EXTRA}", file=sys.stderr)
         return 2
     rows = [run(r, a.seconds, a.seed) for r in a.radios]
+    rows += [run("ns3", a.seconds, a.seed, tx) for tx in a.ns3_tx_dbm]
     if a.out is not None:
         fd, tmp = tempfile.mkstemp(dir=a.out.resolve().parent, prefix=a.out.name, suffix=".tmp")
         with os.fdopen(fd, "w") as f:

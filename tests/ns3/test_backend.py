@@ -81,6 +81,12 @@ def test_the_backend_delivers_the_rows_sent_with_their_snr(line: tuple[Ns3Medium
     c = medium.counters
     assert c.sent == 20 * 3 * 2 and medium.receptions == len(got)
     assert c.lost[NOT_RECEIVED] == c.sent - medium.receptions
+    # every beacon went on the air, 198 us each (124-byte MPDU at 6 Mbit/s, the 6 us signal extension)
+    air = medium.airtime_s()
+    tx, busy = medium.air()
+    assert abs(air - 198e-6) < 1e-9
+    assert tx == 60 and medium.transmissions_by_agent() == [20, 20, 20]
+    assert 40 * air - 1e-12 <= busy <= 60 * air + 1e-12  # 0 and 1 sense each other: never together
 
 
 def test_lock_step_receptions_fall_inside_their_tick_and_are_visible_at_its_end(
