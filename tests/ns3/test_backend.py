@@ -172,3 +172,22 @@ def test_cosim_run_over_ns3(tmp_path: Path) -> None:
     # ns-3 at every tick, beacons or not), but those of the last tick
     assert pk["delivered"] + pk["rejected"] + pk["in_flight"] == s["medium"]["ns3_receptions"]
     assert pk["in_flight"] <= 9 * 10  # at most every agent's beacon of the last tick heard by the nine others
+
+
+def test_through_the_backend_ns3_gives_the_standalone_programs_figures() -> None:
+    """experiments/mac/ns3_backend.py (the saturated circle, in lock step through the backend)
+    counts what experiments/mac/ns3_reference.py (the same ns-3 scenario as one program)
+    counts, transmission for transmission: the lock step changes nothing in ns-3."""
+    from ns import ns as bindings
+
+    from tests.radios.experiment_module import load
+
+    ref = load("experiments/mac/ns3_reference.py", "ns3_reference")
+    back = load("experiments/mac/ns3_backend.py", "mac_ns3_backend")
+    bindings.cppyy.cppdef(ref._CPP)
+    want = ref.run(bindings, 5, 0.2, 0.05, 1)
+    got = back.run(5, 0.2, 0.05, 1)
+    assert want["transmissions"] > 500
+    for k in ("transmissions", "receptions", "frames_per_s", "pairs_lost", "pdr_in_range"):
+        assert got[k] == want[k], k
+    assert got["busy"] == pytest.approx(want["busy"], rel=1e-9)

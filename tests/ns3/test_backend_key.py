@@ -39,3 +39,12 @@ def test_what_ns3_does_not_do_is_refused_naming_the_key(sets: list[str], key: st
 
 def test_the_emulated_radio_is_the_default() -> None:
     assert config.resolve({}, [])["radio"]["backend"] == "emulated"
+
+
+def test_cosim_deploy_refuses_the_ns3_backend_naming_the_key(monkeypatch: pytest.MonkeyPatch) -> None:
+    from cosim.deploy.coordinator.plan import Plan
+
+    monkeypatch.setattr(ns3, "available", lambda: True)
+    cfg = config.resolve({}, ['radio.backend="ns3"', "sim.duration=0.01"])
+    with pytest.raises(ConfigError, match=r"radio\.backend = 'ns3' runs in one process"):
+        Plan.of(cfg, "r")
