@@ -443,6 +443,9 @@ class Medium:
                 rej[reason] = rej.get(reason, 0) + n
         return np.asarray(codes == 0)
 
+    def close(self) -> None:
+        """Release what the medium holds: nothing here (a simulator in lock step ends its run)."""
+
     def lookahead_ticks(self) -> int:
         """The longest window a deployment can exchange beacons in and stay exact, ticks
         (>= 1): the smallest send-to-visible distance, or with a MAC what it allows

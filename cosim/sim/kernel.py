@@ -244,6 +244,7 @@ class Simulation:
     def close(self) -> None:
         self.team.close()
         self.transport.close()
+        self.medium.close()
 
     def counters(self) -> PacketCounters:
         return self.medium.counters

@@ -8,6 +8,7 @@ from __future__ import annotations
 import itertools
 import json
 import math
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -58,10 +59,11 @@ def _steps(medium: Ns3Medium, pos: np.ndarray, ticks: int, per: int = 1) -> list
 
 
 @pytest.fixture(scope="module")
-def line() -> tuple[Ns3Medium, list[tuple[Any, ...]]]:
+def line() -> Iterator[tuple[Ns3Medium, list[tuple[Any, ...]]]]:
     """Three agents on a line, 20 ticks of a beacon each per tick, the SNR measured."""
     medium = Ns3Medium(Radio(RadioParams(), 1, 3), DT, jitter_s=900e-6, snr=SnrReport(step_db=0.5, min_db=0.0, max_db=60.0))
-    return medium, _steps(medium, LINE, 20)
+    yield medium, _steps(medium, LINE, 20)
+    medium.close()
 
 
 def test_the_backend_delivers_the_rows_sent_with_their_snr(line: tuple[Ns3Medium, list[Any]]) -> None:
@@ -110,6 +112,7 @@ def _crowd(seed: int) -> list[tuple[int, int, int]]:
     pos = np.array([[2.0 * i, 0.0] for i in range(5)])
     medium = Ns3Medium(Radio(RadioParams(), seed, 5), DT)
     steps = _steps(medium, pos, 12, per=4)
+    medium.close()
     return [(end, int(r), int(prow[k, Col.SEQ])) for end, rec, _, prow, _ in steps for k, r in enumerate(rec)]
 
 
