@@ -24,11 +24,12 @@ class Ns3Params:
     ERP-OFDM 6 Mbit/s for every frame, the YANS PHY and channel, log-distance path loss
     and constant-speed propagation delay. The defaults are ns-3's own
     (``YansWifiChannelHelper::Default``, ``YansWifiPhy``), and the emulated radio's SINR
-    reception model uses the same propagation."""
+    reception model uses the same propagation (``radios.propagation.Propagation``, the
+    fields of the same names: the two are to share their configuration keys)."""
 
     exponent: float = 3.0  #: log-distance path-loss exponent
-    reference_loss_db: float = 46.6777  #: path loss at the reference distance, dB
-    reference_distance_m: float = 1.0  #: m
+    ref_loss_db: float = 46.6777  #: path loss at the reference distance, dB
+    ref_distance_m: float = 1.0  #: m
     tx_power_dbm: float = 16.0206  #: transmit power, dBm
     noise_figure_db: float = 7.0  #: receiver noise figure, dB
     rate: str = "ErpOfdmRate6Mbps"  #: the WifiMode of data, control and broadcast frames
@@ -39,7 +40,7 @@ class Ns3Params:
         """Path loss at ``distance_m`` (m, >= the reference distance), dB."""
         import math
 
-        return self.reference_loss_db + 10.0 * self.exponent * math.log10(distance_m / self.reference_distance_m)
+        return self.ref_loss_db + 10.0 * self.exponent * math.log10(distance_m / self.ref_distance_m)
 
 
 def available() -> bool:

@@ -243,7 +243,7 @@ class Ns3Medium(Medium):
         global _OWNER
         p = self.params
         ns = _lib()
-        ns.Build(self._n, int(self.radio.seed), p.exponent, p.reference_loss_db, p.reference_distance_m,
+        ns.Build(self._n, int(self.radio.seed), p.exponent, p.ref_loss_db, p.ref_distance_m,
                  p.tx_power_dbm, p.noise_figure_db, p.rate, p.payload_bytes, p.queue_max_delay_s)
         _OWNER = self
         self._ns = ns
