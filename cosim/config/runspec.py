@@ -83,10 +83,11 @@ class Team:
 
 @dataclass(frozen=True)
 class Execution:
-    """How the run executes in one process (``sim.transport``, ``sim.threads``)."""
+    """How the run executes in one process (``sim.transport``, ``sim.threads``, ``radio.backend``)."""
 
     transport: str  #: the packet transport: ``inproc`` or ``zenoh``
     threads: int  #: threads that share the team's compiled tick
+    radio_backend: str = "emulated"  #: the radio: ``emulated`` (radios) or ``ns3`` (ns-3 in lock step)
 
 
 @dataclass(frozen=True)
@@ -139,7 +140,8 @@ def _of(t: dict[str, dict[str, Any]]) -> RunSpec:
         time=TimeGrid.of(t),
         team=Team(positions=tuple(tuple(float(c) for c in p) for p in sc["positions"]),
                   external=tuple(int(i) for i in sc["external"]), dimensions=int(sc["dimensions"])),
-        execution=Execution(transport=str(sim["transport"]), threads=int(sim["threads"])),
+        execution=Execution(transport=str(sim["transport"]), threads=int(sim["threads"]),
+                            radio_backend=str(t["radio"]["backend"])),
         deploy=DeploySpec(on_agent_loss=str(d["on_agent_loss"]), silence_s=float(d["timeout_s"]),
                           startup_timeout_s=float(d["startup_timeout_s"]), lookahead_ms=float(d["lookahead_ms"]),
                           status_interval_s=float(d["status_interval_s"])),

@@ -64,6 +64,10 @@ class Medium:
     shadowing of every link (:class:`radios.Shadowing`), or None. With neither the
     medium is what it always was, bit for bit."""
 
+    #: whether the transport must call :meth:`deliver` at every tick, beacons or not (a
+    #: simulator in lock step with the kernel: :class:`cosim.net.ns3.backend.Ns3Medium`)
+    lock_step = False
+
     def __init__(self, radio: Radio, dt: float, defence: Defence | None = None,
                  faults: Any = None, access: Access | None = None, shadowing: Shadowing | None = None,
                  snr: SnrReport | None = None) -> None:
@@ -439,6 +443,9 @@ class Medium:
                 reason = MK.CHECKS[code - 1]
                 rej[reason] = rej.get(reason, 0) + n
         return np.asarray(codes == 0)
+
+    def close(self) -> None:
+        """Release what the medium holds: nothing here (a simulator in lock step ends its run)."""
 
     def lookahead_ticks(self) -> int:
         """The longest window a deployment can exchange beacons in and stay exact, ticks

@@ -245,6 +245,7 @@ class Simulation:
     def close(self) -> None:
         self.team.close()
         self.transport.close()
+        self.medium.close()
 
     def counters(self) -> PacketCounters:
         return self.medium.counters
