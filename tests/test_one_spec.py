@@ -53,3 +53,20 @@ def test_migrated_layers_read_the_spec_not_the_table() -> None:
     """No ``cfg[...]`` (nor ``[...]["sim"]`` and the like) in the layers that take the spec."""
     found = hits(_TABLE_LOOKUP, _sources(*MIGRATED))
     assert not found, "a lookup in the nested table; read the RunSpec (cosim.config.runspec):\n" + "\n".join(found)
+
+
+#: the modules that may derive the time grid's periods from the table: their definitions and checks
+#: (:mod:`cosim.config.checks`) and :meth:`cosim.config.runspec.TimeGrid.of`, which every builder reads
+GRID = (ROOT / "cosim" / "config" / "checks.py", ROOT / "cosim" / "config" / "runspec.py")
+#: a call of ``checks.beacon_ticks`` / ``checks.sample_ticks`` (not the grid's fields ``.beacon_ticks``)
+_SECOND_DERIVATION = re.compile(r"(?<![.\w])(?<!def )(beacon_ticks|sample_ticks)\(")
+
+
+def test_the_time_grid_is_derived_once() -> None:
+    """The beacon and sample periods in ticks are derived in :class:`cosim.config.runspec.TimeGrid`
+    only; the builders (:mod:`cosim.config.build`) and every layer read the grid."""
+    assert _SECOND_DERIVATION.search("fading = CorrelatedFading(hz, beacon_ticks(cfg) * dt)")
+    assert not _SECOND_DERIVATION.search("period = TimeGrid.of(cfg).beacon_ticks")
+    assert not _SECOND_DERIVATION.search("def beacon_ticks(self) -> int:")
+    found = hits(_SECOND_DERIVATION, [p for p in _sources("cosim", "radios") if p not in GRID])
+    assert not found, "a second derivation of the time grid; read TimeGrid (cosim.config.runspec):\n" + "\n".join(found)

@@ -9,8 +9,9 @@ import numpy as np
 
 from cosim import faults as F
 from cosim.config import agents
-from cosim.config.checks import beacon_ticks, mac_phy
+from cosim.config.checks import mac_phy
 from cosim.config.errors import ConfigError
+from cosim.config.runspec import TimeGrid
 from cosim.model.control import ControlParams
 from cosim.model.esc import EscParams
 from cosim.model.neighbours import NeighbourParams
@@ -61,7 +62,8 @@ def radio(cfg: Cfg) -> RadioParams:
         burst = GilbertElliott(r["burst_p_gb"], r["burst_p_bg"], r["burst_loss_good"], r["burst_loss_bad"])
     fading = None
     if r["outage"] == "correlated":
-        fading = CorrelatedFading(r["doppler_hz"], beacon_ticks(cfg) * cfg["sim"]["dt"], model=r["fading_model"])
+        tg = TimeGrid.of(cfg)
+        fading = CorrelatedFading(r["doppler_hz"], tg.beacon_ticks * tg.dt, model=r["fading_model"])
     blackouts = tuple(Blackout(f.start, f.end, link=f.link, agent=f.agent)
                       for f in F.of(cfg) if isinstance(f, F.Blackout))
     return RadioParams(
@@ -131,12 +133,12 @@ def access(cfg: Cfg) -> Access | None:
 
 def agent(cfg: Cfg) -> AgentParams:
     e, n = cfg["esc"], cfg["neighbours"]
-    ch = channel(cfg)
+    ch, tg = channel(cfg), TimeGrid.of(cfg)
     links = frozenset((min(a, b), max(a, b)) for a, b in n["links"])
     return AgentParams(
-        dt=cfg["sim"]["dt"],
+        dt=tg.dt,
         n_agents=len(cfg["scenario"]["positions"]),
-        beacon_ticks=beacon_ticks(cfg),
+        beacon_ticks=tg.beacon_ticks,
         j_source=e["j_source"],
         esc=EscParams(
             omega0=e["omega0"], a=e["a"], k=e["k"], omega_l=e["omega_l"], omega_h=e["omega_h"],
@@ -155,7 +157,7 @@ def agent(cfg: Cfg) -> AgentParams:
         max_delay=max_delay(cfg),
         extrapolate=cfg["control"]["extrapolate"],
         beacon_offsets=beacon_offsets(cfg),
-        j_lag=estimator(cfg).lag_s(beacon_ticks(cfg) * cfg["sim"]["dt"]) if e["lag_match"] else 0.0,
+        j_lag=estimator(cfg).lag_s(tg.beacon_ticks * tg.dt) if e["lag_match"] else 0.0,
         parts=agents.parts(cfg),
     )
 
@@ -166,7 +168,7 @@ def beacon_offsets(cfg: Cfg) -> tuple[int, ...]:
     ``"aligned"``: () (every agent at its start)."""
     if cfg["radio"]["beacon_phase"] == "aligned":
         return ()
-    n, period = len(cfg["scenario"]["positions"]), beacon_ticks(cfg)
+    n, period = len(cfg["scenario"]["positions"]), TimeGrid.of(cfg).beacon_ticks
     u = rng.uniform(int(cfg["run"]["seed"]), np.arange(n), 0, 0, rng.Stream.BEACON_PHASE)
     return tuple(int(k) for k in np.minimum(np.floor(u * period), period - 1).astype(np.int64))
 
@@ -204,14 +206,12 @@ def defence(cfg: Cfg) -> Defence:
     extra = max((f.extra_ms * 1e-3 for f in F.of(cfg) if isinstance(f, F.Reorder)),
                 default=0.0)
     return Defence(arena=cfg["defence"]["arena_m"], max_delay=max_delay(cfg) + extra,
-                   tolerance=cfg["defence"]["time_tolerance_ms"] * 1e-3, beacon_ticks=beacon_ticks(cfg),
+                   tolerance=cfg["defence"]["time_tolerance_ms"] * 1e-3, beacon_ticks=TimeGrid.of(cfg).beacon_ticks,
                    checksum=cfg["defence"]["checksum"])
 
 
 def ticks(cfg: Cfg, seconds: float) -> int:
     """:meth:`cosim.config.runspec.TimeGrid.ticks` of the table's time grid."""
-    from cosim.config.runspec import TimeGrid
-
     return TimeGrid.of(cfg).ticks(seconds)
 
 
