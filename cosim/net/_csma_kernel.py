@@ -14,19 +14,10 @@ import numpy as np
 from cosim.jit import jit
 from cosim.model.beacon import ORIGIN, RX_WIDTH, Col
 from cosim.net._access_kernel import count_frames, final_ticks, offer_rows, take_rows
-from cosim.net._medium_kernel import CHECKS, all_pairs, grid_pairs, received
-from radios.kernels import (
-    CAUSE_NAMES,
-    csma_advance,
-    csma_offer,
-    decide_link,
-    mac_receive,
-    quantise_db,
-    snr_link,
-)
+from cosim.net._medium_kernel import CHECKS, Par, all_pairs, fate, grid_pairs, received
+from radios.kernels import CAUSE_NAMES, csma_advance, csma_offer, mac_receive
 from radios.mac import COLLIDED, HALF_DUPLEX, QUEUE_DROPPED
 from radios.shadowing import shadow_db
-from radios.ticks import visible_tick
 
 _SENDER, _TICK, _SEQ = int(Col.SENDER), int(Col.TICK), int(Col.SEQ)
 _TX, _TY = int(Col.TX), int(Col.TY)
@@ -79,40 +70,33 @@ def _index_of(cand: np.ndarray, r: int) -> int:
 
 
 @jit
-def csma_deliver(
-    rows: np.ndarray, start: int, end: int, reached: int, horizon: int, cand: np.ndarray, pos: np.ndarray,
-    grid: bool,
-    # the Access (cosim.net.access.Access.kernel_args)
-    n: int, dt: float, lifetime_ns: int, count_sense2: float, last_seq: np.ndarray, keys: np.ndarray,
-    krows: np.ndarray, am: np.ndarray, cnt: np.ndarray, airtime_ns: np.ndarray, iv_s: np.ndarray, iv_e: np.ndarray,
-    own: np.ndarray, jitter_ns: int,
-    # its MAC (radios.mac.CsmaMac: the seed, then kernel_args)
-    seed: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, idle_access: bool, cw: int, qcap: int,
-    sense2: float, fi: np.ndarray,
-    ff: np.ndarray, meta: np.ndarray, sta: np.ndarray, mpos: np.ndarray, q_buf: np.ndarray, sensed: np.ndarray,
-    hi: np.ndarray, hf: np.ndarray, h_ptr: np.ndarray,
-    # its reception (radios.mac.Mac.receive)
-    rx_nu_p: float, interf2: float, capture: float, fading: bool, sh_on: bool, sh_t: np.ndarray,
-    sh_r: np.ndarray, sh_sigma: float, sh_inv_d: float, sh_nu_p: float,
-    # the medium: cutoff, the radio (link_args, snr_args), the report, the receivers' checks
-    cutoff: float, prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float,
-    delay_code: int, dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: object, snr_on: bool, fd: object,
-    faded: bool, snr0_db: float, r0: float, report: np.ndarray, n_agents: int, arena: float, max_delay: float,
-    tolerance: float, beacon_ticks: int, tally: np.ndarray,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, int]:
+def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarray, grid: bool, access: tuple,
+                 par: np.ndarray, lk: tuple, tally: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, int]:
     """:meth:`cosim.net.medium.Medium.deliver` of the beacons ``rows`` sent in ticks
-    ``[start, end)`` through a csma MAC advanced from ``reached`` to ``horizon`` (ns, ``end dt``), for the
-    receivers ``cand`` (sorted) at ``pos`` ((T, k, 2): at ticks ``end - T .. end - 1``), with
-    no faults on the medium and a one-pass radio: :func:`offer_rows`, the MAC
-    (:func:`radios.kernels.csma_offer`, :func:`radios.kernels.csma_advance`),
-    :func:`take_rows`, :func:`count_frames`, :func:`final_ticks`; then the pairs within the
-    cutoff of each final frame (``grid``: through the grid of cells), the MAC's reception
-    (:func:`radios.kernels.mac_receive`), the expired ones, the shadowing, the radio's
-    decision from the end of the transmission (and the SNR with ``snr_on``), ordered by
-    (sender, seq, receiver), then the receivers' checks (:func:`received`). Counts go to
-    ``tally`` (slots ``T_*``). Returns how many pairs were delivered and passed, their
-    receiver, first visible tick and row as received, and an offer time before the
-    horizon (ns) if there was one (nothing done then), else -1."""
+    ``[start, end)`` through a csma MAC advanced from ``reached`` to ``horizon`` (ns, ``end dt``;
+    ``span = (start, end, reached, horizon)``), for the receivers ``cand`` (sorted) at ``pos``
+    ((T, k, 2): at ticks ``end - T .. end - 1``), with no faults on the medium and a one-pass
+    radio; ``access``: the Access's state, its MAC's and its reception's
+    (:meth:`cosim.net.access.Access.kernel_args`); ``par``, ``lk``: the medium's parameters and
+    the radio's arrays (:class:`cosim.net._medium_kernel.Par`, :func:`cosim.net._medium_kernel.link`).
+    In order: :func:`offer_rows`, the MAC (:func:`radios.kernels.csma_offer`,
+    :func:`radios.kernels.csma_advance`), :func:`take_rows`, :func:`count_frames`,
+    :func:`final_ticks`; then the pairs within the cutoff of each final frame (``grid``: through
+    the grid of cells), the MAC's reception (:func:`radios.kernels.mac_receive`), the expired
+    ones, the shadowing, the radio's decision from the end of the transmission (and the SNR,
+    :func:`cosim.net._medium_kernel.fate`), ordered by (sender, seq, receiver), then the
+    receivers' checks (:func:`received`). Counts go to ``tally`` (slots ``T_*``). Returns how
+    many pairs were delivered and passed, their receiver, first visible tick and row as
+    received, and an offer time before the horizon (ns) if there was one (nothing done then),
+    else -1."""
+    start, end, reached, horizon = span
+    (n, dt, lifetime_ns, count_sense2, last_seq, keys, krows, am, cnt, airtime_ns, iv_s, iv_e, own, jitter_ns,
+     seed, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2, fi, ff, meta, sta, mpos, q_buf,
+     sensed, hi, hf, h_ptr,
+     rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d) = access
+    cutoff = par[Par.CUTOFF]
+    sh_nu_p = par[Par.NU_P]
+    snr_on = par[Par.SNR_ON] != 0.0
     for i in range(n):
         own[i] = False
     for c in range(cand.shape[0]):
@@ -190,6 +174,8 @@ def csma_deliver(
     out_t = np.empty(m, dtype=np.int64)
     out_b = np.empty(m, dtype=np.int64)
     out_s = np.empty(m if snr_on else 0)
+    found = (out_r, out_t, out_b, out_s)
+    causes = tally[T_CAUSE:]
     q = 0
     for p in range(m):
         c = cause[p]
@@ -218,22 +204,11 @@ def csma_deliver(
             shadow_db(seed, n, sh_t, sh_r, sh_sigma, sh_inv_d, one_a, one_b, pa, pp, s_out)
             d = d * 10.0 ** (-s_out[0] / (10.0 * sh_nu_p))
         tally[T_DECIDED] += 1
-        sender = np.int64(frows[f, _SENDER])
-        sq = np.int64(frows[f, _SEQ])
         # the delay model counts from the end of the transmission
-        rc, arrival = decide_link(prefix, sender, sq, t_end[f], r, d, 0, outage_c, nu_p, use_outage, p_extra,
-                                  delay_code, dp, fifo, last_arrival, mem)
-        tally[T_CAUSE + rc] += 1
-        if rc != 0:
-            continue
-        vis = visible_tick(arrival, frows[f, _TICK], dt)
-        out_t[q] = vis if vis > end else end
-        out_r[q] = r
-        out_b[q] = f
-        if snr_on:
-            db = snr_link(prefix, fd, faded, sender, sq, r, t_end[f], d, snr0_db, r0, nu_p, use_outage)
-            out_s[q] = quantise_db(db, report[0], report[1], report[2])
-        q += 1
+        nq = fate(frows, f, r, d, t_end[f], par, lk, causes, found, q)
+        if nq > q and out_t[q] < end:
+            out_t[q] = end
+        q = nq
     # by (sender, seq, receiver), stably (an insertion sort: the frames come in few runs)
     order = np.empty(q, dtype=np.int64)
     for i in range(q):
@@ -253,8 +228,7 @@ def csma_deliver(
         if snr_on:
             s_s[i] = out_s[order[i]]
     out_rows = np.empty((q, RX_WIDTH))
-    kept = received(frows, q, s_b, s_s, snr_on, dt, n_agents, ORIGIN, arena, max_delay, tolerance, beacon_ticks,
-                    tally[T_CHECK:], s_r, s_t, out_rows)
+    kept = received(frows, q, (s_r, s_t, s_b, s_s), par, tally[T_CHECK:], out_rows)
     return kept, s_r, s_t, out_rows, -1
 
 

@@ -1,19 +1,64 @@
 """Compiled helpers of :mod:`cosim.net.medium`: pairs within range, visibility ticks and the
-receivers' checks; the delivery ring's grouping by receiver."""
+receivers' checks; the delivery ring's grouping by receiver. The medium's kernels take its
+parameter vector (:class:`Par`) and the radio's arrays (:func:`link`) rather than their
+scalars one by one."""
 
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import Any
 
 import numpy as np
 
-from cosim.jit import jit
+from cosim.jit import jit, jit_inline
 from cosim.model.beacon import SNR, Col
 from radios.kernels import EPOCH, decide_link, quantise_db, snr_link
 from radios.ticks import visible_tick
 
 _TZ = int(Col.TZ)
+
+#: above this many candidate receivers a grid of cells finds those within the cutoff (:func:`grid_pairs`)
+GRID_MIN = 64
+
+
+class Par(IntEnum):
+    """Entries of a medium's parameter vector (:meth:`cosim.net.medium.Medium.params`), the scalars
+    its compiled kernels take, each as a float64 (codes, counts and flags are exact in it); the
+    arrays they take are the radio's (:func:`link`). The tick's ``Param`` is the same style."""
+
+    CUTOFF = 0  #: the radio's range cutoff, m
+    DT = 1  #: the control tick, s
+    OUTAGE_C = 2  #: c of P_out = 1 - exp(-c r^nu_p) (:meth:`radios.Radio.link_args`)
+    NU_P = 3  #: the outage's path-loss exponent
+    USE_OUTAGE = 4  #: 1: the Rayleigh outage is drawn
+    P_EXTRA = 5  #: the probability of an extra, independent loss
+    DELAY_CODE = 6  #: the delay model's code
+    FIFO = 7  #: 1: each link delivers in order
+    SNR_ON = 8  #: 1: the received SNR is measured (the medium has a report)
+    FADED = 9  #: 1: a fading field (:meth:`radios.Radio.snr_args`)
+    SNR0_DB = 10  #: the SNR at ``R0``, dB
+    R0 = 11  #: the SNR's reference distance, m
+    REPORT_STEP = 12  #: the reported SNR's step, dB (:class:`radios.SnrReport`)
+    REPORT_MIN = 13  #: dB
+    REPORT_MAX = 14  #: dB
+    N_AGENTS = 15  #: agents in the team
+    ORIGIN_COL = 16  #: the column of who really sent a row as received (< 0: none)
+    ARENA = 17  #: |x|, |y| bound of the receivers' checks, m (:class:`cosim.net.medium.Defence`)
+    MAX_DELAY = 18  #: the largest delay the checks allow, s
+    TOLERANCE = 19  #: the checks' slack on send times, s
+    BEACON_TICKS = 20  #: a sender's beacon period, ticks
+
+
+NPAR = len(Par)
+
+
+def link(radio: Any) -> tuple[Any, ...]:
+    """The radio's arrays the kernels take beside :class:`Par`: ``(prefix, dp, last_arrival,
+    mem, fd)`` of :meth:`radios.Radio.link_args` and :meth:`radios.Radio.snr_args` (updated in
+    place by the kernels; ``mem`` None: no loss model with memory, compiled away)."""
+    prefix, _, _, _, _, _, dp, _, last_arrival, mem = radio.link_args()
+    return prefix, dp, last_arrival, mem, radio.snr_args()[0]
 
 
 @jit
@@ -82,42 +127,61 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
     return q
 
 
+@jit_inline
+def fate(rows: np.ndarray, b: int, r: int, dist: float, t_send: float, par: np.ndarray, lk: tuple,
+          counts: np.ndarray, out: tuple, q: int) -> int:
+    """The radio's decision of pair (beacon ``rows[b]``, receiver ``r``) at ``dist`` m, the delay
+    counted from ``t_send`` s (:func:`radios.kernels.decide_link`), its cause counted into
+    ``counts``; if delivered, written
+    at ``q`` into ``out`` = (receiver, first visible tick, beacon index, reported SNR (dB, with
+    ``Par.SNR_ON``: :func:`radios.kernels.snr_link`, :func:`radios.kernels.quantise_db`)).
+    Returns ``q`` plus one if it was delivered."""
+    prefix, dp, last_arrival, mem, fd = lk
+    out_r, out_t, out_b, out_s = out
+    nu_p = par[Par.NU_P]
+    use_outage = par[Par.USE_OUTAGE] != 0.0
+    snd = np.int64(rows[b, Col.SENDER])
+    seq = np.int64(rows[b, Col.SEQ])
+    cause, arrival = decide_link(prefix, snd, seq, t_send, r, dist, 0, par[Par.OUTAGE_C], nu_p,
+                                 use_outage, par[Par.P_EXTRA], int(par[Par.DELAY_CODE]), dp,
+                                 par[Par.FIFO] != 0.0, last_arrival, mem)
+    counts[cause] += 1
+    if cause != 0:
+        return q
+    out_t[q] = visible_tick(arrival, rows[b, Col.TICK], par[Par.DT])
+    out_r[q] = r
+    out_b[q] = b
+    if par[Par.SNR_ON] != 0.0:
+        db = snr_link(prefix, fd, par[Par.FADED] != 0.0, snd, seq, r, t_send, dist, par[Par.SNR0_DB],
+                      par[Par.R0], nu_p, use_outage)
+        out_s[q] = quantise_db(db, par[Par.REPORT_STEP], par[Par.REPORT_MIN], par[Par.REPORT_MAX])
+    return q + 1
+
+
 @jit
-def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
-          prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
-          dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
-          out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray, snr_on: bool, fd: Any, faded: bool,
-          snr0_db: float, r0: float, report: np.ndarray, out_s: np.ndarray) -> int:
-    """:func:`all_pairs`, the radio's decision of each pair (:func:`radios.kernels.decide_link`
-    with :meth:`radios.Radio.link_args`, a one-pass radio: its loss models with memory
-    ``mem`` included) and :func:`visible`, in one pass and in the same order: the
-    causes counted into ``counts`` (``counts[0]``: delivered), the delivered pairs
-    written as (receiver, first visible tick, beacon index) and, with ``snr_on``, their
-    received SNR (dB: :func:`radios.kernels.snr_link` with ``fd, faded, snr0_db, r0`` of
-    :meth:`radios.Radio.snr_args`) as reported (:func:`radios.kernels.quantise_db` with
-    ``report`` = step, min and max, dB) into ``out_s``. Returns how many were delivered."""
+def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, pairs: tuple,
+          par: np.ndarray, lk: tuple, counts: np.ndarray, out: tuple) -> int:
+    """The radio's decision of each pair (a one-pass radio, :meth:`radios.Radio.link_args`: its
+    loss models with memory included; parameters ``par`` (:class:`Par`), arrays ``lk``
+    (:func:`link`)) and :func:`visible`, in one pass and in the same order: of the pairs of
+    :func:`all_pairs` (beacon ``b``'s candidates ``cand`` at ``pos[at[b]]``), or, with
+    ``pairs`` = (beacon index, receiver, distance (m)) not empty, of those pairs found before
+    (:func:`grid_pairs`). The causes are counted into ``counts`` (``counts[0]``: delivered),
+    the delivered pairs written into ``out`` (see :func:`fate`). Returns how many."""
+    pb, pr, pd = pairs
     q = 0
+    if pb.shape[0]:
+        for k in range(pb.shape[0]):
+            q = fate(rows, pb[k], pr[k], pd[k], rows[pb[k], Col.T_SEND], par, lk, counts, out, q)
+        return q
+    cutoff = par[Par.CUTOFF]
     for b in range(rows.shape[0]):
-        pb = pos[at[b]]
-        snd = np.int64(rows[b, Col.SENDER])
-        seq = np.int64(rows[b, Col.SEQ])
+        pbb = pos[at[b]]
         for c in range(cand.shape[0]):
-            dist = pair_distance(rows[b, Col.SENDER], rows[b, Col.TX], rows[b, Col.TY], cand[c], pb[c, 0], pb[c, 1],
-                                 cutoff, altitudes(rows, b, pb, c))
-            if dist < 0.0:
-                continue
-            r = cand[c]
-            cause, arrival = decide_link(prefix, snd, seq, rows[b, Col.T_SEND], r, dist, 0, outage_c, nu_p, use_outage,
-                                         p_extra, delay_code, dp, fifo, last_arrival, mem)
-            counts[cause] += 1
-            if cause == 0:
-                out_t[q] = visible_tick(arrival, rows[b, Col.TICK], dt)
-                out_r[q] = r
-                out_b[q] = b
-                if snr_on:
-                    db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, Col.T_SEND], dist, snr0_db, r0, nu_p, use_outage)
-                    out_s[q] = quantise_db(db, report[0], report[1], report[2])
-                q += 1
+            dist = pair_distance(rows[b, Col.SENDER], rows[b, Col.TX], rows[b, Col.TY], cand[c], pbb[c, 0],
+                                 pbb[c, 1], cutoff, altitudes(rows, b, pbb, c))
+            if dist >= 0.0:
+                q = fate(rows, b, cand[c], dist, rows[b, Col.T_SEND], par, lk, counts, out, q)
     return q
 
 
@@ -126,16 +190,22 @@ CHECKS = ("nonfinite", "arena", "sender", "time", "seq")
 
 
 @jit
-def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, dt: float, arena: float,
-          max_delay: float, tolerance: float, beacon_ticks: int, codes: np.ndarray) -> int:
+def check(ticks: np.ndarray, prow: np.ndarray, par: np.ndarray, codes: np.ndarray) -> int:
     """The receivers' checks of :meth:`cosim.net.medium.Medium.deliver`, per delivered pair
-    (row ``prow[k]`` first visible at ``ticks[k]``): ``codes[k]`` = 0 if it passes, else
-    1 + the index in :data:`CHECKS` of the first that fails. ``origin_col`` < 0: no
-    origin column. Returns how many failed. The same comparisons as the NumPy
+    (row ``prow[k]`` first visible at ``ticks[k]``), with the parameters ``par``
+    (:class:`Par`: the team's size, the origin column, the tick and the
+    :class:`cosim.net.medium.Defence`): ``codes[k]`` = 0 if it passes, else 1 + the index
+    in :data:`CHECKS` of the first that fails. Returns how many failed. The same comparisons as the NumPy
     reference ``_check_numpy`` of ``tests/cosim/test_medium.py``, NaN included (a comparison with
     NaN is false)."""
+    n_agents = int(par[Par.N_AGENTS])
+    origin_col = int(par[Par.ORIGIN_COL])
+    dt = par[Par.DT]
+    arena = par[Par.ARENA]
+    tolerance = par[Par.TOLERANCE]
+    beacon_ticks = int(par[Par.BEACON_TICKS])
     bad = 0
-    late = max_delay + dt + tolerance
+    late = par[Par.MAX_DELAY] + dt + tolerance
     for k in range(prow.shape[0]):
         c = 0
         if not (math.isfinite(prow[k, Col.T_SEND]) and math.isfinite(prow[k, Col.X]) and math.isfinite(prow[k, Col.Y])
@@ -199,42 +269,15 @@ def by_receiver(rec: np.ndarray, order: np.ndarray, ids: np.ndarray, lo: np.ndar
 
 
 @jit
-def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndarray,
-                   prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float,
-                   delay_code: int, dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float,
-                   counts: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray, snr_on: bool,
-                   fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray, out_s: np.ndarray) -> int:
-    """:func:`fates` of the pairs (beacon ``pb[k]``, receiver ``pr[k]``, at ``pd[k]`` m) found
-    before (:func:`grid_pairs`), in their order: the same decisions, counts and outputs."""
-    q = 0
-    for k in range(pb.shape[0]):
-        b = pb[k]
-        r = pr[k]
-        snd = np.int64(rows[b, Col.SENDER])
-        seq = np.int64(rows[b, Col.SEQ])
-        cause, arrival = decide_link(prefix, snd, seq, rows[b, Col.T_SEND], r, pd[k], 0, outage_c, nu_p, use_outage,
-                                     p_extra, delay_code, dp, fifo, last_arrival, mem)
-        counts[cause] += 1
-        if cause == 0:
-            out_t[q] = visible_tick(arrival, rows[b, Col.TICK], dt)
-            out_r[q] = r
-            out_b[q] = b
-            if snr_on:
-                db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, Col.T_SEND], pd[k], snr0_db, r0, nu_p, use_outage)
-                out_s[q] = quantise_db(db, report[0], report[1], report[2])
-            q += 1
-    return q
-
-
-@jit
-def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr_on: bool, dt: float,
-             n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
-             rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray) -> int:
-    """The ``q`` delivered pairs (receiver ``out_r``, tick ``out_t``, beacon ``out_b``, SNR
-    ``out_s``) as received: each one's row (the beacon's columns, with its reported SNR
+def received(rows: np.ndarray, q: int, out: tuple, par: np.ndarray, rejected: np.ndarray,
+             out_rows: np.ndarray) -> int:
+    """The ``q`` delivered pairs ``out`` = (receiver, tick, beacon index, SNR; as :func:`fates`
+    writes them) as received: each one's row (the beacon's columns, with its reported SNR
     or NaN in column :data:`cosim.model.beacon.SNR`) into ``out_rows``, then the receivers'
     :func:`check`; the pairs that fail one are counted into ``rejected`` (by code) and
-    dropped. Returns how many are left."""
+    dropped (receivers and ticks moved up in ``out``). Returns how many are left."""
+    out_r, out_t, out_b, out_s = out
+    snr_on = par[Par.SNR_ON] != 0.0
     w = rows.shape[1]  # the SNR's column is the last of a planar row, before the altitudes of a row in space
     for k in range(q):
         b = out_b[k]
@@ -242,8 +285,7 @@ def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr
             out_rows[k, c] = rows[b, c]
         out_rows[k, SNR] = out_s[k] if snr_on else math.nan
     codes = np.empty(q, dtype=np.int8)
-    if check(out_t[:q], out_rows[:q], n_agents, origin_col, dt, arena, max_delay, tolerance, beacon_ticks,
-             codes) == 0:
+    if check(out_t[:q], out_rows[:q], par, codes) == 0:
         return q
     k = 0
     for j in range(q):
@@ -260,31 +302,18 @@ def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr
 
 
 @jit
-def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
-            prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
-            dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
-            snr_on: bool, fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray,
-            n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
-            rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray,
-            pb: np.ndarray, pr: np.ndarray, pd: np.ndarray) -> int:
+def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, pairs: tuple,
+            par: np.ndarray, lk: tuple, counts: np.ndarray, out: tuple) -> int:
     """:meth:`cosim.net.medium.Medium.deliver` of a medium without a MAC, faults or shadowing,
-    in one pass: :func:`fates` (the same arguments; or, with ``pb`` not empty,
-    :func:`fates_of_pairs` of the pairs ``pb, pr, pd`` found before), then
-    :func:`received`. Writes the pairs delivered and passing the checks as (receiver,
-    first visible tick, row) into ``out_r, out_t, out_rows`` (room for every pair);
-    returns how many."""
+    in one pass: :func:`fates` (the same arguments), then :func:`received`. ``out`` =
+    (receiver, first visible tick, row as received, the receivers' rejections by code), with
+    room for every pair: written with the pairs delivered and passing the checks; returns how
+    many."""
+    out_r, out_t, out_rows, rejected = out
     m = out_r.shape[0]
-    out_b = np.empty(m, dtype=np.int64)
-    out_s = np.empty(m if snr_on else 0)
-    if pb.shape[0]:
-        q = fates_of_pairs(rows, pb, pr, pd, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
-                           last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0,
-                           report, out_s)
-    else:
-        q = fates(rows, cand, pos, at, cutoff, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
-                  last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0, report, out_s)
-    return received(rows, q, out_b, out_s, snr_on, dt, n_agents, origin_col, arena, max_delay, tolerance,
-                    beacon_ticks, rejected, out_r, out_t, out_rows)
+    found = (out_r, out_t, np.empty(m, dtype=np.int64), np.empty(m if par[Par.SNR_ON] != 0.0 else 0))
+    q = fates(rows, cand, pos, at, pairs, par, lk, counts, found)
+    return received(rows, q, found, par, rejected, out_rows)
 
 
 @jit

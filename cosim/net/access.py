@@ -197,8 +197,9 @@ class Access:
             self._kernel_args = None
 
     def kernel_args(self) -> tuple[Any, ...]:
-        """The Access's and its csma MAC's arguments of :func:`cosim.net._csma_kernel.csma_deliver`
-        (valid until :meth:`room` makes room)."""
+        """The record of the Access, its csma MAC and its reception that
+        :func:`cosim.net._csma_kernel.csma_deliver` takes as its ``access`` (and unpacks by name;
+        valid until :meth:`room` makes room)."""
         if self._kernel_args is None:
             if not isinstance(self.mac, CsmaMac):
                 raise TypeError("kernel_args: only a csma MAC is advanced in compiled code")

@@ -69,7 +69,6 @@ class Medium:
                  snr: SnrReport | None = None) -> None:
         self.radio = radio
         self.snr = snr  #: how receivers report the SNR of a packet (None: not measured)
-        self._report = np.array([snr.step_db, snr.min_db, snr.max_db] if snr is not None else [1.0, 0.0, 0.0])
         self.dt = dt
         self.cutoff = radio.params.cutoff
         self._counters = PacketCounters()
@@ -77,8 +76,9 @@ class Medium:
         self._tally = np.zeros(CK.T_LEN, dtype=np.int64)
         self._tallied = False
         self._decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
-        self._fused_args: tuple[Any, ...] | None = None
         self.defence = defence or Defence(max_delay=radio.params.delay.max)
+        self.params = self._params()  #: the compiled kernels' parameters (MK.Par)
+        self._link = MK.link(radio)  #: the radio's arrays the compiled kernels take
         self.faults = faults  #: a cosim.faults.medium.MediumFaults or None
         self.access = access
         self.shadow: ShadowField | None = None
@@ -89,6 +89,24 @@ class Medium:
             self.shadow = ShadowField(shadowing, radio.seed, radio.n_agents)
         self._zero = np.zeros(0, dtype=np.int64)
         self._no_pairs = (self._zero, self._zero, np.zeros(0))
+
+    def _params(self) -> npt.NDArray[np.float64]:
+        """The parameter vector of the compiled kernels (:class:`cosim.net._medium_kernel.Par`):
+        the radio's, the tick, the SNR's report and the receivers' checks."""
+        _, outage_c, nu_p, use_outage, p_extra, delay_code, _, fifo, _, _ = self.radio.link_args()
+        _, faded, snr0_db, r0, _, _ = self.radio.snr_args()
+        rep, d, P = self.snr, self.defence, MK.Par
+        par = np.zeros(MK.NPAR)
+        for key, value in ((P.CUTOFF, self.cutoff), (P.DT, self.dt), (P.OUTAGE_C, outage_c), (P.NU_P, nu_p),
+                           (P.USE_OUTAGE, use_outage), (P.P_EXTRA, p_extra), (P.DELAY_CODE, delay_code),
+                           (P.FIFO, fifo), (P.SNR_ON, rep is not None), (P.FADED, faded), (P.SNR0_DB, snr0_db),
+                           (P.R0, r0), (P.REPORT_STEP, rep.step_db if rep is not None else 1.0),
+                           (P.REPORT_MIN, rep.min_db if rep is not None else 0.0),
+                           (P.REPORT_MAX, rep.max_db if rep is not None else 0.0),
+                           (P.N_AGENTS, self.radio.n_agents), (P.ORIGIN_COL, ORIGIN), (P.ARENA, d.arena),
+                           (P.MAX_DELAY, d.max_delay), (P.TOLERANCE, d.tolerance), (P.BEACON_TICKS, d.beacon_ticks)):
+            par[key] = value
+        return par
 
     @property
     def counters(self) -> PacketCounters:
@@ -168,21 +186,25 @@ class Medium:
         """:meth:`fates` and, when the medium measures it, the reported SNR (dB) of each
         delivered pair (None otherwise)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        snr = None
-        fast = self._one_pass() and candidates.size <= GRID_MIN
-        if fast:  # the whole decision in one compiled pass, the SNR included
+        snr: Snr = None
+        if self._one_pass():  # the whole decision in one compiled pass, the SNR included
             m, nc = rows.shape[0], candidates.size
             if at is None:
                 positions, at = positions.reshape(1, nc, positions.shape[-1]), self._zeros(m)
-            out_r = np.empty(m * nc, dtype=np.int64)
-            out_t = np.empty(m * nc, dtype=np.int64)
-            out_b = np.empty(m * nc, dtype=np.int64)
-            out_s = np.empty(m * nc if self.snr is not None else 0)
-            fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
-            q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
-                         out_r, out_t, out_b, self.snr is not None, fd, faded, snr0_db, r0, self._report, out_s)
+            pairs = self._no_pairs
+            size = m * nc
+            if nc > GRID_MIN:  # the pairs first, through the grid of cells
+                pairs = self._indexed_pairs(rows, candidates, positions, at)
+                size = pairs[0].size
+                if size == 0:
+                    z = self._zeros(0)
+                    return z, z, z, (None if self.snr is None else np.zeros(0))
+            out = (np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64),
+                   np.empty(size if self.snr is not None else 0))
+            q = MK.fates(rows, candidates, positions, at, pairs, self.params, self._link, counts, out)
+            out_r, out_t, out_b = out[:3]
             if self.snr is not None:
-                snr = out_s[:q]
+                snr = out[3][:q]
         else:
             b, rec, dist = self.pairs(rows, candidates, positions, at)
             if rec.size == 0:
@@ -347,24 +369,14 @@ class Medium:
         access.room(rows.shape[0])
         # positions as a C-contiguous (T, k, 2) block: one layout for every caller (see _deliver_one_pass)
         pos3 = np.ascontiguousarray(positions.reshape(1, -1, 2) if positions.ndim == 2 else positions)
-        q, rec, ticks, prow, early = CK.csma_deliver(rows, start, end, access.mac.reached_ns, h, candidates, pos3,
-                                                     candidates.size > GRID_MIN, *access.kernel_args(),
-                                                     *self._csma_args())
+        q, rec, ticks, prow, early = CK.csma_deliver(rows, (start, end, access.mac.reached_ns, h), candidates, pos3,
+                                                     candidates.size > GRID_MIN, access.kernel_args(), self.params,
+                                                     self._link, self._tally)
         self._tallied = True
         if early >= 0:
             access.mac.refuse(early)
         access.reached(h)
         return rec[:q], ticks[:q], prow[:q]
-
-    def _csma_args(self) -> tuple[Any, ...]:
-        """The medium's arguments of :func:`cosim.net._csma_kernel.csma_deliver` (after the Access's)."""
-        if self._fused_args is None:
-            fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
-            d = self.defence
-            self._fused_args = (self.radio.params.channel.nu_p, self.cutoff, *self.radio.link_args(),
-                                self.snr is not None, fd, faded, snr0_db, r0, self._report, self.radio.n_agents,
-                                d.arena, d.max_delay, d.tolerance, d.beacon_ticks, self._tally)
-        return self._fused_args
 
     def _deliver_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                           positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
@@ -379,25 +391,21 @@ class Medium:
         # one layout for every caller (a process's window is C-contiguous, the in-process state's
         # columns are not): numba compiles the kernel once per layout, seconds each
         positions = np.ascontiguousarray(positions)
-        pb, pr, pd = self._no_pairs
+        pairs = self._no_pairs
         size = m * nc
         if nc > GRID_MIN:  # the pairs first, through the grid of cells
-            pb, pr, pd = self._indexed_pairs(rows, candidates, positions, at)
-            if pb.size == 0:
+            pairs = self._indexed_pairs(rows, candidates, positions, at)
+            if pairs[0].size == 0:
                 z = self._zeros(0)
                 return z, z, np.empty((0, RX_WIDTH))
-            size = pb.size
+            size = pairs[0].size
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         rej = np.zeros(len(MK.CHECKS) + 1, dtype=np.int64)
         out_r = np.empty(size, dtype=np.int64)
         out_t = np.empty(size, dtype=np.int64)
         prow = np.empty((size, rx_width(rows.shape[1])))
-        fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
-        d = self.defence
-        q = MK.deliver(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
-                       self.snr is not None, fd, faded, snr0_db, r0, self._report,
-                       self.radio.n_agents, ORIGIN, d.arena, d.max_delay, d.tolerance, d.beacon_ticks,
-                       rej, out_r, out_t, prow, pb, pr, pd)
+        q = MK.deliver(rows, candidates, positions, at, pairs, self.params, self._link, counts,
+                       (out_r, out_t, prow, rej))
         self._count(counts, rej, q)
         return out_r[:q], out_t[:q], prow[:q]
 
@@ -426,10 +434,8 @@ class Medium:
                prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
         """Which delivered pairs pass every receiver check (the rest are counted); None
         if all pass. Compiled (:func:`cosim.net._medium_kernel.check`)."""
-        d = self.defence
         codes = np.empty(rec.size, dtype=np.int8)
-        bad = MK.check(ticks, prow, self.radio.n_agents, ORIGIN, self.dt,
-                       d.arena, d.max_delay, d.tolerance, d.beacon_ticks, codes)
+        bad = MK.check(ticks, prow, self.params, codes)
         if not bad:
             return None
         rej = self.counters.rejected
