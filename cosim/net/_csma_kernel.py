@@ -14,13 +14,21 @@ import numpy as np
 from cosim.jit import jit
 from cosim.model.beacon import ORIGIN, RX_WIDTH, Col
 from cosim.net._access_kernel import count_frames, final_ticks, offer_rows, take_rows
-from cosim.net._medium_kernel import CHECKS, Par, all_pairs, fate, grid_pairs, received
+from cosim.net._medium_kernel import (
+    CHECKS,
+    Par,
+    all_pairs,
+    fate,
+    grid_pairs,
+    index_of,
+    received,
+    scratch,
+    shadowed,
+)
 from radios.kernels import CAUSE_NAMES, csma_advance, csma_offer, mac_receive
 from radios.mac import COLLIDED, HALF_DUPLEX, QUEUE_DROPPED
-from radios.shadowing import shadow_db
 
 _SENDER, _TICK, _SEQ = int(Col.SENDER), int(Col.TICK), int(Col.SEQ)
-_TX, _TY = int(Col.TX), int(Col.TY)
 #: slots of a medium's tally of :func:`csma_deliver` (added to its counters when they are read):
 #: pairs sent (within the cutoff), decided by the radio, rows refused as frames, the MAC's losses,
 #: then the radio's causes (from ``T_CAUSE``, by code) and the receivers' checks (from ``T_CHECK``,
@@ -56,20 +64,6 @@ def _pair_before(frows: np.ndarray, rec: np.ndarray, fb: np.ndarray, i: int, j: 
 
 
 @jit
-def _index_of(cand: np.ndarray, r: int) -> int:
-    """Where agent ``r`` is among the sorted ``cand`` (np.searchsorted, side="left")."""
-    lo = 0
-    hi = cand.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if cand[mid] < r:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@jit
 def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarray, grid: bool, access: tuple,
                  par: np.ndarray, lk: tuple, tally: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, int]:
     """:meth:`cosim.net.medium.Medium.deliver` of the beacons ``rows`` sent in ticks
@@ -95,7 +89,6 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
      sensed, hi, hf, h_ptr,
      rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d) = access
     cutoff = par[Par.CUTOFF]
-    sh_nu_p = par[Par.NU_P]
     snr_on = par[Par.SNR_ON] != 0.0
     for i in range(n):
         own[i] = False
@@ -157,7 +150,7 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
     rx_x = np.empty(m)
     rx_y = np.empty(m)
     for p in range(m):
-        c = _index_of(cand, pr[p])
+        c = index_of(cand, pr[p])
         rx_x[p] = pos[at[pb[p]], c, 0]
         rx_y[p] = pos[at[pb[p]], c, 1]
     cause = np.empty(m, dtype=np.int8)
@@ -165,11 +158,7 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
     mac_receive(seed, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d, n,
                 snd, seq, fx, fy, dropped, ov_ptr, ov_s, ov_q, ov_x, ov_y, pb, pr, rx_x, rx_y, cause, sir)
     tally[T_SENT] += m
-    one_a = np.empty(1, dtype=np.int64)
-    one_b = np.empty(1, dtype=np.int64)
-    pa = np.empty((1, 2))
-    pp = np.empty((1, 2))
-    s_out = np.empty(1)
+    tmp = scratch()
     out_r = np.empty(m, dtype=np.int64)
     out_t = np.empty(m, dtype=np.int64)
     out_b = np.empty(m, dtype=np.int64)
@@ -193,16 +182,7 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
             tally[T_EXPIRED] += 1
             continue
         r = pr[p]
-        d = pd[p]
-        if sh_on:  # the link of the agent that really sent it, at its true position, and the receiver
-            one_a[0] = np.int64(frows[f, ORIGIN])
-            one_b[0] = r
-            pa[0, 0] = frows[f, _TX]
-            pa[0, 1] = frows[f, _TY]
-            pp[0, 0] = rx_x[p]
-            pp[0, 1] = rx_y[p]
-            shadow_db(seed, n, sh_t, sh_r, sh_sigma, sh_inv_d, one_a, one_b, pa, pp, s_out)
-            d = d * 10.0 ** (-s_out[0] / (10.0 * sh_nu_p))
+        d = shadowed(frows, f, r, pd[p], pos[at[f], index_of(cand, r)], par, lk, tmp)
         tally[T_DECIDED] += 1
         # the delay model counts from the end of the transmission
         nq = fate(frows, f, r, d, t_end[f], par, lk, causes, found, q)

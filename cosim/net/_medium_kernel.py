@@ -12,8 +12,9 @@ from typing import Any
 import numpy as np
 
 from cosim.jit import jit, jit_inline
-from cosim.model.beacon import SNR, Col
+from cosim.model.beacon import ORIGIN, SNR, Col
 from radios.kernels import EPOCH, decide_link, quantise_db, snr_link
+from radios.shadowing import shadow_db
 from radios.ticks import visible_tick
 
 _TZ = int(Col.TZ)
@@ -48,17 +49,24 @@ class Par(IntEnum):
     MAX_DELAY = 18  #: the largest delay the checks allow, s
     TOLERANCE = 19  #: the checks' slack on send times, s
     BEACON_TICKS = 20  #: a sender's beacon period, ticks
+    SH_ON = 21  #: 1: every link is shadowed (:class:`radios.ShadowField`)
+    SH_SIGMA = 22  #: the shadowing's standard deviation, dB
+    SH_INV_D = 23  #: 1 / its decorrelation distance, 1/m
 
 
 NPAR = len(Par)
+#: the shadow record of a medium without shadowing (:func:`link`)
+NO_SHADOW = (0, np.zeros((1, 1, 5)), np.zeros(1, dtype=np.bool_))
 
 
-def link(radio: Any) -> tuple[Any, ...]:
-    """The radio's arrays the kernels take beside :class:`Par`: ``(prefix, dp, last_arrival,
+def link(radio: Any, shadow: Any = None) -> tuple[Any, ...]:
+    """The arrays the kernels take beside :class:`Par`: the radio's ``(prefix, dp, last_arrival,
     mem, fd)`` of :meth:`radios.Radio.link_args` and :meth:`radios.Radio.snr_args` (updated in
-    place by the kernels; ``mem`` None: no loss model with memory, compiled away)."""
+    place by the kernels; ``mem`` None: no loss model with memory, compiled away), then the
+    shadow field's ``(seed, table, ready)`` (:class:`radios.ShadowField`; None: none)."""
     prefix, _, _, _, _, _, dp, _, last_arrival, mem = radio.link_args()
-    return prefix, dp, last_arrival, mem, radio.snr_args()[0]
+    sh = NO_SHADOW if shadow is None else (shadow.seed, shadow._table, shadow._ready)
+    return prefix, dp, last_arrival, mem, radio.snr_args()[0], sh
 
 
 @jit
@@ -128,6 +136,36 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
 
 
 @jit_inline
+def shadowed(rows: np.ndarray, b: int, r: int, dist: float, rx: np.ndarray, par: np.ndarray, lk: tuple,
+             tmp: tuple) -> float:
+    """The distance (m) at which pair (beacon ``rows[b]``, receiver ``r`` at ``rx``) is decided
+    with the shadowing of its link (:func:`radios.shadowing.shadow_db`,
+    :meth:`radios.ShadowField.effective_distance`): the link of the agent that really sent it,
+    at its true position, and the receiver; ``dist`` itself without shadowing
+    (``Par.SH_ON`` 0). ``tmp``: one-pair scratch arrays (:func:`scratch`)."""
+    if par[Par.SH_ON] == 0.0:
+        return dist
+    seed, table, ready = lk[5]
+    one_a, one_b, pa, pp, s_out = tmp
+    one_a[0] = np.int64(rows[b, ORIGIN])
+    one_b[0] = r
+    pa[0, 0] = rows[b, Col.TX]
+    pa[0, 1] = rows[b, Col.TY]
+    pp[0, 0] = rx[0]
+    pp[0, 1] = rx[1]
+    shadow_db(seed, int(par[Par.N_AGENTS]), table, ready, par[Par.SH_SIGMA], par[Par.SH_INV_D], one_a, one_b, pa,
+              pp, s_out)
+    return dist * 10.0 ** (-s_out[0] / (10.0 * par[Par.NU_P]))
+
+
+@jit
+def scratch() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One pair's scratch arrays of :func:`shadowed`."""
+    return (np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty((1, 2)), np.empty((1, 2)),
+            np.empty(1))
+
+
+@jit_inline
 def fate(rows: np.ndarray, b: int, r: int, dist: float, t_send: float, par: np.ndarray, lk: tuple,
           counts: np.ndarray, out: tuple, q: int) -> int:
     """The radio's decision of pair (beacon ``rows[b]``, receiver ``r``) at ``dist`` m, the delay
@@ -136,7 +174,7 @@ def fate(rows: np.ndarray, b: int, r: int, dist: float, t_send: float, par: np.n
     at ``q`` into ``out`` = (receiver, first visible tick, beacon index, reported SNR (dB, with
     ``Par.SNR_ON``: :func:`radios.kernels.snr_link`, :func:`radios.kernels.quantise_db`)).
     Returns ``q`` plus one if it was delivered."""
-    prefix, dp, last_arrival, mem, fd = lk
+    prefix, dp, last_arrival, mem, fd, _ = lk
     out_r, out_t, out_b, out_s = out
     nu_p = par[Par.NU_P]
     use_outage = par[Par.USE_OUTAGE] != 0.0
@@ -163,16 +201,19 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, p
           par: np.ndarray, lk: tuple, counts: np.ndarray, out: tuple) -> int:
     """The radio's decision of each pair (a one-pass radio, :meth:`radios.Radio.link_args`: its
     loss models with memory included; parameters ``par`` (:class:`Par`), arrays ``lk``
-    (:func:`link`)) and :func:`visible`, in one pass and in the same order: of the pairs of
+    (:func:`link`); each link's shadowing, :func:`shadowed`) and :func:`visible`, in one pass and in the same order: of the pairs of
     :func:`all_pairs` (beacon ``b``'s candidates ``cand`` at ``pos[at[b]]``), or, with
     ``pairs`` = (beacon index, receiver, distance (m)) not empty, of those pairs found before
     (:func:`grid_pairs`). The causes are counted into ``counts`` (``counts[0]``: delivered),
     the delivered pairs written into ``out`` (see :func:`fate`). Returns how many."""
     pb, pr, pd = pairs
+    tmp = scratch()
     q = 0
     if pb.shape[0]:
         for k in range(pb.shape[0]):
-            q = fate(rows, pb[k], pr[k], pd[k], rows[pb[k], Col.T_SEND], par, lk, counts, out, q)
+            b = pb[k]
+            d = shadowed(rows, b, pr[k], pd[k], pos[at[b], index_of(cand, pr[k])], par, lk, tmp)
+            q = fate(rows, b, pr[k], d, rows[b, Col.T_SEND], par, lk, counts, out, q)
         return q
     cutoff = par[Par.CUTOFF]
     for b in range(rows.shape[0]):
@@ -181,8 +222,23 @@ def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, p
             dist = pair_distance(rows[b, Col.SENDER], rows[b, Col.TX], rows[b, Col.TY], cand[c], pbb[c, 0],
                                  pbb[c, 1], cutoff, altitudes(rows, b, pbb, c))
             if dist >= 0.0:
-                q = fate(rows, b, cand[c], dist, rows[b, Col.T_SEND], par, lk, counts, out, q)
+                d = shadowed(rows, b, cand[c], dist, pbb[c], par, lk, tmp)
+                q = fate(rows, b, cand[c], d, rows[b, Col.T_SEND], par, lk, counts, out, q)
     return q
+
+
+@jit
+def index_of(cand: np.ndarray, r: int) -> int:
+    """Where agent ``r`` is among the sorted ``cand`` (np.searchsorted, side="left")."""
+    lo = 0
+    hi = cand.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if cand[mid] < r:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 #: reasons of :func:`check`, in the order they are tested (code = 1 + index)

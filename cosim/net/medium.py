@@ -77,8 +77,6 @@ class Medium:
         self._tallied = False
         self._decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
         self.defence = defence or Defence(max_delay=radio.params.delay.max)
-        self.params = self._params()  #: the compiled kernels' parameters (MK.Par)
-        self._link = MK.link(radio)  #: the radio's arrays the compiled kernels take
         self.faults = faults  #: a cosim.faults.medium.MediumFaults or None
         self.access = access
         self.shadow: ShadowField | None = None
@@ -87,15 +85,17 @@ class Medium:
             self.shadow = access.shadow
         if self.shadow is None and shadowing is not None:
             self.shadow = ShadowField(shadowing, radio.seed, radio.n_agents)
+        self.params = self._params()  #: the compiled kernels' parameters (MK.Par)
+        self._link = MK.link(radio, self.shadow)  #: the radio's and shadow field's arrays the compiled kernels take
         self._zero = np.zeros(0, dtype=np.int64)
         self._no_pairs = (self._zero, self._zero, np.zeros(0))
 
     def _params(self) -> npt.NDArray[np.float64]:
         """The parameter vector of the compiled kernels (:class:`cosim.net._medium_kernel.Par`):
-        the radio's, the tick, the SNR's report and the receivers' checks."""
+        the radio's, the tick, the SNR's report, the receivers' checks and the shadowing."""
         _, outage_c, nu_p, use_outage, p_extra, delay_code, _, fifo, _, _ = self.radio.link_args()
         _, faded, snr0_db, r0, _, _ = self.radio.snr_args()
-        rep, d, P = self.snr, self.defence, MK.Par
+        rep, d, sh, P = self.snr, self.defence, self.shadow, MK.Par
         par = np.zeros(MK.NPAR)
         for key, value in ((P.CUTOFF, self.cutoff), (P.DT, self.dt), (P.OUTAGE_C, outage_c), (P.NU_P, nu_p),
                            (P.USE_OUTAGE, use_outage), (P.P_EXTRA, p_extra), (P.DELAY_CODE, delay_code),
@@ -104,7 +104,9 @@ class Medium:
                            (P.REPORT_MIN, rep.min_db if rep is not None else 0.0),
                            (P.REPORT_MAX, rep.max_db if rep is not None else 0.0),
                            (P.N_AGENTS, self.radio.n_agents), (P.ORIGIN_COL, ORIGIN), (P.ARENA, d.arena),
-                           (P.MAX_DELAY, d.max_delay), (P.TOLERANCE, d.tolerance), (P.BEACON_TICKS, d.beacon_ticks)):
+                           (P.MAX_DELAY, d.max_delay), (P.TOLERANCE, d.tolerance), (P.BEACON_TICKS, d.beacon_ticks),
+                           (P.SH_ON, sh is not None), (P.SH_SIGMA, sh.params.sigma_db if sh is not None else 0.0),
+                           (P.SH_INV_D, 1.0 / sh.params.d_corr if sh is not None else 0.0)):
             par[key] = value
         return par
 
@@ -188,20 +190,14 @@ class Medium:
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         snr: Snr = None
         if self._one_pass():  # the whole decision in one compiled pass, the SNR included
-            m, nc = rows.shape[0], candidates.size
-            if at is None:
-                positions, at = positions.reshape(1, nc, positions.shape[-1]), self._zeros(m)
-            pairs = self._no_pairs
-            size = m * nc
-            if nc > GRID_MIN:  # the pairs first, through the grid of cells
-                pairs = self._indexed_pairs(rows, candidates, positions, at)
-                size = pairs[0].size
-                if size == 0:
-                    z = self._zeros(0)
-                    return z, z, z, (None if self.snr is None else np.zeros(0))
+            positions, at, pairs, size = self._one_pass_pairs(rows, candidates, positions, at)
+            if size == 0:
+                z = self._zeros(0)
+                return z, z, z, (None if self.snr is None else np.zeros(0))
             out = (np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64),
                    np.empty(size if self.snr is not None else 0))
             q = MK.fates(rows, candidates, positions, at, pairs, self.params, self._link, counts, out)
+            self._decided += int(counts.sum())
             out_r, out_t, out_b = out[:3]
             if self.snr is not None:
                 snr = out[3][:q]
@@ -343,8 +339,8 @@ class Medium:
 
     def _one_pass(self) -> bool:
         """Whether the fates and visibility of the pairs are one compiled pass (:func:`MK.deliver`):
-        a one-pass radio, no shadowing."""
-        return self.radio.one_pass and self.shadow is None
+        a one-pass radio (with or without shadowing)."""
+        return self.radio.one_pass
 
     def _mac_one_pass(self) -> bool:
         """Whether :meth:`deliver` through the MAC is one compiled call (:func:`CK.csma_deliver`):
@@ -385,20 +381,10 @@ class Medium:
         medium: fates, rows as received and the receivers' checks in one compiled call
         (:func:`cosim.net._medium_kernel.deliver`), the same pairs and counts as the
         staged path."""
-        m, nc = rows.shape[0], candidates.size
-        if at is None:
-            positions, at = positions.reshape(1, nc, positions.shape[-1]), self._zeros(m)
-        # one layout for every caller (a process's window is C-contiguous, the in-process state's
-        # columns are not): numba compiles the kernel once per layout, seconds each
-        positions = np.ascontiguousarray(positions)
-        pairs = self._no_pairs
-        size = m * nc
-        if nc > GRID_MIN:  # the pairs first, through the grid of cells
-            pairs = self._indexed_pairs(rows, candidates, positions, at)
-            if pairs[0].size == 0:
-                z = self._zeros(0)
-                return z, z, np.empty((0, RX_WIDTH))
-            size = pairs[0].size
+        positions, at, pairs, size = self._one_pass_pairs(rows, candidates, positions, at)
+        if size == 0:
+            z = self._zeros(0)
+            return z, z, np.empty((0, RX_WIDTH))
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
         rej = np.zeros(len(MK.CHECKS) + 1, dtype=np.int64)
         out_r = np.empty(size, dtype=np.int64)
@@ -406,8 +392,28 @@ class Medium:
         prow = np.empty((size, rx_width(rows.shape[1])))
         q = MK.deliver(rows, candidates, positions, at, pairs, self.params, self._link, counts,
                        (out_r, out_t, prow, rej))
+        self._decided += int(counts.sum())
         self._count(counts, rej, q)
         return out_r[:q], out_t[:q], prow[:q]
+
+    def _one_pass_pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                        positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
+                        ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64],
+                                   tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]], int]:
+        """The inputs of one compiled pass (:func:`cosim.net._medium_kernel.fates`): the positions
+        as (T, k, 2), ``at`` (see :meth:`pairs`), the pairs found first (through the grid of cells,
+        over :data:`GRID_MIN` candidates; else none given: the kernel finds them) and the room
+        for every pair (0: there is none)."""
+        m, nc = rows.shape[0], candidates.size
+        if at is None:
+            positions, at = positions.reshape(1, nc, positions.shape[-1]), self._zeros(m)
+        # one layout for every caller (a process's window is C-contiguous, the in-process state's
+        # columns are not): numba compiles the kernel once per layout, seconds each
+        positions = np.ascontiguousarray(positions)
+        if nc > GRID_MIN:  # the pairs first, through the grid of cells
+            pairs = self._indexed_pairs(rows, candidates, positions, at)
+            return positions, at, pairs, pairs[0].size
+        return positions, at, self._no_pairs, m * nc
 
     def _count(self, counts: npt.NDArray[np.int64], rej: npt.NDArray[np.int64] | None = None,
                kept: int | None = None) -> None:

@@ -168,6 +168,8 @@ ONE_PASS: dict[str, tuple[dict[str, Any], list[str]]] = {
                                          {"kind": "blackout", "link": [0, 7], "start": 0.1, "end": 0.3}]},
                              ["radio.burst_p_gb=0.2", "radio.burst_p_bg=0.3", "radio.extra_loss=0.05"]),
     "clarke fading": ({}, ['radio.outage="correlated"', "radio.doppler_hz=20.0"]),
+    "shadowing": ({}, ["radio.shadowing.sigma_db=8", "radio.shadowing.d_corr=40"]),
+    "shadowing and snr": ({}, ["radio.shadowing.sigma_db=8", 'estimator.kind="snr"', "radio.extra_loss=0.05"]),
 }
 
 
@@ -182,8 +184,9 @@ def test_one_pass_fates_equal_staged(name: str, monkeypatch: pytest.MonkeyPatch)
     sets = ["sim.duration=0.01", *sets]
     a = Simulation(config.resolve(table, sets)).medium
     b = Simulation(config.resolve(table, sets)).medium
-    assert a.radio.one_pass and a.radio.stateless == (name in ("paper", "wifi-adhoc"))
+    assert a.radio.one_pass and a.radio.stateless == (name in ("paper", "wifi-adhoc") or "shadowing" in name)
     monkeypatch.setattr(Radio, "one_pass", property(lambda self: self is not b.radio and self._chain is None))
+    assert a._one_pass() and not b._one_pass()  # shadowing too is decided in the one compiled pass
     rng = np.random.default_rng(5)
     cand = np.array([0, 3, 7], dtype=np.int64)
     for w in range(40):
@@ -196,14 +199,15 @@ def test_one_pass_fates_equal_staged(name: str, monkeypatch: pytest.MonkeyPatch)
         rows[:, 8:10] = rng.uniform(-300, 300, size=(m, 2))
         pos = rng.uniform(-300, 300, size=(10, cand.size, 2))
         at = rows[:, 2].astype(np.int64) - 10 * w
-        for x, y in zip(a.fates(rows, cand, pos, at), b.fates(rows, cand, pos, at), strict=True):
-            assert x.tolist() == y.tolist()
+        for x, y in zip(a._fates(rows, cand, pos, at), b._fates(rows, cand, pos, at), strict=True):
+            assert (x is None and y is None) or x.tolist() == y.tolist()  # the reported SNR too
     assert a.counters == b.counters and a.counters.sent > 0 and sum(a.counters.lost.values()) > 0
+    assert a.decided == b.decided
     for cause in ("burst", "blackout") if "bursts" in name else ():
         assert a.counters.lost[cause] > 0, cause
 
 
-@pytest.mark.parametrize("sets", [[], ['estimator.kind="snr"']])
+@pytest.mark.parametrize("sets", [[], ['estimator.kind="snr"'], ["radio.shadowing.sigma_db=8", 'estimator.kind="snr"']])
 def test_one_pass_deliver_of_many_candidates_equals_staged(sets: list[str], monkeypatch: pytest.MonkeyPatch) -> None:
     """Over 64 candidate receivers (the grid of cells, then one compiled pass): the same
     delivered pairs, rows as received (SNR included) and counters as the staged path."""
@@ -230,3 +234,4 @@ def test_one_pass_deliver_of_many_candidates_equals_staged(sets: list[str], monk
             assert np.array_equal(x, y, equal_nan=True)
         delivered += got[0].size
     assert delivered > 100 and a.counters == b.counters and sum(a.counters.lost.values()) > 0
+    assert a.decided == b.decided
