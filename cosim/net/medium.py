@@ -220,10 +220,19 @@ class Medium:
         (m; with the shadowing of each link), their causes counted into ``counts``: the
         delivered ones as (receiver, first visible tick, beacon index), how many, and
         their reported SNR (dB; None if not measured). ``drows``: the rows whose send time
-        the delay model counts from (``rows``, or with a MAC the end of each transmission)."""
+        the delay model counts from (``rows``, or with a MAC the end of each transmission).
+        A one-pass radio decides them in one compiled pass (:func:`MK.fates` of the pairs
+        given, the shadowing included); a radio that is not (:meth:`_decide`) in stages."""
+        self._decided += int(b.size)
+        if self.radio.one_pass and b.size:
+            m = b.size
+            out = (np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64),
+                   np.empty(m if self.snr is not None else 0))
+            q = MK.fates(drows, candidates, np.ascontiguousarray(pos3), at, (b, rec, dist), self.params, self._link,
+                         counts, out)
+            return out[0], out[1], out[2], q, (None if self.snr is None else out[3][:q])
         if self.shadow is not None:
             dist = self.shadowed_distance(rows, b, rec, dist, candidates, pos3, at)
-        self._decided += int(b.size)
         cause, arrival, snr = self._decide(drows, b, rec, dist)
         out_r, out_t, out_b = (np.empty(b.size, dtype=np.int64) for _ in range(3))
         q = MK.visible(cause, arrival, b, rec, drows, self.dt, counts, out_r, out_t, out_b)
