@@ -14,21 +14,11 @@ import numpy as np
 from cosim.jit import jit
 from cosim.model.beacon import ORIGIN, RX_WIDTH, Col
 from cosim.net._access_kernel import count_frames, final_ticks, offer_rows, take_rows
-from cosim.net._medium_kernel import (
-    CHECKS,
-    Par,
-    all_pairs,
-    fate,
-    grid_pairs,
-    index_of,
-    received,
-    scratch,
-    shadowed,
-)
+from cosim.net._medium_kernel import CHECKS, Par, all_pairs, fates, grid_pairs, index_of, received
 from radios.kernels import CAUSE_NAMES, csma_advance, csma_offer, mac_receive
 from radios.mac import COLLIDED, HALF_DUPLEX, QUEUE_DROPPED
 
-_SENDER, _TICK, _SEQ = int(Col.SENDER), int(Col.TICK), int(Col.SEQ)
+_SENDER, _TICK, _SEQ, _T_SEND = int(Col.SENDER), int(Col.TICK), int(Col.SEQ), int(Col.T_SEND)
 #: slots of a medium's tally of :func:`csma_deliver` (added to its counters when they are read):
 #: pairs sent (within the cutoff), decided by the radio, rows refused as frames, the MAC's losses,
 #: then the radio's causes (from ``T_CAUSE``, by code) and the receivers' checks (from ``T_CHECK``,
@@ -78,7 +68,7 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
     :func:`final_ticks`; then the pairs within the cutoff of each final frame (``grid``: through
     the grid of cells), the MAC's reception (:func:`radios.kernels.mac_receive`), the expired
     ones, the shadowing, the radio's decision from the end of the transmission (and the SNR,
-    :func:`cosim.net._medium_kernel.fate`), ordered by (sender, seq, receiver), then the
+    :func:`cosim.net._medium_kernel.fates`), ordered by (sender, seq, receiver), then the
     receivers' checks (:func:`received`). Counts go to ``tally`` (slots ``T_*``). Returns how
     many pairs were delivered and passed, their receiver, first visible tick and row as
     received, and an offer time before the horizon (ns) if there was one (nothing done then),
@@ -158,14 +148,10 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
     mac_receive(seed, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d, n,
                 snd, seq, fx, fy, dropped, ov_ptr, ov_s, ov_q, ov_x, ov_y, pb, pr, rx_x, rx_y, cause, sir)
     tally[T_SENT] += m
-    tmp = scratch()
-    out_r = np.empty(m, dtype=np.int64)
-    out_t = np.empty(m, dtype=np.int64)
-    out_b = np.empty(m, dtype=np.int64)
-    out_s = np.empty(m if snr_on else 0)
-    found = (out_r, out_t, out_b, out_s)
-    causes = tally[T_CAUSE:]
-    q = 0
+    kb = np.empty(m, dtype=np.int64)  # the pairs the radio decides
+    kr = np.empty(m, dtype=np.int64)
+    kd = np.empty(m)
+    kept = 0
     for p in range(m):
         c = cause[p]
         if c == COLLIDED:
@@ -181,14 +167,25 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
         if not dropped[f] and round((t_end[f] - t_offer[f]) * 1e9) > lifetime_ns:
             tally[T_EXPIRED] += 1
             continue
-        r = pr[p]
-        d = shadowed(frows, f, r, pd[p], pos[at[f], index_of(cand, r)], par, lk, tmp)
-        tally[T_DECIDED] += 1
-        # the delay model counts from the end of the transmission
-        nq = fate(frows, f, r, d, t_end[f], par, lk, causes, found, q)
-        if nq > q and out_t[q] < end:
-            out_t[q] = end
-        q = nq
+        kb[kept] = f
+        kr[kept] = pr[p]
+        kd[kept] = pd[p]
+        kept += 1
+    tally[T_DECIDED] += kept
+    out_r = np.empty(kept, dtype=np.int64)
+    out_t = np.empty(kept, dtype=np.int64)
+    out_b = np.empty(kept, dtype=np.int64)
+    out_s = np.empty(kept if snr_on else 0)
+    q = 0
+    if kept:
+        drows = frows.copy()  # the delay model counts from the end of the transmission
+        for f in range(k):
+            drows[f, _T_SEND] = t_end[f]
+        q = fates(drows, cand, pos, at, (kb[:kept], kr[:kept], kd[:kept]), par, lk, tally[T_CAUSE:],
+                  (out_r, out_t, out_b, out_s))
+        for i in range(q):
+            if out_t[i] < end:
+                out_t[i] = end
     # by (sender, seq, receiver), stably (an insertion sort: the frames come in few runs)
     order = np.empty(q, dtype=np.int64)
     for i in range(q):

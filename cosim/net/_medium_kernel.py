@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.jit import jit, jit_inline
+from cosim.jit import jit
 from cosim.model.beacon import ORIGIN, SNR, Col
 from radios.kernels import EPOCH, decide_link, quantise_db, snr_link
 from radios.shadowing import shadow_db
@@ -135,95 +135,71 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
     return q
 
 
-@jit_inline
-def shadowed(rows: np.ndarray, b: int, r: int, dist: float, rx: np.ndarray, par: np.ndarray, lk: tuple,
-             tmp: tuple) -> float:
-    """The distance (m) at which pair (beacon ``rows[b]``, receiver ``r`` at ``rx``) is decided
-    with the shadowing of its link (:func:`radios.shadowing.shadow_db`,
-    :meth:`radios.ShadowField.effective_distance`): the link of the agent that really sent it,
-    at its true position, and the receiver; ``dist`` itself without shadowing
-    (``Par.SH_ON`` 0). ``tmp``: one-pair scratch arrays (:func:`scratch`)."""
-    if par[Par.SH_ON] == 0.0:
-        return dist
-    seed, table, ready = lk[5]
-    one_a, one_b, pa, pp, s_out = tmp
-    one_a[0] = np.int64(rows[b, ORIGIN])
-    one_b[0] = r
-    pa[0, 0] = rows[b, Col.TX]
-    pa[0, 1] = rows[b, Col.TY]
-    pp[0, 0] = rx[0]
-    pp[0, 1] = rx[1]
-    shadow_db(seed, int(par[Par.N_AGENTS]), table, ready, par[Par.SH_SIGMA], par[Par.SH_INV_D], one_a, one_b, pa,
-              pp, s_out)
-    return dist * 10.0 ** (-s_out[0] / (10.0 * par[Par.NU_P]))
-
-
-@jit
-def scratch() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """One pair's scratch arrays of :func:`shadowed`."""
-    return (np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty((1, 2)), np.empty((1, 2)),
-            np.empty(1))
-
-
-@jit_inline
-def fate(rows: np.ndarray, b: int, r: int, dist: float, t_send: float, par: np.ndarray, lk: tuple,
-          counts: np.ndarray, out: tuple, q: int) -> int:
-    """The radio's decision of pair (beacon ``rows[b]``, receiver ``r``) at ``dist`` m, the delay
-    counted from ``t_send`` s (:func:`radios.kernels.decide_link`), its cause counted into
-    ``counts``; if delivered, written
-    at ``q`` into ``out`` = (receiver, first visible tick, beacon index, reported SNR (dB, with
-    ``Par.SNR_ON``: :func:`radios.kernels.snr_link`, :func:`radios.kernels.quantise_db`)).
-    Returns ``q`` plus one if it was delivered."""
-    prefix, dp, last_arrival, mem, fd, _ = lk
-    out_r, out_t, out_b, out_s = out
-    nu_p = par[Par.NU_P]
-    use_outage = par[Par.USE_OUTAGE] != 0.0
-    snd = np.int64(rows[b, Col.SENDER])
-    seq = np.int64(rows[b, Col.SEQ])
-    cause, arrival = decide_link(prefix, snd, seq, t_send, r, dist, 0, par[Par.OUTAGE_C], nu_p,
-                                 use_outage, par[Par.P_EXTRA], int(par[Par.DELAY_CODE]), dp,
-                                 par[Par.FIFO] != 0.0, last_arrival, mem)
-    counts[cause] += 1
-    if cause != 0:
-        return q
-    out_t[q] = visible_tick(arrival, rows[b, Col.TICK], par[Par.DT])
-    out_r[q] = r
-    out_b[q] = b
-    if par[Par.SNR_ON] != 0.0:
-        db = snr_link(prefix, fd, par[Par.FADED] != 0.0, snd, seq, r, t_send, dist, par[Par.SNR0_DB],
-                      par[Par.R0], nu_p, use_outage)
-        out_s[q] = quantise_db(db, par[Par.REPORT_STEP], par[Par.REPORT_MIN], par[Par.REPORT_MAX])
-    return q + 1
-
-
 @jit
 def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, pairs: tuple,
           par: np.ndarray, lk: tuple, counts: np.ndarray, out: tuple) -> int:
-    """The radio's decision of each pair (a one-pass radio, :meth:`radios.Radio.link_args`: its
-    loss models with memory included; parameters ``par`` (:class:`Par`), arrays ``lk``
-    (:func:`link`); each link's shadowing, :func:`shadowed`) and :func:`visible`, in one pass and in the same order: of the pairs of
-    :func:`all_pairs` (beacon ``b``'s candidates ``cand`` at ``pos[at[b]]``), or, with
-    ``pairs`` = (beacon index, receiver, distance (m)) not empty, of those pairs found before
-    (:func:`grid_pairs`). The causes are counted into ``counts`` (``counts[0]``: delivered),
-    the delivered pairs written into ``out`` (see :func:`fate`). Returns how many."""
+    """The radio's decision of each pair (:func:`radios.kernels.decide_link`: a one-pass radio,
+    its loss models with memory included) and :func:`visible`, in one pass and in pair order,
+    with the medium's parameters ``par`` (:class:`Par`) and arrays ``lk`` (:func:`link`): of
+    ``pairs`` = (beacon index, receiver, distance (m)) found before (:func:`grid_pairs`, a MAC's
+    frames), or if they are empty of those of :func:`all_pairs` (beacon ``b``'s candidates
+    ``cand``, sorted, at ``pos[at[b]]``). Each pair is decided at the distance of its link's
+    shadowing (with ``Par.SH_ON``: :func:`radios.shadowing.shadow_db` of the link of the agent
+    that really sent it, at its true position, and the receiver;
+    :meth:`radios.ShadowField.effective_distance`), its delay counted from the beacon's send
+    time. The causes are counted into ``counts`` (``counts[0]``: delivered) and the delivered
+    pairs written into ``out`` = (receiver, first visible tick, beacon index, reported SNR (dB,
+    with ``Par.SNR_ON``: :func:`radios.kernels.snr_link`, :func:`radios.kernels.quantise_db`)).
+    Returns how many were delivered."""
     pb, pr, pd = pairs
-    tmp = scratch()
+    if pb.shape[0] == 0:
+        n = rows.shape[0] * cand.shape[0]
+        pb = np.empty(n, dtype=np.int64)
+        pr = np.empty(n, dtype=np.int64)
+        pd = np.empty(n)
+        n = all_pairs(rows, cand, pos, at, par[Par.CUTOFF], pb, pr, pd)
+        pb, pr, pd = pb[:n], pr[:n], pd[:n]
+    prefix, dp, last_arrival, mem, fd, (seed, table, ready) = lk
+    out_r, out_t, out_b, out_s = out
+    outage_c, nu_p, use_outage, p_extra = par[Par.OUTAGE_C], par[Par.NU_P], par[Par.USE_OUTAGE] != 0.0, par[Par.P_EXTRA]
+    delay_code, fifo, dt = int(par[Par.DELAY_CODE]), par[Par.FIFO] != 0.0, par[Par.DT]
+    snr_on, faded, snr0_db, r0 = par[Par.SNR_ON] != 0.0, par[Par.FADED] != 0.0, par[Par.SNR0_DB], par[Par.R0]
+    sh_on, n_agents, sigma, inv_d = par[Par.SH_ON] != 0.0, int(par[Par.N_AGENTS]), par[Par.SH_SIGMA], par[Par.SH_INV_D]
+    one_a = np.empty(1, dtype=np.int64)
+    one_b = np.empty(1, dtype=np.int64)
+    pa = np.empty((1, 2))
+    pp = np.empty((1, 2))
+    s_out = np.empty(1)
     q = 0
-    if pb.shape[0]:
-        for k in range(pb.shape[0]):
-            b = pb[k]
-            d = shadowed(rows, b, pr[k], pd[k], pos[at[b], index_of(cand, pr[k])], par, lk, tmp)
-            q = fate(rows, b, pr[k], d, rows[b, Col.T_SEND], par, lk, counts, out, q)
-        return q
-    cutoff = par[Par.CUTOFF]
-    for b in range(rows.shape[0]):
-        pbb = pos[at[b]]
-        for c in range(cand.shape[0]):
-            dist = pair_distance(rows[b, Col.SENDER], rows[b, Col.TX], rows[b, Col.TY], cand[c], pbb[c, 0],
-                                 pbb[c, 1], cutoff, altitudes(rows, b, pbb, c))
-            if dist >= 0.0:
-                d = shadowed(rows, b, cand[c], dist, pbb[c], par, lk, tmp)
-                q = fate(rows, b, cand[c], d, rows[b, Col.T_SEND], par, lk, counts, out, q)
+    for k in range(pb.shape[0]):
+        b = pb[k]
+        r = pr[k]
+        d = pd[k]
+        if sh_on:
+            one_a[0] = np.int64(rows[b, ORIGIN])
+            one_b[0] = r
+            pa[0, 0] = rows[b, Col.TX]
+            pa[0, 1] = rows[b, Col.TY]
+            c = index_of(cand, r)
+            pp[0, 0] = pos[at[b], c, 0]
+            pp[0, 1] = pos[at[b], c, 1]
+            shadow_db(seed, n_agents, table, ready, sigma, inv_d, one_a, one_b, pa, pp, s_out)
+            d = d * 10.0 ** (-s_out[0] / (10.0 * nu_p))
+        snd = np.int64(rows[b, Col.SENDER])
+        seq = np.int64(rows[b, Col.SEQ])
+        t_send = rows[b, Col.T_SEND]
+        cause, arrival = decide_link(prefix, snd, seq, t_send, r, d, 0, outage_c, nu_p, use_outage, p_extra,
+                                     delay_code, dp, fifo, last_arrival, mem)
+        counts[cause] += 1
+        if cause != 0:
+            continue
+        out_t[q] = visible_tick(arrival, rows[b, Col.TICK], dt)
+        out_r[q] = r
+        out_b[q] = b
+        if snr_on:
+            db = snr_link(prefix, fd, faded, snd, seq, r, t_send, d, snr0_db, r0, nu_p, use_outage)
+            out_s[q] = quantise_db(db, par[Par.REPORT_STEP], par[Par.REPORT_MIN], par[Par.REPORT_MAX])
+        q += 1
     return q
 
 

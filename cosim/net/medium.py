@@ -197,7 +197,7 @@ class Medium:
             out = (np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64),
                    np.empty(size if self.snr is not None else 0))
             q = MK.fates(rows, candidates, positions, at, pairs, self.params, self._link, counts, out)
-            self._decided += int(counts.sum())
+            self._decided += self._count(counts)
             out_r, out_t, out_b = out[:3]
             if self.snr is not None:
                 snr = out[3][:q]
@@ -209,7 +209,7 @@ class Medium:
             pos3 = positions.reshape(1, -1, positions.shape[-1]) if at is None else positions
             out_r, out_t, out_b, q, snr = self._radio(rows, rows, b, rec, dist, candidates, pos3,
                                                       self._zeros(rows.shape[0]) if at is None else at, counts)
-        self._count(counts)
+            self._count(counts)
         return out_r[:q], out_t[:q], out_b[:q], snr
 
     def _radio(self, rows: npt.NDArray[np.float64], drows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
@@ -401,8 +401,7 @@ class Medium:
         prow = np.empty((size, rx_width(rows.shape[1])))
         q = MK.deliver(rows, candidates, positions, at, pairs, self.params, self._link, counts,
                        (out_r, out_t, prow, rej))
-        self._decided += int(counts.sum())
-        self._count(counts, rej, q)
+        self._decided += self._count(counts, rej, q)
         return out_r[:q], out_t[:q], prow[:q]
 
     def _one_pass_pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
@@ -425,11 +424,11 @@ class Medium:
         return positions, at, self._no_pairs, m * nc
 
     def _count(self, counts: npt.NDArray[np.int64], rej: npt.NDArray[np.int64] | None = None,
-               kept: int | None = None) -> None:
+               kept: int | None = None) -> int:
         """Add a call's pairs to the counters: ``counts`` by cause (0: delivered), ``rej``
         the delivered ones rejected by the receivers' checks, by code (1 + index in
         :data:`MK.CHECKS`); ``kept``: how many delivered pairs passed them, if known (all of
-        them: ``rej`` is not looked at)."""
+        them: ``rej`` is not looked at). Returns how many pairs were decided."""
         c = self.counters
         cl = counts.tolist()
         sent = sum(cl)
@@ -444,6 +443,7 @@ class Medium:
                 if rl[code]:
                     reason = MK.CHECKS[code - 1]
                     c.rejected[reason] = c.rejected.get(reason, 0) + rl[code]
+        return sent
 
     def _check(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
                prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
