@@ -45,19 +45,20 @@ def csma_offer(fi: np.ndarray, ff: np.ndarray, meta: np.ndarray, sender: np.ndar
 
 
 @K.jit
-def csma_advance(seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool,
-                 idle_access: bool, cw: int, qcap: int, sense2: float,
-                 fi: np.ndarray, ff: np.ndarray, meta: np.ndarray, sta: np.ndarray, pos: np.ndarray,
-                 q_buf: np.ndarray, sensed: np.ndarray, hi: np.ndarray, hf: np.ndarray, h_ptr: np.ndarray
+def csma_advance(seed: int, horizon: int, mac: tuple
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                             np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`csma_run` of a CSMA MAC's state (the store ``fi, ff, meta`` of
+    """:func:`csma_run` of a CSMA MAC's record ``mac`` (:meth:`radios.mac.CsmaMac.kernel_args`:
+    its times in ns, flags, window, queue length and sensing range squared, then its state: the
+    store ``fi, ff, meta`` of
     :func:`csma_offer`; the stations ``sta`` (rows ST..FAILED), their last known
     positions ``pos`` (2, n), queues ``q_buf``, ``sensed``; the recent transmissions ``hi``
     (sender, seq, start), ``hf`` (x, y), ``h_ptr``) up to ``horizon`` (ns), then the final
     frames dropped from the store (the queued ones renumbered). Returns the frames that
     became final, in order: sender, seq, offer time (ns), x, y (m), start, end (ns; -1:
     dropped at its offer), ``ov_ptr`` (k + 1) and their overlaps' sender, seq, x, y."""
+    (airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2, fi, ff, meta, sta, pos, q_buf, sensed,
+     hi, hf, h_ptr) = mac
     n = sta.shape[1]
     count = meta[0]
     hcap = hi.shape[1]

@@ -354,7 +354,7 @@ class CsmaMac(Mac):
         CS.csma_offer(self._fi, self._ff, self._meta, sender, seq, t_ns, x, y)
 
     def kernel_args(self) -> tuple[Any, ...]:
-        """The arguments of :func:`radios._csma_store.csma_advance` after the horizon (after
+        """The record :func:`radios._csma_store.csma_advance` takes after the horizon (after
         :meth:`room`: the store may have moved)."""
         return (self._airtime, self._slot, self._difs, self._eifs, self.params.freeze == "standard",
                 self.params.idle_access, self.params.window, self.params.queue_len, self._sense2,
@@ -362,7 +362,7 @@ class CsmaMac(Mac):
                 self._h_ptr)
 
     def _advance(self, h: int) -> Transmissions:
-        snd, seq, t, x, y, s, e, ov_ptr, *ov = CS.csma_advance(self.seed, h, *self.kernel_args())
+        snd, seq, t, x, y, s, e, ov_ptr, *ov = CS.csma_advance(self.seed, h, self.kernel_args())
         return _transmissions(snd, seq, t, x, y, s, e, s < 0, ov_ptr, tuple(ov))  # type: ignore[arg-type]
 
 

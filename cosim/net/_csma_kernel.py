@@ -75,9 +75,9 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
     else -1."""
     start, end, reached, horizon = span
     (n, dt, lifetime_ns, count_sense2, last_seq, keys, krows, am, cnt, airtime_ns, iv_s, iv_e, own, jitter_ns,
-     seed, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2, fi, ff, meta, sta, mpos, q_buf,
-     sensed, hi, hf, h_ptr,
-     rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d) = access
+     seed, mac, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d) = access
+    (airtime, _slot, _difs, _eifs, _std_freeze, _idle_access, _cw, _qcap, _sense2, fi, ff, meta, _sta, _pos,
+     _q_buf, _sensed, _hi, _hf, _h_ptr) = mac  # radios.mac.CsmaMac.kernel_args, advanced by csma_advance
     cutoff = par[Par.CUTOFF]
     snr_on = par[Par.SNR_ON] != 0.0
     for i in range(n):
@@ -93,9 +93,7 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
             return 0, z, z, none, o_t.min()
         tally[T_FRAME] += refused
         csma_offer(fi, ff, meta, o_snd, o_seq, o_t, o_x, o_y)
-    snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y = csma_advance(
-        seed, horizon, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2, fi, ff, meta, sta, mpos,
-        q_buf, sensed, hi, hf, h_ptr)
+    snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y = csma_advance(seed, horizon, mac)
     k = snd.shape[0]
     if k == 0:
         return 0, z, z, none, -1

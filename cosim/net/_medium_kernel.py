@@ -119,10 +119,10 @@ def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarra
 
 @jit
 def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarray,
-            rows: np.ndarray, dt: float, counts: np.ndarray,
-            out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray) -> int:
-    """Count causes into ``counts`` and write the delivered pairs (receiver, first
-    visible tick, beacon index); returns how many were delivered."""
+            rows: np.ndarray, dt: float, counts: np.ndarray, out: tuple) -> int:
+    """Count causes into ``counts`` and write the delivered pairs into ``out`` = (receiver,
+    first visible tick, beacon index); returns how many were delivered."""
+    out_r, out_t, out_b = out
     q = 0
     for k in range(cause.shape[0]):
         c = cause[k]

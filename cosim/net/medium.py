@@ -235,7 +235,7 @@ class Medium:
             dist = self.shadowed_distance(rows, b, rec, dist, candidates, pos3, at)
         cause, arrival, snr = self._decide(drows, b, rec, dist)
         out_r, out_t, out_b = (np.empty(b.size, dtype=np.int64) for _ in range(3))
-        q = MK.visible(cause, arrival, b, rec, drows, self.dt, counts, out_r, out_t, out_b)
+        q = MK.visible(cause, arrival, b, rec, drows, self.dt, counts, (out_r, out_t, out_b))
         return out_r, out_t, out_b, q, snr
 
     def _decide(self, rows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
