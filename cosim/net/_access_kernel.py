@@ -52,15 +52,16 @@ def offer_filter(rows: np.ndarray, start: int, end: int, n: int, last_seq: np.nd
 
 
 @jit
-def frame_counts(sender: np.ndarray, t_offer: np.ndarray, start: np.ndarray, end: np.ndarray,
-                 dropped: np.ndarray, x: np.ndarray, y: np.ndarray, ov_ptr: np.ndarray, ov_x: np.ndarray,
-                 ov_y: np.ndarray, own: np.ndarray, tdma: bool, sense2: float, lifetime_ns: int,
-                 airtime_ns: np.ndarray, cnt: np.ndarray, iv_s: np.ndarray, iv_e: np.ndarray) -> int:
-    """Add the frames of the agents ``own`` to ``cnt`` (slots above) and ``airtime_ns``
-    (per agent, ns): dropped, sent, MAC delay (offer to end, ns: sum and largest),
-    expired (delay above ``lifetime_ns``), on the air with another (tdma: the same slot;
-    csma: every other sender within ``sqrt(sense2)`` m, or one beyond: hidden). Every
-    transmitted frame's [start, end) (ns) goes to ``iv_s``, ``iv_e``; returns how many."""
+def frame_counts(frames: tuple, own: np.ndarray, rule: tuple, airtime_ns: np.ndarray, cnt: np.ndarray,
+                 iv_s: np.ndarray, iv_e: np.ndarray) -> int:
+    """Add the ``frames`` (:func:`count_frames`) of the agents ``own`` to ``cnt`` (slots above)
+    and ``airtime_ns`` (per agent, ns): dropped, sent, MAC delay (offer to end, ns: sum and
+    largest), expired (delay above ``lifetime_ns``), on the air with another (tdma: the same
+    slot; csma: every other sender within ``sqrt(sense2)`` m, or one beyond: hidden; ``rule =
+    (tdma, sense2, lifetime_ns)``). Every transmitted frame's [start, end) (ns) goes to
+    ``iv_s``, ``iv_e``; returns how many."""
+    sender, t_offer, start, end, dropped, x, y, ov_ptr, ov_x, ov_y = frames
+    tdma, sense2, lifetime_ns = rule
     m = 0
     for k in range(sender.shape[0]):
         if dropped[k]:
@@ -99,16 +100,19 @@ def frame_counts(sender: np.ndarray, t_offer: np.ndarray, start: np.ndarray, end
 
 
 @jit
-def offer_rows(rows: np.ndarray, start: int, end: int, dt: float, n: int, own: np.ndarray, last_seq: np.ndarray,
-               keys: np.ndarray, krows: np.ndarray, am: np.ndarray, horizon: int, seed: int, jitter_ns: int
+def offer_rows(rows: np.ndarray, span: tuple, own: np.ndarray, store: tuple, keyed: tuple
                ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The rows of ``rows`` that can be frames (:func:`offer_filter`), their origin, seq,
-    offer time ``tick dt`` (ns; plus the frame's send jitter below ``jitter_ns``,
-    :func:`radios.kernels.send_jitter_ns`), true x, y (m), and how many were refused; each kept row
-    stored by key ``seq n + origin`` (``keys``, ``krows`` hold ``am[AM_ROWS]``, sorted, room
-    for these), its origin counted in ``am[AM_OFFERED]`` if ``own``. If an offer time is
-    before ``horizon`` (ns) nothing is stored and the refused count is -1 (the caller
-    raises)."""
+    """The rows of ``rows`` sent in ticks ``[start, end)`` that can be frames
+    (:func:`offer_filter`), their origin, seq, offer time ``tick dt`` (ns; plus the frame's
+    send jitter below ``jitter_ns``, :func:`radios.kernels.send_jitter_ns`), true x, y (m), and
+    how many were refused (``span = (start, end, horizon)``, ``keyed = (dt, n, seed,
+    jitter_ns)``); each kept row stored by key ``seq n + origin`` in ``store = (last_seq,
+    keys, krows, am)`` (``keys``, ``krows`` hold ``am[AM_ROWS]``, sorted, room for these), its
+    origin counted in ``am[AM_OFFERED]`` if ``own``. If an offer time is before ``horizon``
+    (ns) nothing is stored and the refused count is -1 (the caller raises)."""
+    start, end, horizon = span
+    last_seq, keys, krows, am = store
+    dt, n, seed, jitter_ns = keyed
     m = rows.shape[0]
     keep = np.empty(m, dtype=np.bool_)
     kept = offer_filter(rows, start, end, n, last_seq, keep)
@@ -219,19 +223,17 @@ def union_ns(start: np.ndarray, end: np.ndarray, lo: int, hi: int) -> int:
 
 
 @jit
-def count_frames(sender: np.ndarray, t_offer: np.ndarray, start: np.ndarray, end: np.ndarray,
-                 dropped: np.ndarray, x: np.ndarray, y: np.ndarray, ov_ptr: np.ndarray, ov_x: np.ndarray,
-                 ov_y: np.ndarray, own: np.ndarray, tdma: bool, sense2: float, lifetime_ns: int,
-                 airtime_ns: np.ndarray, cnt: np.ndarray, iv_s: np.ndarray, iv_e: np.ndarray, am: np.ndarray,
-                 cut: int) -> None:
-    """:func:`frame_counts` of final frames, their transmissions added to those not yet
-    accounted (``iv_s``, ``iv_e`` hold ``am[AM_IV]``, room for these); once there are
+def count_frames(frames: tuple, own: np.ndarray, rule: tuple, counters: tuple, cut: int) -> None:
+    """:func:`frame_counts` of final ``frames`` = (sender, offer time, start, end (s), dropped,
+    x, y (m), ``ov_ptr``, the overlaps' x, y: :class:`radios.mac.Transmissions`) with ``rule``,
+    into ``counters = (airtime_ns, cnt, iv_s, iv_e, am)``: their transmissions added to those
+    not yet accounted (``iv_s``, ``iv_e`` hold ``am[AM_IV]``, room for these); once there are
     :data:`IV_BATCH`, the busy time before ``cut`` (ns: where a transmission not yet final
     may have begun) is accounted into ``am[AM_BUSY]`` and they are dropped but those
     ending after it (the busy time is the same whenever it is accounted)."""
+    airtime_ns, cnt, iv_s, iv_e, am = counters
     c = am[AM_IV]
-    m = frame_counts(sender, t_offer, start, end, dropped, x, y, ov_ptr, ov_x, ov_y, own, tdma, sense2, lifetime_ns,
-                     airtime_ns, cnt, iv_s[c:], iv_e[c:])
+    m = frame_counts(frames, own, rule, airtime_ns, cnt, iv_s[c:], iv_e[c:])
     c += m
     if c >= IV_BATCH and cut > am[AM_ACC]:
         am[AM_BUSY] += union_ns(iv_s[:c], iv_e[:c], am[AM_ACC], cut)

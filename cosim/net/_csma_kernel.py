@@ -87,8 +87,8 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
     z = np.empty(0, dtype=np.int64)
     none = np.empty((0, RX_WIDTH))
     if rows.shape[0]:
-        refused, o_snd, o_seq, o_t, o_x, o_y = offer_rows(rows, start, end, dt, n, own, last_seq, keys, krows, am,
-                                                          reached, seed, jitter_ns)
+        refused, o_snd, o_seq, o_t, o_x, o_y = offer_rows(rows, (start, end, reached), own,
+                                                          (last_seq, keys, krows, am), (dt, n, seed, jitter_ns))
         if refused < 0:
             return 0, z, z, none, o_t.min()
         tally[T_FRAME] += refused
@@ -107,8 +107,8 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
         t_offer[f] = np.float64(t_ns[f]) * 1e-9
         t_start[f] = math.nan if dropped[f] else np.float64(s_ns[f]) * 1e-9
         t_end[f] = math.nan if dropped[f] else np.float64(e_ns[f]) * 1e-9
-    count_frames(snd, t_offer, t_start, t_end, dropped, fx, fy, ov_ptr, ov_x, ov_y, own, False, count_sense2,
-                 lifetime_ns, airtime_ns, cnt, iv_s, iv_e, am, horizon - airtime)
+    count_frames((snd, t_offer, t_start, t_end, dropped, fx, fy, ov_ptr, ov_x, ov_y), own,
+                 (False, count_sense2, lifetime_ns), (airtime_ns, cnt, iv_s, iv_e, am), horizon - airtime)
     nc = cand.shape[0]
     if nc == 0:
         return 0, z, z, none, -1

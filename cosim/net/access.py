@@ -219,9 +219,9 @@ class Access:
         if rows.shape[0] == 0:
             return
         self.room(rows.shape[0])
-        refused, o, q, t, x, y = AK.offer_rows(rows, start, end, self.dt, self.n, own, self._last_seq, self._keys,
-                                               self._rows, self.counters.am, self.mac.reached_ns, self.mac.seed,
-                                               self._jitter_ns)
+        refused, o, q, t, x, y = AK.offer_rows(rows, (start, end, self.mac.reached_ns), own,
+                                               (self._last_seq, self._keys, self._rows, self.counters.am),
+                                               (self.dt, self.n, self.mac.seed, self._jitter_ns))
         if refused < 0:
             self.mac.refuse(int(t.min()))
         if refused:
@@ -243,9 +243,9 @@ class Access:
         rows = AK.take_rows(self._keys, self._rows, c.am, self.n, tr.sender, tr.seq)
         sr = self.params.sensing_range if isinstance(self.params, Csma) else 0.0
         cut = self._horizon_ns - (self._airtime_ns if self.kind == "csma" else 0)
-        AK.count_frames(tr.sender, tr.t_offer, tr.start, tr.end, tr.dropped, tr.x, tr.y, tr.ov_ptr, tr.ov_x, tr.ov_y,
-                        own, self.kind == "tdma", sr * sr, self._lifetime_ns, c.airtime_ns, c.cnt, *self._iv, c.am,
-                        cut)
+        AK.count_frames((tr.sender, tr.t_offer, tr.start, tr.end, tr.dropped, tr.x, tr.y, tr.ov_ptr, tr.ov_x,
+                         tr.ov_y), own, (self.kind == "tdma", sr * sr, self._lifetime_ns),
+                        (c.airtime_ns, c.cnt, *self._iv, c.am), cut)
         return tr, rows
 
     def reached(self, h: int) -> None:
