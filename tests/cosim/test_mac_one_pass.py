@@ -22,13 +22,18 @@ def _ring(n: int, radius: float) -> list[list[float]]:
 
 
 def _media(n: int, radius: float, sets: list[str], monkeypatch: pytest.MonkeyPatch) -> tuple[Medium, Medium]:
-    """Two media of one configuration: ``a`` in one compiled call, ``b`` staged."""
+    """Two media of one configuration: ``a`` in one compiled call, ``b`` staged (the MAC's step
+    in Python, and its radio's decision in stages, ``Radio.decide_rows``, rather than the
+    compiled loop both would share otherwise)."""
+    from radios import Radio
+
     cfg = config.resolve({"scenario": {"name": "custom", "positions": _ring(n, radius)}},
                          ["sim.duration=0.01", 'radio.mac.kind="csma"', *sets])
     a, b = Simulation(cfg).medium, Simulation(cfg).medium
     one_pass = Medium._mac_one_pass
     monkeypatch.setattr(Medium, "_mac_one_pass", lambda self: self is not b and one_pass(self))
-    assert a._mac_one_pass() and not b._mac_one_pass()
+    monkeypatch.setattr(Radio, "one_pass", property(lambda self: self is not b.radio and self._chain is None))
+    assert a._mac_one_pass() and not b._mac_one_pass() and not b.radio.one_pass
     return a, b
 
 
