@@ -14,22 +14,12 @@ import numpy as np
 from cosim.jit import jit
 from cosim.model.beacon import ORIGIN, RX_WIDTH, Col
 from cosim.net._access_kernel import count_frames, final_ticks, offer_rows, take_rows
-from cosim.net._medium_kernel import CHECKS, all_pairs, grid_pairs, received
-from radios.kernels import (
-    CAUSE_NAMES,
-    csma_advance,
-    csma_offer,
-    decide_link,
-    mac_receive,
-    quantise_db,
-    snr_link,
-)
+from cosim.net._medium_kernel import CHECKS, Par, fates, index_of, received
+from cosim.net._pairs_kernel import all_pairs, grid_pairs
+from radios.kernels import CAUSE_NAMES, csma_advance, csma_offer, mac_receive
 from radios.mac import COLLIDED, HALF_DUPLEX, QUEUE_DROPPED
-from radios.shadowing import shadow_db
-from radios.ticks import visible_tick
 
-_SENDER, _TICK, _SEQ = int(Col.SENDER), int(Col.TICK), int(Col.SEQ)
-_TX, _TY = int(Col.TX), int(Col.TY)
+_SENDER, _TICK, _SEQ, _T_SEND = int(Col.SENDER), int(Col.TICK), int(Col.SEQ), int(Col.T_SEND)
 #: slots of a medium's tally of :func:`csma_deliver` (added to its counters when they are read):
 #: pairs sent (within the cutoff), decided by the radio, rows refused as frames, the MAC's losses,
 #: then the radio's causes (from ``T_CAUSE``, by code) and the receivers' checks (from ``T_CHECK``,
@@ -65,54 +55,32 @@ def _pair_before(frows: np.ndarray, rec: np.ndarray, fb: np.ndarray, i: int, j: 
 
 
 @jit
-def _index_of(cand: np.ndarray, r: int) -> int:
-    """Where agent ``r`` is among the sorted ``cand`` (np.searchsorted, side="left")."""
-    lo = 0
-    hi = cand.shape[0]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if cand[mid] < r:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@jit
-def csma_deliver(
-    rows: np.ndarray, start: int, end: int, reached: int, horizon: int, cand: np.ndarray, pos: np.ndarray,
-    grid: bool,
-    # the Access (cosim.net.access.Access.kernel_args)
-    n: int, dt: float, lifetime_ns: int, count_sense2: float, last_seq: np.ndarray, keys: np.ndarray,
-    krows: np.ndarray, am: np.ndarray, cnt: np.ndarray, airtime_ns: np.ndarray, iv_s: np.ndarray, iv_e: np.ndarray,
-    own: np.ndarray, jitter_ns: int,
-    # its MAC (radios.mac.CsmaMac: the seed, then kernel_args)
-    seed: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, idle_access: bool, cw: int, qcap: int,
-    sense2: float, fi: np.ndarray,
-    ff: np.ndarray, meta: np.ndarray, sta: np.ndarray, mpos: np.ndarray, q_buf: np.ndarray, sensed: np.ndarray,
-    hi: np.ndarray, hf: np.ndarray, h_ptr: np.ndarray,
-    # its reception (radios.mac.Mac.receive)
-    rx_nu_p: float, interf2: float, capture: float, fading: bool, sh_on: bool, sh_t: np.ndarray,
-    sh_r: np.ndarray, sh_sigma: float, sh_inv_d: float, sh_nu_p: float,
-    # the medium: cutoff, the radio (link_args, snr_args), the report, the receivers' checks
-    cutoff: float, prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float,
-    delay_code: int, dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: object, snr_on: bool, fd: object,
-    faded: bool, snr0_db: float, r0: float, report: np.ndarray, n_agents: int, arena: float, max_delay: float,
-    tolerance: float, beacon_ticks: int, tally: np.ndarray,
-) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, int]:
+def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarray, grid: bool, access: tuple,
+                 par: np.ndarray, lk: tuple, tally: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, int]:
     """:meth:`cosim.net.medium.Medium.deliver` of the beacons ``rows`` sent in ticks
-    ``[start, end)`` through a csma MAC advanced from ``reached`` to ``horizon`` (ns, ``end dt``), for the
-    receivers ``cand`` (sorted) at ``pos`` ((T, k, 2): at ticks ``end - T .. end - 1``), with
-    no faults on the medium and a one-pass radio: :func:`offer_rows`, the MAC
-    (:func:`radios.kernels.csma_offer`, :func:`radios.kernels.csma_advance`),
-    :func:`take_rows`, :func:`count_frames`, :func:`final_ticks`; then the pairs within the
-    cutoff of each final frame (``grid``: through the grid of cells), the MAC's reception
-    (:func:`radios.kernels.mac_receive`), the expired ones, the shadowing, the radio's
-    decision from the end of the transmission (and the SNR with ``snr_on``), ordered by
-    (sender, seq, receiver), then the receivers' checks (:func:`received`). Counts go to
-    ``tally`` (slots ``T_*``). Returns how many pairs were delivered and passed, their
-    receiver, first visible tick and row as received, and an offer time before the
-    horizon (ns) if there was one (nothing done then), else -1."""
+    ``[start, end)`` through a csma MAC advanced from ``reached`` to ``horizon`` (ns, ``end dt``;
+    ``span = (start, end, reached, horizon)``), for the receivers ``cand`` (sorted) at ``pos``
+    ((T, k, 2): at ticks ``end - T .. end - 1``), with no faults on the medium and a one-pass
+    radio; ``access``: the Access's state, its MAC's and its reception's
+    (:meth:`cosim.net.access.Access.kernel_args`); ``par``, ``lk``: the medium's parameters and
+    the radio's arrays (:class:`cosim.net._medium_kernel.Par`, :func:`cosim.net._medium_kernel.link`).
+    In order: :func:`offer_rows`, the MAC (:func:`radios.kernels.csma_offer`,
+    :func:`radios.kernels.csma_advance`), :func:`take_rows`, :func:`count_frames`,
+    :func:`final_ticks`; then the pairs within the cutoff of each final frame (``grid``: through
+    the grid of cells), the MAC's reception (:func:`radios.kernels.mac_receive`), the expired
+    ones, the shadowing, the radio's decision from the end of the transmission (and the SNR,
+    :func:`cosim.net._medium_kernel.fates`), ordered by (sender, seq, receiver), then the
+    receivers' checks (:func:`received`). Counts go to ``tally`` (slots ``T_*``). Returns how
+    many pairs were delivered and passed, their receiver, first visible tick and row as
+    received, and an offer time before the horizon (ns) if there was one (nothing done then),
+    else -1."""
+    start, end, reached, horizon = span
+    (n, dt, lifetime_ns, count_sense2, last_seq, keys, krows, am, cnt, airtime_ns, iv_s, iv_e, own, jitter_ns,
+     seed, mac, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d) = access
+    (airtime, _slot, _difs, _eifs, _std_freeze, _idle_access, _cw, _qcap, _sense2, fi, ff, meta, _sta, _pos,
+     _q_buf, _sensed, _hi, _hf, _h_ptr) = mac  # radios.mac.CsmaMac.kernel_args, advanced by csma_advance
+    cutoff = par[Par.CUTOFF]
+    snr_on = par[Par.SNR_ON] != 0.0
     for i in range(n):
         own[i] = False
     for c in range(cand.shape[0]):
@@ -120,15 +88,13 @@ def csma_deliver(
     z = np.empty(0, dtype=np.int64)
     none = np.empty((0, RX_WIDTH))
     if rows.shape[0]:
-        refused, o_snd, o_seq, o_t, o_x, o_y = offer_rows(rows, start, end, dt, n, own, last_seq, keys, krows, am,
-                                                          reached, seed, jitter_ns)
+        refused, o_snd, o_seq, o_t, o_x, o_y = offer_rows(rows, (start, end, reached), own,
+                                                          (last_seq, keys, krows, am), (dt, n, seed, jitter_ns))
         if refused < 0:
             return 0, z, z, none, o_t.min()
         tally[T_FRAME] += refused
         csma_offer(fi, ff, meta, o_snd, o_seq, o_t, o_x, o_y)
-    snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y, _ = csma_advance(
-        seed, horizon, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2, fi, ff, meta, sta, mpos,
-        q_buf, sensed, hi, hf, h_ptr)
+    snd, seq, t_ns, fx, fy, s_ns, e_ns, ov_ptr, ov_s, ov_q, ov_x, ov_y, _ = csma_advance(seed, horizon, mac)
     k = snd.shape[0]
     if k == 0:
         return 0, z, z, none, -1
@@ -142,8 +108,8 @@ def csma_deliver(
         t_offer[f] = np.float64(t_ns[f]) * 1e-9
         t_start[f] = math.nan if dropped[f] else np.float64(s_ns[f]) * 1e-9
         t_end[f] = math.nan if dropped[f] else np.float64(e_ns[f]) * 1e-9
-    count_frames(snd, t_offer, t_start, t_end, dropped, fx, fy, ov_ptr, ov_x, ov_y, own, False, count_sense2,
-                 lifetime_ns, airtime_ns, cnt, iv_s, iv_e, am, horizon - airtime)
+    count_frames((snd, t_offer, t_start, t_end, dropped, fx, fy, ov_ptr, ov_x, ov_y), own,
+                 (False, count_sense2, lifetime_ns), (airtime_ns, cnt, iv_s, iv_e, am), horizon - airtime)
     nc = cand.shape[0]
     if nc == 0:
         return 0, z, z, none, -1
@@ -173,7 +139,7 @@ def csma_deliver(
     rx_x = np.empty(m)
     rx_y = np.empty(m)
     for p in range(m):
-        c = _index_of(cand, pr[p])
+        c = index_of(cand, pr[p])
         rx_x[p] = pos[at[pb[p]], c, 0]
         rx_y[p] = pos[at[pb[p]], c, 1]
     cause = np.empty(m, dtype=np.int8)
@@ -181,16 +147,10 @@ def csma_deliver(
     mac_receive(seed, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d, n,
                 snd, seq, fx, fy, dropped, ov_ptr, ov_s, ov_q, ov_x, ov_y, pb, pr, rx_x, rx_y, cause, sir)
     tally[T_SENT] += m
-    one_a = np.empty(1, dtype=np.int64)
-    one_b = np.empty(1, dtype=np.int64)
-    pa = np.empty((1, 2))
-    pp = np.empty((1, 2))
-    s_out = np.empty(1)
-    out_r = np.empty(m, dtype=np.int64)
-    out_t = np.empty(m, dtype=np.int64)
-    out_b = np.empty(m, dtype=np.int64)
-    out_s = np.empty(m if snr_on else 0)
-    q = 0
+    kb = np.empty(m, dtype=np.int64)  # the pairs the radio decides
+    kr = np.empty(m, dtype=np.int64)
+    kd = np.empty(m)
+    kept = 0
     for p in range(m):
         c = cause[p]
         if c == COLLIDED:
@@ -206,34 +166,25 @@ def csma_deliver(
         if not dropped[f] and round((t_end[f] - t_offer[f]) * 1e9) > lifetime_ns:
             tally[T_EXPIRED] += 1
             continue
-        r = pr[p]
-        d = pd[p]
-        if sh_on:  # the link of the agent that really sent it, at its true position, and the receiver
-            one_a[0] = np.int64(frows[f, ORIGIN])
-            one_b[0] = r
-            pa[0, 0] = frows[f, _TX]
-            pa[0, 1] = frows[f, _TY]
-            pp[0, 0] = rx_x[p]
-            pp[0, 1] = rx_y[p]
-            shadow_db(seed, n, sh_t, sh_r, sh_sigma, sh_inv_d, one_a, one_b, pa, pp, s_out)
-            d = d * 10.0 ** (-s_out[0] / (10.0 * sh_nu_p))
-        tally[T_DECIDED] += 1
-        sender = np.int64(frows[f, _SENDER])
-        sq = np.int64(frows[f, _SEQ])
-        # the delay model counts from the end of the transmission
-        rc, arrival = decide_link(prefix, sender, sq, t_end[f], r, d, 0, outage_c, nu_p, use_outage, p_extra,
-                                  delay_code, dp, fifo, last_arrival, mem)
-        tally[T_CAUSE + rc] += 1
-        if rc != 0:
-            continue
-        vis = visible_tick(arrival, frows[f, _TICK], dt)
-        out_t[q] = vis if vis > end else end
-        out_r[q] = r
-        out_b[q] = f
-        if snr_on:
-            db = snr_link(prefix, fd, faded, sender, sq, r, t_end[f], d, snr0_db, r0, nu_p, use_outage)
-            out_s[q] = quantise_db(db, report[0], report[1], report[2])
-        q += 1
+        kb[kept] = f
+        kr[kept] = pr[p]
+        kd[kept] = pd[p]
+        kept += 1
+    tally[T_DECIDED] += kept
+    out_r = np.empty(kept, dtype=np.int64)
+    out_t = np.empty(kept, dtype=np.int64)
+    out_b = np.empty(kept, dtype=np.int64)
+    out_s = np.empty(kept if snr_on else 0)
+    q = 0
+    if kept:
+        drows = frows.copy()  # the delay model counts from the end of the transmission
+        for f in range(k):
+            drows[f, _T_SEND] = t_end[f]
+        q = fates(drows, cand, pos, at, (kb[:kept], kr[:kept], kd[:kept]), par, lk, tally[T_CAUSE:],
+                  (out_r, out_t, out_b, out_s))
+        for i in range(q):
+            if out_t[i] < end:
+                out_t[i] = end
     # by (sender, seq, receiver), stably (an insertion sort: the frames come in few runs)
     order = np.empty(q, dtype=np.int64)
     for i in range(q):
@@ -253,8 +204,7 @@ def csma_deliver(
         if snr_on:
             s_s[i] = out_s[order[i]]
     out_rows = np.empty((q, RX_WIDTH))
-    kept = received(frows, q, s_b, s_s, snr_on, dt, n_agents, ORIGIN, arena, max_delay, tolerance, beacon_ticks,
-                    tally[T_CHECK:], s_r, s_t, out_rows)
+    kept = received(frows, q, (s_r, s_t, s_b, s_s), par, tally[T_CHECK:], out_rows)
     return kept, s_r, s_t, out_rows, -1
 
 

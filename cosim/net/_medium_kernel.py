@@ -1,75 +1,76 @@
-"""Compiled helpers of :mod:`cosim.net.medium`: pairs within range, visibility ticks and the
-receivers' checks; the delivery ring's grouping by receiver."""
+"""Compiled helpers of :mod:`cosim.net.medium`: the fates of the pairs within range
+(found by :mod:`cosim.net._pairs_kernel`), visibility ticks and the receivers' checks; the delivery ring's grouping by receiver. The medium's kernels take its
+parameter vector (:class:`Par`) and the radio's arrays (:func:`link`) rather than their
+scalars one by one."""
 
 from __future__ import annotations
 
 import math
+from enum import IntEnum
 from typing import Any
 
 import numpy as np
 
 from cosim.jit import jit
-from cosim.model.beacon import SNR, Col
+from cosim.model.beacon import ORIGIN, SNR, Col
+from cosim.net._pairs_kernel import all_pairs
 from radios.kernels import EPOCH, decide_link, quantise_db, snr_link
+from radios.shadowing import shadow_db
 from radios.ticks import visible_tick
 
-_TZ = int(Col.TZ)
+
+class Par(IntEnum):
+    """Entries of a medium's parameter vector (:meth:`cosim.net.medium.Medium.params`), the scalars
+    its compiled kernels take, each as a float64 (codes, counts and flags are exact in it); the
+    arrays they take are the radio's (:func:`link`). The tick's ``Param`` is the same style."""
+
+    CUTOFF = 0  #: the radio's range cutoff, m
+    DT = 1  #: the control tick, s
+    OUTAGE_C = 2  #: c of P_out = 1 - exp(-c r^nu_p) (:meth:`radios.Radio.link_args`)
+    NU_P = 3  #: the outage's path-loss exponent
+    USE_OUTAGE = 4  #: 1: the Rayleigh outage is drawn
+    P_EXTRA = 5  #: the probability of an extra, independent loss
+    DELAY_CODE = 6  #: the delay model's code
+    FIFO = 7  #: 1: each link delivers in order
+    SNR_ON = 8  #: 1: the received SNR is measured (the medium has a report)
+    FADED = 9  #: 1: a fading field (:meth:`radios.Radio.snr_args`)
+    SNR0_DB = 10  #: the SNR at ``R0``, dB
+    R0 = 11  #: the SNR's reference distance, m
+    REPORT_STEP = 12  #: the reported SNR's step, dB (:class:`radios.SnrReport`)
+    REPORT_MIN = 13  #: dB
+    REPORT_MAX = 14  #: dB
+    N_AGENTS = 15  #: agents in the team
+    ORIGIN_COL = 16  #: the column of who really sent a row as received (< 0: none)
+    ARENA = 17  #: |x|, |y| bound of the receivers' checks, m (:class:`cosim.net.medium.Defence`)
+    MAX_DELAY = 18  #: the largest delay the checks allow, s
+    TOLERANCE = 19  #: the checks' slack on send times, s
+    BEACON_TICKS = 20  #: a sender's beacon period, ticks
+    SH_ON = 21  #: 1: every link is shadowed (:class:`radios.ShadowField`)
+    SH_SIGMA = 22  #: the shadowing's standard deviation, dB
+    SH_INV_D = 23  #: 1 / its decorrelation distance, 1/m
 
 
-@jit
-def altitudes(rows: np.ndarray, b: int, pos: np.ndarray, c: int) -> float:
-    """The difference in altitude (m) of candidate ``c`` at ``pos[c]`` and beacon ``rows[b]``:
-    0 in a planar run (positions (k, 2), rows without the altitude columns)."""
-    if pos.shape[1] < 3:
-        return 0.0
-    return pos[c, 2] - rows[b, _TZ]
+NPAR = len(Par)
+#: the shadow record of a medium without shadowing (:func:`link`)
+NO_SHADOW = (0, np.zeros((1, 1, 5)), np.zeros(1, dtype=np.bool_))
 
 
-@jit
-def pair_distance(sender: float, bx: float, by: float, r: int, px: float, py: float, cutoff: float,
-                  dz: float = 0.0) -> float:
-    """The distance (m, at least 1e-9) of candidate ``r`` at (``px``, ``py``) from a beacon
-    whose sender column is ``sender`` and true position (``bx``, ``by``), ``dz`` (m) apart in
-    altitude (0: in the plane); -1 if ``r`` is the sender or is not within ``cutoff`` (m).
-    The one distance test every pair goes through, with or without a spatial index.
-    Scalars only: a helper that wrote into the caller's arrays was not inlined and cost
-    some 30 ns a pair."""
-    if r == int(sender):
-        return -1.0
-    dx = px - bx
-    dy = py - by
-    d = math.sqrt(dx * dx + dy * dy + dz * dz)
-    if d <= cutoff:
-        return d if d > 1e-9 else 1e-9
-    return -1.0
-
-
-@jit
-def all_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
-              out_b: np.ndarray, out_r: np.ndarray, out_d: np.ndarray) -> int:
-    """Every (beacon, candidate) pair within ``cutoff`` (m), the sender excluded,
-    in (beacon, candidate) order; beacon ``b``'s candidates are at ``pos[at[b]]``
-    (``pos``: (T, k, 2)). Returns how many were written."""
-    q = 0
-    for b in range(rows.shape[0]):
-        pb = pos[at[b]]
-        for c in range(cand.shape[0]):
-            d = pair_distance(rows[b, Col.SENDER], rows[b, Col.TX], rows[b, Col.TY], cand[c], pb[c, 0], pb[c, 1], cutoff,
-                              altitudes(rows, b, pb, c))
-            if d >= 0.0:
-                out_b[q] = b
-                out_r[q] = cand[c]
-                out_d[q] = d
-                q += 1
-    return q
+def link(radio: Any, shadow: Any = None) -> tuple[Any, ...]:
+    """The arrays the kernels take beside :class:`Par`: the radio's ``(prefix, dp, last_arrival,
+    mem, fd)`` of :meth:`radios.Radio.link_args` and :meth:`radios.Radio.snr_args` (updated in
+    place by the kernels; ``mem`` None: no loss model with memory, compiled away), then the
+    shadow field's ``(seed, table, ready)`` (:class:`radios.ShadowField`; None: none)."""
+    prefix, _, _, _, _, _, dp, _, last_arrival, mem = radio.link_args()
+    sh = NO_SHADOW if shadow is None else (shadow.seed, shadow._table, shadow._ready)
+    return prefix, dp, last_arrival, mem, radio.snr_args()[0], sh
 
 
 @jit
 def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarray,
-            rows: np.ndarray, dt: float, counts: np.ndarray,
-            out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray) -> int:
-    """Count causes into ``counts`` and write the delivered pairs (receiver, first
-    visible tick, beacon index); returns how many were delivered."""
+            rows: np.ndarray, dt: float, counts: np.ndarray, out: tuple) -> int:
+    """Count causes into ``counts`` and write the delivered pairs into ``out`` = (receiver,
+    first visible tick, beacon index); returns how many were delivered."""
+    out_r, out_t, out_b = out
     q = 0
     for k in range(cause.shape[0]):
         c = cause[k]
@@ -83,42 +84,85 @@ def visible(cause: np.ndarray, arrival: np.ndarray, b: np.ndarray, rec: np.ndarr
 
 
 @jit
-def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
-          prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
-          dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
-          out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray, snr_on: bool, fd: Any, faded: bool,
-          snr0_db: float, r0: float, report: np.ndarray, out_s: np.ndarray) -> int:
-    """:func:`all_pairs`, the radio's decision of each pair (:func:`radios.kernels.decide_link`
-    with :meth:`radios.Radio.link_args`, a one-pass radio: its loss models with memory
-    ``mem`` included) and :func:`visible`, in one pass and in the same order: the
-    causes counted into ``counts`` (``counts[0]``: delivered), the delivered pairs
-    written as (receiver, first visible tick, beacon index) and, with ``snr_on``, their
-    received SNR (dB: :func:`radios.kernels.snr_link` with ``fd, faded, snr0_db, r0`` of
-    :meth:`radios.Radio.snr_args`) as reported (:func:`radios.kernels.quantise_db` with
-    ``report`` = step, min and max, dB) into ``out_s``. Returns how many were delivered."""
+def fates(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, pairs: tuple,
+          par: np.ndarray, lk: tuple, counts: np.ndarray, out: tuple) -> int:
+    """The radio's decision of each pair (:func:`radios.kernels.decide_link`: a one-pass radio,
+    its loss models with memory included) and :func:`visible`, in one pass and in pair order,
+    with the medium's parameters ``par`` (:class:`Par`) and arrays ``lk`` (:func:`link`): of
+    ``pairs`` = (beacon index, receiver, distance (m)) found before (:func:`grid_pairs`, a MAC's
+    frames), or if they are empty of those of :func:`all_pairs` (beacon ``b``'s candidates
+    ``cand``, sorted, at ``pos[at[b]]``). Each pair is decided at the distance of its link's
+    shadowing (with ``Par.SH_ON``: :func:`radios.shadowing.shadow_db` of the link of the agent
+    that really sent it, at its true position, and the receiver;
+    :meth:`radios.ShadowField.effective_distance`), its delay counted from the beacon's send
+    time. The causes are counted into ``counts`` (``counts[0]``: delivered) and the delivered
+    pairs written into ``out`` = (receiver, first visible tick, beacon index, reported SNR (dB,
+    with ``Par.SNR_ON``: :func:`radios.kernels.snr_link`, :func:`radios.kernels.quantise_db`)).
+    Returns how many were delivered."""
+    pb, pr, pd = pairs
+    if pb.shape[0] == 0:
+        n = rows.shape[0] * cand.shape[0]
+        pb = np.empty(n, dtype=np.int64)
+        pr = np.empty(n, dtype=np.int64)
+        pd = np.empty(n)
+        n = all_pairs(rows, cand, pos, at, par[Par.CUTOFF], pb, pr, pd)
+        pb, pr, pd = pb[:n], pr[:n], pd[:n]
+    prefix, dp, last_arrival, mem, fd, (seed, table, ready) = lk
+    out_r, out_t, out_b, out_s = out
+    outage_c, nu_p, use_outage, p_extra = par[Par.OUTAGE_C], par[Par.NU_P], par[Par.USE_OUTAGE] != 0.0, par[Par.P_EXTRA]
+    delay_code, fifo, dt = int(par[Par.DELAY_CODE]), par[Par.FIFO] != 0.0, par[Par.DT]
+    snr_on, faded, snr0_db, r0 = par[Par.SNR_ON] != 0.0, par[Par.FADED] != 0.0, par[Par.SNR0_DB], par[Par.R0]
+    sh_on, n_agents, sigma, inv_d = par[Par.SH_ON] != 0.0, int(par[Par.N_AGENTS]), par[Par.SH_SIGMA], par[Par.SH_INV_D]
+    one_a = np.empty(1, dtype=np.int64)
+    one_b = np.empty(1, dtype=np.int64)
+    pa = np.empty((1, 2))
+    pp = np.empty((1, 2))
+    s_out = np.empty(1)
     q = 0
-    for b in range(rows.shape[0]):
-        pb = pos[at[b]]
+    for k in range(pb.shape[0]):
+        b = pb[k]
+        r = pr[k]
+        d = pd[k]
+        if sh_on:
+            one_a[0] = np.int64(rows[b, ORIGIN])
+            one_b[0] = r
+            pa[0, 0] = rows[b, Col.TX]
+            pa[0, 1] = rows[b, Col.TY]
+            c = index_of(cand, r)
+            pp[0, 0] = pos[at[b], c, 0]
+            pp[0, 1] = pos[at[b], c, 1]
+            shadow_db(seed, n_agents, table, ready, sigma, inv_d, one_a, one_b, pa, pp, s_out)
+            d = d * 10.0 ** (-s_out[0] / (10.0 * nu_p))
         snd = np.int64(rows[b, Col.SENDER])
         seq = np.int64(rows[b, Col.SEQ])
-        for c in range(cand.shape[0]):
-            dist = pair_distance(rows[b, Col.SENDER], rows[b, Col.TX], rows[b, Col.TY], cand[c], pb[c, 0], pb[c, 1],
-                                 cutoff, altitudes(rows, b, pb, c))
-            if dist < 0.0:
-                continue
-            r = cand[c]
-            cause, arrival = decide_link(prefix, snd, seq, rows[b, Col.T_SEND], r, dist, 0, outage_c, nu_p, use_outage,
-                                         p_extra, delay_code, dp, fifo, last_arrival, mem)
-            counts[cause] += 1
-            if cause == 0:
-                out_t[q] = visible_tick(arrival, rows[b, Col.TICK], dt)
-                out_r[q] = r
-                out_b[q] = b
-                if snr_on:
-                    db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, Col.T_SEND], dist, snr0_db, r0, nu_p, use_outage)
-                    out_s[q] = quantise_db(db, report[0], report[1], report[2])
-                q += 1
+        t_send = rows[b, Col.T_SEND]
+        cause, arrival = decide_link(prefix, snd, seq, t_send, r, d, 0, outage_c, nu_p, use_outage, p_extra,
+                                     delay_code, dp, fifo, last_arrival, mem)
+        counts[cause] += 1
+        if cause != 0:
+            continue
+        out_t[q] = visible_tick(arrival, rows[b, Col.TICK], dt)
+        out_r[q] = r
+        out_b[q] = b
+        if snr_on:
+            db = snr_link(prefix, fd, faded, snd, seq, r, t_send, d, snr0_db, r0, nu_p, use_outage)
+            out_s[q] = quantise_db(db, par[Par.REPORT_STEP], par[Par.REPORT_MIN], par[Par.REPORT_MAX])
+        q += 1
     return q
+
+
+@jit
+def index_of(cand: np.ndarray, r: int) -> int:
+    """Where agent ``r`` is among the sorted ``cand`` (np.searchsorted, side="left")."""
+    lo = 0
+    hi = cand.shape[0]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if cand[mid] < r:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
 
 
 #: reasons of :func:`check`, in the order they are tested (code = 1 + index)
@@ -126,16 +170,22 @@ CHECKS = ("nonfinite", "arena", "sender", "time", "seq")
 
 
 @jit
-def check(ticks: np.ndarray, prow: np.ndarray, n_agents: int, origin_col: int, dt: float, arena: float,
-          max_delay: float, tolerance: float, beacon_ticks: int, codes: np.ndarray) -> int:
+def check(ticks: np.ndarray, prow: np.ndarray, par: np.ndarray, codes: np.ndarray) -> int:
     """The receivers' checks of :meth:`cosim.net.medium.Medium.deliver`, per delivered pair
-    (row ``prow[k]`` first visible at ``ticks[k]``): ``codes[k]`` = 0 if it passes, else
-    1 + the index in :data:`CHECKS` of the first that fails. ``origin_col`` < 0: no
-    origin column. Returns how many failed. The same comparisons as the NumPy
+    (row ``prow[k]`` first visible at ``ticks[k]``), with the parameters ``par``
+    (:class:`Par`: the team's size, the origin column, the tick and the
+    :class:`cosim.net.medium.Defence`): ``codes[k]`` = 0 if it passes, else 1 + the index
+    in :data:`CHECKS` of the first that fails. Returns how many failed. The same comparisons as the NumPy
     reference ``_check_numpy`` of ``tests/cosim/test_medium.py``, NaN included (a comparison with
     NaN is false)."""
+    n_agents = int(par[Par.N_AGENTS])
+    origin_col = int(par[Par.ORIGIN_COL])
+    dt = par[Par.DT]
+    arena = par[Par.ARENA]
+    tolerance = par[Par.TOLERANCE]
+    beacon_ticks = int(par[Par.BEACON_TICKS])
     bad = 0
-    late = max_delay + dt + tolerance
+    late = par[Par.MAX_DELAY] + dt + tolerance
     for k in range(prow.shape[0]):
         c = 0
         if not (math.isfinite(prow[k, Col.T_SEND]) and math.isfinite(prow[k, Col.X]) and math.isfinite(prow[k, Col.Y])
@@ -199,42 +249,15 @@ def by_receiver(rec: np.ndarray, order: np.ndarray, ids: np.ndarray, lo: np.ndar
 
 
 @jit
-def fates_of_pairs(rows: np.ndarray, pb: np.ndarray, pr: np.ndarray, pd: np.ndarray,
-                   prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float,
-                   delay_code: int, dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float,
-                   counts: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_b: np.ndarray, snr_on: bool,
-                   fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray, out_s: np.ndarray) -> int:
-    """:func:`fates` of the pairs (beacon ``pb[k]``, receiver ``pr[k]``, at ``pd[k]`` m) found
-    before (:func:`grid_pairs`), in their order: the same decisions, counts and outputs."""
-    q = 0
-    for k in range(pb.shape[0]):
-        b = pb[k]
-        r = pr[k]
-        snd = np.int64(rows[b, Col.SENDER])
-        seq = np.int64(rows[b, Col.SEQ])
-        cause, arrival = decide_link(prefix, snd, seq, rows[b, Col.T_SEND], r, pd[k], 0, outage_c, nu_p, use_outage,
-                                     p_extra, delay_code, dp, fifo, last_arrival, mem)
-        counts[cause] += 1
-        if cause == 0:
-            out_t[q] = visible_tick(arrival, rows[b, Col.TICK], dt)
-            out_r[q] = r
-            out_b[q] = b
-            if snr_on:
-                db = snr_link(prefix, fd, faded, snd, seq, r, rows[b, Col.T_SEND], pd[k], snr0_db, r0, nu_p, use_outage)
-                out_s[q] = quantise_db(db, report[0], report[1], report[2])
-            q += 1
-    return q
-
-
-@jit
-def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr_on: bool, dt: float,
-             n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
-             rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray) -> int:
-    """The ``q`` delivered pairs (receiver ``out_r``, tick ``out_t``, beacon ``out_b``, SNR
-    ``out_s``) as received: each one's row (the beacon's columns, with its reported SNR
+def received(rows: np.ndarray, q: int, out: tuple, par: np.ndarray, rejected: np.ndarray,
+             out_rows: np.ndarray) -> int:
+    """The ``q`` delivered pairs ``out`` = (receiver, tick, beacon index, SNR; as :func:`fates`
+    writes them) as received: each one's row (the beacon's columns, with its reported SNR
     or NaN in column :data:`cosim.model.beacon.SNR`) into ``out_rows``, then the receivers'
     :func:`check`; the pairs that fail one are counted into ``rejected`` (by code) and
-    dropped. Returns how many are left."""
+    dropped (receivers and ticks moved up in ``out``). Returns how many are left."""
+    out_r, out_t, out_b, out_s = out
+    snr_on = par[Par.SNR_ON] != 0.0
     w = rows.shape[1]  # the SNR's column is the last of a planar row, before the altitudes of a row in space
     for k in range(q):
         b = out_b[k]
@@ -242,8 +265,7 @@ def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr
             out_rows[k, c] = rows[b, c]
         out_rows[k, SNR] = out_s[k] if snr_on else math.nan
     codes = np.empty(q, dtype=np.int8)
-    if check(out_t[:q], out_rows[:q], n_agents, origin_col, dt, arena, max_delay, tolerance, beacon_ticks,
-             codes) == 0:
+    if check(out_t[:q], out_rows[:q], par, codes) == 0:
         return q
     k = 0
     for j in range(q):
@@ -260,31 +282,18 @@ def received(rows: np.ndarray, q: int, out_b: np.ndarray, out_s: np.ndarray, snr
 
 
 @jit
-def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, cutoff: float,
-            prefix: np.ndarray, outage_c: float, nu_p: float, use_outage: bool, p_extra: float, delay_code: int,
-            dp: np.ndarray, fifo: bool, last_arrival: np.ndarray, mem: Any, dt: float, counts: np.ndarray,
-            snr_on: bool, fd: Any, faded: bool, snr0_db: float, r0: float, report: np.ndarray,
-            n_agents: int, origin_col: int, arena: float, max_delay: float, tolerance: float, beacon_ticks: int,
-            rejected: np.ndarray, out_r: np.ndarray, out_t: np.ndarray, out_rows: np.ndarray,
-            pb: np.ndarray, pr: np.ndarray, pd: np.ndarray) -> int:
+def deliver(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, at: np.ndarray, pairs: tuple,
+            par: np.ndarray, lk: tuple, counts: np.ndarray, out: tuple) -> int:
     """:meth:`cosim.net.medium.Medium.deliver` of a medium without a MAC, faults or shadowing,
-    in one pass: :func:`fates` (the same arguments; or, with ``pb`` not empty,
-    :func:`fates_of_pairs` of the pairs ``pb, pr, pd`` found before), then
-    :func:`received`. Writes the pairs delivered and passing the checks as (receiver,
-    first visible tick, row) into ``out_r, out_t, out_rows`` (room for every pair);
-    returns how many."""
+    in one pass: :func:`fates` (the same arguments), then :func:`received`. ``out`` =
+    (receiver, first visible tick, row as received, the receivers' rejections by code), with
+    room for every pair: written with the pairs delivered and passing the checks; returns how
+    many."""
+    out_r, out_t, out_rows, rejected = out
     m = out_r.shape[0]
-    out_b = np.empty(m, dtype=np.int64)
-    out_s = np.empty(m if snr_on else 0)
-    if pb.shape[0]:
-        q = fates_of_pairs(rows, pb, pr, pd, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
-                           last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0,
-                           report, out_s)
-    else:
-        q = fates(rows, cand, pos, at, cutoff, prefix, outage_c, nu_p, use_outage, p_extra, delay_code, dp, fifo,
-                  last_arrival, mem, dt, counts, out_r, out_t, out_b, snr_on, fd, faded, snr0_db, r0, report, out_s)
-    return received(rows, q, out_b, out_s, snr_on, dt, n_agents, origin_col, arena, max_delay, tolerance,
-                    beacon_ticks, rejected, out_r, out_t, out_rows)
+    found = (out_r, out_t, np.empty(m, dtype=np.int64), np.empty(m if par[Par.SNR_ON] != 0.0 else 0))
+    q = fates(rows, cand, pos, at, pairs, par, lk, counts, found)
+    return received(rows, q, found, par, rejected, out_rows)
 
 
 @jit
@@ -368,116 +377,3 @@ def by_receiver_at(rec: np.ndarray, ticks: np.ndarray, tick: int, order: np.ndar
         if ticks[j] != tick:
             return -1
     return by_receiver(rec, order, ids, lo, hi)
-
-
-@jit
-def grid_pairs(rows: np.ndarray, cand: np.ndarray, pos: np.ndarray, cutoff: float
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`all_pairs` of the beacons ``rows`` and candidates at ``pos`` (k, 2) through a
-    grid of square cells at least ``cutoff / 2`` (m) wide: each beacon tests only the
-    candidates of the 5 x 5 cells around its own with :func:`pair_distance` (the same
-    test), so the pairs and their (beacon, candidate) order are those of
-    :func:`all_pairs`, at a cost that grows with the pairs rather than with
-    beacons x candidates. Returns (beacon index, receiver, distance) arrays."""
-    nc = cand.shape[0]
-    m = rows.shape[0]
-    x0 = math.inf
-    y0 = math.inf
-    x1 = -math.inf
-    y1 = -math.inf
-    for c in range(nc):
-        if math.isfinite(pos[c, 0]) and math.isfinite(pos[c, 1]):
-            x0 = min(x0, pos[c, 0])
-            y0 = min(y0, pos[c, 1])
-            x1 = max(x1, pos[c, 0])
-            y1 = max(y1, pos[c, 1])
-    cap = max(16, 4 * m)
-    out_b = np.empty(cap, dtype=np.int64)
-    out_r = np.empty(cap, dtype=np.int64)
-    out_d = np.empty(cap)
-    if x0 > x1:
-        return out_b[:0], out_r[:0], out_d[:0]
-    cell = 0.5 * cutoff * (1.0 + 1e-9)  # a pair within the cutoff is at most two cells apart
-    side = max(x1 - x0, y1 - y0)
-    if side / cell > 2.0 * math.sqrt(nc) + 1.0:  # more cells than candidates: wider cells (any width >= cutoff / 2 works)
-        cell = side / (2.0 * math.sqrt(nc) + 1.0)
-    near2 = (cutoff * (1.0 + 1e-6)) ** 2  # a squared distance above this is surely out of range
-    nx = int((x1 - x0) / cell) + 1
-    ny = int((y1 - y0) / cell) + 1
-    cell_of = np.full(nc, -1, dtype=np.int64)
-    start = np.zeros(nx * ny + 1, dtype=np.int64)
-    for c in range(nc):
-        if math.isfinite(pos[c, 0]) and math.isfinite(pos[c, 1]):
-            k = int((pos[c, 0] - x0) / cell) * ny + int((pos[c, 1] - y0) / cell)
-            cell_of[c] = k
-            start[k + 1] += 1
-    for k in range(nx * ny):
-        start[k + 1] += start[k]
-    members = np.empty(nc, dtype=np.int64)  # by cell, each cell's in candidate order
-    fill = start[:-1].copy()
-    for c in range(nc):
-        k = cell_of[c]
-        if k >= 0:
-            members[fill[k]] = c
-            fill[k] += 1
-    t_b = np.empty(nc, dtype=np.int64)
-    t_r = np.empty(nc, dtype=np.int64)
-    t_d = np.empty(nc)
-    t_c = np.empty(nc, dtype=np.int64)  # the candidate of each pair found
-    slot = np.full(nc, -1, dtype=np.int64)
-    q = 0
-    for b in range(m):
-        bx = rows[b, Col.TX]
-        by = rows[b, Col.TY]
-        if not (math.isfinite(bx) and math.isfinite(by)):
-            continue  # never within the cutoff of anyone
-        fx = math.floor((bx - x0) / cell)
-        fy = math.floor((by - y0) / cell)
-        if fx < -2 or fy < -2 or fx > nx + 1 or fy > ny + 1:
-            continue  # more than two cells away from every candidate
-        ix = int(fx)
-        iy = int(fy)
-        n_t = 0
-        for gx in range(max(ix - 2, 0), min(ix + 3, nx)):
-            for gy in range(max(iy - 2, 0), min(iy + 3, ny)):
-                k = gx * ny + gy
-                for e in range(start[k], start[k + 1]):
-                    c = members[e]
-                    if (pos[c, 0] - bx) ** 2 + (pos[c, 1] - by) ** 2 <= near2:  # then the exact test
-                        d = pair_distance(rows[b, Col.SENDER], bx, by, cand[c], pos[c, 0], pos[c, 1], cutoff,
-                                          altitudes(rows, b, pos, c))
-                        if d >= 0.0:
-                            t_b[n_t] = b
-                            t_r[n_t] = cand[c]
-                            t_d[n_t] = d
-                            t_c[n_t] = c
-                            n_t += 1
-        if n_t == 0:
-            continue
-        if q + n_t > out_b.shape[0]:
-            cap = max(2 * out_b.shape[0], q + n_t)
-            nb = np.empty(cap, dtype=np.int64)
-            nr = np.empty(cap, dtype=np.int64)
-            nd = np.empty(cap)
-            nb[:q] = out_b[:q]
-            nr[:q] = out_r[:q]
-            nd[:q] = out_d[:q]
-            out_b, out_r, out_d = nb, nr, nd
-        # in candidate order (candidates are sorted ids: that is receiver order), by a sweep of
-        # the candidates' span marked with where each pair was put
-        lo = nc
-        hi = -1
-        for e in range(n_t):
-            c = t_c[e]
-            slot[c] = e
-            lo = min(lo, c)
-            hi = max(hi, c)
-        for c in range(lo, hi + 1):
-            e = slot[c]
-            if e >= 0:
-                out_b[q] = b
-                out_r[q] = t_r[e]
-                out_d[q] = t_d[e]
-                q += 1
-                slot[c] = -1
-    return out_b[:q], out_r[:q], out_d[:q]

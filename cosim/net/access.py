@@ -199,8 +199,9 @@ class Access:
             self._kernel_args = None
 
     def kernel_args(self) -> tuple[Any, ...]:
-        """The Access's and its csma MAC's arguments of :func:`cosim.net._csma_kernel.csma_deliver`
-        (valid until :meth:`room` makes room)."""
+        """The record of the Access, its csma MAC and its reception that
+        :func:`cosim.net._csma_kernel.csma_deliver` takes as its ``access`` (and unpacks by name;
+        valid until :meth:`room` makes room)."""
         if self._kernel_args is None:
             if not isinstance(self.mac, CsmaMac):
                 raise TypeError("kernel_args: only a csma MAC is advanced in compiled code")
@@ -208,7 +209,7 @@ class Access:
             c = self.counters
             self._kernel_args = (self.n, self.dt, self._lifetime_ns, sr * sr, self._last_seq, self._keys, self._rows,
                                  c.am, c.cnt, c.airtime_ns, *self._iv, self._own, self._jitter_ns, self.mac.seed,
-                                 *self.mac.kernel_args(), *self.mac.reception_args()[1:])
+                                 self.mac.kernel_args(), *self.mac.reception_args()[1:])
         return self._kernel_args
 
     def offer(self, rows: Rows, start: int, end: int, own: npt.NDArray[np.bool_],
@@ -220,9 +221,9 @@ class Access:
         if rows.shape[0] == 0:
             return
         self.room(rows.shape[0])
-        refused, o, q, t, x, y = AK.offer_rows(rows, start, end, self.dt, self.n, own, self._last_seq, self._keys,
-                                               self._rows, self.counters.am, self.mac.reached_ns, self.mac.seed,
-                                               self._jitter_ns)
+        refused, o, q, t, x, y = AK.offer_rows(rows, (start, end, self.mac.reached_ns), own,
+                                               (self._last_seq, self._keys, self._rows, self.counters.am),
+                                               (self.dt, self.n, self.mac.seed, self._jitter_ns))
         if refused < 0:
             self.mac.refuse(int(t.min()))
         if refused:
@@ -244,9 +245,9 @@ class Access:
         rows = AK.take_rows(self._keys, self._rows, c.am, self.n, tr.sender, tr.seq)
         sr = self.params.sensing_range if isinstance(self.params, Csma) else 0.0
         cut = self._horizon_ns - (self._airtime_ns if self.kind == "csma" else 0)
-        AK.count_frames(tr.sender, tr.t_offer, tr.start, tr.end, tr.dropped, tr.x, tr.y, tr.ov_ptr, tr.ov_x, tr.ov_y,
-                        own, self.kind == "tdma", sr * sr, self._lifetime_ns, c.airtime_ns, c.cnt, *self._iv, c.am,
-                        cut)
+        AK.count_frames((tr.sender, tr.t_offer, tr.start, tr.end, tr.dropped, tr.x, tr.y, tr.ov_ptr, tr.ov_x,
+                         tr.ov_y), own, (self.kind == "tdma", sr * sr, self._lifetime_ns),
+                        (c.airtime_ns, c.cnt, *self._iv, c.am), cut)
         return tr, rows
 
     def reached(self, h: int) -> None:

@@ -30,6 +30,8 @@ import numpy.typing as npt
 from cosim.model.beacon import ORIGIN, RX_WIDTH, SNR, Col, rx_width
 from cosim.net import _csma_kernel as CK
 from cosim.net import _medium_kernel as MK
+from cosim.net import _pairs_kernel as PK
+from cosim.net._pairs_kernel import GRID_MIN
 from cosim.net.access import MAC_LOSSES, Access
 from cosim.net.counters import PacketCounters
 from radios import Radio, ShadowField, Shadowing, SnrReport
@@ -38,8 +40,6 @@ from radios.ticks import first_tick_py
 
 Snr = npt.NDArray[np.float64] | None  #: reported SNR (dB) per delivered pair, or None: not measured
 
-#: above this many candidate receivers a grid of cells finds those within the cutoff (MK.grid_pairs)
-GRID_MIN = 64
 
 
 @dataclass(frozen=True)
@@ -73,7 +73,6 @@ class Medium:
                  snr: SnrReport | None = None) -> None:
         self.radio = radio
         self.snr = snr  #: how receivers report the SNR of a packet (None: not measured)
-        self._report = np.array([snr.step_db, snr.min_db, snr.max_db] if snr is not None else [1.0, 0.0, 0.0])
         self.dt = dt
         self.cutoff = radio.params.cutoff
         self._counters = PacketCounters()
@@ -81,7 +80,6 @@ class Medium:
         self._tally = np.zeros(CK.T_LEN, dtype=np.int64)
         self._tallied = False
         self._decided = 0  #: pairs the radio decided (with shadowing: the outage the agents faced)
-        self._fused_args: tuple[Any, ...] | None = None
         self.defence = defence or Defence(max_delay=radio.params.delay.max)
         self.faults = faults  #: a cosim.faults.medium.MediumFaults or None
         self.access = access
@@ -91,8 +89,30 @@ class Medium:
             self.shadow = access.shadow
         if self.shadow is None and shadowing is not None:
             self.shadow = ShadowField(shadowing, radio.seed, radio.n_agents)
+        self.params = self._params()  #: the compiled kernels' parameters (MK.Par)
+        self._link = MK.link(radio, self.shadow)  #: the radio's and shadow field's arrays the compiled kernels take
         self._zero = np.zeros(0, dtype=np.int64)
         self._no_pairs = (self._zero, self._zero, np.zeros(0))
+
+    def _params(self) -> npt.NDArray[np.float64]:
+        """The parameter vector of the compiled kernels (:class:`cosim.net._medium_kernel.Par`):
+        the radio's, the tick, the SNR's report, the receivers' checks and the shadowing."""
+        _, outage_c, nu_p, use_outage, p_extra, delay_code, _, fifo, _, _ = self.radio.link_args()
+        _, faded, snr0_db, r0, _, _ = self.radio.snr_args()
+        rep, d, sh, P = self.snr, self.defence, self.shadow, MK.Par
+        par = np.zeros(MK.NPAR)
+        for key, value in ((P.CUTOFF, self.cutoff), (P.DT, self.dt), (P.OUTAGE_C, outage_c), (P.NU_P, nu_p),
+                           (P.USE_OUTAGE, use_outage), (P.P_EXTRA, p_extra), (P.DELAY_CODE, delay_code),
+                           (P.FIFO, fifo), (P.SNR_ON, rep is not None), (P.FADED, faded), (P.SNR0_DB, snr0_db),
+                           (P.R0, r0), (P.REPORT_STEP, rep.step_db if rep is not None else 1.0),
+                           (P.REPORT_MIN, rep.min_db if rep is not None else 0.0),
+                           (P.REPORT_MAX, rep.max_db if rep is not None else 0.0),
+                           (P.N_AGENTS, self.radio.n_agents), (P.ORIGIN_COL, ORIGIN), (P.ARENA, d.arena),
+                           (P.MAX_DELAY, d.max_delay), (P.TOLERANCE, d.tolerance), (P.BEACON_TICKS, d.beacon_ticks),
+                           (P.SH_ON, sh is not None), (P.SH_SIGMA, sh.params.sigma_db if sh is not None else 0.0),
+                           (P.SH_INV_D, 1.0 / sh.params.d_corr if sh is not None else 0.0)):
+            par[key] = value
+        return par
 
     @property
     def counters(self) -> PacketCounters:
@@ -131,7 +151,7 @@ class Medium:
         out_b = np.empty(m * c, dtype=np.int64)
         out_r = np.empty(m * c, dtype=np.int64)
         out_d = np.empty(m * c)
-        q = MK.all_pairs(rows, candidates, pos3, at, self.cutoff, out_b, out_r, out_d)
+        q = PK.all_pairs(rows, candidates, pos3, at, self.cutoff, out_b, out_r, out_d)
         return out_b[:q], out_r[:q], out_d[:q]
 
     def _zeros(self, m: int) -> npt.NDArray[np.int64]:
@@ -143,14 +163,14 @@ class Medium:
     def _indexed_pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                        pos3: npt.NDArray[np.float64], at: npt.NDArray[np.int64]
                        ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]]:
-        """:meth:`pairs` through a grid of cells (:func:`cosim.net._medium_kernel.grid_pairs`),
+        """:meth:`pairs` through a grid of cells (:func:`cosim.net._pairs_kernel.grid_pairs`),
         one per run of beacons with the same positions (the same pairs, in the same order,
         as without)."""
         m = rows.shape[0]
         cut = np.flatnonzero(at[1:] != at[:-1]) + 1
         parts = []
         for a, b in zip([0, *cut.tolist()], [*cut.tolist(), m], strict=True):
-            out_b, out_r, out_d = MK.grid_pairs(rows[a:b], candidates, pos3[at[a]], self.cutoff)
+            out_b, out_r, out_d = PK.grid_pairs(rows[a:b], candidates, pos3[at[a]], self.cutoff)
             parts.append((out_b + a, out_r, out_d))
         if len(parts) == 1:
             return parts[0]
@@ -172,21 +192,19 @@ class Medium:
         """:meth:`fates` and, when the medium measures it, the reported SNR (dB) of each
         delivered pair (None otherwise)."""
         counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        snr = None
-        fast = self._one_pass() and candidates.size <= GRID_MIN
-        if fast:  # the whole decision in one compiled pass, the SNR included
-            m, nc = rows.shape[0], candidates.size
-            if at is None:
-                positions, at = positions.reshape(1, nc, positions.shape[-1]), self._zeros(m)
-            out_r = np.empty(m * nc, dtype=np.int64)
-            out_t = np.empty(m * nc, dtype=np.int64)
-            out_b = np.empty(m * nc, dtype=np.int64)
-            out_s = np.empty(m * nc if self.snr is not None else 0)
-            fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
-            q = MK.fates(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
-                         out_r, out_t, out_b, self.snr is not None, fd, faded, snr0_db, r0, self._report, out_s)
+        snr: Snr = None
+        if self._one_pass():  # the whole decision in one compiled pass, the SNR included
+            positions, at, pairs, size = self._one_pass_pairs(rows, candidates, positions, at)
+            if size == 0:
+                z = self._zeros(0)
+                return z, z, z, (None if self.snr is None else np.zeros(0))
+            out = (np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64),
+                   np.empty(size if self.snr is not None else 0))
+            q = MK.fates(rows, candidates, positions, at, pairs, self.params, self._link, counts, out)
+            self._decided += self._count(counts)
+            out_r, out_t, out_b = out[:3]
             if self.snr is not None:
-                snr = out_s[:q]
+                snr = out[3][:q]
         else:
             b, rec, dist = self.pairs(rows, candidates, positions, at)
             if rec.size == 0:
@@ -195,7 +213,7 @@ class Medium:
             pos3 = positions.reshape(1, -1, positions.shape[-1]) if at is None else positions
             out_r, out_t, out_b, q, snr = self._radio(rows, rows, b, rec, dist, candidates, pos3,
                                                       self._zeros(rows.shape[0]) if at is None else at, counts)
-        self._count(counts)
+            self._count(counts)
         return out_r[:q], out_t[:q], out_b[:q], snr
 
     def _radio(self, rows: npt.NDArray[np.float64], drows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
@@ -206,13 +224,22 @@ class Medium:
         (m; with the shadowing of each link), their causes counted into ``counts``: the
         delivered ones as (receiver, first visible tick, beacon index), how many, and
         their reported SNR (dB; None if not measured). ``drows``: the rows whose send time
-        the delay model counts from (``rows``, or with a MAC the end of each transmission)."""
+        the delay model counts from (``rows``, or with a MAC the end of each transmission).
+        A one-pass radio decides them in one compiled pass (:func:`MK.fates` of the pairs
+        given, the shadowing included); a radio that is not (:meth:`_decide`) in stages."""
+        self._decided += int(b.size)
+        if self.radio.one_pass and b.size:
+            m = b.size
+            out = (np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64), np.empty(m, dtype=np.int64),
+                   np.empty(m if self.snr is not None else 0))
+            q = MK.fates(drows, candidates, np.ascontiguousarray(pos3), at, (b, rec, dist), self.params, self._link,
+                         counts, out)
+            return out[0], out[1], out[2], q, (None if self.snr is None else out[3][:q])
         if self.shadow is not None:
             dist = self.shadowed_distance(rows, b, rec, dist, candidates, pos3, at)
-        self._decided += int(b.size)
         cause, arrival, snr = self._decide(drows, b, rec, dist)
         out_r, out_t, out_b = (np.empty(b.size, dtype=np.int64) for _ in range(3))
-        q = MK.visible(cause, arrival, b, rec, drows, self.dt, counts, out_r, out_t, out_b)
+        q = MK.visible(cause, arrival, b, rec, drows, self.dt, counts, (out_r, out_t, out_b))
         return out_r, out_t, out_b, q, snr
 
     def _decide(self, rows: npt.NDArray[np.float64], b: npt.NDArray[np.int64],
@@ -325,8 +352,8 @@ class Medium:
 
     def _one_pass(self) -> bool:
         """Whether the fates and visibility of the pairs are one compiled pass (:func:`MK.deliver`):
-        a one-pass radio, no shadowing."""
-        return self.radio.one_pass and self.shadow is None
+        a one-pass radio (with or without shadowing)."""
+        return self.radio.one_pass
 
     def _mac_one_pass(self) -> bool:
         """Whether :meth:`deliver` through the MAC is one compiled call (:func:`CK.csma_deliver`):
@@ -352,24 +379,14 @@ class Medium:
         access.room(rows.shape[0])
         # positions as a C-contiguous (T, k, 2) block: one layout for every caller (see _deliver_one_pass)
         pos3 = np.ascontiguousarray(positions.reshape(1, -1, 2) if positions.ndim == 2 else positions)
-        q, rec, ticks, prow, early = CK.csma_deliver(rows, start, end, access.mac.reached_ns, h, candidates, pos3,
-                                                     candidates.size > GRID_MIN, *access.kernel_args(),
-                                                     *self._csma_args())
+        q, rec, ticks, prow, early = CK.csma_deliver(rows, (start, end, access.mac.reached_ns, h), candidates, pos3,
+                                                     candidates.size > GRID_MIN, access.kernel_args(), self.params,
+                                                     self._link, self._tally)
         self._tallied = True
         if early >= 0:
             access.mac.refuse(early)
         access.reached(h)
         return rec[:q], ticks[:q], prow[:q]
-
-    def _csma_args(self) -> tuple[Any, ...]:
-        """The medium's arguments of :func:`cosim.net._csma_kernel.csma_deliver` (after the Access's)."""
-        if self._fused_args is None:
-            fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
-            d = self.defence
-            self._fused_args = (self.radio.params.channel.nu_p, self.cutoff, *self.radio.link_args(),
-                                self.snr is not None, fd, faded, snr0_db, r0, self._report, self.radio.n_agents,
-                                d.arena, d.max_delay, d.tolerance, d.beacon_ticks, self._tally)
-        return self._fused_args
 
     def _deliver_one_pass(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
                           positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
@@ -378,40 +395,45 @@ class Medium:
         medium: fates, rows as received and the receivers' checks in one compiled call
         (:func:`cosim.net._medium_kernel.deliver`), the same pairs and counts as the
         staged path."""
+        positions, at, pairs, size = self._one_pass_pairs(rows, candidates, positions, at)
+        if size == 0:
+            z = self._zeros(0)
+            return z, z, np.empty((0, RX_WIDTH))
+        counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
+        rej = np.zeros(len(MK.CHECKS) + 1, dtype=np.int64)
+        out_r = np.empty(size, dtype=np.int64)
+        out_t = np.empty(size, dtype=np.int64)
+        prow = np.empty((size, rx_width(rows.shape[1])))
+        q = MK.deliver(rows, candidates, positions, at, pairs, self.params, self._link, counts,
+                       (out_r, out_t, prow, rej))
+        self._decided += self._count(counts, rej, q)
+        return out_r[:q], out_t[:q], prow[:q]
+
+    def _one_pass_pairs(self, rows: npt.NDArray[np.float64], candidates: npt.NDArray[np.int64],
+                        positions: npt.NDArray[np.float64], at: npt.NDArray[np.int64] | None
+                        ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64],
+                                   tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.float64]], int]:
+        """The inputs of one compiled pass (:func:`cosim.net._medium_kernel.fates`): the positions
+        as (T, k, 2), ``at`` (see :meth:`pairs`), the pairs found first (through the grid of cells,
+        over :data:`GRID_MIN` candidates; else none given: the kernel finds them) and the room
+        for every pair (0: there is none)."""
         m, nc = rows.shape[0], candidates.size
         if at is None:
             positions, at = positions.reshape(1, nc, positions.shape[-1]), self._zeros(m)
         # one layout for every caller (a process's window is C-contiguous, the in-process state's
         # columns are not): numba compiles the kernel once per layout, seconds each
         positions = np.ascontiguousarray(positions)
-        pb, pr, pd = self._no_pairs
-        size = m * nc
         if nc > GRID_MIN:  # the pairs first, through the grid of cells
-            pb, pr, pd = self._indexed_pairs(rows, candidates, positions, at)
-            if pb.size == 0:
-                z = self._zeros(0)
-                return z, z, np.empty((0, RX_WIDTH))
-            size = pb.size
-        counts = np.zeros(len(CAUSE_NAMES), dtype=np.int64)
-        rej = np.zeros(len(MK.CHECKS) + 1, dtype=np.int64)
-        out_r = np.empty(size, dtype=np.int64)
-        out_t = np.empty(size, dtype=np.int64)
-        prow = np.empty((size, rx_width(rows.shape[1])))
-        fd, faded, snr0_db, r0, _, _ = self.radio.snr_args()
-        d = self.defence
-        q = MK.deliver(rows, candidates, positions, at, self.cutoff, *self.radio.link_args(), self.dt, counts,
-                       self.snr is not None, fd, faded, snr0_db, r0, self._report,
-                       self.radio.n_agents, ORIGIN, d.arena, d.max_delay, d.tolerance, d.beacon_ticks,
-                       rej, out_r, out_t, prow, pb, pr, pd)
-        self._count(counts, rej, q)
-        return out_r[:q], out_t[:q], prow[:q]
+            pairs = self._indexed_pairs(rows, candidates, positions, at)
+            return positions, at, pairs, pairs[0].size
+        return positions, at, self._no_pairs, m * nc
 
     def _count(self, counts: npt.NDArray[np.int64], rej: npt.NDArray[np.int64] | None = None,
-               kept: int | None = None) -> None:
+               kept: int | None = None) -> int:
         """Add a call's pairs to the counters: ``counts`` by cause (0: delivered), ``rej``
         the delivered ones rejected by the receivers' checks, by code (1 + index in
         :data:`MK.CHECKS`); ``kept``: how many delivered pairs passed them, if known (all of
-        them: ``rej`` is not looked at)."""
+        them: ``rej`` is not looked at). Returns how many pairs were decided."""
         c = self.counters
         cl = counts.tolist()
         sent = sum(cl)
@@ -426,15 +448,14 @@ class Medium:
                 if rl[code]:
                     reason = MK.CHECKS[code - 1]
                     c.rejected[reason] = c.rejected.get(reason, 0) + rl[code]
+        return sent
 
     def _check(self, rec: npt.NDArray[np.int64], ticks: npt.NDArray[np.int64],
                prow: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_] | None:
         """Which delivered pairs pass every receiver check (the rest are counted); None
         if all pass. Compiled (:func:`cosim.net._medium_kernel.check`)."""
-        d = self.defence
         codes = np.empty(rec.size, dtype=np.int8)
-        bad = MK.check(ticks, prow, self.radio.n_agents, ORIGIN, self.dt,
-                       d.arena, d.max_delay, d.tolerance, d.beacon_ticks, codes)
+        bad = MK.check(ticks, prow, self.params, codes)
         if not bad:
             return None
         rej = self.counters.rejected

@@ -55,7 +55,7 @@ def run(radio: str, seconds: float, seed: int, tx_dbm: float | None = None) -> d
     power = [] if tx_dbm is None else [f"radio.propagation.tx_power_dbm={tx_dbm}"]
     cfg = config.resolve({}, [*COMMON, *RADIOS[radio], *power, f"sim.duration={seconds}", f"run.seed={seed}"])
     sim = Simulation(cfg)
-    p_ns3 = sim.medium.params if radio == "ns3" else None  # type: ignore[attr-defined]
+    p_ns3 = sim.medium.ns3 if radio == "ns3" else None  # type: ignore[attr-defined]
     try:
         sim.warm_up()
         res = sim.run()

@@ -18,7 +18,7 @@ from cosim import config
 from cosim.cli import main
 from cosim.model.beacon import WIDTH_3D, Col
 from cosim.model.dynamics import Body3D, DoubleIntegrator, body_3d_update, thrust_3d
-from cosim.net import _medium_kernel as MK
+from cosim.net import _pairs_kernel as PK
 from cosim.sim.kernel import Result, Simulation
 from cosim.testing import WALL_KEYS
 
@@ -78,10 +78,10 @@ def test_the_radio_decides_at_the_distance_in_space() -> None:
     cand = np.arange(4, dtype=np.int64)
     cutoff = 100.0
     out_b, out_r, out_d = np.empty(4, dtype=np.int64), np.empty(4, dtype=np.int64), np.empty(4)
-    q = MK.all_pairs(rows, cand, pos[None], np.zeros(1, dtype=np.int64), cutoff, out_b, out_r, out_d)
+    q = PK.all_pairs(rows, cand, pos[None], np.zeros(1, dtype=np.int64), cutoff, out_b, out_r, out_d)
     assert out_r[:q].tolist() == [1, 2]  # 0 is the sender; 3 is 101 m above it
     assert out_d[:q].tolist() == [45.0, 13.0]  # sqrt(3^2 + 4^2 + 12^2)
-    _, gr, gd = MK.grid_pairs(rows, cand, np.ascontiguousarray(pos), cutoff)
+    _, gr, gd = PK.grid_pairs(rows, cand, np.ascontiguousarray(pos), cutoff)
     assert gr.tolist() == [1, 2] and gd.tolist() == [45.0, 13.0]
 
 

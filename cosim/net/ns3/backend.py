@@ -224,13 +224,13 @@ class Ns3Medium(Medium):
 
     def __init__(self, radio: Radio, dt: float, params: Ns3Params | None = None, jitter_s: float = 0.0,
                  defence: Defence | None = None, snr: SnrReport | None = None) -> None:
-        self.params = params or Ns3Params()
-        super().__init__(radio, dt, defence or Defence(max_delay=self.params.queue_max_delay_s), snr=snr)
+        self.ns3 = params or Ns3Params()
+        super().__init__(radio, dt, defence or Defence(max_delay=self.ns3.queue_max_delay_s), snr=snr)
         self.counters.lost[NOT_RECEIVED] = 0
         self._dt_ns = round(dt * 1e9)
         self._jitter_ns = round(jitter_s * 1e9)
         self._sent: dict[int, npt.NDArray[np.float64]] = {}  #: send tick -> its beacons' rows
-        self._keep = math.ceil(self.params.queue_max_delay_s / dt) + 2  #: ticks a row is kept for, ticks
+        self._keep = math.ceil(self.ns3.queue_max_delay_s / dt) + 2  #: ticks a row is kept for, ticks
         self._n = radio.n_agents
         self.frames = 0  #: beacons handed to ns-3
         self.receptions = 0  #: frames ns-3's receivers passed up
@@ -241,7 +241,7 @@ class Ns3Medium(Medium):
         """Build this medium's ns-3 simulation (at its first step, so that a medium made and not
         run, as the kernel's warm-up makes, takes nothing from another); the C++ helpers."""
         global _OWNER
-        p = self.params
+        p = self.ns3
         ns = _lib()
         g = p.propagation
         ns.Build(self._n, int(self.radio.seed), g.exponent, g.ref_loss_db, g.ref_distance_m,
