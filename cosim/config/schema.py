@@ -15,6 +15,7 @@ from cosim.model.control import ControlParams
 from cosim.model.dynamics import Body3D, DoubleIntegrator, Unicycle
 from cosim.model.esc import DECAY_CLOCKS, VARIANTS, EscParams, is_user_name
 from cosim.model.neighbours import RULES as _RULES
+from cosim.model.neighbours import SEEKS as _SEEKS
 from cosim.model.neighbours import NeighbourParams
 from cosim.model.tick import J_SOURCES as _J_SOURCES
 from cosim.net.medium import Defence
@@ -142,6 +143,7 @@ SEED_LIMIT = 2**63  #: seeds are in [0, 2**63) (the radio's counter-based draws,
 SCENARIOS = ("paper", "chain", "grid", "custom")
 J_SOURCES = tuple(_J_SOURCES)
 RULES = tuple(_RULES)
+SEEKS = tuple(_SEEKS)
 #: the estimators the agents' tick feeds: every kind of radios.estimators (``snr`` reads the
 #: SNR each beacon was received with, which the medium then measures)
 ESTIMATORS = tuple(_ESTIMATOR_KINDS)
@@ -312,6 +314,9 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "timeout": Field(NUM, _d(NeighbourParams, "timeout"), "a sender not heard for this long is dropped, s", _gt(0)),
         "hold": Field(NUM, _d(NeighbourParams, "hold"), "a neighbour stays one while heard within this, s, its seeker standing still after the timeout (below the timeout: the timeout)", _ge(0)),
         "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
+        "seek": Field(str, _d(NeighbourParams, "seek"), "the links the seeker runs on: all, or the gabriel or rng "
+                                                      "graph of the rule's (the others commanded at their spacing)",
+                      choices=SEEKS),
     },
     "deploy": {
         "on_agent_loss": Field(str, "stop", "when an agent process dies: stop (partial outputs) or continue without it", choices=("stop", "continue")),

@@ -5,8 +5,8 @@
 * :class:`Slot`: a row of ``S``, one per sender heard, from :attr:`Slot.ESC` the link's
   extremum-seeker state (:class:`cosim.model.esc.Field`);
 * :class:`Param`: ``pa``, built by name from :class:`cosim.model.params.AgentParams`;
-* :class:`Rule`, :class:`Source`: the codes of the neighbour rules and of what J is
-  measured from.
+* :class:`Rule`, :class:`Seek`, :class:`Source`: the codes of the neighbour rules, of the
+  graph the seeker runs on and of what J is measured from.
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ class Slot(IntEnum):
     CANDIDATE = 13  #: 1: heard within the timeout this tick; 2: a link heard within the hold only (held through a fade)
     PX = 14  #: its known position this tick (extrapolated if asked), m
     PY = 15
-    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness)
+    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness; 2: a link the seeker does not run on, Param.SEEK)
     OMEGA = 17  #: the link's dither frequency, rad/s
     R_LAG = 18  #: its distance lagged as the outage estimate lags (Param.J_LAG > 0), m
     T_DIED = 19  #: when its link last died, s (-inf: never, or the sender has restarted since)
@@ -98,6 +98,7 @@ class Param(IntEnum):
     RESUME = 21  #: a link born again within this of its death resumes its estimate, s (0: never, SPEC 2.3)
     SPREAD = 22  #: the links' dither frequencies within OMEGA0 (1 +- SPREAD) (cosim.model.params.link_frequencies)
     N_AGENTS = 23  #: agents in the team
+    SEEK = 24  #: code in SEEKS: the links of the law's graph the seeker runs on (the others pull not)
 
 
 class Rule(IntEnum):
@@ -110,6 +111,15 @@ class Rule(IntEnum):
     FIXED = 3
 
 
+class Seek(IntEnum):
+    """Codes of the graph the seeker runs on (``Param.SEEK``, ``neighbours.seek``), a subgraph
+    of the law's neighbours: a law's link outside it is commanded at its own spacing."""
+
+    ALL = 0  #: every link of the law
+    GABRIEL = 1  #: its Gabriel links: no other neighbour inside the circle on (i, j)
+    RNG = 2  #: its relative-neighbourhood links: no other neighbour nearer to both i and j than r_ij
+
+
 class Source(IntEnum):
     """Codes of what J is measured from (``Param.J_SOURCE``, ``esc.j_source``)."""
 
@@ -119,4 +129,5 @@ class Source(IntEnum):
 
 
 RULES = {r.name.lower(): int(r) for r in Rule}
+SEEKS = {s.name.lower(): int(s) for s in Seek}
 J_SOURCES = {s.name.lower(): int(s) for s in Source}

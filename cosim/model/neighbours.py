@@ -10,6 +10,13 @@ of the senders it heard within the timeout (m):
   links longer than ``range`` are excluded too.
 * ``fixed``: an explicit set of undirected links.
 
+The seeker may run on a sparser graph than the law's (``seek``, a dense team: the
+paper's range rule links every pair within 150 m, whose spacings no team in the plane can
+all set): ``all`` (every link), ``gabriel`` or ``rng`` (the Gabriel or the relative
+neighbourhood graph of the law's neighbours, by what the agent knows). A link of the law
+outside it is kept (it counts in ``d_ij`` and in the graph's connectivity) but carries no
+estimate: it is commanded at its own spacing, so it pulls not, and its seeker stands still.
+
 The rules run inside the agents' compiled tick
 (:func:`cosim.model.tick.select_neighbours`); :func:`select` calls the same
 code on plain arrays. :data:`RULES` is the one list of them.
@@ -28,6 +35,7 @@ from cosim.model.tick import Param, Slot
 Array = npt.NDArray[np.float64]
 Mask = npt.NDArray[np.bool_]
 RULES = K.RULES  #: rule name -> its code in the compiled tick
+SEEKS = K.SEEKS  #: seek graph name -> its code in the compiled tick
 
 
 @dataclass(frozen=True)
@@ -38,14 +46,19 @@ class NeighbourParams:
     timeout: float = 0.1  #: s
     hold: float = 0.0  #: a neighbour stays one while heard within this, s (below the timeout: the timeout)
     links: frozenset[tuple[int, int]] = field(default_factory=frozenset)
+    seek: str = "all"  #: the links the seeker runs on: all, or the gabriel or rng graph of the law's
 
     def __post_init__(self) -> None:
         if self.rule not in RULES:
             raise ValueError(f"neighbours.rule must be one of {sorted(RULES)}, got {self.rule!r}")
+        if self.seek not in SEEKS:
+            raise ValueError(f"neighbours.seek must be one of {sorted(SEEKS)}, got {self.seek!r}")
 
 
-def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: NeighbourParams) -> Mask:
-    """Mask over ``ids``, the senders heard, at positions ``x_known`` (k, 2) m."""
+def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: NeighbourParams,
+           sought: bool = False) -> Mask:
+    """Mask over ``ids``, the senders heard, at positions ``x_known`` (k, 2) m: the law's
+    neighbours (with ``sought``, those the seeker runs on, ``p.seek``)."""
     k = ids.size
     S = np.zeros((k, K.SLOT_WIDTH))
     S[:, Slot.SENDER] = ids
@@ -54,7 +67,7 @@ def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: N
     S[:, Slot.PY] = x_known[:, 1]
     S[:, Slot.DIST] = np.hypot(x_known[:, 0] - x_i[0], x_known[:, 1] - x_i[1])
     pa = np.zeros(len(Param))
-    pa[Param.RULE], pa[Param.RANGE], pa[Param.KNN] = RULES[p.rule], p.range, p.k
+    pa[Param.RULE], pa[Param.RANGE], pa[Param.KNN], pa[Param.SEEK] = RULES[p.rule], p.range, p.k, SEEKS[p.seek]
     n = int(max(ids.max(initial=0), me)) + 1
     allowed = np.zeros(n, dtype=np.uint8)
     for a, b in p.links:
@@ -63,4 +76,5 @@ def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: N
         elif b == me and a < n:
             allowed[a] = 1
     K.select_neighbours(S, k, float(x_i[0]), float(x_i[1]), pa, allowed)
-    return np.asarray(S[:, Slot.SELECTED] > 0)
+    sel = S[:, Slot.SELECTED]
+    return np.asarray((sel > 0) & (sel <= 1) if sought else sel > 0)

@@ -47,7 +47,7 @@ class AgentParams:
             Param.N_AGENTS: self.n_agents,
             Param.OUTAGE_C: ch.outage_coeff, Param.NU_P: ch.nu_p, Param.R_MIN: ch.r_min, Param.R_X: ch.r_x,
             Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
-            Param.RULE: K.RULES[nb.rule], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
+            Param.RULE: K.RULES[nb.rule], Param.SEEK: K.SEEKS[nb.seek], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
             Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume,
             Param.J_SOURCE: K.J_SOURCES[self.j_source],
             Param.INTERVAL: self.beacon_ticks * self.dt,

@@ -33,11 +33,12 @@ from cosim.jit import jit
 from cosim.model import control as C
 from cosim.model import esc as ES
 from cosim.model.beacon import Col
-from cosim.model.layout import ETA, LEVEL, R_HAT, Own, Param, Rule, Slot, Source
+from cosim.model.layout import ETA, LEVEL, R_HAT, Own, Param, Rule, Seek, Slot, Source
 from cosim.model.layout import (
     J_SOURCES as J_SOURCES,  # re-exported: the layouts are importable from here
 )
 from cosim.model.layout import RULES as RULES
+from cosim.model.layout import SEEKS as SEEKS
 from cosim.model.layout import SLOT_WIDTH as SLOT_WIDTH
 from radios import kernels as E
 from radios.channel import index_at, shape_at
@@ -216,6 +217,39 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
                 S[s, Slot.SELECTED] = 1.0
     else:
         raise ValueError("tick select_neighbours: unknown neighbour rule code")
+    sparsify(S, ns, xi0, yi0, zi0, int(pa[Param.SEEK]))
+
+
+@jit
+def sparsify(S: np.ndarray, ns: int, xi0: float, yi0: float, zi0: float, seek: int) -> None:
+    """Mark ``S[:, SELECTED] = 2`` the neighbours (``SELECTED = 1``, at ``PX, PY, PZ``, distance
+    ``DIST`` m) that the seeker does not run on: with ``seek`` Gabriel, those with another
+    neighbour strictly inside the circle (sphere) on (i, j); with RNG, those with another
+    neighbour strictly nearer to both i and j than r_ij. The witnesses are the law's
+    neighbours, sought or not, so the result does not depend on the order of the slots."""
+    if seek == Seek.ALL:
+        return
+    if not (seek == Seek.GABRIEL or seek == Seek.RNG):
+        raise ValueError("tick sparsify: unknown seek graph code")
+    for s in range(ns):
+        if S[s, Slot.SELECTED] <= 0.0:
+            continue
+        d2 = S[s, Slot.DIST] * S[s, Slot.DIST] * (1.0 - 1e-12)
+        cx = 0.5 * (S[s, Slot.PX] + xi0)
+        cy = 0.5 * (S[s, Slot.PY] + yi0)
+        cz = 0.5 * (S[s, Slot.PZ] + zi0)
+        for m in range(ns):
+            if m == s or S[m, Slot.SELECTED] <= 0.0:
+                continue
+            if seek == Seek.GABRIEL:
+                inside = (S[m, Slot.PX] - cx) ** 2 + (S[m, Slot.PY] - cy) ** 2 + (S[m, Slot.PZ] - cz) ** 2 < 0.25 * d2
+            else:
+                dj2 = ((S[m, Slot.PX] - S[s, Slot.PX]) ** 2 + (S[m, Slot.PY] - S[s, Slot.PY]) ** 2
+                       + (S[m, Slot.PZ] - S[s, Slot.PZ]) ** 2)
+                inside = S[m, Slot.DIST] * S[m, Slot.DIST] < d2 and dj2 < d2
+            if inside:
+                S[s, Slot.SELECTED] = 2.0
+                break
 
 
 @jit
@@ -264,6 +298,9 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
     for s in range(ns):
         if S[s, Slot.LINK] == 0.0:
             continue
+        if S[s, Slot.SELECTED] > 1.0:  # not sought (Param.SEEK): commanded at its spacing, it pulls not
+            S[s, Slot.R_CMD] = S[s, Slot.DIST]
+            continue
         w = S[s, Slot.OMEGA]
         d = pa[Param.A] * math.sin(w * t)
         S[s, Slot.R_CMD] = S[s, R_HAT] + d
@@ -297,7 +334,7 @@ def seek_inputs(S: np.ndarray, ns: int, nl: int, pa: np.ndarray, pe: np.ndarray,
     bw = C.bandwidth(pa[Param.MU], nl)
     m = 0
     for s in range(ns):
-        if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0:
+        if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0 or S[s, Slot.SELECTED] > 1.0:
             continue
         w = S[s, Slot.OMEGA]
         phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
@@ -334,14 +371,15 @@ def slot_estimates(Ob: np.ndarray, ns: int, ep: np.ndarray) -> np.ndarray:
 
 @jit
 def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> np.ndarray:
-    """(k, 3): sender id, r_hat (m), estimated outage of each current link, by slot."""
+    """(k, 3): sender id, r_hat (m), estimated outage of each current link, by slot; a link
+    the seeker does not run on (``Param.SEEK``) has no estimate: its r_hat is NaN."""
     ns = int(G[Own.SLOTS])
     out = np.empty((int(G[Own.LINKS]), 3))
     q = 0
     for s in range(ns):
         if S[s, Slot.LINK] > 0:
             out[q, 0] = S[s, Slot.SENDER]
-            out[q, 1] = S[s, R_HAT]
+            out[q, 1] = S[s, R_HAT] if S[s, Slot.SELECTED] <= 1.0 else math.nan
             out[q, 2] = E.est_value(Ob[s], ep)
             q += 1
     return out

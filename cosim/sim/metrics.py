@@ -69,16 +69,17 @@ def connected(n: int, i: npt.NDArray[np.int64], j: npt.NDArray[np.int64]) -> boo
 
 
 def tail_means(ts: dict[str, npt.NDArray[Any]], tail_s: float) -> tuple[Any, Any]:
-    """Per link alive at the last sample, the means of ``r_hat`` and of the true
-    spacing (m) over the samples of the last ``tail_s`` seconds in which it lived:
-    the dither-free figures (an instant of a dithered spacing carries the dither)."""
+    """Per link alive (and sought) at the last sample, the means of ``r_hat`` and of the true
+    spacing (m) over the samples of the last ``tail_s`` seconds in which it lived and was
+    sought: the dither-free figures (an instant of a dithered spacing carries the dither)."""
     t, s_idx = ts["t"], ts["link_sample"]
     last = len(t) - 1
     n = ts["positions"].shape[1]
     key = ts["link_i"].astype(np.int64) * n + ts["link_j"].astype(np.int64)
-    alive = np.unique(key[s_idx == last])
+    sought = np.isfinite(ts["r_hat"])
+    alive = np.unique(key[(s_idx == last) & sought])
     k0 = int(np.searchsorted(t, t[last] - tail_s)) if last >= 0 else 0
-    m = (s_idx >= k0) & np.isin(key, alive)
+    m = (s_idx >= k0) & np.isin(key, alive) & sought
     _, inv = np.unique(key[m], return_inverse=True)
     cnt = np.bincount(inv, minlength=alive.size).astype(np.float64)
     r_hat = np.bincount(inv, ts["r_hat"][m], alive.size) / np.maximum(cnt, 1.0)
@@ -142,10 +143,17 @@ def outage_errors(ts: dict[str, npt.NDArray[Any]]) -> dict[str, float | None]:
 
 def _estimates(ts: dict[str, npt.NDArray[Any]], r_star: float, tail_s: float) -> dict[str, Any]:
     """Errors of the links alive at the last sample: of the estimates and of the spacings,
-    at that instant and over the last ``tail_s`` s (the dither-free figures)."""
+    at that instant and over the last ``tail_s`` s (the dither-free figures), against r*.
+    Where the seeker runs on a sparser graph than the law (``neighbours.seek``), over the
+    links it runs on (``links_sought_final`` of them): a link it does not run on has no
+    estimate (r_hat NaN) and its spacing is the geometry's, not a target of the seeker."""
     last = len(ts["t"]) - 1
     fin = ts["link_sample"] == last
     out: dict[str, Any] = {"links_final": int(fin.sum())}
+    sought = np.isfinite(ts["r_hat"])
+    if not sought.all():
+        fin &= sought
+        out["links_sought_final"] = int(fin.sum())
     err = np.abs(ts["r_hat"][fin] - r_star) / r_star
     out["estimate_error_median"] = _f(np.median(err)) if fin.any() else None
     out["estimate_error_max"] = _f(np.max(err)) if fin.any() else None
@@ -162,11 +170,14 @@ def _estimates(ts: dict[str, npt.NDArray[Any]], r_star: float, tail_s: float) ->
 
 
 def convergence_time(ts: dict[str, npt.NDArray[Any]], r_star: float) -> float | None:
-    """The first time (s) after which the median |r_hat - r*| / r* over live links stays
-    within :data:`CONVERGED`; None if it is outside at the last sample."""
-    t, s_idx = ts["t"], ts["link_sample"]
+    """The first time (s) after which the median |r_hat - r*| / r* over live links (the
+    sought ones, :func:`_estimates`) stays within :data:`CONVERGED`; None if it is outside
+    at the last sample."""
+    t = ts["t"]
+    sought = np.isfinite(ts["r_hat"])
+    s_idx = ts["link_sample"][sought]
     last = len(t) - 1
-    err = np.abs(ts["r_hat"] - r_star) / r_star
+    err = np.abs(ts["r_hat"][sought] - r_star) / r_star
     med = np.full(len(t), np.inf)
     if s_idx.size:
         order = np.argsort(s_idx, kind="stable")

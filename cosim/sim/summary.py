@@ -130,7 +130,7 @@ def own_optimum(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]
     shadowing = build.shadowing(dict(run.table))
     if shadowing is None or not len(ts["t"]):
         return {}
-    fin = ts["link_sample"] == len(ts["t"]) - 1
+    fin = (ts["link_sample"] == len(ts["t"]) - 1) & np.isfinite(ts["r_hat"])  # the sought links
     if not fin.any():
         return {}
     n = int(ts["positions"].shape[1])
