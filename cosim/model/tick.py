@@ -371,16 +371,29 @@ def slot_estimates(Ob: np.ndarray, ns: int, ep: np.ndarray) -> np.ndarray:
 
 @jit
 def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> np.ndarray:
-    """(k, 3): sender id, r_hat (m), estimated outage of each current link, by slot; a link
-    the seeker does not run on (``Param.SEEK``) has no estimate: its r_hat is NaN."""
+    """(k, 3): sender id, r_hat (m), estimated outage of each current link, by slot."""
     ns = int(G[Own.SLOTS])
     out = np.empty((int(G[Own.LINKS]), 3))
     q = 0
     for s in range(ns):
         if S[s, Slot.LINK] > 0:
             out[q, 0] = S[s, Slot.SENDER]
-            out[q, 1] = S[s, R_HAT] if S[s, Slot.SELECTED] <= 1.0 else math.nan
+            out[q, 1] = S[s, R_HAT]
             out[q, 2] = E.est_value(Ob[s], ep)
+            q += 1
+    return out
+
+
+@jit
+def link_sought(S: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """(k,) bool, in :func:`link_rows`' order: whether the seeker runs on each current link
+    (``Param.SEEK``; a link it does not run on keeps the r_hat it had, commanded at its spacing)."""
+    ns = int(G[Own.SLOTS])
+    out = np.empty(int(G[Own.LINKS]), dtype=np.bool_)
+    q = 0
+    for s in range(ns):
+        if S[s, Slot.LINK] > 0:
+            out[q] = S[s, Slot.SELECTED] <= 1.0
             q += 1
     return out
 

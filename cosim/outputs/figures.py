@@ -98,18 +98,23 @@ def space(ts: dict[str, npt.NDArray[Any]], path: Path) -> None:
 
 
 def estimates(ts: dict[str, npt.NDArray[Any]], r_star: float, path: Path) -> None:
-    """r_hat of every link against time, with r* (Fig. 5)."""
+    """r_hat of every link against time, with r* (Fig. 5); where the seeker runs on a sparser
+    graph than the law's (``neighbours.seek``), of the links while sought (a gap: not sought)."""
+    from cosim.sim.metrics import links_sought
+
     plt = _plt()
     t = ts["t"]
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     keys = ts["link_i"] * (ts["positions"].shape[1] + 1) + ts["link_j"]
+    r_hat = np.where(links_sought(ts), ts["r_hat"], np.nan)
     for key in np.unique(keys):
         m = keys == key
-        ax.plot(t[ts["link_sample"][m]], ts["r_hat"][m], lw=0.6)
+        ax.plot(t[ts["link_sample"][m]], r_hat[m], lw=0.6)
     ax.axhline(r_star, color="k", ls="--", lw=1, label=f"r* = {r_star:.2f} m")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("r_hat (m)")
-    ax.set_title("Estimates of r* on every link")
+    ax.set_title("Estimates of r* on every link" if "link_sought" not in ts else
+                 "Estimates of r* on the links sought (neighbours.seek)")
     ax.legend()
     fig.tight_layout()
     save_figure(fig, path)

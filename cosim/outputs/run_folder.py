@@ -101,7 +101,7 @@ def write_outputs(out: str | Path, result: Result, figures: bool = True,
 #: them too), by kind: ``f`` float, ``i`` integer, ``b`` bool; then those it may hold
 SERIES = {"t": "f", "positions": "f", "link_sample": "i", "link_i": "i", "link_j": "i", "r_hat": "f",
           "outage_est": "f"}
-OPTIONAL_SERIES = {"alive": "b", "spacing": "f", "outage_true": "f", "seed": "i"}
+OPTIONAL_SERIES = {"alive": "b", "spacing": "f", "outage_true": "f", "seed": "i", "link_sought": "b"}
 
 
 @dataclass(frozen=True)
@@ -275,7 +275,8 @@ def check_timeseries(ts: dict[str, np.ndarray], path: Path) -> dict[str, np.ndar
     agents = pos.shape[1]
     if "alive" in ts and ts["alive"].shape != (n, agents):
         raise _bad(path, f"has alive of shape {ts['alive'].shape}: want ({n}, {agents})")
-    cols = [k for k in ("link_sample", "link_i", "link_j", "r_hat", "outage_est", "spacing", "outage_true") if k in ts]
+    cols = [k for k in ("link_sample", "link_i", "link_j", "r_hat", "outage_est", "spacing", "outage_true",
+                        "link_sought") if k in ts]
     m = ts["link_sample"].shape
     for k in cols:
         if ts[k].shape != m or len(m) != 1:

@@ -217,6 +217,10 @@ class Agent:
         """(k, 3): neighbour id, r_hat (m), estimated outage, of every current link."""
         return K.link_rows(self.S, self.O, self.G, self._ep)
 
+    def sought(self) -> npt.NDArray[np.bool_]:
+        """(k,): whether its seeker runs on each of :meth:`links` (``neighbours.seek``)."""
+        return K.link_sought(self.S, self.G)
+
     def heard(self) -> Heard:
         """What it knows of the senders it has heard, as of its last control tick."""
         ns = int(self.G[Own.SLOTS])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -68,6 +69,14 @@ def connected(n: int, i: npt.NDArray[np.int64], j: npt.NDArray[np.int64]) -> boo
     return bool(connected_components(g, directed=True, connection="weak")[0] == 1)
 
 
+def links_sought(ts: Mapping[str, npt.NDArray[Any]]) -> npt.NDArray[np.bool_]:
+    """Per link row, whether the seeker ran on it (the series ``link_sought``, which a run
+    whose seeker runs on every link of the law, ``neighbours.seek = "all"``, has not)."""
+    if "link_sought" in ts:
+        return np.asarray(ts["link_sought"], dtype=bool)
+    return np.ones(ts["r_hat"].shape, dtype=bool)
+
+
 def tail_means(ts: dict[str, npt.NDArray[Any]], tail_s: float) -> tuple[Any, Any]:
     """Per link alive (and sought) at the last sample, the means of ``r_hat`` and of the true
     spacing (m) over the samples of the last ``tail_s`` seconds in which it lived and was
@@ -76,7 +85,7 @@ def tail_means(ts: dict[str, npt.NDArray[Any]], tail_s: float) -> tuple[Any, Any
     last = len(t) - 1
     n = ts["positions"].shape[1]
     key = ts["link_i"].astype(np.int64) * n + ts["link_j"].astype(np.int64)
-    sought = np.isfinite(ts["r_hat"])
+    sought = links_sought(ts)
     alive = np.unique(key[(s_idx == last) & sought])
     k0 = int(np.searchsorted(t, t[last] - tail_s)) if last >= 0 else 0
     m = (s_idx >= k0) & np.isin(key, alive) & sought
@@ -146,13 +155,13 @@ def _estimates(ts: dict[str, npt.NDArray[Any]], r_star: float, tail_s: float) ->
     at that instant and over the last ``tail_s`` s (the dither-free figures), against r*.
     Where the seeker runs on a sparser graph than the law (``neighbours.seek``), over the
     links it runs on (``links_sought_final`` of them): a link it does not run on has no
-    estimate (r_hat NaN) and its spacing is the geometry's, not a target of the seeker."""
+    estimate of r* (its r_hat stands where it was) and its spacing is the geometry's, not
+    a target of the seeker."""
     last = len(ts["t"]) - 1
     fin = ts["link_sample"] == last
     out: dict[str, Any] = {"links_final": int(fin.sum())}
-    sought = np.isfinite(ts["r_hat"])
-    if not sought.all():
-        fin &= sought
+    if "link_sought" in ts:
+        fin &= links_sought(ts)
         out["links_sought_final"] = int(fin.sum())
     err = np.abs(ts["r_hat"][fin] - r_star) / r_star
     out["estimate_error_median"] = _f(np.median(err)) if fin.any() else None
@@ -174,7 +183,7 @@ def convergence_time(ts: dict[str, npt.NDArray[Any]], r_star: float) -> float | 
     sought ones, :func:`_estimates`) stays within :data:`CONVERGED`; None if it is outside
     at the last sample."""
     t = ts["t"]
-    sought = np.isfinite(ts["r_hat"])
+    sought = links_sought(ts)
     s_idx = ts["link_sample"][sought]
     last = len(t) - 1
     err = np.abs(ts["r_hat"][sought] - r_star) / r_star

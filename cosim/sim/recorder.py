@@ -3,8 +3,9 @@
 Per sample: the time (s) and every agent's true position (m; (x, y), or in space
 (x, y, z): positions (T, n, 2) or (T, n, 3)). Per link
 (i hears j and counts it a neighbour) per sample: r_hat (m), the true spacing
-(m), the estimated and the true outage. Links are rows, so the series scales
-with the number of links, not with n^2.
+(m), the estimated and the true outage; where the seeker runs on a sparser graph
+than the law's (``neighbours.seek``), whether it runs on the link (``link_sought``).
+Links are rows, so the series scales with the number of links, not with n^2.
 """
 
 from __future__ import annotations
@@ -43,6 +44,9 @@ class Recorder:
         self._ids = np.array([a.id for a in self.agents], dtype=np.int64)
         self._links: list[npt.NDArray[np.float64]] = []  # per sample and agent with links: (k, 3) j, r_hat, est
         self._link_i: list[int] = []  # the agent of each of those blocks
+        #: whether the seeker runs on a sparser graph than the law's: then per block, its links sought
+        self.seek = any(a.p.nbr.seek != "all" for a in self.agents)
+        self._sought: list[npt.NDArray[np.bool_]] = []
         self._ends: list[int] = []  # per sample: its blocks and every earlier sample's
 
     def process(self, env: simpy.Environment) -> Generator[simpy.events.Event, Any, None]:
@@ -59,7 +63,7 @@ class Recorder:
             return
         del self.alive[n:], self.pos[n:], self._ends[n:]  # what an interrupted sample left
         nb = self._ends[-1] if self._ends else 0
-        del self._links[nb:], self._link_i[nb:]
+        del self._links[nb:], self._link_i[nb:], self._sought[nb:]
         pos = np.full((self.n, self.dims), np.nan)
         agents = self.agents
         if self.dims == 2:
@@ -74,6 +78,8 @@ class Recorder:
             if lk.shape[0]:
                 self._links.append(lk)
                 self._link_i.append(a.id)
+                if self.seek:
+                    self._sought.append(a.sought())
                 blocks += 1
         self._ends.append(nb + blocks)
         self.alive.append(alive)
@@ -106,6 +112,7 @@ class Recorder:
         link_i = np.repeat(np.asarray(self._link_i, dtype=np.int64), sizes)
         link_j = lk[:, 0].astype(np.int64)
         spacing, true = true_columns(positions, sample, link_i, link_j, self.channel)
+        sought = {"link_sought": np.concatenate(self._sought) if self._sought else np.empty(0, dtype=bool)}
         return {
             "t": np.asarray(self.t, dtype=np.float64),
             "positions": positions,
@@ -117,6 +124,7 @@ class Recorder:
             "spacing": spacing,
             "outage_est": lk[:, 2].copy(),
             "outage_true": true,
+            **(sought if self.seek else {}),
         }
 
 

@@ -125,12 +125,13 @@ def own_optimum(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]
     import numpy as np
 
     from cosim.config import build
+    from cosim.sim.metrics import links_sought
     from radios import ShadowField
 
     shadowing = build.shadowing(dict(run.table))
     if shadowing is None or not len(ts["t"]):
         return {}
-    fin = (ts["link_sample"] == len(ts["t"]) - 1) & np.isfinite(ts["r_hat"])  # the sought links
+    fin = (ts["link_sample"] == len(ts["t"]) - 1) & links_sought(ts)
     if not fin.any():
         return {}
     n = int(ts["positions"].shape[1])

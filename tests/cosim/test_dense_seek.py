@@ -1,7 +1,7 @@
 """Dense teams (issue 29): the seeker runs on a sparser graph than the law's
-(``neighbours.seek``). A link of the law outside it has no estimate (r_hat NaN), is
-commanded at its own spacing (it pulls not), and the estimate errors are over the
-links sought."""
+(``neighbours.seek``). A link of the law outside it is not sought (``link_sought`` false
+in the time series), is commanded at its own spacing (it pulls not), and the estimate
+errors are over the links sought."""
 
 from __future__ import annotations
 
@@ -67,10 +67,12 @@ def test_a_line_sets_its_near_spacings_when_the_far_link_is_not_sought() -> None
     assert sparse.summary["links_sought_final"] == 4
     ts = sparse.timeseries
     far = (np.minimum(ts["link_i"], ts["link_j"]) == 0) & (np.maximum(ts["link_i"], ts["link_j"]) == 2)
-    assert far.any() and np.isnan(ts["r_hat"][far]).all() and np.isfinite(ts["r_hat"][~far]).all()
+    assert "link_sought" not in every.timeseries
+    assert far.any() and not ts["link_sought"][far].any() and ts["link_sought"][~far].all()
     pos = sparse.timeseries["positions"][-1]
     near = [np.hypot(*(pos[1] - pos[0])), np.hypot(*(pos[2] - pos[1]))]
     assert max(abs(d - r_star) for d in near) < 0.05 * r_star
     assert sparse.summary["estimate_error_max"] < 0.05
     # every link sought: the far link's estimate is off r* by the geometry's compromise
     assert every.summary["estimate_error_max"] > 0.10
+
