@@ -10,8 +10,10 @@
   with its gain normalised by J's curvature scale, so that a flatter or steeper J
   converges alike: :mod:`cosim.model.esc`), lags J and its spacing alike, picks the
   outage estimator (the received SNR's, or loss counting where the fading is slower
-  than its memory: :func:`estimator`), and holds a link through fades
-  (``neighbours.hold``) from the radio's fading memory.
+  than its memory: :func:`estimator`), holds a link through fades
+  (``neighbours.hold``) from the radio's fading memory, and in a dense team (the range
+  rule, which links every pair within reach) seeks on the Gabriel graph of the law's
+  links (``neighbours.seek``, :data:`DENSE_SEEK`).
 
 No rule here reads r*, J'' or a constant of the channel's outage (``channel.snr0``,
 ``nu_p``, ``r_min``): only the beacon rate, the control tick, the estimator and, for
@@ -64,6 +66,9 @@ RATE_MAX_SLOW_FADING = 5.0  #: m/s, where the fading outlasts the estimator: a f
 RESUME = 2.0  #: s: a link born again this soon after its death keeps its estimate (Gabriel witnesses come and go)
 HOLD_BEACONS = 5.0  #: and through this many beacon intervals (at 10 Hz one lost beacon outlasts a 0.1 s timeout)
 HOLD_MAX = 10.0  #: s: but no longer than this (a static channel, Doppler 0, never decorrelates)
+#: the graph the seeker runs on under the range rule (issue 29): its links' spacings are coupled (ten
+#: agents in the plane cannot all be r* apart), the Gabriel graph's can be set (experiments/measured_esc)
+DENSE_SEEK = {"range": "gabriel"}
 
 
 def defaults(cfg: Cfg, user: dict[Key, Any]) -> dict[Key, Any]:
@@ -119,6 +124,8 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
     hold = min(max(HOLD_COHERENCE * memory, HOLD_BEACONS * interval, fade), HOLD_MAX)
     if hold > get("neighbours", "timeout"):
         out[("neighbours", "hold")] = hold
+    if get("neighbours", "rule") in DENSE_SEEK:
+        out[("neighbours", "seek")] = DENSE_SEEK[get("neighbours", "rule")]
     return out
 
 

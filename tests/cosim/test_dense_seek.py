@@ -76,3 +76,15 @@ def test_a_line_sets_its_near_spacings_when_the_far_link_is_not_sought() -> None
     # every link sought: the far link's estimate is off r* by the geometry's compromise
     assert every.summary["estimate_error_max"] > 0.10
 
+
+@pytest.mark.parametrize(("sets", "seek"), [
+    (['esc.j_source="packets"'], "gabriel"),  # the paper's scenario: the range rule
+    (['esc.j_source="oracle"'], "gabriel"),
+    ([], "all"),  # J from the model: the paper's tuning, nothing changed
+    (['esc.j_source="packets"', 'esc.tuning="paper"'], "all"),
+    (['esc.j_source="packets"', 'neighbours.rule="gabriel"'], "all"),  # sparse already
+    (['esc.j_source="packets"', 'scenario.name="chain"'], "all"),  # fixed links
+    (['esc.j_source="packets"', 'neighbours.seek="all"'], "all"),  # the user's own key wins
+])
+def test_the_automatic_tuning_seeks_on_the_gabriel_graph_of_a_dense_team(sets: list[str], seek: str) -> None:
+    assert config.resolve({}, sets)["neighbours"]["seek"] == seek
