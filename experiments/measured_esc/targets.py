@@ -104,11 +104,12 @@ def per_seed(key: str, vals: list[float | None]) -> str:
     return ", ".join("–" if v is None else form.format(v * scale) for v in vals)
 
 
-def error_curves(name: str) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
-    """Per seed: the median and the largest |r_hat - r*| / r* over the links alive, per sample."""
+def error_curves(name: str, pattern: str = "*") -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+    """Per seed (the runs of ``name`` whose folder matches ``pattern``): the median and the
+    largest |r_hat - r*| / r* over the links alive (and sought: ``link_sought``), per sample."""
     t_out: np.ndarray = np.zeros(0)
     med, worst = [], []
-    for run in sorted((OUT / name / "runs").glob("*")):
+    for run in sorted((OUT / name / "runs").glob(pattern)):
         ts_path = run / "timeseries.npz"
         summ = run / "summary.json"
         if not ts_path.exists() or not summ.exists():
@@ -118,6 +119,8 @@ def error_curves(name: str) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarr
         r_star = json.loads(summ.read_text())["r_star"]
         with np.load(ts_path) as z:
             t, k, rh = z["t"], z["link_sample"], z["r_hat"]
+            if "link_sought" in z:  # the seeker ran on some links alone (neighbours.seek)
+                k, rh = k[z["link_sought"]], rh[z["link_sought"]]
         e = np.abs(rh - r_star) / r_star
         order = np.argsort(k, kind="stable")
         b = np.searchsorted(k[order], np.arange(len(t) + 1))
@@ -220,8 +223,24 @@ def report() -> None:
         if fig is not None:
             lines += ["", f"![{cond}](figures/{fig.name})"]
         lines.append("")
-    (HERE / "targets.md").write_text("\n".join(lines))
+    (HERE / "targets.md").write_text("\n".join(lines) + kept_sections())
     print(f"wrote {HERE / 'targets.md'}")
+
+
+#: sections of targets.md that other scripts write (between their markers): kept by report()
+KEPT = (("<!-- issue 29 dense:start -->", "<!-- issue 29 dense:end -->"),)
+
+
+def kept_sections() -> str:
+    """The sections of the current targets.md between the markers of :data:`KEPT`."""
+    path = HERE / "targets.md"
+    text = path.read_text() if path.exists() else ""
+    out = ""
+    for start, end in KEPT:
+        a, b = text.find(start), text.find(end)
+        if a >= 0 and b > a:
+            out += "\n" + text[a:b + len(end)] + "\n"
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
