@@ -11,7 +11,8 @@
   converges alike: :mod:`cosim.model.esc`), lags J and its spacing alike, picks the
   outage estimator (the received SNR's, or loss counting where the fading is slower
   than its memory: :func:`estimator`), holds a link through fades
-  (``neighbours.hold``) from the radio's fading memory, and in a dense team (the range
+  (``neighbours.hold``) from the radio's fading memory, counts a sender heard within three
+  beacon intervals at least (``neighbours.timeout``, slow beacons), and in a dense team (the range
   rule, which links every pair within reach) seeks on the Gabriel graph of the law's
   links (``neighbours.seek``, :data:`DENSE_SEEK`).
 
@@ -66,6 +67,10 @@ RATE_MAX_SLOW_FADING = 5.0  #: m/s, where the fading outlasts the estimator: a f
 RESUME = 2.0  #: s: a link born again this soon after its death keeps its estimate (Gabriel witnesses come and go)
 HOLD_BEACONS = 5.0  #: and through this many beacon intervals (at 10 Hz one lost beacon outlasts a 0.1 s timeout)
 HOLD_MAX = 10.0  #: s: but no longer than this (a static channel, Doppler 0, never decorrelates)
+#: a sender counts as heard (its link's seeker runs) within at least this many beacon intervals: at 10 Hz a TDMA
+#: superframe delays a beacon by up to an interval, so the latest one visible is up to two intervals old, and a
+#: 0.1 s timeout held some links (their seekers standing still) most of the time (issue 29)
+TIMEOUT_BEACONS = 3.0
 #: the graph the seeker runs on under the range rule (issue 29): its links' spacings are coupled (ten
 #: agents in the plane cannot all be r* apart), the Gabriel graph's can be set (experiments/measured_esc)
 DENSE_SEEK = {"range": "gabriel"}
@@ -119,6 +124,8 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "rate_max"): RATE_MAX if fast else RATE_MAX_SLOW_FADING,
         ("esc", "decay_clock"): "settled" if fast else "life",
     }
+    if TIMEOUT_BEACONS * interval > get("neighbours", "timeout"):  # slow beacons: age is not silence
+        out[("neighbours", "timeout")] = TIMEOUT_BEACONS * interval
     # under correlated fading a silence within the estimator's memory is a fade, not a death
     fade = get("estimator", "tau") if memory > 0.0 else 0.0
     hold = min(max(HOLD_COHERENCE * memory, HOLD_BEACONS * interval, fade), HOLD_MAX)
