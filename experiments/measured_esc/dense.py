@@ -99,9 +99,40 @@ def figure(name: str, by: dict[str, list[dict[str, Any]]]) -> Path | None:
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     path = HERE / "figures" / f"dense_{name}.png"
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=80)  # under 150 KB
     plt.close(fig)
     return path
+
+
+def tdma_bound(beacon_hz: float = 10.0, a: float = 3.0, links: int = 18, omega0: float = 2.1) -> list[str]:
+    """How long a link must be heard near r* for its estimate to meet the targets, whatever the
+    seeker: the Cramér-Rao bound of the slope of ln J on ln r from ``beacon_hz`` packets a second,
+    each carrying its SNR (the snr estimator's information, radios.estimators.crlb_variance),
+    dithered by ``a`` m. Near r* the slope is ``-kappa (ln r - ln r*)``, so an estimate of r* from
+    T seconds has ``sigma_e >= sqrt(2 crlb_lnJ / (f_b T A^2)) / kappa``, ``A = a / r*``; the targets
+    (median of |e| <= 3 %, the largest of ``links`` <= 10 %) need ``sigma_e`` <= the smaller of
+    3 % / 0.674 and 10 % / (the expected largest of ``links`` half-normals)."""
+    import math
+
+    from scipy import integrate, stats
+
+    from radios.channel import ChannelParams, index, index_derivatives, outage
+    from radios.estimators import crlb_variance
+
+    ch = ChannelParams()
+    r = ch.r_star
+    kappa = r * r * abs(index_derivatives(r, ch)[1]) / float(index(np.array([r]), ch)[0])
+    p = float(outage(np.array([r]), ch)[0])
+    crlb_ln_j = crlb_variance(p) / (1.0 - p) ** 2  # per packet
+    big = integrate.quad(lambda x: 1.0 - (2.0 * stats.norm.cdf(x) - 1.0) ** links, 0.0, 10.0)[0]
+    sigma = min(MEDIAN / stats.norm.ppf(0.75), WORST / big)
+    amp = a / r
+    t_min = 2.0 * crlb_ln_j / (beacon_hz * amp * amp * kappa * kappa * sigma * sigma)
+    return [f"* the bound at {beacon_hz:g} Hz: r* = {r:.2f} m, P_out(r*) = {p:.3f}, kappa = {kappa:.2f}, "
+            f"CRB of ln J per packet {crlb_ln_j:.2e}, dither a = {a:g} m (A = {amp:.4f}); the targets need "
+            f"sigma_e <= {100 * sigma:.2f} % (the largest of {links} links ~ {big:.2f} sigma): "
+            f"**T >= {t_min:.1f} s** of packets at r* per link ({t_min * beacon_hz:.0f} packets; "
+            f"{math.ceil(t_min * omega0 / (2 * math.pi))} periods of a {omega0:g} rad/s dither)"]
 
 
 def section() -> str:
@@ -133,6 +164,8 @@ def section() -> str:
         if fig is not None:
             lines += ["", f"![{name}](figures/{fig.name})"]
         lines.append("")
+    lines += ["## TDMA at 10 Hz: what the packets allow (computed, `tdma_bound`)", "",
+              *tdma_bound(links=18), *tdma_bound(links=32), *tdma_bound(beacon_hz=1000.0, omega0=20.0), ""]
     return "\n".join([*lines, END])
 
 
