@@ -284,6 +284,20 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
 
 
 @jit
+def rest_at_spacing(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray, ep: np.ndarray) -> None:
+    """The seeker of a link not sought (``Param.SEEK``) rests at its spacing: ``r_hat`` at the
+    spacing low-passed by its washout filter (m; not the dither, so a link that stops being sought
+    for a tick or two keeps its place), its filters afresh at the spacing and J now, the gain's
+    age kept, as :func:`cosim.model.esc.resumed_at`. Sought again, it starts where the geometry
+    has put it instead of at a spacing it had long ago."""
+    S[s, R_HAT] = S[s, Slot.ESC + ES.R_LP]
+    S[s, Slot.R_LAG] = S[s, Slot.DIST]
+    ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
+    S[s, ETA] = measure(S, Ob, s, G, pa, ep, 0.0)
+    S[s, LEVEL] = S[s, ETA]
+
+
+@jit
 def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarray, ep: np.ndarray,
                      pe: np.ndarray, t: float, ns: int, nl: int) -> None:
     """Measure J on every link, step its extremum seeker, and set the velocity command
@@ -300,6 +314,7 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
             continue
         if S[s, Slot.SELECTED] > 1.0:  # not sought (Param.SEEK): commanded at its spacing, it pulls not
             S[s, Slot.R_CMD] = S[s, Slot.DIST]
+            rest_at_spacing(S, Ob, s, G, pa, ep)
             continue
         w = S[s, Slot.OMEGA]
         d = pa[Param.A] * math.sin(w * t)

@@ -77,6 +77,19 @@ def test_a_line_sets_its_near_spacings_when_the_far_link_is_not_sought() -> None
     assert every.summary["estimate_error_max"] > 0.10
 
 
+def test_a_link_not_sought_rests_at_its_spacing() -> None:
+    """The far link of the line, not sought, is born at 100 m and ends near 2 r*: its r_hat
+    follows its spacing (frozen at 100 m, a link sought later would start far from where the
+    geometry put it and pull the team there)."""
+    res = _run([*LINE, 'neighbours.seek="gabriel"'])
+    ts = res.timeseries
+    last = ts["link_sample"] == len(ts["t"]) - 1
+    far = last & ~ts["link_sought"]
+    assert far.sum() == 2  # 0 -> 2 and 2 -> 0
+    assert np.all(ts["spacing"][far] > 125.0)  # near 2 r*, far from its 100 m at birth
+    assert np.all(np.abs(ts["r_hat"][far] - ts["spacing"][far]) < 1.0)
+
+
 @pytest.mark.parametrize(("sets", "seek"), [
     (['esc.j_source="packets"'], "gabriel"),  # the paper's scenario: the range rule
     (['esc.j_source="oracle"'], "gabriel"),
