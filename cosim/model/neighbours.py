@@ -15,7 +15,8 @@ paper's range rule links every pair within 150 m, whose spacings no team in the 
 all set): ``all`` (every link), ``gabriel`` or ``rng`` (the Gabriel or the relative
 neighbourhood graph of the law's neighbours, by what the agent knows). A link of the law
 outside it is kept (it counts in ``d_ij`` and in the graph's connectivity) but carries no
-estimate: it is commanded at its own spacing, so it pulls not, and its seeker stands still.
+estimate: it is commanded at its own spacing, so it pulls not, and its seeker rests at that
+spacing (sought later, it starts there).
 
 The rules run inside the agents' compiled tick
 (:func:`cosim.model.tick.select_neighbours`); :func:`select` calls the same

@@ -402,7 +402,8 @@ def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> n
 @jit
 def link_sought(S: np.ndarray, G: np.ndarray) -> np.ndarray:
     """(k,) bool, in :func:`link_rows`' order: whether the seeker runs on each current link
-    (``Param.SEEK``; a link it does not run on keeps the r_hat it had, commanded at its spacing)."""
+    (``Param.SEEK``; a link it does not run on is commanded at its spacing, its r_hat resting there:
+    :func:`rest_at_spacing`)."""
     ns = int(G[Own.SLOTS])
     out = np.empty(int(G[Own.LINKS]), dtype=np.bool_)
     q = 0

@@ -155,7 +155,7 @@ def _estimates(ts: dict[str, npt.NDArray[Any]], r_star: float, tail_s: float) ->
     at that instant and over the last ``tail_s`` s (the dither-free figures), against r*.
     Where the seeker runs on a sparser graph than the law (``neighbours.seek``), over the
     links it runs on (``links_sought_final`` of them): a link it does not run on has no
-    estimate of r* (its r_hat stands where it was) and its spacing is the geometry's, not
+    estimate of r* (its r_hat rests at its spacing) and its spacing is the geometry's, not
     a target of the seeker."""
     last = len(ts["t"]) - 1
     fin = ts["link_sample"] == last
