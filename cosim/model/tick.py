@@ -33,11 +33,12 @@ from cosim.jit import jit
 from cosim.model import control as C
 from cosim.model import esc as ES
 from cosim.model.beacon import Col
-from cosim.model.layout import ETA, LEVEL, R_HAT, Own, Param, Rule, Slot, Source
+from cosim.model.layout import ETA, LEVEL, R_HAT, Own, Param, Rule, Seek, Slot, Source
 from cosim.model.layout import (
     J_SOURCES as J_SOURCES,  # re-exported: the layouts are importable from here
 )
 from cosim.model.layout import RULES as RULES
+from cosim.model.layout import SEEKS as SEEKS
 from cosim.model.layout import SLOT_WIDTH as SLOT_WIDTH
 from radios import kernels as E
 from radios.channel import index_at, shape_at
@@ -216,6 +217,39 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
                 S[s, Slot.SELECTED] = 1.0
     else:
         raise ValueError("tick select_neighbours: unknown neighbour rule code")
+    sparsify(S, ns, xi0, yi0, zi0, int(pa[Param.SEEK]))
+
+
+@jit
+def sparsify(S: np.ndarray, ns: int, xi0: float, yi0: float, zi0: float, seek: int) -> None:
+    """Mark ``S[:, SELECTED] = 2`` the neighbours (``SELECTED = 1``, at ``PX, PY, PZ``, distance
+    ``DIST`` m) that the seeker does not run on: with ``seek`` Gabriel, those with another
+    neighbour strictly inside the circle (sphere) on (i, j); with RNG, those with another
+    neighbour strictly nearer to both i and j than r_ij. The witnesses are the law's
+    neighbours, sought or not, so the result does not depend on the order of the slots."""
+    if seek == Seek.ALL:
+        return
+    if not (seek == Seek.GABRIEL or seek == Seek.RNG):
+        raise ValueError("tick sparsify: unknown seek graph code")
+    for s in range(ns):
+        if S[s, Slot.SELECTED] <= 0.0:
+            continue
+        d2 = S[s, Slot.DIST] * S[s, Slot.DIST] * (1.0 - 1e-12)
+        cx = 0.5 * (S[s, Slot.PX] + xi0)
+        cy = 0.5 * (S[s, Slot.PY] + yi0)
+        cz = 0.5 * (S[s, Slot.PZ] + zi0)
+        for m in range(ns):
+            if m == s or S[m, Slot.SELECTED] <= 0.0:
+                continue
+            if seek == Seek.GABRIEL:
+                inside = (S[m, Slot.PX] - cx) ** 2 + (S[m, Slot.PY] - cy) ** 2 + (S[m, Slot.PZ] - cz) ** 2 < 0.25 * d2
+            else:
+                dj2 = ((S[m, Slot.PX] - S[s, Slot.PX]) ** 2 + (S[m, Slot.PY] - S[s, Slot.PY]) ** 2
+                       + (S[m, Slot.PZ] - S[s, Slot.PZ]) ** 2)
+                inside = S[m, Slot.DIST] * S[m, Slot.DIST] < d2 and dj2 < d2
+            if inside:
+                S[s, Slot.SELECTED] = 2.0
+                break
 
 
 @jit
@@ -250,6 +284,20 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
 
 
 @jit
+def rest_at_spacing(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray, ep: np.ndarray) -> None:
+    """The seeker of a link not sought (``Param.SEEK``) rests at its spacing: ``r_hat`` at the
+    spacing low-passed by its washout filter (m; not the dither, so a link that stops being sought
+    for a tick or two keeps its place), its filters afresh at the spacing and J now, the gain's
+    age kept, as :func:`cosim.model.esc.resumed_at`. Sought again, it starts where the geometry
+    has put it instead of at a spacing it had long ago."""
+    S[s, R_HAT] = S[s, Slot.ESC + ES.R_LP]
+    S[s, Slot.R_LAG] = S[s, Slot.DIST]
+    ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
+    S[s, ETA] = measure(S, Ob, s, G, pa, ep, 0.0)
+    S[s, LEVEL] = S[s, ETA]
+
+
+@jit
 def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarray, ep: np.ndarray,
                      pe: np.ndarray, t: float, ns: int, nl: int) -> None:
     """Measure J on every link, step its extremum seeker, and set the velocity command
@@ -263,6 +311,10 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
     uz = 0.0
     for s in range(ns):
         if S[s, Slot.LINK] == 0.0:
+            continue
+        if S[s, Slot.SELECTED] > 1.0:  # not sought (Param.SEEK): commanded at its spacing, it pulls not
+            S[s, Slot.R_CMD] = S[s, Slot.DIST]
+            rest_at_spacing(S, Ob, s, G, pa, ep)
             continue
         w = S[s, Slot.OMEGA]
         d = pa[Param.A] * math.sin(w * t)
@@ -300,7 +352,7 @@ def seek_inputs(rows: np.ndarray, G: np.ndarray, S3: np.ndarray, pa: np.ndarray,
         S = S3[k]
         bw = C.bandwidth(pa[Param.MU], int(G[k, Own.LINKS]))
         for s in range(int(G[k, Own.SLOTS])):
-            if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0:
+            if S[s, Slot.LINK] == 0.0 or S[s, Slot.CANDIDATE] > 1.0 or S[s, Slot.SELECTED] > 1.0:
                 continue
             w = S[s, Slot.OMEGA]
             phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
@@ -347,6 +399,21 @@ def link_rows(S: np.ndarray, Ob: np.ndarray, G: np.ndarray, ep: np.ndarray) -> n
             out[q, 0] = S[s, Slot.SENDER]
             out[q, 1] = S[s, R_HAT]
             out[q, 2] = E.est_value(Ob[s], ep)
+            q += 1
+    return out
+
+
+@jit
+def link_sought(S: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """(k,) bool, in :func:`link_rows`' order: whether the seeker runs on each current link
+    (``Param.SEEK``; a link it does not run on is commanded at its spacing, its r_hat resting there:
+    :func:`rest_at_spacing`)."""
+    ns = int(G[Own.SLOTS])
+    out = np.empty(int(G[Own.LINKS]), dtype=np.bool_)
+    q = 0
+    for s in range(ns):
+        if S[s, Slot.LINK] > 0:
+            out[q] = S[s, Slot.SELECTED] <= 1.0
             q += 1
     return out
 
