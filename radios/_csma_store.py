@@ -74,13 +74,13 @@ def csma_advance(seed: int, horizon: int, mac: tuple
     ov_y = np.empty(ov_cap, dtype=np.float64)
     ov_t = np.empty(ov_cap, dtype=np.int64)
     o_count = np.zeros(2, dtype=np.int64)
-    while not csma_run(seed, horizon, airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2,
-                       fi[F_SENDER, :count], fi[F_SEQ, :count], fi[F_T, :count], ff[0, :count], ff[1, :count],
-                       meta[1:2], sta[ST], sta[CNT], sta[T_RESUME], sta[T_TX], sta[GAIN], sta[NBUSY], q_buf,
-                       sta[Q_HEAD], sta[Q_LEN], sta[TX_START], pos[0], pos[1], sta[POS_KNOWN], sta[LOCK_T],
-                       sta[FAILED], sensed,
-                       hi[0], hi[1], hf[0], hf[1], hi[2], h_ptr,
-                       o_frame, o_start, o_end, o_ov, ov_s, ov_q, ov_x, ov_y, ov_t, o_count):
+    params = (airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2)
+    frames = (fi[F_SENDER, :count], fi[F_SEQ, :count], fi[F_T, :count], ff[0, :count], ff[1, :count], meta[1:2])
+    stations = (sta[ST], sta[CNT], sta[T_RESUME], sta[T_TX], sta[GAIN], sta[NBUSY], q_buf, sta[Q_HEAD], sta[Q_LEN],
+                sta[TX_START], pos[0], pos[1], sta[POS_KNOWN], sta[LOCK_T], sta[FAILED], sensed)
+    recent = (hi[0], hi[1], hf[0], hf[1], hi[2], h_ptr)
+    while not csma_run(seed, horizon, params, frames, stations, recent,
+                       (o_frame, o_start, o_end, o_ov, ov_s, ov_q, ov_x, ov_y, ov_t, o_count)):
         # out of room: twice as much, what is written kept, and on from where it stopped
         k, m = o_count[0], o_count[1]
         cap *= 2

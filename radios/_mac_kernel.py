@@ -73,29 +73,25 @@ def _contend(seed: int, i: int, seq: Any, t: Any, cw: int, slot: int, difs: int,
 
 
 @K.jit
-def csma_run(
-    # parameters
-    seed: int, horizon: int, airtime: int, slot: int, difs: int, eifs: int, std_freeze: bool, idle_access: bool,
-    cw: int, qcap: int, sense2: float,
-    # frames: the store (pending offers from f_next on, in time order)
-    f_sender: np.ndarray, f_seq: np.ndarray, f_t: np.ndarray, f_x: np.ndarray, f_y: np.ndarray,
-    f_next: np.ndarray,  # int64[1]: the next offer to process
-    # stations
-    st: np.ndarray, cnt: np.ndarray, t_resume: np.ndarray, t_tx: np.ndarray, gain: np.ndarray,
-    nbusy: np.ndarray, q_buf: np.ndarray, q_head: np.ndarray, q_len: np.ndarray,
-    tx_start: np.ndarray, pos_x: np.ndarray, pos_y: np.ndarray, pos_known: np.ndarray,
-    lock_t: np.ndarray,  # start of the frame a station locked onto (ns; -1: none), with eifs
-    failed: np.ndarray,  # that frame was overlapped by a later one: received in error
-    sensed: np.ndarray,  # bool[n, n]: station j counted station i's ongoing transmission
-    # recent transmissions (ring, in start order): sender, seq, x, y, start
-    h_sender: np.ndarray, h_seq: np.ndarray, h_x: np.ndarray, h_y: np.ndarray, h_start: np.ndarray,
-    h_ptr: np.ndarray,  # int64[2]: first entry, count
-    # output: finalised frames and their overlapping transmissions
-    o_frame: np.ndarray, o_start: np.ndarray, o_end: np.ndarray, o_ov: np.ndarray,
-    ov_sender: np.ndarray, ov_seq: np.ndarray, ov_x: np.ndarray, ov_y: np.ndarray, ov_t: np.ndarray,
-    o_count: np.ndarray,  # int64[2]: frames, overlaps written (ov_t: each overlap's start, ns)
-) -> bool:
+def csma_run(seed: int, horizon: int, params: tuple, frames: tuple, stations: tuple, recent: tuple,
+             out: tuple) -> bool:
     """Run the 802.11 DCF (broadcast) up to, not including, ``horizon`` (ns).
+
+    Its records (tuples, unpacked once):
+
+    * ``params``: ``airtime, slot, difs, eifs`` (ns), ``std_freeze, idle_access``, the
+      window ``cw``, the queue length ``qcap`` and the sensing range squared ``sense2`` (m^2);
+    * ``frames``: the store, pending offers from ``f_next[0]`` on in time order: ``f_sender,
+      f_seq, f_t, f_x, f_y, f_next``;
+    * ``stations``: ``st, cnt, t_resume, t_tx, gain, nbusy, q_buf, q_head, q_len, tx_start,
+      pos_x, pos_y, pos_known``, ``lock_t`` (start of the frame a station locked onto, ns; -1:
+      none, with eifs), ``failed`` (that frame overlapped by a later one: received in error)
+      and ``sensed`` (bool[n, n]: station j counted station i's ongoing transmission);
+    * ``recent``: the recent transmissions (a ring in start order) ``h_sender, h_seq, h_x,
+      h_y, h_start`` and ``h_ptr`` (int64[2]: first entry, count);
+    * ``out``: the finalised frames and their overlapping transmissions ``o_frame, o_start,
+      o_end, o_ov, ov_sender, ov_seq, ov_x, ov_y, ov_t`` and ``o_count`` (int64[2]: frames,
+      overlaps written; ``ov_t``: each overlap's start, ns).
 
     Returns False when the output buffers are full (call again after growing them),
     True when every event before the horizon is processed. Event order at one
@@ -103,6 +99,12 @@ def csma_run(
     starts (by station). ``eifs`` (ns; 0: none), ``std_freeze`` and ``idle_access`` are
     the options of :class:`radios.mac.Csma`, which has the model.
     """
+    airtime, slot, difs, eifs, std_freeze, idle_access, cw, qcap, sense2 = params
+    f_sender, f_seq, f_t, f_x, f_y, f_next = frames
+    (st, cnt, t_resume, t_tx, gain, nbusy, q_buf, q_head, q_len, tx_start, pos_x, pos_y, pos_known, lock_t, failed,
+     sensed) = stations
+    h_sender, h_seq, h_x, h_y, h_start, h_ptr = recent
+    o_frame, o_start, o_end, o_ov, ov_sender, ov_seq, ov_x, ov_y, ov_t, o_count = out
     n = st.shape[0]
     n_frames = f_sender.shape[0]
     h_cap = h_sender.shape[0]
