@@ -132,7 +132,10 @@ def test_an_external_agent_beside_nine_simulated_ones(tmp_path: Path) -> None:
     assert {5, 6, 7, 8} <= heard, heard
     pos = ts["positions"][:, EXT]  # recorded from its own beacons
     assert np.isfinite(pos).all() and np.linalg.norm(pos[-1] - [188.0, 0.0]) > 1.0
-    assert np.allclose(pos[-1], script.reports[-1]["x"], atol=2.0)
+    # where its own last report puts it: within 2 m and one report interval's motion (its reports
+    # are 0.5 s apart, so the run's last sample may come up to one interval after the last report)
+    x1, x0 = (np.asarray(r["x"]) for r in (script.reports[-1], script.reports[-2]))
+    assert np.linalg.norm(pos[-1] - x1) <= 2.0 + np.linalg.norm(x1 - x0), (pos[-1], script.reports[-2:])
     # its own view: links born, and each estimate of its two close neighbours (born at 37 and
     # 38 m) at least halfway to r* (the model J the paper simulates: no noise in the seeker)
     last = [r for r in script.reports if r["links"] > 0][-1]
