@@ -16,16 +16,21 @@ from radios.shadowing import shadow_db
 
 
 @K.jit
-def receive(
-    seed: int, nu_p: float, interf2: float, capture_lin: float, use_fading: bool,
-    sh_on: bool, sh_table: np.ndarray, sh_ready: np.ndarray, sh_sigma: float, sh_inv_d: float,
-    n_agents: int,
-    sender: np.ndarray, seq: np.ndarray, tx_x: np.ndarray, tx_y: np.ndarray, dropped: np.ndarray,
-    ov_ptr: np.ndarray, ov_sender: np.ndarray, ov_seq: np.ndarray, ov_x: np.ndarray, ov_y: np.ndarray,
-    frame: np.ndarray, rx: np.ndarray, rx_x: np.ndarray, rx_y: np.ndarray,
-    cause: np.ndarray, sir_db: np.ndarray,
-) -> None:
-    """Outcome at receiver rx[k] of finalised frame frame[k] (see radios.mac.Reception)."""
+def receive(link: tuple, shadow: tuple, frames: tuple, overlaps: tuple, pairs: tuple, out: tuple) -> None:
+    """Outcome at receiver ``rx[k]`` of finalised frame ``frame[k]`` (see radios.mac.Reception).
+
+    The records (tuples, unpacked once): ``link`` = (seed, nu_p, the interference range
+    squared (m^2), the capture threshold (linear; inf: none), fading) and ``shadow`` = (on,
+    table, ready, sigma (dB), 1 / d_corr (1/m), n_agents), both of
+    :meth:`radios.mac.Mac.reception_args`; ``frames`` = (sender, seq, x, y, dropped) and
+    ``overlaps`` = (ov_ptr, sender, seq, x, y) of :class:`radios.mac.Transmissions`;
+    ``pairs`` = (frame, rx, rx_x, rx_y); ``out`` = (cause, sir_db), written."""
+    seed, nu_p, interf2, capture_lin, use_fading = link
+    sh_on, sh_table, sh_ready, sh_sigma, sh_inv_d, n_agents = shadow
+    sender, seq, tx_x, tx_y, dropped = frames
+    ov_ptr, ov_sender, ov_seq, ov_x, ov_y = overlaps
+    frame, rx, rx_x, rx_y = pairs
+    cause, sir_db = out
     one_a = np.empty(1, dtype=np.int64)
     one_b = np.empty(1, dtype=np.int64)
     pa = np.empty((1, 2), dtype=np.float64)
@@ -75,19 +80,18 @@ def receive(
 
 
 @K.jit
-def receive_sinr(
-    seed: int, prm: np.ndarray, use_fading: bool,
-    sh_on: bool, sh_table: np.ndarray, sh_ready: np.ndarray, sh_sigma: float, sh_inv_d: float,
-    n_agents: int,
-    sender: np.ndarray, seq: np.ndarray, tx_x: np.ndarray, tx_y: np.ndarray, start: np.ndarray, end: np.ndarray,
-    dropped: np.ndarray, ov_ptr: np.ndarray, ov_sender: np.ndarray, ov_seq: np.ndarray, ov_x: np.ndarray,
-    ov_y: np.ndarray, ov_start: np.ndarray,
-    frame: np.ndarray, rx: np.ndarray, rx_x: np.ndarray, rx_y: np.ndarray,
-    cause: np.ndarray, sir_db: np.ndarray,
-) -> None:
+def receive_sinr(seed: int, prm: np.ndarray, use_fading: bool, shadow: tuple, frames: tuple, overlaps: tuple,
+                 pairs: tuple, out: tuple) -> None:
     """Outcome at receiver rx[k] of finalised frame frame[k] by SINR (see radios.mac.Sinr;
     ``prm``: :meth:`radios.mac.Sinr.kernel_params`), and its worst SINR (dB; NaN when not
-    received at all). Times in s, the frames of one MAC all of one airtime."""
+    received at all). Times in s, the frames of one MAC all of one airtime. The records are
+    :func:`receive`'s, ``frames`` = (sender, seq, x, y, start, end, dropped) and ``overlaps``
+    with each overlap's start last."""
+    sh_on, sh_table, sh_ready, sh_sigma, sh_inv_d, n_agents = shadow
+    sender, seq, tx_x, tx_y, start, end, dropped = frames
+    ov_ptr, ov_sender, ov_seq, ov_x, ov_y, ov_start = overlaps
+    frame, rx, rx_x, rx_y = pairs
+    cause, sir_db = out
     p_ref = prm[0]
     d_ref = prm[1]
     expo = prm[2]

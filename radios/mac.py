@@ -211,25 +211,23 @@ class Mac:
         cause = np.empty(f.shape[0], dtype=np.int8)
         sir = np.empty(f.shape[0], dtype=np.float64)
         rc = self.reception
+        link, shadow = self.reception_args()
+        pairs = (f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]))
+        ov = (tx.ov_ptr, tx.ov_sender, tx.ov_seq, tx.ov_x, tx.ov_y)
         if rc.sinr is not None:
-            seed, _, _, _, fading, sh_on, sh_t, sh_r, sigma, inv_d = self.reception_args()
-            RK.receive_sinr(seed, rc.sinr.kernel_params(), fading, sh_on, sh_t, sh_r, sigma, inv_d, self.n_agents,
-                            tx.sender, tx.seq, tx.x, tx.y,
-                            tx.start, tx.end, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq, tx.ov_x, tx.ov_y,
-                            tx.ov_start, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), cause,
-                            sir)
+            RK.receive_sinr(self.seed, rc.sinr.kernel_params(), rc.fading, shadow,
+                            (tx.sender, tx.seq, tx.x, tx.y, tx.start, tx.end, tx.dropped), (*ov, tx.ov_start), pairs,
+                            (cause, sir))
             return Outcome(cause, sir)
-        RK.receive(*self.reception_args(), self.n_agents,
-                   tx.sender, tx.seq, tx.x, tx.y, tx.dropped, tx.ov_ptr, tx.ov_sender, tx.ov_seq,
-                   tx.ov_x, tx.ov_y, f, r, np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
-                   cause, sir)
+        RK.receive(link, shadow, (tx.sender, tx.seq, tx.x, tx.y, tx.dropped), ov, pairs, (cause, sir))
         return Outcome(cause, sir)
 
-    def reception_args(self) -> tuple[int, float, float, float, bool, bool, FloatArray, npt.NDArray[np.bool_],
-                                      float, float]:
-        """The arguments of :func:`radios._rx_kernel.receive` before ``n_agents``: the seed,
+    def reception_args(self) -> tuple[tuple[int, float, float, float, bool],
+                                      tuple[bool, FloatArray, npt.NDArray[np.bool_], float, float, int]]:
+        """The records ``link`` and ``shadow`` of :func:`radios._rx_kernel.receive`: the seed,
         nu_p, the interference range squared (m^2), the capture threshold (linear; inf:
-        none), fading, and the shadowing (on, table, ready, sigma in dB, 1 / d_corr in 1/m)."""
+        none) and fading; the shadowing (on, table, ready, sigma in dB, 1 / d_corr in 1/m)
+        and the number of agents."""
         rc = self.reception
         sh = self._shadow
         sh_t = sh._table if sh is not None else np.zeros((1, 1, 5))
@@ -237,8 +235,8 @@ class Mac:
         sigma = sh.params.sigma_db if sh is not None else 0.0
         inv_d = 1.0 / sh.params.d_corr if sh is not None else 0.0
         capture = 10.0 ** (rc.capture_db / 10.0) if rc.capture_db is not None else math.inf
-        return (self.seed, self.channel.nu_p, rc.interference_range ** 2, capture, rc.fading, sh is not None,
-                sh_t, sh_r, sigma, inv_d)
+        return ((self.seed, self.channel.nu_p, rc.interference_range ** 2, capture, rc.fading),
+                (sh is not None, sh_t, sh_r, sigma, inv_d, self.n_agents))
 
     def receive_all(self, tx: Transmissions, positions: npt.ArrayLike
                     ) -> tuple[IntArray, IntArray, Outcome]:

@@ -76,7 +76,7 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
     else -1."""
     start, end, reached, horizon = span
     (n, dt, lifetime_ns, count_sense2, last_seq, keys, krows, am, cnt, airtime_ns, iv_s, iv_e, own, jitter_ns,
-     seed, mac, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d) = access
+     seed, mac, rx_link, rx_shadow) = access
     (airtime, _slot, _difs, _eifs, _std_freeze, _idle_access, _cw, _qcap, _sense2, fi, ff, meta, _sta, _pos,
      _q_buf, _sensed, _hi, _hf, _h_ptr) = mac  # radios.mac.CsmaMac.kernel_args, advanced by csma_advance
     cutoff = par[Par.CUTOFF]
@@ -144,8 +144,8 @@ def csma_deliver(rows: np.ndarray, span: tuple, cand: np.ndarray, pos: np.ndarra
         rx_y[p] = pos[at[pb[p]], c, 1]
     cause = np.empty(m, dtype=np.int8)
     sir = np.empty(m)
-    mac_receive(seed, rx_nu_p, interf2, capture, fading, sh_on, sh_t, sh_r, sh_sigma, sh_inv_d, n,
-                snd, seq, fx, fy, dropped, ov_ptr, ov_s, ov_q, ov_x, ov_y, pb, pr, rx_x, rx_y, cause, sir)
+    mac_receive(rx_link, rx_shadow, (snd, seq, fx, fy, dropped), (ov_ptr, ov_s, ov_q, ov_x, ov_y), (pb, pr, rx_x, rx_y),
+                (cause, sir))
     tally[T_SENT] += m
     kb = np.empty(m, dtype=np.int64)  # the pairs the radio decides
     kr = np.empty(m, dtype=np.int64)

@@ -209,7 +209,7 @@ class Access:
             c = self.counters
             self._kernel_args = (self.n, self.dt, self._lifetime_ns, sr * sr, self._last_seq, self._keys, self._rows,
                                  c.am, c.cnt, c.airtime_ns, *self._iv, self._own, self._jitter_ns, self.mac.seed,
-                                 self.mac.kernel_args(), *self.mac.reception_args()[1:])
+                                 self.mac.kernel_args(), *self.mac.reception_args())
         return self._kernel_args
 
     def offer(self, rows: Rows, start: int, end: int, own: npt.NDArray[np.bool_],
