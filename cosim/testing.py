@@ -33,6 +33,9 @@ from cosim.sim.metrics import LIBRARY_FIGURES
 
 #: summary keys that measure the machine, not the model
 WALL_KEYS = frozenset({"wall_time_s", "rtf", "compile_s", "transport", "deploy", "realtime"})
+#: summary keys that describe the configuration that ran, not its results (a
+#: :class:`Fingerprint` keeps results; the words of a rule may change, what it chose is in them)
+CONFIG_KEYS = frozenset({"tuning"})
 #: relative tolerance of the figures of :data:`~cosim.sim.metrics.LIBRARY_FIGURES`
 #: in a :class:`Fingerprint`: some 10^6 times the drift seen between BLAS kernels (1e-15)
 LIBRARY_RTOL = 1e-9
@@ -110,7 +113,7 @@ class Fingerprint:
 
     @classmethod
     def of(cls, res: Result) -> Fingerprint:
-        top = {k: v for k, v in res.summary.items() if k not in WALL_KEYS}
+        top = {k: v for k, v in res.summary.items() if k not in WALL_KEYS | CONFIG_KEYS}
         exact = {k: v for k, v in top.items() if k not in LIBRARY_FIGURES}
         # through JSON, as summary.json holds it (tuples become lists, numpy scalars numbers)
         exact = json.loads(json.dumps(exact, allow_nan=False))

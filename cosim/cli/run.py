@@ -308,6 +308,26 @@ def medium_rows(m: dict[str, Any] | None) -> list[tuple[str, str]]:
     return rows
 
 
+def tuning_rows(t: dict[str, Any] | None) -> list[tuple[str, str]]:
+    """The table's rows of the ``tuning`` section: the estimator, the dither, the gains and
+    the link hold that ran, each with the rule that chose it (:func:`cosim.config.tuning.explain`)."""
+    if t is None:
+        return []
+    e, d, g, n = t["estimator"], t["dither"], t["gains"], t["links"]
+    rows = [(f"tuning ({t['tuning']}, J from {t['j_source']})", t.get("rule", "each value's rule below")),
+            ("estimator", f"{e['kind']}, tau {_fmt(e['tau'])} s, mean lag {_fmt(e['lag_s'])} s"),
+            ("  why", e["why"]),
+            ("dither", f"a {_fmt(d['a'])} m, omega0 {_fmt(d['omega0'])} rad/s, spread {_fmt(d['freq_spread'])}"),
+            ("  why", d["why"]),
+            ("gains", f"{g['variant']}, k {_fmt(g['k'])}, omega_l {_fmt(g['omega_l'])} rad/s, omega_h "
+                      f"{_fmt(g['omega_h'])} rad/s, k_decay {_fmt(g['k_decay'])} s ({g['decay_clock']} clock), "
+                      f"rate_max {_fmt(g['rate_max'])} m/s"),
+            ("  why", g["why"]),
+            ("neighbour timeout / hold (s)", f"{_fmt(n['timeout'])} / {_fmt(n['hold'])}"),
+            ("  why", n["why"])]
+    return rows
+
+
 def print_table(s: dict[str, Any], out: Path, console: Any) -> None:
     from rich.table import Table
 
@@ -328,6 +348,7 @@ def print_table(s: dict[str, Any], out: Path, console: Any) -> None:
         ("outage estimate bias / RMS (pooled)",
          f"{_fmt(s['outage_estimate_bias'])} / {_fmt(s['outage_estimate_rms'])}"),
         *medium_rows(s.get("medium")),
+        *tuning_rows(s.get("tuning")),
     ]
     for k, v in rows:
         t.add_row(k, str(v))

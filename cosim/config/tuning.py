@@ -66,9 +66,10 @@ HOLD_BEACONS = 5.0  #: and through this many beacon intervals (at 10 Hz one lost
 HOLD_MAX = 10.0  #: s: but no longer than this (a static channel, Doppler 0, never decorrelates)
 
 
-def defaults(cfg: Cfg, user: dict[Key, Any]) -> dict[Key, Any]:
+def defaults(cfg: Cfg, user: dict[Key, Any], why: dict[Key, str] | None = None) -> dict[Key, Any]:
     """The defaults that ``esc.tuning`` selects for this configuration: ``cfg`` holds the
-    schema's and the scenario's defaults, ``user`` the user's own keys (which win)."""
+    schema's and the scenario's defaults, ``user`` the user's own keys (which win);
+    ``why``, when given, receives the rule that chose each key (:func:`explain`)."""
 
     def get(sec: str, key: str) -> Any:
         return user.get((sec, key), cfg[sec][key])
@@ -78,13 +79,17 @@ def defaults(cfg: Cfg, user: dict[Key, Any]) -> dict[Key, Any]:
         return {}
     if tuning in ("measured", "measured-2026"):
         values = MEASURED_2026["oracle" if src == "model" else src]
+        if why is not None:
+            why |= {("esc", k): f"the measured tuning before issue 14 (MEASURED_2026[{'oracle' if src == 'model' else src!r}])"
+                    for k in values}
         return {("esc", k): v for k, v in values.items()}
-    return auto(cfg, user, src)
+    return auto(cfg, user, src, why)
 
 
-def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
+def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = None) -> dict[Key, Any]:
     """``esc.tuning = "auto"`` for J at the true spacing (``src``: oracle or packets),
-    from the values the run will have (the user's, else the tuning's, else the defaults)."""
+    from the values the run will have (the user's, else the tuning's, else the defaults);
+    ``why``, when given, receives the rule that chose each key (:func:`explain`)."""
 
     def get(sec: str, key: str) -> Any:
         return user.get((sec, key), out.get((sec, key), cfg[sec][key]))
@@ -92,7 +97,8 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
     out: dict[Key, Any] = {}
     interval = 1.0 / get("radio", "beacon_hz")
     memory = fading_memory_s(get, interval)
-    out |= estimator(interval, memory)
+    why = {} if why is None else why
+    out |= estimator(interval, memory, why)
     lag = 0.0
     if src == "packets":
         lag = estimator_lag({k: get("estimator", k) for k in ("kind", "alpha", "window", "forgetting", "tau")},
@@ -100,8 +106,18 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
     w = min(OMEGA_MAX, 2.0 * math.pi / (SAMPLES_PER_PERIOD * interval))
     if lag > 0.0:
         w = min(w, ATTENUATION / lag)
+    why[("esc", "omega0")] = (f"omega0 = min({OMEGA_MAX:g} rad/s (the formation loop's bandwidth), 2 pi / "
+                              f"({SAMPLES_PER_PERIOD:g} beacon intervals) = {2.0 * math.pi / (SAMPLES_PER_PERIOD * interval):.4g}"
+                              + (f", {ATTENUATION:g} / the estimator's lag {lag:.4g} s = {ATTENUATION / lag:.4g}"
+                                 if lag > 0.0 else "") + f") = {w:.4g} rad/s")
     w = user.get(("esc", "omega0"), w)  # a dither of the user's: the filters and the gain follow it
     k = (K_PACKETS if src == "packets" else K_ORACLE) * w / OMEGA_MAX
+    why[("esc", "a")] = f"a = {3.0 if src == 'packets' else 2.0:g} m (J from {src})"
+    why[("esc", "k")] = (f"the normalised seeker, k = {K_PACKETS if src == 'packets' else K_ORACLE:g} x omega0 / "
+                         f"{OMEGA_MAX:g} = {k:.4g} 1/s, omega_l = 0.4 omega0, omega_h = 0.1 omega0")
+    for key in ("variant", "omega_l", "omega_h"):
+        why[("esc", key)] = why[("esc", "k")]
+    why[("esc", "freq_spread")] = "each link its own dither frequency within omega0 (1 +- 0.3)"
     out |= {
         ("esc", "variant"): "normalised", ("esc", "omega0"): w, ("esc", "omega_l"): 0.4 * w,
         ("esc", "omega_h"): 0.1 * w, ("esc", "a"): 3.0 if src == "packets" else 2.0,
@@ -114,15 +130,25 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "rate_max"): RATE_MAX if fast else RATE_MAX_SLOW_FADING,
         ("esc", "decay_clock"): "settled" if fast else "life",
     }
+    why[("esc", "k_decay")] = why[("esc", "decay_clock")] = why[("esc", "rate_max")] = (
+        (f"k_decay = {K_DECAY_PACKETS:g} s (packet noise)" if src == "packets" else "constant gain (k_decay = 0)")
+        + (f"; the fading memory {memory:.4g} s is {'shorter' if fast else 'not shorter'} than the estimator's "
+           f"tau {get('estimator', 'tau'):.4g} s: decay clock {'settled' if fast else 'life'}, "
+           f"rate_max {RATE_MAX if fast else RATE_MAX_SLOW_FADING:g} m/s"))
     # under correlated fading a silence within the estimator's memory is a fade, not a death
     fade = get("estimator", "tau") if memory > 0.0 else 0.0
     hold = min(max(HOLD_COHERENCE * memory, HOLD_BEACONS * interval, fade), HOLD_MAX)
+    why[("neighbours", "hold")] = (
+        f"hold = min(max({HOLD_COHERENCE:g} fading memories = {HOLD_COHERENCE * memory:.4g} s, {HOLD_BEACONS:g} "
+        f"beacon intervals = {HOLD_BEACONS * interval:.4g} s, the estimator's tau under correlated fading = "
+        f"{fade:.4g} s), {HOLD_MAX:g} s) = {hold:.4g} s" + ("" if hold > get("neighbours", "timeout")
+                                                          else ": not above the timeout, no hold"))
     if hold > get("neighbours", "timeout"):
         out[("neighbours", "hold")] = hold
     return out
 
 
-def estimator(interval: float, memory: float) -> dict[Key, Any]:
+def estimator(interval: float, memory: float, why: dict[Key, str] | None = None) -> dict[Key, Any]:
     """The outage estimator: the received SNR's (``snr``) where the fading is independent
     from packet to packet over its memory ``tau`` (at least 50 ms and 10 beacons, whose
     small-sample bias is then about 2 %); loss counting by time (``ewma_time``, 20 ms or
@@ -131,10 +157,20 @@ def estimator(interval: float, memory: float) -> dict[Key, Any]:
     the SNR then measures the fade more than the link (a Jensen bias, radios/ESTIMATORS.md).
     Fades shorter than that (Clarke fading at a few Hz of Doppler and more) the snr
     estimator averages over ``FADES_PER_TAU`` fading memories."""
+    why = {} if why is None else why
     if FADES_PER_TAU * memory <= TAU_SNR_MAX:  # independent fading, or fades short enough to average
         tau = max(TAU_SNR, 10.0 * interval, FADES_PER_TAU * memory)
+        why[("estimator", "kind")] = why[("estimator", "tau")] = (
+            f"snr (the received SNR): {FADES_PER_TAU:g} fading memories of {memory:.4g} s fit in {TAU_SNR_MAX:g} s; "
+            f"tau = max({TAU_SNR:g} s, 10 beacon intervals = {10.0 * interval:.4g} s, {FADES_PER_TAU:g} fading "
+            f"memories = {FADES_PER_TAU * memory:.4g} s) = {tau:.4g} s")
         return {("estimator", "kind"): "snr", ("estimator", "tau"): tau}
-    return {("estimator", "kind"): "ewma_time", ("estimator", "tau"): max(TAU_COUNT, 2.0 * interval)}
+    tau = max(TAU_COUNT, 2.0 * interval)
+    why[("estimator", "kind")] = why[("estimator", "tau")] = (
+        f"ewma_time (loss counting): {FADES_PER_TAU:g} fading memories of {memory:.4g} s exceed {TAU_SNR_MAX:g} s "
+        f"(the SNR would measure the fade); tau = max({TAU_COUNT:g} s, 2 beacon intervals = {2.0 * interval:.4g} s) "
+        f"= {tau:.4g} s")
+    return {("estimator", "kind"): "ewma_time", ("estimator", "tau"): tau}
 
 
 def estimator_lag(est: dict[str, Any], interval: float) -> float:
@@ -164,3 +200,51 @@ def fading_memory_s(get: Any, interval: float) -> float:
     if rho * rho >= 1.0:
         return math.inf
     return interval * (1.0 + rho * rho) / (1.0 - rho * rho)
+
+
+#: what :func:`explain` reports, by part: the keys that ran
+PARTS: dict[str, tuple[Key, ...]] = {
+    "estimator": (("estimator", "kind"), ("estimator", "tau")),
+    "dither": (("esc", "a"), ("esc", "omega0"), ("esc", "freq_spread")),
+    "gains": (("esc", "variant"), ("esc", "k"), ("esc", "omega_l"), ("esc", "omega_h"), ("esc", "k_decay"),
+              ("esc", "decay_clock"), ("esc", "rate_max")),
+    "links": (("neighbours", "timeout"), ("neighbours", "hold")),
+}
+
+
+def explain(table: Cfg) -> dict[str, Any]:
+    """What ran and why, for ``summary.json``'s ``tuning`` section, from a resolved ``table``:
+    ``tuning`` and ``j_source``, then per part of :data:`PARTS` its values (s, m, rad/s, 1/s
+    as in the schema) and ``why``: the rules of ``esc.tuning`` that chose them, and for a
+    value the tuning did not choose ``"<key>: configuration"`` (the file's, ``--set``'s or
+    the scenario's) or ``"<key>: schema default"``; the estimator's part adds ``lag_s``,
+    its mean lag (s). The tuning is run again on ``table`` with the keys that differ from
+    its choice held as the user's (one at a time, in the order the rules read them: a
+    dither that follows a user's estimator is still the rule's), so that its rules see what
+    the run saw; a value the user set equal to the rule's is reported as the rule's."""
+    from cosim.config.schema import defaults as schema_defaults
+
+    base = schema_defaults()
+    user: dict[Key, Any] = {}
+    while True:  # the first key (in the rules' order) that is not the tuning's is the user's, until none
+        why: dict[Key, str] = {}
+        chosen = defaults(table, user, why)
+        mine = [k for k, v in chosen.items() if k not in user and table[k[0]][k[1]] != v]
+        if not mine:
+            break
+        user[mine[0]] = table[mine[0][0]][mine[0][1]]
+
+    def reason(k: Key) -> str:
+        value = table[k[0]][k[1]]
+        if k in why and k not in user and (k in chosen or value == base[k[0]][k[1]]):
+            return why[k]
+        return f"{k[0]}.{k[1]}: " + ("schema default" if value == base[k[0]][k[1]] else "configuration")
+
+    out: dict[str, Any] = {"tuning": table["esc"]["tuning"], "j_source": table["esc"]["j_source"]}
+    if not chosen and not why:
+        out["rule"] = ("paper: the printed gains, nothing changed" if table["esc"]["tuning"] == "paper"
+                       else "auto with J from the model: the paper's gains, nothing changed")
+    for part, keys in PARTS.items():
+        out[part] = {key: table[s][key] for s, key in keys} | {"why": "; ".join(dict.fromkeys(map(reason, keys)))}
+    out["estimator"]["lag_s"] = estimator_lag(table["estimator"], 1.0 / table["radio"]["beacon_hz"])
+    return out

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy.typing as npt
 
+from cosim.config import tuning
 from cosim.config.runspec import RunSpec
 from cosim.model.params import AgentParams
 
@@ -85,7 +86,9 @@ def summarize(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], 
               compile_s: float = 0.0) -> dict[str, Any]:
     """``summary.json`` of a run that reached ``end_tick`` in ``wall_s`` s of wall time, after
     ``compile_s`` s spent loading and compiling its kernels (not in ``wall_s``);
-    ``medium``: the raw counters of a medium with a MAC or shadowing (:func:`medium_section`)."""
+    ``medium``: the raw counters of a medium with a MAC or shadowing (:func:`medium_section`);
+    ``tuning``: what ran of the estimator, the dither, the gains and the link hold, and which
+    rule chose each (:func:`cosim.config.tuning.explain`)."""
     sim_time = end_tick * p.dt
     s: dict[str, Any] = {
         "seed": run.seed,
@@ -108,6 +111,7 @@ def summarize(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], 
     s["faults"] = dict(faults)
     s["links_born"] = links_born
     s["links_died"] = links_died
+    s["tuning"] = tuning.explain(run.table)
     if medium is not None:
         s["medium"] = medium_section(medium, sim_time)
     return s
