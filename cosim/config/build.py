@@ -150,7 +150,7 @@ def agent(cfg: Cfg) -> AgentParams:
         control=ControlParams(cfg["control"]["mu"]),
         channel=ch,
         nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], n["hold"],
-                            links),
+                            links, fade_hold=n["fade_hold"], hold_max=n["hold_max"]),
         estimator=estimator(cfg),
         max_delay=max_delay(cfg),
         extrapolate=cfg["control"]["extrapolate"],

@@ -311,6 +311,8 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "k": Field(int, _d(NeighbourParams, "k"), "neighbours of the knn rule", _ge(1)),
         "timeout": Field(NUM, _d(NeighbourParams, "timeout"), "a sender not heard for this long is dropped, s", _gt(0)),
         "hold": Field(NUM, _d(NeighbourParams, "hold"), "a neighbour stays one while heard within this, s, its seeker standing still after the timeout (below the timeout: the timeout)", _ge(0)),
+        "fade_hold": Field(NUM, _d(NeighbourParams, "fade_hold"), "a neighbour also stays one while heard within this many times the mean length of the silences (beacons missed in a row) it has had, its seeker standing still after the timeout (0 = off; Rayleigh fades: the longest of thousands is about 10 times the mean)", _ge(0)),
+        "hold_max": Field(NUM, _d(NeighbourParams, "hold_max"), "the longest that fade_hold holds a silent neighbour, s", _gt(0)),
         "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
     },
     "deploy": {

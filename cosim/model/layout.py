@@ -62,7 +62,9 @@ class Slot(IntEnum):
     VZ = 22  #: reported climb rate, m/s
     TZ = 23  #: true altitude at send time, m (emulation header)
     PZ = 24  #: its known altitude this tick (extrapolated if asked), m
-    ESC = 25  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+    FADE = 25  #: the mean length of its silences (beacons missed in a row) heard so far, s (0: none yet)
+    FADES = 26  #: how many silences that mean holds
+    ESC = 27  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
 
 
 SLOT_WIDTH = Slot.ESC + ES.NE
@@ -98,6 +100,8 @@ class Param(IntEnum):
     RESUME = 21  #: a link born again within this of its death resumes its estimate, s (0: never, SPEC 2.3)
     SPREAD = 22  #: the links' dither frequencies within OMEGA0 (1 +- SPREAD) (cosim.model.params.link_frequencies)
     N_AGENTS = 23  #: agents in the team
+    FADE_HOLD = 24  #: > 0: a link also stays while heard within this many of its mean silences (Slot.FADE), s/s
+    HOLD_MAX = 25  #: but never longer than this, s
 
 
 class Rule(IntEnum):

@@ -38,6 +38,8 @@ class NeighbourParams:
     timeout: float = 0.1  #: s
     hold: float = 0.0  #: a neighbour stays one while heard within this, s (below the timeout: the timeout)
     links: frozenset[tuple[int, int]] = field(default_factory=frozenset)
+    fade_hold: float = 0.0  #: and within this many of the mean silence heard from it (0: off)
+    hold_max: float = 10.0  #: but no longer than this, s (the fade hold's bound)
 
     def __post_init__(self) -> None:
         if self.rule not in RULES:

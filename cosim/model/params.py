@@ -49,6 +49,7 @@ class AgentParams:
             Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
             Param.RULE: K.RULES[nb.rule], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
             Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume,
+            Param.FADE_HOLD: nb.fade_hold, Param.HOLD_MAX: nb.hold_max,
             Param.J_SOURCE: K.J_SOURCES[self.j_source],
             Param.INTERVAL: self.beacon_ticks * self.dt,
             Param.MAX_DELAY: self.max_delay + self.dt,  # seen at most one tick after arrival

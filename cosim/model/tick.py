@@ -90,12 +90,13 @@ def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray
 
 @jit
 def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
-               inbox: np.ndarray, ep: np.ndarray) -> None:
+               inbox: np.ndarray, ep: np.ndarray, interval: float = 0.0) -> None:
     """Take the beacons first visible now: a slot per new sender, the outage observer's
     account of each (with the SNR it was received with, which only the ``snr``
     estimator reads), the latest state per sender (stale ones counted). A beacon of a
-    sender's new life (a higher life in its sequence number) ends its link. Rows of a
-    planar run have no altitude columns: their altitudes are 0."""
+    sender's new life (a higher life in its sequence number) ends its link; the gap since
+    a sender's last beacon counts in its mean silence (:func:`silence`; ``interval``: the
+    beacon interval, s). Rows of a planar run have no altitude columns: their altitudes are 0."""
     spatial = inbox.shape[1] > Col.TZ
     for q in range(inbox.shape[0]):
         snd = int(inbox[q, Col.SENDER])
@@ -117,6 +118,8 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
         snr = inbox[q, Col.SNR] if inbox.shape[1] > Col.SNR else math.nan
         E.observe_packet_snr(Ob[s], W[s], ep, new, inbox[q, Col.SEQ], inbox[q, Col.T_SEND], snr)
         if inbox[q, Col.SEQ] > S[s, Slot.SEQ]:
+            if S[s, Slot.HEARD] > 0:
+                silence(S, s, inbox[q, Col.T_SEND] - S[s, Slot.T_SEND], interval)
             S[s, Slot.HEARD] = 1.0
             S[s, Slot.SEQ] = inbox[q, Col.SEQ]
             S[s, Slot.T_SEND] = inbox[q, Col.T_SEND]
@@ -135,12 +138,29 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
             G[Own.STALE] += 1.0
 
 
+FADE_WEIGHT = 0.05  #: the mean silence (Slot.FADE) forgets with this weight per silence (about the last 20)
+
+
+@jit
+def silence(S: np.ndarray, s: int, gap: float, interval: float) -> None:
+    """Count in slot ``s``'s mean silence (:attr:`Slot.FADE`, s) the beacons missed before
+    one sent ``gap`` s after the last heard (``interval``: the beacon interval, s): a
+    gap of more than 1.5 intervals is a silence of ``gap - interval``. The mean of the
+    first silences, then an average forgetting with :data:`FADE_WEIGHT` per silence."""
+    if gap <= 1.5 * interval:
+        return
+    n = S[s, Slot.FADES] + 1.0
+    S[s, Slot.FADE] += max(1.0 / n, FADE_WEIGHT) * ((gap - interval) - S[s, Slot.FADE])
+    S[s, Slot.FADES] = n
+
+
 @jit
 def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: np.ndarray,
                ep: np.ndarray, t: float) -> int:
     """Count the beacons of silent senders as missed, and mark as candidates the senders
-    heard within the timeout (and, held, the neighbours heard within the hold), with
-    their known position and distance; returns the number of slots in use."""
+    heard within the timeout (and, held, the neighbours heard within the hold, or within
+    ``FADE_HOLD`` times their mean silence up to ``HOLD_MAX``), with their known position
+    and distance; returns the number of slots in use."""
     ns = int(G[Own.SLOTS])
     horizon = t - pa[Param.TIMEOUT]
     held = t - pa[Param.HOLD]
@@ -152,7 +172,10 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
         S[s, Slot.CANDIDATE] = 0.0
         S[s, Slot.SELECTED] = 0.0
         fresh = S[s, Slot.T_SEND] >= horizon
-        if S[s, Slot.HEARD] > 0 and (fresh or (S[s, Slot.LINK] > 0 and S[s, Slot.T_SEND] >= held)):
+        kept = held
+        if pa[Param.FADE_HOLD] > 0.0:  # a link outlives the fades its sender's silences have shown
+            kept = min(held, t - min(pa[Param.FADE_HOLD] * S[s, Slot.FADE], pa[Param.HOLD_MAX]))
+        if S[s, Slot.HEARD] > 0 and (fresh or (S[s, Slot.LINK] > 0 and S[s, Slot.T_SEND] >= kept)):
             px = S[s, Slot.X]
             py = S[s, Slot.Y]
             pz = S[s, Slot.Z]
@@ -316,7 +339,7 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
     """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
 
     The caller guarantees room for new slots (a slot per inbox row is always enough)."""
-    deliveries(G, S, Ob, W, slot_of, inbox, ep)
+    deliveries(G, S, Ob, W, slot_of, inbox, ep, pa[Param.INTERVAL])
     ns = candidates(G, S, Ob, W, pa, ep, t)
     select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, allowed, G[Own.Z])
     nl = births_and_deaths(G, S, Ob, pa, ep, pe, t, ns)

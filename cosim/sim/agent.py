@@ -327,7 +327,7 @@ class Agent:
             K.tick(g, S, Ob, W, self.slot_of, self.allowed, inbox, pa, ep, pe, t)
             self.seek(t)
             return
-        K.deliveries(g, S, Ob, W, self.slot_of, inbox, ep)
+        K.deliveries(g, S, Ob, W, self.slot_of, inbox, ep, float(pa[Param.INTERVAL]))
         ns = K.candidates(g, S, Ob, W, pa, ep, t)
         self._estimate(self._est, ns, t)
         K.select_neighbours(S, ns, g[Own.X], g[Own.Y], pa, self.allowed, g[Own.Z])

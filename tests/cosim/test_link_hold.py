@@ -73,3 +73,32 @@ def test_a_restarted_sender_is_a_new_link_even_with_resume() -> None:
     sp = res.timeseries["spacing"][res.timeseries["link_i"] == 0]
     reborn = t > 3.25
     assert np.allclose(r[reborn][0], sp[reborn][0], atol=1e-6)
+
+
+NO_OUTAGE = ['radio.outage="none"']  #: no packet lost but in the blackouts
+#: five silences of 50 ms on link 0-1 (1.0 to 2.2 s), then one of 300 ms (3.0 to 3.3 s)
+FADES = {"faults": [{"kind": "blackout", "link": [0, 1], "start": 1.0 + 0.3 * k, "end": 1.05 + 0.3 * k}
+                    for k in range(5)] + [{"kind": "blackout", "link": [0, 1], "start": 3.0, "end": 3.3}]}
+
+
+def test_the_fade_hold_keeps_a_link_through_a_silence_ten_times_its_mean_fade() -> None:
+    """Issue 29: ``neighbours.fade_hold`` holds a link for that many of the silences its
+    sender has shown (here 50 ms: a 0.5 s hold), so the 300 ms silence, three times the
+    timeout, does not kill it; its seeker stands still meanwhile."""
+    res = _run([*NO_OUTAGE, "neighbours.hold=0.0", "neighbours.fade_hold=10.0"], FADES)
+    assert res.summary["links_died"] == 0 and res.summary["links_born"] == 2
+    t, r = _r_hat(res)
+    held = (t > 3.12) & (t < 3.3)
+    assert held.sum() >= 15 and np.ptp(r[held]) == 0.0
+
+
+def test_the_fade_hold_learns_from_the_packets_and_is_bounded() -> None:
+    assert _run([*NO_OUTAGE, "neighbours.hold=0.0", "neighbours.fade_hold=0.0"], FADES).summary["links_died"] == 2
+    # a silence of 0.4 s with no shorter one heard before it: nothing to learn from, the timeout
+    assert _run([*NO_OUTAGE, "neighbours.hold=0.0", "neighbours.fade_hold=10.0"]).summary["links_died"] == 2
+    # a 0.5 s fade hold cut to hold_max = 0.2 s
+    assert _run([*NO_OUTAGE, "neighbours.hold=0.0", "neighbours.fade_hold=10.0", "neighbours.hold_max=0.2"],
+                FADES).summary["links_died"] == 2
+    # where packets are lost one at a time (Rayleigh fading at 80 m, 1 kHz: a mean silence of
+    # 2 ms), the same fade hold is 20 ms, under the timeout: the 300 ms silence kills the link
+    assert _run(["neighbours.hold=0.0", "neighbours.fade_hold=10.0"], FADES).summary["links_died"] == 2
