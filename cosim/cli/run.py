@@ -323,7 +323,8 @@ def tuning_rows(t: dict[str, Any] | None) -> list[tuple[str, str]]:
                       f"{_fmt(g['omega_h'])} rad/s, k_decay {_fmt(g['k_decay'])} s ({g['decay_clock']} clock), "
                       f"rate_max {_fmt(g['rate_max'])} m/s"),
             ("  why", g["why"]),
-            ("neighbour timeout / hold (s)", f"{_fmt(n['timeout'])} / {_fmt(n['hold'])}"),
+            ("neighbour timeout / hold (s) / fade hold (mean silences)",
+             f"{_fmt(n['timeout'])} / {_fmt(n['hold'])} / {_fmt(n['fade_hold'])}"),
             ("  why", n["why"])]
     return rows
 

@@ -11,7 +11,8 @@
   converges alike: :mod:`cosim.model.esc`), lags J and its spacing alike, picks the
   outage estimator (the received SNR's, or loss counting where the fading is slower
   than its memory: :func:`estimator`), and holds a link through fades
-  (``neighbours.hold``) from the radio's fading memory.
+  (``neighbours.hold``) from the radio's fading memory and (``neighbours.fade_hold``)
+  from the silences the link's own packets show.
 
 No rule here reads r*, J'' or a constant of the channel's outage (``channel.snr0``,
 ``nu_p``, ``r_min``): only the beacon rate, the control tick, the estimator and, for
@@ -57,7 +58,12 @@ K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay)
 TAU_SNR = 0.05  #: s: the snr estimator's memory, at least
 TAU_COUNT = 0.02  #: s: the counting estimator's memory, at least
 FADES_PER_TAU = 10.0  #: the snr estimator's memory spans this many of the fading's correlation times
-TAU_SNR_MAX = 1.0  #: s: but no more than this (the spacing moves): slower fading is counted, not measured
+TAU_SNR_MAX = 5.0  #: s: fading whose FADES_PER_TAU memories outlast this is counted, not measured
+#: s: the snr estimator's memory at most this, however slow the fading (issue 29: the dither follows the
+#: estimator, 2 / lag, and a slower one leaves the seeker too slow: at 3 Hz Doppler a 1.41 s memory
+#: ends 60 s at 12 % median error, 0.5 s at 1.7 to 3 %)
+TAU_FADES_MAX = 0.5
+FADE_HOLD = 10.0  #: a link is held through silences this many times the mean of those its sender has shown
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
 RATE_MAX = 10.0  #: m/s: a link born late and long (a Gabriel witness gone) gets to r* within seconds
 RATE_MAX_SLOW_FADING = 5.0  #: m/s, where the fading outlasts the estimator: a fade's false slope moves r_hat less
@@ -145,6 +151,11 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = 
                                                           else ": not above the timeout, no hold"))
     if hold > get("neighbours", "timeout"):
         out[("neighbours", "hold")] = hold
+    # and through the fades the link's own packets show: FADE_HOLD mean silences (Rayleigh fading:
+    # the longest of 2,000 to 20,000 fades is 7 to 10 mean fade durations, at every level and Doppler)
+    out[("neighbours", "fade_hold")] = FADE_HOLD
+    why[("neighbours", "fade_hold")] = (f"fade_hold = {FADE_HOLD:g} mean silences of the link's own packets "
+                                        f"(the longest Rayleigh fade of thousands: about 10 mean fade durations)")
     return out
 
 
@@ -159,11 +170,11 @@ def estimator(interval: float, memory: float, why: dict[Key, str] | None = None)
     estimator averages over ``FADES_PER_TAU`` fading memories."""
     why = {} if why is None else why
     if FADES_PER_TAU * memory <= TAU_SNR_MAX:  # independent fading, or fades short enough to average
-        tau = max(TAU_SNR, 10.0 * interval, FADES_PER_TAU * memory)
+        tau = max(TAU_SNR, 10.0 * interval, min(FADES_PER_TAU * memory, TAU_FADES_MAX))
         why[("estimator", "kind")] = why[("estimator", "tau")] = (
             f"snr (the received SNR): {FADES_PER_TAU:g} fading memories of {memory:.4g} s fit in {TAU_SNR_MAX:g} s; "
-            f"tau = max({TAU_SNR:g} s, 10 beacon intervals = {10.0 * interval:.4g} s, {FADES_PER_TAU:g} fading "
-            f"memories = {FADES_PER_TAU * memory:.4g} s) = {tau:.4g} s")
+            f"tau = max({TAU_SNR:g} s, 10 beacon intervals = {10.0 * interval:.4g} s, min({FADES_PER_TAU:g} fading "
+            f"memories = {FADES_PER_TAU * memory:.4g} s, {TAU_FADES_MAX:g} s)) = {tau:.4g} s")
         return {("estimator", "kind"): "snr", ("estimator", "tau"): tau}
     tau = max(TAU_COUNT, 2.0 * interval)
     why[("estimator", "kind")] = why[("estimator", "tau")] = (
@@ -208,7 +219,7 @@ PARTS: dict[str, tuple[Key, ...]] = {
     "dither": (("esc", "a"), ("esc", "omega0"), ("esc", "freq_spread")),
     "gains": (("esc", "variant"), ("esc", "k"), ("esc", "omega_l"), ("esc", "omega_h"), ("esc", "k_decay"),
               ("esc", "decay_clock"), ("esc", "rate_max")),
-    "links": (("neighbours", "timeout"), ("neighbours", "hold")),
+    "links": (("neighbours", "timeout"), ("neighbours", "hold"), ("neighbours", "fade_hold")),
 }
 
 

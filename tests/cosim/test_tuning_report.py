@@ -28,13 +28,26 @@ def test_independent_fading_names_the_snr_estimator_and_its_rule() -> None:
     assert "no hold" in e["links"]["why"] and e["links"]["hold"] == 0.0
 
 
-def test_slow_fading_names_loss_counting_and_the_hold() -> None:
+def test_slow_fading_names_the_snr_estimator_its_capped_memory_and_the_holds() -> None:
+    """Clarke fading at 3 Hz (coherence 0.423 / 3 = 0.141 s): the received SNR over at most
+    0.5 s (issue 29; loss counting over 20 ms before), links held through the fades."""
     cfg = config.resolve({}, SLOW)
     e = tuning.explain(cfg)
+    assert (e["estimator"]["kind"], e["estimator"]["tau"]) == ("snr", 0.5)
+    assert "10 fading memories = 1.41 s, 0.5 s)) = 0.5 s" in e["estimator"]["why"]
+    assert e["dither"]["omega0"] == pytest.approx(2.0 / e["estimator"]["lag_s"])  # the dither follows it
+    assert e["links"]["hold"] == cfg["neighbours"]["hold"] == 0.5  # the estimator's memory
+    assert e["links"]["fade_hold"] == cfg["neighbours"]["fade_hold"] == 10.0
+    assert "fade_hold = 10 mean silences" in e["links"]["why"]
+    assert e["gains"]["decay_clock"] == "settled"
+
+
+def test_fading_slower_than_the_snr_can_average_is_counted() -> None:
+    """The per-beacon Gauss-Markov chain at 8 Hz, 1 kHz keeps its memory 1.58 s: ten of them
+    exceed 5 s, so the losses are counted (ewma_time, 20 ms)."""
+    e = tuning.explain(config.resolve({}, [*SLOW, 'radio.fading_model="gauss-markov"', "radio.doppler_hz=8.0"]))
     assert (e["estimator"]["kind"], e["estimator"]["tau"]) == ("ewma_time", 0.02)
     assert e["estimator"]["why"].startswith("ewma_time (loss counting)")
-    assert e["links"]["hold"] == cfg["neighbours"]["hold"] > cfg["neighbours"]["timeout"]
-    assert "1.5 fading memories = 0.2115 s" in e["links"]["why"]  # Clarke at 3 Hz: 0.423 / 3 = 0.141 s
     assert e["gains"]["decay_clock"] == "life" and "decay clock life" in e["gains"]["why"]
 
 
@@ -65,8 +78,9 @@ def test_cosim_run_prints_and_writes_what_ran(tmp_path: Path, capsys: pytest.Cap
     s = json.loads((out / "summary.json").read_text())
     cfg = config.resolve(config.load_file(out / "config.toml"))
     assert s["tuning"] == json.loads(json.dumps(tuning.explain(cfg)))
-    assert s["tuning"]["estimator"]["kind"] == cfg["estimator"]["kind"] == "ewma_time"
+    assert s["tuning"]["estimator"]["kind"] == cfg["estimator"]["kind"] == "snr"
     printed = capsys.readouterr().out
-    for text in ("tuning (auto, J from packets)", "ewma_time, tau 0.02 s", "a 3 m, omega0 20 rad/s",
-                 "normalised, k 0.3", "neighbour timeout / hold (s)", "ewma_time (loss counting)"):
+    for text in ("tuning (auto, J from packets)", "snr, tau 0.5 s", "a 3 m, omega0 4.0",
+                 "normalised, k 0.06", "neighbour timeout / hold (s) / fade hold (mean silences)", "0.1 / 0.5 / 10",
+                 "snr (the received SNR)"):
         assert text in printed, text
