@@ -58,8 +58,9 @@ class Comparison:
         return "; ".join([f"summary.{k}" for k in self.summary] + [f"timeseries.{k}" for k in self.timeseries])
 
 
-def compare(a: Result, b: Result, ignore: frozenset[str] = WALL_KEYS) -> Comparison:
-    """Compare summaries (keys in ``ignore`` aside) and time series, exactly."""
+def compare(a: Result, b: Result, ignore: frozenset[str] = WALL_KEYS | CONFIG_KEYS) -> Comparison:
+    """Compare summaries (keys in ``ignore`` aside: by default the machine's and the
+    description of the configuration) and time series, exactly."""
     c = Comparison()
     keys = (set(a.summary) | set(b.summary)) - ignore
     for k in sorted(keys):

@@ -37,7 +37,7 @@ def assert_identical(a: Any, b: Any, *, but_rejections: bool = False) -> None:
     assert set(a.timeseries) == set(b.timeseries)
     for k in a.timeseries:
         assert np.array_equal(a.timeseries[k], b.timeseries[k], equal_nan=True), k
-    for k in set(a.summary) - testing.WALL_KEYS:
+    for k in set(a.summary) - testing.WALL_KEYS - testing.CONFIG_KEYS:
         assert a.summary[k] == b.summary[k], k
 
 
