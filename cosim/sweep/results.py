@@ -26,6 +26,8 @@ AFTER_AXES = ("seed", "status", "error")
 
 
 NOT_MEASURES = {"seed", "complete"}
+#: columns of summary.json's description of what ran (its ``tuning`` section): in results.csv, not measures
+NOT_MEASURE_PREFIXES = ("tuning.",)
 
 
 def flatten_summary(s: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -188,7 +190,7 @@ def measure_columns(res: Results) -> list[str]:
     start = res.columns.index("error") + 1 if "error" in res.columns else len(res.columns)
     out = []
     for c in res.columns[start:]:
-        if c in NOT_MEASURES:
+        if c in NOT_MEASURES or c.startswith(NOT_MEASURE_PREFIXES):
             continue
         cells = [r.get(c, "") for r in res.rows if r.get(c, "") != ""]
         # a column empty in every row is kept: e.g. convergence_time_s when no run converged (n = 0)
