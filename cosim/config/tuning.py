@@ -151,11 +151,16 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = 
                                                           else ": not above the timeout, no hold"))
     if hold > get("neighbours", "timeout"):
         out[("neighbours", "hold")] = hold
-    # and through the fades the link's own packets show: FADE_HOLD mean silences (Rayleigh fading:
-    # the longest of 2,000 to 20,000 fades is 7 to 10 mean fade durations, at every level and Doppler)
-    out[("neighbours", "fade_hold")] = FADE_HOLD
-    why[("neighbours", "fade_hold")] = (f"fade_hold = {FADE_HOLD:g} mean silences of the link's own packets "
-                                        f"(the longest Rayleigh fade of thousands: about 10 mean fade durations)")
+    # and, where the fading has a memory, through the fades the link's own packets show: FADE_HOLD mean
+    # silences (the longest of 2,000 to 20,000 Rayleigh fades is 7 to 10 mean fade durations, at every
+    # level and Doppler). Where it has none a silence is a collision run or a death, not a fade: CSMA at
+    # 50 Hz, chain, seeds 11 to 15, worst link 9.3 % without, 12.7 % with (seed 13: 9.1 -> 25 %)
+    if memory > 0.0:
+        out[("neighbours", "fade_hold")] = FADE_HOLD
+    why[("neighbours", "fade_hold")] = (
+        f"fade_hold = {FADE_HOLD:g} mean silences of the link's own packets (the longest Rayleigh fade of "
+        f"thousands: about 10 mean fade durations)" if memory > 0.0 else
+        "no fade hold: the fading has no memory (a silence is a collision run or a death)")
     return out
 
 

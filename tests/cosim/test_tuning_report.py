@@ -26,6 +26,8 @@ def test_independent_fading_names_the_snr_estimator_and_its_rule() -> None:
     assert "omega0 = min(20 rad/s" in e["dither"]["why"]
     assert (e["gains"]["variant"], e["gains"]["k"], e["gains"]["decay_clock"]) == ("normalised", 0.3, "settled")
     assert "no hold" in e["links"]["why"] and e["links"]["hold"] == 0.0
+    # no fading memory, no fade to outlive: a silence is a collision run or a death
+    assert e["links"]["fade_hold"] == 0.0 and "no fade hold" in e["links"]["why"]
 
 
 def test_slow_fading_names_the_snr_estimator_its_capped_memory_and_the_holds() -> None:
