@@ -44,6 +44,12 @@ CONDITIONS: dict[str, tuple[str, float, float]] = {
     "doppler1": ("correlated fading, 1 Hz Doppler, 1 kHz (Clarke; coherence 423 ms)", 0.03, 0.10),
     "shadowing4": ("shadowing sigma = 4 dB, d_corr = 20 m: each link against its own optimum", 0.03, 0.10),
     "shadowing8": ("shadowing sigma = 8 dB, d_corr = 20 m: each link against its own optimum", 0.03, 0.10),
+    # issue 29's first table: the rows that held before it, on the chain (targets/<name>_chain.toml only)
+    "snr0_3e6": ("channel.snr0 = 3e6 (r* = 63.05 m), independent", 0.03, 0.10),
+    "rx180": ("channel.r_x = 180 (r* = 69.18 m), independent", 0.03, 0.10),
+    "doppler20": ("correlated fading, 20 Hz Doppler, 1 kHz (Clarke)", 0.03, 0.10),
+    "csma50": ("wifi-adhoc CSMA, 50 Hz per agent, random beacon phases", 0.03, 0.10),
+    "double": ("agent.dynamics = \"double\", independent", 0.03, 0.10),
 }
 #: the conditions judged against each link's own optimum (estimate_error_own_*)
 OWN = ("shadowing", "shadowing4", "shadowing8")
@@ -52,6 +58,11 @@ COLUMNS = ("estimate_error_median", "estimate_error_max", "estimate_error_own_me
            "estimate_error_median_tail",
            "spacing_error_median_tail", "convergence_time_s", "links_died", "links_born",
            "connected_throughout", "lambda2_min", "outage_estimate_bias", "outage_estimate_rms", "wall_time_s")
+
+
+def layouts(cond: str) -> tuple[str, ...]:
+    """The layouts a condition has sweeps of (``targets/<cond>_<layout>.toml``)."""
+    return tuple(lay for lay in LAYOUTS if (HERE / "targets" / f"{cond}_{lay}.toml").exists())
 
 
 def run_sweeps(names: list[str], seeds: int | None = None) -> None:
@@ -210,7 +221,7 @@ def report() -> None:
              "on seeds 1 and 2). Do not edit by hand: the verdicts, what was tried and the bounds are in",
              "[`README.md`](README.md).", ""]
     for cond, (label, t_med, t_max) in CONDITIONS.items():
-        by_layout = {layout: rows(f"{cond}_{layout}") for layout in LAYOUTS}
+        by_layout = {layout: rows(f"{cond}_{layout}") for layout in layouts(cond)}
         if not any(by_layout.values()):
             continue
         worst = "" if math.isinf(t_max) else f", worst link ≤ {100 * t_max:g} %"
@@ -246,7 +257,7 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         ap.error(f"unknown condition(s) {bad}; known: {list(CONDITIONS)}")
     if not a.report_only:
-        run_sweeps([f"{c}_{layout}" for c in conds for layout in LAYOUTS], a.seeds)
+        run_sweeps([f"{c}_{layout}" for c in conds for layout in layouts(c)], a.seeds)
     report()
     return 0
 
