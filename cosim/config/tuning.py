@@ -11,8 +11,9 @@
   converges alike: :mod:`cosim.model.esc`), lags J and its spacing alike, picks the
   outage estimator (the received SNR's, or loss counting where the fading is slower
   than its memory: :func:`estimator`), holds a link through fades
-  (``neighbours.hold``) from the radio's fading memory, counts a sender heard within three
-  beacon intervals at least (``neighbours.timeout``, slow beacons), and in a dense team (the range
+  (``neighbours.hold``) from the radio's fading memory and (``neighbours.fade_hold``) from
+  the silences the link's own packets show, counts a sender heard within three beacon
+  intervals at least (``neighbours.timeout``, slow beacons), and in a dense team (the range
   rule, which links every pair within reach) seeks on the Gabriel graph of the law's
   links (``neighbours.seek``, :data:`DENSE_SEEK`).
 
@@ -24,6 +25,7 @@ the hold, the fading memory of the radio the designer said the agents fly with.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 from cosim.config import agents
@@ -61,7 +63,12 @@ K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay)
 TAU_SNR = 0.05  #: s: the snr estimator's memory, at least
 TAU_COUNT = 0.02  #: s: the counting estimator's memory, at least
 FADES_PER_TAU = 10.0  #: the snr estimator's memory spans this many of the fading's correlation times
-TAU_SNR_MAX = 1.0  #: s: but no more than this (the spacing moves): slower fading is counted, not measured
+TAU_SNR_MAX = 5.0  #: s: fading whose FADES_PER_TAU memories outlast this is counted, not measured
+#: s: the snr estimator's memory at most this, however slow the fading (issue 29: the dither follows the
+#: estimator, 2 / lag, and a slower one leaves the seeker too slow: at 3 Hz Doppler a 1.41 s memory
+#: ends 60 s at 12 % median error, 0.5 s at 1.7 to 3 %)
+TAU_FADES_MAX = 0.5
+FADE_HOLD = 10.0  #: a link is held through silences this many times the mean of those its sender has shown
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
 RATE_MAX = 10.0  #: m/s: a link born late and long (a Gabriel witness gone) gets to r* within seconds
 RATE_MAX_SLOW_FADING = 5.0  #: m/s, where the fading outlasts the estimator: a fade's false slope moves r_hat less
@@ -77,9 +84,10 @@ TIMEOUT_BEACONS = 3.0
 DENSE_SEEK = {"range": "gabriel"}
 
 
-def defaults(cfg: Cfg, user: dict[Key, Any]) -> dict[Key, Any]:
+def defaults(cfg: Cfg, user: dict[Key, Any], why: dict[Key, str] | None = None) -> dict[Key, Any]:
     """The defaults that ``esc.tuning`` selects for this configuration: ``cfg`` holds the
-    schema's and the scenario's defaults, ``user`` the user's own keys (which win)."""
+    schema's and the scenario's defaults, ``user`` the user's own keys (which win);
+    ``why``, when given, receives the rule that chose each key (:func:`explain`)."""
 
     def get(sec: str, key: str) -> Any:
         return user.get((sec, key), cfg[sec][key])
@@ -89,13 +97,17 @@ def defaults(cfg: Cfg, user: dict[Key, Any]) -> dict[Key, Any]:
         return {}
     if tuning in ("measured", "measured-2026"):
         values = MEASURED_2026["oracle" if src == "model" else src]
+        if why is not None:
+            why |= {("esc", k): f"the measured tuning before issue 14 (MEASURED_2026[{'oracle' if src == 'model' else src!r}])"
+                    for k in values}
         return {("esc", k): v for k, v in values.items()}
-    return auto(cfg, user, src)
+    return auto(cfg, user, src, why)
 
 
-def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
+def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = None) -> dict[Key, Any]:
     """``esc.tuning = "auto"`` for J at the true spacing (``src``: oracle or packets),
-    from the values the run will have (the user's, else the tuning's, else the defaults)."""
+    from the values the run will have (the user's, else the tuning's, else the defaults);
+    ``why``, when given, receives the rule that chose each key (:func:`explain`)."""
 
     def get(sec: str, key: str) -> Any:
         return user.get((sec, key), out.get((sec, key), cfg[sec][key]))
@@ -103,7 +115,8 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
     out: dict[Key, Any] = {}
     interval = 1.0 / get("radio", "beacon_hz")
     memory = fading_memory_s(get, interval)
-    out |= estimator(interval, memory)
+    why = {} if why is None else why
+    out |= estimator(interval, memory, why)
     lag = 0.0
     if src == "packets":
         lag = estimator_lag({k: get("estimator", k) for k in ("kind", "alpha", "window", "forgetting", "tau", "params")},
@@ -111,8 +124,18 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
     w = min(OMEGA_MAX, 2.0 * math.pi / (SAMPLES_PER_PERIOD * interval))
     if lag > 0.0:
         w = min(w, ATTENUATION / lag)
+    why[("esc", "omega0")] = (f"omega0 = min({OMEGA_MAX:g} rad/s (the formation loop's bandwidth), 2 pi / "
+                              f"({SAMPLES_PER_PERIOD:g} beacon intervals) = {2.0 * math.pi / (SAMPLES_PER_PERIOD * interval):.4g}"
+                              + (f", {ATTENUATION:g} / the estimator's lag {lag:.4g} s = {ATTENUATION / lag:.4g}"
+                                 if lag > 0.0 else "") + f") = {w:.4g} rad/s")
     w = user.get(("esc", "omega0"), w)  # a dither of the user's: the filters and the gain follow it
     k = (K_PACKETS if src == "packets" else K_ORACLE) * w / OMEGA_MAX
+    why[("esc", "a")] = f"a = {3.0 if src == 'packets' else 2.0:g} m (J from {src})"
+    why[("esc", "k")] = (f"the normalised seeker, k = {K_PACKETS if src == 'packets' else K_ORACLE:g} x omega0 / "
+                         f"{OMEGA_MAX:g} = {k:.4g} 1/s, omega_l = 0.4 omega0, omega_h = 0.1 omega0")
+    for key in ("variant", "omega_l", "omega_h"):
+        why[("esc", key)] = why[("esc", "k")]
+    why[("esc", "freq_spread")] = "each link its own dither frequency within omega0 (1 +- 0.3)"
     out |= {
         ("esc", "variant"): "normalised", ("esc", "omega0"): w, ("esc", "omega_l"): 0.4 * w,
         ("esc", "omega_h"): 0.1 * w, ("esc", "a"): 3.0 if src == "packets" else 2.0,
@@ -125,19 +148,53 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str) -> dict[Key, Any]:
         ("esc", "rate_max"): RATE_MAX if fast else RATE_MAX_SLOW_FADING,
         ("esc", "decay_clock"): "settled" if fast else "life",
     }
+    why[("esc", "k_decay")] = why[("esc", "decay_clock")] = why[("esc", "rate_max")] = (
+        (f"k_decay = {K_DECAY_PACKETS:g} s (packet noise)" if src == "packets" else "constant gain (k_decay = 0)")
+        + (f"; the fading memory {memory:.4g} s is {'shorter' if fast else 'not shorter'} than the estimator's "
+           f"tau {get('estimator', 'tau'):.4g} s: decay clock {'settled' if fast else 'life'}, "
+           f"rate_max {RATE_MAX if fast else RATE_MAX_SLOW_FADING:g} m/s"))
+    links(get, out, interval, memory, why)
+    return out
+
+
+def links(get: Callable[[str, str], Any], out: dict[Key, Any], interval: float, memory: float,
+          why: dict[Key, str]) -> None:
+    """The links' lifetime and graph of :func:`auto`, into its ``out`` (which ``get`` reads, the
+    user's values first): the timeout (s) at least three beacon intervals of ``interval`` s, the
+    hold through fades from the fading memory ``memory`` (s) and from the silences a link's own
+    packets show, and the seeker on a sparser graph in a dense team."""
     if TIMEOUT_BEACONS * interval > get("neighbours", "timeout"):  # slow beacons: age is not silence
         out[("neighbours", "timeout")] = TIMEOUT_BEACONS * interval
+        why[("neighbours", "timeout")] = (f"timeout = {TIMEOUT_BEACONS:g} beacon intervals = "
+                                          f"{TIMEOUT_BEACONS * interval:.4g} s (slow beacons: a beacon's age is not silence)")
     # under correlated fading a silence within the estimator's memory is a fade, not a death
     fade = get("estimator", "tau") if memory > 0.0 else 0.0
     hold = min(max(HOLD_COHERENCE * memory, HOLD_BEACONS * interval, fade), HOLD_MAX)
+    why[("neighbours", "hold")] = (
+        f"hold = min(max({HOLD_COHERENCE:g} fading memories = {HOLD_COHERENCE * memory:.4g} s, {HOLD_BEACONS:g} "
+        f"beacon intervals = {HOLD_BEACONS * interval:.4g} s, the estimator's tau under correlated fading = "
+        f"{fade:.4g} s), {HOLD_MAX:g} s) = {hold:.4g} s" + ("" if hold > get("neighbours", "timeout")
+                                                          else ": not above the timeout, no hold"))
     if hold > get("neighbours", "timeout"):
         out[("neighbours", "hold")] = hold
     if get("neighbours", "rule") in DENSE_SEEK:
         out[("neighbours", "seek")] = DENSE_SEEK[get("neighbours", "rule")]
-    return out
+        why[("neighbours", "seek")] = (f"seek = {DENSE_SEEK[get('neighbours', 'rule')]}: under the "
+                                       f"{get('neighbours', 'rule')} rule the spacings are coupled (a dense team), "
+                                       f"so the seeker runs on the sparser graph")
+    # and, where the fading has a memory, through the fades the link's own packets show: FADE_HOLD mean
+    # silences (the longest of 2,000 to 20,000 Rayleigh fades is 7 to 10 mean fade durations, at every
+    # level and Doppler). Where it has none a silence is a collision run or a death, not a fade: CSMA at
+    # 50 Hz, chain, seeds 11 to 15, worst link 9.3 % without, 12.7 % with (seed 13: 9.1 -> 25 %)
+    if memory > 0.0:
+        out[("neighbours", "fade_hold")] = FADE_HOLD
+    why[("neighbours", "fade_hold")] = (
+        f"fade_hold = {FADE_HOLD:g} mean silences of the link's own packets (the longest Rayleigh fade of "
+        f"thousands: about 10 mean fade durations)" if memory > 0.0 else
+        "no fade hold: the fading has no memory (a silence is a collision run or a death)")
 
 
-def estimator(interval: float, memory: float) -> dict[Key, Any]:
+def estimator(interval: float, memory: float, why: dict[Key, str] | None = None) -> dict[Key, Any]:
     """The outage estimator: the received SNR's (``snr``) where the fading is independent
     from packet to packet over its memory ``tau`` (at least 50 ms and 10 beacons, whose
     small-sample bias is then about 2 %); loss counting by time (``ewma_time``, 20 ms or
@@ -146,10 +203,20 @@ def estimator(interval: float, memory: float) -> dict[Key, Any]:
     the SNR then measures the fade more than the link (a Jensen bias, radios/ESTIMATORS.md).
     Fades shorter than that (Clarke fading at a few Hz of Doppler and more) the snr
     estimator averages over ``FADES_PER_TAU`` fading memories."""
+    why = {} if why is None else why
     if FADES_PER_TAU * memory <= TAU_SNR_MAX:  # independent fading, or fades short enough to average
-        tau = max(TAU_SNR, 10.0 * interval, FADES_PER_TAU * memory)
+        tau = max(TAU_SNR, 10.0 * interval, min(FADES_PER_TAU * memory, TAU_FADES_MAX))
+        why[("estimator", "kind")] = why[("estimator", "tau")] = (
+            f"snr (the received SNR): {FADES_PER_TAU:g} fading memories of {memory:.4g} s fit in {TAU_SNR_MAX:g} s; "
+            f"tau = max({TAU_SNR:g} s, 10 beacon intervals = {10.0 * interval:.4g} s, min({FADES_PER_TAU:g} fading "
+            f"memories = {FADES_PER_TAU * memory:.4g} s, {TAU_FADES_MAX:g} s)) = {tau:.4g} s")
         return {("estimator", "kind"): "snr", ("estimator", "tau"): tau}
-    return {("estimator", "kind"): "ewma_time", ("estimator", "tau"): max(TAU_COUNT, 2.0 * interval)}
+    tau = max(TAU_COUNT, 2.0 * interval)
+    why[("estimator", "kind")] = why[("estimator", "tau")] = (
+        f"ewma_time (loss counting): {FADES_PER_TAU:g} fading memories of {memory:.4g} s exceed {TAU_SNR_MAX:g} s "
+        f"(the SNR would measure the fade); tau = max({TAU_COUNT:g} s, 2 beacon intervals = {2.0 * interval:.4g} s) "
+        f"= {tau:.4g} s")
+    return {("estimator", "kind"): "ewma_time", ("estimator", "tau"): tau}
 
 
 def estimator_lag(est: dict[str, Any], interval: float) -> float:
@@ -181,3 +248,51 @@ def fading_memory_s(get: Any, interval: float) -> float:
     if rho * rho >= 1.0:
         return math.inf
     return interval * (1.0 + rho * rho) / (1.0 - rho * rho)
+
+
+#: what :func:`explain` reports, by part: the keys that ran
+PARTS: dict[str, tuple[Key, ...]] = {
+    "estimator": (("estimator", "kind"), ("estimator", "tau")),
+    "dither": (("esc", "a"), ("esc", "omega0"), ("esc", "freq_spread")),
+    "gains": (("esc", "variant"), ("esc", "k"), ("esc", "omega_l"), ("esc", "omega_h"), ("esc", "k_decay"),
+              ("esc", "decay_clock"), ("esc", "rate_max")),
+    "links": (("neighbours", "timeout"), ("neighbours", "hold"), ("neighbours", "fade_hold"), ("neighbours", "seek")),
+}
+
+
+def explain(table: Cfg) -> dict[str, Any]:
+    """What ran and why, for ``summary.json``'s ``tuning`` section, from a resolved ``table``:
+    ``tuning`` and ``j_source``, then per part of :data:`PARTS` its values (s, m, rad/s, 1/s
+    as in the schema) and ``why``: the rules of ``esc.tuning`` that chose them, and for a
+    value the tuning did not choose ``"<key>: configuration"`` (the file's, ``--set``'s or
+    the scenario's) or ``"<key>: schema default"``; the estimator's part adds ``lag_s``,
+    its mean lag (s). The tuning is run again on ``table`` with the keys that differ from
+    its choice held as the user's (one at a time, in the order the rules read them: a
+    dither that follows a user's estimator is still the rule's), so that its rules see what
+    the run saw; a value the user set equal to the rule's is reported as the rule's."""
+    from cosim.config.schema import defaults as schema_defaults
+
+    base = schema_defaults()
+    user: dict[Key, Any] = {}
+    while True:  # the first key (in the rules' order) that is not the tuning's is the user's, until none
+        why: dict[Key, str] = {}
+        chosen = defaults(table, user, why)
+        mine = [k for k, v in chosen.items() if k not in user and table[k[0]][k[1]] != v]
+        if not mine:
+            break
+        user[mine[0]] = table[mine[0][0]][mine[0][1]]
+
+    def reason(k: Key) -> str:
+        value = table[k[0]][k[1]]
+        if k in why and k not in user and (k in chosen or value == base[k[0]][k[1]]):
+            return why[k]
+        return f"{k[0]}.{k[1]}: " + ("schema default" if value == base[k[0]][k[1]] else "configuration")
+
+    out: dict[str, Any] = {"tuning": table["esc"]["tuning"], "j_source": table["esc"]["j_source"]}
+    if not chosen and not why:
+        out["rule"] = ("paper: the printed gains, nothing changed" if table["esc"]["tuning"] == "paper"
+                       else "auto with J from the model: the paper's gains, nothing changed")
+    for part, keys in PARTS.items():
+        out[part] = {key: table[s][key] for s, key in keys} | {"why": "; ".join(dict.fromkeys(map(reason, keys)))}
+    out["estimator"]["lag_s"] = estimator_lag(table["estimator"], 1.0 / table["radio"]["beacon_hz"])
+    return out

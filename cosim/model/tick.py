@@ -33,13 +33,16 @@ from cosim.jit import jit
 from cosim.model import control as C
 from cosim.model import esc as ES
 from cosim.model.beacon import Col
-from cosim.model.layout import ETA, LEVEL, R_HAT, Own, Param, Rule, Seek, Slot, Source
+from cosim.model.graph import select_neighbours
+from cosim.model.layout import ETA, LEVEL, R_HAT, Own, Param, Slot, Source
 from cosim.model.layout import (
     J_SOURCES as J_SOURCES,  # re-exported: the layouts are importable from here
 )
 from cosim.model.layout import RULES as RULES
 from cosim.model.layout import SEEKS as SEEKS
 from cosim.model.layout import SLOT_WIDTH as SLOT_WIDTH
+from cosim.model.layout import Rule as Rule
+from cosim.model.layout import Seek as Seek
 from radios import kernels as E
 from radios.channel import index_at, shape_at
 
@@ -91,12 +94,13 @@ def measure(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray
 
 @jit
 def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: np.ndarray,
-               inbox: np.ndarray, ep: np.ndarray) -> None:
+               inbox: np.ndarray, ep: np.ndarray, interval: float = 0.0) -> None:
     """Take the beacons first visible now: a slot per new sender, the outage observer's
     account of each (with the SNR it was received with, which only the ``snr``
     estimator reads), the latest state per sender (stale ones counted). A beacon of a
-    sender's new life (a higher life in its sequence number) ends its link. Rows of a
-    planar run have no altitude columns: their altitudes are 0."""
+    sender's new life (a higher life in its sequence number) ends its link; the gap since
+    a sender's last beacon counts in its mean silence (:func:`silence`; ``interval``: the
+    beacon interval, s). Rows of a planar run have no altitude columns: their altitudes are 0."""
     spatial = inbox.shape[1] > Col.TZ
     for q in range(inbox.shape[0]):
         snd = int(inbox[q, Col.SENDER])
@@ -118,6 +122,8 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
         snr = inbox[q, Col.SNR] if inbox.shape[1] > Col.SNR else math.nan
         E.observe_packet_snr(Ob[s], W[s], ep, new, inbox[q, Col.SEQ], inbox[q, Col.T_SEND], snr)
         if inbox[q, Col.SEQ] > S[s, Slot.SEQ]:
+            if S[s, Slot.HEARD] > 0:
+                silence(S, s, inbox[q, Col.T_SEND] - S[s, Slot.T_SEND], interval)
             S[s, Slot.HEARD] = 1.0
             S[s, Slot.SEQ] = inbox[q, Col.SEQ]
             S[s, Slot.T_SEND] = inbox[q, Col.T_SEND]
@@ -136,12 +142,29 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
             G[Own.STALE] += 1.0
 
 
+FADE_WEIGHT = 0.05  #: the mean silence (Slot.FADE) forgets with this weight per silence (about the last 20)
+
+
+@jit
+def silence(S: np.ndarray, s: int, gap: float, interval: float) -> None:
+    """Count in slot ``s``'s mean silence (:attr:`Slot.FADE`, s) the beacons missed before
+    one sent ``gap`` s after the last heard (``interval``: the beacon interval, s): a
+    gap of more than 1.5 intervals is a silence of ``gap - interval``. The mean of the
+    first silences, then an average forgetting with :data:`FADE_WEIGHT` per silence."""
+    if gap <= 1.5 * interval:
+        return
+    n = S[s, Slot.FADES] + 1.0
+    S[s, Slot.FADE] += max(1.0 / n, FADE_WEIGHT) * ((gap - interval) - S[s, Slot.FADE])
+    S[s, Slot.FADES] = n
+
+
 @jit
 def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: np.ndarray,
                ep: np.ndarray, t: float) -> int:
     """Count the beacons of silent senders as missed, and mark as candidates the senders
-    heard within the timeout (and, held, the neighbours heard within the hold), with
-    their known position and distance; returns the number of slots in use."""
+    heard within the timeout (and, held, the neighbours heard within the hold, or within
+    ``FADE_HOLD`` times their mean silence up to ``HOLD_MAX``), with their known position
+    and distance; returns the number of slots in use."""
     ns = int(G[Own.SLOTS])
     horizon = t - pa[Param.TIMEOUT]
     held = t - pa[Param.HOLD]
@@ -153,7 +176,10 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
         S[s, Slot.CANDIDATE] = 0.0
         S[s, Slot.SELECTED] = 0.0
         fresh = S[s, Slot.T_SEND] >= horizon
-        if S[s, Slot.HEARD] > 0 and (fresh or (S[s, Slot.LINK] > 0 and S[s, Slot.T_SEND] >= held)):
+        kept = held
+        if pa[Param.FADE_HOLD] > 0.0:  # a link outlives the fades its sender's silences have shown
+            kept = min(held, t - min(pa[Param.FADE_HOLD] * S[s, Slot.FADE], pa[Param.HOLD_MAX]))
+        if S[s, Slot.HEARD] > 0 and (fresh or (S[s, Slot.LINK] > 0 and S[s, Slot.T_SEND] >= kept)):
             px = S[s, Slot.X]
             py = S[s, Slot.Y]
             pz = S[s, Slot.Z]
@@ -167,89 +193,6 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
             S[s, Slot.DIST] = math.sqrt((px - xi0) ** 2 + (py - yi0) ** 2 + (pz - zi0) ** 2)
             S[s, Slot.CANDIDATE] = 1.0 if fresh else 2.0
     return ns
-
-
-@jit
-def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.ndarray,
-                      allowed: np.ndarray, zi0: float = 0.0) -> None:
-    """Set ``S[:, SELECTED] = 1`` for the candidates (``S[:, CANDIDATE] = 1``, positions
-    ``PX, PY, PZ`` at distance ``DIST``) that pass the neighbour rule of ``pa`` (see
-    :mod:`cosim.model.neighbours`; Gabriel's circle is a sphere in 3-D)."""
-    for s in range(ns):
-        S[s, Slot.SELECTED] = 0.0
-    rule = int(pa[Param.RULE])
-    if rule == Rule.RANGE or rule == Rule.GABRIEL:
-        for s in range(ns):
-            if S[s, Slot.CANDIDATE] > 0 and S[s, Slot.DIST] <= pa[Param.RANGE]:
-                S[s, Slot.SELECTED] = 1.0
-        if rule == Rule.GABRIEL:  # drop j when a witness lies inside the circle on (i, j)
-            for s in range(ns):
-                if S[s, Slot.SELECTED] == 0.0:
-                    continue
-                cx = 0.5 * (S[s, Slot.PX] + xi0)
-                cy = 0.5 * (S[s, Slot.PY] + yi0)
-                cz = 0.5 * (S[s, Slot.PZ] + zi0)
-                rad2 = 0.25 * S[s, Slot.DIST] * S[s, Slot.DIST] * (1.0 - 1e-12)
-                for m in range(ns):
-                    if m == s or S[m, Slot.CANDIDATE] == 0.0 or S[m, Slot.DIST] > pa[Param.RANGE]:
-                        continue
-                    if (S[m, Slot.PX] - cx) ** 2 + (S[m, Slot.PY] - cy) ** 2 + (S[m, Slot.PZ] - cz) ** 2 < rad2:
-                        S[s, Slot.SELECTED] = -1.0  # excluded, but still a witness for others
-                        break
-            for s in range(ns):
-                if S[s, Slot.SELECTED] < 0:
-                    S[s, Slot.SELECTED] = 0.0
-    elif rule == Rule.KNN:  # k nearest, ties by sender id
-        kk = int(pa[Param.KNN])
-        for _ in range(kk):
-            best = -1
-            for s in range(ns):
-                if S[s, Slot.CANDIDATE] > 0 and S[s, Slot.SELECTED] == 0.0:
-                    if best < 0 or S[s, Slot.DIST] < S[best, Slot.DIST] or (
-                            S[s, Slot.DIST] == S[best, Slot.DIST] and S[s, Slot.SENDER] < S[best, Slot.SENDER]):
-                        best = s
-            if best < 0:
-                break
-            S[best, Slot.SELECTED] = 1.0
-    elif rule == Rule.FIXED:
-        for s in range(ns):
-            if S[s, Slot.CANDIDATE] > 0 and allowed[int(S[s, Slot.SENDER])] > 0:
-                S[s, Slot.SELECTED] = 1.0
-    else:
-        raise ValueError("tick select_neighbours: unknown neighbour rule code")
-    sparsify(S, ns, xi0, yi0, zi0, int(pa[Param.SEEK]))
-
-
-@jit
-def sparsify(S: np.ndarray, ns: int, xi0: float, yi0: float, zi0: float, seek: int) -> None:
-    """Mark ``S[:, SELECTED] = 2`` the neighbours (``SELECTED = 1``, at ``PX, PY, PZ``, distance
-    ``DIST`` m) that the seeker does not run on: with ``seek`` Gabriel, those with another
-    neighbour strictly inside the circle (sphere) on (i, j); with RNG, those with another
-    neighbour strictly nearer to both i and j than r_ij. The witnesses are the law's
-    neighbours, sought or not, so the result does not depend on the order of the slots."""
-    if seek == Seek.ALL:
-        return
-    if not (seek == Seek.GABRIEL or seek == Seek.RNG):
-        raise ValueError("tick sparsify: unknown seek graph code")
-    for s in range(ns):
-        if S[s, Slot.SELECTED] <= 0.0:
-            continue
-        d2 = S[s, Slot.DIST] * S[s, Slot.DIST] * (1.0 - 1e-12)
-        cx = 0.5 * (S[s, Slot.PX] + xi0)
-        cy = 0.5 * (S[s, Slot.PY] + yi0)
-        cz = 0.5 * (S[s, Slot.PZ] + zi0)
-        for m in range(ns):
-            if m == s or S[m, Slot.SELECTED] <= 0.0:
-                continue
-            if seek == Seek.GABRIEL:
-                inside = (S[m, Slot.PX] - cx) ** 2 + (S[m, Slot.PY] - cy) ** 2 + (S[m, Slot.PZ] - cz) ** 2 < 0.25 * d2
-            else:
-                dj2 = ((S[m, Slot.PX] - S[s, Slot.PX]) ** 2 + (S[m, Slot.PY] - S[s, Slot.PY]) ** 2
-                       + (S[m, Slot.PZ] - S[s, Slot.PZ]) ** 2)
-                inside = S[m, Slot.DIST] * S[m, Slot.DIST] < d2 and dj2 < d2
-            if inside:
-                S[s, Slot.SELECTED] = 2.0
-                break
 
 
 @jit
@@ -372,7 +315,7 @@ def tick(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot_of: n
     """One control tick at time ``t`` (s) with the beacons ``inbox`` first visible now.
 
     The caller guarantees room for new slots (a slot per inbox row is always enough)."""
-    deliveries(G, S, Ob, W, slot_of, inbox, ep)
+    deliveries(G, S, Ob, W, slot_of, inbox, ep, pa[Param.INTERVAL])
     ns = candidates(G, S, Ob, W, pa, ep, t)
     select_neighbours(S, ns, G[Own.X], G[Own.Y], pa, allowed, G[Own.Z])
     nl = births_and_deaths(G, S, Ob, pa, ep, pe, t, ns)

@@ -41,7 +41,7 @@ from cosim.model import tick as K
 from cosim.model.dynamics import Dynamics, at_rest
 from cosim.model.observe import observe
 from cosim.model.params import AgentParams
-from cosim.model.tick import Own, Slot
+from cosim.model.tick import Own, Param, Slot
 from cosim.sim.events import Tick
 from cosim.sim.seekers import Seekers
 from cosim.sim.team import Tables, Team
@@ -346,7 +346,7 @@ class Agent:
             K.tick(g, S, Ob, W, self.slot_of, self.allowed, inbox, pa, ep, pe, t)
             self.seek(t)
             return
-        K.deliveries(g, S, Ob, W, self.slot_of, inbox, ep)
+        K.deliveries(g, S, Ob, W, self.slot_of, inbox, ep, float(pa[Param.INTERVAL]))
         ns = K.candidates(g, S, Ob, W, pa, ep, t)
         self._estimate(self._est, ns, t)
         K.select_neighbours(S, ns, g[Own.X], g[Own.Y], pa, self.allowed, g[Own.Z])
