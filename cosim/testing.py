@@ -167,6 +167,18 @@ def run(cfg: dict[str, dict[str, Any]]) -> Result:
     return Simulation(copy.deepcopy(cfg)).run()
 
 
+def run_sets(sets: list[str], table: dict[str, Any] | None = None) -> Result:
+    """The in-process run of ``table`` (a configuration file's table; None: the paper's
+    scenario) with the ``--set`` values ``sets``, its simulation closed after."""
+    from cosim import config
+
+    sim = Simulation(config.resolve(table or {}, sets))
+    try:
+        return sim.run()
+    finally:
+        sim.close()
+
+
 def seed_test(cfg: dict[str, dict[str, Any]]) -> SeedTest:
     """Run ``cfg`` twice with its seed and once with the next seed."""
     a, b = run(cfg), run(cfg)

@@ -31,11 +31,7 @@ def receive(link: tuple, shadow: tuple, frames: tuple, overlaps: tuple, pairs: t
     ov_ptr, ov_sender, ov_seq, ov_x, ov_y = overlaps
     frame, rx, rx_x, rx_y = pairs
     cause, sir_db = out
-    one_a = np.empty(1, dtype=np.int64)
-    one_b = np.empty(1, dtype=np.int64)
-    pa = np.empty((1, 2), dtype=np.float64)
-    pb = np.empty((1, 2), dtype=np.float64)
-    s_out = np.empty(1, dtype=np.float64)
+    one_a, one_b, pa, pb, s_out = _one_link_room()
     for k in range(frame.shape[0]):
         f = frame[k]
         r = rx[k]
@@ -108,11 +104,7 @@ def receive_sinr(seed: int, prm: np.ndarray, use_fading: bool, shadow: tuple, fr
         width = max(width, ov_ptr[f + 1] - ov_ptr[f])
     pw = np.empty(width, dtype=np.float64)
     st = np.empty(width, dtype=np.float64)
-    one_a = np.empty(1, dtype=np.int64)
-    one_b = np.empty(1, dtype=np.int64)
-    pa = np.empty((1, 2), dtype=np.float64)
-    pb = np.empty((1, 2), dtype=np.float64)
-    s_out = np.empty(1, dtype=np.float64)
+    one_a, one_b, pa, pb, s_out = _one_link_room()
     for k in range(frame.shape[0]):
         f = frame[k]
         r = rx[k]
@@ -223,6 +215,14 @@ def _power(seed: int, snd: int, r: int, seq: int, d2: float, nu_p: float, use_fa
     if use_fading:
         p *= -math.log1p(-K.to_unit(K.key_hash(seed, snd, r, seq, 1)))
     return p
+
+
+@K.jit
+def _one_link_room() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Room for one link of :func:`_shadow_gain`: ``one_a, one_b`` (ids), ``pa, pb``
+    (positions, m) and ``s_out`` (its shadowing, dB)."""
+    return (np.empty(1, dtype=np.int64), np.empty(1, dtype=np.int64), np.empty((1, 2), dtype=np.float64),
+            np.empty((1, 2), dtype=np.float64), np.empty(1, dtype=np.float64))
 
 
 @K.jit

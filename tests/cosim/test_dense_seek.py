@@ -12,7 +12,7 @@ import pytest
 
 from cosim import config
 from cosim.model.neighbours import NeighbourParams, select
-from cosim.sim.kernel import Simulation
+from cosim.testing import run_sets
 
 #: three agents on a line within range of each other: the range rule links all three pairs,
 #: which no spacing can set at once (0-2 cannot be r* while 0-1 and 1-2 are)
@@ -21,11 +21,7 @@ LINE = ['scenario.name="custom"', "scenario.positions=[[0.0, 0.0], [50.0, 0.0], 
 
 
 def _run(sets: list[str]) -> Any:
-    sim = Simulation(config.resolve({}, sets))
-    try:
-        return sim.run()
-    finally:
-        sim.close()
+    return run_sets(sets)
 
 
 def test_gabriel_and_rng_seek_graphs_of_the_range_law() -> None:

@@ -8,8 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim import config
-from cosim.sim.kernel import Simulation
+from cosim.testing import run_sets
 
 #: two agents 80 m apart, J at the true spacing; nothing reaches link 0-1 from 3.0 to 3.4 s
 BLACKOUT = {"faults": [{"kind": "blackout", "link": [0, 1], "start": 3.0, "end": 3.4}]}
@@ -18,11 +17,7 @@ PAIR = ['scenario.name="custom"', "scenario.positions=[[0.0, 0.0], [80.0, 0.0]]"
 
 
 def _run(sets: list[str], table: dict[str, Any] | None = None) -> Any:
-    sim = Simulation(config.resolve(table or BLACKOUT, [*PAIR, *sets]))
-    try:
-        return sim.run()
-    finally:
-        sim.close()
+    return run_sets([*PAIR, *sets], table or BLACKOUT)
 
 
 def _r_hat(res: Any, i: int = 0) -> tuple[np.ndarray, np.ndarray]:

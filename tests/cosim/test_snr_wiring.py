@@ -13,15 +13,12 @@ from cosim import config
 from cosim.config import ConfigError
 from cosim.model.beacon import RX_WIDTH, SNR, WIDTH
 from cosim.sim.kernel import Simulation
+from cosim.testing import run_sets
 from radios import SnrReport
 
 
 def _run(sets: list[str]) -> Any:
-    sim = Simulation(config.resolve({}, sets))
-    try:
-        return sim.run()
-    finally:
-        sim.close()
+    return run_sets(sets)
 
 
 #: two agents at r* (68.11 m), J from the formula (the paper's tuning barely moves them):
