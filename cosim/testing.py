@@ -164,19 +164,20 @@ def uses_randomness(cfg: dict[str, dict[str, Any]]) -> bool:
 
 
 def run(cfg: dict[str, dict[str, Any]]) -> Result:
-    return Simulation(copy.deepcopy(cfg)).run()
-
-
-def run_sets(sets: list[str], table: dict[str, Any] | None = None) -> Result:
-    """The in-process run of ``table`` (a configuration file's table; None: the paper's
-    scenario) with the ``--set`` values ``sets``, its simulation closed after."""
-    from cosim import config
-
-    sim = Simulation(config.resolve(table or {}, sets))
+    """The in-process run of the resolved ``cfg`` (a copy), its simulation (and transport) closed after."""
+    sim = Simulation(copy.deepcopy(cfg))
     try:
         return sim.run()
     finally:
         sim.close()
+
+
+def run_sets(sets: list[str], table: dict[str, Any] | None = None) -> Result:
+    """:func:`run` of ``table`` (a configuration file's table; None: the paper's scenario)
+    with the ``--set`` values ``sets``."""
+    from cosim import config
+
+    return run(config.resolve(table or {}, sets))
 
 
 def seed_test(cfg: dict[str, dict[str, Any]]) -> SeedTest:

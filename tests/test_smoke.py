@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 
 from cosim.net import auth, zsession
+from tests.zenoh.zhelpers import run_pieces
 
 COSIM = [sys.executable, "-m", "cosim"]
 SHORT = ["--set", "sim.duration=0.2"]
@@ -80,20 +81,9 @@ def test_coordinator_and_agents(tmp_path: Path) -> None:
     endpoint = f"tcp/127.0.0.1:{zsession.free_port()}"
     out = tmp_path / "pieces"
     common = ["--run-id", "smoke", "--secret-file", str(secret)]
-    coord = subprocess.Popen([*COSIM, "coordinator", *common, *SHORT, "--set", "deploy.startup_timeout_s=300",
-                              "--listen", endpoint, "--out", str(out), "--quiet", "--no-figures"],
-                             cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-    agents = [subprocess.Popen([*COSIM, "agent", *common, "--agents", ids, "--connect", endpoint, "--quiet"],
-                               cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-              for ids in ("0-4", "5-9")]
-    try:
-        codes = [p.wait(timeout=TIMEOUT) for p in (*agents, coord)]
-    finally:
-        for p in (*agents, coord):
-            if p.poll() is None:
-                p.kill()
-            p.communicate()
+    codes, _ = run_pieces(tmp_path, [*common, *SHORT, "--set", "deploy.startup_timeout_s=300", "--listen", endpoint,
+                                     "--out", str(out), "--quiet", "--no-figures"],
+                          [[*common, "--agents", ids, "--connect", endpoint, "--quiet"] for ids in ("0-4", "5-9")],
+                          TIMEOUT)
     assert codes == [0, 0, 0], codes
     assert json.loads((out / "summary.json").read_text())["complete"]

@@ -6,8 +6,6 @@ records carry the altitude (:data:`cosim.net.wire.SPACE`)."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,7 +16,7 @@ from cosim import config
 from cosim.cli import main
 from cosim.deploy.launch import deploy
 from cosim.net import auth, zsession
-from tests.zenoh.zhelpers import assert_identical, run_closed, with_transport
+from tests.zenoh.zhelpers import assert_identical, run_closed, run_pieces, with_transport
 
 #: five drones at five altitudes: the law pulls them in z as in x, y, and the radio's
 #: distance has the altitude in it
@@ -69,26 +67,14 @@ def test_cosim_deploy_of_a_team_in_space_writes_its_outputs_and_figures(in_proce
 
 
 def test_a_coordinator_and_two_agents_run_a_team_in_space(in_process: Any, tmp_path: Path) -> None:
-    cosim = [sys.executable, "-m", "cosim"]
     secret = auth.write_secret_file(tmp_path / "secret", auth.new_secret())
     endpoint = zsession.loopback(zsession.free_port())
     out = tmp_path / "pieces"
     common = ["--run-id", "space", "--secret-file", str(secret)]
-    coord = subprocess.Popen([*cosim, "coordinator", str(_toml(tmp_path / "c.toml")), *common, "--listen", endpoint,
-                              "--set", "deploy.startup_timeout_s=300", "--out", str(out), "--quiet", "--no-figures"],
-                             cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
-    agents = [subprocess.Popen([*cosim, "agent", *common, "--agents", ids, "--connect", endpoint, "--quiet"],
-                               cwd=tmp_path, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
-              for ids in ("0-1", "2-4")]
-    try:
-        codes = [p.wait(timeout=TIMEOUT) for p in (*agents, coord)]
-    finally:
-        for p in (*agents, coord):
-            if p.poll() is None:
-                p.kill()
-        errs = [p.communicate()[1] for p in (*agents, coord)]
+    codes, errs = run_pieces(tmp_path, [str(_toml(tmp_path / "c.toml")), *common, "--listen", endpoint, "--set",
+                                        "deploy.startup_timeout_s=300", "--out", str(out), "--quiet", "--no-figures"],
+                             [[*common, "--agents", ids, "--connect", endpoint, "--quiet"] for ids in ("0-1", "2-4")],
+                             TIMEOUT)
     assert codes == [0, 0, 0], (codes, [e[-2000:] for e in errs])
     assert json.loads((out / "summary.json").read_text())["complete"]
     with np.load(out / "timeseries.npz") as ts:

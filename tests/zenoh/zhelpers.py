@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import copy
+import subprocess
+import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,13 +21,27 @@ def with_transport(cfg: dict[str, Any], kind: str) -> dict[str, Any]:
 
 def run_closed(cfg: dict[str, Any]) -> Any:
     """The result of a run of ``cfg`` in this process, its transport closed after."""
-    from cosim.sim.kernel import Simulation
+    return testing.run(cfg)
 
-    sim = Simulation(cfg)
+
+def run_pieces(cwd: Path, coordinator: list[str], agents: list[list[str]], timeout: float
+               ) -> tuple[list[int], list[str]]:
+    """``cosim coordinator *coordinator`` and a ``cosim agent *args`` for each of ``agents``,
+    run in ``cwd`` until each exits (at most ``timeout`` s, wall; one still running then is
+    killed): the agents' and then the coordinator's exit codes and standard errors."""
+    cosim = [sys.executable, "-m", "cosim"]
+    pipes: dict[str, Any] = {"cwd": cwd, "stdin": subprocess.DEVNULL, "stdout": subprocess.PIPE,
+                             "stderr": subprocess.PIPE, "text": True}
+    coord = subprocess.Popen([*cosim, "coordinator", *coordinator], **pipes)
+    procs = [subprocess.Popen([*cosim, "agent", *a], **pipes) for a in agents]
     try:
-        return sim.run()
+        codes = [p.wait(timeout=timeout) for p in (*procs, coord)]
     finally:
-        sim.close()
+        for p in (*procs, coord):
+            if p.poll() is None:
+                p.kill()
+        errs = [p.communicate()[1] for p in (*procs, coord)]
+    return codes, errs
 
 
 def assert_identical(a: Any, b: Any, *, but_rejections: bool = False) -> None:
