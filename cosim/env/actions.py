@@ -5,7 +5,8 @@ Two kinds (the environment's ``action`` flag), each a Box:
 * ``velocity``: (2,) the velocity command (m/s) the agent holds for the whole step, in
   place of its control law's (eq. 10); each component within ``max_speed``;
 * ``rhat_bias``: (1,) an offset (m) added to the r_hat of every one of its links in its
-  control law, within ``max_bias``: it commands the spacings ``r_hat + b + a sin w0 t``.
+  control law, within ``max_bias``: it commands the spacings ``r_hat + b + a sin w0 t``
+  (a link the seeker does not run on, ``neighbours.seek``, is commanded at its spacing, no offset).
   The extremum seekers go on as they are (with J from the model they still find r*, so
   the spacings settle near r* + b; with J measured at the true spacing they see the offset
   and work against it). A zero bias is the paper's controller, to the bit.
@@ -146,8 +147,8 @@ class Actions:
             agent.velocity[:] = v
         elif v[0] != 0.0:
             h = agent.heard()
-            agent.velocity[:] += control.offset_velocity(agent.position, h.used[h.link], float(v[0]),
-                                                         self._control)
+            agent.velocity[:] += control.offset_velocity(agent.position, h.used[h.sought], float(v[0]),
+                                                         self._control, int(h.link.sum()))
 
 
 @jit
@@ -180,9 +181,10 @@ def add_offset(rows: np.ndarray, G: np.ndarray, S3: np.ndarray, ids: np.ndarray,
                mu: float) -> None:
     """Add to the velocity command of the agent of each row ``rows[q]`` what an offset
     ``b = value[ids[k], 0]`` (m) on the r_hat of its links adds in eq. (10): as
-    :func:`cosim.model.control.offset_velocity` computes it for the links of its slots
-    (``S3[k]``, in slot order, at the positions its tick used), operation for operation,
-    so the same bits; nothing for b = 0."""
+    :func:`cosim.model.control.offset_velocity` computes it for the links of its slots the
+    seeker runs on (``S3[k]``, in slot order, at the positions its tick used; a link not
+    sought is commanded at its spacing: no offset, but it counts in the gain), operation for
+    operation, so the same bits; nothing for b = 0."""
     for q in range(rows.size):
         k = rows[q]
         b = value[ids[k], 0]
@@ -193,23 +195,26 @@ def add_offset(rows: np.ndarray, G: np.ndarray, S3: np.ndarray, ids: np.ndarray,
         x = g[Own.X]
         y = g[Own.Y]
         links = 0
+        pulls = 0
         sx = 0.0
         sy = 0.0
         for s in range(int(g[Own.SLOTS])):
             if S[s, Slot.LINK] > 0:
+                links += 1
+            if S[s, Slot.LINK] > 0 and S[s, Slot.SELECTED] <= 1.0:
                 dx = S[s, Slot.PX] - x
                 dy = S[s, Slot.PY] - y
                 r = math.sqrt(dx * dx + dy * dy)
                 if r < 1e-9:
                     r = 1e-9
-                if links == 0:  # numpy's sum starts from the first term
+                if pulls == 0:  # numpy's sum starts from the first term
                     sx = dx / r
                     sy = dy / r
                 else:
                     sx += dx / r
                     sy += dy / r
-                links += 1
-        if links == 0:  # no link: offset_velocity's zeros
+                pulls += 1
+        if pulls == 0:  # no link the offset is on: offset_velocity's zeros
             g[Own.UX] += 0.0
             g[Own.UY] += 0.0
             continue

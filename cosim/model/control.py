@@ -77,13 +77,15 @@ def velocity(x_i: Array, x_nbrs: Array, r_cmd: Array, p: ControlParams) -> Array
     return np.array([g * ux, g * uy])
 
 
-def offset_velocity(x_i: Array, x_nbrs: Array, offset: float, p: ControlParams) -> Array:
-    """What adding ``offset`` (m) to every commanded spacing adds to u_i (m/s), for agent at
-    ``x_i`` (2,) with neighbours ``x_nbrs`` (k, 2): eq. (10) is linear in the command, so
-    it is ``-mu d_ij offset sum_j (x_j - x_i) / r_ij``."""
+def offset_velocity(x_i: Array, x_nbrs: Array, offset: float, p: ControlParams, links: int | None = None) -> Array:
+    """What adding ``offset`` (m) to the commanded spacing of the links to ``x_nbrs`` (k, 2)
+    adds to u_i (m/s), for agent at ``x_i`` (2,) with ``links`` links in all (default k; a
+    link the seeker does not run on, ``neighbours.seek``, is commanded at its spacing and
+    carries no offset, but counts in the gain): eq. (10) is linear in the command, so it is
+    ``-mu d_ij offset sum_j (x_j - x_i) / r_ij``."""
     k = x_nbrs.shape[0]
     if k == 0:
         return np.zeros(2)
     d = x_nbrs - x_i
     r = np.maximum(np.sqrt((d * d).sum(axis=1)), 1e-9)
-    return np.asarray(-gain(p.mu, k) * offset * (d / r[:, None]).sum(axis=0))
+    return np.asarray(-gain(p.mu, k if links is None else links) * offset * (d / r[:, None]).sum(axis=0))

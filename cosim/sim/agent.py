@@ -67,6 +67,7 @@ class Heard:
     outage_est: Array  #: the estimated outage of the link from each
     link: npt.NDArray[np.bool_]  #: whether each is a neighbour now
     used: Array  #: (k, 2) where the control law placed each at the last tick (extrapolated if asked), m
+    sought: npt.NDArray[np.bool_]  #: whether the seeker runs on each link (``neighbours.seek``); False off a link
 
 
 #: the columns of G the processes read and write every tick, as plain ints (numpy indexes
@@ -242,7 +243,8 @@ class Agent:
         s = self.S[:ns]
         return Heard(sender=s[:, Slot.SENDER].astype(np.int64), position=s[:, Slot.X:Slot.Y + 1].copy(),
                      t_send=s[:, Slot.T_SEND].copy(), outage_est=K.slot_estimates(self.O, ns, self._ep),
-                     link=s[:, Slot.LINK] > 0, used=s[:, Slot.PX:Slot.PY + 1].copy())
+                     link=s[:, Slot.LINK] > 0, used=s[:, Slot.PX:Slot.PY + 1].copy(),
+                     sought=(s[:, Slot.LINK] > 0) & (s[:, Slot.SELECTED] <= 1.0))
 
     # -- processes -------------------------------------------------------------------
     def start(self) -> None:

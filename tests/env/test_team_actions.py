@@ -58,3 +58,42 @@ def test_the_team_hook_is_the_override_agent_by_agent(mode: str, limit: float) -
     if mode == "velocity":  # the commands held are the last actions, the crashed agent's aside
         up = np.array([x.alive for x in team.agents])
         assert np.array_equal(moved[up], a.value[up])
+
+
+def test_the_offset_is_on_the_links_the_seeker_runs_on_only() -> None:
+    """With J from packets the paper's range rule seeks on the Gabriel graph of its links
+    (``neighbours.seek``): a link not sought is commanded at its spacing, so an offset on
+    r_hat does not reach it; it still counts in the gain mu / (1 + |N_i|). Before the fix the
+    offset pushed along every link."""
+    from cosim.config import build
+    from cosim.env.actions import Actions
+    from cosim.model import control
+    from cosim.sim.kernel import Simulation
+
+    cfg = config.resolve({}, ["sim.duration=0.3", 'esc.j_source="packets"'])
+    assert cfg["neighbours"]["seek"] == "gabriel"
+    law = build.agent(cfg).control
+    seen: list[tuple[np.ndarray, np.ndarray]] = []
+
+    class Recorded(Actions):
+        def team(self, team: Any, rows: Any, tick: int) -> None:
+            before = team.G[:, Own.UX:Own.UY + 1].copy()
+            super().team(team, rows, tick)
+            seen.append((before, team.G[:, Own.UX:Own.UY + 1].copy()))
+
+    acts = Recorded("rhat_bias", 10, 10.0, law)
+    acts.value[:, 0] = 4.0
+    sim = Simulation(cfg, team_override=acts)
+    unsought = 0
+    try:
+        for tick in range(1, sim.total_ticks + 1):
+            sim.advance(tick)
+            before, after = seen[-1]
+            for k, agent in enumerate(sim.agents):
+                h = agent.heard()
+                unsought += int((h.link & ~h.sought).sum())
+                want = control.offset_velocity(agent.position, h.used[h.sought], 4.0, law, int(h.link.sum()))
+                assert np.allclose(after[k] - before[k], want, rtol=1e-9, atol=1e-9), f"tick {tick}, agent {k}"
+    finally:
+        sim.close()
+    assert unsought > 0  # the paper's team has links the seeker does not run on
