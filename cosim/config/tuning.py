@@ -68,6 +68,11 @@ TAU_SNR_MAX = 5.0  #: s: fading whose FADES_PER_TAU memories outlast this is cou
 #: estimator, 2 / lag, and a slower one leaves the seeker too slow: at 3 Hz Doppler a 1.41 s memory
 #: ends 60 s at 12 % median error, 0.5 s at 1.7 to 3 %)
 TAU_FADES_MAX = 0.5
+#: s: and its ten beacons at most this where the graph changes (a rule other than ``fixed``): a link of the
+#: Gabriel graph lives seconds, and at 10 Hz ten beacons (1 s, a 2 rad/s dither) left its seeker too slow to
+#: reach r* within them (wirelesshart TDMA, 120 s, Gabriel, seeds 11 to 15: 1 s 2.97 % / 14.6 %, 0.5 s
+#: 1.85 % / 7.4 %; on the fixed chain 1 s is the better, 1.64 % / 4.8 % against 2.78 % / 7.4 %)
+TAU_BEACONS_CHANGING = 0.5
 FADE_HOLD = 10.0  #: a link is held through silences this many times the mean of those its sender has shown
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
 RATE_MAX = 10.0  #: m/s: a link born late and long (a Gabriel witness gone) gets to r* within seconds
@@ -116,7 +121,7 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = 
     interval = 1.0 / get("radio", "beacon_hz")
     memory = fading_memory_s(get, interval)
     why = {} if why is None else why
-    out |= estimator(interval, memory, why)
+    out |= estimator(interval, memory, why, changing=get("neighbours", "rule") != "fixed")
     lag = 0.0
     if src == "packets":
         lag = estimator_lag({k: get("estimator", k) for k in ("kind", "alpha", "window", "forgetting", "tau", "params")},
@@ -194,21 +199,26 @@ def links(get: Callable[[str, str], Any], out: dict[Key, Any], interval: float, 
         "no fade hold: the fading has no memory (a silence is a collision run or a death)")
 
 
-def estimator(interval: float, memory: float, why: dict[Key, str] | None = None) -> dict[Key, Any]:
+def estimator(interval: float, memory: float, why: dict[Key, str] | None = None,
+              changing: bool = False) -> dict[Key, Any]:
     """The outage estimator: the received SNR's (``snr``) where the fading is independent
     from packet to packet over its memory ``tau`` (at least 50 ms and 10 beacons, whose
-    small-sample bias is then about 2 %); loss counting by time (``ewma_time``, 20 ms or
-    two beacons) where the radio's fading memory ``memory`` (s) is so long that the snr
-    estimator could not average :data:`FADES_PER_TAU` of them within :data:`TAU_SNR_MAX`:
-    the SNR then measures the fade more than the link (a Jensen bias, radios/ESTIMATORS.md).
-    Fades shorter than that (Clarke fading at a few Hz of Doppler and more) the snr
-    estimator averages over ``FADES_PER_TAU`` fading memories."""
+    small-sample bias is then about 2 %; where the graph is ``changing``, the links coming
+    and going, the 10 beacons at most :data:`TAU_BEACONS_CHANGING`); loss counting by time
+    (``ewma_time``, 20 ms or two beacons) where the radio's fading memory ``memory`` (s) is
+    so long that the snr estimator could not average :data:`FADES_PER_TAU` of them within
+    :data:`TAU_SNR_MAX`: the SNR then measures the fade more than the link (a Jensen bias,
+    radios/ESTIMATORS.md). Fades shorter than that (Clarke fading at a few Hz of Doppler and
+    more) the snr estimator averages over ``FADES_PER_TAU`` fading memories."""
     why = {} if why is None else why
     if FADES_PER_TAU * memory <= TAU_SNR_MAX:  # independent fading, or fades short enough to average
-        tau = max(TAU_SNR, 10.0 * interval, min(FADES_PER_TAU * memory, TAU_FADES_MAX))
+        beacons = min(10.0 * interval, TAU_BEACONS_CHANGING) if changing else 10.0 * interval
+        tau = max(TAU_SNR, beacons, min(FADES_PER_TAU * memory, TAU_FADES_MAX))
+        said = (f"min(10 beacon intervals = {10.0 * interval:.4g} s, {TAU_BEACONS_CHANGING:g} s where the graph "
+                f"changes) = {beacons:.4g} s" if changing else f"10 beacon intervals = {beacons:.4g} s")
         why[("estimator", "kind")] = why[("estimator", "tau")] = (
             f"snr (the received SNR): {FADES_PER_TAU:g} fading memories of {memory:.4g} s fit in {TAU_SNR_MAX:g} s; "
-            f"tau = max({TAU_SNR:g} s, 10 beacon intervals = {10.0 * interval:.4g} s, min({FADES_PER_TAU:g} fading "
+            f"tau = max({TAU_SNR:g} s, {said}, min({FADES_PER_TAU:g} fading "
             f"memories = {FADES_PER_TAU * memory:.4g} s, {TAU_FADES_MAX:g} s)) = {tau:.4g} s")
         return {("estimator", "kind"): "snr", ("estimator", "tau"): tau}
     tau = max(TAU_COUNT, 2.0 * interval)

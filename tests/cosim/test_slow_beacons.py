@@ -2,7 +2,8 @@
 within three beacon intervals at least. With a 100 ms superframe a beacon waits up to an
 interval for its slot, so the latest one visible is up to two intervals old: with the
 0.1 s timeout some links were held most of the time, their seekers standing still (the
-chain's end link 8-9 stayed 27 % below r* for 120 s)."""
+chain's end link 8-9 stayed 27 % below r* for 120 s). And where the graph changes, the snr
+estimator's ten beacons are at most 0.5 s: a Gabriel link lives seconds."""
 
 from __future__ import annotations
 
@@ -25,3 +26,18 @@ def test_a_sender_counts_as_heard_within_three_beacon_intervals(sets: list[str],
     cfg = config.resolve({}, [*TDMA, *sets])
     assert cfg["neighbours"]["timeout"] == pytest.approx(timeout)
     assert cfg["neighbours"]["hold"] == 0.0 or cfg["neighbours"]["hold"] >= cfg["neighbours"]["timeout"]
+
+
+@pytest.mark.parametrize(("sets", "tau"), [
+    (['neighbours.rule="gabriel"', "radio.beacon_hz=10.0"], 0.5),  # ten beacons capped: the graph changes
+    (['neighbours.rule="range"', "radio.beacon_hz=10.0"], 0.5),
+    (['scenario.name="chain"', "radio.beacon_hz=10.0"], 1.0),  # the fixed chain keeps its ten beacons
+    (['neighbours.rule="gabriel"', "radio.beacon_hz=50.0"], 0.2),  # ten beacons within the cap: unchanged
+    (['neighbours.rule="gabriel"'], 0.05),  # 1 kHz: the 50 ms floor
+    (['neighbours.rule="gabriel"', "radio.beacon_hz=10.0", "estimator.tau=0.8"], 0.8),  # the user's wins
+])
+def test_the_estimators_ten_beacons_are_at_most_half_a_second_where_the_graph_changes(
+        sets: list[str], tau: float) -> None:
+    cfg = config.resolve({}, [*TDMA, *sets])
+    assert cfg["estimator"]["kind"] == "snr"
+    assert cfg["estimator"]["tau"] == pytest.approx(tau)
