@@ -35,7 +35,7 @@ CONDITIONS: dict[str, tuple[str, float, float]] = {
     "correlated_gm": ("correlated fading, 8 Hz Doppler, 1 kHz (per-beacon Gauss-Markov chain, "
                       "radio.fading_model = \"gauss-markov\")", 0.03, 0.10),
     "csma": ("wifi-adhoc CSMA, 200 Hz per agent (37 % of the air busy), random beacon phases", 0.03, 0.10),
-    "tdma": ("wirelesshart TDMA, 10 Hz per agent, 120 s", 0.05, 0.15),
+    "tdma": ("wirelesshart TDMA, 10 Hz per agent, 120 s (issue 29: 3 % / 10 %; issue 14 asked 5 % / 15 %)", 0.03, 0.10),
     "rmin100": ("r_min = 100 m (r* = 105.38 m), independent", 0.03, 0.10),
     "snr0_1e6": ("snr0 = 1e6 (r* = 55.94 m), independent", 0.03, 0.10),
     "shadowing": ("shadowing sigma = 6 dB, d_corr = 20 m: each link against its own optimum", 0.03, math.inf),
