@@ -86,6 +86,12 @@ def shadowing(cfg: Cfg) -> Shadowing | None:
     return Shadowing(sigma_db=sh["sigma_db"], d_corr=sh["d_corr"]) if sh["sigma_db"] > 0 else None
 
 
+def shadowing_seen(cfg: Cfg) -> bool:
+    """``radio.shadowing.seen`` with shadowing on: judge each link against the optimum its
+    seeker can see (:mod:`cosim.sim.shadow_target`)."""
+    return shadowing(cfg) is not None and bool(cfg["radio"]["shadowing"]["seen"])
+
+
 def propagation(cfg: Cfg) -> Propagation:
     """``radio.propagation``: the path loss and noise floor of reception by SINR and of ns-3."""
     p = cfg["radio"]["propagation"]

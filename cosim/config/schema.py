@@ -307,6 +307,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "sinr.frame_capture_db": Field(NUM, 5.0, "reception = sinr: margin of frame capture, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
         "shadowing.sigma_db": Field(NUM, 0.0, "log-normal shadowing per link, standard deviation, dB (0 = off)", _within(0, 100, "dB")),
         "shadowing.d_corr": Field(NUM, _d(Shadowing, "d_corr"), "shadowing decorrelation distance (Gudmundson), m", _gt(0)),
+        "shadowing.seen": Field(bool, False, "also judge each link against the optimum its seeker can see: J averaged over the dither's swing and the places of the last 2 s (summary estimate_error_seen_*, time series r_star_seen; cosim/docs/outputs.md); some seconds of CPU per run"),
         "snr_step_db": Field(NUM, _d(SnrReport, "step_db"), "received SNR reported in steps of, dB (estimator.kind = snr)", _gt(0)),
         "snr_min_db": Field(NUM, _d(SnrReport, "min_db"), "smallest received SNR reported, dB", _within(-DB_RANGE, DB_RANGE, "dB")),
         "snr_max_db": Field(NUM, _d(SnrReport, "max_db"), "largest received SNR reported, dB", _within(-DB_RANGE, DB_RANGE, "dB")),

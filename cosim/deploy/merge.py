@@ -109,6 +109,7 @@ def merge(run: RunSpec, parts: list[Part], *, end_tick: int, complete: bool, wal
         pk["foreign_by_reason"][reason] = pk["foreign_by_reason"].get(reason, 0) + k
         pk["foreign"] += k
     base = {"injected": F.FaultLog(run.faults).as_list(), "events": []}
+    ts.update(summary.seen_series(run, p, ts))
     s = summary.summarize(run, p, ts, end_tick=end_tick, wall_s=wall_s, complete=complete, transport="zenoh-deploy",
                           packets=pk, links_born=sum(int(x.get("links_born", 0)) for x in local),
                           links_died=sum(int(x.get("links_died", 0)) for x in local),

@@ -277,6 +277,7 @@ class Simulation:
         if not metrics:
             return Result(self.cfg, {**counts, **self._error()}, ts)
         wall = self.pacer.elapsed_s if self.pacer is not None else self.wall_s  # paced: waits included
+        ts.update(summary.seen_series(self.spec, self.params, ts))
         s = summary.summarize(self.spec, self.params, ts, end_tick=tick, wall_s=wall, compile_s=self.compile_s,
                               complete=self.complete, transport=self.transport.name, **counts)
         if self.pacer is not None:

@@ -107,6 +107,10 @@ def summarize(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], 
 
     s.update(metrics.summarize(dict(ts), p.channel.r_star, settle_s(p)))
     s.update(own_optimum(run, p, ts))
+    if "r_star_seen" in ts:
+        from cosim.sim import shadow_target
+
+        s.update(shadow_target.figures(ts, metrics.links_sought(ts)))
     s["packets"] = dict(packets)
     s["faults"] = dict(faults)
     s["links_born"] = links_born
@@ -149,4 +153,20 @@ def own_optimum(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]
     return {"estimate_error_own_median": float(np.median(err)), "estimate_error_own_max": float(np.max(err)),
             "r_star_own_median": float(np.median(own)), "r_star_own_min": float(np.min(own)),
             "r_star_own_max": float(np.max(own))}
+
+
+
+def seen_series(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]) -> dict[str, npt.NDArray[Any]]:
+    """With ``radio.shadowing.seen``, the time series ``r_star_seen`` (m, per link row: the
+    optimum its seeker can see, :mod:`cosim.sim.shadow_target`); {} otherwise."""
+    from cosim.config import build
+
+    shadowing = build.shadowing(dict(run.table))
+    if shadowing is None or not build.shadowing_seen(dict(run.table)) or not len(ts["t"]):
+        return {}
+    from cosim.sim import shadow_target
+    from radios import ShadowField
+
+    field = ShadowField(shadowing, run.seed, int(ts["positions"].shape[1]))
+    return {"r_star_seen": shadow_target.series(field.db, p.channel, p.esc.a, ts)}
 

@@ -30,6 +30,9 @@ MEASURES: tuple[str, ...] = (
     "medium.frames_queue_dropped", "medium.mac_delay_mean_ms", "medium.mac_delay_max_ms", "medium.outage_faced",
     # with radio.shadowing: each link against its own optimum (cosim.sim.summary.own_optimum)
     "estimate_error_own_median", "estimate_error_own_max", "r_star_own_median", "r_star_own_min", "r_star_own_max",
+    # with radio.shadowing.seen: each link against the optimum its seeker can see (cosim.sim.shadow_target)
+    "estimate_error_seen_median", "estimate_error_seen_max", "r_star_seen_median", "r_star_seen_min",
+    "r_star_seen_max", "seen_from_s",
     # with neighbours.seek sparser than the law's graph: the links the estimate errors are over
     "links_sought_final",
 )
