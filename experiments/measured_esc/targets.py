@@ -42,8 +42,8 @@ CONDITIONS: dict[str, tuple[str, float, float]] = {
     # issue 29
     "doppler3": ("correlated fading, 3 Hz Doppler, 1 kHz (Clarke; coherence 141 ms)", 0.03, 0.10),
     "doppler1": ("correlated fading, 1 Hz Doppler, 1 kHz (Clarke; coherence 423 ms)", 0.03, 0.10),
-    "shadowing4": ("shadowing sigma = 4 dB, d_corr = 20 m: each link against its own optimum", 0.03, 0.10),
-    "shadowing8": ("shadowing sigma = 8 dB, d_corr = 20 m: each link against its own optimum", 0.03, 0.10),
+    "shadowing4": ("shadowing sigma = 4 dB, d_corr = 20 m: each link against the optimum its seeker can see", 0.03, 0.10),
+    "shadowing8": ("shadowing sigma = 8 dB, d_corr = 20 m: each link against the optimum its seeker can see", 0.03, 0.10),
     # issue 29's first table: the rows that held before it, on the chain (targets/<name>_chain.toml only)
     "snr0_3e6": ("channel.snr0 = 3e6 (r* = 63.05 m), independent", 0.03, 0.10),
     "rx180": ("channel.r_x = 180 (r* = 69.18 m), independent", 0.03, 0.10),
@@ -52,9 +52,13 @@ CONDITIONS: dict[str, tuple[str, float, float]] = {
     "double": ("agent.dynamics = \"double\", independent", 0.03, 0.10),
 }
 #: the conditions judged against each link's own optimum (estimate_error_own_*)
-OWN = ("shadowing", "shadowing4", "shadowing8")
+OWN = ("shadowing",)
+#: the conditions judged against the optimum each link's seeker can see, over the last third
+#: of the run (radio.shadowing.seen: estimate_error_seen_*, cosim.sim.shadow_target)
+SEEN = ("shadowing4", "shadowing8")
 FIRST_SEED = 11  #: the sweeps' first seed: seeds 11 to 15, on which nothing was tuned
 COLUMNS = ("estimate_error_median", "estimate_error_max", "estimate_error_own_median", "estimate_error_own_max",
+           "estimate_error_seen_median", "estimate_error_seen_max",
            "estimate_error_median_tail",
            "spacing_error_median_tail", "convergence_time_s", "links_died", "links_born",
            "connected_throughout", "lambda2_min", "outage_estimate_bias", "outage_estimate_rms", "wall_time_s")
@@ -122,9 +126,10 @@ def per_seed(key: str, vals: list[float | None]) -> str:
     return ", ".join("–" if v is None else form.format(v * scale) for v in vals)
 
 
-def error_curves(name: str, pattern: str = "*") -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
+def error_curves(name: str, pattern: str = "*", seen: bool = False) -> tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]:
     """Per seed (the runs of ``name`` whose folder matches ``pattern``): the median and the
-    largest |r_hat - r*| / r* over the links alive (and sought: ``link_sought``), per sample."""
+    largest |r_hat - r*| / r* over the links alive (and sought: ``link_sought``), per sample;
+    ``seen``: against ``r_star_seen`` of the time series (the samples it was computed at)."""
     t_out: np.ndarray = np.zeros(0)
     med, worst = [], []
     for run in sorted((OUT / name / "runs").glob(pattern)):
@@ -137,9 +142,12 @@ def error_curves(name: str, pattern: str = "*") -> tuple[np.ndarray, list[np.nda
         r_star = json.loads(summ.read_text())["r_star"]
         with np.load(ts_path) as z:
             t, k, rh = z["t"], z["link_sample"], z["r_hat"]
+            ref = z["r_star_seen"] if seen and "r_star_seen" in z else np.full(rh.shape, r_star)
             if "link_sought" in z:  # the seeker ran on some links alone (neighbours.seek)
-                k, rh = k[z["link_sought"]], rh[z["link_sought"]]
-        e = np.abs(rh - r_star) / r_star
+                k, rh, ref = k[z["link_sought"]], rh[z["link_sought"]], ref[z["link_sought"]]
+            keep = np.isfinite(ref)
+            k, rh, ref = k[keep], rh[keep], ref[keep]
+        e = np.abs(rh - ref) / ref
         order = np.argsort(k, kind="stable")
         b = np.searchsorted(k[order], np.arange(len(t) + 1))
         m = np.array([np.median(e[order[b[i]:b[i + 1]]]) if b[i + 1] > b[i] else np.nan for i in range(len(t))])
@@ -162,7 +170,7 @@ def figure(cond: str) -> Path | None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     drawn = False
     for ax, layout in zip(axes, LAYOUTS, strict=True):
-        t, med, worst = error_curves(f"{cond}_{layout}")
+        t, med, worst = error_curves(f"{cond}_{layout}", seen=cond in SEEN)
         if not med:
             continue
         drawn = True
@@ -181,7 +189,7 @@ def figure(cond: str) -> Path | None:
     if not drawn:
         plt.close(fig)
         return None
-    axes[0].set_ylabel("|r_hat - r*| / r* (%)")
+    axes[0].set_ylabel("|r_hat - r*_seen| / r*_seen (%)" if cond in SEEN else "|r_hat - r*| / r* (%)")
     axes[0].legend()
     fig.suptitle(f"{label}\nestimate error against time (thin: seeds; thick: their mean; dashed: the targets)")
     fig.tight_layout()
@@ -198,7 +206,7 @@ def verdict(cond: str, by_layout: dict[str, list[dict[str, Any]]]) -> str:
     for layout, rs in by_layout.items():
         if not rs:
             continue
-        own = "_own" if cond in OWN else ""
+        own = "_seen" if cond in SEEN else "_own" if cond in OWN else ""
         med = mean_ci([value(r, f"estimate_error{own}_median") or 0.0 for r in rs])[0]
         mx = mean_ci([value(r, f"estimate_error{own}_max") or 0.0 for r in rs])[0]
         conn = all(value(r, "connected_throughout") == 1.0 for r in rs)
@@ -229,7 +237,9 @@ def report() -> None:
             continue
         worst = "" if math.isinf(t_max) else f", worst link ≤ {100 * t_max:g} %"
         lines += [f"## {label}", "", f"Targets: median ≤ {100 * t_med:g} %{worst}"
-                  + (", of each link's own optimum, " if cond in OWN else ", ")
+                  + (", of each link's own optimum, " if cond in OWN else
+                     ", of the optimum each link's seeker can see (r*_seen, over the last third of the run), "
+                     if cond in SEEN else ", ")
                   + "connected. Verdict: " + verdict(cond, by_layout), "",
                   "| measure | " + " | ".join(f"{lay} ({len(rs)} seeds)" for lay, rs in by_layout.items()) + " |",
                   "|---|" + "---|" * len(by_layout)]
