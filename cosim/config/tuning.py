@@ -56,6 +56,7 @@ ATTENUATION = 2.0  #: the dither at most this far above the estimator's corner: 
 #: optimum the error decays at k kappa, kappa = r*^2 |J''| / J* (6.2 for the default channel)
 K_ORACLE = 0.3
 K_PACKETS = 0.3
+A_SHADOWED = 5.0  #: m: the dither amplitude of J from packets under shadowing (:func:`dither_amplitude`)
 K_DECAY_PACKETS = 5.0  #: s: the gain of a link falls as 1 / (1 + age / k_decay) (packet noise), the age
 #: counted only while the link is near its optimum (decay_clock = "settled": a link born far away keeps its
 #: gain) where the fading is independent over the estimator's memory; over its life where the fading is
@@ -130,7 +131,7 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = 
                                  if lag > 0.0 else "") + f") = {w:.4g} rad/s")
     w = user.get(("esc", "omega0"), w)  # a dither of the user's: the filters and the gain follow it
     k = (K_PACKETS if src == "packets" else K_ORACLE) * w / OMEGA_MAX
-    why[("esc", "a")] = f"a = {3.0 if src == 'packets' else 2.0:g} m (J from {src})"
+    a, why[("esc", "a")] = dither_amplitude(cfg, user, src)
     why[("esc", "k")] = (f"the normalised seeker, k = {K_PACKETS if src == 'packets' else K_ORACLE:g} x omega0 / "
                          f"{OMEGA_MAX:g} = {k:.4g} 1/s, omega_l = 0.4 omega0, omega_h = 0.1 omega0")
     for key in ("variant", "omega_l", "omega_h"):
@@ -138,7 +139,7 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = 
     why[("esc", "freq_spread")] = "each link its own dither frequency within omega0 (1 +- 0.3)"
     out |= {
         ("esc", "variant"): "normalised", ("esc", "omega0"): w, ("esc", "omega_l"): 0.4 * w,
-        ("esc", "omega_h"): 0.1 * w, ("esc", "a"): 3.0 if src == "packets" else 2.0,
+        ("esc", "omega_h"): 0.1 * w, ("esc", "a"): a,
         ("esc", "k"): k, ("esc", "k_decay"): K_DECAY_PACKETS if src == "packets" else 0.0,
         ("esc", "freq_spread"): 0.3, ("esc", "track"): 0.5, ("esc", "band"): 0.0,
         ("esc", "lag_match"): src == "packets", ("esc", "resume"): RESUME,
@@ -155,6 +156,20 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = 
            f"rate_max {RATE_MAX if fast else RATE_MAX_SLOW_FADING:g} m/s"))
     links(get, out, interval, memory, why)
     return out
+
+
+def dither_amplitude(cfg: Cfg, user: dict[Key, Any], src: str) -> tuple[float, str]:
+    """The dither amplitude (m) and its rule: 2 m (oracle), 3 m (packets), and
+    :data:`A_SHADOWED` for J from packets under shadowing (``radio.shadowing.sigma_db`` > 0,
+    the designer's radio): where the link's optimum moves with its places, a wider swing
+    finds the optimum of J over it with less of the field's ripple (issue 29,
+    experiments/measured_esc/README.md: tuning seeds 1 and 2, 4 and 8 dB, chain and Gabriel)."""
+    sigma = user.get(("radio", "shadowing.sigma_db"), cfg["radio"]["shadowing"]["sigma_db"])
+    if src != "packets":
+        return 2.0, f"a = 2 m (J from {src})"
+    if sigma > 0:
+        return A_SHADOWED, f"a = {A_SHADOWED:g} m (J from packets under shadowing, sigma = {sigma:g} dB)"
+    return 3.0, "a = 3 m (J from packets)"
 
 
 def links(get: Callable[[str, str], Any], out: dict[Key, Any], interval: float, memory: float,

@@ -135,3 +135,18 @@ def test_a_run_reports_the_seen_target_only_when_asked() -> None:
     s = res.summary
     assert s["r_star_seen_min"] <= s["r_star_seen_median"] <= s["r_star_seen_max"]
     assert np.isfinite(res.timeseries["r_star_seen"]).any()
+
+
+@pytest.mark.parametrize(("sets", "a"), [
+    (['esc.j_source="packets"', "radio.shadowing.sigma_db=4"], 5.0),
+    (['esc.j_source="packets"', "radio.shadowing.sigma_db=8", "radio.shadowing.d_corr=40"], 5.0),
+    (['esc.j_source="packets"'], 3.0),
+    (['esc.j_source="packets"', "radio.shadowing.sigma_db=4", "esc.a=2.5"], 2.5),  # the user's wins
+    (['esc.j_source="oracle"', "radio.shadowing.sigma_db=4"], 2.0),
+])
+def test_auto_widens_the_dither_of_j_from_packets_under_shadowing(sets: list[str], a: float) -> None:
+    from cosim.config import tuning
+
+    e = tuning.explain(config.resolve({}, sets))
+    assert e["dither"]["a"] == a
+    assert ("under shadowing" in e["dither"]["why"]) is (a == 5.0)
