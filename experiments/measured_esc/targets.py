@@ -155,6 +155,9 @@ def error_curves(name: str, pattern: str = "*", seen: bool = False) -> tuple[np.
         t_out = t
         med.append(m)
         worst.append(w)
+    if seen and med:  # r*_seen at some samples only (strided, the last third): those
+        sel = np.any([np.isfinite(m) for m in med], axis=0)
+        t_out, med, worst = t_out[sel], [m[sel] for m in med], [w[sel] for w in worst]
     return t_out, med, worst
 
 
