@@ -68,7 +68,12 @@ TAU_SNR_MAX = 5.0  #: s: fading whose FADES_PER_TAU memories outlast this is cou
 #: estimator, 2 / lag, and a slower one leaves the seeker too slow: at 3 Hz Doppler a 1.41 s memory
 #: ends 60 s at 12 % median error, 0.5 s at 1.7 to 3 %)
 TAU_FADES_MAX = 0.5
-FADE_HOLD = 10.0  #: a link is held through silences this many times the mean of those its sender has shown
+#: a link is held through silences this many times the mean of those its sender has shown: the longest of
+#: 10^4 Clarke fades is about 10 mean fade durations (experiments/measured_esc/fades.py: 1e-4 of them beyond 10,
+#: none beyond 15), and twice that because the mean a link has learnt is of the fades it had, at an outage level
+#: that moved since (a chain link heard first at 40 m: its mean fade 0.09 s at P = 0.05, 0.21 s at P = 0.2);
+#: with 10, 1 Hz Doppler, chain, seeds 11 and 14 each lost a link to a fade of 12 and 11 of its learnt means
+FADE_HOLD = 20.0
 HOLD_COHERENCE = 1.5  #: a link is held through silences of this many fading correlation times
 RATE_MAX = 10.0  #: m/s: a link born late and long (a Gabriel witness gone) gets to r* within seconds
 RATE_MAX_SLOW_FADING = 5.0  #: m/s, where the fading outlasts the estimator: a fade's false slope moves r_hat less
@@ -184,13 +189,13 @@ def links(get: Callable[[str, str], Any], out: dict[Key, Any], interval: float, 
                                        f"so the seeker runs on the sparser graph")
     # and, where the fading has a memory, through the fades the link's own packets show: FADE_HOLD mean
     # silences (the longest of 2,000 to 20,000 Rayleigh fades is 7 to 10 mean fade durations, at every
-    # level and Doppler). Where it has none a silence is a collision run or a death, not a fade: CSMA at
+    # level and Doppler; twice that for a mean learnt at another outage level). Where it has none a silence is a collision run or a death, not a fade: CSMA at
     # 50 Hz, chain, seeds 11 to 15, worst link 9.3 % without, 12.7 % with (seed 13: 9.1 -> 25 %)
     if memory > 0.0:
         out[("neighbours", "fade_hold")] = FADE_HOLD
     why[("neighbours", "fade_hold")] = (
         f"fade_hold = {FADE_HOLD:g} mean silences of the link's own packets (the longest Rayleigh fade of "
-        f"thousands: about 10 mean fade durations)" if memory > 0.0 else
+        f"thousands: about 10 mean fade durations, twice that for a mean learnt at another outage level)" if memory > 0.0 else
         "no fade hold: the fading has no memory (a silence is a collision run or a death)")
 
 

@@ -97,3 +97,37 @@ def test_the_fade_hold_learns_from_the_packets_and_is_bounded() -> None:
     # where packets are lost one at a time (Rayleigh fading at 80 m, 1 kHz: a mean silence of
     # 2 ms), the same fade hold is 20 ms, under the timeout: the 300 ms silence kills the link
     assert _run(["neighbours.hold=0.0", "neighbours.fade_hold=10.0"], FADES).summary["links_died"] == 2
+
+
+def _auto_fade_hold() -> float:
+    """The fade hold ``esc.tuning = "auto"`` sets under Clarke fading (1 Hz Doppler)."""
+    from cosim import config
+
+    cfg = config.resolve({}, ['radio.outage="correlated"', "radio.doppler_hz=1.0", 'esc.j_source="packets"'])
+    return float(cfg["neighbours"]["fade_hold"])
+
+
+#: five silences of 50 ms on link 0-1 (1.0 to 2.2 s), then one of 750 ms (3.0 to 3.75 s): 15 of its mean
+LONG_FADE = {"faults": [*FADES["faults"][:5], {"kind": "blackout", "link": [0, 1], "start": 3.0, "end": 3.75}]}
+
+
+def test_auto_holds_a_link_through_a_fade_fifteen_times_the_mean_it_learnt() -> None:
+    """Issue 29, 1 Hz Doppler: a chain link lost to a fade of 11 and of 12 times the mean silence
+    it had learnt (seeds 14 and 11; the mean learnt at a shorter spacing, where fades are
+    shorter). Auto's fade hold (20 mean silences: 1.0 s here) keeps such a link."""
+    hold = _auto_fade_hold()
+    res = _run([*NO_OUTAGE, "neighbours.hold=0.0", f"neighbours.fade_hold={hold}", "sim.duration=5.0"], LONG_FADE)
+    assert res.summary["links_died"] == 0, hold
+
+
+def test_a_link_whose_sender_stopped_still_dies_under_auto_at_1_hz() -> None:
+    """The fade hold is bounded: agent 1 crashes for good at 2 s, and agent 0's link to it dies
+    within ``neighbours.hold_max`` (10 s) and the timeout, under auto's tuning at 1 Hz Doppler."""
+    crash = {"faults": [{"kind": "crash", "agent": 1, "start": 2.0}]}
+    res = run_sets(['scenario.name="custom"', "scenario.positions=[[0.0, 0.0], [60.0, 0.0]]",
+                    'radio.outage="correlated"', "radio.doppler_hz=1.0", 'esc.j_source="packets"',
+                    "sim.duration=13.0"], crash)
+    t, _ = _r_hat(res)
+    assert res.summary["links_died"] >= 1
+    assert t.max() <= 2.0 + 10.0 + 0.2, t.max()
+    assert (t > 2.5).any()  # held past the timeout first (silent, not dead)

@@ -39,8 +39,8 @@ def test_slow_fading_names_the_snr_estimator_its_capped_memory_and_the_holds() -
     assert "10 fading memories = 1.41 s, 0.5 s)) = 0.5 s" in e["estimator"]["why"]
     assert e["dither"]["omega0"] == pytest.approx(2.0 / e["estimator"]["lag_s"])  # the dither follows it
     assert e["links"]["hold"] == cfg["neighbours"]["hold"] == 0.5  # the estimator's memory
-    assert e["links"]["fade_hold"] == cfg["neighbours"]["fade_hold"] == 10.0
-    assert "fade_hold = 10 mean silences" in e["links"]["why"]
+    assert e["links"]["fade_hold"] == cfg["neighbours"]["fade_hold"] == 20.0
+    assert "fade_hold = 20 mean silences" in e["links"]["why"]
     assert e["gains"]["decay_clock"] == "settled"
 
 
@@ -83,6 +83,6 @@ def test_cosim_run_prints_and_writes_what_ran(tmp_path: Path, capsys: pytest.Cap
     assert s["tuning"]["estimator"]["kind"] == cfg["estimator"]["kind"] == "snr"
     printed = capsys.readouterr().out
     for text in ("tuning (auto, J from packets)", "snr, tau 0.5 s", "a 3 m, omega0 4.0",
-                 "normalised, k 0.06", "neighbour timeout / hold (s) / fade hold (mean silences)", "0.1 / 0.5 / 10",
+                 "normalised, k 0.06", "neighbour timeout / hold (s) / fade hold (mean silences)", "0.1 / 0.5 / 20",
                  "snr (the received SNR)"):
         assert text in printed, text
