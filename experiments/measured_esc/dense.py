@@ -18,7 +18,7 @@ import argparse
 import sys
 import tomllib
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -104,16 +104,26 @@ def figure(name: str, by: dict[str, list[dict[str, Any]]]) -> Path | None:
     return path
 
 
-def tdma_bound(beacon_hz: float = 10.0, a: float = 3.0, links: int = 18, omega0: float = 2.1) -> list[str]:
-    """How long a link must be heard near r* for its estimate to meet the targets, whatever the
-    seeker: the Cramér-Rao bound of the slope of ln J on ln r from ``beacon_hz`` packets a second,
-    each carrying its SNR (the snr estimator's information, radios.estimators.crlb_variance),
-    dithered by ``a`` m. Near r* the slope is ``-kappa (ln r - ln r*)``, so an estimate of r* from
-    T seconds has ``sigma_e >= sqrt(2 crlb_lnJ / (f_b T A^2)) / kappa``, ``A = a / r*``; the targets
-    (median of |e| <= 3 %, the largest of ``links`` <= 10 %) need ``sigma_e`` <= the smaller of
-    3 % / 0.674 and 10 % / (the expected largest of ``links`` half-normals)."""
-    import math
+class Need(NamedTuple):
+    """What the targets ask of a link's estimate of r* (:func:`seeker_bound`)."""
 
+    r_star: float  #: m
+    p: float  #: P_out(r*)
+    kappa: float  #: the curvature of ln J on ln r at r*
+    crlb_ln_j: float  #: the Cramér-Rao bound of ln J from one packet
+    sigma: float  #: the largest standard deviation of the relative error of r_hat that meets the targets
+    big: float  #: the expected largest of the links' |errors|, in sigmas
+
+
+def seeker_bound(a: float = 3.0, links: int = 18) -> Need:
+    """What the targets ask of a link's estimate of r*, from its packets, whatever the seeker
+    (:class:`Need`). ``crlb_lnJ`` is the Cramér-Rao bound of ln J
+    from one packet that carries its SNR (the snr estimator's information,
+    radios.estimators.crlb_variance); near r* the slope of ln J on ln r is
+    ``-kappa (ln r - ln r*)``; ``sigma`` is the largest standard deviation of the estimate's
+    relative error that meets the targets (median of |e| <= 3 %, the largest of ``links``
+    <= 10 %): the smaller of 3 % / 0.674 and 10 % / (the expected largest of ``links``
+    half-normals)."""
     from scipy import integrate, stats
 
     from radios.channel import ChannelParams, index, index_derivatives, outage
@@ -125,12 +135,28 @@ def tdma_bound(beacon_hz: float = 10.0, a: float = 3.0, links: int = 18, omega0:
     p = float(outage(np.array([r]), ch)[0])
     crlb_ln_j = crlb_variance(p) / (1.0 - p) ** 2  # per packet
     big = integrate.quad(lambda x: 1.0 - (2.0 * stats.norm.cdf(x) - 1.0) ** links, 0.0, 10.0)[0]
-    sigma = min(MEDIAN / stats.norm.ppf(0.75), WORST / big)
-    amp = a / r
-    t_min = 2.0 * crlb_ln_j / (beacon_hz * amp * amp * kappa * kappa * sigma * sigma)
-    return [f"* the bound at {beacon_hz:g} Hz: r* = {r:.2f} m, P_out(r*) = {p:.3f}, kappa = {kappa:.2f}, "
-            f"CRB of ln J per packet {crlb_ln_j:.2e}, dither a = {a:g} m (A = {amp:.4f}); the targets need "
-            f"sigma_e <= {100 * sigma:.2f} % (the largest of {links} links ~ {big:.2f} sigma): "
+    return Need(r, p, kappa, crlb_ln_j, min(MEDIAN / stats.norm.ppf(0.75), WORST / big), big)
+
+
+def time_needed(packets_hz: float, a: float = 3.0, links: int = 18) -> float:
+    """Seconds of packets at r* a link needs to meet the targets (:func:`seeker_bound`) when
+    its packets carry ``packets_hz`` independent samples a second, dithered by ``a`` m: an
+    estimate of r* from T seconds has ``sigma_e >= sqrt(2 crlb_lnJ / (packets_hz T A^2)) / kappa``,
+    ``A = a / r*``."""
+    n = seeker_bound(a, links)
+    return 2.0 * n.crlb_ln_j / (packets_hz * (a / n.r_star) ** 2 * n.kappa * n.kappa * n.sigma * n.sigma)
+
+
+def tdma_bound(beacon_hz: float = 10.0, a: float = 3.0, links: int = 18, omega0: float = 2.1) -> list[str]:
+    """How long a link must be heard near r* for its estimate to meet the targets, whatever the
+    seeker (:func:`time_needed` with every packet independent), at ``beacon_hz`` packets a second."""
+    import math
+
+    n = seeker_bound(a, links)
+    t_min = time_needed(beacon_hz, a, links)
+    return [f"* the bound at {beacon_hz:g} Hz: r* = {n.r_star:.2f} m, P_out(r*) = {n.p:.3f}, kappa = {n.kappa:.2f}, "
+            f"CRB of ln J per packet {n.crlb_ln_j:.2e}, dither a = {a:g} m (A = {a / n.r_star:.4f}); the targets need "
+            f"sigma_e <= {100 * n.sigma:.2f} % (the largest of {links} links ~ {n.big:.2f} sigma): "
             f"**T >= {t_min:.1f} s** of packets at r* per link ({t_min * beacon_hz:.0f} packets; "
             f"{math.ceil(t_min * omega0 / (2 * math.pi))} periods of a {omega0:g} rad/s dither)"]
 
