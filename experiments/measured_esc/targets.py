@@ -44,6 +44,7 @@ CONDITIONS: dict[str, tuple[str, float, float]] = {
     "doppler1": ("correlated fading, 1 Hz Doppler, 1 kHz (Clarke; coherence 423 ms)", 0.03, 0.10),
     "doppler1_120": ("correlated fading, 1 Hz Doppler, 1 kHz, 120 s (errors at t = 120 s: fade_bound.py)", 0.03, 0.10),
     "doppler1_240": ("correlated fading, 1 Hz Doppler, 1 kHz, 240 s (errors at t = 240 s: fade_bound.py)", 0.03, 0.10),
+    "doppler1_a6": ("correlated fading, 1 Hz Doppler, 1 kHz, a dither of 6 m (esc.a = 6; auto: 3 m)", 0.03, 0.10),
     "shadowing4": ("shadowing sigma = 4 dB, d_corr = 20 m: each link against its own optimum", 0.03, 0.10),
     "shadowing8": ("shadowing sigma = 8 dB, d_corr = 20 m: each link against its own optimum", 0.03, 0.10),
     # issue 29's first table: the rows that held before it, on the chain (targets/<name>_chain.toml only)
