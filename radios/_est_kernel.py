@@ -62,10 +62,12 @@ EP_LEN = len(EP_FIELDS)
 # forgotten; KSNR: weight of received samples whose SNR is known to within a report's
 # bin; SEXC: their excess SNR over the threshold, summed, in units of gamma_th (a
 # report clipped at the top adds its lower bound and no weight to KSNR); XHAT:
-# gamma_th / mean SNR, the censored maximum-likelihood estimate
+# gamma_th / mean SNR, the censored maximum-likelihood estimate; TAU: the link's own
+# forgetting time constant (s) of the timed kinds, > 0, set by the caller (the agents' tick,
+# ``estimator.memory = "measured"``); 0 (a fresh row): ``ep``'s tau. A reset keeps it
 (LAST_SEQ, LAST_T, ACCOUNTED, RECEIVED, MISSED, N, T_SAMPLE, P, A, B, WSUM, WPOS, WLEN,
- TCLOCK, KSNR, SEXC, XHAT) = range(17)
-ROW = 17
+ TCLOCK, KSNR, SEXC, XHAT, TAU) = range(18)
+ROW = 18
 #: the ``external`` kind's use of a link row: ``EXT_RECEIVED`` and ``EXT_MISSED`` count the
 #: received and the missed samples since the caller last read them, ``EXT_SNR`` is the
 #: latest SNR reported among them (dB; NaN: none), ``EXT_T`` the latest one's send time
@@ -169,7 +171,7 @@ def _update_timed(row: np.ndarray, ep: np.ndarray, kind: int, x: float, snr_db: 
     if math.isnan(row[TCLOCK]):
         row[TCLOCK] = t
     elif t > row[TCLOCK]:
-        lam = math.exp(-(t - row[TCLOCK]) / ep[EP_TAU])
+        lam = math.exp(-(t - row[TCLOCK]) / (row[TAU] if row[TAU] > 0.0 else ep[EP_TAU]))
         row[TCLOCK] = t
     row[N] += 1.0
     row[T_SAMPLE] = t
