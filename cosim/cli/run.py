@@ -318,8 +318,9 @@ def tuning_rows(t: dict[str, Any] | None) -> list[tuple[str, str]]:
         return []
     e, d, g, n = t["estimator"], t["dither"], t["gains"], t["links"]
     rows = [(f"tuning ({t['tuning']}, J from {t['j_source']})", t.get("rule", "each value's rule below")),
-            ("estimator", f"{e['kind']}, tau {_fmt(e['tau'])} s, mean lag {_fmt(e['lag_s'])} s"),
+            ("estimator", f"{e['kind']}, tau {_fmt(e['tau'])} s, mean lag {_fmt(e['lag_s'])} s, memory {e['memory']}"),
             ("  why", e["why"]),
+            *coherence_rows(e.get("coherence_s")),
             ("dither", f"a {_fmt(d['a'])} m, omega0 {_fmt(d['omega0'])} rad/s, spread {_fmt(d['freq_spread'])}"),
             ("  why", d["why"]),
             ("gains", f"{g['variant']}, k {_fmt(g['k'])}, omega_l {_fmt(g['omega_l'])} rad/s, omega_h "
@@ -330,6 +331,17 @@ def tuning_rows(t: dict[str, Any] | None) -> list[tuple[str, str]]:
              f"{_fmt(n['timeout'])} / {_fmt(n['hold'])} / {_fmt(n['fade_hold'])}"),
             ("  why", n["why"])]
     return rows
+
+
+def coherence_rows(c: dict[str, Any] | None) -> list[tuple[str, str]]:
+    """The row of the coherence time the links measured, beside the configured radio's (s)."""
+    if c is None:
+        return []
+    m = c["measured"]
+    measured = (f"median {_fmt(m['median'])}, 10-90 % {_fmt(m['q10'])} to {_fmt(m['q90'])} over {m['links']} links"
+                if m["links"] else "no link")
+    return [("coherence time (s): configured / measured",
+             f"{'static' if c['configured'] is None else _fmt(c['configured'])} / {measured}")]
 
 
 def print_table(s: dict[str, Any], out: Path, console: Any) -> None:

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from cosim import faults as F
-from cosim.config import agents
+from cosim.config import agents, tuning
 from cosim.config.checks import mac_phy
 from cosim.config.errors import ConfigError
 from cosim.config.runspec import TimeGrid
@@ -178,6 +178,8 @@ def agent(cfg: Cfg) -> AgentParams:
         beacon_offsets=beacon_offsets(cfg),
         j_lag=estimator(cfg).lag_s(tg.beacon_ticks * tg.dt) if e["lag_match"] else 0.0,
         parts=agents.parts(cfg),
+        memory=tuning.measured_memory(tg.beacon_ticks * tg.dt) if cfg["estimator"]["memory"] == "measured"
+        else (0.0, 0.0, 0.0),
     )
 
 

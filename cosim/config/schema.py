@@ -318,6 +318,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "window": Field(int, _d(EstimatorParams, "window"), "sliding window length, samples", _ge(1)),
         "forgetting": Field(NUM, _d(EstimatorParams, "forgetting"), "Beta forgetting factor", _open01),
         "tau": Field(NUM, _d(EstimatorParams, "tau"), "forgetting time constant of ewma_time and snr, s", _gt(0)),
+        "memory": Field(str, "configured", "the snr estimator's memory: configured (estimator.tau, every link) or measured (per link, 10 of the coherence times the agent measures from the link's received SNR, within max(50 ms, 10 beacon intervals) and 0.5 s: cosim/docs/model.md section 7)", choices=("configured", "measured")),
     },
     "defence": {
         "arena_m": Field(NUM, _d(Defence, "arena"), "receivers drop beacons reporting |x| or |y| beyond this, m", _gt(0)),

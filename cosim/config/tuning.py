@@ -28,6 +28,9 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
+
 from cosim.config import agents
 from radios.estimators import KINDS as ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
@@ -250,9 +253,17 @@ def fading_memory_s(get: Any, interval: float) -> float:
     return interval * (1.0 + rho * rho) / (1.0 - rho * rho)
 
 
+def measured_memory(interval: float) -> tuple[float, float, float]:
+    """``estimator.memory = "measured"``: the rule of :func:`estimator` for the snr estimator's memory,
+    per link from the coherence time it measures (:mod:`cosim.model.coherence`) rather than from the
+    configured radio: ``(FADES_PER_TAU, lower, upper)``, the memory ``max(lower, min(FADES_PER_TAU T_c,
+    upper))`` s, ``lower = max(TAU_SNR, 10 beacon intervals of interval s)``, ``upper = TAU_FADES_MAX``."""
+    return FADES_PER_TAU, max(TAU_SNR, 10.0 * interval), TAU_FADES_MAX
+
+
 #: what :func:`explain` reports, by part: the keys that ran
 PARTS: dict[str, tuple[Key, ...]] = {
-    "estimator": (("estimator", "kind"), ("estimator", "tau")),
+    "estimator": (("estimator", "kind"), ("estimator", "tau"), ("estimator", "memory")),
     "dither": (("esc", "a"), ("esc", "omega0"), ("esc", "freq_spread")),
     "gains": (("esc", "variant"), ("esc", "k"), ("esc", "omega_l"), ("esc", "omega_h"), ("esc", "k_decay"),
               ("esc", "decay_clock"), ("esc", "rate_max")),
@@ -260,7 +271,7 @@ PARTS: dict[str, tuple[Key, ...]] = {
 }
 
 
-def explain(table: Cfg) -> dict[str, Any]:
+def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None) -> dict[str, Any]:
     """What ran and why, for ``summary.json``'s ``tuning`` section, from a resolved ``table``:
     ``tuning`` and ``j_source``, then per part of :data:`PARTS` its values (s, m, rad/s, 1/s
     as in the schema) and ``why``: the rules of ``esc.tuning`` that chose them, and for a
@@ -269,7 +280,9 @@ def explain(table: Cfg) -> dict[str, Any]:
     its mean lag (s). The tuning is run again on ``table`` with the keys that differ from
     its choice held as the user's (one at a time, in the order the rules read them: a
     dither that follows a user's estimator is still the rule's), so that its rules see what
-    the run saw; a value the user set equal to the rule's is reported as the rule's."""
+    the run saw; a value the user set equal to the rule's is reported as the rule's. With
+    ``coherence`` (s, per link alive at the end: what each measured), the estimator's part adds
+    ``coherence_s`` (:func:`coherence_section`)."""
     from cosim.config.schema import defaults as schema_defaults
 
     base = schema_defaults()
@@ -295,4 +308,24 @@ def explain(table: Cfg) -> dict[str, Any]:
     for part, keys in PARTS.items():
         out[part] = {key: table[s][key] for s, key in keys} | {"why": "; ".join(dict.fromkeys(map(reason, keys)))}
     out["estimator"]["lag_s"] = estimator_lag(table["estimator"], 1.0 / table["radio"]["beacon_hz"])
+    if table["estimator"]["memory"] == "measured":
+        fades, lo, hi = measured_memory(1.0 / table["radio"]["beacon_hz"])
+        out["estimator"]["why"] += (f"; estimator.memory = measured: per link tau = max({lo:.4g} s, min({fades:g} x the "
+                                    f"coherence time it measures from its received SNR, {hi:g} s)), not the tau above "
+                                    f"(lag_s is that tau's; the dither and the gains keep it)")
+    if coherence is not None:
+        out["estimator"]["coherence_s"] = coherence_section(table, coherence)
     return out
+
+
+def coherence_section(table: Cfg, coherence: npt.NDArray[np.float64]) -> dict[str, Any]:
+    """The fading's coherence time (s): ``configured``, the configured radio's fading memory
+    (:func:`fading_memory_s`; 0: independent fading, None: a static channel), and ``measured``,
+    over the links alive at the end, what each measured from its own received SNR
+    (:mod:`cosim.model.coherence`): how many links, their median, 10th and 90th percentiles,
+    least and largest (None without links)."""
+    configured = fading_memory_s(lambda sec, key: table[sec][key], 1.0 / table["radio"]["beacon_hz"])
+    c = np.asarray(coherence, dtype=np.float64)
+    q = (None,) * 5 if c.size == 0 else tuple(float(v) for v in np.quantile(c, (0.5, 0.1, 0.9, 0.0, 1.0)))
+    return {"configured": configured if math.isfinite(configured) else None,
+            "measured": {"links": int(c.size), **dict(zip(("median", "q10", "q90", "min", "max"), q, strict=True))}}

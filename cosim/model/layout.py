@@ -64,7 +64,13 @@ class Slot(IntEnum):
     PZ = 24  #: its known altitude this tick (extrapolated if asked), m
     FADE = 25  #: the mean length of its silences (beacons missed in a row) heard so far, s (0: none yet)
     FADES = 26  #: how many silences that mean holds
-    ESC = 27  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+    #: the fading's coherence time as its packets show it (cosim.model.coherence): the median of its
+    #: received SNR, tracked, dB (NaN: no SNR yet)
+    TC_LEVEL = 27
+    TC_ABOVE = 28  #: 1 while its SNR is above that median (by the hysteresis), 0 below (a lost beacon is below)
+    TC_CROSS = 29  #: its up-crossings of the median, forgotten over coherence.MEMORY_S
+    TC_TIME = 30  #: the time it was heard over, s, forgotten alike
+    ESC = 31  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
 
 
 SLOT_WIDTH = Slot.ESC + ES.NE
@@ -103,6 +109,11 @@ class Param(IntEnum):
     SEEK = 24  #: code in SEEKS: the links of the law's graph the seeker runs on (the others pull not)
     FADE_HOLD = 25  #: > 0: a link also stays while heard within this many of its mean silences (Slot.FADE), s/s
     HOLD_MAX = 26  #: but never longer than this, s
+    #: > 0 (estimator.memory = "measured"): each link's estimator forgets over this many of the coherence
+    #: times it measures (cosim.model.coherence), within [MEMORY_MIN, MEMORY_MAX] s; 0: the estimator's tau
+    MEMORY_FADES = 27
+    MEMORY_MIN = 28  #: s
+    MEMORY_MAX = 29  #: s
 
 
 class Rule(IntEnum):

@@ -37,6 +37,9 @@ class AgentParams:
     j_lag: float = 0.0  #: > 0: J from packets and its spacing lagged alike by this, s (the estimator's mean lag)
     parts: Parts = field(default_factory=Parts)  #: its dynamics and controller (cosim.model.components); default: the paper's
     n_agents: int = 0  #: agents in the team (the dither frequency of a link depends on it)
+    #: estimator.memory = "measured": each link's memory is ``memory[0]`` of its measured coherence times,
+    #: within ``[memory[1], memory[2]]`` s (cosim.model.coherence.memory_s); (0, 0, 0): the estimator's tau
+    memory: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def array(self) -> Array:
         """The kernel's parameter vector (:class:`cosim.model.tick.Param`), by name."""
@@ -50,6 +53,7 @@ class AgentParams:
             Param.RULE: K.RULES[nb.rule], Param.SEEK: K.SEEKS[nb.seek], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
             Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume,
             Param.FADE_HOLD: nb.fade_hold, Param.HOLD_MAX: nb.hold_max,
+            Param.MEMORY_FADES: self.memory[0], Param.MEMORY_MIN: self.memory[1], Param.MEMORY_MAX: self.memory[2],
             Param.J_SOURCE: K.J_SOURCES[self.j_source],
             Param.INTERVAL: self.beacon_ticks * self.dt,
             Param.MAX_DELAY: self.max_delay + self.dt,  # seen at most one tick after arrival

@@ -30,6 +30,7 @@ import math
 import numpy as np
 
 from cosim.jit import jit
+from cosim.model import coherence as CO
 from cosim.model import control as C
 from cosim.model import esc as ES
 from cosim.model.beacon import Col
@@ -122,8 +123,10 @@ def deliveries(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, slot
         snr = inbox[q, Col.SNR] if inbox.shape[1] > Col.SNR else math.nan
         E.observe_packet_snr(Ob[s], W[s], ep, new, inbox[q, Col.SEQ], inbox[q, Col.T_SEND], snr)
         if inbox[q, Col.SEQ] > S[s, Slot.SEQ]:
-            if S[s, Slot.HEARD] > 0:
-                silence(S, s, inbox[q, Col.T_SEND] - S[s, Slot.T_SEND], interval)
+            gap = inbox[q, Col.T_SEND] - S[s, Slot.T_SEND] if S[s, Slot.HEARD] > 0 else -1.0
+            if gap >= 0.0:
+                silence(S, s, gap, interval)
+            CO.packet(S[s], snr, gap, interval)
             S[s, Slot.HEARD] = 1.0
             S[s, Slot.SEQ] = inbox[q, Col.SEQ]
             S[s, Slot.T_SEND] = inbox[q, Col.T_SEND]
@@ -161,7 +164,8 @@ def silence(S: np.ndarray, s: int, gap: float, interval: float) -> None:
 @jit
 def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: np.ndarray,
                ep: np.ndarray, t: float) -> int:
-    """Count the beacons of silent senders as missed, and mark as candidates the senders
+    """Count the beacons of silent senders as missed (with ``Param.MEMORY_FADES``, each slot's
+    estimator forgetting over the memory its measured coherence time sets), and mark as candidates the senders
     heard within the timeout (and, held, the neighbours heard within the hold, or within
     ``FADE_HOLD`` times their mean silence up to ``HOLD_MAX``), with their known position
     and distance; returns the number of slots in use."""
@@ -172,6 +176,8 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
     yi0 = G[Own.Y]
     zi0 = G[Own.Z]
     for s in range(ns):
+        if pa[Param.MEMORY_FADES] > 0.0:  # the estimator's memory from the coherence time the slot measures
+            Ob[s, E.TAU] = CO.memory_s(S[s], pa)
         E.observe_silence(Ob[s], W[s], ep, t, pa[Param.INTERVAL], pa[Param.MAX_DELAY])
         S[s, Slot.CANDIDATE] = 0.0
         S[s, Slot.SELECTED] = 0.0
@@ -227,6 +233,18 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
 
 
 @jit
+def j_lag(ob: np.ndarray, pa: np.ndarray) -> float:
+    """The lag (s) by which J from packets and its spacing are lagged alike on the link whose outage
+    observer is ``ob``: ``Param.J_LAG``, or with ``Param.MEMORY_FADES`` the mean lag of its own
+    memory ``tau`` (``lam / (1 - lam) T``, ``lam = exp(-T / tau)``, as
+    :meth:`radios.estimators.EstimatorParams.lag_s`)."""
+    if pa[Param.MEMORY_FADES] <= 0.0 or ob[E.TAU] <= 0.0:
+        return pa[Param.J_LAG]
+    lam = math.exp(-pa[Param.INTERVAL] / ob[E.TAU])
+    return lam / (1.0 - lam) * pa[Param.INTERVAL]
+
+
+@jit
 def rest_at_spacing(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray, ep: np.ndarray) -> None:
     """The seeker of a link not sought (``Param.SEEK``) rests at its spacing: ``r_hat`` at the
     spacing low-passed by its washout filter (m; not the dither, so a link that stops being sought
@@ -270,7 +288,7 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
             continue  # held through a silence: J says nothing of the spacing, the seeker stands still
         r = S[s, Slot.DIST]
         if pa[Param.J_LAG] > 0.0:  # the spacing as the outage estimate sees it
-            S[s, Slot.R_LAG] += min(pa[Param.DT] / pa[Param.J_LAG], 1.0) * (r - S[s, Slot.R_LAG])
+            S[s, Slot.R_LAG] += min(pa[Param.DT] / j_lag(Ob[s], pa), 1.0) * (r - S[s, Slot.R_LAG])
             r = S[s, Slot.R_LAG]
         j = measure(S, Ob, s, G, pa, ep, d)
         S[s, Slot.J] = j

@@ -36,6 +36,7 @@ import simpy
 from simpy.core import NORMAL
 
 from cosim.faults import AgentFault, FaultLog
+from cosim.model import coherence as CO
 from cosim.model import components as CP
 from cosim.model import tick as K
 from cosim.model.dynamics import Dynamics, at_rest
@@ -231,6 +232,11 @@ class Agent:
     def links(self) -> Array:
         """(k, 3): neighbour id, r_hat (m), estimated outage, of every current link."""
         return K.link_rows(self.S, self.O, self.G, self._ep)
+
+    def coherence(self) -> Array:
+        """(k,): the fading's coherence time (s) it has measured on each of :meth:`links`
+        (:mod:`cosim.model.coherence`)."""
+        return CO.link_coherence(self.S, self.G)
 
     def sought(self) -> npt.NDArray[np.bool_]:
         """(k,): whether its seeker runs on each of :meth:`links` (``neighbours.seek``)."""

@@ -278,7 +278,8 @@ class Simulation:
             return Result(self.cfg, {**counts, **self._error()}, ts)
         wall = self.pacer.elapsed_s if self.pacer is not None else self.wall_s  # paced: waits included
         s = summary.summarize(self.spec, self.params, ts, end_tick=tick, wall_s=wall, compile_s=self.compile_s,
-                              complete=self.complete, transport=self.transport.name, **counts)
+                              complete=self.complete, transport=self.transport.name, **counts,
+                              coherence=np.concatenate([a.coherence() for a in self.agents] or [np.empty(0)]))
         if self.pacer is not None:
             s["realtime"] = self.pacer.report()
         s.update(self._error())
