@@ -50,6 +50,13 @@ CONDITIONS: dict[str, tuple[str, float, float]] = {
     "doppler20": ("correlated fading, 20 Hz Doppler, 1 kHz (Clarke)", 0.03, 0.10),
     "csma50": ("wifi-adhoc CSMA, 50 Hz per agent, random beacon phases", 0.03, 0.10),
     "double": ("agent.dynamics = \"double\", independent", 0.03, 0.10),
+    # issue 29 (H1): the rows above with each link's estimator memory from the coherence time it measures
+    # (estimator.memory = "measured"), each against its row's own targets
+    "memory_independent": ("independent fading, 1 kHz, estimator.memory = \"measured\"", 0.015, 0.06),
+    "memory_doppler20": ("correlated fading, 20 Hz Doppler (Clarke), estimator.memory = \"measured\"", 0.03, 0.10),
+    "memory_correlated": ("correlated fading, 8 Hz Doppler (Clarke), estimator.memory = \"measured\"", 0.03, 0.10),
+    "memory_doppler3": ("correlated fading, 3 Hz Doppler (Clarke), estimator.memory = \"measured\"", 0.03, 0.10),
+    "memory_doppler1": ("correlated fading, 1 Hz Doppler (Clarke), estimator.memory = \"measured\"", 0.03, 0.10),
 }
 #: the conditions judged against each link's own optimum (estimate_error_own_*)
 OWN = ("shadowing", "shadowing4", "shadowing8")
