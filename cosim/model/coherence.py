@@ -18,17 +18,19 @@ Per received packet with its reported SNR ``x`` (dB), heard ``gap`` s after the 
 link's outage is below one half):
 
 * the level ``m`` (dB) tracks the median by stochastic approximation, at :data:`LEVEL_RATE`
-  dB per second of time heard: down over the lost beacons, then up or down by the packet's
-  beacon interval (equilibrium: as much time above as below);
+  dB per second of time heard (at first faster, :data:`LEVEL_START_DB` over the packets heard):
+  down over the lost beacons, then up or down by the packet's step (equilibrium: as much time
+  above as below);
 * the state goes *below* on a loss or ``x < m - h``, *above* on ``x > m + h``; each rise to
   *above* is a crossing;
 * crossings ``K`` and time heard ``O`` (s) are forgotten by ``exp(-gap / MEMORY_S)``, and
   ``T_c = COHERENCE_PER_CROSSING * O / max(K, 1)``.
 
-It is total: no packet yet gives ``T_c = 0`` (no memory known), a static channel or one that
+A coherence time below :data:`RESOLVED_BEACONS` beacon intervals is not resolved by the packets
+and is taken as none (0). It is total: no packet yet gives ``T_c = 0`` (no memory known), a static channel or one that
 stays below (no crossing) a ``T_c`` that grows with the time heard (to
 ``COHERENCE_PER_CROSSING * MEMORY_S``), never NaN nor inf. Independent fading (every packet
-its own draw) crosses some ``f_B / 4`` times per second: ``T_c`` of a few beacon intervals.
+its own draw) crosses some ``f_B / 4.5`` times per second: 1.8 beacon intervals, so none.
 A packet without a reported SNR (NaN) counts as heard only. The state is four columns of the
 agent's slot table (:class:`cosim.model.layout.Slot`: ``TC_LEVEL``, ``TC_ABOVE``,
 ``TC_CROSS``, ``TC_TIME``).
@@ -45,6 +47,9 @@ from cosim.jit import jit
 from cosim.model.layout import Own, Param, Slot
 
 LEVEL_RATE = 2.0  #: dB/s: the median's tracking speed (a 60 m approach changes the mean SNR some 1 dB/s)
+#: dB: and at first (a link's first packet may be a fade's) by this over the packets heard so far, a running
+#: median's 1/n steps (Rayleigh's SNR has a spread of 5.6 dB), until those are below LEVEL_RATE's
+LEVEL_START_DB = 5.6
 HYSTERESIS_DB = 1.0  #: dB either side of the level (one report step)
 MEMORY_S = 10.0  #: s: crossings and time forgotten over this (10 crossings at 1 Hz, 200 at 20 Hz)
 #: up-crossings per second per Hz of Doppler of this algorithm, calibrated on Clarke fading
@@ -54,6 +59,11 @@ MEMORY_S = 10.0  #: s: crossings and time forgotten over this (10 crossings at 1
 CROSSINGS_PER_HZ = 0.91
 CLARKE_COHERENCE = 0.423  #: s Hz: T_c f_D of Clarke fading (cosim.config.tuning.CLARKE_COHERENCE)
 COHERENCE_PER_CROSSING = CLARKE_COHERENCE * CROSSINGS_PER_HZ  #: T_c over the mean time between crossings
+#: beacon intervals: a coherence time below this many is not resolved by the packets, and is taken as none
+#: (0): a channel independent from packet to packet reads 1.8 intervals (it crosses once in some 4.5
+#: packets), which ten times over would set a memory of 18 beacons, above auto's 10 for no fading memory
+#: (wifi-adhoc at 50 Hz: 0.36 s against 0.2 s)
+RESOLVED_BEACONS = 2.5
 
 
 @jit
@@ -78,8 +88,9 @@ def packet(row: np.ndarray, snr_db: float, gap: float, interval: float) -> None:
     m = row[Slot.TC_LEVEL]
     if math.isnan(m):
         m = snr_db
-    m -= LEVEL_RATE * lost
-    m += LEVEL_RATE * interval if snr_db > m else -LEVEL_RATE * interval
+    step = max(LEVEL_RATE * interval, LEVEL_START_DB * interval / max(row[Slot.TC_TIME], interval))
+    m -= step * lost / interval
+    m += step if snr_db > m else -step
     row[Slot.TC_LEVEL] = m
     if row[Slot.TC_ABOVE] == 0.0 and snr_db > m + HYSTERESIS_DB:
         row[Slot.TC_ABOVE] = 1.0
@@ -89,28 +100,31 @@ def packet(row: np.ndarray, snr_db: float, gap: float, interval: float) -> None:
 
 
 @jit
-def coherence_s(row: np.ndarray) -> float:
-    """The coherence time (s) the slot ``row`` has measured (0: nothing heard yet)."""
-    return COHERENCE_PER_CROSSING * row[Slot.TC_TIME] / max(row[Slot.TC_CROSS], 1.0)
+def coherence_s(row: np.ndarray, interval: float) -> float:
+    """The coherence time (s) the slot ``row`` has measured with beacons every ``interval`` s (0:
+    nothing heard yet, or less than :data:`RESOLVED_BEACONS` intervals: no memory)."""
+    tc = COHERENCE_PER_CROSSING * row[Slot.TC_TIME] / max(row[Slot.TC_CROSS], 1.0)
+    return tc if tc >= RESOLVED_BEACONS * interval else 0.0
 
 
 @jit
 def memory_s(row: np.ndarray, pa: np.ndarray) -> float:
     """The estimator's memory (s) of the link in slot ``row`` under ``estimator.memory =
     "measured"``: ``Param.MEMORY_FADES`` coherence times, within ``[MEMORY_MIN, MEMORY_MAX]``."""
-    return max(pa[Param.MEMORY_MIN], min(pa[Param.MEMORY_FADES] * coherence_s(row), pa[Param.MEMORY_MAX]))
+    return max(pa[Param.MEMORY_MIN], min(pa[Param.MEMORY_FADES] * coherence_s(row, pa[Param.INTERVAL]),
+                                          pa[Param.MEMORY_MAX]))
 
 
 @jit
-def link_coherence(S: np.ndarray, G: np.ndarray) -> np.ndarray:
+def link_coherence(S: np.ndarray, G: np.ndarray, interval: float) -> np.ndarray:
     """(k,): the coherence time (s) measured on each current link of the agent with tables ``S``
-    and ``G``, in :func:`cosim.model.tick.link_rows`' order (by slot)."""
+    and ``G`` (beacons every ``interval`` s), in :func:`cosim.model.tick.link_rows`' order (by slot)."""
     ns = int(G[Own.SLOTS])
     out = np.empty(int(G[Own.LINKS]))
     q = 0
     for s in range(ns):
         if S[s, Slot.LINK] > 0:
-            out[q] = coherence_s(S[s])
+            out[q] = coherence_s(S[s], interval)
             q += 1
     return out
 
@@ -119,7 +133,7 @@ def link_coherence(S: np.ndarray, G: np.ndarray) -> np.ndarray:
 def _run(row: np.ndarray, snr_db: np.ndarray, t: np.ndarray, interval: float, out: np.ndarray) -> None:
     for i in range(t.shape[0]):
         packet(row, snr_db[i], t[i] - t[i - 1] if i > 0 else -1.0, interval)
-        out[i] = coherence_s(row)
+        out[i] = coherence_s(row, interval)
 
 
 def series(snr_db: npt.ArrayLike, t: npt.ArrayLike, interval: float) -> npt.NDArray[np.float64]:

@@ -236,7 +236,7 @@ class Agent:
     def coherence(self) -> Array:
         """(k,): the fading's coherence time (s) it has measured on each of :meth:`links`
         (:mod:`cosim.model.coherence`)."""
-        return CO.link_coherence(self.S, self.G)
+        return CO.link_coherence(self.S, self.G, float(self._pa[Param.INTERVAL]))
 
     def sought(self) -> npt.NDArray[np.bool_]:
         """(k,): whether its seeker runs on each of :meth:`links` (``neighbours.seek``)."""

@@ -49,21 +49,24 @@ def test_the_coherence_time_of_a_clarke_channel_from_its_packets(f_d: float, tol
 
 
 def test_independent_fading_has_no_memory() -> None:
-    """Every packet its own Rayleigh draw: a coherence time of a few beacon intervals, so the
-    measured memory is the rule's least (50 ms)."""
+    """Every packet its own Rayleigh draw: no coherence time the packets resolve (below 2.5 beacon
+    intervals: 0), at 1 kHz and at 50 Hz, so the measured memory is the rule's least (50 ms;
+    at 50 Hz ten beacons)."""
     t = np.arange(0.0, 30.0, 1.0 / F_B)
     tt, snr = _packets(np.random.default_rng(3).exponential(size=t.size), t)
-    tc = CO.series(snr, tt, 1.0 / F_B)
-    assert np.all(tc[tt > 1.0] < 5.0 / F_B), tc.max()
+    assert np.all(CO.series(snr, tt, 1.0 / F_B)[tt > 1.0] == 0.0)
+    tt, snr = _packets(np.random.default_rng(3).exponential(size=1500), np.arange(1500) / 50.0)
+    assert np.all(CO.series(snr, tt, 1.0 / 50.0)[tt > 5.0] == 0.0)  # at 50 Hz too: 10 beacons, not 18
     pa = _memory_pa(1.0 / F_B)
     row = np.zeros(Slot.ESC)
-    row[Slot.TC_TIME], row[Slot.TC_CROSS] = 10.0, 10.0 * tt.size / 30.0 / 4.0
+    row[Slot.TC_TIME], row[Slot.TC_CROSS] = 10.0, 10.0 * F_B / 4.5  # a crossing in 4.5 packets
     assert CO.memory_s(row, pa) == 0.05
 
 
 def _memory_pa(interval: float) -> np.ndarray:
     pa = np.zeros(len(Param))
     pa[Param.MEMORY_FADES], pa[Param.MEMORY_MIN], pa[Param.MEMORY_MAX] = tuning.measured_memory(interval)
+    pa[Param.INTERVAL] = interval
     return pa
 
 
@@ -72,7 +75,7 @@ def test_the_measurement_is_total() -> None:
     With no packet the slot knows no memory (0: the rule's least); a static channel never
     crosses its median, so its coherence time grows with the time heard (the rule's most)."""
     assert CO.series([], [], 1e-3).size == 0
-    assert CO.coherence_s(np.zeros(Slot.ESC)) == 0.0
+    assert CO.coherence_s(np.zeros(Slot.ESC), 1e-3) == 0.0
     assert CO.series([20.0], [5.0], 1e-3).tolist() == [0.0]
     t = np.arange(0.0, 60.0, 1e-3)
     static = CO.series(np.full(t.size, 20.0), t, 1e-3)
