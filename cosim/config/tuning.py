@@ -263,7 +263,7 @@ def measured_memory(interval: float) -> tuple[float, float, float]:
 
 #: what :func:`explain` reports, by part: the keys that ran
 PARTS: dict[str, tuple[Key, ...]] = {
-    "estimator": (("estimator", "kind"), ("estimator", "tau"), ("estimator", "memory")),
+    "estimator": (("estimator", "kind"), ("estimator", "tau")),
     "dither": (("esc", "a"), ("esc", "omega0"), ("esc", "freq_spread")),
     "gains": (("esc", "variant"), ("esc", "k"), ("esc", "omega_l"), ("esc", "omega_h"), ("esc", "k_decay"),
               ("esc", "decay_clock"), ("esc", "rate_max")),
@@ -277,7 +277,7 @@ def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None) -> dic
     as in the schema) and ``why``: the rules of ``esc.tuning`` that chose them, and for a
     value the tuning did not choose ``"<key>: configuration"`` (the file's, ``--set``'s or
     the scenario's) or ``"<key>: schema default"``; the estimator's part adds ``lag_s``,
-    its mean lag (s). The tuning is run again on ``table`` with the keys that differ from
+    its mean lag (s), and ``memory`` (``estimator.memory``; ``measured`` adds its rule to ``why``). The tuning is run again on ``table`` with the keys that differ from
     its choice held as the user's (one at a time, in the order the rules read them: a
     dither that follows a user's estimator is still the rule's), so that its rules see what
     the run saw; a value the user set equal to the rule's is reported as the rule's. With
@@ -308,6 +308,7 @@ def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None) -> dic
     for part, keys in PARTS.items():
         out[part] = {key: table[s][key] for s, key in keys} | {"why": "; ".join(dict.fromkeys(map(reason, keys)))}
     out["estimator"]["lag_s"] = estimator_lag(table["estimator"], 1.0 / table["radio"]["beacon_hz"])
+    out["estimator"]["memory"] = table["estimator"]["memory"]
     if table["estimator"]["memory"] == "measured":
         fades, lo, hi = measured_memory(1.0 / table["radio"]["beacon_hz"])
         out["estimator"]["why"] += (f"; estimator.memory = measured: per link tau = max({lo:.4g} s, min({fades:g} x the "

@@ -79,6 +79,8 @@ def test_cosim_run_prints_and_writes_what_ran(tmp_path: Path, capsys: pytest.Cap
                  "--no-figures", "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
     cfg = config.resolve(config.load_file(out / "config.toml"))
+    coherence = s["tuning"]["estimator"].pop("coherence_s")  # what the links measured: the run's, not the rule's
+    assert coherence["configured"] == pytest.approx(0.141) and coherence["measured"]["links"] > 0
     assert s["tuning"] == json.loads(json.dumps(tuning.explain(cfg)))
     assert s["tuning"]["estimator"]["kind"] == cfg["estimator"]["kind"] == "snr"
     printed = capsys.readouterr().out
