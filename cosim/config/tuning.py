@@ -28,6 +28,9 @@ import math
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+import numpy.typing as npt
+
 from cosim.config import agents
 from radios.estimators import KINDS as ESTIMATOR_KINDS
 from radios.estimators import EstimatorParams
@@ -232,10 +235,10 @@ def estimator(interval: float, memory: float, why: dict[Key, str] | None = None,
     more) the snr estimator averages over ``FADES_PER_TAU`` fading memories."""
     why = {} if why is None else why
     if FADES_PER_TAU * memory <= TAU_SNR_MAX:  # independent fading, or fades short enough to average
-        beacons = min(10.0 * interval, TAU_BEACONS_CHANGING) if changing else 10.0 * interval
-        tau = max(TAU_SNR, beacons, min(FADES_PER_TAU * memory, TAU_FADES_MAX))
+        tau = max(snr_floor(interval, changing), min(FADES_PER_TAU * memory, TAU_FADES_MAX))
         said = (f"min(10 beacon intervals = {10.0 * interval:.4g} s, {TAU_BEACONS_CHANGING:g} s where the graph "
-                f"changes) = {beacons:.4g} s" if changing else f"10 beacon intervals = {beacons:.4g} s")
+                f"changes) = {min(10.0 * interval, TAU_BEACONS_CHANGING):.4g} s" if changing
+                else f"10 beacon intervals = {10.0 * interval:.4g} s")
         why[("estimator", "kind")] = why[("estimator", "tau")] = (
             f"snr (the received SNR): {FADES_PER_TAU:g} fading memories of {memory:.4g} s fit in {TAU_SNR_MAX:g} s; "
             f"tau = max({TAU_SNR:g} s, {said}, min({FADES_PER_TAU:g} fading "
@@ -280,6 +283,22 @@ def fading_memory_s(get: Any, interval: float) -> float:
     return interval * (1.0 + rho * rho) / (1.0 - rho * rho)
 
 
+def snr_floor(interval: float, changing: bool) -> float:
+    """The snr estimator's memory at least (s): 50 ms and ten beacon intervals of ``interval``
+    s, the ten beacons at most :data:`TAU_BEACONS_CHANGING` where the graph is ``changing``
+    (:func:`estimator`)."""
+    beacons = 10.0 * interval
+    return max(TAU_SNR, min(beacons, TAU_BEACONS_CHANGING) if changing else beacons)
+
+
+def measured_memory(interval: float, changing: bool = False) -> tuple[float, float, float]:
+    """``estimator.memory = "measured"``: the rule of :func:`estimator` for the snr estimator's memory,
+    per link from the coherence time it measures (:mod:`cosim.model.coherence`) rather than from the
+    configured radio: ``(FADES_PER_TAU, lower, upper)``, the memory ``max(lower, min(FADES_PER_TAU T_c,
+    upper))`` s, ``lower`` :func:`snr_floor` (``changing``: the graph changes), ``upper = TAU_FADES_MAX``."""
+    return FADES_PER_TAU, snr_floor(interval, changing), TAU_FADES_MAX
+
+
 #: what :func:`explain` reports, by part: the keys that ran
 PARTS: dict[str, tuple[Key, ...]] = {
     "estimator": (("estimator", "kind"), ("estimator", "tau")),
@@ -290,16 +309,18 @@ PARTS: dict[str, tuple[Key, ...]] = {
 }
 
 
-def explain(table: Cfg) -> dict[str, Any]:
+def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None) -> dict[str, Any]:
     """What ran and why, for ``summary.json``'s ``tuning`` section, from a resolved ``table``:
     ``tuning`` and ``j_source``, then per part of :data:`PARTS` its values (s, m, rad/s, 1/s
     as in the schema) and ``why``: the rules of ``esc.tuning`` that chose them, and for a
     value the tuning did not choose ``"<key>: configuration"`` (the file's, ``--set``'s or
     the scenario's) or ``"<key>: schema default"``; the estimator's part adds ``lag_s``,
-    its mean lag (s). The tuning is run again on ``table`` with the keys that differ from
+    its mean lag (s), and ``memory`` (``estimator.memory``; ``measured`` adds its rule to ``why``). The tuning is run again on ``table`` with the keys that differ from
     its choice held as the user's (one at a time, in the order the rules read them: a
     dither that follows a user's estimator is still the rule's), so that its rules see what
-    the run saw; a value the user set equal to the rule's is reported as the rule's."""
+    the run saw; a value the user set equal to the rule's is reported as the rule's. With
+    ``coherence`` (s, per link alive at the end: what each measured), the estimator's part adds
+    ``coherence_s`` (:func:`coherence_section`)."""
     from cosim.config.schema import defaults as schema_defaults
 
     base = schema_defaults()
@@ -325,4 +346,25 @@ def explain(table: Cfg) -> dict[str, Any]:
     for part, keys in PARTS.items():
         out[part] = {key: table[s][key] for s, key in keys} | {"why": "; ".join(dict.fromkeys(map(reason, keys)))}
     out["estimator"]["lag_s"] = estimator_lag(table["estimator"], 1.0 / table["radio"]["beacon_hz"])
+    out["estimator"]["memory"] = table["estimator"]["memory"]
+    if table["estimator"]["memory"] == "measured":
+        fades, lo, hi = measured_memory(1.0 / table["radio"]["beacon_hz"], table["neighbours"]["rule"] != "fixed")
+        out["estimator"]["why"] += (f"; estimator.memory = measured: per link tau = max({lo:.4g} s, min({fades:g} x the "
+                                    f"coherence time it measures from its received SNR, {hi:g} s)), not the tau above "
+                                    f"(lag_s is that tau's; the dither and the gains keep it)")
+    if coherence is not None:
+        out["estimator"]["coherence_s"] = coherence_section(table, coherence)
     return out
+
+
+def coherence_section(table: Cfg, coherence: npt.NDArray[np.float64]) -> dict[str, Any]:
+    """The fading's coherence time (s): ``configured``, the configured radio's fading memory
+    (:func:`fading_memory_s`; 0: independent fading, None: a static channel), and ``measured``,
+    over the links alive at the end, what each measured from its own received SNR
+    (:mod:`cosim.model.coherence`): how many links, their median, 10th and 90th percentiles,
+    least and largest (None without links)."""
+    configured = fading_memory_s(lambda sec, key: table[sec][key], 1.0 / table["radio"]["beacon_hz"])
+    c = np.asarray(coherence, dtype=np.float64)
+    q = (None,) * 5 if c.size == 0 else tuple(float(v) for v in np.quantile(c, (0.5, 0.1, 0.9, 0.0, 1.0)))
+    return {"configured": configured if math.isfinite(configured) else None,
+            "measured": {"links": int(c.size), **dict(zip(("median", "q10", "q90", "min", "max"), q, strict=True))}}

@@ -41,3 +41,12 @@ def test_the_estimators_ten_beacons_are_at_most_half_a_second_where_the_graph_ch
     cfg = config.resolve({}, [*TDMA, *sets])
     assert cfg["estimator"]["kind"] == "snr"
     assert cfg["estimator"]["tau"] == pytest.approx(tau)
+
+
+def test_the_measured_memory_has_the_same_floor() -> None:
+    """``estimator.memory = "measured"`` forgets over at least what the configured rule's floor is."""
+    from cosim.config import tuning
+
+    assert tuning.measured_memory(0.1, changing=True)[1] == pytest.approx(0.5)
+    assert tuning.measured_memory(0.1, changing=False)[1] == pytest.approx(1.0)
+    assert tuning.measured_memory(0.001, changing=True)[1] == pytest.approx(0.05)
