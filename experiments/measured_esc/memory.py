@@ -1,4 +1,4 @@
-"""Issue 29 (H1): the estimator's memory from the coherence time each link measures on line
+"""Issue 29: the estimator's memory from the coherence time each link measures on line
 (``estimator.memory = "measured"``) against the memory from the configured Doppler (the default).
 
     python experiments/measured_esc/memory.py

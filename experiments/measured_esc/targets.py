@@ -53,7 +53,7 @@ CONDITIONS: dict[str, tuple[str, float, float]] = {
     "doppler20": ("correlated fading, 20 Hz Doppler, 1 kHz (Clarke)", 0.03, 0.10),
     "csma50": ("wifi-adhoc CSMA, 50 Hz per agent, random beacon phases", 0.03, 0.10),
     "double": ("agent.dynamics = \"double\", independent", 0.03, 0.10),
-    # issue 29 (H1): the rows above with each link's estimator memory from the coherence time it measures
+    # issue 29: the rows above with each link's estimator memory from the coherence time it measures
     # (estimator.memory = "measured"), each against its row's own targets
     "memory_independent": ("independent fading, 1 kHz, estimator.memory = \"measured\"", 0.015, 0.06),
     "memory_doppler20": ("correlated fading, 20 Hz Doppler (Clarke), estimator.memory = \"measured\"", 0.03, 0.10),
