@@ -173,6 +173,7 @@ def agent(cfg: Cfg) -> AgentParams:
             band=e["band"], k_decay=e["k_decay"], decay_clock=e["decay_clock"],
             birth_min=ch.r_min if e["birth_clamp"] else 0.0,
             birth_max=ch.r_x if e["birth_clamp"] else math.inf, resume=e["resume"],
+            inherit=e["birth_inherit"],
         ),
         control=ControlParams(cfg["control"]["mu"]),
         channel=ch,

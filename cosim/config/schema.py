@@ -239,6 +239,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "band": Field(NUM, _d(EscParams, "band"), "tracking anti-windup dead band, m", _ge(0)),
         "k_decay": Field(NUM, _d(EscParams, "k_decay"), "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
         "birth_clamp": Field(bool, False, "a link born outside [channel.r_min, channel.r_x] starts with r_hat clamped into it, not at its spacing (SPEC 2.3): its seeker does not start in J's flat tails"),
+        "birth_inherit": Field(bool, False, "a link born new (not resumed) starts with r_hat at the median of its agent's other sought links' r_hat, not at its spacing (SPEC 2.3; none sought: at its spacing): a Gabriel link born long when a witness leaves starts near the team's estimate"),
         "resume": Field(NUM, _d(EscParams, "resume"), "a link born again within this of its death keeps its estimate and its gain's age (its filters start afresh), s (0 = never: r_hat at the spacing, SPEC 2.3)", _ge(0)),
         "lag_match": Field(bool, False, "J from packets and the spacing the seeker pairs it with lagged alike, by the outage estimator's mean lag: J = g(r_lagged) (1 - P_hat)"),
         "decay_clock": Field(str, _d(EscParams, "decay_clock"), "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=tuple(DECAY_CLOCKS)),

@@ -144,6 +144,7 @@ class EscParams:
     birth_min: float = 0.0  #: a link born closer starts with r_hat = birth_min, m (see born_at)
     birth_max: float = math.inf  #: a link born farther starts with r_hat = birth_max, m
     resume: float = 0.0  #: a link born again within this of its death resumes its estimate, s (see resumed_at)
+    inherit: bool = False  #: a link born new starts with r_hat at the median of its agent's sought links' (cosim.model.tick.inherited)
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS and not is_user_name(self.variant):

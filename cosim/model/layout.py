@@ -103,6 +103,7 @@ class Param(IntEnum):
     SEEK = 24  #: code in SEEKS: the links of the law's graph the seeker runs on (the others pull not)
     FADE_HOLD = 25  #: > 0: a link also stays while heard within this many of its mean silences (Slot.FADE), s/s
     HOLD_MAX = 26  #: but never longer than this, s
+    INHERIT = 27  #: 1: a link born new (not resumed) starts with r_hat at the median of the agent's sought links' (esc.birth_inherit)
 
 
 class Rule(IntEnum):

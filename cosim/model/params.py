@@ -48,7 +48,7 @@ class AgentParams:
             Param.OUTAGE_C: ch.outage_coeff, Param.NU_P: ch.nu_p, Param.R_MIN: ch.r_min, Param.R_X: ch.r_x,
             Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
             Param.RULE: K.RULES[nb.rule], Param.SEEK: K.SEEKS[nb.seek], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
-            Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume,
+            Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume, Param.INHERIT: 1.0 if e.inherit else 0.0,
             Param.FADE_HOLD: nb.fade_hold, Param.HOLD_MAX: nb.hold_max,
             Param.J_SOURCE: K.J_SOURCES[self.j_source],
             Param.INTERVAL: self.beacon_ticks * self.dt,

@@ -203,6 +203,7 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
     the gain's age it died with, its filters started afresh); a link no longer selected
     dies. Returns the number of links."""
     nl = 0
+    team = inherited(S, ns) if pa[Param.INHERIT] > 0.0 else math.nan
     for s in range(ns):
         if S[s, Slot.SELECTED] > 0:
             nl += 1
@@ -215,6 +216,8 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
                     ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
                 else:
                     ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
+                    if team == team:  # not NaN: esc.birth_inherit, and links sought before this tick
+                        S[s, R_HAT] = team
                 S[s, ETA] = measure(S, Ob, s, G, pa, ep, d)
                 S[s, LEVEL] = S[s, ETA]
                 G[Own.BORN] += 1.0
@@ -224,6 +227,22 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
             G[Own.DIED] += 1.0
     G[Own.LINKS] = nl
     return nl
+
+
+@jit
+def inherited(S: np.ndarray, ns: int) -> float:
+    """The estimate (m) a link born new this tick starts with under ``esc.birth_inherit``:
+    the median of ``r_hat`` over the agent's links (of the first ``ns`` slots) alive before
+    this tick's births and still sought; NaN when there is none (the link starts at its
+    spacing, SPEC 2.3: so do the links born together at the start). Where every link seeks
+    the same optimum, a link born long (a Gabriel witness gone) starts near the agent's estimate."""
+    vals = np.empty(ns)
+    m = 0
+    for q in range(ns):
+        if S[q, Slot.LINK] > 0.0 and S[q, Slot.SELECTED] == 1.0:
+            vals[m] = S[q, R_HAT]
+            m += 1
+    return float(np.median(vals[:m])) if m else math.nan
 
 
 @jit
