@@ -1,0 +1,129 @@
+"""Which links are the worst under shadowing, and why (issue 29, the Gabriel rows).
+
+For each run of the sweeps named (``radio.shadowing.seen = true``), per link alive at the end,
+over the samples of the last third (those ``r_star_seen`` is computed at): the link's seen
+error (the median of ``|r_hat - r*_seen| / r*_seen``, as ``estimate_error_seen_max``), its
+last birth, how often it was born again in the last third, how fast its target moves, and,
+from the run's own field (:mod:`cosim.sim.shadow_target`, the same curves), the J it loses at
+``r_hat`` and the nearest maximum uphill from ``r_hat`` (where a local seeker stops)::
+
+    python experiments/measured_esc/worst_links.py experiments/measured_esc/out/targets/shadowing4_gabriel \\
+        experiments/measured_esc/out/targets/shadowing8_gabriel experiments/measured_esc/out/targets/shadowing8_chain
+"""
+
+from __future__ import annotations
+
+import glob
+import importlib
+import sys
+from typing import Any
+
+import numpy as np
+
+from cosim.config import build
+from cosim.sim import metrics
+from cosim.sim import shadow_target as st
+from radios import ShadowField
+
+resolve = importlib.import_module("cosim.config.resolve")  # the module, not the package's function
+LATE_S = 40.0  #: a link last born after this (s, the last third of 60 s) has part of it to converge
+
+
+def links(d: dict[str, Any]) -> list[dict[str, Any]]:
+    """Per ordered link alive and sought (with a target) at the last sample, as
+    ``estimate_error_seen_max`` counts them: its seen error and its life."""
+    t, s = d["t"], d["link_sample"]
+    n, last = d["positions"].shape[1], len(t) - 1
+    k0 = int(np.searchsorted(t, t[last] * 2 / 3))
+    key = d["link_i"].astype(np.int64) * n + d["link_j"]
+    seen = np.where(metrics.links_sought(d), d["r_star_seen"], np.nan)
+    out = []
+    for kk in np.unique(key[(s == last) & np.isfinite(seen)]).tolist():
+        m = key == kk
+        pres = np.zeros(len(t), bool)
+        pres[s[m]] = True
+        dead = np.flatnonzero(~pres)
+        mt = m & np.isfinite(seen)
+        rs = seen[mt]
+        lag = max(1, round(1.0 / np.median(np.diff(t[s[mt]])))) if mt.sum() > 1 else 1
+        out.append({"i": kk // n, "j": kk % n, "err": float(np.median(np.abs(d["r_hat"][mt] - rs) / rs)),
+                    "bias": float(np.median((d["r_hat"][mt] - rs) / rs)),
+                    "born": float(t[dead.max() + 1]) if dead.size else 0.0,
+                    "reborn": int(np.sum(np.diff(pres[k0:].astype(int)) == 1)),
+                    "move_1s": float(np.median(np.abs(rs[lag:] - rs[:-lag]) / rs[lag:])) if rs.size > lag else np.nan})
+    return out
+
+
+def uphill(curve: np.ndarray, xs: np.ndarray, r: float) -> int:
+    """The grid index of the maximum of ``curve`` a hill climb from ``r`` (m) reaches."""
+    q = int(np.clip(np.searchsorted(xs, r), 1, xs.size - 2))
+    while 0 < q < xs.size - 1 and max(curve[q - 1], curve[q + 1]) > curve[q]:
+        q = q - 1 if curve[q - 1] > curve[q + 1] else q + 1
+    return q
+
+
+def landscape(run: str, d: dict[str, Any], i: int, j: int) -> dict[str, float]:
+    """Link i-j's J over the last third (the run's field, averaged over the swing and 2 s as
+    r*_seen is): medians over its samples of the J lost at r_hat, of r_hat's distance to the
+    maximum uphill from it, and of the J that maximum lacks of the top (fractions)."""
+    cfg = resolve.load_file(run + "/config.toml")
+    ch, sh, a = build.channel(cfg), build.shadowing(cfg), float(cfg["esc"]["a"])
+    t = d["t"]
+    field = ShadowField(sh, int(cfg["run"]["seed"]), d["positions"].shape[1])
+    x = np.arange(st.GRID_M[0], st.GRID_M[1] + st.STEP_M / 2, st.STEP_M)
+    k0 = int(np.searchsorted(t, t[-1] * 2 / 3))
+    m = (d["link_i"] == i) & (d["link_j"] == j)
+    past: list[tuple[float, np.ndarray]] = []
+    lost, near, short = [], [], []
+    for k in st.tail_samples(t, st.WINDOW_S).tolist():
+        rows = np.flatnonzero(m & (d["link_sample"] == k))
+        if not rows.size:
+            continue
+        pos = d["positions"][k]
+        c, xs = st.swing_curves(ch, st.line_shadow(field.db, np.array([i]), np.array([j]), pos[[i]], pos[[j]], x), x, a)
+        past = [(tq, cq) for tq, cq in past if tq > t[k] - st.WINDOW_S] + [(float(t[k]), c[0])]
+        if k < k0:
+            continue
+        mean = np.mean([cq for _, cq in past], axis=0)
+        r_hat, top = float(d["r_hat"][rows[0]]), float(mean.max())
+        q = uphill(mean, xs, r_hat)
+        lost.append(1.0 - np.interp(r_hat, xs, mean) / top)
+        near.append(abs(r_hat - xs[q]) / xs[q])
+        short.append(1.0 - mean[q] / top)
+    return {"j_lost": float(np.median(lost)), "to_uphill": float(np.median(near)), "uphill_short": float(np.median(short))}
+
+
+def cls(r: dict[str, Any]) -> str:
+    """The link's life: flickering (born again twice or more in the last third), late, or steady."""
+    return "flickering" if r["reborn"] >= 2 else ("late" if r["born"] > LATE_S else "steady")
+
+
+def report(row: str) -> None:
+    """Print a row's links by class and each seed's worst link with its landscape."""
+    by: dict[str, list[float]] = {"flickering": [], "late": [], "steady": []}
+    worst, steady = [], []
+    runs = sorted(glob.glob(f"{row}/runs/*"))
+    for run in runs:
+        d = dict(np.load(run + "/timeseries.npz"))
+        rows = links(d)
+        for r in rows:
+            by[cls(r)].append(100 * r["err"])
+        steady.append(max((100 * r["err"] for r in rows if cls(r) == "steady"), default=np.nan))
+        w = max(rows, key=lambda r: r["err"])
+        worst.append((run.split("seed=")[1].split("__")[0], w, landscape(run, d, w["i"], w["j"])))
+    print(f"## {row.rstrip('/').split('/')[-1]} (ordered links alive and sought at the end, {len(runs)} runs)")
+    for name, e in by.items():
+        if e:
+            print(f"  {name}: {len(e)} links, seen error median {np.median(e):.1f} %, largest {max(e):.1f} %, "
+                  f"above 10 %: {sum(v > 10 for v in e)}")
+    print("  per run, the worst steady link: " + ", ".join(f"{v:.1f}" for v in steady) + " %")
+    for seed, w, ls in worst:
+        print(f"  seed {seed} worst {w['i']}-{w['j']}: {100 * w['err']:.1f} % (r_hat - r*_seen {100 * w['bias']:+.0f} %), "
+              f"{cls(w)} (born {w['born']:.1f} s, again {w['reborn']} times in the last third), target's 1 s move "
+              f"{100 * w['move_1s']:.1f} %; J lost at r_hat {100 * ls['j_lost']:.1f} %, {100 * ls['to_uphill']:.1f} % "
+              f"from the maximum uphill, which is {100 * ls['uphill_short']:.1f} % below the top")
+
+
+if __name__ == "__main__":
+    for arg in sys.argv[1:]:
+        report(arg)
