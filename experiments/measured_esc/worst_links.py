@@ -101,13 +101,14 @@ def cls(r: dict[str, Any]) -> str:
 def report(row: str) -> None:
     """Print a row's links by class and each seed's worst link with its landscape."""
     by: dict[str, list[float]] = {"flickering": [], "late": [], "steady": []}
-    worst, steady = [], []
+    worst, steady, moves = [], [], []
     runs = sorted(glob.glob(f"{row}/runs/*"))
     for run in runs:
         d = dict(np.load(run + "/timeseries.npz"))
         rows = links(d)
         for r in rows:
             by[cls(r)].append(100 * r["err"])
+            moves.append((100 * r["move_1s"], 100 * r["err"]))
         steady.append(max((100 * r["err"] for r in rows if cls(r) == "steady"), default=np.nan))
         w = max(rows, key=lambda r: r["err"])
         worst.append((run.split("seed=")[1].split("__")[0], w, landscape(run, d, w["i"], w["j"])))
@@ -116,6 +117,12 @@ def report(row: str) -> None:
         if e:
             print(f"  {name}: {len(e)} links, seen error median {np.median(e):.1f} %, largest {max(e):.1f} %, "
                   f"above 10 %: {sum(v > 10 for v in e)}")
+    mv = np.array(moves)
+    for lo, hi in ((0.0, 2.0), (2.0, 4.0), (4.0, np.inf)):
+        e = mv[(mv[:, 0] >= lo) & (mv[:, 0] < hi), 1]
+        if e.size:
+            print(f"  target's 1 s move in [{lo:g}, {hi:g}) %: {e.size} links, seen error median {np.median(e):.1f} %, "
+                  f"largest {e.max():.1f} %")
     print("  per run, the worst steady link: " + ", ".join(f"{v:.1f}" for v in steady) + " %")
     for seed, w, ls in worst:
         print(f"  seed {seed} worst {w['i']}-{w['j']}: {100 * w['err']:.1f} % (r_hat - r*_seen {100 * w['bias']:+.0f} %), "
