@@ -104,6 +104,7 @@ class Param(IntEnum):
     FADE_HOLD = 25  #: > 0: a link also stays while heard within this many of its mean silences (Slot.FADE), s/s
     HOLD_MAX = 26  #: but never longer than this, s
     INHERIT = 27  #: 1: a link born new (not resumed) starts with r_hat at the median of the agent's sought links' (esc.birth_inherit)
+    GABRIEL_KEEP = 28  #: a live Gabriel link dies only for a witness inside its circle shrunk to (1 - this) of its radius squared
 
 
 class Rule(IntEnum):

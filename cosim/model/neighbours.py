@@ -50,6 +50,7 @@ class NeighbourParams:
     seek: str = "all"  #: the links the seeker runs on: all, or the gabriel or rng graph of the law's
     fade_hold: float = 0.0  #: and within this many of the mean silence heard from it (0: off)
     hold_max: float = 10.0  #: but no longer than this, s (the fade hold's bound)
+    gabriel_keep: float = 0.0  #: a live Gabriel link dies only for a witness inside (1 - this) of its circle's radius squared (0: off)
 
     def __post_init__(self) -> None:
         if self.rule not in RULES:

@@ -49,7 +49,7 @@ class AgentParams:
             Param.NU_S: ch.nu_s, Param.J_SCALE: ch.j_scale,
             Param.RULE: K.RULES[nb.rule], Param.SEEK: K.SEEKS[nb.seek], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
             Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume, Param.INHERIT: 1.0 if e.inherit else 0.0,
-            Param.FADE_HOLD: nb.fade_hold, Param.HOLD_MAX: nb.hold_max,
+            Param.FADE_HOLD: nb.fade_hold, Param.HOLD_MAX: nb.hold_max, Param.GABRIEL_KEEP: nb.gabriel_keep,
             Param.J_SOURCE: K.J_SOURCES[self.j_source],
             Param.INTERVAL: self.beacon_ticks * self.dt,
             Param.MAX_DELAY: self.max_delay + self.dt,  # seen at most one tick after arrival
