@@ -239,6 +239,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "band": Field(NUM, _d(EscParams, "band"), "tracking anti-windup dead band, m", _ge(0)),
         "k_decay": Field(NUM, _d(EscParams, "k_decay"), "gains fall as 1/(1 + age/k_decay), s (0 = constant)", _ge(0)),
         "birth_clamp": Field(bool, False, "a link born outside [channel.r_min, channel.r_x] starts with r_hat clamped into it, not at its spacing (SPEC 2.3): its seeker does not start in J's flat tails"),
+        "birth_inherit": Field(bool, False, "a link born new (not resumed) starts with r_hat at the median of its agent's other sought links' r_hat, not at its spacing (SPEC 2.3; none sought: at its spacing): a Gabriel link born long when a witness leaves starts near the team's estimate"),
         "resume": Field(NUM, _d(EscParams, "resume"), "a link born again within this of its death keeps its estimate and its gain's age (its filters start afresh), s (0 = never: r_hat at the spacing, SPEC 2.3)", _ge(0)),
         "lag_match": Field(bool, False, "J from packets and the spacing the seeker pairs it with lagged alike, by the outage estimator's mean lag: J = g(r_lagged) (1 - P_hat)"),
         "decay_clock": Field(str, _d(EscParams, "decay_clock"), "what the age of k_decay counts: the link's life, or only its time near the optimum (settled: the sign of its gradient estimate keeps changing)", choices=tuple(DECAY_CLOCKS)),
@@ -334,6 +335,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "hold": Field(NUM, _d(NeighbourParams, "hold"), "a neighbour stays one while heard within this, s, its seeker standing still after the timeout (below the timeout: the timeout)", _ge(0)),
         "fade_hold": Field(NUM, _d(NeighbourParams, "fade_hold"), "a neighbour also stays one while heard within this many times the mean length of the silences (beacons missed in a row) it has had, its seeker standing still after the timeout (0 = off; Rayleigh fades: the longest of thousands is about 10 times the mean)", _ge(0)),
         "hold_max": Field(NUM, _d(NeighbourParams, "hold_max"), "the longest that fade_hold holds a silent neighbour, s", _gt(0)),
+        "gabriel_keep": Field(NUM, _d(NeighbourParams, "gabriel_keep"), "hysteresis of the gabriel rule: a link alive dies only for a witness inside its circle shrunk to (1 - this) of its radius squared, a link is born only with none inside the circle itself (0 = off; in [0, 1))", lambda x: None if 0.0 <= x < 1.0 else "must be in [0, 1)"),
         "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
         "seek": Field(str, _d(NeighbourParams, "seek"), "the links the seeker runs on: all, or the gabriel or rng "
                                                       "graph of the rule's (the others commanded at their spacing)",

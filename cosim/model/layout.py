@@ -114,6 +114,8 @@ class Param(IntEnum):
     MEMORY_FADES = 27
     MEMORY_MIN = 28  #: s
     MEMORY_MAX = 29  #: s
+    INHERIT = 30  #: 1: a link born new (not resumed) starts with r_hat at the median of the agent's sought links' (esc.birth_inherit)
+    GABRIEL_KEEP = 31  #: a live Gabriel link dies only for a witness inside its circle shrunk to (1 - this) of its radius squared
 
 
 class Rule(IntEnum):
