@@ -114,13 +114,23 @@ def merge(run: RunSpec, parts: list[Part], *, end_tick: int, complete: bool, wal
                           packets=pk, links_born=sum(int(x.get("links_born", 0)) for x in local),
                           links_died=sum(int(x.get("links_died", 0)) for x in local),
                           faults=_faults(base, [x.get("faults", {}) for x in local]),
-                          medium=_medium([x["medium"] for x in local if "medium" in x]))
+                          medium=_medium([x["medium"] for x in local if "medium" in x]),
+                          coherence=_coherence(local))
     if dropped:
         s["samples_dropped"] = dropped
     errors = [x["error"] for x in local if isinstance(x.get("error"), str)]
     if errors:  # a component failed in a process (cosim.model.components): why the run stopped early
         s["error"] = "; ".join(errors)
     return Result(run.table, s, ts)
+
+
+def _coherence(local: list[dict[str, Any]]) -> npt.NDArray[np.float64]:
+    """The coherence times (s) the processes' links measured, one array (the order of the
+    links does not enter the summary's figures: a count and quantiles); a value that is
+    not a number is left out."""
+    values = [c for x in local if isinstance(x.get("coherence"), list) for c in x["coherence"]]
+    return np.asarray([float(c) for c in values if isinstance(c, int | float) and not isinstance(c, bool)],
+                      dtype=np.float64)
 
 
 def _medium(parts: list[dict[str, Any]]) -> dict[str, Any] | None:
