@@ -288,7 +288,9 @@ def test_ctrl_c_keeps_what_is_done_and_resumes(tmp_path: Path) -> None:
                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 300
-        while time.monotonic() < deadline and not list(out.glob("runs/*/summary.json")) and p.poll() is None:
+        # the digest is a run's last file (cosim.outputs.run_folder.write_run): its summary alone, written
+        # before it, let a SIGINT on a loaded machine land between the two and leave no run done
+        while time.monotonic() < deadline and not list(out.glob("runs/*/digest.json")) and p.poll() is None:
             time.sleep(0.02)
         os.killpg(p.pid, signal.SIGINT)
         assert p.wait(timeout=120) == 130
