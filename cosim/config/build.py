@@ -186,7 +186,7 @@ def agent(cfg: Cfg) -> AgentParams:
         beacon_offsets=beacon_offsets(cfg),
         j_lag=estimator(cfg).lag_s(tg.beacon_ticks * tg.dt) if e["lag_match"] else 0.0,
         parts=agents.parts(cfg),
-        memory=tuning.measured_memory(tg.beacon_ticks * tg.dt, cfg["neighbours"]["rule"] != "fixed")
+        memory=tuning.measured_memory(tg.beacon_ticks * tg.dt, tuning.graph_changes(cfg["neighbours"]["rule"]))
         if cfg["estimator"]["memory"] == "measured"
         else (0.0, 0.0, 0.0),
     )

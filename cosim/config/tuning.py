@@ -130,7 +130,7 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = 
     interval = 1.0 / get("radio", "beacon_hz")
     memory = fading_memory_s(get, interval)
     why = {} if why is None else why
-    out |= estimator(interval, memory, why, changing=get("neighbours", "rule") != "fixed")
+    out |= estimator(interval, memory, why, changing=graph_changes(get("neighbours", "rule")))
     lag = 0.0
     if src == "packets":
         lag = estimator_lag({k: get("estimator", k) for k in ("kind", "alpha", "window", "forgetting", "tau", "params")},
@@ -283,6 +283,12 @@ def fading_memory_s(get: Any, interval: float) -> float:
     return interval * (1.0 + rho * rho) / (1.0 - rho * rho)
 
 
+def graph_changes(rule: str) -> bool:
+    """Whether the links of neighbour rule ``rule`` come and go as the agents move (every rule
+    but ``fixed``): the snr estimator's floor is then capped (:func:`snr_floor`)."""
+    return rule != "fixed"
+
+
 def snr_floor(interval: float, changing: bool) -> float:
     """The snr estimator's memory at least (s): 50 ms and ten beacon intervals of ``interval``
     s, the ten beacons at most :data:`TAU_BEACONS_CHANGING` where the graph is ``changing``
@@ -348,7 +354,7 @@ def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None) -> dic
     out["estimator"]["lag_s"] = estimator_lag(table["estimator"], 1.0 / table["radio"]["beacon_hz"])
     out["estimator"]["memory"] = table["estimator"]["memory"]
     if table["estimator"]["memory"] == "measured":
-        fades, lo, hi = measured_memory(1.0 / table["radio"]["beacon_hz"], table["neighbours"]["rule"] != "fixed")
+        fades, lo, hi = measured_memory(1.0 / table["radio"]["beacon_hz"], graph_changes(table["neighbours"]["rule"]))
         out["estimator"]["why"] += (f"; estimator.memory = measured: per link tau = max({lo:.4g} s, min({fades:g} x the "
                                     f"coherence time it measures from its received SNR, {hi:g} s)), not the tau above "
                                     f"(lag_s is that tau's; the dither and the gains keep it)")

@@ -164,12 +164,12 @@ def seen_series(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]]
     optimum its seeker can see, :mod:`cosim.sim.shadow_target`); {} otherwise."""
     from cosim.config import build
 
-    shadowing = build.shadowing(dict(run.table))
-    if shadowing is None or not build.shadowing_seen(dict(run.table)) or not len(ts["t"]):
+    table = dict(run.table)
+    shadowing = build.shadowing(table)
+    if shadowing is None or not build.shadowing_seen(table) or not len(ts["t"]):
         return {}
     from cosim.sim import shadow_target
     from radios import ShadowField
 
     field = ShadowField(shadowing, run.seed, int(ts["positions"].shape[1]))
     return {"r_star_seen": shadow_target.series(field.db, p.channel, p.esc.a, ts)}
-
