@@ -321,8 +321,10 @@ def tuning_rows(t: dict[str, Any] | None) -> list[tuple[str, str]]:
             ("estimator", f"{e['kind']}, tau {_fmt(e['tau'])} s, mean lag {_fmt(e['lag_s'])} s, memory {e['memory']}"),
             ("  why", e["why"]),
             *coherence_rows(e.get("coherence_s")),
-            ("dither", f"a {_fmt(d['a'])} m, omega0 {_fmt(d['omega0'])} rad/s, spread {_fmt(d['freq_spread'])}"),
+            ("dither", f"a {_fmt(d['a'])} m ({d.get('per_link', 'fixed')}), omega0 {_fmt(d['omega0'])} rad/s, "
+                       f"spread {_fmt(d['freq_spread'])}"),
             ("  why", d["why"]),
+            *amplitude_rows(d.get("a_links_m")),
             ("gains", f"{g['variant']}, k {_fmt(g['k'])}, omega_l {_fmt(g['omega_l'])} rad/s, omega_h "
                       f"{_fmt(g['omega_h'])} rad/s, k_decay {_fmt(g['k_decay'])} s ({g['decay_clock']} clock), "
                       f"rate_max {_fmt(g['rate_max'])} m/s"),
@@ -331,6 +333,14 @@ def tuning_rows(t: dict[str, Any] | None) -> list[tuple[str, str]]:
              f"{_fmt(n['timeout'])} / {_fmt(n['hold'])} / {_fmt(n['fade_hold'])}"),
             ("  why", n["why"])]
     return rows
+
+
+def amplitude_rows(m: dict[str, Any] | None) -> list[tuple[str, str]]:
+    """The row of the dither amplitudes the links ran (m)."""
+    if m is None:
+        return []
+    return [("dither a (m) the links ran", f"median {_fmt(m['median'])}, 10-90 % {_fmt(m['q10'])} to {_fmt(m['q90'])} "
+                                          f"over {m['links']} links" if m["links"] else "no link")]
 
 
 def coherence_rows(c: dict[str, Any] | None) -> list[tuple[str, str]]:

@@ -189,6 +189,7 @@ def agent(cfg: Cfg) -> AgentParams:
         memory=tuning.measured_memory(tg.beacon_ticks * tg.dt, tuning.graph_changes(cfg["neighbours"]["rule"]))
         if cfg["estimator"]["memory"] == "measured"
         else (0.0, 0.0, 0.0),
+        dither=tuning.measured_dither(e["a"]) if e["dither"] == "measured" else (0.0, 0.0, 0.0),
     )
 
 

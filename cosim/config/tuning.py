@@ -305,6 +305,27 @@ def measured_memory(interval: float, changing: bool = False) -> tuple[float, flo
     return FADES_PER_TAU, snr_floor(interval, changing), TAU_FADES_MAX
 
 
+#: s: esc.dither = "measured": a link dithers by a0 sqrt(T_c / DITHER_T0) (a0: esc.a), T_c the coherence time it
+#: measures; at 0.15 s (3 Hz Doppler: 0.141 s) and faster fading a0 (chosen on seeds 1 and 2,
+#: experiments/measured_esc/README.md: the rows at 3 Hz and faster keep auto's 3 m)
+DITHER_T0 = 0.15
+#: and at most this many a0 (6 m for auto's 3: the dither that met the 1 Hz chain, targets/doppler1_a6_*.toml;
+#: 1 Hz Doppler, 0.423 s, asks 1.68 a0)
+DITHER_GROWTH = 2.0
+DITHER_TAU = 2.0  #: s: a link's amplitude follows the law low-passed over this (a jump of a would step the spacing command)
+
+
+def measured_dither(a0: float) -> tuple[float, float, float]:
+    """``esc.dither = "measured"``: the law of each link's dither amplitude from the coherence time
+    ``T_c`` (s) it measures, ``a = a0 sqrt(T_c / t0)`` within ``[a0, a_max]`` (m; ``a0`` = esc.a),
+    low-passed over ``tau`` s: ``(t0, a_max, tau)`` = (:data:`DITHER_T0`, :data:`DITHER_GROWTH` a0,
+    :data:`DITHER_TAU`). Over a window W the outage estimate has some W / T_c independent samples and
+    the regression slope's noise falls as 1 / a: a wider swing on a slower link keeps the slope's
+    noise that of a link at ``t0``; the normalised seeker's speed does not depend on a (it divides
+    by the spacing's variance), so the swing buys information, not speed (cosim/docs/model.md section 7)."""
+    return DITHER_T0, DITHER_GROWTH * a0, DITHER_TAU
+
+
 #: what :func:`explain` reports, by part: the keys that ran
 PARTS: dict[str, tuple[Key, ...]] = {
     "estimator": (("estimator", "kind"), ("estimator", "tau")),
@@ -315,7 +336,8 @@ PARTS: dict[str, tuple[Key, ...]] = {
 }
 
 
-def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None) -> dict[str, Any]:
+def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None,
+            dither: npt.NDArray[np.float64] | None = None) -> dict[str, Any]:
     """What ran and why, for ``summary.json``'s ``tuning`` section, from a resolved ``table``:
     ``tuning`` and ``j_source``, then per part of :data:`PARTS` its values (s, m, rad/s, 1/s
     as in the schema) and ``why``: the rules of ``esc.tuning`` that chose them, and for a
@@ -326,7 +348,10 @@ def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None) -> dic
     dither that follows a user's estimator is still the rule's), so that its rules see what
     the run saw; a value the user set equal to the rule's is reported as the rule's. With
     ``coherence`` (s, per link alive at the end: what each measured), the estimator's part adds
-    ``coherence_s`` (:func:`coherence_section`)."""
+    ``coherence_s`` (:func:`coherence_section`). The dither's part adds ``per_link`` (``esc.dither``;
+    ``measured`` adds its law to ``why``) and, with ``dither`` (m, per link alive at the end: the
+    amplitude each ran), ``a_links_m``: how many links, their median, 10th and 90th percentiles, least
+    and largest (:func:`spread`)."""
     from cosim.config.schema import defaults as schema_defaults
 
     base = schema_defaults()
@@ -360,7 +385,23 @@ def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None) -> dic
                                     f"(lag_s is that tau's; the dither and the gains keep it)")
     if coherence is not None:
         out["estimator"]["coherence_s"] = coherence_section(table, coherence)
+    out["dither"]["per_link"] = table["esc"]["dither"]
+    if table["esc"]["dither"] == "measured":
+        t0, a_max, tau = measured_dither(table["esc"]["a"])
+        out["dither"]["why"] += (f"; esc.dither = measured: per link a = a sqrt(T_c / {t0:g} s) within [{table['esc']['a']:g}, "
+                                 f"{a_max:g}] m, T_c the coherence time it measures from its received SNR (a at its "
+                                 f"birth, then low-passed over {tau:g} s; a where it has measured none), not the a above")
+    if dither is not None:
+        out["dither"]["a_links_m"] = spread(dither)
     return out
+
+
+def spread(values: npt.NDArray[np.float64]) -> dict[str, Any]:
+    """How many ``values`` (one per link), their median, 10th and 90th percentiles, least and largest
+    (None without any)."""
+    c = np.asarray(values, dtype=np.float64)
+    q = (None,) * 5 if c.size == 0 else tuple(float(v) for v in np.quantile(c, (0.5, 0.1, 0.9, 0.0, 1.0)))
+    return {"links": int(c.size), **dict(zip(("median", "q10", "q90", "min", "max"), q, strict=True))}
 
 
 def coherence_section(table: Cfg, coherence: npt.NDArray[np.float64]) -> dict[str, Any]:
@@ -370,7 +411,4 @@ def coherence_section(table: Cfg, coherence: npt.NDArray[np.float64]) -> dict[st
     (:mod:`cosim.model.coherence`): how many links, their median, 10th and 90th percentiles,
     least and largest (None without links)."""
     configured = fading_memory_s(lambda sec, key: table[sec][key], 1.0 / table["radio"]["beacon_hz"])
-    c = np.asarray(coherence, dtype=np.float64)
-    q = (None,) * 5 if c.size == 0 else tuple(float(v) for v in np.quantile(c, (0.5, 0.1, 0.9, 0.0, 1.0)))
-    return {"configured": configured if math.isfinite(configured) else None,
-            "measured": {"links": int(c.size), **dict(zip(("median", "q10", "q90", "min", "max"), q, strict=True))}}
+    return {"configured": configured if math.isfinite(configured) else None, "measured": spread(coherence)}

@@ -115,7 +115,7 @@ def merge(run: RunSpec, parts: list[Part], *, end_tick: int, complete: bool, wal
                           links_died=sum(int(x.get("links_died", 0)) for x in local),
                           faults=_faults(base, [x.get("faults", {}) for x in local]),
                           medium=_medium([x["medium"] for x in local if "medium" in x]),
-                          coherence=_coherence(local))
+                          coherence=_numbers(local, "coherence"), dither=_numbers(local, "dither"))
     if dropped:
         s["samples_dropped"] = dropped
     errors = [x["error"] for x in local if isinstance(x.get("error"), str)]
@@ -124,11 +124,12 @@ def merge(run: RunSpec, parts: list[Part], *, end_tick: int, complete: bool, wal
     return Result(run.table, s, ts)
 
 
-def _coherence(local: list[dict[str, Any]]) -> npt.NDArray[np.float64]:
-    """The coherence times (s) the processes' links measured, one array (the order of the
+def _numbers(local: list[dict[str, Any]], key: str) -> npt.NDArray[np.float64]:
+    """The per-link figures ``key`` of the processes' parts (``coherence``: the coherence times, s,
+    their links measured; ``dither``: the amplitudes, m, they ran), one array (the order of the
     links does not enter the summary's figures: a count and quantiles); a value that is
     not a number is left out."""
-    values = [c for x in local if isinstance(x.get("coherence"), list) for c in x["coherence"]]
+    values = [c for x in local if isinstance(x.get(key), list) for c in x[key]]
     return np.asarray([float(c) for c in values if isinstance(c, int | float) and not isinstance(c, bool)],
                       dtype=np.float64)
 

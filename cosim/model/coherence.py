@@ -116,6 +116,40 @@ def memory_s(row: np.ndarray, pa: np.ndarray) -> float:
 
 
 @jit
+def dither_m(tc: float, a0: float, t0: float, a_max: float) -> float:
+    """The dither amplitude (m) of a link that measures the coherence time ``tc`` (s) under
+    ``esc.dither = "measured"``: ``a0 sqrt(tc / t0)`` within ``[a0, a_max]`` (m; ``t0`` s). Over a
+    window W the outage estimate has some W / T_c independent samples, so its noise grows as
+    sqrt(T_c), and the regression slope's noise falls as 1 / a: a link whose fading is slower swings
+    wider by as much, to the same slope noise as at ``t0``. No coherence measured (``tc = 0``: nothing
+    heard yet, or independent fading) or ``t0 <= 0`` (the law off): ``a0``."""
+    if t0 <= 0.0 or tc <= 0.0:
+        return a0
+    return max(a0, min(a0 * math.sqrt(tc / t0), a_max))
+
+
+@jit
+def dither_of(row: np.ndarray, pa: np.ndarray) -> float:
+    """:func:`dither_m` of the slot ``row`` (:class:`Slot`), from the coherence time it measures, with
+    the law's parameters of ``pa`` (``Param.A``, ``DITHER_T0``, ``DITHER_MAX``), m."""
+    return dither_m(coherence_s(row, pa[Param.INTERVAL]), pa[Param.A], pa[Param.DITHER_T0], pa[Param.DITHER_MAX])
+
+
+@jit
+def link_dither(S: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """(k,): the dither amplitude (m) each current link of the agent with tables ``S`` and ``G`` runs
+    (:attr:`Slot.A`), in :func:`cosim.model.tick.link_rows`' order (by slot)."""
+    ns = int(G[Own.SLOTS])
+    out = np.empty(int(G[Own.LINKS]))
+    q = 0
+    for s in range(ns):
+        if S[s, Slot.LINK] > 0:
+            out[q] = S[s, Slot.A]
+            q += 1
+    return out
+
+
+@jit
 def link_coherence(S: np.ndarray, G: np.ndarray, interval: float) -> np.ndarray:
     """(k,): the coherence time (s) measured on each current link of the agent with tables ``S``
     and ``G`` (beacons every ``interval`` s), in :func:`cosim.model.tick.link_rows`' order (by slot)."""

@@ -229,18 +229,20 @@ def resumed_at(x: np.ndarray, r: float, j: float) -> None:
 
 
 @jit
-def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarray) -> None:
+def step_row(x: np.ndarray, j: float, r: float, s: float, dt: float, p: np.ndarray, a: float = -1.0) -> None:
     """Advance one link's state ``x`` in place by ``dt`` (s).
 
     ``j``: measured index; ``r``: measured spacing (m); ``s``: the demodulating
-    ``sin(w t - phi)`` (dimensionless)."""
+    ``sin(w t - phi)`` (dimensionless); ``a``: the link's own dither amplitude (m,
+    :attr:`cosim.model.layout.Slot.A`; < 0: ``p[P_A]``)."""
     variant = int(p[P_VARIANT])
     if variant == USER:
         return  # a user's seeker: stepped by cosim.sim.agent, outside the compiled tick
     demodulated = variant == CLASSIC or variant == NEWTON
     if not (demodulated or variant == REGRESS or variant == NORMALISED):
         raise ValueError("esc step_row: unknown seeker variant code")
-    a = p[P_A]
+    if a < 0.0:
+        a = p[P_A]
     wl = p[P_WL]
     wh = p[P_WH]
     hp = j - x[ETA]

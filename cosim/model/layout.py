@@ -70,7 +70,10 @@ class Slot(IntEnum):
     TC_ABOVE = 28  #: 1 while its SNR is above that median (by the hysteresis), 0 below (a lost beacon is below)
     TC_CROSS = 29  #: its up-crossings of the median, forgotten over coherence.MEMORY_S
     TC_TIME = 30  #: the time it was heard over, s, forgotten alike
-    ESC = 31  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+    #: the dither amplitude its link runs, m: ``Param.A``, or under ``esc.dither = "measured"`` set at the
+    #: link's birth from the coherence time the slot measures and low-passed towards it (cosim.model.coherence.dither_m)
+    A = 31
+    ESC = 32  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
 
 
 SLOT_WIDTH = Slot.ESC + ES.NE
@@ -116,6 +119,11 @@ class Param(IntEnum):
     MEMORY_MAX = 29  #: s
     INHERIT = 30  #: 1: a link born new (not resumed) starts with r_hat at the median of the agent's sought links' (esc.birth_inherit)
     GABRIEL_KEEP = 31  #: a live Gabriel link dies only for a witness inside its circle shrunk to (1 - this) of its radius squared
+    #: > 0 (esc.dither = "measured"): each link's dither amplitude is A sqrt(T_c / DITHER_T0) within
+    #: [A, DITHER_MAX] m, T_c the coherence time it measures (cosim.model.coherence.dither_m); 0: A on every link
+    DITHER_T0 = 32
+    DITHER_MAX = 33  #: m
+    DITHER_TAU = 34  #: s: a link's amplitude follows the law low-passed over this (no step in the spacing command)
 
 
 class Rule(IntEnum):

@@ -40,6 +40,9 @@ class AgentParams:
     #: estimator.memory = "measured": each link's memory is ``memory[0]`` of its measured coherence times,
     #: within ``[memory[1], memory[2]]`` s (cosim.model.coherence.memory_s); (0, 0, 0): the estimator's tau
     memory: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: esc.dither = "measured": each link's dither amplitude is esc.a sqrt(T_c / ``dither[0]`` s) within
+    #: [esc.a, ``dither[1]``] m, low-passed over ``dither[2]`` s (cosim.model.coherence.dither_m); (0, 0, 0): esc.a
+    dither: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def array(self) -> Array:
         """The kernel's parameter vector (:class:`cosim.model.tick.Param`), by name."""
@@ -54,6 +57,7 @@ class AgentParams:
             Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume, Param.INHERIT: 1.0 if e.inherit else 0.0,
             Param.FADE_HOLD: nb.fade_hold, Param.HOLD_MAX: nb.hold_max, Param.GABRIEL_KEEP: nb.gabriel_keep,
             Param.MEMORY_FADES: self.memory[0], Param.MEMORY_MIN: self.memory[1], Param.MEMORY_MAX: self.memory[2],
+            Param.DITHER_T0: self.dither[0], Param.DITHER_MAX: self.dither[1], Param.DITHER_TAU: self.dither[2],
             Param.J_SOURCE: K.J_SOURCES[self.j_source],
             Param.INTERVAL: self.beacon_ticks * self.dt,
             Param.MAX_DELAY: self.max_delay + self.dt,  # seen at most one tick after arrival

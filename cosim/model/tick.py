@@ -205,7 +205,8 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
 def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarray,
                       ep: np.ndarray, pe: np.ndarray, t: float, ns: int) -> int:
     """A selected sender without a link gets one (SPEC 2.3: ``r_hat`` at its spacing,
-    ``eta`` = J now; or, born again within ``RESUME`` of its death, with the estimate and
+    ``eta`` = J now, its dither amplitude ``Param.A`` or, under ``esc.dither = "measured"``, the law's
+    from the coherence time its slot has measured, :func:`cosim.model.coherence.dither_of`; or, born again within ``RESUME`` of its death, with the estimate and
     the gain's age it died with, its filters started afresh); a link no longer selected
     dies. Returns the number of links."""
     nl = 0
@@ -217,7 +218,8 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
                 S[s, Slot.LINK] = 1.0
                 S[s, Slot.OMEGA] = link_omega(int(G[Own.ID]), int(S[s, Slot.SENDER]), pa)
                 S[s, Slot.R_LAG] = S[s, Slot.DIST]
-                d = pa[Param.A] * math.sin(S[s, Slot.OMEGA] * t)
+                S[s, Slot.A] = CO.dither_of(S[s], pa)  # Param.A, or under esc.dither = "measured" the law's
+                d = S[s, Slot.A] * math.sin(S[s, Slot.OMEGA] * t)
                 if t - S[s, Slot.T_DIED] <= pa[Param.RESUME]:
                     ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
                 else:
@@ -281,7 +283,9 @@ def rest_at_spacing(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np
 def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarray, ep: np.ndarray,
                      pe: np.ndarray, t: float, ns: int, nl: int) -> None:
     """Measure J on every link, step its extremum seeker, and set the velocity command
-    of eq. (10) from the links' pulls (with ``r_hat`` before the step)."""
+    of eq. (10) from the links' pulls (with ``r_hat`` before the step); each link dithers by its own
+    amplitude (:attr:`Slot.A`), under ``esc.dither = "measured"`` low-passed over ``DITHER_TAU`` towards
+    the law's from the coherence time it measures."""
     bw = C.bandwidth(pa[Param.MU], nl)
     xi0 = G[Own.X]
     yi0 = G[Own.Y]
@@ -297,7 +301,10 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
             rest_at_spacing(S, Ob, s, G, pa, ep)
             continue
         w = S[s, Slot.OMEGA]
-        d = pa[Param.A] * math.sin(w * t)
+        if pa[Param.DITHER_T0] > 0.0:  # esc.dither = "measured": towards the law, low-passed (no step)
+            S[s, Slot.A] += min(pa[Param.DT] / pa[Param.DITHER_TAU], 1.0) * (CO.dither_of(S[s], pa) - S[s, Slot.A])
+        a = S[s, Slot.A]
+        d = a * math.sin(w * t)
         S[s, Slot.R_CMD] = S[s, R_HAT] + d
         px, py, pz = C.link_pull_3d(xi0, yi0, zi0, S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.PZ], S[s, Slot.R_CMD])
         ux += px
@@ -312,7 +319,7 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
         j = measure(S, Ob, s, G, pa, ep, d)
         S[s, Slot.J] = j
         phi = pa[Param.PHASE] if pa[Param.PHASE] >= 0.0 else ES.auto_phase(w, bw, pe[ES.P_WH])
-        ES.step_row(S[s, Slot.ESC:], j, r, math.sin(w * t - phi), pa[Param.DT], pe)
+        ES.step_row(S[s, Slot.ESC:], j, r, math.sin(w * t - phi), pa[Param.DT], pe, a)
     g = C.gain(pa[Param.MU], nl)
     G[Own.UX] = g * ux
     G[Own.UY] = g * uy

@@ -239,6 +239,10 @@ class Agent:
         (:mod:`cosim.model.coherence`)."""
         return CO.link_coherence(self.S, self.G, float(self._pa[Param.INTERVAL]))
 
+    def dither(self) -> Array:
+        """(k,): the dither amplitude (m) each of :meth:`links` runs (``esc.dither``)."""
+        return CO.link_dither(self.S, self.G)
+
     def sought(self) -> npt.NDArray[np.bool_]:
         """(k,): whether its seeker runs on each of :meth:`links` (``neighbours.seek``)."""
         return K.link_sought(self.S, self.G)

@@ -263,8 +263,9 @@ class Simulation:
     def result(self, metrics: bool = True) -> Result:
         """The run's result as it stands now (the last window flushed, a final sample);
         without ``metrics`` its summary holds the counters alone (``packets``, ``faults``,
-        ``links_born``, ``links_died``, and ``coherence``, the coherence time (s) each of its
-        links measured: what a deployment takes of each process's part)."""
+        ``links_born``, ``links_died``, ``coherence``, the coherence time (s) each of its
+        links measured, and ``dither``, the amplitude (m) each ran: what a deployment takes of each
+        process's part)."""
         tick = int(self.env.now)
         self.transport.flush()
         self.recorder.sample(tick)
@@ -276,12 +277,15 @@ class Simulation:
         if (medium := self.medium.summary()) is not None:  # a MAC or shadowing: its raw counters
             counts["medium"] = medium
         coherence = np.concatenate([a.coherence() for a in self.agents] or [np.empty(0)])
-        if not metrics:  # a deployment's part: the coherence times its links measured, for the merge
-            return Result(self.cfg, {**counts, "coherence": coherence.tolist(), **self._error()}, ts)
+        dither = np.concatenate([a.dither() for a in self.agents] or [np.empty(0)])
+        if not metrics:  # a deployment's part: the coherence times and dithers of its links, for the merge
+            return Result(self.cfg, {**counts, "coherence": coherence.tolist(), "dither": dither.tolist(),
+                                     **self._error()}, ts)
         wall = self.pacer.elapsed_s if self.pacer is not None else self.wall_s  # paced: waits included
         ts.update(summary.seen_series(self.spec, self.params, ts))
         s = summary.summarize(self.spec, self.params, ts, end_tick=tick, wall_s=wall, compile_s=self.compile_s,
-                              complete=self.complete, transport=self.transport.name, **counts, coherence=coherence)
+                              complete=self.complete, transport=self.transport.name, **counts, coherence=coherence,
+                              dither=dither)
         if self.pacer is not None:
             s["realtime"] = self.pacer.report()
         s.update(self._error())

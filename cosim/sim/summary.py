@@ -84,14 +84,16 @@ def medium_section(raw: Mapping[str, Any], sim_time: float) -> dict[str, Any]:
 def summarize(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], *, end_tick: int, wall_s: float,
               complete: bool, transport: str, packets: Mapping[str, Any], links_born: int, links_died: int,
               faults: Mapping[str, Any], medium: Mapping[str, Any] | None = None,
-              compile_s: float = 0.0, coherence: npt.NDArray[np.float64] | None = None) -> dict[str, Any]:
+              compile_s: float = 0.0, coherence: npt.NDArray[np.float64] | None = None,
+              dither: npt.NDArray[np.float64] | None = None) -> dict[str, Any]:
     """``summary.json`` of a run that reached ``end_tick`` in ``wall_s`` s of wall time, after
     ``compile_s`` s spent loading and compiling its kernels (not in ``wall_s``);
     ``medium``: the raw counters of a medium with a MAC or shadowing (:func:`medium_section`);
     ``tuning``: what ran of the estimator, the dither, the gains and the link hold, and which
     rule chose each (:func:`cosim.config.tuning.explain`); ``coherence``: the coherence time (s)
     each link alive at the end has measured (:mod:`cosim.model.coherence`), reported there
-    (:func:`cosim.config.tuning.coherence_section`) beside the configured radio's."""
+    (:func:`cosim.config.tuning.coherence_section`) beside the configured radio's; ``dither``: the
+    dither amplitude (m) each of those links ran (``tuning.dither.a_links_m``)."""
     sim_time = end_tick * p.dt
     s: dict[str, Any] = {
         "seed": run.seed,
@@ -118,7 +120,7 @@ def summarize(run: RunSpec, p: AgentParams, ts: Mapping[str, npt.NDArray[Any]], 
     s["faults"] = dict(faults)
     s["links_born"] = links_born
     s["links_died"] = links_died
-    s["tuning"] = tuning.explain(run.table, coherence)
+    s["tuning"] = tuning.explain(run.table, coherence, dither)
     if medium is not None:
         s["medium"] = medium_section(medium, sim_time)
     return s
