@@ -87,6 +87,17 @@ def test_ten_tick_windows_with_correlated_fading_and_the_received_snr(tmp_path: 
     assert_identical(_inproc(cfg), b)
 
 
+def test_a_dither_from_the_measured_coherence_equals_inproc(tmp_path: Path) -> None:
+    """``esc.dither = "measured"``: each process's agents set their links' amplitudes from the
+    coherence times they measure, as in process (0.5 Hz Doppler: a second of packets reads some
+    0.4 s, so the links run wider than auto's 3 m); the summary's amplitudes are the merge's."""
+    cfg = config.resolve({}, ["sim.duration=1.0", 'radio.outage="correlated"', "radio.doppler_hz=0.5",
+                              'esc.j_source="packets"', 'estimator.kind="snr"', 'esc.dither="measured"'])
+    b = deploy(cfg, 3, log_dir=tmp_path)
+    assert b.summary["tuning"]["dither"]["a_links_m"]["max"] > 3.0, b.summary["tuning"]["dither"]
+    assert_identical(_inproc(cfg), b)
+
+
 def test_three_processes_equal_inproc_under_faults(tmp_path: Path) -> None:
     cfg = config.resolve(FAULTS)
     b = deploy(cfg, 3, log_dir=tmp_path)
