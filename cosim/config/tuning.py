@@ -167,6 +167,10 @@ def auto(cfg: Cfg, user: dict[Key, Any], src: str, why: dict[Key, str] | None = 
         + (f"; the fading memory {memory:.4g} s is {'shorter' if fast else 'not shorter'} than the estimator's "
            f"tau {get('estimator', 'tau'):.4g} s: decay clock {'settled' if fast else 'life'}, "
            f"rate_max {RATE_MAX if fast else RATE_MAX_SLOW_FADING:g} m/s"))
+    if src == "packets" and get("estimator", "kind") == "snr":
+        out[("esc", "dither")] = "measured"
+        why[("esc", "dither")] = ("esc.dither = measured (J from packets, the snr estimator): each link's amplitude "
+                                  "from the coherence time it measures, esc.a where it measures none")
     links(get, out, interval, memory, why)
     return out
 
@@ -386,6 +390,7 @@ def explain(table: Cfg, coherence: npt.NDArray[np.float64] | None = None,
     if coherence is not None:
         out["estimator"]["coherence_s"] = coherence_section(table, coherence)
     out["dither"]["per_link"] = table["esc"]["dither"]
+    out["dither"]["why"] += "; " + reason(("esc", "dither"))
     if table["esc"]["dither"] == "measured":
         t0, a_max, tau = measured_dither(table["esc"]["a"])
         out["dither"]["why"] += (f"; esc.dither = measured: per link a = a sqrt(T_c / {t0:g} s) within [{table['esc']['a']:g}, "

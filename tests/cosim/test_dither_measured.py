@@ -46,7 +46,7 @@ def test_the_amplitude_that_ran_follows_the_coherence_each_link_measured() -> No
     ran wider than a0, their median within 10 % of the law at the median coherence they measured
     (a monotone law: the median's law is the laws' median; 10 %: the 2 s low-pass's lag behind a
     coherence estimate that moves over its 10 s memory), and within [a0, a_max]; under independent
-    fading (no coherence resolved) every link ran a0 exactly; with the option off a0 at 1 Hz too."""
+    fading (no coherence resolved) every link ran a0 exactly; with the option off (``esc.dither = "fixed"``) a0 at 1 Hz too."""
     slow = run_sets([*RUN, *SLOW, 'esc.dither="measured"']).summary["tuning"]
     d, c = slow["dither"], slow["estimator"]["coherence_s"]["measured"]
     assert d["per_link"] == "measured" and "esc.dither = measured: per link a" in d["why"]
@@ -56,8 +56,20 @@ def test_the_amplitude_that_ran_follows_the_coherence_each_link_measured() -> No
     assert m["median"] == pytest.approx(CO.dither_m(c["median"], A0, T0, A_MAX), rel=0.10), (m, c)
     fast = run_sets([*RUN, 'esc.dither="measured"']).summary["tuning"]["dither"]["a_links_m"]
     assert fast["links"] == 6 and fast["min"] == fast["max"] == A0, fast
-    off = run_sets([*RUN, *SLOW]).summary["tuning"]["dither"]
+    off = run_sets([*RUN, *SLOW, 'esc.dither="fixed"']).summary["tuning"]["dither"]
     assert off["per_link"] == "fixed" and off["a_links_m"]["min"] == off["a_links_m"]["max"] == A0, off
+    assert "esc.dither: schema default" in off["why"] and "esc.dither = measured" not in off["why"], off
+
+
+def test_auto_dithers_per_link_from_packets_with_the_snr_estimator() -> None:
+    """``esc.tuning = "auto"`` chooses ``esc.dither = "measured"`` for J from packets with the snr
+    estimator (the one that sees each packet's SNR), says why, and leaves it fixed where the user's
+    estimator counts losses (no SNR, no coherence) or J comes from the oracle; a user's choice wins."""
+    e = tuning.explain(config.resolve({}, [*RUN, *SLOW]))["dither"]
+    assert e["per_link"] == "measured" and "esc.dither = measured (J from packets, the snr estimator)" in e["why"], e
+    assert config.resolve({}, [*RUN, 'estimator.kind="ewma"'])["esc"]["dither"] == "fixed"
+    assert config.resolve({}, [*RUN[:2], 'esc.j_source="oracle"', "sim.duration=8.0"])["esc"]["dither"] == "fixed"
+    assert config.resolve({}, [*RUN, 'esc.dither="fixed"'])["esc"]["dither"] == "fixed"
 
 
 @pytest.mark.parametrize(("sets", "match"), [

@@ -81,12 +81,12 @@ def test_cosim_run_prints_and_writes_what_ran(tmp_path: Path, capsys: pytest.Cap
     cfg = config.resolve(config.load_file(out / "config.toml"))
     coherence = s["tuning"]["estimator"].pop("coherence_s")  # what the links measured: the run's, not the rule's
     assert coherence["configured"] == pytest.approx(0.141) and coherence["measured"]["links"] > 0
-    ran = s["tuning"]["dither"].pop("a_links_m")  # the amplitudes the links ran: the run's too (esc.dither)
+    ran = s["tuning"]["dither"].pop("a_links_m")  # the amplitudes the links ran: the run's too (auto: esc.dither = measured; 0.3 s resolves no coherence, so a0)
     assert ran["links"] == coherence["measured"]["links"] and ran["min"] == ran["max"] == 3.0, ran
     assert s["tuning"] == json.loads(json.dumps(tuning.explain(cfg)))
     assert s["tuning"]["estimator"]["kind"] == cfg["estimator"]["kind"] == "snr"
     printed = capsys.readouterr().out
-    for text in ("tuning (auto, J from packets)", "snr, tau 0.5 s", "a 3 m (fixed), omega0 4.0",
+    for text in ("tuning (auto, J from packets)", "snr, tau 0.5 s", "a 3 m (measured), omega0 4.0",
                  "dither a (m) the links ran",
                  "normalised, k 0.06", "neighbour timeout / hold (s) / fade hold (mean silences)", "0.1 / 0.5 / 20",
                  "snr (the received SNR)"):
