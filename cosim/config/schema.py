@@ -222,7 +222,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "tuning": Field(str, "auto", "default gains: paper (printed); auto (paper for model; for J at the true spacing set from the beacon rate and the estimator, normalised by J's curvature scale); measured-2026 (= measured: the measured tuning before issue 14)", choices=("auto", "paper", "measured", "measured-2026")),
         "omega0": Field(NUM, _d(EscParams, "omega0"), "dither frequency, rad/s", _gt(0)),
         "a": Field(NUM, _d(EscParams, "a"), "dither amplitude, m", _ge(0)),
-        "dither": Field(str, "fixed", "each link's dither amplitude: fixed (esc.a on every link) or measured (per link from the coherence time the agent measures from the link's received SNR, esc.a sqrt(T_c / 0.15 s) within esc.a and 2 esc.a, low-passed over 2 s: cosim/docs/model.md section 7)", choices=("fixed", "measured")),
+        "dither": Field(str, "fixed", "each link's dither amplitude: fixed (esc.a on every link) or measured (per link from the coherence time the agent measures from the link's received SNR, esc.a sqrt(T_c / 0.15 s) within esc.a and 2 esc.a, low-passed over 2 s; esc.tuning = auto chooses measured for J from packets with the snr estimator: cosim/docs/model.md section 7)", choices=("fixed", "measured")),
         "k": Field(NUM, _d(EscParams, "k"), "integrator gain k", _gt(0)),
         "omega_l": Field(NUM, _d(EscParams, "omega_l"), "low-pass corner of the gradient filter, rad/s", _gt(0)),
         "omega_h": Field(NUM, _d(EscParams, "omega_h"), "corner of the mean (eta) filter, rad/s", _gt(0)),
