@@ -64,6 +64,11 @@ COHERENCE_PER_CROSSING = CLARKE_COHERENCE * CROSSINGS_PER_HZ  #: T_c over the me
 #: packets), which ten times over would set a memory of 18 beacons, above auto's 10 for no fading memory
 #: (wifi-adhoc at 50 Hz: 0.36 s against 0.2 s)
 RESOLVED_BEACONS = 2.5
+#: beacon intervals: the dither's law (:func:`dither_of`) follows only a coherence time of at least this
+#: many: a shorter one fits within the estimator's floor memory of ten beacons (auto's), so its samples
+#: are the beacons, not the fades, and a wider swing buys nothing; and an independent channel at 10 Hz
+#: reads 1.8 to 2.6 intervals (0.18 to 0.26 s, above the law's 0.15 s) when its crossings scatter
+DITHER_BEACONS = 10.0
 
 
 @jit
@@ -130,9 +135,13 @@ def dither_m(tc: float, a0: float, t0: float, a_max: float) -> float:
 
 @jit
 def dither_of(row: np.ndarray, pa: np.ndarray) -> float:
-    """:func:`dither_m` of the slot ``row`` (:class:`Slot`), from the coherence time it measures, with
-    the law's parameters of ``pa`` (``Param.A``, ``DITHER_T0``, ``DITHER_MAX``), m."""
-    return dither_m(coherence_s(row, pa[Param.INTERVAL]), pa[Param.A], pa[Param.DITHER_T0], pa[Param.DITHER_MAX])
+    """:func:`dither_m` of the slot ``row`` (:class:`Slot`), from the coherence time it measures (none
+    below :data:`DITHER_BEACONS` beacon intervals), with the law's parameters of ``pa`` (``Param.A``,
+    ``DITHER_T0``, ``DITHER_MAX``), m."""
+    tc = coherence_s(row, pa[Param.INTERVAL])
+    if tc < DITHER_BEACONS * pa[Param.INTERVAL]:
+        tc = 0.0
+    return dither_m(tc, pa[Param.A], pa[Param.DITHER_T0], pa[Param.DITHER_MAX])
 
 
 @jit

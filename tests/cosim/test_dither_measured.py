@@ -31,6 +31,23 @@ def test_the_law_at_no_coherence_at_t0_and_far_beyond() -> None:
     assert np.all(np.diff(a) >= 0.0) and a.min() == A0 and a.max() == A_MAX
 
 
+def test_a_coherence_of_few_beacons_leaves_the_dither_at_a0() -> None:
+    """The law follows a coherence time only where it spans at least ten beacon intervals
+    (coherence.DITHER_BEACONS): the same 0.26 s reading (an independent channel's scatter at 10 Hz,
+    2.6 intervals) is a0 at 10 Hz, and the law's value at 1 kHz (260 intervals)."""
+    from cosim.model.layout import SLOT_WIDTH, Param, Slot
+
+    row = np.zeros(SLOT_WIDTH)
+    row[Slot.TC_CROSS] = 10.0
+    row[Slot.TC_TIME] = 10.0 * 0.26 / CO.COHERENCE_PER_CROSSING  # reads 0.26 s
+    pa = np.zeros(max(Param) + 1)
+    pa[[Param.A, Param.DITHER_T0, Param.DITHER_MAX]] = (A0, T0, A_MAX)
+    for interval, want in ((0.1, A0), (0.001, A0 * np.sqrt(0.26 / T0))):
+        pa[Param.INTERVAL] = interval
+        assert CO.coherence_s(row, interval) == pytest.approx(0.26)
+        assert CO.dither_of(row, pa) == pytest.approx(want), interval
+
+
 def test_the_rule_is_auto_s_a_and_twice_it() -> None:
     assert tuning.measured_dither(3.0) == (tuning.DITHER_T0, 6.0, tuning.DITHER_TAU)
     assert tuning.measured_dither(5.0)[1] == 10.0  # shadowing: auto's 5 m
