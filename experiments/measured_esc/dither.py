@@ -1,11 +1,11 @@
 """Issue 29: each link's dither amplitude from the coherence time it measures (``esc.dither =
-"measured"``) against auto's one amplitude (the default, ``esc.dither = "fixed"``).
+"measured"``, auto's default since issue 29) against auto's one amplitude before (``esc.dither = "fixed"``).
 
     python experiments/measured_esc/dither.py
 
 Reads ``out/targets/<cond>_<layout>`` (the default, ``targets/<cond>_<layout>.toml``) and
-``out/targets/dither_<cond>_<layout>`` (``targets/dither_<cond>_<layout>.toml``), both made by
-``python experiments/measured_esc/targets.py <cond> dither_<cond>`` (seeds 11 to 15), and the
+``out/targets/fixed_<cond>_<layout>`` (``targets/fixed_<cond>_<layout>.toml``), both made by
+``python experiments/measured_esc/targets.py <cond> fixed_<cond>`` (seeds 11 to 15), and the
 same two with ``_s21`` (``cosim sweep targets/NAME.toml --seed 21 --out out/targets/NAME_s21
 --jobs 2``: seeds 21 to 25, the 1 and 3 Hz rows), and prints the markdown tables of README.md's
 section: per row the median / worst link error at 60 s (mean ± 95 % Student-t half-width over the
@@ -64,14 +64,14 @@ def main() -> None:
     print("|---|---|---|---|---|")
     for cond, label in CONDS:
         for layout in ("chain", "gabriel"):
-            print(f"| {label} | {layout} | {errors(f'{cond}_{layout}', cond)} | "
-                  f"{errors(f'dither_{cond}_{layout}', cond)} | {amplitude(f'dither_{cond}_{layout}')} |")
+            print(f"| {label} | {layout} | {errors(f'fixed_{cond}_{layout}', cond)} | "
+                  f"{errors(f'{cond}_{layout}', cond)} | {amplitude(f'{cond}_{layout}')} |")
     print()
     print("| seeds 21 to 25 | layout | a fixed | a measured | worst link per seed (%): fixed; measured |")
     print("|---|---|---|---|---|")
     for cond, label in (("doppler3", "3 Hz"), ("doppler1", "1 Hz")):
         for layout in ("chain", "gabriel"):
-            off, on = f"{cond}_{layout}_s21", f"dither_{cond}_{layout}_s21"
+            off, on = f"fixed_{cond}_{layout}_s21", f"{cond}_{layout}_s21"
             print(f"| {label} | {layout} | {errors(off, cond)} | {errors(on, cond)} | "
                   f"{worst(off, cond)}; {worst(on, cond)} |")
 

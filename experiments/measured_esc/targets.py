@@ -60,21 +60,21 @@ CONDITIONS: dict[str, tuple[str, float, float]] = {
     "memory_correlated": ("correlated fading, 8 Hz Doppler (Clarke), estimator.memory = \"measured\"", 0.03, 0.10),
     "memory_doppler3": ("correlated fading, 3 Hz Doppler (Clarke), estimator.memory = \"measured\"", 0.03, 0.10),
     "memory_doppler1": ("correlated fading, 1 Hz Doppler (Clarke), estimator.memory = \"measured\"", 0.03, 0.10),
-    # issue 29: the rows above with each link's dither amplitude from the coherence time it measures
-    # (esc.dither = "measured"), each against its row's own targets
-    "dither_independent": ("independent fading, 1 kHz, esc.dither = \"measured\"", 0.015, 0.06),
-    "dither_doppler20": ("correlated fading, 20 Hz Doppler (Clarke), esc.dither = \"measured\"", 0.03, 0.10),
-    "dither_correlated": ("correlated fading, 8 Hz Doppler (Clarke), esc.dither = \"measured\"", 0.03, 0.10),
-    "dither_doppler3": ("correlated fading, 3 Hz Doppler (Clarke), esc.dither = \"measured\"", 0.03, 0.10),
-    "dither_doppler1": ("correlated fading, 1 Hz Doppler (Clarke), esc.dither = \"measured\"", 0.03, 0.10),
-    "dither_shadowing4": ("shadowing sigma = 4 dB, d_corr = 20 m (the seen optimum), esc.dither = \"measured\"",
-                          0.03, 0.10),
+    # issue 29: the rows above with auto's one dither amplitude on every link (esc.dither = "fixed", its
+    # default before the amplitude per link from the coherence time each measures), each against its row's targets
+    "fixed_independent": ("independent fading, 1 kHz, esc.dither = \"fixed\"", 0.015, 0.06),
+    "fixed_doppler20": ("correlated fading, 20 Hz Doppler (Clarke), esc.dither = \"fixed\"", 0.03, 0.10),
+    "fixed_correlated": ("correlated fading, 8 Hz Doppler (Clarke), esc.dither = \"fixed\"", 0.03, 0.10),
+    "fixed_doppler3": ("correlated fading, 3 Hz Doppler (Clarke), esc.dither = \"fixed\"", 0.03, 0.10),
+    "fixed_doppler1": ("correlated fading, 1 Hz Doppler (Clarke), esc.dither = \"fixed\"", 0.03, 0.10),
+    "fixed_shadowing4": ("shadowing sigma = 4 dB, d_corr = 20 m (the seen optimum), esc.dither = \"fixed\"",
+                         0.03, 0.10),
 }
 #: the conditions judged against each link's own optimum (estimate_error_own_*)
 OWN = ("shadowing",)
 #: the conditions judged against the optimum each link's seeker can see, over the last third
 #: of the run (radio.shadowing.seen: estimate_error_seen_*, cosim.sim.shadow_target)
-SEEN = ("shadowing4", "shadowing8", "dither_shadowing4")
+SEEN = ("shadowing4", "shadowing8", "fixed_shadowing4")
 FIRST_SEED = 11  #: the sweeps' first seed: seeds 11 to 15, on which nothing was tuned
 COLUMNS = ("estimate_error_median", "estimate_error_max", "estimate_error_own_median", "estimate_error_own_max",
            "estimate_error_seen_median", "estimate_error_seen_max",
