@@ -340,6 +340,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "seek": Field(str, _d(NeighbourParams, "seek"), "the links the seeker runs on: all, or the gabriel or rng "
                                                       "graph of the rule's (the others commanded at their spacing)",
                       choices=SEEKS),
+        "seek_age": Field(NUM, _d(NeighbourParams, "seek_age"), "a link is sought only once it has been a neighbour this long since it was born new (its resumed lives counted), s; younger, it is commanded at its spacing and pulls not, as a link outside seek (0 = off: sought from its birth)", _ge(0)),
     },
     "deploy": {
         "on_agent_loss": Field(str, "stop", "when an agent process dies: stop (partial outputs) or continue without it", choices=("stop", "continue")),

@@ -311,7 +311,8 @@ PARTS: dict[str, tuple[Key, ...]] = {
     "dither": (("esc", "a"), ("esc", "omega0"), ("esc", "freq_spread")),
     "gains": (("esc", "variant"), ("esc", "k"), ("esc", "omega_l"), ("esc", "omega_h"), ("esc", "k_decay"),
               ("esc", "decay_clock"), ("esc", "rate_max")),
-    "links": (("neighbours", "timeout"), ("neighbours", "hold"), ("neighbours", "fade_hold"), ("neighbours", "seek")),
+    "links": (("neighbours", "timeout"), ("neighbours", "hold"), ("neighbours", "fade_hold"), ("neighbours", "seek"),
+              ("neighbours", "seek_age")),
 }
 
 

@@ -53,7 +53,7 @@ class Slot(IntEnum):
     CANDIDATE = 13  #: 1: heard within the timeout this tick; 2: a link heard within the hold only (held through a fade)
     PX = 14  #: its known position this tick (extrapolated if asked), m
     PY = 15
-    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness; 2: a link the seeker does not run on, Param.SEEK)
+    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness; 2: a link the seeker does not run on, Param.SEEK or younger than Param.SEEK_AGE)
     OMEGA = 17  #: the link's dither frequency, rad/s
     R_LAG = 18  #: its distance lagged as the outage estimate lags (Param.J_LAG > 0), m
     T_DIED = 19  #: when its link last died, s (-inf: never, or the sender has restarted since)
@@ -70,7 +70,8 @@ class Slot(IntEnum):
     TC_ABOVE = 28  #: 1 while its SNR is above that median (by the hysteresis), 0 below (a lost beacon is below)
     TC_CROSS = 29  #: its up-crossings of the median, forgotten over coherence.MEMORY_S
     TC_TIME = 30  #: the time it was heard over, s, forgotten alike
-    ESC = 31  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+    LIVED = 31  #: how long it has been a neighbour since its link was last born new (resumed lives count), s
+    ESC = 32  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
 
 
 SLOT_WIDTH = Slot.ESC + ES.NE
@@ -116,6 +117,7 @@ class Param(IntEnum):
     MEMORY_MAX = 29  #: s
     INHERIT = 30  #: 1: a link born new (not resumed) starts with r_hat at the median of the agent's sought links' (esc.birth_inherit)
     GABRIEL_KEEP = 31  #: a live Gabriel link dies only for a witness inside its circle shrunk to (1 - this) of its radius squared
+    SEEK_AGE = 32  #: a link is sought only once it has been a neighbour this long (Slot.LIVED), s (0: from its birth)
 
 
 class Rule(IntEnum):

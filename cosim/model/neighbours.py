@@ -51,6 +51,7 @@ class NeighbourParams:
     fade_hold: float = 0.0  #: and within this many of the mean silence heard from it (0: off)
     hold_max: float = 10.0  #: but no longer than this, s (the fade hold's bound)
     gabriel_keep: float = 0.0  #: a live Gabriel link dies only for a witness inside (1 - this) of its circle's radius squared (0: off)
+    seek_age: float = 0.0  #: a link is sought only once it has been a neighbour this long since it was born new, s (0: from its birth)
 
     def __post_init__(self) -> None:
         if self.rule not in RULES:

@@ -207,7 +207,9 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
     """A selected sender without a link gets one (SPEC 2.3: ``r_hat`` at its spacing,
     ``eta`` = J now; or, born again within ``RESUME`` of its death, with the estimate and
     the gain's age it died with, its filters started afresh); a link no longer selected
-    dies. Returns the number of links."""
+    dies. A link that has been a neighbour for less than ``Param.SEEK_AGE`` since it was last
+    born new (:attr:`Slot.LIVED`, its resumed lives counted) is not sought this tick
+    (``SELECTED = 2``, as :func:`control_and_seek` reads it). Returns the number of links."""
     nl = 0
     team = inherited(S, ns) if pa[Param.INHERIT] > 0.0 else math.nan
     for s in range(ns):
@@ -222,11 +224,15 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
                     ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
                 else:
                     ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
+                    S[s, Slot.LIVED] = 0.0
                     if team == team:  # not NaN: esc.birth_inherit, and links sought before this tick
                         S[s, R_HAT] = team
                 S[s, ETA] = measure(S, Ob, s, G, pa, ep, d)
                 S[s, LEVEL] = S[s, ETA]
                 G[Own.BORN] += 1.0
+            if S[s, Slot.LIVED] < pa[Param.SEEK_AGE] and S[s, Slot.SELECTED] == 1.0:
+                S[s, Slot.SELECTED] = 2.0  # young (neighbours.seek_age): commanded at its spacing, not sought
+            S[s, Slot.LIVED] += pa[Param.DT]
         elif S[s, Slot.LINK] > 0:
             S[s, Slot.LINK] = 0.0
             S[s, Slot.T_DIED] = t

@@ -4,7 +4,8 @@ Per sample: the time (s) and every agent's true position (m; (x, y), or in space
 (x, y, z): positions (T, n, 2) or (T, n, 3)). Per link
 (i hears j and counts it a neighbour) per sample: r_hat (m), the true spacing
 (m), the estimated and the true outage; where the seeker runs on a sparser graph
-than the law's (``neighbours.seek``), whether it runs on the link (``link_sought``).
+than the law's (``neighbours.seek``) or not on the young links (``neighbours.seek_age``),
+whether it runs on the link (``link_sought``).
 Links are rows, so the series scales with the number of links, not with n^2.
 """
 
@@ -44,8 +45,9 @@ class Recorder:
         self._ids = np.array([a.id for a in self.agents], dtype=np.int64)
         self._links: list[npt.NDArray[np.float64]] = []  # per sample and agent with links: (k, 3) j, r_hat, est
         self._link_i: list[int] = []  # the agent of each of those blocks
-        #: whether the seeker runs on a sparser graph than the law's: then per block, its links sought
-        self.seek = any(a.p.nbr.seek != "all" for a in self.agents)
+        #: whether the seeker runs on a sparser graph than the law's, or not on young links
+        #: (``neighbours.seek_age``): then per block, its links sought
+        self.seek = any(a.p.nbr.seek != "all" or a.p.nbr.seek_age > 0.0 for a in self.agents)
         self._sought: list[npt.NDArray[np.bool_]] = []
         self._ends: list[int] = []  # per sample: its blocks and every earlier sample's
 

@@ -171,6 +171,7 @@ CONFIG: dict[str, Case] = {
     "fixed-no-links": (_run("neighbours.rule=fixed"), {}, ("neighbours.rule", "fixed")),
     "link-out-of-range": (_run("neighbours.rule=fixed", "neighbours.links=[[0, 99]]"), {},
                           ("neighbours.links", "[0, 99]")),
+    "seek-age-negative": (_run("neighbours.seek_age=-1"), {}, ("neighbours.seek_age", "-1")),
     "arena-negative": (_run("defence.arena_m=-1"), {}, ("defence.arena_m", "-1")),
     "r-min-zero": (_run("channel.r_min=0"), {}, ("channel.r_min", "0")),
     "timeout-zero": (_run("deploy.timeout_s=0"), {}, ("deploy.timeout_s", "0")),
