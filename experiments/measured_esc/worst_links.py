@@ -9,13 +9,26 @@ from the run's own field (:mod:`cosim.sim.shadow_target`, the same curves), the 
 
     python experiments/measured_esc/worst_links.py experiments/measured_esc/out/targets/shadowing4_gabriel \\
         experiments/measured_esc/out/targets/shadowing8_gabriel experiments/measured_esc/out/targets/shadowing8_chain
+
+With ``--diagnose``, for any row (J from packets or at the true spacing, shadowed or not), each
+run's three worst links (:func:`diagnose`): young (born within 5 s of the end), pinned (r_hat at
+its spacing while J's slope there says move) or held (r_hat away from a spacing the law does not
+reach), with their age, births, J's slope at the spacing and the nearest witness's margin to the
+Gabriel circle. With ``--sought``, the figures of a ``neighbours.seek_age`` sweep over the links
+sought, the links alive but not sought, and the worst link over every link alive
+(:func:`sought_table`)::
+
+    python experiments/measured_esc/worst_links.py --diagnose experiments/measured_esc/out/targets/doppler1_gabriel
+    python experiments/measured_esc/worst_links.py --sought experiments/measured_esc/out/seek_age/doppler1_gabriel
 """
 
 from __future__ import annotations
 
 import glob
 import importlib
+import json
 import sys
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -23,20 +36,20 @@ import numpy as np
 from cosim.config import build
 from cosim.sim import metrics
 from cosim.sim import shadow_target as st
-from radios import ShadowField
+from radios import ShadowField, channel
 
 resolve = importlib.import_module("cosim.config.resolve")  # the module, not the package's function
 LATE_S = 40.0  #: a link last born after this (s, the last third of 60 s) has part of it to converge
 
 
-def links(d: dict[str, Any]) -> list[dict[str, Any]]:
-    """Per ordered link alive and sought (with a target) at the last sample, as
-    ``estimate_error_seen_max`` counts them: its seen error and its life."""
+def links(d: dict[str, Any], every: bool = False) -> list[dict[str, Any]]:
+    """Per ordered link alive and sought (with ``every``, sought or not) with a target at the last
+    sample, as ``estimate_error_seen_max`` counts them: its seen error and its life."""
     t, s = d["t"], d["link_sample"]
     n, last = d["positions"].shape[1], len(t) - 1
     k0 = int(np.searchsorted(t, t[last] * 2 / 3))
     key = d["link_i"].astype(np.int64) * n + d["link_j"]
-    seen = np.where(metrics.links_sought(d), d["r_star_seen"], np.nan)
+    seen = d["r_star_seen"] if every else np.where(metrics.links_sought(d), d["r_star_seen"], np.nan)
     out = []
     for kk in np.unique(key[(s == last) & np.isfinite(seen)]).tolist():
         m = key == kk
@@ -131,6 +144,114 @@ def report(row: str) -> None:
               f"from the maximum uphill, which is {100 * ls['uphill_short']:.1f} % below the top")
 
 
+YOUNG_S = 5.0  #: a link last born this close to the end (s) is young: its seeker has had a few dither periods at most
+PINNED_M = 3.0  #: |r_hat - spacing| (m, means over the last 2 s) at most this: r_hat held at the spacing (track, band 0)
+
+
+def row_errors(d: dict[str, Any], r_star: float, every: bool = False) -> list[tuple[int, int, float]]:
+    """Per ordered link alive and sought (with ``every``: sought or not) at the last sample, the
+    error the row's worst link takes: with ``r_star_seen`` (``radio.shadowing.seen``) the seen error
+    of :func:`links`, else ``|r_hat - r*| / r*`` at the last sample (``estimate_error_max``)."""
+    if "r_star_seen" in d:
+        return [(r["i"], r["j"], r["err"]) for r in links(d, every)]
+    fin = d["link_sample"] == len(d["t"]) - 1
+    if not every:
+        fin &= metrics.links_sought(d)
+    err = np.abs(d["r_hat"][fin] - r_star) / r_star
+    return list(zip(d["link_i"][fin].tolist(), d["link_j"][fin].tolist(), err.tolist(), strict=True))
+
+
+def features(d: dict[str, Any], ch: Any, i: int, j: int) -> dict[str, float]:
+    """Link i-j at the end: its age (s since its last birth) and births; ``gap``, r_hat - spacing
+    (m, means over the last 2 s, the dither out); ``slope``, d ln J / d ln r of the mean channel at
+    that spacing (J's pull on r_hat: < 0, shorter); ``margin``, its nearest witness's distance to the
+    circle on (i, j), in radii (< 0: inside, not a Gabriel edge of the true positions)."""
+    t, n, last = d["t"], d["positions"].shape[1], len(d["t"]) - 1
+    m = (d["link_i"] == i) & (d["link_j"] == j)
+    pres = np.zeros(len(t), bool)
+    pres[d["link_sample"][m]] = True
+    dead = np.flatnonzero(~pres)
+    tail = m & (d["link_sample"] >= np.searchsorted(t, t[last] - metrics.TAIL_S))
+    sp = float(np.mean(d["spacing"][tail]))
+    pos = d["positions"][last]
+    c, rad = 0.5 * (pos[i] + pos[j]), 0.5 * float(np.linalg.norm(pos[i] - pos[j]))
+    witness = min(float(np.linalg.norm(pos[w] - c)) for w in range(n) if w not in (i, j))
+    jj = float(ch_index(sp, ch))
+    return {"age": float(t[last] - (t[dead.max() + 1] if dead.size else t[0])),
+            "births": int(pres[0]) + int(np.sum(np.diff(pres.astype(int)) == 1)),
+            "gap": float(np.mean(d["r_hat"][tail])) - sp, "spacing": sp,
+            "slope": sp * channel.index_derivatives(sp, ch)[0] / jj, "margin": witness / rad - 1.0}
+
+
+def ch_index(r: float, ch: Any) -> float:
+    """J of the mean channel ``ch`` at ``r`` (m)."""
+    return float(channel.index(r, ch))
+
+
+def kind(f: dict[str, float], err: float) -> str:
+    """young (born within :data:`YOUNG_S` of the end), at target (``err`` within 3 %), pinned (r_hat
+    within :data:`PINNED_M` of its spacing: the seeker does not lead the geometry) or held (r_hat away
+    from a spacing the law does not reach)."""
+    if f["age"] < YOUNG_S:
+        return "young"
+    return "at target" if err <= 0.03 else ("pinned" if abs(f["gap"]) <= PINNED_M else "held")
+
+
+def diagnose(row: str, worst: int = 3) -> list[str]:
+    """Per run of the sweep folder ``row``, its ``worst`` worst links (:func:`row_errors`) with
+    their :func:`features` and :func:`kind`: one line per run (a markdown table's row)."""
+    out = []
+    for run in sorted(glob.glob(f"{row}/runs/*")):
+        d = dict(np.load(run + "/timeseries.npz"))
+        ch = build.channel(resolve.load_file(run + "/config.toml"))
+        r_star = channel.r_star(ch)
+        errs = sorted(row_errors(d, r_star), key=lambda e: -e[2])
+        cells, seen = [], set()
+        for i, j, e in errs:
+            if (j, i) in seen or len(seen) >= worst:
+                continue
+            seen.add((i, j))
+            f = features(d, ch, i, j)
+            cells.append(f"{i}-{j} {100 * e:.1f} % {kind(f, e)} (age {f['age']:.1f} s, born {f['births']}x, "
+                         f"spacing {f['spacing']:.0f} m, r_hat - spacing {f['gap']:+.1f} m, "
+                         f"slope {f['slope']:+.2f}, margin {f['margin']:+.2f})")
+        seed = run.split("seed=")[1].split("__")[0]
+        out.append(f"| {row.rstrip('/').split('/')[-1]} | {seed} | " + "; ".join(cells) + " |")
+    return out
+
+
+def sought_table(row: str) -> list[str]:
+    """Per run of the sweep folder ``row`` (a grid of ``neighbours.seek_age`` or not): the row's
+    median and worst link over the links sought (the summary's figures), how many of the links alive
+    at the end were not sought, and the worst link over every link alive (a diagnostic)."""
+    out = []
+    for run in sorted(glob.glob(f"{row}/runs/*")):
+        d = dict(np.load(run + "/timeseries.npz"))
+        s = json.loads(Path(run + "/summary.json").read_text())
+        cfg = resolve.load_file(run + "/config.toml")
+        seen = "estimate_error_seen_max" in s and s["estimate_error_seen_max"] is not None
+        med, worst = (s["estimate_error_seen_median"], s["estimate_error_seen_max"]) if seen else (
+            s["estimate_error_median"], s["estimate_error_max"])
+        every = max(e for _, _, e in row_errors(d, s["r_star"], every=True))
+        excluded = s["links_final"] - s.get("links_sought_final", s["links_final"])
+        out.append(f"| {row.rstrip('/').split('/')[-1]} | {cfg['neighbours']['seek_age']:g} | {s['seed']} | "
+                   f"{100 * med:.2f} | {100 * worst:.1f} | {excluded} | {100 * every:.1f} | "
+                   f"{s['connected_throughout']} |")
+    return out
+
+
 if __name__ == "__main__":
-    for arg in sys.argv[1:]:
-        report(arg)
+    if sys.argv[1:2] == ["--sought"]:  # neighbours.seek_age: the figures over the links sought and over all
+        print("| row | seek_age (s) | seed | median % | worst sought % | alive, not sought | worst alive % | connected |"
+              "\n|---|---|---|---|---|---|---|---|")
+        for arg in sys.argv[2:]:
+            print("\n".join(sought_table(arg)))
+        sys.exit(0)
+    if sys.argv[1:2] == ["--diagnose"]:  # every row's worst links by kind (young, pinned, held)
+        print("| row | seed | worst links (error, kind, age, births, spacing, r_hat - spacing, d ln J / d ln r, "
+              "witness margin in radii) |\n|---|---|---|")
+        for arg in sys.argv[2:]:
+            print("\n".join(diagnose(arg)))
+    else:
+        for arg in sys.argv[1:]:
+            report(arg)
