@@ -118,6 +118,7 @@ class Param(IntEnum):
     INHERIT = 30  #: 1: a link born new (not resumed) starts with r_hat at the median of the agent's sought links' (esc.birth_inherit)
     GABRIEL_KEEP = 31  #: a live Gabriel link dies only for a witness inside its circle shrunk to (1 - this) of its radius squared
     SEEK_AGE = 32  #: a link is sought only once it has been a neighbour this long (Slot.LIVED), s (0: from its birth)
+    SEEK_LIFE = 33  #: 1: Slot.LIVED counts the link's current life only (neighbours.seek_clock = "life"), 0: since born new
 
 
 class Rule(IntEnum):

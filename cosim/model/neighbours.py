@@ -52,12 +52,15 @@ class NeighbourParams:
     hold_max: float = 10.0  #: but no longer than this, s (the fade hold's bound)
     gabriel_keep: float = 0.0  #: a live Gabriel link dies only for a witness inside (1 - this) of its circle's radius squared (0: off)
     seek_age: float = 0.0  #: a link is sought only once it has been a neighbour this long since it was born new, s (0: from its birth)
+    seek_clock: str = "lived"  #: what seek_age counts: "lived", its lives since it was born new; "life", its current life
 
     def __post_init__(self) -> None:
         if self.rule not in RULES:
             raise ValueError(f"neighbours.rule must be one of {sorted(RULES)}, got {self.rule!r}")
         if self.seek not in SEEKS:
             raise ValueError(f"neighbours.seek must be one of {sorted(SEEKS)}, got {self.seek!r}")
+        if self.seek_clock not in ("lived", "life"):
+            raise ValueError(f"neighbours.seek_clock must be lived or life, got {self.seek_clock!r}")
 
 
 def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: NeighbourParams,

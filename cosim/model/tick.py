@@ -208,7 +208,8 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
     ``eta`` = J now; or, born again within ``RESUME`` of its death, with the estimate and
     the gain's age it died with, its filters started afresh); a link no longer selected
     dies. A link that has been a neighbour for less than ``Param.SEEK_AGE`` since it was last
-    born new (:attr:`Slot.LIVED`, its resumed lives counted) is not sought this tick
+    born new (:attr:`Slot.LIVED`, its resumed lives counted; with ``Param.SEEK_LIFE``, since its
+    last birth, new or resumed) is not sought this tick
     (``SELECTED = 2``, as :func:`control_and_seek` reads it). Returns the number of links."""
     nl = 0
     team = inherited(S, ns) if pa[Param.INHERIT] > 0.0 else math.nan
@@ -222,6 +223,8 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
                 d = pa[Param.A] * math.sin(S[s, Slot.OMEGA] * t)
                 if t - S[s, Slot.T_DIED] <= pa[Param.RESUME]:
                     ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
+                    if pa[Param.SEEK_LIFE] > 0.0:  # neighbours.seek_clock = "life": a resumed life is young too
+                        S[s, Slot.LIVED] = 0.0
                 else:
                     ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
                     S[s, Slot.LIVED] = 0.0

@@ -50,7 +50,7 @@ def test_a_link_resumed_keeps_its_age() -> None:
 
 def test_off_by_default_every_link_is_sought_from_its_birth() -> None:
     ts = run_sets([*TRIO, "esc.resume=0.0"], BLACKOUT).timeseries
-    t, sought, _, _ = _link(ts, 0, 2)  # (the range rule: auto seeks on its Gabriel graph, here every link)
+    t, _, _, _ = _link(ts, 0, 2)  # (the range rule: auto seeks on its Gabriel graph, here every link)
     assert ((t > 3.4) & (t < 3.4 + AGE)).sum() > 20 and ts["link_sought"].all()
     cfg = load(None, [])
     assert cfg["neighbours"]["seek_age"] == 0.0 and build.agent(cfg).array()[Param.SEEK_AGE] == 0.0
@@ -59,7 +59,7 @@ def test_off_by_default_every_link_is_sought_from_its_birth() -> None:
 def test_the_key_reaches_the_kernel_and_is_checked() -> None:
     cfg = load(None, ["neighbours.rule=\"gabriel\"", "neighbours.seek_age=2.5"])
     assert build.agent(cfg).array()[Param.SEEK_AGE] == pytest.approx(2.5)
-    with pytest.raises(Exception, match="neighbours.seek_age"):
+    with pytest.raises(Exception, match=r"neighbours\.seek_age"):
         load(None, ["neighbours.seek_age=-1"])
 
 
@@ -70,3 +70,17 @@ def test_the_tuning_section_says_what_ran() -> None:
     e = tuning.explain(load(None, ["neighbours.rule=\"gabriel\"", "neighbours.seek_age=2.5"]))
     assert e["links"]["seek_age"] == 2.5 and "neighbours.seek_age: configuration" in e["links"]["why"]
     assert tuning.explain(load(None, []))["links"]["seek_age"] == 0.0
+
+
+def test_with_the_life_clock_a_resumed_life_is_young_too() -> None:
+    """``neighbours.seek_clock = "life"``: the link resumed at 3.4 s (its estimate kept) is not
+    sought for ``AGE`` s, as a link born new; the other link is sought from ``AGE`` on as before."""
+    ts = run_sets([*TRIO, "esc.resume=2.0", f"neighbours.seek_age={AGE}", 'neighbours.seek_clock="life"'],
+                  BLACKOUT).timeseries
+    t, sought, _, _ = _link(ts, 0, 2)
+    young, old = (t > 3.4) & (t < 3.4 + AGE - 0.02), t > 3.4 + AGE + 0.05
+    assert young.sum() > 20 and old.sum() > 20 and not sought[young].any() and sought[old].all()
+    t1, sought1, _, _ = _link(ts, 0, 1)
+    assert sought1[t1 > AGE + 0.02].all()
+    with pytest.raises(Exception, match=r"neighbours\.seek_clock"):
+        load(None, ['neighbours.seek_clock="forever"'])
