@@ -180,7 +180,7 @@ def agent(cfg: Cfg) -> AgentParams:
         nbr=NeighbourParams(n["rule"], n["range"] if n["range"] > 0 else ch.r_x, n["k"], n["timeout"], n["hold"],
                             links, n["seek"], fade_hold=n["fade_hold"], hold_max=n["hold_max"],
                             gabriel_keep=n["gabriel_keep"], seek_age=n["seek_age"],
-                            seek_clock=n["seek_clock"]),
+                            seek_clock=n["seek_clock"], seek_young=n["seek_young"]),
         estimator=estimator(cfg),
         max_delay=max_delay(cfg),
         extrapolate=cfg["control"]["extrapolate"],

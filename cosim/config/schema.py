@@ -342,6 +342,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
                       choices=SEEKS),
         "seek_age": Field(NUM, _d(NeighbourParams, "seek_age"), "a link is sought only once it has been a neighbour this long since it was born new (its resumed lives counted), s; younger, it is commanded at its spacing and pulls not, as a link outside seek (0 = off: sought from its birth)", _ge(0)),
         "seek_clock": Field(str, _d(NeighbourParams, "seek_clock"), "what seek_age counts: lived, the link's time as a neighbour since it was born new (a life resumed within esc.resume counted); life, its current life only (a link that flickers, born again and again, is not sought)", choices=("lived", "life")),
+        "seek_young": Field(str, _d(NeighbourParams, "seek_young"), "a link younger than seek_age: rest, commanded at its spacing (it pulls not, r_hat resting there); hold, pulled to its r_hat (the spacing it was born at, or its estimate resumed) without dither, its seeker not run: the team keeps its cohesion", choices=("rest", "hold")),
     },
     "deploy": {
         "on_agent_loss": Field(str, "stop", "when an agent process dies: stop (partial outputs) or continue without it", choices=("stop", "continue")),

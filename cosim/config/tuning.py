@@ -312,7 +312,8 @@ PARTS: dict[str, tuple[Key, ...]] = {
     "gains": (("esc", "variant"), ("esc", "k"), ("esc", "omega_l"), ("esc", "omega_h"), ("esc", "k_decay"),
               ("esc", "decay_clock"), ("esc", "rate_max")),
     "links": (("neighbours", "timeout"), ("neighbours", "hold"), ("neighbours", "fade_hold"), ("neighbours", "seek"),
-              ("neighbours", "seek_age"), ("neighbours", "seek_clock")),
+              ("neighbours", "seek_age"), ("neighbours", "seek_clock"),
+              ("neighbours", "seek_young")),
 }
 
 

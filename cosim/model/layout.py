@@ -53,7 +53,7 @@ class Slot(IntEnum):
     CANDIDATE = 13  #: 1: heard within the timeout this tick; 2: a link heard within the hold only (held through a fade)
     PX = 14  #: its known position this tick (extrapolated if asked), m
     PY = 15
-    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness; 2: a link the seeker does not run on, Param.SEEK or younger than Param.SEEK_AGE)
+    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness; 2: a link the seeker does not run on, Param.SEEK or younger than Param.SEEK_AGE; 3: younger, held at its r_hat, Param.YOUNG_HOLD)
     OMEGA = 17  #: the link's dither frequency, rad/s
     R_LAG = 18  #: its distance lagged as the outage estimate lags (Param.J_LAG > 0), m
     T_DIED = 19  #: when its link last died, s (-inf: never, or the sender has restarted since)
@@ -119,6 +119,7 @@ class Param(IntEnum):
     GABRIEL_KEEP = 31  #: a live Gabriel link dies only for a witness inside its circle shrunk to (1 - this) of its radius squared
     SEEK_AGE = 32  #: a link is sought only once it has been a neighbour this long (Slot.LIVED), s (0: from its birth)
     SEEK_LIFE = 33  #: 1: Slot.LIVED counts the link's current life only (neighbours.seek_clock = "life"), 0: since born new
+    YOUNG_HOLD = 34  #: 1: a young link (Param.SEEK_AGE) is pulled to its r_hat, its seeker not run (neighbours.seek_young = "hold"); 0: commanded at its spacing
 
 
 class Rule(IntEnum):

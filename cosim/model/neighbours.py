@@ -53,6 +53,7 @@ class NeighbourParams:
     gabriel_keep: float = 0.0  #: a live Gabriel link dies only for a witness inside (1 - this) of its circle's radius squared (0: off)
     seek_age: float = 0.0  #: a link is sought only once it has been a neighbour this long since it was born new, s (0: from its birth)
     seek_clock: str = "lived"  #: what seek_age counts: "lived", its lives since it was born new; "life", its current life
+    seek_young: str = "rest"  #: a young link: "rest", commanded at its spacing (pulls not); "hold", pulled to its r_hat, not sought
 
     def __post_init__(self) -> None:
         if self.rule not in RULES:
@@ -61,6 +62,8 @@ class NeighbourParams:
             raise ValueError(f"neighbours.seek must be one of {sorted(SEEKS)}, got {self.seek!r}")
         if self.seek_clock not in ("lived", "life"):
             raise ValueError(f"neighbours.seek_clock must be lived or life, got {self.seek_clock!r}")
+        if self.seek_young not in ("rest", "hold"):
+            raise ValueError(f"neighbours.seek_young must be rest or hold, got {self.seek_young!r}")
 
 
 def select(me: int, x_i: Array, ids: npt.NDArray[np.int64], x_known: Array, p: NeighbourParams,

@@ -234,7 +234,7 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
                 S[s, LEVEL] = S[s, ETA]
                 G[Own.BORN] += 1.0
             if S[s, Slot.LIVED] < pa[Param.SEEK_AGE] and S[s, Slot.SELECTED] == 1.0:
-                S[s, Slot.SELECTED] = 2.0  # young (neighbours.seek_age): commanded at its spacing, not sought
+                S[s, Slot.SELECTED] = 3.0 if pa[Param.YOUNG_HOLD] > 0.0 else 2.0  # young (neighbours.seek_age): not sought
             S[s, Slot.LIVED] += pa[Param.DT]
         elif S[s, Slot.LINK] > 0:
             S[s, Slot.LINK] = 0.0
@@ -273,13 +273,16 @@ def inherited(S: np.ndarray, ns: int) -> float:
 
 
 @jit
-def rest_at_spacing(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray, ep: np.ndarray) -> None:
+def rest_at_spacing(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray, ep: np.ndarray,
+                    move: bool = True) -> None:
     """The seeker of a link not sought (``Param.SEEK``) rests at its spacing: ``r_hat`` at the
     spacing low-passed by its washout filter (m; not the dither, so a link that stops being sought
     for a tick or two keeps its place), its filters afresh at the spacing and J now, the gain's
     age kept, as :func:`cosim.model.esc.resumed_at`. Sought again, it starts where the geometry
-    has put it instead of at a spacing it had long ago."""
-    S[s, R_HAT] = S[s, Slot.ESC + ES.R_LP]
+    has put it instead of at a spacing it had long ago. Without ``move`` (a young link held,
+    ``Param.YOUNG_HOLD``) ``r_hat`` stays where it is, its filters afresh all the same."""
+    if move:
+        S[s, R_HAT] = S[s, Slot.ESC + ES.R_LP]
     S[s, Slot.R_LAG] = S[s, Slot.DIST]
     ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
     S[s, ETA] = measure(S, Ob, s, G, pa, ep, 0.0)
@@ -300,6 +303,14 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
     uz = 0.0
     for s in range(ns):
         if S[s, Slot.LINK] == 0.0:
+            continue
+        if S[s, Slot.SELECTED] > 2.0:  # young, held (Param.YOUNG_HOLD): pulled to its r_hat, its seeker not run
+            S[s, Slot.R_CMD] = S[s, R_HAT]
+            px, py, pz = C.link_pull_3d(xi0, yi0, zi0, S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.PZ], S[s, Slot.R_CMD])
+            ux += px
+            uy += py
+            uz += pz
+            rest_at_spacing(S, Ob, s, G, pa, ep, False)
             continue
         if S[s, Slot.SELECTED] > 1.0:  # not sought (Param.SEEK): commanded at its spacing, it pulls not
             S[s, Slot.R_CMD] = S[s, Slot.DIST]

@@ -84,3 +84,17 @@ def test_with_the_life_clock_a_resumed_life_is_young_too() -> None:
     assert sought1[t1 > AGE + 0.02].all()
     with pytest.raises(Exception, match=r"neighbours\.seek_clock"):
         load(None, ['neighbours.seek_clock="forever"'])
+
+
+def test_held_a_young_link_keeps_its_birth_spacing_and_pulls_to_it() -> None:
+    """``neighbours.seek_young = "hold"``: link 0-2, born new at 3.4 s, is not sought for ``AGE`` s
+    and its r_hat stays at the spacing it was born at (its seeker not run, no dither), while with
+    ``rest`` r_hat follows the spacing; the other link is sought from ``AGE`` on either way."""
+    base = [*TRIO, "esc.resume=0.0", f"neighbours.seek_age={AGE}"]
+    ts = run_sets([*base, 'neighbours.seek_young="hold"'], BLACKOUT).timeseries
+    t, sought, r_hat, _ = _link(ts, 0, 2)
+    young = (t > 3.4) & (t < 3.4 + AGE - 0.02)
+    assert young.sum() > 20 and not sought[young].any() and np.ptp(r_hat[young]) < 1e-9
+    assert sought[t > 3.4 + AGE + 0.05].all()
+    with pytest.raises(Exception, match=r"neighbours\.seek_young"):
+        load(None, ['neighbours.seek_young="drift"'])
