@@ -216,7 +216,7 @@ def diagnose(row: str, worst: int = 3) -> list[str]:
                          f"spacing {f['spacing']:.0f} m, r_hat - spacing {f['gap']:+.1f} m, "
                          f"slope {f['slope']:+.2f}, margin {f['margin']:+.2f})")
         seed = run.split("seed=")[1].split("__")[0]
-        out.append(f"| {row.rstrip('/').split('/')[-1]} | {seed} | " + "; ".join(cells) + " |")
+        out.append(f"| {'/'.join(row.rstrip('/').split('/')[-2:])} | {seed} | " + "; ".join(cells) + " |")
     return out
 
 
@@ -234,24 +234,58 @@ def sought_table(row: str) -> list[str]:
             s["estimate_error_median"], s["estimate_error_max"])
         every = max(e for _, _, e in row_errors(d, s["r_star"], every=True))
         excluded = s["links_final"] - s.get("links_sought_final", s["links_final"])
-        out.append(f"| {row.rstrip('/').split('/')[-1]} | {cfg['neighbours']['seek_age']:g} | {s['seed']} | "
+        nb = cfg["neighbours"]
+        out.append(f"| {row.rstrip('/').split('/')[-1]} | {nb['seek_age']:g}, {nb.get('seek_clock', 'lived')}, "
+                   f"{nb.get('seek_young', 'rest')} | {s['seed']} | "
                    f"{100 * med:.2f} | {100 * worst:.1f} | {excluded} | {100 * every:.1f} | "
                    f"{s['connected_throughout']} |")
     return out
 
 
+def plot(rows: list[str], seeds: list[str], path: str) -> None:
+    """One panel per (row, seed): the spacing and r_hat (m) against time (s) of the run's worst link
+    (:func:`row_errors`) and r*, one row of panels per sweep folder of ``rows``, saved to ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(rows), len(seeds), figsize=(4.2 * len(seeds), 2.8 * len(rows)), squeeze=False)
+    for ax_row, row in zip(axes, rows, strict=True):
+        for ax, seed in zip(ax_row, seeds, strict=True):
+            run = glob.glob(f"{row}/runs/*seed={seed}__*")[0]
+            d = dict(np.load(run + "/timeseries.npz"))
+            r_star = channel.r_star(build.channel(resolve.load_file(run + "/config.toml")))
+            i, j, e = max(row_errors(d, r_star), key=lambda x: x[2])
+            m = (d["link_i"] == i) & (d["link_j"] == j)
+            t = d["t"][d["link_sample"][m]]
+            ax.plot(t, d["spacing"][m], ".", ms=1, color="0.6", label="spacing")
+            ax.plot(t, d["r_hat"][m], ".", ms=1, color="C0", label="r_hat")
+            ax.axhline(r_star, color="C3", lw=0.8, label="r*")
+            ax.set_title(f"{row.rstrip('/').split('/')[-1]}, seed {seed}: {i}-{j}, {100 * e:.1f} %", fontsize=8)
+            ax.set_xlim(0, d["t"][-1])
+            ax.set_xlabel("t (s)", fontsize=8)
+            ax.set_ylabel("m", fontsize=8)
+    axes[0][0].legend(fontsize=7, markerscale=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--plot"]:  # --plot OUT.png SEEDS(comma) ROW...: the worst link of each run against time
+        plot(sys.argv[4:], sys.argv[3].split(","), sys.argv[2])
+        sys.exit(0)
     if sys.argv[1:2] == ["--sought"]:  # neighbours.seek_age: the figures over the links sought and over all
-        print("| row | seek_age (s) | seed | median % | worst sought % | alive, not sought | worst alive % | connected |"
+        print("| row | seek_age (s), clock, young | seed | median % | worst sought % | alive, not sought | worst alive % | connected |"
               "\n|---|---|---|---|---|---|---|---|")
         for arg in sys.argv[2:]:
             print("\n".join(sought_table(arg)))
         sys.exit(0)
-    if sys.argv[1:2] == ["--diagnose"]:  # every row's worst links by kind (young, pinned, held)
+    if sys.argv[1].startswith("--diagnose"):  # every row's worst links by kind (young, pinned, held); --diagnose=N: N of them
         print("| row | seed | worst links (error, kind, age, births, spacing, r_hat - spacing, d ln J / d ln r, "
               "witness margin in radii) |\n|---|---|---|")
         for arg in sys.argv[2:]:
-            print("\n".join(diagnose(arg)))
+            print("\n".join(diagnose(arg, int(sys.argv[1].partition("=")[2] or 3))))
     else:
         for arg in sys.argv[1:]:
             report(arg)
