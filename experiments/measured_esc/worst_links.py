@@ -268,7 +268,7 @@ def plot(rows: list[str], seeds: list[str], path: str) -> None:
             ax.set_ylabel("m", fontsize=8)
     axes[0][0].legend(fontsize=7, markerscale=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=70)
 
 
 if __name__ == "__main__":
