@@ -53,7 +53,7 @@ class Slot(IntEnum):
     CANDIDATE = 13  #: 1: heard within the timeout this tick; 2: a link heard within the hold only (held through a fade)
     PX = 14  #: its known position this tick (extrapolated if asked), m
     PY = 15
-    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness; 2: a link the seeker does not run on, Param.SEEK)
+    SELECTED = 16  #: passes the neighbour rule this tick (-1: excluded but still a Gabriel witness; 2: a link the seeker does not run on, Param.SEEK or younger than Param.SEEK_AGE; 3: younger, held at its r_hat, Param.YOUNG_HOLD)
     OMEGA = 17  #: the link's dither frequency, rad/s
     R_LAG = 18  #: its distance lagged as the outage estimate lags (Param.J_LAG > 0), m
     T_DIED = 19  #: when its link last died, s (-inf: never, or the sender has restarted since)
@@ -73,7 +73,8 @@ class Slot(IntEnum):
     #: the dither amplitude its link runs, m: ``Param.A``, or under ``esc.dither = "measured"`` set at the
     #: link's birth from the coherence time the slot measures and low-passed towards it (cosim.model.coherence.dither_m)
     A = 31
-    ESC = 32  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
+    LIVED = 32  #: how long it has been a neighbour since its link was last born new (resumed lives count), s
+    ESC = 33  #: first column of the link's extremum-seeker state (cosim.model.esc.Field)
 
 
 SLOT_WIDTH = Slot.ESC + ES.NE
@@ -124,6 +125,9 @@ class Param(IntEnum):
     DITHER_T0 = 32
     DITHER_MAX = 33  #: m
     DITHER_TAU = 34  #: s: a link's amplitude follows the law low-passed over this (no step in the spacing command)
+    SEEK_AGE = 35  #: a link is sought only once it has been a neighbour this long (Slot.LIVED), s (0: from its birth)
+    SEEK_LIFE = 36  #: 1: Slot.LIVED counts the link's current life only (neighbours.seek_clock = "life"), 0: since born new
+    YOUNG_HOLD = 37  #: 1: a young link (Param.SEEK_AGE) is pulled to its r_hat, its seeker not run (neighbours.seek_young = "hold"); 0: commanded at its spacing
 
 
 class Rule(IntEnum):

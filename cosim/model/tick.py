@@ -208,7 +208,10 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
     ``eta`` = J now, its dither amplitude ``Param.A`` or, under ``esc.dither = "measured"``, the law's
     from the coherence time its slot has measured, :func:`cosim.model.coherence.dither_of`; or, born again within ``RESUME`` of its death, with the estimate and
     the gain's age it died with, its filters started afresh); a link no longer selected
-    dies. Returns the number of links."""
+    dies. A link that has been a neighbour for less than ``Param.SEEK_AGE`` since it was last
+    born new (:attr:`Slot.LIVED`, its resumed lives counted; with ``Param.SEEK_LIFE``, since its
+    last birth, new or resumed) is not sought this tick
+    (``SELECTED = 2``, as :func:`control_and_seek` reads it). Returns the number of links."""
     nl = 0
     team = inherited(S, ns) if pa[Param.INHERIT] > 0.0 else math.nan
     for s in range(ns):
@@ -222,13 +225,19 @@ def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarr
                 d = S[s, Slot.A] * math.sin(S[s, Slot.OMEGA] * t)
                 if t - S[s, Slot.T_DIED] <= pa[Param.RESUME]:
                     ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
+                    if pa[Param.SEEK_LIFE] > 0.0:  # neighbours.seek_clock = "life": a resumed life is young too
+                        S[s, Slot.LIVED] = 0.0
                 else:
                     ES.born_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0, pe)
+                    S[s, Slot.LIVED] = 0.0
                     if team == team:  # not NaN: esc.birth_inherit, and links sought before this tick
                         S[s, R_HAT] = team
                 S[s, ETA] = measure(S, Ob, s, G, pa, ep, d)
                 S[s, LEVEL] = S[s, ETA]
                 G[Own.BORN] += 1.0
+            if S[s, Slot.LIVED] < pa[Param.SEEK_AGE] and S[s, Slot.SELECTED] == 1.0:
+                S[s, Slot.SELECTED] = 3.0 if pa[Param.YOUNG_HOLD] > 0.0 else 2.0  # young (neighbours.seek_age): not sought
+            S[s, Slot.LIVED] += pa[Param.DT]
         elif S[s, Slot.LINK] > 0:
             S[s, Slot.LINK] = 0.0
             S[s, Slot.T_DIED] = t
@@ -266,13 +275,16 @@ def inherited(S: np.ndarray, ns: int) -> float:
 
 
 @jit
-def rest_at_spacing(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray, ep: np.ndarray) -> None:
+def rest_at_spacing(S: np.ndarray, Ob: np.ndarray, s: int, G: np.ndarray, pa: np.ndarray, ep: np.ndarray,
+                    move: bool = True) -> None:
     """The seeker of a link not sought (``Param.SEEK``) rests at its spacing: ``r_hat`` at the
     spacing low-passed by its washout filter (m; not the dither, so a link that stops being sought
     for a tick or two keeps its place), its filters afresh at the spacing and J now, the gain's
     age kept, as :func:`cosim.model.esc.resumed_at`. Sought again, it starts where the geometry
-    has put it instead of at a spacing it had long ago."""
-    S[s, R_HAT] = S[s, Slot.ESC + ES.R_LP]
+    has put it instead of at a spacing it had long ago. Without ``move`` (a young link held,
+    ``Param.YOUNG_HOLD``) ``r_hat`` stays where it is, its filters afresh all the same."""
+    if move:
+        S[s, R_HAT] = S[s, Slot.ESC + ES.R_LP]
     S[s, Slot.R_LAG] = S[s, Slot.DIST]
     ES.resumed_at(S[s, Slot.ESC:], S[s, Slot.DIST], 0.0)
     S[s, ETA] = measure(S, Ob, s, G, pa, ep, 0.0)
@@ -295,6 +307,14 @@ def control_and_seek(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarra
     uz = 0.0
     for s in range(ns):
         if S[s, Slot.LINK] == 0.0:
+            continue
+        if S[s, Slot.SELECTED] > 2.0:  # young, held (Param.YOUNG_HOLD): pulled to its r_hat, its seeker not run
+            S[s, Slot.R_CMD] = S[s, R_HAT]
+            px, py, pz = C.link_pull_3d(xi0, yi0, zi0, S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.PZ], S[s, Slot.R_CMD])
+            ux += px
+            uy += py
+            uz += pz
+            rest_at_spacing(S, Ob, s, G, pa, ep, False)
             continue
         if S[s, Slot.SELECTED] > 1.0:  # not sought (Param.SEEK): commanded at its spacing, it pulls not
             S[s, Slot.R_CMD] = S[s, Slot.DIST]
