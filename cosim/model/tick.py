@@ -205,10 +205,11 @@ def candidates(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, W: np.ndarray, pa: 
 def births_and_deaths(G: np.ndarray, S: np.ndarray, Ob: np.ndarray, pa: np.ndarray,
                       ep: np.ndarray, pe: np.ndarray, t: float, ns: int) -> int:
     """A selected sender without a link gets one (SPEC 2.3: ``r_hat`` at its spacing,
-    ``eta`` = J now, its dither amplitude ``Param.A`` or, under ``esc.dither = "measured"``, the law's
-    from the coherence time its slot has measured, :func:`cosim.model.coherence.dither_of`; or, born again within ``RESUME`` of its death, with the estimate and
-    the gain's age it died with, its filters started afresh); a link no longer selected
-    dies. A link that has been a neighbour for less than ``Param.SEEK_AGE`` since it was last
+    ``eta`` = J now, its dither amplitude ``Param.A`` or, under ``esc.dither = "measured"``,
+    the law's from the coherence time its slot has measured,
+    :func:`cosim.model.coherence.dither_of`; or, born again within ``RESUME`` of its death,
+    with the estimate and the gain's age it died with, its filters started afresh); a link no
+    longer selected dies. A link that has been a neighbour for less than ``Param.SEEK_AGE`` since it was last
     born new (:attr:`Slot.LIVED`, its resumed lives counted; with ``Param.SEEK_LIFE``, since its
     last birth, new or resumed) is not sought this tick
     (``SELECTED = 2``, as :func:`control_and_seek` reads it). Returns the number of links."""
