@@ -337,6 +337,7 @@ SCHEMA: dict[str, dict[str, Field]] = {
         "fade_hold": Field(NUM, _d(NeighbourParams, "fade_hold"), "a neighbour also stays one while heard within this many times the mean length of the silences (beacons missed in a row) it has had, its seeker standing still after the timeout (0 = off; Rayleigh fades: the longest of thousands is about 10 times the mean)", _ge(0)),
         "hold_max": Field(NUM, _d(NeighbourParams, "hold_max"), "the longest that fade_hold holds a silent neighbour, s", _gt(0)),
         "gabriel_keep": Field(NUM, _d(NeighbourParams, "gabriel_keep"), "hysteresis of the gabriel rule: a link alive dies only for a witness inside its circle shrunk to (1 - this) of its radius squared, a link is born only with none inside the circle itself (0 = off; in [0, 1))", lambda x: None if 0.0 <= x < 1.0 else "must be in [0, 1)"),
+        "gabriel_birth": Field(NUM, _d(NeighbourParams, "gabriel_birth"), "hysteresis of the gabriel rule at a link's birth: a link is born only with no witness inside its circle grown to (1 + this) of its radius squared (a witness near the circle, whose link would flicker, keeps it unborn; 0 = off; with gabriel_keep a band either side of the circle)", _ge(0)),
         "links": Field(list, [], "explicit links [[i, j], ...] of the fixed rule", _pairs),
         "seek": Field(str, _d(NeighbourParams, "seek"), "the links the seeker runs on: all, or the gabriel or rng "
                                                       "graph of the rule's (the others commanded at their spacing)",

@@ -19,7 +19,8 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
     """Set ``S[:, SELECTED] = 1`` for the candidates (``S[:, CANDIDATE] = 1``, positions
     ``PX, PY, PZ`` at distance ``DIST``) that pass the neighbour rule of ``pa`` (see
     :mod:`cosim.model.neighbours`; Gabriel's circle is a sphere in 3-D; a live link's circle
-    shrunk by ``Param.GABRIEL_KEEP``, ``neighbours.gabriel_keep``)."""
+    shrunk by ``Param.GABRIEL_KEEP``, ``neighbours.gabriel_keep``; a link to be born's grown by
+    ``Param.GABRIEL_BIRTH``, ``neighbours.gabriel_birth``)."""
     for s in range(ns):
         S[s, Slot.SELECTED] = 0.0
     rule = int(pa[Param.RULE])
@@ -37,6 +38,8 @@ def select_neighbours(S: np.ndarray, ns: int, xi0: float, yi0: float, pa: np.nda
                 rad2 = 0.25 * S[s, Slot.DIST] * S[s, Slot.DIST] * (1.0 - 1e-12)
                 if S[s, Slot.LINK] > 0.0:  # a live link: the hysteresis of neighbours.gabriel_keep
                     rad2 *= 1.0 - pa[Param.GABRIEL_KEEP]
+                else:  # a link to be born: neighbours.gabriel_birth's wider circle
+                    rad2 *= 1.0 + pa[Param.GABRIEL_BIRTH]
                 for m in range(ns):
                     if m == s or S[m, Slot.CANDIDATE] == 0.0 or S[m, Slot.DIST] > pa[Param.RANGE]:
                         continue

@@ -128,6 +128,8 @@ class Param(IntEnum):
     SEEK_AGE = 35  #: a link is sought only once it has been a neighbour this long (Slot.LIVED), s (0: from its birth)
     SEEK_LIFE = 36  #: 1: Slot.LIVED counts the link's current life only (neighbours.seek_clock = "life"), 0: since born new
     YOUNG_HOLD = 37  #: 1: a young link (Param.SEEK_AGE) is pulled to its r_hat, its seeker not run (neighbours.seek_young = "hold"); 0: commanded at its spacing
+    #: a Gabriel link is born only with no witness inside its circle grown to (1 + this) of its radius squared
+    GABRIEL_BIRTH = 38
 
 
 class Rule(IntEnum):

@@ -51,6 +51,7 @@ class NeighbourParams:
     fade_hold: float = 0.0  #: and within this many of the mean silence heard from it (0: off)
     hold_max: float = 10.0  #: but no longer than this, s (the fade hold's bound)
     gabriel_keep: float = 0.0  #: a live Gabriel link dies only for a witness inside (1 - this) of its circle's radius squared (0: off)
+    gabriel_birth: float = 0.0  #: a Gabriel link is born only with no witness inside (1 + this) of its circle's radius squared (0: off)
     seek_age: float = 0.0  #: a link is sought only once it has been a neighbour this long since it was born new, s (0: from its birth)
     seek_clock: str = "lived"  #: what seek_age counts: "lived", its lives since it was born new; "life", its current life
     seek_young: str = "rest"  #: a young link: "rest", commanded at its spacing (pulls not); "hold", pulled to its r_hat, not sought

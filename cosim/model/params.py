@@ -56,6 +56,7 @@ class AgentParams:
             Param.RULE: K.RULES[nb.rule], Param.SEEK: K.SEEKS[nb.seek], Param.RANGE: nb.range, Param.KNN: nb.k, Param.TIMEOUT: nb.timeout,
             Param.HOLD: max(nb.hold, nb.timeout), Param.RESUME: e.resume, Param.INHERIT: 1.0 if e.inherit else 0.0,
             Param.FADE_HOLD: nb.fade_hold, Param.HOLD_MAX: nb.hold_max, Param.GABRIEL_KEEP: nb.gabriel_keep,
+            Param.GABRIEL_BIRTH: nb.gabriel_birth,
             Param.SEEK_AGE: nb.seek_age, Param.SEEK_LIFE: 1.0 if nb.seek_clock == "life" else 0.0,
             Param.YOUNG_HOLD: 1.0 if nb.seek_young == "hold" else 0.0,
             Param.MEMORY_FADES: self.memory[0], Param.MEMORY_MIN: self.memory[1], Param.MEMORY_MAX: self.memory[2],

@@ -46,3 +46,34 @@ def test_the_key_reaches_the_kernel_and_is_checked() -> None:
     assert build.agent(cfg).array()[Param.GABRIEL_KEEP] == pytest.approx(0.2)
     with pytest.raises(Exception, match="gabriel_keep"):
         load(None, ["neighbours.gabriel_keep=1.0"])
+
+
+def _born(birth: float, alive: bool, witness: tuple[float, float]) -> float:
+    """Agent 0 at the origin, agent 1 at (100, 0), a witness at ``witness``: slot 0's selection."""
+    S = np.zeros((2, SLOT_WIDTH))
+    for s, (x, y) in enumerate(((100.0, 0.0), witness)):
+        S[s, Slot.CANDIDATE], S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.DIST] = 1.0, x, y, math.hypot(x, y)
+        S[s, Slot.LINK] = 1.0 if alive else 0.0
+    pa = np.zeros(len(Param))
+    pa[Param.RULE], pa[Param.RANGE], pa[Param.SEEK], pa[Param.GABRIEL_BIRTH] = Rule.GABRIEL, 1000.0, Seek.ALL, birth
+    select_neighbours(S, 2, 0.0, 0.0, pa, np.ones(3))
+    return float(S[0, Slot.SELECTED])
+
+
+def test_gabriel_birth_keeps_a_link_unborn_while_a_witness_is_near_its_circle() -> None:
+    """``neighbours.gabriel_birth``: a witness at (50, 55), 55 m from the centre, outside the circle
+    (radius 50 m) but inside it grown to 1.44 of its radius squared (60 m): the link is not born with
+    it, is born without it, and a live link is not held to the wider circle (it dies only inside
+    the circle itself, or gabriel_keep's)."""
+    near = (50.0, 55.0)
+    assert _born(0.0, alive=False, witness=near) == 1.0
+    assert _born(0.44, alive=False, witness=near) == 0.0
+    assert _born(0.44, alive=True, witness=near) == 1.0
+    assert _born(0.44, alive=False, witness=(50.0, 65.0)) == 1.0  # 65 m: outside the grown circle too
+
+
+def test_gabriel_birth_reaches_the_kernel_and_is_checked() -> None:
+    cfg = load(None, ["neighbours.rule=\"gabriel\"", "neighbours.gabriel_birth=0.3"])
+    assert build.agent(cfg).array()[Param.GABRIEL_BIRTH] == pytest.approx(0.3)
+    with pytest.raises(Exception, match="gabriel_birth"):
+        load(None, ["neighbours.gabriel_birth=-0.1"])
