@@ -20,13 +20,16 @@ from cosim.model.layout import SLOT_WIDTH, Param, Rule, Seek, Slot
 WITNESS = (50.0, 45.0)
 
 
-def _selected(keep: float, alive: bool) -> float:
+def _selected(keep: float, alive: bool, witness: tuple[float, float] = WITNESS, birth: float = 0.0) -> float:
+    """Agent 0 at the origin, agent 1 at (100, 0), a witness at ``witness``: slot 0's selection
+    under ``neighbours.gabriel_keep = keep`` and ``gabriel_birth = birth``, its link alive or not."""
     S = np.zeros((2, SLOT_WIDTH))
-    for s, (x, y) in enumerate(((100.0, 0.0), WITNESS)):
+    for s, (x, y) in enumerate(((100.0, 0.0), witness)):
         S[s, Slot.CANDIDATE], S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.DIST] = 1.0, x, y, math.hypot(x, y)
         S[s, Slot.LINK] = 1.0 if alive else 0.0
     pa = np.zeros(len(Param))
-    pa[Param.RULE], pa[Param.RANGE], pa[Param.SEEK], pa[Param.GABRIEL_KEEP] = Rule.GABRIEL, 1000.0, Seek.ALL, keep
+    pa[Param.RULE], pa[Param.RANGE], pa[Param.SEEK] = Rule.GABRIEL, 1000.0, Seek.ALL
+    pa[Param.GABRIEL_KEEP], pa[Param.GABRIEL_BIRTH] = keep, birth
     select_neighbours(S, 2, 0.0, 0.0, pa, np.ones(3))
     return float(S[0, Slot.SELECTED])
 
@@ -48,28 +51,16 @@ def test_the_key_reaches_the_kernel_and_is_checked() -> None:
         load(None, ["neighbours.gabriel_keep=1.0"])
 
 
-def _born(birth: float, alive: bool, witness: tuple[float, float]) -> float:
-    """Agent 0 at the origin, agent 1 at (100, 0), a witness at ``witness``: slot 0's selection."""
-    S = np.zeros((2, SLOT_WIDTH))
-    for s, (x, y) in enumerate(((100.0, 0.0), witness)):
-        S[s, Slot.CANDIDATE], S[s, Slot.PX], S[s, Slot.PY], S[s, Slot.DIST] = 1.0, x, y, math.hypot(x, y)
-        S[s, Slot.LINK] = 1.0 if alive else 0.0
-    pa = np.zeros(len(Param))
-    pa[Param.RULE], pa[Param.RANGE], pa[Param.SEEK], pa[Param.GABRIEL_BIRTH] = Rule.GABRIEL, 1000.0, Seek.ALL, birth
-    select_neighbours(S, 2, 0.0, 0.0, pa, np.ones(3))
-    return float(S[0, Slot.SELECTED])
-
-
 def test_gabriel_birth_keeps_a_link_unborn_while_a_witness_is_near_its_circle() -> None:
     """``neighbours.gabriel_birth``: a witness at (50, 55), 55 m from the centre, outside the circle
     (radius 50 m) but inside it grown to 1.44 of its radius squared (60 m): the link is not born with
     it, is born without it, and a live link is not held to the wider circle (it dies only inside
     the circle itself, or gabriel_keep's)."""
     near = (50.0, 55.0)
-    assert _born(0.0, alive=False, witness=near) == 1.0
-    assert _born(0.44, alive=False, witness=near) == 0.0
-    assert _born(0.44, alive=True, witness=near) == 1.0
-    assert _born(0.44, alive=False, witness=(50.0, 65.0)) == 1.0  # 65 m: outside the grown circle too
+    assert _selected(0.0, False, near) == 1.0
+    assert _selected(0.0, False, near, birth=0.44) == 0.0
+    assert _selected(0.0, True, near, birth=0.44) == 1.0
+    assert _selected(0.0, False, (50.0, 65.0), birth=0.44) == 1.0  # 65 m: outside the grown circle too
 
 
 def test_gabriel_birth_reaches_the_kernel_and_is_checked() -> None:
