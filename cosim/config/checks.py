@@ -34,12 +34,10 @@ def cross_checks(cfg: dict[str, dict[str, Any]]) -> None:
     if cfg["estimator"]["kind"] == "snr" and cfg["channel"]["delta"] <= 0:
         raise ConfigError(f"estimator.kind = 'snr' needs channel.delta > 0 (the link's rate threshold), "
                           f"got {cfg['channel']['delta']!r}")
-    if cfg["estimator"]["memory"] == "measured" and cfg["estimator"]["kind"] != "snr":
-        raise ConfigError(f"estimator.memory = 'measured' needs estimator.kind = 'snr' (the coherence time is "
-                          f"measured from the received SNR), got estimator.kind = {cfg['estimator']['kind']!r}")
-    if cfg["esc"]["dither"] == "measured" and cfg["estimator"]["kind"] != "snr":
-        raise ConfigError(f"esc.dither = 'measured' needs estimator.kind = 'snr' (the coherence time is "
-                          f"measured from the received SNR), got estimator.kind = {cfg['estimator']['kind']!r}")
+    for sec, key in (("estimator", "memory"), ("esc", "dither")):  # what follows the measured coherence time
+        if cfg[sec][key] == "measured" and cfg["estimator"]["kind"] != "snr":
+            raise ConfigError(f"{sec}.{key} = 'measured' needs estimator.kind = 'snr' (the coherence time is "
+                              f"measured from the received SNR), got estimator.kind = {cfg['estimator']['kind']!r}")
     if radio["delay_kind"] == "normal" and radio["jitter_ms"] > 0 and radio["jitter_std_ms"] <= 0:
         raise ConfigError(f"radio.jitter_std_ms must be > 0 for a normal jitter, got {radio['jitter_std_ms']!r}")
     if radio["delay_kind"] == "exponential" and radio["jitter_ms"] > 0 and radio["jitter_mean_ms"] <= 0:
