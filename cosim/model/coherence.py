@@ -145,20 +145,6 @@ def dither_of(row: np.ndarray, pa: np.ndarray) -> float:
 
 
 @jit
-def link_dither(S: np.ndarray, G: np.ndarray) -> np.ndarray:
-    """(k,): the dither amplitude (m) each current link of the agent with tables ``S`` and ``G`` runs
-    (:attr:`Slot.A`), in :func:`cosim.model.tick.link_rows`' order (by slot)."""
-    ns = int(G[Own.SLOTS])
-    out = np.empty(int(G[Own.LINKS]))
-    q = 0
-    for s in range(ns):
-        if S[s, Slot.LINK] > 0:
-            out[q] = S[s, Slot.A]
-            q += 1
-    return out
-
-
-@jit
 def link_coherence(S: np.ndarray, G: np.ndarray, interval: float) -> np.ndarray:
     """(k,): the coherence time (s) measured on each current link of the agent with tables ``S``
     and ``G`` (beacons every ``interval`` s), in :func:`cosim.model.tick.link_rows`' order (by slot)."""

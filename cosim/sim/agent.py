@@ -240,8 +240,9 @@ class Agent:
         return CO.link_coherence(self.S, self.G, float(self._pa[Param.INTERVAL]))
 
     def dither(self) -> Array:
-        """(k,): the dither amplitude (m) each of :meth:`links` runs (``esc.dither``)."""
-        return CO.link_dither(self.S, self.G)
+        """(k,): the dither amplitude (m) each of :meth:`links` runs (``esc.dither``), by slot."""
+        S = self.S[:int(self.G[Own.SLOTS])]
+        return S[S[:, Slot.LINK] > 0, Slot.A]
 
     def sought(self) -> npt.NDArray[np.bool_]:
         """(k,): whether its seeker runs on each of :meth:`links` (``neighbours.seek``)."""
