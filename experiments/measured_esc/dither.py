@@ -20,24 +20,10 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from targets import OUT, SEEN, mean_ci, rows, value
+from targets import OUT, SEEN, errors, rows, value
 
 CONDS = (("independent", "independent"), ("doppler20", "20 Hz"), ("correlated", "8 Hz"), ("doppler3", "3 Hz"),
          ("doppler1", "1 Hz"), ("shadowing4", "shadowing 4 dB"))
-
-
-def errors(name: str, cond: str) -> str:
-    """Median / worst link error (mean ± 95 % half-width), connected runs, mean link deaths."""
-    rs = rows(name)
-    if not rs:
-        return "not run"
-    kind = "seen_" if cond in SEEN else ""
-    med = mean_ci([value(r, f"estimate_error_{kind}median") or 0.0 for r in rs])
-    mx = mean_ci([value(r, f"estimate_error_{kind}max") or 0.0 for r in rs])
-    conn = sum(value(r, "connected_throughout") == 1.0 for r in rs)
-    died = np.mean([value(r, "links_died") or 0.0 for r in rs])
-    return (f"{100 * med[0]:.2f} ± {100 * med[1]:.2f} % / {100 * mx[0]:.1f} ± {100 * mx[1]:.1f} %, "
-            f"{conn}/{len(rs)}, {died:.0f}")
 
 
 def worst(name: str, cond: str) -> str:

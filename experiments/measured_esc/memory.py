@@ -17,22 +17,10 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from targets import OUT, mean_ci, rows, value
+from targets import OUT, errors
 
 CONDS = (("independent", "independent"), ("doppler20", "20 Hz"), ("correlated", "8 Hz"), ("doppler3", "3 Hz"),
          ("doppler1", "1 Hz"))
-
-
-def errors(name: str) -> str:
-    rs = rows(name)
-    if not rs:
-        return "not run"
-    med = mean_ci([value(r, "estimate_error_median") or 0.0 for r in rs])
-    mx = mean_ci([value(r, "estimate_error_max") or 0.0 for r in rs])
-    conn = sum(value(r, "connected_throughout") == 1.0 for r in rs)
-    died = np.mean([value(r, "links_died") or 0.0 for r in rs])
-    return (f"{100 * med[0]:.2f} ± {100 * med[1]:.2f} % / {100 * mx[0]:.1f} ± {100 * mx[1]:.1f} %, "
-            f"{conn}/{len(rs)}, {died:.0f}")
 
 
 def coherence(name: str) -> str:

@@ -124,6 +124,21 @@ def mean_ci(x: list[float]) -> tuple[float, float]:
     return float(a.mean()), float(student_t.ppf(0.975, a.size - 1) * a.std(ddof=1) / math.sqrt(a.size))
 
 
+def errors(name: str, cond: str = "") -> str:
+    """The runs of ``name``: median / worst link error (mean ± 95 % half-width; under a condition of
+    :data:`SEEN`, against the optimum each link's seeker can see), connected runs, mean link deaths."""
+    rs = rows(name)
+    if not rs:
+        return "not run"
+    kind = "seen_" if cond in SEEN else ""
+    med = mean_ci([value(r, f"estimate_error_{kind}median") or 0.0 for r in rs])
+    mx = mean_ci([value(r, f"estimate_error_{kind}max") or 0.0 for r in rs])
+    conn = sum(value(r, "connected_throughout") == 1.0 for r in rs)
+    died = np.mean([value(r, "links_died") or 0.0 for r in rs])
+    return (f"{100 * med[0]:.2f} ± {100 * med[1]:.2f} % / {100 * mx[0]:.1f} ± {100 * mx[1]:.1f} %, "
+            f"{conn}/{len(rs)}, {died:.0f}")
+
+
 def fmt(key: str, vals: list[float | None]) -> str:
     num = [v for v in vals if v is not None]
     if key == "connected_throughout":
